@@ -1,0 +1,50 @@
+"""rigkit: IK-driven character rigging and mesh deformation with CGA motors.
+
+Public names are imported lazily (``rigkit.Motor`` loads ``rigkit.motor`` on first
+use) so that ``import rigkit`` stays fast for the command line and never opens a
+display. ``from rigkit import X`` works as usual.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+from ._version import __version__
+from .errors import (
+    ExportError,
+    FitError,
+    GLTFError,
+    IKError,
+    InputError,
+    MeshError,
+    MotorError,
+    RigError,
+    RigkitError,
+    SolverError,
+    ViewerError,
+)
+
+# name -> module that defines it
+_LAZY = {
+    "Motor": "rigkit.motor",
+}
+
+__all__ = [
+    "__version__",
+    "RigkitError", "InputError", "MotorError", "MeshError", "SolverError", "IKError",
+    "FitError", "GLTFError", "ExportError", "RigError", "ViewerError",
+    *_LAZY,
+]
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'rigkit' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))

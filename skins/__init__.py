@@ -1,0 +1,1 @@
+"""Mesh deformers driven by CGA motors: spline path, harmonic skinning, FFD, cage, ARAP."""
