@@ -1,12 +1,14 @@
-"""The ``rigkit`` command line."""
+"""The ``rigkit`` command line: ``rigkit COMMAND --help`` for each command."""
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 
 from ._version import __version__
+from .commands import COMMANDS
 from .errors import RigkitError
 
 
@@ -17,7 +19,15 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"rigkit {__version__}")
     parser.add_argument("--traceback", action="store_true", help="show the full traceback on errors")
-    parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            module = importlib.import_module(f"rigkit.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"rigkit.commands.{name}":
+                raise
+            continue  # command not built yet
+        module.register(sub)
     return parser
 
 
@@ -30,6 +40,11 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except RigkitError as exc:
+        if args.traceback or os.environ.get("RIGKIT_TRACEBACK"):
+            raise
+        print(f"rigkit: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
         if args.traceback or os.environ.get("RIGKIT_TRACEBACK"):
             raise
         print(f"rigkit: error: {exc}", file=sys.stderr)
