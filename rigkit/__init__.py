@@ -27,6 +27,8 @@ from .errors import (
 # name -> module that defines it
 _LAZY = {
     "Motor": "rigkit.motor",
+    "Character": "rigkit.gltf",
+    "load_character": "rigkit.gltf",
 }
 
 __all__ = [

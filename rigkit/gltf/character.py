@@ -1,0 +1,378 @@
+"""The character data model: a merged world-space rest mesh, its materials, skeleton and skin.
+
+A :class:`Character` is what the rig pipeline works on. It is built by
+:func:`rigkit.gltf.load_character` from a glTF file, or directly from arrays in code
+(the procedural default character). All arrays are float64 / int64, validated on
+construction and stored read-only, so a character is an immutable value.
+
+Conventions (glTF 2.0): right-handed, +Y up, metres. ``vertices`` is the rest pose as
+a viewer displays it, in world space: node transforms applied and, for skinned
+primitives, the skin evaluated with the rest node transforms (a skinned mesh node's
+own transform is ignored, as the spec says).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+
+_ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    a.flags.writeable = False
+    return a
+
+
+def _floats(value, shape_tail: tuple[int, ...], what: str) -> np.ndarray:
+    a = np.asarray(value, dtype=np.float64)
+    if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail:
+        want = "(N, " + ", ".join(map(str, shape_tail)) + ")"
+        raise InputError(f"{what} must have shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{what} holds non-finite values")
+    return a
+
+
+@dataclass(frozen=True)
+class Material:
+    """A metallic-roughness material (the glTF core model, reduced to what rigkit keeps).
+
+    ``base_color_texture`` holds the encoded image bytes (PNG or JPEG, see
+    ``texture_mime``); it is sampled with the character's ``uvs`` (TEXCOORD_0).
+    """
+
+    name: str = "material"
+    base_color_factor: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    base_color_texture: bytes | None = None
+    texture_mime: str = "image/png"
+    metallic_factor: float = 0.0
+    roughness_factor: float = 0.8
+    double_sided: bool = False
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+
+    def __post_init__(self):
+        c = tuple(float(x) for x in self.base_color_factor)
+        if len(c) != 4 or not all(0.0 <= x <= 1.0 for x in c):
+            raise InputError(f"material {self.name!r}: base_color_factor must be 4 values in [0, 1], got {c}")
+        object.__setattr__(self, "base_color_factor", c)
+        for attr in ("metallic_factor", "roughness_factor"):
+            v = float(getattr(self, attr))
+            if not 0.0 <= v <= 1.0:
+                raise InputError(f"material {self.name!r}: {attr} must be in [0, 1], got {v}")
+            object.__setattr__(self, attr, v)
+        if self.alpha_mode not in _ALPHA_MODES:
+            raise InputError(f"material {self.name!r}: alpha_mode must be one of {_ALPHA_MODES}")
+        if self.base_color_texture is not None:
+            object.__setattr__(self, "base_color_texture", bytes(self.base_color_texture))
+            if self.texture_mime not in ("image/png", "image/jpeg"):
+                raise InputError(f"material {self.name!r}: texture_mime must be image/png or image/jpeg")
+
+
+@dataclass(frozen=True)
+class PrimitiveRange:
+    """Where one source primitive lives in the merged arrays.
+
+    ``mesh``/``primitive``/``node`` index the source file (-1 for characters built in
+    code). Vertices ``vertex_start:vertex_stop`` and faces ``face_start:face_stop`` of
+    the character belong to it; its faces index only its own vertices. ``material``
+    indexes ``Character.materials`` (None: the glTF default material).
+    """
+
+    vertex_start: int
+    vertex_stop: int
+    face_start: int
+    face_stop: int
+    material: int | None = None
+    mesh: int = -1
+    primitive: int = -1
+    node: int = -1
+
+    @property
+    def vertex_slice(self) -> slice:
+        return slice(self.vertex_start, self.vertex_stop)
+
+    @property
+    def face_slice(self) -> slice:
+        return slice(self.face_start, self.face_stop)
+
+
+class Skeleton:
+    """A joint hierarchy: names, parents (−1 for roots), world rest transforms, inverse binds.
+
+    Joints are in topological order: ``parents[j] < j`` for every non-root joint, so one
+    forward pass over the joints visits parents before children.
+
+    Parameters
+    ----------
+    names : sequence of J unique strings (None entries get the stable name ``joint<j>``)
+    parents : (J,) ints
+    rest_world : (J, 4, 4) rigid world transforms of the joints in the rest pose
+    inverse_bind : (J, 4, 4), default ``inv(rest_world)``
+    """
+
+    __slots__ = ("_names", "_parents", "_rest_world", "_inverse_bind")
+
+    def __init__(self, names, parents, rest_world, inverse_bind=None):
+        parents = np.asarray(parents)
+        if parents.ndim != 1 or (parents.size and not np.issubdtype(parents.dtype, np.integer)):
+            raise InputError(f"skeleton parents must be a 1-D integer array, got {parents.dtype} {parents.shape}")
+        parents = parents.astype(np.int64)
+        J = len(parents)
+        idx = np.arange(J)
+        if np.any((parents != -1) & ((parents < 0) | (parents >= idx))):
+            bad = int(np.flatnonzero((parents != -1) & ((parents < 0) | (parents >= idx)))[0])
+            raise InputError(f"skeleton parents[{bad}] = {parents[bad]}: joints must be in topological "
+                             "order (parent index < joint index, −1 for roots)")
+        names = list(names)
+        if len(names) != J:
+            raise InputError(f"skeleton has {J} parents but {len(names)} names")
+        names = [f"joint{j}" if n is None or n == "" else str(n) for j, n in enumerate(names)]
+        if len(set(names)) != J:
+            dup = next(n for n in names if names.count(n) > 1)
+            raise InputError(f"skeleton joint name {dup!r} is not unique")
+        rest = np.asarray(rest_world, dtype=np.float64)
+        if rest.shape != (J, 4, 4) or not np.all(np.isfinite(rest)):
+            raise InputError(f"skeleton rest_world must be finite with shape ({J}, 4, 4), got {rest.shape}")
+        if inverse_bind is None:
+            inv = np.linalg.inv(rest) if J else np.zeros((0, 4, 4))
+        else:
+            inv = np.asarray(inverse_bind, dtype=np.float64)
+            if inv.shape != (J, 4, 4) or not np.all(np.isfinite(inv)):
+                raise InputError(f"skeleton inverse_bind must be finite with shape ({J}, 4, 4), got {inv.shape}")
+        self._names = tuple(names)
+        self._parents = _frozen(parents)
+        self._rest_world = _frozen(rest)
+        self._inverse_bind = _frozen(inv)
+
+    names = property(lambda self: self._names, doc="joint names (tuple of J str)")
+    parents = property(lambda self: self._parents, doc="(J,) parent indices, −1 for roots")
+    rest_world = property(lambda self: self._rest_world, doc="(J, 4, 4) world rest transforms")
+    inverse_bind = property(lambda self: self._inverse_bind, doc="(J, 4, 4) inverse bind matrices")
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __repr__(self) -> str:
+        return f"Skeleton({len(self)} joints, roots={[self._names[j] for j in self.roots()]})"
+
+    def __eq__(self, other) -> bool:
+        return (isinstance(other, Skeleton) and self._names == other._names
+                and np.array_equal(self._parents, other._parents)
+                and np.array_equal(self._rest_world, other._rest_world)
+                and np.array_equal(self._inverse_bind, other._inverse_bind))
+
+    __hash__ = None
+
+    def index(self, name: str) -> int:
+        """Index of the joint called ``name``."""
+        try:
+            return self._names.index(name)
+        except ValueError:
+            raise InputError(f"no joint named {name!r} (joints: {', '.join(self._names)})") from None
+
+    def roots(self) -> list[int]:
+        return [int(j) for j in np.flatnonzero(self._parents == -1)]
+
+    def children(self, j: int) -> list[int]:
+        return [int(c) for c in np.flatnonzero(self._parents == j)]
+
+    def chain(self, start: int | str, end: int | str) -> list[int]:
+        """Joint indices from ``start`` down to its descendant ``end`` (both included)."""
+        s = self.index(start) if isinstance(start, str) else int(start)
+        e = self.index(end) if isinstance(end, str) else int(end)
+        path = [e]
+        while path[-1] != s:
+            p = int(self._parents[path[-1]])
+            if p < 0:
+                raise InputError(f"joint {self._names[e]!r} is not a descendant of {self._names[s]!r}")
+            path.append(p)
+        return path[::-1]
+
+    def local_rest(self) -> np.ndarray:
+        """(J, 4, 4) rest transforms relative to the parent (world for roots)."""
+        out = self._rest_world.copy()
+        has = self._parents >= 0
+        out[has] = np.linalg.inv(self._rest_world[self._parents[has]]) @ self._rest_world[has]
+        return out
+
+    @property
+    def rest_positions(self) -> np.ndarray:
+        """(J, 3) joint origins in the rest pose."""
+        return self._rest_world[:, :3, 3].copy()
+
+
+@dataclass(frozen=True, eq=False)
+class Character:
+    """A character's merged world-space rest mesh, materials, skeleton and skin.
+
+    Parameters
+    ----------
+    vertices : (V, 3) float64 rest positions, world space
+    faces : (F, 3) int triangles (counter-clockwise front faces)
+    normals : (V, 3) unit normals; computed (area-weighted) when None
+    uvs : (V, 2) TEXCOORD_0 or None
+    materials : Materials, indexed by ``PrimitiveRange.material``
+    primitives : how the merged arrays split into source primitives; default one
+        primitive covering everything, with material 0 when there is one
+    skeleton, joints (V, k) int, weights (V, k) float64 : the skin. Rows of ``weights``
+        are normalized to sum to one; an all-zero row is a vertex no joint moves.
+    name, notes : a name, and what loading had to repair (for the user to read)
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray | None = None
+    uvs: np.ndarray | None = None
+    materials: tuple[Material, ...] = ()
+    primitives: tuple[PrimitiveRange, ...] = ()
+    skeleton: Skeleton | None = None
+    joints: np.ndarray | None = None
+    weights: np.ndarray | None = None
+    name: str = "character"
+    notes: tuple[str, ...] = field(default=())
+
+    def __post_init__(self):
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        v = _floats(self.vertices, (3,), "vertices")
+        V = len(v)
+        f = np.asarray(self.faces)
+        if f.size == 0:
+            f = f.reshape(0, 3)
+        if f.ndim != 2 or f.shape[1] != 3 or not np.issubdtype(f.dtype, np.integer):
+            raise InputError(f"faces must be an (F, 3) integer array, got {f.dtype} {f.shape}")
+        f = f.astype(np.int64)
+        if f.size and (f.min() < 0 or f.max() >= V):
+            raise InputError(f"faces index vertices outside [0, {V})")
+        set_("vertices", _frozen(v))
+        set_("faces", _frozen(f))
+        if self.normals is None:
+            n = vertex_normals(v, f)
+        else:
+            n = _floats(self.normals, (3,), "normals")
+            if len(n) != V:
+                raise InputError(f"normals has {len(n)} rows for {V} vertices")
+            n = _unit_rows(n)
+        set_("normals", _frozen(n))
+        if self.uvs is not None:
+            uv = _floats(self.uvs, (2,), "uvs")
+            if len(uv) != V:
+                raise InputError(f"uvs has {len(uv)} rows for {V} vertices")
+            set_("uvs", _frozen(uv))
+        mats = tuple(self.materials)
+        if not all(isinstance(m, Material) for m in mats):
+            raise InputError("materials must be Material instances")
+        set_("materials", mats)
+        prims = tuple(self.primitives) or (
+            PrimitiveRange(0, V, 0, len(f), material=0 if mats else None),)
+        vs = fs = 0
+        for i, p in enumerate(prims):
+            if (p.vertex_start != vs or p.face_start != fs or p.vertex_stop < vs or p.face_stop < fs):
+                raise InputError(f"primitives[{i}] does not continue the previous range "
+                                 f"(vertices from {vs}, faces from {fs})")
+            if p.material is not None and not 0 <= p.material < len(mats):
+                raise InputError(f"primitives[{i}].material = {p.material} but there are {len(mats)} materials")
+            pf = f[p.face_start:p.face_stop]
+            if pf.size and (pf.min() < p.vertex_start or pf.max() >= p.vertex_stop):
+                raise InputError(f"primitives[{i}] faces index vertices outside its own range")
+            vs, fs = p.vertex_stop, p.face_stop
+        if vs != V or fs != len(f):
+            raise InputError(f"primitives cover {vs} vertices and {fs} faces, not {V} and {len(f)}")
+        set_("primitives", prims)
+        self._check_skin(V)
+        set_("notes", tuple(str(x) for x in self.notes))
+
+    def _check_skin(self, V: int) -> None:
+        set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
+        if self.skeleton is None:
+            if self.joints is not None or self.weights is not None:
+                raise InputError("joints/weights given without a skeleton")
+            return
+        if not isinstance(self.skeleton, Skeleton):
+            raise InputError("skeleton must be a Skeleton")
+        J = len(self.skeleton)
+        if self.joints is None or self.weights is None:
+            raise InputError("a character with a skeleton needs joints and weights")
+        jn = np.asarray(self.joints)
+        w = np.asarray(self.weights, dtype=np.float64)
+        if jn.ndim != 2 or jn.shape[0] != V or not np.issubdtype(jn.dtype, np.integer):
+            raise InputError(f"joints must be a ({V}, k) integer array, got {jn.dtype} {jn.shape}")
+        if w.shape != jn.shape:
+            raise InputError(f"weights shape {w.shape} differs from joints shape {jn.shape}")
+        if not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise InputError("skin weights must be finite and non-negative")
+        jn = jn.astype(np.int64)
+        if jn.size and (jn.min() < 0 or jn.max() >= J):
+            raise InputError(f"joints index outside the skeleton's {J} joints")
+        s = w.sum(axis=1, keepdims=True)
+        w = np.divide(w, s, out=np.zeros_like(w), where=s > 0)
+        set_("joints", _frozen(jn))
+        set_("weights", _frozen(w))
+
+    # --- conveniences -------------------------------------------------------------
+    def __repr__(self) -> str:
+        sk = f", {len(self.skeleton)} joints" if self.skeleton is not None else ""
+        return (f"Character({self.name!r}, {len(self.vertices)} vertices, {len(self.faces)} faces, "
+                f"{len(self.primitives)} primitives{sk})")
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.vertices)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.faces)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(2, 3) min and max corner of the rest vertices."""
+        if len(self.vertices) == 0:
+            return np.zeros((2, 3))
+        return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
+
+    @property
+    def diagonal(self) -> float:
+        """Length of the rest bounding box diagonal (the unit of relative errors)."""
+        lo, hi = self.bounds
+        return float(np.linalg.norm(hi - lo))
+
+    def dense_weights(self) -> np.ndarray:
+        """(V, J) skin weight matrix (sums over repeated joints in a row)."""
+        if self.skeleton is None:
+            raise InputError("character has no skeleton")
+        V, k = self.joints.shape
+        out = np.zeros((V, len(self.skeleton)))
+        np.add.at(out, (np.repeat(np.arange(V), k), self.joints.ravel()), self.weights.ravel())
+        return out
+
+    def with_(self, **changes) -> Character:
+        """A copy with some fields replaced (validated again)."""
+        kw = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        kw.update(changes)
+        return Character(**kw)
+
+
+def _unit_rows(n: np.ndarray) -> np.ndarray:
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    out = np.zeros_like(n)
+    out[:, 1] = 1.0  # a zero normal (isolated vertex) gets +Y instead of NaN
+    np.divide(n, norm, out=out, where=norm > 1e-300)
+    return out
+
+
+def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(V, 3) area-weighted unit vertex normals (sum of the face cross products)."""
+    v = np.asarray(vertices, dtype=np.float64)
+    f = np.asarray(faces, dtype=np.int64)
+    acc = np.zeros_like(v)
+    if len(f):
+        a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+        cr = np.cross(b - a, c - a)
+        for d in range(3):
+            acc[:, d] = sum(np.bincount(f[:, k], weights=cr[:, d], minlength=len(v)) for k in range(3))
+    return _unit_rows(acc)
