@@ -27,6 +27,10 @@ from .errors import (
 # name -> module that defines it
 _LAZY = {
     "Motor": "rigkit.motor",
+    "laplacian": "rigkit.laplacian",
+    "edge_weights": "rigkit.laplacian",
+    "SPDSolver": "rigkit.linsolve",
+    "vertex_normals": "rigkit.mesh",
     "Character": "rigkit.gltf",
     "load_character": "rigkit.gltf",
 }

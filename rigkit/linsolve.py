@@ -1,0 +1,109 @@
+"""Sparse symmetric positive-definite solves: factorize once, solve many times.
+
+:class:`SPDSolver` wraps the fastest sparse direct method available:
+
+- ``"cholespy"`` — a supernodal sparse Cholesky (CHOLMOD inside ``cholespy``, the optional
+  extra ``rigkit[fast]``), used when importable;
+- ``"scipy"`` — SciPy's SuperLU in symmetric mode: minimum-degree ordering of A + Aᵀ
+  (``MMD_AT_PLUS_A``) with diagonal pivots, which suits an SPD matrix (no pivoting is
+  needed) and is much faster than SuperLU's default COLAMD ordering with partial pivoting.
+
+The backend is chosen with ``backend="auto" | "cholespy" | "scipy"`` (``"auto"`` prefers
+cholespy); the environment variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets
+tests and users force the fallback.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any, Literal
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import InputError, SolverError
+
+__all__ = ["SPDSolver", "available_backends", "Backend"]
+
+Backend = Literal["auto", "cholespy", "scipy"]
+
+
+def _cholespy():
+    try:
+        import cholespy
+    except ImportError:
+        return None
+    return cholespy
+
+
+def available_backends() -> tuple[str, ...]:
+    """Backends usable in this environment, fastest first."""
+    return ("cholespy", "scipy") if _cholespy() is not None else ("scipy",)
+
+
+class SPDSolver:
+    """Factorization of a sparse symmetric positive-definite matrix ``A`` (n, n).
+
+    ``SPDSolver(A).solve(b)`` solves ``A x = b`` for ``b`` of shape (n,) or (n, k); the
+    factorization happens once, in the constructor. Only symmetry of the pattern and
+    values is assumed, not checked beyond shape (checking costs as much as a solve);
+    a matrix that is not positive definite raises :class:`SolverError` at factorization
+    (cholespy) or yields a non-finite solution, which :meth:`solve` reports the same way.
+    """
+
+    def __init__(self, A: Any, *, backend: Backend | None = None):
+        if backend is None:
+            backend = os.environ.get("RIGKIT_SPD_BACKEND", "auto")  # type: ignore[assignment]
+        if backend not in ("auto", "cholespy", "scipy"):
+            raise InputError(f"backend must be 'auto', 'cholespy' or 'scipy', got {backend!r}")
+        a = sp.csr_matrix(A, dtype=np.float64)
+        if a.ndim != 2 or a.shape[0] != a.shape[1]:
+            raise InputError(f"SPDSolver needs a square matrix, got shape {a.shape}")
+        if not np.isfinite(a.data).all():
+            raise InputError("SPDSolver matrix has non-finite entries")
+        self.n = a.shape[0]
+        chol = _cholespy() if backend in ("auto", "cholespy") else None
+        if backend == "cholespy" and chol is None:
+            raise InputError("backend 'cholespy' requested but cholespy is not installed "
+                             "(pip install 'rigkit[fast]')")
+        self.backend: str = "cholespy" if chol is not None else "scipy"
+        if self.n == 0:
+            self._factor = None
+        elif self.backend == "cholespy":
+            a.sort_indices()
+            try:
+                self._factor = chol.CholeskySolverD(
+                    self.n, a.indptr.astype(np.int32), a.indices.astype(np.int32),
+                    np.ascontiguousarray(a.data), chol.MatrixType.CSR)
+            except Exception as exc:  # CHOLMOD reports a non-SPD matrix as a runtime error
+                raise SolverError(f"sparse Cholesky factorization failed: {exc}") from exc
+        else:
+            from scipy.sparse.linalg import splu
+
+            try:
+                self._factor = splu(a.tocsc(), permc_spec="MMD_AT_PLUS_A",
+                                    diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+            except RuntimeError as exc:  # "Factor is exactly singular"
+                raise SolverError(f"sparse LU factorization failed: {exc}") from exc
+
+    def solve(self, b: Any) -> np.ndarray:
+        """Solve ``A x = b``; ``b`` (n,) or (n, k) → ``x`` of the same shape, float64."""
+        rhs = np.asarray(b, dtype=np.float64)
+        if rhs.ndim not in (1, 2) or rhs.shape[0] != self.n:
+            raise InputError(f"right-hand side must have shape ({self.n},) or ({self.n}, k), "
+                             f"got {rhs.shape}")
+        if rhs.size == 0:
+            return np.zeros(rhs.shape)
+        if self.backend == "cholespy":
+            rhs = np.ascontiguousarray(rhs)
+            x = np.empty_like(rhs)
+            self._factor.solve(rhs, x)
+        else:
+            x = self._factor.solve(np.asfortranarray(rhs) if rhs.ndim == 2 else rhs)
+        if not np.isfinite(x).all():
+            raise SolverError("sparse solve produced non-finite values: the matrix is singular "
+                              "or not positive definite")
+        return x
+
+    def __repr__(self) -> str:
+        return f"SPDSolver(n={self.n}, backend={self.backend!r})"
