@@ -1,0 +1,281 @@
+"""Array kernels of the motor algebra on raw component arrays.
+
+A motor is stored as 8 float64 components in the order
+``(1, e12, e31, e23, e1∞, e2∞, e3∞, e123∞)`` (DESIGN.md §1). The even subalgebra
+of G(4,1) spanned by these is isomorphic to the dual quaternions through
+
+    r = (w, x, y, z) = (c[0], -c[3], -c[2], -c[1])     (rotation quaternion)
+    d = (w, x, y, z) = (c[7],  c[4],  c[5],  c[6])     (dual part)
+
+with ε = e123∞ (it squares to zero and commutes with every rotor). The geometric
+product is therefore the dual-quaternion product, which these kernels use. Under the
+CGA conventions a translation by t has dual part ``d = -½ t r`` (the textbook dual
+quaternion has ``+½ t r``).
+
+The kernels work on slabs of rows small enough to stay in cache: numpy element-wise
+operations on a million rows are memory-bound, on 16k rows they are not.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+CHUNK = 16384
+
+# Column indices into the component array.
+S, E12, E31, E23, E1I, E2I, E3I, E123I = range(8)
+
+
+def _chunks(n: int):
+    for start in range(0, n, CHUNK):
+        yield slice(start, min(start + CHUNK, n))
+
+
+def _quats(c: np.ndarray) -> tuple[np.ndarray, ...]:
+    """(rw, rx, ry, rz, dw, dx, dy, dz) as contiguous rows of a (8, n) copy."""
+    q = np.empty((8, c.shape[0]))
+    q[0] = c[:, S]
+    q[1] = c[:, E23]
+    q[2] = c[:, E31]
+    q[3] = c[:, E12]
+    np.negative(q[1:4], out=q[1:4])
+    q[4] = c[:, E123I]
+    q[5] = c[:, E1I]
+    q[6] = c[:, E2I]
+    q[7] = c[:, E3I]
+    return tuple(q)
+
+
+def _store(out: np.ndarray, rw, rx, ry, rz, dw, dx, dy, dz) -> None:
+    out[:, S] = rw
+    out[:, E23] = -rx
+    out[:, E31] = -ry
+    out[:, E12] = -rz
+    out[:, E123I] = dw
+    out[:, E1I] = dx
+    out[:, E2I] = dy
+    out[:, E3I] = dz
+
+
+def _qmul(aw, ax, ay, az, bw, bx, by, bz):
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
+
+
+def product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Geometric product of motors ``a`` and ``b`` (both (n, 8)): apply b, then a."""
+    n = a.shape[0]
+    out = np.empty((n, 8))
+    for sl in _chunks(n):
+        qa = _quats(a[sl])
+        qb = _quats(b[sl])
+        ra, da, rb, db = qa[:4], qa[4:], qb[:4], qb[4:]
+        r = _qmul(*ra, *rb)
+        d1 = _qmul(*ra, *db)
+        d2 = _qmul(*da, *rb)
+        _store(out[sl], *r, *(x + y for x, y in zip(d1, d2)))
+    return out
+
+
+def reverse(c: np.ndarray) -> np.ndarray:
+    """The reverse M̃ (the inverse of a unit motor): bivector parts change sign."""
+    out = c.copy()
+    out[..., 1:7] *= -1.0
+    return out
+
+
+def normalize(c: np.ndarray) -> np.ndarray:
+    """Project onto M M̃ = 1: unit rotation quaternion, dual part orthogonal to it."""
+    q = np.stack(_quats(c))
+    r, d = q[:4], q[4:]
+    norm = np.sqrt(np.einsum("ij,ij->j", r, r))
+    r = r / norm
+    d = d / norm
+    d = d - np.einsum("ij,ij->j", r, d) * r
+    out = np.empty_like(c)
+    _store(out, *r, *d)
+    return out
+
+
+def _sinc(x: np.ndarray) -> np.ndarray:
+    return np.sinc(x * (1.0 / np.pi))
+
+
+def _cos_minus_sinc_over_sq(x: np.ndarray) -> np.ndarray:
+    """(cos x − sin x / x) / x², with its Taylor polynomial where the difference cancels."""
+    x2 = x * x
+    small = x < 0.02
+    with np.errstate(invalid="ignore", divide="ignore"):
+        direct = (np.cos(x) - _sinc(x)) / x2
+    series = -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
+    return np.where(small, series, direct)
+
+
+def exp(bivectors: np.ndarray) -> np.ndarray:
+    """Motor exponential of bivectors (n, 6) in the order (e12, e31, e23, e1∞, e2∞, e3∞).
+
+    With ω = (−b23, −b31, −b12) (half the rotation vector) and v = (b1∞, b2∞, b3∞), the
+    dual-quaternion exponential of ω + ε v is, for θ = |ω|,
+
+        r = (cos θ, sinc θ · ω)
+        d = (−sinc θ · (ω·v), sinc θ · v + (ω·v) · (cos θ − sinc θ)/θ² · ω)
+
+    which is the screw motion by angle 2θ about the axis ω/θ (Dorst & Valkenburg 2011).
+    """
+    n = bivectors.shape[0]
+    out = np.empty((n, 8))
+    for sl in _chunks(n):
+        b = bivectors[sl]
+        wx, wy, wz = -b[:, 2], -b[:, 1], -b[:, 0]
+        vx, vy, vz = b[:, 3], b[:, 4], b[:, 5]
+        theta = np.sqrt(wx * wx + wy * wy + wz * wz)
+        sc = _sinc(theta)
+        c2 = _cos_minus_sinc_over_sq(theta)
+        p = wx * vx + wy * vy + wz * vz
+        pc2 = p * c2
+        _store(
+            out[sl],
+            np.cos(theta), sc * wx, sc * wy, sc * wz,
+            -sc * p, sc * vx + pc2 * wx, sc * vy + pc2 * wy, sc * vz + pc2 * wz,
+        )
+    return out
+
+
+def log(c: np.ndarray) -> np.ndarray:
+    """Motor logarithm (n, 8) → bivectors (n, 6), the inverse of :func:`exp`.
+
+    Each motor is first taken to the hemisphere of non-negative scalar part (M and −M
+    are the same motion), so the half-angle θ = atan2(|r_xyz|, r_w) lies in [0, π/2]
+    and sinc θ ≥ 2/π: no division is ill-conditioned. A rotation of exactly π has two
+    logarithms (±); the one returned is the one whose rotor has the given sign.
+    """
+    n = c.shape[0]
+    out = np.empty((n, 6))
+    for sl in _chunks(n):
+        rw, rx, ry, rz, dw, dx, dy, dz = _quats(c[sl])
+        sign = np.where(rw < 0.0, -1.0, 1.0)
+        rw, rx, ry, rz = rw * sign, rx * sign, ry * sign, rz * sign
+        dw, dx, dy, dz = dw * sign, dx * sign, dy * sign, dz * sign
+        s = np.sqrt(rx * rx + ry * ry + rz * rz)
+        theta = np.arctan2(s, rw)
+        inv_sc = 1.0 / _sinc(theta)
+        wx, wy, wz = rx * inv_sc, ry * inv_sc, rz * inv_sc
+        c2 = _cos_minus_sinc_over_sq(theta)
+        p = -dw * inv_sc
+        pc2 = p * c2
+        o = out[sl]
+        o[:, 0] = -wz
+        o[:, 1] = -wy
+        o[:, 2] = -wx
+        o[:, 3] = (dx - pc2 * wx) * inv_sc
+        o[:, 4] = (dy - pc2 * wy) * inv_sc
+        o[:, 5] = (dz - pc2 * wz) * inv_sc
+    return out
+
+
+def _rotate(rw, rx, ry, rz, px, py, pz):
+    # v' = v + 2 w (u × v) + 2 u × (u × v), u = (rx, ry, rz): a unit quaternion's rotation.
+    cx = ry * pz - rz * py
+    cy = rz * px - rx * pz
+    cz = rx * py - ry * px
+    ex = ry * cz - rz * cy
+    ey = rz * cx - rx * cz
+    ez = rx * cy - ry * cx
+    return (
+        px + 2.0 * (rw * cx + ex),
+        py + 2.0 * (rw * cy + ey),
+        pz + 2.0 * (rw * cz + ez),
+    )
+
+
+def _translation(rw, rx, ry, rz, dw, dx, dy, dz):
+    # t = −2 (d r̄)_xyz = −2 (rw·dv − dw·rv + rv × dv)
+    return (
+        -2.0 * (rw * dx - dw * rx + ry * dz - rz * dy),
+        -2.0 * (rw * dy - dw * ry + rz * dx - rx * dz),
+        -2.0 * (rw * dz - dw * rz + rx * dy - ry * dx),
+    )
+
+
+def translation(c: np.ndarray) -> np.ndarray:
+    """Translation part (n, 3) of motors (n, 8) (the image of the origin)."""
+    n = c.shape[0]
+    out = np.empty((n, 3))
+    for sl in _chunks(n):
+        tx, ty, tz = _translation(*_quats(c[sl]))
+        out[sl, 0], out[sl, 1], out[sl, 2] = tx, ty, tz
+    return out
+
+
+def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np.ndarray:
+    """Sandwich M X M̃ on Euclidean points (n, 3) with motors (n, 8), row by row."""
+    n = points.shape[0]
+    out = np.empty((n, 3))
+    for sl in _chunks(n):
+        q = _quats(c[sl])
+        p = points[sl]
+        x, y, z = _rotate(*q[:4], p[:, 0], p[:, 1], p[:, 2])
+        if not rotate_only:
+            tx, ty, tz = _translation(*q)
+            x += tx
+            y += ty
+            z += tz
+        o = out[sl]
+        o[:, 0], o[:, 1], o[:, 2] = x, y, z
+    return out
+
+
+def exp_apply(bivectors: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """exp(B_i) applied to points p_i, row by row, without materializing the motors."""
+    n = points.shape[0]
+    out = np.empty((n, 3))
+    for sl in _chunks(n):
+        out[sl] = apply(exp(bivectors[sl]), points[sl])
+    return out
+
+
+def to_matrix(c: np.ndarray) -> np.ndarray:
+    """Homogeneous 4×4 matrices (n, 4, 4) of motors (n, 8)."""
+    rw, rx, ry, rz, dw, dx, dy, dz = _quats(c)
+    m = np.zeros((c.shape[0], 4, 4))
+    xx, yy, zz = rx * rx, ry * ry, rz * rz
+    xy, xz, yz = rx * ry, rx * rz, ry * rz
+    wx, wy, wz = rw * rx, rw * ry, rw * rz
+    m[:, 0, 0] = 1 - 2 * (yy + zz)
+    m[:, 0, 1] = 2 * (xy - wz)
+    m[:, 0, 2] = 2 * (xz + wy)
+    m[:, 1, 0] = 2 * (xy + wz)
+    m[:, 1, 1] = 1 - 2 * (xx + zz)
+    m[:, 1, 2] = 2 * (yz - wx)
+    m[:, 2, 0] = 2 * (xz - wy)
+    m[:, 2, 1] = 2 * (yz + wx)
+    m[:, 2, 2] = 1 - 2 * (xx + yy)
+    t = _translation(rw, rx, ry, rz, dw, dx, dy, dz)
+    m[:, 0, 3], m[:, 1, 3], m[:, 2, 3] = t
+    m[:, 3, 3] = 1.0
+    return m
+
+
+def from_quaternion_translation(q_xyzw: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Motors (n, 8) from unit rotation quaternions (n, 4) (x, y, z, w) and translations (n, 3)."""
+    rx, ry, rz, rw = q_xyzw[:, 0], q_xyzw[:, 1], q_xyzw[:, 2], q_xyzw[:, 3]
+    tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
+    # d = −½ (0, t) r
+    dw, dx, dy, dz = _qmul(np.zeros_like(tx), tx, ty, tz, rw, rx, ry, rz)
+    out = np.empty((q_xyzw.shape[0], 8))
+    _store(out, rw, rx, ry, rz, -0.5 * dw, -0.5 * dx, -0.5 * dy, -0.5 * dz)
+    return out
+
+
+def quaternion(c: np.ndarray) -> np.ndarray:
+    """Rotation quaternions (n, 4) in (x, y, z, w) order."""
+    return np.stack([-c[:, E23], -c[:, E31], -c[:, E12], c[:, S]], axis=-1)
+
+
+def dual_part(c: np.ndarray) -> np.ndarray:
+    """Dual quaternion parts (n, 4) (w, x, y, z) under the CGA sign convention."""
+    return np.stack([c[:, E123I], c[:, E1I], c[:, E2I], c[:, E3I]], axis=-1)
