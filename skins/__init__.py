@@ -1,1 +1,3 @@
 """Mesh deformers driven by CGA motors: spline path, harmonic skinning, FFD, cage, ARAP."""
+
+from .weighted import TruncationError, WeightedDeformer, normalize_weights, truncate_weights

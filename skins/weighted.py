@@ -1,0 +1,362 @@
+"""Per-vertex weighted blending of motors in log space: the shape every motor deformer shares.
+
+A vertex i with weights w_ij over K motors is moved by the motor
+
+    M_i = exp( Σ_j w_ij log D_j ),      D_j = R_j R̃_j⁰   (posed times inverse rest motor)
+
+applied to its rest position (the sandwich p = M_i p⁰ M̃_i). Harmonic skinning (paper §IV),
+CGA free-form deformation (§V), cage harmonic coordinates (§VI) and the spline path (§III,
+weights W_j(λ_i)) differ only in where the weights come from.
+
+Blending the *relative* motors D_j, not the absolute R_j, is what makes the rest pose exactly
+the identity (every D_j = 1, log 1 = 0) and a global rigid motion G exact (every D_j = G, and
+Σ_j w_ij = 1 gives exp(log G) = G); see DESIGN.md §1 "A fact the paper does not state". Rows
+of the weight matrix must therefore sum to one; they are renormalized exactly at bind time.
+
+Each log D_j is taken on the principal branch (rotation angle ≤ π, scalar part ≥ 0), so a
+motor that turned more than half a turn from its rest pose blends the short way round.
+
+Weights may be dense ``(V, K)``, a SciPy sparse matrix, or truncated to the ``k`` largest
+(in magnitude) per vertex and renormalized, which is faster and is what a glTF skin (k = 4)
+can hold. Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
+`WeightedDeformer.truncation_error` report by how much.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+import scipy.sparse as sp
+
+from rigkit.errors import InputError, MeshError
+
+__all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize_weights"]
+
+# A row whose weights sum to within this of 1 is a partition of unity up to rounding; it is
+# renormalized exactly. Anything further off is a caller's bug and is refused.
+_SUM_TOL = 1e-6
+
+
+class TruncationError(NamedTuple):
+    """Positional error of a truncated deformer against the full weights, at one pose."""
+
+    max: float
+    """Largest vertex displacement between the truncated and the full deformation."""
+    rms: float
+    """Root mean square of the same displacements."""
+    vertex: int
+    """Index of the vertex with the largest error."""
+
+
+def _as_weights(weights, n_vertices: int | None, what: str = "weights"):
+    """Validate a (V, K) weight matrix (dense or sparse) and return it as float64 (CSR if sparse)."""
+    if sp.issparse(weights):
+        w = sp.csr_matrix(weights, dtype=np.float64)
+        w.sum_duplicates()
+        data = w.data
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        data = w
+    if w.ndim != 2:
+        raise InputError(f"{what}: expected a (V, K) matrix, got shape {w.shape}")
+    if n_vertices is not None and w.shape[0] != n_vertices:
+        raise InputError(f"{what}: {w.shape[0]} rows for {n_vertices} vertices")
+    if w.shape[1] == 0:
+        raise InputError(f"{what}: no motors (K = 0)")
+    if not np.all(np.isfinite(data)):
+        raise InputError(f"{what}: contains NaN or infinite values")
+    return w
+
+
+def normalize_weights(weights):
+    """Scale each row to sum exactly to one; refuse rows that are not a partition of unity.
+
+    Raises `InputError` naming the first offending vertex if a row sum differs from 1 by more
+    than 1e-6 (a row of zeros, or weights meant for another mesh).
+    """
+    w = _as_weights(weights, None)
+    sums = np.asarray(w.sum(axis=1)).ravel()
+    bad = np.flatnonzero(np.abs(sums - 1.0) > _SUM_TOL)
+    if bad.size:
+        i = int(bad[0])
+        raise InputError(
+            f"weights: row {i} sums to {sums[i]:.9g}, not 1 ({bad.size} rows off); motor "
+            "weights must be a partition of unity")
+    if sp.issparse(w):
+        return sp.csr_matrix(sp.diags(1.0 / sums) @ w)
+    return w / sums[:, None]
+
+
+def truncate_weights(weights, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Keep the ``k`` largest-magnitude weights of each row and renormalize them to sum to one.
+
+    Returns ``(indices, values)``, both ``(V, k)``: ``values[i, c]`` is the weight of motor
+    ``indices[i, c]`` at vertex ``i``, sorted by decreasing magnitude. Rows with fewer than
+    ``k`` non-zero weights are padded with zero weights (on a valid motor index). Ties are
+    broken by the lower motor index, so the result is deterministic.
+    """
+    w = _as_weights(weights, None)
+    n, K = w.shape
+    if not isinstance(k, (int, np.integer)) or k < 1:
+        raise InputError(f"k: expected a positive integer, got {k!r}")
+    k = int(k)
+    if sp.issparse(w):
+        # pad each row's non-zeros to the row's maximum count, then treat it as dense
+        counts = np.diff(w.indptr)
+        width = max(int(counts.max(initial=0)), k)
+        cols = np.zeros((n, width), dtype=np.intp)
+        vals = np.zeros((n, width))
+        rows = np.repeat(np.arange(n), counts)
+        pos = np.arange(w.nnz) - np.repeat(w.indptr[:-1], counts)
+        cols[rows, pos] = w.indices
+        vals[rows, pos] = w.data
+        # padding entries point at a motor the row does not use, or motor 0 with weight 0
+    else:
+        cols = np.broadcast_to(np.arange(K), (n, K))
+        vals = w
+    kk = min(k, vals.shape[1])
+    # stable sort on (-|w|, column) keeps ties deterministic
+    order = np.lexsort((cols, -np.abs(vals)), axis=-1)[:, :kk] if vals.shape[1] else None
+    idx = np.ascontiguousarray(np.take_along_axis(cols, order, axis=1), dtype=np.intp)
+    val = np.ascontiguousarray(np.take_along_axis(vals, order, axis=1))
+    if kk < k:  # fewer motors than k: pad with zero weights on motor 0
+        idx = np.concatenate([idx, np.zeros((n, k - kk), dtype=idx.dtype)], axis=1)
+        val = np.concatenate([val, np.zeros((n, k - kk))], axis=1)
+    _distinct_padding(idx, val, K)
+    sums = val.sum(axis=1)
+    bad = np.flatnonzero(np.abs(sums) < 1e-12)
+    if bad.size:
+        raise InputError(f"truncate_weights: the {k} largest weights of row {int(bad[0])} sum "
+                         "to zero; cannot renormalize")
+    return idx, val / sums[:, None]
+
+
+def _distinct_padding(idx: np.ndarray, val: np.ndarray, K: int) -> None:
+    """Give zero-weight slots motor indices the row does not use yet (glTF wants each joint at
+    most once per vertex). In place; a no-op where K < k makes that impossible."""
+    k = idx.shape[1]
+    rows = np.flatnonzero((val == 0.0).any(axis=1))
+    if not rows.size or K < k:
+        return
+    used = np.zeros((rows.size, K), dtype=bool)
+    live = val[rows] != 0.0
+    r, c = np.nonzero(live)
+    used[r, idx[rows][r, c]] = True
+    free = np.argsort(used, axis=1, kind="stable")  # unused columns first, in index order
+    sub_idx = idx[rows]
+    slot_rank = np.cumsum(~live, axis=1) - 1        # 0, 1, ... over each row's empty slots
+    fill = np.take_along_axis(free, np.maximum(slot_rank, 0), axis=1)
+    idx[rows] = np.where(live, sub_idx, fill)
+
+
+def _motor_module():
+    from rigkit import motor  # deferred: keeps `import skins` light
+    return motor
+
+
+def _as_motors(motors, n: int, what: str):
+    """A Motor (or (..., 8) array) with ``n`` motors in total, flattened to shape (n,)."""
+    Motor = _motor_module().Motor
+    arr = motors.as_array() if isinstance(motors, Motor) else np.asarray(motors, dtype=np.float64)
+    if arr.shape[-1:] != (8,) or arr.size != 8 * n:
+        raise InputError(f"{what}: expected {n} motors (shape (..., 8) with {n} motors), got "
+                         f"shape {arr.shape}")
+    return motors.__class__(arr.reshape(n, 8)) if isinstance(motors, Motor) else Motor(arr.reshape(n, 8))
+
+
+class WeightedDeformer:
+    """Log-space motor blending over per-vertex weights (see the module docstring).
+
+    Build with `WeightedDeformer.bind`; pose with `pose`. Immutable after binding.
+    """
+
+    def __init__(self, rest_points, weights, rest_motors=None, *, k: int | None = None,
+                 rest_normals=None, faces=None):
+        p = np.asarray(rest_points, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise MeshError(f"rest_points: expected shape (V, 3), got {p.shape}")
+        if not np.all(np.isfinite(p)):
+            raise MeshError("rest_points: contains NaN or infinite coordinates")
+        w = normalize_weights(_as_weights(weights, p.shape[0]))
+        n_motors = w.shape[1]
+        Motor = _motor_module().Motor
+        rest = Motor.identity((n_motors,)) if rest_motors is None else _as_motors(
+            rest_motors, n_motors, "rest_motors")
+        self._rest_points = p
+        self._rest_points.setflags(write=False)
+        self._weights = w
+        self._rest_inv = rest.inv()
+        self._rest_motors = rest
+        self._n_motors = n_motors
+        self._k = None
+        self._compact = None
+        self._dropped = np.zeros(p.shape[0])
+        if k is not None:
+            idx, val = truncate_weights(w, k)
+            self._k = int(k)
+            self._compact = (idx, val)
+            # L1 mass the truncation removed from each row, before renormalizing
+            if sp.issparse(w):
+                kept = np.asarray(w[np.arange(p.shape[0])[:, None], idx].todense())
+                total = np.asarray(abs(w).sum(axis=1)).ravel()
+            else:
+                kept = np.take_along_axis(w, idx, axis=1)
+                total = np.abs(w).sum(axis=1)
+            # padded slots may repeat a kept motor with weight 0; count each motor once
+            kept = np.where(val != 0.0, np.abs(kept), 0.0)
+            self._dropped = np.maximum(total - kept.sum(axis=1), 0.0)
+        self._faces = None
+        if faces is not None:
+            f = np.asarray(faces)
+            if f.ndim != 2 or f.shape[1] != 3 or not np.issubdtype(f.dtype, np.integer):
+                raise MeshError(f"faces: expected an integer (F, 3) array, got {f.dtype} {f.shape}")
+            if f.size and (f.min() < 0 or f.max() >= p.shape[0]):
+                raise MeshError(f"faces: vertex index out of range 0..{p.shape[0] - 1}")
+            self._faces = f
+        self._rest_normals = None
+        if rest_normals is not None:
+            nrm = np.asarray(rest_normals, dtype=np.float64)
+            if nrm.shape != p.shape:
+                raise MeshError(f"rest_normals: expected shape {p.shape}, got {nrm.shape}")
+            self._rest_normals = nrm
+
+    @classmethod
+    def bind(cls, rest_points, weights, rest_motors=None, *, k: int | None = None,
+             rest_normals=None, faces=None) -> WeightedDeformer:
+        """Bind rest vertices ``(V, 3)`` to ``K`` rest motors through weights ``(V, K)``.
+
+        ``rest_motors``: a `Motor` (any shape holding K motors; identity if None).
+        ``k``: keep only the k largest weights per vertex (renormalized).
+        ``rest_normals``: rotated by each vertex's blended motor in `pose_normals`.
+        ``faces``: if given, `pose_normals` recomputes area-weighted normals of the posed mesh
+        (`rigkit.mesh.vertex_normals`) instead; this is exact for the posed surface, while
+        rotating rest normals ignores the local stretch of the deformation.
+        """
+        return cls(rest_points, weights, rest_motors, k=k, rest_normals=rest_normals, faces=faces)
+
+    # -- properties ---------------------------------------------------------------------
+    @property
+    def rest_points(self) -> np.ndarray:
+        return self._rest_points
+
+    @property
+    def rest_motors(self):
+        return self._rest_motors
+
+    @property
+    def n_vertices(self) -> int:
+        return self._rest_points.shape[0]
+
+    @property
+    def n_motors(self) -> int:
+        return self._n_motors
+
+    @property
+    def k(self) -> int | None:
+        """Influences kept per vertex, or None for the full weights."""
+        return self._k
+
+    @property
+    def weights(self):
+        """The weights in use as a (V, K) matrix (dense, or CSR when sparse or truncated)."""
+        if self._compact is None:
+            return self._weights
+        idx, val = self._compact
+        n = idx.shape[0]
+        return sp.csr_matrix((val.ravel(), idx.ravel(), np.arange(0, n * self._k + 1, self._k)),
+                             shape=(n, self._n_motors))
+
+    @property
+    def influences(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(indices, values)``, each (V, k): the truncated weights in compact form (what a
+        glTF skin's JOINTS_0 / WEIGHTS_0 hold for k = 4). Raises if not truncated."""
+        if self._compact is None:
+            raise InputError("influences: this deformer is not truncated; bind with k=...")
+        return self._compact
+
+    @property
+    def full_weights(self):
+        """The weights as bound, before truncation (rows renormalized to sum to one)."""
+        return self._weights
+
+    @property
+    def dropped_weight(self) -> np.ndarray:
+        """Per vertex, the L1 weight mass removed by truncation (zeros when not truncated).
+
+        The blended log of vertex i then differs from the full one by at most
+        2 · dropped_weight[i] · max_j ‖log D_j‖ (the renormalization moves as much mass as
+        was dropped).
+        """
+        return self._dropped
+
+    # -- posing -------------------------------------------------------------------------
+    def relative_logs(self, motors) -> np.ndarray:
+        """log D_j = log(R_j R̃_j⁰) of the K posed motors, shape (K, 6)."""
+        m = _as_motors(motors, self._n_motors, "motors")
+        return (m * self._rest_inv).log()
+
+    def blend_logs(self, logs, *, truncated: bool = True) -> np.ndarray:
+        """Σ_j w_ij logs_j for (K, c) per-motor values; (V, c). Also blends displacements."""
+        L = np.asarray(logs, dtype=np.float64)
+        if self._compact is not None and truncated:
+            idx, val = self._compact
+            out = val[:, 0, None] * L[idx[:, 0]]
+            for c in range(1, idx.shape[1]):
+                out += val[:, c, None] * L[idx[:, c]]
+            return out
+        return np.asarray(self._weights @ L)
+
+    def blended_logs(self, motors) -> np.ndarray:
+        """The bivector Σ_j w_ij log D_j of every vertex, shape (V, 6)."""
+        return self.blend_logs(self.relative_logs(motors))
+
+    def vertex_motors(self, motors):
+        """Each vertex's blended motor M_i = exp(Σ_j w_ij log D_j) as a `Motor` of shape (V,)."""
+        return _motor_module().Motor.exp(self.blended_logs(motors))
+
+    def pose(self, motors) -> np.ndarray:
+        """Posed vertex positions (V, 3) for the K posed motors R_j."""
+        return _motor_module().exp_apply(self.blended_logs(motors), self._rest_points)
+
+    def pose_normals(self, motors, points: np.ndarray | None = None) -> np.ndarray:
+        """Unit normals of the posed mesh (V, 3).
+
+        With ``faces`` bound: area-weighted normals of the posed surface (``points``, if
+        already computed by `pose`, avoids posing twice). Otherwise the rest normals rotated
+        by each vertex's blended motor (the rotation part of exp(B) is exp of B's rotational
+        part, so the translational components are zeroed).
+        """
+        if self._faces is not None:
+            from rigkit.mesh import vertex_normals
+            pts = self.pose(motors) if points is None else np.asarray(points, dtype=np.float64)
+            return vertex_normals(pts, self._faces)
+        if self._rest_normals is None:
+            raise InputError("pose_normals: bind with rest_normals or faces to get normals")
+        B = self.blended_logs(motors)
+        B[:, 3:] = 0.0
+        n = _motor_module().exp_apply(B, self._rest_normals)
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+
+    def displace(self, displacements) -> np.ndarray:
+        """Classic positional deformation: p_i = p⁰_i + Σ_j w_ij d_j for (K, 3) displacements.
+
+        This is the linear blend that positional FFD and cage coordinates use, in the
+        displacement form that keeps the rest pose exact.
+        """
+        d = np.asarray(displacements, dtype=np.float64).reshape(-1, 3)
+        if d.shape[0] != self._n_motors:
+            raise InputError(f"displacements: expected {self._n_motors} rows, got {d.shape[0]}")
+        return self._rest_points + self.blend_logs(d)
+
+    def truncation_error(self, motors) -> TruncationError:
+        """How far the truncated deformation is from the full-weight one at this pose."""
+        L = self.relative_logs(motors)
+        exp_apply = _motor_module().exp_apply
+        a = exp_apply(self.blend_logs(L), self._rest_points)
+        b = exp_apply(self.blend_logs(L, truncated=False), self._rest_points)
+        err = np.linalg.norm(a - b, axis=1)
+        i = int(np.argmax(err)) if err.size else 0
+        return TruncationError(float(err.max(initial=0.0)), float(np.sqrt(np.mean(err ** 2)))
+                               if err.size else 0.0, i)
