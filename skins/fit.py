@@ -1,0 +1,219 @@
+"""Least-squares B-spline fit of joint motors in log space (López Belón 2013, §III.C).
+
+Given joint motors Q_0 … Q_{N−1} at parameters λ_i, find key motors R_0 … R_{K−1}
+(K ≤ N) with
+
+    log Q_i ≈ Σ_j W_j(λ_i) log R_j,   i.e.  A X ≈ L,  A_ij = W_j(λ_i),
+
+X the (K, 6) key logs and L the (N, 6) joint logs: one linear least-squares problem with
+six right-hand sides (one per bivector component e12, e31, e23, e1∞, e2∞, e3∞). It is
+solved by the normal equations AᵀA X = AᵀL, factored by Cholesky when AᵀA is well
+conditioned; otherwise (cond(AᵀA) above ``cond_limit``, e.g. clustered knots) by the
+SVD of A itself, whose conditioning is the square root of AᵀA's. A rank-deficient A
+(a key whose basis function sees no joint: the Schoenberg–Whitney condition fails)
+raises :class:`~rigkit.errors.FitError` unless the minimum-norm solution is asked for.
+
+Before fitting, the joint logs are made consistent between neighbours
+(:func:`unwrap_logs`): M and −M are the same motion but have logs whose rotation angle
+differs by 2π, and a chain that twists past π between its ends must not have its logs
+jump back by 2π halfway.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+
+from rigkit.errors import FitError, InputError
+from rigkit.motor import Motor, as_motor
+
+from .bases import Basis, averaging_knots, bspline
+
+__all__ = ["SplineFit", "chord_parameters", "fit_key_motors", "unwrap_logs"]
+
+
+def unwrap_logs(logs, axis: int = 0) -> np.ndarray:
+    """Choose, for each log along ``axis``, the branch closest to its predecessor.
+
+    A motor log B with rotational part ω = −(b23, b31, b12) (half the rotation vector,
+    |ω| = θ/2) and translational part v splits into the screw axis line
+    L̂ = (ω̂, v_⊥/|ω|) and the pitch (v·ω̂)ω̂; exp(B + kπL̂) = (−1)^k exp(B) is the same
+    motion for every integer k (its angle grows by 2πk). Walking along ``axis``,
+    k = round((ω̂·ω_prev − |ω|)/π) minimizes |ω + kπω̂ − ω_prev|. The first log is kept;
+    logs with (numerically) no rotation are kept (their line is undefined).
+    """
+    b = np.array(logs, dtype=np.float64)
+    if b.shape[-1:] != (6,) or b.ndim < 1:
+        raise InputError(f"logs must have shape (..., 6), got {b.shape}")
+    b = np.moveaxis(b, axis, 0)
+    for i in range(1, b.shape[0]):
+        w = -b[i][..., [2, 1, 0]]
+        v = b[i][..., 3:]
+        half = np.linalg.norm(w, axis=-1, keepdims=True)
+        ok = half > 1e-12
+        wh = np.where(ok, w / np.where(ok, half, 1.0), 0.0)
+        prev = -b[i - 1][..., [2, 1, 0]]
+        k = np.where(ok, np.round(((wh * prev).sum(-1, keepdims=True) - half) / np.pi), 0.0)
+        if not np.any(k):
+            continue
+        v_perp = v - (v * wh).sum(-1, keepdims=True) * wh
+        scale = k * np.pi / np.where(ok, half, 1.0)
+        w2 = w * (1.0 + scale)
+        b[i] = np.concatenate([-w2[..., [2]], -w2[..., [1]], -w2[..., [0]], v + scale * v_perp], axis=-1)
+    return np.moveaxis(b, 0, axis)
+
+
+def chord_parameters(points, kind: str = "chord") -> np.ndarray:
+    """Parameters in [0, 1] for a polyline of points (N, 3).
+
+    ``"chord"``: cumulative distance (chord length); ``"centripetal"``: cumulative square
+    root of distance (Lee 1989); ``"uniform"``: i/(N−1). A polyline of zero length gets
+    uniform parameters.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
+        raise InputError(f"points must have shape (N >= 2, 3), got {p.shape}")
+    uniform = np.linspace(0.0, 1.0, len(p))
+    if kind == "uniform":
+        return uniform
+    if kind not in ("chord", "centripetal"):
+        raise InputError(f"parameters must be 'chord', 'centripetal', 'uniform' or an array, got {kind!r}")
+    d = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    if kind == "centripetal":
+        d = np.sqrt(d)
+    c = np.r_[0.0, np.cumsum(d)]
+    if not c[-1] > 0:
+        return uniform
+    u = c / c[-1]
+    u[-1] = 1.0
+    return u
+
+
+@dataclass(frozen=True, eq=False)
+class SplineFit:
+    """Result of :func:`fit_key_motors`."""
+
+    key_motors: Motor          #: (K,) the fitted key motors R_j = exp(X_j)
+    key_logs: np.ndarray       #: (K, 6) their logs X (on the joints' branch; exp(X_j) = R_j)
+    key_parameters: np.ndarray  #: (K,) where each key sits: the basis nodes (Greville abscissae)
+    basis: Basis
+    joint_parameters: np.ndarray  #: (N,) λ_i used for the joints
+    joint_logs: np.ndarray     #: (N, 6) the unwrapped joint logs L that were fitted
+    residual: np.ndarray       #: (N, 6) A X − L, in log space
+    method: str                #: "cholesky" or "svd"
+    condition: float           #: cond(AᵀA)
+    rank: int                  #: numerical rank of A
+    extra: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def rms(self) -> float:
+        """Root mean square of the per-joint log residual norms."""
+        return float(np.sqrt(np.mean(np.sum(self.residual ** 2, axis=1))))
+
+    @property
+    def max_residual(self) -> float:
+        """Largest per-joint log residual norm."""
+        return float(np.max(np.linalg.norm(self.residual, axis=1)))
+
+    def evaluate(self, lam) -> Motor:
+        """The fitted path S(λ) = exp(Σ_j W_j(λ) X_j) at parameters ``lam`` (…)."""
+        return Motor.exp(self.basis(lam) @ self.key_logs)
+
+
+def fit_key_motors(joint_motors, n_keys: int | None = None, *, degree: int = 3,
+                   basis: Basis | None = None, parameters="chord", knots: str = "uniform",
+                   cond_limit: float = 1e8, rcond: float = 1e-12,
+                   rank_deficient: str = "raise") -> SplineFit:
+    """Fit K key motors to N joint motors by linear least squares in log space.
+
+    Parameters
+    ----------
+    joint_motors : Motor (N,) or components (N, 8), in chain order.
+    n_keys : K, 2 ≤ K ≤ N (default N: interpolation). Ignored when ``basis`` is given.
+    degree : B-spline degree (default cubic), lowered to K − 1 when K is small.
+    basis : any :class:`~skins.bases.Basis` to fit with instead of a B-spline.
+    parameters : ``"chord"`` (default, from the joints' positions), ``"centripetal"``,
+        ``"uniform"`` or an array (N,) of λ_i in [0, 1].
+    knots : ``"uniform"`` (clamped uniform) or ``"averaging"`` (adapted to the
+        parameters, Piegl & Tiller §9.2: always a full-rank fit).
+    cond_limit : largest cond(AᵀA) solved by Cholesky; beyond it, SVD of A.
+    rcond : singular values of A below ``rcond · s_max`` count as zero (rank).
+    rank_deficient : ``"raise"`` (default) or ``"minimum_norm"`` to accept the
+        minimum-norm solution of a rank-deficient problem (reported in ``rank``).
+    """
+    q = as_motor(joint_motors)
+    if q.ndim != 1 or len(q) < 2:
+        raise InputError(f"joint_motors must be a batch of N >= 2 motors, got shape {q.shape}")
+    n = len(q)
+    lam = _joint_parameters(q, parameters)
+    if basis is None:
+        k = n if n_keys is None else int(n_keys)
+        if not 2 <= k <= n:
+            raise InputError(f"n_keys must be between 2 and the number of joints ({n}), got {n_keys}")
+        d = min(int(degree), k - 1)
+        if knots == "uniform":
+            basis = bspline(k, d)
+        elif knots == "averaging":
+            basis = bspline(degree=d, knots=averaging_knots(lam, k, d))
+        else:
+            raise InputError(f"knots must be 'uniform' or 'averaging', got {knots!r}")
+    elif not isinstance(basis, Basis):
+        raise InputError(f"basis must be a skins.bases.Basis, got {type(basis).__name__}")
+    if rank_deficient not in ("raise", "minimum_norm"):
+        raise InputError(f"rank_deficient must be 'raise' or 'minimum_norm', got {rank_deficient!r}")
+    if len(basis) > n and rank_deficient == "raise":
+        raise FitError(f"{len(basis)} key motors cannot be fitted to {n} joints (need K <= N)")
+
+    logs = unwrap_logs(q.log())
+    a = basis(lam)  # (N, K)
+    x, method, cond, rank = _solve(a, logs, cond_limit, rcond, rank_deficient)
+    resid = a @ x - logs
+    return SplineFit(Motor.exp(x), x, basis.nodes, basis, lam, logs, resid, method, cond, rank)
+
+
+def _joint_parameters(q: Motor, parameters) -> np.ndarray:
+    if isinstance(parameters, str):
+        return chord_parameters(q.translation, parameters)
+    lam = np.asarray(parameters, dtype=np.float64).reshape(-1)
+    if lam.shape != (len(q),):
+        raise InputError(f"parameters must have one value per joint ({len(q)}), got shape {lam.shape}")
+    if not np.all(np.isfinite(lam)) or lam.min() < 0 or lam.max() > 1:
+        raise InputError("parameters must be finite and lie in [0, 1]")
+    return lam
+
+
+def _solve(a: np.ndarray, rhs: np.ndarray, cond_limit: float, rcond: float, rank_deficient: str):
+    ata = a.T @ a
+    s = np.linalg.svd(a, compute_uv=False)
+    rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
+    full = rank == a.shape[1]
+    cond = float(s[0] / s[-1]) ** 2 if full and s[-1] > 0 else float("inf")
+    if not full and rank_deficient == "raise":
+        dead = [j for j in range(a.shape[1]) if not np.any(a[:, j] != 0)]
+        hint = f"; key(s) {dead} have no joint in their support" if dead else ""
+        raise FitError(f"the fitting matrix has rank {rank} < {a.shape[1]} key motors "
+                       f"(Schoenberg–Whitney condition fails{hint}); use fewer keys, "
+                       f"knots='averaging', or rank_deficient='minimum_norm'")
+    if full and cond <= cond_limit:
+        try:
+            factor = scipy.linalg.cho_factor(ata, lower=True, check_finite=False)
+            x = scipy.linalg.cho_solve(factor, a.T @ rhs, check_finite=False)
+            method = "cholesky"
+        except np.linalg.LinAlgError:
+            x, method = None, ""
+    else:
+        x, method = None, ""
+    if x is None:
+        x = scipy.linalg.lstsq(a, rhs, cond=rcond, lapack_driver="gelsd", check_finite=False)[0]
+        method = "svd"
+    if not np.all(np.isfinite(x)):
+        raise FitError(f"the least-squares solve ({method}) produced non-finite key logs")
+    # Optimality check: the residual must be orthogonal to the columns of A.
+    grad = a.T @ (a @ x - rhs)
+    scale = s[0] * (s[0] * np.abs(x).max() + np.abs(rhs).max()) + 1e-300
+    if np.abs(grad).max() > 1e-8 * scale:
+        raise FitError(f"the least-squares solve ({method}, cond(AᵀA)={cond:.3g}) is not accurate: "
+                       f"normal-equation residual {np.abs(grad).max():.3g}")
+    return x, method, cond, rank
