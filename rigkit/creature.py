@@ -47,9 +47,9 @@ _TEX_W, _TEX_H = 1024, 512
 # Body axis profile, by arc length s from the snout (metres): half-width, half-height,
 # and the centre line's height above the ground and lateral offset.
 _S_KNOTS = np.array([0.00, 0.04, 0.08, 0.12, 0.15, 0.20, 0.30, 0.40, 0.47, 0.55, 0.75, 0.95, 1.15, 1.30])
-_HALF_W = np.array([0.030, 0.047, 0.056, 0.050, 0.040, 0.050, 0.062, 0.060, 0.050, 0.036, 0.024, 0.0145, 0.0075, 0.0035])
-_HALF_H = np.array([0.014, 0.024, 0.030, 0.032, 0.033, 0.039, 0.043, 0.043, 0.040, 0.036, 0.027, 0.0175, 0.0095, 0.0045])
-_Y = np.array([0.088, 0.094, 0.100, 0.100, 0.098, 0.094, 0.090, 0.089, 0.087, 0.080, 0.050, 0.022, 0.011, 0.0055])
+_HALF_W = np.array([0.032, 0.050, 0.058, 0.052, 0.042, 0.052, 0.062, 0.060, 0.051, 0.038, 0.026, 0.017, 0.009, 0.004])
+_HALF_H = np.array([0.015, 0.025, 0.031, 0.033, 0.033, 0.039, 0.043, 0.043, 0.040, 0.037, 0.030, 0.020, 0.011, 0.005])
+_Y = np.array([0.077, 0.083, 0.088, 0.088, 0.086, 0.082, 0.078, 0.077, 0.076, 0.070, 0.045, 0.024, 0.013, 0.006])
 _X = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.012, 0.040, 0.078, 0.115])
 _SNOUT_CAP, _TIP_CAP = 0.030, 0.008
 
@@ -283,6 +283,8 @@ def _body_offsets(s: np.ndarray, theta: np.ndarray, up, left) -> np.ndarray:
     # the mouth: a shallow groove along the lower side of the head
     head = 1 - _smoothstep((S - 0.075) / 0.03)
     radial -= 0.06 * head * np.exp(-((np.abs(np.angle(np.exp(1j * T))) - _MOUTH_THETA) / 0.07) ** 2)
+    # paired parotoid glands behind the eyes
+    radial += 0.07 * np.exp(-((S - 0.105) / 0.022) ** 2 - ((np.abs(np.angle(np.exp(1j * T))) - 1.15) / 0.35) ** 2)
     # a low dorsal crest along the tail
     tail = _smoothstep((S - 0.55) / 0.15)
     radial += 0.10 * tail * np.exp(-(np.angle(np.exp(1j * T)) / 0.16) ** 2)
@@ -299,12 +301,13 @@ def _body_offsets(s: np.ndarray, theta: np.ndarray, up, left) -> np.ndarray:
 # --- legs --------------------------------------------------------------------------------
 
 _LEGS = (
-    # name, parent joint, body s, side (+1 left), elbow, wrist, toe tip (offsets from the
-    # shoulder: lateral, up, forward), radii at shoulder / elbow / wrist, foot half-width
-    ("front_leg_L", "spine_03", 0.225, +1, (0.075, 0.005, 0.020), (0.098, -0.060, 0.040), (0.120, -0.072, 0.080), (0.021, 0.015, 0.010), 0.017),
-    ("front_leg_R", "spine_03", 0.225, -1, (0.075, 0.005, 0.020), (0.098, -0.060, 0.040), (0.120, -0.072, 0.080), (0.021, 0.015, 0.010), 0.017),
-    ("hind_leg_L", "root", 0.445, +1, (0.085, 0.008, -0.010), (0.112, -0.058, 0.020), (0.145, -0.069, 0.055), (0.025, 0.017, 0.011), 0.019),
-    ("hind_leg_R", "root", 0.445, -1, (0.085, 0.008, -0.010), (0.112, -0.058, 0.020), (0.145, -0.069, 0.055), (0.025, 0.017, 0.011), 0.019),
+    # name, parent joint, body s, side (+1 left), elbow (offset from the shoulder: lateral,
+    # up, forward), wrist and toe tip (lateral and forward offsets, height above the
+    # ground), radii at shoulder / elbow / wrist, foot half-width
+    ("front_leg_L", "spine_03", 0.225, +1, (0.052, 0.006, 0.012), (0.070, 0.017, 0.030), (0.088, 0.006, 0.066), (0.024, 0.018, 0.012), 0.019),
+    ("front_leg_R", "spine_03", 0.225, -1, (0.052, 0.006, 0.012), (0.070, 0.017, 0.030), (0.088, 0.006, 0.066), (0.024, 0.018, 0.012), 0.019),
+    ("hind_leg_L", "root", 0.445, +1, (0.060, 0.008, -0.012), (0.082, 0.018, 0.012), (0.108, 0.006, 0.046), (0.027, 0.020, 0.013), 0.021),
+    ("hind_leg_R", "root", 0.445, -1, (0.060, 0.008, -0.012), (0.082, 0.018, 0.012), (0.108, 0.006, 0.046), (0.027, 0.020, 0.013), 0.021),
 )
 
 
@@ -313,14 +316,11 @@ def _leg_geometry(axis: _Axis, leg):
     _name, _parent, s, side, elbow, wrist, toe, _radii, _foot = leg
     c = axis.point(s)
     rw, rh = _body_radii(np.array([s]))
-    ground = c[1]
     shoulder = c + np.array([side * 0.55 * rw[0], -0.35 * rh[0], 0.0])
     start = c + np.array([side * 0.15 * rw[0], -0.2 * rh[0], 0.0])
     off = lambda o: shoulder + np.array([side * o[0], o[1], o[2]])  # noqa: E731
-    pts = np.array([start, shoulder, off(elbow), off(wrist), off(toe)])
-    pts[3:, 1] = np.maximum(pts[3:, 1], 0.0)
-    _ = ground
-    return pts
+    on_ground = lambda o: np.array([shoulder[0] + side * o[0], o[1], shoulder[2] + o[2]])  # noqa: E731
+    return np.array([start, shoulder, off(elbow), on_ground(wrist), on_ground(toe)])
 
 
 def _tube_along(ctrl, radii_at, flat_at, widen_at, m, n_rings, normal0):
@@ -548,7 +548,7 @@ def _texture() -> np.ndarray:
     lv = (np.arange(hl) + 0.5) / hl
     lu = (np.arange(W) + 0.5) / W
     leg_noise = _value_noise(rng, (hl, W), (8, 64))
-    patch = 1 - _smoothstep((np.hypot((lu[None, :] - 0.33) / 0.12, (lv[:, None] - 0.25) / 0.35)
+    patch = 1 - _smoothstep((np.hypot((lu[None, :] - 0.33) / 0.12, (lv[:, None] - 0.1) / 0.3)
                              - 0.8 + 0.4 * (leg_noise - 0.5)) / 0.25)
     sole = _smoothstep((lv - 0.75) / 0.2)[:, None] * _smoothstep((lu - 0.6) / 0.1)[None, :]
     leg = black * (0.85 + 0.3 * leg_noise[..., None])
