@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import importlib
 
-from .character import Character, Material, PrimitiveRange, Skeleton, vertex_normals
+from .character import Character, Material, PrimitiveRange, Skeleton
 
 _LAZY = {
     "load_character": "rigkit.gltf.load",
@@ -19,7 +19,7 @@ _LAZY = {
     "ExportReport": "rigkit.gltf.export",
 }
 
-__all__ = ["Character", "Material", "PrimitiveRange", "Skeleton", "vertex_normals", *_LAZY]
+__all__ = ["Character", "Material", "PrimitiveRange", "Skeleton", *_LAZY]
 
 
 def __getattr__(name: str):

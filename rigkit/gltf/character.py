@@ -252,7 +252,7 @@ class Character:
         set_("vertices", _frozen(v))
         set_("faces", _frozen(f))
         if self.normals is None:
-            n = vertex_normals(v, f)
+            n = unit_normals(v, f)
         else:
             n = _floats(self.normals, (3,), "normals")
             if len(n) != V:
@@ -365,14 +365,14 @@ def _unit_rows(n: np.ndarray) -> np.ndarray:
     return out
 
 
-def vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(V, 3) area-weighted unit vertex normals (sum of the face cross products)."""
-    v = np.asarray(vertices, dtype=np.float64)
-    f = np.asarray(faces, dtype=np.int64)
-    acc = np.zeros_like(v)
-    if len(f):
-        a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-        cr = np.cross(b - a, c - a)
-        for d in range(3):
-            acc[:, d] = sum(np.bincount(f[:, k], weights=cr[:, d], minlength=len(v)) for k in range(3))
-    return _unit_rows(acc)
+
+def unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """(..., V, 3) area-weighted unit vertex normals (:func:`rigkit.mesh.vertex_normals`);
+    a vertex in no proper face gets +Y, since glTF requires unit normals."""
+    from ..mesh import vertex_normals
+
+    n = vertex_normals(vertices, faces)
+    zero = np.linalg.norm(n, axis=-1) < 0.5
+    if zero.any():
+        n[zero] = (0.0, 1.0, 0.0)
+    return n

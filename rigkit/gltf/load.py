@@ -1,0 +1,627 @@
+"""Read a glTF 2.0 character (.glb or .gltf) into a :class:`~rigkit.gltf.Character`.
+
+The JSON is read as plain data and checked field by field while it is used (so a
+malformed or hostile file can only raise :class:`~rigkit.errors.GLTFError`), buffers
+come from the GLB BIN chunk, ``data:`` URIs or files beside the ``.gltf``
+(:mod:`rigkit.gltf.uris`), arrays are decoded by :mod:`rigkit.gltf.accessors`.
+
+The rest pose is what a viewer shows with no animation playing: every mesh primitive of
+the scene in world space (node transforms applied; default morph weights applied;
+skinned primitives skinned with the rest node transforms, their mesh node's own
+transform ignored as the spec says).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import GLTFError, InputError
+from .accessors import read_accessor
+from .character import Character, Material, PrimitiveRange, Skeleton, unit_normals
+from .skinning import compact_influences, skin_points
+from .uris import load_uri
+
+GLB_MAGIC = b"glTF"
+CHUNK_JSON = 0x4E4F534A
+CHUNK_BIN = 0x004E4942
+# Extensions that only widen what accessors may hold, which the decoder handles anyway.
+SUPPORTED_REQUIRED = frozenset({"KHR_mesh_quantization"})
+MAX_NODE_DEPTH = 4096
+
+
+@dataclass
+class Document:
+    """A parsed glTF file: its JSON, its buffers' bytes, where it lives."""
+
+    json: dict
+    buffers: list[bytes]
+    path: str
+    base: Path
+    size: int
+
+    def accessor(self, index, where: str) -> np.ndarray:
+        return read_accessor(self.json, self.buffers, index, self.path, where=where, file_bytes=self.size)
+
+    def items(self, kind: str) -> list:
+        items = self.json.get(kind, [])
+        if not isinstance(items, list):
+            raise GLTFError(f"'{kind}' must be a JSON array", self.path)
+        return items
+
+    def item(self, kind: str, index, where: str) -> dict:
+        items = self.items(kind)
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(items):
+            raise GLTFError(f"{where} refers to {kind}[{index!r}] but the file has {len(items)}", self.path)
+        if not isinstance(items[index], dict):
+            raise GLTFError(f"{kind}[{index}] is not a JSON object", self.path)
+        return items[index]
+
+
+# --- container ------------------------------------------------------------------------
+
+def _parse_glb(data: bytes, path: str) -> tuple[dict, bytes | None]:
+    if len(data) < 12:
+        raise GLTFError(f"truncated GLB: {len(data)} bytes, the header alone needs 12", path)
+    magic, version, length = struct.unpack_from("<4sII", data, 0)
+    if magic != GLB_MAGIC:
+        raise GLTFError(f"bad GLB magic {magic!r} (expected b'glTF')", path)
+    if version != 2:
+        raise GLTFError(f"unsupported GLB container version {version} (only 2)", path)
+    if length != len(data):
+        kind = "truncated GLB" if length > len(data) else "GLB length mismatch"
+        raise GLTFError(f"{kind}: header declares {length} bytes, the file has {len(data)}", path)
+    pos, chunks = 12, []
+    while pos < length:
+        if pos + 8 > length:
+            raise GLTFError(f"truncated GLB chunk header at byte {pos}", path)
+        clen, ctype = struct.unpack_from("<II", data, pos)
+        if pos + 8 + clen > length:
+            raise GLTFError(f"GLB chunk at byte {pos} declares {clen} bytes, only {length - pos - 8} remain", path)
+        chunks.append((ctype, data[pos + 8:pos + 8 + clen]))
+        pos += 8 + clen
+    if not chunks or chunks[0][0] != CHUNK_JSON:
+        raise GLTFError("GLB's first chunk is not JSON", path)
+    bins = [c for t, c in chunks[1:] if t == CHUNK_BIN]
+    if any(t == CHUNK_JSON for t, _ in chunks[1:]) or len(bins) > 1 or (bins and chunks[1][0] != CHUNK_BIN):
+        raise GLTFError("GLB chunks out of order (one JSON chunk, then at most one BIN chunk)", path)
+    return _parse_json(chunks[0][1], path), (bins[0] if bins else None)
+
+
+def _parse_json(raw: bytes, path: str) -> dict:
+    try:
+        text = raw.decode("utf-8")
+        doc = json.loads(text.lstrip("\ufeff"), parse_constant=_reject_constant)
+    except UnicodeDecodeError as exc:
+        raise GLTFError(f"JSON is not UTF-8 ({exc.reason} at byte {exc.start})", path) from None
+    except json.JSONDecodeError as exc:
+        raise GLTFError(f"invalid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", path) from None
+    except (RecursionError, ValueError) as exc:
+        raise GLTFError(f"invalid JSON: {exc}", path) from None
+    if not isinstance(doc, dict):
+        raise GLTFError("the glTF JSON must be an object", path)
+    asset = doc.get("asset")
+    version = asset.get("version") if isinstance(asset, dict) else None
+    if not isinstance(version, str):
+        raise GLTFError("missing asset.version", path)
+    if version.split(".")[0] != "2":
+        raise GLTFError(f"unsupported glTF version {version!r} (only 2.x)", path)
+    required = doc.get("extensionsRequired", [])
+    if not isinstance(required, list):
+        raise GLTFError("extensionsRequired must be an array", path)
+    unsupported = [str(e) for e in required if e not in SUPPORTED_REQUIRED]
+    if unsupported:
+        raise GLTFError(f"requires unsupported extension(s): {', '.join(unsupported)}", path)
+    return doc
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not valid JSON")
+
+
+def read_document(path: str | os.PathLike) -> Document:
+    """Parse the container and JSON of ``path`` and load every buffer."""
+    p = Path(path)
+    spath = os.fspath(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise GLTFError(f"cannot read file ({exc.strerror or exc})", spath) from None
+    if data[:4] == GLB_MAGIC or p.suffix.lower() == ".glb":
+        doc, bin_chunk = _parse_glb(data, spath)
+    else:
+        doc, bin_chunk = _parse_json(data, spath), None
+    buffers = []
+    for i, buf in enumerate(doc.get("buffers", []) if isinstance(doc.get("buffers", []), list) else [None]):
+        where = f"buffers[{i}]"
+        if not isinstance(buf, dict):
+            raise GLTFError(f"{where} is not a JSON object", spath)
+        length = buf.get("byteLength")
+        if isinstance(length, bool) or not isinstance(length, int) or length < 1:
+            raise GLTFError(f"{where}.byteLength must be a positive integer, got {length!r}", spath)
+        if "uri" in buf:
+            blob, _ = load_uri(buf["uri"], p.parent, spath, where)
+        elif i == 0 and bin_chunk is not None:
+            blob = bin_chunk
+        else:
+            raise GLTFError(f"{where} has no uri and there is no GLB BIN chunk for it", spath)
+        if len(blob) < length:
+            raise GLTFError(f"{where} declares {length} bytes but only {len(blob)} are present", spath)
+        buffers.append(bytes(blob[:length]))
+    return Document(doc, buffers, spath, p.parent, len(data) + sum(len(b) for b in buffers))
+
+
+# --- scene graph ----------------------------------------------------------------------
+
+def _floats(value, n: int, where: str, path: str) -> np.ndarray:
+    if not isinstance(value, list) or len(value) != n or not all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+        raise GLTFError(f"{where} must be an array of {n} numbers", path)
+    a = np.array(value, dtype=np.float64)
+    if not np.all(np.isfinite(a)):
+        raise GLTFError(f"{where} holds non-finite numbers", path)
+    return a
+
+
+def quat_matrix(q: np.ndarray) -> np.ndarray:
+    """3×3 rotation of a unit quaternion (x, y, z, w) (normalized here; glTF node rotations)."""
+    n = np.linalg.norm(q)
+    x, y, z, w = q / n if n > 0 else (0.0, 0.0, 0.0, 1.0)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+
+
+def node_matrix(node: dict, where: str, path: str) -> np.ndarray:
+    """A node's local 4×4 transform: ``matrix`` (column-major) or T · R · S."""
+    if "matrix" in node:
+        return _floats(node["matrix"], 16, f"{where}.matrix", path).reshape(4, 4).T
+    m = np.eye(4)
+    if "scale" in node:
+        m[:3, :3] = np.diag(_floats(node["scale"], 3, f"{where}.scale", path))
+    if "rotation" in node:
+        m[:3, :3] = quat_matrix(_floats(node["rotation"], 4, f"{where}.rotation", path)) @ m[:3, :3]
+    if "translation" in node:
+        m[:3, 3] = _floats(node["translation"], 3, f"{where}.translation", path)
+    return m
+
+
+def _node_graph(doc: Document) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) parent index per node (−1 for roots) and (N, 4, 4) world matrices; checks the forest."""
+    nodes = doc.items("nodes")
+    N = len(nodes)
+    parent = np.full(N, -1, dtype=np.int64)
+    for i in range(N):
+        node = doc.item("nodes", i, f"nodes[{i}]")
+        children = node.get("children", [])
+        if not isinstance(children, list):
+            raise GLTFError(f"nodes[{i}].children must be an array", doc.path)
+        for c in children:
+            doc.item("nodes", c, f"nodes[{i}].children")
+            if parent[c] != -1 or c == i:
+                raise GLTFError(f"nodes[{c}] has more than one parent (the node graph must be a forest)", doc.path)
+            parent[c] = i
+    world = np.zeros((N, 4, 4))
+    done = np.zeros(N, dtype=bool)
+    for i in range(N):
+        chain = []
+        j = i
+        while j != -1 and not done[j]:
+            chain.append(j)
+            if len(chain) > min(N, MAX_NODE_DEPTH):
+                raise GLTFError(f"nodes[{i}] is part of a cycle or a hierarchy deeper than {MAX_NODE_DEPTH}",
+                                doc.path)
+            j = int(parent[j])
+        above = np.eye(4) if j == -1 else world[j]
+        for k in reversed(chain):
+            above = above @ node_matrix(nodes[k], f"nodes[{k}]", doc.path)
+            world[k] = above
+            done[k] = True
+    return parent, world
+
+
+def _scene_nodes(doc: Document, parent: np.ndarray) -> list[int]:
+    """Nodes of the default scene in depth-first order (all root nodes when there are no scenes)."""
+    scenes = doc.items("scenes")
+    if scenes:
+        s = doc.json.get("scene", 0)
+        roots = doc.item("scenes", s, "scene").get("nodes", [])
+        if not isinstance(roots, list):
+            raise GLTFError(f"scenes[{s}].nodes must be an array", doc.path)
+        for r in roots:
+            doc.item("nodes", r, f"scenes[{s}].nodes")
+    else:
+        roots = [int(i) for i in np.flatnonzero(parent == -1)]
+    order, seen = [], set()
+    stack = list(reversed(roots))
+    while stack:
+        n = stack.pop()
+        if n in seen:
+            continue
+        seen.add(n)
+        order.append(n)
+        stack.extend(reversed(doc.items("nodes")[n].get("children", [])))
+    return order
+
+
+# --- primitives -----------------------------------------------------------------------
+
+def triangulate(indices: np.ndarray, mode: int, where: str, path: str) -> np.ndarray:
+    """(F, 3) triangles from an index list in mode 4 (list), 5 (strip) or 6 (fan)."""
+    n = len(indices)
+    if mode == 4:
+        if n % 3:
+            raise GLTFError(f"{where}: {n} indices is not a multiple of 3 for TRIANGLES", path)
+        return indices.reshape(-1, 3)
+    if n < 3:
+        return np.zeros((0, 3), dtype=np.int64)
+    i = np.arange(n - 2)
+    if mode == 5:  # strips alternate winding so every triangle keeps the first one's orientation
+        odd = (i % 2).astype(bool)
+        a, b, c = indices[i], indices[i + 1], indices[i + 2]
+        return np.stack([a, np.where(odd, c, b), np.where(odd, b, c)], axis=1)
+    return np.stack([np.full(n - 2, indices[0]), indices[i + 1], indices[i + 2]], axis=1)
+
+
+@dataclass
+class _Prim:
+    positions: np.ndarray
+    normals: np.ndarray | None
+    uvs: np.ndarray | None
+    faces: np.ndarray
+    joints: np.ndarray | None
+    weights: np.ndarray | None
+    material: int | None
+    mesh: int
+    index: int
+    node: int
+
+
+def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int,
+                    mesh_weights) -> _Prim:
+    w = f"meshes[{mi}].primitives[{pi}]"
+    path = doc.path
+    mode = prim.get("mode", 4)
+    if mode in (0, 1, 2, 3):
+        kind = {0: "POINTS", 1: "LINES", 2: "LINE_LOOP", 3: "LINE_STRIP"}[mode]
+        raise GLTFError(f"{w} has mode {kind}: only triangle primitives make a character mesh", path)
+    if mode not in (4, 5, 6):
+        raise GLTFError(f"{w}.mode = {mode!r} is not a glTF primitive mode", path)
+    attrs = prim.get("attributes")
+    if not isinstance(attrs, dict) or "POSITION" not in attrs:
+        raise GLTFError(f"{w} has no POSITION attribute", path)
+
+    def attr(name, width):
+        a = doc.accessor(attrs[name], f"{w}.attributes.{name}")
+        if a.ndim != 2 or a.shape[1] != width:
+            raise GLTFError(f"{w}.attributes.{name} must be VEC{width}, got shape {a.shape[1:]}", path)
+        if len(a) != len(pos) and name != "POSITION":
+            raise GLTFError(f"{w}.attributes.{name} has {len(a)} elements, POSITION has {len(pos)}", path)
+        return a
+
+    pos = None
+    pos = attr("POSITION", 3)
+    V = len(pos)
+    normals = attr("NORMAL", 3) if "NORMAL" in attrs else None
+    uvs = attr("TEXCOORD_0", 2) if "TEXCOORD_0" in attrs else None
+
+    targets = prim.get("targets", [])
+    if targets:
+        if not isinstance(targets, list):
+            raise GLTFError(f"{w}.targets must be an array", path)
+        weights = mesh_weights if mesh_weights is not None else [0.0] * len(targets)
+        if len(weights) != len(targets):
+            raise GLTFError(f"{w} has {len(targets)} morph targets but {len(weights)} default weights", path)
+        pos = pos.copy()
+        for t, (tgt, tw) in enumerate(zip(targets, weights)):
+            if not isinstance(tgt, dict):
+                raise GLTFError(f"{w}.targets[{t}] is not a JSON object", path)
+            if tw and "POSITION" in tgt:
+                pos += tw * _target(doc, tgt, "POSITION", f"{w}.targets[{t}]", V)
+            if tw and "NORMAL" in tgt and normals is not None:
+                normals = normals + tw * _target(doc, tgt, "NORMAL", f"{w}.targets[{t}]", V)
+
+    if "indices" in prim:
+        idx = doc.accessor(prim["indices"], f"{w}.indices")
+        if idx.ndim != 1 or idx.dtype.kind != "i":
+            raise GLTFError(f"{w}.indices must be a SCALAR unsigned integer accessor", path)
+        if len(idx) and (idx.min() < 0 or idx.max() >= V):
+            raise GLTFError(f"{w}.indices reference vertex {int(idx.max())} but POSITION has {V}", path)
+    else:
+        idx = np.arange(V, dtype=np.int64)
+    faces = triangulate(idx, mode, w, path)
+
+    joints = weights = None
+    sets = []
+    n = 0
+    while f"JOINTS_{n}" in attrs or f"WEIGHTS_{n}" in attrs:
+        if f"JOINTS_{n}" not in attrs or f"WEIGHTS_{n}" not in attrs:
+            raise GLTFError(f"{w} has only one of JOINTS_{n} / WEIGHTS_{n}", path)
+        j = attr(f"JOINTS_{n}", 4)
+        wt = attr(f"WEIGHTS_{n}", 4)
+        if j.dtype.kind != "i" or not attrs_is_int(doc, attrs[f"JOINTS_{n}"]):
+            raise GLTFError(f"{w}.attributes.JOINTS_{n} must hold unsigned integers", path)
+        if np.any(wt < 0):
+            raise GLTFError(f"{w}.attributes.WEIGHTS_{n} holds negative weights", path)
+        sets.append((j, wt.astype(np.float64)))
+        n += 1
+    if sets:
+        joints = np.concatenate([s[0] for s in sets], axis=1)
+        weights = np.concatenate([s[1] for s in sets], axis=1)
+    material = prim.get("material")
+    if material is not None:
+        doc.item("materials", material, f"{w}.material")
+    return _Prim(pos, normals, uvs, faces, joints, weights, material, mi, pi, node_i)
+
+
+def attrs_is_int(doc: Document, index) -> bool:
+    acc = doc.item("accessors", index, "accessor")
+    return not acc.get("normalized", False) and acc.get("componentType") in (5121, 5123, 5125)
+
+
+def _target(doc: Document, tgt: dict, name: str, where: str, V: int) -> np.ndarray:
+    a = doc.accessor(tgt[name], f"{where}.{name}")
+    if a.shape != (V, 3):
+        raise GLTFError(f"{where}.{name} must be VEC3 with {V} elements, got {a.shape}", doc.path)
+    return a
+
+
+# --- materials ------------------------------------------------------------------------
+
+def _image_bytes(doc: Document, image: dict, where: str) -> bytes:
+    if "uri" in image:
+        data, _ = load_uri(image["uri"], doc.base, doc.path, where)
+        return data
+    if "bufferView" in image:
+        bv = doc.item("bufferViews", image["bufferView"], f"{where}.bufferView")
+        b = doc.item("buffers", bv.get("buffer"), f"{where}.bufferView.buffer")
+        del b
+        data = doc.buffers[bv["buffer"]]
+        off, length = bv.get("byteOffset", 0), bv.get("byteLength")
+        if not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in (off, length)) \
+                or off + length > len(data):
+            raise GLTFError(f"{where}: its bufferView lies outside its buffer", doc.path)
+        return data[off:off + length]
+    raise GLTFError(f"{where} has neither uri nor bufferView", doc.path)
+
+
+def _material(doc: Document, index: int, notes: list[str]) -> Material:
+    w = f"materials[{index}]"
+    m = doc.item("materials", index, w)
+    pbr = m.get("pbrMetallicRoughness", {})
+    if not isinstance(pbr, dict):
+        raise GLTFError(f"{w}.pbrMetallicRoughness is not an object", doc.path)
+    texture, mime = None, "image/png"
+    info = pbr.get("baseColorTexture")
+    if isinstance(info, dict) and "index" in info:
+        tex = doc.item("textures", info["index"], f"{w}.baseColorTexture")
+        if "source" in tex:
+            img = doc.item("images", tex["source"], f"textures[{info['index']}].source")
+            data = _image_bytes(doc, img, f"images[{tex['source']}]")
+            if data[:8] == b"\x89PNG\r\n\x1a\n":
+                texture, mime = data, "image/png"
+            elif data[:3] == b"\xff\xd8\xff":
+                texture, mime = data, "image/jpeg"
+            else:
+                notes.append(f"{w}: base color image is neither PNG nor JPEG; dropped")
+            if info.get("texCoord", 0) != 0:
+                notes.append(f"{w}: base color texture uses TEXCOORD_{info.get('texCoord')}; "
+                             "rigkit keeps TEXCOORD_0 only")
+    name = m.get("name", f"material{index}")
+    try:
+        return Material(
+            name=str(name),
+            base_color_factor=tuple(_floats(pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), 4,
+                                            f"{w}.baseColorFactor", doc.path)),
+            base_color_texture=texture, texture_mime=mime,
+            metallic_factor=_number(pbr.get("metallicFactor", 1.0), f"{w}.metallicFactor", doc.path),
+            roughness_factor=_number(pbr.get("roughnessFactor", 1.0), f"{w}.roughnessFactor", doc.path),
+            double_sided=bool(m.get("doubleSided", False)),
+            alpha_mode=m.get("alphaMode", "OPAQUE"),
+            alpha_cutoff=_number(m.get("alphaCutoff", 0.5), f"{w}.alphaCutoff", doc.path),
+        )
+    except InputError as exc:
+        raise GLTFError(str(exc), doc.path) from None
+
+
+def _number(x, where: str, path: str) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x):
+        raise GLTFError(f"{where} must be a number, got {x!r}", path)
+    return float(x)
+
+
+# --- the character --------------------------------------------------------------------
+
+def _skeleton(doc: Document, skins_used: list[int], parent: np.ndarray, world: np.ndarray,
+              notes: list[str]) -> tuple[Skeleton, dict[int, int], dict[int, np.ndarray]]:
+    """The union of the skins' joints as one topologically sorted skeleton.
+
+    Returns it, node index → joint index, and skin index → its joints' skeleton indices.
+    """
+    ibm_of: dict[int, np.ndarray] = {}
+    skin_nodes: dict[int, list[int]] = {}
+    for s in skins_used:
+        w = f"skins[{s}]"
+        skin = doc.item("skins", s, w)
+        jl = skin.get("joints")
+        if not isinstance(jl, list) or not jl:
+            raise GLTFError(f"{w}.joints must be a non-empty array", doc.path)
+        for j in jl:
+            doc.item("nodes", j, f"{w}.joints")
+        if len(set(jl)) != len(jl):
+            raise GLTFError(f"{w}.joints lists a node twice", doc.path)
+        if "inverseBindMatrices" in skin:
+            ibm = doc.accessor(skin["inverseBindMatrices"], f"{w}.inverseBindMatrices")
+            if ibm.shape != (len(jl), 4, 4):
+                raise GLTFError(f"{w}.inverseBindMatrices must be {len(jl)} MAT4, got {ibm.shape}", doc.path)
+        else:
+            ibm = np.tile(np.eye(4), (len(jl), 1, 1))
+        for j, m in zip(jl, ibm):
+            ibm_of.setdefault(j, m)
+        skin_nodes[s] = jl
+    joint_nodes = set(ibm_of)
+    # Each joint's parent is its nearest joint ancestor (non-joint nodes in between are
+    # folded into the world transforms); order by depth so parents precede children.
+    def depth(n):
+        d = 0
+        while parent[n] != -1:
+            n, d = int(parent[n]), d + 1
+        return d
+    order = sorted(joint_nodes, key=lambda n: (depth(n), n))
+    index = {n: i for i, n in enumerate(order)}
+    parents = []
+    for n in order:
+        p = int(parent[n])
+        while p != -1 and p not in joint_nodes:
+            p = int(parent[p])
+        parents.append(-1 if p == -1 else index[p])
+    names, seen, unnamed = [], set(), 0
+    for n in order:
+        name = doc.items("nodes")[n].get("name")
+        if not isinstance(name, str) or not name:
+            name, unnamed = f"joint{n}", unnamed + 1
+        if name in seen:
+            name = f"{name}.{n}"
+        seen.add(name)
+        names.append(name)
+    if unnamed:
+        notes.append(f"{unnamed} joints had no name; named joint<node index>")
+    sk = Skeleton(names, parents, world[order], np.stack([ibm_of[n] for n in order]))
+    remap = {s: np.array([index[n] for n in jl], dtype=np.int64) for s, jl in skin_nodes.items()}
+    return sk, index, remap
+
+
+def load_character(path: str | os.PathLike) -> Character:
+    """Load every triangle primitive of a glTF file's scene as one world-space :class:`Character`.
+
+    Raises :class:`~rigkit.errors.GLTFError` (naming the file) for anything it cannot read.
+    """
+    doc = read_document(path)
+    parent, world = _node_graph(doc)
+    notes: list[str] = []
+    order = _scene_nodes(doc, parent)
+    nodes = doc.items("nodes")
+    mesh_nodes = [n for n in order if "mesh" in nodes[n]]
+    skins_used = []
+    for n in mesh_nodes:
+        if "skin" in nodes[n]:
+            doc.item("skins", nodes[n]["skin"], f"nodes[{n}].skin")
+            if nodes[n]["skin"] not in skins_used:
+                skins_used.append(nodes[n]["skin"])
+    skeleton, joint_of_node, remap = (_skeleton(doc, skins_used, parent, world, notes)
+                                      if skins_used else (None, {}, {}))
+
+    prims: list[_Prim] = []
+    for n in mesh_nodes:
+        node = nodes[n]
+        mi = node["mesh"]
+        mesh = doc.item("meshes", mi, f"nodes[{n}].mesh")
+        plist = mesh.get("primitives")
+        if not isinstance(plist, list) or not plist:
+            raise GLTFError(f"meshes[{mi}].primitives must be a non-empty array", doc.path)
+        mw = node.get("weights", mesh.get("weights"))
+        if mw is not None:
+            mw = list(_floats(mw, len(mw) if isinstance(mw, list) else -1, f"nodes[{n}] morph weights",
+                              doc.path))
+        for pi, prim in enumerate(plist):
+            if not isinstance(prim, dict):
+                raise GLTFError(f"meshes[{mi}].primitives[{pi}] is not a JSON object", doc.path)
+            p = _read_primitive(doc, mi, pi, prim, n, mw)
+            _pose_primitive(doc, p, node, n, world, parent, skeleton, joint_of_node, remap, notes)
+            prims.append(p)
+    if not prims:
+        raise GLTFError("the scene has no mesh primitives", doc.path)
+    return _merge(doc, prims, skeleton, notes)
+
+
+def _pose_primitive(doc, p: _Prim, node: dict, n: int, world, parent, skeleton, joint_of_node,
+                    remap, notes) -> None:
+    """Move a primitive's attributes to world space; express its influences in skeleton joints."""
+    w = f"meshes[{p.mesh}].primitives[{p.index}]"
+    if "skin" in node and p.joints is not None:
+        jmap = remap[node["skin"]]
+        if p.joints.size and (p.joints.min() < 0 or p.joints.max() >= len(jmap)):
+            raise GLTFError(f"{w} JOINTS reference joint {int(p.joints.max())} but skins[{node['skin']}] "
+                            f"has {len(jmap)}", doc.path)
+        sums = p.weights.sum(axis=1)
+        bad = int(np.count_nonzero(np.abs(sums - 1.0) > 2e-3))
+        if bad:
+            notes.append(f"{w}: {bad} vertices had skin weights not summing to one; normalized")
+        j, wt = compact_influences(jmap[p.joints], p.weights)
+        zero = wt.sum(axis=1) == 0
+        if zero.any():
+            notes.append(f"{w}: {int(zero.sum())} skinned vertices have no weight; left static")
+        mats = skeleton.rest_world @ skeleton.inverse_bind
+        normals = p.normals if p.normals is not None else np.zeros_like(p.positions)
+        pos, nrm = skin_points(mats, j, wt, p.positions, normals)
+        pos[zero] = p.positions[zero]
+        p.positions, p.joints, p.weights = pos, j, wt
+        if p.normals is not None:
+            p.normals = nrm
+        return
+    m = world[n]
+    p.positions = p.positions @ m[:3, :3].T + m[:3, 3]
+    if p.normals is not None:
+        nm = np.linalg.inv(m[:3, :3]).T if abs(np.linalg.det(m[:3, :3])) > 1e-300 else m[:3, :3]
+        p.normals = p.normals @ nm.T
+    if np.linalg.det(m[:3, :3]) < 0:
+        p.faces = p.faces[:, ::-1].copy()  # a mirroring transform flips the winding (spec §3.5.3)
+    p.joints = p.weights = None
+    if skeleton is not None:
+        # An unskinned mesh under a joint moves rigidly with that joint.
+        a = n
+        while a != -1 and a not in joint_of_node:
+            a = int(parent[a])
+        if a != -1:
+            V = len(p.positions)
+            p.joints = np.full((V, 1), joint_of_node[a], dtype=np.int64)
+            p.weights = np.ones((V, 1))
+
+
+def _merge(doc: Document, prims: list[_Prim], skeleton, notes) -> Character:
+    mats_used: dict[int, int] = {}
+    materials = []
+    for p in prims:
+        if p.material is not None and p.material not in mats_used:
+            mats_used[p.material] = len(materials)
+            materials.append(_material(doc, p.material, notes))
+    any_uv = any(p.uvs is not None for p in prims)
+    k = max([p.joints.shape[1] for p in prims if p.joints is not None], default=1)
+    verts, norms, uvs, faces, joints, weights, ranges = [], [], [], [], [], [], []
+    vs = fs = 0
+    for p in prims:
+        V = len(p.positions)
+        verts.append(p.positions)
+        norms.append(p.normals if p.normals is not None else unit_normals(p.positions, p.faces))
+        if any_uv:
+            uvs.append(p.uvs if p.uvs is not None else np.zeros((V, 2)))
+        faces.append(p.faces + vs)
+        if skeleton is not None:
+            j = np.zeros((V, k), np.int64)
+            wt = np.zeros((V, k))
+            if p.joints is not None:
+                j[:, :p.joints.shape[1]], wt[:, :p.weights.shape[1]] = p.joints, p.weights
+            joints.append(j)
+            weights.append(wt)
+        ranges.append(PrimitiveRange(vs, vs + V, fs, fs + len(p.faces),
+                                     None if p.material is None else mats_used[p.material],
+                                     p.mesh, p.index, p.node))
+        vs += V
+        fs += len(p.faces)
+    name = Path(doc.path).stem
+    try:
+        return Character(
+            vertices=np.concatenate(verts), faces=np.concatenate(faces), normals=np.concatenate(norms),
+            uvs=np.concatenate(uvs) if any_uv else None, materials=tuple(materials),
+            primitives=tuple(ranges), skeleton=skeleton,
+            joints=np.concatenate(joints) if skeleton is not None else None,
+            weights=np.concatenate(weights) if skeleton is not None else None,
+            name=name, notes=tuple(notes))
+    except InputError as exc:
+        raise GLTFError(str(exc), doc.path) from None

@@ -1,0 +1,69 @@
+"""Linear blend skinning as glTF defines it, and tidying of per-vertex influences.
+
+glTF skinning (spec §3.7.3): a vertex is moved by Σ_k w_k · J[j_k] with the joint
+matrix J[j] = world(joint j) · inverseBind[j]; normals by the same matrices'
+linear part (renormalized).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def compact_influences(joints: np.ndarray, weights: np.ndarray, k: int | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Merge repeated joints per vertex, sort by weight (largest first), keep the ``k`` largest.
+
+    Returns ``(joints, weights)`` of shape (V, k) (k defaults to the input width) with
+    each joint at most once per row among non-zero weights; unused slots hold weight
+    0. Rows are renormalized to sum to one when they had any weight.
+    """
+    j = np.asarray(joints, dtype=np.int64)
+    w = np.asarray(weights, dtype=np.float64)
+    V, n = j.shape
+    k = n if k is None else k
+    if n == 0:
+        return np.zeros((V, k), np.int64), np.zeros((V, k))
+    order = np.argsort(j, axis=1, kind="stable")
+    j = np.take_along_axis(j, order, 1)
+    w = np.take_along_axis(w, order, 1).copy()
+    # Fold runs of equal joints onto their first slot (a cumulative sum within each run).
+    if n > 1:
+        same = np.zeros_like(j, dtype=bool)
+        same[:, 1:] = j[:, 1:] == j[:, :-1]
+        if same.any():
+            for c in range(n - 1, 0, -1):
+                m = same[:, c]
+                w[m, c - 1] += w[m, c]
+                w[m, c] = 0.0
+    order = np.argsort(-w, axis=1, kind="stable")[:, :k]
+    j = np.take_along_axis(j, order, 1)
+    w = np.take_along_axis(w, order, 1)
+    if k > n:
+        j = np.concatenate([j, np.zeros((V, k - n), np.int64)], axis=1)
+        w = np.concatenate([w, np.zeros((V, k - n))], axis=1)
+    s = w.sum(axis=1, keepdims=True)
+    w = np.divide(w, s, out=np.zeros_like(w), where=s > 0)
+    j = np.where(w > 0, j, 0)
+    return j, w
+
+
+def blend_matrices(matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """(V, 3, 4) per-vertex blended joint matrices Σ_k w_k · M[j_k][:3, :] (float64)."""
+    m = np.asarray(matrices, dtype=np.float64)[:, :3, :]
+    out = np.zeros((len(joints), 3, 4))
+    for c in range(joints.shape[1]):
+        out += weights[:, c, None, None] * m[joints[:, c]]
+    return out
+
+
+def skin_points(matrices, joints, weights, points, normals=None):
+    """Skinned points (and renormalized normals when given) for (J, 4, 4) joint matrices."""
+    b = blend_matrices(matrices, joints, weights)
+    p = np.einsum("vij,vj->vi", b[:, :, :3], points) + b[:, :, 3]
+    if normals is None:
+        return p
+    n = np.einsum("vij,vj->vi", b[:, :, :3], normals)
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    n = np.divide(n, norm, out=np.asarray(normals, dtype=np.float64).copy(), where=norm > 1e-300)
+    return p, n
