@@ -1,0 +1,165 @@
+"""Orbit camera and picking math for the preview (pure numpy: testable without a display).
+
+World frame as in glTF: right-handed, +Y up. Window coordinates as pyglet reports
+them: x to the right, y up, origin at the bottom-left corner, in pixels. A point at
+window coordinates (x, y) has normalized device coordinates (2x/w - 1, 2y/h - 1), so
+:meth:`OrbitCamera.project` and :meth:`OrbitCamera.ray` are exact inverses.
+
+Matrices are float64 (4, 4) acting on column vectors (``M @ p``), OpenGL clip
+conventions (NDC depth in [-1, 1]); GL wants them column-major, i.e. ``M.T.ravel()``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import InputError
+
+_UP = np.array([0.0, 1.0, 0.0])
+
+
+def look_at(eye: np.ndarray, center: np.ndarray, up: np.ndarray = _UP) -> np.ndarray:
+    """View matrix of a camera at ``eye`` looking at ``center`` (gluLookAt)."""
+    eye = np.asarray(eye, float)
+    f = np.asarray(center, float) - eye
+    f /= np.linalg.norm(f)
+    s = np.cross(f, up)
+    if np.linalg.norm(s) < 1e-12:  # looking straight along `up`: any side vector will do
+        s = np.cross(f, [0.0, 0.0, 1.0])
+    s /= np.linalg.norm(s)
+    u = np.cross(s, f)
+    m = np.eye(4)
+    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
+    m[:3, 3] = -m[:3, :3] @ eye
+    return m
+
+
+def perspective(fov_y: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """OpenGL perspective projection (gluPerspective); ``fov_y`` in radians."""
+    if not (0 < fov_y < math.pi and aspect > 0 and 0 < near < far):
+        raise InputError(f"perspective: bad fov_y={fov_y}, aspect={aspect}, near={near}, far={far}")
+    f = 1.0 / math.tan(fov_y / 2)
+    m = np.zeros((4, 4))
+    m[0, 0] = f / aspect
+    m[1, 1] = f
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+def ray_plane(origin: np.ndarray, direction: np.ndarray, point: np.ndarray,
+              normal: np.ndarray) -> np.ndarray | None:
+    """Where the ray ``origin + s direction`` (s >= 0) meets the plane through ``point``
+    with ``normal``; ``None`` when the ray is parallel to the plane or points away."""
+    denom = float(np.dot(direction, normal))
+    if abs(denom) < 1e-12:
+        return None
+    s = float(np.dot(np.asarray(point) - origin, normal)) / denom
+    if s < 0:
+        return None
+    return np.asarray(origin, float) + s * np.asarray(direction, float)
+
+
+class OrbitCamera:
+    """A camera orbiting ``center`` at ``distance``; ``yaw`` about +Y, ``pitch`` above the
+    ground plane (radians). Viewport ``width`` x ``height`` in window pixels."""
+
+    def __init__(self, width: int = 1280, height: int = 720, *, fov_y: float = math.radians(40.0)):
+        self.center = np.zeros(3)
+        self.distance = 3.0
+        self.yaw = math.radians(25.0)
+        self.pitch = math.radians(15.0)
+        self.fov_y = fov_y
+        self.width, self.height = 1, 1
+        self.resize(width, height)
+
+    # -- state ---------------------------------------------------------------------
+    def resize(self, width: int, height: int) -> None:
+        self.width, self.height = max(int(width), 1), max(int(height), 1)
+
+    @property
+    def aspect(self) -> float:
+        return self.width / self.height
+
+    @property
+    def eye(self) -> np.ndarray:
+        cp = math.cos(self.pitch)
+        offset = np.array([cp * math.sin(self.yaw), math.sin(self.pitch), cp * math.cos(self.yaw)])
+        return self.center + self.distance * offset
+
+    @property
+    def forward(self) -> np.ndarray:
+        """Unit viewing direction (from the eye toward the center)."""
+        f = self.center - self.eye
+        return f / np.linalg.norm(f)
+
+    def view(self) -> np.ndarray:
+        return look_at(self.eye, self.center)
+
+    def projection(self) -> np.ndarray:
+        # Near/far follow the distance so depth precision holds at every zoom.
+        return perspective(self.fov_y, self.aspect, self.distance * 0.01, self.distance * 100.0)
+
+    def view_projection(self) -> np.ndarray:
+        return self.projection() @ self.view()
+
+    # -- framing and motion ---------------------------------------------------------
+    def frame(self, lo: np.ndarray, hi: np.ndarray, margin: float = 1.15) -> None:
+        """Center the box [lo, hi] and back off until its bounding sphere fits the view."""
+        lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise InputError("frame: the bounds are not finite")
+        self.center = (lo + hi) / 2
+        radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-6)
+        half = min(self.fov_y / 2, math.atan(math.tan(self.fov_y / 2) * self.aspect))
+        self.distance = margin * radius / math.sin(half)
+
+    def orbit(self, dx: float, dy: float, speed: float = 0.01) -> None:
+        """Rotate about the center by a mouse motion of (dx, dy) pixels."""
+        self.yaw -= dx * speed
+        limit = math.radians(89.0)
+        self.pitch = min(max(self.pitch - dy * speed, -limit), limit)
+
+    def pixel_size(self) -> float:
+        """World length of one pixel at the center's depth."""
+        return 2 * self.distance * math.tan(self.fov_y / 2) / self.height
+
+    def pan(self, dx: float, dy: float) -> None:
+        """Move the center so the scene follows a mouse motion of (dx, dy) pixels."""
+        v = self.view()
+        right, up = v[0, :3], v[1, :3]
+        self.center = self.center - self.pixel_size() * (dx * right + dy * up)
+
+    def zoom(self, steps: float, factor: float = 0.9) -> None:
+        """Move toward the center by ``factor`` per wheel step (positive = closer)."""
+        self.distance = float(np.clip(self.distance * factor ** steps, 1e-4, 1e6))
+
+    # -- picking ---------------------------------------------------------------------
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Window coordinates (..., 2) and NDC depth (...) of world points (..., 3).
+
+        Points behind the eye get NaN coordinates."""
+        p = np.asarray(points, float)
+        clip = p @ self.view_projection()[:, :3].T + self.view_projection()[:, 3]
+        w = clip[..., 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ndc = clip[..., :3] / np.where(w > 1e-12, w, np.nan)[..., None]
+        xy = np.stack([(ndc[..., 0] + 1) * 0.5 * self.width, (ndc[..., 1] + 1) * 0.5 * self.height], -1)
+        return xy, ndc[..., 2]
+
+    def ray(self, x: float, y: float) -> tuple[np.ndarray, np.ndarray]:
+        """Ray (origin at the eye, unit direction) through window point (x, y)."""
+        inv = np.linalg.inv(self.view_projection())
+        ndc = np.array([2 * x / self.width - 1, 2 * y / self.height - 1, 1.0, 1.0])
+        far = inv @ ndc
+        origin = self.eye
+        d = far[:3] / far[3] - origin
+        return origin, d / np.linalg.norm(d)
+
+    def drag_point(self, x: float, y: float, anchor: np.ndarray) -> np.ndarray | None:
+        """The point under window (x, y) on the camera-facing plane through ``anchor``."""
+        origin, direction = self.ray(x, y)
+        return ray_plane(origin, direction, anchor, self.forward)

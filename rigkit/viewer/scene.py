@@ -1,0 +1,418 @@
+"""GPU side of the preview: buffers, vertex arrays and the draw calls (needs a GL context).
+
+Every upload goes from numpy straight into the mapped GL buffer (``np.frombuffer`` on the
+mapped pointer; float64 → float32 conversion happens in that one copy), never element by
+element in Python. What does not change is uploaded once: faces, UVs, the texture, the
+ground grid; the heat-map scalars only when the shown field changes; positions and
+normals only when the pose changes.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+
+import numpy as np
+from pyglet import gl
+from pyglet.graphics.shader import Shader, ShaderException, ShaderProgram
+
+from ..errors import InputError, ViewerError
+from . import shaders
+
+BACKGROUND = (0.20, 0.215, 0.24, 1.0)
+MATERIAL = (0.80, 0.64, 0.53, 1.0)
+WIRE = (0.08, 0.08, 0.10, 0.55)
+BONE = (0.98, 0.93, 0.55, 1.0)
+JOINT = (0.98, 0.93, 0.55, 1.0)
+PATH = (0.30, 0.85, 0.95, 1.0)
+TARGET = (1.0, 0.45, 0.10, 1.0)
+TARGET_ACTIVE = (1.0, 0.85, 0.15, 1.0)
+TARGET_SIZE = 18.0  # pixels (diameter); the pick radius follows it
+JOINT_SIZE = 9.0
+
+# Mesh fragment shader modes.
+MODE_MATERIAL, MODE_TEXTURE, MODE_HEAT, MODE_FLAT = 0, 1, 2, 3
+
+
+class Buffer:
+    """One GL buffer object written from numpy through its mapped memory."""
+
+    def __init__(self, dtype=np.float32, usage: int = gl.GL_DYNAMIC_DRAW):
+        ident = gl.GLuint()
+        gl.glGenBuffers(1, ctypes.byref(ident))
+        self.id = ident.value
+        self.dtype = np.dtype(dtype)
+        self.usage = usage
+        self.capacity = 0
+        self.count = 0  # elements of dtype last written
+
+    def write(self, data: np.ndarray) -> None:
+        """Replace the contents with ``data`` (any shape, converted to ``dtype`` on the copy)."""
+        data = np.asarray(data)
+        nbytes = data.size * self.dtype.itemsize
+        # The copy-write binding point leaves the array and element bindings alone.
+        gl.glBindBuffer(gl.GL_COPY_WRITE_BUFFER, self.id)
+        if nbytes > self.capacity or self.capacity == 0:
+            gl.glBufferData(gl.GL_COPY_WRITE_BUFFER, max(nbytes, 4), None, self.usage)
+            self.capacity = max(nbytes, 4)
+        self.count = data.size
+        if nbytes:
+            ptr = gl.glMapBufferRange(gl.GL_COPY_WRITE_BUFFER, 0, nbytes,
+                                      gl.GL_MAP_WRITE_BIT | gl.GL_MAP_INVALIDATE_BUFFER_BIT)
+            if not ptr:
+                raise ViewerError("could not map a vertex buffer for writing")
+            try:
+                mapped = (ctypes.c_char * nbytes).from_address(ptr)
+                np.frombuffer(mapped, dtype=self.dtype).reshape(data.shape)[...] = data
+            finally:
+                gl.glUnmapBuffer(gl.GL_COPY_WRITE_BUFFER)
+        gl.glBindBuffer(gl.GL_COPY_WRITE_BUFFER, 0)
+
+    def delete(self) -> None:
+        if self.id:
+            gl.glDeleteBuffers(1, ctypes.byref(gl.GLuint(self.id)))
+            self.id = 0
+
+
+class VertexArray:
+    """A vertex array object whose attributes are float buffers at fixed locations."""
+
+    def __init__(self, attributes: dict[int, tuple[Buffer, int]], indices: Buffer | None = None):
+        ident = gl.GLuint()
+        gl.glGenVertexArrays(1, ctypes.byref(ident))
+        self.id = ident.value
+        gl.glBindVertexArray(self.id)
+        for location, (buffer, components) in attributes.items():
+            gl.glBindBuffer(gl.GL_ARRAY_BUFFER, buffer.id)
+            gl.glEnableVertexAttribArray(location)
+            gl.glVertexAttribPointer(location, components, gl.GL_FLOAT, gl.GL_FALSE, 0, 0)
+        if indices is not None:
+            gl.glBindBuffer(gl.GL_ELEMENT_ARRAY_BUFFER, indices.id)
+        gl.glBindVertexArray(0)
+        gl.glBindBuffer(gl.GL_ARRAY_BUFFER, 0)
+
+    def bind(self) -> None:
+        gl.glBindVertexArray(self.id)
+
+    def delete(self) -> None:
+        if self.id:
+            gl.glDeleteVertexArrays(1, ctypes.byref(gl.GLuint(self.id)))
+            self.id = 0
+
+
+def _program(vertex: str, fragment: str) -> ShaderProgram:
+    try:
+        return ShaderProgram(Shader(vertex, "vertex"), Shader(fragment, "fragment"))
+    except ShaderException as exc:  # pragma: no cover - a driver without GLSL 330
+        raise ViewerError(f"shader compilation failed: {exc}") from exc
+
+
+def _gl_matrix(m: np.ndarray) -> tuple[float, ...]:
+    return tuple(np.asarray(m, float).T.ravel())  # GL is column-major
+
+
+def _texture(image: np.ndarray) -> int:
+    image = np.ascontiguousarray(image)
+    if image.ndim != 3 or image.shape[2] not in (3, 4) or image.dtype != np.uint8:
+        raise InputError(f"texture: expected an (H, W, 3|4) uint8 image, got {image.dtype} {image.shape}")
+    if image.shape[2] == 3:
+        image = np.concatenate([image, np.full(image.shape[:2] + (1,), 255, np.uint8)], axis=2)
+    ident = gl.GLuint()
+    gl.glGenTextures(1, ctypes.byref(ident))
+    gl.glBindTexture(gl.GL_TEXTURE_2D, ident.value)
+    gl.glPixelStorei(gl.GL_UNPACK_ALIGNMENT, 1)
+    # glTF's UV origin is the image's top-left and row 0 is the top row: uploading rows in
+    # file order puts row 0 at t = 0, so UVs are used as they are.
+    gl.glTexImage2D(gl.GL_TEXTURE_2D, 0, gl.GL_RGBA8, image.shape[1], image.shape[0], 0,
+                    gl.GL_RGBA, gl.GL_UNSIGNED_BYTE, image.ctypes.data_as(ctypes.POINTER(gl.GLubyte)))
+    gl.glGenerateMipmap(gl.GL_TEXTURE_2D)
+    gl.glTexParameteri(gl.GL_TEXTURE_2D, gl.GL_TEXTURE_MIN_FILTER, gl.GL_LINEAR_MIPMAP_LINEAR)
+    gl.glTexParameteri(gl.GL_TEXTURE_2D, gl.GL_TEXTURE_MAG_FILTER, gl.GL_LINEAR)
+    gl.glBindTexture(gl.GL_TEXTURE_2D, 0)
+    return ident.value
+
+
+def nice_step(length: float, cells: int = 10) -> float:
+    """A grid spacing of 1, 2 or 5 × 10^k giving about ``cells`` cells over ``length``."""
+    raw = max(length, 1e-9) / cells
+    k = math.floor(math.log10(raw))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * 10 ** k >= raw:
+            return m * 10 ** k
+    return 10.0 ** (k + 1)  # pragma: no cover
+
+
+def grid_lines(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Segments (2N, 3) and colors (2N, 4) of a ground grid under the box [lo, hi] (y up)."""
+    size = float(max(hi[0] - lo[0], hi[2] - lo[2], hi[1] - lo[1]))
+    step = nice_step(2 * size, 12)
+    half = step * math.ceil(1.2 * size / step)
+    cx = step * round((lo[0] + hi[0]) / 2 / step)
+    cz = step * round((lo[2] + hi[2]) / 2 / step)
+    ticks = np.arange(-half, half + step / 2, step)
+    y = float(lo[1])
+    n = len(ticks)
+    seg = np.empty((2 * n, 2, 3))
+    seg[:n, 0] = np.stack([cx + ticks, np.full(n, y), np.full(n, cz - half)], 1)
+    seg[:n, 1] = np.stack([cx + ticks, np.full(n, y), np.full(n, cz + half)], 1)
+    seg[n:, 0] = np.stack([np.full(n, cx - half), np.full(n, y), cz + ticks], 1)
+    seg[n:, 1] = np.stack([np.full(n, cx + half), np.full(n, y), cz + ticks], 1)
+    colors = np.empty((2 * n, 2, 4))
+    colors[:] = (0.55, 0.57, 0.62, 0.35)
+    colors[np.flatnonzero(np.abs(cx + ticks) < step / 2), :] = (0.35, 0.40, 0.95, 0.8)  # the x = 0 line (along z)
+    colors[n + np.flatnonzero(np.abs(cz + ticks) < step / 2), :] = (0.95, 0.35, 0.35, 0.8)  # z = 0 (along x)
+    return seg.reshape(-1, 3), colors.reshape(-1, 4)
+
+
+def motor_matrices(motors) -> np.ndarray:
+    """(K, 4, 4) rigid matrices of key motors given as a Motor or as matrices."""
+    if motors is None:
+        return np.zeros((0, 4, 4))
+    if hasattr(motors, "as_matrix"):
+        m = np.asarray(motors.as_matrix(), float)
+    else:
+        m = np.asarray(motors, float)
+    return m.reshape(-1, 4, 4)
+
+
+def overlay_lines(joints, key_motors, path, axis_length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Segments and colors of the rig overlay: bones, key-motor axes, the spline path."""
+    parts, colors = [], []
+    if joints is not None and len(joints) > 1:
+        j = np.asarray(joints, float)
+        parts.append(np.stack([j[:-1], j[1:]], 1).reshape(-1, 3))
+        colors.append(np.broadcast_to(BONE, (len(parts[-1]), 4)))
+    m = motor_matrices(key_motors)
+    if len(m):
+        origin = m[:, :3, 3]
+        axes = m[:, :3, :3].transpose(0, 2, 1)  # rows = the x, y, z axes
+        seg = np.stack([np.repeat(origin[:, None], 3, 1), origin[:, None] + axis_length * axes], 2)
+        parts.append(seg.reshape(-1, 3))
+        rgb = np.array([[0.95, 0.25, 0.2, 1], [0.3, 0.9, 0.3, 1], [0.3, 0.45, 1.0, 1]])
+        colors.append(np.repeat(np.tile(rgb, (len(m), 1)), 2, 0))
+    if path is not None and len(path) > 1:
+        p = np.asarray(path, float)
+        parts.append(np.stack([p[:-1], p[1:]], 1).reshape(-1, 3))
+        colors.append(np.broadcast_to(PATH, (len(parts[-1]), 4)))
+    if not parts:
+        return np.zeros((0, 3)), np.zeros((0, 4))
+    return np.concatenate(parts), np.concatenate(colors)
+
+
+class _Lines:
+    def __init__(self, mode=gl.GL_LINES):
+        self.positions, self.colors = Buffer(), Buffer()
+        self.vao = VertexArray({0: (self.positions, 3), 1: (self.colors, 4)})
+        self.mode = mode
+        self.count = 0
+
+    def set(self, positions: np.ndarray, colors: np.ndarray) -> None:
+        self.positions.write(positions)
+        self.colors.write(colors)
+        self.count = len(positions)
+
+    def draw(self) -> None:
+        if self.count:
+            self.vao.bind()
+            gl.glDrawArrays(self.mode, 0, self.count)
+
+
+class _Points:
+    def __init__(self):
+        self.positions, self.colors, self.sizes = Buffer(), Buffer(), Buffer()
+        self.vao = VertexArray({0: (self.positions, 3), 1: (self.colors, 4), 2: (self.sizes, 1)})
+        self.count = 0
+
+    def set(self, positions: np.ndarray, colors: np.ndarray, sizes: np.ndarray) -> None:
+        self.positions.write(positions)
+        self.colors.write(colors)
+        self.sizes.write(sizes)
+        self.count = len(positions)
+
+    def draw(self) -> None:
+        if self.count:
+            self.vao.bind()
+            gl.glDrawArrays(gl.GL_POINTS, 0, self.count)
+
+
+class Scene:
+    """The character mesh, the ground grid and the rig overlay on the GPU.
+
+    ``faces`` (F, 3) int, ``rest_positions`` (V, 3) (bounds of the grid and the framing),
+    optional ``uvs`` (V, 2) and ``texture`` (H, W, 4) uint8. Call :meth:`set_mesh` with the
+    posed positions and normals, :meth:`set_overlay` with the rig's joints, key motors,
+    path and target, then :meth:`draw` every frame.
+    """
+
+    def __init__(self, faces: np.ndarray, rest_positions: np.ndarray, uvs: np.ndarray | None = None,
+                 texture: np.ndarray | None = None, *, grid: bool | None = None):
+        faces = np.asarray(faces)
+        rest = np.asarray(rest_positions, float)
+        if rest.ndim != 2 or rest.shape[1] != 3 or len(rest) == 0:
+            raise InputError(f"scene: rest_positions must be (V, 3) with V > 0, got {rest.shape}")
+        if faces.ndim != 2 or faces.shape[1] != 3 or (faces.size and (faces.min() < 0 or faces.max() >= len(rest))):
+            raise InputError(f"scene: faces must be (F, 3) indices into {len(rest)} vertices")
+        if not np.all(np.isfinite(rest)):
+            raise InputError("scene: rest_positions hold non-finite values")
+        self.vertex_count = len(rest)
+        self.lo, self.hi = rest.min(0), rest.max(0)
+        self.size = float(np.linalg.norm(self.hi - self.lo)) or 1.0
+
+        self.mesh_program = _program(shaders.MESH_VERTEX, shaders.MESH_FRAGMENT)
+        self.line_program = _program(shaders.LINE_VERTEX, shaders.LINE_FRAGMENT)
+        self.point_program = _program(shaders.POINT_VERTEX, shaders.POINT_FRAGMENT)
+
+        self.positions, self.normals = Buffer(), Buffer()
+        self.uvs, self.scalars = Buffer(usage=gl.GL_STATIC_DRAW), Buffer(usage=gl.GL_STATIC_DRAW)
+        self.indices = Buffer(np.uint32, usage=gl.GL_STATIC_DRAW)
+        self.indices.write(faces.astype(np.uint32, copy=False))
+        has_uv = uvs is not None and texture is not None
+        self.uvs.write(np.asarray(uvs, float) if has_uv else np.zeros((self.vertex_count, 2)))
+        self.scalars.write(np.zeros(self.vertex_count))
+        self.texture = _texture(texture) if has_uv else 0
+        self.mesh_vao = VertexArray({0: (self.positions, 3), 1: (self.normals, 3), 2: (self.uvs, 2),
+                                     3: (self.scalars, 1)}, self.indices)
+        self.set_mesh(rest, np.tile([0.0, 1.0, 0.0], (self.vertex_count, 1)))
+
+        self.grid = _Lines()
+        self.show_grid = (not has_uv) if grid is None else grid
+        self.grid.set(*grid_lines(self.lo, self.hi))
+        self.overlay_lines = _Lines()
+        self.points = _Points()
+        self._joints = np.zeros((0, 3))
+        self._target: np.ndarray | None = None
+        self._target_active = False
+
+    # -- uploads ---------------------------------------------------------------------
+    def set_mesh(self, positions: np.ndarray, normals: np.ndarray) -> None:
+        """Upload posed vertex positions and normals (V, 3) each."""
+        if np.shape(positions) != (self.vertex_count, 3) or np.shape(normals) != (self.vertex_count, 3):
+            raise InputError(f"scene: positions/normals must be ({self.vertex_count}, 3), "
+                             f"got {np.shape(positions)} and {np.shape(normals)}")
+        self.positions.write(positions)
+        self.normals.write(normals)
+
+    def set_field(self, values: np.ndarray | None) -> tuple[float, float] | None:
+        """Upload a per-vertex scalar field for the heat map, scaled to [0, 1] by its range;
+        returns that range (or None when ``values`` is None)."""
+        if values is None:
+            return None
+        v = np.asarray(values, float).reshape(-1)
+        if len(v) != self.vertex_count:
+            raise InputError(f"scene: field has {len(v)} values for {self.vertex_count} vertices")
+        finite = np.isfinite(v)
+        lo, hi = (float(v[finite].min()), float(v[finite].max())) if finite.any() else (0.0, 1.0)
+        scaled = np.where(finite, (v - lo) / (hi - lo) if hi > lo else 0.5, 0.0)
+        self.scalars.write(scaled)
+        return lo, hi
+
+    def set_overlay(self, joints=None, key_motors=None, path=None) -> None:
+        """Upload the rig overlay: joint chain (n+1, 3), key motors, spline path (S, 3)."""
+        self.overlay_lines.set(*overlay_lines(joints, key_motors, path, 0.05 * self.size))
+        self._joints = np.zeros((0, 3)) if joints is None else np.asarray(joints, float).reshape(-1, 3)
+        self._upload_points()
+
+    def set_target(self, target: np.ndarray | None, active: bool = False) -> None:
+        """Place the IK target handle; ``active`` highlights it (hovered or dragged)."""
+        self._target = None if target is None else np.asarray(target, float).reshape(3)
+        self._target_active = active
+        self._upload_points()
+
+    def _upload_points(self) -> None:
+        n = len(self._joints)
+        pos = self._joints if self._target is None else np.vstack([self._joints, self._target])
+        colors = np.empty((len(pos), 4))
+        colors[:n] = JOINT
+        sizes = np.full(len(pos), JOINT_SIZE)
+        if self._target is not None:
+            colors[n] = TARGET_ACTIVE if self._target_active else TARGET
+            sizes[n] = TARGET_SIZE * (1.25 if self._target_active else 1.0)
+        self.points.set(pos, colors, sizes)
+        self._joint_count = n
+
+    # -- drawing ---------------------------------------------------------------------
+    def draw(self, view_projection: np.ndarray, eye: np.ndarray, *, heat: bool = False,
+             wireframe: bool = False, skeleton: bool = True, mesh: bool = True) -> None:
+        """Draw into the current framebuffer (the caller clears and sets the viewport)."""
+        vp = _gl_matrix(view_projection)
+        gl.glEnable(gl.GL_DEPTH_TEST)
+        gl.glDepthFunc(gl.GL_LEQUAL)
+        gl.glEnable(gl.GL_BLEND)
+        gl.glBlendFunc(gl.GL_SRC_ALPHA, gl.GL_ONE_MINUS_SRC_ALPHA)
+        gl.glDisable(gl.GL_CULL_FACE)
+
+        if self.show_grid:
+            self.line_program.use()
+            self.line_program["view_proj"] = vp
+            self.grid.draw()
+
+        if mesh:
+            p = self.mesh_program
+            p.use()
+            p["view_proj"] = vp
+            p["eye"] = tuple(float(c) for c in eye)
+            p["color"] = MATERIAL
+            p["mode"] = MODE_HEAT if heat else (MODE_TEXTURE if self.texture else MODE_MATERIAL)
+            if self.texture:
+                gl.glActiveTexture(gl.GL_TEXTURE0)
+                gl.glBindTexture(gl.GL_TEXTURE_2D, self.texture)
+                p["albedo"] = 0
+            self.mesh_vao.bind()
+            count = self.indices.count
+            if wireframe:  # push the fill back so the edges drawn next win the depth test
+                gl.glEnable(gl.GL_POLYGON_OFFSET_FILL)
+                gl.glPolygonOffset(1.0, 1.0)
+            gl.glDrawElements(gl.GL_TRIANGLES, count, gl.GL_UNSIGNED_INT, 0)
+            if wireframe:
+                gl.glDisable(gl.GL_POLYGON_OFFSET_FILL)
+                gl.glPolygonMode(gl.GL_FRONT_AND_BACK, gl.GL_LINE)
+                p["mode"] = MODE_FLAT
+                p["color"] = WIRE
+                gl.glDrawElements(gl.GL_TRIANGLES, count, gl.GL_UNSIGNED_INT, 0)
+                gl.glPolygonMode(gl.GL_FRONT_AND_BACK, gl.GL_FILL)
+
+        # The rig overlay is drawn over the mesh (x-ray) so the chain is never hidden.
+        gl.glDisable(gl.GL_DEPTH_TEST)
+        if skeleton:
+            self.line_program.use()
+            self.line_program["view_proj"] = vp
+            self.overlay_lines.draw()
+        if self.points.count:
+            gl.glEnable(gl.GL_PROGRAM_POINT_SIZE)
+            self.point_program.use()
+            self.point_program["view_proj"] = vp
+            if skeleton:
+                self.points.vao.bind()
+                gl.glDrawArrays(gl.GL_POINTS, 0, self.points.count)
+            elif self._target is not None:  # the handle stays grabbable without the skeleton
+                self.points.vao.bind()
+                gl.glDrawArrays(gl.GL_POINTS, self._joint_count, 1)
+        gl.glBindVertexArray(0)
+        gl.glUseProgram(0)
+        gl.glEnable(gl.GL_DEPTH_TEST)
+
+    def delete(self) -> None:
+        for b in (self.positions, self.normals, self.uvs, self.scalars, self.indices,
+                  self.grid.positions, self.grid.colors, self.overlay_lines.positions,
+                  self.overlay_lines.colors, self.points.positions, self.points.colors, self.points.sizes):
+            b.delete()
+        for v in (self.mesh_vao, self.grid.vao, self.overlay_lines.vao, self.points.vao):
+            v.delete()
+        if self.texture:
+            gl.glDeleteTextures(1, ctypes.byref(gl.GLuint(self.texture)))
+            self.texture = 0
+
+
+def read_pixels(width: int, height: int) -> np.ndarray:
+    """The current read framebuffer as an (H, W, 4) uint8 image, top row first."""
+    out = np.empty((height, width, 4), np.uint8)
+    gl.glPixelStorei(gl.GL_PACK_ALIGNMENT, 1)
+    gl.glReadPixels(0, 0, width, height, gl.GL_RGBA, gl.GL_UNSIGNED_BYTE,
+                    out.ctypes.data_as(ctypes.POINTER(gl.GLubyte)))
+    return out[::-1].copy()
+
+
+def clear(width: int, height: int) -> None:
+    gl.glViewport(0, 0, width, height)
+    gl.glClearColor(*BACKGROUND)
+    gl.glClear(gl.GL_COLOR_BUFFER_BIT | gl.GL_DEPTH_BUFFER_BIT)
