@@ -1,0 +1,427 @@
+"""A FABRIK joint chain: rest pose, rest frames, joint limits, solve, joint motors.
+
+``Chain(positions)`` takes the rest joint positions ``(n+1, 3)`` of ``n`` bones; joint 0 is
+the root, joint n the end effector. ``chain.solve(target)`` runs FABRIK (Aristidou &
+Lasenby 2011) and returns an :class:`IKResult`; ``result.joint_motors()`` gives one
+:class:`rigkit.Motor` per joint, posed frame × inverse rest frame — the Q_i a B-spline
+motor fit consumes.
+
+Joint orientations follow the posed bones by parallel transport (see :mod:`ik.frames`):
+bone i's world rotation (rest → posed) is ``D_i = R(d_i, τ_i) · S_i · D_{i-1}``, where
+``S_i`` is the minimal rotation from the rest direction carried by the parent,
+``D_{i-1} d⁰_i``, to the posed direction ``d_i``, and ``τ_i`` is the joint's twist
+about its bone (zero unless a hinge child needs its parent twisted). ``D_{-1}`` is the
+chain's base (identity for a lone chain) and the end effector shares ``D_{n-1}``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rigkit.errors import IKError
+
+from . import fabrik
+from ._checks import as_points, bone_lengths, count, positive
+from .constraints import BallSocket, Constraint, Hinge, clamp_angle
+from .frames import as_rotation_matrices, axis_angle, minimal_rotation, perpendicular_axis, rest_frames, unit
+
+#: an unconstrained joint: free swing and free twist
+FREE = BallSocket()
+
+#: tilt (radians) given to the bones of a straight chain whose target lies on its own line
+_UNSTICK_TILT = 0.2
+
+
+@dataclass(frozen=True, eq=False)
+class IKResult:
+    """A solved pose. ``positions`` (n+1, 3); ``error`` = |end effector − target|;
+    ``iterations`` = FABRIK iterations run; ``reached`` = ``error <= tolerance``;
+    ``twist`` (n,) = each joint's twist about its bone (radians)."""
+
+    chain: Chain
+    positions: np.ndarray
+    error: float
+    iterations: int
+    reached: bool
+    twist: np.ndarray
+    base: np.ndarray | None = None
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def rotations(self) -> np.ndarray:
+        """World rotations rest → posed, ``(n+1, 3, 3)`` (entry n = the end effector's,
+        equal to the last bone's)."""
+        if "rot" not in self._cache:
+            r = self.chain.rotations(self.positions, self.twist, base=self.base)
+            r.setflags(write=False)
+            self._cache["rot"] = r
+        return self._cache["rot"]
+
+    def joint_motors(self):
+        """One :class:`rigkit.Motor` per joint, shape ``(n+1,)``: posed frame × inverse rest
+        frame. Entry i maps rest joint i onto posed joint i and rotates like bone i; the
+        last entry (n) belongs to the end effector and rotates like the last bone."""
+        return self.chain.joint_motors(self.positions, self.twist, base=self.base, rotations=self.rotations())
+
+    def joint_frames(self):
+        """Posed joint frames as motors ``(n+1,)``: rotation ``D_i F⁰_i``, translation ``p_i``."""
+        return self.chain.frames_as_motors(self.positions, self.rotations())
+
+
+class Chain:
+    """A serial chain of joints for FABRIK.
+
+    Parameters
+    ----------
+    positions : (n+1, 3) rest joint positions; bone lengths are derived and fixed.
+    frames : optional (n+1, 3, 3) rest rotation matrices (or a scipy ``Rotation`` of
+        length n+1) giving each joint's rest orientation; default :func:`ik.frames.rest_frames`
+        (local +Y along the bone, no relative twist).
+    constraints : optional per-joint limits: a sequence of length n (``None`` = free) or a
+        mapping ``{joint index: constraint}``; joint i's constraint limits bone i.
+    """
+
+    def __init__(self, positions, *, frames=None, constraints=None):
+        rest = as_points(positions, "positions", (-1, 3))
+        if len(rest) < 2:
+            raise IKError(f"positions: a chain needs at least 2 joints, got {len(rest)}")
+        self._lengths = bone_lengths(rest, "positions")
+        n = len(self._lengths)
+        self._rest = rest
+        self._frames = rest_frames(rest) if frames is None else as_rotation_matrices(frames, n + 1)
+        self._dirs, _ = unit(np.diff(rest, axis=0))
+        self._axes = np.einsum("nji,nj->ni", self._frames[:n], self._dirs)  # u0_i = F0_iᵀ d0_i
+        self._constraints = self._parse_constraints(constraints, n)
+        self._refs = np.array([c.reference(u) for c, u in zip(self._constraints, self._axes)])
+        for a in (self._rest, self._lengths, self._frames, self._dirs, self._axes, self._refs):
+            a.setflags(write=False)
+        self._length = float(self._lengths.sum())
+        self._free = all(c is FREE for c in self._constraints)
+        self._list_lengths = self._lengths.tolist()
+        self._list_dirs = self._dirs.tolist()
+
+    @staticmethod
+    def _parse_constraints(constraints, n: int) -> list[Constraint]:
+        out: list[Constraint] = [FREE] * n
+        if constraints is None:
+            return out
+        items = constraints.items() if isinstance(constraints, Mapping) else enumerate(constraints)
+        if not isinstance(constraints, Mapping) and len(constraints) != n:
+            raise IKError(f"constraints: expected {n} entries (one per bone), got {len(constraints)}")
+        for i, c in items:
+            if not isinstance(i, (int, np.integer)) or not 0 <= i < n:
+                raise IKError(f"constraints: joint index {i!r} out of range 0..{n - 1}")
+            if c is not None and not isinstance(c, Constraint):
+                raise IKError(f"constraints[{i}]: expected a BallSocket, Hinge or TwistLimit, got {type(c).__name__}")
+            out[int(i)] = FREE if c is None else c
+        return out
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def positions(self) -> np.ndarray:
+        """Rest joint positions (n+1, 3), read-only."""
+        return self._rest
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Bone lengths (n,), read-only."""
+        return self._lengths
+
+    @property
+    def length(self) -> float:
+        """Total length (the reach from the root)."""
+        return self._length
+
+    @property
+    def frames(self) -> np.ndarray:
+        """Rest frames (n+1, 3, 3), read-only."""
+        return self._frames
+
+    @property
+    def rest_axes(self) -> np.ndarray:
+        """Each bone's rest direction in its joint's rest frame (n, 3)."""
+        return self._axes
+
+    @property
+    def constraints(self) -> tuple[Constraint | None, ...]:
+        return tuple(None if c is FREE else c for c in self._constraints)
+
+    @property
+    def n_bones(self) -> int:
+        return len(self._lengths)
+
+    def __len__(self) -> int:
+        """Number of joints (n+1)."""
+        return len(self._rest)
+
+    def __repr__(self) -> str:
+        return f"Chain({len(self)} joints, length {self._length:.6g})"
+
+    # ------------------------------------------------------------------ frames
+    def _carry(self, i: int, d_prev_rot: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """Untwisted rotation of bone i: minimal rotation from ``D_{i-1} d⁰_i`` to ``d``, times
+        ``D_{i-1}``; a reversal turns about the joint's reference axis (or hinge axis)."""
+        fallback = d_prev_rot @ (self._frames[i] @ self._refs[i])
+        return minimal_rotation(d_prev_rot @ self._dirs[i], d, fallback) @ d_prev_rot
+
+    def rotations(self, positions, twist=None, *, base=None) -> np.ndarray:
+        """World rotations rest → posed ``(..., n+1, 3, 3)`` of posed joint ``positions``
+        ``(..., n+1, 3)`` by parallel transport, with optional per-joint ``twist`` ``(..., n)``
+        and ``base`` rotation ``(..., 3, 3)`` (the parent of joint 0; default identity)."""
+        p = np.asarray(positions, dtype=float)
+        if p.ndim < 2 or p.shape[-2:] != (len(self), 3):
+            raise IKError(f"positions: expected shape (..., {len(self)}, 3), got {p.shape}")
+        if not np.all(np.isfinite(p)):
+            raise IKError("positions: contains NaN or inf")
+        n = self.n_bones
+        d, norms = unit(np.diff(p, axis=-2))
+        if np.any(norms == 0.0):
+            raise IKError("positions: two consecutive joints coincide; the bone has no direction")
+        batch = p.shape[:-2]
+        prev = np.broadcast_to(np.eye(3) if base is None else np.asarray(base, float), batch + (3, 3))
+        tw = None if twist is None else np.broadcast_to(np.asarray(twist, dtype=float), batch + (n,))
+        out = np.empty(batch + (n + 1, 3, 3))
+        for i in range(n):
+            r = self._carry(i, prev, d[..., i, :])
+            if tw is not None:
+                r = axis_angle(d[..., i, :], tw[..., i]) @ r
+            out[..., i, :, :] = r
+            prev = r
+        out[..., n, :, :] = out[..., n - 1, :, :]
+        return out
+
+    def joint_motors(self, positions, twist=None, *, base=None, rotations=None):
+        """Joint motors for posed ``positions`` ``(..., n+1, 3)``: a :class:`rigkit.Motor` of
+        shape ``(..., n+1)``; entry i = posed frame i × inverse rest frame i (rotation ``D_i``,
+        translation ``p_i − D_i p⁰_i``), so it maps rest joint i exactly onto posed joint i and
+        is exactly the identity at the rest pose. The last entry (n) is the end effector's."""
+        from rigkit import Motor
+
+        p = np.asarray(positions, dtype=float)
+        rot = self.rotations(p, twist, base=base) if rotations is None else rotations
+        m = np.zeros(rot.shape[:-2] + (4, 4))
+        m[..., :3, :3] = rot
+        m[..., :3, 3] = p - np.einsum("...ij,...j->...i", rot, self._rest)
+        m[..., 3, 3] = 1.0
+        return Motor.from_matrix(m)
+
+    def frames_as_motors(self, positions, rotations):
+        """Joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``."""
+        from rigkit import Motor
+
+        m = np.zeros(rotations.shape[:-2] + (4, 4))
+        m[..., :3, :3] = rotations @ self._frames
+        m[..., :3, 3] = positions
+        m[..., 3, 3] = 1.0
+        return Motor.from_matrix(m)
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, target, *, tolerance: float | None = None, max_iterations: int = 100,
+              initial=None, root=None, fixed_root: bool = True, pole=None, base=None) -> IKResult:
+        """Pose the chain so that its end effector reaches ``target`` (3,).
+
+        ``tolerance``: end-effector distance counted as reached (default 1e-6 × length).
+        ``initial``: starting pose — an :class:`IKResult` (warm start; its twists are kept)
+        or positions (n+1, 3); default the rest pose. It is moved rigidly onto the root.
+        ``root``: where the root is pinned (default the rest root); ``fixed_root=False``
+        lets the root be dragged. ``pole`` (3,): the chain bends toward this point.
+        ``base`` (3, 3): rotation of joint 0's parent (used by :class:`ik.Tree`).
+
+        An unreachable target gives the chain stretched straight toward it (as far as
+        the joint limits allow). The returned pose always keeps the bone lengths and
+        satisfies every joint limit.
+        """
+        t = as_points(target, "target", (3,))
+        tol = self._length * 1e-6 if tolerance is None else positive(tolerance, "tolerance")
+        iters = count(max_iterations, "max_iterations")
+        r = self._rest[0] if root is None else as_points(root, "root", (3,))
+        pole_pt = None if pole is None else as_points(pole, "pole", (3,))
+        base_rot = None if base is None else as_rotation_matrices(np.asarray(base)[None], 1, "base")[0]
+        n = self.n_bones
+        twist = np.zeros(n)
+        if initial is None:
+            start = self._rest
+        elif isinstance(initial, IKResult):
+            start = initial.positions
+            twist = np.array(initial.twist, dtype=float)
+        else:
+            start = as_points(initial, "initial", (n + 1, 3))
+        start = start + (r - start[0])
+
+        if self._free and pole_pt is None:
+            return self._solve_free(start, r, t, tol, iters, fixed_root, base_rot)
+        return self._solve_constrained(start, r, t, tol, iters, fixed_root, pole_pt, base_rot, twist)
+
+    def _result(self, points, t, tol, it, twist, base=None) -> IKResult:
+        p = np.array(points, dtype=float)
+        p.setflags(write=False)
+        twist = np.asarray(twist, dtype=float)
+        twist.setflags(write=False)
+        err = float(np.linalg.norm(p[-1] - t))
+        return IKResult(self, p, err, it, err <= tol, twist, base)
+
+    def _solve_free(self, start, root, t, tol, iters, fixed_root, base) -> IKResult:
+        lengths, dirs = self._list_lengths, self._list_dirs
+        root_l = root.tolist()
+        t_l = t.tolist()
+        dist = fabrik.distance(root_l, t_l)
+        if fixed_root and dist >= self._length:
+            return self._result(self._straight(root, t), t, tol, 0, np.zeros(self.n_bones), base)
+        points = start.tolist()
+        fabrik.forward(points, root_l, lengths, dirs)  # restore the bone lengths of `initial`
+        if fixed_root:
+            points = self._unstick(np.array(points), root, t, None, base).tolist()
+        _, it = fabrik.iterate(points, root_l, t_l, lengths, dirs, tolerance=tol,
+                               max_iterations=iters, fixed_root=fixed_root)
+        return self._result(points, t, tol, it, np.zeros(self.n_bones), base)
+
+    def _straight(self, root, t) -> np.ndarray:
+        d, norm = unit(t - root)
+        if norm == 0.0:
+            d = self._dirs[0]
+        return root + np.concatenate([[0.0], np.cumsum(self._lengths)])[:, None] * d
+
+    def _unstick(self, p, root, t, pole, base) -> np.ndarray:
+        """A straight chain whose target lies on its own line never leaves that line under
+        FABRIK; tilt its bones (a tent, kinked toward the pole, the first hinge's bend side
+        or the root frame's reference axis) when the target is closer than full reach."""
+        n = self.n_bones
+        a, dist = unit(t - root)
+        if dist < 1e-12 * self._length:
+            a, norm = unit(p[-1] - root)
+            if norm < 1e-12 * self._length:
+                a = p[1] - p[0]
+                a = a / np.linalg.norm(a)
+        off = (p - root) - np.outer((p - root) @ a, a)
+        if n < 2 or dist >= self._length or np.abs(off).max() > 1e-9 * self._length:
+            return p
+        base = np.eye(3) if base is None else base
+        kink = n // 2
+        w = None
+        if pole is not None:
+            w = pole - root - np.dot(pole - root, a) * a
+        else:
+            for k, c in enumerate(self._constraints):
+                if isinstance(c, Hinge):
+                    # positive hinge angles turn the child toward h × u0: kink away from it
+                    lo, hi = c.limits
+                    h = base @ self._frames[k] @ self._refs[k]
+                    w = np.cross(a, h) * (1.0 if lo + hi >= 0 else -1.0)
+                    kink = max(k, 1)
+                    break
+        if w is None or np.linalg.norm(w) < 1e-12:
+            w = base @ self._frames[0] @ self._refs[0]
+            w = w - np.dot(w, a) * a
+        if np.linalg.norm(w) < 1e-12:
+            w = perpendicular_axis(a)
+        w = w / np.linalg.norm(w)
+        along = np.sign(np.diff(p, axis=0) @ a)
+        along[along == 0] = 1.0
+        side = np.where(np.arange(n) < kink, 1.0, -1.0)
+        dirs = (math.cos(_UNSTICK_TILT) * along)[:, None] * a + (math.sin(_UNSTICK_TILT) * side)[:, None] * w
+        return root + np.concatenate([[np.zeros(3)], np.cumsum(self._lengths[:, None] * dirs, axis=0)])
+
+    # ------------------------------------------------------------------ constrained
+    def _solve_constrained(self, start, root, t, tol, iters, fixed_root, pole, base, twist) -> IKResult:
+        lengths, dirs = self._list_lengths, self._list_dirs
+        p = np.array(start, dtype=float)
+        self._forward_constrained(p, root, twist, base)
+        if fixed_root:
+            p = self._unstick(p, root, t, pole, base)
+            self._forward_constrained(p, root, twist, base)
+        t_l = t.tolist()
+        err = float(np.linalg.norm(p[-1] - t))
+        best, since_best, it = err, 0, 0
+        while it < iters and err > tol:
+            if pole is not None:
+                self._turn_to_pole(p, root if fixed_root else p[0], pole)
+            points = p.tolist()
+            fabrik.backward(points, t_l, lengths, dirs)
+            p = np.array(points)
+            self._forward_constrained(p, root if fixed_root else p[0].copy(), twist, base)
+            it += 1
+            err = float(np.linalg.norm(p[-1] - t))
+            if err < best * (1.0 - 1e-9):
+                best, since_best = err, 0
+            else:
+                since_best += 1
+                if since_best >= 5:  # no progress: the limits hold the chain short
+                    break
+        return self._result(p, t, tol, it, twist, base)
+
+    def _forward_constrained(self, p: np.ndarray, root, twist: np.ndarray, base) -> None:
+        """Forward pass that projects each bone onto its joint's limits (in place)."""
+        n = self.n_bones
+        prev = np.eye(3) if base is None else base
+        p[0] = root
+        untwisted_prev = d_prev = None
+        for i in range(n):
+            c = self._constraints[i]
+            v, norm = unit(p[i + 1] - p[i])
+            if norm == 0.0:
+                v = prev @ self._dirs[i]
+            if c.uses_parent_twist and i > 0 and self._constraints[i - 1].twist_limits != (0.0, 0.0):
+                twist[i - 1] = self._align_parent_twist(i, v, untwisted_prev, d_prev, twist[i - 1])
+                prev = axis_angle(d_prev, twist[i - 1]) @ untwisted_prev
+            frame = prev @ self._frames[i]
+            d = frame @ c.project(frame.T @ v, self._axes[i], self._refs[i])
+            d = d / np.linalg.norm(d)
+            p[i + 1] = p[i] + self._lengths[i] * d
+            untwisted = self._carry(i, prev, d)
+            twist[i] = clamp_angle(twist[i], c.twist_limits)
+            prev = axis_angle(d, twist[i]) @ untwisted
+            untwisted_prev, d_prev = untwisted, d
+
+    def _align_parent_twist(self, i, v, untwisted_parent, d_parent, current) -> float:
+        """Twist of joint i-1 (about its bone ``d_parent``) that turns joint i's hinge plane
+        to contain the proposed direction ``v``, within the parent's twist limits.
+
+        The hinge axis turns as ``a(τ) = a∥ + cos τ a⊥ + sin τ (d × a⊥)``; ``a(τ)·v = 0`` is
+        ``A cos τ + B sin τ = −C``. Candidates: its roots, the best effort when it has none,
+        and the current twist; the one whose projected direction is closest to ``v`` wins
+        (ties: the smallest change, for continuity)."""
+        c = self._constraints[i]
+        limits = self._constraints[i - 1].twist_limits
+        a0 = untwisted_parent @ (self._frames[i] @ self._refs[i])
+        a_par = float(a0 @ d_parent)
+        a_perp = a0 - a_par * d_parent
+        A = float(a_perp @ v)
+        B = float(np.cross(d_parent, a_perp) @ v)
+        C = a_par * float(d_parent @ v)
+        R = math.hypot(A, B)
+        candidates = [current]
+        if R > 1e-12:
+            phi = math.atan2(B, A)
+            ratio = -C / R
+            if abs(ratio) <= 1.0:
+                delta = math.acos(ratio)
+                candidates += [phi + delta, phi - delta]
+            else:
+                candidates.append(phi + math.pi if C > 0 else phi)
+        best, best_key = current, None
+        for tau in candidates:
+            tau = float(clamp_angle(tau, limits))
+            frame = axis_angle(d_parent, tau) @ untwisted_parent @ self._frames[i]
+            u = frame.T @ v
+            fit = float(c.project(u, self._axes[i], self._refs[i]) @ u)
+            key = (-round(fit, 12), abs(float(clamp_angle(tau - current, None))))
+            if best_key is None or key < best_key:
+                best, best_key = tau, key
+        return best
+
+    def _turn_to_pole(self, p: np.ndarray, root, pole) -> None:
+        """Rotate the inner joints rigidly about the root→end-effector line so that their
+        mean offset from it points at the pole (bone lengths and the end stay put)."""
+        a, norm = unit(p[-1] - root)
+        if norm < 1e-12 * self._length or len(p) < 3:
+            return
+        inner = p[1:-1] - root
+        off = (inner - np.outer(inner @ a, a)).sum(axis=0)
+        want = (pole - root) - np.dot(pole - root, a) * a
+        if np.linalg.norm(off) < 1e-12 * self._length or np.linalg.norm(want) < 1e-12 * self._length:
+            return
+        angle = math.atan2(float(np.cross(off, want) @ a), float(off @ want))
+        p[1:-1] = root + inner @ axis_angle(a, angle).T

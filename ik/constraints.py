@@ -1,0 +1,177 @@
+"""Joint limits for FABRIK chains: elliptical ball-and-socket cones, hinges, twist limits.
+
+A constraint sits on joint i and limits bone i (joint i → joint i+1) relative to the
+joint's *reference frame*: joint i's rest frame carried by the parent bone's posed
+rotation (for joint 0, the chain's fixed base). In that frame the bone's rest direction
+is the local axis ``u0``; the solver expresses each proposed bone direction ``u`` in it
+and projects it onto the allowed set (Aristidou & Lasenby 2011, §4: constraints are
+enforced on the forward pass, so the returned pose always satisfies them).
+
+- :class:`BallSocket`: the swing from ``u0`` to ``u`` — angle θ about an axis in the
+  plane perpendicular to ``u0``, with direction φ measured from the reference axis
+  ``e_a`` toward ``e_b = u0 × e_a`` — must lie in the ellipse
+  ``(θ cos φ / α)² + (θ sin φ / β)² ≤ 1`` of the two half-angles (α, β): an elliptical
+  cone, a circular one when α = β. Outside points are projected radially in the
+  (θ cos φ, θ sin φ) plane. An optional twist range limits the joint's rotation about
+  its own bone.
+- :class:`Hinge`: the bone turns about one local axis ``h`` (made perpendicular to
+  ``u0``) by an angle in ``limits``; the parent's twist freedom is used to turn the
+  hinge plane toward the target (an elbow swings its plane by twisting the upper arm).
+- :class:`TwistLimit`: free swing, limited twist.
+
+All angles are radians; methods work on ``(..., 3)`` arrays.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rigkit.errors import IKError
+
+from .frames import perpendicular_axis, unit
+
+
+def _wrap(angle):
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def _range(limits, name: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(x) for x in limits)
+    except (TypeError, ValueError):
+        raise IKError(f"{name}: expected a (low, high) pair of angles, got {limits!r}") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and -np.pi <= lo <= hi <= np.pi):
+        raise IKError(f"{name}: need -pi <= low <= high <= pi, got ({lo}, {hi})")
+    return lo, hi
+
+
+def clamp_angle(angle, limits: tuple[float, float] | None):
+    """``angle`` (wrapped to (-π, π]) clamped to ``[lo, hi]``; outside, the nearer limit
+    on the circle wins."""
+    angle = _wrap(angle)
+    if limits is None:
+        return angle
+    lo, hi = limits
+    inside = (angle >= lo) & (angle <= hi)
+    to_lo = np.abs(_wrap(lo - angle))
+    to_hi = np.abs(_wrap(angle - hi))
+    return np.where(inside, angle, np.where(to_lo <= to_hi, lo, hi))
+
+
+class Constraint:
+    """Base of the joint limits. ``axes(u0)`` gives the local perpendicular reference
+    axis used for half-turn fallbacks; ``project`` maps a local unit direction onto the
+    allowed set; ``twist_limits`` is ``None`` (free) or a ``(lo, hi)`` range."""
+
+    twist_limits: tuple[float, float] | None = None
+    #: whether the parent may twist to turn this joint's allowed set toward the target
+    uses_parent_twist = False
+
+    def reference(self, u0: np.ndarray) -> np.ndarray:
+        return perpendicular_axis(u0)
+
+    def project(self, u: np.ndarray, u0: np.ndarray, ref: np.ndarray) -> np.ndarray:
+        return u
+
+
+@dataclass(frozen=True)
+class BallSocket(Constraint):
+    """Elliptical swing cone with half-angles ``(alpha, beta)`` about the local axes
+    ``e_a`` (``reference``, default: the local coordinate axis least aligned with the
+    bone, made perpendicular) and ``e_b = u0 × e_a``; optional ``twist=(lo, hi)``.
+    ``half_angles=None`` leaves the swing free."""
+
+    half_angles: tuple[float, float] | None = None
+    twist: tuple[float, float] | None = None
+    axis_reference: tuple[float, float, float] | None = None
+
+    def __post_init__(self):
+        if self.half_angles is not None:
+            try:
+                a, b = (float(x) for x in self.half_angles)
+            except (TypeError, ValueError):
+                raise IKError(f"BallSocket.half_angles: expected two angles, got {self.half_angles!r}") from None
+            if not (0.0 < a <= np.pi and 0.0 < b <= np.pi):
+                raise IKError(f"BallSocket.half_angles must lie in (0, pi], got ({a}, {b})")
+            object.__setattr__(self, "half_angles", (a, b))
+        if self.twist is not None:
+            object.__setattr__(self, "twist", _range(self.twist, "BallSocket.twist"))
+        if self.axis_reference is not None:
+            ref = np.asarray(self.axis_reference, dtype=float)
+            if ref.shape != (3,) or not np.all(np.isfinite(ref)):
+                raise IKError(f"BallSocket.axis_reference: expected a finite 3-vector, got {self.axis_reference!r}")
+            object.__setattr__(self, "axis_reference", tuple(ref))
+
+    @property
+    def twist_limits(self):  # type: ignore[override]
+        return self.twist
+
+    def reference(self, u0):
+        return perpendicular_axis(u0, None if self.axis_reference is None else np.array(self.axis_reference))
+
+    def swing(self, u, u0, ref):
+        """Swing-plane coordinates ``(θ cos φ, θ sin φ)`` of local direction ``u`` and the
+        unit deviation direction ``w`` (perpendicular to ``u0``)."""
+        eb = np.cross(u0, ref)
+        c = np.einsum("...i,...i->...", u, u0)
+        w, s = unit(u - c[..., None] * u0)
+        w = np.where((s > 1e-15)[..., None], w, ref)  # exactly along ±u0: measure toward e_a
+        theta = np.arctan2(s, c)
+        return theta * np.einsum("...i,i->...", w, ref), theta * np.einsum("...i,i->...", w, eb), w, theta
+
+    def project(self, u, u0, ref):
+        if self.half_angles is None:
+            return u
+        a, b = self.half_angles
+        x, y, w, theta = self.swing(u, u0, ref)
+        k = np.sqrt((x / a) ** 2 + (y / b) ** 2)
+        outside = k > 1.0
+        if not np.any(outside):
+            return u
+        t = np.where(outside, theta / np.where(outside, k, 1.0), theta)[..., None]
+        projected = np.cos(t) * u0 + np.sin(t) * w
+        return np.where(outside[..., None], projected, u)
+
+
+class TwistLimit(BallSocket):
+    """Free swing, twist about the bone limited to ``[lo, hi]``."""
+
+    def __init__(self, lo: float, hi: float):
+        super().__init__(half_angles=None, twist=(lo, hi))
+
+
+@dataclass(frozen=True)
+class Hinge(Constraint):
+    """One rotation axis ``axis`` (local coordinates of the joint's rest frame; it is made
+    perpendicular to the bone's rest axis) and an angle range ``limits``; angle 0 is the
+    rest direction, positive angles turn right-handed about the axis."""
+
+    axis: tuple[float, float, float] = (1.0, 0.0, 0.0)
+    limits: tuple[float, float] = (-np.pi, np.pi)
+
+    uses_parent_twist = True
+    twist_limits = (0.0, 0.0)
+
+    def __post_init__(self):
+        h = np.asarray(self.axis, dtype=float)
+        if h.shape != (3,) or not np.all(np.isfinite(h)) or np.linalg.norm(h) == 0.0:
+            raise IKError(f"Hinge.axis: expected a finite non-zero 3-vector, got {self.axis!r}")
+        object.__setattr__(self, "axis", tuple(h / np.linalg.norm(h)))
+        object.__setattr__(self, "limits", _range(self.limits, "Hinge.limits"))
+
+    def reference(self, u0):
+        try:
+            return perpendicular_axis(u0, np.array(self.axis))
+        except IKError:
+            raise IKError(f"Hinge.axis {self.axis} is parallel to the bone's rest axis {u0.tolist()}") from None
+
+    def angle(self, u, u0, ref):
+        """Hinge angle of local direction ``u`` (its projection onto the hinge plane)."""
+        side = np.cross(ref, u0)
+        return np.arctan2(np.einsum("...i,i->...", u, side), np.einsum("...i,i->...", u, u0))
+
+    def project(self, u, u0, ref):
+        theta = clamp_angle(self.angle(u, u0, ref), self.limits)[..., None]
+        return np.cos(theta) * u0 + np.sin(theta) * np.cross(ref, u0)

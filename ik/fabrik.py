@@ -1,0 +1,85 @@
+"""The two FABRIK passes on one chain, in plain floating-point Python.
+
+Aristidou & Lasenby (2011), "FABRIK: a fast, iterative solver for the inverse
+kinematics problem", Graphical Models 73(5). Backward pass: pin the end effector on the
+target and walk to the root, putting each joint on the line to its old position at its
+bone's length. Forward pass: pin the root and walk back out. Each pass keeps every bone
+length exactly (to rounding) and moves the end effector monotonically toward a
+reachable target.
+
+The passes are sequential along the chain, so one chain gains nothing from numpy: on a
+10-joint chain these scalar loops are several times faster than numpy calls on (3,)
+arrays. Many chains at once go through :mod:`ik.batch`, vectorized over the batch.
+Positions are lists of ``[x, y, z]`` lists, updated in place.
+"""
+
+from __future__ import annotations
+
+import math
+
+
+def distance(p, q) -> float:
+    return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
+
+
+def backward(points: list, target, lengths: list, rest_dirs: list) -> None:
+    """End effector on ``target``, then each joint toward its old position."""
+    n = len(lengths)
+    qx, qy, qz = target
+    old = points[n]
+    points[n] = [qx, qy, qz]
+    for i in range(n - 1, -1, -1):
+        p = points[i]
+        dx, dy, dz = p[0] - qx, p[1] - qy, p[2] - qz
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if d == 0.0:
+            # The joint sits where its child landed: keep the bone's previous direction.
+            dx, dy, dz = p[0] - old[0], p[1] - old[1], p[2] - old[2]
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if d == 0.0:
+                dx, dy, dz = (-c for c in rest_dirs[i])
+                d = 1.0
+        r = lengths[i] / d
+        qx, qy, qz = qx + r * dx, qy + r * dy, qz + r * dz
+        old = p
+        points[i] = [qx, qy, qz]
+
+
+def forward(points: list, root, lengths: list, rest_dirs: list) -> None:
+    """Root on ``root``, then each joint toward its old position."""
+    qx, qy, qz = root
+    old = points[0]
+    points[0] = [qx, qy, qz]
+    for i in range(len(lengths)):
+        p = points[i + 1]
+        dx, dy, dz = p[0] - qx, p[1] - qy, p[2] - qz
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if d == 0.0:
+            dx, dy, dz = p[0] - old[0], p[1] - old[1], p[2] - old[2]
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if d == 0.0:
+                dx, dy, dz = rest_dirs[i]
+                d = 1.0
+        r = lengths[i] / d
+        qx, qy, qz = qx + r * dx, qy + r * dy, qz + r * dz
+        old = p
+        points[i + 1] = [qx, qy, qz]
+
+
+def iterate(points: list, root, target, lengths: list, rest_dirs: list, *, tolerance: float,
+            max_iterations: int, fixed_root: bool) -> tuple[float, int]:
+    """Unconstrained FABRIK iterations until the end effector is within ``tolerance``,
+    the error stops decreasing, or ``max_iterations``. Returns ``(error, iterations)``."""
+    n = len(lengths)
+    err = distance(points[n], target)
+    it = 0
+    while it < max_iterations and err > tolerance:
+        backward(points, target, lengths, rest_dirs)
+        forward(points, root if fixed_root else points[0], lengths, rest_dirs)
+        it += 1
+        new = distance(points[n], target)
+        if new >= err:  # stalled (rounding level): more passes cannot help
+            err = new
+            break
+        err = new
+    return err, it

@@ -1,0 +1,118 @@
+"""Rotations and joint frames for FABRIK chains.
+
+FABRIK (Aristidou & Lasenby 2011) moves joint *positions*; riggers also need joint
+*orientations*. A joint's orientation is carried from its rest frame to the posed bone
+by the minimal rotation (parallel transport along the chain): bone i's rotation is the
+smallest rotation taking its rest direction, as carried by the parent's rotation, onto
+its posed direction, then composed with the parent's rotation. Twist is therefore never
+invented by the solver — it only appears where a joint's twist angle says so — and it
+cannot flip between frames, because the minimal rotation is continuous in the bone
+direction everywhere except at an exact reversal (where a deterministic axis is used).
+
+Every function here works on arrays with any leading batch shape (``(..., 3)``
+vectors, ``(..., 3, 3)`` rotation matrices).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rigkit.errors import IKError
+
+#: 1 + cos(angle) below which two directions count as opposite (angle within ~4e-5 rad of pi).
+_OPPOSITE = 1e-9
+
+
+def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(v / |v|, |v|)``; zero vectors stay zero (the caller decides what that means)."""
+    n = np.sqrt(np.einsum("...i,...i->...", v, v))
+    safe = np.where(n > 0.0, n, 1.0)
+    return v / safe[..., None], n
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """Cross-product matrix ``[v]x`` with ``[v]x @ w == v x w``."""
+    x, y, z = v[..., 0], v[..., 1], v[..., 2]
+    o = np.zeros_like(x)
+    return np.stack([np.stack([o, -z, y], -1), np.stack([z, o, -x], -1),
+                     np.stack([-y, x, o], -1)], -2)
+
+
+def axis_angle(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
+    """Right-handed rotation by ``angle`` about the unit ``axis`` (Rodrigues' formula)."""
+    k = skew(np.asarray(axis, dtype=float))
+    angle = np.asarray(angle, dtype=float)[..., None, None]
+    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+
+
+def minimal_rotation(a: np.ndarray, b: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking unit ``a`` onto unit ``b``.
+
+    ``R = I + [v]x + [v]x² / (1 + c)`` with ``v = a x b``, ``c = a·b`` — exactly the
+    identity when ``a == b``. When ``b`` is (nearly) ``-a`` the minimal rotation is not
+    unique; the half-turn about the unit ``fallback`` axis (perpendicular to ``a``) is used.
+    """
+    c = np.einsum("...i,...i->...", a, b)
+    k = skew(np.cross(a, b))
+    opposite = 1.0 + c < _OPPOSITE
+    denom = np.where(opposite, 1.0, 1.0 + c)[..., None, None]
+    r = np.eye(3) + k + (k @ k) / denom
+    if np.any(opposite):
+        f = np.asarray(fallback, dtype=float)
+        half_turn = 2.0 * f[..., :, None] * f[..., None, :] - np.eye(3)
+        r = np.where(opposite[..., None, None], half_turn, r)
+    return r
+
+
+def perpendicular_axis(u: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
+    """A unit vector perpendicular to unit ``u``: ``reference`` made perpendicular if given,
+    else the coordinate axis least aligned with ``u`` (lowest index on ties) made perpendicular."""
+    u = np.asarray(u, dtype=float)
+    if reference is None:
+        reference = np.eye(3)[int(np.argmin(np.abs(u)))]
+    r = np.asarray(reference, dtype=float)
+    w, n = unit(r - np.dot(r, u) * u)
+    if n < 1e-9:
+        raise IKError(f"reference axis {r.tolist()} is parallel to the bone axis {u.tolist()}")
+    return w
+
+
+def as_rotation_matrices(frames, count: int, name: str = "frames") -> np.ndarray:
+    """Validate rest frames given as ``(count, 3, 3)`` rotation matrices or a scipy ``Rotation``."""
+    if hasattr(frames, "as_matrix"):
+        frames = frames.as_matrix()
+    try:
+        m = np.array(frames, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise IKError(f"{name}: not an array of rotation matrices ({exc})") from None
+    if m.shape != (count, 3, 3):
+        raise IKError(f"{name}: expected shape ({count}, 3, 3), got {m.shape}")
+    if not np.all(np.isfinite(m)):
+        raise IKError(f"{name}: contains NaN or inf")
+    ortho = np.abs(np.swapaxes(m, -1, -2) @ m - np.eye(3)).max(axis=(-1, -2))
+    det = np.linalg.det(m)
+    bad = np.flatnonzero((ortho > 1e-6) | (det < 0.0))
+    if bad.size:
+        raise IKError(f"{name}[{bad[0]}] is not a rotation matrix (orthonormal, det +1)")
+    return m
+
+
+def rest_frames(positions: np.ndarray) -> np.ndarray:
+    """Deterministic rest frames ``(n+1, 3, 3)`` for a chain of rest joint positions.
+
+    Joint i's local +Y points along bone i (the glTF/Blender bone convention). Joint 0's
+    local +Z is the world axis least aligned with bone 0, made perpendicular; each
+    following frame is the previous one carried by the minimal rotation between the
+    bone directions (so the rest frames have no twist relative to each other). The end
+    effector (joint n) shares the last bone's frame.
+    """
+    d, _ = unit(np.diff(positions, axis=0))
+    n = len(d)
+    frames = np.empty((n + 1, 3, 3))
+    y = d[0]
+    z = perpendicular_axis(y)
+    frames[0] = np.stack([np.cross(y, z), y, z], axis=1)
+    for i in range(1, n):
+        frames[i] = minimal_rotation(d[i - 1], d[i], frames[i - 1][:, 0]) @ frames[i - 1]
+    frames[n] = frames[n - 1]
+    return frames
