@@ -1,0 +1,77 @@
+"""Target tracks: IK-target keyframes with interpolation, sampled into frame times."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from .errors import InputError
+
+INTERPOLATIONS = ("linear", "step", "cubic")
+
+
+@dataclass(frozen=True)
+class Track:
+    """Keyframes of an IK target: ``times`` (T,) strictly increasing seconds, ``targets`` (T, 3).
+
+    ``interpolation`` is ``"linear"``, ``"step"`` (hold each key until the next), or
+    ``"cubic"`` (a C² natural cubic spline through the keys; smooth motion, may overshoot).
+    Outside the key range the first or last key is held.
+    """
+
+    times: np.ndarray
+    targets: np.ndarray
+    interpolation: str = "linear"
+
+    def __post_init__(self):
+        t = np.asarray(self.times, dtype=np.float64).reshape(-1)
+        p = np.asarray(self.targets, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3:
+            raise InputError(f"track targets must have shape (T, 3), got {p.shape}")
+        if len(t) != len(p) or len(t) == 0:
+            raise InputError(f"track needs one time per target (got {len(t)} times, {len(p)} targets)")
+        if not (np.isfinite(t).all() and np.isfinite(p).all()):
+            raise InputError("track times and targets must be finite")
+        if len(t) > 1 and np.any(np.diff(t) <= 0):
+            i = int(np.argmax(np.diff(t) <= 0))
+            raise InputError(f"track times must be strictly increasing (times[{i + 1}] = {t[i + 1]} "
+                             f"after {t[i]})")
+        if self.interpolation not in INTERPOLATIONS:
+            raise InputError(f"track interpolation must be one of {INTERPOLATIONS}, got {self.interpolation!r}")
+        t.setflags(write=False)
+        p = p.copy()
+        p.setflags(write=False)
+        object.__setattr__(self, "times", t)
+        object.__setattr__(self, "targets", p)
+
+    @property
+    def duration(self) -> float:
+        """Time of the last key (the track starts at time 0 or at its first key)."""
+        return float(self.times[-1])
+
+    def at(self, time) -> np.ndarray:
+        """Target(s) at ``time`` (scalar or (F,)) → (3,) or (F, 3)."""
+        tq = np.asarray(time, dtype=np.float64)
+        flat = np.clip(tq.reshape(-1), self.times[0], self.times[-1])
+        if len(self.times) == 1:
+            out = np.repeat(self.targets, len(flat), axis=0)
+        elif self.interpolation == "step":
+            idx = np.searchsorted(self.times, flat, side="right") - 1
+            out = self.targets[np.clip(idx, 0, len(self.times) - 1)]
+        elif self.interpolation == "cubic" and len(self.times) > 2:
+            out = CubicSpline(self.times, self.targets, axis=0, bc_type="natural")(flat)
+        else:
+            out = np.stack([np.interp(flat, self.times, self.targets[:, k]) for k in range(3)], axis=1)
+        return out.reshape(tq.shape + (3,))
+
+    def frame_times(self, fps: float, duration: float | None = None) -> np.ndarray:
+        """Frame times 0, 1/fps, … covering ``duration`` (default: the track's), last frame included."""
+        if not (np.isfinite(fps) and fps > 0):
+            raise InputError(f"fps must be positive, got {fps}")
+        duration = self.duration if duration is None else float(duration)
+        if not (np.isfinite(duration) and duration >= 0):
+            raise InputError(f"duration must be non-negative, got {duration}")
+        n = int(np.floor(duration * fps + 1e-9)) + 1
+        return np.arange(n) / float(fps)
