@@ -33,6 +33,8 @@ _LAZY = {
     "vertex_normals": "rigkit.mesh",
     "Character": "rigkit.gltf",
     "load_character": "rigkit.gltf",
+    "default_character": "rigkit.creature",
+    "DEFAULT_CHAIN": "rigkit.creature",
 }
 
 __all__ = [

@@ -459,7 +459,10 @@ def _generate(detail: float) -> CreatureArrays:
         components.append((name, start, start + len(pv)))
         start += len(pv)
 
-    # ≤ 4 influences: the four largest weights, renormalized (the ramps give at most two)
+    # ≤ 4 influences: the four largest weights, renormalized (the ramps give at most two).
+    # Weights under 1e-3 (the ends of the smoothstep ramps) are dropped: stored as
+    # normalized integers they would round to zero and leave a joint used with weight 0.
+    dense = np.where(dense < 1e-3, 0.0, dense)
     order = np.argsort(-dense, axis=1, kind="stable")[:, :4]
     w4 = np.take_along_axis(dense, order, axis=1)
     w4 /= w4.sum(axis=1, keepdims=True)
