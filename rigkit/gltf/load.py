@@ -13,6 +13,7 @@ transform ignored as the spec says).
 
 from __future__ import annotations
 
+import heapq
 import json
 import os
 import struct
@@ -301,7 +302,7 @@ def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int,
         a = doc.accessor(attrs[name], f"{w}.attributes.{name}")
         if a.ndim != 2 or a.shape[1] != width:
             raise GLTFError(f"{w}.attributes.{name} must be VEC{width}, got shape {a.shape[1:]}", path)
-        if len(a) != len(pos) and name != "POSITION":
+        if name != "POSITION" and len(a) != len(pos):
             raise GLTFError(f"{w}.attributes.{name} has {len(a)} elements, POSITION has {len(pos)}", path)
         return a
 
@@ -467,20 +468,29 @@ def _skeleton(doc: Document, skins_used: list[int], parent: np.ndarray, world: n
         skin_nodes[s] = jl
     joint_nodes = set(ibm_of)
     # Each joint's parent is its nearest joint ancestor (non-joint nodes in between are
-    # folded into the world transforms); order by depth so parents precede children.
-    def depth(n):
-        d = 0
-        while parent[n] != -1:
-            n, d = int(parent[n]), d + 1
-        return d
-    order = sorted(joint_nodes, key=lambda n: (depth(n), n))
-    index = {n: i for i, n in enumerate(order)}
-    parents = []
-    for n in order:
+    # folded into the world transforms). Keep the skins' joint order where it already
+    # lists parents first; otherwise move the fewest joints needed (a stable topological sort).
+    def joint_parent(n):
         p = int(parent[n])
         while p != -1 and p not in joint_nodes:
             p = int(parent[p])
-        parents.append(-1 if p == -1 else index[p])
+        return p
+    listed = list(dict.fromkeys(j for s in skins_used for j in skin_nodes[s]))
+    jparent = {n: joint_parent(n) for n in listed}
+    rank = {n: i for i, n in enumerate(listed)}
+    kids: dict[int, list[int]] = {}
+    for n in listed:
+        kids.setdefault(jparent[n], []).append(n)
+    ready = [(rank[n], n) for n in kids.get(-1, [])]
+    heapq.heapify(ready)
+    order = []
+    while ready:
+        _, n = heapq.heappop(ready)
+        order.append(n)
+        for k in kids.get(n, []):
+            heapq.heappush(ready, (rank[k], k))
+    index = {n: i for i, n in enumerate(order)}
+    parents = [-1 if jparent[n] == -1 else index[jparent[n]] for n in order]
     names, seen, unnamed = [], set(), 0
     for n in order:
         name = doc.items("nodes")[n].get("name")
@@ -614,7 +624,8 @@ def _merge(doc: Document, prims: list[_Prim], skeleton, notes) -> Character:
                                      p.mesh, p.index, p.node))
         vs += V
         fs += len(p.faces)
-    name = Path(doc.path).stem
+    first = doc.items("meshes")[prims[0].mesh].get("name")
+    name = first if isinstance(first, str) and first else Path(doc.path).stem
     try:
         return Character(
             vertices=np.concatenate(verts), faces=np.concatenate(faces), normals=np.concatenate(norms),
