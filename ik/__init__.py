@@ -12,3 +12,5 @@ effectors and joint motors for the deformers::
 
 from .chain import Chain, IKResult
 from .constraints import BallSocket, Hinge, TwistLimit
+from .batch import BatchResult, solve_batch
+from .tree import Tree, TreeResult
