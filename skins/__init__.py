@@ -1,3 +1,4 @@
 """Mesh deformers driven by CGA motors: spline path, harmonic skinning, FFD, cage, ARAP."""
 
 from .weighted import TruncationError, WeightedDeformer, normalize_weights, truncate_weights
+from .ffd import FreeFormDeformer, bernstein, ffd_weights, lattice_coordinates
