@@ -1,0 +1,196 @@
+"""Optimal rotors of many covariance matrices at once: Horn's quaternion method, batched.
+
+Given a weighted covariance S = Σ_j w_j a_j b_jᵀ (rest vectors a_j, deformed vectors b_j),
+the rotation R maximizing Σ_j w_j (R a_j)·b_j = tr(R S) is the unit quaternion q maximizing
+qᵀ P q, with Horn's traceless symmetric 4×4 matrix (Horn 1987, "Closed-form solution of
+absolute orientation using unit quaternions"; the paper's §VII, eq. for P)
+
+    P = [[Sa,        S12 − S21, S20 − S02, S01 − S10],
+         [S12 − S21, Sb,        S01 + S10, S20 + S02],
+         [S20 − S02, S01 + S10, Sc,        S12 + S21],
+         [S01 − S10, S20 + S02, S12 + S21, Sd       ]],
+    Sa = S00 + S11 + S22, Sb = S00 − S11 − S22, Sc = −S00 + S11 − S22, Sd = −S00 − S11 + S22,
+
+so q is the eigenvector of P's largest eigenvalue λ = tr(R S). As a rotor (DESIGN.md §1)
+q = (q0, qx, qy, qz) is R = q0 − qx e23 − qy e31 − qz e12.
+
+The weights may have any sign (cotangent weights do): P is symmetric for every S.
+
+Batched closed form, no loop over matrices (Theobald 2005, "Rapid calculation of RMSDs
+using a quaternion-based characteristic polynomial", uses the same two steps):
+
+1. λ is the largest root of P's characteristic polynomial λ⁴ + c2 λ² + c1 λ + c0
+   (c2 = −2‖S‖², c1 = −8 det S, c0 = det P). All roots are real and λ ≤ σ1 + σ2 + σ3 ≤
+   √3 ‖S‖, so Newton's method started at √3 ‖S‖ decreases monotonically to λ.
+2. q spans the null space of P − λI: any column of its adjugate, taken as the one with
+   the largest diagonal entry.
+
+Where the eigenvalue is (nearly) double — S of rank ≤ 1, e.g. a one-ring collapsed onto a
+line — the rotation is not unique and the adjugate vanishes; those few matrices fall back to
+:func:`numpy.linalg.eigh`, which returns one of the optimal rotors. S = 0 gives the identity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from rigkit.errors import InputError
+
+__all__ = ["horn_matrix", "optimal_quaternions", "optimal_rotations", "quaternions_from_components"]
+
+_NEWTON_MAX = 100
+# the adjugate's best diagonal entry, relative to ‖S‖³, below which the eigenvalue counts as
+# double and the eigenvector is taken from eigh instead
+_DEGENERATE = 1e-6
+
+
+def _as_covariances(S) -> np.ndarray:
+    s = np.asarray(S, dtype=np.float64)
+    if s.ndim < 2 or s.shape[-2:] != (3, 3):
+        raise InputError(f"covariance matrices must have shape (..., 3, 3), got {s.shape}")
+    if not np.isfinite(s).all():
+        raise InputError("covariance matrices hold non-finite values")
+    return s
+
+
+def _horn_entries(s: np.ndarray):
+    """The 10 distinct entries of P from S (N, 3, 3), each (N,)."""
+    s00, s01, s02 = s[:, 0, 0], s[:, 0, 1], s[:, 0, 2]
+    s10, s11, s12 = s[:, 1, 0], s[:, 1, 1], s[:, 1, 2]
+    s20, s21, s22 = s[:, 2, 0], s[:, 2, 1], s[:, 2, 2]
+    return (s00 + s11 + s22, s00 - s11 - s22, -s00 + s11 - s22, -s00 - s11 + s22,
+            s12 - s21, s20 - s02, s01 - s10, s01 + s10, s20 + s02, s12 + s21)
+
+
+def horn_matrix(S) -> np.ndarray:
+    """Horn's symmetric 4×4 matrix P (…, 4, 4) of covariances S (…, 3, 3), q = (q0, qx, qy, qz)."""
+    s = _as_covariances(S)
+    lead = s.shape[:-2]
+    p00, p11, p22, p33, p01, p02, p03, p12, p13, p23 = _horn_entries(s.reshape(-1, 3, 3))
+    P = np.stack([p00, p01, p02, p03, p01, p11, p12, p13,
+                  p02, p12, p22, p23, p03, p13, p23, p33], axis=-1)
+    return P.reshape(lead + (4, 4))
+
+
+def _largest_root(c2, c1, c0, lam):
+    """Newton from above on λ⁴ + c2 λ² + c1 λ + c0 for every entry, in place on ``lam``."""
+    active = np.arange(len(lam))
+    tol = 4.0 * np.finfo(float).eps * lam
+    for _ in range(_NEWTON_MAX):
+        x = lam[active]
+        a2, a1 = c2[active], c1[active]
+        x2 = x * x
+        f = (x2 + a2) * x2 + a1 * x + c0[active]
+        df = (4.0 * x2 + 2.0 * a2) * x + a1
+        # above the largest root f ≥ 0 and f' > 0; a non-positive value means rounding reached it
+        step = np.where((f > 0) & (df > 0), f / np.where(df > 0, df, 1.0), 0.0)
+        lam[active] = x - step
+        keep = step > tol[active]
+        if not keep.any():
+            break
+        active = active[keep]
+    return lam
+
+
+def _adjugate_upper(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+    """Upper triangle of the adjugate of a symmetric 4×4 matrix, via its 2×2 minors."""
+    s0 = a00 * a11 - a01 * a01
+    s1 = a00 * a12 - a01 * a02
+    s2 = a00 * a13 - a01 * a03
+    s3 = a01 * a12 - a11 * a02
+    s4 = a01 * a13 - a11 * a03
+    s5 = a02 * a13 - a12 * a03
+    c5 = a22 * a33 - a23 * a23
+    c4 = a12 * a33 - a13 * a23
+    c3 = a12 * a23 - a13 * a22
+    c2 = a02 * a33 - a03 * a23
+    c1 = a02 * a23 - a03 * a22
+    c0 = a02 * a13 - a03 * a12
+    return {
+        (0, 0): a11 * c5 - a12 * c4 + a13 * c3,
+        (0, 1): -a01 * c5 + a02 * c4 - a03 * c3,
+        (0, 2): a13 * s5 - a23 * s4 + a33 * s3,
+        (0, 3): -a12 * s5 + a22 * s4 - a23 * s3,
+        (1, 1): a00 * c5 - a02 * c2 + a03 * c1,
+        (1, 2): -a03 * s5 + a23 * s2 - a33 * s1,
+        (1, 3): a02 * s5 - a22 * s2 + a23 * s1,
+        (2, 2): a03 * s4 - a13 * s2 + a33 * s0,
+        (2, 3): -a02 * s4 + a12 * s2 - a23 * s0,
+        (3, 3): a02 * s3 - a12 * s1 + a22 * s0,
+    }
+
+
+def _det_sym4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+    """Determinant of a symmetric 4×4 matrix (Laplace expansion in 2×2 minors)."""
+    s0 = a00 * a11 - a01 * a01
+    s1 = a00 * a12 - a01 * a02
+    s2 = a00 * a13 - a01 * a03
+    s3 = a01 * a12 - a11 * a02
+    s4 = a01 * a13 - a11 * a03
+    s5 = a02 * a13 - a12 * a03
+    c5 = a22 * a33 - a23 * a23
+    c4 = a12 * a33 - a13 * a23
+    c3 = a12 * a23 - a13 * a22
+    c2 = a02 * a33 - a03 * a23
+    c1 = a02 * a23 - a03 * a22
+    c0 = a02 * a13 - a03 * a12
+    return s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0
+
+
+def optimal_quaternions(S) -> np.ndarray:
+    """Unit quaternions (…, 4), scalar-last (x, y, z, w) with w ≥ 0, of the rotations
+    maximizing tr(R S) for covariances S (…, 3, 3) = Σ w a bᵀ (rest a, deformed b)."""
+    s = _as_covariances(S)
+    lead = s.shape[:-2]
+    comps = np.ascontiguousarray(s.reshape(-1, 9).T)
+    return quaternions_from_components(*comps).reshape(lead + (4,))
+
+
+def quaternions_from_components(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> np.ndarray:
+    """:func:`optimal_quaternions` of covariances given as their nine entries, each (N,).
+
+    The form the ARAP local step calls: it gets the entries as columns of one sparse product
+    and this avoids assembling (N, 3, 3) arrays.
+    """
+    n = len(s00)
+    p00, p11, p22, p33 = s00 + s11 + s22, s00 - s11 - s22, s11 - s00 - s22, s22 - s00 - s11
+    p01, p02, p03 = s12 - s21, s20 - s02, s01 - s10
+    p12, p13, p23 = s01 + s10, s20 + s02, s12 + s21
+    col = np.sqrt(s00 * s00 + s10 * s10 + s20 * s20) + np.sqrt(s01 * s01 + s11 * s11 + s21 * s21) \
+        + np.sqrt(s02 * s02 + s12 * s12 + s22 * s22)
+    row = np.sqrt(s00 * s00 + s01 * s01 + s02 * s02) + np.sqrt(s10 * s10 + s11 * s11 + s12 * s12) \
+        + np.sqrt(s20 * s20 + s21 * s21 + s22 * s22)
+    norm2 = (s00 * s00 + s01 * s01 + s02 * s02 + s10 * s10 + s11 * s11 + s12 * s12
+             + s20 * s20 + s21 * s21 + s22 * s22)
+    det_s = (s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20)
+             + s02 * (s10 * s21 - s11 * s20))
+    # λ ≤ ‖S‖_* (nuclear norm) ≤ Σ column (or row) norms: tr √(SᵀS) ≤ Σ_i √((SᵀS)_ii)
+    lam = _largest_root(-2.0 * norm2, -8.0 * det_s, _det_sym4(p00, p11, p22, p33, p01, p02, p03,
+                                                                p12, p13, p23), np.minimum(col, row))
+    adj = _adjugate_upper(p00 - lam, p11 - lam, p22 - lam, p33 - lam, p01, p02, p03, p12, p13, p23)
+    diag = np.stack([adj[0, 0], adj[1, 1], adj[2, 2], adj[3, 3]])  # ∝ q_k², all of one sign
+    best = np.argmax(np.abs(diag), axis=0)
+    q = np.empty((n, 4))
+    for i in range(4):  # column `best` of the adjugate
+        q[:, i] = np.choose(best, [adj[min(i, k), max(i, k)] for k in range(4)])
+    scale = np.sqrt(norm2)
+    good = np.abs(np.take_along_axis(diag, best[None], axis=0)[0]) > _DEGENERATE * scale ** 3
+    q /= np.where(good, np.sqrt(np.einsum("ni,ni->n", q, q)), 1.0)[:, None]
+    bad = np.flatnonzero(~good)
+    if len(bad):
+        q[bad] = (1.0, 0.0, 0.0, 0.0)
+        nonzero = bad[scale[bad] > 0]
+        if len(nonzero):
+            s = np.stack([s00, s01, s02, s10, s11, s12, s20, s21, s22], axis=1)[nonzero]
+            _, vec = np.linalg.eigh(horn_matrix(s.reshape(-1, 3, 3)))
+            q[nonzero] = vec[:, :, -1]
+    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
+    return q[:, [1, 2, 3, 0]]
+
+
+def optimal_rotations(S) -> np.ndarray:
+    """Rotation matrices (…, 3, 3) maximizing tr(R S), from :func:`optimal_quaternions`."""
+    s = _as_covariances(S)
+    q = optimal_quaternions(s).reshape(-1, 4)
+    return Rotation.from_quat(q).as_matrix().reshape(s.shape)
