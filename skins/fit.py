@@ -125,7 +125,7 @@ class SplineFit:
 def fit_key_motors(joint_motors, n_keys: int | None = None, *, degree: int = 3,
                    basis: Basis | None = None, parameters="chord", knots: str = "uniform",
                    cond_limit: float = 1e8, rcond: float = 1e-12,
-                   rank_deficient: str = "raise") -> SplineFit:
+                   rank_deficient: str = "raise", fixed=None) -> SplineFit:
     """Fit K key motors to N joint motors by linear least squares in log space.
 
     Parameters
@@ -142,6 +142,10 @@ def fit_key_motors(joint_motors, n_keys: int | None = None, *, degree: int = 3,
     rcond : singular values of A below ``rcond · s_max`` count as zero (rank).
     rank_deficient : ``"raise"`` (default) or ``"minimum_norm"`` to accept the
         minimum-norm solution of a rank-deficient problem (reported in ``rank``).
+    fixed : optional ``{key index: Motor}`` of keys held at given motors; the others are
+        fitted to what remains, min |A_free X_free − (L − A_fixed X_fixed)|. With a clamped
+        basis, holding key 0 at the identity keeps S(0) exactly the identity (a limb's
+        attachment to a body that does not move).
     """
     q = as_motor(joint_motors)
     if q.ndim != 1 or len(q) < 2:
@@ -168,7 +172,17 @@ def fit_key_motors(joint_motors, n_keys: int | None = None, *, degree: int = 3,
 
     logs = unwrap_logs(q.log())
     a = basis(lam)  # (N, K)
-    x, method, cond, rank = _solve(a, logs, cond_limit, rcond, rank_deficient)
+    x = np.zeros((len(basis), 6))
+    free = np.ones(len(basis), dtype=bool)
+    for j, m in (fixed or {}).items():
+        if not 0 <= int(j) < len(basis):
+            raise InputError(f"fixed key index {j} is outside 0..{len(basis) - 1}")
+        x[int(j)] = as_motor(m).log()
+        free[int(j)] = False
+    if not free.any():
+        raise InputError("fixed holds every key; nothing is left to fit")
+    x[free], method, cond, rank = _solve(a[:, free], logs - a[:, ~free] @ x[~free], cond_limit, rcond,
+                                         rank_deficient)
     resid = a @ x - logs
     return SplineFit(Motor.exp(x), x, basis.nodes, basis, lam, logs, resid, method, cond, rank)
 
