@@ -44,7 +44,7 @@ PICK_SLACK = 4.0  # pixels beyond the handle's drawn radius that still grab it
 def _config(samples: int) -> list:
     """Window configs to try, best first (MSAA is optional; depth is not)."""
     base = dict(double_buffer=True, depth_size=24, major_version=3, minor_version=3,
-                forward_compatible=True)
+                forward_compatible=True, red_size=8, green_size=8, blue_size=8, alpha_size=8)
     configs = [gl.Config(sample_buffers=1, samples=samples, **base)] if samples else []
     return configs + [gl.Config(**base), gl.Config(double_buffer=True, depth_size=16,
                                                      major_version=3, minor_version=3)]
@@ -387,11 +387,14 @@ class PreviewWindow(pyglet.window.Window):
                        "yaw": self.camera.yaw, "pitch": self.camera.pitch},
         }
 
-    def on_close(self):
-        self.final_state = self.state()
-        if self.state_path is not None:
-            write_bytes_atomic(self.state_path, json.dumps(self.state(), indent=1).encode())
-        super().on_close()
+    def close(self) -> None:
+        """Close the window; the final state is kept (``final_state``) and written to
+        ``state_path`` first, however the window closes (Esc, Q, the window manager)."""
+        if getattr(self, "pose", None) is not None and not hasattr(self, "final_state"):
+            self.final_state = self.state()
+            if self.state_path is not None:
+                write_bytes_atomic(self.state_path, json.dumps(self.final_state, indent=1).encode())
+        super().close()
 
 
 def run(rig, **kwargs) -> dict:

@@ -1,0 +1,57 @@
+"""``rigkit preview [FILE] [--rig RIG]``: the interactive window with a draggable IK target."""
+
+from __future__ import annotations
+
+import argparse
+import os
+
+from ..errors import ViewerError
+
+
+def load_rig(file: str | None, rig: str | None):
+    """The rig on ``file`` with rig file ``rig``, or the default character's rig."""
+    if file is None:
+        if rig is not None:
+            from ..rig import Rig
+
+            return Rig.from_file(None, rig)
+        from .. import default_rig
+
+        return default_rig()
+    from ..rig import Rig
+
+    return Rig.from_file(file, rig)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "preview", help="open the interactive preview (drag the IK target)",
+        description="Open a character in a window: drag the orange IK target handle and the chain "
+                    "solves and the mesh deforms live. Press H in the window for the keys.")
+    p.add_argument("file", nargs="?", help="character .glb/.gltf (default: the built-in character)")
+    p.add_argument("--rig", metavar="RIG", help="rig file (JSON) for FILE")
+    p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
+    p.add_argument("--out-dir", default=".", metavar="DIR",
+                   help="folder for screenshots (P) and exported takes (E); default: current folder")
+    p.add_argument("--state", metavar="JSON", help="write the final view state here when the window closes")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..viewer.display import init_gl
+    from ..viewer.offscreen import parse_size
+
+    width, height = parse_size(args.size)
+    if not os.path.isdir(args.out_dir):
+        raise ViewerError(f"--out-dir {args.out_dir}: not a folder")
+    if init_gl():
+        raise ViewerError("the preview needs a display: set DISPLAY (or run it under xvfb-run); "
+                          "for pictures without one use `rigkit render`")
+    rig = load_rig(args.file, args.rig)
+    try:
+        from ..viewer import app
+    except Exception as exc:  # pyglet raises platform-specific types when the display is unusable
+        raise ViewerError(f"cannot open the display {os.environ.get('DISPLAY')!r}: {exc}") from exc
+    state = app.run(rig, width=width, height=height, out_dir=args.out_dir, state_path=args.state)
+    print(f"final target: {state.get('target')}")
+    return 0

@@ -1,0 +1,39 @@
+"""``rigkit render [FILE] --out shot.png``: an offscreen picture (no window, no display needed)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "render", help="render a character or a baked file to PNG, offscreen",
+        description="Draw a character (with its rig overlay when a rig is given) or a baked animation "
+                    "file at a time into a PNG, without a window: headless EGL, or the X display in "
+                    "DISPLAY (RIGKIT_GL=egl|x11 chooses).")
+    p.add_argument("file", nargs="?", help="character or baked .glb/.gltf (default: the built-in character)")
+    p.add_argument("--out", required=True, metavar="PNG", help="picture to write")
+    p.add_argument("--rig", metavar="RIG", help="rig file (JSON) for FILE: draws the chain and its target")
+    p.add_argument("--time", type=float, default=0.0, metavar="T",
+                   help="seconds into the file's animation (baked files; default 0)")
+    p.add_argument("--size", default="1280x720", metavar="WxH", help="picture size (default 1280x720)")
+    p.add_argument("--no-skeleton", action="store_true", help="leave out the rig overlay")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..viewer.offscreen import Snapshot, parse_size, render_png
+
+    size = parse_size(args.size)
+    snapshot = None
+    if args.file is not None and args.rig is None:
+        from ..viewer.baked import snapshot_of_file
+
+        snapshot = snapshot_of_file(args.file, args.time)
+    if snapshot is None:
+        from .preview import load_rig
+
+        snapshot = Snapshot.of_rig(load_rig(args.file, args.rig))
+    render_png(snapshot, args.out, size, skeleton=not args.no_skeleton)
+    print(f"wrote {args.out} ({size[0]}x{size[1]})")
+    return 0

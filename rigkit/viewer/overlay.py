@@ -1,0 +1,81 @@
+"""Line geometry of the preview's overlays: the ground grid and the rig (pure numpy).
+
+Segments come as (2N, 3) endpoint arrays with (2N, 4) RGBA colors, for ``GL_LINES``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+BONE = (0.98, 0.93, 0.55, 1.0)
+PATH = (0.30, 0.85, 0.95, 1.0)
+AXES = ((0.95, 0.25, 0.2, 1.0), (0.3, 0.9, 0.3, 1.0), (0.3, 0.45, 1.0, 1.0))
+
+
+def nice_step(length: float, cells: int = 10) -> float:
+    """A grid spacing of 1, 2 or 5 × 10^k giving about ``cells`` cells over ``length``."""
+    raw = max(length, 1e-9) / cells
+    k = math.floor(math.log10(raw))
+    for m in (1.0, 2.0, 5.0, 10.0):
+        if m * 10 ** k >= raw:
+            return m * 10 ** k
+    return 10.0 ** (k + 1)  # pragma: no cover
+
+
+def grid_lines(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Segments (2N, 3) and colors (2N, 4) of a ground grid under the box [lo, hi] (y up)."""
+    size = float(max(hi[0] - lo[0], hi[2] - lo[2], hi[1] - lo[1]))
+    step = nice_step(2 * size, 12)
+    half = step * math.ceil(1.2 * size / step)
+    cx = step * round((lo[0] + hi[0]) / 2 / step)
+    cz = step * round((lo[2] + hi[2]) / 2 / step)
+    ticks = np.arange(-half, half + step / 2, step)
+    y = float(lo[1])
+    n = len(ticks)
+    seg = np.empty((2 * n, 2, 3))
+    seg[:n, 0] = np.stack([cx + ticks, np.full(n, y), np.full(n, cz - half)], 1)
+    seg[:n, 1] = np.stack([cx + ticks, np.full(n, y), np.full(n, cz + half)], 1)
+    seg[n:, 0] = np.stack([np.full(n, cx - half), np.full(n, y), cz + ticks], 1)
+    seg[n:, 1] = np.stack([np.full(n, cx + half), np.full(n, y), cz + ticks], 1)
+    colors = np.empty((2 * n, 2, 4))
+    colors[:] = (0.55, 0.57, 0.62, 0.35)
+    colors[np.flatnonzero(np.abs(cx + ticks) < step / 2), :] = (0.35, 0.40, 0.95, 0.8)  # the x = 0 line (along z)
+    colors[n + np.flatnonzero(np.abs(cz + ticks) < step / 2), :] = (0.95, 0.35, 0.35, 0.8)  # z = 0 (along x)
+    return seg.reshape(-1, 3), colors.reshape(-1, 4)
+
+
+def motor_matrices(motors) -> np.ndarray:
+    """(K, 4, 4) rigid matrices of key motors given as a Motor or as matrices."""
+    if motors is None:
+        return np.zeros((0, 4, 4))
+    if hasattr(motors, "as_matrix"):
+        m = np.asarray(motors.as_matrix(), float)
+    else:
+        m = np.asarray(motors, float)
+    return m.reshape(-1, 4, 4)
+
+
+def overlay_lines(joints, key_motors, path, axis_length: float) -> tuple[np.ndarray, np.ndarray]:
+    """Segments and colors of the rig overlay: bones, key-motor axes, the spline path."""
+    parts, colors = [], []
+    if joints is not None and len(joints) > 1:
+        j = np.asarray(joints, float)
+        parts.append(np.stack([j[:-1], j[1:]], 1).reshape(-1, 3))
+        colors.append(np.broadcast_to(BONE, (len(parts[-1]), 4)))
+    m = motor_matrices(key_motors)
+    if len(m):
+        origin = m[:, :3, 3]
+        axes = m[:, :3, :3].transpose(0, 2, 1)  # rows = the x, y, z axes
+        seg = np.stack([np.repeat(origin[:, None], 3, 1), origin[:, None] + axis_length * axes], 2)
+        parts.append(seg.reshape(-1, 3))
+        rgb = np.array(AXES)
+        colors.append(np.repeat(np.tile(rgb, (len(m), 1)), 2, 0))
+    if path is not None and len(path) > 1:
+        p = np.asarray(path, float)
+        parts.append(np.stack([p[:-1], p[1:]], 1).reshape(-1, 3))
+        colors.append(np.broadcast_to(PATH, (len(parts[-1]), 4)))
+    if not parts:
+        return np.zeros((0, 3)), np.zeros((0, 4))
+    return np.concatenate(parts), np.concatenate(colors)

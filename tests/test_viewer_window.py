@@ -1,0 +1,310 @@
+"""The preview window in-process (headless EGL): synthetic mouse and keys, GPU read-backs.
+
+Runs on a tentacle test double (``tests/viewer_double.py``) with the rig interface, and on
+the default rig when it exists.
+"""
+
+import ctypes
+
+import numpy as np
+import pytest
+
+from tooling import missing
+from viewer_double import TentacleRig
+
+W, H = 480, 320
+
+
+@pytest.fixture(scope="module")
+def app():
+    from rigkit.viewer.display import init_gl
+
+    init_gl(True)
+    try:
+        import pyglet
+
+        from rigkit.viewer import app as app_module
+
+        probe = pyglet.window.Window(8, 8, visible=False)
+        probe.close()
+    except Exception as exc:  # pyglet raises platform-specific types
+        missing(f"an OpenGL 3.3 context through headless EGL (Mesa libEGL): {type(exc).__name__}: {exc}")
+    return app_module
+
+
+@pytest.fixture
+def window(app, tmp_path):
+    w = app.PreviewWindow(TentacleRig(), width=W, height=H, visible=False, out_dir=tmp_path)
+    w.on_draw()
+    yield w
+    w.close()
+
+
+def gpu_floats(buffer, shape):
+    """Read a scene buffer back from the GPU (what is really drawn)."""
+    from pyglet import gl
+
+    out = np.empty(shape, np.float32)
+    gl.glBindBuffer(gl.GL_COPY_READ_BUFFER, buffer.id)
+    gl.glGetBufferSubData(gl.GL_COPY_READ_BUFFER, 0, out.nbytes, out.ctypes.data_as(ctypes.c_void_p))
+    gl.glBindBuffer(gl.GL_COPY_READ_BUFFER, 0)
+    return out
+
+
+def send(window, *event):
+    window.dispatch_event(*event)
+    window.dispatch_events()  # outside app.run() events wait in pyglet's queue
+
+
+def drag(window, start, end, steps=6, button=None, modifiers=0):
+    from pyglet.window import mouse
+
+    button = mouse.LEFT if button is None else button
+    x0, y0 = start
+    send(window, "on_mouse_press", x0, y0, button, modifiers)
+    px, py = x0, y0
+    for s in np.linspace(0, 1, steps + 1)[1:]:
+        x, y = round(x0 + s * (end[0] - x0)), round(y0 + s * (end[1] - y0))
+        send(window, "on_mouse_drag", x, y, x - px, y - py, button, modifiers)
+        px, py = x, y
+    send(window, "on_mouse_release", px, py, button, modifiers)
+    window.on_draw()
+
+
+def key(window, symbol):
+    send(window, "on_key_press", symbol, 0)
+    window.on_draw()
+
+
+def handle_xy(window):
+    xy, _ = window.camera.project(window.target)
+    return xy
+
+
+def test_drag_moves_target_under_cursor_and_deforms(window):
+    rest_gpu = gpu_floats(window.scene.positions, (window.scene.vertex_count, 3))
+    np.testing.assert_allclose(rest_gpu, window.rig.rest_positions, atol=1e-6)
+    start = np.round(handle_xy(window))
+    end = start + [70, -60]
+    drag(window, start, end)
+    # the handle sits under the cursor where the drag ended ...
+    assert np.linalg.norm(handle_xy(window) - end) <= 2.0
+    # ... the chain's end reached it (the double's chain is long enough) ...
+    np.testing.assert_allclose(window.pose.joints[-1], window.target, atol=1e-3)
+    assert np.linalg.norm(window.target - window.rig.rest_target) > 0.1
+    # ... and the mesh on the GPU is the deformed one
+    posed = gpu_floats(window.scene.positions, (window.scene.vertex_count, 3))
+    np.testing.assert_allclose(posed, window.pose.positions, atol=1e-5)
+    assert np.abs(posed - rest_gpu).max() > 0.1
+    normals = gpu_floats(window.scene.normals, (window.scene.vertex_count, 3))
+    np.testing.assert_allclose(normals, window.pose.normals, atol=1e-5)
+
+
+def test_drag_target_stays_in_camera_plane(window):
+    before = window.target.copy()
+    forward = window.camera.forward
+    start = np.round(handle_xy(window))
+    drag(window, start, start + [-40, -25])
+    assert abs(np.dot(window.target - before, forward)) < 1e-9
+
+
+def test_one_solve_per_frame_and_none_when_idle(window):
+    from pyglet.window import mouse
+
+    calls = window.rig.pose_calls
+    for _ in range(3):
+        window.on_draw()
+    assert window.rig.pose_calls == calls  # idle frames solve nothing
+    x, y = np.round(handle_xy(window))
+    send(window, "on_mouse_press", x, y, mouse.LEFT, 0)
+    for k in range(1, 8):  # many drag events between two frames ...
+        send(window, "on_mouse_drag", x + 5 * k, y, 5, 0, mouse.LEFT, 0)
+    window.on_draw()
+    assert window.rig.pose_calls == calls + 1  # ... one solve, for the latest
+    send(window, "on_mouse_release", x + 35, y, mouse.LEFT, 0)
+    assert np.linalg.norm(handle_xy(window) - [x + 35, y]) <= 2.0
+
+
+def test_press_off_handle_orbits_pans_and_zooms(window):
+    from pyglet.window import key as keys
+    from pyglet.window import mouse
+
+    target = window.target.copy()
+    yaw, center, distance = window.camera.yaw, window.camera.center.copy(), window.camera.distance
+    drag(window, (20, 20), (80, 20))
+    assert window.camera.yaw != yaw
+    np.testing.assert_array_equal(window.target, target)  # orbiting leaves the target alone
+    drag(window, (20, 20), (60, 50), button=mouse.RIGHT)
+    assert np.linalg.norm(window.camera.center - center) > 1e-3
+    c2 = window.camera.center.copy()
+    drag(window, (20, 20), (60, 50), modifiers=keys.MOD_SHIFT)
+    assert np.linalg.norm(window.camera.center - c2) > 1e-3
+    send(window, "on_mouse_scroll", 100, 100, 0, 2)
+    assert window.camera.distance < distance
+    key(window, keys.F)
+    np.testing.assert_allclose(window.camera.center, (window.scene.lo + window.scene.hi) / 2)
+
+
+def _character_pixels(window, image):
+    """Pixel colors where the mesh's camera-facing vertices project (inside the picture);
+    vertices near the silhouette are left out (half their pixel is background)."""
+    pos = window.pose.positions
+    view = window.camera.eye - pos
+    facing = np.einsum("ij,ij->i", window.pose.normals, view / np.linalg.norm(view, axis=1)[:, None]) > 0.4
+    xy, depth = window.camera.project(pos)
+    ok = facing & np.all(np.isfinite(xy), 1) & (xy[:, 0] >= 1) & (xy[:, 0] < W - 1) & (xy[:, 1] >= 1) & (xy[:, 1] < H - 1)
+    cols, rows = xy[ok, 0].astype(int), (H - 1 - xy[ok, 1]).astype(int)
+    return image[rows, cols, :3].astype(int)
+
+
+def test_screenshot_shows_the_character(window, tmp_path):
+    from pyglet.window import key as keys
+
+    from rigkit.png import decode_png
+    from rigkit.viewer.scene import BACKGROUND, MATERIAL
+
+    key(window, keys.K)  # skeleton off: only the mesh over the background and grid
+    key(window, keys.P)
+    path = window.last_screenshot
+    assert path is not None and path.parent == tmp_path and path.suffix == ".png"
+    image = decode_png(path.read_bytes())
+    assert image.shape[:2] == (H, W)
+    background = np.round(np.array(BACKGROUND[:3]) * 255)
+    on = _character_pixels(window, image)
+    assert len(on) > 100
+    assert np.mean(np.abs(on - background).sum(1) > 30) > 0.95  # not background where the mesh is
+    # the lit material: warm (red > blue) where the mesh is; the background is cool
+    assert np.mean(on[:, 0] > on[:, 2] + 10) > 0.9 and MATERIAL[0] > MATERIAL[2]
+    # far from the character (the top-left corner is above the horizon) it is background
+    np.testing.assert_allclose(image[2, 2, :3], background, atol=3)
+
+
+def test_keys_toggle_what_they_say(window):
+    from pyglet.window import key as keys
+
+    def image():
+        return window.render_image()[..., :3].astype(int)
+
+    base = image()
+    key(window, keys.W)
+    assert window.wireframe
+    wire = image()
+    assert np.abs(wire - base).sum(2).astype(bool).mean() > 0.005  # the edges show
+    key(window, keys.W)
+    assert not window.wireframe
+    np.testing.assert_array_equal(image(), base)
+
+    key(window, keys.K)
+    assert not window.skeleton
+    joints_xy, _ = window.camera.project(window.pose.joints[1:-1])
+    def joint_color_at(img):
+        return [img[H - 1 - int(y), int(x)] for x, y in joints_xy]
+    from rigkit.viewer.scene import JOINT
+    joint = np.round(np.array(JOINT[:3]) * 255)
+    assert all(np.abs(c - joint).sum() > 40 for c in joint_color_at(image()))
+    key(window, keys.K)
+    assert window.skeleton
+    assert all(np.abs(c - joint).sum() < 40 for c in joint_color_at(image()))
+
+    grid = window.scene.show_grid
+    key(window, keys.G)
+    assert window.scene.show_grid is not grid
+    help_ = window.show_help
+    key(window, keys.H)
+    assert window.show_help is not help_ and window._help.visible is not help_
+
+
+def test_heat_map_key_uploads_the_field(window):
+    from pyglet.window import key as keys
+
+    assert window.heat_field is None
+    key(window, keys.M)
+    assert window.heat_field == "lambda"
+    lam = window.rig.fields()["lambda"]
+    gpu = gpu_floats(window.scene.scalars, (window.scene.vertex_count,))
+    np.testing.assert_allclose(gpu, (lam - lam.min()) / (lam.max() - lam.min()), atol=1e-6)
+    heat = window.render_image()[..., :3].astype(int)
+    on = _character_pixels(window, heat)
+    assert np.std(on, 0).max() > 30  # a ramp of colors, not one material color
+    key(window, keys.M)
+    assert window.heat_field is None
+
+
+def test_deformer_key_switches_and_redeforms(window):
+    from pyglet.window import key as keys
+
+    start = np.round(handle_xy(window))
+    drag(window, start, start + [80, -70])
+    before = window.pose.positions.copy()
+    key(window, keys.M)
+    assert window.heat_field == "lambda"
+    key(window, keys.D)
+    assert window.rig.deformer == "harmonic"
+    assert np.abs(window.pose.positions - before).max() > 1e-4  # re-deformed with the new deformer
+    np.testing.assert_allclose(window.pose.target, window.target)
+    assert window.heat_field is None  # "lambda" is not a field of this deformer
+    key(window, keys.M)
+    assert window.heat_field == "harmonic_0"
+    key(window, keys.D)
+    assert window.rig.deformer == "spline"
+
+
+def test_reset_key_restores_rest_pose(window):
+    from pyglet.window import key as keys
+
+    start = np.round(handle_xy(window))
+    drag(window, start, start + [60, -60])
+    key(window, keys.R)
+    np.testing.assert_allclose(window.target, window.rig.rest_target)
+    posed = gpu_floats(window.scene.positions, (window.scene.vertex_count, 3))
+    np.testing.assert_allclose(posed, window.rig.rest_positions, atol=1e-6)
+
+
+def test_record_bake_export(window, tmp_path):
+    from pyglet.window import key as keys
+
+    key(window, keys.E)
+    assert window.last_export is None  # nothing recorded yet
+    key(window, keys.C)
+    assert window.recording
+    start = np.round(handle_xy(window))
+    drag(window, start, start + [50, -40], steps=8)
+    key(window, keys.C)
+    assert not window.recording
+    assert len(window.track_times) == 1 + 8
+    assert np.all(np.diff(window.track_times) > 0)
+    target = window.target.copy()
+    key(window, keys.E)
+    path = window.last_export
+    assert path is not None and path.exists() and path.parent == tmp_path and path.suffix == ".glb"
+    assert window.rig.exports == [str(path)]
+    np.testing.assert_allclose(window.target, target)  # baking does not move the view's pose
+
+
+def test_textured_character_uses_its_texture(app, tmp_path):
+    w = app.PreviewWindow(TentacleRig(textured=True), width=W, height=H, visible=False, out_dir=tmp_path)
+    try:
+        assert w.scene.texture and not w.scene.show_grid
+        w.skeleton = False
+        on = _character_pixels(w, w.render_image())
+        tex = w.rig.texture[..., :3].reshape(-1, 3).astype(int)
+        # the checker's two colors are far apart; both show up (lit) on the mesh
+        blueish = on[:, 2] > on[:, 0] + 20
+        assert 0.2 < blueish.mean() < 0.8 and len(np.unique(tex, axis=0)) == 2
+    finally:
+        w.close()
+
+
+def test_state_written_on_close(app, tmp_path):
+    import json
+
+    path = tmp_path / "state.json"
+    w = app.PreviewWindow(TentacleRig(), width=W, height=H, visible=False, state_path=path)
+    w.on_draw()
+    start = np.round(handle_xy(w))
+    drag(w, start, start + [40, -30])
+    target = w.target.tolist()
+    w.close()
+    state = json.loads(path.read_text())
+    np.testing.assert_allclose(state["target"], target)
+    assert state["max_displacement"] > 0.05 and state["solves"] >= 1
