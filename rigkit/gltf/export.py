@@ -178,8 +178,8 @@ class _Scene:
         """Morph targets (K, V, 3) position and normal deltas for every primitive."""
         per_prim = [[] for _ in self.prims]
         for k in range(len(dpos)):
-            pa = self.attribute(_f32(dpos[k]), minmax=True, target=None)
-            na = self.attribute(_f32(dnrm[k]), target=None)
+            pa = self.attribute(_f32(dpos[k]), minmax=True)
+            na = self.attribute(_f32(dnrm[k]))
             for i in range(len(self.prims)):
                 per_prim[i].append(pygltflib.Attributes(POSITION=pa[i], NORMAL=na[i]))
         for prim, t in zip(mesh.primitives, per_prim):
