@@ -108,10 +108,14 @@ def _cap(s: np.ndarray, length: float, front: float, back: float) -> np.ndarray:
     return np.sqrt(a * (2.0 - a)) * np.sqrt(b * (2.0 - b))
 
 
+def _meridian(s_fine: np.ndarray, r_fine: np.ndarray) -> np.ndarray:
+    """Cumulative length of the profile curve (s, r(s)): what u measures along a tube."""
+    return np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(s_fine), np.diff(r_fine)))])
+
+
 def _rings_by_meridian(s_fine: np.ndarray, r_fine: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` ring parameters spaced evenly along the meridian (profile) length, and their u."""
-    dl = np.hypot(np.diff(s_fine), np.diff(r_fine))
-    ell = np.concatenate([[0.0], np.cumsum(dl)])
+    """``n`` ring parameters spaced evenly along the meridian length, and their u = length fraction."""
+    ell = _meridian(s_fine, r_fine)
     u = np.arange(1, n + 1) / (n + 1)
     return np.interp(u * ell[-1], ell, s_fine), u
 
@@ -244,8 +248,8 @@ class _Axis:
         dz = -np.sqrt(np.clip(1.0 - dx * dx - dy * dy, 0.0, None))
         z = np.concatenate([[0.0], np.cumsum(0.5 * (dz[1:] + dz[:-1]) * np.diff(s))])
         self.s = s
-        self.p = np.stack([x, y, z - z[-1] * 0.45 + 0.0], axis=1)   # centre the animal near z=0
-        self.p[:, 2] -= np.interp(_AXIS_JOINTS["spine_02"], s, self.p[:, 2])
+        z -= np.interp(_AXIS_JOINTS["spine_02"], s, z)   # mid-torso at z = 0
+        self.p = np.stack([x, y, z], axis=1)
 
     def point(self, s):
         s = np.asarray(s, dtype=np.float64)
@@ -504,8 +508,7 @@ def _texture() -> np.ndarray:
     # body: texel → (meridian s, distance from the dorsal line around the section)
     axis_s = np.linspace(0.0, _LENGTH, 4001)
     rw, rh = _body_radii(axis_s)
-    _, u_of = _rings_by_meridian(axis_s, 0.5 * (rw + rh), 1)
-    ell = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(axis_s), np.diff(0.5 * (rw + rh))))])
+    ell = _meridian(axis_s, 0.5 * (rw + rh))
     u = (np.arange(W) + 0.5) / W
     s = np.interp(u * ell[-1], ell, axis_s)
     v = (np.arange(hb) + 0.5) / hb                       # |θ| / π
@@ -558,7 +561,6 @@ def _texture() -> np.ndarray:
     leg = leg * (1 - patch[..., None]) + yellow * patch[..., None]
     leg = leg * (1 - sole[..., None]) + belly * sole[..., None]
     img[hb:] = leg
-    del u_of
     return np.clip(np.round(img), 0, 255).astype(np.uint8)
 
 
