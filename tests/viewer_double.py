@@ -151,13 +151,13 @@ class TentacleRig:
         return self.pose(self.rest_target)
 
     def bake(self, track, fps=30):
-        times, targets = track
+        times, targets = track.times, track.targets
         t = np.arange(0.0, times[-1] + 1e-9, 1.0 / fps)
         samples = np.stack([np.interp(t, times, targets[:, k]) for k in range(3)], 1)
         return [self.pose(s).positions for s in samples]
 
     def export(self, path, frames=None, track=None, encoding="morph"):
-        report = {"frames": len(frames), "samples": len(track[0]), "encoding": encoding}
+        report = {"frames": len(frames), "samples": len(track.times), "encoding": encoding}
         write_bytes_atomic(path, json.dumps(report).encode())
         self.exports.append(str(path))
         return report

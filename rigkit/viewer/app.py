@@ -209,7 +209,9 @@ class PreviewWindow(pyglet.window.Window):
             self.notify("nothing recorded: press C, drag the target, press C")
             return None
         self.recording = False
-        track = (np.array(self.track_times), np.array(self.track_targets))
+        from ..track import Track
+
+        track = Track(np.array(self.track_times), np.array(self.track_targets), "linear")
         path = Path(path) if path is not None else _unique(self.out_dir, "rigkit-take", ".glb")
         try:
             frames = self.rig.bake(track, fps=30)
@@ -368,6 +370,8 @@ class PreviewWindow(pyglet.window.Window):
         pose = self.pose
         return {
             "target": self.target.tolist(),
+            "handle_xy": self.camera.project(self.target)[0].tolist(),  # window pixels, y up
+            "window_size": list(self.get_size()),
             "rest_target": np.asarray(self.rig.rest_target, float).tolist(),
             "end_effector": np.asarray(pose.joints, float)[-1].tolist(),
             "max_displacement": float(np.abs(np.asarray(pose.positions) - self.rig.rest_positions).max()),
