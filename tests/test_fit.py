@@ -1,0 +1,166 @@
+"""Least-squares B-spline fitting of joint motors in log space."""
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import RigidTransform
+
+from rigkit import Motor
+from rigkit.errors import FitError, InputError
+from skins.bases import bezier, bspline, clamped_uniform_knots, lagrange
+from skins.fit import chord_parameters, fit_key_motors, unwrap_logs
+
+RNG = np.random.default_rng(11)
+
+
+def chain(n, rng, bend=0.35, length=1.0):
+    """Joint motors of an FK chain: each joint turns by a random rotation about its own origin."""
+    ms = [Motor.from_rotvec(rng.normal(size=3) * bend, rng.normal(size=3) * 0.1)]
+    step = Motor.from_translation([0.0, 0.0, length / (n - 1)])
+    for _ in range(n - 1):
+        ms.append(ms[-1] * step * Motor.from_rotvec(rng.normal(size=3) * bend))
+    return Motor.concatenate(ms)
+
+
+def same_motion(a, b, atol):
+    return np.abs(a.as_matrix() - b.as_matrix()).max() <= atol
+
+
+@pytest.mark.parametrize("n", [4, 6, 11])
+def test_interpolation_is_exact_when_keys_equal_joints(n):
+    q = chain(n, RNG)
+    for knots in ("averaging", "uniform"):
+        fit = fit_key_motors(q, n, knots=knots)
+        assert fit.method == "cholesky"
+        assert fit.max_residual < 1e-12
+        assert same_motion(fit.evaluate(fit.joint_parameters), q, 1e-12)
+        # chord-length parameters: the first and last joints are at 0 and 1, where the keys are
+        assert same_motion(fit.key_motors[[0, -1]], q[[0, -1]], 1e-12)
+        assert np.allclose(fit.key_parameters, fit.basis.nodes)
+
+
+def test_residual_does_not_grow_under_knot_refinement():
+    # uniform cubic splines with 1, 2, 4, 8, 16 spans are nested spaces: the least-squares
+    # residual can only fall (for K not nested, e.g. 6 → 7, there is no such guarantee)
+    q = chain(40, RNG, bend=0.3)
+    res = [fit_key_motors(q, 3 + spans).rms for spans in (1, 2, 4, 8, 16)]
+    assert all(b <= a + 1e-12 for a, b in zip(res, res[1:]))
+    assert res[-1] < 0.5 * res[0]
+
+
+def test_recovers_keys_sampled_off_a_known_spline():
+    basis = bspline(6, 3)
+    keys = RNG.normal(size=(6, 6)) * 0.3
+    lam = np.sort(RNG.random(30))
+    q = Motor.exp(basis(lam) @ keys)
+    fit = fit_key_motors(q, basis=basis, parameters=lam)
+    assert np.abs(fit.key_logs - keys).max() < 1e-10
+    assert fit.rms < 1e-12
+
+
+def test_recovers_a_spline_that_turns_past_pi():
+    # the keys' rotation grows to 2.6 rad half-angle (a 300° turn): principal joint logs wrap
+    # around, and only neighbour-consistent unwrapping makes the fit exact again
+    basis = bezier(3)
+    axis = np.array([0.3, -0.5, 0.8]) / np.linalg.norm([0.3, -0.5, 0.8])
+    half = np.array([0.1, 0.9, 1.8, 2.6])
+    w = half[:, None] * axis
+    keys = np.c_[-w[:, 2], -w[:, 1], -w[:, 0], RNG.normal(size=(4, 3)) * 0.2]
+    lam = np.linspace(0.0, 1.0, 25)
+    q = Motor.exp(basis(lam) @ keys)
+    principal = q.log()
+    assert np.abs(principal - basis(lam) @ keys).max() > 1.0  # the wrap really happens
+    fit = fit_key_motors(q, basis=basis, parameters=lam)
+    assert np.abs(fit.key_logs - keys).max() < 1e-9
+
+
+def test_unwrap_logs_keeps_motions_and_first_log():
+    q = chain(30, RNG, bend=0.5)
+    logs = unwrap_logs(q.log())
+    assert np.array_equal(logs[0], q.log()[0])
+    assert same_motion(Motor.exp(logs), q, 1e-12)
+    # each rotational part is the branch nearest its predecessor's (ω + kπω̂, k = ±1, ±2)
+    w = -logs[:, [2, 1, 0]]
+    for i in range(1, len(w)):
+        wh = w[i] / np.linalg.norm(w[i])
+        here = np.linalg.norm(w[i] - w[i - 1])
+        assert all(here <= np.linalg.norm(w[i] + k * np.pi * wh - w[i - 1]) + 1e-12 for k in (-2, -1, 1, 2))
+    # a steady turn about one axis unwraps to the cumulative angle (principal logs fold at π)
+    angles = np.arange(0.0, 4 * np.pi, 0.3)
+    axis = np.array([1.0, 2.0, 2.0]) / 3.0
+    turn = Motor.from_rotvec(angles[:, None] * axis, [0.3, 0.0, 0.1])
+    half = np.linalg.norm(unwrap_logs(turn.log())[:, :3], axis=1)
+    assert np.allclose(half, angles / 2, atol=1e-12)
+    assert not np.allclose(np.linalg.norm(turn.log()[:, :3], axis=1), angles / 2)
+    # exp(B + kπ L̂) = ± exp(B): check against scipy's twist exponential (independent)
+    twist = -2.0 * logs[:, [2, 1, 0, 3, 4, 5]]
+    assert np.abs(RigidTransform.from_exp_coords(twist).as_matrix() - q.as_matrix()).max() < 1e-12
+    # identity-rotation logs (undefined screw line) pass through untouched
+    flat = np.zeros((3, 6))
+    flat[:, 3:] = RNG.normal(size=(3, 3))
+    assert np.array_equal(unwrap_logs(flat), flat)
+
+
+def test_ill_conditioned_knots_use_svd_and_stay_accurate():
+    # three interior knots packed into [1e-4, 3e-4] with only two joints among them: full
+    # rank, but cond(AᵀA) ≈ 1e11, far beyond what Cholesky of the normal equations can take
+    s = 1e-4
+    basis = bspline(degree=3, knots=np.r_[np.zeros(4), s, 2 * s, 3 * s, np.ones(4)])
+    lam = np.sort(np.r_[np.linspace(0, 1, 40), 1.5 * s, 2.9 * s])
+    keys = RNG.normal(size=(len(basis), 6)) * 0.3
+    q = Motor.exp(basis(lam) @ keys)
+    fit = fit_key_motors(q, basis=basis, parameters=lam)
+    assert fit.method == "svd"
+    assert 1e10 < fit.condition < 1e13 and fit.rank == len(basis)
+    assert fit.rms < 1e-12  # data from the spline space is reproduced
+    assert np.abs(fit.key_logs - keys).max() < 1e-5  # and the keys, as well as cond allows
+    forced = fit_key_motors(q, basis=basis, parameters=lam, cond_limit=np.inf)
+    assert forced.method == "cholesky"  # allowed when asked, and still checked for accuracy
+
+
+def test_rank_deficient_fit_is_refused_or_minimum_norm():
+    # three knots in [0.001, 0.003] and no joint there: two functions see one joint only
+    basis = bspline(degree=3, knots=np.r_[np.zeros(4), 0.001, 0.002, 0.003, np.ones(4)])
+    lam = np.linspace(0, 1, 20)
+    q = chain(20, RNG)
+    with pytest.raises(FitError, match="rank"):
+        fit_key_motors(q, basis=basis, parameters=lam)
+    fit = fit_key_motors(q, basis=basis, parameters=lam, rank_deficient="minimum_norm")
+    assert fit.rank < len(basis) and fit.method == "svd"
+    assert np.all(np.isfinite(fit.key_logs))
+    with pytest.raises(FitError, match="cannot be fitted"):
+        fit_key_motors(q[:3], basis=bspline(5, 3), parameters=np.linspace(0, 1, 3))
+
+
+def test_other_bases_and_defaults():
+    q = chain(9, RNG)
+    fit = fit_key_motors(q, basis=lagrange(2))
+    assert len(fit.key_motors) == 3 and fit.max_residual < 1.0
+    small = fit_key_motors(q, 2)  # degree lowered to 1: a single screw
+    assert small.basis.degree == 1
+    full = fit_key_motors(q)
+    assert len(full.key_motors) == 9
+
+
+def test_chord_parameters():
+    pts = np.array([[0, 0, 0], [1, 0, 0], [1, 3, 0], [1, 3, 0]], dtype=float)
+    assert np.allclose(chord_parameters(pts), [0, 0.25, 1, 1])
+    assert np.allclose(chord_parameters(pts, "centripetal"), [0, 1 / (1 + 3**0.5), 1, 1])
+    assert np.allclose(chord_parameters(np.zeros((4, 3))), np.linspace(0, 1, 4))
+    assert np.allclose(chord_parameters(pts, "uniform"), np.linspace(0, 1, 4))
+    with pytest.raises(InputError):
+        chord_parameters(pts, "bogus")
+
+
+def test_bad_arguments():
+    q = chain(5, RNG)
+    with pytest.raises(InputError, match="n_keys"):
+        fit_key_motors(q, 6)
+    with pytest.raises(InputError, match="one value per joint"):
+        fit_key_motors(q, 3, parameters=[0, 1])
+    with pytest.raises(InputError, match=r"\[0, 1\]"):
+        fit_key_motors(q, 3, parameters=[0, 0.2, 0.5, 0.7, 1.5])
+    with pytest.raises(InputError, match="knots"):
+        fit_key_motors(q, 4, knots="random")
+    with pytest.raises(InputError, match="N >= 2"):
+        fit_key_motors(q[:1])
+    assert clamped_uniform_knots(4, 3).size == 8
