@@ -2,7 +2,7 @@
 
 Everything is generated in code, deterministically (same bytes on every run), in float64:
 
-- the body — snout, head, neck, torso and a 1.3 m-long tapering tail — is one closed tube
+- the body — snout, head, neck, torso and a 0.77 m tapering tail, 1.3 m in all — is one closed tube
   (a watertight genus-0 surface: one pole at the snout, one at the tail tip, no seam);
 - four sprawling legs, each a closed tube with four toes (closed tubes too), sunk into
   the body: separate connected components, as in most game characters;
@@ -182,11 +182,10 @@ def _catmull_rom(ctrl: np.ndarray, samples: int) -> np.ndarray:
 class _Builder:
     """Accumulates tube components: vertices, UVs, faces and per-vertex skin weights."""
 
-    def __init__(self, n_joints: int):
+    def __init__(self):
         self.parts: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = []
         self.weights: list[np.ndarray] = []
         self.n = 0
-        self.J = n_joints
 
     def add(self, name, poles, rings, uv_poles, uv_rings, w_poles, w_rings):
         """``rings`` (n, m, 3), ``uv_rings`` (n, m, 2), ``w_rings`` (n, J) dense weights per ring."""
@@ -390,7 +389,7 @@ def _generate(detail: float) -> CreatureArrays:
     J = len(names)
     jindex = {n: j for j, n in enumerate(names)}
 
-    b = _Builder(J)
+    b = _Builder()
 
     # ---- body tube -------------------------------------------------------------------
     s_fine = axis.s

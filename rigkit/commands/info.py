@@ -232,6 +232,8 @@ def format_summary(s: dict) -> str:
         for j in s["joints"]:
             if j["parent"] < 0:
                 walk(j["index"], 0)
+    if not s["joints"]:
+        lines.append("joints: none (no skin; a rig on this file needs explicit joint positions)")
     if s["chains"]:
         lines.append("chains (joints in a row, each with one child — candidates for an IK chain):")
         for ch in s["chains"]:
