@@ -170,8 +170,9 @@ class Scene:
                 attrs = prim.attributes
                 p = self.accessor(attrs.POSITION)
                 for w, tgt in zip(weights[n], prim.targets or []):
-                    if w and tgt.POSITION is not None:
-                        p = p + w * self.accessor(tgt.POSITION)
+                    tp = tgt.get("POSITION") if isinstance(tgt, dict) else tgt.POSITION
+                    if w and tp is not None:
+                        p = p + w * self.accessor(tp)
                 if node.skin is not None:
                     skin = self.g.skins[node.skin]
                     ibm = (self.accessor(skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)

@@ -485,7 +485,7 @@ def _matrices(q: np.ndarray, t: np.ndarray) -> np.ndarray:
 def _export_skin(path, c: Character, t, pos, s: SkinFrames, name: str) -> ExportReport:
     F, J = s.quaternions.shape[:2]
     idx = np.tile(np.arange(J), (c.n_vertices, 1))
-    joints, weights = compact_influences(idx, s.weights, min(MAX_INFLUENCES, J))
+    joints, weights = compact_influences(idx, s.weights, MAX_INFLUENCES)
     dropped = float((1.0 - np.take_along_axis(s.weights / s.weights.sum(1, keepdims=True),
                                               joints, 1).sum(1)).max())
     sc = _Scene(c)

@@ -1,0 +1,184 @@
+"""Baked animation export: validator-clean in every encoding, round trips through the evaluator."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from gltf_build import skinned_tube, write
+from gltf_eval import Scene
+from rigkit import Motor
+from rigkit.errors import ExportError
+from rigkit.gltf import export_animation, load_character
+from rigkit.gltf.export import SkinFrames
+from tooling import require_validator
+
+F = 6
+
+
+def _character(tmp_path, **kw):
+    g, data, _ = skinned_tube(n_rings=7, m=8, **kw)
+    return load_character(write(g, data, tmp_path / "in.gltf", uri="data-gltf-buffer"))
+
+
+def _bend(c, frames=F):
+    """Relative motors bending the tube about each joint's pivot, and the exact frames they
+    produce under log-space blending (what rigkit's deformers compute)."""
+    sk = c.skeleton
+    J = len(sk)
+    ang = np.linspace(0.0, 0.9, frames)
+    rv = np.zeros((frames, J, 3))
+    rv[:, :, 2] = ang[:, None] * np.arange(J)[None] / J
+    piv = sk.rest_positions
+    motors = Motor.from_translation(piv[None]) * Motor.from_rotvec(rv) * Motor.from_translation(-piv[None])
+    W = c.dense_weights()
+    pos = np.stack([Motor.blend(motors[f], W).apply(c.vertices) for f in range(frames)])
+    return np.arange(frames) / 24.0, pos, motors, W
+
+
+def _validate(path):
+    require_validator()
+    from rigkit.validator import validate
+
+    r = validate(path)
+    assert r.ok, r.summary()
+
+
+@pytest.mark.parametrize("ext", ["glb", "gltf"])
+@pytest.mark.parametrize("encoding", ["morph", "pca", "skin"])
+@pytest.mark.parametrize("source", ["plain", "weights", "z_up", "unnamed", "wrapper"])
+def test_encodings_validate_and_round_trip(tmp_path, encoding, ext, source):
+    kw = {"weights": {"weight_scale": 0.6}, "z_up": {"z_up": True}, "unnamed": {"unnamed": True},
+          "wrapper": {"wrapper": True}}.get(source, {})
+    c = _character(tmp_path, **kw)
+    t, pos, motors, W = _bend(c)
+    out = tmp_path / f"anim.{ext}"
+    rep = export_animation(out, c, t, pos, encoding=encoding, name="bend", skin=(motors, W))
+    _validate(out)
+    assert rep.bytes == sum(p.stat().st_size for p in tmp_path.glob("anim.*"))
+    assert rep.frames == F and rep.encoding == encoding
+    scene = Scene(out)
+    assert scene.g.animations[0].name == "bend"
+    shown = np.stack([scene.positions(ti) for ti in t])
+    err = np.linalg.norm(shown - pos, axis=2).max()
+    scale = np.abs(pos).max()
+    if encoding == "morph":
+        assert rep.targets == F
+        assert err <= 8 * np.finfo(np.float32).eps * scale  # float32 precision
+    else:
+        assert err <= rep.max_error * (1 + 1e-3) + 4 * np.finfo(np.float32).eps * scale
+    if encoding == "pca":
+        assert 1 <= rep.targets <= 8 and rep.relative_error <= 1e-4
+    if encoding == "skin":
+        assert rep.joints == len(c.skeleton)
+    if encoding != "skin":
+        w = scene.accessor(scene.g.animations[0].samplers[0].output)
+        assert w.min() >= 0.0 and w.max() <= 1.0
+        keys = scene.accessor(scene.g.animations[0].samplers[0].input)[:, 0]
+        np.testing.assert_allclose(keys, t, rtol=1e-7)
+    # materials, textures and UVs survive
+    back = load_character(out)
+    assert back.materials == c.materials
+    np.testing.assert_allclose(back.uvs, c.uvs, atol=1e-6)
+
+
+def test_pca_chooses_k_by_error_bound(tmp_path):
+    c = _character(tmp_path)
+    t, pos, _, _ = _bend(c, 12)
+    loose = export_animation(tmp_path / "a.glb", c, t, pos, encoding="pca", tolerance=1e-2)
+    tight = export_animation(tmp_path / "b.glb", c, t, pos, encoding="pca", tolerance=1e-6)
+    assert loose.targets <= tight.targets
+    assert loose.relative_error <= 1e-2 and tight.relative_error <= 1e-6
+    capped = export_animation(tmp_path / "c.glb", c, t, pos, encoding="pca", tolerance=1e-12, max_targets=1)
+    assert capped.targets == 1 and capped.notes and capped.relative_error > 1e-12
+    _validate(tmp_path / "c.glb")
+
+
+def test_skin_truncates_to_four_and_sums_to_one(tmp_path):
+    c = _character(tmp_path)
+    t, pos, motors, _ = _bend(c)
+    J = len(c.skeleton)
+    rng = np.random.default_rng(1)
+    # Six motors, dense random weights: truncation to four must still give exact unit sums.
+    m6 = Motor(np.concatenate([motors.as_array(), motors.as_array()], axis=1))
+    W = rng.random((c.n_vertices, 2 * J))
+    rep = export_animation(tmp_path / "s.glb", c, t, pos, encoding="skin",
+                           skin=SkinFrames.from_motors(m6, W))
+    _validate(tmp_path / "s.glb")
+    assert rep.joints == 2 * J and rep.notes
+    scene = Scene(tmp_path / "s.glb")
+    attrs = scene.g.meshes[0].primitives[0].attributes
+    w = scene.accessor(attrs.WEIGHTS_0)
+    np.testing.assert_array_equal(np.round(w * 65535).sum(axis=1), 65535)
+    shown = np.stack([scene.positions(ti) for ti in t])
+    assert np.linalg.norm(shown - pos, axis=2).max() <= rep.max_error * (1 + 1e-3) + 1e-6
+
+
+def test_negative_weights_refused_and_nothing_written(tmp_path):
+    c = _character(tmp_path)
+    t, pos, motors, W = _bend(c)
+    W = W.copy()
+    W[0] = 0.0
+    W[0, :2] = (1.3, -0.3)  # a quadratic Lagrange basis goes negative like this
+    out = tmp_path / "neg.glb"
+    with pytest.raises(ExportError, match="negative"):
+        export_animation(out, c, t, pos, encoding="skin", skin=(motors, W))
+    assert not out.exists() and list(tmp_path.glob(".neg.glb*")) == []
+
+
+def test_failed_export_keeps_existing_file(tmp_path, monkeypatch):
+    c = _character(tmp_path)
+    t, pos, motors, W = _bend(c)
+    out = tmp_path / "keep.glb"
+    out.write_bytes(b"previous")
+    with pytest.raises(ExportError):
+        export_animation(out, c, t[::-1], pos, encoding="morph")  # times not increasing
+    assert out.read_bytes() == b"previous"
+    # a failure while writing (disk full, say) also leaves the old file and no temporary
+    import rigkit.gltf.container as container
+
+    def boom(fh, buffer):
+        fh.write(b"partial")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(container, "_write_chunks", boom)
+    for name in ("keep.glb", "keep.gltf"):
+        (tmp_path / name).write_bytes(b"previous")
+        with pytest.raises(OSError):
+            export_animation(tmp_path / name, c, t, pos, encoding="morph")
+        assert (tmp_path / name).read_bytes() == b"previous"
+    assert not (tmp_path / "keep.bin").exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+@pytest.mark.parametrize("bad", ["shape", "nan", "times", "encoding", "suffix"])
+def test_bad_export_arguments(tmp_path, bad):
+    c = _character(tmp_path)
+    t, pos, _, _ = _bend(c)
+    kw = {"encoding": "morph"}
+    path = tmp_path / "x.glb"
+    if bad == "shape":
+        pos = pos[:, :-1]
+    elif bad == "nan":
+        pos = pos.copy()
+        pos[0, 0, 0] = np.nan
+    elif bad == "times":
+        t = np.zeros_like(t)
+    elif bad == "encoding":
+        kw["encoding"] = "fbx"
+    else:
+        path = tmp_path / "x.obj"
+    with pytest.raises(ExportError):
+        export_animation(path, c, t, pos, **kw)
+    assert not path.exists()
+
+
+def test_single_frame_and_static_animation(tmp_path):
+    c = _character(tmp_path)
+    pos = np.repeat(c.vertices[None], 3, axis=0)
+    for enc in ("morph", "pca"):
+        rep = export_animation(tmp_path / f"{enc}.glb", c, [0.0, 0.5, 1.0], pos, encoding=enc)
+        _validate(tmp_path / f"{enc}.glb")
+        assert rep.max_error < 1e-6
+    rep = export_animation(tmp_path / "one.glb", c, [0.0], pos[:1], encoding="morph")
+    _validate(tmp_path / "one.glb")
