@@ -66,10 +66,45 @@ def forward(points: list, root, lengths: list, rest_dirs: list) -> None:
         points[i + 1] = [qx, qy, qz]
 
 
+#: the closing step runs once the end effector is this close, relative to the shorter of
+#: the last two bones: the residual is then small, so the last elbow moves only a little.
+CLOSE_GATE = 0.1
+
+
+def close_last_two(points: list, target, lengths: list) -> bool:
+    """Put the end effector exactly on ``target`` by moving only joint n-1: the two last
+    bones form a triangle with ``target`` and joint n-2, and joint n-1 goes to the nearest
+    point of the circle where the spheres (joint n-2, L_{n-2}) and (target, L_{n-1}) meet.
+    FABRIK's convergence is linear and crawls near a fold or full extension; this step
+    ends it. Returns False (nothing moved) when the triangle does not exist or joint n-1
+    lies on its axis."""
+    n = len(lengths)
+    a, q = points[n - 2], points[n - 1]
+    la, lb = lengths[n - 2], lengths[n - 1]
+    ux, uy, uz = target[0] - a[0], target[1] - a[1], target[2] - a[2]
+    dist = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if not abs(la - lb) < dist < la + lb:
+        return False
+    ux, uy, uz = ux / dist, uy / dist, uz / dist
+    x = (la * la - lb * lb + dist * dist) / (2.0 * dist)
+    h = math.sqrt(max(la * la - x * x, 0.0))
+    wx, wy, wz = q[0] - a[0], q[1] - a[1], q[2] - a[2]
+    s = wx * ux + wy * uy + wz * uz
+    wx, wy, wz = wx - s * ux, wy - s * uy, wz - s * uz
+    w = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if w <= 1e-12 * la:
+        return False
+    r = h / w
+    points[n - 1] = [a[0] + x * ux + r * wx, a[1] + x * uy + r * wy, a[2] + x * uz + r * wz]
+    points[n] = [float(target[0]), float(target[1]), float(target[2])]
+    return True
+
+
 def iterate(points: list, root, target, lengths: list, rest_dirs: list, *, tolerance: float,
             max_iterations: int, fixed_root: bool) -> tuple[float, int]:
     """Unconstrained FABRIK iterations until the end effector is within ``tolerance``,
-    the error stops decreasing, or ``max_iterations``. Returns ``(error, iterations)``."""
+    the error stops decreasing, or ``max_iterations``; once close, :func:`close_last_two`
+    finishes the job. Returns ``(error, iterations)``."""
     n = len(lengths)
     err = distance(points[n], target)
     it = 0
@@ -78,6 +113,9 @@ def iterate(points: list, root, target, lengths: list, rest_dirs: list, *, toler
         forward(points, root if fixed_root else points[0], lengths, rest_dirs)
         it += 1
         new = distance(points[n], target)
+        if n >= 2 and tolerance < new <= CLOSE_GATE * min(lengths[n - 2], lengths[n - 1]):
+            if close_last_two(points, target, lengths):
+                new = distance(points[n], target)
         if new >= err:  # stalled (rounding level): more passes cannot help
             err = new
             break
