@@ -1,4 +1,4 @@
-"""Line geometry of the preview's overlays: the ground grid and the rig (pure numpy).
+"""The preview's palette and overlay line geometry: the ground grid and the rig (pure numpy).
 
 Segments come as (2N, 3) endpoint arrays with (2N, 4) RGBA colors, for ``GL_LINES``.
 """
@@ -9,6 +9,15 @@ import math
 
 import numpy as np
 
+# The preview's palette (RGBA in [0, 1]); sizes in pixels.
+BACKGROUND = (0.20, 0.215, 0.24, 1.0)
+MATERIAL = (0.80, 0.64, 0.53, 1.0)
+WIRE = (0.08, 0.08, 0.10, 0.55)
+JOINT = (0.98, 0.93, 0.55, 1.0)
+TARGET = (1.0, 0.45, 0.10, 1.0)
+TARGET_ACTIVE = (1.0, 0.85, 0.15, 1.0)
+TARGET_SIZE = 18.0  # pixels (diameter); the pick radius follows it
+JOINT_SIZE = 9.0
 BONE = (0.98, 0.93, 0.55, 1.0)
 PATH = (0.30, 0.85, 0.95, 1.0)
 AXES = ((0.95, 0.25, 0.2, 1.0), (0.3, 0.9, 0.3, 1.0), (0.3, 0.45, 1.0, 1.0))

@@ -17,16 +17,8 @@ from pyglet.graphics.shader import Shader, ShaderException, ShaderProgram
 
 from ..errors import InputError, ViewerError
 from . import shaders
-from .overlay import grid_lines, overlay_lines
-
-BACKGROUND = (0.20, 0.215, 0.24, 1.0)
-MATERIAL = (0.80, 0.64, 0.53, 1.0)
-WIRE = (0.08, 0.08, 0.10, 0.55)
-JOINT = (0.98, 0.93, 0.55, 1.0)
-TARGET = (1.0, 0.45, 0.10, 1.0)
-TARGET_ACTIVE = (1.0, 0.85, 0.15, 1.0)
-TARGET_SIZE = 18.0  # pixels (diameter); the pick radius follows it
-JOINT_SIZE = 9.0
+from .overlay import (BACKGROUND, JOINT, JOINT_SIZE, MATERIAL, TARGET, TARGET_ACTIVE, TARGET_SIZE, WIRE,
+                      grid_lines, overlay_lines)
 
 # Mesh fragment shader modes.
 MODE_MATERIAL, MODE_TEXTURE, MODE_HEAT, MODE_FLAT = 0, 1, 2, 3

@@ -1,0 +1,119 @@
+"""``rigkit render`` and baked-file evaluation: animation sampling, posed meshes, PNGs."""
+
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from viewer_double import TentacleRig
+
+from rigkit.viewer.baked import animation_duration, character_at, sample
+
+
+def test_sample_linear_step_and_hold():
+    t = np.array([0.0, 1.0, 3.0])
+    v = np.array([[0.0], [2.0], [6.0]])
+    assert sample(t, v, "LINEAR", 0.5)[0] == pytest.approx(1.0)
+    assert sample(t, v, "LINEAR", 2.0)[0] == pytest.approx(4.0)
+    assert sample(t, v, "STEP", 2.9)[0] == 2.0
+    assert sample(t, v, "LINEAR", -1.0)[0] == 0.0 and sample(t, v, "LINEAR", 9.0)[0] == 6.0
+
+
+def test_sample_cubicspline_hits_keys_and_follows_tangents():
+    t = np.array([0.0, 2.0])
+    # in-tangent, value, out-tangent per key: a line of slope 3 written as a Hermite curve
+    v = np.array([[3.0], [1.0], [3.0], [3.0], [7.0], [3.0]])
+    for x in (0.0, 0.5, 1.3, 2.0):
+        assert sample(t, v, "CUBICSPLINE", x)[0] == pytest.approx(1.0 + 3.0 * x)
+
+
+def test_sample_rotation_is_slerp():
+    half = math.sqrt(0.5)
+    t = np.array([0.0, 1.0])
+    q = np.array([[0, 0, 0, 1.0], [0, half, 0, half]])  # identity → 90° about y (xyzw)
+    mid = sample(t, q, "LINEAR", 0.5, rotation=True)
+    np.testing.assert_allclose(mid, [0, math.sin(math.pi / 8), 0, math.cos(math.pi / 8)], atol=1e-12)
+    # the shorter way round when the second key has the opposite sign
+    np.testing.assert_allclose(np.abs(sample(t, q * [[1], [-1]], "LINEAR", 0.5, rotation=True)), np.abs(mid),
+                               atol=1e-12)
+
+
+@pytest.fixture(scope="module")
+def baked(tmp_path_factory):
+    from rigkit.gltf import Character, export_animation
+
+    rig = TentacleRig()
+    times = np.array([0.0, 0.5, 1.0, 1.5])
+    targets = rig.rest_target + np.array([[0, 0, 0], [0.6, -0.4, 0.1], [1.0, -0.9, 0.3], [-0.5, -0.5, 0.4]])
+    positions = np.stack([rig.pose(t).positions for t in targets])
+    path = tmp_path_factory.mktemp("baked") / "tentacle.glb"
+    export_animation(path, Character(rig.rest_positions, rig.faces), times, positions, encoding="morph")
+    return path, times, positions, rig
+
+
+def test_baked_file_at_time_is_the_baked_frame(baked):
+    path, times, positions, rig = baked
+    assert animation_duration(path) == pytest.approx(times[-1])
+    for k in (0, 2, 3):
+        np.testing.assert_allclose(character_at(path, times[k]).vertices, positions[k], atol=1e-5)
+    # between frames glTF interpolates the weights linearly
+    np.testing.assert_allclose(character_at(path, 0.75).vertices, 0.5 * (positions[1] + positions[2]), atol=1e-5)
+    np.testing.assert_allclose(character_at(path, 99.0).vertices, positions[-1], atol=1e-5)
+
+
+def _render(*args, env_extra=None):
+    env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
+    env["RIGKIT_GL"] = "egl"
+    env.update(env_extra or {})
+    return subprocess.run([sys.executable, "-m", "rigkit", "render", *map(str, args)], capture_output=True,
+                          text=True, env=env, timeout=120)
+
+
+def _shows(image, positions, normals):
+    """Fraction of camera-facing vertices whose pixel is not background, and the background share."""
+    from rigkit.viewer.camera import OrbitCamera
+    from rigkit.viewer.overlay import BACKGROUND
+
+    h, w = image.shape[:2]
+    cam = OrbitCamera(w, h)
+    cam.frame(positions.min(0), positions.max(0))  # what render does for a file without a rig
+    view = cam.eye - positions
+    facing = np.einsum("ij,ij->i", normals, view / np.linalg.norm(view, axis=1)[:, None]) > 0.4
+    xy, _ = cam.project(positions[facing])
+    cols, rows = xy[:, 0].astype(int), (h - 1 - xy[:, 1]).astype(int)
+    bg = np.round(np.array(BACKGROUND[:3]) * 255)
+    on = np.abs(image[rows, cols, :3].astype(int) - bg).sum(1) > 30
+    return on.mean(), np.mean(np.abs(image[..., :3].astype(int) - bg).sum(2) <= 30)
+
+
+def test_rigkit_render_baked_file_shows_the_character(baked, tmp_path):
+    from tooling import missing
+
+    from rigkit.png import decode_png
+
+    path, times, positions, rig = baked
+    shots = []
+    for t in (0.0, 1.0):
+        out = tmp_path / f"shot{t}.png"
+        r = _render(path, "--out", out, "--time", t, "--size", "320x240")
+        if r.returncode != 0 and "no OpenGL context" in r.stderr:
+            missing(f"headless EGL OpenGL for rigkit render: {r.stderr.strip()}")
+        assert r.returncode == 0, r.stderr
+        image = decode_png(out.read_bytes())
+        assert image.shape == (240, 320, 3)
+        c = character_at(path, t)
+        on, background = _shows(image, c.vertices, c.normals)
+        assert on > 0.97
+        assert background > 0.3  # the rest is the background (and the grid)
+        shots.append(image)
+    assert np.abs(shots[0].astype(int) - shots[1]).sum(2).astype(bool).mean() > 0.01  # the pose moved
+
+
+def test_rigkit_render_errors_name_the_problem(tmp_path):
+    r = _render(tmp_path / "missing.glb", "--out", tmp_path / "x.png")
+    assert r.returncode == 2 and "missing.glb" in r.stderr and not (tmp_path / "x.png").exists()
+    r = _render(tmp_path / "missing.glb", "--out", tmp_path / "x.png", "--size", "12by4")
+    assert r.returncode == 2 and "--size" in r.stderr
