@@ -2,3 +2,4 @@
 
 from .weighted import TruncationError, WeightedDeformer, normalize_weights, truncate_weights
 from .ffd import FreeFormDeformer, bernstein, ffd_weights, lattice_coordinates
+from .cage import CageDeformer, CageGrid, cage_harmonic_coordinates
