@@ -22,6 +22,7 @@ from rigkit.errors import IKError
 
 from ._checks import as_points, bone_lengths, count, positive
 from .chain import _UNSTICK_TILT
+from .fabrik import CLOSE_GATE
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,27 @@ def _passes(p: np.ndarray, lengths: np.ndarray, root: np.ndarray, target: np.nda
             d[zero] = 1.0
         q = q + diff * (lengths[i] / d)
         p[i + 1] = q
+
+
+def _close_last_two(p: np.ndarray, lengths: np.ndarray, target: np.ndarray, which: np.ndarray) -> None:
+    """:func:`ik.fabrik.close_last_two` on the chains flagged in ``which`` (in place)."""
+    n = len(lengths)
+    a, q, t = p[n - 2][:, which], p[n - 1][:, which], target[:, which]
+    la, lb = lengths[n - 2][which], lengths[n - 1][which]
+    u = t - a
+    dist = _norm(u)
+    ok = (np.abs(la - lb) < dist) & (dist < la + lb)
+    u = u / np.where(dist > 0, dist, 1.0)
+    x = (la * la - lb * lb + dist * dist) / (2.0 * np.where(dist > 0, dist, 1.0))
+    h = np.sqrt(np.maximum(la * la - x * x, 0.0))
+    w = q - a
+    w = w - (w * u).sum(0) * u
+    wn = _norm(w)
+    ok &= wn > 1e-12 * la
+    idx = np.flatnonzero(which)[ok]
+    r = h[ok] / wn[ok]
+    p[n - 1][:, idx] = a[:, ok] + x[ok] * u[:, ok] + r * w[:, ok]
+    p[n][:, idx] = t[:, ok]
 
 
 def _perpendicular(a: np.ndarray) -> np.ndarray:
@@ -140,8 +162,13 @@ def solve_batch(positions, targets, *, tolerance: float | None = None, max_itera
             break
         sub = p[:, :, active]
         _passes(sub, lengths[:, active], root[:, active], target[:, active], rest_dirs[:, :, active], fixed_root)
-        p[:, :, active] = sub
         new = _norm(sub[n] - target[:, active])
+        if n >= 2:
+            near = (new > tol[active]) & (new <= CLOSE_GATE * np.minimum(lengths[n - 2, active], lengths[n - 1, active]))
+            if near.any():
+                _close_last_two(sub, lengths[:, active], target[:, active], near)
+                new = _norm(sub[n] - target[:, active])
+        p[:, :, active] = sub
         iterations[active] += 1
         keep = (new > tol[active]) & (new < err[active])
         err[active] = new
