@@ -9,7 +9,8 @@ Everything is generated in code, deterministically (same bytes on every run), in
 - UVs: along the body u runs from snout (0) to tail tip (1); around it v = |θ|/π runs
   from the dorsal midline (0) to the belly (1) on *both* sides, so the texture is
   mirrored left/right (as the animal is) and the mesh needs no UV seam. The body uses
-  rows v ∈ [0, 0.75) of the texture, legs and toes the strip v ∈ [0.75, 1];
+  v ∈ [0, 0.75] of the texture, legs and toes the strip v ∈ [0.766, 0.984] (gutters
+  between keep texture filtering from bleeding across regions);
 - a base-colour texture (black skin with yellow blotches, grey belly, black eyes) and a
   glossy dielectric material;
 - a skeleton ``root`` (pelvis) → ``spine_01..03`` → ``neck`` → ``head``, the tail chain
@@ -41,8 +42,15 @@ DEFAULT_CHAIN = ("tail_00", "tail_11")
 _UP = np.array([0.0, 1.0, 0.0])
 _TAIL_JOINTS = 12
 _LENGTH = 1.30          # snout to tail tip along the body axis, metres
-_BODY_V = 0.75          # body texture rows: v in [0, _BODY_V); legs below
 _TEX_W, _TEX_H = 1024, 512
+# Texture layout (rows): body v in [0, _BODY_V), then the legs' strip [_LEG_V0, _LEG_V1].
+# Gutters of _GUTTER texels replicate the edge texels of each region, and the last rows
+# replicate the body's dorsal row, so that bilinear and mipmap filtering (with the
+# default REPEAT wrap) never mixes regions along the belly and back midlines.
+_GUTTER = 4
+_BODY_V = 0.75
+_LEG_V0 = _BODY_V + 2 * _GUTTER / _TEX_H
+_LEG_V1 = 1.0 - 2 * _GUTTER / _TEX_H
 
 # Body axis profile, by arc length s from the snout (metres): half-width, half-height,
 # and the centre line's height above the ground and lateral offset.
@@ -423,12 +431,12 @@ def _generate(detail: float) -> CreatureArrays:
         flat_at = lambda f, fs=foot_start: 1.0 - 0.5 * _smoothstep((f - fs + 0.04) / 0.08)  # noqa: E731
         widen_at = lambda f, fs=foot_start, fw=foot_w, rw_=r_wr: 1.0 + (fw / rw_ - 1.0) * _smoothstep((f - fs) / 0.06)  # noqa: E731
         rings, poles, u, vv, s_r, arc = _tube_along(pts, radii_at, flat_at, widen_at, m_leg, n_leg, _UP)
-        uv_rings = np.stack(np.broadcast_arrays(u[:, None], _BODY_V + (1 - _BODY_V) * vv[None, :]), axis=-1)
+        uv_rings = np.stack(np.broadcast_arrays(u[:, None], _LEG_V0 + (_LEG_V1 - _LEG_V0) * vv[None, :]), axis=-1)
         L = arc[-1]
         lb = frac * L
         owners = [jindex[parent], jindex[f"{name}_upper"], jindex[f"{name}_lower"], jindex[f"{name}_foot"]]
         w_leg = _ramp_weights(np.concatenate([[0.0], s_r, [L]]), lb, owners, J)
-        b.add(name, poles, rings, np.array([[0.0, _BODY_V], [1.0, _BODY_V]]), uv_rings, w_leg[[0, -1]], w_leg[1:-1])
+        b.add(name, poles, rings, np.array([[0.0, _LEG_V0], [1.0, _LEG_V0]]), uv_rings, w_leg[[0, -1]], w_leg[1:-1])
         # four toes fanning out from the front of the foot
         wrist, toe = pts[3], pts[4]
         fwd = toe - wrist
@@ -447,10 +455,11 @@ def _generate(detail: float) -> CreatureArrays:
             r_at = lambda f, rt=rt: rt * (1 - 0.35 * f) * _cap(f, 1.0, 0.12, 0.18)  # noqa: E731
             one = lambda f: np.ones_like(f)  # noqa: E731
             rings, poles, u, vv, s_r, arc = _tube_along(ctrl, r_at, lambda f: 0.75 * one(f), one, m_toe, n_toe, _UP)
-            uv_rings = np.stack(np.broadcast_arrays(0.85 + 0.15 * u[:, None], _BODY_V + (1 - _BODY_V) * vv[None, :]), axis=-1)
+            uv_rings = np.stack(np.broadcast_arrays(0.85 + 0.15 * u[:, None], _LEG_V0 + (_LEG_V1 - _LEG_V0) * vv[None, :]),
+                                axis=-1)
             w_toe = np.zeros((len(s_r) + 2, J))
             w_toe[:, jindex[f"{name}_foot"]] = 1.0
-            b.add(f"{name}_toe{k}", poles, rings, np.array([[0.85, _BODY_V], [1.0, _BODY_V]]), uv_rings,
+            b.add(f"{name}_toe{k}", poles, rings, np.array([[0.85, _LEG_V0], [1.0, _LEG_V0]]), uv_rings,
                   w_toe[[0, -1]], w_toe[1:-1])
 
     verts = np.concatenate([p[1] for p in b.parts])
@@ -498,7 +507,7 @@ def _texture() -> np.ndarray:
     """The base-colour image: black skin, yellow blotches, grey belly, black eyes."""
     rng = np.random.default_rng(20130617)
     H, W = _TEX_H, _TEX_W
-    hb = int(round(H * _BODY_V))
+    hb = int(round(H * _BODY_V)) + _GUTTER       # body rows, with the belly gutter
     black = np.array([22.0, 20.0, 19.0])
     yellow = np.array([238.0, 178.0, 18.0])
     belly = np.array([62.0, 58.0, 56.0])
@@ -510,7 +519,7 @@ def _texture() -> np.ndarray:
     ell = _meridian(axis_s, 0.5 * (rw + rh))
     u = (np.arange(W) + 0.5) / W
     s = np.interp(u * ell[-1], ell, axis_s)
-    v = (np.arange(hb) + 0.5) / hb                       # |θ| / π
+    v = np.clip((np.arange(hb) + 0.5) / (H * _BODY_V), 0.0, 1.0)   # |θ| / π
     half = np.pi * 0.5 * (_hermite(_S_KNOTS, _HALF_W, s) + _hermite(_S_KNOTS, _HALF_H, s))  # (W,)
     arc = v[:, None] * half[None, :]                     # metres from the dorsal line
     S = np.broadcast_to(s[None, :], arc.shape)
@@ -549,8 +558,8 @@ def _texture() -> np.ndarray:
     img[:hb] = body
 
     # legs (and toes at u > 0.85): black with a yellow patch on the upper leg, grey soles
-    hl = H - hb
-    lv = (np.arange(hl) + 0.5) / hl
+    hl = H - hb - _GUTTER
+    lv = np.clip(((np.arange(hb, hb + hl) + 0.5) / H - _LEG_V0) / (_LEG_V1 - _LEG_V0), 0.0, 1.0)
     lu = (np.arange(W) + 0.5) / W
     leg_noise = _value_noise(rng, (hl, W), (8, 64))
     patch = 1 - _smoothstep((np.hypot((lu[None, :] - 0.33) / 0.12, (lv[:, None] - 0.1) / 0.3)
@@ -559,7 +568,13 @@ def _texture() -> np.ndarray:
     leg = black * (0.85 + 0.3 * leg_noise[..., None])
     leg = leg * (1 - patch[..., None]) + yellow * patch[..., None]
     leg = leg * (1 - sole[..., None]) + belly * sole[..., None]
-    img[hb:] = leg
+    img[hb:hb + hl] = leg
+    # gutters: replicate each region's edge rows (the dorsal midline wraps to the last rows)
+    b0, l0, l1, G = hb - _GUTTER, hb + _GUTTER, H - 2 * _GUTTER, _GUTTER
+    img[b0:b0 + G] = img[b0 - 1]
+    img[l0 - G:l0] = img[l0]
+    img[l1:l1 + G] = img[l1 - 1]
+    img[H - G:] = img[0]
     return np.clip(np.round(img), 0, 255).astype(np.uint8)
 
 

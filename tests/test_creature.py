@@ -166,6 +166,18 @@ def test_texture_and_material(arrays, character):
     yellow = (img[..., 0] > 180) & (img[..., 1] > 120) & (img[..., 2] < 90)
     assert (lum < 40).mean() > 0.3 and yellow.mean() > 0.05
     assert mat.metallic_factor == 0.0 and 0.0 < mat.roughness_factor < 1.0
+    # regions of the atlas are kept apart by gutters that replicate their edge texels, so
+    # texture filtering (REPEAT wrap) never mixes body and legs along the midlines
+    H = img.shape[0]
+    body_v = arrays.uvs[: arrays.components[0][2], 1]
+    limb_v = arrays.uvs[arrays.components[0][2]:, 1]
+    hb = int(round(body_v.max() * H))
+    assert body_v.min() == 0.0 and hb == 384
+    assert limb_v.min() * H >= hb + 8 - 1e-9 and limb_v.max() * H <= H - 8 + 1e-9
+    np.testing.assert_array_equal(img[hb:hb + 4], np.broadcast_to(img[hb - 1], (4,) + img.shape[1:]))
+    np.testing.assert_array_equal(img[H - 4:], np.broadcast_to(img[0], (4,) + img.shape[1:]))
+    np.testing.assert_array_equal(img[hb + 4:hb + 8], np.broadcast_to(img[hb + 8], (4,) + img.shape[1:]))
+    np.testing.assert_array_equal(img[H - 8:H - 4], np.broadcast_to(img[H - 9], (4,) + img.shape[1:]))
     assert character.primitives[0].material == 0
 
 
