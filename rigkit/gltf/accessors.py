@@ -114,11 +114,11 @@ def read_accessor(doc: dict, buffers: Sequence[bytes], index, path, *, where: st
     acc = _item(doc, "accessors", index, where, path)
     w = f"accessors[{index}]"
     ctype = acc.get("componentType")
-    if ctype not in COMPONENT_DTYPES or isinstance(ctype, bool):
+    if not isinstance(ctype, int) or isinstance(ctype, bool) or ctype not in COMPONENT_DTYPES:
         raise GLTFError(f"{w}.componentType {ctype!r} is not a glTF component type", path)
     dtype = COMPONENT_DTYPES[ctype]
     atype = acc.get("type")
-    if atype not in TYPE_SHAPES:
+    if not isinstance(atype, str) or atype not in TYPE_SHAPES:
         raise GLTFError(f"{w}.type {atype!r} is not a glTF accessor type", path)
     shape = TYPE_SHAPES[atype]
     count = _int(acc, "count", w, path, minimum=1)

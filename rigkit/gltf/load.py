@@ -115,7 +115,7 @@ def _parse_json(raw: bytes, path: str) -> dict:
     required = doc.get("extensionsRequired", [])
     if not isinstance(required, list):
         raise GLTFError("extensionsRequired must be an array", path)
-    unsupported = [str(e) for e in required if e not in SUPPORTED_REQUIRED]
+    unsupported = [str(e) for e in required if not (isinstance(e, str) and e in SUPPORTED_REQUIRED)]
     if unsupported:
         raise GLTFError(f"requires unsupported extension(s): {', '.join(unsupported)}", path)
     return doc
