@@ -182,23 +182,39 @@ class ARAPDeformer:
 
         lap = laplacian(v, f, kind="cotangent")
         self.laplacian: sp.csr_matrix = lap
-        q = (-lap).tocsr()
-        self._q = q
-        w = lap.tocoo()
-        off = w.row != w.col
-        i, j, wij = w.row[off], w.col[off], w.data[off]
-        # A_b = w_ij (p_i − p_j)_b and its row sums c_b: the covariance of vertex i is
-        # S_i[b, :] = (diag(c_b) − A_b) U, the rotated-spokes sum is Σ_b (diag(c_b) + A_b) R[:, :, b]
-        blocks = []
+        # One sparsity pattern (every edge plus the whole diagonal) serves all operators.
+        coo = lap.tocoo()
+        off = coo.row != coo.col
+        pattern = sp.csr_matrix(
+            (np.concatenate([coo.data[off], np.ones(n)]),
+             (np.concatenate([coo.row[off], np.arange(n)]),
+              np.concatenate([coo.col[off], np.arange(n)]))), shape=(n, n))
+        pattern.sort_indices()
+        indptr, cols = pattern.indptr, pattern.indices
+        rows = np.repeat(np.arange(n), np.diff(indptr))
+        diag = cols == rows
+        w = np.where(diag, 0.0, pattern.data)
+
+        def on_pattern(data):
+            return sp.csr_matrix((data, cols, indptr), shape=(n, n))
+
+        self._q = on_pattern(np.where(diag, np.bincount(rows, w, minlength=n)[rows], -w))
+        # a_b = w_ij (p_i − p_j)_b, c_b its row sums: vertex i's covariance row b is
+        # S_i[b, :] = Σ_j a_b,ij (u_i − u_j) and Σ_j ½ w_ij (R_i + R_j)(p_i − p_j) is
+        # Σ_b ½ (c_b,i R_i[:, b] + Σ_j a_b,ij R_j[:, b])
+        cov, rhs = [], []
         for b in range(3):
-            a_b = sp.csr_matrix((wij * (v[i, b] - v[j, b]), (i, j)), shape=(n, n))
-            c_b = sp.diags(np.asarray(a_b.sum(axis=1)).ravel())
-            blocks.append((c_b, a_b))
-        self._cov = sp.vstack([c - a for c, a in blocks], format="csr")
-        rhs = sp.hstack([0.5 * (c + a) for c, a in blocks], format="csr")
-        self._rhs = rhs[self._free]
-        self._rest_energy = 2.0 * float(np.sum(v * (q @ v)))
-        q_free = q[self._free]
+            a_b = w * (v[rows, b] - v[cols, b])
+            c_b = np.bincount(rows, a_b, minlength=n)[rows]
+            cov.append(np.where(diag, c_b, -a_b))
+            rhs.append(on_pattern(0.5 * np.where(diag, c_b, a_b))[self._free])
+        nnz = len(cols)
+        self._cov = sp.csr_matrix(
+            (np.concatenate(cov), np.tile(cols, 3),
+             np.concatenate([indptr[:-1], indptr[:-1] + nnz, indptr + 2 * nnz])), shape=(3 * n, n))
+        self._rhs = rhs
+        self._rest_energy = 2.0 * float(np.sum(v * (self._q @ v)))
+        q_free = self._q[self._free]
         self._q_fc = q_free[:, constrained].tocsr()
         self._solver = SPDSolver(q_free[:, self._free], backend=backend) if len(self._free) else None
 
@@ -318,8 +334,8 @@ class ARAPDeformer:
                 converged = True
                 break
             if self._solver is not None:
-                rstack = r.transpose(2, 0, 1).reshape(-1, 3)  # row b·V + j holds R_j[:, b]
-                u[self._free] = self._solver.solve(self._rhs @ rstack - rhs_known)
+                rhs = self._rhs[0] @ r[:, :, 0] + self._rhs[1] @ r[:, :, 1] + self._rhs[2] @ r[:, :, 2]
+                u[self._free] = self._solver.solve(rhs - rhs_known)
             done += 1
         return ARAPResult(u, done, converged, energies, self)
 

@@ -40,6 +40,7 @@ from rigkit.errors import InputError
 __all__ = ["horn_matrix", "optimal_quaternions", "optimal_rotations", "quaternions_from_components"]
 
 _NEWTON_MAX = 100
+_BLOCK = 16384
 # the adjugate's best diagonal entry, relative to ‖S‖³, below which the eigenvalue counts as
 # double and the eigenvector is taken from eigh instead
 _DEGENERATE = 1e-6
@@ -153,6 +154,16 @@ def quaternions_from_components(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> 
     The form the ARAP local step calls: it gets the entries as columns of one sparse product
     and this avoids assembling (N, 3, 3) arrays.
     """
+    out = np.empty((len(s00), 4))
+    # blocks small enough that every temporary stays in cache (one Python step per block)
+    for lo in range(0, len(s00), _BLOCK):
+        sl = slice(lo, lo + _BLOCK)
+        out[sl] = _quaternions_block(s00[sl], s01[sl], s02[sl], s10[sl], s11[sl], s12[sl],
+                                     s20[sl], s21[sl], s22[sl])
+    return out
+
+
+def _quaternions_block(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> np.ndarray:
     n = len(s00)
     p00, p11, p22, p33 = s00 + s11 + s22, s00 - s11 - s22, s11 - s00 - s22, s22 - s00 - s11
     p01, p02, p03 = s12 - s21, s20 - s02, s01 - s10

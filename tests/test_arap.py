@@ -215,7 +215,8 @@ def test_rest_handles_give_the_rest_mesh():
     d = ARAPDeformer(v, f, fixed=fixed, handles=handle)
     res = d.solve(None, iterations=3)
     np.testing.assert_allclose(res.positions, v, atol=1e-12 * _diag(v))
-    assert abs(res.energy) <= 1e-12 * res.energies[0] + 1e-12
+    scale = 2.0 * np.sum(v * -(d.laplacian @ v))  # Σ_ij w_ij |p_i − p_j|²
+    assert np.all(np.abs(res.energies) <= 1e-12 * scale)
     res = d.solve(Motor.identity(), iterations=2)
     np.testing.assert_allclose(res.positions, v, atol=1e-12 * _diag(v))
 
