@@ -3,5 +3,6 @@
 from .weighted import TruncationError, WeightedDeformer, normalize_weights, truncate_weights
 from .ffd import FreeFormDeformer, bernstein, ffd_weights, lattice_coordinates
 from .cage import CageDeformer, CageGrid, cage_harmonic_coordinates
+from .harmonic_skin import HarmonicSkin, handles_from_greville, harmonic_skin_weights
 from .arap import ARAPDeformer, ARAPResult
 from .horn import horn_matrix, optimal_quaternions, optimal_rotations

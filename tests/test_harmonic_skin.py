@@ -1,0 +1,127 @@
+"""skins.harmonic_skin: harmonic coordinates of motor handles (paper §IV)."""
+
+import numpy as np
+import pytest
+
+from rigkit import InputError, MeshError, Motor
+from skins.harmonic_skin import HarmonicSkin, handles_from_greville, harmonic_skin_weights
+
+
+def make_tube(rings=61, sections=24, radius=0.3, height=3.0):
+    """An open cylinder along z, 0 <= z <= height, in ``rings`` rings of ``sections`` vertices."""
+    a = np.linspace(0, 2 * np.pi, sections, endpoint=False)
+    z = np.linspace(0, height, rings)
+    v = np.stack([np.tile(radius * np.cos(a), rings), np.tile(radius * np.sin(a), rings),
+                  np.repeat(z, sections)], axis=1)
+    i, j = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
+    p00, p01 = i * sections + j, i * sections + (j + 1) % sections
+    p10, p11 = p00 + sections, p01 + sections
+    f = np.concatenate([np.stack([p00, p01, p11], -1).reshape(-1, 3),
+                        np.stack([p00, p11, p10], -1).reshape(-1, 3)])
+    return v, f
+
+
+@pytest.fixture(scope="module")
+def tube():
+    return make_tube()
+
+
+def _handles(v, levels=(0.0, 1.5, 3.0), tol=0.05):
+    return [np.flatnonzero(np.abs(v[:, 2] - z) < tol) for z in levels]
+
+
+def test_weights_partition_nonnegative_one_hot(tube):
+    v, f = tube
+    H = _handles(v)
+    w = harmonic_skin_weights(v, f, H)
+    assert w.shape == (len(v), 3)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-10)
+    assert w.min() >= -1e-12 and w.max() <= 1 + 1e-12
+    for j, h in enumerate(H):
+        np.testing.assert_array_equal(w[h], np.eye(3)[j][None].repeat(len(h), 0))
+    # the middle handle dominates around the middle
+    mid = np.abs(v[:, 2] - 1.5) < 0.3
+    assert np.all(np.argmax(w[mid], axis=1) == 1)
+
+
+@pytest.mark.parametrize("k", [None, 2])
+def test_rest_global_and_handle_rigidity(tube, k):
+    v, f = tube
+    H = _handles(v)
+    rng = np.random.default_rng(0)
+    rest = Motor.from_rotvec(rng.normal(size=(3, 3)), rng.normal(size=(3, 3)))
+    skin = HarmonicSkin(v, f, H, rest, k=k)
+    np.testing.assert_allclose(skin.pose(rest), v, atol=1e-13)
+    G = Motor.from_rotvec([0.5, -0.3, 1.2], [2.0, 0.0, -1.0])
+    np.testing.assert_allclose(skin.pose(G * rest), G.apply(v), atol=1e-12)
+    D = Motor.from_rotvec(rng.normal(scale=0.7, size=(3, 3)), rng.normal(scale=0.5, size=(3, 3)))
+    posed = skin.pose(D * rest)
+    for j, h in enumerate(H):  # each handle moves rigidly with its (relative) motor
+        np.testing.assert_allclose(posed[h], D[j].apply(v[h]), atol=1e-12)
+    n = skin.pose_normals(D * rest, posed)
+    np.testing.assert_allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-12)
+
+
+def test_truncation_error_reported(tube):
+    v, f = tube
+    H = _handles(v, levels=(0.0, 0.75, 1.5, 2.25, 3.0))
+    rng = np.random.default_rng(1)
+    D = Motor.from_rotvec(rng.normal(scale=0.5, size=(5, 3)), rng.normal(scale=0.3, size=(5, 3)))
+    full = HarmonicSkin(v, f, H)
+    errs = [HarmonicSkin(v, f, H, k=k).truncation_error(D).max for k in (1, 2, 4)]
+    # ring handles cut the tube: between two rings only their two weights are non-zero, so
+    # k = 2 is exact while k = 1 snaps each vertex to one handle
+    assert errs[0] > 0.01
+    assert errs[1] < 1e-9 and errs[2] < 1e-9
+    skin1 = HarmonicSkin(v, f, H, k=1)
+    assert skin1.dropped_weight.max() == pytest.approx(0.5, abs=0.02)
+    np.testing.assert_allclose(HarmonicSkin(v, f, H, k=2).pose(D), full.pose(D), atol=1e-9)
+
+
+def test_handles_from_greville():
+    lam = np.linspace(0, 1, 1001)
+    xi = np.array([0.0, 1 / 6, 0.5, 5 / 6, 1.0])  # Greville abscissae of a cubic clamped B-spline
+    H = handles_from_greville(lam, xi)
+    assert len(H) == 5
+    for h, x, g in zip(H, xi, [1 / 6, 1 / 6, 1 / 3, 1 / 6, 1 / 6]):
+        assert np.abs(lam[h] - x).max() <= 0.25 * g + 1e-12
+        assert h.size >= 2
+    assert len(np.unique(np.concatenate(H))) == sum(len(h) for h in H)  # disjoint
+    # a band with no vertex in it falls back to the nearest vertex
+    coarse = np.array([0.0, 0.3, 0.62, 1.0])
+    Hc = handles_from_greville(coarse, np.array([0.0, 0.5, 1.0]), band=0.1)
+    assert [list(h) for h in Hc] == [[0], [2], [3]]
+    with pytest.raises(MeshError, match="coarse"):
+        handles_from_greville(np.array([0.0, 1.0]), np.array([0.0, 0.4, 0.6, 1.0]))
+    with pytest.raises(InputError, match="increasing"):
+        handles_from_greville(lam, np.array([0.0, 0.5, 0.5]))
+    with pytest.raises(InputError, match="band"):
+        handles_from_greville(lam, xi, band=0.5)
+
+
+def test_greville_handles_drive_harmonic_skin(tube):
+    """The rig's `harmonic` mode: key motors on bands around the Greville abscissae of λ."""
+    v, f = tube
+    lam = v[:, 2] / 3.0  # stand-in for the chain parameter of the spline path
+    xi = np.array([0.0, 1 / 6, 0.5, 5 / 6, 1.0])
+    H = handles_from_greville(lam, xi)
+    skin = HarmonicSkin(v, f, H)
+    bend = Motor.from_rotvec(np.outer(xi, [0.9, 0.0, 0.0]))
+    posed = skin.pose(bend)
+    for j, h in enumerate(H):
+        np.testing.assert_allclose(posed[h], bend[j].apply(v[h]), atol=1e-12)
+
+
+def test_bad_handles(tube):
+    v, f = tube
+    H = _handles(v)
+    with pytest.raises(InputError, match="share vertex"):
+        HarmonicSkin(v, f, [H[0], np.r_[H[1], H[0][:1]]])
+    with pytest.raises(InputError, match="empty"):
+        HarmonicSkin(v, f, [H[0], []])
+    with pytest.raises(InputError, match="out of range"):
+        HarmonicSkin(v, f, [H[0], [len(v)]])
+    mask = np.zeros(len(v), dtype=bool)
+    mask[H[1]] = True
+    w = harmonic_skin_weights(v, f, [H[0], mask, H[2]])
+    np.testing.assert_array_equal(w[H[1], 1], 1.0)
