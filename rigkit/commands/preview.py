@@ -15,7 +15,7 @@ def load_rig(file: str | None, rig: str | None):
             from ..rig import Rig
 
             return Rig.from_file(None, rig)
-        from .. import default_rig
+        from ..rig import default_rig
 
         return default_rig()
     from ..rig import Rig

@@ -50,6 +50,19 @@ def _config(samples: int) -> list:
                                                      major_version=3, minor_version=3)]
 
 
+def software_renderer() -> bool:
+    """Whether OpenGL here is a CPU rasterizer (Mesa llvmpipe/softpipe/swrast)."""
+    from pyglet.gl import gl_info
+
+    if not gl_info.have_context():
+        probe = pyglet.window.Window(1, 1, visible=False)
+        name = gl_info.get_renderer()
+        probe.close()
+    else:
+        name = gl_info.get_renderer()
+    return any(k in name.lower() for k in ("llvmpipe", "softpipe", "swrast", "software"))
+
+
 def _unique(folder: Path, stem: str, suffix: str) -> Path:
     for n in range(1, 10000):
         p = folder / f"{stem}-{n:03d}{suffix}"
@@ -60,11 +73,14 @@ def _unique(folder: Path, stem: str, suffix: str) -> Path:
 
 class PreviewWindow(pyglet.window.Window):
     """A pyglet window showing ``rig``; ``out_dir`` receives screenshots and exported takes;
-    ``state_path`` (optional) gets a JSON summary of the final state when the window closes."""
+    ``state_path`` (optional) gets a JSON summary of the final state when the window closes;
+    ``samples`` is the multisampling level (default: 4, or none on a software rasterizer)."""
 
     def __init__(self, rig, *, width: int = 1280, height: int = 720, visible: bool = True,
                  out_dir: str | os.PathLike = ".", state_path: str | os.PathLike | None = None,
-                 caption: str = "rigkit preview", samples: int = 4):
+                 caption: str = "rigkit preview", samples: int | None = None):
+        if samples is None:  # multisampling doubles a frame's cost on a software rasterizer
+            samples = 0 if software_renderer() else 4
         last = None
         for config in _config(samples):
             try:
