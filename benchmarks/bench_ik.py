@@ -1,0 +1,120 @@
+"""FABRIK (ik) against ikpy's ``inverse_kinematics`` on the equivalent chain, same run.
+
+A 10-bone chain (unit bones along +x), random reachable targets. ikpy models each ball
+joint as two revolute joints (about z, then y) — the same reachable positions — and is
+started from the same straight pose. Per-solve time and the worst end-effector error of
+each; ours at tolerance 1e-6 × chain length, and at 1e-10 × length (below ikpy's
+error, so that the times compare at an equal or smaller error). Batch: 10,000 independent chain/target
+pairs in one ``ik.solve_batch`` call against a Python loop of ``ik.Chain(...).solve``.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+
+from benchmarks._util import best_time, record
+
+
+def ikpy_chain(lengths):
+    """An ikpy Chain equivalent to a straight ik.Chain along +x with these bone lengths:
+    two revolute joints (z, then y) at every joint, links along x, a fixed tip."""
+    from ikpy.chain import Chain
+    from ikpy.link import OriginLink, URDFLink
+
+    links = [OriginLink()]
+    prev = 0.0
+    for i, length in enumerate(lengths):
+        links.append(URDFLink(f"j{i}z", origin_translation=[prev, 0, 0], origin_orientation=[0, 0, 0],
+                              rotation=[0, 0, 1]))
+        links.append(URDFLink(f"j{i}y", origin_translation=[0, 0, 0], origin_orientation=[0, 0, 0],
+                              rotation=[0, 1, 0]))
+        prev = float(length)
+    links.append(URDFLink("tip", origin_translation=[prev, 0, 0], origin_orientation=[0, 0, 0],
+                          joint_type="fixed"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return Chain(links, active_links_mask=[False] + [True] * (2 * len(lengths)) + [False])
+
+
+def reachable_targets(rng, lengths, count):
+    """End effectors of random poses, kept between 10 % and 95 % of full reach."""
+    out = []
+    while len(out) < count:
+        d = rng.normal(size=(len(lengths), 3))
+        d /= np.linalg.norm(d, axis=1)[:, None]
+        t = (lengths[:, None] * d).sum(axis=0)
+        if 0.1 <= np.linalg.norm(t) / lengths.sum() <= 0.95:
+            out.append(t)
+    return np.array(out)
+
+
+def _versus_ikpy(quick: bool) -> list[dict]:
+    try:
+        import ikpy  # noqa: F401
+    except ImportError:
+        return []
+    import ik
+
+    n = 10
+    lengths = np.ones(n)
+    rest = np.concatenate([[0.0], np.cumsum(lengths)])[:, None] * [1.0, 0.0, 0.0]
+    chain = ik.Chain(rest)
+    kchain = ikpy_chain(lengths)
+    rng = np.random.default_rng(0)
+    targets = reachable_targets(rng, lengths, 3 if quick else 20)
+    tol = 1e-6 * chain.length
+
+    t0 = time.perf_counter()
+    ikpy_err = []
+    for t in targets:
+        q = kchain.inverse_kinematics(t)
+        ikpy_err.append(np.linalg.norm(kchain.forward_kinematics(q)[:3, 3] - t))
+    t_ikpy = (time.perf_counter() - t0) / len(targets)
+
+    out = []
+    # 1e-6 L is the brief's tolerance; 1e-10 L is tighter than ikpy's own accuracy, so the
+    # second record compares times at an equal-or-smaller error.
+    for label, tol in (("1e-6 L", 1e-6 * chain.length), ("1e-10 L", 1e-10 * chain.length)):
+        ours_err = [chain.solve(t, tolerance=tol, max_iterations=1000).error for t in targets]
+
+        def ours():
+            for t in targets:
+                chain.solve(t, tolerance=tol, max_iterations=1000)
+
+        t_ours = best_time(ours, repeat=3 if quick else 20) / len(targets)
+        out.append(record(f"ik solve, {n}-bone chain, tol {label} (per solve)", t_ours * 1e3, "ms",
+                          reference="ikpy inverse_kinematics", reference_value=t_ikpy * 1e3, goal=0.05,
+                          error_max=float(np.max(ours_err)), reference_error_max=float(np.max(ikpy_err)),
+                          targets=len(targets)))
+    return out
+
+
+def _batch(quick: bool) -> list[dict]:
+    import ik
+
+    b, n = (500, 10) if quick else (10_000, 10)
+    rng = np.random.default_rng(1)
+    lengths = rng.uniform(0.5, 1.5, size=(b, n))
+    dirs = rng.normal(size=(b, n, 3))
+    dirs /= np.linalg.norm(dirs, axis=2)[..., None]
+    pos = np.concatenate([np.zeros((b, 1, 3)), np.cumsum(lengths[..., None] * dirs, axis=1)], axis=1)
+    targets = np.stack([reachable_targets(rng, lengths[k], 1)[0] for k in range(b)])
+
+    t_batch = best_time(lambda: ik.solve_batch(pos, targets), repeat=3)
+    res = ik.solve_batch(pos, targets)
+
+    def loop():
+        for k in range(b):
+            ik.Chain(pos[k]).solve(targets[k], initial=pos[k])
+
+    t_loop = best_time(loop, repeat=1)
+    return [record(f"ik solve_batch, {b} chains x {n} bones (one call)", t_batch, "s",
+                   reference="Python loop of ik.Chain.solve", reference_value=t_loop, goal=0.1,
+                   reached=float(res.reached.mean()), error_max=float(res.error.max()))]
+
+
+def run(quick: bool) -> list[dict]:
+    return _versus_ikpy(quick) + _batch(quick)
