@@ -141,9 +141,10 @@ class ARAPDeformer:
     def __init__(self, vertices: Any, faces: Any = None, fixed: Any = (), handles: Any = (),
                  *, backend: str | None = None):
         v, f = as_mesh(vertices, faces)
+        v = v.copy()  # ours to freeze: as_mesh may hand back the caller's array
+        v.flags.writeable = False
         n = len(v)
         self.vertices = v
-        self.vertices.flags.writeable = False
         self.faces = f
         self.fixed = _index_set(fixed, n, "fixed")
         self.handle_groups: tuple[np.ndarray, ...] = tuple(
@@ -264,11 +265,14 @@ class ARAPDeformer:
         """Stacked covariances (3V, 3): row b·V + i, column c is S_i[b, c] (libigl's layout)."""
         return self._cov @ u
 
+    def _quaternions(self, cov: np.ndarray) -> np.ndarray:
+        n = self.n_vertices
+        return quaternions_from_components(*(cov[b * n:(b + 1) * n, c]
+                                             for b in range(3) for c in range(3)))
+
     def _fit_rotations(self, cov: np.ndarray) -> np.ndarray:
         """Local step: rotation matrices (V, 3, 3) from Horn's dominant eigenvector."""
-        n = self.n_vertices
-        s = [cov[b * n:(b + 1) * n, c] for b in range(3) for c in range(3)]
-        return Rotation.from_quat(quaternions_from_components(*s)).as_matrix()
+        return Rotation.from_quat(self._quaternions(cov)).as_matrix()
 
     def _energy(self, u: np.ndarray, cov: np.ndarray, r: np.ndarray) -> float:
         # Σ_ij w_ij ‖e'_ij − R_i e_ij‖² = 2 tr(UᵀQU) + 2 tr(PᵀQP) − 2 Σ_i tr(R_i S_i)
@@ -276,10 +280,11 @@ class ARAPDeformer:
         fit = np.einsum("iab,bia->", r, cov.reshape(3, n, 3))
         return 2.0 * float(np.sum(u * (self._q @ u))) + self._rest_energy - 2.0 * float(fit)
 
-    def rotations(self, positions: Any) -> np.ndarray:
-        """Optimal per-vertex rotation matrices (V, 3, 3) for ``positions`` (the local step)."""
+    def rotors(self, positions: Any) -> Motor:
+        """The local step: each vertex's optimal rotor (a Motor of shape (V,), no
+        translation) for deformed ``positions`` (V, 3) or an :class:`ARAPResult`."""
         u = self._as_positions(positions, "positions")
-        return self._fit_rotations(self._covariances(u))
+        return Motor.from_quaternion(self._quaternions(self._covariances(u)))
 
     def energy(self, positions: Any) -> float:
         """ARAP energy of ``positions`` (V, 3) with the optimal rotations."""
@@ -313,10 +318,11 @@ class ARAPDeformer:
         iteration lowers the energy by no more than ``tolerance`` times its value.
         The fixed and handle vertices are placed before the first local step, as libigl does.
         """
-        if int(iterations) != iterations or iterations < 0:
+        if not isinstance(iterations, (int, np.integer)) or iterations < 0:
             raise MeshError(f"iterations must be a non-negative integer, got {iterations!r}")
-        if not (tolerance >= 0 and np.isfinite(tolerance)):
-            raise MeshError(f"tolerance must be finite and >= 0, got {tolerance!r}")
+        if not isinstance(tolerance, (int, float, np.floating)) or not (
+                np.isfinite(tolerance) and tolerance >= 0):
+            raise MeshError(f"tolerance must be a finite number >= 0, got {tolerance!r}")
         bc = np.concatenate([self.vertices[self.fixed], self.handle_positions(targets)])
         u = (self.vertices.copy() if initial is None
              else self._as_positions(initial, "initial positions"))

@@ -229,6 +229,10 @@ def test_rigid_motion_of_all_handles_moves_the_mesh_rigidly():
     moved = g.apply(v)
     # from the moved mesh it is a fixed point ...
     np.testing.assert_allclose(d.solve(g, iterations=3, initial=moved).positions, moved, atol=1e-11)
+    rotors = d.rotors(moved)
+    assert rotors.shape == (len(v),)
+    np.testing.assert_allclose(rotors.as_matrix(), np.broadcast_to(g.as_matrix() * [1, 1, 1, 0],
+                               (len(v), 4, 4)) + np.diag([0, 0, 0, 1.0]), atol=1e-12)
     # ... and from the rest mesh the iteration converges to it
     res = d.solve(Motor.concatenate([g, g, g]), iterations=300, tolerance=1e-14)
     assert np.abs(res.positions - moved).max() <= 1e-6 * _diag(v)
@@ -354,8 +358,12 @@ def test_bad_input_is_refused_with_clear_errors():
         d.solve(motor, initial=np.zeros((4, 3)))
     with pytest.raises(MeshError, match="iterations"):
         d.solve(motor, iterations=-1)
+    with pytest.raises(MeshError, match="iterations"):
+        d.solve(motor, iterations=2.5)
     with pytest.raises(MeshError, match="tolerance"):
         d.solve(motor, tolerance=float("nan"))
+    with pytest.raises(MeshError, match="tolerance"):
+        d.solve(motor, tolerance="small")
     mask = np.zeros(n, bool)
     mask[fixed] = True
     np.testing.assert_array_equal(ARAPDeformer(v, f, fixed=mask, handles=handle).fixed, fixed)
