@@ -148,3 +148,39 @@ def test_sample_failures_leave_nothing_behind(tmp_path):
 def test_help(cmd, option):
     proc = _cli(cmd, "--help")
     assert proc.returncode == 0 and f"rigkit {cmd}" in proc.stdout and option in proc.stdout
+
+
+_MUTATIONS = [
+    ("animations", lambda j: j["animations"][0]["channels"][0].__setitem__("target", "x")),
+    ("animations", lambda j: j["animations"][0].__setitem__("channels", 5)),
+    ("animations", lambda j: j["animations"][0]["samplers"][0].__setitem__("input", 999)),
+    ("animations", lambda j: j["animations"][0].__setitem__("samplers", [7])),
+    ("animations", lambda j: j.__setitem__("animations", {"a": 1})),
+    ("materials", lambda j: j["materials"][0]["pbrMetallicRoughness"].__setitem__("metallicFactor", "shiny")),
+    ("materials", lambda j: j["materials"].__setitem__(0, "x")),
+    ("meshes", lambda j: j["meshes"][0]["primitives"][0].__setitem__("targets", 3)),
+    ("skins", lambda j: (j.__setitem__("skins", [{"joints": "x"}]), j["nodes"][0].__setitem__("skin", 0))),
+    ("asset", lambda j: j.__setitem__("asset", 7)),
+    ("nodes", lambda j: j["nodes"][0].__setitem__("name", 5)),
+]
+
+
+@pytest.mark.parametrize("k", range(len(_MUTATIONS)))
+def test_info_on_malformed_json_reports_or_refuses_cleanly(tmp_path, capsys, k):
+    """Odd field types either read as absent or give a one-line error naming the file."""
+    from rigkit.gltf import export_animation
+
+    ref = default_character(detail=0.3)
+    src = tmp_path / "anim.gltf"
+    export_animation(src, ref, np.array([0.0, 1.0]), np.stack([ref.vertices, ref.vertices + 0.01]),
+                     encoding="morph")
+    doc = json.loads(src.read_text())
+    _MUTATIONS[k][1](doc)
+    bad = tmp_path / "mutated.gltf"
+    bad.write_text(json.dumps(doc))
+    code = main(["info", str(bad)])
+    captured = capsys.readouterr()
+    if code == 0:
+        assert "animations (" in captured.out
+    else:
+        assert code == 2 and "mutated.gltf" in captured.err and len(captured.err.strip().splitlines()) == 1

@@ -38,66 +38,81 @@ def run(args: argparse.Namespace) -> int:
 
 
 # --- gathering -----------------------------------------------------------------------
+# The loader has already checked what a character needs; the rest of the JSON (material
+# factors, animations) is read tolerantly here: a field of the wrong type reads as absent.
 
-def _name(item: dict) -> str | None:
+def _name(item) -> str | None:
     n = item.get("name") if isinstance(item, dict) else None
     return n if isinstance(n, str) and n else None
 
 
+def _dict(obj, key: str) -> dict:
+    v = obj.get(key) if isinstance(obj, dict) else None
+    return v if isinstance(v, dict) else {}
+
+
+def _list(obj, key: str) -> list:
+    v = obj.get(key) if isinstance(obj, dict) else None
+    return v if isinstance(v, list) else []
+
+
+def _index(v, n: int) -> int | None:
+    return v if isinstance(v, int) and not isinstance(v, bool) and 0 <= v < n else None
+
+
+def _number(v, default: float) -> float:
+    return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else default
+
+
 def describe(path: str | os.PathLike) -> dict:
     """A JSON-ready summary of a glTF file (raises :class:`~rigkit.errors.GLTFError`)."""
-    from ..errors import GLTFError
     from ..gltf import load_character
     from ..gltf.load import read_document
 
     doc = read_document(path)
     character = load_character(path)
     js = doc.json
-    asset = js.get("asset", {}) if isinstance(js.get("asset"), dict) else {}
-    accessors = doc.items("accessors")
+    asset = _dict(js, "asset")
+    accessors = _list(js, "accessors")
+    nodes = _list(js, "nodes")
 
     def count(index) -> int | None:
-        if isinstance(index, int) and not isinstance(index, bool) and 0 <= index < len(accessors):
-            c = accessors[index].get("count") if isinstance(accessors[index], dict) else None
-            return c if isinstance(c, int) else None
-        return None
+        i = _index(index, len(accessors))
+        acc = accessors[i] if i is not None else None
+        c = acc.get("count") if isinstance(acc, dict) else None
+        return c if isinstance(c, int) else None
 
     faces_of = {(p.mesh, p.primitive): p.face_stop - p.face_start for p in character.primitives}
     meshes = []
-    for mi, mesh in enumerate(doc.items("meshes")):
+    for mi, mesh in enumerate(_list(js, "meshes")):
         prims = []
-        for pi, prim in enumerate(mesh.get("primitives", []) if isinstance(mesh, dict) else []):
-            if not isinstance(prim, dict):
-                continue
-            attrs = prim.get("attributes", {}) if isinstance(prim.get("attributes"), dict) else {}
+        for pi, prim in enumerate(_list(mesh, "primitives")):
+            attrs = _dict(prim, "attributes")
             prims.append({
                 "index": pi,
                 "vertices": count(attrs.get("POSITION")),
                 "triangles": faces_of.get((mi, pi)),
-                "material": prim.get("material"),
+                "material": _index(prim.get("material") if isinstance(prim, dict) else None,
+                                   len(_list(js, "materials"))),
                 "attributes": sorted(attrs),
-                "morph_targets": len(prim.get("targets", []) or []),
+                "morph_targets": len(_list(prim, "targets")),
             })
         meshes.append({"index": mi, "name": _name(mesh), "primitives": prims})
 
     materials = []
-    for i, mat in enumerate(doc.items("materials")):
-        pbr = mat.get("pbrMetallicRoughness", {}) if isinstance(mat, dict) else {}
-        pbr = pbr if isinstance(pbr, dict) else {}
+    for i, mat in enumerate(_list(js, "materials")):
+        pbr = _dict(mat, "pbrMetallicRoughness")
         materials.append({
             "index": i, "name": _name(mat),
-            "base_color_factor": pbr.get("baseColorFactor", [1, 1, 1, 1]),
             "base_color_texture": "baseColorTexture" in pbr,
-            "metallic": pbr.get("metallicFactor", 1.0), "roughness": pbr.get("roughnessFactor", 1.0),
+            "metallic": _number(pbr.get("metallicFactor"), 1.0),
+            "roughness": _number(pbr.get("roughnessFactor"), 1.0),
         })
 
-    nodes = doc.items("nodes")
     skins = []
-    for i, skin in enumerate(doc.items("skins")):
+    for i, skin in enumerate(_list(js, "skins")):
         used_by = [n for n, node in enumerate(nodes) if isinstance(node, dict) and node.get("skin") == i]
-        skins.append({"index": i, "name": _name(skin),
-                      "joints": len(skin.get("joints", [])) if isinstance(skin, dict) else 0,
-                      "skeleton": skin.get("skeleton") if isinstance(skin, dict) else None,
+        skins.append({"index": i, "name": _name(skin), "joints": len(_list(skin, "joints")),
                       "used_by_nodes": used_by})
 
     joints, chains = [], []
@@ -112,37 +127,14 @@ def describe(path: str | os.PathLike) -> dict:
                            "position": [round(float(x), 6) for x in sk.rest_positions[j]]})
         chains = _chains(sk)
 
-    animations = []
-    for i, anim in enumerate(doc.items("animations")):
-        if not isinstance(anim, dict):
-            raise GLTFError(f"animations[{i}] is not a JSON object", doc.path)
-        samplers = anim.get("samplers", []) if isinstance(anim.get("samplers"), list) else []
-        channels, t_end, keys = [], 0.0, 0
-        for c, ch in enumerate(anim.get("channels", []) if isinstance(anim.get("channels"), list) else []):
-            target = ch.get("target", {}) if isinstance(ch, dict) else {}
-            s = ch.get("sampler") if isinstance(ch, dict) else None
-            entry = {"node": target.get("node"), "node_name": None, "path": target.get("path")}
-            n = entry["node"]
-            if isinstance(n, int) and 0 <= n < len(nodes):
-                entry["node_name"] = _name(nodes[n])
-            if isinstance(s, int) and 0 <= s < len(samplers) and isinstance(samplers[s], dict):
-                times = doc.accessor(samplers[s].get("input"), f"animations[{i}].samplers[{s}].input")
-                entry["interpolation"] = samplers[s].get("interpolation", "LINEAR")
-                entry["keys"] = int(times.size)
-                keys = max(keys, int(times.size))
-                if times.size:
-                    t_end = max(t_end, float(np.max(times)))
-            channels.append(entry)
-        animations.append({"index": i, "name": _name(anim), "channels": channels,
-                           "duration": t_end, "keys": keys})
-
+    animations = [_animation(doc, i, anim, nodes) for i, anim in enumerate(_list(js, "animations"))]
     lo, hi = character.bounds
     return {
         "file": os.fspath(path),
         "format": "glb" if _magic(doc.path) == b"glTF" else "gltf",
         "bytes": os.path.getsize(doc.path),
-        "generator": asset.get("generator"),
-        "version": asset.get("version"),
+        "generator": asset.get("generator") if isinstance(asset.get("generator"), str) else None,
+        "version": asset.get("version") if isinstance(asset.get("version"), str) else None,
         "nodes": len(nodes),
         "meshes": meshes,
         "materials": materials,
@@ -154,6 +146,29 @@ def describe(path: str | os.PathLike) -> dict:
                       "bounds": [[round(float(x), 6) for x in lo], [round(float(x), 6) for x in hi]],
                       "notes": list(character.notes)},
     }
+
+
+def _animation(doc, i: int, anim, nodes: list) -> dict:
+    """Channels (target node, path, key count) and duration (the last input time) of one animation."""
+    samplers = _list(anim, "samplers")
+    channels, t_end, keys = [], 0.0, 0
+    for ch in _list(anim, "channels"):
+        target = _dict(ch, "target")
+        node = _index(target.get("node"), len(nodes))
+        path = target.get("path") if isinstance(target.get("path"), str) else None
+        entry = {"node": node, "node_name": None if node is None else _name(nodes[node]), "path": path,
+                 "interpolation": None, "keys": 0}
+        s = _index(ch.get("sampler") if isinstance(ch, dict) else None, len(samplers))
+        if s is not None and isinstance(samplers[s], dict):
+            times = doc.accessor(samplers[s].get("input"), f"animations[{i}].samplers[{s}].input")
+            interp = samplers[s].get("interpolation", "LINEAR")
+            entry["interpolation"] = interp if isinstance(interp, str) else None
+            entry["keys"] = int(times.size)
+            keys = max(keys, int(times.size))
+            if times.size:
+                t_end = max(t_end, float(np.max(times)))
+        channels.append(entry)
+    return {"index": i, "name": _name(anim), "channels": channels, "duration": t_end, "keys": keys}
 
 
 def _magic(path: str) -> bytes:
@@ -206,8 +221,9 @@ def format_summary(s: dict) -> str:
         lines.append(f"  [{m['index']}] {_q(m['name'])}: {len(m['primitives'])} primitive(s)")
         for p in m["primitives"]:
             tris = "?" if p["triangles"] is None else f"{p['triangles']:,}"
+            verts = "?" if p["vertices"] is None else f"{p['vertices']:,}"
             morph = f", {p['morph_targets']} morph targets" if p["morph_targets"] else ""
-            lines.append(f"      primitive {p['index']}: {p['vertices']:,} vertices, {tris} triangles, "
+            lines.append(f"      primitive {p['index']}: {verts} vertices, {tris} triangles, "
                          f"material {p['material']}, {' '.join(p['attributes'])}{morph}")
     lines.append(f"materials ({len(s['materials'])}):")
     for m in s["materials"]:
