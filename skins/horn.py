@@ -20,8 +20,10 @@ Batched closed form, no loop over matrices (Theobald 2005, "Rapid calculation of
 using a quaternion-based characteristic polynomial", uses the same two steps):
 
 1. λ is the largest root of P's characteristic polynomial λ⁴ + c2 λ² + c1 λ + c0
-   (c2 = −2‖S‖², c1 = −8 det S, c0 = det P). All roots are real and λ ≤ σ1 + σ2 + σ3 ≤
-   √3 ‖S‖, so Newton's method started at √3 ‖S‖ decreases monotonically to λ.
+   (c2 = −2‖S‖², c1 = −8 det S, c0 = det P). All roots are real and λ ≤ σ1 + σ2 + σ3,
+   the nuclear norm, which is at most the sum of S's column norms (and of its row norms),
+   so Newton's method started there decreases monotonically to λ — in a few steps for
+   the nearly rigid one-rings of ARAP, whose covariances are close to rotated diagonals.
 2. q spans the null space of P − λI: any column of its adjugate, taken as the one with
    the largest diagonal entry.
 

@@ -210,6 +210,25 @@ def test_energy_never_increases_on_the_bent_bar():
     assert res.energy == pytest.approx(ARAPDeformer(v, f, fixed, handle).energy(res.positions))
 
 
+def test_energy_is_the_spokes_energy_at_the_optimal_rotors():
+    v, f, fixed, handle, motor = _bent_bar()
+    d = ARAPDeformer(v, f, fixed=fixed, handles=handle)
+    u = d.solve(motor, iterations=3).positions
+    w = d.laplacian.tocoo()
+    off = w.row != w.col
+    i, j, wij = w.row[off], w.col[off], w.data[off]
+    R = d.rotors(u).as_matrix()[:, :3, :3]
+
+    def brute(R):
+        d_ij = (u[i] - u[j]) - np.einsum("kab,kb->ka", R[i], v[i] - v[j])
+        return float(np.sum(wij * np.einsum("ka,ka->k", d_ij, d_ij)))
+
+    assert d.energy(u) == pytest.approx(brute(R), rel=1e-10)
+    # the rotors minimize it: any other rotations give more
+    jiggle = Rotation.from_rotvec(0.05 * np.random.default_rng(9).normal(size=(len(v), 3)))
+    assert brute(np.einsum("kab,kbc->kac", jiggle.as_matrix(), R)) > brute(R)
+
+
 def test_rest_handles_give_the_rest_mesh():
     v, f, fixed, handle, _ = _bent_bar()
     d = ARAPDeformer(v, f, fixed=fixed, handles=handle)
