@@ -14,3 +14,6 @@ from .chain import Chain, IKResult
 from .constraints import BallSocket, Hinge, TwistLimit
 from .batch import BatchResult, solve_batch
 from .tree import Tree, TreeResult
+
+__all__ = ["Chain", "IKResult", "BallSocket", "Hinge", "TwistLimit", "solve_batch", "BatchResult",
+           "Tree", "TreeResult"]

@@ -150,7 +150,7 @@ def solve_batch(positions, targets, *, tolerance: float | None = None, max_itera
     dist = _norm(target - root)
     far = np.zeros(len(pos), dtype=bool)
     if fixed_root:
-        far = dist >= total
+        far = dist >= total - tol  # beyond reach, or straight is within tolerance
         if far.any():
             d = (target[:, far] - root[:, far]) / dist[far]
             p[1:, :, far] = root[:, far] + np.cumsum(lengths[:, far], axis=0)[:, None, :] * d

@@ -268,7 +268,9 @@ class Chain:
         root_l = root.tolist()
         t_l = t.tolist()
         dist = fabrik.distance(root_l, t_l)
-        if fixed_root and dist >= self._length:
+        # beyond reach, or so close to full reach that the straight chain is within
+        # tolerance (FABRIK crawls near full extension)
+        if fixed_root and dist >= self._length - tol:
             return self._result(self._straight(root, t), t, tol, 0, np.zeros(self.n_bones), base)
         points = start.tolist()
         fabrik.forward(points, root_l, lengths, dirs)  # restore the bone lengths of `initial`
