@@ -302,6 +302,22 @@ def test_warm_start_continues_exactly_and_tolerance_stops():
     assert d.solve(nudged, iterations=5).energy > 1.2 * best
 
 
+def test_refines_a_skinning_deformer_output():
+    from skins import WeightedDeformer
+
+    v, f, fixed, handle, motor = _bent_bar()
+    d = ARAPDeformer(v, f, fixed=fixed, handles=handle)
+    t = v[:, 0] / 4.0  # a two-motor spline path along the bar: the paper's linear weights
+    skin = WeightedDeformer(v, np.column_stack([1.0 - t, t]))
+    guess = skin.pose(Motor.concatenate([Motor.identity(), motor]))
+    np.testing.assert_allclose(guess[handle], motor.apply(v[handle]), atol=1e-12)
+    best = d.solve(motor, iterations=400).energy
+    warm = d.solve(motor, iterations=5, initial=guess)
+    cold = d.solve(motor, iterations=5)
+    assert warm.energies[0] < 0.2 * cold.energies[0]
+    assert warm.energy < 1.1 * best < cold.energy
+
+
 def test_zero_iterations_places_the_handles_only():
     v, f, fixed, handle, motor = _bent_bar()
     d = ARAPDeformer(v, f, fixed=fixed, handles=handle)
