@@ -177,3 +177,17 @@ def test_motor_matrices_accepts_motors():
     m = motor.Motor.from_rotvec(np.array([[0, 0, np.pi / 2], [0.3, 0, 0]]), translation=np.array([[1.0, 2, 3], [0, 0, 0]]))
     np.testing.assert_allclose(motor_matrices(m), m.as_matrix())
     assert motor_matrices(None).shape == (0, 4, 4)
+
+
+def test_key_frames_sit_on_the_path_with_the_keys_rotation():
+    from rigkit.viewer.overlay import key_frames
+
+    rel = np.tile(np.eye(4), (3, 1, 1))
+    rel[1, :3, :3] = [[0, -1, 0], [1, 0, 0], [0, 0, 1]]
+    rel[1, :3, 3] = [5.0, 5.0, 5.0]  # a relative motor's translation is no position
+    path = np.linspace([0, 0, 0], [0, 2, 0], 9)
+    f = key_frames(rel, path, [0.0, 0.25, 1.0])
+    np.testing.assert_allclose(f[:, :3, 3], [[0, 0, 0], [0, 0.5, 0], [0, 2, 0]])
+    np.testing.assert_allclose(f[:, :3, :3], rel[:, :3, :3])
+    np.testing.assert_allclose(key_frames(rel, path)[:, :3, 3], [[0, 0, 0], [0, 1, 0], [0, 2, 0]])
+    np.testing.assert_allclose(key_frames(rel, None), rel)  # no path: the motors' own frames

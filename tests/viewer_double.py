@@ -21,7 +21,7 @@ class Pose:
     positions: np.ndarray
     normals: np.ndarray
     joints: np.ndarray
-    key_motors: np.ndarray  # (K, 4, 4) matrices (the viewer accepts a Motor or matrices)
+    key_motors: np.ndarray  # (K, 4, 4) relative to rest, as the rig's (the viewer accepts Motor or matrices)
     path: np.ndarray
     target: np.ndarray
 
@@ -84,6 +84,7 @@ class TentacleRig:
         self._b0 = np.floor(s).astype(int)
         self._b1 = np.minimum(self._b0 + 1, bones - 1)
         self._w = s - self._b0
+        self.key_parameters = np.linspace(0.0, 1.0, bones + 1)  # keys at the joints
         self.pose_calls = 0
         self.exports = []
 
@@ -141,9 +142,12 @@ class TentacleRig:
         q0 = np.einsum("vij,vj->vi", mats[self._b0, :3, :3], local0) + joints[self._b0]
         q1 = np.einsum("vij,vj->vi", mats[self._b1, :3, :3], local1) + joints[self._b1]
         pos = (1 - w)[:, None] * q0 + w[:, None] * q1
-        path = np.concatenate([np.linspace(joints[i], joints[i + 1], 8, endpoint=False) for i in range(n)]
-                              + [joints[-1:]])
-        return Pose(pos, vertex_normals(pos, self.faces), joints, mats, path, target.copy())
+        u = np.linspace(0.0, 1.0, 8 * n + 1) * n  # uniform in the chain parameter, as the rig's
+        b = np.minimum(u.astype(int), n - 1)
+        path = joints[b] + (u - b)[:, None] * (joints[b + 1] - joints[b])
+        relative = mats.copy()  # posed frame × inverse rest frame (rest frames: identity at the joints)
+        relative[:, :3, 3] = joints - np.einsum("kij,kj->ki", mats[:, :3, :3], self.rest_joints)
+        return Pose(pos, vertex_normals(pos, self.faces), joints, relative, path, target.copy())
 
     def reset(self) -> Pose:
         if hasattr(self, "_joints"):

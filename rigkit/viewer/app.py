@@ -95,6 +95,7 @@ class PreviewWindow(pyglet.window.Window):
         self.state_path = None if state_path is None else Path(state_path)
 
         self.scene = _scene.Scene(rig.faces, rig.rest_positions, rig.uvs, rig.texture)
+        self._key_parameters = getattr(rig, "key_parameters", None)
         self.camera = OrbitCamera(*self.get_size())
         self.camera.frame(self.scene.lo, self.scene.hi)
 
@@ -150,7 +151,7 @@ class PreviewWindow(pyglet.window.Window):
         """Upload a pose: mesh, overlay, target handle."""
         self.pose = pose
         self.scene.set_mesh(pose.positions, pose.normals)
-        self.scene.set_overlay(pose.joints, pose.key_motors, pose.path)
+        self.scene.set_overlay(pose.joints, pose.key_motors, pose.path, self._key_parameters)
         self.scene.set_target(pose.target, self._hover or self._drag == "target")
 
     def solve_pending(self) -> bool:

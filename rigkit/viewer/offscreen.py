@@ -35,13 +35,14 @@ class Snapshot:
     key_motors: Any = None
     path: np.ndarray | None = None
     target: np.ndarray | None = None
+    key_parameters: np.ndarray | None = None  # where each key sits on the path (chain parameter)
 
     @classmethod
     def of_rig(cls, rig, pose=None) -> Snapshot:
         """The rig at ``pose`` (default: its rest pose)."""
         pose = rig.reset() if pose is None else pose
         return cls(rig.faces, pose.positions, pose.normals, rig.uvs, rig.texture, rig.rest_positions,
-                   pose.joints, pose.key_motors, pose.path, pose.target)
+                   pose.joints, pose.key_motors, pose.path, pose.target, getattr(rig, "key_parameters", None))
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -107,7 +108,7 @@ def render(snapshot: Snapshot, size: tuple[int, int] = (1280, 720), *, skeleton:
 
             normals = vertex_normals(snapshot.positions, snapshot.faces)
         sc.set_mesh(snapshot.positions, normals)
-        sc.set_overlay(snapshot.joints, snapshot.key_motors, snapshot.path)
+        sc.set_overlay(snapshot.joints, snapshot.key_motors, snapshot.path, snapshot.key_parameters)
         sc.set_target(snapshot.target)
         if camera is None:
             camera = OrbitCamera(width, height)

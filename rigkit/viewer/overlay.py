@@ -66,6 +66,26 @@ def motor_matrices(motors) -> np.ndarray:
     return m.reshape(-1, 4, 4)
 
 
+def key_frames(key_motors, path: np.ndarray | None, parameters: np.ndarray | None = None) -> np.ndarray:
+    """World frames (K, 4, 4) to draw key motors at: each key's rotation, placed where the
+    key sits on the posed spline path.
+
+    The rig's key motors are relative to the rest pose (identity at rest), so their
+    translations are not positions. Key j sits at chain parameter ξ_j (``parameters``; the
+    Greville abscissae for B-spline keys; uniform j/(K-1) when not given); ``path`` holds
+    the posed path at uniform parameters in [0, 1]. Without a path the motors' own
+    translations are used.
+    """
+    m = motor_matrices(key_motors).copy()
+    if len(m) == 0 or path is None or len(path) < 2:
+        return m
+    p = np.asarray(path, float)
+    xi = np.linspace(0.0, 1.0, len(m)) if parameters is None else np.clip(np.asarray(parameters, float), 0, 1)
+    u = np.linspace(0.0, 1.0, len(p))
+    m[:, :3, 3] = np.stack([np.interp(xi, u, p[:, k]) for k in range(3)], 1)
+    return m
+
+
 def overlay_lines(joints, key_motors, path, axis_length: float) -> tuple[np.ndarray, np.ndarray]:
     """Segments and colors of the rig overlay: bones, key-motor axes, the spline path."""
     parts, colors = [], []

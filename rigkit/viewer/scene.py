@@ -18,7 +18,7 @@ from pyglet.graphics.shader import Shader, ShaderException, ShaderProgram
 from ..errors import InputError, ViewerError
 from . import shaders
 from .overlay import (BACKGROUND, JOINT, JOINT_SIZE, MATERIAL, TARGET, TARGET_ACTIVE, TARGET_SIZE, WIRE,
-                      grid_lines, overlay_lines)
+                      grid_lines, key_frames, overlay_lines)
 
 # Mesh fragment shader modes.
 MODE_MATERIAL, MODE_TEXTURE, MODE_HEAT, MODE_FLAT = 0, 1, 2, 3
@@ -229,9 +229,12 @@ class Scene:
         self.scalars.write(scaled)
         return lo, hi
 
-    def set_overlay(self, joints=None, key_motors=None, path=None) -> None:
-        """Upload the rig overlay: joint chain (n+1, 3), key motors, spline path (S, 3)."""
-        self.overlay_lines.set(*overlay_lines(joints, key_motors, path, 0.05 * self.size))
+    def set_overlay(self, joints=None, key_motors=None, path=None, key_parameters=None) -> None:
+        """Upload the rig overlay: joint chain (n+1, 3), key motors (relative to rest, drawn
+        at their parameters on the path: :func:`~rigkit.viewer.overlay.key_frames`), spline
+        path (S, 3)."""
+        frames = key_frames(key_motors, path, key_parameters)
+        self.overlay_lines.set(*overlay_lines(joints, frames, path, 0.08 * self.size))
         self._joints = np.zeros((0, 3)) if joints is None else np.asarray(joints, float).reshape(-1, 3)
         self._upload_points()
 
