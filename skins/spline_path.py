@@ -1,44 +1,61 @@
 """Spline-path deformation: a mesh follows a path of key motors (López Belón 2013, §III).
 
 Each vertex i has a scalar λ_i ∈ [0, 1] (typically a harmonic field, paper §VIII) and is
-moved by the motor of the path at its parameter,
+moved by a motor D(λ_i) of the path at its parameter, p_i = D(λ_i) p⁰_i D̃(λ_i), built from
+key motors R_j, their rest poses R_j⁰ and a basis W (:mod:`skins.bases`). Two ways to make
+D relative to the rest pose, chosen by ``mode``:
 
-    M_i = S(λ_i) = exp( Σ_j W_j(λ_i) log D_j ),   D_j = R_j R̃_j⁰,   p_i = M_i p⁰_i M̃_i,
+``mode="keys"`` (default) — blend the relative key motors (DESIGN.md §1):
 
-with key motors R_j, their rest poses R_j⁰ and a basis W (:mod:`skins.bases`). This is
-:class:`~skins.weighted.WeightedDeformer` with weights W_j(λ_i), which provides the exact
-path. Blending the *relative* motors D_j (DESIGN.md §1) makes the rest pose exactly the
-identity, a global rigid motion of all keys exactly that motion, and, since W(0) = e_0
-and W(1) = e_{K−1} for every basis here, the vertices with λ = 0 / 1 move rigidly with the
-first / last key. The relative logs are unwrapped between neighbouring keys
-(:func:`skins.fit.unwrap_logs`), so a path that turns by more than π between two keys is
-followed the way it turns rather than folded back to the principal branch.
+    D(λ) = exp( Σ_j W_j(λ) log D_j ),   D_j = R_j R̃_j⁰.
+
+This is :class:`~skins.weighted.WeightedDeformer` with weights W_j(λ_i) (which holds the
+weights here). The rest pose is exactly the identity and a global rigid motion G of the
+rest keys (D_j = G for all j) moves the mesh exactly by G.
+
+``mode="path"`` — the paper's binding p' = S̃⁰(λ) p S⁰(λ), p = S(λ) p' S̃(λ) (§III.A), with
+each path blended in the frame of the first key so that it is covariant:
+
+    S(λ) = R_0 exp( Σ_j W_j(λ) log(R̃_0 R_j) ),   D(λ) = S(λ) S̃⁰(λ)   (S⁰ likewise from R_j⁰).
+
+Besides the rest pose and a global motion of the rest keys, a global motion of *any* pose
+(R_j → G R_j) is exact, and the two-key linear case is the analytic bend: a straight tube
+bound to R_0⁰ = 1, R_1⁰ = T(L e) and posed with R_1 = the rotation about the bend centre
+follows the circular arc exactly (paper Fig. 2). The "keys" mode cannot do that: its D(λ)
+is a one-parameter screw exp(λ log D_1), under which a straight tube spirals instead.
+
+In both modes W(0) = e_0 and W(1) = e_{K−1} for every basis here, so the vertices with
+λ = 0 / 1 move rigidly with the first / last key (D_0, D_{K−1}). Logs are unwrapped between
+neighbouring keys (:func:`skins.fit.unwrap_logs`), so keys that turn by more than π from
+their neighbours are followed the way they turn, not folded back to the principal branch.
 
 Fast path (the default for :meth:`SplinePathDeformer.pose`). A vertex's motor depends only
-on its scalar λ, so the path is tabulated as 3×4 matrices M(λ_g) on a grid of λ and each
-vertex is moved by the linear interpolation between the two nodes of its cell:
+on its scalar λ, so D is tabulated as 3×4 matrices on a grid of λ and each vertex is moved
+by the linear interpolation between the two nodes of its cell:
 p̂ = [(1 − τ) M_g + τ M_{g+1}] x̂ with x̂ = (x, 1), τ the vertex's position in its cell.
-Per frame that is one exp per grid node and one 3×8 gather-and-contract per vertex
-(``[M_g | M_{g+1} − M_g] · (x, 1, τx, τ)``, the 8-vector precomputed at bind).
+Per frame that is one or two exps per grid node and one 3×8 gather-and-contract per vertex
+(``[M_g | M_{g+1} − M_g] · (x, 1, τx, τ)``, the 8-vector precomputed at bind). At rest the
+table is the identity, so the rest pose stays exact; a global motion gives a constant table.
 
 Accuracy. Interpolating the matrix is interpolating the vertex's trajectory
-p(λ) = M(λ) x̂ linearly, so on a cell of width h the error is
-|p̂ − p| ≤ h²/8 · max_cell |p''(λ)| (the linear-interpolation remainder). The grid has a
-node at every breakpoint of the basis, so p is analytic inside each cell. |p''| is bounded
-through the matrix: |M'' x̂| ≤ ‖R''‖_F · |x − c| + |(M ĉ)''| (c the bounding-box centre,
-ĉ = (c, 1)), and the second derivatives are estimated per cell by the second differences
-of the tabulated matrices (Δ²f = h² f''(ξ), ξ within one cell of it), with r the largest
-|x − c| of the vertices actually in the cell. The reported bound is twice that estimate
-(:attr:`SplinePathDeformer.last_error_bound`). When a pose's bound exceeds
-``tol × bbox diagonal`` the grid is refined (h scales as the square root of the error)
-and rebuilt, once for that pose; the grid only grows, so later poses reuse it. If even the
-largest grid cannot meet the tolerance the frame is computed by the exact path.
+p(λ) = M(λ) x̂ linearly, so on a cell of width h the error is at most h²/8 · max |p''(λ)|
+over the cell (the linear-interpolation remainder). The grid has a node at every
+breakpoint of the basis, so p is analytic inside each cell. With c the centroid of the
+cell's vertices and r their largest distance to it, |M'' x̂| ≤ ‖R''‖_F r + |M'' ĉ|, and the
+second derivatives are estimated by the second differences of the tabulated matrices at the
+cell's end nodes (Δ²f = h² f''(ξ) with ξ within a cell of them). The reported bound
+(:attr:`SplinePathDeformer.last_error_bound`) is twice that estimate, the factor covering
+the variation of p'' over a cell. When a pose's bound exceeds ``tol × bbox diagonal`` the
+grid is refined (h scales as the square root of the error) and rebuilt for that pose; the
+grid only grows, so later poses reuse it. If even the largest grid cannot meet the
+tolerance the frame is computed by the exact path.
 
 Normals (:meth:`SplinePathDeformer.pose_normals`): with ``faces`` bound, the area-weighted
-normals of the posed mesh (:func:`rigkit.mesh.vertex_normals`) — exactly the posed
-surface's. Without faces, the rest normals rotated by each vertex's motor — cheap (the
-viewer's choice) and exact where the deformation is locally rigid (handles, a uniform
-bend), but it ignores the shear of a twist and the stretch of a varying translation.
+normals of the posed mesh (:func:`rigkit.mesh.vertex_normals`), which are the posed
+surface's by construction. Without faces, the rest normals rotated by each vertex's motor:
+cheap (the fast path tabulates the rotation too; the viewer's choice) and exact where the
+deformation is locally rigid (handles, a uniform bend), but blind to the shear of a twist
+and the stretch of a varying translation.
 """
 
 from __future__ import annotations
@@ -46,8 +63,9 @@ from __future__ import annotations
 import numpy as np
 
 from rigkit.errors import InputError, MeshError
-from rigkit.motor import Motor, as_motor, exp_apply
+from rigkit.motor import Motor, as_motor
 
+from ._screw import screw_apply
 from .bases import Basis, _check_lambda, bspline
 from .fit import unwrap_logs
 from .weighted import WeightedDeformer
@@ -57,6 +75,13 @@ __all__ = ["SplinePathDeformer"]
 _SAFETY = 2.0
 _MAX_CELLS = 1 << 16
 _MIN_CELLS_PER_SPAN = 2
+_MODES = ("keys", "path")
+
+
+def _apply_exp(logs: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np.ndarray:
+    """exp(B_i) applied to points_i, (V, 6) and (V, 3) → (V, 3), by the fused screw kernel."""
+    bt = np.ascontiguousarray(logs.T)
+    return screw_apply(lambda sl: bt[:, sl], np.ascontiguousarray(points.T), rotate_only=rotate_only)
 
 
 class SplinePathDeformer:
@@ -67,7 +92,8 @@ class SplinePathDeformer:
     """
 
     def __init__(self, rest_points, lam, rest_key_motors, basis: Basis | None = None, *,
-                 faces=None, rest_normals=None, tol: float = 5e-7, cells: int = 1024):
+                 mode: str = "keys", faces=None, rest_normals=None, tol: float = 5e-7,
+                 cells: int = 1024):
         rest = as_motor(rest_key_motors)
         if rest.ndim != 1 or len(rest) < 2:
             raise InputError(f"rest_key_motors must be a batch of K >= 2 motors, got shape {rest.shape}")
@@ -78,6 +104,8 @@ class SplinePathDeformer:
             raise InputError(f"basis must be a skins.bases.Basis, got {type(basis).__name__}")
         if len(basis) != k:
             raise InputError(f"basis {basis} has {len(basis)} functions for {k} key motors")
+        if mode not in _MODES:
+            raise InputError(f"mode must be one of {_MODES}, got {mode!r}")
         p = np.asarray(rest_points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
             raise MeshError(f"rest_points: expected shape (V, 3), got {p.shape}")
@@ -88,12 +116,22 @@ class SplinePathDeformer:
         if not (isinstance(tol, (int, float)) and tol > 0):
             raise InputError(f"tol must be a positive number, got {tol!r}")
         self._basis = basis
+        self._mode = mode
         self._lam = lam
         self._lam.setflags(write=False)
+        # faces / rest normals are validated by the weighted deformer; kept here for normals
         self._weighted = WeightedDeformer.bind(p, basis(lam), rest, faces=faces,
                                                rest_normals=rest_normals)
+        self._faces = None if faces is None else np.asarray(faces)
+        self._rest_normals = None if rest_normals is None else np.asarray(rest_normals, np.float64)
+        if mode == "path":
+            # S⁰(λ_i)⁻¹ per vertex: the paper's binding p' = S̃⁰ p S⁰
+            self._rest_root_inv = rest[0].inv()
+            self._rest_rel_logs = unwrap_logs((self._rest_root_inv * rest).log())
+            s0 = rest[0] * Motor.exp(self._weighted.blend_logs(self._rest_rel_logs))
+            self._bound_points = s0.inv().apply(p)
+            self._bound_normals = None if rest_normals is None else s0.inv().apply_vector(self._rest_normals)
         lo, hi = (p.min(axis=0), p.max(axis=0)) if len(p) else (np.zeros(3), np.zeros(3))
-        self._center = 0.5 * (lo + hi)
         self._diag = float(np.linalg.norm(hi - lo))
         self._tol = float(tol)
         self._last_bound = 0.0
@@ -101,22 +139,28 @@ class SplinePathDeformer:
 
     @classmethod
     def bind(cls, rest_points, lam, rest_key_motors, basis: Basis | None = None, *,
-             faces=None, rest_normals=None, tol: float = 5e-7, cells: int = 1024) -> SplinePathDeformer:
+             mode: str = "keys", faces=None, rest_normals=None, tol: float = 5e-7,
+             cells: int = 1024) -> SplinePathDeformer:
         """Bind rest vertices (V, 3) with parameters ``lam`` (V,) to K rest key motors.
 
         ``basis``: any :class:`~skins.bases.Basis` with K functions (default: cubic
-        clamped-uniform B-spline, lower degree for K < 4). ``faces`` / ``rest_normals``:
-        how :meth:`pose_normals` gets normals (module docstring). ``tol``: the fast path's
-        error bound as a fraction of the bounding-box diagonal. ``cells``: initial number of
-        grid cells on [0, 1] (refined on demand).
+        clamped-uniform B-spline, lower degree for K < 4). ``mode``: ``"keys"`` (blend
+        relative key motors) or ``"path"`` (relative path, covariant paper binding).
+        ``faces`` / ``rest_normals``: how :meth:`pose_normals` gets normals. ``tol``: the
+        fast path's error bound as a fraction of the bounding-box diagonal. ``cells``:
+        initial number of grid cells on [0, 1] (refined on demand).
         """
-        return cls(rest_points, lam, rest_key_motors, basis, faces=faces,
+        return cls(rest_points, lam, rest_key_motors, basis, mode=mode, faces=faces,
                    rest_normals=rest_normals, tol=tol, cells=cells)
 
     # ------------------------------------------------------------------ properties
     @property
     def basis(self) -> Basis:
         return self._basis
+
+    @property
+    def mode(self) -> str:
+        return self._mode
 
     @property
     def lam(self) -> np.ndarray:
@@ -132,7 +176,7 @@ class SplinePathDeformer:
 
     @property
     def weighted(self) -> WeightedDeformer:
-        """The underlying per-vertex weighted deformer (weights W_j(λ_i))."""
+        """The per-vertex weighted deformer holding the weights W_j(λ_i)."""
         return self._weighted
 
     @property
@@ -142,7 +186,7 @@ class SplinePathDeformer:
 
     @property
     def last_error_bound(self) -> float:
-        """Error bound (absolute, in mesh units) of the last fast :meth:`pose`."""
+        """Error bound (absolute, in mesh units) of the last fast :meth:`pose` (0 if exact)."""
         return self._last_bound
 
     @property
@@ -150,41 +194,47 @@ class SplinePathDeformer:
         """The fast path's target bound in mesh units (``tol`` × bounding-box diagonal)."""
         return self._tol * self._diag
 
-    # ------------------------------------------------------------------ posing
-    def relative_logs(self, key_motors) -> np.ndarray:
-        """log D_j, D_j = R_j R̃_j⁰, unwrapped between neighbouring keys: (K, 6)."""
-        return unwrap_logs(self._weighted.relative_logs(key_motors))
+    # ------------------------------------------------------------------ the path
+    def key_logs(self, key_motors) -> tuple[Motor, np.ndarray]:
+        """(root, logs): the motor in front of the blend and the unwrapped key logs (K, 6).
+
+        "keys": (identity, log(R_j R̃_j⁰)); "path": (R_0, log(R̃_0 R_j)).
+        """
+        if self._mode == "keys":
+            return Motor.identity(), unwrap_logs(self._weighted.relative_logs(key_motors))
+        m = self._check_keys(key_motors)
+        root = m[0]
+        return root, unwrap_logs((root.inv() * m).log())
 
     def path(self, key_motors, lam) -> Motor:
-        """The relative path motor S(λ) = exp(Σ_j W_j(λ) log D_j) at parameters ``lam``."""
-        return Motor.exp(self._basis(lam) @ self.relative_logs(key_motors))
-
-    def vertex_logs(self, key_motors) -> np.ndarray:
-        """Σ_j W_j(λ_i) log D_j for every vertex: (V, 6)."""
-        return self._weighted.blend_logs(self.relative_logs(key_motors))
+        """The relative path motor D(λ) at parameters ``lam`` (the motor of a vertex at λ)."""
+        root, logs = self.key_logs(key_motors)
+        d = root * Motor.exp(self._basis(lam) @ logs)
+        if self._mode == "path":
+            rest0 = self.rest_key_motors[0] * Motor.exp(self._basis(lam) @ self._rest_rel_logs)
+            d = d * rest0.inv()
+        return d
 
     def vertex_motors(self, key_motors) -> Motor:
-        """Each vertex's motor M_i = S(λ_i), shape (V,)."""
-        return Motor.exp(self.vertex_logs(key_motors))
+        """Each vertex's motor D(λ_i), shape (V,)."""
+        return self.path(key_motors, self._lam)
 
+    # ------------------------------------------------------------------ posing
     def pose(self, key_motors, *, exact: bool = False) -> np.ndarray:
         """Posed vertex positions (V, 3) for posed key motors (K,).
 
         ``exact=True``: per-vertex exp of the blended log (the reference). Otherwise the
         tabulated fast path, within :attr:`last_error_bound` ≤ :attr:`tolerance` of it.
         """
-        logs = self.relative_logs(key_motors)
-        if exact:
-            return exp_apply(self._weighted.blend_logs(logs), self.rest_points)
-        table = self._table(logs)
+        root, logs = self.key_logs(key_motors)
+        table = None if exact else self._table(root, logs)
         if table is None:
-            return exp_apply(self._weighted.blend_logs(logs), self.rest_points)
+            return self._exact(root, logs, normals=False)
         return np.einsum("vij,vj->vi", table[self._cell], self._u)
 
     def error_bound(self, key_motors) -> float:
         """The fast path's error bound (mesh units) at this pose on the current grid."""
-        mats = self._matrices(self.relative_logs(key_motors))
-        return self._bound(mats)
+        return self._bound(self._matrices(*self.key_logs(key_motors)))
 
     def pose_normals(self, key_motors, points=None, *, exact: bool = False) -> np.ndarray:
         """Unit vertex normals (V, 3) of the posed mesh (how: module docstring).
@@ -192,38 +242,50 @@ class SplinePathDeformer:
         ``points``: the positions from :meth:`pose` at the same key motors, if at hand
         (saves posing twice when normals come from faces).
         """
-        w = self._weighted
-        if w._faces is not None:
+        if self._faces is not None:
             from rigkit.mesh import vertex_normals
             pts = self.pose(key_motors, exact=exact) if points is None else np.asarray(points, np.float64)
-            return vertex_normals(pts, w._faces)
-        if w._rest_normals is None:
+            return vertex_normals(pts, self._faces)
+        if self._rest_normals is None:
             raise InputError("pose_normals: bind with faces or rest_normals to get normals")
-        logs = self.relative_logs(key_motors)
-        table = None if exact else self._table(logs)
+        root, logs = self.key_logs(key_motors)
+        table = None if exact else self._table(root, logs)
         if table is None:
-            b = w.blend_logs(logs)
-            b[:, 3:] = 0.0  # exp of the rotational part is the rotation part of exp(b)
-            n = exp_apply(b, w._rest_normals)
+            n = self._exact(root, logs, normals=True)
         else:
             rot = np.concatenate([table[:, :, 0:3], table[:, :, 4:7]], axis=2)  # [R_g | ΔR_g]
-            nt = w._rest_normals * self._tau[:, None]
-            n = np.einsum("vij,vj->vi", rot[self._cell], np.concatenate([w._rest_normals, nt], axis=1))
+            nrm = self._rest_normals
+            n = np.einsum("vij,vj->vi", rot[self._cell], np.concatenate([nrm, nrm * self._tau[:, None]], axis=1))
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+
+    def _exact(self, root: Motor, logs: np.ndarray, *, normals: bool) -> np.ndarray:
+        b = self._weighted.blend_logs(logs)
+        if self._mode == "keys":
+            return _apply_exp(b, self._rest_normals if normals else self.rest_points, rotate_only=normals)
+        pts = self._bound_normals if normals else self._bound_points
+        moved = _apply_exp(b, pts, rotate_only=normals)
+        return root.apply_vector(moved) if normals else root.apply(moved)
+
+    def _check_keys(self, key_motors) -> Motor:
+        m = as_motor(key_motors)
+        k = len(self._basis)
+        if m.shape != (k,):
+            raise InputError(f"key_motors: expected {k} motors, got shape {m.shape}")
+        return m
 
     # ------------------------------------------------------------------ fast path
     def _build_grid(self, cells: int) -> None:
         brk = self._basis.breakpoints
-        widths = np.diff(brk)
-        per = np.maximum(np.ceil(widths * cells).astype(int), _MIN_CELLS_PER_SPAN)
-        nodes = [brk[:1]]
-        for a, b, m in zip(brk[:-1], brk[1:], per):
-            nodes.append(np.linspace(a, b, m + 1)[1:])
-        nodes = np.concatenate(nodes)
+        per = np.maximum(np.ceil(np.diff(brk) * cells).astype(int), _MIN_CELLS_PER_SPAN)
+        nodes = np.concatenate([brk[:1]] + [np.linspace(a, b, m + 1)[1:]
+                                            for a, b, m in zip(brk[:-1], brk[1:], per)])
         nodes[-1] = 1.0
         self._nodes = nodes
         self._node_weights = self._basis(nodes)  # (G, K)
+        if self._mode == "path":
+            s0 = self.rest_key_motors[0] * Motor.exp(self._node_weights @ self._rest_rel_logs)
+            self._node_rest_inv = s0.inv().as_matrix()  # (G, 4, 4)
         n_cells = len(nodes) - 1
         cell = np.clip(np.searchsorted(nodes, self._lam, side="right") - 1, 0, n_cells - 1)
         tau = (self._lam - nodes[cell]) / (nodes[cell + 1] - nodes[cell])
@@ -234,7 +296,8 @@ class SplinePathDeformer:
         self._u = np.concatenate([xh, xh * tau[:, None]], axis=1)  # (x, 1, τx, τ)
         # per occupied cell: centroid c of its vertices and radius r = max |x − c|
         occ, inv, count = np.unique(cell, return_inverse=True, return_counts=True)
-        centroid = np.stack([np.bincount(inv, weights=x[:, i]) for i in range(3)], axis=1) / count[:, None]
+        centroid = np.stack([np.bincount(inv, weights=x[:, i], minlength=len(occ)) for i in range(3)],
+                            axis=1) / np.maximum(count, 1)[:, None]
         radius = np.zeros(len(occ))
         np.maximum.at(radius, inv, np.linalg.norm(x - centroid[inv], axis=1))
         self._occupied = occ
@@ -243,8 +306,12 @@ class SplinePathDeformer:
         span = np.repeat(np.arange(len(per)), per)  # polynomial span of each cell
         self._interior = span[:-1] == span[1:]      # node g+1 lies inside a span
 
-    def _matrices(self, logs: np.ndarray) -> np.ndarray:
-        return np.ascontiguousarray(Motor.exp(self._node_weights @ logs).as_matrix()[:, :3, :])  # (G, 3, 4)
+    def _matrices(self, root: Motor, logs: np.ndarray) -> np.ndarray:
+        """D(λ_g) as 3×4 matrices (G, 3, 4)."""
+        m = Motor.exp(self._node_weights @ logs)
+        if self._mode == "keys":
+            return np.ascontiguousarray(m.as_matrix()[:, :3, :])
+        return (root * m).as_matrix()[:, :3, :] @ self._node_rest_inv
 
     def _bound(self, mats: np.ndarray) -> float:
         if len(self._occupied) == 0:
@@ -261,9 +328,10 @@ class SplinePathDeformer:
         err = (rot * self._cell_radius + ctr) / 8.0
         return _SAFETY * float(err.max())
 
-    def _table(self, logs: np.ndarray) -> np.ndarray | None:
-        """[M_g | M_{g+1} − M_g] per cell (G−1, 3, 8), refining the grid if the bound asks."""
-        mats = self._matrices(logs)
+    def _table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
+        """[M_g | M_{g+1} − M_g] per cell (G−1, 3, 8), refining the grid if the bound asks;
+        None when no grid up to the size limit meets the tolerance (use the exact path)."""
+        mats = self._matrices(root, logs)
         bound = self._bound(mats)
         target = self._tol * self._diag
         if bound > target:
@@ -273,7 +341,7 @@ class SplinePathDeformer:
                 self._last_bound = 0.0
                 return None
             self._build_grid(want)
-            mats = self._matrices(logs)
+            mats = self._matrices(root, logs)
             bound = self._bound(mats)
             if bound > target:
                 self._last_bound = 0.0
