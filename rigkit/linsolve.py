@@ -4,9 +4,9 @@
 
 - ``"cholespy"`` — a supernodal sparse Cholesky (CHOLMOD inside ``cholespy``, the optional
   extra ``rigkit[fast]``), used when importable;
-- ``"scipy"`` — SciPy's SuperLU in symmetric mode: minimum-degree ordering of A + Aᵀ
-  (``MMD_AT_PLUS_A``) with diagonal pivots, which suits an SPD matrix (no pivoting is
-  needed) and is much faster than SuperLU's default COLAMD ordering with partial pivoting.
+- ``"scipy"`` — SciPy's SuperLU with COLAMD ordering and diagonal pivots (an SPD matrix
+  needs no pivoting). Measured on icosphere Laplacians it factors 2–3× slower than
+  cholespy; ``MMD_AT_PLUS_A`` ordering gives less fill but its ordering step is slower.
 
 The backend is chosen with ``backend="auto" | "cholespy" | "scipy"`` (``"auto"`` prefers
 cholespy); the environment variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets
@@ -81,7 +81,9 @@ class SPDSolver:
             from scipy.sparse.linalg import splu
 
             try:
-                self._factor = splu(a.tocsc(), permc_spec="MMD_AT_PLUS_A",
+                # COLAMD measured faster than MMD_AT_PLUS_A here (MMD's ordering time
+                # dominates on large meshes); diagonal pivots are stable for SPD matrices
+                self._factor = splu(a.tocsc(), permc_spec="COLAMD",
                                     diag_pivot_thresh=0.0, options={"SymmetricMode": True})
             except RuntimeError as exc:  # "Factor is exactly singular"
                 raise SolverError(f"sparse LU factorization failed: {exc}") from exc
