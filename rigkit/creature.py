@@ -363,10 +363,22 @@ def _tube_along(ctrl, radii_at, flat_at, widen_at, m, n_rings, normal0):
     return rings, poles, u, v, s_r, arc
 
 
+def _resolution(detail: float) -> tuple[tuple[int, int], ...]:
+    """(rings, vertices per ring) of the body, each leg and each toe (ring sizes even: the
+    sections are mirror-symmetric)."""
+    return ((int(round(230 * detail)), 2 * int(round(56 * detail))),
+            (int(round(44 * detail)), 2 * int(round(16 * detail))),
+            (max(4, int(round(9 * detail))), 2 * max(3, int(round(5 * detail)))))
+
+
+def _vertex_count(detail: float) -> int:
+    (nb, mb), (nl, ml), (nt, mt) = _resolution(detail)
+    legs = len(_LEGS)
+    return (2 + nb * mb) + legs * (2 + nl * ml) + 4 * legs * (2 + nt * mt)
+
+
 def _generate(detail: float) -> CreatureArrays:
-    n_body, m_body = int(round(230 * detail)), 2 * int(round(56 * detail))
-    n_leg, m_leg = int(round(44 * detail)), 2 * int(round(16 * detail))
-    n_toe, m_toe = max(4, int(round(9 * detail))), 2 * max(3, int(round(5 * detail)))
+    (n_body, m_body), (n_leg, m_leg), (n_toe, m_toe) = _resolution(detail)
 
     axis = _Axis()
     # joints: axis joints, tail chain, legs (names, parents, world transforms)
@@ -589,12 +601,16 @@ def creature_arrays(detail: float = 1.0) -> CreatureArrays:
 
 
 def detail_for_vertices(n_vertices: int) -> float:
-    """The ``detail`` giving about ``n_vertices`` vertices (the count grows as detail²)."""
+    """The ``detail`` whose mesh has the vertex count closest to ``n_vertices`` (≈ 33,000 · detail²)."""
     n = int(n_vertices)
-    if n < 3000:
-        raise InputError(f"the default character needs at least 3000 vertices, asked for {n}")
-    base = len(creature_arrays(1.0).vertices)
-    return float(np.clip(np.sqrt(n / base), 0.25, 4.0))
+    lo_n, hi_n = _vertex_count(0.25), _vertex_count(4.0)
+    if not lo_n <= n <= hi_n:
+        raise InputError(f"the default character has {lo_n}–{hi_n} vertices, asked for {n}")
+    lo, hi = 0.25, 4.0
+    for _ in range(60):  # the count is monotone in detail: bisect
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _vertex_count(mid) < n else (lo, mid)
+    return min((lo, hi), key=lambda d: abs(_vertex_count(d) - n))
 
 
 def default_character(detail: float = 1.0):

@@ -185,9 +185,15 @@ def test_detail_scales_the_vertex_count():
     small = creature_arrays(0.5)
     assert 0.2 < len(small.vertices) / len(creature_arrays(1.0).vertices) < 0.3
     d = detail_for_vertices(100_000)
-    n = len(creature_arrays(d).vertices)
-    assert 90_000 <= n <= 110_000
-    assert not degenerate_faces(small.vertices, small.faces).any()
+    big = creature_arrays(d)
+    assert abs(len(big.vertices) - 100_000) < 1_000
+    for a in (small, big):
+        assert not degenerate_faces(a.vertices, a.faces).any()
+        np.testing.assert_allclose(a.weights.sum(axis=1), 1.0, atol=1e-12)
+    with pytest.raises(InputError, match="vertices"):
+        detail_for_vertices(100)
+    with pytest.raises(InputError, match="vertices"):
+        detail_for_vertices(10**8)
 
 
 @pytest.mark.parametrize("bad", [0.0, -1.0, float("nan"), float("inf"), 10.0])
