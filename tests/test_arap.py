@@ -8,6 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from scipy.spatial.transform import Rotation
 
@@ -100,6 +103,19 @@ def test_horn_planar_rank_one_and_zero_covariances():
     zero = optimal_quaternions(np.zeros((2, 4, 3, 3)))
     assert zero.shape == (2, 4, 4)
     np.testing.assert_array_equal(zero, np.broadcast_to([0.0, 0.0, 0.0, 1.0], zero.shape))
+
+
+@given(arrays(np.float64, (8, 3, 3), elements=st.floats(-1e3, 1e3) | st.sampled_from([0.0, 1.0])))
+def test_horn_is_optimal_for_any_covariance(S):
+    R = optimal_rotations(S)
+    assert np.isfinite(R).all()
+    np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape),
+                               atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-9)
+    best = np.einsum("nab,nba->n", _svd_rotations(S), S)
+    got = np.einsum("nab,nba->n", R, S)
+    scale = np.linalg.norm(S, axis=(1, 2))
+    assert np.all(got >= best - 1e-9 * scale - 1e-300)
 
 
 def test_horn_rejects_bad_input():
