@@ -9,8 +9,9 @@ sandwich. A deformer only needs the moved point, and the composition collapses. 
 
 This is Rodrigues' formula for the rotation by 2θ plus the screw's translation
 t = α v + β ã + g (ã × v) (from the dual-quaternion exponential, DESIGN.md §1), regrouped.
-A pure translation (ã = 0) gives p' = p − 2v exactly. The last factor of β cancels for
-small θ and is replaced by its Taylor polynomial there.
+A pure translation (ã = 0) gives p' = p − 2v exactly. The quotient in β cancels for small θ,
+but its absolute error (~eps/θ²) is multiplied by (ã·v) ã = O(θ²|v|): the result keeps an
+error of order eps·|v| for every θ, so no series branch is needed.
 
 Arrays are component-major ((6, V) bivectors, (3, V) points) and processed in slabs that
 stay in cache; the working precision is the dtype of the points (float64, or float32 for
@@ -25,11 +26,6 @@ import numpy as np
 
 CHUNK = 8192
 
-# Below this half-angle (1 − cos θ sinc θ)/θ² uses its series 2/3 − 2θ²/15 + 4θ⁴/315 − θ⁶/1417.5
-# (truncation ~ 2.6e-5 θ⁸) instead of the cancelling quotient (error ~ eps/θ²).
-_SERIES_BELOW = {np.dtype(np.float64): 0.1, np.dtype(np.float32): 0.5}
-
-
 def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
                 out: np.ndarray | None = None, *, rotate_only: bool = False) -> np.ndarray:
     """exp(B_i) applied to point i for all i; returns (V, 3).
@@ -42,7 +38,7 @@ def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
     n_all = points_t.shape[1]
     if out is None:
         out = np.empty((n_all, 3), dtype=dt)
-    thresh = dt.type(_SERIES_BELOW[dt])
+    tiny = dt.type(1e-30)
     two = dt.type(2.0)
     for start in range(0, n_all, CHUNK):
         sl = slice(start, min(start + CHUNK, n_all))
@@ -52,14 +48,12 @@ def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
         x2 = ax * ax
         x2 += ay * ay
         x2 += az * az
+        # θ + tiny: sinc(0) = sin(tiny)/tiny = 1 exactly, without a masked pass
         th = np.sqrt(x2)
+        th += tiny
         c = np.cos(th)
-        # sinc θ: θ is 0 exactly where the blend is a pure translation (rest pose, handles)
         sc = np.sin(th)
-        zero = th == 0
-        th[zero] = 1
         sc /= th
-        sc[zero] = 1
         # u = v + ã × p
         ux = ay * pz
         ux -= az * py
@@ -99,11 +93,8 @@ def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
         if not rotate_only:
             # β ã with β = −2 (ã·v) f(θ), f = (1 − cos θ sinc θ)/θ²
             f = 1 - cs
-            f /= x2 + zero  # x2 = 0 only where the series below takes over
-            small = np.flatnonzero(th < thresh)  # (θ = 0 has ã·v = 0: no term)
-            if small.size:
-                s2 = x2[small]
-                f[small] = 2 / 3 + s2 * (-2 / 15 + s2 * (4 / 315 - s2 * (1 / 1417.5)))
+            x2 += tiny
+            f /= x2
             dot = ax * vx
             dot += ay * vy
             dot += az * vz

@@ -1,0 +1,177 @@
+"""Harmonic skinning frames against numpy linear blend skinning; cage precomputation cost.
+
+- One harmonic-skinning frame (`skins.HarmonicSkin.pose`) of a 100,000-vertex tube with 8
+  ring handles, against float32 numpy LBS with 8 influences on the same mesh (goal ≤ 1.5);
+  and with weights truncated to 4 against 4-influence LBS (goal ≤ 1.0). Both in float64
+  (rigkit's default) and float32 (``dtype=np.float32``, the same precision as the LBS).
+  The LBS reference is the faster of two numpy formulations (blend 3×4 matrices then
+  einsum; or the same in cache-sized component-major slabs).
+- Cage harmonic coordinates for a 290-vertex cage: precomputation time and peak memory
+  (measured in a child process: growth of its peak RSS).
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+
+from benchmarks._util import best_time, record
+
+_SLAB = 8192
+
+
+def _tube(n_vertices: int, sections: int = 24):
+    rings = max(n_vertices // sections, 8)
+    a = np.linspace(0, 2 * np.pi, sections, endpoint=False)
+    z = np.linspace(0.0, 10.0, rings)
+    v = np.stack([np.tile(np.cos(a), rings), np.tile(np.sin(a), rings), np.repeat(z, sections)], 1)
+    i, j = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
+    p00, p01 = i * sections + j, i * sections + (j + 1) % sections
+    f = np.concatenate([np.stack([p00, p01, p01 + sections], -1).reshape(-1, 3),
+                        np.stack([p00, p01 + sections, p00 + sections], -1).reshape(-1, 3)])
+    return v, f, rings
+
+
+def _lbs_dense(points32, wt32, mats32):
+    """8-influence LBS: blend the (K, 12) matrices per vertex, apply."""
+    V = points32.shape[0]
+
+    def einsum_form():
+        A = (wt32.T @ mats32).reshape(V, 3, 4)
+        return np.einsum("vij,vj->vi", A[:, :, :3], points32) + A[:, :, 3]
+
+    pt = np.ascontiguousarray(points32.T)
+    mt = np.ascontiguousarray(mats32.T)  # (12, K)
+
+    def slab_form():
+        out = np.empty((V, 3), np.float32)
+        for s in range(0, V, _SLAB):
+            sl = slice(s, min(s + _SLAB, V))
+            A = mt @ wt32[:, sl]
+            x, y, z = pt[:, sl]
+            for r in range(3):
+                o = A[4 * r] * x
+                o += A[4 * r + 1] * y
+                o += A[4 * r + 2] * z
+                o += A[4 * r + 3]
+                out[sl, r] = o
+        return out
+
+    return einsum_form, slab_form
+
+
+def _lbs_sparse(points32, idx, val32, mats32):
+    """k-influence LBS: gather k matrices per vertex, blend, apply."""
+    V = points32.shape[0]
+    k = idx.shape[1]
+
+    def einsum_form():
+        A = val32[:, 0, None] * mats32[idx[:, 0]]
+        for c in range(1, k):
+            A += val32[:, c, None] * mats32[idx[:, c]]
+        A = A.reshape(V, 3, 4)
+        return np.einsum("vij,vj->vi", A[:, :, :3], points32) + A[:, :, 3]
+
+    pt = np.ascontiguousarray(points32.T)
+    mt = np.ascontiguousarray(mats32.T)
+    it, vt = np.ascontiguousarray(idx.T), np.ascontiguousarray(val32.T)
+
+    def slab_form():
+        out = np.empty((V, 3), np.float32)
+        for s in range(0, V, _SLAB):
+            sl = slice(s, min(s + _SLAB, V))
+            A = np.take(mt, it[0, sl], axis=1)
+            A *= vt[0, sl]
+            for c in range(1, k):
+                T = np.take(mt, it[c, sl], axis=1)
+                T *= vt[c, sl]
+                A += T
+            x, y, z = pt[:, sl]
+            for r in range(3):
+                o = A[4 * r] * x
+                o += A[4 * r + 1] * y
+                o += A[4 * r + 2] * z
+                o += A[4 * r + 3]
+                out[sl, r] = o
+        return out
+
+    return einsum_form, slab_form
+
+
+def _cage_child(resolution: int) -> dict:
+    code = f"""
+import json, resource, time
+import numpy as np, trimesh
+from skins.cage import cage_harmonic_coordinates
+cage = trimesh.creation.uv_sphere(radius=1.0, count=[9, 18])
+cage.merge_vertices()
+v, f = np.asarray(cage.vertices) * [1.0, 0.6, 1.6], np.asarray(cage.faces)
+rng = np.random.default_rng(0)
+p = rng.uniform(-1, 1, size=(20000, 3))
+p = p[np.linalg.norm(p, axis=1) < 0.85] * [1.0, 0.6, 1.6]
+cage_harmonic_coordinates(v, f, p[:10], 6)  # warm imports
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t = time.perf_counter()
+lam, grid = cage_harmonic_coordinates(v, f, p, {resolution}, return_grid=True)
+dt = time.perf_counter() - t
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps(dict(seconds=dt, peak_mb=(peak - base) / 1024, cage_vertices=len(v),
+      points=len(p), shape=grid.shape, interior=grid.n_interior, boundary=grid.n_boundary,
+      stages=grid.seconds)))
+"""
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def run(quick: bool) -> list[dict]:
+    from rigkit import Motor
+    from skins import HarmonicSkin
+
+    n = 5_000 if quick else 100_000
+    repeat = 3 if quick else 7
+    v, f, rings = _tube(n)
+    V = len(v)
+    K = 8
+    ring_ids = np.linspace(0, rings - 1, K).round().astype(int)
+    handles = [np.arange(r * 24, (r + 1) * 24) for r in ring_ids]
+    rng = np.random.default_rng(0)
+    z = v[ring_ids * 24, 2]
+    rest = Motor.from_translation(np.c_[np.zeros((K, 2)), z])  # handle frames on the axis
+    posed = Motor.from_rotvec(rng.normal(scale=0.4, size=(K, 3)), rng.normal(scale=0.3, size=(K, 3))) * rest
+    out = []
+    skin = HarmonicSkin(v, f, handles, rest)
+    mats32 = (posed * rest.inv()).as_matrix()[:, :3, :].reshape(K, 12).astype(np.float32)
+    p32 = v.astype(np.float32)
+    W = np.asarray(skin.full_weights)
+    wt32 = np.ascontiguousarray(W.T, dtype=np.float32)
+    a, b = (form() for form in _lbs_dense(p32, wt32, mats32))
+    assert np.allclose(a, b, atol=1e-4), "LBS reference forms disagree"
+    t_lbs8 = min(best_time(form, repeat=repeat) for form in _lbs_dense(p32, wt32, mats32))
+    skin32 = HarmonicSkin(v, f, handles, rest, dtype=np.float32)
+    for name, s in (("float64", skin), ("float32", skin32)):
+        t = best_time(lambda s=s: s.pose(posed), repeat=repeat)
+        out.append(record(f"skins.harmonic_skin frame {V} verts 8 handles ({name})", t, "s",
+                          reference="numpy float32 LBS, 8 influences", reference_value=t_lbs8,
+                          goal=1.5))
+    skin4 = HarmonicSkin(v, f, handles, rest, k=4)
+    skin4_32 = HarmonicSkin(v, f, handles, rest, k=4, dtype=np.float32)
+    idx, val = skin4.influences
+    forms4 = _lbs_sparse(p32, idx.astype(np.int32), val.astype(np.float32), mats32)
+    a, b = (form() for form in forms4)
+    assert np.allclose(a, b, atol=1e-4), "LBS reference forms disagree"
+    t_lbs4 = min(best_time(form, repeat=repeat) for form in forms4)
+    for name, s in (("float64", skin4), ("float32", skin4_32)):
+        t = best_time(lambda s=s: s.pose(posed), repeat=repeat)
+        out.append(record(f"skins.harmonic_skin frame {V} verts k=4 ({name})", t, "s",
+                          reference="numpy float32 LBS, 4 influences", reference_value=t_lbs4,
+                          goal=1.0, truncation_error=skin4.truncation_error(posed).max))
+    cage = _cage_child(12 if quick else 32)
+    out.append(record(f"skins.cage precompute {cage['cage_vertices']}-vertex cage, grid "
+                      f"{'x'.join(map(str, cage['shape']))}", cage["seconds"], "s",
+                      points=cage["points"], interior=cage["interior"], boundary=cage["boundary"],
+                      stages=cage["stages"]))
+    out.append(record("skins.cage precompute peak memory", cage["peak_mb"], "MB"))
+    return out
