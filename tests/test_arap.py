@@ -191,24 +191,38 @@ def test_matches_libigl_arap_spokes(case, iterations):
     assert np.abs(pos - ref).max() <= 1e-5 * diag
 
 
-def test_mesh_with_negative_cotangent_weights_matches_libigl_and_is_stable():
+def _jittered_sphere():
+    """An icosphere with vertices pushed around: many obtuse triangles, negative weights."""
     v, f = _icosphere(3)
     rng = np.random.default_rng(7)
     v = v * rng.uniform(0.85, 1.15, size=(len(v), 1)) + 0.012 * rng.normal(size=v.shape)
-    d = ARAPDeformer(v, f, fixed=np.flatnonzero(v[:, 2] < -0.7), handles=np.flatnonzero(v[:, 2] > 0.7))
+    return v, f, np.flatnonzero(v[:, 2] < -0.7), np.flatnonzero(v[:, 2] > 0.7)
+
+
+_TWIST = Motor.from_rotvec([1.2, 0.3, 0.0], translation=[0.3, 0.0, 0.2])
+
+
+def test_negative_cotangent_weights_stay_stable():
+    v, f, fixed, handles = _jittered_sphere()
+    d = ARAPDeformer(v, f, fixed=fixed, handles=handles)
     lap = d.laplacian.tocoo()
     assert (lap.data[lap.row != lap.col] < 0).sum() > 50  # plenty of negative weights
-    motor = Motor.from_rotvec([1.2, 0.3, 0.0], translation=[0.3, 0.0, 0.2])
-    res = d.solve(motor, iterations=40)
+    res = d.solve(_TWIST, iterations=40)
     e = res.energies
     assert np.isfinite(res.positions).all() and len(e) == 41
     assert np.all(np.diff(e) <= 1e-12 * e[0])
     assert e[-1] < 0.5 * e[0]
-    b = np.concatenate([d.fixed, d.handles])
-    bc = np.concatenate([v[d.fixed], motor.apply(v[d.handles])])
-    same_fit = _LibiglFloatFit(v, f, fixed=d.fixed, handles=d.handles)
+
+
+def test_negative_cotangent_weights_match_libigl():
+    v, f, fixed, handles = _jittered_sphere()
+    b = np.concatenate([fixed, handles])
+    bc = np.concatenate([v[fixed], _TWIST.apply(v[handles])])
     ref = _igl_arap(v, f, b, bc, v, 5)
-    assert np.abs(same_fit.solve(motor, iterations=5).positions - ref).max() <= 1e-8 * _diag(v)
+    same_fit = _LibiglFloatFit(v, f, fixed=fixed, handles=handles)
+    assert np.abs(same_fit.solve(_TWIST, iterations=5).positions - ref).max() <= 1e-8 * _diag(v)
+    ours = ARAPDeformer(v, f, fixed=fixed, handles=handles).solve(_TWIST, iterations=5)
+    assert np.abs(ours.positions - ref).max() <= 1e-5 * _diag(v)
 
 
 # -- properties -------------------------------------------------------------------------
