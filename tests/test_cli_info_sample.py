@@ -165,22 +165,28 @@ _MUTATIONS = [
 ]
 
 
-@pytest.mark.parametrize("k", range(len(_MUTATIONS)))
-def test_info_on_malformed_json_reports_or_refuses_cleanly(tmp_path, capsys, k):
-    """Odd field types either read as absent or give a one-line error naming the file."""
+@pytest.fixture(scope="module")
+def animated_gltf(tmp_path_factory) -> Path:
+    """A small animated .gltf (JSON + .bin) to mutate."""
     from rigkit.gltf import export_animation
 
     ref = default_character(detail=0.3)
-    src = tmp_path / "anim.gltf"
+    src = tmp_path_factory.mktemp("animated") / "anim.gltf"
     export_animation(src, ref, np.array([0.0, 1.0]), np.stack([ref.vertices, ref.vertices + 0.01]),
                      encoding="morph")
-    doc = json.loads(src.read_text())
+    return src
+
+
+@pytest.mark.parametrize("k", range(len(_MUTATIONS)))
+def test_info_on_malformed_json_reports_or_refuses_cleanly(animated_gltf, capsys, k):
+    """Odd field types either read as absent or give a one-line error naming the file."""
+    doc = json.loads(animated_gltf.read_text())
     _MUTATIONS[k][1](doc)
-    bad = tmp_path / "mutated.gltf"
+    bad = animated_gltf.with_name(f"mutated{k}.gltf")
     bad.write_text(json.dumps(doc))
     code = main(["info", str(bad)])
     captured = capsys.readouterr()
     if code == 0:
         assert "animations (" in captured.out
     else:
-        assert code == 2 and "mutated.gltf" in captured.err and len(captured.err.strip().splitlines()) == 1
+        assert code == 2 and bad.name in captured.err and len(captured.err.strip().splitlines()) == 1
