@@ -110,10 +110,20 @@ def _batch(quick: bool) -> list[dict]:
         for k in range(b):
             ik.Chain(pos[k]).solve(targets[k], initial=pos[k])
 
+    chains = [ik.Chain(pos[k]) for k in range(b)]
+
+    def loop_solves():
+        for k in range(b):
+            chains[k].solve(targets[k], initial=pos[k])
+
     t_loop = best_time(loop, repeat=1)
+    t_solves = best_time(loop_solves, repeat=1)
+    extra = dict(reached=float(res.reached.mean()), error_max=float(res.error.max()))
     return [record(f"ik solve_batch, {b} chains x {n} bones (one call)", t_batch, "s",
-                   reference="Python loop of ik.Chain.solve", reference_value=t_loop, goal=0.1,
-                   reached=float(res.reached.mean()), error_max=float(res.error.max()))]
+                   reference="Python loop: ik.Chain(...).solve(...)", reference_value=t_loop, goal=0.1, **extra),
+            record(f"ik solve_batch, {b} chains x {n} bones (one call)", t_batch, "s",
+                   reference="Python loop of solve on prebuilt chains", reference_value=t_solves, goal=0.1,
+                   **extra)]
 
 
 def run(quick: bool) -> list[dict]:

@@ -27,7 +27,7 @@ from rigkit.errors import IKError
 from . import fabrik
 from ._checks import as_points, bone_lengths, count, positive
 from .constraints import BallSocket, Constraint, Hinge, clamp_angle
-from .frames import as_rotation_matrices, axis_angle, minimal_rotation, perpendicular_axis, rest_frames, unit
+from .frames import as_rotation_matrices, axis_angle, cross, minimal_rotation, perpendicular_axis, rest_frames, unit
 
 #: an unconstrained joint: free swing and free twist
 FREE = BallSocket()
@@ -95,7 +95,10 @@ class Chain:
         self._dirs, _ = unit(np.diff(rest, axis=0))
         self._axes = np.einsum("nji,nj->ni", self._frames[:n], self._dirs)  # u0_i = F0_iᵀ d0_i
         self._constraints = self._parse_constraints(constraints, n)
-        self._refs = np.array([c.reference(u) for c, u in zip(self._constraints, self._axes)])
+        self._refs = perpendicular_axis(self._axes)  # FREE's reference, for every joint at once
+        for i, c in enumerate(self._constraints):
+            if c is not FREE:
+                self._refs[i] = c.reference(self._axes[i])
         for a in (self._rest, self._lengths, self._frames, self._dirs, self._axes, self._refs):
             a.setflags(write=False)
         self._length = float(self._lengths.sum())
@@ -311,7 +314,7 @@ class Chain:
                     # positive hinge angles turn the child toward h × u0: kink away from it
                     lo, hi = c.limits
                     h = base @ self._frames[k] @ self._refs[k]
-                    w = np.cross(a, h) * (1.0 if lo + hi >= 0 else -1.0)
+                    w = cross(a, h) * (1.0 if lo + hi >= 0 else -1.0)
                     kink = max(k, 1)
                     break
         if w is None or np.linalg.norm(w) < 1e-12:
@@ -391,7 +394,7 @@ class Chain:
         a_par = float(a0 @ d_parent)
         a_perp = a0 - a_par * d_parent
         A = float(a_perp @ v)
-        B = float(np.cross(d_parent, a_perp) @ v)
+        B = float(cross(d_parent, a_perp) @ v)
         C = a_par * float(d_parent @ v)
         R = math.hypot(A, B)
         candidates = [current]
@@ -425,5 +428,5 @@ class Chain:
         want = (pole - root) - np.dot(pole - root, a) * a
         if np.linalg.norm(off) < 1e-12 * self._length or np.linalg.norm(want) < 1e-12 * self._length:
             return
-        angle = math.atan2(float(np.cross(off, want) @ a), float(off @ want))
+        angle = math.atan2(float(cross(off, want) @ a), float(off @ want))
         p[1:-1] = root + inner @ axis_angle(a, angle).T

@@ -30,7 +30,7 @@ import numpy as np
 
 from rigkit.errors import IKError
 
-from .frames import perpendicular_axis, unit
+from .frames import cross, perpendicular_axis, unit
 
 
 def _wrap(angle):
@@ -114,7 +114,7 @@ class BallSocket(Constraint):
     def swing(self, u, u0, ref):
         """Swing-plane coordinates ``(θ cos φ, θ sin φ)`` of local direction ``u`` and the
         unit deviation direction ``w`` (perpendicular to ``u0``)."""
-        eb = np.cross(u0, ref)
+        eb = cross(u0, ref)
         c = np.einsum("...i,...i->...", u, u0)
         w, s = unit(u - c[..., None] * u0)
         w = np.where((s > 1e-15)[..., None], w, ref)  # exactly along ±u0: measure toward e_a
@@ -169,9 +169,9 @@ class Hinge(Constraint):
 
     def angle(self, u, u0, ref):
         """Hinge angle of local direction ``u`` (its projection onto the hinge plane)."""
-        side = np.cross(ref, u0)
+        side = cross(ref, u0)
         return np.arctan2(np.einsum("...i,i->...", u, side), np.einsum("...i,i->...", u, u0))
 
     def project(self, u, u0, ref):
         theta = clamp_angle(self.angle(u, u0, ref), self.limits)[..., None]
-        return np.cos(theta) * u0 + np.sin(theta) * np.cross(ref, u0)
+        return np.cos(theta) * u0 + np.sin(theta) * cross(ref, u0)

@@ -30,12 +30,26 @@ def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return v / safe[..., None], n
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` over the last axis (``np.cross`` costs several times more on small arrays)."""
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """Cross-product matrix ``[v]x`` with ``[v]x @ w == v x w``."""
+    v = np.asarray(v, dtype=float)
+    k = np.zeros(v.shape[:-1] + (3, 3))
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
-    o = np.zeros_like(x)
-    return np.stack([np.stack([o, -z, y], -1), np.stack([z, o, -x], -1),
-                     np.stack([-y, x, o], -1)], -2)
+    k[..., 0, 1], k[..., 0, 2] = -z, y
+    k[..., 1, 0], k[..., 1, 2] = z, -x
+    k[..., 2, 0], k[..., 2, 1] = -y, x
+    return k
 
 
 def axis_angle(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
@@ -53,7 +67,7 @@ def minimal_rotation(a: np.ndarray, b: np.ndarray, fallback: np.ndarray) -> np.n
     unique; the half-turn about the unit ``fallback`` axis (perpendicular to ``a``) is used.
     """
     c = np.einsum("...i,...i->...", a, b)
-    k = skew(np.cross(a, b))
+    k = skew(cross(a, b))
     opposite = 1.0 + c < _OPPOSITE
     denom = np.where(opposite, 1.0, 1.0 + c)[..., None, None]
     r = np.eye(3) + k + (k @ k) / denom
@@ -65,14 +79,15 @@ def minimal_rotation(a: np.ndarray, b: np.ndarray, fallback: np.ndarray) -> np.n
 
 
 def perpendicular_axis(u: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
-    """A unit vector perpendicular to unit ``u``: ``reference`` made perpendicular if given,
-    else the coordinate axis least aligned with ``u`` (lowest index on ties) made perpendicular."""
+    """Unit vectors perpendicular to unit ``u`` (..., 3): ``reference`` made perpendicular if
+    given, else the coordinate axis least aligned with ``u`` (lowest index on ties) made
+    perpendicular."""
     u = np.asarray(u, dtype=float)
     if reference is None:
-        reference = np.eye(3)[int(np.argmin(np.abs(u)))]
+        reference = np.eye(3)[np.argmin(np.abs(u), axis=-1)]
     r = np.asarray(reference, dtype=float)
-    w, n = unit(r - np.dot(r, u) * u)
-    if n < 1e-9:
+    w, n = unit(r - np.einsum("...i,...i->...", r, u)[..., None] * u)
+    if np.any(n < 1e-9):
         raise IKError(f"reference axis {r.tolist()} is parallel to the bone axis {u.tolist()}")
     return w
 
@@ -111,8 +126,15 @@ def rest_frames(positions: np.ndarray) -> np.ndarray:
     frames = np.empty((n + 1, 3, 3))
     y = d[0]
     z = perpendicular_axis(y)
-    frames[0] = np.stack([np.cross(y, z), y, z], axis=1)
+    frames[0] = np.stack([cross(y, z), y, z], axis=1)
+    # all the bend rotations at once; a reversal's half-turn axis depends on the frame
+    # before it, so those few are redone in the sequential product
+    bends = minimal_rotation(d[:-1], d[1:], np.zeros((n - 1, 3)))
+    reversed_ = 1.0 + np.einsum("ij,ij->i", d[:-1], d[1:]) < _OPPOSITE
     for i in range(1, n):
-        frames[i] = minimal_rotation(d[i - 1], d[i], frames[i - 1][:, 0]) @ frames[i - 1]
+        bend = bends[i - 1]
+        if reversed_[i - 1]:
+            bend = minimal_rotation(d[i - 1], d[i], frames[i - 1][:, 0])
+        frames[i] = bend @ frames[i - 1]
     frames[n] = frames[n - 1]
     return frames
