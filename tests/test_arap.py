@@ -222,7 +222,10 @@ def test_negative_cotangent_weights_match_libigl():
     same_fit = _LibiglFloatFit(v, f, fixed=fixed, handles=handles)
     assert np.abs(same_fit.solve(_TWIST, iterations=5).positions - ref).max() <= 1e-8 * _diag(v)
     ours = ARAPDeformer(v, f, fixed=fixed, handles=handles).solve(_TWIST, iterations=5)
-    assert np.abs(ours.positions - ref).max() <= 1e-5 * _diag(v)
+    dbl = _LibiglDoubleFit(v, f, fixed=fixed, handles=handles).solve(_TWIST, iterations=5)
+    assert np.abs(ours.positions - dbl.positions).max() <= 1e-8 * _diag(v)
+    # libigl's float32 SVD errs more on these ill-shaped one-rings (measured 2e-5 of the diagonal)
+    assert np.abs(ours.positions - ref).max() <= 1e-4 * _diag(v)
 
 
 # -- properties -------------------------------------------------------------------------
