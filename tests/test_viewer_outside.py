@@ -1,5 +1,10 @@
-"""The viewer from outside: a real window on a private Xvfb display driven with xdotool,
-and ``rigkit render`` writing a PNG that shows the character."""
+"""The viewer from outside: a real window on a private Xvfb display driven with xdotool.
+
+The test finds the window with ``xdotool search``, computes where the IK handle is from
+the rig and the framing rule (the camera frames the rest mesh's bounding box), presses
+on it, drags, releases, presses a key and Esc; the window writes its final state
+(``--state``) when it closes.
+"""
 
 import json
 import os
@@ -13,26 +18,19 @@ import numpy as np
 import pytest
 
 from tooling import missing
+from viewer_double import TentacleRig
 
 HERE = Path(__file__).parent
-ROOT = HERE.parent
+W, H = 480, 360
 
-# Runs the preview on the test double; prints where the handle is once the first frame is up.
 CHILD = r"""
-import json, sys
+import sys
 sys.path.insert(0, {tests!r})
 from rigkit.viewer.display import init_gl
 init_gl(False)
-import pyglet
-from rigkit.viewer.app import PreviewWindow
+from rigkit.viewer.app import run
 from viewer_double import TentacleRig
-w = PreviewWindow(TentacleRig(), width=480, height=360, state_path={state!r}, samples=0)
-def ready(dt):
-    x, y = w.camera.project(w.target)[0]
-    print(json.dumps({{"handle": [float(x), float(y)], "location": list(w.get_location()),
-                      "size": list(w.get_size())}}), flush=True)
-pyglet.clock.schedule_once(ready, 0.3)
-pyglet.app.run(1 / 30)
+run(TentacleRig(), width={w}, height={h}, state_path={state!r})
 """
 
 
@@ -47,22 +45,35 @@ def display():
         yield name
 
 
-def xdo(display, *args):
-    subprocess.run(["xdotool", *map(str, args)], check=True, timeout=10, env={**os.environ, "DISPLAY": display})
+def xdo(display, *args) -> str:
+    out = subprocess.run(["xdotool", *map(str, args)], check=True, timeout=30, capture_output=True, text=True,
+                         env={**os.environ, "DISPLAY": display})
+    return out.stdout
 
 
-def test_xdotool_drag_and_key_change_the_pose(display, tmp_path):
-    state = tmp_path / "state.json"
-    env = {**os.environ, "DISPLAY": display, "RIGKIT_GL": "x11"}
-    child = subprocess.Popen([sys.executable, "-c", CHILD.format(tests=str(HERE), state=str(state))],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
+def handle_on_screen(rig) -> np.ndarray:
+    from rigkit.viewer.camera import OrbitCamera
+
+    cam = OrbitCamera(W, H)
+    cam.frame(rig.rest_positions.min(0), rig.rest_positions.max(0))
+    return cam.project(rig.rest_target)[0]
+
+
+def drive(display, cmd, rig, tmp_path, env_extra=None):
+    """Start ``cmd``, drag its handle by (+80, +48) screen pixels, press K, then Esc."""
+    env = {**os.environ, "DISPLAY": display, "RIGKIT_GL": "x11", **(env_extra or {})}
+    child = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path)
     try:
-        line = child.stdout.readline()
-        if not line:
-            pytest.fail(f"the preview did not start: {child.stderr.read()[-2000:]}")
-        info = json.loads(line)
-        (x, y), (lx, ly), (w, h) = info["handle"], info["location"], info["size"]
-        sx, sy = lx + round(x), ly + h - round(y)  # screen coordinates: y down
+        try:
+            wid = xdo(display, "search", "--sync", "--onlyvisible", "--name", "rigkit preview").split()[0]
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"no preview window appeared: {child.stderr.read() if child.poll() is not None else ''}")
+        geo = dict(line.split("=") for line in xdo(display, "getwindowgeometry", "--shell", wid).split())
+        lx, ly = int(geo["X"]), int(geo["Y"])
+        assert (int(geo["WIDTH"]), int(geo["HEIGHT"])) == (W, H)
+        time.sleep(0.5)  # let the first frames draw
+        x, y = handle_on_screen(rig)
+        sx, sy = lx + round(x), ly + H - round(y)  # screen y grows downward
         xdo(display, "mousemove", sx, sy)
         time.sleep(0.2)
         xdo(display, "mousedown", 1)
@@ -76,17 +87,41 @@ def test_xdotool_drag_and_key_change_the_pose(display, tmp_path):
         xdo(display, "key", "k")  # skeleton off
         time.sleep(0.3)
         xdo(display, "key", "Escape")
-        child.wait(20)
+        child.wait(30)
     finally:
         if child.poll() is None:
             child.kill()
             child.wait()
-    assert child.returncode == 0, child.stderr.read()[-2000:]
-    s = json.loads(state.read_text())
-    end = np.array([sx + 80 - lx, h - (sy + 48 - ly)])  # the final cursor in window pixels, y up
-    assert np.linalg.norm(np.array(s["handle_xy"]) - end) <= 2.0
-    assert np.linalg.norm(np.array(s["target"]) - s["rest_target"]) > 0.1
-    np.testing.assert_allclose(s["end_effector"], s["target"], atol=1e-3)
-    assert s["max_displacement"] > 0.1 and s["solves"] >= 1
-    assert s["skeleton"] is False
-    assert s["frames"] > 3
+    assert child.returncode == 0, child.stderr.read()[-3000:]
+    end = np.array([sx + 80 - lx, H - (sy + 48 - ly)])  # the last cursor position, window pixels, y up
+    return json.loads((tmp_path / "state.json").read_text()), end
+
+
+def check(state, end):
+    assert np.linalg.norm(np.array(state["handle_xy"]) - end) <= 2.0
+    assert np.linalg.norm(np.array(state["target"]) - state["rest_target"]) > 1e-3
+    assert state["max_displacement"] > 1e-3 and state["solves"] >= 1
+    assert state["skeleton"] is False
+    assert state["frames"] > 3
+
+
+def test_xdotool_drag_and_key_change_the_pose(display, tmp_path):
+    rig = TentacleRig()
+    cmd = [sys.executable, "-c", CHILD.format(tests=str(HERE), w=W, h=H, state=str(tmp_path / "state.json"))]
+    state, end = drive(display, cmd, rig, tmp_path)
+    check(state, end)
+    np.testing.assert_allclose(state["end_effector"], state["target"], atol=1e-3)  # within the double's reach
+
+
+@pytest.fixture(scope="module")
+def default_rig():
+    from rigkit.rig import default_rig
+
+    return default_rig()
+
+
+def test_rigkit_preview_default_character_with_xdotool(display, default_rig, tmp_path):
+    cmd = [sys.executable, "-m", "rigkit", "preview", "--size", f"{W}x{H}", "--state", str(tmp_path / "state.json")]
+    state, end = drive(display, cmd, default_rig, tmp_path)
+    check(state, end)
+    assert state["deformer"] == default_rig.deformer

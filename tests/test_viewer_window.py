@@ -35,6 +35,7 @@ def app():
 @pytest.fixture
 def window(app, tmp_path):
     w = app.PreviewWindow(TentacleRig(), width=W, height=H, visible=False, out_dir=tmp_path)
+    w.dispatch_events()  # the window's own start-up events (a resize) come first
     w.on_draw()
     yield w
     w.close()
@@ -308,3 +309,50 @@ def test_state_written_on_close(app, tmp_path):
     state = json.loads(path.read_text())
     np.testing.assert_allclose(state["target"], target)
     assert state["max_displacement"] > 0.05 and state["solves"] >= 1
+
+
+def test_scene_rejects_bad_input(window):
+    from rigkit.errors import InputError
+    from rigkit.viewer.scene import Scene
+
+    rest = window.rig.rest_positions
+    with pytest.raises(InputError, match="faces"):
+        Scene(np.array([[0, 1, len(rest)]]), rest)
+    with pytest.raises(InputError, match="rest_positions"):
+        Scene(window.rig.faces, rest[:, :2])
+    with pytest.raises(InputError, match="non-finite"):
+        Scene(window.rig.faces, np.where(np.arange(len(rest))[:, None] == 3, np.nan, rest))
+    with pytest.raises(InputError, match="texture"):
+        Scene(window.rig.faces, rest, np.zeros((len(rest), 2)), np.zeros((4, 4, 4), np.float32))
+    with pytest.raises(InputError, match="positions/normals"):
+        window.scene.set_mesh(rest[:-1], rest[:-1])
+    with pytest.raises(InputError, match="field"):
+        window.scene.set_field(np.zeros(3))
+
+
+def test_constant_and_nan_fields_stay_finite(window):
+    n = window.scene.vertex_count
+    assert window.scene.set_field(np.full(n, 2.0)) == (2.0, 2.0)
+    np.testing.assert_allclose(gpu_floats(window.scene.scalars, (n,)), 0.5)
+    f = np.linspace(0, 1, n)
+    f[::7] = np.nan
+    window.scene.set_field(f)
+    gpu = gpu_floats(window.scene.scalars, (n,))
+    assert np.all(np.isfinite(gpu)) and gpu.min() >= 0 and gpu.max() <= 1
+
+
+def test_resize_updates_the_camera(window):
+    send(window, "on_resize", 300, 200)
+    assert (window.camera.width, window.camera.height) == (300, 200)
+    send(window, "on_resize", W, H)
+
+
+def test_preview_without_a_display_says_so(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "RIGKIT_GL")}
+    r = subprocess.run([sys.executable, "-m", "rigkit", "preview"], capture_output=True, text=True, env=env,
+                       timeout=60, cwd=tmp_path)
+    assert r.returncode == 2 and "needs a display" in r.stderr
