@@ -1,0 +1,108 @@
+"""Spline-path deformation (skins.spline_path) against numpy linear blend skinning, same run.
+
+Mesh: a tube of 100,000 vertices (20,000 with ``--quick``), λ = height, bound to 8 cubic
+B-spline key motors and posed by a forward-kinematics chain of turns. Reference: 4-influence
+float32 linear blend skinning in numpy on the same mesh — per vertex gather four joint 3×4
+matrices, weighted sum, apply — with the joints being the 8 keys and each vertex's four
+non-zero cubic B-spline weights as its skin weights (the fastest of two numpy formulations
+is taken). Ours: one frame of ``SplinePathDeformer.pose`` (tabulated fast path, float64,
+table rebuilt from the key motors every frame), and its error against the exact per-vertex
+exp(Σ W log D) as a fraction of the bounding-box diagonal (goal ≤ 1e-6). The speed goal
+(ratio ≤ 1) is for 100,000 vertices; at the quick size the per-frame table (a few thousand
+exps, independent of the mesh size) weighs more and the ratio is only reported.
+"""
+
+from __future__ import annotations
+
+import runpy
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks._util import best_time, record
+
+_SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "spline_vs_bases.py"
+
+
+def _problem(n_vertices: int, seed: int = 3):
+    from rigkit import Motor
+    from skins.bases import bspline
+
+    tube_mesh = runpy.run_path(str(_SAMPLE))["tube_mesh"]
+    around = 250
+    vertices, faces = tube_mesh(around, n_vertices // around - 1, radius=0.1, length=1.0)
+    lam = vertices[:, 2].copy()
+    basis = bspline(8, 3)
+    z = basis.nodes
+    rest = Motor.from_translation(np.c_[np.zeros((8, 2)), z])
+    rng = np.random.default_rng(seed)
+    turns = rng.normal(size=(8, 3)) * 0.35
+    posed = [rest[0] * Motor.from_rotvec(turns[0])]
+    for j in range(1, 8):
+        posed.append(posed[-1] * (rest[j - 1].inv() * rest[j]) * Motor.from_rotvec(turns[j]))
+    return vertices, lam, basis, rest, Motor.concatenate(posed)
+
+
+def _lbs(points32, idx, w32, joint_mats):
+    """The two numpy LBS formulations; returns the callables (same result)."""
+    n = len(points32)
+
+    def gather_einsum():
+        m = joint_mats[idx]                            # (V, 4, 3, 4)
+        m = np.einsum("vk,vkij->vij", w32, m)          # (V, 3, 4)
+        return np.einsum("vij,vj->vi", m[:, :, :3], points32) + m[:, :, 3]
+
+    flat = joint_mats.reshape(len(joint_mats), 12)
+
+    def gather_sum():
+        m = flat[idx[:, 0]] * w32[:, 0, None]
+        for c in range(1, 4):
+            m += flat[idx[:, c]] * w32[:, c, None]
+        m = m.reshape(n, 3, 4)
+        return np.einsum("vij,vj->vi", m[:, :, :3], points32) + m[:, :, 3]
+
+    return gather_einsum, gather_sum
+
+
+def run(quick: bool) -> list[dict]:
+    from skins.spline_path import SplinePathDeformer
+
+    n = 20_000 if quick else 100_000
+    repeat = 3 if quick else 15
+    vertices, lam, basis, rest, posed = _problem(n)
+    n = len(vertices)
+    diag = float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
+
+    # LBS reference: the 4 non-zero cubic B-spline weights of each vertex, the keys as joints
+    w = basis(lam)
+    idx = np.argsort(-w, axis=1, kind="stable")[:, :4]
+    w4 = np.take_along_axis(w, idx, axis=1)
+    w32 = (w4 / w4.sum(axis=1, keepdims=True)).astype(np.float32)
+    p32 = vertices.astype(np.float32)
+    joint_mats = (posed * rest.inv()).as_matrix()[:, :3, :].astype(np.float32)
+    lbs_a, lbs_b = _lbs(p32, idx, w32, joint_mats)
+    assert np.allclose(lbs_a(), lbs_b(), atol=1e-5)
+    t_lbs = min(best_time(lbs_a, repeat=repeat), best_time(lbs_b, repeat=repeat))
+
+    records = []
+    for mode in ("keys", "path"):
+        d = SplinePathDeformer.bind(vertices, lam, rest, basis, mode=mode)
+        d.pose(posed)  # first frame: the grid settles to the pose's accuracy needs
+        t_fast = best_time(lambda: d.pose(posed), repeat=repeat)
+        exact = d.pose(posed, exact=True)
+        t_exact = best_time(lambda: d.pose(posed, exact=True), repeat=max(3, repeat // 3))
+        err = float(np.linalg.norm(d.pose(posed) - exact, axis=1).max()) / diag
+        tag = f"spline path {mode}, {n:,} vertices, 8 cubic keys"
+        records.append(record(f"{tag}: fast frame", t_fast, "s", reference="numpy LBS float32 4 infl.",
+                              reference_value=t_lbs, goal=None if quick else 1.0, grid_nodes=len(d.grid),
+                              error_over_diag=err, bound_over_diag=d.last_error_bound / diag))
+        records.append(record(f"{tag}: fast error / bbox diag", err, "", reference="1e-6 of diag",
+                              reference_value=1e-6, goal=1.0))
+        records.append(record(f"{tag}: exact frame", t_exact, "s", reference="numpy LBS float32 4 infl.",
+                              reference_value=t_lbs))
+    return records
+
+
+if __name__ == "__main__":
+    for r in run(quick=False):
+        print(r)
