@@ -59,6 +59,13 @@ def test_sample_loads_back_as_the_generated_character(sample):
     assert got.materials[0].roughness_factor == pytest.approx(ref.materials[0].roughness_factor)
 
 
+def test_sample_is_byte_identical_across_processes(sample, tmp_path):
+    again = tmp_path / "again.glb"
+    proc = _cli("sample", "--out", again)
+    assert proc.returncode == 0, proc.stderr
+    assert again.read_bytes() == sample.read_bytes()
+
+
 def test_sample_detail_and_prints_what_it_wrote(tmp_path, capsys):
     out = tmp_path / "small.glb"
     assert main(["sample", "--out", str(out), "--detail", "0.5"]) == 0
