@@ -2,9 +2,11 @@
 
 A tube along z is bound to key motors with λ = z / length. The target is an S-curve in the
 xz-plane (curvature κ(s) = κ₀ sin(2πs/L), the tube's frames carried along it). For each
-basis — linear, quadratic Lagrange, cubic Bézier, cubic B-spline — the key motors are
-fitted by least squares to the target's relative motors sampled at 25 "joints"
-(:func:`skins.fit.fit_key_motors`), the tube is posed by :class:`skins.SplinePathDeformer`,
+basis — linear, quadratic Lagrange, cubic Bézier, cubic B-spline — and each deformer mode,
+the key motors are fitted by least squares to the target sampled at 25 "joints"
+(:func:`skins.fit.fit_key_motors`): in "keys" mode the relative motors D(λ) = frame(λ) ×
+rest frame(λ)⁻¹ with identity rest keys, in "path" mode the absolute frames, with rest keys
+fitted to the straight tube's frames. The tube is posed by :class:`skins.SplinePathDeformer`
 and one line reports how closely the bent centreline and surface follow the target tube,
 and how far the fast tabulated path is from the exact per-vertex exp.
 
@@ -72,26 +74,39 @@ def compare(around: int = 48, along: int = 200, joints: int = 25) -> list[dict]:
     flat = vertices * [1.0, 1.0, 0.0]  # each vertex in its ring's rest frame
     target_surface = s_curve(lam).apply(flat)
     rows = []
-    for basis in (linear(), lagrange(2), bezier(3), bspline(8, 3)):
-        fit = fit_key_motors(relative, basis=basis, parameters=joint_lam)
-        # the keys are bound with identity rest motors, so posed keys = relative keys
-        deformer = SplinePathDeformer.bind(vertices, lam, Motor.identity(len(basis)), basis, faces=faces)
-        t0 = time.perf_counter()
-        fast = deformer.pose(fit.key_motors)
-        t_fast = time.perf_counter() - t0
-        exact = deformer.pose(fit.key_motors, exact=True)
-        ring_centre = exact.reshape(along + 1, around, 3).mean(axis=1)
-        rows.append({
-            "basis": repr(basis).removeprefix("Basis(").split(",")[0],
-            "keys": len(basis),
-            "fit_rms": fit.rms,
-            "centreline_error": float(np.linalg.norm(ring_centre - target.translation, axis=1).max()),
-            "surface_error": float(np.linalg.norm(exact - target_surface, axis=1).max()),
-            "fast_error": float(np.linalg.norm(fast - exact, axis=1).max()),
-            "fast_bound": deformer.last_error_bound,
-            "ms_per_frame": 1e3 * t_fast,
-        })
+    for mode in ("keys", "path"):
+        for basis in (linear(), lagrange(2), bezier(3), bspline(8, 3)):
+            if mode == "keys":  # identity rest keys: the posed keys are the relative ones
+                fit = fit_key_motors(relative, basis=basis, parameters=joint_lam)
+                rest_keys = Motor.identity(len(basis))
+            else:
+                fit = fit_key_motors(s_curve(joint_lam), basis=basis, parameters=joint_lam)
+                rest_keys = fit_key_motors(rest_joints, basis=basis, parameters=joint_lam).key_motors
+            rows.append(_pose_row(vertices, faces, lam, basis, mode, fit, rest_keys,
+                                  target.translation, target_surface, along, around))
     return rows
+
+
+def _pose_row(vertices, faces, lam, basis, mode, fit, rest_keys, target_centre, target_surface,
+              along, around) -> dict:
+    deformer = SplinePathDeformer.bind(vertices, lam, rest_keys, basis, mode=mode, faces=faces)
+    deformer.pose(fit.key_motors)  # the first frame settles the grid; time the second
+    t0 = time.perf_counter()
+    fast = deformer.pose(fit.key_motors)
+    t_fast = time.perf_counter() - t0
+    exact = deformer.pose(fit.key_motors, exact=True)
+    ring_centre = exact.reshape(along + 1, around, 3).mean(axis=1)
+    return {
+        "basis": repr(basis).removeprefix("Basis(").split(",")[0],
+        "mode": mode,
+        "keys": len(basis),
+        "fit_rms": fit.rms,
+        "centreline_error": float(np.linalg.norm(ring_centre - target_centre, axis=1).max()),
+        "surface_error": float(np.linalg.norm(exact - target_surface, axis=1).max()),
+        "fast_error": float(np.linalg.norm(fast - exact, axis=1).max()),
+        "fast_bound": deformer.last_error_bound,
+        "ms_per_frame": 1e3 * t_fast,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -101,13 +116,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows = compare(args.around, args.along)
     print(f"tube: {args.around * (args.along + 1)} vertices; target: S-curve, 25 fitted joints")
-    print(f"{'basis':<20} {'keys':>4} {'fit rms':>9} {'centreline err':>14} {'surface err':>11} "
+    print(f"{'basis':<20} {'mode':<5} {'keys':>4} {'fit rms':>9} {'centreline err':>14} {'surface err':>11} "
           f"{'fast err':>9} {'bound':>9} {'ms/frame':>8}")
     for r in rows:
-        print(f"{r['basis']:<20} {r['keys']:>4} {r['fit_rms']:>9.2e} {r['centreline_error']:>14.4f} "
+        print(f"{r['basis']:<20} {r['mode']:<5} {r['keys']:>4} {r['fit_rms']:>9.2e} {r['centreline_error']:>14.4f} "
               f"{r['surface_error']:>11.4f} {r['fast_error']:>9.1e} {r['fast_bound']:>9.1e} {r['ms_per_frame']:>8.2f}")
     best = min(rows, key=lambda r: r["centreline_error"])
-    print(f"closest to the S-curve: {best['basis']} ({best['centreline_error']:.4f} of a unit length)")
+    print(f"closest to the S-curve: {best['basis']}, {best['mode']} mode "
+          f"({best['centreline_error']:.4f} of a unit length)")
     return 0
 
 

@@ -242,3 +242,17 @@ def test_bad_input():
     assert small.basis.degree == 2
     empty = SplinePathDeformer.bind(np.zeros((0, 3)), np.zeros(0), rest)
     assert empty.pose(rest).shape == (0, 3)
+
+
+def test_sample_runs_and_the_bspline_follows_best(capsys):
+    sample = runpy.run_path(str(SAMPLE))
+    assert sample["main"](["--around", "12", "--along", "60"]) == 0
+    out = capsys.readouterr().out
+    assert "closest to the S-curve: cubic B-spline" in out
+    rows = sample["compare"](12, 60)
+    assert len(rows) == 8
+    for mode in MODES:
+        mine = {r["basis"]: r for r in rows if r["mode"] == mode}
+        assert mine["cubic B-spline"]["centreline_error"] < 0.1 * mine["linear"]["centreline_error"]
+    for r in rows:
+        assert r["fast_error"] <= r["fast_bound"] + 1e-12
