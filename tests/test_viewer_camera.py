@@ -99,7 +99,7 @@ def test_frame_fits_the_box(size, yaw, pitch):
     assert np.all(np.abs(depth) < 1)
     # ... and fills a fair part of the view (not framed from far away)
     extent = (xy.max(0) - xy.min(0)) / size
-    assert extent.max() > 0.3
+    assert extent.max() > 0.6  # tight: one side reaches the margin
     np.testing.assert_allclose(cam.project(cam.center)[0], [size[0] / 2, size[1] / 2], atol=1e-9)
 
 

@@ -294,10 +294,10 @@ class PreviewWindow(pyglet.window.Window):
     def _layout_help(self) -> None:
         visible = self.show_help
         self._help.visible = self._help_bg.visible = visible
-        w, h = self.get_size()  # top-right corner, away from a centered character
+        w, h = self.get_size()  # top-left corner: the default view puts the limb to the right
         self._help_bg.width = self._help.content_width + 16
         self._help_bg.height = self._help.content_height + 14
-        self._help_bg.x = w - 6 - self._help_bg.width
+        self._help_bg.x = 6
         self._help_bg.y = h - 6 - self._help_bg.height
         self._help.x, self._help.y = self._help_bg.x + 8, h - 13
 

@@ -107,15 +107,28 @@ class OrbitCamera:
         return self.projection() @ self.view()
 
     # -- framing and motion ---------------------------------------------------------
-    def frame(self, lo: np.ndarray, hi: np.ndarray, margin: float = 1.15) -> None:
-        """Center the box [lo, hi] and back off until its bounding sphere fits the view."""
+    def frame(self, lo: np.ndarray, hi: np.ndarray, margin: float = 0.85) -> None:
+        """Center the box [lo, hi] and move to the nearest distance at which all its corners
+        are in view, within ``margin`` of the half-width and half-height.
+
+        A corner at (x, y) across and z toward the eye from the center is in view when
+        |x| ≤ m (d − z) tan(fov_x/2) and |y| ≤ m (d − z) tan(fov_y/2), so the distance is
+        the largest of z + |x| / (m tan(fov_x/2)) and z + |y| / (m tan(fov_y/2)).
+        """
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
             raise InputError("frame: the bounds are not finite")
         self.center = (lo + hi) / 2
-        radius = max(float(np.linalg.norm(hi - lo)) / 2, 1e-6)
-        half = min(self.fov_y / 2, math.atan(math.tan(self.fov_y / 2) * self.aspect))
-        self.distance = margin * radius / math.sin(half)
+        corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])])
+        self.distance = 1.0
+        v = self.view()[:3, :3]  # rows: right, up, backward (toward the eye)
+        rel = (corners - self.center) @ v.T
+        ty = margin * math.tan(self.fov_y / 2)
+        tx = ty * self.aspect
+        need = np.maximum(rel[:, 2] + np.abs(rel[:, 0]) / tx, rel[:, 2] + np.abs(rel[:, 1]) / ty)
+        size = max(float(np.linalg.norm(hi - lo)), 1e-6)
+        # at least clear of the box (near plane) even for a flat box seen edge-on
+        self.distance = max(float(need.max()), float(rel[:, 2].max()) + 0.05 * size, 0.05 * size)
 
     def orbit(self, dx: float, dy: float, speed: float = 0.01) -> None:
         """Rotate about the center by a mouse motion of (dx, dy) pixels."""
