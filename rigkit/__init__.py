@@ -38,6 +38,11 @@ _LAZY = {
     "load_character": "rigkit.gltf",
     "default_character": "rigkit.creature",
     "DEFAULT_CHAIN": "rigkit.creature",
+    "Rig": "rigkit.rig",
+    "Pose": "rigkit.rig",
+    "default_rig": "rigkit.rig",
+    "RigSpec": "rigkit.rigfile",
+    "Track": "rigkit.track",
 }
 
 __all__ = [

@@ -29,7 +29,7 @@ and re-used from the command line (``rigkit bake FILE --rig RIG``). Format versi
 
     [ik]
     tolerance = 0.001              # end-effector tolerance, fraction of the chain length
-    max_iterations = 50
+    max_iterations = 100
 
     [track]                        # the IK target's keyframes
     interpolation = "cubic"        # "linear", "step" or "cubic"
@@ -83,7 +83,7 @@ class RigSpec:
     deformer: str = "spline"
     weighting: str = "mean_value"
     tolerance: float = 1e-3
-    max_iterations: int = 50
+    max_iterations: int = 100
     track_times: tuple[float, ...] | None = None
     track_targets: tuple[tuple[float, float, float], ...] | None = None
     track_interpolation: str = "cubic"
@@ -241,7 +241,7 @@ class RigSpec:
             deformer=get("deformer", "kind", "spline", str),
             weighting=get("deformer", "weighting", "mean_value", str),
             tolerance=get("ik", "tolerance", 1e-3, float),
-            max_iterations=get("ik", "max_iterations", 50, _int),
+            max_iterations=get("ik", "max_iterations", 100, _int),
             track_times=get("track", "times", None, lambda v: tuple(float(x) for x in v)),
             track_targets=get("track", "targets", None, _points),
             track_interpolation=get("track", "interpolation", "cubic", str),

@@ -1,0 +1,32 @@
+"""``rigkit demo``: the main job on the embedded default character."""
+
+from __future__ import annotations
+
+import argparse
+
+from .bake import add_output_options, bake_and_export, print_summary
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="pose the default character's tail along a scripted track and export a GLB",
+        description="The whole pipeline on the embedded default character (a fire salamander): a "
+                    "scripted IK-target track for its 12-joint tail, FABRIK, a least-squares cubic "
+                    "B-spline fit of the joint motors, spline-path deformation over a harmonic field, "
+                    "and a baked glTF animation. Prints a summary and, when the Khronos glTF-Validator "
+                    "is installed, its verdict.",
+    )
+    add_output_options(p, default_out="rigkit-demo.glb")
+    p.add_argument("--detail", type=float, default=1.0, metavar="D",
+                   help="character mesh resolution, 0.25–4 (vertices ≈ 33,000·D²); default 1")
+    p.add_argument("--no-validate", action="store_true", help="skip the glTF validator")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..rig import default_rig
+
+    rig = default_rig(args.detail)
+    result = bake_and_export(rig, args)
+    return print_summary(rig, result, validate=not args.no_validate)

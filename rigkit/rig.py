@@ -1,0 +1,487 @@
+"""The rig: IK target → FABRIK → B-spline fit of joint motors → mesh deformer.
+
+A :class:`Rig` joins the parts on one character:
+
+1. **Chain.** Joints from the character's skeleton (root to tip) or explicit positions,
+   solved by :class:`ik.Chain` (FABRIK, warm-started from the previous pose).
+2. **Joint motors.** Each bone's motor Q_i (posed frame × inverse rest frame; the
+   identity at rest) sits at the chord-length parameter of the bone's midpoint u_i; the
+   chain's parent (the body) contributes the identity at u = 0 and the last bone's motor
+   also sits at the tip, u = 1.
+3. **Fit.** K key motors R_j by least squares in log space over a clamped cubic B-spline
+   (:func:`skins.fit.fit_key_motors`), with the first key held at the identity: for a
+   clamped basis S(0) = R_0, so the body side of the limb stays exactly still.
+4. **Deformer.** Over the *region* (the vertices the chain moves; the rest of the mesh is
+   never touched) either
+   - ``"spline"``: a harmonic scalar field λ (0 on the fixed part of the mesh, 1 at the
+     limb's tip; mean-value Laplacian, paper §VIII) mapped monotonically onto the chain's
+     parameter u, and each vertex moved by S(u(λ)) (:class:`skins.spline_path.SplinePathDeformer`);
+   - ``"harmonic"``: harmonic coordinates over K handle regions, one per key motor,
+     placed around each key's Greville abscissa (:mod:`skins.harmonic_skin`).
+
+The λ → u map. A harmonic field on a limb is not proportional to arc length (on a tapering
+tail it runs faster where the tail is thin: the flux through each cross-section is the
+same). The rig measures, along the rest chain, the median λ of the vertices whose
+projection onto the chain falls at each parameter, makes that monotone, and maps λ to u by
+monotone cubic (PCHIP) interpolation, so each vertex follows the part of the spline that
+belongs to its own bone while keeping the field's smoothness.
+
+All motors are relative to the rest pose, so the rest pose is exactly the rest mesh and a
+rigid motion of the whole chain moves the region rigidly (DESIGN.md §1).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from .errors import RigError
+from .motor import Motor
+from .rigfile import RigSpec
+from .track import Track
+
+
+@dataclass(frozen=True, eq=False)
+class Pose:
+    """One solved and deformed frame of a rig."""
+
+    positions: np.ndarray    #: (V, 3) deformed vertices (whole mesh)
+    normals: np.ndarray      #: (V, 3) unit normals
+    joints: np.ndarray       #: (n+1, 3) solved chain joint positions
+    key_motors: Motor        #: (K,) fitted key motors (relative to rest)
+    path: np.ndarray         #: (S, 3) points of the spline path (the chain's centre line)
+    target: np.ndarray       #: (3,) the IK target
+    error: float             #: end-effector distance to the target
+    fit_residual: float      #: max log residual of the key-motor fit
+
+
+@dataclass(frozen=True, eq=False)
+class Frames:
+    """Baked frames: ``times`` (F,), ``positions`` and ``normals`` (F, V, 3), key motors (F, K)."""
+
+    times: np.ndarray
+    positions: np.ndarray
+    normals: np.ndarray
+    key_motors: Motor
+    targets: np.ndarray
+    errors: np.ndarray
+    seconds_per_frame: float = 0.0
+
+
+def _project_on_polyline(points: np.ndarray, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chord parameter u ∈ [0, 1] of each point's nearest point on the polyline, and the distance."""
+    seg = np.diff(joints, axis=0)
+    seglen = np.linalg.norm(seg, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seglen)])
+    best_d = np.full(len(points), np.inf)
+    best_u = np.zeros(len(points))
+    for i in range(len(seg)):
+        rel = points - joints[i]
+        s = np.clip(rel @ seg[i] / seglen[i] ** 2, 0.0, 1.0)
+        d = np.linalg.norm(rel - s[:, None] * seg[i], axis=1)
+        closer = d < best_d
+        best_d[closer] = d[closer]
+        best_u[closer] = (cum[i] + s[closer] * seglen[i]) / cum[-1]
+    return best_u, best_d
+
+
+def _monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np.ndarray], np.ndarray]:
+    """Monotone λ → u map through the median λ of vertices binned by their projection u."""
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    which = np.clip(np.searchsorted(edges, u, side="right") - 1, 0, bins - 1)
+    us, ls = [0.0], [0.0]
+    for b in range(bins):
+        sel = which == b
+        if sel.sum() >= 3:
+            us.append(0.5 * (edges[b] + edges[b + 1]))
+            ls.append(float(np.median(lam[sel])))
+    us.append(1.0)
+    ls.append(1.0)
+    ls_arr = np.maximum.accumulate(np.clip(ls, 0.0, 1.0))
+    us_arr = np.asarray(us)
+    # PCHIP needs strictly increasing abscissae: keep the first u of each λ plateau.
+    keep = np.concatenate([[True], np.diff(ls_arr) > 1e-9])
+    keep[-1] = True
+    lx, uy = ls_arr[keep], us_arr[keep]
+    if lx[-1] <= lx[-2] if len(lx) > 1 else True:
+        return lambda x: np.asarray(x, dtype=np.float64)
+    interp = PchipInterpolator(lx, uy)
+    return lambda x: np.clip(interp(np.clip(x, 0.0, 1.0)), 0.0, 1.0)
+
+
+class Rig:
+    """A posable rig on a character (see the module docstring for the pipeline).
+
+    Build one with :meth:`from_spec` (a :class:`~rigkit.rigfile.RigSpec`), :meth:`from_file`
+    (a character file and a rig file) or :func:`default_rig`. ``rig.pose(target)`` solves and
+    deforms; ``rig.bake(track)`` poses every frame of a track; ``rig.export(path)`` writes
+    an animated glTF.
+    """
+
+    def __init__(self, character, spec: RigSpec):
+        from ik import Chain
+
+        self.character = character
+        self.spec = spec
+        V = character.n_vertices
+        self._rest = np.asarray(character.vertices, dtype=np.float64)
+        self._rest_normals = np.asarray(character.normals, dtype=np.float64)
+        self._joint_indices, joints = self._chain_positions()
+        self.chain = Chain(joints)
+        self._rest_joints = self.chain.positions
+        lengths = self.chain.lengths
+        cum = np.concatenate([[0.0], np.cumsum(lengths)]) / self.chain.length
+        self._joint_u = cum
+        # Fit samples: the parent (identity) at 0, each bone at its midpoint, the last bone at 1.
+        self._sample_u = np.concatenate([[0.0], 0.5 * (cum[:-1] + cum[1:]), [1.0]])
+
+        region = self._region_mask()
+        u_proj, _ = _project_on_polyline(self._rest, self._rest_joints)
+        fixed = ~region
+        if not fixed.any():
+            fixed = region & (u_proj <= 0.5 * cum[1])
+        tip = region & (u_proj >= 0.5 * (cum[-2] + 1.0))
+        if not tip.any():
+            raise RigError("the deformation region has no vertices near the chain's tip "
+                           f"(chain {self.describe_chain()}); widen the region")
+        self._region = np.flatnonzero(region & ~fixed | tip)
+        self._fixed = fixed
+        self._tip = tip
+        from .harmonic import harmonic_field
+
+        lam = harmonic_field(character.vertices, character.faces, np.flatnonzero(fixed), np.flatnonzero(tip),
+                             weighting=spec.weighting)
+        self._lam = lam
+        reg = self._region
+        self._to_u = _monotone_map(lam[reg], u_proj[reg])
+        self._u = np.zeros(V)
+        self._u[reg] = self._to_u(lam[reg])
+        self._u[tip] = 1.0
+        self._u_proj = u_proj
+
+        from skins.bases import bspline
+
+        k = int(spec.keys)
+        if k > len(self._sample_u):
+            raise RigError(f"spline.keys = {k} is more than the chain's {len(self._sample_u)} fit samples")
+        self._basis = bspline(k, min(spec.degree, k - 1))
+        self._deformers: dict[str, object] = {}
+        self._hw: np.ndarray | None = None
+        self._deformer = spec.deformer
+        self._last = None
+        self.target = self.rest_target.copy()
+        self._rest_pose: Pose | None = None
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_spec(cls, character, spec: RigSpec) -> Rig:
+        return cls(character, spec)
+
+    @classmethod
+    def from_file(cls, character_path: str | os.PathLike | None, rig_path: str | os.PathLike) -> Rig:
+        """A rig from a rig file; ``character_path`` overrides the file's ``character``."""
+        from .gltf import load_character
+
+        spec = RigSpec.load(rig_path)
+        path = character_path if character_path is not None else spec.resolve_character()
+        if path is None:
+            raise RigError(f"{rig_path}: no character given (pass FILE or set 'character' in the rig file)")
+        return cls(load_character(path), spec)
+
+    def describe_chain(self) -> str:
+        """The chain as the user named it."""
+        s = self.spec
+        return f"{s.chain_root!r} → {s.chain_tip!r}" if s.chain_positions is None else f"{len(s.chain_positions)} joints"
+
+    def _chain_positions(self) -> tuple[list[int] | None, np.ndarray]:
+        s = self.spec
+        if s.chain_positions is not None:
+            return None, np.asarray(s.chain_positions, dtype=np.float64)
+        sk = self.character.skeleton
+        if sk is None:
+            raise RigError(f"character {self.character.name!r} has no skeleton; give [chain] positions")
+        try:
+            idx = sk.chain(s.chain_root, s.chain_tip)
+        except Exception as exc:
+            raise RigError(f"chain {s.chain_root!r} → {s.chain_tip!r}: {exc}") from None
+        if len(idx) < 2:
+            raise RigError(f"chain {s.chain_root!r} → {s.chain_tip!r} has a single joint")
+        return idx, sk.rest_positions[idx]
+
+    def _region_mask(self) -> np.ndarray:
+        s, c = self.spec, self.character
+        V = c.n_vertices
+        if s.region == "vertices":
+            idx = np.asarray(s.deform, dtype=np.int64)
+            if idx.min() < 0 or idx.max() >= V:
+                raise RigError(f"region.deform has vertex indices outside 0..{V - 1}")
+            mask = np.zeros(V, bool)
+            mask[idx] = True
+            return mask
+        if s.region == "distance":
+            _, d = _project_on_polyline(self._rest, np.asarray(self._chain_positions()[1]))
+            mask = d <= s.radius
+        else:
+            if c.joints is None or self._joint_indices is None:
+                raise RigError("region.source = 'skin' needs a skinned character and a skeleton chain; "
+                               "use region.source = 'distance' or 'vertices'")
+            on_chain = np.isin(c.joints, np.asarray(self._joint_indices))
+            mask = (np.where(on_chain, c.weights, 0.0).sum(axis=1)) >= s.threshold
+        if not mask.any():
+            raise RigError(f"the deformation region ({s.region}) is empty for chain {self.describe_chain()}")
+        return mask
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def faces(self) -> np.ndarray:
+        return self.character.faces
+
+    @property
+    def uvs(self) -> np.ndarray | None:
+        return self.character.uvs
+
+    @property
+    def rest_positions(self) -> np.ndarray:
+        return self._rest
+
+    @property
+    def rest_target(self) -> np.ndarray:
+        """The chain tip's rest position."""
+        return self._rest_joints[-1].copy()
+
+    @property
+    def basis(self):
+        """The key motors' basis (a clamped B-spline, :mod:`skins.bases`)."""
+        return self._basis
+
+    @property
+    def region(self) -> np.ndarray:
+        """Indices of the vertices the chain deforms."""
+        return self._region
+
+    @property
+    def parameters(self) -> np.ndarray:
+        """(V,) chain parameter u of every vertex (0 on the fixed part, 1 at the tip)."""
+        return self._u
+
+    @property
+    def texture(self) -> np.ndarray | None:
+        """The base-colour texture as RGBA uint8 (H, W, 4), or None."""
+        mats = self.character.materials
+        if not mats or mats[0].base_color_texture is None:
+            return None
+        from .png import decode_png
+
+        img = decode_png(mats[0].base_color_texture)
+        if img.shape[2] == 3:
+            img = np.concatenate([img, np.full(img.shape[:2] + (1,), 255, np.uint8)], axis=2)
+        return img
+
+    deformers = ("spline", "harmonic")
+
+    @property
+    def deformer(self) -> str:
+        return self._deformer
+
+    def set_deformer(self, name: str) -> None:
+        if name not in self.deformers:
+            raise RigError(f"unknown deformer {name!r} (choose from {', '.join(self.deformers)})")
+        self._deformer = name
+
+    def fields(self) -> dict[str, np.ndarray]:
+        """Scalar fields for heat maps: the harmonic λ, the chain parameter u, and the
+        harmonic-skinning weight of each key motor."""
+        out = {"lambda": self._lam.copy(), "parameter": self._u.copy()}
+        w = self._harmonic_weights_full()
+        for j in range(w.shape[1]):
+            out[f"harmonic_{j}"] = w[:, j]
+        return out
+
+    # ------------------------------------------------------------------ deformers
+    def _deformer_for(self, name: str):
+        if name in self._deformers:
+            return self._deformers[name]
+        reg = self._region
+        identity = Motor.identity(len(self._basis))
+        if name == "spline":
+            from skins.spline_path import SplinePathDeformer
+
+            d = SplinePathDeformer(self._rest[reg], self._u[reg], identity, self._basis,
+                                   rest_normals=self._rest_normals[reg])
+        else:
+            from skins.weighted import WeightedDeformer
+
+            d = WeightedDeformer(self._rest[reg], self._harmonic_weights_full()[reg], identity,
+                                 rest_normals=self._rest_normals[reg])
+        self._deformers[name] = d
+        return d
+
+    def _harmonic_weights_full(self) -> np.ndarray:
+        """Harmonic coordinates (V, K) over one handle per key motor: the vertices whose
+        parameter u lies near the key's Greville abscissa (the fixed part is key 0's)."""
+        if self._hw is None:
+            from skins.harmonic_skin import handles_from_greville, harmonic_skin_weights
+
+            handles = handles_from_greville(self._u, self._basis.nodes)
+            self._hw = harmonic_skin_weights(self.character.vertices, self.character.faces, handles,
+                                             weighting=self.spec.weighting)
+        return self._hw
+
+    def skin_weights(self) -> np.ndarray:
+        """(V, K) per-vertex weights over the key motors of the current deformer
+        (the B-spline basis at each vertex's parameter, or the harmonic coordinates)."""
+        if self._deformer == "spline":
+            return self._basis(self._u)
+        return self._harmonic_weights_full()
+
+    # ------------------------------------------------------------------ posing
+    def fit(self, result) -> tuple[Motor, float]:
+        """Key motors (K,) for an IK result, with the first key held at the identity."""
+        from skins.fit import fit_key_motors
+
+        q = result.joint_motors()  # (n+1,): bones 0..n-1, then the tip (= last bone)
+        samples = Motor.concatenate([Motor.identity(1), q[:-1], q[-1:]])
+        f = fit_key_motors(samples, basis=self._basis, parameters=self._sample_u, fixed={0: Motor.identity()})
+        return f.key_motors, f.max_residual
+
+    def solve(self, target, *, warm: bool = True):
+        """FABRIK solve for ``target``, warm-started from the previous solve."""
+        t = np.asarray(target, dtype=np.float64)
+        tol = self.spec.tolerance * self.chain.length
+        initial = self._last if warm else None
+        res = self.chain.solve(t, tolerance=tol, max_iterations=self.spec.max_iterations, initial=initial)
+        self._last = res
+        return res
+
+    def pose(self, target=None, *, deformer: str | None = None, warm: bool = True) -> Pose:
+        """Solve the chain for ``target`` (default: the current target), fit, deform."""
+        t = self.target if target is None else np.asarray(target, dtype=np.float64)
+        res = self.solve(t, warm=warm)
+        keys, resid = self.fit(res)
+        return self._deform(t, res, keys, resid, deformer or self._deformer)
+
+    def _deform(self, target, res, keys: Motor, resid: float, name: str) -> Pose:
+        d = self._deformer_for(name)
+        reg = self._region
+        positions = self._rest.copy()
+        normals = self._rest_normals.copy()
+        moved = d.pose(keys)
+        positions[reg] = moved
+        # Rest normals rotated by each vertex's motor: consistent with the untouched body's
+        # normals at the region's border, and cheap enough for every interactive frame.
+        normals[reg] = d.pose_normals(keys)
+        self.target = np.array(target, dtype=np.float64)
+        path = self._path(keys)
+        return Pose(positions, normals, np.array(res.positions), keys, path, self.target.copy(),
+                    float(res.error), float(resid))
+
+    def _path(self, keys: Motor, samples: int = 48) -> np.ndarray:
+        """The chain's rest centre line moved by the spline path S(u)."""
+        u = np.linspace(0.0, 1.0, samples)
+        rest_pts = np.stack([np.interp(u, self._joint_u, self._rest_joints[:, k]) for k in range(3)], axis=1)
+        return Motor.exp(self._basis(u) @ keys.log()).apply(rest_pts)
+
+    def reset(self) -> Pose:
+        """Back to the rest pose (and forget the warm start)."""
+        self._last = None
+        self.target = self.rest_target
+        return self.pose(self.rest_target, warm=False)
+
+    # ------------------------------------------------------------------ baking
+    def default_track(self) -> Track:
+        return default_track(self)
+
+    def track(self) -> Track:
+        """The rig file's track, or the default scripted track."""
+        t = self.spec.track(self.rest_target)
+        return t if t is not None else self.default_track()
+
+    def bake(self, track: Track | None = None, *, fps: float | None = None, duration: float | None = None,
+             progress: Callable[[int, int], None] | None = None) -> Frames:
+        """Pose every frame of ``track`` (default: :meth:`track`) at ``fps`` for ``duration``."""
+        import time as _time
+
+        track = self.track() if track is None else track
+        fps = self.spec.fps if fps is None else fps
+        duration = (self.spec.duration if self.spec.duration is not None else track.duration) \
+            if duration is None else duration
+        times = track.frame_times(fps, duration)
+        targets = track.at(times)
+        V = self.character.n_vertices
+        pos = np.empty((len(times), V, 3))
+        nrm = np.empty((len(times), V, 3))
+        keys, errors = [], np.empty(len(times))
+        self._last = None
+        t0 = _time.perf_counter()
+        for f, tgt in enumerate(targets):
+            p = self.pose(tgt, warm=f > 0)
+            pos[f], nrm[f] = p.positions, p.normals
+            keys.append(p.key_motors.as_array())
+            errors[f] = p.error
+            if progress is not None:
+                progress(f + 1, len(times))
+        spf = (_time.perf_counter() - t0) / max(1, len(times))
+        return Frames(times, pos, nrm, Motor(np.stack(keys)), targets, errors, spf)
+
+    def export(self, path: str | os.PathLike, frames: Frames | None = None, *, track: Track | None = None,
+               encoding: str | None = None, name: str = "rigkit"):
+        """Bake (unless ``frames`` are given) and write an animated glTF; returns the export report."""
+        from .gltf import export_animation
+
+        frames = self.bake(track) if frames is None else frames
+        encoding = self.spec.encoding if encoding is None else encoding
+        skin = (frames.key_motors, self.skin_weights()) if encoding == "skin" else None
+        return export_animation(path, self.character, frames.times, frames.positions, frames.normals,
+                                encoding=encoding, name=name, skin=skin)
+
+
+def default_track(rig: Rig) -> Track:
+    """A scripted 4-second track for a rig's tip: curl up, sweep to each side, settle back.
+
+    Offsets are in units of the chain's length, in the chain's own frame (along the chain
+    back toward its root, up, and to the side), so the track suits any limb.
+    """
+    joints = rig.chain.positions
+    L = rig.chain.length
+    along = joints[-1] - joints[0]
+    along /= np.linalg.norm(along)
+    up = np.array([0.0, 1.0, 0.0])
+    up = up - (up @ along) * along
+    if np.linalg.norm(up) < 1e-6:
+        up = np.array([1.0, 0.0, 0.0]) - along[0] * along
+    up /= np.linalg.norm(up)
+    side = np.cross(along, up)
+    keys = np.array([
+        [0.0, 0.0, 0.0],
+        [-0.30, 0.45, 0.15],
+        [-0.25, 0.25, 0.55],
+        [-0.20, 0.35, -0.55],
+        [-0.45, 0.55, 0.0],
+        [0.0, 0.0, 0.0],
+    ])
+    times = np.array([0.0, 0.8, 1.6, 2.4, 3.2, 4.0])
+    targets = rig.rest_target + L * (keys[:, :1] * along + keys[:, 1:2] * up + keys[:, 2:3] * side)
+    # Keep every key well inside the chain's reach so the cubic's overshoot stays reachable too.
+    rel = targets - joints[0]
+    dist = np.linalg.norm(rel, axis=1, keepdims=True)
+    targets = joints[0] + rel * np.minimum(1.0, 0.85 * L / np.maximum(dist, 1e-12))
+    targets[0] = targets[-1] = rig.rest_target
+    return Track(times, targets, "cubic")
+
+
+def default_rig(detail: float = 1.0, **changes) -> Rig:
+    """The rig on the embedded default character's tail (:data:`rigkit.creature.DEFAULT_CHAIN`)."""
+    from .creature import DEFAULT_CHAIN, default_character
+
+    spec = RigSpec(chain_root=DEFAULT_CHAIN[0], chain_tip=DEFAULT_CHAIN[1], keys=5, degree=3)
+    if changes:
+        spec = spec.with_(**changes)
+    return Rig(default_character(detail), spec)
+
+
+__all__ = ["Rig", "Pose", "Frames", "default_rig", "default_track"]
+
