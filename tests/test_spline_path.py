@@ -157,8 +157,8 @@ def test_fast_path_within_its_bound(basis, mode):
         exact = d.pose(posed, exact=True)
         fast = d.pose(posed)
         err = np.linalg.norm(fast - exact, axis=1).max()
-        assert err <= d.last_error_bound + 1e-13
-        assert d.last_error_bound <= d.tolerance
+        assert 0.0 < d.last_error_bound <= d.tolerance  # the table served (no exact fallback)
+        assert err <= d.last_error_bound
         assert d.tolerance <= 1e-6 * DIAG
 
 
