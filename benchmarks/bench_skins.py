@@ -4,8 +4,9 @@
   ring handles, against float32 numpy LBS with 8 influences on the same mesh (goal ≤ 1.5);
   and with weights truncated to 4 against 4-influence LBS (goal ≤ 1.0). Both in float64
   (rigkit's default) and float32 (``dtype=np.float32``, the same precision as the LBS).
-  The LBS reference is the faster of two numpy formulations (blend 3×4 matrices then
-  einsum; or the same in cache-sized component-major slabs).
+  The LBS reference is the fastest numpy formulation measured (blend 3×4 matrices then
+  einsum; the same in cache-sized component-major slabs; for k = 4 also k gathers per
+  slab, and a dense product over zero-padded weights, which rigkit itself uses for K ≤ 32).
 - Cage harmonic coordinates for a 290-vertex cage: precomputation time and peak memory
   (measured in a child process: growth of its peak RSS).
 """
@@ -113,12 +114,17 @@ rng = np.random.default_rng(0)
 p = rng.uniform(-1, 1, size=(20000, 3))
 p = p[np.linalg.norm(p, axis=1) < 0.85] * [1.0, 0.6, 1.6]
 cage_harmonic_coordinates(v, f, p[:10], 6)  # warm imports
+import tracemalloc
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+tracemalloc.start()
 t = time.perf_counter()
 lam, grid = cage_harmonic_coordinates(v, f, p, {resolution}, return_grid=True)
 dt = time.perf_counter() - t
+numpy_peak = tracemalloc.get_traced_memory()[1]
+tracemalloc.stop()
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps(dict(seconds=dt, peak_mb=(peak - base) / 1024, cage_vertices=len(v),
+print(json.dumps(dict(seconds=dt, peak_mb=(peak - base) / 1024, traced_mb=numpy_peak / 2**20,
+      cage_vertices=len(v),
       points=len(p), shape=grid.shape, interior=grid.n_interior, boundary=grid.n_boundary,
       stages=grid.seconds)))
 """
@@ -149,29 +155,37 @@ def run(quick: bool) -> list[dict]:
     wt32 = np.ascontiguousarray(W.T, dtype=np.float32)
     a, b = (form() for form in _lbs_dense(p32, wt32, mats32))
     assert np.allclose(a, b, atol=1e-4), "LBS reference forms disagree"
-    t_lbs8 = min(best_time(form, repeat=repeat) for form in _lbs_dense(p32, wt32, mats32))
+    lbs8 = [best_time(form, repeat=repeat) for form in _lbs_dense(p32, wt32, mats32)]
+    t_lbs8 = min(lbs8)
     skin32 = HarmonicSkin(v, f, handles, rest, dtype=np.float32)
     for name, s in (("float64", skin), ("float32", skin32)):
         t = best_time(lambda s=s: s.pose(posed), repeat=repeat)
         out.append(record(f"skins.harmonic_skin frame {V} verts 8 handles ({name})", t, "s",
                           reference="numpy float32 LBS, 8 influences", reference_value=t_lbs8,
-                          goal=1.5))
+                          goal=1.5, lbs_einsum_s=lbs8[0], lbs_slabs_s=lbs8[1]))
     skin4 = HarmonicSkin(v, f, handles, rest, k=4)
     skin4_32 = HarmonicSkin(v, f, handles, rest, k=4, dtype=np.float32)
     idx, val = skin4.influences
-    forms4 = _lbs_sparse(p32, idx.astype(np.int32), val.astype(np.float32), mats32)
-    a, b = (form() for form in forms4)
-    assert np.allclose(a, b, atol=1e-4), "LBS reference forms disagree"
-    t_lbs4 = min(best_time(form, repeat=repeat) for form in forms4)
+    w4 = np.zeros((K, V), np.float32)
+    np.add.at(w4, (idx.T, np.arange(V)[None]), val.T.astype(np.float32))
+    # k gathers per vertex, or (as rigkit does for few motors) a dense product with zeros
+    forms4 = (*_lbs_sparse(p32, idx.astype(np.int32), val.astype(np.float32), mats32),
+              _lbs_dense(p32, w4, mats32)[1])
+    a, b, c = (form() for form in forms4)
+    assert np.allclose(a, b, atol=1e-4) and np.allclose(a, c, atol=1e-4), "LBS forms disagree"
+    lbs4 = [best_time(form, repeat=repeat) for form in forms4]
+    t_lbs4 = min(lbs4)
     for name, s in (("float64", skin4), ("float32", skin4_32)):
         t = best_time(lambda s=s: s.pose(posed), repeat=repeat)
         out.append(record(f"skins.harmonic_skin frame {V} verts k=4 ({name})", t, "s",
                           reference="numpy float32 LBS, 4 influences", reference_value=t_lbs4,
-                          goal=1.0, truncation_error=skin4.truncation_error(posed).max))
-    cage = _cage_child(12 if quick else 32)
+                          goal=1.0, truncation_error=skin4.truncation_error(posed).max,
+                          lbs_einsum_s=lbs4[0], lbs_slabs_s=lbs4[1], lbs_dense_s=lbs4[2]))
+    cage = _cage_child(12 if quick else 48)
     out.append(record(f"skins.cage precompute {cage['cage_vertices']}-vertex cage, grid "
                       f"{'x'.join(map(str, cage['shape']))}", cage["seconds"], "s",
                       points=cage["points"], interior=cage["interior"], boundary=cage["boundary"],
                       stages=cage["stages"]))
-    out.append(record("skins.cage precompute peak memory", cage["peak_mb"], "MB"))
+    out.append(record("skins.cage precompute peak memory (traced numpy buffers)", cage["traced_mb"], "MB",
+                      rss_growth_mb=cage["peak_mb"]))
     return out

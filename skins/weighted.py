@@ -39,6 +39,9 @@ __all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize
 # renormalized exactly. Anything further off is a caller's bug and is refused.
 _SUM_TOL = 1e-6
 
+# Truncated weights over at most this many motors are blended as a dense (K, V) product.
+_DENSE_MAX_MOTORS = 32
+
 
 class TruncationError(NamedTuple):
     """Positional error of a truncated deformer against the full weights, at one pose."""
@@ -212,6 +215,12 @@ class WeightedDeformer:
             self._compact = (idx, val)
             self._idx_t = np.ascontiguousarray(idx.T)
             self._val_t = np.ascontiguousarray(val.T, dtype=dt)
+            # with few motors a dense product over the zero-padded rows beats k gathers
+            self._wt_trunc = None
+            if n_motors <= _DENSE_MAX_MOTORS:
+                wt = np.zeros((n_motors, p.shape[0]), dtype=dt)
+                np.add.at(wt, (self._idx_t, np.arange(p.shape[0])[None]), self._val_t)
+                self._wt_trunc = wt
             # L1 mass the truncation removed from each row, before renormalizing
             if sp.issparse(w):
                 kept = np.asarray(w[np.arange(p.shape[0])[:, None], idx].todense())
@@ -341,7 +350,12 @@ class WeightedDeformer:
     def _slab_blend(self, L: np.ndarray):
         """A function slice → (6, n) blended bivectors in the working dtype (see `_screw`)."""
         Lt = np.ascontiguousarray(L.T, dtype=self._dtype)  # (6, K)
-        if self._compact is not None:
+        if self._compact is not None and self._wt_trunc is not None:
+            wt = self._wt_trunc
+
+            def blend(sl):
+                return Lt @ wt[:, sl]
+        elif self._compact is not None:
             idx_t, val_t = self._idx_t, self._val_t
 
             def blend(sl):

@@ -184,3 +184,18 @@ def test_global_motion_property(seed, k):
     d = WeightedDeformer.bind(p, w, rest, k=k)
     np.testing.assert_allclose(d.pose(G * d.rest_motors), G.apply(d.rest_points), atol=1e-9)
 
+
+
+@pytest.mark.parametrize("dtype,tol", [(np.float64, 1e-12), (np.float32, 2e-5)])
+def test_truncated_gather_path_matches_dense_path(dtype, tol):
+    """Many motors (K > 32): the truncated blend gathers k motors per vertex instead of a dense
+    product; both must agree with the full-weight evaluation of the truncated weights."""
+    p, w, rest, posed = _random_setup(8, V=3000, K=40)
+    d = WeightedDeformer.bind(p, w, rest, k=4, dtype=dtype)
+    assert d._wt_trunc is None  # the gather path
+    wk = d.weights.toarray()
+    np.testing.assert_allclose(d.pose(posed), _reference_pose(p, wk, rest, posed), atol=tol * 10)
+    small = WeightedDeformer.bind(p[:, :], w[:, :8] / w[:, :8].sum(1, keepdims=True), rest[:8], k=4)
+    assert small._wt_trunc is not None
+    np.testing.assert_allclose(small.pose(posed[:8]), _reference_pose(
+        p, small.weights.toarray(), rest[:8], posed[:8]), atol=1e-12)
