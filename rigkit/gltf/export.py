@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pygltflib
+from scipy.linalg.blas import dsyrk
 from scipy.spatial.transform import Rotation
 
 from ..errors import ExportError
@@ -91,6 +92,11 @@ def _f32(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
+def _raw(a: np.ndarray) -> np.ndarray:
+    """The bytes of a C-contiguous array as a flat uint8 view (written without a copy)."""
+    return np.ascontiguousarray(a).reshape(-1).view(np.uint8)
+
+
 def _unit32(n: np.ndarray) -> np.ndarray:
     """float32 unit vectors (renormalized after rounding, for the validator's unit check)."""
     n = np.asarray(n, dtype=np.float64)
@@ -138,7 +144,7 @@ class _Scene:
         """One bufferView for all vertices, one accessor per exported primitive (its slice)."""
         values = np.ascontiguousarray(values)
         esize = values.itemsize * int(np.prod(values.shape[1:]))
-        view = self.buf.add_view(values.tobytes(), target=target, stride=esize)
+        view = self.buf.add_view(_raw(values), target=target, stride=esize)
         return [self.buf.add_accessor(values[p.vertex_slice], view=view, byte_offset=p.vertex_start * esize,
                                       normalized=normalized, minmax=minmax)
                 for p in self.prims]
@@ -330,8 +336,9 @@ def export_animation(path: str | os.PathLike, character: Character, times, posit
             raise ExportError("the skin encoding needs skin=SkinFrames(...) or (motors, weights)", path)
         return _export_skin(path, c, t, pos, _skin_frames(skin, len(t), c.n_vertices, path), name)
     if encoding == "morph":
-        dpos = pos - c.vertices
-        dnrm = nrm - c.normals
+        # differences in float64, rounded once into the stored float32 (no float64 temporaries)
+        dpos = np.subtract(pos, c.vertices, out=np.empty(pos.shape, np.float32), casting="same_kind")
+        dnrm = np.subtract(nrm, c.normals, out=np.empty(pos.shape, np.float32), casting="same_kind")
         weights = np.eye(len(t))
         base, base_n = c.vertices, c.normals
         names = [f"frame{k}" for k in range(len(t))]
@@ -341,7 +348,8 @@ def export_animation(path: str | os.PathLike, character: Character, times, posit
         names = [f"pc{k}" for k in range(len(dpos))]
     sc = _Scene(c)
     mesh = sc.mesh(base, base_n)
-    sc.targets(mesh, dpos, dnrm, names)
+    d32 = _f32(dpos)
+    sc.targets(mesh, d32, _f32(dnrm), names)
     w32 = _f32(np.clip(weights, 0.0, 1.0))
     mesh.weights = [float(x) for x in w32[0]]
     node = sc.node(mesh=0, name=c.name)
@@ -352,17 +360,27 @@ def export_animation(path: str | os.PathLike, character: Character, times, posit
         channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(
             node=node, path="weights"))]))
     sc.finish([node])
-    # What a viewer shows at frame k: base + Σ_t w_kt · delta_t, from the stored float32 values.
-    b32 = _f32(base).astype(np.float64)
-    err = 0.0
-    d32 = _f32(dpos)
-    for k in range(len(t)):
-        shown = b32 + np.tensordot(w32[k].astype(np.float64), d32, axes=(0, 0))
-        err = max(err, float(np.sqrt(((shown - pos[k]) ** 2).sum(axis=1)).max()))
+    err = _morph_error(base, d32, w32, pos, one_hot=encoding == "morph")
     size = sc.write(path)
     diag = c.diagonal or 1.0
     return ExportReport(os.fspath(path), encoding, size, len(t), err, err / diag, targets=len(dpos),
                         notes=tuple(sc.notes + notes))
+
+
+def _morph_error(base, d32, w32, pos, *, one_hot: bool) -> float:
+    """Largest vertex distance between the exact frames and what a viewer shows at frame k,
+    base + Σ_t w_kt · delta_t, from the stored float32 values (one-hot weights: base + delta_k)."""
+    b32 = _f32(base).astype(np.float64)
+    err = 0.0
+    for k in range(len(pos)):
+        if one_hot:
+            shown = b32 + d32[k]
+        else:
+            shown = b32 + np.einsum("t,tvi->vi", w32[k].astype(np.float64), d32, dtype=np.float64)
+        shown -= pos[k]
+        np.square(shown, out=shown)
+        err = max(err, float(np.sqrt((shown @ np.ones(3)).max())))
+    return err
 
 
 def _check_frames(c: Character, times, positions, path) -> tuple[np.ndarray, np.ndarray]:
@@ -380,47 +398,66 @@ def _check_frames(c: Character, times, positions, path) -> tuple[np.ndarray, np.
     return t, pos
 
 
+def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int) -> float:
+    """Largest vertex distance of the residual (I − U Uᵀ) D, rows of D being frames (F, 3V)."""
+    if U.shape[1]:
+        R = U @ (U.T @ D)
+        np.subtract(D, R, out=R)
+    else:
+        R = D.copy()
+    np.square(R, out=R)
+    return float(np.sqrt((R.reshape(F * V, 3) @ np.ones(3)).max()))  # a BLAS row sum
+
+
 def _pca(c: Character, pos, nrm, tolerance: float, max_targets: int):
     """Base mesh, K targets and [0, 1] weights from a truncated SVD of the displacements.
 
     frame_f ≈ rest + mean + Σ_k c_fk B_k; with c_fk = lo_k + (hi_k − lo_k) w_fk the
     offsets Σ lo_k B_k fold into the base and the targets become (hi_k − lo_k) B_k.
+    The SVD comes from the F×F Gram matrix of the centred displacements (F ≪ 3V): its
+    eigenvectors U give the frame-space singular vectors, and the kept error is measured
+    on the actual residual (I − U_K U_Kᵀ) D, so the Gram matrix's squared conditioning only
+    affects which K is picked, never the reported error.
     """
     if max_targets < 1:
         raise ExportError(f"max_targets must be ≥ 1, got {max_targets}")
     F, V = pos.shape[:2]
     D = (pos - c.vertices).reshape(F, 3 * V)
     mean = D.mean(axis=0)
-    Dc = D - mean
-    U, S, Vt = np.linalg.svd(Dc, full_matrices=False)
+    D -= mean
+    # D Dᵀ by a symmetric rank-k update (BLAS syrk): several times faster than a general
+    # product here, and only the upper triangle is needed.
+    lam, U = np.linalg.eigh(dsyrk(1.0, D.T, trans=1), UPLO="U")
+    lam, U = np.clip(lam[::-1], 0.0, None), np.ascontiguousarray(U[:, ::-1])  # BLAS needs positive strides
     bound = tolerance * (c.diagonal or 1.0)
-    R = Dc.copy()
-    K, notes = None, []
-    limit = min(max_targets, len(S))
-    for k in range(limit + 1):
-        if k:
-            R -= np.outer(U[:, k - 1] * S[k - 1], Vt[k - 1])
-        err = float(np.sqrt((R.reshape(F, V, 3) ** 2).sum(axis=2)).max()) if R.size else 0.0
-        if err <= 0.5 * bound:  # leave half the budget for float32 rounding of the stored values
-            K = k
+    limit = min(max_targets, F)
+    # The residual energy Σ_{k>K} λ_k bounds the max vertex error from below by its RMS over
+    # the F·V vertices, so K below that is hopeless; above it, measure the actual residual.
+    tail = np.concatenate([np.cumsum(lam[::-1])[::-1], [0.0]])
+    K = next((k for k in range(limit + 1) if np.sqrt(tail[k] / (F * V)) <= 0.5 * bound), limit)
+    notes, err = [], np.inf
+    while True:
+        err = _residual_max(D, U[:, :K], F, V)
+        if err <= 0.5 * bound or K >= limit:  # half the budget stays for float32 rounding
             break
-    if K is None:
-        K = limit
+        K += 1
+    if err > 0.5 * bound:
         notes.append(f"pca: {K} targets reach max error {err:.3g} > bound {bound:.3g}")
     K = max(K, 1)
-    C = U[:, :K] * S[:K]
-    lo, hi = C.min(axis=0), C.max(axis=0)
+    C = D.T @ U[:, :K]                      # (3V, K): the unnormalized basis S_k v_k
+    coef = U[:, :K]                         # frame coefficients: D ≈ coef @ C.T
+    lo, hi = coef.min(axis=0), coef.max(axis=0)
     span = np.where(hi - lo > 0, hi - lo, 1.0)
-    W = (C - lo) / span
-    B = Vt[:K].reshape(K, V, 3)
+    W = (coef - lo) / span
+    B = C.T.reshape(K, V, 3)
     base = c.vertices + mean.reshape(V, 3) + np.tensordot(lo, B, axes=(0, 0))
     targets = span[:, None, None] * B
-    # Normals share the weights; fit base normals and normal targets by least squares.
+    # Normals share the weights; fit base normals and normal targets by least squares
+    # (one small pseudo-inverse of the F×(K+1) design matrix, then one product).
     X = np.concatenate([np.ones((F, 1)), W], axis=1)
-    N = nrm.reshape(F, 3 * V)
-    coef, *_ = np.linalg.lstsq(X, N, rcond=None)
-    base_n = coef[0].reshape(V, 3)
-    nt = coef[1:].reshape(K, V, 3)
+    fit = np.linalg.pinv(X) @ nrm.reshape(F, 3 * V)
+    base_n = fit[0].reshape(V, 3)
+    nt = fit[1:].reshape(K, V, 3)
     return base, base_n, targets, nt, W, notes
 
 
