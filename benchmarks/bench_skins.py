@@ -186,6 +186,7 @@ def run(quick: bool) -> list[dict]:
                       f"{'x'.join(map(str, cage['shape']))}", cage["seconds"], "s",
                       points=cage["points"], interior=cage["interior"], boundary=cage["boundary"],
                       stages=cage["stages"]))
+    # RSS growth is reported too, but stays 0 when the imports' high-water mark is higher
     out.append(record("skins.cage precompute peak memory (traced numpy buffers)", cage["traced_mb"], "MB",
                       rss_growth_mb=cage["peak_mb"]))
     return out
