@@ -119,8 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"{'basis':<20} {'mode':<5} {'keys':>4} {'fit rms':>9} {'centreline err':>14} {'surface err':>11} "
           f"{'fast err':>9} {'bound':>9} {'ms/frame':>8}")
     for r in rows:
-        print(f"{r['basis']:<20} {r['mode']:<5} {r['keys']:>4} {r['fit_rms']:>9.2e} {r['centreline_error']:>14.4f} "
-              f"{r['surface_error']:>11.4f} {r['fast_error']:>9.1e} {r['fast_bound']:>9.1e} {r['ms_per_frame']:>8.2f}")
+        print(f"{r['basis']:<20} {r['mode']:<5} {r['keys']:>4} {r['fit_rms']:>9.2e} "
+              f"{r['centreline_error']:>14.4f} {r['surface_error']:>11.4f} {r['fast_error']:>9.1e} {r['fast_bound']:>9.1e} {r['ms_per_frame']:>8.2f}")
     best = min(rows, key=lambda r: r["centreline_error"])
     print(f"closest to the S-curve: {best['basis']}, {best['mode']} mode "
           f"({best['centreline_error']:.4f} of a unit length)")

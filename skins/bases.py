@@ -119,16 +119,14 @@ def linear() -> Basis:
 def lagrange(degree: int = 2) -> Basis:
     """Lagrange polynomials of ``degree`` on the equispaced nodes j/degree (paper Fig. 3 for 2)."""
     degree = _check_degree(degree)
-    name = {1: "linear Lagrange", 2: "quadratic Lagrange", 3: "cubic Lagrange"}.get(degree, f"degree-{degree} Lagrange")
-    return Basis("lagrange", degree, degree + 1, None, name)
+    return Basis("lagrange", degree, degree + 1, None, f"{_degree_name(degree)} Lagrange")
 
 
 def bezier(degree: int = 3) -> Basis:
     """Bernstein polynomials of ``degree``: degree + 1 keys, one polynomial span."""
     degree = _check_degree(degree)
     knots = np.r_[np.zeros(degree + 1), np.ones(degree + 1)]
-    name = {2: "quadratic Bézier", 3: "cubic Bézier"}.get(degree, f"degree-{degree} Bézier")
-    return Basis("bspline", degree, degree + 1, knots, name)
+    return Basis("bspline", degree, degree + 1, knots, f"{_degree_name(degree)} Bézier")
 
 
 def bspline(n: int | None = None, degree: int = 3, knots=None) -> Basis:
@@ -149,8 +147,11 @@ def bspline(n: int | None = None, degree: int = 3, knots=None) -> Basis:
             raise InputError(f"bspline: {knots.size} knots of degree {degree} give "
                              f"{knots.size - degree - 1} functions, not n={n}")
     n = knots.size - degree - 1
-    name = {1: "linear B-spline", 2: "quadratic B-spline", 3: "cubic B-spline"}.get(degree, f"degree-{degree} B-spline")
-    return Basis("bspline", degree, n, knots, name)
+    return Basis("bspline", degree, n, knots, f"{_degree_name(degree)} B-spline")
+
+
+def _degree_name(degree: int) -> str:
+    return {1: "linear", 2: "quadratic", 3: "cubic"}.get(degree, f"degree-{degree}")
 
 
 # ----------------------------------------------------------------------------- knot vectors

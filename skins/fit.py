@@ -21,7 +21,7 @@ jump back by 2π halfway.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
@@ -105,7 +105,6 @@ class SplineFit:
     method: str                #: "cholesky" or "svd"
     condition: float           #: cond(AᵀA)
     rank: int                  #: numerical rank of A
-    extra: dict = field(default_factory=dict, repr=False)
 
     @property
     def rms(self) -> float:

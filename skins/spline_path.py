@@ -255,7 +255,8 @@ class SplinePathDeformer:
         else:
             rot = np.concatenate([table[:, :, 0:3], table[:, :, 4:7]], axis=2)  # [R_g | ΔR_g]
             nrm = self._rest_normals
-            n = np.einsum("vij,vj->vi", rot[self._cell], np.concatenate([nrm, nrm * self._tau[:, None]], axis=1))
+            u = np.concatenate([nrm, nrm * self._tau[:, None]], axis=1)  # (n, τn)
+            n = np.einsum("vij,vj->vi", rot[self._cell], u)
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
