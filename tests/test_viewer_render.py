@@ -117,3 +117,47 @@ def test_rigkit_render_errors_name_the_problem(tmp_path):
     assert r.returncode == 2 and "missing.glb" in r.stderr and not (tmp_path / "x.png").exists()
     r = _render(tmp_path / "missing.glb", "--out", tmp_path / "x.png", "--size", "12by4")
     assert r.returncode == 2 and "--size" in r.stderr
+
+
+@pytest.fixture(scope="module")
+def character_and_rig(tmp_path_factory):
+    from rigkit.creature import DEFAULT_CHAIN, default_character
+    from rigkit.gltf import save_character
+    from rigkit.rigfile import RigSpec
+
+    folder = tmp_path_factory.mktemp("character")
+    save_character(folder / "salamander.glb", default_character(0.5))
+    RigSpec(chain_root=DEFAULT_CHAIN[0], chain_tip=DEFAULT_CHAIN[1], keys=5, degree=3).save(folder / "tail.toml")
+    return folder / "salamander.glb", folder / "tail.toml"
+
+
+def test_rigkit_render_character_with_rig_file(character_and_rig, tmp_path):
+    from tooling import missing
+
+    from rigkit.png import decode_png
+    from rigkit.rig import Rig
+
+    glb, rig_file = character_and_rig
+    out = tmp_path / "shot.png"
+    r = _render(glb, "--rig", rig_file, "--out", out, "--size", "400x300")
+    if r.returncode != 0 and "no OpenGL context" in r.stderr:
+        missing(f"headless EGL OpenGL for rigkit render: {r.stderr.strip()}")
+    assert r.returncode == 0, r.stderr
+    image = decode_png(out.read_bytes())
+    rig = Rig.from_file(glb, rig_file)
+    on, background = _shows(image, rig.rest_positions, rig.character.normals)
+    assert on > 0.97 and background > 0.3
+    # the IK handle (orange) is drawn at the tail's tip
+    from rigkit.viewer.camera import OrbitCamera
+    from rigkit.viewer.overlay import TARGET
+
+    cam = OrbitCamera(400, 300)
+    cam.frame(rig.rest_positions.min(0), rig.rest_positions.max(0))
+    (x, y), _ = cam.project(rig.rest_target)
+    np.testing.assert_allclose(image[300 - 1 - int(y), int(x)], np.round(np.array(TARGET[:3]) * 255), atol=12)
+    # a plain character file (no rig) renders too, textured
+    r = _render(glb, "--out", tmp_path / "plain.png", "--size", "400x300")
+    assert r.returncode == 0, r.stderr
+    plain = decode_png((tmp_path / "plain.png").read_bytes())
+    on, _ = _shows(plain, rig.rest_positions, rig.character.normals)
+    assert on > 0.97

@@ -356,3 +356,46 @@ def test_preview_without_a_display_says_so(tmp_path):
     r = subprocess.run([sys.executable, "-m", "rigkit", "preview"], capture_output=True, text=True, env=env,
                        timeout=60, cwd=tmp_path)
     assert r.returncode == 2 and "needs a display" in r.stderr
+
+
+@pytest.fixture(scope="module")
+def small_default_rig():
+    from rigkit.rig import default_rig
+
+    return default_rig(0.5)
+
+
+def test_default_rig_drag_solves_and_deforms(app, small_default_rig, tmp_path):
+    rig = small_default_rig
+    w = app.PreviewWindow(rig, width=W, height=H, visible=False, out_dir=tmp_path)
+    try:
+        w.dispatch_events()
+        w.on_draw()
+        assert w.scene.texture  # the salamander is textured
+        rest_joints = np.asarray(w.pose.joints)
+        chain_length = np.linalg.norm(np.diff(rest_joints, axis=0), axis=1).sum()
+        start = np.round(handle_xy(w))
+        end = start + [-30, 40]  # lift the tail
+        drag(w, start, end)
+        assert np.linalg.norm(handle_xy(w) - end) <= 2.0
+        assert np.linalg.norm(w.target - rig.rest_target) > 0.02 * chain_length
+        assert np.linalg.norm(w.pose.joints[-1] - w.target) <= 0.01 * chain_length
+        posed = gpu_floats(w.scene.positions, (w.scene.vertex_count, 3))
+        np.testing.assert_allclose(posed, w.pose.positions, atol=1e-5)
+        assert np.abs(posed - rig.rest_positions).max() > 0.02 * chain_length
+        # the keys work on the real rig too
+        key(w, pyglet_key("M"))
+        assert w.heat_field == "lambda"
+        key(w, pyglet_key("D"))
+        assert rig.deformer == "harmonic"
+        key(w, pyglet_key("D"))
+        key(w, pyglet_key("R"))
+        np.testing.assert_allclose(w.target, rig.rest_target)
+    finally:
+        w.close()
+
+
+def pyglet_key(name):
+    from pyglet.window import key as keys
+
+    return getattr(keys, name)
