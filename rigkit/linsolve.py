@@ -45,10 +45,12 @@ class SPDSolver:
     """Factorization of a sparse symmetric positive-definite matrix ``A`` (n, n).
 
     ``SPDSolver(A).solve(b)`` solves ``A x = b`` for ``b`` of shape (n,) or (n, k); the
-    factorization happens once, in the constructor. Only symmetry of the pattern and
-    values is assumed, not checked beyond shape (checking costs as much as a solve);
-    a matrix that is not positive definite raises :class:`SolverError` at factorization
-    (cholespy) or yields a non-finite solution, which :meth:`solve` reports the same way.
+    factorization happens once, in the constructor. Symmetry and definiteness are
+    assumed, not checked (checking costs as much as a factorization): cholespy reads the
+    lower triangle and raises :class:`SolverError` for a matrix that is not positive
+    definite; SuperLU factors any nonsingular matrix. An exactly singular matrix raises
+    :class:`SolverError` with either backend, and a solve that produces non-finite values
+    raises it too, so no NaN escapes.
     """
 
     def __init__(self, A: Any, *, backend: Backend | None = None):

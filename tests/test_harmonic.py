@@ -1,0 +1,313 @@
+"""rigkit.harmonic: agreement with libigl, harmonicity, the maximum principle, re-solves,
+solver backends and every dirty-mesh case the issue names."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+import rigkit
+import rigkit.harmonic as harmonic_mod
+import rigkit.linsolve as linsolve
+from mesh_cases import grid, icosphere, igl_bc, obtuse_fraction, poles, split_seam, wavy_grid
+from rigkit.errors import InputError, MeshError, SolverError
+from rigkit.harmonic import HarmonicSolver, harmonic_field, harmonic_weights
+from rigkit.laplacian import laplacian
+from rigkit.linsolve import SPDSolver, available_backends
+from tooling import require_module
+
+
+def _sphere_handles(v):
+    return [*poles(v), np.flatnonzero((v[:, 0] > 0.85))]
+
+
+def _grid_handles(v):
+    x = v[:, 0]
+    return [np.flatnonzero(x <= x.min() + 1e-9), np.flatnonzero(x >= x.max() - 1e-9),
+            np.array([len(v) // 2 + 3])]
+
+
+CASES = {
+    "icosphere": lambda: (*icosphere(3), _sphere_handles),
+    "obtuse_wavy_grid": lambda: (*wavy_grid(16, 12), _grid_handles),
+    "open_grid": lambda: (*grid(10, 8), _grid_handles),
+}
+
+
+# --- agreement with libigl ------------------------------------------------------------
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_cotangent_equals_igl_harmonic(name):
+    igl = require_module("igl")
+    v, f, handles_of = CASES[name]()
+    handles = handles_of(v)
+    if name == "obtuse_wavy_grid":
+        assert obtuse_fraction(v, f) > 0.5
+    b, bc = igl_bc(handles)
+    ref = igl.harmonic(v, f, b, bc, 1)
+    for backend in available_backends():
+        w = harmonic_weights(v, f, handles, weighting="cotangent", backend=backend)
+        assert np.abs(w - ref).max() <= 1e-9, backend
+
+
+def test_cotangent_general_boundary_values_equal_igl():
+    igl = require_module("igl")
+    v, f = icosphere(3)
+    b = np.flatnonzero(np.abs(v[:, 2]) > 0.7)
+    rng = np.random.default_rng(3)
+    bc = rng.normal(size=(len(b), 3))
+    solver = HarmonicSolver(v, f, [b], weighting="cotangent")
+    order = np.argsort(b)  # constrained_vertices are sorted
+    x = solver.solve_vertex_values(bc[order])
+    assert np.array_equal(solver.constrained_vertices, b[order])
+    assert np.abs(x - igl.harmonic(v, f, b, bc, 1)).max() <= 1e-9
+
+
+# --- properties of mean-value fields --------------------------------------------------
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_mean_value_harmonic_partition_of_unity_maximum_principle(name):
+    v, f, handles_of = CASES[name]()
+    handles = handles_of(v)
+    w = harmonic_weights(v, f, handles)
+    assert w.shape == (len(v), len(handles))
+    lap = laplacian(v, f, "mean_value")
+    constrained = np.zeros(len(v), bool)
+    constrained[np.concatenate(handles)] = True
+    assert np.abs((lap @ w)[~constrained]).max() <= 1e-10
+    assert np.abs(w.sum(axis=1) - 1).max() <= 1e-12
+    for k, h in enumerate(handles):
+        np.testing.assert_array_equal(w[h], np.eye(len(handles))[k][None].repeat(len(h), 0))
+    # maximum principle: all values in [0, 1] (to rounding of the solve)
+    assert w.min() >= -1e-14 and w.max() <= 1 + 1e-14
+
+
+def test_mean_value_differs_from_cotangent_on_obtuse_meshes_and_stays_in_range():
+    v, f = wavy_grid(16, 12)
+    handles = _grid_handles(v)
+    wm = harmonic_weights(v, f, handles, weighting="mean_value")
+    wc = harmonic_weights(v, f, handles, weighting="cotangent")
+    wu = harmonic_weights(v, f, handles, weighting="uniform")
+    assert np.abs(wm - wc).max() > 1e-3 and np.abs(wm - wu).max() > 1e-3
+    assert wm.min() >= -1e-14 and wu.min() >= -1e-14
+
+
+def test_harmonic_field_is_the_two_handle_case():
+    v, f = icosphere(3)
+    zero, one = poles(v)
+    lam = harmonic_field(v, f, zero, one)
+    assert lam.shape == (len(v),)
+    assert (lam[zero] == 0).all() and (lam[one] == 1).all()
+    np.testing.assert_allclose(lam, harmonic_weights(v, f, [zero, one])[:, 1], atol=1e-14)
+    # the icosphere is symmetric under v -> -v, which swaps the caps: λ(-v) = 1 - λ(v)
+    from scipy.spatial import cKDTree
+    dist, opposite = cKDTree(v).query(-v)
+    assert dist.max() < 1e-12
+    np.testing.assert_allclose(lam[opposite], 1 - lam, atol=1e-12)
+    # λ falls from the zero cap (top) to the one cap (bottom)
+    assert np.corrcoef(v[:, 2], lam)[0, 1] < -0.95
+
+
+def test_single_handle_gives_ones():
+    v, f = icosphere(2)
+    np.testing.assert_allclose(harmonic_weights(v, f, [[0, 5]]), 1.0, atol=1e-13)
+
+
+# --- factor once, solve many ----------------------------------------------------------
+
+def test_resolve_reuses_the_factorization(monkeypatch):
+    v, f = icosphere(3)
+    handles = _sphere_handles(v)
+    made = []
+
+    class Counting(SPDSolver):
+        def __init__(self, *a, **k):
+            made.append(1)
+            super().__init__(*a, **k)
+
+    monkeypatch.setattr(harmonic_mod, "SPDSolver", Counting)
+    solver = HarmonicSolver(v, f, handles)
+    w = solver.solve(np.eye(3))
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        values = rng.normal(size=(3, 2))
+        np.testing.assert_allclose(solver.solve(values), w @ values, atol=1e-12)  # linearity
+        np.testing.assert_allclose(solver.solve(values[:, 0]), w @ values[:, 0], atol=1e-12)
+    assert len(made) == 1
+    with pytest.raises(MeshError, match=r"shape \(3,\) or \(3, k\)"):
+        solver.solve(np.ones(2))
+    with pytest.raises(MeshError, match="finite"):
+        solver.solve([0, np.nan, 1])
+
+
+def test_backends_agree_and_can_be_forced(monkeypatch):
+    v, f = icosphere(3)
+    handles = _sphere_handles(v)
+    sp_solver = HarmonicSolver(v, f, handles, backend="scipy")
+    assert sp_solver.backend == "scipy"
+    ref = sp_solver.solve(np.eye(3))
+    if "cholespy" in available_backends():
+        ch = HarmonicSolver(v, f, handles, backend="cholespy")
+        assert ch.backend == "cholespy"
+        np.testing.assert_allclose(ch.solve(np.eye(3)), ref, atol=1e-12)
+        assert HarmonicSolver(v, f, handles).backend == "cholespy"  # auto prefers it
+    monkeypatch.setenv("RIGKIT_SPD_BACKEND", "scipy")
+    assert HarmonicSolver(v, f, handles).backend == "scipy"
+    # without cholespy, auto falls back and an explicit request says what is missing
+    monkeypatch.delenv("RIGKIT_SPD_BACKEND")
+    monkeypatch.setattr(linsolve, "_cholespy", lambda: None)
+    fallback = HarmonicSolver(v, f, handles)
+    assert fallback.backend == "scipy"
+    np.testing.assert_allclose(fallback.solve(np.eye(3)), ref, atol=1e-12)
+    with pytest.raises(InputError, match="cholespy is not installed"):
+        SPDSolver(laplacian(v, f), backend="cholespy")
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_spd_solver_contract(backend):
+    v, f = icosphere(2)
+    a = -laplacian(v, f, "cotangent")[1:, 1:]
+    s = SPDSolver(a, backend=backend)
+    rng = np.random.default_rng(1)
+    b = rng.normal(size=(a.shape[0], 3))
+    x = s.solve(b)
+    assert x.shape == b.shape
+    assert np.abs(a @ x - b).max() <= 1e-10
+    assert np.abs(a @ s.solve(b[:, 1]) - b[:, 1]).max() <= 1e-10
+    with pytest.raises(InputError):
+        s.solve(np.ones(3))
+    with pytest.raises(InputError, match="square"):
+        SPDSolver(a[:, 1:], backend=backend)
+    with pytest.raises(InputError, match="backend"):
+        SPDSolver(a, backend="magic")
+    # an exactly singular matrix is an error, not NaN (a zero pivot on the diagonal)
+    singular = sp.diags(np.r_[np.ones(5), 0.0]).tocsr()
+    with pytest.raises(SolverError, match="factorization failed"):
+        SPDSolver(singular, backend=backend)
+    if backend == "cholespy":  # Cholesky also rejects an indefinite matrix
+        with pytest.raises(SolverError, match="positive definite"):
+            SPDSolver(-a, backend=backend)
+    assert SPDSolver(sp.csr_matrix((0, 0)), backend=backend).solve(np.zeros((0, 2))).shape == (0, 2)
+
+
+# --- dirty meshes ---------------------------------------------------------------------
+
+def test_uv_seam_split_mesh_needs_welding():
+    v, f = icosphere(3)
+    handles = poles(v)
+    clean = harmonic_weights(v, f, handles)
+    v2, f2, copy_of = split_seam(v, f)
+    # handles given on the split mesh: the caps (both copies of seam vertices)
+    handles2 = [np.flatnonzero(np.isin(copy_of, h)) for h in handles]
+    with pytest.raises(MeshError, match=r"unconstrained.*weld=True") as info:
+        harmonic_weights(v2, f2, [handles2[0][:1], handles2[1][:1]])
+    assert "of %d vertices are unconstrained" % len(v2) in str(info.value)
+    w = harmonic_weights(v2, f2, handles2, weld=True)
+    np.testing.assert_allclose(w, clean[copy_of], atol=1e-12)
+    # copies in different handles collide once welded
+    seam = np.flatnonzero(np.bincount(copy_of) == 2)[0]
+    a, b = np.flatnonzero(copy_of == seam)
+    with pytest.raises(MeshError, match="overlap.*after welding"):
+        harmonic_weights(v2, f2, [[a], [b]], weld=True)
+
+
+def test_vertices_in_no_face():
+    v, f = icosphere(3)
+    handles = poles(v)
+    clean = harmonic_weights(v, f, handles)
+    v2 = np.concatenate([v, [[5.0, 0, 0], [6.0, 0, 0]]])
+    with pytest.raises(MeshError, match=r"2 of %d vertices are unconstrained.*2 vertices in no" % len(v2)):
+        harmonic_weights(v2, f, handles)
+    w = harmonic_weights(v2, f, handles, unconstrained=0.5)
+    np.testing.assert_allclose(w[: len(v)], clean, atol=1e-13)
+    np.testing.assert_array_equal(w[len(v):], 0.5)
+    # a stray vertex that is itself a handle is fine
+    w2 = harmonic_weights(v2, f, [handles[0], np.append(handles[1], len(v)), [len(v) + 1]])
+    np.testing.assert_array_equal(w2[len(v):], [[0, 1, 0], [0, 0, 1]])
+    # one value per column for the unconstrained vertices
+    w3 = harmonic_weights(v2, f, handles, unconstrained=[1.0, 0.0])
+    np.testing.assert_array_equal(w3[len(v):], [[1, 0], [1, 0]])
+    with pytest.raises(MeshError, match="does not match"):
+        harmonic_weights(v2, f, handles, unconstrained=[1.0, 0.0, 0.0])
+
+
+def test_component_without_handle():
+    v, f = icosphere(2)
+    v2 = np.concatenate([v, v + [3.0, 0, 0]])
+    f2 = np.concatenate([f, f + len(v)])
+    handles = poles(v)
+    with pytest.raises(MeshError, match=r"%d of %d vertices are unconstrained: 1 connected" % (len(v), len(v2))):
+        HarmonicSolver(v2, f2, handles)
+    s = HarmonicSolver(v2, f2, handles, unconstrained=0.0)
+    np.testing.assert_array_equal(s.unconstrained_vertices, np.arange(len(v), 2 * len(v)))
+    w = s.solve(np.eye(2))
+    np.testing.assert_allclose(w[: len(v)], harmonic_weights(v, f, handles), atol=1e-13)
+    assert (w[len(v):] == 0).all()
+    with pytest.raises(MeshError, match="unconstrained must be"):
+        HarmonicSolver(v2, f2, handles, unconstrained="zero")
+
+
+def test_degenerate_triangles():
+    igl = require_module("igl")
+    v, f = grid(10, 8)
+    handles = _grid_handles(v)
+    clean = harmonic_weights(v, f, handles, weighting="cotangent")
+    assert np.abs(clean - igl.harmonic(v, f, *igl_bc(handles), 1)).max() <= 1e-9
+    s = len(v)
+    v2 = np.concatenate([v, [(v[0] + v[1]) / 2]])
+    f2 = np.concatenate([f, [[0, s, 1], [3, 3, 4], [0, 1, 2], [20, 21, 22]]])
+    for weighting in ("mean_value", "cotangent", "uniform"):
+        ref = harmonic_weights(v, f, handles, weighting=weighting)
+        # vertex s lies only in a zero-area triangle: it has no equation
+        with pytest.raises(MeshError, match="1 vertices in no non-degenerate face"):
+            harmonic_weights(v2, f2, handles, weighting=weighting)
+        w = harmonic_weights(v2, f2, handles, weighting=weighting, unconstrained=0.0)
+        assert np.isfinite(w).all()
+        np.testing.assert_allclose(w[:s], ref, atol=1e-13)
+
+
+def test_non_manifold_edge():
+    igl = require_module("igl")
+    v, f = grid(8, 6)
+    # a fin: two extra triangles on an interior edge, going up out of the plane
+    i, j = 17, 18
+    tip = np.array([[(v[i, 0] + v[j, 0]) / 2, v[i, 1], 0.3], [(v[i, 0] + v[j, 0]) / 2, v[i, 1] + 0.05, 0.5]])
+    s = len(v)
+    v2 = np.concatenate([v, tip])
+    f2 = np.concatenate([f, [[i, j, s], [i, j, s + 1]]])
+    handles = _grid_handles(v2[:s])
+    w = harmonic_weights(v2, f2, handles, weighting="cotangent")
+    assert np.abs(w - igl.harmonic(v2, f2, *igl_bc(handles), 1)).max() <= 1e-9
+    wm = harmonic_weights(v2, f2, handles)
+    assert np.abs(wm.sum(1) - 1).max() <= 1e-12 and wm.min() >= -1e-14 and wm.max() <= 1 + 1e-14
+
+
+@pytest.mark.parametrize("handles, match", [
+    ([[0, 1], []], "constrained set 1 is empty"),
+    ([[0, 1], [10 ** 6]], r"constrained set 1 holds vertex index 1000000, outside 0\.\.161"),
+    ([[-1, 2]], r"index -1"),
+    ([[0, 1, 2], [5, 2]], r"constrained sets 0 and 1 overlap in 1 vertices \(e\.g\. vertex 2\)"),
+    ([np.ones(10, bool)], "boolean mask of length 10, the mesh has 162"),
+    ([[0.0, 1.0]], "integer vertex indices or booleans"),
+    ([[[0, 1]]], "1-D"),
+    ([], "at least one"),
+    (np.array([0, 1, 2]), "sequence of vertex-index arrays"),
+])
+def test_bad_handles(handles, match):
+    v, f = icosphere(2)
+    with pytest.raises(MeshError, match=match):
+        harmonic_weights(v, f, handles)
+
+
+def test_masks_and_trimesh_input():
+    trimesh = pytest.importorskip("trimesh")
+    m = trimesh.creation.icosphere(subdivisions=2)
+    v = np.asarray(m.vertices)
+    masks = [v[:, 2] > 0.8, v[:, 2] < -0.8]
+    a = harmonic_weights(m, None, masks)
+    b = harmonic_weights(v, m.faces, [np.flatnonzero(k) for k in masks])
+    np.testing.assert_array_equal(a, b)
+    assert rigkit.harmonic_weights is harmonic_weights and rigkit.HarmonicSolver is HarmonicSolver
+    with pytest.raises(MeshError, match="unknown weighting"):
+        HarmonicSolver(m, None, masks, weighting="cot")
