@@ -27,6 +27,16 @@ def _problem(subdivisions: int):
     return v, f, fixed, handles, motor
 
 
+def _interleaved(ours, reference, rounds: int) -> tuple[float, float]:
+    """Best times of two functions timed in alternation, so that load from other processes
+    on the machine hits both alike."""
+    t_ours = t_ref = float("inf")
+    for _ in range(rounds):
+        t_ours = min(t_ours, best_time(ours, repeat=1))
+        t_ref = min(t_ref, best_time(reference, repeat=1))
+    return t_ours, t_ref
+
+
 def run(quick: bool) -> list[dict]:
     try:
         import igl
@@ -39,7 +49,7 @@ def run(quick: bool) -> list[dict]:
         v, f, fixed, handles, motor = _problem(sub)
         n = len(v)
         b = np.concatenate([fixed, handles]).astype(np.int32)
-        repeat = 3 if n < 50_000 else 1
+        repeat = 3 if n < 50_000 else 2
 
         def ours_pre():
             return ARAPDeformer(v, f, fixed=fixed, handles=handles)
@@ -51,13 +61,12 @@ def run(quick: bool) -> list[dict]:
             igl.arap_precomputation(v, f, 3, b, data)
             return data
 
-        t_pre = best_time(ours_pre, repeat=repeat)
-        t_igl_pre = best_time(igl_pre, repeat=repeat)
+        t_pre, t_igl_pre = _interleaved(ours_pre, igl_pre, repeat)
         deformer, data = ours_pre(), igl_pre()
         guess = deformer.solve(motor, iterations=2).positions
         bc = np.concatenate([v[fixed], motor.apply(v[handles])])
-        t_it = best_time(lambda: deformer.solve(motor, iterations=1, initial=guess), repeat=5)
-        t_igl_it = best_time(lambda: igl.arap_solve(bc, data, guess), repeat=5)
+        t_it, t_igl_it = _interleaved(lambda: deformer.solve(motor, iterations=1, initial=guess),
+                                      lambda: igl.arap_solve(bc, data, guess), 10)
         records.append(record(f"arap iteration, icosphere {n} vertices", t_it, "s",
                               reference="igl.arap_solve max_iter=1 (SPOKES)",
                               reference_value=t_igl_it, goal=1.0, backend=deformer.backend))

@@ -42,6 +42,7 @@ from rigkit.errors import InputError
 __all__ = ["horn_matrix", "optimal_quaternions", "optimal_rotations", "quaternions_from_components"]
 
 _NEWTON_MAX = 100
+_NEWTON_DENSE = 4
 _BLOCK = 16384
 # the adjugate's best diagonal entry, relative to ‖S‖³, below which the eigenvalue counts as
 # double and the eigenvector is taken from eigh instead
@@ -76,19 +77,26 @@ def horn_matrix(S) -> np.ndarray:
     return P.reshape(lead + (4, 4))
 
 
+def _newton_step(x, c2, c1, c0):
+    x2 = x * x
+    f = (x2 + c2) * x2 + c1 * x + c0
+    df = (4.0 * x2 + 2.0 * c2) * x + c1
+    # above the largest root f ≥ 0 and f' > 0; a non-positive value means rounding reached it
+    ok = (f > 0) & (df > 0)
+    return np.where(ok, f / np.where(ok, df, 1.0), 0.0)
+
+
 def _largest_root(c2, c1, c0, lam):
     """Newton from above on λ⁴ + c2 λ² + c1 λ + c0 for every entry, in place on ``lam``."""
-    active = np.arange(len(lam))
     tol = 4.0 * np.finfo(float).eps * lam
+    # the first steps are taken by nearly every entry: no bookkeeping for them (a converged
+    # entry's step is zero, so extra steps are harmless)
+    for _ in range(_NEWTON_DENSE):
+        lam -= _newton_step(lam, c2, c1, c0)
+    active = np.arange(len(lam))
     for _ in range(_NEWTON_MAX):
-        x = lam[active]
-        a2, a1 = c2[active], c1[active]
-        x2 = x * x
-        f = (x2 + a2) * x2 + a1 * x + c0[active]
-        df = (4.0 * x2 + 2.0 * a2) * x + a1
-        # above the largest root f ≥ 0 and f' > 0; a non-positive value means rounding reached it
-        step = np.where((f > 0) & (df > 0), f / np.where(df > 0, df, 1.0), 0.0)
-        lam[active] = x - step
+        step = _newton_step(lam[active], c2[active], c1[active], c0[active])
+        lam[active] -= step
         keep = step > tol[active]
         if not keep.any():
             break
