@@ -6,14 +6,16 @@ float32 linear blend skinning in numpy on the same mesh — per vertex gather fo
 matrices, weighted sum, apply — with the joints being the 8 keys and each vertex's four
 non-zero cubic B-spline weights as its skin weights (the fastest of two numpy formulations
 is taken). Ours: one frame of ``SplinePathDeformer.pose`` (tabulated fast path, float64,
-table rebuilt from the key motors every frame), and its error against the exact per-vertex
-exp(Σ W log D) as a fraction of the bounding-box diagonal (goal ≤ 1e-6). The speed goal
+the table rebuilt from the key motors every frame; frames cycle through a 16-pose
+animation), and its largest error over the animation against the exact per-vertex
+exp(Σ W log D), as a fraction of the bounding-box diagonal (goal ≤ 1e-6). The speed goal
 (ratio ≤ 1) is for 100,000 vertices; at the quick size the per-frame table (a few thousand
 exps, independent of the mesh size) weighs more and the ratio is only reported.
 """
 
 from __future__ import annotations
 
+import itertools
 import runpy
 from pathlib import Path
 
@@ -24,7 +26,7 @@ from benchmarks._util import best_time, record
 _SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "spline_vs_bases.py"
 
 
-def _problem(n_vertices: int, seed: int = 3):
+def _problem(n_vertices: int, seed: int = 3, frames: int = 16):
     from rigkit import Motor
     from skins.bases import bspline
 
@@ -36,11 +38,15 @@ def _problem(n_vertices: int, seed: int = 3):
     z = basis.nodes
     rest = Motor.from_translation(np.c_[np.zeros((8, 2)), z])
     rng = np.random.default_rng(seed)
-    turns = rng.normal(size=(8, 3)) * 0.35
-    posed = [rest[0] * Motor.from_rotvec(turns[0])]
-    for j in range(1, 8):
-        posed.append(posed[-1] * (rest[j - 1].inv() * rest[j]) * Motor.from_rotvec(turns[j]))
-    return vertices, lam, basis, rest, Motor.concatenate(posed)
+    start, end = rng.normal(size=(2, 8, 3)) * 0.35
+    poses = []
+    for a in np.linspace(0.0, 1.0, frames):  # an animation: every frame a new pose
+        turns = (1 - a) * start + a * end
+        posed = [rest[0] * Motor.from_rotvec(turns[0])]
+        for j in range(1, 8):
+            posed.append(posed[-1] * (rest[j - 1].inv() * rest[j]) * Motor.from_rotvec(turns[j]))
+        poses.append(Motor.concatenate(posed))
+    return vertices, lam, basis, rest, poses
 
 
 def _lbs(points32, idx, w32, joint_mats):
@@ -69,7 +75,8 @@ def run(quick: bool) -> list[dict]:
 
     n = 20_000 if quick else 100_000
     repeat = 3 if quick else 15
-    vertices, lam, basis, rest, posed = _problem(n)
+    vertices, lam, basis, rest, poses = _problem(n)
+    posed = poses[-1]
     n = len(vertices)
     diag = float(np.linalg.norm(vertices.max(0) - vertices.min(0)))
 
@@ -87,11 +94,13 @@ def run(quick: bool) -> list[dict]:
     records = []
     for mode in ("keys", "path"):
         d = SplinePathDeformer.bind(vertices, lam, rest, basis, mode=mode)
-        d.pose(posed)  # first frame: the grid settles to the pose's accuracy needs
-        t_fast = best_time(lambda: d.pose(posed), repeat=repeat)
-        exact = d.pose(posed, exact=True)
+        for p in poses:  # one pass: the grid settles to the animation's accuracy needs
+            d.pose(p)
+        frame = itertools.cycle(poses)  # a new pose every frame: the table is rebuilt each time
+        t_fast = best_time(lambda: d.pose(next(frame)), repeat=repeat)
         t_exact = best_time(lambda: d.pose(posed, exact=True), repeat=max(3, repeat // 3))
-        err = float(np.linalg.norm(d.pose(posed) - exact, axis=1).max()) / diag
+        err = max(float(np.linalg.norm(d.pose(p) - d.pose(p, exact=True), axis=1).max())
+                  for p in poses) / diag
         tag = f"spline path {mode}, {n:,} vertices, 8 cubic keys"
         records.append(record(f"{tag}: fast frame", t_fast, "s", reference="numpy LBS float32 4 infl.",
                               reference_value=t_lbs, goal=None if quick else 1.0, grid_nodes=len(d.grid),

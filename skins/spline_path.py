@@ -135,6 +135,7 @@ class SplinePathDeformer:
         self._diag = float(np.linalg.norm(hi - lo))
         self._tol = float(tol)
         self._last_bound = 0.0
+        self._cache = None
         self._build_grid(max(int(cells), 1))
 
     @classmethod
@@ -331,7 +332,17 @@ class SplinePathDeformer:
 
     def _table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
         """[M_g | M_{g+1} − M_g] per cell (G−1, 3, 8), refining the grid if the bound asks;
-        None when no grid up to the size limit meets the tolerance (use the exact path)."""
+        None when no grid up to the size limit meets the tolerance (use the exact path).
+        The last table is kept, so pose() and pose_normals() of one frame build it once."""
+        key = root.as_array().tobytes() + logs.tobytes()
+        if self._cache is not None and self._cache[0] == key and self._cache[1] == len(self._nodes):
+            self._last_bound = self._cache[2]
+            return self._cache[3]
+        table = self._build_table(root, logs)
+        self._cache = (key, len(self._nodes), self._last_bound, table)
+        return table
+
+    def _build_table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
         mats = self._matrices(root, logs)
         bound = self._bound(mats)
         target = self._tol * self._diag
