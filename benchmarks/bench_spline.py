@@ -74,7 +74,7 @@ def run(quick: bool) -> list[dict]:
     from skins.spline_path import SplinePathDeformer
 
     n = 20_000 if quick else 100_000
-    repeat = 3 if quick else 15
+    repeat = 5 if quick else 15
     vertices, lam, basis, rest, poses = _problem(n)
     posed = poses[-1]
     n = len(vertices)
