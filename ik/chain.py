@@ -36,6 +36,11 @@ FREE = BallSocket()
 _UNSTICK_TILT = 0.2
 
 
+def _limits_direction(c: Constraint) -> bool:
+    """Whether the constraint restricts the bone's direction (not just its twist)."""
+    return isinstance(c, Hinge) or getattr(c, "half_angles", None) is not None
+
+
 @dataclass(frozen=True, eq=False)
 class IKResult:
     """A solved pose. ``positions`` (n+1, 3); ``error`` = |end effector − target|;
@@ -103,6 +108,8 @@ class Chain:
             a.setflags(write=False)
         self._length = float(self._lengths.sum())
         self._free = all(c is FREE for c in self._constraints)
+        # joints whose limits the backward pass must honour in reverse (joint 0 has no parent bone to turn)
+        self._reverse_limits = any(_limits_direction(c) for c in self._constraints[1:])
         self._list_lengths = self._lengths.tolist()
         self._list_dirs = self._dirs.tolist()
 
@@ -333,20 +340,23 @@ class Chain:
     def _solve_constrained(self, start, root, t, tol, iters, fixed_root, pole, base, twist) -> IKResult:
         lengths, dirs = self._list_lengths, self._list_dirs
         p = np.array(start, dtype=float)
-        self._forward_constrained(p, root, twist, base)
+        rots = self._forward_constrained(p, root, twist, base)
         if fixed_root:
             p = self._unstick(p, root, t, pole, base)
-            self._forward_constrained(p, root, twist, base)
+            rots = self._forward_constrained(p, root, twist, base)
         t_l = t.tolist()
         err = float(np.linalg.norm(p[-1] - t))
         best, since_best, it = err, 0, 0
         while it < iters and err > tol:
             if pole is not None:
                 self._turn_to_pole(p, root if fixed_root else p[0], pole)
-            points = p.tolist()
-            fabrik.backward(points, t_l, lengths, dirs)
-            p = np.array(points)
-            self._forward_constrained(p, root if fixed_root else p[0].copy(), twist, base)
+            if self._reverse_limits:
+                self._backward_constrained(p, t, rots)
+            else:
+                points = p.tolist()
+                fabrik.backward(points, t_l, lengths, dirs)
+                p = np.array(points)
+            rots = self._forward_constrained(p, root if fixed_root else p[0].copy(), twist, base)
             it += 1
             err = float(np.linalg.norm(p[-1] - t))
             if err < best * (1.0 - 1e-9):
@@ -357,10 +367,12 @@ class Chain:
                     break
         return self._result(p, t, tol, it, twist, base)
 
-    def _forward_constrained(self, p: np.ndarray, root, twist: np.ndarray, base) -> None:
-        """Forward pass that projects each bone onto its joint's limits (in place)."""
+    def _forward_constrained(self, p: np.ndarray, root, twist: np.ndarray, base) -> list:
+        """Forward pass that projects each bone onto its joint's limits (in place); returns
+        the bone rotations ``D_i`` of the new pose."""
         n = self.n_bones
         prev = np.eye(3) if base is None else base
+        rots = [None] * n
         p[0] = root
         untwisted_prev = d_prev = None
         for i in range(n):
@@ -370,7 +382,7 @@ class Chain:
                 v = prev @ self._dirs[i]
             if c.uses_parent_twist and i > 0 and self._constraints[i - 1].twist_limits != (0.0, 0.0):
                 twist[i - 1] = self._align_parent_twist(i, v, untwisted_prev, d_prev, twist[i - 1])
-                prev = axis_angle(d_prev, twist[i - 1]) @ untwisted_prev
+                prev = rots[i - 1] = axis_angle(d_prev, twist[i - 1]) @ untwisted_prev
             frame = prev @ self._frames[i]
             d = frame @ c.project(frame.T @ v, self._axes[i], self._refs[i])
             d = d / np.linalg.norm(d)
@@ -378,7 +390,31 @@ class Chain:
             untwisted = self._carry(i, prev, d)
             twist[i] = clamp_angle(twist[i], c.twist_limits)
             prev = axis_angle(d, twist[i]) @ untwisted
+            rots[i] = prev
             untwisted_prev, d_prev = untwisted, d
+        return rots
+
+    def _backward_constrained(self, p: np.ndarray, target, rots: list) -> None:
+        """Backward pass honouring the limits in reverse (Aristidou & Lasenby 2011, §4):
+        once bone i+1 is placed, bone i is turned so that bone i+1 lies within joint i+1's
+        limits as seen from bone i's (carried) frame. In place."""
+        n = self.n_bones
+        old = p.copy()
+        p[n] = target
+        for i in range(n - 1, -1, -1):
+            b, norm = unit(p[i + 1] - old[i])
+            if norm == 0.0:
+                b, _ = unit(old[i + 1] - old[i])
+            c = self._constraints[i + 1] if i + 1 < n else None
+            if c is not None and _limits_direction(c):
+                b_old, _ = unit(old[i + 1] - old[i])
+                turn = minimal_rotation(b_old, b, rots[i] @ (self._frames[i] @ self._refs[i]))
+                frame = turn @ rots[i] @ self._frames[i + 1]
+                w, _ = unit(p[i + 2] - p[i + 1])
+                allowed = frame @ c.project(frame.T @ w, self._axes[i + 1], self._refs[i + 1])
+                if np.dot(allowed, w) < 1.0 - 1e-15:
+                    b = minimal_rotation(allowed / np.linalg.norm(allowed), w, frame @ self._refs[i + 1]) @ b
+            p[i] = p[i + 1] - self._lengths[i] * b
 
     def _align_parent_twist(self, i, v, untwisted_parent, d_parent, current) -> float:
         """Twist of joint i-1 (about its bone ``d_parent``) that turns joint i's hinge plane

@@ -4,8 +4,11 @@ A constraint sits on joint i and limits bone i (joint i → joint i+1) relative 
 joint's *reference frame*: joint i's rest frame carried by the parent bone's posed
 rotation (for joint 0, the chain's fixed base). In that frame the bone's rest direction
 is the local axis ``u0``; the solver expresses each proposed bone direction ``u`` in it
-and projects it onto the allowed set (Aristidou & Lasenby 2011, §4: constraints are
-enforced on the forward pass, so the returned pose always satisfies them).
+and projects it onto the allowed set (Aristidou & Lasenby 2011, §4). The forward pass
+projects each bone onto its joint's limits, and it runs last, so the returned pose always
+satisfies them; the backward pass honours them in reverse (it turns the parent bone so
+that the child lies within the limits), which keeps FABRIK from settling in poses that
+the forward projection alone cannot leave.
 
 - :class:`BallSocket`: the swing from ``u0`` to ``u`` — angle θ about an axis in the
   plane perpendicular to ``u0``, with direction φ measured from the reference axis

@@ -119,13 +119,14 @@ class Tree:
             pts = [np.array(r.positions) for r in initial]
             twists = [np.array(r.twist) for r in initial]
         bases: list = [None] * len(chains)
-        self._forward_stage(pts, twists, bases, r0)
+        rots: list = [None] * len(chains)  # bone rotations of constrained chains, from the last forward stage
+        self._forward_stage(pts, twists, bases, r0, rots)
         errors = self._errors(pts, goal)
         it = 0
         best, since_best = sum(errors.values()), 0
         while it < iters and max(errors.values()) > tol:
-            self._backward_stage(pts, goal)
-            self._forward_stage(pts, twists, bases, r0)
+            self._backward_stage(pts, goal, rots)
+            self._forward_stage(pts, twists, bases, r0, rots)
             it += 1
             errors = self._errors(pts, goal)
             total = sum(errors.values())
@@ -153,7 +154,7 @@ class Tree:
     def _errors(pts, goal) -> dict:
         return {k: float(np.linalg.norm(pts[k][-1] - t)) for k, t in goal.items()}
 
-    def _backward_stage(self, pts, goal) -> None:
+    def _backward_stage(self, pts, goal, rots) -> None:
         """Children before parents: each chain's end goes to its target or to the centroid
         of the sub-base positions its children proposed."""
         proposals: dict[int, list] = {}
@@ -168,14 +169,17 @@ class Tree:
                 end = goal[k]
             else:
                 continue
-            points = pts[k].tolist()
-            fabrik.backward(points, end.tolist(), c._list_lengths, c._list_dirs)
-            pts[k] = np.array(points)
+            if c._reverse_limits and rots[k] is not None:
+                c._backward_constrained(pts[k], end, rots[k])
+            else:
+                points = pts[k].tolist()
+                fabrik.backward(points, end.tolist(), c._list_lengths, c._list_dirs)
+                pts[k] = np.array(points)
             parent = self._parents[k]
             if parent is not None:
                 proposals.setdefault(parent, []).append(pts[k][0])
 
-    def _forward_stage(self, pts, twists, bases, root) -> None:
+    def _forward_stage(self, pts, twists, bases, root, rots) -> None:
         """Parents before children: the root chain from the root, every other chain from its
         parent's end joint, its joint limits relative to the parent's last bone."""
         for k in self._order:
@@ -189,7 +193,7 @@ class Tree:
                 fabrik.forward(points, start.tolist(), c._list_lengths, c._list_dirs)
                 pts[k] = np.array(points)
             else:
-                c._forward_constrained(pts[k], start, twists[k], bases[k])
+                rots[k] = c._forward_constrained(pts[k], start, twists[k], bases[k])
 
     def _base(self, k, pts, twists, bases) -> np.ndarray:
         """Rotation of chain k's parent's last bone: the frame chain k's joint 0 hangs from."""

@@ -101,7 +101,7 @@ def test_cone_limits_hold_and_reachable_targets_are_reached():
         check_limits(chain, r)
         np.testing.assert_allclose(np.linalg.norm(np.diff(r.positions, axis=0), axis=1), 1.0, rtol=1e-12)
         reached += r.reached
-    assert reached >= 0.8 * trials, reached
+    assert reached >= 0.95 * trials, reached
 
 
 def test_limits_hold_for_arbitrary_targets():
