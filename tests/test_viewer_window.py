@@ -399,3 +399,30 @@ def pyglet_key(name):
     from pyglet.window import key as keys
 
     return getattr(keys, name)
+
+
+def test_default_rig_record_bake_export_is_valid_gltf(app, small_default_rig, tmp_path, monkeypatch):
+    from tooling import require_validator
+
+    from rigkit.validator import validate
+    from rigkit.viewer import app as app_module
+
+    rig = small_default_rig
+    w = app.PreviewWindow(rig, width=W, height=H, visible=False, out_dir=tmp_path)
+    try:
+        w.dispatch_events()
+        w.on_draw()
+        clock = iter(np.arange(0.0, 100.0, 0.1))  # a drag of 0.1 s per event, as a person would
+        monkeypatch.setattr(app_module.time, "perf_counter", lambda: float(next(clock)))
+        key(w, pyglet_key("C"))
+        start = np.round(handle_xy(w))
+        drag(w, start, start + [-20, 30], steps=6)
+        key(w, pyglet_key("C"))
+        key(w, pyglet_key("E"))
+        monkeypatch.undo()
+        assert w.last_export is not None, w._message
+        require_validator()
+        report = validate(w.last_export)
+        assert report.ok and not report.errors, report.messages
+    finally:
+        w.close()
