@@ -182,3 +182,27 @@ def test_single_frame_and_static_animation(tmp_path):
         assert rep.max_error < 1e-6
     rep = export_animation(tmp_path / "one.glb", c, [0.0], pos[:1], encoding="morph")
     _validate(tmp_path / "one.glb")
+
+
+def test_partial_motion_uses_sparse_targets(tmp_path):
+    c = _character(tmp_path)
+    t = np.arange(4) / 10.0
+    pos = np.repeat(c.vertices[None], 4, axis=0)
+    tip = c.vertices[:, 1] > 1.6  # only the tip moves; frame 0 is the rest pose
+    for f in range(1, 4):
+        pos[f, tip] += (0.05 * f, 0.0, 0.02)
+    nrm = np.repeat(c.normals[None], 4, axis=0)
+    dense_pos = pos + 1e-3 * np.arange(4)[:, None, None]  # every vertex moves: dense targets
+    sparse = export_animation(tmp_path / "sparse.glb", c, t, pos, nrm, encoding="morph")
+    dense = export_animation(tmp_path / "dense.glb", c, t, dense_pos, nrm, encoding="morph")
+    _validate(tmp_path / "sparse.glb")
+    assert sparse.bytes < dense.bytes
+    scene = Scene(tmp_path / "sparse.glb")
+    targets = scene.g.meshes[0].primitives[0].targets
+    kinds = [scene.g.accessors[tg["POSITION"] if isinstance(tg, dict) else tg.POSITION] for tg in targets]
+    assert kinds[0].bufferView is None and kinds[0].sparse is None  # rest frame: no data at all
+    assert all(k.sparse is not None for k in kinds[1:])
+    shown = np.stack([scene.positions(ti) for ti in t])
+    assert np.abs(shown - pos).max() <= 1e-6
+    back = load_character(tmp_path / "sparse.glb")
+    np.testing.assert_allclose(back.vertices, c.vertices, atol=1e-6)  # default weights: frame 0

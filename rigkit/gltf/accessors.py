@@ -242,7 +242,7 @@ class BufferBuilder:
                 lo, hi = np.minimum(lo, 0), np.maximum(hi, 0)
             acc["min"] = [_num(x) for x in lo]
             acc["max"] = [_num(x) for x in hi]
-        if sparse is not None:
+        if sparse:  # an empty dict: no data at all, the accessor is all zeros
             acc["sparse"] = sparse
         self.accessors.append(acc)
         return len(self.accessors) - 1

@@ -71,6 +71,8 @@ def _write_chunks(fh, buffer: BufferBuilder) -> None:
 
 def _sparse(acc: dict) -> dict:
     acc = dict(acc)
+    if "bufferView" not in acc:
+        acc["byteOffset"] = None  # pygltflib writes 0 by default, which needs a bufferView
     s = acc.get("sparse")
     if s is not None:
         acc["sparse"] = pygltflib.Sparse(

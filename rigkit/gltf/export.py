@@ -181,16 +181,47 @@ class _Scene:
         return mesh
 
     def targets(self, mesh: pygltflib.Mesh, dpos: np.ndarray, dnrm: np.ndarray, names) -> None:
-        """Morph targets (K, V, 3) position and normal deltas for every primitive."""
+        """Morph targets (K, V, 3) float32 position and normal deltas for every primitive.
+
+        A target that moves few vertices is stored sparse (glTF §3.6.2.3: zeros plus a
+        substitution of the moved rows, 4 index bytes + 24 value bytes per moved vertex
+        instead of 24 per vertex); one that moves none needs no data at all.
+        """
         per_prim = [[] for _ in self.prims]
         for k in range(len(dpos)):
-            pa = self.attribute(_f32(dpos[k]), minmax=True)
-            na = self.attribute(_f32(dnrm[k]))
+            moved = np.flatnonzero(np.any(dpos[k] != 0, axis=1) | np.any(dnrm[k] != 0, axis=1))
+            if 28 * len(moved) < 24 * len(dpos[k]):
+                pa, na = self._sparse_pair(dpos[k], dnrm[k], moved)
+            else:
+                pa = self.attribute(dpos[k], minmax=True)
+                na = self.attribute(dnrm[k])
             for i in range(len(self.prims)):
                 per_prim[i].append(pygltflib.Attributes(POSITION=pa[i], NORMAL=na[i]))
         for prim, t in zip(mesh.primitives, per_prim):
             prim.targets = t
         mesh.extras = {"targetNames": list(names)}
+
+    def _sparse_pair(self, dp: np.ndarray, dn: np.ndarray, moved: np.ndarray) -> tuple[list[int], list[int]]:
+        cuts = np.searchsorted(moved, [p.vertex_start for p in self.prims] + [self.prims[-1].vertex_stop])
+        if len(moved):
+            local = np.concatenate([moved[a:b] - p.vertex_start
+                                    for p, a, b in zip(self.prims, cuts[:-1], cuts[1:])]).astype(np.uint32)
+            iv = self.buf.add_view(_raw(local))
+            pv = self.buf.add_view(_raw(dp[moved]))
+            nv = self.buf.add_view(_raw(dn[moved]))
+        pa, na = [], []
+        for p, a, b in zip(self.prims, cuts[:-1], cuts[1:]):
+            n = p.vertex_stop - p.vertex_start
+            if b == a:  # nothing moves in this primitive: an accessor without data is all zeros
+                pa.append(self.buf.add_accessor(np.zeros((1, 3), np.float32), count=n, minmax=True,
+                                                sparse={}))
+                na.append(self.buf.add_accessor(np.zeros((1, 3), np.float32), count=n, sparse={}))
+                continue
+            ind = {"bufferView": iv, "byteOffset": int(a) * 4, "componentType": 5125}
+            for out, view, d in ((pa, pv, dp), (na, nv, dn)):
+                sp = {"count": int(b - a), "indices": ind, "values": {"bufferView": view, "byteOffset": int(a) * 12}}
+                out.append(self.buf.add_accessor(d[moved[a:b]], count=n, minmax=out is pa, sparse=sp))
+        return pa, na
 
     def node(self, **kw) -> int:
         self.gltf.nodes.append(pygltflib.Node(**kw))
@@ -398,13 +429,14 @@ def _check_frames(c: Character, times, positions, path) -> tuple[np.ndarray, np.
     return t, pos
 
 
-def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int) -> float:
-    """Largest vertex distance of the residual (I − U Uᵀ) D, rows of D being frames (F, 3V)."""
+def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int, R: np.ndarray) -> float:
+    """Largest vertex distance of the residual (I − U Uᵀ) D, rows of D being frames (F, 3V);
+    ``R`` is scratch space of D's shape (reused: fresh pages cost more than the arithmetic)."""
     if U.shape[1]:
-        R = U @ (U.T @ D)
+        np.matmul(U, U.T @ D, out=R)
         np.subtract(D, R, out=R)
     else:
-        R = D.copy()
+        R[...] = D
     np.square(R, out=R)
     return float(np.sqrt((R.reshape(F * V, 3) @ np.ones(3)).max()))  # a BLAS row sum
 
@@ -435,12 +467,13 @@ def _pca(c: Character, pos, nrm, tolerance: float, max_targets: int):
     # the F·V vertices, so K below that is hopeless; above it, measure the actual residual.
     tail = np.concatenate([np.cumsum(lam[::-1])[::-1], [0.0]])
     K = next((k for k in range(limit + 1) if np.sqrt(tail[k] / (F * V)) <= 0.5 * bound), limit)
-    notes, err = [], np.inf
+    notes, err, scratch = [], np.inf, np.empty_like(D)
     while True:
-        err = _residual_max(D, U[:, :K], F, V)
+        err = _residual_max(D, U[:, :K], F, V, scratch)
         if err <= 0.5 * bound or K >= limit:  # half the budget stays for float32 rounding
             break
         K += 1
+    del scratch
     if err > 0.5 * bound:
         notes.append(f"pca: {K} targets reach max error {err:.3g} > bound {bound:.3g}")
     K = max(K, 1)
