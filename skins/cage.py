@@ -15,13 +15,17 @@ Discretization (Joshi et al. §3, on a regular grid):
    with two cells to spare on each side.
 2. Inside/outside of every grid node by ray parity along +z: each cage triangle is
    rasterized onto the node columns it covers and the crossing heights are counted. The
-   rays are offset by ~1e-6 h in x and y so they miss cage vertices and edges (nodes that
-   close to the cage are boundary nodes anyway).
-3. Boundary nodes: every node within √3·h of the cage surface. Its value is the hat
-   functions at its closest cage point (barycentric weights on that triangle's corners).
-   The band is thick enough that an interior node's six neighbours and the eight corners of
-   any cell holding an interior point all have values.
-4. Interior nodes (inside, not boundary): the 7-point Laplace equation, one sparse SPD solve
+   rays are offset by ~1e-6 h in x and y so they miss cage vertices and edges; only a node
+   that close to the cage can be misclassified, and it is harmless as either kind below.
+3. Boundary (Dirichlet) nodes: the outside nodes within √3·h of the cage surface. Each gets
+   the hat functions at its closest cage point (barycentric weights on that triangle's
+   corners). Every inside node is an unknown, so the discrete boundary lies outside the
+   cage by less than a cell: an inside node's outside neighbours are within h of the
+   surface, and the outside corners of any cell holding an inside point within √3·h, so
+   all of them have values. (Also fixing the inside nodes near the surface, as a band of
+   boundary cells would, makes the linear-precision error about four times larger; measured on a sphere cage the
+   maximum error of Σ_j λ_j c_j − x is about h/2, the mean about h/5.)
+4. Interior nodes (all inside nodes): the 7-point Laplace equation, one sparse SPD solve
    (`rigkit.linsolve.SPDSolver`, factored once) for C right-hand sides in blocks.
 5. Mesh vertices sample the node values trilinearly.
 
@@ -264,9 +268,12 @@ def cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution: int
     seconds["boundary"] = time.perf_counter() - t1
     t1 = time.perf_counter()
 
+    # Dirichlet nodes lie outside the cage; inside nodes near the surface stay unknowns
+    keep = ~inside[band]
+    band, band_face, band_bary = band[keep], band_face[keep], band_bary[keep]
     is_band = np.zeros(n_nodes, dtype=bool)
     is_band[band] = True
-    interior = inside & ~is_band
+    interior = inside.copy()
     strides = (shape[1] * shape[2], shape[2], 1)
     steps = [s for st in strides for s in (st, -st)]
     # An interior node next to a node with no value can only come from a misclassified

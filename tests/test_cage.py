@@ -62,9 +62,9 @@ def test_linear_precision_to_discretization(cage, points):
         lam = cage_harmonic_coordinates(v, f, points, res)
         h = 2.0 / res
         err = np.linalg.norm(lam @ v - points, axis=1).max()
-        assert err < 2.0 * h  # linear functions reproduced up to O(h) (boundary band is √3·h thick)
+        assert err < 0.75 * h  # linear functions reproduced up to O(h) (measured ≈ h/2)
         errs.append(err)
-    assert errs[1] < 0.75 * errs[0]
+    assert errs[1] < 0.6 * errs[0]
 
 
 def test_cage_motors_deform(cage, points):
