@@ -107,7 +107,7 @@ class Chain:
         for a in (self._rest, self._lengths, self._frames, self._dirs, self._axes, self._refs):
             a.setflags(write=False)
         self._length = float(self._lengths.sum())
-        self._free = all(c is FREE for c in self._constraints)
+        self._free = all(c == FREE for c in self._constraints)
         # joints whose limits the backward pass must honour in reverse (joint 0 has no parent bone to turn)
         self._reverse_limits = any(_limits_direction(c) for c in self._constraints[1:])
         self._list_lengths = self._lengths.tolist()
@@ -126,7 +126,7 @@ class Chain:
                 raise IKError(f"constraints: joint index {i!r} out of range 0..{n - 1}")
             if c is not None and not isinstance(c, Constraint):
                 raise IKError(f"constraints[{i}]: expected a BallSocket, Hinge or TwistLimit, got {type(c).__name__}")
-            out[int(i)] = FREE if c is None else c
+            out[int(i)] = FREE if c is None or c == FREE else c
         return out
 
     # ------------------------------------------------------------------ properties

@@ -116,7 +116,8 @@ def rest_frames(positions: np.ndarray) -> np.ndarray:
     """Deterministic rest frames ``(n+1, 3, 3)`` for a chain of rest joint positions.
 
     Joint i's local +Y points along bone i (the glTF/Blender bone convention). Joint 0's
-    local +Z is the world axis least aligned with bone 0, made perpendicular; each
+    local +X is the world axis least aligned with bone 0 (lowest index on ties), made
+    perpendicular — so a bone along world +Y gets the identity frame; each
     following frame is the previous one carried by the minimal rotation between the
     bone directions (so the rest frames have no twist relative to each other). The end
     effector (joint n) shares the last bone's frame.
@@ -125,8 +126,8 @@ def rest_frames(positions: np.ndarray) -> np.ndarray:
     n = len(d)
     frames = np.empty((n + 1, 3, 3))
     y = d[0]
-    z = perpendicular_axis(y)
-    frames[0] = np.stack([cross(y, z), y, z], axis=1)
+    x = perpendicular_axis(y)
+    frames[0] = np.stack([x, y, cross(x, y)], axis=1)
     # all the bend rotations at once; a reversal's half-turn axis depends on the frame
     # before it, so those few are redone in the sequential product
     bends = minimal_rotation(d[:-1], d[1:], np.zeros((n - 1, 3)))
