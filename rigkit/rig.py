@@ -131,7 +131,13 @@ class Rig:
         self._rest = np.asarray(character.vertices, dtype=np.float64)
         self._rest_normals = np.asarray(character.normals, dtype=np.float64)
         self._joint_indices, joints = self._chain_positions()
-        self.chain = Chain(joints)
+        constraints = None
+        if spec.cone is not None:
+            from ik import BallSocket
+
+            half = np.radians(spec.cone)
+            constraints = [BallSocket(half_angles=(half, half))] * (len(joints) - 1)
+        self.chain = Chain(joints, constraints=constraints)
         self._rest_joints = self.chain.positions
         lengths = self.chain.lengths
         cum = np.concatenate([[0.0], np.cumsum(lengths)]) / self.chain.length
@@ -144,7 +150,7 @@ class Rig:
         fixed = ~region
         if not fixed.any():
             fixed = region & (u_proj <= 0.5 * cum[1])
-        tip = region & (u_proj >= 0.5 * (cum[-2] + 1.0))
+        tip = region & (u_proj >= 1.0 - 0.25 * (1.0 - cum[-2]))
         if not tip.any():
             raise RigError("the deformation region has no vertices near the chain's tip "
                            f"(chain {self.describe_chain()}); widen the region")
@@ -477,7 +483,7 @@ def default_rig(detail: float = 1.0, **changes) -> Rig:
     """The rig on the embedded default character's tail (:data:`rigkit.creature.DEFAULT_CHAIN`)."""
     from .creature import DEFAULT_CHAIN, default_character
 
-    spec = RigSpec(chain_root=DEFAULT_CHAIN[0], chain_tip=DEFAULT_CHAIN[1], keys=5, degree=3)
+    spec = RigSpec(chain_root=DEFAULT_CHAIN[0], chain_tip=DEFAULT_CHAIN[1], keys=5, degree=3, cone=30.0)
     if changes:
         spec = spec.with_(**changes)
     return Rig(default_character(detail), spec)

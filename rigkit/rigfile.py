@@ -30,6 +30,7 @@ and re-used from the command line (``rigkit bake FILE --rig RIG``). Format versi
     [ik]
     tolerance = 0.001              # end-effector tolerance, fraction of the chain length
     max_iterations = 100
+    # cone = 25.0                  # optional: each joint's swing limit (degrees) from its parent
 
     [track]                        # the IK target's keyframes
     interpolation = "cubic"        # "linear", "step" or "cubic"
@@ -84,6 +85,7 @@ class RigSpec:
     weighting: str = "mean_value"
     tolerance: float = 1e-3
     max_iterations: int = 100
+    cone: float | None = None
     track_times: tuple[float, ...] | None = None
     track_targets: tuple[tuple[float, float, float], ...] | None = None
     track_interpolation: str = "cubic"
@@ -118,6 +120,8 @@ class RigSpec:
             raise RigError(f"{where}: ik.tolerance must be positive, got {self.tolerance}")
         if self.max_iterations < 1:
             raise RigError(f"{where}: ik.max_iterations must be at least 1")
+        if self.cone is not None and not 0 < self.cone <= 180:
+            raise RigError(f"{where}: ik.cone must be an angle in (0, 180] degrees, got {self.cone}")
         if not (self.fps > 0 and math.isfinite(self.fps)):
             raise RigError(f"{where}: bake.fps must be positive, got {self.fps}")
         if (self.track_times is None) != (self.track_targets is None):
@@ -162,6 +166,8 @@ class RigSpec:
             "deformer": {"kind": self.deformer, "weighting": self.weighting},
             "ik": {"tolerance": self.tolerance, "max_iterations": self.max_iterations},
         }
+        if self.cone is not None:
+            sections["ik"]["cone"] = self.cone
         if self.track_times is not None:
             sections["track"] = {"interpolation": self.track_interpolation, "space": self.track_space,
                                  "times": list(self.track_times),
@@ -212,7 +218,7 @@ class RigSpec:
             "region": {"source", "threshold", "radius", "deform"},
             "spline": {"keys", "degree"},
             "deformer": {"kind", "weighting"},
-            "ik": {"tolerance", "max_iterations"},
+            "ik": {"tolerance", "max_iterations", "cone"},
             "track": {"interpolation", "space", "times", "targets"},
             "bake": {"fps", "duration", "encoding"},
         }
@@ -242,6 +248,7 @@ class RigSpec:
             weighting=get("deformer", "weighting", "mean_value", str),
             tolerance=get("ik", "tolerance", 1e-3, float),
             max_iterations=get("ik", "max_iterations", 100, _int),
+            cone=get("ik", "cone", None, float),
             track_times=get("track", "times", None, lambda v: tuple(float(x) for x in v)),
             track_targets=get("track", "targets", None, _points),
             track_interpolation=get("track", "interpolation", "cubic", str),
