@@ -426,3 +426,14 @@ def test_default_rig_record_bake_export_is_valid_gltf(app, small_default_rig, tm
         assert report.ok and not report.errors, report.messages
     finally:
         w.close()
+
+
+def test_preview_of_a_file_without_rig_file_says_what_is_missing(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "RIGKIT_GL": "x11", "DISPLAY": os.environ.get("DISPLAY", ":0")}
+    r = subprocess.run([sys.executable, "-m", "rigkit", "preview", "creature.glb"], capture_output=True, text=True,
+                       env=env, timeout=60, cwd=tmp_path)
+    assert r.returncode == 2 and "--rig" in r.stderr and "creature.glb" in r.stderr

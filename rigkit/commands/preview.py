@@ -18,8 +18,12 @@ def load_rig(file: str | None, rig: str | None):
         from ..rig import default_rig
 
         return default_rig()
+    from ..errors import RigError
     from ..rig import Rig
 
+    if rig is None:
+        raise RigError(f"{file}: a character needs a rig file to pose it: pass --rig RIG "
+                       "(rigkit render FILE draws a character without one)")
     return Rig.from_file(file, rig)
 
 

@@ -107,6 +107,7 @@ class PreviewWindow(pyglet.window.Window):
         self.recording = False
         self.track_times: list[float] = []
         self.track_targets: list[np.ndarray] = []
+        self._record_t0 = 0.0
         self.last_export: Path | None = None
         self.last_screenshot: Path | None = None
 

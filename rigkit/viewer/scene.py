@@ -308,8 +308,7 @@ class Scene:
             self.point_program.use()
             self.point_program["view_proj"] = vp
             if skeleton:
-                self.points.vao.bind()
-                gl.glDrawArrays(gl.GL_POINTS, 0, self.points.count)
+                self.points.draw()
             elif self._target is not None:  # the handle stays grabbable without the skeleton
                 self.points.vao.bind()
                 gl.glDrawArrays(gl.GL_POINTS, self._joint_count, 1)
