@@ -4,8 +4,8 @@ Mesh: a tube of 100,000 vertices (20,000 with ``--quick``), λ = height, bound t
 B-spline key motors and posed by a forward-kinematics chain of turns. Reference: 4-influence
 float32 linear blend skinning in numpy on the same mesh — per vertex gather four joint 3×4
 matrices, weighted sum, apply — with the joints being the 8 keys and each vertex's four
-non-zero cubic B-spline weights as its skin weights (the fastest of two numpy formulations
-is taken). Ours: one frame of ``SplinePathDeformer.pose`` (tabulated fast path, float64,
+non-zero cubic B-spline weights as its skin weights (the fastest of three numpy
+formulations is taken, one of them in cache-sized slabs like ours). Ours: one frame of ``SplinePathDeformer.pose`` (tabulated fast path, float64,
 the table rebuilt from the key motors every frame; frames cycle through a 16-pose
 animation), and its largest error over the animation against the exact per-vertex
 exp(Σ W log D), as a fraction of the bounding-box diagonal (goal ≤ 1e-6). The speed goal
@@ -50,7 +50,7 @@ def _problem(n_vertices: int, seed: int = 3, frames: int = 16):
 
 
 def _lbs(points32, idx, w32, joint_mats):
-    """The two numpy LBS formulations; returns the callables (same result)."""
+    """Three numpy LBS formulations; returns the callables (same result)."""
     n = len(points32)
 
     def gather_einsum():
@@ -67,7 +67,30 @@ def _lbs(points32, idx, w32, joint_mats):
         m = m.reshape(n, 3, 4)
         return np.einsum("vij,vj->vi", m[:, :, :3], points32) + m[:, :, 3]
 
-    return gather_einsum, gather_sum
+    def gather_sum_slabs(slab=4096):
+        # the same in cache-sized slabs (as our kernel does), so the reference is not handicapped
+        out = np.empty((n, 3), dtype=np.float32)
+        for s in range(0, n, slab):
+            sl = slice(s, min(s + slab, n))
+            i, wv = idx[sl], w32[sl]
+            m = flat[i[:, 0]] * wv[:, 0, None]
+            for c in range(1, 4):
+                m += flat[i[:, c]] * wv[:, c, None]
+            m = m.reshape(-1, 3, 4)
+            np.einsum("vij,vj->vi", m[:, :, :3], points32[sl], out=out[sl])
+            out[sl] += m[:, :, 3]
+        return out
+
+    return gather_einsum, gather_sum, gather_sum_slabs
+
+
+def _best_alternating(fa, fb, repeat: int) -> tuple[float, float]:
+    """Best times of ``fa`` and ``fb`` called alternately ``repeat`` times each."""
+    ta = tb = float("inf")
+    for _ in range(repeat):
+        ta = min(ta, best_time(fa, repeat=1))
+        tb = min(tb, best_time(fb, repeat=1))
+    return ta, tb
 
 
 def run(quick: bool) -> list[dict]:
@@ -87,9 +110,9 @@ def run(quick: bool) -> list[dict]:
     w32 = (w4 / w4.sum(axis=1, keepdims=True)).astype(np.float32)
     p32 = vertices.astype(np.float32)
     joint_mats = (posed * rest.inv()).as_matrix()[:, :3, :].astype(np.float32)
-    lbs_a, lbs_b = _lbs(p32, idx, w32, joint_mats)
-    assert np.allclose(lbs_a(), lbs_b(), atol=1e-5)
-    t_lbs = min(best_time(lbs_a, repeat=repeat), best_time(lbs_b, repeat=repeat))
+    variants = _lbs(p32, idx, w32, joint_mats)
+    assert all(np.allclose(variants[0](), f(), atol=1e-5) for f in variants[1:])
+    lbs = min(variants, key=lambda f: best_time(f, repeat=3))
 
     records = []
     for mode in ("keys", "path"):
@@ -97,7 +120,8 @@ def run(quick: bool) -> list[dict]:
         for p in poses:  # one pass: the grid settles to the animation's accuracy needs
             d.pose(p)
         frame = itertools.cycle(poses)  # a new pose every frame: the table is rebuilt each time
-        t_fast = best_time(lambda: d.pose(next(frame)), repeat=repeat)
+        # the machine is shared: alternate reference and ours so both see the same load
+        t_lbs, t_fast = _best_alternating(lbs, lambda: d.pose(next(frame)), repeat)
         t_exact = best_time(lambda: d.pose(posed, exact=True), repeat=max(3, repeat // 3))
         err = max(float(np.linalg.norm(d.pose(p) - d.pose(p, exact=True), axis=1).max())
                   for p in poses) / diag
