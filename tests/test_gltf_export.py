@@ -78,6 +78,8 @@ def test_encodings_validate_and_round_trip(tmp_path, encoding, ext, source):
         np.testing.assert_allclose(keys, t, rtol=1e-7)
     # materials, textures and UVs survive
     back = load_character(out)
+    # the file at rest (no animation playing) shows frame 0 (default morph weights / rest motors)
+    np.testing.assert_allclose(back.vertices, pos[0], atol=rep.max_error + 1e-5)
     assert back.materials == c.materials
     np.testing.assert_allclose(back.uvs, c.uvs, atol=1e-6)
 
