@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import ik
@@ -171,3 +173,35 @@ def test_constraint_validation():
         ik.Chain(straight(2), constraints={5: ik.BallSocket()})
     with pytest.raises(IKError):
         ik.Chain(straight(2), constraints=["cone", None])
+
+
+@settings(max_examples=40)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 6))
+def test_random_limits_random_frames_random_targets(seed, n):
+    """Any mix of limits, any rest frames, any target: the solved pose is within every
+    limit and keeps every bone length."""
+    rng = np.random.default_rng(seed)
+    steps = rng.normal(size=(n, 3))
+    rest = np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
+    frames = Rotation.random(n + 1, random_state=int(rng.integers(1 << 31)))
+    cons = []
+    for i in range(n):
+        kind = rng.integers(4)
+        if kind == 0:
+            cons.append(ik.BallSocket(tuple(rng.uniform(0.1, np.pi, 2)), twist=tuple(np.sort(rng.uniform(-np.pi, np.pi, 2)))))
+        elif kind == 1:
+            lo, hi = np.sort(rng.uniform(-np.pi, np.pi, 2))
+            cons.append(ik.Hinge(tuple(rng.normal(size=3)), (lo, hi)))
+        elif kind == 2:
+            cons.append(ik.TwistLimit(*np.sort(rng.uniform(-1, 1, 2))))
+        else:
+            cons.append(None)
+    try:
+        chain = ik.Chain(rest, frames=frames, constraints=cons)
+    except IKError:  # a random hinge axis along its bone
+        return
+    target = rng.normal(size=3) * rng.uniform(0.1, 1.5) * np.linalg.norm(steps, axis=1).sum()
+    r = chain.solve(target, max_iterations=60)
+    check_limits(chain, r, atol=1e-8)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(r.positions, axis=0), axis=1), chain.lengths, rtol=1e-12)
+    assert np.all(np.isfinite(r.positions))
