@@ -255,6 +255,9 @@ class Chain:
         if initial is None:
             start = self._rest
         elif isinstance(initial, IKResult):
+            if initial.positions.shape != (n + 1, 3):
+                raise IKError(f"initial: a result for a chain of {len(initial.positions)} joints, "
+                              f"this chain has {n + 1}")
             start = initial.positions
             twist = np.array(initial.twist, dtype=float)
         else:
