@@ -208,11 +208,17 @@ class SplinePathDeformer:
         return self._tol * self._diag
 
     # ------------------------------------------------------------------ the path
-    def key_logs(self, key_motors) -> tuple[Motor, np.ndarray]:
+    def key_logs(self, key_motors=None, logs=None) -> tuple[Motor, np.ndarray]:
         """(root, logs): the motor in front of the blend and the unwrapped key logs (K, 6).
 
-        "keys": (identity, log(R_j R̃_j⁰)); "path": (R_0, log(R̃_0 R_j)).
+        "keys": (identity, log(R_j R̃_j⁰)); "path": (R_0, log(R̃_0 R_j)). In "keys" mode the
+        relative logs may be given directly (``logs``), e.g. a fit's key logs, whose branch
+        is then kept as it is (see :meth:`skins.weighted.WeightedDeformer.pose`).
         """
+        if logs is not None:
+            if self._mode != "keys":
+                raise InputError("logs=... is only accepted in 'keys' mode")
+            return Motor.identity(), self._weighted._logs(None, logs)
         if self._mode == "keys":
             return Motor.identity(), unwrap_logs(self._weighted.relative_logs(key_motors))
         m = self._check_keys(key_motors)
@@ -233,23 +239,43 @@ class SplinePathDeformer:
         return self.path(key_motors, self._lam)
 
     # ------------------------------------------------------------------ posing
-    def pose(self, key_motors, *, exact: bool = False) -> np.ndarray:
-        """Posed vertex positions (V, 3) for posed key motors (K,).
+    def pose(self, key_motors=None, *, exact: bool = False, logs=None) -> np.ndarray:
+        """Posed vertex positions (V, 3) for posed key motors (K,) (or their relative ``logs``).
 
         ``exact=True``: per-vertex exp of the blended log (the reference). Otherwise the
         tabulated fast path, within :attr:`last_error_bound` ≤ :attr:`tolerance` of it.
         """
-        root, logs = self.key_logs(key_motors)
+        root, logs = self.key_logs(key_motors, logs)
         table = None if exact else self._table(root, logs)
         if table is None:
             return self._exact(root, logs, normals=False)
         return _contract(table, self._cell, self._u)
 
+    def pose_and_normals(self, key_motors=None, *, logs=None) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and rotated rest normals from one table (the per-frame path of a rig)."""
+        if self._rest_normals is None:
+            raise InputError("pose_and_normals: bind with rest_normals")
+        root, logs = self.key_logs(key_motors, logs)
+        table = self._table(root, logs)
+        if table is None:
+            return self._exact(root, logs, normals=False), self._unit(self._exact(root, logs, normals=True))
+        return _contract(table, self._cell, self._u), self._unit(self._table_normals(table))
+
+    def _table_normals(self, table: np.ndarray) -> np.ndarray:
+        rot = np.concatenate([table[:, :, 0:3], table[:, :, 4:7]], axis=2)  # [R_g | ΔR_g]
+        nrm = self._rest_normals
+        return _contract(rot, self._cell, np.concatenate([nrm, nrm * self._tau[:, None]], axis=1))
+
+    @staticmethod
+    def _unit(n: np.ndarray) -> np.ndarray:
+        norm = np.linalg.norm(n, axis=1, keepdims=True)
+        return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+
     def error_bound(self, key_motors) -> float:
         """The fast path's error bound (mesh units) at this pose on the current grid."""
         return self._bound(self._matrices(*self.key_logs(key_motors)))
 
-    def pose_normals(self, key_motors, points=None, *, exact: bool = False) -> np.ndarray:
+    def pose_normals(self, key_motors=None, points=None, *, exact: bool = False, logs=None) -> np.ndarray:
         """Unit vertex normals (V, 3) of the posed mesh (how: module docstring).
 
         ``points``: the positions from :meth:`pose` at the same key motors, if at hand
@@ -257,21 +283,14 @@ class SplinePathDeformer:
         """
         if self._faces is not None:
             from rigkit.mesh import vertex_normals
-            pts = self.pose(key_motors, exact=exact) if points is None else np.asarray(points, np.float64)
+            pts = self.pose(key_motors, exact=exact, logs=logs) if points is None else np.asarray(points, np.float64)
             return vertex_normals(pts, self._faces)
         if self._rest_normals is None:
             raise InputError("pose_normals: bind with faces or rest_normals to get normals")
-        root, logs = self.key_logs(key_motors)
+        root, logs = self.key_logs(key_motors, logs)
         table = None if exact else self._table(root, logs)
-        if table is None:
-            n = self._exact(root, logs, normals=True)
-        else:
-            rot = np.concatenate([table[:, :, 0:3], table[:, :, 4:7]], axis=2)  # [R_g | ΔR_g]
-            nrm = self._rest_normals
-            u = np.concatenate([nrm, nrm * self._tau[:, None]], axis=1)  # (n, τn)
-            n = _contract(rot, self._cell, u)
-        norm = np.linalg.norm(n, axis=1, keepdims=True)
-        return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+        n = self._exact(root, logs, normals=True) if table is None else self._table_normals(table)
+        return self._unit(n)
 
     def _exact(self, root: Motor, logs: np.ndarray, *, normals: bool) -> np.ndarray:
         b = self._weighted.blend_logs(logs)

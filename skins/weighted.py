@@ -387,11 +387,28 @@ class WeightedDeformer:
         return _motor_module().Motor.exp(self.blended_logs(motors))
 
     # -- posing -------------------------------------------------------------------------
-    def pose(self, motors) -> np.ndarray:
-        """Posed vertex positions (V, 3), in the deformer's dtype, for K posed motors R_j."""
-        return screw_apply(self._slab_blend(self.relative_logs(motors)), self._pts_t)
+    def _logs(self, motors, logs) -> np.ndarray:
+        """The relative logs to blend: ``logs`` (K, 6) as given, else log D_j of ``motors``.
 
-    def pose_normals(self, motors, points: np.ndarray | None = None) -> np.ndarray:
+        Passing logs keeps the caller's choice of branch: a motor fixes its log only up to
+        a multiple of 2π of rotation, and a limb that curls past a half turn needs the
+        branch that is continuous along the limb (e.g. the one a spline fit chose).
+        """
+        if logs is None:
+            if motors is None:
+                raise InputError("pass the posed motors or their relative logs (logs=...)")
+            return self.relative_logs(motors)
+        L = np.asarray(logs, dtype=np.float64)
+        if L.shape != (self._n_motors, 6) or not np.all(np.isfinite(L)):
+            raise InputError(f"logs: expected finite relative logs of shape ({self._n_motors}, 6), got {L.shape}")
+        return L
+
+    def pose(self, motors=None, *, logs=None) -> np.ndarray:
+        """Posed vertex positions (V, 3), in the deformer's dtype, for K posed motors R_j
+        (or their relative logs log D_j, ``logs`` (K, 6))."""
+        return screw_apply(self._slab_blend(self._logs(motors, logs)), self._pts_t)
+
+    def pose_normals(self, motors=None, points: np.ndarray | None = None, *, logs=None) -> np.ndarray:
         """Unit normals of the posed mesh (V, 3).
 
         With ``faces`` bound: area-weighted normals of the posed surface (``points``, if
@@ -401,12 +418,12 @@ class WeightedDeformer:
         """
         if self._faces is not None:
             from rigkit.mesh import vertex_normals
-            pts = self.pose(motors) if points is None else points
+            pts = self.pose(motors, logs=logs) if points is None else points
             return vertex_normals(np.asarray(pts, dtype=np.float64), self._faces).astype(
                 self._dtype, copy=False)
         if self._rest_normals_t is None:
             raise InputError("pose_normals: bind with rest_normals or faces to get normals")
-        n = screw_apply(self._slab_blend(self.relative_logs(motors)), self._rest_normals_t,
+        n = screw_apply(self._slab_blend(self._logs(motors, logs)), self._rest_normals_t,
                         rotate_only=True)
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
