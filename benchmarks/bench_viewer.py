@@ -43,10 +43,13 @@ def _rig(quick: bool):
 
 
 def _targets(rig, n: int) -> np.ndarray:
-    rest = np.asarray(rig.rest_target, float)
-    reach = 0.25 * float(np.linalg.norm(rig.rest_positions.max(0) - rig.rest_positions.min(0)))
+    """A drag as a person makes it: from the tip's rest position along a smooth loop of
+    0.3 chain lengths, a few percent of the chain per frame."""
+    joints = np.asarray(rig.reset().joints, float)
+    length = float(np.linalg.norm(np.diff(joints, axis=0), axis=1).sum())
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
-    return rest + reach * np.stack([np.cos(a), 0.5 * np.sin(2 * a), np.sin(a)], 1) * 0.6
+    offset = np.stack([np.sin(a), 0.5 * np.sin(2 * a) + 0.5 * (1 - np.cos(a)), 1 - np.cos(a)], 1)
+    return np.asarray(rig.rest_target, float) + 0.3 * length / 2 * offset
 
 
 def _child(quick: bool, backend: str) -> list[dict]:

@@ -281,12 +281,14 @@ class PreviewWindow(pyglet.window.Window):
         self._draw_scene(w, h)
         gl.glViewport(0, 0, w, h)
         gl.glDisable(gl.GL_DEPTH_TEST)
-        if now > self._status_at:  # relayout text 4 times a second, not every frame
-            self._status_at = now + 0.25
+        if now > self._status_at:  # pyglet's text layout costs milliseconds: twice a second, not per frame
+            self._status_at = now + 0.5
             fps = 1e3 / self.frame_ms if self.frame_ms > 0 else 0.0
             rec = "  ● REC" if self.recording else ""
-            self._status.text = (f"{self.frame_ms:5.1f} ms/frame  {fps:5.1f} fps  compute {self.compute_ms:5.2f} ms"
-                                 f"  deformer {self.rig.deformer}  heat {self.heat_field or 'off'}{rec}")
+            text = (f"{self.frame_ms:5.1f} ms/frame  {fps:5.1f} fps  compute {self.compute_ms:5.2f} ms"
+                    f"  deformer {self.rig.deformer}  heat {self.heat_field or 'off'}{rec}")
+            if text != self._status.text:
+                self._status.text = text
             if self._message and now > self._message_until:
                 self._message, self._note.text = "", ""
         self._batch.draw()
