@@ -58,6 +58,9 @@ def test_batch_unreachable_and_collinear():
     np.testing.assert_allclose(res.positions[0], np.arange(n + 1)[:, None] * d, atol=1e-12)
     assert res.reached[1] and np.abs(res.positions[1][:, 1:]).max() > 1e-3  # it bent
     assert res.reached[2] and res.error[2] <= 1e-12
+    for b in range(3):  # the same tilt as the single-chain solver
+        single = ik.Chain(pos[b]).solve(targets[b], max_iterations=500)
+        np.testing.assert_allclose(res.positions[b], single.positions, atol=1e-12)
 
 
 def test_batch_free_root():
