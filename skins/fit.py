@@ -176,12 +176,14 @@ def fit_key_motors(joint_motors, n_keys: int | None = None, *, degree: int = 3,
     for j, m in (fixed or {}).items():
         if not 0 <= int(j) < len(basis):
             raise InputError(f"fixed key index {j} is outside 0..{len(basis) - 1}")
-        x[int(j)] = as_motor(m).log()
+        # on the branch of the joint nearest to where the key sits, like the joint logs
+        near = logs[int(np.argmin(np.abs(lam - basis.nodes[int(j)])))]
+        x[int(j)] = unwrap_logs(np.stack([near, as_motor(m).log()]))[1]
         free[int(j)] = False
     if not free.any():
         raise InputError("fixed holds every key; nothing is left to fit")
-    x[free], method, cond, rank = _solve(a[:, free], logs - a[:, ~free] @ x[~free], cond_limit, rcond,
-                                         rank_deficient)
+    x[free], method, cond, rank = _solve(a[:, free], logs - a[:, ~free] @ x[~free], cond_limit,
+                                         rcond, rank_deficient)
     resid = a @ x - logs
     return SplineFit(Motor.exp(x), x, basis.nodes, basis, lam, logs, resid, method, cond, rank)
 

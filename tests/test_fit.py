@@ -164,3 +164,25 @@ def test_bad_arguments():
     with pytest.raises(InputError, match="N >= 2"):
         fit_key_motors(q[:1])
     assert clamped_uniform_knots(4, 3).size == 8
+
+
+def test_fixed_keys_are_held_and_the_rest_fitted():
+    basis = bspline(6, 3)
+    keys = RNG.normal(size=(6, 6)) * 0.1
+    keys[:, 2] -= np.linspace(0.2, 2.2, 6)  # turning up to 250° about x: past π the branch matters
+    lam = np.sort(np.r_[0.0, RNG.random(28), 1.0])
+    q = Motor.exp(basis(lam) @ keys)
+    last = Motor(-Motor.exp(keys[5]).as_array())  # the same motion, other sign
+    assert np.abs(last.log() - keys[5]).max() > 1.0  # its principal log is on the other branch
+    # holding keys at their true motors leaves the others exactly recoverable
+    fit = fit_key_motors(q, basis=basis, parameters=lam, fixed={0: Motor.exp(keys[0]), 5: last})
+    assert np.abs(fit.key_logs - keys).max() < 1e-9 and fit.rms < 1e-12
+    # holding key 0 at the identity: S(0) is exactly the identity, at a residual cost
+    free = fit_key_motors(q, basis=basis, parameters=lam)
+    pinned = fit_key_motors(q, basis=basis, parameters=lam, fixed={0: Motor.identity()})
+    assert np.array_equal(pinned.evaluate(0.0).as_matrix(), np.eye(4))
+    assert pinned.rms >= free.rms
+    with pytest.raises(InputError, match="outside"):
+        fit_key_motors(q, basis=basis, parameters=lam, fixed={6: Motor.identity()})
+    with pytest.raises(InputError, match="every key"):
+        fit_key_motors(q, basis=basis, parameters=lam, fixed={j: Motor.identity() for j in range(6)})
