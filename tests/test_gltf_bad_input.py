@@ -151,7 +151,26 @@ def test_missing_file_and_cycles(tmp_path):
 _SEEDS = {}
 
 
+def _exported(folder, encoding: str) -> bytes:
+    """A file rigkit wrote: a partly moving tube, so morph targets are sparse and data-less."""
+    from rigkit import Motor
+    from rigkit.gltf import export_animation
+
+    c = load_character(write(*skinned_tube()[:2], folder / "src.glb"))
+    pos = np.repeat(c.vertices[None], 3, axis=0)
+    pos[1:, c.vertices[:, 1] > 1.5] += 0.1
+    motors = Motor.from_translation(np.zeros((3, len(c.skeleton), 3)))
+    path = folder / "exported.glb"
+    export_animation(path, c, [0.0, 0.5, 1.0], pos, encoding=encoding, skin=(motors, c.dense_weights()))
+    return path.read_bytes()
+
+
+_KINDS = ["plain", "sparse", "interleaved", "z_up", "exported_morph", "exported_skin"]
+
+
 def _seed(tmp_path_factory, kind: str) -> bytes:
+    if kind.startswith("exported_") and kind not in _SEEDS:
+        _SEEDS[kind] = _exported(tmp_path_factory.mktemp(kind), kind.split("_")[1])
     if kind not in _SEEDS:
         kw = {"plain": {}, "sparse": {"sparse": True}, "interleaved": {"interleave": True, "two_sets": True},
               "z_up": {"z_up": True, "wrapper": False, "weights_u8": True}}[kind]
@@ -160,7 +179,7 @@ def _seed(tmp_path_factory, kind: str) -> bytes:
 
 
 @settings(max_examples=150, suppress_health_check=[HealthCheck.function_scoped_fixture], deadline=None)
-@given(kind=st.sampled_from(["plain", "sparse", "interleaved", "z_up"]),
+@given(kind=st.sampled_from(_KINDS),
        edits=st.lists(st.tuples(st.integers(0, 10 ** 6), st.integers(0, 255)), min_size=1, max_size=8),
        cut=st.one_of(st.none(), st.integers(0, 10 ** 6)))
 def test_fuzz_binary_mutations(tmp_path_factory, kind, edits, cut):
@@ -195,7 +214,7 @@ def _paths(obj, prefix=()):
 
 
 @settings(max_examples=200, suppress_health_check=[HealthCheck.function_scoped_fixture], deadline=None)
-@given(kind=st.sampled_from(["plain", "sparse", "interleaved", "z_up"]), data=st.data())
+@given(kind=st.sampled_from(_KINDS), data=st.data())
 def test_fuzz_json_mutations(tmp_path_factory, kind, data):
     doc, binary = _split(_seed(tmp_path_factory, kind))
     paths = list(_paths(doc))
