@@ -256,3 +256,21 @@ def test_sample_runs_and_the_bspline_follows_best(capsys):
         assert mine["cubic B-spline"]["centreline_error"] < 0.1 * mine["linear"]["centreline_error"]
     for r in rows:
         assert r["fast_error"] <= r["fast_bound"] + 1e-12
+
+
+def test_given_logs_and_pose_and_normals():
+    basis = bspline(6, 3)
+    rest = Motor.identity(6)
+    # a curl past a half turn: the fit's logs are on the continuous branch; pass them as given
+    keys = np.zeros((6, 6))
+    keys[:, 2] = -np.linspace(0.0, 2.4, 6)  # up to 275° about x
+    rest_n = vertex_normals(VERTS, FACES)
+    d = SplinePathDeformer.bind(VERTS, LAM, rest, basis, rest_normals=rest_n)
+    ref = scipy_exp_apply(basis(LAM) @ keys, VERTS)
+    assert np.abs(d.pose(logs=keys, exact=True) - ref).max() <= 1e-12 * DIAG
+    assert np.linalg.norm(d.pose(logs=keys) - ref, axis=1).max() <= d.last_error_bound
+    pts, nrm = d.pose_and_normals(logs=keys)
+    assert np.array_equal(pts, d.pose(logs=keys))
+    assert np.array_equal(nrm, d.pose_normals(logs=keys))
+    with pytest.raises(InputError, match="only accepted"):
+        SplinePathDeformer.bind(VERTS, LAM, rest, basis, mode="path").pose(logs=keys)
