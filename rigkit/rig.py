@@ -53,6 +53,7 @@ class Pose:
     normals: np.ndarray      #: (V, 3) unit normals
     joints: np.ndarray       #: (n+1, 3) solved chain joint positions
     key_motors: Motor        #: (K,) fitted key motors (relative to rest)
+    key_logs: np.ndarray     #: (K, 6) their logs, on the branch continuous along the chain
     path: np.ndarray         #: (S, 3) points of the spline path (the chain's centre line)
     target: np.ndarray       #: (3,) the IK target
     error: float             #: end-effector distance to the target
@@ -61,12 +62,12 @@ class Pose:
 
 @dataclass(frozen=True, eq=False)
 class Frames:
-    """Baked frames: ``times`` (F,), ``positions`` and ``normals`` (F, V, 3), key motors (F, K)."""
+    """Baked frames: ``times`` (F,), ``positions`` and ``normals`` (F, V, 3), key logs (F, K, 6)."""
 
     times: np.ndarray
     positions: np.ndarray
     normals: np.ndarray
-    key_motors: Motor
+    key_logs: np.ndarray
     targets: np.ndarray
     errors: np.ndarray
     seconds_per_frame: float = 0.0
@@ -265,6 +266,11 @@ class Rig:
         return self._basis
 
     @property
+    def key_parameters(self) -> np.ndarray:
+        """(K,) where each key motor sits on the chain (the basis' Greville abscissae)."""
+        return self._basis.nodes
+
+    @property
     def region(self) -> np.ndarray:
         """Indices of the vertices the chain deforms."""
         return self._region
@@ -337,6 +343,13 @@ class Rig:
                                              weighting=self.spec.weighting)
         return self._hw
 
+    def skin_motors(self, key_logs: np.ndarray) -> Motor:
+        """The motors a glTF skin's joints follow, (..., K), from key logs (..., K, 6): the key
+        motors for the spline deformer, the handle motors S(ξ_j) for the harmonic one."""
+        if self._deformer == "spline":
+            return Motor.exp(key_logs)
+        return Motor.exp(self.handle_logs(key_logs))
+
     def skin_weights(self) -> np.ndarray:
         """(V, K) per-vertex weights over the key motors of the current deformer
         (the B-spline basis at each vertex's parameter, or the harmonic coordinates)."""
@@ -345,14 +358,15 @@ class Rig:
         return self._harmonic_weights_full()
 
     # ------------------------------------------------------------------ posing
-    def fit(self, result) -> tuple[Motor, float]:
-        """Key motors (K,) for an IK result, with the first key held at the identity."""
+    def fit(self, result):
+        """The key-motor fit (a :class:`skins.fit.SplineFit`) of an IK result, with the first
+        key held at the identity."""
         from skins.fit import fit_key_motors
 
         q = result.joint_motors()  # (n+1,): bones 0..n-1, then the tip (= last bone)
         samples = Motor.concatenate([Motor.identity(1), q[:-1], q[-1:]])
-        f = fit_key_motors(samples, basis=self._basis, parameters=self._sample_u, fixed={0: Motor.identity()})
-        return f.key_motors, f.max_residual
+        return fit_key_motors(samples, basis=self._basis, parameters=self._sample_u,
+                              fixed={0: Motor.identity()})
 
     def solve(self, target, *, warm: bool = True):
         """FABRIK solve for ``target``, warm-started from the previous solve."""
@@ -367,29 +381,40 @@ class Rig:
         """Solve the chain for ``target`` (default: the current target), fit, deform."""
         t = self.target if target is None else np.asarray(target, dtype=np.float64)
         res = self.solve(t, warm=warm)
-        keys, resid = self.fit(res)
-        return self._deform(t, res, keys, resid, deformer or self._deformer)
+        fit = self.fit(res)
+        return self._deform(t, res, fit, deformer or self._deformer)
 
-    def _deform(self, target, res, keys: Motor, resid: float, name: str) -> Pose:
+    def handle_logs(self, key_logs: np.ndarray) -> np.ndarray:
+        """Logs (K, 6) of the harmonic deformer's handle motors: the spline path at each key's
+        Greville abscissa, S(ξ_j). (The key motors are the spline's control motors; a handle
+        moved by its control motor would sit off the path, as a control point sits off its curve.)"""
+        return self._basis(self._basis.nodes) @ key_logs
+
+    def _deform(self, target, res, fit, name: str) -> Pose:
         d = self._deformer_for(name)
         reg = self._region
         positions = self._rest.copy()
         normals = self._rest_normals.copy()
-        moved = d.pose(keys)
-        positions[reg] = moved
-        # Rest normals rotated by each vertex's motor: consistent with the untouched body's
-        # normals at the region's border, and cheap enough for every interactive frame.
-        normals[reg] = d.pose_normals(keys)
+        # Deformers take the fit's logs, not motors: the fit's branch is continuous along the
+        # limb, while log(exp(X)) would fold a key that turned past a half turn.
+        # Normals: rest normals rotated by each vertex's motor — consistent with the untouched
+        # body's normals at the region's border, and cheap enough for every interactive frame.
+        if name == "spline":
+            positions[reg], normals[reg] = d.pose_and_normals(logs=fit.key_logs)
+        else:
+            logs = self.handle_logs(fit.key_logs)
+            positions[reg] = d.pose(logs=logs)
+            normals[reg] = d.pose_normals(logs=logs)
         self.target = np.array(target, dtype=np.float64)
-        path = self._path(keys)
-        return Pose(positions, normals, np.array(res.positions), keys, path, self.target.copy(),
-                    float(res.error), float(resid))
+        return Pose(positions, normals, np.array(res.positions), fit.key_motors, fit.key_logs,
+                    self._path(fit.key_logs),
+                    self.target.copy(), float(res.error), float(fit.max_residual))
 
-    def _path(self, keys: Motor, samples: int = 48) -> np.ndarray:
+    def _path(self, key_logs: np.ndarray, samples: int = 48) -> np.ndarray:
         """The chain's rest centre line moved by the spline path S(u)."""
         u = np.linspace(0.0, 1.0, samples)
         rest_pts = np.stack([np.interp(u, self._joint_u, self._rest_joints[:, k]) for k in range(3)], axis=1)
-        return Motor.exp(self._basis(u) @ keys.log()).apply(rest_pts)
+        return Motor.exp(self._basis(u) @ key_logs).apply(rest_pts)
 
     def reset(self) -> Pose:
         """Back to the rest pose (and forget the warm start)."""
@@ -426,12 +451,12 @@ class Rig:
         for f, tgt in enumerate(targets):
             p = self.pose(tgt, warm=f > 0)
             pos[f], nrm[f] = p.positions, p.normals
-            keys.append(p.key_motors.as_array())
+            keys.append(p.key_logs)
             errors[f] = p.error
             if progress is not None:
                 progress(f + 1, len(times))
         spf = (_time.perf_counter() - t0) / max(1, len(times))
-        return Frames(times, pos, nrm, Motor(np.stack(keys)), targets, errors, spf)
+        return Frames(times, pos, nrm, np.stack(keys), targets, errors, spf)
 
     def export(self, path: str | os.PathLike, frames: Frames | None = None, *, track: Track | None = None,
                encoding: str | None = None, name: str = "rigkit"):
@@ -440,7 +465,7 @@ class Rig:
 
         frames = self.bake(track) if frames is None else frames
         encoding = self.spec.encoding if encoding is None else encoding
-        skin = (frames.key_motors, self.skin_weights()) if encoding == "skin" else None
+        skin = (self.skin_motors(frames.key_logs), self.skin_weights()) if encoding == "skin" else None
         return export_animation(path, self.character, frames.times, frames.positions, frames.normals,
                                 encoding=encoding, name=name, skin=skin)
 

@@ -174,7 +174,7 @@ def test_bake_and_export_validates(tmp_path, creature_rig):
     track = Track([0.0, 0.5, 1.0], [rig.rest_target, rig.rest_target + [0.1, 0.25, 0.15], rig.rest_target])
     frames = rig.bake(track, fps=10)
     assert frames.positions.shape == (11, rig.character.n_vertices, 3)
-    np.testing.assert_array_equal(frames.positions[0], rig.rest_positions)
+    np.testing.assert_allclose(frames.positions[0], rig.rest_positions, rtol=0, atol=1e-12 * rig.character.diagonal)
     for encoding in ("morph", "pca", "skin"):
         out = tmp_path / f"tail_{encoding}.glb"
         report = rig.export(out, frames, encoding=encoding)
