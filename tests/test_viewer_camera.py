@@ -191,3 +191,26 @@ def test_key_frames_sit_on_the_path_with_the_keys_rotation():
     np.testing.assert_allclose(f[:, :3, :3], rel[:, :3, :3])
     np.testing.assert_allclose(key_frames(rel, path)[:, :3, 3], [[0, 0, 0], [0, 1, 0], [0, 2, 0]])
     np.testing.assert_allclose(key_frames(rel, None), rel)  # no path: the motors' own frames
+
+
+def test_cull_side_closed_open_inside_out_and_seams():
+    import trimesh
+
+    from rigkit.viewer.overlay import cull_side
+
+    box = trimesh.creation.box()
+    v, f = np.asarray(box.vertices), np.asarray(box.faces)
+    assert cull_side(v, f) == "back"
+    assert cull_side(v, f[:, ::-1]) == "front"  # inside out
+    assert cull_side(v, f[1:]) is None  # a hole
+    g = f.copy()
+    g[0] = g[0, ::-1]
+    assert cull_side(v, g) is None  # one flipped face
+    # a UV seam: split vertex 0 into a duplicate used by some faces; still closed when welded
+    v2 = np.vstack([v, v[:1]])
+    f2 = f.copy()
+    f2[:4][f2[:4] == 0] = len(v)
+    assert cull_side(v2, f2) == "back"
+    sys_path_double = pytest.importorskip("viewer_double")
+    rig = sys_path_double.TentacleRig()
+    assert cull_side(rig.rest_positions, rig.faces) == "back"

@@ -42,9 +42,9 @@ def tube(length=2.0, radius=0.16, rings=41, sides=24):
     faces.append(np.stack([v00, v10, v01], -1).reshape(-1, 3))
     faces.append(np.stack([v01, v10, v11], -1).reshape(-1, 3))
     bottom, top = len(ring), len(ring) + 1
-    faces.append(np.stack([np.full(sides, bottom), (j[0] + 1) % sides, j[0]], -1))
+    faces.append(np.stack([np.full(sides, bottom), j[0], (j[0] + 1) % sides], -1))  # outward: -y
     last = (rings - 1) * sides
-    faces.append(np.stack([np.full(sides, top), last + j[0], last + (j[0] + 1) % sides], -1))
+    faces.append(np.stack([np.full(sides, top), last + (j[0] + 1) % sides, last + j[0]], -1))  # +y
     uvs = np.vstack([np.stack([np.tile(j[0] / sides, rings), np.repeat(y / length, sides)], -1),
                      [[0.5, 0.0], [0.5, 1.0]]])
     return verts, np.vstack(faces).astype(np.int64), uvs

@@ -1,4 +1,5 @@
-"""The preview's palette and overlay line geometry: the ground grid and the rig (pure numpy).
+"""Pure-numpy geometry of the preview: its palette, the overlay lines (ground grid, rig)
+and which faces may be culled.
 
 Segments come as (2N, 3) endpoint arrays with (2N, 4) RGBA colors, for ``GL_LINES``.
 """
@@ -108,3 +109,36 @@ def overlay_lines(joints, key_motors, path, axis_length: float) -> tuple[np.ndar
     if not parts:
         return np.zeros((0, 3)), np.zeros((0, 4))
     return np.concatenate(parts), np.concatenate(colors)
+
+
+def cull_side(vertices: np.ndarray, faces: np.ndarray) -> str | None:
+    """Which faces can be skipped when drawing: ``"back"`` for a closed, consistently
+    oriented surface with outward (counter-clockwise) faces, ``"front"`` for one that is
+    inside out, ``None`` when the surface has a border or inconsistent orientation (its
+    inside can show, so both sides are drawn).
+
+    Closed and consistent: after welding equal positions (UV seams split vertices), every
+    directed edge (a, b) occurs once and so does its reverse (b, a). Outward: the signed
+    volume Σ p0 · (p1 × p2) / 6 is positive.
+    """
+    from ..mesh import weld
+
+    w = weld(vertices, faces)
+    f = np.asarray(w.faces, np.int64)
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
+    if len(f) == 0:
+        return None
+    a = f.reshape(-1)
+    b = f[:, [1, 2, 0]].reshape(-1)
+    n = len(w.vertices)
+    directed = np.sort(a * n + b)
+    if np.any(directed[1:] == directed[:-1]):
+        return None  # an edge used twice the same way: non-manifold or flipped faces
+    if not np.array_equal(directed, np.sort(b * n + a)):
+        return None  # some edge has no reverse: a border
+    p = np.asarray(w.vertices, float)
+    volume = float(np.einsum("ij,ij->i", p[f[:, 0]], np.cross(p[f[:, 1]], p[f[:, 2]])).sum()) / 6.0
+    if volume == 0.0:
+        return None
+    return "back" if volume > 0 else "front"
+

@@ -18,7 +18,7 @@ from pyglet.graphics.shader import Shader, ShaderException, ShaderProgram
 from ..errors import InputError, ViewerError
 from . import shaders
 from .overlay import (BACKGROUND, JOINT, JOINT_SIZE, MATERIAL, TARGET, TARGET_ACTIVE, TARGET_SIZE, WIRE,
-                      grid_lines, key_frames, overlay_lines)
+                      cull_side, grid_lines, key_frames, overlay_lines)
 
 # Mesh fragment shader modes.
 MODE_MATERIAL, MODE_TEXTURE, MODE_HEAT, MODE_FLAT = 0, 1, 2, 3
@@ -178,6 +178,8 @@ class Scene:
         if not np.all(np.isfinite(rest)):
             raise InputError("scene: rest_positions hold non-finite values")
         self.vertex_count = len(rest)
+        # Closed surfaces skip their hidden side: about half the rasterizer's work on Mesa.
+        self.cull = {"back": gl.GL_BACK, "front": gl.GL_FRONT, None: None}[cull_side(rest, faces)]
         self.lo, self.hi = rest.min(0), rest.max(0)
         self.size = float(np.linalg.norm(self.hi - self.lo)) or 1.0
 
@@ -285,6 +287,9 @@ class Scene:
                 p["albedo"] = 0
             self.mesh_vao.bind()
             count = self.indices.count
+            if self.cull is not None:
+                gl.glEnable(gl.GL_CULL_FACE)
+                gl.glCullFace(self.cull)
             if wireframe:  # push the fill back so the edges drawn next win the depth test
                 gl.glEnable(gl.GL_POLYGON_OFFSET_FILL)
                 gl.glPolygonOffset(1.0, 1.0)
@@ -296,6 +301,7 @@ class Scene:
                 p["color"] = WIRE
                 gl.glDrawElements(gl.GL_TRIANGLES, count, gl.GL_UNSIGNED_INT, 0)
                 gl.glPolygonMode(gl.GL_FRONT_AND_BACK, gl.GL_FILL)
+            gl.glDisable(gl.GL_CULL_FACE)
 
         # The rig overlay is drawn over the mesh (x-ray) so the chain is never hidden.
         gl.glDisable(gl.GL_DEPTH_TEST)
