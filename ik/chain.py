@@ -24,9 +24,10 @@ import numpy as np
 
 from rigkit.errors import IKError
 
+from . import _vec3 as v3
 from . import fabrik
 from ._checks import as_points, bone_lengths, count, positive
-from .constraints import BallSocket, Constraint, Hinge, clamp_angle
+from .constraints import BallSocket, Constraint, Hinge
 from .frames import as_rotation_matrices, axis_angle, cross, minimal_rotation, perpendicular_axis, rest_frames, unit
 
 #: an unconstrained joint: free swing and free twist
@@ -112,6 +113,11 @@ class Chain:
         self._reverse_limits = any(_limits_direction(c) for c in self._constraints[1:])
         self._list_lengths = self._lengths.tolist()
         self._list_dirs = self._dirs.tolist()
+        # the same data as float tuples for the scalar passes (ik._vec3)
+        self._t_frames = [tuple(map(tuple, f)) for f in self._frames.tolist()]
+        self._t_axes = [tuple(u) for u in self._axes.tolist()]
+        self._t_refs = [tuple(r) for r in self._refs.tolist()]
+        self._t_dirs = [tuple(d) for d in self._dirs.tolist()]
 
     @staticmethod
     def _parse_constraints(constraints, n: int) -> list[Constraint]:
@@ -342,82 +348,88 @@ class Chain:
     # ------------------------------------------------------------------ constrained
     def _solve_constrained(self, start, root, t, tol, iters, fixed_root, pole, base, twist) -> IKResult:
         lengths, dirs = self._list_lengths, self._list_dirs
-        p = np.array(start, dtype=float)
-        rots = self._forward_constrained(p, root, twist, base)
+        root_l, t_l = tuple(root.tolist()), tuple(t.tolist())
+        base_t = v3.I3 if base is None else tuple(map(tuple, base.tolist()))
+        tw = [float(x) for x in twist]
+        p = [tuple(q) for q in start.tolist()]
+        rots = self._forward_constrained(p, root_l, tw, base_t)
         if fixed_root:
-            p = self._unstick(p, root, t, pole, base)
-            rots = self._forward_constrained(p, root, twist, base)
-        t_l = t.tolist()
-        err = float(np.linalg.norm(p[-1] - t))
+            p = [tuple(q) for q in self._unstick(np.array(p), root, t, pole, base).tolist()]
+            rots = self._forward_constrained(p, root_l, tw, base_t)
+        err = fabrik.distance(p[-1], t_l)
         best, since_best, it = err, 0, 0
         while it < iters and err > tol:
             if pole is not None:
-                self._turn_to_pole(p, root if fixed_root else p[0], pole)
+                p = [tuple(q) for q in self._turn_to_pole(np.array(p), np.array(root_l if fixed_root else p[0]),
+                                                          pole).tolist()]
             if self._reverse_limits:
-                self._backward_constrained(p, t, rots)
+                self._backward_constrained(p, t_l, rots)
             else:
-                points = p.tolist()
+                points = [list(q) for q in p]
                 fabrik.backward(points, t_l, lengths, dirs)
-                p = np.array(points)
-            rots = self._forward_constrained(p, root if fixed_root else p[0].copy(), twist, base)
+                p = [tuple(q) for q in points]
+            rots = self._forward_constrained(p, root_l if fixed_root else p[0], tw, base_t)
             it += 1
-            err = float(np.linalg.norm(p[-1] - t))
+            err = fabrik.distance(p[-1], t_l)
             if err < best * (1.0 - 1e-9):
                 best, since_best = err, 0
             else:
                 since_best += 1
                 if since_best >= 5:  # no progress: the limits hold the chain short
                     break
-        return self._result(p, t, tol, it, twist, base)
+        return self._result(p, t, tol, it, tw, base)
 
-    def _forward_constrained(self, p: np.ndarray, root, twist: np.ndarray, base) -> list:
-        """Forward pass that projects each bone onto its joint's limits (in place); returns
-        the bone rotations ``D_i`` of the new pose."""
+    # The passes below run once per joint per iteration on one chain: plain float tuples
+    # (ik._vec3), not numpy, which costs more per call than the arithmetic on 3-vectors.
+
+    def _forward_constrained(self, p: list, root, twist: list, base) -> list:
+        """Forward pass that projects each bone onto its joint's limits (``p``, ``twist``
+        updated in place); returns the bone rotations ``D_i`` of the new pose."""
         n = self.n_bones
-        prev = np.eye(3) if base is None else base
+        F, U, refs, dirs, L = self._t_frames, self._t_axes, self._t_refs, self._t_dirs, self._list_lengths
+        prev = base
         rots = [None] * n
-        p[0] = root
+        p[0] = tuple(root)
         untwisted_prev = d_prev = None
         for i in range(n):
             c = self._constraints[i]
-            v, norm = unit(p[i + 1] - p[i])
+            v, norm = v3.unit(v3.sub(p[i + 1], p[i]))
             if norm == 0.0:
-                v = prev @ self._dirs[i]
+                v = v3.matvec(prev, dirs[i])
             if c.uses_parent_twist and i > 0 and self._constraints[i - 1].twist_limits != (0.0, 0.0):
                 twist[i - 1] = self._align_parent_twist(i, v, untwisted_prev, d_prev, twist[i - 1])
-                prev = rots[i - 1] = axis_angle(d_prev, twist[i - 1]) @ untwisted_prev
-            frame = prev @ self._frames[i]
-            d = frame @ c.project(frame.T @ v, self._axes[i], self._refs[i])
-            d = d / np.linalg.norm(d)
-            p[i + 1] = p[i] + self._lengths[i] * d
-            untwisted = self._carry(i, prev, d)
-            twist[i] = clamp_angle(twist[i], c.twist_limits)
-            prev = axis_angle(d, twist[i]) @ untwisted
-            rots[i] = prev
+                prev = rots[i - 1] = v3.matmul(v3.axis_angle(d_prev, twist[i - 1]), untwisted_prev)
+            frame = v3.matmul(prev, F[i])
+            d, _ = v3.unit(v3.matvec(frame, c.project(v3.tmatvec(frame, v), U[i], refs[i])))
+            p[i + 1] = v3.axpy(L[i], d, p[i])
+            untwisted = v3.matmul(v3.minimal_rotation(v3.matvec(prev, dirs[i]), d, v3.matvec(frame, refs[i])), prev)
+            twist[i] = v3.clamp_angle(twist[i], c.twist_limits)
+            prev = rots[i] = v3.matmul(v3.axis_angle(d, twist[i]), untwisted)
             untwisted_prev, d_prev = untwisted, d
         return rots
 
-    def _backward_constrained(self, p: np.ndarray, target, rots: list) -> None:
+    def _backward_constrained(self, p: list, target, rots: list) -> None:
         """Backward pass honouring the limits in reverse (Aristidou & Lasenby 2011, §4):
         once bone i+1 is placed, bone i is turned so that bone i+1 lies within joint i+1's
         limits as seen from bone i's (carried) frame. In place."""
         n = self.n_bones
-        old = p.copy()
-        p[n] = target
+        F, U, refs, L = self._t_frames, self._t_axes, self._t_refs, self._list_lengths
+        old = list(p)
+        p[n] = tuple(target)
         for i in range(n - 1, -1, -1):
-            b, norm = unit(p[i + 1] - old[i])
+            b_old, _ = v3.unit(v3.sub(old[i + 1], old[i]))
+            b, norm = v3.unit(v3.sub(p[i + 1], old[i]))
             if norm == 0.0:
-                b, _ = unit(old[i + 1] - old[i])
+                b = b_old
             c = self._constraints[i + 1] if i + 1 < n else None
             if c is not None and _limits_direction(c):
-                b_old, _ = unit(old[i + 1] - old[i])
-                turn = minimal_rotation(b_old, b, rots[i] @ (self._frames[i] @ self._refs[i]))
-                frame = turn @ rots[i] @ self._frames[i + 1]
-                w, _ = unit(p[i + 2] - p[i + 1])
-                allowed = frame @ c.project(frame.T @ w, self._axes[i + 1], self._refs[i + 1])
-                if np.dot(allowed, w) < 1.0 - 1e-15:
-                    b = minimal_rotation(allowed / np.linalg.norm(allowed), w, frame @ self._refs[i + 1]) @ b
-            p[i] = p[i + 1] - self._lengths[i] * b
+                turn = v3.minimal_rotation(b_old, b, v3.matvec(rots[i], v3.matvec(F[i], refs[i])))
+                frame = v3.matmul(v3.matmul(turn, rots[i]), F[i + 1])
+                w, _ = v3.unit(v3.sub(p[i + 2], p[i + 1]))
+                allowed, _ = v3.unit(v3.matvec(frame, c.project(v3.tmatvec(frame, w), U[i + 1], refs[i + 1])))
+                if v3.dot(allowed, w) < 1.0 - 1e-15:
+                    b = v3.matvec(v3.minimal_rotation(allowed, w, v3.matvec(frame, refs[i + 1])), b)
+            p[i] = v3.axpy(-L[i], b, p[i + 1])
 
     def _align_parent_twist(self, i, v, untwisted_parent, d_parent, current) -> float:
         """Twist of joint i-1 (about its bone ``d_parent``) that turns joint i's hinge plane
@@ -428,13 +440,14 @@ class Chain:
         and the current twist; the one whose projected direction is closest to ``v`` wins
         (ties: the smallest change, for continuity)."""
         c = self._constraints[i]
+        F, U, refs = self._t_frames, self._t_axes, self._t_refs
         limits = self._constraints[i - 1].twist_limits
-        a0 = untwisted_parent @ (self._frames[i] @ self._refs[i])
-        a_par = float(a0 @ d_parent)
-        a_perp = a0 - a_par * d_parent
-        A = float(a_perp @ v)
-        B = float(cross(d_parent, a_perp) @ v)
-        C = a_par * float(d_parent @ v)
+        a0 = v3.matvec(untwisted_parent, v3.matvec(F[i], refs[i]))
+        a_par = v3.dot(a0, d_parent)
+        a_perp = v3.axpy(-a_par, d_parent, a0)
+        A = v3.dot(a_perp, v)
+        B = v3.dot(v3.cross(d_parent, a_perp), v)
+        C = a_par * v3.dot(d_parent, v)
         R = math.hypot(A, B)
         candidates = [current]
         if R > 1e-12:
@@ -447,25 +460,27 @@ class Chain:
                 candidates.append(phi + math.pi if C > 0 else phi)
         best, best_key = current, None
         for tau in candidates:
-            tau = float(clamp_angle(tau, limits))
-            frame = axis_angle(d_parent, tau) @ untwisted_parent @ self._frames[i]
-            u = frame.T @ v
-            fit = float(c.project(u, self._axes[i], self._refs[i]) @ u)
-            key = (-round(fit, 12), abs(float(clamp_angle(tau - current, None))))
+            tau = v3.clamp_angle(tau, limits)
+            frame = v3.matmul(v3.matmul(v3.axis_angle(d_parent, tau), untwisted_parent), F[i])
+            u = v3.tmatvec(frame, v)
+            fit = v3.dot(c.project(u, U[i], refs[i]), u)
+            key = (-round(fit, 12), abs(v3.wrap(tau - current)))
             if best_key is None or key < best_key:
                 best, best_key = tau, key
         return best
 
-    def _turn_to_pole(self, p: np.ndarray, root, pole) -> None:
-        """Rotate the inner joints rigidly about the root→end-effector line so that their
-        mean offset from it points at the pole (bone lengths and the end stay put)."""
+    def _turn_to_pole(self, p: np.ndarray, root, pole) -> np.ndarray:
+        """``p`` with the inner joints rotated rigidly about the root→end-effector line so
+        that their mean offset from it points at the pole (bone lengths and the end stay put)."""
         a, norm = unit(p[-1] - root)
         if norm < 1e-12 * self._length or len(p) < 3:
-            return
+            return p
         inner = p[1:-1] - root
         off = (inner - np.outer(inner @ a, a)).sum(axis=0)
         want = (pole - root) - np.dot(pole - root, a) * a
         if np.linalg.norm(off) < 1e-12 * self._length or np.linalg.norm(want) < 1e-12 * self._length:
-            return
+            return p
         angle = math.atan2(float(cross(off, want) @ a), float(off @ want))
+        p = p.copy()
         p[1:-1] = root + inner @ axis_angle(a, angle).T
+        return p

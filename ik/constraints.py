@@ -22,22 +22,22 @@ the forward projection alone cannot leave.
   hinge plane toward the target (an elbow swings its plane by twisting the upper arm).
 - :class:`TwistLimit`: free swing, limited twist.
 
-All angles are radians; methods work on ``(..., 3)`` arrays.
+All angles are radians. ``project`` works on one local direction (a 3-tuple): the
+solver calls it once per joint per pass (see :mod:`ik._vec3`).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from rigkit.errors import IKError
 
-from .frames import cross, perpendicular_axis, unit
-
-
-def _wrap(angle):
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+from . import _vec3 as v3
+from ._vec3 import clamp_angle
+from .frames import perpendicular_axis
 
 
 def _range(limits, name: str) -> tuple[float, float]:
@@ -48,19 +48,6 @@ def _range(limits, name: str) -> tuple[float, float]:
     if not (np.isfinite(lo) and np.isfinite(hi) and -np.pi <= lo <= hi <= np.pi):
         raise IKError(f"{name}: need -pi <= low <= high <= pi, got ({lo}, {hi})")
     return lo, hi
-
-
-def clamp_angle(angle, limits: tuple[float, float] | None):
-    """``angle`` (wrapped to (-π, π]) clamped to ``[lo, hi]``; outside, the nearer limit
-    on the circle wins."""
-    angle = _wrap(angle)
-    if limits is None:
-        return angle
-    lo, hi = limits
-    inside = (angle >= lo) & (angle <= hi)
-    to_lo = np.abs(_wrap(lo - angle))
-    to_hi = np.abs(_wrap(angle - hi))
-    return np.where(inside, angle, np.where(to_lo <= to_hi, lo, hi))
 
 
 class Constraint:
@@ -75,7 +62,7 @@ class Constraint:
     def reference(self, u0: np.ndarray) -> np.ndarray:
         return perpendicular_axis(u0)
 
-    def project(self, u: np.ndarray, u0: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    def project(self, u: tuple, u0: tuple, ref: tuple) -> tuple:
         return u
 
 
@@ -115,27 +102,25 @@ class BallSocket(Constraint):
         return perpendicular_axis(u0, None if self.axis_reference is None else np.array(self.axis_reference))
 
     def swing(self, u, u0, ref):
-        """Swing-plane coordinates ``(θ cos φ, θ sin φ)`` of local direction ``u`` and the
-        unit deviation direction ``w`` (perpendicular to ``u0``)."""
-        eb = cross(u0, ref)
-        c = np.einsum("...i,...i->...", u, u0)
-        w, s = unit(u - c[..., None] * u0)
-        w = np.where((s > 1e-15)[..., None], w, ref)  # exactly along ±u0: measure toward e_a
-        theta = np.arctan2(s, c)
-        return theta * np.einsum("...i,i->...", w, ref), theta * np.einsum("...i,i->...", w, eb), w, theta
+        """Swing-plane coordinates ``(θ cos φ, θ sin φ)`` of the local direction ``u``, the unit
+        deviation direction ``w`` (perpendicular to ``u0``) and the swing angle θ."""
+        c = v3.dot(u, u0)
+        w, s = v3.unit(v3.axpy(-c, u0, u))
+        if s <= 1e-15:  # exactly along ±u0: measure toward e_a
+            w = ref
+        theta = math.atan2(s, c)
+        return theta * v3.dot(w, ref), theta * v3.dot(w, v3.cross(u0, ref)), w, theta
 
     def project(self, u, u0, ref):
         if self.half_angles is None:
             return u
         a, b = self.half_angles
         x, y, w, theta = self.swing(u, u0, ref)
-        k = np.sqrt((x / a) ** 2 + (y / b) ** 2)
-        outside = k > 1.0
-        if not np.any(outside):
+        k = math.sqrt((x / a) ** 2 + (y / b) ** 2)
+        if k <= 1.0:
             return u
-        t = np.where(outside, theta / np.where(outside, k, 1.0), theta)[..., None]
-        projected = np.cos(t) * u0 + np.sin(t) * w
-        return np.where(outside[..., None], projected, u)
+        t = theta / k
+        return v3.axpy(math.sin(t), w, tuple(math.cos(t) * c for c in u0))
 
 
 class TwistLimit(BallSocket):
@@ -170,11 +155,10 @@ class Hinge(Constraint):
         except IKError:
             raise IKError(f"Hinge.axis {self.axis} is parallel to the bone's rest axis {u0.tolist()}") from None
 
-    def angle(self, u, u0, ref):
-        """Hinge angle of local direction ``u`` (its projection onto the hinge plane)."""
-        side = cross(ref, u0)
-        return np.arctan2(np.einsum("...i,i->...", u, side), np.einsum("...i,i->...", u, u0))
+    def angle(self, u, u0, ref) -> float:
+        """Hinge angle of the local direction ``u`` (of its projection onto the hinge plane)."""
+        return math.atan2(v3.dot(u, v3.cross(ref, u0)), v3.dot(u, u0))
 
     def project(self, u, u0, ref):
-        theta = clamp_angle(self.angle(u, u0, ref), self.limits)[..., None]
-        return np.cos(theta) * u0 + np.sin(theta) * cross(ref, u0)
+        theta = clamp_angle(self.angle(u, u0, ref), self.limits)
+        return v3.axpy(math.sin(theta), v3.cross(ref, u0), tuple(math.cos(theta) * c for c in u0))

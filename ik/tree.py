@@ -24,6 +24,7 @@ import numpy as np
 
 from rigkit.errors import IKError
 
+from . import _vec3 as v3
 from . import fabrik
 from ._checks import as_points, count, positive
 from .chain import Chain, IKResult
@@ -170,7 +171,9 @@ class Tree:
             else:
                 continue
             if c._reverse_limits and rots[k] is not None:
-                c._backward_constrained(pts[k], end, rots[k])
+                points = [tuple(q) for q in pts[k].tolist()]
+                c._backward_constrained(points, tuple(end.tolist()), rots[k])
+                pts[k] = np.array(points)
             else:
                 points = pts[k].tolist()
                 fabrik.backward(points, end.tolist(), c._list_lengths, c._list_dirs)
@@ -193,7 +196,11 @@ class Tree:
                 fabrik.forward(points, start.tolist(), c._list_lengths, c._list_dirs)
                 pts[k] = np.array(points)
             else:
-                rots[k] = c._forward_constrained(pts[k], start, twists[k], bases[k])
+                points = [tuple(q) for q in pts[k].tolist()]
+                base = v3.I3 if bases[k] is None else tuple(map(tuple, bases[k].tolist()))
+                tw = twists[k].tolist()
+                rots[k] = c._forward_constrained(points, tuple(start.tolist()), tw, base)
+                pts[k], twists[k] = np.array(points), np.array(tw)
 
     def _base(self, k, pts, twists, bases) -> np.ndarray:
         """Rotation of chain k's parent's last bone: the frame chain k's joint 0 hangs from."""
