@@ -126,5 +126,34 @@ def _batch(quick: bool) -> list[dict]:
                    **extra)]
 
 
+def _constrained(quick: bool) -> list[dict]:
+    """Reported only (no equivalent reference: ikpy has no elliptical cones)."""
+    from scipy.spatial.transform import Rotation
+
+    import ik
+
+    n = 10
+    rest = np.arange(n + 1)[:, None] * [0.0, 1.0, 0.0]
+    chain = ik.Chain(rest, constraints=[ik.BallSocket((0.9, 0.5))] * n)
+    rng = np.random.default_rng(2)
+    # end effectors of random poses inside the cones: each bone swings ≤ 0.4 rad off its parent
+    targets = []
+    for _ in range(3 if quick else 20):
+        p, rot = np.zeros(3), np.eye(3)
+        for _ in range(n):
+            axis = rng.normal(size=3)
+            axis -= axis @ (rot @ [0.0, 1.0, 0.0]) * (rot @ [0.0, 1.0, 0.0])
+            axis /= np.linalg.norm(axis)
+            rot = Rotation.from_rotvec(axis * rng.uniform(0, 0.4)).as_matrix() @ rot
+            p = p + rot @ [0.0, 1.0, 0.0]
+        targets.append(p)
+    res = [chain.solve(t, tolerance=1e-6 * chain.length) for t in targets]
+    t = best_time(lambda: [chain.solve(x, tolerance=1e-6 * chain.length) for x in targets],
+                  repeat=1 if quick else 3) / len(targets)
+    return [record(f"ik solve, {n}-bone chain with elliptical cones, tol 1e-6 L (per solve)", t * 1e3, "ms",
+                   reached=float(np.mean([r.reached for r in res])),
+                   iterations_mean=float(np.mean([r.iterations for r in res])))]
+
+
 def run(quick: bool) -> list[dict]:
-    return _versus_ikpy(quick) + _batch(quick)
+    return _versus_ikpy(quick) + _batch(quick) + _constrained(quick)
