@@ -142,6 +142,19 @@ class HarmonicSkin(WeightedDeformer):
         w = harmonic_skin_weights(v, faces, self._handles, weighting=weighting)
         super().__init__(v, w, rest_motors, k=k, faces=faces, dtype=dtype)
 
+    @classmethod
+    def from_greville(cls, vertices, faces, lam, greville, rest_key_motors=None, *,
+                      band: float = 0.25, k: int | None = None, weighting: str = "mean_value",
+                      dtype=np.float64) -> HarmonicSkin:
+        """Bind a chain's mesh to the key motors of a B-spline fit (the rig's ``harmonic`` mode).
+
+        ``lam``: per-vertex spline-path parameter; ``greville``: the control points' Greville
+        abscissae; ``rest_key_motors``: the fit's key motors at the rest pose. Handle regions
+        come from `handles_from_greville`; `pose` then takes the posed key motors.
+        """
+        handles = handles_from_greville(lam, greville, band=band)
+        return cls(vertices, faces, handles, rest_key_motors, k=k, weighting=weighting, dtype=dtype)
+
     @property
     def handles(self) -> list[np.ndarray]:
         """The handle vertex sets (sorted index arrays)."""

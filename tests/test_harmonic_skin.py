@@ -105,11 +105,15 @@ def test_greville_handles_drive_harmonic_skin(tube):
     lam = v[:, 2] / 3.0  # stand-in for the chain parameter of the spline path
     xi = np.array([0.0, 1 / 6, 0.5, 5 / 6, 1.0])
     H = handles_from_greville(lam, xi)
-    skin = HarmonicSkin(v, f, H)
+    rest = Motor.from_translation(np.outer(xi * 3.0, [0.0, 0.0, 1.0]))  # key frames on the axis
+    skin = HarmonicSkin.from_greville(v, f, lam, xi, rest)
+    assert [list(h) for h in skin.handles] == [list(h) for h in H]
     bend = Motor.from_rotvec(np.outer(xi, [0.9, 0.0, 0.0]))
-    posed = skin.pose(bend)
+    posed = skin.pose(bend * rest)
     for j, h in enumerate(H):
         np.testing.assert_allclose(posed[h], bend[j].apply(v[h]), atol=1e-12)
+    # relative logs may be passed directly (the fit's branch is kept)
+    np.testing.assert_allclose(skin.pose(logs=bend.log()), posed, atol=1e-12)
 
 
 def test_bad_handles(tube):
