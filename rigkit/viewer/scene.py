@@ -207,6 +207,8 @@ class Scene:
         self._joints = np.zeros((0, 3))
         self._target: np.ndarray | None = None
         self._target_active = False
+        self._joint_count = 0
+        self._points_dirty = False
 
     # -- uploads ---------------------------------------------------------------------
     def set_mesh(self, positions: np.ndarray, normals: np.ndarray) -> None:
@@ -238,13 +240,13 @@ class Scene:
         frames = key_frames(key_motors, path, key_parameters)
         self.overlay_lines.set(*overlay_lines(joints, frames, path, 0.08 * self.size))
         self._joints = np.zeros((0, 3)) if joints is None else np.asarray(joints, float).reshape(-1, 3)
-        self._upload_points()
+        self._points_dirty = True
 
     def set_target(self, target: np.ndarray | None, active: bool = False) -> None:
         """Place the IK target handle; ``active`` highlights it (hovered or dragged)."""
         self._target = None if target is None else np.asarray(target, float).reshape(3)
         self._target_active = active
-        self._upload_points()
+        self._points_dirty = True  # uploaded once at the next draw, however many changes came
 
     def _upload_points(self) -> None:
         n = len(self._joints)
@@ -257,6 +259,7 @@ class Scene:
             sizes[n] = TARGET_SIZE * (1.25 if self._target_active else 1.0)
         self.points.set(pos, colors, sizes)
         self._joint_count = n
+        self._points_dirty = False
 
     # -- drawing ---------------------------------------------------------------------
     def draw(self, view_projection: np.ndarray, eye: np.ndarray, *, heat: bool = False,
@@ -304,6 +307,8 @@ class Scene:
             gl.glDisable(gl.GL_CULL_FACE)
 
         # The rig overlay is drawn over the mesh (x-ray) so the chain is never hidden.
+        if self._points_dirty:
+            self._upload_points()
         gl.glDisable(gl.GL_DEPTH_TEST)
         if skeleton:
             self.line_program.use()
