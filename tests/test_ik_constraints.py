@@ -205,3 +205,23 @@ def test_random_limits_random_frames_random_targets(seed, n):
     check_limits(chain, r, atol=1e-8)
     np.testing.assert_allclose(np.linalg.norm(np.diff(r.positions, axis=0), axis=1), chain.lengths, rtol=1e-12)
     assert np.all(np.isfinite(r.positions))
+
+
+def test_smooth_path_with_limits_moves_smoothly():
+    """Warm-started along a smooth path with cone and twist limits: every joint moves by about
+    the target's step and every joint motor turns by a small angle — no flips, no jitter."""
+    n = 8
+    chain = ik.Chain(straight(n), constraints=[ik.BallSocket((0.6, 0.4), twist=(-0.5, 0.5))] * n)
+    s = np.linspace(0.0, 2 * np.pi, 300)
+    path = np.stack([2.0 * np.cos(s), 6.0 + np.sin(2 * s), 2.0 * np.sin(s)], axis=1)
+    step = np.linalg.norm(np.diff(path, axis=0), axis=1).max()
+    prev = chain.solve(path[0])
+    motors = prev.joint_motors()
+    for t in path[1:]:
+        r = chain.solve(t, initial=prev, tolerance=1e-4)
+        assert r.reached
+        check_limits(chain, r)
+        m = r.joint_motors()
+        assert np.linalg.norm(r.positions - prev.positions, axis=1).max() <= 2.0 * step
+        assert (m * motors.inv()).angle.max() <= 2.0 * step
+        prev, motors = r, m
