@@ -105,7 +105,7 @@ class SplinePathDeformer:
 
     def __init__(self, rest_points, lam, rest_key_motors, basis: Basis | None = None, *,
                  mode: str = "keys", faces=None, rest_normals=None, tol: float = 5e-7,
-                 cells: int = 1024):
+                 cells: int = 1024, rest_logs=None):
         rest = as_motor(rest_key_motors)
         if rest.ndim != 1 or len(rest) < 2:
             raise InputError(f"rest_key_motors must be a batch of K >= 2 motors, got shape {rest.shape}")
@@ -139,7 +139,9 @@ class SplinePathDeformer:
         if mode == "path":
             # S⁰(λ_i)⁻¹ per vertex: the paper's binding p' = S̃⁰ p S⁰
             self._rest_root_inv = rest[0].inv()
-            self._rest_rel_logs = unwrap_logs((self._rest_root_inv * rest).log())
+            # rest_logs: log(R̃⁰_0 R⁰_j) on the caller's branch (e.g. a fit's), else unwrapped
+            self._rest_rel_logs = (unwrap_logs((self._rest_root_inv * rest).log()) if rest_logs is None
+                                   else self._weighted._logs(None, rest_logs))
             s0 = rest[0] * Motor.exp(self._weighted.blend_logs(self._rest_rel_logs))
             self._bound_points = s0.inv().apply(p)
             self._bound_normals = None if rest_normals is None else s0.inv().apply_vector(self._rest_normals)
@@ -153,7 +155,7 @@ class SplinePathDeformer:
     @classmethod
     def bind(cls, rest_points, lam, rest_key_motors, basis: Basis | None = None, *,
              mode: str = "keys", faces=None, rest_normals=None, tol: float = 5e-7,
-             cells: int = 1024) -> SplinePathDeformer:
+             cells: int = 1024, rest_logs=None) -> SplinePathDeformer:
         """Bind rest vertices (V, 3) with parameters ``lam`` (V,) to K rest key motors.
 
         ``basis``: any :class:`~skins.bases.Basis` with K functions (default: cubic
@@ -161,10 +163,11 @@ class SplinePathDeformer:
         relative key motors) or ``"path"`` (relative path, covariant paper binding).
         ``faces`` / ``rest_normals``: how :meth:`pose_normals` gets normals. ``tol``: the
         fast path's error bound as a fraction of the bounding-box diagonal. ``cells``:
-        initial number of grid cells on [0, 1] (refined on demand).
+        initial number of grid cells on [0, 1] (refined on demand). ``rest_logs`` ("path"
+        mode): the rest keys' logs relative to the first, on the caller's branch.
         """
         return cls(rest_points, lam, rest_key_motors, basis, mode=mode, faces=faces,
-                   rest_normals=rest_normals, tol=tol, cells=cells)
+                   rest_normals=rest_normals, tol=tol, cells=cells, rest_logs=rest_logs)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -211,14 +214,17 @@ class SplinePathDeformer:
     def key_logs(self, key_motors=None, logs=None) -> tuple[Motor, np.ndarray]:
         """(root, logs): the motor in front of the blend and the unwrapped key logs (K, 6).
 
-        "keys": (identity, log(R_j R̃_j⁰)); "path": (R_0, log(R̃_0 R_j)). In "keys" mode the
-        relative logs may be given directly (``logs``), e.g. a fit's key logs, whose branch
-        is then kept as it is (see :meth:`skins.weighted.WeightedDeformer.pose`).
+        "keys": (identity, log(R_j R̃_j⁰)); "path": (R_0, log(R̃_0 R_j)). The logs may be
+        given directly (``logs``), e.g. a fit's key logs, whose branch is then kept as it is
+        (see :meth:`skins.weighted.WeightedDeformer.pose`); in "path" mode they are relative
+        to the first key, R_0 = ``key_motors[0]`` if given, else the rest pose's R⁰_0.
         """
         if logs is not None:
-            if self._mode != "keys":
-                raise InputError("logs=... is only accepted in 'keys' mode")
-            return Motor.identity(), self._weighted._logs(None, logs)
+            logs = self._weighted._logs(None, logs)
+            if self._mode == "keys":
+                return Motor.identity(), logs
+            root = self.rest_key_motors[0] if key_motors is None else as_motor(key_motors)[0]
+            return root, logs
         if self._mode == "keys":
             return Motor.identity(), unwrap_logs(self._weighted.relative_logs(key_motors))
         m = self._check_keys(key_motors)
