@@ -437,3 +437,16 @@ def test_preview_of_a_file_without_rig_file_says_what_is_missing(tmp_path):
     r = subprocess.run([sys.executable, "-m", "rigkit", "preview", "creature.glb"], capture_output=True, text=True,
                        env=env, timeout=60, cwd=tmp_path)
     assert r.returncode == 2 and "--rig" in r.stderr and "creature.glb" in r.stderr
+
+
+def test_a_rig_the_scene_refuses_leaves_no_window(app):
+    import pyglet
+
+    from rigkit.errors import InputError
+
+    rig = TentacleRig()
+    rig.faces = rig.faces + 10_000  # indices outside the mesh
+    before = len(pyglet.app.windows)
+    with pytest.raises(InputError, match="faces"):
+        app.PreviewWindow(rig, width=W, height=H, visible=False)
+    assert len(pyglet.app.windows) == before

@@ -90,6 +90,13 @@ class PreviewWindow(pyglet.window.Window):
                 last = exc
         else:
             raise ViewerError(f"no OpenGL 3.3 core context with a depth buffer: {last}")
+        try:
+            self._setup(rig, out_dir, state_path, height)
+        except BaseException:
+            self.close()  # a rig the scene refuses must not leave a window behind
+            raise
+
+    def _setup(self, rig, out_dir, state_path, height: int) -> None:
         self.rig = rig
         self.out_dir = Path(out_dir)
         self.state_path = None if state_path is None else Path(state_path)
