@@ -17,7 +17,7 @@ chain's base (identity for a lone chain) and the end effector shares ``D_{n-1}``
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np

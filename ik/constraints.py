@@ -51,9 +51,10 @@ def _range(limits, name: str) -> tuple[float, float]:
 
 
 class Constraint:
-    """Base of the joint limits. ``axes(u0)`` gives the local perpendicular reference
-    axis used for half-turn fallbacks; ``project`` maps a local unit direction onto the
-    allowed set; ``twist_limits`` is ``None`` (free) or a ``(lo, hi)`` range."""
+    """Base of the joint limits. ``reference(u0)`` gives the local axis perpendicular to the
+    bone's rest axis that measures swing directions (and turns half-turn fallbacks);
+    ``project`` maps a local unit direction onto the allowed set; ``twist_limits`` is
+    ``None`` (free) or a ``(lo, hi)`` range."""
 
     twist_limits: tuple[float, float] | None = None
     #: whether the parent may twist to turn this joint's allowed set toward the target
@@ -68,10 +69,15 @@ class Constraint:
 
 @dataclass(frozen=True)
 class BallSocket(Constraint):
-    """Elliptical swing cone with half-angles ``(alpha, beta)`` about the local axes
-    ``e_a`` (``reference``, default: the local coordinate axis least aligned with the
-    bone, made perpendicular) and ``e_b = u0 × e_a``; optional ``twist=(lo, hi)``.
-    ``half_angles=None`` leaves the swing free."""
+    """Elliptical swing cone: half-angle ``alpha`` toward ±e_a and ``beta`` toward ±e_b,
+    where ``e_a`` is ``axis_reference`` (local coordinates; default: the local coordinate
+    axis least aligned with the bone, made perpendicular — local +X for the default frames)
+    and ``e_b = u0 × e_a``. ``half_angles=None`` leaves the swing free.
+
+    ``twist=(lo, hi)`` limits the joint's twist about its bone, measured from the minimal
+    rotation (parallel transport). The solver never twists a joint on its own; twist
+    appears where a :class:`Hinge` child turns its plane by twisting this joint, and the
+    range bounds how far it may."""
 
     half_angles: tuple[float, float] | None = None
     twist: tuple[float, float] | None = None
