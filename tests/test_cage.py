@@ -42,6 +42,18 @@ def test_inside_test_matches_winding_number(cage):
     assert 0 < inside.sum() < inside.size
 
 
+def test_inside_test_non_convex_cage():
+    """A torus: rays cross the cage up to four times."""
+    m = trimesh.creation.torus(major_radius=1.0, minor_radius=0.35, major_sections=24,
+                               minor_sections=12)
+    v, f = np.asarray(m.vertices), np.asarray(m.faces)
+    h, origin, shape = 3.0 / 20, np.full(3, -1.5 + 0.0123), (21, 21, 21)  # no node on the cage
+    inside = grid_inside(v, f, origin, h, shape).ravel()
+    g = origin + h * np.stack(np.meshgrid(*[np.arange(21)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    assert np.array_equal(inside, _winding_number(v, f, g) > 0.5)
+    assert not inside[np.argmin(np.linalg.norm(g, axis=1))]  # the hole
+
+
 def test_coordinates_properties(cage, points):
     v, f = cage
     lam, grid = cage_harmonic_coordinates(v, f, points, 20, return_grid=True)
