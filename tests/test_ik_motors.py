@@ -35,8 +35,11 @@ def test_motor_maps_rest_joints_onto_posed_joints(seed):
 
 
 @pytest.mark.parametrize("seed", range(3))
-def test_motor_is_posed_frame_times_inverse_rest_frame(seed):
-    chain, r = chain_and_pose(seed, constraints=None)
+@pytest.mark.parametrize("given_frames", [False, True])
+def test_motor_is_posed_frame_times_inverse_rest_frame(seed, given_frames):
+    frames = Rotation.random(7, random_state=seed) if given_frames else None
+    chain, r = chain_and_pose(seed, frames=frames)
+    np.testing.assert_allclose(r.joint_motors().apply(chain.positions), r.positions, atol=1e-12 * chain.length)
     rest = Motor.from_rotation(Rotation.from_matrix(chain.frames), chain.positions)
     posed = r.joint_frames()
     expect = posed * rest.inv()
