@@ -109,6 +109,8 @@ class FreeFormDeformer(WeightedDeformer):
         p = np.asarray(points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0:
             raise MeshError(f"points: expected a non-empty (V, 3) array, got shape {p.shape}")
+        if not np.isfinite(p).all():
+            raise MeshError("points: contains NaN or infinite coordinates")
         self._shape = _check_shape(shape)
         self._frame = _box_frame(frame)
         local = p if self._frame is None else self._frame.inv().apply(p)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from rigkit import InputError, Motor
+from rigkit import InputError, MeshError, Motor
 from skins.ffd import FreeFormDeformer, bernstein, ffd_weights, lattice_coordinates
 
 
@@ -141,6 +141,10 @@ def test_bad_input():
     ffd = FreeFormDeformer(p, (2, 2, 2))
     with pytest.raises(InputError, match="control_points"):
         ffd.pose_classic(np.zeros((2, 2, 3, 3)))
+    bad = p.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(MeshError, match="NaN"):
+        FreeFormDeformer(bad, (2, 2, 2))
     flat = p.copy()
     flat[:, 2] = 0.0
     assert np.isfinite(FreeFormDeformer(flat, (2, 2, 2)).lattice_coordinates).all()
