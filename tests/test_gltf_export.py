@@ -208,3 +208,59 @@ def test_partial_motion_uses_sparse_targets(tmp_path):
     assert np.abs(shown - pos).max() <= 1e-6
     back = load_character(tmp_path / "sparse.glb")
     np.testing.assert_allclose(back.vertices, c.vertices, atol=1e-6)  # default weights: frame 0
+
+
+def _multi_primitive_character():
+    """Three primitives (two materials, one texture), an empty one, a static prop, a loose vertex."""
+    from gltf_build import tiny_png, tube
+    from rigkit.gltf import Character, Material, PrimitiveRange, Skeleton
+
+    v1, f1, s1 = tube(5, 6)
+    v2, f2, _ = tube(3, 4, length=0.5, radius=0.1)
+    v2 = v2 + (1.0, 0.0, 0.0)
+    V1, V2 = len(v1), len(v2)
+    verts = np.concatenate([v1, v2, v2 + (0, 0, 1.0)])
+    faces = np.concatenate([f1, f2 + V1, f2 + V1 + V2])
+    prims = (PrimitiveRange(0, V1, 0, len(f1), material=0),
+             PrimitiveRange(V1, V1, len(f1), len(f1), material=1),  # empty
+             PrimitiveRange(V1, V1 + V2, len(f1), len(f1) + len(f2), material=1),  # static prop
+             PrimitiveRange(V1 + V2, V1 + 2 * V2, len(f1) + len(f2), len(faces), material=None))
+    rest = np.tile(np.eye(4), (2, 1, 1))
+    rest[1, :3, 3] = (0, 1, 0)
+    W = np.zeros((len(verts), 2))
+    W[:V1, 0], W[:V1, 1] = 1 - s1, s1
+    W[V1 + V2:, 1] = 1.0
+    W[V1 + V2, 1] = 0.0  # a loose vertex in a skinned primitive
+    uvs = np.concatenate([np.stack([s1, s1], 1), np.zeros((2 * V2, 2))])
+    mats = (Material("skin", base_color_texture=tiny_png()), Material("prop", base_color_factor=(0.2, 0.4, 0.6, 1)))
+    return Character(verts, faces, uvs=uvs, materials=mats, primitives=prims,
+                     skeleton=Skeleton(["hip", "knee"], [-1, 0], rest),
+                     joints=np.tile([0, 1], (len(verts), 1)), weights=W, name="multi")
+
+
+@pytest.mark.parametrize("ext", ["glb", "gltf"])
+def test_multi_primitive_character(tmp_path, ext):
+    c = _multi_primitive_character()
+    from rigkit.gltf import save_character
+
+    save_character(tmp_path / f"rest.{ext}", c)
+    _validate(tmp_path / f"rest.{ext}")
+    back = load_character(tmp_path / f"rest.{ext}")
+    assert len(back.primitives) == 3  # the empty primitive is dropped
+    np.testing.assert_allclose(back.vertices, c.vertices, atol=1e-6)  # same order
+    assert [p.material for p in back.primitives] == [0, 1, None]
+    assert back.materials == c.materials
+    # the static prop has no weight; the loose vertex rides on the root joint
+    w = back.dense_weights()
+    V1 = c.primitives[0].vertex_stop
+    assert np.all(w[c.primitives[2].vertex_slice] == 0)
+    np.testing.assert_allclose(w[c.primitives[3].vertex_start], [1.0, 0.0])
+    # partial motion of the prop only: sparse targets across several primitives
+    t = [0.0, 0.5, 1.0]
+    pos = np.repeat(c.vertices[None], 3, axis=0)
+    pos[1:, c.primitives[2].vertex_slice] += 0.2
+    pos[2, :V1] *= 1.1
+    rep = export_animation(tmp_path / f"anim.{ext}", c, t, pos, encoding="morph")
+    _validate(tmp_path / f"anim.{ext}")
+    shown = np.stack([Scene(tmp_path / f"anim.{ext}").positions(ti) for ti in t])
+    assert np.abs(shown - pos).max() <= 1e-6 and rep.max_error <= 1e-6

@@ -144,10 +144,15 @@ class _Scene:
         """One bufferView for all vertices, one accessor per exported primitive (its slice)."""
         values = np.ascontiguousarray(values)
         esize = values.itemsize * int(np.prod(values.shape[1:]))
-        view = self.buf.add_view(_raw(values), target=target, stride=esize)
-        return [self.buf.add_accessor(values[p.vertex_slice], view=view, byte_offset=p.vertex_start * esize,
+        starts = np.cumsum([0] + [p.vertex_stop - p.vertex_start for p in self.prims])
+        if starts[-1] == len(values) and self.prims[0].vertex_start == 0:
+            rows = values  # every vertex, in order: no copy
+        else:
+            rows = np.concatenate([values[p.vertex_slice] for p in self.prims])
+        view = self.buf.add_view(_raw(rows), target=target, stride=esize)
+        return [self.buf.add_accessor(rows[a:b], view=view, byte_offset=int(a) * esize,
                                       normalized=normalized, minmax=minmax)
-                for p in self.prims]
+                for a, b in zip(starts[:-1], starts[1:])]
 
     def mesh(self, positions, normals, *, skin=None, n_targets: int = 0) -> pygltflib.Mesh:
         c = self.c
@@ -202,15 +207,19 @@ class _Scene:
         mesh.extras = {"targetNames": list(names)}
 
     def _sparse_pair(self, dp: np.ndarray, dn: np.ndarray, moved: np.ndarray) -> tuple[list[int], list[int]]:
-        cuts = np.searchsorted(moved, [p.vertex_start for p in self.prims] + [self.prims[-1].vertex_stop])
-        if len(moved):
+        lo = np.searchsorted(moved, [p.vertex_start for p in self.prims])
+        hi = np.searchsorted(moved, [p.vertex_stop for p in self.prims])
+        # the moved rows of the exported primitives, packed one primitive after the other
+        sel = np.concatenate([moved[a:b] for a, b in zip(lo, hi)])
+        offsets = np.cumsum([0] + [b - a for a, b in zip(lo, hi)])
+        if len(sel):
             local = np.concatenate([moved[a:b] - p.vertex_start
-                                    for p, a, b in zip(self.prims, cuts[:-1], cuts[1:])]).astype(np.uint32)
+                                    for p, a, b in zip(self.prims, lo, hi)]).astype(np.uint32)
             iv = self.buf.add_view(_raw(local))
-            pv = self.buf.add_view(_raw(dp[moved]))
-            nv = self.buf.add_view(_raw(dn[moved]))
+            pv = self.buf.add_view(_raw(dp[sel]))
+            nv = self.buf.add_view(_raw(dn[sel]))
         pa, na = [], []
-        for p, a, b in zip(self.prims, cuts[:-1], cuts[1:]):
+        for p, a, b in zip(self.prims, offsets[:-1], offsets[1:]):
             n = p.vertex_stop - p.vertex_start
             if b == a:  # nothing moves in this primitive: an accessor without data is all zeros
                 pa.append(self.buf.add_accessor(np.zeros((1, 3), np.float32), count=n, minmax=True,
@@ -220,7 +229,7 @@ class _Scene:
             ind = {"bufferView": iv, "byteOffset": int(a) * 4, "componentType": 5125}
             for out, view, d in ((pa, pv, dp), (na, nv, dn)):
                 sp = {"count": int(b - a), "indices": ind, "values": {"bufferView": view, "byteOffset": int(a) * 12}}
-                out.append(self.buf.add_accessor(d[moved[a:b]], count=n, minmax=out is pa, sparse=sp))
+                out.append(self.buf.add_accessor(d[sel[a:b]], count=n, minmax=out is pa, sparse=sp))
         return pa, na
 
     def node(self, **kw) -> int:
@@ -261,19 +270,10 @@ def _ibm(matrices: np.ndarray) -> np.ndarray:
     return _f32(inv)
 
 
-def _skinned_primitive_split(c: Character) -> list[bool]:
-    """Per primitive: skinned (every vertex weighted) or static (none); mixed is refused."""
-    out = []
+def _skinned_primitives(c: Character) -> list[bool]:
+    """Per primitive: skinned (some vertex weighted) or static (no vertex weighted)."""
     w = c.weights.sum(axis=1) > 0
-    for i, p in enumerate(c.primitives):
-        seg = w[p.vertex_slice]
-        if seg.all():
-            out.append(True)
-        elif not seg.any():
-            out.append(False)
-        else:
-            raise ExportError(f"primitive {i} mixes skinned vertices with vertices no joint moves")
-    return out
+    return [bool(w[p.vertex_slice].any()) for p in c.primitives]
 
 
 # --- save_character ---------------------------------------------------------------------
@@ -292,27 +292,34 @@ def save_character(path: str | os.PathLike, character: Character) -> int:
         sc.mesh(c.vertices, c.normals)
         sc.finish([sc.node(mesh=0, name=c.name)])
         return sc.write(path)
-    skinned = _skinned_primitive_split(c)
-    if not all(skinned):
-        # Static primitives become a second, unskinned mesh node.
-        static = c.with_(skeleton=None, joints=None, weights=None)
-        parts = [(c, [i for i, s in enumerate(skinned) if s]), (static, [i for i, s in enumerate(skinned) if not s])]
-    else:
-        parts = [(c, list(range(len(c.primitives))))]
-    sc = _Scene(c)
-    roots = []
+    skinned = _skinned_primitives(c)
     joints, weights = compact_influences(c.joints, c.weights, MAX_INFLUENCES)
     sk = c.skeleton
-    for part, idx in parts:
-        sc.prims = [c.primitives[i] for i in idx if c.primitives[i].face_stop > c.primitives[i].face_start]
-        if not sc.prims:
+    # A skinned primitive's unweighted vertices ride rigidly on the first root joint (the
+    # validator requires every skinned vertex's weights to sum to one).
+    loose = weights.sum(axis=1) == 0
+    joints[loose, 0], weights[loose, 0] = sk.roots()[0], 1.0
+    sc = _Scene(c)
+    roots = []
+    # Entirely static primitives go to unskinned mesh nodes; one node per run of equal kind
+    # keeps the primitives' order (the loader reads nodes in scene order).
+    runs: list[tuple[bool, list]] = []
+    for p, s in zip(c.primitives, skinned):
+        if p.face_stop == p.face_start:
             continue
-        if part.skeleton is not None:
+        if runs and runs[-1][0] == s:
+            runs[-1][1].append(p)
+        else:
+            runs.append((s, [p]))
+    for k, (is_skinned, prims) in enumerate(runs):
+        sc.prims = prims
+        name = c.name if k == 0 else f"{c.name}.{k}"
+        if is_skinned:
             sc.mesh(c.vertices, c.normals, skin=(joints, weights))
-            roots.append(sc.node(mesh=len(sc.gltf.meshes) - 1, skin=0, name=c.name))
+            roots.append(sc.node(mesh=len(sc.gltf.meshes) - 1, skin=0, name=name))
         else:
             sc.mesh(c.vertices, c.normals)
-            roots.append(sc.node(mesh=len(sc.gltf.meshes) - 1, name=c.name + "_static"))
+            roots.append(sc.node(mesh=len(sc.gltf.meshes) - 1, name=name))
     local = sk.local_rest()
     base = len(sc.gltf.nodes)
     for j, name in enumerate(sk.names):
