@@ -96,8 +96,9 @@ def _perpendicular(a: np.ndarray) -> np.ndarray:
     return w / _norm(w)
 
 
-def _unstick(p, lengths, total, root, target) -> None:
-    """Tilt straight chains whose target lies on their own line (see ``Chain._unstick``)."""
+def _unstick(p, lengths, total, root, target, skip) -> None:
+    """Tilt straight chains whose target lies on their own line (see ``Chain._unstick``),
+    except those flagged in ``skip``."""
     n = len(lengths)
     if n < 2:
         return
@@ -109,7 +110,7 @@ def _unstick(p, lengths, total, root, target) -> None:
     a = a / _norm(a)
     rel = p - root
     off = rel - (rel * a).sum(1, keepdims=True) * a
-    stuck = (dist < total) & (np.abs(off).max(axis=(0, 1)) <= 1e-9 * total)
+    stuck = ~skip & (dist < total) & (np.abs(off).max(axis=(0, 1)) <= 1e-9 * total)
     if not stuck.any():
         return
     a, w = a[:, stuck], _perpendicular(a[:, stuck])
@@ -152,9 +153,10 @@ def solve_batch(positions, targets, *, tolerance: float | None = None, max_itera
     if fixed_root:
         far = dist >= total - tol  # beyond reach, or straight is within tolerance
         if far.any():
-            d = (target[:, far] - root[:, far]) / dist[far]
+            d = target[:, far] - root[:, far]
+            d = np.where(dist[far] > 0, d / np.where(dist[far] > 0, dist[far], 1.0), rest_dirs[0][:, far])
             p[1:, :, far] = root[:, far] + np.cumsum(lengths[:, far], axis=0)[:, None, :] * d
-        _unstick(p, lengths, total, root, target)
+        _unstick(p, lengths, total, root, target, far)
     err = _norm(p[n] - target)
     active = np.flatnonzero((err > tol) & ~far)
     for _ in range(iters):

@@ -63,6 +63,16 @@ def test_batch_unreachable_and_collinear():
         np.testing.assert_allclose(res.positions[b], single.positions, atol=1e-12)
 
 
+def test_batch_target_within_tolerance_of_full_reach_stays_straight():
+    n = 4
+    straight = np.arange(n + 1)[:, None] * [[1.0, 0.0, 0.0]]
+    res = ik.solve_batch(straight[None], [[4.0 - 1e-7, 0.0, 0.0]], tolerance=1e-6)
+    np.testing.assert_allclose(res.positions[0], straight, atol=1e-12)
+    assert res.reached[0]
+    huge = ik.solve_batch(straight[None], [[0.0, 0.0, 0.0]], tolerance=10.0)
+    assert np.all(np.isfinite(huge.positions)) and huge.reached[0]
+
+
 def test_batch_free_root():
     rng = np.random.default_rng(4)
     pos, targets, _ = random_batch(rng, 20, 3)
