@@ -4,20 +4,29 @@ A :class:`Rig` joins the parts on one character:
 
 1. **Chain.** Joints from the character's skeleton (root to tip) or explicit positions,
    solved by :class:`ik.Chain` (FABRIK, warm-started from the previous pose).
-2. **Joint motors.** Each bone's motor Q_i (posed frame × inverse rest frame; the
-   identity at rest) sits at the chord-length parameter of the bone's midpoint u_i; the
-   chain's parent (the body) contributes the identity at u = 0 and the last bone's motor
-   also sits at the tip, u = 1.
-3. **Fit.** K key motors R_j by least squares in log space over a clamped cubic B-spline
-   (:func:`skins.fit.fit_key_motors`), with the first key held at the identity: for a
-   clamped basis S(0) = R_0, so the body side of the limb stays exactly still.
+2. **Bone frames.** Each bone's frame (its joint's orientation, carried by parallel
+   transport from the rest pose, placed at the bone's midpoint) sits at the chord-length
+   parameter u_i of that midpoint; the chain's base frame B (the root joint's rest frame,
+   attached to the body) sits at u = 0 and the last bone's frame at the tip, u = 1. All are
+   taken relative to B, so the whole pipeline is covariant under a rigid motion of the rig.
+3. **Fit.** K key motors R_j = B exp(X_j) by least squares in log space over a clamped
+   cubic B-spline (:func:`skins.fit.fit_key_motors`), with the first key held at B: for a
+   clamped basis S(0) = R_0, so the body side of the limb stays exactly still. The rest
+   frames are fitted the same way once, giving the rest path S⁰(u).
 4. **Deformer.** Over the *region* (the vertices the chain moves; the rest of the mesh is
    never touched) either
    - ``"spline"``: a harmonic scalar field λ (0 on the fixed part of the mesh, 1 at the
      limb's tip; mean-value Laplacian, paper §VIII) mapped monotonically onto the chain's
-     parameter u, and each vertex moved by S(u(λ)) (:class:`skins.spline_path.SplinePathDeformer`);
+     parameter u, and each vertex bound to the rest path and posed by the paper's
+     p = S(u) S̃⁰(u) p⁰ (:class:`skins.spline_path.SplinePathDeformer`, "path" mode);
    - ``"harmonic"``: harmonic coordinates over K handle regions, one per key motor,
-     placed around each key's Greville abscissa (:mod:`skins.harmonic_skin`).
+     placed around each key's Greville abscissa ξ_j and moved by the path's motion there,
+     S(ξ_j) S̃⁰(ξ_j) (:mod:`skins.harmonic_skin`).
+
+Why frames and not relative motors Q_i = F_i F̃⁰_i: along a uniformly curled limb the bone
+frames are samples of one screw motion, F(u) = B exp(u ξ), which a spline of motors fits
+exactly, while the relative motors are not (exp(u ξ) exp(−u ξ⁰)); with few keys the
+relative blend makes a curl spiral off its arc.
 
 The λ → u map. A harmonic field on a limb is not proportional to arc length (on a tapering
 tail it runs faster where the tail is thin: the flux through each cross-section is the
@@ -26,8 +35,8 @@ projection onto the chain falls at each parameter, makes that monotone, and maps
 monotone cubic (PCHIP) interpolation, so each vertex follows the part of the spline that
 belongs to its own bone while keeping the field's smoothness.
 
-All motors are relative to the rest pose, so the rest pose is exactly the rest mesh and a
-rigid motion of the whole chain moves the region rigidly (DESIGN.md §1).
+The rest pose reproduces the rest mesh (to rounding), and a rigid motion of the whole rig
+moves the region rigidly (DESIGN.md §1).
 """
 
 from __future__ import annotations
@@ -52,8 +61,9 @@ class Pose:
     positions: np.ndarray    #: (V, 3) deformed vertices (whole mesh)
     normals: np.ndarray      #: (V, 3) unit normals
     joints: np.ndarray       #: (n+1, 3) solved chain joint positions
-    key_motors: Motor        #: (K,) fitted key motors (relative to rest)
-    key_logs: np.ndarray     #: (K, 6) their logs, on the branch continuous along the chain
+    key_motors: Motor        #: (K,) the keys' motions from rest, R_j R̃⁰_j (identity at rest)
+    key_logs: np.ndarray     #: (K, 6) the fitted keys X_j (R_j = B exp(X_j)), on the branch
+                             #: continuous along the chain
     path: np.ndarray         #: (S, 3) points of the spline path (the chain's centre line)
     target: np.ndarray       #: (3,) the IK target
     error: float             #: end-effector distance to the target
@@ -143,8 +153,11 @@ class Rig:
         lengths = self.chain.lengths
         cum = np.concatenate([[0.0], np.cumsum(lengths)]) / self.chain.length
         self._joint_u = cum
-        # Fit samples: the parent (identity) at 0, each bone at its midpoint, the last bone at 1.
+        # Fit samples: the base frame at 0, each bone's frame at its midpoint, the last at 1.
         self._sample_u = np.concatenate([[0.0], 0.5 * (cum[:-1] + cum[1:]), [1.0]])
+        self._rest_frames = np.asarray(self.chain.frames, dtype=np.float64)
+        self._base = self._frame_motors(self._rest_frames[:1], self._rest_joints[:1])[0]
+        self._base_inv = self._base.inv()
 
         region = self._region_mask()
         u_proj, _ = _project_on_polyline(self._rest, self._rest_joints)
@@ -176,6 +189,8 @@ class Rig:
         if k > len(self._sample_u):
             raise RigError(f"spline.keys = {k} is more than the chain's {len(self._sample_u)} fit samples")
         self._basis = bspline(k, min(spec.degree, k - 1))
+        self._rest_fit = self._fit_frames(self._rest_frames, self._rest_joints)
+        self._rest_keys = self._base * Motor.exp(self._rest_fit.key_logs)
         self._deformers: dict[str, object] = {}
         self._hw: np.ndarray | None = None
         self._deformer = spec.deformer
@@ -322,8 +337,8 @@ class Rig:
         if name == "spline":
             from skins.spline_path import SplinePathDeformer
 
-            d = SplinePathDeformer(self._rest[reg], self._u[reg], identity, self._basis,
-                                   rest_normals=self._rest_normals[reg])
+            d = SplinePathDeformer(self._rest[reg], self._u[reg], self._rest_keys, self._basis, mode="path",
+                                   rest_normals=self._rest_normals[reg], rest_logs=self._rest_fit.key_logs)
         else:
             from skins.weighted import WeightedDeformer
 
@@ -344,11 +359,14 @@ class Rig:
         return self._hw
 
     def skin_motors(self, key_logs: np.ndarray) -> Motor:
-        """The motors a glTF skin's joints follow, (..., K), from key logs (..., K, 6): the key
-        motors for the spline deformer, the handle motors S(ξ_j) for the harmonic one."""
+        """The motions a glTF skin's joints follow, (…, K), from key logs (…, K, 6): each
+        key's motion for the spline deformer, each handle's for the harmonic one."""
         if self._deformer == "spline":
-            return Motor.exp(key_logs)
-        return Motor.exp(self.handle_logs(key_logs))
+            return self.key_motions(key_logs)
+        logs = np.asarray(key_logs)
+        flat = logs.reshape(-1, *logs.shape[-2:])
+        return Motor.concatenate([self.path_motions(x, self._basis.nodes)[None] for x in flat]
+                                 ).reshape(logs.shape[:-1])
 
     def skin_weights(self) -> np.ndarray:
         """(V, K) per-vertex weights over the key motors of the current deformer
@@ -358,15 +376,37 @@ class Rig:
         return self._harmonic_weights_full()
 
     # ------------------------------------------------------------------ posing
-    def fit(self, result):
-        """The key-motor fit (a :class:`skins.fit.SplineFit`) of an IK result, with the first
-        key held at the identity."""
+    @staticmethod
+    def _frame_motors(rotations: np.ndarray, origins: np.ndarray) -> Motor:
+        m = np.zeros(rotations.shape[:-2] + (4, 4))
+        m[..., :3, :3] = rotations
+        m[..., :3, 3] = origins
+        m[..., 3, 3] = 1.0
+        return Motor.from_matrix(m)
+
+    def _fit_frames(self, frames: np.ndarray, joints: np.ndarray):
+        """Fit the keys to the bone frames (n+1, 3, 3) of joints (n+1, 3), relative to the base."""
         from skins.fit import fit_key_motors
 
-        q = result.joint_motors()  # (n+1,): bones 0..n-1, then the tip (= last bone)
-        samples = Motor.concatenate([Motor.identity(1), q[:-1], q[-1:]])
-        return fit_key_motors(samples, basis=self._basis, parameters=self._sample_u,
+        mids = 0.5 * (joints[:-1] + joints[1:])
+        samples = self._frame_motors(np.concatenate([self._rest_frames[:1], frames[:-1], frames[-1:]]),
+                                     np.concatenate([joints[:1], mids, joints[-1:]]))
+        return fit_key_motors(self._base_inv * samples, basis=self._basis, parameters=self._sample_u,
                               fixed={0: Motor.identity()})
+
+    def fit(self, result):
+        """The key-motor fit (a :class:`skins.fit.SplineFit`, logs relative to the base frame)
+        of an IK result's bone frames, with the first key held at the base."""
+        return self._fit_frames(result.rotations() @ self._rest_frames, np.asarray(result.positions))
+
+    def key_motions(self, key_logs: np.ndarray) -> Motor:
+        """Each key's motion from rest, R_j R̃⁰_j (…, K), for key logs X (…, K, 6)."""
+        return (self._base * Motor.exp(key_logs)) * self._rest_keys.inv()
+
+    def path_motions(self, key_logs: np.ndarray, u: np.ndarray) -> Motor:
+        """The path's motion from rest at parameters u, S(u) S̃⁰(u), for key logs (K, 6)."""
+        w = self._basis(u)
+        return (self._base * Motor.exp(w @ key_logs)) * (self._base * Motor.exp(w @ self._rest_fit.key_logs)).inv()
 
     def solve(self, target, *, warm: bool = True):
         """FABRIK solve for ``target``, warm-started from the previous solve."""
@@ -385,10 +425,13 @@ class Rig:
         return self._deform(t, res, fit, deformer or self._deformer)
 
     def handle_logs(self, key_logs: np.ndarray) -> np.ndarray:
-        """Logs (K, 6) of the harmonic deformer's handle motors: the spline path at each key's
-        Greville abscissa, S(ξ_j). (The key motors are the spline's control motors; a handle
-        moved by its control motor would sit off the path, as a control point sits off its curve.)"""
-        return self._basis(self._basis.nodes) @ key_logs
+        """Logs (K, 6) of the harmonic deformer's handle motions: the path's motion at each
+        key's Greville abscissa, S(ξ_j) S̃⁰(ξ_j), unwrapped along the chain. (The key motors
+        are the spline's control motors; a handle moved by its control motor would sit off
+        the path, as a control point sits off its curve.)"""
+        from skins.fit import unwrap_logs
+
+        return unwrap_logs(self.path_motions(key_logs, self._basis.nodes).log())
 
     def _deform(self, target, res, fit, name: str) -> Pose:
         d = self._deformer_for(name)
@@ -406,15 +449,15 @@ class Rig:
             positions[reg] = d.pose(logs=logs)
             normals[reg] = d.pose_normals(logs=logs)
         self.target = np.array(target, dtype=np.float64)
-        return Pose(positions, normals, np.array(res.positions), fit.key_motors, fit.key_logs,
+        return Pose(positions, normals, np.array(res.positions), self.key_motions(fit.key_logs), fit.key_logs,
                     self._path(fit.key_logs),
                     self.target.copy(), float(res.error), float(fit.max_residual))
 
     def _path(self, key_logs: np.ndarray, samples: int = 48) -> np.ndarray:
-        """The chain's rest centre line moved by the spline path S(u)."""
+        """The chain's rest centre line moved by the spline path, S(u) S̃⁰(u)."""
         u = np.linspace(0.0, 1.0, samples)
         rest_pts = np.stack([np.interp(u, self._joint_u, self._rest_joints[:, k]) for k in range(3)], axis=1)
-        return Motor.exp(self._basis(u) @ key_logs).apply(rest_pts)
+        return self.path_motions(key_logs, u).apply(rest_pts)
 
     def reset(self) -> Pose:
         """Back to the rest pose (and forget the warm start)."""
