@@ -20,6 +20,10 @@ Weights may be dense ``(V, K)``, a SciPy sparse matrix, or truncated to the ``k`
 (in magnitude) per vertex and renormalized, which is faster and is what a glTF skin (k = 4)
 can hold. Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
 `WeightedDeformer.truncation_error` report by how much.
+
+Posing runs the blend and the exponential slab by slab in one fused kernel
+(`skins._screw.screw_apply`), in float64 or, with ``dtype=np.float32``, in single precision
+for display-rate skinning.
 """
 
 from __future__ import annotations
@@ -178,7 +182,7 @@ class WeightedDeformer:
 
     def __init__(self, rest_points, weights, rest_motors=None, *, k: int | None = None,
                  rest_normals=None, faces=None, dtype=np.float64):
-        p = np.asarray(rest_points, dtype=np.float64)
+        p = np.array(rest_points, dtype=np.float64)  # a private copy: it is frozen below
         if p.ndim != 2 or p.shape[1] != 3:
             raise MeshError(f"rest_points: expected shape (V, 3), got {p.shape}")
         if not np.all(np.isfinite(p)):

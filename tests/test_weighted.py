@@ -169,6 +169,17 @@ def test_normals_rotated_or_recomputed():
         WeightedDeformer.bind(v, w).pose_normals(posed)
 
 
+def test_bind_copies_and_freezes_its_inputs():
+    p, w, rest, posed = _random_setup(9, V=30)
+    d = WeightedDeformer.bind(p, w, rest)
+    assert p.flags.writeable  # the caller's array is untouched
+    before = d.pose(posed)
+    p += 1.0
+    np.testing.assert_array_equal(d.pose(posed), before)
+    with pytest.raises(ValueError):
+        d.rest_points[0, 0] = 5.0
+
+
 def test_displace_is_linear_blend():
     p, w, rest, posed = _random_setup(7)
     d = WeightedDeformer.bind(p, w, rest)
