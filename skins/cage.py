@@ -361,7 +361,7 @@ class CageDeformer(WeightedDeformer):
                  dtype=np.float64):
         lam, grid = cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution,
                                               return_grid=True)
-        self._cage_vertices = np.asarray(cage_vertices, dtype=np.float64)
+        self._cage_vertices = np.array(cage_vertices, dtype=np.float64)
         self._cage_faces = np.asarray(cage_faces)
         self._grid = grid
         super().__init__(points, lam, rest_motors, k=k, rest_normals=rest_normals, faces=faces,
