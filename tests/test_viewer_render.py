@@ -161,3 +161,24 @@ def test_rigkit_render_character_with_rig_file(character_and_rig, tmp_path):
     plain = decode_png((tmp_path / "plain.png").read_bytes())
     on, _ = _shows(plain, rig.rest_positions, rig.character.normals)
     assert on > 0.97
+
+
+@pytest.fixture(scope="module")
+def baked_default(tmp_path_factory):
+    from rigkit.rig import default_rig
+
+    rig = default_rig(0.5)
+    frames = rig.bake(rig.default_track(), fps=10, duration=1.0)
+    return rig, frames, tmp_path_factory.mktemp("encodings")
+
+
+@pytest.mark.parametrize("encoding", ["morph", "pca", "skin"])
+def test_baked_encodings_evaluate_to_the_frames(baked_default, encoding):
+    """Whatever the encoding, the file at a frame's time is that frame, within the error the
+    exporter reports for its encoding (morph: float32 rounding; pca and skin: approximations)."""
+    rig, frames, folder = baked_default
+    path = folder / f"take-{encoding}.glb"
+    report = rig.export(path, frames, encoding=encoding)
+    for k in (0, 4, len(frames.times) - 1):
+        err = np.abs(character_at(path, frames.times[k]).vertices - frames.positions[k]).max()
+        assert err <= report.max_error + 1e-6, (k, err, report.max_error)
