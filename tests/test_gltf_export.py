@@ -114,6 +114,10 @@ def test_skin_truncates_to_four_and_sums_to_one(tmp_path):
     np.testing.assert_array_equal(np.round(w * 65535).sum(axis=1), 65535)
     shown = np.stack([scene.positions(ti) for ti in t])
     assert np.linalg.norm(shown - pos, axis=2).max() <= rep.max_error * (1 + 1e-3) + 1e-6
+    # the same motions given as quaternions + translations write the same animation
+    rep2 = export_animation(tmp_path / "q.glb", c, t, pos, encoding="skin",
+                            skin=((m6.as_quaternion(), m6.translation), W))
+    assert rep2.max_error == pytest.approx(rep.max_error, rel=1e-9, abs=1e-12)
 
 
 def test_negative_weights_refused_and_nothing_written(tmp_path):
@@ -264,3 +268,18 @@ def test_multi_primitive_character(tmp_path, ext):
     _validate(tmp_path / f"anim.{ext}")
     shown = np.stack([Scene(tmp_path / f"anim.{ext}").positions(ti) for ti in t])
     assert np.abs(shown - pos).max() <= 1e-6 and rep.max_error <= 1e-6
+
+
+def test_skin_with_absolute_motors_and_rest(tmp_path):
+    c = _character(tmp_path)
+    t, pos, motors, W = _bend(c)
+    rest = Motor.from_matrix(c.skeleton.rest_world)
+    relative = export_animation(tmp_path / "r.glb", c, t, pos, encoding="skin", skin=(motors, W))
+    absolute = export_animation(tmp_path / "a.glb", c, t, pos, encoding="skin", skin=(motors * rest[None], W, rest))
+    _validate(tmp_path / "a.glb")
+    assert absolute.max_error == pytest.approx(relative.max_error, rel=1e-3, abs=1e-6)
+    scene = Scene(tmp_path / "a.glb")
+    shown = np.stack([scene.positions(ti) for ti in t])
+    assert np.linalg.norm(shown - pos, axis=2).max() <= absolute.max_error * (1 + 1e-3) + 1e-6
+    # at rest (no animation) the joints sit at the rest motors: the file shows the rest mesh
+    np.testing.assert_allclose(load_character(tmp_path / "a.glb").vertices, c.vertices, atol=1e-5)

@@ -356,7 +356,9 @@ def export_animation(path: str | os.PathLike, character: Character, times, posit
     vertices; normals (F, V, 3) or None (computed from the faces). ``encoding`` is
     ``"morph"``, ``"pca"`` (``tolerance`` = allowed max vertex error relative to the
     bounding-box diagonal, ``max_targets`` = largest K) or ``"skin"`` (``skin`` = a
-    :class:`SkinFrames` or ``(Motor (F, J), weights (V, J))``). Nothing is written when
+    :class:`SkinFrames`, ``(Motor (F, J), weights (V, J))``, ``(Motor, weights, rest Motor (J,))``
+    or ``((quaternions (F, J, 4) xyzw, translations (F, J, 3)), weights)``; the motors are
+    relative to the rest pose unless rest motors are given). Nothing is written when
     anything is refused (:class:`~rigkit.errors.ExportError`).
     """
     c = _check_character(character)
@@ -502,6 +504,9 @@ def _pca(c: Character, pos, nrm, tolerance: float, max_targets: int):
 
 
 def _skin_frames(skin, F: int, V: int, path) -> SkinFrames:
+    if isinstance(skin, tuple) and len(skin) == 2 and isinstance(skin[0], tuple):
+        (q, t), weights = skin  # ((quaternions xyzw, translations), weights)
+        skin = SkinFrames(q, t, weights)
     if isinstance(skin, tuple) and len(skin) in (2, 3):
         motors, weights = skin[0], skin[1]
         rest = skin[2] if len(skin) == 3 else None
