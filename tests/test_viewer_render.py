@@ -182,3 +182,54 @@ def test_baked_encodings_evaluate_to_the_frames(baked_default, encoding):
     for k in (0, 4, len(frames.times) - 1):
         err = np.abs(character_at(path, frames.times[k]).vertices - frames.positions[k]).max()
         assert err <= report.max_error + 1e-6, (k, err, report.max_error)
+
+
+def _animated_tube(path):
+    """A skinned tube (Z-up root matrix, wrapper node) with CUBICSPLINE, LINEAR and STEP channels."""
+    import pygltflib
+    from gltf_build import F32, skinned_tube, write
+
+    gltf, data, facts = skinned_tube(z_up=True, wrapper=True)
+    blob = bytearray(data)
+
+    def add(array, kind):
+        a = np.ascontiguousarray(array, np.float32)
+        blob.extend(b"\0" * (-len(blob) % 4))
+        gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=a.nbytes))
+        blob.extend(a.tobytes())
+        extra = {"min": [float(a.min())], "max": [float(a.max())]} if kind == "SCALAR" else {}
+        gltf.accessors.append(pygltflib.Accessor(bufferView=len(gltf.bufferViews) - 1, componentType=F32,
+                                                 count=len(a), type=kind, **extra))
+        return len(gltf.accessors) - 1
+
+    times = add([0.0, 0.6, 1.5], "SCALAR")
+    half = np.sqrt(0.5)
+    rot = np.array([[0, 0, 0, 1], [0.3, 0, 0, 0.954], [0, 0, half, half]])
+    tangents = np.array([[0.1, 0, 0, 0], [0, 0.2, 0, 0], [0, 0, 0.1, 0]])
+    cubic = np.stack([tangents, rot, -tangents], 1).reshape(-1, 4)  # in-tangent, value, out-tangent
+    mid, tip, root = (next(i for i, n in enumerate(gltf.nodes) if n.name == k) for k in ("mid", "tip", "root"))
+    samplers = [pygltflib.AnimationSampler(input=times, output=add(cubic, "VEC4"), interpolation="CUBICSPLINE"),
+                pygltflib.AnimationSampler(input=times, output=add([[0, 1, 0], [0.3, 1.2, 0], [0, 0.6, 0.4]], "VEC3")),
+                pygltflib.AnimationSampler(input=times, output=add([[1, 1, 1], [1.2, 1, 1], [1, 1, 0.8]], "VEC3"),
+                                           interpolation="STEP")]
+    channels = [pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(node=mid, path="rotation")),
+                pygltflib.AnimationChannel(sampler=1, target=pygltflib.AnimationChannelTarget(node=tip, path="translation")),
+                pygltflib.AnimationChannel(sampler=2, target=pygltflib.AnimationChannelTarget(node=root, path="scale"))]
+    gltf.animations = [pygltflib.Animation(samplers=samplers, channels=channels)]
+    gltf.buffers[0].byteLength = len(blob) + (-len(blob) % 4)
+    return write(gltf, bytes(blob + b"\0" * (-len(blob) % 4)), path)
+
+
+def test_baked_evaluation_agrees_with_the_independent_evaluator(tmp_path):
+    from gltf_eval import Scene
+
+    path = _animated_tube(tmp_path / "animated.glb")
+    oracle = Scene(path)
+    assert animation_duration(path) == pytest.approx(1.5)
+    moved = False
+    for t in (0.0, 0.3, 0.6, 1.1, 1.5, 2.0):
+        ours = character_at(path, t).vertices
+        ref = oracle.positions(t)
+        np.testing.assert_allclose(ours, ref, atol=1e-5, err_msg=f"t = {t}")
+        moved |= bool(np.abs(ref - oracle.positions(0.0)).max() > 0.05)
+    assert moved
