@@ -381,8 +381,7 @@ def _image_bytes(doc: Document, image: dict, where: str) -> bytes:
         return data
     if "bufferView" in image:
         bv = doc.item("bufferViews", image["bufferView"], f"{where}.bufferView")
-        b = doc.item("buffers", bv.get("buffer"), f"{where}.bufferView.buffer")
-        del b
+        doc.item("buffers", bv.get("buffer"), f"{where}.bufferView.buffer")  # checks the index
         data = doc.buffers[bv["buffer"]]
         off, length = bv.get("byteOffset", 0), bv.get("byteLength")
         if not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in (off, length)) \
