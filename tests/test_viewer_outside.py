@@ -125,3 +125,21 @@ def test_rigkit_preview_default_character_with_xdotool(display, default_rig, tmp
     state, end = drive(display, cmd, default_rig, tmp_path)
     check(state, end)
     assert state["deformer"] == default_rig.deformer
+
+
+def test_rigkit_preview_gltf_file_with_rig_file_with_xdotool(display, tmp_path):
+    from rigkit.creature import DEFAULT_CHAIN, default_character
+    from rigkit.gltf import save_character
+    from rigkit.rig import Rig
+    from rigkit.rigfile import RigSpec
+
+    glb, rig_file = tmp_path / "salamander.glb", tmp_path / "tail.toml"
+    save_character(glb, default_character(0.5))
+    RigSpec(chain_root=DEFAULT_CHAIN[0], chain_tip=DEFAULT_CHAIN[1], keys=4, degree=3,
+            deformer="harmonic").save(rig_file)
+    rig = Rig.from_file(glb, rig_file)
+    cmd = [sys.executable, "-m", "rigkit", "preview", str(glb), "--rig", str(rig_file), "--size", f"{W}x{H}",
+           "--state", str(tmp_path / "state.json")]
+    state, end = drive(display, cmd, rig, tmp_path)
+    check(state, end)
+    assert state["deformer"] == "harmonic"  # the rig file's deformer

@@ -450,3 +450,13 @@ def test_a_rig_the_scene_refuses_leaves_no_window(app):
     with pytest.raises(InputError, match="faces"):
         app.PreviewWindow(rig, width=W, height=H, visible=False)
     assert len(pyglet.app.windows) == before
+
+
+def test_hovering_the_handle_highlights_it(window):
+    x, y = handle_xy(window)
+    send(window, "on_mouse_motion", x + 40, y + 40, 0, 0)
+    assert not window.scene._target_active
+    send(window, "on_mouse_motion", x + 3, y - 2, 0, 0)
+    assert window.scene._target_active
+    send(window, "on_mouse_motion", x + 40, y + 40, 0, 0)
+    assert not window.scene._target_active
