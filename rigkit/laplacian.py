@@ -44,38 +44,35 @@ KINDS: tuple[str, ...] = ("mean_value", "cotangent", "uniform")
 
 def _corner_terms(v: np.ndarray, f: np.ndarray, kind: str):
     """Per-triangle directed weight terms (rows, cols, values) for the kept faces."""
-    p = v[f]  # (F, 3 corners, 3)
-    # e[:, c] is the edge opposite corner c, from corner c+1 to corner c+2
-    e = p[:, [2, 0, 1]] - p[:, [1, 2, 0]]
-    cr = np.cross(e[:, 1], e[:, 2])  # any two edges give ±2·area normal
+    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    # edge c is opposite corner c, from corner c+1 to corner c+2
+    e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0
+    cr = np.cross(e1, e2)  # ±2·area normal
     dbl_area = np.sqrt(np.einsum("fi,fi->f", cr, cr))
-    len2 = np.einsum("fci,fci->fc", e, e)
+    len2 = np.stack([np.einsum("fi,fi->f", e, e) for e in (e0, e1, e2)], axis=1)
     keep = dbl_area > DEGENERATE_RTOL * len2.max(axis=1)
     keep &= (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
     if not keep.all():
-        f, e, dbl_area, len2 = f[keep], e[keep], dbl_area[keep], len2[keep]
+        f, dbl_area, len2 = f[keep], dbl_area[keep], len2[keep]
     c1, c2 = [1, 2, 0], [2, 0, 1]
+    l1, l2 = len2[:, c1], len2[:, c2]  # squared lengths of the edges opposite c+1, c+2
     if kind == "cotangent":
         # ½ cot of the angle at corner c weights the opposite edge (c+1, c+2);
-        # cot = (b·c)/|b×c| with b, c the edges leaving the corner, = (l_b²+l_c²−l_a²)/(2·2A)
-        val = (len2[:, c1] + len2[:, c2] - len2) / (4.0 * dbl_area[:, None])
-        rows, cols = f[:, c1], f[:, c2]
-        return rows, cols, val
+        # cot = (l_b² + l_c² − l_a²) / (2 · 2A), the law of cosines over twice the area
+        val = (l1 + l2 - len2) / (4.0 * dbl_area[:, None])
+        return f[:, c1], f[:, c2], val
     if kind == "mean_value":
-        # corner c with edges a = p_{c+1} − p_c, b = p_{c+2} − p_c (lengths of the edges
-        # opposite corners c+2 and c+1): tan(α/2) = |a×b| / (|a||b| + a·b)
-        ln = np.sqrt(len2)
-        la, lb = ln[:, c2], ln[:, c1]
-        dot = 0.5 * (len2[:, c2] + len2[:, c1] - len2)
-        t = dbl_area[:, None] / (la * lb + dot)
-        # directed terms: w_{c,c+1} += t/|a|, w_{c,c+2} += t/|b|; symmetrize by halving both ways
+        # corner c with edges a = p_{c+1} − p_c, b = p_{c+2} − p_c (the edges opposite
+        # corners c+2 and c+1): tan(α/2) = |a×b| / (|a||b| + a·b)
+        la, lb = np.sqrt(l2), np.sqrt(l1)
+        t = dbl_area[:, None] / (la * lb + 0.5 * (l1 + l2 - len2))
+        # directed terms w_{c,c+1} = t/|a|, w_{c,c+2} = t/|b|, halved: W = (w + wᵀ)/2
         rows = np.concatenate([f, f], axis=1)
         cols = np.concatenate([f[:, c1], f[:, c2]], axis=1)
         val = 0.5 * np.concatenate([t / la, t / lb], axis=1)
         return rows, cols, val
     if kind == "uniform":
-        rows, cols = f[:, c1], f[:, c2]
-        return rows, cols, np.ones(rows.shape)
+        return f[:, c1], f[:, c2], np.ones(f.shape)
     raise MeshError(f"unknown weights kind {kind!r}; expected one of {KINDS}")
 
 

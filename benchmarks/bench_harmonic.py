@@ -1,0 +1,163 @@
+"""Harmonic weights (rigkit.harmonic) against libigl's ``igl.harmonic(V, F, b, bc, 1)``.
+
+Icospheres with two handle columns (the caps |z| > 0.9), same mesh, same run, timed in
+alternation so that load from other processes hits both alike:
+
+- first solve: ``harmonic_weights(..., weighting="cotangent")`` from scratch (Laplacian,
+  components, factorization, solve) against ``igl.harmonic`` (which is cotangent);
+- re-solve: ``HarmonicSolver.solve`` with new boundary values on a prebuilt solver;
+- mean-value and SciPy-fallback first solves, reported against the same reference;
+- peak memory: the rise of the resident set's high-water mark over each first solve
+  (reset through /proc/self/clear_refs), in a fresh child process — this sees CHOLMOD's
+  and Eigen's memory, which tracemalloc does not; tracemalloc where /proc is absent.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import os
+import subprocess
+import sys
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks._util import best_time, record
+
+
+def _problem(subdivisions: int):
+    import trimesh
+
+    mesh = trimesh.creation.icosphere(subdivisions=subdivisions)
+    v = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+    f = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+    handles = [np.flatnonzero(v[:, 2] > 0.9), np.flatnonzero(v[:, 2] < -0.9)]
+    b = np.concatenate(handles)
+    bc = np.zeros((len(b), 2))
+    bc[: len(handles[0]), 0] = 1.0
+    bc[len(handles[0]):, 1] = 1.0
+    return v, f, handles, b, bc
+
+
+def _interleaved(ours, reference, rounds: int) -> tuple[float, float]:
+    t_ours = t_ref = float("inf")
+    for _ in range(rounds):
+        t_ours = min(t_ours, best_time(ours, repeat=1))
+        t_ref = min(t_ref, best_time(reference, repeat=1))
+    return t_ours, t_ref
+
+
+def _status_kib(key: str) -> int:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith(key):
+                return int(line.split()[1])
+    raise KeyError(key)
+
+
+def _peak_mib(fn) -> float:
+    """Rise of the resident set's high-water mark during ``fn()``, in MiB."""
+    gc.collect()
+    with open("/proc/self/clear_refs", "w") as fh:
+        fh.write("5")  # resets VmHWM to the current resident set
+    before = _status_kib("VmRSS:")
+    fn()
+    return (_status_kib("VmHWM:") - before) / 1024
+
+
+def _memory_child(subdivisions: int) -> None:
+    """Run in a fresh process: print the peak memory of both first solves as JSON."""
+    import igl
+
+    from rigkit.harmonic import harmonic_weights
+
+    v, f, handles, b, bc = _problem(subdivisions)
+    ours = _peak_mib(lambda: harmonic_weights(v, f, handles, weighting="cotangent"))
+    ref = _peak_mib(lambda: igl.harmonic(v, f, b, bc, 1))
+    print(json.dumps({"ours": ours, "igl": ref}))
+
+
+def _peak_memory(subdivisions: int) -> tuple[float | None, float | None, str]:
+    """Peak memory of both first solves, measured in a child process.
+
+    A fresh process with glibc's mmap threshold pinned gives freed large buffers back to
+    the system at once, so the high-water mark of one call is not hidden by heap memory
+    left over from an earlier one. Falls back to tracemalloc (NumPy/Python heap only,
+    CHOLMOD's and Eigen's memory unseen) where /proc is missing.
+    """
+    if os.path.exists("/proc/self/clear_refs"):
+        env = dict(os.environ, MALLOC_MMAP_THRESHOLD_="65536", MALLOC_TRIM_THRESHOLD_="0")
+        proc = subprocess.run(
+            [sys.executable, "-c",
+             f"from benchmarks.bench_harmonic import _memory_child; _memory_child({subdivisions})"],
+            cwd=Path(__file__).resolve().parents[1], env=env, capture_output=True, text=True,
+            timeout=600)
+        if proc.returncode == 0:
+            out = json.loads(proc.stdout.strip().splitlines()[-1])
+            return out["ours"], out["igl"], "peak RSS rise (child process)"
+    from rigkit.harmonic import harmonic_weights
+
+    v, f, handles, _, _ = _problem(subdivisions)
+    tracemalloc.start()
+    try:
+        harmonic_weights(v, f, handles, weighting="cotangent")
+        return tracemalloc.get_traced_memory()[1] / 2**20, None, "tracemalloc peak"
+    finally:
+        tracemalloc.stop()
+
+
+def run(quick: bool) -> list[dict]:
+    try:
+        import igl
+    except ImportError:
+        return []
+    from rigkit.harmonic import HarmonicSolver, harmonic_weights
+    from rigkit.linsolve import available_backends
+
+    records = []
+    rng = np.random.default_rng(0)
+    for sub in ([4, 5] if quick else [6, 7]):
+        v, f, handles, b, bc = _problem(sub)
+        n = len(v)
+        goal = (lambda g: g) if n >= 160_000 else (lambda g: None)
+        rounds = 2 if quick else 3
+
+        def ref():
+            return igl.harmonic(v, f, b, bc, 1)
+
+        def ours():
+            return harmonic_weights(v, f, handles, weighting="cotangent")
+
+        err = float(np.abs(ours() - ref()).max())
+        t_ours, t_ref = _interleaved(ours, ref, rounds)
+        backend = available_backends()[0]
+        records.append(record(f"harmonic first solve cotangent, {n} vertices, 2 cols", t_ours, "s",
+                              reference="igl.harmonic k=1", reference_value=t_ref,
+                              goal=goal(0.75), backend=backend, max_abs_diff_vs_igl=err))
+
+        solver = HarmonicSolver(v, f, handles, weighting="cotangent")
+        values = [rng.uniform(size=(2, 2)) for _ in range(5)]
+        t_re = best_time(lambda: [solver.solve(x) for x in values], repeat=3) / len(values)
+        records.append(record(f"harmonic re-solve new boundary values, {n} vertices, 2 cols", t_re, "s",
+                              reference="igl.harmonic k=1", reference_value=t_ref,
+                              goal=goal(0.05), backend=solver.backend))
+
+        t_mv = best_time(lambda: harmonic_weights(v, f, handles), repeat=1 if quick else 2)
+        records.append(record(f"harmonic first solve mean-value, {n} vertices, 2 cols", t_mv, "s",
+                              reference="igl.harmonic k=1 (cotangent)", reference_value=t_ref,
+                              backend=backend))
+        if backend != "scipy":
+            t_sp = best_time(lambda: harmonic_weights(v, f, handles, weighting="cotangent",
+                                                      backend="scipy"), repeat=1)
+            records.append(record(f"harmonic first solve cotangent scipy fallback, {n} vertices",
+                                  t_sp, "s", reference="igl.harmonic k=1", reference_value=t_ref,
+                                  backend="scipy"))
+
+        if not quick or sub == 5:
+            m_ours, m_ref, how = _peak_memory(sub)
+            records.append(record(f"harmonic first solve peak memory, {n} vertices", m_ours, "MiB",
+                                  reference="igl.harmonic k=1", reference_value=m_ref,
+                                  method=how))
+    return records
