@@ -56,7 +56,6 @@ def _child(quick: bool, backend: str) -> list[dict]:
     from rigkit.viewer.display import init_gl
 
     init_gl(backend == "egl")
-    import pyglet
     from pyglet import gl
 
     from rigkit.viewer.app import PreviewWindow
