@@ -7,8 +7,9 @@
   The LBS reference is the fastest numpy formulation measured (blend 3×4 matrices then
   einsum; the same in cache-sized component-major slabs; for k = 4 also k gathers per
   slab, and a dense product over zero-padded weights, which rigkit itself uses for K ≤ 32).
-- Cage harmonic coordinates for a 290-vertex cage: precomputation time and peak memory
-  (measured in a child process: growth of its peak RSS).
+- Cage harmonic coordinates for a 290-vertex cage at resolution 48: precomputation time and
+  peak memory, measured in a child process (tracemalloc peak of numpy and Python buffers;
+  the sparse Cholesky factor lives in C memory and is not included).
 """
 
 from __future__ import annotations
@@ -104,7 +105,7 @@ def _lbs_sparse(points32, idx, val32, mats32):
 
 def _cage_child(resolution: int) -> dict:
     code = f"""
-import json, resource, time
+import json, time
 import numpy as np, trimesh
 from skins.cage import cage_harmonic_coordinates
 cage = trimesh.creation.uv_sphere(radius=1.0, count=[9, 18])
@@ -115,15 +116,13 @@ p = rng.uniform(-1, 1, size=(20000, 3))
 p = p[np.linalg.norm(p, axis=1) < 0.85] * [1.0, 0.6, 1.6]
 cage_harmonic_coordinates(v, f, p[:10], 6)  # warm imports
 import tracemalloc
-base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 tracemalloc.start()
 t = time.perf_counter()
 lam, grid = cage_harmonic_coordinates(v, f, p, {resolution}, return_grid=True)
 dt = time.perf_counter() - t
 numpy_peak = tracemalloc.get_traced_memory()[1]
 tracemalloc.stop()
-peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps(dict(seconds=dt, peak_mb=(peak - base) / 1024, traced_mb=numpy_peak / 2**20,
+print(json.dumps(dict(seconds=dt, traced_mb=numpy_peak / 2**20,
       cage_vertices=len(v),
       points=len(p), shape=grid.shape, interior=grid.n_interior, boundary=grid.n_boundary,
       stages=grid.seconds)))
@@ -186,7 +185,5 @@ def run(quick: bool) -> list[dict]:
                       f"{'x'.join(map(str, cage['shape']))}", cage["seconds"], "s",
                       points=cage["points"], interior=cage["interior"], boundary=cage["boundary"],
                       stages=cage["stages"]))
-    # RSS growth is reported too, but stays 0 when the imports' high-water mark is higher
-    out.append(record("skins.cage precompute peak memory (traced numpy buffers)", cage["traced_mb"], "MB",
-                      rss_growth_mb=cage["peak_mb"]))
+    out.append(record("skins.cage precompute peak memory (traced numpy buffers)", cage["traced_mb"], "MB"))
     return out
