@@ -189,6 +189,9 @@ class Rig:
         if k > len(self._sample_u):
             raise RigError(f"spline.keys = {k} is more than the chain's {len(self._sample_u)} fit samples")
         self._basis = bspline(k, min(spec.degree, k - 1))
+        from skins.fit import KeyFitter
+
+        self._fitter = KeyFitter(self._basis, self._sample_u, fixed={0: Motor.identity()})
         self._rest_fit = self._fit_frames(self._rest_frames, self._rest_joints)
         self._rest_keys = self._base * Motor.exp(self._rest_fit.key_logs)
         self._deformers: dict[str, object] = {}
@@ -386,13 +389,10 @@ class Rig:
 
     def _fit_frames(self, frames: np.ndarray, joints: np.ndarray):
         """Fit the keys to the bone frames (n+1, 3, 3) of joints (n+1, 3), relative to the base."""
-        from skins.fit import fit_key_motors
-
         mids = 0.5 * (joints[:-1] + joints[1:])
         samples = self._frame_motors(np.concatenate([self._rest_frames[:1], frames[:-1], frames[-1:]]),
                                      np.concatenate([joints[:1], mids, joints[-1:]]))
-        return fit_key_motors(self._base_inv * samples, basis=self._basis, parameters=self._sample_u,
-                              fixed={0: Motor.identity()})
+        return self._fitter.fit(self._base_inv * samples)
 
     def fit(self, result):
         """The key-motor fit (a :class:`skins.fit.SplineFit`, logs relative to the base frame)

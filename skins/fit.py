@@ -31,7 +31,7 @@ from rigkit.motor import Motor, as_motor
 
 from .bases import Basis, averaging_knots, bspline
 
-__all__ = ["SplineFit", "chord_parameters", "fit_key_motors", "unwrap_logs"]
+__all__ = ["KeyFitter", "SplineFit", "chord_parameters", "fit_key_motors", "unwrap_logs"]
 
 
 def unwrap_logs(logs, axis: int = 0) -> np.ndarray:
@@ -145,6 +145,8 @@ def fit_key_motors(joint_motors, n_keys: int | None = None, *, degree: int = 3,
         fitted to what remains, min |A_free X_free − (L − A_fixed X_fixed)|. With a clamped
         basis, holding key 0 at the identity keeps S(0) exactly the identity (a limb's
         attachment to a body that does not move).
+
+    To fit many poses of one chain (interactive posing), build a :class:`KeyFitter` once.
     """
     q = as_motor(joint_motors)
     if q.ndim != 1 or len(q) < 2:
@@ -162,30 +164,63 @@ def fit_key_motors(joint_motors, n_keys: int | None = None, *, degree: int = 3,
             basis = bspline(degree=d, knots=averaging_knots(lam, k, d))
         else:
             raise InputError(f"knots must be 'uniform' or 'averaging', got {knots!r}")
-    elif not isinstance(basis, Basis):
-        raise InputError(f"basis must be a skins.bases.Basis, got {type(basis).__name__}")
-    if rank_deficient not in ("raise", "minimum_norm"):
-        raise InputError(f"rank_deficient must be 'raise' or 'minimum_norm', got {rank_deficient!r}")
-    if len(basis) > n and rank_deficient == "raise":
-        raise FitError(f"{len(basis)} key motors cannot be fitted to {n} joints (need K <= N)")
+    return KeyFitter(basis, lam, fixed=fixed, cond_limit=cond_limit, rcond=rcond,
+                     rank_deficient=rank_deficient).fit(q)
 
-    logs = unwrap_logs(q.log())
-    a = basis(lam)  # (N, K)
-    x = np.zeros((len(basis), 6))
-    free = np.ones(len(basis), dtype=bool)
-    for j, m in (fixed or {}).items():
-        if not 0 <= int(j) < len(basis):
-            raise InputError(f"fixed key index {j} is outside 0..{len(basis) - 1}")
-        # on the branch of the joint nearest to where the key sits, like the joint logs
-        near = logs[int(np.argmin(np.abs(lam - basis.nodes[int(j)])))]
-        x[int(j)] = unwrap_logs(np.stack([near, as_motor(m).log()]))[1]
-        free[int(j)] = False
-    if not free.any():
-        raise InputError("fixed holds every key; nothing is left to fit")
-    x[free], method, cond, rank = _solve(a[:, free], logs - a[:, ~free] @ x[~free], cond_limit,
-                                         rcond, rank_deficient)
-    resid = a @ x - logs
-    return SplineFit(Motor.exp(x), x, basis.nodes, basis, lam, logs, resid, method, cond, rank)
+
+class KeyFitter:
+    """The least-squares key-motor fit of :func:`fit_key_motors` for a fixed basis, joint
+    parameters and set of held keys, factorized once and applied to many poses.
+
+    ``KeyFitter(basis, parameters, fixed=None, ...)`` (``parameters`` an array (N,) of λ_i;
+    ``fixed`` a ``{key index: Motor}``); ``fitter.fit(joint_motors)`` → :class:`SplineFit`.
+    The matrix A_ij = W_j(λ_i) depends only on the basis and the parameters, so its
+    factorization (Cholesky of AᵀA, or the SVD of A when ill-conditioned) is reused.
+    """
+
+    def __init__(self, basis: Basis, parameters, *, fixed=None, cond_limit: float = 1e8,
+                 rcond: float = 1e-12, rank_deficient: str = "raise"):
+        if not isinstance(basis, Basis):
+            raise InputError(f"basis must be a skins.bases.Basis, got {type(basis).__name__}")
+        if rank_deficient not in ("raise", "minimum_norm"):
+            raise InputError(f"rank_deficient must be 'raise' or 'minimum_norm', got {rank_deficient!r}")
+        lam = np.asarray(parameters, dtype=np.float64).reshape(-1)
+        if lam.size < 2 or not np.all(np.isfinite(lam)) or lam.min() < 0 or lam.max() > 1:
+            raise InputError("parameters must be at least two finite values in [0, 1]")
+        n = lam.size
+        if len(basis) > n and rank_deficient == "raise":
+            raise FitError(f"{len(basis)} key motors cannot be fitted to {n} joints (need K <= N)")
+        self.basis, self.parameters = basis, lam
+        self._a = basis(lam)  # (N, K)
+        self._fixed = {}
+        free = np.ones(len(basis), dtype=bool)
+        for j, m in (fixed or {}).items():
+            if not 0 <= int(j) < len(basis):
+                raise InputError(f"fixed key index {j} is outside 0..{len(basis) - 1}")
+            self._fixed[int(j)] = as_motor(m).log()
+            free[int(j)] = False
+        if not free.any():
+            raise InputError("fixed holds every key; nothing is left to fit")
+        self._free = free
+        self._solver = _LeastSquares(self._a[:, free], cond_limit, rcond, rank_deficient)
+
+    def fit(self, joint_motors) -> SplineFit:
+        """Key motors for joint motors (N,) at this fitter's parameters."""
+        q = as_motor(joint_motors)
+        if q.shape != (self.parameters.size,):
+            raise InputError(f"joint_motors: expected {self.parameters.size} motors, got shape {q.shape}")
+        lam, a, basis = self.parameters, self._a, self.basis
+        logs = unwrap_logs(q.log())
+        x = np.zeros((len(basis), 6))
+        for j, lg in self._fixed.items():
+            # on the branch of the joint nearest to where the key sits, like the joint logs
+            near = logs[int(np.argmin(np.abs(lam - basis.nodes[j])))]
+            x[j] = unwrap_logs(np.stack([near, lg]))[1]
+        free = self._free
+        x[free] = self._solver.solve(logs - a[:, ~free] @ x[~free])
+        resid = a @ x - logs
+        s = self._solver
+        return SplineFit(Motor.exp(x), x, basis.nodes, basis, lam, logs, resid, s.method, s.cond, s.rank)
 
 
 def _joint_parameters(q: Motor, parameters) -> np.ndarray:
@@ -199,36 +234,50 @@ def _joint_parameters(q: Motor, parameters) -> np.ndarray:
     return lam
 
 
-def _solve(a: np.ndarray, rhs: np.ndarray, cond_limit: float, rcond: float, rank_deficient: str):
-    ata = a.T @ a
-    s = np.linalg.svd(a, compute_uv=False)
-    rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
-    full = rank == a.shape[1]
-    cond = float(s[0] / s[-1]) ** 2 if full and s[-1] > 0 else float("inf")
-    if not full and rank_deficient == "raise":
-        dead = [j for j in range(a.shape[1]) if not np.any(a[:, j] != 0)]
-        hint = f"; key(s) {dead} have no joint in their support" if dead else ""
-        raise FitError(f"the fitting matrix has rank {rank} < {a.shape[1]} key motors "
-                       f"(Schoenberg–Whitney condition fails{hint}); use fewer keys, "
-                       f"knots='averaging', or rank_deficient='minimum_norm'")
-    if full and cond <= cond_limit:
-        try:
-            factor = scipy.linalg.cho_factor(ata, lower=True, check_finite=False)
-            x = scipy.linalg.cho_solve(factor, a.T @ rhs, check_finite=False)
-            method = "cholesky"
-        except np.linalg.LinAlgError:
-            x, method = None, ""
-    else:
-        x, method = None, ""
-    if x is None:
-        x = scipy.linalg.lstsq(a, rhs, cond=rcond, lapack_driver="gelsd", check_finite=False)[0]
-        method = "svd"
-    if not np.all(np.isfinite(x)):
-        raise FitError(f"the least-squares solve ({method}) produced non-finite key logs")
-    # Optimality check: the residual must be orthogonal to the columns of A.
-    grad = a.T @ (a @ x - rhs)
-    scale = s[0] * (s[0] * np.abs(x).max() + np.abs(rhs).max()) + 1e-300
-    if np.abs(grad).max() > 1e-8 * scale:
-        raise FitError(f"the least-squares solve ({method}, cond(AᵀA)={cond:.3g}) is not accurate: "
-                       f"normal-equation residual {np.abs(grad).max():.3g}")
-    return x, method, cond, rank
+class _LeastSquares:
+    """min |A X − B| for a fixed A: Cholesky of AᵀA when cond(AᵀA) ≤ cond_limit, else the
+    SVD of A (whose conditioning is the square root of AᵀA's); every solution is checked
+    against the normal equations before it is returned."""
+
+    def __init__(self, a: np.ndarray, cond_limit: float, rcond: float, rank_deficient: str):
+        self.a = a
+        s = np.linalg.svd(a, compute_uv=False)
+        self._s0 = float(s[0]) if s.size else 0.0
+        rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
+        full = rank == a.shape[1]
+        self.rank = rank
+        self.cond = float(s[0] / s[-1]) ** 2 if full and s[-1] > 0 else float("inf")
+        if not full and rank_deficient == "raise":
+            dead = [j for j in range(a.shape[1]) if not np.any(a[:, j] != 0)]
+            hint = f"; key(s) {dead} have no joint in their support" if dead else ""
+            raise FitError(f"the fitting matrix has rank {rank} < {a.shape[1]} key motors "
+                           f"(Schoenberg–Whitney condition fails{hint}); use fewer keys, "
+                           f"knots='averaging', or rank_deficient='minimum_norm'")
+        self._factor = None
+        if full and self.cond <= cond_limit:
+            try:
+                self._factor = scipy.linalg.cho_factor(a.T @ a, lower=True, check_finite=False)
+            except np.linalg.LinAlgError:
+                self._factor = None
+        if self._factor is not None:
+            self.method = "cholesky"
+        else:
+            self.method = "svd"
+            u, sv, vt = np.linalg.svd(a, full_matrices=False)
+            keep = sv > rcond * sv[0]
+            self._pinv = (vt[keep].T / sv[keep]) @ u[:, keep].T
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        if self._factor is not None:
+            x = scipy.linalg.cho_solve(self._factor, self.a.T @ rhs, check_finite=False)
+        else:
+            x = self._pinv @ rhs
+        if not np.all(np.isfinite(x)):
+            raise FitError(f"the least-squares solve ({self.method}) produced non-finite key logs")
+        # Optimality check: the residual must be orthogonal to the columns of A.
+        grad = self.a.T @ (self.a @ x - rhs)
+        scale = self._s0 * (self._s0 * np.abs(x).max() + np.abs(rhs).max()) + 1e-300
+        if np.abs(grad).max() > 1e-8 * scale:
+            raise FitError(f"the least-squares solve ({self.method}, cond(AᵀA)={self.cond:.3g}) is not "
+                           f"accurate: normal-equation residual {np.abs(grad).max():.3g}")
+        return x

@@ -97,3 +97,21 @@ def test_fit_with_fixed_first_key_holds_it_exactly():
     assert np.abs(grad).max() < 1e-10
     with pytest.raises(InputError):
         fit_key_motors(q, 5, parameters=lam, fixed={7: Motor.identity()})
+
+
+def test_key_fitter_reuses_its_factorization_and_matches_fit_key_motors():
+    from skins.bases import bspline
+    from skins.fit import KeyFitter
+
+    rng = np.random.default_rng(4)
+    lam = np.linspace(0, 1, 10)
+    basis = bspline(5, 3)
+    fitter = KeyFitter(basis, lam, fixed={0: Motor.identity()})
+    for _ in range(3):
+        q = Motor.exp(np.cumsum(rng.normal(size=(10, 6)) * 0.2, axis=0))
+        a = fitter.fit(q)
+        b = fit_key_motors(q, basis=basis, parameters=lam, fixed={0: Motor.identity()})
+        np.testing.assert_allclose(a.key_logs, b.key_logs, atol=1e-13)
+        assert a.method == b.method == "cholesky"
+    with pytest.raises(InputError, match="expected 10 motors"):
+        fitter.fit(q[:5])
