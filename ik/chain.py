@@ -348,6 +348,7 @@ class Chain:
     # ------------------------------------------------------------------ constrained
     def _solve_constrained(self, start, root, t, tol, iters, fixed_root, pole, base, twist) -> IKResult:
         lengths, dirs = self._list_lengths, self._list_dirs
+        n = self.n_bones
         root_l, t_l = tuple(root.tolist()), tuple(t.tolist())
         base_t = v3.I3 if base is None else tuple(map(tuple, base.tolist()))
         tw = [float(x) for x in twist]
@@ -358,6 +359,7 @@ class Chain:
             rots = self._forward_constrained(p, root_l, tw, base_t)
         err = fabrik.distance(p[-1], t_l)
         best, since_best, it = err, 0, 0
+        best_pose = (list(p), list(tw))
         while it < iters and err > tol:
             if pole is not None:
                 p = [tuple(q) for q in self._turn_to_pole(np.array(p), np.array(root_l if fixed_root else p[0]),
@@ -371,12 +373,22 @@ class Chain:
             rots = self._forward_constrained(p, root_l if fixed_root else p[0], tw, base_t)
             it += 1
             err = fabrik.distance(p[-1], t_l)
+            if n >= 2 and tol < err <= fabrik.CLOSE_GATE * min(lengths[n - 2], lengths[n - 1]):
+                # the closing step, kept only if the limits let it stand
+                trial, tw_trial = list(p), list(tw)
+                if fabrik.close_last_two(trial, t_l, lengths):
+                    rots_trial = self._forward_constrained(trial, root_l if fixed_root else trial[0], tw_trial, base_t)
+                    err_trial = fabrik.distance(trial[-1], t_l)
+                    if err_trial < err:
+                        p, tw[:], rots, err = trial, tw_trial, rots_trial, err_trial
             if err < best * (1.0 - 1e-9):
-                best, since_best = err, 0
+                best, since_best, best_pose = err, 0, (list(p), list(tw))
             else:
                 since_best += 1
-                if since_best >= 5:  # no progress: the limits hold the chain short
+                if since_best >= 20:  # no progress: the limits hold the chain short
                     break
+        # every pose here left a forward pass, so each satisfies the limits: return the best
+        p, tw = best_pose if best < err else (p, tw)
         return self._result(p, t, tol, it, tw, base)
 
     # The passes below run once per joint per iteration on one chain: plain float tuples
