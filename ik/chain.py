@@ -12,6 +12,19 @@ bone i's world rotation (rest → posed) is ``D_i = R(d_i, τ_i) · S_i · D_{i-
 ``D_{i-1} d⁰_i``, to the posed direction ``d_i``, and ``τ_i`` is the joint's twist
 about its bone (zero unless a hinge child needs its parent twisted). ``D_{-1}`` is the
 chain's base (identity for a lone chain) and the end effector shares ``D_{n-1}``.
+
+The solve: FABRIK iterations (backward then forward pass; with joint limits both passes
+honour them, see :mod:`ik.constraints`) until the end effector is within tolerance or
+stops improving. FABRIK converges linearly and crawls near a fold or full extension, so
+once the end effector is close, a closing step (:func:`ik.fabrik.close_last_two`) moves
+only the last elbow to land exactly on the target — kept, for a limited chain, only if the
+limits let it stand. Degenerate cases: a target beyond reach (or within tolerance of full
+reach) gives the straight chain; a straight chain whose target lies on its own line is
+tilted first, since FABRIK alone would never leave the line.
+
+Known limits: without joint limits FABRIK can fold a long chain sharply when the target is
+near the root, and the minimal rotation at a fold near 180° turns quickly with the bones
+(a limit on the cone removes both).
 """
 
 from __future__ import annotations
