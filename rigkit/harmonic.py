@@ -125,7 +125,7 @@ class HarmonicSolver:
         self.n_vertices = n
         self.weighting = weighting
         self.sets = _vertex_sets(constrained_sets, n, "constrained set")
-        _check_disjoint(self.sets, n, "constrained set")
+        label = _check_disjoint(self.sets, n, "constrained set")
         if weld:
             w = _weld(v, f, tol=weld_tol)
             self._index = w.index
@@ -135,8 +135,6 @@ class HarmonicSolver:
                                     " after welding vertices that share a position")
         else:
             self._index = None
-            work_sets = self.sets
-            label = _check_disjoint(work_sets, n, "constrained set")
         m = len(v)
         lap = laplacian(v, f, weighting)
         self.laplacian = lap
@@ -150,18 +148,24 @@ class HarmonicSolver:
         reached[comp[constrained]] = True
         lost = ~reached[comp]
         if lost.any():
-            if isinstance(unconstrained, str):
+            if isinstance(unconstrained, str) or unconstrained is None:
                 if unconstrained != "error":
                     raise MeshError(f"unconstrained must be 'error' or a value, got {unconstrained!r}")
-                lost_orig = int(lost.sum()) if self._index is None else int(lost[self._index].sum())
+                isolated = lost & (np.diff(lap.indptr) == 0)
                 n_comp = len(np.unique(comp[lost]))
-                isolated = int((lost & (np.diff(lap.indptr) == 0)).sum())
+                if self._index is not None:  # count the caller's vertices, not welded ones
+                    lost, isolated = lost[self._index], isolated[self._index]
+                lost_orig, isolated = int(lost.sum()), int(isolated.sum())
                 hint = "" if weld else "; if UV seams split the mesh, try weld=True"
                 raise MeshError(
                     f"{lost_orig} of {n} vertices are unconstrained: {n_comp} connected "
                     f"component(s) touch no constrained set ({isolated} vertices in no "
                     f"non-degenerate face){hint}; or pass unconstrained=<value> to give them a value")
-            self._fill = np.asarray(unconstrained, dtype=np.float64)
+            try:
+                self._fill = np.asarray(unconstrained, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise MeshError(f"unconstrained must be 'error' or a number (or one per "
+                                f"column), got {unconstrained!r}") from None
             if not np.isfinite(self._fill).all():
                 raise MeshError(f"unconstrained value must be finite, got {unconstrained!r}")
         else:

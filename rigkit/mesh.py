@@ -179,9 +179,10 @@ def vertex_normals(vertices: Any, faces: Any, *, incidence: sp.spmatrix | None =
 
     n_i = normalize(Σ_{f ∋ i} (p1 − p0) × (p2 − p0)): each face counts with twice its area,
     so slivers and degenerate faces barely matter. ``vertices`` may be (V, 3) or batched
-    (…, V, 3) over frames (one sparse product for all frames). Vertices whose summed normal
-    vanishes (in no face, or only in degenerate faces) get the zero vector, never NaN.
-    ``incidence`` is an optional precomputed :func:`vertex_face_incidence`.
+    (…, V, 3) over frames. Vertices whose summed normal vanishes (in no face, or only in
+    degenerate faces) get the zero vector, never NaN. ``incidence`` is an optional
+    precomputed :func:`vertex_face_incidence` (one sparse product per frame instead of
+    three weighted ``bincount`` passes; slightly faster when reused).
     """
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces, dtype=np.int64)
@@ -189,21 +190,33 @@ def vertex_normals(vertices: Any, faces: Any, *, incidence: sp.spmatrix | None =
         raise MeshError(f"vertices must have shape (..., V, 3), got {v.shape}")
     if f.ndim != 2 or f.shape[1] != 3:
         raise MeshError(f"faces must have shape (F, 3), got {f.shape}")
-    n_v = v.shape[-2]
-    fn = face_normals(v, f)  # (..., F, 3)
-    if v.ndim == 2 and incidence is None:
-        # three weighted bincounts per axis beat building a sparse matrix for one frame
+    if v.ndim > 2:
+        # frame by frame: the one-frame kernel keeps its temporaries in cache, which
+        # measured faster than one stacked product over all frames
+        flat = v.reshape(-1, *v.shape[-2:])
+        out = np.empty_like(flat)
+        for k, frame in enumerate(flat):
+            out[k] = _vertex_normals_one(frame, f, incidence)
+        return out.reshape(v.shape)
+    return _vertex_normals_one(v, f, incidence)
+
+
+def _vertex_normals_one(v: np.ndarray, f: np.ndarray, incidence) -> np.ndarray:
+    n_v = len(v)
+    p0 = v[f[:, 0]]
+    u = v[f[:, 1]] - p0
+    w = v[f[:, 2]] - p0
+    fn = np.empty_like(u)
+    fn[:, 0] = u[:, 1] * w[:, 2] - u[:, 2] * w[:, 1]
+    fn[:, 1] = u[:, 2] * w[:, 0] - u[:, 0] * w[:, 2]
+    fn[:, 2] = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    if incidence is not None:
+        acc = np.asarray(incidence @ fn)
+    else:
         idx = f.T.reshape(-1)
         acc = np.empty((n_v, 3))
         for k in range(3):
-            w = np.tile(fn[:, k], 3)
-            acc[:, k] = np.bincount(idx, weights=w, minlength=n_v)
-    else:
-        inc = incidence if incidence is not None else vertex_face_incidence(f, n_v)
-        lead = v.shape[:-2]
-        fn2 = np.moveaxis(fn, -2, 0).reshape(len(f), -1)  # (F, frames*3)
-        acc = np.asarray(inc @ fn2).reshape((n_v, *lead, 3))
-        acc = np.moveaxis(acc, 0, -2)
-    norm = np.linalg.norm(acc, axis=-1, keepdims=True)
+            acc[:, k] = np.bincount(idx, weights=np.tile(fn[:, k], 3), minlength=n_v)
+    norm = np.sqrt(np.einsum("ij,ij->i", acc, acc))[:, None]
     scale = np.divide(1.0, norm, out=np.zeros_like(norm), where=norm > 0)
     return acc * scale

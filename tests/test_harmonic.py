@@ -246,6 +246,24 @@ def test_component_without_handle():
     assert (w[len(v):] == 0).all()
     with pytest.raises(MeshError, match="unconstrained must be"):
         HarmonicSolver(v2, f2, handles, unconstrained="zero")
+    with pytest.raises(MeshError, match="unconstrained must be"):
+        HarmonicSolver(v2, f2, handles, unconstrained=None)
+    with pytest.raises(MeshError, match="finite"):
+        HarmonicSolver(v2, f2, handles, unconstrained=np.nan)
+
+
+def test_unconstrained_count_is_in_callers_vertices_when_welding():
+    v, f = icosphere(2)
+    v2, f2, copy_of = split_seam(v, f)
+    v3 = np.concatenate([v2, v2 + [3.0, 0, 0]])      # a second, handle-free split sphere
+    f3 = np.concatenate([f2, f2 + len(v2)])
+    handles = [np.flatnonzero(np.isin(copy_of, h)) for h in poles(v)]
+    with pytest.raises(MeshError, match=r"^%d of %d vertices are unconstrained: 1 connected"
+                       % (len(v2), len(v3))):
+        harmonic_weights(v3, f3, handles, weld=True)
+    w = harmonic_weights(v3, f3, handles, weld=True, unconstrained=0.25)
+    assert (w[len(v2):] == 0.25).all()
+    np.testing.assert_allclose(w[: len(v2)], harmonic_weights(v, f, poles(v))[copy_of], atol=1e-12)
 
 
 def test_degenerate_triangles():
