@@ -318,7 +318,7 @@ class Chain:
             d = self._dirs[0]
         return root + np.concatenate([[0.0], np.cumsum(self._lengths)])[:, None] * d
 
-    def _unstick(self, p, root, t, pole, base) -> np.ndarray:
+    def _unstick(self, p, root, t, pole, base, tol=0.0) -> np.ndarray:
         """A straight chain whose target lies on its own line never leaves that line under
         FABRIK; tilt its bones (a tent, kinked toward the pole, the first hinge's bend side
         or the root frame's reference axis) when the target is closer than full reach."""
@@ -330,7 +330,7 @@ class Chain:
                 a = p[1] - p[0]
                 a = a / np.linalg.norm(a)
         off = (p - root) - np.outer((p - root) @ a, a)
-        if n < 2 or dist >= self._length or np.abs(off).max() > 1e-9 * self._length:
+        if n < 2 or dist >= self._length - tol or np.abs(off).max() > 1e-9 * self._length:
             return p
         base = np.eye(3) if base is None else base
         kink = n // 2
@@ -365,10 +365,14 @@ class Chain:
         root_l, t_l = tuple(root.tolist()), tuple(t.tolist())
         base_t = v3.I3 if base is None else tuple(map(tuple, base.tolist()))
         tw = [float(x) for x in twist]
+        if fixed_root and fabrik.distance(root_l, t_l) >= self._length - tol:
+            # at or beyond full reach the straight chain is the answer, as far as the
+            # limits allow: start from it (the forward pass bends it into the limits)
+            start = self._straight(root, t)
         p = [tuple(q) for q in start.tolist()]
         rots = self._forward_constrained(p, root_l, tw, base_t)
         if fixed_root:
-            p = [tuple(q) for q in self._unstick(np.array(p), root, t, pole, base).tolist()]
+            p = [tuple(q) for q in self._unstick(np.array(p), root, t, pole, base, tol).tolist()]
             rots = self._forward_constrained(p, root_l, tw, base_t)
         err = fabrik.distance(p[-1], t_l)
         best, since_best, it = err, 0, 0

@@ -225,3 +225,12 @@ def test_smooth_path_with_limits_moves_smoothly():
         assert np.linalg.norm(r.positions - prev.positions, axis=1).max() <= 2.0 * step
         assert (m * motors.inv()).angle.max() <= 2.0 * step
         prev, motors = r, m
+
+
+def test_full_reach_and_beyond_with_limits():
+    chain = ik.Chain(straight(4), constraints=[ik.BallSocket((0.5, 0.5))] * 4)
+    for y, reached in ((4.0, True), (4.0 - 1e-7, True), (40.0, False)):
+        r = chain.solve([0.0, y, 0.0])
+        assert r.reached == reached
+        np.testing.assert_allclose(r.positions, straight(4), atol=1e-12)
+        check_limits(chain, r)
