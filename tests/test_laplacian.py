@@ -124,6 +124,10 @@ def test_non_manifold_edge_sums_all_triangles():
     np.testing.assert_allclose(w, _mean_value_oracle(v, f), rtol=1e-12)
     per_tri = sum(edge_weights(v, f[[k]], "cotangent")[0, 1] for k in range(3))
     assert np.isclose(lap[0, 1], per_tri, rtol=1e-14)
+    # a duplicated face counts twice, as in libigl
+    g, gf = grid(4, 4)
+    gf2 = np.concatenate([gf, gf[:3]])
+    assert abs(laplacian(g, gf2, "cotangent") - igl.cotmatrix(g, gf2)).max() <= 1e-12
 
 
 def test_input_forms_and_errors():
