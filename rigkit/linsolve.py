@@ -5,8 +5,9 @@
 - ``"cholespy"`` — a supernodal sparse Cholesky (CHOLMOD inside ``cholespy``, the optional
   extra ``rigkit[fast]``), used when importable;
 - ``"scipy"`` — SciPy's SuperLU with COLAMD ordering and diagonal pivots (an SPD matrix
-  needs no pivoting). Measured on icosphere Laplacians it factors 2–3× slower than
-  cholespy; ``MMD_AT_PLUS_A`` ordering gives less fill but its ordering step is slower.
+  needs no pivoting). On icosphere Laplacians (benchmarks/bench_harmonic.py) a first
+  harmonic solve with it takes 1.3× (40,962 vertices) to 1.9× (163,842) the cholespy
+  time; ``MMD_AT_PLUS_A`` ordering gives less fill but its ordering step is far slower.
 
 The backend is chosen with ``backend="auto" | "cholespy" | "scipy"`` (``"auto"`` prefers
 cholespy); the environment variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets
