@@ -81,8 +81,12 @@ def _newton_step(x, c2, c1, c0):
     x2 = x * x
     f = (x2 + c2) * x2 + c1 * x + c0
     df = (4.0 * x2 + 2.0 * c2) * x + c1
-    # above the largest root f ≥ 0 and f' > 0; a non-positive value means rounding reached it
-    ok = (f > 0) & (df > 0)
+    # Above the largest root f ≥ 0 and f' > 0. Once either is within its rounding noise the
+    # root is reached: near a double root (S of rank ≤ 1) f' vanishes too, and a step of
+    # noise / noise would throw λ far below the root.
+    noise_f = 64.0 * np.finfo(float).eps * (x2 * x2 + np.abs(c2) * x2 + np.abs(c1 * x) + np.abs(c0))
+    noise_df = 64.0 * np.finfo(float).eps * (4.0 * x2 * np.abs(x) + 2.0 * np.abs(c2 * x) + np.abs(c1))
+    ok = (f > noise_f) & (df > noise_df)
     return np.where(ok, f / np.where(ok, df, 1.0), 0.0)
 
 

@@ -114,8 +114,8 @@ def test_horn_is_optimal_for_any_covariance(S):
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-9)
     best = np.einsum("nab,nba->n", _svd_rotations(S), S)
     got = np.einsum("nab,nba->n", R, S)
-    scale = np.linalg.norm(S, axis=(1, 2))
-    assert np.all(got >= best - 1e-9 * scale - 1e-300)
+    scale = 3.0 * np.abs(S).max(axis=(1, 2))  # ≥ ‖S‖_F / √3, and never underflows like a norm
+    assert np.all(got >= best - 1e-9 * scale)
 
 
 def test_horn_rejects_bad_input():
@@ -446,3 +446,11 @@ def test_sample_runs_and_reports():
     assert "energy never increased: True" in out.stdout
     assert "finite: True" in out.stdout
     assert out.stdout.count("step ") == 3
+
+
+def test_horn_rank_one_covariance_regression():
+    # A rank-1 S has a double top eigenvalue: Newton used to step off it (f' ≈ 0 there).
+    S = np.zeros((1, 3, 3))
+    S[0, 0, 1], S[0, 1, 1] = 671.57458135, 2.0
+    R = optimal_rotations(S)
+    np.testing.assert_allclose(np.einsum("nab,nba->n", R, S), np.linalg.svd(S[0])[1].sum(), rtol=1e-12)
