@@ -142,6 +142,7 @@ def test_resolve_reuses_the_factorization(monkeypatch):
 
 
 def test_backends_agree_and_can_be_forced(monkeypatch):
+    monkeypatch.delenv("RIGKIT_SPD_BACKEND", raising=False)
     v, f = icosphere(3)
     handles = _sphere_handles(v)
     sp_solver = HarmonicSolver(v, f, handles, backend="scipy")
