@@ -101,6 +101,27 @@ def test_frame_fits_the_box(size, yaw, pitch):
     extent = (xy.max(0) - xy.min(0)) / size
     assert extent.max() > 0.6  # tight: one side reaches the margin
     np.testing.assert_allclose(cam.project(cam.center)[0], [size[0] / 2, size[1] / 2], atol=1e-9)
+    # the corners' extent is centered in the view (left margin = right margin, top = bottom)
+    lo_xy, hi_xy = xy.min(0), xy.max(0)
+    np.testing.assert_allclose(lo_xy + hi_xy, size, rtol=0.02)
+
+
+def test_frame_points_is_tight_on_the_points():
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(20000, 3)) * [1.0, 0.2, 0.5] + [3, 1, -2]
+    cam = _camera(0.4, 0.3)
+    cam.frame_points(pts, margin=0.8)
+    xy, depth = cam.project(pts)
+    assert np.all(np.abs(depth) < 1)
+    inside = (xy >= 0) & (xy <= [640, 360])
+    assert inside.mean() > 0.999  # subsampled to 4096 points: nearly all in view
+    extent = (np.percentile(xy, 100, 0) - np.percentile(xy, 0, 0)) / [640, 360]
+    assert extent.max() > 0.7  # tight: the widest side fills about the margin
+    box = _camera(0.4, 0.3)
+    box.frame(pts.min(0), pts.max(0), margin=0.8)
+    assert cam.distance < box.distance  # closer than framing the bounding box
+    with pytest.raises(InputError):
+        cam.frame_points(np.zeros((0, 3)))
 
 
 def test_frame_rejects_non_finite_bounds():
@@ -214,3 +235,22 @@ def test_cull_side_closed_open_inside_out_and_seams():
     sys_path_double = pytest.importorskip("viewer_double")
     rig = sys_path_double.TentacleRig()
     assert cull_side(rig.rest_positions, rig.faces) == "back"
+
+
+def test_look_broadside_sees_a_long_shape_from_its_side():
+    rng = np.random.default_rng(0)
+    for axis in ([0, 0, 1.0], [1.0, 0, 0], [0.6, 0, -0.8]):
+        a = np.array(axis)
+        pts = rng.uniform(-1, 1, (3000, 1)) * 2 * a + rng.normal(size=(3000, 3)) * 0.1
+        cam = _camera(0.0, 0.3)
+        cam.look_broadside(pts, angle=math.radians(35))
+        f = cam.forward * [1, 0, 1]
+        f /= np.linalg.norm(f)
+        assert abs(np.dot(f, a)) == pytest.approx(math.sin(math.radians(35)), abs=0.03)
+        if abs(a[2]) > 0.3:  # the end that faces +Z is the near one (the eye turns to the front)
+            front = a if a[2] > 0 else -a
+            assert np.dot(cam.eye - cam.center, front) > 0
+    round_ = rng.normal(size=(2000, 3))
+    cam = _camera(0.7, 0.3)
+    cam.look_broadside(round_)
+    assert cam.yaw == 0.7  # no long axis: the view stays

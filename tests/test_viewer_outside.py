@@ -1,7 +1,7 @@
 """The viewer from outside: a real window on a private Xvfb display driven with xdotool.
 
 The test finds the window with ``xdotool search``, computes where the IK handle is from
-the rig and the framing rule (the camera frames the rest mesh's bounding box), presses
+the rig and the framing rule (the camera frames the rest mesh: ``frame_points``), presses
 on it, drags, releases, presses a key and Esc; the window writes its final state
 (``--state``) when it closes.
 """
@@ -55,7 +55,8 @@ def handle_on_screen(rig) -> np.ndarray:
     from rigkit.viewer.camera import OrbitCamera
 
     cam = OrbitCamera(W, H)
-    cam.frame(rig.rest_positions.min(0), rig.rest_positions.max(0))
+    cam.look_broadside(rig.rest_positions)
+    cam.frame_points(rig.rest_positions)
     return cam.project(rig.rest_target)[0]
 
 

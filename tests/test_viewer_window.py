@@ -142,8 +142,11 @@ def test_press_off_handle_orbits_pans_and_zooms(window):
     assert np.linalg.norm(window.camera.center - c2) > 1e-3
     send(window, "on_mouse_scroll", 100, 100, 0, 2)
     assert window.camera.distance < distance
-    key(window, keys.F)
-    np.testing.assert_allclose(window.camera.center, (window.scene.lo + window.scene.hi) / 2)
+    key(window, keys.F)  # frame again, from the current direction: the whole character in view
+    xy, _ = window.camera.project(window.rig.rest_positions)
+    assert np.all((xy >= 0) & (xy <= [W, H]))
+    np.testing.assert_allclose(xy.min(0) + xy.max(0), [W, H], rtol=0.03)  # centered
+    assert ((xy.max(0) - xy.min(0)) / [W, H]).max() > 0.75  # and filling the view (margin 0.8)
 
 
 def _character_pixels(window, image):

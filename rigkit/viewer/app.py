@@ -104,7 +104,8 @@ class PreviewWindow(pyglet.window.Window):
         self.scene = _scene.Scene(rig.faces, rig.rest_positions, rig.uvs, rig.texture)
         self._key_parameters = getattr(rig, "key_parameters", None)
         self.camera = OrbitCamera(*self.get_size())
-        self.camera.frame(self.scene.lo, self.scene.hi)
+        self.camera.look_broadside(rig.rest_positions)  # a long character seen from its side
+        self.camera.frame_points(rig.rest_positions)  # ... filling the view
 
         # View state (the keys toggle these).
         self.wireframe = False
@@ -144,9 +145,9 @@ class PreviewWindow(pyglet.window.Window):
                                        width=340, font_name="monospace", font_size=10,
                                        color=(235, 235, 240, 255), batch=self._batch, group=front)
         self._status = pyglet.text.Label("", x=10, y=10, font_name="monospace", font_size=10,
-                                         color=(235, 235, 240, 255), batch=self._batch, group=front)
+                                         color=(18, 20, 24, 255), batch=self._batch, group=front)
         self._note = pyglet.text.Label("", x=10, y=28, font_name="monospace", font_size=10,
-                                       color=(255, 210, 120, 255), batch=self._batch, group=front)
+                                       color=(120, 40, 0, 255), batch=self._batch, group=front)
         self._show(self.rig.reset())
         self._layout_help()
 
@@ -386,7 +387,7 @@ class PreviewWindow(pyglet.window.Window):
         elif symbol == key.P:
             self.screenshot()
         elif symbol == key.F:
-            self.camera.frame(self.scene.lo, self.scene.hi)
+            self.camera.frame_points(self.rig.rest_positions)
         elif symbol in (key.H, key.F1):
             self.show_help = not self.show_help
             self._layout_help()

@@ -177,9 +177,13 @@ def snapshot_of_file(path: str | os.PathLike, t: float = 0.0) -> Snapshot:
     """What ``rigkit render FILE --time T`` draws: the mesh at T, textured if it has one."""
     from ..png import decode_png
 
+    from ..gltf import load_character
+
     c = character_at(path, t)
+    rest = load_character(path).vertices  # the view depends on the rest shape, not on t
+    if rest.shape != c.vertices.shape:
+        rest = c.vertices
     texture = None
     if c.materials and c.materials[0].base_color_texture is not None and c.materials[0].texture_mime == "image/png":
         texture = decode_png(c.materials[0].base_color_texture)
-    rest = c.vertices
     return Snapshot(c.faces, c.vertices, c.normals, c.uvs if texture is not None else None, texture, rest)

@@ -107,28 +107,71 @@ class OrbitCamera:
         return self.projection() @ self.view()
 
     # -- framing and motion ---------------------------------------------------------
-    def frame(self, lo: np.ndarray, hi: np.ndarray, margin: float = 0.85) -> None:
-        """Center the box [lo, hi] and move to the nearest distance at which all its corners
-        are in view, within ``margin`` of the half-width and half-height.
-
-        A corner at (x, y) across and z toward the eye from the center is in view when
-        |x| ≤ m (d − z) tan(fov_x/2) and |y| ≤ m (d − z) tan(fov_y/2), so the distance is
-        the largest of z + |x| / (m tan(fov_x/2)) and z + |y| / (m tan(fov_y/2)).
-        """
+    def frame(self, lo: np.ndarray, hi: np.ndarray, margin: float = 0.8) -> None:
+        """Frame the box [lo, hi]: every corner in view (see :meth:`frame_points`)."""
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
-            raise InputError("frame: the bounds are not finite")
-        self.center = (lo + hi) / 2
         corners = np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1]) for c in (lo[2], hi[2])])
+        self.frame_points(corners, margin)
+
+    def frame_points(self, points: np.ndarray, margin: float = 0.8, *, max_points: int = 4096) -> None:
+        """Aim at ``points`` and move to the nearest distance at which all are in view,
+        within ``margin`` of the half-width and half-height; the view direction is kept.
+
+        A point at (x, y) across and z toward the eye from the center is in view when
+        |x| ≤ m (d − z) tan(fov_x/2) and |y| ≤ m (d − z) tan(fov_y/2), so the distance is
+        the largest of z + |x| / (m tan(fov_x/2)) and z + |y| / (m tan(fov_y/2)). The
+        center then moves (across the view) to the middle of the points' extent as seen
+        in the view, and the distance is solved again. Large sets are subsampled evenly.
+        """
+        p = np.asarray(points, float).reshape(-1, 3)
+        if len(p) == 0 or not np.all(np.isfinite(p)):
+            raise InputError("frame: the points are empty or not finite")
+        if len(p) > max_points:
+            p = p[np.linspace(0, len(p) - 1, max_points).astype(int)]
+        lo, hi = p.min(0), p.max(0)
+        size = max(float(np.linalg.norm(hi - lo)), 1e-6)
+        self.center = (lo + hi) / 2
         self.distance = 1.0
         v = self.view()[:3, :3]  # rows: right, up, backward (toward the eye)
-        rel = (corners - self.center) @ v.T
         ty = margin * math.tan(self.fov_y / 2)
         tx = ty * self.aspect
-        need = np.maximum(rel[:, 2] + np.abs(rel[:, 0]) / tx, rel[:, 2] + np.abs(rel[:, 1]) / ty)
-        size = max(float(np.linalg.norm(hi - lo)), 1e-6)
-        # at least clear of the box (near plane) even for a flat box seen edge-on
-        self.distance = max(float(need.max()), float(rel[:, 2].max()) + 0.05 * size, 0.05 * size)
+
+        def distance() -> tuple[float, np.ndarray]:
+            rel = (p - self.center) @ v.T
+            need = np.maximum(rel[:, 2] + np.abs(rel[:, 0]) / tx, rel[:, 2] + np.abs(rel[:, 1]) / ty)
+            # and clear of the points, even for a flat set seen edge-on
+            return max(float(need.max()), float(rel[:, 2].max()) + 0.05 * size, 0.05 * size), rel
+
+        for _ in range(2):  # center the points' extent in the view (tangents off the axis)
+            d, rel = distance()
+            depth = d - rel[:, 2]
+            ax, ay = rel[:, 0] / depth, rel[:, 1] / depth
+            self.center = self.center + d * np.array([(ax.max() + ax.min()) / 2, (ay.max() + ay.min()) / 2, 0.0]) @ v
+        self.distance = distance()[0]
+
+    def look_broadside(self, points: np.ndarray, angle: float = math.radians(35.0)) -> None:
+        """Turn (yaw only) to see an elongated shape from its side, ``angle`` toward its front.
+
+        The long horizontal axis a is the principal direction of the points' (x, z) spread;
+        the eye goes to the side n ⟂ a, turned by ``angle`` toward the end of a that faces
+        +Z (glTF's front). Seen along its length a long character is foreshortened; from
+        the side it fills a wide view. Shapes without a clear long axis keep the yaw.
+        """
+        p = np.asarray(points, float).reshape(-1, 3)
+        if len(p) > 4096:
+            p = p[np.linspace(0, len(p) - 1, 4096).astype(int)]
+        xz = p[:, [0, 2]] - p[:, [0, 2]].mean(0)
+        evals, evecs = np.linalg.eigh(xz.T @ xz)
+        if not np.all(np.isfinite(evals)) or evals[1] < 1.44 * max(evals[0], 1e-300):  # extent ratio < 1.2
+            return
+        ax, az = evecs[:, 1]
+        if az < 0 or (az == 0 and ax < 0):
+            ax, az = -ax, -az
+        nx, nz = az, -ax  # perpendicular, on the +x side
+        if nx < 0:
+            nx, nz = -nx, -nz
+        ex, ez = math.cos(angle) * nx + math.sin(angle) * ax, math.cos(angle) * nz + math.sin(angle) * az
+        self.yaw = math.atan2(ex, ez)
 
     def orbit(self, dx: float, dy: float, speed: float = 0.01) -> None:
         """Rotate about the center by a mouse motion of (dx, dy) pixels."""

@@ -30,7 +30,7 @@ class Snapshot:
     normals: np.ndarray | None = None
     uvs: np.ndarray | None = None
     texture: np.ndarray | None = None
-    rest_positions: np.ndarray | None = None  # frames the camera and places the grid
+    rest_positions: np.ndarray | None = None  # places the ground grid (default: positions)
     joints: np.ndarray | None = None
     key_motors: Any = None
     path: np.ndarray | None = None
@@ -113,7 +113,8 @@ def render(snapshot: Snapshot, size: tuple[int, int] = (1280, 720), *, skeleton:
         if camera is None:
             camera = OrbitCamera(width, height)
             pos = np.asarray(snapshot.positions, float)
-            camera.frame(np.minimum(pos.min(0), sc.lo), np.maximum(pos.max(0), sc.hi))
+            camera.look_broadside(rest)  # the preview's view on load
+            camera.frame_points(pos)  # the character as shown fills the picture
         camera.resize(width, height)
 
         fb = _Framebuffer(gl, width, height, samples)

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 # The preview's palette (RGBA in [0, 1]); sizes in pixels.
-BACKGROUND = (0.20, 0.215, 0.24, 1.0)
+BACKGROUND = (0.56, 0.59, 0.64, 1.0)  # light slate: dark skins and light clay both stand out
 MATERIAL = (0.80, 0.64, 0.53, 1.0)
 WIRE = (0.08, 0.08, 0.10, 0.55)
 JOINT = (0.98, 0.93, 0.55, 1.0)
@@ -50,7 +50,7 @@ def grid_lines(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     seg[n:, 0] = np.stack([np.full(n, cx - half), np.full(n, y), cz + ticks], 1)
     seg[n:, 1] = np.stack([np.full(n, cx + half), np.full(n, y), cz + ticks], 1)
     colors = np.empty((2 * n, 2, 4))
-    colors[:] = (0.55, 0.57, 0.62, 0.35)
+    colors[:] = (0.30, 0.32, 0.37, 0.45)
     colors[np.flatnonzero(np.abs(cx + ticks) < step / 2), :] = (0.35, 0.40, 0.95, 0.8)  # the x = 0 line (along z)
     colors[n + np.flatnonzero(np.abs(cz + ticks) < step / 2), :] = (0.95, 0.35, 0.35, 0.8)  # z = 0 (along x)
     return seg.reshape(-1, 3), colors.reshape(-1, 4)
