@@ -20,6 +20,13 @@ def atomic_write(path: str | os.PathLike) -> Iterator[BinaryIO]:
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     fd, tmp = tempfile.mkstemp(prefix="." + os.path.basename(path) + ".", suffix=".tmp", dir=folder)
+    # mkstemp makes the file owner-only; give it the permissions an ordinary open() would.
+    umask = os.umask(0)
+    os.umask(umask)
+    try:
+        os.chmod(tmp, 0o666 & ~umask)
+    except OSError:
+        pass
     try:
         with os.fdopen(fd, "wb") as fh:
             yield fh
