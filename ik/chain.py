@@ -205,6 +205,8 @@ class Chain:
             raise IKError(f"positions: expected shape (..., {len(self)}, 3), got {p.shape}")
         if not np.all(np.isfinite(p)):
             raise IKError("positions: contains NaN or inf")
+        if p.ndim == 2:
+            return self._rotations_one(p, twist, base)
         n = self.n_bones
         d, norms = unit(np.diff(p, axis=-2))
         if np.any(norms == 0.0):
@@ -220,6 +222,30 @@ class Chain:
             out[..., i, :, :] = r
             prev = r
         out[..., n, :, :] = out[..., n - 1, :, :]
+        return out
+
+    def _rotations_one(self, p: np.ndarray, twist, base) -> np.ndarray:
+        """:meth:`rotations` of one pose, with the same formulas on float tuples (ik._vec3):
+        per joint a few 3×3 products, where numpy calls cost more than the arithmetic."""
+        n = self.n_bones
+        # directions by the same numpy call as the rest directions, so a bone at rest gives
+        # bit-identical vectors and exactly the identity
+        dirs, norms = unit(np.diff(p, axis=0))
+        if np.any(norms == 0.0):
+            raise IKError("positions: two consecutive joints coincide; the bone has no direction")
+        dirs = dirs.tolist()
+        prev = v3.I3 if base is None else tuple(map(tuple, np.asarray(base, dtype=float).tolist()))
+        tw = None if twist is None else np.broadcast_to(np.asarray(twist, dtype=float), (n,)).tolist()
+        out = np.empty((n + 1, 3, 3))
+        for i in range(n):
+            d = dirs[i]
+            fallback = v3.matvec(prev, v3.matvec(self._t_frames[i], self._t_refs[i]))
+            r = v3.matmul(v3.minimal_rotation(v3.matvec(prev, self._t_dirs[i]), d, fallback), prev)
+            if tw is not None and tw[i] != 0.0:
+                r = v3.matmul(v3.axis_angle(d, tw[i]), r)
+            out[i] = r
+            prev = r
+        out[n] = out[n - 1]
         return out
 
     def joint_motors(self, positions, twist=None, *, base=None, rotations=None):

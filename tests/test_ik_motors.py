@@ -93,3 +93,18 @@ def test_joint_motors_rejects_bad_positions():
         chain.joint_motors([[0.0, 0, 0], [0, 0, 0], [1, 0, 0]])
     with pytest.raises(IKError):
         chain.joint_motors([[0.0, 0, 0], [np.nan, 0, 0], [1, 0, 0]])
+
+
+def test_one_pose_rotations_equal_the_batched_formula():
+    from ik import BallSocket, Chain
+
+    rng = np.random.default_rng(11)
+    rest = np.cumsum(rng.normal(size=(9, 3)), axis=0)
+    chain = Chain(rest, constraints=[BallSocket(half_angles=(0.6, 0.4))] * 8)
+    for _ in range(5):
+        res = chain.solve(rest[0] + rng.normal(size=3) * 2.0, tolerance=1e-6)
+        twist = rng.normal(size=8) * 0.3
+        one = chain.rotations(res.positions, twist)
+        batched = chain.rotations(res.positions[None], twist[None])[0]
+        np.testing.assert_allclose(one, batched, atol=1e-14)
+    np.testing.assert_array_equal(chain.rotations(rest), np.broadcast_to(np.eye(3), (9, 3, 3)))
