@@ -194,6 +194,12 @@ class Rig:
         self._fitter = KeyFitter(self._basis, self._sample_u, fixed={0: Motor.identity()})
         self._rest_fit = self._fit_frames(self._rest_frames, self._rest_joints)
         self._rest_keys = self._base * Motor.exp(self._rest_fit.key_logs)
+        self._rest_keys_inv = self._rest_keys.inv()
+        # the chain's centre line bound to the rest path, for drawing the posed path cheaply
+        u = np.linspace(0.0, 1.0, 48)
+        self._path_w = self._basis(u)
+        rest_line = np.stack([np.interp(u, self._joint_u, self._rest_joints[:, k]) for k in range(3)], axis=1)
+        self._path_bound = (self._base * Motor.exp(self._path_w @ self._rest_fit.key_logs)).inv().apply(rest_line)
         self._deformers: dict[str, object] = {}
         self._hw: np.ndarray | None = None
         self._deformer = spec.deformer
@@ -401,7 +407,7 @@ class Rig:
 
     def key_motions(self, key_logs: np.ndarray) -> Motor:
         """Each key's motion from rest, R_j R̃⁰_j (…, K), for key logs X (…, K, 6)."""
-        return (self._base * Motor.exp(key_logs)) * self._rest_keys.inv()
+        return (self._base * Motor.exp(key_logs)) * self._rest_keys_inv
 
     def path_motions(self, key_logs: np.ndarray, u: np.ndarray) -> Motor:
         """The path's motion from rest at parameters u, S(u) S̃⁰(u), for key logs (K, 6)."""
@@ -453,11 +459,9 @@ class Rig:
                     self._path(fit.key_logs),
                     self.target.copy(), float(res.error), float(fit.max_residual))
 
-    def _path(self, key_logs: np.ndarray, samples: int = 48) -> np.ndarray:
+    def _path(self, key_logs: np.ndarray) -> np.ndarray:
         """The chain's rest centre line moved by the spline path, S(u) S̃⁰(u)."""
-        u = np.linspace(0.0, 1.0, samples)
-        rest_pts = np.stack([np.interp(u, self._joint_u, self._rest_joints[:, k]) for k in range(3)], axis=1)
-        return self.path_motions(key_logs, u).apply(rest_pts)
+        return (self._base * Motor.exp(self._path_w @ key_logs)).apply(self._path_bound)
 
     def reset(self) -> Pose:
         """Back to the rest pose (and forget the warm start)."""
