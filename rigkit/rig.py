@@ -367,21 +367,36 @@ class Rig:
                                              weighting=self.spec.weighting)
         return self._hw
 
-    def skin_motors(self, key_logs: np.ndarray) -> Motor:
-        """The motions a glTF skin's joints follow, (…, K), from key logs (…, K, 6): each
-        key's motion for the spline deformer, each handle's for the harmonic one."""
+    def skin_parameters(self) -> np.ndarray:
+        """Where the joints of an exported glTF skin sit along the chain (parameter u):
+        the key's Greville abscissae for the harmonic deformer; for the spline deformer,
+        two per bone, which a linear blend of neighbours follows closely."""
         if self._deformer == "spline":
-            return self.key_motions(key_logs)
+            return np.linspace(0.0, 1.0, 2 * self.chain.n_bones + 1)
+        return self._basis.nodes
+
+    def skin_motors(self, key_logs: np.ndarray) -> Motor:
+        """The motions (…, J) a glTF skin's joints follow for key logs (…, K, 6): the path's
+        motion from rest, S(u) S̃⁰(u), at :meth:`skin_parameters`."""
         logs = np.asarray(key_logs)
         flat = logs.reshape(-1, *logs.shape[-2:])
-        return Motor.concatenate([self.path_motions(x, self._basis.nodes)[None] for x in flat]
-                                 ).reshape(logs.shape[:-1])
+        s = self.skin_parameters()
+        return Motor.concatenate([self.path_motions(x, s)[None] for x in flat]).reshape(logs.shape[:-2] + (len(s),))
 
     def skin_weights(self) -> np.ndarray:
-        """(V, K) per-vertex weights over the key motors of the current deformer
-        (the B-spline basis at each vertex's parameter, or the harmonic coordinates)."""
+        """(V, J) per-vertex weights over :meth:`skin_motors`: for the spline deformer the
+        piecewise-linear hat functions of each vertex's parameter (two joints per vertex),
+        for the harmonic deformer its harmonic coordinates."""
         if self._deformer == "spline":
-            return self._basis(self._u)
+            s = self.skin_parameters()
+            u = np.clip(self._u, 0.0, 1.0)
+            cell = np.clip(np.searchsorted(s, u, side="right") - 1, 0, len(s) - 2)
+            t = (u - s[cell]) / (s[cell + 1] - s[cell])
+            w = np.zeros((len(u), len(s)))
+            rows = np.arange(len(u))
+            w[rows, cell] = 1.0 - t
+            w[rows, cell + 1] += t
+            return w
         return self._harmonic_weights_full()
 
     # ------------------------------------------------------------------ posing

@@ -9,52 +9,16 @@ import numpy as np
 import pytest
 
 from rigkit import Motor, RigError
-from rigkit.gltf import Character, Material, Skeleton, load_character, save_character
+from rigkit.gltf import Character, Skeleton, load_character, save_character
 from rigkit.rig import Rig, default_rig
 from rigkit.rigfile import RigSpec
+from rigkit.shapes import skinned_tentacle
 from rigkit.track import Track
 from tooling import require_validator
 
 
-def tentacle_character(rings: int = 48, sides: int = 16) -> Character:
-    """A skinned tube: a 'body' joint holding x < 0, a 7-joint chain t0..t6 along +x."""
-    x = np.linspace(-0.6, 2.0, rings)
-    radius = np.interp(x, [-0.6, 0.0, 2.0], [0.35, 0.3, 0.08])
-    ang = np.linspace(0, 2 * np.pi, sides, endpoint=False)
-    X = np.repeat(x, sides)
-    R = np.repeat(radius, sides)
-    A = np.tile(ang, rings)
-    verts = np.stack([X, R * np.cos(A), R * np.sin(A)], axis=1)
-    faces = []
-    for i in range(rings - 1):
-        for j in range(sides):
-            a, b = i * sides + j, i * sides + (j + 1) % sides
-            c, d = a + sides, b + sides
-            faces += [[a, b, d], [a, d, c]]
-    faces = np.array(faces)
-    chain_x = np.linspace(0.0, 2.0, 7)
-    names = ["body"] + [f"t{i}" for i in range(7)]
-    parents = [-1, 0, 1, 2, 3, 4, 5, 6]
-    world = np.tile(np.eye(4), (8, 1, 1))
-    world[0, :3, 3] = [-0.5, 0, 0]
-    world[1:, 0, 3] = chain_x
-    # weights: body for x < -0.1, then a linear blend between the two nearest chain joints
-    joints = np.zeros((len(verts), 2), np.int64)
-    weights = np.zeros((len(verts), 2))
-    body = X < -0.1
-    joints[body, 0] = 0
-    weights[body, 0] = 1.0
-    s = np.clip(X[~body], 0, 2.0) / (2.0 / 6)
-    lo = np.minimum(np.floor(s).astype(int), 5)
-    f = s - lo
-    joints[~body] = np.stack([lo + 1, lo + 2], axis=1)
-    weights[~body] = np.stack([1 - f, f], axis=1)
-    ramp = (X[~body] < 0.05)
-    joints[np.flatnonzero(~body)[ramp], 1] = 0  # soft transition into the body
-    return Character(vertices=verts, faces=faces, uvs=np.stack([X / 2.6 + 0.25, A / (2 * np.pi)], 1),
-                     materials=(Material(name="skin", base_color_factor=(0.8, 0.4, 0.5, 1.0)),),
-                     skeleton=Skeleton(names, parents, world), joints=joints, weights=weights,
-                     name="tentacle")
+def tentacle_character() -> Character:
+    return skinned_tentacle()
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,43 @@
+"""Small procedural characters for examples and tests (the default character is in :mod:`rigkit.creature`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .gltf import Character, Material, Skeleton
+
+
+def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, length: float = 2.0) -> Character:
+    """A skinned, tapering open tube along +x: a ``body`` joint holds x < 0 and a chain
+    ``t0`` … ``t{chain_joints-1}`` runs from x = 0 to x = ``length``; each tube vertex is
+    weighted linearly between its two nearest chain joints (the body blends in near x = 0)."""
+    x = np.linspace(-0.3 * length, length, rings)
+    radius = np.interp(x, [-0.3 * length, 0.0, length], [0.175 * length, 0.15 * length, 0.04 * length])
+    ang = np.linspace(0, 2 * np.pi, sides, endpoint=False)
+    X, R, A = np.repeat(x, sides), np.repeat(radius, sides), np.tile(ang, rings)
+    verts = np.stack([X, R * np.cos(A), R * np.sin(A)], axis=1)
+    i, j = np.meshgrid(np.arange(rings - 1), np.arange(sides), indexing="ij")
+    a, b = i * sides + j, i * sides + (j + 1) % sides
+    faces = np.concatenate([np.stack([a, b, b + sides], -1).reshape(-1, 3),
+                            np.stack([a, b + sides, a + sides], -1).reshape(-1, 3)])
+    n = int(chain_joints)
+    names = ["body"] + [f"t{k}" for k in range(n)]
+    world = np.tile(np.eye(4), (n + 1, 1, 1))
+    world[0, 0, 3] = -0.25 * length
+    world[1:, 0, 3] = np.linspace(0.0, length, n)
+    joints = np.zeros((len(verts), 2), np.int64)
+    weights = np.zeros((len(verts), 2))
+    body = X < -0.05 * length
+    weights[body, 0] = 1.0
+    s = np.clip(X[~body], 0, length) / (length / (n - 1))
+    lo = np.minimum(np.floor(s).astype(int), n - 2)
+    f = s - lo
+    joints[~body] = np.stack([lo + 1, lo + 2], axis=1)
+    weights[~body] = np.stack([1 - f, f], axis=1)
+    near_body = np.flatnonzero(~body)[X[~body] < 0.025 * length]
+    joints[near_body, 1] = 0  # soft transition into the body
+    uvs = np.stack([(X - x[0]) / (x[-1] - x[0]), A / (2 * np.pi)], axis=1)
+    return Character(vertices=verts, faces=faces, uvs=uvs,
+                     materials=(Material(name="tentacle", base_color_factor=(0.8, 0.4, 0.5, 1.0)),),
+                     skeleton=Skeleton(names, [-1] + list(range(n)), world), joints=joints, weights=weights,
+                     name="tentacle")

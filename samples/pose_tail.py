@@ -1,0 +1,43 @@
+"""Pose the default character's tail from Python and export the motion as glTF.
+
+    python samples/pose_tail.py [OUT.glb]
+
+The salamander's tail is a 12-joint chain (``tail_00`` → ``tail_11``). We move its IK
+target, look at what one pose gives (joint positions, fitted key motors, how far the
+mesh moved), then bake a short track and write it as a morph-target animation.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+import rigkit
+from rigkit.track import Track
+
+
+def main(out: str = "pose_tail.glb") -> None:
+    rig = rigkit.default_rig(detail=0.5)  # ~8k vertices: quick to build and to bake
+    tip = rig.rest_target
+    print(f"{rig.character.name}: {rig.character.n_vertices:,} vertices, chain {rig.describe_chain()}, "
+          f"{len(rig.region):,} vertices deformed")
+
+    # One pose: lift the tip and swing it to the side.
+    target = tip + np.array([0.15, 0.25, 0.10])
+    pose = rig.pose(target)
+    moved = np.linalg.norm(pose.positions - rig.rest_positions, axis=1)
+    print(f"pose: tip error {pose.error:.2e}, {len(pose.key_motors)} key motors, "
+          f"mesh moved up to {moved.max():.3f} m, body untouched: {moved[rig.parameters == 0].max() == 0}")
+    print(f"last key motor: {pose.key_motors[-1]}")
+
+    # A two-second track through three targets, baked at 15 fps and exported.
+    track = Track([0.0, 1.0, 2.0], [tip, target, tip], interpolation="cubic")
+    frames = rig.bake(track, fps=15)
+    report = rig.export(out, frames, encoding="morph")
+    print(f"baked {len(frames.times)} frames ({frames.seconds_per_frame * 1e3:.1f} ms each) → {report.path} "
+          f"({report.bytes / 1e6:.1f} MB, max error {report.max_error:.1e})")
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])

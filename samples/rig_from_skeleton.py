@@ -1,0 +1,48 @@
+"""Rig a skinned glTF character from its own skeleton, with a rig file, and bake it.
+
+    python samples/rig_from_skeleton.py [WORKDIR]
+
+Writes a small skinned tentacle (``tentacle.glb``), a rig file naming its chain
+(``tentacle.rig.toml``), then loads both the way ``rigkit bake`` does and exports the
+baked track (``tentacle-baked.glb``). The same from the command line:
+
+    rigkit info tentacle.glb                       # find the chain: t0 → t6
+    rigkit bake tentacle.glb --rig tentacle.rig.toml --out tentacle-baked.glb
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from rigkit.gltf import save_character
+from rigkit.rig import Rig
+from rigkit.rigfile import RigSpec
+from rigkit.shapes import skinned_tentacle
+
+
+def main(workdir: str = ".") -> Path:
+    d = Path(workdir)
+    d.mkdir(parents=True, exist_ok=True)
+    save_character(d / "tentacle.glb", skinned_tentacle())
+
+    spec = RigSpec(
+        character="tentacle.glb", chain_root="t0", chain_tip="t6",   # from the file's skeleton
+        region="skin", threshold=0.02,                               # vertices the chain's joints move
+        keys=5, degree=3, deformer="spline", cone=35.0,
+        track_times=(0.0, 1.0, 2.0), track_space="offset",           # offsets from the tip's rest position
+        track_targets=((0.0, 0.0, 0.0), (-0.9, 1.0, 0.3), (0.0, 0.0, 0.0)),
+        fps=24.0, encoding="skin",
+    )
+    spec.save(d / "tentacle.rig.toml")
+    print((d / "tentacle.rig.toml").read_text())
+
+    rig = Rig.from_file(None, d / "tentacle.rig.toml")  # the character path comes from the rig file
+    report = rig.export(d / "tentacle-baked.glb")
+    print(f"{report.path}: {report.frames} frames as a {report.joints}-joint glTF skin, "
+          f"max error {report.relative_error:.1e} of the diagonal")
+    return Path(report.path)
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
