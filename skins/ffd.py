@@ -24,12 +24,12 @@ a far-away vertex moves rigidly; with the rest lattice it stays exactly where it
 
 from __future__ import annotations
 
-from math import comb
 
 import numpy as np
 
 from rigkit.errors import InputError, MeshError
 
+from .bases import bezier
 from .weighted import WeightedDeformer, _as_motors, _motor_module
 
 __all__ = ["bernstein", "lattice_coordinates", "ffd_weights", "FreeFormDeformer"]
@@ -42,11 +42,10 @@ def bernstein(degree: int, t) -> np.ndarray:
     """
     if degree < 0:
         raise InputError(f"bernstein: degree must be >= 0, got {degree}")
-    t = np.asarray(t, dtype=np.float64)[..., None]
-    i = np.arange(degree + 1)
-    coef = np.array([comb(degree, j) for j in range(degree + 1)], dtype=np.float64)
-    # 0**0 = 1 in numpy, which is what the endpoints need
-    return coef * t ** i * (1.0 - t) ** (degree - i)
+    t = np.asarray(t, dtype=np.float64)
+    if degree == 0:
+        return np.ones(t.shape + (1,))
+    return bezier(degree)(t)  # the spline path's Bézier basis: one implementation of B_i^d
 
 
 def _box_frame(frame):

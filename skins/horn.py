@@ -108,20 +108,19 @@ def _largest_root(c2, c1, c0, lam):
     return lam
 
 
+def _minors(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+    """The 2×2 minors of rows (0, 1) and of rows (2, 3) of a symmetric 4×4 matrix."""
+    upper = (a00 * a11 - a01 * a01, a00 * a12 - a01 * a02, a00 * a13 - a01 * a03,
+             a01 * a12 - a11 * a02, a01 * a13 - a11 * a03, a02 * a13 - a12 * a03)
+    lower = (a02 * a13 - a03 * a12, a02 * a23 - a03 * a22, a02 * a33 - a03 * a23,
+             a12 * a23 - a13 * a22, a12 * a33 - a13 * a23, a22 * a33 - a23 * a23)
+    return upper, lower
+
+
 def _adjugate_upper(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     """Upper triangle of the adjugate of a symmetric 4×4 matrix, via its 2×2 minors."""
-    s0 = a00 * a11 - a01 * a01
-    s1 = a00 * a12 - a01 * a02
-    s2 = a00 * a13 - a01 * a03
-    s3 = a01 * a12 - a11 * a02
-    s4 = a01 * a13 - a11 * a03
-    s5 = a02 * a13 - a12 * a03
-    c5 = a22 * a33 - a23 * a23
-    c4 = a12 * a33 - a13 * a23
-    c3 = a12 * a23 - a13 * a22
-    c2 = a02 * a33 - a03 * a23
-    c1 = a02 * a23 - a03 * a22
-    c0 = a02 * a13 - a03 * a12
+    (s0, s1, s2, s3, s4, s5), (c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
+                                                                 a12, a13, a23)
     return {
         (0, 0): a11 * c5 - a12 * c4 + a13 * c3,
         (0, 1): -a01 * c5 + a02 * c4 - a03 * c3,
@@ -138,18 +137,8 @@ def _adjugate_upper(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
 
 def _det_sym4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     """Determinant of a symmetric 4×4 matrix (Laplace expansion in 2×2 minors)."""
-    s0 = a00 * a11 - a01 * a01
-    s1 = a00 * a12 - a01 * a02
-    s2 = a00 * a13 - a01 * a03
-    s3 = a01 * a12 - a11 * a02
-    s4 = a01 * a13 - a11 * a03
-    s5 = a02 * a13 - a12 * a03
-    c5 = a22 * a33 - a23 * a23
-    c4 = a12 * a33 - a13 * a23
-    c3 = a12 * a23 - a13 * a22
-    c2 = a02 * a33 - a03 * a23
-    c1 = a02 * a23 - a03 * a22
-    c0 = a02 * a13 - a03 * a12
+    (s0, s1, s2, s3, s4, s5), (c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
+                                                                 a12, a13, a23)
     return s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0
 
 
