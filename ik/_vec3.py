@@ -38,7 +38,9 @@ def axpy(s: float, x, y) -> tuple:
 
 
 def matvec(m, v) -> tuple:
-    return (dot(m[0], v), dot(m[1], v), dot(m[2], v))
+    (a, b, c), (d, e, f), (g, h, i) = m
+    x, y, z = v
+    return (a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z)
 
 
 def tmatvec(m, v) -> tuple:
@@ -49,8 +51,10 @@ def tmatvec(m, v) -> tuple:
 
 
 def matmul(a, b) -> tuple:
-    bt = tuple(zip(*b))
-    return tuple(tuple(dot(r, c) for c in bt) for r in a)
+    # unrolled: this is the inner loop of the constrained passes
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = b
+    return tuple((r0 * b00 + r1 * b10 + r2 * b20, r0 * b01 + r1 * b11 + r2 * b21, r0 * b02 + r1 * b12 + r2 * b22)
+                 for r0, r1, r2 in a)
 
 
 def minimal_rotation(a, b, fallback) -> tuple:
