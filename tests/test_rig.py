@@ -223,3 +223,11 @@ def test_cli_help_for_every_command():
     for cmd in ("demo", "bake", "info", "sample"):
         r = run_cli(cmd, "--help")
         assert r.returncode == 0 and "usage" in r.stdout
+
+
+def test_cli_output_into_a_closed_pipe_is_not_an_error(tmp_path):
+    char = tmp_path / "t.glb"
+    save_character(char, tentacle_character())
+    p = subprocess.run(f"{sys.executable} -m rigkit info {char} | head -1", shell=True, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 0 and "error" not in p.stderr.lower()
