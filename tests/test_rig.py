@@ -228,6 +228,7 @@ def test_cli_help_for_every_command():
 def test_cli_output_into_a_closed_pipe_is_not_an_error(tmp_path):
     char = tmp_path / "t.glb"
     save_character(char, tentacle_character())
-    p = subprocess.run(f"{sys.executable} -m rigkit info {char} | head -1", shell=True, capture_output=True,
+    # `true` exits without reading: every write of rigkit meets a closed pipe
+    p = subprocess.run(f"{sys.executable} -m rigkit info {char} | true", shell=True, capture_output=True,
                        text=True, timeout=120)
     assert p.returncode == 0 and "error" not in p.stderr.lower()
