@@ -34,46 +34,105 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import MeshError
-from .mesh import DEGENERATE_RTOL, as_mesh
+from .mesh import as_mesh, face_geometry
 
 __all__ = ["laplacian", "edge_weights", "KINDS", "Kind"]
 
 Kind = Literal["mean_value", "cotangent", "uniform"]
 KINDS: tuple[str, ...] = ("mean_value", "cotangent", "uniform")
 
+_NEXT, _PREV = [1, 2, 0], [2, 0, 1]
 
-def _corner_terms(v: np.ndarray, f: np.ndarray, kind: str):
-    """Per-triangle directed weight terms (rows, cols, values) for the kept faces."""
-    p0, p1, p2 = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
-    # edge c is opposite corner c, from corner c+1 to corner c+2
-    e0, e1, e2 = p2 - p1, p0 - p2, p1 - p0
-    cr = np.cross(e1, e2)  # ±2·area normal
-    dbl_area = np.sqrt(np.einsum("fi,fi->f", cr, cr))
-    len2 = np.stack([np.einsum("fi,fi->f", e, e) for e in (e0, e1, e2)], axis=1)
-    keep = dbl_area > DEGENERATE_RTOL * len2.max(axis=1)
-    keep &= (f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])
-    if not keep.all():
-        f, dbl_area, len2 = f[keep], dbl_area[keep], len2[keep]
-    c1, c2 = [1, 2, 0], [2, 0, 1]
-    l1, l2 = len2[:, c1], len2[:, c2]  # squared lengths of the edges opposite c+1, c+2
-    if kind == "cotangent":
-        # ½ cot of the angle at corner c weights the opposite edge (c+1, c+2);
-        # cot = (l_b² + l_c² − l_a²) / (2 · 2A), the law of cosines over twice the area
-        val = (l1 + l2 - len2) / (4.0 * dbl_area[:, None])
-        return f[:, c1], f[:, c2], val
-    if kind == "mean_value":
-        # corner c with edges a = p_{c+1} − p_c, b = p_{c+2} − p_c (the edges opposite
-        # corners c+2 and c+1): tan(α/2) = |a×b| / (|a||b| + a·b)
-        la, lb = np.sqrt(l2), np.sqrt(l1)
-        t = dbl_area[:, None] / (la * lb + 0.5 * (l1 + l2 - len2))
-        # directed terms w_{c,c+1} = t/|a|, w_{c,c+2} = t/|b|, halved: W = (w + wᵀ)/2
-        rows = np.concatenate([f, f], axis=1)
-        cols = np.concatenate([f[:, c1], f[:, c2]], axis=1)
-        val = 0.5 * np.concatenate([t / la, t / lb], axis=1)
-        return rows, cols, val
+
+def _face_edge_terms(v: np.ndarray, f: np.ndarray, kind: str):
+    """Each kept triangle's weight on each of its edges: (hi, lo, value), (3, F_kept) each.
+
+    Edge c joins corners c+1 and c+2; ``hi > lo`` are its vertex indices, so summing the
+    values per (hi, lo) gives the strict lower triangle of ``W``.
+    """
+    if kind not in KINDS:
+        raise MeshError(f"unknown weights kind {kind!r}; expected one of {KINDS}")
+    _, len2, dbl_area, degenerate = face_geometry(v, f)
+    ft = f.T
+    if degenerate.any():
+        keep = ~degenerate
+        ft, len2, dbl_area = ft[:, keep], len2[:, keep], dbl_area[keep]
+    a, b = ft[_NEXT], ft[_PREV]
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
     if kind == "uniform":
-        return f[:, c1], f[:, c2], np.ones(f.shape)
-    raise MeshError(f"unknown weights kind {kind!r}; expected one of {KINDS}")
+        return hi, lo, np.ones(lo.shape)
+    # law of cosines: d[c] = |a|² + |b|² − |a − b|² = 2 a·b for the edges a, b leaving corner c
+    l_next, l_prev = len2[_NEXT], len2[_PREV]
+    d = l_next + l_prev - len2
+    if kind == "cotangent":
+        # ½ cot of the angle at corner c weights the opposite edge: a·b / (2 |a × b|)
+        return hi, lo, d / (4.0 * dbl_area)
+    # mean value: tan(α/2) = |a×b| / (|a||b| + a·b) = (|a||b| − a·b) / |a×b|; each form is
+    # free of cancellation on its side of 90° (the first divides by ~0 near 180°, where a
+    # kept sliver can still have an angle), so acute corners use the first, obtuse the second
+    ab = np.sqrt(l_next * l_prev)
+    half_d = 0.5 * d
+    acute = d >= 0
+    tan_half = (np.where(acute, dbl_area, ab - half_d)
+                / np.where(acute, ab + half_d, dbl_area))
+    # corner c+1 and corner c+2 both weight edge c by tan/|edge|; W = (w + wᵀ)/2 halves them
+    return hi, lo, 0.5 * (tan_half[_NEXT] + tan_half[_PREV]) / np.sqrt(len2)
+
+
+def _lower_weights(v: np.ndarray, f: np.ndarray, kind: str) -> sp.csr_matrix:
+    """Strict lower triangle of ``W`` (CSR, sorted, no stored zeros) for validated arrays.
+
+    One value per edge, so ``W`` built from it is exactly symmetric; the solvers use it
+    directly (CHOLMOD reads a lower triangle). ``v``, ``f`` as returned by ``as_mesh``.
+    """
+    n = len(v)
+    rows, cols, val = _face_edge_terms(v, f, kind)
+    lower = sp.csr_matrix((val.reshape(-1), (rows.reshape(-1), cols.reshape(-1))), shape=(n, n))
+    lower.sum_duplicates()  # canonical: sorted columns, one entry per edge
+    if kind == "uniform":
+        lower.data[:] = 1.0
+    elif not lower.data.all():  # exact zeros (e.g. right angles on both sides): no edge
+        lower.eliminate_zeros()
+    return lower
+
+
+def _symmetric(lower: sp.csr_matrix, diagonal: np.ndarray | None = None) -> sp.csr_matrix:
+    """``T + Tᵀ`` (+ ``diag(diagonal)``, zeros left out) for a strict lower triangle ``T``.
+
+    Canonical CSR in one pass: row i is row i of ``T`` (columns < i), the diagonal, then
+    row i of ``Tᵀ`` (columns > i); both parts are already sorted, so they are placed.
+    """
+    n = lower.shape[0]
+    upper = lower.tocsc()  # its CSC arrays are the CSR arrays of Tᵀ
+    n_up, n_lo = np.diff(upper.indptr), np.diff(lower.indptr)
+    has_diag = np.zeros(n, dtype=np.int64) if diagonal is None else (diagonal != 0).astype(np.int64)
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(n_lo + has_diag + n_up, out=indptr[1:])
+    nnz = int(indptr[-1])
+    idx_dtype = np.int32 if max(nnz, n) < 2**31 else np.int64
+    indices = np.empty(nnz, dtype=idx_dtype)
+    data = np.empty(nnz)
+    start = indptr[:-1]
+    pos = np.repeat(start - lower.indptr[:-1], n_lo) + np.arange(lower.nnz)
+    indices[pos], data[pos] = lower.indices, lower.data
+    pos = np.repeat(start + n_lo + has_diag - upper.indptr[:-1], n_up) + np.arange(upper.nnz)
+    indices[pos], data[pos] = upper.indices, upper.data
+    if diagonal is not None:
+        rows = np.flatnonzero(has_diag)
+        pos = start[rows] + n_lo[rows]
+        indices[pos], data[pos] = rows, diagonal[rows]
+    out = sp.csr_matrix((data, indices, indptr.astype(idx_dtype, copy=False)), shape=(n, n))
+    out.has_sorted_indices = True
+    out.has_canonical_format = True
+    return out
+
+
+def _degrees(lower: sp.csr_matrix) -> np.ndarray:
+    """Row sums of ``T + Tᵀ`` for a strict lower triangle ``T``: weighted vertex degrees."""
+    n = lower.shape[0]
+    rows = np.repeat(np.arange(n), np.diff(lower.indptr))
+    return (np.bincount(rows, lower.data, minlength=n)
+            + np.bincount(lower.indices, lower.data, minlength=n))
 
 
 def edge_weights(vertices: Any, faces: Any = None, kind: Kind = "mean_value") -> sp.csr_matrix:
@@ -85,14 +144,7 @@ def edge_weights(vertices: Any, faces: Any = None, kind: Kind = "mean_value") ->
     if isinstance(faces, str):  # edge_weights(mesh, "cotangent")
         faces, kind = None, faces
     v, f = as_mesh(vertices, faces)
-    n = len(v)
-    rows, cols, val = _corner_terms(v, f, kind)
-    half = sp.csr_matrix((val.reshape(-1), (rows.reshape(-1), cols.reshape(-1))), shape=(n, n))
-    w = (half + half.T).tocsr()  # exactly symmetric: a + b == b + a in floating point
-    if kind == "uniform":
-        w.data[:] = 1.0
-    w.sort_indices()
-    return w
+    return _symmetric(_lower_weights(v, f, kind))
 
 
 def laplacian(vertices: Any, faces: Any = None, kind: Kind = "mean_value") -> sp.csr_matrix:
@@ -103,8 +155,6 @@ def laplacian(vertices: Any, faces: Any = None, kind: Kind = "mean_value") -> sp
     """
     if isinstance(faces, str):
         faces, kind = None, faces
-    w = edge_weights(vertices, faces, kind)
-    lap = w - sp.diags(np.asarray(w.sum(axis=1)).ravel(), format="csr")
-    lap = sp.csr_matrix(lap)
-    lap.sort_indices()
-    return lap
+    v, f = as_mesh(vertices, faces)
+    lower = _lower_weights(v, f, kind)
+    return _symmetric(lower, -_degrees(lower))

@@ -8,7 +8,8 @@ cleaned mesh can be carried back to the caller's vertices.
 - :func:`as_mesh` — validate and coerce the input (one place for the checks).
 - :func:`weld` — merge vertices that share a position (UV seams split real characters
   into pieces) and keep the map back to the original vertices.
-- :func:`connected_components`, :func:`unreferenced_vertices`, :func:`degenerate_faces`.
+- :func:`connected_components`, :func:`unreferenced_vertices`, :func:`degenerate_faces`
+  (:func:`face_geometry`: the per-triangle quantities it and the Laplacians share).
 - :func:`vertex_normals` — area-weighted vertex normals, batched over frames.
 """
 
@@ -24,7 +25,7 @@ from .errors import MeshError
 
 __all__ = [
     "as_mesh", "weld", "Welded", "connected_components", "unreferenced_vertices",
-    "degenerate_faces", "face_normals", "vertex_normals", "vertex_face_incidence",
+    "degenerate_faces", "face_geometry", "face_normals", "vertex_normals", "vertex_face_incidence",
     "DEGENERATE_RTOL",
 ]
 
@@ -123,6 +124,34 @@ def unreferenced_vertices(faces: Any, n_vertices: int) -> np.ndarray:
     return np.bincount(f, minlength=n_vertices) == 0
 
 
+def face_geometry(vertices: np.ndarray, faces: np.ndarray, *, rtol: float = DEGENERATE_RTOL):
+    """Edge vectors, squared edge lengths, twice the areas and the degenerate mask of triangles.
+
+    Returns ``(edges (3, 3, F), len2 (3, F), dbl_area (F,), degenerate (F,))``, coordinate-major
+    so that every component is one contiguous array: ``edges[k, c]`` is coordinate k of
+    edge c, the edge opposite corner c, from corner c+1 to corner c+2 (indices mod 3);
+    ``len2[c]`` is its squared length; ``dbl_area`` = |e1 × e2|. ``degenerate`` is
+    :func:`degenerate_faces`. ``vertices`` (V, 3) float64 and ``faces`` (F, 3) int64 as
+    returned by :func:`as_mesh` (not re-validated).
+    """
+    ft = faces.T
+    p = np.take(np.ascontiguousarray(vertices.T), ft, axis=1)   # (3 coords, 3 corners, F)
+    e = np.empty_like(p)
+    for c in range(3):
+        np.subtract(p[:, (c + 2) % 3], p[:, (c + 1) % 3], out=e[:, c])
+    len2 = e[0] * e[0]
+    len2 += e[1] * e[1]
+    len2 += e[2] * e[2]
+    (x1, y1, z1), (x2, y2, z2) = e[:, 1], e[:, 2]
+    cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
+    dbl_area = np.sqrt(cx * cx + cy * cy + cz * cz)
+    # a repeated index already gives an exactly zero area (a zero or an opposite edge
+    # pair in the cross product); testing it keeps the rule readable and costs nothing
+    degenerate = dbl_area <= rtol * np.maximum(np.maximum(len2[0], len2[1]), len2[2])
+    degenerate |= (ft[0] == ft[1]) | (ft[1] == ft[2]) | (ft[2] == ft[0])
+    return e, len2, dbl_area, degenerate
+
+
 def degenerate_faces(vertices: Any, faces: Any = None, *, rtol: float = DEGENERATE_RTOL) -> np.ndarray:
     """Boolean mask (F,) of zero-area triangles.
 
@@ -130,12 +159,7 @@ def degenerate_faces(vertices: Any, faces: Any = None, *, rtol: float = DEGENERA
     ``rtol`` times its longest edge squared (collinear or coincident corners).
     """
     v, f = as_mesh(vertices, faces)
-    p = v[f]
-    e = p[:, [1, 2, 0]] - p[:, [2, 0, 1]]
-    dbl_area = np.linalg.norm(np.cross(e[:, 0], e[:, 1]), axis=1)
-    longest2 = np.einsum("fij,fij->fi", e, e).max(axis=1)
-    repeated = (f[:, 0] == f[:, 1]) | (f[:, 1] == f[:, 2]) | (f[:, 2] == f[:, 0])
-    return repeated | (dbl_area <= rtol * longest2)
+    return face_geometry(v, f, rtol=rtol)[3]
 
 
 def connected_components(faces: Any, n_vertices: int) -> tuple[int, np.ndarray]:

@@ -141,3 +141,50 @@ def test_input_forms_and_errors():
         laplacian(m.vertices, m.faces + 1000)
     empty = laplacian(np.zeros((3, 3)), np.zeros((0, 3), int))
     assert empty.shape == (3, 3) and empty.nnz == 0
+
+
+def test_mean_value_stays_finite_and_accurate_at_a_nearly_straight_corner():
+    # a kept sliver (area ratio far above DEGENERATE_RTOL) whose apex angle is within ~1e-9
+    # of 180°: tan(α/2) = |a×b| / (|a||b| + a·b) divides by a cancelled ~0 there
+    for h in [1e-6, 1e-9, 1e-11]:
+        v = np.array([[0, 0, 0], [1, 0, 0], [0.5, h, 0], [0.5, -1, 0]], float)
+        f = np.array([[0, 1, 2], [1, 0, 3]])
+        w = edge_weights(v, f, "mean_value").toarray()
+        assert np.isfinite(w).all() and (w[w != 0] > 0).all()
+        # oracle from atan2 angles (accurate near 180°, unlike arccos of the cosine)
+        ref = np.zeros((4, 4))
+        for tri in f:
+            for c in range(3):
+                i, j, k = tri[c], tri[(c + 1) % 3], tri[(c + 2) % 3]
+                a, b = v[j] - v[i], v[k] - v[i]
+                t = np.tan(np.arctan2(np.linalg.norm(np.cross(a, b)), a @ b) / 2)
+                ref[i, j] += t / np.linalg.norm(a)
+                ref[i, k] += t / np.linalg.norm(b)
+        # the oracle's own error near the pole of tan is ~1e-16 / (π − α)
+        np.testing.assert_allclose(w, (ref + ref.T) / 2, rtol=max(1e-10, 1e-15 / h))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_assembly_equals_a_plain_coo_reference(kind):
+    """The placed CSR assembly against a straightforward COO sum of the same face terms."""
+    import scipy.sparse as sp
+
+    from rigkit.laplacian import _face_edge_terms
+    from rigkit.mesh import as_mesh
+
+    v, f = wavy_grid(9, 7)
+    f = np.concatenate([f, f[:2], [[3, 3, 4]]])          # duplicated and degenerate faces
+    v, f = as_mesh(v, f)
+    rows, cols, val = (a.reshape(-1) for a in _face_edge_terms(v, f, kind))
+    n = len(v)
+    if kind == "uniform":
+        val = np.ones_like(val)
+    w = sp.coo_matrix((np.concatenate([val, val]), (np.concatenate([rows, cols]),
+                                                    np.concatenate([cols, rows]))), shape=(n, n)).toarray()
+    if kind == "uniform":
+        w = (w != 0).astype(float)
+    lap = laplacian(v, f, kind)
+    assert lap.has_canonical_format and lap.format == "csr"
+    np.testing.assert_array_equal(np.diff(lap.indptr), np.count_nonzero(lap.toarray(), axis=1))
+    np.testing.assert_allclose(edge_weights(v, f, kind).toarray(), w, rtol=1e-14, atol=1e-15)
+    np.testing.assert_allclose(lap.toarray(), w - np.diag(w.sum(axis=1)), rtol=1e-13, atol=1e-14)
