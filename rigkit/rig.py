@@ -455,10 +455,16 @@ class Rig:
         return unwrap_logs(self.path_motions(key_logs, self._basis.nodes).log())
 
     def _deform(self, target, res, fit, name: str) -> Pose:
+        positions, normals = self._rest.copy(), self._rest_normals.copy()
+        self._deform_into(fit, name, positions, normals)
+        self.target = np.array(target, dtype=np.float64)
+        return Pose(positions, normals, np.array(res.positions), self.key_motions(fit.key_logs), fit.key_logs,
+                    self._path(fit.key_logs), self.target.copy(), float(res.error), float(fit.max_residual))
+
+    def _deform_into(self, fit, name: str, positions: np.ndarray, normals: np.ndarray) -> None:
+        """Write the deformed region into ``positions`` / ``normals`` (V, 3), which hold the rest."""
         d = self._deformer_for(name)
         reg = self._region
-        positions = self._rest.copy()
-        normals = self._rest_normals.copy()
         # Deformers take the fit's logs, not motors: the fit's branch is continuous along the
         # limb, while log(exp(X)) would fold a key that turned past a half turn.
         # Normals: rest normals rotated by each vertex's motor — consistent with the untouched
@@ -469,10 +475,6 @@ class Rig:
             logs = self.handle_logs(fit.key_logs)
             positions[reg] = d.pose(logs=logs)
             normals[reg] = d.pose_normals(logs=logs)
-        self.target = np.array(target, dtype=np.float64)
-        return Pose(positions, normals, np.array(res.positions), self.key_motions(fit.key_logs), fit.key_logs,
-                    self._path(fit.key_logs),
-                    self.target.copy(), float(res.error), float(fit.max_residual))
 
     def _path(self, key_logs: np.ndarray) -> np.ndarray:
         """The chain's rest centre line moved by the spline path, S(u) S̃⁰(u)."""
@@ -504,19 +506,20 @@ class Rig:
             if duration is None else duration
         times = track.frame_times(fps, duration)
         targets = track.at(times)
-        V = self.character.n_vertices
-        pos = np.empty((len(times), V, 3))
-        nrm = np.empty((len(times), V, 3))
+        pos = np.repeat(self._rest[None], len(times), axis=0)
+        nrm = np.repeat(self._rest_normals[None], len(times), axis=0)
         keys, errors = [], np.empty(len(times))
         self._last = None
         t0 = _time.perf_counter()
         for f, tgt in enumerate(targets):
-            p = self.pose(tgt, warm=f > 0)
-            pos[f], nrm[f] = p.positions, p.normals
-            keys.append(p.key_logs)
-            errors[f] = p.error
+            res = self.solve(tgt, warm=f > 0)
+            fit = self.fit(res)
+            self._deform_into(fit, self._deformer, pos[f], nrm[f])
+            keys.append(fit.key_logs)
+            errors[f] = res.error
             if progress is not None:
                 progress(f + 1, len(times))
+        self.target = np.array(targets[-1], dtype=np.float64)
         spf = (_time.perf_counter() - t0) / max(1, len(times))
         return Frames(times, pos, nrm, np.stack(keys), targets, errors, spf)
 
