@@ -1,8 +1,9 @@
 """Run the Khronos glTF-Validator (npm package ``gltf-validator``) through Node.js.
 
 The validator is a JavaScript library, not part of the Python install. rigkit looks for
-its ``node_modules`` folder in ``$RIGKIT_GLTF_VALIDATOR`` and then in the repository's
-``tools/gltf-validator`` (which ``.ci/run`` fills with a pinned version).
+its ``node_modules`` folder in ``$RIGKIT_GLTF_VALIDATOR``, then in the repository's
+``tools/gltf-validator`` (which ``.ci/run`` fills with a pinned version: ``npm ci`` there),
+beside the installed package or under the current folder.
 """
 
 from __future__ import annotations
@@ -26,7 +27,9 @@ def find_validator() -> Path | None:
     candidates = []
     if os.environ.get("RIGKIT_GLTF_VALIDATOR"):
         candidates.append(Path(os.environ["RIGKIT_GLTF_VALIDATOR"]))
-    candidates.append(Path(__file__).resolve().parents[1] / "tools" / "gltf-validator" / "node_modules")
+    # the repository's pinned copy: beside an editable install, or in the folder rigkit runs from
+    for root in (Path(__file__).resolve().parents[1], Path.cwd()):
+        candidates.append(root / "tools" / "gltf-validator" / "node_modules")
     for c in candidates:
         if (c / "gltf-validator").is_dir():
             return c
