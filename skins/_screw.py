@@ -2,20 +2,31 @@
 
 `rigkit.motor.exp_apply` builds each motor's eight components and then applies the
 sandwich. A deformer only needs the moved point, and the composition collapses. With
-ã = (b23, b31, b12) (minus half the rotation vector), v = (b1∞, b2∞, b3∞), θ = |ã|:
+a = (b23, b31, b12) (minus half the rotation vector), v = (b1∞, b2∞, b3∞), θ = |a|:
 
-    p' = p + α u + g (ã × u) + β ã,      u = v + ã × p,
-    α = −2 cos θ sinc θ,  g = 2 sinc² θ,  β = −2 (ã·v) (1 − cos θ sinc θ) / θ².
+    p' = p − c_s U + g (a × U) − F (a·U) a,      U = 2v + a × 2p,
+    c_s = cos θ sinc θ,  g = sinc² θ,  F = (1 − c_s) / θ².
 
 This is Rodrigues' formula for the rotation by 2θ plus the screw's translation
-t = α v + β ã + g (ã × v) (from the dual-quaternion exponential, DESIGN.md §1), regrouped.
-A pure translation (ã = 0) gives p' = p − 2v exactly. The quotient in β cancels for small θ,
-but its absolute error (~eps/θ²) is multiplied by (ã·v) ã = O(θ²|v|): the result keeps an
-error of order eps·|v| for every θ, so no series branch is needed.
+t = −2 c_s v + 2g (a × v) − 2F (a·v) a (from the dual-quaternion exponential, DESIGN.md §1),
+regrouped so that one cross product with the rest point carries both (a·U = a·2v). A pure
+translation (a = 0) gives p' = p − 2v exactly. The quotient F cancels for small θ, but its
+absolute error (~eps/θ²) is multiplied by (a·U) a = O(θ²|U|): the result keeps an error of
+order eps·|U| for every θ, so no series branch is needed.
 
-Arrays are component-major ((6, V) bivectors, (3, V) points) and processed in slabs that
-stay in cache; the working precision is the dtype of the points (float64, or float32 for
-display-rate skinning).
+The trigonometric part is computed two ways, whichever is faster for the dtype (both are
+tested): float32 calls `np.sin` and `np.cos` (SIMD); float64 calls `np.tan` once on θ/2
+(several times faster than sin and cos in float64) and uses the half-angle identities
+cos θ = (1 − t²)/(1 + t²), sinc θ = (t/(θ/2))/(1 + t²), t = tan(θ/2).
+
+Layout: arrays are component-major and processed in slabs that stay in cache, with
+preallocated scratch and every operation over whole (3, n) blocks. A slab's bivectors are
+held as the eight rows ``(a_x, a_y, a_z, a_x, a_y, 2v_x, 2v_y, 2v_z)`` (`SLAB_ROWS`): the
+periodic rows make a's cyclic shifts plain views (rows 1:4 are (a_y, a_z, a_x), rows 2:5
+(a_z, a_x, a_y)), so a cross product is two multiplications and a subtraction. A deformer
+that blends by a matrix product writes this layout directly (`slab_logs` folds it into the
+motors' logs); `screw_apply` converts arbitrary bivectors. The working precision is the
+dtype of the points (float64, or float32 for display-rate skinning).
 """
 
 from __future__ import annotations
@@ -24,7 +35,40 @@ from collections.abc import Callable
 
 import numpy as np
 
+# Slab length: the working set (about 20 rows of CHUNK values) stays in L2, and the
+# blending product (8 × K × CHUNK) stays below OpenBLAS's threading threshold for small K.
 CHUNK = 8192
+
+SLAB_ROWS = 8
+"""Rows of a slab of bivectors in the kernel's layout (see the module docstring)."""
+
+# bivector components (e12, e31, e23, e1∞, e2∞, e3∞) → the slab rows
+_ROW_OF = np.array([2, 1, 0, 2, 1, 3, 4, 5])
+_ROW_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
+
+_TINY2 = 1e-36  # added to θ²: θ ≥ 1e-18 > 0, so sinc θ = 1 exactly at θ = 0, without a mask
+
+
+def slab_logs(logs: np.ndarray, dtype=np.float64) -> np.ndarray:
+    """The (8, K) matrix that maps per-motor weights to slab rows: ``slab_logs(L) @ W_slab``
+    (W_slab (K, n)) equals the blended bivectors of the slab in the kernel's layout.
+
+    ``logs``: (K, 6) bivectors.
+    """
+    L = np.asarray(logs, dtype=np.float64)
+    return np.ascontiguousarray(L[:, _ROW_OF].T * _ROW_SCALE[:, None], dtype=dtype)
+
+
+def slab_points(points_t: np.ndarray) -> np.ndarray:
+    """The rest points as the kernel's cross products read them: (5, V) = 2·(x, y, z, x, y).
+
+    Computed once per mesh (a deformer keeps it with its rest points)."""
+    p = np.asarray(points_t)
+    out = np.empty((5, p.shape[1]), dtype=p.dtype)
+    np.multiply(p, 2, out=out[:3])
+    out[3:] = out[:2]
+    return out
+
 
 def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
                 out: np.ndarray | None = None, *, rotate_only: bool = False) -> np.ndarray:
@@ -34,77 +78,106 @@ def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
     the points' dtype (computed per slab so the blend stays in cache too). ``points_t`` is
     (3, V). With ``rotate_only`` the translational components are ignored (for normals).
     """
+    rows = _ROW_OF
+    scale = points_t.dtype.type(2.0)
+
+    def fill(sl, dst):
+        np.take(blend(sl), rows, axis=0, out=dst)
+        dst[5:] *= scale
+        return dst
+
+    return screw_apply_slabs(fill, points_t, slab_points(points_t), out, rotate_only=rotate_only)
+
+
+def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t: np.ndarray,
+                      points2: np.ndarray, out: np.ndarray | None = None, *,
+                      rotate_only: bool = False) -> np.ndarray:
+    """`screw_apply` for bivectors already in the slab layout; returns (V, 3).
+
+    ``fill(sl, dst)`` returns the slab rows (`SLAB_ROWS`, n) of the vertices in ``sl``, written
+    into the scratch ``dst`` (e.g. ``np.matmul(slab_logs(L), W[:, sl], out=dst)``) or any
+    array of that shape (a view of precomputed rows); the kernel does not write to it.
+    ``points_t`` (3, V) and
+    ``points2 = slab_points(points_t)`` (5, V) in the working dtype. With ``rotate_only``
+    rows 5:8 (the translation) are not read.
+    """
     dt = points_t.dtype
     n_all = points_t.shape[1]
     if out is None:
         out = np.empty((n_all, 3), dtype=dt)
-    tiny = dt.type(1e-30)
-    two = dt.type(2.0)
+    coefficients = _coefficients_tan if dt == np.float64 else _coefficients_sincos
+    scratch = None
     for start in range(0, n_all, CHUNK):
-        sl = slice(start, min(start + CHUNK, n_all))
-        b = blend(sl)
-        px, py, pz = points_t[:, sl]
-        ax, ay, az = b[2], b[1], b[0]
-        x2 = ax * ax
-        x2 += ay * ay
-        x2 += az * az
-        # θ + tiny: sinc(0) = sin(tiny)/tiny = 1 exactly, without a masked pass
-        th = np.sqrt(x2)
-        th += tiny
-        c = np.cos(th)
-        sc = np.sin(th)
-        sc /= th
-        # u = v + ã × p
-        ux = ay * pz
-        ux -= az * py
-        uy = az * px
-        uy -= ax * pz
-        uz = ax * py
-        uz -= ay * px
+        n = min(CHUNK, n_all - start)
+        if scratch is None or scratch[0].shape[1] != n:
+            scratch = _scratch(n, dt)
+        buf, u5, t3, t2, x2, s, c, w, d = scratch
+        sl = slice(start, start + n)
+        rows = fill(sl, buf)
+        a5 = rows[:5]
+        a, a_yzx, a_zxy = a5[:3], a5[1:4], a5[2:5]
+        u, u_yzx, u_zxy = u5[:3], u5[1:4], u5[2:5]
+        p2 = points2[:, sl]
+        np.einsum("ij,ij->j", a, a, out=x2)
+        x2 += dt.type(_TINY2)
+        g, cs, f = coefficients(x2, s, c, w)
+        # U = 2v + a × 2p
+        np.multiply(a_yzx, p2[2:5], out=u)
+        np.multiply(a_zxy, p2[1:4], out=t2)
+        u -= t2
         if not rotate_only:
-            vx, vy, vz = b[3], b[4], b[5]
-            ux += vx
-            uy += vy
-            uz += vz
-        # α = −2 cos θ sinc θ ; g = 2 sinc² θ
-        cs = c * sc
-        alpha = cs * -two
-        g = sc * sc
-        g *= two
-        ox = alpha * ux
-        oy = alpha * uy
-        oz = alpha * uz
-        ox += px
-        oy += py
-        oz += pz
-        # + g (ã × u)
-        t = ay * uz
-        t -= az * uy
-        t *= g
-        ox += t
-        t = az * ux
-        t -= ax * uz
-        t *= g
-        oy += t
-        t = ax * uy
-        t -= ay * ux
-        t *= g
-        oz += t
+            u += rows[5:8]
+        u5[3:] = u5[:2]
+        # g (a × U) − c_s U − F (a·U) a
+        np.multiply(a_yzx, u_zxy, out=t3)
+        np.multiply(a_zxy, u_yzx, out=t2)
+        t3 -= t2
+        t3 *= g
+        np.multiply(u, cs, out=t2)
+        t3 -= t2
         if not rotate_only:
-            # β ã with β = −2 (ã·v) f(θ), f = (1 − cos θ sinc θ)/θ²
-            f = 1 - cs
-            x2 += tiny
-            f /= x2
-            dot = ax * vx
-            dot += ay * vy
-            dot += az * vz
-            f *= dot
-            f *= -two
-            ox += f * ax
-            oy += f * ay
-            oz += f * az
-        o = out[sl]
-        o[:, 0] = ox
-        o[:, 1] = oy
-        o[:, 2] = oz
+            np.einsum("ij,ij->j", a, rows[5:8], out=d)
+            d *= f
+            np.multiply(a, d, out=t2)
+            t3 -= t2
+        np.add(t3, points_t[:, sl], out=out[sl].T)
     return out
+
+
+def _scratch(n: int, dt: np.dtype):
+    """Per-slab buffers: slab rows, periodic U, two (3, n) temporaries, five (n,) ones."""
+    return (np.empty((SLAB_ROWS, n), dt), np.empty((5, n), dt), np.empty((3, n), dt),
+            np.empty((3, n), dt), *np.empty((5, n), dt))
+
+
+def _coefficients_sincos(x2, s, c, w):
+    """(g, c_s, F) from θ² (> 0) via sin and cos of θ; ``x2`` is kept, the rest is scratch.
+
+    Returns views into ``s``, ``c``, ``w``: g = sinc²θ, c_s = cos θ sinc θ, F = (1 − c_s)/θ²."""
+    np.sqrt(x2, out=w)
+    np.sin(w, out=s)
+    np.cos(w, out=c)
+    s /= w                      # sinc θ
+    c *= s                      # c_s
+    np.subtract(1, c, out=w)
+    w /= x2                     # F
+    s *= s                      # g
+    return s, c, w
+
+
+def _coefficients_tan(x2, s, c, w):
+    """(g, c_s, F) as `_coefficients_sincos`, from t = tan(θ/2) (one transcendental call)."""
+    np.sqrt(x2, out=w)
+    w *= 0.5                    # h = θ/2
+    np.tan(w, out=s)            # t
+    np.divide(s, w, out=c)      # t/h
+    s *= s                      # t²
+    np.subtract(1, s, out=w)    # 1 − t²
+    s += 1                      # 1 + t²
+    w /= s                      # cos θ
+    np.divide(c, s, out=s)      # sinc θ = (t/h)/(1 + t²)
+    np.multiply(w, s, out=c)    # c_s
+    np.subtract(1, c, out=w)
+    w /= x2                     # F
+    s *= s                      # g
+    return s, c, w

@@ -35,7 +35,7 @@ import scipy.sparse as sp
 
 from rigkit.errors import InputError, MeshError
 
-from ._screw import screw_apply
+from ._screw import screw_apply, screw_apply_slabs, slab_logs, slab_points
 
 __all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize_weights"]
 
@@ -171,7 +171,9 @@ def _as_motors(motors, n: int, what: str):
     if arr.shape[-1:] != (8,) or arr.size != 8 * n:
         raise InputError(f"{what}: expected {n} motors (shape (..., 8) with {n} motors), got "
                          f"shape {arr.shape}")
-    return motors.__class__(arr.reshape(n, 8)) if isinstance(motors, Motor) else Motor(arr.reshape(n, 8))
+    if isinstance(motors, Motor):  # already valid: reshaping needs no second validation
+        return motors if motors.shape == (n,) else motors.reshape(n)
+    return Motor(arr.reshape(n, 8))
 
 
 class WeightedDeformer:
@@ -199,6 +201,7 @@ class WeightedDeformer:
         self._rest_points = p
         p.setflags(write=False)
         self._pts_t = np.ascontiguousarray(p.T, dtype=dt)
+        self._pts2 = slab_points(self._pts_t)  # the kernel's layout of the rest points
         self._rest_inv = rest.inv()
         self._rest_motors = rest
         self._n_motors = n_motors
@@ -250,6 +253,7 @@ class WeightedDeformer:
                 raise MeshError(f"rest_normals: expected finite values of shape {p.shape}, "
                                 f"got shape {nrm.shape}")
             self._rest_normals_t = np.ascontiguousarray(nrm.T, dtype=dt)
+            self._rest_normals2 = slab_points(self._rest_normals_t)
 
     @classmethod
     def bind(cls, rest_points, weights, rest_motors=None, *, k: int | None = None,
@@ -382,6 +386,35 @@ class WeightedDeformer:
                 return B[:, sl]
         return blend
 
+    def _slab_fill(self, L: np.ndarray, *, truncated: bool = True):
+        """Like `_slab_blend`, in the kernel's slab layout (`skins._screw.slab_logs`): a
+        function (slice, scratch) → (8, n) rows, written by one product into the scratch."""
+        L8 = slab_logs(L, self._dtype)  # (8, K)
+        trunc = self._compact is not None and truncated
+        if trunc and self._wt_trunc is not None or not trunc and self._wt is not None:
+            wt = self._wt_trunc if trunc else self._wt
+
+            def fill(sl, dst):
+                return np.matmul(L8, wt[:, sl], out=dst)
+        elif trunc:
+            idx_t, val_t = self._idx_t, self._val_t
+
+            def fill(sl, dst):
+                np.take(L8, idx_t[0, sl], axis=1, out=dst)
+                dst *= val_t[0, sl]
+                term = np.empty_like(dst)
+                for c in range(1, idx_t.shape[0]):
+                    np.take(L8, idx_t[c, sl], axis=1, out=term)
+                    term *= val_t[c, sl]
+                    dst += term
+                return dst
+        else:  # full sparse weights: one sparse product, then slabs of it
+            B8 = slab_logs(np.asarray(self._weights @ L), self._dtype)
+
+            def fill(sl, dst):
+                return B8[:, sl]
+        return fill
+
     def blended_logs(self, motors) -> np.ndarray:
         """The bivector Σ_j w_ij log D_j of every vertex, shape (V, 6), float64."""
         return self.blend_logs(self.relative_logs(motors))
@@ -410,7 +443,8 @@ class WeightedDeformer:
     def pose(self, motors=None, *, logs=None) -> np.ndarray:
         """Posed vertex positions (V, 3), in the deformer's dtype, for K posed motors R_j
         (or their relative logs log D_j, ``logs`` (K, 6))."""
-        return screw_apply(self._slab_blend(self._logs(motors, logs)), self._pts_t)
+        return screw_apply_slabs(self._slab_fill(self._logs(motors, logs)), self._pts_t,
+                                 self._pts2)
 
     def pose_normals(self, motors=None, points: np.ndarray | None = None, *, logs=None) -> np.ndarray:
         """Unit normals of the posed mesh (V, 3).
@@ -427,8 +461,8 @@ class WeightedDeformer:
                 self._dtype, copy=False)
         if self._rest_normals_t is None:
             raise InputError("pose_normals: bind with rest_normals or faces to get normals")
-        n = screw_apply(self._slab_blend(self._logs(motors, logs)), self._rest_normals_t,
-                        rotate_only=True)
+        n = screw_apply_slabs(self._slab_fill(self._logs(motors, logs)), self._rest_normals_t,
+                              self._rest_normals2, rotate_only=True)
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
@@ -446,11 +480,15 @@ class WeightedDeformer:
     def truncation_error(self, motors) -> TruncationError:
         """How far the truncated deformation is from the full-weight one at this pose (float64)."""
         L = self.relative_logs(motors)
-        pts = np.ascontiguousarray(self._rest_points.T)
-        a = self.blend_logs(L).T
-        b = self.blend_logs(L, truncated=False).T
-        pa = screw_apply(lambda sl: a[:, sl], pts)
-        pb = screw_apply(lambda sl: b[:, sl], pts)
+        if self._dtype == np.float64:  # exactly what `pose` computes, for both weights
+            pa = self.pose(logs=L)
+            pb = screw_apply_slabs(self._slab_fill(L, truncated=False), self._pts_t, self._pts2)
+        else:
+            pts = np.ascontiguousarray(self._rest_points.T)
+            a = self.blend_logs(L).T
+            b = self.blend_logs(L, truncated=False).T
+            pa = screw_apply(lambda sl: a[:, sl], pts)
+            pb = screw_apply(lambda sl: b[:, sl], pts)
         err = np.linalg.norm(pa - pb, axis=1)
         if not err.size:
             return TruncationError(0.0, 0.0, 0)
