@@ -38,7 +38,7 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from .errors import MeshError
-from .laplacian import KINDS, Kind, laplacian
+from .laplacian import KINDS, Kind, _degrees, _lower_weights, _symmetric
 from .linsolve import Backend, SPDSolver
 from .mesh import as_mesh, weld as _weld
 
@@ -92,6 +92,48 @@ def _check_disjoint(sets: list[np.ndarray], n: int, what: str, note: str = "") -
     return label
 
 
+def _blocks(lower: sp.csr_matrix, degree: np.ndarray, free: np.ndarray, c: np.ndarray):
+    """Lower triangle of ``−L_ff`` and ``L_fc`` (= ``W_fc``), both CSR, by renumbering.
+
+    ``lower`` is W's strict lower triangle (sorted rows), ``degree`` its row sums of W.
+    Free-free entries keep their order under the increasing renumbering of the free
+    vertices, so each row of ``−L_ff`` is its entries ``−w`` followed by the diagonal
+    (the degree): placed, never sorted, no sliced copies of the full matrix.
+    """
+    m, n_f = lower.shape[0], len(free)
+    idx = np.int32 if max(m, lower.nnz + n_f) < 2**31 else np.int64
+    rows = np.repeat(np.arange(m, dtype=idx), np.diff(lower.indptr))
+    new = np.full(m, -1, dtype=idx)
+    new[free] = np.arange(n_f, dtype=idx)
+    r, k = np.take(new, rows), np.take(new, lower.indices)
+    r_free, k_free = r >= 0, k >= 0
+    ff = np.flatnonzero(r_free & k_free)
+    r_ff = np.take(r, ff)
+    indptr = np.zeros(n_f + 1, dtype=idx)
+    np.cumsum(np.bincount(r_ff, minlength=n_f) + 1, out=indptr[1:])
+    indices = np.empty(indptr[-1], dtype=idx)
+    data = np.empty(indptr[-1])
+    pos = np.arange(len(ff), dtype=idx) + r_ff   # r_ff diagonals come before entry ff
+    indices[pos] = np.take(k, ff)
+    data[pos] = -np.take(lower.data, ff)
+    diag = indptr[1:] - 1
+    indices[diag] = np.arange(n_f, dtype=idx)
+    data[diag] = degree[free]
+    a_lower = sp.csr_matrix((data, indices, indptr), shape=(n_f, n_f))
+    a_lower.has_sorted_indices = True
+
+    # a free vertex's non-free neighbours are constrained (lost ones share no edge with it)
+    new_c = np.full(m, -1, dtype=idx)
+    new_c[c] = np.arange(len(c), dtype=idx)
+    fc = np.flatnonzero(r_free & ~k_free)             # free row, constrained column
+    cf = np.flatnonzero(k_free & ~r_free)             # constrained row, free column
+    l_fc = sp.csr_matrix(
+        (np.concatenate([lower.data[fc], lower.data[cf]]),
+         (np.concatenate([r[fc], k[cf]]),
+          np.concatenate([new_c[lower.indices[fc]], new_c[rows[cf]]]))), shape=(n_f, len(c)))
+    return a_lower, l_fc
+
+
 class HarmonicSolver:
     """Dirichlet problem for the mesh Laplacian, factorized once, re-solved for new values.
 
@@ -136,13 +178,14 @@ class HarmonicSolver:
         else:
             self._index = None
         m = len(v)
-        lap = laplacian(v, f, weighting)
-        self.laplacian = lap
+        # W's strict lower triangle is all the solve needs: −L_ff is degree − W_ff and
+        # CHOLMOD reads a lower triangle; the full Laplacian is built only if asked for
+        lower = _lower_weights(v, f, weighting)
+        degree = _degrees(lower)
+        self._lower, self._degree, self._laplacian = lower, degree, None
 
         # Components of the weight graph (degenerate faces excluded, as in L)
-        graph = sp.csr_matrix((np.ones(lap.nnz, dtype=np.int8), lap.indices, lap.indptr),
-                              shape=lap.shape)
-        _, comp = connected_components(graph, directed=False)
+        _, comp = connected_components(lower, directed=False)
         constrained = label >= 0
         reached = np.zeros(comp.max() + 1 if m else 0, dtype=bool)
         reached[comp[constrained]] = True
@@ -151,7 +194,8 @@ class HarmonicSolver:
             if isinstance(unconstrained, str) or unconstrained is None:
                 if unconstrained != "error":
                     raise MeshError(f"unconstrained must be 'error' or a value, got {unconstrained!r}")
-                isolated = lost & (np.diff(lap.indptr) == 0)
+                isolated = lost & (np.diff(lower.indptr) == 0) & (
+                    np.bincount(lower.indices, minlength=m) == 0)
                 n_comp = len(np.unique(comp[lost]))
                 if self._index is not None:  # count the caller's vertices, not welded ones
                     lost, isolated = lost[self._index], isolated[self._index]
@@ -174,11 +218,17 @@ class HarmonicSolver:
         self._free = np.flatnonzero(~constrained & ~lost)
         self._c = np.flatnonzero(constrained)
         self._c_label = label[self._c]
-        rows = lap[self._free]
-        self._l_fc = rows[:, self._c].tocsr()
-        self._solver = SPDSolver(-rows[:, self._free], backend=backend)
+        a_lower, self._l_fc = _blocks(lower, degree, self._free, self._c)
+        self._solver = SPDSolver(a_lower, backend=backend, lower=True)
         self.backend = self._solver.backend
         self._m = m
+
+    @property
+    def laplacian(self) -> sp.csr_matrix:
+        """The Laplacian ``L`` (CSR) of the solved — possibly welded — mesh (built on first use)."""
+        if self._laplacian is None:
+            self._laplacian = _symmetric(self._lower, -self._degree)
+        return self._laplacian
 
     @property
     def constrained_vertices(self) -> np.ndarray:

@@ -49,12 +49,14 @@ class SPDSolver:
     factorization happens once, in the constructor. Symmetry and definiteness are
     assumed, not checked (checking costs as much as a factorization): cholespy reads the
     lower triangle and raises :class:`SolverError` for a matrix that is not positive
-    definite; SuperLU factors any nonsingular matrix. An exactly singular matrix raises
+    definite; SuperLU factors any nonsingular matrix. ``lower=True`` says ``A`` holds only
+    its lower triangle (diagonal included; anything above it is ignored): half the
+    entries to build and hand over, which is all CHOLMOD reads anyway. An exactly singular matrix raises
     :class:`SolverError` with either backend, and a solve that produces non-finite values
     raises it too, so no NaN escapes.
     """
 
-    def __init__(self, A: Any, *, backend: Backend | None = None):
+    def __init__(self, A: Any, *, backend: Backend | None = None, lower: bool = False):
         if backend is None:
             backend = os.environ.get("RIGKIT_SPD_BACKEND", "auto")  # type: ignore[assignment]
         if backend not in ("auto", "cholespy", "scipy"):
@@ -75,6 +77,8 @@ class SPDSolver:
         elif self.backend == "cholespy":
             a.sort_indices()
             try:
+                # CSR: cholespy converts into buffers of its own (its CSC path sorts and
+                # resizes the passed buffers in place, per its sources)
                 self._factor = chol.CholeskySolverD(
                     self.n, a.indptr.astype(np.int32), a.indices.astype(np.int32),
                     np.ascontiguousarray(a.data), chol.MatrixType.CSR)
@@ -83,6 +87,9 @@ class SPDSolver:
         else:
             from scipy.sparse.linalg import splu
 
+            if lower:
+                tri = sp.tril(a, format="csr")
+                a = tri + sp.tril(tri, -1, format="csr").T
             try:
                 # COLAMD measured faster than MMD_AT_PLUS_A here (MMD's ordering time
                 # dominates on large meshes); diagonal pivots are stable for SPD matrices

@@ -330,3 +330,41 @@ def test_masks_and_trimesh_input():
     assert rigkit.harmonic_weights is harmonic_weights and rigkit.HarmonicSolver is HarmonicSolver
     with pytest.raises(MeshError, match="unknown weighting"):
         HarmonicSolver(m, None, masks, weighting="cot")
+
+
+# --- the direct block assembly ------------------------------------------------------------
+
+def test_blocks_equal_slices_of_the_laplacian_on_a_dirty_mesh():
+    """−L_ff (lower triangle) and L_fc built by renumbering equal slices of laplacian()."""
+    g, gf = wavy_grid(9, 7)
+    s = len(g)
+    loose, loose_f = grid(3, 3)
+    v = np.concatenate([g, loose + [0, 0, 5.0], [[9, 9, 9]]])      # a loose part, a stray vertex
+    f = np.concatenate([gf, loose_f + s, [[0, 1, 0]]])              # ... and a degenerate face
+    x = g[:, 0]
+    handles = [np.flatnonzero(x <= x.min() + 1e-9), np.flatnonzero(x >= x.max() - 1e-9)]
+    for kind in ("cotangent", "mean_value", "uniform"):
+        solver = HarmonicSolver(v, f, handles, weighting=kind, unconstrained=0.5)
+        lap = laplacian(v, f, kind)
+        assert abs(solver.laplacian - lap).max() == 0
+        free, c = solver._free, solver.constrained_vertices
+        assert len(solver.unconstrained_vertices) == len(v) - s
+        a_lower, l_fc = harmonic_mod._blocks(solver._lower, solver._degree, free, c)
+        assert a_lower.has_canonical_format and l_fc.shape == (len(free), len(c))
+        ref = -lap[free][:, free]
+        assert abs(a_lower - sp.tril(ref)).max() == 0
+        assert abs(l_fc - lap[free][:, c]).max() == 0
+        np.testing.assert_array_equal(a_lower.indices[a_lower.indptr[1:] - 1], np.arange(len(free)))
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_spd_solver_from_the_lower_triangle(backend):
+    v, f = wavy_grid(9, 7)
+    a = (-laplacian(v, f, "cotangent")[2:, 2:]).tocsr()
+    rng = np.random.default_rng(2)
+    b = rng.normal(size=(a.shape[0], 2))
+    x_full = SPDSolver(a, backend=backend).solve(b)
+    for tri in (sp.tril(a, format="csr"), sp.tril(a, format="csr") + 7 * sp.triu(a, 1, format="csr")):
+        x = SPDSolver(tri, backend=backend, lower=True).solve(b)  # the upper part is ignored
+        np.testing.assert_allclose(x, x_full, rtol=0, atol=1e-12)
+        assert np.abs(a @ x - b).max() <= 1e-10
