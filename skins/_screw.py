@@ -20,7 +20,8 @@ tested): float32 calls `np.sin` and `np.cos` (SIMD); float64 calls `np.tan` once
 cos θ = (1 − t²)/(1 + t²), sinc θ = (t/(θ/2))/(1 + t²), t = tan(θ/2).
 
 Layout: arrays are component-major and processed in slabs that stay in cache, with
-preallocated scratch and every operation over whole (3, n) blocks. A slab's bivectors are
+preallocated scratch and every operation over whole (3, n) blocks: 27 numpy calls per slab
+(the blend product included), writing about 54 values per vertex. A slab's bivectors are
 held as the eight rows ``(a_x, a_y, a_z, a_x, a_y, 2v_x, 2v_y, 2v_z)`` (`SLAB_ROWS`): the
 periodic rows make a's cyclic shifts plain views (rows 1:4 are (a_y, a_z, a_x), rows 2:5
 (a_z, a_x, a_y)), so a cross product is two multiplications and a subtraction. A deformer
@@ -35,8 +36,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-# Slab length: the working set (about 20 rows of CHUNK values) stays in L2, and the
-# blending product (8 × K × CHUNK) stays below OpenBLAS's threading threshold for small K.
+# Slab length, measured: 8192 beat 4096, 6144 and 16384 in both dtypes (the working set,
+# about 25 rows of CHUNK values, stays in L2; at 16384 the float64 blend product slowed 10×).
 CHUNK = 8192
 
 SLAB_ROWS = 8
@@ -105,7 +106,7 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
     n_all = points_t.shape[1]
     if out is None:
         out = np.empty((n_all, 3), dtype=dt)
-    coefficients = _coefficients_tan if dt == np.float64 else _coefficients_sincos
+    coefficients = _COEFFICIENTS[np.dtype(dt)]
     scratch = None
     for start in range(0, n_all, CHUNK):
         n = min(CHUNK, n_all - start)
@@ -181,3 +182,8 @@ def _coefficients_tan(x2, s, c, w):
     w /= x2                     # F
     s *= s                      # g
     return s, c, w
+
+
+# measured: np.tan is ~4× faster than np.sin + np.cos in float64; in float32 (SIMD sin/cos)
+# the half-angle route's extra passes cost more than it saves
+_COEFFICIENTS = {np.dtype(np.float64): _coefficients_tan, np.dtype(np.float32): _coefficients_sincos}
