@@ -7,6 +7,11 @@
   The LBS reference is the fastest numpy formulation measured (blend 3×4 matrices then
   einsum; the same in cache-sized component-major slabs; for k = 4 also k gathers per
   slab, and a dense product over zero-padded weights, which rigkit itself uses for K ≤ 32).
+- The same frames against the conventional gather-based k-influence LBS (each vertex gathers
+  its own k joint matrices, ``mats[idx[:, c]]``, as a skinning engine does for a skeleton of
+  many joints; the faster of the whole-array and the slab form), for 8 and 4 influences:
+  separate rows labelled "vs gather LBS", without a goal (the goals are against the fastest
+  formulation above).
 - Cage harmonic coordinates for a 290-vertex cage at resolution 48: precomputation time and
   peak memory, measured in a child process (tracemalloc peak of numpy and Python buffers;
   the sparse Cholesky factor lives in C memory and is not included).
@@ -133,7 +138,7 @@ print(json.dumps(dict(seconds=dt, traced_mb=numpy_peak / 2**20,
 
 def run(quick: bool) -> list[dict]:
     from rigkit import Motor
-    from skins import HarmonicSkin
+    from skins import HarmonicSkin, truncate_weights
 
     n = 5_000 if quick else 100_000
     repeat = 3 if quick else 7
@@ -156,12 +161,23 @@ def run(quick: bool) -> list[dict]:
     assert np.allclose(a, b, atol=1e-4), "LBS reference forms disagree"
     lbs8 = [best_time(form, repeat=repeat) for form in _lbs_dense(p32, wt32, mats32)]
     t_lbs8 = min(lbs8)
+    # conventional 8-influence LBS: per-vertex joint indices (sorted by weight), gathered
+    idx8, val8 = truncate_weights(W, K)
+    forms8 = _lbs_sparse(p32, idx8.astype(np.int32), val8.astype(np.float32), mats32)
+    assert all(np.allclose(form(), a, atol=1e-4) for form in forms8), "gather LBS disagrees"
+    gather8 = [best_time(form, repeat=repeat) for form in forms8]
     skin32 = HarmonicSkin(v, f, handles, rest, dtype=np.float32)
+    gather_rows = []
     for name, s in (("float64", skin), ("float32", skin32)):
         t = best_time(lambda s=s: s.pose(posed), repeat=repeat)
         out.append(record(f"skins.harmonic_skin frame {V} verts 8 handles ({name})", t, "s",
                           reference="numpy float32 LBS, 8 influences", reference_value=t_lbs8,
                           goal=1.5, lbs_einsum_s=lbs8[0], lbs_slabs_s=lbs8[1]))
+        gather_rows.append(record(
+            f"skins.harmonic_skin frame {V} verts 8 handles ({name}) vs gather LBS", t, "s",
+            reference="numpy float32 LBS, 8 joints gathered per vertex (mats[idx[:, c]])",
+            reference_value=min(gather8), lbs_gather_einsum_s=gather8[0],
+            lbs_gather_slabs_s=gather8[1]))
     skin4 = HarmonicSkin(v, f, handles, rest, k=4)
     skin4_32 = HarmonicSkin(v, f, handles, rest, k=4, dtype=np.float32)
     idx, val = skin4.influences
@@ -180,6 +196,12 @@ def run(quick: bool) -> list[dict]:
                           reference="numpy float32 LBS, 4 influences", reference_value=t_lbs4,
                           goal=1.0, truncation_error=skin4.truncation_error(posed).max,
                           lbs_einsum_s=lbs4[0], lbs_slabs_s=lbs4[1], lbs_dense_s=lbs4[2]))
+        gather_rows.append(record(
+            f"skins.harmonic_skin frame {V} verts k=4 ({name}) vs gather LBS", t, "s",
+            reference="numpy float32 LBS, 4 joints gathered per vertex (mats[idx[:, c]])",
+            reference_value=min(lbs4[:2]), lbs_gather_einsum_s=lbs4[0],
+            lbs_gather_slabs_s=lbs4[1]))
+    out.extend(gather_rows)
     cage = _cage_child(12 if quick else 48)
     out.append(record(f"skins.cage precompute {cage['cage_vertices']}-vertex cage, grid "
                       f"{'x'.join(map(str, cage['shape']))}", cage["seconds"], "s",
