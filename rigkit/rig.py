@@ -430,11 +430,20 @@ class Rig:
         return (self._base * Motor.exp(w @ key_logs)) * (self._base * Motor.exp(w @ self._rest_fit.key_logs)).inv()
 
     def solve(self, target, *, warm: bool = True):
-        """FABRIK solve for ``target``, warm-started from the previous solve."""
+        """FABRIK solve for ``target``, warm-started from the previous solve.
+
+        FABRIK creeps toward targets near full reach from a bent start; when a warm solve
+        ends outside the tolerance, a solve from the rest pose is tried too and the closer
+        one kept (a nearly stretched chain has little room, so the two agree closely).
+        """
         t = np.asarray(target, dtype=np.float64)
         tol = self.spec.tolerance * self.chain.length
         initial = self._last if warm else None
         res = self.chain.solve(t, tolerance=tol, max_iterations=self.spec.max_iterations, initial=initial)
+        if initial is not None and not res.reached:
+            cold = self.chain.solve(t, tolerance=tol, max_iterations=self.spec.max_iterations)
+            if cold.error < res.error:
+                res = cold
         self._last = res
         return res
 

@@ -110,7 +110,7 @@ def print_summary(rig, result: dict, *, validate: bool = True) -> int:
     code = 0
     if validate:
         if find_validator() is None:
-            print("validator   not installed (npm package gltf-validator; see README)")
+            print("validator   not installed (Node.js and `npm ci` in the repository's tools/gltf-validator)")
         else:
             v = run_validator(report.path)
             print(f"validator   {v.summary()}")
