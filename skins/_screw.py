@@ -79,19 +79,18 @@ def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
     the points' dtype (computed per slab so the blend stays in cache too). ``points_t`` is
     (3, V). With ``rotate_only`` the translational components are ignored (for normals).
     """
-    rows = _ROW_OF
-    scale = points_t.dtype.type(2.0)
-
     def fill(sl, dst):
-        np.take(blend(sl), rows, axis=0, out=dst)
-        dst[5:] *= scale
+        b = blend(sl)
+        dst[:3] = b[2::-1]  # (b23, b31, b12)
+        dst[3:5] = dst[:2]
+        np.multiply(b[3:], 2, out=dst[5:])
         return dst
 
-    return screw_apply_slabs(fill, points_t, slab_points(points_t), out, rotate_only=rotate_only)
+    return screw_apply_slabs(fill, points_t, None, out, rotate_only=rotate_only)
 
 
 def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t: np.ndarray,
-                      points2: np.ndarray, out: np.ndarray | None = None, *,
+                      points2: np.ndarray | None, out: np.ndarray | None = None, *,
                       rotate_only: bool = False) -> np.ndarray:
     """`screw_apply` for bivectors already in the slab layout; returns (V, 3).
 
@@ -99,7 +98,8 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
     into the scratch ``dst`` (e.g. ``np.matmul(slab_logs(L), W[:, sl], out=dst)``) or any
     array of that shape (a view of precomputed rows); the kernel does not write to it.
     ``points_t`` (3, V) and
-    ``points2 = slab_points(points_t)`` (5, V) in the working dtype. With ``rotate_only``
+    ``points2 = slab_points(points_t)`` (5, V) in the working dtype (None: computed per slab,
+    for points used once). With ``rotate_only``
     rows 5:8 (the translation) are not read.
     """
     dt = points_t.dtype
@@ -108,6 +108,7 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
         out = np.empty((n_all, 3), dtype=dt)
     coefficients = _COEFFICIENTS[np.dtype(dt)]
     scratch = None
+    p2_buf = None if points2 is not None else np.empty((5, min(CHUNK, n_all)), dt)
     for start in range(0, n_all, CHUNK):
         n = min(CHUNK, n_all - start)
         if scratch is None or scratch[0].shape[1] != n:
@@ -118,7 +119,12 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
         a5 = rows[:5]
         a, a_yzx, a_zxy = a5[:3], a5[1:4], a5[2:5]
         u, u_yzx, u_zxy = u5[:3], u5[1:4], u5[2:5]
-        p2 = points2[:, sl]
+        if points2 is None:
+            p2 = p2_buf[:, :n]
+            np.multiply(points_t[:, sl], 2, out=p2[:3])
+            p2[3:] = p2[:2]
+        else:
+            p2 = points2[:, sl]
         np.einsum("ij,ij->j", a, a, out=x2)
         x2 += dt.type(_TINY2)
         g, cs, f = coefficients(x2, s, c, w)
