@@ -17,13 +17,14 @@ Each log D_j is taken on the principal branch (rotation angle ≤ π, scalar par
 motor that turned more than half a turn from its rest pose blends the short way round.
 
 Weights may be dense ``(V, K)``, a SciPy sparse matrix, or truncated to the ``k`` largest
-(in magnitude) per vertex and renormalized, which is faster and is what a glTF skin (k = 4)
-can hold. Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
+(in magnitude) per vertex and renormalized, which is what a glTF skin (k = 4) can hold
+(over K ≤ 32 motors it is blended as the same dense product, so it is not faster). Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
 `WeightedDeformer.truncation_error` report by how much.
 
 Posing runs the blend and the exponential slab by slab in one fused kernel
-(`skins._screw.screw_apply`), in float64 or, with ``dtype=np.float32``, in single precision
-for display-rate skinning.
+(`skins._screw.screw_apply_slabs`; the blend's matrix product writes the kernel's slab
+layout directly), in float64 or, with ``dtype=np.float32``, in single precision for
+display-rate skinning.
 """
 
 from __future__ import annotations
@@ -267,7 +268,7 @@ class WeightedDeformer:
         (`rigkit.mesh.vertex_normals`) instead; this is exact for the posed surface, while
         rotating rest normals ignores the local stretch of the deformation.
         ``dtype``: precision of `pose` (float64, or float32 for display-rate skinning: about
-        2.5× faster, errors around 1e-7 of the mesh size). Everything else stays float64.
+        2× faster, errors around 1e-7 of the mesh size). Everything else stays float64.
         """
         return cls(rest_points, weights, rest_motors, k=k, rest_normals=rest_normals,
                    faces=faces, dtype=dtype)
