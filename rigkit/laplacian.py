@@ -53,7 +53,8 @@ def _face_edge_terms(v: np.ndarray, f: np.ndarray, kind: str):
     if kind not in KINDS:
         raise MeshError(f"unknown weights kind {kind!r}; expected one of {KINDS}")
     _, len2, dbl_area, degenerate = face_geometry(v, f)
-    ft = f.T
+    # contiguous rows per corner, in the index type the sparse matrices will use
+    ft = f.T.astype(np.int32 if len(v) < 2**31 else np.int64)
     if degenerate.any():
         keep = ~degenerate
         ft, len2, dbl_area = ft[:, keep], len2[:, keep], dbl_area[keep]

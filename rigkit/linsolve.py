@@ -3,7 +3,8 @@
 :class:`SPDSolver` wraps the fastest sparse direct method available:
 
 - ``"cholespy"`` — a supernodal sparse Cholesky (CHOLMOD inside ``cholespy``, the optional
-  extra ``rigkit[fast]``), used when importable;
+  extra ``rigkit[fast]``), used when importable; it is handed the lower triangle in a
+  reverse Cuthill–McKee numbering, which CHOLMOD orders and factors measurably faster;
 - ``"scipy"`` — SciPy's SuperLU with COLAMD ordering and diagonal pivots (an SPD matrix
   needs no pivoting). On icosphere Laplacians (benchmarks/bench_harmonic.py) a first
   harmonic solve with it takes 1.3× (40,962 vertices) to 1.9× (163,842) the cholespy
@@ -42,6 +43,34 @@ def available_backends() -> tuple[str, ...]:
     return ("cholespy", "scipy") if _cholespy() is not None else ("scipy",)
 
 
+def _banded_lower(a: sp.csr_matrix, lower: bool) -> tuple[np.ndarray, sp.csr_matrix]:
+    """Reverse Cuthill–McKee order ``perm`` and the lower triangle of ``A[perm][:, perm]``.
+
+    CHOLMOD computes its own fill-reducing ordering, but how fast it gets there depends
+    on the numbering it is handed: on icosphere Laplacians (benchmarks/bench_harmonic.py)
+    a banded (RCM) numbering makes the factorization 6–9 % faster than trimesh's
+    numbering and ~20 % faster than a random one, for ~2 % spent here.
+    """
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+    n = a.shape[0]
+    pattern = a + a.T if lower else a  # RCM follows both directions of every edge
+    perm = reverse_cuthill_mckee(pattern.tocsr(), symmetric_mode=True).astype(np.int64)
+    rank = np.empty(n, dtype=np.int32)
+    rank[perm] = np.arange(n, dtype=np.int32)
+    rows = np.repeat(np.arange(n, dtype=np.int32), np.diff(a.indptr))
+    if lower:  # each entry once, in the given lower triangle (anything above is ignored)
+        keep = np.flatnonzero(rows >= a.indices)
+        rows, cols = np.take(rank, rows[keep]), np.take(rank, a.indices[keep])
+        rows, cols = np.maximum(rows, cols), np.minimum(rows, cols)
+    else:  # both copies of each entry are there: keep the one below the new diagonal
+        rows, cols = np.take(rank, rows), np.take(rank, a.indices)
+        keep = np.flatnonzero(rows >= cols)
+        rows, cols = rows[keep], cols[keep]
+    tri = sp.csr_matrix((a.data[keep], (rows, cols)), shape=(n, n))
+    return perm, tri
+
+
 class SPDSolver:
     """Factorization of a sparse symmetric positive-definite matrix ``A`` (n, n).
 
@@ -75,13 +104,13 @@ class SPDSolver:
         if self.n == 0:
             self._factor = None
         elif self.backend == "cholespy":
-            a.sort_indices()
+            self._perm, a = _banded_lower(a, lower)
             try:
                 # CSR: cholespy converts into buffers of its own (its CSC path sorts and
                 # resizes the passed buffers in place, per its sources)
                 self._factor = chol.CholeskySolverD(
-                    self.n, a.indptr.astype(np.int32), a.indices.astype(np.int32),
-                    np.ascontiguousarray(a.data), chol.MatrixType.CSR)
+                    self.n, a.indptr.astype(np.int32, copy=False),
+                    a.indices.astype(np.int32, copy=False), a.data, chol.MatrixType.CSR)
             except Exception as exc:  # CHOLMOD reports a non-SPD matrix as a runtime error
                 raise SolverError(f"sparse Cholesky factorization failed: {exc}") from exc
         else:
@@ -107,9 +136,11 @@ class SPDSolver:
         if rhs.size == 0:
             return np.zeros(rhs.shape)
         if self.backend == "cholespy":
-            rhs = np.ascontiguousarray(rhs)
-            x = np.empty_like(rhs)
-            self._factor.solve(rhs, x)
+            rhs = rhs[self._perm]  # a contiguous copy in the factor's numbering
+            y = np.empty_like(rhs)
+            self._factor.solve(rhs, y)
+            x = np.empty_like(y)
+            x[self._perm] = y
         else:
             x = self._factor.solve(np.asfortranarray(rhs) if rhs.ndim == 2 else rhs)
         if not np.isfinite(x).all():

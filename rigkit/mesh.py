@@ -145,10 +145,9 @@ def face_geometry(vertices: np.ndarray, faces: np.ndarray, *, rtol: float = DEGE
     (x1, y1, z1), (x2, y2, z2) = e[:, 1], e[:, 2]
     cx, cy, cz = y1 * z2 - z1 * y2, z1 * x2 - x1 * z2, x1 * y2 - y1 * x2
     dbl_area = np.sqrt(cx * cx + cy * cy + cz * cz)
-    # a repeated index already gives an exactly zero area (a zero or an opposite edge
-    # pair in the cross product); testing it keeps the rule readable and costs nothing
+    # a repeated vertex index needs no test of its own: it makes one edge zero, or the two
+    # edges in the cross product opposite, so the area is exactly 0 and at most rtol·longest²
     degenerate = dbl_area <= rtol * np.maximum(np.maximum(len2[0], len2[1]), len2[2])
-    degenerate |= (ft[0] == ft[1]) | (ft[1] == ft[2]) | (ft[2] == ft[0])
     return e, len2, dbl_area, degenerate
 
 

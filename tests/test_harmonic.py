@@ -368,3 +368,16 @@ def test_spd_solver_from_the_lower_triangle(backend):
         x = SPDSolver(tri, backend=backend, lower=True).solve(b)  # the upper part is ignored
         np.testing.assert_allclose(x, x_full, rtol=0, atol=1e-12)
         assert np.abs(a @ x - b).max() <= 1e-10
+
+
+@pytest.mark.parametrize("lower", [False, True])
+def test_banded_numbering_is_a_symmetric_permutation(lower):
+    """cholespy is handed tril(P A Pᵀ) for the RCM order P; solutions come back unpermuted."""
+    v, f = wavy_grid(9, 7)
+    a = (-laplacian(v, f, "cotangent")[2:, 2:]).tocsr()
+    perm, tri = linsolve._banded_lower(sp.tril(a, format="csr") if lower else a, lower)
+    np.testing.assert_array_equal(np.sort(perm), np.arange(a.shape[0]))
+    assert abs(tri - sp.tril(a[perm][:, perm])).max() == 0
+    # banded: RCM keeps every entry close to the diagonal
+    coo = tri.tocoo()
+    assert np.abs(coo.row - coo.col).max() < np.abs(a.tocoo().row - a.tocoo().col).max()
