@@ -106,7 +106,7 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
     n_all = points_t.shape[1]
     if out is None:
         out = np.empty((n_all, 3), dtype=dt)
-    coefficients = _COEFFICIENTS[np.dtype(dt)]
+    coefficients = _COEFFICIENTS.get(np.dtype(dt), _coefficients_sincos)
     scratch = None
     p2_buf = None if points2 is not None else np.empty((5, min(CHUNK, n_all)), dt)
     for start in range(0, n_all, CHUNK):
