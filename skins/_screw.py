@@ -97,10 +97,9 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
     ``fill(sl, dst)`` returns the slab rows (`SLAB_ROWS`, n) of the vertices in ``sl``, written
     into the scratch ``dst`` (e.g. ``np.matmul(slab_logs(L), W[:, sl], out=dst)``) or any
     array of that shape (a view of precomputed rows); the kernel does not write to it.
-    ``points_t`` (3, V) and
-    ``points2 = slab_points(points_t)`` (5, V) in the working dtype (None: computed per slab,
-    for points used once). With ``rotate_only``
-    rows 5:8 (the translation) are not read.
+    ``points_t`` (3, V) and ``points2 = slab_points(points_t)`` (5, V) in the working dtype
+    (None: computed per slab, for points used once). With ``rotate_only`` rows 5:8 (the
+    translation) are not read.
     """
     dt = points_t.dtype
     n_all = points_t.shape[1]
