@@ -43,8 +43,9 @@ def available_backends() -> tuple[str, ...]:
     return ("cholespy", "scipy") if _cholespy() is not None else ("scipy",)
 
 
-def _banded_lower(a: sp.csr_matrix, lower: bool) -> tuple[np.ndarray, sp.csr_matrix]:
-    """Reverse Cuthill–McKee order ``perm`` and the lower triangle of ``A[perm][:, perm]``.
+def _banded_lower(a: sp.csr_matrix, lower: bool):
+    """Reverse Cuthill–McKee order ``perm``, its inverse ``rank`` and the lower triangle of
+    ``A[perm][:, perm]`` as COO ``(rows, cols, data)`` (int32, unsorted: cholespy sorts).
 
     CHOLMOD computes its own fill-reducing ordering, but how fast it gets there depends
     on the numbering it is handed: on icosphere Laplacians (benchmarks/bench_harmonic.py)
@@ -67,8 +68,7 @@ def _banded_lower(a: sp.csr_matrix, lower: bool) -> tuple[np.ndarray, sp.csr_mat
         rows, cols = np.take(rank, rows), np.take(rank, a.indices)
         keep = np.flatnonzero(rows >= cols)
         rows, cols = rows[keep], cols[keep]
-    tri = sp.csr_matrix((a.data[keep], (rows, cols)), shape=(n, n))
-    return perm, tri
+    return perm, rank, (rows, cols, np.ascontiguousarray(a.data[keep]))
 
 
 class SPDSolver:
@@ -104,13 +104,11 @@ class SPDSolver:
         if self.n == 0:
             self._factor = None
         elif self.backend == "cholespy":
-            self._perm, a = _banded_lower(a, lower)
+            self._perm, self._rank, (rows, cols, data) = _banded_lower(a, lower)
             try:
-                # CSR: cholespy converts into buffers of its own (its CSC path sorts and
-                # resizes the passed buffers in place, per its sources)
-                self._factor = chol.CholeskySolverD(
-                    self.n, a.indptr.astype(np.int32, copy=False),
-                    a.indices.astype(np.int32, copy=False), a.data, chol.MatrixType.CSR)
+                # COO: cholespy converts into buffers of its own and sorts them (its CSC
+                # path sorts and resizes the passed buffers in place, per its sources)
+                self._factor = chol.CholeskySolverD(self.n, rows, cols, data, chol.MatrixType.COO)
             except Exception as exc:  # CHOLMOD reports a non-SPD matrix as a runtime error
                 raise SolverError(f"sparse Cholesky factorization failed: {exc}") from exc
         else:
@@ -136,11 +134,10 @@ class SPDSolver:
         if rhs.size == 0:
             return np.zeros(rhs.shape)
         if self.backend == "cholespy":
-            rhs = rhs[self._perm]  # a contiguous copy in the factor's numbering
+            rhs = np.take(rhs, self._perm, axis=0)  # a contiguous copy, factor's numbering
             y = np.empty_like(rhs)
             self._factor.solve(rhs, y)
-            x = np.empty_like(y)
-            x[self._perm] = y
+            x = np.take(y, self._rank, axis=0)
         else:
             x = self._factor.solve(np.asfortranarray(rhs) if rhs.ndim == 2 else rhs)
         if not np.isfinite(x).all():

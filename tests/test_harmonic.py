@@ -375,8 +375,13 @@ def test_banded_numbering_is_a_symmetric_permutation(lower):
     """cholespy is handed tril(P A Pᵀ) for the RCM order P; solutions come back unpermuted."""
     v, f = wavy_grid(9, 7)
     a = (-laplacian(v, f, "cotangent")[2:, 2:]).tocsr()
-    perm, tri = linsolve._banded_lower(sp.tril(a, format="csr") if lower else a, lower)
+    perm, rank, (rows, cols, data) = linsolve._banded_lower(
+        sp.tril(a, format="csr") if lower else a, lower)
+    assert rows.dtype == cols.dtype == np.int32 and (rows >= cols).all()
+    tri = sp.csr_matrix((data, (rows, cols)), shape=a.shape)
+    assert tri.nnz == len(data)  # no duplicates handed over
     np.testing.assert_array_equal(np.sort(perm), np.arange(a.shape[0]))
+    np.testing.assert_array_equal(rank[perm], np.arange(a.shape[0]))
     assert abs(tri - sp.tril(a[perm][:, perm])).max() == 0
     # banded: RCM keeps every entry close to the diagonal
     coo = tri.tocoo()
