@@ -63,15 +63,17 @@ def _face_edge_terms(v: np.ndarray, f: np.ndarray, kind: str):
     if kind == "uniform":
         return hi, lo, np.ones(lo.shape)
     # law of cosines: d[c] = |a|² + |b|² − |a − b|² = 2 a·b for the edges a, b leaving corner c
-    l_next, l_prev = len2[_NEXT], len2[_PREV]
-    d = l_next + l_prev - len2
+    d = np.empty_like(len2)
+    for c in range(3):
+        np.add(len2[_NEXT[c]], len2[_PREV[c]], out=d[c])
+    d -= len2
     if kind == "cotangent":
         # ½ cot of the angle at corner c weights the opposite edge: a·b / (2 |a × b|)
         return hi, lo, d / (4.0 * dbl_area)
     # mean value: tan(α/2) = |a×b| / (|a||b| + a·b) = (|a||b| − a·b) / |a×b|; each form is
     # free of cancellation on its side of 90° (the first divides by ~0 near 180°, where a
     # kept sliver can still have an angle), so acute corners use the first, obtuse the second
-    ab = np.sqrt(l_next * l_prev)
+    ab = np.sqrt(len2[_NEXT] * len2[_PREV])
     half_d = 0.5 * d
     acute = d >= 0
     tan_half = (np.where(acute, dbl_area, ab - half_d)
