@@ -167,10 +167,11 @@ def connected_components(faces: Any, n_vertices: int) -> tuple[int, np.ndarray]:
     A vertex in no face is a component of its own.
     """
     f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    i = f.reshape(-1)
-    j = f[:, [1, 2, 0]].reshape(-1)
-    graph = sp.coo_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n_vertices, n_vertices))
-    count, labels = _cc(graph.tocsr(), directed=False)
+    ft = f.T.astype(np.int32 if n_vertices < 2**31 else np.int64)
+    # two edges per face (0–1, 1–2) already join its three corners
+    i, j = ft[:2].reshape(-1), ft[1:].reshape(-1)
+    graph = sp.csr_matrix((np.ones(len(i), dtype=np.int8), (i, j)), shape=(n_vertices, n_vertices))
+    count, labels = _cc(graph, directed=False)
     return int(count), labels
 
 

@@ -160,3 +160,24 @@ def test_vertex_normals_bad_shapes():
         vertex_normals(np.zeros((3, 2)), [[0, 1, 2]])
     with pytest.raises(MeshError):
         vertex_normals(np.zeros((3, 3)), [0, 1, 2])
+
+
+def test_components_match_trimesh_on_shuffled_parts():
+    import trimesh
+
+    parts = [icosphere(1), icosphere(2)]
+    v = np.concatenate([parts[0][0], parts[1][0] + 3, [[9.0, 9, 9]]])
+    f = np.concatenate([parts[0][1], parts[1][1] + len(parts[0][0])])
+    rng = np.random.default_rng(4)
+    new = rng.permutation(len(v))           # vertex numbering that interleaves the parts
+    v2, f2 = np.empty_like(v), new[f]
+    v2[new] = v
+    count, labels = connected_components(f2, len(v2))
+    groups = trimesh.graph.connected_components(trimesh.Trimesh(v2, f2, process=False).edges,
+                                                nodes=np.arange(len(v2)))
+    assert count == len(groups) == 3
+    for g in groups:
+        assert len(set(labels[g])) == 1
+    # labels are numbered by each part's lowest vertex index
+    firsts = sorted(int(np.min(g)) for g in groups)
+    np.testing.assert_array_equal(labels[firsts], np.arange(3))
