@@ -154,7 +154,8 @@ class HarmonicSolver:
 
     Attributes: ``n_vertices``, ``sets`` (index arrays, caller's vertex numbering),
     ``constrained_vertices``, ``unconstrained_vertices`` (given the fill value),
-    ``laplacian`` (on the solved — possibly welded — mesh), ``backend``.
+    ``laplacian`` (on the solved — possibly welded — mesh; built on first access, the
+    solve itself needs only W's lower triangle), ``backend``.
     """
 
     def __init__(self, vertices: Any, faces: Any, constrained_sets: Sequence[Any], *,

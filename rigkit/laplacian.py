@@ -23,7 +23,14 @@ twice (as in libigl). **Degenerate triangles** (a repeated vertex index, or twic
 ≤ :data:`rigkit.mesh.DEGENERATE_RTOL` × longest edge², see
 :func:`rigkit.mesh.degenerate_faces`) contribute nothing — their angles are undefined and
 would produce inf/NaN — so no NaN or inf ever reaches ``W``. A vertex all of whose faces are
-degenerate therefore has an empty row, like a vertex in no face.
+degenerate therefore has an empty row, like a vertex in no face. A kept sliver may still
+have an angle within ~1e-9 of 180°; tan(α/2) is evaluated in a form free of cancellation
+there, so its (large, finite) mean-value weight is accurate.
+
+Assembly: one vectorized pass over the triangles gives each triangle's term on each of its
+edges; the terms are summed once per edge into the strict lower triangle of ``W`` (exactly
+symmetric by construction), and ``W`` / ``L`` are placed from it into sorted CSR without
+a second sort. The harmonic solver uses the triangle directly (:mod:`rigkit.harmonic`).
 """
 
 from __future__ import annotations

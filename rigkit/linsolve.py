@@ -7,7 +7,7 @@
   reverse Cuthill–McKee numbering, which CHOLMOD orders and factors measurably faster;
 - ``"scipy"`` — SciPy's SuperLU with COLAMD ordering and diagonal pivots (an SPD matrix
   needs no pivoting). On icosphere Laplacians (benchmarks/bench_harmonic.py) a first
-  harmonic solve with it takes 1.3× (40,962 vertices) to 1.9× (163,842) the cholespy
+  harmonic solve with it takes 1.4× (40,962 vertices) to 2.0× (163,842) the cholespy
   time; ``MMD_AT_PLUS_A`` ordering gives less fill but its ordering step is far slower.
 
 The backend is chosen with ``backend="auto" | "cholespy" | "scipy"`` (``"auto"`` prefers
@@ -50,7 +50,7 @@ def _banded_lower(a: sp.csr_matrix, lower: bool):
     CHOLMOD computes its own fill-reducing ordering, but how fast it gets there depends
     on the numbering it is handed: on icosphere Laplacians (benchmarks/bench_harmonic.py)
     a banded (RCM) numbering makes the factorization 6–9 % faster than trimesh's
-    numbering and ~20 % faster than a random one, for ~2 % spent here.
+    numbering and ~20 % faster than a random one, for ~1 % spent here.
     """
     from scipy.sparse.csgraph import reverse_cuthill_mckee
 
