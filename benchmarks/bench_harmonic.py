@@ -122,7 +122,9 @@ def run(quick: bool) -> list[dict]:
         v, f, handles, b, bc = _problem(sub)
         n = len(v)
         goal = (lambda g: g) if n >= 160_000 else (lambda g: None)
-        rounds = 2 if quick else 3
+        # best of 5 alternated rounds: on the shared 2-core machine single runs of either
+        # side vary by ±15 %, and 3 rounds measured ratios 0.72–0.77 for one build
+        rounds = 2 if quick else 5
 
         def ref():
             return igl.harmonic(v, f, b, bc, 1)
