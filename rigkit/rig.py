@@ -113,13 +113,14 @@ def _monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[n
     us.append(1.0)
     ls.append(1.0)
     ls_arr = np.maximum.accumulate(np.clip(ls, 0.0, 1.0))
-    us_arr = np.asarray(us)
     # PCHIP needs strictly increasing abscissae: keep the first u of each λ plateau.
-    keep = np.concatenate([[True], np.diff(ls_arr) > 1e-9])
-    keep[-1] = True
-    lx, uy = ls_arr[keep], us_arr[keep]
-    if lx[-1] <= lx[-2] if len(lx) > 1 else True:
-        return lambda x: np.asarray(x, dtype=np.float64)
+    lx, uy = [ls_arr[0]], [us[0]]
+    for lv, uv in zip(ls_arr[1:], us[1:]):
+        if lv > lx[-1] + 1e-9:
+            lx.append(lv)
+            uy.append(uv)
+    if len(lx) < 2:  # a degenerate field: fall back to λ itself
+        return lambda x: np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
     interp = PchipInterpolator(lx, uy)
     return lambda x: np.clip(interp(np.clip(x, 0.0, 1.0)), 0.0, 1.0)
 
