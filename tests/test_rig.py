@@ -55,8 +55,17 @@ def test_fields_and_parameters(tentacle_rig):
     # and follows the chord parameter of the chain closely on a uniform tube
     x = rig.rest_positions[reg, 0]
     assert np.abs(u[reg] - np.clip(x / 2.0, 0, 1)).max() < 0.12
+    # the map's purpose: on a tapering limb λ runs ahead of the chain parameter; u does not
+    assert np.abs(u[reg] - np.clip(x / 2.0, 0, 1)).mean() < 0.5 * np.abs(lam[reg] - np.clip(x / 2.0, 0, 1)).mean()
     hw = np.stack([f[k] for k in f if k.startswith("harmonic_")], axis=1)
     np.testing.assert_allclose(hw.sum(axis=1), 1.0, atol=1e-10)
+
+
+def test_monotone_map_degenerate_field_falls_back_to_lambda():
+    from rigkit.rig import _monotone_map
+
+    f = _monotone_map(np.zeros(50), np.linspace(0, 1, 50))
+    np.testing.assert_allclose(f(np.array([0.0, 0.3, 1.0])), [0.0, 0.3, 1.0])
 
 
 @pytest.mark.parametrize("deformer", ["spline", "harmonic"])
