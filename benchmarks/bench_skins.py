@@ -42,6 +42,17 @@ def _tube(n_vertices: int, sections: int = 24):
     return v, f, rings
 
 
+def _apply_rows(A, p, out):
+    """out (n, 3) = [A as 3×4 rows, component-major (12, n)] · (p, 1), p (3, n): one FMA pass per term."""
+    x, y, z = p
+    for r in range(3):
+        o = A[4 * r] * x
+        o += A[4 * r + 1] * y
+        o += A[4 * r + 2] * z
+        o += A[4 * r + 3]
+        out[:, r] = o
+
+
 def _lbs_dense(points32, wt32, mats32):
     """8-influence LBS: blend the (K, 12) matrices per vertex, apply."""
     V = points32.shape[0]
@@ -58,13 +69,7 @@ def _lbs_dense(points32, wt32, mats32):
         for s in range(0, V, _SLAB):
             sl = slice(s, min(s + _SLAB, V))
             A = mt @ wt32[:, sl]
-            x, y, z = pt[:, sl]
-            for r in range(3):
-                o = A[4 * r] * x
-                o += A[4 * r + 1] * y
-                o += A[4 * r + 2] * z
-                o += A[4 * r + 3]
-                out[sl, r] = o
+            _apply_rows(A, pt[:, sl], out[sl])
         return out
 
     return einsum_form, slab_form
@@ -96,13 +101,7 @@ def _lbs_sparse(points32, idx, val32, mats32):
                 T = np.take(mt, it[c, sl], axis=1)
                 T *= vt[c, sl]
                 A += T
-            x, y, z = pt[:, sl]
-            for r in range(3):
-                o = A[4 * r] * x
-                o += A[4 * r + 1] * y
-                o += A[4 * r + 2] * z
-                o += A[4 * r + 3]
-                out[sl, r] = o
+            _apply_rows(A, pt[:, sl], out[sl])
         return out
 
     return einsum_form, slab_form
