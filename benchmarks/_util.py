@@ -22,6 +22,16 @@ def best_time(fn: Callable[[], Any], *, repeat: int = 5, min_time: float = 0.0) 
     return best
 
 
+def best_interleaved(ours: Callable[[], Any], reference: Callable[[], Any], rounds: int) -> tuple[float, float]:
+    """Best times of two functions timed in alternation, so that load from other processes
+    on the machine hits both alike: (ours, reference)."""
+    t_ours = t_ref = float("inf")
+    for _ in range(rounds):
+        t_ours = min(t_ours, best_time(ours, repeat=1))
+        t_ref = min(t_ref, best_time(reference, repeat=1))
+    return t_ours, t_ref
+
+
 def record(name: str, value: float, unit: str, *, reference: str | None = None,
            reference_value: float | None = None, goal: float | None = None, **extra: Any) -> dict:
     """One benchmark result; ``ratio`` = value / reference_value when a reference was timed."""

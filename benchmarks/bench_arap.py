@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from benchmarks._util import best_time, record
+from benchmarks._util import best_interleaved, record
 
 
 def _problem(subdivisions: int):
@@ -25,16 +25,6 @@ def _problem(subdivisions: int):
     handles = np.flatnonzero(v[:, 2] > 0.8)
     motor = Motor.from_rotvec([0.6, 0.0, 0.0], translation=[0.2, 0.0, 0.3])
     return v, f, fixed, handles, motor
-
-
-def _interleaved(ours, reference, rounds: int) -> tuple[float, float]:
-    """Best times of two functions timed in alternation, so that load from other processes
-    on the machine hits both alike."""
-    t_ours = t_ref = float("inf")
-    for _ in range(rounds):
-        t_ours = min(t_ours, best_time(ours, repeat=1))
-        t_ref = min(t_ref, best_time(reference, repeat=1))
-    return t_ours, t_ref
 
 
 def run(quick: bool) -> list[dict]:
@@ -61,11 +51,11 @@ def run(quick: bool) -> list[dict]:
             igl.arap_precomputation(v, f, 3, b, data)
             return data
 
-        t_pre, t_igl_pre = _interleaved(ours_pre, igl_pre, repeat)
+        t_pre, t_igl_pre = best_interleaved(ours_pre, igl_pre, repeat)
         deformer, data = ours_pre(), igl_pre()
         guess = deformer.solve(motor, iterations=2).positions
         bc = np.concatenate([v[fixed], motor.apply(v[handles])])
-        t_it, t_igl_it = _interleaved(lambda: deformer.solve(motor, iterations=1, initial=guess),
+        t_it, t_igl_it = best_interleaved(lambda: deformer.solve(motor, iterations=1, initial=guess),
                                       lambda: igl.arap_solve(bc, data, guess), 10)
         records.append(record(f"arap iteration, icosphere {n} vertices", t_it, "s",
                               reference="igl.arap_solve max_iter=1 (SPOKES)",

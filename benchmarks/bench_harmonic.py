@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._util import best_time, record
+from benchmarks._util import best_interleaved, best_time, record
 
 
 def _problem(subdivisions: int):
@@ -39,14 +39,6 @@ def _problem(subdivisions: int):
     bc[: len(handles[0]), 0] = 1.0
     bc[len(handles[0]):, 1] = 1.0
     return v, f, handles, b, bc
-
-
-def _interleaved(ours, reference, rounds: int) -> tuple[float, float]:
-    t_ours = t_ref = float("inf")
-    for _ in range(rounds):
-        t_ours = min(t_ours, best_time(ours, repeat=1))
-        t_ref = min(t_ref, best_time(reference, repeat=1))
-    return t_ours, t_ref
 
 
 def _status_kib(key: str) -> int:
@@ -133,7 +125,7 @@ def run(quick: bool) -> list[dict]:
             return harmonic_weights(v, f, handles, weighting="cotangent")
 
         err = float(np.abs(ours() - ref()).max())
-        t_ours, t_ref = _interleaved(ours, ref, rounds)
+        t_ours, t_ref = best_interleaved(ours, ref, rounds)
         backend = available_backends()[0]
         records.append(record(f"harmonic first solve cotangent, {n} vertices, 2 cols", t_ours, "s",
                               reference="igl.harmonic k=1", reference_value=t_ref,

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks._util import best_time, record
+from benchmarks._util import best_interleaved, best_time, record
 
 _SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "spline_vs_bases.py"
 
@@ -84,15 +84,6 @@ def _lbs(points32, idx, w32, joint_mats):
     return gather_einsum, gather_sum, gather_sum_slabs
 
 
-def _best_alternating(fa, fb, repeat: int) -> tuple[float, float]:
-    """Best times of ``fa`` and ``fb`` called alternately ``repeat`` times each."""
-    ta = tb = float("inf")
-    for _ in range(repeat):
-        ta = min(ta, best_time(fa, repeat=1))
-        tb = min(tb, best_time(fb, repeat=1))
-    return ta, tb
-
-
 def run(quick: bool) -> list[dict]:
     from skins.spline_path import SplinePathDeformer
 
@@ -121,7 +112,7 @@ def run(quick: bool) -> list[dict]:
             d.pose(p)
         frame = itertools.cycle(poses)  # a new pose every frame: the table is rebuilt each time
         # the machine is shared: alternate reference and ours so both see the same load
-        t_lbs, t_fast = _best_alternating(lbs, lambda: d.pose(next(frame)), repeat)
+        t_lbs, t_fast = best_interleaved(lbs, lambda: d.pose(next(frame)), repeat)
         t_exact = best_time(lambda: d.pose(posed, exact=True), repeat=max(3, repeat // 3))
         err = max(float(np.linalg.norm(d.pose(p) - d.pose(p, exact=True), axis=1).max())
                   for p in poses) / diag
