@@ -26,6 +26,8 @@ import sys
 
 import numpy as np
 
+from rigkit.shapes import tube
+
 from benchmarks._util import best_time, record
 
 _SLAB = 8192
@@ -33,13 +35,7 @@ _SLAB = 8192
 
 def _tube(n_vertices: int, sections: int = 24):
     rings = max(n_vertices // sections, 8)
-    a = np.linspace(0, 2 * np.pi, sections, endpoint=False)
-    z = np.linspace(0.0, 10.0, rings)
-    v = np.stack([np.tile(np.cos(a), rings), np.tile(np.sin(a), rings), np.repeat(z, sections)], 1)
-    i, j = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
-    p00, p01 = i * sections + j, i * sections + (j + 1) % sections
-    f = np.concatenate([np.stack([p00, p01, p01 + sections], -1).reshape(-1, 3),
-                        np.stack([p00, p01 + sections, p00 + sections], -1).reshape(-1, 3)])
+    v, f = tube(rings, sections, radius=1.0, height=10.0)
     return v, f, rings
 
 

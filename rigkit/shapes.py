@@ -7,6 +7,24 @@ import numpy as np
 from .gltf import Character, Material, Skeleton
 
 
+def tube_faces(rings: int, sections: int) -> np.ndarray:
+    """Triangles (2·(rings−1)·sections, 3) of an open tube whose vertex ``r·sections + k`` is
+    ring r, section k; counter-clockwise seen from outside when the rings wind positively."""
+    i, j = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
+    a, b = i * sections + j, i * sections + (j + 1) % sections
+    return np.concatenate([np.stack([a, b, b + sections], -1).reshape(-1, 3),
+                           np.stack([a, b + sections, a + sections], -1).reshape(-1, 3)])
+
+
+def tube(rings: int, sections: int, radius: float = 0.4, height: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
+    """An open cylinder along +z, 0 ≤ z ≤ ``height``: vertices (rings·sections, 3) and faces."""
+    a = np.linspace(0, 2 * np.pi, sections, endpoint=False)
+    z = np.linspace(0, height, rings)
+    v = np.stack([np.tile(radius * np.cos(a), rings), np.tile(radius * np.sin(a), rings),
+                  np.repeat(z, sections)], axis=1)
+    return v, tube_faces(rings, sections)
+
+
 def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, length: float = 2.0) -> Character:
     """A skinned, tapering open tube along +x: a ``body`` joint holds x < 0 and a chain
     ``t0`` … ``t{chain_joints-1}`` runs from x = 0 to x = ``length``; each tube vertex is
@@ -16,10 +34,7 @@ def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, le
     ang = np.linspace(0, 2 * np.pi, sides, endpoint=False)
     X, R, A = np.repeat(x, sides), np.repeat(radius, sides), np.tile(ang, rings)
     verts = np.stack([X, R * np.cos(A), R * np.sin(A)], axis=1)
-    i, j = np.meshgrid(np.arange(rings - 1), np.arange(sides), indexing="ij")
-    a, b = i * sides + j, i * sides + (j + 1) % sides
-    faces = np.concatenate([np.stack([a, b, b + sides], -1).reshape(-1, 3),
-                            np.stack([a, b + sides, a + sides], -1).reshape(-1, 3)])
+    faces = tube_faces(rings, sides)
     n = int(chain_joints)
     names = ["body"] + [f"t{k}" for k in range(n)]
     world = np.tile(np.eye(4), (n + 1, 1, 1))

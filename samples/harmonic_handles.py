@@ -14,19 +14,8 @@ import argparse
 import numpy as np
 
 from rigkit import Motor
+from rigkit.shapes import tube
 from skins import HarmonicSkin
-
-
-def tube(rings: int, sections: int, radius: float = 0.4, height: float = 4.0):
-    a = np.linspace(0, 2 * np.pi, sections, endpoint=False)
-    z = np.linspace(0, height, rings)
-    v = np.stack([np.tile(radius * np.cos(a), rings), np.tile(radius * np.sin(a), rings),
-                  np.repeat(z, sections)], axis=1)
-    i, j = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
-    p00, p01 = i * sections + j, i * sections + (j + 1) % sections
-    f = np.concatenate([np.stack([p00, p01, p01 + sections], -1).reshape(-1, 3),
-                        np.stack([p00, p01 + sections, p00 + sections], -1).reshape(-1, 3)])
-    return v, f
 
 
 def main(argv=None) -> int:

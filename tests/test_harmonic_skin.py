@@ -3,22 +3,13 @@
 import numpy as np
 import pytest
 
-from rigkit import InputError, MeshError, Motor
+from rigkit import InputError, MeshError, Motor, shapes
 from skins.harmonic_skin import HarmonicSkin, handles_from_greville, harmonic_skin_weights
 
 
 def make_tube(rings=61, sections=24, radius=0.3, height=3.0):
     """An open cylinder along z, 0 <= z <= height, in ``rings`` rings of ``sections`` vertices."""
-    a = np.linspace(0, 2 * np.pi, sections, endpoint=False)
-    z = np.linspace(0, height, rings)
-    v = np.stack([np.tile(radius * np.cos(a), rings), np.tile(radius * np.sin(a), rings),
-                  np.repeat(z, sections)], axis=1)
-    i, j = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
-    p00, p01 = i * sections + j, i * sections + (j + 1) % sections
-    p10, p11 = p00 + sections, p01 + sections
-    f = np.concatenate([np.stack([p00, p01, p11], -1).reshape(-1, 3),
-                        np.stack([p00, p11, p10], -1).reshape(-1, 3)])
-    return v, f
+    return shapes.tube(rings, sections, radius, height)
 
 
 @pytest.fixture(scope="module")
