@@ -1,4 +1,4 @@
-"""Harmonic weights (rigkit.harmonic) against libigl's ``igl.harmonic(V, F, b, bc, 1)``.
+"""Harmonic weights (rigkit.geometry.harmonic) against libigl's ``igl.harmonic(V, F, b, bc, 1)``.
 
 Icospheres with two handle columns (the caps |z| > 0.9), same mesh, same run, timed in
 alternation so that load from other processes hits both alike:
@@ -63,7 +63,7 @@ def _memory_child(subdivisions: int) -> None:
     """Run in a fresh process: print the peak memory of both first solves as JSON."""
     import igl
 
-    from rigkit.harmonic import harmonic_weights
+    from rigkit.geometry.harmonic import harmonic_weights
 
     v, f, handles, b, bc = _problem(subdivisions)
     ours = _peak_mib(lambda: harmonic_weights(v, f, handles, weighting="cotangent"))
@@ -89,7 +89,7 @@ def _peak_memory(subdivisions: int) -> tuple[float | None, float | None, str]:
         if proc.returncode == 0:
             out = json.loads(proc.stdout.strip().splitlines()[-1])
             return out["ours"], out["igl"], "peak RSS rise (child process)"
-    from rigkit.harmonic import harmonic_weights
+    from rigkit.geometry.harmonic import harmonic_weights
 
     v, f, handles, _, _ = _problem(subdivisions)
     tracemalloc.start()
@@ -105,8 +105,8 @@ def run(quick: bool) -> list[dict]:
         import igl
     except ImportError:
         return []
-    from rigkit.harmonic import HarmonicSolver, harmonic_weights
-    from rigkit.linsolve import available_backends
+    from rigkit.geometry.harmonic import HarmonicSolver, harmonic_weights
+    from rigkit.geometry.linsolve import available_backends
 
     records = []
     rng = np.random.default_rng(0)

@@ -35,7 +35,7 @@ def _rig(quick: bool):
         return default_rig(), "default rig"
     except Exception as exc:  # the rig is built elsewhere; fall back so the viewer is still measured
         sys.path.insert(0, str(ROOT / "tests"))
-        from viewer_double import TentacleRig
+        from support.viewer_double import TentacleRig
 
         print(f"bench_viewer: default rig unavailable ({type(exc).__name__}: {exc}); using the test double",
               file=sys.stderr)

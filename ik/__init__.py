@@ -10,10 +10,10 @@ effectors and joint motors for the deformers::
     batch = ik.solve_batch(positions, targets)   # many independent chains at once
 """
 
-from .chain import Chain, IKResult
-from .constraints import BallSocket, Hinge, TwistLimit
-from .batch import BatchResult, solve_batch
-from .tree import Tree, TreeResult
+from ik.chain import Chain, IKResult
+from ik.constraints import BallSocket, Hinge, TwistLimit
+from ik.batch import BatchResult, solve_batch
+from ik.tree import Tree, TreeResult
 
 __all__ = ["Chain", "IKResult", "BallSocket", "Hinge", "TwistLimit", "solve_batch", "BatchResult",
            "Tree", "TreeResult"]

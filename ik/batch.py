@@ -20,9 +20,9 @@ import numpy as np
 
 from rigkit.errors import IKError
 
-from ._checks import as_points, bone_lengths, count, positive
-from .chain import _UNSTICK_TILT
-from .fabrik import CLOSE_GATE
+from ik._checks import as_points, bone_lengths, count, positive
+from ik.chain import _UNSTICK_TILT
+from ik.fabrik import CLOSE_GATE
 
 
 @dataclass(frozen=True)

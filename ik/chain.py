@@ -37,11 +37,12 @@ import numpy as np
 
 from rigkit.errors import IKError
 
-from . import _vec3 as v3
-from . import fabrik
-from ._checks import as_points, bone_lengths, count, positive
-from .constraints import BallSocket, Constraint, Hinge
-from .frames import as_rotation_matrices, axis_angle, cross, minimal_rotation, perpendicular_axis, rest_frames, unit
+from ik import _vec3 as v3
+from ik import fabrik
+from ik._checks import as_points, bone_lengths, count, positive
+from ik.constraints import BallSocket, Constraint, Hinge
+from ik.frames import as_rotation_matrices, axis_angle, cross, minimal_rotation, perpendicular_axis, rest_frames, unit
+from rigkit.algebra.motor import Motor
 
 #: an unconstrained joint: free swing and free twist
 FREE = BallSocket()
@@ -253,7 +254,6 @@ class Chain:
         shape ``(..., n+1)``; entry i = posed frame i × inverse rest frame i (rotation ``D_i``,
         translation ``p_i − D_i p⁰_i``), so it maps rest joint i exactly onto posed joint i and
         is exactly the identity at the rest pose. The last entry (n) is the end effector's."""
-        from rigkit import Motor
 
         p = np.asarray(positions, dtype=float)
         rot = self.rotations(p, twist, base=base) if rotations is None else rotations
@@ -265,7 +265,6 @@ class Chain:
 
     def frames_as_motors(self, positions, rotations):
         """Joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``."""
-        from rigkit import Motor
 
         m = np.zeros(rotations.shape[:-2] + (4, 4))
         m[..., :3, :3] = rotations @ self._frames

@@ -35,9 +35,9 @@ import numpy as np
 
 from rigkit.errors import IKError
 
-from . import _vec3 as v3
-from ._vec3 import clamp_angle
-from .frames import perpendicular_axis
+from ik import _vec3 as v3
+from ik._vec3 import clamp_angle
+from ik.frames import perpendicular_axis
 
 
 def _range(limits, name: str) -> tuple[float, float]:

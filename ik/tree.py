@@ -24,10 +24,10 @@ import numpy as np
 
 from rigkit.errors import IKError
 
-from . import _vec3 as v3
-from . import fabrik
-from ._checks import as_points, count, positive
-from .chain import Chain, IKResult
+from ik import _vec3 as v3
+from ik import fabrik
+from ik._checks import as_points, count, positive
+from ik.chain import Chain, IKResult
 
 
 @dataclass(frozen=True)

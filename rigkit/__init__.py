@@ -1,16 +1,19 @@
 """rigkit: IK-driven character rigging and mesh deformation with CGA motors.
 
-Public names are imported lazily (``rigkit.Motor`` loads ``rigkit.motor`` on first
-use) so that ``import rigkit`` stays fast for the command line and never opens a
-display. ``from rigkit import X`` works as usual.
+The package is layered (``docs/architecture.md``): :mod:`rigkit.algebra`,
+:mod:`rigkit.geometry` and :mod:`rigkit.model` at the bottom; the :mod:`ik` solvers and
+the :mod:`skins` deformers on them; :mod:`rigkit.gltf` and :mod:`rigkit.rig` above; the
+viewer and the command line on top. This module re-exports the names a user reaches for
+first. Nothing here opens a display: the viewer is imported only by ``rigkit preview``
+and ``rigkit render``.
 """
 
 from __future__ import annotations
 
-import importlib
-
-from ._version import __version__
-from .errors import (
+from rigkit._version import __version__
+from rigkit.algebra import Motor
+from rigkit.creature import DEFAULT_CHAIN, default_character
+from rigkit.errors import (
     ExportError,
     FitError,
     GLTFError,
@@ -23,44 +26,24 @@ from .errors import (
     SolverError,
     ViewerError,
 )
-
-# name -> module that defines it
-_LAZY = {
-    "Motor": "rigkit.motor",
-    "laplacian": "rigkit.laplacian",
-    "edge_weights": "rigkit.laplacian",
-    "SPDSolver": "rigkit.linsolve",
-    "vertex_normals": "rigkit.mesh",
-    "harmonic_weights": "rigkit.harmonic",
-    "harmonic_field": "rigkit.harmonic",
-    "HarmonicSolver": "rigkit.harmonic",
-    "Character": "rigkit.gltf",
-    "load_character": "rigkit.gltf",
-    "default_character": "rigkit.creature",
-    "DEFAULT_CHAIN": "rigkit.creature",
-    "Rig": "rigkit.rig",
-    "Pose": "rigkit.rig",
-    "default_rig": "rigkit.rig",
-    "RigSpec": "rigkit.rigfile",
-    "Track": "rigkit.track",
-}
+from rigkit.geometry import (
+    HarmonicSolver,
+    SPDSolver,
+    edge_weights,
+    harmonic_field,
+    harmonic_weights,
+    laplacian,
+    vertex_normals,
+)
+from rigkit.gltf import load_character
+from rigkit.model import Character
+from rigkit.rig import Pose, Rig, RigSpec, Track, default_rig
 
 __all__ = [
     "__version__",
     "RigkitError", "InputError", "MotorError", "MeshError", "SolverError", "IKError",
     "FitError", "GLTFError", "ExportError", "RigError", "ViewerError",
-    *_LAZY,
+    "Motor", "laplacian", "edge_weights", "SPDSolver", "vertex_normals", "harmonic_weights",
+    "harmonic_field", "HarmonicSolver", "Character", "load_character", "default_character",
+    "DEFAULT_CHAIN", "Rig", "Pose", "default_rig", "RigSpec", "Track",
 ]
-
-
-def __getattr__(name: str):
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'rigkit' has no attribute {name!r}")
-    value = getattr(importlib.import_module(module), name)
-    globals()[name] = value
-    return value
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))

@@ -31,7 +31,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InputError
+from rigkit.errors import InputError
+from rigkit.geometry.mesh import vertex_normals
+from rigkit.model import Character, Material, PrimitiveRange, Skeleton
+from rigkit.png import encode_png
 
 __all__ = ["default_character", "creature_arrays", "CreatureArrays", "DEFAULT_CHAIN",
            "detail_for_vertices"]
@@ -492,7 +495,6 @@ def _generate(detail: float) -> CreatureArrays:
     w4 /= w4.sum(axis=1, keepdims=True)
     j4 = np.where(w4 > 0, order, 0)
 
-    from .mesh import vertex_normals
 
     return CreatureArrays(
         vertices=verts, normals=vertex_normals(verts, faces), uvs=np.clip(uvs, 0.0, 1.0), faces=faces,
@@ -620,8 +622,6 @@ def default_character(detail: float = 1.0):
     the chain :data:`DEFAULT_CHAIN`. Deterministic: the same detail gives the same arrays
     and texture bytes on every run.
     """
-    from .gltf import Character, Material, PrimitiveRange, Skeleton
-    from .png import encode_png
 
     a = creature_arrays(detail)
     material = Material(name="salamander_skin", base_color_texture=encode_png(a.texture),

@@ -16,7 +16,7 @@ import zlib
 
 import numpy as np
 
-from .errors import InputError
+from rigkit.errors import InputError
 
 __all__ = ["encode_png", "decode_png"]
 

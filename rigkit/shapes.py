@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .gltf import Character, Material, Skeleton
+from rigkit.model import Character, Material, Skeleton
 
 
 def tube_faces(rings: int, sections: int) -> np.ndarray:

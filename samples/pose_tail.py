@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 import rigkit
-from rigkit.track import Track
+from rigkit.rig.track import Track
 
 
 def main(out: str = "pose_tail.glb") -> None:

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from rigkit.gltf import save_character
 from rigkit.rig import Rig
-from rigkit.rigfile import RigSpec
+from rigkit.rig.spec import RigSpec
 from rigkit.shapes import skinned_tentacle
 
 

@@ -29,7 +29,7 @@ scheme stays monotone and stable; clamping the weights would change the energy a
 agreement with libigl.
 
 **Real meshes.** Open boundaries need nothing special (a boundary edge has one triangle's
-weight). Degenerate triangles carry no weight (:func:`rigkit.laplacian.laplacian`). Vertices
+weight). Degenerate triangles carry no weight (:func:`rigkit.geometry.laplacian.laplacian`). Vertices
 in no non-degenerate triangle carry no energy: they are not solved for and keep their
 initial-guess positions (warm-start from a skinning deformer to carry them along). A
 connected part without a fixed or handle vertex has no defined position and is refused
@@ -46,12 +46,12 @@ import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
 from rigkit.errors import MeshError
-from rigkit.laplacian import laplacian
-from rigkit.linsolve import SPDSolver
-from rigkit.mesh import as_mesh, connected_components, degenerate_faces
-from rigkit.motor import Motor
+from rigkit.geometry.laplacian import laplacian
+from rigkit.geometry.linsolve import SPDSolver
+from rigkit.geometry.mesh import as_mesh, connected_components, degenerate_faces
+from rigkit.algebra.motor import Motor
 
-from .horn import quaternions_from_components
+from skins.horn import quaternions_from_components
 
 __all__ = ["ARAPDeformer", "ARAPResult"]
 
@@ -134,7 +134,7 @@ class ARAPDeformer:
     ``ARAPDeformer(vertices, faces, fixed=..., handles=...)``: ``fixed`` vertices stay at
     their rest positions; ``handles`` is one index array or a sequence of index arrays (one
     group per motor handle). Binding computes the cotangent weights and factorizes the
-    constrained system once (``backend`` as in :class:`rigkit.linsolve.SPDSolver`).
+    constrained system once (``backend`` as in :class:`rigkit.geometry.linsolve.SPDSolver`).
     Then :meth:`solve` poses the handles and returns the deformed mesh.
     """
 
@@ -233,7 +233,7 @@ class ARAPDeformer:
     def handle_positions(self, targets: Any = None) -> np.ndarray:
         """Target positions (H, 3) of the handle vertices (groups concatenated).
 
-        ``targets``: None (rest); a :class:`~rigkit.motor.Motor` — one motor for all groups
+        ``targets``: None (rest); a :class:`~rigkit.algebra.motor.Motor` — one motor for all groups
         or one per group, shape (G,), each group moving rigidly from its rest positions;
         or positions (H, 3).
         """

@@ -26,7 +26,7 @@ Discretization (Joshi et al. §3, on a regular grid):
    boundary cells would, makes the linear-precision error about four times larger; measured on a sphere cage the
    maximum error of Σ_j λ_j c_j − x is about h/2, the mean about h/5.)
 4. Interior nodes (all inside nodes): the 7-point Laplace equation, one sparse SPD solve
-   (`rigkit.linsolve.SPDSolver`, factored once) for C right-hand sides in blocks.
+   (`rigkit.geometry.linsolve.SPDSolver`, factored once) for C right-hand sides in blocks.
 5. Mesh vertices sample the node values trilinearly.
 
 Cost: the grid has about resolution³·(volume fraction) unknowns; the factorization dominates
@@ -44,7 +44,8 @@ import scipy.sparse as sp
 
 from rigkit.errors import InputError, MeshError
 
-from .weighted import WeightedDeformer
+from skins.weighted import WeightedDeformer
+from rigkit.geometry.linsolve import SPDSolver
 
 __all__ = ["cage_harmonic_coordinates", "CageGrid", "CageDeformer", "grid_inside"]
 
@@ -244,7 +245,6 @@ def cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution: int
     within about a cell of its surface), otherwise `MeshError`. With ``return_grid`` also
     returns a `CageGrid` describing the discretization and the time of each stage.
     """
-    from rigkit.linsolve import SPDSolver
 
     seconds = {}
     t0 = time.perf_counter()

@@ -29,8 +29,9 @@ import numpy as np
 
 from rigkit.errors import InputError, MeshError
 
-from .bases import bezier
-from .weighted import WeightedDeformer, _as_motors, _motor_module
+from skins.bases import bezier
+from rigkit.algebra.motor import Motor
+from skins.weighted import WeightedDeformer, as_motors
 
 __all__ = ["bernstein", "lattice_coordinates", "ffd_weights", "FreeFormDeformer"]
 
@@ -51,7 +52,7 @@ def bernstein(degree: int, t) -> np.ndarray:
 def _box_frame(frame):
     if frame is None:
         return None
-    return _as_motors(frame, 1, "frame")
+    return as_motors(frame, 1, "frame")
 
 
 def lattice_coordinates(points, lower, upper, frame=None) -> np.ndarray:
@@ -159,7 +160,7 @@ class FreeFormDeformer(WeightedDeformer):
 
         The classic FFD lattice that matches a motor lattice (for `pose_classic`).
         """
-        m = _as_motors(motors, self.n_motors, "motors")
+        m = as_motors(motors, self.n_motors, "motors")
         return m.apply(self.rest_control_points().reshape(-1, 3)).reshape(*self._shape, 3)
 
     def pose_classic(self, control_points) -> np.ndarray:
@@ -171,4 +172,4 @@ class FreeFormDeformer(WeightedDeformer):
 
     def identity_lattice(self):
         """The rest lattice: identity motors of shape (l, m, n)."""
-        return _motor_module().Motor.identity(self._shape)
+        return Motor.identity(self._shape)

@@ -27,9 +27,9 @@ import numpy as np
 import scipy.linalg
 
 from rigkit.errors import FitError, InputError
-from rigkit.motor import Motor, as_motor
+from rigkit.algebra.motor import Motor, as_motor
 
-from .bases import Basis, averaging_knots, bspline
+from skins.bases import Basis, averaging_knots, bspline
 
 __all__ = ["KeyFitter", "SplineFit", "chord_parameters", "fit_key_motors", "unwrap_logs"]
 

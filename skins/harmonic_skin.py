@@ -29,7 +29,8 @@ import numpy as np
 
 from rigkit.errors import InputError, MeshError
 
-from .weighted import WeightedDeformer
+from skins.weighted import WeightedDeformer
+from rigkit.geometry.harmonic import harmonic_weights
 
 __all__ = ["HarmonicSkin", "handles_from_greville", "harmonic_skin_weights"]
 
@@ -71,7 +72,6 @@ def harmonic_skin_weights(vertices, faces, handles, *, weighting: str = "mean_va
     Thin wrapper of `rigkit.harmonic_weights` that validates the handles and refuses a
     vertex no handle reaches (a mesh component without a handle has no harmonic extension).
     """
-    from rigkit import harmonic_weights
 
     v = np.asarray(vertices, dtype=np.float64)
     sets = _handle_sets(handles, v.shape[0])

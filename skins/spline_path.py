@@ -51,7 +51,7 @@ grid only grows, so later poses reuse it. If even the largest grid cannot meet t
 tolerance the frame is computed by the exact path.
 
 Normals (:meth:`SplinePathDeformer.pose_normals`): with ``faces`` bound, the area-weighted
-normals of the posed mesh (:func:`rigkit.mesh.vertex_normals`), which are the posed
+normals of the posed mesh (:func:`rigkit.geometry.mesh.vertex_normals`), which are the posed
 surface's by construction. Without faces, the rest normals rotated by each vertex's motor:
 cheap (the fast path tabulates the rotation too; the viewer's choice) and exact where the
 deformation is locally rigid (handles, a uniform bend), but blind to the shear of a twist
@@ -63,12 +63,13 @@ from __future__ import annotations
 import numpy as np
 
 from rigkit.errors import InputError, MeshError
-from rigkit.motor import Motor, as_motor
+from rigkit.algebra.motor import Motor, as_motor
 
-from ._screw import screw_apply
-from .bases import Basis, _check_lambda, bspline
-from .fit import unwrap_logs
-from .weighted import WeightedDeformer
+from rigkit.algebra.screw import screw_apply
+from skins.bases import Basis, _check_lambda, bspline
+from skins.fit import unwrap_logs
+from skins.weighted import WeightedDeformer
+from rigkit.geometry.mesh import vertex_normals
 
 __all__ = ["SplinePathDeformer"]
 
@@ -288,7 +289,6 @@ class SplinePathDeformer:
         (saves posing twice when normals come from faces).
         """
         if self._faces is not None:
-            from rigkit.mesh import vertex_normals
             pts = self.pose(key_motors, exact=exact, logs=logs) if points is None else np.asarray(points, np.float64)
             return vertex_normals(pts, self._faces)
         if self._rest_normals is None:

@@ -22,7 +22,7 @@ Weights may be dense ``(V, K)``, a SciPy sparse matrix, or truncated to the ``k`
 `WeightedDeformer.truncation_error` report by how much.
 
 Posing runs the blend and the exponential slab by slab in one fused kernel
-(`skins._screw.screw_apply_slabs`; the blend's matrix product writes the kernel's slab
+(`rigkit.algebra.screw.screw_apply_slabs`; the blend's matrix product writes the kernel's slab
 layout directly), in float64 or, with ``dtype=np.float32``, in single precision for
 display-rate skinning.
 """
@@ -36,7 +36,9 @@ import scipy.sparse as sp
 
 from rigkit.errors import InputError, MeshError
 
-from ._screw import screw_apply, screw_apply_slabs, slab_logs, slab_points
+from rigkit.algebra.screw import screw_apply, screw_apply_slabs, slab_logs, slab_points
+from rigkit.algebra.motor import Motor
+from rigkit.geometry.mesh import vertex_normals
 
 __all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize_weights"]
 
@@ -160,14 +162,8 @@ def _distinct_padding(idx: np.ndarray, val: np.ndarray, K: int) -> None:
     idx[rows] = np.where(live, sub_idx, fill)
 
 
-def _motor_module():
-    from rigkit import motor  # deferred: keeps `import skins` light
-    return motor
-
-
-def _as_motors(motors, n: int, what: str):
+def as_motors(motors, n: int, what: str):
     """A Motor (or (..., 8) array) with ``n`` motors in total, flattened to shape (n,)."""
-    Motor = _motor_module().Motor
     arr = motors.as_array() if isinstance(motors, Motor) else np.asarray(motors, dtype=np.float64)
     if arr.shape[-1:] != (8,) or arr.size != 8 * n:
         raise InputError(f"{what}: expected {n} motors (shape (..., 8) with {n} motors), got "
@@ -195,8 +191,7 @@ class WeightedDeformer:
             raise InputError(f"dtype: expected float64 or float32, got {dt}")
         w = normalize_weights(_as_weights(weights, p.shape[0]))
         n_motors = w.shape[1]
-        Motor = _motor_module().Motor
-        rest = Motor.identity((n_motors,)) if rest_motors is None else _as_motors(
+        rest = Motor.identity((n_motors,)) if rest_motors is None else as_motors(
             rest_motors, n_motors, "rest_motors")
         self._dtype = dt
         self._rest_points = p
@@ -265,7 +260,7 @@ class WeightedDeformer:
         ``k``: keep only the k largest weights per vertex (renormalized).
         ``rest_normals``: rotated by each vertex's blended motor in `pose_normals`.
         ``faces``: if given, `pose_normals` recomputes area-weighted normals of the posed mesh
-        (`rigkit.mesh.vertex_normals`) instead; this is exact for the posed surface, while
+        (`rigkit.geometry.mesh.vertex_normals`) instead; this is exact for the posed surface, while
         rotating rest normals ignores the local stretch of the deformation.
         ``dtype``: precision of `pose` (float64, or float32 for display-rate skinning: about
         2× faster, errors around 1e-7 of the mesh size). Everything else stays float64.
@@ -336,7 +331,7 @@ class WeightedDeformer:
     # -- blending -----------------------------------------------------------------------
     def relative_logs(self, motors) -> np.ndarray:
         """log D_j = log(R_j R̃_j⁰) of the K posed motors, shape (K, 6)."""
-        m = _as_motors(motors, self._n_motors, "motors")
+        m = as_motors(motors, self._n_motors, "motors")
         return (m * self._rest_inv).log()
 
     def blend_logs(self, logs, *, truncated: bool = True) -> np.ndarray:
@@ -388,7 +383,7 @@ class WeightedDeformer:
         return blend
 
     def _slab_fill(self, L: np.ndarray, *, truncated: bool = True):
-        """Like `_slab_blend`, in the kernel's slab layout (`skins._screw.slab_logs`): a
+        """Like `_slab_blend`, in the kernel's slab layout (`rigkit.algebra.screw.slab_logs`): a
         function (slice, scratch) → (8, n) rows, written by one product into the scratch."""
         L8 = slab_logs(L, self._dtype)  # (8, K)
         trunc = self._compact is not None and truncated
@@ -422,7 +417,7 @@ class WeightedDeformer:
 
     def vertex_motors(self, motors):
         """Each vertex's blended motor M_i = exp(Σ_j w_ij log D_j) as a `Motor` of shape (V,)."""
-        return _motor_module().Motor.exp(self.blended_logs(motors))
+        return Motor.exp(self.blended_logs(motors))
 
     # -- posing -------------------------------------------------------------------------
     def _logs(self, motors, logs) -> np.ndarray:
@@ -456,7 +451,6 @@ class WeightedDeformer:
         rotational part).
         """
         if self._faces is not None:
-            from rigkit.mesh import vertex_normals
             pts = self.pose(motors, logs=logs) if points is None else points
             return vertex_normals(np.asarray(pts, dtype=np.float64), self._faces).astype(
                 self._dtype, copy=False)

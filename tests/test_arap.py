@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 from rigkit import InputError, MeshError, Motor
 from skins.arap import ARAPDeformer, ARAPResult
 from skins.horn import horn_matrix, optimal_quaternions, optimal_rotations
-from tests.tooling import require_module
+from support.tooling import require_module
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLE = ROOT / "samples" / "arap_bar.py"

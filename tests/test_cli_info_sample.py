@@ -11,10 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rigkit.cli import main
+from rigkit.cli.main import main
 from rigkit.creature import DEFAULT_CHAIN, default_character
 from rigkit.gltf import load_character
-from tests.tooling import require_validator
+from support.tooling import require_validator
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -34,7 +34,7 @@ def sample(tmp_path_factory) -> Path:
 
 def test_sample_passes_the_khronos_validator(sample):
     modules = require_validator()
-    from rigkit.validator import validate
+    from rigkit.gltf.validator import validate
 
     report = validate(sample, modules=modules)
     assert report.errors == 0 and report.warnings == 0, report.summary()

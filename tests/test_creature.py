@@ -7,9 +7,9 @@ import pytest
 
 from rigkit.creature import DEFAULT_CHAIN, creature_arrays, default_character, detail_for_vertices
 from rigkit.errors import InputError
-from rigkit.mesh import connected_components, degenerate_faces
+from rigkit.geometry.mesh import connected_components, degenerate_faces
 from rigkit.png import decode_png
-from tests.tooling import require_module
+from support.tooling import require_module
 
 
 @pytest.fixture(scope="module")

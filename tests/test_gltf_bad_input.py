@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from gltf_build import skinned_tube, write
+from support.gltf_build import skinned_tube, write
 from rigkit.errors import GLTFError
 from rigkit.gltf import load_character
 

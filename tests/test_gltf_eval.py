@@ -6,7 +6,7 @@ import numpy as np
 import pygltflib
 import pytest
 
-from gltf_eval import Scene
+from support.gltf_eval import Scene
 from rigkit.gltf import load_character
 
 

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gltf_build import skinned_tube, write
-from gltf_eval import Scene
+from support.gltf_build import skinned_tube, write
+from support.gltf_eval import Scene
 from rigkit import Motor
 from rigkit.errors import ExportError
 from rigkit.gltf import export_animation, load_character
 from rigkit.gltf.export import SkinFrames
-from tooling import require_validator
+from support.tooling import require_validator
 
 F = 6
 
@@ -38,7 +38,7 @@ def _bend(c, frames=F):
 
 def _validate(path):
     require_validator()
-    from rigkit.validator import validate
+    from rigkit.gltf.validator import validate
 
     r = validate(path)
     assert r.ok, r.summary()
@@ -216,7 +216,7 @@ def test_partial_motion_uses_sparse_targets(tmp_path):
 
 def _multi_primitive_character():
     """Three primitives (two materials, one texture), an empty one, a static prop, a loose vertex."""
-    from gltf_build import tiny_png, tube
+    from support.gltf_build import tiny_png, tube
     from rigkit.gltf import Character, Material, PrimitiveRange, Skeleton
 
     v1, f1, s1 = tube(5, 6)

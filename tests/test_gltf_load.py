@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from gltf_build import skinned_tube, write
-from gltf_eval import Scene
+from support.gltf_build import skinned_tube, write
+from support.gltf_eval import Scene
 from rigkit.errors import GLTFError, InputError
 from rigkit.gltf import Character, Material, Skeleton, load_character, save_character
-from tooling import require_validator
+from support.tooling import require_validator
 
 VARIANTS = {
     "plain": {}, "z_up": {"z_up": True}, "unnamed": {"unnamed": True}, "wrapper": {"wrapper": True},
@@ -105,7 +105,7 @@ def test_strip_and_fan_triangulation_keeps_winding(tmp_path):
 @pytest.mark.parametrize("variant", ["plain", "z_up", "unnamed", "wrapper", "weights"])
 def test_save_character_valid_and_loads_back_equal(tmp_path, ext, variant):
     require_validator()
-    from rigkit.validator import validate
+    from rigkit.gltf.validator import validate
 
     kw = {"weights": {"weight_scale": 0.7}}.get(variant, VARIANTS.get(variant, {}))
     c = load_character(_file(tmp_path, "data-gltf-buffer", **kw)[0])
@@ -127,7 +127,7 @@ def test_save_character_valid_and_loads_back_equal(tmp_path, ext, variant):
 
 def test_character_built_in_code_round_trips(tmp_path):
     require_validator()
-    from rigkit.validator import validate
+    from rigkit.gltf.validator import validate
 
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.2]], float)
     f = np.array([[0, 1, 2], [1, 3, 2]])

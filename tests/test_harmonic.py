@@ -1,4 +1,4 @@
-"""rigkit.harmonic: agreement with libigl, harmonicity, the maximum principle, re-solves,
+"""rigkit.geometry.harmonic: agreement with libigl, harmonicity, the maximum principle, re-solves,
 solver backends and every dirty-mesh case the issue names."""
 
 from __future__ import annotations
@@ -8,14 +8,14 @@ import pytest
 import scipy.sparse as sp
 
 import rigkit
-import rigkit.harmonic as harmonic_mod
-import rigkit.linsolve as linsolve
-from mesh_cases import grid, icosphere, igl_bc, obtuse_fraction, poles, split_seam, wavy_grid
+import rigkit.geometry.harmonic as harmonic_mod
+import rigkit.geometry.linsolve as linsolve
+from support.mesh_cases import grid, icosphere, igl_bc, obtuse_fraction, poles, split_seam, wavy_grid
 from rigkit.errors import InputError, MeshError, SolverError
-from rigkit.harmonic import HarmonicSolver, harmonic_field, harmonic_weights
-from rigkit.laplacian import laplacian
-from rigkit.linsolve import SPDSolver, available_backends
-from tooling import require_module
+from rigkit.geometry.harmonic import HarmonicSolver, harmonic_field, harmonic_weights
+from rigkit.geometry.laplacian import laplacian
+from rigkit.geometry.linsolve import SPDSolver, available_backends
+from support.tooling import require_module
 
 
 def _sphere_handles(v):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 import ik
-from tests.tooling import require_module
+from support.tooling import require_module
 
 
 def test_error_at_most_ikpys_on_random_reachable_targets():

@@ -1,4 +1,4 @@
-"""rigkit.laplacian: agreement with libigl, operator properties, dirty meshes."""
+"""rigkit.geometry.laplacian: agreement with libigl, operator properties, dirty meshes."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from mesh_cases import grid, icosphere, obtuse_fraction, wavy_grid
+from support.mesh_cases import grid, icosphere, obtuse_fraction, wavy_grid
 from rigkit.errors import MeshError
-from rigkit.laplacian import KINDS, edge_weights, laplacian
-from tooling import require_module
+from rigkit.geometry.laplacian import KINDS, edge_weights, laplacian
+from support.tooling import require_module
 
 MESHES = {
     "icosphere": lambda: icosphere(2),
@@ -169,8 +169,8 @@ def test_assembly_equals_a_plain_coo_reference(kind):
     """The placed CSR assembly against a straightforward COO sum of the same face terms."""
     import scipy.sparse as sp
 
-    from rigkit.laplacian import _face_edge_terms
-    from rigkit.mesh import as_mesh
+    from rigkit.geometry.laplacian import _face_edge_terms
+    from rigkit.geometry.mesh import as_mesh
 
     v, f = wavy_grid(9, 7)
     f = np.concatenate([f, f[:2], [[3, 3, 4]]])          # duplicated and degenerate faces

@@ -1,4 +1,4 @@
-"""rigkit.mesh: input coercion, welding, components, dirty-mesh detectors, vertex normals."""
+"""rigkit.geometry.mesh: input coercion, welding, components, dirty-mesh detectors, vertex normals."""
 
 from __future__ import annotations
 
@@ -7,9 +7,9 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from mesh_cases import grid, icosphere, split_seam
+from support.mesh_cases import grid, icosphere, split_seam
 from rigkit.errors import MeshError
-from rigkit.mesh import (as_mesh, connected_components, degenerate_faces, face_normals,
+from rigkit.geometry.mesh import (as_mesh, connected_components, degenerate_faces, face_normals,
                          unreferenced_vertices, vertex_face_incidence, vertex_normals, weld)
 
 

@@ -10,8 +10,8 @@ from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import RigidTransform, Rotation
 
 from rigkit import Motor, MotorError
-from rigkit.motor import exp_apply
-from tooling import require_module
+from rigkit.algebra.motor import exp_apply
+from support.tooling import require_module
 
 RNG = np.random.default_rng(12345)
 

@@ -11,10 +11,10 @@ import pytest
 from rigkit import Motor, RigError
 from rigkit.gltf import Character, Skeleton, load_character, save_character
 from rigkit.rig import Rig, default_rig
-from rigkit.rigfile import RigSpec
+from rigkit.rig.spec import RigSpec
 from rigkit.shapes import skinned_tentacle
-from rigkit.track import Track
-from tooling import require_validator
+from rigkit.rig.track import Track
+from support.tooling import require_validator
 
 
 def tentacle_character() -> Character:
@@ -62,7 +62,7 @@ def test_fields_and_parameters(tentacle_rig):
 
 
 def test_monotone_map_degenerate_field_falls_back_to_lambda():
-    from rigkit.rig import _monotone_map
+    from rigkit.rig.rig import _monotone_map
 
     f = _monotone_map(np.zeros(50), np.linspace(0, 1, 50))
     np.testing.assert_allclose(f(np.array([0.0, 0.3, 1.0])), [0.0, 0.3, 1.0])
@@ -141,7 +141,7 @@ def test_warm_start_gives_continuous_motion(tentacle_rig):
 
 def test_bake_and_export_validates(tmp_path, creature_rig):
     modules = require_validator()
-    from rigkit.validator import validate
+    from rigkit.gltf.validator import validate
 
     rig = creature_rig
     track = Track([0.0, 0.5, 1.0], [rig.rest_target, rig.rest_target + [0.1, 0.25, 0.15], rig.rest_target])

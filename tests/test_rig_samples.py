@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 
 from rigkit.gltf import load_character
-from tooling import require_validator
+from support.tooling import require_validator
 
 SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 
@@ -20,7 +20,7 @@ def run_sample(name, *args, cwd):
 
 def test_pose_tail_sample(tmp_path):
     modules = require_validator()
-    from rigkit.validator import validate
+    from rigkit.gltf.validator import validate
 
     out = run_sample("pose_tail.py", tmp_path / "tail.glb", cwd=tmp_path)
     assert "body untouched: True" in out
@@ -43,7 +43,7 @@ def test_spline_vs_harmonic_sample(tmp_path):
 
 def test_rig_from_skeleton_sample(tmp_path):
     modules = require_validator()
-    from rigkit.validator import validate
+    from rigkit.gltf.validator import validate
 
     out = run_sample("rig_from_skeleton.py", tmp_path, cwd=tmp_path)
     err = float(re.search(r"max error (\S+) of the diagonal", out).group(1))

@@ -1,12 +1,12 @@
-"""skins._screw: the fused exp-and-apply kernel against rigkit.motor.exp_apply, both
+"""rigkit.algebra.screw: the fused exp-and-apply kernel against rigkit.algebra.motor.exp_apply, both
 trigonometric routes (sin/cos and tan of the half angle) in both precisions."""
 
 import numpy as np
 import pytest
 
-import skins._screw as screw
+import rigkit.algebra.screw as screw
 from rigkit import Motor
-from rigkit.motor import exp_apply
+from rigkit.algebra.motor import exp_apply
 
 # half angles θ = |a| (rotation by 2θ): zero, tiny, the rotation by π (θ = π/2), a full turn
 # (θ = π, where tan(θ/2) is huge), and beyond (logs on another branch)

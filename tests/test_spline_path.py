@@ -9,7 +9,7 @@ from scipy.spatial.transform import RigidTransform, Rotation
 
 from rigkit import Motor
 from rigkit.errors import InputError
-from rigkit.mesh import vertex_normals
+from rigkit.geometry.mesh import vertex_normals
 from skins.bases import bezier, bspline, lagrange, linear
 from skins.spline_path import SplinePathDeformer
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from rigkit import InputError, Motor, RigError
-from rigkit.rigfile import FORMAT_VERSION, RigSpec
-from rigkit.track import Track
+from rigkit.rig.spec import FORMAT_VERSION, RigSpec
+from rigkit.rig.track import Track
 from skins.fit import fit_key_motors
 
 

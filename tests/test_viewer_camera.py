@@ -194,7 +194,7 @@ def test_overlay_lines_bones_axes_path():
 
 
 def test_motor_matrices_accepts_motors():
-    motor = pytest.importorskip("rigkit.motor")
+    motor = pytest.importorskip("rigkit.algebra.motor")
     m = motor.Motor.from_rotvec(np.array([[0, 0, np.pi / 2], [0.3, 0, 0]]), translation=np.array([[1.0, 2, 3], [0, 0, 0]]))
     np.testing.assert_allclose(motor_matrices(m), m.as_matrix())
     assert motor_matrices(None).shape == (0, 4, 4)
@@ -232,8 +232,9 @@ def test_cull_side_closed_open_inside_out_and_seams():
     f2 = f.copy()
     f2[:4][f2[:4] == 0] = len(v)
     assert cull_side(v2, f2) == "back"
-    sys_path_double = pytest.importorskip("viewer_double")
-    rig = sys_path_double.TentacleRig()
+    from support.viewer_double import TentacleRig
+
+    rig = TentacleRig()
     assert cull_side(rig.rest_positions, rig.faces) == "back"
 
 

@@ -17,8 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tooling import missing
-from viewer_double import TentacleRig
+from support.tooling import missing
+from support.viewer_double import TentacleRig
 
 HERE = Path(__file__).parent
 W, H = 480, 360
@@ -29,7 +29,7 @@ sys.path.insert(0, {tests!r})
 from rigkit.viewer.display import init_gl
 init_gl(False)
 from rigkit.viewer.app import run
-from viewer_double import TentacleRig
+from support.viewer_double import TentacleRig
 run(TentacleRig(), width={w}, height={h}, state_path={state!r})
 """
 
@@ -132,7 +132,7 @@ def test_rigkit_preview_gltf_file_with_rig_file_with_xdotool(display, tmp_path):
     from rigkit.creature import DEFAULT_CHAIN, default_character
     from rigkit.gltf import save_character
     from rigkit.rig import Rig
-    from rigkit.rigfile import RigSpec
+    from rigkit.rig.spec import RigSpec
 
     glb, rig_file = tmp_path / "salamander.glb", tmp_path / "tail.toml"
     save_character(glb, default_character(0.5))

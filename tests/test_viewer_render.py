@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from viewer_double import TentacleRig
+from support.viewer_double import TentacleRig
 
 from rigkit.viewer.baked import animation_duration, character_at, sample
 
@@ -91,7 +91,7 @@ def _shows(image, positions, normals, rest=None):
 
 
 def test_rigkit_render_baked_file_shows_the_character(baked, tmp_path):
-    from tooling import missing
+    from support.tooling import missing
 
     from rigkit.png import decode_png
 
@@ -126,7 +126,7 @@ def test_rigkit_render_errors_name_the_problem(tmp_path):
 def character_and_rig(tmp_path_factory):
     from rigkit.creature import DEFAULT_CHAIN, default_character
     from rigkit.gltf import save_character
-    from rigkit.rigfile import RigSpec
+    from rigkit.rig.spec import RigSpec
 
     folder = tmp_path_factory.mktemp("character")
     save_character(folder / "salamander.glb", default_character(0.5))
@@ -135,7 +135,7 @@ def character_and_rig(tmp_path_factory):
 
 
 def test_rigkit_render_character_with_rig_file(character_and_rig, tmp_path):
-    from tooling import missing
+    from support.tooling import missing
 
     from rigkit.png import decode_png
     from rigkit.rig import Rig
@@ -191,7 +191,7 @@ def test_baked_encodings_evaluate_to_the_frames(baked_default, encoding):
 def _animated_tube(path):
     """A skinned tube (Z-up root matrix, wrapper node) with CUBICSPLINE, LINEAR and STEP channels."""
     import pygltflib
-    from gltf_build import F32, skinned_tube, write
+    from support.gltf_build import F32, skinned_tube, write
 
     gltf, data, facts = skinned_tube(z_up=True, wrapper=True)
     blob = bytearray(data)
@@ -225,7 +225,7 @@ def _animated_tube(path):
 
 
 def test_baked_evaluation_agrees_with_the_independent_evaluator(tmp_path):
-    from gltf_eval import Scene
+    from support.gltf_eval import Scene
 
     path = _animated_tube(tmp_path / "animated.glb")
     oracle = Scene(path)

@@ -9,8 +9,8 @@ import ctypes
 import numpy as np
 import pytest
 
-from tooling import missing
-from viewer_double import TentacleRig
+from support.tooling import missing
+from support.viewer_double import TentacleRig
 
 W, H = 480, 320
 
@@ -405,9 +405,9 @@ def pyglet_key(name):
 
 
 def test_default_rig_record_bake_export_is_valid_gltf(app, small_default_rig, tmp_path, monkeypatch):
-    from tooling import require_validator
+    from support.tooling import require_validator
 
-    from rigkit.validator import validate
+    from rigkit.gltf.validator import validate
     from rigkit.viewer import app as app_module
 
     rig = small_default_rig

@@ -10,9 +10,9 @@ from urllib.parse import quote
 
 import pygltflib
 
-from ..atomic import atomic_write
-from ..errors import ExportError
-from .accessors import BufferBuilder
+from rigkit.atomic import atomic_write
+from rigkit.errors import ExportError
+from rigkit.gltf.accessors import BufferBuilder
 
 GENERATOR = "rigkit"
 

@@ -26,11 +26,11 @@ import pygltflib
 from scipy.linalg.blas import dsyrk
 from scipy.spatial.transform import Rotation
 
-from ..errors import ExportError
-from .accessors import BufferBuilder, quantize_weights
-from .character import Character, unit_normals
-from .container import write_gltf
-from .skinning import compact_influences, skin_points
+from rigkit.errors import ExportError
+from rigkit.gltf.accessors import BufferBuilder, quantize_weights
+from rigkit.model import Character, unit_normals
+from rigkit.gltf.container import write_gltf
+from rigkit.gltf.skinning import compact_influences, skin_points
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 LINEAR, REPEAT = 9729, 10497

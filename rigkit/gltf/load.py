@@ -22,11 +22,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import GLTFError, InputError
-from .accessors import read_accessor
-from .character import Character, Material, PrimitiveRange, Skeleton, unit_normals
-from .skinning import compact_influences, skin_points
-from .uris import load_uri
+from rigkit.errors import GLTFError, InputError
+from rigkit.gltf.accessors import read_accessor
+from rigkit.model import Character, Material, PrimitiveRange, Skeleton, unit_normals
+from rigkit.gltf.skinning import compact_influences, skin_points
+from rigkit.gltf.uris import load_uri
 
 GLB_MAGIC = b"glTF"
 CHUNK_JSON = 0x4E4F534A

@@ -17,7 +17,7 @@ import re
 from pathlib import Path
 from urllib.parse import unquote
 
-from ..errors import GLTFError
+from rigkit.errors import GLTFError
 
 _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*:")
 

@@ -22,10 +22,12 @@ import pyglet
 from pyglet import gl
 from pyglet.window import key, mouse
 
-from ..atomic import write_bytes_atomic
-from ..errors import RigkitError, ViewerError
-from . import scene as _scene
-from .camera import OrbitCamera, ray_plane
+from rigkit.atomic import write_bytes_atomic
+from rigkit.errors import RigkitError, ViewerError
+from rigkit.viewer import scene as _scene
+from rigkit.viewer.camera import OrbitCamera, ray_plane
+from rigkit.rig.track import Track
+from rigkit.png import encode_png
 
 HELP = """\
 drag the orange handle: move the IK target
@@ -235,7 +237,6 @@ class PreviewWindow(pyglet.window.Window):
             self.notify("nothing recorded: press C, drag the target, press C")
             return None
         self.recording = False
-        from ..track import Track
 
         track = Track(np.array(self.track_times), np.array(self.track_targets), "linear")
         path = Path(path) if path is not None else _unique(self.out_dir, "rigkit-take", ".glb")
@@ -259,7 +260,6 @@ class PreviewWindow(pyglet.window.Window):
         return _scene.read_pixels(w, h)
 
     def screenshot(self, path: str | os.PathLike | None = None) -> Path:
-        from ..png import encode_png
 
         path = Path(path) if path is not None else _unique(self.out_dir, "rigkit-shot", ".png")
         write_bytes_atomic(path, encode_png(self.render_image()[..., :3]))

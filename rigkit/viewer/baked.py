@@ -21,8 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import GLTFError, InputError
-from .offscreen import Snapshot
+from rigkit.errors import GLTFError, InputError
+from rigkit.viewer.offscreen import Snapshot
+from rigkit.gltf.uris import load_uri
+from rigkit.gltf import load_character
+from rigkit.gltf.load import read_document
+from rigkit.png import decode_png
 
 _PATHS = {"translation": 3, "rotation": 4, "scale": 3}
 
@@ -116,7 +120,6 @@ def posed_json(doc, t: float, animation: int = 0) -> dict:
 
 def _glb(gl: dict, doc) -> bytes:
     """A self-contained GLB of ``gl`` (buffer 0 in the BIN chunk, the rest as data URIs)."""
-    from ..gltf.uris import load_uri
 
     gl = copy.deepcopy(gl)
     for i, buf in enumerate(gl.get("buffers", [])):
@@ -140,8 +143,6 @@ def _glb(gl: dict, doc) -> bytes:
 def character_at(path: str | os.PathLike, t: float = 0.0, animation: int = 0):
     """The file's character posed by its animation at time ``t`` (its rest pose when it has
     no animation), as a :class:`rigkit.gltf.Character`."""
-    from ..gltf import load_character
-    from ..gltf.load import read_document
 
     if not np.isfinite(t):
         raise InputError(f"--time must be a finite number of seconds, got {t}")
@@ -161,7 +162,6 @@ def character_at(path: str | os.PathLike, t: float = 0.0, animation: int = 0):
 
 def animation_duration(path: str | os.PathLike) -> float:
     """The last key time over all samplers of the file's first animation (0 without one)."""
-    from ..gltf.load import read_document
 
     doc = read_document(path)
     anims = doc.items("animations")
@@ -175,9 +175,7 @@ def animation_duration(path: str | os.PathLike) -> float:
 
 def snapshot_of_file(path: str | os.PathLike, t: float = 0.0) -> Snapshot:
     """What ``rigkit render FILE --time T`` draws: the mesh at T, textured if it has one."""
-    from ..png import decode_png
 
-    from ..gltf import load_character
 
     c = character_at(path, t)
     rest = load_character(path).vertices  # the view depends on the rest shape, not on t

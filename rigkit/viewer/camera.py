@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from ..errors import InputError
+from rigkit.errors import InputError
 
 _UP = np.array([0.0, 1.0, 0.0])
 

@@ -14,7 +14,7 @@ import subprocess
 import sys
 from collections.abc import Iterator
 
-from ..errors import ViewerError
+from rigkit.errors import ViewerError
 
 
 def init_gl(headless: bool | None = None) -> bool:

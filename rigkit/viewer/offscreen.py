@@ -15,10 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from ..atomic import write_bytes_atomic
-from ..errors import InputError, ViewerError
-from .camera import OrbitCamera
-from .display import init_gl
+from rigkit.atomic import write_bytes_atomic
+from rigkit.errors import InputError, ViewerError
+from rigkit.viewer.camera import OrbitCamera
+from rigkit.viewer.display import init_gl
+from rigkit.geometry.mesh import vertex_normals
+from rigkit.png import encode_png
 
 
 @dataclass
@@ -92,7 +94,7 @@ def render(snapshot: Snapshot, size: tuple[int, int] = (1280, 720), *, skeleton:
         import pyglet
         from pyglet import gl
 
-        from . import scene as _scene
+        from rigkit.viewer import scene as _scene
 
         window = pyglet.window.Window(16, 16, visible=False)
     except Exception as exc:  # pyglet raises platform-specific types here
@@ -104,7 +106,6 @@ def render(snapshot: Snapshot, size: tuple[int, int] = (1280, 720), *, skeleton:
         sc = _scene.Scene(snapshot.faces, rest, snapshot.uvs, snapshot.texture, grid=grid)
         normals = snapshot.normals
         if normals is None:
-            from ..mesh import vertex_normals
 
             normals = vertex_normals(snapshot.positions, snapshot.faces)
         sc.set_mesh(snapshot.positions, normals)
@@ -146,7 +147,6 @@ def render(snapshot: Snapshot, size: tuple[int, int] = (1280, 720), *, skeleton:
 def render_png(snapshot: Snapshot, path: str | os.PathLike, size: tuple[int, int] = (1280, 720),
                **kwargs) -> np.ndarray:
     """Render ``snapshot`` and write it to ``path`` as PNG (atomically); returns the image."""
-    from ..png import encode_png
 
     image = render(snapshot, size, **kwargs)
     write_bytes_atomic(path, encode_png(image))

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from rigkit.geometry.mesh import weld
 
 # The preview's palette (RGBA in [0, 1]); sizes in pixels.
 BACKGROUND = (0.56, 0.59, 0.64, 1.0)  # light slate: dark skins and light clay both stand out
@@ -121,7 +122,6 @@ def cull_side(vertices: np.ndarray, faces: np.ndarray) -> str | None:
     directed edge (a, b) occurs once and so does its reverse (b, a). Outward: the signed
     volume Σ p0 · (p1 × p2) / 6 is positive.
     """
-    from ..mesh import weld
 
     w = weld(vertices, faces)
     f = np.asarray(w.faces, np.int64)

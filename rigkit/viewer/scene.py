@@ -15,9 +15,9 @@ import numpy as np
 from pyglet import gl
 from pyglet.graphics.shader import Shader, ShaderException, ShaderProgram
 
-from ..errors import InputError, ViewerError
-from . import shaders
-from .overlay import (BACKGROUND, JOINT, JOINT_SIZE, MATERIAL, TARGET, TARGET_ACTIVE, TARGET_SIZE, WIRE,
+from rigkit.errors import InputError, ViewerError
+from rigkit.viewer import shaders
+from rigkit.viewer.overlay import (BACKGROUND, JOINT, JOINT_SIZE, MATERIAL, TARGET, TARGET_ACTIVE, TARGET_SIZE, WIRE,
                       cull_side, grid_lines, key_frames, overlay_lines)
 
 # Mesh fragment shader modes.

@@ -20,8 +20,8 @@ Weights (``kind``):
 Real meshes: on an open boundary an edge has one triangle and gets that triangle's term
 only; on a non-manifold edge the terms of all its triangles add up; duplicated faces add
 twice (as in libigl). **Degenerate triangles** (a repeated vertex index, or twice the area
-≤ :data:`rigkit.mesh.DEGENERATE_RTOL` × longest edge², see
-:func:`rigkit.mesh.degenerate_faces`) contribute nothing — their angles are undefined and
+≤ :data:`rigkit.geometry.mesh.DEGENERATE_RTOL` × longest edge², see
+:func:`rigkit.geometry.mesh.degenerate_faces`) contribute nothing — their angles are undefined and
 would produce inf/NaN — so no NaN or inf ever reaches ``W``. A vertex all of whose faces are
 degenerate therefore has an empty row, like a vertex in no face. A kept sliver may still
 have an angle within ~1e-9 of 180°; tan(α/2) is evaluated in a form free of cancellation
@@ -30,7 +30,7 @@ there, so its (large, finite) mean-value weight is accurate.
 Assembly: one vectorized pass over the triangles gives each triangle's term on each of its
 edges; the terms are summed once per edge into the strict lower triangle of ``W`` (exactly
 symmetric by construction), and ``W`` / ``L`` are placed from it into sorted CSR without
-a second sort. The harmonic solver uses the triangle directly (:mod:`rigkit.harmonic`).
+a second sort. The harmonic solver uses the triangle directly (:mod:`rigkit.geometry.harmonic`).
 """
 
 from __future__ import annotations
@@ -40,8 +40,8 @@ from typing import Any, Literal
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import MeshError
-from .mesh import as_mesh, face_geometry
+from rigkit.errors import MeshError
+from rigkit.geometry.mesh import as_mesh, face_geometry
 
 __all__ = ["laplacian", "edge_weights", "KINDS", "Kind"]
 

@@ -23,7 +23,9 @@ from typing import Any, Literal
 import numpy as np
 import scipy.sparse as sp
 
-from .errors import InputError, SolverError
+from rigkit.errors import InputError, SolverError
+from scipy.sparse.csgraph import reverse_cuthill_mckee
+from scipy.sparse.linalg import splu
 
 __all__ = ["SPDSolver", "available_backends", "Backend"]
 
@@ -52,7 +54,6 @@ def _banded_lower(a: sp.csr_matrix, lower: bool):
     a banded (RCM) numbering makes the factorization 6–9 % faster than trimesh's
     numbering and ~20 % faster than a random one, for ~1 % spent here.
     """
-    from scipy.sparse.csgraph import reverse_cuthill_mckee
 
     n = a.shape[0]
     pattern = a + a.T if lower else a  # RCM follows both directions of every edge
@@ -112,7 +113,6 @@ class SPDSolver:
             except Exception as exc:  # CHOLMOD reports a non-SPD matrix as a runtime error
                 raise SolverError(f"sparse Cholesky factorization failed: {exc}") from exc
         else:
-            from scipy.sparse.linalg import splu
 
             if lower:
                 tri = sp.tril(a, format="csr")

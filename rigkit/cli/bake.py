@@ -7,7 +7,12 @@ import io
 import sys
 import time
 
-from ..errors import InputError
+from rigkit.errors import InputError
+import numpy as np
+from rigkit.atomic import write_bytes_atomic
+from rigkit.gltf.validator import find_validator
+from rigkit.gltf.validator import validate as run_validator
+from rigkit.rig import Rig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -20,7 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "files untouched.",
     )
     p.add_argument("file", metavar="FILE", help="character (.glb or .gltf)")
-    p.add_argument("--rig", required=True, metavar="RIG", help="rig description file (TOML; see rigkit.rigfile)")
+    p.add_argument("--rig", required=True, metavar="RIG", help="rig description file (TOML; see rigkit.rig.spec)")
     add_output_options(p, default_out=None)
     p.set_defaults(func=run)
 
@@ -65,9 +70,7 @@ class Progress:
 
 def bake_and_export(rig, args: argparse.Namespace) -> dict:
     """Bake ``rig`` with the command's options, write the outputs, return a summary."""
-    import numpy as np
 
-    from ..atomic import write_bytes_atomic
 
     if args.deformer:
         rig.set_deformer(args.deformer)
@@ -89,8 +92,6 @@ def bake_and_export(rig, args: argparse.Namespace) -> dict:
 
 def print_summary(rig, result: dict, *, validate: bool = True) -> int:
     """Print what was made; run the Khronos validator when it is installed. Returns the exit code."""
-    from ..validator import find_validator
-    from ..validator import validate as run_validator
 
     frames, report = result["frames"], result["report"]
     c = rig.character
@@ -119,7 +120,6 @@ def print_summary(rig, result: dict, *, validate: bool = True) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..rig import Rig
 
     rig = Rig.from_file(args.file, args.rig)
     result = bake_and_export(rig, args)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from .bake import add_output_options, bake_and_export, print_summary
+from rigkit.cli.bake import add_output_options, bake_and_export, print_summary
+from rigkit.rig import default_rig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -25,7 +26,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..rig import default_rig
 
     rig = default_rig(args.detail)
     result = bake_and_export(rig, args)

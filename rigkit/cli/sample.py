@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+from rigkit.creature import DEFAULT_CHAIN, default_character
+from rigkit.gltf import save_character
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,8 +24,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..creature import DEFAULT_CHAIN, default_character
-    from ..gltf import save_character
 
     character = default_character(detail=args.detail)
     save_character(args.out, character)

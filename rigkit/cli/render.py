@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from rigkit.cli.preview import load_rig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,16 +23,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..viewer.offscreen import Snapshot, parse_size, render_png
+    from rigkit.viewer.offscreen import Snapshot, parse_size, render_png
 
     size = parse_size(args.size)
     snapshot = None
     if args.file is not None and args.rig is None:
-        from ..viewer.baked import snapshot_of_file
+        from rigkit.viewer.baked import snapshot_of_file
 
         snapshot = snapshot_of_file(args.file, args.time)
     if snapshot is None:
-        from .preview import load_rig
 
         snapshot = Snapshot.of_rig(load_rig(args.file, args.rig))
     render_png(snapshot, args.out, size, skeleton=not args.no_skeleton)

@@ -21,7 +21,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
 
-from .errors import MeshError
+from rigkit.errors import MeshError
+from scipy.spatial import cKDTree
 
 __all__ = [
     "as_mesh", "weld", "Welded", "connected_components", "unreferenced_vertices",
@@ -101,7 +102,6 @@ def weld(vertices: Any, faces: Any = None, *, tol: float = 0.0) -> Welded:
         _, first, index = np.unique(v, axis=0, return_index=True, return_inverse=True)
         index = index.reshape(-1)
     else:
-        from scipy.spatial import cKDTree
 
         pairs = cKDTree(v).query_pairs(tol, output_type="ndarray")
         graph = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])),

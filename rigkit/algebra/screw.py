@@ -1,6 +1,6 @@
 """The deformers' inner loop: blend per-vertex bivectors and apply their exponentials.
 
-`rigkit.motor.exp_apply` builds each motor's eight components and then applies the
+`rigkit.algebra.motor.exp_apply` builds each motor's eight components and then applies the
 sandwich. A deformer only needs the moved point, and the composition collapses. With
 a = (b23, b31, b12) (minus half the rotation vector), v = (b1∞, b2∞, b3∞), θ = |a|:
 

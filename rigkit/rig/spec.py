@@ -57,9 +57,9 @@ from typing import Any
 
 import numpy as np
 
-from .atomic import write_bytes_atomic
-from .errors import RigError
-from .track import INTERPOLATIONS, Track
+from rigkit.atomic import write_bytes_atomic
+from rigkit.errors import RigError
+from rigkit.rig.track import INTERPOLATIONS, Track
 
 FORMAT_VERSION = 1
 DEFORMERS = ("spline", "harmonic")

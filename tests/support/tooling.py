@@ -34,7 +34,7 @@ def require_module(name: str) -> types.ModuleType:
 
 def require_validator():
     """Return the ``node_modules`` folder of the Khronos glTF-Validator or skip/fail."""
-    from rigkit.validator import find_validator
+    from rigkit.gltf.validator import find_validator
 
     found = find_validator()
     if found is None:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rigkit.atomic import write_bytes_atomic
-from rigkit.mesh import vertex_normals
+from rigkit.geometry.mesh import vertex_normals
 
 
 @dataclass

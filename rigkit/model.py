@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import InputError
+from rigkit.errors import InputError
+from rigkit.geometry.mesh import vertex_normals
 
 _ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
 
@@ -367,9 +368,8 @@ def _unit_rows(n: np.ndarray) -> np.ndarray:
 
 
 def unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(..., V, 3) area-weighted unit vertex normals (:func:`rigkit.mesh.vertex_normals`);
+    """(..., V, 3) area-weighted unit vertex normals (:func:`rigkit.geometry.mesh.vertex_normals`);
     a vertex in no proper face gets +Y, since glTF requires unit normals."""
-    from ..mesh import vertex_normals
 
     n = vertex_normals(vertices, faces)
     zero = np.linalg.norm(n, axis=-1) < 0.5

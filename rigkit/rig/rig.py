@@ -48,10 +48,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from .errors import RigError
-from .motor import Motor
-from .rigfile import RigSpec
-from .track import Track
+from rigkit.errors import RigError
+from rigkit.algebra.motor import Motor
+from rigkit.rig.spec import RigSpec
+from rigkit.rig.track import Track
 
 
 @dataclass(frozen=True, eq=False)
@@ -128,7 +128,7 @@ def _monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[n
 class Rig:
     """A posable rig on a character (see the module docstring for the pipeline).
 
-    Build one with :meth:`from_spec` (a :class:`~rigkit.rigfile.RigSpec`), :meth:`from_file`
+    Build one with :meth:`from_spec` (a :class:`~rigkit.rig.spec.RigSpec`), :meth:`from_file`
     (a character file and a rig file) or :func:`default_rig`. ``rig.pose(target)`` solves and
     deforms; ``rig.bake(track)`` poses every frame of a track; ``rig.export(path)`` writes
     an animated glTF.
@@ -172,7 +172,7 @@ class Rig:
         self._region = np.flatnonzero(region & ~fixed | tip)
         self._fixed = fixed
         self._tip = tip
-        from .harmonic import harmonic_field
+        from rigkit.geometry.harmonic import harmonic_field
 
         lam = harmonic_field(character.vertices, character.faces, np.flatnonzero(fixed), np.flatnonzero(tip),
                              weighting=spec.weighting)
@@ -216,7 +216,7 @@ class Rig:
     @classmethod
     def from_file(cls, character_path: str | os.PathLike | None, rig_path: str | os.PathLike) -> Rig:
         """A rig from a rig file; ``character_path`` overrides the file's ``character``."""
-        from .gltf import load_character
+        from rigkit.gltf import load_character
 
         spec = RigSpec.load(rig_path)
         path = character_path if character_path is not None else spec.resolve_character()
@@ -311,7 +311,7 @@ class Rig:
         mats = self.character.materials
         if not mats or mats[0].base_color_texture is None:
             return None
-        from .png import decode_png
+        from rigkit.png import decode_png
 
         img = decode_png(mats[0].base_color_texture)
         if img.shape[2] == 3:
@@ -536,7 +536,7 @@ class Rig:
     def export(self, path: str | os.PathLike, frames: Frames | None = None, *, track: Track | None = None,
                encoding: str | None = None, name: str = "rigkit"):
         """Bake (unless ``frames`` are given) and write an animated glTF; returns the export report."""
-        from .gltf import export_animation
+        from rigkit.gltf import export_animation
 
         frames = self.bake(track) if frames is None else frames
         encoding = self.spec.encoding if encoding is None else encoding
@@ -581,7 +581,7 @@ def default_track(rig: Rig) -> Track:
 
 def default_rig(detail: float = 1.0, **changes) -> Rig:
     """The rig on the embedded default character's tail (:data:`rigkit.creature.DEFAULT_CHAIN`)."""
-    from .creature import DEFAULT_CHAIN, default_character
+    from rigkit.creature import DEFAULT_CHAIN, default_character
 
     spec = RigSpec(chain_root=DEFAULT_CHAIN[0], chain_tip=DEFAULT_CHAIN[1], keys=5, degree=3, cone=30.0)
     if changes:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .errors import InputError
+from rigkit.errors import InputError
 
 INTERPOLATIONS = ("linear", "step", "cubic")
 

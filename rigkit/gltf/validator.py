@@ -15,7 +15,7 @@ import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import RigkitError
+from rigkit.errors import RigkitError
 
 _SCRIPT = Path(__file__).with_name("_validate.js")
 
@@ -28,7 +28,7 @@ def find_validator() -> Path | None:
     if os.environ.get("RIGKIT_GLTF_VALIDATOR"):
         candidates.append(Path(os.environ["RIGKIT_GLTF_VALIDATOR"]))
     # the repository's pinned copy: beside an editable install, or in the folder rigkit runs from
-    for root in (Path(__file__).resolve().parents[1], Path.cwd()):
+    for root in (Path(__file__).resolve().parents[2], Path.cwd()):
         candidates.append(root / "tools" / "gltf-validator" / "node_modules")
     for c in candidates:
         if (c / "gltf-validator").is_dir():

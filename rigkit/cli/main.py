@@ -8,9 +8,9 @@ import importlib
 import os
 import sys
 
-from ._version import __version__
-from .commands import COMMANDS
-from .errors import RigkitError
+from rigkit._version import __version__
+from rigkit.cli.commands import COMMANDS
+from rigkit.errors import RigkitError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -23,9 +23,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
         try:
-            module = importlib.import_module(f"rigkit.commands.{name}")
+            module = importlib.import_module(f"rigkit.cli.{name}")
         except ModuleNotFoundError as exc:
-            if exc.name != f"rigkit.commands.{name}":
+            if exc.name != f"rigkit.cli.{name}":
                 raise
             continue  # command not built yet
         module.register(sub)

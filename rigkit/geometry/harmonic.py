@@ -9,7 +9,7 @@ Split the vertices into free ``f`` and constrained ``c``; then
 and ``−L_ff`` is symmetric positive definite when every connected component holds a
 constrained vertex (mean-value and uniform weights are positive; cotangent weights give
 the linear finite-element stiffness matrix). It is factorized once per (mesh, constrained
-set) by :class:`rigkit.linsolve.SPDSolver`; changing only the values re-uses the factor.
+set) by :class:`rigkit.geometry.linsolve.SPDSolver`; changing only the values re-uses the factor.
 
 - :class:`HarmonicSolver` — the reusable solver (interactive editing).
 - :func:`harmonic_weights` — one coordinate per handle: 1 on handle k, 0 on the others;
@@ -21,7 +21,7 @@ With ``weighting="cotangent"`` the result equals libigl's ``igl.harmonic(V, F, b
 With the default mean-value weights every value of a field with boundary values in [0, 1]
 lies in [0, 1] (discrete maximum principle).
 
-Dirty meshes: degenerate triangles carry no weight (:mod:`rigkit.laplacian`); vertices in
+Dirty meshes: degenerate triangles carry no weight (:mod:`rigkit.geometry.laplacian`); vertices in
 no face, and any connected component without a constrained vertex, have no equation that
 fixes them — an error says how many there are, unless ``unconstrained=value`` assigns them
 a value. UV seams split a character into pieces that share positions: ``weld=True``
@@ -37,10 +37,10 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from .errors import MeshError
-from .laplacian import KINDS, Kind, _degrees, _lower_weights, _symmetric
-from .linsolve import Backend, SPDSolver
-from .mesh import as_mesh, weld as _weld
+from rigkit.errors import MeshError
+from rigkit.geometry.laplacian import KINDS, Kind, _degrees, _lower_weights, _symmetric
+from rigkit.geometry.linsolve import Backend, SPDSolver
+from rigkit.geometry.mesh import as_mesh, weld as _weld
 
 __all__ = ["HarmonicSolver", "harmonic_weights", "harmonic_field"]
 

@@ -12,6 +12,8 @@ import json
 import os
 
 import numpy as np
+from rigkit.gltf import load_character
+from rigkit.gltf.load import read_document
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,8 +68,6 @@ def _number(v, default: float) -> float:
 
 def describe(path: str | os.PathLike) -> dict:
     """A JSON-ready summary of a glTF file (raises :class:`~rigkit.errors.GLTFError`)."""
-    from ..gltf import load_character
-    from ..gltf.load import read_document
 
     doc = read_document(path)
     character = load_character(path)

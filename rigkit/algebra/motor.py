@@ -28,8 +28,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import RigidTransform, Rotation
 
-from . import motor_kernels as K
-from .errors import MotorError
+from rigkit.algebra import kernels as K
+from rigkit.errors import MotorError
 
 _TOL = 1e-6
 

@@ -5,21 +5,20 @@ from __future__ import annotations
 import argparse
 import os
 
-from ..errors import ViewerError
+from rigkit.errors import ViewerError
+from rigkit.rig import Rig
+from rigkit.rig import default_rig
+from rigkit.errors import RigError
 
 
 def load_rig(file: str | None, rig: str | None):
     """The rig on ``file`` with rig file ``rig``, or the default character's rig."""
     if file is None:
         if rig is not None:
-            from ..rig import Rig
 
             return Rig.from_file(None, rig)
-        from ..rig import default_rig
 
         return default_rig()
-    from ..errors import RigError
-    from ..rig import Rig
 
     if rig is None:
         raise RigError(f"{file}: a character needs a rig file to pose it: pass --rig RIG "
@@ -42,8 +41,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..viewer.display import init_gl
-    from ..viewer.offscreen import parse_size
+    from rigkit.viewer.display import init_gl
+    from rigkit.viewer.offscreen import parse_size
 
     width, height = parse_size(args.size)
     if not os.path.isdir(args.out_dir):
@@ -53,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
                           "for pictures without one use `rigkit render`")
     rig = load_rig(args.file, args.rig)
     try:
-        from ..viewer import app
+        from rigkit.viewer import app
     except Exception as exc:  # pyglet raises platform-specific types when the display is unusable
         raise ViewerError(f"cannot open the display {os.environ.get('DISPLAY')!r}: {exc}") from exc
     state = app.run(rig, width=width, height=height, out_dir=args.out_dir, state_path=args.state)
