@@ -67,6 +67,24 @@ REGION_SOURCES = ("skin", "distance", "vertices")
 ENCODINGS = ("morph", "pca", "skin")
 
 
+def max_keys(n_bones: int) -> int:
+    """The most key motors a chain of ``n_bones`` bones can fit.
+
+    The fit samples the chain's base frame (u = 0), each bone's frame at its midpoint and
+    the tip frame (u = 1): ``n_bones + 2`` samples. The first and the last key are held at
+    the base and tip frames (a clamped B-spline passes through its end controls), so the
+    remaining ``K - 2`` keys are fitted to the ``n_bones`` interior samples: ``K ≤ n_bones + 2``.
+
+    Examples
+    --------
+    >>> max_keys(2)   # an arm: upper arm and forearm
+    4
+    """
+    if n_bones < 1:
+        raise RigError(f"a chain needs at least one bone, got {n_bones}")
+    return n_bones + 2
+
+
 @dataclass(frozen=True)
 class RigSpec:
     """Everything a rig needs, as plain values (see the module docstring for the file form)."""
@@ -329,4 +347,4 @@ def _toml_value(v: Any) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
-__all__ = ["RigSpec", "FORMAT_VERSION", "DEFORMERS", "ENCODINGS", "REGION_SOURCES"]
+__all__ = ["max_keys", "RigSpec", "FORMAT_VERSION", "DEFORMERS", "ENCODINGS", "REGION_SOURCES"]
