@@ -7,5 +7,6 @@ This is the bottom layer of rigkit: it imports nothing of the project but its er
 """
 
 from rigkit.algebra.motor import Motor
+from rigkit.algebra.rigid import rigid_matrix
 
-__all__ = ["Motor"]
+__all__ = ["Motor", "rigid_matrix"]
