@@ -202,6 +202,50 @@ class Skeleton:
         out[has] = np.linalg.inv(self._rest_world[self._parents[has]]) @ self._rest_world[has]
         return out
 
+    def descendants(self, j: int) -> np.ndarray:
+        """Indices of every joint below joint ``j`` (not ``j`` itself), in topological order.
+
+        Examples
+        --------
+        >>> sk = Skeleton(["hip", "knee", "foot"], [-1, 0, 1], np.tile(np.eye(4), (3, 1, 1)))
+        >>> sk.descendants(0).tolist()
+        [1, 2]
+        """
+        below = np.zeros(len(self._names), dtype=bool)
+        below[j] = True
+        for k in range(j + 1, len(self._names)):  # parents come first: one forward pass
+            p = self._parents[k]
+            if p >= 0 and below[p]:
+                below[k] = True
+        below[j] = False
+        return np.flatnonzero(below)
+
+    def forward_kinematics(self, local: np.ndarray, world: dict[int, np.ndarray] | None = None) -> np.ndarray:
+        """World transforms (J, 4, 4) from local ones (J, 4, 4), parents first.
+
+        ``world`` optionally pins some joints to given world transforms (the IK-solved joints
+        of a chain); every other joint is its parent's world transform times its local one,
+        so the joints below a pinned one follow it.
+
+        Examples
+        --------
+        >>> sk = Skeleton(["a", "b"], [-1, 0], np.tile(np.eye(4), (2, 1, 1)))
+        >>> local = sk.local_rest(); local[1, :3, 3] = (0.0, 1.0, 0.0)
+        >>> sk.forward_kinematics(local)[1, :3, 3].tolist()
+        [0.0, 1.0, 0.0]
+        """
+        local = np.asarray(local, dtype=np.float64)
+        out = np.empty_like(local)
+        pinned = world or {}
+        for j, p in enumerate(self._parents.tolist()):
+            if j in pinned:
+                out[j] = pinned[j]
+            elif p < 0:
+                out[j] = local[j]
+            else:
+                out[j] = out[p] @ local[j]
+        return out
+
     @property
     def rest_positions(self) -> np.ndarray:
         """(J, 3) joint origins in the rest pose."""

@@ -204,15 +204,27 @@ class KeyFitter:
         self._free = free
         self._solver = _LeastSquares(self._a[:, free], cond_limit, rcond, rank_deficient)
 
-    def fit(self, joint_motors) -> SplineFit:
-        """Key motors for joint motors (N,) at this fitter's parameters."""
+    def fit(self, joint_motors, *, fixed=None) -> SplineFit:
+        """Key motors for joint motors (N,) at this fitter's parameters.
+
+        ``fixed`` optionally gives this call's values ``{key index: Motor}`` for keys held at
+        construction (the same indices; a key held at a pose-dependent motion, such as a
+        limb's tip frame).
+        """
         q = as_motor(joint_motors)
         if q.shape != (self.parameters.size,):
             raise InputError(f"joint_motors: expected {self.parameters.size} motors, got shape {q.shape}")
         lam, a, basis = self.parameters, self._a, self.basis
         logs = unwrap_logs(q.log())
         x = np.zeros((len(basis), 6))
-        for j, lg in self._fixed.items():
+        held = self._fixed
+        if fixed is not None:
+            extra = set(map(int, fixed)) - set(held)
+            if extra:
+                raise InputError(f"fixed: keys {sorted(extra)} were not held when the fitter was built "
+                                 f"(held: {sorted(held)})")
+            held = {**held, **{int(j): as_motor(m).log() for j, m in fixed.items()}}
+        for j, lg in held.items():
             # on the branch of the joint nearest to where the key sits, like the joint logs
             near = logs[int(np.argmin(np.abs(lam - basis.nodes[j])))]
             x[j] = unwrap_logs(np.stack([near, lg]))[1]

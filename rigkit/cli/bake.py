@@ -7,9 +7,13 @@ import io
 import sys
 import time
 
-from rigkit.errors import InputError
+import os
+from pathlib import Path
+
 import numpy as np
+
 from rigkit.atomic import write_bytes_atomic
+from rigkit.errors import InputError
 from rigkit.gltf.validator import find_validator
 from rigkit.gltf.validator import validate as run_validator
 from rigkit.rig import Rig
@@ -19,8 +23,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "bake",
         help="bake a rig's target track on a character and export an animated glTF",
-        description="Rig FILE as the rig file RIG describes (chain, region, spline, deformer, track), "
-                    "pose every frame of the track (FABRIK → key-motor fit → deformer) and write the "
+        description="Rig FILE as the rig file RIG describes (its chains, their limits, deformers and "
+                    "tracks), pose every frame (FABRIK → key-motor fit → deformer, on the character's "
+                    "own skeleton) and write the "
                     "animation as glTF. Outputs are written atomically: a failed run leaves existing "
                     "files untouched.",
     )
@@ -42,8 +47,9 @@ def add_output_options(p: argparse.ArgumentParser, *, default_out: str | None) -
     p.add_argument("--fps", type=float, default=None, metavar="N", help="frames per second (default: rig file's, else 30)")
     p.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to bake (default: the track's)")
     p.add_argument("--save-frames", default=None, metavar="FRAMES.npz",
-                   help="also save the exact frames: 'times' (F,) and 'positions' (F, V, 3) in glTF world space, "
-                        "vertices in the exported mesh's order")
+                   help="also save the exact frames: 'times' (F,), 'positions' (F, V, 3) in glTF world space "
+                        "(vertices in the exported mesh's order), 'chains' (C,) names and 'targets' (F, C, 3) "
+                        "each chain's IK target")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -68,10 +74,29 @@ class Progress:
         sys.stderr.flush()
 
 
+def check_outputs(args: argparse.Namespace, inputs: list[str | os.PathLike]) -> None:
+    """Refuse, before any work, outputs that equal each other or an input (resolved paths,
+    links included): a run must never overwrite what it reads."""
+    outs = [("--out", args.out)] + ([("--save-frames", args.save_frames)] if args.save_frames else [])
+    seen: dict[str, str] = {}
+    for flag, path in outs:
+        real = os.path.realpath(path)
+        if real in seen:
+            raise InputError(f"{flag} {path} is the same file as {seen[real]}; give each output its own path")
+        seen[real] = flag
+        for src in inputs:
+            if os.path.realpath(src) == real or (os.path.exists(path) and os.path.exists(src)
+                                                   and os.path.samefile(src, path)):
+                raise InputError(f"{flag} {path} would overwrite the input {src}; choose another output path")
+    if Path(args.out).suffix.lower() == ".gltf":
+        bin_path = Path(args.out).with_suffix(".bin")
+        for src in inputs:
+            if os.path.realpath(src) == os.path.realpath(bin_path):
+                raise InputError(f"--out {args.out} would overwrite the input {src} (its .bin); choose another name")
+
+
 def bake_and_export(rig, args: argparse.Namespace) -> dict:
     """Bake ``rig`` with the command's options, write the outputs, return a summary."""
-
-
     if args.deformer:
         rig.set_deformer(args.deformer)
     if args.fps is not None and not args.fps > 0:
@@ -85,7 +110,8 @@ def bake_and_export(rig, args: argparse.Namespace) -> dict:
     export_s = time.perf_counter() - t0
     if args.save_frames:
         buf = io.BytesIO()
-        np.savez(buf, times=frames.times, positions=frames.positions.astype(np.float32))
+        np.savez(buf, times=frames.times, positions=frames.positions.astype(np.float32),
+                 chains=np.array(frames.chains), targets=frames.targets)
         write_bytes_atomic(args.save_frames, buf.getvalue())
     return {"frames": frames, "report": report, "export_s": export_s, "encoding": encoding}
 
@@ -96,13 +122,15 @@ def print_summary(rig, result: dict, *, validate: bool = True) -> int:
     frames, report = result["frames"], result["report"]
     c = rig.character
     print(f"character   {c.name}: {c.n_vertices:,} vertices, {c.n_faces:,} triangles")
-    print(f"chain       {rig.describe_chain()} ({len(rig.chain)} joints, length {rig.chain.length:.4g}); "
-          f"{len(rig.region):,} vertices deformed")
-    print(f"deformer    {rig.deformer}, {len(rig.basis)} key motors (degree {rig.basis.degree} B-spline)")
+    for i, b in enumerate(rig.bindings):
+        label = "chains" if i == 0 else ""
+        print(f"{label:<11} {b.describe()}: {b.chain.n_bones} bones, length {b.chain.length:.4g}, "
+              f"{rig.deformer_of(i)} deformer with {b.n_keys} keys (degree {b.basis.degree}), "
+              f"{len(b.region):,} vertices; max IK error {frames.errors[:, i].max():.3g}")
     fps = (len(frames.times) - 1) / frames.times[-1] if frames.times[-1] > 0 else 0.0
     print(f"frames      {len(frames.times)} at {fps:.4g} fps over "
           f"{frames.times[-1]:.3g} s; {frames.seconds_per_frame * 1e3:.2f} ms per frame "
-          f"(solve + fit + deform); max IK error {frames.errors.max():.3g}")
+          f"(solve + fit + deform)")
     print(f"encoding    {report.encoding}: max vertex error {report.max_error:.3g} "
           f"({report.relative_error:.2g} of the bbox diagonal)"
           + (f", {report.targets} morph targets" if report.targets else "")
@@ -120,7 +148,7 @@ def print_summary(rig, result: dict, *, validate: bool = True) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-
+    check_outputs(args, [args.file, args.rig])
     rig = Rig.from_file(args.file, args.rig)
     result = bake_and_export(rig, args)
     return print_summary(rig, result)

@@ -11,9 +11,10 @@ from rigkit.rig import default_rig
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "demo",
-        help="pose the default character's tail along a scripted track and export a GLB",
-        description="The whole pipeline on the embedded default character (a fire salamander): a "
-                    "scripted IK-target track for its 12-joint tail, FABRIK, a least-squares cubic "
+        help="pose the default character's tail, neck and a leg along scripted tracks and export a GLB",
+        description="The whole pipeline on the embedded default character (a fire salamander): "
+                    "scripted IK-target tracks for its 12-joint tail, its neck and a front leg (its "
+                    "other legs hold their rest), FABRIK, a least-squares cubic "
                     "B-spline fit of the joint motors, spline-path deformation over a harmonic field, "
                     "and a baked glTF animation. Prints a summary and, when the Khronos glTF-Validator "
                     "is installed, its verdict.",
@@ -26,7 +27,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-
     rig = default_rig(args.detail)
     result = bake_and_export(rig, args)
     return print_summary(rig, result, validate=not args.no_validate)

@@ -1,11 +1,20 @@
-"""The rig: IK targets → FABRIK → key-motor fit → mesh deformer, on one character.
+"""The rig: IK targets → FABRIK → key-motor fit → mesh deformer, per chain, on one character.
 
-:class:`Rig` is the public entry point; :class:`RigSpec` (:mod:`rigkit.rig.spec`) is a
-rig file's content and :class:`Track` (:mod:`rigkit.rig.track`) a target's keyframes.
+- :class:`Rig` (:mod:`rigkit.rig.rig`): builds the chains' bindings and poses frames;
+  :class:`Pose` / :class:`ChainPose` are its results.
+- :mod:`rigkit.rig.binding`: one chain bound to the character (joints, vertices, field, fit).
+- :func:`bake` and :func:`export` (:mod:`rigkit.rig.bake`): tracks → :class:`Frames` → glTF.
+- :class:`RigSpec` / :class:`ChainSpec` (:mod:`rigkit.rig.spec`): rig files; :class:`Track`.
+- :func:`default_rig` (:mod:`rigkit.rig.default`): the embedded character's rig.
 """
 
-from rigkit.rig.rig import Frames, Pose, Rig, default_rig, default_track
-from rigkit.rig.spec import RigSpec
+from rigkit.rig.bake import Frames, bake, export
+from rigkit.rig.binding import ChainBinding, ChainDeformer
+from rigkit.rig.default import default_rig, default_track, default_tracks, scripted_track
+from rigkit.rig.rig import ChainPose, Pose, Rig
+from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec, max_keys
 from rigkit.rig.track import Track
 
-__all__ = ["Frames", "Pose", "Rig", "RigSpec", "Track", "default_rig", "default_track"]
+__all__ = ["ChainBinding", "ChainDeformer", "ChainPose", "ChainSpec", "Frames", "Pose", "Rig", "RigSpec", "Track",
+           "TrackSpec", "bake", "default_rig", "default_track", "default_tracks", "export", "max_keys",
+           "scripted_track"]

@@ -1,49 +1,47 @@
 """Rig description files: a versioned TOML document holding everything a rig needs.
 
-A rig file names the chain, the deformation region, the spline, the deformer, the IK
-settings, the target track and the bake settings, so a rig can be saved, edited by hand
-and re-used from the command line (``rigkit bake FILE --rig RIG``). Format version 1::
+A rig file names the chains, their IK settings and target tracks, and the bake settings, so a
+rig can be saved, edited by hand and re-used from the command line (``rigkit bake FILE --rig
+RIG``). Format version 2 (``rigkit init`` writes a starter file)::
 
-    rigkit_rig = 1                 # format version (required)
-    character = "creature.glb"     # optional; relative to the rig file
+    rigkit_rig = 2
+    character = "CesiumMan.glb"    # optional; relative to the rig file's folder
 
-    [chain]                        # joints from the character's skeleton ...
-    root = "tail_00"               #   name or index of the first joint
-    tip = "tail_11"                #   name or index of the end effector
-    # positions = [[x, y, z], ...] # ... or explicit joint positions (world space)
-
-    [region]                       # which vertices the chain deforms
-    source = "skin"                # "skin" (skin weights on the chain's joints),
-                                   # "distance" (within `radius` of the chain) or "vertices"
-    threshold = 0.02               # skin: minimum total weight on the chain's joints
-    # radius = 0.3                 # distance: in scene units
-    # deform = [0, 1, 2, ...]      # vertices: explicit indices of the deformed region
-
-    [spline]
-    keys = 5                       # number of key motors K
-    degree = 3                     # B-spline degree
-
-    [deformer]
-    kind = "spline"                # "spline" (spline path over λ) or "harmonic"
-    weighting = "mean_value"       # Laplacian weights of the harmonic fields
-
-    [ik]
-    tolerance = 0.001              # end-effector tolerance, fraction of the chain length
+    [ik]                           # optional, defaults shown
+    tolerance = 0.001              # end-effector tolerance, fraction of each chain's length
     max_iterations = 100
-    # cone = 25.0                  # optional: each joint's swing limit (degrees) from its parent
 
-    [track]                        # the IK target's keyframes
+    [fields]                       # optional
+    weighting = "mean_value"       # Laplacian weights of the harmonic fields ("cotan" too)
+
+    [[chain]]                      # one table per chain
+    name = "left_arm"              # unique; rig.pose({"left_arm": p}) and the outputs use it
+    root = "joint13"               # joints of the file's skeleton (or index); root is an
+    tip = "joint15"                #   ancestor of tip, and may be a branching joint
+    keys = 4                       # optional: key motors (default min(5, what the chain allows))
+    degree = 3                     # optional: B-spline degree (capped at keys - 1)
+    deformer = "spline"            # optional: "spline" or "harmonic"
+    cone = 80.0                    # optional: swing limit per joint, degrees
+    pole = [0.1, 1.2, -0.3]        # optional: where the bend points (world), or a joint name
+    hinge = ["joint14"]            # optional: joints that bend about one axis (elbow, knee)
+    orientation = "follow"         # "follow": the tip turns with the last bone;
+                                   # "hold": the tip joint keeps its rest orientation
+    # end_site = true              # optional: extend a leaf tip to the end of its vertices
+    [chain.track]                  # this chain's IK target keyframes
+    space = "offset"               # "offset": from the chain's rest effector; or "world"
     interpolation = "cubic"        # "linear", "step" or "cubic"
-    space = "offset"               # "offset": from the tip's rest position; "world"
     times = [0.0, 1.0, 2.0]
-    targets = [[0, 0, 0], [0.1, 0.2, 0], [0, 0, 0]]
+    targets = [[0, 0, 0], [0.1, 0.2, 0.0], [0, 0, 0]]
 
     [bake]
     fps = 30
-    duration = 2.0                 # default: the track's last key
+    duration = 2.0                 # default: the longest track
     encoding = "morph"             # "morph", "pca" or "skin"
 
-Unknown keys are an error (a typo must not be silently ignored).
+Version 1 (one ``[chain]`` with ``[region]``, ``[spline]``, ``[deformer]``, ``[ik]`` and
+``[track]`` tables, documented in the README) is still read; it becomes a rig of one chain
+named ``"chain"``. Unknown keys are an error (a typo must not be silently ignored), and so
+are values of the wrong type (``true`` is not a number).
 """
 
 from __future__ import annotations
@@ -51,6 +49,7 @@ from __future__ import annotations
 import math
 import os
 import tomllib
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -61,10 +60,16 @@ from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import RigError
 from rigkit.rig.track import INTERPOLATIONS, Track
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 DEFORMERS = ("spline", "harmonic")
 REGION_SOURCES = ("skin", "distance", "vertices")
 ENCODINGS = ("morph", "pca", "skin")
+ORIENTATIONS = ("follow", "hold")
+SPACES = ("offset", "world")
+WEIGHTINGS = ("mean_value", "cotangent", "cotan", "uniform")
+DEFAULT_KEYS = 5
+
+Point = tuple[float, float, float]
 
 
 def max_keys(n_bones: int) -> int:
@@ -86,123 +91,228 @@ def max_keys(n_bones: int) -> int:
 
 
 @dataclass(frozen=True)
-class RigSpec:
-    """Everything a rig needs, as plain values (see the module docstring for the file form)."""
+class TrackSpec:
+    """A chain's target keyframes as written in a rig file (resolved by :meth:`track`)."""
 
-    character: str | None = None
-    chain_root: str | int | None = None
-    chain_tip: str | int | None = None
-    chain_positions: tuple[tuple[float, float, float], ...] | None = None
-    region: str = "skin"
-    threshold: float = 0.02
-    radius: float | None = None
-    deform: tuple[int, ...] | None = None
-    keys: int = 5
+    times: tuple[float, ...]
+    targets: tuple[Point, ...]
+    interpolation: str = "cubic"
+    space: str = "offset"
+
+    def track(self, rest_effector: np.ndarray, where: str) -> Track:
+        """The track in world space; ``space = "offset"`` adds the rest effector position."""
+        targets = np.asarray(self.targets, dtype=np.float64).reshape(-1, 3)
+        if self.space == "offset":
+            targets = targets + np.asarray(rest_effector, dtype=np.float64)
+        try:
+            return Track(np.asarray(self.times, dtype=np.float64), targets, self.interpolation)
+        except Exception as exc:  # InputError from Track, re-labelled with the file and chain
+            raise RigError(f"{where}: {exc}") from None
+
+
+@dataclass(frozen=True)
+class ChainSpec:
+    """One IK chain of a rig: its joints, fit, deformer, limits and target track.
+
+    ``root``/``tip`` name joints of the character's skeleton (or index them); ``positions``
+    gives explicit world joint positions instead (a character without a skeleton). The
+    ``region`` settings choose the vertices a chain moves: ``"skin"`` (default; each vertex
+    by its skin weight on the chain's bones), ``"distance"`` (within ``radius`` of the chain)
+    or ``"vertices"`` (the indices in ``deform``). ``keys = None`` takes
+    ``min(5, max_keys(bones))``. ``end_site = None`` adds an end site beyond a leaf tip joint
+    (format version 2) unless ``orientation = "hold"``.
+    """
+
+    name: str = "chain"
+    root: str | int | None = None
+    tip: str | int | None = None
+    positions: tuple[Point, ...] | None = None
+    keys: int | None = None
     degree: int = 3
     deformer: str = "spline"
-    weighting: str = "mean_value"
+    cone: float | None = None
+    pole: Point | str | None = None
+    hinge: tuple[str | int, ...] = ()
+    orientation: str = "follow"
+    end_site: bool | None = None
+    region: str = "skin"
+    threshold: float = 0.0
+    radius: float | None = None
+    deform: tuple[int, ...] | None = None
+    track: TrackSpec | None = None
+
+    def check(self, where: str) -> None:
+        """Raise :class:`RigError` naming ``where`` and the field for an unusable setting."""
+        at = f"{where}: chain {self.name!r}"
+        if not self.name or not isinstance(self.name, str):
+            raise RigError(f"{where}: chain.name must be a non-empty string")
+        if self.positions is None:
+            if self.root is None or self.tip is None:
+                raise RigError(f"{at} needs root and tip joints, or positions")
+        elif self.root is not None or self.tip is not None:
+            raise RigError(f"{at} takes either root/tip or positions, not both")
+        elif len(self.positions) < 2:
+            raise RigError(f"{at}: positions needs at least 2 joints")
+        for ref in (self.root, self.tip, *self.hinge):
+            if isinstance(ref, int) and ref < 0:
+                raise RigError(f"{at}: joint index {ref} is negative")
+        _choice(at, "deformer", self.deformer, DEFORMERS)
+        _choice(at, "orientation", self.orientation, ORIENTATIONS)
+        _choice(at, "region.source", self.region, REGION_SOURCES)
+        if self.keys is not None and self.keys < 2:
+            raise RigError(f"{at}: keys must be at least 2, got {self.keys}")
+        if not 1 <= self.degree <= 7:
+            raise RigError(f"{at}: degree must be between 1 and 7, got {self.degree}")
+        if self.cone is not None and not 0 < self.cone <= 180:
+            raise RigError(f"{at}: cone must be an angle in (0, 180] degrees, got {self.cone}")
+        if not (0.0 <= self.threshold < 1.0):
+            raise RigError(f"{at}: region.threshold must be in [0, 1), got {self.threshold}")
+        if self.region == "distance" and not (self.radius and self.radius > 0 and math.isfinite(self.radius)):
+            raise RigError(f"{at}: region.source = 'distance' needs a positive region.radius")
+        if self.region == "vertices" and not self.deform:
+            raise RigError(f"{at}: region.source = 'vertices' needs region.deform (vertex indices)")
+        if self.deform is not None and any(i < 0 for i in self.deform):
+            raise RigError(f"{at}: region.deform holds a negative vertex index")
+        if self.track is not None:
+            _choice(f"{at} track", "interpolation", self.track.interpolation, INTERPOLATIONS)
+            _choice(f"{at} track", "space", self.track.space, SPACES)
+            if len(self.track.times) != len(self.track.targets) or not self.track.times:
+                raise RigError(f"{at}: track needs as many targets as times (got {len(self.track.times)} "
+                               f"times, {len(self.track.targets)} targets), at least one")
+
+
+@dataclass(frozen=True)
+class RigSpec:
+    """Everything a rig needs, as plain values (see the module docstring for the file form).
+
+    Examples
+    --------
+    >>> spec = RigSpec(chains=(ChainSpec(name="tail", root="tail_00", tip="tail_11", keys=5),))
+    >>> [c.name for c in spec.chains], spec.encoding
+    (['tail'], 'morph')
+    >>> RigSpec.from_toml(spec.to_toml()).chains[0].tip
+    'tail_11'
+    """
+
+    chains: tuple[ChainSpec, ...] = ()
+    character: str | None = None
     tolerance: float = 1e-3
     max_iterations: int = 100
-    cone: float | None = None
-    track_times: tuple[float, ...] | None = None
-    track_targets: tuple[tuple[float, float, float], ...] | None = None
-    track_interpolation: str = "cubic"
-    track_space: str = "offset"
+    weighting: str = "mean_value"
     fps: float = 30.0
     duration: float | None = None
     encoding: str = "morph"
+    version: int = FORMAT_VERSION
     source: str | None = field(default=None, compare=False)  # the file it was read from
 
     def __post_init__(self):
         where = self.source or "rig"
-        if (self.chain_positions is None) == (self.chain_root is None and self.chain_tip is None):
-            if self.chain_positions is None:
-                raise RigError(f"{where}: [chain] needs root and tip joints, or positions")
-            raise RigError(f"{where}: [chain] takes either root/tip or positions, not both")
-        if self.chain_positions is None and (self.chain_root is None or self.chain_tip is None):
-            raise RigError(f"{where}: [chain] needs both root and tip")
-        _choice(where, "region.source", self.region, REGION_SOURCES)
-        _choice(where, "deformer.kind", self.deformer, DEFORMERS)
+        object.__setattr__(self, "chains", tuple(self.chains))
+        if not self.chains:
+            raise RigError(f"{where}: a rig needs at least one [[chain]]")
+        names = [c.name for c in self.chains]
+        dup = next((n for n in names if names.count(n) > 1), None)
+        if dup is not None:
+            raise RigError(f"{where}: chain name {dup!r} is used twice; names must be unique")
+        for c in self.chains:
+            c.check(where)
+        _choice(where, "fields.weighting", self.weighting, WEIGHTINGS)
         _choice(where, "bake.encoding", self.encoding, ENCODINGS)
-        _choice(where, "track.interpolation", self.track_interpolation, INTERPOLATIONS)
-        _choice(where, "track.space", self.track_space, ("offset", "world"))
-        if self.region == "distance" and not (self.radius and self.radius > 0):
-            raise RigError(f"{where}: region.source = 'distance' needs a positive region.radius")
-        if self.region == "vertices" and not self.deform:
-            raise RigError(f"{where}: region.source = 'vertices' needs region.deform (vertex indices)")
-        if self.keys < 2:
-            raise RigError(f"{where}: spline.keys must be at least 2, got {self.keys}")
-        if not 1 <= self.degree <= 7:
-            raise RigError(f"{where}: spline.degree must be between 1 and 7, got {self.degree}")
         if not (self.tolerance > 0 and math.isfinite(self.tolerance)):
             raise RigError(f"{where}: ik.tolerance must be positive, got {self.tolerance}")
         if self.max_iterations < 1:
             raise RigError(f"{where}: ik.max_iterations must be at least 1")
-        if self.cone is not None and not 0 < self.cone <= 180:
-            raise RigError(f"{where}: ik.cone must be an angle in (0, 180] degrees, got {self.cone}")
         if not (self.fps > 0 and math.isfinite(self.fps)):
             raise RigError(f"{where}: bake.fps must be positive, got {self.fps}")
-        if (self.track_times is None) != (self.track_targets is None):
-            raise RigError(f"{where}: [track] needs both times and targets")
+        if self.duration is not None and not (self.duration >= 0 and math.isfinite(self.duration)):
+            raise RigError(f"{where}: bake.duration must be a non-negative number, got {self.duration}")
 
-    def track(self, rest_tip: np.ndarray | None = None) -> Track | None:
-        """The target track in world space (``rest_tip`` resolves ``space = "offset"``)."""
-        if self.track_times is None:
-            return None
-        targets = np.asarray(self.track_targets, dtype=np.float64)
-        if self.track_space == "offset":
-            if rest_tip is None:
-                raise RigError(f"{self.source or 'rig'}: an offset track needs the chain's rest tip")
-            targets = targets + np.asarray(rest_tip, dtype=np.float64)
-        try:
-            return Track(np.asarray(self.track_times), targets, self.track_interpolation)
-        except Exception as exc:  # InputError from Track, re-labelled with the file
-            raise RigError(f"{self.source or 'rig'}: [track]: {exc}") from None
+    # ------------------------------------------------------------------ conveniences
+    @classmethod
+    def single(cls, chain: ChainSpec | None = None, **settings: Any) -> RigSpec:
+        """A rig of one chain; ``settings`` may mix :class:`ChainSpec` and RigSpec fields.
+
+        Examples
+        --------
+        >>> RigSpec.single(root="t0", tip="t6", keys=4, fps=24).chains[0].keys
+        4
+        """
+        chain_fields = set(ChainSpec.__dataclass_fields__)
+        own = {k: v for k, v in settings.items() if k in chain_fields}
+        rest = {k: v for k, v in settings.items() if k not in chain_fields}
+        c = replace(chain, **own) if chain is not None else ChainSpec(**own)
+        return cls(chains=(c,), **rest)
+
+    def chain(self, name: str) -> ChainSpec:
+        """The chain called ``name``."""
+        for c in self.chains:
+            if c.name == name:
+                return c
+        raise RigError(f"{self.source or 'rig'}: no chain named {name!r} "
+                       f"(chains: {', '.join(c.name for c in self.chains)})")
 
     def with_(self, **changes: Any) -> RigSpec:
-        return replace(self, **changes)
+        """A copy with rig settings changed; chain fields apply to every chain.
+
+        Examples
+        --------
+        >>> spec = RigSpec.single(root="a", tip="b")
+        >>> spec.with_(deformer="harmonic", fps=24).chains[0].deformer
+        'harmonic'
+        """
+        chain_fields = set(ChainSpec.__dataclass_fields__) - {"name"}
+        own = {k: v for k, v in changes.items() if k in chain_fields}
+        rest = {k: v for k, v in changes.items() if k not in chain_fields}
+        chains = tuple(replace(c, **own) for c in self.chains) if own else self.chains
+        return replace(self, chains=chains, **rest)
 
     # ------------------------------------------------------------------ file form
     def to_toml(self) -> str:
-        doc: dict[str, Any] = {"rigkit_rig": FORMAT_VERSION}
+        """The rig as format-version-2 TOML text (what :meth:`save` writes)."""
+        lines = [f"rigkit_rig = {FORMAT_VERSION}"]
         if self.character is not None:
-            doc["character"] = self.character
-        chain: dict[str, Any] = {}
-        if self.chain_positions is not None:
-            chain["positions"] = [list(p) for p in self.chain_positions]
-        else:
-            chain["root"], chain["tip"] = self.chain_root, self.chain_tip
-        region: dict[str, Any] = {"source": self.region, "threshold": self.threshold}
-        if self.radius is not None:
-            region["radius"] = self.radius
-        if self.deform is not None:
-            region["deform"] = list(self.deform)
-        sections = {
-            "chain": chain,
-            "region": region,
-            "spline": {"keys": self.keys, "degree": self.degree},
-            "deformer": {"kind": self.deformer, "weighting": self.weighting},
-            "ik": {"tolerance": self.tolerance, "max_iterations": self.max_iterations},
-        }
-        if self.cone is not None:
-            sections["ik"]["cone"] = self.cone
-        if self.track_times is not None:
-            sections["track"] = {"interpolation": self.track_interpolation, "space": self.track_space,
-                                 "times": list(self.track_times),
-                                 "targets": [list(p) for p in self.track_targets]}
-        bake: dict[str, Any] = {"fps": self.fps, "encoding": self.encoding}
+            lines.append(f"character = {_toml_value(self.character)}")
+        lines += ["", "[ik]", f"tolerance = {_toml_value(self.tolerance)}",
+                  f"max_iterations = {self.max_iterations}",
+                  "", "[fields]", f"weighting = {_toml_value(self.weighting)}"]
+        defaults = ChainSpec()
+        for c in self.chains:
+            body: dict[str, Any] = {"name": c.name}
+            if c.positions is not None:
+                body["positions"] = [list(p) for p in c.positions]
+            else:
+                body["root"], body["tip"] = c.root, c.tip
+            for key in ("keys", "degree", "deformer", "cone", "pole", "orientation", "end_site"):
+                value = getattr(c, key)
+                if value is not None and value != getattr(defaults, key):
+                    body[key] = list(value) if isinstance(value, tuple) else value
+            if c.hinge:
+                body["hinge"] = list(c.hinge)
+            lines += ["", "[[chain]]"] + [f"{k} = {_toml_value(v)}" for k, v in body.items()]
+            region: dict[str, Any] = {}
+            if c.region != defaults.region:
+                region["source"] = c.region
+            if c.threshold != defaults.threshold:
+                region["threshold"] = c.threshold
+            if c.radius is not None:
+                region["radius"] = c.radius
+            if c.deform is not None:
+                region["deform"] = list(c.deform)
+            if region:
+                lines += ["[chain.region]"] + [f"{k} = {_toml_value(v)}" for k, v in region.items()]
+            if c.track is not None:
+                t = c.track
+                lines += ["[chain.track]", f"space = {_toml_value(t.space)}",
+                          f"interpolation = {_toml_value(t.interpolation)}",
+                          f"times = {_toml_value(list(t.times))}",
+                          f"targets = {_toml_value([list(p) for p in t.targets])}"]
+        lines += ["", "[bake]", f"fps = {_toml_value(self.fps)}", f"encoding = {_toml_value(self.encoding)}"]
         if self.duration is not None:
-            bake["duration"] = self.duration
-        sections["bake"] = bake
-        lines = [f"{k} = {_toml_value(v)}" for k, v in doc.items()]
-        for name, body in sections.items():
-            lines.append("")
-            lines.append(f"[{name}]")
-            lines.extend(f"{k} = {_toml_value(v)}" for k, v in body.items())
+            lines.append(f"duration = {_toml_value(self.duration)}")
         return "\n".join(lines) + "\n"
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the rig file atomically."""
+        """Write the rig file (format version 2) atomically."""
         write_bytes_atomic(path, self.to_toml().encode("utf-8"))
 
     @classmethod
@@ -215,68 +325,30 @@ class RigSpec:
             raise RigError(f"{path}: cannot read rig file ({exc.strerror})") from None
         except UnicodeDecodeError:
             raise RigError(f"{path}: rig file is not UTF-8 text") from None
+        return cls.from_toml(text, source=str(path))
+
+    @classmethod
+    def from_toml(cls, text: str, *, source: str | None = None) -> RigSpec:
+        """Parse rig-file text (either format version)."""
         try:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
-            raise RigError(f"{path}: invalid TOML: {exc}") from None
-        return cls.from_dict(doc, source=str(path))
+            raise RigError(f"{source or 'rig'}: invalid TOML: {exc}") from None
+        except RecursionError:
+            raise RigError(f"{source or 'rig'}: invalid TOML: nested too deeply") from None
+        return cls.from_dict(doc, source=source)
 
     @classmethod
-    def from_dict(cls, doc: dict, *, source: str | None = None) -> RigSpec:
+    def from_dict(cls, doc: Mapping[str, Any], *, source: str | None = None) -> RigSpec:
+        """A spec from a parsed rig file (a dict as :mod:`tomllib` gives it)."""
         where = source or "rig"
         version = doc.get("rigkit_rig")
         if version is None:
             raise RigError(f"{where}: missing 'rigkit_rig = {FORMAT_VERSION}' (the format version)")
-        if version != FORMAT_VERSION:
-            raise RigError(f"{where}: rig format version {version!r} is not supported "
-                           f"(this rigkit reads version {FORMAT_VERSION})")
-        allowed = {
-            "": {"rigkit_rig", "character", "chain", "region", "spline", "deformer", "ik", "track", "bake"},
-            "chain": {"root", "tip", "positions"},
-            "region": {"source", "threshold", "radius", "deform"},
-            "spline": {"keys", "degree"},
-            "deformer": {"kind", "weighting"},
-            "ik": {"tolerance", "max_iterations", "cone"},
-            "track": {"interpolation", "space", "times", "targets"},
-            "bake": {"fps", "duration", "encoding"},
-        }
-        for section, keys in allowed.items():
-            body = doc if section == "" else doc.get(section, {})
-            if not isinstance(body, dict):
-                raise RigError(f"{where}: [{section}] must be a table")
-            extra = set(body) - keys
-            if extra:
-                label = f"[{section}]" if section else "top level"
-                raise RigError(f"{where}: unknown key(s) {sorted(extra)} in {label}; "
-                               f"allowed: {sorted(keys)}")
-        get = _Getter(doc, where)
-        positions = get("chain", "positions", None, _points)
-        kwargs = dict(
-            character=get("", "character", None, str),
-            chain_root=get("chain", "root", None, _joint_ref),
-            chain_tip=get("chain", "tip", None, _joint_ref),
-            chain_positions=positions,
-            region=get("region", "source", "skin", str),
-            threshold=get("region", "threshold", 0.02, float),
-            radius=get("region", "radius", None, float),
-            deform=get("region", "deform", None, _indices),
-            keys=get("spline", "keys", 5, _int),
-            degree=get("spline", "degree", 3, _int),
-            deformer=get("deformer", "kind", "spline", str),
-            weighting=get("deformer", "weighting", "mean_value", str),
-            tolerance=get("ik", "tolerance", 1e-3, float),
-            max_iterations=get("ik", "max_iterations", 100, _int),
-            cone=get("ik", "cone", None, float),
-            track_times=get("track", "times", None, lambda v: tuple(float(x) for x in v)),
-            track_targets=get("track", "targets", None, _points),
-            track_interpolation=get("track", "interpolation", "cubic", str),
-            track_space=get("track", "space", "offset", str),
-            fps=get("bake", "fps", 30.0, float),
-            duration=get("bake", "duration", None, float),
-            encoding=get("bake", "encoding", "morph", str),
-            source=source,
-        )
-        return cls(**kwargs)
+        if isinstance(version, bool) or version not in (1, 2):
+            raise RigError(f"{where}: rig format version {_short(version)} is not supported "
+                           f"(this rigkit reads versions 1 and {FORMAT_VERSION})")
+        return _from_v1(doc, where, source) if version == 1 else _from_v2(doc, where, source)
 
     def resolve_character(self) -> Path | None:
         """The character path, relative to the rig file's folder."""
@@ -288,57 +360,251 @@ class RigSpec:
         return p
 
 
-class _Getter:
-    def __init__(self, doc: dict, where: str):
-        self.doc, self.where = doc, where
+# ---------------------------------------------------------------------- parsing
+_V2_TOP = {"rigkit_rig", "character", "ik", "fields", "chain", "bake"}
+_V2_CHAIN = {"name", "root", "tip", "positions", "keys", "degree", "deformer", "cone", "pole", "hinge",
+             "orientation", "end_site", "region", "track"}
+_REGION = {"source", "threshold", "radius", "deform"}
+_TRACK = {"space", "interpolation", "times", "targets"}
+_IK = {"tolerance", "max_iterations"}
+_BAKE = {"fps", "duration", "encoding"}
 
-    def __call__(self, section: str, key: str, default, convert):
-        body = self.doc if section == "" else self.doc.get(section, {})
-        if key not in body:
+
+def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
+    _known(doc, _V2_TOP, "top level", where)
+    ik = _table(doc, "ik", where)
+    _known(ik, _IK, "[ik]", where)
+    fields_ = _table(doc, "fields", where)
+    _known(fields_, {"weighting"}, "[fields]", where)
+    bake = _table(doc, "bake", where)
+    _known(bake, _BAKE, "[bake]", where)
+    chains_doc = doc.get("chain")
+    if chains_doc is None:
+        raise RigError(f"{where}: no [[chain]] table; a version-2 rig file lists its chains as [[chain]]")
+    if not isinstance(chains_doc, list) or not all(isinstance(c, dict) for c in chains_doc):
+        raise RigError(f"{where}: 'chain' must be an array of tables ([[chain]], one per chain)")
+    chains = []
+    for i, c in enumerate(chains_doc):
+        label = f"chain[{i}]" + (f" ({c['name']!r})" if isinstance(c.get("name"), str) else "")
+        _known(c, _V2_CHAIN, f"[[chain]] {label}", where)
+        get = _Getter(c, f"{where}: {label}")
+        region = _table(c, "region", f"{where}: {label}")
+        _known(region, _REGION, f"[chain.region] of {label}", where)
+        rget = _Getter(region, f"{where}: {label}: region")
+        track = _table(c, "track", f"{where}: {label}")
+        _known(track, _TRACK, f"[chain.track] of {label}", where)
+        chains.append(ChainSpec(
+            name=get("name", f"chain{i}", _str),
+            root=get("root", None, _joint_ref),
+            tip=get("tip", None, _joint_ref),
+            positions=get("positions", None, _points),
+            keys=get("keys", None, _int),
+            degree=get("degree", 3, _int),
+            deformer=get("deformer", "spline", _str),
+            cone=get("cone", None, _float),
+            pole=get("pole", None, _pole),
+            hinge=get("hinge", (), _joint_refs),
+            orientation=get("orientation", "follow", _str),
+            end_site=get("end_site", None, _bool),
+            region=rget("source", "skin", _str),
+            threshold=rget("threshold", 0.0, _float),
+            radius=rget("radius", None, _float),
+            deform=rget("deform", None, _indices),
+            track=_track(track, f"{where}: {label}: track") if track else None,
+        ))
+    iget, fget, bget = (_Getter(t, f"{where}: [{n}]") for t, n in ((ik, "ik"), (fields_, "fields"), (bake, "bake")))
+    top = _Getter(doc, where)
+    return RigSpec(
+        chains=tuple(chains),
+        character=top("character", None, _str),
+        tolerance=iget("tolerance", 1e-3, _float),
+        max_iterations=iget("max_iterations", 100, _int),
+        weighting=fget("weighting", "mean_value", _str),
+        fps=bget("fps", 30.0, _float),
+        duration=bget("duration", None, _float),
+        encoding=bget("encoding", "morph", _str),
+        version=2,
+        source=source,
+    )
+
+
+def _from_v1(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
+    allowed = {
+        "": {"rigkit_rig", "character", "chain", "region", "spline", "deformer", "ik", "track", "bake"},
+        "chain": {"root", "tip", "positions"},
+        "region": {"source", "threshold", "radius", "deform"},
+        "spline": {"keys", "degree"},
+        "deformer": {"kind", "weighting"},
+        "ik": {"tolerance", "max_iterations", "cone"},
+        "track": {"interpolation", "space", "times", "targets"},
+        "bake": {"fps", "duration", "encoding"},
+    }
+    tables = {"": doc}
+    for section, keys in allowed.items():
+        body = doc if section == "" else _table(doc, section, where)
+        tables[section] = body
+        _known(body, keys, f"[{section}]" if section else "top level", where)
+    g = {s: _Getter(t, f"{where}: [{s}]" if s else where) for s, t in tables.items()}
+    track = tables["track"]
+    if bool(track.get("times") is None) != bool(track.get("targets") is None):
+        raise RigError(f"{where}: [track] needs both times and targets")
+    chain = ChainSpec(
+        name="chain",
+        root=g["chain"]("root", None, _joint_ref),
+        tip=g["chain"]("tip", None, _joint_ref),
+        positions=g["chain"]("positions", None, _points),
+        keys=g["spline"]("keys", DEFAULT_KEYS, _int),
+        degree=g["spline"]("degree", 3, _int),
+        deformer=g["deformer"]("kind", "spline", _str),
+        cone=g["ik"]("cone", None, _float),
+        end_site=False,  # version 1 chains end at their tip joint
+        region=g["region"]("source", "skin", _str),
+        threshold=g["region"]("threshold", 0.02, _float),
+        radius=g["region"]("radius", None, _float),
+        deform=g["region"]("deform", None, _indices),
+        track=_track(track, f"{where}: [track]") if track.get("times") is not None else None,
+    )
+    return RigSpec(
+        chains=(chain,),
+        character=g[""]("character", None, _str),
+        tolerance=g["ik"]("tolerance", 1e-3, _float),
+        max_iterations=g["ik"]("max_iterations", 100, _int),
+        weighting=g["deformer"]("weighting", "mean_value", _str),
+        fps=g["bake"]("fps", 30.0, _float),
+        duration=g["bake"]("duration", None, _float),
+        encoding=g["bake"]("encoding", "morph", _str),
+        version=1,
+        source=source,
+    )
+
+
+def _track(body: Mapping[str, Any], where: str) -> TrackSpec:
+    get = _Getter(body, where)
+    times = get("times", None, _floats)
+    targets = get("targets", None, _points)
+    if times is None or targets is None:
+        raise RigError(f"{where}: needs both times and targets")
+    return TrackSpec(times, targets, get("interpolation", "cubic", _str), get("space", "offset", _str))
+
+
+def _table(doc: Mapping[str, Any], key: str, where: str) -> dict:
+    body = doc.get(key, {})
+    if not isinstance(body, dict):
+        raise RigError(f"{where}: [{key}] must be a table")
+    return body
+
+
+def _known(body: Mapping[str, Any], keys: set[str], label: str, where: str) -> None:
+    extra = set(body) - keys
+    if extra:
+        raise RigError(f"{where}: unknown key(s) {sorted(extra)} in {label}; allowed: {sorted(keys)}")
+
+
+class _Getter:
+    """Reads ``body[key]`` through a converter; a bad value names the file and the field."""
+
+    def __init__(self, body: Mapping[str, Any], where: str):
+        self.body, self.where = body, where
+
+    def __call__(self, key: str, default: Any, convert: Callable[[Any], Any]) -> Any:
+        if key not in self.body:
             return default
         try:
-            return convert(body[key])
+            return convert(self.body[key])
         except (TypeError, ValueError) as exc:
-            name = f"{section}.{key}" if section else key
-            raise RigError(f"{self.where}: {name} = {body[key]!r} is invalid ({exc})") from None
+            raise RigError(f"{self.where}: {key} = {_short(self.body[key])} is invalid ({exc})") from None
 
 
-def _choice(where: str, name: str, value: str, options: tuple[str, ...]) -> None:
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr`` cut to one short line: messages never echo kilobytes of input."""
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _choice(where: str, name: str, value: Any, options: tuple[str, ...]) -> None:
     if value not in options:
-        raise RigError(f"{where}: {name} must be one of {list(options)}, got {value!r}")
+        raise RigError(f"{where}: {name} must be one of {list(options)}, got {_short(value)}")
 
 
-def _int(v) -> int:
+def _int(v: Any) -> int:
     if isinstance(v, bool) or not isinstance(v, int):
         raise ValueError("expected an integer")
     return v
 
 
-def _joint_ref(v) -> str | int:
-    if isinstance(v, bool) or not isinstance(v, (str, int)):
-        raise ValueError("expected a joint name or index")
+def _float(v: Any) -> float:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise ValueError("expected a number")
+    x = float(v)
+    if not math.isfinite(x):
+        raise ValueError("expected a finite number")
+    return x
+
+
+def _bool(v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise ValueError("expected true or false")
     return v
 
 
-def _indices(v) -> tuple[int, ...]:
-    return tuple(_int(i) for i in v)
+def _str(v: Any) -> str:
+    if not isinstance(v, str):
+        raise ValueError("expected a string")
+    return v
 
 
-def _points(v) -> tuple[tuple[float, float, float], ...]:
-    pts = tuple(tuple(float(x) for x in p) for p in v)
-    if any(len(p) != 3 for p in pts):
+def _floats(v: Any) -> tuple[float, ...]:
+    if not isinstance(v, list):
+        raise ValueError("expected a list of numbers")
+    return tuple(_float(x) for x in v)
+
+
+def _joint_ref(v: Any) -> str | int:
+    if isinstance(v, bool) or not isinstance(v, (str, int)):
+        raise ValueError("expected a joint name or index")
+    if isinstance(v, int) and v < 0:
+        raise ValueError("joint indices are not negative")
+    return v
+
+
+def _joint_refs(v: Any) -> tuple[str | int, ...]:
+    if not isinstance(v, list):
+        raise ValueError("expected a list of joint names")
+    return tuple(_joint_ref(x) for x in v)
+
+
+def _indices(v: Any) -> tuple[int, ...]:
+    if not isinstance(v, list):
+        raise ValueError("expected a list of vertex indices")
+    out = tuple(_int(i) for i in v)
+    if any(i < 0 for i in out):
+        raise ValueError("vertex indices are not negative")
+    return out
+
+
+def _point(v: Any) -> Point:
+    if not isinstance(v, list) or len(v) != 3:
+        raise ValueError("expected an [x, y, z] point")
+    x, y, z = (_float(c) for c in v)
+    return (x, y, z)
+
+
+def _points(v: Any) -> tuple[Point, ...]:
+    if not isinstance(v, list):
         raise ValueError("expected a list of [x, y, z] points")
-    if not all(math.isfinite(x) for p in pts for x in p):
-        raise ValueError("points must be finite")
-    return pts
+    return tuple(_point(p) for p in v)
+
+
+def _pole(v: Any) -> Point | str:
+    return v if isinstance(v, str) else _point(v)
 
 
 def _toml_value(v: Any) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
         return repr(float(v))
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
@@ -347,4 +613,5 @@ def _toml_value(v: Any) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
-__all__ = ["max_keys", "RigSpec", "FORMAT_VERSION", "DEFORMERS", "ENCODINGS", "REGION_SOURCES"]
+__all__ = ["ChainSpec", "DEFAULT_KEYS", "DEFORMERS", "ENCODINGS", "FORMAT_VERSION", "ORIENTATIONS",
+           "REGION_SOURCES", "RigSpec", "TrackSpec", "max_keys"]

@@ -1,0 +1,184 @@
+"""Baking a rig's tracks into frames, and writing them as an animated glTF.
+
+:func:`bake` poses every frame of the chains' tracks (each frame warm-started from the
+previous one) into preallocated arrays; :func:`export` writes baked frames in one of the
+glTF encodings (:mod:`rigkit.gltf.export`). Both are functions over the rig's public API.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from rigkit.algebra import Motor
+from rigkit.errors import RigError
+from rigkit.gltf import ExportReport, export_animation
+from rigkit.rig.rig import Pose, Rig
+from rigkit.rig.track import Track
+
+#: the most frames one bake makes unless ``max_frames`` says otherwise
+MAX_FRAMES = 100_000
+#: the most bytes the baked position and normal arrays may take unless ``max_bytes`` says otherwise
+MAX_BYTES = 8 << 30
+
+
+@dataclass(frozen=True, eq=False)
+class Frames:
+    """Baked frames of a rig.
+
+    ``times`` (F,); ``positions``/``normals`` (F, V, 3); ``chains`` (C,) names; ``targets``
+    (F, C, 3) each chain's IK target in world space; ``errors`` (F, C) effector distances;
+    ``key_logs`` one (F, K_c, 6) array per chain; ``carriers`` (F, C, 8) each chain's carrying
+    motion (its root parent joint's motion from rest); ``skeleton`` (F, J, 4, 4) posed world
+    transforms of every joint, or None for a character without a skeleton.
+    """
+
+    times: np.ndarray
+    positions: np.ndarray
+    normals: np.ndarray
+    chains: tuple[str, ...]
+    targets: np.ndarray
+    errors: np.ndarray
+    key_logs: tuple[np.ndarray, ...]
+    carriers: np.ndarray
+    skeleton: np.ndarray | None
+    seconds_per_frame: float = 0.0
+
+
+def frame_times(tracks: Mapping[str, Track], fps: float, duration: float | None, *,
+                max_frames: int = MAX_FRAMES) -> np.ndarray:
+    """Frame times 0, 1/fps, … over ``duration`` (default: the longest track), limits checked
+    before anything is allocated."""
+    if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)):
+        raise RigError(f"fps must be a number, got {type(fps).__name__}")
+    if not (np.isfinite(fps) and fps > 0):
+        raise RigError(f"fps must be positive, got {fps}")
+    if duration is None:
+        duration = max(t.duration for t in tracks.values())
+    if isinstance(duration, bool) or not (np.isfinite(duration) and duration >= 0):
+        raise RigError(f"duration must be a non-negative number, got {duration}")
+    count = float(np.floor(duration * fps + 1e-9)) + 1
+    if count > max_frames:
+        raise RigError(f"{duration:g} s at {fps:g} fps is {count:.0f} frames, more than the limit of {max_frames}; "
+                       "lower fps or duration, or raise max_frames (--max-frames)")
+    return np.arange(int(count)) / float(fps)
+
+
+def bake(rig: Rig, tracks: Track | Mapping[str, Track] | None = None, *, fps: float | None = None,
+         duration: float | None = None, progress: Callable[[int, int], None] | None = None,
+         max_frames: int = MAX_FRAMES, max_bytes: int = MAX_BYTES) -> Frames:
+    """Pose every frame of the chains' tracks.
+
+    Parameters
+    ----------
+    rig : the rig.
+    tracks : ``{chain name: Track}`` (chains not given hold their rest targets), one Track
+        for the first chain, or None for the rig's own (:meth:`Rig.tracks`).
+    fps, duration : frame rate and length (default: the rig file's, else 30 fps over the
+        longest track).
+    progress : called with (frames done, frames in all) after each frame.
+    max_frames, max_bytes : limits checked before the frame arrays are allocated.
+    """
+    own = rig.tracks()
+    if tracks is None:
+        chosen = own
+    elif isinstance(tracks, Track):
+        chosen = {rig.chain_names[0]: tracks}
+    else:
+        chosen = dict(tracks)
+        unknown = set(chosen) - set(rig.chain_names)
+        if unknown:
+            raise RigError(f"tracks for unknown chain(s) {sorted(unknown)} (chains: {', '.join(rig.chain_names)})")
+    fps = rig.spec.fps if fps is None else fps
+    duration = rig.spec.duration if duration is None else duration
+    times = frame_times(chosen, fps, duration, max_frames=max_frames)
+    F, V, C = len(times), rig.character.n_vertices, len(rig.chain_names)
+    need = 2 * F * V * 3 * 8
+    if need > max_bytes:
+        raise RigError(f"{F} frames of {V} vertices need {need / 2**30:.1f} GiB, more than the limit of "
+                       f"{max_bytes / 2**30:.1f} GiB; bake fewer frames or raise max_bytes")
+    rest_targets = rig.rest_targets
+    targets = np.empty((F, C, 3))
+    for c, name in enumerate(rig.chain_names):
+        targets[:, c] = chosen[name].at(times) if name in chosen else rest_targets[name]
+    positions = np.repeat(rig.rest_positions[None], F, axis=0)
+    normals = np.repeat(np.asarray(rig.character.normals, dtype=np.float64)[None], F, axis=0)
+    errors = np.empty((F, C))
+    keys = [np.empty((F, b.n_keys, 6)) for b in rig.bindings]
+    carriers = np.empty((F, C, 8))
+    J = len(rig.character.skeleton) if rig.character.skeleton is not None else 0
+    skeleton = np.empty((F, J, 4, 4)) if J else None
+    warm: Pose | None = None
+    t0 = time.perf_counter()
+    for f in range(F):
+        warm = rig.pose_frame(list(targets[f]), warm=warm, out=(positions[f], normals[f]))
+        for c, cp in enumerate(warm.chains):
+            errors[f, c] = cp.error
+            keys[c][f] = cp.key_logs
+            carriers[f, c] = cp.carrier.as_array()
+        if skeleton is not None and warm.skeleton is not None:
+            skeleton[f] = warm.skeleton
+        if progress is not None:
+            progress(f + 1, F)
+    spf = (time.perf_counter() - t0) / max(1, F)
+    return Frames(times, positions, normals, rig.chain_names, targets, errors, tuple(keys), carriers, skeleton, spf)
+
+
+def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
+    """The ``skin`` encoding's joints for baked frames: motions (F, J′) and weights (V, J′).
+
+    The joints are the character's own skeleton joints (their motions from rest; the skin
+    weight on no chain bone), then, per chain, joints along the chain's path (the path's
+    motion from rest, S(u) S̃⁰(u), carried like the chain) weighted by the chain's share:
+    two per bone with hat weights for the spline deformer, one per key for the harmonic one.
+    """
+    char = rig.character
+    F = len(frames.times)
+    if frames.skeleton is not None and char.skeleton is not None:
+        rest_inv = np.linalg.inv(np.asarray(char.skeleton.rest_world))
+        motions = [Motor.from_matrix(frames.skeleton @ rest_inv).as_array()]
+    else:
+        motions = [Motor.identity((F, 1)).as_array()]
+    weights = [rig.skeleton_weights()]
+    for c, b in enumerate(rig.bindings):
+        kind = rig.deformer_of(c)
+        if kind == "spline":
+            s = np.linspace(0.0, 1.0, 2 * b.chain.n_bones + 1)
+            u = b.u
+            cell = np.clip(np.searchsorted(s, u, side="right") - 1, 0, len(s) - 2)
+            t = (u - s[cell]) / (s[cell + 1] - s[cell])
+            w = np.zeros((len(u), len(s)))
+            rows = np.arange(len(u))
+            w[rows, cell] = 1.0 - t
+            w[rows, cell + 1] += t
+        else:
+            s = b.basis.nodes
+            hw = rig.chain_deformer(c, "harmonic").handle_weights
+            assert hw is not None
+            w = hw[b.region]
+        full = np.zeros((V, len(s)))
+        full[b.region] = b.share[:, None] * w
+        weights.append(full)
+        logs = frames.key_logs[c]
+        carrier = Motor(frames.carriers[:, c])
+        path = Motor.concatenate([b.path_motions(x, s)[None] for x in logs])
+        motions.append((carrier.reshape(F, 1) * path).as_array())
+    return Motor(np.concatenate(motions, axis=1)), np.concatenate(weights, axis=1)
+
+
+def export(rig: Rig, path: str | os.PathLike, frames: Frames | None = None, *,
+           tracks: Track | Mapping[str, Track] | None = None, encoding: str | None = None,
+           name: str = "rigkit") -> ExportReport:
+    """Bake (unless ``frames`` are given) and write an animated glTF; returns the export report."""
+    frames = bake(rig, tracks) if frames is None else frames
+    encoding = rig.spec.encoding if encoding is None else encoding
+    skin = skin_frames(rig, frames) if encoding == "skin" else None
+    return export_animation(path, rig.character, frames.times, frames.positions, frames.normals,
+                            encoding=encoding, name=name, skin=skin)
+
+
+__all__ = ["Frames", "MAX_BYTES", "MAX_FRAMES", "bake", "export", "frame_times", "skin_frames"]

@@ -1,0 +1,505 @@
+"""Binding one IK chain to a character: its joints, limits, vertices, field and deformer.
+
+A :class:`ChainBinding` is built once per chain (:meth:`ChainBinding.build`) and is
+immutable afterwards; posing reads it and never writes to it. It holds, in the chain's
+*rest space* (world coordinates of the rest pose):
+
+- the IK points: the chain's joints root → tip, plus an *end site* past a leaf tip joint
+  (at the far end of the vertices skinned to it, along the last bone), so that a tail, a
+  hand or a foot is posed to its end; the :class:`ik.Chain` with cones, hinges and pole;
+- the vertices the chain's motor deformer moves and how much: each vertex's *share*, its
+  skin weight on the chain's bones (the joints root … tip, the tip's own bone included when
+  there is an end site); the character's own skinning keeps the rest of each vertex, so the
+  deformer and the skeleton blend continuously by the skin weights;
+- the harmonic field λ (0 where the chain has no share, 1 on the chain's tip; solved on the
+  welded surface, so copies of a seam vertex agree) and each vertex's chain parameter u:
+  λ mapped monotonically onto the chain's arc-length parameter (see :func:`monotone_map`);
+- the key-motor fit (a clamped B-spline in log space; the first key held at the chain's base
+  frame and the last at its tip frame, so the limb stays attached to the body and its end
+  follows the solved tip exactly) and the deformer over the chain's vertices.
+
+A chain below another one (an arm below a spine) is posed in its rest space and then carried
+by the motion of its root's parent joint; see :mod:`rigkit.rig.rig`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+
+from ik import BallSocket, Chain, Hinge
+from ik.frames import rest_frames
+from rigkit.algebra import Motor, rigid_matrix
+from rigkit.errors import RigError, RigkitError
+from rigkit.geometry.harmonic import harmonic_field
+from rigkit.model import Character
+from rigkit.rig.spec import DEFAULT_KEYS, ChainSpec, RigSpec, max_keys
+from skins.bases import Basis, bspline
+from skins.fit import KeyFitter, SplineFit, unwrap_logs
+from skins.harmonic_skin import handles_from_greville, harmonic_skin_weights
+from skins.spline_path import SplinePathDeformer
+from skins.weighted import WeightedDeformer
+
+#: a hinge bends at most this far from its rest angle (radians; a knee or an elbow)
+HINGE_RANGE = (0.0, np.radians(165.0))
+
+
+def project_on_polyline(points: np.ndarray, joints: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chord parameter u ∈ [0, 1] of each point's nearest point on a polyline, and the distance.
+
+    Parameters
+    ----------
+    points : (N, 3) array
+    joints : (n+1, 3) array, the polyline's vertices in order
+
+    Returns
+    -------
+    u : (N,) array, arc length to the nearest point over the total length
+    distance : (N,) array
+
+    Examples
+    --------
+    >>> u, d = project_on_polyline(np.array([[0.5, 1.0, 0.0]]), np.array([[0.0, 0, 0], [1.0, 0, 0]]))
+    >>> float(u[0]), float(d[0])
+    (0.5, 1.0)
+    """
+    seg = np.diff(joints, axis=0)
+    seglen = np.linalg.norm(seg, axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seglen)])
+    best_d = np.full(len(points), np.inf)
+    best_u = np.zeros(len(points))
+    for i in range(len(seg)):
+        rel = points - joints[i]
+        s = np.clip(rel @ seg[i] / seglen[i] ** 2, 0.0, 1.0)
+        d = np.linalg.norm(rel - s[:, None] * seg[i], axis=1)
+        closer = d < best_d
+        best_d[closer] = d[closer]
+        best_u[closer] = (cum[i] + s[closer] * seglen[i]) / cum[-1]
+    return best_u, best_d
+
+
+def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np.ndarray], np.ndarray]:
+    """A monotone map λ → u through the median λ of the vertices binned by their projection u.
+
+    A harmonic field on a limb is not proportional to arc length (on a tapering tail it runs
+    faster where the tail is thin: the flux through each cross-section is the same). The map
+    sends each vertex to the part of the chain that belongs to it while keeping the field's
+    smoothness (monotone cubic, PCHIP). A degenerate field maps by the identity.
+
+    Examples
+    --------
+    >>> to_u = monotone_map(np.linspace(0, 1, 100) ** 2, np.linspace(0, 1, 100))
+    >>> round(float(to_u(np.array([0.25]))[0]), 2)
+    0.5
+    """
+    edges = np.linspace(0.0, 1.0, bins + 1)
+    which = np.clip(np.searchsorted(edges, u, side="right") - 1, 0, bins - 1)
+    us, ls = [0.0], [0.0]
+    for b in range(bins):
+        sel = which == b
+        if sel.sum() >= 3:
+            us.append(0.5 * (edges[b] + edges[b + 1]))
+            ls.append(float(np.median(lam[sel])))
+    us.append(1.0)
+    ls.append(1.0)
+    ls_arr = np.maximum.accumulate(np.clip(ls, 0.0, 1.0))
+    # PCHIP needs strictly increasing abscissae: keep the first u of each λ plateau.
+    lx, uy = [ls_arr[0]], [us[0]]
+    for lv, uv in zip(ls_arr[1:], us[1:], strict=True):
+        if lv > lx[-1] + 1e-9:
+            lx.append(lv)
+            uy.append(uv)
+    if len(lx) < 2:
+        return lambda x: np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
+    interp = PchipInterpolator(lx, uy)
+    return lambda x: np.clip(interp(np.clip(x, 0.0, 1.0)), 0.0, 1.0)
+
+
+def frame_motors(rotations: np.ndarray, origins: np.ndarray) -> Motor:
+    """Motors of frames given as rotations (..., 3, 3) placed at origins (..., 3)."""
+    return Motor.from_matrix(rigid_matrix(rotations, origins))
+
+
+@dataclass(frozen=True, eq=False)
+class PoseFit:
+    """The key-motor fit of a chain's solved poses (first key held at the base frame, the
+    last at the tip frame), factorized once."""
+
+    fitter: KeyFitter
+    base_inv: Motor
+    rest_frames: np.ndarray  #: (n+1, 3, 3) rest frames of the IK points
+    bones: int               #: m, the bones the spline runs along (joints root … tip)
+
+    def fit(self, rotations: np.ndarray, positions: np.ndarray) -> SplineFit:
+        """Key motors (relative to the base) of a solved pose: ``rotations`` (n+1, 3, 3) the
+        IK result's rotations from rest, ``positions`` (n+1, 3) its points (rest space).
+
+        Samples: the base frame at the root (u = 0), bone i's frame at its midpoint for the m
+        bones root … tip, and the last of them again at the tip joint (u = 1). Holding the last
+        key there makes the path end exactly on the last bone's motion, which is what the tip
+        joint's own vertices blend with by their skin weights (a hand's bend at the wrist
+        stays a joint of the skeleton, not a curve of the spline)."""
+        m = self.bones
+        frames = rotations[:m] @ self.rest_frames[:m]
+        mids = 0.5 * (positions[:m] + positions[1 : m + 1])
+        samples = frame_motors(np.concatenate([self.rest_frames[:1], frames, frames[-1:]]),
+                               np.concatenate([positions[:1], mids, positions[m : m + 1]]))
+        rel = self.base_inv * samples
+        return self.fitter.fit(rel, fixed={len(self.fitter.basis) - 1: rel[-1]})
+
+
+@dataclass(frozen=True, eq=False)
+class ChainBinding:
+    """One chain bound to a character (see the module docstring). Build with :meth:`build`."""
+
+    spec: ChainSpec
+    joint_ids: tuple[int, ...] | None   #: skeleton joints root … tip (None: explicit positions)
+    parent: int                         #: the root's parent joint (-1: none; the chain's base is fixed)
+    has_end_site: bool
+    chain: Chain                        #: FABRIK chain over the IK points (rest space)
+    pole: np.ndarray | None             #: (3,) rest-space pole or None
+    bones: tuple[int, ...]              #: skeleton joints whose skin weight is the chain's share
+    region: np.ndarray                  #: (R,) vertex indices the deformer moves
+    share: np.ndarray                   #: (R,) how much of each region vertex the deformer takes
+    tip_set: np.ndarray                 #: vertex indices held at λ = 1
+    lam: np.ndarray                     #: (V,) harmonic field (NaN where no constraint reaches)
+    u: np.ndarray                       #: (R,) chain parameter of each region vertex
+    sample_u: np.ndarray                #: (n+2,) parameters of the fit samples
+    basis: Basis
+    keys_fit: PoseFit
+    base: Motor                         #: the chain's base frame (root joint at rest)
+    base_inv: Motor
+    rest_fit: SplineFit
+    rest_keys: Motor                    #: (K,) absolute rest key motors B exp(X⁰_j)
+    tolerance: float                    #: IK tolerance in scene units
+    max_iterations: int
+    weighting: str                      #: Laplacian weights of the fields
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def rest_points(self) -> np.ndarray:
+        """(n+1, 3) rest IK points (joints, then the end site when there is one)."""
+        return self.chain.positions
+
+    @property
+    def rest_joints(self) -> np.ndarray:
+        """(m+1, 3) rest positions of the chain's joints root … tip (the spline's polyline)."""
+        return self.chain.positions[: self.keys_fit.bones + 1]
+
+    @property
+    def rest_effector(self) -> np.ndarray:
+        """(3,) where the chain's effector (its last IK point) is at rest."""
+        return self.chain.positions[-1].copy()
+
+    @property
+    def n_keys(self) -> int:
+        return len(self.basis)
+
+    def describe(self) -> str:
+        s = self.spec
+        body = f"{s.root!r} → {s.tip!r}" if s.positions is None else f"{len(s.positions)} joints"
+        return f"{s.name!r} ({body})"
+
+    # ------------------------------------------------------------------ building
+    @classmethod
+    def build(cls, character: Character, spec: ChainSpec, rig: RigSpec) -> ChainBinding:
+        """Bind ``spec`` to ``character`` (rig-wide settings from ``rig``)."""
+        where = f"{rig.source or 'rig'}: chain {spec.name!r}"
+        try:
+            return _build(cls, character, spec, rig, where)
+        except RigError:
+            raise
+        except RigkitError as exc:  # IK, mesh or fit errors, labelled with the chain
+            raise RigError(f"{where}: {exc}") from None
+
+    # ------------------------------------------------------------------ per frame
+    def fit(self, rotations: np.ndarray, positions: np.ndarray) -> SplineFit:
+        """The key-motor fit of a solved pose (see :class:`PoseFit`)."""
+        return self.keys_fit.fit(rotations, positions)
+
+    def path_motions(self, key_logs: np.ndarray, u: np.ndarray) -> Motor:
+        """The path's motion from rest at parameters u, S(u) S̃⁰(u) (rest space)."""
+        w = self.basis(u)
+        return (self.base * Motor.exp(w @ key_logs)) * (self.base * Motor.exp(w @ self.rest_fit.key_logs)).inv()
+
+    def handle_logs(self, key_logs: np.ndarray) -> np.ndarray:
+        """Logs (K, 6) of the harmonic deformer's handle motions: the path's motion at each
+        key's Greville abscissa (a handle moved by its control motor would sit off the path,
+        as a control point sits off its curve)."""
+        return unwrap_logs(self.path_motions(key_logs, self.basis.nodes).log())
+
+    def u_full(self, n_vertices: int) -> np.ndarray:
+        """(V,) chain parameter of every vertex: u on the region, 1 on the tip set, 0 elsewhere."""
+        out = np.zeros(n_vertices)
+        out[self.region] = self.u
+        out[self.tip_set] = 1.0
+        return out
+
+
+@dataclass(frozen=True, eq=False)
+class ChainDeformer:
+    """A chain's motor deformer over its region: ``"spline"`` (the paper's spline path over
+    the chain parameter u) or ``"harmonic"`` (harmonic coordinates over one handle per key,
+    each moved by the path's motion at its Greville abscissa). Build with :meth:`build`."""
+
+    kind: str
+    binding: ChainBinding
+    deformer: WeightedDeformer | SplinePathDeformer
+    handle_weights: np.ndarray | None   #: (V, K) harmonic coordinates (harmonic only)
+
+    @classmethod
+    def build(cls, binding: ChainBinding, character: Character, kind: str) -> ChainDeformer:
+        b = binding
+        rest_r = np.asarray(character.vertices, dtype=np.float64)[b.region]
+        normals_r = np.asarray(character.normals, dtype=np.float64)[b.region]
+        try:
+            if kind == "spline":
+                return cls(kind, b, SplinePathDeformer(rest_r, b.u, b.rest_keys, b.basis, mode="path",
+                                                       rest_normals=normals_r, rest_logs=b.rest_fit.key_logs), None)
+            if kind != "harmonic":
+                raise RigError(f"unknown deformer {kind!r} (choose from spline, harmonic)")
+            handles = handles_from_greville(b.u_full(character.n_vertices), b.basis.nodes)
+            w = harmonic_skin_weights(character.vertices, character.faces, handles, weighting=b.weighting)
+            d = WeightedDeformer(rest_r, w[b.region], Motor.identity(len(b.basis)), rest_normals=normals_r)
+            return cls(kind, b, d, w)
+        except RigError:
+            raise
+        except RigkitError as exc:
+            raise RigError(f"chain {b.name!r}, {kind} deformer: {exc}") from None
+
+    def deform(self, key_logs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Deformed positions and normals (R, 3) of the region (rest space) for key logs (K, 6)."""
+        d = self.deformer
+        if isinstance(d, SplinePathDeformer):
+            return d.pose_and_normals(logs=key_logs)
+        logs = self.binding.handle_logs(key_logs)
+        return d.pose(logs=logs), d.pose_normals(logs=logs)
+
+
+def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: RigSpec,
+           where: str) -> ChainBinding:
+    V = character.n_vertices
+    rest = np.asarray(character.vertices, dtype=np.float64)
+    sk = character.skeleton
+    joint_ids: tuple[int, ...] | None
+    parent = -1
+    if spec.positions is not None:
+        joint_ids, points, has_end = None, np.asarray(spec.positions, dtype=np.float64), False
+    else:
+        if sk is None:
+            raise RigError(f"{where}: character {character.name!r} has no skeleton; give the chain positions")
+        try:
+            ids = sk.chain(_joint(sk, spec.root, where), _joint(sk, spec.tip, where))
+        except RigkitError as exc:
+            raise RigError(f"{where}: {exc}") from None
+        joint_ids = tuple(ids)
+        parent = int(sk.parents[ids[0]])
+        tip = ids[-1]
+        leaf = len(sk.children(tip)) == 0
+        has_end = spec.end_site if spec.end_site is not None else (
+            rig.version >= 2 and leaf and spec.orientation == "follow")
+        points = sk.rest_positions[list(ids)]
+        end = _end_site(character, ids) if has_end else None
+        if end is not None:
+            points = np.vstack([points, end])
+        elif has_end and spec.end_site:
+            raise RigError(f"{where}: end_site = true but no vertex skinned to {spec.tip!r} reaches past it")
+        has_end = end is not None
+        if len(points) < 2:
+            raise RigError(f"{where}: the chain {spec.root!r} → {spec.tip!r} has a single joint and no end site; "
+                           "choose a tip further down the skeleton")
+    lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    if np.any(lengths <= 1e-9 * max(1.0, float(np.abs(points).max()))):
+        bad = int(np.argmin(lengths))
+        raise RigError(f"{where}: bone {bad} has zero length (two joints coincide); drop one of them")
+    frames0 = rest_frames(points)
+    pole = _pole(sk, spec, where)
+    constraints = _constraints(spec, sk, joint_ids, points, frames0, pole, where)
+    chain = Chain(points, frames=frames0, constraints=constraints)
+    # the spline runs along the joints root … tip; an end site's bone only extends the IK
+    joints_polyline = points[:-1] if has_end else points
+    n_bones = len(joints_polyline) - 1
+    if n_bones < 1:
+        raise RigError(f"{where}: the chain has a single joint; choose a root above its tip")
+    cum = np.concatenate([[0.0], np.cumsum(chain.lengths[:n_bones])])
+    cum /= cum[-1]
+    u_proj, _ = project_on_polyline(rest, joints_polyline)
+
+    # which vertices the deformer moves, and how much of each
+    bones: tuple[int, ...] = ()
+    if spec.region == "skin":
+        if sk is None or joint_ids is None or character.weights is None:
+            raise RigError(f"{where}: region.source = 'skin' needs a skinned character and skeleton joints; "
+                           "use region.source = 'distance' or 'vertices'")
+        bones = tuple(joint_ids[:-1])  # the tip's own vertices follow the tip joint
+        dense = character.dense_weights()
+        share_full = dense[:, list(bones)].sum(axis=1)
+        share_full[share_full < max(spec.threshold, 1e-12)] = 0.0
+    else:
+        mask = np.zeros(V, dtype=bool)
+        if spec.region == "vertices":
+            idx = np.asarray(spec.deform, dtype=np.int64)
+            if idx.max() >= V:
+                raise RigError(f"{where}: region.deform has vertex indices outside 0..{V - 1}")
+            mask[idx] = True
+        else:
+            mask = project_on_polyline(rest, points)[1] <= float(spec.radius)
+        share_full = mask.astype(np.float64)
+    region = np.flatnonzero(share_full > 0)
+    if region.size == 0:
+        raise RigError(f"{where}: no vertex is skinned to the chain's bones (region {spec.region!r}); "
+                       "check root/tip, or use region.source = 'distance'")
+
+    # λ's constraints: 1 on the chain's tip, 0 where the chain has no share
+    tip_set = _tip_set(character, spec, joint_ids, has_end, share_full, u_proj, cum, sk)
+    if tip_set.size == 0:
+        raise RigError(f"{where}: no vertex lies at the chain's tip; extend the chain or its region")
+    fixed = share_full == 0
+    fixed[tip_set] = False
+    if not fixed.any():  # the chain moves the whole mesh: hold the part around its root
+        fixed = (u_proj <= 0.5 * cum[1])
+        fixed[tip_set] = False
+    if not fixed.any():
+        raise RigError(f"{where}: every vertex is at the chain's tip; the chain needs more bones")
+    weighting = "cotangent" if rig.weighting == "cotan" else rig.weighting
+    lam = harmonic_field(rest, character.faces, np.flatnonzero(fixed), tip_set, weighting=weighting,
+                         weld=True, unconstrained=-1.0)
+    lam = np.where(lam < 0.0, np.nan, lam)  # -1: a piece no constraint reaches
+    lam_r = lam[region]
+    lost = ~np.isfinite(lam_r)
+    lam_r = np.where(lost, u_proj[region], lam_r)  # pieces no constraint reaches: their projection
+    to_u = monotone_map(lam_r, u_proj[region])
+    u = to_u(lam_r)
+    u[np.isin(region, tip_set)] = 1.0
+
+    # the key-motor fit: base frame at 0, each bone's frame at its midpoint, the tip frame at 1
+    allowed = max_keys(n_bones)
+    k = spec.keys if spec.keys is not None else min(DEFAULT_KEYS, allowed)
+    if k > allowed:
+        raise RigError(f"{where}: keys = {k} but a chain of {n_bones} bone(s) allows at most {allowed}; "
+                       f"set keys = {allowed} or fewer (or add joints to the chain)")
+    sample_u = np.concatenate([[0.0], 0.5 * (cum[:-1] + cum[1:]), [1.0]])
+    basis = bspline(k, min(spec.degree, k - 1))
+    fitter = KeyFitter(basis, sample_u, fixed={0: Motor.identity(), k - 1: Motor.identity()})
+    base = frame_motors(frames0[:1], points[:1])[0]
+    base_inv = base.inv()
+    keys_fit = PoseFit(fitter, base_inv, np.asarray(chain.frames), n_bones)
+    rest_fit = keys_fit.fit(np.broadcast_to(np.eye(3), (chain.n_bones + 1, 3, 3)), points)
+    rest_keys = base * Motor.exp(rest_fit.key_logs)
+    return cls(spec=spec, joint_ids=joint_ids, parent=parent, has_end_site=has_end, chain=chain, pole=pole,
+               bones=bones, region=region, share=share_full[region], tip_set=tip_set, lam=lam, u=u,
+               sample_u=sample_u, basis=basis, keys_fit=keys_fit, base=base, base_inv=base_inv,
+               rest_fit=rest_fit, rest_keys=rest_keys, tolerance=rig.tolerance * chain.length,
+               max_iterations=rig.max_iterations, weighting=weighting)
+
+
+def _joint(sk: Any, ref: str | int | None, where: str) -> int:
+    if isinstance(ref, str):
+        try:
+            return sk.index(ref)
+        except RigkitError:
+            raise RigError(f"{where}: no joint named {ref!r} in the skeleton "
+                           f"(joints: {', '.join(sk.names[:40])}{' …' if len(sk) > 40 else ''})") from None
+    j = int(ref)  # type: ignore[arg-type]
+    if not 0 <= j < len(sk):
+        raise RigError(f"{where}: joint index {j} is outside 0..{len(sk) - 1}")
+    return j
+
+
+def _end_site(character: Character, ids: list[int]) -> np.ndarray | None:
+    """Past the leaf tip joint, at the far end of the vertices skinned to it, along its bone;
+    None when those vertices reach no further than a tenth of the parent bone past the joint
+    (the joint already is the limb's end)."""
+    sk = character.skeleton
+    assert sk is not None
+    tip = ids[-1]
+    p_tip = sk.rest_positions[tip]
+    par = int(sk.parents[tip])
+    if par >= 0 and np.linalg.norm(p_tip - sk.rest_positions[par]) > 0:
+        axis = p_tip - sk.rest_positions[par]
+        ref = float(np.linalg.norm(axis))
+    else:  # a lone root: its own local +Y, the glTF/Blender bone direction
+        axis = sk.rest_world[tip, :3, 1]
+        ref = float(character.diagonal) * 0.05
+    axis = axis / np.linalg.norm(axis)
+    reach = 0.0
+    if character.weights is not None:
+        w = character.dense_weights()[:, tip]
+        mine = w >= 0.5 * w.max() if w.max() > 0 else np.zeros_like(w, dtype=bool)
+        if mine.any():
+            reach = float(((character.vertices[mine] - p_tip) @ axis).max())
+    if reach < 0.1 * ref:
+        return None
+    return p_tip + reach * axis
+
+
+def _pole(sk: Any, spec: ChainSpec, where: str) -> np.ndarray | None:
+    if spec.pole is None:
+        return None
+    if isinstance(spec.pole, str):
+        if sk is None:
+            raise RigError(f"{where}: pole = {spec.pole!r} names a joint but the character has no skeleton")
+        return sk.rest_positions[_joint(sk, spec.pole, where)]
+    return np.asarray(spec.pole, dtype=np.float64)
+
+
+def _constraints(spec: ChainSpec, sk: Any, joint_ids: tuple[int, ...] | None, points: np.ndarray,
+                 frames0: np.ndarray, pole: np.ndarray | None, where: str) -> dict[int, Any] | None:
+    n = len(points) - 1
+    out: dict[int, Any] = {}
+    if spec.cone is not None:
+        half = np.radians(spec.cone)
+        out = {i: BallSocket(half_angles=(half, half)) for i in range(n)}
+    for ref in spec.hinge:
+        if sk is None or joint_ids is None:
+            raise RigError(f"{where}: hinge needs skeleton joints")
+        j = _joint(sk, ref, where)
+        if j not in joint_ids:
+            raise RigError(f"{where}: hinge joint {ref!r} is not in the chain")
+        i = joint_ids.index(j)
+        if i == 0 or i >= n:
+            raise RigError(f"{where}: hinge joint {ref!r} must be an inner joint of the chain (not its root or effector)")
+        d_in = points[i] - points[i - 1]
+        d_out = points[i + 1] - points[i]
+        d_in, d_out = d_in / np.linalg.norm(d_in), d_out / np.linalg.norm(d_out)
+        if pole is not None:
+            off = pole - points[i]
+            off = off - (off @ d_out) * d_out
+            if np.linalg.norm(off) < 1e-9:
+                raise RigError(f"{where}: the pole lies on the bone of hinge joint {ref!r}; move it off the limb")
+            axis = np.cross(off / np.linalg.norm(off), d_out)  # positive angles bend toward the pole
+        else:
+            axis = np.cross(d_in, d_out)  # deepen the rest bend
+            if np.linalg.norm(axis) < 1e-6:
+                raise RigError(f"{where}: hinge joint {ref!r} is straight at rest; give the chain a pole "
+                               "so the bend has a direction")
+        axis = axis / np.linalg.norm(axis)
+        out[i] = Hinge(axis=tuple(frames0[i].T @ axis), limits=HINGE_RANGE)
+    return out or None
+
+
+def _tip_set(character: Character, spec: ChainSpec, joint_ids: tuple[int, ...] | None, has_end: bool,
+             share: np.ndarray, u_proj: np.ndarray, cum: np.ndarray, sk: Any) -> np.ndarray:
+    """Vertices held at λ = 1, which move rigidly with the chain's tip frame: those the tip
+    joint and its descendants own (a hand, a foot, a head: skin weight ≥ ½), or, for an
+    explicit region or when the tip owns no vertex, the far part of the last bone (``cum``
+    the joints' arc-length parameters)."""
+    if spec.region == "skin" and joint_ids is not None and sk is not None:
+        tip = joint_ids[-1]
+        below = [tip, *sk.descendants(tip).tolist()]
+        own = character.dense_weights()[:, below].sum(axis=1)
+        sel = np.flatnonzero(own >= 0.5)
+        if sel.size:
+            return sel
+    near_end = u_proj >= 1.0 - 0.25 * (1.0 - cum[-2])
+    return np.flatnonzero(near_end & (share > 0))
+
+
+__all__ = ["ChainBinding", "ChainDeformer", "PoseFit", "HINGE_RANGE", "frame_motors", "monotone_map", "project_on_polyline"]
