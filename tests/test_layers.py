@@ -20,6 +20,7 @@ from __future__ import annotations
 import ast
 import importlib.util
 import os
+import re
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -195,6 +196,15 @@ def test_no_private_imports_across_modules() -> None:
                 leaks.append(f"{imp.where()} imports the private module {imp.target} from outside {owner}")
                 break
     assert not leaks, "private imports across modules:\n" + "\n".join(leaks)
+
+
+def test_architecture_page_shows_this_table() -> None:
+    """docs/architecture.md's layer table lists exactly the modules of LAYERS, layer by layer."""
+    page = Path(__file__).resolve().parents[1] / "docs" / "architecture.md"
+    rows = re.findall(r"^\| (\d+) \| ([^|]+) \|", page.read_text(encoding="utf-8"), flags=re.MULTILINE)
+    documented = {int(level): tuple(re.findall(r"`([\w.]+)`", names)) for level, names in rows}
+    expected = dict(enumerate(LAYERS))
+    assert documented == expected, f"{page.name}'s layer table differs from LAYERS in {Path(__file__).name}"
 
 
 @pytest.mark.parametrize("facade", FACADES)
