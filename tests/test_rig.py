@@ -1,4 +1,4 @@
-"""The rig end to end: target → FABRIK → fit → deformer → glTF, from Python and the CLI."""
+"""The rig end to end: targets → FABRIK → fit → deformer → glTF, from Python and the CLI."""
 
 from __future__ import annotations
 
@@ -9,11 +9,12 @@ import numpy as np
 import pytest
 
 from rigkit import Motor, RigError
-from rigkit.gltf import Character, Skeleton, load_character, save_character
-from rigkit.rig import Rig, default_rig
-from rigkit.rig.spec import RigSpec
+from rigkit.model import Character, Skeleton
+from rigkit.gltf import load_character, save_character
+from rigkit.rig import ChainSpec, Rig, RigSpec, Track, TrackSpec, default_rig
+from rigkit.rig.binding import monotone_map
 from rigkit.shapes import skinned_tentacle
-from rigkit.rig.track import Track
+from support.rig_checks import edge_ratios, seam_pairs, tip_lag
 from support.tooling import require_validator
 
 
@@ -21,9 +22,13 @@ def tentacle_character() -> Character:
     return skinned_tentacle()
 
 
+def tentacle_spec(**kw) -> RigSpec:
+    return RigSpec.single(root="t0", tip="t6", **({"keys": 5} | kw))
+
+
 @pytest.fixture(scope="module")
 def tentacle_rig():
-    return Rig(tentacle_character(), RigSpec(chain_root="t0", chain_tip="t6", keys=5))
+    return Rig(tentacle_character(), tentacle_spec())
 
 
 @pytest.fixture(scope="module")
@@ -34,10 +39,12 @@ def creature_rig():
 def test_rest_pose_is_exact(tentacle_rig, creature_rig):
     for rig in (tentacle_rig, creature_rig):
         for deformer in rig.deformers:
-            p = rig.pose(rig.rest_target, deformer=deformer, warm=False)
+            p = rig.pose(deformer=deformer)
             diag = rig.character.diagonal
             np.testing.assert_allclose(p.positions, rig.rest_positions, rtol=0, atol=1e-12 * diag)
-            np.testing.assert_allclose(p.joints, rig.chain.positions, atol=1e-15)
+            for b, c in zip(rig.bindings, p.chains, strict=True):
+                np.testing.assert_allclose(c.points, b.rest_points, atol=1e-15)
+            np.testing.assert_allclose(p.skeleton, rig.character.skeleton.rest_world, atol=1e-12)
 
 
 def test_fields_and_parameters(tentacle_rig):
@@ -51,7 +58,7 @@ def test_fields_and_parameters(tentacle_rig):
     order = np.argsort(rig.rest_positions[reg, 0])
     ring_means = np.array([m.mean() for m in np.array_split(u[reg][order], 20)])
     assert np.all(np.diff(ring_means) >= 0)
-    assert np.all(np.diff(ring_means[:-2]) > 0)  # the tip handle itself is rigid (u = 1)
+    assert np.all(np.diff(ring_means[:-2]) > 0)
     # and follows the chord parameter of the chain closely on a uniform tube
     x = rig.rest_positions[reg, 0]
     assert np.abs(u[reg] - np.clip(x / 2.0, 0, 1)).max() < 0.12
@@ -59,12 +66,13 @@ def test_fields_and_parameters(tentacle_rig):
     assert np.abs(u[reg] - np.clip(x / 2.0, 0, 1)).mean() < 0.5 * np.abs(lam[reg] - np.clip(x / 2.0, 0, 1)).mean()
     hw = np.stack([f[k] for k in f if k.startswith("harmonic_")], axis=1)
     np.testing.assert_allclose(hw.sum(axis=1), 1.0, atol=1e-10)
+    # each vertex's shares (chains and its own skinning) sum to one
+    total = rig.skeleton_weights().sum(axis=1) + f["share"]
+    np.testing.assert_allclose(total, 1.0, atol=1e-12)
 
 
 def test_monotone_map_degenerate_field_falls_back_to_lambda():
-    from rigkit.rig.rig import _monotone_map
-
-    f = _monotone_map(np.zeros(50), np.linspace(0, 1, 50))
+    f = monotone_map(np.zeros(50), np.linspace(0, 1, 50))
     np.testing.assert_allclose(f(np.array([0.0, 0.3, 1.0])), [0.0, 0.3, 1.0])
 
 
@@ -72,17 +80,17 @@ def test_monotone_map_degenerate_field_falls_back_to_lambda():
 def test_pose_follows_target(tentacle_rig, deformer):
     rig = tentacle_rig
     target = np.array([1.2, 0.9, 0.3])
-    p = rig.pose(target, deformer=deformer, warm=False)
-    L = rig.chain.length
+    p = rig.pose(target, deformer=deformer)
+    b = rig.bindings[0]
+    L = b.chain.length
     assert p.error <= rig.spec.tolerance * L + 1e-12
-    np.testing.assert_allclose(np.linalg.norm(np.diff(p.joints, axis=0), axis=1), rig.chain.lengths, rtol=1e-12)
-    # vertices outside the region never move
-    fixed = np.setdiff1d(np.arange(len(p.positions)), rig.region)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(p.joints, axis=0), axis=1), b.chain.lengths, rtol=1e-12)
+    # vertices the chain's joints do not move never move
+    fixed = np.setdiff1d(np.arange(len(p.positions)), rig.moved_vertices)
+    assert fixed.size > 0
     np.testing.assert_array_equal(p.positions[fixed], rig.rest_positions[fixed])
-    # the deformed tip ring surrounds the solved tip joint
-    tip_ring = rig.rest_positions[:, 0] > 1.99
-    centre = p.positions[tip_ring].mean(axis=0)
-    assert np.linalg.norm(centre - p.joints[-1]) < 0.05 * L
+    # the limb's tip follows the solved tip joint (the tip's own vertices ride on it)
+    assert tip_lag(rig, p, 0) < 2e-3 * L
     # the spline path runs along the solved chain
     d = np.min(np.linalg.norm(p.path[:, None] - p.joints[None], axis=2), axis=0)
     assert d.max() < 0.05 * L
@@ -94,14 +102,13 @@ def test_more_keys_fit_the_chain_better():
     c = tentacle_character()
     target = [1.2, 0.9, 0.3]
     resid = []
-    for k in (3, 5, 8):  # 8 = every fit sample: interpolation
-        rig = Rig(c, RigSpec(chain_root="t0", chain_tip="t6", keys=k))
-        p = rig.pose(target, warm=False)
-        resid.append(p.fit_residual)
-        tip = rig.rest_positions[:, 0] > 1.99
-        tip_miss = np.linalg.norm(p.positions[tip].mean(axis=0) - p.joints[-1])
+    for k in (3, 5, 8):  # 8 = max_keys(6 bones): interpolation of every fit sample
+        rig = Rig(c, tentacle_spec(keys=k))
+        resid.append(rig.pose(target).fit_residual)
     assert resid[0] > resid[1] > resid[2]
-    assert resid[2] < 1e-12 and tip_miss < 1e-12
+    assert resid[2] < 1e-12
+    with pytest.raises(RigError, match=r"keys = 9 but a chain of 6 bone\(s\) allows at most 8; set keys = 8"):
+        Rig(c, tentacle_spec(keys=9))
 
 
 @pytest.mark.parametrize("deformer,tol", [("harmonic", 1e-12), ("spline", 1e-6)])
@@ -115,28 +122,116 @@ def test_global_rigid_motion_is_covariant(deformer, tol):
     moved = Character(vertices=g.apply(base.vertices), faces=base.faces, uvs=base.uvs, materials=base.materials,
                       skeleton=Skeleton(sk.names, sk.parents, g.as_matrix() @ sk.rest_world),
                       joints=base.joints, weights=base.weights)
-    spec = RigSpec(chain_root="t0", chain_tip="t6", keys=4, deformer=deformer)
+    spec = tentacle_spec(keys=4, deformer=deformer)
     a, b = Rig(base, spec), Rig(moved, spec)
     target = np.array([1.0, 1.0, -0.4])
-    pa = a.pose(target, warm=False)
-    pb = b.pose(g.apply(target), warm=False)
+    pa = a.pose(target)
+    pb = b.pose(g.apply(target))
     np.testing.assert_allclose(pb.joints, g.apply(pa.joints), atol=1e-12)
     np.testing.assert_allclose(pb.positions, g.apply(pa.positions), rtol=0, atol=tol * base.diagonal)
 
 
 def test_warm_start_gives_continuous_motion(tentacle_rig):
     rig = tentacle_rig
-    rig.reset()
     t = np.linspace(0, 1, 60)
     targets = np.stack([2.0 - 0.8 * t, 0.9 * np.sin(np.pi * t), 0.3 * t], axis=1)
-    prev = rig.rest_positions
+    prev, pose = rig.rest_positions, None
     steps = []
     for tgt in targets:
-        p = rig.pose(tgt)
-        steps.append(np.abs(p.positions - prev).max())
-        prev = p.positions
+        pose = rig.pose(tgt, warm=pose)
+        steps.append(np.abs(pose.positions - prev).max())
+        prev = pose.positions
     target_step = np.linalg.norm(np.diff(targets, axis=0), axis=1).max()
     assert max(steps[1:]) < 4 * target_step
+    # the rig keeps no state: the same call gives the same pose
+    again = rig.pose(targets[-1], warm=None)
+    np.testing.assert_array_equal(again.positions, rig.pose(targets[-1]).positions)
+
+
+def test_several_chains_pose_together_and_the_skeleton_follows(creature_rig):
+    rig = creature_rig
+    rest = rig.rest_targets
+    L = {b.name: b.chain.length for b in rig.bindings}
+    targets = {"tail": rest["tail"] + L["tail"] * np.array([0.1, 0.4, 0.2]),
+               "neck": rest["neck"] + L["neck"] * np.array([0.3, 0.2, -0.1])}
+    p = rig.pose(targets)
+    assert p.chain("tail").error < 2e-3 * L["tail"] and p.chain("neck").error < 2e-3 * L["neck"]
+    sk = rig.character.skeleton
+    # the chains not posed stay at rest, and so do the joints no chain moves
+    for leg in ("front_leg_L", "hind_leg_R"):
+        np.testing.assert_allclose(p.chain(leg).points, rig.binding(leg).rest_points, atol=1e-12)
+    spine = sk.index("spine_02")
+    np.testing.assert_allclose(p.skeleton[spine], sk.rest_world[spine], atol=1e-12)
+    # the posed skeleton keeps every bone's length
+    parents = sk.parents
+    has = parents >= 0
+    rest_len = np.linalg.norm(sk.rest_positions[has] - sk.rest_positions[parents[has]], axis=1)
+    posed = p.skeleton[:, :3, 3]
+    np.testing.assert_allclose(np.linalg.norm(posed[has] - posed[parents[has]], axis=1), rest_len, atol=1e-12)
+    # each chain's tip rides on its solved tip joint; no edge stretches past 2x
+    for i in range(2):
+        assert tip_lag(rig, p, i) < 2e-3 * rig.bindings[i].chain.length
+    lo, hi = edge_ratios(rig.character, p.positions)
+    assert 0.5 < lo and hi < 2.0
+    with pytest.raises(RigError, match="no chain named 'paw'"):
+        rig.pose({"paw": rest["tail"]})
+
+
+def test_a_chain_below_another_is_carried_by_it():
+    """A spine chain and an arm chain rooted at the spine's tip: posing the spine carries the
+    arm (its joints move rigidly with the spine's tip when the arm's target moves along)."""
+    c = tentacle_character()
+    spec = RigSpec(chains=(ChainSpec(name="base", root="t0", tip="t3", keys=3),
+                           ChainSpec(name="end", root="t3", tip="t6", keys=3)))
+    rig = Rig(c, spec)
+    rest = rig.rest_targets
+    p = rig.pose({"base": rest["base"] + [-0.2, 0.4, 0.0]})
+    carrier = p.chain("end").carrier
+    # the end chain did not bend relative to the base's tip: its points are carried rigidly
+    np.testing.assert_allclose(p.chain("end").points, carrier.apply(rig.binding("end").rest_points), atol=1e-12)
+    assert np.linalg.norm(p.chain("end").points[0] - p.chain("base").points[-1]) < 1e-12
+    lo, hi = edge_ratios(c, p.positions)
+    assert 0.5 < lo and hi < 2.0
+    with pytest.raises(RigError, match="both bend the bone"):
+        Rig(c, RigSpec(chains=(ChainSpec(name="a", root="t0", tip="t4"), ChainSpec(name="b", root="t2", tip="t6"))))
+
+
+def test_seam_copies_stay_together_on_a_split_surface():
+    """The same tube with a UV seam (every vertex of one column duplicated): the fields are
+    solved on the welded surface, so the copies move together."""
+    c = tentacle_character()
+    V, F = c.vertices, c.faces.copy()
+    sides = 16
+    col = np.arange(0, len(V), sides)  # angle 0 column
+    copies = np.arange(len(V), len(V) + len(col))
+    for k, face in enumerate(F):
+        if np.any(np.isin(face, col)) and np.any(V[face, 2] < -1e-9):  # faces below the seam
+            F[k] = np.where(np.isin(face, col), copies[np.searchsorted(col, np.clip(face, 0, None))], face)
+    V2 = np.vstack([V, V[col]])
+    split = Character(vertices=V2, faces=F, skeleton=c.skeleton, joints=np.vstack([c.joints, c.joints[col]]),
+                      weights=np.vstack([c.weights, c.weights[col]]))
+    assert len(seam_pairs(split)) == len(col)
+    rig = Rig(split, tentacle_spec())
+    for deformer in rig.deformers:
+        p = rig.pose([1.2, 0.9, 0.3], deformer=deformer)
+        gap = np.linalg.norm(p.positions[col] - p.positions[copies], axis=1).max()
+        assert gap < 1e-9 * split.diagonal, (deformer, gap)
+
+
+def test_default_demo_track_keeps_its_shape(creature_rig):
+    rig = default_rig(0.6)
+    frames = rig.bake(fps=12)
+    worst_hi, worst_lo, lag = 0.0, 1.0, 0.0
+    for f in range(len(frames.times)):
+        lo, hi = edge_ratios(rig.character, frames.positions[f])
+        worst_hi, worst_lo = max(worst_hi, hi), min(worst_lo, lo)
+    pose = None
+    for f in range(len(frames.times)):
+        pose = rig.pose(dict(zip(rig.chain_names, frames.targets[f], strict=True)), warm=pose)
+        lag = max(lag, tip_lag(rig, pose, 0) / rig.bindings[0].chain.length)
+    assert worst_hi < 2.0 and worst_lo > 0.5, (worst_lo, worst_hi)
+    assert lag < 2e-3, lag
+    assert frames.errors.max(axis=0)[:3].max() < 5e-3 * max(b.chain.length for b in rig.bindings)
 
 
 def test_bake_and_export_validates(tmp_path, creature_rig):
@@ -145,8 +240,9 @@ def test_bake_and_export_validates(tmp_path, creature_rig):
 
     rig = creature_rig
     track = Track([0.0, 0.5, 1.0], [rig.rest_target, rig.rest_target + [0.1, 0.25, 0.15], rig.rest_target])
-    frames = rig.bake(track, fps=10)
+    frames = rig.bake({"tail": track}, fps=10)
     assert frames.positions.shape == (11, rig.character.n_vertices, 3)
+    assert frames.targets.shape == (11, len(rig.chain_names), 3) and frames.chains == rig.chain_names
     np.testing.assert_allclose(frames.positions[0], rig.rest_positions, rtol=0, atol=1e-12 * rig.character.diagonal)
     for encoding in ("morph", "pca", "skin"):
         out = tmp_path / f"tail_{encoding}.glb"
@@ -158,29 +254,61 @@ def test_bake_and_export_validates(tmp_path, creature_rig):
         assert loaded.n_vertices == rig.character.n_vertices
 
 
-def test_bad_rig_inputs_raise_rig_errors():
+def test_bake_limits_are_checked_before_allocating(tentacle_rig):
+    with pytest.raises(RigError, match="more than the limit"):
+        tentacle_rig.bake(fps=1e6, duration=10.0)
+    with pytest.raises(RigError, match="fps must be a number"):
+        tentacle_rig.bake(fps="30")
+    with pytest.raises(RigError, match="fps must be a number"):
+        tentacle_rig.bake(fps=True)
+    with pytest.raises(RigError, match="GiB"):
+        tentacle_rig.bake(fps=30, duration=100.0, max_bytes=1 << 20)
+
+
+def test_bad_rig_inputs_raise_rig_errors(tentacle_rig):
     c = tentacle_character()
-    with pytest.raises(RigError, match="no joint named"):
-        Rig(c, RigSpec(chain_root="t0", chain_tip="nope"))
-    with pytest.raises(RigError, match="not a descendant|single joint"):
-        Rig(c, RigSpec(chain_root="t3", chain_tip="t1"))
-    with pytest.raises(RigError, match="keys"):
-        Rig(c, RigSpec(chain_root="t0", chain_tip="t2", keys=9))
-    rig = Rig(c, RigSpec(chain_root="t0", chain_tip="t6"))
+    with pytest.raises(RigError, match="no joint named 'nope'"):
+        Rig(c, RigSpec.single(root="t0", tip="nope"))
+    with pytest.raises(RigError, match="not a descendant"):
+        Rig(c, RigSpec.single(root="t3", tip="t1"))
+    with pytest.raises(RigError, match="joint index 99"):
+        Rig(c, RigSpec.single(root="t0", tip=99))
+    with pytest.raises(RigError, match="hinge joint 't0' must be an inner joint"):
+        Rig(c, RigSpec.single(root="t0", tip="t6", hinge=("t0",)))
+    with pytest.raises(RigError, match="straight at rest; give the chain a pole"):
+        Rig(c, RigSpec.single(root="t0", tip="t6", hinge=("t3",)))
     with pytest.raises(RigError, match="unknown deformer"):
-        rig.set_deformer("lbs")
+        tentacle_rig.set_deformer("lbs")
+    with pytest.raises(RigError, match="expected an"):
+        tentacle_rig.pose("abc")
+    with pytest.raises(RigError, match="finite"):
+        tentacle_rig.pose([1e154, 0, 0])
+    with pytest.raises(RigError, match="unknown deformer"):
+        tentacle_rig.pose(deformer="bogus")
+
+
+def test_pole_and_hinge_choose_the_bend():
+    """A hinge with a pole bends the chain toward the pole, on either side."""
+    c = tentacle_character()
+    for side in (1.0, -1.0):
+        rig = Rig(c, RigSpec.single(root="t0", tip="t6", keys=4, hinge=("t3",), pole=(1.0, 0.0, side)))
+        p = rig.pose([1.2, 0.0, 0.0])  # pulled toward the root: the chain must fold
+        assert p.error < 2e-3 * rig.bindings[0].chain.length
+        assert np.sign(p.joints[3, 2]) == side  # the middle joint moved toward the pole
 
 
 def test_explicit_positions_and_distance_region():
     c = tentacle_character()
     bare = Character(vertices=c.vertices, faces=c.faces)  # no skeleton at all
-    spec = RigSpec(chain_positions=tuple(map(tuple, np.stack([np.linspace(0, 2, 6), np.zeros(6), np.zeros(6)], 1))),
-                   region="distance", radius=0.5, keys=4)
+    pts = tuple(map(tuple, np.stack([np.linspace(0, 2, 6), np.zeros(6), np.zeros(6)], 1)))
+    spec = RigSpec.single(positions=pts, region="distance", radius=0.5, keys=4)
     rig = Rig(bare, spec)
-    p = rig.pose([1.0, 1.2, 0.0], warm=False)
-    assert p.error < 1e-2
+    p = rig.pose([1.0, 1.2, 0.0])
+    assert p.error < 1e-2 and p.skeleton is None
+    outside = np.setdiff1d(np.arange(bare.n_vertices), rig.region)
+    np.testing.assert_array_equal(p.positions[outside], bare.vertices[outside])
     with pytest.raises(RigError, match="skinned character"):
-        Rig(bare, RigSpec(chain_positions=spec.chain_positions))
+        Rig(bare, RigSpec.single(positions=pts))
 
 
 # ------------------------------------------------------------------------ command line
@@ -194,8 +322,8 @@ def test_cli_bake_rigs_a_skinned_gltf_from_its_skeleton(tmp_path):
     char = tmp_path / "tentacle.glb"
     save_character(char, tentacle_character())
     rig = tmp_path / "tentacle.rig.toml"
-    RigSpec(character="tentacle.glb", chain_root="t0", chain_tip="t6", keys=4,
-            track_times=(0.0, 0.5, 1.0), track_targets=((0, 0, 0), (-0.8, 0.9, 0.2), (0, 0, 0)),
+    track = TrackSpec((0.0, 0.5, 1.0), ((0, 0, 0), (-0.8, 0.9, 0.2), (0, 0, 0)))
+    RigSpec(chains=(ChainSpec(name="tentacle", root="t0", tip="t6", keys=4, track=track),), character="tentacle.glb",
             fps=12.0, encoding="morph").save(rig)
     out = tmp_path / "baked.glb"
     frames = tmp_path / "frames.npz"
@@ -205,6 +333,9 @@ def test_cli_bake_rigs_a_skinned_gltf_from_its_skeleton(tmp_path):
     data = np.load(frames)
     assert data["positions"].shape == (13, tentacle_character().n_vertices, 3)
     np.testing.assert_allclose(data["times"], np.arange(13) / 12.0)
+    assert data["chains"].tolist() == ["tentacle"] and data["targets"].shape == (13, 1, 3)
+    rest_tip = tentacle_character().skeleton.rest_positions[-1]
+    np.testing.assert_allclose(data["targets"][6, 0], rest_tip + [-0.8, 0.9, 0.2], atol=1e-12)
     # the exported file at frame 0 is the rest pose of what was loaded
     np.testing.assert_allclose(data["positions"][0], load_character(char).vertices, atol=1e-6)
 
@@ -217,6 +348,14 @@ def test_cli_bake_rigs_a_skinned_gltf_from_its_skeleton(tmp_path):
     assert "missing" in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
     assert out.read_bytes() == before
+    # outputs may not overwrite inputs or each other
+    for args, what in (((char, "--rig", rig, "--out", char), "would overwrite the input"),
+                       ((char, "--rig", rig, "--out", out, "--save-frames", out), "same file"),
+                       ((char, "--rig", rig, "--out", out, "--save-frames", rig), "would overwrite the input")):
+        snapshot = {p: p.read_bytes() for p in (char, rig, out)}
+        r = run_cli("bake", *args)
+        assert r.returncode == 2 and what in r.stderr, r.stderr
+        assert all(p.read_bytes() == b for p, b in snapshot.items())
 
 
 def test_cli_demo_small(tmp_path):
@@ -225,6 +364,7 @@ def test_cli_demo_small(tmp_path):
                 tmp_path / "demo.glb", cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "validator   0 errors, 0 warnings" in r.stdout
+    assert "'tail'" in r.stdout and "'neck'" in r.stdout
     assert (tmp_path / "demo.glb").stat().st_size > 0
 
 

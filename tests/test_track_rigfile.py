@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rigkit import InputError, Motor, RigError
-from rigkit.rig.spec import FORMAT_VERSION, RigSpec
+from rigkit.rig.spec import FORMAT_VERSION, ChainSpec, RigSpec, TrackSpec
 from rigkit.rig.track import Track
 from skins.fit import fit_key_motors
 
@@ -44,30 +44,88 @@ def test_track_rejects_bad_input(times, targets, kind, match):
 
 
 def test_rig_file_round_trip(tmp_path):
-    spec = RigSpec(character="creature.glb", chain_root="tail_00", chain_tip=11, keys=6, degree=3,
-                   deformer="harmonic", track_times=(0.0, 1.0, 2.0),
-                   track_targets=((0, 0, 0), (0.1, 0.2, 0.3), (0, 0, 0)), fps=24.0, duration=1.5,
-                   encoding="pca")
-    path = tmp_path / "tail.rig.toml"
+    arm = ChainSpec(name="arm", root="shoulder", tip=11, keys=4, degree=3, deformer="harmonic", cone=80.0,
+                    pole=(0.1, 1.2, -0.3), hinge=("elbow",), orientation="hold",
+                    track=TrackSpec((0.0, 1.0, 2.0), ((0, 0, 0), (0.1, 0.2, 0.3), (0, 0, 0)), "linear", "offset"))
+    tail = ChainSpec(name="tail", root="tail_00", tip="tail_11", pole="hip", end_site=False)
+    spec = RigSpec(chains=(arm, tail), character="creature.glb", tolerance=2e-3, weighting="cotan", fps=24.0,
+                   duration=1.5, encoding="pca")
+    path = tmp_path / "rig.toml"
     spec.save(path)
+    text = path.read_text()
+    assert text.startswith(f"rigkit_rig = {FORMAT_VERSION}") and text.count("[[chain]]") == 2
     back = RigSpec.load(path)
     assert back == spec
     assert back.resolve_character() == tmp_path / "creature.glb"
-    tr = back.track(rest_tip=np.array([1.0, 0, 0]))
+    tr = back.chain("arm").track.track(np.array([1.0, 0, 0]), "arm")
     np.testing.assert_allclose(tr.at(1.0), [1.1, 0.2, 0.3])
-    assert path.read_text().startswith(f"rigkit_rig = {FORMAT_VERSION}")
+
+
+def test_version_1_files_still_load(tmp_path):
+    path = tmp_path / "tail.rig.toml"
+    path.write_text("""rigkit_rig = 1
+character = "creature.glb"
+[chain]
+root = "tail_00"
+tip = "tail_11"
+[region]
+source = "skin"
+threshold = 0.05
+[spline]
+keys = 6
+[deformer]
+kind = "harmonic"
+[ik]
+cone = 30.0
+tolerance = 0.002
+[track]
+space = "world"
+times = [0.0, 1.0]
+targets = [[0, 0, 0], [1, 2, 3]]
+[bake]
+fps = 12
+""")
+    spec = RigSpec.load(path)
+    assert spec.version == 1 and len(spec.chains) == 1
+    c = spec.chains[0]
+    assert (c.name, c.root, c.tip, c.keys, c.deformer, c.cone, c.threshold) == (
+        "chain", "tail_00", "tail_11", 6, "harmonic", 30.0, 0.05)
+    assert c.end_site is False and c.track.space == "world" and spec.fps == 12 and spec.tolerance == 0.002
+    # saved again, it is a version-2 file that reads back to the same rig
+    spec.save(tmp_path / "v2.toml")
+    again = RigSpec.load(tmp_path / "v2.toml")
+    assert again.chains == spec.chains and again.version == 2
+
+
+V2 = "rigkit_rig = 2\n[[chain]]\nname = 'a'\nroot = 'r'\ntip = 't'\n"
 
 
 @pytest.mark.parametrize("text,match", [
     ("[chain]\nroot='a'\ntip='b'\n", "format version"),
-    ("rigkit_rig = 2\n[chain]\nroot='a'\ntip='b'\n", "version 2 is not supported"),
-    ("rigkit_rig = 1\n[chain]\nroot='a'\n", "both root and tip"),
-    ("rigkit_rig = 1\n", r"\[chain\] needs"),
+    ("rigkit_rig = 3\n", "version 3 is not supported"),
+    ("rigkit_rig = true\n", "version True is not supported"),
+    ("rigkit_rig = 1\n[chain]\nroot='a'\n", "needs root and tip"),
+    ("rigkit_rig = 1\n", "needs root and tip"),
+    ("rigkit_rig = 2\n", r"no \[\[chain\]\]"),
+    ("rigkit_rig = 2\n[chain]\nroot='a'\n", "array of tables"),
     ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[spline]\nkeyz=3\n", "unknown key"),
-    ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[deformer]\nkind='lbs'\n", "deformer.kind"),
-    ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[spline]\nkeys='five'\n", "spline.keys"),
-    ("rigkit_rig = 1\n[chain]\npositions=[[0,0,0],[1,2]]\n", "chain.positions"),
+    ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[deformer]\nkind='lbs'\n", "deformer"),
+    ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[spline]\nkeys='five'\n", "keys"),
+    ("rigkit_rig = 1\n[chain]\npositions=[[0,0,0],[1,2]]\n", "positions"),
     ("rigkit_rig = 1\n[chain\n", "invalid TOML"),
+    (V2 + "keys = 1\n", "keys must be at least 2"),
+    (V2 + "cone = true\n", "cone = True is invalid"),
+    (V2 + "tip = -1\n", "negative|Cannot overwrite"),
+    (V2 + "orientation = 'free'\n", "orientation"),
+    (V2 + "bogus = 1\n", "unknown key"),
+    (V2 + "[chain.track]\ntimes = [0, 1]\ntargets = [[0, 0, 0]]\n", "as many targets as times"),
+    (V2 + "[chain.track]\ntimes = [0, 1]\n", "both times and targets"),
+    (V2 + "[[chain]]\nname = 'a'\nroot = 'r'\ntip = 't'\n", "used twice"),
+    (V2 + "[bake]\nfps = true\n", "fps = True is invalid"),
+    (V2 + "[bake]\nfps = 0\n", "fps must be positive"),
+    (V2 + "[chain.region]\nthreshold = -1.0\n", "threshold"),
+    (V2 + "pole = [1, 2]\n", "pole"),
+    ("rigkit_rig = 2\n" + "a = " + "[" * 2000 + "]" * 2000 + "\n", "invalid TOML|unknown key"),
 ])
 def test_rig_file_errors_name_file_and_field(tmp_path, text, match):
     path = tmp_path / "bad.toml"
@@ -75,6 +133,18 @@ def test_rig_file_errors_name_file_and_field(tmp_path, text, match):
     with pytest.raises(RigError, match=match) as info:
         RigSpec.load(path)
     assert str(path) in str(info.value)
+    assert "\n" not in str(info.value) and len(str(info.value)) < 400
+
+
+def test_rig_spec_with_changes_every_chain_and_single_builds_one():
+    spec = RigSpec.single(root="a", tip="b", keys=4, fps=24.0)
+    assert spec.chains[0].keys == 4 and spec.fps == 24.0
+    two = RigSpec(chains=(ChainSpec(name="x", root="a", tip="b"), ChainSpec(name="y", root="c", tip="d")))
+    changed = two.with_(deformer="harmonic", encoding="skin")
+    assert [c.deformer for c in changed.chains] == ["harmonic", "harmonic"] and changed.encoding == "skin"
+    assert [c.name for c in changed.chains] == ["x", "y"]
+    with pytest.raises(RigError, match="no chain named"):
+        two.chain("z")
 
 
 def test_missing_rig_file_is_a_rig_error(tmp_path):
@@ -115,3 +185,19 @@ def test_key_fitter_reuses_its_factorization_and_matches_fit_key_motors():
         assert a.method == b.method == "cholesky"
     with pytest.raises(InputError, match="expected 10 motors"):
         fitter.fit(q[:5])
+
+
+def test_key_fitter_per_call_fixed_values_hold_exactly():
+    from skins.bases import bspline
+    from skins.fit import KeyFitter
+
+    rng = np.random.default_rng(5)
+    lam = np.linspace(0, 1, 8)
+    fitter = KeyFitter(bspline(5, 3), lam, fixed={0: Motor.identity(), 4: Motor.identity()})
+    q = Motor.exp(np.cumsum(rng.normal(size=(8, 6)) * 0.2, axis=0))
+    fit = fitter.fit(q, fixed={4: q[-1]})
+    # a clamped spline ends on its last key: the path ends exactly on the last motor
+    assert fit.evaluate(1.0).approx_equal(q[-1], atol=1e-12)
+    np.testing.assert_array_equal(fit.key_logs[0], 0.0)
+    with pytest.raises(InputError, match="not held"):
+        fitter.fit(q, fixed={2: q[3]})

@@ -15,7 +15,7 @@ from rigkit.rig.track import Track
 #: the default rig's chains: (name, root, tip, keys, cone in degrees)
 DEFAULT_CHAINS = (
     ("tail", "tail_00", "tail_11", 5, 30.0),
-    ("neck", "neck", "head", 4, 60.0),
+    ("neck", "neck", "head", 3, 60.0),
     ("front_leg_L", "front_leg_L_upper", "front_leg_L_foot", 4, 80.0),
     ("front_leg_R", "front_leg_R_upper", "front_leg_R_foot", 4, 80.0),
     ("hind_leg_L", "hind_leg_L_upper", "hind_leg_L_foot", 4, 80.0),
