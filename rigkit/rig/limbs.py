@@ -1,0 +1,660 @@
+"""Which joint chains of a character's skeleton a rig can drive, what they are, and a starter rig.
+
+Pure functions over :class:`rigkit.model.Character` (no file access):
+
+- :func:`candidate_chains` — every run of joints the skeleton allows, with what a rig
+  needs to know about it (bones, length, the most key motors, vertices it moves, whether
+  it works as written and why not).
+- :func:`find_limbs` — arms, legs, neck, tail and spine among those runs, sided left or
+  right, with a pole and hinge joints for arms and legs.
+- :func:`starter_track` — a short reach per limb, in rig-file offset units.
+- :func:`starter_rig_toml` — all of it as a format-2 rig file (``rigkit init``).
+
+A *run* follows single children: it starts at a branching joint (or a skeleton root) and
+goes down through joints with exactly one child to a leaf or to the next branching joint.
+A run that hangs from a branching joint is listed twice: rooted at the branching joint
+itself (a tail rooted at the hips, an arm rooted at the chest) and rooted one joint lower,
+at the limb's own first joint (the clavicle or upper arm). Limbs use the lower root, so
+the joint that several limbs share is left to the spine; the spine keeps its root.
+
+The effector of a chain whose tip is a leaf is its *end site*: the tip's bone continued
+to the far end of the vertices skinned to the tip (:func:`end_site`), which is one more
+bone. Directions follow glTF: +Y up; the character's forward is read from its feet (the
+horizontal direction its toes point), and its left is up × forward, so a character
+facing +Z has its left at +X.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+
+import numpy as np
+
+from rigkit.errors import RigError
+from rigkit.model import Character, Skeleton
+from rigkit.rig.spec import _toml_value, max_keys
+
+__all__ = [
+    "ChainCandidate",
+    "Limb",
+    "BodyFrame",
+    "KINDS",
+    "end_site",
+    "candidate_chains",
+    "body_frame",
+    "find_limbs",
+    "starter_track",
+    "starter_rig_toml",
+]
+
+#: Limb kinds, in the order a starter rig lists them ("chain": a run that is none of the others).
+KINDS = ("spine", "neck", "arm", "leg", "tail", "chain")
+
+#: Joint-name words that say what a limb is (matched case-insensitively against the words of
+#: a joint name: "LeftForeArm" reads as left, fore, arm; a word may end with the keyword).
+_NAME_WORDS = {
+    "tail": ("tail",),
+    "leg": ("leg", "thigh", "knee", "foot", "ankle", "toe", "shin", "calf"),
+    "arm": ("arm", "hand", "shoulder", "clavicle", "elbow", "wrist", "finger"),
+    "neck": ("neck", "head"),
+    "spine": ("spine", "chest", "hip", "hips", "pelvis", "torso", "back"),
+}
+# Ties between kinds go to the earlier one: a "tail" word is the clearest, a spine word the vaguest.
+_NAME_PRIORITY = ("tail", "leg", "arm", "neck", "spine")
+
+# A reach key lands this fraction of the chain's length from its root: short enough that the
+# limb must bend, inside the ~85 % of the reach that FABRIK meets without straightening.
+_REACH = {"arm": 0.8, "leg": 0.75, "neck": 0.8, "tail": 0.75, "spine": 0.85, "chain": 0.75}
+
+
+@dataclass(frozen=True)
+class ChainCandidate:
+    """One run of joints a rig can use as a chain (see the module docstring).
+
+    ``bones`` counts one bone per joint pair plus the end-site bone when the tip is a leaf
+    with vertices beyond it; ``length`` is their total; ``max_keys`` is
+    :func:`rigkit.rig.spec.max_keys` of ``bones`` (None without bones); ``vertices`` is how
+    many vertices have skin weight on the joints the chain moves (all of its joints and
+    their descendants, except a branching root, which the chain does not turn for the other
+    limbs that hang from it). ``works`` is False with ``problem`` saying why when the run
+    has no bone, a zero-length bone or fewer than three weighted vertices.
+    """
+
+    root: str
+    tip: str
+    joints: tuple[str, ...]
+    bones: int
+    length: float
+    max_keys: int | None
+    vertices: int
+    works: bool
+    problem: str | None
+    end_site: tuple[float, float, float] | None
+    branching_root: bool
+
+
+@dataclass(frozen=True)
+class Limb:
+    """A chain picked and named for a starter rig.
+
+    ``kind`` is one of :data:`KINDS`; ``side`` is "left", "right" or "" (on the midline, or
+    not an arm or leg); ``pole`` is the world point the middle joint bends toward (arms and
+    legs of three or more points, else None) and ``hinge`` the joints that bend about one
+    axis (the elbow or knee).
+    """
+
+    name: str
+    kind: str
+    side: str
+    root: str
+    tip: str
+    pole: tuple[float, float, float] | None
+    hinge: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class BodyFrame:
+    """The character's directions: unit ``up``, ``forward`` (horizontal) and ``left`` = up × forward.
+
+    ``source`` says where ``forward`` came from ("feet", "tail", "neck" or "default").
+    """
+
+    up: tuple[float, float, float]
+    forward: tuple[float, float, float]
+    left: tuple[float, float, float]
+    source: str
+
+
+# --- runs of joints -----------------------------------------------------------------------
+
+
+class _Analysis:
+    """Everything about one character that the public functions share (computed once per call)."""
+
+    def __init__(self, character: Character):
+        sk = character.skeleton
+        if sk is None:
+            raise RigError(f"{character.name}: the character has no skeleton, so it has no joint chains")
+        self.character = character
+        self.sk: Skeleton = sk
+        self.rest = sk.rest_positions
+        self.weights = character.dense_weights()
+        lo, hi = character.bounds
+        self.scale = max(float(np.linalg.norm(hi - lo)), float(np.ptp(self.rest, axis=0).max(initial=0.0)), 1e-300)
+        self.n_children = np.bincount(sk.parents[sk.parents >= 0], minlength=len(sk))
+        self.runs = self._runs()
+        self.candidates = [self._candidate(run) for run in self.runs]
+
+    def _runs(self) -> list[list[int]]:
+        sk, nc = self.sk, self.n_children
+        runs = []
+        for s in range(len(sk)):
+            if nc[s] == 1 and sk.parents[s] >= 0:
+                continue  # inside a run
+            if nc[s] == 0 and sk.parents[s] >= 0:
+                continue  # a leaf: the end of a run
+            for c in sk.children(s):
+                run = [s, c]
+                while nc[run[-1]] == 1:
+                    run.append(sk.children(run[-1])[0])
+                runs.append(run)
+                if nc[s] > 1 and len(run) > 2:
+                    runs.append(run[1:])  # the same run from the limb's own first joint
+        return runs
+
+    def descendants(self, joints: list[int]) -> np.ndarray:
+        """(J,) mask of ``joints`` and every joint below them."""
+        mask = np.zeros(len(self.sk), dtype=bool)
+        mask[joints] = True
+        for j in range(len(self.sk)):  # parents come before children
+            p = self.sk.parents[j]
+            if p >= 0 and mask[p]:
+                mask[j] = True
+        return mask
+
+    def moved(self, run: list[int]) -> np.ndarray:
+        """(V,) mask of the vertices a chain along ``run`` moves."""
+        own = run[1:] if self.n_children[run[0]] > 1 else run
+        return self.weights[:, self.descendants(own)].sum(axis=1) > 0
+
+    def points(self, run: list[int]) -> np.ndarray:
+        """The chain's points: its joints' rest positions, then the end site when there is one."""
+        site = end_site(self.character, run[-1], weights=self.weights)
+        pts = self.rest[run]
+        return pts if site is None else np.vstack([pts, site])
+
+    def _candidate(self, run: list[int]) -> ChainCandidate:
+        names = self.sk.names
+        pts = self.points(run)
+        lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        n_moved = int(self.moved(run).sum())
+        problem = None
+        zero = np.flatnonzero(lengths <= 1e-9 * self.scale)
+        if len(lengths) == 0:
+            problem = "no bone"
+        elif zero.size:
+            a = names[run[zero[0]]]
+            b = names[run[zero[0] + 1]] if zero[0] + 1 < len(run) else "its end site"
+            problem = f"bone {a} → {b} has zero length"
+        elif n_moved < 3:
+            problem = f"only {n_moved} vertices are weighted on it"
+        site = pts[-1] if len(pts) > len(run) else None
+        return ChainCandidate(
+            root=names[run[0]],
+            tip=names[run[-1]],
+            joints=tuple(names[j] for j in run),
+            bones=len(lengths),
+            length=float(lengths.sum()),
+            max_keys=max_keys(len(lengths)) if len(lengths) else None,
+            vertices=n_moved,
+            works=problem is None,
+            problem=problem,
+            end_site=None if site is None else tuple(float(x) for x in site),
+            branching_root=bool(self.n_children[run[0]] > 1),
+        )
+
+
+def end_site(character: Character, joint: int | str, *, weights: np.ndarray | None = None) -> np.ndarray | None:
+    """Where the bone of a leaf joint ends: the far end of the vertices skinned to it.
+
+    The bone continues the parent → joint direction (or, when the joint coincides with its
+    parent or has none, the direction from the joint to its vertices' weighted centre) up
+    to the farthest vertex with weight on the joint.
+
+    Parameters
+    ----------
+    character : a skinned character
+    joint : index or name of a joint of ``character.skeleton``
+    weights : (V, J) ``character.dense_weights()``, when the caller already has it
+
+    Returns
+    -------
+    (3,) float64 world position, or None when the joint has children or no vertex lies
+    beyond it.
+
+    Examples
+    --------
+    >>> import rigkit
+    >>> c = rigkit.default_character(detail=0.25)
+    >>> site = end_site(c, "tail_11")
+    >>> bool(site[2] < c.skeleton.rest_positions[c.skeleton.index("tail_11")][2])   # beyond the tip, backwards
+    True
+    """
+    sk = character.skeleton
+    if sk is None:
+        raise RigError(f"{character.name}: the character has no skeleton")
+    j = sk.index(joint) if isinstance(joint, str) else int(joint)
+    if sk.children(j):
+        return None
+    w = (character.dense_weights() if weights is None else weights)[:, j]
+    mask = w > 0
+    if not mask.any():
+        return None
+    tip = sk.rest_positions[j]
+    verts = character.vertices[mask]
+    p = int(sk.parents[j])
+    tiny = 1e-9 * max(character.diagonal, 1e-300)
+    d = tip - sk.rest_positions[p] if p >= 0 else np.zeros(3)
+    if np.linalg.norm(d) <= tiny:
+        d = np.average(verts, axis=0, weights=w[mask]) - tip
+    norm = float(np.linalg.norm(d))
+    if norm <= tiny:
+        return None
+    d = d / norm
+    reach = float(np.max((verts - tip) @ d))
+    return tip + reach * d if reach > tiny else None
+
+
+def candidate_chains(character: Character) -> list[ChainCandidate]:
+    """Every run of joints of the character's skeleton that a chain can follow.
+
+    Parameters
+    ----------
+    character : a skinned character (raises :class:`~rigkit.errors.RigError` without a skeleton)
+
+    Returns
+    -------
+    list of :class:`ChainCandidate`, in skeleton order of their roots.
+
+    Examples
+    --------
+    >>> import rigkit
+    >>> chains = candidate_chains(rigkit.default_character(detail=0.25))
+    >>> tail = next(c for c in chains if c.root == "tail_00")
+    >>> tail.tip, tail.bones, tail.works
+    ('tail_11', 12, True)
+    """
+    return list(_Analysis(character).candidates)
+
+
+# --- what each run is ---------------------------------------------------------------------
+
+
+def _unit(v: np.ndarray, fallback: np.ndarray | None = None) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    if n > 1e-12:
+        return v / n
+    return np.zeros(3) if fallback is None else fallback
+
+
+def _words(name: str) -> list[str]:
+    return [w.lower() for w in re.findall(r"[A-Z]?[a-z]+|[A-Z]+(?![a-z])", name)]
+
+
+def _kind_from_names(names: tuple[str, ...]) -> str | None:
+    hits = dict.fromkeys(_NAME_PRIORITY, 0)
+    for name in names:
+        for word in _words(name):
+            for kind, keys in _NAME_WORDS.items():
+                if any(word == k or (len(k) >= 3 and word.endswith(k)) for k in keys):
+                    hits[kind] += 1
+    best = max(_NAME_PRIORITY, key=lambda k: (hits[k], -_NAME_PRIORITY.index(k)))
+    return best if hits[best] else None
+
+
+@dataclass
+class _Pick:
+    run: list[int]
+    cand: ChainCandidate
+    pts: np.ndarray
+    attach: np.ndarray  # the joint the limb hangs from (the body side of it)
+    kind: str = "chain"
+    side: str = ""
+
+
+class _Limbs:
+    """Classifies the runs of one character into limbs (arms, legs, ...), then names them."""
+
+    def __init__(self, a: _Analysis):
+        self.a = a
+        lo, hi = a.character.bounds
+        self.ymin, self.height = float(lo[1]), max(float(hi[1] - lo[1]), 1e-300)
+        self.up = np.array([0.0, 1.0, 0.0])
+        self.picks = self._pick_runs()
+        for p in self.picks:
+            p.kind = self._kind_before_frame(p)
+        self.frame = self._frame()
+        fwd, left = np.array(self.frame.forward), np.array(self.frame.left)
+        for p in self.picks:
+            if p.kind is None:
+                p.kind = self._kind_by_direction(p, fwd, left)
+            if p.kind in ("arm", "leg"):
+                lateral = float((p.pts.mean(axis=0) - p.attach) @ left)
+                if abs(lateral) > 0.02 * p.cand.length:
+                    p.side = "left" if lateral > 0 else "right"
+        self.limbs = self._name(fwd, left)
+
+    def _pick_runs(self) -> list[_Pick]:
+        """One run per limb: the variant from the limb's own first joint when it works."""
+        a, out = self.a, []
+        by_run = {tuple(r): c for r, c in zip(a.runs, a.candidates)}
+        for run, cand in zip(a.runs, a.candidates):
+            if not (cand.branching_root or a.sk.parents[run[0]] < 0):
+                continue  # a lower variant: looked at together with its full run
+            lower = by_run.get(tuple(run[1:])) if len(run) > 2 and cand.branching_root else None
+            internal = a.n_children[run[-1]] > 1  # ends at a branching joint: the body, not a limb
+            use = run
+            if lower is not None and lower.works and not internal:
+                use, cand = run[1:], lower
+            if not cand.works:
+                continue
+            out.append(_Pick(use, cand, a.points(use), a.rest[run[0]].copy()))
+            if internal:
+                out[-1].kind = "spine"
+        return out
+
+    def _is_leg(self, p: _Pick) -> bool:
+        eff, root = p.pts[-1], p.pts[0]
+        near_ground = eff[1] - self.ymin <= 0.15 * self.height
+        return bool(near_ground and root[1] - eff[1] >= 0.4 * p.cand.length)
+
+    def _kind_before_frame(self, p: _Pick) -> str | None:
+        named = _kind_from_names(p.cand.joints)
+        if p.kind == "spine":
+            return (
+                "spine" if named in (None, "spine") and p.pts[-1][1] - p.pts[0][1] > -0.3 * p.cand.length else "chain"
+            )
+        if named == "arm" and self._is_leg(p):
+            return "leg"  # a quadruped's front leg, named like an arm
+        if named is not None:
+            return "chain" if named == "spine" else named
+        return "leg" if self._is_leg(p) else None
+
+    def _frame(self) -> BodyFrame:
+        up = self.up
+        flat = lambda v: v - (v @ up) * up  # noqa: E731
+        fwd, source = np.zeros(3), "default"
+        legs = [p for p in self.picks if p.kind == "leg"]
+        if legs:
+            # the toes point forward: the last bone of each leg, left and right cancelling sideways
+            fwd, source = sum(flat(p.pts[-1] - p.pts[-2]) for p in legs), "feet"
+        if np.linalg.norm(fwd) < 1e-9 * self.a.scale:
+            tails = [p for p in self.picks if p.kind == "tail"]
+            necks = [p for p in self.picks if p.kind == "neck"]
+            if tails:
+                fwd, source = -sum(flat(p.pts[-1] - p.pts[0]) for p in tails), "tail"
+            elif necks:
+                fwd, source = sum(flat(p.pts[-1] - p.pts[0]) for p in necks), "neck"
+        if np.linalg.norm(fwd) < 1e-9 * self.a.scale:
+            fwd, source = np.array([0.0, 0.0, 1.0]), "default"
+        fwd = _unit(fwd)
+        # characters are modelled facing an axis, and the feet only estimate it: snap within 10°
+        axes = np.array([[1.0, 0, 0], [-1.0, 0, 0], [0, 0, 1.0], [0, 0, -1.0]])
+        nearest = axes[int(np.argmax(axes @ fwd))]
+        if nearest @ fwd > math.cos(math.radians(10)):
+            fwd = nearest
+        left = np.cross(up, fwd)
+        return BodyFrame(tuple(up.tolist()), tuple(fwd.tolist()), tuple(left.tolist()), source)
+
+    def _kind_by_direction(self, p: _Pick, fwd: np.ndarray, left: np.ndarray) -> str:
+        d = _unit(p.pts[-1] - p.pts[0])
+        h = (p.pts[0][1] - self.ymin) / self.height
+        if d @ fwd < -0.5 and h < 0.75:
+            return "tail"
+        if h > 0.5 and abs(d @ left) < 0.5 and (d @ self.up > 0.5 or d @ fwd > 0.5):
+            return "neck"
+        sideways = abs(d @ left) > 0.4 or abs((p.pts[0] - p.attach) @ left) > 0.2 * p.cand.length
+        if h > 0.5 and sideways:
+            return "arm"
+        return "chain"
+
+    def _name(self, fwd: np.ndarray, left: np.ndarray) -> list[Limb]:
+        names = self.a.sk.names
+        groups: dict[tuple[str, str], list[_Pick]] = {}
+        for p in self.picks:
+            groups.setdefault((p.kind, p.side), []).append(p)
+        out: list[tuple[str, _Pick]] = []
+        for (kind, side), picks in groups.items():
+            picks.sort(key=lambda p: -float(p.pts[0] @ fwd))  # front to back
+            base = f"{side}_{kind}" if side else kind
+            if kind in ("arm", "leg") and len(picks) == 2:
+                out += [(f"front_{base}", picks[0]), (f"hind_{base}", picks[1])]
+            else:
+                out += [(base if i == 0 else f"{base}_{i + 1}", p) for i, p in enumerate(picks)]
+        seen: set[str] = set()
+        limbs = []
+        order = {k: i for i, k in enumerate(KINDS)}
+        for name, p in sorted(out, key=lambda t: (order[t[1].kind], t[1].side, t[0])):
+            unique, i = name, 2
+            while unique in seen:
+                unique, i = f"{name}_{i}", i + 1
+            seen.add(unique)
+            pole, hinge = None, ()
+            if p.kind in ("arm", "leg") and len(p.pts) >= 3:
+                along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p.pts, axis=0), axis=1))])
+                inner = np.arange(1, len(p.pts) - 1)  # interior points are joints of the run
+                mid = int(inner[np.argmin(np.abs(along[inner] - 0.5 * along[-1]))])
+                # knees bend forward, elbows backward: the pole one limb length that way
+                toward = fwd if p.kind == "leg" else -fwd
+                pole = tuple(float(x) for x in p.pts[mid] + p.cand.length * toward)
+                hinge = (names[p.run[mid]],)
+            limbs.append(Limb(unique, p.kind, p.side, names[p.run[0]], names[p.run[-1]], pole, hinge))
+        return limbs
+
+
+def body_frame(character: Character) -> BodyFrame:
+    """The character's up, forward and left directions, as :func:`find_limbs` reads them.
+
+    Examples
+    --------
+    >>> import rigkit
+    >>> f = body_frame(rigkit.default_character(detail=0.25))   # the salamander faces +Z
+    >>> [round(x, 3) for x in f.forward], f.source
+    ([0.0, 0.0, 1.0], 'feet')
+    """
+    return _Limbs(_Analysis(character)).frame
+
+
+def find_limbs(character: Character) -> list[Limb]:
+    """The arms, legs, neck, tail and spine of a character, named and sided, from its skeleton.
+
+    Names decide when they say what a chain is (case-insensitive words such as arm, hand,
+    leg, foot, neck, head, tail, spine); otherwise the shape does: legs hang from the body
+    to near its lowest vertices, arms leave the upper body sideways, the neck goes up or
+    forward from the top, a tail goes backwards. An arm that reaches the ground is a
+    (quadruped's front) leg. Only chains that work as written are used.
+
+    Parameters
+    ----------
+    character : a skinned character
+
+    Returns
+    -------
+    list of :class:`Limb`, by kind (:data:`KINDS` order), with unique names such as
+    ``left_arm``, ``front_right_leg``, ``neck``, ``tail``.
+
+    Examples
+    --------
+    >>> import rigkit
+    >>> [limb.name for limb in find_limbs(rigkit.default_character(detail=0.25))]
+    ['spine', 'neck', 'front_left_leg', 'hind_left_leg', 'front_right_leg', 'hind_right_leg', 'tail']
+    """
+    return list(_Limbs(_Analysis(character)).limbs)
+
+
+# --- starter tracks and the rig file -------------------------------------------------------
+
+
+def _track(lm: _Limbs, limb: Limb) -> tuple[list[float], np.ndarray, list[str]]:
+    a = lm.a
+    run = a.sk.chain(limb.root, limb.tip)
+    pts = a.points(run)
+    root, eff = pts[0], pts[-1]
+    L = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
+    fwd, left, up = (np.array(v) for v in (lm.frame.forward, lm.frame.left, lm.frame.up))
+    d0 = _unit(eff - root, up)
+    r = _REACH[limb.kind] * L
+    at = lambda direction: root + r * _unit(direction, d0)  # noqa: E731
+    if limb.kind == "arm":
+        times, targets = [0.0, 1.5, 3.0], [eff, at(fwd + 0.5 * up), eff]
+        what = ["rest", "reach forward and up", "back to rest"]
+    elif limb.kind == "leg":
+        times, targets = [0.0, 1.2, 2.4], [eff, at(d0 + 0.7 * fwd), eff]
+        what = ["rest", "step forward, foot lifted", "back to rest"]
+    elif limb.kind in ("neck", "tail"):
+        s = 0.6 if limb.kind == "neck" else 0.8
+        times, targets = [0.0, 1.0, 2.0, 3.0], [eff, at(d0 + s * left), at(d0 - s * left), eff]
+        verb = "look" if limb.kind == "neck" else "sweep"
+        what = ["rest", f"{verb} to the character's left", f"{verb} to its right", "back to rest"]
+    else:
+        if limb.kind == "spine":
+            bend = fwd if abs(d0 @ fwd) < 0.7 else up
+            what = ["rest", "lean forward" if bend is fwd else "arch up", "back to rest"]
+        else:
+            axes = [fwd, left, up]
+            bend = axes[int(np.argmin([abs(d0 @ x) for x in axes]))]
+            what = ["rest", "bend aside", "back to rest"]
+        times, targets = [0.0, 1.5, 3.0], [eff, at(d0 + 0.5 * bend), eff]
+    return times, np.array(targets) - eff, what
+
+
+def starter_track(character: Character, limb: Limb) -> tuple[list[float], np.ndarray]:
+    """A short reach for one limb: key times (s) and target offsets from its rest effector.
+
+    Arms reach forward and up, legs step forward, a neck looks to each side, a tail sweeps,
+    a spine leans; each key away from rest lands at most 85 % of the chain's length from its
+    root (so the chain must bend), and the track starts and ends at rest.
+
+    Parameters
+    ----------
+    character : the character ``limb`` was found on
+    limb : one of :func:`find_limbs` ``(character)``
+
+    Returns
+    -------
+    times : list of float, seconds
+    offsets : (K, 3) float64, ``space = "offset"`` targets
+
+    Examples
+    --------
+    >>> import rigkit
+    >>> c = rigkit.default_character(detail=0.25)
+    >>> tail = next(limb for limb in find_limbs(c) if limb.kind == "tail")
+    >>> times, offsets = starter_track(c, tail)
+    >>> times, bool(abs(offsets[0]).max() == abs(offsets[-1]).max() == 0)
+    ([0.0, 1.0, 2.0, 3.0], True)
+    """
+    times, offsets, _ = _track(_Limbs(_Analysis(character)), limb)
+    return times, offsets
+
+
+def _comment(line: str, note: str, width: int = 34) -> str:
+    return f"{line:<{width}}# {note}" if note else line
+
+
+def starter_rig_toml(character: Character, character_path: str | None) -> str:
+    """A format-2 rig file with one chain per limb of :func:`find_limbs`, each with a starter track.
+
+    Parameters
+    ----------
+    character : a skinned character
+    character_path : the ``character`` entry (the model's path relative to the rig file's
+        folder), or None to leave it out
+
+    Returns
+    -------
+    str, TOML with comments on what each entry means. Raises :class:`~rigkit.errors.RigError`
+    when no chain of the skeleton works as written.
+
+    Examples
+    --------
+    >>> import tomllib, rigkit
+    >>> doc = tomllib.loads(starter_rig_toml(rigkit.default_character(detail=0.25), "salamander.glb"))
+    >>> doc["rigkit_rig"], doc["character"], len(doc["chain"])
+    (2, 'salamander.glb', 7)
+    """
+    a = _Analysis(character)
+    lm = _Limbs(a)
+    if not lm.limbs:
+        why = "; ".join(f"{c.root} → {c.tip}: {c.problem}" for c in a.candidates) or "it has no joint chain"
+        raise RigError(f"{character.name}: no joint chain works as written ({why})")
+    by_root_tip = {(c.root, c.tip): c for c in a.candidates}
+    digits = max(0, 4 - math.floor(math.log10(a.scale)))  # ~5 significant digits of the character's size
+
+    def num(x: float) -> float:
+        return round(float(x), digits) + 0.0  # + 0.0: no "-0.0"
+
+    def vec(v) -> str:
+        return _toml_value([num(x) for x in v])
+
+    f = lm.frame
+    lines = [
+        f"# Starter rig for {character.name!r}, written by `rigkit init`: one chain per limb found,",
+        "# each with a short test track. Edit freely; `rigkit info` lists every chain the skeleton allows.",
+        f"# Directions read from the character: up {vec(f.up)}, forward {vec(f.forward)} (from its {f.source}),",
+        f"# left {vec(f.left)}.",
+        "",
+        _comment("rigkit_rig = 2", "rig file format version"),
+    ]
+    if character_path is not None:
+        lines.append(_comment(f"character = {_toml_value(str(character_path))}", "relative to this file's folder"))
+    lines += [
+        "",
+        "[ik]",
+        _comment("tolerance = 0.001", "a target counts as reached within this fraction of the chain's length"),
+        _comment("max_iterations = 100", "FABRIK iterations per solve, at most"),
+    ]
+    for limb in lm.limbs:
+        c = by_root_tip[(limb.root, limb.tip)]
+        keys = min(5, c.max_keys)
+        eff = f"the end site beyond {c.tip}" if c.end_site is not None else c.tip
+        times, offsets, what = _track(lm, limb)
+        lines += [
+            "",
+            f"# {limb.name}: {' '.join(x for x in (limb.side, limb.kind) if x)}, {c.root} → {c.tip}, "
+            f"{len(c.joints)} joints, {c.bones} bones, length {c.length:.4g}, moves {c.vertices:,} vertices",
+            "[[chain]]",
+            _comment(f"name = {_toml_value(limb.name)}", "used by rig.pose({name: target}) and in output"),
+            _comment(f"root = {_toml_value(limb.root)}", "the chain's first joint (it stays in place)"),
+            _comment(f"tip = {_toml_value(limb.tip)}", f"its last joint; the effector is {eff}"),
+            _comment(f"keys = {keys}", f"key motors (this chain allows at most {c.max_keys})"),
+            _comment(f"degree = {min(3, keys - 1)}", "B-spline degree of the key-motor fit"),
+            _comment('# deformer = "spline"', 'or "harmonic"'),
+            _comment("# cone = 80.0", "swing limit per joint, degrees"),
+        ]
+        if limb.pole is not None:
+            bend = "knee bends forward" if limb.kind == "leg" else "elbow bends backward"
+            lines.append(_comment(f"pole = {vec(limb.pole)}", f"world point the {bend} toward"))
+        if limb.hinge:
+            lines.append(_comment(f"hinge = {_toml_value(list(limb.hinge))}", "joints that bend about one axis"))
+        lines += [
+            _comment('# orientation = "follow"', 'or "hold": the tip keeps its world rest rotation'),
+            "[chain.track]",
+            _comment('space = "offset"', "targets are offsets from the chain's rest effector"),
+            _comment('interpolation = "cubic"', '"linear" | "step" | "cubic"'),
+            _comment(f"times = {_toml_value([float(t) for t in times])}", "seconds"),
+            "targets = [",
+        ]
+        for t, off, note in zip(times, offsets, what):
+            lines.append(_comment(f"  {vec(off)},", f"{t:g} s: {note}"))
+        lines.append("]")
+    lines += [
+        "",
+        "[bake]",
+        _comment("fps = 30", "frames per second of the baked animation"),
+        _comment("# duration = 3.0", "default: the longest track"),
+        _comment('encoding = "morph"', '"morph" | "pca" | "skin"'),
+    ]
+    return "\n".join(lines) + "\n"
