@@ -37,16 +37,16 @@ from rigkit.model import Character, Skeleton
 from rigkit.rig.spec import _toml_value, max_keys
 
 __all__ = [
+    "KINDS",
+    "BodyFrame",
     "ChainCandidate",
     "Limb",
-    "BodyFrame",
-    "KINDS",
-    "end_site",
-    "candidate_chains",
     "body_frame",
+    "candidate_chains",
+    "end_site",
     "find_limbs",
-    "starter_track",
     "starter_rig_toml",
+    "starter_track",
 ]
 
 #: Limb kinds, in the order a starter rig lists them ("chain": a run that is none of the others).
@@ -384,7 +384,10 @@ class _Limbs:
 
     def _frame(self) -> BodyFrame:
         up = self.up
-        flat = lambda v: v - (v @ up) * up  # noqa: E731
+
+        def flat(v: np.ndarray) -> np.ndarray:
+            return v - (v @ up) * up
+
         fwd, source = np.zeros(3), "default"
         legs = [p for p in self.picks if p.kind == "leg"]
         if legs:
@@ -506,7 +509,10 @@ def _track(lm: _Limbs, limb: Limb) -> tuple[list[float], np.ndarray, list[str]]:
     fwd, left, up = (np.array(v) for v in (lm.frame.forward, lm.frame.left, lm.frame.up))
     d0 = _unit(eff - root, up)
     r = _REACH[limb.kind] * L
-    at = lambda direction: root + r * _unit(direction, d0)  # noqa: E731
+
+    def at(direction: np.ndarray) -> np.ndarray:
+        return root + r * _unit(direction, d0)
+
     if limb.kind == "arm":
         times, targets = [0.0, 1.5, 3.0], [eff, at(fwd + 0.5 * up), eff]
         what = ["rest", "reach forward and up", "back to rest"]
@@ -623,8 +629,10 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         times, offsets, what = _track(lm, limb)
         lines += [
             "",
-            f"# {limb.name}: {' '.join(x for x in (limb.side, limb.kind) if x)}, {c.root} → {c.tip}, "
-            f"{len(c.joints)} joints, {c.bones} bones, length {c.length:.4g}, moves {c.vertices:,} vertices",
+            (
+                f"# {limb.name}: {' '.join(x for x in (limb.side, limb.kind) if x)}, {c.root} → {c.tip}, "
+                f"{len(c.joints)} joints, {c.bones} bones, length {c.length:.4g}, moves {c.vertices:,} vertices"
+            ),
             "[[chain]]",
             _comment(f"name = {_toml_value(limb.name)}", "used by rig.pose({name: target}) and in output"),
             _comment(f"root = {_toml_value(limb.root)}", "the chain's first joint (it stays in place)"),
