@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from support.tooling import require_validator
 
 from rigkit.cli.main import main
 from rigkit.creature import DEFAULT_CHAIN, default_character
 from rigkit.gltf import load_character
-from support.tooling import require_validator
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -45,7 +45,7 @@ def test_sample_loads_back_as_the_generated_character(sample):
     got = load_character(sample)
     assert got.n_vertices == ref.n_vertices and got.n_faces == ref.n_faces
     np.testing.assert_array_equal(got.faces, ref.faces)
-    tol = dict(rtol=0, atol=2e-6)  # float32 storage of metre-scale coordinates
+    tol = {"rtol": 0, "atol": 2e-6}  # float32 storage of metre-scale coordinates
     np.testing.assert_allclose(got.vertices, ref.vertices, **tol)
     np.testing.assert_allclose(got.uvs, ref.uvs, **tol)
     np.testing.assert_allclose(got.normals, ref.normals, atol=1e-5)
@@ -80,6 +80,9 @@ def test_info_lists_the_chain(sample, capsys):
     for i in range(12):
         assert f"tail_{i:02d}" in text
     assert f"{DEFAULT_CHAIN[0]} → {DEFAULT_CHAIN[1]}" in text
+    chain_rows = text.split("\nchains (")[1].split("\nmesh pieces:")[0].splitlines()[2:]
+    assert any(row.split()[0] == "tail" and f"{DEFAULT_CHAIN[0]} → {DEFAULT_CHAIN[1]}" in row for row in chain_rows)
+    assert "mesh pieces:" in text
     assert f"{default_character().n_vertices:,} vertices" in text
     # the tree is indented by depth: each tail joint one step deeper than its parent
     indent = {ln.strip().split("] ")[1]: len(ln) - len(ln.lstrip()) for ln in text.splitlines()
@@ -98,9 +101,18 @@ def test_info_json_matches_the_character(sample, capsys):
     assert info["meshes"][0]["primitives"][0]["vertices"] == ref.n_vertices
     assert info["meshes"][0]["primitives"][0]["triangles"] == ref.n_faces
     assert info["skins"][0]["joints"] == len(sk)
-    best = info["chains"][0]
-    assert (best["root"], best["tip"], best["joints"]) == (*DEFAULT_CHAIN, 12)
-    assert best["root_index"] == sk.index(DEFAULT_CHAIN[0])
+    tail = next(c for c in info["chains"] if c["suggestion"] == "tail")
+    assert (tail["root"], tail["tip"], tail["joints"]) == (*DEFAULT_CHAIN, 12)
+    assert tail["root_index"] == sk.index(DEFAULT_CHAIN[0])
+    assert tail["path"] == [sk.names[j] for j in sk.chain(*DEFAULT_CHAIN)]
+    # every chain is a path down the skeleton, and its counts agree with that path
+    for c in info["chains"]:
+        assert sk.chain(c["root"], c["tip"]) == [sk.index(n) for n in c["path"]]
+        assert c["bones"] == c["joints"] - 1 + (c["end_site"] is not None)
+        assert c["works"] == (c["problem"] is None)
+    # pieces: the salamander is one welded surface, and its tail chain alone reaches it
+    pieces = info["pieces"]
+    assert pieces["welded"] <= pieces["stored"] and pieces["untouched"] == 0
     assert info["animations"] == []
     assert info["character"]["vertices"] == ref.n_vertices
 

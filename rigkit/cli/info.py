@@ -1,8 +1,10 @@
-"""``rigkit info FILE``: what is in a glTF file — meshes, materials, skins, joints, animations.
+"""``rigkit info FILE``: what is in a glTF file — meshes, materials, skins, joints, chains, animations.
 
 The joint indices printed are those of the rigkit skeleton (the order
 :func:`rigkit.gltf.load_character` gives, parents before children), which is what a rig
-accepts when a chain's root or tip joint is given by index.
+accepts when a chain's root or tip joint is given by index. The chains are the runs of
+joints of :func:`rigkit.rig.limbs.candidate_chains`, with the limb names ``rigkit init``
+would give them; the mesh pieces say which parts of the surface no chain moves.
 """
 
 from __future__ import annotations
@@ -12,8 +14,12 @@ import json
 import os
 
 import numpy as np
+
+from rigkit.geometry.mesh import connected_components, unreferenced_vertices, weld
 from rigkit.gltf import load_character
 from rigkit.gltf.load import read_document
+from rigkit.model import Character
+from rigkit.rig.limbs import candidate_chains, find_limbs, moved_vertices
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -22,7 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="list a glTF file's meshes, skins, joints and animations",
         description="Print what a glTF (.glb/.gltf) file holds: meshes and primitives with vertex "
                     "counts, materials, skins, the joint hierarchy (rigkit joint indices and names, "
-                    "as an indented tree), the joint chains a rig can use, and animations "
+                    "as an indented tree), the joint chains a rig can use (with a suggested limb "
+                    "name, bones, length, the most key motors, vertices moved and whether the chain "
+                    "works as written), the mesh's connected pieces, and animations "
                     "(names, channels, durations).",
     )
     p.add_argument("file", metavar="FILE", help="a .glb or .gltf file")
@@ -115,7 +123,7 @@ def describe(path: str | os.PathLike) -> dict:
         skins.append({"index": i, "name": _name(skin), "joints": len(_list(skin, "joints")),
                       "used_by_nodes": used_by})
 
-    joints, chains = [], []
+    joints = []
     sk = character.skeleton
     if sk is not None:
         depth = np.zeros(len(sk), dtype=int)
@@ -125,7 +133,7 @@ def describe(path: str | os.PathLike) -> dict:
             joints.append({"index": j, "name": name, "parent": int(sk.parents[j]),
                            "depth": int(depth[j]), "children": sk.children(j),
                            "position": [round(float(x), 6) for x in sk.rest_positions[j]]})
-        chains = _chains(sk)
+    chains, moved = _chains(character)
 
     animations = [_animation(doc, i, anim, nodes) for i, anim in enumerate(_list(js, "animations"))]
     lo, hi = character.bounds
@@ -141,6 +149,7 @@ def describe(path: str | os.PathLike) -> dict:
         "skins": skins,
         "joints": joints,
         "chains": chains,
+        "pieces": _pieces(character, moved),
         "animations": animations,
         "character": {"vertices": character.n_vertices, "triangles": character.n_faces,
                       "bounds": [[round(float(x), 6) for x in lo], [round(float(x), 6) for x in hi]],
@@ -176,29 +185,40 @@ def _magic(path: str) -> bytes:
         return fh.read(4)
 
 
-def _chains(sk) -> list[dict]:
-    """Maximal runs of joints where each joint but the last has exactly one child (≥ 3 joints).
-
-    These are the limbs a FABRIK chain can drive as they are (tails, tentacles, necks,
-    arms): a run starts at a joint whose parent branches (or is absent) and follows single
-    children down to a leaf or a branching joint.
-    """
-    n_children = np.bincount(sk.parents[sk.parents >= 0], minlength=len(sk))
+def _chains(character: Character) -> tuple[list[dict], np.ndarray]:
+    """The candidate chains (limbs first, then the others in skeleton order), and the (V,) mask
+    of vertices any of them moves."""
+    sk = character.skeleton
+    if sk is None:
+        return [], np.zeros(character.n_vertices, dtype=bool)
+    candidates = candidate_chains(character)
+    limb_of = {(lb.root, lb.tip): lb.name for lb in find_limbs(character)}
+    rank = {key: i for i, key in enumerate(limb_of)}
+    order = sorted(range(len(candidates)),
+                   key=lambda i: (rank.get((candidates[i].root, candidates[i].tip), len(rank)), i))
     out = []
-    for j in range(len(sk)):
-        p = int(sk.parents[j])
-        if p >= 0 and n_children[p] == 1:
-            continue  # not the start of a run
-        run = [j]
-        while n_children[run[-1]] == 1:
-            run.append(sk.children(run[-1])[0])
-        if len(run) >= 3:
-            length = float(np.sum(np.linalg.norm(np.diff(sk.rest_positions[run], axis=0), axis=1)))
-            out.append({"root": sk.names[run[0]], "tip": sk.names[run[-1]],
-                        "root_index": run[0], "tip_index": run[-1], "joints": len(run),
-                        "length": round(length, 6)})
-    out.sort(key=lambda c: (-c["joints"], c["root_index"]))
-    return out
+    for i in order:
+        c = candidates[i]
+        out.append({"suggestion": limb_of.get((c.root, c.tip)), "root": c.root, "tip": c.tip,
+                    "root_index": sk.index(c.root), "tip_index": sk.index(c.tip), "joints": len(c.joints),
+                    "path": list(c.joints), "bones": c.bones, "length": round(c.length, 6),
+                    "max_keys": c.max_keys, "vertices": c.vertices, "works": c.works, "problem": c.problem,
+                    "end_site": None if c.end_site is None else [round(x, 6) for x in c.end_site]})
+    return out, moved_vertices(character, candidates)
+
+
+def _pieces(character: Character, moved: np.ndarray) -> dict:
+    """Connected pieces of the surface as stored and after welding coincident vertices (UV and
+    normal seams split a real character's surface), and how many welded pieces no chain moves."""
+    used = ~unreferenced_vertices(character.faces, character.n_vertices)
+    _, labels = connected_components(character.faces, character.n_vertices)
+    w = weld(character.vertices, character.faces)
+    _, welded = connected_components(w.faces, len(w.vertices))
+    welded = welded[w.index]  # per original vertex
+    pieces = np.unique(welded[used])
+    touched = np.unique(welded[used & moved])
+    return {"stored": int(np.unique(labels[used]).size), "welded": int(pieces.size),
+            "untouched": int(pieces.size - touched.size)}
 
 
 # --- formatting ------------------------------------------------------------------------
@@ -209,8 +229,8 @@ def _q(name) -> str:
 
 def format_summary(s: dict) -> str:
     """The human-readable report of :func:`describe`."""
-    lines = [f"{s['file']}: glTF {s['version']} ({s['format'].upper()}, {s['bytes']:,} bytes), "
-             f"generator {_q(s['generator'])}, {s['nodes']} nodes"]
+    lines = [(f"{s['file']}: glTF {s['version']} ({s['format'].upper()}, {s['bytes']:,} bytes), "
+             f"generator {_q(s['generator'])}, {s['nodes']} nodes")]
     c = s["character"]
     lo, hi = c["bounds"]
     size = [h - l_ for l_, h in zip(lo, hi)]
@@ -251,10 +271,20 @@ def format_summary(s: dict) -> str:
     if not s["joints"]:
         lines.append("joints: none (no skin; a rig on this file needs explicit joint positions)")
     if s["chains"]:
-        lines.append("chains (joints in a row, each with one child — candidates for an IK chain):")
+        lines.append("chains (runs of joints an IK chain can follow; works = at least one bone, none of zero "
+                     "length, at least 3 vertices weighted):")
+        rows = [("name", "root → tip", "joints", "bones", "length", "max keys", "vertices", "works")]
         for ch in s["chains"]:
-            lines.append(f"  {ch['root']} → {ch['tip']}  (joints {ch['root_index']}–{ch['tip_index']}, "
-                         f"{ch['joints']} joints, length {ch['length']:.3g})")
+            rows.append((ch["suggestion"] or "-", f"{ch['root']} → {ch['tip']}", str(ch["joints"]), str(ch["bones"]),
+                         f"{ch['length']:.4g}", "-" if ch["max_keys"] is None else str(ch["max_keys"]),
+                         f"{ch['vertices']:,}", "yes" if ch["works"] else f"no: {ch['problem']}"))
+        widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]) - 1)]
+        for r in rows:
+            cells = [r[k].ljust(widths[k]) if k < 2 else r[k].rjust(widths[k]) for k in range(len(widths))]
+            lines.append("  " + "  ".join(cells) + "  " + r[-1])
+    pc = s["pieces"]
+    lines.append(f"mesh pieces: {pc['stored']:,} as stored, {pc['welded']:,} after welding coincident vertices; "
+                 f"{pc['untouched']:,} {'touches' if pc['untouched'] == 1 else 'touch'} no chain")
     lines.append(f"animations ({len(s['animations'])}):")
     for a in s["animations"]:
         paths = sorted({str(c["path"]) for c in a["channels"]})

@@ -45,6 +45,7 @@ __all__ = [
     "candidate_chains",
     "end_site",
     "find_limbs",
+    "moved_vertices",
     "starter_rig_toml",
     "starter_track",
 ]
@@ -133,7 +134,7 @@ class BodyFrame:
 class _Analysis:
     """Everything about one character that the public functions share (computed once per call)."""
 
-    def __init__(self, character: Character):
+    def __init__(self, character: Character, *, candidates: bool = True):
         sk = character.skeleton
         if sk is None:
             raise RigError(f"{character.name}: the character has no skeleton, so it has no joint chains")
@@ -145,7 +146,7 @@ class _Analysis:
         self.scale = max(float(np.linalg.norm(hi - lo)), float(np.ptp(self.rest, axis=0).max(initial=0.0)), 1e-300)
         self.n_children = np.bincount(sk.parents[sk.parents >= 0], minlength=len(sk))
         self.runs = self._runs()
-        self.candidates = [self._candidate(run) for run in self.runs]
+        self.candidates = [self._candidate(run) for run in self.runs] if candidates else []
 
     def _runs(self) -> list[list[int]]:
         sk, nc = self.sk, self.n_children
@@ -265,6 +266,26 @@ def end_site(character: Character, joint: int | str, *, weights: np.ndarray | No
     d = d / norm
     reach = float(np.max((verts - tip) @ d))
     return tip + reach * d if reach > tiny else None
+
+
+def moved_vertices(character: Character, chains: ChainCandidate | list[ChainCandidate]) -> np.ndarray:
+    """(V,) boolean mask of the vertices one chain, or any of several chains, moves.
+
+    A chain's mask is what its ``vertices`` counts.
+
+    Examples
+    --------
+    >>> import rigkit
+    >>> c = rigkit.default_character(detail=0.25)
+    >>> tail = next(ch for ch in candidate_chains(c) if ch.root == "tail_00")
+    >>> int(moved_vertices(c, tail).sum()) == tail.vertices
+    True
+    """
+    a = _Analysis(character, candidates=False)
+    mask = np.zeros(character.n_vertices, dtype=bool)
+    for ch in [chains] if isinstance(chains, ChainCandidate) else chains:
+        mask |= a.moved(a.sk.chain(ch.root, ch.tip))
+    return mask
 
 
 def candidate_chains(character: Character) -> list[ChainCandidate]:
