@@ -588,7 +588,7 @@ def starter_track(character: Character, limb: Limb) -> tuple[list[float], np.nda
 
 
 def _comment(line: str, note: str, width: int = 34) -> str:
-    return f"{line:<{width}}# {note}" if note else line
+    return f"{line:<{width - 1}} # {note}" if note else line
 
 
 def starter_rig_toml(character: Character, character_path: str | None) -> str:
@@ -616,7 +616,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
     lm = _Limbs(a)
     if not lm.limbs:
         why = "; ".join(f"{c.root} → {c.tip}: {c.problem}" for c in a.candidates) or "it has no joint chain"
-        raise RigError(f"{character.name}: no joint chain works as written ({why})")
+        raise RigError(f"no joint chain of {character.name!r} works as written ({why})")
     by_root_tip = {(c.root, c.tip): c for c in a.candidates}
     digits = max(0, 4 - math.floor(math.log10(a.scale)))  # ~5 significant digits of the character's size
 

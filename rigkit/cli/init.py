@@ -1,0 +1,57 @@
+"""``rigkit init CHARACTER --out RIG.toml``: write a starter rig file for a character's own skeleton."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "init",
+        help="write a starter rig file (one chain per limb) for a skinned glTF character",
+        description="Find the limbs of a skinned glTF character's skeleton (arms, legs, neck, tail, "
+        "spine; by joint names, or by shape when the joints are unnamed) and write a format-2 rig "
+        "file with one chain per limb, each with a pole, hinge joints and a short test track, ready "
+        "for `rigkit bake`. The file is written atomically; an existing file is replaced only with "
+        "--force.",
+    )
+    p.add_argument("character", metavar="CHARACTER", help="a skinned .glb or .gltf file")
+    p.add_argument("--out", required=True, metavar="RIG.toml", help="the rig file to write")
+    p.add_argument("--force", action="store_true", help="replace the rig file if it exists")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from rigkit.atomic import write_bytes_atomic
+    from rigkit.errors import InputError, RigError
+    from rigkit.gltf import load_character
+    from rigkit.rig.limbs import candidate_chains, find_limbs, starter_rig_toml
+
+    src, out = Path(args.character), Path(args.out)
+    if os.path.realpath(src) == os.path.realpath(out) or (out.exists() and src.exists() and src.samefile(out)):
+        raise InputError(f"{out}: the rig file would replace the character it is made for")
+    if out.exists() and not args.force:
+        raise InputError(f"{out}: already exists (pass --force to replace it)")
+    character = load_character(src)
+    try:
+        rel = os.path.relpath(os.path.abspath(src), os.path.dirname(os.path.abspath(out)))
+    except ValueError:  # another drive (Windows): no relative path exists
+        rel = os.path.abspath(src)
+    try:
+        text = starter_rig_toml(character, Path(rel).as_posix())
+    except RigError as exc:
+        raise RigError(f"{src}: {exc}") from None
+    write_bytes_atomic(out, text.encode("utf-8"))
+    chains = {(c.root, c.tip): c for c in candidate_chains(character)}
+    limbs = find_limbs(character)
+    width = max(len(limb.name) for limb in limbs)
+    for limb in limbs:
+        c = chains[(limb.root, limb.tip)]
+        print(
+            f"{limb.name:<{width}}  {limb.root} → {limb.tip}: {c.bones} bones, length {c.length:.4g}, "
+            f"{min(5, c.max_keys)} keys, moves {c.vertices:,} vertices"
+        )
+    print(f"wrote {out}: {len(limbs)} chains for {src.name}")
+    return 0
