@@ -21,8 +21,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def _cli(*args, cwd=None) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != "RIGKIT_TRACEBACK"}
-    return subprocess.run([sys.executable, "-m", "rigkit", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd or ROOT, env=env, timeout=120, check=False)
+    return subprocess.run(
+        [sys.executable, "-m", "rigkit", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd or ROOT,
+        env=env,
+        timeout=120,
+        check=False,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -85,8 +92,11 @@ def test_info_lists_the_chain(sample, capsys):
     assert "mesh pieces:" in text
     assert f"{default_character().n_vertices:,} vertices" in text
     # the tree is indented by depth: each tail joint one step deeper than its parent
-    indent = {ln.strip().split("] ")[1]: len(ln) - len(ln.lstrip()) for ln in text.splitlines()
-              if "] tail_" in ln and "→" not in ln}
+    indent = {
+        ln.strip().split("] ")[1]: len(ln) - len(ln.lstrip())
+        for ln in text.splitlines()
+        if "] tail_" in ln and "→" not in ln
+    }
     assert [indent[f"tail_{i:02d}"] for i in range(12)] == sorted(indent.values())
     assert len(set(indent.values())) == 12
 
@@ -191,8 +201,7 @@ def animated_gltf(tmp_path_factory) -> Path:
 
     ref = default_character(detail=0.3)
     src = tmp_path_factory.mktemp("animated") / "anim.gltf"
-    export_animation(src, ref, np.array([0.0, 1.0]), np.stack([ref.vertices, ref.vertices + 0.01]),
-                     encoding="morph")
+    export_animation(src, ref, np.array([0.0, 1.0]), np.stack([ref.vertices, ref.vertices + 0.01]), encoding="morph")
     return src
 
 

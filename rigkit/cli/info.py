@@ -27,11 +27,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "info",
         help="list a glTF file's meshes, skins, joints and animations",
         description="Print what a glTF (.glb/.gltf) file holds: meshes and primitives with vertex "
-                    "counts, materials, skins, the joint hierarchy (rigkit joint indices and names, "
-                    "as an indented tree), the joint chains a rig can use (with a suggested limb "
-                    "name, bones, length, the most key motors, vertices moved and whether the chain "
-                    "works as written), the mesh's connected pieces, and animations "
-                    "(names, channels, durations).",
+        "counts, materials, skins, the joint hierarchy (rigkit joint indices and names, "
+        "as an indented tree), the joint chains a rig can use (with a suggested limb "
+        "name, bones, length, the most key motors, vertices moved and whether the chain "
+        "works as written), the mesh's connected pieces, and animations "
+        "(names, channels, durations).",
     )
     p.add_argument("file", metavar="FILE", help="a .glb or .gltf file")
     p.add_argument("--json", action="store_true", help="print machine-readable JSON instead")
@@ -50,6 +50,7 @@ def run(args: argparse.Namespace) -> int:
 # --- gathering -----------------------------------------------------------------------
 # The loader has already checked what a character needs; the rest of the JSON (material
 # factors, animations) is read tolerantly here: a field of the wrong type reads as absent.
+
 
 def _name(item) -> str | None:
     n = item.get("name") if isinstance(item, dict) else None
@@ -96,32 +97,37 @@ def describe(path: str | os.PathLike) -> dict:
         prims = []
         for pi, prim in enumerate(_list(mesh, "primitives")):
             attrs = _dict(prim, "attributes")
-            prims.append({
-                "index": pi,
-                "vertices": count(attrs.get("POSITION")),
-                "triangles": faces_of.get((mi, pi)),
-                "material": _index(prim.get("material") if isinstance(prim, dict) else None,
-                                   len(_list(js, "materials"))),
-                "attributes": sorted(attrs),
-                "morph_targets": len(_list(prim, "targets")),
-            })
+            prims.append(
+                {
+                    "index": pi,
+                    "vertices": count(attrs.get("POSITION")),
+                    "triangles": faces_of.get((mi, pi)),
+                    "material": _index(
+                        prim.get("material") if isinstance(prim, dict) else None, len(_list(js, "materials"))
+                    ),
+                    "attributes": sorted(attrs),
+                    "morph_targets": len(_list(prim, "targets")),
+                }
+            )
         meshes.append({"index": mi, "name": _name(mesh), "primitives": prims})
 
     materials = []
     for i, mat in enumerate(_list(js, "materials")):
         pbr = _dict(mat, "pbrMetallicRoughness")
-        materials.append({
-            "index": i, "name": _name(mat),
-            "base_color_texture": "baseColorTexture" in pbr,
-            "metallic": _number(pbr.get("metallicFactor"), 1.0),
-            "roughness": _number(pbr.get("roughnessFactor"), 1.0),
-        })
+        materials.append(
+            {
+                "index": i,
+                "name": _name(mat),
+                "base_color_texture": "baseColorTexture" in pbr,
+                "metallic": _number(pbr.get("metallicFactor"), 1.0),
+                "roughness": _number(pbr.get("roughnessFactor"), 1.0),
+            }
+        )
 
     skins = []
     for i, skin in enumerate(_list(js, "skins")):
         used_by = [n for n, node in enumerate(nodes) if isinstance(node, dict) and node.get("skin") == i]
-        skins.append({"index": i, "name": _name(skin), "joints": len(_list(skin, "joints")),
-                      "used_by_nodes": used_by})
+        skins.append({"index": i, "name": _name(skin), "joints": len(_list(skin, "joints")), "used_by_nodes": used_by})
 
     joints = []
     sk = character.skeleton
@@ -130,9 +136,16 @@ def describe(path: str | os.PathLike) -> dict:
         for j, p in enumerate(sk.parents):
             depth[j] = 0 if p < 0 else depth[p] + 1
         for j, name in enumerate(sk.names):
-            joints.append({"index": j, "name": name, "parent": int(sk.parents[j]),
-                           "depth": int(depth[j]), "children": sk.children(j),
-                           "position": [round(float(x), 6) for x in sk.rest_positions[j]]})
+            joints.append(
+                {
+                    "index": j,
+                    "name": name,
+                    "parent": int(sk.parents[j]),
+                    "depth": int(depth[j]),
+                    "children": sk.children(j),
+                    "position": [round(float(x), 6) for x in sk.rest_positions[j]],
+                }
+            )
     chains, moved = _chains(character)
 
     animations = [_animation(doc, i, anim, nodes) for i, anim in enumerate(_list(js, "animations"))]
@@ -151,9 +164,12 @@ def describe(path: str | os.PathLike) -> dict:
         "chains": chains,
         "pieces": _pieces(character, moved),
         "animations": animations,
-        "character": {"vertices": character.n_vertices, "triangles": character.n_faces,
-                      "bounds": [[round(float(x), 6) for x in lo], [round(float(x), 6) for x in hi]],
-                      "notes": list(character.notes)},
+        "character": {
+            "vertices": character.n_vertices,
+            "triangles": character.n_faces,
+            "bounds": [[round(float(x), 6) for x in lo], [round(float(x), 6) for x in hi]],
+            "notes": list(character.notes),
+        },
     }
 
 
@@ -165,8 +181,13 @@ def _animation(doc, i: int, anim, nodes: list) -> dict:
         target = _dict(ch, "target")
         node = _index(target.get("node"), len(nodes))
         path = target.get("path") if isinstance(target.get("path"), str) else None
-        entry = {"node": node, "node_name": None if node is None else _name(nodes[node]), "path": path,
-                 "interpolation": None, "keys": 0}
+        entry = {
+            "node": node,
+            "node_name": None if node is None else _name(nodes[node]),
+            "path": path,
+            "interpolation": None,
+            "keys": 0,
+        }
         s = _index(ch.get("sampler") if isinstance(ch, dict) else None, len(samplers))
         if s is not None and isinstance(samplers[s], dict):
             times = doc.accessor(samplers[s].get("input"), f"animations[{i}].samplers[{s}].input")
@@ -194,16 +215,30 @@ def _chains(character: Character) -> tuple[list[dict], np.ndarray]:
     candidates = candidate_chains(character)
     limb_of = {(lb.root, lb.tip): lb.name for lb in find_limbs(character)}
     rank = {key: i for i, key in enumerate(limb_of)}
-    order = sorted(range(len(candidates)),
-                   key=lambda i: (rank.get((candidates[i].root, candidates[i].tip), len(rank)), i))
+    order = sorted(
+        range(len(candidates)), key=lambda i: (rank.get((candidates[i].root, candidates[i].tip), len(rank)), i)
+    )
     out = []
     for i in order:
         c = candidates[i]
-        out.append({"suggestion": limb_of.get((c.root, c.tip)), "root": c.root, "tip": c.tip,
-                    "root_index": sk.index(c.root), "tip_index": sk.index(c.tip), "joints": len(c.joints),
-                    "path": list(c.joints), "bones": c.bones, "length": round(c.length, 6),
-                    "max_keys": c.max_keys, "vertices": c.vertices, "works": c.works, "problem": c.problem,
-                    "end_site": None if c.end_site is None else [round(x, 6) for x in c.end_site]})
+        out.append(
+            {
+                "suggestion": limb_of.get((c.root, c.tip)),
+                "root": c.root,
+                "tip": c.tip,
+                "root_index": sk.index(c.root),
+                "tip_index": sk.index(c.tip),
+                "joints": len(c.joints),
+                "path": list(c.joints),
+                "bones": c.bones,
+                "length": round(c.length, 6),
+                "max_keys": c.max_keys,
+                "vertices": c.vertices,
+                "works": c.works,
+                "problem": c.problem,
+                "end_site": None if c.end_site is None else [round(x, 6) for x in c.end_site],
+            }
+        )
     return out, moved_vertices(character, candidates)
 
 
@@ -217,11 +252,15 @@ def _pieces(character: Character, moved: np.ndarray) -> dict:
     welded = welded[w.index]  # per original vertex
     pieces = np.unique(welded[used])
     touched = np.unique(welded[used & moved])
-    return {"stored": int(np.unique(labels[used]).size), "welded": int(pieces.size),
-            "untouched": int(pieces.size - touched.size)}
+    return {
+        "stored": int(np.unique(labels[used]).size),
+        "welded": int(pieces.size),
+        "untouched": int(pieces.size - touched.size),
+    }
 
 
 # --- formatting ------------------------------------------------------------------------
+
 
 def _q(name) -> str:
     return f'"{name}"' if name else "(unnamed)"
@@ -229,13 +268,19 @@ def _q(name) -> str:
 
 def format_summary(s: dict) -> str:
     """The human-readable report of :func:`describe`."""
-    lines = [(f"{s['file']}: glTF {s['version']} ({s['format'].upper()}, {s['bytes']:,} bytes), "
-             f"generator {_q(s['generator'])}, {s['nodes']} nodes")]
+    lines = [
+        (
+            f"{s['file']}: glTF {s['version']} ({s['format'].upper()}, {s['bytes']:,} bytes), "
+            f"generator {_q(s['generator'])}, {s['nodes']} nodes"
+        )
+    ]
     c = s["character"]
     lo, hi = c["bounds"]
     size = [h - l_ for l_, h in zip(lo, hi)]
-    lines.append(f"rest pose: {c['vertices']:,} vertices, {c['triangles']:,} triangles, "
-                 f"size {size[0]:.3g} × {size[1]:.3g} × {size[2]:.3g}")
+    lines.append(
+        f"rest pose: {c['vertices']:,} vertices, {c['triangles']:,} triangles, "
+        f"size {size[0]:.3g} × {size[1]:.3g} × {size[2]:.3g}"
+    )
     lines.append(f"meshes ({len(s['meshes'])}):")
     for m in s["meshes"]:
         lines.append(f"  [{m['index']}] {_q(m['name'])}: {len(m['primitives'])} primitive(s)")
@@ -243,17 +288,20 @@ def format_summary(s: dict) -> str:
             tris = "?" if p["triangles"] is None else f"{p['triangles']:,}"
             verts = "?" if p["vertices"] is None else f"{p['vertices']:,}"
             morph = f", {p['morph_targets']} morph targets" if p["morph_targets"] else ""
-            lines.append(f"      primitive {p['index']}: {verts} vertices, {tris} triangles, "
-                         f"material {p['material']}, {' '.join(p['attributes'])}{morph}")
+            lines.append(
+                f"      primitive {p['index']}: {verts} vertices, {tris} triangles, "
+                f"material {p['material']}, {' '.join(p['attributes'])}{morph}"
+            )
     lines.append(f"materials ({len(s['materials'])}):")
     for m in s["materials"]:
         tex = ", base colour texture" if m["base_color_texture"] else ""
-        lines.append(f"  [{m['index']}] {_q(m['name'])}: metallic {m['metallic']:g}, "
-                     f"roughness {m['roughness']:g}{tex}")
+        lines.append(f"  [{m['index']}] {_q(m['name'])}: metallic {m['metallic']:g}, roughness {m['roughness']:g}{tex}")
     lines.append(f"skins ({len(s['skins'])}):")
     for k in s["skins"]:
-        lines.append(f"  [{k['index']}] {_q(k['name'])}: {k['joints']} joints, used by node(s) "
-                     f"{', '.join(map(str, k['used_by_nodes'])) or '-'}")
+        lines.append(
+            f"  [{k['index']}] {_q(k['name'])}: {k['joints']} joints, used by node(s) "
+            f"{', '.join(map(str, k['used_by_nodes'])) or '-'}"
+        )
     if s["joints"]:
         width = len(str(len(s["joints"]) - 1))
         lines.append(f"joints ({len(s['joints'])}; index name, indented by hierarchy):")
@@ -271,27 +319,42 @@ def format_summary(s: dict) -> str:
     if not s["joints"]:
         lines.append("joints: none (no skin; a rig on this file needs explicit joint positions)")
     if s["chains"]:
-        lines.append("chains (runs of joints an IK chain can follow; works = at least one bone, none of zero "
-                     "length, at least 3 vertices weighted):")
+        lines.append(
+            "chains (runs of joints an IK chain can follow; works = at least one bone, none of zero "
+            "length, at least 3 vertices weighted):"
+        )
         rows = [("name", "root → tip", "joints", "bones", "length", "max keys", "vertices", "works")]
         for ch in s["chains"]:
-            rows.append((ch["suggestion"] or "-", f"{ch['root']} → {ch['tip']}", str(ch["joints"]), str(ch["bones"]),
-                         f"{ch['length']:.4g}", "-" if ch["max_keys"] is None else str(ch["max_keys"]),
-                         f"{ch['vertices']:,}", "yes" if ch["works"] else f"no: {ch['problem']}"))
+            rows.append(
+                (
+                    ch["suggestion"] or "-",
+                    f"{ch['root']} → {ch['tip']}",
+                    str(ch["joints"]),
+                    str(ch["bones"]),
+                    f"{ch['length']:.4g}",
+                    "-" if ch["max_keys"] is None else str(ch["max_keys"]),
+                    f"{ch['vertices']:,}",
+                    "yes" if ch["works"] else f"no: {ch['problem']}",
+                )
+            )
         widths = [max(len(r[k]) for r in rows) for k in range(len(rows[0]) - 1)]
         for r in rows:
             cells = [r[k].ljust(widths[k]) if k < 2 else r[k].rjust(widths[k]) for k in range(len(widths))]
             lines.append("  " + "  ".join(cells) + "  " + r[-1])
     pc = s["pieces"]
-    lines.append(f"mesh pieces: {pc['stored']:,} as stored, {pc['welded']:,} after welding coincident vertices; "
-                 f"{pc['untouched']:,} {'touches' if pc['untouched'] == 1 else 'touch'} no chain")
+    lines.append(
+        f"mesh pieces: {pc['stored']:,} as stored, {pc['welded']:,} after welding coincident vertices; "
+        f"{pc['untouched']:,} {'touches' if pc['untouched'] == 1 else 'touch'} no chain"
+    )
     lines.append(f"animations ({len(s['animations'])}):")
     for a in s["animations"]:
         paths = sorted({str(c["path"]) for c in a["channels"]})
         targets = {c["node"] for c in a["channels"]}
-        lines.append(f"  [{a['index']}] {_q(a['name'])}: {len(a['channels'])} channels "
-                     f"({', '.join(paths)}) on {len(targets)} node(s), {a['duration']:.3f} s, "
-                     f"up to {a['keys']} keys")
+        lines.append(
+            f"  [{a['index']}] {_q(a['name'])}: {len(a['channels'])} channels "
+            f"({', '.join(paths)}) on {len(targets)} node(s), {a['duration']:.3f} s, "
+            f"up to {a['keys']} keys"
+        )
     for note in c["notes"]:
         lines.append(f"note: {note}")
     return "\n".join(lines)
