@@ -12,6 +12,7 @@ import doctest
 import math
 import tomllib
 from functools import cache
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
@@ -68,7 +69,7 @@ def test_candidates_are_runs_down_the_skeleton(character):
         assert n_children[path[-1]] != 1
         parent = sk.parents[path[0]]
         assert parent < 0 or n_children[path[0]] > 1 or n_children[parent] > 1
-        covered.update(zip(path[:-1], path[1:]))
+        covered.update(pairwise(path))
         # bones, length and the most keys agree with the points they are made of
         pts = sk.rest_positions[path]
         if c.end_site is not None:
