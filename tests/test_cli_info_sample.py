@@ -173,7 +173,7 @@ def test_sample_failures_leave_nothing_behind(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.glb"]
 
 
-@pytest.mark.parametrize("cmd, option", [("sample", "--detail"), ("info", "--json")])
+@pytest.mark.parametrize("cmd, option", [("sample", "--detail"), ("info", "--json"), ("init", "--force")])
 def test_help(cmd, option):
     proc = _cli(cmd, "--help")
     assert proc.returncode == 0 and f"rigkit {cmd}" in proc.stdout and option in proc.stdout

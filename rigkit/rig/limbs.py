@@ -341,7 +341,7 @@ class _Pick:
     cand: ChainCandidate
     pts: np.ndarray
     attach: np.ndarray  # the joint the limb hangs from (the body side of it)
-    kind: str = "chain"
+    kind: str | None = "chain"
     side: str = ""
 
 
