@@ -76,8 +76,8 @@ def bake(rig: Rig, tracks: Track | Mapping[str, Track] | None = None, *, fps: fl
     Parameters
     ----------
     rig : the rig.
-    tracks : ``{chain name: Track}`` (chains not given hold their rest targets), one Track
-        for the first chain, or None for the rig's own (:meth:`Rig.tracks`).
+    tracks : ``{chain name: Track}`` (a chain not given keeps its rest pose relative to its
+        parent), one Track for the first chain, or None for the rig's own (:meth:`Rig.tracks`).
     fps, duration : frame rate and length (default: the rig file's, else 30 fps over the
         longest track).
     progress : called with (frames done, frames in all) after each frame.
@@ -101,10 +101,8 @@ def bake(rig: Rig, tracks: Track | Mapping[str, Track] | None = None, *, fps: fl
     if need > max_bytes:
         raise RigError(f"{F} frames of {V} vertices need {need / 2**30:.1f} GiB, more than the limit of "
                        f"{max_bytes / 2**30:.1f} GiB; bake fewer frames or raise max_bytes")
-    rest_targets = rig.rest_targets
+    given = {name: chosen[name].at(times) for name in rig.chain_names if name in chosen}
     targets = np.empty((F, C, 3))
-    for c, name in enumerate(rig.chain_names):
-        targets[:, c] = chosen[name].at(times) if name in chosen else rest_targets[name]
     positions = np.repeat(rig.rest_positions[None], F, axis=0)
     normals = np.repeat(np.asarray(rig.character.normals, dtype=np.float64)[None], F, axis=0)
     errors = np.empty((F, C))
@@ -115,8 +113,10 @@ def bake(rig: Rig, tracks: Track | Mapping[str, Track] | None = None, *, fps: fl
     warm: Pose | None = None
     t0 = time.perf_counter()
     for f in range(F):
-        warm = rig.pose_frame(list(targets[f]), warm=warm, out=(positions[f], normals[f]))
+        frame_targets = [given[name][f] if name in given else None for name in rig.chain_names]
+        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]))
         for c, cp in enumerate(warm.chains):
+            targets[f, c] = cp.target
             errors[f, c] = cp.error
             keys[c][f] = cp.key_logs
             carriers[f, c] = cp.carrier.as_array()
@@ -137,7 +137,7 @@ def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
     two per bone with hat weights for the spline deformer, one per key for the harmonic one.
     """
     char = rig.character
-    F = len(frames.times)
+    F, V = len(frames.times), char.n_vertices
     if frames.skeleton is not None and char.skeleton is not None:
         rest_inv = np.linalg.inv(np.asarray(char.skeleton.rest_world))
         motions = [Motor.from_matrix(frames.skeleton @ rest_inv).as_array()]

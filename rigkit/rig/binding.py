@@ -37,6 +37,7 @@ from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError, RigkitError
 from rigkit.geometry.harmonic import harmonic_field
 from rigkit.model import Character
+from rigkit.rig.limbs import end_site
 from rigkit.rig.spec import DEFAULT_KEYS, ChainSpec, RigSpec, max_keys
 from skins.bases import Basis, bspline
 from skins.fit import KeyFitter, SplineFit, unwrap_logs
@@ -306,7 +307,7 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
         has_end = spec.end_site if spec.end_site is not None else (
             rig.version >= 2 and leaf and spec.orientation == "follow")
         points = sk.rest_positions[list(ids)]
-        end = _end_site(character, ids) if has_end else None
+        end = end_site(character, tip) if has_end else None
         if end is not None:
             points = np.vstack([points, end])
         elif has_end and spec.end_site:
@@ -411,33 +412,6 @@ def _joint(sk: Any, ref: str | int | None, where: str) -> int:
     if not 0 <= j < len(sk):
         raise RigError(f"{where}: joint index {j} is outside 0..{len(sk) - 1}")
     return j
-
-
-def _end_site(character: Character, ids: list[int]) -> np.ndarray | None:
-    """Past the leaf tip joint, at the far end of the vertices skinned to it, along its bone;
-    None when those vertices reach no further than a tenth of the parent bone past the joint
-    (the joint already is the limb's end)."""
-    sk = character.skeleton
-    assert sk is not None
-    tip = ids[-1]
-    p_tip = sk.rest_positions[tip]
-    par = int(sk.parents[tip])
-    if par >= 0 and np.linalg.norm(p_tip - sk.rest_positions[par]) > 0:
-        axis = p_tip - sk.rest_positions[par]
-        ref = float(np.linalg.norm(axis))
-    else:  # a lone root: its own local +Y, the glTF/Blender bone direction
-        axis = sk.rest_world[tip, :3, 1]
-        ref = float(character.diagonal) * 0.05
-    axis = axis / np.linalg.norm(axis)
-    reach = 0.0
-    if character.weights is not None:
-        w = character.dense_weights()[:, tip]
-        mine = w >= 0.5 * w.max() if w.max() > 0 else np.zeros_like(w, dtype=bool)
-        if mine.any():
-            reach = float(((character.vertices[mine] - p_tip) @ axis).max())
-    if reach < 0.1 * ref:
-        return None
-    return p_tip + reach * axis
 
 
 def _pole(sk: Any, spec: ChainSpec, where: str) -> np.ndarray | None:

@@ -15,7 +15,7 @@ from rigkit.rig.track import Track
 #: the default rig's chains: (name, root, tip, keys, cone in degrees)
 DEFAULT_CHAINS = (
     ("tail", "tail_00", "tail_11", 5, 30.0),
-    ("neck", "neck", "head", 3, 60.0),
+    ("neck", "neck", "head", 3, 30.0),
     ("front_leg_L", "front_leg_L_upper", "front_leg_L_foot", 4, 80.0),
     ("front_leg_R", "front_leg_R_upper", "front_leg_R_foot", 4, 80.0),
     ("hind_leg_L", "hind_leg_L_upper", "hind_leg_L_foot", 4, 80.0),
@@ -94,11 +94,11 @@ def default_rig(detail: float = 1.0, **changes: Any) -> Rig:
         if name.endswith("_R") or name == "hind_leg_L":
             track = TrackSpec((0.0,), ((0.0, 0.0, 0.0),), "linear")
         elif name == "front_leg_L":  # lift the foot, reach forward (+Z: the salamander faces +Z), set it down
-            lift = ((0.0, 0.0, 0.0), (0.1 * L, 0.45 * L, 0.2 * L), (0.05 * L, 0.2 * L, 0.45 * L), (0.0, 0.0, 0.0))
+            lift = ((0.0, 0.0, 0.0), (0.05 * L, 0.25 * L, 0.15 * L), (0.0, 0.12 * L, 0.3 * L), (0.0, 0.0, 0.0))
             track = TrackSpec((0.0, 1.2, 2.4, 4.0), lift, "cubic")
         elif name == "neck":  # look up, to the left, to the right, back
-            look = ((0.0, 0.0, 0.0), (0.0, 0.35 * L, -0.1 * L), (0.45 * L, 0.15 * L, -0.15 * L),
-                    (-0.45 * L, 0.15 * L, -0.15 * L), (0.0, 0.0, 0.0))
+            look = ((0.0, 0.0, 0.0), (0.0, 0.3 * L, -0.05 * L), (0.3 * L, 0.1 * L, -0.05 * L),
+                    (-0.3 * L, 0.1 * L, -0.05 * L), (0.0, 0.0, 0.0))
             track = TrackSpec((0.0, 0.8, 1.8, 3.0, 4.0), look, "cubic")
         chains.append(ChainSpec(name=name, root=root, tip=tip, keys=keys, cone=cone, track=track))
     spec = RigSpec(chains=tuple(chains))

@@ -34,7 +34,7 @@ import numpy as np
 
 from rigkit.errors import RigError
 from rigkit.model import Character, Skeleton
-from rigkit.rig.spec import _toml_value, max_keys
+from rigkit.rig.spec import max_keys, toml_value
 
 __all__ = [
     "KINDS",
@@ -624,7 +624,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         return round(float(x), digits) + 0.0  # + 0.0: no "-0.0"
 
     def vec(v) -> str:
-        return _toml_value([num(x) for x in v])
+        return toml_value([num(x) for x in v])
 
     f = lm.frame
     lines = [
@@ -636,7 +636,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         _comment("rigkit_rig = 2", "rig file format version"),
     ]
     if character_path is not None:
-        lines.append(_comment(f"character = {_toml_value(str(character_path))}", "relative to this file's folder"))
+        lines.append(_comment(f"character = {toml_value(str(character_path))}", "relative to this file's folder"))
     lines += [
         "",
         "[ik]",
@@ -655,9 +655,9 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
                 f"{len(c.joints)} joints, {c.bones} bones, length {c.length:.4g}, moves {c.vertices:,} vertices"
             ),
             "[[chain]]",
-            _comment(f"name = {_toml_value(limb.name)}", "used by rig.pose({name: target}) and in output"),
-            _comment(f"root = {_toml_value(limb.root)}", "the chain's first joint (it stays in place)"),
-            _comment(f"tip = {_toml_value(limb.tip)}", f"its last joint; the effector is {eff}"),
+            _comment(f"name = {toml_value(limb.name)}", "used by rig.pose({name: target}) and in output"),
+            _comment(f"root = {toml_value(limb.root)}", "the chain's first joint (it stays in place)"),
+            _comment(f"tip = {toml_value(limb.tip)}", f"its last joint; the effector is {eff}"),
             _comment(f"keys = {keys}", f"key motors (this chain allows at most {c.max_keys})"),
             _comment(f"degree = {min(3, keys - 1)}", "B-spline degree of the key-motor fit"),
             _comment('# deformer = "spline"', 'or "harmonic"'),
@@ -667,13 +667,13 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
             bend = "knee bends forward" if limb.kind == "leg" else "elbow bends backward"
             lines.append(_comment(f"pole = {vec(limb.pole)}", f"world point the {bend} toward"))
         if limb.hinge:
-            lines.append(_comment(f"hinge = {_toml_value(list(limb.hinge))}", "joints that bend about one axis"))
+            lines.append(_comment(f"hinge = {toml_value(list(limb.hinge))}", "joints that bend about one axis"))
         lines += [
             _comment('# orientation = "follow"', 'or "hold": the tip keeps its world rest rotation'),
             "[chain.track]",
             _comment('space = "offset"', "targets are offsets from the chain's rest effector"),
             _comment('interpolation = "cubic"', '"linear" | "step" | "cubic"'),
-            _comment(f"times = {_toml_value([float(t) for t in times])}", "seconds"),
+            _comment(f"times = {toml_value([float(t) for t in times])}", "seconds"),
             "targets = [",
         ]
         for t, off, note in zip(times, offsets, what):

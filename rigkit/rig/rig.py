@@ -392,9 +392,9 @@ class Rig:
         return out
 
     # ------------------------------------------------------------------ posing
-    def _targets(self, targets: ArrayLike | Mapping[str, ArrayLike] | None) -> list[np.ndarray]:
-        """One world target per chain, in the rig's order (rest effectors where not given)."""
-        out = [b.rest_effector for b in self.bindings]
+    def _targets(self, targets: ArrayLike | Mapping[str, ArrayLike] | None) -> list[np.ndarray | None]:
+        """One world target per chain, in the rig's order; None for a chain not given."""
+        out: list[np.ndarray | None] = [None] * len(self.bindings)
         if targets is None:
             return out
         if isinstance(targets, Mapping):
@@ -414,17 +414,21 @@ class Rig:
         Parameters
         ----------
         targets : ``{chain name: (3,)}`` world targets, or one (3,) target for the first
-            chain; chains not given stay at their rest targets.
+            chain; a chain not given keeps its rest pose relative to its parent joint (its
+            target is its rest effector, carried by whatever moved the chain's root).
         warm : a previous :class:`Pose` of this rig to start FABRIK from (smooth along a
             dragged path); default the rest pose.
         deformer : ``"spline"`` or ``"harmonic"`` for every chain this call.
         """
         return self.pose_frame(self._targets(targets), warm=warm, deformer=deformer)
 
-    def pose_frame(self, targets: list[np.ndarray], *, warm: Pose | None = None, deformer: str | None = None,
+    def pose_frame(self, targets: list[np.ndarray | None], *, warm: Pose | None = None, deformer: str | None = None,
                    out: tuple[np.ndarray, np.ndarray] | None = None) -> Pose:
-        """:meth:`pose` for already checked targets (one per chain, rig order); ``out``
-        optionally gives the (V, 3) arrays to write positions and normals into."""
+        """:meth:`pose` for already checked targets (one per chain, rig order, None for a
+        chain that keeps its rest pose); ``out`` optionally gives the (V, 3) arrays to write
+        positions and normals into."""
+        if deformer is not None and deformer not in self.deformers:
+            raise RigError(f"unknown deformer {deformer!r} (choose from {', '.join(self.deformers)})")
         sk = self.character.skeleton
         n = len(self.bindings)
         solved: list[ChainPose | None] = [None] * n
@@ -452,11 +456,16 @@ class Rig:
             return _IDENTITY
         return Motor.from_matrix(world[b.parent] @ self._rest_world_inv[b.parent])
 
-    def _solve_chain(self, b: ChainBinding, target: np.ndarray, carrier: Motor, warm: IKResult | None) -> ChainPose:
+    def _solve_chain(self, b: ChainBinding, target: np.ndarray | None, carrier: Motor,
+                     warm: IKResult | None) -> ChainPose:
         """FABRIK in the chain's rest space; a warm solve that misses is retried from rest and
         the closer kept (FABRIK creeps toward targets near full reach from a bent start)."""
         inv = carrier.inv()
-        local = inv.apply(target)
+        if target is None:
+            local = b.rest_effector
+            target = carrier.apply(local)
+        else:
+            local = inv.apply(target)
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
             res = self._rest_results[b.name]
             return ChainPose(b.name, carrier.apply(res.positions), np.array(target, dtype=np.float64), 0.0, True,
@@ -507,9 +516,13 @@ class Rig:
         for i, (b, c) in enumerate(zip(self.bindings, chains, strict=True)):
             rows = bl.rows[i]
             s = b.share[:, None]
-            if c.ik is self._rest_results[b.name] and c.carrier is _IDENTITY:  # the deformer's rest is exact
-                p[rows] += s * bl.rest[rows]
-                nrm[rows] += s * bl.rest_normals[rows]
+            if c.ik is self._rest_results[b.name]:  # the deformer's rest is exact: only the carrier moves it
+                if c.carrier is _IDENTITY:
+                    p[rows] += s * bl.rest[rows]
+                    nrm[rows] += s * bl.rest_normals[rows]
+                else:
+                    p[rows] += s * c.carrier.apply(bl.rest[rows])
+                    nrm[rows] += s * c.carrier.apply_vector(bl.rest_normals[rows])
                 continue
             d = self.chain_deformer(i, self._kind(i, deformer))
             dp, dn = d.deform(c.key_logs)

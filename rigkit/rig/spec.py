@@ -271,10 +271,10 @@ class RigSpec:
         """The rig as format-version-2 TOML text (what :meth:`save` writes)."""
         lines = [f"rigkit_rig = {FORMAT_VERSION}"]
         if self.character is not None:
-            lines.append(f"character = {_toml_value(self.character)}")
-        lines += ["", "[ik]", f"tolerance = {_toml_value(self.tolerance)}",
+            lines.append(f"character = {toml_value(self.character)}")
+        lines += ["", "[ik]", f"tolerance = {toml_value(self.tolerance)}",
                   f"max_iterations = {self.max_iterations}",
-                  "", "[fields]", f"weighting = {_toml_value(self.weighting)}"]
+                  "", "[fields]", f"weighting = {toml_value(self.weighting)}"]
         defaults = ChainSpec()
         for c in self.chains:
             body: dict[str, Any] = {"name": c.name}
@@ -288,7 +288,7 @@ class RigSpec:
                     body[key] = list(value) if isinstance(value, tuple) else value
             if c.hinge:
                 body["hinge"] = list(c.hinge)
-            lines += ["", "[[chain]]"] + [f"{k} = {_toml_value(v)}" for k, v in body.items()]
+            lines += ["", "[[chain]]"] + [f"{k} = {toml_value(v)}" for k, v in body.items()]
             region: dict[str, Any] = {}
             if c.region != defaults.region:
                 region["source"] = c.region
@@ -299,16 +299,16 @@ class RigSpec:
             if c.deform is not None:
                 region["deform"] = list(c.deform)
             if region:
-                lines += ["[chain.region]"] + [f"{k} = {_toml_value(v)}" for k, v in region.items()]
+                lines += ["[chain.region]"] + [f"{k} = {toml_value(v)}" for k, v in region.items()]
             if c.track is not None:
                 t = c.track
-                lines += ["[chain.track]", f"space = {_toml_value(t.space)}",
-                          f"interpolation = {_toml_value(t.interpolation)}",
-                          f"times = {_toml_value(list(t.times))}",
-                          f"targets = {_toml_value([list(p) for p in t.targets])}"]
-        lines += ["", "[bake]", f"fps = {_toml_value(self.fps)}", f"encoding = {_toml_value(self.encoding)}"]
+                lines += ["[chain.track]", f"space = {toml_value(t.space)}",
+                          f"interpolation = {toml_value(t.interpolation)}",
+                          f"times = {toml_value(list(t.times))}",
+                          f"targets = {toml_value([list(p) for p in t.targets])}"]
+        lines += ["", "[bake]", f"fps = {toml_value(self.fps)}", f"encoding = {toml_value(self.encoding)}"]
         if self.duration is not None:
-            lines.append(f"duration = {_toml_value(self.duration)}")
+            lines.append(f"duration = {toml_value(self.duration)}")
         return "\n".join(lines) + "\n"
 
     def save(self, path: str | os.PathLike) -> None:
@@ -599,7 +599,14 @@ def _pole(v: Any) -> Point | str:
     return v if isinstance(v, str) else _point(v)
 
 
-def _toml_value(v: Any) -> str:
+def toml_value(v: Any) -> str:
+    """A value as TOML source text (numbers, strings, booleans and nested lists).
+
+    Examples
+    --------
+    >>> toml_value([1, 2.5, "a"])
+    '[1, 2.5, "a"]'
+    """
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, (int, np.integer)):
@@ -609,9 +616,9 @@ def _toml_value(v: Any) -> str:
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
 __all__ = ["ChainSpec", "DEFAULT_KEYS", "DEFORMERS", "ENCODINGS", "FORMAT_VERSION", "ORIENTATIONS",
-           "REGION_SOURCES", "RigSpec", "TrackSpec", "max_keys"]
+           "REGION_SOURCES", "RigSpec", "TrackSpec", "max_keys", "toml_value"]
