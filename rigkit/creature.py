@@ -34,7 +34,7 @@ import numpy as np
 from rigkit.errors import InputError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.model import Character, Material, PrimitiveRange, Skeleton
-from rigkit.png import encode_png
+from rigkit.images import encode_png
 
 __all__ = ["default_character", "creature_arrays", "CreatureArrays", "DEFAULT_CHAIN",
            "detail_for_vertices"]

@@ -8,7 +8,7 @@ import pytest
 from rigkit.creature import DEFAULT_CHAIN, creature_arrays, default_character, detail_for_vertices
 from rigkit.errors import InputError
 from rigkit.geometry.mesh import connected_components, degenerate_faces
-from rigkit.png import decode_png
+from rigkit.images import decode_image
 from support.tooling import require_module
 
 
@@ -158,7 +158,7 @@ def test_tail_vertices_follow_the_tail_joints(character):
 
 def test_texture_and_material(arrays, character):
     mat = character.materials[0]
-    img = decode_png(mat.base_color_texture)
+    img = decode_image(mat.base_color_texture, where="texture")[..., :3]
     np.testing.assert_array_equal(img, arrays.texture)
     assert img.shape == (512, 1024, 3)
     # black skin and yellow blotches, both in quantity

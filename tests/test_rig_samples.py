@@ -33,10 +33,10 @@ def test_spline_vs_harmonic_sample(tmp_path):
     assert len(offsets) == 2 and max(offsets) < 0.02
     mean = float(re.search(r"spline vs harmonic: mean (\S+),", out).group(1))
     assert 0 < mean < 0.02  # they differ, but both follow the same chain
-    from rigkit.png import decode_png
+    from rigkit.images import decode_image
 
     for name in ("spline", "harmonic"):
-        img = decode_png((tmp_path / f"{name}.png").read_bytes())
+        img = decode_image((tmp_path / f"{name}.png").read_bytes(), where=name)
         assert img.shape[:2] == (540, 960)
         assert (img.reshape(-1, img.shape[2]) != img[0, 0]).any(axis=1).mean() > 0.02  # the character shows
 

@@ -93,7 +93,7 @@ def _shows(image, positions, normals, rest=None):
 def test_rigkit_render_baked_file_shows_the_character(baked, tmp_path):
     from support.tooling import missing
 
-    from rigkit.png import decode_png
+    from rigkit.images import decode_image
 
     path, times, positions, rig = baked
     shots = []
@@ -103,7 +103,7 @@ def test_rigkit_render_baked_file_shows_the_character(baked, tmp_path):
         if r.returncode != 0 and "no OpenGL context" in r.stderr:
             missing(f"headless EGL OpenGL for rigkit render: {r.stderr.strip()}")
         assert r.returncode == 0, r.stderr
-        image = decode_png(out.read_bytes())
+        image = decode_image(out.read_bytes(), where=str(out))[..., :3]
         assert image.shape == (240, 320, 3)
         c = character_at(path, t)
         from rigkit.gltf import load_character
@@ -137,7 +137,7 @@ def character_and_rig(tmp_path_factory):
 def test_rigkit_render_character_with_rig_file(character_and_rig, tmp_path):
     from support.tooling import missing
 
-    from rigkit.png import decode_png
+    from rigkit.images import decode_image
     from rigkit.rig import Rig
 
     glb, rig_file = character_and_rig
@@ -146,7 +146,7 @@ def test_rigkit_render_character_with_rig_file(character_and_rig, tmp_path):
     if r.returncode != 0 and "no OpenGL context" in r.stderr:
         missing(f"headless EGL OpenGL for rigkit render: {r.stderr.strip()}")
     assert r.returncode == 0, r.stderr
-    image = decode_png(out.read_bytes())
+    image = decode_image(out.read_bytes(), where=str(out))[..., :3]
     rig = Rig.from_file(glb, rig_file)
     on, background = _shows(image, rig.rest_positions, rig.character.normals)
     assert on > 0.93 and background > 0.3  # (toes and claws are thinner than a pixel here)
@@ -162,7 +162,7 @@ def test_rigkit_render_character_with_rig_file(character_and_rig, tmp_path):
     # a plain character file (no rig) renders too, textured
     r = _render(glb, "--out", tmp_path / "plain.png", "--size", "400x300")
     assert r.returncode == 0, r.stderr
-    plain = decode_png((tmp_path / "plain.png").read_bytes())
+    plain = decode_image((tmp_path / "plain.png").read_bytes(), where="plain.png")[..., :3]
     on, _ = _shows(plain, rig.rest_positions, rig.character.normals)
     assert on > 0.93
 

@@ -164,14 +164,14 @@ def _character_pixels(window, image):
 def test_screenshot_shows_the_character(window, tmp_path):
     from pyglet.window import key as keys
 
-    from rigkit.png import decode_png
+    from rigkit.images import decode_image
     from rigkit.viewer.scene import BACKGROUND, MATERIAL
 
     key(window, keys.K)  # skeleton off: only the mesh over the background and grid
     key(window, keys.P)
     path = window.last_screenshot
     assert path is not None and path.parent == tmp_path and path.suffix == ".png"
-    image = decode_png(path.read_bytes())
+    image = decode_image(path.read_bytes(), where=str(path))[..., :3]
     assert image.shape[:2] == (H, W)
     background = np.round(np.array(BACKGROUND[:3]) * 255)
     on = _character_pixels(window, image)

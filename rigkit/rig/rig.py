@@ -311,12 +311,9 @@ class Rig:
         mats = self.character.materials
         if not mats or mats[0].base_color_texture is None:
             return None
-        from rigkit.png import decode_png
+        from rigkit.images import decode_image
 
-        img = decode_png(mats[0].base_color_texture)
-        if img.shape[2] == 3:
-            img = np.concatenate([img, np.full(img.shape[:2] + (1,), 255, np.uint8)], axis=2)
-        return img
+        return decode_image(mats[0].base_color_texture, where=f"material {mats[0].name!r} base color texture")
 
     deformers = ("spline", "harmonic")
 

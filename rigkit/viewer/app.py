@@ -27,7 +27,7 @@ from rigkit.errors import RigkitError, ViewerError
 from rigkit.viewer import scene as _scene
 from rigkit.viewer.camera import OrbitCamera, ray_plane
 from rigkit.rig.track import Track
-from rigkit.png import encode_png
+from rigkit.images import encode_png
 
 HELP = """\
 drag the orange handle: move the IK target

@@ -26,7 +26,7 @@ from rigkit.viewer.offscreen import Snapshot
 from rigkit.gltf.uris import load_uri
 from rigkit.gltf import load_character
 from rigkit.gltf.load import read_document
-from rigkit.png import decode_png
+from rigkit.images import decode_image
 
 _PATHS = {"translation": 3, "rotation": 4, "scale": 3}
 
@@ -182,6 +182,7 @@ def snapshot_of_file(path: str | os.PathLike, t: float = 0.0) -> Snapshot:
     if rest.shape != c.vertices.shape:
         rest = c.vertices
     texture = None
-    if c.materials and c.materials[0].base_color_texture is not None and c.materials[0].texture_mime == "image/png":
-        texture = decode_png(c.materials[0].base_color_texture)
+    if c.materials and c.materials[0].base_color_texture is not None:
+        texture = decode_image(c.materials[0].base_color_texture,
+                               where=f"{os.fspath(path)}: material {c.materials[0].name!r} base color texture")
     return Snapshot(c.faces, c.vertices, c.normals, c.uvs if texture is not None else None, texture, rest)

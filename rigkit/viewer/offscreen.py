@@ -20,7 +20,7 @@ from rigkit.errors import InputError, ViewerError
 from rigkit.viewer.camera import OrbitCamera
 from rigkit.viewer.display import init_gl
 from rigkit.geometry.mesh import vertex_normals
-from rigkit.png import encode_png
+from rigkit.images import encode_png
 
 
 @dataclass

@@ -212,3 +212,19 @@ def write(gltf: pygltflib.GLTF2, data: bytes, path: Path, *, uri: str = "glb") -
         gltf.buffers[0].uri = f"data:{mime};base64," + base64.b64encode(data).decode()
     path.write_text(gltf.gltf_to_json())
     return path
+
+
+# The real third-party characters shared beside the repository (never copied into it).
+SHARED_MODELS = Path(__file__).resolve().parents[2] / ".." / "shared" / "models"
+
+
+def shared_model(name: str) -> Path:
+    """Path of a model in ``../shared/models``; skips the test when that folder does not exist
+    (fails instead under ``RIGKIT_REQUIRE_TOOLS=1``), fails when the folder lacks the file."""
+    from support.tooling import missing
+
+    if not SHARED_MODELS.is_dir():
+        missing(f"shared models folder {SHARED_MODELS}")
+    path = SHARED_MODELS / name
+    assert path.is_file(), f"{path} is missing from the shared models folder"
+    return path
