@@ -1,32 +1,263 @@
-"""Write a glTF document (JSON + one binary buffer) as ``.glb`` or ``.gltf`` + ``.bin``, atomically."""
+"""The one home of the glTF container: ``.glb`` and ``.gltf`` (+ ``.bin``) read and written.
+
+- :func:`read_document`: a file → :class:`Document` (the parsed, checked JSON as plain
+  dicts and lists, and every buffer's bytes).
+- :func:`write_gltf`: a JSON dict and one :class:`~rigkit.gltf.accessors.BufferBuilder` →
+  a ``.glb``, or a ``.gltf`` with a ``.bin`` beside it, written atomically.
+
+Why plain dicts for both directions, and not pygltflib: reading must treat every file as
+hostile, so each field is checked where it is used (type, range, index bounds) and a bad
+one raises :class:`~rigkit.errors.GLTFError` naming it; pygltflib's dataclasses accept any
+JSON without such checks, so the loader would validate dicts either way. On the writing side
+pygltflib only turned our dicts into objects and back into JSON (with workarounds for
+defaults it writes, like ``byteOffset: 0`` on accessors without a view). One representation
+also lets the viewer pose a document in memory (rewrite node values in the dict) and hand
+it straight back to the loader, with no temporary file. pygltflib stays a test dependency:
+an independent reader for round-trip tests.
+"""
 
 from __future__ import annotations
 
+import json
 import os
 import struct
 from contextlib import ExitStack
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, BinaryIO
 from urllib.parse import quote
 
-import pygltflib
+import numpy as np
 
 from rigkit.atomic import atomic_write
-from rigkit.errors import ExportError
-from rigkit.gltf.accessors import BufferBuilder
+from rigkit.errors import ExportError, GLTFError
+from rigkit.gltf.accessors import BufferBuilder, read_accessor
+from rigkit.gltf.uris import load_uri
+
+__all__ = ["Document", "GENERATOR", "read_document", "write_gltf"]
 
 GENERATOR = "rigkit"
+GLB_MAGIC = b"glTF"
+CHUNK_JSON = 0x4E4F534A
+CHUNK_BIN = 0x004E4942
+# Extensions that only widen what accessors may hold, which the decoder handles anyway.
+SUPPORTED_REQUIRED = frozenset({"KHR_mesh_quantization"})
 
 
-def _document_json(gltf: pygltflib.GLTF2) -> bytes:
-    return gltf.gltf_to_json(separators=(",", ":"), indent=None).encode("utf-8")
+@dataclass
+class Document:
+    """A parsed glTF file: its JSON, its buffers' bytes, where it lives.
+
+    ``json`` is plain dicts and lists as :func:`json.loads` returns them; ``path`` names the
+    file in error messages, ``base`` is the folder relative image URIs are resolved in, and
+    ``size`` (file plus external buffers, in bytes) caps accessors that no bytes back.
+
+    Examples
+    --------
+    >>> doc = Document({"asset": {"version": "2.0"}, "nodes": [{"name": "a"}]}, [], "x.gltf", Path("."), 0)
+    >>> doc.item("nodes", 0, "scene")["name"], doc.items("meshes")
+    ('a', [])
+    """
+
+    json: dict
+    buffers: list[bytes]
+    path: str
+    base: Path
+    size: int
+
+    def accessor(self, index: Any, where: str) -> np.ndarray:
+        """Decode ``accessors[index]`` (see :func:`rigkit.gltf.accessors.read_accessor`)."""
+        return read_accessor(self.json, self.buffers, index, self.path, where=where, file_bytes=self.size)
+
+    def items(self, kind: str) -> list:
+        """The top-level array ``kind`` (empty when absent); GLTFError when it is not an array."""
+        items = self.json.get(kind, [])
+        if not isinstance(items, list):
+            raise GLTFError(f"'{kind}' must be a JSON array", self.path)
+        return items
+
+    def item(self, kind: str, index: Any, where: str) -> dict:
+        """``kind[index]`` as a dict; GLTFError naming ``where`` for a bad index or a non-object."""
+        items = self.items(kind)
+        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(items):
+            raise GLTFError(f"{where} refers to {kind}[{index!r}] but the file has {len(items)}", self.path)
+        if not isinstance(items[index], dict):
+            raise GLTFError(f"{kind}[{index}] is not a JSON object", self.path)
+        return items[index]
 
 
-def write_gltf(path: str | os.PathLike, gltf: pygltflib.GLTF2, buffer: BufferBuilder) -> int:
-    """Write ``gltf`` with ``buffer`` as its only buffer; returns the bytes written.
+def _parse_glb(data: bytes, path: str) -> tuple[dict, bytes | None]:
+    if len(data) < 12:
+        raise GLTFError(f"truncated GLB: {len(data)} bytes, the header alone needs 12", path)
+    magic, version, length = struct.unpack_from("<4sII", data, 0)
+    if magic != GLB_MAGIC:
+        raise GLTFError(f"bad GLB magic {magic!r} (expected b'glTF')", path)
+    if version != 2:
+        raise GLTFError(f"unsupported GLB container version {version} (only 2)", path)
+    if length != len(data):
+        kind = "truncated GLB" if length > len(data) else "GLB length mismatch"
+        raise GLTFError(f"{kind}: header declares {length} bytes, the file has {len(data)}", path)
+    pos, chunks = 12, []
+    while pos < length:
+        if pos + 8 > length:
+            raise GLTFError(f"truncated GLB chunk header at byte {pos}", path)
+        clen, ctype = struct.unpack_from("<II", data, pos)
+        if pos + 8 + clen > length:
+            raise GLTFError(f"GLB chunk at byte {pos} declares {clen} bytes, only {length - pos - 8} remain", path)
+        chunks.append((ctype, data[pos + 8:pos + 8 + clen]))
+        pos += 8 + clen
+    if not chunks or chunks[0][0] != CHUNK_JSON:
+        raise GLTFError("GLB's first chunk is not JSON", path)
+    bins = [c for t, c in chunks[1:] if t == CHUNK_BIN]
+    if any(t == CHUNK_JSON for t, _ in chunks[1:]) or len(bins) > 1 or (bins and chunks[1][0] != CHUNK_BIN):
+        raise GLTFError("GLB chunks out of order (one JSON chunk, then at most one BIN chunk)", path)
+    return _parse_json(chunks[0][1], path), (bins[0] if bins else None)
 
-    ``.glb``: one file (JSON chunk + BIN chunk). ``.gltf``: the JSON plus ``<stem>.bin``
-    beside it. Both files are written through :func:`rigkit.atomic.atomic_write`, so a
-    failure leaves no partial file and keeps whatever was there before.
+
+def _parse_json(raw: bytes, path: str) -> dict:
+    try:
+        text = raw.decode("utf-8")
+        doc = json.loads(text.lstrip("\ufeff"), parse_constant=_reject_constant)
+    except UnicodeDecodeError as exc:
+        raise GLTFError(f"JSON is not UTF-8 ({exc.reason} at byte {exc.start})", path) from None
+    except json.JSONDecodeError as exc:
+        raise GLTFError(f"invalid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", path) from None
+    except (RecursionError, ValueError) as exc:
+        raise GLTFError(f"invalid JSON: {exc}", path) from None
+    if not isinstance(doc, dict):
+        raise GLTFError("the glTF JSON must be an object", path)
+    asset = doc.get("asset")
+    version = asset.get("version") if isinstance(asset, dict) else None
+    if not isinstance(version, str):
+        raise GLTFError("missing asset.version", path)
+    if version.split(".")[0] != "2":
+        raise GLTFError(f"unsupported glTF version {version!r} (only 2.x)", path)
+    required = doc.get("extensionsRequired", [])
+    if not isinstance(required, list):
+        raise GLTFError("extensionsRequired must be an array", path)
+    unsupported = [str(e) for e in required if not (isinstance(e, str) and e in SUPPORTED_REQUIRED)]
+    if unsupported:
+        raise GLTFError(f"requires unsupported extension(s): {', '.join(unsupported)}", path)
+    return doc
+
+
+def _reject_constant(name: str):
+    raise ValueError(f"{name} is not valid JSON")
+
+
+def read_document(path: str | os.PathLike) -> Document:
+    """Parse the container and JSON of a ``.glb`` or ``.gltf`` file and load every buffer.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file. A GLB is recognised by its magic bytes (or a ``.glb`` suffix); anything
+        else is read as glTF JSON. Buffer URIs are resolved by :mod:`rigkit.gltf.uris`
+        (data URIs, or files inside the file's folder).
+
+    Returns
+    -------
+    Document
+        The JSON (checked: an object with ``asset.version`` 2.x and no unsupported required
+        extension) and each buffer's bytes, ``byteLength`` long.
+
+    Raises
+    ------
+    GLTFError
+        Naming the file and what is wrong with it.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = write_gltf(folder / "empty.glb", {"scenes": [{}], "scene": 0}, BufferBuilder())
+    >>> doc = read_document(folder / "empty.glb")
+    >>> doc.json["asset"]["generator"], doc.buffers
+    ('rigkit', [])
+    """
+    p = Path(path)
+    spath = os.fspath(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise GLTFError(f"cannot read file ({exc.strerror or exc})", spath) from None
+    if data[:4] == GLB_MAGIC or p.suffix.lower() == ".glb":
+        doc, bin_chunk = _parse_glb(data, spath)
+    else:
+        doc, bin_chunk = _parse_json(data, spath), None
+    buffers = []
+    for i, buf in enumerate(doc.get("buffers", []) if isinstance(doc.get("buffers", []), list) else [None]):
+        where = f"buffers[{i}]"
+        if not isinstance(buf, dict):
+            raise GLTFError(f"{where} is not a JSON object", spath)
+        length = buf.get("byteLength")
+        if isinstance(length, bool) or not isinstance(length, int) or length < 1:
+            raise GLTFError(f"{where}.byteLength must be a positive integer, got {length!r}", spath)
+        if "uri" in buf:
+            blob, _ = load_uri(buf["uri"], p.parent, spath, where)
+        elif i == 0 and bin_chunk is not None:
+            blob = bin_chunk
+        else:
+            raise GLTFError(f"{where} has no uri and there is no GLB BIN chunk for it", spath)
+        if len(blob) < length:
+            raise GLTFError(f"{where} declares {length} bytes but only {len(blob)} are present", spath)
+        buffers.append(bytes(blob[:length]))
+    return Document(doc, buffers, spath, p.parent, len(data) + sum(len(b) for b in buffers))
+
+
+# --- writing ------------------------------------------------------------------------------
+
+
+def _json_value(x: Any) -> Any:
+    # numpy scalars reach the document from array code; they are plain numbers in JSON.
+    if isinstance(x, np.integer):
+        return int(x)
+    if isinstance(x, np.floating):
+        return float(x)
+    raise TypeError(f"{type(x).__name__} is not JSON serializable")
+
+
+def _document_json(document: dict) -> bytes:
+    try:
+        return json.dumps(document, separators=(",", ":"), ensure_ascii=False, allow_nan=False,
+                          default=_json_value).encode("utf-8")
+    except ValueError as exc:  # NaN or infinity somewhere: glTF JSON cannot hold it
+        raise ExportError(f"the document holds a non-finite number ({exc})") from None
+
+
+def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -> int:
+    """Write ``document`` with ``buffer`` as its only buffer; returns the bytes written.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        ``.glb``: one file (JSON chunk + BIN chunk). ``.gltf``: the JSON plus ``<stem>.bin``
+        beside it. Both are written through :func:`rigkit.atomic.atomic_write`, so a failure
+        leaves no partial file and keeps whatever was there before.
+    document : dict
+        The glTF JSON without ``asset``, ``buffers``, ``bufferViews`` and ``accessors``,
+        which are filled in here (from ``buffer``); ``document`` is updated in place.
+    buffer : BufferBuilder
+        The binary data with its views and accessors.
+
+    Returns
+    -------
+    int
+        Bytes written (both files for ``.gltf``).
+
+    Raises
+    ------
+    ExportError
+        For a wrong suffix, a missing folder or a non-finite number in the JSON.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "points.gltf"
+    >>> buf = BufferBuilder()
+    >>> _ = buf.add_accessor(np.zeros((3, 3), np.float32), minmax=True)
+    >>> write_gltf(out, {"scenes": [{}]}, buf) > 0, sorted(p.name for p in out.parent.iterdir())
+    (True, ['points.bin', 'points.gltf'])
     """
     p = Path(path)
     suffix = p.suffix.lower()
@@ -35,25 +266,31 @@ def write_gltf(path: str | os.PathLike, gltf: pygltflib.GLTF2, buffer: BufferBui
     if not p.parent.is_dir() and str(p.parent):
         raise ExportError(f"folder {p.parent} does not exist", path)
     blob_len = buffer.length + (-buffer.length % 4)
-    gltf.asset = pygltflib.Asset(generator=GENERATOR, version="2.0")
-    gltf.accessors = [pygltflib.Accessor(**_sparse(a)) for a in buffer.accessors]
-    gltf.bufferViews = [pygltflib.BufferView(**v) for v in buffer.views]
+    document["asset"] = {"generator": GENERATOR, "version": "2.0"}
+    for key, items in (("accessors", buffer.accessors), ("bufferViews", buffer.views)):
+        if items:
+            document[key] = items
+        else:
+            document.pop(key, None)
+    document.pop("buffers", None)
     if suffix == ".glb":
-        gltf.buffers = [pygltflib.Buffer(byteLength=blob_len)] if blob_len else []
-        js = _document_json(gltf)
+        if blob_len:
+            document["buffers"] = [{"byteLength": blob_len}]
+        js = _document_json(document)
         js += b" " * (-len(js) % 4)
         total = 12 + 8 + len(js) + ((8 + blob_len) if blob_len else 0)
         with atomic_write(p) as fh:
-            fh.write(struct.pack("<4sII", b"glTF", 2, total))
-            fh.write(struct.pack("<II", len(js), 0x4E4F534A))
+            fh.write(struct.pack("<4sII", GLB_MAGIC, 2, total))
+            fh.write(struct.pack("<II", len(js), CHUNK_JSON))
             fh.write(js)
             if blob_len:
-                fh.write(struct.pack("<II", blob_len, 0x004E4942))
+                fh.write(struct.pack("<II", blob_len, CHUNK_BIN))
                 _write_chunks(fh, buffer)
         return total
     bin_path = p.with_suffix(".bin")
-    gltf.buffers = [pygltflib.Buffer(uri=quote(bin_path.name), byteLength=blob_len)] if blob_len else []
-    js = _document_json(gltf)
+    if blob_len:
+        document["buffers"] = [{"uri": quote(bin_path.name), "byteLength": blob_len}]
+    js = _document_json(document)
     with ExitStack() as stack:
         fj = stack.enter_context(atomic_write(p))
         if blob_len:
@@ -63,20 +300,7 @@ def write_gltf(path: str | os.PathLike, gltf: pygltflib.GLTF2, buffer: BufferBui
     return len(js) + blob_len
 
 
-def _write_chunks(fh, buffer: BufferBuilder) -> None:
+def _write_chunks(fh: BinaryIO, buffer: BufferBuilder) -> None:
     for c in buffer.chunks:
         fh.write(c)
     fh.write(b"\0" * (-buffer.length % 4))
-
-
-def _sparse(acc: dict) -> dict:
-    acc = dict(acc)
-    if "bufferView" not in acc:
-        acc["byteOffset"] = None  # pygltflib writes 0 by default, which needs a bufferView
-    s = acc.get("sparse")
-    if s is not None:
-        acc["sparse"] = pygltflib.Sparse(
-            count=s["count"],
-            indices=pygltflib.AccessorSparseIndices(**s["indices"]),
-            values=pygltflib.AccessorSparseValues(**s["values"]))
-    return acc

@@ -20,21 +20,21 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
-import pygltflib
-from scipy.linalg.blas import dsyrk
 from scipy.spatial.transform import Rotation
 
 from rigkit.errors import ExportError
 from rigkit.gltf.accessors import BufferBuilder, quantize_weights
-from rigkit.model import Character, unit_normals
 from rigkit.gltf.container import write_gltf
-from rigkit.gltf.skinning import compact_influences, skin_points
+from rigkit.gltf.encodings import (MAX_INFLUENCES, MorphEncoding, SkinFrames, _f32, check_frames, encode_morph,
+                                   encode_pca, encode_skin, motion_matrices, skin_frames)
+from rigkit.gltf.skinning import compact_influences
+from rigkit.model import Character, unit_normals
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 LINEAR, REPEAT = 9729, 10497
-MAX_INFLUENCES = 4
 ENCODINGS = ("morph", "pca", "skin")
 
 
@@ -59,38 +59,7 @@ class ExportReport:
     notes: tuple[str, ...] = field(default=())
 
 
-@dataclass(frozen=True)
-class SkinFrames:
-    """Input of the ``skin`` encoding: per-frame joint motions and per-vertex weights.
-
-    quaternions (F, J, 4) xyzw, translations (F, J, 3): each joint's rigid motion per frame
-    (rotate, then translate). weights (V, J) non-negative. rest_quaternions /
-    rest_translations (J, ...) : the joints' rest motions (identity when the frames hold
-    motors relative to the rest pose, as rigkit's deformers use).
-    """
-
-    quaternions: np.ndarray
-    translations: np.ndarray
-    weights: np.ndarray
-    rest_quaternions: np.ndarray | None = None
-    rest_translations: np.ndarray | None = None
-    names: tuple[str, ...] | None = None
-
-    @classmethod
-    def from_motors(cls, motors, weights, rest=None, names=None) -> SkinFrames:
-        """From a :class:`rigkit.Motor` of shape (F, J), optional rest motors (J,)."""
-        q, t = np.asarray(motors.as_quaternion()), np.asarray(motors.translation)
-        rq = rt = None
-        if rest is not None:
-            rq, rt = np.asarray(rest.as_quaternion()), np.asarray(rest.translation)
-        return cls(q, t, weights, rq, rt, None if names is None else tuple(names))
-
-
 # --- shared geometry ---------------------------------------------------------------------
-
-def _f32(a) -> np.ndarray:
-    return np.ascontiguousarray(a, dtype=np.float32)
-
 
 def _raw(a: np.ndarray) -> np.ndarray:
     """The bytes of a C-contiguous array as a flat uint8 view (written without a copy)."""
@@ -111,33 +80,38 @@ class _Scene:
     def __init__(self, character: Character):
         self.c = character
         self.buf = BufferBuilder()
-        self.gltf = pygltflib.GLTF2()
+        self.gltf: dict[str, Any] = {}
         self.notes: list[str] = []
         self.prims = [p for p in character.primitives if p.face_stop > p.face_start]
         if not self.prims:
             raise ExportError("the character has no faces to export")
         self._materials()
 
+    def add(self, kind: str, item: dict) -> int:
+        """Append ``item`` to the top-level array ``kind``; its index."""
+        items = self.gltf.setdefault(kind, [])
+        items.append(item)
+        return len(items) - 1
+
     def _materials(self) -> None:
-        g, has_uv = self.gltf, self.c.uvs is not None
+        has_uv = self.c.uvs is not None
         for m in self.c.materials:
-            pbr = pygltflib.PbrMetallicRoughness(
-                baseColorFactor=list(m.base_color_factor), metallicFactor=m.metallic_factor,
-                roughnessFactor=m.roughness_factor)
+            pbr = {"baseColorFactor": [float(x) for x in m.base_color_factor],
+                   "metallicFactor": float(m.metallic_factor), "roughnessFactor": float(m.roughness_factor)}
             if m.base_color_texture is not None and has_uv:
-                if not g.samplers:
-                    g.samplers.append(pygltflib.Sampler(magFilter=LINEAR, minFilter=9987,
-                                                        wrapS=REPEAT, wrapT=REPEAT))
+                if "samplers" not in self.gltf:
+                    self.add("samplers", {"magFilter": LINEAR, "minFilter": 9987, "wrapS": REPEAT, "wrapT": REPEAT})
+                # the image's bytes exactly as they came (a JPEG stays a JPEG)
                 view = self.buf.add_view(m.base_color_texture)
-                g.images.append(pygltflib.Image(bufferView=view, mimeType=m.texture_mime, uri=None))
-                g.textures.append(pygltflib.Texture(sampler=0, source=len(g.images) - 1))
-                pbr.baseColorTexture = pygltflib.TextureInfo(index=len(g.textures) - 1)
+                image = self.add("images", {"bufferView": view, "mimeType": m.texture_mime})
+                pbr["baseColorTexture"] = {"index": self.add("textures", {"sampler": 0, "source": image})}
             elif m.base_color_texture is not None:
                 self.notes.append(f"material {m.name!r}: texture dropped (the character has no UVs)")
-            g.materials.append(pygltflib.Material(
-                name=m.name, pbrMetallicRoughness=pbr, doubleSided=m.double_sided,
-                alphaMode=m.alpha_mode, alphaCutoff=m.alpha_cutoff if m.alpha_mode == "MASK" else None,
-                emissiveFactor=None))
+            mat = {"name": m.name, "pbrMetallicRoughness": pbr, "doubleSided": bool(m.double_sided),
+                   "alphaMode": m.alpha_mode}
+            if m.alpha_mode == "MASK":
+                mat["alphaCutoff"] = float(m.alpha_cutoff)
+            self.add("materials", mat)
 
     def attribute(self, values: np.ndarray, *, minmax: bool = False, normalized: bool = False,
                   target: int | None = ARRAY_BUFFER) -> list[int]:
@@ -154,7 +128,7 @@ class _Scene:
                                       normalized=normalized, minmax=minmax)
                 for a, b in zip(starts[:-1], starts[1:])]
 
-    def mesh(self, positions, normals, *, skin=None, n_targets: int = 0) -> pygltflib.Mesh:
+    def mesh(self, positions: np.ndarray, normals: np.ndarray, *, skin: tuple | None = None) -> dict:
         c = self.c
         pos = self.attribute(_f32(positions), minmax=True)
         nrm = self.attribute(_unit32(normals))
@@ -173,19 +147,22 @@ class _Scene:
         prims, off = [], 0
         for i, p in enumerate(self.prims):
             n = 3 * (p.face_stop - p.face_start)
-            a = pygltflib.Attributes(POSITION=pos[i], NORMAL=nrm[i])
+            a = {"POSITION": pos[i], "NORMAL": nrm[i]}
             if uv is not None:
-                a.TEXCOORD_0 = uv[i]
+                a["TEXCOORD_0"] = uv[i]
             if skin is not None:
-                a.JOINTS_0, a.WEIGHTS_0 = jacc[i], wacc[i]
+                a["JOINTS_0"], a["WEIGHTS_0"] = jacc[i], wacc[i]
             ia = self.buf.add_accessor(idx[off:off + n], view=iview, byte_offset=off * idx.itemsize)
-            prims.append(pygltflib.Primitive(attributes=a, indices=ia, material=p.material))
+            prim = {"attributes": a, "indices": ia}
+            if p.material is not None:
+                prim["material"] = p.material
+            prims.append(prim)
             off += n
-        mesh = pygltflib.Mesh(name=c.name, primitives=prims)
-        self.gltf.meshes.append(mesh)
+        mesh = {"name": c.name, "primitives": prims}
+        self.add("meshes", mesh)
         return mesh
 
-    def targets(self, mesh: pygltflib.Mesh, dpos: np.ndarray, dnrm: np.ndarray, names) -> None:
+    def targets(self, mesh: dict, dpos: np.ndarray, dnrm: np.ndarray, names: tuple[str, ...]) -> None:
         """Morph targets (K, V, 3) float32 position and normal deltas for every primitive.
 
         A target that moves few vertices is stored sparse (glTF §3.6.2.3: zeros plus a
@@ -201,10 +178,10 @@ class _Scene:
                 pa = self.attribute(dpos[k], minmax=True)
                 na = self.attribute(dnrm[k])
             for i in range(len(self.prims)):
-                per_prim[i].append(pygltflib.Attributes(POSITION=pa[i], NORMAL=na[i]))
-        for prim, t in zip(mesh.primitives, per_prim):
-            prim.targets = t
-        mesh.extras = {"targetNames": list(names)}
+                per_prim[i].append({"POSITION": pa[i], "NORMAL": na[i]})
+        for prim, t in zip(mesh["primitives"], per_prim):
+            prim["targets"] = t
+        mesh["extras"] = {"targetNames": list(names)}
 
     def _sparse_pair(self, dp: np.ndarray, dn: np.ndarray, moved: np.ndarray) -> tuple[list[int], list[int]]:
         lo = np.searchsorted(moved, [p.vertex_start for p in self.prims])
@@ -232,15 +209,14 @@ class _Scene:
                 out.append(self.buf.add_accessor(d[sel[a:b]], count=n, minmax=out is pa, sparse=sp))
         return pa, na
 
-    def node(self, **kw) -> int:
-        self.gltf.nodes.append(pygltflib.Node(**kw))
-        return len(self.gltf.nodes) - 1
+    def node(self, **kw: Any) -> int:
+        return self.add("nodes", kw)
 
     def finish(self, roots: list[int]) -> None:
-        self.gltf.scenes = [pygltflib.Scene(nodes=roots)]
-        self.gltf.scene = 0
+        self.gltf["scenes"] = [{"nodes": roots}]
+        self.gltf["scene"] = 0
 
-    def write(self, path) -> int:
+    def write(self, path: str | os.PathLike) -> int:
         return write_gltf(path, self.gltf, self.buf)
 
 
@@ -316,23 +292,22 @@ def save_character(path: str | os.PathLike, character: Character) -> int:
         name = c.name if k == 0 else f"{c.name}.{k}"
         if is_skinned:
             sc.mesh(c.vertices, c.normals, skin=(joints, weights))
-            roots.append(sc.node(mesh=len(sc.gltf.meshes) - 1, skin=0, name=name))
+            roots.append(sc.node(mesh=len(sc.gltf["meshes"]) - 1, skin=0, name=name))
         else:
             sc.mesh(c.vertices, c.normals)
-            roots.append(sc.node(mesh=len(sc.gltf.meshes) - 1, name=name))
+            roots.append(sc.node(mesh=len(sc.gltf["meshes"]) - 1, name=name))
     local = sk.local_rest()
-    base = len(sc.gltf.nodes)
+    base = len(sc.gltf["nodes"])
     for j, name in enumerate(sk.names):
         sc.node(name=name, **_trs(local[j]))
     for j, p in enumerate(sk.parents):
         if p >= 0:
-            sc.gltf.nodes[base + p].children.append(base + j)
+            sc.gltf["nodes"][base + p].setdefault("children", []).append(base + j)
     jroots = [base + j for j in sk.roots()]
     if len(jroots) > 1:  # skins need a common root
         jroots = [sc.node(name="skeleton", children=jroots)]
     ibm = sc.buf.add_accessor(_ibm(sk.rest_world))
-    sc.gltf.skins.append(pygltflib.Skin(joints=list(range(base, base + len(sk))), inverseBindMatrices=ibm,
-                                        name="skeleton"))
+    sc.add("skins", {"joints": list(range(base, base + len(sk))), "inverseBindMatrices": ibm, "name": "skeleton"})
     sc.finish(roots + jroots)
     return sc.write(path)
 
@@ -364,7 +339,7 @@ def export_animation(path: str | os.PathLike, character: Character, times, posit
     c = _check_character(character)
     if encoding not in ENCODINGS:
         raise ExportError(f"unknown encoding {encoding!r} (choose from {', '.join(ENCODINGS)})", path)
-    t, pos = _check_frames(c, times, positions, path)
+    t, pos = check_frames(c, times, positions, path)
     if normals is None:
         nrm = unit_normals(pos, c.faces)
     else:
@@ -374,242 +349,59 @@ def export_animation(path: str | os.PathLike, character: Character, times, posit
     if encoding == "skin":
         if skin is None:
             raise ExportError("the skin encoding needs skin=SkinFrames(...) or (motors, weights)", path)
-        return _export_skin(path, c, t, pos, _skin_frames(skin, len(t), c.n_vertices, path), name)
+        return _export_skin(path, c, t, pos, skin_frames(skin, len(t), c.n_vertices, path), name)
     if encoding == "morph":
-        # differences in float64, rounded once into the stored float32 (no float64 temporaries)
-        dpos = np.subtract(pos, c.vertices, out=np.empty(pos.shape, np.float32), casting="same_kind")
-        dnrm = np.subtract(nrm, c.normals, out=np.empty(pos.shape, np.float32), casting="same_kind")
-        weights = np.eye(len(t))
-        base, base_n = c.vertices, c.normals
-        names = [f"frame{k}" for k in range(len(t))]
-        notes = []
+        enc = encode_morph(c, pos, nrm)
     else:
-        base, base_n, dpos, dnrm, weights, notes = _pca(c, pos, nrm, tolerance, max_targets)
-        names = [f"pc{k}" for k in range(len(dpos))]
+        enc = encode_pca(c, pos, nrm, tolerance=tolerance, max_targets=max_targets)
+    return _export_morph(path, c, t, enc, encoding, name)
+
+
+def _export_morph(path: str | os.PathLike, c: Character, t: np.ndarray, enc: MorphEncoding, encoding: str,
+                  name: str) -> ExportReport:
     sc = _Scene(c)
-    mesh = sc.mesh(base, base_n)
-    d32 = _f32(dpos)
-    sc.targets(mesh, d32, _f32(dnrm), names)
-    w32 = _f32(np.clip(weights, 0.0, 1.0))
-    mesh.weights = [float(x) for x in w32[0]]
+    mesh = sc.mesh(enc.base, enc.base_normals)
+    sc.targets(mesh, enc.targets, enc.normal_targets, enc.names)
+    mesh["weights"] = [float(x) for x in enc.weights[0]]
     node = sc.node(mesh=0, name=c.name)
     tin = sc.buf.add_accessor(_f32(t), minmax=True)
-    tout = sc.buf.add_accessor(w32.reshape(-1))
-    sc.gltf.animations.append(pygltflib.Animation(
-        name=name, samplers=[pygltflib.AnimationSampler(input=tin, output=tout, interpolation="LINEAR")],
-        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(
-            node=node, path="weights"))]))
+    tout = sc.buf.add_accessor(np.ascontiguousarray(enc.weights).reshape(-1))
+    sc.add("animations", {"name": name,
+                          "samplers": [{"input": tin, "output": tout, "interpolation": "LINEAR"}],
+                          "channels": [{"sampler": 0, "target": {"node": node, "path": "weights"}}]})
     sc.finish([node])
-    err = _morph_error(base, d32, w32, pos, one_hot=encoding == "morph")
     size = sc.write(path)
-    diag = c.diagonal or 1.0
-    return ExportReport(os.fspath(path), encoding, size, len(t), err, err / diag, targets=len(dpos),
-                        notes=tuple(sc.notes + notes))
+    return ExportReport(os.fspath(path), encoding, size, len(t), enc.max_error, enc.max_error / (c.diagonal or 1.0),
+                        targets=len(enc.targets), notes=tuple(sc.notes) + enc.notes)
 
 
-def _morph_error(base, d32, w32, pos, *, one_hot: bool) -> float:
-    """Largest vertex distance between the exact frames and what a viewer shows at frame k,
-    base + Σ_t w_kt · delta_t, from the stored float32 values (one-hot weights: base + delta_k)."""
-    b32 = _f32(base).astype(np.float64)
-    err = 0.0
-    for k in range(len(pos)):
-        if one_hot:
-            shown = b32 + d32[k]
-        else:
-            shown = b32 + np.einsum("t,tvi->vi", w32[k].astype(np.float64), d32, dtype=np.float64)
-        shown -= pos[k]
-        np.square(shown, out=shown)
-        err = max(err, float(np.sqrt((shown @ np.ones(3)).max())))
-    return err
-
-
-def _check_frames(c: Character, times, positions, path) -> tuple[np.ndarray, np.ndarray]:
-    t = np.asarray(times, dtype=np.float64)
-    pos = np.asarray(positions, dtype=np.float64)
-    if t.ndim != 1 or len(t) == 0:
-        raise ExportError(f"times must be a non-empty 1-D array, got shape {t.shape}", path)
-    if pos.shape != (len(t), c.n_vertices, 3):
-        raise ExportError(f"positions must have shape ({len(t)}, {c.n_vertices}, 3), got {pos.shape}", path)
-    if not np.all(np.isfinite(t)) or not np.all(np.isfinite(pos)):
-        raise ExportError("times and positions must be finite", path)
-    t32 = _f32(t)
-    if t32[0] < 0 or np.any(np.diff(t32) <= 0):
-        raise ExportError("times must be ≥ 0 and strictly increasing (also after rounding to float32)", path)
-    return t, pos
-
-
-def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int, R: np.ndarray) -> float:
-    """Largest vertex distance of the residual (I − U Uᵀ) D, rows of D being frames (F, 3V);
-    ``R`` is scratch space of D's shape (reused: fresh pages cost more than the arithmetic)."""
-    if U.shape[1]:
-        np.matmul(U, U.T @ D, out=R)
-        np.subtract(D, R, out=R)
-    else:
-        R[...] = D
-    np.square(R, out=R)
-    return float(np.sqrt((R.reshape(F * V, 3) @ np.ones(3)).max()))  # a BLAS row sum
-
-
-def _pca(c: Character, pos, nrm, tolerance: float, max_targets: int):
-    """Base mesh, K targets and [0, 1] weights from a truncated SVD of the displacements.
-
-    frame_f ≈ rest + mean + Σ_k c_fk B_k; with c_fk = lo_k + (hi_k − lo_k) w_fk the
-    offsets Σ lo_k B_k fold into the base and the targets become (hi_k − lo_k) B_k.
-    The SVD comes from the F×F Gram matrix of the centred displacements (F ≪ 3V): its
-    eigenvectors U give the frame-space singular vectors, and the kept error is measured
-    on the actual residual (I − U_K U_Kᵀ) D, so the Gram matrix's squared conditioning only
-    affects which K is picked, never the reported error.
-    """
-    if max_targets < 1:
-        raise ExportError(f"max_targets must be ≥ 1, got {max_targets}")
-    F, V = pos.shape[:2]
-    D = (pos - c.vertices).reshape(F, 3 * V)
-    mean = D.mean(axis=0)
-    D -= mean
-    # D Dᵀ by a symmetric rank-k update (BLAS syrk): several times faster than a general
-    # product here, and only the upper triangle is needed.
-    lam, U = np.linalg.eigh(dsyrk(1.0, D.T, trans=1), UPLO="U")
-    lam, U = np.clip(lam[::-1], 0.0, None), np.ascontiguousarray(U[:, ::-1])  # BLAS needs positive strides
-    bound = tolerance * (c.diagonal or 1.0)
-    limit = min(max_targets, F)
-    # The residual energy Σ_{k>K} λ_k bounds the max vertex error from below by its RMS over
-    # the F·V vertices, so K below that is hopeless; above it, measure the actual residual.
-    tail = np.concatenate([np.cumsum(lam[::-1])[::-1], [0.0]])
-    K = next((k for k in range(limit + 1) if np.sqrt(tail[k] / (F * V)) <= 0.5 * bound), limit)
-    notes, err, scratch = [], np.inf, np.empty_like(D)
-    while True:
-        err = _residual_max(D, U[:, :K], F, V, scratch)
-        if err <= 0.5 * bound or K >= limit:  # half the budget stays for float32 rounding
-            break
-        K += 1
-    del scratch
-    if err > 0.5 * bound:
-        notes.append(f"pca: {K} targets reach max error {err:.3g} > bound {bound:.3g}")
-    K = max(K, 1)
-    C = D.T @ U[:, :K]                      # (3V, K): the unnormalized basis S_k v_k
-    coef = U[:, :K]                         # frame coefficients: D ≈ coef @ C.T
-    lo, hi = coef.min(axis=0), coef.max(axis=0)
-    span = np.where(hi - lo > 0, hi - lo, 1.0)
-    W = (coef - lo) / span
-    B = C.T.reshape(K, V, 3)
-    base = c.vertices + mean.reshape(V, 3) + np.tensordot(lo, B, axes=(0, 0))
-    targets = span[:, None, None] * B
-    # Normals share the weights; fit base normals and normal targets by least squares
-    # (one small pseudo-inverse of the F×(K+1) design matrix, then one product).
-    X = np.concatenate([np.ones((F, 1)), W], axis=1)
-    fit = np.linalg.pinv(X) @ nrm.reshape(F, 3 * V)
-    base_n = fit[0].reshape(V, 3)
-    nt = fit[1:].reshape(K, V, 3)
-    return base, base_n, targets, nt, W, notes
-
-
-def _skin_frames(skin, F: int, V: int, path) -> SkinFrames:
-    if isinstance(skin, tuple) and len(skin) == 2 and isinstance(skin[0], tuple):
-        (q, t), weights = skin  # ((quaternions xyzw, translations), weights)
-        skin = SkinFrames(q, t, weights)
-    if isinstance(skin, tuple) and len(skin) in (2, 3):
-        motors, weights = skin[0], skin[1]
-        rest = skin[2] if len(skin) == 3 else None
-        try:
-            skin = SkinFrames.from_motors(motors, weights, rest)
-        except AttributeError:
-            raise ExportError("skin=(motors, weights): motors must be a rigkit.Motor of shape (F, J)", path) from None
-    if not isinstance(skin, SkinFrames):
-        raise ExportError("skin must be a SkinFrames or (Motor, weights)", path)
-    q = np.asarray(skin.quaternions, dtype=np.float64)
-    tr = np.asarray(skin.translations, dtype=np.float64)
-    w = np.asarray(skin.weights, dtype=np.float64)
-    if q.ndim != 3 or q.shape[0] != F or q.shape[2] != 4:
-        raise ExportError(f"skin quaternions must have shape ({F}, J, 4), got {q.shape}", path)
-    J = q.shape[1]
-    if tr.shape != (F, J, 3):
-        raise ExportError(f"skin translations must have shape ({F}, {J}, 3), got {tr.shape}", path)
-    if w.shape != (V, J):
-        raise ExportError(f"skin weights must have shape ({V}, {J}), got {w.shape}", path)
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(tr)) and np.all(np.isfinite(w))):
-        raise ExportError("skin motors and weights must be finite", path)
-    if np.any(w < -1e-12):
-        v = int(np.argwhere(w < -1e-12)[0][0])
-        raise ExportError(f"skin weights are negative (vertex {v}: {w[v].min():.3g}); a glTF skin needs "
-                          "non-negative weights (the quadratic Lagrange basis cannot be exported as a skin)", path)
-    if np.any(w.sum(axis=1) <= 0):
-        raise ExportError("every vertex needs a positive skin weight", path)
-    rq = np.tile([0.0, 0.0, 0.0, 1.0], (J, 1)) if skin.rest_quaternions is None else np.asarray(
-        skin.rest_quaternions, dtype=np.float64)
-    rt = np.zeros((J, 3)) if skin.rest_translations is None else np.asarray(skin.rest_translations, np.float64)
-    if rq.shape != (J, 4) or rt.shape != (J, 3):
-        raise ExportError(f"skin rest motions must have shapes ({J}, 4) and ({J}, 3)", path)
-    names = skin.names or tuple(f"motor{j}" for j in range(J))
-    if len(names) != J:
-        raise ExportError(f"skin names has {len(names)} entries for {J} joints", path)
-    return SkinFrames(q, tr, np.clip(w, 0.0, None), rq, rt, tuple(names))
-
-
-def _hemisphere(q: np.ndarray) -> np.ndarray:
-    """Unit quaternions with consecutive keys on the same hemisphere (component-wise
-    interpolation between them then takes the short way)."""
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    out = q.copy()
-    for f in range(1, len(q)):
-        flip = np.einsum("ij,ij->i", out[f - 1], out[f]) < 0
-        out[f, flip] *= -1
-    return out
-
-
-def _matrices(q: np.ndarray, t: np.ndarray) -> np.ndarray:
-    m = np.zeros((*q.shape[:-1], 4, 4))
-    m[..., :3, :3] = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*q.shape[:-1], 3, 3)
-    m[..., :3, 3] = t
-    m[..., 3, 3] = 1.0
-    return m
-
-
-def _export_skin(path, c: Character, t, pos, s: SkinFrames, name: str) -> ExportReport:
-    F, J = s.quaternions.shape[:2]
-    idx = np.tile(np.arange(J), (c.n_vertices, 1))
-    joints, weights = compact_influences(idx, s.weights, MAX_INFLUENCES)
-    dropped = float((1.0 - np.take_along_axis(s.weights / s.weights.sum(1, keepdims=True),
-                                              joints, 1).sum(1)).max())
+def _export_skin(path: str | os.PathLike, c: Character, t: np.ndarray, pos: np.ndarray, s: SkinFrames,
+                 name: str) -> ExportReport:
+    enc = encode_skin(c, pos, s)
+    J = len(enc.names)
     sc = _Scene(c)
-    sc.mesh(c.vertices, c.normals, skin=(joints, weights))
+    sc.mesh(c.vertices, c.normals, skin=(enc.joints, enc.weights))
     mesh_node = sc.node(mesh=0, skin=0, name=c.name)
-    q = _hemisphere(np.concatenate([s.rest_quaternions[None], s.quaternions]))
-    rest_q, q = q[0], q[1:]
-    base = len(sc.gltf.nodes)
+    base = len(sc.gltf["nodes"])
+    rest_m = motion_matrices(enc.rest_quaternions, enc.rest_translations)
     for j in range(J):
-        sc.node(name=s.names[j], **_trs(_matrices(rest_q[j], s.rest_translations[j])))
+        sc.node(name=enc.names[j], **_trs(rest_m[j]))
     root = sc.node(name="motors", children=list(range(base, base + J)))
-    rest_m = _matrices(rest_q, s.rest_translations)
     ibm = sc.buf.add_accessor(_ibm(rest_m))
-    sc.gltf.skins.append(pygltflib.Skin(joints=list(range(base, base + J)), inverseBindMatrices=ibm,
-                                        skeleton=root, name="motors"))
-    q32 = _f32(q / np.linalg.norm(q, axis=-1, keepdims=True))
-    t32 = _f32(s.translations)
+    sc.add("skins", {"joints": list(range(base, base + J)), "inverseBindMatrices": ibm, "skeleton": root,
+                     "name": "motors"})
     tin = sc.buf.add_accessor(_f32(t), minmax=True)
     samplers, channels = [], []
     for j in range(J):
-        for prop, data in (("translation", t32[:, j]), ("rotation", q32[:, j])):
+        for prop, data in (("translation", enc.translations[:, j]), ("rotation", enc.quaternions[:, j])):
             out = sc.buf.add_accessor(np.ascontiguousarray(data))
-            samplers.append(pygltflib.AnimationSampler(input=tin, output=out, interpolation="LINEAR"))
-            channels.append(pygltflib.AnimationChannel(
-                sampler=len(samplers) - 1, target=pygltflib.AnimationChannelTarget(node=base + j, path=prop)))
-    sc.gltf.animations.append(pygltflib.Animation(name=name, samplers=samplers, channels=channels))
+            samplers.append({"input": tin, "output": out, "interpolation": "LINEAR"})
+            channels.append({"sampler": len(samplers) - 1, "target": {"node": base + j, "path": prop}})
+    sc.add("animations", {"name": name, "samplers": samplers, "channels": channels})
     sc.finish([mesh_node, root])
-    # Error of what a viewer shows at each frame time (stored float32 motions, quantized weights).
-    wq = quantize_weights(weights, np.uint16).astype(np.float64) / 65535.0
-    v32 = _f32(c.vertices).astype(np.float64)
-    inv_rest = np.linalg.inv(_matrices(rest_q.astype(np.float32).astype(np.float64), s.rest_translations))
-    mats = _matrices(q32.astype(np.float64), t32.astype(np.float64)) @ inv_rest
-    err = 0.0
-    for f in range(F):
-        shown = skin_points(mats[f], joints, wq, v32)
-        err = max(err, float(np.sqrt(((shown - pos[f]) ** 2).sum(axis=1)).max()))
     size = sc.write(path)
-    notes = list(sc.notes)
-    if dropped > 1e-9:
-        notes.append(f"skin: truncating to {MAX_INFLUENCES} influences dropped up to {dropped:.3g} of a vertex's weight")
-    return ExportReport(os.fspath(path), "skin", size, F, err, err / (c.diagonal or 1.0), joints=J,
-                        notes=tuple(notes))
+    return ExportReport(os.fspath(path), "skin", size, len(t), enc.max_error, enc.max_error / (c.diagonal or 1.0),
+                        joints=J, notes=tuple(sc.notes) + enc.notes)
 
 
 __all__ = ["ExportReport", "SkinFrames", "export_animation", "save_character"]

@@ -14,148 +14,25 @@ transform ignored as the spec says).
 from __future__ import annotations
 
 import heapq
-import json
 import os
-import struct
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
+from rigkit.algebra import rigid_matrix
 from rigkit.errors import GLTFError, InputError
-from rigkit.gltf.accessors import read_accessor
+from rigkit.gltf.container import Document, read_document
 from rigkit.model import Character, Material, PrimitiveRange, Skeleton, unit_normals
 from rigkit.gltf.skinning import compact_influences, skin_points
 from rigkit.gltf.uris import load_uri
 
-GLB_MAGIC = b"glTF"
-CHUNK_JSON = 0x4E4F534A
-CHUNK_BIN = 0x004E4942
-# Extensions that only widen what accessors may hold, which the decoder handles anyway.
-SUPPORTED_REQUIRED = frozenset({"KHR_mesh_quantization"})
+# read_document stays importable from here for existing callers (rigkit info); it lives in
+# rigkit.gltf.container.
+__all__ = ["Document", "character_from_document", "load_character", "node_matrix", "read_document", "triangulate"]
+
 MAX_NODE_DEPTH = 4096
-
-
-@dataclass
-class Document:
-    """A parsed glTF file: its JSON, its buffers' bytes, where it lives."""
-
-    json: dict
-    buffers: list[bytes]
-    path: str
-    base: Path
-    size: int
-
-    def accessor(self, index, where: str) -> np.ndarray:
-        return read_accessor(self.json, self.buffers, index, self.path, where=where, file_bytes=self.size)
-
-    def items(self, kind: str) -> list:
-        items = self.json.get(kind, [])
-        if not isinstance(items, list):
-            raise GLTFError(f"'{kind}' must be a JSON array", self.path)
-        return items
-
-    def item(self, kind: str, index, where: str) -> dict:
-        items = self.items(kind)
-        if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < len(items):
-            raise GLTFError(f"{where} refers to {kind}[{index!r}] but the file has {len(items)}", self.path)
-        if not isinstance(items[index], dict):
-            raise GLTFError(f"{kind}[{index}] is not a JSON object", self.path)
-        return items[index]
-
-
-# --- container ------------------------------------------------------------------------
-
-def _parse_glb(data: bytes, path: str) -> tuple[dict, bytes | None]:
-    if len(data) < 12:
-        raise GLTFError(f"truncated GLB: {len(data)} bytes, the header alone needs 12", path)
-    magic, version, length = struct.unpack_from("<4sII", data, 0)
-    if magic != GLB_MAGIC:
-        raise GLTFError(f"bad GLB magic {magic!r} (expected b'glTF')", path)
-    if version != 2:
-        raise GLTFError(f"unsupported GLB container version {version} (only 2)", path)
-    if length != len(data):
-        kind = "truncated GLB" if length > len(data) else "GLB length mismatch"
-        raise GLTFError(f"{kind}: header declares {length} bytes, the file has {len(data)}", path)
-    pos, chunks = 12, []
-    while pos < length:
-        if pos + 8 > length:
-            raise GLTFError(f"truncated GLB chunk header at byte {pos}", path)
-        clen, ctype = struct.unpack_from("<II", data, pos)
-        if pos + 8 + clen > length:
-            raise GLTFError(f"GLB chunk at byte {pos} declares {clen} bytes, only {length - pos - 8} remain", path)
-        chunks.append((ctype, data[pos + 8:pos + 8 + clen]))
-        pos += 8 + clen
-    if not chunks or chunks[0][0] != CHUNK_JSON:
-        raise GLTFError("GLB's first chunk is not JSON", path)
-    bins = [c for t, c in chunks[1:] if t == CHUNK_BIN]
-    if any(t == CHUNK_JSON for t, _ in chunks[1:]) or len(bins) > 1 or (bins and chunks[1][0] != CHUNK_BIN):
-        raise GLTFError("GLB chunks out of order (one JSON chunk, then at most one BIN chunk)", path)
-    return _parse_json(chunks[0][1], path), (bins[0] if bins else None)
-
-
-def _parse_json(raw: bytes, path: str) -> dict:
-    try:
-        text = raw.decode("utf-8")
-        doc = json.loads(text.lstrip("\ufeff"), parse_constant=_reject_constant)
-    except UnicodeDecodeError as exc:
-        raise GLTFError(f"JSON is not UTF-8 ({exc.reason} at byte {exc.start})", path) from None
-    except json.JSONDecodeError as exc:
-        raise GLTFError(f"invalid JSON: {exc.msg} at line {exc.lineno} column {exc.colno}", path) from None
-    except (RecursionError, ValueError) as exc:
-        raise GLTFError(f"invalid JSON: {exc}", path) from None
-    if not isinstance(doc, dict):
-        raise GLTFError("the glTF JSON must be an object", path)
-    asset = doc.get("asset")
-    version = asset.get("version") if isinstance(asset, dict) else None
-    if not isinstance(version, str):
-        raise GLTFError("missing asset.version", path)
-    if version.split(".")[0] != "2":
-        raise GLTFError(f"unsupported glTF version {version!r} (only 2.x)", path)
-    required = doc.get("extensionsRequired", [])
-    if not isinstance(required, list):
-        raise GLTFError("extensionsRequired must be an array", path)
-    unsupported = [str(e) for e in required if not (isinstance(e, str) and e in SUPPORTED_REQUIRED)]
-    if unsupported:
-        raise GLTFError(f"requires unsupported extension(s): {', '.join(unsupported)}", path)
-    return doc
-
-
-def _reject_constant(name: str):
-    raise ValueError(f"{name} is not valid JSON")
-
-
-def read_document(path: str | os.PathLike) -> Document:
-    """Parse the container and JSON of ``path`` and load every buffer."""
-    p = Path(path)
-    spath = os.fspath(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise GLTFError(f"cannot read file ({exc.strerror or exc})", spath) from None
-    if data[:4] == GLB_MAGIC or p.suffix.lower() == ".glb":
-        doc, bin_chunk = _parse_glb(data, spath)
-    else:
-        doc, bin_chunk = _parse_json(data, spath), None
-    buffers = []
-    for i, buf in enumerate(doc.get("buffers", []) if isinstance(doc.get("buffers", []), list) else [None]):
-        where = f"buffers[{i}]"
-        if not isinstance(buf, dict):
-            raise GLTFError(f"{where} is not a JSON object", spath)
-        length = buf.get("byteLength")
-        if isinstance(length, bool) or not isinstance(length, int) or length < 1:
-            raise GLTFError(f"{where}.byteLength must be a positive integer, got {length!r}", spath)
-        if "uri" in buf:
-            blob, _ = load_uri(buf["uri"], p.parent, spath, where)
-        elif i == 0 and bin_chunk is not None:
-            blob = bin_chunk
-        else:
-            raise GLTFError(f"{where} has no uri and there is no GLB BIN chunk for it", spath)
-        if len(blob) < length:
-            raise GLTFError(f"{where} declares {length} bytes but only {len(blob)} are present", spath)
-        buffers.append(bytes(blob[:length]))
-    return Document(doc, buffers, spath, p.parent, len(data) + sum(len(b) for b in buffers))
-
 
 # --- scene graph ----------------------------------------------------------------------
 
@@ -169,28 +46,39 @@ def _floats(value, n: int, where: str, path: str) -> np.ndarray:
     return a
 
 
-def quat_matrix(q: np.ndarray) -> np.ndarray:
-    """3×3 rotation of a unit quaternion (x, y, z, w) (normalized here; glTF node rotations)."""
-    n = np.linalg.norm(q)
-    x, y, z, w = q / n if n > 0 else (0.0, 0.0, 0.0, 1.0)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-
-
 def node_matrix(node: dict, where: str, path: str) -> np.ndarray:
-    """A node's local 4×4 transform: ``matrix`` (column-major) or T · R · S."""
+    """A node's local 4×4 transform: ``matrix`` (column-major) or T · R · S.
+
+    Parameters
+    ----------
+    node : dict
+        A glTF node's JSON.
+    where, path : str
+        The node (``"nodes[3]"``) and the file, for error messages.
+
+    Returns
+    -------
+    (4, 4) float64 ndarray
+        Applied to column vectors. A rotation quaternion is normalized first (the zero
+        quaternion counts as no rotation).
+
+    Examples
+    --------
+    >>> m = node_matrix({"rotation": [0, 0, 1, 0], "translation": [1, 2, 3]}, "nodes[0]", "x.glb")
+    >>> np.round(m @ [1.0, 0.0, 0.0, 1.0], 12).tolist()
+    [0.0, 2.0, 3.0, 1.0]
+    """
     if "matrix" in node:
         return _floats(node["matrix"], 16, f"{where}.matrix", path).reshape(4, 4).T
-    m = np.eye(4)
+    linear = np.eye(3)
     if "scale" in node:
-        m[:3, :3] = np.diag(_floats(node["scale"], 3, f"{where}.scale", path))
+        linear = np.diag(_floats(node["scale"], 3, f"{where}.scale", path))
     if "rotation" in node:
-        m[:3, :3] = quat_matrix(_floats(node["rotation"], 4, f"{where}.rotation", path)) @ m[:3, :3]
-    if "translation" in node:
-        m[:3, 3] = _floats(node["translation"], 3, f"{where}.translation", path)
-    return m
+        q = _floats(node["rotation"], 4, f"{where}.rotation", path)
+        if np.linalg.norm(q) > 0:
+            linear = Rotation.from_quat(q).as_matrix() @ linear
+    t = _floats(node["translation"], 3, f"{where}.translation", path) if "translation" in node else None
+    return rigid_matrix(linear, t)
 
 
 def _node_graph(doc: Document) -> tuple[np.ndarray, np.ndarray]:
@@ -509,9 +397,63 @@ def _skeleton(doc: Document, skins_used: list[int], parent: np.ndarray, world: n
 def load_character(path: str | os.PathLike) -> Character:
     """Load every triangle primitive of a glTF file's scene as one world-space :class:`Character`.
 
-    Raises :class:`~rigkit.errors.GLTFError` (naming the file) for anything it cannot read.
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.glb`` or ``.gltf`` file.
+
+    Returns
+    -------
+    Character
+        The rest pose (node transforms, default morph weights and skins applied), with the
+        union of the skins' joints as its skeleton and the materials the primitives use.
+
+    Raises
+    ------
+    GLTFError
+        Naming the file, for anything it cannot read.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from rigkit.gltf import save_character
+    >>> tetra = Character(vertices=np.eye(4)[:, :3], faces=np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "tetra.glb"
+    >>> _ = save_character(out, tetra)
+    >>> load_character(out).n_faces
+    4
     """
-    doc = read_document(path)
+    return character_from_document(read_document(path))
+
+
+def character_from_document(doc: Document) -> Character:
+    """The :class:`Character` of an already parsed document (see :func:`load_character`).
+
+    The document may be one rewritten in memory, for example posed by an animation
+    (:func:`rigkit.viewer.baked.character_at`); errors name ``doc.path``.
+
+    Parameters
+    ----------
+    doc : Document
+        JSON and buffers, as :func:`rigkit.gltf.container.read_document` returns them.
+
+    Returns
+    -------
+    Character
+        As :func:`load_character`.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from rigkit.gltf import save_character
+    >>> tetra = Character(vertices=np.eye(4)[:, :3], faces=np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "tetra.glb"
+    >>> _ = save_character(out, tetra)
+    >>> doc = read_document(out)
+    >>> doc.json["nodes"][0]["translation"] = [0.0, 0.0, 5.0]  # move it in memory
+    >>> character_from_document(doc).vertices[:, 2].min()
+    5.0
+    """
     parent, world = _node_graph(doc)
     notes: list[str] = []
     order = _scene_nodes(doc, parent)

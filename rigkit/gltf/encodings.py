@@ -1,0 +1,412 @@
+"""The three animation encodings of a glTF export, as pure array work.
+
+Frames in (the exact deformed vertices), encoded arrays and their error out; nothing here
+knows the glTF document (:mod:`rigkit.gltf.export` builds it from these results).
+
+- :func:`encode_morph`: one morph target per frame; one-hot weights play every frame exactly
+  (up to float32 rounding).
+- :func:`encode_pca`: K targets from a truncated SVD of the displacements, K the smallest
+  meeting an error bound, weights mapped into [0, 1].
+- :func:`encode_skin`: a deformer's motors as joints (quaternion + translation keys) with the
+  4 largest weights per vertex.
+
+Every ``max_error`` is the largest vertex distance (scene units) between the exact frames
+and what a conformant viewer shows at the frame times, computed from the values as stored
+(float32 keys, quantized weights).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from scipy.linalg.blas import dsyrk
+from scipy.spatial.transform import Rotation
+
+from rigkit.algebra import rigid_matrix
+from rigkit.errors import ExportError
+from rigkit.gltf.accessors import quantize_weights
+from rigkit.gltf.skinning import compact_influences, skin_points
+from rigkit.model import Character
+
+__all__ = ["MAX_INFLUENCES", "MorphEncoding", "SkinEncoding", "SkinFrames", "check_frames", "encode_morph",
+           "encode_pca", "encode_skin", "motion_matrices", "skin_frames"]
+
+MAX_INFLUENCES = 4
+
+
+@dataclass(frozen=True)
+class SkinFrames:
+    """Input of the ``skin`` encoding: per-frame joint motions and per-vertex weights.
+
+    quaternions (F, J, 4) xyzw, translations (F, J, 3): each joint's rigid motion per frame
+    (rotate, then translate). weights (V, J) non-negative. rest_quaternions /
+    rest_translations (J, ...) : the joints' rest motions (identity when the frames hold
+    motors relative to the rest pose, as rigkit's deformers use).
+    """
+
+    quaternions: np.ndarray
+    translations: np.ndarray
+    weights: np.ndarray
+    rest_quaternions: np.ndarray | None = None
+    rest_translations: np.ndarray | None = None
+    names: tuple[str, ...] | None = None
+
+    @classmethod
+    def from_motors(cls, motors: Any, weights: Any, rest: Any = None, names: Any = None) -> SkinFrames:
+        """From a :class:`rigkit.Motor` of shape (F, J), optional rest motors (J,).
+
+        Examples
+        --------
+        >>> from rigkit.algebra import Motor
+        >>> s = SkinFrames.from_motors(Motor.identity((2, 3)), np.ones((5, 3)))
+        >>> s.quaternions.shape, s.translations.shape
+        ((2, 3, 4), (2, 3, 3))
+        """
+        q, t = np.asarray(motors.as_quaternion()), np.asarray(motors.translation)
+        rq = rt = None
+        if rest is not None:
+            rq, rt = np.asarray(rest.as_quaternion()), np.asarray(rest.translation)
+        return cls(q, t, weights, rq, rt, None if names is None else tuple(names))
+
+
+@dataclass(frozen=True)
+class MorphEncoding:
+    """Morph targets of an animation: ``shown_k = base + Σ_t weights[k, t] · targets[t]``.
+
+    base, base_normals (V, 3) float64; targets, normal_targets (K, V, 3) float32 deltas;
+    weights (F, K) float32 in [0, 1] (the animation's keys at the frame times); names one
+    per target; max_error from the stored values; notes for the user.
+    """
+
+    base: np.ndarray
+    base_normals: np.ndarray
+    targets: np.ndarray
+    normal_targets: np.ndarray
+    weights: np.ndarray
+    names: tuple[str, ...]
+    max_error: float
+    notes: tuple[str, ...] = field(default=())
+
+
+@dataclass(frozen=True)
+class SkinEncoding:
+    """Joints animated by rotation/translation keys and a 4-influence skin.
+
+    joints (V, 4) int and weights (V, 4) float64 (rows sum to one): the influences;
+    rest_quaternions (J, 4) / rest_translations (J, 3) float64: the joints' rest nodes;
+    quaternions (F, J, 4) / translations (F, J, 3) float32: the keys (unit quaternions,
+    consecutive keys in the same hemisphere); names one per joint; max_error from the stored
+    values; notes for the user.
+    """
+
+    joints: np.ndarray
+    weights: np.ndarray
+    rest_quaternions: np.ndarray
+    rest_translations: np.ndarray
+    quaternions: np.ndarray
+    translations: np.ndarray
+    names: tuple[str, ...]
+    max_error: float
+    notes: tuple[str, ...] = field(default=())
+
+
+def _f32(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=np.float32)
+
+
+def motion_matrices(quaternions: np.ndarray, translations: np.ndarray) -> np.ndarray:
+    """4×4 matrices (..., 4, 4) of rotations by quaternions (..., 4) xyzw, then translations (..., 3).
+
+    Examples
+    --------
+    >>> motion_matrices(np.array([0.0, 0.0, 0.0, 1.0]), np.array([1.0, 2.0, 3.0]))[:3, 3].tolist()
+    [1.0, 2.0, 3.0]
+    """
+    q = np.asarray(quaternions, dtype=np.float64)
+    r = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*q.shape[:-1], 3, 3)
+    return rigid_matrix(r, translations)
+
+
+def check_frames(c: Character, times: Any, positions: Any, path: str | os.PathLike | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """Frame times (F,) and positions (F, V, 3) as float64, or ExportError naming what is wrong.
+
+    Times must be ≥ 0 and strictly increasing also after rounding to float32 (how they are
+    stored).
+
+    Examples
+    --------
+    >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
+    >>> t, pos = check_frames(c, [0.0, 0.5], np.stack([np.eye(3)] * 2))
+    >>> t.tolist(), pos.shape
+    ([0.0, 0.5], (2, 3, 3))
+    """
+    t = np.asarray(times, dtype=np.float64)
+    pos = np.asarray(positions, dtype=np.float64)
+    if t.ndim != 1 or len(t) == 0:
+        raise ExportError(f"times must be a non-empty 1-D array, got shape {t.shape}", path)
+    if pos.shape != (len(t), c.n_vertices, 3):
+        raise ExportError(f"positions must have shape ({len(t)}, {c.n_vertices}, 3), got {pos.shape}", path)
+    if not np.all(np.isfinite(t)) or not np.all(np.isfinite(pos)):
+        raise ExportError("times and positions must be finite", path)
+    t32 = _f32(t)
+    if t32[0] < 0 or np.any(np.diff(t32) <= 0):
+        raise ExportError("times must be ≥ 0 and strictly increasing (also after rounding to float32)", path)
+    return t, pos
+
+
+def _morph_error(base: np.ndarray, d32: np.ndarray, w32: np.ndarray, pos: np.ndarray, *, one_hot: bool) -> float:
+    """Largest vertex distance between the exact frames and what a viewer shows at frame k,
+    base + Σ_t w_kt · delta_t, from the stored float32 values (one-hot weights: base + delta_k)."""
+    b32 = _f32(base).astype(np.float64)
+    err = 0.0
+    for k in range(len(pos)):
+        if one_hot:
+            shown = b32 + d32[k]
+        else:
+            shown = b32 + np.einsum("t,tvi->vi", w32[k].astype(np.float64), d32, dtype=np.float64)
+        shown -= pos[k]
+        np.square(shown, out=shown)
+        err = max(err, float(np.sqrt((shown @ np.ones(3)).max())))
+    return err
+
+
+def encode_morph(c: Character, positions: np.ndarray, normals: np.ndarray) -> MorphEncoding:
+    """One morph target per frame (POSITION and NORMAL deltas from the rest pose), one-hot weights.
+
+    Parameters
+    ----------
+    c : Character
+        The rest pose the deltas are taken from.
+    positions, normals : (F, V, 3) float64 ndarray
+        The exact frames (checked by :func:`check_frames`).
+
+    Returns
+    -------
+    MorphEncoding
+
+    Examples
+    --------
+    >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
+    >>> pos = np.stack([c.vertices, c.vertices + 0.5])
+    >>> e = encode_morph(c, pos, np.stack([c.normals] * 2))
+    >>> e.targets.shape, e.weights.tolist(), e.max_error
+    ((2, 3, 3), [[1.0, 0.0], [0.0, 1.0]], 0.0)
+    """
+    # differences in float64, rounded once into the stored float32 (no float64 temporaries)
+    dpos = np.subtract(positions, c.vertices, out=np.empty(positions.shape, np.float32), casting="same_kind")
+    dnrm = np.subtract(normals, c.normals, out=np.empty(positions.shape, np.float32), casting="same_kind")
+    w32 = np.eye(len(positions), dtype=np.float32)
+    err = _morph_error(c.vertices, dpos, w32, positions, one_hot=True)
+    return MorphEncoding(c.vertices, c.normals, dpos, dnrm, w32, tuple(f"frame{k}" for k in range(len(dpos))), err)
+
+
+def encode_pca(c: Character, positions: np.ndarray, normals: np.ndarray, *, tolerance: float = 1e-4,
+               max_targets: int = 8) -> MorphEncoding:
+    """K morph targets from a truncated SVD of the frames' displacements, weights in [0, 1].
+
+    Parameters
+    ----------
+    c : Character
+        The rest pose.
+    positions, normals : (F, V, 3) float64 ndarray
+        The exact frames.
+    tolerance : float
+        Allowed max vertex error relative to the bounding-box diagonal; K is the smallest
+        meeting it (half of it, leaving the rest for float32 rounding).
+    max_targets : int
+        The largest K (8 is what every conformant viewer morphs at once).
+
+    Returns
+    -------
+    MorphEncoding
+        With a note when ``max_targets`` cannot reach the bound.
+
+    Examples
+    --------
+    >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
+    >>> pos = c.vertices + np.linspace(0, 1, 5)[:, None, None] * [0.0, 0.0, 1.0]  # one direction
+    >>> e = encode_pca(c, pos, np.stack([c.normals] * 5))
+    >>> len(e.targets), e.max_error < 1e-6
+    (1, True)
+    """
+    base, base_n, dpos, dnrm, weights, notes = _pca(c, positions, normals, tolerance, max_targets)
+    d32, w32 = _f32(dpos), _f32(np.clip(weights, 0.0, 1.0))
+    err = _morph_error(base, d32, w32, positions, one_hot=False)
+    return MorphEncoding(base, base_n, d32, _f32(dnrm), w32, tuple(f"pc{k}" for k in range(len(dpos))), err,
+                         tuple(notes))
+
+
+def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int, R: np.ndarray) -> float:
+    """Largest vertex distance of the residual (I − U Uᵀ) D, rows of D being frames (F, 3V);
+    ``R`` is scratch space of D's shape (reused: fresh pages cost more than the arithmetic)."""
+    if U.shape[1]:
+        np.matmul(U, U.T @ D, out=R)
+        np.subtract(D, R, out=R)
+    else:
+        R[...] = D
+    np.square(R, out=R)
+    return float(np.sqrt((R.reshape(F * V, 3) @ np.ones(3)).max()))  # a BLAS row sum
+
+
+def _pca(c: Character, pos: np.ndarray, nrm: np.ndarray, tolerance: float, max_targets: int) -> tuple:
+    """Base mesh, K targets and [0, 1] weights from a truncated SVD of the displacements.
+
+    frame_f ≈ rest + mean + Σ_k c_fk B_k; with c_fk = lo_k + (hi_k − lo_k) w_fk the
+    offsets Σ lo_k B_k fold into the base and the targets become (hi_k − lo_k) B_k.
+    The SVD comes from the F×F Gram matrix of the centred displacements (F ≪ 3V): its
+    eigenvectors U give the frame-space singular vectors, and the kept error is measured
+    on the actual residual (I − U_K U_Kᵀ) D, so the Gram matrix's squared conditioning only
+    affects which K is picked, never the reported error.
+    """
+    if max_targets < 1:
+        raise ExportError(f"max_targets must be ≥ 1, got {max_targets}")
+    F, V = pos.shape[:2]
+    D = (pos - c.vertices).reshape(F, 3 * V)
+    mean = D.mean(axis=0)
+    D -= mean
+    # D Dᵀ by a symmetric rank-k update (BLAS syrk): several times faster than a general
+    # product here, and only the upper triangle is needed.
+    lam, U = np.linalg.eigh(dsyrk(1.0, D.T, trans=1), UPLO="U")
+    lam, U = np.clip(lam[::-1], 0.0, None), np.ascontiguousarray(U[:, ::-1])  # BLAS needs positive strides
+    bound = tolerance * (c.diagonal or 1.0)
+    limit = min(max_targets, F)
+    # The residual energy Σ_{k>K} λ_k bounds the max vertex error from below by its RMS over
+    # the F·V vertices, so K below that is hopeless; above it, measure the actual residual.
+    tail = np.concatenate([np.cumsum(lam[::-1])[::-1], [0.0]])
+    K = next((k for k in range(limit + 1) if np.sqrt(tail[k] / (F * V)) <= 0.5 * bound), limit)
+    notes, err, scratch = [], np.inf, np.empty_like(D)
+    while True:
+        err = _residual_max(D, U[:, :K], F, V, scratch)
+        if err <= 0.5 * bound or K >= limit:  # half the budget stays for float32 rounding
+            break
+        K += 1
+    del scratch
+    if err > 0.5 * bound:
+        notes.append(f"pca: {K} targets reach max error {err:.3g} > bound {bound:.3g}")
+    K = max(K, 1)
+    C = D.T @ U[:, :K]                      # (3V, K): the unnormalized basis S_k v_k
+    coef = U[:, :K]                         # frame coefficients: D ≈ coef @ C.T
+    lo, hi = coef.min(axis=0), coef.max(axis=0)
+    span = np.where(hi - lo > 0, hi - lo, 1.0)
+    W = (coef - lo) / span
+    B = C.T.reshape(K, V, 3)
+    base = c.vertices + mean.reshape(V, 3) + np.tensordot(lo, B, axes=(0, 0))
+    targets = span[:, None, None] * B
+    # Normals share the weights; fit base normals and normal targets by least squares
+    # (one small pseudo-inverse of the F×(K+1) design matrix, then one product).
+    X = np.concatenate([np.ones((F, 1)), W], axis=1)
+    fit = np.linalg.pinv(X) @ nrm.reshape(F, 3 * V)
+    base_n = fit[0].reshape(V, 3)
+    nt = fit[1:].reshape(K, V, 3)
+    return base, base_n, targets, nt, W, notes
+
+
+def skin_frames(skin: Any, F: int, V: int, path: str | os.PathLike | None = None) -> SkinFrames:
+    """A checked :class:`SkinFrames` from any accepted form of ``export_animation``'s ``skin``.
+
+    ``skin`` is a SkinFrames, ``(Motor (F, J), weights (V, J))``, ``(Motor, weights, rest
+    Motor (J,))`` or ``((quaternions (F, J, 4) xyzw, translations (F, J, 3)), weights)``.
+    Raises ExportError for wrong shapes, non-finite values or negative weights.
+
+    Examples
+    --------
+    >>> q, t = np.tile([0.0, 0, 0, 1], (2, 3, 1)), np.zeros((2, 3, 3))
+    >>> skin_frames(((q, t), np.ones((4, 3))), 2, 4).names
+    ('motor0', 'motor1', 'motor2')
+    """
+    if isinstance(skin, tuple) and len(skin) == 2 and isinstance(skin[0], tuple):
+        (q, t), weights = skin  # ((quaternions xyzw, translations), weights)
+        skin = SkinFrames(q, t, weights)
+    if isinstance(skin, tuple) and len(skin) in (2, 3):
+        motors, weights = skin[0], skin[1]
+        rest = skin[2] if len(skin) == 3 else None
+        try:
+            skin = SkinFrames.from_motors(motors, weights, rest)
+        except AttributeError:
+            raise ExportError("skin=(motors, weights): motors must be a rigkit.Motor of shape (F, J)", path) from None
+    if not isinstance(skin, SkinFrames):
+        raise ExportError("skin must be a SkinFrames or (Motor, weights)", path)
+    q = np.asarray(skin.quaternions, dtype=np.float64)
+    tr = np.asarray(skin.translations, dtype=np.float64)
+    w = np.asarray(skin.weights, dtype=np.float64)
+    if q.ndim != 3 or q.shape[0] != F or q.shape[2] != 4:
+        raise ExportError(f"skin quaternions must have shape ({F}, J, 4), got {q.shape}", path)
+    J = q.shape[1]
+    if tr.shape != (F, J, 3):
+        raise ExportError(f"skin translations must have shape ({F}, {J}, 3), got {tr.shape}", path)
+    if w.shape != (V, J):
+        raise ExportError(f"skin weights must have shape ({V}, {J}), got {w.shape}", path)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(tr)) and np.all(np.isfinite(w))):
+        raise ExportError("skin motors and weights must be finite", path)
+    if np.any(w < -1e-12):
+        v = int(np.argwhere(w < -1e-12)[0][0])
+        raise ExportError(f"skin weights are negative (vertex {v}: {w[v].min():.3g}); a glTF skin needs "
+                          "non-negative weights (the quadratic Lagrange basis cannot be exported as a skin)", path)
+    if np.any(w.sum(axis=1) <= 0):
+        raise ExportError("every vertex needs a positive skin weight", path)
+    rq = np.tile([0.0, 0.0, 0.0, 1.0], (J, 1)) if skin.rest_quaternions is None else np.asarray(
+        skin.rest_quaternions, dtype=np.float64)
+    rt = np.zeros((J, 3)) if skin.rest_translations is None else np.asarray(skin.rest_translations, np.float64)
+    if rq.shape != (J, 4) or rt.shape != (J, 3):
+        raise ExportError(f"skin rest motions must have shapes ({J}, 4) and ({J}, 3)", path)
+    names = skin.names or tuple(f"motor{j}" for j in range(J))
+    if len(names) != J:
+        raise ExportError(f"skin names has {len(names)} entries for {J} joints", path)
+    return SkinFrames(q, tr, np.clip(w, 0.0, None), rq, rt, tuple(names))
+
+
+def encode_skin(c: Character, positions: np.ndarray, s: SkinFrames) -> SkinEncoding:
+    """Joint keys and a 4-influence skin for checked skin frames (see :func:`skin_frames`).
+
+    Parameters
+    ----------
+    c : Character
+        The rest pose (the skin's bind pose).
+    positions : (F, V, 3) float64 ndarray
+        The exact frames the error is measured against.
+    s : SkinFrames
+        Checked motions and weights.
+
+    Returns
+    -------
+    SkinEncoding
+        With a note when truncating to :data:`MAX_INFLUENCES` dropped weight.
+
+    Examples
+    --------
+    >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
+    >>> q, t = np.tile([0.0, 0, 0, 1], (2, 1, 1)), np.array([[[0.0, 0, 0]], [[0.0, 0, 1]]])
+    >>> e = encode_skin(c, c.vertices + t, skin_frames(((q, t), np.ones((3, 1))), 2, 3))
+    >>> e.joints.shape, e.max_error
+    ((3, 4), 0.0)
+    """
+    F, J = s.quaternions.shape[:2]
+    idx = np.tile(np.arange(J), (c.n_vertices, 1))
+    joints, weights = compact_influences(idx, s.weights, MAX_INFLUENCES)
+    dropped = float((1.0 - np.take_along_axis(s.weights / s.weights.sum(1, keepdims=True),
+                                              joints, 1).sum(1)).max())
+    # Keys (rest first) on one hemisphere per joint: q and −q are the same rotation, and
+    # keeping consecutive keys' dot product ≥ 0 lets even component-wise interpolation
+    # (some importers) take the short way. A flip at key f carries over to all later keys.
+    q = np.concatenate([s.rest_quaternions[None], s.quaternions])
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    flips = np.einsum("fji,fji->fj", q[1:], q[:-1]) < 0
+    q[1:] *= np.cumprod(np.where(flips, -1.0, 1.0), axis=0)[..., None]
+    rest_q, q32, t32 = q[0], _f32(q[1:]), _f32(s.translations)
+    # Error of what a viewer shows at each frame time (stored float32 motions, quantized weights).
+    wq = quantize_weights(weights, np.uint16).astype(np.float64) / 65535.0
+    v32 = _f32(c.vertices).astype(np.float64)
+    inv_rest = np.linalg.inv(motion_matrices(rest_q.astype(np.float32).astype(np.float64), s.rest_translations))
+    mats = motion_matrices(q32.astype(np.float64), t32.astype(np.float64)) @ inv_rest
+    err = 0.0
+    for f in range(F):
+        shown = skin_points(mats[f], joints, wq, v32)
+        err = max(err, float(np.sqrt(((shown - positions[f]) ** 2).sum(axis=1)).max()))
+    notes = []
+    if dropped > 1e-9:
+        notes.append(f"skin: truncating to {MAX_INFLUENCES} influences dropped up to {dropped:.3g} of a vertex's weight")
+    return SkinEncoding(joints, weights, rest_q, s.rest_translations, q32, t32, s.names, err, tuple(notes))
