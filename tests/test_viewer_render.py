@@ -237,3 +237,69 @@ def test_baked_evaluation_agrees_with_the_independent_evaluator(tmp_path):
         np.testing.assert_allclose(ours, ref, atol=1e-5, err_msg=f"t = {t}")
         moved |= bool(np.abs(ref - oracle.positions(0.0)).max() > 0.05)
     assert moved
+
+
+def test_baked_file_is_posed_in_memory(baked, monkeypatch):
+    """character_at poses the document in memory: no temporary file, no write at all."""
+    import builtins
+    import tempfile
+
+    path, times, positions, _ = baked
+    expected = character_at(path, 0.75).vertices
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("character_at wrote a file")
+
+    real_open = builtins.open
+
+    def read_only_open(file, mode="r", *args, **kwargs):
+        if any(m in mode for m in "wax+"):
+            refuse()
+        return real_open(file, mode, *args, **kwargs)
+
+    for name in ("mkstemp", "mkdtemp", "NamedTemporaryFile", "TemporaryDirectory"):
+        monkeypatch.setattr(tempfile, name, refuse)
+    monkeypatch.setattr(builtins, "open", read_only_open)
+    np.testing.assert_array_equal(character_at(path, 0.75).vertices, expected)
+
+
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "Fox.glb"])
+def test_shared_models_pose_like_the_independent_evaluator(name):
+    from support.gltf_build import shared_model
+    from support.gltf_eval import Scene
+
+    path = shared_model(name)
+    scene = Scene(path)
+    # rigkit renormalizes skin weights that do not sum to one (CesiumMan has some); the
+    # evaluator applies them as stored, so compare the vertices where both agree on the weights
+    sums = []
+    for n in scene.mesh_nodes():
+        for prim in scene.g.meshes[scene.g.nodes[n].mesh].primitives:
+            w = prim.attributes.WEIGHTS_0
+            count = scene.g.accessors[prim.attributes.POSITION].count
+            sums.append(scene.accessor(w).sum(axis=1) if w is not None else np.ones(count))
+    exact = np.abs(np.concatenate(sums) - 1.0) < 1e-3
+    assert exact.mean() > 0.9
+    end = animation_duration(path)
+    assert end > 0
+    for t in (0.0, 0.37 * end, end):
+        c = character_at(path, t)
+        ref = scene.positions(t)
+        assert ref.shape == c.vertices.shape
+        np.testing.assert_allclose(c.vertices[exact], ref[exact], atol=1e-4 * np.ptp(ref, axis=0).max())
+
+
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "Fox.glb"])
+def test_shared_models_render_with_their_texture(name):
+    from support.gltf_build import shared_model
+
+    from rigkit.gltf import load_character
+    from rigkit.images import decode_image
+    from rigkit.viewer.baked import snapshot_of_file
+
+    path = shared_model(name)
+    snap = snapshot_of_file(path, 0.5)
+    material = load_character(path).materials[0]
+    assert snap.texture is not None and snap.uvs is not None
+    np.testing.assert_array_equal(snap.texture, decode_image(material.base_color_texture, where=name))
+    assert snap.texture.shape[2] == 4 and snap.texture[..., :3].std() > 10  # a picture, not a flat colour

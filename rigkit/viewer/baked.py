@@ -4,44 +4,29 @@ glTF animations drive node ``translation`` / ``rotation`` / ``scale`` and morph 
 Sampling them (glTF 2.0 §3.11: LINEAR — spherical-linear for rotations —, STEP, and
 CUBICSPLINE Hermite with in-tangent, value, out-tangent triples scaled by the key
 interval) gives the node values at time T; the document with those values written into
-its nodes *is* the posed scene, which :func:`rigkit.gltf.load_character` turns into a
-world-space mesh (it applies node transforms, morph weights and skins). So this module
-only samples and rewrites the nodes, and reuses the loader for everything else.
+its nodes *is* the posed scene, which :func:`rigkit.gltf.load.character_from_document`
+turns into a world-space mesh (it applies node transforms, morph weights and skins). So
+this module only samples and rewrites the nodes in memory (no file is written), and
+reuses the loader for everything else.
 """
 
 from __future__ import annotations
 
-import base64
 import copy
-import json
+import dataclasses
 import os
-import struct
-import tempfile
-from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
 
 from rigkit.errors import GLTFError, InputError
-from rigkit.viewer.offscreen import Snapshot
-from rigkit.gltf.uris import load_uri
-from rigkit.gltf import load_character
-from rigkit.gltf.load import read_document
+from rigkit.gltf.container import Document, read_document
+from rigkit.gltf.load import character_from_document
 from rigkit.images import decode_image
+from rigkit.model import Character
+from rigkit.viewer.offscreen import Snapshot
 
 _PATHS = {"translation": 3, "rotation": 4, "scale": 3}
-
-
-def _slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
-    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
-    d = float(np.dot(a, b))
-    if d < 0:  # the shorter way round
-        b, d = -b, -d
-    if d > 0.9995:
-        q = a + s * (b - a)
-    else:
-        th = np.arccos(d)
-        q = (np.sin((1 - s) * th) * a + np.sin(s * th) * b) / np.sin(th)
-    return q / np.linalg.norm(q)
 
 
 def sample(times: np.ndarray, values: np.ndarray, interpolation: str, t: float,
@@ -73,8 +58,8 @@ def sample(times: np.ndarray, values: np.ndarray, interpolation: str, t: float,
             p1, m1 = v[k + 1, 1], dt * v[k + 1, 0]
             s2, s3 = s * s, s * s * s
             out = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1
-        elif rotation:
-            out = _slerp(key_values[k], key_values[k + 1], s)
+        elif rotation:  # scipy's Slerp takes the shorter way round, as glTF viewers do
+            out = Slerp([0.0, 1.0], Rotation.from_quat(key_values[k:k + 2]))(s).as_quat()
         else:
             out = (1 - s) * key_values[k] + s * key_values[k + 1]
     if rotation:
@@ -82,9 +67,10 @@ def sample(times: np.ndarray, values: np.ndarray, interpolation: str, t: float,
     return np.asarray(out, float)
 
 
-def posed_json(doc, t: float, animation: int = 0) -> dict:
+def posed_json(doc: Document, t: float, animation: int = 0) -> dict:
     """A copy of the document's JSON with ``animations[animation]`` applied at time ``t``."""
-    gl = copy.deepcopy(doc.json)
+    gl = dict(doc.json)
+    gl["nodes"] = [copy.copy(n) for n in doc.items("nodes")]  # only node values change
     anims = doc.items("animations")
     if not anims:
         return gl
@@ -97,7 +83,7 @@ def posed_json(doc, t: float, animation: int = 0) -> dict:
         node_i, path = tgt.get("node"), tgt.get("path")
         if node_i is None or path not in (*_PATHS, "weights"):
             continue  # pointer/extension channels move nothing we draw
-        node = doc.item("nodes", node_i, f"{cw}.target.node")
+        doc.item("nodes", node_i, f"{cw}.target.node")  # checks the index
         si = ch.get("sampler")
         if isinstance(si, bool) or not isinstance(si, int) or not 0 <= si < len(samplers):
             raise GLTFError(f"{cw}.sampler refers to a sampler the animation does not have", doc.path)
@@ -108,56 +94,35 @@ def posed_json(doc, t: float, animation: int = 0) -> dict:
         if interp not in ("LINEAR", "STEP", "CUBICSPLINE"):
             raise GLTFError(f"{where}.samplers[{si}].interpolation {interp!r} is not a glTF interpolation",
                             doc.path)
-        value = sample(times, values, interp, t, rotation=path == "rotation")
+        try:
+            value = sample(times, values, interp, t, rotation=path == "rotation")
+        except ValueError as exc:  # zero quaternions, key counts that do not match
+            raise GLTFError(f"{where}.samplers[{si}]: cannot sample ({exc})", doc.path) from None
         out = gl["nodes"][node_i]
-        if path in _PATHS and "matrix" in node:  # an animated node is TRS (spec); drop its matrix
-            m = np.asarray(node["matrix"], float).reshape(4, 4).T
-            out.pop("matrix")
+        if path in _PATHS and "matrix" in out:  # an animated node is TRS (spec); drop its matrix
+            m = np.asarray(out.pop("matrix"), float).reshape(4, 4).T
             out.setdefault("translation", m[:3, 3].tolist())
         out[path] = [float(x) for x in value]
     return gl
 
 
-def _glb(gl: dict, doc) -> bytes:
-    """A self-contained GLB of ``gl`` (buffer 0 in the BIN chunk, the rest as data URIs)."""
-
-    gl = copy.deepcopy(gl)
-    for i, buf in enumerate(gl.get("buffers", [])):
-        buf.pop("uri", None)
-        if i > 0:
-            buf["uri"] = "data:application/octet-stream;base64," + base64.b64encode(doc.buffers[i]).decode()
-    for i, image in enumerate(gl.get("images", [])):
-        if isinstance(image, dict) and "uri" in image and not str(image["uri"]).startswith("data:"):
-            data, _ = load_uri(image["uri"], doc.base, doc.path, f"images[{i}]")
-            image["uri"] = f"data:{image.get('mimeType', 'image/png')};base64," + base64.b64encode(data).decode()
-    text = json.dumps(gl, separators=(",", ":")).encode()
-    text += b" " * (-len(text) % 4)
-    blob = doc.buffers[0] if doc.buffers else b""
-    blob += b"\0" * (-len(blob) % 4)
-    chunks = struct.pack("<II", len(text), 0x4E4F534A) + text
-    if blob:
-        chunks += struct.pack("<II", len(blob), 0x004E4942) + blob
-    return struct.pack("<4sII", b"glTF", 2, 12 + len(chunks)) + chunks
-
-
-def character_at(path: str | os.PathLike, t: float = 0.0, animation: int = 0):
-    """The file's character posed by its animation at time ``t`` (its rest pose when it has
-    no animation), as a :class:`rigkit.gltf.Character`."""
-
+def posed_character(doc: Document, t: float, animation: int = 0) -> Character:
+    """The document's character posed by ``animations[animation]`` at time ``t`` (its rest pose
+    when it has no animation). The posed JSON is handed to the loader in memory, sharing the
+    document's buffers; errors name the document's file."""
     if not np.isfinite(t):
         raise InputError(f"--time must be a finite number of seconds, got {t}")
-    doc = read_document(path)
     if not doc.items("animations"):
-        return load_character(path)
-    gl = posed_json(doc, float(t), animation)
-    with tempfile.TemporaryDirectory(prefix="rigkit-render-") as tmp:
-        posed = Path(tmp) / (Path(path).stem + ".glb")
-        posed.write_bytes(_glb(gl, doc))
-        try:
-            return load_character(posed)
-        except GLTFError as exc:  # name the user's file, not the temporary one
-            msg, prefix = str(exc), f"{posed}: "
-            raise GLTFError(msg[len(prefix):] if msg.startswith(prefix) else msg, path) from None
+        return character_from_document(doc)
+    return character_from_document(dataclasses.replace(doc, json=posed_json(doc, float(t), animation)))
+
+
+def character_at(path: str | os.PathLike, t: float = 0.0, animation: int = 0) -> Character:
+    """The file's character posed by its animation at time ``t`` (its rest pose when it has
+    no animation), as a :class:`rigkit.gltf.Character`."""
+    if not np.isfinite(t):
+        raise InputError(f"--time must be a finite number of seconds, got {t}")
+    return posed_character(read_document(path), t, animation)
 
 
 def animation_duration(path: str | os.PathLike) -> float:
@@ -177,8 +142,9 @@ def snapshot_of_file(path: str | os.PathLike, t: float = 0.0) -> Snapshot:
     """What ``rigkit render FILE --time T`` draws: the mesh at T, textured if it has one."""
 
 
-    c = character_at(path, t)
-    rest = load_character(path).vertices  # the view depends on the rest shape, not on t
+    doc = read_document(path)  # read once: the posed and the rest character share it
+    c = posed_character(doc, t)
+    rest = character_from_document(doc).vertices  # the view depends on the rest shape, not on t
     if rest.shape != c.vertices.shape:
         rest = c.vertices
     texture = None
