@@ -102,13 +102,37 @@ def _strided(view: memoryview, offset: int, count: int, stride: int, dtype: np.d
     return np.swapaxes(out, 1, 2) if len(shape) == 2 else out
 
 
-def read_accessor(doc: dict, buffers: Sequence[bytes], index, path, *, where: str | None = None,
-                  file_bytes: int | None = None) -> np.ndarray:
-    """Decode ``accessors[index]``.
+def read_accessor(doc: dict, buffers: Sequence[bytes], index: object, path: str | None, *,
+                  where: str | None = None, file_bytes: int | None = None) -> np.ndarray:
+    """Decode ``accessors[index]`` of a glTF JSON document.
 
-    Returns float64 for float and normalized accessors, int64 for the other integer
-    accessors; shape ``(count,)``, ``(count, n)`` or ``(count, n, n)`` (matrices as
-    numpy row-major ``M[row, col]``).
+    Parameters
+    ----------
+    doc : dict
+        The glTF JSON.
+    buffers : sequence of bytes
+        Each buffer's bytes.
+    index : object
+        The JSON value naming the accessor (checked to be a valid index).
+    path : str or None
+        The file, for error messages; ``where`` names the referring field.
+    file_bytes : int, optional
+        The file's size, which caps accessors that no bytes back (all zeros, or sparse).
+
+    Returns
+    -------
+    ndarray
+        float64 for float and normalized accessors, int64 for the other integer accessors;
+        shape ``(count,)``, ``(count, n)`` or ``(count, n, n)`` (matrices as numpy row-major
+        ``M[row, col]``).
+
+    Examples
+    --------
+    >>> b = BufferBuilder()
+    >>> i = b.add_accessor(np.array([[1, 2, 3], [4, 5, 6]], np.float32))
+    >>> doc = {"accessors": b.accessors, "bufferViews": b.views}
+    >>> read_accessor(doc, [b.blob()], i, "x.glb").tolist()
+    [[1.0, 2.0, 3.0], [4.0, 5.0, 6.0]]
     """
     where = where or f"accessors[{index}]"
     acc = _item(doc, "accessors", index, where, path)
@@ -187,6 +211,14 @@ class BufferBuilder:
     """Accumulates one binary buffer with its bufferViews and accessors (plain JSON dicts).
 
     Every view starts on a 4-byte boundary (the strictest glTF component alignment).
+
+    Examples
+    --------
+    >>> b = BufferBuilder()
+    >>> b.add_accessor(np.zeros((4, 3), np.float32), minmax=True)
+    0
+    >>> b.accessors[0]["type"], b.accessors[0]["max"], b.length
+    ('VEC3', [0.0, 0.0, 0.0], 48)
     """
 
     def __init__(self):
@@ -196,6 +228,7 @@ class BufferBuilder:
         self.accessors: list[dict] = []
 
     def add_view(self, data: bytes, *, target: int | None = None, stride: int | None = None) -> int:
+        """Append ``data`` (4-byte aligned) as a new bufferView; its index."""
         pad = -self.length % 4
         if pad:
             self.chunks.append(b"\0" * pad)
@@ -248,6 +281,7 @@ class BufferBuilder:
         return len(self.accessors) - 1
 
     def blob(self) -> bytes:
+        """The whole buffer, padded to a multiple of 4 bytes."""
         pad = -self.length % 4
         return b"".join(self.chunks) + b"\0" * pad
 
@@ -257,9 +291,15 @@ def _num(x) -> float | int:
     return int(x) if np.issubdtype(type(x), np.integer) else float(x)
 
 
-def quantize_weights(weights: np.ndarray, dtype=np.uint16) -> np.ndarray:
+def quantize_weights(weights: np.ndarray, dtype: type[np.unsignedinteger] = np.uint16) -> np.ndarray:
     """Non-negative rows summing to one → normalized unsigned integers whose row sums are exactly
-    the type's maximum (largest-remainder rounding), as the validator requires."""
+    the type's maximum (largest-remainder rounding), as the validator requires.
+
+    Examples
+    --------
+    >>> quantize_weights(np.array([[1 / 3, 1 / 3, 1 / 3, 0.0]]), np.uint8).tolist()
+    [[85, 85, 85, 0]]
+    """
     w = np.asarray(weights, dtype=np.float64)
     top = float(np.iinfo(dtype).max)
     scaled = w * top

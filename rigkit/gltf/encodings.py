@@ -45,6 +45,12 @@ class SkinFrames:
     (rotate, then translate). weights (V, J) non-negative. rest_quaternions /
     rest_translations (J, ...) : the joints' rest motions (identity when the frames hold
     motors relative to the rest pose, as rigkit's deformers use).
+
+    Examples
+    --------
+    >>> s = SkinFrames(np.tile([0.0, 0, 0, 1], (2, 1, 1)), np.zeros((2, 1, 3)), np.ones((4, 1)))
+    >>> s.quaternions.shape, s.rest_quaternions is None
+    ((2, 1, 4), True)
     """
 
     quaternions: np.ndarray
@@ -79,6 +85,13 @@ class MorphEncoding:
     base, base_normals (V, 3) float64; targets, normal_targets (K, V, 3) float32 deltas;
     weights (F, K) float32 in [0, 1] (the animation's keys at the frame times); names one
     per target; max_error from the stored values; notes for the user.
+
+    Examples
+    --------
+    >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
+    >>> e = encode_morph(c, c.vertices[None] + 1.0, c.normals[None])
+    >>> e.names, e.targets[0, 0].tolist()
+    (('frame0',), [1.0, 1.0, 1.0])
     """
 
     base: np.ndarray
@@ -100,6 +113,14 @@ class SkinEncoding:
     quaternions (F, J, 4) / translations (F, J, 3) float32: the keys (unit quaternions,
     consecutive keys in the same hemisphere); names one per joint; max_error from the stored
     values; notes for the user.
+
+    Examples
+    --------
+    >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
+    >>> q = np.array([[[0.0, 0, 0, 1]], [[0.0, 0, 0, -1]]])  # the same rotation, flipped sign
+    >>> e = encode_skin(c, np.stack([c.vertices] * 2), skin_frames(((q, np.zeros((2, 1, 3))), np.ones((3, 1))), 2, 3))
+    >>> e.quaternions[:, 0, 3].tolist()  # kept on one hemisphere
+    [1.0, 1.0]
     """
 
     joints: np.ndarray

@@ -46,6 +46,12 @@ class ExportReport:
     and what a conformant viewer shows at the frame times, computed from the stored
     (float32 / quantized) values; ``relative_error`` divides it by the rest bounding-box
     diagonal.
+
+    Examples
+    --------
+    >>> r = ExportReport("take.glb", "pca", 1024, 10, 2e-3, 1e-4, targets=3)
+    >>> r.targets, r.joints, r.notes
+    (3, 0, ())
     """
 
     path: str
@@ -260,7 +266,33 @@ def save_character(path: str | os.PathLike, character: Character) -> int:
     With a skeleton the file holds a skin: joint nodes with the skeleton's local rest
     transforms, inverse bind matrices ``inv(rest_world)`` (the vertices are stored in
     world rest space) and the 4 largest influences per vertex, renormalized and stored
-    as normalized unsigned shorts summing exactly to one.
+    as normalized unsigned shorts summing exactly to one. Textures are stored byte for
+    byte as the material holds them (a JPEG stays a JPEG).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output file (written atomically; see :func:`rigkit.gltf.container.write_gltf`).
+    character : Character
+        What to write.
+
+    Returns
+    -------
+    int
+        Bytes written.
+
+    Raises
+    ------
+    ExportError
+        For an empty character or a bad output path; nothing is written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> tetra = Character(vertices=np.eye(4)[:, :3], faces=np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "tetra.glb"
+    >>> save_character(out, tetra) > 0, out.read_bytes()[:4]
+    (True, b'glTF')
     """
     c = _check_character(character)
     if c.skeleton is None:
@@ -322,9 +354,10 @@ def _check_character(character) -> Character:
 
 # --- export_animation -------------------------------------------------------------------
 
-def export_animation(path: str | os.PathLike, character: Character, times, positions, normals=None, *,
-                     encoding: str = "morph", name: str = "rigkit", skin: SkinFrames | tuple | None = None,
-                     tolerance: float = 1e-4, max_targets: int = 8) -> ExportReport:
+def export_animation(path: str | os.PathLike, character: Character, times: Any, positions: Any,
+                     normals: Any = None, *, encoding: str = "morph", name: str = "rigkit",
+                     skin: SkinFrames | tuple | None = None, tolerance: float = 1e-4,
+                     max_targets: int = 8) -> ExportReport:
     """Write baked frames of ``character`` as an animated glTF file.
 
     times (F,) strictly increasing seconds (≥ 0); positions (F, V, 3) the exact deformed
@@ -334,7 +367,24 @@ def export_animation(path: str | os.PathLike, character: Character, times, posit
     :class:`SkinFrames`, ``(Motor (F, J), weights (V, J))``, ``(Motor, weights, rest Motor (J,))``
     or ``((quaternions (F, J, 4) xyzw, translations (F, J, 3)), weights)``; the motors are
     relative to the rest pose unless rest motors are given). Nothing is written when
-    anything is refused (:class:`~rigkit.errors.ExportError`).
+    anything is refused (:class:`~rigkit.errors.ExportError`). The encodings themselves
+    are in :mod:`rigkit.gltf.encodings`.
+
+    Returns
+    -------
+    ExportReport
+        The file, its size and the max vertex error of what a viewer shows at the frames.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> tetra = Character(vertices=np.eye(4)[:, :3], faces=np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "tetra.glb"
+    >>> times = [0.0, 0.5, 1.0]
+    >>> frames = [tetra.vertices + [0.0, 0.0, z] for z in times]
+    >>> report = export_animation(out, tetra, times, frames, encoding="pca")
+    >>> report.targets, report.max_error < 1e-6
+    (1, True)
     """
     c = _check_character(character)
     if encoding not in ENCODINGS:

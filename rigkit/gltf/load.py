@@ -142,7 +142,18 @@ def _scene_nodes(doc: Document, parent: np.ndarray) -> list[int]:
 # --- primitives -----------------------------------------------------------------------
 
 def triangulate(indices: np.ndarray, mode: int, where: str, path: str) -> np.ndarray:
-    """(F, 3) triangles from an index list in mode 4 (list), 5 (strip) or 6 (fan)."""
+    """(F, 3) triangles from an index list in mode 4 (list), 5 (strip) or 6 (fan).
+
+    Strips alternate the winding of every other triangle so all keep the first one's
+    orientation (glTF §3.7.2.1).
+
+    Examples
+    --------
+    >>> triangulate(np.arange(5), 5, "meshes[0].primitives[0]", "x.glb").tolist()
+    [[0, 1, 2], [1, 3, 2], [2, 3, 4]]
+    >>> triangulate(np.arange(5), 6, "meshes[0].primitives[0]", "x.glb").tolist()
+    [[0, 1, 2], [0, 2, 3], [0, 3, 4]]
+    """
     n = len(indices)
     if mode == 4:
         if n % 3:
@@ -234,7 +245,7 @@ def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int,
             raise GLTFError(f"{w} has only one of JOINTS_{n} / WEIGHTS_{n}", path)
         j = attr(f"JOINTS_{n}", 4)
         wt = attr(f"WEIGHTS_{n}", 4)
-        if j.dtype.kind != "i" or not attrs_is_int(doc, attrs[f"JOINTS_{n}"]):
+        if j.dtype.kind != "i" or not _attrs_is_int(doc, attrs[f"JOINTS_{n}"]):
             raise GLTFError(f"{w}.attributes.JOINTS_{n} must hold unsigned integers", path)
         if np.any(wt < 0):
             raise GLTFError(f"{w}.attributes.WEIGHTS_{n} holds negative weights", path)
@@ -249,7 +260,7 @@ def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int,
     return _Prim(pos, normals, uvs, faces, joints, weights, material, mi, pi, node_i)
 
 
-def attrs_is_int(doc: Document, index) -> bool:
+def _attrs_is_int(doc: Document, index: object) -> bool:
     acc = doc.item("accessors", index, "accessor")
     return not acc.get("normalized", False) and acc.get("componentType") in (5121, 5123, 5125)
 
@@ -451,7 +462,7 @@ def character_from_document(doc: Document) -> Character:
     >>> _ = save_character(out, tetra)
     >>> doc = read_document(out)
     >>> doc.json["nodes"][0]["translation"] = [0.0, 0.0, 5.0]  # move it in memory
-    >>> character_from_document(doc).vertices[:, 2].min()
+    >>> float(character_from_document(doc).vertices[:, 2].min())
     5.0
     """
     parent, world = _node_graph(doc)

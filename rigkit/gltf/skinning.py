@@ -14,9 +14,26 @@ def compact_influences(joints: np.ndarray, weights: np.ndarray, k: int | None = 
                        ) -> tuple[np.ndarray, np.ndarray]:
     """Merge repeated joints per vertex, sort by weight (largest first), keep the ``k`` largest.
 
-    Returns ``(joints, weights)`` of shape (V, k) (k defaults to the input width) with
-    each joint at most once per row among non-zero weights; unused slots hold weight
-    0. Rows are renormalized to sum to one when they had any weight.
+    Parameters
+    ----------
+    joints : (V, n) int array_like
+        Joint index per influence slot.
+    weights : (V, n) float array_like
+        Non-negative weight per slot.
+    k : int, optional
+        Slots to keep (default ``n``).
+
+    Returns
+    -------
+    joints, weights : (V, k) int64 and float64 ndarrays
+        Each joint at most once per row among non-zero weights; unused slots hold joint 0
+        and weight 0. Rows are renormalized to sum to one when they had any weight.
+
+    Examples
+    --------
+    >>> j, w = compact_influences([[3, 1, 3]], [[0.25, 0.5, 0.25]], k=2)
+    >>> j.tolist(), w.tolist()
+    ([[1, 3]], [[0.5, 0.5]])
     """
     j = np.asarray(joints, dtype=np.int64)
     w = np.asarray(weights, dtype=np.float64)
@@ -49,7 +66,26 @@ def compact_influences(joints: np.ndarray, weights: np.ndarray, k: int | None = 
 
 
 def blend_matrices(matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    """(V, 3, 4) per-vertex blended joint matrices Σ_k w_k · M[j_k][:3, :] (float64)."""
+    """Per-vertex blended joint matrices Σ_k w_k · M[j_k][:3, :].
+
+    Parameters
+    ----------
+    matrices : (J, 4, 4) ndarray
+        Joint matrices (world · inverse bind).
+    joints : (V, k) int ndarray
+    weights : (V, k) float ndarray
+
+    Returns
+    -------
+    (V, 3, 4) float64 ndarray
+
+    Examples
+    --------
+    >>> m = np.stack([np.eye(4), np.eye(4)])
+    >>> m[1, :3, 3] = 2.0
+    >>> blend_matrices(m, np.array([[0, 1]]), np.array([[0.5, 0.5]]))[0, :, 3].tolist()
+    [1.0, 1.0, 1.0]
+    """
     m = np.asarray(matrices, dtype=np.float64)[:, :3, :]
     out = np.zeros((len(joints), 3, 4))
     for c in range(joints.shape[1]):
@@ -57,8 +93,31 @@ def blend_matrices(matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray
     return out
 
 
-def skin_points(matrices, joints, weights, points, normals=None):
-    """Skinned points (and renormalized normals when given) for (J, 4, 4) joint matrices."""
+def skin_points(matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray, points: np.ndarray,
+                normals: np.ndarray | None = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+    """Linear blend skinning of points (and normals) by (J, 4, 4) joint matrices.
+
+    Parameters
+    ----------
+    matrices : (J, 4, 4) ndarray
+        Joint matrices (world · inverse bind).
+    joints, weights : (V, k) ndarrays
+        Influences per vertex.
+    points : (V, 3) ndarray
+    normals : (V, 3) ndarray, optional
+        Moved by the blended linear part and renormalized (kept where that is zero).
+
+    Returns
+    -------
+    (V, 3) ndarray, or a (points, normals) pair when ``normals`` is given
+
+    Examples
+    --------
+    >>> m = np.eye(4)[None].copy()
+    >>> m[0, :3, 3] = (0.0, 0.0, 1.0)
+    >>> skin_points(m, np.zeros((1, 1), int), np.ones((1, 1)), np.zeros((1, 3))).tolist()
+    [[0.0, 0.0, 1.0]]
+    """
     b = blend_matrices(matrices, joints, weights)
     p = np.einsum("vij,vj->vi", b[:, :, :3], points) + b[:, :, 3]
     if normals is None:

@@ -22,8 +22,26 @@ from rigkit.errors import GLTFError
 _SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*:")
 
 
-def decode_data_uri(uri: str, path, where: str) -> tuple[bytes, str]:
-    """Payload and media type of a base64 ``data:`` URI."""
+def decode_data_uri(uri: str, path: str | os.PathLike | None, where: str) -> tuple[bytes, str]:
+    """Payload and media type of a base64 ``data:`` URI.
+
+    Parameters
+    ----------
+    uri : str
+        A ``data:[<media type>][;...];base64,<payload>`` URI.
+    path, where : str
+        The file and the field (``"buffers[0]"``), for error messages.
+
+    Returns
+    -------
+    (bytes, str)
+        The decoded payload and the media type (empty when the URI names none).
+
+    Examples
+    --------
+    >>> decode_data_uri("data:application/octet-stream;base64,aGk=", "x.gltf", "buffers[0]")
+    (b'hi', 'application/octet-stream')
+    """
     head, sep, payload = uri.partition(",")
     if not sep:
         raise GLTFError(f"{where}: data URI has no ',' separating header and payload", path)
@@ -37,8 +55,33 @@ def decode_data_uri(uri: str, path, where: str) -> tuple[bytes, str]:
     return data, params[0]
 
 
-def resolve_file_uri(uri: str, base: Path, path, where: str) -> Path:
-    """The file a relative URI names inside ``base`` (the .gltf's folder), or GLTFError."""
+def resolve_file_uri(uri: str, base: Path, path: str | os.PathLike | None, where: str) -> Path:
+    """The file a relative URI names inside ``base`` (the .gltf's folder), or GLTFError.
+
+    Parameters
+    ----------
+    uri : str
+        A relative, percent-encoded reference.
+    base : Path
+        The folder it is relative to.
+    path, where : str
+        The file and the field, for error messages.
+
+    Returns
+    -------
+    Path
+        Resolved (symlinks followed) and inside ``base``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> base = Path(tempfile.mkdtemp())
+    >>> resolve_file_uri("my%20mesh.bin", base, "x.gltf", "buffers[0]") == (base / "my mesh.bin").resolve()
+    True
+    >>> resolve_file_uri("../secret", base, "x.gltf", "buffers[0]")
+    Traceback (most recent call last):
+    rigkit.errors.GLTFError: x.gltf: buffers[0]: URI '../secret' leaves the file's folder; refused
+    """
     if _SCHEME.match(uri) or uri.startswith("//"):
         raise GLTFError(f"{where}: URI {uri[:80]!r} names a network or non-file location; refused", path)
     rel = unquote(uri.split("#", 1)[0].split("?", 1)[0])
@@ -56,8 +99,30 @@ def resolve_file_uri(uri: str, base: Path, path, where: str) -> Path:
     return target
 
 
-def load_uri(uri, base: Path, path, where: str, *, max_bytes: int | None = None) -> tuple[bytes, str | None]:
-    """The bytes a buffer/image URI refers to, and the data URI's media type (None for files)."""
+def load_uri(uri: object, base: Path, path: str | os.PathLike | None, where: str, *,
+             max_bytes: int | None = None) -> tuple[bytes, str | None]:
+    """The bytes a buffer/image URI refers to, and the data URI's media type (None for files).
+
+    Parameters
+    ----------
+    uri : object
+        The JSON value of a ``uri`` field (checked to be a non-empty string).
+    base : Path
+        The folder relative URIs are resolved in.
+    path, where : str
+        The file and the field, for error messages.
+    max_bytes : int, optional
+        Refuse a referenced file larger than this.
+
+    Returns
+    -------
+    (bytes, str or None)
+
+    Examples
+    --------
+    >>> load_uri("data:text/plain;base64,aGk=", Path("."), "x.gltf", "images[0]")
+    (b'hi', 'text/plain')
+    """
     if not isinstance(uri, str) or not uri:
         raise GLTFError(f"{where}.uri must be a non-empty string", path)
     if uri[:5].lower() == "data:":

@@ -21,7 +21,21 @@ _SCRIPT = Path(__file__).with_name("_validate.js")
 
 
 def find_validator() -> Path | None:
-    """Return the ``node_modules`` folder holding ``gltf-validator``, or None when absent."""
+    """Return the ``node_modules`` folder holding ``gltf-validator``, or None when absent.
+
+    Looks in ``$RIGKIT_GLTF_VALIDATOR``, then in ``tools/gltf-validator`` of the repository
+    (beside an editable install, or in the working folder); None also when node is missing.
+
+    Returns
+    -------
+    Path or None
+
+    Examples
+    --------
+    >>> found = find_validator()
+    >>> found is None or (found / "gltf-validator").is_dir()
+    True
+    """
     if shutil.which("node") is None:
         return None
     candidates = []
@@ -40,7 +54,14 @@ def find_validator() -> Path | None:
 
 @dataclass(frozen=True)
 class ValidationReport:
-    """The validator's verdict on one file; ``raw`` is its full JSON report."""
+    """The validator's verdict on one file; ``raw`` is its full JSON report.
+
+    Examples
+    --------
+    >>> report = ValidationReport(errors=0, warnings=1, infos=0, hints=0)
+    >>> report.ok, report.summary()
+    (False, '0 errors, 1 warnings')
+    """
 
     errors: int
     warnings: int
@@ -55,13 +76,43 @@ class ValidationReport:
         return self.errors == 0 and self.warnings == 0
 
     def summary(self) -> str:
+        """``"E errors, W warnings"`` and the codes of the errors and warnings."""
         codes = sorted({f"{m['code']}" for m in self.messages if m.get("severity", 3) <= 1})
         tail = f" ({', '.join(codes)})" if codes else ""
         return f"{self.errors} errors, {self.warnings} warnings{tail}"
 
 
 def validate(path: str | os.PathLike, *, modules: Path | None = None, timeout: float = 120.0) -> ValidationReport:
-    """Validate a ``.gltf`` or ``.glb`` file; raises :class:`RigkitError` when the validator is missing."""
+    """Run the Khronos glTF-Validator on a ``.gltf`` or ``.glb`` file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file.
+    modules : Path, optional
+        The ``node_modules`` folder holding ``gltf-validator`` (default: :func:`find_validator`).
+    timeout : float
+        Seconds to wait for node.
+
+    Returns
+    -------
+    ValidationReport
+
+    Raises
+    ------
+    RigkitError
+        When the validator is not installed or fails to run.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from rigkit.gltf.container import write_gltf
+    >>> from rigkit.gltf.accessors import BufferBuilder
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "empty.glb"
+    >>> _ = write_gltf(out, {"scenes": [{}], "scene": 0}, BufferBuilder())
+    >>> find_validator() is None or validate(out).errors == 0
+    True
+    """
     modules = modules or find_validator()
     if modules is None:
         raise RigkitError("the Khronos glTF-Validator is not installed (node + npm package gltf-validator)")
