@@ -34,8 +34,17 @@ Image.MAX_IMAGE_PIXELS = MAX_IMAGE_PIXELS
 _FORMATS = ("PNG", "JPEG")
 # What Pillow raises on damaged input: its plugins use SyntaxError for malformed headers,
 # OSError for truncated or corrupt data, ValueError/struct errors for inconsistent chunks.
-_DECODE_ERRORS = (OSError, SyntaxError, ValueError, EOFError, IndexError, TypeError, KeyError, zlib.error,
-                  Image.DecompressionBombError)
+_DECODE_ERRORS = (
+    OSError,
+    SyntaxError,
+    ValueError,
+    EOFError,
+    IndexError,
+    TypeError,
+    KeyError,
+    zlib.error,
+    Image.DecompressionBombError,
+)
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _JPEG_SOI = b"\xff\xd8\xff"
 _MODES = {1: "L", 2: "LA", 3: "RGB", 4: "RGBA"}

@@ -14,16 +14,18 @@ import zlib
 import numpy as np
 import pytest
 from PIL import Image
+from support.gltf_build import shared_model
 
 from rigkit.errors import InputError
 from rigkit.images import MAX_IMAGE_PIXELS, decode_image, encode_png, image_size
-from support.gltf_build import shared_model
 
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
 def _pypng():
-    from pyglet.extlibs import png  # pure-Python PNG codec: an encoder independent of Pillow
+    from pyglet.extlibs import (
+        png,  # pure-Python PNG codec: an encoder independent of Pillow
+    )
 
     return png
 
@@ -92,7 +94,8 @@ def test_sixteen_bit_keeps_the_high_byte(planes, interlace):
     img = _image((9, 14, planes), seed=10 + planes, dtype=np.uint16)
     buf = io.BytesIO()
     _pypng().Writer(14, 9, greyscale=planes < 3, alpha=planes in (2, 4), bitdepth=16, interlace=interlace).write(
-        buf, img.reshape(9, -1).tolist())
+        buf, img.reshape(9, -1).tolist()
+    )
     np.testing.assert_array_equal(decode_image(buf.getvalue(), where="t"), _as_rgba((img >> 8).astype(np.uint8)))
 
 
@@ -140,12 +143,20 @@ def _filtered_png(img: np.ndarray, kinds: list[int]) -> bytes:
             b = prev[i]
             ul = prev[i - c] if i >= c else 0
             p = a + b - ul
-            paeth = a if abs(p - a) <= abs(p - b) and abs(p - a) <= abs(p - ul) else (b if abs(p - b) <= abs(p - ul) else ul)
+            paeth = (
+                a
+                if abs(p - a) <= abs(p - b) and abs(p - a) <= abs(p - ul)
+                else (b if abs(p - b) <= abs(p - ul) else ul)
+            )
             out.append((x - [0, a, b, (a + b) // 2, paeth][kind]) % 256)
         prev = row
     colour = {1: 0, 2: 4, 3: 2, 4: 6}[c]
-    return (SIGNATURE + _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, colour, 0, 0, 0))
-            + _chunk(b"IDAT", zlib.compress(bytes(out))) + _chunk(b"IEND", b""))
+    return (
+        SIGNATURE
+        + _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, colour, 0, 0, 0))
+        + _chunk(b"IDAT", zlib.compress(bytes(out)))
+        + _chunk(b"IEND", b"")
+    )
 
 
 @pytest.mark.parametrize("kinds", [[0], [1], [2], [3], [4], [0, 1, 2, 3, 4]])
@@ -193,7 +204,7 @@ def test_textures_of_shared_models(name):
     images = []
     for im in g.images:
         bv = g.bufferViews[im.bufferView]
-        images.append(blob[bv.byteOffset or 0:(bv.byteOffset or 0) + bv.byteLength])
+        images.append(blob[bv.byteOffset or 0 : (bv.byteOffset or 0) + bv.byteLength])
     assert images
     for i, data in enumerate(images):
         out = decode_image(data, where=f"{name} images[{i}]")
@@ -210,8 +221,13 @@ def test_textures_of_shared_models(name):
 
 
 def _png(w: int, h: int, colour: int = 2, idat: bytes = b"", extra: bytes = b"") -> bytes:
-    return (SIGNATURE + _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, colour, 0, 0, 0)) + extra
-            + _chunk(b"IDAT", idat or zlib.compress(b"\0" * 64)) + _chunk(b"IEND", b""))
+    return (
+        SIGNATURE
+        + _chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, colour, 0, 0, 0))
+        + extra
+        + _chunk(b"IDAT", idat or zlib.compress(b"\0" * 64))
+        + _chunk(b"IEND", b"")
+    )
 
 
 def test_huge_declared_size_is_refused_before_decoding():
@@ -229,9 +245,9 @@ def test_huge_declared_size_is_refused_before_decoding():
 def test_huge_jpeg_header_is_refused():
     data = bytearray(_jpeg(np.zeros((8, 8, 3), np.uint8)))
     sof = data.index(b"\xff\xc0")
-    data[sof + 5:sof + 9] = struct.pack(">HH", 60000, 60000)
+    data[sof + 5 : sof + 9] = struct.pack(">HH", 60000, 60000)
     _raises_one_line(bytes(data), f"declares more than {MAX_IMAGE_PIXELS} pixels")
-    data[sof + 5:sof + 9] = struct.pack(">HH", 9000, 9000)  # between Pillow's limit and twice it
+    data[sof + 5 : sof + 9] = struct.pack(">HH", 9000, 9000)  # between Pillow's limit and twice it
     _raises_one_line(bytes(data), "declares 9000×9000 pixels")
 
 
@@ -247,8 +263,13 @@ def test_damaged_pngs():
     rows = b"".join(b"\0" + bytes(4) for _ in range(4))
     plte4 = _png(4, 4, colour=3, idat=zlib.compress(rows), extra=_chunk(b"PLTE", b"\1\2\3\4"))
     _raises_one_line(plte4, "palette")
-    past = _png(4, 4, colour=3, idat=zlib.compress(b"".join(b"\0" + bytes([0, 1, 2, 3]) for _ in range(4))),
-                extra=_chunk(b"PLTE", bytes(6)))
+    past = _png(
+        4,
+        4,
+        colour=3,
+        idat=zlib.compress(b"".join(b"\0" + bytes([0, 1, 2, 3]) for _ in range(4))),
+        extra=_chunk(b"PLTE", bytes(6)),
+    )
     _raises_one_line(past, "palette entry 3 of 2")
     _raises_one_line(b"GIF89a" + good[6:], "not a PNG or JPEG")
     _raises_one_line(b"", "not a PNG or JPEG")

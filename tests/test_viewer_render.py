@@ -7,7 +7,6 @@ import sys
 
 import numpy as np
 import pytest
-
 from support.viewer_double import TentacleRig
 
 from rigkit.viewer.baked import animation_duration, character_at, sample
@@ -244,7 +243,7 @@ def test_baked_file_is_posed_in_memory(baked, monkeypatch):
     import builtins
     import tempfile
 
-    path, times, positions, _ = baked
+    path = baked[0]
     expected = character_at(path, 0.75).vertices
 
     def refuse(*args, **kwargs):

@@ -8,7 +8,6 @@ import ctypes
 
 import numpy as np
 import pytest
-
 from support.tooling import missing
 from support.viewer_double import TentacleRig
 

@@ -34,7 +34,7 @@ from rigkit.errors import ExportError, GLTFError
 from rigkit.gltf.accessors import BufferBuilder, read_accessor
 from rigkit.gltf.uris import load_uri
 
-__all__ = ["Document", "GENERATOR", "read_document", "write_gltf"]
+__all__ = ["GENERATOR", "Document", "read_document", "write_gltf"]
 
 GENERATOR = "rigkit"
 GLB_MAGIC = b"glTF"
@@ -104,7 +104,7 @@ def _parse_glb(data: bytes, path: str) -> tuple[dict, bytes | None]:
         clen, ctype = struct.unpack_from("<II", data, pos)
         if pos + 8 + clen > length:
             raise GLTFError(f"GLB chunk at byte {pos} declares {clen} bytes, only {length - pos - 8} remain", path)
-        chunks.append((ctype, data[pos + 8:pos + 8 + clen]))
+        chunks.append((ctype, data[pos + 8 : pos + 8 + clen]))
         pos += 8 + clen
     if not chunks or chunks[0][0] != CHUNK_JSON:
         raise GLTFError("GLB's first chunk is not JSON", path)
@@ -219,8 +219,9 @@ def _json_value(x: Any) -> Any:
 
 def _document_json(document: dict) -> bytes:
     try:
-        return json.dumps(document, separators=(",", ":"), ensure_ascii=False, allow_nan=False,
-                          default=_json_value).encode("utf-8")
+        return json.dumps(
+            document, separators=(",", ":"), ensure_ascii=False, allow_nan=False, default=_json_value
+        ).encode("utf-8")
     except ValueError as exc:  # NaN or infinity somewhere: glTF JSON cannot hold it
         raise ExportError(f"the document holds a non-finite number ({exc})") from None
 
@@ -301,6 +302,5 @@ def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -
 
 
 def _write_chunks(fh: BinaryIO, buffer: BufferBuilder) -> None:
-    for c in buffer.chunks:
-        fh.write(c)
+    fh.writelines(buffer.chunks)
     fh.write(b"\0" * (-buffer.length % 4))

@@ -31,8 +31,18 @@ from rigkit.gltf.accessors import quantize_weights
 from rigkit.gltf.skinning import compact_influences, skin_points
 from rigkit.model import Character
 
-__all__ = ["MAX_INFLUENCES", "MorphEncoding", "SkinEncoding", "SkinFrames", "check_frames", "encode_morph",
-           "encode_pca", "encode_skin", "motion_matrices", "skin_frames"]
+__all__ = [
+    "MAX_INFLUENCES",
+    "MorphEncoding",
+    "SkinEncoding",
+    "SkinFrames",
+    "check_frames",
+    "encode_morph",
+    "encode_pca",
+    "encode_skin",
+    "motion_matrices",
+    "skin_frames",
+]
 
 MAX_INFLUENCES = 4
 
@@ -151,8 +161,9 @@ def motion_matrices(quaternions: np.ndarray, translations: np.ndarray) -> np.nda
     return rigid_matrix(r, translations)
 
 
-def check_frames(c: Character, times: Any, positions: Any, path: str | os.PathLike | None = None
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def check_frames(
+    c: Character, times: Any, positions: Any, path: str | os.PathLike | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Frame times (F,) and positions (F, V, 3) as float64, or ExportError naming what is wrong.
 
     Times must be ≥ 0 and strictly increasing also after rounding to float32 (how they are
@@ -225,8 +236,9 @@ def encode_morph(c: Character, positions: np.ndarray, normals: np.ndarray) -> Mo
     return MorphEncoding(c.vertices, c.normals, dpos, dnrm, w32, tuple(f"frame{k}" for k in range(len(dpos))), err)
 
 
-def encode_pca(c: Character, positions: np.ndarray, normals: np.ndarray, *, tolerance: float = 1e-4,
-               max_targets: int = 8) -> MorphEncoding:
+def encode_pca(
+    c: Character, positions: np.ndarray, normals: np.ndarray, *, tolerance: float = 1e-4, max_targets: int = 8
+) -> MorphEncoding:
     """K morph targets from a truncated SVD of the frames' displacements, weights in [0, 1].
 
     Parameters
@@ -257,8 +269,9 @@ def encode_pca(c: Character, positions: np.ndarray, normals: np.ndarray, *, tole
     base, base_n, dpos, dnrm, weights, notes = _pca(c, positions, normals, tolerance, max_targets)
     d32, w32 = _f32(dpos), _f32(np.clip(weights, 0.0, 1.0))
     err = _morph_error(base, d32, w32, positions, one_hot=False)
-    return MorphEncoding(base, base_n, d32, _f32(dnrm), w32, tuple(f"pc{k}" for k in range(len(dpos))), err,
-                         tuple(notes))
+    return MorphEncoding(
+        base, base_n, d32, _f32(dnrm), w32, tuple(f"pc{k}" for k in range(len(dpos))), err, tuple(notes)
+    )
 
 
 def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int, R: np.ndarray) -> float:
@@ -309,8 +322,8 @@ def _pca(c: Character, pos: np.ndarray, nrm: np.ndarray, tolerance: float, max_t
     if err > 0.5 * bound:
         notes.append(f"pca: {K} targets reach max error {err:.3g} > bound {bound:.3g}")
     K = max(K, 1)
-    C = D.T @ U[:, :K]                      # (3V, K): the unnormalized basis S_k v_k
-    coef = U[:, :K]                         # frame coefficients: D ≈ coef @ C.T
+    C = D.T @ U[:, :K]  # (3V, K): the unnormalized basis S_k v_k
+    coef = U[:, :K]  # frame coefficients: D ≈ coef @ C.T
     lo, hi = coef.min(axis=0), coef.max(axis=0)
     span = np.where(hi - lo > 0, hi - lo, 1.0)
     W = (coef - lo) / span
@@ -365,12 +378,18 @@ def skin_frames(skin: Any, F: int, V: int, path: str | os.PathLike | None = None
         raise ExportError("skin motors and weights must be finite", path)
     if np.any(w < -1e-12):
         v = int(np.argwhere(w < -1e-12)[0][0])
-        raise ExportError(f"skin weights are negative (vertex {v}: {w[v].min():.3g}); a glTF skin needs "
-                          "non-negative weights (the quadratic Lagrange basis cannot be exported as a skin)", path)
+        raise ExportError(
+            f"skin weights are negative (vertex {v}: {w[v].min():.3g}); a glTF skin needs "
+            "non-negative weights (the quadratic Lagrange basis cannot be exported as a skin)",
+            path,
+        )
     if np.any(w.sum(axis=1) <= 0):
         raise ExportError("every vertex needs a positive skin weight", path)
-    rq = np.tile([0.0, 0.0, 0.0, 1.0], (J, 1)) if skin.rest_quaternions is None else np.asarray(
-        skin.rest_quaternions, dtype=np.float64)
+    rq = (
+        np.tile([0.0, 0.0, 0.0, 1.0], (J, 1))
+        if skin.rest_quaternions is None
+        else np.asarray(skin.rest_quaternions, dtype=np.float64)
+    )
     rt = np.zeros((J, 3)) if skin.rest_translations is None else np.asarray(skin.rest_translations, np.float64)
     if rq.shape != (J, 4) or rt.shape != (J, 3):
         raise ExportError(f"skin rest motions must have shapes ({J}, 4) and ({J}, 3)", path)
@@ -408,8 +427,7 @@ def encode_skin(c: Character, positions: np.ndarray, s: SkinFrames) -> SkinEncod
     F, J = s.quaternions.shape[:2]
     idx = np.tile(np.arange(J), (c.n_vertices, 1))
     joints, weights = compact_influences(idx, s.weights, MAX_INFLUENCES)
-    dropped = float((1.0 - np.take_along_axis(s.weights / s.weights.sum(1, keepdims=True),
-                                              joints, 1).sum(1)).max())
+    dropped = float((1.0 - np.take_along_axis(s.weights / s.weights.sum(1, keepdims=True), joints, 1).sum(1)).max())
     # Keys (rest first) on one hemisphere per joint: q and −q are the same rotation, and
     # keeping consecutive keys' dot product ≥ 0 lets even component-wise interpolation
     # (some importers) take the short way. A flip at key f carries over to all later keys.
@@ -429,5 +447,7 @@ def encode_skin(c: Character, positions: np.ndarray, s: SkinFrames) -> SkinEncod
         err = max(err, float(np.sqrt(((shown - positions[f]) ** 2).sum(axis=1)).max()))
     notes = []
     if dropped > 1e-9:
-        notes.append(f"skin: truncating to {MAX_INFLUENCES} influences dropped up to {dropped:.3g} of a vertex's weight")
+        notes.append(
+            f"skin: truncating to {MAX_INFLUENCES} influences dropped up to {dropped:.3g} of a vertex's weight"
+        )
     return SkinEncoding(joints, weights, rest_q, s.rest_translations, q32, t32, s.names, err, tuple(notes))

@@ -28,8 +28,18 @@ from scipy.spatial.transform import Rotation
 from rigkit.errors import ExportError
 from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import write_gltf
-from rigkit.gltf.encodings import (MAX_INFLUENCES, MorphEncoding, SkinFrames, _f32, check_frames, encode_morph,
-                                   encode_pca, encode_skin, motion_matrices, skin_frames)
+from rigkit.gltf.encodings import (
+    MAX_INFLUENCES,
+    MorphEncoding,
+    SkinFrames,
+    _f32,
+    check_frames,
+    encode_morph,
+    encode_pca,
+    encode_skin,
+    motion_matrices,
+    skin_frames,
+)
 from rigkit.gltf.skinning import compact_influences
 from rigkit.model import Character, unit_normals
 

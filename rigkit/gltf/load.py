@@ -24,9 +24,9 @@ from scipy.spatial.transform import Rotation
 from rigkit.algebra import rigid_matrix
 from rigkit.errors import GLTFError, InputError
 from rigkit.gltf.container import Document, read_document
-from rigkit.model import Character, Material, PrimitiveRange, Skeleton, unit_normals
 from rigkit.gltf.skinning import compact_influences, skin_points
 from rigkit.gltf.uris import load_uri
+from rigkit.model import Character, Material, PrimitiveRange, Skeleton, unit_normals
 
 # read_document stays importable from here for existing callers (rigkit info); it lives in
 # rigkit.gltf.container.

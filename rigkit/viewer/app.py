@@ -16,6 +16,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pyglet
@@ -24,10 +25,10 @@ from pyglet.window import key, mouse
 
 from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import RigkitError, ViewerError
+from rigkit.images import encode_png
+from rigkit.rig.track import Track
 from rigkit.viewer import scene as _scene
 from rigkit.viewer.camera import OrbitCamera, ray_plane
-from rigkit.rig.track import Track
-from rigkit.images import encode_png
 
 HELP = """\
 drag the orange handle: move the IK target
@@ -312,7 +313,7 @@ class PreviewWindow(pyglet.window.Window):
         self._help_bg.y = h - 6 - self._help_bg.height
         self._help.x, self._help.y = self._help_bg.x + 8, h - 13
 
-    def on_resize(self, width: int, height: int):
+    def on_resize(self, width: int, height: int) -> None:
         super().on_resize(width, height)
         self.camera.resize(width, height)
         self._layout_help()
@@ -325,7 +326,7 @@ class PreviewWindow(pyglet.window.Window):
             return False
         return float(np.hypot(*(xy - (x, y)))) <= _scene.TARGET_SIZE / 2 + PICK_SLACK
 
-    def on_mouse_press(self, x, y, button, modifiers):
+    def on_mouse_press(self, x: int, y: int, button: int, modifiers: int) -> None:
         if button == mouse.LEFT and self.handle_at(x, y):
             self._drag = "target"
             self._plane = (self.target.copy(), self.camera.forward)
@@ -335,7 +336,7 @@ class PreviewWindow(pyglet.window.Window):
         elif button in (mouse.LEFT, mouse.RIGHT, mouse.MIDDLE):
             self._drag = "pan"
 
-    def on_mouse_drag(self, x, y, dx, dy, buttons, modifiers):
+    def on_mouse_drag(self, x: int, y: int, dx: int, dy: int, buttons: int, modifiers: int) -> None:
         if self._drag == "target":
             origin, direction = self.camera.ray(x, y)
             p = ray_plane(origin, direction, *self._plane)
@@ -348,22 +349,22 @@ class PreviewWindow(pyglet.window.Window):
         elif self._drag == "pan":
             self.camera.pan(dx, dy)
 
-    def on_mouse_release(self, x, y, button, modifiers):
+    def on_mouse_release(self, x: int, y: int, button: int, modifiers: int) -> None:
         if self._drag == "target":
             self.solve_pending()
             self.scene.set_target(self.target, self.handle_at(x, y))
         self._drag, self._plane = None, None
 
-    def on_mouse_motion(self, x, y, dx, dy):
+    def on_mouse_motion(self, x: int, y: int, dx: int, dy: int) -> None:
         hover = self.handle_at(x, y)
         if hover != self._hover:  # upload only on change
             self._hover = hover
             self.scene.set_target(self.target, hover)
 
-    def on_mouse_scroll(self, x, y, scroll_x, scroll_y):
+    def on_mouse_scroll(self, x: int, y: int, scroll_x: float, scroll_y: float) -> None:
         self.camera.zoom(scroll_y)
 
-    def on_key_press(self, symbol, modifiers):
+    def on_key_press(self, symbol: int, modifiers: int) -> None:
         if symbol in (key.ESCAPE, key.Q):
             self.close()
         elif symbol == key.D:
@@ -429,7 +430,7 @@ class PreviewWindow(pyglet.window.Window):
         super().close()
 
 
-def run(rig, **kwargs) -> dict:
+def run(rig: Any, **kwargs: Any) -> dict:
     """Open the preview on ``rig`` and run until the window closes; returns the final state."""
     window = PreviewWindow(rig, **kwargs)
     pyglet.app.run(1 / 60)

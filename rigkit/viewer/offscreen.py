@@ -17,10 +17,10 @@ import numpy as np
 
 from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import InputError, ViewerError
-from rigkit.viewer.camera import OrbitCamera
-from rigkit.viewer.display import init_gl
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.images import encode_png
+from rigkit.viewer.camera import OrbitCamera
+from rigkit.viewer.display import init_gl
 
 
 @dataclass
@@ -40,7 +40,7 @@ class Snapshot:
     key_parameters: np.ndarray | None = None  # where each key sits on the path (chain parameter)
 
     @classmethod
-    def of_rig(cls, rig, pose=None) -> Snapshot:
+    def of_rig(cls, rig: Any, pose: Any = None) -> Snapshot:
         """The rig at ``pose`` (default: its rest pose)."""
         pose = rig.reset() if pose is None else pose
         return cls(rig.faces, pose.positions, pose.normals, rig.uvs, rig.texture, rig.rest_positions,
@@ -145,7 +145,7 @@ def render(snapshot: Snapshot, size: tuple[int, int] = (1280, 720), *, skeleton:
 
 
 def render_png(snapshot: Snapshot, path: str | os.PathLike, size: tuple[int, int] = (1280, 720),
-               **kwargs) -> np.ndarray:
+               **kwargs: Any) -> np.ndarray:
     """Render ``snapshot`` and write it to ``path`` as PNG (atomically); returns the image."""
 
     image = render(snapshot, size, **kwargs)

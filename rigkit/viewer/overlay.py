@@ -7,8 +7,10 @@ Segments come as (2N, 3) endpoint arrays with (2N, 4) RGBA colors, for ``GL_LINE
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
+
 from rigkit.geometry.mesh import weld
 
 # The preview's palette (RGBA in [0, 1]); sizes in pixels.
@@ -57,7 +59,7 @@ def grid_lines(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return seg.reshape(-1, 3), colors.reshape(-1, 4)
 
 
-def motor_matrices(motors) -> np.ndarray:
+def motor_matrices(motors: Any) -> np.ndarray:
     """(K, 4, 4) rigid matrices of key motors given as a Motor or as matrices."""
     if motors is None:
         return np.zeros((0, 4, 4))
@@ -68,7 +70,7 @@ def motor_matrices(motors) -> np.ndarray:
     return m.reshape(-1, 4, 4)
 
 
-def key_frames(key_motors, path: np.ndarray | None, parameters: np.ndarray | None = None) -> np.ndarray:
+def key_frames(key_motors: Any, path: np.ndarray | None, parameters: np.ndarray | None = None) -> np.ndarray:
     """World frames (K, 4, 4) to draw key motors at: each key's rotation, placed where the
     key sits on the posed spline path.
 
@@ -88,7 +90,8 @@ def key_frames(key_motors, path: np.ndarray | None, parameters: np.ndarray | Non
     return m
 
 
-def overlay_lines(joints, key_motors, path, axis_length: float) -> tuple[np.ndarray, np.ndarray]:
+def overlay_lines(joints: np.ndarray | None, key_motors: Any, path: np.ndarray | None,
+                  axis_length: float) -> tuple[np.ndarray, np.ndarray]:
     """Segments and colors of the rig overlay: bones, key-motor axes, the spline path."""
     parts, colors = [], []
     if joints is not None and len(joints) > 1:

@@ -10,6 +10,7 @@ normals only when the pose changes.
 from __future__ import annotations
 
 import ctypes
+from typing import Any
 
 import numpy as np
 from pyglet import gl
@@ -17,8 +18,20 @@ from pyglet.graphics.shader import Shader, ShaderException, ShaderProgram
 
 from rigkit.errors import InputError, ViewerError
 from rigkit.viewer import shaders
-from rigkit.viewer.overlay import (BACKGROUND, JOINT, JOINT_SIZE, MATERIAL, TARGET, TARGET_ACTIVE, TARGET_SIZE, WIRE,
-                      cull_side, grid_lines, key_frames, overlay_lines)
+from rigkit.viewer.overlay import (
+    BACKGROUND,
+    JOINT,
+    JOINT_SIZE,
+    MATERIAL,
+    TARGET,
+    TARGET_ACTIVE,
+    TARGET_SIZE,
+    WIRE,
+    cull_side,
+    grid_lines,
+    key_frames,
+    overlay_lines,
+)
 
 # Mesh fragment shader modes.
 MODE_MATERIAL, MODE_TEXTURE, MODE_HEAT, MODE_FLAT = 0, 1, 2, 3
@@ -233,7 +246,8 @@ class Scene:
         self.scalars.write(scaled)
         return lo, hi
 
-    def set_overlay(self, joints=None, key_motors=None, path=None, key_parameters=None) -> None:
+    def set_overlay(self, joints: np.ndarray | None = None, key_motors: Any = None, path: np.ndarray | None = None,
+                    key_parameters: np.ndarray | None = None) -> None:
         """Upload the rig overlay: joint chain (n+1, 3), key motors (relative to rest, drawn
         at their parameters on the path: :func:`~rigkit.viewer.overlay.key_frames`), spline
         path (S, 3)."""
