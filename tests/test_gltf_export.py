@@ -283,3 +283,57 @@ def test_skin_with_absolute_motors_and_rest(tmp_path):
     assert np.linalg.norm(shown - pos, axis=2).max() <= absolute.max_error * (1 + 1e-3) + 1e-6
     # at rest (no animation) the joints sit at the rest motors: the file shows the rest mesh
     np.testing.assert_allclose(load_character(tmp_path / "a.glb").vertices, c.vertices, atol=1e-5)
+
+
+def _image_bytes(path) -> list[bytes]:
+    """Every image's bytes, read with pygltflib (independent of rigkit's reader)."""
+    import pygltflib
+
+    g = pygltflib.GLTF2().load(str(path))
+    blob = g.binary_blob()
+    out = []
+    for im in g.images:
+        bv = g.bufferViews[im.bufferView]
+        out.append(bytes(blob[(bv.byteOffset or 0) : (bv.byteOffset or 0) + bv.byteLength]))
+    return out
+
+
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "Fox.glb"])
+@pytest.mark.parametrize("ext", ["glb", "gltf"])
+def test_shared_models_keep_their_textures_byte_for_byte(tmp_path, name, ext):
+    """A real JPEG (CesiumMan) or PNG (Fox) texture goes out exactly as it came in, and the
+    re-exported character is validator-clean."""
+    from support.gltf_build import shared_model
+
+    from rigkit.gltf import save_character
+    from rigkit.gltf.container import read_document
+
+    source = shared_model(name)
+    c = load_character(source)
+    out = tmp_path / f"copy.{ext}"
+    save_character(out, c)
+    _validate(out)
+    original = _image_bytes(source)
+    doc = read_document(out)
+    exported = []
+    for im in doc.json["images"]:
+        view = doc.json["bufferViews"][im["bufferView"]]
+        exported.append(doc.buffers[view["buffer"]][view.get("byteOffset", 0) :][: view["byteLength"]])
+    assert exported and all(e in original for e in exported)
+    assert [im["mimeType"] for im in doc.json["images"]] == [m.texture_mime for m in c.materials
+                                                            if m.base_color_texture is not None]
+    if ext == "glb":
+        assert _image_bytes(out) == exported  # pygltflib reads the same bytes back
+    back = load_character(out)
+    np.testing.assert_allclose(back.vertices, c.vertices, atol=1e-5 * c.diagonal)
+
+
+def test_runtime_does_not_need_pygltflib():
+    """pygltflib is a test dependency only: reading, writing and posing use plain dicts."""
+    import subprocess
+    import sys
+
+    code = ("import sys; import rigkit.gltf, rigkit.gltf.container, rigkit.viewer.baked, rigkit.images; "
+            "print('pygltflib' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert r.stdout.strip() == "False"
