@@ -62,4 +62,10 @@ def run(quick: bool) -> list[dict]:
             rows.append(record(f"gltf {enc} file size ({label})", rep.bytes / 1e6, "MB",
                                reference="raw float32 frames (pos+normals)",
                                reference_value=2 * pos.size * 4 / 1e6, relative_error=rep.relative_error))
+            # what `rigkit render FILE --time T` does before drawing: read, pose, load
+            from rigkit.viewer.baked import character_at
+
+            t0 = time.perf_counter()
+            character_at(out, float(t[len(t) // 2]))
+            rows.append(record(f"gltf pose {enc} file at a time ({label})", time.perf_counter() - t0, "s"))
     return rows
