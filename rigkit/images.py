@@ -166,6 +166,8 @@ def decode_image(data: bytes, *, where: str) -> np.ndarray:
         raise
     except (*_DECODE_ERRORS, Image.DecompressionBombWarning) as exc:
         raise InputError(f"{where}: damaged {im.format} image ({exc})") from None
+    except MemoryError:  # within MAX_IMAGE_PIXELS, but more than this machine has free
+        raise InputError(f"{where}: not enough memory to decode a {im.size[0]}×{im.size[1]} image") from None
     finally:
         im.close()
     return np.ascontiguousarray(out, dtype=np.uint8)
