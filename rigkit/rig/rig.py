@@ -38,6 +38,7 @@ from ik.chain import IKResult
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError
 from rigkit.gltf import load_character
+from rigkit.images import decode_image
 from rigkit.model import Character
 from rigkit.rig.binding import ChainBinding, ChainDeformer
 from rigkit.rig.spec import DEFORMERS, RigSpec
@@ -313,15 +314,10 @@ class Rig:
     @property
     def texture(self) -> np.ndarray | None:
         """The base-colour texture as RGBA uint8 (H, W, 4), or None."""
-        from rigkit.png import decode_png
-
         mats = self.character.materials
         if not mats or mats[0].base_color_texture is None:
             return None
-        img = decode_png(mats[0].base_color_texture)
-        if img.shape[2] == 3:
-            img = np.concatenate([img, np.full(img.shape[:2] + (1,), 255, np.uint8)], axis=2)
-        return img
+        return decode_image(mats[0].base_color_texture, where=f"material {mats[0].name!r} base color texture")
 
     @property
     def deformer(self) -> str:
