@@ -10,9 +10,10 @@ and ``rigkit render``.
 
 from __future__ import annotations
 
+import importlib
+
 from rigkit._version import __version__
 from rigkit.algebra import Motor
-from rigkit.creature import DEFAULT_CHAIN, default_character
 from rigkit.errors import (
     ExportError,
     FitError,
@@ -35,9 +36,32 @@ from rigkit.geometry import (
     laplacian,
     vertex_normals,
 )
-from rigkit.gltf import load_character
 from rigkit.model import Character
-from rigkit.rig import Pose, Rig, RigSpec, Track, default_rig
+
+#: names of the upper layers, resolved on first use: name -> module that defines it
+_UPPER = {
+    "DEFAULT_CHAIN": "rigkit.creature",
+    "default_character": "rigkit.creature",
+    "load_character": "rigkit.gltf",
+    "Pose": "rigkit.rig",
+    "Rig": "rigkit.rig",
+    "RigSpec": "rigkit.rig",
+    "Track": "rigkit.rig",
+    "default_rig": "rigkit.rig",
+}
+
+
+def __getattr__(name: str) -> object:
+    module = _UPPER.get(name)
+    if module is None:
+        raise AttributeError(f"module 'rigkit' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_UPPER))
 
 __all__ = [
     "__version__",

@@ -34,8 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     # 0: no project imports at all: errors, the version, atomic file writes.
     ("rigkit.errors", "rigkit._version", "rigkit.atomic"),
     # 1: the maths and the data model: motors, mesh geometry, the character, image codecs.
-    # rigkit.png is the hand-written codec that rigkit.images (Pillow) replaces.
-    ("rigkit.algebra", "rigkit.geometry", "rigkit.model", "rigkit.images", "rigkit.png"),
+    ("rigkit.algebra", "rigkit.geometry", "rigkit.model", "rigkit.images"),
     # 2: the solvers and deformers, on motors and meshes.
     ("ik", "skins"),
     # 3: content: procedural characters and shapes, glTF in and out.
@@ -153,7 +152,7 @@ def is_private(name: str) -> bool:
 
 def test_layer_table_names_real_modules() -> None:
     """Every listed prefix is a module of the tree, or a planned one (a typo is caught)."""
-    planned = {"rigkit.images"}  # the Pillow codecs, being written
+    planned: set[str] = set()  # prefixes of modules being written, none now
     missing = [p for layer in LAYERS for p in layer if p not in MODULES and p not in planned]
     assert not missing, f"layer table names modules that do not exist: {missing}"
 

@@ -77,7 +77,7 @@ def test_candidates_are_runs_down_the_skeleton(character):
             pts = np.vstack([pts, c.end_site])
         lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         assert c.bones == len(lengths) and c.length == pytest.approx(lengths.sum(), rel=1e-12)
-        assert c.max_keys == max_keys(c.bones)
+        assert c.max_keys == max_keys(len(c.joints) - 1)  # the spline runs along the joints
         # moved vertices: weight on a joint that one of the chain's own joints is an ancestor of
         own = path[1:] if n_children[path[0]] > 1 else path
         below = [k for k in range(len(sk)) if any(_is_ancestor_or_self(sk, j, k) for j in own)]
@@ -248,7 +248,7 @@ def test_starter_rig_parses_and_every_key_is_within_reach(name):
         path = sk.chain(ch["root"], ch["tip"])  # raises unless root is an ancestor of tip
         assert len(path) >= 2
         cand = chains[(ch["root"], ch["tip"])]
-        assert cand.works and 2 <= ch["keys"] <= max_keys(cand.bones) and 1 <= ch["degree"] < ch["keys"]
+        assert cand.works and 2 <= ch["keys"] <= max_keys(len(cand.joints) - 1) and 1 <= ch["degree"] < ch["keys"]
         for joint in ch.get("hinge", []):
             assert sk.index(joint) in path
         if "pole" in ch:

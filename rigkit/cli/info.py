@@ -16,8 +16,8 @@ import os
 import numpy as np
 
 from rigkit.geometry.mesh import connected_components, unreferenced_vertices, weld
-from rigkit.gltf import load_character
-from rigkit.gltf.load import read_document
+from rigkit.gltf.container import read_document
+from rigkit.gltf.load import character_from_document
 from rigkit.model import Character
 from rigkit.rig.limbs import candidate_chains, find_limbs, moved_vertices
 
@@ -79,7 +79,7 @@ def describe(path: str | os.PathLike) -> dict:
     """A JSON-ready summary of a glTF file (raises :class:`~rigkit.errors.GLTFError`)."""
 
     doc = read_document(path)
-    character = load_character(path)
+    character = character_from_document(doc)
     js = doc.json
     asset = _dict(js, "asset")
     accessors = _list(js, "accessors")

@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     from rigkit.atomic import write_bytes_atomic
     from rigkit.errors import InputError, RigError
     from rigkit.gltf import load_character
-    from rigkit.rig.limbs import candidate_chains, find_limbs, starter_rig_toml
+    from rigkit.rig.limbs import find_limbs, limb_chain, starter_rig_toml
 
     src, out = Path(args.character), Path(args.out)
     if os.path.realpath(src) == os.path.realpath(out) or (out.exists() and src.exists() and src.samefile(out)):
@@ -44,11 +44,10 @@ def run(args: argparse.Namespace) -> int:
     except RigError as exc:
         raise RigError(f"{src}: {exc}") from None
     write_bytes_atomic(out, text.encode("utf-8"))
-    chains = {(c.root, c.tip): c for c in candidate_chains(character)}
     limbs = find_limbs(character)
     width = max(len(limb.name) for limb in limbs)
     for limb in limbs:
-        c = chains[(limb.root, limb.tip)]
+        c = limb_chain(character, limb)
         print(
             f"{limb.name:<{width}}  {limb.root} → {limb.tip}: {c.bones} bones, length {c.length:.4g}, "
             f"{min(5, c.max_keys)} keys, moves {c.vertices:,} vertices"

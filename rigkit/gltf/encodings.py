@@ -144,7 +144,7 @@ class SkinEncoding:
     notes: tuple[str, ...] = field(default=())
 
 
-def _f32(a) -> np.ndarray:
+def as_float32(a) -> np.ndarray:
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
@@ -184,7 +184,7 @@ def check_frames(
         raise ExportError(f"positions must have shape ({len(t)}, {c.n_vertices}, 3), got {pos.shape}", path)
     if not np.all(np.isfinite(t)) or not np.all(np.isfinite(pos)):
         raise ExportError("times and positions must be finite", path)
-    t32 = _f32(t)
+    t32 = as_float32(t)
     if t32[0] < 0 or np.any(np.diff(t32) <= 0):
         raise ExportError("times must be ≥ 0 and strictly increasing (also after rounding to float32)", path)
     return t, pos
@@ -193,7 +193,7 @@ def check_frames(
 def _morph_error(base: np.ndarray, d32: np.ndarray, w32: np.ndarray, pos: np.ndarray, *, one_hot: bool) -> float:
     """Largest vertex distance between the exact frames and what a viewer shows at frame k,
     base + Σ_t w_kt · delta_t, from the stored float32 values (one-hot weights: base + delta_k)."""
-    b32 = _f32(base).astype(np.float64)
+    b32 = as_float32(base).astype(np.float64)
     err = 0.0
     for k in range(len(pos)):
         if one_hot:
@@ -267,10 +267,10 @@ def encode_pca(
     (1, True)
     """
     base, base_n, dpos, dnrm, weights, notes = _pca(c, positions, normals, tolerance, max_targets)
-    d32, w32 = _f32(dpos), _f32(np.clip(weights, 0.0, 1.0))
+    d32, w32 = as_float32(dpos), as_float32(np.clip(weights, 0.0, 1.0))
     err = _morph_error(base, d32, w32, positions, one_hot=False)
     return MorphEncoding(
-        base, base_n, d32, _f32(dnrm), w32, tuple(f"pc{k}" for k in range(len(dpos))), err, tuple(notes)
+        base, base_n, d32, as_float32(dnrm), w32, tuple(f"pc{k}" for k in range(len(dpos))), err, tuple(notes)
     )
 
 
@@ -435,10 +435,10 @@ def encode_skin(c: Character, positions: np.ndarray, s: SkinFrames) -> SkinEncod
     q = q / np.linalg.norm(q, axis=-1, keepdims=True)
     flips = np.einsum("fji,fji->fj", q[1:], q[:-1]) < 0
     q[1:] *= np.cumprod(np.where(flips, -1.0, 1.0), axis=0)[..., None]
-    rest_q, q32, t32 = q[0], _f32(q[1:]), _f32(s.translations)
+    rest_q, q32, t32 = q[0], as_float32(q[1:]), as_float32(s.translations)
     # Error of what a viewer shows at each frame time (stored float32 motions, quantized weights).
     wq = quantize_weights(weights, np.uint16).astype(np.float64) / 65535.0
-    v32 = _f32(c.vertices).astype(np.float64)
+    v32 = as_float32(c.vertices).astype(np.float64)
     inv_rest = np.linalg.inv(motion_matrices(rest_q.astype(np.float32).astype(np.float64), s.rest_translations))
     mats = motion_matrices(q32.astype(np.float64), t32.astype(np.float64)) @ inv_rest
     err = 0.0

@@ -32,7 +32,7 @@ from rigkit.gltf.encodings import (
     MAX_INFLUENCES,
     MorphEncoding,
     SkinFrames,
-    _f32,
+    as_float32,
     check_frames,
     encode_morph,
     encode_pca,
@@ -87,7 +87,7 @@ def _unit32(n: np.ndarray) -> np.ndarray:
     n = np.asarray(n, dtype=np.float64)
     norm = np.linalg.norm(n, axis=-1, keepdims=True)
     n = np.where(norm > 1e-12, n / np.where(norm > 1e-12, norm, 1.0), (0.0, 1.0, 0.0))
-    return _f32(n)
+    return as_float32(n)
 
 
 class _Scene:
@@ -146,9 +146,9 @@ class _Scene:
 
     def mesh(self, positions: np.ndarray, normals: np.ndarray, *, skin: tuple | None = None) -> dict:
         c = self.c
-        pos = self.attribute(_f32(positions), minmax=True)
+        pos = self.attribute(as_float32(positions), minmax=True)
         nrm = self.attribute(_unit32(normals))
-        uv = self.attribute(_f32(c.uvs)) if c.uvs is not None else None
+        uv = self.attribute(as_float32(c.uvs)) if c.uvs is not None else None
         if skin is not None:
             joints, weights = skin
             wq = quantize_weights(weights, np.uint16)
@@ -259,7 +259,7 @@ def _trs(m: np.ndarray) -> dict:
 def _ibm(matrices: np.ndarray) -> np.ndarray:
     inv = np.linalg.inv(matrices)
     inv[:, 3, :] = (0.0, 0.0, 0.0, 1.0)  # exactly affine, as the validator requires
-    return _f32(inv)
+    return as_float32(inv)
 
 
 def _skinned_primitives(c: Character) -> list[bool]:
@@ -424,7 +424,7 @@ def _export_morph(path: str | os.PathLike, c: Character, t: np.ndarray, enc: Mor
     sc.targets(mesh, enc.targets, enc.normal_targets, enc.names)
     mesh["weights"] = [float(x) for x in enc.weights[0]]
     node = sc.node(mesh=0, name=c.name)
-    tin = sc.buf.add_accessor(_f32(t), minmax=True)
+    tin = sc.buf.add_accessor(as_float32(t), minmax=True)
     tout = sc.buf.add_accessor(np.ascontiguousarray(enc.weights).reshape(-1))
     sc.add("animations", {"name": name,
                           "samplers": [{"input": tin, "output": tout, "interpolation": "LINEAR"}],
@@ -450,7 +450,7 @@ def _export_skin(path: str | os.PathLike, c: Character, t: np.ndarray, pos: np.n
     ibm = sc.buf.add_accessor(_ibm(rest_m))
     sc.add("skins", {"joints": list(range(base, base + J)), "inverseBindMatrices": ibm, "skeleton": root,
                      "name": "motors"})
-    tin = sc.buf.add_accessor(_f32(t), minmax=True)
+    tin = sc.buf.add_accessor(as_float32(t), minmax=True)
     samplers, channels = [], []
     for j in range(J):
         for prop, data in (("translation", enc.translations[:, j]), ("rotation", enc.quaternions[:, j])):

@@ -31,7 +31,8 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ik import BallSocket, Chain, Hinge
+from ik.chain import Chain
+from ik.constraints import BallSocket, Hinge
 from ik.frames import rest_frames
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError, RigkitError
@@ -45,6 +46,8 @@ from skins.harmonic_skin import handles_from_greville, harmonic_skin_weights
 from skins.spline_path import SplinePathDeformer
 from skins.weighted import WeightedDeformer
 
+#: the steepest λ → u map kept (du/dλ); a steeper one falls back to u = λ (see monotone_map)
+MAX_MAP_SLOPE = 4.0
 #: a hinge bends at most this far from its rest angle (radians; a knee or an elbow)
 HINGE_RANGE = (0.0, np.radians(165.0))
 
@@ -89,14 +92,20 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
     A harmonic field on a limb is not proportional to arc length (on a tapering tail it runs
     faster where the tail is thin: the flux through each cross-section is the same). The map
     sends each vertex to the part of the chain that belongs to it while keeping the field's
-    smoothness (monotone cubic, PCHIP). A degenerate field maps by the identity.
+    smoothness (monotone cubic, PCHIP). A degenerate field, or one measured so coarsely that
+    the map would be steeper than :data:`MAX_MAP_SLOPE`, maps by the identity.
 
     Examples
     --------
-    >>> to_u = monotone_map(np.linspace(0, 1, 100) ** 2, np.linspace(0, 1, 100))
+    >>> u = np.linspace(0, 1, 2000)
+    >>> to_u = monotone_map(u ** 2, u)   # a field that runs behind the chain parameter
     >>> round(float(to_u(np.array([0.25]))[0]), 2)
     0.5
     """
+    # vertices beyond either end of the chain project onto the end itself: they say nothing
+    # about how λ grows along the chain, and would put a cliff into the map just past the root
+    inside = (u > 1e-9) & (u < 1.0 - 1e-9)
+    lam, u = lam[inside], u[inside]
     edges = np.linspace(0.0, 1.0, bins + 1)
     which = np.clip(np.searchsorted(edges, u, side="right") - 1, 0, bins - 1)
     us, ls = [0.0], [0.0]
@@ -114,7 +123,11 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
         if lv > lx[-1] + 1e-9:
             lx.append(lv)
             uy.append(uv)
-    if len(lx) < 2:
+    steepest = max((b - a) / (d - c) for a, b, c, d in zip(uy[:-1], uy[1:], lx[:-1], lx[1:], strict=True)) \
+        if len(lx) >= 2 else np.inf
+    if len(lx) < 2 or steepest > MAX_MAP_SLOPE:
+        # too few vertices along the chain to measure the field's pace (a short neck bone, a
+        # coarse mesh): a steep map would tear what λ keeps smooth, so λ itself is the parameter
         return lambda x: np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
     interp = PchipInterpolator(lx, uy)
     return lambda x: np.clip(interp(np.clip(x, 0.0, 1.0)), 0.0, 1.0)

@@ -67,7 +67,9 @@ _NAME_PRIORITY = ("tail", "leg", "arm", "neck", "spine")
 
 # A reach key lands this fraction of the chain's length from its root: short enough that the
 # limb must bend, inside the ~85 % of the reach that FABRIK meets without straightening.
-_REACH = {"arm": 0.8, "leg": 0.75, "neck": 0.8, "tail": 0.75, "spine": 0.85, "chain": 0.75}
+_REACH = {"arm": 0.9, "leg": 0.9, "neck": 0.95, "tail": 0.9, "spine": 0.95, "chain": 0.9}
+#: how far each starter-track key turns a limb from its rest direction, degrees
+_SWING = {"arm": 45.0, "leg": 25.0, "neck": 30.0, "tail": 35.0, "spine": 20.0, "chain": 35.0}
 
 
 @dataclass(frozen=True)
@@ -76,7 +78,8 @@ class ChainCandidate:
 
     ``bones`` counts one bone per joint pair plus the end-site bone when the tip is a leaf
     with vertices beyond it; ``length`` is their total; ``max_keys`` is
-    :func:`rigkit.rig.spec.max_keys` of ``bones`` (None without bones); ``vertices`` is how
+    :func:`rigkit.rig.spec.max_keys` of the joint pairs (the key-motor spline runs along the
+    joints; an end site's bone only extends the IK), None for a single joint; ``vertices`` is how
     many vertices have skin weight on the joints the chain moves (all of its joints and
     their descendants, except a branching root, which the chain does not turn for the other
     limbs that hang from it). ``works`` is False with ``problem`` saying why when the run
@@ -103,7 +106,10 @@ class Limb:
     ``kind`` is one of :data:`KINDS`; ``side`` is "left", "right" or "" (on the midline, or
     not an arm or leg); ``pole`` is the world point the middle joint bends toward (arms and
     legs of three or more points, else None) and ``hinge`` the joints that bend about one
-    axis (the elbow or knee).
+    axis (the elbow or knee). A leg ends at its ankle with ``orientation = "hold"`` (the foot
+    keeps its rest rotation and the toes do not crumple); an arm ends at its wrist and a neck
+    at its head joint with no end site (``end_site = False``: the hand turns with the forearm,
+    the head with the neck).
     """
 
     name: str
@@ -113,6 +119,8 @@ class Limb:
     tip: str
     pole: tuple[float, float, float] | None
     hinge: tuple[str, ...]
+    orientation: str = "follow"
+    end_site: bool | None = None
 
 
 @dataclass(frozen=True)
@@ -180,21 +188,27 @@ class _Analysis:
         own = run[1:] if self.n_children[run[0]] > 1 else run
         return self.weights[:, self.descendants(own)].sum(axis=1) > 0
 
+    def limb_candidate(self, limb: Limb) -> ChainCandidate:
+        """The chain the rig builds for ``limb`` (its end site only where it uses one)."""
+        return self._candidate(self.sk.chain(limb.root, limb.tip), end_site=_uses_end_site(limb))
+
     def points(self, run: list[int]) -> np.ndarray:
         """The chain's points: its joints' rest positions, then the end site when there is one."""
         site = end_site(self.character, run[-1], weights=self.weights)
         pts = self.rest[run]
         return pts if site is None else np.vstack([pts, site])
 
-    def _candidate(self, run: list[int]) -> ChainCandidate:
+    def _candidate(self, run: list[int], *, end_site: bool = True) -> ChainCandidate:
         names = self.sk.names
-        pts = self.points(run)
+        pts = self.points(run) if end_site else self.rest[run]
         lengths = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         n_moved = int(self.moved(run).sum())
         problem = None
         zero = np.flatnonzero(lengths <= 1e-9 * self.scale)
         if len(lengths) == 0:
             problem = "no bone"
+        elif len(run) < 2:
+            problem = "a single joint: start the chain at a joint above it"
         elif zero.size:
             a = names[run[zero[0]]]
             b = names[run[zero[0] + 1]] if zero[0] + 1 < len(run) else "its end site"
@@ -208,7 +222,7 @@ class _Analysis:
             joints=tuple(names[j] for j in run),
             bones=len(lengths),
             length=float(lengths.sum()),
-            max_keys=max_keys(len(lengths)) if len(lengths) else None,
+            max_keys=max_keys(len(run) - 1) if len(run) >= 2 else None,
             vertices=n_moved,
             works=problem is None,
             problem=problem,
@@ -377,7 +391,9 @@ class _Limbs:
             lower = by_run.get(tuple(run[1:])) if len(run) > 2 and cand.branching_root else None
             internal = a.n_children[run[-1]] > 1  # ends at a branching joint: the body, not a limb
             use = run
-            if lower is not None and lower.works and not internal:
+            if lower is not None and lower.works:
+                # a limb from its own first joint; a spine from above the hips, so that the
+                # pelvis (and the legs and tail hanging from it) stay put while the torso bends
                 use, cand = run[1:], lower
             if not cand.works:
                 continue
@@ -474,8 +490,31 @@ class _Limbs:
                 toward = fwd if p.kind == "leg" else -fwd
                 pole = tuple(float(x) for x in p.pts[mid] + p.cand.length * toward)
                 hinge = (names[p.run[mid]],)
-            limbs.append(Limb(unique, p.kind, p.side, names[p.run[0]], names[p.run[-1]], pole, hinge))
+            tip, orientation, end = names[p.run[-1]], "follow", None
+            if p.kind == "leg" and hinge:
+                # IK to the ankle, the foot held flat: a foot's short bones would fold under FABRIK
+                ankle = min(mid + 1, len(p.run) - 1)
+                tip, orientation = names[p.run[ankle]], "hold"
+            elif p.kind == "arm" and hinge:
+                end = False  # the target is the wrist; the hand turns with the forearm
+            elif p.kind == "neck":
+                end = False  # the head turns with the neck: no second bend at the skull
+            limbs.append(Limb(unique, p.kind, p.side, names[p.run[0]], tip, pole, hinge, orientation, end))
         return limbs
+
+
+def limb_chain(character: Character, limb: Limb) -> ChainCandidate:
+    """The chain a rig builds for a limb of :func:`find_limbs` (bones, length, keys, vertices).
+
+    Examples
+    --------
+    >>> import rigkit
+    >>> c = rigkit.default_character(detail=0.25)
+    >>> tail = next(limb for limb in find_limbs(c) if limb.kind == "tail")
+    >>> limb_chain(c, tail).max_keys
+    13
+    """
+    return _Analysis(character, candidates=False).limb_candidate(limb)
 
 
 def body_frame(character: Character) -> BodyFrame:
@@ -524,15 +563,22 @@ def find_limbs(character: Character) -> list[Limb]:
 def _track(lm: _Limbs, limb: Limb) -> tuple[list[float], np.ndarray, list[str]]:
     a = lm.a
     run = a.sk.chain(limb.root, limb.tip)
-    pts = a.points(run)
+    pts = a.points(run) if _uses_end_site(limb) else a.rest[run]
     root, eff = pts[0], pts[-1]
     L = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
     fwd, left, up = (np.array(v) for v in (lm.frame.forward, lm.frame.left, lm.frame.up))
     d0 = _unit(eff - root, up)
-    r = _REACH[limb.kind] * L
+    # each key turns the root → effector line by a limb's working angle (the joints then bend
+    # it further), and draws the effector in to _REACH of the rest distance: the limb moves well
+    # away from rest yet stays in poses its skin weights were painted for
+    reach = _REACH[limb.kind] if len(pts) > 2 else 1.0  # one bone only swings: keep its length
+    r = reach * float(np.linalg.norm(eff - root)) if L > 0 else 0.0
+    swing = np.radians(_SWING[limb.kind])
 
     def at(direction: np.ndarray) -> np.ndarray:
-        return root + r * _unit(direction, d0)
+        side = direction - (direction @ d0) * d0
+        side = _unit(side, _unit(np.cross(d0, up), fwd))
+        return root + r * (np.cos(swing) * d0 + np.sin(swing) * side)
 
     if limb.kind == "arm":
         times, targets = [0.0, 1.5, 3.0], [eff, at(fwd + 0.5 * up), eff]
@@ -555,6 +601,12 @@ def _track(lm: _Limbs, limb: Limb) -> tuple[list[float], np.ndarray, list[str]]:
             what = ["rest", "bend aside", "back to rest"]
         times, targets = [0.0, 1.5, 3.0], [eff, at(d0 + 0.5 * bend), eff]
     return times, np.array(targets) - eff, what
+
+
+def _uses_end_site(limb: Limb) -> bool:
+    """Whether the rig adds an end site past the limb's tip (when the tip is a leaf with vertices
+    beyond it): not when the file says ``end_site = false`` or the tip's rotation is held."""
+    return limb.end_site is not False and limb.orientation == "follow"
 
 
 def starter_track(character: Character, limb: Limb) -> tuple[list[float], np.ndarray]:
@@ -617,7 +669,6 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
     if not lm.limbs:
         why = "; ".join(f"{c.root} → {c.tip}: {c.problem}" for c in a.candidates) or "it has no joint chain"
         raise RigError(f"no joint chain of {character.name!r} works as written ({why})")
-    by_root_tip = {(c.root, c.tip): c for c in a.candidates}
     digits = max(0, 4 - math.floor(math.log10(a.scale)))  # ~5 significant digits of the character's size
 
     def num(x: float) -> float:
@@ -644,7 +695,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         _comment("max_iterations = 100", "FABRIK iterations per solve, at most"),
     ]
     for limb in lm.limbs:
-        c = by_root_tip[(limb.root, limb.tip)]
+        c = a.limb_candidate(limb)
         keys = min(5, c.max_keys)
         eff = f"the end site beyond {c.tip}" if c.end_site is not None else c.tip
         times, offsets, what = _track(lm, limb)
@@ -668,8 +719,14 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
             lines.append(_comment(f"pole = {vec(limb.pole)}", f"world point the {bend} toward"))
         if limb.hinge:
             lines.append(_comment(f"hinge = {toml_value(list(limb.hinge))}", "joints that bend about one axis"))
+        if limb.orientation == "hold":
+            lines.append(_comment('orientation = "hold"', "the foot keeps its world rest rotation"))
+        else:
+            lines.append(_comment('# orientation = "follow"', 'or "hold": the tip keeps its world rest rotation'))
+        if limb.end_site is False:
+            turns = "the head turns with the neck" if limb.kind == "neck" else "the hand turns with the forearm"
+            lines.append(_comment("end_site = false", f"the target is {limb.tip} itself; {turns}"))
         lines += [
-            _comment('# orientation = "follow"', 'or "hold": the tip keeps its world rest rotation'),
             "[chain.track]",
             _comment('space = "offset"', "targets are offsets from the chain's rest effector"),
             _comment('interpolation = "cubic"', '"linear" | "step" | "cubic"'),

@@ -73,7 +73,8 @@ Point = tuple[float, float, float]
 
 
 def max_keys(n_bones: int) -> int:
-    """The most key motors a chain of ``n_bones`` bones can fit.
+    """The most key motors a chain of ``n_bones`` bones can fit (the bones between its
+    joints root … tip; an end site's bone only extends the IK and is not counted).
 
     The fit samples the chain's base frame (u = 0), each bone's frame at its midpoint and
     the tip frame (u = 1): ``n_bones + 2`` samples. The first and the last key are held at

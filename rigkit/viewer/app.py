@@ -172,7 +172,7 @@ class PreviewWindow(pyglet.window.Window):
             return False
         target, self._pending = self._pending, None
         t0 = time.perf_counter()
-        self._show(self.rig.pose(target))
+        self._show(self.rig.pose(target, warm=self.pose))  # warm start: smooth along the drag
         self.solves += 1
         self.compute_ms = 1e3 * (time.perf_counter() - t0)
         return True

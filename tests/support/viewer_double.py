@@ -119,7 +119,7 @@ class TentacleRig:
                 break
         return j
 
-    def pose(self, target) -> Pose:
+    def pose(self, target, *, warm=None) -> Pose:  # noqa: ARG002 - the double solves in closed form
         self.pose_calls += 1
         target = np.asarray(target, float).reshape(3)
         joints = self._fabrik(target)
