@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
+from scipy.spatial.transform import Rotation
 
 from ik.chain import Chain
 from ik.constraints import BallSocket, Hinge
@@ -138,6 +139,21 @@ def frame_motors(rotations: np.ndarray, origins: np.ndarray) -> Motor:
     return Motor.from_matrix(rigid_matrix(rotations, origins))
 
 
+def _halfway(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The rotation halfway from ``a`` to ``b`` (3, 3), along the shortest arc."""
+    return a @ Rotation.from_rotvec(0.5 * Rotation.from_matrix(a.T @ b).as_rotvec()).as_matrix()
+
+
+def sample_parameters(cum: np.ndarray) -> np.ndarray:
+    """The fit's sample parameters for joints at arc-length parameters ``cum`` (m+1,): the
+    root, then each bone's midpoint and, between bones, the joint, then the tip (2m + 1 + 1)."""
+    mids = 0.5 * (cum[:-1] + cum[1:])
+    inner = cum[1:-1]
+    u = np.empty(2 * len(mids) - 1)
+    u[0::2], u[1::2] = mids, inner
+    return np.concatenate([[0.0], u, [1.0]])
+
+
 @dataclass(frozen=True, eq=False)
 class PoseFit:
     """The key-motor fit of a chain's solved poses (first key held at the base frame, the
@@ -152,16 +168,26 @@ class PoseFit:
         """Key motors (relative to the base) of a solved pose: ``rotations`` (n+1, 3, 3) the
         IK result's rotations from rest, ``positions`` (n+1, 3) its points (rest space).
 
-        Samples: the base frame at the root (u = 0), bone i's frame at its midpoint for the m
-        bones root … tip, and the last of them again at the tip joint (u = 1). Holding the last
-        key there makes the path end exactly on the last bone's motion, which is what the tip
-        joint's own vertices blend with by their skin weights (a hand's bend at the wrist
-        stays a joint of the skeleton, not a curve of the spline)."""
+        Samples, along the joints' arc length: the base frame at the root (u = 0); bone i's
+        frame at its midpoint and, at each inner joint, the frame halfway between the two
+        bones' rotations, placed on the joint (so the path goes through the joints instead of
+        cutting the corner a bend makes); the last bone's frame again at the tip (u = 1).
+        Holding the last key there makes the path end exactly on the last bone's motion, which
+        is what the tip joint's own vertices blend with by their skin weights."""
         m = self.bones
         frames = rotations[:m] @ self.rest_frames[:m]
         mids = 0.5 * (positions[:m] + positions[1 : m + 1])
-        samples = frame_motors(np.concatenate([self.rest_frames[:1], frames, frames[-1:]]),
-                               np.concatenate([positions[:1], mids, positions[m : m + 1]]))
+        rots = [self.rest_frames[:1]]
+        origins = [positions[:1]]
+        for i in range(m):
+            if i > 0:
+                rots.append(_halfway(frames[i - 1], frames[i])[None])
+                origins.append(positions[i : i + 1])
+            rots.append(frames[i : i + 1])
+            origins.append(mids[i : i + 1])
+        rots.append(frames[-1:])
+        origins.append(positions[m : m + 1])
+        samples = frame_motors(np.concatenate(rots), np.concatenate(origins))
         rel = self.base_inv * samples
         return self.fitter.fit(rel, fixed={len(self.fitter.basis) - 1: rel[-1]})
 
@@ -393,13 +419,13 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
     u = to_u(lam_r)
     u[np.isin(region, tip_set)] = 1.0
 
-    # the key-motor fit: base frame at 0, each bone's frame at its midpoint, the tip frame at 1
+    # the key-motor fit (see PoseFit for its samples)
     allowed = max_keys(n_bones)
     k = spec.keys if spec.keys is not None else min(DEFAULT_KEYS, allowed)
     if k > allowed:
         raise RigError(f"{where}: keys = {k} but a chain of {n_bones} bone(s) allows at most {allowed}; "
                        f"set keys = {allowed} or fewer (or add joints to the chain)")
-    sample_u = np.concatenate([[0.0], 0.5 * (cum[:-1] + cum[1:]), [1.0]])
+    sample_u = sample_parameters(cum)
     basis = bspline(k, min(spec.degree, k - 1))
     fitter = KeyFitter(basis, sample_u, fixed={0: Motor.identity(), k - 1: Motor.identity()})
     base = frame_motors(frames0[:1], points[:1])[0]

@@ -76,19 +76,19 @@ def max_keys(n_bones: int) -> int:
     """The most key motors a chain of ``n_bones`` bones can fit (the bones between its
     joints root … tip; an end site's bone only extends the IK and is not counted).
 
-    The fit samples the chain's base frame (u = 0), each bone's frame at its midpoint and
-    the tip frame (u = 1): ``n_bones + 2`` samples. The first and the last key are held at
-    the base and tip frames (a clamped B-spline passes through its end controls), so the
-    remaining ``K - 2`` keys are fitted to the ``n_bones`` interior samples: ``K ≤ n_bones + 2``.
+    The fit samples the chain's base frame (u = 0), each bone's frame at its midpoint, a frame
+    on each inner joint and the tip frame (u = 1): ``2 n_bones + 1`` samples. The first and
+    the last key are held at the base and tip frames (a clamped B-spline passes through its
+    end controls), so ``K ≤ 2 n_bones + 1``.
 
     Examples
     --------
     >>> max_keys(2)   # an arm: upper arm and forearm
-    4
+    5
     """
     if n_bones < 1:
         raise RigError(f"a chain needs at least one bone, got {n_bones}")
-    return n_bones + 2
+    return 2 * n_bones + 1
 
 
 @dataclass(frozen=True)
