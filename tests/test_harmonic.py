@@ -194,18 +194,34 @@ def test_spd_solver_contract(backend):
 
 # --- dirty meshes ---------------------------------------------------------------------
 
-def test_uv_seam_split_mesh_needs_welding():
+def _copies_agree(v: np.ndarray, x: np.ndarray) -> float:
+    """Largest difference of a field between vertices that share a position exactly."""
+    _, group = np.unique(v, axis=0, return_inverse=True)
+    group = group.reshape(-1)
+    lo = np.full((group.max() + 1,) + x.shape[1:], np.inf)
+    hi = np.full_like(lo, -np.inf)
+    np.minimum.at(lo, group, x)
+    np.maximum.at(hi, group, x)
+    return float((hi - lo).max())
+
+
+def test_uv_seam_split_mesh_is_welded_by_default():
     v, f = icosphere(3)
     handles = poles(v)
     clean = harmonic_weights(v, f, handles)
     v2, f2, copy_of = split_seam(v, f)
     # handles given on the split mesh: the caps (both copies of seam vertices)
     handles2 = [np.flatnonzero(np.isin(copy_of, h)) for h in handles]
-    with pytest.raises(MeshError, match=r"unconstrained.*weld=True") as info:
-        harmonic_weights(v2, f2, [handles2[0][:1], handles2[1][:1]])
-    assert "of %d vertices are unconstrained" % len(v2) in str(info.value)
-    w = harmonic_weights(v2, f2, handles2, weld=True)
+    w = harmonic_weights(v2, f2, handles2)
     np.testing.assert_allclose(w, clean[copy_of], atol=1e-12)
+    assert _copies_agree(v2, w) == 0.0
+    # one copy of a seam vertex is enough to hold it: the welded surface is one piece
+    w1 = harmonic_weights(v2, f2, [handles2[0][:1], handles2[1][:1]])
+    assert _copies_agree(v2, w1) == 0.0
+    # the pieces as given: one of them touches no handle, and the error says what to pass
+    with pytest.raises(MeshError, match=r"unconstrained.*weld=True.*unconstrained=") as info:
+        harmonic_weights(v2, f2, [handles2[0][:1], handles2[1][:1]], weld=False)
+    assert "of %d vertices are unconstrained" % len(v2) in str(info.value)
     # copies in different handles collide once welded
     seam = np.flatnonzero(np.bincount(copy_of) == 2)[0]
     a, b = np.flatnonzero(copy_of == seam)
@@ -249,8 +265,12 @@ def test_component_without_handle():
         HarmonicSolver(v2, f2, handles, unconstrained="zero")
     with pytest.raises(MeshError, match="unconstrained must be"):
         HarmonicSolver(v2, f2, handles, unconstrained=None)
-    with pytest.raises(MeshError, match="finite"):
-        HarmonicSolver(v2, f2, handles, unconstrained=np.nan)
+    with pytest.raises(MeshError, match="finite or NaN"):
+        HarmonicSolver(v2, f2, handles, unconstrained=np.inf)
+    # NaN marks them for the caller to fill; the reached vertices are unaffected
+    w_nan = HarmonicSolver(v2, f2, handles, unconstrained=np.nan).solve(np.eye(2))
+    assert np.isnan(w_nan[len(v):]).all()
+    np.testing.assert_array_equal(w_nan[: len(v)], w[: len(v)])
 
 
 def test_unconstrained_count_is_in_callers_vertices_when_welding():
@@ -259,7 +279,7 @@ def test_unconstrained_count_is_in_callers_vertices_when_welding():
     v3 = np.concatenate([v2, v2 + [3.0, 0, 0]])      # a second, handle-free split sphere
     f3 = np.concatenate([f2, f2 + len(v2)])
     handles = [np.flatnonzero(np.isin(copy_of, h)) for h in poles(v)]
-    with pytest.raises(MeshError, match=r"^%d of %d vertices are unconstrained: 1 connected"
+    with pytest.raises(MeshError, match=r"^%d of %d vertices are unconstrained: 1 connected.*unconstrained="
                        % (len(v2), len(v3))):
         harmonic_weights(v3, f3, handles, weld=True)
     w = harmonic_weights(v3, f3, handles, weld=True, unconstrained=0.25)
@@ -386,3 +406,90 @@ def test_banded_numbering_is_a_symmetric_permutation(lower):
     # banded: RCM keeps every entry close to the diagonal
     coo = tri.tocoo()
     assert np.abs(coo.row - coo.col).max() < np.abs(a.tocoo().row - a.tocoo().col).max()
+
+
+# --- welding by default, and the real characters ------------------------------------------
+
+def test_closed_mesh_is_solved_as_given():
+    # nothing can be a seam on a closed surface: the solve is the unwelded one, bit for bit
+    v, f = icosphere(3)
+    handles = _sphere_handles(v)
+    solver = HarmonicSolver(v, f, handles)
+    np.testing.assert_array_equal(solver.solve(np.eye(3)), harmonic_weights(v, f, handles, weld=False))
+    np.testing.assert_array_equal(solver.constrained_vertices, np.sort(np.concatenate(handles)))
+
+
+def test_weld_tolerance_is_relative_to_the_mesh_size():
+    # seam copies off by float32 rounding merge at any scale; a scaled mesh welds alike
+    v, f = icosphere(2)
+    v2, f2, copy_of = split_seam(v, f)
+    handles = [np.flatnonzero(np.isin(copy_of, h)) for h in poles(v)]
+    noisy = v2.astype(np.float32).astype(np.float64)
+    noisy[len(v):] += 1e-8 * np.random.default_rng(0).normal(size=(len(v2) - len(v), 3))
+    clean = harmonic_weights(v, f, poles(v))[copy_of]
+    for scale in (1e-3, 1.0, 1e4):
+        w = harmonic_weights(noisy * scale, f2, handles)
+        np.testing.assert_allclose(w, clean, atol=1e-6)
+        # all copies of a vertex get the identical row
+        assert np.abs(w - w[np.unique(copy_of, return_index=True)[1]][copy_of]).max() == 0.0
+    # an exact weld keeps the noisy copies apart
+    assert HarmonicSolver(noisy, f2, handles).laplacian.shape[0] == len(v)
+    assert HarmonicSolver(noisy, f2, handles, weld_tol=0.0).laplacian.shape[0] == len(v2)
+
+
+@pytest.mark.parametrize("weighting", ["cotan", "cotangent"])
+def test_cotan_equals_igl_harmonic(weighting):
+    igl = require_module("igl")
+    v, f = wavy_grid(12, 9)
+    handles = _grid_handles(v)
+    w = harmonic_weights(v, f, handles, weighting=weighting)
+    b, bc = igl_bc(handles)
+    np.testing.assert_allclose(w, igl.harmonic(v, f, b, bc, 1), atol=1e-10)
+    solver = HarmonicSolver(v, f, handles, weighting=weighting)
+    assert solver.weighting == "cotangent"
+    np.testing.assert_array_equal(harmonic_field(v, f, handles[0], handles[1], weighting=weighting),
+                                  harmonic_field(v, f, handles[0], handles[1], weighting="cotangent"))
+
+
+def _extreme_sets(v: np.ndarray, axis: int, frac: float = 0.05) -> tuple[np.ndarray, np.ndarray]:
+    x = v[:, axis]
+    lo, hi = np.quantile(x, [frac, 1 - frac])
+    return np.flatnonzero(x <= lo), np.flatnonzero(x >= hi)
+
+
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "Fox.glb", "RiggedFigure.glb"])
+def test_real_characters_fields_are_seam_safe(name):
+    from support.models import load_model
+
+    c = load_model(name)
+    v, f = c.vertices, c.faces
+    axis = int(np.argmax(np.ptp(v, axis=0)))  # the character's long axis
+    zero, one = _extreme_sets(v, axis)
+    lam = harmonic_field(v, f, zero, one)
+    assert np.isfinite(lam).all() and lam.min() >= 0.0 and lam.max() <= 1.0
+    assert _copies_agree(v, lam) <= 1e-12
+    # harmonicity on the welded surface: L λ = 0 off the constrained vertices
+    solver = HarmonicSolver(v, f, [zero, one])
+    r = solver.laplacian @ solver_field_on_welded(solver, lam)
+    free = np.setdiff1d(np.arange(len(r)), solver.constrained_vertices)
+    assert np.abs(r[free]).max() <= 1e-9 * np.abs(solver.laplacian.data).max()
+    side = np.setdiff1d(_extreme_sets(v, (axis + 1) % 3)[0], np.concatenate([zero, one]))
+    w = harmonic_weights(v, f, [zero, one, side])
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-10)
+    assert _copies_agree(v, w) <= 1e-12
+    # solved as given, the pieces that touch no handle are the caller's to fill
+    n_pieces = rigkit.geometry.mesh.connected_components(f, len(v))[0]
+    if n_pieces > 1:
+        with pytest.raises(MeshError, match="unconstrained=<value>"):
+            harmonic_field(v, f, zero, one, weld=False)
+        raw = harmonic_field(v, f, zero, one, weld=False, unconstrained=np.nan)
+        lost = np.isnan(raw)
+        assert lost.any() and not lost[np.concatenate([zero, one])].any()
+
+
+def solver_field_on_welded(solver: HarmonicSolver, x: np.ndarray) -> np.ndarray:
+    """A field on the caller's vertices as one value per vertex of the solved (welded) mesh."""
+    out = np.empty(solver.laplacian.shape[0])
+    index = getattr(solver, "_index", None)
+    out[np.arange(len(x)) if index is None else index] = x
+    return out

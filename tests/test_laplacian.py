@@ -8,7 +8,8 @@ import trimesh
 
 from support.mesh_cases import grid, icosphere, obtuse_fraction, wavy_grid
 from rigkit.errors import MeshError
-from rigkit.geometry.laplacian import KINDS, edge_weights, laplacian
+from rigkit.geometry.laplacian import (KINDS, edge_weights, laplacian, lower_edge_weights, symmetric_from_lower,
+                                       weighted_degrees, weighting_kind)
 from support.tooling import require_module
 
 MESHES = {
@@ -135,12 +136,26 @@ def test_input_forms_and_errors():
     a = laplacian(m.vertices, m.faces, "cotangent")
     assert abs(a - laplacian(m, "cotangent")).max() == 0
     assert abs(a - laplacian(m, kind="cotangent")).max() == 0
-    with pytest.raises(MeshError, match="unknown weights kind 'cot'"):
+    with pytest.raises(MeshError, match="unknown weighting 'cot'"):
         laplacian(m, kind="cot")
     with pytest.raises(MeshError):
         laplacian(m.vertices, m.faces + 1000)
     empty = laplacian(np.zeros((3, 3)), np.zeros((0, 3), int))
     assert empty.shape == (3, 3) and empty.nnz == 0
+
+
+def test_cotan_is_libigls_name_for_cotangent():
+    igl = require_module("igl")
+    v, f = wavy_grid(9, 7)
+    lap = laplacian(v, f, "cotan")
+    assert abs(lap - laplacian(v, f, "cotangent")).max() == 0
+    assert abs(edge_weights(v, f, kind="cotan") - edge_weights(v, f, "cotangent")).max() == 0
+    assert abs(lap - igl.cotmatrix(v, f)).max() <= 1e-12
+    lower = lower_edge_weights(v, f, "cotan")
+    assert abs(symmetric_from_lower(lower, -weighted_degrees(lower)) - lap).max() == 0
+    assert weighting_kind("cotan") == "cotangent"
+    with pytest.raises(MeshError, match="'cotan'"):  # the error lists the alias too
+        weighting_kind("cot")
 
 
 def test_mean_value_stays_finite_and_accurate_at_a_nearly_straight_corner():

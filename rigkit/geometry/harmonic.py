@@ -17,15 +17,27 @@ set) by :class:`rigkit.geometry.linsolve.SPDSolver`; changing only the values re
 - :func:`harmonic_field` — the scalar λ of spline-path deformation: 0 on a fixed set,
   1 on a handle set.
 
-With ``weighting="cotangent"`` the result equals libigl's ``igl.harmonic(V, F, b, bc, 1)``.
+With ``weighting="cotangent"`` (or libigl's name ``"cotan"``) the result equals libigl's
+``igl.harmonic(V, F, b, bc, 1)``.
 With the default mean-value weights every value of a field with boundary values in [0, 1]
 lies in [0, 1] (discrete maximum principle).
 
+Real characters are split: glTF stores one vertex per (position, normal, UV) and one set
+per primitive, so a surface falls apart at its UV and normal seams (CesiumMan.glb into 138
+pieces, Fox.glb into 576, one per triangle). A field solved on the pieces would be
+unconstrained on most of them and differ between the copies of a seam vertex. So the
+solve always runs on the surface with coincident vertices merged (``weld=True``, the
+default; the distance is ``weld_tol``, by default :data:`rigkit.geometry.mesh.WELD_RTOL` ×
+the bounding-box diagonal) and the result is copied back to every copy: copies of a
+vertex get bit-identical values. Only vertices that can be on a seam are compared (those
+on an open boundary of their piece, or in no face), so on a closed mesh welding costs two
+counts per vertex. ``weld=False`` solves on the mesh exactly as given.
+
 Dirty meshes: degenerate triangles carry no weight (:mod:`rigkit.geometry.laplacian`); vertices in
 no face, and any connected component without a constrained vertex, have no equation that
-fixes them — an error says how many there are, unless ``unconstrained=value`` assigns them
-a value. UV seams split a character into pieces that share positions: ``weld=True``
-solves on the mesh welded by position and maps the result back to every copy.
+fixes them — a :class:`~rigkit.errors.MeshError` says how many there are and which argument
+to pass, unless ``unconstrained=value`` is given: those vertices then get that value
+(``np.nan`` to find and fill them yourself, or any number, or one per column).
 """
 
 from __future__ import annotations
@@ -38,9 +50,11 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from rigkit.errors import MeshError
-from rigkit.geometry.laplacian import KINDS, Kind, _degrees, _lower_weights, _symmetric
+from rigkit.geometry.laplacian import (Kind, lower_edge_weights, symmetric_from_lower, weighted_degrees,
+                                       weighting_kind)
 from rigkit.geometry.linsolve import Backend, SPDSolver
-from rigkit.geometry.mesh import as_mesh, weld as _weld
+from rigkit.geometry.mesh import as_mesh, weld_tolerance
+from rigkit.geometry.mesh import weld as weld_mesh
 
 __all__ = ["HarmonicSolver", "harmonic_weights", "harmonic_field"]
 
@@ -92,7 +106,9 @@ def _check_disjoint(sets: list[np.ndarray], n: int, what: str, note: str = "") -
     return label
 
 
-def _blocks(lower: sp.csr_matrix, degree: np.ndarray, free: np.ndarray, c: np.ndarray):
+def _blocks(
+    lower: sp.csr_matrix, degree: np.ndarray, free: np.ndarray, c: np.ndarray
+) -> tuple[sp.csr_matrix, sp.csr_matrix]:
     """Lower triangle of ``−L_ff`` and ``L_fc`` (= ``W_fc``), both CSR, by renumbering.
 
     ``lower`` is W's strict lower triangle (sorted rows), ``degree`` its row sums of W.
@@ -137,52 +153,81 @@ def _blocks(lower: sp.csr_matrix, degree: np.ndarray, free: np.ndarray, c: np.nd
 class HarmonicSolver:
     """Dirichlet problem for the mesh Laplacian, factorized once, re-solved for new values.
 
-    ``HarmonicSolver(vertices, faces, constrained_sets, weighting=...)``; ``vertices`` may be
-    a ``trimesh.Trimesh`` with ``faces=None``. ``constrained_sets`` is a sequence of vertex
-    index arrays or boolean masks, pairwise disjoint. Then
+    Then :meth:`solve` takes one value per constrained set and :meth:`solve_vertex_values`
+    one value per constrained vertex (in the order of :attr:`constrained_vertices`); both
+    reuse the factorization.
 
-    - :meth:`solve` ``(values)`` — one value per set, (n_sets,) or (n_sets, k) →
-      field (V,) or (V, k);
-    - :meth:`solve_vertex_values` ``(values)`` — one value per constrained vertex, in the
-      order of :attr:`constrained_vertices`.
+    Parameters
+    ----------
+    vertices, faces : array_like or trimesh.Trimesh
+        The mesh (``faces=None`` with a Trimesh).
+    constrained_sets : sequence of array_like
+        Vertex index arrays or boolean masks, pairwise disjoint (also after welding).
+    weighting : str, optional
+        ``"mean_value"`` (default), ``"cotangent"`` (``"cotan"``) or ``"uniform"``.
+    weld : bool, optional
+        Solve on the surface with coincident vertices merged and copy the result to every
+        copy (default True; module docstring).
+    weld_tol : float, optional
+        Merge distance, absolute; default :data:`~rigkit.geometry.mesh.WELD_RTOL` × the
+        bounding-box diagonal.
+    unconstrained : "error" or float or array_like, optional
+        What the vertices no constrained set reaches get: ``"error"`` (default) raises a
+        :class:`MeshError` that counts them; a value (``np.nan``, a number, or one per
+        column of the values) is given to them.
+    backend : str, optional
+        The sparse solver (:class:`~rigkit.geometry.linsolve.SPDSolver`).
 
-    Options: ``weighting`` in ``("mean_value", "cotangent", "uniform")``;
-    ``weld=True`` (with ``weld_tol``) solves on the mesh welded by position and copies
-    the result to every duplicate; ``unconstrained`` is ``"error"`` (default: a
-    :class:`MeshError` counts the vertices no constraint reaches) or a value (scalar, or
-    one per column) given to those vertices; ``backend`` picks the sparse solver.
+    Attributes
+    ----------
+    n_vertices : int
+        V, the caller's vertex count.
+    sets : list of numpy.ndarray
+        The constrained sets as sorted index arrays (caller's numbering).
+    weighting : str
+        The canonical weighting name.
+    backend : str
+        The backend in use.
 
-    Attributes: ``n_vertices``, ``sets`` (index arrays, caller's vertex numbering),
-    ``constrained_vertices``, ``unconstrained_vertices`` (given the fill value),
-    ``laplacian`` (on the solved — possibly welded — mesh; built on first access, the
-    solve itself needs only W's lower triangle), ``backend``.
+    Examples
+    --------
+    A strip of two triangles, held at 0 on its left edge and 1 on its right edge:
+
+    >>> v = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]]
+    >>> f = [[0, 1, 4], [0, 4, 3], [1, 2, 4], [2, 5, 4]]
+    >>> solver = HarmonicSolver(v, f, [[0, 3], [2, 5]], weighting="uniform")
+    >>> solver.solve([0.0, 1.0]).round(12).tolist()
+    [0.0, 0.5, 1.0, 0.0, 0.5, 1.0]
+    >>> solver.solve([[0.0, 2.0], [1.0, 0.0]]).shape
+    (6, 2)
     """
 
     def __init__(self, vertices: Any, faces: Any, constrained_sets: Sequence[Any], *,
-                 weighting: Kind = "mean_value", weld: bool = False, weld_tol: float = 0.0,
-                 unconstrained: str | float | Any = "error", backend: Backend | None = None):
-        if weighting not in KINDS:
-            raise MeshError(f"unknown weighting {weighting!r}; expected one of {KINDS}")
+                 weighting: Kind = "mean_value", weld: bool = True, weld_tol: float | None = None,
+                 unconstrained: str | float | Any = "error", backend: Backend | None = None) -> None:
+        weighting = weighting_kind(weighting)  # type: ignore[assignment]
         v, f = as_mesh(vertices, faces)
         n = len(v)
         self.n_vertices = n
         self.weighting = weighting
         self.sets = _vertex_sets(constrained_sets, n, "constrained set")
         label = _check_disjoint(self.sets, n, "constrained set")
-        if weld:
-            w = _weld(v, f, tol=weld_tol)
-            self._index = w.index
-            v, f = w.vertices, w.faces
-            work_sets = [np.unique(w.index[s]) for s in self.sets]
-            label = _check_disjoint(work_sets, len(v), "constrained set",
-                                    " after welding vertices that share a position")
-        else:
-            self._index = None
-        m = len(v)
         # W's strict lower triangle is all the solve needs: −L_ff is degree − W_ff and
         # CHOLMOD reads a lower triangle; the full Laplacian is built only if asked for
-        lower = _lower_weights(v, f, weighting)
-        degree = _degrees(lower)
+        lower = lower_edge_weights(v, f, weighting)
+        self._index: np.ndarray | None = None
+        if weld:
+            welded = self._welded(v, f, lower, weld_tol)
+            if welded is not None:
+                self._index = welded.index
+                v, f = welded.vertices, welded.faces
+                work_sets = [np.unique(welded.index[s]) for s in self.sets]
+                label = _check_disjoint(work_sets, len(v), "constrained set",
+                                        " after welding vertices that share a position (pass weld=False "
+                                        "to keep the copies apart)")
+                lower = lower_edge_weights(v, f, weighting)
+        m = len(v)
+        degree = weighted_degrees(lower)
         self._lower, self._degree, self._laplacian = lower, degree, None
 
         # Components of the weight graph (degenerate faces excluded, as in L)
@@ -191,6 +236,7 @@ class HarmonicSolver:
         reached = np.zeros(comp.max() + 1 if m else 0, dtype=bool)
         reached[comp[constrained]] = True
         lost = ~reached[comp]
+        self._fill: np.ndarray | None = None
         if lost.any():
             if isinstance(unconstrained, str) or unconstrained is None:
                 if unconstrained != "error":
@@ -200,21 +246,20 @@ class HarmonicSolver:
                 n_comp = len(np.unique(comp[lost]))
                 if self._index is not None:  # count the caller's vertices, not welded ones
                     lost, isolated = lost[self._index], isolated[self._index]
-                lost_orig, isolated = int(lost.sum()), int(isolated.sum())
-                hint = "" if weld else "; if UV seams split the mesh, try weld=True"
+                lost_orig, n_isolated = int(lost.sum()), int(isolated.sum())
+                hint = "" if weld else "; if UV seams split the mesh, pass weld=True"
                 raise MeshError(
                     f"{lost_orig} of {n} vertices are unconstrained: {n_comp} connected "
-                    f"component(s) touch no constrained set ({isolated} vertices in no "
-                    f"non-degenerate face){hint}; or pass unconstrained=<value> to give them a value")
+                    f"component(s) touch no constrained set ({n_isolated} vertices in no "
+                    f"non-degenerate face){hint}; pass unconstrained=<value> (e.g. unconstrained=np.nan, "
+                    f"then fill them) to give them that value")
             try:
                 self._fill = np.asarray(unconstrained, dtype=np.float64)
             except (TypeError, ValueError):
                 raise MeshError(f"unconstrained must be 'error' or a number (or one per "
                                 f"column), got {unconstrained!r}") from None
-            if not np.isfinite(self._fill).all():
-                raise MeshError(f"unconstrained value must be finite, got {unconstrained!r}")
-        else:
-            self._fill = None
+            if np.isinf(self._fill).any():
+                raise MeshError(f"unconstrained value must be finite or NaN, got {unconstrained!r}")
         self._lost = np.flatnonzero(lost)
         self._free = np.flatnonzero(~constrained & ~lost)
         self._c = np.flatnonzero(constrained)
@@ -224,30 +269,101 @@ class HarmonicSolver:
         self.backend = self._solver.backend
         self._m = m
 
+    @staticmethod
+    def _welded(v: np.ndarray, f: np.ndarray, lower: sp.csr_matrix, tol: float | None) -> Any:
+        """The welded mesh, or None when no vertex merges.
+
+        A copy of a seam vertex lies on an open boundary of its piece (or in no face), so
+        only those are compared: a vertex inside a manifold fan has as many faces as edges,
+        one on a boundary has one edge more per boundary it touches. On a closed mesh this
+        is two counts per vertex instead of a search over all of them.
+        """
+        n = len(v)
+        n_faces = np.bincount(f.reshape(-1), minlength=n)
+        n_edges = np.diff(lower.indptr) + np.bincount(lower.indices, minlength=n)
+        candidates = np.flatnonzero((n_faces != n_edges) | (n_faces == 0))
+        if len(candidates) < 2:
+            return None
+        w = weld_mesh(v, f, tol=weld_tolerance(v) if tol is None else tol, among=candidates)
+        return w if len(w.vertices) < n else None
+
     @property
     def laplacian(self) -> sp.csr_matrix:
-        """The Laplacian ``L`` (CSR) of the solved — possibly welded — mesh (built on first use)."""
+        """The Laplacian ``L`` (CSR) of the solved — possibly welded — mesh (built on first use).
+
+        Returns
+        -------
+        scipy.sparse.csr_matrix
+            (W, W), W the solved mesh's vertex count.
+
+        Examples
+        --------
+        >>> v = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]]
+        >>> HarmonicSolver(v, [[0, 1, 2], [3, 5, 4]], [[0], [5]]).laplacian.shape  # welded: 4 vertices
+        (4, 4)
+        """
         if self._laplacian is None:
-            self._laplacian = _symmetric(self._lower, -self._degree)
+            self._laplacian = symmetric_from_lower(self._lower, -self._degree)
         return self._laplacian
 
     @property
     def constrained_vertices(self) -> np.ndarray:
         """Constrained vertices (of the solved mesh), ordered as :meth:`solve_vertex_values` expects.
 
-        Without welding these are the caller's vertex indices.
+        When nothing merged in welding these are the caller's vertex indices.
+
+        Returns
+        -------
+        numpy.ndarray
+            (C,) int64 vertex indices.
+
+        Examples
+        --------
+        >>> v, f = [[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]
+        >>> HarmonicSolver(v, f, [[2], [0]]).constrained_vertices.tolist()
+        [0, 2]
         """
         return self._c
 
     @property
     def unconstrained_vertices(self) -> np.ndarray:
-        """Caller's vertices that no constraint reaches (they get the ``unconstrained`` value)."""
+        """Caller's vertices that no constraint reaches (they get the ``unconstrained`` value).
+
+        Returns
+        -------
+        numpy.ndarray
+            Sorted int64 vertex indices.
+
+        Examples
+        --------
+        >>> v = [[0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 0, 0]]
+        >>> s = HarmonicSolver(v, [[0, 1, 2]], [[0], [1]], unconstrained=np.nan)
+        >>> s.unconstrained_vertices.tolist(), s.solve([0.0, 1.0]).tolist()[3]
+        ([3], nan)
+        """
         if self._index is None:
             return self._lost
         return np.flatnonzero(np.isin(self._index, self._lost))
 
     def solve(self, values: Any) -> np.ndarray:
-        """Field for one value per constrained set: (n_sets,) → (V,), (n_sets, k) → (V, k)."""
+        """Field for one value per constrained set.
+
+        Parameters
+        ----------
+        values : array_like
+            (n_sets,) or (n_sets, k): the value(s) of each set.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V,) or (V, k) float64 field on the caller's vertices.
+
+        Examples
+        --------
+        >>> v, f = [[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]
+        >>> HarmonicSolver(v, f, [[0], [1]], weighting="uniform").solve([0.0, 1.0]).round(12).tolist()
+        [0.0, 1.0, 0.5]
+        """
         val = np.asarray(values, dtype=np.float64)
         if val.ndim not in (1, 2) or val.shape[0] != len(self.sets):
             raise MeshError(f"values must have shape ({len(self.sets)},) or ({len(self.sets)}, k) "
@@ -255,7 +371,25 @@ class HarmonicSolver:
         return self.solve_vertex_values(val[self._c_label])
 
     def solve_vertex_values(self, values: Any) -> np.ndarray:
-        """Field for one value per constrained vertex (order of :attr:`constrained_vertices`)."""
+        """Field for one value per constrained vertex.
+
+        Parameters
+        ----------
+        values : array_like
+            (C,) or (C, k), in the order of :attr:`constrained_vertices`.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V,) or (V, k) float64 field on the caller's vertices.
+
+        Examples
+        --------
+        >>> v, f = [[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]
+        >>> s = HarmonicSolver(v, f, [[0, 1]], weighting="uniform")
+        >>> s.solve_vertex_values([2.0, 4.0]).round(12).tolist()
+        [2.0, 4.0, 3.0]
+        """
         xc = np.asarray(values, dtype=np.float64)
         if xc.ndim not in (1, 2) or xc.shape[0] != len(self._c):
             raise MeshError(f"values must have shape ({len(self._c)},) or ({len(self._c)}, k), "
@@ -280,13 +414,37 @@ class HarmonicSolver:
 
 def harmonic_weights(vertices: Any, faces: Any, handles: Sequence[Any], *,
                      weighting: Kind = "mean_value", **options: Any) -> np.ndarray:
-    """Harmonic coordinates (V, n): column k is 1 on handle k, 0 on the other handles.
+    """Harmonic coordinates: column k is 1 on handle k, 0 on the other handles.
 
     Every column is harmonic on the free vertices and, since the constant is harmonic,
-    rows sum to one (to rounding). ``handles`` is a sequence of index arrays or boolean
-    masks. ``options`` go to :class:`HarmonicSolver` (``weld``, ``weld_tol``,
-    ``unconstrained``, ``backend``). Equals ``igl.harmonic(V, F, b, bc, 1)`` for
-    ``weighting="cotangent"``.
+    rows sum to one (to rounding). Equals ``igl.harmonic(V, F, b, bc, 1)`` for
+    ``weighting="cotangent"`` (``"cotan"``). Solved on the welded surface by default, so
+    all copies of a seam vertex get the same row.
+
+    Parameters
+    ----------
+    vertices, faces : array_like or trimesh.Trimesh
+        The mesh.
+    handles : sequence of array_like
+        n vertex index arrays or boolean masks, pairwise disjoint.
+    weighting : str, optional
+        ``"mean_value"`` (default), ``"cotangent"`` (``"cotan"``) or ``"uniform"``.
+    **options
+        Passed to :class:`HarmonicSolver`: ``weld``, ``weld_tol``, ``unconstrained``,
+        ``backend``.
+
+    Returns
+    -------
+    numpy.ndarray
+        (V, n) float64.
+
+    Examples
+    --------
+    >>> v = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]]
+    >>> f = [[0, 1, 4], [0, 4, 3], [1, 2, 4], [2, 5, 4]]
+    >>> w = harmonic_weights(v, f, [[0, 3], [2, 5]])
+    >>> w.shape, np.allclose(w.sum(axis=1), 1.0)
+    ((6, 2), True)
     """
     solver = HarmonicSolver(vertices, faces, handles, weighting=weighting, **options)
     return solver.solve(np.eye(len(solver.sets)))
@@ -294,9 +452,30 @@ def harmonic_weights(vertices: Any, faces: Any, handles: Sequence[Any], *,
 
 def harmonic_field(vertices: Any, faces: Any, zero_set: Any, one_set: Any, *,
                    weighting: Kind = "mean_value", **options: Any) -> np.ndarray:
-    """Scalar harmonic field (V,): 0 on ``zero_set``, 1 on ``one_set`` (spline-path λ).
+    """Scalar harmonic field: 0 on ``zero_set``, 1 on ``one_set`` (the spline path's λ).
 
-    Same options as :func:`harmonic_weights`.
+    Parameters
+    ----------
+    vertices, faces : array_like or trimesh.Trimesh
+        The mesh.
+    zero_set, one_set : array_like
+        Disjoint vertex index arrays or boolean masks.
+    weighting : str, optional
+        As for :func:`harmonic_weights`.
+    **options
+        As for :func:`harmonic_weights`.
+
+    Returns
+    -------
+    numpy.ndarray
+        (V,) float64; in [0, 1] for the mean-value and uniform weightings.
+
+    Examples
+    --------
+    >>> v = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [0, 1, 0], [1, 1, 0], [2, 1, 0]]
+    >>> f = [[0, 1, 4], [0, 4, 3], [1, 2, 4], [2, 5, 4]]
+    >>> harmonic_field(v, f, [0, 3], [2, 5], weighting="uniform").round(12).tolist()
+    [0.0, 0.5, 1.0, 0.0, 0.5, 1.0]
     """
     solver = HarmonicSolver(vertices, faces, [zero_set, one_set], weighting=weighting, **options)
     return solver.solve(np.array([0.0, 1.0]))

@@ -13,8 +13,9 @@ Weights (``kind``):
   triangles on edge ij, made symmetric as (w_ij + w_ji)/2. Always positive, so a
   Dirichlet solution obeys the maximum principle. A per-row normalization would not
   change the harmonic solution; the symmetrization does, and rigkit uses it everywhere.
-- ``"cotangent"``: w_ij = ½ (cot α_ij + cot β_ij), α, β the angles opposite edge ij
-  (Pinkall & Polthier 1993; equal to ``igl.cotmatrix``). Negative on obtuse triangles.
+- ``"cotangent"`` (or ``"cotan"``, libigl's name): w_ij = ½ (cot α_ij + cot β_ij), α, β the
+  angles opposite edge ij (Pinkall & Polthier 1993; equal to ``igl.cotmatrix``). Negative
+  on obtuse triangles.
 - ``"uniform"``: w_ij = 1 for every edge (graph Laplacian).
 
 Real meshes: on an open boundary an edge has one triangle and gets that triangle's term
@@ -30,7 +31,8 @@ there, so its (large, finite) mean-value weight is accurate.
 Assembly: one vectorized pass over the triangles gives each triangle's term on each of its
 edges; the terms are summed once per edge into the strict lower triangle of ``W`` (exactly
 symmetric by construction), and ``W`` / ``L`` are placed from it into sorted CSR without
-a second sort. The harmonic solver uses the triangle directly (:mod:`rigkit.geometry.harmonic`).
+a second sort. The harmonic solver uses the triangle directly (:mod:`rigkit.geometry.harmonic`)
+through :func:`lower_edge_weights`, :func:`weighted_degrees` and :func:`symmetric_from_lower`.
 """
 
 from __future__ import annotations
@@ -43,22 +45,58 @@ import scipy.sparse as sp
 from rigkit.errors import MeshError
 from rigkit.geometry.mesh import as_mesh, face_geometry
 
-__all__ = ["laplacian", "edge_weights", "KINDS", "Kind"]
+__all__ = [
+    "laplacian", "edge_weights", "lower_edge_weights", "symmetric_from_lower", "weighted_degrees",
+    "weighting_kind", "KINDS", "ALIASES", "Kind",
+]
 
-Kind = Literal["mean_value", "cotangent", "uniform"]
+Kind = Literal["mean_value", "cotangent", "cotan", "uniform"]
+#: The weightings, by their canonical names.
 KINDS: tuple[str, ...] = ("mean_value", "cotangent", "uniform")
+#: Other accepted names: libigl (and most of the literature) says "cotan".
+ALIASES: dict[str, str] = {"cotan": "cotangent"}
+
+
+def weighting_kind(kind: str) -> str:
+    """The canonical name of a weighting (``"cotan"`` → ``"cotangent"``).
+
+    Parameters
+    ----------
+    kind : str
+        One of :data:`KINDS` or :data:`ALIASES`.
+
+    Returns
+    -------
+    str
+        An entry of :data:`KINDS`.
+
+    Raises
+    ------
+    MeshError
+        For any other value; the message lists the accepted names.
+
+    Examples
+    --------
+    >>> weighting_kind("cotan"), weighting_kind("mean_value")
+    ('cotangent', 'mean_value')
+    """
+    if isinstance(kind, str):
+        if kind in KINDS:
+            return kind
+        if kind in ALIASES:
+            return ALIASES[kind]
+    raise MeshError(f"unknown weighting {kind!r}; expected one of {KINDS + tuple(ALIASES)}")
 
 _NEXT, _PREV = [1, 2, 0], [2, 0, 1]
 
 
-def _face_edge_terms(v: np.ndarray, f: np.ndarray, kind: str):
+def _face_edge_terms(v: np.ndarray, f: np.ndarray, kind: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Each kept triangle's weight on each of its edges: (hi, lo, value), (3, F_kept) each.
 
     Edge c joins corners c+1 and c+2; ``hi > lo`` are its vertex indices, so summing the
     values per (hi, lo) gives the strict lower triangle of ``W``.
     """
-    if kind not in KINDS:
-        raise MeshError(f"unknown weights kind {kind!r}; expected one of {KINDS}")
+    kind = weighting_kind(kind)
     _, len2, dbl_area, degenerate = face_geometry(v, f)
     # contiguous rows per corner, in the index type the sparse matrices will use
     ft = f.T.astype(np.int32 if len(v) < 2**31 else np.int64)
@@ -89,12 +127,35 @@ def _face_edge_terms(v: np.ndarray, f: np.ndarray, kind: str):
     return hi, lo, 0.5 * (tan_half[_NEXT] + tan_half[_PREV]) / np.sqrt(len2)
 
 
-def _lower_weights(v: np.ndarray, f: np.ndarray, kind: str) -> sp.csr_matrix:
-    """Strict lower triangle of ``W`` (CSR, sorted, no stored zeros) for validated arrays.
+def lower_edge_weights(vertices: Any, faces: Any = None, kind: Kind = "mean_value") -> sp.csr_matrix:
+    """Strict lower triangle of the edge-weight matrix ``W`` (CSR, sorted, no stored zeros).
 
     One value per edge, so ``W`` built from it is exactly symmetric; the solvers use it
-    directly (CHOLMOD reads a lower triangle). ``v``, ``f`` as returned by ``as_mesh``.
+    directly (CHOLMOD reads a lower triangle), and :func:`symmetric_from_lower` makes
+    ``W`` or ``L`` from it.
+
+    Parameters
+    ----------
+    vertices, faces : array_like or trimesh.Trimesh
+        The mesh (see :func:`rigkit.geometry.mesh.as_mesh`).
+    kind : str, optional
+        The weighting (module docstring; ``"cotan"`` is ``"cotangent"``).
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        (V, V), entries only below the diagonal.
+
+    Examples
+    --------
+    >>> t = lower_edge_weights([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], "uniform")
+    >>> t.toarray().tolist()
+    [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]
     """
+    if isinstance(faces, str):  # lower_edge_weights(mesh, "cotangent")
+        faces, kind = None, faces
+    v, f = as_mesh(vertices, faces)
+    kind = weighting_kind(kind)
     n = len(v)
     rows, cols, val = _face_edge_terms(v, f, kind)
     lower = sp.csr_matrix((val.reshape(-1), (rows.reshape(-1), cols.reshape(-1))), shape=(n, n))
@@ -106,11 +167,30 @@ def _lower_weights(v: np.ndarray, f: np.ndarray, kind: str) -> sp.csr_matrix:
     return lower
 
 
-def _symmetric(lower: sp.csr_matrix, diagonal: np.ndarray | None = None) -> sp.csr_matrix:
+def symmetric_from_lower(lower: sp.csr_matrix, diagonal: np.ndarray | None = None) -> sp.csr_matrix:
     """``T + Tᵀ`` (+ ``diag(diagonal)``, zeros left out) for a strict lower triangle ``T``.
 
     Canonical CSR in one pass: row i is row i of ``T`` (columns < i), the diagonal, then
     row i of ``Tᵀ`` (columns > i); both parts are already sorted, so they are placed.
+
+    Parameters
+    ----------
+    lower : scipy.sparse.csr_matrix
+        (V, V) strict lower triangle with sorted rows, e.g. :func:`lower_edge_weights`.
+    diagonal : numpy.ndarray, optional
+        (V,) values for the diagonal.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        (V, V) symmetric, canonical.
+
+    Examples
+    --------
+    >>> import scipy.sparse as sp
+    >>> t = sp.csr_matrix([[0.0, 0], [2, 0]])
+    >>> symmetric_from_lower(t, np.array([-2.0, -2.0])).toarray().tolist()
+    [[-2.0, 2.0], [2.0, -2.0]]
     """
     n = lower.shape[0]
     upper = lower.tocsc()  # its CSC arrays are the CSR arrays of Tᵀ
@@ -137,8 +217,25 @@ def _symmetric(lower: sp.csr_matrix, diagonal: np.ndarray | None = None) -> sp.c
     return out
 
 
-def _degrees(lower: sp.csr_matrix) -> np.ndarray:
-    """Row sums of ``T + Tᵀ`` for a strict lower triangle ``T``: weighted vertex degrees."""
+def weighted_degrees(lower: sp.csr_matrix) -> np.ndarray:
+    """Row sums of ``T + Tᵀ`` for a strict lower triangle ``T``: weighted vertex degrees.
+
+    Parameters
+    ----------
+    lower : scipy.sparse.csr_matrix
+        (V, V) strict lower triangle.
+
+    Returns
+    -------
+    numpy.ndarray
+        (V,) float64, ``W · 1``.
+
+    Examples
+    --------
+    >>> t = lower_edge_weights([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], "uniform")
+    >>> weighted_degrees(t).tolist()
+    [2.0, 2.0, 2.0]
+    """
     n = lower.shape[0]
     rows = np.repeat(np.arange(n), np.diff(lower.indptr))
     return (np.bincount(rows, lower.data, minlength=n)
@@ -146,25 +243,54 @@ def _degrees(lower: sp.csr_matrix) -> np.ndarray:
 
 
 def edge_weights(vertices: Any, faces: Any = None, kind: Kind = "mean_value") -> sp.csr_matrix:
-    """Symmetric (V, V) edge-weight matrix ``W`` (zero diagonal) of the chosen ``kind``.
+    """Symmetric edge-weight matrix ``W`` (zero diagonal) of the chosen ``kind``.
 
-    ``edge_weights(V, F, kind)`` or ``edge_weights(trimesh_mesh, kind=kind)``. See the
-    module docstring for the formulas and for how degenerate triangles are treated.
+    See the module docstring for the formulas and for how degenerate triangles are treated.
+
+    Parameters
+    ----------
+    vertices, faces : array_like or trimesh.Trimesh
+        ``edge_weights(V, F, kind)`` or ``edge_weights(trimesh_mesh, kind=kind)``.
+    kind : str, optional
+        ``"mean_value"`` (default), ``"cotangent"`` / ``"cotan"`` or ``"uniform"``.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        (V, V), symmetric.
+
+    Examples
+    --------
+    >>> w = edge_weights([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], "cotan")
+    >>> np.round(w.toarray(), 12).tolist()
+    [[0.0, 0.5, 0.5], [0.5, 0.0, 0.0], [0.5, 0.0, 0.0]]
     """
-    if isinstance(faces, str):  # edge_weights(mesh, "cotangent")
-        faces, kind = None, faces
-    v, f = as_mesh(vertices, faces)
-    return _symmetric(_lower_weights(v, f, kind))
+    return symmetric_from_lower(lower_edge_weights(vertices, faces, kind))
 
 
 def laplacian(vertices: Any, faces: Any = None, kind: Kind = "mean_value") -> sp.csr_matrix:
-    """Discrete Laplace–Beltrami matrix ``L = W − diag(W·1)`` (V, V), CSR, symmetric.
+    """Discrete Laplace–Beltrami matrix ``L = W − diag(W·1)``.
 
-    Negative semi-definite, rows summing to zero; for ``kind="cotangent"`` equal to
-    ``igl.cotmatrix(V, F)``. ``laplacian(V, F, kind)`` or ``laplacian(mesh, kind=kind)``.
+    Negative semi-definite, rows summing to zero; for ``kind="cotangent"`` (``"cotan"``)
+    equal to ``igl.cotmatrix(V, F)``.
+
+    Parameters
+    ----------
+    vertices, faces : array_like or trimesh.Trimesh
+        ``laplacian(V, F, kind)`` or ``laplacian(mesh, kind=kind)``.
+    kind : str, optional
+        ``"mean_value"`` (default), ``"cotangent"`` / ``"cotan"`` or ``"uniform"``.
+
+    Returns
+    -------
+    scipy.sparse.csr_matrix
+        (V, V), symmetric.
+
+    Examples
+    --------
+    >>> L = laplacian([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]], "uniform")
+    >>> L.toarray().tolist()
+    [[-2.0, 1.0, 1.0], [1.0, -2.0, 1.0], [1.0, 1.0, -2.0]]
     """
-    if isinstance(faces, str):
-        faces, kind = None, faces
-    v, f = as_mesh(vertices, faces)
-    lower = _lower_weights(v, f, kind)
-    return _symmetric(lower, -_degrees(lower))
+    lower = lower_edge_weights(vertices, faces, kind)
+    return symmetric_from_lower(lower, -weighted_degrees(lower))
