@@ -425,7 +425,9 @@ def test_weld_tolerance_is_relative_to_the_mesh_size():
     v2, f2, copy_of = split_seam(v, f)
     handles = [np.flatnonzero(np.isin(copy_of, h)) for h in poles(v)]
     noisy = v2.astype(np.float32).astype(np.float64)
-    noisy[len(v):] += 1e-8 * np.random.default_rng(0).normal(size=(len(v2) - len(v), 3))
+    second = np.ones(len(v2), dtype=bool)
+    second[np.unique(copy_of, return_index=True)[1]] = False  # every copy but the first
+    noisy[second] += 1e-8 * np.random.default_rng(0).normal(size=(int(second.sum()), 3))
     clean = harmonic_weights(v, f, poles(v))[copy_of]
     for scale in (1e-3, 1.0, 1e4):
         w = harmonic_weights(noisy * scale, f2, handles)
@@ -434,7 +436,7 @@ def test_weld_tolerance_is_relative_to_the_mesh_size():
         assert np.abs(w - w[np.unique(copy_of, return_index=True)[1]][copy_of]).max() == 0.0
     # an exact weld keeps the noisy copies apart
     assert HarmonicSolver(noisy, f2, handles).laplacian.shape[0] == len(v)
-    assert HarmonicSolver(noisy, f2, handles, weld_tol=0.0).laplacian.shape[0] == len(v2)
+    assert HarmonicSolver(noisy, f2, handles, weld_tol=0.0).laplacian.shape[0] == len(v) + second.sum()
 
 
 @pytest.mark.parametrize("weighting", ["cotan", "cotangent"])
