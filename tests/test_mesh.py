@@ -10,7 +10,8 @@ from scipy.spatial.transform import Rotation
 from support.mesh_cases import grid, icosphere, split_seam
 from rigkit.errors import MeshError
 from rigkit.geometry.mesh import (as_mesh, connected_components, degenerate_faces, face_normals,
-                         unreferenced_vertices, vertex_face_incidence, vertex_normals, weld)
+                         unreferenced_vertices, vertex_face_incidence, vertex_normals, weld, weld_tolerance,
+                         WELD_RTOL, load_mesh)
 
 
 # --- as_mesh -------------------------------------------------------------------------
@@ -72,6 +73,79 @@ def test_weld_with_tolerance_merges_near_duplicates_transitively():
     assert w.index[0] == w.index[1] == w.index[2]
     with pytest.raises(MeshError, match="tolerance"):
         weld(v, f, tol=-1)
+
+
+def test_weld_among_merges_only_those_vertices():
+    v, f = icosphere(2)
+    v2, f2, copy_of = split_seam(v, f)
+    full = weld(v2, f2)
+    # every copy lies on the open boundary of its piece: merging among them gives the full weld
+    n_faces = np.bincount(f2.reshape(-1), minlength=len(v2))
+    counts = np.zeros(len(v2), dtype=np.int64)
+    edges = np.unique(np.sort(f2[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+    np.add.at(counts, edges.reshape(-1), 1)
+    boundary = n_faces != counts
+    part = weld(v2, f2, among=boundary)
+    np.testing.assert_array_equal(part.index, full.index)
+    np.testing.assert_array_equal(part.faces, full.faces)
+    # nothing merges outside 'among', and a mesh with nothing to merge comes back unchanged
+    none = weld(v2, f2, among=~boundary)
+    np.testing.assert_array_equal(none.index, np.arange(len(v2)))
+    np.testing.assert_array_equal(none.faces, f2)
+    with pytest.raises(MeshError, match="among"):
+        weld(v2, f2, among=np.ones(3, dtype=bool))
+
+
+def test_weld_tolerance_scales_with_the_diagonal():
+    v = np.array([[0.0, 0, 0], [3, 4, 0]])
+    assert weld_tolerance(v) == pytest.approx(5 * WELD_RTOL)
+    assert weld_tolerance(1e3 * v, rtol=0.1) == pytest.approx(500.0)
+    assert weld_tolerance(np.zeros((0, 3))) == 0.0
+
+
+# --- files ---------------------------------------------------------------------------
+
+@pytest.mark.parametrize("ext", ["ply", "off", "obj"])
+def test_load_mesh_keeps_vertex_order(tmp_path, ext):
+    v, f = icosphere(1)
+    rng = np.random.default_rng(1)
+    order = rng.permutation(len(v))  # a numbering no processing step would produce
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(v))
+    v2, f2 = v[order], rank[f]
+    path = tmp_path / f"mesh.{ext}"
+    trimesh.Trimesh(v2, f2, process=False).export(path)
+    lv, lf = load_mesh(path)
+    assert lv.dtype == np.float64 and lf.dtype == np.int64
+    np.testing.assert_allclose(lv, v2, atol=1e-6)  # text formats round the coordinates
+    np.testing.assert_array_equal(lf, f2)
+
+
+def test_load_mesh_stl_is_a_triangle_soup_that_welds_back(tmp_path):
+    v, f = icosphere(1)
+    path = tmp_path / "mesh.stl"
+    trimesh.Trimesh(v, f, process=False).export(path)
+    lv, lf = load_mesh(path)
+    np.testing.assert_allclose(lv[lf], v[f], atol=1e-6)  # STL stores float32 corners
+    w = weld(lv, lf, tol=weld_tolerance(lv))
+    assert len(w.vertices) == len(v)
+
+
+def test_load_mesh_errors_name_the_file(tmp_path):
+    with pytest.raises(MeshError, match="missing.obj: no such file"):
+        load_mesh(tmp_path / "missing.obj")
+    bad = tmp_path / "mesh.xyz"
+    bad.write_text("1 2 3")
+    with pytest.raises(MeshError, match="mesh.xyz: unsupported mesh file type 'xyz'"):
+        load_mesh(bad)
+    empty = tmp_path / "empty.obj"
+    empty.write_text("# nothing here\n")
+    with pytest.raises(MeshError, match="empty.obj"):
+        load_mesh(empty)
+    broken = tmp_path / "broken.ply"
+    broken.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 99\n")
+    with pytest.raises(MeshError, match="broken.ply"):
+        load_mesh(broken)
 
 
 # --- detectors -----------------------------------------------------------------------
