@@ -82,7 +82,7 @@ def test_handles_from_greville():
     coarse = np.array([0.0, 0.3, 0.62, 1.0])
     Hc = handles_from_greville(coarse, np.array([0.0, 0.5, 1.0]), band=0.1)
     assert [list(h) for h in Hc] == [[0], [2], [3]]
-    with pytest.raises(MeshError, match="coarse"):
+    with pytest.raises(MeshError, match="2 vertices cannot hold 4 key handles"):
         handles_from_greville(np.array([0.0, 1.0]), np.array([0.0, 0.4, 0.6, 1.0]))
     with pytest.raises(InputError, match="increasing"):
         handles_from_greville(lam, np.array([0.0, 0.5, 0.5]))
@@ -120,3 +120,66 @@ def test_bad_handles(tube):
     mask[H[1]] = True
     w = harmonic_skin_weights(v, f, [H[0], mask, H[2]])
     np.testing.assert_array_equal(w[H[1], 1], 1.0)
+
+
+def _check_greville_handles(lam, xi, H, band=0.25):
+    """Disjoint, non-empty, in-band vertices kept, and in-band vertices on their nearest key."""
+    assert len(H) == len(xi) and all(h.size for h in H)
+    owner = np.full(len(lam), -1)
+    for j, h in enumerate(H):
+        assert (owner[h] < 0).all()  # each vertex in at most one handle
+        owner[h] = j
+    gaps = np.diff(xi)
+    g = np.minimum(np.r_[np.inf, gaps], np.r_[gaps, np.inf])
+    d = np.abs(lam[:, None] - xi[None, :])
+    in_band = d <= band * g
+    rows, keys = np.nonzero(in_band)
+    np.testing.assert_array_equal(owner[rows], keys)
+    np.testing.assert_array_equal(np.argmin(d[rows], axis=1), keys)
+
+
+def _check_skin(v, f, H, rng):
+    skin = HarmonicSkin(v, f, H)
+    w = np.asarray(skin.weights)
+    np.testing.assert_allclose(w.sum(axis=1), 1.0, atol=1e-12)
+    assert w.min() >= -1e-12 and w.max() <= 1 + 1e-12
+    np.testing.assert_array_equal(skin.pose(Motor.identity(len(H))), v)  # exact at rest
+    D = Motor.from_rotvec(rng.normal(scale=0.4, size=(len(H), 3)), rng.normal(scale=0.2, size=(len(H), 3)))
+    posed = skin.pose(D)
+    for j, h in enumerate(H):
+        np.testing.assert_allclose(posed[h], D[j].apply(v[h]), atol=1e-12)
+
+
+@pytest.mark.parametrize("n_keys", [3, 4, 5])
+def test_greville_handles_on_a_coarse_mesh(n_keys):
+    from skins.bases import bspline
+
+    v, f = make_tube(rings=4, sections=6)  # 24 vertices, rings at λ = 0, 1/3, 2/3, 1
+    lam = v[:, 2] / 3.0
+    xi = bspline(n_keys, min(3, n_keys - 1)).nodes
+    H = handles_from_greville(lam, xi)
+    _check_greville_handles(lam, xi, H)
+    _check_skin(v, f, H, np.random.default_rng(n_keys))
+    # as many keys as vertices still works: one vertex each
+    few = np.array([0.0, 0.1, 0.2, 0.9, 1.0])
+    H5 = handles_from_greville(few, np.linspace(0, 1, 5))
+    assert sorted(int(h[0]) for h in H5) == list(range(5)) and all(h.size == 1 for h in H5)
+
+
+@pytest.mark.parametrize("n_keys", [3, 4, 5, 12])
+def test_greville_handles_on_cesium_mans_leg(n_keys):
+    from rigkit.geometry.harmonic import harmonic_field
+    from skins.bases import bspline
+    from support.models import load_model
+
+    c = load_model("CesiumMan.glb")
+    v, f = c.vertices, c.faces
+    shin_and_foot = [c.skeleton.names.index(n) for n in ("joint9", "joint10")]
+    leg = np.where(np.isin(c.joints, shin_and_foot), c.weights, 0.0).sum(axis=1) >= 0.5
+    y = v[:, 1]  # up
+    sole = leg & (y <= np.quantile(y[leg], 0.03))
+    lam = harmonic_field(v, f, np.flatnonzero(~leg), np.flatnonzero(sole))
+    xi = bspline(n_keys, min(3, n_keys - 1)).nodes
+    H = handles_from_greville(lam, xi)
+    _check_greville_handles(lam, xi, H)
+    _check_skin(v, f, H, np.random.default_rng(n_keys))
