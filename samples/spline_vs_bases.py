@@ -81,7 +81,7 @@ def compare(around: int = 48, along: int = 200, joints: int = 25) -> list[dict]:
                 rest_keys = Motor.identity(len(basis))
             else:
                 fit = fit_key_motors(s_curve(joint_lam), basis=basis, parameters=joint_lam)
-                rest_keys = fit_key_motors(rest_joints, basis=basis, parameters=joint_lam).key_motors
+                rest_keys = fit_key_motors(rest_joints, basis=basis, parameters=joint_lam).keys
             rows.append(_pose_row(vertices, faces, lam, basis, mode, fit, rest_keys,
                                   target.translation, target_surface, along, around))
     return rows
@@ -90,11 +90,11 @@ def compare(around: int = 48, along: int = 200, joints: int = 25) -> list[dict]:
 def _pose_row(vertices, faces, lam, basis, mode, fit, rest_keys, target_centre, target_surface,
               along, around) -> dict:
     deformer = SplinePathDeformer.bind(vertices, lam, rest_keys, basis, mode=mode, faces=faces)
-    deformer.pose(fit.key_motors)  # the first frame settles the grid; time the second
+    deformer.pose(fit.keys)  # the first frame settles the grid; time the second
     t0 = time.perf_counter()
-    fast = deformer.pose(fit.key_motors)
+    fast = deformer.pose(fit.keys)
     t_fast = time.perf_counter() - t0
-    exact = deformer.pose(fit.key_motors, exact=True)
+    exact = deformer.pose(fit.keys, exact=True)
     ring_centre = exact.reshape(along + 1, around, 3).mean(axis=1)
     return {
         "basis": repr(basis).removeprefix("Basis(").split(",")[0],

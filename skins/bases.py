@@ -32,6 +32,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rigkit.errors import InputError
 
@@ -44,6 +45,7 @@ __all__ = [
     "greville",
     "lagrange",
     "linear",
+    "check_parameters",
 ]
 
 # λ this far outside [0, 1] is rounding (harmonic fields from a sparse solve); beyond it is an error.
@@ -65,7 +67,7 @@ class Basis:
     label: str = ""
 
     def __call__(self, lam) -> np.ndarray:
-        lam = _check_lambda(lam)
+        lam = check_parameters(lam)
         flat = lam.reshape(-1)
         if self.family == "lagrange":
             w = _lagrange_weights(flat, self.degree)
@@ -255,7 +257,32 @@ def _check_degree(degree) -> int:
     return int(degree)
 
 
-def _check_lambda(lam) -> np.ndarray:
+def check_parameters(lam: ArrayLike) -> np.ndarray:
+    """Spline parameters λ as float64, checked to lie in [0, 1] and clipped to it.
+
+    Values up to 1e-9 outside the interval are rounding (a harmonic field from a sparse
+    solve) and are clipped; anything further out, or not finite, is an error.
+
+    Parameters
+    ----------
+    lam : array_like
+        Parameters of any shape.
+
+    Returns
+    -------
+    numpy.ndarray
+        The same shape, float64, in [0, 1].
+
+    Raises
+    ------
+    InputError
+        For non-numbers, NaN or infinity, or values outside [0, 1].
+
+    Examples
+    --------
+    >>> check_parameters([0.0, 0.5, 1.0 + 1e-12]).tolist()
+    [0.0, 0.5, 1.0]
+    """
     try:
         lam = np.asarray(lam, dtype=np.float64)
     except (TypeError, ValueError) as exc:

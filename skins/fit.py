@@ -25,13 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
+from numpy.typing import ArrayLike
 
 from rigkit.errors import FitError, InputError
 from rigkit.algebra.motor import Motor, as_motor
 
 from skins.bases import Basis, averaging_knots, bspline
 
-__all__ = ["KeyFitter", "SplineFit", "chord_parameters", "fit_key_motors", "unwrap_logs"]
+__all__ = ["KeyFitter", "SplineFit", "chord_parameters", "fit_key_motors", "path_motions", "unwrap_logs"]
 
 
 def unwrap_logs(logs, axis: int = 0) -> np.ndarray:
@@ -93,9 +94,21 @@ def chord_parameters(points, kind: str = "chord") -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class SplineFit:
-    """Result of :func:`fit_key_motors`."""
+    """Result of :func:`fit_key_motors`: the key motors and how well they fit.
 
-    key_motors: Motor          #: (K,) the fitted key motors R_j = exp(X_j)
+    The keys are *absolute* motors in the frame the joint motors were given in (R_j =
+    exp(X_j), the spline's control motors), not motions from a rest pose; the motion of
+    the path from its rest is :func:`path_motions`.
+
+    Examples
+    --------
+    >>> q = Motor.from_translation(np.outer(np.linspace(0, 1, 6), [1.0, 0, 0]))
+    >>> fit = fit_key_motors(q, 4)
+    >>> len(fit.keys), fit.key_logs.shape, fit.max_residual < 1e-12
+    (4, (4, 6), True)
+    """
+
+    keys: Motor                #: (K,) the fitted key motors R_j = exp(X_j), absolute
     key_logs: np.ndarray       #: (K, 6) their logs X (on the joints' branch; exp(X_j) = R_j)
     key_parameters: np.ndarray  #: (K,) where each key sits: the basis nodes (Greville abscissae)
     basis: Basis
@@ -108,17 +121,124 @@ class SplineFit:
 
     @property
     def rms(self) -> float:
-        """Root mean square of the per-joint log residual norms."""
+        """Root mean square of the per-joint log residual norms.
+
+        Examples
+        --------
+        >>> q = Motor.from_translation(np.outer(np.linspace(0, 1, 6) ** 2, [1.0, 0, 0]))
+        >>> fit_key_motors(q, 2, degree=1).rms > 0
+        True
+        """
         return float(np.sqrt(np.mean(np.sum(self.residual ** 2, axis=1))))
 
     @property
     def max_residual(self) -> float:
-        """Largest per-joint log residual norm."""
+        """Largest per-joint log residual norm.
+
+        Examples
+        --------
+        >>> q = Motor.from_translation(np.outer(np.linspace(0, 1, 6), [1.0, 0, 0]))
+        >>> fit_key_motors(q, 3).max_residual < 1e-12
+        True
+        """
         return float(np.max(np.linalg.norm(self.residual, axis=1)))
 
-    def evaluate(self, lam) -> Motor:
-        """The fitted path S(λ) = exp(Σ_j W_j(λ) X_j) at parameters ``lam`` (…)."""
-        return Motor.exp(self.basis(lam) @ self.key_logs)
+    def evaluate_logs(self, lam: ArrayLike) -> np.ndarray:
+        """The fitted path's logs Σ_j W_j(λ) X_j at parameters ``lam``.
+
+        Parameters
+        ----------
+        lam : array_like
+            Parameters (…) in [0, 1].
+
+        Returns
+        -------
+        numpy.ndarray
+            (…, 6) bivectors.
+
+        Examples
+        --------
+        >>> q = Motor.from_translation(np.outer(np.linspace(0, 1, 6), [1.0, 0, 0]))
+        >>> fit_key_motors(q, 3).evaluate_logs([0.0, 1.0]).shape
+        (2, 6)
+        """
+        return self.basis(lam) @ self.key_logs
+
+    def evaluate(self, lam: ArrayLike) -> Motor:
+        """The fitted path S(λ) = exp(Σ_j W_j(λ) X_j) at parameters ``lam``.
+
+        Parameters
+        ----------
+        lam : array_like
+            Parameters (…) in [0, 1].
+
+        Returns
+        -------
+        Motor
+            (…) motors.
+
+        Examples
+        --------
+        >>> q = Motor.from_translation(np.outer(np.linspace(0, 1, 6), [1.0, 0, 0]))
+        >>> (np.round(fit_key_motors(q, 3).evaluate([0.5]).translation, 12) + 0.0).tolist()
+        [[0.5, 0.0, 0.0]]
+        """
+        return Motor.exp(self.evaluate_logs(lam))
+
+
+def path_motions(basis: Basis, base: Motor | None, key_logs: ArrayLike, rest_key_logs: ArrayLike,
+                 u: ArrayLike) -> Motor:
+    """The spline path's motion from rest at parameters u: S(u) S̃⁰(u).
+
+    S(u) = B exp(Σ_j N_j(u) X_j) is the path of key logs X (a fit's ``key_logs``, relative
+    to the base frame B) and S⁰ the same path of the rest key logs X⁰. A point bound to
+    the rest path at u moves by this motion; at rest it is the identity.
+
+    Parameters
+    ----------
+    basis : Basis
+        The K weight functions N_j.
+    base : Motor or None
+        The frame B the logs are relative to (None: the identity).
+    key_logs : array_like
+        (…, K, 6) posed key logs X; leading axes are poses.
+    rest_key_logs : array_like
+        (K, 6) rest key logs X⁰.
+    u : array_like
+        (U,) parameters in [0, 1].
+
+    Returns
+    -------
+    Motor
+        (…, U) motions.
+
+    Examples
+    --------
+    >>> from skins.bases import bspline
+    >>> basis = bspline(3, 2)
+    >>> rest = np.zeros((3, 6))
+    >>> moved = rest.copy()
+    >>> moved[:, 3] = -0.5  # every key translated by 1 along x: log T(t) = −t/2 on e1∞
+    >>> m = path_motions(basis, None, moved, rest, [0.0, 0.5, 1.0])
+    >>> (np.round(m.translation, 12) + 0.0).tolist()
+    [[1.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+    """
+    if not isinstance(basis, Basis):
+        raise InputError(f"basis must be a skins.bases.Basis, got {type(basis).__name__}")
+    k = len(basis)
+    x = np.asarray(key_logs, dtype=np.float64)
+    x0 = np.asarray(rest_key_logs, dtype=np.float64)
+    if x.ndim < 2 or x.shape[-2:] != (k, 6) or not np.isfinite(x).all():
+        raise InputError(f"key_logs: expected finite logs of shape (..., {k}, 6), got {x.shape}")
+    if x0.shape != (k, 6) or not np.isfinite(x0).all():
+        raise InputError(f"rest_key_logs: expected finite logs of shape ({k}, 6), got {x0.shape}")
+    w = basis(np.asarray(u, dtype=np.float64).reshape(-1))  # (U, K)
+    s = Motor.exp(w @ x)
+    s0 = Motor.exp(w @ x0)
+    if base is not None:
+        b = as_motor(base)
+        s, s0 = b * s, b * s0
+    return s * s0.inv()
 
 
 def fit_key_motors(joint_motors, n_keys: int | None = None, *, degree: int = 3,

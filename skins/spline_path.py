@@ -66,7 +66,7 @@ from rigkit.errors import InputError, MeshError
 from rigkit.algebra.motor import Motor, as_motor
 
 from rigkit.algebra.screw import screw_apply
-from skins.bases import Basis, _check_lambda, bspline
+from skins.bases import Basis, bspline, check_parameters
 from skins.fit import unwrap_logs
 from skins.weighted import WeightedDeformer
 from rigkit.geometry.mesh import vertex_normals
@@ -125,7 +125,7 @@ class SplinePathDeformer:
         lam = np.asarray(lam, dtype=np.float64)
         if lam.shape != (len(p),):
             raise InputError(f"lam: expected one value per vertex, shape ({len(p)},), got {lam.shape}")
-        lam = _check_lambda(lam)
+        lam = check_parameters(lam)
         if not (isinstance(tol, (int, float)) and tol > 0):
             raise InputError(f"tol must be a positive number, got {tol!r}")
         self._basis = basis
@@ -142,7 +142,7 @@ class SplinePathDeformer:
             self._rest_root_inv = rest[0].inv()
             # rest_logs: log(R̃⁰_0 R⁰_j) on the caller's branch (e.g. a fit's), else unwrapped
             self._rest_rel_logs = (unwrap_logs((self._rest_root_inv * rest).log()) if rest_logs is None
-                                   else self._weighted._logs(None, rest_logs))
+                                   else self._weighted.pose_logs(logs=rest_logs))
             s0 = rest[0] * Motor.exp(self._weighted.blend_logs(self._rest_rel_logs))
             self._bound_points = s0.inv().apply(p)
             self._bound_normals = None if rest_normals is None else s0.inv().apply_vector(self._rest_normals)
@@ -221,7 +221,7 @@ class SplinePathDeformer:
         to the first key, R_0 = ``key_motors[0]`` if given, else the rest pose's R⁰_0.
         """
         if logs is not None:
-            logs = self._weighted._logs(None, logs)
+            logs = self._weighted.pose_logs(logs=logs)
             if self._mode == "keys":
                 return Motor.identity(), logs
             root = self.rest_key_motors[0] if key_motors is None else as_motor(key_motors)[0]

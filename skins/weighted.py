@@ -33,6 +33,7 @@ from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike
 
 from rigkit.errors import InputError, MeshError
 
@@ -40,7 +41,7 @@ from rigkit.algebra.screw import screw_apply, screw_apply_slabs, slab_logs, slab
 from rigkit.algebra.motor import Motor
 from rigkit.geometry.mesh import vertex_normals
 
-__all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize_weights"]
+__all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize_weights", "as_motors"]
 
 # A row whose weights sum to within this of 1 is a partition of unity up to rounding; it is
 # renormalized exactly. Anything further off is a caller's bug and is refused.
@@ -162,8 +163,35 @@ def _distinct_padding(idx: np.ndarray, val: np.ndarray, K: int) -> None:
     idx[rows] = np.where(live, sub_idx, fill)
 
 
-def as_motors(motors, n: int, what: str):
-    """A Motor (or (..., 8) array) with ``n`` motors in total, flattened to shape (n,)."""
+def as_motors(motors: Motor | ArrayLike, n: int, what: str) -> Motor:
+    """A Motor (or (..., 8) array) with ``n`` motors in total, flattened to shape (n,).
+
+    The one check every deformer makes on the motors it is posed with.
+
+    Parameters
+    ----------
+    motors : Motor or array_like
+        Any shape holding ``n`` motors, or raw components (…, 8).
+    n : int
+        How many motors are expected.
+    what : str
+        The argument's name, for the error message.
+
+    Returns
+    -------
+    Motor
+        Shape (n,).
+
+    Raises
+    ------
+    InputError
+        For another count or a wrong last axis.
+
+    Examples
+    --------
+    >>> as_motors(Motor.identity((2, 3)), 6, "keys").shape
+    (6,)
+    """
     arr = motors.as_array() if isinstance(motors, Motor) else np.asarray(motors, dtype=np.float64)
     if arr.shape[-1:] != (8,) or arr.size != 8 * n:
         raise InputError(f"{what}: expected {n} motors (shape (..., 8) with {n} motors), got "
@@ -420,12 +448,37 @@ class WeightedDeformer:
         return Motor.exp(self.blended_logs(motors))
 
     # -- posing -------------------------------------------------------------------------
-    def _logs(self, motors, logs) -> np.ndarray:
-        """The relative logs to blend: ``logs`` (K, 6) as given, else log D_j of ``motors``.
+    def pose_logs(self, motors: Motor | ArrayLike | None = None, logs: ArrayLike | None = None) -> np.ndarray:
+        """The relative logs a pose blends: ``logs`` (K, 6) as given (checked), else log D_j of ``motors``.
 
         Passing logs keeps the caller's choice of branch: a motor fixes its log only up to
         a multiple of 2π of rotation, and a limb that curls past a half turn needs the
         branch that is continuous along the limb (e.g. the one a spline fit chose).
+
+        Parameters
+        ----------
+        motors : Motor, optional
+            The K posed motors R_j.
+        logs : array_like, optional
+            (K, 6) relative logs log D_j, used as they are when given.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K, 6) float64.
+
+        Raises
+        ------
+        InputError
+            When neither is given, or ``logs`` has the wrong shape or is not finite.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer(np.zeros((1, 3)), [[0.5, 0.5]])
+        >>> d.pose_logs(logs=np.zeros((2, 6))).shape
+        (2, 6)
+        >>> d.pose_logs(Motor.identity((2,))).tolist() == np.zeros((2, 6)).tolist()
+        True
         """
         if logs is None:
             if motors is None:
@@ -439,7 +492,7 @@ class WeightedDeformer:
     def pose(self, motors=None, *, logs=None) -> np.ndarray:
         """Posed vertex positions (V, 3), in the deformer's dtype, for K posed motors R_j
         (or their relative logs log D_j, ``logs`` (K, 6))."""
-        return screw_apply_slabs(self._slab_fill(self._logs(motors, logs)), self._pts_t,
+        return screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._pts_t,
                                  self._pts2)
 
     def pose_normals(self, motors=None, points: np.ndarray | None = None, *, logs=None) -> np.ndarray:
@@ -456,7 +509,7 @@ class WeightedDeformer:
                 self._dtype, copy=False)
         if self._rest_normals_t is None:
             raise InputError("pose_normals: bind with rest_normals or faces to get normals")
-        n = screw_apply_slabs(self._slab_fill(self._logs(motors, logs)), self._rest_normals_t,
+        n = screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._rest_normals_t,
                               self._rest_normals2, rotate_only=True)
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)

@@ -7,7 +7,7 @@ from scipy.spatial.transform import RigidTransform
 from rigkit import Motor
 from rigkit.errors import FitError, InputError
 from skins.bases import bezier, bspline, clamped_uniform_knots, lagrange
-from skins.fit import chord_parameters, fit_key_motors, unwrap_logs
+from skins.fit import chord_parameters, fit_key_motors, path_motions, unwrap_logs
 
 RNG = np.random.default_rng(11)
 
@@ -34,7 +34,7 @@ def test_interpolation_is_exact_when_keys_equal_joints(n):
         assert fit.max_residual < 1e-12
         assert same_motion(fit.evaluate(fit.joint_parameters), q, 1e-12)
         # chord-length parameters: the first and last joints are at 0 and 1, where the keys are
-        assert same_motion(fit.key_motors[[0, -1]], q[[0, -1]], 1e-12)
+        assert same_motion(fit.keys[[0, -1]], q[[0, -1]], 1e-12)
         assert np.allclose(fit.key_parameters, fit.basis.nodes)
 
 
@@ -134,11 +134,11 @@ def test_rank_deficient_fit_is_refused_or_minimum_norm():
 def test_other_bases_and_defaults():
     q = chain(9, RNG)
     fit = fit_key_motors(q, basis=lagrange(2))
-    assert len(fit.key_motors) == 3 and fit.max_residual < 1.0
+    assert len(fit.keys) == 3 and fit.max_residual < 1.0
     small = fit_key_motors(q, 2)  # degree lowered to 1: a single screw
     assert small.basis.degree == 1
     full = fit_key_motors(q)
-    assert len(full.key_motors) == 9
+    assert len(full.keys) == 9
 
 
 def test_chord_parameters():
@@ -186,3 +186,26 @@ def test_fixed_keys_are_held_and_the_rest_fitted():
         fit_key_motors(q, basis=basis, parameters=lam, fixed={6: Motor.identity()})
     with pytest.raises(InputError, match="every key"):
         fit_key_motors(q, basis=basis, parameters=lam, fixed={j: Motor.identity() for j in range(6)})
+
+
+def test_path_motions_is_the_fitted_path_relative_to_the_rest_path():
+    rng = np.random.default_rng(3)
+    rest_q, posed_q = chain(8, rng), chain(8, rng, bend=0.6)
+    basis = bspline(5, 3)
+    lam = np.linspace(0.0, 1.0, 8)
+    rest, posed = (fit_key_motors(q, basis=basis, parameters=lam) for q in (rest_q, posed_q))
+    base = Motor.from_rotvec([0.2, -0.1, 0.4], [0.5, 0.0, -0.3])
+    u = np.linspace(0.0, 1.0, 17)
+    m = path_motions(basis, base, posed.key_logs, rest.key_logs, u)
+    # independent: the two fitted paths, each moved into the base frame
+    ref = (base * posed.evaluate(u)) * (base * rest.evaluate(u)).inv()
+    assert same_motion(m, ref, 1e-12)
+    np.testing.assert_allclose(posed.evaluate_logs(u), basis(u) @ posed.key_logs, atol=0)
+    # at rest the motion is the identity everywhere
+    assert same_motion(path_motions(basis, base, rest.key_logs, rest.key_logs, u), Motor.identity(len(u)), 1e-12)
+    # a batch of poses gives one row of motions per pose
+    batch = path_motions(basis, None, np.stack([posed.key_logs, rest.key_logs]), rest.key_logs, u)
+    assert batch.shape == (2, len(u))
+    assert same_motion(batch[0], posed.evaluate(u) * rest.evaluate(u).inv(), 1e-12)
+    with pytest.raises(InputError, match="key_logs"):
+        path_motions(basis, None, posed.key_logs[:3], rest.key_logs, u)
