@@ -168,12 +168,14 @@ def quaternions_from_components(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> 
 
 def _quaternions_block(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> np.ndarray:
     n = len(s00)
-    # the rotor does not depend on the scale of S; bring every S to max |S_ab| = 1 so that the
-    # quartic's terms neither underflow nor overflow
+    # the rotor does not depend on the scale of S; bring every S to max |S_ab| in [1/2, 1) so
+    # that the quartic's terms neither underflow nor overflow. The scale is a power of two,
+    # so the scaling is exact (also from the subnormal range, where entries like 5e-324 carry
+    # a single bit): S and 2^k S get bit-identical rotors.
     big = np.max(np.abs([s00, s01, s02, s10, s11, s12, s20, s21, s22]), axis=0)
-    big[big == 0] = 1.0
+    shift = -np.frexp(big)[1]  # frexp(0) gives exponent 0: a zero S stays zero
     s00, s01, s02, s10, s11, s12, s20, s21, s22 = (
-        x / big for x in (s00, s01, s02, s10, s11, s12, s20, s21, s22))
+        np.ldexp(x, shift) for x in (s00, s01, s02, s10, s11, s12, s20, s21, s22))
     p00, p11, p22, p33 = s00 + s11 + s22, s00 - s11 - s22, s11 - s00 - s22, s22 - s00 - s11
     p01, p02, p03 = s12 - s21, s20 - s02, s01 - s10
     p12, p13, p23 = s01 + s10, s20 + s02, s12 + s21

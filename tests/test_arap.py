@@ -112,10 +112,34 @@ def test_horn_is_optimal_for_any_covariance(S):
     np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape),
                                atol=1e-9)
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-9)
-    best = np.einsum("nab,nba->n", _svd_rotations(S), S)
-    got = np.einsum("nab,nba->n", R, S)
-    scale = 3.0 * np.abs(S).max(axis=(1, 2))  # ≥ ‖S‖_F / √3, and never underflows like a norm
-    assert np.all(got >= best - 1e-9 * scale)
+    # optimality is scale-free: compare on S brought to max |S_ab| ~ 1 by a power of two
+    # (tr(R S) of a subnormal S would be rounded to a few multiples of 5e-324)
+    Sn = np.ldexp(S, -np.frexp(np.abs(S).max(axis=(1, 2)))[1][:, None, None])
+    best = np.einsum("nab,nba->n", _svd_rotations(Sn), Sn)
+    got = np.einsum("nab,nba->n", R, Sn)
+    assert np.all(got >= best - 1e-9 * 3.0)
+
+
+def test_horn_subnormal_covariances_regression():
+    """Hypothesis found all-subnormal covariances (entries ±5e-324): still rotations, the
+    same as for the covariance scaled into the normal range, and optimal there."""
+    signs = np.array(np.meshgrid(*[[-1.0, 0.0, 1.0]] * 9, indexing="ij")).reshape(9, -1).T
+    signs = signs[np.abs(signs).sum(axis=1) > 0].reshape(-1, 3, 3)  # every nonzero sign pattern
+    tiny = signs * 5e-324
+    assert (np.abs(tiny[np.abs(tiny) > 0]) < np.finfo(float).tiny).all()  # truly subnormal
+    R = optimal_rotations(tiny)
+    assert np.isfinite(R).all()
+    np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
+    # scaling by a power of two is exact, so the rotors are bit-identical at any scale
+    np.testing.assert_array_equal(optimal_quaternions(tiny), optimal_quaternions(signs))
+    np.testing.assert_array_equal(optimal_quaternions(signs * 2.0 ** 600), optimal_quaternions(signs))
+    best = np.einsum("nab,nba->n", _svd_rotations(signs), signs)
+    assert np.all(np.einsum("nab,nba->n", R, signs) >= best - 1e-9)
+    # a mixed one: subnormal entries beside normal ones of the smallest exponent
+    mixed = np.array([[[5e-324, 0.0, 0.0], [0.0, 2.2250738585072014e-308, 0.0], [0.0, 0.0, -1e-310]]])
+    Rm = optimal_rotations(mixed)
+    np.testing.assert_allclose(np.linalg.det(Rm), 1.0, atol=1e-12)
 
 
 def test_horn_rejects_bad_input():
