@@ -36,6 +36,24 @@ def test_ffd_twist_sample():
     assert cga < 1e-12 < 0.1 < classic
 
 
+def test_ffd_twist_sample_reads_a_mesh_file(tmp_path):
+    import trimesh
+
+    bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide().subdivide()
+    path = tmp_path / "bar.obj"
+    bar.export(path)
+    out = _run("ffd_twist.py", "--mesh", str(path))
+    assert f"{len(bar.vertices)} vertices" in out
+    cga = _number(r"worst edge distortion: CGA-FFD (\S+),", out)
+    classic = _number(r"classic FFD (\S+)$", out.strip())
+    assert cga < classic  # classic FFD shrinks the middle of the twisted bar
+    bad = tmp_path / "bar.txt"
+    bad.write_text("not a mesh")
+    res = subprocess.run([sys.executable, str(SAMPLES / "ffd_twist.py"), "--mesh", str(bad)],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode != 0 and "bar.txt" in res.stderr
+
+
 @pytest.mark.parametrize("resolution", ["24"])
 def test_cage_bend_sample(resolution):
     out = _run("cage_bend.py", "--resolution", resolution)
