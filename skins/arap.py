@@ -47,7 +47,7 @@ from scipy.spatial.transform import Rotation
 
 from rigkit.errors import MeshError
 from rigkit.geometry.laplacian import laplacian
-from rigkit.geometry.linsolve import SPDSolver
+from rigkit.geometry.linsolve import Backend, SPDSolver
 from rigkit.geometry.mesh import as_mesh, connected_components, degenerate_faces
 from rigkit.algebra.motor import Motor
 
@@ -139,7 +139,7 @@ class ARAPDeformer:
     """
 
     def __init__(self, vertices: Any, faces: Any = None, fixed: Any = (), handles: Any = (),
-                 *, backend: str | None = None):
+                 *, backend: Backend | None = None) -> None:
         v, f = as_mesh(vertices, faces)
         v = v.copy()  # ours to freeze: as_mesh may hand back the caller's array
         v.flags.writeable = False

@@ -72,8 +72,14 @@ class Basis:
         if self.family == "lagrange":
             w = _lagrange_weights(flat, self.degree)
         else:
-            w = _bspline_weights(flat, self.knots, self.degree, self.n)
+            w = _bspline_weights(flat, self._knots(), self.degree, self.n)
         return w.reshape(lam.shape + (self.n,))
+
+    def _knots(self) -> np.ndarray:
+        """The knot vector of a B-spline basis (Lagrange bases have none)."""
+        if self.knots is None:
+            raise InputError(f"{self!r} has no knot vector")
+        return self.knots
 
     def __len__(self) -> int:
         return self.n
@@ -84,14 +90,14 @@ class Basis:
         (ξ_j = (t_{j+1}+…+t_{j+d})/d, also j/d for Bernstein), the nodes j/d for Lagrange."""
         if self.family == "lagrange":
             return np.linspace(0.0, 1.0, self.n)
-        return greville(self.knots, self.degree)
+        return greville(self._knots(), self.degree)
 
     @property
     def breakpoints(self) -> np.ndarray:
         """Sorted distinct λ in [0, 1] (0 and 1 included) between which every W_j is a polynomial."""
         if self.family == "lagrange":
             return np.array([0.0, 1.0])
-        t = self.knots[self.degree:self.n + 1]
+        t = self._knots()[self.degree:self.n + 1]
         return np.unique(t)
 
     @property
@@ -99,7 +105,7 @@ class Basis:
         """True when W(0) = e_0 and W(1) = e_{n−1}: λ = 0 / 1 follow the first / last key exactly."""
         if self.family == "lagrange":
             return True
-        d, t = self.degree, self.knots
+        d, t = self.degree, self._knots()
         return bool(np.all(t[:d + 1] == t[0]) and np.all(t[-d - 1:] == t[-1]))
 
     @property

@@ -344,7 +344,7 @@ def cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution: int
     out /= out.sum(axis=1, keepdims=True)
     seconds["total"] = time.perf_counter() - t0
     if return_grid:
-        return out, CageGrid(shape, h, int(n_int), int(band.size), seconds)
+        return out, CageGrid((int(shape[0]), int(shape[1]), int(shape[2])), h, int(n_int), int(band.size), seconds)
     return out
 
 

@@ -150,7 +150,7 @@ class SplinePathDeformer:
         self._diag = float(np.linalg.norm(hi - lo))
         self._tol = float(tol)
         self._last_bound = 0.0
-        self._cache = None
+        self._cache: tuple[bytes, int, float, np.ndarray | None] | None = None
         self._build_grid(max(int(cells), 1))
 
     @classmethod
@@ -301,8 +301,14 @@ class SplinePathDeformer:
     def _exact(self, root: Motor, logs: np.ndarray, *, normals: bool) -> np.ndarray:
         b = self._weighted.blend_logs(logs)
         if self._mode == "keys":
-            return _apply_exp(b, self._rest_normals if normals else self.rest_points, rotate_only=normals)
-        pts = self._bound_normals if normals else self._bound_points
+            src = self._rest_normals if normals else self.rest_points
+        else:
+            src = self._bound_normals if normals else self._bound_points
+        if src is None:
+            raise InputError("bind with rest_normals to get normals without faces")
+        if self._mode == "keys":
+            return _apply_exp(b, src, rotate_only=normals)
+        pts = src
         moved = _apply_exp(b, pts, rotate_only=normals)
         return root.apply_vector(moved) if normals else root.apply(moved)
 

@@ -130,7 +130,7 @@ def truncate_weights(weights, k: int) -> tuple[np.ndarray, np.ndarray]:
         vals = w
     kk = min(k, vals.shape[1])
     # stable sort on (-|w|, column) keeps ties deterministic
-    order = np.lexsort((cols, -np.abs(vals)), axis=-1)[:, :kk] if vals.shape[1] else None
+    order = np.lexsort((cols, -np.abs(vals)), axis=-1)[:, :kk]  # K >= 1: _as_weights refuses K = 0
     idx = np.ascontiguousarray(np.take_along_axis(cols, order, axis=1), dtype=np.intp)
     val = np.ascontiguousarray(np.take_along_axis(vals, order, axis=1))
     if kk < k:  # fewer motors than k: pad with zero weights on motor 0

@@ -236,7 +236,7 @@ class HarmonicSolver:
         reached = np.zeros(comp.max() + 1 if m else 0, dtype=bool)
         reached[comp[constrained]] = True
         lost = ~reached[comp]
-        self._fill: np.ndarray | None = None
+        self._fill = np.zeros(0)  # set below when some vertices are unconstrained
         if lost.any():
             if isinstance(unconstrained, str) or unconstrained is None:
                 if unconstrained != "error":

@@ -155,12 +155,12 @@ def lower_edge_weights(vertices: Any, faces: Any = None, kind: Kind = "mean_valu
     if isinstance(faces, str):  # lower_edge_weights(mesh, "cotangent")
         faces, kind = None, faces
     v, f = as_mesh(vertices, faces)
-    kind = weighting_kind(kind)
+    name = weighting_kind(kind)
     n = len(v)
-    rows, cols, val = _face_edge_terms(v, f, kind)
+    rows, cols, val = _face_edge_terms(v, f, name)
     lower = sp.csr_matrix((val.reshape(-1), (rows.reshape(-1), cols.reshape(-1))), shape=(n, n))
     lower.sum_duplicates()  # canonical: sorted columns, one entry per edge
-    if kind == "uniform":
+    if name == "uniform":
         lower.data[:] = 1.0
     elif not lower.data.all():  # exact zeros (e.g. right angles on both sides): no edge
         lower.eliminate_zeros()

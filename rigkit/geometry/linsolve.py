@@ -32,7 +32,8 @@ __all__ = ["SPDSolver", "available_backends", "Backend"]
 Backend = Literal["auto", "cholespy", "scipy"]
 
 
-def _cholespy():
+def _cholespy() -> Any:
+    """The cholespy module, or None when it is not installed."""
     try:
         import cholespy
     except ImportError:
@@ -97,7 +98,8 @@ class SPDSolver:
         if not np.isfinite(a.data).all():
             raise InputError("SPDSolver matrix has non-finite entries")
         self.n = a.shape[0]
-        chol = _cholespy() if backend in ("auto", "cholespy") else None
+        self._factor: Any = None
+        chol: Any = _cholespy() if backend in ("auto", "cholespy") else None
         if backend == "cholespy" and chol is None:
             raise InputError("backend 'cholespy' requested but cholespy is not installed "
                              "(pip install 'rigkit[fast]')")

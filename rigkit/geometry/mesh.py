@@ -99,7 +99,7 @@ def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     if faces is None or len(faces) == 0:
         raise MeshError(f"{name}: the file holds no triangles")
     try:
-        return as_mesh(loaded.vertices, faces)
+        return as_mesh(getattr(loaded, "vertices", None), faces)
     except MeshError as exc:
         raise MeshError(f"{name}: {exc}") from None
 
@@ -183,7 +183,7 @@ class Welded(NamedTuple):
 
     vertices: np.ndarray
     faces: np.ndarray
-    index: np.ndarray
+    index: np.ndarray  # type: ignore[assignment]  # shadows tuple.index, as named since the first release
     first: np.ndarray
 
 
