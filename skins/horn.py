@@ -35,6 +35,7 @@ line — the rotation is not unique and the adjugate vanishes; those few matrice
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from rigkit.errors import InputError
@@ -67,8 +68,26 @@ def _horn_entries(s: np.ndarray):
             s12 - s21, s20 - s02, s01 - s10, s01 + s10, s20 + s02, s12 + s21)
 
 
-def horn_matrix(S) -> np.ndarray:
-    """Horn's symmetric 4×4 matrix P (…, 4, 4) of covariances S (…, 3, 3), q = (q0, qx, qy, qz)."""
+def horn_matrix(S: ArrayLike) -> np.ndarray:
+    """Horn's symmetric 4×4 matrix P of covariances S, for quaternions q = (q0, qx, qy, qz).
+
+    The largest eigenvector of P is the rotation maximizing tr(R S) (Horn 1987).
+
+    Parameters
+    ----------
+    S : array_like
+        (…, 3, 3) covariances.
+
+    Returns
+    -------
+    numpy.ndarray
+        (…, 4, 4), symmetric and traceless.
+
+    Examples
+    --------
+    >>> horn_matrix(np.eye(3)).tolist()
+    [[3.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 0.0, 0.0, -1.0]]
+    """
     s = _as_covariances(S)
     lead = s.shape[:-2]
     p00, p11, p22, p33, p01, p02, p03, p12, p13, p23 = _horn_entries(s.reshape(-1, 3, 3))
@@ -142,20 +161,55 @@ def _det_sym4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     return s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0
 
 
-def optimal_quaternions(S) -> np.ndarray:
-    """Unit quaternions (…, 4), scalar-last (x, y, z, w) with w ≥ 0, of the rotations
-    maximizing tr(R S) for covariances S (…, 3, 3) = Σ w a bᵀ (rest a, deformed b)."""
+def optimal_quaternions(S: ArrayLike) -> np.ndarray:
+    """Unit quaternions of the rotations maximizing tr(R S).
+
+    S = Σ w a bᵀ (rest a, deformed b) is the covariance of an ARAP one-ring; the result
+    does not depend on the scale of S (scaled exactly, by a power of two).
+
+    Parameters
+    ----------
+    S : array_like
+        (…, 3, 3) finite covariances.
+
+    Returns
+    -------
+    numpy.ndarray
+        (…, 4) scalar-last (x, y, z, w) with w ≥ 0; the identity for S = 0.
+
+    Examples
+    --------
+    >>> (optimal_quaternions(np.eye(3)) + 0.0).tolist()
+    [0.0, 0.0, 0.0, 1.0]
+    """
     s = _as_covariances(S)
     lead = s.shape[:-2]
     comps = np.ascontiguousarray(s.reshape(-1, 9).T)
     return quaternions_from_components(*comps).reshape(lead + (4,))
 
 
-def quaternions_from_components(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> np.ndarray:
-    """:func:`optimal_quaternions` of covariances given as their nine entries, each (N,).
+def quaternions_from_components(s00: np.ndarray, s01: np.ndarray, s02: np.ndarray, s10: np.ndarray, s11: np.ndarray,
+                                s12: np.ndarray, s20: np.ndarray, s21: np.ndarray, s22: np.ndarray) -> np.ndarray:
+    """:func:`optimal_quaternions` of covariances given as their nine entries.
 
     The form the ARAP local step calls: it gets the entries as columns of one sparse product
     and this avoids assembling (N, 3, 3) arrays.
+
+    Parameters
+    ----------
+    s00, s01, s02, s10, s11, s12, s20, s21, s22 : numpy.ndarray
+        (N,) each: entry S_ab of every covariance.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 4) scalar-last unit quaternions, w ≥ 0.
+
+    Examples
+    --------
+    >>> one, zero = np.ones(1), np.zeros(1)
+    >>> (quaternions_from_components(one, zero, zero, zero, one, zero, zero, zero, one) + 0.0).tolist()
+    [[0.0, 0.0, 0.0, 1.0]]
     """
     out = np.empty((len(s00), 4))
     # blocks small enough that every temporary stays in cache (one Python step per block)
@@ -211,8 +265,25 @@ def _quaternions_block(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> np.ndarra
     return q[:, [1, 2, 3, 0]]
 
 
-def optimal_rotations(S) -> np.ndarray:
-    """Rotation matrices (…, 3, 3) maximizing tr(R S), from :func:`optimal_quaternions`."""
+def optimal_rotations(S: ArrayLike) -> np.ndarray:
+    """Rotation matrices maximizing tr(R S), from :func:`optimal_quaternions`.
+
+    Parameters
+    ----------
+    S : array_like
+        (…, 3, 3) finite covariances.
+
+    Returns
+    -------
+    numpy.ndarray
+        (…, 3, 3) rotation matrices.
+
+    Examples
+    --------
+    >>> R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])  # a quarter turn about z
+    >>> np.allclose(optimal_rotations(R.T), R)
+    True
+    """
     s = _as_covariances(S)
     q = optimal_quaternions(s).reshape(-1, 4)
     return Rotation.from_quat(q).as_matrix().reshape(s.shape)

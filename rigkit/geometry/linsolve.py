@@ -42,7 +42,18 @@ def _cholespy() -> Any:
 
 
 def available_backends() -> tuple[str, ...]:
-    """Backends usable in this environment, fastest first."""
+    """Backends usable in this environment, fastest first.
+
+    Returns
+    -------
+    tuple of str
+        ``("cholespy", "scipy")`` with cholespy installed, else ``("scipy",)``.
+
+    Examples
+    --------
+    >>> "scipy" in available_backends()
+    True
+    """
     return ("cholespy", "scipy") if _cholespy() is not None else ("scipy",)
 
 
@@ -80,14 +91,30 @@ class SPDSolver:
     factorization happens once, in the constructor. Symmetry and definiteness are
     assumed, not checked (checking costs as much as a factorization): cholespy reads the
     lower triangle and raises :class:`SolverError` for a matrix that is not positive
-    definite; SuperLU factors any nonsingular matrix. ``lower=True`` says ``A`` holds only
-    its lower triangle (diagonal included; anything above it is ignored): half the
-    entries to build and hand over, which is all CHOLMOD reads anyway. An exactly singular matrix raises
+    definite; SuperLU factors any nonsingular matrix. An exactly singular matrix raises
     :class:`SolverError` with either backend, and a solve that produces non-finite values
     raises it too, so no NaN escapes.
+
+    Parameters
+    ----------
+    A : array_like or scipy.sparse matrix
+        (n, n) symmetric positive definite.
+    backend : {"auto", "cholespy", "scipy"}, optional
+        Default: the ``RIGKIT_SPD_BACKEND`` environment variable, else ``"auto"``
+        (cholespy when installed).
+    lower : bool, optional
+        ``A`` holds only its lower triangle (diagonal included; anything above it is
+        ignored): half the entries to build and hand over, which is all CHOLMOD reads anyway.
+
+    Examples
+    --------
+    >>> import scipy.sparse as sp
+    >>> solver = SPDSolver(sp.csr_matrix([[4.0, 1.0], [1.0, 3.0]]))
+    >>> solver.solve([1.0, 2.0]).round(12).tolist()
+    [0.090909090909, 0.636363636364]
     """
 
-    def __init__(self, A: Any, *, backend: Backend | None = None, lower: bool = False):
+    def __init__(self, A: Any, *, backend: Backend | None = None, lower: bool = False) -> None:
         if backend is None:
             backend = os.environ.get("RIGKIT_SPD_BACKEND", "auto")  # type: ignore[assignment]
         if backend not in ("auto", "cholespy", "scipy"):
@@ -128,7 +155,29 @@ class SPDSolver:
                 raise SolverError(f"sparse LU factorization failed: {exc}") from exc
 
     def solve(self, b: Any) -> np.ndarray:
-        """Solve ``A x = b``; ``b`` (n,) or (n, k) → ``x`` of the same shape, float64."""
+        """Solve ``A x = b`` with the factorization.
+
+        Parameters
+        ----------
+        b : array_like
+            (n,) or (n, k) right-hand side(s).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``x``, float64, the shape of ``b``.
+
+        Raises
+        ------
+        SolverError
+            If the solution is not finite (a singular or indefinite ``A``).
+
+        Examples
+        --------
+        >>> import scipy.sparse as sp
+        >>> SPDSolver(sp.identity(3, format="csr") * 2.0).solve(np.ones((3, 2))).round(12).tolist()
+        [[0.5, 0.5], [0.5, 0.5], [0.5, 0.5]]
+        """
         rhs = np.asarray(b, dtype=np.float64)
         if rhs.ndim not in (1, 2) or rhs.shape[0] != self.n:
             raise InputError(f"right-hand side must have shape ({self.n},) or ({self.n}, k), "
