@@ -21,6 +21,7 @@ jump back by 2π halfway.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +36,7 @@ from skins.bases import Basis, averaging_knots, bspline
 __all__ = ["KeyFitter", "SplineFit", "chord_parameters", "fit_key_motors", "path_motions", "unwrap_logs"]
 
 
-def unwrap_logs(logs, axis: int = 0) -> np.ndarray:
+def unwrap_logs(logs: ArrayLike, axis: int = 0) -> np.ndarray:
     """Choose, for each log along ``axis``, the branch closest to its predecessor.
 
     A motor log B with rotational part ω = −(b23, b31, b12) (half the rotation vector,
@@ -44,6 +45,29 @@ def unwrap_logs(logs, axis: int = 0) -> np.ndarray:
     motion for every integer k (its angle grows by 2πk). Walking along ``axis``,
     k = round((ω̂·ω_prev − |ω|)/π) minimizes |ω + kπω̂ − ω_prev|. The first log is kept;
     logs with (numerically) no rotation are kept (their line is undefined).
+
+    Parameters
+    ----------
+    logs : array_like
+        (…, 6) bivectors (e12, e31, e23, e1∞, e2∞, e3∞).
+    axis : int, optional
+        The axis to walk along (default 0).
+
+    Returns
+    -------
+    numpy.ndarray
+        A copy with each log on its predecessor's branch; exp of every entry is unchanged
+        (up to the sign of the motor).
+
+    Examples
+    --------
+    A rotation about z by 0.9 π followed by one by −0.9 π (the same as 1.1 π): unwrapped,
+    the second keeps turning the same way.
+
+    >>> logs = np.zeros((2, 6))
+    >>> logs[:, 0] = [-0.45 * np.pi, 0.45 * np.pi]  # e12 = −θ/2 about z
+    >>> (unwrap_logs(logs)[:, 0] / np.pi).round(12).tolist()
+    [-0.45, -0.55]
     """
     b = np.array(logs, dtype=np.float64)
     if b.shape[-1:] != (6,) or b.ndim < 1:
@@ -66,12 +90,28 @@ def unwrap_logs(logs, axis: int = 0) -> np.ndarray:
     return np.moveaxis(b, 0, axis)
 
 
-def chord_parameters(points, kind: str = "chord") -> np.ndarray:
-    """Parameters in [0, 1] for a polyline of points (N, 3).
+def chord_parameters(points: ArrayLike, kind: str = "chord") -> np.ndarray:
+    """Parameters in [0, 1] for a polyline of points.
 
     ``"chord"``: cumulative distance (chord length); ``"centripetal"``: cumulative square
     root of distance (Lee 1989); ``"uniform"``: i/(N−1). A polyline of zero length gets
     uniform parameters.
+
+    Parameters
+    ----------
+    points : array_like
+        (N, 3), N ≥ 2.
+    kind : {"chord", "centripetal", "uniform"}, optional
+
+    Returns
+    -------
+    numpy.ndarray
+        (N,) non-decreasing, from 0 to 1.
+
+    Examples
+    --------
+    >>> chord_parameters([[0, 0, 0], [1, 0, 0], [4, 0, 0]]).tolist()
+    [0.0, 0.25, 1.0]
     """
     p = np.asarray(points, dtype=np.float64)
     if p.ndim != 2 or p.shape[1] != 3 or len(p) < 2:
@@ -241,32 +281,54 @@ def path_motions(basis: Basis, base: Motor | None, key_logs: ArrayLike, rest_key
     return s * s0.inv()
 
 
-def fit_key_motors(joint_motors, n_keys: int | None = None, *, degree: int = 3,
-                   basis: Basis | None = None, parameters="chord", knots: str = "uniform",
-                   cond_limit: float = 1e8, rcond: float = 1e-12,
-                   rank_deficient: str = "raise", fixed=None) -> SplineFit:
+def fit_key_motors(joint_motors: Motor | ArrayLike, n_keys: int | None = None, *, degree: int = 3,
+                   basis: Basis | None = None, parameters: str | ArrayLike = "chord", knots: str = "uniform",
+                   cond_limit: float = 1e8, rcond: float = 1e-12, rank_deficient: str = "raise",
+                   fixed: Mapping[int, Motor | ArrayLike] | None = None) -> SplineFit:
     """Fit K key motors to N joint motors by linear least squares in log space.
+
+    To fit many poses of one chain (interactive posing), build a :class:`KeyFitter` once.
 
     Parameters
     ----------
-    joint_motors : Motor (N,) or components (N, 8), in chain order.
-    n_keys : K, 2 ≤ K ≤ N (default N: interpolation). Ignored when ``basis`` is given.
-    degree : B-spline degree (default cubic), lowered to K − 1 when K is small.
-    basis : any :class:`~skins.bases.Basis` to fit with instead of a B-spline.
-    parameters : ``"chord"`` (default, from the joints' positions), ``"centripetal"``,
+    joint_motors : Motor or array_like
+        (N,) motors or components (N, 8), in chain order.
+    n_keys : int, optional
+        K, 2 ≤ K ≤ N (default N: interpolation). Ignored when ``basis`` is given.
+    degree : int, optional
+        B-spline degree (default cubic), lowered to K − 1 when K is small.
+    basis : Basis, optional
+        Any :class:`~skins.bases.Basis` to fit with instead of a B-spline.
+    parameters : str or array_like, optional
+        ``"chord"`` (default, from the joints' positions), ``"centripetal"``,
         ``"uniform"`` or an array (N,) of λ_i in [0, 1].
-    knots : ``"uniform"`` (clamped uniform) or ``"averaging"`` (adapted to the
-        parameters, Piegl & Tiller §9.2: always a full-rank fit).
-    cond_limit : largest cond(AᵀA) solved by Cholesky; beyond it, SVD of A.
-    rcond : singular values of A below ``rcond · s_max`` count as zero (rank).
-    rank_deficient : ``"raise"`` (default) or ``"minimum_norm"`` to accept the
-        minimum-norm solution of a rank-deficient problem (reported in ``rank``).
-    fixed : optional ``{key index: Motor}`` of keys held at given motors; the others are
-        fitted to what remains, min |A_free X_free − (L − A_fixed X_fixed)|. With a clamped
-        basis, holding key 0 at the identity keeps S(0) exactly the identity (a limb's
-        attachment to a body that does not move).
+    knots : {"uniform", "averaging"}, optional
+        Clamped uniform, or adapted to the parameters (Piegl & Tiller §9.2: always a
+        full-rank fit).
+    cond_limit : float, optional
+        Largest cond(AᵀA) solved by Cholesky; beyond it, SVD of A.
+    rcond : float, optional
+        Singular values of A below ``rcond · s_max`` count as zero (rank).
+    rank_deficient : {"raise", "minimum_norm"}, optional
+        Accept the minimum-norm solution of a rank-deficient problem (reported in ``rank``)
+        instead of raising :class:`FitError`.
+    fixed : mapping of int to Motor, optional
+        Keys held at given motors; the others are fitted to what remains,
+        min |A_free X_free − (L − A_fixed X_fixed)|. With a clamped basis, holding key 0 at
+        the identity keeps S(0) exactly the identity (a limb's attachment to a body that
+        does not move).
 
-    To fit many poses of one chain (interactive posing), build a :class:`KeyFitter` once.
+    Returns
+    -------
+    SplineFit
+        The keys (absolute motors), their logs and the fit's diagnostics.
+
+    Examples
+    --------
+    >>> q = Motor.from_rotvec(np.outer(np.linspace(0, 1, 7), [0, 0, 0.5]))
+    >>> fit = fit_key_motors(q, 4)
+    >>> fit.method, fit.rank, fit.max_residual < 1e-12
+    ('cholesky', 4, True)
     """
     q = as_motor(joint_motors)
     if q.ndim != 1 or len(q) < 2:
@@ -292,14 +354,31 @@ class KeyFitter:
     """The least-squares key-motor fit of :func:`fit_key_motors` for a fixed basis, joint
     parameters and set of held keys, factorized once and applied to many poses.
 
-    ``KeyFitter(basis, parameters, fixed=None, ...)`` (``parameters`` an array (N,) of λ_i;
-    ``fixed`` a ``{key index: Motor}``); ``fitter.fit(joint_motors)`` → :class:`SplineFit`.
     The matrix A_ij = W_j(λ_i) depends only on the basis and the parameters, so its
     factorization (Cholesky of AᵀA, or the SVD of A when ill-conditioned) is reused.
+
+    Parameters
+    ----------
+    basis : Basis
+        The K weight functions.
+    parameters : array_like
+        (N,) joint parameters λ_i in [0, 1].
+    fixed : mapping of int to Motor, optional
+        Keys held at given motors (see :func:`fit_key_motors`).
+    cond_limit, rcond, rank_deficient
+        As for :func:`fit_key_motors`.
+
+    Examples
+    --------
+    >>> from skins.bases import bspline
+    >>> fitter = KeyFitter(bspline(3, 2), np.linspace(0, 1, 5), fixed={0: Motor.identity()})
+    >>> q = Motor.from_translation(np.outer(np.linspace(0, 1, 5), [0, 1.0, 0]))
+    >>> float(np.abs(fitter.fit(q).key_logs[0]).max())
+    0.0
     """
 
-    def __init__(self, basis: Basis, parameters, *, fixed=None, cond_limit: float = 1e8,
-                 rcond: float = 1e-12, rank_deficient: str = "raise"):
+    def __init__(self, basis: Basis, parameters: ArrayLike, *, fixed: Mapping[int, Motor | ArrayLike] | None = None,
+                 cond_limit: float = 1e8, rcond: float = 1e-12, rank_deficient: str = "raise") -> None:
         if not isinstance(basis, Basis):
             raise InputError(f"basis must be a skins.bases.Basis, got {type(basis).__name__}")
         if rank_deficient not in ("raise", "minimum_norm"):
@@ -324,8 +403,26 @@ class KeyFitter:
         self._free = free
         self._solver = _LeastSquares(self._a[:, free], cond_limit, rcond, rank_deficient)
 
-    def fit(self, joint_motors) -> SplineFit:
-        """Key motors for joint motors (N,) at this fitter's parameters."""
+    def fit(self, joint_motors: Motor | ArrayLike) -> SplineFit:
+        """Key motors for joint motors at this fitter's parameters.
+
+        Parameters
+        ----------
+        joint_motors : Motor or array_like
+            (N,) motors, one per parameter.
+
+        Returns
+        -------
+        SplineFit
+
+        Examples
+        --------
+        >>> from skins.bases import linear
+        >>> fitter = KeyFitter(linear(), [0.0, 0.5, 1.0])
+        >>> q = Motor.from_translation([[0, 0, 0], [0, 0, 1.0], [0, 0, 2.0]])
+        >>> (np.round(fitter.fit(q).keys.translation, 12) + 0.0).tolist()
+        [[0.0, 0.0, 0.0], [0.0, 0.0, 2.0]]
+        """
         q = as_motor(joint_motors)
         if q.shape != (self.parameters.size,):
             raise InputError(f"joint_motors: expected {self.parameters.size} motors, got shape {q.shape}")
