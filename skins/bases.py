@@ -30,6 +30,7 @@ which is what makes the first and last handle move rigidly.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -58,6 +59,12 @@ class Basis:
 
     Build one with :func:`linear`, :func:`lagrange`, :func:`bezier` or :func:`bspline`.
     ``knots`` (B-splines only) are normalized so the domain [t_d, t_n] is [0, 1].
+
+    Examples
+    --------
+    >>> b = bspline(4, 2)
+    >>> len(b), b([0.0, 1.0]).tolist()
+    (4, [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
     """
 
     family: str  # "bspline" or "lagrange"
@@ -66,7 +73,7 @@ class Basis:
     knots: np.ndarray | None = field(default=None, repr=False)
     label: str = ""
 
-    def __call__(self, lam) -> np.ndarray:
+    def __call__(self, lam: ArrayLike) -> np.ndarray:
         lam = check_parameters(lam)
         flat = lam.reshape(-1)
         if self.family == "lagrange":
@@ -87,14 +94,26 @@ class Basis:
     @property
     def nodes(self) -> np.ndarray:
         """Parameter at which key j "sits": the Greville abscissae for B-splines
-        (ξ_j = (t_{j+1}+…+t_{j+d})/d, also j/d for Bernstein), the nodes j/d for Lagrange."""
+        (ξ_j = (t_{j+1}+…+t_{j+d})/d, also j/d for Bernstein), the nodes j/d for Lagrange.
+
+        Examples
+        --------
+        >>> bspline(5, 3).nodes.round(12).tolist()
+        [0.0, 0.166666666667, 0.5, 0.833333333333, 1.0]
+        """
         if self.family == "lagrange":
             return np.linspace(0.0, 1.0, self.n)
         return greville(self._knots(), self.degree)
 
     @property
     def breakpoints(self) -> np.ndarray:
-        """Sorted distinct λ in [0, 1] (0 and 1 included) between which every W_j is a polynomial."""
+        """Sorted distinct λ in [0, 1] (0 and 1 included) between which every W_j is a polynomial.
+
+        Examples
+        --------
+        >>> bspline(5, 3).breakpoints.tolist()
+        [0.0, 0.5, 1.0]
+        """
         if self.family == "lagrange":
             return np.array([0.0, 1.0])
         t = self._knots()[self.degree:self.n + 1]
@@ -102,7 +121,13 @@ class Basis:
 
     @property
     def interpolates_ends(self) -> bool:
-        """True when W(0) = e_0 and W(1) = e_{n−1}: λ = 0 / 1 follow the first / last key exactly."""
+        """True when W(0) = e_0 and W(1) = e_{n−1}: λ = 0 / 1 follow the first / last key exactly.
+
+        Examples
+        --------
+        >>> bspline(4).interpolates_ends, bspline(knots=np.arange(8.0), degree=3).interpolates_ends
+        (True, False)
+        """
         if self.family == "lagrange":
             return True
         d, t = self.degree, self._knots()
@@ -110,7 +135,13 @@ class Basis:
 
     @property
     def nonnegative(self) -> bool:
-        """True when every W_j ≥ 0 (B-splines; Lagrange of degree ≥ 2 goes negative)."""
+        """True when every W_j ≥ 0 (B-splines; Lagrange of degree ≥ 2 goes negative).
+
+        Examples
+        --------
+        >>> bezier(3).nonnegative, lagrange(2).nonnegative
+        (True, False)
+        """
         return self.family == "bspline" or self.degree <= 1
 
     def __repr__(self) -> str:
@@ -120,29 +151,85 @@ class Basis:
 # ----------------------------------------------------------------------------- constructors
 
 def linear() -> Basis:
-    """Weights (1−λ, λ): interpolation between two key motors (paper Fig. 2)."""
+    """Weights (1−λ, λ): interpolation between two key motors (paper Fig. 2).
+
+    Returns
+    -------
+    Basis
+
+    Examples
+    --------
+    >>> linear()([0.25]).tolist()
+    [[0.75, 0.25]]
+    """
     return Basis("bspline", 1, 2, clamped_uniform_knots(2, 1), "linear")
 
 
 def lagrange(degree: int = 2) -> Basis:
-    """Lagrange polynomials of ``degree`` on the equispaced nodes j/degree (paper Fig. 3 for 2)."""
+    """Lagrange polynomials of ``degree`` on the equispaced nodes j/degree (paper Fig. 3 for 2).
+
+    Parameters
+    ----------
+    degree : int, optional
+        ≥ 1 (default 2); degree + 1 keys.
+
+    Returns
+    -------
+    Basis
+
+    Examples
+    --------
+    >>> (lagrange(2)([0.5]) + 0.0).tolist()
+    [[0.0, 1.0, 0.0]]
+    """
     degree = _check_degree(degree)
     return Basis("lagrange", degree, degree + 1, None, f"{_degree_name(degree)} Lagrange")
 
 
 def bezier(degree: int = 3) -> Basis:
-    """Bernstein polynomials of ``degree``: degree + 1 keys, one polynomial span."""
+    """Bernstein polynomials of ``degree``: degree + 1 keys, one polynomial span.
+
+    Parameters
+    ----------
+    degree : int, optional
+        ≥ 1 (default 3).
+
+    Returns
+    -------
+    Basis
+
+    Examples
+    --------
+    >>> bezier(2)([0.5]).tolist()
+    [[0.25, 0.5, 0.25]]
+    """
     degree = _check_degree(degree)
     knots = np.r_[np.zeros(degree + 1), np.ones(degree + 1)]
     return Basis("bspline", degree, degree + 1, knots, f"{_degree_name(degree)} Bézier")
 
 
-def bspline(n: int | None = None, degree: int = 3, knots=None) -> Basis:
+def bspline(n: int | None = None, degree: int = 3, knots: ArrayLike | None = None) -> Basis:
     """B-spline basis N_{j,degree}, j = 0..n−1.
 
-    Give ``n`` for clamped uniform knots (:func:`clamped_uniform_knots`), or ``knots``
-    (length n + degree + 1, non-decreasing, no knot repeated more than degree + 1
-    times, t_d < t_n); they are rescaled so that [t_d, t_n] becomes [0, 1].
+    Parameters
+    ----------
+    n : int, optional
+        Number of functions, for clamped uniform knots (:func:`clamped_uniform_knots`).
+    degree : int, optional
+        ≥ 1 (default 3).
+    knots : array_like, optional
+        Instead of ``n``: length n + degree + 1, non-decreasing, no knot repeated more than
+        degree + 1 times, t_d < t_n; rescaled so that [t_d, t_n] becomes [0, 1].
+
+    Returns
+    -------
+    Basis
+
+    Examples
+    --------
+    >>> b = bspline(5, 3)
+    >>> b([0.5]).round(12).tolist()
+    [[0.0, 0.25, 0.5, 0.25, 0.0]]
     """
     degree = _check_degree(degree)
     if knots is None:
@@ -166,7 +253,25 @@ def _degree_name(degree: int) -> str:
 
 def clamped_uniform_knots(n: int, degree: int) -> np.ndarray:
     """Clamped uniform knot vector on [0, 1] for n functions: degree + 1 zeros, n − degree − 1
-    equispaced interior knots, degree + 1 ones."""
+    equispaced interior knots, degree + 1 ones.
+
+    Parameters
+    ----------
+    n : int
+        Number of functions, ≥ degree + 1.
+    degree : int
+        ≥ 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n + degree + 1,) knots.
+
+    Examples
+    --------
+    >>> clamped_uniform_knots(4, 2).tolist()
+    [0.0, 0.0, 0.0, 0.5, 1.0, 1.0, 1.0]
+    """
     degree = _check_degree(degree)
     n = int(n)
     if n < degree + 1:
@@ -175,8 +280,26 @@ def clamped_uniform_knots(n: int, degree: int) -> np.ndarray:
     return np.r_[np.zeros(degree + 1), interior, np.ones(degree + 1)]
 
 
-def greville(knots, degree: int) -> np.ndarray:
-    """Greville abscissae ξ_j = (t_{j+1} + … + t_{j+d}) / d, j = 0..n−1 (de Boor ch. XI)."""
+def greville(knots: ArrayLike, degree: int) -> np.ndarray:
+    """Greville abscissae ξ_j = (t_{j+1} + … + t_{j+d}) / d, j = 0..n−1 (de Boor ch. XI).
+
+    Parameters
+    ----------
+    knots : array_like
+        (n + degree + 1,) knot vector.
+    degree : int
+        ≥ 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) abscissae.
+
+    Examples
+    --------
+    >>> greville([0, 0, 0, 0.5, 1, 1, 1], 2).tolist()
+    [0.0, 0.25, 0.75, 1.0]
+    """
     degree = _check_degree(degree)
     t = np.asarray(knots, dtype=np.float64)
     n = t.size - degree - 1
@@ -184,13 +307,32 @@ def greville(knots, degree: int) -> np.ndarray:
     return (c[degree + 1:degree + 1 + n] - c[1:1 + n]) / degree
 
 
-def averaging_knots(params, n: int, degree: int = 3) -> np.ndarray:
+def averaging_knots(params: ArrayLike, n: int, degree: int = 3) -> np.ndarray:
     """Clamped knots on [0, 1] adapted to data parameters u_0 ≤ … ≤ u_m (Piegl & Tiller §9.2).
 
     For n = m + 1 (interpolation) the interior knots are averages of ``degree``
     consecutive parameters (eq. 9.8); for n < m + 1 (approximation) they are placed so
     that every knot span holds at least one parameter (eq. 9.69). Either way the
     Schoenberg–Whitney condition holds and the fitting matrix AᵀA is non-singular.
+
+    Parameters
+    ----------
+    params : array_like
+        (m + 1,) non-decreasing parameters in [0, 1].
+    n : int
+        Number of functions, degree + 1 ≤ n ≤ m + 1.
+    degree : int, optional
+        ≥ 1 (default 3).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n + degree + 1,) knots.
+
+    Examples
+    --------
+    >>> averaging_knots([0.0, 0.1, 0.2, 1.0], 4, 2).round(12).tolist()
+    [0.0, 0.0, 0.0, 0.15, 1.0, 1.0, 1.0]
     """
     degree = _check_degree(degree)
     u = np.asarray(params, dtype=np.float64).reshape(-1)
@@ -257,7 +399,7 @@ def _bspline_weights(lam: np.ndarray, t: np.ndarray, d: int, n: int) -> np.ndarr
 
 # ----------------------------------------------------------------------------- validation
 
-def _check_degree(degree) -> int:
+def _check_degree(degree: Any) -> int:
     if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 1:
         raise InputError(f"basis degree must be an integer >= 1, got {degree!r}")
     return int(degree)
@@ -300,7 +442,7 @@ def check_parameters(lam: ArrayLike) -> np.ndarray:
     return np.clip(lam, 0.0, 1.0)
 
 
-def _check_knots(knots, degree: int) -> np.ndarray:
+def _check_knots(knots: ArrayLike, degree: int) -> np.ndarray:
     try:
         t = np.asarray(knots, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError) as exc:
