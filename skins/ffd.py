@@ -24,8 +24,10 @@ a far-away vertex moves rigidly; with the rest lattice it stays exactly where it
 
 from __future__ import annotations
 
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rigkit.errors import InputError, MeshError
 
@@ -36,10 +38,27 @@ from skins.weighted import WeightedDeformer, as_motors
 __all__ = ["bernstein", "lattice_coordinates", "ffd_weights", "FreeFormDeformer"]
 
 
-def bernstein(degree: int, t) -> np.ndarray:
-    """Bernstein basis B_i^d(t) = C(d, i) t^i (1 − t)^(d − i), i = 0..d; shape (..., d + 1).
+def bernstein(degree: int, t: ArrayLike) -> np.ndarray:
+    """Bernstein basis B_i^d(t) = C(d, i) t^i (1 − t)^(d − i), i = 0..d.
 
     A partition of unity, non-negative on [0, 1], with linear precision Σ_i (i/d) B_i^d = t.
+
+    Parameters
+    ----------
+    degree : int
+        d ≥ 0.
+    t : array_like
+        Parameters (…) in [0, 1].
+
+    Returns
+    -------
+    numpy.ndarray
+        (…, d + 1).
+
+    Examples
+    --------
+    >>> bernstein(2, [0.5]).tolist()
+    [[0.25, 0.5, 0.25]]
     """
     if degree < 0:
         raise InputError(f"bernstein: degree must be >= 0, got {degree}")
@@ -49,17 +68,34 @@ def bernstein(degree: int, t) -> np.ndarray:
     return bezier(degree)(t)  # the spline path's Bézier basis: one implementation of B_i^d
 
 
-def _box_frame(frame):
+def _box_frame(frame: Motor | ArrayLike | None) -> Motor | None:
     if frame is None:
         return None
     return as_motors(frame, 1, "frame")
 
 
-def lattice_coordinates(points, lower, upper, frame=None) -> np.ndarray:
-    """Coordinates s of ``points`` in the box [lower, upper] (box-local axes), (V, 3).
+def lattice_coordinates(points: ArrayLike, lower: ArrayLike, upper: ArrayLike,
+                        frame: Motor | ArrayLike | None = None) -> np.ndarray:
+    """Coordinates s of ``points`` in the box [lower, upper] (box-local axes); not clamped.
 
-    ``frame``: a `Motor` placing the box in the world (box-local → world); the box is
-    axis-aligned when None. s ∈ [0, 1]³ inside the box; not clamped.
+    Parameters
+    ----------
+    points : array_like
+        (V, 3) world positions.
+    lower, upper : array_like
+        (3,) box corners in box-local coordinates, lower < upper.
+    frame : Motor, optional
+        Places the box in the world (box-local → world); axis-aligned when None.
+
+    Returns
+    -------
+    numpy.ndarray
+        (V, 3); inside the box s ∈ [0, 1]³.
+
+    Examples
+    --------
+    >>> lattice_coordinates([[1.0, 1.0, 1.0]], [0, 0, 0], [2, 4, 1]).tolist()
+    [[0.5, 0.25, 1.0]]
     """
     p = np.asarray(points, dtype=np.float64)
     lo = np.asarray(lower, dtype=np.float64)
@@ -73,10 +109,27 @@ def lattice_coordinates(points, lower, upper, frame=None) -> np.ndarray:
     return (p - lo) / size
 
 
-def ffd_weights(coords, shape: tuple[int, int, int]) -> np.ndarray:
-    """Tensor-product Bernstein weights (V, l·m·n) of lattice coordinates (V, 3), C order.
+def ffd_weights(coords: ArrayLike, shape: tuple[int, int, int]) -> np.ndarray:
+    """Tensor-product Bernstein weights of lattice coordinates, in C order of the lattice.
 
     Coordinates are clamped to [0, 1] (see the module docstring on vertices outside the box).
+
+    Parameters
+    ----------
+    coords : array_like
+        (V, 3) lattice coordinates.
+    shape : tuple of int
+        (l, m, n), each ≥ 2.
+
+    Returns
+    -------
+    numpy.ndarray
+        (V, l·m·n), rows summing to one.
+
+    Examples
+    --------
+    >>> ffd_weights([[0.0, 0.0, 1.0]], (2, 2, 2)).tolist()
+    [[0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
     """
     l, m, n = _check_shape(shape)
     s = np.clip(np.asarray(coords, dtype=np.float64), 0.0, 1.0)
@@ -85,7 +138,7 @@ def ffd_weights(coords, shape: tuple[int, int, int]) -> np.ndarray:
     return w.reshape(s.shape[0], l * m * n)
 
 
-def _check_shape(shape) -> tuple[int, int, int]:
+def _check_shape(shape: Any) -> tuple[int, int, int]:
     try:
         l, m, n = (int(x) for x in shape)
     except (TypeError, ValueError):
@@ -98,14 +151,38 @@ def _check_shape(shape) -> tuple[int, int, int]:
 class FreeFormDeformer(WeightedDeformer):
     """An l×m×n lattice of motors over a box; a `WeightedDeformer` with Bernstein weights.
 
-    ``FreeFormDeformer(points, (l, m, n))`` fits the box to the points' bounds (in the box
-    frame) enlarged by ``padding`` (a fraction of the extent on each side); or give ``lower``
-    and ``upper`` in box-local coordinates. Lattice motors are indexed [u, v, k] in C order;
-    `pose` takes them as a `Motor` of shape (l, m, n) (or flat).
+    Lattice motors are indexed [u, v, k] in C order; `pose` takes them as a `Motor` of
+    shape (l, m, n) (or flat).
+
+    Parameters
+    ----------
+    points : array_like
+        (V, 3) the points (mesh vertices) to deform.
+    shape : tuple of int, optional
+        Lattice size (l, m, n), each ≥ 2 (default 3×3×3).
+    lower, upper : array_like, optional
+        The box in box-local coordinates; default the points' bounds (in the box frame)
+        enlarged by ``padding`` (a fraction of the extent on each side).
+    frame : Motor, optional
+        The box frame (box-local → world).
+    padding : float, optional
+    k : int, optional
+        Keep the k largest weights per vertex.
+    rest_normals, faces : array_like, optional
+        For :meth:`pose_normals` (see :class:`~skins.weighted.WeightedDeformer`).
+
+    Examples
+    --------
+    >>> p = np.array([[0.0, 0, 0], [1, 1, 1], [0.5, 0.5, 0.5]])
+    >>> ffd = FreeFormDeformer(p, (2, 2, 2))
+    >>> np.array_equal(ffd.pose(ffd.identity_lattice()), p)
+    True
     """
 
-    def __init__(self, points, shape=(3, 3, 3), *, lower=None, upper=None, frame=None,
-                 padding: float = 0.0, k: int | None = None, rest_normals=None, faces=None):
+    def __init__(self, points: ArrayLike, shape: tuple[int, int, int] = (3, 3, 3), *,
+                 lower: ArrayLike | None = None, upper: ArrayLike | None = None,
+                 frame: Motor | ArrayLike | None = None, padding: float = 0.0, k: int | None = None,
+                 rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None) -> None:
         p = np.asarray(points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0:
             raise MeshError(f"points: expected a non-empty (V, 3) array, got shape {p.shape}")
@@ -128,25 +205,61 @@ class FreeFormDeformer(WeightedDeformer):
 
     @property
     def shape(self) -> tuple[int, int, int]:
+        """The lattice size (l, m, n).
+
+        Examples
+        --------
+        >>> FreeFormDeformer(np.eye(3), (2, 3, 2)).shape
+        (2, 3, 2)
+        """
         return self._shape
 
     @property
     def box(self) -> tuple[np.ndarray, np.ndarray]:
-        """(lower, upper) corners of the box in box-local coordinates."""
+        """(lower, upper) corners of the box in box-local coordinates.
+
+        Examples
+        --------
+        >>> [c.tolist() for c in FreeFormDeformer(np.eye(3), (2, 2, 2)).box]
+        [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]
+        """
         return self._lower, self._upper
 
     @property
-    def frame(self):
-        """The box frame (`Motor`, box-local → world), or None for an axis-aligned box."""
+    def frame(self) -> Motor | None:
+        """The box frame (`Motor`, box-local → world), or None for an axis-aligned box.
+
+        Examples
+        --------
+        >>> FreeFormDeformer(np.eye(3), (2, 2, 2)).frame is None
+        True
+        """
         return self._frame
 
     @property
     def lattice_coordinates(self) -> np.ndarray:
-        """Each vertex's unclamped lattice coordinates (V, 3)."""
+        """Each vertex's unclamped lattice coordinates (V, 3).
+
+        Examples
+        --------
+        >>> FreeFormDeformer(np.eye(3), (2, 2, 2)).lattice_coordinates.tolist()
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+        """
         return self._coords
 
     def rest_control_points(self) -> np.ndarray:
-        """World positions P⁰_uvk of the rest lattice, shape (l, m, n, 3)."""
+        """World positions P⁰_uvk of the rest lattice.
+
+        Returns
+        -------
+        numpy.ndarray
+            (l, m, n, 3).
+
+        Examples
+        --------
+        >>> FreeFormDeformer(np.eye(3), (2, 2, 2)).rest_control_points()[1, 0, 1].tolist()
+        [1.0, 0.0, 1.0]
+        """
         l, m, n = self._shape
         g = np.stack(np.meshgrid(np.linspace(0, 1, l), np.linspace(0, 1, m),
                                  np.linspace(0, 1, n), indexing="ij"), axis=-1)
@@ -155,21 +268,66 @@ class FreeFormDeformer(WeightedDeformer):
             pts = self._frame.apply(pts)
         return pts
 
-    def control_points(self, motors) -> np.ndarray:
+    def control_points(self, motors: Motor | ArrayLike) -> np.ndarray:
         """Where the lattice motors carry their rest control points: P_uvk = D_uvk(P⁰_uvk).
 
         The classic FFD lattice that matches a motor lattice (for `pose_classic`).
+
+        Parameters
+        ----------
+        motors : Motor or array_like
+            The l·m·n lattice motors.
+
+        Returns
+        -------
+        numpy.ndarray
+            (l, m, n, 3).
+
+        Examples
+        --------
+        >>> ffd = FreeFormDeformer(np.eye(3), (2, 2, 2))
+        >>> up = Motor.from_translation(np.tile([0, 0, 1.0], (8, 1)))
+        >>> (ffd.control_points(up) - ffd.rest_control_points())[0, 0, 0].tolist()
+        [0.0, 0.0, 1.0]
         """
         m = as_motors(motors, self.n_motors, "motors")
         return m.apply(self.rest_control_points().reshape(-1, 3)).reshape(*self._shape, 3)
 
-    def pose_classic(self, control_points) -> np.ndarray:
-        """Classic positional FFD for moved control points (l, m, n, 3): p + Σ w (P − P⁰)."""
+    def pose_classic(self, control_points: ArrayLike) -> np.ndarray:
+        """Classic positional FFD for moved control points: p + Σ w (P − P⁰).
+
+        Parameters
+        ----------
+        control_points : array_like
+            (l, m, n, 3) moved control points.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 3) positions.
+
+        Examples
+        --------
+        >>> ffd = FreeFormDeformer(np.eye(3), (2, 2, 2))
+        >>> ffd.pose_classic(ffd.rest_control_points() + [0, 0, 2.0]).tolist()
+        [[1.0, 0.0, 2.0], [0.0, 1.0, 2.0], [0.0, 0.0, 3.0]]
+        """
         P = np.asarray(control_points, dtype=np.float64)
         if P.shape != (*self._shape, 3):
             raise InputError(f"control_points: expected shape {(*self._shape, 3)}, got {P.shape}")
         return self.displace((P - self.rest_control_points()).reshape(-1, 3))
 
-    def identity_lattice(self):
-        """The rest lattice: identity motors of shape (l, m, n)."""
+    def identity_lattice(self) -> Motor:
+        """The rest lattice: identity motors.
+
+        Returns
+        -------
+        Motor
+            Shape (l, m, n).
+
+        Examples
+        --------
+        >>> FreeFormDeformer(np.eye(3), (2, 3, 2)).identity_lattice().shape
+        (2, 3, 2)
+        """
         return Motor.identity(self._shape)
