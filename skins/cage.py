@@ -37,11 +37,13 @@ through ``resolution``.
 from __future__ import annotations
 
 import time
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, DTypeLike
 
+from rigkit.algebra.motor import Motor
 from rigkit.errors import InputError, MeshError
 
 from skins.weighted import WeightedDeformer
@@ -54,16 +56,27 @@ _BLOCK = 64     # right-hand sides per solve: bounds memory at N × 64 doubles
 
 
 class CageGrid(NamedTuple):
-    """What the precomputation built (for reports and benchmarks)."""
+    """What the precomputation built (for reports and benchmarks): the grid's ``shape`` and
+    ``spacing``, how many interior and boundary-band nodes it solved for, and the
+    ``seconds`` each stage took.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()
+    >>> _, grid = cage_harmonic_coordinates(box.vertices, box.faces, np.zeros((1, 3)), 8, return_grid=True)
+    >>> grid.shape, grid.n_interior > 0
+    ((13, 13, 13), True)
+    """
 
     shape: tuple[int, int, int]
     spacing: float
     n_interior: int
     n_boundary: int
-    seconds: dict
+    seconds: dict[str, float]
 
 
-def _check_cage(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+def _check_cage(vertices: ArrayLike, faces: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
     if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 4 or not np.isfinite(v).all():
@@ -153,9 +166,36 @@ def _chunked(counts: np.ndarray, budget: int = 2_000_000):
         yield start, len(counts)
 
 
-def grid_inside(cage_vertices, cage_faces, origin, spacing: float, shape) -> np.ndarray:
-    """Inside/outside of the nodes origin + spacing·(i, j, k) of a grid (bool array ``shape``)
-    of a closed cage, by ray parity along +z (see the module docstring)."""
+def grid_inside(cage_vertices: ArrayLike, cage_faces: ArrayLike, origin: ArrayLike, spacing: float,
+                shape: tuple[int, int, int]) -> np.ndarray:
+    """Inside/outside of the nodes origin + spacing·(i, j, k) of a grid, for a closed cage,
+    by ray parity along +z (see the module docstring).
+
+    Parameters
+    ----------
+    cage_vertices : array_like
+        (C, 3) cage positions.
+    cage_faces : array_like
+        (F, 3) closed triangle cage.
+    origin : array_like
+        (3,) position of node (0, 0, 0).
+    spacing : float
+        Grid spacing.
+    shape : tuple of int
+        Nodes per axis.
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean array of ``shape``.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()  # the cube [-1/2, 1/2]³
+    >>> grid_inside(box.vertices, box.faces, [-0.75, 0, 0], 0.5, (4, 1, 1)).ravel().tolist()
+    [False, True, True, False]
+    """
     v, f = np.asarray(cage_vertices, dtype=np.float64), np.asarray(cage_faces)
     h = float(spacing)
     nx, ny, nz = shape
@@ -236,14 +276,40 @@ def _trilinear(points, origin, h, shape):
     return np.stack(ids, axis=1), np.stack(ws, axis=1)
 
 
-def cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution: int = 32, *,
-                              return_grid: bool = False):
-    """Harmonic coordinates (P, C) of ``points`` with respect to a closed triangle cage.
+def cage_harmonic_coordinates(cage_vertices: ArrayLike, cage_faces: ArrayLike, points: ArrayLike,
+                              resolution: int = 32, *,
+                              return_grid: bool = False) -> np.ndarray | tuple[np.ndarray, CageGrid]:
+    """Harmonic coordinates of ``points`` with respect to a closed triangle cage.
 
-    ``resolution``: grid cells along the cage's largest extent (the accuracy/cost trade-off;
-    linear precision improves as O(1/resolution)). Points must lie inside the cage (or
-    within about a cell of its surface), otherwise `MeshError`. With ``return_grid`` also
-    returns a `CageGrid` describing the discretization and the time of each stage.
+    Parameters
+    ----------
+    cage_vertices : array_like
+        (C, 3) cage positions.
+    cage_faces : array_like
+        (F, 3) closed triangle cage.
+    points : array_like
+        (P, 3) points inside the cage (or within about a cell of its surface), otherwise
+        :class:`MeshError`.
+    resolution : int, optional
+        Grid cells along the cage's largest extent (the accuracy/cost trade-off; linear
+        precision improves as O(1/resolution)); ≥ 4.
+    return_grid : bool, optional
+        Also return a :class:`CageGrid` describing the discretization and the time of each
+        stage.
+
+    Returns
+    -------
+    numpy.ndarray or tuple
+        (P, C) non-negative coordinates, rows summing to one; with ``return_grid``, also the
+        :class:`CageGrid`.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()
+    >>> lam = cage_harmonic_coordinates(box.vertices, box.faces, np.zeros((1, 3)), 8)
+    >>> lam.shape, bool(np.isclose(lam.sum(), 1.0)), bool(np.abs(lam @ box.vertices).max() < 0.125)
+    ((1, 8), True, True)
     """
 
     seconds = {}
@@ -351,14 +417,34 @@ def cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution: int
 class CageDeformer(WeightedDeformer):
     """Mesh vertices bound to motors on the cage vertices through cage harmonic coordinates.
 
-    ``CageDeformer(points, cage_vertices, cage_faces, resolution=32)``; `pose` takes one
-    motor per cage vertex (rest motors identity unless given). `grid` reports the
-    precomputation.
+    `pose` takes one motor per cage vertex (rest motors identity unless given). `grid`
+    reports the precomputation.
+
+    Parameters
+    ----------
+    points : array_like
+        (P, 3) the points (mesh vertices) inside the cage.
+    cage_vertices, cage_faces : array_like
+        The closed cage.
+    resolution : int, optional
+        As for :func:`cage_harmonic_coordinates`.
+    rest_motors, k, rest_normals, faces, dtype
+        As for :class:`~skins.weighted.WeightedDeformer`.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()
+    >>> d = CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8)
+    >>> shift = Motor.from_translation(np.tile([0, 0, 1.0], (8, 1)))
+    >>> d.pose(shift).round(12).tolist()
+    [[0.0, 0.0, 1.0]]
     """
 
-    def __init__(self, points, cage_vertices, cage_faces, resolution: int = 32, *,
-                 rest_motors=None, k: int | None = None, rest_normals=None, faces=None,
-                 dtype=np.float64):
+    def __init__(self, points: ArrayLike, cage_vertices: ArrayLike, cage_faces: ArrayLike, resolution: int = 32,
+                 *, rest_motors: Motor | ArrayLike | None = None, k: int | None = None,
+                 rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
+                 dtype: DTypeLike = np.float64) -> None:
         lam, grid = cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution,
                                               return_grid=True)
         self._cage_vertices = np.array(cage_vertices, dtype=np.float64)
@@ -369,26 +455,79 @@ class CageDeformer(WeightedDeformer):
 
     @property
     def grid(self) -> CageGrid:
+        """The precomputation's :class:`CageGrid`.
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8).grid.spacing
+        0.125
+        """
         return self._grid
 
     @property
     def cage_vertices(self) -> np.ndarray:
+        """The rest cage's vertices (C, 3).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8).cage_vertices.shape
+        (8, 3)
+        """
         return self._cage_vertices
 
     @property
     def cage_faces(self) -> np.ndarray:
+        """The cage's triangles (F, 3).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8).cage_faces.shape
+        (12, 3)
+        """
         return self._cage_faces
 
     @property
-    def coordinates(self):
-        """The harmonic coordinates (P, C) as bound (before any truncation)."""
+    def coordinates(self) -> Any:
+        """The harmonic coordinates (P, C) as bound (before any truncation).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8).coordinates.shape
+        (1, 8)
+        """
         return self.full_weights
 
-    def pose_classic(self, cage_points) -> np.ndarray:
-        """Positional harmonic-coordinate deformation for moved cage vertices (C, 3).
+    def pose_classic(self, cage_points: ArrayLike) -> np.ndarray:
+        """Positional harmonic-coordinate deformation for moved cage vertices.
 
         Displacement form p + Σ_j λ_j (P_j − P⁰_j): the rest pose is exact, where Σ_j λ_j P_j
         would carry the O(h) linear-precision error of the grid.
+
+        Parameters
+        ----------
+        cage_points : array_like
+            (C, 3) moved cage vertices.
+
+        Returns
+        -------
+        numpy.ndarray
+            (P, 3) positions.
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> d = CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8)
+        >>> d.pose_classic(d.cage_vertices + [2.0, 0, 0]).round(12).tolist()
+        [[2.0, 0.0, 0.0]]
         """
         P = np.asarray(cage_points, dtype=np.float64)
         if P.shape != self._cage_vertices.shape:
