@@ -101,11 +101,22 @@ class ARAPResult:
     tolerance stopped the solve. ``energies`` (iterations + 1,) holds the ARAP energy of the
     initial guess (handles placed) and after every iteration; it never increases. The last
     entry costs one extra local step and is computed on first access.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+    >>> v = np.asarray(bar.vertices)
+    >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+    >>> res = arap.solve(Motor.from_translation([0.5, 0, 0]), iterations=3)
+    >>> res.iterations, res.positions.shape
+    (3, (26, 3))
     """
 
     __slots__ = ("positions", "iterations", "converged", "_energies", "_deformer")
 
-    def __init__(self, positions, iterations, converged, energies, deformer):
+    def __init__(self, positions: np.ndarray, iterations: int, converged: bool, energies: list[float],
+                 deformer: ARAPDeformer) -> None:
         self.positions: np.ndarray = positions
         self.iterations: int = iterations
         self.converged: bool = converged
@@ -114,13 +125,35 @@ class ARAPResult:
 
     @property
     def energies(self) -> np.ndarray:
+        """The energy of the initial guess and after every iteration, (iterations + 1,).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+        >>> v = np.asarray(bar.vertices)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> e = arap.solve(Motor.from_translation([0.5, 0, 0]), iterations=3).energies
+        >>> len(e), bool(np.all(np.diff(e) <= 1e-12 * e[0]))
+        (4, True)
+        """
         if len(self._energies) < self.iterations + 1:
             self._energies.append(self._deformer.energy(self.positions))
         return np.array(self._energies)
 
     @property
     def energy(self) -> float:
-        """ARAP energy of :attr:`positions`."""
+        """ARAP energy of :attr:`positions`.
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+        >>> v = np.asarray(bar.vertices)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> arap.solve(iterations=2).energy < 1e-20  # at rest the energy vanishes
+        True
+        """
         return float(self.energies[-1])
 
     def __repr__(self) -> str:
@@ -131,11 +164,28 @@ class ARAPResult:
 class ARAPDeformer:
     """ARAP deformer bound to a mesh, its fixed vertices and its handle vertex groups.
 
-    ``ARAPDeformer(vertices, faces, fixed=..., handles=...)``: ``fixed`` vertices stay at
-    their rest positions; ``handles`` is one index array or a sequence of index arrays (one
-    group per motor handle). Binding computes the cotangent weights and factorizes the
-    constrained system once (``backend`` as in :class:`rigkit.geometry.linsolve.SPDSolver`).
+    Binding computes the cotangent weights and factorizes the constrained system once.
     Then :meth:`solve` poses the handles and returns the deformed mesh.
+
+    Parameters
+    ----------
+    vertices, faces : array_like or trimesh.Trimesh
+        The rest mesh.
+    fixed : array_like, optional
+        Vertices that stay at their rest positions.
+    handles : array_like or sequence of array_like, optional
+        One index array, or a sequence of index arrays (one group per motor handle).
+    backend : str, optional
+        As in :class:`rigkit.geometry.linsolve.SPDSolver`.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+    >>> v = np.asarray(bar.vertices)
+    >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+    >>> len(arap.fixed) > 0, len(arap.handle_groups)
+    (True, 1)
     """
 
     def __init__(self, vertices: Any, faces: Any = None, fixed: Any = (), handles: Any = (),
@@ -221,21 +271,60 @@ class ARAPDeformer:
 
     @property
     def n_vertices(self) -> int:
+        """V, the number of vertices.
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+        >>> v = np.asarray(bar.vertices)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> arap.n_vertices == len(v)
+        True
+        """
         return len(self.vertices)
 
     @property
     def backend(self) -> str | None:
-        """The sparse solver backend in use (None when no vertex is free)."""
+        """The sparse solver backend in use (None when no vertex is free).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+        >>> v = np.asarray(bar.vertices)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> arap.backend in ("cholespy", "scipy")
+        True
+        """
         return None if self._solver is None else self._solver.backend
 
     # -- handles ---------------------------------------------------------------------------
 
     def handle_positions(self, targets: Any = None) -> np.ndarray:
-        """Target positions (H, 3) of the handle vertices (groups concatenated).
+        """Target positions of the handle vertices (groups concatenated).
 
-        ``targets``: None (rest); a :class:`~rigkit.algebra.motor.Motor` — one motor for all groups
-        or one per group, shape (G,), each group moving rigidly from its rest positions;
-        or positions (H, 3).
+        Parameters
+        ----------
+        targets : Motor or array_like, optional
+            None (rest); a :class:`~rigkit.algebra.motor.Motor` — one motor for all groups or
+            one per group, shape (G,), each group moving rigidly from its rest positions; or
+            positions (H, 3).
+
+        Returns
+        -------
+        numpy.ndarray
+            (H, 3).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+        >>> v = np.asarray(bar.vertices)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> moved = arap.handle_positions(Motor.from_translation([0, 0, 1.0]))
+        >>> bool(np.allclose(moved - v[arap.handles], [0, 0, 1.0]))
+        True
         """
         rest = self.vertices[self.handles]
         if targets is None:
@@ -281,13 +370,52 @@ class ARAPDeformer:
         return 2.0 * float(np.sum(u * (self._q @ u))) + self._rest_energy - 2.0 * float(fit)
 
     def rotors(self, positions: Any) -> Motor:
-        """The local step: each vertex's optimal rotor (a Motor of shape (V,), no
-        translation) for deformed ``positions`` (V, 3) or an :class:`ARAPResult`."""
+        """The local step: each vertex's optimal rotor for deformed positions.
+
+        Parameters
+        ----------
+        positions : array_like or ARAPResult
+            (V, 3) deformed positions.
+
+        Returns
+        -------
+        Motor
+            (V,) rotations (no translation).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+        >>> v = np.asarray(bar.vertices)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> r = arap.rotors(v)  # at rest every rotor is the identity
+        >>> bool(np.allclose(r.as_matrix()[:, :3, :3], np.eye(3)))
+        True
+        """
         u = self._as_positions(positions, "positions")
         return Motor.from_quaternion(self._quaternions(self._covariances(u)))
 
     def energy(self, positions: Any) -> float:
-        """ARAP energy of ``positions`` (V, 3) with the optimal rotations."""
+        """ARAP energy of positions with the optimal rotations.
+
+        Parameters
+        ----------
+        positions : array_like or ARAPResult
+            (V, 3) deformed positions.
+
+        Returns
+        -------
+        float
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+        >>> v = np.asarray(bar.vertices)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> arap.energy(v + [1.0, 2.0, 3.0]) < 1e-20  # a translation costs nothing
+        True
+        """
         u = self._as_positions(positions, "positions")
         cov = self._covariances(u)
         return self._energy(u, cov, self._fit_rotations(cov))
@@ -312,11 +440,34 @@ class ARAPDeformer:
               initial: Any = None) -> ARAPResult:
         """Deform the mesh with the handles at ``targets`` (see :meth:`handle_positions`).
 
-        Runs up to ``iterations`` local/global iterations from ``initial`` — None (the rest
-        mesh), positions (V, 3) such as a previous result or another deformer's output, or
-        an :class:`ARAPResult` (warm start). With ``tolerance`` > 0 it stops once an
-        iteration lowers the energy by no more than ``tolerance`` times its value.
         The fixed and handle vertices are placed before the first local step, as libigl does.
+
+        Parameters
+        ----------
+        targets : Motor or array_like, optional
+            As for :meth:`handle_positions` (None: rest).
+        iterations : int, optional
+            Most local/global iterations (default 10).
+        tolerance : float, optional
+            With ``tolerance`` > 0, stop once an iteration lowers the energy by no more than
+            ``tolerance`` times its value.
+        initial : array_like or ARAPResult, optional
+            Start: None (the rest mesh), positions (V, 3) such as a previous result or another
+            deformer's output, or an :class:`ARAPResult` (warm start).
+
+        Returns
+        -------
+        ARAPResult
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
+        >>> v = np.asarray(bar.vertices)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> res = arap.solve(Motor.from_rotvec([0, 0.5, 0]), iterations=5)
+        >>> bool(np.allclose(res.positions[arap.handles], arap.handle_positions(Motor.from_rotvec([0, 0.5, 0]))))
+        True
         """
         if not isinstance(iterations, (int, np.integer)) or iterations < 0:
             raise MeshError(f"iterations must be a non-negative integer, got {iterations!r}")
