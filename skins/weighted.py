@@ -29,11 +29,11 @@ display-rate skinning.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, DTypeLike
 
 from rigkit.errors import InputError, MeshError
 
@@ -52,7 +52,14 @@ _DENSE_MAX_MOTORS = 32
 
 
 class TruncationError(NamedTuple):
-    """Positional error of a truncated deformer against the full weights, at one pose."""
+    """Positional error of a truncated deformer against the full weights, at one pose.
+
+    Examples
+    --------
+    >>> d = WeightedDeformer([[0.0, 0, 0]], [[0.5, 0.3, 0.2]], k=1)
+    >>> d.truncation_error(Motor.from_translation([[0, 0, 0], [1.0, 0, 0], [0, 0, 0]])).max
+    0.3
+    """
 
     max: float
     """Largest vertex displacement between the truncated and the full deformation."""
@@ -62,7 +69,7 @@ class TruncationError(NamedTuple):
     """Index of the vertex with the largest error."""
 
 
-def _as_weights(weights, n_vertices: int | None, what: str = "weights"):
+def _as_weights(weights: Any, n_vertices: int | None, what: str = "weights") -> Any:
     """Validate a (V, K) weight matrix (dense or sparse) and return it as float64 (CSR if sparse)."""
     if sp.issparse(weights):
         w = sp.csr_matrix(weights, dtype=np.float64)
@@ -82,11 +89,29 @@ def _as_weights(weights, n_vertices: int | None, what: str = "weights"):
     return w
 
 
-def normalize_weights(weights):
+def normalize_weights(weights: Any) -> Any:
     """Scale each row to sum exactly to one; refuse rows that are not a partition of unity.
 
-    Raises `InputError` naming the first offending vertex if a row sum differs from 1 by more
-    than 1e-6 (a row of zeros, or weights meant for another mesh).
+    Parameters
+    ----------
+    weights : array_like or scipy.sparse matrix
+        (V, K) weights.
+
+    Returns
+    -------
+    numpy.ndarray or scipy.sparse.csr_matrix
+        (V, K) float64, rows summing to one.
+
+    Raises
+    ------
+    InputError
+        Naming the first offending vertex if a row sum differs from 1 by more than 1e-6 (a
+        row of zeros, or weights meant for another mesh).
+
+    Examples
+    --------
+    >>> normalize_weights([[0.25, 0.75 + 1e-9]]).round(12).tolist()
+    [[0.25, 0.75]]
     """
     w = _as_weights(weights, None)
     sums = np.asarray(w.sum(axis=1)).ravel()
@@ -101,13 +126,32 @@ def normalize_weights(weights):
     return w / sums[:, None]
 
 
-def truncate_weights(weights, k: int) -> tuple[np.ndarray, np.ndarray]:
+def truncate_weights(weights: Any, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Keep the ``k`` largest-magnitude weights of each row and renormalize them to sum to one.
 
-    Returns ``(indices, values)``, both ``(V, k)``: ``values[i, c]`` is the weight of motor
-    ``indices[i, c]`` at vertex ``i``, sorted by decreasing magnitude. Rows with fewer than
-    ``k`` non-zero weights are padded with zero weights (on a valid motor index). Ties are
-    broken by the lower motor index, so the result is deterministic.
+    Rows with fewer than ``k`` non-zero weights are padded with zero weights (on a motor
+    index the row does not use, where there are enough). Ties are broken by the lower motor
+    index, so the result is deterministic.
+
+    Parameters
+    ----------
+    weights : array_like or scipy.sparse matrix
+        (V, K) weights.
+    k : int
+        Influences to keep per vertex, ≥ 1.
+
+    Returns
+    -------
+    indices : numpy.ndarray
+        (V, k) motor indices, by decreasing weight magnitude.
+    values : numpy.ndarray
+        (V, k) their weights, rows summing to one.
+
+    Examples
+    --------
+    >>> idx, val = truncate_weights([[0.1, 0.6, 0.3]], 2)
+    >>> idx.tolist(), val.round(12).tolist()
+    ([[1, 2]], [[0.666666666667, 0.333333333333]])
     """
     w = _as_weights(weights, None)
     n, K = w.shape
@@ -204,11 +248,39 @@ def as_motors(motors: Motor | ArrayLike, n: int, what: str) -> Motor:
 class WeightedDeformer:
     """Log-space motor blending over per-vertex weights (see the module docstring).
 
-    Build with `WeightedDeformer.bind`; pose with `pose`. Immutable after binding.
+    Build with the constructor or :meth:`bind` (the same arguments); pose with
+    :meth:`pose`. Immutable after binding.
+
+    Parameters
+    ----------
+    rest_points : array_like
+        (V, 3) rest vertices.
+    weights : array_like or scipy.sparse matrix
+        (V, K), rows a partition of unity (renormalized exactly).
+    rest_motors : Motor, optional
+        Any shape holding K motors; identity if None.
+    k : int, optional
+        Keep only the k largest weights per vertex (renormalized).
+    rest_normals : array_like, optional
+        (V, 3), rotated by each vertex's blended motor in :meth:`pose_normals`.
+    faces : array_like, optional
+        If given, :meth:`pose_normals` recomputes area-weighted normals of the posed mesh
+        (:func:`rigkit.geometry.mesh.vertex_normals`) instead; this is exact for the posed
+        surface, while rotating rest normals ignores the local stretch of the deformation.
+    dtype : numpy dtype, optional
+        Precision of :meth:`pose` (float64, or float32 for display-rate skinning: about 2×
+        faster, errors around 1e-7 of the mesh size). Everything else stays float64.
+
+    Examples
+    --------
+    >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+    >>> (d.pose(Motor.from_translation([[0, 0, 0], [0, 2.0, 0]])) + 0.0).round(12).tolist()
+    [[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 2.0, 0.0]]
     """
 
-    def __init__(self, rest_points, weights, rest_motors=None, *, k: int | None = None,
-                 rest_normals=None, faces=None, dtype=np.float64):
+    def __init__(self, rest_points: ArrayLike, weights: Any, rest_motors: Motor | ArrayLike | None = None, *,
+                 k: int | None = None, rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
+                 dtype: DTypeLike = np.float64) -> None:
         p = np.array(rest_points, dtype=np.float64)  # a private copy: it is frozen below
         if p.ndim != 2 or p.shape[1] != 3:
             raise MeshError(f"rest_points: expected shape (V, 3), got {p.shape}")
@@ -280,18 +352,24 @@ class WeightedDeformer:
             self._rest_normals2 = slab_points(self._rest_normals_t)
 
     @classmethod
-    def bind(cls, rest_points, weights, rest_motors=None, *, k: int | None = None,
-             rest_normals=None, faces=None, dtype=np.float64) -> WeightedDeformer:
-        """Bind rest vertices ``(V, 3)`` to ``K`` rest motors through weights ``(V, K)``.
+    def bind(cls, rest_points: ArrayLike, weights: Any, rest_motors: Motor | ArrayLike | None = None, *,
+             k: int | None = None, rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
+             dtype: DTypeLike = np.float64) -> WeightedDeformer:
+        """Bind rest vertices (V, 3) to K rest motors through weights (V, K).
 
-        ``rest_motors``: a `Motor` (any shape holding K motors; identity if None).
-        ``k``: keep only the k largest weights per vertex (renormalized).
-        ``rest_normals``: rotated by each vertex's blended motor in `pose_normals`.
-        ``faces``: if given, `pose_normals` recomputes area-weighted normals of the posed mesh
-        (`rigkit.geometry.mesh.vertex_normals`) instead; this is exact for the posed surface, while
-        rotating rest normals ignores the local stretch of the deformation.
-        ``dtype``: precision of `pose` (float64, or float32 for display-rate skinning: about
-        2× faster, errors around 1e-7 of the mesh size). Everything else stays float64.
+        Parameters
+        ----------
+        rest_points, weights, rest_motors, k, rest_normals, faces, dtype
+            As for :class:`WeightedDeformer`.
+
+        Returns
+        -------
+        WeightedDeformer
+
+        Examples
+        --------
+        >>> WeightedDeformer.bind(np.zeros((4, 3)), np.full((4, 2), 0.5)).n_motors
+        2
         """
         return cls(rest_points, weights, rest_motors, k=k, rest_normals=rest_normals,
                    faces=faces, dtype=dtype)
@@ -299,33 +377,84 @@ class WeightedDeformer:
     # -- properties ---------------------------------------------------------------------
     @property
     def rest_points(self) -> np.ndarray:
+        """The rest vertices (V, 3), read-only.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.rest_points.shape, d.rest_points.flags.writeable
+        ((3, 3), False)
+        """
         return self._rest_points
 
     @property
-    def rest_motors(self):
+    def rest_motors(self) -> Motor:
+        """The K rest motors R⁰_j, shape (K,).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.rest_motors.shape
+        (2,)
+        """
         return self._rest_motors
 
     @property
     def n_vertices(self) -> int:
+        """V, the number of vertices.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.n_vertices
+        3
+        """
         return self._rest_points.shape[0]
 
     @property
     def n_motors(self) -> int:
+        """K, the number of motors.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.n_motors
+        2
+        """
         return self._n_motors
 
     @property
     def dtype(self) -> np.dtype:
-        """Working precision of `pose`."""
+        """Working precision of :meth:`pose`.
+
+        Examples
+        --------
+        >>> WeightedDeformer(np.zeros((1, 3)), [[1.0]], dtype=np.float32).dtype
+        dtype('float32')
+        """
         return self._dtype
 
     @property
     def k(self) -> int | None:
-        """Influences kept per vertex, or None for the full weights."""
+        """Influences kept per vertex, or None for the full weights.
+
+        Examples
+        --------
+        >>> WeightedDeformer(np.zeros((1, 3)), [[0.5, 0.5]], k=1).k
+        1
+        """
         return self._k
 
     @property
-    def weights(self):
-        """The weights in use as a (V, K) matrix (dense, or CSR when sparse or truncated)."""
+    def weights(self) -> Any:
+        """The weights in use as a (V, K) matrix (dense, or CSR when sparse or truncated).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.weights.tolist()
+        [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]
+        """
         if self._compact is None:
             return self._weights
         idx, val = self._compact
@@ -335,15 +464,28 @@ class WeightedDeformer:
 
     @property
     def influences(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(indices, values)``, each (V, k): the truncated weights in compact form (what a
-        glTF skin's JOINTS_0 / WEIGHTS_0 hold for k = 4). Raises if not truncated."""
+        """``(indices, values)``, each (V, k): the truncated weights in compact form (what a glTF
+        skin's JOINTS_0 / WEIGHTS_0 hold for k = 4). Raises if not truncated.
+
+        Examples
+        --------
+        >>> idx, val = WeightedDeformer(np.zeros((1, 3)), [[0.2, 0.8]], k=1).influences
+        >>> idx.tolist(), val.tolist()
+        ([[1]], [[1.0]])
+        """
         if self._compact is None:
             raise InputError("influences: this deformer is not truncated; bind with k=...")
         return self._compact
 
     @property
-    def full_weights(self):
-        """The weights as bound, before truncation (rows renormalized to sum to one)."""
+    def full_weights(self) -> Any:
+        """The weights as bound, before truncation (rows renormalized to sum to one).
+
+        Examples
+        --------
+        >>> WeightedDeformer(np.zeros((1, 3)), [[0.2, 0.8]], k=1).full_weights.tolist()
+        [[0.2, 0.8]]
+        """
         return self._weights
 
     @property
@@ -353,20 +495,58 @@ class WeightedDeformer:
         The blended log of vertex i then differs from the full one by at most
         2 · dropped_weight[i] · max_j ‖log D_j‖ (the renormalization moves as much mass as
         was dropped).
+
+        Examples
+        --------
+        >>> WeightedDeformer(np.zeros((1, 3)), [[0.25, 0.75]], k=1).dropped_weight.tolist()
+        [0.25]
         """
         return self._dropped
 
     # -- blending -----------------------------------------------------------------------
-    def relative_logs(self, motors) -> np.ndarray:
-        """log D_j = log(R_j R̃_j⁰) of the K posed motors, shape (K, 6)."""
+    def relative_logs(self, motors: Motor | ArrayLike) -> np.ndarray:
+        """log D_j = log(R_j R̃_j⁰) of the K posed motors.
+
+        Parameters
+        ----------
+        motors : Motor or array_like
+            The K posed motors R_j.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K, 6).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.relative_logs(Motor.identity((2,))).tolist() == np.zeros((2, 6)).tolist()
+        True
+        """
         m = as_motors(motors, self._n_motors, "motors")
         return (m * self._rest_inv).log()
 
-    def blend_logs(self, logs, *, truncated: bool = True) -> np.ndarray:
-        """Σ_j w_ij logs_j for per-motor values (K, c) → (V, c), float64.
+    def blend_logs(self, logs: ArrayLike, *, truncated: bool = True) -> np.ndarray:
+        """Σ_j w_ij logs_j for per-motor values: the same linear blend serves bivectors and (for
+        the classic deformers) displacements.
 
-        The same linear blend serves bivectors and (for the classic deformers) displacements.
-        ``truncated=False`` uses the full weights of a truncated deformer.
+        Parameters
+        ----------
+        logs : array_like
+            (K, c) per-motor values.
+        truncated : bool, optional
+            False uses the full weights of a truncated deformer.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, c) float64.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.blend_logs([[0.0], [2.0]]).tolist()
+        [[0.0], [1.0], [2.0]]
         """
         L = np.asarray(logs, dtype=np.float64)
         if self._compact is not None and truncated:
@@ -439,12 +619,46 @@ class WeightedDeformer:
                 return B8[:, sl]
         return fill
 
-    def blended_logs(self, motors) -> np.ndarray:
-        """The bivector Σ_j w_ij log D_j of every vertex, shape (V, 6), float64."""
+    def blended_logs(self, motors: Motor | ArrayLike) -> np.ndarray:
+        """The bivector Σ_j w_ij log D_j of every vertex.
+
+        Parameters
+        ----------
+        motors : Motor or array_like
+            The K posed motors.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 6) float64.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.blended_logs(Motor.from_translation([[0, 0, 0], [2.0, 0, 0]]))[:, 3].round(12).tolist()
+        [0.0, -0.5, -1.0]
+        """
         return self.blend_logs(self.relative_logs(motors))
 
-    def vertex_motors(self, motors):
-        """Each vertex's blended motor M_i = exp(Σ_j w_ij log D_j) as a `Motor` of shape (V,)."""
+    def vertex_motors(self, motors: Motor | ArrayLike) -> Motor:
+        """Each vertex's blended motor M_i = exp(Σ_j w_ij log D_j).
+
+        Parameters
+        ----------
+        motors : Motor or array_like
+            The K posed motors.
+
+        Returns
+        -------
+        Motor
+            Shape (V,).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> (d.vertex_motors(Motor.from_translation([[0, 0, 0], [2.0, 0, 0]])).translation[:, 0].round(12) + 0.0).tolist()
+        [0.0, 1.0, 2.0]
+        """
         return Motor.exp(self.blended_logs(motors))
 
     # -- posing -------------------------------------------------------------------------
@@ -489,19 +703,58 @@ class WeightedDeformer:
             raise InputError(f"logs: expected finite relative logs of shape ({self._n_motors}, 6), got {L.shape}")
         return L
 
-    def pose(self, motors=None, *, logs=None) -> np.ndarray:
-        """Posed vertex positions (V, 3), in the deformer's dtype, for K posed motors R_j
-        (or their relative logs log D_j, ``logs`` (K, 6))."""
+    def pose(self, motors: Motor | ArrayLike | None = None, *, logs: ArrayLike | None = None) -> np.ndarray:
+        """Posed vertex positions for K posed motors R_j (or their relative logs log D_j).
+
+        Parameters
+        ----------
+        motors : Motor or array_like, optional
+            The K posed motors.
+        logs : array_like, optional
+            (K, 6) relative logs instead (their branch is kept, see :meth:`pose_logs`).
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 3) in the deformer's dtype.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> (d.pose(logs=[[0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -1.0]]) + 0.0).round(12).tolist()
+        [[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [2.0, 0.0, 2.0]]
+        """
         return screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._pts_t,
                                  self._pts2)
 
-    def pose_normals(self, motors=None, points: np.ndarray | None = None, *, logs=None) -> np.ndarray:
-        """Unit normals of the posed mesh (V, 3).
+    def pose_normals(self, motors: Motor | ArrayLike | None = None, points: np.ndarray | None = None, *,
+                     logs: ArrayLike | None = None) -> np.ndarray:
+        """Unit normals of the posed mesh.
 
-        With ``faces`` bound: area-weighted normals of the posed surface (``points``, if
-        already computed by `pose`, avoids posing twice). Otherwise the rest normals rotated
-        by each vertex's blended motor (the rotation of exp(B) depends only on B's
-        rotational part).
+        With ``faces`` bound: area-weighted normals of the posed surface. Otherwise the rest
+        normals rotated by each vertex's blended motor (the rotation of exp(B) depends only on
+        B's rotational part).
+
+        Parameters
+        ----------
+        motors : Motor or array_like, optional
+            The K posed motors.
+        points : numpy.ndarray, optional
+            The positions :meth:`pose` gave for them, if at hand (avoids posing twice).
+        logs : array_like, optional
+            (K, 6) relative logs instead of ``motors``.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 3).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer(np.zeros((2, 3)), [[1.0, 0], [0, 1.0]], rest_normals=[[0, 0, 1.0], [0, 0, 1.0]])
+        >>> turn = Motor.from_rotvec([[0, 0, 0], [np.pi / 2, 0, 0]])
+        >>> (d.pose_normals(turn).round(12) + 0.0).tolist()
+        [[0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]
         """
         if self._faces is not None:
             pts = self.pose(motors, logs=logs) if points is None else points
@@ -514,19 +767,52 @@ class WeightedDeformer:
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
-    def displace(self, displacements) -> np.ndarray:
-        """Classic positional deformation: p_i = p⁰_i + Σ_j w_ij d_j for (K, 3) displacements.
+    def displace(self, displacements: ArrayLike) -> np.ndarray:
+        """Classic positional deformation: p_i = p⁰_i + Σ_j w_ij d_j.
 
         This is the linear blend that positional FFD and cage coordinates use, in the
         displacement form that keeps the rest pose exact.
+
+        Parameters
+        ----------
+        displacements : array_like
+            (K, 3) one displacement per motor.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 3).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.displace([[0, 0, 0], [0, 0, 4.0]]).tolist()
+        [[0.0, 0.0, 0.0], [1.0, 0.0, 2.0], [2.0, 0.0, 4.0]]
         """
         d = np.asarray(displacements, dtype=np.float64)
         if d.ndim != 2 or d.shape != (self._n_motors, 3):
             raise InputError(f"displacements: expected shape ({self._n_motors}, 3), got {d.shape}")
         return self._rest_points + self.blend_logs(d)
 
-    def truncation_error(self, motors) -> TruncationError:
-        """How far the truncated deformation is from the full-weight one at this pose (float64)."""
+    def truncation_error(self, motors: Motor | ArrayLike) -> TruncationError:
+        """How far the truncated deformation is from the full-weight one at this pose (float64).
+
+        Parameters
+        ----------
+        motors : Motor or array_like
+            The K posed motors.
+
+        Returns
+        -------
+        TruncationError
+            Largest and RMS vertex displacement, and the worst vertex.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.truncation_error(Motor.identity((2,))).max
+        0.0
+        """
         L = self.relative_logs(motors)
         if self._dtype == np.float64:  # exactly what `pose` computes, for both weights
             pa = self.pose(logs=L)
