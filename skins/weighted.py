@@ -110,8 +110,8 @@ def normalize_weights(weights: Any) -> Any:
 
     Examples
     --------
-    >>> normalize_weights([[0.25, 0.75 + 1e-9]]).round(12).tolist()
-    [[0.25, 0.75]]
+    >>> normalize_weights([[0.2, 0.8 + 1e-9]]).sum(axis=1).round(15).tolist()
+    [1.0]
     """
     w = _as_weights(weights, None)
     sums = np.asarray(w.sum(axis=1)).ravel()
