@@ -246,7 +246,7 @@ class ARAPDeformer:
         diag = cols == rows
         w = np.where(diag, 0.0, pattern.data)
 
-        def on_pattern(data):
+        def on_pattern(data: np.ndarray) -> sp.csr_matrix:
             return sp.csr_matrix((data, cols, indptr), shape=(n, n))
 
         self._q = on_pattern(np.where(diag, np.bincount(rows, w, minlength=n)[rows], -w))

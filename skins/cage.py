@@ -37,6 +37,7 @@ through ``resolution``.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -46,7 +47,7 @@ from numpy.typing import ArrayLike, DTypeLike
 from rigkit.algebra.motor import Motor
 from rigkit.errors import InputError, MeshError
 
-from skins.weighted import WeightedDeformer
+from skins.weighted import MotorLike, WeightedDeformer
 from rigkit.geometry.linsolve import SPDSolver
 
 __all__ = ["cage_harmonic_coordinates", "CageGrid", "CageDeformer", "grid_inside"]
@@ -103,13 +104,14 @@ def _check_cage(vertices: ArrayLike, faces: ArrayLike) -> tuple[np.ndarray, np.n
     return v, f.astype(np.int64)
 
 
-def _closest_on_triangles(p, a, b, c) -> tuple[np.ndarray, np.ndarray]:
+def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray,
+                          c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Barycentric coordinates (n, 3) of the closest point on triangle (a, b, c) to p, and
     the squared distance (n,); row by row (Ericson, Real-Time Collision Detection, 5.1.5)."""
     ab, ac, ap = b - a, c - a, p - a
     bp, cp = p - b, p - c
 
-    def dot(x, y):
+    def dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return np.einsum("ij,ij->i", x, y)
 
     d1, d2 = dot(ab, ap), dot(ac, ap)
@@ -139,7 +141,7 @@ def _closest_on_triangles(p, a, b, c) -> tuple[np.ndarray, np.ndarray]:
     return bary, dot(p - q, p - q)
 
 
-def _pairs_in_boxes(lo_idx: np.ndarray, hi_idx: np.ndarray):
+def _pairs_in_boxes(lo_idx: np.ndarray, hi_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For integer boxes [lo, hi] (T, d) inclusive: (box id, integer point (·, d)) of every
     lattice point in every box."""
     ext = np.maximum(hi_idx - lo_idx + 1, 0)
@@ -154,7 +156,7 @@ def _pairs_in_boxes(lo_idx: np.ndarray, hi_idx: np.ndarray):
     return tri, pts
 
 
-def _chunked(counts: np.ndarray, budget: int = 2_000_000):
+def _chunked(counts: np.ndarray, budget: int = 2_000_000) -> Iterator[tuple[int, int]]:
     """Split 0..T into ranges whose summed counts stay under budget (at least one each)."""
     start, acc = 0, 0
     for t, c in enumerate(counts):
@@ -213,7 +215,7 @@ def grid_inside(cage_vertices: ArrayLike, cage_faces: ArrayLike, origin: ArrayLi
         q = col * h  # ray position relative to (origin + off)
         a, b, c = tri[t_id, 0], tri[t_id, 1], tri[t_id, 2]
 
-        def edge(u, w):
+        def edge(u: np.ndarray, w: np.ndarray) -> np.ndarray:
             return (w[:, 0] - u[:, 0]) * (q[:, 1] - u[:, 1]) - (w[:, 1] - u[:, 1]) * (q[:, 0] - u[:, 0])
 
         e0, e1, e2 = edge(b, c), edge(c, a), edge(a, b)
@@ -230,7 +232,8 @@ def grid_inside(cage_vertices: ArrayLike, cage_faces: ArrayLike, origin: ArrayLi
     return (below % 2 == 1).reshape(nx, ny, nz)
 
 
-def _boundary_band(v, f, origin, h, shape, radius):
+def _boundary_band(v: np.ndarray, f: np.ndarray, origin: np.ndarray, h: float, shape: tuple[int, ...],
+                   radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nodes within ``radius`` of the cage: flat node ids, closest face, barycentrics."""
     n_nodes = int(np.prod(shape))
     best = np.full(n_nodes, np.inf)
@@ -259,7 +262,8 @@ def _boundary_band(v, f, origin, h, shape, radius):
     return band, best_face[band], best_bary[band]
 
 
-def _trilinear(points, origin, h, shape):
+def _trilinear(points: np.ndarray, origin: np.ndarray, h: float,
+               shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Cell corners (P, 8) flat node ids and trilinear weights (P, 8)."""
     g = (points - origin) / h
     base = np.floor(g).astype(np.int64)
@@ -324,7 +328,8 @@ def cage_harmonic_coordinates(cage_vertices: ArrayLike, cage_faces: ArrayLike, p
     vmin, vmax = v.min(axis=0), v.max(axis=0)
     h = float(np.max(vmax - vmin)) / int(resolution)
     origin = vmin - _PAD * h
-    shape = tuple(int(s) for s in np.ceil((vmax - vmin) / h).astype(int) + 1 + 2 * _PAD)
+    nx, ny, nz = (int(s) for s in np.ceil((vmax - vmin) / h).astype(int) + 1 + 2 * _PAD)
+    shape = (nx, ny, nz)
     n_nodes = int(np.prod(shape))
 
     inside = grid_inside(v, f, origin, h, shape).ravel()
@@ -410,7 +415,7 @@ def cage_harmonic_coordinates(cage_vertices: ArrayLike, cage_faces: ArrayLike, p
     out /= out.sum(axis=1, keepdims=True)
     seconds["total"] = time.perf_counter() - t0
     if return_grid:
-        return out, CageGrid((int(shape[0]), int(shape[1]), int(shape[2])), h, int(n_int), int(band.size), seconds)
+        return out, CageGrid(shape, h, int(n_int), int(band.size), seconds)
     return out
 
 
@@ -442,7 +447,7 @@ class CageDeformer(WeightedDeformer):
     """
 
     def __init__(self, points: ArrayLike, cage_vertices: ArrayLike, cage_faces: ArrayLike, resolution: int = 32,
-                 *, rest_motors: Motor | ArrayLike | None = None, k: int | None = None,
+                 *, rest_motors: MotorLike | None = None, k: int | None = None,
                  rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
                  dtype: DTypeLike = np.float64) -> None:
         lam, grid = cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution,

@@ -33,7 +33,7 @@ from rigkit.errors import InputError, MeshError
 
 from skins.bases import bezier
 from rigkit.algebra.motor import Motor
-from skins.weighted import WeightedDeformer, as_motors
+from skins.weighted import MotorLike, WeightedDeformer, as_motors
 
 __all__ = ["bernstein", "lattice_coordinates", "ffd_weights", "FreeFormDeformer"]
 
@@ -68,14 +68,14 @@ def bernstein(degree: int, t: ArrayLike) -> np.ndarray:
     return bezier(degree)(t)  # the spline path's Bézier basis: one implementation of B_i^d
 
 
-def _box_frame(frame: Motor | ArrayLike | None) -> Motor | None:
+def _box_frame(frame: MotorLike | None) -> Motor | None:
     if frame is None:
         return None
     return as_motors(frame, 1, "frame")
 
 
 def lattice_coordinates(points: ArrayLike, lower: ArrayLike, upper: ArrayLike,
-                        frame: Motor | ArrayLike | None = None) -> np.ndarray:
+                        frame: MotorLike | None = None) -> np.ndarray:
     """Coordinates s of ``points`` in the box [lower, upper] (box-local axes); not clamped.
 
     Parameters
@@ -181,7 +181,7 @@ class FreeFormDeformer(WeightedDeformer):
 
     def __init__(self, points: ArrayLike, shape: tuple[int, int, int] = (3, 3, 3), *,
                  lower: ArrayLike | None = None, upper: ArrayLike | None = None,
-                 frame: Motor | ArrayLike | None = None, padding: float = 0.0, k: int | None = None,
+                 frame: MotorLike | None = None, padding: float = 0.0, k: int | None = None,
                  rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None) -> None:
         p = np.asarray(points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0:
@@ -268,7 +268,7 @@ class FreeFormDeformer(WeightedDeformer):
             pts = self._frame.apply(pts)
         return pts
 
-    def control_points(self, motors: Motor | ArrayLike) -> np.ndarray:
+    def control_points(self, motors: MotorLike) -> np.ndarray:
         """Where the lattice motors carry their rest control points: P_uvk = D_uvk(P⁰_uvk).
 
         The classic FFD lattice that matches a motor lattice (for `pose_classic`).

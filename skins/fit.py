@@ -32,6 +32,7 @@ from rigkit.errors import FitError, InputError
 from rigkit.algebra.motor import Motor, as_motor
 
 from skins.bases import Basis, averaging_knots, bspline
+from skins.weighted import MotorLike
 
 __all__ = ["KeyFitter", "SplineFit", "chord_parameters", "fit_key_motors", "path_motions", "unwrap_logs"]
 
@@ -281,10 +282,10 @@ def path_motions(basis: Basis, base: Motor | None, key_logs: ArrayLike, rest_key
     return s * s0.inv()
 
 
-def fit_key_motors(joint_motors: Motor | ArrayLike, n_keys: int | None = None, *, degree: int = 3,
+def fit_key_motors(joint_motors: MotorLike, n_keys: int | None = None, *, degree: int = 3,
                    basis: Basis | None = None, parameters: str | ArrayLike = "chord", knots: str = "uniform",
                    cond_limit: float = 1e8, rcond: float = 1e-12, rank_deficient: str = "raise",
-                   fixed: Mapping[int, Motor | ArrayLike] | None = None) -> SplineFit:
+                   fixed: Mapping[int, MotorLike] | None = None) -> SplineFit:
     """Fit K key motors to N joint motors by linear least squares in log space.
 
     To fit many poses of one chain (interactive posing), build a :class:`KeyFitter` once.
@@ -377,7 +378,7 @@ class KeyFitter:
     0.0
     """
 
-    def __init__(self, basis: Basis, parameters: ArrayLike, *, fixed: Mapping[int, Motor | ArrayLike] | None = None,
+    def __init__(self, basis: Basis, parameters: ArrayLike, *, fixed: Mapping[int, MotorLike] | None = None,
                  cond_limit: float = 1e8, rcond: float = 1e-12, rank_deficient: str = "raise") -> None:
         if not isinstance(basis, Basis):
             raise InputError(f"basis must be a skins.bases.Basis, got {type(basis).__name__}")
@@ -403,13 +404,16 @@ class KeyFitter:
         self._free = free
         self._solver = _LeastSquares(self._a[:, free], cond_limit, rcond, rank_deficient)
 
-    def fit(self, joint_motors: Motor | ArrayLike) -> SplineFit:
+    def fit(self, joint_motors: MotorLike, *, fixed: Mapping[int, MotorLike] | None = None) -> SplineFit:
         """Key motors for joint motors at this fitter's parameters.
 
         Parameters
         ----------
         joint_motors : Motor or array_like
             (N,) motors, one per parameter.
+        fixed : mapping of int to Motor, optional
+            This call's values for keys held at construction (the same indices): a key
+            held at a pose-dependent motion, such as a limb's tip frame.
 
         Returns
         -------
@@ -418,9 +422,12 @@ class KeyFitter:
         Examples
         --------
         >>> from skins.bases import linear
-        >>> fitter = KeyFitter(linear(), [0.0, 0.5, 1.0])
+        >>> fitter = KeyFitter(linear(), [0.0, 0.5, 1.0], fixed={1: Motor.identity()})
         >>> q = Motor.from_translation([[0, 0, 0], [0, 0, 1.0], [0, 0, 2.0]])
         >>> (np.round(fitter.fit(q).keys.translation, 12) + 0.0).tolist()
+        [[0.0, 0.0, 0.4], [0.0, 0.0, 0.0]]
+        >>> held = fitter.fit(q, fixed={1: Motor.from_translation([0, 0, 2.0])})
+        >>> (np.round(held.keys.translation, 12) + 0.0).tolist()
         [[0.0, 0.0, 0.0], [0.0, 0.0, 2.0]]
         """
         q = as_motor(joint_motors)
@@ -429,7 +436,14 @@ class KeyFitter:
         lam, a, basis = self.parameters, self._a, self.basis
         logs = unwrap_logs(q.log())
         x = np.zeros((len(basis), 6))
-        for j, lg in self._fixed.items():
+        held = self._fixed
+        if fixed is not None:
+            extra = set(map(int, fixed)) - set(held)
+            if extra:
+                raise InputError(f"fixed: keys {sorted(extra)} were not held when the fitter was built "
+                                 f"(held: {sorted(held)})")
+            held = {**held, **{int(j): as_motor(m).log() for j, m in fixed.items()}}
+        for j, lg in held.items():
             # on the branch of the joint nearest to where the key sits, like the joint logs
             near = logs[int(np.argmin(np.abs(lam - basis.nodes[j])))]
             x[j] = unwrap_logs(np.stack([near, lg]))[1]
@@ -440,7 +454,7 @@ class KeyFitter:
         return SplineFit(Motor.exp(x), x, basis.nodes, basis, lam, logs, resid, s.method, s.cond, s.rank)
 
 
-def _joint_parameters(q: Motor, parameters) -> np.ndarray:
+def _joint_parameters(q: Motor, parameters: str | ArrayLike) -> np.ndarray:
     if isinstance(parameters, str):
         return chord_parameters(q.translation, parameters)
     lam = np.asarray(parameters, dtype=np.float64).reshape(-1)

@@ -34,7 +34,7 @@ from rigkit.algebra.motor import Motor
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.harmonic import harmonic_weights
 from rigkit.geometry.laplacian import Kind
-from skins.weighted import WeightedDeformer
+from skins.weighted import MotorLike, WeightedDeformer
 
 __all__ = ["HarmonicSkin", "handles_from_greville", "harmonic_skin_weights"]
 
@@ -233,7 +233,7 @@ class HarmonicSkin(WeightedDeformer):
     """
 
     def __init__(self, vertices: ArrayLike, faces: ArrayLike, handles: Sequence[ArrayLike],
-                 rest_motors: Motor | ArrayLike | None = None, *, k: int | None = None,
+                 rest_motors: MotorLike | None = None, *, k: int | None = None,
                  weighting: Kind = "mean_value", dtype: DTypeLike = np.float64) -> None:
         v = np.asarray(vertices, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] != 3:
@@ -244,7 +244,7 @@ class HarmonicSkin(WeightedDeformer):
 
     @classmethod
     def from_greville(cls, vertices: ArrayLike, faces: ArrayLike, lam: ArrayLike, greville: ArrayLike,
-                      rest_key_motors: Motor | ArrayLike | None = None, *, band: float = 0.25,
+                      rest_key_motors: MotorLike | None = None, *, band: float = 0.25,
                       k: int | None = None, weighting: Kind = "mean_value",
                       dtype: DTypeLike = np.float64) -> HarmonicSkin:
         """Bind a chain's mesh to the key motors of a B-spline fit (the rig's ``harmonic`` mode).

@@ -50,7 +50,7 @@ _BLOCK = 16384
 _DEGENERATE = 1e-6
 
 
-def _as_covariances(S) -> np.ndarray:
+def _as_covariances(S: ArrayLike) -> np.ndarray:
     s = np.asarray(S, dtype=np.float64)
     if s.ndim < 2 or s.shape[-2:] != (3, 3):
         raise InputError(f"covariance matrices must have shape (..., 3, 3), got {s.shape}")
@@ -59,7 +59,7 @@ def _as_covariances(S) -> np.ndarray:
     return s
 
 
-def _horn_entries(s: np.ndarray):
+def _horn_entries(s: np.ndarray) -> tuple[np.ndarray, ...]:
     """The 10 distinct entries of P from S (N, 3, 3), each (N,)."""
     s00, s01, s02 = s[:, 0, 0], s[:, 0, 1], s[:, 0, 2]
     s10, s11, s12 = s[:, 1, 0], s[:, 1, 1], s[:, 1, 2]
@@ -96,7 +96,7 @@ def horn_matrix(S: ArrayLike) -> np.ndarray:
     return P.reshape(lead + (4, 4))
 
 
-def _newton_step(x, c2, c1, c0):
+def _newton_step(x: np.ndarray, c2: np.ndarray, c1: np.ndarray, c0: np.ndarray) -> np.ndarray:
     x2 = x * x
     f = (x2 + c2) * x2 + c1 * x + c0
     df = (4.0 * x2 + 2.0 * c2) * x + c1
@@ -109,7 +109,7 @@ def _newton_step(x, c2, c1, c0):
     return np.where(ok, f / np.where(ok, df, 1.0), 0.0)
 
 
-def _largest_root(c2, c1, c0, lam):
+def _largest_root(c2: np.ndarray, c1: np.ndarray, c0: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """Newton from above on λ⁴ + c2 λ² + c1 λ + c0 for every entry, in place on ``lam``."""
     tol = 4.0 * np.finfo(float).eps * lam
     # the first steps are taken by nearly every entry: no bookkeeping for them (a converged
@@ -127,7 +127,10 @@ def _largest_root(c2, c1, c0, lam):
     return lam
 
 
-def _minors(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+def _minors(
+    a00: np.ndarray, a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a01: np.ndarray,
+    a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
     """The 2×2 minors of rows (0, 1) and of rows (2, 3) of a symmetric 4×4 matrix."""
     upper = (a00 * a11 - a01 * a01, a00 * a12 - a01 * a02, a00 * a13 - a01 * a03,
              a01 * a12 - a11 * a02, a01 * a13 - a11 * a03, a02 * a13 - a12 * a03)
@@ -136,7 +139,10 @@ def _minors(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     return upper, lower
 
 
-def _adjugate_upper(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+def _adjugate_upper(
+    a00: np.ndarray, a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a01: np.ndarray,
+    a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
+) -> dict[tuple[int, int], np.ndarray]:
     """Upper triangle of the adjugate of a symmetric 4×4 matrix, via its 2×2 minors."""
     (s0, s1, s2, s3, s4, s5), (c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
                                                                  a12, a13, a23)
@@ -154,7 +160,10 @@ def _adjugate_upper(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     }
 
 
-def _det_sym4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+def _det_sym4(
+    a00: np.ndarray, a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a01: np.ndarray,
+    a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
+) -> np.ndarray:
     """Determinant of a symmetric 4×4 matrix (Laplace expansion in 2×2 minors)."""
     (s0, s1, s2, s3, s4, s5), (c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
                                                                  a12, a13, a23)
@@ -220,7 +229,10 @@ def quaternions_from_components(s00: np.ndarray, s01: np.ndarray, s02: np.ndarra
     return out
 
 
-def _quaternions_block(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> np.ndarray:
+def _quaternions_block(
+    s00: np.ndarray, s01: np.ndarray, s02: np.ndarray, s10: np.ndarray, s11: np.ndarray,
+    s12: np.ndarray, s20: np.ndarray, s21: np.ndarray, s22: np.ndarray,
+) -> np.ndarray:
     n = len(s00)
     # the rotor does not depend on the scale of S; bring every S to max |S_ab| in [1/2, 1) so
     # that the quartic's terms neither underflow nor overflow. The scale is a power of two,

@@ -61,6 +61,7 @@ and the stretch of a varying translation.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rigkit.errors import InputError, MeshError
 from rigkit.algebra.motor import Motor, as_motor
@@ -68,7 +69,7 @@ from rigkit.algebra.motor import Motor, as_motor
 from rigkit.algebra.screw import screw_apply
 from skins.bases import Basis, bspline, check_parameters
 from skins.fit import unwrap_logs
-from skins.weighted import WeightedDeformer
+from skins.weighted import MotorLike, WeightedDeformer
 from rigkit.geometry.mesh import vertex_normals
 
 __all__ = ["SplinePathDeformer"]
@@ -100,13 +101,47 @@ def _apply_exp(logs: np.ndarray, points: np.ndarray, *, rotate_only: bool = Fals
 class SplinePathDeformer:
     """Deform a mesh along a spline path of K key motors (see the module docstring).
 
-    Build with :meth:`bind`; pose per frame with :meth:`pose` (fast tabulated path) or
-    ``pose(..., exact=True)`` (per-vertex exp). Positions are float64.
+    Build with the constructor or :meth:`bind` (the same arguments); pose per frame with
+    :meth:`pose` (fast tabulated path) or ``pose(..., exact=True)`` (per-vertex exp).
+    Positions are float64.
+
+    Parameters
+    ----------
+    rest_points : array_like
+        (V, 3) rest vertices.
+    lam : array_like
+        (V,) each vertex's path parameter in [0, 1].
+    rest_key_motors : Motor
+        The K ≥ 2 rest key motors.
+    basis : Basis, optional
+        Any :class:`~skins.bases.Basis` with K functions (default: cubic clamped-uniform
+        B-spline, lower degree for K < 4).
+    mode : {"keys", "path"}, optional
+        Blend relative key motors, or the relative path (covariant paper binding).
+    faces, rest_normals : array_like, optional
+        How :meth:`pose_normals` gets normals.
+    tol : float, optional
+        The fast path's error bound as a fraction of the bounding-box diagonal.
+    cells : int, optional
+        Initial number of grid cells on [0, 1] (refined on demand).
+    rest_logs : array_like, optional
+        ("path" mode) the rest keys' logs relative to the first, on the caller's branch.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rigkit.algebra.motor import Motor
+    >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+    >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+    >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+    >>> (d.pose(Motor.from_translation([[0, 0, 0], [0, 0, 4.0]])).round(9) + 0.0).tolist()
+    [[0.0, 0.0, 0.0], [0.0, 0.0, 2.0], [0.0, 0.0, 4.0]]
     """
 
-    def __init__(self, rest_points, lam, rest_key_motors, basis: Basis | None = None, *,
-                 mode: str = "keys", faces=None, rest_normals=None, tol: float = 5e-7,
-                 cells: int = 1024, rest_logs=None):
+    def __init__(self, rest_points: ArrayLike, lam: ArrayLike, rest_key_motors: MotorLike,
+                 basis: Basis | None = None, *, mode: str = "keys", faces: ArrayLike | None = None,
+                 rest_normals: ArrayLike | None = None, tol: float = 5e-7, cells: int = 1024,
+                 rest_logs: ArrayLike | None = None) -> None:
         rest = as_motor(rest_key_motors)
         if rest.ndim != 1 or len(rest) < 2:
             raise InputError(f"rest_key_motors must be a batch of K >= 2 motors, got shape {rest.shape}")
@@ -154,18 +189,30 @@ class SplinePathDeformer:
         self._build_grid(max(int(cells), 1))
 
     @classmethod
-    def bind(cls, rest_points, lam, rest_key_motors, basis: Basis | None = None, *,
-             mode: str = "keys", faces=None, rest_normals=None, tol: float = 5e-7,
-             cells: int = 1024, rest_logs=None) -> SplinePathDeformer:
-        """Bind rest vertices (V, 3) with parameters ``lam`` (V,) to K rest key motors.
+    def bind(cls, rest_points: ArrayLike, lam: ArrayLike, rest_key_motors: MotorLike,
+             basis: Basis | None = None, *, mode: str = "keys", faces: ArrayLike | None = None,
+             rest_normals: ArrayLike | None = None, tol: float = 5e-7, cells: int = 1024,
+             rest_logs: ArrayLike | None = None) -> SplinePathDeformer:
+        """Bind rest vertices with parameters to K rest key motors.
 
-        ``basis``: any :class:`~skins.bases.Basis` with K functions (default: cubic
-        clamped-uniform B-spline, lower degree for K < 4). ``mode``: ``"keys"`` (blend
-        relative key motors) or ``"path"`` (relative path, covariant paper binding).
-        ``faces`` / ``rest_normals``: how :meth:`pose_normals` gets normals. ``tol``: the
-        fast path's error bound as a fraction of the bounding-box diagonal. ``cells``:
-        initial number of grid cells on [0, 1] (refined on demand). ``rest_logs`` ("path"
-        mode): the rest keys' logs relative to the first, on the caller's branch.
+        Parameters
+        ----------
+        rest_points, lam, rest_key_motors, basis, mode, faces, rest_normals, tol, cells, rest_logs
+            As for :class:`SplinePathDeformer`.
+
+        Returns
+        -------
+        SplinePathDeformer
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> d.mode, len(d.basis)
+        ('keys', 2)
         """
         return cls(rest_points, lam, rest_key_motors, basis, mode=mode, faces=faces,
                    rest_normals=rest_normals, tol=tol, cells=cells, rest_logs=rest_logs)
@@ -173,52 +220,182 @@ class SplinePathDeformer:
     # ------------------------------------------------------------------ properties
     @property
     def basis(self) -> Basis:
+        """The key motors' basis.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> d.basis
+        Basis(linear B-spline, degree=1, n=2)
+        """
         return self._basis
 
     @property
     def mode(self) -> str:
+        """``"keys"`` or ``"path"``.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> d.mode
+        'keys'
+        """
         return self._mode
 
     @property
     def lam(self) -> np.ndarray:
+        """The vertices' parameters (V,), read-only.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> d.lam.tolist()
+        [0.0, 0.5, 1.0]
+        """
         return self._lam
 
     @property
     def rest_points(self) -> np.ndarray:
+        """The rest vertices (V, 3).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> d.rest_points.shape
+        (3, 3)
+        """
         return self._weighted.rest_points
 
     @property
     def rest_key_motors(self) -> Motor:
+        """The K rest key motors.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> d.rest_key_motors.shape
+        (2,)
+        """
         return self._weighted.rest_motors
 
     @property
     def weighted(self) -> WeightedDeformer:
-        """The per-vertex weighted deformer holding the weights W_j(λ_i)."""
+        """The per-vertex weighted deformer holding the weights W_j(λ_i).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> d.weighted.weights.tolist()
+        [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]
+        """
         return self._weighted
 
     @property
     def grid(self) -> np.ndarray:
-        """The λ nodes of the fast path's table (breakpoints of the basis included)."""
+        """The λ nodes of the fast path's table (breakpoints of the basis included).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> float(d.grid[0]), float(d.grid[-1]), len(d.grid) > 2
+        (0.0, 1.0, True)
+        """
         return self._nodes
 
     @property
     def last_error_bound(self) -> float:
-        """Error bound (absolute, in mesh units) of the last fast :meth:`pose` (0 if exact)."""
+        """Error bound (absolute, in mesh units) of the last fast :meth:`pose` (0 if exact).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> _ = d.pose(Motor.from_rotvec([[0, 0, 0], [0.5, 0, 0]]))
+        >>> d.last_error_bound <= d.tolerance
+        True
+        """
         return self._last_bound
 
     @property
     def tolerance(self) -> float:
-        """The fast path's target bound in mesh units (``tol`` × bounding-box diagonal)."""
+        """The fast path's target bound in mesh units (``tol`` × bounding-box diagonal).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> round(d.tolerance, 15)
+        1e-06
+        """
         return self._tol * self._diag
 
     # ------------------------------------------------------------------ the path
-    def key_logs(self, key_motors=None, logs=None) -> tuple[Motor, np.ndarray]:
-        """(root, logs): the motor in front of the blend and the unwrapped key logs (K, 6).
+    def key_logs(self, key_motors: MotorLike | None = None,
+                 logs: ArrayLike | None = None) -> tuple[Motor, np.ndarray]:
+        """(root, logs): the motor in front of the blend and the unwrapped key logs.
 
         "keys": (identity, log(R_j R̃_j⁰)); "path": (R_0, log(R̃_0 R_j)). The logs may be
         given directly (``logs``), e.g. a fit's key logs, whose branch is then kept as it is
-        (see :meth:`skins.weighted.WeightedDeformer.pose`); in "path" mode they are relative
-        to the first key, R_0 = ``key_motors[0]`` if given, else the rest pose's R⁰_0.
+        (see :meth:`skins.weighted.WeightedDeformer.pose_logs`); in "path" mode they are
+        relative to the first key, R_0 = ``key_motors[0]`` if given, else the rest pose's R⁰_0.
+
+        Parameters
+        ----------
+        key_motors : Motor, optional
+            The K posed key motors.
+        logs : array_like, optional
+            (K, 6) logs instead.
+
+        Returns
+        -------
+        root : Motor
+        logs : numpy.ndarray
+            (K, 6).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> root, logs = d.key_logs(Motor.from_translation([[0, 0, 0], [0, 0, 4.0]]))
+        >>> (logs[1].round(12) + 0.0).tolist()
+        [0.0, 0.0, 0.0, 0.0, 0.0, -1.0]
         """
         if logs is not None:
             logs = self._weighted.pose_logs(logs=logs)
@@ -226,14 +403,37 @@ class SplinePathDeformer:
                 return Motor.identity(), logs
             root = self.rest_key_motors[0] if key_motors is None else as_motor(key_motors)[0]
             return root, logs
-        if self._mode == "keys":
-            return Motor.identity(), unwrap_logs(self._weighted.relative_logs(key_motors))
         m = self._check_keys(key_motors)
+        if self._mode == "keys":
+            return Motor.identity(), unwrap_logs(self._weighted.relative_logs(m))
         root = m[0]
         return root, unwrap_logs((root.inv() * m).log())
 
-    def path(self, key_motors, lam) -> Motor:
-        """The relative path motor D(λ) at parameters ``lam`` (the motor of a vertex at λ)."""
+    def path(self, key_motors: MotorLike, lam: ArrayLike) -> Motor:
+        """The relative path motor D(λ): the motor of a vertex at λ.
+
+        Parameters
+        ----------
+        key_motors : Motor
+            The K posed key motors.
+        lam : array_like
+            Parameters (…) in [0, 1].
+
+        Returns
+        -------
+        Motor
+            (…) motors.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> (d.path(Motor.from_translation([[0, 0, 0], [0, 0, 4.0]]), [0.5]).translation.round(12) + 0.0).tolist()
+        [[0.0, 0.0, 1.0]]
+        """
         root, logs = self.key_logs(key_motors)
         d = root * Motor.exp(self._basis(lam) @ logs)
         if self._mode == "path":
@@ -241,16 +441,61 @@ class SplinePathDeformer:
             d = d * rest0.inv()
         return d
 
-    def vertex_motors(self, key_motors) -> Motor:
-        """Each vertex's motor D(λ_i), shape (V,)."""
+    def vertex_motors(self, key_motors: MotorLike) -> Motor:
+        """Each vertex's motor D(λ_i).
+
+        Parameters
+        ----------
+        key_motors : Motor
+            The K posed key motors.
+
+        Returns
+        -------
+        Motor
+            Shape (V,).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> d.vertex_motors(Motor.identity((2,))).shape
+        (3,)
+        """
         return self.path(key_motors, self._lam)
 
     # ------------------------------------------------------------------ posing
-    def pose(self, key_motors=None, *, exact: bool = False, logs=None) -> np.ndarray:
-        """Posed vertex positions (V, 3) for posed key motors (K,) (or their relative ``logs``).
+    def pose(self, key_motors: MotorLike | None = None, *, exact: bool = False,
+             logs: ArrayLike | None = None) -> np.ndarray:
+        """Posed vertex positions for posed key motors (or their relative ``logs``).
 
-        ``exact=True``: per-vertex exp of the blended log (the reference). Otherwise the
-        tabulated fast path, within :attr:`last_error_bound` ≤ :attr:`tolerance` of it.
+        Parameters
+        ----------
+        key_motors : Motor, optional
+            The K posed key motors.
+        exact : bool, optional
+            Per-vertex exp of the blended log (the reference). Otherwise the tabulated fast
+            path, within :attr:`last_error_bound` ≤ :attr:`tolerance` of it.
+        logs : array_like, optional
+            (K, 6) logs instead (see :meth:`key_logs`).
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 3).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> turn = Motor.from_rotvec([[0, 0, 0], [0.3, 0, 0]])
+        >>> bool(np.abs(d.pose(turn) - d.pose(turn, exact=True)).max() <= d.tolerance)
+        True
         """
         root, logs = self.key_logs(key_motors, logs)
         table = None if exact else self._table(root, logs)
@@ -258,8 +503,33 @@ class SplinePathDeformer:
             return self._exact(root, logs, normals=False)
         return _contract(table, self._cell, self._u)
 
-    def pose_and_normals(self, key_motors=None, *, logs=None) -> tuple[np.ndarray, np.ndarray]:
-        """Positions and rotated rest normals from one table (the per-frame path of a rig)."""
+    def pose_and_normals(self, key_motors: MotorLike | None = None, *,
+                         logs: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and rotated rest normals from one table (the per-frame path of a rig).
+
+        Parameters
+        ----------
+        key_motors : Motor, optional
+            The K posed key motors.
+        logs : array_like, optional
+            (K, 6) logs instead.
+
+        Returns
+        -------
+        positions : numpy.ndarray
+            (V, 3).
+        normals : numpy.ndarray
+            (V, 3) unit normals.
+
+        Examples
+        --------
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer(p, p[:, 2] / 2, rest, rest_normals=np.tile([1.0, 0, 0], (3, 1)))
+        >>> pos, nrm = d.pose_and_normals(rest)
+        >>> bool(np.allclose(pos, p)), nrm[0].tolist()
+        (True, [1.0, 0.0, 0.0])
+        """
         if self._rest_normals is None:
             raise InputError("pose_and_normals: bind with rest_normals")
         root, logs = self.key_logs(key_motors, logs)
@@ -278,15 +548,59 @@ class SplinePathDeformer:
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
-    def error_bound(self, key_motors) -> float:
-        """The fast path's error bound (mesh units) at this pose on the current grid."""
+    def error_bound(self, key_motors: MotorLike) -> float:
+        """The fast path's error bound at this pose on the current grid.
+
+        Parameters
+        ----------
+        key_motors : Motor
+            The K posed key motors.
+
+        Returns
+        -------
+        float
+            In mesh units.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest)
+        >>> d.error_bound(rest)
+        0.0
+        """
         return self._bound(self._matrices(*self.key_logs(key_motors)))
 
-    def pose_normals(self, key_motors=None, points=None, *, exact: bool = False, logs=None) -> np.ndarray:
-        """Unit vertex normals (V, 3) of the posed mesh (how: module docstring).
+    def pose_normals(self, key_motors: MotorLike | None = None, points: ArrayLike | None = None, *,
+                     exact: bool = False, logs: ArrayLike | None = None) -> np.ndarray:
+        """Unit vertex normals of the posed mesh (how: module docstring).
 
-        ``points``: the positions from :meth:`pose` at the same key motors, if at hand
-        (saves posing twice when normals come from faces).
+        Parameters
+        ----------
+        key_motors : Motor, optional
+            The K posed key motors.
+        points : array_like, optional
+            The positions from :meth:`pose` at the same key motors, if at hand (saves posing
+            twice when normals come from faces).
+        exact : bool, optional
+            As for :meth:`pose`.
+        logs : array_like, optional
+            (K, 6) logs instead.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 3).
+
+        Examples
+        --------
+        >>> p = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+        >>> rest = Motor.identity((2,))
+        >>> d = SplinePathDeformer(p, [0.0, 0.5, 1.0], rest, faces=[[0, 1, 2]])
+        >>> d.pose_normals(rest).tolist()
+        [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]
         """
         if self._faces is not None:
             pts = self.pose(key_motors, exact=exact, logs=logs) if points is None else np.asarray(points, np.float64)
@@ -312,7 +626,9 @@ class SplinePathDeformer:
         moved = _apply_exp(b, pts, rotate_only=normals)
         return root.apply_vector(moved) if normals else root.apply(moved)
 
-    def _check_keys(self, key_motors) -> Motor:
+    def _check_keys(self, key_motors: MotorLike | None) -> Motor:
+        if key_motors is None:
+            raise InputError("pass the posed key motors or their logs (logs=...)")
         m = as_motor(key_motors)
         k = len(self._basis)
         if m.shape != (k,):

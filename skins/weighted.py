@@ -29,7 +29,8 @@ display-rate skinning.
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple, TypeAlias
 
 import numpy as np
 import scipy.sparse as sp
@@ -41,7 +42,11 @@ from rigkit.algebra.screw import screw_apply, screw_apply_slabs, slab_logs, slab
 from rigkit.algebra.motor import Motor
 from rigkit.geometry.mesh import vertex_normals
 
-__all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize_weights", "as_motors"]
+__all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize_weights", "as_motors", "MotorLike"]
+
+#: What a deformer accepts as motors: a :class:`~rigkit.algebra.motor.Motor` or its raw
+#: components (…, 8), as :func:`rigkit.algebra.motor.as_motor` takes them.
+MotorLike: TypeAlias = "Motor | np.ndarray | Sequence[Any]"
 
 # A row whose weights sum to within this of 1 is a partition of unity up to rounding; it is
 # renormalized exactly. Anything further off is a caller's bug and is refused.
@@ -207,7 +212,7 @@ def _distinct_padding(idx: np.ndarray, val: np.ndarray, K: int) -> None:
     idx[rows] = np.where(live, sub_idx, fill)
 
 
-def as_motors(motors: Motor | ArrayLike, n: int, what: str) -> Motor:
+def as_motors(motors: MotorLike, n: int, what: str) -> Motor:
     """A Motor (or (..., 8) array) with ``n`` motors in total, flattened to shape (n,).
 
     The one check every deformer makes on the motors it is posed with.
@@ -278,7 +283,7 @@ class WeightedDeformer:
     [[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 2.0, 0.0]]
     """
 
-    def __init__(self, rest_points: ArrayLike, weights: Any, rest_motors: Motor | ArrayLike | None = None, *,
+    def __init__(self, rest_points: ArrayLike, weights: Any, rest_motors: MotorLike | None = None, *,
                  k: int | None = None, rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
                  dtype: DTypeLike = np.float64) -> None:
         p = np.array(rest_points, dtype=np.float64)  # a private copy: it is frozen below
@@ -352,7 +357,7 @@ class WeightedDeformer:
             self._rest_normals2 = slab_points(self._rest_normals_t)
 
     @classmethod
-    def bind(cls, rest_points: ArrayLike, weights: Any, rest_motors: Motor | ArrayLike | None = None, *,
+    def bind(cls, rest_points: ArrayLike, weights: Any, rest_motors: MotorLike | None = None, *,
              k: int | None = None, rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
              dtype: DTypeLike = np.float64) -> WeightedDeformer:
         """Bind rest vertices (V, 3) to K rest motors through weights (V, K).
@@ -504,7 +509,7 @@ class WeightedDeformer:
         return self._dropped
 
     # -- blending -----------------------------------------------------------------------
-    def relative_logs(self, motors: Motor | ArrayLike) -> np.ndarray:
+    def relative_logs(self, motors: MotorLike) -> np.ndarray:
         """log D_j = log(R_j R̃_j⁰) of the K posed motors.
 
         Parameters
@@ -559,18 +564,18 @@ class WeightedDeformer:
             return (L.T @ self._wt).T  # BLAS on the contiguous (K, V) copy
         return np.asarray(self._weights @ L)
 
-    def _slab_blend(self, L: np.ndarray):
+    def _slab_blend(self, L: np.ndarray) -> Callable[[slice], np.ndarray]:
         """A function slice → (6, n) blended bivectors in the working dtype (see `_screw`)."""
         Lt = np.ascontiguousarray(L.T, dtype=self._dtype)  # (6, K)
         if self._compact is not None and self._wt_trunc is not None:
             wt = self._wt_trunc
 
-            def blend(sl):
+            def blend(sl: slice) -> np.ndarray:
                 return Lt @ wt[:, sl]
         elif self._compact is not None:
             idx_t, val_t = self._idx_t, self._val_t
 
-            def blend(sl):
+            def blend(sl: slice) -> np.ndarray:
                 out = np.take(Lt, idx_t[0, sl], axis=1)
                 out *= val_t[0, sl]
                 for c in range(1, idx_t.shape[0]):
@@ -581,29 +586,29 @@ class WeightedDeformer:
         elif self._wt is not None:
             wt = self._wt
 
-            def blend(sl):
+            def blend(sl: slice) -> np.ndarray:
                 return Lt @ wt[:, sl]
         else:  # full sparse weights: one sparse product, then slabs of it
             B = np.ascontiguousarray(np.asarray(self._weights @ L).T, dtype=self._dtype)
 
-            def blend(sl):
+            def blend(sl: slice) -> np.ndarray:
                 return B[:, sl]
         return blend
 
-    def _slab_fill(self, L: np.ndarray, *, truncated: bool = True):
+    def _slab_fill(self, L: np.ndarray, *, truncated: bool = True) -> Callable[[slice, np.ndarray], np.ndarray]:
         """Like `_slab_blend`, in the kernel's slab layout (`rigkit.algebra.screw.slab_logs`): a
         function (slice, scratch) → (8, n) rows, written by one product into the scratch."""
         L8 = slab_logs(L, self._dtype)  # (8, K)
         trunc = self._compact is not None and truncated
         if trunc and self._wt_trunc is not None or not trunc and self._wt is not None:
-            wt = self._wt_trunc if trunc else self._wt
+            wt: np.ndarray = self._wt_trunc if trunc else self._wt  # type: ignore[assignment]  # not None here
 
-            def fill(sl, dst):
+            def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
                 return np.matmul(L8, wt[:, sl], out=dst)
         elif trunc:
             idx_t, val_t = self._idx_t, self._val_t
 
-            def fill(sl, dst):
+            def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
                 np.take(L8, idx_t[0, sl], axis=1, out=dst)
                 dst *= val_t[0, sl]
                 term = np.empty_like(dst)
@@ -615,11 +620,11 @@ class WeightedDeformer:
         else:  # full sparse weights: one sparse product, then slabs of it
             B8 = slab_logs(np.asarray(self._weights @ L), self._dtype)
 
-            def fill(sl, dst):
+            def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
                 return B8[:, sl]
         return fill
 
-    def blended_logs(self, motors: Motor | ArrayLike) -> np.ndarray:
+    def blended_logs(self, motors: MotorLike) -> np.ndarray:
         """The bivector Σ_j w_ij log D_j of every vertex.
 
         Parameters
@@ -640,7 +645,7 @@ class WeightedDeformer:
         """
         return self.blend_logs(self.relative_logs(motors))
 
-    def vertex_motors(self, motors: Motor | ArrayLike) -> Motor:
+    def vertex_motors(self, motors: MotorLike) -> Motor:
         """Each vertex's blended motor M_i = exp(Σ_j w_ij log D_j).
 
         Parameters
@@ -662,7 +667,7 @@ class WeightedDeformer:
         return Motor.exp(self.blended_logs(motors))
 
     # -- posing -------------------------------------------------------------------------
-    def pose_logs(self, motors: Motor | ArrayLike | None = None, logs: ArrayLike | None = None) -> np.ndarray:
+    def pose_logs(self, motors: MotorLike | None = None, logs: ArrayLike | None = None) -> np.ndarray:
         """The relative logs a pose blends: ``logs`` (K, 6) as given (checked), else log D_j of ``motors``.
 
         Passing logs keeps the caller's choice of branch: a motor fixes its log only up to
@@ -703,7 +708,7 @@ class WeightedDeformer:
             raise InputError(f"logs: expected finite relative logs of shape ({self._n_motors}, 6), got {L.shape}")
         return L
 
-    def pose(self, motors: Motor | ArrayLike | None = None, *, logs: ArrayLike | None = None) -> np.ndarray:
+    def pose(self, motors: MotorLike | None = None, *, logs: ArrayLike | None = None) -> np.ndarray:
         """Posed vertex positions for K posed motors R_j (or their relative logs log D_j).
 
         Parameters
@@ -727,7 +732,7 @@ class WeightedDeformer:
         return screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._pts_t,
                                  self._pts2)
 
-    def pose_normals(self, motors: Motor | ArrayLike | None = None, points: np.ndarray | None = None, *,
+    def pose_normals(self, motors: MotorLike | None = None, points: np.ndarray | None = None, *,
                      logs: ArrayLike | None = None) -> np.ndarray:
         """Unit normals of the posed mesh.
 
@@ -794,7 +799,7 @@ class WeightedDeformer:
             raise InputError(f"displacements: expected shape ({self._n_motors}, 3), got {d.shape}")
         return self._rest_points + self.blend_logs(d)
 
-    def truncation_error(self, motors: Motor | ArrayLike) -> TruncationError:
+    def truncation_error(self, motors: MotorLike) -> TruncationError:
         """How far the truncated deformation is from the full-weight one at this pose (float64).
 
         Parameters

@@ -7,7 +7,7 @@ from scipy.spatial.transform import RigidTransform
 from rigkit import Motor
 from rigkit.errors import FitError, InputError
 from skins.bases import bezier, bspline, clamped_uniform_knots, lagrange
-from skins.fit import chord_parameters, fit_key_motors, path_motions, unwrap_logs
+from skins.fit import KeyFitter, chord_parameters, fit_key_motors, path_motions, unwrap_logs
 
 RNG = np.random.default_rng(11)
 
@@ -209,3 +209,19 @@ def test_path_motions_is_the_fitted_path_relative_to_the_rest_path():
     assert same_motion(batch[0], posed.evaluate(u) * rest.evaluate(u).inv(), 1e-12)
     with pytest.raises(InputError, match="key_logs"):
         path_motions(basis, None, posed.key_logs[:3], rest.key_logs, u)
+
+
+def test_keyfitter_takes_this_calls_values_for_held_keys():
+    rng = np.random.default_rng(5)
+    q = chain(7, rng)
+    basis = bspline(4, 3)
+    lam = np.linspace(0.0, 1.0, 7)
+    fitter = KeyFitter(basis, lam, fixed={0: Motor.identity(), 3: Motor.identity()})
+    tip = q[-1]
+    held = fitter.fit(q, fixed={3: tip})
+    # the same as a fitter built with that value held
+    ref = KeyFitter(basis, lam, fixed={0: Motor.identity(), 3: tip}).fit(q)
+    np.testing.assert_allclose(held.key_logs, ref.key_logs, atol=1e-12)
+    assert same_motion(held.keys[3], tip, 1e-12)
+    with pytest.raises(InputError, match=r"keys \[1\] were not held"):
+        fitter.fit(q, fixed={1: tip})

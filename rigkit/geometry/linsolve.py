@@ -57,7 +57,9 @@ def available_backends() -> tuple[str, ...]:
     return ("cholespy", "scipy") if _cholespy() is not None else ("scipy",)
 
 
-def _banded_lower(a: sp.csr_matrix, lower: bool):
+def _banded_lower(
+    a: sp.csr_matrix, lower: bool
+) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """Reverse Cuthill–McKee order ``perm``, its inverse ``rank`` and the lower triangle of
     ``A[perm][:, perm]`` as COO ``(rows, cols, data)`` (int32, unsorted: cholespy sorts).
 
