@@ -45,12 +45,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial.transform import Rotation
 
+from rigkit.algebra.motor import Motor
 from rigkit.errors import MeshError
 from rigkit.geometry.laplacian import laplacian
 from rigkit.geometry.linsolve import Backend, SPDSolver
 from rigkit.geometry.mesh import as_mesh, connected_components, degenerate_faces
-from rigkit.algebra.motor import Motor
-
 from skins.horn import quaternions_from_components
 
 __all__ = ["ARAPDeformer", "ARAPResult"]
@@ -113,7 +112,7 @@ class ARAPResult:
     (3, (26, 3))
     """
 
-    __slots__ = ("positions", "iterations", "converged", "_energies", "_deformer")
+    __slots__ = ("_deformer", "_energies", "converged", "iterations", "positions")
 
     def __init__(self, positions: np.ndarray, iterations: int, converged: bool, energies: list[float],
                  deformer: ARAPDeformer) -> None:

@@ -42,11 +42,11 @@ __all__ = [
     "averaging_knots",
     "bezier",
     "bspline",
+    "check_parameters",
     "clamped_uniform_knots",
     "greville",
     "lagrange",
     "linear",
-    "check_parameters",
 ]
 
 # λ this far outside [0, 1] is rounding (harmonic fields from a sparse solve); beyond it is an error.

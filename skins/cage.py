@@ -44,13 +44,11 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, DTypeLike
 
-from rigkit.algebra.motor import Motor
 from rigkit.errors import InputError, MeshError
-
-from skins.weighted import MotorLike, WeightedDeformer
 from rigkit.geometry.linsolve import SPDSolver
+from skins.weighted import MotorLike, WeightedDeformer
 
-__all__ = ["cage_harmonic_coordinates", "CageGrid", "CageDeformer", "grid_inside"]
+__all__ = ["CageDeformer", "CageGrid", "cage_harmonic_coordinates", "grid_inside"]
 
 _PAD = 2        # spare grid cells around the cage
 _BLOCK = 64     # right-hand sides per solve: bounds memory at N × 64 doubles
@@ -107,7 +105,8 @@ def _check_cage(vertices: ArrayLike, faces: ArrayLike) -> tuple[np.ndarray, np.n
 def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray,
                           c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Barycentric coordinates (n, 3) of the closest point on triangle (a, b, c) to p, and
-    the squared distance (n,); row by row (Ericson, Real-Time Collision Detection, 5.1.5)."""
+    the squared distance (n,); row by row (Ericson, Real-Time Collision Detection, 5.1.5).
+    """
     ab, ac, ap = b - a, c - a, p - a
     bp, cp = p - b, p - c
 
@@ -143,7 +142,8 @@ def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray,
 
 def _pairs_in_boxes(lo_idx: np.ndarray, hi_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For integer boxes [lo, hi] (T, d) inclusive: (box id, integer point (·, d)) of every
-    lattice point in every box."""
+    lattice point in every box.
+    """
     ext = np.maximum(hi_idx - lo_idx + 1, 0)
     counts = np.prod(ext, axis=1)
     tri = np.repeat(np.arange(len(counts)), counts)
@@ -315,7 +315,6 @@ def cage_harmonic_coordinates(cage_vertices: ArrayLike, cage_faces: ArrayLike, p
     >>> lam.shape, bool(np.isclose(lam.sum(), 1.0)), bool(np.abs(lam @ box.vertices).max() < 0.125)
     ((1, 8), True, True)
     """
-
     seconds = {}
     t0 = time.perf_counter()
     v, f = _check_cage(cage_vertices, cage_faces)
@@ -440,6 +439,7 @@ class CageDeformer(WeightedDeformer):
     --------
     >>> import trimesh
     >>> box = trimesh.creation.box()
+    >>> from rigkit.algebra.motor import Motor
     >>> d = CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8)
     >>> shift = Motor.from_translation(np.tile([0, 0, 1.0], (8, 1)))
     >>> d.pose(shift).round(12).tolist()

@@ -29,13 +29,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rigkit.errors import InputError, MeshError
-
-from skins.bases import bezier
 from rigkit.algebra.motor import Motor
+from rigkit.errors import InputError, MeshError
+from skins.bases import bezier
 from skins.weighted import MotorLike, WeightedDeformer, as_motors
 
-__all__ = ["bernstein", "lattice_coordinates", "ffd_weights", "FreeFormDeformer"]
+__all__ = ["FreeFormDeformer", "bernstein", "ffd_weights", "lattice_coordinates"]
 
 
 def bernstein(degree: int, t: ArrayLike) -> np.ndarray:

@@ -28,9 +28,8 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike
 
-from rigkit.errors import FitError, InputError
 from rigkit.algebra.motor import Motor, as_motor
-
+from rigkit.errors import FitError, InputError
 from skins.bases import Basis, averaging_knots, bspline
 from skins.weighted import MotorLike
 
@@ -468,7 +467,8 @@ def _joint_parameters(q: Motor, parameters: str | ArrayLike) -> np.ndarray:
 class _LeastSquares:
     """min |A X − B| for a fixed A: Cholesky of AᵀA when cond(AᵀA) ≤ cond_limit, else the
     SVD of A (whose conditioning is the square root of AᵀA's); every solution is checked
-    against the normal equations before it is returned."""
+    against the normal equations before it is returned.
+    """
 
     def __init__(self, a: np.ndarray, cond_limit: float, rcond: float, rank_deficient: str):
         self.a = a

@@ -30,7 +30,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike
 
-from rigkit.algebra.motor import Motor
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.harmonic import harmonic_weights
 from rigkit.geometry.laplacian import Kind
@@ -41,7 +40,8 @@ __all__ = ["HarmonicSkin", "handles_from_greville", "harmonic_skin_weights"]
 
 def _handle_sets(handles: Any, n_vertices: int) -> list[np.ndarray]:
     """Handles as sorted vertex-index arrays (from index arrays or boolean masks); checked
-    non-empty, in range and pairwise disjoint."""
+    non-empty, in range and pairwise disjoint.
+    """
     if isinstance(handles, np.ndarray) and handles.dtype == bool and handles.ndim == 2:
         handles = list(handles)
     out = []
@@ -103,7 +103,6 @@ def harmonic_skin_weights(vertices: ArrayLike, faces: ArrayLike, handles: Sequen
     >>> harmonic_skin_weights(v, f, [[0, 3], [2, 5]], weighting="cotan").round(12).tolist()
     [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0], [1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]
     """
-
     v = np.asarray(vertices, dtype=np.float64)
     sets = _handle_sets(handles, v.shape[0])
     if len(sets) == 1:  # a single handle: every vertex follows it

@@ -63,14 +63,13 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rigkit.errors import InputError, MeshError
 from rigkit.algebra.motor import Motor, as_motor
-
 from rigkit.algebra.screw import screw_apply
+from rigkit.errors import InputError, MeshError
+from rigkit.geometry.mesh import vertex_normals
 from skins.bases import Basis, bspline, check_parameters
 from skins.fit import unwrap_logs
 from skins.weighted import MotorLike, WeightedDeformer
-from rigkit.geometry.mesh import vertex_normals
 
 __all__ = ["SplinePathDeformer"]
 
@@ -83,7 +82,8 @@ _SLAB = 4096
 
 def _contract(table: np.ndarray, cell: np.ndarray, u: np.ndarray) -> np.ndarray:
     """out_v = table[cell_v] · u_v for (G, 3, c) tables and (V, c) vectors, in slabs whose
-    gathered matrices stay in cache (about 1.6× faster than one big gather)."""
+    gathered matrices stay in cache (about 1.6× faster than one big gather).
+    """
     n = len(cell)
     out = np.empty((n, table.shape[1]))
     for start in range(0, n, _SLAB):
@@ -692,7 +692,8 @@ class SplinePathDeformer:
     def _table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
         """[M_g | M_{g+1} − M_g] per cell (G−1, 3, 8), refining the grid if the bound asks;
         None when no grid up to the size limit meets the tolerance (use the exact path).
-        The last table is kept, so pose() and pose_normals() of one frame build it once."""
+        The last table is kept, so pose() and pose_normals() of one frame build it once.
+        """
         key = root.as_array().tobytes() + logs.tobytes()
         if self._cache is not None and self._cache[0] == key and self._cache[1] == len(self._nodes):
             self._last_bound = self._cache[2]

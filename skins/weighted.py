@@ -36,13 +36,12 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, DTypeLike
 
-from rigkit.errors import InputError, MeshError
-
-from rigkit.algebra.screw import screw_apply, screw_apply_slabs, slab_logs, slab_points
 from rigkit.algebra.motor import Motor
+from rigkit.algebra.screw import screw_apply, screw_apply_slabs, slab_logs, slab_points
+from rigkit.errors import InputError, MeshError
 from rigkit.geometry.mesh import vertex_normals
 
-__all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize_weights", "as_motors", "MotorLike"]
+__all__ = ["MotorLike", "TruncationError", "WeightedDeformer", "as_motors", "normalize_weights", "truncate_weights"]
 
 #: What a deformer accepts as motors: a :class:`~rigkit.algebra.motor.Motor` or its raw
 #: components (…, 8), as :func:`rigkit.algebra.motor.as_motor` takes them.
@@ -196,10 +195,11 @@ def truncate_weights(weights: Any, k: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _distinct_padding(idx: np.ndarray, val: np.ndarray, K: int) -> None:
     """Give zero-weight slots motor indices the row does not use yet (glTF wants each joint at
-    most once per vertex). In place; a no-op where K < k makes that impossible."""
+    most once per vertex). In place; a no-op where K < k makes that impossible.
+    """
     k = idx.shape[1]
     rows = np.flatnonzero((val == 0.0).any(axis=1))
-    if not rows.size or K < k:
+    if not rows.size or k > K:
         return
     used = np.zeros((rows.size, K), dtype=bool)
     live = val[rows] != 0.0
@@ -510,7 +510,7 @@ class WeightedDeformer:
 
     # -- blending -----------------------------------------------------------------------
     def relative_logs(self, motors: MotorLike) -> np.ndarray:
-        """log D_j = log(R_j R̃_j⁰) of the K posed motors.
+        """Log D_j = log(R_j R̃_j⁰) of the K posed motors.
 
         Parameters
         ----------
@@ -597,10 +597,11 @@ class WeightedDeformer:
 
     def _slab_fill(self, L: np.ndarray, *, truncated: bool = True) -> Callable[[slice, np.ndarray], np.ndarray]:
         """Like `_slab_blend`, in the kernel's slab layout (`rigkit.algebra.screw.slab_logs`): a
-        function (slice, scratch) → (8, n) rows, written by one product into the scratch."""
+        function (slice, scratch) → (8, n) rows, written by one product into the scratch.
+        """
         L8 = slab_logs(L, self._dtype)  # (8, K)
         trunc = self._compact is not None and truncated
-        if trunc and self._wt_trunc is not None or not trunc and self._wt is not None:
+        if (trunc and self._wt_trunc is not None) or (not trunc and self._wt is not None):
             wt: np.ndarray = self._wt_trunc if trunc else self._wt  # type: ignore[assignment]  # not None here
 
             def fill(sl: slice, dst: np.ndarray) -> np.ndarray:

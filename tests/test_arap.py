@@ -11,7 +11,6 @@ import trimesh
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
-
 from scipy.spatial.transform import Rotation
 
 from rigkit import InputError, MeshError, Motor

@@ -10,16 +10,16 @@ import scipy.sparse as sp
 import rigkit
 import rigkit.geometry.harmonic as harmonic_mod
 import rigkit.geometry.linsolve as linsolve
-from support.mesh_cases import grid, icosphere, igl_bc, obtuse_fraction, poles, split_seam, wavy_grid
 from rigkit.errors import InputError, MeshError, SolverError
 from rigkit.geometry.harmonic import HarmonicSolver, harmonic_field, harmonic_weights
 from rigkit.geometry.laplacian import laplacian
 from rigkit.geometry.linsolve import SPDSolver, available_backends
+from support.mesh_cases import grid, icosphere, igl_bc, obtuse_fraction, poles, split_seam, wavy_grid
 from support.tooling import require_module
 
 
 def _sphere_handles(v):
-    return [*poles(v), np.flatnonzero((v[:, 0] > 0.85))]
+    return [*poles(v), np.flatnonzero(v[:, 0] > 0.85)]
 
 
 def _grid_handles(v):

@@ -6,10 +6,17 @@ import numpy as np
 import pytest
 import trimesh
 
-from support.mesh_cases import grid, icosphere, obtuse_fraction, wavy_grid
 from rigkit.errors import MeshError
-from rigkit.geometry.laplacian import (KINDS, edge_weights, laplacian, lower_edge_weights, symmetric_from_lower,
-                                       weighted_degrees, weighting_kind)
+from rigkit.geometry.laplacian import (
+    KINDS,
+    edge_weights,
+    laplacian,
+    lower_edge_weights,
+    symmetric_from_lower,
+    weighted_degrees,
+    weighting_kind,
+)
+from support.mesh_cases import grid, icosphere, obtuse_fraction, wavy_grid
 from support.tooling import require_module
 
 MESHES = {

@@ -7,12 +7,21 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from support.mesh_cases import grid, icosphere, split_seam
 from rigkit.errors import MeshError
-from rigkit.geometry.mesh import (as_mesh, connected_components, degenerate_faces, face_normals,
-                         unreferenced_vertices, vertex_face_incidence, vertex_normals, weld, weld_tolerance,
-                         WELD_RTOL, load_mesh)
-
+from rigkit.geometry.mesh import (
+    WELD_RTOL,
+    as_mesh,
+    connected_components,
+    degenerate_faces,
+    face_normals,
+    load_mesh,
+    unreferenced_vertices,
+    vertex_face_incidence,
+    vertex_normals,
+    weld,
+    weld_tolerance,
+)
+from support.mesh_cases import grid, icosphere, split_seam
 
 # --- as_mesh -------------------------------------------------------------------------
 

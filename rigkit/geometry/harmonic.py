@@ -50,18 +50,17 @@ import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
 from rigkit.errors import MeshError
-from rigkit.geometry.laplacian import (Kind, lower_edge_weights, symmetric_from_lower, weighted_degrees,
-                                       weighting_kind)
+from rigkit.geometry.laplacian import Kind, lower_edge_weights, symmetric_from_lower, weighted_degrees, weighting_kind
 from rigkit.geometry.linsolve import Backend, SPDSolver
 from rigkit.geometry.mesh import as_mesh, weld_tolerance
 from rigkit.geometry.mesh import weld as weld_mesh
 
-__all__ = ["HarmonicSolver", "harmonic_weights", "harmonic_field"]
+__all__ = ["HarmonicSolver", "harmonic_field", "harmonic_weights"]
 
 
 def _vertex_sets(sets: Any, n: int, what: str = "handle") -> list[np.ndarray]:
     """Coerce a sequence of index arrays / boolean masks to sorted unique index arrays."""
-    if isinstance(sets, np.ndarray) and sets.ndim == 1 or np.isscalar(sets):
+    if (isinstance(sets, np.ndarray) and sets.ndim == 1) or np.isscalar(sets):
         raise MeshError(f"{what}s must be a sequence of vertex-index arrays or boolean masks "
                         f"(one per {what}), got a single {np.asarray(sets).ndim}-D array")
     out = []

@@ -46,8 +46,15 @@ from rigkit.errors import MeshError
 from rigkit.geometry.mesh import as_mesh, face_geometry
 
 __all__ = [
-    "laplacian", "edge_weights", "lower_edge_weights", "symmetric_from_lower", "weighted_degrees",
-    "weighting_kind", "KINDS", "ALIASES", "Kind",
+    "ALIASES",
+    "KINDS",
+    "Kind",
+    "edge_weights",
+    "laplacian",
+    "lower_edge_weights",
+    "symmetric_from_lower",
+    "weighted_degrees",
+    "weighting_kind",
 ]
 
 Kind = Literal["mean_value", "cotangent", "cotan", "uniform"]

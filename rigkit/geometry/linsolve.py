@@ -22,12 +22,12 @@ from typing import Any, Literal
 
 import numpy as np
 import scipy.sparse as sp
-
-from rigkit.errors import InputError, SolverError
 from scipy.sparse.csgraph import reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 
-__all__ = ["SPDSolver", "available_backends", "Backend"]
+from rigkit.errors import InputError, SolverError
+
+__all__ = ["Backend", "SPDSolver", "available_backends"]
 
 Backend = Literal["auto", "cholespy", "scipy"]
 
@@ -68,7 +68,6 @@ def _banded_lower(
     a banded (RCM) numbering makes the factorization 6–9 % faster than trimesh's
     numbering and ~20 % faster than a random one, for ~1 % spent here.
     """
-
     n = a.shape[0]
     pattern = a + a.T if lower else a  # RCM follows both directions of every edge
     perm = reverse_cuthill_mckee(pattern.tocsr(), symmetric_mode=True).astype(np.int64)

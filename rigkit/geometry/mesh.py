@@ -28,9 +28,21 @@ from scipy.spatial import cKDTree
 from rigkit.errors import MeshError
 
 __all__ = [
-    "load_mesh", "as_mesh", "weld", "weld_tolerance", "Welded", "connected_components",
-    "unreferenced_vertices", "degenerate_faces", "face_geometry", "face_normals", "vertex_normals",
-    "vertex_face_incidence", "DEGENERATE_RTOL", "WELD_RTOL", "MESH_FORMATS",
+    "DEGENERATE_RTOL",
+    "MESH_FORMATS",
+    "WELD_RTOL",
+    "Welded",
+    "as_mesh",
+    "connected_components",
+    "degenerate_faces",
+    "face_geometry",
+    "face_normals",
+    "load_mesh",
+    "unreferenced_vertices",
+    "vertex_face_incidence",
+    "vertex_normals",
+    "weld",
+    "weld_tolerance",
 ]
 
 #: A triangle is degenerate when its area is at most this times its longest edge squared
