@@ -106,7 +106,8 @@ class ARAPResult:
     >>> import trimesh
     >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
     >>> v = np.asarray(bar.vertices)
-    >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+    >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+    >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
     >>> res = arap.solve(Motor.from_translation([0.5, 0, 0]), iterations=3)
     >>> res.iterations, res.positions.shape
     (3, (26, 3))
@@ -131,7 +132,8 @@ class ARAPResult:
         >>> import trimesh
         >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
         >>> v = np.asarray(bar.vertices)
-        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
         >>> e = arap.solve(Motor.from_translation([0.5, 0, 0]), iterations=3).energies
         >>> len(e), bool(np.all(np.diff(e) <= 1e-12 * e[0]))
         (4, True)
@@ -149,7 +151,8 @@ class ARAPResult:
         >>> import trimesh
         >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
         >>> v = np.asarray(bar.vertices)
-        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
         >>> arap.solve(iterations=2).energy < 1e-20  # at rest the energy vanishes
         True
         """
@@ -182,7 +185,8 @@ class ARAPDeformer:
     >>> import trimesh
     >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
     >>> v = np.asarray(bar.vertices)
-    >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+    >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+    >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
     >>> len(arap.fixed) > 0, len(arap.handle_groups)
     (True, 1)
     """
@@ -277,7 +281,8 @@ class ARAPDeformer:
         >>> import trimesh
         >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
         >>> v = np.asarray(bar.vertices)
-        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
         >>> arap.n_vertices == len(v)
         True
         """
@@ -292,7 +297,8 @@ class ARAPDeformer:
         >>> import trimesh
         >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
         >>> v = np.asarray(bar.vertices)
-        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
         >>> arap.backend in ("cholespy", "scipy")
         True
         """
@@ -320,7 +326,8 @@ class ARAPDeformer:
         >>> import trimesh
         >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
         >>> v = np.asarray(bar.vertices)
-        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
         >>> moved = arap.handle_positions(Motor.from_translation([0, 0, 1.0]))
         >>> bool(np.allclose(moved - v[arap.handles], [0, 0, 1.0]))
         True
@@ -386,7 +393,8 @@ class ARAPDeformer:
         >>> import trimesh
         >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
         >>> v = np.asarray(bar.vertices)
-        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
         >>> r = arap.rotors(v)  # at rest every rotor is the identity
         >>> bool(np.allclose(r.as_matrix()[:, :3, :3], np.eye(3)))
         True
@@ -411,7 +419,8 @@ class ARAPDeformer:
         >>> import trimesh
         >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
         >>> v = np.asarray(bar.vertices)
-        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
         >>> arap.energy(v + [1.0, 2.0, 3.0]) < 1e-20  # a translation costs nothing
         True
         """
@@ -463,7 +472,8 @@ class ARAPDeformer:
         >>> import trimesh
         >>> bar = trimesh.creation.box(extents=[1.0, 1.0, 4.0]).subdivide()
         >>> v = np.asarray(bar.vertices)
-        >>> arap = ARAPDeformer(v, bar.faces, fixed=np.flatnonzero(v[:, 2] < -1.9), handles=np.flatnonzero(v[:, 2] > 1.9))
+        >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
+        >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
         >>> res = arap.solve(Motor.from_rotvec([0, 0.5, 0]), iterations=5)
         >>> bool(np.allclose(res.positions[arap.handles], arap.handle_positions(Motor.from_rotvec([0, 0.5, 0]))))
         True

@@ -74,13 +74,14 @@ class Basis:
     label: str = ""
 
     def __call__(self, lam: ArrayLike) -> np.ndarray:
+        """The weights W_j(λ) at parameters ``lam`` (…) in [0, 1], shape (…, n)."""
         lam = check_parameters(lam)
         flat = lam.reshape(-1)
         if self.family == "lagrange":
             w = _lagrange_weights(flat, self.degree)
         else:
             w = _bspline_weights(flat, self._knots(), self.degree, self.n)
-        return w.reshape(lam.shape + (self.n,))
+        return w.reshape((*lam.shape, self.n))
 
     def _knots(self) -> np.ndarray:
         """The knot vector of a B-spline basis (Lagrange bases have none)."""
@@ -93,7 +94,9 @@ class Basis:
 
     @property
     def nodes(self) -> np.ndarray:
-        """Parameter at which key j "sits": the Greville abscissae for B-splines
+        """Parameter at which each key "sits".
+
+        Parameter at which key j "sits": the Greville abscissae for B-splines
         (ξ_j = (t_{j+1}+…+t_{j+d})/d, also j/d for Bernstein), the nodes j/d for Lagrange.
 
         Examples
@@ -252,7 +255,9 @@ def _degree_name(degree: int) -> str:
 # ----------------------------------------------------------------------------- knot vectors
 
 def clamped_uniform_knots(n: int, degree: int) -> np.ndarray:
-    """Clamped uniform knot vector on [0, 1] for n functions: degree + 1 zeros, n − degree − 1
+    """Clamped uniform knot vector on [0, 1] for n functions.
+
+    Clamped uniform knot vector on [0, 1] for n functions: degree + 1 zeros, n − degree − 1
     equispaced interior knots, degree + 1 ones.
 
     Parameters

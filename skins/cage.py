@@ -55,7 +55,9 @@ _BLOCK = 64     # right-hand sides per solve: bounds memory at N × 64 doubles
 
 
 class CageGrid(NamedTuple):
-    """What the precomputation built (for reports and benchmarks): the grid's ``shape`` and
+    """What the precomputation built (for reports and benchmarks).
+
+    What the precomputation built (for reports and benchmarks): the grid's ``shape`` and
     ``spacing``, how many interior and boundary-band nodes it solved for, and the
     ``seconds`` each stage took.
 
@@ -95,7 +97,7 @@ def _check_cage(vertices: ArrayLike, faces: ArrayLike) -> tuple[np.ndarray, np.n
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]).astype(np.int64)
     n = v.shape[0]
     fwd, rev = e[:, 0] * n + e[:, 1], e[:, 1] * n + e[:, 0]
-    uf, cf = np.unique(fwd, return_counts=True)
+    _, cf = np.unique(fwd, return_counts=True)
     if (cf > 1).any() or not np.array_equal(np.sort(fwd), np.sort(rev)):
         raise MeshError("cage is not a closed, consistently oriented triangle surface "
                         "(every edge must be shared by exactly two faces, in opposite directions)")
@@ -104,7 +106,9 @@ def _check_cage(vertices: ArrayLike, faces: ArrayLike) -> tuple[np.ndarray, np.n
 
 def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray,
                           c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Barycentric coordinates (n, 3) of the closest point on triangle (a, b, c) to p, and
+    """Closest points on triangles, row by row.
+
+    Barycentric coordinates (n, 3) of the closest point on triangle (a, b, c) to p, and
     the squared distance (n,); row by row (Ericson, Real-Time Collision Detection, 5.1.5).
     """
     ab, ac, ap = b - a, c - a, p - a
@@ -141,7 +145,9 @@ def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray,
 
 
 def _pairs_in_boxes(lo_idx: np.ndarray, hi_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """For integer boxes [lo, hi] (T, d) inclusive: (box id, integer point (·, d)) of every
+    """Every lattice point of every integer box.
+
+    For integer boxes [lo, hi] (T, d) inclusive: (box id, integer point (·, d)) of every
     lattice point in every box.
     """
     ext = np.maximum(hi_idx - lo_idx + 1, 0)
@@ -170,7 +176,9 @@ def _chunked(counts: np.ndarray, budget: int = 2_000_000) -> Iterator[tuple[int,
 
 def grid_inside(cage_vertices: ArrayLike, cage_faces: ArrayLike, origin: ArrayLike, spacing: float,
                 shape: tuple[int, int, int]) -> np.ndarray:
-    """Inside/outside of the nodes origin + spacing·(i, j, k) of a grid, for a closed cage,
+    """Inside/outside of the nodes of a grid, for a closed cage.
+
+    Inside/outside of the nodes origin + spacing·(i, j, k) of a grid, for a closed cage,
     by ray parity along +z (see the module docstring).
 
     Parameters
@@ -215,7 +223,7 @@ def grid_inside(cage_vertices: ArrayLike, cage_faces: ArrayLike, origin: ArrayLi
         q = col * h  # ray position relative to (origin + off)
         a, b, c = tri[t_id, 0], tri[t_id, 1], tri[t_id, 2]
 
-        def edge(u: np.ndarray, w: np.ndarray) -> np.ndarray:
+        def edge(u: np.ndarray, w: np.ndarray, q: np.ndarray = q) -> np.ndarray:
             return (w[:, 0] - u[:, 0]) * (q[:, 1] - u[:, 1]) - (w[:, 1] - u[:, 1]) * (q[:, 0] - u[:, 0])
 
         e0, e1, e2 = edge(b, c), edge(c, a), edge(a, b)
@@ -273,7 +281,7 @@ def _trilinear(points: np.ndarray, origin: np.ndarray, h: float,
     for dx in (0, 1):
         for dy in (0, 1):
             for dz in (0, 1):
-                idx = base + [dx, dy, dz]
+                idx = base + np.array([dx, dy, dz])
                 ids.append((idx[:, 0] * shape[1] + idx[:, 1]) * shape[2] + idx[:, 2])
                 ws.append(np.where(dx, t[:, 0], 1 - t[:, 0]) * np.where(dy, t[:, 1], 1 - t[:, 1])
                           * np.where(dz, t[:, 2], 1 - t[:, 2]))
@@ -386,7 +394,8 @@ def cage_harmonic_coordinates(cage_vertices: ArrayLike, cage_faces: ArrayLike, p
     corner, wt = _trilinear(p, origin, h, shape)
     cint, cbnd = num[corner], bnum[corner]
     missing = (cint < 0) & (cbnd < 0) & (wt > 0)
-    outside = np.flatnonzero(missing.any(axis=1) | np.any((p < origin) | (p > origin + h * (np.array(shape) - 1)), axis=1))
+    far = np.any((p < origin) | (p > origin + h * (np.array(shape) - 1)), axis=1)
+    outside = np.flatnonzero(missing.any(axis=1) | far)
     if outside.size:
         raise MeshError(f"points: vertex {int(outside[0])} is outside the cage "
                         f"({outside.size} of {p.shape[0]} vertices); enlarge the cage")

@@ -63,7 +63,7 @@ def bernstein(degree: int, t: ArrayLike) -> np.ndarray:
         raise InputError(f"bernstein: degree must be >= 0, got {degree}")
     t = np.asarray(t, dtype=np.float64)
     if degree == 0:
-        return np.ones(t.shape + (1,))
+        return np.ones((*t.shape, 1))
     return bezier(degree)(t)  # the spline path's Bézier basis: one implementation of B_i^d
 
 
@@ -130,21 +130,21 @@ def ffd_weights(coords: ArrayLike, shape: tuple[int, int, int]) -> np.ndarray:
     >>> ffd_weights([[0.0, 0.0, 1.0]], (2, 2, 2)).tolist()
     [[0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
     """
-    l, m, n = _check_shape(shape)
+    nu, nv, nk = _check_shape(shape)  # the paper's l × m × n
     s = np.clip(np.asarray(coords, dtype=np.float64), 0.0, 1.0)
-    bu, bv, bk = bernstein(l - 1, s[:, 0]), bernstein(m - 1, s[:, 1]), bernstein(n - 1, s[:, 2])
+    bu, bv, bk = bernstein(nu - 1, s[:, 0]), bernstein(nv - 1, s[:, 1]), bernstein(nk - 1, s[:, 2])
     w = bu[:, :, None, None] * bv[:, None, :, None] * bk[:, None, None, :]
-    return w.reshape(s.shape[0], l * m * n)
+    return w.reshape(s.shape[0], nu * nv * nk)
 
 
 def _check_shape(shape: Any) -> tuple[int, int, int]:
     try:
-        l, m, n = (int(x) for x in shape)
+        nu, nv, nk = (int(x) for x in shape)
     except (TypeError, ValueError):
         raise InputError(f"lattice shape: expected (l, m, n), got {shape!r}") from None
-    if min(l, m, n) < 2:
+    if min(nu, nv, nk) < 2:
         raise InputError(f"lattice shape: every dimension needs at least 2 control points, got {shape}")
-    return l, m, n
+    return nu, nv, nk
 
 
 class FreeFormDeformer(WeightedDeformer):
@@ -259,9 +259,9 @@ class FreeFormDeformer(WeightedDeformer):
         >>> FreeFormDeformer(np.eye(3), (2, 2, 2)).rest_control_points()[1, 0, 1].tolist()
         [1.0, 0.0, 1.0]
         """
-        l, m, n = self._shape
-        g = np.stack(np.meshgrid(np.linspace(0, 1, l), np.linspace(0, 1, m),
-                                 np.linspace(0, 1, n), indexing="ij"), axis=-1)
+        nu, nv, nk = self._shape
+        g = np.stack(np.meshgrid(np.linspace(0, 1, nu), np.linspace(0, 1, nv),
+                                 np.linspace(0, 1, nk), indexing="ij"), axis=-1)
         pts = self._lower + g * (self._upper - self._lower)
         if self._frame is not None:
             pts = self._frame.apply(pts)

@@ -351,7 +351,9 @@ def fit_key_motors(joint_motors: MotorLike, n_keys: int | None = None, *, degree
 
 
 class KeyFitter:
-    """The least-squares key-motor fit of :func:`fit_key_motors` for a fixed basis, joint
+    """The key-motor fit for a fixed basis and parameters, factorized once.
+
+    The least-squares key-motor fit of :func:`fit_key_motors` for a fixed basis, joint
     parameters and set of held keys, factorized once and applied to many poses.
 
     The matrix A_ij = W_j(λ_i) depends only on the basis and the parameters, so its
@@ -465,7 +467,9 @@ def _joint_parameters(q: Motor, parameters: str | ArrayLike) -> np.ndarray:
 
 
 class _LeastSquares:
-    """min |A X − B| for a fixed A: Cholesky of AᵀA when cond(AᵀA) ≤ cond_limit, else the
+    """Least squares for a fixed matrix, factorized once.
+
+    min |A X − B| for a fixed A: Cholesky of AᵀA when cond(AᵀA) ≤ cond_limit, else the
     SVD of A (whose conditioning is the square root of AᵀA's); every solution is checked
     against the normal equations before it is returned.
     """

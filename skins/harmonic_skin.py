@@ -39,7 +39,9 @@ __all__ = ["HarmonicSkin", "handles_from_greville", "harmonic_skin_weights"]
 
 
 def _handle_sets(handles: Any, n_vertices: int) -> list[np.ndarray]:
-    """Handles as sorted vertex-index arrays (from index arrays or boolean masks); checked
+    """Handles as sorted vertex-index arrays, checked.
+
+    Handles as sorted vertex-index arrays (from index arrays or boolean masks); checked
     non-empty, in range and pairwise disjoint.
     """
     if isinstance(handles, np.ndarray) and handles.dtype == bool and handles.ndim == 2:
@@ -176,7 +178,7 @@ def handles_from_greville(lam: ArrayLike, greville: ArrayLike, *, band: float = 
     g = np.minimum(np.r_[np.inf, gaps], np.r_[gaps, np.inf])
     owner = np.full(lam.size, -1)
     out: list[np.ndarray] = []
-    for j, (x, r) in enumerate(zip(xi, band * g)):
+    for j, (x, r) in enumerate(zip(xi, band * g, strict=True)):
         sel = np.flatnonzero(np.abs(lam - x) <= r)  # disjoint: r < half the gap on both sides
         owner[sel] = j
         out.append(sel)

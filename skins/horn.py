@@ -93,7 +93,7 @@ def horn_matrix(S: ArrayLike) -> np.ndarray:
     p00, p11, p22, p33, p01, p02, p03, p12, p13, p23 = _horn_entries(s.reshape(-1, 3, 3))
     P = np.stack([p00, p01, p02, p03, p01, p11, p12, p13,
                   p02, p12, p22, p23, p03, p13, p23, p33], axis=-1)
-    return P.reshape(lead + (4, 4))
+    return P.reshape((*lead, 4, 4))
 
 
 def _newton_step(x: np.ndarray, c2: np.ndarray, c1: np.ndarray, c0: np.ndarray) -> np.ndarray:
@@ -144,8 +144,8 @@ def _adjugate_upper(
     a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
 ) -> dict[tuple[int, int], np.ndarray]:
     """Upper triangle of the adjugate of a symmetric 4×4 matrix, via its 2×2 minors."""
-    (s0, s1, s2, s3, s4, s5), (c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
-                                                                 a12, a13, a23)
+    (s0, s1, s2, s3, s4, s5), (_c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
+                                                                  a12, a13, a23)
     return {
         (0, 0): a11 * c5 - a12 * c4 + a13 * c3,
         (0, 1): -a01 * c5 + a02 * c4 - a03 * c3,
@@ -194,7 +194,7 @@ def optimal_quaternions(S: ArrayLike) -> np.ndarray:
     s = _as_covariances(S)
     lead = s.shape[:-2]
     comps = np.ascontiguousarray(s.reshape(-1, 9).T)
-    return quaternions_from_components(*comps).reshape(lead + (4,))
+    return quaternions_from_components(*comps).reshape((*lead, 4))
 
 
 def quaternions_from_components(s00: np.ndarray, s01: np.ndarray, s02: np.ndarray, s10: np.ndarray, s11: np.ndarray,

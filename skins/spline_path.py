@@ -81,7 +81,9 @@ _SLAB = 4096
 
 
 def _contract(table: np.ndarray, cell: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """out_v = table[cell_v] · u_v for (G, 3, c) tables and (V, c) vectors, in slabs whose
+    """Contract gathered tables with per-vertex vectors, slab by slab.
+
+    out_v = table[cell_v] · u_v for (G, 3, c) tables and (V, c) vectors, in slabs whose
     gathered matrices stay in cache (about 1.6× faster than one big gather).
     """
     n = len(cell)
@@ -640,7 +642,7 @@ class SplinePathDeformer:
         brk = self._basis.breakpoints
         per = np.maximum(np.ceil(np.diff(brk) * cells).astype(int), _MIN_CELLS_PER_SPAN)
         nodes = np.concatenate([brk[:1]] + [np.linspace(a, b, m + 1)[1:]
-                                            for a, b, m in zip(brk[:-1], brk[1:], per)])
+                                            for a, b, m in zip(brk[:-1], brk[1:], per, strict=True)])
         nodes[-1] = 1.0
         self._nodes = nodes
         self._node_weights = self._basis(nodes)  # (G, K)
@@ -690,7 +692,9 @@ class SplinePathDeformer:
         return _SAFETY * float(err.max())
 
     def _table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
-        """[M_g | M_{g+1} − M_g] per cell (G−1, 3, 8), refining the grid if the bound asks;
+        """The fast path's table for a pose, refined or cached.
+
+        [M_g | M_{g+1} − M_g] per cell (G−1, 3, 8), refining the grid if the bound asks;
         None when no grid up to the size limit meets the tolerance (use the exact path).
         The last table is kept, so pose() and pose_normals() of one frame build it once.
         """

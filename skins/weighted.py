@@ -18,7 +18,8 @@ motor that turned more than half a turn from its rest pose blends the short way 
 
 Weights may be dense ``(V, K)``, a SciPy sparse matrix, or truncated to the ``k`` largest
 (in magnitude) per vertex and renormalized, which is what a glTF skin (k = 4) can hold
-(over K ≤ 32 motors it is blended as the same dense product, so it is not faster). Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
+(over K ≤ 32 motors it is blended as the same dense product, so it is not faster).
+Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
 `WeightedDeformer.truncation_error` report by how much.
 
 Posing runs the blend and the exponential slab by slab in one fused kernel
@@ -194,7 +195,9 @@ def truncate_weights(weights: Any, k: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _distinct_padding(idx: np.ndarray, val: np.ndarray, K: int) -> None:
-    """Give zero-weight slots motor indices the row does not use yet (glTF wants each joint at
+    """Give zero-weight slots motor indices the row does not use yet.
+
+    Give zero-weight slots motor indices the row does not use yet (glTF wants each joint at
     most once per vertex). In place; a no-op where K < k makes that impossible.
     """
     k = idx.shape[1]
@@ -469,7 +472,9 @@ class WeightedDeformer:
 
     @property
     def influences(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(indices, values)``, each (V, k): the truncated weights in compact form (what a glTF
+        """The truncated weights in compact form.
+
+        ``(indices, values)``, each (V, k): the truncated weights in compact form (what a glTF
         skin's JOINTS_0 / WEIGHTS_0 hold for k = 4). Raises if not truncated.
 
         Examples
@@ -532,7 +537,9 @@ class WeightedDeformer:
         return (m * self._rest_inv).log()
 
     def blend_logs(self, logs: ArrayLike, *, truncated: bool = True) -> np.ndarray:
-        """Σ_j w_ij logs_j for per-motor values: the same linear blend serves bivectors and (for
+        """Blend per-motor values with the weights.
+
+        Σ_j w_ij logs_j for per-motor values: the same linear blend serves bivectors and (for
         the classic deformers) displacements.
 
         Parameters
@@ -596,7 +603,9 @@ class WeightedDeformer:
         return blend
 
     def _slab_fill(self, L: np.ndarray, *, truncated: bool = True) -> Callable[[slice, np.ndarray], np.ndarray]:
-        """Like `_slab_blend`, in the kernel's slab layout (`rigkit.algebra.screw.slab_logs`): a
+        """Like `_slab_blend`, in the kernel's slab layout.
+
+        Like `_slab_blend`, in the kernel's slab layout (`rigkit.algebra.screw.slab_logs`): a
         function (slice, scratch) → (8, n) rows, written by one product into the scratch.
         """
         L8 = slab_logs(L, self._dtype)  # (8, K)
@@ -662,7 +671,8 @@ class WeightedDeformer:
         Examples
         --------
         >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
-        >>> (d.vertex_motors(Motor.from_translation([[0, 0, 0], [2.0, 0, 0]])).translation[:, 0].round(12) + 0.0).tolist()
+        >>> m = d.vertex_motors(Motor.from_translation([[0, 0, 0], [2.0, 0, 0]]))
+        >>> (m.translation[:, 0].round(12) + 0.0).tolist()
         [0.0, 1.0, 2.0]
         """
         return Motor.exp(self.blended_logs(motors))

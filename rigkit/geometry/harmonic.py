@@ -395,7 +395,7 @@ class HarmonicSolver:
                             f"got {xc.shape}")
         if not np.isfinite(xc).all():
             raise MeshError("boundary values must be finite")
-        x = np.empty((self._m,) + xc.shape[1:])
+        x = np.empty((self._m, *xc.shape[1:]))
         x[self._c] = xc
         x[self._free] = self._solver.solve(self._l_fc @ xc)
         if len(self._lost):

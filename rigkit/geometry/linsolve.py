@@ -60,7 +60,9 @@ def available_backends() -> tuple[str, ...]:
 def _banded_lower(
     a: sp.csr_matrix, lower: bool
 ) -> tuple[np.ndarray, np.ndarray, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """Reverse Cuthill–McKee order ``perm``, its inverse ``rank`` and the lower triangle of
+    """A banded numbering of ``a`` and its lower triangle, as cholespy takes it.
+
+    Reverse Cuthill–McKee order ``perm``, its inverse ``rank`` and the lower triangle of
     ``A[perm][:, perm]`` as COO ``(rows, cols, data)`` (int32, unsorted: cholespy sorts).
 
     CHOLMOD computes its own fill-reducing ordering, but how fast it gets there depends

@@ -60,7 +60,7 @@ MESH_FORMATS: tuple[str, ...] = ("obj", "ply", "stl", "off")
 
 
 def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
-    """Read a triangle mesh from an OBJ, PLY, STL or OFF file.
+    r"""Read a triangle mesh from an OBJ, PLY, STL or OFF file.
 
     trimesh parses the file with ``process=False``: no merging, no reordering, so vertex
     ``i`` of the result is vertex ``i`` of the file (for OBJ, of trimesh's reading of it,
@@ -90,7 +90,7 @@ def load_mesh(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     --------
     >>> import tempfile, pathlib
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "tri.obj"
-    >>> _ = path.write_text("v 0 0 0\\nv 1 0 0\\nv 0 1 0\\nf 1 2 3\\n")
+    >>> _ = path.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
     >>> v, f = load_mesh(path)
     >>> v.shape, f.tolist()
     ((3, 3), [[0, 1, 2]])
