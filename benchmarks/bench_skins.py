@@ -26,9 +26,8 @@ import sys
 
 import numpy as np
 
-from rigkit.shapes import tube
-
 from benchmarks._util import best_time, record
+from rigkit.shapes import tube
 
 _SLAB = 8192
 
@@ -40,7 +39,7 @@ def _tube(n_vertices: int, sections: int = 24):
 
 
 def _apply_rows(A, p, out):
-    """out (n, 3) = [A as 3×4 rows, component-major (12, n)] · (p, 1), p (3, n): one FMA pass per term."""
+    """Out (n, 3) = [A as 3×4 rows, component-major (12, n)] · (p, 1), p (3, n): one FMA pass per term."""
     x, y, z = p
     for r in range(3):
         o = A[4 * r] * x

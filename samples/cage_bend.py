@@ -41,7 +41,7 @@ def main(argv=None) -> int:
     posed = d.pose(motors)
     top = np.isclose(p[:, 2], 2.0)
     print(f"bar top centre: rest {p[top].mean(0).round(3)}, posed {posed[top].mean(0).round(3)}")
-    print(f"cage vertices moved: 0 (the bend comes from the cage motors' rotations)")
+    print("cage vertices moved: 0 (the bend comes from the cage motors' rotations)")
     return 0
 
 

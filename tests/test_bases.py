@@ -74,7 +74,7 @@ def test_local_support_and_greville_linear_precision(basis):
     t, d = basis.knots, basis.degree
     w = basis(LAM)
     for j in range(len(basis)):
-        outside = (LAM < t[j]) | (LAM > t[j + d + 1])
+        outside = (t[j] > LAM) | (t[j + d + 1] < LAM)
         assert np.all(w[outside, j] == 0.0)
     # Σ_j ξ_j N_j(λ) = λ: the Greville abscissae reproduce linear functions (de Boor)
     assert np.abs(w @ basis.nodes - LAM).max() < 1e-13

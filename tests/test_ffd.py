@@ -17,7 +17,7 @@ def _bar(n=12, length=4.0, width=1.0):
 
 def test_bernstein_basis():
     t = np.linspace(0, 1, 101)
-    for d in range(0, 6):
+    for d in range(6):
         b = bernstein(d, t)
         assert b.shape == (101, d + 1)
         np.testing.assert_allclose(b.sum(axis=1), 1.0, atol=1e-14)

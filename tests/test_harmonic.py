@@ -198,7 +198,7 @@ def _copies_agree(v: np.ndarray, x: np.ndarray) -> float:
     """Largest difference of a field between vertices that share a position exactly."""
     _, group = np.unique(v, axis=0, return_inverse=True)
     group = group.reshape(-1)
-    lo = np.full((group.max() + 1,) + x.shape[1:], np.inf)
+    lo = np.full((group.max() + 1, *x.shape[1:]), np.inf)
     hi = np.full_like(lo, -np.inf)
     np.minimum.at(lo, group, x)
     np.maximum.at(hi, group, x)

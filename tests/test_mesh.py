@@ -86,7 +86,7 @@ def test_weld_with_tolerance_merges_near_duplicates_transitively():
 
 def test_weld_among_merges_only_those_vertices():
     v, f = icosphere(2)
-    v2, f2, copy_of = split_seam(v, f)
+    v2, f2, _ = split_seam(v, f)
     full = weld(v2, f2)
     # every copy lies on the open boundary of its piece: merging among them gives the full weld
     n_faces = np.bincount(f2.reshape(-1), minlength=len(v2))
@@ -141,19 +141,19 @@ def test_load_mesh_stl_is_a_triangle_soup_that_welds_back(tmp_path):
 
 
 def test_load_mesh_errors_name_the_file(tmp_path):
-    with pytest.raises(MeshError, match="missing.obj: no such file"):
+    with pytest.raises(MeshError, match=r"missing\.obj: no such file"):
         load_mesh(tmp_path / "missing.obj")
     bad = tmp_path / "mesh.xyz"
     bad.write_text("1 2 3")
-    with pytest.raises(MeshError, match="mesh.xyz: unsupported mesh file type 'xyz'"):
+    with pytest.raises(MeshError, match=r"mesh\.xyz: unsupported mesh file type 'xyz'"):
         load_mesh(bad)
     empty = tmp_path / "empty.obj"
     empty.write_text("# nothing here\n")
-    with pytest.raises(MeshError, match="empty.obj"):
+    with pytest.raises(MeshError, match=r"empty\.obj"):
         load_mesh(empty)
     broken = tmp_path / "broken.ply"
     broken.write_bytes(b"ply\nformat binary_little_endian 1.0\nelement vertex 99\n")
-    with pytest.raises(MeshError, match="broken.ply"):
+    with pytest.raises(MeshError, match=r"broken\.ply"):
         load_mesh(broken)
 
 

@@ -7,10 +7,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rigkit import InputError, MeshError, Motor
-from rigkit.geometry.mesh import vertex_normals
 from rigkit.algebra.motor import exp_apply
-from skins import WeightedDeformer, truncate_weights
 from rigkit.algebra.screw import screw_apply
+from rigkit.geometry.mesh import vertex_normals
+from skins import WeightedDeformer, truncate_weights
 
 
 def _random_setup(seed, V=400, K=6, sparse_frac=0.0):
