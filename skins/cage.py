@@ -37,33 +37,47 @@ through ``resolution``.
 from __future__ import annotations
 
 import time
-from typing import NamedTuple
+from collections.abc import Iterator
+from typing import Any, NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, DTypeLike
 
 from rigkit.errors import InputError, MeshError
-
-from skins.weighted import WeightedDeformer
 from rigkit.geometry.linsolve import SPDSolver
+from skins.weighted import MotorLike, WeightedDeformer
 
-__all__ = ["cage_harmonic_coordinates", "CageGrid", "CageDeformer", "grid_inside"]
+__all__ = ["CageDeformer", "CageGrid", "cage_harmonic_coordinates", "grid_inside"]
 
 _PAD = 2        # spare grid cells around the cage
 _BLOCK = 64     # right-hand sides per solve: bounds memory at N × 64 doubles
 
 
 class CageGrid(NamedTuple):
-    """What the precomputation built (for reports and benchmarks)."""
+    """What the precomputation built (for reports and benchmarks).
+
+    What the precomputation built (for reports and benchmarks): the grid's ``shape`` and
+    ``spacing``, how many interior and boundary-band nodes it solved for, and the
+    ``seconds`` each stage took.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()
+    >>> _, grid = cage_harmonic_coordinates(box.vertices, box.faces, np.zeros((1, 3)), 8, return_grid=True)
+    >>> grid.shape, grid.n_interior > 0
+    ((13, 13, 13), True)
+    """
 
     shape: tuple[int, int, int]
     spacing: float
     n_interior: int
     n_boundary: int
-    seconds: dict
+    seconds: dict[str, float]
 
 
-def _check_cage(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
+def _check_cage(vertices: ArrayLike, faces: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     v = np.asarray(vertices, dtype=np.float64)
     f = np.asarray(faces)
     if v.ndim != 2 or v.shape[1] != 3 or v.shape[0] < 4 or not np.isfinite(v).all():
@@ -83,20 +97,24 @@ def _check_cage(vertices, faces) -> tuple[np.ndarray, np.ndarray]:
     e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]).astype(np.int64)
     n = v.shape[0]
     fwd, rev = e[:, 0] * n + e[:, 1], e[:, 1] * n + e[:, 0]
-    uf, cf = np.unique(fwd, return_counts=True)
+    _, cf = np.unique(fwd, return_counts=True)
     if (cf > 1).any() or not np.array_equal(np.sort(fwd), np.sort(rev)):
         raise MeshError("cage is not a closed, consistently oriented triangle surface "
                         "(every edge must be shared by exactly two faces, in opposite directions)")
     return v, f.astype(np.int64)
 
 
-def _closest_on_triangles(p, a, b, c) -> tuple[np.ndarray, np.ndarray]:
-    """Barycentric coordinates (n, 3) of the closest point on triangle (a, b, c) to p, and
-    the squared distance (n,); row by row (Ericson, Real-Time Collision Detection, 5.1.5)."""
+def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray,
+                          c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Closest points on triangles, row by row.
+
+    Barycentric coordinates (n, 3) of the closest point on triangle (a, b, c) to p, and
+    the squared distance (n,); row by row (Ericson, Real-Time Collision Detection, 5.1.5).
+    """
     ab, ac, ap = b - a, c - a, p - a
     bp, cp = p - b, p - c
 
-    def dot(x, y):
+    def dot(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return np.einsum("ij,ij->i", x, y)
 
     d1, d2 = dot(ab, ap), dot(ac, ap)
@@ -126,9 +144,12 @@ def _closest_on_triangles(p, a, b, c) -> tuple[np.ndarray, np.ndarray]:
     return bary, dot(p - q, p - q)
 
 
-def _pairs_in_boxes(lo_idx: np.ndarray, hi_idx: np.ndarray):
-    """For integer boxes [lo, hi] (T, d) inclusive: (box id, integer point (·, d)) of every
-    lattice point in every box."""
+def _pairs_in_boxes(lo_idx: np.ndarray, hi_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every lattice point of every integer box.
+
+    For integer boxes [lo, hi] (T, d) inclusive: (box id, integer point (·, d)) of every
+    lattice point in every box.
+    """
     ext = np.maximum(hi_idx - lo_idx + 1, 0)
     counts = np.prod(ext, axis=1)
     tri = np.repeat(np.arange(len(counts)), counts)
@@ -141,7 +162,7 @@ def _pairs_in_boxes(lo_idx: np.ndarray, hi_idx: np.ndarray):
     return tri, pts
 
 
-def _chunked(counts: np.ndarray, budget: int = 2_000_000):
+def _chunked(counts: np.ndarray, budget: int = 2_000_000) -> Iterator[tuple[int, int]]:
     """Split 0..T into ranges whose summed counts stay under budget (at least one each)."""
     start, acc = 0, 0
     for t, c in enumerate(counts):
@@ -153,9 +174,38 @@ def _chunked(counts: np.ndarray, budget: int = 2_000_000):
         yield start, len(counts)
 
 
-def grid_inside(cage_vertices, cage_faces, origin, spacing: float, shape) -> np.ndarray:
-    """Inside/outside of the nodes origin + spacing·(i, j, k) of a grid (bool array ``shape``)
-    of a closed cage, by ray parity along +z (see the module docstring)."""
+def grid_inside(cage_vertices: ArrayLike, cage_faces: ArrayLike, origin: ArrayLike, spacing: float,
+                shape: tuple[int, int, int]) -> np.ndarray:
+    """Inside/outside of the nodes of a grid, for a closed cage.
+
+    Inside/outside of the nodes origin + spacing·(i, j, k) of a grid, for a closed cage,
+    by ray parity along +z (see the module docstring).
+
+    Parameters
+    ----------
+    cage_vertices : array_like
+        (C, 3) cage positions.
+    cage_faces : array_like
+        (F, 3) closed triangle cage.
+    origin : array_like
+        (3,) position of node (0, 0, 0).
+    spacing : float
+        Grid spacing.
+    shape : tuple of int
+        Nodes per axis.
+
+    Returns
+    -------
+    numpy.ndarray
+        Boolean array of ``shape``.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()  # the cube [-1/2, 1/2]³
+    >>> grid_inside(box.vertices, box.faces, [-0.75, 0, 0], 0.5, (4, 1, 1)).ravel().tolist()
+    [False, True, True, False]
+    """
     v, f = np.asarray(cage_vertices, dtype=np.float64), np.asarray(cage_faces)
     h = float(spacing)
     nx, ny, nz = shape
@@ -173,7 +223,7 @@ def grid_inside(cage_vertices, cage_faces, origin, spacing: float, shape) -> np.
         q = col * h  # ray position relative to (origin + off)
         a, b, c = tri[t_id, 0], tri[t_id, 1], tri[t_id, 2]
 
-        def edge(u, w):
+        def edge(u: np.ndarray, w: np.ndarray, q: np.ndarray = q) -> np.ndarray:
             return (w[:, 0] - u[:, 0]) * (q[:, 1] - u[:, 1]) - (w[:, 1] - u[:, 1]) * (q[:, 0] - u[:, 0])
 
         e0, e1, e2 = edge(b, c), edge(c, a), edge(a, b)
@@ -190,7 +240,8 @@ def grid_inside(cage_vertices, cage_faces, origin, spacing: float, shape) -> np.
     return (below % 2 == 1).reshape(nx, ny, nz)
 
 
-def _boundary_band(v, f, origin, h, shape, radius):
+def _boundary_band(v: np.ndarray, f: np.ndarray, origin: np.ndarray, h: float, shape: tuple[int, ...],
+                   radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nodes within ``radius`` of the cage: flat node ids, closest face, barycentrics."""
     n_nodes = int(np.prod(shape))
     best = np.full(n_nodes, np.inf)
@@ -219,7 +270,8 @@ def _boundary_band(v, f, origin, h, shape, radius):
     return band, best_face[band], best_bary[band]
 
 
-def _trilinear(points, origin, h, shape):
+def _trilinear(points: np.ndarray, origin: np.ndarray, h: float,
+               shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
     """Cell corners (P, 8) flat node ids and trilinear weights (P, 8)."""
     g = (points - origin) / h
     base = np.floor(g).astype(np.int64)
@@ -229,23 +281,48 @@ def _trilinear(points, origin, h, shape):
     for dx in (0, 1):
         for dy in (0, 1):
             for dz in (0, 1):
-                idx = base + [dx, dy, dz]
+                idx = base + np.array([dx, dy, dz])
                 ids.append((idx[:, 0] * shape[1] + idx[:, 1]) * shape[2] + idx[:, 2])
                 ws.append(np.where(dx, t[:, 0], 1 - t[:, 0]) * np.where(dy, t[:, 1], 1 - t[:, 1])
                           * np.where(dz, t[:, 2], 1 - t[:, 2]))
     return np.stack(ids, axis=1), np.stack(ws, axis=1)
 
 
-def cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution: int = 32, *,
-                              return_grid: bool = False):
-    """Harmonic coordinates (P, C) of ``points`` with respect to a closed triangle cage.
+def cage_harmonic_coordinates(cage_vertices: ArrayLike, cage_faces: ArrayLike, points: ArrayLike,
+                              resolution: int = 32, *,
+                              return_grid: bool = False) -> np.ndarray | tuple[np.ndarray, CageGrid]:
+    """Harmonic coordinates of ``points`` with respect to a closed triangle cage.
 
-    ``resolution``: grid cells along the cage's largest extent (the accuracy/cost trade-off;
-    linear precision improves as O(1/resolution)). Points must lie inside the cage (or
-    within about a cell of its surface), otherwise `MeshError`. With ``return_grid`` also
-    returns a `CageGrid` describing the discretization and the time of each stage.
+    Parameters
+    ----------
+    cage_vertices : array_like
+        (C, 3) cage positions.
+    cage_faces : array_like
+        (F, 3) closed triangle cage.
+    points : array_like
+        (P, 3) points inside the cage (or within about a cell of its surface), otherwise
+        :class:`MeshError`.
+    resolution : int, optional
+        Grid cells along the cage's largest extent (the accuracy/cost trade-off; linear
+        precision improves as O(1/resolution)); ≥ 4.
+    return_grid : bool, optional
+        Also return a :class:`CageGrid` describing the discretization and the time of each
+        stage.
+
+    Returns
+    -------
+    numpy.ndarray or tuple
+        (P, C) non-negative coordinates, rows summing to one; with ``return_grid``, also the
+        :class:`CageGrid`.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()
+    >>> lam = cage_harmonic_coordinates(box.vertices, box.faces, np.zeros((1, 3)), 8)
+    >>> lam.shape, bool(np.isclose(lam.sum(), 1.0)), bool(np.abs(lam @ box.vertices).max() < 0.125)
+    ((1, 8), True, True)
     """
-
     seconds = {}
     t0 = time.perf_counter()
     v, f = _check_cage(cage_vertices, cage_faces)
@@ -258,7 +335,8 @@ def cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution: int
     vmin, vmax = v.min(axis=0), v.max(axis=0)
     h = float(np.max(vmax - vmin)) / int(resolution)
     origin = vmin - _PAD * h
-    shape = tuple(int(s) for s in np.ceil((vmax - vmin) / h).astype(int) + 1 + 2 * _PAD)
+    nx, ny, nz = (int(s) for s in np.ceil((vmax - vmin) / h).astype(int) + 1 + 2 * _PAD)
+    shape = (nx, ny, nz)
     n_nodes = int(np.prod(shape))
 
     inside = grid_inside(v, f, origin, h, shape).ravel()
@@ -316,7 +394,8 @@ def cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution: int
     corner, wt = _trilinear(p, origin, h, shape)
     cint, cbnd = num[corner], bnum[corner]
     missing = (cint < 0) & (cbnd < 0) & (wt > 0)
-    outside = np.flatnonzero(missing.any(axis=1) | np.any((p < origin) | (p > origin + h * (np.array(shape) - 1)), axis=1))
+    far = np.any((p < origin) | (p > origin + h * (np.array(shape) - 1)), axis=1)
+    outside = np.flatnonzero(missing.any(axis=1) | far)
     if outside.size:
         raise MeshError(f"points: vertex {int(outside[0])} is outside the cage "
                         f"({outside.size} of {p.shape[0]} vertices); enlarge the cage")
@@ -351,14 +430,35 @@ def cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution: int
 class CageDeformer(WeightedDeformer):
     """Mesh vertices bound to motors on the cage vertices through cage harmonic coordinates.
 
-    ``CageDeformer(points, cage_vertices, cage_faces, resolution=32)``; `pose` takes one
-    motor per cage vertex (rest motors identity unless given). `grid` reports the
-    precomputation.
+    `pose` takes one motor per cage vertex (rest motors identity unless given). `grid`
+    reports the precomputation.
+
+    Parameters
+    ----------
+    points : array_like
+        (P, 3) the points (mesh vertices) inside the cage.
+    cage_vertices, cage_faces : array_like
+        The closed cage.
+    resolution : int, optional
+        As for :func:`cage_harmonic_coordinates`.
+    rest_motors, k, rest_normals, faces, dtype
+        As for :class:`~skins.weighted.WeightedDeformer`.
+
+    Examples
+    --------
+    >>> import trimesh
+    >>> box = trimesh.creation.box()
+    >>> from rigkit.algebra.motor import Motor
+    >>> d = CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8)
+    >>> shift = Motor.from_translation(np.tile([0, 0, 1.0], (8, 1)))
+    >>> d.pose(shift).round(12).tolist()
+    [[0.0, 0.0, 1.0]]
     """
 
-    def __init__(self, points, cage_vertices, cage_faces, resolution: int = 32, *,
-                 rest_motors=None, k: int | None = None, rest_normals=None, faces=None,
-                 dtype=np.float64):
+    def __init__(self, points: ArrayLike, cage_vertices: ArrayLike, cage_faces: ArrayLike, resolution: int = 32,
+                 *, rest_motors: MotorLike | None = None, k: int | None = None,
+                 rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
+                 dtype: DTypeLike = np.float64) -> None:
         lam, grid = cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution,
                                               return_grid=True)
         self._cage_vertices = np.array(cage_vertices, dtype=np.float64)
@@ -369,26 +469,79 @@ class CageDeformer(WeightedDeformer):
 
     @property
     def grid(self) -> CageGrid:
+        """The precomputation's :class:`CageGrid`.
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8).grid.spacing
+        0.125
+        """
         return self._grid
 
     @property
     def cage_vertices(self) -> np.ndarray:
+        """The rest cage's vertices (C, 3).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8).cage_vertices.shape
+        (8, 3)
+        """
         return self._cage_vertices
 
     @property
     def cage_faces(self) -> np.ndarray:
+        """The cage's triangles (F, 3).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8).cage_faces.shape
+        (12, 3)
+        """
         return self._cage_faces
 
     @property
-    def coordinates(self):
-        """The harmonic coordinates (P, C) as bound (before any truncation)."""
+    def coordinates(self) -> Any:
+        """The harmonic coordinates (P, C) as bound (before any truncation).
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8).coordinates.shape
+        (1, 8)
+        """
         return self.full_weights
 
-    def pose_classic(self, cage_points) -> np.ndarray:
-        """Positional harmonic-coordinate deformation for moved cage vertices (C, 3).
+    def pose_classic(self, cage_points: ArrayLike) -> np.ndarray:
+        """Positional harmonic-coordinate deformation for moved cage vertices.
 
         Displacement form p + Σ_j λ_j (P_j − P⁰_j): the rest pose is exact, where Σ_j λ_j P_j
         would carry the O(h) linear-precision error of the grid.
+
+        Parameters
+        ----------
+        cage_points : array_like
+            (C, 3) moved cage vertices.
+
+        Returns
+        -------
+        numpy.ndarray
+            (P, 3) positions.
+
+        Examples
+        --------
+        >>> import trimesh
+        >>> box = trimesh.creation.box()
+        >>> d = CageDeformer(np.zeros((1, 3)), box.vertices, box.faces, resolution=8)
+        >>> d.pose_classic(d.cage_vertices + [2.0, 0, 0]).round(12).tolist()
+        [[2.0, 0.0, 0.0]]
         """
         P = np.asarray(cage_points, dtype=np.float64)
         if P.shape != self._cage_vertices.shape:

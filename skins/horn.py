@@ -35,6 +35,7 @@ line — the rotation is not unique and the adjugate vanishes; those few matrice
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from rigkit.errors import InputError
@@ -49,7 +50,7 @@ _BLOCK = 16384
 _DEGENERATE = 1e-6
 
 
-def _as_covariances(S) -> np.ndarray:
+def _as_covariances(S: ArrayLike) -> np.ndarray:
     s = np.asarray(S, dtype=np.float64)
     if s.ndim < 2 or s.shape[-2:] != (3, 3):
         raise InputError(f"covariance matrices must have shape (..., 3, 3), got {s.shape}")
@@ -58,7 +59,7 @@ def _as_covariances(S) -> np.ndarray:
     return s
 
 
-def _horn_entries(s: np.ndarray):
+def _horn_entries(s: np.ndarray) -> tuple[np.ndarray, ...]:
     """The 10 distinct entries of P from S (N, 3, 3), each (N,)."""
     s00, s01, s02 = s[:, 0, 0], s[:, 0, 1], s[:, 0, 2]
     s10, s11, s12 = s[:, 1, 0], s[:, 1, 1], s[:, 1, 2]
@@ -67,17 +68,35 @@ def _horn_entries(s: np.ndarray):
             s12 - s21, s20 - s02, s01 - s10, s01 + s10, s20 + s02, s12 + s21)
 
 
-def horn_matrix(S) -> np.ndarray:
-    """Horn's symmetric 4×4 matrix P (…, 4, 4) of covariances S (…, 3, 3), q = (q0, qx, qy, qz)."""
+def horn_matrix(S: ArrayLike) -> np.ndarray:
+    """Horn's symmetric 4×4 matrix P of covariances S, for quaternions q = (q0, qx, qy, qz).
+
+    The largest eigenvector of P is the rotation maximizing tr(R S) (Horn 1987).
+
+    Parameters
+    ----------
+    S : array_like
+        (…, 3, 3) covariances.
+
+    Returns
+    -------
+    numpy.ndarray
+        (…, 4, 4), symmetric and traceless.
+
+    Examples
+    --------
+    >>> horn_matrix(np.eye(3)).tolist()
+    [[3.0, 0.0, 0.0, 0.0], [0.0, -1.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 0.0, 0.0, -1.0]]
+    """
     s = _as_covariances(S)
     lead = s.shape[:-2]
     p00, p11, p22, p33, p01, p02, p03, p12, p13, p23 = _horn_entries(s.reshape(-1, 3, 3))
     P = np.stack([p00, p01, p02, p03, p01, p11, p12, p13,
                   p02, p12, p22, p23, p03, p13, p23, p33], axis=-1)
-    return P.reshape(lead + (4, 4))
+    return P.reshape((*lead, 4, 4))
 
 
-def _newton_step(x, c2, c1, c0):
+def _newton_step(x: np.ndarray, c2: np.ndarray, c1: np.ndarray, c0: np.ndarray) -> np.ndarray:
     x2 = x * x
     f = (x2 + c2) * x2 + c1 * x + c0
     df = (4.0 * x2 + 2.0 * c2) * x + c1
@@ -90,7 +109,7 @@ def _newton_step(x, c2, c1, c0):
     return np.where(ok, f / np.where(ok, df, 1.0), 0.0)
 
 
-def _largest_root(c2, c1, c0, lam):
+def _largest_root(c2: np.ndarray, c1: np.ndarray, c0: np.ndarray, lam: np.ndarray) -> np.ndarray:
     """Newton from above on λ⁴ + c2 λ² + c1 λ + c0 for every entry, in place on ``lam``."""
     tol = 4.0 * np.finfo(float).eps * lam
     # the first steps are taken by nearly every entry: no bookkeeping for them (a converged
@@ -108,7 +127,10 @@ def _largest_root(c2, c1, c0, lam):
     return lam
 
 
-def _minors(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+def _minors(
+    a00: np.ndarray, a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a01: np.ndarray,
+    a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
+) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
     """The 2×2 minors of rows (0, 1) and of rows (2, 3) of a symmetric 4×4 matrix."""
     upper = (a00 * a11 - a01 * a01, a00 * a12 - a01 * a02, a00 * a13 - a01 * a03,
              a01 * a12 - a11 * a02, a01 * a13 - a11 * a03, a02 * a13 - a12 * a03)
@@ -117,10 +139,13 @@ def _minors(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     return upper, lower
 
 
-def _adjugate_upper(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+def _adjugate_upper(
+    a00: np.ndarray, a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a01: np.ndarray,
+    a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
+) -> dict[tuple[int, int], np.ndarray]:
     """Upper triangle of the adjugate of a symmetric 4×4 matrix, via its 2×2 minors."""
-    (s0, s1, s2, s3, s4, s5), (c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
-                                                                 a12, a13, a23)
+    (s0, s1, s2, s3, s4, s5), (_c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
+                                                                  a12, a13, a23)
     return {
         (0, 0): a11 * c5 - a12 * c4 + a13 * c3,
         (0, 1): -a01 * c5 + a02 * c4 - a03 * c3,
@@ -135,27 +160,65 @@ def _adjugate_upper(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
     }
 
 
-def _det_sym4(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23):
+def _det_sym4(
+    a00: np.ndarray, a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a01: np.ndarray,
+    a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
+) -> np.ndarray:
     """Determinant of a symmetric 4×4 matrix (Laplace expansion in 2×2 minors)."""
     (s0, s1, s2, s3, s4, s5), (c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
                                                                  a12, a13, a23)
     return s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0
 
 
-def optimal_quaternions(S) -> np.ndarray:
-    """Unit quaternions (…, 4), scalar-last (x, y, z, w) with w ≥ 0, of the rotations
-    maximizing tr(R S) for covariances S (…, 3, 3) = Σ w a bᵀ (rest a, deformed b)."""
+def optimal_quaternions(S: ArrayLike) -> np.ndarray:
+    """Unit quaternions of the rotations maximizing tr(R S).
+
+    S = Σ w a bᵀ (rest a, deformed b) is the covariance of an ARAP one-ring; the result
+    does not depend on the scale of S (scaled exactly, by a power of two).
+
+    Parameters
+    ----------
+    S : array_like
+        (…, 3, 3) finite covariances.
+
+    Returns
+    -------
+    numpy.ndarray
+        (…, 4) scalar-last (x, y, z, w) with w ≥ 0; the identity for S = 0.
+
+    Examples
+    --------
+    >>> (optimal_quaternions(np.eye(3)) + 0.0).tolist()
+    [0.0, 0.0, 0.0, 1.0]
+    """
     s = _as_covariances(S)
     lead = s.shape[:-2]
     comps = np.ascontiguousarray(s.reshape(-1, 9).T)
-    return quaternions_from_components(*comps).reshape(lead + (4,))
+    return quaternions_from_components(*comps).reshape((*lead, 4))
 
 
-def quaternions_from_components(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> np.ndarray:
-    """:func:`optimal_quaternions` of covariances given as their nine entries, each (N,).
+def quaternions_from_components(s00: np.ndarray, s01: np.ndarray, s02: np.ndarray, s10: np.ndarray, s11: np.ndarray,
+                                s12: np.ndarray, s20: np.ndarray, s21: np.ndarray, s22: np.ndarray) -> np.ndarray:
+    """:func:`optimal_quaternions` of covariances given as their nine entries.
 
     The form the ARAP local step calls: it gets the entries as columns of one sparse product
     and this avoids assembling (N, 3, 3) arrays.
+
+    Parameters
+    ----------
+    s00, s01, s02, s10, s11, s12, s20, s21, s22 : numpy.ndarray
+        (N,) each: entry S_ab of every covariance.
+
+    Returns
+    -------
+    numpy.ndarray
+        (N, 4) scalar-last unit quaternions, w ≥ 0.
+
+    Examples
+    --------
+    >>> one, zero = np.ones(1), np.zeros(1)
+    >>> (quaternions_from_components(one, zero, zero, zero, one, zero, zero, zero, one) + 0.0).tolist()
+    [[0.0, 0.0, 0.0, 1.0]]
     """
     out = np.empty((len(s00), 4))
     # blocks small enough that every temporary stays in cache (one Python step per block)
@@ -166,14 +229,19 @@ def quaternions_from_components(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> 
     return out
 
 
-def _quaternions_block(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> np.ndarray:
+def _quaternions_block(
+    s00: np.ndarray, s01: np.ndarray, s02: np.ndarray, s10: np.ndarray, s11: np.ndarray,
+    s12: np.ndarray, s20: np.ndarray, s21: np.ndarray, s22: np.ndarray,
+) -> np.ndarray:
     n = len(s00)
-    # the rotor does not depend on the scale of S; bring every S to max |S_ab| = 1 so that the
-    # quartic's terms neither underflow nor overflow
+    # the rotor does not depend on the scale of S; bring every S to max |S_ab| in [1/2, 1) so
+    # that the quartic's terms neither underflow nor overflow. The scale is a power of two,
+    # so the scaling is exact (also from the subnormal range, where entries like 5e-324 carry
+    # a single bit): S and 2^k S get bit-identical rotors.
     big = np.max(np.abs([s00, s01, s02, s10, s11, s12, s20, s21, s22]), axis=0)
-    big[big == 0] = 1.0
+    shift = -np.frexp(big)[1]  # frexp(0) gives exponent 0: a zero S stays zero
     s00, s01, s02, s10, s11, s12, s20, s21, s22 = (
-        x / big for x in (s00, s01, s02, s10, s11, s12, s20, s21, s22))
+        np.ldexp(x, shift) for x in (s00, s01, s02, s10, s11, s12, s20, s21, s22))
     p00, p11, p22, p33 = s00 + s11 + s22, s00 - s11 - s22, s11 - s00 - s22, s22 - s00 - s11
     p01, p02, p03 = s12 - s21, s20 - s02, s01 - s10
     p12, p13, p23 = s01 + s10, s20 + s02, s12 + s21
@@ -209,8 +277,25 @@ def _quaternions_block(s00, s01, s02, s10, s11, s12, s20, s21, s22) -> np.ndarra
     return q[:, [1, 2, 3, 0]]
 
 
-def optimal_rotations(S) -> np.ndarray:
-    """Rotation matrices (…, 3, 3) maximizing tr(R S), from :func:`optimal_quaternions`."""
+def optimal_rotations(S: ArrayLike) -> np.ndarray:
+    """Rotation matrices maximizing tr(R S), from :func:`optimal_quaternions`.
+
+    Parameters
+    ----------
+    S : array_like
+        (…, 3, 3) finite covariances.
+
+    Returns
+    -------
+    numpy.ndarray
+        (…, 3, 3) rotation matrices.
+
+    Examples
+    --------
+    >>> R = np.array([[0.0, -1, 0], [1, 0, 0], [0, 0, 1]])  # a quarter turn about z
+    >>> np.allclose(optimal_rotations(R.T), R)
+    True
+    """
     s = _as_covariances(S)
     q = optimal_quaternions(s).reshape(-1, 4)
     return Rotation.from_quat(q).as_matrix().reshape(s.shape)

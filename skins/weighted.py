@@ -18,7 +18,8 @@ motor that turned more than half a turn from its rest pose blends the short way 
 
 Weights may be dense ``(V, K)``, a SciPy sparse matrix, or truncated to the ``k`` largest
 (in magnitude) per vertex and renormalized, which is what a glTF skin (k = 4) can hold
-(over K ≤ 32 motors it is blended as the same dense product, so it is not faster). Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
+(over K ≤ 32 motors it is blended as the same dense product, so it is not faster).
+Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
 `WeightedDeformer.truncation_error` report by how much.
 
 Posing runs the blend and the exponential slab by slab in one fused kernel
@@ -29,18 +30,23 @@ display-rate skinning.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from collections.abc import Callable, Sequence
+from typing import Any, NamedTuple, TypeAlias
 
 import numpy as np
 import scipy.sparse as sp
+from numpy.typing import ArrayLike, DTypeLike
 
-from rigkit.errors import InputError, MeshError
-
-from rigkit.algebra.screw import screw_apply, screw_apply_slabs, slab_logs, slab_points
 from rigkit.algebra.motor import Motor
+from rigkit.algebra.screw import screw_apply, screw_apply_slabs, slab_logs, slab_points
+from rigkit.errors import InputError, MeshError
 from rigkit.geometry.mesh import vertex_normals
 
-__all__ = ["WeightedDeformer", "TruncationError", "truncate_weights", "normalize_weights"]
+__all__ = ["MotorLike", "TruncationError", "WeightedDeformer", "as_motors", "normalize_weights", "truncate_weights"]
+
+#: What a deformer accepts as motors: a :class:`~rigkit.algebra.motor.Motor` or its raw
+#: components (…, 8), as :func:`rigkit.algebra.motor.as_motor` takes them.
+MotorLike: TypeAlias = "Motor | np.ndarray | Sequence[Any]"
 
 # A row whose weights sum to within this of 1 is a partition of unity up to rounding; it is
 # renormalized exactly. Anything further off is a caller's bug and is refused.
@@ -51,7 +57,14 @@ _DENSE_MAX_MOTORS = 32
 
 
 class TruncationError(NamedTuple):
-    """Positional error of a truncated deformer against the full weights, at one pose."""
+    """Positional error of a truncated deformer against the full weights, at one pose.
+
+    Examples
+    --------
+    >>> d = WeightedDeformer([[0.0, 0, 0]], [[0.5, 0.3, 0.2]], k=1)
+    >>> d.truncation_error(Motor.from_translation([[0, 0, 0], [1.0, 0, 0], [0, 0, 0]])).max
+    0.3
+    """
 
     max: float
     """Largest vertex displacement between the truncated and the full deformation."""
@@ -61,7 +74,7 @@ class TruncationError(NamedTuple):
     """Index of the vertex with the largest error."""
 
 
-def _as_weights(weights, n_vertices: int | None, what: str = "weights"):
+def _as_weights(weights: Any, n_vertices: int | None, what: str = "weights") -> Any:
     """Validate a (V, K) weight matrix (dense or sparse) and return it as float64 (CSR if sparse)."""
     if sp.issparse(weights):
         w = sp.csr_matrix(weights, dtype=np.float64)
@@ -81,11 +94,29 @@ def _as_weights(weights, n_vertices: int | None, what: str = "weights"):
     return w
 
 
-def normalize_weights(weights):
+def normalize_weights(weights: Any) -> Any:
     """Scale each row to sum exactly to one; refuse rows that are not a partition of unity.
 
-    Raises `InputError` naming the first offending vertex if a row sum differs from 1 by more
-    than 1e-6 (a row of zeros, or weights meant for another mesh).
+    Parameters
+    ----------
+    weights : array_like or scipy.sparse matrix
+        (V, K) weights.
+
+    Returns
+    -------
+    numpy.ndarray or scipy.sparse.csr_matrix
+        (V, K) float64, rows summing to one.
+
+    Raises
+    ------
+    InputError
+        Naming the first offending vertex if a row sum differs from 1 by more than 1e-6 (a
+        row of zeros, or weights meant for another mesh).
+
+    Examples
+    --------
+    >>> normalize_weights([[0.2, 0.8 + 1e-9]]).sum(axis=1).round(15).tolist()
+    [1.0]
     """
     w = _as_weights(weights, None)
     sums = np.asarray(w.sum(axis=1)).ravel()
@@ -100,13 +131,32 @@ def normalize_weights(weights):
     return w / sums[:, None]
 
 
-def truncate_weights(weights, k: int) -> tuple[np.ndarray, np.ndarray]:
+def truncate_weights(weights: Any, k: int) -> tuple[np.ndarray, np.ndarray]:
     """Keep the ``k`` largest-magnitude weights of each row and renormalize them to sum to one.
 
-    Returns ``(indices, values)``, both ``(V, k)``: ``values[i, c]`` is the weight of motor
-    ``indices[i, c]`` at vertex ``i``, sorted by decreasing magnitude. Rows with fewer than
-    ``k`` non-zero weights are padded with zero weights (on a valid motor index). Ties are
-    broken by the lower motor index, so the result is deterministic.
+    Rows with fewer than ``k`` non-zero weights are padded with zero weights (on a motor
+    index the row does not use, where there are enough). Ties are broken by the lower motor
+    index, so the result is deterministic.
+
+    Parameters
+    ----------
+    weights : array_like or scipy.sparse matrix
+        (V, K) weights.
+    k : int
+        Influences to keep per vertex, ≥ 1.
+
+    Returns
+    -------
+    indices : numpy.ndarray
+        (V, k) motor indices, by decreasing weight magnitude.
+    values : numpy.ndarray
+        (V, k) their weights, rows summing to one.
+
+    Examples
+    --------
+    >>> idx, val = truncate_weights([[0.1, 0.6, 0.3]], 2)
+    >>> idx.tolist(), val.round(12).tolist()
+    ([[1, 2]], [[0.666666666667, 0.333333333333]])
     """
     w = _as_weights(weights, None)
     n, K = w.shape
@@ -129,7 +179,7 @@ def truncate_weights(weights, k: int) -> tuple[np.ndarray, np.ndarray]:
         vals = w
     kk = min(k, vals.shape[1])
     # stable sort on (-|w|, column) keeps ties deterministic
-    order = np.lexsort((cols, -np.abs(vals)), axis=-1)[:, :kk] if vals.shape[1] else None
+    order = np.lexsort((cols, -np.abs(vals)), axis=-1)[:, :kk]  # K >= 1: _as_weights refuses K = 0
     idx = np.ascontiguousarray(np.take_along_axis(cols, order, axis=1), dtype=np.intp)
     val = np.ascontiguousarray(np.take_along_axis(vals, order, axis=1))
     if kk < k:  # fewer motors than k: pad with zero weights on motor 0
@@ -145,11 +195,14 @@ def truncate_weights(weights, k: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _distinct_padding(idx: np.ndarray, val: np.ndarray, K: int) -> None:
-    """Give zero-weight slots motor indices the row does not use yet (glTF wants each joint at
-    most once per vertex). In place; a no-op where K < k makes that impossible."""
+    """Give zero-weight slots motor indices the row does not use yet.
+
+    Give zero-weight slots motor indices the row does not use yet (glTF wants each joint at
+    most once per vertex). In place; a no-op where K < k makes that impossible.
+    """
     k = idx.shape[1]
     rows = np.flatnonzero((val == 0.0).any(axis=1))
-    if not rows.size or K < k:
+    if not rows.size or k > K:
         return
     used = np.zeros((rows.size, K), dtype=bool)
     live = val[rows] != 0.0
@@ -162,8 +215,35 @@ def _distinct_padding(idx: np.ndarray, val: np.ndarray, K: int) -> None:
     idx[rows] = np.where(live, sub_idx, fill)
 
 
-def as_motors(motors, n: int, what: str):
-    """A Motor (or (..., 8) array) with ``n`` motors in total, flattened to shape (n,)."""
+def as_motors(motors: MotorLike, n: int, what: str) -> Motor:
+    """A Motor (or (..., 8) array) with ``n`` motors in total, flattened to shape (n,).
+
+    The one check every deformer makes on the motors it is posed with.
+
+    Parameters
+    ----------
+    motors : Motor or array_like
+        Any shape holding ``n`` motors, or raw components (…, 8).
+    n : int
+        How many motors are expected.
+    what : str
+        The argument's name, for the error message.
+
+    Returns
+    -------
+    Motor
+        Shape (n,).
+
+    Raises
+    ------
+    InputError
+        For another count or a wrong last axis.
+
+    Examples
+    --------
+    >>> as_motors(Motor.identity((2, 3)), 6, "keys").shape
+    (6,)
+    """
     arr = motors.as_array() if isinstance(motors, Motor) else np.asarray(motors, dtype=np.float64)
     if arr.shape[-1:] != (8,) or arr.size != 8 * n:
         raise InputError(f"{what}: expected {n} motors (shape (..., 8) with {n} motors), got "
@@ -176,11 +256,39 @@ def as_motors(motors, n: int, what: str):
 class WeightedDeformer:
     """Log-space motor blending over per-vertex weights (see the module docstring).
 
-    Build with `WeightedDeformer.bind`; pose with `pose`. Immutable after binding.
+    Build with the constructor or :meth:`bind` (the same arguments); pose with
+    :meth:`pose`. Immutable after binding.
+
+    Parameters
+    ----------
+    rest_points : array_like
+        (V, 3) rest vertices.
+    weights : array_like or scipy.sparse matrix
+        (V, K), rows a partition of unity (renormalized exactly).
+    rest_motors : Motor, optional
+        Any shape holding K motors; identity if None.
+    k : int, optional
+        Keep only the k largest weights per vertex (renormalized).
+    rest_normals : array_like, optional
+        (V, 3), rotated by each vertex's blended motor in :meth:`pose_normals`.
+    faces : array_like, optional
+        If given, :meth:`pose_normals` recomputes area-weighted normals of the posed mesh
+        (:func:`rigkit.geometry.mesh.vertex_normals`) instead; this is exact for the posed
+        surface, while rotating rest normals ignores the local stretch of the deformation.
+    dtype : numpy dtype, optional
+        Precision of :meth:`pose` (float64, or float32 for display-rate skinning: about 2×
+        faster, errors around 1e-7 of the mesh size). Everything else stays float64.
+
+    Examples
+    --------
+    >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+    >>> (d.pose(Motor.from_translation([[0, 0, 0], [0, 2.0, 0]])) + 0.0).round(12).tolist()
+    [[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 2.0, 0.0]]
     """
 
-    def __init__(self, rest_points, weights, rest_motors=None, *, k: int | None = None,
-                 rest_normals=None, faces=None, dtype=np.float64):
+    def __init__(self, rest_points: ArrayLike, weights: Any, rest_motors: MotorLike | None = None, *,
+                 k: int | None = None, rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
+                 dtype: DTypeLike = np.float64) -> None:
         p = np.array(rest_points, dtype=np.float64)  # a private copy: it is frozen below
         if p.ndim != 2 or p.shape[1] != 3:
             raise MeshError(f"rest_points: expected shape (V, 3), got {p.shape}")
@@ -252,18 +360,24 @@ class WeightedDeformer:
             self._rest_normals2 = slab_points(self._rest_normals_t)
 
     @classmethod
-    def bind(cls, rest_points, weights, rest_motors=None, *, k: int | None = None,
-             rest_normals=None, faces=None, dtype=np.float64) -> WeightedDeformer:
-        """Bind rest vertices ``(V, 3)`` to ``K`` rest motors through weights ``(V, K)``.
+    def bind(cls, rest_points: ArrayLike, weights: Any, rest_motors: MotorLike | None = None, *,
+             k: int | None = None, rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
+             dtype: DTypeLike = np.float64) -> WeightedDeformer:
+        """Bind rest vertices (V, 3) to K rest motors through weights (V, K).
 
-        ``rest_motors``: a `Motor` (any shape holding K motors; identity if None).
-        ``k``: keep only the k largest weights per vertex (renormalized).
-        ``rest_normals``: rotated by each vertex's blended motor in `pose_normals`.
-        ``faces``: if given, `pose_normals` recomputes area-weighted normals of the posed mesh
-        (`rigkit.geometry.mesh.vertex_normals`) instead; this is exact for the posed surface, while
-        rotating rest normals ignores the local stretch of the deformation.
-        ``dtype``: precision of `pose` (float64, or float32 for display-rate skinning: about
-        2× faster, errors around 1e-7 of the mesh size). Everything else stays float64.
+        Parameters
+        ----------
+        rest_points, weights, rest_motors, k, rest_normals, faces, dtype
+            As for :class:`WeightedDeformer`.
+
+        Returns
+        -------
+        WeightedDeformer
+
+        Examples
+        --------
+        >>> WeightedDeformer.bind(np.zeros((4, 3)), np.full((4, 2), 0.5)).n_motors
+        2
         """
         return cls(rest_points, weights, rest_motors, k=k, rest_normals=rest_normals,
                    faces=faces, dtype=dtype)
@@ -271,33 +385,84 @@ class WeightedDeformer:
     # -- properties ---------------------------------------------------------------------
     @property
     def rest_points(self) -> np.ndarray:
+        """The rest vertices (V, 3), read-only.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.rest_points.shape, d.rest_points.flags.writeable
+        ((3, 3), False)
+        """
         return self._rest_points
 
     @property
-    def rest_motors(self):
+    def rest_motors(self) -> Motor:
+        """The K rest motors R⁰_j, shape (K,).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.rest_motors.shape
+        (2,)
+        """
         return self._rest_motors
 
     @property
     def n_vertices(self) -> int:
+        """V, the number of vertices.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.n_vertices
+        3
+        """
         return self._rest_points.shape[0]
 
     @property
     def n_motors(self) -> int:
+        """K, the number of motors.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.n_motors
+        2
+        """
         return self._n_motors
 
     @property
     def dtype(self) -> np.dtype:
-        """Working precision of `pose`."""
+        """Working precision of :meth:`pose`.
+
+        Examples
+        --------
+        >>> WeightedDeformer(np.zeros((1, 3)), [[1.0]], dtype=np.float32).dtype
+        dtype('float32')
+        """
         return self._dtype
 
     @property
     def k(self) -> int | None:
-        """Influences kept per vertex, or None for the full weights."""
+        """Influences kept per vertex, or None for the full weights.
+
+        Examples
+        --------
+        >>> WeightedDeformer(np.zeros((1, 3)), [[0.5, 0.5]], k=1).k
+        1
+        """
         return self._k
 
     @property
-    def weights(self):
-        """The weights in use as a (V, K) matrix (dense, or CSR when sparse or truncated)."""
+    def weights(self) -> Any:
+        """The weights in use as a (V, K) matrix (dense, or CSR when sparse or truncated).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.weights.tolist()
+        [[1.0, 0.0], [0.5, 0.5], [0.0, 1.0]]
+        """
         if self._compact is None:
             return self._weights
         idx, val = self._compact
@@ -307,15 +472,30 @@ class WeightedDeformer:
 
     @property
     def influences(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(indices, values)``, each (V, k): the truncated weights in compact form (what a
-        glTF skin's JOINTS_0 / WEIGHTS_0 hold for k = 4). Raises if not truncated."""
+        """The truncated weights in compact form.
+
+        ``(indices, values)``, each (V, k): the truncated weights in compact form (what a glTF
+        skin's JOINTS_0 / WEIGHTS_0 hold for k = 4). Raises if not truncated.
+
+        Examples
+        --------
+        >>> idx, val = WeightedDeformer(np.zeros((1, 3)), [[0.2, 0.8]], k=1).influences
+        >>> idx.tolist(), val.tolist()
+        ([[1]], [[1.0]])
+        """
         if self._compact is None:
             raise InputError("influences: this deformer is not truncated; bind with k=...")
         return self._compact
 
     @property
-    def full_weights(self):
-        """The weights as bound, before truncation (rows renormalized to sum to one)."""
+    def full_weights(self) -> Any:
+        """The weights as bound, before truncation (rows renormalized to sum to one).
+
+        Examples
+        --------
+        >>> WeightedDeformer(np.zeros((1, 3)), [[0.2, 0.8]], k=1).full_weights.tolist()
+        [[0.2, 0.8]]
+        """
         return self._weights
 
     @property
@@ -325,20 +505,60 @@ class WeightedDeformer:
         The blended log of vertex i then differs from the full one by at most
         2 · dropped_weight[i] · max_j ‖log D_j‖ (the renormalization moves as much mass as
         was dropped).
+
+        Examples
+        --------
+        >>> WeightedDeformer(np.zeros((1, 3)), [[0.25, 0.75]], k=1).dropped_weight.tolist()
+        [0.25]
         """
         return self._dropped
 
     # -- blending -----------------------------------------------------------------------
-    def relative_logs(self, motors) -> np.ndarray:
-        """log D_j = log(R_j R̃_j⁰) of the K posed motors, shape (K, 6)."""
+    def relative_logs(self, motors: MotorLike) -> np.ndarray:
+        """Log D_j = log(R_j R̃_j⁰) of the K posed motors.
+
+        Parameters
+        ----------
+        motors : Motor or array_like
+            The K posed motors R_j.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K, 6).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.relative_logs(Motor.identity((2,))).tolist() == np.zeros((2, 6)).tolist()
+        True
+        """
         m = as_motors(motors, self._n_motors, "motors")
         return (m * self._rest_inv).log()
 
-    def blend_logs(self, logs, *, truncated: bool = True) -> np.ndarray:
-        """Σ_j w_ij logs_j for per-motor values (K, c) → (V, c), float64.
+    def blend_logs(self, logs: ArrayLike, *, truncated: bool = True) -> np.ndarray:
+        """Blend per-motor values with the weights.
 
-        The same linear blend serves bivectors and (for the classic deformers) displacements.
-        ``truncated=False`` uses the full weights of a truncated deformer.
+        Σ_j w_ij logs_j for per-motor values: the same linear blend serves bivectors and (for
+        the classic deformers) displacements.
+
+        Parameters
+        ----------
+        logs : array_like
+            (K, c) per-motor values.
+        truncated : bool, optional
+            False uses the full weights of a truncated deformer.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, c) float64.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.blend_logs([[0.0], [2.0]]).tolist()
+        [[0.0], [1.0], [2.0]]
         """
         L = np.asarray(logs, dtype=np.float64)
         if self._compact is not None and truncated:
@@ -351,18 +571,18 @@ class WeightedDeformer:
             return (L.T @ self._wt).T  # BLAS on the contiguous (K, V) copy
         return np.asarray(self._weights @ L)
 
-    def _slab_blend(self, L: np.ndarray):
+    def _slab_blend(self, L: np.ndarray) -> Callable[[slice], np.ndarray]:
         """A function slice → (6, n) blended bivectors in the working dtype (see `_screw`)."""
         Lt = np.ascontiguousarray(L.T, dtype=self._dtype)  # (6, K)
         if self._compact is not None and self._wt_trunc is not None:
             wt = self._wt_trunc
 
-            def blend(sl):
+            def blend(sl: slice) -> np.ndarray:
                 return Lt @ wt[:, sl]
         elif self._compact is not None:
             idx_t, val_t = self._idx_t, self._val_t
 
-            def blend(sl):
+            def blend(sl: slice) -> np.ndarray:
                 out = np.take(Lt, idx_t[0, sl], axis=1)
                 out *= val_t[0, sl]
                 for c in range(1, idx_t.shape[0]):
@@ -373,29 +593,32 @@ class WeightedDeformer:
         elif self._wt is not None:
             wt = self._wt
 
-            def blend(sl):
+            def blend(sl: slice) -> np.ndarray:
                 return Lt @ wt[:, sl]
         else:  # full sparse weights: one sparse product, then slabs of it
             B = np.ascontiguousarray(np.asarray(self._weights @ L).T, dtype=self._dtype)
 
-            def blend(sl):
+            def blend(sl: slice) -> np.ndarray:
                 return B[:, sl]
         return blend
 
-    def _slab_fill(self, L: np.ndarray, *, truncated: bool = True):
-        """Like `_slab_blend`, in the kernel's slab layout (`rigkit.algebra.screw.slab_logs`): a
-        function (slice, scratch) → (8, n) rows, written by one product into the scratch."""
+    def _slab_fill(self, L: np.ndarray, *, truncated: bool = True) -> Callable[[slice, np.ndarray], np.ndarray]:
+        """Like `_slab_blend`, in the kernel's slab layout.
+
+        Like `_slab_blend`, in the kernel's slab layout (`rigkit.algebra.screw.slab_logs`): a
+        function (slice, scratch) → (8, n) rows, written by one product into the scratch.
+        """
         L8 = slab_logs(L, self._dtype)  # (8, K)
         trunc = self._compact is not None and truncated
-        if trunc and self._wt_trunc is not None or not trunc and self._wt is not None:
-            wt = self._wt_trunc if trunc else self._wt
+        if (trunc and self._wt_trunc is not None) or (not trunc and self._wt is not None):
+            wt: np.ndarray = self._wt_trunc if trunc else self._wt  # type: ignore[assignment]  # not None here
 
-            def fill(sl, dst):
+            def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
                 return np.matmul(L8, wt[:, sl], out=dst)
         elif trunc:
             idx_t, val_t = self._idx_t, self._val_t
 
-            def fill(sl, dst):
+            def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
                 np.take(L8, idx_t[0, sl], axis=1, out=dst)
                 dst *= val_t[0, sl]
                 term = np.empty_like(dst)
@@ -407,25 +630,85 @@ class WeightedDeformer:
         else:  # full sparse weights: one sparse product, then slabs of it
             B8 = slab_logs(np.asarray(self._weights @ L), self._dtype)
 
-            def fill(sl, dst):
+            def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
                 return B8[:, sl]
         return fill
 
-    def blended_logs(self, motors) -> np.ndarray:
-        """The bivector Σ_j w_ij log D_j of every vertex, shape (V, 6), float64."""
+    def blended_logs(self, motors: MotorLike) -> np.ndarray:
+        """The bivector Σ_j w_ij log D_j of every vertex.
+
+        Parameters
+        ----------
+        motors : Motor or array_like
+            The K posed motors.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 6) float64.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.blended_logs(Motor.from_translation([[0, 0, 0], [2.0, 0, 0]]))[:, 3].round(12).tolist()
+        [0.0, -0.5, -1.0]
+        """
         return self.blend_logs(self.relative_logs(motors))
 
-    def vertex_motors(self, motors):
-        """Each vertex's blended motor M_i = exp(Σ_j w_ij log D_j) as a `Motor` of shape (V,)."""
+    def vertex_motors(self, motors: MotorLike) -> Motor:
+        """Each vertex's blended motor M_i = exp(Σ_j w_ij log D_j).
+
+        Parameters
+        ----------
+        motors : Motor or array_like
+            The K posed motors.
+
+        Returns
+        -------
+        Motor
+            Shape (V,).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> m = d.vertex_motors(Motor.from_translation([[0, 0, 0], [2.0, 0, 0]]))
+        >>> (m.translation[:, 0].round(12) + 0.0).tolist()
+        [0.0, 1.0, 2.0]
+        """
         return Motor.exp(self.blended_logs(motors))
 
     # -- posing -------------------------------------------------------------------------
-    def _logs(self, motors, logs) -> np.ndarray:
-        """The relative logs to blend: ``logs`` (K, 6) as given, else log D_j of ``motors``.
+    def pose_logs(self, motors: MotorLike | None = None, logs: ArrayLike | None = None) -> np.ndarray:
+        """The relative logs a pose blends: ``logs`` (K, 6) as given (checked), else log D_j of ``motors``.
 
         Passing logs keeps the caller's choice of branch: a motor fixes its log only up to
         a multiple of 2π of rotation, and a limb that curls past a half turn needs the
         branch that is continuous along the limb (e.g. the one a spline fit chose).
+
+        Parameters
+        ----------
+        motors : Motor, optional
+            The K posed motors R_j.
+        logs : array_like, optional
+            (K, 6) relative logs log D_j, used as they are when given.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K, 6) float64.
+
+        Raises
+        ------
+        InputError
+            When neither is given, or ``logs`` has the wrong shape or is not finite.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer(np.zeros((1, 3)), [[0.5, 0.5]])
+        >>> d.pose_logs(logs=np.zeros((2, 6))).shape
+        (2, 6)
+        >>> d.pose_logs(Motor.identity((2,))).tolist() == np.zeros((2, 6)).tolist()
+        True
         """
         if logs is None:
             if motors is None:
@@ -436,19 +719,58 @@ class WeightedDeformer:
             raise InputError(f"logs: expected finite relative logs of shape ({self._n_motors}, 6), got {L.shape}")
         return L
 
-    def pose(self, motors=None, *, logs=None) -> np.ndarray:
-        """Posed vertex positions (V, 3), in the deformer's dtype, for K posed motors R_j
-        (or their relative logs log D_j, ``logs`` (K, 6))."""
-        return screw_apply_slabs(self._slab_fill(self._logs(motors, logs)), self._pts_t,
+    def pose(self, motors: MotorLike | None = None, *, logs: ArrayLike | None = None) -> np.ndarray:
+        """Posed vertex positions for K posed motors R_j (or their relative logs log D_j).
+
+        Parameters
+        ----------
+        motors : Motor or array_like, optional
+            The K posed motors.
+        logs : array_like, optional
+            (K, 6) relative logs instead (their branch is kept, see :meth:`pose_logs`).
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 3) in the deformer's dtype.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> (d.pose(logs=[[0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -1.0]]) + 0.0).round(12).tolist()
+        [[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [2.0, 0.0, 2.0]]
+        """
+        return screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._pts_t,
                                  self._pts2)
 
-    def pose_normals(self, motors=None, points: np.ndarray | None = None, *, logs=None) -> np.ndarray:
-        """Unit normals of the posed mesh (V, 3).
+    def pose_normals(self, motors: MotorLike | None = None, points: np.ndarray | None = None, *,
+                     logs: ArrayLike | None = None) -> np.ndarray:
+        """Unit normals of the posed mesh.
 
-        With ``faces`` bound: area-weighted normals of the posed surface (``points``, if
-        already computed by `pose`, avoids posing twice). Otherwise the rest normals rotated
-        by each vertex's blended motor (the rotation of exp(B) depends only on B's
-        rotational part).
+        With ``faces`` bound: area-weighted normals of the posed surface. Otherwise the rest
+        normals rotated by each vertex's blended motor (the rotation of exp(B) depends only on
+        B's rotational part).
+
+        Parameters
+        ----------
+        motors : Motor or array_like, optional
+            The K posed motors.
+        points : numpy.ndarray, optional
+            The positions :meth:`pose` gave for them, if at hand (avoids posing twice).
+        logs : array_like, optional
+            (K, 6) relative logs instead of ``motors``.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 3).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer(np.zeros((2, 3)), [[1.0, 0], [0, 1.0]], rest_normals=[[0, 0, 1.0], [0, 0, 1.0]])
+        >>> turn = Motor.from_rotvec([[0, 0, 0], [np.pi / 2, 0, 0]])
+        >>> (d.pose_normals(turn).round(12) + 0.0).tolist()
+        [[0.0, 0.0, 1.0], [0.0, -1.0, 0.0]]
         """
         if self._faces is not None:
             pts = self.pose(motors, logs=logs) if points is None else points
@@ -456,24 +778,57 @@ class WeightedDeformer:
                 self._dtype, copy=False)
         if self._rest_normals_t is None:
             raise InputError("pose_normals: bind with rest_normals or faces to get normals")
-        n = screw_apply_slabs(self._slab_fill(self._logs(motors, logs)), self._rest_normals_t,
+        n = screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._rest_normals_t,
                               self._rest_normals2, rotate_only=True)
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
-    def displace(self, displacements) -> np.ndarray:
-        """Classic positional deformation: p_i = p⁰_i + Σ_j w_ij d_j for (K, 3) displacements.
+    def displace(self, displacements: ArrayLike) -> np.ndarray:
+        """Classic positional deformation: p_i = p⁰_i + Σ_j w_ij d_j.
 
         This is the linear blend that positional FFD and cage coordinates use, in the
         displacement form that keeps the rest pose exact.
+
+        Parameters
+        ----------
+        displacements : array_like
+            (K, 3) one displacement per motor.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, 3).
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.displace([[0, 0, 0], [0, 0, 4.0]]).tolist()
+        [[0.0, 0.0, 0.0], [1.0, 0.0, 2.0], [2.0, 0.0, 4.0]]
         """
         d = np.asarray(displacements, dtype=np.float64)
         if d.ndim != 2 or d.shape != (self._n_motors, 3):
             raise InputError(f"displacements: expected shape ({self._n_motors}, 3), got {d.shape}")
         return self._rest_points + self.blend_logs(d)
 
-    def truncation_error(self, motors) -> TruncationError:
-        """How far the truncated deformation is from the full-weight one at this pose (float64)."""
+    def truncation_error(self, motors: MotorLike) -> TruncationError:
+        """How far the truncated deformation is from the full-weight one at this pose (float64).
+
+        Parameters
+        ----------
+        motors : Motor or array_like
+            The K posed motors.
+
+        Returns
+        -------
+        TruncationError
+            Largest and RMS vertex displacement, and the worst vertex.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]], [[1.0, 0], [0.5, 0.5], [0, 1.0]])
+        >>> d.truncation_error(Motor.identity((2,))).max
+        0.0
+        """
         L = self.relative_logs(motors)
         if self._dtype == np.float64:  # exactly what `pose` computes, for both weights
             pa = self.pose(logs=L)
