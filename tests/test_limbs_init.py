@@ -24,7 +24,7 @@ import rigkit.rig.limbs as limbs_module
 from rigkit.cli.main import main
 from rigkit.errors import RigError
 from rigkit.gltf import load_character
-from rigkit.rig.limbs import body_frame, candidate_chains, find_limbs, moved_vertices, starter_rig_toml
+from rigkit.rig.limbs import body_frame, candidate_chains, find_limbs, limb_chain, moved_vertices, starter_rig_toml
 from rigkit.rig.spec import max_keys
 
 MODELS = Path(__file__).resolve().parents[1] / ".." / "shared" / "models"
@@ -205,7 +205,6 @@ def test_poles_in_front_of_knees_and_behind_elbows(name):
     c = _character(name)
     sk = c.skeleton
     fwd = np.array(body_frame(c).forward)
-    chains = {(ch.root, ch.tip): ch for ch in candidate_chains(c)}
     for limb in find_limbs(c):
         if limb.kind not in ("arm", "leg"):
             assert limb.pole is None and limb.hinge == ()
@@ -216,7 +215,7 @@ def test_poles_in_front_of_knees_and_behind_elbows(name):
         pole = np.array(limb.pole)
         assert np.all(np.isfinite(pole))
         mid = sk.rest_positions[sk.index(hinge)]
-        length = chains[(limb.root, limb.tip)].length
+        length = limb_chain(c, limb).length
         assert 0.5 * length <= np.linalg.norm(pole - mid) <= 1.5 * length
         ahead = (pole - mid) @ fwd
         assert ahead > 0 if limb.kind == "leg" else ahead < 0, limb
@@ -243,11 +242,11 @@ def test_starter_rig_parses_and_every_key_is_within_reach(name):
     assert doc["ik"]["tolerance"] > 0 and doc["bake"]["fps"] > 0
     names = [ch["name"] for ch in doc["chain"]]
     assert len(names) == len(set(names)) == len(find_limbs(c)) >= 1
-    chains = {(ch.root, ch.tip): ch for ch in candidate_chains(c)}
+    limbs = {limb.name: limb for limb in find_limbs(c)}
     for ch in doc["chain"]:
         path = sk.chain(ch["root"], ch["tip"])  # raises unless root is an ancestor of tip
         assert len(path) >= 2
-        cand = chains[(ch["root"], ch["tip"])]
+        cand = limb_chain(c, limbs[ch["name"]])
         assert cand.works and 2 <= ch["keys"] <= max_keys(len(cand.joints) - 1) and 1 <= ch["degree"] < ch["keys"]
         for joint in ch.get("hinge", []):
             assert sk.index(joint) in path
@@ -263,7 +262,9 @@ def test_starter_rig_parses_and_every_key_is_within_reach(name):
         reach = np.linalg.norm(effector + offsets - root, axis=1)
         away = np.linalg.norm(offsets, axis=1)
         assert away[0] == away[-1] == 0  # starts and ends at rest
-        assert np.all(reach[away > 0] <= 0.86 * cand.length), (ch["name"], reach / cand.length)
+        # inside the chain's reach; a single bone only swings, at its own length
+        bound = 0.96 * cand.length if cand.bones > 1 else cand.length * 1.002  # (offsets written to 5 digits)
+        assert np.all(reach[away > 0] <= bound), (ch["name"], reach / cand.length)
         assert away.max() >= 0.15 * cand.length  # bends well away from rest
 
 

@@ -213,7 +213,12 @@ def _chains(character: Character) -> tuple[list[dict], np.ndarray]:
     if sk is None:
         return [], np.zeros(character.n_vertices, dtype=bool)
     candidates = candidate_chains(character)
-    limb_of = {(lb.root, lb.tip): lb.name for lb in find_limbs(character)}
+    limb_of = {}
+    for lb in find_limbs(character):  # a limb may stop short of its run's end (a leg at the ankle)
+        runs = [c for c in candidates if c.root == lb.root and lb.tip in c.joints]
+        if runs:
+            best = min(runs, key=lambda c: (c.tip != lb.tip, len(c.joints)))
+            limb_of.setdefault((best.root, best.tip), lb.name)
     rank = {key: i for i, key in enumerate(limb_of)}
     order = sorted(
         range(len(candidates)), key=lambda i: (rank.get((candidates[i].root, candidates[i].tip), len(rank)), i)

@@ -165,7 +165,7 @@ def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
         weights.append(full)
         logs = frames.key_logs[c]
         carrier = Motor(frames.carriers[:, c])
-        path = Motor.concatenate([b.path_motions(x, s)[None] for x in logs])
+        path = b.path_motions(logs, s)  # (F, S)
         motions.append((carrier.reshape(F, 1) * path).as_array())
     return Motor(np.concatenate(motions, axis=1)), np.concatenate(weights, axis=1)
 

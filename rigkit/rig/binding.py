@@ -42,7 +42,7 @@ from rigkit.model import Character
 from rigkit.rig.limbs import end_site
 from rigkit.rig.spec import DEFAULT_KEYS, ChainSpec, RigSpec, max_keys
 from skins.bases import Basis, bspline
-from skins.fit import KeyFitter, SplineFit, unwrap_logs
+from skins.fit import KeyFitter, SplineFit, path_motions, unwrap_logs
 from skins.harmonic_skin import handles_from_greville, harmonic_skin_weights
 from skins.spline_path import SplinePathDeformer
 from skins.weighted import WeightedDeformer
@@ -99,8 +99,8 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
     Examples
     --------
     >>> u = np.linspace(0, 1, 2000)
-    >>> to_u = monotone_map(u ** 2, u)   # a field that runs behind the chain parameter
-    >>> round(float(to_u(np.array([0.25]))[0]), 2)
+    >>> to_u = monotone_map(0.5 * u + 0.5 * u**2, u)   # a field that runs behind the chain parameter
+    >>> round(float(to_u(np.array([0.375]))[0]), 2)
     0.5
     """
     # vertices beyond either end of the chain project onto the end itself: they say nothing
@@ -265,9 +265,9 @@ class ChainBinding:
         return self.keys_fit.fit(rotations, positions)
 
     def path_motions(self, key_logs: np.ndarray, u: np.ndarray) -> Motor:
-        """The path's motion from rest at parameters u, S(u) S̃⁰(u) (rest space)."""
-        w = self.basis(u)
-        return (self.base * Motor.exp(w @ key_logs)) * (self.base * Motor.exp(w @ self.rest_fit.key_logs)).inv()
+        """The path's motion from rest at parameters u, S(u) S̃⁰(u) (rest space); key logs
+        (…, K, 6) give motions (…, U)."""
+        return path_motions(self.basis, self.base, key_logs, self.rest_fit.key_logs, u)
 
     def handle_logs(self, key_logs: np.ndarray) -> np.ndarray:
         """Logs (K, 6) of the harmonic deformer's handle motions: the path's motion at each
@@ -408,7 +408,7 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
         fixed[tip_set] = False
     if not fixed.any():
         raise RigError(f"{where}: every vertex is at the chain's tip; the chain needs more bones")
-    weighting = "cotangent" if rig.weighting == "cotan" else rig.weighting
+    weighting = rig.weighting
     lam = harmonic_field(rest, character.faces, np.flatnonzero(fixed), tip_set, weighting=weighting,
                          weld=True, unconstrained=-1.0)
     lam = np.where(lam < 0.0, np.nan, lam)  # -1: a piece no constraint reaches

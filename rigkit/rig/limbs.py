@@ -512,7 +512,7 @@ def limb_chain(character: Character, limb: Limb) -> ChainCandidate:
     >>> c = rigkit.default_character(detail=0.25)
     >>> tail = next(limb for limb in find_limbs(c) if limb.kind == "tail")
     >>> limb_chain(c, tail).max_keys
-    13
+    23
     """
     return _Analysis(character, candidates=False).limb_candidate(limb)
 

@@ -58,6 +58,7 @@ import numpy as np
 
 from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import RigError
+from rigkit.geometry.laplacian import ALIASES, KINDS
 from rigkit.rig.track import INTERPOLATIONS, Track
 
 FORMAT_VERSION = 2
@@ -66,7 +67,7 @@ REGION_SOURCES = ("skin", "distance", "vertices")
 ENCODINGS = ("morph", "pca", "skin")
 ORIENTATIONS = ("follow", "hold")
 SPACES = ("offset", "world")
-WEIGHTINGS = ("mean_value", "cotangent", "cotan", "uniform")
+WEIGHTINGS = (*KINDS, *ALIASES)
 DEFAULT_KEYS = 5
 
 Point = tuple[float, float, float]
