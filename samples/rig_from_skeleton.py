@@ -17,7 +17,7 @@ from pathlib import Path
 
 from rigkit.gltf import save_character
 from rigkit.rig import Rig
-from rigkit.rig.spec import RigSpec
+from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec
 from rigkit.shapes import skinned_tentacle
 
 
@@ -26,14 +26,13 @@ def main(workdir: str = ".") -> Path:
     d.mkdir(parents=True, exist_ok=True)
     save_character(d / "tentacle.glb", skinned_tentacle())
 
-    spec = RigSpec(
-        character="tentacle.glb", chain_root="t0", chain_tip="t6",   # from the file's skeleton
-        region="skin", threshold=0.02,                               # vertices the chain's joints move
+    tentacle = ChainSpec(
+        name="tentacle", root="t0", tip="t6",                        # joints of the file's skeleton
         keys=5, degree=3, deformer="spline", cone=35.0,
-        track_times=(0.0, 1.0, 2.0), track_space="offset",           # offsets from the tip's rest position
-        track_targets=((0.0, 0.0, 0.0), (-0.9, 1.0, 0.3), (0.0, 0.0, 0.0)),
-        fps=24.0, encoding="skin",
+        track=TrackSpec(times=(0.0, 1.0, 2.0), space="offset",      # offsets from the tip's rest position
+                        targets=((0.0, 0.0, 0.0), (-0.9, 1.0, 0.3), (0.0, 0.0, 0.0))),
     )
+    spec = RigSpec(chains=(tentacle,), character="tentacle.glb", fps=24.0, encoding="skin")
     spec.save(d / "tentacle.rig.toml")
     print((d / "tentacle.rig.toml").read_text())
 

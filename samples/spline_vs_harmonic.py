@@ -26,11 +26,10 @@ def main(argv: list[str] | None = None) -> dict:
     opts = args.parse_args(argv)
 
     rig = rigkit.default_rig(detail=0.5)
-    target = rig.rest_target + np.array([-0.2, 0.35, 0.25])  # curl the tail up and over
+    target = rig.rest_targets["tail"] + np.array([-0.2, 0.35, 0.25])  # curl the tail up and over
     poses = {}
     for name in rig.deformers:
-        rig.set_deformer(name)
-        poses[name] = rig.pose(target, warm=False)
+        poses[name] = rig.pose({"tail": target}, deformer=name)
     a, b = poses["spline"].positions, poses["harmonic"].positions
     diff = np.linalg.norm(a - b, axis=1)
     diag = rig.character.diagonal

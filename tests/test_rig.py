@@ -102,13 +102,13 @@ def test_more_keys_fit_the_chain_better():
     c = tentacle_character()
     target = [1.2, 0.9, 0.3]
     resid = []
-    for k in (3, 5, 8):  # 8 = max_keys(6 bones): interpolation of every fit sample
+    for k in (3, 5, 13):  # 13 = max_keys(6 bones): interpolation of every fit sample
         rig = Rig(c, tentacle_spec(keys=k))
         resid.append(rig.pose(target).fit_residual)
     assert resid[0] > resid[1] > resid[2]
     assert resid[2] < 1e-12
-    with pytest.raises(RigError, match=r"keys = 9 but a chain of 6 bone\(s\) allows at most 8; set keys = 8"):
-        Rig(c, tentacle_spec(keys=9))
+    with pytest.raises(RigError, match=r"keys = 14 but a chain of 6 bone\(s\) allows at most 13; set keys = 13"):
+        Rig(c, tentacle_spec(keys=14))
 
 
 @pytest.mark.parametrize("deformer,tol", [("harmonic", 1e-12), ("spline", 1e-6)])
@@ -152,8 +152,10 @@ def test_several_chains_pose_together_and_the_skeleton_follows(creature_rig):
     rig = creature_rig
     rest = rig.rest_targets
     L = {b.name: b.chain.length for b in rig.bindings}
-    targets = {"tail": rest["tail"] + L["tail"] * np.array([0.1, 0.4, 0.2]),
-               "neck": rest["neck"] + L["neck"] * np.array([0.3, 0.2, -0.1])}
+    neck = rig.binding("neck")  # a single bone: its target swings about the neck's root
+    turn = Motor.from_rotvec([0.0, 0.25, 0.05])  # the head turns 15 degrees
+    targets = {"tail": rest["tail"] + L["tail"] * np.array([0.05, 0.3, 0.15]),
+               "neck": neck.rest_points[0] + turn.apply(rest["neck"] - neck.rest_points[0])}
     p = rig.pose(targets)
     assert p.chain("tail").error < 2e-3 * L["tail"] and p.chain("neck").error < 2e-3 * L["neck"]
     sk = rig.character.skeleton
@@ -181,18 +183,17 @@ def test_a_chain_below_another_is_carried_by_it():
     """Two chains in a row: posing the first carries the second, which keeps its rest pose
     relative to it when it has no target of its own."""
     c = tentacle_character()
-    spec = RigSpec(chains=(ChainSpec(name="base", root="t0", tip="t3", keys=3),
-                           ChainSpec(name="end", root="t3", tip="t6", keys=3)))
+    spec = RigSpec(chains=(ChainSpec(name="base", root="t0", tip="t3"), ChainSpec(name="end", root="t3", tip="t6")))
     rig = Rig(c, spec)
     rest = rig.rest_targets
-    p = rig.pose({"base": rest["base"] + [-0.2, 0.4, 0.0]})
+    p = rig.pose({"base": rest["base"] + [-0.1, 0.3, 0.0]})
     carrier = p.chain("end").carrier
     np.testing.assert_allclose(p.chain("end").points, carrier.apply(rig.binding("end").rest_points), atol=1e-12)
     assert np.linalg.norm(p.chain("end").points[0] - p.chain("base").points[-1]) < 1e-12
     lo, hi = edge_ratios(c, p.positions)
     assert 0.5 < lo and hi < 2.0
     # with a target of its own the second chain reaches it from where the first put it
-    q = rig.pose({"base": rest["base"] + [-0.2, 0.4, 0.0], "end": rest["end"] + [-0.5, 0.9, 0.2]})
+    q = rig.pose({"base": rest["base"] + [-0.1, 0.3, 0.0], "end": rest["end"] + [-0.5, 0.9, 0.2]})
     assert q.chain("end").error < 2e-3 * rig.binding("end").chain.length
     np.testing.assert_allclose(q.chain("end").points[0], q.chain("base").points[-1], atol=1e-12)
     with pytest.raises(RigError, match="both bend the bone"):

@@ -136,8 +136,7 @@ def test_rigkit_preview_gltf_file_with_rig_file_with_xdotool(display, tmp_path):
 
     glb, rig_file = tmp_path / "salamander.glb", tmp_path / "tail.toml"
     save_character(glb, default_character(0.5))
-    RigSpec(chain_root=DEFAULT_CHAIN[0], chain_tip=DEFAULT_CHAIN[1], keys=4, degree=3,
-            deformer="harmonic").save(rig_file)
+    RigSpec.single(root=DEFAULT_CHAIN[0], tip=DEFAULT_CHAIN[1], keys=4, degree=3, deformer="harmonic").save(rig_file)
     rig = Rig.from_file(glb, rig_file)
     cmd = [sys.executable, "-m", "rigkit", "preview", str(glb), "--rig", str(rig_file), "--size", f"{W}x{H}",
            "--state", str(tmp_path / "state.json")]

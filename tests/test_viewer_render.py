@@ -129,7 +129,7 @@ def character_and_rig(tmp_path_factory):
 
     folder = tmp_path_factory.mktemp("character")
     save_character(folder / "salamander.glb", default_character(0.5))
-    RigSpec(chain_root=DEFAULT_CHAIN[0], chain_tip=DEFAULT_CHAIN[1], keys=5, degree=3).save(folder / "tail.toml")
+    RigSpec.single(root=DEFAULT_CHAIN[0], tip=DEFAULT_CHAIN[1], keys=5, degree=3).save(folder / "tail.toml")
     return folder / "salamander.glb", folder / "tail.toml"
 
 
@@ -171,7 +171,7 @@ def baked_default(tmp_path_factory):
     from rigkit.rig import default_rig
 
     rig = default_rig(0.5)
-    frames = rig.bake(rig.default_track(), fps=10, duration=1.0)
+    frames = rig.bake(fps=10, duration=1.0)
     return rig, frames, tmp_path_factory.mktemp("encodings")
 
 

@@ -10,11 +10,12 @@
 
 from rigkit.rig.bake import Frames, bake, export
 from rigkit.rig.binding import ChainBinding, ChainDeformer
-from rigkit.rig.default import default_rig, default_track, default_tracks, scripted_track
+from rigkit.rig.default import default_rig
 from rigkit.rig.rig import ChainPose, Pose, Rig
+from rigkit.rig.scripted import default_tracks, scripted_track
 from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec, max_keys
 from rigkit.rig.track import Track
 
 __all__ = ["ChainBinding", "ChainDeformer", "ChainPose", "ChainSpec", "Frames", "Pose", "Rig", "RigSpec", "Track",
-           "TrackSpec", "bake", "default_rig", "default_track", "default_tracks", "export", "max_keys",
+           "TrackSpec", "bake", "default_rig", "default_tracks", "export", "max_keys",
            "scripted_track"]

@@ -11,14 +11,17 @@ import os
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from rigkit.algebra import Motor
 from rigkit.errors import RigError
 from rigkit.gltf import ExportReport, export_animation
-from rigkit.rig.rig import Pose, Rig
 from rigkit.rig.track import Track
+
+if TYPE_CHECKING:  # the rig calls these functions: a runtime import would be a cycle
+    from rigkit.rig.rig import Pose, Rig
 
 #: the most frames one bake makes unless ``max_frames`` says otherwise
 MAX_FRAMES = 100_000

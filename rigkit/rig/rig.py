@@ -30,6 +30,7 @@ import os
 import threading
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -37,11 +38,13 @@ from numpy.typing import ArrayLike
 from ik.chain import IKResult
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError
-from rigkit.gltf import load_character
+from rigkit.gltf import ExportReport, load_character
 from rigkit.images import decode_image
 from rigkit.model import Character
+from rigkit.rig.bake import Frames, bake, export
 from rigkit.rig.binding import ChainBinding, ChainDeformer
 from rigkit.rig.spec import DEFORMERS, RigSpec
+from rigkit.rig.scripted import default_tracks
 from rigkit.rig.track import Track
 
 #: points drawn along each chain's posed centre line
@@ -423,6 +426,8 @@ class Rig:
         """:meth:`pose` for already checked targets (one per chain, rig order, None for a
         chain that keeps its rest pose); ``out`` optionally gives the (V, 3) arrays to write
         positions and normals into."""
+        if warm is not None and not isinstance(warm, Pose):
+            raise RigError(f"warm must be a Pose of this rig (or None), got {type(warm).__name__}")
         if deformer is not None and deformer not in self.deformers:
             raise RigError(f"unknown deformer {deformer!r} (choose from {', '.join(self.deformers)})")
         sk = self.character.skeleton
@@ -537,28 +542,23 @@ class Rig:
 
     # ------------------------------------------------------------------ baking
     def tracks(self) -> dict[str, Track]:
-        """Each chain's track from the rig file, or the default scripted track for rigs that
-        give none (see :func:`rigkit.rig.default.default_tracks`)."""
-        from rigkit.rig.default import default_tracks
-
-        return default_tracks(self)
+        """Each chain's track from the rig file, or the scripted track for chains that have
+        none (:func:`rigkit.rig.scripted.default_tracks`)."""
+        return default_tracks(self.bindings)
 
     def track(self) -> Track:
         """The first chain's track."""
         return self.tracks()[self.bindings[0].name]
 
-    def bake(self, tracks: Track | Mapping[str, Track] | None = None, **options):  # noqa: ANN201, ANN003
+    def bake(self, tracks: Track | Mapping[str, Track] | None = None, **options: Any) -> Frames:
         """Pose every frame of the chains' tracks; see :func:`rigkit.rig.bake.bake`."""
-        from rigkit.rig.bake import bake
-
         return bake(self, tracks, **options)
 
-    def export(self, path: str | os.PathLike, frames=None, *, track=None, encoding: str | None = None,  # noqa: ANN001
-               name: str = "rigkit"):  # noqa: ANN201
+    def export(self, path: str | os.PathLike, frames: Frames | None = None, *,
+               track: Track | Mapping[str, Track] | None = None, encoding: str | None = None,
+               name: str = "rigkit") -> ExportReport:
         """Bake (unless ``frames`` are given) and write an animated glTF; see
         :func:`rigkit.rig.bake.export`."""
-        from rigkit.rig.bake import export
-
         return export(self, path, frames, tracks=track, encoding=encoding, name=name)
 
 
