@@ -1,4 +1,5 @@
-"""rigkit.algebra.screw: the fused exp-and-apply kernel against rigkit.algebra.motor.exp_apply, both
+"""rigkit.algebra.screw: the fused exp-and-apply kernel against the unfused path (Motor.exp, then
+Motor.apply: the closed-form exponential and the sandwich of rigkit.algebra.kernels), both
 trigonometric routes (sin/cos and tan of the half angle) in both precisions."""
 
 import numpy as np
@@ -7,6 +8,11 @@ import pytest
 import rigkit.algebra.screw as screw
 from rigkit import Motor
 from rigkit.algebra.motor import exp_apply
+
+
+def unfused(B, p):
+    """exp(B_i) p_i by building the motors first: independent of the fused kernel."""
+    return Motor.exp(B).apply(p)
 
 # half angles θ = |a| (rotation by 2θ): zero, tiny, the rotation by π (θ = π/2), a full turn
 # (θ = π, where tan(θ/2) is huge), and beyond (logs on another branch)
@@ -44,7 +50,7 @@ def test_both_routes_match_exp_apply_at_every_angle(route, dtype, tol):
     B, p = _bivectors()
     got = _apply(B, p, dtype)
     assert got.dtype == dtype and np.all(np.isfinite(got))
-    ref = exp_apply(B, p)
+    ref = unfused(B, p)
     scale = np.abs(p).max() + 2 * np.abs(B[:, 3:]).max()  # |p| + |translation|
     err = np.abs(got - ref).max(axis=1).reshape(len(THETAS), -1).max(axis=1) / scale
     assert err.max() < tol, dict(zip(THETAS, err))
@@ -64,7 +70,7 @@ def test_pure_translation_exact_and_rotation_only(route):
 
 def test_result_independent_of_position_and_slab_boundaries():
     """Equal inputs give bit-equal outputs wherever they sit (in the first, a middle or the
-    partial last slab), and a mesh of several slabs matches exp_apply."""
+    partial last slab), and a mesh of several slabs matches the unfused path."""
     B, p = _bivectors(20, seed=3)
     reps = 2 * screw.CHUNK // len(B) + 2
     Bn, pn = np.tile(B, (reps, 1))[:-7], np.tile(p, (reps, 1))[:-7]
@@ -74,7 +80,9 @@ def test_result_independent_of_position_and_slab_boundaries():
         one = _apply(B, p, dtype)
         for r in range(reps - 1):
             np.testing.assert_array_equal(got[r * len(B):(r + 1) * len(B)], one)
-    np.testing.assert_allclose(_apply(Bn, pn, np.float64), exp_apply(Bn, pn), atol=1e-12)
+    np.testing.assert_allclose(_apply(Bn, pn, np.float64), unfused(Bn, pn), atol=1e-12)
+    # the public wrapper is this kernel on row-major input
+    np.testing.assert_array_equal(exp_apply(Bn, pn), _apply(Bn, pn, np.float64))
 
 
 def test_slab_layout_helpers():

@@ -229,15 +229,6 @@ def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np
     return out
 
 
-def exp_apply(bivectors: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """exp(B_i) applied to points p_i, row by row, without materializing the motors."""
-    n = points.shape[0]
-    out = np.empty((n, 3))
-    for sl in _chunks(n):
-        out[sl] = apply(exp(bivectors[sl]), points[sl])
-    return out
-
-
 def to_matrix(c: np.ndarray) -> np.ndarray:
     """Homogeneous 4×4 matrices (n, 4, 4) of motors (n, 8)."""
     rw, rx, ry, rz, dw, dx, dy, dz = _quats(c)

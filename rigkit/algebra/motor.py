@@ -29,6 +29,7 @@ import numpy as np
 from scipy.spatial.transform import RigidTransform, Rotation
 
 from rigkit.algebra import kernels as K
+from rigkit.algebra.screw import screw_apply
 from rigkit.errors import MotorError
 
 _TOL = 1e-6
@@ -449,7 +450,8 @@ def exp_apply(bivectors: Any, points: Any) -> np.ndarray:
     shape = np.broadcast_shapes(b.shape[:-1], p.shape[:-1])
     bf = _flat(np.broadcast_to(b, shape + (6,)), 6)
     pf = _flat(np.broadcast_to(p, shape + (3,)), 3)
-    return K.exp_apply(bf, pf).reshape(shape + (3,))
+    # the fused kernel reads component-major slabs; row-major views of them cost no copy
+    return screw_apply(lambda sl: bf[sl].T, np.ascontiguousarray(pf.T)).reshape(shape + (3,))
 
 
 def as_motor(x: Motor | Sequence | np.ndarray) -> Motor:

@@ -1,7 +1,9 @@
 """The deformers' inner loop: blend per-vertex bivectors and apply their exponentials.
 
-`rigkit.algebra.motor.exp_apply` builds each motor's eight components and then applies the
-sandwich. A deformer only needs the moved point, and the composition collapses. With
+This is rigkit's one implementation of exp(B)·p (`rigkit.algebra.motor.exp_apply` calls it).
+Building each motor's eight components (`Motor.exp`) and then applying the sandwich
+(`Motor.apply`) gives the same points; a deformer only needs the moved point, and the
+composition collapses. With
 a = (b23, b31, b12) (minus half the rotation vector), v = (b1∞, b2∞, b3∞), θ = |a|:
 
     p' = p − c_s U + g (a × U) − F (a·U) a,      U = 2v + a × 2p,
