@@ -42,7 +42,7 @@ from ik import fabrik
 from ik._checks import as_points, bone_lengths, count, positive
 from ik.constraints import BallSocket, Constraint, Hinge
 from ik.frames import as_rotation_matrices, axis_angle, cross, minimal_rotation, perpendicular_axis, rest_frames, unit
-from rigkit.algebra.motor import Motor
+from rigkit.algebra import Motor, rigid_matrix
 
 #: an unconstrained joint: free swing and free twist
 FREE = BallSocket()
@@ -257,20 +257,12 @@ class Chain:
 
         p = np.asarray(positions, dtype=float)
         rot = self.rotations(p, twist, base=base) if rotations is None else rotations
-        m = np.zeros(rot.shape[:-2] + (4, 4))
-        m[..., :3, :3] = rot
-        m[..., :3, 3] = p - np.einsum("...ij,...j->...i", rot, self._rest)
-        m[..., 3, 3] = 1.0
-        return Motor.from_matrix(m)
+        return Motor.from_matrix(rigid_matrix(rot, p - np.einsum("...ij,...j->...i", rot, self._rest)))
 
     def frames_as_motors(self, positions, rotations):
         """Joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``."""
 
-        m = np.zeros(rotations.shape[:-2] + (4, 4))
-        m[..., :3, :3] = rotations @ self._frames
-        m[..., :3, 3] = positions
-        m[..., 3, 3] = 1.0
-        return Motor.from_matrix(m)
+        return Motor.from_matrix(rigid_matrix(rotations @ self._frames, positions))
 
     # ------------------------------------------------------------------ solve
     def solve(self, target, *, tolerance: float | None = None, max_iterations: int = 100,

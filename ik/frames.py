@@ -16,6 +16,7 @@ vectors, ``(..., 3, 3)`` rotation matrices).
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from rigkit.errors import IKError
 
@@ -54,9 +55,8 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 def axis_angle(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
     """Right-handed rotation by ``angle`` about the unit ``axis`` (Rodrigues' formula)."""
-    k = skew(np.asarray(axis, dtype=float))
-    angle = np.asarray(angle, dtype=float)[..., None, None]
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+    rotvec = np.asarray(axis, dtype=float) * np.asarray(angle, dtype=float)[..., None]
+    return Rotation.from_rotvec(rotvec).as_matrix()
 
 
 def minimal_rotation(a: np.ndarray, b: np.ndarray, fallback: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from rigkit.algebra import rigid_matrix
 from rigkit.errors import InputError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.model import Character, Material, PrimitiveRange, Skeleton
@@ -240,9 +241,7 @@ def _frame(origin: np.ndarray, aim: np.ndarray) -> np.ndarray:
     x = np.cross(y, ref)
     x /= np.linalg.norm(x)
     z = np.cross(x, y)
-    m = np.eye(4)
-    m[:3, 0], m[:3, 1], m[:3, 2], m[:3, 3] = x, y, z, origin
-    return m
+    return rigid_matrix(np.stack([x, y, z], axis=1), origin)
 
 
 # --- the body ----------------------------------------------------------------------------

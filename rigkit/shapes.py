@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rigkit.algebra import rigid_matrix
 from rigkit.model import Character, Material, Skeleton
 
 
@@ -37,9 +38,10 @@ def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, le
     faces = tube_faces(rings, sides)
     n = int(chain_joints)
     names = ["body"] + [f"t{k}" for k in range(n)]
-    world = np.tile(np.eye(4), (n + 1, 1, 1))
-    world[0, 0, 3] = -0.25 * length
-    world[1:, 0, 3] = np.linspace(0.0, length, n)
+    offsets = np.zeros((n + 1, 3))
+    offsets[0, 0] = -0.25 * length
+    offsets[1:, 0] = np.linspace(0.0, length, n)
+    world = rigid_matrix(np.eye(3), offsets)
     joints = np.zeros((len(verts), 2), np.int64)
     weights = np.zeros((len(verts), 2))
     body = X < -0.05 * length

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rigkit.algebra.rigid import rigid_matrix
+
 CHUNK = 16384
 
 # Column indices into the component array.
@@ -231,8 +233,15 @@ def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np
 
 def to_matrix(c: np.ndarray) -> np.ndarray:
     """Homogeneous 4×4 matrices (n, 4, 4) of motors (n, 8)."""
-    rw, rx, ry, rz, dw, dx, dy, dz = _quats(c)
-    m = np.zeros((c.shape[0], 4, 4))
+    return rigid_matrix(rotation_matrix(c), translation(c))
+
+
+def rotation_matrix(c: np.ndarray) -> np.ndarray:
+    """Rotation matrices (n, 3, 3) of motors (n, 8)."""
+    # written out rather than through scipy's Rotation (1.6× slower here): the spline
+    # deformer converts its key motors every frame
+    rw, rx, ry, rz = _quats(c)[:4]
+    m = np.empty((c.shape[0], 3, 3))
     xx, yy, zz = rx * rx, ry * ry, rz * rz
     xy, xz, yz = rx * ry, rx * rz, ry * rz
     wx, wy, wz = rw * rx, rw * ry, rw * rz
@@ -245,9 +254,6 @@ def to_matrix(c: np.ndarray) -> np.ndarray:
     m[:, 2, 0] = 2 * (xz - wy)
     m[:, 2, 1] = 2 * (yz + wx)
     m[:, 2, 2] = 1 - 2 * (xx + yy)
-    t = _translation(rw, rx, ry, rz, dw, dx, dy, dz)
-    m[:, 0, 3], m[:, 1, 3], m[:, 2, 3] = t
-    m[:, 3, 3] = 1.0
     return m
 
 

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from rigkit.algebra import rigid_matrix
 from rigkit.errors import InputError
 
 _UP = np.array([0.0, 1.0, 0.0])
@@ -30,10 +31,8 @@ def look_at(eye: np.ndarray, center: np.ndarray, up: np.ndarray = _UP) -> np.nda
         s = np.cross(f, [0.0, 0.0, 1.0])
     s /= np.linalg.norm(s)
     u = np.cross(s, f)
-    m = np.eye(4)
-    m[0, :3], m[1, :3], m[2, :3] = s, u, -f
-    m[:3, 3] = -m[:3, :3] @ eye
-    return m
+    r = np.stack([s, u, -f])
+    return rigid_matrix(r, -r @ eye)
 
 
 def perspective(fov_y: float, aspect: float, near: float, far: float) -> np.ndarray:
