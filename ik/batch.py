@@ -21,8 +21,7 @@ import numpy as np
 from rigkit.errors import IKError
 
 from ik._checks import as_points, bone_lengths, count, positive
-from ik.chain import _UNSTICK_TILT
-from ik.fabrik import CLOSE_GATE
+from ik.fabrik import CLOSE_GATE, UNSTICK_TILT
 
 
 @dataclass(frozen=True)
@@ -117,7 +116,7 @@ def _unstick(p, lengths, total, root, target, skip) -> None:
     along = np.sign((np.diff(p[:, :, stuck], axis=0) * a).sum(1))  # (n, S)
     along[along == 0] = 1.0
     side = np.where(np.arange(n) < n // 2, 1.0, -1.0)[:, None]
-    dirs = np.cos(_UNSTICK_TILT) * along[:, None, :] * a + (np.sin(_UNSTICK_TILT) * side)[:, None, :] * w
+    dirs = np.cos(UNSTICK_TILT) * along[:, None, :] * a + (np.sin(UNSTICK_TILT) * side)[:, None, :] * w
     steps = lengths[:, None, stuck] * dirs
     p[1:, :, stuck] = root[:, stuck] + np.cumsum(steps, axis=0)
 

@@ -47,8 +47,6 @@ from rigkit.algebra import Motor, rigid_matrix
 #: an unconstrained joint: free swing and free twist
 FREE = BallSocket()
 
-#: tilt (radians) given to the bones of a straight chain whose target lies on its own line
-_UNSTICK_TILT = 0.2
 
 
 def _limits_direction(c: Constraint) -> bool:
@@ -372,7 +370,7 @@ class Chain:
         along = np.sign(np.diff(p, axis=0) @ a)
         along[along == 0] = 1.0
         side = np.where(np.arange(n) < kink, 1.0, -1.0)
-        dirs = (math.cos(_UNSTICK_TILT) * along)[:, None] * a + (math.sin(_UNSTICK_TILT) * side)[:, None] * w
+        dirs = (math.cos(fabrik.UNSTICK_TILT) * along)[:, None] * a + (math.sin(fabrik.UNSTICK_TILT) * side)[:, None] * w
         return root + np.concatenate([[np.zeros(3)], np.cumsum(self._lengths[:, None] * dirs, axis=0)])
 
     # ------------------------------------------------------------------ constrained

@@ -66,6 +66,10 @@ def forward(points: list, root, lengths: list, rest_dirs: list) -> None:
         points[i + 1] = [qx, qy, qz]
 
 
+#: tilt (radians) given to the bones of a straight chain whose target lies on its own line
+#: (FABRIK alone never leaves that line); shared by :class:`ik.Chain` and :func:`ik.solve_batch`
+UNSTICK_TILT = 0.2
+
 #: the closing step runs once the end effector is this close, relative to the shorter of
 #: the last two bones: the residual is then small, so the last elbow moves only a little.
 CLOSE_GATE = 0.1
