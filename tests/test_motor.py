@@ -397,3 +397,53 @@ def test_non_rigid_matrix_raises():
     m[3, 0] = 1.0
     with pytest.raises(MotorError, match="last row"):
         Motor.from_matrix(m)
+
+
+# ---------------------------------------------------------------- extreme magnitudes
+# The class of tests/test_arap.py's all-subnormal covariance: inputs whose squares overflow
+# (|x| ≳ 1e154) or vanish (|x| ≲ 1e-162) must not turn into NaN, zeros or spurious errors.
+EXTREME = [5e-324, 1e-300, 1e-170, 1e160, 1e300]
+
+
+def is_unit_motor(m: Motor) -> bool:
+    c = m.as_array().reshape(-1, 8)
+    rotor = np.linalg.norm(c[:, :4], axis=1)
+    return bool(np.isfinite(c).all() and np.allclose(rotor, 1.0, atol=1e-14))
+
+
+@pytest.mark.parametrize("scale", EXTREME)
+def test_components_and_quaternions_given_up_to_any_scale(scale):
+    m = Motor.random(4, rng=40)
+    for got in (Motor(scale * m.as_array()), Motor.from_quaternion(scale * m.as_quaternion(), m.translation),
+                Motor.from_dual_quaternion(scale * m.as_dual_quaternion())):
+        assert is_unit_motor(got)
+        assert same_motion(got, m, atol=1e-12) if scale > 1e-300 else is_unit_motor(got)
+
+
+def test_subnormal_quaternion_is_a_direction():
+    # 5e-324 has one bit of precision: the direction is (1, 0, 0, 1)/√2 exactly
+    m = Motor.from_quaternion([5e-324, 0.0, 0.0, 5e-324])
+    np.testing.assert_allclose(m.as_rotvec(), [np.pi / 2, 0, 0], atol=1e-15)
+
+
+@pytest.mark.parametrize("scale", [1e154, 1e160, 1e200, 1e300])
+def test_huge_rotation_bivectors_stay_finite_and_rigid(scale):
+    """|ω| beyond ~1e154 overflows ω·ω. The angle 2|ω| is then meaningless (one ulp of |ω| is
+    many turns), but the exponential must still be a unit motor that moves points rigidly,
+    and for such rows the fused kernel falls back to the unfused path exactly."""
+    rng = np.random.default_rng(41)
+    axis = rng.normal(size=(50, 3))
+    axis /= np.linalg.norm(axis, axis=1, keepdims=True)
+    b = np.concatenate([axis[:, ::-1] * scale, rng.normal(size=(50, 3))], axis=1)
+    b[::2] = rng.normal(size=(25, 6))  # mixed slabs: ordinary rows too
+    m = Motor.exp(b)
+    assert is_unit_motor(m)
+    p, q = rng.normal(size=(2, 50, 3))
+    moved = exp_apply(np.r_[b, b], np.r_[p, q])
+    assert np.isfinite(moved).all()
+    np.testing.assert_allclose(np.linalg.norm(moved[:50] - moved[50:], axis=1), np.linalg.norm(p - q, axis=1),
+                               atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(m.apply_vector(p), axis=1), np.linalg.norm(p, axis=1), atol=1e-12)
+    if scale >= 1e154:
+        np.testing.assert_array_equal(moved[1:50:2], m[1::2].apply(p[1::2]))
+    np.testing.assert_allclose(moved[:50:2], m[::2].apply(p[::2]), atol=1e-12)

@@ -109,11 +109,11 @@ def _sinc(x: np.ndarray) -> np.ndarray:
 
 def _cos_minus_sinc_over_sq(x: np.ndarray) -> np.ndarray:
     """(cos x − sin x / x) / x², with its Taylor polynomial where the difference cancels."""
-    x2 = x * x
     small = x < 0.02
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        x2 = x * x  # inf for θ ≳ 1e154, where the quotient is 0
         direct = (np.cos(x) - _sinc(x)) / x2
-    series = -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
+        series = -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
     return np.where(small, series, direct)
 
 
@@ -134,7 +134,11 @@ def exp(bivectors: np.ndarray) -> np.ndarray:
         b = bivectors[sl]
         wx, wy, wz = -b[:, 2], -b[:, 1], -b[:, 0]
         vx, vy, vz = b[:, 3], b[:, 4], b[:, 5]
-        theta = np.sqrt(wx * wx + wy * wy + wz * wz)
+        with np.errstate(over="ignore"):
+            theta = np.sqrt(wx * wx + wy * wy + wz * wz)
+        big = np.isinf(theta)
+        if big.any():  # |ω| ≳ 1e154: the squares overflow, the scaled norm does not
+            theta[big] = np.hypot(np.hypot(wx[big], wy[big]), wz[big])
         sc = _sinc(theta)
         c2 = _cos_minus_sinc_over_sq(theta)
         p = wx * vx + wy * vy + wz * vz

@@ -53,6 +53,17 @@ def _flat(a: np.ndarray, width: int) -> np.ndarray:
     return np.ascontiguousarray(a.reshape(-1, width))
 
 
+def _rescaled(a: np.ndarray) -> np.ndarray:
+    """``a`` divided by the largest magnitude of each row (last axis; zero rows kept).
+
+    Motors and quaternions given up to scale are normalized by a norm, and the norm's
+    squares overflow above ~1e154 and vanish below ~1e-162 (a subnormal quaternion would be
+    rejected as zero, a huge one turned into zeros): dividing by the row's peak first puts
+    every row's norm in [1, √width]."""
+    peak = np.abs(a).max(axis=-1, keepdims=True) if a.size else np.ones(a.shape[:-1] + (1,))
+    return a / np.where(peak > 0.0, peak, 1.0)
+
+
 class Motor:
     """A batch of rigid-body motions (CGA motors); immutable, float64, any leading shape.
 
@@ -70,7 +81,7 @@ class Motor:
             return
         c = _as_float_array(components, "motor components", 8)
         if normalize:
-            flat = _flat(c, 8)
+            flat = _rescaled(_flat(c, 8))
             rot = flat[:, [0, 1, 2, 3]]
             rnorm = np.sqrt(np.einsum("ij,ij->i", rot, rot))
             if flat.shape[0] and rnorm.min() < 1e-12:
@@ -119,7 +130,7 @@ class Motor:
     def from_quaternion(cls, quaternion: Any, translation: Any = None) -> Motor:
         """Rotation by unit quaternions (…, 4) in (x, y, z, w) order — scipy's and glTF's —
         followed by ``translation`` (…, 3). Quaternions are normalized; zero ones are an error."""
-        q = _as_float_array(quaternion, "quaternion", 4)
+        q = _rescaled(_as_float_array(quaternion, "quaternion", 4))
         norm = np.linalg.norm(q, axis=-1, keepdims=True)
         if q.size and norm.min() < 1e-12:
             raise MotorError("quaternion: zero-norm quaternion")
@@ -186,7 +197,7 @@ class Motor:
         """From unit dual quaternions (…, 8) in scipy's ``RigidTransform.from_dual_quat`` layout:
         real part then dual part, each (x, y, z, w) (or (w, x, y, z) with ``scalar_first``),
         with the textbook sign q_d = ½ t q_r."""
-        dq = _as_float_array(dual_quaternion, "dual quaternion", 8)
+        dq = _rescaled(_as_float_array(dual_quaternion, "dual quaternion", 8))
         real, dual = dq[..., :4], dq[..., 4:]
         if scalar_first:
             real = np.roll(real, -1, axis=-1)

@@ -38,6 +38,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from rigkit.algebra import kernels as K
+
 # Slab length, measured: 8192 beat 4096, 6144 and 16384 in both dtypes (the working set,
 # about 25 rows of CHUNK values, stays in L2; at 16384 the float64 blend product slowed 10×).
 CHUNK = 8192
@@ -110,46 +112,65 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
     coefficients = _COEFFICIENTS.get(np.dtype(dt), _coefficients_sincos)
     scratch = None
     p2_buf = None if points2 is not None else np.empty((5, min(CHUNK, n_all)), dt)
-    for start in range(0, n_all, CHUNK):
-        n = min(CHUNK, n_all - start)
-        if scratch is None or scratch[0].shape[1] != n:
-            scratch = _scratch(n, dt)
-        buf, u5, t3, t2, x2, s, c, w, d = scratch
-        sl = slice(start, start + n)
-        rows = fill(sl, buf)
-        a5 = rows[:5]
-        a, a_yzx, a_zxy = a5[:3], a5[1:4], a5[2:5]
-        u, u_yzx, u_zxy = u5[:3], u5[1:4], u5[2:5]
-        if points2 is None:
-            p2 = p2_buf[:, :n]
-            np.multiply(points_t[:, sl], 2, out=p2[:3])
-            p2[3:] = p2[:2]
-        else:
-            p2 = points2[:, sl]
-        np.einsum("ij,ij->j", a, a, out=x2)
-        x2 += dt.type(_TINY2)
-        g, cs, f = coefficients(x2, s, c, w)
-        # U = 2v + a × 2p
-        np.multiply(a_yzx, p2[2:5], out=u)
-        np.multiply(a_zxy, p2[1:4], out=t2)
-        u -= t2
-        if not rotate_only:
-            u += rows[5:8]
-        u5[3:] = u5[:2]
-        # g (a × U) − c_s U − F (a·U) a
-        np.multiply(a_yzx, u_zxy, out=t3)
-        np.multiply(a_zxy, u_yzx, out=t2)
-        t3 -= t2
-        t3 *= g
-        np.multiply(u, cs, out=t2)
-        t3 -= t2
-        if not rotate_only:
-            np.einsum("ij,ij->j", a, rows[5:8], out=d)
-            d *= f
-            np.multiply(a, d, out=t2)
+    # Rows of huge rotation bivectors overflow: the products a × (a × p) reach θ²|p| (θ² itself
+    # overflows at |a| ≈ 1e154 in float64). Their angle is meaningless, but their result must be a
+    # rigid motion: they are recomputed at the end of their slab by the motor kernels.
+    huge2 = float(np.finfo(dt).max) ** 0.75  # θ² above which they are (|a| ≳ 1e115 in float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for start in range(0, n_all, CHUNK):
+            n = min(CHUNK, n_all - start)
+            if scratch is None or scratch[0].shape[1] != n:
+                scratch = _scratch(n, dt)
+            buf, u5, t3, t2, x2, s, c, w, d = scratch
+            sl = slice(start, start + n)
+            rows = fill(sl, buf)
+            a5 = rows[:5]
+            a, a_yzx, a_zxy = a5[:3], a5[1:4], a5[2:5]
+            u, u_yzx, u_zxy = u5[:3], u5[1:4], u5[2:5]
+            if points2 is None:
+                p2 = p2_buf[:, :n]
+                np.multiply(points_t[:, sl], 2, out=p2[:3])
+                p2[3:] = p2[:2]
+            else:
+                p2 = points2[:, sl]
+            np.einsum("ij,ij->j", a, a, out=x2)
+            x2 += dt.type(_TINY2)
+            g, cs, f = coefficients(x2, s, c, w)
+            # U = 2v + a × 2p
+            np.multiply(a_yzx, p2[2:5], out=u)
+            np.multiply(a_zxy, p2[1:4], out=t2)
+            u -= t2
+            if not rotate_only:
+                u += rows[5:8]
+            u5[3:] = u5[:2]
+            # g (a × U) − c_s U − F (a·U) a
+            np.multiply(a_yzx, u_zxy, out=t3)
+            np.multiply(a_zxy, u_yzx, out=t2)
             t3 -= t2
-        np.add(t3, points_t[:, sl], out=out[sl].T)
+            t3 *= g
+            np.multiply(u, cs, out=t2)
+            t3 -= t2
+            if not rotate_only:
+                np.einsum("ij,ij->j", a, rows[5:8], out=d)
+                d *= f
+                np.multiply(a, d, out=t2)
+                t3 -= t2
+            np.add(t3, points_t[:, sl], out=out[sl].T)
+            if x2.max() > huge2:
+                _unfused_rows(rows, points_t[:, sl], x2 > huge2, out[sl], rotate_only)
     return out
+
+
+def _unfused_rows(rows: np.ndarray, points_t: np.ndarray, which: np.ndarray, out: np.ndarray,
+                  rotate_only: bool) -> None:
+    """Overwrite ``out[which]`` with exp(B)·p computed in float64 by the motor kernels (which
+    normalize the rotor before applying it): the fallback for rows of huge rotation bivectors."""
+    b = np.zeros((int(which.sum()), 6))
+    b[:, :3] = rows[2::-1, which].T  # (e12, e31, e23) = (a_z, a_y, a_x)
+    if not rotate_only:
+        b[:, 3:] = 0.5 * rows[5:8, which].T
+    out[which] = K.apply(K.exp(b), np.ascontiguousarray(points_t[:, which].T, dtype=np.float64),
+                         rotate_only=rotate_only)
 
 
 def _scratch(n: int, dt: np.dtype):
