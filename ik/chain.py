@@ -432,7 +432,7 @@ class Chain:
         n = self.n_bones
         F, U, refs, dirs, L = self._t_frames, self._t_axes, self._t_refs, self._t_dirs, self._list_lengths
         prev = base
-        rots = [None] * n
+        rots: list = [None] * n
         p[0] = tuple(root)
         untwisted_prev = d_prev = None
         for i in range(n):

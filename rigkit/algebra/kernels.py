@@ -224,7 +224,7 @@ def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np
     for sl in _chunks(n):
         q = _quats(c[sl])
         p = points[sl]
-        x, y, z = _rotate(*q[:4], p[:, 0], p[:, 1], p[:, 2])
+        x, y, z = _rotate(q[0], q[1], q[2], q[3], p[:, 0], p[:, 1], p[:, 2])
         if not rotate_only:
             tx, ty, tz = _translation(*q)
             x += tx

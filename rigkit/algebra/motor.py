@@ -22,10 +22,11 @@ of all motors moves the result rigidly (DESIGN.md §1).
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import RigidTransform, Rotation
 
 from rigkit.algebra import kernels as K
@@ -35,7 +36,7 @@ from rigkit.errors import MotorError
 _TOL = 1e-6
 
 
-def _as_float_array(x: Any, name: str, last: int | tuple[int, ...]) -> np.ndarray:
+def _as_float_array(x: ArrayLike, name: str, last: int | tuple[int, ...]) -> np.ndarray:
     try:
         a = np.asarray(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -68,14 +69,36 @@ class Motor:
     """A batch of rigid-body motions (CGA motors); immutable, float64, any leading shape.
 
     Build motors with the ``from_*`` constructors, :meth:`identity` or :meth:`exp`;
-    ``Motor(components)`` takes raw components (…, 8), normalizes them and rejects
-    arrays that are not motors within tolerance.
+    ``Motor(components)`` takes raw components and normalizes them. Motors compose by
+    ``*`` (the geometric product), which applies the right operand first:
+    ``(a * b).apply(p) == a.apply(b.apply(p))``, as for scipy's ``RigidTransform``.
+
+    Parameters
+    ----------
+    components : (..., 8) array_like or Motor
+        Components in the order (1, e12, e31, e23, e1∞, e2∞, e3∞, e123∞), given up to a
+        positive scale; arrays that are not motors within tolerance raise
+        :class:`rigkit.MotorError`.
+    normalize : bool, optional
+        Project onto M M̃ = 1 after checking (default). ``False`` stores the components as given.
+
+    Examples
+    --------
+    >>> a = Motor.from_rotvec([0.0, 0.0, np.pi / 2])
+    >>> b = Motor.from_translation([1.0, 0.0, 0.0])
+    >>> np.round((a * b).apply([0.0, 0.0, 0.0]), 12).tolist()
+    [0.0, 1.0, 0.0]
+    >>> np.allclose((a * b).apply([1.0, 2.0, 3.0]), a.apply(b.apply([1.0, 2.0, 3.0])))
+    True
+    >>> Motor.identity(4).shape
+    (4,)
     """
 
     __slots__ = ("_c",)
+    _c: np.ndarray
     __array_priority__ = 100  # so that `ndarray * Motor` defers to us and errors clearly
 
-    def __init__(self, components: Any, *, normalize: bool = True):
+    def __init__(self, components: ArrayLike | Motor, *, normalize: bool = True) -> None:
         if isinstance(components, Motor):
             self._c = components._c
             return
@@ -111,15 +134,47 @@ class Motor:
     # ----------------------------------------------------------------- constructors
     @classmethod
     def identity(cls, shape: int | tuple[int, ...] = ()) -> Motor:
-        """The identity motion, broadcast to ``shape``."""
+        """The identity motion, broadcast to a batch shape.
+
+        Parameters
+        ----------
+        shape : int or tuple of int, optional
+            Batch shape; ``()`` (default) gives a single motor.
+
+        Returns
+        -------
+        Motor
+            Identity motors of that shape.
+
+        Examples
+        --------
+        >>> Motor.identity(3).apply([1.0, 2.0, 3.0]).tolist()
+        [[1.0, 2.0, 3.0], [1.0, 2.0, 3.0], [1.0, 2.0, 3.0]]
+        """
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
         c = np.zeros(shape + (8,))
         c[..., 0] = 1.0
         return cls._wrap(c)
 
     @classmethod
-    def from_translation(cls, translation: Any) -> Motor:
-        """Pure translations by ``translation`` (…, 3): T = 1 − ½ t∞."""
+    def from_translation(cls, translation: ArrayLike) -> Motor:
+        """Pure translations, T = 1 − ½ t∞.
+
+        Parameters
+        ----------
+        translation : (..., 3) array_like
+            Translation vectors.
+
+        Returns
+        -------
+        Motor
+            Motors of batch shape ``translation.shape[:-1]``.
+
+        Examples
+        --------
+        >>> Motor.from_translation([1.0, 2.0, 3.0]).apply([0.0, 0.0, 1.0]).tolist()
+        [1.0, 2.0, 4.0]
+        """
         t = _as_float_array(translation, "translation", 3)
         c = np.zeros(t.shape[:-1] + (8,))
         c[..., 0] = 1.0
@@ -127,9 +182,27 @@ class Motor:
         return cls._wrap(c)
 
     @classmethod
-    def from_quaternion(cls, quaternion: Any, translation: Any = None) -> Motor:
-        """Rotation by unit quaternions (…, 4) in (x, y, z, w) order — scipy's and glTF's —
-        followed by ``translation`` (…, 3). Quaternions are normalized; zero ones are an error."""
+    def from_quaternion(cls, quaternion: ArrayLike, translation: ArrayLike | None = None) -> Motor:
+        """Rotations by quaternions in (x, y, z, w) order (scipy's and glTF's), then a translation.
+
+        Parameters
+        ----------
+        quaternion : (..., 4) array_like
+            Rotation quaternions, given up to scale (normalized here); a zero one is an error.
+        translation : (..., 3) array_like, optional
+            Applied after the rotation; zero when omitted. Broadcasts against ``quaternion``.
+
+        Returns
+        -------
+        Motor
+            Motors of the broadcast batch shape.
+
+        Examples
+        --------
+        >>> m = Motor.from_quaternion([0.0, 0.0, 1.0, 1.0], translation=[0.0, 0.0, 5.0])
+        >>> np.round(m.apply([1.0, 0.0, 0.0]), 12).tolist()
+        [0.0, 1.0, 5.0]
+        """
         q = _rescaled(_as_float_array(quaternion, "quaternion", 4))
         norm = np.linalg.norm(q, axis=-1, keepdims=True)
         if q.size and norm.min() < 1e-12:
@@ -142,8 +215,27 @@ class Motor:
         return cls._wrap(K.from_quaternion_translation(qf, tf).reshape(shape + (8,)))
 
     @classmethod
-    def from_rotvec(cls, rotvec: Any, translation: Any = None) -> Motor:
-        """Right-handed rotation by rotation vectors (…, 3) (radians), then ``translation``."""
+    def from_rotvec(cls, rotvec: ArrayLike, translation: ArrayLike | None = None) -> Motor:
+        """Right-handed rotations by rotation vectors (radians), then a translation.
+
+        Parameters
+        ----------
+        rotvec : (..., 3) array_like
+            Axis times angle.
+        translation : (..., 3) array_like, optional
+            Applied after the rotation; zero when omitted.
+
+        Returns
+        -------
+        Motor
+            Motors of the broadcast batch shape.
+
+        Examples
+        --------
+        >>> m = Motor.from_rotvec([0.0, 0.0, np.pi / 2], translation=[1.0, 0.0, 0.0])
+        >>> np.round(m.apply([1.0, 0.0, 0.0]), 12).tolist()
+        [1.0, 1.0, 0.0]
+        """
         rv = _as_float_array(rotvec, "rotvec", 3)
         t = np.zeros(rv.shape) if translation is None else translation
         half = np.zeros(rv.shape[:-1] + (6,))
@@ -154,26 +246,79 @@ class Motor:
         return cls.from_translation(t) * rot
 
     @classmethod
-    def from_rotation(cls, rotation: Rotation, translation: Any = None) -> Motor:
-        """From a :class:`scipy.spatial.transform.Rotation`, then ``translation``."""
+    def from_rotation(cls, rotation: Rotation, translation: ArrayLike | None = None) -> Motor:
+        """Motors from a :class:`scipy.spatial.transform.Rotation`, then a translation.
+
+        Parameters
+        ----------
+        rotation : scipy.spatial.transform.Rotation
+            Single or batched rotation.
+        translation : (..., 3) array_like, optional
+            Applied after the rotation; zero when omitted.
+
+        Returns
+        -------
+        Motor
+            Motors of the rotation's (broadcast) batch shape.
+
+        Examples
+        --------
+        >>> from scipy.spatial.transform import Rotation
+        >>> r = Rotation.from_euler("z", 90, degrees=True)
+        >>> np.allclose(Motor.from_rotation(r).apply([1.0, 0.0, 0.0]), r.apply([1.0, 0.0, 0.0]))
+        True
+        """
         if not isinstance(rotation, Rotation):
             raise MotorError(f"rotation: expected scipy Rotation, got {type(rotation).__name__}")
         return cls.from_quaternion(rotation.as_quat(), translation)
 
     @classmethod
     def from_rigid_transform(cls, transform: RigidTransform) -> Motor:
-        """From a :class:`scipy.spatial.transform.RigidTransform`."""
+        """Motors from a :class:`scipy.spatial.transform.RigidTransform`.
+
+        Parameters
+        ----------
+        transform : scipy.spatial.transform.RigidTransform
+            Single or batched rigid transform.
+
+        Returns
+        -------
+        Motor
+            The same motions.
+
+        Examples
+        --------
+        >>> from scipy.spatial.transform import RigidTransform
+        >>> tf = RigidTransform.from_exp_coords([0.1, 0.2, 0.3, 1.0, 2.0, 3.0])
+        >>> np.allclose(Motor.from_rigid_transform(tf).apply([1.0, 1.0, 1.0]), tf.apply([1.0, 1.0, 1.0]))
+        True
+        """
         if not isinstance(transform, RigidTransform):
             raise MotorError(f"transform: expected scipy RigidTransform, got {type(transform).__name__}")
         return cls.from_quaternion(transform.rotation.as_quat(), transform.translation)
 
     @classmethod
-    def from_matrix(cls, matrix: Any, *, atol: float = 1e-6) -> Motor:
-        """From homogeneous rigid 4×4 matrices (…, 4, 4).
+    def from_matrix(cls, matrix: ArrayLike, *, atol: float = 1e-6) -> Motor:
+        """Motors from homogeneous rigid 4×4 matrices (column-vector convention).
 
-        A matrix whose 3×3 block is not a rotation within ``atol`` (orthonormal, det +1)
-        or whose last row is not (0, 0, 0, 1) is an error — scale, shear and mirroring
-        have no motor.
+        Parameters
+        ----------
+        matrix : (..., 4, 4) array_like
+            ``[[R, t], [0, 0, 0, 1]]``.
+        atol : float, optional
+            Tolerance on RᵀR = I and on the last row. Scale, shear and mirroring have no motor
+            and raise :class:`rigkit.MotorError`.
+
+        Returns
+        -------
+        Motor
+            Motors of batch shape ``matrix.shape[:-2]``.
+
+        Examples
+        --------
+        >>> m = Motor.random(rng=0)
+        >>> np.allclose(Motor.from_matrix(m.as_matrix()).as_array(), m.aligned().as_array())
+        True
         """
         m = _as_float_array(matrix, "matrix", (4, 4))
         flat = m.reshape(-1, 4, 4)
@@ -193,10 +338,27 @@ class Motor:
         return cls.from_quaternion(q.reshape(m.shape[:-2] + (4,)), m[..., :3, 3])
 
     @classmethod
-    def from_dual_quaternion(cls, dual_quaternion: Any, *, scalar_first: bool = False) -> Motor:
-        """From unit dual quaternions (…, 8) in scipy's ``RigidTransform.from_dual_quat`` layout:
-        real part then dual part, each (x, y, z, w) (or (w, x, y, z) with ``scalar_first``),
-        with the textbook sign q_d = ½ t q_r."""
+    def from_dual_quaternion(cls, dual_quaternion: ArrayLike, *, scalar_first: bool = False) -> Motor:
+        """Motors from unit dual quaternions in scipy's ``RigidTransform.from_dual_quat`` layout.
+
+        Parameters
+        ----------
+        dual_quaternion : (..., 8) array_like
+            Real part then dual part, each (x, y, z, w), with the textbook sign q_d = ½ t q_r.
+        scalar_first : bool, optional
+            Each part is (w, x, y, z) instead.
+
+        Returns
+        -------
+        Motor
+            Motors of batch shape ``dual_quaternion.shape[:-1]``.
+
+        Examples
+        --------
+        >>> m = Motor.random(5, rng=1)
+        >>> bool(Motor.from_dual_quaternion(m.as_dual_quaternion()).approx_equal(m).all())
+        True
+        """
         dq = _rescaled(_as_float_array(dual_quaternion, "dual quaternion", 8))
         real, dual = dq[..., :4], dq[..., 4:]
         if scalar_first:
@@ -218,11 +380,29 @@ class Motor:
         return cls(c)
 
     @classmethod
-    def exp(cls, bivectors: Any) -> Motor:
-        """Motor exponential of bivectors (…, 6) in the order (e12, e31, e23, e1∞, e2∞, e3∞).
+    def exp(cls, bivectors: ArrayLike) -> Motor:
+        """Motor exponential of bivectors.
 
-        Closed form (a screw motion by angle 2|ω| about ω, ω = −(b23, b31, b12)); exact at
-        zero and for pure translations.
+        A closed form: the screw motion by angle 2|ω| about ω, ω = −(b23, b31, b12), exact at
+        zero and for pure translations (a translation t has the bivector (0, 0, 0, −t/2)).
+
+        Parameters
+        ----------
+        bivectors : (..., 6) array_like
+            Components (e12, e31, e23, e1∞, e2∞, e3∞).
+
+        Returns
+        -------
+        Motor
+            Motors of batch shape ``bivectors.shape[:-1]``.
+
+        Examples
+        --------
+        >>> Motor.exp([0.0, 0.0, 0.0, -0.5, 0.0, 0.0]).apply([0.0, 0.0, 0.0]).tolist()
+        [1.0, 0.0, 0.0]
+        >>> m = Motor.random(3, rng=2)
+        >>> bool(Motor.exp(m.log()).approx_equal(m).all())
+        True
         """
         b = _as_float_array(bivectors, "bivectors", 6)
         return cls._wrap(K.exp(_flat(b, 6)).reshape(b.shape[:-1] + (8,)))
@@ -230,7 +410,27 @@ class Motor:
     @classmethod
     def random(cls, shape: int | tuple[int, ...] = (), *, translation_scale: float = 1.0,
                rng: np.random.Generator | int | None = None) -> Motor:
-        """Uniformly random rotations with normally distributed translations (for tests and demos)."""
+        """Uniformly random rotations with normally distributed translations (tests and demos).
+
+        Parameters
+        ----------
+        shape : int or tuple of int, optional
+            Batch shape; ``()`` gives one motor.
+        translation_scale : float, optional
+            Standard deviation of each translation component.
+        rng : numpy.random.Generator or int, optional
+            Generator or seed.
+
+        Returns
+        -------
+        Motor
+            Random motors.
+
+        Examples
+        --------
+        >>> Motor.random((2, 3), rng=0).shape
+        (2, 3)
+        """
         rng = np.random.default_rng(rng)
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
         q = rng.normal(size=shape + (4,))
@@ -238,7 +438,23 @@ class Motor:
 
     @classmethod
     def concatenate(cls, motors: Iterable[Motor]) -> Motor:
-        """Join batches of motors along their first axis (single motors count as one)."""
+        """Join batches of motors along their first axis (a single motor counts as one).
+
+        Parameters
+        ----------
+        motors : iterable of Motor
+            At least one.
+
+        Returns
+        -------
+        Motor
+            Their concatenation.
+
+        Examples
+        --------
+        >>> Motor.concatenate([Motor.identity(2), Motor.identity()]).shape
+        (3,)
+        """
         parts = [np.atleast_2d(m._c) if isinstance(m, Motor) else None for m in motors]
         if any(p is None for p in parts):
             raise MotorError("concatenate: every item must be a Motor")
@@ -248,40 +464,136 @@ class Motor:
 
     # ------------------------------------------------------------------ outputs
     def as_array(self) -> np.ndarray:
-        """Components (…, 8) in the order (1, e12, e31, e23, e1∞, e2∞, e3∞, e123∞) (a copy)."""
+        """The components, a writable copy.
+
+        Returns
+        -------
+        (..., 8) ndarray
+            Order (1, e12, e31, e23, e1∞, e2∞, e3∞, e123∞).
+
+        Examples
+        --------
+        >>> Motor.identity().as_array().tolist()
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        """
         return self._c.copy()
 
     def as_matrix(self) -> np.ndarray:
-        """Homogeneous rigid 4×4 matrices (…, 4, 4)."""
+        """Homogeneous rigid 4×4 matrices (column-vector convention).
+
+        Returns
+        -------
+        (..., 4, 4) ndarray
+            ``[[R, t], [0, 0, 0, 1]]``; ``a.as_matrix() @ b.as_matrix()`` is ``(a * b).as_matrix()``.
+
+        Examples
+        --------
+        >>> Motor.from_translation([1.0, 2.0, 3.0]).as_matrix()[:3, 3].tolist()
+        [1.0, 2.0, 3.0]
+        """
         return K.to_matrix(_flat(self._c, 8)).reshape(self.shape + (4, 4))
 
     def as_quaternion(self) -> np.ndarray:
-        """Rotation quaternions (…, 4) in (x, y, z, w) order, w ≥ 0 (glTF's and scipy's order)."""
+        """Rotation quaternions in (x, y, z, w) order (glTF's and scipy's), with w ≥ 0.
+
+        Returns
+        -------
+        (..., 4) ndarray
+            Unit quaternions.
+
+        Examples
+        --------
+        >>> np.round(Motor.from_rotvec([np.pi / 2, 0.0, 0.0]).as_quaternion(), 6).tolist()
+        [0.707107, 0.0, 0.0, 0.707107]
+        """
         q = K.quaternion(_flat(self._c, 8))
         q *= np.where(q[:, 3:4] < 0, -1.0, 1.0)
         return q.reshape(self.shape + (4,))
 
     @property
     def translation(self) -> np.ndarray:
-        """Translation (…, 3): where the motion takes the origin."""
+        """Translation: where each motion takes the origin.
+
+        Returns
+        -------
+        (..., 3) ndarray
+            Translation vectors.
+
+        Examples
+        --------
+        >>> np.round(Motor.from_rotvec([0.0, 0.0, 1.0], translation=[4.0, 5.0, 6.0]).translation, 12).tolist()
+        [4.0, 5.0, 6.0]
+        """
         return K.translation(_flat(self._c, 8)).reshape(self.shape + (3,))
 
     def as_rotvec(self) -> np.ndarray:
-        """Rotation vectors (…, 3) of the rotation part (angle ≤ π)."""
+        """Rotation vectors of the rotation parts (angle in [0, π]).
+
+        Returns
+        -------
+        (..., 3) ndarray
+            Axis times angle, radians.
+
+        Examples
+        --------
+        >>> np.round(Motor.from_rotvec([0.0, 0.3, 0.0]).as_rotvec(), 12).tolist()
+        [0.0, 0.3, 0.0]
+        """
         return Rotation.from_quat(self.as_quaternion().reshape(-1, 4)).as_rotvec().reshape(self.shape + (3,))
 
     def as_rotation(self) -> Rotation:
-        """The rotation part as a :class:`scipy.spatial.transform.Rotation`."""
+        """The rotation parts as a :class:`scipy.spatial.transform.Rotation`.
+
+        Returns
+        -------
+        scipy.spatial.transform.Rotation
+            Of the motors' batch shape.
+
+        Examples
+        --------
+        >>> float(np.round(Motor.from_rotvec([0.0, 0.0, 0.5]).as_rotation().magnitude(), 12))
+        0.5
+        """
         q = self.as_quaternion()
         return Rotation.from_quat(q)
 
     def as_rigid_transform(self) -> RigidTransform:
-        """The motion as a :class:`scipy.spatial.transform.RigidTransform`."""
+        """The motions as a :class:`scipy.spatial.transform.RigidTransform`.
+
+        Returns
+        -------
+        scipy.spatial.transform.RigidTransform
+            Of the motors' batch shape.
+
+        Examples
+        --------
+        >>> m = Motor.random(rng=3)
+        >>> np.allclose(m.as_rigid_transform().apply([1.0, 2.0, 3.0]), m.apply([1.0, 2.0, 3.0]))
+        True
+        """
         return RigidTransform.from_components(self.translation, self.as_rotation())
 
     def as_dual_quaternion(self, *, scalar_first: bool = False) -> np.ndarray:
-        """Unit dual quaternions (…, 8) in scipy's layout: real then dual part, each (x, y, z, w)
-        (or (w, x, y, z) with ``scalar_first``), textbook sign q_d = ½ t q_r, real w ≥ 0."""
+        """Unit dual quaternions in scipy's layout, real part with w ≥ 0.
+
+        Parameters
+        ----------
+        scalar_first : bool, optional
+            Each part as (w, x, y, z) instead of (x, y, z, w).
+
+        Returns
+        -------
+        (..., 8) ndarray
+            Real then dual part, textbook sign q_d = ½ t q_r (the CGA dual part negated).
+
+        Examples
+        --------
+        >>> from scipy.spatial.transform import RigidTransform
+        >>> m = Motor.random(rng=4)
+        >>> tf = RigidTransform.from_dual_quat(m.as_dual_quaternion())
+        >>> np.allclose(tf.apply([1.0, 0.0, 0.0]), m.apply([1.0, 0.0, 0.0]))
+        True
+        """
         flat = _flat(self._c, 8)
         sign = np.where(flat[:, 0:1] < 0, -1.0, 1.0)
         real = K.quaternion(flat) * sign
@@ -293,26 +605,70 @@ class Motor:
         return np.concatenate([real, dual], axis=1).reshape(self.shape + (8,))
 
     def log(self) -> np.ndarray:
-        """Logarithm: bivectors (…, 6) in the order (e12, e31, e23, e1∞, e2∞, e3∞).
+        """Logarithm: the bivectors whose exponentials are these motors.
 
-        ``Motor.exp(m.log())`` is ``m`` up to sign. The motor with non-negative scalar part
-        is used (rotation angle ≤ π); at exactly π the result is one of two valid logs.
+        The representative with non-negative scalar part is used (rotation angle ≤ π); at exactly
+        π the result is one of the two valid logarithms.
+
+        Returns
+        -------
+        (..., 6) ndarray
+            Components (e12, e31, e23, e1∞, e2∞, e3∞).
+
+        Examples
+        --------
+        >>> Motor.from_translation([2.0, 0.0, 0.0]).log().tolist()
+        [0.0, 0.0, 0.0, -1.0, 0.0, 0.0]
         """
         return K.log(_flat(self._c, 8)).reshape(self.shape + (6,))
 
     # -------------------------------------------------------------- operations
     @property
     def shape(self) -> tuple[int, ...]:
-        """The batch shape (without the trailing component axis)."""
+        """The batch shape (without the component axis).
+
+        Returns
+        -------
+        tuple of int
+            ``()`` for a single motor.
+
+        Examples
+        --------
+        >>> Motor.identity((2, 5)).shape
+        (2, 5)
+        """
         return self._c.shape[:-1]
 
     @property
     def ndim(self) -> int:
+        """Number of batch dimensions.
+
+        Returns
+        -------
+        int
+            ``len(self.shape)``.
+
+        Examples
+        --------
+        >>> Motor.identity().ndim, Motor.identity((2, 5)).ndim
+        (0, 2)
+        """
         return self._c.ndim - 1
 
     @property
     def single(self) -> bool:
-        """True for a single motor (empty batch shape)."""
+        """Whether this is a single motor (empty batch shape).
+
+        Returns
+        -------
+        bool
+            True for ``shape == ()``.
+
+        Examples
+        --------
+        >>> Motor.identity().single, Motor.identity(1).single
+        (True, False)
+        """
         return self._c.ndim == 1
 
     def __len__(self) -> int:
@@ -329,12 +685,28 @@ class Motor:
             raise TypeError("Motor indexing does not accept Ellipsis")
         return Motor._wrap(self._c[index + (slice(None),)])
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[Motor]:
         for i in range(len(self)):
             yield self[i]
 
     def reshape(self, *shape: Any) -> Motor:
-        """The same motors with a new batch shape."""
+        """The same motors with a new batch shape.
+
+        Parameters
+        ----------
+        *shape : int or tuple of int
+            The new batch shape (as for :meth:`numpy.ndarray.reshape`).
+
+        Returns
+        -------
+        Motor
+            A view of the same components.
+
+        Examples
+        --------
+        >>> Motor.identity(6).reshape(2, 3).shape
+        (2, 3)
+        """
         if len(shape) == 1 and not isinstance(shape[0], int):
             shape = tuple(shape[0])
         return Motor._wrap(self._c.reshape(tuple(shape) + (8,)))
@@ -346,43 +718,135 @@ class Motor:
         return a, b, shape
 
     def __mul__(self, other: Motor) -> Motor:
-        """Composition (geometric product): ``(a * b).apply(p) == a.apply(b.apply(p))``."""
+        """Composition (geometric product): ``(a * b).apply(p) == a.apply(b.apply(p))``.
+
+        Parameters
+        ----------
+        other : Motor
+            Applied first; batch shapes broadcast.
+
+        Returns
+        -------
+        Motor
+            The composed motions.
+
+        Examples
+        --------
+        >>> a, b = Motor.random(2, rng=5)
+        >>> np.allclose((a * b).apply([1.0, 2.0, 3.0]), a.apply(b.apply([1.0, 2.0, 3.0])))
+        True
+        """
         if not isinstance(other, Motor):
             return NotImplemented
         a, b, shape = self._pair(other)
         return Motor._wrap(K.product(a, b).reshape(shape + (8,)))
 
-    def __rmul__(self, other: Any):
+    def __rmul__(self, other: Any) -> Any:
         return NotImplemented
 
     def inv(self) -> Motor:
-        """The inverse motion (the reverse M̃)."""
+        """The inverse motions (the reverse M̃ of a unit motor).
+
+        Returns
+        -------
+        Motor
+            ``m.inv() * m`` is the identity.
+
+        Examples
+        --------
+        >>> m = Motor.random(rng=6)
+        >>> bool((m.inv() * m).approx_equal(Motor.identity()))
+        True
+        """
         return Motor._wrap(K.reverse(self._c))
 
     def normalized(self) -> Motor:
-        """Re-project onto M M̃ = 1 (to remove drift after many compositions)."""
+        """Re-projected onto M M̃ = 1, removing drift after many compositions.
+
+        Returns
+        -------
+        Motor
+            The nearest unit motors.
+
+        Examples
+        --------
+        >>> m = Motor.random(rng=7)
+        >>> bool(m.normalized().approx_equal(m, atol=1e-14))
+        True
+        """
         return Motor._wrap(K.normalize(_flat(self._c, 8)).reshape(self._c.shape))
 
-    def _points_and_motors(self, points: Any, name: str) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
+    def _points_and_motors(self, points: ArrayLike, name: str) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
         p = _as_float_array(points, name, 3)
         shape = np.broadcast_shapes(self.shape, p.shape[:-1])
         c = _flat(np.broadcast_to(self._c, shape + (8,)), 8)
         pf = _flat(np.broadcast_to(p, shape + (3,)), 3)
         return c, pf, shape
 
-    def apply(self, points: Any) -> np.ndarray:
-        """Move points (…, 3) by the motions (the sandwich M X M̃); shapes broadcast."""
+    def apply(self, points: ArrayLike) -> np.ndarray:
+        """Move points by the motions (the sandwich M X M̃).
+
+        Parameters
+        ----------
+        points : (..., 3) array_like
+            Points; their leading shape broadcasts against the motors' batch shape.
+
+        Returns
+        -------
+        (..., 3) ndarray
+            The moved points, of the broadcast shape.
+
+        Examples
+        --------
+        >>> m = Motor.from_rotvec([0.0, 0.0, np.pi], translation=[0.0, 0.0, 1.0])
+        >>> (np.round(m.apply([[1.0, 0.0, 0.0], [0.0, 2.0, 0.0]]), 12) + 0.0).tolist()
+        [[-1.0, 0.0, 1.0], [0.0, -2.0, 1.0]]
+        """
         c, p, shape = self._points_and_motors(points, "points")
         return K.apply(c, p).reshape(shape + (3,))
 
-    def apply_vector(self, vectors: Any) -> np.ndarray:
-        """Rotate directions (…, 3) (normals, bone directions) by the rotation part only."""
+    def apply_vector(self, vectors: ArrayLike) -> np.ndarray:
+        """Rotate directions (normals, bone directions) by the rotation parts only.
+
+        Parameters
+        ----------
+        vectors : (..., 3) array_like
+            Directions; broadcast like :meth:`apply`.
+
+        Returns
+        -------
+        (..., 3) ndarray
+            The rotated directions (translations ignored).
+
+        Examples
+        --------
+        >>> m = Motor.from_rotvec([0.0, 0.0, np.pi / 2], translation=[5.0, 5.0, 5.0])
+        >>> np.round(m.apply_vector([1.0, 0.0, 0.0]), 12).tolist()
+        [0.0, 1.0, 0.0]
+        """
         c, p, shape = self._points_and_motors(vectors, "vectors")
         return K.apply(c, p, rotate_only=True).reshape(shape + (3,))
 
     def aligned(self, reference: Motor | None = None) -> Motor:
-        """The same motions with the sign of each motor chosen like ``reference``'s
-        (rotor dot product ≥ 0), or with non-negative scalar part when no reference is given."""
+        """The same motions, with each motor's sign chosen like the reference's.
+
+        Parameters
+        ----------
+        reference : Motor, optional
+            The sign makes each rotor's dot product with the reference's non-negative; without a
+            reference the scalar part is made non-negative.
+
+        Returns
+        -------
+        Motor
+            ``±self`` row by row (the same motions).
+
+        Examples
+        --------
+        >>> m = Motor(-Motor.random(rng=8).as_array(), normalize=False)
+        >>> bool(m.aligned().as_array()[0] >= 0), bool(m.aligned().approx_equal(m))
+        (True, True)
+        """
         if reference is None:
             s = np.where(self._c[..., :1] < 0, -1.0, 1.0)
         else:
@@ -393,7 +857,26 @@ class Motor:
         return Motor._wrap(self._c * s)
 
     def approx_equal(self, other: Motor, atol: float = 1e-9) -> np.ndarray:
-        """Whether each pair is the same motion within ``atol`` (componentwise, up to sign)."""
+        """Whether each pair is the same motion within a tolerance (componentwise, up to sign).
+
+        Parameters
+        ----------
+        other : Motor
+            Compared motors; batch shapes broadcast.
+        atol : float, optional
+            Largest componentwise difference.
+
+        Returns
+        -------
+        ndarray of bool
+            Of the broadcast batch shape.
+
+        Examples
+        --------
+        >>> m = Motor.random(rng=9)
+        >>> bool(m.approx_equal(Motor(-m.as_array())))
+        True
+        """
         a, b, shape = self._pair(other)
         same = np.abs(a - b).max(axis=1) <= atol
         flipped = np.abs(a + b).max(axis=1) <= atol
@@ -401,17 +884,45 @@ class Motor:
 
     @property
     def angle(self) -> np.ndarray:
-        """Rotation angle (…,) in [0, π]."""
+        """Rotation angle of each motion.
+
+        Returns
+        -------
+        (...,) ndarray
+            Radians in [0, π].
+
+        Examples
+        --------
+        >>> float(np.round(Motor.from_rotvec([0.0, 2.0, 0.0]).angle, 12))
+        2.0
+        """
         r = self._c
         s = np.sqrt(r[..., 1] ** 2 + r[..., 2] ** 2 + r[..., 3] ** 2)
         return 2.0 * np.arctan2(s, np.abs(r[..., 0]))
 
     # -------------------------------------------------------------- blending
     @staticmethod
-    def interpolate(a: Motor, b: Motor, alpha: Any) -> Motor:
-        """exp((1 − α) log a + α log b): the screw path from ``a`` (α=0) to ``b`` (α=1).
+    def interpolate(a: Motor, b: Motor, alpha: ArrayLike) -> Motor:
+        """The screw path exp((1 − α) log a + α log b) from ``a`` (α = 0) to ``b`` (α = 1).
 
-        ``alpha`` broadcasts against the motors' batch shape.
+        Parameters
+        ----------
+        a, b : Motor
+            End motors; batch shapes broadcast.
+        alpha : array_like
+            Interpolation parameters, broadcast against the motors' batch shape.
+
+        Returns
+        -------
+        Motor
+            The interpolated motors.
+
+        Examples
+        --------
+        >>> a = Motor.identity()
+        >>> b = Motor.from_translation([2.0, 0.0, 0.0])
+        >>> (Motor.interpolate(a, b, 0.25).translation + 0.0).tolist()
+        [0.5, 0.0, 0.0]
         """
         la, lb = a.log(), b.log()
         al = np.asarray(alpha, dtype=np.float64)[..., None]
@@ -420,12 +931,29 @@ class Motor:
         return Motor.exp((1.0 - al) * la + al * lb)
 
     @staticmethod
-    def blend(motors: Motor, weights: Any) -> Motor:
-        """exp(Σ_j w_j log M_j) for ``motors`` of shape (K,) and ``weights`` (…, K).
+    def blend(motors: Motor, weights: ArrayLike) -> Motor:
+        """Blend motors in log space: exp(Σ_j w_j log M_j).
 
-        Each motor's log is taken in the hemisphere of non-negative scalar part. The
-        result has the weights' batch shape. Weights need not sum to one (they then scale
-        the motion), but deformers pass a partition of unity.
+        Each motor's log is taken in the hemisphere of non-negative scalar part. Weights need
+        not sum to one (they then scale the motion); deformers pass a partition of unity.
+
+        Parameters
+        ----------
+        motors : Motor
+            Shape (K,).
+        weights : (..., K) array_like
+            Blend weights.
+
+        Returns
+        -------
+        Motor
+            Of the weights' batch shape ``weights.shape[:-1]``.
+
+        Examples
+        --------
+        >>> keys = Motor.from_translation([[0.0, 0.0, 0.0], [0.0, 4.0, 0.0]])
+        >>> (Motor.blend(keys, [[0.5, 0.5], [1.0, 0.0]]).translation + 0.0).tolist()
+        [[0.0, 2.0, 0.0], [0.0, 0.0, 0.0]]
         """
         if motors.ndim != 1:
             raise MotorError(f"blend: motors must have shape (K,), got {motors.shape}")
@@ -447,14 +975,33 @@ class Motor:
                     f"translation={np.array2string(t, precision=6)})")
         return f"Motor(shape={self.shape})"
 
-    def __reduce__(self):
+    def __reduce__(self) -> tuple[Any, tuple[np.ndarray]]:
         return (Motor._wrap, (self._c.copy(),))
 
 
-def exp_apply(bivectors: Any, points: Any) -> np.ndarray:
-    """Apply exp(B_i) to p_i without building Motor objects: the deformers' fast path.
+def exp_apply(bivectors: ArrayLike, points: ArrayLike) -> np.ndarray:
+    """Apply exp(B_i) to p_i without building motors: the deformers' fast path.
 
-    ``bivectors`` (…, 6) and ``points`` (…, 3) broadcast over their leading shapes.
+    Runs the fused kernel of :mod:`rigkit.algebra.screw`; equal to
+    ``Motor.exp(bivectors).apply(points)`` to rounding.
+
+    Parameters
+    ----------
+    bivectors : (..., 6) array_like
+        Components (e12, e31, e23, e1∞, e2∞, e3∞).
+    points : (..., 3) array_like
+        Points; leading shapes broadcast against the bivectors'.
+
+    Returns
+    -------
+    (..., 3) ndarray
+        The moved points, of the broadcast shape.
+
+    Examples
+    --------
+    >>> b = np.random.default_rng(0).normal(size=(4, 6))
+    >>> np.allclose(exp_apply(b, [1.0, 2.0, 3.0]), Motor.exp(b).apply([1.0, 2.0, 3.0]))
+    True
     """
     b = _as_float_array(bivectors, "bivectors", 6)
     p = _as_float_array(points, "points", 3)
@@ -465,6 +1012,22 @@ def exp_apply(bivectors: Any, points: Any) -> np.ndarray:
     return screw_apply(lambda sl: bf[sl].T, np.ascontiguousarray(pf.T)).reshape(shape + (3,))
 
 
-def as_motor(x: Motor | Sequence | np.ndarray) -> Motor:
-    """Accept a Motor or raw components (…, 8)."""
+def as_motor(x: Motor | ArrayLike) -> Motor:
+    """Accept a Motor or raw components.
+
+    Parameters
+    ----------
+    x : Motor or (..., 8) array_like
+        A motor (returned as is) or components (normalized and checked by :class:`Motor`).
+
+    Returns
+    -------
+    Motor
+        The motors.
+
+    Examples
+    --------
+    >>> as_motor([1.0, 0, 0, 0, 0, 0, 0, 0]).single
+    True
+    """
     return x if isinstance(x, Motor) else Motor(x)

@@ -128,6 +128,7 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
             a, a_yzx, a_zxy = a5[:3], a5[1:4], a5[2:5]
             u, u_yzx, u_zxy = u5[:3], u5[1:4], u5[2:5]
             if points2 is None:
+                assert p2_buf is not None
                 p2 = p2_buf[:, :n]
                 np.multiply(points_t[:, sl], 2, out=p2[:3])
                 p2[3:] = p2[:2]
