@@ -69,7 +69,25 @@ def _qmul(aw, ax, ay, az, bw, bx, by, bz):
 
 
 def product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Geometric product of motors ``a`` and ``b`` (both (n, 8)): apply b, then a."""
+    """Geometric product of motors row by row: apply ``b``, then ``a``.
+
+    Parameters
+    ----------
+    a, b : (n, 8) ndarray
+        Motor components.
+
+    Returns
+    -------
+    (n, 8) ndarray
+        ``a_i b_i``.
+
+    Examples
+    --------
+    >>> from rigkit.algebra import Motor
+    >>> a, b = Motor.random(2, rng=0).as_array()
+    >>> np.allclose(product(a[None], b[None])[0], (Motor(a) * Motor(b)).as_array())
+    True
+    """
     n = a.shape[0]
     out = np.empty((n, 8))
     for sl in _chunks(n):
@@ -84,14 +102,46 @@ def product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def reverse(c: np.ndarray) -> np.ndarray:
-    """The reverse M̃ (the inverse of a unit motor): bivector parts change sign."""
+    """The reverse M̃ (the inverse of a unit motor): the bivector parts change sign.
+
+    Parameters
+    ----------
+    c : (..., 8) ndarray
+        Motor components.
+
+    Returns
+    -------
+    (..., 8) ndarray
+        A new array.
+
+    Examples
+    --------
+    >>> reverse(np.arange(8.0)).tolist()
+    [0.0, -1.0, -2.0, -3.0, -4.0, -5.0, -6.0, 7.0]
+    """
     out = c.copy()
     out[..., 1:7] *= -1.0
     return out
 
 
 def normalize(c: np.ndarray) -> np.ndarray:
-    """Project onto M M̃ = 1: unit rotation quaternion, dual part orthogonal to it."""
+    """Project onto M M̃ = 1: unit rotation quaternion, dual part orthogonal to it.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Components near a motor (a non-zero rotation part).
+
+    Returns
+    -------
+    (n, 8) ndarray
+        The projected motors.
+
+    Examples
+    --------
+    >>> normalize(np.array([[2.0, 0, 0, 0, 0, 0, 0, 0]])).tolist()
+    [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
+    """
     q = np.stack(_quats(c))
     r, d = q[:4], q[4:]
     norm = np.sqrt(np.einsum("ij,ij->j", r, r))
@@ -127,6 +177,21 @@ def exp(bivectors: np.ndarray) -> np.ndarray:
         d = (−sinc θ · (ω·v), sinc θ · v + (ω·v) · (cos θ − sinc θ)/θ² · ω)
 
     which is the screw motion by angle 2θ about the axis ω/θ (Dorst & Valkenburg 2011).
+
+    Parameters
+    ----------
+    bivectors : (n, 6) ndarray
+        Bivector components.
+
+    Returns
+    -------
+    (n, 8) ndarray
+        Unit motors.
+
+    Examples
+    --------
+    >>> exp(np.array([[0.0, 0, 0, -0.5, 0, 0]])).tolist()
+    [[1.0, 0.0, 0.0, 0.0, -0.5, 0.0, 0.0, -0.0]]
     """
     n = bivectors.shape[0]
     out = np.empty((n, 8))
@@ -152,12 +217,28 @@ def exp(bivectors: np.ndarray) -> np.ndarray:
 
 
 def log(c: np.ndarray) -> np.ndarray:
-    """Motor logarithm (n, 8) → bivectors (n, 6), the inverse of :func:`exp`.
+    """Motor logarithm, the inverse of :func:`exp`.
 
     Each motor is first taken to the hemisphere of non-negative scalar part (M and −M
     are the same motion), so the half-angle θ = atan2(|r_xyz|, r_w) lies in [0, π/2]
     and sinc θ ≥ 2/π: no division is ill-conditioned. A rotation of exactly π has two
     logarithms (±); the one returned is the one whose rotor has the given sign.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+
+    Returns
+    -------
+    (n, 6) ndarray
+        Bivectors (e12, e31, e23, e1∞, e2∞, e3∞).
+
+    Examples
+    --------
+    >>> b = np.random.default_rng(0).uniform(-1, 1, size=(5, 6))
+    >>> np.allclose(log(exp(b)), b)
+    True
     """
     n = c.shape[0]
     out = np.empty((n, 6))
@@ -208,7 +289,23 @@ def _translation(rw, rx, ry, rz, dw, dx, dy, dz):
 
 
 def translation(c: np.ndarray) -> np.ndarray:
-    """Translation part (n, 3) of motors (n, 8) (the image of the origin)."""
+    """Translation parts of motors: the images of the origin.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+
+    Returns
+    -------
+    (n, 3) ndarray
+        Translations.
+
+    Examples
+    --------
+    >>> translation(exp(np.array([[0.0, 0, 0, 1.0, 2.0, 3.0]]))).tolist()
+    [[-2.0, -4.0, -6.0]]
+    """
     n = c.shape[0]
     out = np.empty((n, 3))
     for sl in _chunks(n):
@@ -218,7 +315,28 @@ def translation(c: np.ndarray) -> np.ndarray:
 
 
 def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np.ndarray:
-    """Sandwich M X M̃ on Euclidean points (n, 3) with motors (n, 8), row by row."""
+    """Sandwich M X M̃ on Euclidean points, row by row.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+    points : (n, 3) ndarray
+        Points (or directions with ``rotate_only``).
+    rotate_only : bool, optional
+        Apply the rotation parts only (for normals and directions).
+
+    Returns
+    -------
+    (n, 3) ndarray
+        The moved points.
+
+    Examples
+    --------
+    >>> m = exp(np.array([[0.0, 0, 0, -0.5, 0, 0]]))
+    >>> apply(m, np.zeros((1, 3))).tolist(), apply(m, np.ones((1, 3)), rotate_only=True).tolist()
+    ([[1.0, 0.0, 0.0]], [[1.0, 1.0, 1.0]])
+    """
     n = points.shape[0]
     out = np.empty((n, 3))
     for sl in _chunks(n):
@@ -236,12 +354,47 @@ def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np
 
 
 def to_matrix(c: np.ndarray) -> np.ndarray:
-    """Homogeneous 4×4 matrices (n, 4, 4) of motors (n, 8)."""
+    """Homogeneous rigid 4×4 matrices of motors (assembled by :func:`rigkit.algebra.rigid_matrix`).
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+
+    Returns
+    -------
+    (n, 4, 4) ndarray
+        ``[[R, t], [0, 0, 0, 1]]``.
+
+    Examples
+    --------
+    >>> (to_matrix(exp(np.array([[0.0, 0, 0, -0.5, 0, 0]])))[0, :3, 3] + 0.0).tolist()
+    [1.0, 0.0, 0.0]
+    """
     return rigid_matrix(rotation_matrix(c), translation(c))
 
 
 def rotation_matrix(c: np.ndarray) -> np.ndarray:
-    """Rotation matrices (n, 3, 3) of motors (n, 8)."""
+    """Rotation matrices of motors.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+
+    Returns
+    -------
+    (n, 3, 3) ndarray
+        Column-vector rotation matrices.
+
+    Examples
+    --------
+    >>> from scipy.spatial.transform import Rotation
+    >>> q = Rotation.random(3, rng=0).as_quat()
+    >>> np.allclose(rotation_matrix(from_quaternion_translation(q, np.zeros((3, 3)))),
+    ...             Rotation.from_quat(q).as_matrix())
+    True
+    """
     # written out rather than through scipy's Rotation (1.6× slower here): the spline
     # deformer converts its key motors every frame
     rw, rx, ry, rz = _quats(c)[:4]
@@ -262,7 +415,26 @@ def rotation_matrix(c: np.ndarray) -> np.ndarray:
 
 
 def from_quaternion_translation(q_xyzw: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Motors (n, 8) from unit rotation quaternions (n, 4) (x, y, z, w) and translations (n, 3)."""
+    """Motors from unit rotation quaternions and translations (rotate, then translate).
+
+    Parameters
+    ----------
+    q_xyzw : (n, 4) ndarray
+        Unit quaternions in (x, y, z, w) order.
+    t : (n, 3) ndarray
+        Translations.
+
+    Returns
+    -------
+    (n, 8) ndarray
+        Motor components.
+
+    Examples
+    --------
+    >>> m = from_quaternion_translation(np.array([[0.0, 0, 0, 1]]), np.array([[1.0, 2, 3]]))
+    >>> translation(m).tolist()
+    [[1.0, 2.0, 3.0]]
+    """
     rx, ry, rz, rw = q_xyzw[:, 0], q_xyzw[:, 1], q_xyzw[:, 2], q_xyzw[:, 3]
     tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
     # d = −½ (0, t) r
@@ -273,10 +445,42 @@ def from_quaternion_translation(q_xyzw: np.ndarray, t: np.ndarray) -> np.ndarray
 
 
 def quaternion(c: np.ndarray) -> np.ndarray:
-    """Rotation quaternions (n, 4) in (x, y, z, w) order."""
+    """Rotation quaternions of motors, in (x, y, z, w) order (sign as stored).
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Motor components.
+
+    Returns
+    -------
+    (n, 4) ndarray
+        Rotation parts.
+
+    Examples
+    --------
+    >>> quaternion(np.array([[1.0, 0, 0, 0, 0, 0, 0, 0]])).tolist()
+    [[-0.0, -0.0, -0.0, 1.0]]
+    """
     return np.stack([-c[:, E23], -c[:, E31], -c[:, E12], c[:, S]], axis=-1)
 
 
 def dual_part(c: np.ndarray) -> np.ndarray:
-    """Dual quaternion parts (n, 4) (w, x, y, z) under the CGA sign convention."""
+    """Dual quaternion parts of motors, (w, x, y, z), under the CGA sign convention (d = −½ t r).
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Motor components.
+
+    Returns
+    -------
+    (n, 4) ndarray
+        Components (e123∞, e1∞, e2∞, e3∞).
+
+    Examples
+    --------
+    >>> dual_part(np.arange(8.0)[None]).tolist()
+    [[7.0, 4.0, 5.0, 6.0]]
+    """
     return np.stack([c[:, E123I], c[:, E1I], c[:, E2I], c[:, E3I]], axis=-1)

@@ -37,6 +37,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike, DTypeLike
 
 from rigkit.algebra import kernels as K
 
@@ -54,20 +55,53 @@ _ROW_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
 _TINY2 = 1e-36  # added to θ²: θ ≥ 1e-18 > 0, so sinc θ = 1 exactly at θ = 0, without a mask
 
 
-def slab_logs(logs: np.ndarray, dtype=np.float64) -> np.ndarray:
-    """The (8, K) matrix that maps per-motor weights to slab rows: ``slab_logs(L) @ W_slab``
-    (W_slab (K, n)) equals the blended bivectors of the slab in the kernel's layout.
+def slab_logs(logs: ArrayLike, dtype: DTypeLike = np.float64) -> np.ndarray:
+    """The matrix that maps per-motor blend weights to the kernel's slab rows.
 
-    ``logs``: (K, 6) bivectors.
+    ``slab_logs(L) @ W_slab`` (``W_slab`` (K, n)) equals the blended bivectors of the slab
+    in the layout of the module docstring.
+
+    Parameters
+    ----------
+    logs : (K, 6) array_like
+        Bivectors (e12, e31, e23, e1∞, e2∞, e3∞) of the K motors.
+    dtype : numpy dtype, optional
+        Working precision (float64 or float32).
+
+    Returns
+    -------
+    (8, K) ndarray
+        Contiguous, of ``dtype``.
+
+    Examples
+    --------
+    >>> slab_logs(np.array([[1.0, 2, 3, 4, 5, 6]]))[:, 0].tolist()
+    [3.0, 2.0, 1.0, 3.0, 2.0, 8.0, 10.0, 12.0]
     """
     L = np.asarray(logs, dtype=np.float64)
     return np.ascontiguousarray(L[:, _ROW_OF].T * _ROW_SCALE[:, None], dtype=dtype)
 
 
 def slab_points(points_t: np.ndarray) -> np.ndarray:
-    """The rest points as the kernel's cross products read them: (5, V) = 2·(x, y, z, x, y).
+    """The rest points as the kernel's cross products read them: 2·(x, y, z, x, y).
 
-    Computed once per mesh (a deformer keeps it with its rest points)."""
+    Computed once per mesh (a deformer keeps it with its rest points).
+
+    Parameters
+    ----------
+    points_t : (3, V) ndarray
+        Component-major points.
+
+    Returns
+    -------
+    (5, V) ndarray
+        Of the points' dtype.
+
+    Examples
+    --------
+    >>> slab_points(np.array([[1.0], [2.0], [3.0]]))[:, 0].tolist()
+    [2.0, 4.0, 6.0, 2.0, 4.0]
+    """
     p = np.asarray(points_t)
     out = np.empty((5, p.shape[1]), dtype=p.dtype)
     np.multiply(p, 2, out=out[:3])
@@ -77,11 +111,32 @@ def slab_points(points_t: np.ndarray) -> np.ndarray:
 
 def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
                 out: np.ndarray | None = None, *, rotate_only: bool = False) -> np.ndarray:
-    """exp(B_i) applied to point i for all i; returns (V, 3).
+    """exp(B_i) applied to point i for all i: the fused kernel on arbitrary bivectors.
 
-    ``blend(sl)`` returns the bivectors of the vertices in slice ``sl`` as a (6, n) array in
-    the points' dtype (computed per slab so the blend stays in cache too). ``points_t`` is
-    (3, V). With ``rotate_only`` the translational components are ignored (for normals).
+    Parameters
+    ----------
+    blend : callable
+        ``blend(sl)`` returns the bivectors of the vertices in slice ``sl`` as a (6, n) array
+        in the points' dtype (computed per slab, so the blend stays in cache too).
+    points_t : (3, V) ndarray
+        Component-major points; their dtype is the working precision.
+    out : (V, 3) ndarray, optional
+        Where to write the result.
+    rotate_only : bool, optional
+        Ignore the translational components (for normals).
+
+    Returns
+    -------
+    (V, 3) ndarray
+        The moved points.
+
+    Examples
+    --------
+    >>> from rigkit.algebra import Motor
+    >>> b = np.random.default_rng(0).normal(size=(6, 4))
+    >>> p = np.ones((3, 4))
+    >>> np.allclose(screw_apply(lambda sl: b[:, sl], p), Motor.exp(b.T).apply(p.T))
+    True
     """
     def fill(sl, dst):
         b = blend(sl)
@@ -96,14 +151,38 @@ def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
 def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t: np.ndarray,
                       points2: np.ndarray | None, out: np.ndarray | None = None, *,
                       rotate_only: bool = False) -> np.ndarray:
-    """`screw_apply` for bivectors already in the slab layout; returns (V, 3).
+    """The fused kernel on bivectors already in the slab layout (see the module docstring).
 
-    ``fill(sl, dst)`` returns the slab rows (`SLAB_ROWS`, n) of the vertices in ``sl``, written
-    into the scratch ``dst`` (e.g. ``np.matmul(slab_logs(L), W[:, sl], out=dst)``) or any
-    array of that shape (a view of precomputed rows); the kernel does not write to it.
-    ``points_t`` (3, V) and ``points2 = slab_points(points_t)`` (5, V) in the working dtype
-    (None: computed per slab, for points used once). With ``rotate_only`` rows 5:8 (the
-    translation) are not read.
+    Parameters
+    ----------
+    fill : callable
+        ``fill(sl, dst)`` returns the slab rows (`SLAB_ROWS`, n) of the vertices in ``sl``,
+        written into the scratch ``dst`` (e.g. ``np.matmul(slab_logs(L), W[:, sl], out=dst)``)
+        or any array of that shape (a view of precomputed rows); the kernel does not write to it.
+    points_t : (3, V) ndarray
+        Component-major points in the working dtype.
+    points2 : (5, V) ndarray or None
+        ``slab_points(points_t)``, or None to compute it per slab (points used once).
+    out : (V, 3) ndarray, optional
+        Where to write the result.
+    rotate_only : bool, optional
+        Rows 5:8 (the translation) are not read.
+
+    Returns
+    -------
+    (V, 3) ndarray
+        The moved points.
+
+    Examples
+    --------
+    >>> from rigkit.algebra import Motor
+    >>> logs = np.random.default_rng(1).normal(size=(2, 6))
+    >>> w = np.array([[1.0, 0.5], [0.0, 0.5]])  # (K, V) blend weights
+    >>> L8 = slab_logs(logs)
+    >>> p = np.zeros((3, 2))
+    >>> got = screw_apply_slabs(lambda sl, dst: np.matmul(L8, w[:, sl], out=dst), p, slab_points(p))
+    >>> np.allclose(got, Motor.exp(w.T @ logs).apply(p.T))
+    True
     """
     dt = points_t.dtype
     n_all = points_t.shape[1]
