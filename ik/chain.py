@@ -34,6 +34,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rigkit.errors import IKError
 
@@ -181,6 +182,10 @@ class Chain:
     def n_bones(self) -> int:
         return len(self._lengths)
 
+    @property
+    def free(self) -> bool:
+        return self._free
+
     def __len__(self) -> int:
         """Number of joints (n+1)."""
         return len(self._rest)
@@ -261,6 +266,35 @@ class Chain:
         """Joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``."""
 
         return Motor.from_matrix(rigid_matrix(rotations @ self._frames, positions))
+
+    # ------------------------------------------------------------------ passes
+    def backward_pass(self, positions: ArrayLike, target: ArrayLike,
+                      rotations: np.ndarray | None = None) -> np.ndarray:
+        """One backward pass."""
+        end = tuple(np.asarray(target, dtype=float).tolist())
+        if self._reverse_limits and rotations is not None:
+            points = [tuple(q) for q in np.asarray(positions, dtype=float).tolist()]
+            rots = [tuple(map(tuple, r)) for r in np.asarray(rotations, dtype=float).tolist()]
+            self._backward_constrained(points, end, rots)
+        else:
+            points = np.asarray(positions, dtype=float).tolist()
+            fabrik.backward(points, end, self._list_lengths, self._list_dirs)
+        return np.array(points)
+
+    def forward_pass(self, positions: ArrayLike, root: ArrayLike, twist: ArrayLike | None = None,
+                     base: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """One forward pass."""
+        start = tuple(np.asarray(root, dtype=float).tolist())
+        tw = np.zeros(self.n_bones) if twist is None else np.array(twist, dtype=float)
+        if self._free:
+            points = np.asarray(positions, dtype=float).tolist()
+            fabrik.forward(points, start, self._list_lengths, self._list_dirs)
+            return np.array(points), tw, None
+        pts = [tuple(q) for q in np.asarray(positions, dtype=float).tolist()]
+        base_t = v3.I3 if base is None else tuple(map(tuple, np.asarray(base, dtype=float).tolist()))
+        tw_l = tw.tolist()
+        rots = self._forward_constrained(pts, start, tw_l, base_t)
+        return np.array(pts), np.array(tw_l), np.array(rots)
 
     # ------------------------------------------------------------------ solve
     def solve(self, target, *, tolerance: float | None = None, max_iterations: int = 100,

@@ -24,8 +24,6 @@ import numpy as np
 
 from rigkit.errors import IKError
 
-from ik import _vec3 as v3
-from ik import fabrik
 from ik._checks import as_points, count, positive
 from ik.chain import Chain, IKResult
 
@@ -170,14 +168,7 @@ class Tree:
                 end = goal[k]
             else:
                 continue
-            if c._reverse_limits and rots[k] is not None:
-                points = [tuple(q) for q in pts[k].tolist()]
-                c._backward_constrained(points, tuple(end.tolist()), rots[k])
-                pts[k] = np.array(points)
-            else:
-                points = pts[k].tolist()
-                fabrik.backward(points, end.tolist(), c._list_lengths, c._list_dirs)
-                pts[k] = np.array(points)
+            pts[k] = c.backward_pass(pts[k], end, rots[k])
             parent = self._parents[k]
             if parent is not None:
                 proposals.setdefault(parent, []).append(pts[k][0])
@@ -189,18 +180,9 @@ class Tree:
             c = self._chains[k]
             parent = self._parents[k]
             start = root if parent is None else pts[parent][-1].copy()
-            if parent is not None and not c._free:
+            if parent is not None and not c.free:
                 bases[k] = self._base(k, pts, twists, bases)
-            if c._free:
-                points = pts[k].tolist()
-                fabrik.forward(points, start.tolist(), c._list_lengths, c._list_dirs)
-                pts[k] = np.array(points)
-            else:
-                points = [tuple(q) for q in pts[k].tolist()]
-                base = v3.I3 if bases[k] is None else tuple(map(tuple, bases[k].tolist()))
-                tw = twists[k].tolist()
-                rots[k] = c._forward_constrained(points, tuple(start.tolist()), tw, base)
-                pts[k], twists[k] = np.array(points), np.array(tw)
+            pts[k], twists[k], rots[k] = c.forward_pass(pts[k], start, twists[k], bases[k])
 
     def _base(self, k, pts, twists, bases) -> np.ndarray:
         """Rotation of chain k's parent's last bone: the frame chain k's joint 0 hangs from."""
