@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rigkit.errors import IKError
 
@@ -26,7 +27,25 @@ from ik.fabrik import CLOSE_GATE, UNSTICK_TILT
 
 @dataclass(frozen=True)
 class BatchResult:
-    """``positions`` (B, n+1, 3), ``error`` (B,), ``iterations`` (B,), ``reached`` (B,)."""
+    """Solved poses of :func:`solve_batch`.
+
+    Attributes
+    ----------
+    positions : (B, n+1, 3) ndarray
+        Posed joints of every chain.
+    error : (B,) ndarray
+        End-effector distances to the targets.
+    iterations : (B,) ndarray
+        FABRIK iterations run per chain.
+    reached : (B,) ndarray of bool
+        ``error <= tolerance``.
+
+    Examples
+    --------
+    >>> r = solve_batch(np.zeros((2, 3, 3)) + [[0.0, 0, 0], [0, 1, 0], [0, 2, 0]], [[1.0, 1, 0], [0, 1, 1]])
+    >>> r.positions.shape, r.reached.tolist()
+    ((2, 3, 3), [True, True])
+    """
 
     positions: np.ndarray
     error: np.ndarray
@@ -121,14 +140,36 @@ def _unstick(p, lengths, total, root, target, skip) -> None:
     p[1:, :, stuck] = root[:, stuck] + np.cumsum(steps, axis=0)
 
 
-def solve_batch(positions, targets, *, tolerance: float | None = None, max_iterations: int = 100,
+def solve_batch(positions: ArrayLike, targets: ArrayLike, *, tolerance: float | None = None, max_iterations: int = 100,
                 fixed_root: bool = True) -> BatchResult:
-    """Solve B independent chains ``positions`` (B, n+1, 3) for ``targets`` (B, 3).
+    """Solve B independent unconstrained chains at once, vectorized over the batch.
 
-    ``tolerance``: absolute end-effector distance (default 1e-6 × each chain's length).
-    Roots are pinned at ``positions[:, 0]`` unless ``fixed_root=False``. Bone lengths of
-    each chain are those of its ``positions``; a zero-length bone or a non-finite value is
-    an :class:`rigkit.IKError`.
+    Parameters
+    ----------
+    positions : (B, n+1, 3) array_like
+        Each chain's joints: they define its bone lengths and root and are its starting pose.
+    targets : (B, 3) array_like
+        One end-effector target per chain.
+    tolerance : float, optional
+        Absolute end-effector distance counted as reached; default 1e-6 × each chain's length.
+    max_iterations : int, optional
+        FABRIK iterations at most.
+    fixed_root : bool, optional
+        Pin each root at ``positions[:, 0]`` (default).
+
+    Returns
+    -------
+    BatchResult
+        Poses, errors, iteration counts. A zero-length bone or a non-finite value raises
+        :class:`rigkit.IKError`.
+
+    Examples
+    --------
+    >>> rest = np.array([[0.0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0]])
+    >>> targets = np.random.default_rng(0).uniform(-1.5, 1.5, size=(100, 3))
+    >>> r = solve_batch(np.broadcast_to(rest, (100, 4, 3)), targets)
+    >>> bool(r.reached.all()), np.allclose(np.linalg.norm(np.diff(r.positions, axis=1), axis=2), 1.0)
+    (True, True)
     """
     pos = as_points(positions, "positions", (-1, -1, 3))
     tgt = as_points(targets, "targets", (len(pos), 3))

@@ -30,11 +30,12 @@ near the root, and the minimal rotation at a fold near 180° turns quickly with 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.spatial.transform import Rotation
 
 from rigkit.errors import IKError
 
@@ -57,9 +58,32 @@ def _limits_direction(c: Constraint) -> bool:
 
 @dataclass(frozen=True, eq=False)
 class IKResult:
-    """A solved pose. ``positions`` (n+1, 3); ``error`` = |end effector − target|;
-    ``iterations`` = FABRIK iterations run; ``reached`` = ``error <= tolerance``;
-    ``twist`` (n,) = each joint's twist about its bone (radians)."""
+    """A solved pose of a :class:`Chain` (returned by :meth:`Chain.solve`).
+
+    Attributes
+    ----------
+    chain : Chain
+        The chain solved.
+    positions : (n+1, 3) ndarray
+        Posed joint positions, read-only; every bone keeps its rest length.
+    error : float
+        Distance from the end effector to the target.
+    iterations : int
+        FABRIK iterations run.
+    reached : bool
+        ``error <= tolerance``.
+    twist : (n,) ndarray
+        Each joint's twist about its bone (radians), read-only.
+    base : (3, 3) ndarray or None
+        Rotation of joint 0's parent (set by :class:`ik.Tree`), None for the identity.
+
+    Examples
+    --------
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+    >>> r = chain.solve([1.0, 1.0, 0.0])
+    >>> r.reached, r.positions.shape
+    (True, (3, 3))
+    """
 
     chain: Chain
     positions: np.ndarray
@@ -71,39 +95,93 @@ class IKResult:
     _cache: dict = field(default_factory=dict, repr=False)
 
     def rotations(self) -> np.ndarray:
-        """World rotations rest → posed, ``(n+1, 3, 3)`` (entry n = the end effector's,
-        equal to the last bone's)."""
+        """World rotations rest → posed of every joint, by parallel transport.
+
+        Returns
+        -------
+        (n+1, 3, 3) ndarray
+            Read-only; entry n (the end effector) equals the last bone's.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> r = chain.solve([0.0, 2.0, 0.0])
+        >>> np.allclose(r.rotations(), np.eye(3))
+        True
+        """
         if "rot" not in self._cache:
             r = self.chain.rotations(self.positions, self.twist, base=self.base)
             r.setflags(write=False)
             self._cache["rot"] = r
         return self._cache["rot"]
 
-    def joint_motors(self):
-        """One :class:`rigkit.Motor` per joint, shape ``(n+1,)``: posed frame × inverse rest
-        frame. Entry i maps rest joint i onto posed joint i and rotates like bone i; the
-        last entry (n) belongs to the end effector and rotates like the last bone."""
+    def joint_motors(self) -> Motor:
+        """One motor per joint: posed frame × inverse rest frame.
+
+        Returns
+        -------
+        rigkit.Motor
+            Shape (n+1,). Entry i maps rest joint i onto posed joint i and rotates like bone i;
+            entry n belongs to the end effector and rotates like the last bone.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> r = chain.solve([1.0, 1.0, 0.0])
+        >>> np.allclose(r.joint_motors().apply(chain.positions), r.positions)
+        True
+        """
         return self.chain.joint_motors(self.positions, self.twist, base=self.base, rotations=self.rotations())
 
-    def joint_frames(self):
-        """Posed joint frames as motors ``(n+1,)``: rotation ``D_i F⁰_i``, translation ``p_i``."""
+    def joint_frames(self) -> Motor:
+        """Posed joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``.
+
+        Returns
+        -------
+        rigkit.Motor
+            Shape (n+1,); ``joint_frames()[i].apply([0, 0, 0])`` is joint i.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> r = chain.solve([1.0, 1.0, 0.0])
+        >>> np.allclose(r.joint_frames().translation, r.positions)
+        True
+        """
         return self.chain.frames_as_motors(self.positions, self.rotations())
 
 
 class Chain:
     """A serial chain of joints for FABRIK.
 
+    Joint 0 is the root, joint n the end effector; joint i's constraint limits bone i (joint
+    i → joint i+1).
+
     Parameters
     ----------
-    positions : (n+1, 3) rest joint positions; bone lengths are derived and fixed.
-    frames : optional (n+1, 3, 3) rest rotation matrices (or a scipy ``Rotation`` of
-        length n+1) giving each joint's rest orientation; default :func:`ik.frames.rest_frames`
-        (local +Y along the bone, no relative twist).
-    constraints : optional per-joint limits: a sequence of length n (``None`` = free) or a
-        mapping ``{joint index: constraint}``; joint i's constraint limits bone i.
+    positions : (n+1, 3) array_like
+        Rest joint positions; bone lengths are derived and fixed.
+    frames : (n+1, 3, 3) array_like or scipy.spatial.transform.Rotation, optional
+        Rest rotation of each joint; default :func:`ik.frames.rest_frames` (local +Y along
+        the bone, no relative twist).
+    constraints : sequence or mapping, optional
+        Per-joint limits: a sequence of length n (``None`` = free) or a mapping
+        ``{joint index: constraint}`` of :class:`ik.BallSocket`, :class:`ik.Hinge` or
+        :class:`ik.TwistLimit`.
+
+    Examples
+    --------
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0]],
+    ...               constraints={1: Hinge(axis=(1, 0, 0), limits=(0.0, 2.5))})
+    >>> len(chain), chain.n_bones, chain.length
+    (4, 3, 3.0)
+    >>> r = chain.solve([0.0, 2.0, 1.0])
+    >>> bool(r.reached), np.allclose(np.linalg.norm(np.diff(r.positions, axis=0), axis=1), 1.0)
+    (True, True)
     """
 
-    def __init__(self, positions, *, frames=None, constraints=None):
+    def __init__(self, positions: ArrayLike, *, frames: ArrayLike | Rotation | None = None,
+                 constraints: Sequence[Constraint | None] | Mapping[int, Constraint | None] | None = None) -> None:
         rest = as_points(positions, "positions", (-1, 3))
         if len(rest) < 2:
             raise IKError(f"positions: a chain needs at least 2 joints, got {len(rest)}")
@@ -151,39 +229,130 @@ class Chain:
     # ------------------------------------------------------------------ properties
     @property
     def positions(self) -> np.ndarray:
-        """Rest joint positions (n+1, 3), read-only."""
+        """Rest joint positions.
+
+        Returns
+        -------
+        (n+1, 3) ndarray
+            Read-only.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 2, 0]]).positions.tolist()
+        [[0.0, 0.0, 0.0], [0.0, 2.0, 0.0]]
+        """
         return self._rest
 
     @property
     def lengths(self) -> np.ndarray:
-        """Bone lengths (n,), read-only."""
+        """Bone lengths.
+
+        Returns
+        -------
+        (n,) ndarray
+            Read-only.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 2, 0], [0, 2, 1]]).lengths.tolist()
+        [2.0, 1.0]
+        """
         return self._lengths
 
     @property
     def length(self) -> float:
-        """Total length (the reach from the root)."""
+        """Total length: the reach from the root.
+
+        Returns
+        -------
+        float
+            The sum of the bone lengths.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 2, 0], [0, 2, 1]]).length
+        3.0
+        """
         return self._length
 
     @property
     def frames(self) -> np.ndarray:
-        """Rest frames (n+1, 3, 3), read-only."""
+        """Rest frames of the joints.
+
+        Returns
+        -------
+        (n+1, 3, 3) ndarray
+            Read-only rotation matrices (columns: the joint's local axes in world coordinates).
+
+        Examples
+        --------
+        >>> np.allclose(Chain([[0.0, 0, 0], [0, 1, 0]]).frames, np.eye(3))
+        True
+        """
         return self._frames
 
     @property
     def rest_axes(self) -> np.ndarray:
-        """Each bone's rest direction in its joint's rest frame (n, 3)."""
+        """Each bone's rest direction in its joint's rest frame.
+
+        Returns
+        -------
+        (n, 3) ndarray
+            Unit vectors (local +Y with the default frames).
+
+        Examples
+        --------
+        >>> np.round(Chain([[0.0, 0, 0], [1, 0, 0]]).rest_axes, 12).tolist()
+        [[0.0, 1.0, 0.0]]
+        """
         return self._axes
 
     @property
     def constraints(self) -> tuple[Constraint | None, ...]:
+        """The joint limits, one entry per bone.
+
+        Returns
+        -------
+        tuple
+            A constraint, or ``None`` for a free joint.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]], constraints={1: BallSocket((0.5, 0.5))}).constraints
+        (None, BallSocket(half_angles=(0.5, 0.5), twist=None, axis_reference=None))
+        """
         return tuple(None if c is FREE else c for c in self._constraints)
 
     @property
     def n_bones(self) -> int:
+        """Number of bones n (one less than the number of joints).
+
+        Returns
+        -------
+        int
+            ``len(chain) - 1``.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]]).n_bones
+        2
+        """
         return len(self._lengths)
 
     @property
     def free(self) -> bool:
+        """Whether no joint has limits (the solver then runs the plain FABRIK passes).
+
+        Returns
+        -------
+        bool
+            True when every constraint is ``None``.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 1, 0]]).free
+        True
+        """
         return self._free
 
     def __len__(self) -> int:
@@ -200,10 +369,30 @@ class Chain:
         fallback = d_prev_rot @ (self._frames[i] @ self._refs[i])
         return minimal_rotation(d_prev_rot @ self._dirs[i], d, fallback) @ d_prev_rot
 
-    def rotations(self, positions, twist=None, *, base=None) -> np.ndarray:
-        """World rotations rest → posed ``(..., n+1, 3, 3)`` of posed joint ``positions``
-        ``(..., n+1, 3)`` by parallel transport, with optional per-joint ``twist`` ``(..., n)``
-        and ``base`` rotation ``(..., 3, 3)`` (the parent of joint 0; default identity)."""
+    def rotations(self, positions: ArrayLike, twist: ArrayLike | None = None, *,
+                  base: ArrayLike | None = None) -> np.ndarray:
+        """World rotations rest → posed of posed joint positions, by parallel transport.
+
+        Parameters
+        ----------
+        positions : (..., n+1, 3) array_like
+            Posed joints (one pose or a batch).
+        twist : (..., n) array_like, optional
+            Each joint's twist about its bone (radians); zero by default.
+        base : (..., 3, 3) array_like, optional
+            Rotation of joint 0's parent; identity by default.
+
+        Returns
+        -------
+        (..., n+1, 3, 3) ndarray
+            Entry n (the end effector) equals the last bone's.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> np.round(chain.rotations([[0.0, 0, 0], [1, 0, 0]])[0] @ [0.0, 1.0, 0.0], 12).tolist()
+        [1.0, 0.0, 0.0]
+        """
         p = np.asarray(positions, dtype=float)
         if p.ndim < 2 or p.shape[-2:] != (len(self), 3):
             raise IKError(f"positions: expected shape (..., {len(self)}, 3), got {p.shape}")
@@ -252,25 +441,92 @@ class Chain:
         out[n] = out[n - 1]
         return out
 
-    def joint_motors(self, positions, twist=None, *, base=None, rotations=None):
-        """Joint motors for posed ``positions`` ``(..., n+1, 3)``: a :class:`rigkit.Motor` of
-        shape ``(..., n+1)``; entry i = posed frame i × inverse rest frame i (rotation ``D_i``,
-        translation ``p_i − D_i p⁰_i``), so it maps rest joint i exactly onto posed joint i and
-        is exactly the identity at the rest pose. The last entry (n) is the end effector's."""
+    def joint_motors(self, positions: ArrayLike, twist: ArrayLike | None = None, *, base: ArrayLike | None = None,
+                     rotations: np.ndarray | None = None) -> Motor:
+        """Joint motors of posed positions: posed frame i × inverse rest frame i.
+
+        Each has rotation ``D_i`` and translation ``p_i − D_i p⁰_i``, so it maps rest joint i
+        exactly onto posed joint i and is exactly the identity at the rest pose.
+
+        Parameters
+        ----------
+        positions : (..., n+1, 3) array_like
+            Posed joints (a batch, e.g. :func:`ik.solve_batch`'s positions, works too).
+        twist : (..., n) array_like, optional
+            Joint twists (radians).
+        base : (..., 3, 3) array_like, optional
+            Rotation of joint 0's parent.
+        rotations : (..., n+1, 3, 3) ndarray, optional
+            Precomputed :meth:`rotations` of these positions.
+
+        Returns
+        -------
+        rigkit.Motor
+            Shape (..., n+1); the last entry is the end effector's.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> bool(chain.joint_motors(chain.positions).approx_equal(Motor.identity(3)).all())
+        True
+        """
 
         p = np.asarray(positions, dtype=float)
         rot = self.rotations(p, twist, base=base) if rotations is None else rotations
         return Motor.from_matrix(rigid_matrix(rot, p - np.einsum("...ij,...j->...i", rot, self._rest)))
 
-    def frames_as_motors(self, positions, rotations):
-        """Joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``."""
+    def frames_as_motors(self, positions: ArrayLike, rotations: np.ndarray) -> Motor:
+        """Posed joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``.
+
+        Parameters
+        ----------
+        positions : (..., n+1, 3) array_like
+            Posed joints.
+        rotations : (..., n+1, 3, 3) ndarray
+            Their :meth:`rotations`.
+
+        Returns
+        -------
+        rigkit.Motor
+            Shape (..., n+1).
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> m = chain.frames_as_motors(chain.positions, chain.rotations(chain.positions))
+        >>> np.allclose(m.as_matrix()[:, :3, :3], chain.frames)
+        True
+        """
 
         return Motor.from_matrix(rigid_matrix(rotations @ self._frames, positions))
 
     # ------------------------------------------------------------------ passes
     def backward_pass(self, positions: ArrayLike, target: ArrayLike,
                       rotations: np.ndarray | None = None) -> np.ndarray:
-        """One backward pass."""
+        """One FABRIK backward pass: the end effector on ``target``, then each joint toward its old
+        position at its bone's length (used by :class:`ik.Tree`).
+
+        Parameters
+        ----------
+        positions : (n+1, 3) array_like
+            The current pose.
+        target : (3,) array_like
+            Where the end effector goes.
+        rotations : (n, 3, 3) array_like, optional
+            The bone rotations of the last :meth:`forward_pass`; with them a chain whose joints
+            beyond the root limit the bone direction honours those limits in reverse.
+
+        Returns
+        -------
+        (n+1, 3) ndarray
+            The new pose (the root is generally moved off its pin).
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> chain.backward_pass(chain.positions, [0.0, 3.0, 0.0]).tolist()
+        [[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 3.0, 0.0]]
+        """
         end = tuple(np.asarray(target, dtype=float).tolist())
         if self._reverse_limits and rotations is not None:
             points = [tuple(q) for q in np.asarray(positions, dtype=float).tolist()]
@@ -283,7 +539,36 @@ class Chain:
 
     def forward_pass(self, positions: ArrayLike, root: ArrayLike, twist: ArrayLike | None = None,
                      base: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """One forward pass."""
+        """One FABRIK forward pass: the root on ``root``, then each joint toward its old position,
+        each bone projected onto its joint's limits (used by :class:`ik.Tree`).
+
+        Parameters
+        ----------
+        positions : (n+1, 3) array_like
+            The current pose.
+        root : (3,) array_like
+            Where joint 0 goes.
+        twist : (n,) array_like, optional
+            Current joint twists (radians); zero by default.
+        base : (3, 3) array_like, optional
+            Rotation of joint 0's parent; identity by default.
+
+        Returns
+        -------
+        positions : (n+1, 3) ndarray
+            The new pose; it satisfies every joint limit.
+        twist : (n,) ndarray
+            The joint twists after the pass.
+        rotations : (n, 3, 3) ndarray or None
+            The bone rotations (input for :meth:`backward_pass`); None for a free chain.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> p, tw, rots = chain.forward_pass([[0.0, 1, 0], [0, 2, 0], [0, 3, 0]], [0.0, 0.0, 0.0])
+        >>> p.tolist(), rots is None
+        ([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 2.0, 0.0]], True)
+        """
         start = tuple(np.asarray(root, dtype=float).tolist())
         tw = np.zeros(self.n_bones) if twist is None else np.array(twist, dtype=float)
         if self._free:
@@ -297,20 +582,49 @@ class Chain:
         return np.array(pts), np.array(tw_l), np.array(rots)
 
     # ------------------------------------------------------------------ solve
-    def solve(self, target, *, tolerance: float | None = None, max_iterations: int = 100,
-              initial=None, root=None, fixed_root: bool = True, pole=None, base=None) -> IKResult:
-        """Pose the chain so that its end effector reaches ``target`` (3,).
+    def solve(self, target: ArrayLike, *, tolerance: float | None = None, max_iterations: int = 100,
+              initial: IKResult | ArrayLike | None = None, root: ArrayLike | None = None, fixed_root: bool = True,
+              pole: ArrayLike | None = None, base: ArrayLike | None = None) -> IKResult:
+        """Pose the chain so that its end effector reaches ``target``.
 
-        ``tolerance``: end-effector distance counted as reached (default 1e-6 × length).
-        ``initial``: starting pose — an :class:`IKResult` (warm start; its twists are kept)
-        or positions (n+1, 3); default the rest pose. It is moved rigidly onto the root.
-        ``root``: where the root is pinned (default the rest root); ``fixed_root=False``
-        lets the root be dragged. ``pole`` (3,): the chain bends toward this point.
-        ``base`` (3, 3): rotation of joint 0's parent (used by :class:`ik.Tree`).
+        An unreachable target gives the chain stretched straight toward it (as far as the joint
+        limits allow). The returned pose always keeps the bone lengths and satisfies every
+        joint limit.
 
-        An unreachable target gives the chain stretched straight toward it (as far as
-        the joint limits allow). The returned pose always keeps the bone lengths and
-        satisfies every joint limit.
+        Parameters
+        ----------
+        target : (3,) array_like
+            Where the end effector should go.
+        tolerance : float, optional
+            End-effector distance counted as reached; default 1e-6 × :attr:`length`.
+        max_iterations : int, optional
+            FABRIK iterations at most.
+        initial : IKResult or (n+1, 3) array_like, optional
+            Starting pose: a previous result (a warm start; its twists are kept) or positions;
+            default the rest pose. It is moved rigidly onto the root.
+        root : (3,) array_like, optional
+            Where the root is pinned; default the rest root.
+        fixed_root : bool, optional
+            ``False`` lets the root be dragged.
+        pole : (3,) array_like, optional
+            The chain bends toward this point.
+        base : (3, 3) array_like, optional
+            Rotation of joint 0's parent (used by :class:`ik.Tree`).
+
+        Returns
+        -------
+        IKResult
+            The pose, its error and iteration count.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0]])
+        >>> r = chain.solve([1.0, 1.5, 0.5])
+        >>> bool(r.reached), bool(r.error <= 1e-6 * chain.length)
+        (True, True)
+        >>> r2 = chain.solve([1.1, 1.5, 0.5], initial=r)  # warm start along a dragged path
+        >>> bool(r2.reached)
+        True
         """
         t = as_points(target, "target", (3,))
         tol = self._length * 1e-6 if tolerance is None else positive(tolerance, "tolerance")

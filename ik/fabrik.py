@@ -16,20 +16,84 @@ Positions are lists of ``[x, y, z]`` lists, updated in place.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 
-def distance(p, q) -> float:
+def distance(p: Sequence[float], q: Sequence[float]) -> float:
+    """Euclidean distance of two 3-points.
+
+    Parameters
+    ----------
+    p, q : sequence of 3 floats
+        Points.
+
+    Returns
+    -------
+    float
+        ``|p − q|``.
+
+    Examples
+    --------
+    >>> distance([0.0, 0.0, 0.0], [3.0, 4.0, 0.0])
+    5.0
+    """
     return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
 
 
-def backward(points: list, target, lengths: list, rest_dirs: list) -> None:
-    """End effector on ``target``, then each joint toward its old position."""
+def backward(points: list, target: Sequence[float], lengths: list, rest_dirs: list) -> None:
+    """Backward pass: the end effector on ``target``, then each joint toward its old position.
+
+    Parameters
+    ----------
+    points : list of [x, y, z] lists
+        Joint positions (n+1), updated in place.
+    target : sequence of 3 floats
+        The end effector's target.
+    lengths : list of float
+        Bone lengths (n).
+    rest_dirs : list of 3-sequences
+        Unit rest bone directions (n): the fallback when a joint lands on its neighbour.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> p = [[0.0, 0, 0], [0.0, 1, 0], [0.0, 2, 0]]
+    >>> backward(p, [0.0, 3.0, 0.0], [1.0, 1.0], [[0.0, 1, 0], [0.0, 1, 0]])
+    >>> p
+    [[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 3.0, 0.0]]
+    """
     n = len(lengths)
     _follow(points, target, n, _steps(n)[0], lengths, rest_dirs, -1.0)
 
 
-def forward(points: list, root, lengths: list, rest_dirs: list) -> None:
-    """Root on ``root``, then each joint toward its old position."""
+def forward(points: list, root: Sequence[float], lengths: list, rest_dirs: list) -> None:
+    """Forward pass: the root on ``root``, then each joint toward its old position.
+
+    Parameters
+    ----------
+    points : list of [x, y, z] lists
+        Joint positions (n+1), updated in place.
+    root : sequence of 3 floats
+        Where joint 0 goes.
+    lengths : list of float
+        Bone lengths (n).
+    rest_dirs : list of 3-sequences
+        Unit rest bone directions (n).
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> p = [[0.0, 1, 0], [0.0, 2, 0], [0.0, 3, 0]]
+    >>> forward(p, [0.0, 0.0, 0.0], [1.0, 1.0], [[0.0, 1, 0], [0.0, 1, 0]])
+    >>> p
+    [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 2.0, 0.0]]
+    """
     n = len(lengths)
     _follow(points, root, 0, _steps(n)[1], lengths, rest_dirs, 1.0)
 
@@ -83,13 +147,36 @@ UNSTICK_TILT = 0.2
 CLOSE_GATE = 0.1
 
 
-def close_last_two(points: list, target, lengths: list) -> bool:
-    """Put the end effector exactly on ``target`` by moving only joint n-1: the two last
-    bones form a triangle with ``target`` and joint n-2, and joint n-1 goes to the nearest
-    point of the circle where the spheres (joint n-2, L_{n-2}) and (target, L_{n-1}) meet.
-    FABRIK's convergence is linear and crawls near a fold or full extension; this step
-    ends it. Returns False (nothing moved) when the triangle does not exist or joint n-1
-    lies on its axis."""
+def close_last_two(points: list, target: Sequence[float], lengths: list) -> bool:
+    """Put the end effector exactly on ``target`` by moving only joint n−1.
+
+    The two last bones form a triangle with ``target`` and joint n−2; joint n−1 goes to the
+    nearest point of the circle where the spheres (joint n−2, L_{n−2}) and (target, L_{n−1})
+    meet. FABRIK's convergence is linear and crawls near a fold or full extension; this
+    step ends it.
+
+    Parameters
+    ----------
+    points : list of [x, y, z] lists
+        Joint positions (n+1, n ≥ 2), updated in place on success.
+    target : sequence of 3 floats
+        The end effector's target.
+    lengths : list of float
+        Bone lengths (n).
+
+    Returns
+    -------
+    bool
+        False (nothing moved) when the triangle does not exist or joint n−1 lies on its axis.
+
+    Examples
+    --------
+    >>> p = [[0.0, 0, 0], [1.0, 0.1, 0], [2.0, 0, 0]]
+    >>> close_last_two(p, [1.0, 1.0, 0.0], [1.0, 1.0])
+    True
+    >>> [round(c, 12) + 0.0 for c in p[1]], p[2]
+    ([1.0, 0.0, 0.0], [1.0, 1.0, 0.0])
+    """
     n = len(lengths)
     a, q = points[n - 2], points[n - 1]
     la, lb = lengths[n - 2], lengths[n - 1]
@@ -112,11 +199,48 @@ def close_last_two(points: list, target, lengths: list) -> bool:
     return True
 
 
-def iterate(points: list, root, target, lengths: list, rest_dirs: list, *, tolerance: float,
+def iterate(points: list, root: Sequence[float], target: Sequence[float], lengths: list, rest_dirs: list, *, tolerance: float,
             max_iterations: int, fixed_root: bool) -> tuple[float, int]:
-    """Unconstrained FABRIK iterations until the end effector is within ``tolerance``,
-    the error stops decreasing, or ``max_iterations``; once close, :func:`close_last_two`
-    finishes the job. Returns ``(error, iterations)``."""
+    """Unconstrained FABRIK iterations on one chain.
+
+    Iterates until the end effector is within ``tolerance``, the error stops decreasing, or
+    ``max_iterations``; once close, :func:`close_last_two` finishes the job.
+
+    Parameters
+    ----------
+    points : list of [x, y, z] lists
+        Joint positions (n+1), updated in place.
+    root : sequence of 3 floats
+        Where the root is pinned (with ``fixed_root``).
+    target : sequence of 3 floats
+        The end effector's target.
+    lengths : list of float
+        Bone lengths (n).
+    rest_dirs : list of 3-sequences
+        Unit rest bone directions (n).
+    tolerance : float
+        End-effector distance counted as reached.
+    max_iterations : int
+        Iterations at most.
+    fixed_root : bool
+        Pin the root at ``root``; otherwise it stays where the backward pass leaves it.
+
+    Returns
+    -------
+    error : float
+        Final end-effector distance.
+    iterations : int
+        Iterations run.
+
+    Examples
+    --------
+    >>> p = [[0.0, 0, 0], [0.0, 1, 0], [0.0, 2, 0], [0.0, 3, 0]]
+    >>> dirs = [[0.0, 1, 0]] * 3
+    >>> err, it = iterate(p, [0.0, 0, 0], [1.0, 1.0, 1.0], [1.0] * 3, dirs, tolerance=1e-9,
+    ...                   max_iterations=100, fixed_root=True)
+    >>> err <= 1e-9, [round(distance(p[i], p[i + 1]), 12) for i in range(3)]
+    (True, [1.0, 1.0, 1.0])
+    """
     n = len(lengths)
     err = distance(points[n], target)
     it = 0

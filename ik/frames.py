@@ -16,6 +16,7 @@ vectors, ``(..., 3, 3)`` rotation matrices).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from rigkit.errors import IKError
@@ -25,14 +26,49 @@ _OPPOSITE = 1e-9
 
 
 def unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(v / |v|, |v|)``; zero vectors stay zero (the caller decides what that means)."""
+    """Unit vectors and norms over the last axis; zero vectors stay zero.
+
+    Parameters
+    ----------
+    v : (..., 3) ndarray
+        Vectors.
+
+    Returns
+    -------
+    u : (..., 3) ndarray
+        ``v / |v|`` (zero where ``|v| = 0``: the caller decides what that means).
+    norm : (...,) ndarray
+        ``|v|``.
+
+    Examples
+    --------
+    >>> u, n = unit(np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]]))
+    >>> u.tolist(), n.tolist()
+    ([[0.6, 0.8, 0.0], [0.0, 0.0, 0.0]], [5.0, 0.0])
+    """
     n = np.sqrt(np.einsum("...i,...i->...", v, v))
     safe = np.where(n > 0.0, n, 1.0)
     return v / safe[..., None], n
 
 
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """``a × b`` over the last axis (``np.cross`` costs several times more on small arrays)."""
+def cross(a: ArrayLike, b: ArrayLike) -> np.ndarray:
+    """Cross product over the last axis (``np.cross`` costs several times more on small arrays).
+
+    Parameters
+    ----------
+    a, b : (..., 3) array_like
+        Vectors; shapes broadcast.
+
+    Returns
+    -------
+    (..., 3) ndarray
+        ``a × b``.
+
+    Examples
+    --------
+    >>> cross([1.0, 0.0, 0.0], [0.0, 1.0, 0.0]).tolist()
+    [0.0, 0.0, 1.0]
+    """
     a = np.asarray(a, dtype=float)
     b = np.asarray(b, dtype=float)
     out = np.empty(np.broadcast_shapes(a.shape, b.shape))
@@ -42,8 +78,24 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def skew(v: np.ndarray) -> np.ndarray:
-    """Cross-product matrix ``[v]x`` with ``[v]x @ w == v x w``."""
+def skew(v: ArrayLike) -> np.ndarray:
+    """Cross-product matrices ``[v]x``, with ``[v]x @ w == v × w``.
+
+    Parameters
+    ----------
+    v : (..., 3) array_like
+        Vectors.
+
+    Returns
+    -------
+    (..., 3, 3) ndarray
+        Skew-symmetric matrices.
+
+    Examples
+    --------
+    >>> (skew([1.0, 0.0, 0.0]) @ [0.0, 1.0, 0.0]).tolist()
+    [0.0, 0.0, 1.0]
+    """
     v = np.asarray(v, dtype=float)
     k = np.zeros(v.shape[:-1] + (3, 3))
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
@@ -53,8 +105,26 @@ def skew(v: np.ndarray) -> np.ndarray:
     return k
 
 
-def axis_angle(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
-    """Right-handed rotation by ``angle`` about the unit ``axis`` (Rodrigues' formula)."""
+def axis_angle(axis: ArrayLike, angle: ArrayLike) -> np.ndarray:
+    """Right-handed rotations by ``angle`` about unit ``axis`` (through scipy's ``Rotation``).
+
+    Parameters
+    ----------
+    axis : (..., 3) array_like
+        Unit axes.
+    angle : (...,) array_like or float
+        Angles in radians; broadcast against the axes' leading shape.
+
+    Returns
+    -------
+    (..., 3, 3) ndarray
+        Rotation matrices.
+
+    Examples
+    --------
+    >>> np.round(axis_angle([0.0, 0.0, 1.0], np.pi / 2) @ [1.0, 0.0, 0.0], 12).tolist()
+    [0.0, 1.0, 0.0]
+    """
     rotvec = np.asarray(axis, dtype=float) * np.asarray(angle, dtype=float)[..., None]
     return Rotation.from_rotvec(rotvec).as_matrix()
 
@@ -62,9 +132,27 @@ def axis_angle(axis: np.ndarray, angle: np.ndarray | float) -> np.ndarray:
 def minimal_rotation(a: np.ndarray, b: np.ndarray, fallback: np.ndarray) -> np.ndarray:
     """The smallest rotation taking unit ``a`` onto unit ``b``.
 
-    ``R = I + [v]x + [v]x² / (1 + c)`` with ``v = a x b``, ``c = a·b`` — exactly the
-    identity when ``a == b``. When ``b`` is (nearly) ``-a`` the minimal rotation is not
+    ``R = I + [v]x + [v]x² / (1 + c)`` with ``v = a × b``, ``c = a·b`` — exactly the
+    identity when ``a == b``. When ``b`` is (nearly) ``−a`` the minimal rotation is not
     unique; the half-turn about the unit ``fallback`` axis (perpendicular to ``a``) is used.
+
+    Parameters
+    ----------
+    a, b : (..., 3) ndarray
+        Unit vectors.
+    fallback : (..., 3) ndarray
+        Unit axes for the reversals.
+
+    Returns
+    -------
+    (..., 3, 3) ndarray
+        Rotation matrices with ``R @ a == b``.
+
+    Examples
+    --------
+    >>> a, b = np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0])
+    >>> (minimal_rotation(a, b, np.array([0.0, 0.0, 1.0])) @ a).tolist()
+    [0.0, 1.0, 0.0]
     """
     c = np.einsum("...i,...i->...", a, b)
     k = skew(cross(a, b))
@@ -78,10 +166,27 @@ def minimal_rotation(a: np.ndarray, b: np.ndarray, fallback: np.ndarray) -> np.n
     return r
 
 
-def perpendicular_axis(u: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
-    """Unit vectors perpendicular to unit ``u`` (..., 3): ``reference`` made perpendicular if
-    given, else the coordinate axis least aligned with ``u`` (lowest index on ties) made
-    perpendicular."""
+def perpendicular_axis(u: ArrayLike, reference: ArrayLike | None = None) -> np.ndarray:
+    """Unit vectors perpendicular to unit ``u``.
+
+    Parameters
+    ----------
+    u : (..., 3) array_like
+        Unit vectors.
+    reference : (..., 3) array_like, optional
+        Made perpendicular to ``u`` if given (parallel to ``u`` is an :class:`rigkit.IKError`);
+        default the coordinate axis least aligned with ``u`` (lowest index on ties).
+
+    Returns
+    -------
+    (..., 3) ndarray
+        Unit vectors.
+
+    Examples
+    --------
+    >>> perpendicular_axis([0.0, 1.0, 0.0]).tolist()
+    [1.0, 0.0, 0.0]
+    """
     u = np.asarray(u, dtype=float)
     if reference is None:
         reference = np.eye(3)[np.argmin(np.abs(u), axis=-1)]
@@ -92,8 +197,28 @@ def perpendicular_axis(u: np.ndarray, reference: np.ndarray | None = None) -> np
     return w
 
 
-def as_rotation_matrices(frames, count: int, name: str = "frames") -> np.ndarray:
-    """Validate rest frames given as ``(count, 3, 3)`` rotation matrices or a scipy ``Rotation``."""
+def as_rotation_matrices(frames: ArrayLike | Rotation, count: int, name: str = "frames") -> np.ndarray:
+    """Validate rest frames given as rotation matrices or a scipy ``Rotation``.
+
+    Parameters
+    ----------
+    frames : (count, 3, 3) array_like or scipy.spatial.transform.Rotation
+        The frames.
+    count : int
+        How many are expected.
+    name : str, optional
+        The argument's name in error messages.
+
+    Returns
+    -------
+    (count, 3, 3) ndarray
+        The matrices (orthonormal within 1e-6, det +1; else :class:`rigkit.IKError`).
+
+    Examples
+    --------
+    >>> as_rotation_matrices(np.eye(3)[None], 1).shape
+    (1, 3, 3)
+    """
     if hasattr(frames, "as_matrix"):
         frames = frames.as_matrix()
     try:
@@ -113,14 +238,30 @@ def as_rotation_matrices(frames, count: int, name: str = "frames") -> np.ndarray
 
 
 def rest_frames(positions: np.ndarray) -> np.ndarray:
-    """Deterministic rest frames ``(n+1, 3, 3)`` for a chain of rest joint positions.
+    """Deterministic rest frames for a chain of rest joint positions.
 
     Joint i's local +Y points along bone i (the glTF/Blender bone convention). Joint 0's
     local +X is the world axis least aligned with bone 0 (lowest index on ties), made
-    perpendicular — so a bone along world +Y gets the identity frame; each
-    following frame is the previous one carried by the minimal rotation between the
-    bone directions (so the rest frames have no twist relative to each other). The end
-    effector (joint n) shares the last bone's frame.
+    perpendicular — so a bone along world +Y gets the identity frame; each following frame
+    is the previous one carried by the minimal rotation between the bone directions (so the
+    rest frames have no twist relative to each other). The end effector shares the last
+    bone's frame.
+
+    Parameters
+    ----------
+    positions : (n+1, 3) ndarray
+        Rest joint positions.
+
+    Returns
+    -------
+    (n+1, 3, 3) ndarray
+        Rotation matrices (columns: local axes in world coordinates).
+
+    Examples
+    --------
+    >>> f = rest_frames(np.array([[0.0, 0, 0], [0, 1, 0], [1, 1, 0]]))
+    >>> np.round(f[1] @ [0.0, 1.0, 0.0], 12).tolist()  # local +Y along bone 1
+    [1.0, 0.0, 0.0]
     """
     d, _ = unit(np.diff(positions, axis=0))
     n = len(d)

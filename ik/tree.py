@@ -21,6 +21,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rigkit.errors import IKError
 
@@ -30,9 +31,29 @@ from ik.chain import Chain, IKResult
 
 @dataclass(frozen=True)
 class TreeResult:
-    """``results`` — one :class:`ik.IKResult` per chain (its ``error`` is to its own target,
-    0 for chains without one); ``errors`` {chain index: distance to target};
-    ``error`` the largest; ``iterations``; ``reached`` = every target within tolerance."""
+    """Solved poses of a :class:`Tree`.
+
+    Attributes
+    ----------
+    results : tuple of IKResult
+        One per chain (its ``error`` is to its own target, 0 for chains without one).
+    errors : dict
+        {chain index: distance to its target}.
+    error : float
+        The largest of ``errors``.
+    iterations : int
+        Tree iterations run.
+    reached : bool
+        Every target within tolerance.
+
+    Examples
+    --------
+    >>> spine = Chain([[0.0, 0, 0], [0, 1, 0]])
+    >>> arms = [Chain([[0.0, 1, 0], [s, 1, 0], [2 * s, 1, 0]]) for s in (1.0, -1.0)]
+    >>> r = Tree([spine, *arms], parents=[None, 0, 0]).solve({1: [1.5, 1.5, 0.0]})
+    >>> sorted(r.errors), len(r.results)
+    ([1], 3)
+    """
 
     results: tuple[IKResult, ...]
     errors: dict
@@ -42,10 +63,28 @@ class TreeResult:
 
 
 class Tree:
-    """Chains joined at sub-bases: ``parents[k]`` is the index of the chain whose end joint
-    is chain k's root (``None`` for the one root chain). Rest positions must agree there."""
+    """Several end effectors: chains joined at sub-bases (Aristidou & Lasenby 2011, §5).
 
-    def __init__(self, chains: Sequence[Chain], parents: Sequence[int | None]):
+    Parameters
+    ----------
+    chains : sequence of Chain
+        The chains; their rest positions must agree at the sub-bases.
+    parents : sequence of int or None
+        ``parents[k]`` is the index of the chain whose end joint is chain k's root;
+        ``None`` for the one root chain.
+
+    Examples
+    --------
+    >>> spine = Chain([[0.0, 0, 0], [0, 1, 0]])
+    >>> left = Chain([[0.0, 1, 0], [1, 1, 0], [2, 1, 0]])
+    >>> right = Chain([[0.0, 1, 0], [-1, 1, 0], [-2, 1, 0]])
+    >>> tree = Tree([spine, left, right], parents=[None, 0, 0])
+    >>> r = tree.solve({1: [1.5, 1.5, 0.0], 2: [-1.5, 1.5, 0.0]})
+    >>> bool(r.reached)
+    True
+    """
+
+    def __init__(self, chains: Sequence[Chain], parents: Sequence[int | None]) -> None:
         chains = list(chains)
         parents = list(parents)
         if not chains or any(not isinstance(c, Chain) for c in chains):
@@ -79,18 +118,70 @@ class Tree:
 
     @property
     def chains(self) -> tuple[Chain, ...]:
+        """The chains, in the order given.
+
+        Returns
+        -------
+        tuple of Chain
+            The chains.
+
+        Examples
+        --------
+        >>> c = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> len(Tree([c], parents=[None]).chains)
+        1
+        """
         return self._chains
 
     @property
     def parents(self) -> tuple[int | None, ...]:
+        """Each chain's parent chain index (None for the root chain).
+
+        Returns
+        -------
+        tuple of int or None
+            As given.
+
+        Examples
+        --------
+        >>> c = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> Tree([c], parents=[None]).parents
+        (None,)
+        """
         return self._parents
 
-    def solve(self, targets, *, tolerance: float | None = None, max_iterations: int = 100,
-              initial: Sequence[IKResult] | None = None, root=None) -> TreeResult:
-        """Reach every target: ``targets`` maps a chain index to its end effector's target
-        (a sequence with ``None`` for chains without one works too). Chains with children
-        take no target — their end is a sub-base. ``initial``: a previous result's
-        ``results`` (warm start). ``root``: where the root chain is pinned."""
+    def solve(self, targets: Mapping[int, ArrayLike | None] | Sequence[ArrayLike | None], *,
+              tolerance: float | None = None, max_iterations: int = 100, initial: Sequence[IKResult] | None = None,
+              root: ArrayLike | None = None) -> TreeResult:
+        """Reach every target.
+
+        Parameters
+        ----------
+        targets : mapping or sequence
+            Chain index → its end effector's target (3,); a sequence with ``None`` for chains
+            without one works too. Chains with children end in a sub-base and take no target.
+        tolerance : float, optional
+            Distance counted as reached; default 1e-6 × the summed chain lengths.
+        max_iterations : int, optional
+            Tree iterations at most.
+        initial : sequence of IKResult, optional
+            A previous result's ``results`` (warm start).
+        root : (3,) array_like, optional
+            Where the root chain is pinned.
+
+        Returns
+        -------
+        TreeResult
+            One pose per chain.
+
+        Examples
+        --------
+        >>> spine = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> arm = Chain([[0.0, 1, 0], [1, 1, 0], [2, 1, 0]])
+        >>> r = Tree([spine, arm], parents=[None, 0]).solve({1: [1.0, 2.0, 0.0]})
+        >>> bool(r.reached), np.allclose(r.results[1].positions[0], r.results[0].positions[-1])
+        (True, True)
+        """
         chains = self._chains
         items = targets.items() if isinstance(targets, Mapping) else enumerate(targets)
         goal: dict[int, np.ndarray] = {}
