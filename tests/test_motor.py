@@ -447,3 +447,43 @@ def test_huge_rotation_bivectors_stay_finite_and_rigid(scale):
     if scale >= 1e154:
         np.testing.assert_array_equal(moved[1:50:2], m[1::2].apply(p[1::2]))
     np.testing.assert_allclose(moved[:50:2], m[::2].apply(p[::2]), atol=1e-12)
+
+
+any_float = st.floats(allow_nan=False, allow_infinity=False, allow_subnormal=True)
+
+
+@given(arrays(np.float64, (3,), elements=any_float), arrays(np.float64, (3,), elements=finite),
+       arrays(np.float64, (2, 3), elements=finite))
+def test_exp_of_any_finite_rotation_is_rigid(rot, trans, pts):
+    """Every finite rotation bivector, from subnormal to 1e308, exponentiates to a unit motor
+    that moves points rigidly, fused or not."""
+    b = np.concatenate([rot, trans])
+    m = Motor.exp(b)
+    assert is_unit_motor(m)
+    for q in (m.apply(pts), exp_apply(b, pts)):
+        assert np.isfinite(q).all()
+        assert abs(np.linalg.norm(q[0] - q[1]) - np.linalg.norm(pts[0] - pts[1])) < 1e-9 * (1 + np.abs(pts).max())
+
+
+@given(arrays(np.float64, (4,), elements=any_float), arrays(np.float64, (8,), elements=any_float))
+def test_any_nonzero_quaternion_or_components_give_a_unit_motor_or_a_clear_error(q, c):
+    """Inputs given up to scale are normalized whatever their magnitude: a motor, or a
+    MotorError naming the field (never NaN, never a zero 'motor')."""
+    try:
+        assert is_unit_motor(Motor.from_quaternion(q))
+    except MotorError as exc:
+        assert "quaternion" in str(exc) and not np.any(q)
+    try:
+        assert is_unit_motor(Motor(c))
+    except MotorError as exc:
+        assert "motor components" in str(exc)
+
+
+def test_unit_axis_form_of_exp_agrees_where_both_apply():
+    """The form `exp` switches to for |ω| ≥ 1e150 is the same exponential: on ordinary
+    angles it matches the main formula."""
+    from rigkit.algebra import kernels
+
+    rng = np.random.default_rng(42)
+    b = rng.normal(size=(200, 6)) * [3, 3, 3, 5, 5, 5]
+    np.testing.assert_allclose(kernels._exp_huge(b), kernels.exp(b), atol=1e-13)

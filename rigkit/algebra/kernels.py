@@ -154,7 +154,11 @@ def normalize(c: np.ndarray) -> np.ndarray:
 
 
 def _sinc(x: np.ndarray) -> np.ndarray:
-    return np.sinc(x * (1.0 / np.pi))
+    # sin x / x directly: np.sinc(x / π) rounds x / π first, an absolute error of ~eps·x in the
+    # angle (5e-5 rad at x = 5e11, enough to denormalize the rotor)
+    with np.errstate(invalid="ignore"):
+        s = np.sin(x) / x
+    return np.where(x == 0.0, 1.0, s)
 
 
 def _cos_minus_sinc_over_sq(x: np.ndarray) -> np.ndarray:
@@ -165,6 +169,35 @@ def _cos_minus_sinc_over_sq(x: np.ndarray) -> np.ndarray:
         direct = (np.cos(x) - _sinc(x)) / x2
         series = -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
     return np.where(small, series, direct)
+
+
+# |ω| from which `exp` switches to the unit-axis form (`_exp_huge`): below it neither θ² nor
+# the products of ω with c2 ≈ 1/θ² leave the float64 range
+_HUGE_THETA = 1e150
+
+
+def _exp_huge(b: np.ndarray) -> np.ndarray:
+    """`exp` of bivectors (m, 6) with |ω| ≥ 1e150, through the unit axis n = ω/|ω|:
+
+        r = (cos θ, sin θ · n),  d = (−sin θ (n·v), sinc θ · v + (n·v)(cos θ − sinc θ) n).
+
+    The angle is then far beyond float64 resolution (one ulp of θ is many turns); what
+    matters is a unit motor, so θ is clipped to the largest float when |ω| overflows."""
+    w = -b[:, 2::-1]
+    v = b[:, 3:]
+    peak = np.abs(w).max(axis=1, keepdims=True)
+    u = w / peak
+    size = np.sqrt(np.einsum("ij,ij->i", u, u))
+    n = u / size[:, None]
+    with np.errstate(over="ignore"):
+        theta = np.minimum(peak[:, 0] * size, np.finfo(np.float64).max)
+    sin, cos = np.sin(theta), np.cos(theta)
+    nv = np.einsum("ij,ij->i", n, v)
+    d = (sin / theta)[:, None] * v + (nv * (cos - sin / theta))[:, None] * n
+    out = np.empty((len(b), 8))
+    r = sin[:, None] * n
+    _store(out, cos, r[:, 0], r[:, 1], r[:, 2], -sin * nv, d[:, 0], d[:, 1], d[:, 2])
+    return out
 
 
 def exp(bivectors: np.ndarray) -> np.ndarray:
@@ -199,20 +232,24 @@ def exp(bivectors: np.ndarray) -> np.ndarray:
         b = bivectors[sl]
         wx, wy, wz = -b[:, 2], -b[:, 1], -b[:, 0]
         vx, vy, vz = b[:, 3], b[:, 4], b[:, 5]
-        with np.errstate(over="ignore"):
+        # rows with |ω| ≥ 1e150 overflow here and are redone below
+        with np.errstate(over="ignore", invalid="ignore"):
             theta = np.sqrt(wx * wx + wy * wy + wz * wz)
-        big = np.isinf(theta)
-        if big.any():  # |ω| ≳ 1e154: the squares overflow, the scaled norm does not
-            theta[big] = np.hypot(np.hypot(wx[big], wy[big]), wz[big])
-        sc = _sinc(theta)
-        c2 = _cos_minus_sinc_over_sq(theta)
-        p = wx * vx + wy * vy + wz * vz
-        pc2 = p * c2
-        _store(
-            out[sl],
-            np.cos(theta), sc * wx, sc * wy, sc * wz,
-            -sc * p, sc * vx + pc2 * wx, sc * vy + pc2 * wy, sc * vz + pc2 * wz,
-        )
+            sc = _sinc(theta)
+            c2 = _cos_minus_sinc_over_sq(theta)
+            # sinc θ (ω·v) and c2 (ω·v) as dot products of v with the bounded sinc θ ω and c2 ω:
+            # ω·v itself overflows for |ω||v| ≳ 1e308
+            rx, ry, rz = sc * wx, sc * wy, sc * wz
+            pc2 = (c2 * wx) * vx + (c2 * wy) * vy + (c2 * wz) * vz
+            o = out[sl]
+            _store(
+                o,
+                np.cos(theta), rx, ry, rz,
+                -(rx * vx + ry * vy + rz * vz), sc * vx + pc2 * wx, sc * vy + pc2 * wy, sc * vz + pc2 * wz,
+            )
+        huge = ~(theta < _HUGE_THETA)
+        if huge.any():
+            o[huge] = _exp_huge(b[huge])
     return out
 
 
