@@ -80,7 +80,7 @@ def _versus_ikpy(quick: bool) -> list[dict]:
     for label, tol in (("1e-6 L", 1e-6 * chain.length), ("1e-10 L", 1e-10 * chain.length)):
         ours_err = [chain.solve(t, tolerance=tol, max_iterations=1000).error for t in targets]
 
-        def ours():
+        def ours(tol=tol):
             for t in targets:
                 chain.solve(t, tolerance=tol, max_iterations=1000)
 
@@ -118,7 +118,7 @@ def _batch(quick: bool) -> list[dict]:
 
     t_loop = best_time(loop, repeat=1)
     t_solves = best_time(loop_solves, repeat=1)
-    extra = dict(reached=float(res.reached.mean()), error_max=float(res.error.max()))
+    extra = {"reached": float(res.reached.mean()), "error_max": float(res.error.max())}
     return [record(f"ik solve_batch, {b} chains x {n} bones (one call)", t_batch, "s",
                    reference="Python loop: ik.Chain(...).solve(...)", reference_value=t_loop, goal=0.1, **extra),
             record(f"ik solve_batch, {b} chains x {n} bones (one call)", t_batch, "s",

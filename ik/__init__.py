@@ -10,10 +10,19 @@ effectors and joint motors for the deformers::
     batch = ik.solve_batch(positions, targets)   # many independent chains at once
 """
 
+from ik.batch import BatchResult, solve_batch
 from ik.chain import Chain, IKResult
 from ik.constraints import BallSocket, Hinge, TwistLimit
-from ik.batch import BatchResult, solve_batch
 from ik.tree import Tree, TreeResult
 
-__all__ = ["Chain", "IKResult", "BallSocket", "Hinge", "TwistLimit", "solve_batch", "BatchResult",
-           "Tree", "TreeResult"]
+__all__ = [
+           "BallSocket",
+           "BatchResult",
+           "Chain",
+           "Hinge",
+           "IKResult",
+           "Tree",
+           "TreeResult",
+           "TwistLimit",
+           "solve_batch",
+]

@@ -19,10 +19,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rigkit.errors import IKError
-
 from ik._checks import as_points, bone_lengths, count, positive
 from ik.fabrik import CLOSE_GATE, UNSTICK_TILT
+from rigkit.errors import IKError
 
 
 @dataclass(frozen=True)

@@ -37,14 +37,21 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
-from rigkit.errors import IKError
-
 from ik import _vec3 as v3
 from ik import fabrik
 from ik._checks import as_points, bone_lengths, count, positive
 from ik.constraints import BallSocket, Constraint, Hinge
-from ik.frames import as_rotation_matrices, axis_angle, cross, minimal_rotation, perpendicular_axis, rest_frames, unit
+from ik.frames import (
+    as_rotation_matrices,
+    axis_angle,
+    cross,
+    minimal_rotation,
+    perpendicular_axis,
+    rest_frames,
+    unit,
+)
 from rigkit.algebra import Motor, rigid_matrix
+from rigkit.errors import IKError
 
 #: an unconstrained joint: free swing and free twist
 FREE = BallSocket()

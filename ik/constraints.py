@@ -33,11 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from rigkit.errors import IKError
-
 from ik import _vec3 as v3
 from ik._vec3 import clamp_angle
 from ik.frames import perpendicular_axis
+from rigkit.errors import IKError
 
 
 def _range(limits, name: str) -> tuple[float, float]:

@@ -249,9 +249,9 @@ def iterate(points: list, root: Sequence[float], target: Sequence[float], length
         forward(points, root if fixed_root else points[0], lengths, rest_dirs)
         it += 1
         new = distance(points[n], target)
-        if n >= 2 and tolerance < new <= CLOSE_GATE * min(lengths[n - 2], lengths[n - 1]):
-            if close_last_two(points, target, lengths):
-                new = distance(points[n], target)
+        near = n >= 2 and tolerance < new <= CLOSE_GATE * min(lengths[n - 2], lengths[n - 1])
+        if near and close_last_two(points, target, lengths):
+            new = distance(points[n], target)
         if new >= err:  # stalled (rounding level): more passes cannot help
             err = new
             break

@@ -23,10 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rigkit.errors import IKError
-
 from ik._checks import as_points, count, positive
 from ik.chain import Chain, IKResult
+from rigkit.errors import IKError
 
 
 @dataclass(frozen=True)

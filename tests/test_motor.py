@@ -8,10 +8,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import RigidTransform, Rotation
+from support.tooling import require_module
 
 from rigkit import Motor, MotorError
 from rigkit.algebra.motor import exp_apply
-from support.tooling import require_module
 
 RNG = np.random.default_rng(12345)
 
@@ -50,7 +50,7 @@ def cga():
 
         @staticmethod
         def components(mv):
-            sol, res, *_ = np.linalg.lstsq(B, mv.value, rcond=None)
+            sol, *_ = np.linalg.lstsq(B, mv.value, rcond=None)
             assert np.abs(B @ sol - mv.value).max() < 1e-9, "not in the motor subalgebra"
             return sol
 

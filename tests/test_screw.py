@@ -5,8 +5,8 @@ trigonometric routes (sin/cos and tan of the half angle) in both precisions."""
 import numpy as np
 import pytest
 
-import rigkit.algebra.screw as screw
 from rigkit import Motor
+from rigkit.algebra import screw
 from rigkit.algebra.motor import exp_apply
 
 
