@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ik._checks import as_points, bone_lengths, count, positive
+from ik.checks import as_points, bone_lengths, count, positive
 from ik.fabrik import CLOSE_GATE, UNSTICK_TILT
 from rigkit.errors import IKError
 

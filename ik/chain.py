@@ -37,9 +37,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
-from ik import _vec3 as v3
 from ik import fabrik
-from ik._checks import as_points, bone_lengths, count, positive
+from ik import vec3 as v3
+from ik.checks import as_points, bone_lengths, count, positive
 from ik.constraints import BallSocket, Constraint, Hinge
 from ik.frames import (
     as_rotation_matrices,
@@ -211,7 +211,7 @@ class Chain:
         self._reverse_limits = any(_limits_direction(c) for c in self._constraints[1:])
         self._list_lengths = self._lengths.tolist()
         self._list_dirs = self._dirs.tolist()
-        # the same data as float tuples for the scalar passes (ik._vec3)
+        # the same data as float tuples for the scalar passes (ik.vec3)
         self._t_frames = [tuple(map(tuple, f)) for f in self._frames.tolist()]
         self._t_axes = [tuple(u) for u in self._axes.tolist()]
         self._t_refs = [tuple(r) for r in self._refs.tolist()]
@@ -425,7 +425,7 @@ class Chain:
         return out
 
     def _rotations_one(self, p: np.ndarray, twist, base) -> np.ndarray:
-        """:meth:`rotations` of one pose, with the same formulas on float tuples (ik._vec3):
+        """:meth:`rotations` of one pose, with the same formulas on float tuples (ik.vec3):
         per joint a few 3×3 products, where numpy calls cost more than the arithmetic."""
         n = self.n_bones
         # directions by the same numpy call as the rest directions, so a bone at rest gives
@@ -779,7 +779,7 @@ class Chain:
         return self._result(p, t, tol, it, tw, base)
 
     # The passes below run once per joint per iteration on one chain: plain float tuples
-    # (ik._vec3), not numpy, which costs more per call than the arithmetic on 3-vectors.
+    # (ik.vec3), not numpy, which costs more per call than the arithmetic on 3-vectors.
 
     def _forward_constrained(self, p: list, root, twist: list, base) -> list:
         """Forward pass that projects each bone onto its joint's limits (``p``, ``twist``
@@ -789,7 +789,8 @@ class Chain:
         prev = base
         rots: list = [None] * n
         p[0] = tuple(root)
-        untwisted_prev = d_prev = None
+        untwisted_prev: tuple = ()  # set at i = 0, read from i = 1 on
+        d_prev: tuple = ()
         for i in range(n):
             c = self._constraints[i]
             v, norm = v3.unit(v3.sub(p[i + 1], p[i]))

@@ -23,7 +23,7 @@ the forward projection alone cannot leave.
 - :class:`TwistLimit`: free swing, limited twist.
 
 All angles are radians. ``project`` works on one local direction (a 3-tuple): the
-solver calls it once per joint per pass (see :mod:`ik._vec3`).
+solver calls it once per joint per pass (see :mod:`ik.vec3`).
 """
 
 from __future__ import annotations
@@ -33,9 +33,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ik import _vec3 as v3
-from ik._vec3 import clamp_angle
+from ik import vec3 as v3
 from ik.frames import perpendicular_axis
+from ik.vec3 import clamp_angle
 from rigkit.errors import IKError
 
 

@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ik._checks import as_points, count, positive
 from ik.chain import Chain, IKResult
+from ik.checks import as_points, count, positive
 from rigkit.errors import IKError
 
 
