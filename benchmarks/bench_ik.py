@@ -27,13 +27,12 @@ def ikpy_chain(lengths):
     links = [OriginLink()]
     prev = 0.0
     for i, length in enumerate(lengths):
-        links.append(URDFLink(f"j{i}z", origin_translation=[prev, 0, 0], origin_orientation=[0, 0, 0],
-                              rotation=[0, 0, 1]))
-        links.append(URDFLink(f"j{i}y", origin_translation=[0, 0, 0], origin_orientation=[0, 0, 0],
-                              rotation=[0, 1, 0]))
+        links.append(
+            URDFLink(f"j{i}z", origin_translation=[prev, 0, 0], origin_orientation=[0, 0, 0], rotation=[0, 0, 1])
+        )
+        links.append(URDFLink(f"j{i}y", origin_translation=[0, 0, 0], origin_orientation=[0, 0, 0], rotation=[0, 1, 0]))
         prev = float(length)
-    links.append(URDFLink("tip", origin_translation=[prev, 0, 0], origin_orientation=[0, 0, 0],
-                          joint_type="fixed"))
+    links.append(URDFLink("tip", origin_translation=[prev, 0, 0], origin_orientation=[0, 0, 0], joint_type="fixed"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         return Chain(links, active_links_mask=[False] + [True] * (2 * len(lengths)) + [False])
@@ -85,10 +84,19 @@ def _versus_ikpy(quick: bool) -> list[dict]:
                 chain.solve(t, tolerance=tol, max_iterations=1000)
 
         t_ours = best_time(ours, repeat=3 if quick else 20) / len(targets)
-        out.append(record(f"ik solve, {n}-bone chain, tol {label} (per solve)", t_ours * 1e3, "ms",
-                          reference="ikpy inverse_kinematics", reference_value=t_ikpy * 1e3, goal=0.05,
-                          error_max=float(np.max(ours_err)), reference_error_max=float(np.max(ikpy_err)),
-                          targets=len(targets)))
+        out.append(
+            record(
+                f"ik solve, {n}-bone chain, tol {label} (per solve)",
+                t_ours * 1e3,
+                "ms",
+                reference="ikpy inverse_kinematics",
+                reference_value=t_ikpy * 1e3,
+                goal=0.05,
+                error_max=float(np.max(ours_err)),
+                reference_error_max=float(np.max(ikpy_err)),
+                targets=len(targets),
+            )
+        )
     return out
 
 
@@ -119,11 +127,26 @@ def _batch(quick: bool) -> list[dict]:
     t_loop = best_time(loop, repeat=1)
     t_solves = best_time(loop_solves, repeat=1)
     extra = {"reached": float(res.reached.mean()), "error_max": float(res.error.max())}
-    return [record(f"ik solve_batch, {b} chains x {n} bones (one call)", t_batch, "s",
-                   reference="Python loop: ik.Chain(...).solve(...)", reference_value=t_loop, goal=0.1, **extra),
-            record(f"ik solve_batch, {b} chains x {n} bones (one call)", t_batch, "s",
-                   reference="Python loop of solve on prebuilt chains", reference_value=t_solves, goal=0.1,
-                   **extra)]
+    return [
+        record(
+            f"ik solve_batch, {b} chains x {n} bones (one call)",
+            t_batch,
+            "s",
+            reference="Python loop: ik.Chain(...).solve(...)",
+            reference_value=t_loop,
+            goal=0.1,
+            **extra,
+        ),
+        record(
+            f"ik solve_batch, {b} chains x {n} bones (one call)",
+            t_batch,
+            "s",
+            reference="Python loop of solve on prebuilt chains",
+            reference_value=t_solves,
+            goal=0.1,
+            **extra,
+        ),
+    ]
 
 
 def _constrained(quick: bool) -> list[dict]:
@@ -148,11 +171,18 @@ def _constrained(quick: bool) -> list[dict]:
             p = p + rot @ [0.0, 1.0, 0.0]
         targets.append(p)
     res = [chain.solve(t, tolerance=1e-6 * chain.length) for t in targets]
-    t = best_time(lambda: [chain.solve(x, tolerance=1e-6 * chain.length) for x in targets],
-                  repeat=1 if quick else 3) / len(targets)
-    return [record(f"ik solve, {n}-bone chain with elliptical cones, tol 1e-6 L (per solve)", t * 1e3, "ms",
-                   reached=float(np.mean([r.reached for r in res])),
-                   iterations_mean=float(np.mean([r.iterations for r in res])))]
+    t = best_time(
+        lambda: [chain.solve(x, tolerance=1e-6 * chain.length) for x in targets], repeat=1 if quick else 3
+    ) / len(targets)
+    return [
+        record(
+            f"ik solve, {n}-bone chain with elliptical cones, tol 1e-6 L (per solve)",
+            t * 1e3,
+            "ms",
+            reached=float(np.mean([r.reached for r in res])),
+            iterations_mean=float(np.mean([r.iterations for r in res])),
+        )
+    ]
 
 
 def run(quick: bool) -> list[dict]:

@@ -28,26 +28,48 @@ def run(quick: bool) -> list[dict]:
     rows = []
     label = f"{n:,}"
     cases = [
-        ("exp", lambda: Motor.exp(biv), lambda: RigidTransform.from_exp_coords(ec), "RigidTransform.from_exp_coords", 0.5),
+        (
+            "exp",
+            lambda: Motor.exp(biv),
+            lambda: RigidTransform.from_exp_coords(ec),
+            "RigidTransform.from_exp_coords",
+            0.5,
+        ),
         ("log", lambda: m.log(), lambda: rt.as_exp_coords(), "RigidTransform.as_exp_coords", 0.5),
         ("compose", lambda: m * m2, lambda: rt * rt2, "RigidTransform * RigidTransform", 0.25),
         ("apply", lambda: m.apply(pts), lambda: rt.apply(pts), "RigidTransform.apply", 1.0),
         # the deformers' fused exp-and-apply (rigkit.algebra.screw), without building motors
-        ("exp_apply", lambda: exp_apply(biv, pts), lambda: RigidTransform.from_exp_coords(ec).apply(pts),
-         "RigidTransform.from_exp_coords(...).apply", 0.5),
+        (
+            "exp_apply",
+            lambda: exp_apply(biv, pts),
+            lambda: RigidTransform.from_exp_coords(ec).apply(pts),
+            "RigidTransform.from_exp_coords(...).apply",
+            0.5,
+        ),
     ]
     for name, ours, ref, ref_name, goal in cases:
         t_ref = best_time(ref, repeat=repeat)
         t_ours = best_time(ours, repeat=repeat)
-        rows.append(record(f"motor {name} ({label})", t_ours, "s", reference=ref_name,
-                           reference_value=t_ref, goal=goal))
+        rows.append(
+            record(f"motor {name} ({label})", t_ours, "s", reference=ref_name, reference_value=t_ref, goal=goal)
+        )
     t_mat = best_time(lambda: np.einsum("nij,nj->ni", mat[:, :3, :3], pts) + mat[:, :3, 3], repeat=repeat)
     t_ap = best_time(lambda: m.apply(pts), repeat=repeat)
-    rows.append(record(f"motor apply vs numpy 4x4 einsum ({label})", t_ap, "s",
-                       reference="numpy einsum 4x4", reference_value=t_mat))
+    rows.append(
+        record(
+            f"motor apply vs numpy 4x4 einsum ({label})", t_ap, "s", reference="numpy einsum 4x4", reference_value=t_mat
+        )
+    )
     # the one exp(B)·p kernel against the unfused path it replaced (exp, then the sandwich)
     t_unfused = best_time(lambda: Motor.exp(biv).apply(pts), repeat=repeat)
     t_fused = best_time(lambda: exp_apply(biv, pts), repeat=repeat)
-    rows.append(record(f"motor exp_apply vs Motor.exp(B).apply(p) ({label})", t_fused, "s",
-                       reference="Motor.exp(B).apply(p)", reference_value=t_unfused))
+    rows.append(
+        record(
+            f"motor exp_apply vs Motor.exp(B).apply(p) ({label})",
+            t_fused,
+            "s",
+            reference="Motor.exp(B).apply(p)",
+            reference_value=t_unfused,
+        )
+    )
     return rows

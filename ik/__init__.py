@@ -16,13 +16,13 @@ from ik.constraints import BallSocket, Hinge, TwistLimit
 from ik.tree import Tree, TreeResult
 
 __all__ = [
-           "BallSocket",
-           "BatchResult",
-           "Chain",
-           "Hinge",
-           "IKResult",
-           "Tree",
-           "TreeResult",
-           "TwistLimit",
-           "solve_batch",
+    "BallSocket",
+    "BatchResult",
+    "Chain",
+    "Hinge",
+    "IKResult",
+    "Tree",
+    "TreeResult",
+    "TwistLimit",
+    "solve_batch",
 ]

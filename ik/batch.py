@@ -56,8 +56,9 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
-def _passes(p: np.ndarray, lengths: np.ndarray, root: np.ndarray, target: np.ndarray,
-            rest_dirs: np.ndarray, fixed_root: bool) -> None:
+def _passes(
+    p: np.ndarray, lengths: np.ndarray, root: np.ndarray, target: np.ndarray, rest_dirs: np.ndarray, fixed_root: bool
+) -> None:
     """One backward and one forward pass on component-major arrays: ``p`` (n+1, 3, B),
     ``lengths`` (n, B), ``root``/``target`` (3, B), ``rest_dirs`` (n, 3, B); in place."""
     n = len(lengths)
@@ -139,8 +140,14 @@ def _unstick(p, lengths, total, root, target, skip) -> None:
     p[1:, :, stuck] = root[:, stuck] + np.cumsum(steps, axis=0)
 
 
-def solve_batch(positions: ArrayLike, targets: ArrayLike, *, tolerance: float | None = None, max_iterations: int = 100,
-                fixed_root: bool = True) -> BatchResult:
+def solve_batch(
+    positions: ArrayLike,
+    targets: ArrayLike,
+    *,
+    tolerance: float | None = None,
+    max_iterations: int = 100,
+    fixed_root: bool = True,
+) -> BatchResult:
     """Solve B independent unconstrained chains at once, vectorized over the batch.
 
     Parameters
@@ -180,7 +187,7 @@ def solve_batch(positions: ArrayLike, targets: ArrayLike, *, tolerance: float | 
     tol = total * 1e-6 if tolerance is None else np.full(len(pos), positive(tolerance, "tolerance"))
 
     p = np.ascontiguousarray(pos.transpose(1, 2, 0))  # (n+1, 3, B)
-    lengths = np.ascontiguousarray(lengths3.T)       # (n, B)
+    lengths = np.ascontiguousarray(lengths3.T)  # (n, B)
     rest_dirs = np.diff(p, axis=0) / lengths[:, None, :]
     root = p[0].copy()
     target = np.ascontiguousarray(tgt.T)
@@ -205,7 +212,9 @@ def solve_batch(positions: ArrayLike, targets: ArrayLike, *, tolerance: float | 
         _passes(sub, lengths[:, active], root[:, active], target[:, active], rest_dirs[:, :, active], fixed_root)
         new = _norm(sub[n] - target[:, active])
         if n >= 2:
-            near = (new > tol[active]) & (new <= CLOSE_GATE * np.minimum(lengths[n - 2, active], lengths[n - 1, active]))
+            near = (new > tol[active]) & (
+                new <= CLOSE_GATE * np.minimum(lengths[n - 2, active], lengths[n - 1, active])
+            )
             if near.any():
                 _close_last_two(sub, lengths[:, active], target[:, active], near)
                 new = _norm(sub[n] - target[:, active])

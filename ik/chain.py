@@ -57,7 +57,6 @@ from rigkit.errors import IKError
 FREE = BallSocket()
 
 
-
 def _limits_direction(c: Constraint) -> bool:
     """Whether the constraint restricts the bone's direction (not just its twist)."""
     return isinstance(c, Hinge) or getattr(c, "half_angles", None) is not None
@@ -187,8 +186,13 @@ class Chain:
     (True, True)
     """
 
-    def __init__(self, positions: ArrayLike, *, frames: ArrayLike | Rotation | None = None,
-                 constraints: Sequence[Constraint | None] | Mapping[int, Constraint | None] | None = None) -> None:
+    def __init__(
+        self,
+        positions: ArrayLike,
+        *,
+        frames: ArrayLike | Rotation | None = None,
+        constraints: Sequence[Constraint | None] | Mapping[int, Constraint | None] | None = None,
+    ) -> None:
         rest = as_points(positions, "positions", (-1, 3))
         if len(rest) < 2:
             raise IKError(f"positions: a chain needs at least 2 joints, got {len(rest)}")
@@ -376,8 +380,9 @@ class Chain:
         fallback = d_prev_rot @ (self._frames[i] @ self._refs[i])
         return minimal_rotation(d_prev_rot @ self._dirs[i], d, fallback) @ d_prev_rot
 
-    def rotations(self, positions: ArrayLike, twist: ArrayLike | None = None, *,
-                  base: ArrayLike | None = None) -> np.ndarray:
+    def rotations(
+        self, positions: ArrayLike, twist: ArrayLike | None = None, *, base: ArrayLike | None = None
+    ) -> np.ndarray:
         """World rotations rest → posed of posed joint positions, by parallel transport.
 
         Parameters
@@ -448,8 +453,14 @@ class Chain:
         out[n] = out[n - 1]
         return out
 
-    def joint_motors(self, positions: ArrayLike, twist: ArrayLike | None = None, *, base: ArrayLike | None = None,
-                     rotations: np.ndarray | None = None) -> Motor:
+    def joint_motors(
+        self,
+        positions: ArrayLike,
+        twist: ArrayLike | None = None,
+        *,
+        base: ArrayLike | None = None,
+        rotations: np.ndarray | None = None,
+    ) -> Motor:
         """Joint motors of posed positions: posed frame i × inverse rest frame i.
 
         Each has rotation ``D_i`` and translation ``p_i − D_i p⁰_i``, so it maps rest joint i
@@ -508,8 +519,7 @@ class Chain:
         return Motor.from_matrix(rigid_matrix(rotations @ self._frames, positions))
 
     # ------------------------------------------------------------------ passes
-    def backward_pass(self, positions: ArrayLike, target: ArrayLike,
-                      rotations: np.ndarray | None = None) -> np.ndarray:
+    def backward_pass(self, positions: ArrayLike, target: ArrayLike, rotations: np.ndarray | None = None) -> np.ndarray:
         """One FABRIK backward pass: the end effector on ``target``, then each joint toward its old
         position at its bone's length (used by :class:`ik.Tree`).
 
@@ -544,8 +554,9 @@ class Chain:
             fabrik.backward(points, end, self._list_lengths, self._list_dirs)
         return np.array(points)
 
-    def forward_pass(self, positions: ArrayLike, root: ArrayLike, twist: ArrayLike | None = None,
-                     base: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    def forward_pass(
+        self, positions: ArrayLike, root: ArrayLike, twist: ArrayLike | None = None, base: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """One FABRIK forward pass: the root on ``root``, then each joint toward its old position,
         each bone projected onto its joint's limits (used by :class:`ik.Tree`).
 
@@ -589,9 +600,18 @@ class Chain:
         return np.array(pts), np.array(tw_l), np.array(rots)
 
     # ------------------------------------------------------------------ solve
-    def solve(self, target: ArrayLike, *, tolerance: float | None = None, max_iterations: int = 100,
-              initial: IKResult | ArrayLike | None = None, root: ArrayLike | None = None, fixed_root: bool = True,
-              pole: ArrayLike | None = None, base: ArrayLike | None = None) -> IKResult:
+    def solve(
+        self,
+        target: ArrayLike,
+        *,
+        tolerance: float | None = None,
+        max_iterations: int = 100,
+        initial: IKResult | ArrayLike | None = None,
+        root: ArrayLike | None = None,
+        fixed_root: bool = True,
+        pole: ArrayLike | None = None,
+        base: ArrayLike | None = None,
+    ) -> IKResult:
         """Pose the chain so that its end effector reaches ``target``.
 
         An unreachable target gives the chain stretched straight toward it (as far as the joint
@@ -645,8 +665,9 @@ class Chain:
             start = self._rest
         elif isinstance(initial, IKResult):
             if initial.positions.shape != (n + 1, 3):
-                raise IKError(f"initial: a result for a chain of {len(initial.positions)} joints, "
-                              f"this chain has {n + 1}")
+                raise IKError(
+                    f"initial: a result for a chain of {len(initial.positions)} joints, this chain has {n + 1}"
+                )
             start = initial.positions
             twist = np.array(initial.twist, dtype=float)
         else:
@@ -678,8 +699,9 @@ class Chain:
         fabrik.forward(points, root_l, lengths, dirs)  # restore the bone lengths of `initial`
         if fixed_root:
             points = self._unstick(np.array(points), root, t, None, base).tolist()
-        _, it = fabrik.iterate(points, root_l, t_l, lengths, dirs, tolerance=tol,
-                               max_iterations=iters, fixed_root=fixed_root)
+        _, it = fabrik.iterate(
+            points, root_l, t_l, lengths, dirs, tolerance=tol, max_iterations=iters, fixed_root=fixed_root
+        )
         return self._result(points, t, tol, it, np.zeros(self.n_bones), base)
 
     def _straight(self, root, t) -> np.ndarray:
@@ -725,7 +747,9 @@ class Chain:
         along = np.sign(np.diff(p, axis=0) @ a)
         along[along == 0] = 1.0
         side = np.where(np.arange(n) < kink, 1.0, -1.0)
-        dirs = (math.cos(fabrik.UNSTICK_TILT) * along)[:, None] * a + (math.sin(fabrik.UNSTICK_TILT) * side)[:, None] * w
+        dirs = (math.cos(fabrik.UNSTICK_TILT) * along)[:, None] * a + (math.sin(fabrik.UNSTICK_TILT) * side)[
+            :, None
+        ] * w
         return root + np.concatenate([[np.zeros(3)], np.cumsum(self._lengths[:, None] * dirs, axis=0)])
 
     # ------------------------------------------------------------------ constrained
@@ -749,8 +773,10 @@ class Chain:
         best_pose = (list(p), list(tw))
         while it < iters and err > tol:
             if pole is not None:
-                p = [tuple(q) for q in self._turn_to_pole(np.array(p), np.array(root_l if fixed_root else p[0]),
-                                                          pole).tolist()]
+                p = [
+                    tuple(q)
+                    for q in self._turn_to_pole(np.array(p), np.array(root_l if fixed_root else p[0]), pole).tolist()
+                ]
             if self._reverse_limits:
                 self._backward_constrained(p, t_l, rots)
             else:

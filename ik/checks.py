@@ -71,8 +71,7 @@ def bone_lengths(points: np.ndarray, name: str) -> np.ndarray:
     tiny = np.asarray(lengths <= 1e-12 * np.maximum(np.asarray(scale)[..., None], 1e-300))
     if np.any(tiny):
         idx = tuple(int(i) for i in np.argwhere(tiny)[0])
-        raise IKError(f"{name}: bone {idx if len(idx) > 1 else idx[0]} has zero length "
-                      f"(joints coincide)")
+        raise IKError(f"{name}: bone {idx if len(idx) > 1 else idx[0]} has zero length (joints coincide)")
     return lengths
 
 

@@ -199,8 +199,17 @@ def close_last_two(points: list, target: Sequence[float], lengths: list) -> bool
     return True
 
 
-def iterate(points: list, root: Sequence[float], target: Sequence[float], lengths: list, rest_dirs: list, *, tolerance: float,
-            max_iterations: int, fixed_root: bool) -> tuple[float, int]:
+def iterate(
+    points: list,
+    root: Sequence[float],
+    target: Sequence[float],
+    lengths: list,
+    rest_dirs: list,
+    *,
+    tolerance: float,
+    max_iterations: int,
+    fixed_root: bool,
+) -> tuple[float, int]:
     """Unconstrained FABRIK iterations on one chain.
 
     Iterates until the end effector is within ``tolerance``, the error stops decreasing, or

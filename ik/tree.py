@@ -100,8 +100,10 @@ class Tree:
                 raise IKError(f"parents[{k}]: invalid parent index {p!r}")
             gap = np.linalg.norm(chains[k].positions[0] - chains[p].positions[-1])
             if gap > 1e-9 * max(chains[k].length, chains[p].length):
-                raise IKError(f"chains[{k}]: its root is {gap:.3g} away from the end joint of "
-                              f"its parent chains[{p}] (the sub-base)")
+                raise IKError(
+                    f"chains[{k}]: its root is {gap:.3g} away from the end joint of "
+                    f"its parent chains[{p}] (the sub-base)"
+                )
         order, seen = [], set()
         frontier = roots
         while frontier:
@@ -149,9 +151,15 @@ class Tree:
         """
         return self._parents
 
-    def solve(self, targets: Mapping[int, ArrayLike | None] | Sequence[ArrayLike | None], *,
-              tolerance: float | None = None, max_iterations: int = 100, initial: Sequence[IKResult] | None = None,
-              root: ArrayLike | None = None) -> TreeResult:
+    def solve(
+        self,
+        targets: Mapping[int, ArrayLike | None] | Sequence[ArrayLike | None],
+        *,
+        tolerance: float | None = None,
+        max_iterations: int = 100,
+        initial: Sequence[IKResult] | None = None,
+        root: ArrayLike | None = None,
+    ) -> TreeResult:
         """Reach every target.
 
         Parameters

@@ -176,9 +176,11 @@ def tmatvec(m: Mat, v: Vec) -> tuple:
     >>> tmatvec(((0.0, -1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)), (0.0, 1.0, 0.0))
     (1.0, 0.0, 0.0)
     """
-    return (m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
-            m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
-            m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2])
+    return (
+        m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
+        m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
+        m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2],
+    )
 
 
 def matmul(a: Mat, b: Mat) -> tuple:
@@ -202,8 +204,10 @@ def matmul(a: Mat, b: Mat) -> tuple:
     (-1.0, 0.0, 0.0)
     """
     (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = b
-    return tuple((r0 * b00 + r1 * b10 + r2 * b20, r0 * b01 + r1 * b11 + r2 * b21, r0 * b02 + r1 * b12 + r2 * b22)
-                 for r0, r1, r2 in a)
+    return tuple(
+        (r0 * b00 + r1 * b10 + r2 * b20, r0 * b01 + r1 * b11 + r2 * b21, r0 * b02 + r1 * b12 + r2 * b22)
+        for r0, r1, r2 in a
+    )
 
 
 def minimal_rotation(a: Vec, b: Vec, fallback: Vec) -> tuple:
@@ -237,9 +241,11 @@ def minimal_rotation(a: Vec, b: Vec, fallback: Vec) -> tuple:
     k = 1.0 / (1.0 + c)
     vv = dot(v, v)
     x, y, z = v
-    return ((1.0 + k * (x * x - vv), -z + k * x * y, y + k * x * z),
-            (z + k * y * x, 1.0 + k * (y * y - vv), -x + k * y * z),
-            (-y + k * z * x, x + k * z * y, 1.0 + k * (z * z - vv)))
+    return (
+        (1.0 + k * (x * x - vv), -z + k * x * y, y + k * x * z),
+        (z + k * y * x, 1.0 + k * (y * y - vv), -x + k * y * z),
+        (-y + k * z * x, x + k * z * y, 1.0 + k * (z * z - vv)),
+    )
 
 
 def axis_angle(axis: Vec, angle: float) -> tuple:
@@ -266,9 +272,11 @@ def axis_angle(axis: Vec, angle: float) -> tuple:
         return I3
     s, c1 = math.sin(angle), 1.0 - math.cos(angle)
     x, y, z = axis
-    return ((1.0 - c1 * (y * y + z * z), -s * z + c1 * x * y, s * y + c1 * x * z),
-            (s * z + c1 * y * x, 1.0 - c1 * (x * x + z * z), -s * x + c1 * y * z),
-            (-s * y + c1 * z * x, s * x + c1 * z * y, 1.0 - c1 * (x * x + y * y)))
+    return (
+        (1.0 - c1 * (y * y + z * z), -s * z + c1 * x * y, s * y + c1 * x * z),
+        (s * z + c1 * y * x, 1.0 - c1 * (x * x + z * z), -s * x + c1 * y * z),
+        (-s * y + c1 * z * x, s * x + c1 * z * y, 1.0 - c1 * (x * x + y * y)),
+    )
 
 
 def wrap(angle: float) -> float:

@@ -103,7 +103,9 @@ def test_target_behind_the_root_on_the_line():
 
 def test_target_at_the_root_of_a_bent_chain():
     rng = np.random.default_rng(7)
-    chain = ik.Chain(np.cumsum(np.vstack([np.zeros(3), np.tile([1.0, 0, 0], (6, 1)) + 0.3 * rng.normal(size=(6, 3))]), axis=0))
+    chain = ik.Chain(
+        np.cumsum(np.vstack([np.zeros(3), np.tile([1.0, 0, 0], (6, 1)) + 0.3 * rng.normal(size=(6, 3))]), axis=0)
+    )
     r = chain.solve(chain.positions[0], max_iterations=2000)
     assert r.reached
     assert_lengths(chain, r.positions)

@@ -85,7 +85,9 @@ def valid_pose_end(rng, chain, shrink=0.8):
         u = np.cos(theta) * u0 + np.sin(theta) * (x * ea + y * eb) / max(theta, 1e-300)
         d = C @ u
         p = p + chain.lengths[i] * d
-        prev = minimal_rotation(prev @ (chain.positions[i + 1] - chain.positions[i]) / chain.lengths[i], d, C @ ea) @ prev
+        prev = (
+            minimal_rotation(prev @ (chain.positions[i + 1] - chain.positions[i]) / chain.lengths[i], d, C @ ea) @ prev
+        )
     return p
 
 
@@ -108,8 +110,12 @@ def test_cone_limits_hold_and_reachable_targets_are_reached():
 
 def test_limits_hold_for_arbitrary_targets():
     rng = np.random.default_rng(1)
-    cons = [ik.BallSocket((1.2, 0.6), twist=(-1.0, 1.0)), ik.Hinge((1.0, 0.0, 0.0), (0.0, 2.5)),
-            ik.TwistLimit(-0.5, 0.5), ik.BallSocket((0.4, 0.8))]
+    cons = [
+        ik.BallSocket((1.2, 0.6), twist=(-1.0, 1.0)),
+        ik.Hinge((1.0, 0.0, 0.0), (0.0, 2.5)),
+        ik.TwistLimit(-0.5, 0.5),
+        ik.BallSocket((0.4, 0.8)),
+    ]
     chain = ik.Chain(straight(4), constraints=cons)
     for _ in range(30):
         t = rng.normal(size=3) * 3
@@ -188,7 +194,9 @@ def test_random_limits_random_frames_random_targets(seed, n):
     for i in range(n):
         kind = rng.integers(4)
         if kind == 0:
-            cons.append(ik.BallSocket(tuple(rng.uniform(0.1, np.pi, 2)), twist=tuple(np.sort(rng.uniform(-np.pi, np.pi, 2)))))
+            cons.append(
+                ik.BallSocket(tuple(rng.uniform(0.1, np.pi, 2)), twist=tuple(np.sort(rng.uniform(-np.pi, np.pi, 2))))
+            )
         elif kind == 1:
             lo, hi = np.sort(rng.uniform(-np.pi, np.pi, 2))
             cons.append(ik.Hinge(tuple(rng.normal(size=3)), (lo, hi)))

@@ -30,8 +30,11 @@ def test_motor_maps_rest_joints_onto_posed_joints(seed):
     posed_d = np.diff(r.positions, axis=0)
     np.testing.assert_allclose(q[:-1].apply_vector(rest_d), posed_d, atol=1e-12 * chain.length)
     # the end effector's motor rotates like the last bone
-    np.testing.assert_allclose(q[-1].as_quaternion() * np.sign(q[-1].as_quaternion() @ q[-2].as_quaternion()),
-                               q[-2].as_quaternion(), atol=1e-12)
+    np.testing.assert_allclose(
+        q[-1].as_quaternion() * np.sign(q[-1].as_quaternion() @ q[-2].as_quaternion()),
+        q[-2].as_quaternion(),
+        atol=1e-12,
+    )
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -30,8 +30,9 @@ def test_two_arms_reach_their_targets_and_share_the_sub_base():
         for k in (1, 2, 3):
             np.testing.assert_array_equal(r.results[k].positions[0], sub)
         for res in r.results:
-            np.testing.assert_allclose(np.linalg.norm(np.diff(res.positions, axis=0), axis=1),
-                                       res.chain.lengths, rtol=1e-12)
+            np.testing.assert_allclose(
+                np.linalg.norm(np.diff(res.positions, axis=0), axis=1), res.chain.lengths, rtol=1e-12
+            )
             np.testing.assert_allclose(res.joint_motors().apply(res.chain.positions), res.positions, atol=1e-12)
         np.testing.assert_array_equal(r.results[0].positions[0], [0, 0, 0])
 

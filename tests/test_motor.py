@@ -414,8 +414,11 @@ def is_unit_motor(m: Motor) -> bool:
 @pytest.mark.parametrize("scale", EXTREME)
 def test_components_and_quaternions_given_up_to_any_scale(scale):
     m = Motor.random(4, rng=40)
-    for got in (Motor(scale * m.as_array()), Motor.from_quaternion(scale * m.as_quaternion(), m.translation),
-                Motor.from_dual_quaternion(scale * m.as_dual_quaternion())):
+    for got in (
+        Motor(scale * m.as_array()),
+        Motor.from_quaternion(scale * m.as_quaternion(), m.translation),
+        Motor.from_dual_quaternion(scale * m.as_dual_quaternion()),
+    ):
         assert is_unit_motor(got)
         assert same_motion(got, m, atol=1e-12) if scale > 1e-300 else is_unit_motor(got)
 
@@ -441,8 +444,9 @@ def test_huge_rotation_bivectors_stay_finite_and_rigid(scale):
     p, q = rng.normal(size=(2, 50, 3))
     moved = exp_apply(np.r_[b, b], np.r_[p, q])
     assert np.isfinite(moved).all()
-    np.testing.assert_allclose(np.linalg.norm(moved[:50] - moved[50:], axis=1), np.linalg.norm(p - q, axis=1),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.linalg.norm(moved[:50] - moved[50:], axis=1), np.linalg.norm(p - q, axis=1), atol=1e-12
+    )
     np.testing.assert_allclose(np.linalg.norm(m.apply_vector(p), axis=1), np.linalg.norm(p, axis=1), atol=1e-12)
     if scale >= 1e154:
         np.testing.assert_array_equal(moved[1:50:2], m[1::2].apply(p[1::2]))
@@ -452,8 +456,11 @@ def test_huge_rotation_bivectors_stay_finite_and_rigid(scale):
 any_float = st.floats(allow_nan=False, allow_infinity=False, allow_subnormal=True)
 
 
-@given(arrays(np.float64, (3,), elements=any_float), arrays(np.float64, (3,), elements=finite),
-       arrays(np.float64, (2, 3), elements=finite))
+@given(
+    arrays(np.float64, (3,), elements=any_float),
+    arrays(np.float64, (3,), elements=finite),
+    arrays(np.float64, (2, 3), elements=finite),
+)
 def test_exp_of_any_finite_rotation_is_rigid(rot, trans, pts):
     """Every finite rotation bivector, from subnormal to 1e308, exponentiates to a unit motor
     that moves points rigidly, fused or not."""

@@ -14,10 +14,28 @@ def unfused(B, p):
     """exp(B_i) p_i by building the motors first: independent of the fused kernel."""
     return Motor.exp(B).apply(p)
 
+
 # half angles θ = |a| (rotation by 2θ): zero, tiny, the rotation by π (θ = π/2), a full turn
 # (θ = π, where tan(θ/2) is huge), and beyond (logs on another branch)
-THETAS = [0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-2, 0.5, np.pi / 2 - 1e-7, np.pi / 2,
-          np.pi / 2 + 1e-7, 2.0, np.pi - 1e-7, np.pi, np.pi + 1e-7, 4.0, 2 * np.pi, 7.0]
+THETAS = [
+    0.0,
+    1e-12,
+    1e-9,
+    1e-6,
+    1e-4,
+    1e-2,
+    0.5,
+    np.pi / 2 - 1e-7,
+    np.pi / 2,
+    np.pi / 2 + 1e-7,
+    2.0,
+    np.pi - 1e-7,
+    np.pi,
+    np.pi + 1e-7,
+    4.0,
+    2 * np.pi,
+    7.0,
+]
 ROUTES = ["sincos", "tan"]
 
 
@@ -79,7 +97,7 @@ def test_result_independent_of_position_and_slab_boundaries():
         got = _apply(Bn, pn, dtype)
         one = _apply(B, p, dtype)
         for r in range(reps - 1):
-            np.testing.assert_array_equal(got[r * len(B):(r + 1) * len(B)], one)
+            np.testing.assert_array_equal(got[r * len(B) : (r + 1) * len(B)], one)
     np.testing.assert_allclose(_apply(Bn, pn, np.float64), unfused(Bn, pn), atol=1e-12)
     # the public wrapper is this kernel on row-major input
     np.testing.assert_array_equal(exp_apply(Bn, pn), _apply(Bn, pn, np.float64))

@@ -244,8 +244,14 @@ def exp(bivectors: np.ndarray) -> np.ndarray:
             o = out[sl]
             _store(
                 o,
-                np.cos(theta), rx, ry, rz,
-                -(rx * vx + ry * vy + rz * vz), sc * vx + pc2 * wx, sc * vy + pc2 * wy, sc * vz + pc2 * wz,
+                np.cos(theta),
+                rx,
+                ry,
+                rz,
+                -(rx * vx + ry * vy + rz * vz),
+                sc * vx + pc2 * wx,
+                sc * vy + pc2 * wy,
+                sc * vz + pc2 * wz,
             )
         huge = ~(theta < _HUGE_THETA)
         if huge.any():

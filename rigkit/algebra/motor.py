@@ -42,7 +42,7 @@ def _as_float_array(x: ArrayLike, name: str, last: int | tuple[int, ...]) -> np.
     except (TypeError, ValueError) as exc:
         raise MotorError(f"{name}: cannot be read as a float array ({exc})") from None
     want = (last,) if isinstance(last, int) else last
-    if a.ndim < len(want) or a.shape[a.ndim - len(want):] != want:
+    if a.ndim < len(want) or a.shape[a.ndim - len(want) :] != want:
         raise MotorError(f"{name}: expected shape (..., {', '.join(map(str, want))}), got {a.shape}")
     if not np.isfinite(a).all():
         entry = int(np.flatnonzero(~np.isfinite(a))[0]) // int(np.prod(want))
@@ -116,8 +116,8 @@ class Motor:
             if flat.shape[0] and ortho.max() > _TOL:
                 i = int(np.argmax(ortho))
                 raise MotorError(
-                    f"motor components: entry {i} is not a rigid motion (M M̃ ≠ 1: "
-                    f"rotor·dual = {ortho[i]:.3g})")
+                    f"motor components: entry {i} is not a rigid motion (M M̃ ≠ 1: rotor·dual = {ortho[i]:.3g})"
+                )
             c = K.normalize(flat).reshape(c.shape)
         c = np.array(c, dtype=np.float64, copy=True)
         c.setflags(write=False)
@@ -330,9 +330,13 @@ class Motor:
         bad = (err > atol) | (det <= 0) | (bottom > atol)
         if bad.any():
             i = int(np.argmax(bad))
-            why = ("its last row is not (0, 0, 0, 1)" if bottom[i] > atol
-                   else "it mirrors (det < 0)" if det[i] <= 0
-                   else f"its 3×3 block is not orthonormal (|RᵀR − I| = {err[i]:.3g})")
+            why = (
+                "its last row is not (0, 0, 0, 1)"
+                if bottom[i] > atol
+                else "it mirrors (det < 0)"
+                if det[i] <= 0
+                else f"its 3×3 block is not orthonormal (|RᵀR − I| = {err[i]:.3g})"
+            )
             raise MotorError(f"matrix: entry {i} is not a rigid motion: {why}")
         q = Rotation.from_matrix(rot).as_quat()
         return cls.from_quaternion(q.reshape(m.shape[:-2] + (4,)), m[..., :3, 3])
@@ -408,8 +412,13 @@ class Motor:
         return cls._wrap(K.exp(_flat(b, 6)).reshape(b.shape[:-1] + (8,)))
 
     @classmethod
-    def random(cls, shape: int | tuple[int, ...] = (), *, translation_scale: float = 1.0,
-               rng: np.random.Generator | int | None = None) -> Motor:
+    def random(
+        cls,
+        shape: int | tuple[int, ...] = (),
+        *,
+        translation_scale: float = 1.0,
+        rng: np.random.Generator | int | None = None,
+    ) -> Motor:
         """Uniformly random rotations with normally distributed translations (tests and demos).
 
         Parameters
@@ -971,8 +980,10 @@ class Motor:
             ang = float(np.linalg.norm(rv))
             axis = rv / ang if ang > 1e-15 else np.array([0.0, 0.0, 1.0])
             t = self.translation
-            return (f"Motor(angle={np.degrees(ang):.6g}°, axis={np.array2string(axis, precision=4)}, "
-                    f"translation={np.array2string(t, precision=6)})")
+            return (
+                f"Motor(angle={np.degrees(ang):.6g}°, axis={np.array2string(axis, precision=4)}, "
+                f"translation={np.array2string(t, precision=6)})"
+            )
         return f"Motor(shape={self.shape})"
 
     def __reduce__(self) -> tuple[Any, tuple[np.ndarray]]:

@@ -109,8 +109,13 @@ def slab_points(points_t: np.ndarray) -> np.ndarray:
     return out
 
 
-def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
-                out: np.ndarray | None = None, *, rotate_only: bool = False) -> np.ndarray:
+def screw_apply(
+    blend: Callable[[slice], np.ndarray],
+    points_t: np.ndarray,
+    out: np.ndarray | None = None,
+    *,
+    rotate_only: bool = False,
+) -> np.ndarray:
     """exp(B_i) applied to point i for all i: the fused kernel on arbitrary bivectors.
 
     Parameters
@@ -138,6 +143,7 @@ def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
     >>> np.allclose(screw_apply(lambda sl: b[:, sl], p), Motor.exp(b.T).apply(p.T))
     True
     """
+
     def fill(sl, dst):
         b = blend(sl)
         dst[:3] = b[2::-1]  # (b23, b31, b12)
@@ -148,9 +154,14 @@ def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
     return screw_apply_slabs(fill, points_t, None, out, rotate_only=rotate_only)
 
 
-def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t: np.ndarray,
-                      points2: np.ndarray | None, out: np.ndarray | None = None, *,
-                      rotate_only: bool = False) -> np.ndarray:
+def screw_apply_slabs(
+    fill: Callable[[slice, np.ndarray], np.ndarray],
+    points_t: np.ndarray,
+    points2: np.ndarray | None,
+    out: np.ndarray | None = None,
+    *,
+    rotate_only: bool = False,
+) -> np.ndarray:
     """The fused kernel on bivectors already in the slab layout (see the module docstring).
 
     Parameters
@@ -241,22 +252,29 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
     return out
 
 
-def _unfused_rows(rows: np.ndarray, points_t: np.ndarray, which: np.ndarray, out: np.ndarray,
-                  rotate_only: bool) -> None:
+def _unfused_rows(
+    rows: np.ndarray, points_t: np.ndarray, which: np.ndarray, out: np.ndarray, rotate_only: bool
+) -> None:
     """Overwrite ``out[which]`` with exp(B)·p computed in float64 by the motor kernels (which
     normalize the rotor before applying it): the fallback for rows of huge rotation bivectors."""
     b = np.zeros((int(which.sum()), 6))
     b[:, :3] = rows[2::-1, which].T  # (e12, e31, e23) = (a_z, a_y, a_x)
     if not rotate_only:
         b[:, 3:] = 0.5 * rows[5:8, which].T
-    out[which] = K.apply(K.exp(b), np.ascontiguousarray(points_t[:, which].T, dtype=np.float64),
-                         rotate_only=rotate_only)
+    out[which] = K.apply(
+        K.exp(b), np.ascontiguousarray(points_t[:, which].T, dtype=np.float64), rotate_only=rotate_only
+    )
 
 
 def _scratch(n: int, dt: np.dtype):
     """Per-slab buffers: slab rows, periodic U, two (3, n) temporaries, five (n,) ones."""
-    return (np.empty((SLAB_ROWS, n), dt), np.empty((5, n), dt), np.empty((3, n), dt),
-            np.empty((3, n), dt), *np.empty((5, n), dt))
+    return (
+        np.empty((SLAB_ROWS, n), dt),
+        np.empty((5, n), dt),
+        np.empty((3, n), dt),
+        np.empty((3, n), dt),
+        *np.empty((5, n), dt),
+    )
 
 
 def _coefficients_sincos(x2, s, c, w):
@@ -266,29 +284,29 @@ def _coefficients_sincos(x2, s, c, w):
     np.sqrt(x2, out=w)
     np.sin(w, out=s)
     np.cos(w, out=c)
-    s /= w                      # sinc θ
-    c *= s                      # c_s
+    s /= w  # sinc θ
+    c *= s  # c_s
     np.subtract(1, c, out=w)
-    w /= x2                     # F
-    s *= s                      # g
+    w /= x2  # F
+    s *= s  # g
     return s, c, w
 
 
 def _coefficients_tan(x2, s, c, w):
     """(g, c_s, F) as `_coefficients_sincos`, from t = tan(θ/2) (one transcendental call)."""
     np.sqrt(x2, out=w)
-    w *= 0.5                    # h = θ/2
-    np.tan(w, out=s)            # t
-    np.divide(s, w, out=c)      # t/h
-    s *= s                      # t²
-    np.subtract(1, s, out=w)    # 1 − t²
-    s += 1                      # 1 + t²
-    w /= s                      # cos θ
-    np.divide(c, s, out=s)      # sinc θ = (t/h)/(1 + t²)
-    np.multiply(w, s, out=c)    # c_s
+    w *= 0.5  # h = θ/2
+    np.tan(w, out=s)  # t
+    np.divide(s, w, out=c)  # t/h
+    s *= s  # t²
+    np.subtract(1, s, out=w)  # 1 − t²
+    s += 1  # 1 + t²
+    w /= s  # cos θ
+    np.divide(c, s, out=s)  # sinc θ = (t/h)/(1 + t²)
+    np.multiply(w, s, out=c)  # c_s
     np.subtract(1, c, out=w)
-    w /= x2                     # F
-    s *= s                      # g
+    w /= x2  # F
+    s *= s  # g
     return s, c, w
 
 
