@@ -114,3 +114,20 @@ def test_slab_layout_helpers():
     assert screw.slab_logs(L, np.float32).dtype == np.float32
     P = rng.normal(size=(3, 40))
     np.testing.assert_array_equal(screw.slab_points(P), np.r_[2 * P, 2 * P[:2]])
+
+
+@pytest.mark.parametrize("dtype,scale", [(np.float64, 1e200), (np.float32, 1e16)])
+def test_huge_rotations_fall_back_to_a_rigid_motion(route, dtype, scale):
+    """Rows whose θ² would overflow the kernel's products (float32 reaches them at |a| ~ 1e15)
+    are recomputed by the motor kernels: finite, rigid, exactly the unfused path's rotation."""
+    B, p = _bivectors(10, seed=5)
+    B[::3, :3] *= scale
+    got = _apply(B, p, dtype, rotate_only=True)
+    assert got.dtype == dtype and np.isfinite(got).all()
+    np.testing.assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(p, axis=1), rtol=1e-5)
+    a = B[:, :3].astype(dtype)
+    theta = np.hypot(np.hypot(a[:, 0], a[:, 1]), a[:, 2]).astype(np.float64)  # |a| without overflow
+    fallback = theta > float(np.finfo(dtype).max) ** 0.375  # θ² beyond the kernel's threshold
+    assert fallback.sum() >= len(B) // 5
+    ref = Motor.exp(B[fallback].astype(dtype).astype(np.float64)).apply_vector(p[fallback].astype(dtype))
+    np.testing.assert_allclose(got[fallback], ref.astype(dtype), rtol=1e-6, atol=1e-6)
