@@ -1,7 +1,7 @@
 """Array kernels of the motor algebra on raw component arrays.
 
 A motor is stored as 8 float64 components in the order
-``(1, e12, e31, e23, e1∞, e2∞, e3∞, e123∞)`` (DESIGN.md §1). The even subalgebra
+``(1, e12, e31, e23, e1∞, e2∞, e3∞, e123∞)`` (:class:`rigkit.algebra.Motor`). The even subalgebra
 of G(4,1) spanned by these is isomorphic to the dual quaternions through
 
     r = (w, x, y, z) = (c[0], -c[3], -c[2], -c[1])     (rotation quaternion)

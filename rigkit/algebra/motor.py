@@ -17,7 +17,7 @@ Conventions (shared by all of rigkit; they match the ``clifford`` package):
 
 Blending in log space, exp(Σ_j w_j log M_j), is the paper's interpolation of motors.
 Deformers blend *relative* motors (posed × inverse rest) so that a global rigid motion
-of all motors moves the result rigidly (DESIGN.md §1).
+of all motors moves the result rigidly.
 """
 
 from __future__ import annotations

@@ -3,15 +3,15 @@
 This is rigkit's one implementation of exp(B)·p (`rigkit.algebra.motor.exp_apply` calls it).
 Building each motor's eight components (`Motor.exp`) and then applying the sandwich
 (`Motor.apply`) gives the same points; a deformer only needs the moved point, and the
-composition collapses. With
-a = (b23, b31, b12) (minus half the rotation vector), v = (b1∞, b2∞, b3∞), θ = |a|:
+composition collapses. With a = (b23, b31, b12) (minus half the rotation vector),
+v = (b1∞, b2∞, b3∞), θ = |a|:
 
     p' = p − c_s U + g (a × U) − F (a·U) a,      U = 2v + a × 2p,
     c_s = cos θ sinc θ,  g = sinc² θ,  F = (1 − c_s) / θ².
 
 This is Rodrigues' formula for the rotation by 2θ plus the screw's translation
-t = −2 c_s v + 2g (a × v) − 2F (a·v) a (from the dual-quaternion exponential, DESIGN.md §1),
-regrouped so that one cross product with the rest point carries both (a·U = a·2v). A pure
+t = −2 c_s v + 2g (a × v) − 2F (a·v) a (from the dual-quaternion exponential of
+`rigkit.algebra.kernels.exp`), regrouped so that one cross product with the rest point carries both (a·U = a·2v). A pure
 translation (a = 0) gives p' = p − 2v exactly. The quotient F cancels for small θ, but its
 absolute error (~eps/θ²) is multiplied by (a·U) a = O(θ²|U|): the result keeps an error of
 order eps·|U| for every θ, so no series branch is needed.
