@@ -9,12 +9,13 @@ v = (b1∞, b2∞, b3∞), θ = |a|:
     p' = p − c_s U + g (a × U) − F (a·U) a,      U = 2v + a × 2p,
     c_s = cos θ sinc θ,  g = sinc² θ,  F = (1 − c_s) / θ².
 
-This is Rodrigues' formula for the rotation by 2θ plus the screw's translation
-t = −2 c_s v + 2g (a × v) − 2F (a·v) a (from the dual-quaternion exponential of
+This is Rodrigues' formula for the rotation by 2θ plus the screw's translation t = −2 c_s v
++ 2g (a × v) − 2F (a·v) a (from the dual-quaternion exponential of
 `rigkit.algebra.kernels.exp`), regrouped so that one cross product with the rest point
 carries both (a·U = a·2v). A pure translation (a = 0) gives p' = p − 2v exactly. The
-quotient F cancels for small θ, but its absolute error (~eps/θ²) is multiplied by (a·U) a = O(θ²|U|): the result keeps an error of
-order eps·|U| for every θ, so no series branch is needed.
+quotient F cancels for small θ, but its absolute error (~eps/θ²) is multiplied by (a·U) a =
+O(θ²|U|): the result keeps an error of order eps·|U| for every θ, so no series branch is
+needed.
 
 The trigonometric part is computed two ways, whichever is faster for the dtype (both are
 tested): float32 calls `np.sin` and `np.cos` (SIMD); float64 calls `np.tan` once on θ/2
