@@ -19,8 +19,10 @@ from benchmarks._util import best_time, record
 
 
 def ikpy_chain(lengths):
-    """An ikpy Chain equivalent to a straight ik.Chain along +x with these bone lengths:
-    two revolute joints (z, then y) at every joint, links along x, a fixed tip."""
+    """An ikpy Chain equivalent to a straight ik.Chain along +x with these bone lengths.
+
+    Two revolute joints (z, then y) at every joint, links along x, a fixed tip.
+    """
     from ikpy.chain import Chain
     from ikpy.link import OriginLink, URDFLink
 

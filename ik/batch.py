@@ -59,8 +59,10 @@ def _norm(v: np.ndarray) -> np.ndarray:
 def _passes(
     p: np.ndarray, lengths: np.ndarray, root: np.ndarray, target: np.ndarray, rest_dirs: np.ndarray, fixed_root: bool
 ) -> None:
-    """One backward and one forward pass on component-major arrays: ``p`` (n+1, 3, B),
-    ``lengths`` (n, B), ``root``/``target`` (3, B), ``rest_dirs`` (n, 3, B); in place."""
+    """One backward and one forward pass on component-major arrays, in place.
+
+    ``p`` (n+1, 3, B), ``lengths`` (n, B), ``root``/``target`` (3, B), ``rest_dirs`` (n, 3, B).
+    """
     n = len(lengths)
     q = target
     p[n] = q
@@ -114,9 +116,13 @@ def _perpendicular(a: np.ndarray) -> np.ndarray:
     return w / _norm(w)
 
 
-def _unstick(p, lengths, total, root, target, skip) -> None:
-    """Tilt straight chains whose target lies on their own line (see ``Chain._unstick``),
-    except those flagged in ``skip``."""
+def _unstick(
+    p: np.ndarray, lengths: np.ndarray, total: np.ndarray, root: np.ndarray, target: np.ndarray, skip: np.ndarray
+) -> None:
+    """Tilt straight chains whose target lies on their own line, except those flagged in ``skip``.
+
+    The batched form of :class:`ik.Chain`'s tilt (the same tent of bones, turned by ``UNSTICK_TILT``).
+    """
     n = len(lengths)
     if n < 2:
         return

@@ -222,7 +222,9 @@ class Chain:
         self._t_dirs = [tuple(d) for d in self._dirs.tolist()]
 
     @staticmethod
-    def _parse_constraints(constraints, n: int) -> list[Constraint]:
+    def _parse_constraints(
+        constraints: Sequence[Constraint | None] | Mapping[int, Constraint | None] | None, n: int
+    ) -> list[Constraint]:
         out: list[Constraint] = [FREE] * n
         if constraints is None:
             return out
@@ -375,8 +377,11 @@ class Chain:
 
     # ------------------------------------------------------------------ frames
     def _carry(self, i: int, d_prev_rot: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """Untwisted rotation of bone i: minimal rotation from ``D_{i-1} d⁰_i`` to ``d``, times
-        ``D_{i-1}``; a reversal turns about the joint's reference axis (or hinge axis)."""
+        """Untwisted rotation of bone i.
+
+        The minimal rotation from ``D_{i-1} d⁰_i`` to ``d``, times ``D_{i-1}``; a reversal turns
+        about the joint's reference axis (or hinge axis).
+        """
         fallback = d_prev_rot @ (self._frames[i] @ self._refs[i])
         return minimal_rotation(d_prev_rot @ self._dirs[i], d, fallback) @ d_prev_rot
 
@@ -417,9 +422,9 @@ class Chain:
         if np.any(norms == 0.0):
             raise IKError("positions: two consecutive joints coincide; the bone has no direction")
         batch = p.shape[:-2]
-        prev = np.broadcast_to(np.eye(3) if base is None else np.asarray(base, float), batch + (3, 3))
-        tw = None if twist is None else np.broadcast_to(np.asarray(twist, dtype=float), batch + (n,))
-        out = np.empty(batch + (n + 1, 3, 3))
+        prev = np.broadcast_to(np.eye(3) if base is None else np.asarray(base, float), (*batch, 3, 3))
+        tw = None if twist is None else np.broadcast_to(np.asarray(twist, dtype=float), (*batch, n))
+        out = np.empty((*batch, n + 1, 3, 3))
         for i in range(n):
             r = self._carry(i, prev, d[..., i, :])
             if tw is not None:
@@ -429,9 +434,11 @@ class Chain:
         out[..., n, :, :] = out[..., n - 1, :, :]
         return out
 
-    def _rotations_one(self, p: np.ndarray, twist, base) -> np.ndarray:
-        """:meth:`rotations` of one pose, with the same formulas on float tuples (ik.vec3):
-        per joint a few 3×3 products, where numpy calls cost more than the arithmetic."""
+    def _rotations_one(self, p: np.ndarray, twist: ArrayLike | None, base: ArrayLike | None) -> np.ndarray:
+        """:meth:`rotations` of one pose, with the same formulas on float tuples (ik.vec3).
+
+        Per joint a few 3×3 products, where numpy calls cost more than the arithmetic.
+        """
         n = self.n_bones
         # directions by the same numpy call as the rest directions, so a bone at rest gives
         # bit-identical vectors and exactly the identity
@@ -488,7 +495,6 @@ class Chain:
         >>> bool(chain.joint_motors(chain.positions).approx_equal(Motor.identity(3)).all())
         True
         """
-
         p = np.asarray(positions, dtype=float)
         rot = self.rotations(p, twist, base=base) if rotations is None else rotations
         return Motor.from_matrix(rigid_matrix(rot, p - np.einsum("...ij,...j->...i", rot, self._rest)))
@@ -515,13 +521,14 @@ class Chain:
         >>> np.allclose(m.as_matrix()[:, :3, :3], chain.frames)
         True
         """
-
         return Motor.from_matrix(rigid_matrix(rotations @ self._frames, positions))
 
     # ------------------------------------------------------------------ passes
     def backward_pass(self, positions: ArrayLike, target: ArrayLike, rotations: np.ndarray | None = None) -> np.ndarray:
-        """One FABRIK backward pass: the end effector on ``target``, then each joint toward its old
-        position at its bone's length (used by :class:`ik.Tree`).
+        """One FABRIK backward pass (used by :class:`ik.Tree`).
+
+        The end effector goes on ``target``, then each joint toward its old position at its
+        bone's length.
 
         Parameters
         ----------
@@ -557,8 +564,10 @@ class Chain:
     def forward_pass(
         self, positions: ArrayLike, root: ArrayLike, twist: ArrayLike | None = None, base: ArrayLike | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """One FABRIK forward pass: the root on ``root``, then each joint toward its old position,
-        each bone projected onto its joint's limits (used by :class:`ik.Tree`).
+        """One FABRIK forward pass (used by :class:`ik.Tree`).
+
+        The root goes on ``root``, then each joint toward its old position, each bone projected
+        onto its joint's limits.
 
         Parameters
         ----------
@@ -678,7 +687,9 @@ class Chain:
             return self._solve_free(start, r, t, tol, iters, fixed_root, base_rot)
         return self._solve_constrained(start, r, t, tol, iters, fixed_root, pole_pt, base_rot, twist)
 
-    def _result(self, points, t, tol, it, twist, base=None) -> IKResult:
+    def _result(
+        self, points: ArrayLike, t: np.ndarray, tol: float, it: int, twist: ArrayLike, base: np.ndarray | None = None
+    ) -> IKResult:
         p = np.array(points, dtype=float)
         p.setflags(write=False)
         twist = np.asarray(twist, dtype=float)
@@ -686,7 +697,16 @@ class Chain:
         err = float(np.linalg.norm(p[-1] - t))
         return IKResult(self, p, err, it, err <= tol, twist, base)
 
-    def _solve_free(self, start, root, t, tol, iters, fixed_root, base) -> IKResult:
+    def _solve_free(
+        self,
+        start: np.ndarray,
+        root: np.ndarray,
+        t: np.ndarray,
+        tol: float,
+        iters: int,
+        fixed_root: bool,
+        base: np.ndarray | None,
+    ) -> IKResult:
         lengths, dirs = self._list_lengths, self._list_dirs
         root_l = root.tolist()
         t_l = t.tolist()
@@ -704,16 +724,27 @@ class Chain:
         )
         return self._result(points, t, tol, it, np.zeros(self.n_bones), base)
 
-    def _straight(self, root, t) -> np.ndarray:
+    def _straight(self, root: np.ndarray, t: np.ndarray) -> np.ndarray:
         d, norm = unit(t - root)
         if norm == 0.0:
             d = self._dirs[0]
         return root + np.concatenate([[0.0], np.cumsum(self._lengths)])[:, None] * d
 
-    def _unstick(self, p, root, t, pole, base, tol=0.0) -> np.ndarray:
-        """A straight chain whose target lies on its own line never leaves that line under
-        FABRIK; tilt its bones (a tent, kinked toward the pole, the first hinge's bend side
-        or the root frame's reference axis) when the target is closer than full reach."""
+    def _unstick(
+        self,
+        p: np.ndarray,
+        root: np.ndarray,
+        t: np.ndarray,
+        pole: np.ndarray | None,
+        base: np.ndarray | None,
+        tol: float = 0.0,
+    ) -> np.ndarray:
+        """Tilt a straight chain whose target lies on its own line.
+
+        FABRIK never leaves that line; the bones are tilted into a tent, kinked toward the pole,
+        the first hinge's bend side or the root frame's reference axis, when the target is closer
+        than full reach.
+        """
         n = self.n_bones
         a, dist = unit(t - root)
         if dist < 1e-12 * self._length:
@@ -753,7 +784,18 @@ class Chain:
         return root + np.concatenate([[np.zeros(3)], np.cumsum(self._lengths[:, None] * dirs, axis=0)])
 
     # ------------------------------------------------------------------ constrained
-    def _solve_constrained(self, start, root, t, tol, iters, fixed_root, pole, base, twist) -> IKResult:
+    def _solve_constrained(
+        self,
+        start: np.ndarray,
+        root: np.ndarray,
+        t: np.ndarray,
+        tol: float,
+        iters: int,
+        fixed_root: bool,
+        pole: np.ndarray | None,
+        base: np.ndarray | None,
+        twist: np.ndarray,
+    ) -> IKResult:
         lengths, dirs = self._list_lengths, self._list_dirs
         n = self.n_bones
         root_l, t_l = tuple(root.tolist()), tuple(t.tolist())
@@ -807,9 +849,11 @@ class Chain:
     # The passes below run once per joint per iteration on one chain: plain float tuples
     # (ik.vec3), not numpy, which costs more per call than the arithmetic on 3-vectors.
 
-    def _forward_constrained(self, p: list, root, twist: list, base) -> list:
-        """Forward pass that projects each bone onto its joint's limits (``p``, ``twist``
-        updated in place); returns the bone rotations ``D_i`` of the new pose."""
+    def _forward_constrained(self, p: list, root: Sequence[float], twist: list, base: v3.Mat) -> list:
+        """Forward pass that projects each bone onto its joint's limits.
+
+        ``p`` and ``twist`` are updated in place; returns the bone rotations ``D_i`` of the new pose.
+        """
         n = self.n_bones
         F, U, refs, dirs, L = self._t_frames, self._t_axes, self._t_refs, self._t_dirs, self._list_lengths
         prev = base
@@ -834,10 +878,12 @@ class Chain:
             untwisted_prev, d_prev = untwisted, d
         return rots
 
-    def _backward_constrained(self, p: list, target, rots: list) -> None:
-        """Backward pass honouring the limits in reverse (Aristidou & Lasenby 2011, §4):
-        once bone i+1 is placed, bone i is turned so that bone i+1 lies within joint i+1's
-        limits as seen from bone i's (carried) frame. In place."""
+    def _backward_constrained(self, p: list, target: Sequence[float], rots: list) -> None:
+        """Backward pass honouring the limits in reverse (Aristidou & Lasenby 2011, §4), in place.
+
+        Once bone i+1 is placed, bone i is turned so that bone i+1 lies within joint i+1's
+        limits as seen from bone i's (carried) frame.
+        """
         n = self.n_bones
         F, U, refs, L = self._t_frames, self._t_axes, self._t_refs, self._list_lengths
         old = list(p)
@@ -857,14 +903,17 @@ class Chain:
                     b = v3.matvec(v3.minimal_rotation(allowed, w, v3.matvec(frame, refs[i + 1])), b)
             p[i] = v3.axpy(-L[i], b, p[i + 1])
 
-    def _align_parent_twist(self, i, v, untwisted_parent, d_parent, current) -> float:
-        """Twist of joint i-1 (about its bone ``d_parent``) that turns joint i's hinge plane
-        to contain the proposed direction ``v``, within the parent's twist limits.
+    def _align_parent_twist(self, i: int, v: tuple, untwisted_parent: tuple, d_parent: tuple, current: float) -> float:
+        """Twist of joint i-1 that turns joint i's hinge plane toward the proposed direction.
+
+        The twist is about the parent's bone ``d_parent``, within its twist limits, and makes
+        the hinge plane contain ``v``.
 
         The hinge axis turns as ``a(τ) = a∥ + cos τ a⊥ + sin τ (d × a⊥)``; ``a(τ)·v = 0`` is
         ``A cos τ + B sin τ = −C``. Candidates: its roots, the best effort when it has none,
         and the current twist; the one whose projected direction is closest to ``v`` wins
-        (ties: the smallest change, for continuity)."""
+        (ties: the smallest change, for continuity).
+        """
         c = self._constraints[i]
         F, U, refs = self._t_frames, self._t_axes, self._t_refs
         limits = self._constraints[i - 1].twist_limits
@@ -895,9 +944,11 @@ class Chain:
                 best, best_key = tau, key
         return best
 
-    def _turn_to_pole(self, p: np.ndarray, root, pole) -> np.ndarray:
-        """``p`` with the inner joints rotated rigidly about the root→end-effector line so
-        that their mean offset from it points at the pole (bone lengths and the end stay put)."""
+    def _turn_to_pole(self, p: np.ndarray, root: np.ndarray, pole: np.ndarray) -> np.ndarray:
+        """``p`` with the inner joints turned rigidly about the root→end-effector line.
+
+        Their mean offset from the line then points at the pole; bone lengths and the end stay put.
+        """
         a, norm = unit(p[-1] - root)
         if norm < 1e-12 * self._length or len(p) < 3:
             return p

@@ -36,7 +36,7 @@ def as_points(x: ArrayLike, name: str, shape: tuple[int, ...]) -> np.ndarray:
         a = np.array(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise IKError(f"{name}: not a numeric array ({exc})") from None
-    if a.ndim != len(shape) or any(s != -1 and s != t for s, t in zip(shape, a.shape)):
+    if a.ndim != len(shape) or any(s != -1 and s != t for s, t in zip(shape, a.shape, strict=True)):
         want = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ")"
         raise IKError(f"{name}: expected shape {want}, got {a.shape}")
     if not np.all(np.isfinite(a)):

@@ -29,6 +29,7 @@ solver calls it once per joint per pass (see :mod:`ik.vec3`).
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +40,7 @@ from ik.vec3 import clamp_angle
 from rigkit.errors import IKError
 
 
-def _range(limits, name: str) -> tuple[float, float]:
+def _range(limits: Iterable[float], name: str) -> tuple[float, float]:
     try:
         lo, hi = (float(x) for x in limits)
     except (TypeError, ValueError):

@@ -109,14 +109,25 @@ def _steps(n: int) -> tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], 
     return s
 
 
-def _follow(points: list, anchor, first: int, steps, lengths: list, rest_dirs: list, away: float) -> None:
-    """The pass both directions share: ``points[first]`` goes on ``anchor``, then each joint of
-    ``steps`` (``(joint, bone)`` pairs, walking away from ``first``) goes on the line to its old
-    position at its bone's length. ``away`` (±1) orients the rest direction of a bone, taken
-    when the joint sits exactly where the previous one landed and where it was.
+def _follow(
+    points: list,
+    anchor: Sequence[float],
+    first: int,
+    steps: tuple[tuple[int, int], ...],
+    lengths: list,
+    rest_dirs: list,
+    away: float,
+) -> None:
+    """The pass both directions share.
+
+    ``points[first]`` goes on ``anchor``, then each joint of ``steps`` (``(joint, bone)`` pairs,
+    walking away from ``first``) goes on the line to its old position at its bone's length.
+    ``away`` (±1) orients the rest direction of a bone, taken when the joint sits exactly where
+    the previous one landed and where it was.
 
     One loop over precomputed index pairs: as fast as the two inlined mirror loops it replaced
-    (measured on 10-bone chains, same run), where a loop over ``zip`` of ranges cost 14 %."""
+    (measured on 10-bone chains, same run), where a loop over ``zip`` of ranges cost 14 %.
+    """
     qx, qy, qz = anchor
     old = points[first]
     points[first] = [qx, qy, qz]

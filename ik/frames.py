@@ -97,7 +97,7 @@ def skew(v: ArrayLike) -> np.ndarray:
     [0.0, 0.0, 1.0]
     """
     v = np.asarray(v, dtype=float)
-    k = np.zeros(v.shape[:-1] + (3, 3))
+    k = np.zeros((*v.shape[:-1], 3, 3))
     x, y, z = v[..., 0], v[..., 1], v[..., 2]
     k[..., 0, 1], k[..., 0, 2] = -z, y
     k[..., 1, 0], k[..., 1, 2] = z, -x

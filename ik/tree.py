@@ -248,12 +248,14 @@ class Tree:
         return TreeResult(tuple(results), errors, err, it, err <= tol)
 
     @staticmethod
-    def _errors(pts, goal) -> dict:
+    def _errors(pts: list[np.ndarray], goal: dict[int, np.ndarray]) -> dict[int, float]:
         return {k: float(np.linalg.norm(pts[k][-1] - t)) for k, t in goal.items()}
 
-    def _backward_stage(self, pts, goal, rots) -> None:
-        """Children before parents: each chain's end goes to its target or to the centroid
-        of the sub-base positions its children proposed."""
+    def _backward_stage(self, pts: list[np.ndarray], goal: dict[int, np.ndarray], rots: list) -> None:
+        """Children before parents: each chain's end goes to its target or its children's centroid.
+
+        The centroid is that of the sub-base positions the child chains proposed.
+        """
         proposals: dict[int, list] = {}
         for k in reversed(self._order):
             c = self._chains[k]
@@ -271,9 +273,13 @@ class Tree:
             if parent is not None:
                 proposals.setdefault(parent, []).append(pts[k][0])
 
-    def _forward_stage(self, pts, twists, bases, root, rots) -> None:
-        """Parents before children: the root chain from the root, every other chain from its
-        parent's end joint, its joint limits relative to the parent's last bone."""
+    def _forward_stage(
+        self, pts: list[np.ndarray], twists: list[np.ndarray], bases: list, root: np.ndarray, rots: list
+    ) -> None:
+        """Parents before children: the root chain from the root, the others from their parent's end.
+
+        Each chain's joint limits are relative to its parent's last bone.
+        """
         for k in self._order:
             c = self._chains[k]
             parent = self._parents[k]
@@ -282,7 +288,8 @@ class Tree:
                 bases[k] = self._base(k, pts, twists, bases)
             pts[k], twists[k], rots[k] = c.forward_pass(pts[k], start, twists[k], bases[k])
 
-    def _base(self, k, pts, twists, bases) -> np.ndarray:
+    def _base(self, k: int, pts: list[np.ndarray], twists: list[np.ndarray], bases: list) -> np.ndarray:
         """Rotation of chain k's parent's last bone: the frame chain k's joint 0 hangs from."""
         p = self._parents[k]
+        assert p is not None, "the root chain hangs from the tree's base, not from a parent"
         return self._chains[p].rotations(pts[p], twists[p], base=bases[p])[-1]

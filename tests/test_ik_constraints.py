@@ -191,7 +191,7 @@ def test_random_limits_random_frames_random_targets(seed, n):
     rest = np.vstack([np.zeros(3), np.cumsum(steps, axis=0)])
     frames = Rotation.random(n + 1, random_state=int(rng.integers(1 << 31)))
     cons = []
-    for i in range(n):
+    for _i in range(n):
         kind = rng.integers(4)
         if kind == 0:
             cons.append(

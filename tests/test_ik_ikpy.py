@@ -4,9 +4,9 @@ targets our end-effector error is at least as small as ikpy's."""
 from __future__ import annotations
 
 import numpy as np
-from support.tooling import require_module
 
 import ik
+from support.tooling import require_module
 
 
 def test_error_at_most_ikpys_on_random_reachable_targets():

@@ -8,10 +8,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.spatial.transform import RigidTransform, Rotation
-from support.tooling import require_module
 
 from rigkit import Motor, MotorError
 from rigkit.algebra.motor import exp_apply
+from support.tooling import require_module
 
 RNG = np.random.default_rng(12345)
 
@@ -42,11 +42,11 @@ def cga():
 
         @staticmethod
         def motor(c):
-            return sum(float(ci) * b for ci, b in zip(c, basis))
+            return sum(float(ci) * b for ci, b in zip(c, basis, strict=True))
 
         @staticmethod
         def bivector(b):
-            return sum(float(bi) * v for bi, v in zip(b, bivector_basis))
+            return sum(float(bi) * v for bi, v in zip(b, bivector_basis, strict=True))
 
         @staticmethod
         def components(mv):

@@ -71,7 +71,7 @@ def test_both_routes_match_exp_apply_at_every_angle(route, dtype, tol):
     ref = unfused(B, p)
     scale = np.abs(p).max() + 2 * np.abs(B[:, 3:]).max()  # |p| + |translation|
     err = np.abs(got - ref).max(axis=1).reshape(len(THETAS), -1).max(axis=1) / scale
-    assert err.max() < tol, dict(zip(THETAS, err))
+    assert err.max() < tol, dict(zip(THETAS, err, strict=True))
 
 
 def test_pure_translation_exact_and_rotation_only(route):

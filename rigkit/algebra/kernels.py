@@ -18,6 +18,9 @@ operations on a million rows are memory-bound, on 16k rows they are not.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import Any
+
 import numpy as np
 
 from rigkit.algebra.rigid import rigid_matrix
@@ -28,7 +31,7 @@ CHUNK = 16384
 S, E12, E31, E23, E1I, E2I, E3I, E123I = range(8)
 
 
-def _chunks(n: int):
+def _chunks(n: int) -> Iterator[slice]:
     for start in range(0, n, CHUNK):
         yield slice(start, min(start + CHUNK, n))
 
@@ -48,7 +51,17 @@ def _quats(c: np.ndarray) -> tuple[np.ndarray, ...]:
     return tuple(q)
 
 
-def _store(out: np.ndarray, rw, rx, ry, rz, dw, dx, dy, dz) -> None:
+def _store(
+    out: np.ndarray,
+    rw: np.ndarray,
+    rx: np.ndarray,
+    ry: np.ndarray,
+    rz: np.ndarray,
+    dw: np.ndarray,
+    dx: np.ndarray,
+    dy: np.ndarray,
+    dz: np.ndarray,
+) -> None:
     out[:, S] = rw
     out[:, E23] = -rx
     out[:, E31] = -ry
@@ -59,7 +72,9 @@ def _store(out: np.ndarray, rw, rx, ry, rz, dw, dx, dy, dz) -> None:
     out[:, E3I] = dz
 
 
-def _qmul(aw, ax, ay, az, bw, bx, by, bz):
+def _qmul(
+    aw: Any, ax: Any, ay: Any, az: Any, bw: Any, bx: Any, by: Any, bz: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     return (
         aw * bw - ax * bx - ay * by - az * bz,
         aw * bx + ax * bw + ay * bz - az * by,
@@ -97,7 +112,7 @@ def product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         r = _qmul(*ra, *rb)
         d1 = _qmul(*ra, *db)
         d2 = _qmul(*da, *rb)
-        _store(out[sl], *r, *(x + y for x, y in zip(d1, d2)))
+        _store(out[sl], *r, *(x + y for x, y in zip(d1, d2, strict=True)))
     return out
 
 
@@ -177,12 +192,15 @@ _HUGE_THETA = 1e150
 
 
 def _exp_huge(b: np.ndarray) -> np.ndarray:
-    """`exp` of bivectors (m, 6) with |ω| ≥ 1e150, through the unit axis n = ω/|ω|:
+    """`exp` of bivectors (m, 6) with |ω| ≥ 1e150, through the unit axis n = ω/|ω|.
+
+    With it,
 
         r = (cos θ, sin θ · n),  d = (−sin θ (n·v), sinc θ · v + (n·v)(cos θ − sinc θ) n).
 
     The angle is then far beyond float64 resolution (one ulp of θ is many turns); what
-    matters is a unit motor, so θ is clipped to the largest float when |ω| overflows."""
+    matters is a unit motor, so θ is clipped to the largest float when |ω| overflows.
+    """
     w = -b[:, 2::-1]
     v = b[:, 3:]
     peak = np.abs(w).max(axis=1, keepdims=True)
@@ -307,7 +325,9 @@ def log(c: np.ndarray) -> np.ndarray:
     return out
 
 
-def _rotate(rw, rx, ry, rz, px, py, pz):
+def _rotate(
+    rw: np.ndarray, rx: np.ndarray, ry: np.ndarray, rz: np.ndarray, px: np.ndarray, py: np.ndarray, pz: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # v' = v + 2 w (u × v) + 2 u × (u × v), u = (rx, ry, rz): a unit quaternion's rotation.
     cx = ry * pz - rz * py
     cy = rz * px - rx * pz
@@ -322,7 +342,16 @@ def _rotate(rw, rx, ry, rz, px, py, pz):
     )
 
 
-def _translation(rw, rx, ry, rz, dw, dx, dy, dz):
+def _translation(
+    rw: np.ndarray,
+    rx: np.ndarray,
+    ry: np.ndarray,
+    rz: np.ndarray,
+    dw: np.ndarray,
+    dx: np.ndarray,
+    dy: np.ndarray,
+    dz: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # t = −2 (d r̄)_xyz = −2 (rw·dv − dw·rv + rv × dv)
     return (
         -2.0 * (rw * dx - dw * rx + ry * dz - rz * dy),

@@ -60,8 +60,9 @@ def _rescaled(a: np.ndarray) -> np.ndarray:
     Motors and quaternions given up to scale are normalized by a norm, and the norm's
     squares overflow above ~1e154 and vanish below ~1e-162 (a subnormal quaternion would be
     rejected as zero, a huge one turned into zeros): dividing by the row's peak first puts
-    every row's norm in [1, √width]."""
-    peak = np.abs(a).max(axis=-1, keepdims=True) if a.size else np.ones(a.shape[:-1] + (1,))
+    every row's norm in [1, √width].
+    """
+    peak = np.abs(a).max(axis=-1, keepdims=True) if a.size else np.ones((*a.shape[:-1], 1))
     return a / np.where(peak > 0.0, peak, 1.0)
 
 
@@ -152,7 +153,7 @@ class Motor:
         [[1.0, 2.0, 3.0], [1.0, 2.0, 3.0], [1.0, 2.0, 3.0]]
         """
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
-        c = np.zeros(shape + (8,))
+        c = np.zeros((*shape, 8))
         c[..., 0] = 1.0
         return cls._wrap(c)
 
@@ -176,7 +177,7 @@ class Motor:
         [1.0, 2.0, 4.0]
         """
         t = _as_float_array(translation, "translation", 3)
-        c = np.zeros(t.shape[:-1] + (8,))
+        c = np.zeros((*t.shape[:-1], 8))
         c[..., 0] = 1.0
         c[..., 4:7] = -0.5 * t
         return cls._wrap(c)
@@ -208,11 +209,11 @@ class Motor:
         if q.size and norm.min() < 1e-12:
             raise MotorError("quaternion: zero-norm quaternion")
         q = q / norm
-        t = np.zeros(q.shape[:-1] + (3,)) if translation is None else _as_float_array(translation, "translation", 3)
+        t = np.zeros((*q.shape[:-1], 3)) if translation is None else _as_float_array(translation, "translation", 3)
         shape = np.broadcast_shapes(q.shape[:-1], t.shape[:-1])
-        qf = _flat(np.broadcast_to(q, shape + (4,)), 4)
-        tf = _flat(np.broadcast_to(t, shape + (3,)), 3)
-        return cls._wrap(K.from_quaternion_translation(qf, tf).reshape(shape + (8,)))
+        qf = _flat(np.broadcast_to(q, (*shape, 4)), 4)
+        tf = _flat(np.broadcast_to(t, (*shape, 3)), 3)
+        return cls._wrap(K.from_quaternion_translation(qf, tf).reshape((*shape, 8)))
 
     @classmethod
     def from_rotvec(cls, rotvec: ArrayLike, translation: ArrayLike | None = None) -> Motor:
@@ -238,7 +239,7 @@ class Motor:
         """
         rv = _as_float_array(rotvec, "rotvec", 3)
         t = np.zeros(rv.shape) if translation is None else translation
-        half = np.zeros(rv.shape[:-1] + (6,))
+        half = np.zeros((*rv.shape[:-1], 6))
         half[..., 0] = -0.5 * rv[..., 2]
         half[..., 1] = -0.5 * rv[..., 1]
         half[..., 2] = -0.5 * rv[..., 0]
@@ -339,7 +340,7 @@ class Motor:
             )
             raise MotorError(f"matrix: entry {i} is not a rigid motion: {why}")
         q = Rotation.from_matrix(rot).as_quat()
-        return cls.from_quaternion(q.reshape(m.shape[:-2] + (4,)), m[..., :3, 3])
+        return cls.from_quaternion(q.reshape((*m.shape[:-2], 4)), m[..., :3, 3])
 
     @classmethod
     def from_dual_quaternion(cls, dual_quaternion: ArrayLike, *, scalar_first: bool = False) -> Motor:
@@ -409,7 +410,7 @@ class Motor:
         True
         """
         b = _as_float_array(bivectors, "bivectors", 6)
-        return cls._wrap(K.exp(_flat(b, 6)).reshape(b.shape[:-1] + (8,)))
+        return cls._wrap(K.exp(_flat(b, 6)).reshape((*b.shape[:-1], 8)))
 
     @classmethod
     def random(
@@ -442,8 +443,8 @@ class Motor:
         """
         rng = np.random.default_rng(rng)
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
-        q = rng.normal(size=shape + (4,))
-        return cls.from_quaternion(q, translation_scale * rng.normal(size=shape + (3,)))
+        q = rng.normal(size=(*shape, 4))
+        return cls.from_quaternion(q, translation_scale * rng.normal(size=(*shape, 3)))
 
     @classmethod
     def concatenate(cls, motors: Iterable[Motor]) -> Motor:
@@ -500,7 +501,7 @@ class Motor:
         >>> Motor.from_translation([1.0, 2.0, 3.0]).as_matrix()[:3, 3].tolist()
         [1.0, 2.0, 3.0]
         """
-        return K.to_matrix(_flat(self._c, 8)).reshape(self.shape + (4, 4))
+        return K.to_matrix(_flat(self._c, 8)).reshape((*self.shape, 4, 4))
 
     def as_quaternion(self) -> np.ndarray:
         """Rotation quaternions in (x, y, z, w) order (glTF's and scipy's), with w ≥ 0.
@@ -517,7 +518,7 @@ class Motor:
         """
         q = K.quaternion(_flat(self._c, 8))
         q *= np.where(q[:, 3:4] < 0, -1.0, 1.0)
-        return q.reshape(self.shape + (4,))
+        return q.reshape((*self.shape, 4))
 
     @property
     def translation(self) -> np.ndarray:
@@ -533,7 +534,7 @@ class Motor:
         >>> np.round(Motor.from_rotvec([0.0, 0.0, 1.0], translation=[4.0, 5.0, 6.0]).translation, 12).tolist()
         [4.0, 5.0, 6.0]
         """
-        return K.translation(_flat(self._c, 8)).reshape(self.shape + (3,))
+        return K.translation(_flat(self._c, 8)).reshape((*self.shape, 3))
 
     def as_rotvec(self) -> np.ndarray:
         """Rotation vectors of the rotation parts (angle in [0, π]).
@@ -548,7 +549,7 @@ class Motor:
         >>> np.round(Motor.from_rotvec([0.0, 0.3, 0.0]).as_rotvec(), 12).tolist()
         [0.0, 0.3, 0.0]
         """
-        return Rotation.from_quat(self.as_quaternion().reshape(-1, 4)).as_rotvec().reshape(self.shape + (3,))
+        return Rotation.from_quat(self.as_quaternion().reshape(-1, 4)).as_rotvec().reshape((*self.shape, 3))
 
     def as_rotation(self) -> Rotation:
         """The rotation parts as a :class:`scipy.spatial.transform.Rotation`.
@@ -611,7 +612,7 @@ class Motor:
         if scalar_first:
             real = np.roll(real, 1, axis=-1)
             dual = np.roll(dual, 1, axis=-1)
-        return np.concatenate([real, dual], axis=1).reshape(self.shape + (8,))
+        return np.concatenate([real, dual], axis=1).reshape((*self.shape, 8))
 
     def log(self) -> np.ndarray:
         """Logarithm: the bivectors whose exponentials are these motors.
@@ -629,7 +630,7 @@ class Motor:
         >>> Motor.from_translation([2.0, 0.0, 0.0]).log().tolist()
         [0.0, 0.0, 0.0, -1.0, 0.0, 0.0]
         """
-        return K.log(_flat(self._c, 8)).reshape(self.shape + (6,))
+        return K.log(_flat(self._c, 8)).reshape((*self.shape, 6))
 
     # -------------------------------------------------------------- operations
     @property
@@ -692,7 +693,7 @@ class Motor:
             index = (index,)
         if any(i is Ellipsis for i in index):
             raise TypeError("Motor indexing does not accept Ellipsis")
-        return Motor._wrap(self._c[index + (slice(None),)])
+        return Motor._wrap(self._c[(*index, slice(None))])
 
     def __iter__(self) -> Iterator[Motor]:
         for i in range(len(self)):
@@ -718,12 +719,12 @@ class Motor:
         """
         if len(shape) == 1 and not isinstance(shape[0], int):
             shape = tuple(shape[0])
-        return Motor._wrap(self._c.reshape(tuple(shape) + (8,)))
+        return Motor._wrap(self._c.reshape((*tuple(shape), 8)))
 
     def _pair(self, other: Motor) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
         shape = np.broadcast_shapes(self.shape, other.shape)
-        a = _flat(np.broadcast_to(self._c, shape + (8,)), 8)
-        b = _flat(np.broadcast_to(other._c, shape + (8,)), 8)
+        a = _flat(np.broadcast_to(self._c, (*shape, 8)), 8)
+        b = _flat(np.broadcast_to(other._c, (*shape, 8)), 8)
         return a, b, shape
 
     def __mul__(self, other: Motor) -> Motor:
@@ -748,7 +749,7 @@ class Motor:
         if not isinstance(other, Motor):
             return NotImplemented
         a, b, shape = self._pair(other)
-        return Motor._wrap(K.product(a, b).reshape(shape + (8,)))
+        return Motor._wrap(K.product(a, b).reshape((*shape, 8)))
 
     def __rmul__(self, other: Any) -> Any:
         return NotImplemented
@@ -788,8 +789,8 @@ class Motor:
     def _points_and_motors(self, points: ArrayLike, name: str) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
         p = _as_float_array(points, name, 3)
         shape = np.broadcast_shapes(self.shape, p.shape[:-1])
-        c = _flat(np.broadcast_to(self._c, shape + (8,)), 8)
-        pf = _flat(np.broadcast_to(p, shape + (3,)), 3)
+        c = _flat(np.broadcast_to(self._c, (*shape, 8)), 8)
+        pf = _flat(np.broadcast_to(p, (*shape, 3)), 3)
         return c, pf, shape
 
     def apply(self, points: ArrayLike) -> np.ndarray:
@@ -812,7 +813,7 @@ class Motor:
         [[-1.0, 0.0, 1.0], [0.0, -2.0, 1.0]]
         """
         c, p, shape = self._points_and_motors(points, "points")
-        return K.apply(c, p).reshape(shape + (3,))
+        return K.apply(c, p).reshape((*shape, 3))
 
     def apply_vector(self, vectors: ArrayLike) -> np.ndarray:
         """Rotate directions (normals, bone directions) by the rotation parts only.
@@ -834,7 +835,7 @@ class Motor:
         [0.0, 1.0, 0.0]
         """
         c, p, shape = self._points_and_motors(vectors, "vectors")
-        return K.apply(c, p, rotate_only=True).reshape(shape + (3,))
+        return K.apply(c, p, rotate_only=True).reshape((*shape, 3))
 
     def aligned(self, reference: Motor | None = None) -> Motor:
         """The same motions, with each motor's sign chosen like the reference's.
@@ -862,7 +863,7 @@ class Motor:
             a, b, shape = self._pair(reference)
             dot = np.einsum("ij,ij->i", a[:, :4], b[:, :4])
             s = np.where(dot < 0, -1.0, 1.0)[:, None]
-            return Motor._wrap((a * s).reshape(shape + (8,)))
+            return Motor._wrap((a * s).reshape((*shape, 8)))
         return Motor._wrap(self._c * s)
 
     def approx_equal(self, other: Motor, atol: float = 1e-9) -> np.ndarray:
@@ -1017,10 +1018,10 @@ def exp_apply(bivectors: ArrayLike, points: ArrayLike) -> np.ndarray:
     b = _as_float_array(bivectors, "bivectors", 6)
     p = _as_float_array(points, "points", 3)
     shape = np.broadcast_shapes(b.shape[:-1], p.shape[:-1])
-    bf = _flat(np.broadcast_to(b, shape + (6,)), 6)
-    pf = _flat(np.broadcast_to(p, shape + (3,)), 3)
+    bf = _flat(np.broadcast_to(b, (*shape, 6)), 6)
+    pf = _flat(np.broadcast_to(p, (*shape, 3)), 3)
     # the fused kernel reads component-major slabs; row-major views of them cost no copy
-    return screw_apply(lambda sl: bf[sl].T, np.ascontiguousarray(pf.T)).reshape(shape + (3,))
+    return screw_apply(lambda sl: bf[sl].T, np.ascontiguousarray(pf.T)).reshape((*shape, 3))
 
 
 def as_motor(x: Motor | ArrayLike) -> Motor:

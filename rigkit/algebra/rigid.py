@@ -41,7 +41,7 @@ def rigid_matrix(rotation: ArrayLike, translation: ArrayLike | None = None) -> n
     if t.shape[-1:] != (3,):
         raise InputError(f"translation must have shape (..., 3), got {t.shape}")
     lead = np.broadcast_shapes(r.shape[:-2], t.shape[:-1])
-    m = np.zeros(lead + (4, 4))
+    m = np.zeros((*lead, 4, 4))
     m[..., :3, :3] = r
     m[..., :3, 3] = t
     m[..., 3, 3] = 1.0

@@ -145,7 +145,7 @@ def screw_apply(
     True
     """
 
-    def fill(sl, dst):
+    def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
         b = blend(sl)
         dst[:3] = b[2::-1]  # (b23, b31, b12)
         dst[3:5] = dst[:2]
@@ -256,8 +256,10 @@ def screw_apply_slabs(
 def _unfused_rows(
     rows: np.ndarray, points_t: np.ndarray, which: np.ndarray, out: np.ndarray, rotate_only: bool
 ) -> None:
-    """Overwrite ``out[which]`` with exp(B)·p computed in float64 by the motor kernels (which
-    normalize the rotor before applying it): the fallback for rows of huge rotation bivectors."""
+    """Overwrite ``out[which]`` with exp(B)·p computed in float64 by the motor kernels.
+
+    The fallback for rows of huge rotation bivectors (the motor kernels never form θ²).
+    """
     b = np.zeros((int(which.sum()), 6))
     b[:, :3] = rows[2::-1, which].T  # (e12, e31, e23) = (a_z, a_y, a_x)
     if not rotate_only:
@@ -267,7 +269,7 @@ def _unfused_rows(
     )
 
 
-def _scratch(n: int, dt: np.dtype):
+def _scratch(n: int, dt: np.dtype) -> tuple[np.ndarray, ...]:
     """Per-slab buffers: slab rows, periodic U, two (3, n) temporaries, five (n,) ones."""
     return (
         np.empty((SLAB_ROWS, n), dt),
@@ -278,10 +280,13 @@ def _scratch(n: int, dt: np.dtype):
     )
 
 
-def _coefficients_sincos(x2, s, c, w):
+def _coefficients_sincos(
+    x2: np.ndarray, s: np.ndarray, c: np.ndarray, w: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(g, c_s, F) from θ² (> 0) via sin and cos of θ; ``x2`` is kept, the rest is scratch.
 
-    Returns views into ``s``, ``c``, ``w``: g = sinc²θ, c_s = cos θ sinc θ, F = (1 − c_s)/θ²."""
+    Returns views into ``s``, ``c``, ``w``: g = sinc²θ, c_s = cos θ sinc θ, F = (1 − c_s)/θ².
+    """
     np.sqrt(x2, out=w)
     np.sin(w, out=s)
     np.cos(w, out=c)
@@ -293,7 +298,9 @@ def _coefficients_sincos(x2, s, c, w):
     return s, c, w
 
 
-def _coefficients_tan(x2, s, c, w):
+def _coefficients_tan(
+    x2: np.ndarray, s: np.ndarray, c: np.ndarray, w: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(g, c_s, F) as `_coefficients_sincos`, from t = tan(θ/2) (one transcendental call)."""
     np.sqrt(x2, out=w)
     w *= 0.5  # h = θ/2
