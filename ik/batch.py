@@ -17,17 +17,34 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from ik.checks import as_points, bone_lengths, count, positive
+from ik.fabrik import CLOSE_GATE, UNSTICK_TILT
 from rigkit.errors import IKError
-
-from ik._checks import as_points, bone_lengths, count, positive
-from ik.chain import _UNSTICK_TILT
-from ik.fabrik import CLOSE_GATE
 
 
 @dataclass(frozen=True)
 class BatchResult:
-    """``positions`` (B, n+1, 3), ``error`` (B,), ``iterations`` (B,), ``reached`` (B,)."""
+    """Solved poses of :func:`solve_batch`.
+
+    Attributes
+    ----------
+    positions : (B, n+1, 3) ndarray
+        Posed joints of every chain.
+    error : (B,) ndarray
+        End-effector distances to the targets.
+    iterations : (B,) ndarray
+        FABRIK iterations run per chain.
+    reached : (B,) ndarray of bool
+        ``error <= tolerance``.
+
+    Examples
+    --------
+    >>> r = solve_batch(np.zeros((2, 3, 3)) + [[0.0, 0, 0], [0, 1, 0], [0, 2, 0]], [[1.0, 1, 0], [0, 1, 1]])
+    >>> r.positions.shape, r.reached.tolist()
+    ((2, 3, 3), [True, True])
+    """
 
     positions: np.ndarray
     error: np.ndarray
@@ -39,10 +56,13 @@ def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
-def _passes(p: np.ndarray, lengths: np.ndarray, root: np.ndarray, target: np.ndarray,
-            rest_dirs: np.ndarray, fixed_root: bool) -> None:
-    """One backward and one forward pass on component-major arrays: ``p`` (n+1, 3, B),
-    ``lengths`` (n, B), ``root``/``target`` (3, B), ``rest_dirs`` (n, 3, B); in place."""
+def _passes(
+    p: np.ndarray, lengths: np.ndarray, root: np.ndarray, target: np.ndarray, rest_dirs: np.ndarray, fixed_root: bool
+) -> None:
+    """One backward and one forward pass on component-major arrays, in place.
+
+    ``p`` (n+1, 3, B), ``lengths`` (n, B), ``root``/``target`` (3, B), ``rest_dirs`` (n, 3, B).
+    """
     n = len(lengths)
     q = target
     p[n] = q
@@ -96,9 +116,13 @@ def _perpendicular(a: np.ndarray) -> np.ndarray:
     return w / _norm(w)
 
 
-def _unstick(p, lengths, total, root, target, skip) -> None:
-    """Tilt straight chains whose target lies on their own line (see ``Chain._unstick``),
-    except those flagged in ``skip``."""
+def _unstick(
+    p: np.ndarray, lengths: np.ndarray, total: np.ndarray, root: np.ndarray, target: np.ndarray, skip: np.ndarray
+) -> None:
+    """Tilt straight chains whose target lies on their own line, except those flagged in ``skip``.
+
+    The batched form of :class:`ik.Chain`'s tilt (the same tent of bones, turned by ``UNSTICK_TILT``).
+    """
     n = len(lengths)
     if n < 2:
         return
@@ -117,19 +141,47 @@ def _unstick(p, lengths, total, root, target, skip) -> None:
     along = np.sign((np.diff(p[:, :, stuck], axis=0) * a).sum(1))  # (n, S)
     along[along == 0] = 1.0
     side = np.where(np.arange(n) < n // 2, 1.0, -1.0)[:, None]
-    dirs = np.cos(_UNSTICK_TILT) * along[:, None, :] * a + (np.sin(_UNSTICK_TILT) * side)[:, None, :] * w
+    dirs = np.cos(UNSTICK_TILT) * along[:, None, :] * a + (np.sin(UNSTICK_TILT) * side)[:, None, :] * w
     steps = lengths[:, None, stuck] * dirs
     p[1:, :, stuck] = root[:, stuck] + np.cumsum(steps, axis=0)
 
 
-def solve_batch(positions, targets, *, tolerance: float | None = None, max_iterations: int = 100,
-                fixed_root: bool = True) -> BatchResult:
-    """Solve B independent chains ``positions`` (B, n+1, 3) for ``targets`` (B, 3).
+def solve_batch(
+    positions: ArrayLike,
+    targets: ArrayLike,
+    *,
+    tolerance: float | None = None,
+    max_iterations: int = 100,
+    fixed_root: bool = True,
+) -> BatchResult:
+    """Solve B independent unconstrained chains at once, vectorized over the batch.
 
-    ``tolerance``: absolute end-effector distance (default 1e-6 × each chain's length).
-    Roots are pinned at ``positions[:, 0]`` unless ``fixed_root=False``. Bone lengths of
-    each chain are those of its ``positions``; a zero-length bone or a non-finite value is
-    an :class:`rigkit.IKError`.
+    Parameters
+    ----------
+    positions : (B, n+1, 3) array_like
+        Each chain's joints: they define its bone lengths and root and are its starting pose.
+    targets : (B, 3) array_like
+        One end-effector target per chain.
+    tolerance : float, optional
+        Absolute end-effector distance counted as reached; default 1e-6 × each chain's length.
+    max_iterations : int, optional
+        FABRIK iterations at most.
+    fixed_root : bool, optional
+        Pin each root at ``positions[:, 0]`` (default).
+
+    Returns
+    -------
+    BatchResult
+        Poses, errors, iteration counts. A zero-length bone or a non-finite value raises
+        :class:`rigkit.IKError`.
+
+    Examples
+    --------
+    >>> rest = np.array([[0.0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0]])
+    >>> targets = np.random.default_rng(0).uniform(-1.5, 1.5, size=(100, 3))
+    >>> r = solve_batch(np.broadcast_to(rest, (100, 4, 3)), targets)
+    >>> bool(r.reached.all()), np.allclose(np.linalg.norm(np.diff(r.positions, axis=1), axis=2), 1.0)
+    (True, True)
     """
     pos = as_points(positions, "positions", (-1, -1, 3))
     tgt = as_points(targets, "targets", (len(pos), 3))
@@ -141,7 +193,7 @@ def solve_batch(positions, targets, *, tolerance: float | None = None, max_itera
     tol = total * 1e-6 if tolerance is None else np.full(len(pos), positive(tolerance, "tolerance"))
 
     p = np.ascontiguousarray(pos.transpose(1, 2, 0))  # (n+1, 3, B)
-    lengths = np.ascontiguousarray(lengths3.T)       # (n, B)
+    lengths = np.ascontiguousarray(lengths3.T)  # (n, B)
     rest_dirs = np.diff(p, axis=0) / lengths[:, None, :]
     root = p[0].copy()
     target = np.ascontiguousarray(tgt.T)
@@ -166,7 +218,9 @@ def solve_batch(positions, targets, *, tolerance: float | None = None, max_itera
         _passes(sub, lengths[:, active], root[:, active], target[:, active], rest_dirs[:, :, active], fixed_root)
         new = _norm(sub[n] - target[:, active])
         if n >= 2:
-            near = (new > tol[active]) & (new <= CLOSE_GATE * np.minimum(lengths[n - 2, active], lengths[n - 1, active]))
+            near = (new > tol[active]) & (
+                new <= CLOSE_GATE * np.minimum(lengths[n - 2, active], lengths[n - 1, active])
+            )
             if near.any():
                 _close_last_two(sub, lengths[:, active], target[:, active], near)
                 new = _norm(sub[n] - target[:, active])

@@ -30,25 +30,31 @@ near the root, and the minimal rotation at a fold near 180° turns quickly with 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
+from scipy.spatial.transform import Rotation
 
-from rigkit.errors import IKError
-
-from ik import _vec3 as v3
 from ik import fabrik
-from ik._checks import as_points, bone_lengths, count, positive
+from ik import vec3 as v3
+from ik.checks import as_points, bone_lengths, count, positive
 from ik.constraints import BallSocket, Constraint, Hinge
-from ik.frames import as_rotation_matrices, axis_angle, cross, minimal_rotation, perpendicular_axis, rest_frames, unit
-from rigkit.algebra.motor import Motor
+from ik.frames import (
+    as_rotation_matrices,
+    axis_angle,
+    cross,
+    minimal_rotation,
+    perpendicular_axis,
+    rest_frames,
+    unit,
+)
+from rigkit.algebra import Motor, rigid_matrix
+from rigkit.errors import IKError
 
 #: an unconstrained joint: free swing and free twist
 FREE = BallSocket()
-
-#: tilt (radians) given to the bones of a straight chain whose target lies on its own line
-_UNSTICK_TILT = 0.2
 
 
 def _limits_direction(c: Constraint) -> bool:
@@ -58,9 +64,32 @@ def _limits_direction(c: Constraint) -> bool:
 
 @dataclass(frozen=True, eq=False)
 class IKResult:
-    """A solved pose. ``positions`` (n+1, 3); ``error`` = |end effector − target|;
-    ``iterations`` = FABRIK iterations run; ``reached`` = ``error <= tolerance``;
-    ``twist`` (n,) = each joint's twist about its bone (radians)."""
+    """A solved pose of a :class:`Chain` (returned by :meth:`Chain.solve`).
+
+    Attributes
+    ----------
+    chain : Chain
+        The chain solved.
+    positions : (n+1, 3) ndarray
+        Posed joint positions, read-only; every bone keeps its rest length.
+    error : float
+        Distance from the end effector to the target.
+    iterations : int
+        FABRIK iterations run.
+    reached : bool
+        ``error <= tolerance``.
+    twist : (n,) ndarray
+        Each joint's twist about its bone (radians), read-only.
+    base : (3, 3) ndarray or None
+        Rotation of joint 0's parent (set by :class:`ik.Tree`), None for the identity.
+
+    Examples
+    --------
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+    >>> r = chain.solve([1.0, 1.0, 0.0])
+    >>> r.reached, r.positions.shape
+    (True, (3, 3))
+    """
 
     chain: Chain
     positions: np.ndarray
@@ -72,39 +101,98 @@ class IKResult:
     _cache: dict = field(default_factory=dict, repr=False)
 
     def rotations(self) -> np.ndarray:
-        """World rotations rest → posed, ``(n+1, 3, 3)`` (entry n = the end effector's,
-        equal to the last bone's)."""
+        """World rotations rest → posed of every joint, by parallel transport.
+
+        Returns
+        -------
+        (n+1, 3, 3) ndarray
+            Read-only; entry n (the end effector) equals the last bone's.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> r = chain.solve([0.0, 2.0, 0.0])
+        >>> np.allclose(r.rotations(), np.eye(3))
+        True
+        """
         if "rot" not in self._cache:
             r = self.chain.rotations(self.positions, self.twist, base=self.base)
             r.setflags(write=False)
             self._cache["rot"] = r
         return self._cache["rot"]
 
-    def joint_motors(self):
-        """One :class:`rigkit.Motor` per joint, shape ``(n+1,)``: posed frame × inverse rest
-        frame. Entry i maps rest joint i onto posed joint i and rotates like bone i; the
-        last entry (n) belongs to the end effector and rotates like the last bone."""
+    def joint_motors(self) -> Motor:
+        """One motor per joint: posed frame × inverse rest frame.
+
+        Returns
+        -------
+        rigkit.Motor
+            Shape (n+1,). Entry i maps rest joint i onto posed joint i and rotates like bone i;
+            entry n belongs to the end effector and rotates like the last bone.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> r = chain.solve([1.0, 1.0, 0.0])
+        >>> np.allclose(r.joint_motors().apply(chain.positions), r.positions)
+        True
+        """
         return self.chain.joint_motors(self.positions, self.twist, base=self.base, rotations=self.rotations())
 
-    def joint_frames(self):
-        """Posed joint frames as motors ``(n+1,)``: rotation ``D_i F⁰_i``, translation ``p_i``."""
+    def joint_frames(self) -> Motor:
+        """Posed joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``.
+
+        Returns
+        -------
+        rigkit.Motor
+            Shape (n+1,); ``joint_frames()[i].apply([0, 0, 0])`` is joint i.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> r = chain.solve([1.0, 1.0, 0.0])
+        >>> np.allclose(r.joint_frames().translation, r.positions)
+        True
+        """
         return self.chain.frames_as_motors(self.positions, self.rotations())
 
 
 class Chain:
     """A serial chain of joints for FABRIK.
 
+    Joint 0 is the root, joint n the end effector; joint i's constraint limits bone i (joint
+    i → joint i+1).
+
     Parameters
     ----------
-    positions : (n+1, 3) rest joint positions; bone lengths are derived and fixed.
-    frames : optional (n+1, 3, 3) rest rotation matrices (or a scipy ``Rotation`` of
-        length n+1) giving each joint's rest orientation; default :func:`ik.frames.rest_frames`
-        (local +Y along the bone, no relative twist).
-    constraints : optional per-joint limits: a sequence of length n (``None`` = free) or a
-        mapping ``{joint index: constraint}``; joint i's constraint limits bone i.
+    positions : (n+1, 3) array_like
+        Rest joint positions; bone lengths are derived and fixed.
+    frames : (n+1, 3, 3) array_like or scipy.spatial.transform.Rotation, optional
+        Rest rotation of each joint; default :func:`ik.frames.rest_frames` (local +Y along
+        the bone, no relative twist).
+    constraints : sequence or mapping, optional
+        Per-joint limits: a sequence of length n (``None`` = free) or a mapping
+        ``{joint index: constraint}`` of :class:`ik.BallSocket`, :class:`ik.Hinge` or
+        :class:`ik.TwistLimit`.
+
+    Examples
+    --------
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0]],
+    ...               constraints={1: Hinge(axis=(1, 0, 0), limits=(0.0, 2.5))})
+    >>> len(chain), chain.n_bones, chain.length
+    (4, 3, 3.0)
+    >>> r = chain.solve([0.0, 2.0, 1.0])
+    >>> bool(r.reached), np.allclose(np.linalg.norm(np.diff(r.positions, axis=0), axis=1), 1.0)
+    (True, True)
     """
 
-    def __init__(self, positions, *, frames=None, constraints=None):
+    def __init__(
+        self,
+        positions: ArrayLike,
+        *,
+        frames: ArrayLike | Rotation | None = None,
+        constraints: Sequence[Constraint | None] | Mapping[int, Constraint | None] | None = None,
+    ) -> None:
         rest = as_points(positions, "positions", (-1, 3))
         if len(rest) < 2:
             raise IKError(f"positions: a chain needs at least 2 joints, got {len(rest)}")
@@ -127,14 +215,16 @@ class Chain:
         self._reverse_limits = any(_limits_direction(c) for c in self._constraints[1:])
         self._list_lengths = self._lengths.tolist()
         self._list_dirs = self._dirs.tolist()
-        # the same data as float tuples for the scalar passes (ik._vec3)
+        # the same data as float tuples for the scalar passes (ik.vec3)
         self._t_frames = [tuple(map(tuple, f)) for f in self._frames.tolist()]
         self._t_axes = [tuple(u) for u in self._axes.tolist()]
         self._t_refs = [tuple(r) for r in self._refs.tolist()]
         self._t_dirs = [tuple(d) for d in self._dirs.tolist()]
 
     @staticmethod
-    def _parse_constraints(constraints, n: int) -> list[Constraint]:
+    def _parse_constraints(
+        constraints: Sequence[Constraint | None] | Mapping[int, Constraint | None] | None, n: int
+    ) -> list[Constraint]:
         out: list[Constraint] = [FREE] * n
         if constraints is None:
             return out
@@ -152,36 +242,131 @@ class Chain:
     # ------------------------------------------------------------------ properties
     @property
     def positions(self) -> np.ndarray:
-        """Rest joint positions (n+1, 3), read-only."""
+        """Rest joint positions.
+
+        Returns
+        -------
+        (n+1, 3) ndarray
+            Read-only.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 2, 0]]).positions.tolist()
+        [[0.0, 0.0, 0.0], [0.0, 2.0, 0.0]]
+        """
         return self._rest
 
     @property
     def lengths(self) -> np.ndarray:
-        """Bone lengths (n,), read-only."""
+        """Bone lengths.
+
+        Returns
+        -------
+        (n,) ndarray
+            Read-only.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 2, 0], [0, 2, 1]]).lengths.tolist()
+        [2.0, 1.0]
+        """
         return self._lengths
 
     @property
     def length(self) -> float:
-        """Total length (the reach from the root)."""
+        """Total length: the reach from the root.
+
+        Returns
+        -------
+        float
+            The sum of the bone lengths.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 2, 0], [0, 2, 1]]).length
+        3.0
+        """
         return self._length
 
     @property
     def frames(self) -> np.ndarray:
-        """Rest frames (n+1, 3, 3), read-only."""
+        """Rest frames of the joints.
+
+        Returns
+        -------
+        (n+1, 3, 3) ndarray
+            Read-only rotation matrices (columns: the joint's local axes in world coordinates).
+
+        Examples
+        --------
+        >>> np.allclose(Chain([[0.0, 0, 0], [0, 1, 0]]).frames, np.eye(3))
+        True
+        """
         return self._frames
 
     @property
     def rest_axes(self) -> np.ndarray:
-        """Each bone's rest direction in its joint's rest frame (n, 3)."""
+        """Each bone's rest direction in its joint's rest frame.
+
+        Returns
+        -------
+        (n, 3) ndarray
+            Unit vectors (local +Y with the default frames).
+
+        Examples
+        --------
+        >>> np.round(Chain([[0.0, 0, 0], [1, 0, 0]]).rest_axes, 12).tolist()
+        [[0.0, 1.0, 0.0]]
+        """
         return self._axes
 
     @property
     def constraints(self) -> tuple[Constraint | None, ...]:
+        """The joint limits, one entry per bone.
+
+        Returns
+        -------
+        tuple
+            A constraint, or ``None`` for a free joint.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]], constraints={1: BallSocket((0.5, 0.5))}).constraints
+        (None, BallSocket(half_angles=(0.5, 0.5), twist=None, axis_reference=None))
+        """
         return tuple(None if c is FREE else c for c in self._constraints)
 
     @property
     def n_bones(self) -> int:
+        """Number of bones n (one less than the number of joints).
+
+        Returns
+        -------
+        int
+            ``len(chain) - 1``.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]]).n_bones
+        2
+        """
         return len(self._lengths)
+
+    @property
+    def free(self) -> bool:
+        """Whether no joint has limits (the solver then runs the plain FABRIK passes).
+
+        Returns
+        -------
+        bool
+            True when every constraint is ``None``.
+
+        Examples
+        --------
+        >>> Chain([[0.0, 0, 0], [0, 1, 0]]).free
+        True
+        """
+        return self._free
 
     def __len__(self) -> int:
         """Number of joints (n+1)."""
@@ -192,15 +377,39 @@ class Chain:
 
     # ------------------------------------------------------------------ frames
     def _carry(self, i: int, d_prev_rot: np.ndarray, d: np.ndarray) -> np.ndarray:
-        """Untwisted rotation of bone i: minimal rotation from ``D_{i-1} d⁰_i`` to ``d``, times
-        ``D_{i-1}``; a reversal turns about the joint's reference axis (or hinge axis)."""
+        """Untwisted rotation of bone i.
+
+        The minimal rotation from ``D_{i-1} d⁰_i`` to ``d``, times ``D_{i-1}``; a reversal turns
+        about the joint's reference axis (or hinge axis).
+        """
         fallback = d_prev_rot @ (self._frames[i] @ self._refs[i])
         return minimal_rotation(d_prev_rot @ self._dirs[i], d, fallback) @ d_prev_rot
 
-    def rotations(self, positions, twist=None, *, base=None) -> np.ndarray:
-        """World rotations rest → posed ``(..., n+1, 3, 3)`` of posed joint ``positions``
-        ``(..., n+1, 3)`` by parallel transport, with optional per-joint ``twist`` ``(..., n)``
-        and ``base`` rotation ``(..., 3, 3)`` (the parent of joint 0; default identity)."""
+    def rotations(
+        self, positions: ArrayLike, twist: ArrayLike | None = None, *, base: ArrayLike | None = None
+    ) -> np.ndarray:
+        """World rotations rest → posed of posed joint positions, by parallel transport.
+
+        Parameters
+        ----------
+        positions : (..., n+1, 3) array_like
+            Posed joints (one pose or a batch).
+        twist : (..., n) array_like, optional
+            Each joint's twist about its bone (radians); zero by default.
+        base : (..., 3, 3) array_like, optional
+            Rotation of joint 0's parent; identity by default.
+
+        Returns
+        -------
+        (..., n+1, 3, 3) ndarray
+            Entry n (the end effector) equals the last bone's.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> np.round(chain.rotations([[0.0, 0, 0], [1, 0, 0]])[0] @ [0.0, 1.0, 0.0], 12).tolist()
+        [1.0, 0.0, 0.0]
+        """
         p = np.asarray(positions, dtype=float)
         if p.ndim < 2 or p.shape[-2:] != (len(self), 3):
             raise IKError(f"positions: expected shape (..., {len(self)}, 3), got {p.shape}")
@@ -213,9 +422,9 @@ class Chain:
         if np.any(norms == 0.0):
             raise IKError("positions: two consecutive joints coincide; the bone has no direction")
         batch = p.shape[:-2]
-        prev = np.broadcast_to(np.eye(3) if base is None else np.asarray(base, float), batch + (3, 3))
-        tw = None if twist is None else np.broadcast_to(np.asarray(twist, dtype=float), batch + (n,))
-        out = np.empty(batch + (n + 1, 3, 3))
+        prev = np.broadcast_to(np.eye(3) if base is None else np.asarray(base, float), (*batch, 3, 3))
+        tw = None if twist is None else np.broadcast_to(np.asarray(twist, dtype=float), (*batch, n))
+        out = np.empty((*batch, n + 1, 3, 3))
         for i in range(n):
             r = self._carry(i, prev, d[..., i, :])
             if tw is not None:
@@ -225,9 +434,11 @@ class Chain:
         out[..., n, :, :] = out[..., n - 1, :, :]
         return out
 
-    def _rotations_one(self, p: np.ndarray, twist, base) -> np.ndarray:
-        """:meth:`rotations` of one pose, with the same formulas on float tuples (ik._vec3):
-        per joint a few 3×3 products, where numpy calls cost more than the arithmetic."""
+    def _rotations_one(self, p: np.ndarray, twist: ArrayLike | None, base: ArrayLike | None) -> np.ndarray:
+        """:meth:`rotations` of one pose, with the same formulas on float tuples (ik.vec3).
+
+        Per joint a few 3×3 products, where numpy calls cost more than the arithmetic.
+        """
         n = self.n_bones
         # directions by the same numpy call as the rest directions, so a bone at rest gives
         # bit-identical vectors and exactly the identity
@@ -249,44 +460,207 @@ class Chain:
         out[n] = out[n - 1]
         return out
 
-    def joint_motors(self, positions, twist=None, *, base=None, rotations=None):
-        """Joint motors for posed ``positions`` ``(..., n+1, 3)``: a :class:`rigkit.Motor` of
-        shape ``(..., n+1)``; entry i = posed frame i × inverse rest frame i (rotation ``D_i``,
-        translation ``p_i − D_i p⁰_i``), so it maps rest joint i exactly onto posed joint i and
-        is exactly the identity at the rest pose. The last entry (n) is the end effector's."""
+    def joint_motors(
+        self,
+        positions: ArrayLike,
+        twist: ArrayLike | None = None,
+        *,
+        base: ArrayLike | None = None,
+        rotations: np.ndarray | None = None,
+    ) -> Motor:
+        """Joint motors of posed positions: posed frame i × inverse rest frame i.
 
+        Each has rotation ``D_i`` and translation ``p_i − D_i p⁰_i``, so it maps rest joint i
+        exactly onto posed joint i and is exactly the identity at the rest pose.
+
+        Parameters
+        ----------
+        positions : (..., n+1, 3) array_like
+            Posed joints (a batch, e.g. :func:`ik.solve_batch`'s positions, works too).
+        twist : (..., n) array_like, optional
+            Joint twists (radians).
+        base : (..., 3, 3) array_like, optional
+            Rotation of joint 0's parent.
+        rotations : (..., n+1, 3, 3) ndarray, optional
+            Precomputed :meth:`rotations` of these positions.
+
+        Returns
+        -------
+        rigkit.Motor
+            Shape (..., n+1); the last entry is the end effector's.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> bool(chain.joint_motors(chain.positions).approx_equal(Motor.identity(3)).all())
+        True
+        """
         p = np.asarray(positions, dtype=float)
         rot = self.rotations(p, twist, base=base) if rotations is None else rotations
-        m = np.zeros(rot.shape[:-2] + (4, 4))
-        m[..., :3, :3] = rot
-        m[..., :3, 3] = p - np.einsum("...ij,...j->...i", rot, self._rest)
-        m[..., 3, 3] = 1.0
-        return Motor.from_matrix(m)
+        return Motor.from_matrix(rigid_matrix(rot, p - np.einsum("...ij,...j->...i", rot, self._rest)))
 
-    def frames_as_motors(self, positions, rotations):
-        """Joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``."""
+    def frames_as_motors(self, positions: ArrayLike, rotations: np.ndarray) -> Motor:
+        """Posed joint frames as motors: rotation ``D_i F⁰_i``, translation ``p_i``.
 
-        m = np.zeros(rotations.shape[:-2] + (4, 4))
-        m[..., :3, :3] = rotations @ self._frames
-        m[..., :3, 3] = positions
-        m[..., 3, 3] = 1.0
-        return Motor.from_matrix(m)
+        Parameters
+        ----------
+        positions : (..., n+1, 3) array_like
+            Posed joints.
+        rotations : (..., n+1, 3, 3) ndarray
+            Their :meth:`rotations`.
+
+        Returns
+        -------
+        rigkit.Motor
+            Shape (..., n+1).
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> m = chain.frames_as_motors(chain.positions, chain.rotations(chain.positions))
+        >>> np.allclose(m.as_matrix()[:, :3, :3], chain.frames)
+        True
+        """
+        return Motor.from_matrix(rigid_matrix(rotations @ self._frames, positions))
+
+    # ------------------------------------------------------------------ passes
+    def backward_pass(self, positions: ArrayLike, target: ArrayLike, rotations: np.ndarray | None = None) -> np.ndarray:
+        """One FABRIK backward pass (used by :class:`ik.Tree`).
+
+        The end effector goes on ``target``, then each joint toward its old position at its
+        bone's length.
+
+        Parameters
+        ----------
+        positions : (n+1, 3) array_like
+            The current pose.
+        target : (3,) array_like
+            Where the end effector goes.
+        rotations : (n, 3, 3) array_like, optional
+            The bone rotations of the last :meth:`forward_pass`; with them a chain whose joints
+            beyond the root limit the bone direction honours those limits in reverse.
+
+        Returns
+        -------
+        (n+1, 3) ndarray
+            The new pose (the root is generally moved off its pin).
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> chain.backward_pass(chain.positions, [0.0, 3.0, 0.0]).tolist()
+        [[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 3.0, 0.0]]
+        """
+        end = tuple(np.asarray(target, dtype=float).tolist())
+        if self._reverse_limits and rotations is not None:
+            points = [tuple(q) for q in np.asarray(positions, dtype=float).tolist()]
+            rots = [tuple(map(tuple, r)) for r in np.asarray(rotations, dtype=float).tolist()]
+            self._backward_constrained(points, end, rots)
+        else:
+            points = np.asarray(positions, dtype=float).tolist()
+            fabrik.backward(points, end, self._list_lengths, self._list_dirs)
+        return np.array(points)
+
+    def forward_pass(
+        self, positions: ArrayLike, root: ArrayLike, twist: ArrayLike | None = None, base: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """One FABRIK forward pass (used by :class:`ik.Tree`).
+
+        The root goes on ``root``, then each joint toward its old position, each bone projected
+        onto its joint's limits.
+
+        Parameters
+        ----------
+        positions : (n+1, 3) array_like
+            The current pose.
+        root : (3,) array_like
+            Where joint 0 goes.
+        twist : (n,) array_like, optional
+            Current joint twists (radians); zero by default.
+        base : (3, 3) array_like, optional
+            Rotation of joint 0's parent; identity by default.
+
+        Returns
+        -------
+        positions : (n+1, 3) ndarray
+            The new pose; it satisfies every joint limit.
+        twist : (n,) ndarray
+            The joint twists after the pass.
+        rotations : (n, 3, 3) ndarray or None
+            The bone rotations (input for :meth:`backward_pass`); None for a free chain.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+        >>> p, tw, rots = chain.forward_pass([[0.0, 1, 0], [0, 2, 0], [0, 3, 0]], [0.0, 0.0, 0.0])
+        >>> p.tolist(), rots is None
+        ([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 2.0, 0.0]], True)
+        """
+        start = tuple(np.asarray(root, dtype=float).tolist())
+        tw = np.zeros(self.n_bones) if twist is None else np.array(twist, dtype=float)
+        if self._free:
+            points = np.asarray(positions, dtype=float).tolist()
+            fabrik.forward(points, start, self._list_lengths, self._list_dirs)
+            return np.array(points), tw, None
+        pts = [tuple(q) for q in np.asarray(positions, dtype=float).tolist()]
+        base_t = v3.I3 if base is None else tuple(map(tuple, np.asarray(base, dtype=float).tolist()))
+        tw_l = tw.tolist()
+        rots = self._forward_constrained(pts, start, tw_l, base_t)
+        return np.array(pts), np.array(tw_l), np.array(rots)
 
     # ------------------------------------------------------------------ solve
-    def solve(self, target, *, tolerance: float | None = None, max_iterations: int = 100,
-              initial=None, root=None, fixed_root: bool = True, pole=None, base=None) -> IKResult:
-        """Pose the chain so that its end effector reaches ``target`` (3,).
+    def solve(
+        self,
+        target: ArrayLike,
+        *,
+        tolerance: float | None = None,
+        max_iterations: int = 100,
+        initial: IKResult | ArrayLike | None = None,
+        root: ArrayLike | None = None,
+        fixed_root: bool = True,
+        pole: ArrayLike | None = None,
+        base: ArrayLike | None = None,
+    ) -> IKResult:
+        """Pose the chain so that its end effector reaches ``target``.
 
-        ``tolerance``: end-effector distance counted as reached (default 1e-6 × length).
-        ``initial``: starting pose — an :class:`IKResult` (warm start; its twists are kept)
-        or positions (n+1, 3); default the rest pose. It is moved rigidly onto the root.
-        ``root``: where the root is pinned (default the rest root); ``fixed_root=False``
-        lets the root be dragged. ``pole`` (3,): the chain bends toward this point.
-        ``base`` (3, 3): rotation of joint 0's parent (used by :class:`ik.Tree`).
+        An unreachable target gives the chain stretched straight toward it (as far as the joint
+        limits allow). The returned pose always keeps the bone lengths and satisfies every
+        joint limit.
 
-        An unreachable target gives the chain stretched straight toward it (as far as
-        the joint limits allow). The returned pose always keeps the bone lengths and
-        satisfies every joint limit.
+        Parameters
+        ----------
+        target : (3,) array_like
+            Where the end effector should go.
+        tolerance : float, optional
+            End-effector distance counted as reached; default 1e-6 × :attr:`length`.
+        max_iterations : int, optional
+            FABRIK iterations at most.
+        initial : IKResult or (n+1, 3) array_like, optional
+            Starting pose: a previous result (a warm start; its twists are kept) or positions;
+            default the rest pose. It is moved rigidly onto the root.
+        root : (3,) array_like, optional
+            Where the root is pinned; default the rest root.
+        fixed_root : bool, optional
+            ``False`` lets the root be dragged.
+        pole : (3,) array_like, optional
+            The chain bends toward this point.
+        base : (3, 3) array_like, optional
+            Rotation of joint 0's parent (used by :class:`ik.Tree`).
+
+        Returns
+        -------
+        IKResult
+            The pose, its error and iteration count.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0]])
+        >>> r = chain.solve([1.0, 1.5, 0.5])
+        >>> bool(r.reached), bool(r.error <= 1e-6 * chain.length)
+        (True, True)
+        >>> r2 = chain.solve([1.1, 1.5, 0.5], initial=r)  # warm start along a dragged path
+        >>> bool(r2.reached)
+        True
         """
         t = as_points(target, "target", (3,))
         tol = self._length * 1e-6 if tolerance is None else positive(tolerance, "tolerance")
@@ -300,8 +674,9 @@ class Chain:
             start = self._rest
         elif isinstance(initial, IKResult):
             if initial.positions.shape != (n + 1, 3):
-                raise IKError(f"initial: a result for a chain of {len(initial.positions)} joints, "
-                              f"this chain has {n + 1}")
+                raise IKError(
+                    f"initial: a result for a chain of {len(initial.positions)} joints, this chain has {n + 1}"
+                )
             start = initial.positions
             twist = np.array(initial.twist, dtype=float)
         else:
@@ -312,7 +687,9 @@ class Chain:
             return self._solve_free(start, r, t, tol, iters, fixed_root, base_rot)
         return self._solve_constrained(start, r, t, tol, iters, fixed_root, pole_pt, base_rot, twist)
 
-    def _result(self, points, t, tol, it, twist, base=None) -> IKResult:
+    def _result(
+        self, points: ArrayLike, t: np.ndarray, tol: float, it: int, twist: ArrayLike, base: np.ndarray | None = None
+    ) -> IKResult:
         p = np.array(points, dtype=float)
         p.setflags(write=False)
         twist = np.asarray(twist, dtype=float)
@@ -320,7 +697,16 @@ class Chain:
         err = float(np.linalg.norm(p[-1] - t))
         return IKResult(self, p, err, it, err <= tol, twist, base)
 
-    def _solve_free(self, start, root, t, tol, iters, fixed_root, base) -> IKResult:
+    def _solve_free(
+        self,
+        start: np.ndarray,
+        root: np.ndarray,
+        t: np.ndarray,
+        tol: float,
+        iters: int,
+        fixed_root: bool,
+        base: np.ndarray | None,
+    ) -> IKResult:
         lengths, dirs = self._list_lengths, self._list_dirs
         root_l = root.tolist()
         t_l = t.tolist()
@@ -333,20 +719,32 @@ class Chain:
         fabrik.forward(points, root_l, lengths, dirs)  # restore the bone lengths of `initial`
         if fixed_root:
             points = self._unstick(np.array(points), root, t, None, base).tolist()
-        _, it = fabrik.iterate(points, root_l, t_l, lengths, dirs, tolerance=tol,
-                               max_iterations=iters, fixed_root=fixed_root)
+        _, it = fabrik.iterate(
+            points, root_l, t_l, lengths, dirs, tolerance=tol, max_iterations=iters, fixed_root=fixed_root
+        )
         return self._result(points, t, tol, it, np.zeros(self.n_bones), base)
 
-    def _straight(self, root, t) -> np.ndarray:
+    def _straight(self, root: np.ndarray, t: np.ndarray) -> np.ndarray:
         d, norm = unit(t - root)
         if norm == 0.0:
             d = self._dirs[0]
         return root + np.concatenate([[0.0], np.cumsum(self._lengths)])[:, None] * d
 
-    def _unstick(self, p, root, t, pole, base, tol=0.0) -> np.ndarray:
-        """A straight chain whose target lies on its own line never leaves that line under
-        FABRIK; tilt its bones (a tent, kinked toward the pole, the first hinge's bend side
-        or the root frame's reference axis) when the target is closer than full reach."""
+    def _unstick(
+        self,
+        p: np.ndarray,
+        root: np.ndarray,
+        t: np.ndarray,
+        pole: np.ndarray | None,
+        base: np.ndarray | None,
+        tol: float = 0.0,
+    ) -> np.ndarray:
+        """Tilt a straight chain whose target lies on its own line.
+
+        FABRIK never leaves that line; the bones are tilted into a tent, kinked toward the pole,
+        the first hinge's bend side or the root frame's reference axis, when the target is closer
+        than full reach.
+        """
         n = self.n_bones
         a, dist = unit(t - root)
         if dist < 1e-12 * self._length:
@@ -380,11 +778,24 @@ class Chain:
         along = np.sign(np.diff(p, axis=0) @ a)
         along[along == 0] = 1.0
         side = np.where(np.arange(n) < kink, 1.0, -1.0)
-        dirs = (math.cos(_UNSTICK_TILT) * along)[:, None] * a + (math.sin(_UNSTICK_TILT) * side)[:, None] * w
+        dirs = (math.cos(fabrik.UNSTICK_TILT) * along)[:, None] * a + (math.sin(fabrik.UNSTICK_TILT) * side)[
+            :, None
+        ] * w
         return root + np.concatenate([[np.zeros(3)], np.cumsum(self._lengths[:, None] * dirs, axis=0)])
 
     # ------------------------------------------------------------------ constrained
-    def _solve_constrained(self, start, root, t, tol, iters, fixed_root, pole, base, twist) -> IKResult:
+    def _solve_constrained(
+        self,
+        start: np.ndarray,
+        root: np.ndarray,
+        t: np.ndarray,
+        tol: float,
+        iters: int,
+        fixed_root: bool,
+        pole: np.ndarray | None,
+        base: np.ndarray | None,
+        twist: np.ndarray,
+    ) -> IKResult:
         lengths, dirs = self._list_lengths, self._list_dirs
         n = self.n_bones
         root_l, t_l = tuple(root.tolist()), tuple(t.tolist())
@@ -404,8 +815,10 @@ class Chain:
         best_pose = (list(p), list(tw))
         while it < iters and err > tol:
             if pole is not None:
-                p = [tuple(q) for q in self._turn_to_pole(np.array(p), np.array(root_l if fixed_root else p[0]),
-                                                          pole).tolist()]
+                p = [
+                    tuple(q)
+                    for q in self._turn_to_pole(np.array(p), np.array(root_l if fixed_root else p[0]), pole).tolist()
+                ]
             if self._reverse_limits:
                 self._backward_constrained(p, t_l, rots)
             else:
@@ -434,17 +847,20 @@ class Chain:
         return self._result(p, t, tol, it, tw, base)
 
     # The passes below run once per joint per iteration on one chain: plain float tuples
-    # (ik._vec3), not numpy, which costs more per call than the arithmetic on 3-vectors.
+    # (ik.vec3), not numpy, which costs more per call than the arithmetic on 3-vectors.
 
-    def _forward_constrained(self, p: list, root, twist: list, base) -> list:
-        """Forward pass that projects each bone onto its joint's limits (``p``, ``twist``
-        updated in place); returns the bone rotations ``D_i`` of the new pose."""
+    def _forward_constrained(self, p: list, root: Sequence[float], twist: list, base: v3.Mat) -> list:
+        """Forward pass that projects each bone onto its joint's limits.
+
+        ``p`` and ``twist`` are updated in place; returns the bone rotations ``D_i`` of the new pose.
+        """
         n = self.n_bones
         F, U, refs, dirs, L = self._t_frames, self._t_axes, self._t_refs, self._t_dirs, self._list_lengths
         prev = base
-        rots = [None] * n
+        rots: list = [None] * n
         p[0] = tuple(root)
-        untwisted_prev = d_prev = None
+        untwisted_prev: tuple = ()  # set at i = 0, read from i = 1 on
+        d_prev: tuple = ()
         for i in range(n):
             c = self._constraints[i]
             v, norm = v3.unit(v3.sub(p[i + 1], p[i]))
@@ -462,10 +878,12 @@ class Chain:
             untwisted_prev, d_prev = untwisted, d
         return rots
 
-    def _backward_constrained(self, p: list, target, rots: list) -> None:
-        """Backward pass honouring the limits in reverse (Aristidou & Lasenby 2011, §4):
-        once bone i+1 is placed, bone i is turned so that bone i+1 lies within joint i+1's
-        limits as seen from bone i's (carried) frame. In place."""
+    def _backward_constrained(self, p: list, target: Sequence[float], rots: list) -> None:
+        """Backward pass honouring the limits in reverse (Aristidou & Lasenby 2011, §4), in place.
+
+        Once bone i+1 is placed, bone i is turned so that bone i+1 lies within joint i+1's
+        limits as seen from bone i's (carried) frame.
+        """
         n = self.n_bones
         F, U, refs, L = self._t_frames, self._t_axes, self._t_refs, self._list_lengths
         old = list(p)
@@ -485,14 +903,17 @@ class Chain:
                     b = v3.matvec(v3.minimal_rotation(allowed, w, v3.matvec(frame, refs[i + 1])), b)
             p[i] = v3.axpy(-L[i], b, p[i + 1])
 
-    def _align_parent_twist(self, i, v, untwisted_parent, d_parent, current) -> float:
-        """Twist of joint i-1 (about its bone ``d_parent``) that turns joint i's hinge plane
-        to contain the proposed direction ``v``, within the parent's twist limits.
+    def _align_parent_twist(self, i: int, v: tuple, untwisted_parent: tuple, d_parent: tuple, current: float) -> float:
+        """Twist of joint i-1 that turns joint i's hinge plane toward the proposed direction.
+
+        The twist is about the parent's bone ``d_parent``, within its twist limits, and makes
+        the hinge plane contain ``v``.
 
         The hinge axis turns as ``a(τ) = a∥ + cos τ a⊥ + sin τ (d × a⊥)``; ``a(τ)·v = 0`` is
         ``A cos τ + B sin τ = −C``. Candidates: its roots, the best effort when it has none,
         and the current twist; the one whose projected direction is closest to ``v`` wins
-        (ties: the smallest change, for continuity)."""
+        (ties: the smallest change, for continuity).
+        """
         c = self._constraints[i]
         F, U, refs = self._t_frames, self._t_axes, self._t_refs
         limits = self._constraints[i - 1].twist_limits
@@ -523,9 +944,11 @@ class Chain:
                 best, best_key = tau, key
         return best
 
-    def _turn_to_pole(self, p: np.ndarray, root, pole) -> np.ndarray:
-        """``p`` with the inner joints rotated rigidly about the root→end-effector line so
-        that their mean offset from it points at the pole (bone lengths and the end stay put)."""
+    def _turn_to_pole(self, p: np.ndarray, root: np.ndarray, pole: np.ndarray) -> np.ndarray:
+        """``p`` with the inner joints turned rigidly about the root→end-effector line.
+
+        Their mean offset from the line then points at the pole; bone lengths and the end stay put.
+        """
         a, norm = unit(p[-1] - root)
         if norm < 1e-12 * self._length or len(p) < 3:
             return p

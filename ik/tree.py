@@ -21,20 +21,38 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from rigkit.errors import IKError
-
-from ik import _vec3 as v3
-from ik import fabrik
-from ik._checks import as_points, count, positive
 from ik.chain import Chain, IKResult
+from ik.checks import as_points, count, positive
+from rigkit.errors import IKError
 
 
 @dataclass(frozen=True)
 class TreeResult:
-    """``results`` — one :class:`ik.IKResult` per chain (its ``error`` is to its own target,
-    0 for chains without one); ``errors`` {chain index: distance to target};
-    ``error`` the largest; ``iterations``; ``reached`` = every target within tolerance."""
+    """Solved poses of a :class:`Tree`.
+
+    Attributes
+    ----------
+    results : tuple of IKResult
+        One per chain (its ``error`` is to its own target, 0 for chains without one).
+    errors : dict
+        {chain index: distance to its target}.
+    error : float
+        The largest of ``errors``.
+    iterations : int
+        Tree iterations run.
+    reached : bool
+        Every target within tolerance.
+
+    Examples
+    --------
+    >>> spine = Chain([[0.0, 0, 0], [0, 1, 0]])
+    >>> arms = [Chain([[0.0, 1, 0], [s, 1, 0], [2 * s, 1, 0]]) for s in (1.0, -1.0)]
+    >>> r = Tree([spine, *arms], parents=[None, 0, 0]).solve({1: [1.5, 1.5, 0.0]})
+    >>> sorted(r.errors), len(r.results)
+    ([1], 3)
+    """
 
     results: tuple[IKResult, ...]
     errors: dict
@@ -44,10 +62,28 @@ class TreeResult:
 
 
 class Tree:
-    """Chains joined at sub-bases: ``parents[k]`` is the index of the chain whose end joint
-    is chain k's root (``None`` for the one root chain). Rest positions must agree there."""
+    """Several end effectors: chains joined at sub-bases (Aristidou & Lasenby 2011, §5).
 
-    def __init__(self, chains: Sequence[Chain], parents: Sequence[int | None]):
+    Parameters
+    ----------
+    chains : sequence of Chain
+        The chains; their rest positions must agree at the sub-bases.
+    parents : sequence of int or None
+        ``parents[k]`` is the index of the chain whose end joint is chain k's root;
+        ``None`` for the one root chain.
+
+    Examples
+    --------
+    >>> spine = Chain([[0.0, 0, 0], [0, 1, 0]])
+    >>> left = Chain([[0.0, 1, 0], [1, 1, 0], [2, 1, 0]])
+    >>> right = Chain([[0.0, 1, 0], [-1, 1, 0], [-2, 1, 0]])
+    >>> tree = Tree([spine, left, right], parents=[None, 0, 0])
+    >>> r = tree.solve({1: [1.5, 1.5, 0.0], 2: [-1.5, 1.5, 0.0]})
+    >>> bool(r.reached)
+    True
+    """
+
+    def __init__(self, chains: Sequence[Chain], parents: Sequence[int | None]) -> None:
         chains = list(chains)
         parents = list(parents)
         if not chains or any(not isinstance(c, Chain) for c in chains):
@@ -64,8 +100,10 @@ class Tree:
                 raise IKError(f"parents[{k}]: invalid parent index {p!r}")
             gap = np.linalg.norm(chains[k].positions[0] - chains[p].positions[-1])
             if gap > 1e-9 * max(chains[k].length, chains[p].length):
-                raise IKError(f"chains[{k}]: its root is {gap:.3g} away from the end joint of "
-                              f"its parent chains[{p}] (the sub-base)")
+                raise IKError(
+                    f"chains[{k}]: its root is {gap:.3g} away from the end joint of "
+                    f"its parent chains[{p}] (the sub-base)"
+                )
         order, seen = [], set()
         frontier = roots
         while frontier:
@@ -81,18 +119,76 @@ class Tree:
 
     @property
     def chains(self) -> tuple[Chain, ...]:
+        """The chains, in the order given.
+
+        Returns
+        -------
+        tuple of Chain
+            The chains.
+
+        Examples
+        --------
+        >>> c = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> len(Tree([c], parents=[None]).chains)
+        1
+        """
         return self._chains
 
     @property
     def parents(self) -> tuple[int | None, ...]:
+        """Each chain's parent chain index (None for the root chain).
+
+        Returns
+        -------
+        tuple of int or None
+            As given.
+
+        Examples
+        --------
+        >>> c = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> Tree([c], parents=[None]).parents
+        (None,)
+        """
         return self._parents
 
-    def solve(self, targets, *, tolerance: float | None = None, max_iterations: int = 100,
-              initial: Sequence[IKResult] | None = None, root=None) -> TreeResult:
-        """Reach every target: ``targets`` maps a chain index to its end effector's target
-        (a sequence with ``None`` for chains without one works too). Chains with children
-        take no target — their end is a sub-base. ``initial``: a previous result's
-        ``results`` (warm start). ``root``: where the root chain is pinned."""
+    def solve(
+        self,
+        targets: Mapping[int, ArrayLike | None] | Sequence[ArrayLike | None],
+        *,
+        tolerance: float | None = None,
+        max_iterations: int = 100,
+        initial: Sequence[IKResult] | None = None,
+        root: ArrayLike | None = None,
+    ) -> TreeResult:
+        """Reach every target.
+
+        Parameters
+        ----------
+        targets : mapping or sequence
+            Chain index → its end effector's target (3,); a sequence with ``None`` for chains
+            without one works too. Chains with children end in a sub-base and take no target.
+        tolerance : float, optional
+            Distance counted as reached; default 1e-6 × the summed chain lengths.
+        max_iterations : int, optional
+            Tree iterations at most.
+        initial : sequence of IKResult, optional
+            A previous result's ``results`` (warm start).
+        root : (3,) array_like, optional
+            Where the root chain is pinned.
+
+        Returns
+        -------
+        TreeResult
+            One pose per chain.
+
+        Examples
+        --------
+        >>> spine = Chain([[0.0, 0, 0], [0, 1, 0]])
+        >>> arm = Chain([[0.0, 1, 0], [1, 1, 0], [2, 1, 0]])
+        >>> r = Tree([spine, arm], parents=[None, 0]).solve({1: [1.0, 2.0, 0.0]})
+        >>> bool(r.reached), np.allclose(r.results[1].positions[0], r.results[0].positions[-1])
+        (True, True)
+        """
         chains = self._chains
         items = targets.items() if isinstance(targets, Mapping) else enumerate(targets)
         goal: dict[int, np.ndarray] = {}
@@ -152,12 +248,14 @@ class Tree:
         return TreeResult(tuple(results), errors, err, it, err <= tol)
 
     @staticmethod
-    def _errors(pts, goal) -> dict:
+    def _errors(pts: list[np.ndarray], goal: dict[int, np.ndarray]) -> dict[int, float]:
         return {k: float(np.linalg.norm(pts[k][-1] - t)) for k, t in goal.items()}
 
-    def _backward_stage(self, pts, goal, rots) -> None:
-        """Children before parents: each chain's end goes to its target or to the centroid
-        of the sub-base positions its children proposed."""
+    def _backward_stage(self, pts: list[np.ndarray], goal: dict[int, np.ndarray], rots: list) -> None:
+        """Children before parents: each chain's end goes to its target or its children's centroid.
+
+        The centroid is that of the sub-base positions the child chains proposed.
+        """
         proposals: dict[int, list] = {}
         for k in reversed(self._order):
             c = self._chains[k]
@@ -170,39 +268,28 @@ class Tree:
                 end = goal[k]
             else:
                 continue
-            if c._reverse_limits and rots[k] is not None:
-                points = [tuple(q) for q in pts[k].tolist()]
-                c._backward_constrained(points, tuple(end.tolist()), rots[k])
-                pts[k] = np.array(points)
-            else:
-                points = pts[k].tolist()
-                fabrik.backward(points, end.tolist(), c._list_lengths, c._list_dirs)
-                pts[k] = np.array(points)
+            pts[k] = c.backward_pass(pts[k], end, rots[k])
             parent = self._parents[k]
             if parent is not None:
                 proposals.setdefault(parent, []).append(pts[k][0])
 
-    def _forward_stage(self, pts, twists, bases, root, rots) -> None:
-        """Parents before children: the root chain from the root, every other chain from its
-        parent's end joint, its joint limits relative to the parent's last bone."""
+    def _forward_stage(
+        self, pts: list[np.ndarray], twists: list[np.ndarray], bases: list, root: np.ndarray, rots: list
+    ) -> None:
+        """Parents before children: the root chain from the root, the others from their parent's end.
+
+        Each chain's joint limits are relative to its parent's last bone.
+        """
         for k in self._order:
             c = self._chains[k]
             parent = self._parents[k]
             start = root if parent is None else pts[parent][-1].copy()
-            if parent is not None and not c._free:
+            if parent is not None and not c.free:
                 bases[k] = self._base(k, pts, twists, bases)
-            if c._free:
-                points = pts[k].tolist()
-                fabrik.forward(points, start.tolist(), c._list_lengths, c._list_dirs)
-                pts[k] = np.array(points)
-            else:
-                points = [tuple(q) for q in pts[k].tolist()]
-                base = v3.I3 if bases[k] is None else tuple(map(tuple, bases[k].tolist()))
-                tw = twists[k].tolist()
-                rots[k] = c._forward_constrained(points, tuple(start.tolist()), tw, base)
-                pts[k], twists[k] = np.array(points), np.array(tw)
+            pts[k], twists[k], rots[k] = c.forward_pass(pts[k], start, twists[k], bases[k])
 
-    def _base(self, k, pts, twists, bases) -> np.ndarray:
+    def _base(self, k: int, pts: list[np.ndarray], twists: list[np.ndarray], bases: list) -> np.ndarray:
         """Rotation of chain k's parent's last bone: the frame chain k's joint 0 hangs from."""
         p = self._parents[k]
+        assert p is not None, "the root chain hangs from the tree's base, not from a parent"
         return self._chains[p].rotations(pts[p], twists[p], base=bases[p])[-1]

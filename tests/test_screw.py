@@ -1,17 +1,41 @@
-"""rigkit.algebra.screw: the fused exp-and-apply kernel against rigkit.algebra.motor.exp_apply, both
+"""rigkit.algebra.screw: the fused exp-and-apply kernel against the unfused path (Motor.exp, then
+Motor.apply: the closed-form exponential and the sandwich of rigkit.algebra.kernels), both
 trigonometric routes (sin/cos and tan of the half angle) in both precisions."""
 
 import numpy as np
 import pytest
 
-import rigkit.algebra.screw as screw
 from rigkit import Motor
+from rigkit.algebra import screw
 from rigkit.algebra.motor import exp_apply
+
+
+def unfused(B, p):
+    """exp(B_i) p_i by building the motors first: independent of the fused kernel."""
+    return Motor.exp(B).apply(p)
+
 
 # half angles θ = |a| (rotation by 2θ): zero, tiny, the rotation by π (θ = π/2), a full turn
 # (θ = π, where tan(θ/2) is huge), and beyond (logs on another branch)
-THETAS = [0.0, 1e-12, 1e-9, 1e-6, 1e-4, 1e-2, 0.5, np.pi / 2 - 1e-7, np.pi / 2,
-          np.pi / 2 + 1e-7, 2.0, np.pi - 1e-7, np.pi, np.pi + 1e-7, 4.0, 2 * np.pi, 7.0]
+THETAS = [
+    0.0,
+    1e-12,
+    1e-9,
+    1e-6,
+    1e-4,
+    1e-2,
+    0.5,
+    np.pi / 2 - 1e-7,
+    np.pi / 2,
+    np.pi / 2 + 1e-7,
+    2.0,
+    np.pi - 1e-7,
+    np.pi,
+    np.pi + 1e-7,
+    4.0,
+    2 * np.pi,
+    7.0,
+]
 ROUTES = ["sincos", "tan"]
 
 
@@ -44,10 +68,10 @@ def test_both_routes_match_exp_apply_at_every_angle(route, dtype, tol):
     B, p = _bivectors()
     got = _apply(B, p, dtype)
     assert got.dtype == dtype and np.all(np.isfinite(got))
-    ref = exp_apply(B, p)
+    ref = unfused(B, p)
     scale = np.abs(p).max() + 2 * np.abs(B[:, 3:]).max()  # |p| + |translation|
     err = np.abs(got - ref).max(axis=1).reshape(len(THETAS), -1).max(axis=1) / scale
-    assert err.max() < tol, dict(zip(THETAS, err))
+    assert err.max() < tol, dict(zip(THETAS, err, strict=True))
 
 
 def test_pure_translation_exact_and_rotation_only(route):
@@ -64,7 +88,7 @@ def test_pure_translation_exact_and_rotation_only(route):
 
 def test_result_independent_of_position_and_slab_boundaries():
     """Equal inputs give bit-equal outputs wherever they sit (in the first, a middle or the
-    partial last slab), and a mesh of several slabs matches exp_apply."""
+    partial last slab), and a mesh of several slabs matches the unfused path."""
     B, p = _bivectors(20, seed=3)
     reps = 2 * screw.CHUNK // len(B) + 2
     Bn, pn = np.tile(B, (reps, 1))[:-7], np.tile(p, (reps, 1))[:-7]
@@ -73,8 +97,10 @@ def test_result_independent_of_position_and_slab_boundaries():
         got = _apply(Bn, pn, dtype)
         one = _apply(B, p, dtype)
         for r in range(reps - 1):
-            np.testing.assert_array_equal(got[r * len(B):(r + 1) * len(B)], one)
-    np.testing.assert_allclose(_apply(Bn, pn, np.float64), exp_apply(Bn, pn), atol=1e-12)
+            np.testing.assert_array_equal(got[r * len(B) : (r + 1) * len(B)], one)
+    np.testing.assert_allclose(_apply(Bn, pn, np.float64), unfused(Bn, pn), atol=1e-12)
+    # the public wrapper is this kernel on row-major input
+    np.testing.assert_array_equal(exp_apply(Bn, pn), _apply(Bn, pn, np.float64))
 
 
 def test_slab_layout_helpers():
@@ -88,3 +114,20 @@ def test_slab_layout_helpers():
     assert screw.slab_logs(L, np.float32).dtype == np.float32
     P = rng.normal(size=(3, 40))
     np.testing.assert_array_equal(screw.slab_points(P), np.r_[2 * P, 2 * P[:2]])
+
+
+@pytest.mark.parametrize("dtype,scale", [(np.float64, 1e200), (np.float32, 1e16)])
+def test_huge_rotations_fall_back_to_a_rigid_motion(route, dtype, scale):
+    """Rows whose θ² would overflow the kernel's products (float32 reaches them at |a| ~ 1e15)
+    are recomputed by the motor kernels: finite, rigid, exactly the unfused path's rotation."""
+    B, p = _bivectors(10, seed=5)
+    B[::3, :3] *= scale
+    got = _apply(B, p, dtype, rotate_only=True)
+    assert got.dtype == dtype and np.isfinite(got).all()
+    np.testing.assert_allclose(np.linalg.norm(got, axis=1), np.linalg.norm(p, axis=1), rtol=1e-5)
+    a = B[:, :3].astype(dtype)
+    theta = np.hypot(np.hypot(a[:, 0], a[:, 1]), a[:, 2]).astype(np.float64)  # |a| without overflow
+    fallback = theta > float(np.finfo(dtype).max) ** 0.375  # θ² beyond the kernel's threshold
+    assert fallback.sum() >= len(B) // 5
+    ref = Motor.exp(B[fallback].astype(dtype).astype(np.float64)).apply_vector(p[fallback].astype(dtype))
+    np.testing.assert_allclose(got[fallback], ref.astype(dtype), rtol=1e-6, atol=1e-6)

@@ -1,7 +1,7 @@
 """Array kernels of the motor algebra on raw component arrays.
 
 A motor is stored as 8 float64 components in the order
-``(1, e12, e31, e23, e1∞, e2∞, e3∞, e123∞)`` (DESIGN.md §1). The even subalgebra
+``(1, e12, e31, e23, e1∞, e2∞, e3∞, e123∞)`` (:class:`rigkit.algebra.Motor`). The even subalgebra
 of G(4,1) spanned by these is isomorphic to the dual quaternions through
 
     r = (w, x, y, z) = (c[0], -c[3], -c[2], -c[1])     (rotation quaternion)
@@ -18,7 +18,12 @@ operations on a million rows are memory-bound, on 16k rows they are not.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import Any
+
 import numpy as np
+
+from rigkit.algebra.rigid import rigid_matrix
 
 CHUNK = 16384
 
@@ -26,7 +31,7 @@ CHUNK = 16384
 S, E12, E31, E23, E1I, E2I, E3I, E123I = range(8)
 
 
-def _chunks(n: int):
+def _chunks(n: int) -> Iterator[slice]:
     for start in range(0, n, CHUNK):
         yield slice(start, min(start + CHUNK, n))
 
@@ -46,7 +51,17 @@ def _quats(c: np.ndarray) -> tuple[np.ndarray, ...]:
     return tuple(q)
 
 
-def _store(out: np.ndarray, rw, rx, ry, rz, dw, dx, dy, dz) -> None:
+def _store(
+    out: np.ndarray,
+    rw: np.ndarray,
+    rx: np.ndarray,
+    ry: np.ndarray,
+    rz: np.ndarray,
+    dw: np.ndarray,
+    dx: np.ndarray,
+    dy: np.ndarray,
+    dz: np.ndarray,
+) -> None:
     out[:, S] = rw
     out[:, E23] = -rx
     out[:, E31] = -ry
@@ -57,7 +72,9 @@ def _store(out: np.ndarray, rw, rx, ry, rz, dw, dx, dy, dz) -> None:
     out[:, E3I] = dz
 
 
-def _qmul(aw, ax, ay, az, bw, bx, by, bz):
+def _qmul(
+    aw: Any, ax: Any, ay: Any, az: Any, bw: Any, bx: Any, by: Any, bz: Any
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     return (
         aw * bw - ax * bx - ay * by - az * bz,
         aw * bx + ax * bw + ay * bz - az * by,
@@ -67,7 +84,25 @@ def _qmul(aw, ax, ay, az, bw, bx, by, bz):
 
 
 def product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Geometric product of motors ``a`` and ``b`` (both (n, 8)): apply b, then a."""
+    """Geometric product of motors row by row: apply ``b``, then ``a``.
+
+    Parameters
+    ----------
+    a, b : (n, 8) ndarray
+        Motor components.
+
+    Returns
+    -------
+    (n, 8) ndarray
+        ``a_i b_i``.
+
+    Examples
+    --------
+    >>> from rigkit.algebra import Motor
+    >>> a, b = Motor.random(2, rng=0).as_array()
+    >>> np.allclose(product(a[None], b[None])[0], (Motor(a) * Motor(b)).as_array())
+    True
+    """
     n = a.shape[0]
     out = np.empty((n, 8))
     for sl in _chunks(n):
@@ -77,19 +112,51 @@ def product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         r = _qmul(*ra, *rb)
         d1 = _qmul(*ra, *db)
         d2 = _qmul(*da, *rb)
-        _store(out[sl], *r, *(x + y for x, y in zip(d1, d2)))
+        _store(out[sl], *r, *(x + y for x, y in zip(d1, d2, strict=True)))
     return out
 
 
 def reverse(c: np.ndarray) -> np.ndarray:
-    """The reverse M̃ (the inverse of a unit motor): bivector parts change sign."""
+    """The reverse M̃ (the inverse of a unit motor): the bivector parts change sign.
+
+    Parameters
+    ----------
+    c : (..., 8) ndarray
+        Motor components.
+
+    Returns
+    -------
+    (..., 8) ndarray
+        A new array.
+
+    Examples
+    --------
+    >>> reverse(np.arange(8.0)).tolist()
+    [0.0, -1.0, -2.0, -3.0, -4.0, -5.0, -6.0, 7.0]
+    """
     out = c.copy()
     out[..., 1:7] *= -1.0
     return out
 
 
 def normalize(c: np.ndarray) -> np.ndarray:
-    """Project onto M M̃ = 1: unit rotation quaternion, dual part orthogonal to it."""
+    """Project onto M M̃ = 1: unit rotation quaternion, dual part orthogonal to it.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Components near a motor (a non-zero rotation part).
+
+    Returns
+    -------
+    (n, 8) ndarray
+        The projected motors.
+
+    Examples
+    --------
+    >>> normalize(np.array([[2.0, 0, 0, 0, 0, 0, 0, 0]])).tolist()
+    [[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]]
+    """
     q = np.stack(_quats(c))
     r, d = q[:4], q[4:]
     norm = np.sqrt(np.einsum("ij,ij->j", r, r))
@@ -102,17 +169,53 @@ def normalize(c: np.ndarray) -> np.ndarray:
 
 
 def _sinc(x: np.ndarray) -> np.ndarray:
-    return np.sinc(x * (1.0 / np.pi))
+    # sin x / x directly: np.sinc(x / π) rounds x / π first, an absolute error of ~eps·x in the
+    # angle (5e-5 rad at x = 5e11, enough to denormalize the rotor)
+    with np.errstate(invalid="ignore"):
+        s = np.sin(x) / x
+    return np.where(x == 0.0, 1.0, s)
 
 
 def _cos_minus_sinc_over_sq(x: np.ndarray) -> np.ndarray:
     """(cos x − sin x / x) / x², with its Taylor polynomial where the difference cancels."""
-    x2 = x * x
     small = x < 0.02
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        x2 = x * x  # inf for θ ≳ 1e154, where the quotient is 0
         direct = (np.cos(x) - _sinc(x)) / x2
-    series = -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
+        series = -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
     return np.where(small, series, direct)
+
+
+# |ω| from which `exp` switches to the unit-axis form (`_exp_huge`): below it neither θ² nor
+# the products of ω with c2 ≈ 1/θ² leave the float64 range
+_HUGE_THETA = 1e150
+
+
+def _exp_huge(b: np.ndarray) -> np.ndarray:
+    """`exp` of bivectors (m, 6) with |ω| ≥ 1e150, through the unit axis n = ω/|ω|.
+
+    With it,
+
+        r = (cos θ, sin θ · n),  d = (−sin θ (n·v), sinc θ · v + (n·v)(cos θ − sinc θ) n).
+
+    The angle is then far beyond float64 resolution (one ulp of θ is many turns); what
+    matters is a unit motor, so θ is clipped to the largest float when |ω| overflows.
+    """
+    w = -b[:, 2::-1]
+    v = b[:, 3:]
+    peak = np.abs(w).max(axis=1, keepdims=True)
+    u = w / peak
+    size = np.sqrt(np.einsum("ij,ij->i", u, u))
+    n = u / size[:, None]
+    with np.errstate(over="ignore"):
+        theta = np.minimum(peak[:, 0] * size, np.finfo(np.float64).max)
+    sin, cos = np.sin(theta), np.cos(theta)
+    nv = np.einsum("ij,ij->i", n, v)
+    d = (sin / theta)[:, None] * v + (nv * (cos - sin / theta))[:, None] * n
+    out = np.empty((len(b), 8))
+    r = sin[:, None] * n
+    _store(out, cos, r[:, 0], r[:, 1], r[:, 2], -sin * nv, d[:, 0], d[:, 1], d[:, 2])
+    return out
 
 
 def exp(bivectors: np.ndarray) -> np.ndarray:
@@ -125,6 +228,21 @@ def exp(bivectors: np.ndarray) -> np.ndarray:
         d = (−sinc θ · (ω·v), sinc θ · v + (ω·v) · (cos θ − sinc θ)/θ² · ω)
 
     which is the screw motion by angle 2θ about the axis ω/θ (Dorst & Valkenburg 2011).
+
+    Parameters
+    ----------
+    bivectors : (n, 6) ndarray
+        Bivector components.
+
+    Returns
+    -------
+    (n, 8) ndarray
+        Unit motors.
+
+    Examples
+    --------
+    >>> exp(np.array([[0.0, 0, 0, -0.5, 0, 0]])).tolist()
+    [[1.0, 0.0, 0.0, 0.0, -0.5, 0.0, 0.0, -0.0]]
     """
     n = bivectors.shape[0]
     out = np.empty((n, 8))
@@ -132,26 +250,56 @@ def exp(bivectors: np.ndarray) -> np.ndarray:
         b = bivectors[sl]
         wx, wy, wz = -b[:, 2], -b[:, 1], -b[:, 0]
         vx, vy, vz = b[:, 3], b[:, 4], b[:, 5]
-        theta = np.sqrt(wx * wx + wy * wy + wz * wz)
-        sc = _sinc(theta)
-        c2 = _cos_minus_sinc_over_sq(theta)
-        p = wx * vx + wy * vy + wz * vz
-        pc2 = p * c2
-        _store(
-            out[sl],
-            np.cos(theta), sc * wx, sc * wy, sc * wz,
-            -sc * p, sc * vx + pc2 * wx, sc * vy + pc2 * wy, sc * vz + pc2 * wz,
-        )
+        # rows with |ω| ≥ 1e150 overflow here and are redone below
+        with np.errstate(over="ignore", invalid="ignore"):
+            theta = np.sqrt(wx * wx + wy * wy + wz * wz)
+            sc = _sinc(theta)
+            c2 = _cos_minus_sinc_over_sq(theta)
+            # sinc θ (ω·v) and c2 (ω·v) as dot products of v with the bounded sinc θ ω and c2 ω:
+            # ω·v itself overflows for |ω||v| ≳ 1e308
+            rx, ry, rz = sc * wx, sc * wy, sc * wz
+            pc2 = (c2 * wx) * vx + (c2 * wy) * vy + (c2 * wz) * vz
+            o = out[sl]
+            _store(
+                o,
+                np.cos(theta),
+                rx,
+                ry,
+                rz,
+                -(rx * vx + ry * vy + rz * vz),
+                sc * vx + pc2 * wx,
+                sc * vy + pc2 * wy,
+                sc * vz + pc2 * wz,
+            )
+        huge = ~(theta < _HUGE_THETA)
+        if huge.any():
+            o[huge] = _exp_huge(b[huge])
     return out
 
 
 def log(c: np.ndarray) -> np.ndarray:
-    """Motor logarithm (n, 8) → bivectors (n, 6), the inverse of :func:`exp`.
+    """Motor logarithm, the inverse of :func:`exp`.
 
     Each motor is first taken to the hemisphere of non-negative scalar part (M and −M
     are the same motion), so the half-angle θ = atan2(|r_xyz|, r_w) lies in [0, π/2]
     and sinc θ ≥ 2/π: no division is ill-conditioned. A rotation of exactly π has two
     logarithms (±); the one returned is the one whose rotor has the given sign.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+
+    Returns
+    -------
+    (n, 6) ndarray
+        Bivectors (e12, e31, e23, e1∞, e2∞, e3∞).
+
+    Examples
+    --------
+    >>> b = np.random.default_rng(0).uniform(-1, 1, size=(5, 6))
+    >>> np.allclose(log(exp(b)), b)
+    True
     """
     n = c.shape[0]
     out = np.empty((n, 6))
@@ -177,7 +325,9 @@ def log(c: np.ndarray) -> np.ndarray:
     return out
 
 
-def _rotate(rw, rx, ry, rz, px, py, pz):
+def _rotate(
+    rw: np.ndarray, rx: np.ndarray, ry: np.ndarray, rz: np.ndarray, px: np.ndarray, py: np.ndarray, pz: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # v' = v + 2 w (u × v) + 2 u × (u × v), u = (rx, ry, rz): a unit quaternion's rotation.
     cx = ry * pz - rz * py
     cy = rz * px - rx * pz
@@ -192,7 +342,16 @@ def _rotate(rw, rx, ry, rz, px, py, pz):
     )
 
 
-def _translation(rw, rx, ry, rz, dw, dx, dy, dz):
+def _translation(
+    rw: np.ndarray,
+    rx: np.ndarray,
+    ry: np.ndarray,
+    rz: np.ndarray,
+    dw: np.ndarray,
+    dx: np.ndarray,
+    dy: np.ndarray,
+    dz: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     # t = −2 (d r̄)_xyz = −2 (rw·dv − dw·rv + rv × dv)
     return (
         -2.0 * (rw * dx - dw * rx + ry * dz - rz * dy),
@@ -202,7 +361,23 @@ def _translation(rw, rx, ry, rz, dw, dx, dy, dz):
 
 
 def translation(c: np.ndarray) -> np.ndarray:
-    """Translation part (n, 3) of motors (n, 8) (the image of the origin)."""
+    """Translation parts of motors: the images of the origin.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+
+    Returns
+    -------
+    (n, 3) ndarray
+        Translations.
+
+    Examples
+    --------
+    >>> translation(exp(np.array([[0.0, 0, 0, 1.0, 2.0, 3.0]]))).tolist()
+    [[-2.0, -4.0, -6.0]]
+    """
     n = c.shape[0]
     out = np.empty((n, 3))
     for sl in _chunks(n):
@@ -212,13 +387,34 @@ def translation(c: np.ndarray) -> np.ndarray:
 
 
 def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np.ndarray:
-    """Sandwich M X M̃ on Euclidean points (n, 3) with motors (n, 8), row by row."""
+    """Sandwich M X M̃ on Euclidean points, row by row.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+    points : (n, 3) ndarray
+        Points (or directions with ``rotate_only``).
+    rotate_only : bool, optional
+        Apply the rotation parts only (for normals and directions).
+
+    Returns
+    -------
+    (n, 3) ndarray
+        The moved points.
+
+    Examples
+    --------
+    >>> m = exp(np.array([[0.0, 0, 0, -0.5, 0, 0]]))
+    >>> apply(m, np.zeros((1, 3))).tolist(), apply(m, np.ones((1, 3)), rotate_only=True).tolist()
+    ([[1.0, 0.0, 0.0]], [[1.0, 1.0, 1.0]])
+    """
     n = points.shape[0]
     out = np.empty((n, 3))
     for sl in _chunks(n):
         q = _quats(c[sl])
         p = points[sl]
-        x, y, z = _rotate(*q[:4], p[:, 0], p[:, 1], p[:, 2])
+        x, y, z = _rotate(q[0], q[1], q[2], q[3], p[:, 0], p[:, 1], p[:, 2])
         if not rotate_only:
             tx, ty, tz = _translation(*q)
             x += tx
@@ -229,19 +425,52 @@ def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np
     return out
 
 
-def exp_apply(bivectors: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """exp(B_i) applied to points p_i, row by row, without materializing the motors."""
-    n = points.shape[0]
-    out = np.empty((n, 3))
-    for sl in _chunks(n):
-        out[sl] = apply(exp(bivectors[sl]), points[sl])
-    return out
-
-
 def to_matrix(c: np.ndarray) -> np.ndarray:
-    """Homogeneous 4×4 matrices (n, 4, 4) of motors (n, 8)."""
-    rw, rx, ry, rz, dw, dx, dy, dz = _quats(c)
-    m = np.zeros((c.shape[0], 4, 4))
+    """Homogeneous rigid 4×4 matrices of motors (assembled by :func:`rigkit.algebra.rigid_matrix`).
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+
+    Returns
+    -------
+    (n, 4, 4) ndarray
+        ``[[R, t], [0, 0, 0, 1]]``.
+
+    Examples
+    --------
+    >>> (to_matrix(exp(np.array([[0.0, 0, 0, -0.5, 0, 0]])))[0, :3, 3] + 0.0).tolist()
+    [1.0, 0.0, 0.0]
+    """
+    return rigid_matrix(rotation_matrix(c), translation(c))
+
+
+def rotation_matrix(c: np.ndarray) -> np.ndarray:
+    """Rotation matrices of motors.
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Unit motors.
+
+    Returns
+    -------
+    (n, 3, 3) ndarray
+        Column-vector rotation matrices.
+
+    Examples
+    --------
+    >>> from scipy.spatial.transform import Rotation
+    >>> q = Rotation.random(3, rng=0).as_quat()
+    >>> np.allclose(rotation_matrix(from_quaternion_translation(q, np.zeros((3, 3)))),
+    ...             Rotation.from_quat(q).as_matrix())
+    True
+    """
+    # written out rather than through scipy's Rotation (1.6× slower here): the spline
+    # deformer converts its key motors every frame
+    rw, rx, ry, rz = _quats(c)[:4]
+    m = np.empty((c.shape[0], 3, 3))
     xx, yy, zz = rx * rx, ry * ry, rz * rz
     xy, xz, yz = rx * ry, rx * rz, ry * rz
     wx, wy, wz = rw * rx, rw * ry, rw * rz
@@ -254,14 +483,30 @@ def to_matrix(c: np.ndarray) -> np.ndarray:
     m[:, 2, 0] = 2 * (xz - wy)
     m[:, 2, 1] = 2 * (yz + wx)
     m[:, 2, 2] = 1 - 2 * (xx + yy)
-    t = _translation(rw, rx, ry, rz, dw, dx, dy, dz)
-    m[:, 0, 3], m[:, 1, 3], m[:, 2, 3] = t
-    m[:, 3, 3] = 1.0
     return m
 
 
 def from_quaternion_translation(q_xyzw: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Motors (n, 8) from unit rotation quaternions (n, 4) (x, y, z, w) and translations (n, 3)."""
+    """Motors from unit rotation quaternions and translations (rotate, then translate).
+
+    Parameters
+    ----------
+    q_xyzw : (n, 4) ndarray
+        Unit quaternions in (x, y, z, w) order.
+    t : (n, 3) ndarray
+        Translations.
+
+    Returns
+    -------
+    (n, 8) ndarray
+        Motor components.
+
+    Examples
+    --------
+    >>> m = from_quaternion_translation(np.array([[0.0, 0, 0, 1]]), np.array([[1.0, 2, 3]]))
+    >>> translation(m).tolist()
+    [[1.0, 2.0, 3.0]]
+    """
     rx, ry, rz, rw = q_xyzw[:, 0], q_xyzw[:, 1], q_xyzw[:, 2], q_xyzw[:, 3]
     tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
     # d = −½ (0, t) r
@@ -272,10 +517,42 @@ def from_quaternion_translation(q_xyzw: np.ndarray, t: np.ndarray) -> np.ndarray
 
 
 def quaternion(c: np.ndarray) -> np.ndarray:
-    """Rotation quaternions (n, 4) in (x, y, z, w) order."""
+    """Rotation quaternions of motors, in (x, y, z, w) order (sign as stored).
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Motor components.
+
+    Returns
+    -------
+    (n, 4) ndarray
+        Rotation parts.
+
+    Examples
+    --------
+    >>> quaternion(np.array([[1.0, 0, 0, 0, 0, 0, 0, 0]])).tolist()
+    [[-0.0, -0.0, -0.0, 1.0]]
+    """
     return np.stack([-c[:, E23], -c[:, E31], -c[:, E12], c[:, S]], axis=-1)
 
 
 def dual_part(c: np.ndarray) -> np.ndarray:
-    """Dual quaternion parts (n, 4) (w, x, y, z) under the CGA sign convention."""
+    """Dual quaternion parts of motors, (w, x, y, z), under the CGA sign convention (d = −½ t r).
+
+    Parameters
+    ----------
+    c : (n, 8) ndarray
+        Motor components.
+
+    Returns
+    -------
+    (n, 4) ndarray
+        Components (e123∞, e1∞, e2∞, e3∞).
+
+    Examples
+    --------
+    >>> dual_part(np.arange(8.0)[None]).tolist()
+    [[7.0, 4.0, 5.0, 6.0]]
+    """
     return np.stack([c[:, E123I], c[:, E1I], c[:, E2I], c[:, E3I]], axis=-1)

@@ -1,18 +1,21 @@
 """The deformers' inner loop: blend per-vertex bivectors and apply their exponentials.
 
-`rigkit.algebra.motor.exp_apply` builds each motor's eight components and then applies the
-sandwich. A deformer only needs the moved point, and the composition collapses. With
-a = (b23, b31, b12) (minus half the rotation vector), v = (b1∞, b2∞, b3∞), θ = |a|:
+This is rigkit's one implementation of exp(B)·p (`rigkit.algebra.motor.exp_apply` calls it).
+Building each motor's eight components (`Motor.exp`) and then applying the sandwich
+(`Motor.apply`) gives the same points; a deformer only needs the moved point, and the
+composition collapses. With a = (b23, b31, b12) (minus half the rotation vector),
+v = (b1∞, b2∞, b3∞), θ = |a|:
 
     p' = p − c_s U + g (a × U) − F (a·U) a,      U = 2v + a × 2p,
     c_s = cos θ sinc θ,  g = sinc² θ,  F = (1 − c_s) / θ².
 
-This is Rodrigues' formula for the rotation by 2θ plus the screw's translation
-t = −2 c_s v + 2g (a × v) − 2F (a·v) a (from the dual-quaternion exponential, DESIGN.md §1),
-regrouped so that one cross product with the rest point carries both (a·U = a·2v). A pure
-translation (a = 0) gives p' = p − 2v exactly. The quotient F cancels for small θ, but its
-absolute error (~eps/θ²) is multiplied by (a·U) a = O(θ²|U|): the result keeps an error of
-order eps·|U| for every θ, so no series branch is needed.
+This is Rodrigues' formula for the rotation by 2θ plus the screw's translation t = −2 c_s v
++ 2g (a × v) − 2F (a·v) a (from the dual-quaternion exponential of
+`rigkit.algebra.kernels.exp`), regrouped so that one cross product with the rest point
+carries both (a·U = a·2v). A pure translation (a = 0) gives p' = p − 2v exactly. The
+quotient F cancels for small θ, but its absolute error (~eps/θ²) is multiplied by (a·U) a =
+O(θ²|U|): the result keeps an error of order eps·|U| for every θ, so no series branch is
+needed.
 
 The trigonometric part is computed two ways, whichever is faster for the dtype (both are
 tested): float32 calls `np.sin` and `np.cos` (SIMD); float64 calls `np.tan` once on θ/2
@@ -35,6 +38,9 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import ArrayLike, DTypeLike
+
+from rigkit.algebra import kernels as K
 
 # Slab length, measured: 8192 beat 4096, 6144 and 16384 in both dtypes (the working set,
 # about 25 rows of CHUNK values, stays in L2; at 16384 the float64 blend product slowed 10×).
@@ -50,20 +56,53 @@ _ROW_SCALE = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 2.0, 2.0, 2.0])
 _TINY2 = 1e-36  # added to θ²: θ ≥ 1e-18 > 0, so sinc θ = 1 exactly at θ = 0, without a mask
 
 
-def slab_logs(logs: np.ndarray, dtype=np.float64) -> np.ndarray:
-    """The (8, K) matrix that maps per-motor weights to slab rows: ``slab_logs(L) @ W_slab``
-    (W_slab (K, n)) equals the blended bivectors of the slab in the kernel's layout.
+def slab_logs(logs: ArrayLike, dtype: DTypeLike = np.float64) -> np.ndarray:
+    """The matrix that maps per-motor blend weights to the kernel's slab rows.
 
-    ``logs``: (K, 6) bivectors.
+    ``slab_logs(L) @ W_slab`` (``W_slab`` (K, n)) equals the blended bivectors of the slab
+    in the layout of the module docstring.
+
+    Parameters
+    ----------
+    logs : (K, 6) array_like
+        Bivectors (e12, e31, e23, e1∞, e2∞, e3∞) of the K motors.
+    dtype : numpy dtype, optional
+        Working precision (float64 or float32).
+
+    Returns
+    -------
+    (8, K) ndarray
+        Contiguous, of ``dtype``.
+
+    Examples
+    --------
+    >>> slab_logs(np.array([[1.0, 2, 3, 4, 5, 6]]))[:, 0].tolist()
+    [3.0, 2.0, 1.0, 3.0, 2.0, 8.0, 10.0, 12.0]
     """
     L = np.asarray(logs, dtype=np.float64)
     return np.ascontiguousarray(L[:, _ROW_OF].T * _ROW_SCALE[:, None], dtype=dtype)
 
 
 def slab_points(points_t: np.ndarray) -> np.ndarray:
-    """The rest points as the kernel's cross products read them: (5, V) = 2·(x, y, z, x, y).
+    """The rest points as the kernel's cross products read them: 2·(x, y, z, x, y).
 
-    Computed once per mesh (a deformer keeps it with its rest points)."""
+    Computed once per mesh (a deformer keeps it with its rest points).
+
+    Parameters
+    ----------
+    points_t : (3, V) ndarray
+        Component-major points.
+
+    Returns
+    -------
+    (5, V) ndarray
+        Of the points' dtype.
+
+    Examples
+    --------
+    >>> slab_points(np.array([[1.0], [2.0], [3.0]]))[:, 0].tolist()
+    [2.0, 4.0, 6.0, 2.0, 4.0]
+    """
     p = np.asarray(points_t)
     out = np.empty((5, p.shape[1]), dtype=p.dtype)
     np.multiply(p, 2, out=out[:3])
@@ -71,15 +110,42 @@ def slab_points(points_t: np.ndarray) -> np.ndarray:
     return out
 
 
-def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
-                out: np.ndarray | None = None, *, rotate_only: bool = False) -> np.ndarray:
-    """exp(B_i) applied to point i for all i; returns (V, 3).
+def screw_apply(
+    blend: Callable[[slice], np.ndarray],
+    points_t: np.ndarray,
+    out: np.ndarray | None = None,
+    *,
+    rotate_only: bool = False,
+) -> np.ndarray:
+    """exp(B_i) applied to point i for all i: the fused kernel on arbitrary bivectors.
 
-    ``blend(sl)`` returns the bivectors of the vertices in slice ``sl`` as a (6, n) array in
-    the points' dtype (computed per slab so the blend stays in cache too). ``points_t`` is
-    (3, V). With ``rotate_only`` the translational components are ignored (for normals).
+    Parameters
+    ----------
+    blend : callable
+        ``blend(sl)`` returns the bivectors of the vertices in slice ``sl`` as a (6, n) array
+        in the points' dtype (computed per slab, so the blend stays in cache too).
+    points_t : (3, V) ndarray
+        Component-major points; their dtype is the working precision.
+    out : (V, 3) ndarray, optional
+        Where to write the result.
+    rotate_only : bool, optional
+        Ignore the translational components (for normals).
+
+    Returns
+    -------
+    (V, 3) ndarray
+        The moved points.
+
+    Examples
+    --------
+    >>> from rigkit.algebra import Motor
+    >>> b = np.random.default_rng(0).normal(size=(6, 4))
+    >>> p = np.ones((3, 4))
+    >>> np.allclose(screw_apply(lambda sl: b[:, sl], p), Motor.exp(b.T).apply(p.T))
+    True
     """
-    def fill(sl, dst):
+
+    def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
         b = blend(sl)
         dst[:3] = b[2::-1]  # (b23, b31, b12)
         dst[3:5] = dst[:2]
@@ -89,17 +155,46 @@ def screw_apply(blend: Callable[[slice], np.ndarray], points_t: np.ndarray,
     return screw_apply_slabs(fill, points_t, None, out, rotate_only=rotate_only)
 
 
-def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t: np.ndarray,
-                      points2: np.ndarray | None, out: np.ndarray | None = None, *,
-                      rotate_only: bool = False) -> np.ndarray:
-    """`screw_apply` for bivectors already in the slab layout; returns (V, 3).
+def screw_apply_slabs(
+    fill: Callable[[slice, np.ndarray], np.ndarray],
+    points_t: np.ndarray,
+    points2: np.ndarray | None,
+    out: np.ndarray | None = None,
+    *,
+    rotate_only: bool = False,
+) -> np.ndarray:
+    """The fused kernel on bivectors already in the slab layout (see the module docstring).
 
-    ``fill(sl, dst)`` returns the slab rows (`SLAB_ROWS`, n) of the vertices in ``sl``, written
-    into the scratch ``dst`` (e.g. ``np.matmul(slab_logs(L), W[:, sl], out=dst)``) or any
-    array of that shape (a view of precomputed rows); the kernel does not write to it.
-    ``points_t`` (3, V) and ``points2 = slab_points(points_t)`` (5, V) in the working dtype
-    (None: computed per slab, for points used once). With ``rotate_only`` rows 5:8 (the
-    translation) are not read.
+    Parameters
+    ----------
+    fill : callable
+        ``fill(sl, dst)`` returns the slab rows (`SLAB_ROWS`, n) of the vertices in ``sl``,
+        written into the scratch ``dst`` (e.g. ``np.matmul(slab_logs(L), W[:, sl], out=dst)``)
+        or any array of that shape (a view of precomputed rows); the kernel does not write to it.
+    points_t : (3, V) ndarray
+        Component-major points in the working dtype.
+    points2 : (5, V) ndarray or None
+        ``slab_points(points_t)``, or None to compute it per slab (points used once).
+    out : (V, 3) ndarray, optional
+        Where to write the result.
+    rotate_only : bool, optional
+        Rows 5:8 (the translation) are not read.
+
+    Returns
+    -------
+    (V, 3) ndarray
+        The moved points.
+
+    Examples
+    --------
+    >>> from rigkit.algebra import Motor
+    >>> logs = np.random.default_rng(1).normal(size=(2, 6))
+    >>> w = np.array([[1.0, 0.5], [0.0, 0.5]])  # (K, V) blend weights
+    >>> L8 = slab_logs(logs)
+    >>> p = np.zeros((3, 2))
+    >>> got = screw_apply_slabs(lambda sl, dst: np.matmul(L8, w[:, sl], out=dst), p, slab_points(p))
+    >>> np.allclose(got, Motor.exp(w.T @ logs).apply(p.T))
+    True
     """
     dt = points_t.dtype
     n_all = points_t.shape[1]
@@ -108,84 +203,118 @@ def screw_apply_slabs(fill: Callable[[slice, np.ndarray], np.ndarray], points_t:
     coefficients = _COEFFICIENTS.get(np.dtype(dt), _coefficients_sincos)
     scratch = None
     p2_buf = None if points2 is not None else np.empty((5, min(CHUNK, n_all)), dt)
-    for start in range(0, n_all, CHUNK):
-        n = min(CHUNK, n_all - start)
-        if scratch is None or scratch[0].shape[1] != n:
-            scratch = _scratch(n, dt)
-        buf, u5, t3, t2, x2, s, c, w, d = scratch
-        sl = slice(start, start + n)
-        rows = fill(sl, buf)
-        a5 = rows[:5]
-        a, a_yzx, a_zxy = a5[:3], a5[1:4], a5[2:5]
-        u, u_yzx, u_zxy = u5[:3], u5[1:4], u5[2:5]
-        if points2 is None:
-            p2 = p2_buf[:, :n]
-            np.multiply(points_t[:, sl], 2, out=p2[:3])
-            p2[3:] = p2[:2]
-        else:
-            p2 = points2[:, sl]
-        np.einsum("ij,ij->j", a, a, out=x2)
-        x2 += dt.type(_TINY2)
-        g, cs, f = coefficients(x2, s, c, w)
-        # U = 2v + a × 2p
-        np.multiply(a_yzx, p2[2:5], out=u)
-        np.multiply(a_zxy, p2[1:4], out=t2)
-        u -= t2
-        if not rotate_only:
-            u += rows[5:8]
-        u5[3:] = u5[:2]
-        # g (a × U) − c_s U − F (a·U) a
-        np.multiply(a_yzx, u_zxy, out=t3)
-        np.multiply(a_zxy, u_yzx, out=t2)
-        t3 -= t2
-        t3 *= g
-        np.multiply(u, cs, out=t2)
-        t3 -= t2
-        if not rotate_only:
-            np.einsum("ij,ij->j", a, rows[5:8], out=d)
-            d *= f
-            np.multiply(a, d, out=t2)
+    # Rows of huge rotation bivectors overflow: the products a × (a × p) reach θ²|p| (θ² itself
+    # overflows at |a| ≈ 1e154 in float64). Their angle is meaningless, but their result must be a
+    # rigid motion: they are recomputed at the end of their slab by the motor kernels.
+    huge2 = float(np.finfo(dt).max) ** 0.75  # θ² above which they are (|a| ≳ 1e115 in float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        for start in range(0, n_all, CHUNK):
+            n = min(CHUNK, n_all - start)
+            if scratch is None or scratch[0].shape[1] != n:
+                scratch = _scratch(n, dt)
+            buf, u5, t3, t2, x2, s, c, w, d = scratch
+            sl = slice(start, start + n)
+            rows = fill(sl, buf)
+            a5 = rows[:5]
+            a, a_yzx, a_zxy = a5[:3], a5[1:4], a5[2:5]
+            u, u_yzx, u_zxy = u5[:3], u5[1:4], u5[2:5]
+            if points2 is None:
+                assert p2_buf is not None
+                p2 = p2_buf[:, :n]
+                np.multiply(points_t[:, sl], 2, out=p2[:3])
+                p2[3:] = p2[:2]
+            else:
+                p2 = points2[:, sl]
+            np.einsum("ij,ij->j", a, a, out=x2)
+            x2 += dt.type(_TINY2)
+            g, cs, f = coefficients(x2, s, c, w)
+            # U = 2v + a × 2p
+            np.multiply(a_yzx, p2[2:5], out=u)
+            np.multiply(a_zxy, p2[1:4], out=t2)
+            u -= t2
+            if not rotate_only:
+                u += rows[5:8]
+            u5[3:] = u5[:2]
+            # g (a × U) − c_s U − F (a·U) a
+            np.multiply(a_yzx, u_zxy, out=t3)
+            np.multiply(a_zxy, u_yzx, out=t2)
             t3 -= t2
-        np.add(t3, points_t[:, sl], out=out[sl].T)
+            t3 *= g
+            np.multiply(u, cs, out=t2)
+            t3 -= t2
+            if not rotate_only:
+                np.einsum("ij,ij->j", a, rows[5:8], out=d)
+                d *= f
+                np.multiply(a, d, out=t2)
+                t3 -= t2
+            np.add(t3, points_t[:, sl], out=out[sl].T)
+            if x2.max() > huge2:
+                _unfused_rows(rows, points_t[:, sl], x2 > huge2, out[sl], rotate_only)
     return out
 
 
-def _scratch(n: int, dt: np.dtype):
+def _unfused_rows(
+    rows: np.ndarray, points_t: np.ndarray, which: np.ndarray, out: np.ndarray, rotate_only: bool
+) -> None:
+    """Overwrite ``out[which]`` with exp(B)·p computed in float64 by the motor kernels.
+
+    The fallback for rows of huge rotation bivectors (the motor kernels never form θ²).
+    """
+    b = np.zeros((int(which.sum()), 6))
+    b[:, :3] = rows[2::-1, which].T  # (e12, e31, e23) = (a_z, a_y, a_x)
+    if not rotate_only:
+        b[:, 3:] = 0.5 * rows[5:8, which].T
+    out[which] = K.apply(
+        K.exp(b), np.ascontiguousarray(points_t[:, which].T, dtype=np.float64), rotate_only=rotate_only
+    )
+
+
+def _scratch(n: int, dt: np.dtype) -> tuple[np.ndarray, ...]:
     """Per-slab buffers: slab rows, periodic U, two (3, n) temporaries, five (n,) ones."""
-    return (np.empty((SLAB_ROWS, n), dt), np.empty((5, n), dt), np.empty((3, n), dt),
-            np.empty((3, n), dt), *np.empty((5, n), dt))
+    return (
+        np.empty((SLAB_ROWS, n), dt),
+        np.empty((5, n), dt),
+        np.empty((3, n), dt),
+        np.empty((3, n), dt),
+        *np.empty((5, n), dt),
+    )
 
 
-def _coefficients_sincos(x2, s, c, w):
+def _coefficients_sincos(
+    x2: np.ndarray, s: np.ndarray, c: np.ndarray, w: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(g, c_s, F) from θ² (> 0) via sin and cos of θ; ``x2`` is kept, the rest is scratch.
 
-    Returns views into ``s``, ``c``, ``w``: g = sinc²θ, c_s = cos θ sinc θ, F = (1 − c_s)/θ²."""
+    Returns views into ``s``, ``c``, ``w``: g = sinc²θ, c_s = cos θ sinc θ, F = (1 − c_s)/θ².
+    """
     np.sqrt(x2, out=w)
     np.sin(w, out=s)
     np.cos(w, out=c)
-    s /= w                      # sinc θ
-    c *= s                      # c_s
+    s /= w  # sinc θ
+    c *= s  # c_s
     np.subtract(1, c, out=w)
-    w /= x2                     # F
-    s *= s                      # g
+    w /= x2  # F
+    s *= s  # g
     return s, c, w
 
 
-def _coefficients_tan(x2, s, c, w):
+def _coefficients_tan(
+    x2: np.ndarray, s: np.ndarray, c: np.ndarray, w: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(g, c_s, F) as `_coefficients_sincos`, from t = tan(θ/2) (one transcendental call)."""
     np.sqrt(x2, out=w)
-    w *= 0.5                    # h = θ/2
-    np.tan(w, out=s)            # t
-    np.divide(s, w, out=c)      # t/h
-    s *= s                      # t²
-    np.subtract(1, s, out=w)    # 1 − t²
-    s += 1                      # 1 + t²
-    w /= s                      # cos θ
-    np.divide(c, s, out=s)      # sinc θ = (t/h)/(1 + t²)
-    np.multiply(w, s, out=c)    # c_s
+    w *= 0.5  # h = θ/2
+    np.tan(w, out=s)  # t
+    np.divide(s, w, out=c)  # t/h
+    s *= s  # t²
+    np.subtract(1, s, out=w)  # 1 − t²
+    s += 1  # 1 + t²
+    w /= s  # cos θ
+    np.divide(c, s, out=s)  # sinc θ = (t/h)/(1 + t²)
+    np.multiply(w, s, out=c)  # c_s
     np.subtract(1, c, out=w)
-    w /= x2                     # F
-    s *= s                      # g
+    w /= x2  # F
+    s *= s  # g
     return s, c, w
 
 
