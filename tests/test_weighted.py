@@ -7,7 +7,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rigkit import InputError, MeshError, Motor
-from rigkit.algebra.motor import exp_apply
 from rigkit.algebra.screw import screw_apply
 from rigkit.geometry.mesh import vertex_normals
 from skins import WeightedDeformer, truncate_weights
@@ -39,7 +38,7 @@ def test_screw_kernel_matches_motor_exp_apply(scale, dtype, tol):
     B = rng.normal(size=(20000, 6)) * scale
     B[:2000, :3] = 0.0  # pure translations
     p = rng.normal(size=(20000, 3))
-    ref = exp_apply(B, p)
+    ref = Motor.exp(B).apply(p)  # the unfused path: exp, then the sandwich
     Bt = np.ascontiguousarray(B.T, dtype=dtype)
     got = screw_apply(lambda sl: Bt[:, sl], np.ascontiguousarray(p.T, dtype=dtype))
     assert got.dtype == dtype
