@@ -69,7 +69,7 @@ _NAME_PRIORITY = ("tail", "leg", "arm", "neck", "spine")
 # limb must bend, inside the ~85 % of the reach that FABRIK meets without straightening.
 _REACH = {"arm": 0.9, "leg": 0.9, "neck": 0.95, "tail": 0.9, "spine": 0.95, "chain": 0.9}
 #: how far each starter-track key turns a limb from its rest direction, degrees
-_SWING = {"arm": 45.0, "leg": 25.0, "neck": 30.0, "tail": 35.0, "spine": 20.0, "chain": 35.0}
+_SWING = {"arm": 45.0, "leg": 20.0, "neck": 30.0, "tail": 25.0, "spine": 20.0, "chain": 30.0}
 
 
 @dataclass(frozen=True)
@@ -486,8 +486,14 @@ class _Limbs:
                 along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p.pts, axis=0), axis=1))])
                 inner = np.arange(1, len(p.pts) - 1)  # interior points are joints of the run
                 mid = int(inner[np.argmin(np.abs(along[inner] - 0.5 * along[-1]))])
-                # knees bend forward, elbows backward: the pole one limb length that way
+                # knees bend forward, elbows backward: the pole one limb length that way, in the
+                # plane the rest pose already bends in when it bends (else the solver would turn
+                # the limb into the pole's plane even at rest)
                 toward = fwd if p.kind == "leg" else -fwd
+                axis = _unit(p.pts[-1] - p.pts[0], toward)
+                bend = (p.pts[mid] - p.pts[0]) - ((p.pts[mid] - p.pts[0]) @ axis) * axis
+                if np.linalg.norm(bend) > 1e-3 * p.cand.length:
+                    toward = _unit(bend, toward) * (1.0 if bend @ toward >= 0 else -1.0)
                 pole = tuple(float(x) for x in p.pts[mid] + p.cand.length * toward)
                 hinge = (names[p.run[mid]],)
             tip, orientation, end = names[p.run[-1]], "follow", None

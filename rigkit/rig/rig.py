@@ -453,8 +453,9 @@ class Rig:
         return Pose(positions, normals, chains, world)
 
     def _carrier(self, b: ChainBinding, world: np.ndarray | None) -> Motor:
-        if b.parent < 0 or world is None or not self._blend.moved[b.parent]:
-            return _IDENTITY
+        if b.parent < 0 or world is None or not self._blend.moved[b.parent] \
+                or np.array_equal(world[b.parent], self._rest_world[b.parent]):
+            return _IDENTITY  # exactly: a chain below a chain at rest is at rest too
         return Motor.from_matrix(world[b.parent] @ self._rest_world_inv[b.parent])
 
     def _solve_chain(self, b: ChainBinding, target: np.ndarray | None, carrier: Motor,
@@ -487,8 +488,11 @@ class Rig:
                          float(fit.max_residual), res)
 
     def _at_rest(self, b: ChainBinding, local_target: np.ndarray, warm: IKResult | None) -> bool:
+        """Whether the chain's answer is its rest pose: the target is the rest effector (to
+        rounding) and the chain starts from rest. FABRIK itself would not always keep a
+        straight limb there (it tilts a stretched chain toward its pole to unstick it)."""
         rest = self._rest_results[b.name]
-        if not np.array_equal(local_target, rest.positions[-1]):
+        if np.linalg.norm(local_target - rest.positions[-1]) > 1e-12 * b.chain.length:
             return False
         return warm is None or warm is rest or np.array_equal(warm.positions, rest.positions)
 
