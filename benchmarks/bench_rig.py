@@ -1,89 +1,155 @@
-"""The interactive rig frame — FABRIK solve + key-motor fit + deform — on the default character.
+"""The rig frame — every chain's FABRIK solve + key-motor fit + deform + normals — against a
+numpy 4-influence linear-blend-skinning pass over the whole mesh, timed in alternation.
 
-Per frame the IK target moves along the default scripted track (warm-started solves, as
-when dragging). Sizes: the embedded character (~33k vertices), 50k and 100k versions.
-The goal is an 8 ms frame at 50,000 vertices (the rest of a 60 fps frame is for drawing):
-``ratio`` is our time over that 8 ms budget. For scale, a float32 4-influence numpy LBS
-pass over the same whole mesh is timed in the same run and reported beside it.
+Rows:
+
+- the embedded default character with all six chains (tail, neck and a front leg moving
+  along the default tracks, the other legs holding), goal 1.5;
+- a 50,000-vertex skinned humanoid — CesiumMan (``../shared/models``) subdivided twice,
+  skin weights interpolated — rigged with both arms and both legs from its ``rigkit init``
+  starter rig, goal 1.5;
+- ``rigkit bake``'s work for a 2-chain, 120-frame take on CesiumMan (load, bake, export
+  morph) against loading the file and writing the same frames as morph targets alone.
+
+The LBS reference gathers each vertex's four joint matrices (float64) and applies their
+blend: the per-frame work of a game engine's CPU skinning in numpy.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from rigkit.creature import detail_for_vertices
-from rigkit.rig import default_rig
+from rigkit.gltf import export_animation, load_character
+from rigkit.model import Character
+from rigkit.rig import Rig, RigSpec, TrackSpec, default_rig
+from rigkit.rig.limbs import starter_rig_toml
 
-from ._util import record
+from ._util import best_interleaved, record
 
-BUDGET_S = 0.008
-
-
-def _lbs_time(rig, repeat: int = 5) -> float:
-    c = rig.character
-    idx = np.asarray(c.joints)[:, :4]
-    w = np.asarray(c.weights, dtype=np.float32)[:, :4]
-    J = len(c.skeleton)
-    mats = np.tile(np.eye(4, dtype=np.float32)[:3].reshape(1, 12), (J, 1))
-    pts = np.asarray(c.vertices, dtype=np.float32)
-    best = np.inf
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        a = w[:, 0, None] * mats[idx[:, 0]]
-        for k in range(1, idx.shape[1]):
-            a += w[:, k, None] * mats[idx[:, k]]
-        a = a.reshape(-1, 3, 4)
-        np.einsum("vij,vj->vi", a[:, :, :3], pts) + a[:, :, 3]
-        best = min(best, time.perf_counter() - t0)
-    return best
+MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
+GOAL = 1.5
 
 
-def _frame_time(rig, n_frames: int, repeat: int) -> tuple[float, dict]:
-    track = rig.default_track()
-    targets = track.at(np.linspace(0.0, track.duration, n_frames))
-    rig.reset()
-    rig.pose(targets[0])
-    best, parts = np.inf, {}
-    for _ in range(repeat):
-        rig.reset()
-        t0 = time.perf_counter()
-        for tgt in targets:
-            rig.pose(tgt)
-        best = min(best, (time.perf_counter() - t0) / n_frames)
-    # where the time goes (one more pass, stage by stage)
-    t0 = time.perf_counter()
-    results = [rig.solve(t) for t in targets]
-    t1 = time.perf_counter()
-    fits = [rig.fit(r) for r in results]
-    t2 = time.perf_counter()
-    d = rig._deformer_for(rig.deformer)
-    for f in fits:
-        if rig.deformer == "spline":
-            d.pose_and_normals(logs=f.key_logs)
-        else:
-            logs = rig.handle_logs(f.key_logs)
-            d.pose(logs=logs)
-            d.pose_normals(logs=logs)
-    t3 = time.perf_counter()
-    parts = {"solve_ms": (t1 - t0) / n_frames * 1e3, "fit_ms": (t2 - t1) / n_frames * 1e3,
-             "deform_ms": (t3 - t2) / n_frames * 1e3}
-    return best, parts
+def lbs4(character: Character, rng: np.random.Generator):
+    """A 4-influence float64 LBS pass over the whole mesh with random joint motions."""
+    idx = np.ascontiguousarray(np.asarray(character.joints)[:, :4])
+    w = np.ascontiguousarray(np.asarray(character.weights)[:, :4])
+    J = len(character.skeleton) if character.skeleton is not None else 1
+    q = rng.normal(size=(J, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    from scipy.spatial.transform import Rotation
+
+    mats = np.zeros((J, 3, 4))
+    mats[:, :, :3] = Rotation.from_quat(q).as_matrix()
+    mats[:, :, 3] = rng.normal(size=(J, 3))
+    pts, nrm = np.asarray(character.vertices), np.asarray(character.normals)
+
+    def run() -> None:
+        a = np.einsum("vk,vkij->vij", w, mats[idx])
+        p = np.einsum("vij,vj->vi", a[:, :, :3], pts) + a[:, :, 3]
+        n = np.einsum("vij,vj->vi", a[:, :, :3], nrm)
+        n /= np.linalg.norm(n, axis=1, keepdims=True)
+        return p
+
+    return run
+
+
+def frames_of(rig: Rig, n: int):
+    """A function that poses ``n`` frames of the rig's tracks in order, warm-started."""
+    tracks = rig.tracks()
+    duration = max(t.duration for t in tracks.values())
+    times = np.linspace(0.0, duration, n)
+    targets = [[tracks[name].at(t) for name in rig.chain_names] for t in times]
+    out = (rig.rest_positions.copy(), np.asarray(rig.character.normals).copy())
+
+    def run() -> None:
+        pose = None
+        for tg in targets:
+            pose = rig.pose_frame(tg, warm=pose, out=out)
+
+    return run
+
+
+def subdivide(c: Character, times: int) -> Character:
+    """Midpoint subdivision (each triangle into four), skin weights and UVs interpolated;
+    the edge midpoints are shared, so seams stay seams."""
+    V, F = np.asarray(c.vertices), np.asarray(c.faces)
+    W = c.dense_weights()
+    uv = None if c.uvs is None else np.asarray(c.uvs)
+    for _ in range(times):
+        e = np.sort(np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]]), axis=1)
+        uniq, inv = np.unique(e, axis=0, return_inverse=True)
+        mid = len(V) + inv.reshape(3, -1).T  # (F, 3): midpoints of edges 01, 12, 20
+        V = np.vstack([V, 0.5 * (V[uniq[:, 0]] + V[uniq[:, 1]])])
+        W = np.vstack([W, 0.5 * (W[uniq[:, 0]] + W[uniq[:, 1]])])
+        if uv is not None:
+            uv = np.vstack([uv, 0.5 * (uv[uniq[:, 0]] + uv[uniq[:, 1]])])
+        a, b, d = F[:, 0], F[:, 1], F[:, 2]
+        m01, m12, m20 = mid[:, 0], mid[:, 1], mid[:, 2]
+        F = np.concatenate([np.stack([a, m01, m20], 1), np.stack([m01, b, m12], 1), np.stack([m20, m12, d], 1),
+                            np.stack([m01, m12, m20], 1)])
+    top = np.argsort(-W, axis=1)[:, :4]
+    tw = np.take_along_axis(W, top, axis=1)
+    return Character(vertices=V, faces=F, uvs=uv, materials=c.materials, skeleton=c.skeleton, joints=top,
+                     weights=tw, name=f"{c.name} x{4 ** times}")
+
+
+def humanoid_rig(character: Character, chains: tuple[str, ...]) -> Rig:
+    spec = RigSpec.from_toml(starter_rig_toml(character, None))
+    rest = TrackSpec((0.0,), ((0.0, 0.0, 0.0),), "linear")
+    return Rig(character, dataclasses.replace(
+        spec, chains=tuple(c if c.name in chains else dataclasses.replace(c, track=rest) for c in spec.chains)))
+
+
+def frame_row(name: str, rig: Rig, n_frames: int, rounds: int, rng: np.random.Generator) -> dict:
+    ours, ref = best_interleaved(frames_of(rig, n_frames), lbs4(rig.character, rng), rounds)
+    per = ours / n_frames
+    return record(f"rig frame, {name}", per * 1e3, "ms", reference="numpy 4-influence LBS, whole mesh",
+                  reference_value=ref * 1e3, goal=GOAL, lbs4_ms=ref * 1e3)
 
 
 def run(quick: bool) -> list[dict]:
-    sizes = [None] if quick else [None, 50_000, 100_000]
-    n_frames, repeat = (20, 1) if quick else (120, 3)
+    rng = np.random.default_rng(0)
+    n_frames, rounds = (10, 2) if quick else (60, 5)
     rows = []
-    for n in sizes:
-        rig = default_rig(0.4 if quick else (1.0 if n is None else detail_for_vertices(n)))
-        label = f"{rig.character.n_vertices:,} v, {len(rig.region):,} deformed"
-        lbs = _lbs_time(rig)
-        for deformer in ("spline", "harmonic"):
-            rig.set_deformer(deformer)
-            t, parts = _frame_time(rig, n_frames, repeat)
-            rows.append(record(f"rig frame {deformer} ({label})", t * 1e3, "ms",
-                               reference="8 ms frame budget", reference_value=BUDGET_S * 1e3,
-                               goal=1.0 if n == 50_000 else None, lbs4_whole_mesh_ms=lbs * 1e3, **parts))
+    rig = default_rig(0.4 if quick else 1.0)
+    rows.append(frame_row(f"default character, 6 chains ({rig.character.n_vertices:,} v)", rig, n_frames, rounds, rng))
+    cesium = MODELS / "CesiumMan.glb"
+    if not cesium.is_file():
+        print(f"bench_rig: {cesium} not found; the humanoid rows are skipped")
+        return rows
+    base = load_character(cesium)
+    humanoid = subdivide(base, 1 if quick else 2)
+    rig = humanoid_rig(humanoid, ("left_arm", "right_arm", "left_leg", "right_leg"))
+    rows.append(frame_row(f"humanoid, 4 chains ({humanoid.n_vertices:,} v)", rig, n_frames, rounds, rng))
+
+    # rigkit bake of a 2-chain 120-frame take (load + bake + export) against load + export alone
+    frames_n = 30 if quick else 120
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "take.glb"
+
+        def bake() -> None:
+            c = load_character(cesium)
+            r = humanoid_rig(c, ("left_arm", "right_leg"))
+            f = r.bake(fps=frames_n / 4.0, duration=4.0 * (frames_n - 1) / frames_n)
+            r.export(out, f, encoding="morph")
+
+        c0 = load_character(cesium)
+        r0 = humanoid_rig(c0, ("left_arm", "right_leg"))
+        f0 = r0.bake(fps=frames_n / 4.0, duration=4.0 * (frames_n - 1) / frames_n)
+
+        def write_only() -> None:
+            c = load_character(cesium)
+            export_animation(out, c, f0.times, f0.positions, f0.normals, encoding="morph")
+
+        t0 = time.perf_counter()
+        ours, ref = best_interleaved(bake, write_only, 2 if quick else 3)
+        rows.append(record(f"rigkit bake, CesiumMan 2 chains {len(f0.times)} frames", ours, "s",
+                           reference="load + write the same morph frames", reference_value=ref,
+                           seconds_in_bench=time.perf_counter() - t0))
     return rows

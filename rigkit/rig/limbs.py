@@ -69,7 +69,7 @@ _NAME_PRIORITY = ("tail", "leg", "arm", "neck", "spine")
 # limb must bend, inside the ~85 % of the reach that FABRIK meets without straightening.
 _REACH = {"arm": 0.9, "leg": 0.9, "neck": 0.95, "tail": 0.9, "spine": 0.95, "chain": 0.9}
 #: how far each starter-track key turns a limb from its rest direction, degrees
-_SWING = {"arm": 45.0, "leg": 20.0, "neck": 30.0, "tail": 25.0, "spine": 20.0, "chain": 30.0}
+_SWING = {"arm": 40.0, "leg": 20.0, "neck": 30.0, "tail": 25.0, "spine": 20.0, "chain": 30.0}
 
 
 @dataclass(frozen=True)
