@@ -40,9 +40,12 @@ def main(argv: list[str] | None = None) -> int:
             flag = ""
             if rec.get("ratio") is not None and rec.get("goal") is not None:
                 flag = " ok" if rec["ratio"] <= rec["goal"] else " MISS"
-            print(f"{rec['name']:<58} {_fmt(rec['value']):>10} {rec['unit']:<6} "
-                  f"{_fmt(rec.get('ratio'), '{:.3f}'):>7} {_fmt(rec.get('goal'), '{:.3g}'):>6}{flag:5} "
-                  f"{rec.get('reference') or ''}", flush=True)
+            print(
+                f"{rec['name']:<58} {_fmt(rec['value']):>10} {rec['unit']:<6} "
+                f"{_fmt(rec.get('ratio'), '{:.3f}'):>7} {_fmt(rec.get('goal'), '{:.3g}'):>6}{flag:5} "
+                f"{rec.get('reference') or ''}",
+                flush=True,
+            )
         print(f"  ({mod.__name__} took {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     if args.json:
         Path(args.json).write_text(json.dumps(records, indent=2))

@@ -24,7 +24,8 @@ def best_time(fn: Callable[[], Any], *, repeat: int = 5, min_time: float = 0.0) 
 
 def best_interleaved(ours: Callable[[], Any], reference: Callable[[], Any], rounds: int) -> tuple[float, float]:
     """Best times of two functions timed in alternation, so that load from other processes
-    on the machine hits both alike: (ours, reference)."""
+    on the machine hits both alike: (ours, reference).
+    """
     t_ours = t_ref = float("inf")
     for _ in range(rounds):
         t_ours = min(t_ours, best_time(ours, repeat=1))
@@ -32,11 +33,18 @@ def best_interleaved(ours: Callable[[], Any], reference: Callable[[], Any], roun
     return t_ours, t_ref
 
 
-def record(name: str, value: float, unit: str, *, reference: str | None = None,
-           reference_value: float | None = None, goal: float | None = None, **extra: Any) -> dict:
+def record(
+    name: str,
+    value: float,
+    unit: str,
+    *,
+    reference: str | None = None,
+    reference_value: float | None = None,
+    goal: float | None = None,
+    **extra: Any,
+) -> dict:
     """One benchmark result; ``ratio`` = value / reference_value when a reference was timed."""
     ratio = None if not reference_value else value / reference_value
-    rec = {"name": name, "value": value, "unit": unit, "reference": reference,
-           "ratio": ratio, "goal": goal}
+    rec = {"name": name, "value": value, "unit": unit, "reference": reference, "ratio": ratio, "goal": goal}
     rec.update(extra)
     return rec

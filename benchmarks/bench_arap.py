@@ -35,7 +35,7 @@ def run(quick: bool) -> list[dict]:
     from skins.arap import ARAPDeformer
 
     records = []
-    for sub in ([4] if quick else [6, 7]):
+    for sub in [4] if quick else [6, 7]:
         v, f, fixed, handles, motor = _problem(sub)
         n = len(v)
         b = np.concatenate([fixed, handles]).astype(np.int32)
@@ -55,12 +55,28 @@ def run(quick: bool) -> list[dict]:
         deformer, data = ours_pre(), igl_pre()
         guess = deformer.solve(motor, iterations=2).positions
         bc = np.concatenate([v[fixed], motor.apply(v[handles])])
-        t_it, t_igl_it = best_interleaved(lambda: deformer.solve(motor, iterations=1, initial=guess),
-                                      lambda: igl.arap_solve(bc, data, guess), 10)
-        records.append(record(f"arap iteration, icosphere {n} vertices", t_it, "s",
-                              reference="igl.arap_solve max_iter=1 (SPOKES)",
-                              reference_value=t_igl_it, goal=1.0, backend=deformer.backend))
-        records.append(record(f"arap precomputation, icosphere {n} vertices", t_pre, "s",
-                              reference="igl.arap_precomputation (SPOKES)",
-                              reference_value=t_igl_pre, backend=deformer.backend))
+        t_it, t_igl_it = best_interleaved(
+            lambda: deformer.solve(motor, iterations=1, initial=guess), lambda: igl.arap_solve(bc, data, guess), 10
+        )
+        records.append(
+            record(
+                f"arap iteration, icosphere {n} vertices",
+                t_it,
+                "s",
+                reference="igl.arap_solve max_iter=1 (SPOKES)",
+                reference_value=t_igl_it,
+                goal=1.0,
+                backend=deformer.backend,
+            )
+        )
+        records.append(
+            record(
+                f"arap precomputation, icosphere {n} vertices",
+                t_pre,
+                "s",
+                reference="igl.arap_precomputation (SPOKES)",
+                reference_value=t_igl_pre,
+                backend=deformer.backend,
+            )
+        )
     return records

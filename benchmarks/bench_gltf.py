@@ -51,17 +51,39 @@ def run(quick: bool) -> list[dict]:
             rep = rig.export(out, frames, encoding=enc)
             export = time.perf_counter() - t0
             total = bake + export
-            rows.append(record(
-                f"gltf export {enc} ({label})", export, "s",
-                reference="raw float32 frames write + fsync (I/O floor)", reference_value=floor,
-                goal_seconds=GOAL_SECONDS if enc != "skin" else None, bake_plus_export=total,
-                export_met_goal=(export <= GOAL_SECONDS) if enc != "skin" else None,
-                targets=rep.targets, joints=rep.joints, relative_error=rep.relative_error))
-            rows.append(record(f"gltf bake+export {enc} ({label})", total, "s",
-                               goal_seconds=GOAL_SECONDS if enc != "skin" else None))
-            rows.append(record(f"gltf {enc} file size ({label})", rep.bytes / 1e6, "MB",
-                               reference="raw float32 frames (pos+normals)",
-                               reference_value=2 * pos.size * 4 / 1e6, relative_error=rep.relative_error))
+            rows.append(
+                record(
+                    f"gltf export {enc} ({label})",
+                    export,
+                    "s",
+                    reference="raw float32 frames write + fsync (I/O floor)",
+                    reference_value=floor,
+                    goal_seconds=GOAL_SECONDS if enc != "skin" else None,
+                    bake_plus_export=total,
+                    export_met_goal=(export <= GOAL_SECONDS) if enc != "skin" else None,
+                    targets=rep.targets,
+                    joints=rep.joints,
+                    relative_error=rep.relative_error,
+                )
+            )
+            rows.append(
+                record(
+                    f"gltf bake+export {enc} ({label})",
+                    total,
+                    "s",
+                    goal_seconds=GOAL_SECONDS if enc != "skin" else None,
+                )
+            )
+            rows.append(
+                record(
+                    f"gltf {enc} file size ({label})",
+                    rep.bytes / 1e6,
+                    "MB",
+                    reference="raw float32 frames (pos+normals)",
+                    reference_value=2 * pos.size * 4 / 1e6,
+                    relative_error=rep.relative_error,
+                )
+            )
             # what `rigkit render FILE --time T` does before drawing: read, pose, load
             from rigkit.viewer.baked import character_at
 

@@ -37,7 +37,7 @@ def _problem(subdivisions: int):
     b = np.concatenate(handles)
     bc = np.zeros((len(b), 2))
     bc[: len(handles[0]), 0] = 1.0
-    bc[len(handles[0]):, 1] = 1.0
+    bc[len(handles[0]) :, 1] = 1.0
     return v, f, handles, b, bc
 
 
@@ -82,10 +82,17 @@ def _peak_memory(subdivisions: int) -> tuple[float | None, float | None, str]:
     if os.path.exists("/proc/self/clear_refs"):
         env = dict(os.environ, MALLOC_MMAP_THRESHOLD_="65536", MALLOC_TRIM_THRESHOLD_="0")
         proc = subprocess.run(
-            [sys.executable, "-c",
-             f"from benchmarks.bench_harmonic import _memory_child; _memory_child({subdivisions})"],
-            cwd=Path(__file__).resolve().parents[1], env=env, capture_output=True, text=True,
-            timeout=600)
+            [
+                sys.executable,
+                "-c",
+                f"from benchmarks.bench_harmonic import _memory_child; _memory_child({subdivisions})",
+            ],
+            cwd=Path(__file__).resolve().parents[1],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+        )
         if proc.returncode == 0:
             out = json.loads(proc.stdout.strip().splitlines()[-1])
             return out["ours"], out["igl"], "peak RSS rise (child process)"
@@ -110,7 +117,7 @@ def run(quick: bool) -> list[dict]:
 
     records = []
     rng = np.random.default_rng(0)
-    for sub in ([4, 5] if quick else [6, 7]):
+    for sub in [4, 5] if quick else [6, 7]:
         v, f, handles, b, bc = _problem(sub)
         n = len(v)
         goal = (lambda g: g) if n >= 160_000 else (lambda g: None)
@@ -127,31 +134,68 @@ def run(quick: bool) -> list[dict]:
         err = float(np.abs(ours() - ref()).max())
         t_ours, t_ref = best_interleaved(ours, ref, rounds)
         backend = available_backends()[0]
-        records.append(record(f"harmonic first solve cotangent, {n} vertices, 2 cols", t_ours, "s",
-                              reference="igl.harmonic k=1", reference_value=t_ref,
-                              goal=goal(0.75), backend=backend, max_abs_diff_vs_igl=err))
+        records.append(
+            record(
+                f"harmonic first solve cotangent, {n} vertices, 2 cols",
+                t_ours,
+                "s",
+                reference="igl.harmonic k=1",
+                reference_value=t_ref,
+                goal=goal(0.75),
+                backend=backend,
+                max_abs_diff_vs_igl=err,
+            )
+        )
 
         solver = HarmonicSolver(v, f, handles, weighting="cotangent")
         values = [rng.uniform(size=(2, 2)) for _ in range(5)]
         t_re = best_time(lambda: [solver.solve(x) for x in values], repeat=3) / len(values)
-        records.append(record(f"harmonic re-solve new boundary values, {n} vertices, 2 cols", t_re, "s",
-                              reference="igl.harmonic k=1", reference_value=t_ref,
-                              goal=goal(0.05), backend=solver.backend))
+        records.append(
+            record(
+                f"harmonic re-solve new boundary values, {n} vertices, 2 cols",
+                t_re,
+                "s",
+                reference="igl.harmonic k=1",
+                reference_value=t_ref,
+                goal=goal(0.05),
+                backend=solver.backend,
+            )
+        )
 
         t_mv = best_time(lambda: harmonic_weights(v, f, handles), repeat=1 if quick else 2)
-        records.append(record(f"harmonic first solve mean-value, {n} vertices, 2 cols", t_mv, "s",
-                              reference="igl.harmonic k=1 (cotangent)", reference_value=t_ref,
-                              backend=backend))
+        records.append(
+            record(
+                f"harmonic first solve mean-value, {n} vertices, 2 cols",
+                t_mv,
+                "s",
+                reference="igl.harmonic k=1 (cotangent)",
+                reference_value=t_ref,
+                backend=backend,
+            )
+        )
         if backend != "scipy":
-            t_sp = best_time(lambda: harmonic_weights(v, f, handles, weighting="cotangent",
-                                                      backend="scipy"), repeat=1)
-            records.append(record(f"harmonic first solve cotangent scipy fallback, {n} vertices",
-                                  t_sp, "s", reference="igl.harmonic k=1", reference_value=t_ref,
-                                  backend="scipy"))
+            t_sp = best_time(lambda: harmonic_weights(v, f, handles, weighting="cotangent", backend="scipy"), repeat=1)
+            records.append(
+                record(
+                    f"harmonic first solve cotangent scipy fallback, {n} vertices",
+                    t_sp,
+                    "s",
+                    reference="igl.harmonic k=1",
+                    reference_value=t_ref,
+                    backend="scipy",
+                )
+            )
 
         if not quick or sub == 5:
             m_ours, m_ref, how = _peak_memory(sub)
-            records.append(record(f"harmonic first solve peak memory, {n} vertices", m_ours, "MiB",
-                                  reference="igl.harmonic k=1", reference_value=m_ref,
-                                  method=how))
+            records.append(
+                record(
+                    f"harmonic first solve peak memory, {n} vertices",
+                    m_ours,
+                    "MiB",
+                    reference="igl.harmonic k=1",
+                    reference_value=m_ref,
+                    method=how,
+                )
+            )
     return records

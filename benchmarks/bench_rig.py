@@ -77,7 +77,8 @@ def frames_of(rig: Rig, n: int):
 
 def subdivide(c: Character, times: int) -> Character:
     """Midpoint subdivision (each triangle into four), skin weights and UVs interpolated;
-    the edge midpoints are shared, so seams stay seams."""
+    the edge midpoints are shared, so seams stay seams.
+    """
     V, F = np.asarray(c.vertices), np.asarray(c.faces)
     W = c.dense_weights()
     uv = None if c.uvs is None else np.asarray(c.uvs)
@@ -91,26 +92,51 @@ def subdivide(c: Character, times: int) -> Character:
             uv = np.vstack([uv, 0.5 * (uv[uniq[:, 0]] + uv[uniq[:, 1]])])
         a, b, d = F[:, 0], F[:, 1], F[:, 2]
         m01, m12, m20 = mid[:, 0], mid[:, 1], mid[:, 2]
-        F = np.concatenate([np.stack([a, m01, m20], 1), np.stack([m01, b, m12], 1), np.stack([m20, m12, d], 1),
-                            np.stack([m01, m12, m20], 1)])
+        F = np.concatenate(
+            [
+                np.stack([a, m01, m20], 1),
+                np.stack([m01, b, m12], 1),
+                np.stack([m20, m12, d], 1),
+                np.stack([m01, m12, m20], 1),
+            ]
+        )
     top = np.argsort(-W, axis=1)[:, :4]
     tw = np.take_along_axis(W, top, axis=1)
-    return Character(vertices=V, faces=F, uvs=uv, materials=c.materials, skeleton=c.skeleton, joints=top,
-                     weights=tw, name=f"{c.name} x{4 ** times}")
+    return Character(
+        vertices=V,
+        faces=F,
+        uvs=uv,
+        materials=c.materials,
+        skeleton=c.skeleton,
+        joints=top,
+        weights=tw,
+        name=f"{c.name} x{4**times}",
+    )
 
 
 def humanoid_rig(character: Character, chains: tuple[str, ...]) -> Rig:
     spec = RigSpec.from_toml(starter_rig_toml(character, None))
     rest = TrackSpec((0.0,), ((0.0, 0.0, 0.0),), "linear")
-    return Rig(character, dataclasses.replace(
-        spec, chains=tuple(c if c.name in chains else dataclasses.replace(c, track=rest) for c in spec.chains)))
+    return Rig(
+        character,
+        dataclasses.replace(
+            spec, chains=tuple(c if c.name in chains else dataclasses.replace(c, track=rest) for c in spec.chains)
+        ),
+    )
 
 
 def frame_row(name: str, rig: Rig, n_frames: int, rounds: int, rng: np.random.Generator) -> dict:
     ours, ref = best_interleaved(frames_of(rig, n_frames), lbs4(rig.character, rng), rounds)
     per = ours / n_frames
-    return record(f"rig frame, {name}", per * 1e3, "ms", reference="numpy 4-influence LBS, whole mesh",
-                  reference_value=ref * 1e3, goal=GOAL, lbs4_ms=ref * 1e3)
+    return record(
+        f"rig frame, {name}",
+        per * 1e3,
+        "ms",
+        reference="numpy 4-influence LBS, whole mesh",
+        reference_value=ref * 1e3,
+        goal=GOAL,
+        lbs4_ms=ref * 1e3,
+    )
 
 
 def run(quick: bool) -> list[dict]:
@@ -149,7 +175,14 @@ def run(quick: bool) -> list[dict]:
 
         t0 = time.perf_counter()
         ours, ref = best_interleaved(bake, write_only, 2 if quick else 3)
-        rows.append(record(f"rigkit bake, CesiumMan 2 chains {len(f0.times)} frames", ours, "s",
-                           reference="load + write the same morph frames", reference_value=ref,
-                           seconds_in_bench=time.perf_counter() - t0))
+        rows.append(
+            record(
+                f"rigkit bake, CesiumMan 2 chains {len(f0.times)} frames",
+                ours,
+                "s",
+                reference="load + write the same morph frames",
+                reference_value=ref,
+                seconds_in_bench=time.perf_counter() - t0,
+            )
+        )
     return rows

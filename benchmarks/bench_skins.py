@@ -165,42 +165,79 @@ def run(quick: bool) -> list[dict]:
     gather_rows = []
     for name, s in (("float64", skin), ("float32", skin32)):
         t = best_time(lambda s=s: s.pose(posed), repeat=repeat)
-        out.append(record(
-            f"skins.harmonic_skin frame {V} verts 8 handles ({name}) vs gather LBS", t, "s",
-            reference="numpy float32 LBS, 8 joints gathered per vertex (mats[idx[:, c]])",
-            reference_value=min(gather8), goal=1.5, lbs_gather_einsum_s=gather8[0],
-            lbs_gather_slabs_s=gather8[1]))
-        gather_rows.append(record(f"skins.harmonic_skin frame {V} verts 8 handles ({name}) vs dense LBS", t, "s",
-                                  reference="numpy float32 LBS, dense (12,K)@(K,V) blend of the 8 shared motors",
-                                  reference_value=t_lbs8, lbs_einsum_s=lbs8[0], lbs_slabs_s=lbs8[1]))
+        out.append(
+            record(
+                f"skins.harmonic_skin frame {V} verts 8 handles ({name}) vs gather LBS",
+                t,
+                "s",
+                reference="numpy float32 LBS, 8 joints gathered per vertex (mats[idx[:, c]])",
+                reference_value=min(gather8),
+                goal=1.5,
+                lbs_gather_einsum_s=gather8[0],
+                lbs_gather_slabs_s=gather8[1],
+            )
+        )
+        gather_rows.append(
+            record(
+                f"skins.harmonic_skin frame {V} verts 8 handles ({name}) vs dense LBS",
+                t,
+                "s",
+                reference="numpy float32 LBS, dense (12,K)@(K,V) blend of the 8 shared motors",
+                reference_value=t_lbs8,
+                lbs_einsum_s=lbs8[0],
+                lbs_slabs_s=lbs8[1],
+            )
+        )
     skin4 = HarmonicSkin(v, f, handles, rest, k=4)
     skin4_32 = HarmonicSkin(v, f, handles, rest, k=4, dtype=np.float32)
     idx, val = skin4.influences
     w4 = np.zeros((K, V), np.float32)
     np.add.at(w4, (idx.T, np.arange(V)[None]), val.T.astype(np.float32))
     # k gathers per vertex, or (as rigkit does for few motors) a dense product with zeros
-    forms4 = (*_lbs_sparse(p32, idx.astype(np.int32), val.astype(np.float32), mats32),
-              _lbs_dense(p32, w4, mats32)[1])
+    forms4 = (*_lbs_sparse(p32, idx.astype(np.int32), val.astype(np.float32), mats32), _lbs_dense(p32, w4, mats32)[1])
     a, b, c = (form() for form in forms4)
     assert np.allclose(a, b, atol=1e-4) and np.allclose(a, c, atol=1e-4), "LBS forms disagree"
     lbs4 = [best_time(form, repeat=repeat) for form in forms4]
     t_lbs4 = min(lbs4)
     for name, s in (("float64", skin4), ("float32", skin4_32)):
         t = best_time(lambda s=s: s.pose(posed), repeat=repeat)
-        out.append(record(
-            f"skins.harmonic_skin frame {V} verts k=4 ({name}) vs gather LBS", t, "s",
-            reference="numpy float32 LBS, 4 joints gathered per vertex (mats[idx[:, c]])",
-            reference_value=min(lbs4[:2]), goal=1.0, truncation_error=skin4.truncation_error(posed).max,
-            lbs_gather_einsum_s=lbs4[0], lbs_gather_slabs_s=lbs4[1]))
-        gather_rows.append(record(f"skins.harmonic_skin frame {V} verts k=4 ({name}) vs dense LBS", t, "s",
-                                  reference="numpy float32 LBS, fastest incl. dense zero-padded blend",
-                                  reference_value=t_lbs4, lbs_einsum_s=lbs4[0], lbs_slabs_s=lbs4[1],
-                                  lbs_dense_s=lbs4[2]))
+        out.append(
+            record(
+                f"skins.harmonic_skin frame {V} verts k=4 ({name}) vs gather LBS",
+                t,
+                "s",
+                reference="numpy float32 LBS, 4 joints gathered per vertex (mats[idx[:, c]])",
+                reference_value=min(lbs4[:2]),
+                goal=1.0,
+                truncation_error=skin4.truncation_error(posed).max,
+                lbs_gather_einsum_s=lbs4[0],
+                lbs_gather_slabs_s=lbs4[1],
+            )
+        )
+        gather_rows.append(
+            record(
+                f"skins.harmonic_skin frame {V} verts k=4 ({name}) vs dense LBS",
+                t,
+                "s",
+                reference="numpy float32 LBS, fastest incl. dense zero-padded blend",
+                reference_value=t_lbs4,
+                lbs_einsum_s=lbs4[0],
+                lbs_slabs_s=lbs4[1],
+                lbs_dense_s=lbs4[2],
+            )
+        )
     out.extend(gather_rows)
     cage = _cage_child(12 if quick else 48)
-    out.append(record(f"skins.cage precompute {cage['cage_vertices']}-vertex cage, grid "
-                      f"{'x'.join(map(str, cage['shape']))}", cage["seconds"], "s",
-                      points=cage["points"], interior=cage["interior"], boundary=cage["boundary"],
-                      stages=cage["stages"]))
+    out.append(
+        record(
+            f"skins.cage precompute {cage['cage_vertices']}-vertex cage, grid {'x'.join(map(str, cage['shape']))}",
+            cage["seconds"],
+            "s",
+            points=cage["points"],
+            interior=cage["interior"],
+            boundary=cage["boundary"],
+            stages=cage["stages"],
+        )
+    )
     out.append(record("skins.cage precompute peak memory (traced numpy buffers)", cage["traced_mb"], "MB"))
     return out

@@ -54,8 +54,8 @@ def _lbs(points32, idx, w32, joint_mats):
     n = len(points32)
 
     def gather_einsum():
-        m = joint_mats[idx]                            # (V, 4, 3, 4)
-        m = np.einsum("vk,vkij->vij", w32, m)          # (V, 3, 4)
+        m = joint_mats[idx]  # (V, 4, 3, 4)
+        m = np.einsum("vk,vkij->vij", w32, m)  # (V, 3, 4)
         return np.einsum("vij,vj->vi", m[:, :, :3], points32) + m[:, :, 3]
 
     flat = joint_mats.reshape(len(joint_mats), 12)
@@ -114,16 +114,27 @@ def run(quick: bool) -> list[dict]:
         # the machine is shared: alternate reference and ours so both see the same load
         t_lbs, t_fast = best_interleaved(lbs, lambda: d.pose(next(frame)), repeat)
         t_exact = best_time(lambda: d.pose(posed, exact=True), repeat=max(3, repeat // 3))
-        err = max(float(np.linalg.norm(d.pose(p) - d.pose(p, exact=True), axis=1).max())
-                  for p in poses) / diag
+        err = max(float(np.linalg.norm(d.pose(p) - d.pose(p, exact=True), axis=1).max()) for p in poses) / diag
         tag = f"spline path {mode}, {n:,} vertices, 8 cubic keys"
-        records.append(record(f"{tag}: fast frame", t_fast, "s", reference="numpy LBS float32 4 infl.",
-                              reference_value=t_lbs, goal=None if quick else 1.0, grid_nodes=len(d.grid),
-                              error_over_diag=err, bound_over_diag=d.last_error_bound / diag))
-        records.append(record(f"{tag}: fast error / bbox diag", err, "", reference="1e-6 of diag",
-                              reference_value=1e-6, goal=1.0))
-        records.append(record(f"{tag}: exact frame", t_exact, "s", reference="numpy LBS float32 4 infl.",
-                              reference_value=t_lbs))
+        records.append(
+            record(
+                f"{tag}: fast frame",
+                t_fast,
+                "s",
+                reference="numpy LBS float32 4 infl.",
+                reference_value=t_lbs,
+                goal=None if quick else 1.0,
+                grid_nodes=len(d.grid),
+                error_over_diag=err,
+                bound_over_diag=d.last_error_bound / diag,
+            )
+        )
+        records.append(
+            record(f"{tag}: fast error / bbox diag", err, "", reference="1e-6 of diag", reference_value=1e-6, goal=1.0)
+        )
+        records.append(
+            record(f"{tag}: exact frame", t_exact, "s", reference="numpy LBS float32 4 infl.", reference_value=t_lbs)
+        )
     return records
 
 

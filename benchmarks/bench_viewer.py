@@ -37,14 +37,17 @@ def _rig(quick: bool):
         sys.path.insert(0, str(ROOT / "tests"))
         from support.viewer_double import TentacleRig
 
-        print(f"bench_viewer: default rig unavailable ({type(exc).__name__}: {exc}); using the test double",
-              file=sys.stderr)
+        print(
+            f"bench_viewer: default rig unavailable ({type(exc).__name__}: {exc}); using the test double",
+            file=sys.stderr,
+        )
         return TentacleRig(rings=161, sides=64), "tentacle double"
 
 
 def _targets(rig, n: int) -> np.ndarray:
     """A drag as a person makes it: from the tip's rest position along a smooth loop of
-    0.3 chain lengths, a few percent of the chain per frame."""
+    0.3 chain lengths, a few percent of the chain per frame.
+    """
     joints = np.asarray(rig.reset().joints, float)
     length = float(np.linalg.norm(np.diff(joints, axis=0), axis=1).sum())
     a = np.linspace(0, 2 * np.pi, n, endpoint=False)
@@ -124,19 +127,58 @@ def _child(quick: bool, backend: str) -> list[dict]:
     where = f"{label}, V={V}, {backend}, {renderer.split(' (')[0]}"
     med = lambda x: float(np.median(x))  # noqa: E731
     return [
-        record(f"viewer compute/frame (solve+fit+deform+upload) [{where}]", 1e3 * med(total_t), "ms",
-               reference="8 ms budget", reference_value=8.0, goal=1.0,
-               pose_ms=1e3 * med(pose_t), upload_ms=1e3 * med(upload_t)),
-        record(f"  of which rig.pose (solve+fit+deform) [{where}]", 1e3 * med(pose_t), "ms",
-               reference="8 ms budget", reference_value=8.0, goal=1.0),
-        record(f"  of which viewer upload (mesh+overlay) [{where}]", 1e3 * med(upload_t), "ms",
-               reference="8 ms budget", reference_value=8.0, goal=1.0),
-        record(f"viewer mesh upload (mapped buffer) [{where}]", 1e3 * med(ours_upload), "ms",
-               reference="pyglet vertex_list attribute assignment", reference_value=1e3 * med(ref_t), goal=0.2),
-        record(f"viewer frame while dragging 1280x720 [{where}]", 1e3 * drag_frame, "ms",
-               reference="50 ms (20 fps) budget", reference_value=50.0, goal=1.0, fps=1.0 / drag_frame),
-        record(f"viewer frame idle 1280x720 [{where}]", 1e3 * idle_frame, "ms",
-               reference="50 ms (20 fps) budget", reference_value=50.0, goal=1.0, fps=1.0 / idle_frame),
+        record(
+            f"viewer compute/frame (solve+fit+deform+upload) [{where}]",
+            1e3 * med(total_t),
+            "ms",
+            reference="8 ms budget",
+            reference_value=8.0,
+            goal=1.0,
+            pose_ms=1e3 * med(pose_t),
+            upload_ms=1e3 * med(upload_t),
+        ),
+        record(
+            f"  of which rig.pose (solve+fit+deform) [{where}]",
+            1e3 * med(pose_t),
+            "ms",
+            reference="8 ms budget",
+            reference_value=8.0,
+            goal=1.0,
+        ),
+        record(
+            f"  of which viewer upload (mesh+overlay) [{where}]",
+            1e3 * med(upload_t),
+            "ms",
+            reference="8 ms budget",
+            reference_value=8.0,
+            goal=1.0,
+        ),
+        record(
+            f"viewer mesh upload (mapped buffer) [{where}]",
+            1e3 * med(ours_upload),
+            "ms",
+            reference="pyglet vertex_list attribute assignment",
+            reference_value=1e3 * med(ref_t),
+            goal=0.2,
+        ),
+        record(
+            f"viewer frame while dragging 1280x720 [{where}]",
+            1e3 * drag_frame,
+            "ms",
+            reference="50 ms (20 fps) budget",
+            reference_value=50.0,
+            goal=1.0,
+            fps=1.0 / drag_frame,
+        ),
+        record(
+            f"viewer frame idle 1280x720 [{where}]",
+            1e3 * idle_frame,
+            "ms",
+            reference="50 ms (20 fps) budget",
+            reference_value=50.0,
+            goal=1.0,
+            fps=1.0 / idle_frame,
+        ),
     ]
 
 
@@ -150,13 +192,13 @@ def run(quick: bool) -> list[dict]:
     if shutil.which("Xvfb"):
         with virtual_display(1280, 800) as display:
             env.update(DISPLAY=display, RIGKIT_GL="x11")
-            out = subprocess.run(cmd + ["--backend", "x11"], capture_output=True, text=True, env=env,
-                                 cwd=ROOT, timeout=900)
+            out = subprocess.run(
+                cmd + ["--backend", "x11"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=900
+            )
     else:
         env.pop("DISPLAY", None)
         env["RIGKIT_GL"] = "egl"
-        out = subprocess.run(cmd + ["--backend", "egl"], capture_output=True, text=True, env=env,
-                             cwd=ROOT, timeout=900)
+        out = subprocess.run(cmd + ["--backend", "egl"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
     if out.returncode != 0:
         print(f"bench_viewer: child failed:\n{out.stderr[-3000:]}", file=sys.stderr)
         return []

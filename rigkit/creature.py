@@ -34,18 +34,23 @@ import numpy as np
 from rigkit.algebra import rigid_matrix
 from rigkit.errors import InputError
 from rigkit.geometry.mesh import vertex_normals
-from rigkit.model import Character, Material, PrimitiveRange, Skeleton
 from rigkit.images import encode_png
+from rigkit.model import Character, Material, PrimitiveRange, Skeleton
 
-__all__ = ["default_character", "creature_arrays", "CreatureArrays", "DEFAULT_CHAIN",
-           "detail_for_vertices"]
+__all__ = [
+    "DEFAULT_CHAIN",
+    "CreatureArrays",
+    "creature_arrays",
+    "default_character",
+    "detail_for_vertices",
+]
 
 #: The long limb to pose: (first joint, tip joint) of the tail chain.
 DEFAULT_CHAIN = ("tail_00", "tail_11")
 
 _UP = np.array([0.0, 1.0, 0.0])
 _TAIL_JOINTS = 12
-_LENGTH = 1.30          # snout to tail tip along the body axis, metres
+_LENGTH = 1.30  # snout to tail tip along the body axis, metres
 _TEX_W, _TEX_H = 1024, 512
 # Texture layout (rows): body v in [0, _BODY_V), then the legs' strip [_LEG_V0, _LEG_V1].
 # Gutters of _GUTTER texels replicate the edge texels of each region, and the last rows
@@ -66,8 +71,7 @@ _X = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.012, 0.040, 0
 _SNOUT_CAP, _TIP_CAP = 0.030, 0.008
 
 # Joint positions along the body axis (arc length from the snout).
-_AXIS_JOINTS = {"head": 0.125, "neck": 0.165, "spine_03": 0.215, "spine_02": 0.30,
-                "spine_01": 0.385, "root": 0.46}
+_AXIS_JOINTS = {"head": 0.125, "neck": 0.165, "spine_03": 0.215, "spine_02": 0.30, "spine_01": 0.385, "root": 0.46}
 _TAIL_START, _TAIL_END = 0.53, _LENGTH - 0.006
 
 _EYE_S, _EYE_THETA, _EYE_R, _EYE_H = 0.058, 0.95, 0.0095, 0.0085
@@ -78,34 +82,40 @@ _MOUTH_THETA = 1.95
 class CreatureArrays:
     """The default character as plain arrays (what :func:`default_character` wraps)."""
 
-    vertices: np.ndarray      # (V, 3) float64
-    normals: np.ndarray       # (V, 3) float64
-    uvs: np.ndarray           # (V, 2) float64, in [0, 1]
-    faces: np.ndarray         # (F, 3) int64, counter-clockwise seen from outside
-    components: tuple[tuple[str, int, int], ...]   # (name, vertex_start, vertex_stop)
+    vertices: np.ndarray  # (V, 3) float64
+    normals: np.ndarray  # (V, 3) float64
+    uvs: np.ndarray  # (V, 2) float64, in [0, 1]
+    faces: np.ndarray  # (F, 3) int64, counter-clockwise seen from outside
+    components: tuple[tuple[str, int, int], ...]  # (name, vertex_start, vertex_stop)
     joint_names: tuple[str, ...]
     joint_parents: np.ndarray  # (J,) int64, -1 for the root
-    joint_world: np.ndarray    # (J, 4, 4) rigid rest transforms, +Y along the bone
-    joints: np.ndarray         # (V, 4) int64
-    weights: np.ndarray        # (V, 4) float64, rows sum to 1
-    texture: np.ndarray        # (H, W, 3) uint8 base colour
+    joint_world: np.ndarray  # (J, 4, 4) rigid rest transforms, +Y along the bone
+    joints: np.ndarray  # (V, 4) int64
+    weights: np.ndarray  # (V, 4) float64, rows sum to 1
+    texture: np.ndarray  # (H, W, 3) uint8 base colour
 
 
 # --- smooth 1-D profiles -----------------------------------------------------------
+
 
 def _hermite(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Monotone piecewise-cubic Hermite interpolation (Fritsch–Carlson), C¹, no overshoot."""
     h = np.diff(xk)
     d = np.diff(yk) / h
     m = np.zeros_like(yk)
-    m[1:-1] = np.where(d[:-1] * d[1:] > 0, 2.0 / (1.0 / np.where(d[:-1] == 0, 1, d[:-1])
-                                                  + 1.0 / np.where(d[1:] == 0, 1, d[1:])), 0.0)
+    m[1:-1] = np.where(
+        d[:-1] * d[1:] > 0, 2.0 / (1.0 / np.where(d[:-1] == 0, 1, d[:-1]) + 1.0 / np.where(d[1:] == 0, 1, d[1:])), 0.0
+    )
     m[0], m[-1] = d[0], d[-1]
     i = np.clip(np.searchsorted(xk, x, side="right") - 1, 0, len(h) - 1)
     t = (x - xk[i]) / h[i]
     t2, t3 = t * t, t * t * t
-    return ((2 * t3 - 3 * t2 + 1) * yk[i] + (t3 - 2 * t2 + t) * h[i] * m[i]
-            + (-2 * t3 + 3 * t2) * yk[i + 1] + (t3 - t2) * h[i] * m[i + 1])
+    return (
+        (2 * t3 - 3 * t2 + 1) * yk[i]
+        + (t3 - 2 * t2 + t) * h[i] * m[i]
+        + (-2 * t3 + 3 * t2) * yk[i + 1]
+        + (t3 - t2) * h[i] * m[i + 1]
+    )
 
 
 def _smoothstep(x):
@@ -133,6 +143,7 @@ def _rings_by_meridian(s_fine: np.ndarray, r_fine: np.ndarray, n: int) -> tuple[
 
 
 # --- tubes -----------------------------------------------------------------------------
+
 
 def _tube_faces(n_rings: int, m: int, offset: int) -> np.ndarray:
     """Triangles of a closed tube: pole 0, ``n_rings`` rings of ``m`` vertices, last pole."""
@@ -175,7 +186,7 @@ def _catmull_rom(ctrl: np.ndarray, samples: int) -> np.ndarray:
     out = []
     per = max(2, samples // (len(ctrl) - 1))
     for i in range(1, len(p) - 2):
-        p0, p1, p2, p3 = p[i - 1:i + 3]
+        p0, p1, p2, p3 = p[i - 1 : i + 3]
         t0 = 0.0
         t1 = t0 + np.linalg.norm(p1 - p0) ** 0.5
         t2 = t1 + np.linalg.norm(p2 - p1) ** 0.5
@@ -221,7 +232,7 @@ def _ramp_weights(x: np.ndarray, bounds: np.ndarray, owners: list[int], J: int) 
     lengths = np.diff(bounds)
     inner = bounds[1:-1]
     width = 0.9 * np.minimum(lengths[:-1], lengths[1:])
-    ramps = _smoothstep((x[:, None] - inner + width / 2) / width)   # (N, K-1)
+    ramps = _smoothstep((x[:, None] - inner + width / 2) / width)  # (N, K-1)
     ones = np.ones((len(x), 1))
     zeros = np.zeros((len(x), 1))
     seg = np.concatenate([ones, ramps], axis=1) - np.concatenate([ramps, zeros], axis=1)
@@ -232,6 +243,7 @@ def _ramp_weights(x: np.ndarray, bounds: np.ndarray, owners: list[int], J: int) 
 
 
 # --- skeleton ----------------------------------------------------------------------------
+
 
 def _frame(origin: np.ndarray, aim: np.ndarray) -> np.ndarray:
     """A rigid 4×4 transform at ``origin`` with +Y toward ``aim`` and +X to the animal's left-ish."""
@@ -246,6 +258,7 @@ def _frame(origin: np.ndarray, aim: np.ndarray) -> np.ndarray:
 
 # --- the body ----------------------------------------------------------------------------
 
+
 class _Axis:
     """The body's centre line, parametrized by arc length s from the snout."""
 
@@ -257,7 +270,7 @@ class _Axis:
         dz = -np.sqrt(np.clip(1.0 - dx * dx - dy * dy, 0.0, None))
         z = np.concatenate([[0.0], np.cumsum(0.5 * (dz[1:] + dz[:-1]) * np.diff(s))])
         self.s = s
-        z -= np.interp(_AXIS_JOINTS["spine_02"], s, z)   # mid-torso at z = 0
+        z -= np.interp(_AXIS_JOINTS["spine_02"], s, z)  # mid-torso at z = 0
         self.p = np.stack([x, y, z], axis=1)
 
     def point(self, s):
@@ -281,7 +294,8 @@ def _body_radii(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _body_offsets(s: np.ndarray, theta: np.ndarray, up, left) -> np.ndarray:
     """Ring offsets (n, m, 3) from the centre line: an elliptic section, flattened belly,
-    costal grooves on the flanks, a mouth line, bulging eyes and a low crest on the tail."""
+    costal grooves on the flanks, a mouth line, bulging eyes and a low crest on the tail.
+    """
     rw, rh = _body_radii(s)
     S, T = s[:, None], theta[None, :]
     c, sn = np.cos(T), np.sin(T)
@@ -291,22 +305,23 @@ def _body_offsets(s: np.ndarray, theta: np.ndarray, up, left) -> np.ndarray:
     radial = np.ones((len(s), len(theta)))
     # costal grooves: narrow rings on the flanks of the torso
     groove = (0.5 + 0.5 * np.cos(2 * np.pi * (S - 0.215) / 0.026)) ** 8
-    flank = torso * sn ** 2 * (1 - _smoothstep((S - 0.44) / 0.03))
+    flank = torso * sn**2 * (1 - _smoothstep((S - 0.44) / 0.03))
     radial -= 0.035 * groove * flank
     # the mouth: a shallow groove along the lower side of the head
     head = 1 - _smoothstep((S - 0.075) / 0.03)
-    radial -= 0.06 * head * np.exp(-((np.abs(np.angle(np.exp(1j * T))) - _MOUTH_THETA) / 0.07) ** 2)
+    radial -= 0.06 * head * np.exp(-(((np.abs(np.angle(np.exp(1j * T))) - _MOUTH_THETA) / 0.07) ** 2))
     # paired parotoid glands behind the eyes
-    radial += 0.07 * np.exp(-((S - 0.105) / 0.022) ** 2 - ((np.abs(np.angle(np.exp(1j * T))) - 1.15) / 0.35) ** 2)
+    radial += 0.07 * np.exp(-(((S - 0.105) / 0.022) ** 2) - ((np.abs(np.angle(np.exp(1j * T))) - 1.15) / 0.35) ** 2)
     # a low dorsal crest along the tail
     tail = _smoothstep((S - 0.55) / 0.15)
-    radial += 0.10 * tail * np.exp(-(np.angle(np.exp(1j * T)) / 0.16) ** 2)
-    off = (rh[:, None] * c * belly * radial)[..., None] * up[:, None, :] \
-        + (rw[:, None] * sn * radial)[..., None] * left[:, None, :]
+    radial += 0.10 * tail * np.exp(-((np.angle(np.exp(1j * T)) / 0.16) ** 2))
+    off = (rh[:, None] * c * belly * radial)[..., None] * up[:, None, :] + (rw[:, None] * sn * radial)[
+        ..., None
+    ] * left[:, None, :]
     # eyes: round bulges, displaced along the section's radial direction
     mean_r = 0.5 * (rw + rh)[:, None]
     d2 = (S - _EYE_S) ** 2 + (mean_r * (np.abs(np.angle(np.exp(1j * T))) - _EYE_THETA)) ** 2
-    bulge = _EYE_H * np.sqrt(np.clip(1 - d2 / _EYE_R ** 2, 0, None)) ** 1.5
+    bulge = _EYE_H * np.sqrt(np.clip(1 - d2 / _EYE_R**2, 0, None)) ** 1.5
     rad = off / np.maximum(np.linalg.norm(off, axis=-1, keepdims=True), 1e-12)
     return off + bulge[..., None] * rad
 
@@ -317,10 +332,50 @@ _LEGS = (
     # name, parent joint, body s, side (+1 left), elbow (offset from the shoulder: lateral,
     # up, forward), wrist and toe tip (lateral and forward offsets, height above the
     # ground), radii at shoulder / elbow / wrist, foot half-width
-    ("front_leg_L", "spine_03", 0.225, +1, (0.052, 0.006, 0.012), (0.070, 0.017, 0.030), (0.088, 0.006, 0.066), (0.024, 0.018, 0.012), 0.019),
-    ("front_leg_R", "spine_03", 0.225, -1, (0.052, 0.006, 0.012), (0.070, 0.017, 0.030), (0.088, 0.006, 0.066), (0.024, 0.018, 0.012), 0.019),
-    ("hind_leg_L", "root", 0.445, +1, (0.060, 0.008, -0.012), (0.082, 0.018, 0.012), (0.108, 0.006, 0.046), (0.027, 0.020, 0.013), 0.021),
-    ("hind_leg_R", "root", 0.445, -1, (0.060, 0.008, -0.012), (0.082, 0.018, 0.012), (0.108, 0.006, 0.046), (0.027, 0.020, 0.013), 0.021),
+    (
+        "front_leg_L",
+        "spine_03",
+        0.225,
+        +1,
+        (0.052, 0.006, 0.012),
+        (0.070, 0.017, 0.030),
+        (0.088, 0.006, 0.066),
+        (0.024, 0.018, 0.012),
+        0.019,
+    ),
+    (
+        "front_leg_R",
+        "spine_03",
+        0.225,
+        -1,
+        (0.052, 0.006, 0.012),
+        (0.070, 0.017, 0.030),
+        (0.088, 0.006, 0.066),
+        (0.024, 0.018, 0.012),
+        0.019,
+    ),
+    (
+        "hind_leg_L",
+        "root",
+        0.445,
+        +1,
+        (0.060, 0.008, -0.012),
+        (0.082, 0.018, 0.012),
+        (0.108, 0.006, 0.046),
+        (0.027, 0.020, 0.013),
+        0.021,
+    ),
+    (
+        "hind_leg_R",
+        "root",
+        0.445,
+        -1,
+        (0.060, 0.008, -0.012),
+        (0.082, 0.018, 0.012),
+        (0.108, 0.006, 0.046),
+        (0.027, 0.020, 0.013),
+        0.021,
+    ),
 )
 
 
@@ -349,7 +404,9 @@ def _tube_along(ctrl, radii_at, flat_at, widen_at, m, n_rings, normal0):
     f = s_r / L
     r = radii_at(f)
     theta = 2 * np.pi * np.arange(m) / m
-    off = (r[:, None] * np.cos(theta))[..., None] * nrm[:, None] + (r[:, None] * np.sin(theta))[..., None] * bin_[:, None]
+    off = (r[:, None] * np.cos(theta))[..., None] * nrm[:, None] + (r[:, None] * np.sin(theta))[..., None] * bin_[
+        :, None
+    ]
     # flatten toward world up where the tube runs horizontally (the foot), widen sideways
     upp = _UP - (t @ _UP)[:, None] * t
     norm = np.linalg.norm(upp, axis=1, keepdims=True)
@@ -357,8 +414,11 @@ def _tube_along(ctrl, radii_at, flat_at, widen_at, m, n_rings, normal0):
     side = np.cross(t, upp)
     k_flat = flat_at(f)[:, None, None]
     k_wide = widen_at(f)[:, None, None]
-    off = off + (k_flat - 1) * np.sum(off * upp[:, None], -1, keepdims=True) * upp[:, None] \
+    off = (
+        off
+        + (k_flat - 1) * np.sum(off * upp[:, None], -1, keepdims=True) * upp[:, None]
         + (k_wide - 1) * np.sum(off * side[:, None], -1, keepdims=True) * side[:, None]
+    )
     rings = centres[:, None] + off
     poles = np.stack([curve[0], curve[-1]])
     v = np.minimum(theta, 2 * np.pi - theta) / np.pi
@@ -367,10 +427,13 @@ def _tube_along(ctrl, radii_at, flat_at, widen_at, m, n_rings, normal0):
 
 def _resolution(detail: float) -> tuple[tuple[int, int], ...]:
     """(rings, vertices per ring) of the body, each leg and each toe (ring sizes even: the
-    sections are mirror-symmetric)."""
-    return ((int(round(230 * detail)), 2 * int(round(56 * detail))),
-            (int(round(44 * detail)), 2 * int(round(16 * detail))),
-            (max(4, int(round(9 * detail))), 2 * max(3, int(round(5 * detail)))))
+    sections are mirror-symmetric).
+    """
+    return (
+        (int(round(230 * detail)), 2 * int(round(56 * detail))),
+        (int(round(44 * detail)), 2 * int(round(16 * detail))),
+        (max(4, int(round(9 * detail))), 2 * max(3, int(round(5 * detail)))),
+    )
 
 
 def _vertex_count(detail: float) -> int:
@@ -424,14 +487,33 @@ def _generate(detail: float) -> CreatureArrays:
     uv_rings = np.stack(np.broadcast_arrays(u[:, None], v[None, :]), axis=-1)
     # segments along the axis, snout → tail tip, each owned by the joint at its far end
     # from the tail (a joint owns the bone from itself toward its child)
-    bounds = np.concatenate([[0.0, _AXIS_JOINTS["head"], _AXIS_JOINTS["neck"], _AXIS_JOINTS["spine_03"],
-                              _AXIS_JOINTS["spine_02"], _AXIS_JOINTS["spine_01"]], tail_s, [_LENGTH]])
-    owners = [jindex[n] for n in ("head", "neck", "spine_03", "spine_02", "spine_01", "root")] \
-        + [jindex[f"tail_{i:02d}"] for i in range(_TAIL_JOINTS)]
+    bounds = np.concatenate(
+        [
+            [
+                0.0,
+                _AXIS_JOINTS["head"],
+                _AXIS_JOINTS["neck"],
+                _AXIS_JOINTS["spine_03"],
+                _AXIS_JOINTS["spine_02"],
+                _AXIS_JOINTS["spine_01"],
+            ],
+            tail_s,
+            [_LENGTH],
+        ]
+    )
+    owners = [jindex[n] for n in ("head", "neck", "spine_03", "spine_02", "spine_01", "root")] + [
+        jindex[f"tail_{i:02d}"] for i in range(_TAIL_JOINTS)
+    ]
     w_body = _ramp_weights(np.concatenate([[0.0], s_r, [_LENGTH]]), bounds, owners, J)
-    b.add("body", axis.point(np.array([0.0, _LENGTH])), rings,
-          np.array([[0.0, _BODY_V / 2], [1.0, _BODY_V / 2]]), uv_rings,
-          w_body[[0, -1]], w_body[1:-1])
+    b.add(
+        "body",
+        axis.point(np.array([0.0, _LENGTH])),
+        rings,
+        np.array([[0.0, _BODY_V / 2], [1.0, _BODY_V / 2]]),
+        uv_rings,
+        w_body[[0, -1]],
+        w_body[1:-1],
+    )
 
     # ---- legs and toes ---------------------------------------------------------------
     for leg, pts in legs:
@@ -462,19 +544,28 @@ def _generate(detail: float) -> CreatureArrays:
         for k, ang in enumerate(np.radians([-50.0, -18.0, 12.0, 42.0])):
             d = np.cos(ang) * fwd + np.sin(ang) * lat
             a = base + 0.35 * foot_w * d
-            ctrl = np.array([a - 0.4 * toe_len[k] * d, a + 0.5 * toe_len[k] * d + 0.002 * _UP,
-                             a + toe_len[k] * d - 0.001 * _UP])
+            ctrl = np.array(
+                [a - 0.4 * toe_len[k] * d, a + 0.5 * toe_len[k] * d + 0.002 * _UP, a + toe_len[k] * d - 0.001 * _UP]
+            )
             ctrl[:, 1] = np.maximum(ctrl[:, 1], 0.004)
             rt = 0.0042 * (1.1 if name.startswith("hind") else 1.0)
             r_at = lambda f, rt=rt: rt * (1 - 0.35 * f) * _cap(f, 1.0, 0.12, 0.18)  # noqa: E731
             one = lambda f: np.ones_like(f)  # noqa: E731
             rings, poles, u, vv, s_r, arc = _tube_along(ctrl, r_at, lambda f: 0.75 * one(f), one, m_toe, n_toe, _UP)
-            uv_rings = np.stack(np.broadcast_arrays(0.85 + 0.15 * u[:, None], _LEG_V0 + (_LEG_V1 - _LEG_V0) * vv[None, :]),
-                                axis=-1)
+            uv_rings = np.stack(
+                np.broadcast_arrays(0.85 + 0.15 * u[:, None], _LEG_V0 + (_LEG_V1 - _LEG_V0) * vv[None, :]), axis=-1
+            )
             w_toe = np.zeros((len(s_r) + 2, J))
             w_toe[:, jindex[f"{name}_foot"]] = 1.0
-            b.add(f"{name}_toe{k}", poles, rings, np.array([[0.85, _LEG_V0], [1.0, _LEG_V0]]), uv_rings,
-                  w_toe[[0, -1]], w_toe[1:-1])
+            b.add(
+                f"{name}_toe{k}",
+                poles,
+                rings,
+                np.array([[0.85, _LEG_V0], [1.0, _LEG_V0]]),
+                uv_rings,
+                w_toe[[0, -1]],
+                w_toe[1:-1],
+            )
 
     verts = np.concatenate([p[1] for p in b.parts])
     uvs = np.concatenate([p[2] for p in b.parts])
@@ -494,16 +585,23 @@ def _generate(detail: float) -> CreatureArrays:
     w4 /= w4.sum(axis=1, keepdims=True)
     j4 = np.where(w4 > 0, order, 0)
 
-
     return CreatureArrays(
-        vertices=verts, normals=vertex_normals(verts, faces), uvs=np.clip(uvs, 0.0, 1.0), faces=faces,
-        components=tuple(components), joint_names=tuple(names), joint_parents=np.array(parents, dtype=np.int64),
-        joint_world=np.array(world), joints=j4.astype(np.int64), weights=w4,
+        vertices=verts,
+        normals=vertex_normals(verts, faces),
+        uvs=np.clip(uvs, 0.0, 1.0),
+        faces=faces,
+        components=tuple(components),
+        joint_names=tuple(names),
+        joint_parents=np.array(parents, dtype=np.int64),
+        joint_world=np.array(world),
+        joints=j4.astype(np.int64),
+        weights=w4,
         texture=_texture(),
     )
 
 
 # --- texture -----------------------------------------------------------------------------
+
 
 def _value_noise(rng: np.random.Generator, shape: tuple[int, int], cells: tuple[int, int]) -> np.ndarray:
     """Smooth noise in [0, 1]: random values on a coarse grid, bicubic-smoothstep upsampled."""
@@ -520,7 +618,7 @@ def _texture() -> np.ndarray:
     """The base-colour image: black skin, yellow blotches, grey belly, black eyes."""
     rng = np.random.default_rng(20130617)
     H, W = _TEX_H, _TEX_W
-    hb = int(round(H * _BODY_V)) + _GUTTER       # body rows, with the belly gutter
+    hb = int(round(H * _BODY_V)) + _GUTTER  # body rows, with the belly gutter
     black = np.array([22.0, 20.0, 19.0])
     yellow = np.array([238.0, 178.0, 18.0])
     belly = np.array([62.0, 58.0, 56.0])
@@ -532,9 +630,9 @@ def _texture() -> np.ndarray:
     ell = _meridian(axis_s, 0.5 * (rw + rh))
     u = (np.arange(W) + 0.5) / W
     s = np.interp(u * ell[-1], ell, axis_s)
-    v = np.clip((np.arange(hb) + 0.5) / (H * _BODY_V), 0.0, 1.0)   # |θ| / π
+    v = np.clip((np.arange(hb) + 0.5) / (H * _BODY_V), 0.0, 1.0)  # |θ| / π
     half = np.pi * 0.5 * (_hermite(_S_KNOTS, _HALF_W, s) + _hermite(_S_KNOTS, _HALF_H, s))  # (W,)
-    arc = v[:, None] * half[None, :]                     # metres from the dorsal line
+    arc = v[:, None] * half[None, :]  # metres from the dorsal line
     S = np.broadcast_to(s[None, :], arc.shape)
     wobble = _value_noise(rng, (hb, W), (12, 96))
     spots = np.zeros((hb, W))
@@ -543,8 +641,14 @@ def _texture() -> np.ndarray:
     for s0 in np.arange(0.17, 1.10, 0.055):
         for row, p in ((0.30, 0.95), (0.62, 0.45)):
             if rng.random() < p:
-                centres.append((s0 + rng.normal(0, 0.012), row + rng.normal(0, 0.06),
-                                0.014 + 0.01 * rng.random(), 0.6 + 0.8 * rng.random()))
+                centres.append(
+                    (
+                        s0 + rng.normal(0, 0.012),
+                        row + rng.normal(0, 0.06),
+                        0.014 + 0.01 * rng.random(),
+                        0.6 + 0.8 * rng.random(),
+                    )
+                )
     centres += [(0.095, 0.38, 0.020, 1.9), (0.03, 0.25, 0.010, 1.2), (0.145, 0.2, 0.012, 1.0)]
     for sc, vc, rad, elong in centres:
         scale = np.interp(sc, s, half)
@@ -566,7 +670,7 @@ def _texture() -> np.ndarray:
     # eyes and the mouth line
     eye = np.hypot(S - _EYE_S, arc - _EYE_THETA / np.pi * half[None, :])
     body = np.where((eye < 0.9 * _EYE_R)[..., None], np.array([8.0, 8.0, 10.0]), body)
-    mouth = np.exp(-(((v[:, None] - _MOUTH_THETA / np.pi) * half[None, :]) / 0.0012) ** 2) * (S < 0.09)
+    mouth = np.exp(-((((v[:, None] - _MOUTH_THETA / np.pi) * half[None, :]) / 0.0012) ** 2)) * (S < 0.09)
     body = body * (1 - 0.8 * mouth[..., None])
     img[:hb] = body
 
@@ -575,23 +679,25 @@ def _texture() -> np.ndarray:
     lv = np.clip(((np.arange(hb, hb + hl) + 0.5) / H - _LEG_V0) / (_LEG_V1 - _LEG_V0), 0.0, 1.0)
     lu = (np.arange(W) + 0.5) / W
     leg_noise = _value_noise(rng, (hl, W), (8, 64))
-    patch = 1 - _smoothstep((np.hypot((lu[None, :] - 0.33) / 0.12, (lv[:, None] - 0.1) / 0.3)
-                             - 0.8 + 0.4 * (leg_noise - 0.5)) / 0.25)
+    patch = 1 - _smoothstep(
+        (np.hypot((lu[None, :] - 0.33) / 0.12, (lv[:, None] - 0.1) / 0.3) - 0.8 + 0.4 * (leg_noise - 0.5)) / 0.25
+    )
     sole = _smoothstep((lv - 0.75) / 0.2)[:, None] * _smoothstep((lu - 0.6) / 0.1)[None, :]
     leg = black * (0.85 + 0.3 * leg_noise[..., None])
     leg = leg * (1 - patch[..., None]) + yellow * patch[..., None]
     leg = leg * (1 - sole[..., None]) + belly * sole[..., None]
-    img[hb:hb + hl] = leg
+    img[hb : hb + hl] = leg
     # gutters: replicate each region's edge rows (the dorsal midline wraps to the last rows)
     b0, l0, l1, G = hb - _GUTTER, hb + _GUTTER, H - 2 * _GUTTER, _GUTTER
-    img[b0:b0 + G] = img[b0 - 1]
-    img[l0 - G:l0] = img[l0]
-    img[l1:l1 + G] = img[l1 - 1]
-    img[H - G:] = img[0]
+    img[b0 : b0 + G] = img[b0 - 1]
+    img[l0 - G : l0] = img[l0]
+    img[l1 : l1 + G] = img[l1 - 1]
+    img[H - G :] = img[0]
     return np.clip(np.round(img), 0, 255).astype(np.uint8)
 
 
 # --- public API --------------------------------------------------------------------------
+
 
 def creature_arrays(detail: float = 1.0) -> CreatureArrays:
     """Generate the default character as plain arrays (see the module docstring)."""
@@ -621,12 +727,21 @@ def default_character(detail: float = 1.0):
     the chain :data:`DEFAULT_CHAIN`. Deterministic: the same detail gives the same arrays
     and texture bytes on every run.
     """
-
     a = creature_arrays(detail)
-    material = Material(name="salamander_skin", base_color_texture=encode_png(a.texture),
-                        metallic_factor=0.0, roughness_factor=0.42)
+    material = Material(
+        name="salamander_skin", base_color_texture=encode_png(a.texture), metallic_factor=0.0, roughness_factor=0.42
+    )
     skeleton = Skeleton(a.joint_names, a.joint_parents, a.joint_world)
     prim = PrimitiveRange(0, len(a.vertices), 0, len(a.faces), material=0)
-    return Character(vertices=a.vertices, faces=a.faces, normals=a.normals, uvs=a.uvs,
-                     materials=(material,), primitives=(prim,), skeleton=skeleton,
-                     joints=a.joints, weights=a.weights, name="salamander")
+    return Character(
+        vertices=a.vertices,
+        faces=a.faces,
+        normals=a.normals,
+        uvs=a.uvs,
+        materials=(material,),
+        primitives=(prim,),
+        skeleton=skeleton,
+        joints=a.joints,
+        weights=a.weights,
+        name="salamander",
+    )

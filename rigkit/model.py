@@ -117,7 +117,7 @@ class Skeleton:
     inverse_bind : (J, 4, 4), default ``inv(rest_world)``
     """
 
-    __slots__ = ("_names", "_parents", "_rest_world", "_inverse_bind")
+    __slots__ = ("_inverse_bind", "_names", "_parents", "_rest_world")
 
     def __init__(self, names, parents, rest_world, inverse_bind=None):
         parents = np.asarray(parents)
@@ -128,8 +128,10 @@ class Skeleton:
         idx = np.arange(J)
         if np.any((parents != -1) & ((parents < 0) | (parents >= idx))):
             bad = int(np.flatnonzero((parents != -1) & ((parents < 0) | (parents >= idx)))[0])
-            raise InputError(f"skeleton parents[{bad}] = {parents[bad]}: joints must be in topological "
-                             "order (parent index < joint index, −1 for roots)")
+            raise InputError(
+                f"skeleton parents[{bad}] = {parents[bad]}: joints must be in topological "
+                "order (parent index < joint index, −1 for roots)"
+            )
         names = list(names)
         if len(names) != J:
             raise InputError(f"skeleton has {J} parents but {len(names)} names")
@@ -163,10 +165,13 @@ class Skeleton:
         return f"Skeleton({len(self)} joints, roots={[self._names[j] for j in self.roots()]})"
 
     def __eq__(self, other) -> bool:
-        return (isinstance(other, Skeleton) and self._names == other._names
-                and np.array_equal(self._parents, other._parents)
-                and np.array_equal(self._rest_world, other._rest_world)
-                and np.array_equal(self._inverse_bind, other._inverse_bind))
+        return (
+            isinstance(other, Skeleton)
+            and self._names == other._names
+            and np.array_equal(self._parents, other._parents)
+            and np.array_equal(self._rest_world, other._rest_world)
+            and np.array_equal(self._inverse_bind, other._inverse_bind)
+        )
 
     __hash__ = None
 
@@ -313,16 +318,16 @@ class Character:
         if not all(isinstance(m, Material) for m in mats):
             raise InputError("materials must be Material instances")
         set_("materials", mats)
-        prims = tuple(self.primitives) or (
-            PrimitiveRange(0, V, 0, len(f), material=0 if mats else None),)
+        prims = tuple(self.primitives) or (PrimitiveRange(0, V, 0, len(f), material=0 if mats else None),)
         vs = fs = 0
         for i, p in enumerate(prims):
-            if (p.vertex_start != vs or p.face_start != fs or p.vertex_stop < vs or p.face_stop < fs):
-                raise InputError(f"primitives[{i}] does not continue the previous range "
-                                 f"(vertices from {vs}, faces from {fs})")
+            if p.vertex_start != vs or p.face_start != fs or p.vertex_stop < vs or p.face_stop < fs:
+                raise InputError(
+                    f"primitives[{i}] does not continue the previous range (vertices from {vs}, faces from {fs})"
+                )
             if p.material is not None and not 0 <= p.material < len(mats):
                 raise InputError(f"primitives[{i}].material = {p.material} but there are {len(mats)} materials")
-            pf = f[p.face_start:p.face_stop]
+            pf = f[p.face_start : p.face_stop]
             if pf.size and (pf.min() < p.vertex_start or pf.max() >= p.vertex_stop):
                 raise InputError(f"primitives[{i}] faces index vertices outside its own range")
             vs, fs = p.vertex_stop, p.face_stop
@@ -362,8 +367,10 @@ class Character:
     # --- conveniences -------------------------------------------------------------
     def __repr__(self) -> str:
         sk = f", {len(self.skeleton)} joints" if self.skeleton is not None else ""
-        return (f"Character({self.name!r}, {len(self.vertices)} vertices, {len(self.faces)} faces, "
-                f"{len(self.primitives)} primitives{sk})")
+        return (
+            f"Character({self.name!r}, {len(self.vertices)} vertices, {len(self.faces)} faces, "
+            f"{len(self.primitives)} primitives{sk})"
+        )
 
     @property
     def n_vertices(self) -> int:
@@ -410,11 +417,10 @@ def _unit_rows(n: np.ndarray) -> np.ndarray:
     return out
 
 
-
 def unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(..., V, 3) area-weighted unit vertex normals (:func:`rigkit.geometry.mesh.vertex_normals`);
-    a vertex in no proper face gets +Y, since glTF requires unit normals."""
-
+    a vertex in no proper face gets +Y, since glTF requires unit normals.
+    """
     n = vertex_normals(vertices, faces)
     zero = np.linalg.norm(n, axis=-1) < 0.5
     if zero.any():

@@ -10,26 +10,33 @@ from rigkit.model import Character, Material, Skeleton
 
 def tube_faces(rings: int, sections: int) -> np.ndarray:
     """Triangles (2·(rings−1)·sections, 3) of an open tube whose vertex ``r·sections + k`` is
-    ring r, section k; counter-clockwise seen from outside when the rings wind positively."""
+    ring r, section k; counter-clockwise seen from outside when the rings wind positively.
+    """
     i, j = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
     a, b = i * sections + j, i * sections + (j + 1) % sections
-    return np.concatenate([np.stack([a, b, b + sections], -1).reshape(-1, 3),
-                           np.stack([a, b + sections, a + sections], -1).reshape(-1, 3)])
+    return np.concatenate(
+        [
+            np.stack([a, b, b + sections], -1).reshape(-1, 3),
+            np.stack([a, b + sections, a + sections], -1).reshape(-1, 3),
+        ]
+    )
 
 
 def tube(rings: int, sections: int, radius: float = 0.4, height: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
     """An open cylinder along +z, 0 ≤ z ≤ ``height``: vertices (rings·sections, 3) and faces."""
     a = np.linspace(0, 2 * np.pi, sections, endpoint=False)
     z = np.linspace(0, height, rings)
-    v = np.stack([np.tile(radius * np.cos(a), rings), np.tile(radius * np.sin(a), rings),
-                  np.repeat(z, sections)], axis=1)
+    v = np.stack(
+        [np.tile(radius * np.cos(a), rings), np.tile(radius * np.sin(a), rings), np.repeat(z, sections)], axis=1
+    )
     return v, tube_faces(rings, sections)
 
 
 def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, length: float = 2.0) -> Character:
     """A skinned, tapering open tube along +x: a ``body`` joint holds x < 0 and a chain
     ``t0`` … ``t{chain_joints-1}`` runs from x = 0 to x = ``length``; each tube vertex is
-    weighted linearly between its two nearest chain joints (the body blends in near x = 0)."""
+    weighted linearly between its two nearest chain joints (the body blends in near x = 0).
+    """
     x = np.linspace(-0.3 * length, length, rings)
     radius = np.interp(x, [-0.3 * length, 0.0, length], [0.175 * length, 0.15 * length, 0.04 * length])
     ang = np.linspace(0, 2 * np.pi, sides, endpoint=False)
@@ -44,7 +51,7 @@ def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, le
     world = rigid_matrix(np.eye(3), offsets)
     joints = np.zeros((len(verts), 2), np.int64)
     weights = np.zeros((len(verts), 2))
-    body = X < -0.05 * length
+    body = -0.05 * length > X
     weights[body, 0] = 1.0
     s = np.clip(X[~body], 0, length) / (length / (n - 1))
     lo = np.minimum(np.floor(s).astype(int), n - 2)
@@ -54,7 +61,13 @@ def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, le
     near_body = np.flatnonzero(~body)[X[~body] < 0.025 * length]
     joints[near_body, 1] = 0  # soft transition into the body
     uvs = np.stack([(X - x[0]) / (x[-1] - x[0]), A / (2 * np.pi)], axis=1)
-    return Character(vertices=verts, faces=faces, uvs=uvs,
-                     materials=(Material(name="tentacle", base_color_factor=(0.8, 0.4, 0.5, 1.0)),),
-                     skeleton=Skeleton(names, [-1] + list(range(n)), world), joints=joints, weights=weights,
-                     name="tentacle")
+    return Character(
+        vertices=verts,
+        faces=faces,
+        uvs=uvs,
+        materials=(Material(name="tentacle", base_color_factor=(0.8, 0.4, 0.5, 1.0)),),
+        skeleton=Skeleton(names, [-1] + list(range(n)), world),
+        joints=joints,
+        weights=weights,
+        name="tentacle",
+    )

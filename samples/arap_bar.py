@@ -19,8 +19,9 @@ from rigkit import Motor
 from skins.arap import ARAPDeformer
 
 
-def bar_mesh(length: float = 4.0, width: float = 1.0, segments: int = 40,
-             per_side: int = 5) -> tuple[np.ndarray, np.ndarray]:
+def bar_mesh(
+    length: float = 4.0, width: float = 1.0, segments: int = 40, per_side: int = 5
+) -> tuple[np.ndarray, np.ndarray]:
     """Open square tube (x from 0 to ``length``, cross-section ``width`` × ``width``).
 
     Rings of 4·``per_side`` vertices at ``segments`` + 1 stations; ring k holds vertices
@@ -29,12 +30,12 @@ def bar_mesh(length: float = 4.0, width: float = 1.0, segments: int = 40,
     t = np.arange(per_side) / per_side
     h = width / 2
     corners = np.array([[-h, -h], [h, -h], [h, h], [-h, h]])
-    ring = np.concatenate([corners[k] + np.outer(t, corners[(k + 1) % 4] - corners[k])
-                           for k in range(4)])  # (m, 2) counter-clockwise in (y, z)
+    ring = np.concatenate(
+        [corners[k] + np.outer(t, corners[(k + 1) % 4] - corners[k]) for k in range(4)]
+    )  # (m, 2) counter-clockwise in (y, z)
     m = len(ring)
     xs = np.linspace(0.0, length, segments + 1)
-    vertices = np.column_stack([np.repeat(xs, m), np.tile(ring[:, 0], len(xs)),
-                                np.tile(ring[:, 1], len(xs))])
+    vertices = np.column_stack([np.repeat(xs, m), np.tile(ring[:, 0], len(xs)), np.tile(ring[:, 1], len(xs))])
     k, j = np.meshgrid(np.arange(segments), np.arange(m), indexing="ij")
     a, b = k * m + j, k * m + (j + 1) % m
     c, d = a + m, b + m
@@ -83,8 +84,10 @@ def main(argv: list[str] | None = None) -> int:
         motor = Motor.interpolate(Motor.identity(), target, step / args.steps)
         result = deformer.solve(motor, iterations=args.iterations, initial=result)
         e = result.energies
-        print(f"step {step}: handle turned {90.0 * step / args.steps:5.1f}°, energy "
-              f"{e[0]:.4g} -> {e[-1]:.4g} in {result.iterations} iterations")
+        print(
+            f"step {step}: handle turned {90.0 * step / args.steps:5.1f}°, energy "
+            f"{e[0]:.4g} -> {e[-1]:.4g} in {result.iterations} iterations"
+        )
 
     assert result is not None
     posed = result.positions
@@ -92,8 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     end = posed[handle].mean(axis=0)
     print("summary:")
     print(f"  vertices {len(vertices)}, faces {len(faces)}, backend {deformer.backend}")
-    print(f"  end-ring centre {np.round(end, 4).tolist()} (quarter circle: "
-          f"{np.round(target.apply([length, 0.0, 0.0]), 4).tolist()})")
+    print(
+        f"  end-ring centre {np.round(end, 4).tolist()} (quarter circle: "
+        f"{np.round(target.apply([length, 0.0, 0.0]), 4).tolist()})"
+    )
     print(f"  largest edge stretch {100 * edge_stretch(vertices, posed, faces):.2f} %")
     print(f"  energy never increased: {bool(np.all(np.diff(energies) <= 1e-12 * energies[0]))}")
     print(f"  finite: {bool(np.isfinite(posed).all())}")

@@ -32,8 +32,10 @@ def main(argv=None) -> int:
     g = d.grid
     print(f"cage: {len(cage_v)} vertices; bar: {len(p)} vertices; grid {g.shape}, h = {g.spacing:.3f}")
     print(f"precompute: {g.seconds['total']:.2f} s ({g.n_interior} interior, {g.n_boundary} boundary nodes)")
-    print(f"coordinates: min {lam.min():.2g}, |row sum - 1| <= {np.abs(lam.sum(1) - 1).max():.2g}, "
-          f"linear precision error {np.linalg.norm(lam @ cage_v - p, axis=1).max():.3f}")
+    print(
+        f"coordinates: min {lam.min():.2g}, |row sum - 1| <= {np.abs(lam.sum(1) - 1).max():.2g}, "
+        f"linear precision error {np.linalg.norm(lam @ cage_v - p, axis=1).max():.3f}"
+    )
     # rotate about the x axis through z = 0, smoothly ramped in over the upper half
     ramp = np.clip(cage_v[:, 2] / 2.2, 0, 1)[:, None]
     pivot = Motor.from_translation([0.0, 0.0, 0.0])

@@ -30,8 +30,10 @@ def main(argv=None) -> int:
     rest = Motor.from_translation(centers)  # a handle's frame sits on the tube's axis
     skin = HarmonicSkin(v, f, handles, rest, k=None)
     # bend about x, increasingly, and twist the top ring about its own axis
-    rel = Motor.from_rotvec([[0, 0, 0], [0.35, 0, 0], [0.7, 0, 0], [1.0, 0, 0.8]],
-                            [[0, 0, 0], [0, -0.2, 0], [0, -0.8, -0.1], [0, -1.6, -0.4]])
+    rel = Motor.from_rotvec(
+        [[0, 0, 0], [0.35, 0, 0], [0.7, 0, 0], [1.0, 0, 0.8]],
+        [[0, 0, 0], [0, -0.2, 0], [0, -0.8, -0.1], [0, -1.6, -0.4]],
+    )
     posed_motors = Motor.from_translation(centers) * rel * Motor.from_translation(-centers) * rest
     posed = skin.pose(posed_motors)
     D = posed_motors * rest.inv()

@@ -27,10 +27,18 @@ def main(workdir: str = ".") -> Path:
     save_character(d / "tentacle.glb", skinned_tentacle())
 
     tentacle = ChainSpec(
-        name="tentacle", root="t0", tip="t6",                        # joints of the file's skeleton
-        keys=5, degree=3, deformer="spline", cone=35.0,
-        track=TrackSpec(times=(0.0, 1.0, 2.0), space="offset",      # offsets from the tip's rest position
-                        targets=((0.0, 0.0, 0.0), (-0.9, 1.0, 0.3), (0.0, 0.0, 0.0))),
+        name="tentacle",
+        root="t0",
+        tip="t6",  # joints of the file's skeleton
+        keys=5,
+        degree=3,
+        deformer="spline",
+        cone=35.0,
+        track=TrackSpec(
+            times=(0.0, 1.0, 2.0),
+            space="offset",  # offsets from the tip's rest position
+            targets=((0.0, 0.0, 0.0), (-0.9, 1.0, 0.3), (0.0, 0.0, 0.0)),
+        ),
     )
     spec = RigSpec(chains=(tentacle,), character="tentacle.glb", fps=24.0, encoding="skin")
     spec.save(d / "tentacle.rig.toml")
@@ -38,8 +46,10 @@ def main(workdir: str = ".") -> Path:
 
     rig = Rig.from_file(None, d / "tentacle.rig.toml")  # the character path comes from the rig file
     report = rig.export(d / "tentacle-baked.glb")
-    print(f"{report.path}: {report.frames} frames as a {report.joints}-joint glTF skin, "
-          f"max error {report.relative_error:.1e} of the diagonal")
+    print(
+        f"{report.path}: {report.frames} frames as a {report.joints}-joint glTF skin, "
+        f"max error {report.relative_error:.1e} of the diagonal"
+    )
     return Path(report.path)
 
 

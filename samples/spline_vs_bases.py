@@ -27,8 +27,9 @@ from skins.fit import fit_key_motors
 from skins.spline_path import SplinePathDeformer
 
 
-def tube_mesh(around: int = 32, along: int = 64, radius: float = 0.1,
-              length: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+def tube_mesh(
+    around: int = 32, along: int = 64, radius: float = 0.1, length: float = 1.0
+) -> tuple[np.ndarray, np.ndarray]:
     """Open cylinder of ``around`` × (``along`` + 1) vertices on z ∈ [0, length].
 
     Ring k (z = k·length/along) holds vertices k·around … k·around + around − 1; each quad
@@ -36,14 +37,13 @@ def tube_mesh(around: int = 32, along: int = 64, radius: float = 0.1,
     """
     phi = 2.0 * np.pi * np.arange(around) / around
     z = np.linspace(0.0, length, along + 1)
-    vertices = np.column_stack([np.tile(radius * np.cos(phi), len(z)),
-                                np.tile(radius * np.sin(phi), len(z)),
-                                np.repeat(z, around)])
+    vertices = np.column_stack(
+        [np.tile(radius * np.cos(phi), len(z)), np.tile(radius * np.sin(phi), len(z)), np.repeat(z, around)]
+    )
     k, j = np.meshgrid(np.arange(along), np.arange(around), indexing="ij")
     a, b = k * around + j, k * around + (j + 1) % around
     c, d = a + around, b + around
-    faces = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3),
-                            np.stack([a, d, c], -1).reshape(-1, 3)])
+    faces = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
     return vertices, faces
 
 
@@ -82,13 +82,15 @@ def compare(around: int = 48, along: int = 200, joints: int = 25) -> list[dict]:
             else:
                 fit = fit_key_motors(s_curve(joint_lam), basis=basis, parameters=joint_lam)
                 rest_keys = fit_key_motors(rest_joints, basis=basis, parameters=joint_lam).keys
-            rows.append(_pose_row(vertices, faces, lam, basis, mode, fit, rest_keys,
-                                  target.translation, target_surface, along, around))
+            rows.append(
+                _pose_row(
+                    vertices, faces, lam, basis, mode, fit, rest_keys, target.translation, target_surface, along, around
+                )
+            )
     return rows
 
 
-def _pose_row(vertices, faces, lam, basis, mode, fit, rest_keys, target_centre, target_surface,
-              along, around) -> dict:
+def _pose_row(vertices, faces, lam, basis, mode, fit, rest_keys, target_centre, target_surface, along, around) -> dict:
     deformer = SplinePathDeformer.bind(vertices, lam, rest_keys, basis, mode=mode, faces=faces)
     deformer.pose(fit.keys)  # the first frame settles the grid; time the second
     t0 = time.perf_counter()
@@ -116,14 +118,20 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     rows = compare(args.around, args.along)
     print(f"tube: {args.around * (args.along + 1)} vertices; target: S-curve, 25 fitted joints")
-    print(f"{'basis':<20} {'mode':<5} {'keys':>4} {'fit rms':>9} {'centreline err':>14} {'surface err':>11} "
-          f"{'fast err':>9} {'bound':>9} {'ms/frame':>8}")
+    print(
+        f"{'basis':<20} {'mode':<5} {'keys':>4} {'fit rms':>9} {'centreline err':>14} {'surface err':>11} "
+        f"{'fast err':>9} {'bound':>9} {'ms/frame':>8}"
+    )
     for r in rows:
-        print(f"{r['basis']:<20} {r['mode']:<5} {r['keys']:>4} {r['fit_rms']:>9.2e} "
-              f"{r['centreline_error']:>14.4f} {r['surface_error']:>11.4f} {r['fast_error']:>9.1e} {r['fast_bound']:>9.1e} {r['ms_per_frame']:>8.2f}")
+        print(
+            f"{r['basis']:<20} {r['mode']:<5} {r['keys']:>4} {r['fit_rms']:>9.2e} "
+            f"{r['centreline_error']:>14.4f} {r['surface_error']:>11.4f} {r['fast_error']:>9.1e} {r['fast_bound']:>9.1e} {r['ms_per_frame']:>8.2f}"
+        )
     best = min(rows, key=lambda r: r["centreline_error"])
-    print(f"closest to the S-curve: {best['basis']}, {best['mode']} mode "
-          f"({best['centreline_error']:.4f} of a unit length)")
+    print(
+        f"closest to the S-curve: {best['basis']}, {best['mode']} mode "
+        f"({best['centreline_error']:.4f} of a unit length)"
+    )
     return 0
 
 

@@ -115,8 +115,9 @@ class ARAPResult:
 
     __slots__ = ("_deformer", "_energies", "converged", "iterations", "positions")
 
-    def __init__(self, positions: np.ndarray, iterations: int, converged: bool, energies: list[float],
-                 deformer: ARAPDeformer) -> None:
+    def __init__(
+        self, positions: np.ndarray, iterations: int, converged: bool, energies: list[float], deformer: ARAPDeformer
+    ) -> None:
         self.positions: np.ndarray = positions
         self.iterations: int = iterations
         self.converged: bool = converged
@@ -159,8 +160,7 @@ class ARAPResult:
         return float(self.energies[-1])
 
     def __repr__(self) -> str:
-        return (f"ARAPResult(vertices={len(self.positions)}, iterations={self.iterations}, "
-                f"converged={self.converged})")
+        return f"ARAPResult(vertices={len(self.positions)}, iterations={self.iterations}, converged={self.converged})"
 
 
 class ARAPDeformer:
@@ -191,8 +191,9 @@ class ARAPDeformer:
     (True, 1)
     """
 
-    def __init__(self, vertices: Any, faces: Any = None, fixed: Any = (), handles: Any = (),
-                 *, backend: Backend | None = None) -> None:
+    def __init__(
+        self, vertices: Any, faces: Any = None, fixed: Any = (), handles: Any = (), *, backend: Backend | None = None
+    ) -> None:
         v, f = as_mesh(vertices, faces)
         v = v.copy()  # ours to freeze: as_mesh may hand back the caller's array
         v.flags.writeable = False
@@ -201,13 +202,12 @@ class ARAPDeformer:
         self.faces = f
         self.fixed = _index_set(fixed, n, "fixed")
         self.handle_groups: tuple[np.ndarray, ...] = tuple(
-            _index_set(g, n, f"handle group {k}") for k, g in enumerate(_groups(handles)))
+            _index_set(g, n, f"handle group {k}") for k, g in enumerate(_groups(handles))
+        )
         if len(self.handle_groups) == 1 and not len(self.handle_groups[0]):
             self.handle_groups = ()
-        self.handles = (np.concatenate(self.handle_groups) if self.handle_groups
-                        else np.zeros(0, np.int64))
-        self._group_of = np.repeat(np.arange(len(self.handle_groups)),
-                                   [len(g) for g in self.handle_groups])
+        self.handles = np.concatenate(self.handle_groups) if self.handle_groups else np.zeros(0, np.int64)
+        self._group_of = np.repeat(np.arange(len(self.handle_groups)), [len(g) for g in self.handle_groups])
         constrained = np.concatenate([self.fixed, self.handles])
         dup = _first_duplicate(constrained)
         if dup is not None:
@@ -227,9 +227,11 @@ class ARAPDeformer:
             first = int(np.flatnonzero(loose)[0])
             size = int(np.count_nonzero(labels == labels[first]))
             parts = len(np.unique(labels[loose]))
-            raise MeshError(f"{parts} connected mesh part(s) have no fixed or handle vertex "
-                            f"(the part of vertex {first} has {size} vertices): ARAP cannot "
-                            "place them; add a handle or fixed vertex there or remove the part")
+            raise MeshError(
+                f"{parts} connected mesh part(s) have no fixed or handle vertex "
+                f"(the part of vertex {first} has {size} vertices): ARAP cannot "
+                "place them; add a handle or fixed vertex there or remove the part"
+            )
         is_c = np.zeros(n, bool)
         is_c[constrained] = True
         self._free = np.flatnonzero(active & ~is_c)
@@ -240,9 +242,12 @@ class ARAPDeformer:
         coo = lap.tocoo()
         off = coo.row != coo.col
         pattern = sp.csr_matrix(
-            (np.concatenate([coo.data[off], np.ones(n)]),
-             (np.concatenate([coo.row[off], np.arange(n)]),
-              np.concatenate([coo.col[off], np.arange(n)]))), shape=(n, n))
+            (
+                np.concatenate([coo.data[off], np.ones(n)]),
+                (np.concatenate([coo.row[off], np.arange(n)]), np.concatenate([coo.col[off], np.arange(n)])),
+            ),
+            shape=(n, n),
+        )
         pattern.sort_indices()
         indptr, cols = pattern.indptr, pattern.indices
         rows = np.repeat(np.arange(n), np.diff(indptr))
@@ -264,8 +269,9 @@ class ARAPDeformer:
             rhs.append(on_pattern(0.5 * np.where(diag, c_b, a_b))[self._free])
         nnz = len(cols)
         self._cov = sp.csr_matrix(
-            (np.concatenate(cov), np.tile(cols, 3),
-             np.concatenate([indptr[:-1], indptr[:-1] + nnz, indptr + 2 * nnz])), shape=(3 * n, n))
+            (np.concatenate(cov), np.tile(cols, 3), np.concatenate([indptr[:-1], indptr[:-1] + nnz, indptr + 2 * nnz])),
+            shape=(3 * n, n),
+        )
         self._rhs = rhs
         self._rest_energy = 2.0 * float(np.sum(v * (self._q @ v)))
         q_free = self._q[self._free]
@@ -339,16 +345,20 @@ class ARAPDeformer:
             if targets.single:
                 return targets.apply(rest)
             if targets.shape != (len(self.handle_groups),):
-                raise MeshError(f"handle motors must have shape () or ({len(self.handle_groups)},)"
-                                f" (one per handle group), got {targets.shape}")
+                raise MeshError(
+                    f"handle motors must have shape () or ({len(self.handle_groups)},)"
+                    f" (one per handle group), got {targets.shape}"
+                )
             return targets[self._group_of].apply(rest)
         try:
             pos = np.asarray(targets, dtype=np.float64)
         except (TypeError, ValueError) as exc:
             raise MeshError(f"handle positions are not numeric: {exc}") from None
         if pos.shape != rest.shape:
-            raise MeshError(f"handle positions must have shape {rest.shape} (one row per handle "
-                            f"vertex, groups concatenated), got {pos.shape}")
+            raise MeshError(
+                f"handle positions must have shape {rest.shape} (one row per handle "
+                f"vertex, groups concatenated), got {pos.shape}"
+            )
         if not np.isfinite(pos).all():
             bad = int(np.flatnonzero(~np.isfinite(pos).all(axis=1))[0])
             raise MeshError(f"handle position {bad} (vertex {self.handles[bad]}) is not finite")
@@ -362,8 +372,7 @@ class ARAPDeformer:
 
     def _quaternions(self, cov: np.ndarray) -> np.ndarray:
         n = self.n_vertices
-        return quaternions_from_components(*(cov[b * n:(b + 1) * n, c]
-                                             for b in range(3) for c in range(3)))
+        return quaternions_from_components(*(cov[b * n : (b + 1) * n, c] for b in range(3) for c in range(3)))
 
     def _fit_rotations(self, cov: np.ndarray) -> np.ndarray:
         """Local step: rotation matrices (V, 3, 3) from Horn's dominant eigenvector."""
@@ -444,8 +453,9 @@ class ARAPDeformer:
 
     # -- solve -----------------------------------------------------------------------------
 
-    def solve(self, targets: Any = None, *, iterations: int = 10, tolerance: float = 0.0,
-              initial: Any = None) -> ARAPResult:
+    def solve(
+        self, targets: Any = None, *, iterations: int = 10, tolerance: float = 0.0, initial: Any = None
+    ) -> ARAPResult:
         """Deform the mesh with the handles at ``targets`` (see :meth:`handle_positions`).
 
         The fixed and handle vertices are placed before the first local step, as libigl does.
@@ -480,12 +490,10 @@ class ARAPDeformer:
         """
         if not isinstance(iterations, (int, np.integer)) or iterations < 0:
             raise MeshError(f"iterations must be a non-negative integer, got {iterations!r}")
-        if not isinstance(tolerance, (int, float, np.floating)) or not (
-                np.isfinite(tolerance) and tolerance >= 0):
+        if not isinstance(tolerance, (int, float, np.floating)) or not (np.isfinite(tolerance) and tolerance >= 0):
             raise MeshError(f"tolerance must be a finite number >= 0, got {tolerance!r}")
         bc = np.concatenate([self.vertices[self.fixed], self.handle_positions(targets)])
-        u = (self.vertices.copy() if initial is None
-             else self._as_positions(initial, "initial positions"))
+        u = self.vertices.copy() if initial is None else self._as_positions(initial, "initial positions")
         u[self._constrained] = bc
         rhs_known = self._q_fc @ bc
         energies: list[float] = []
@@ -495,8 +503,7 @@ class ARAPDeformer:
             cov = self._covariances(u)
             r = self._fit_rotations(cov)
             energies.append(self._energy(u, cov, r))
-            if tolerance > 0 and len(energies) > 1 and \
-                    energies[-2] - energies[-1] <= tolerance * abs(energies[-2]):
+            if tolerance > 0 and len(energies) > 1 and energies[-2] - energies[-1] <= tolerance * abs(energies[-2]):
                 converged = True
                 break
             if self._solver is not None:
@@ -506,6 +513,8 @@ class ARAPDeformer:
         return ARAPResult(u, done, converged, energies, self)
 
     def __repr__(self) -> str:
-        return (f"ARAPDeformer(vertices={self.n_vertices}, fixed={len(self.fixed)}, "
-                f"handles={len(self.handles)} in {len(self.handle_groups)} group(s), "
-                f"free={len(self._free)}, backend={self.backend!r})")
+        return (
+            f"ARAPDeformer(vertices={self.n_vertices}, fixed={len(self.fixed)}, "
+            f"handles={len(self.handles)} in {len(self.handle_groups)} group(s), "
+            f"free={len(self._free)}, backend={self.backend!r})"
+        )

@@ -119,7 +119,7 @@ class Basis:
         """
         if self.family == "lagrange":
             return np.array([0.0, 1.0])
-        t = self._knots()[self.degree:self.n + 1]
+        t = self._knots()[self.degree : self.n + 1]
         return np.unique(t)
 
     @property
@@ -134,7 +134,7 @@ class Basis:
         if self.family == "lagrange":
             return True
         d, t = self.degree, self._knots()
-        return bool(np.all(t[:d + 1] == t[0]) and np.all(t[-d - 1:] == t[-1]))
+        return bool(np.all(t[: d + 1] == t[0]) and np.all(t[-d - 1 :] == t[-1]))
 
     @property
     def nonnegative(self) -> bool:
@@ -152,6 +152,7 @@ class Basis:
 
 
 # ----------------------------------------------------------------------------- constructors
+
 
 def linear() -> Basis:
     """Weights (1−λ, λ): interpolation between two key motors (paper Fig. 2).
@@ -242,8 +243,9 @@ def bspline(n: int | None = None, degree: int = 3, knots: ArrayLike | None = Non
     else:
         knots = _check_knots(knots, degree)
         if n is not None and n != knots.size - degree - 1:
-            raise InputError(f"bspline: {knots.size} knots of degree {degree} give "
-                             f"{knots.size - degree - 1} functions, not n={n}")
+            raise InputError(
+                f"bspline: {knots.size} knots of degree {degree} give {knots.size - degree - 1} functions, not n={n}"
+            )
     n = knots.size - degree - 1
     return Basis("bspline", degree, n, knots, f"{_degree_name(degree)} B-spline")
 
@@ -253,6 +255,7 @@ def _degree_name(degree: int) -> str:
 
 
 # ----------------------------------------------------------------------------- knot vectors
+
 
 def clamped_uniform_knots(n: int, degree: int) -> np.ndarray:
     """Clamped uniform knot vector on [0, 1] for n functions.
@@ -309,7 +312,7 @@ def greville(knots: ArrayLike, degree: int) -> np.ndarray:
     t = np.asarray(knots, dtype=np.float64)
     n = t.size - degree - 1
     c = np.r_[0.0, np.cumsum(t)]
-    return (c[degree + 1:degree + 1 + n] - c[1:1 + n]) / degree
+    return (c[degree + 1 : degree + 1 + n] - c[1 : 1 + n]) / degree
 
 
 def averaging_knots(params: ArrayLike, n: int, degree: int = 3) -> np.ndarray:
@@ -353,7 +356,7 @@ def averaging_knots(params: ArrayLike, n: int, degree: int = 3) -> np.ndarray:
     k = n - degree - 1  # interior knots
     if n == m1:
         c = np.r_[0.0, np.cumsum(u)]
-        interior = (c[1 + degree:1 + degree + k] - c[1:1 + k]) / degree
+        interior = (c[1 + degree : 1 + degree + k] - c[1 : 1 + k]) / degree
     else:
         step = m1 / (n - degree)
         j = np.arange(1, k + 1)
@@ -364,6 +367,7 @@ def averaging_knots(params: ArrayLike, n: int, degree: int = 3) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- evaluation
+
 
 def _lagrange_weights(lam: np.ndarray, degree: int) -> np.ndarray:
     nodes = np.linspace(0.0, 1.0, degree + 1)
@@ -403,6 +407,7 @@ def _bspline_weights(lam: np.ndarray, t: np.ndarray, d: int, n: int) -> np.ndarr
 
 
 # ----------------------------------------------------------------------------- validation
+
 
 def _check_degree(degree: Any) -> int:
     if isinstance(degree, bool) or not isinstance(degree, (int, np.integer)) or degree < 1:

@@ -50,8 +50,8 @@ from skins.weighted import MotorLike, WeightedDeformer
 
 __all__ = ["CageDeformer", "CageGrid", "cage_harmonic_coordinates", "grid_inside"]
 
-_PAD = 2        # spare grid cells around the cage
-_BLOCK = 64     # right-hand sides per solve: bounds memory at N × 64 doubles
+_PAD = 2  # spare grid cells around the cage
+_BLOCK = 64  # right-hand sides per solve: bounds memory at N × 64 doubles
 
 
 class CageGrid(NamedTuple):
@@ -99,13 +99,14 @@ def _check_cage(vertices: ArrayLike, faces: ArrayLike) -> tuple[np.ndarray, np.n
     fwd, rev = e[:, 0] * n + e[:, 1], e[:, 1] * n + e[:, 0]
     _, cf = np.unique(fwd, return_counts=True)
     if (cf > 1).any() or not np.array_equal(np.sort(fwd), np.sort(rev)):
-        raise MeshError("cage is not a closed, consistently oriented triangle surface "
-                        "(every edge must be shared by exactly two faces, in opposite directions)")
+        raise MeshError(
+            "cage is not a closed, consistently oriented triangle surface "
+            "(every edge must be shared by exactly two faces, in opposite directions)"
+        )
     return v, f.astype(np.int64)
 
 
-def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray,
-                          c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _closest_on_triangles(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest points on triangles, row by row.
 
     Barycentric coordinates (n, 3) of the closest point on triangle (a, b, c) to p, and
@@ -174,8 +175,9 @@ def _chunked(counts: np.ndarray, budget: int = 2_000_000) -> Iterator[tuple[int,
         yield start, len(counts)
 
 
-def grid_inside(cage_vertices: ArrayLike, cage_faces: ArrayLike, origin: ArrayLike, spacing: float,
-                shape: tuple[int, int, int]) -> np.ndarray:
+def grid_inside(
+    cage_vertices: ArrayLike, cage_faces: ArrayLike, origin: ArrayLike, spacing: float, shape: tuple[int, int, int]
+) -> np.ndarray:
     """Inside/outside of the nodes of a grid, for a closed cage.
 
     Inside/outside of the nodes origin + spacing·(i, j, k) of a grid, for a closed cage,
@@ -240,8 +242,9 @@ def grid_inside(cage_vertices: ArrayLike, cage_faces: ArrayLike, origin: ArrayLi
     return (below % 2 == 1).reshape(nx, ny, nz)
 
 
-def _boundary_band(v: np.ndarray, f: np.ndarray, origin: np.ndarray, h: float, shape: tuple[int, ...],
-                   radius: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _boundary_band(
+    v: np.ndarray, f: np.ndarray, origin: np.ndarray, h: float, shape: tuple[int, ...], radius: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Nodes within ``radius`` of the cage: flat node ids, closest face, barycentrics."""
     n_nodes = int(np.prod(shape))
     best = np.full(n_nodes, np.inf)
@@ -270,8 +273,9 @@ def _boundary_band(v: np.ndarray, f: np.ndarray, origin: np.ndarray, h: float, s
     return band, best_face[band], best_bary[band]
 
 
-def _trilinear(points: np.ndarray, origin: np.ndarray, h: float,
-               shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+def _trilinear(
+    points: np.ndarray, origin: np.ndarray, h: float, shape: tuple[int, ...]
+) -> tuple[np.ndarray, np.ndarray]:
     """Cell corners (P, 8) flat node ids and trilinear weights (P, 8)."""
     g = (points - origin) / h
     base = np.floor(g).astype(np.int64)
@@ -283,14 +287,22 @@ def _trilinear(points: np.ndarray, origin: np.ndarray, h: float,
             for dz in (0, 1):
                 idx = base + np.array([dx, dy, dz])
                 ids.append((idx[:, 0] * shape[1] + idx[:, 1]) * shape[2] + idx[:, 2])
-                ws.append(np.where(dx, t[:, 0], 1 - t[:, 0]) * np.where(dy, t[:, 1], 1 - t[:, 1])
-                          * np.where(dz, t[:, 2], 1 - t[:, 2]))
+                ws.append(
+                    np.where(dx, t[:, 0], 1 - t[:, 0])
+                    * np.where(dy, t[:, 1], 1 - t[:, 1])
+                    * np.where(dz, t[:, 2], 1 - t[:, 2])
+                )
     return np.stack(ids, axis=1), np.stack(ws, axis=1)
 
 
-def cage_harmonic_coordinates(cage_vertices: ArrayLike, cage_faces: ArrayLike, points: ArrayLike,
-                              resolution: int = 32, *,
-                              return_grid: bool = False) -> np.ndarray | tuple[np.ndarray, CageGrid]:
+def cage_harmonic_coordinates(
+    cage_vertices: ArrayLike,
+    cage_faces: ArrayLike,
+    points: ArrayLike,
+    resolution: int = 32,
+    *,
+    return_grid: bool = False,
+) -> np.ndarray | tuple[np.ndarray, CageGrid]:
     """Harmonic coordinates of ``points`` with respect to a closed triangle cage.
 
     Parameters
@@ -372,8 +384,9 @@ def cage_harmonic_coordinates(cage_vertices: ArrayLike, cage_faces: ArrayLike, p
     bnum[band] = np.arange(band.size)
 
     # boundary values: hat functions at the closest cage point
-    Bv = sp.csr_matrix((band_bary.ravel(), f[band_face].ravel(),
-                        np.arange(0, 3 * band.size + 1, 3)), shape=(band.size, C))
+    Bv = sp.csr_matrix(
+        (band_bary.ravel(), f[band_face].ravel(), np.arange(0, 3 * band.size + 1, 3)), shape=(band.size, C)
+    )
     rows_a, cols_a, rows_b, cols_b = [np.arange(n_int)], [np.arange(n_int)], [], []
     for s in steps:
         nb = ids + s
@@ -397,8 +410,10 @@ def cage_harmonic_coordinates(cage_vertices: ArrayLike, cage_faces: ArrayLike, p
     far = np.any((p < origin) | (p > origin + h * (np.array(shape) - 1)), axis=1)
     outside = np.flatnonzero(missing.any(axis=1) | far)
     if outside.size:
-        raise MeshError(f"points: vertex {int(outside[0])} is outside the cage "
-                        f"({outside.size} of {p.shape[0]} vertices); enlarge the cage")
+        raise MeshError(
+            f"points: vertex {int(outside[0])} is outside the cage "
+            f"({outside.size} of {p.shape[0]} vertices); enlarge the cage"
+        )
     P = p.shape[0]
     rowsP = np.repeat(np.arange(P), 8)
     m_i = (cint >= 0).ravel()
@@ -455,17 +470,24 @@ class CageDeformer(WeightedDeformer):
     [[0.0, 0.0, 1.0]]
     """
 
-    def __init__(self, points: ArrayLike, cage_vertices: ArrayLike, cage_faces: ArrayLike, resolution: int = 32,
-                 *, rest_motors: MotorLike | None = None, k: int | None = None,
-                 rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
-                 dtype: DTypeLike = np.float64) -> None:
-        lam, grid = cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution,
-                                              return_grid=True)
+    def __init__(
+        self,
+        points: ArrayLike,
+        cage_vertices: ArrayLike,
+        cage_faces: ArrayLike,
+        resolution: int = 32,
+        *,
+        rest_motors: MotorLike | None = None,
+        k: int | None = None,
+        rest_normals: ArrayLike | None = None,
+        faces: ArrayLike | None = None,
+        dtype: DTypeLike = np.float64,
+    ) -> None:
+        lam, grid = cage_harmonic_coordinates(cage_vertices, cage_faces, points, resolution, return_grid=True)
         self._cage_vertices = np.array(cage_vertices, dtype=np.float64)
         self._cage_faces = np.asarray(cage_faces)
         self._grid = grid
-        super().__init__(points, lam, rest_motors, k=k, rest_normals=rest_normals, faces=faces,
-                         dtype=dtype)
+        super().__init__(points, lam, rest_motors, k=k, rest_normals=rest_normals, faces=faces, dtype=dtype)
 
     @property
     def grid(self) -> CageGrid:

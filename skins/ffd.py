@@ -73,8 +73,9 @@ def _box_frame(frame: MotorLike | None) -> Motor | None:
     return as_motors(frame, 1, "frame")
 
 
-def lattice_coordinates(points: ArrayLike, lower: ArrayLike, upper: ArrayLike,
-                        frame: MotorLike | None = None) -> np.ndarray:
+def lattice_coordinates(
+    points: ArrayLike, lower: ArrayLike, upper: ArrayLike, frame: MotorLike | None = None
+) -> np.ndarray:
     """Coordinates s of ``points`` in the box [lower, upper] (box-local axes); not clamped.
 
     Parameters
@@ -178,10 +179,19 @@ class FreeFormDeformer(WeightedDeformer):
     True
     """
 
-    def __init__(self, points: ArrayLike, shape: tuple[int, int, int] = (3, 3, 3), *,
-                 lower: ArrayLike | None = None, upper: ArrayLike | None = None,
-                 frame: MotorLike | None = None, padding: float = 0.0, k: int | None = None,
-                 rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None) -> None:
+    def __init__(
+        self,
+        points: ArrayLike,
+        shape: tuple[int, int, int] = (3, 3, 3),
+        *,
+        lower: ArrayLike | None = None,
+        upper: ArrayLike | None = None,
+        frame: MotorLike | None = None,
+        padding: float = 0.0,
+        k: int | None = None,
+        rest_normals: ArrayLike | None = None,
+        faces: ArrayLike | None = None,
+    ) -> None:
         p = np.asarray(points, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0:
             raise MeshError(f"points: expected a non-empty (V, 3) array, got shape {p.shape}")
@@ -199,8 +209,7 @@ class FreeFormDeformer(WeightedDeformer):
             hi = np.maximum(hi, lo + ext)
         self._lower, self._upper = lo, hi
         self._coords = lattice_coordinates(p, lo, hi, self._frame)
-        super().__init__(p, ffd_weights(self._coords, self._shape), None, k=k,
-                         rest_normals=rest_normals, faces=faces)
+        super().__init__(p, ffd_weights(self._coords, self._shape), None, k=k, rest_normals=rest_normals, faces=faces)
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -260,8 +269,9 @@ class FreeFormDeformer(WeightedDeformer):
         [1.0, 0.0, 1.0]
         """
         nu, nv, nk = self._shape
-        g = np.stack(np.meshgrid(np.linspace(0, 1, nu), np.linspace(0, 1, nv),
-                                 np.linspace(0, 1, nk), indexing="ij"), axis=-1)
+        g = np.stack(
+            np.meshgrid(np.linspace(0, 1, nu), np.linspace(0, 1, nv), np.linspace(0, 1, nk), indexing="ij"), axis=-1
+        )
         pts = self._lower + g * (self._upper - self._lower)
         if self._frame is not None:
             pts = self._frame.apply(pts)

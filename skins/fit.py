@@ -148,16 +148,16 @@ class SplineFit:
     (4, (4, 6), True)
     """
 
-    keys: Motor                #: (K,) the fitted key motors R_j = exp(X_j), absolute
-    key_logs: np.ndarray       #: (K, 6) their logs X (on the joints' branch; exp(X_j) = R_j)
+    keys: Motor  #: (K,) the fitted key motors R_j = exp(X_j), absolute
+    key_logs: np.ndarray  #: (K, 6) their logs X (on the joints' branch; exp(X_j) = R_j)
     key_parameters: np.ndarray  #: (K,) where each key sits: the basis nodes (Greville abscissae)
     basis: Basis
     joint_parameters: np.ndarray  #: (N,) λ_i used for the joints
-    joint_logs: np.ndarray     #: (N, 6) the unwrapped joint logs L that were fitted
-    residual: np.ndarray       #: (N, 6) A X − L, in log space
-    method: str                #: "cholesky" or "svd"
-    condition: float           #: cond(AᵀA)
-    rank: int                  #: numerical rank of A
+    joint_logs: np.ndarray  #: (N, 6) the unwrapped joint logs L that were fitted
+    residual: np.ndarray  #: (N, 6) A X − L, in log space
+    method: str  #: "cholesky" or "svd"
+    condition: float  #: cond(AᵀA)
+    rank: int  #: numerical rank of A
 
     @property
     def rms(self) -> float:
@@ -169,7 +169,7 @@ class SplineFit:
         >>> fit_key_motors(q, 2, degree=1).rms > 0
         True
         """
-        return float(np.sqrt(np.mean(np.sum(self.residual ** 2, axis=1))))
+        return float(np.sqrt(np.mean(np.sum(self.residual**2, axis=1))))
 
     @property
     def max_residual(self) -> float:
@@ -226,8 +226,9 @@ class SplineFit:
         return Motor.exp(self.evaluate_logs(lam))
 
 
-def path_motions(basis: Basis, base: Motor | None, key_logs: ArrayLike, rest_key_logs: ArrayLike,
-                 u: ArrayLike) -> Motor:
+def path_motions(
+    basis: Basis, base: Motor | None, key_logs: ArrayLike, rest_key_logs: ArrayLike, u: ArrayLike
+) -> Motor:
     """The spline path's motion from rest at parameters u: S(u) S̃⁰(u).
 
     S(u) = B exp(Σ_j N_j(u) X_j) is the path of key logs X (a fit's ``key_logs``, relative
@@ -281,10 +282,19 @@ def path_motions(basis: Basis, base: Motor | None, key_logs: ArrayLike, rest_key
     return s * s0.inv()
 
 
-def fit_key_motors(joint_motors: MotorLike, n_keys: int | None = None, *, degree: int = 3,
-                   basis: Basis | None = None, parameters: str | ArrayLike = "chord", knots: str = "uniform",
-                   cond_limit: float = 1e8, rcond: float = 1e-12, rank_deficient: str = "raise",
-                   fixed: Mapping[int, MotorLike] | None = None) -> SplineFit:
+def fit_key_motors(
+    joint_motors: MotorLike,
+    n_keys: int | None = None,
+    *,
+    degree: int = 3,
+    basis: Basis | None = None,
+    parameters: str | ArrayLike = "chord",
+    knots: str = "uniform",
+    cond_limit: float = 1e8,
+    rcond: float = 1e-12,
+    rank_deficient: str = "raise",
+    fixed: Mapping[int, MotorLike] | None = None,
+) -> SplineFit:
     """Fit K key motors to N joint motors by linear least squares in log space.
 
     To fit many poses of one chain (interactive posing), build a :class:`KeyFitter` once.
@@ -346,8 +356,7 @@ def fit_key_motors(joint_motors: MotorLike, n_keys: int | None = None, *, degree
             basis = bspline(degree=d, knots=averaging_knots(lam, k, d))
         else:
             raise InputError(f"knots must be 'uniform' or 'averaging', got {knots!r}")
-    return KeyFitter(basis, lam, fixed=fixed, cond_limit=cond_limit, rcond=rcond,
-                     rank_deficient=rank_deficient).fit(q)
+    return KeyFitter(basis, lam, fixed=fixed, cond_limit=cond_limit, rcond=rcond, rank_deficient=rank_deficient).fit(q)
 
 
 class KeyFitter:
@@ -379,8 +388,16 @@ class KeyFitter:
     0.0
     """
 
-    def __init__(self, basis: Basis, parameters: ArrayLike, *, fixed: Mapping[int, MotorLike] | None = None,
-                 cond_limit: float = 1e8, rcond: float = 1e-12, rank_deficient: str = "raise") -> None:
+    def __init__(
+        self,
+        basis: Basis,
+        parameters: ArrayLike,
+        *,
+        fixed: Mapping[int, MotorLike] | None = None,
+        cond_limit: float = 1e8,
+        rcond: float = 1e-12,
+        rank_deficient: str = "raise",
+    ) -> None:
         if not isinstance(basis, Basis):
             raise InputError(f"basis must be a skins.bases.Basis, got {type(basis).__name__}")
         if rank_deficient not in ("raise", "minimum_norm"):
@@ -441,8 +458,9 @@ class KeyFitter:
         if fixed is not None:
             extra = set(map(int, fixed)) - set(held)
             if extra:
-                raise InputError(f"fixed: keys {sorted(extra)} were not held when the fitter was built "
-                                 f"(held: {sorted(held)})")
+                raise InputError(
+                    f"fixed: keys {sorted(extra)} were not held when the fitter was built (held: {sorted(held)})"
+                )
             held = {**held, **{int(j): as_motor(m).log() for j, m in fixed.items()}}
         for j, lg in held.items():
             # on the branch of the joint nearest to where the key sits, like the joint logs
@@ -485,9 +503,11 @@ class _LeastSquares:
         if not full and rank_deficient == "raise":
             dead = [j for j in range(a.shape[1]) if not np.any(a[:, j] != 0)]
             hint = f"; key(s) {dead} have no joint in their support" if dead else ""
-            raise FitError(f"the fitting matrix has rank {rank} < {a.shape[1]} key motors "
-                           f"(Schoenberg–Whitney condition fails{hint}); use fewer keys, "
-                           f"knots='averaging', or rank_deficient='minimum_norm'")
+            raise FitError(
+                f"the fitting matrix has rank {rank} < {a.shape[1]} key motors "
+                f"(Schoenberg–Whitney condition fails{hint}); use fewer keys, "
+                f"knots='averaging', or rank_deficient='minimum_norm'"
+            )
         self._factor = None
         if full and self.cond <= cond_limit:
             try:
@@ -513,6 +533,8 @@ class _LeastSquares:
         grad = self.a.T @ (self.a @ x - rhs)
         scale = self._s0 * (self._s0 * np.abs(x).max() + np.abs(rhs).max()) + 1e-300
         if np.abs(grad).max() > 1e-8 * scale:
-            raise FitError(f"the least-squares solve ({self.method}, cond(AᵀA)={self.cond:.3g}) is not "
-                           f"accurate: normal-equation residual {np.abs(grad).max():.3g}")
+            raise FitError(
+                f"the least-squares solve ({self.method}, cond(AᵀA)={self.cond:.3g}) is not "
+                f"accurate: normal-equation residual {np.abs(grad).max():.3g}"
+            )
         return x

@@ -72,8 +72,14 @@ def _handle_sets(handles: Any, n_vertices: int) -> list[np.ndarray]:
     return out
 
 
-def harmonic_skin_weights(vertices: ArrayLike, faces: ArrayLike, handles: Sequence[ArrayLike], *,
-                          weighting: Kind = "mean_value", weld: bool = True) -> np.ndarray:
+def harmonic_skin_weights(
+    vertices: ArrayLike,
+    faces: ArrayLike,
+    handles: Sequence[ArrayLike],
+    *,
+    weighting: Kind = "mean_value",
+    weld: bool = True,
+) -> np.ndarray:
     """Harmonic coordinates of the handles, with handle rows exactly one-hot.
 
     Thin wrapper of :func:`rigkit.geometry.harmonic.harmonic_weights` that validates the
@@ -112,8 +118,10 @@ def harmonic_skin_weights(vertices: ArrayLike, faces: ArrayLike, handles: Sequen
     w = np.asarray(harmonic_weights(v, faces, sets, weighting=weighting, weld=weld), dtype=np.float64)
     bad = np.flatnonzero(~np.isfinite(w).all(axis=1) | (np.abs(w.sum(axis=1) - 1) > 1e-6))
     if bad.size:
-        raise MeshError(f"vertex {int(bad[0])} is not reached by any handle ({bad.size} vertices): "
-                        "give every connected component of the mesh a handle")
+        raise MeshError(
+            f"vertex {int(bad[0])} is not reached by any handle ({bad.size} vertices): "
+            "give every connected component of the mesh a handle"
+        )
     for j, a in enumerate(sets):
         w[a] = 0.0
         w[a, j] = 1.0
@@ -172,8 +180,10 @@ def handles_from_greville(lam: ArrayLike, greville: ArrayLike, *, band: float = 
     if xi.size == 1:
         return [np.arange(lam.size)]
     if lam.size < xi.size:
-        raise MeshError(f"handles_from_greville: {lam.size} vertices cannot hold {xi.size} key handles "
-                        "(one vertex at least per key)")
+        raise MeshError(
+            f"handles_from_greville: {lam.size} vertices cannot hold {xi.size} key handles "
+            "(one vertex at least per key)"
+        )
     gaps = np.diff(xi)
     g = np.minimum(np.r_[np.inf, gaps], np.r_[gaps, np.inf])
     owner = np.full(lam.size, -1)
@@ -233,9 +243,17 @@ class HarmonicSkin(WeightedDeformer):
     [0.0, 0.5, 1.0, 0.0, 0.5, 1.0]
     """
 
-    def __init__(self, vertices: ArrayLike, faces: ArrayLike, handles: Sequence[ArrayLike],
-                 rest_motors: MotorLike | None = None, *, k: int | None = None,
-                 weighting: Kind = "mean_value", dtype: DTypeLike = np.float64) -> None:
+    def __init__(
+        self,
+        vertices: ArrayLike,
+        faces: ArrayLike,
+        handles: Sequence[ArrayLike],
+        rest_motors: MotorLike | None = None,
+        *,
+        k: int | None = None,
+        weighting: Kind = "mean_value",
+        dtype: DTypeLike = np.float64,
+    ) -> None:
         v = np.asarray(vertices, dtype=np.float64)
         if v.ndim != 2 or v.shape[1] != 3:
             raise MeshError(f"vertices: expected shape (V, 3), got {v.shape}")
@@ -244,10 +262,19 @@ class HarmonicSkin(WeightedDeformer):
         super().__init__(v, w, rest_motors, k=k, faces=faces, dtype=dtype)
 
     @classmethod
-    def from_greville(cls, vertices: ArrayLike, faces: ArrayLike, lam: ArrayLike, greville: ArrayLike,
-                      rest_key_motors: MotorLike | None = None, *, band: float = 0.25,
-                      k: int | None = None, weighting: Kind = "mean_value",
-                      dtype: DTypeLike = np.float64) -> HarmonicSkin:
+    def from_greville(
+        cls,
+        vertices: ArrayLike,
+        faces: ArrayLike,
+        lam: ArrayLike,
+        greville: ArrayLike,
+        rest_key_motors: MotorLike | None = None,
+        *,
+        band: float = 0.25,
+        k: int | None = None,
+        weighting: Kind = "mean_value",
+        dtype: DTypeLike = np.float64,
+    ) -> HarmonicSkin:
         """Bind a chain's mesh to the key motors of a B-spline fit (the rig's ``harmonic`` mode).
 
         Handle regions come from :func:`handles_from_greville`; `pose` then takes the posed

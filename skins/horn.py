@@ -64,8 +64,18 @@ def _horn_entries(s: np.ndarray) -> tuple[np.ndarray, ...]:
     s00, s01, s02 = s[:, 0, 0], s[:, 0, 1], s[:, 0, 2]
     s10, s11, s12 = s[:, 1, 0], s[:, 1, 1], s[:, 1, 2]
     s20, s21, s22 = s[:, 2, 0], s[:, 2, 1], s[:, 2, 2]
-    return (s00 + s11 + s22, s00 - s11 - s22, -s00 + s11 - s22, -s00 - s11 + s22,
-            s12 - s21, s20 - s02, s01 - s10, s01 + s10, s20 + s02, s12 + s21)
+    return (
+        s00 + s11 + s22,
+        s00 - s11 - s22,
+        -s00 + s11 - s22,
+        -s00 - s11 + s22,
+        s12 - s21,
+        s20 - s02,
+        s01 - s10,
+        s01 + s10,
+        s20 + s02,
+        s12 + s21,
+    )
 
 
 def horn_matrix(S: ArrayLike) -> np.ndarray:
@@ -91,8 +101,7 @@ def horn_matrix(S: ArrayLike) -> np.ndarray:
     s = _as_covariances(S)
     lead = s.shape[:-2]
     p00, p11, p22, p33, p01, p02, p03, p12, p13, p23 = _horn_entries(s.reshape(-1, 3, 3))
-    P = np.stack([p00, p01, p02, p03, p01, p11, p12, p13,
-                  p02, p12, p22, p23, p03, p13, p23, p33], axis=-1)
+    P = np.stack([p00, p01, p02, p03, p01, p11, p12, p13, p02, p12, p22, p23, p03, p13, p23, p33], axis=-1)
     return P.reshape((*lead, 4, 4))
 
 
@@ -128,24 +137,51 @@ def _largest_root(c2: np.ndarray, c1: np.ndarray, c0: np.ndarray, lam: np.ndarra
 
 
 def _minors(
-    a00: np.ndarray, a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a01: np.ndarray,
-    a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
+    a00: np.ndarray,
+    a11: np.ndarray,
+    a22: np.ndarray,
+    a33: np.ndarray,
+    a01: np.ndarray,
+    a02: np.ndarray,
+    a03: np.ndarray,
+    a12: np.ndarray,
+    a13: np.ndarray,
+    a23: np.ndarray,
 ) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
     """The 2×2 minors of rows (0, 1) and of rows (2, 3) of a symmetric 4×4 matrix."""
-    upper = (a00 * a11 - a01 * a01, a00 * a12 - a01 * a02, a00 * a13 - a01 * a03,
-             a01 * a12 - a11 * a02, a01 * a13 - a11 * a03, a02 * a13 - a12 * a03)
-    lower = (a02 * a13 - a03 * a12, a02 * a23 - a03 * a22, a02 * a33 - a03 * a23,
-             a12 * a23 - a13 * a22, a12 * a33 - a13 * a23, a22 * a33 - a23 * a23)
+    upper = (
+        a00 * a11 - a01 * a01,
+        a00 * a12 - a01 * a02,
+        a00 * a13 - a01 * a03,
+        a01 * a12 - a11 * a02,
+        a01 * a13 - a11 * a03,
+        a02 * a13 - a12 * a03,
+    )
+    lower = (
+        a02 * a13 - a03 * a12,
+        a02 * a23 - a03 * a22,
+        a02 * a33 - a03 * a23,
+        a12 * a23 - a13 * a22,
+        a12 * a33 - a13 * a23,
+        a22 * a33 - a23 * a23,
+    )
     return upper, lower
 
 
 def _adjugate_upper(
-    a00: np.ndarray, a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a01: np.ndarray,
-    a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
+    a00: np.ndarray,
+    a11: np.ndarray,
+    a22: np.ndarray,
+    a33: np.ndarray,
+    a01: np.ndarray,
+    a02: np.ndarray,
+    a03: np.ndarray,
+    a12: np.ndarray,
+    a13: np.ndarray,
+    a23: np.ndarray,
 ) -> dict[tuple[int, int], np.ndarray]:
     """Upper triangle of the adjugate of a symmetric 4×4 matrix, via its 2×2 minors."""
-    (s0, s1, s2, s3, s4, s5), (_c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
-                                                                  a12, a13, a23)
+    (s0, s1, s2, s3, s4, s5), (_c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23)
     return {
         (0, 0): a11 * c5 - a12 * c4 + a13 * c3,
         (0, 1): -a01 * c5 + a02 * c4 - a03 * c3,
@@ -161,12 +197,19 @@ def _adjugate_upper(
 
 
 def _det_sym4(
-    a00: np.ndarray, a11: np.ndarray, a22: np.ndarray, a33: np.ndarray, a01: np.ndarray,
-    a02: np.ndarray, a03: np.ndarray, a12: np.ndarray, a13: np.ndarray, a23: np.ndarray,
+    a00: np.ndarray,
+    a11: np.ndarray,
+    a22: np.ndarray,
+    a33: np.ndarray,
+    a01: np.ndarray,
+    a02: np.ndarray,
+    a03: np.ndarray,
+    a12: np.ndarray,
+    a13: np.ndarray,
+    a23: np.ndarray,
 ) -> np.ndarray:
     """Determinant of a symmetric 4×4 matrix (Laplace expansion in 2×2 minors)."""
-    (s0, s1, s2, s3, s4, s5), (c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03,
-                                                                 a12, a13, a23)
+    (s0, s1, s2, s3, s4, s5), (c0, c1, c2, c3, c4, c5) = _minors(a00, a11, a22, a33, a01, a02, a03, a12, a13, a23)
     return s0 * c5 - s1 * c4 + s2 * c3 + s3 * c2 - s4 * c1 + s5 * c0
 
 
@@ -197,8 +240,17 @@ def optimal_quaternions(S: ArrayLike) -> np.ndarray:
     return quaternions_from_components(*comps).reshape((*lead, 4))
 
 
-def quaternions_from_components(s00: np.ndarray, s01: np.ndarray, s02: np.ndarray, s10: np.ndarray, s11: np.ndarray,
-                                s12: np.ndarray, s20: np.ndarray, s21: np.ndarray, s22: np.ndarray) -> np.ndarray:
+def quaternions_from_components(
+    s00: np.ndarray,
+    s01: np.ndarray,
+    s02: np.ndarray,
+    s10: np.ndarray,
+    s11: np.ndarray,
+    s12: np.ndarray,
+    s20: np.ndarray,
+    s21: np.ndarray,
+    s22: np.ndarray,
+) -> np.ndarray:
     """:func:`optimal_quaternions` of covariances given as their nine entries.
 
     The form the ARAP local step calls: it gets the entries as columns of one sparse product
@@ -224,14 +276,20 @@ def quaternions_from_components(s00: np.ndarray, s01: np.ndarray, s02: np.ndarra
     # blocks small enough that every temporary stays in cache (one Python step per block)
     for lo in range(0, len(s00), _BLOCK):
         sl = slice(lo, lo + _BLOCK)
-        out[sl] = _quaternions_block(s00[sl], s01[sl], s02[sl], s10[sl], s11[sl], s12[sl],
-                                     s20[sl], s21[sl], s22[sl])
+        out[sl] = _quaternions_block(s00[sl], s01[sl], s02[sl], s10[sl], s11[sl], s12[sl], s20[sl], s21[sl], s22[sl])
     return out
 
 
 def _quaternions_block(
-    s00: np.ndarray, s01: np.ndarray, s02: np.ndarray, s10: np.ndarray, s11: np.ndarray,
-    s12: np.ndarray, s20: np.ndarray, s21: np.ndarray, s22: np.ndarray,
+    s00: np.ndarray,
+    s01: np.ndarray,
+    s02: np.ndarray,
+    s10: np.ndarray,
+    s11: np.ndarray,
+    s12: np.ndarray,
+    s20: np.ndarray,
+    s21: np.ndarray,
+    s22: np.ndarray,
 ) -> np.ndarray:
     n = len(s00)
     # the rotor does not depend on the scale of S; bring every S to max |S_ab| in [1/2, 1) so
@@ -241,21 +299,27 @@ def _quaternions_block(
     big = np.max(np.abs([s00, s01, s02, s10, s11, s12, s20, s21, s22]), axis=0)
     shift = -np.frexp(big)[1]  # frexp(0) gives exponent 0: a zero S stays zero
     s00, s01, s02, s10, s11, s12, s20, s21, s22 = (
-        np.ldexp(x, shift) for x in (s00, s01, s02, s10, s11, s12, s20, s21, s22))
+        np.ldexp(x, shift) for x in (s00, s01, s02, s10, s11, s12, s20, s21, s22)
+    )
     p00, p11, p22, p33 = s00 + s11 + s22, s00 - s11 - s22, s11 - s00 - s22, s22 - s00 - s11
     p01, p02, p03 = s12 - s21, s20 - s02, s01 - s10
     p12, p13, p23 = s01 + s10, s20 + s02, s12 + s21
-    col = np.sqrt(s00 * s00 + s10 * s10 + s20 * s20) + np.sqrt(s01 * s01 + s11 * s11 + s21 * s21) \
+    col = (
+        np.sqrt(s00 * s00 + s10 * s10 + s20 * s20)
+        + np.sqrt(s01 * s01 + s11 * s11 + s21 * s21)
         + np.sqrt(s02 * s02 + s12 * s12 + s22 * s22)
-    row = np.sqrt(s00 * s00 + s01 * s01 + s02 * s02) + np.sqrt(s10 * s10 + s11 * s11 + s12 * s12) \
+    )
+    row = (
+        np.sqrt(s00 * s00 + s01 * s01 + s02 * s02)
+        + np.sqrt(s10 * s10 + s11 * s11 + s12 * s12)
         + np.sqrt(s20 * s20 + s21 * s21 + s22 * s22)
-    norm2 = (s00 * s00 + s01 * s01 + s02 * s02 + s10 * s10 + s11 * s11 + s12 * s12
-             + s20 * s20 + s21 * s21 + s22 * s22)
-    det_s = (s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20)
-             + s02 * (s10 * s21 - s11 * s20))
+    )
+    norm2 = s00 * s00 + s01 * s01 + s02 * s02 + s10 * s10 + s11 * s11 + s12 * s12 + s20 * s20 + s21 * s21 + s22 * s22
+    det_s = s00 * (s11 * s22 - s12 * s21) - s01 * (s10 * s22 - s12 * s20) + s02 * (s10 * s21 - s11 * s20)
     # λ ≤ ‖S‖_* (nuclear norm) ≤ Σ column (or row) norms: tr √(SᵀS) ≤ Σ_i √((SᵀS)_ii)
-    lam = _largest_root(-2.0 * norm2, -8.0 * det_s, _det_sym4(p00, p11, p22, p33, p01, p02, p03,
-                                                                p12, p13, p23), np.minimum(col, row))
+    lam = _largest_root(
+        -2.0 * norm2, -8.0 * det_s, _det_sym4(p00, p11, p22, p33, p01, p02, p03, p12, p13, p23), np.minimum(col, row)
+    )
     adj = _adjugate_upper(p00 - lam, p11 - lam, p22 - lam, p33 - lam, p01, p02, p03, p12, p13, p23)
     diag = np.stack([adj[0, 0], adj[1, 1], adj[2, 2], adj[3, 3]])  # ∝ q_k², all of one sign
     best = np.argmax(np.abs(diag), axis=0)
@@ -263,7 +327,7 @@ def _quaternions_block(
     for i in range(4):  # column `best` of the adjugate
         q[:, i] = np.choose(best, [adj[min(i, k), max(i, k)] for k in range(4)])
     scale = np.sqrt(norm2)
-    good = np.abs(np.take_along_axis(diag, best[None], axis=0)[0]) > _DEGENERATE * scale ** 3
+    good = np.abs(np.take_along_axis(diag, best[None], axis=0)[0]) > _DEGENERATE * scale**3
     q /= np.where(good, np.sqrt(np.einsum("ni,ni->n", q, q)), 1.0)[:, None]
     bad = np.flatnonzero(~good)
     if len(bad):

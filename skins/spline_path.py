@@ -140,10 +140,20 @@ class SplinePathDeformer:
     [[0.0, 0.0, 0.0], [0.0, 0.0, 2.0], [0.0, 0.0, 4.0]]
     """
 
-    def __init__(self, rest_points: ArrayLike, lam: ArrayLike, rest_key_motors: MotorLike,
-                 basis: Basis | None = None, *, mode: str = "keys", faces: ArrayLike | None = None,
-                 rest_normals: ArrayLike | None = None, tol: float = 5e-7, cells: int = 1024,
-                 rest_logs: ArrayLike | None = None) -> None:
+    def __init__(
+        self,
+        rest_points: ArrayLike,
+        lam: ArrayLike,
+        rest_key_motors: MotorLike,
+        basis: Basis | None = None,
+        *,
+        mode: str = "keys",
+        faces: ArrayLike | None = None,
+        rest_normals: ArrayLike | None = None,
+        tol: float = 5e-7,
+        cells: int = 1024,
+        rest_logs: ArrayLike | None = None,
+    ) -> None:
         rest = as_motor(rest_key_motors)
         if rest.ndim != 1 or len(rest) < 2:
             raise InputError(f"rest_key_motors must be a batch of K >= 2 motors, got shape {rest.shape}")
@@ -170,16 +180,18 @@ class SplinePathDeformer:
         self._lam = lam
         self._lam.setflags(write=False)
         # faces / rest normals are validated by the weighted deformer; kept here for normals
-        self._weighted = WeightedDeformer.bind(p, basis(lam), rest, faces=faces,
-                                               rest_normals=rest_normals)
+        self._weighted = WeightedDeformer.bind(p, basis(lam), rest, faces=faces, rest_normals=rest_normals)
         self._faces = None if faces is None else np.asarray(faces)
         self._rest_normals = None if rest_normals is None else np.asarray(rest_normals, np.float64)
         if mode == "path":
             # S⁰(λ_i)⁻¹ per vertex: the paper's binding p' = S̃⁰ p S⁰
             self._rest_root_inv = rest[0].inv()
             # rest_logs: log(R̃⁰_0 R⁰_j) on the caller's branch (e.g. a fit's), else unwrapped
-            self._rest_rel_logs = (unwrap_logs((self._rest_root_inv * rest).log()) if rest_logs is None
-                                   else self._weighted.pose_logs(logs=rest_logs))
+            self._rest_rel_logs = (
+                unwrap_logs((self._rest_root_inv * rest).log())
+                if rest_logs is None
+                else self._weighted.pose_logs(logs=rest_logs)
+            )
             s0 = rest[0] * Motor.exp(self._weighted.blend_logs(self._rest_rel_logs))
             self._bound_points = s0.inv().apply(p)
             self._bound_normals = None if rest_normals is None else s0.inv().apply_vector(self._rest_normals)
@@ -191,10 +203,20 @@ class SplinePathDeformer:
         self._build_grid(max(int(cells), 1))
 
     @classmethod
-    def bind(cls, rest_points: ArrayLike, lam: ArrayLike, rest_key_motors: MotorLike,
-             basis: Basis | None = None, *, mode: str = "keys", faces: ArrayLike | None = None,
-             rest_normals: ArrayLike | None = None, tol: float = 5e-7, cells: int = 1024,
-             rest_logs: ArrayLike | None = None) -> SplinePathDeformer:
+    def bind(
+        cls,
+        rest_points: ArrayLike,
+        lam: ArrayLike,
+        rest_key_motors: MotorLike,
+        basis: Basis | None = None,
+        *,
+        mode: str = "keys",
+        faces: ArrayLike | None = None,
+        rest_normals: ArrayLike | None = None,
+        tol: float = 5e-7,
+        cells: int = 1024,
+        rest_logs: ArrayLike | None = None,
+    ) -> SplinePathDeformer:
         """Bind rest vertices with parameters to K rest key motors.
 
         Parameters
@@ -216,8 +238,18 @@ class SplinePathDeformer:
         >>> d.mode, len(d.basis)
         ('keys', 2)
         """
-        return cls(rest_points, lam, rest_key_motors, basis, mode=mode, faces=faces,
-                   rest_normals=rest_normals, tol=tol, cells=cells, rest_logs=rest_logs)
+        return cls(
+            rest_points,
+            lam,
+            rest_key_motors,
+            basis,
+            mode=mode,
+            faces=faces,
+            rest_normals=rest_normals,
+            tol=tol,
+            cells=cells,
+            rest_logs=rest_logs,
+        )
 
     # ------------------------------------------------------------------ properties
     @property
@@ -366,8 +398,7 @@ class SplinePathDeformer:
         return self._tol * self._diag
 
     # ------------------------------------------------------------------ the path
-    def key_logs(self, key_motors: MotorLike | None = None,
-                 logs: ArrayLike | None = None) -> tuple[Motor, np.ndarray]:
+    def key_logs(self, key_motors: MotorLike | None = None, logs: ArrayLike | None = None) -> tuple[Motor, np.ndarray]:
         """(root, logs): the motor in front of the blend and the unwrapped key logs.
 
         "keys": (identity, log(R_j R̃_j⁰)); "path": (R_0, log(R̃_0 R_j)). The logs may be
@@ -469,8 +500,9 @@ class SplinePathDeformer:
         return self.path(key_motors, self._lam)
 
     # ------------------------------------------------------------------ posing
-    def pose(self, key_motors: MotorLike | None = None, *, exact: bool = False,
-             logs: ArrayLike | None = None) -> np.ndarray:
+    def pose(
+        self, key_motors: MotorLike | None = None, *, exact: bool = False, logs: ArrayLike | None = None
+    ) -> np.ndarray:
         """Posed vertex positions for posed key motors (or their relative ``logs``).
 
         Parameters
@@ -505,8 +537,9 @@ class SplinePathDeformer:
             return self._exact(root, logs, normals=False)
         return _contract(table, self._cell, self._u)
 
-    def pose_and_normals(self, key_motors: MotorLike | None = None, *,
-                         logs: ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def pose_and_normals(
+        self, key_motors: MotorLike | None = None, *, logs: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Positions and rotated rest normals from one table (the per-frame path of a rig).
 
         Parameters
@@ -575,8 +608,14 @@ class SplinePathDeformer:
         """
         return self._bound(self._matrices(*self.key_logs(key_motors)))
 
-    def pose_normals(self, key_motors: MotorLike | None = None, points: ArrayLike | None = None, *,
-                     exact: bool = False, logs: ArrayLike | None = None) -> np.ndarray:
+    def pose_normals(
+        self,
+        key_motors: MotorLike | None = None,
+        points: ArrayLike | None = None,
+        *,
+        exact: bool = False,
+        logs: ArrayLike | None = None,
+    ) -> np.ndarray:
         """Unit vertex normals of the posed mesh (how: module docstring).
 
         Parameters
@@ -641,8 +680,9 @@ class SplinePathDeformer:
     def _build_grid(self, cells: int) -> None:
         brk = self._basis.breakpoints
         per = np.maximum(np.ceil(np.diff(brk) * cells).astype(int), _MIN_CELLS_PER_SPAN)
-        nodes = np.concatenate([brk[:1]] + [np.linspace(a, b, m + 1)[1:]
-                                            for a, b, m in zip(brk[:-1], brk[1:], per, strict=True)])
+        nodes = np.concatenate(
+            [brk[:1]] + [np.linspace(a, b, m + 1)[1:] for a, b, m in zip(brk[:-1], brk[1:], per, strict=True)]
+        )
         nodes[-1] = 1.0
         self._nodes = nodes
         self._node_weights = self._basis(nodes)  # (G, K)
@@ -659,15 +699,17 @@ class SplinePathDeformer:
         self._u = np.concatenate([xh, xh * tau[:, None]], axis=1)  # (x, 1, τx, τ)
         # per occupied cell: centroid c of its vertices and radius r = max |x − c|
         occ, inv, count = np.unique(cell, return_inverse=True, return_counts=True)
-        centroid = np.stack([np.bincount(inv, weights=x[:, i], minlength=len(occ)) for i in range(3)],
-                            axis=1) / np.maximum(count, 1)[:, None]
+        centroid = (
+            np.stack([np.bincount(inv, weights=x[:, i], minlength=len(occ)) for i in range(3)], axis=1)
+            / np.maximum(count, 1)[:, None]
+        )
         radius = np.zeros(len(occ))
         np.maximum.at(radius, inv, np.linalg.norm(x - centroid[inv], axis=1))
         self._occupied = occ
         self._cell_center = np.concatenate([centroid, np.ones((len(occ), 1))], axis=1)
         self._cell_radius = radius
         span = np.repeat(np.arange(len(per)), per)  # polynomial span of each cell
-        self._interior = span[:-1] == span[1:]      # node g+1 lies inside a span
+        self._interior = span[:-1] == span[1:]  # node g+1 lies inside a span
 
     def _matrices(self, root: Motor, logs: np.ndarray) -> np.ndarray:
         """D(λ_g) as 3×4 matrices (G, 3, 4)."""
@@ -686,8 +728,10 @@ class SplinePathDeformer:
         rot_n = np.sqrt(np.einsum("gij,gij->g", d2[:, :, :3], d2[:, :, :3]))
         c = self._occupied
         rot = np.maximum(rot_n[c], rot_n[c + 1])
-        ctr = np.maximum(np.linalg.norm(np.einsum("cij,cj->ci", d2[c], self._cell_center), axis=1),
-                         np.linalg.norm(np.einsum("cij,cj->ci", d2[c + 1], self._cell_center), axis=1))
+        ctr = np.maximum(
+            np.linalg.norm(np.einsum("cij,cj->ci", d2[c], self._cell_center), axis=1),
+            np.linalg.norm(np.einsum("cij,cj->ci", d2[c + 1], self._cell_center), axis=1),
+        )
         err = (rot * self._cell_radius + ctr) / 8.0
         return _SAFETY * float(err.max())
 

@@ -125,7 +125,8 @@ def normalize_weights(weights: Any) -> Any:
         i = int(bad[0])
         raise InputError(
             f"weights: row {i} sums to {sums[i]:.9g}, not 1 ({bad.size} rows off); motor "
-            "weights must be a partition of unity")
+            "weights must be a partition of unity"
+        )
     if sp.issparse(w):
         return sp.csr_matrix(sp.diags(1.0 / sums) @ w)
     return w / sums[:, None]
@@ -189,8 +190,9 @@ def truncate_weights(weights: Any, k: int) -> tuple[np.ndarray, np.ndarray]:
     sums = val.sum(axis=1)
     bad = np.flatnonzero(np.abs(sums) < 1e-12)
     if bad.size:
-        raise InputError(f"truncate_weights: the {k} largest weights of row {int(bad[0])} sum "
-                         "to zero; cannot renormalize")
+        raise InputError(
+            f"truncate_weights: the {k} largest weights of row {int(bad[0])} sum to zero; cannot renormalize"
+        )
     return idx, val / sums[:, None]
 
 
@@ -210,7 +212,7 @@ def _distinct_padding(idx: np.ndarray, val: np.ndarray, K: int) -> None:
     used[r, idx[rows][r, c]] = True
     free = np.argsort(used, axis=1, kind="stable")  # unused columns first, in index order
     sub_idx = idx[rows]
-    slot_rank = np.cumsum(~live, axis=1) - 1        # 0, 1, ... over each row's empty slots
+    slot_rank = np.cumsum(~live, axis=1) - 1  # 0, 1, ... over each row's empty slots
     fill = np.take_along_axis(free, np.maximum(slot_rank, 0), axis=1)
     idx[rows] = np.where(live, sub_idx, fill)
 
@@ -246,8 +248,7 @@ def as_motors(motors: MotorLike, n: int, what: str) -> Motor:
     """
     arr = motors.as_array() if isinstance(motors, Motor) else np.asarray(motors, dtype=np.float64)
     if arr.shape[-1:] != (8,) or arr.size != 8 * n:
-        raise InputError(f"{what}: expected {n} motors (shape (..., 8) with {n} motors), got "
-                         f"shape {arr.shape}")
+        raise InputError(f"{what}: expected {n} motors (shape (..., 8) with {n} motors), got shape {arr.shape}")
     if isinstance(motors, Motor):  # already valid: reshaping needs no second validation
         return motors if motors.shape == (n,) else motors.reshape(n)
     return Motor(arr.reshape(n, 8))
@@ -286,9 +287,17 @@ class WeightedDeformer:
     [[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 2.0, 0.0]]
     """
 
-    def __init__(self, rest_points: ArrayLike, weights: Any, rest_motors: MotorLike | None = None, *,
-                 k: int | None = None, rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
-                 dtype: DTypeLike = np.float64) -> None:
+    def __init__(
+        self,
+        rest_points: ArrayLike,
+        weights: Any,
+        rest_motors: MotorLike | None = None,
+        *,
+        k: int | None = None,
+        rest_normals: ArrayLike | None = None,
+        faces: ArrayLike | None = None,
+        dtype: DTypeLike = np.float64,
+    ) -> None:
         p = np.array(rest_points, dtype=np.float64)  # a private copy: it is frozen below
         if p.ndim != 2 or p.shape[1] != 3:
             raise MeshError(f"rest_points: expected shape (V, 3), got {p.shape}")
@@ -299,8 +308,7 @@ class WeightedDeformer:
             raise InputError(f"dtype: expected float64 or float32, got {dt}")
         w = normalize_weights(_as_weights(weights, p.shape[0]))
         n_motors = w.shape[1]
-        rest = Motor.identity((n_motors,)) if rest_motors is None else as_motors(
-            rest_motors, n_motors, "rest_motors")
+        rest = Motor.identity((n_motors,)) if rest_motors is None else as_motors(rest_motors, n_motors, "rest_motors")
         self._dtype = dt
         self._rest_points = p
         p.setflags(write=False)
@@ -354,15 +362,22 @@ class WeightedDeformer:
         if rest_normals is not None:
             nrm = np.asarray(rest_normals, dtype=np.float64)
             if nrm.shape != p.shape or not np.all(np.isfinite(nrm)):
-                raise MeshError(f"rest_normals: expected finite values of shape {p.shape}, "
-                                f"got shape {nrm.shape}")
+                raise MeshError(f"rest_normals: expected finite values of shape {p.shape}, got shape {nrm.shape}")
             self._rest_normals_t = np.ascontiguousarray(nrm.T, dtype=dt)
             self._rest_normals2 = slab_points(self._rest_normals_t)
 
     @classmethod
-    def bind(cls, rest_points: ArrayLike, weights: Any, rest_motors: MotorLike | None = None, *,
-             k: int | None = None, rest_normals: ArrayLike | None = None, faces: ArrayLike | None = None,
-             dtype: DTypeLike = np.float64) -> WeightedDeformer:
+    def bind(
+        cls,
+        rest_points: ArrayLike,
+        weights: Any,
+        rest_motors: MotorLike | None = None,
+        *,
+        k: int | None = None,
+        rest_normals: ArrayLike | None = None,
+        faces: ArrayLike | None = None,
+        dtype: DTypeLike = np.float64,
+    ) -> WeightedDeformer:
         """Bind rest vertices (V, 3) to K rest motors through weights (V, K).
 
         Parameters
@@ -379,8 +394,7 @@ class WeightedDeformer:
         >>> WeightedDeformer.bind(np.zeros((4, 3)), np.full((4, 2), 0.5)).n_motors
         2
         """
-        return cls(rest_points, weights, rest_motors, k=k, rest_normals=rest_normals,
-                   faces=faces, dtype=dtype)
+        return cls(rest_points, weights, rest_motors, k=k, rest_normals=rest_normals, faces=faces, dtype=dtype)
 
     # -- properties ---------------------------------------------------------------------
     @property
@@ -467,8 +481,9 @@ class WeightedDeformer:
             return self._weights
         idx, val = self._compact
         n = idx.shape[0]
-        return sp.csr_matrix((val.ravel(), idx.ravel(), np.arange(0, n * self._k + 1, self._k)),
-                             shape=(n, self._n_motors))
+        return sp.csr_matrix(
+            (val.ravel(), idx.ravel(), np.arange(0, n * self._k + 1, self._k)), shape=(n, self._n_motors)
+        )
 
     @property
     def influences(self) -> tuple[np.ndarray, np.ndarray]:
@@ -600,6 +615,7 @@ class WeightedDeformer:
 
             def blend(sl: slice) -> np.ndarray:
                 return B[:, sl]
+
         return blend
 
     def _slab_fill(self, L: np.ndarray, *, truncated: bool = True) -> Callable[[slice, np.ndarray], np.ndarray]:
@@ -632,6 +648,7 @@ class WeightedDeformer:
 
             def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
                 return B8[:, sl]
+
         return fill
 
     def blended_logs(self, motors: MotorLike) -> np.ndarray:
@@ -740,11 +757,11 @@ class WeightedDeformer:
         >>> (d.pose(logs=[[0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -1.0]]) + 0.0).round(12).tolist()
         [[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [2.0, 0.0, 2.0]]
         """
-        return screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._pts_t,
-                                 self._pts2)
+        return screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._pts_t, self._pts2)
 
-    def pose_normals(self, motors: MotorLike | None = None, points: np.ndarray | None = None, *,
-                     logs: ArrayLike | None = None) -> np.ndarray:
+    def pose_normals(
+        self, motors: MotorLike | None = None, points: np.ndarray | None = None, *, logs: ArrayLike | None = None
+    ) -> np.ndarray:
         """Unit normals of the posed mesh.
 
         With ``faces`` bound: area-weighted normals of the posed surface. Otherwise the rest
@@ -774,12 +791,12 @@ class WeightedDeformer:
         """
         if self._faces is not None:
             pts = self.pose(motors, logs=logs) if points is None else points
-            return vertex_normals(np.asarray(pts, dtype=np.float64), self._faces).astype(
-                self._dtype, copy=False)
+            return vertex_normals(np.asarray(pts, dtype=np.float64), self._faces).astype(self._dtype, copy=False)
         if self._rest_normals_t is None:
             raise InputError("pose_normals: bind with rest_normals or faces to get normals")
-        n = screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._rest_normals_t,
-                              self._rest_normals2, rotate_only=True)
+        n = screw_apply_slabs(
+            self._slab_fill(self.pose_logs(motors, logs)), self._rest_normals_t, self._rest_normals2, rotate_only=True
+        )
         norm = np.linalg.norm(n, axis=1, keepdims=True)
         return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
 
@@ -843,4 +860,4 @@ class WeightedDeformer:
         if not err.size:
             return TruncationError(0.0, 0.0, 0)
         i = int(np.argmax(err))
-        return TruncationError(float(err[i]), float(np.sqrt(np.mean(err ** 2))), i)
+        return TruncationError(float(err[i]), float(np.sqrt(np.mean(err**2))), i)

@@ -4,9 +4,7 @@ from hypothesis import HealthCheck, settings
 
 # Reference implementations JIT-compile on first use (clifford uses numba), so wall-clock
 # deadlines would measure the compiler, not rigkit.
-settings.register_profile(
-    "rigkit", deadline=None, suppress_health_check=[HealthCheck.too_slow], max_examples=100
-)
+settings.register_profile("rigkit", deadline=None, suppress_health_check=[HealthCheck.too_slow], max_examples=100)
 settings.register_profile(
     "ci", deadline=None, suppress_health_check=[HealthCheck.too_slow], max_examples=100, derandomize=True
 )

@@ -95,8 +95,7 @@ def test_horn_planar_rank_one_and_zero_covariances():
     np.testing.assert_allclose(optimal_rotations(flat), R, atol=1e-10)
     rank1 = np.einsum("ni,nj->nij", rng.normal(size=(50, 3)), rng.normal(size=(50, 3)))
     R1 = optimal_rotations(rank1)
-    np.testing.assert_allclose(R1 @ np.swapaxes(R1, 1, 2), np.broadcast_to(np.eye(3), R1.shape),
-                               atol=1e-12)
+    np.testing.assert_allclose(R1 @ np.swapaxes(R1, 1, 2), np.broadcast_to(np.eye(3), R1.shape), atol=1e-12)
     lam = np.linalg.eigvalsh(horn_matrix(rank1))[:, -1]
     np.testing.assert_allclose(np.einsum("nab,nba->n", R1, rank1), lam, rtol=1e-9, atol=1e-12)
     zero = optimal_quaternions(np.zeros((2, 4, 3, 3)))
@@ -108,8 +107,7 @@ def test_horn_planar_rank_one_and_zero_covariances():
 def test_horn_is_optimal_for_any_covariance(S):
     R = optimal_rotations(S)
     assert np.isfinite(R).all()
-    np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape),
-                               atol=1e-9)
+    np.testing.assert_allclose(R @ np.swapaxes(R, 1, 2), np.broadcast_to(np.eye(3), R.shape), atol=1e-9)
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-9)
     # optimality is scale-free: compare on S brought to max |S_ab| ~ 1 by a power of two
     # (tr(R S) of a subnormal S would be rounded to a few multiples of 5e-324)
@@ -132,7 +130,7 @@ def test_horn_subnormal_covariances_regression():
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
     # scaling by a power of two is exact, so the rotors are bit-identical at any scale
     np.testing.assert_array_equal(optimal_quaternions(tiny), optimal_quaternions(signs))
-    np.testing.assert_array_equal(optimal_quaternions(signs * 2.0 ** 600), optimal_quaternions(signs))
+    np.testing.assert_array_equal(optimal_quaternions(signs * 2.0**600), optimal_quaternions(signs))
     best = np.einsum("nab,nba->n", _svd_rotations(signs), signs)
     assert np.all(np.einsum("nab,nba->n", R, signs) >= best - 1e-9)
     # a mixed one: subnormal entries beside normal ones of the smallest exponent
@@ -208,8 +206,7 @@ def test_matches_libigl_arap_spokes(case, iterations):
     ours = ARAPDeformer(v, f, fixed=fixed, handles=handles)
     pos = ours.solve(targets, iterations=iterations, initial=initial).positions
     dbl = _LibiglDoubleFit(v, f, fixed=fixed, handles=handles)
-    assert np.abs(pos - dbl.solve(targets, iterations=iterations,
-                                  initial=initial).positions).max() <= 1e-8 * diag
+    assert np.abs(pos - dbl.solve(targets, iterations=iterations, initial=initial).positions).max() <= 1e-8 * diag
     # ... and differs from igl.arap_solve itself only by its float32 3×3 SVD (~1e-6 relative).
     assert np.abs(pos - ref).max() <= 1e-5 * diag
 
@@ -306,8 +303,11 @@ def test_rigid_motion_of_all_handles_moves_the_mesh_rigidly():
     np.testing.assert_allclose(d.solve(g, iterations=3, initial=moved).positions, moved, atol=1e-11)
     rotors = d.rotors(moved)
     assert rotors.shape == (len(v),)
-    np.testing.assert_allclose(rotors.as_matrix(), np.broadcast_to(g.as_matrix() * [1, 1, 1, 0],
-                               (len(v), 4, 4)) + np.diag([0, 0, 0, 1.0]), atol=1e-12)
+    np.testing.assert_allclose(
+        rotors.as_matrix(),
+        np.broadcast_to(g.as_matrix() * [1, 1, 1, 0], (len(v), 4, 4)) + np.diag([0, 0, 0, 1.0]),
+        atol=1e-12,
+    )
     # ... and from the rest mesh the iteration converges to it
     res = d.solve(Motor.concatenate([g, g, g]), iterations=300, tolerance=1e-14)
     assert np.abs(res.positions - moved).max() <= 1e-6 * _diag(v)
@@ -418,11 +418,10 @@ def test_disconnected_part_without_handles_is_refused():
     with pytest.raises(MeshError, match="no fixed or handle vertex"):
         ARAPDeformer(v2, f2, fixed=fixed, handles=handle)
     # with a handle on each part it solves, and the parts deform independently
-    d = ARAPDeformer(v2, f2, fixed=np.concatenate([fixed, fixed + len(v)]),
-                     handles=[handle, handle + len(v)])
+    d = ARAPDeformer(v2, f2, fixed=np.concatenate([fixed, fixed + len(v)]), handles=[handle, handle + len(v)])
     m = bar.quarter_turn(4.0)
     res = d.solve(Motor.concatenate([m, Motor.identity()]), iterations=3)
-    np.testing.assert_allclose(res.positions[len(v):], v2[len(v):], atol=1e-12)
+    np.testing.assert_allclose(res.positions[len(v) :], v2[len(v) :], atol=1e-12)
 
 
 def test_bad_input_is_refused_with_clear_errors():
@@ -462,8 +461,13 @@ def test_bad_input_is_refused_with_clear_errors():
 
 
 def test_sample_runs_and_reports():
-    out = subprocess.run([sys.executable, str(SAMPLE), "--steps", "3", "--iterations", "6"],
-                         capture_output=True, text=True, timeout=120, cwd=ROOT)
+    out = subprocess.run(
+        [sys.executable, str(SAMPLE), "--steps", "3", "--iterations", "6"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     assert out.returncode == 0, out.stderr
     assert "summary:" in out.stdout
     assert "energy never increased: True" in out.stdout

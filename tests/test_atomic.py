@@ -11,10 +11,9 @@ from rigkit.atomic import atomic_write, write_bytes_atomic
 def test_write_replaces_only_on_success(tmp_path):
     p = tmp_path / "out.bin"
     write_bytes_atomic(p, b"first")
-    with pytest.raises(RuntimeError):
-        with atomic_write(p) as fh:
-            fh.write(b"partial")
-            raise RuntimeError("boom")
+    with pytest.raises(RuntimeError), atomic_write(p) as fh:
+        fh.write(b"partial")
+        raise RuntimeError("boom")
     assert p.read_bytes() == b"first"
     assert os.listdir(tmp_path) == ["out.bin"]  # no temporary left behind
 

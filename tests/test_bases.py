@@ -14,11 +14,22 @@ RNG = np.random.default_rng(7)
 LAM = np.r_[0.0, np.sort(RNG.random(200)), 1.0]
 
 ALL = [
-    linear(), lagrange(2), lagrange(3), lagrange(5), bezier(2), bezier(3), bezier(6),
-    bspline(2, 1), bspline(6, 1), bspline(8, 3), bspline(5, 2), bspline(12, 5), bspline(4, 3),
+    linear(),
+    lagrange(2),
+    lagrange(3),
+    lagrange(5),
+    bezier(2),
+    bezier(3),
+    bezier(6),
+    bspline(2, 1),
+    bspline(6, 1),
+    bspline(8, 3),
+    bspline(5, 2),
+    bspline(12, 5),
+    bspline(4, 3),
     bspline(degree=3, knots=[0, 0, 0, 0, 0.1, 0.1, 0.7, 1, 1, 1, 1]),
-    bspline(degree=2, knots=[-2, -2, -2, 0, 0, 0, 3, 5, 5, 5]),       # rescaled, triple knot
-    bspline(degree=3, knots=np.arange(12.0)),                          # unclamped
+    bspline(degree=2, knots=[-2, -2, -2, 0, 0, 0, 3, 5, 5, 5]),  # rescaled, triple knot
+    bspline(degree=3, knots=np.arange(12.0)),  # unclamped
 ]
 
 

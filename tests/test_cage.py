@@ -27,8 +27,12 @@ def _winding_number(v, f, q):
     a, b, c = (v[f[:, i]][None] - q[:, None] for i in range(3))
     la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
     det = np.einsum("qfi,qfi->qf", a, np.cross(b, c))
-    den = la * lb * lc + np.einsum("qfi,qfi->qf", a, b) * lc + np.einsum("qfi,qfi->qf", b, c) * la \
+    den = (
+        la * lb * lc
+        + np.einsum("qfi,qfi->qf", a, b) * lc
+        + np.einsum("qfi,qfi->qf", b, c) * la
         + np.einsum("qfi,qfi->qf", c, a) * lb
+    )
     return np.arctan2(det, den).sum(axis=1) / (2 * np.pi)
 
 
@@ -44,8 +48,7 @@ def test_inside_test_matches_winding_number(cage):
 
 def test_inside_test_non_convex_cage():
     """A torus: rays cross the cage up to four times."""
-    m = trimesh.creation.torus(major_radius=1.0, minor_radius=0.35, major_sections=24,
-                               minor_sections=12)
+    m = trimesh.creation.torus(major_radius=1.0, minor_radius=0.35, major_sections=24, minor_sections=12)
     v, f = np.asarray(m.vertices), np.asarray(m.faces)
     h, origin, shape = 3.0 / 20, np.full(3, -1.5 + 0.0123), (21, 21, 21)  # no node on the cage
     inside = grid_inside(v, f, origin, h, shape).ravel()

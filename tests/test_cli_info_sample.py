@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support.tooling import require_validator
 
 from rigkit.cli.main import main
 from rigkit.creature import DEFAULT_CHAIN, default_character
 from rigkit.gltf import load_character
+from support.tooling import require_validator
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -23,15 +23,24 @@ def character():
 
 
 def _component_faces(a, name):
-    (start, stop), = [(s, e) for n, s, e in a.components if n == name]
+    ((start, stop),) = [(s, e) for n, s, e in a.components if n == name]
     keep = (a.faces >= start).all(axis=1) & (a.faces < stop).all(axis=1)
     return a.faces[keep], start, stop
 
 
 def test_deterministic_to_the_byte(arrays, character):
     again = creature_arrays()
-    for field in ("vertices", "normals", "uvs", "faces", "joint_parents", "joint_world", "joints",
-                  "weights", "texture"):
+    for field in (
+        "vertices",
+        "normals",
+        "uvs",
+        "faces",
+        "joint_parents",
+        "joint_world",
+        "joints",
+        "weights",
+        "texture",
+    ):
         x, y = getattr(arrays, field), getattr(again, field)
         assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes(), field
     assert arrays.joint_names == again.joint_names and arrays.components == again.components
@@ -98,8 +107,9 @@ def test_skeleton_is_rigid_and_the_chain_is_long(character):
     R = sk.rest_world[:, :3, :3]
     np.testing.assert_allclose(R @ R.transpose(0, 2, 1), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
-    np.testing.assert_allclose(sk.inverse_bind @ sk.rest_world, np.broadcast_to(np.eye(4), R.shape[:1] + (4, 4)),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        sk.inverse_bind @ sk.rest_world, np.broadcast_to(np.eye(4), R.shape[:1] + (4, 4)), atol=1e-12
+    )
     chain = sk.chain(*DEFAULT_CHAIN)
     assert len(chain) >= 8
     assert [sk.names[c] for c in chain] == [f"tail_{i:02d}" for i in range(len(chain))]
@@ -122,8 +132,9 @@ def test_chain_joints_lie_inside_the_tail(arrays):
     chain = [names.index(f"tail_{i:02d}") for i in range(12)]
     body_axis = [names.index(n) for n in ("root", "spine_01", "spine_02", "spine_03", "neck", "head")]
     points = arrays.joint_world[chain + body_axis, :3, 3]
-    wn = np.asarray(igl.winding_number(np.ascontiguousarray(arrays.vertices), np.ascontiguousarray(f),
-                                       np.ascontiguousarray(points)))
+    wn = np.asarray(
+        igl.winding_number(np.ascontiguousarray(arrays.vertices), np.ascontiguousarray(f), np.ascontiguousarray(points))
+    )
     np.testing.assert_allclose(wn, 1.0, atol=1e-3)
     # the chain spans the tail: its tip joint sits at the far end of the geometry
     tail_tip = arrays.vertices[start:stop][np.argmin(arrays.vertices[start:stop, 2])]
@@ -170,14 +181,14 @@ def test_texture_and_material(arrays, character):
     # texture filtering (REPEAT wrap) never mixes body and legs along the midlines
     H = img.shape[0]
     body_v = arrays.uvs[: arrays.components[0][2], 1]
-    limb_v = arrays.uvs[arrays.components[0][2]:, 1]
+    limb_v = arrays.uvs[arrays.components[0][2] :, 1]
     hb = int(round(body_v.max() * H))
     assert body_v.min() == 0.0 and hb == 384
     assert limb_v.min() * H >= hb + 8 - 1e-9 and limb_v.max() * H <= H - 8 + 1e-9
-    np.testing.assert_array_equal(img[hb:hb + 4], np.broadcast_to(img[hb - 1], (4,) + img.shape[1:]))
-    np.testing.assert_array_equal(img[H - 4:], np.broadcast_to(img[0], (4,) + img.shape[1:]))
-    np.testing.assert_array_equal(img[hb + 4:hb + 8], np.broadcast_to(img[hb + 8], (4,) + img.shape[1:]))
-    np.testing.assert_array_equal(img[H - 8:H - 4], np.broadcast_to(img[H - 9], (4,) + img.shape[1:]))
+    np.testing.assert_array_equal(img[hb : hb + 4], np.broadcast_to(img[hb - 1], (4,) + img.shape[1:]))
+    np.testing.assert_array_equal(img[H - 4 :], np.broadcast_to(img[0], (4,) + img.shape[1:]))
+    np.testing.assert_array_equal(img[hb + 4 : hb + 8], np.broadcast_to(img[hb + 8], (4,) + img.shape[1:]))
+    np.testing.assert_array_equal(img[H - 8 : H - 4], np.broadcast_to(img[H - 9], (4,) + img.shape[1:]))
     assert character.primitives[0].material == 0
 
 

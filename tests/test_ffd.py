@@ -101,8 +101,7 @@ def test_outside_box_clamped():
     outside = outside[np.any((outside < 0) | (outside > 1), axis=1)]
     p = np.concatenate([inside, outside])
     ffd = FreeFormDeformer(p, (3, 3, 3), lower=[0, 0, 0], upper=[1, 1, 1])
-    motors = Motor.from_rotvec(rng.normal(scale=0.3, size=(3, 3, 3, 3)),
-                               rng.normal(scale=0.3, size=(3, 3, 3, 3)))
+    motors = Motor.from_rotvec(rng.normal(scale=0.3, size=(3, 3, 3, 3)), rng.normal(scale=0.3, size=(3, 3, 3, 3)))
     # rest lattice: nothing moves, inside or out
     np.testing.assert_array_equal(ffd.pose(ffd.identity_lattice()), p)
     # an outside vertex takes the blended motor of its nearest box point (clamped coordinates)

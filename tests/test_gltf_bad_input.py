@@ -10,9 +10,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from support.gltf_build import skinned_tube, write
 from rigkit.errors import GLTFError
 from rigkit.gltf import load_character
+from support.gltf_build import skinned_tube, write
 
 
 def _glb(tmp_path, **kw) -> bytes:
@@ -22,9 +22,9 @@ def _glb(tmp_path, **kw) -> bytes:
 
 def _split(glb: bytes) -> tuple[dict, bytes]:
     jlen = struct.unpack_from("<I", glb, 12)[0]
-    doc = json.loads(glb[20:20 + jlen])
+    doc = json.loads(glb[20 : 20 + jlen])
     blen = struct.unpack_from("<I", glb, 20 + jlen)[0]
-    return doc, glb[28 + jlen:28 + jlen + blen]
+    return doc, glb[28 + jlen : 28 + jlen + blen]
 
 
 def _join(doc: dict, binary: bytes) -> bytes:
@@ -32,8 +32,13 @@ def _join(doc: dict, binary: bytes) -> bytes:
     js += b" " * (-len(js) % 4)
     binary += b"\0" * (-len(binary) % 4)
     total = 12 + 8 + len(js) + 8 + len(binary)
-    return (struct.pack("<4sII", b"glTF", 2, total) + struct.pack("<II", len(js), 0x4E4F534A) + js
-            + struct.pack("<II", len(binary), 0x004E4942) + binary)
+    return (
+        struct.pack("<4sII", b"glTF", 2, total)
+        + struct.pack("<II", len(js), 0x4E4F534A)
+        + js
+        + struct.pack("<II", len(binary), 0x004E4942)
+        + binary
+    )
 
 
 def _expect(tmp_path, data: bytes, match: str, name="bad.glb"):
@@ -60,7 +65,7 @@ def test_invalid_json(tmp_path):
     _expect(tmp_path, b'{"asset": {"version": "2.0"', "invalid JSON", "bad.gltf")
     _expect(tmp_path, b"[1, 2]", "object", "bad.gltf")
     _expect(tmp_path, b'{"asset": {"version": "1.0"}}', "version", "bad.gltf")
-    _expect(tmp_path, b'\xff\xfe{}', "UTF-8", "bad.gltf")
+    _expect(tmp_path, b"\xff\xfe{}", "UTF-8", "bad.gltf")
     _expect(tmp_path, b'{"asset": {"version": "2.0"}, "x": NaN}', "invalid JSON", "bad.gltf")
 
 
@@ -97,9 +102,21 @@ def test_required_unsupported_extension(tmp_path):
     _expect(tmp_path, _join(doc, binary), "KHR_draco_mesh_compression")
 
 
-@pytest.mark.parametrize("uri", ["../secret.bin", "sub/../../secret.bin", "/etc/passwd", "%2E%2E/secret.bin",
-                                 "http://example.com/a.bin", "https://x/b.bin", "//host/share/c.bin",
-                                 "file:///etc/passwd", "C:/Windows/x.bin", "..\\secret.bin"])
+@pytest.mark.parametrize(
+    "uri",
+    [
+        "../secret.bin",
+        "sub/../../secret.bin",
+        "/etc/passwd",
+        "%2E%2E/secret.bin",
+        "http://example.com/a.bin",
+        "https://x/b.bin",
+        "//host/share/c.bin",
+        "file:///etc/passwd",
+        "C:/Windows/x.bin",
+        "..\\secret.bin",
+    ],
+)
 def test_uris_leaving_the_folder_are_refused(tmp_path, uri):
     g, data, _ = skinned_tube()
     folder = tmp_path / "model"
@@ -127,14 +144,14 @@ def test_image_uri_is_checked_too(tmp_path):
 def test_small_file_declaring_huge_accessor(tmp_path):
     doc, binary = _split(_glb(tmp_path))
     pos = doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
-    doc["accessors"][pos]["count"] = 2 ** 40
+    doc["accessors"][pos]["count"] = 2**40
     _expect(tmp_path, _join(doc, binary), "need")
     # without a bufferView (zero-filled, sparse-style) the size is capped against the file size
     del doc["accessors"][pos]["bufferView"]
     doc["accessors"][pos].pop("byteOffset", None)
     _expect(tmp_path, _join(doc, binary), "zero-filled")
     doc, binary = _split(_glb(tmp_path))
-    doc["buffers"][0]["byteLength"] = 2 ** 40
+    doc["buffers"][0]["byteLength"] = 2**40
     _expect(tmp_path, _join(doc, binary), "declares")
 
 
@@ -172,22 +189,28 @@ def _seed(tmp_path_factory, kind: str) -> bytes:
     if kind.startswith("exported_") and kind not in _SEEDS:
         _SEEDS[kind] = _exported(tmp_path_factory.mktemp(kind), kind.split("_")[1])
     if kind not in _SEEDS:
-        kw = {"plain": {}, "sparse": {"sparse": True}, "interleaved": {"interleave": True, "two_sets": True},
-              "z_up": {"z_up": True, "wrapper": False, "weights_u8": True}}[kind]
+        kw = {
+            "plain": {},
+            "sparse": {"sparse": True},
+            "interleaved": {"interleave": True, "two_sets": True},
+            "z_up": {"z_up": True, "wrapper": False, "weights_u8": True},
+        }[kind]
         _SEEDS[kind] = _glb(tmp_path_factory.mktemp(kind), **kw)
     return _SEEDS[kind]
 
 
 @settings(max_examples=150, suppress_health_check=[HealthCheck.function_scoped_fixture], deadline=None)
-@given(kind=st.sampled_from(_KINDS),
-       edits=st.lists(st.tuples(st.integers(0, 10 ** 6), st.integers(0, 255)), min_size=1, max_size=8),
-       cut=st.one_of(st.none(), st.integers(0, 10 ** 6)))
+@given(
+    kind=st.sampled_from(_KINDS),
+    edits=st.lists(st.tuples(st.integers(0, 10**6), st.integers(0, 255)), min_size=1, max_size=8),
+    cut=st.one_of(st.none(), st.integers(0, 10**6)),
+)
 def test_fuzz_binary_mutations(tmp_path_factory, kind, edits, cut):
     data = bytearray(_seed(tmp_path_factory, kind))
     for pos, val in edits:
         data[pos % len(data)] = val
     if cut is not None:
-        data = data[:cut % (len(data) + 1)]
+        data = data[: cut % (len(data) + 1)]
     p = tmp_path_factory.getbasetemp() / "fuzz.glb"
     p.write_bytes(bytes(data))
     try:
@@ -197,9 +220,15 @@ def test_fuzz_binary_mutations(tmp_path_factory, kind, edits, cut):
     assert np.all(np.isfinite(c.vertices)) and np.all(np.isfinite(c.normals))
 
 
-_VALUES = st.one_of(st.none(), st.booleans(), st.integers(-3, 2 ** 33), st.floats(allow_nan=True),
-                    st.text(max_size=5), st.lists(st.integers(-2, 40), max_size=5),
-                    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2))
+_VALUES = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-3, 2**33),
+    st.floats(allow_nan=True),
+    st.text(max_size=5),
+    st.lists(st.integers(-2, 40), max_size=5),
+    st.dictionaries(st.text(max_size=3), st.integers(), max_size=2),
+)
 
 
 def _paths(obj, prefix=()):

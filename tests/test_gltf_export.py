@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from support.gltf_build import skinned_tube, write
-from support.gltf_eval import Scene
 from rigkit import Motor
 from rigkit.errors import ExportError
 from rigkit.gltf import export_animation, load_character
 from rigkit.gltf.export import SkinFrames
+from support.gltf_build import skinned_tube, write
+from support.gltf_eval import Scene
 from support.tooling import require_validator
 
 F = 6
@@ -48,8 +48,12 @@ def _validate(path):
 @pytest.mark.parametrize("encoding", ["morph", "pca", "skin"])
 @pytest.mark.parametrize("source", ["plain", "weights", "z_up", "unnamed", "wrapper"])
 def test_encodings_validate_and_round_trip(tmp_path, encoding, ext, source):
-    kw = {"weights": {"weight_scale": 0.6}, "z_up": {"z_up": True}, "unnamed": {"unnamed": True},
-          "wrapper": {"wrapper": True}}.get(source, {})
+    kw = {
+        "weights": {"weight_scale": 0.6},
+        "z_up": {"z_up": True},
+        "unnamed": {"unnamed": True},
+        "wrapper": {"wrapper": True},
+    }.get(source, {})
     c = _character(tmp_path, **kw)
     t, pos, motors, W = _bend(c)
     out = tmp_path / f"anim.{ext}"
@@ -104,8 +108,7 @@ def test_skin_truncates_to_four_and_sums_to_one(tmp_path):
     # Six motors, dense random weights: truncation to four must still give exact unit sums.
     m6 = Motor(np.concatenate([motors.as_array(), motors.as_array()], axis=1))
     W = rng.random((c.n_vertices, 2 * J))
-    rep = export_animation(tmp_path / "s.glb", c, t, pos, encoding="skin",
-                           skin=SkinFrames.from_motors(m6, W))
+    rep = export_animation(tmp_path / "s.glb", c, t, pos, encoding="skin", skin=SkinFrames.from_motors(m6, W))
     _validate(tmp_path / "s.glb")
     assert rep.joints == 2 * J and rep.notes
     scene = Scene(tmp_path / "s.glb")
@@ -115,8 +118,9 @@ def test_skin_truncates_to_four_and_sums_to_one(tmp_path):
     shown = np.stack([scene.positions(ti) for ti in t])
     assert np.linalg.norm(shown - pos, axis=2).max() <= rep.max_error * (1 + 1e-3) + 1e-6
     # the same motions given as quaternions + translations write the same animation
-    rep2 = export_animation(tmp_path / "q.glb", c, t, pos, encoding="skin",
-                            skin=((m6.as_quaternion(), m6.translation), W))
+    rep2 = export_animation(
+        tmp_path / "q.glb", c, t, pos, encoding="skin", skin=((m6.as_quaternion(), m6.translation), W)
+    )
     assert rep2.max_error == pytest.approx(rep.max_error, rel=1e-9, abs=1e-12)
 
 
@@ -216,8 +220,8 @@ def test_partial_motion_uses_sparse_targets(tmp_path):
 
 def _multi_primitive_character():
     """Three primitives (two materials, one texture), an empty one, a static prop, a loose vertex."""
-    from support.gltf_build import tiny_png, tube
     from rigkit.gltf import Character, Material, PrimitiveRange, Skeleton
+    from support.gltf_build import tiny_png, tube
 
     v1, f1, s1 = tube(5, 6)
     v2, f2, _ = tube(3, 4, length=0.5, radius=0.1)
@@ -225,21 +229,31 @@ def _multi_primitive_character():
     V1, V2 = len(v1), len(v2)
     verts = np.concatenate([v1, v2, v2 + (0, 0, 1.0)])
     faces = np.concatenate([f1, f2 + V1, f2 + V1 + V2])
-    prims = (PrimitiveRange(0, V1, 0, len(f1), material=0),
-             PrimitiveRange(V1, V1, len(f1), len(f1), material=1),  # empty
-             PrimitiveRange(V1, V1 + V2, len(f1), len(f1) + len(f2), material=1),  # static prop
-             PrimitiveRange(V1 + V2, V1 + 2 * V2, len(f1) + len(f2), len(faces), material=None))
+    prims = (
+        PrimitiveRange(0, V1, 0, len(f1), material=0),
+        PrimitiveRange(V1, V1, len(f1), len(f1), material=1),  # empty
+        PrimitiveRange(V1, V1 + V2, len(f1), len(f1) + len(f2), material=1),  # static prop
+        PrimitiveRange(V1 + V2, V1 + 2 * V2, len(f1) + len(f2), len(faces), material=None),
+    )
     rest = np.tile(np.eye(4), (2, 1, 1))
     rest[1, :3, 3] = (0, 1, 0)
     W = np.zeros((len(verts), 2))
     W[:V1, 0], W[:V1, 1] = 1 - s1, s1
-    W[V1 + V2:, 1] = 1.0
+    W[V1 + V2 :, 1] = 1.0
     W[V1 + V2, 1] = 0.0  # a loose vertex in a skinned primitive
     uvs = np.concatenate([np.stack([s1, s1], 1), np.zeros((2 * V2, 2))])
     mats = (Material("skin", base_color_texture=tiny_png()), Material("prop", base_color_factor=(0.2, 0.4, 0.6, 1)))
-    return Character(verts, faces, uvs=uvs, materials=mats, primitives=prims,
-                     skeleton=Skeleton(["hip", "knee"], [-1, 0], rest),
-                     joints=np.tile([0, 1], (len(verts), 1)), weights=W, name="multi")
+    return Character(
+        verts,
+        faces,
+        uvs=uvs,
+        materials=mats,
+        primitives=prims,
+        skeleton=Skeleton(["hip", "knee"], [-1, 0], rest),
+        joints=np.tile([0, 1], (len(verts), 1)),
+        weights=W,
+        name="multi",
+    )
 
 
 @pytest.mark.parametrize("ext", ["glb", "gltf"])
@@ -303,10 +317,9 @@ def _image_bytes(path) -> list[bytes]:
 def test_shared_models_keep_their_textures_byte_for_byte(tmp_path, name, ext):
     """A real JPEG (CesiumMan) or PNG (Fox) texture goes out exactly as it came in, and the
     re-exported character is validator-clean."""
-    from support.gltf_build import shared_model
-
     from rigkit.gltf import save_character
     from rigkit.gltf.container import read_document
+    from support.gltf_build import shared_model
 
     source = shared_model(name)
     c = load_character(source)
@@ -320,8 +333,9 @@ def test_shared_models_keep_their_textures_byte_for_byte(tmp_path, name, ext):
         view = doc.json["bufferViews"][im["bufferView"]]
         exported.append(doc.buffers[view["buffer"]][view.get("byteOffset", 0) :][: view["byteLength"]])
     assert exported and all(e in original for e in exported)
-    assert [im["mimeType"] for im in doc.json["images"]] == [m.texture_mime for m in c.materials
-                                                            if m.base_color_texture is not None]
+    assert [im["mimeType"] for im in doc.json["images"]] == [
+        m.texture_mime for m in c.materials if m.base_color_texture is not None
+    ]
     if ext == "glb":
         assert _image_bytes(out) == exported  # pygltflib reads the same bytes back
     back = load_character(out)
@@ -333,7 +347,9 @@ def test_runtime_does_not_need_pygltflib():
     import subprocess
     import sys
 
-    code = ("import sys; import rigkit.gltf, rigkit.gltf.container, rigkit.viewer.baked, rigkit.images; "
-            "print('pygltflib' in sys.modules)")
+    code = (
+        "import sys; import rigkit.gltf, rigkit.gltf.container, rigkit.viewer.baked, rigkit.images; "
+        "print('pygltflib' in sys.modules)"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert r.stdout.strip() == "False"

@@ -5,16 +5,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from support.gltf_build import skinned_tube, write
-from support.gltf_eval import Scene
 from rigkit.errors import GLTFError, InputError
 from rigkit.gltf import Character, Material, Skeleton, load_character, save_character
+from support.gltf_build import skinned_tube, write
+from support.gltf_eval import Scene
 from support.tooling import require_validator
 
 VARIANTS = {
-    "plain": {}, "z_up": {"z_up": True}, "unnamed": {"unnamed": True}, "wrapper": {"wrapper": True},
-    "interleaved": {"interleave": True}, "normalized": {"normalized_uv": True, "weights_u8": True},
-    "two_sets": {"two_sets": True}, "sparse": {"sparse": True}, "strip": {"mode": 5}, "fan": {"mode": 6},
+    "plain": {},
+    "z_up": {"z_up": True},
+    "unnamed": {"unnamed": True},
+    "wrapper": {"wrapper": True},
+    "interleaved": {"interleave": True},
+    "normalized": {"normalized_uv": True, "weights_u8": True},
+    "two_sets": {"two_sets": True},
+    "sparse": {"sparse": True},
+    "strip": {"mode": 5},
+    "fan": {"mode": 6},
 }
 URIS = ["glb", "data-gltf-buffer", "data-octet", "external"]
 
@@ -133,8 +140,14 @@ def test_character_built_in_code_round_trips(tmp_path):
     f = np.array([[0, 1, 2], [1, 3, 2]])
     sk = Skeleton(["a", "b"], [-1, 0], np.stack([np.eye(4), np.eye(4)]))
     sk.rest_world  # noqa: B018
-    c = Character(v, f, materials=(Material(name="m", base_color_factor=(1, 0, 0, 1)),), skeleton=sk,
-                  joints=np.array([[0, 1]] * 4), weights=np.array([[1, 0], [0.5, 0.5], [0.2, 0.8], [0, 3]]))
+    c = Character(
+        v,
+        f,
+        materials=(Material(name="m", base_color_factor=(1, 0, 0, 1)),),
+        skeleton=sk,
+        joints=np.array([[0, 1]] * 4),
+        weights=np.array([[1, 0], [0.5, 0.5], [0.2, 0.8], [0, 3]]),
+    )
     save_character(tmp_path / "c.glb", c)
     assert validate(tmp_path / "c.glb").ok
     d = load_character(tmp_path / "c.glb")

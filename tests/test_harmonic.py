@@ -24,8 +24,7 @@ def _sphere_handles(v):
 
 def _grid_handles(v):
     x = v[:, 0]
-    return [np.flatnonzero(x <= x.min() + 1e-9), np.flatnonzero(x >= x.max() - 1e-9),
-            np.array([len(v) // 2 + 3])]
+    return [np.flatnonzero(x <= x.min() + 1e-9), np.flatnonzero(x >= x.max() - 1e-9), np.array([len(v) // 2 + 3])]
 
 
 CASES = {
@@ -36,6 +35,7 @@ CASES = {
 
 
 # --- agreement with libigl ------------------------------------------------------------
+
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_cotangent_equals_igl_harmonic(name):
@@ -65,6 +65,7 @@ def test_cotangent_general_boundary_values_equal_igl():
 
 
 # --- properties of mean-value fields --------------------------------------------------
+
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_mean_value_harmonic_partition_of_unity_maximum_principle(name):
@@ -102,6 +103,7 @@ def test_harmonic_field_is_the_two_handle_case():
     np.testing.assert_allclose(lam, harmonic_weights(v, f, [zero, one])[:, 1], atol=1e-14)
     # the icosphere is symmetric under v -> -v, which swaps the caps: λ(-v) = 1 - λ(v)
     from scipy.spatial import cKDTree
+
     dist, opposite = cKDTree(v).query(-v)
     assert dist.max() < 1e-12
     np.testing.assert_allclose(lam[opposite], 1 - lam, atol=1e-12)
@@ -115,6 +117,7 @@ def test_single_handle_gives_ones():
 
 
 # --- factor once, solve many ----------------------------------------------------------
+
 
 def test_resolve_reuses_the_factorization(monkeypatch):
     v, f = icosphere(3)
@@ -194,6 +197,7 @@ def test_spd_solver_contract(backend):
 
 # --- dirty meshes ---------------------------------------------------------------------
 
+
 def _copies_agree(v: np.ndarray, x: np.ndarray) -> float:
     """Largest difference of a field between vertices that share a position exactly."""
     _, group = np.unique(v, axis=0, return_inverse=True)
@@ -238,13 +242,13 @@ def test_vertices_in_no_face():
         harmonic_weights(v2, f, handles)
     w = harmonic_weights(v2, f, handles, unconstrained=0.5)
     np.testing.assert_allclose(w[: len(v)], clean, atol=1e-13)
-    np.testing.assert_array_equal(w[len(v):], 0.5)
+    np.testing.assert_array_equal(w[len(v) :], 0.5)
     # a stray vertex that is itself a handle is fine
     w2 = harmonic_weights(v2, f, [handles[0], np.append(handles[1], len(v)), [len(v) + 1]])
-    np.testing.assert_array_equal(w2[len(v):], [[0, 1, 0], [0, 0, 1]])
+    np.testing.assert_array_equal(w2[len(v) :], [[0, 1, 0], [0, 0, 1]])
     # one value per column for the unconstrained vertices
     w3 = harmonic_weights(v2, f, handles, unconstrained=[1.0, 0.0])
-    np.testing.assert_array_equal(w3[len(v):], [[1, 0], [1, 0]])
+    np.testing.assert_array_equal(w3[len(v) :], [[1, 0], [1, 0]])
     with pytest.raises(MeshError, match="does not match"):
         harmonic_weights(v2, f, handles, unconstrained=[1.0, 0.0, 0.0])
 
@@ -260,7 +264,7 @@ def test_component_without_handle():
     np.testing.assert_array_equal(s.unconstrained_vertices, np.arange(len(v), 2 * len(v)))
     w = s.solve(np.eye(2))
     np.testing.assert_allclose(w[: len(v)], harmonic_weights(v, f, handles), atol=1e-13)
-    assert (w[len(v):] == 0).all()
+    assert (w[len(v) :] == 0).all()
     with pytest.raises(MeshError, match="unconstrained must be"):
         HarmonicSolver(v2, f2, handles, unconstrained="zero")
     with pytest.raises(MeshError, match="unconstrained must be"):
@@ -269,21 +273,22 @@ def test_component_without_handle():
         HarmonicSolver(v2, f2, handles, unconstrained=np.inf)
     # NaN marks them for the caller to fill; the reached vertices are unaffected
     w_nan = HarmonicSolver(v2, f2, handles, unconstrained=np.nan).solve(np.eye(2))
-    assert np.isnan(w_nan[len(v):]).all()
+    assert np.isnan(w_nan[len(v) :]).all()
     np.testing.assert_array_equal(w_nan[: len(v)], w[: len(v)])
 
 
 def test_unconstrained_count_is_in_callers_vertices_when_welding():
     v, f = icosphere(2)
     v2, f2, copy_of = split_seam(v, f)
-    v3 = np.concatenate([v2, v2 + [3.0, 0, 0]])      # a second, handle-free split sphere
+    v3 = np.concatenate([v2, v2 + [3.0, 0, 0]])  # a second, handle-free split sphere
     f3 = np.concatenate([f2, f2 + len(v2)])
     handles = [np.flatnonzero(np.isin(copy_of, h)) for h in poles(v)]
-    with pytest.raises(MeshError, match=r"^%d of %d vertices are unconstrained: 1 connected.*unconstrained="
-                       % (len(v2), len(v3))):
+    with pytest.raises(
+        MeshError, match=r"^%d of %d vertices are unconstrained: 1 connected.*unconstrained=" % (len(v2), len(v3))
+    ):
         harmonic_weights(v3, f3, handles, weld=True)
     w = harmonic_weights(v3, f3, handles, weld=True, unconstrained=0.25)
-    assert (w[len(v2):] == 0.25).all()
+    assert (w[len(v2) :] == 0.25).all()
     np.testing.assert_allclose(w[: len(v2)], harmonic_weights(v, f, poles(v))[copy_of], atol=1e-12)
 
 
@@ -322,17 +327,20 @@ def test_non_manifold_edge():
     assert np.abs(wm.sum(1) - 1).max() <= 1e-12 and wm.min() >= -1e-14 and wm.max() <= 1 + 1e-14
 
 
-@pytest.mark.parametrize("handles, match", [
-    ([[0, 1], []], "constrained set 1 is empty"),
-    ([[0, 1], [10 ** 6]], r"constrained set 1 holds vertex index 1000000, outside 0\.\.161"),
-    ([[-1, 2]], r"index -1"),
-    ([[0, 1, 2], [5, 2]], r"constrained sets 0 and 1 overlap in 1 vertices \(e\.g\. vertex 2\)"),
-    ([np.ones(10, bool)], "boolean mask of length 10, the mesh has 162"),
-    ([[0.0, 1.0]], "integer vertex indices or booleans"),
-    ([[[0, 1]]], "1-D"),
-    ([], "at least one"),
-    (np.array([0, 1, 2]), "sequence of vertex-index arrays"),
-])
+@pytest.mark.parametrize(
+    "handles, match",
+    [
+        ([[0, 1], []], "constrained set 1 is empty"),
+        ([[0, 1], [10**6]], r"constrained set 1 holds vertex index 1000000, outside 0\.\.161"),
+        ([[-1, 2]], r"index -1"),
+        ([[0, 1, 2], [5, 2]], r"constrained sets 0 and 1 overlap in 1 vertices \(e\.g\. vertex 2\)"),
+        ([np.ones(10, bool)], "boolean mask of length 10, the mesh has 162"),
+        ([[0.0, 1.0]], "integer vertex indices or booleans"),
+        ([[[0, 1]]], "1-D"),
+        ([], "at least one"),
+        (np.array([0, 1, 2]), "sequence of vertex-index arrays"),
+    ],
+)
 def test_bad_handles(handles, match):
     v, f = icosphere(2)
     with pytest.raises(MeshError, match=match):
@@ -354,13 +362,14 @@ def test_masks_and_trimesh_input():
 
 # --- the direct block assembly ------------------------------------------------------------
 
+
 def test_blocks_equal_slices_of_the_laplacian_on_a_dirty_mesh():
     """−L_ff (lower triangle) and L_fc built by renumbering equal slices of laplacian()."""
     g, gf = wavy_grid(9, 7)
     s = len(g)
     loose, loose_f = grid(3, 3)
-    v = np.concatenate([g, loose + [0, 0, 5.0], [[9, 9, 9]]])      # a loose part, a stray vertex
-    f = np.concatenate([gf, loose_f + s, [[0, 1, 0]]])              # ... and a degenerate face
+    v = np.concatenate([g, loose + [0, 0, 5.0], [[9, 9, 9]]])  # a loose part, a stray vertex
+    f = np.concatenate([gf, loose_f + s, [[0, 1, 0]]])  # ... and a degenerate face
     x = g[:, 0]
     handles = [np.flatnonzero(x <= x.min() + 1e-9), np.flatnonzero(x >= x.max() - 1e-9)]
     for kind in ("cotangent", "mean_value", "uniform"):
@@ -395,8 +404,7 @@ def test_banded_numbering_is_a_symmetric_permutation(lower):
     """cholespy is handed tril(P A Pᵀ) for the RCM order P; solutions come back unpermuted."""
     v, f = wavy_grid(9, 7)
     a = (-laplacian(v, f, "cotangent")[2:, 2:]).tocsr()
-    perm, rank, (rows, cols, data) = linsolve._banded_lower(
-        sp.tril(a, format="csr") if lower else a, lower)
+    perm, rank, (rows, cols, data) = linsolve._banded_lower(sp.tril(a, format="csr") if lower else a, lower)
     assert rows.dtype == cols.dtype == np.int32 and (rows >= cols).all()
     tri = sp.csr_matrix((data, (rows, cols)), shape=a.shape)
     assert tri.nnz == len(data)  # no duplicates handed over
@@ -409,6 +417,7 @@ def test_banded_numbering_is_a_symmetric_permutation(lower):
 
 
 # --- welding by default, and the real characters ------------------------------------------
+
 
 def test_closed_mesh_is_solved_as_given():
     # nothing can be a seam on a closed surface: the solve is the unwelded one, bit for bit
@@ -449,8 +458,10 @@ def test_cotan_equals_igl_harmonic(weighting):
     np.testing.assert_allclose(w, igl.harmonic(v, f, b, bc, 1), atol=1e-10)
     solver = HarmonicSolver(v, f, handles, weighting=weighting)
     assert solver.weighting == "cotangent"
-    np.testing.assert_array_equal(harmonic_field(v, f, handles[0], handles[1], weighting=weighting),
-                                  harmonic_field(v, f, handles[0], handles[1], weighting="cotangent"))
+    np.testing.assert_array_equal(
+        harmonic_field(v, f, handles[0], handles[1], weighting=weighting),
+        harmonic_field(v, f, handles[0], handles[1], weighting="cotangent"),
+    )
 
 
 def _extreme_sets(v: np.ndarray, axis: int, frac: float = 0.05) -> tuple[np.ndarray, np.ndarray]:

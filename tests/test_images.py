@@ -14,10 +14,10 @@ import zlib
 import numpy as np
 import pytest
 from PIL import Image
-from support.gltf_build import shared_model
 
 from rigkit.errors import InputError
 from rigkit.images import MAX_IMAGE_PIXELS, decode_image, encode_png, image_size
+from support.gltf_build import shared_model
 
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -79,10 +79,10 @@ def test_operator_properties(kind, name):
     v, f = MESHES[name]()
     lap = laplacian(v, f, kind)
     assert lap.format == "csr" and lap.shape == (len(v), len(v))
-    assert abs(lap - lap.T).max() == 0.0                      # exactly symmetric
+    assert abs(lap - lap.T).max() == 0.0  # exactly symmetric
     dense = lap.toarray()
     assert np.abs(dense.sum(axis=1)).max() <= 1e-12 * np.abs(dense).max()
-    assert np.linalg.eigvalsh(dense).max() <= 1e-10 * np.abs(dense).max()   # NSD
+    assert np.linalg.eigvalsh(dense).max() <= 1e-10 * np.abs(dense).max()  # NSD
     # constants are in the kernel; linear functions too for cotangent on a flat mesh
     assert np.abs(lap @ np.ones(len(v))).max() <= 1e-12 * np.abs(dense).max()
 
@@ -91,8 +91,11 @@ def test_cotangent_reproduces_linear_functions_on_flat_interior():
     v, f = grid(8, 6, shear=1.5)
     lap = laplacian(v, f, "cotangent")
     x = v @ [0.3, -1.2, 0.0]
-    boundary = np.unique(trimesh.Trimesh(v, f, process=False).edges[
-        trimesh.grouping.group_rows(trimesh.Trimesh(v, f, process=False).edges_sorted, require_count=1)])
+    boundary = np.unique(
+        trimesh.Trimesh(v, f, process=False).edges[
+            trimesh.grouping.group_rows(trimesh.Trimesh(v, f, process=False).edges_sorted, require_count=1)
+        ]
+    )
     interior = np.setdiff1d(np.arange(len(v)), boundary)
     assert np.abs((lap @ x)[interior]).max() <= 1e-12
 
@@ -102,7 +105,7 @@ def test_scaling_behaviour():
     for kind, power in [("cotangent", 0), ("mean_value", -1), ("uniform", 0)]:
         a = laplacian(v, f, kind)
         b = laplacian(3.0 * v + 1.0, f, kind)
-        assert abs(b - a * 3.0 ** power).max() <= 1e-12 * abs(a).max()
+        assert abs(b - a * 3.0**power).max() <= 1e-12 * abs(a).max()
 
 
 def test_degenerate_triangles_contribute_nothing_and_stay_finite():
@@ -110,10 +113,17 @@ def test_degenerate_triangles_contribute_nothing_and_stay_finite():
     s = len(v)
     mid = (v[0] + v[1]) / 2
     v2 = np.concatenate([v, [mid, v[2], v[2]]])
-    f2 = np.concatenate([f, [[0, s, 1],       # collinear (a point on an edge)
-                             [3, 3, 4],       # repeated index
-                             [s + 1, s + 2, 2],   # three coincident points
-                             [0, 1, 2]]])     # collinear existing vertices
+    f2 = np.concatenate(
+        [
+            f,
+            [
+                [0, s, 1],  # collinear (a point on an edge)
+                [3, 3, 4],  # repeated index
+                [s + 1, s + 2, 2],  # three coincident points
+                [0, 1, 2],
+            ],
+        ]
+    )  # collinear existing vertices
     clean = {k: laplacian(v, f, k) for k in KINDS}
     for kind in KINDS:
         lap = laplacian(v2, f2, kind)
@@ -125,7 +135,7 @@ def test_degenerate_triangles_contribute_nothing_and_stay_finite():
 def test_non_manifold_edge_sums_all_triangles():
     igl = require_module("igl")
     v = np.array([[0, 0, 0], [1, 0, 0], [0.4, 1, 0], [0.5, -1, 0.2], [0.6, 0.1, 1]], float)
-    f = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])    # edge (0, 1) has three triangles
+    f = np.array([[0, 1, 2], [1, 0, 3], [0, 1, 4]])  # edge (0, 1) has three triangles
     lap = laplacian(v, f, "cotangent")
     assert abs(lap - igl.cotmatrix(v, f)).max() <= 1e-12
     w = edge_weights(v, f, "mean_value").toarray()
@@ -195,14 +205,15 @@ def test_assembly_equals_a_plain_coo_reference(kind):
     from rigkit.geometry.mesh import as_mesh
 
     v, f = wavy_grid(9, 7)
-    f = np.concatenate([f, f[:2], [[3, 3, 4]]])          # duplicated and degenerate faces
+    f = np.concatenate([f, f[:2], [[3, 3, 4]]])  # duplicated and degenerate faces
     v, f = as_mesh(v, f)
     rows, cols, val = (a.reshape(-1) for a in _face_edge_terms(v, f, kind))
     n = len(v)
     if kind == "uniform":
         val = np.ones_like(val)
-    w = sp.coo_matrix((np.concatenate([val, val]), (np.concatenate([rows, cols]),
-                                                    np.concatenate([cols, rows]))), shape=(n, n)).toarray()
+    w = sp.coo_matrix(
+        (np.concatenate([val, val]), (np.concatenate([rows, cols]), np.concatenate([cols, rows]))), shape=(n, n)
+    ).toarray()
     if kind == "uniform":
         w = (w != 0).astype(float)
     lap = laplacian(v, f, kind)

@@ -17,7 +17,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support.tooling import missing
 
 import rigkit
 import rigkit.rig.limbs as limbs_module
@@ -26,6 +25,7 @@ from rigkit.errors import RigError
 from rigkit.gltf import load_character
 from rigkit.rig.limbs import body_frame, candidate_chains, find_limbs, limb_chain, moved_vertices, starter_rig_toml
 from rigkit.rig.spec import max_keys
+from support.tooling import missing
 
 MODELS = Path(__file__).resolve().parents[1] / ".." / "shared" / "models"
 SKINNED = ["CesiumMan.glb", "Fox.glb", "RiggedFigure.glb", "RiggedSimple.glb", "SimpleSkin.gltf"]

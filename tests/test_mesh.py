@@ -25,6 +25,7 @@ from support.mesh_cases import grid, icosphere, split_seam
 
 # --- as_mesh -------------------------------------------------------------------------
 
+
 def test_as_mesh_accepts_trimesh_and_arrays():
     m = trimesh.creation.icosphere(subdivisions=1)
     v1, f1 = as_mesh(m)
@@ -36,15 +37,18 @@ def test_as_mesh_accepts_trimesh_and_arrays():
     np.testing.assert_array_equal(as_mesh(v1, f1.astype(float))[1], f1)
 
 
-@pytest.mark.parametrize("vertices, faces, match", [
-    (np.zeros((4, 2)), [[0, 1, 2]], r"vertices must have shape \(V, 3\)"),
-    (np.zeros((4, 3)), [[0, 1, 2, 3]], r"triangles"),
-    (np.zeros((4, 3)), [[0, 1, 4]], r"face 0 = \[0, 1, 4\] indexes outside the 4 vertices"),
-    (np.zeros((4, 3)), [[0, 1, 2], [0, -1, 2]], r"face 1"),
-    (np.zeros((4, 3)), [[0, 1.5, 2]], r"integer"),
-    ([[0, 0, 0], [1, np.nan, 0], [0, 1, 0]], [[0, 1, 2]], r"vertex 1 has a non-finite"),
-    ([["a", "b", "c"]], [[0, 0, 0]], r"not numeric"),
-])
+@pytest.mark.parametrize(
+    "vertices, faces, match",
+    [
+        (np.zeros((4, 2)), [[0, 1, 2]], r"vertices must have shape \(V, 3\)"),
+        (np.zeros((4, 3)), [[0, 1, 2, 3]], r"triangles"),
+        (np.zeros((4, 3)), [[0, 1, 4]], r"face 0 = \[0, 1, 4\] indexes outside the 4 vertices"),
+        (np.zeros((4, 3)), [[0, 1, 2], [0, -1, 2]], r"face 1"),
+        (np.zeros((4, 3)), [[0, 1.5, 2]], r"integer"),
+        ([[0, 0, 0], [1, np.nan, 0], [0, 1, 0]], [[0, 1, 2]], r"vertex 1 has a non-finite"),
+        ([["a", "b", "c"]], [[0, 0, 0]], r"not numeric"),
+    ],
+)
 def test_as_mesh_rejects_bad_input(vertices, faces, match):
     with pytest.raises(MeshError, match=match):
         as_mesh(vertices, faces)
@@ -56,6 +60,7 @@ def test_as_mesh_without_faces_is_an_error():
 
 
 # --- weld ----------------------------------------------------------------------------
+
 
 def test_weld_undoes_a_uv_seam_split():
     v, f = icosphere(2)
@@ -114,6 +119,7 @@ def test_weld_tolerance_scales_with_the_diagonal():
 
 # --- files ---------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("ext", ["ply", "off", "obj"])
 def test_load_mesh_keeps_vertex_order(tmp_path, ext):
     v, f = icosphere(1)
@@ -159,13 +165,14 @@ def test_load_mesh_errors_name_the_file(tmp_path):
 
 # --- detectors -----------------------------------------------------------------------
 
+
 def test_components_and_unreferenced_vertices():
     v, f = icosphere(1)
     v2 = np.concatenate([v, v + [3, 0, 0], [[9.0, 9, 9]]])
     f2 = np.concatenate([f, f + len(v)])
     count, labels = connected_components(f2, len(v2))
     assert count == 3
-    assert len(set(labels[: len(v)])) == 1 and len(set(labels[len(v): 2 * len(v)])) == 1
+    assert len(set(labels[: len(v)])) == 1 and len(set(labels[len(v) : 2 * len(v)])) == 1
     assert labels[0] != labels[len(v)] != labels[-1]
     unref = unreferenced_vertices(f2, len(v2))
     assert unref.sum() == 1 and unref[-1]
@@ -173,11 +180,15 @@ def test_components_and_unreferenced_vertices():
 
 def test_degenerate_faces():
     v = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0], [0.5, 0, 0]], float)
-    f = np.array([[0, 1, 2],   # fine
-                  [0, 1, 3],   # collinear
-                  [0, 0, 2],   # repeated index
-                  [1, 4, 0],   # collinear, point in the middle of an edge
-                  [2, 2, 2]])
+    f = np.array(
+        [
+            [0, 1, 2],  # fine
+            [0, 1, 3],  # collinear
+            [0, 0, 2],  # repeated index
+            [1, 4, 0],  # collinear, point in the middle of an edge
+            [2, 2, 2],
+        ]
+    )
     np.testing.assert_array_equal(degenerate_faces(v, f), [False, True, True, True, True])
     # a thin but honest triangle is not degenerate
     v[2] = [0.5, 1e-5, 0]
@@ -185,6 +196,7 @@ def test_degenerate_faces():
 
 
 # --- vertex normals ------------------------------------------------------------------
+
 
 def _normals_oracle(v, f):
     """Straightforward per-face accumulation (independent of the vectorized code)."""
@@ -252,12 +264,11 @@ def test_components_match_trimesh_on_shuffled_parts():
     v = np.concatenate([parts[0][0], parts[1][0] + 3, [[9.0, 9, 9]]])
     f = np.concatenate([parts[0][1], parts[1][1] + len(parts[0][0])])
     rng = np.random.default_rng(4)
-    new = rng.permutation(len(v))           # vertex numbering that interleaves the parts
+    new = rng.permutation(len(v))  # vertex numbering that interleaves the parts
     v2, f2 = np.empty_like(v), new[f]
     v2[new] = v
     count, labels = connected_components(f2, len(v2))
-    groups = trimesh.graph.connected_components(trimesh.Trimesh(v2, f2, process=False).edges,
-                                                nodes=np.arange(len(v2)))
+    groups = trimesh.graph.connected_components(trimesh.Trimesh(v2, f2, process=False).edges, nodes=np.arange(len(v2)))
     assert count == len(groups) == 3
     for g in groups:
         assert len(set(labels[g])) == 1

@@ -77,7 +77,7 @@ def test_edges_keep_their_length_within_bounds(baked):
     for positions in frames.positions:
         a, b = edge_ratios(rig.character, positions)
         lo, hi = min(lo, a), max(hi, b)
-    assert 0.5 < lo and hi < 2.0, (name, lo, hi)
+    assert lo > 0.5 and hi < 2.0, (name, lo, hi)
     assert hi > 1.01 or lo < 0.99  # the track really bends the mesh
 
 
@@ -132,9 +132,27 @@ def test_every_starter_rig_bakes_from_the_command_line(name, tmp_path):
     spec_path = tmp_path / "rig.toml"
     assert main(["init", str(model_path(name)), "--out", str(spec_path)]) == 0
     out, frames = tmp_path / "take.glb", tmp_path / "frames.npz"
-    r = subprocess.run([sys.executable, "-m", "rigkit", "bake", str(model_path(name)), "--rig", str(spec_path),
-                        "--out", str(out), "--fps", "10", "--save-frames", str(frames), "--quiet"],
-                       capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "rigkit",
+            "bake",
+            str(model_path(name)),
+            "--rig",
+            str(spec_path),
+            "--out",
+            str(out),
+            "--fps",
+            "10",
+            "--save-frames",
+            str(frames),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     assert "validator   0 errors, 0 warnings" in r.stdout
     data = np.load(frames)

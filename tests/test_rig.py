@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from rigkit import Motor, RigError
-from rigkit.model import Character, Skeleton
 from rigkit.gltf import load_character, save_character
+from rigkit.model import Character, Skeleton
 from rigkit.rig import ChainSpec, Rig, RigSpec, Track, TrackSpec, default_rig
 from rigkit.rig.binding import monotone_map
 from rigkit.shapes import skinned_tentacle
@@ -119,9 +119,15 @@ def test_global_rigid_motion_is_covariant(deformer, tol):
     base = tentacle_character()
     g = Motor.from_rotvec([0.3, -1.1, 0.4], [2.0, -1.0, 0.5])
     sk = base.skeleton
-    moved = Character(vertices=g.apply(base.vertices), faces=base.faces, uvs=base.uvs, materials=base.materials,
-                      skeleton=Skeleton(sk.names, sk.parents, g.as_matrix() @ sk.rest_world),
-                      joints=base.joints, weights=base.weights)
+    moved = Character(
+        vertices=g.apply(base.vertices),
+        faces=base.faces,
+        uvs=base.uvs,
+        materials=base.materials,
+        skeleton=Skeleton(sk.names, sk.parents, g.as_matrix() @ sk.rest_world),
+        joints=base.joints,
+        weights=base.weights,
+    )
     spec = tentacle_spec(keys=4, deformer=deformer)
     a, b = Rig(base, spec), Rig(moved, spec)
     target = np.array([1.0, 1.0, -0.4])
@@ -154,8 +160,10 @@ def test_several_chains_pose_together_and_the_skeleton_follows(creature_rig):
     L = {b.name: b.chain.length for b in rig.bindings}
     neck = rig.binding("neck")  # a single bone: its target swings about the neck's root
     turn = Motor.from_rotvec([0.0, 0.25, 0.05])  # the head turns 15 degrees
-    targets = {"tail": rest["tail"] + L["tail"] * np.array([0.05, 0.3, 0.15]),
-               "neck": neck.rest_points[0] + turn.apply(rest["neck"] - neck.rest_points[0])}
+    targets = {
+        "tail": rest["tail"] + L["tail"] * np.array([0.05, 0.3, 0.15]),
+        "neck": neck.rest_points[0] + turn.apply(rest["neck"] - neck.rest_points[0]),
+    }
     p = rig.pose(targets)
     assert p.chain("tail").error < 2e-3 * L["tail"] and p.chain("neck").error < 2e-3 * L["neck"]
     sk = rig.character.skeleton
@@ -174,7 +182,7 @@ def test_several_chains_pose_together_and_the_skeleton_follows(creature_rig):
     for i in range(2):
         assert tip_lag(rig, p, i) < 2e-3 * rig.bindings[i].chain.length
     lo, hi = edge_ratios(rig.character, p.positions)
-    assert 0.5 < lo and hi < 2.0
+    assert lo > 0.5 and hi < 2.0
     with pytest.raises(RigError, match="no chain named 'paw'"):
         rig.pose({"paw": rest["tail"]})
 
@@ -191,7 +199,7 @@ def test_a_chain_below_another_is_carried_by_it():
     np.testing.assert_allclose(p.chain("end").points, carrier.apply(rig.binding("end").rest_points), atol=1e-12)
     assert np.linalg.norm(p.chain("end").points[0] - p.chain("base").points[-1]) < 1e-12
     lo, hi = edge_ratios(c, p.positions)
-    assert 0.5 < lo and hi < 2.0
+    assert lo > 0.5 and hi < 2.0
     # with a target of its own the second chain reaches it from where the first put it
     q = rig.pose({"base": rest["base"] + [-0.1, 0.3, 0.0], "end": rest["end"] + [-0.5, 0.9, 0.2]})
     assert q.chain("end").error < 2e-3 * rig.binding("end").chain.length
@@ -210,8 +218,13 @@ def test_seam_copies_stay_together_on_a_split_surface():
     for k, face in enumerate(F):
         if np.isin(face, seam).any() and (V[face, 2] < -1e-9).any():  # faces just below the seam
             F[k] = [copy_of.get(int(v), int(v)) for v in face]
-    split = Character(vertices=np.vstack([V, V[seam]]), faces=F, skeleton=c.skeleton,
-                      joints=np.vstack([c.joints, c.joints[seam]]), weights=np.vstack([c.weights, c.weights[seam]]))
+    split = Character(
+        vertices=np.vstack([V, V[seam]]),
+        faces=F,
+        skeleton=c.skeleton,
+        joints=np.vstack([c.joints, c.joints[seam]]),
+        weights=np.vstack([c.weights, c.weights[seam]]),
+    )
     assert len(seam_pairs(split)) == len(seam)
     rig = Rig(split, tentacle_spec())
     copies = np.array(list(copy_of.values()))
@@ -317,8 +330,9 @@ def test_explicit_positions_and_distance_region():
 
 # ------------------------------------------------------------------------ command line
 def run_cli(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "rigkit", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "rigkit", *map(str, args)], capture_output=True, text=True, cwd=cwd, timeout=600
+    )
 
 
 def test_cli_bake_rigs_a_skinned_gltf_from_its_skeleton(tmp_path):
@@ -327,8 +341,12 @@ def test_cli_bake_rigs_a_skinned_gltf_from_its_skeleton(tmp_path):
     save_character(char, tentacle_character())
     rig = tmp_path / "tentacle.rig.toml"
     track = TrackSpec((0.0, 0.5, 1.0), ((0, 0, 0), (-0.8, 0.9, 0.2), (0, 0, 0)))
-    RigSpec(chains=(ChainSpec(name="tentacle", root="t0", tip="t6", keys=4, track=track),), character="tentacle.glb",
-            fps=12.0, encoding="morph").save(rig)
+    RigSpec(
+        chains=(ChainSpec(name="tentacle", root="t0", tip="t6", keys=4, track=track),),
+        character="tentacle.glb",
+        fps=12.0,
+        encoding="morph",
+    ).save(rig)
     out = tmp_path / "baked.glb"
     frames = tmp_path / "frames.npz"
     r = run_cli("bake", char, "--rig", rig, "--out", out, "--save-frames", frames, "--quiet")
@@ -353,9 +371,11 @@ def test_cli_bake_rigs_a_skinned_gltf_from_its_skeleton(tmp_path):
     assert len(r.stderr.strip().splitlines()) == 1
     assert out.read_bytes() == before
     # outputs may not overwrite inputs or each other
-    for args, what in (((char, "--rig", rig, "--out", char), "would overwrite the input"),
-                       ((char, "--rig", rig, "--out", out, "--save-frames", out), "same file"),
-                       ((char, "--rig", rig, "--out", out, "--save-frames", rig), "would overwrite the input")):
+    for args, what in (
+        ((char, "--rig", rig, "--out", char), "would overwrite the input"),
+        ((char, "--rig", rig, "--out", out, "--save-frames", out), "same file"),
+        ((char, "--rig", rig, "--out", out, "--save-frames", rig), "would overwrite the input"),
+    ):
         snapshot = {p: p.read_bytes() for p in (char, rig, out)}
         r = run_cli("bake", *args)
         assert r.returncode == 2 and what in r.stderr, r.stderr
@@ -364,8 +384,20 @@ def test_cli_bake_rigs_a_skinned_gltf_from_its_skeleton(tmp_path):
 
 def test_cli_demo_small(tmp_path):
     require_validator()
-    r = run_cli("demo", "--detail", "0.3", "--duration", "0.5", "--fps", "8", "--encoding", "pca", "--out",
-                tmp_path / "demo.glb", cwd=tmp_path)
+    r = run_cli(
+        "demo",
+        "--detail",
+        "0.3",
+        "--duration",
+        "0.5",
+        "--fps",
+        "8",
+        "--encoding",
+        "pca",
+        "--out",
+        tmp_path / "demo.glb",
+        cwd=tmp_path,
+    )
     assert r.returncode == 0, r.stderr
     assert "validator   0 errors, 0 warnings" in r.stdout
     assert "'tail'" in r.stdout and "'neck'" in r.stdout
@@ -382,6 +414,7 @@ def test_cli_output_into_a_closed_pipe_is_not_an_error(tmp_path):
     char = tmp_path / "t.glb"
     save_character(char, tentacle_character())
     # `true` exits without reading: every write of rigkit meets a closed pipe
-    p = subprocess.run(f"{sys.executable} -m rigkit info {char} | true", shell=True, capture_output=True,
-                       text=True, timeout=120)
+    p = subprocess.run(
+        f"{sys.executable} -m rigkit info {char} | true", shell=True, capture_output=True, text=True, timeout=120
+    )
     assert p.returncode == 0 and "error" not in p.stderr.lower()

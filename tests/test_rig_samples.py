@@ -12,8 +12,9 @@ SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 
 
 def run_sample(name, *args, cwd):
-    res = subprocess.run([sys.executable, str(SAMPLES / name), *map(str, args)], capture_output=True,
-                         text=True, timeout=300, cwd=cwd)
+    res = subprocess.run(
+        [sys.executable, str(SAMPLES / name), *map(str, args)], capture_output=True, text=True, timeout=300, cwd=cwd
+    )
     assert res.returncode == 0, res.stderr
     return res.stdout
 

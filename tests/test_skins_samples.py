@@ -11,8 +11,7 @@ SAMPLES = Path(__file__).resolve().parent.parent / "samples"
 
 
 def _run(name, *args):
-    res = subprocess.run([sys.executable, str(SAMPLES / name), *args], capture_output=True,
-                         text=True, timeout=120)
+    res = subprocess.run([sys.executable, str(SAMPLES / name), *args], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stderr
     return res.stdout
 
@@ -49,8 +48,9 @@ def test_ffd_twist_sample_reads_a_mesh_file(tmp_path):
     assert cga < classic  # classic FFD shrinks the middle of the twisted bar
     bad = tmp_path / "bar.txt"
     bad.write_text("not a mesh")
-    res = subprocess.run([sys.executable, str(SAMPLES / "ffd_twist.py"), "--mesh", str(bad)],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run(
+        [sys.executable, str(SAMPLES / "ffd_twist.py"), "--mesh", str(bad)], capture_output=True, text=True, timeout=120
+    )
     assert res.returncode != 0 and "bar.txt" in res.stderr
 
 

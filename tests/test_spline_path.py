@@ -21,8 +21,14 @@ VERTS, FACES = tube_mesh(24, 40, radius=0.1, length=1.0)
 LAM = VERTS[:, 2].copy()
 DIAG = float(np.linalg.norm(VERTS.max(0) - VERTS.min(0)))
 
-BASES = [linear(), lagrange(2), bezier(3), bspline(8, 3), bspline(6, 2),
-         bspline(degree=3, knots=[0, 0, 0, 0, 0.2, 0.25, 0.7, 1, 1, 1, 1])]
+BASES = [
+    linear(),
+    lagrange(2),
+    bezier(3),
+    bspline(8, 3),
+    bspline(6, 2),
+    bspline(degree=3, knots=[0, 0, 0, 0, 0.2, 0.25, 0.7, 1, 1, 1, 1]),
+]
 MODES = ["keys", "path"]
 
 

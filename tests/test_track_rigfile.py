@@ -31,25 +31,45 @@ def test_track_frame_times():
     assert np.all(np.diff(ft) > 0)
 
 
-@pytest.mark.parametrize("times,targets,kind,match", [
-    ([0, 0], [[0, 0, 0], [1, 1, 1]], "linear", "strictly increasing"),
-    ([0, 1], [[0, 0, 0]], "linear", "one time per target"),
-    ([0, 1], [[0, 0, 0], [np.nan, 0, 0]], "linear", "finite"),
-    ([0, 1], [[0, 0], [1, 1]], "linear", "shape"),
-    ([0, 1], [[0, 0, 0], [1, 1, 1]], "bezier", "interpolation"),
-])
+@pytest.mark.parametrize(
+    "times,targets,kind,match",
+    [
+        ([0, 0], [[0, 0, 0], [1, 1, 1]], "linear", "strictly increasing"),
+        ([0, 1], [[0, 0, 0]], "linear", "one time per target"),
+        ([0, 1], [[0, 0, 0], [np.nan, 0, 0]], "linear", "finite"),
+        ([0, 1], [[0, 0], [1, 1]], "linear", "shape"),
+        ([0, 1], [[0, 0, 0], [1, 1, 1]], "bezier", "interpolation"),
+    ],
+)
 def test_track_rejects_bad_input(times, targets, kind, match):
     with pytest.raises(InputError, match=match):
         Track(times, targets, kind)
 
 
 def test_rig_file_round_trip(tmp_path):
-    arm = ChainSpec(name="arm", root="shoulder", tip=11, keys=4, degree=3, deformer="harmonic", cone=80.0,
-                    pole=(0.1, 1.2, -0.3), hinge=("elbow",), orientation="hold",
-                    track=TrackSpec((0.0, 1.0, 2.0), ((0, 0, 0), (0.1, 0.2, 0.3), (0, 0, 0)), "linear", "offset"))
+    arm = ChainSpec(
+        name="arm",
+        root="shoulder",
+        tip=11,
+        keys=4,
+        degree=3,
+        deformer="harmonic",
+        cone=80.0,
+        pole=(0.1, 1.2, -0.3),
+        hinge=("elbow",),
+        orientation="hold",
+        track=TrackSpec((0.0, 1.0, 2.0), ((0, 0, 0), (0.1, 0.2, 0.3), (0, 0, 0)), "linear", "offset"),
+    )
     tail = ChainSpec(name="tail", root="tail_00", tip="tail_11", pole="hip", end_site=False)
-    spec = RigSpec(chains=(arm, tail), character="creature.glb", tolerance=2e-3, weighting="cotan", fps=24.0,
-                   duration=1.5, encoding="pca")
+    spec = RigSpec(
+        chains=(arm, tail),
+        character="creature.glb",
+        tolerance=2e-3,
+        weighting="cotan",
+        fps=24.0,
+        duration=1.5,
+        encoding="pca",
+    )
     path = tmp_path / "rig.toml"
     spec.save(path)
     text = path.read_text()
@@ -89,7 +109,14 @@ fps = 12
     assert spec.version == 1 and len(spec.chains) == 1
     c = spec.chains[0]
     assert (c.name, c.root, c.tip, c.keys, c.deformer, c.cone, c.threshold) == (
-        "chain", "tail_00", "tail_11", 6, "harmonic", 30.0, 0.05)
+        "chain",
+        "tail_00",
+        "tail_11",
+        6,
+        "harmonic",
+        30.0,
+        0.05,
+    )
     assert c.end_site is False and c.track.space == "world" and spec.fps == 12 and spec.tolerance == 0.002
     # saved again, it is a version-2 file that reads back to the same rig
     spec.save(tmp_path / "v2.toml")
@@ -100,33 +127,36 @@ fps = 12
 V2 = "rigkit_rig = 2\n[[chain]]\nname = 'a'\nroot = 'r'\ntip = 't'\n"
 
 
-@pytest.mark.parametrize("text,match", [
-    ("[chain]\nroot='a'\ntip='b'\n", "format version"),
-    ("rigkit_rig = 3\n", "version 3 is not supported"),
-    ("rigkit_rig = true\n", "version True is not supported"),
-    ("rigkit_rig = 1\n[chain]\nroot='a'\n", "needs root and tip"),
-    ("rigkit_rig = 1\n", "needs root and tip"),
-    ("rigkit_rig = 2\n", r"no \[\[chain\]\]"),
-    ("rigkit_rig = 2\n[chain]\nroot='a'\n", "array of tables"),
-    ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[spline]\nkeyz=3\n", "unknown key"),
-    ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[deformer]\nkind='lbs'\n", "deformer"),
-    ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[spline]\nkeys='five'\n", "keys"),
-    ("rigkit_rig = 1\n[chain]\npositions=[[0,0,0],[1,2]]\n", "positions"),
-    ("rigkit_rig = 1\n[chain\n", "invalid TOML"),
-    (V2 + "keys = 1\n", "keys must be at least 2"),
-    (V2 + "cone = true\n", "cone = True is invalid"),
-    (V2 + "tip = -1\n", "negative|Cannot overwrite"),
-    (V2 + "orientation = 'free'\n", "orientation"),
-    (V2 + "bogus = 1\n", "unknown key"),
-    (V2 + "[chain.track]\ntimes = [0, 1]\ntargets = [[0, 0, 0]]\n", "as many targets as times"),
-    (V2 + "[chain.track]\ntimes = [0, 1]\n", "both times and targets"),
-    (V2 + "[[chain]]\nname = 'a'\nroot = 'r'\ntip = 't'\n", "used twice"),
-    (V2 + "[bake]\nfps = true\n", "fps = True is invalid"),
-    (V2 + "[bake]\nfps = 0\n", "fps must be positive"),
-    (V2 + "[chain.region]\nthreshold = -1.0\n", "threshold"),
-    (V2 + "pole = [1, 2]\n", "pole"),
-    ("rigkit_rig = 2\n" + "a = " + "[" * 2000 + "]" * 2000 + "\n", "invalid TOML|unknown key"),
-])
+@pytest.mark.parametrize(
+    "text,match",
+    [
+        ("[chain]\nroot='a'\ntip='b'\n", "format version"),
+        ("rigkit_rig = 3\n", "version 3 is not supported"),
+        ("rigkit_rig = true\n", "version True is not supported"),
+        ("rigkit_rig = 1\n[chain]\nroot='a'\n", "needs root and tip"),
+        ("rigkit_rig = 1\n", "needs root and tip"),
+        ("rigkit_rig = 2\n", r"no \[\[chain\]\]"),
+        ("rigkit_rig = 2\n[chain]\nroot='a'\n", "array of tables"),
+        ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[spline]\nkeyz=3\n", "unknown key"),
+        ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[deformer]\nkind='lbs'\n", "deformer"),
+        ("rigkit_rig = 1\n[chain]\nroot='a'\ntip='b'\n[spline]\nkeys='five'\n", "keys"),
+        ("rigkit_rig = 1\n[chain]\npositions=[[0,0,0],[1,2]]\n", "positions"),
+        ("rigkit_rig = 1\n[chain\n", "invalid TOML"),
+        (V2 + "keys = 1\n", "keys must be at least 2"),
+        (V2 + "cone = true\n", "cone = True is invalid"),
+        (V2 + "tip = -1\n", "negative|Cannot overwrite"),
+        (V2 + "orientation = 'free'\n", "orientation"),
+        (V2 + "bogus = 1\n", "unknown key"),
+        (V2 + "[chain.track]\ntimes = [0, 1]\ntargets = [[0, 0, 0]]\n", "as many targets as times"),
+        (V2 + "[chain.track]\ntimes = [0, 1]\n", "both times and targets"),
+        (V2 + "[[chain]]\nname = 'a'\nroot = 'r'\ntip = 't'\n", "used twice"),
+        (V2 + "[bake]\nfps = true\n", "fps = True is invalid"),
+        (V2 + "[bake]\nfps = 0\n", "fps must be positive"),
+        (V2 + "[chain.region]\nthreshold = -1.0\n", "threshold"),
+        (V2 + "pole = [1, 2]\n", "pole"),
+        ("rigkit_rig = 2\n" + "a = " + "[" * 2000 + "]" * 2000 + "\n", "invalid TOML|unknown key"),
+    ],
+)
 def test_rig_file_errors_name_file_and_field(tmp_path, text, match):
     path = tmp_path / "bad.toml"
     path.write_text(text)

@@ -47,8 +47,7 @@ def test_perspective_maps_frustum_to_ndc_cube():
         top = z * math.tan(fov / 2)
         for corner in ([aspect * top, top], [-aspect * top, -top]):
             clip = p @ [*corner, -z, 1.0]
-            np.testing.assert_allclose(clip[:3] / clip[3], [np.sign(corner[0]), np.sign(corner[1]), ndc_z],
-                                       atol=1e-9)
+            np.testing.assert_allclose(clip[:3] / clip[3], [np.sign(corner[0]), np.sign(corner[1]), ndc_z], atol=1e-9)
     with pytest.raises(InputError):
         perspective(fov, aspect, 1.0, 0.5)
 
@@ -78,7 +77,8 @@ def test_ray_plane_parallel_and_behind():
     assert ray_plane(np.zeros(3), np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 1.0, 0])) is None
     assert ray_plane(np.zeros(3), np.array([0, -1.0, 0]), np.array([0, 1.0, 0]), np.array([0, 1.0, 0])) is None
     np.testing.assert_allclose(
-        ray_plane(np.zeros(3), np.array([0, 1.0, 0]), np.array([5, 2.0, 1]), np.array([0, 1.0, 0])), [0, 2, 0])
+        ray_plane(np.zeros(3), np.array([0, 1.0, 0]), np.array([5, 2.0, 1]), np.array([0, 1.0, 0])), [0, 2, 0]
+    )
 
 
 def test_points_behind_the_eye_do_not_project():
@@ -195,7 +195,9 @@ def test_overlay_lines_bones_axes_path():
 
 def test_motor_matrices_accepts_motors():
     motor = pytest.importorskip("rigkit.algebra.motor")
-    m = motor.Motor.from_rotvec(np.array([[0, 0, np.pi / 2], [0.3, 0, 0]]), translation=np.array([[1.0, 2, 3], [0, 0, 0]]))
+    m = motor.Motor.from_rotvec(
+        np.array([[0, 0, np.pi / 2], [0.3, 0, 0]]), translation=np.array([[1.0, 2, 3], [0, 0, 0]])
+    )
     np.testing.assert_allclose(motor_matrices(m), m.as_matrix())
     assert motor_matrices(None).shape == (0, 4, 4)
 

@@ -46,8 +46,14 @@ def display():
 
 
 def xdo(display, *args) -> str:
-    out = subprocess.run(["xdotool", *map(str, args)], check=True, timeout=30, capture_output=True, text=True,
-                         env={**os.environ, "DISPLAY": display})
+    out = subprocess.run(
+        ["xdotool", *map(str, args)],
+        check=True,
+        timeout=30,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "DISPLAY": display},
+    )
     return out.stdout
 
 
@@ -138,8 +144,19 @@ def test_rigkit_preview_gltf_file_with_rig_file_with_xdotool(display, tmp_path):
     save_character(glb, default_character(0.5))
     RigSpec.single(root=DEFAULT_CHAIN[0], tip=DEFAULT_CHAIN[1], keys=4, degree=3, deformer="harmonic").save(rig_file)
     rig = Rig.from_file(glb, rig_file)
-    cmd = [sys.executable, "-m", "rigkit", "preview", str(glb), "--rig", str(rig_file), "--size", f"{W}x{H}",
-           "--state", str(tmp_path / "state.json")]
+    cmd = [
+        sys.executable,
+        "-m",
+        "rigkit",
+        "preview",
+        str(glb),
+        "--rig",
+        str(rig_file),
+        "--size",
+        f"{W}x{H}",
+        "--state",
+        str(tmp_path / "state.json"),
+    ]
     state, end = drive(display, cmd, rig, tmp_path)
     check(state, end)
     assert state["deformer"] == "harmonic"  # the rig file's deformer

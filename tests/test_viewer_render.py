@@ -7,9 +7,9 @@ import sys
 
 import numpy as np
 import pytest
-from support.viewer_double import TentacleRig
 
 from rigkit.viewer.baked import animation_duration, character_at, sample
+from support.viewer_double import TentacleRig
 
 
 def test_sample_linear_step_and_hold():
@@ -36,8 +36,9 @@ def test_sample_rotation_is_slerp():
     mid = sample(t, q, "LINEAR", 0.5, rotation=True)
     np.testing.assert_allclose(mid, [0, math.sin(math.pi / 8), 0, math.cos(math.pi / 8)], atol=1e-12)
     # the shorter way round when the second key has the opposite sign
-    np.testing.assert_allclose(np.abs(sample(t, q * [[1], [-1]], "LINEAR", 0.5, rotation=True)), np.abs(mid),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        np.abs(sample(t, q * [[1], [-1]], "LINEAR", 0.5, rotation=True)), np.abs(mid), atol=1e-12
+    )
 
 
 @pytest.fixture(scope="module")
@@ -67,8 +68,13 @@ def _render(*args, env_extra=None):
     env = {k: v for k, v in os.environ.items() if k != "DISPLAY"}
     env["RIGKIT_GL"] = "egl"
     env.update(env_extra or {})
-    return subprocess.run([sys.executable, "-m", "rigkit", "render", *map(str, args)], capture_output=True,
-                          text=True, env=env, timeout=120)
+    return subprocess.run(
+        [sys.executable, "-m", "rigkit", "render", *map(str, args)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
 
 
 def _shows(image, positions, normals, rest=None):
@@ -90,9 +96,8 @@ def _shows(image, positions, normals, rest=None):
 
 
 def test_rigkit_render_baked_file_shows_the_character(baked, tmp_path):
-    from support.tooling import missing
-
     from rigkit.images import decode_image
+    from support.tooling import missing
 
     path, times, positions, rig = baked
     shots = []
@@ -134,10 +139,9 @@ def character_and_rig(tmp_path_factory):
 
 
 def test_rigkit_render_character_with_rig_file(character_and_rig, tmp_path):
-    from support.tooling import missing
-
     from rigkit.images import decode_image
     from rigkit.rig import Rig
+    from support.tooling import missing
 
     glb, rig_file = character_and_rig
     out = tmp_path / "shot.png"
@@ -190,6 +194,7 @@ def test_baked_encodings_evaluate_to_the_frames(baked_default, encoding):
 def _animated_tube(path):
     """A skinned tube (Z-up root matrix, wrapper node) with CUBICSPLINE, LINEAR and STEP channels."""
     import pygltflib
+
     from support.gltf_build import F32, skinned_tube, write
 
     gltf, data, facts = skinned_tube(z_up=True, wrapper=True)
@@ -201,8 +206,11 @@ def _animated_tube(path):
         gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(blob), byteLength=a.nbytes))
         blob.extend(a.tobytes())
         extra = {"min": [float(a.min())], "max": [float(a.max())]} if kind == "SCALAR" else {}
-        gltf.accessors.append(pygltflib.Accessor(bufferView=len(gltf.bufferViews) - 1, componentType=F32,
-                                                 count=len(a), type=kind, **extra))
+        gltf.accessors.append(
+            pygltflib.Accessor(
+                bufferView=len(gltf.bufferViews) - 1, componentType=F32, count=len(a), type=kind, **extra
+            )
+        )
         return len(gltf.accessors) - 1
 
     times = add([0.0, 0.6, 1.5], "SCALAR")
@@ -211,13 +219,18 @@ def _animated_tube(path):
     tangents = np.array([[0.1, 0, 0, 0], [0, 0.2, 0, 0], [0, 0, 0.1, 0]])
     cubic = np.stack([tangents, rot, -tangents], 1).reshape(-1, 4)  # in-tangent, value, out-tangent
     mid, tip, root = (next(i for i, n in enumerate(gltf.nodes) if n.name == k) for k in ("mid", "tip", "root"))
-    samplers = [pygltflib.AnimationSampler(input=times, output=add(cubic, "VEC4"), interpolation="CUBICSPLINE"),
-                pygltflib.AnimationSampler(input=times, output=add([[0, 1, 0], [0.3, 1.2, 0], [0, 0.6, 0.4]], "VEC3")),
-                pygltflib.AnimationSampler(input=times, output=add([[1, 1, 1], [1.2, 1, 1], [1, 1, 0.8]], "VEC3"),
-                                           interpolation="STEP")]
-    channels = [pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(node=mid, path="rotation")),
-                pygltflib.AnimationChannel(sampler=1, target=pygltflib.AnimationChannelTarget(node=tip, path="translation")),
-                pygltflib.AnimationChannel(sampler=2, target=pygltflib.AnimationChannelTarget(node=root, path="scale"))]
+    samplers = [
+        pygltflib.AnimationSampler(input=times, output=add(cubic, "VEC4"), interpolation="CUBICSPLINE"),
+        pygltflib.AnimationSampler(input=times, output=add([[0, 1, 0], [0.3, 1.2, 0], [0, 0.6, 0.4]], "VEC3")),
+        pygltflib.AnimationSampler(
+            input=times, output=add([[1, 1, 1], [1.2, 1, 1], [1, 1, 0.8]], "VEC3"), interpolation="STEP"
+        ),
+    ]
+    channels = [
+        pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(node=mid, path="rotation")),
+        pygltflib.AnimationChannel(sampler=1, target=pygltflib.AnimationChannelTarget(node=tip, path="translation")),
+        pygltflib.AnimationChannel(sampler=2, target=pygltflib.AnimationChannelTarget(node=root, path="scale")),
+    ]
     gltf.animations = [pygltflib.Animation(samplers=samplers, channels=channels)]
     gltf.buffers[0].byteLength = len(blob) + (-len(blob) % 4)
     return write(gltf, bytes(blob + b"\0" * (-len(blob) % 4)), path)
@@ -290,11 +303,10 @@ def test_shared_models_pose_like_the_independent_evaluator(name):
 
 @pytest.mark.parametrize("name", ["CesiumMan.glb", "Fox.glb"])
 def test_shared_models_render_with_their_texture(name):
-    from support.gltf_build import shared_model
-
     from rigkit.gltf import load_character
     from rigkit.images import decode_image
     from rigkit.viewer.baked import snapshot_of_file
+    from support.gltf_build import shared_model
 
     path = shared_model(name)
     snap = snapshot_of_file(path, 0.5)

@@ -8,6 +8,7 @@ import ctypes
 
 import numpy as np
 import pytest
+
 from support.tooling import missing
 from support.viewer_double import TentacleRig
 
@@ -155,7 +156,14 @@ def _character_pixels(window, image):
     view = window.camera.eye - pos
     facing = np.einsum("ij,ij->i", window.pose.normals, view / np.linalg.norm(view, axis=1)[:, None]) > 0.4
     xy, depth = window.camera.project(pos)
-    ok = facing & np.all(np.isfinite(xy), 1) & (xy[:, 0] >= 1) & (xy[:, 0] < W - 1) & (xy[:, 1] >= 1) & (xy[:, 1] < H - 1)
+    ok = (
+        facing
+        & np.all(np.isfinite(xy), 1)
+        & (xy[:, 0] >= 1)
+        & (xy[:, 0] < W - 1)
+        & (xy[:, 1] >= 1)
+        & (xy[:, 1] < H - 1)
+    )
     cols, rows = xy[ok, 0].astype(int), (H - 1 - xy[ok, 1]).astype(int)
     return image[rows, cols, :3].astype(int)
 
@@ -200,9 +208,12 @@ def test_keys_toggle_what_they_say(window):
     key(window, keys.K)
     assert not window.skeleton
     joints_xy, _ = window.camera.project(window.pose.joints[1:-1])
+
     def joint_color_at(img):
         return [img[H - 1 - int(y), int(x)] for x, y in joints_xy]
+
     from rigkit.viewer.scene import JOINT
+
     joint = np.round(np.array(JOINT[:3]) * 255)
     assert all(np.abs(c - joint).sum() > 40 for c in joint_color_at(image()))
     key(window, keys.K)
@@ -355,8 +366,9 @@ def test_preview_without_a_display_says_so(tmp_path):
     import sys
 
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "RIGKIT_GL")}
-    r = subprocess.run([sys.executable, "-m", "rigkit", "preview"], capture_output=True, text=True, env=env,
-                       timeout=60, cwd=tmp_path)
+    r = subprocess.run(
+        [sys.executable, "-m", "rigkit", "preview"], capture_output=True, text=True, env=env, timeout=60, cwd=tmp_path
+    )
     assert r.returncode == 2 and "needs a display" in r.stderr
 
 
@@ -404,10 +416,9 @@ def pyglet_key(name):
 
 
 def test_default_rig_record_bake_export_is_valid_gltf(app, small_default_rig, tmp_path, monkeypatch):
-    from support.tooling import require_validator
-
     from rigkit.gltf.validator import validate
     from rigkit.viewer import app as app_module
+    from support.tooling import require_validator
 
     rig = small_default_rig
     w = app.PreviewWindow(rig, width=W, height=H, visible=False, out_dir=tmp_path)
@@ -436,8 +447,14 @@ def test_preview_of_a_file_without_rig_file_says_what_is_missing(tmp_path):
     import sys
 
     env = {**os.environ, "RIGKIT_GL": "x11", "DISPLAY": os.environ.get("DISPLAY", ":0")}
-    r = subprocess.run([sys.executable, "-m", "rigkit", "preview", "creature.glb"], capture_output=True, text=True,
-                       env=env, timeout=60, cwd=tmp_path)
+    r = subprocess.run(
+        [sys.executable, "-m", "rigkit", "preview", "creature.glb"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+        cwd=tmp_path,
+    )
     assert r.returncode == 2 and "--rig" in r.stderr and "creature.glb" in r.stderr
 
 

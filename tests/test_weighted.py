@@ -52,8 +52,9 @@ def test_screw_kernel_matches_motor_exp_apply(scale, dtype, tol):
 def test_rest_pose_and_global_motion_exact(kind):
     p, w, rest, posed = _random_setup(0, sparse_frac=0.5 if kind == "sparse" else 0.0)
     weights = sp.csr_matrix(w) if kind == "sparse" else w
-    d = WeightedDeformer.bind(p, weights, rest, k=3 if kind == "truncated" else None,
-                              dtype=np.float32 if kind == "float32" else np.float64)
+    d = WeightedDeformer.bind(
+        p, weights, rest, k=3 if kind == "truncated" else None, dtype=np.float32 if kind == "float32" else np.float64
+    )
     tol = 1e-6 if kind == "float32" else 1e-13
     np.testing.assert_allclose(d.pose(rest), p, atol=tol)
     G = Motor.from_rotvec([0.4, -1.2, 2.0], [3.0, -1.0, 0.5])
@@ -109,7 +110,7 @@ def test_truncate_weights_properties():
     # each motor at most once per vertex (what glTF needs), kept ones are the largest
     assert all(len(set(r)) == 4 for r in idx)
     kth = np.sort(w, axis=1)[:, -4]
-    assert (np.take_along_axis(w, idx, axis=1)[val > 0].min() >= 0)
+    assert np.take_along_axis(w, idx, axis=1)[val > 0].min() >= 0
     assert np.all(np.take_along_axis(w, idx[:, -1:], axis=1)[:, 0] >= kth - 1e-15)
     np.testing.assert_array_equal(val[:20, 2:], 0.0)
     # sparse input: identical result
@@ -123,7 +124,7 @@ def test_truncate_weights_properties():
 
 def test_truncation_error_reported_and_bounded():
     p, w, rest, posed = _random_setup(5, K=8)
-    w = w ** 4
+    w = w**4
     w /= w.sum(axis=1, keepdims=True)
     full = WeightedDeformer.bind(p, w, rest)
     errors = []
@@ -140,7 +141,7 @@ def test_truncation_error_reported_and_bounded():
         direct = np.linalg.norm(d.pose(posed) - full.pose(posed), axis=1)
         assert err.max == pytest.approx(direct.max(), abs=1e-12)
         assert err.vertex == int(np.argmax(direct))
-        assert err.rms == pytest.approx(np.sqrt(np.mean(direct ** 2)), abs=1e-12)
+        assert err.rms == pytest.approx(np.sqrt(np.mean(direct**2)), abs=1e-12)
         errors.append(err.max)
     assert errors[-1] < 1e-12 and errors[0] > 0.1
     assert errors[2] < errors[0]
@@ -160,8 +161,7 @@ def test_normals_rotated_or_recomputed():
     posed = Motor.from_rotvec(rng.normal(size=(K, 3)), rng.normal(size=(K, 3)))
     d = WeightedDeformer.bind(v, w, rest_normals=mesh.vertex_normals)
     expect = d.vertex_motors(posed).apply_vector(mesh.vertex_normals)
-    np.testing.assert_allclose(d.pose_normals(posed), expect / np.linalg.norm(expect, axis=1)[:, None],
-                               atol=1e-12)
+    np.testing.assert_allclose(d.pose_normals(posed), expect / np.linalg.norm(expect, axis=1)[:, None], atol=1e-12)
     dn = WeightedDeformer.bind(v, w, faces=f)
     np.testing.assert_allclose(dn.pose_normals(posed), vertex_normals(dn.pose(posed), f), atol=1e-12)
     with pytest.raises(InputError, match="normals"):
@@ -195,7 +195,6 @@ def test_global_motion_property(seed, k):
     np.testing.assert_allclose(d.pose(G * d.rest_motors), G.apply(d.rest_points), atol=1e-9)
 
 
-
 @pytest.mark.parametrize("dtype,tol", [(np.float64, 1e-12), (np.float32, 2e-5)])
 def test_truncated_gather_path_matches_dense_path(dtype, tol):
     """Many motors (K > 32): the truncated blend gathers k motors per vertex instead of a dense
@@ -207,5 +206,6 @@ def test_truncated_gather_path_matches_dense_path(dtype, tol):
     np.testing.assert_allclose(d.pose(posed), _reference_pose(p, wk, rest, posed), atol=tol * 10)
     small = WeightedDeformer.bind(p[:, :], w[:, :8] / w[:, :8].sum(1, keepdims=True), rest[:8], k=4)
     assert small._wt_trunc is not None
-    np.testing.assert_allclose(small.pose(posed[:8]), _reference_pose(
-        p, small.weights.toarray(), rest[:8], posed[:8]), atol=1e-12)
+    np.testing.assert_allclose(
+        small.pose(posed[:8]), _reference_pose(p, small.weights.toarray(), rest[:8], posed[:8]), atol=1e-12
+    )

@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import argparse
 import io
+import os
 import sys
 import time
-
-import os
 from pathlib import Path
 
 import numpy as np
@@ -24,10 +23,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "bake",
         help="bake a rig's target track on a character and export an animated glTF",
         description="Rig FILE as the rig file RIG describes (its chains, their limits, deformers and "
-                    "tracks), pose every frame (FABRIK → key-motor fit → deformer, on the character's "
-                    "own skeleton) and write the "
-                    "animation as glTF. Outputs are written atomically: a failed run leaves existing "
-                    "files untouched.",
+        "tracks), pose every frame (FABRIK → key-motor fit → deformer, on the character's "
+        "own skeleton) and write the "
+        "animation as glTF. Outputs are written atomically: a failed run leaves existing "
+        "files untouched.",
     )
     p.add_argument("file", metavar="FILE", help="character (.glb or .gltf)")
     p.add_argument("--rig", required=True, metavar="RIG", help="rig description file (TOML; see rigkit.rig.spec)")
@@ -37,19 +36,33 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def add_output_options(p: argparse.ArgumentParser, *, default_out: str | None) -> None:
     """Options shared by ``bake`` and ``demo``."""
-    p.add_argument("--out", required=default_out is None, default=default_out, metavar="OUT.glb",
-                   help="output file (.glb or .gltf + .bin)" + (f"; default {default_out}" if default_out else ""))
-    p.add_argument("--encoding", choices=("morph", "pca", "skin"), default=None,
-                   help="animation encoding: morph (exact), pca (compact), skin (joints = key motors); "
-                        "default: the rig file's, else morph")
-    p.add_argument("--deformer", choices=("spline", "harmonic"), default=None,
-                   help="override the rig's deformer")
-    p.add_argument("--fps", type=float, default=None, metavar="N", help="frames per second (default: rig file's, else 30)")
+    p.add_argument(
+        "--out",
+        required=default_out is None,
+        default=default_out,
+        metavar="OUT.glb",
+        help="output file (.glb or .gltf + .bin)" + (f"; default {default_out}" if default_out else ""),
+    )
+    p.add_argument(
+        "--encoding",
+        choices=("morph", "pca", "skin"),
+        default=None,
+        help="animation encoding: morph (exact), pca (compact), skin (joints = key motors); "
+        "default: the rig file's, else morph",
+    )
+    p.add_argument("--deformer", choices=("spline", "harmonic"), default=None, help="override the rig's deformer")
+    p.add_argument(
+        "--fps", type=float, default=None, metavar="N", help="frames per second (default: rig file's, else 30)"
+    )
     p.add_argument("--duration", type=float, default=None, metavar="S", help="seconds to bake (default: the track's)")
-    p.add_argument("--save-frames", default=None, metavar="FRAMES.npz",
-                   help="also save the exact frames: 'times' (F,), 'positions' (F, V, 3) in glTF world space "
-                        "(vertices in the exported mesh's order), 'chains' (C,) names and 'targets' (F, C, 3) "
-                        "each chain's IK target")
+    p.add_argument(
+        "--save-frames",
+        default=None,
+        metavar="FRAMES.npz",
+        help="also save the exact frames: 'times' (F,), 'positions' (F, V, 3) in glTF world space "
+        "(vertices in the exported mesh's order), 'chains' (C,) names and 'targets' (F, C, 3) "
+        "each chain's IK target",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -67,8 +80,7 @@ class Progress:
         width = 30
         fill = int(width * done / max(total, 1))
         rate = done / max(time.perf_counter() - self.t0, 1e-9)
-        sys.stderr.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} frames "
-                         f"({rate:.0f}/s)")
+        sys.stderr.write(f"\r{self.label} [{'#' * fill}{'.' * (width - fill)}] {done}/{total} frames ({rate:.0f}/s)")
         if done == total:
             sys.stderr.write("\n")
         sys.stderr.flush()
@@ -76,7 +88,8 @@ class Progress:
 
 def check_outputs(args: argparse.Namespace, inputs: list[str | os.PathLike]) -> None:
     """Refuse, before any work, outputs that equal each other or an input (resolved paths,
-    links included): a run must never overwrite what it reads."""
+    links included): a run must never overwrite what it reads.
+    """
     outs = [("--out", args.out)] + ([("--save-frames", args.save_frames)] if args.save_frames else [])
     seen: dict[str, str] = {}
     for flag, path in outs:
@@ -85,8 +98,9 @@ def check_outputs(args: argparse.Namespace, inputs: list[str | os.PathLike]) -> 
             raise InputError(f"{flag} {path} is the same file as {seen[real]}; give each output its own path")
         seen[real] = flag
         for src in inputs:
-            if os.path.realpath(src) == real or (os.path.exists(path) and os.path.exists(src)
-                                                   and os.path.samefile(src, path)):
+            if os.path.realpath(src) == real or (
+                os.path.exists(path) and os.path.exists(src) and os.path.samefile(src, path)
+            ):
                 raise InputError(f"{flag} {path} would overwrite the input {src}; choose another output path")
     if Path(args.out).suffix.lower() == ".gltf":
         bin_path = Path(args.out).with_suffix(".bin")
@@ -110,31 +124,41 @@ def bake_and_export(rig, args: argparse.Namespace) -> dict:
     export_s = time.perf_counter() - t0
     if args.save_frames:
         buf = io.BytesIO()
-        np.savez(buf, times=frames.times, positions=frames.positions.astype(np.float32),
-                 chains=np.array(frames.chains), targets=frames.targets)
+        np.savez(
+            buf,
+            times=frames.times,
+            positions=frames.positions.astype(np.float32),
+            chains=np.array(frames.chains),
+            targets=frames.targets,
+        )
         write_bytes_atomic(args.save_frames, buf.getvalue())
     return {"frames": frames, "report": report, "export_s": export_s, "encoding": encoding}
 
 
 def print_summary(rig, result: dict, *, validate: bool = True) -> int:
     """Print what was made; run the Khronos validator when it is installed. Returns the exit code."""
-
     frames, report = result["frames"], result["report"]
     c = rig.character
     print(f"character   {c.name}: {c.n_vertices:,} vertices, {c.n_faces:,} triangles")
     for i, b in enumerate(rig.bindings):
         label = "chains" if i == 0 else ""
-        print(f"{label:<11} {b.describe()}: {b.chain.n_bones} bones, length {b.chain.length:.4g}, "
-              f"{rig.deformer_of(i)} deformer with {b.n_keys} keys (degree {b.basis.degree}), "
-              f"{len(b.region):,} vertices; max IK error {frames.errors[:, i].max():.3g}")
+        print(
+            f"{label:<11} {b.describe()}: {b.chain.n_bones} bones, length {b.chain.length:.4g}, "
+            f"{rig.deformer_of(i)} deformer with {b.n_keys} keys (degree {b.basis.degree}), "
+            f"{len(b.region):,} vertices; max IK error {frames.errors[:, i].max():.3g}"
+        )
     fps = (len(frames.times) - 1) / frames.times[-1] if frames.times[-1] > 0 else 0.0
-    print(f"frames      {len(frames.times)} at {fps:.4g} fps over "
-          f"{frames.times[-1]:.3g} s; {frames.seconds_per_frame * 1e3:.2f} ms per frame "
-          f"(solve + fit + deform)")
-    print(f"encoding    {report.encoding}: max vertex error {report.max_error:.3g} "
-          f"({report.relative_error:.2g} of the bbox diagonal)"
-          + (f", {report.targets} morph targets" if report.targets else "")
-          + (f", {report.joints} joints" if report.joints else ""))
+    print(
+        f"frames      {len(frames.times)} at {fps:.4g} fps over "
+        f"{frames.times[-1]:.3g} s; {frames.seconds_per_frame * 1e3:.2f} ms per frame "
+        f"(solve + fit + deform)"
+    )
+    print(
+        f"encoding    {report.encoding}: max vertex error {report.max_error:.3g} "
+        f"({report.relative_error:.2g} of the bbox diagonal)"
+        + (f", {report.targets} morph targets" if report.targets else "")
+        + (f", {report.joints} joints" if report.joints else "")
+    )
     print(f"output      {report.path} ({report.bytes / 1e6:.2f} MB, written in {result['export_s']:.2f} s)")
     code = 0
     if validate:

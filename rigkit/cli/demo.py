@@ -13,15 +13,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         "demo",
         help="pose the default character's tail, neck and a leg along scripted tracks and export a GLB",
         description="The whole pipeline on the embedded default character (a fire salamander): "
-                    "scripted IK-target tracks for its 12-joint tail, its neck and a front leg (its "
-                    "other legs hold their rest), FABRIK, a least-squares cubic "
-                    "B-spline fit of the joint motors, spline-path deformation over a harmonic field, "
-                    "and a baked glTF animation. Prints a summary and, when the Khronos glTF-Validator "
-                    "is installed, its verdict.",
+        "scripted IK-target tracks for its 12-joint tail, its neck and a front leg (its "
+        "other legs hold their rest), FABRIK, a least-squares cubic "
+        "B-spline fit of the joint motors, spline-path deformation over a harmonic field, "
+        "and a baked glTF animation. Prints a summary and, when the Khronos glTF-Validator "
+        "is installed, its verdict.",
     )
     add_output_options(p, default_out="rigkit-demo.glb")
-    p.add_argument("--detail", type=float, default=1.0, metavar="D",
-                   help="character mesh resolution, 0.25–4 (vertices ≈ 33,000·D²); default 1")
+    p.add_argument(
+        "--detail",
+        type=float,
+        default=1.0,
+        metavar="D",
+        help="character mesh resolution, 0.25–4 (vertices ≈ 33,000·D²); default 1",
+    )
     p.add_argument("--no-validate", action="store_true", help="skip the glTF validator")
     p.set_defaults(func=run)
 

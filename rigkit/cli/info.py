@@ -77,7 +77,6 @@ def _number(v, default: float) -> float:
 
 def describe(path: str | os.PathLike) -> dict:
     """A JSON-ready summary of a glTF file (raises :class:`~rigkit.errors.GLTFError`)."""
-
     doc = read_document(path)
     character = character_from_document(doc)
     js = doc.json
@@ -208,7 +207,8 @@ def _magic(path: str) -> bytes:
 
 def _chains(character: Character) -> tuple[list[dict], np.ndarray]:
     """The candidate chains (limbs first, then the others in skeleton order), and the (V,) mask
-    of vertices any of them moves."""
+    of vertices any of them moves.
+    """
     sk = character.skeleton
     if sk is None:
         return [], np.zeros(character.n_vertices, dtype=bool)
@@ -249,7 +249,8 @@ def _chains(character: Character) -> tuple[list[dict], np.ndarray]:
 
 def _pieces(character: Character, moved: np.ndarray) -> dict:
     """Connected pieces of the surface as stored and after welding coincident vertices (UV and
-    normal seams split a real character's surface), and how many welded pieces no chain moves."""
+    normal seams split a real character's surface), and how many welded pieces no chain moves.
+    """
     used = ~unreferenced_vertices(character.faces, character.n_vertices)
     _, labels = connected_components(character.faces, character.n_vertices)
     w = weld(character.vertices, character.faces)

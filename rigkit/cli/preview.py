@@ -5,37 +5,42 @@ from __future__ import annotations
 import argparse
 import os
 
-from rigkit.errors import ViewerError
-from rigkit.rig import Rig
-from rigkit.rig import default_rig
-from rigkit.errors import RigError
+from rigkit.errors import RigError, ViewerError
+from rigkit.rig import Rig, default_rig
 
 
 def load_rig(file: str | None, rig: str | None):
     """The rig on ``file`` with rig file ``rig``, or the default character's rig."""
     if file is None:
         if rig is not None:
-
             return Rig.from_file(None, rig)
 
         return default_rig()
 
     if rig is None:
-        raise RigError(f"{file}: a character needs a rig file to pose it: pass --rig RIG "
-                       "(rigkit render FILE draws a character without one)")
+        raise RigError(
+            f"{file}: a character needs a rig file to pose it: pass --rig RIG "
+            "(rigkit render FILE draws a character without one)"
+        )
     return Rig.from_file(file, rig)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "preview", help="open the interactive preview (drag the IK target)",
+        "preview",
+        help="open the interactive preview (drag the IK target)",
         description="Open a character in a window: drag the orange IK target handle and the chain "
-                    "solves and the mesh deforms live. Press H in the window for the keys.")
+        "solves and the mesh deforms live. Press H in the window for the keys.",
+    )
     p.add_argument("file", nargs="?", help="character .glb/.gltf (default: the built-in character)")
     p.add_argument("--rig", metavar="RIG", help="rig file (JSON) for FILE")
     p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
-    p.add_argument("--out-dir", default=".", metavar="DIR",
-                   help="folder for screenshots (P) and exported takes (E); default: current folder")
+    p.add_argument(
+        "--out-dir",
+        default=".",
+        metavar="DIR",
+        help="folder for screenshots (P) and exported takes (E); default: current folder",
+    )
     p.add_argument("--state", metavar="JSON", help="write the final view state here when the window closes")
     p.set_defaults(func=run)
 
@@ -48,8 +53,10 @@ def run(args: argparse.Namespace) -> int:
     if not os.path.isdir(args.out_dir):
         raise ViewerError(f"--out-dir {args.out_dir}: not a folder")
     if init_gl():
-        raise ViewerError("the preview needs a display: set DISPLAY (or run it under xvfb-run); "
-                          "for pictures without one use `rigkit render`")
+        raise ViewerError(
+            "the preview needs a display: set DISPLAY (or run it under xvfb-run); "
+            "for pictures without one use `rigkit render`"
+        )
     rig = load_rig(args.file, args.rig)
     try:
         from rigkit.viewer import app

@@ -3,20 +3,28 @@
 from __future__ import annotations
 
 import argparse
+
 from rigkit.cli.preview import load_rig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
-        "render", help="render a character or a baked file to PNG, offscreen",
+        "render",
+        help="render a character or a baked file to PNG, offscreen",
         description="Draw a character (with its rig overlay when a rig is given) or a baked animation "
-                    "file at a time into a PNG, without a window: headless EGL, or the X display in "
-                    "DISPLAY (RIGKIT_GL=egl|x11 chooses).")
+        "file at a time into a PNG, without a window: headless EGL, or the X display in "
+        "DISPLAY (RIGKIT_GL=egl|x11 chooses).",
+    )
     p.add_argument("file", nargs="?", help="character or baked .glb/.gltf (default: the built-in character)")
     p.add_argument("--out", required=True, metavar="PNG", help="picture to write")
     p.add_argument("--rig", metavar="RIG", help="rig file (JSON) for FILE: draws the chain and its target")
-    p.add_argument("--time", type=float, default=0.0, metavar="T",
-                   help="seconds into the file's animation (baked files; default 0)")
+    p.add_argument(
+        "--time",
+        type=float,
+        default=0.0,
+        metavar="T",
+        help="seconds into the file's animation (baked files; default 0)",
+    )
     p.add_argument("--size", default="1280x720", metavar="WxH", help="picture size (default 1280x720)")
     p.add_argument("--no-skeleton", action="store_true", help="leave out the rig overlay")
     p.set_defaults(func=run)
@@ -32,7 +40,6 @@ def run(args: argparse.Namespace) -> int:
 
         snapshot = snapshot_of_file(args.file, args.time)
     if snapshot is None:
-
         snapshot = Snapshot.of_rig(load_rig(args.file, args.rig))
     render_png(snapshot, args.out, size, skeleton=not args.no_skeleton)
     print(f"wrote {args.out} ({size[0]}x{size[1]})")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+
 from rigkit.creature import DEFAULT_CHAIN, default_character
 from rigkit.gltf import save_character
 
@@ -12,14 +13,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         "sample",
         help="write the embedded default character as a .glb",
         description="Write the embedded default character — a procedural fire salamander with a "
-                    "12-joint tail chain (tail_00 → tail_11), skin weights, UVs and a texture — "
-                    "as a rest-pose glTF file. The file is written atomically: a failed run "
-                    "leaves any existing file untouched.",
+        "12-joint tail chain (tail_00 → tail_11), skin weights, UVs and a texture — "
+        "as a rest-pose glTF file. The file is written atomically: a failed run "
+        "leaves any existing file untouched.",
     )
     p.add_argument("--out", required=True, metavar="FILE.glb", help="output file (.glb or .gltf)")
-    p.add_argument("--detail", type=float, default=1.0, metavar="D",
-                   help="mesh resolution, 0.25–4 (vertices ≈ 33,000·D²; 1.75 gives about 100,000); "
-                        "default 1")
+    p.add_argument(
+        "--detail",
+        type=float,
+        default=1.0,
+        metavar="D",
+        help="mesh resolution, 0.25–4 (vertices ≈ 33,000·D²; 1.75 gives about 100,000); default 1",
+    )
     p.set_defaults(func=run)
 
 
@@ -29,6 +34,8 @@ def run(args: argparse.Namespace) -> int:
     save_character(args.out, character)
     sk = character.skeleton
     chain = sk.chain(*DEFAULT_CHAIN)
-    print(f"wrote {args.out}: {character.n_vertices} vertices, {character.n_faces} triangles, "
-          f"{len(sk)} joints; tail chain {DEFAULT_CHAIN[0]} → {DEFAULT_CHAIN[1]} ({len(chain)} joints)")
+    print(
+        f"wrote {args.out}: {character.n_vertices} vertices, {character.n_faces} triangles, "
+        f"{len(sk)} joints; tail chain {DEFAULT_CHAIN[0]} → {DEFAULT_CHAIN[1]} ({len(chain)} joints)"
+    )
     return 0

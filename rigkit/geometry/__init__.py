@@ -8,5 +8,12 @@ from rigkit.geometry.laplacian import edge_weights, laplacian
 from rigkit.geometry.linsolve import SPDSolver
 from rigkit.geometry.mesh import vertex_normals
 
-__all__ = ["HarmonicSolver", "SPDSolver", "edge_weights", "harmonic_field", "harmonic_weights", "laplacian",
-           "vertex_normals"]
+__all__ = [
+    "HarmonicSolver",
+    "SPDSolver",
+    "edge_weights",
+    "harmonic_field",
+    "harmonic_weights",
+    "laplacian",
+    "vertex_normals",
+]

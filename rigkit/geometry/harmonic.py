@@ -61,18 +61,18 @@ __all__ = ["HarmonicSolver", "harmonic_field", "harmonic_weights"]
 def _vertex_sets(sets: Any, n: int, what: str = "handle") -> list[np.ndarray]:
     """Coerce a sequence of index arrays / boolean masks to sorted unique index arrays."""
     if (isinstance(sets, np.ndarray) and sets.ndim == 1) or np.isscalar(sets):
-        raise MeshError(f"{what}s must be a sequence of vertex-index arrays or boolean masks "
-                        f"(one per {what}), got a single {np.asarray(sets).ndim}-D array")
+        raise MeshError(
+            f"{what}s must be a sequence of vertex-index arrays or boolean masks "
+            f"(one per {what}), got a single {np.asarray(sets).ndim}-D array"
+        )
     out = []
     for k, s in enumerate(sets):
         a = np.asarray(s)
         if a.ndim != 1:
-            raise MeshError(f"{what} {k} must be a 1-D index array or boolean mask, "
-                            f"got shape {a.shape}")
+            raise MeshError(f"{what} {k} must be a 1-D index array or boolean mask, got shape {a.shape}")
         if a.dtype == bool:
             if len(a) != n:
-                raise MeshError(f"{what} {k} is a boolean mask of length {len(a)}, "
-                                f"the mesh has {n} vertices")
+                raise MeshError(f"{what} {k} is a boolean mask of length {len(a)}, the mesh has {n} vertices")
             idx = np.flatnonzero(a)
         elif a.size == 0:
             idx = np.zeros(0, dtype=np.int64)
@@ -82,8 +82,7 @@ def _vertex_sets(sets: Any, n: int, what: str = "handle") -> list[np.ndarray]:
                 bad = idx[0] if idx[0] < 0 else idx[-1]
                 raise MeshError(f"{what} {k} holds vertex index {bad}, outside 0..{n - 1}")
         else:
-            raise MeshError(f"{what} {k} must hold integer vertex indices or booleans, "
-                            f"got dtype {a.dtype}")
+            raise MeshError(f"{what} {k} must hold integer vertex indices or booleans, got dtype {a.dtype}")
         if idx.size == 0:
             raise MeshError(f"{what} {k} is empty")
         out.append(idx)
@@ -99,8 +98,9 @@ def _check_disjoint(sets: list[np.ndarray], n: int, what: str, note: str = "") -
         taken = label[idx] >= 0
         if taken.any():
             j = int(label[idx[taken][0]])
-            raise MeshError(f"{what}s {j} and {k} overlap in {int(taken.sum())} vertices "
-                            f"(e.g. vertex {int(idx[taken][0])}){note}")
+            raise MeshError(
+                f"{what}s {j} and {k} overlap in {int(taken.sum())} vertices (e.g. vertex {int(idx[taken][0])}){note}"
+            )
         label[idx] = k
     return label
 
@@ -128,7 +128,7 @@ def _blocks(
     np.cumsum(np.bincount(r_ff, minlength=n_f) + 1, out=indptr[1:])
     indices = np.empty(indptr[-1], dtype=idx)
     data = np.empty(indptr[-1])
-    pos = np.arange(len(ff), dtype=idx) + r_ff   # r_ff diagonals come before entry ff
+    pos = np.arange(len(ff), dtype=idx) + r_ff  # r_ff diagonals come before entry ff
     indices[pos] = np.take(k, ff)
     data[pos] = -np.take(lower.data, ff)
     diag = indptr[1:] - 1
@@ -140,12 +140,15 @@ def _blocks(
     # a free vertex's non-free neighbours are constrained (lost ones share no edge with it)
     new_c = np.full(m, -1, dtype=idx)
     new_c[c] = np.arange(len(c), dtype=idx)
-    fc = np.flatnonzero(r_free & ~k_free)             # free row, constrained column
-    cf = np.flatnonzero(k_free & ~r_free)             # constrained row, free column
+    fc = np.flatnonzero(r_free & ~k_free)  # free row, constrained column
+    cf = np.flatnonzero(k_free & ~r_free)  # constrained row, free column
     l_fc = sp.csr_matrix(
-        (np.concatenate([lower.data[fc], lower.data[cf]]),
-         (np.concatenate([r[fc], k[cf]]),
-          np.concatenate([new_c[lower.indices[fc]], new_c[rows[cf]]]))), shape=(n_f, len(c)))
+        (
+            np.concatenate([lower.data[fc], lower.data[cf]]),
+            (np.concatenate([r[fc], k[cf]]), np.concatenate([new_c[lower.indices[fc]], new_c[rows[cf]]])),
+        ),
+        shape=(n_f, len(c)),
+    )
     return a_lower, l_fc
 
 
@@ -201,9 +204,18 @@ class HarmonicSolver:
     (6, 2)
     """
 
-    def __init__(self, vertices: Any, faces: Any, constrained_sets: Sequence[Any], *,
-                 weighting: Kind = "mean_value", weld: bool = True, weld_tol: float | None = None,
-                 unconstrained: str | float | Any = "error", backend: Backend | None = None) -> None:
+    def __init__(
+        self,
+        vertices: Any,
+        faces: Any,
+        constrained_sets: Sequence[Any],
+        *,
+        weighting: Kind = "mean_value",
+        weld: bool = True,
+        weld_tol: float | None = None,
+        unconstrained: str | float | Any = "error",
+        backend: Backend | None = None,
+    ) -> None:
         weighting = weighting_kind(weighting)  # type: ignore[assignment]
         v, f = as_mesh(vertices, faces)
         n = len(v)
@@ -221,9 +233,12 @@ class HarmonicSolver:
                 self._index = welded.index
                 v, f = welded.vertices, welded.faces
                 work_sets = [np.unique(welded.index[s]) for s in self.sets]
-                label = _check_disjoint(work_sets, len(v), "constrained set",
-                                        " after welding vertices that share a position (pass weld=False "
-                                        "to keep the copies apart)")
+                label = _check_disjoint(
+                    work_sets,
+                    len(v),
+                    "constrained set",
+                    " after welding vertices that share a position (pass weld=False to keep the copies apart)",
+                )
                 lower = lower_edge_weights(v, f, weighting)
         m = len(v)
         degree = weighted_degrees(lower)
@@ -240,8 +255,7 @@ class HarmonicSolver:
             if isinstance(unconstrained, str) or unconstrained is None:
                 if unconstrained != "error":
                     raise MeshError(f"unconstrained must be 'error' or a value, got {unconstrained!r}")
-                isolated = lost & (np.diff(lower.indptr) == 0) & (
-                    np.bincount(lower.indices, minlength=m) == 0)
+                isolated = lost & (np.diff(lower.indptr) == 0) & (np.bincount(lower.indices, minlength=m) == 0)
                 n_comp = len(np.unique(comp[lost]))
                 if self._index is not None:  # count the caller's vertices, not welded ones
                     lost, isolated = lost[self._index], isolated[self._index]
@@ -251,12 +265,14 @@ class HarmonicSolver:
                     f"{lost_orig} of {n} vertices are unconstrained: {n_comp} connected "
                     f"component(s) touch no constrained set ({n_isolated} vertices in no "
                     f"non-degenerate face){hint}; pass unconstrained=<value> (e.g. unconstrained=np.nan, "
-                    f"then fill them) to give them that value")
+                    f"then fill them) to give them that value"
+                )
             try:
                 self._fill = np.asarray(unconstrained, dtype=np.float64)
             except (TypeError, ValueError):
-                raise MeshError(f"unconstrained must be 'error' or a number (or one per "
-                                f"column), got {unconstrained!r}") from None
+                raise MeshError(
+                    f"unconstrained must be 'error' or a number (or one per column), got {unconstrained!r}"
+                ) from None
             if np.isinf(self._fill).any():
                 raise MeshError(f"unconstrained value must be finite or NaN, got {unconstrained!r}")
         self._lost = np.flatnonzero(lost)
@@ -365,8 +381,10 @@ class HarmonicSolver:
         """
         val = np.asarray(values, dtype=np.float64)
         if val.ndim not in (1, 2) or val.shape[0] != len(self.sets):
-            raise MeshError(f"values must have shape ({len(self.sets)},) or ({len(self.sets)}, k) "
-                            f"(one row per constrained set), got {val.shape}")
+            raise MeshError(
+                f"values must have shape ({len(self.sets)},) or ({len(self.sets)}, k) "
+                f"(one row per constrained set), got {val.shape}"
+            )
         return self.solve_vertex_values(val[self._c_label])
 
     def solve_vertex_values(self, values: Any) -> np.ndarray:
@@ -391,8 +409,7 @@ class HarmonicSolver:
         """
         xc = np.asarray(values, dtype=np.float64)
         if xc.ndim not in (1, 2) or xc.shape[0] != len(self._c):
-            raise MeshError(f"values must have shape ({len(self._c)},) or ({len(self._c)}, k), "
-                            f"got {xc.shape}")
+            raise MeshError(f"values must have shape ({len(self._c)},) or ({len(self._c)}, k), got {xc.shape}")
         if not np.isfinite(xc).all():
             raise MeshError("boundary values must be finite")
         x = np.empty((self._m, *xc.shape[1:]))
@@ -402,17 +419,21 @@ class HarmonicSolver:
             try:
                 x[self._lost] = np.broadcast_to(self._fill, xc.shape[1:])
             except ValueError:
-                raise MeshError(f"unconstrained value of shape {self._fill.shape} does not match "
-                                f"{xc.shape[1:] or 'a scalar field'}") from None
+                raise MeshError(
+                    f"unconstrained value of shape {self._fill.shape} does not match {xc.shape[1:] or 'a scalar field'}"
+                ) from None
         return x if self._index is None else x[self._index]
 
     def __repr__(self) -> str:
-        return (f"HarmonicSolver(n_vertices={self.n_vertices}, n_sets={len(self.sets)}, "
-                f"weighting={self.weighting!r}, backend={self.backend!r})")
+        return (
+            f"HarmonicSolver(n_vertices={self.n_vertices}, n_sets={len(self.sets)}, "
+            f"weighting={self.weighting!r}, backend={self.backend!r})"
+        )
 
 
-def harmonic_weights(vertices: Any, faces: Any, handles: Sequence[Any], *,
-                     weighting: Kind = "mean_value", **options: Any) -> np.ndarray:
+def harmonic_weights(
+    vertices: Any, faces: Any, handles: Sequence[Any], *, weighting: Kind = "mean_value", **options: Any
+) -> np.ndarray:
     """Harmonic coordinates: column k is 1 on handle k, 0 on the other handles.
 
     Every column is harmonic on the free vertices and, since the constant is harmonic,
@@ -449,8 +470,9 @@ def harmonic_weights(vertices: Any, faces: Any, handles: Sequence[Any], *,
     return solver.solve(np.eye(len(solver.sets)))
 
 
-def harmonic_field(vertices: Any, faces: Any, zero_set: Any, one_set: Any, *,
-                   weighting: Kind = "mean_value", **options: Any) -> np.ndarray:
+def harmonic_field(
+    vertices: Any, faces: Any, zero_set: Any, one_set: Any, *, weighting: Kind = "mean_value", **options: Any
+) -> np.ndarray:
     """Scalar harmonic field: 0 on ``zero_set``, 1 on ``one_set`` (the spline path's λ).
 
     Parameters

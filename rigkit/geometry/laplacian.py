@@ -94,6 +94,7 @@ def weighting_kind(kind: str) -> str:
             return ALIASES[kind]
     raise MeshError(f"unknown weighting {kind!r}; expected one of {KINDS + tuple(ALIASES)}")
 
+
 _NEXT, _PREV = [1, 2, 0], [2, 0, 1]
 
 
@@ -128,8 +129,7 @@ def _face_edge_terms(v: np.ndarray, f: np.ndarray, kind: str) -> tuple[np.ndarra
     ab = np.sqrt(len2[_NEXT] * len2[_PREV])
     half_d = 0.5 * d
     acute = d >= 0
-    tan_half = (np.where(acute, dbl_area, ab - half_d)
-                / np.where(acute, ab + half_d, dbl_area))
+    tan_half = np.where(acute, dbl_area, ab - half_d) / np.where(acute, ab + half_d, dbl_area)
     # corner c+1 and corner c+2 both weight edge c by tan/|edge|; W = (w + wᵀ)/2 halves them
     return hi, lo, 0.5 * (tan_half[_NEXT] + tan_half[_PREV]) / np.sqrt(len2)
 
@@ -245,8 +245,7 @@ def weighted_degrees(lower: sp.csr_matrix) -> np.ndarray:
     """
     n = lower.shape[0]
     rows = np.repeat(np.arange(n), np.diff(lower.indptr))
-    return (np.bincount(rows, lower.data, minlength=n)
-            + np.bincount(lower.indices, lower.data, minlength=n))
+    return np.bincount(rows, lower.data, minlength=n) + np.bincount(lower.indices, lower.data, minlength=n)
 
 
 def edge_weights(vertices: Any, faces: Any = None, kind: Kind = "mean_value") -> sp.csr_matrix:

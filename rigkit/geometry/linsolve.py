@@ -131,8 +131,7 @@ class SPDSolver:
         self._factor: Any = None
         chol: Any = _cholespy() if backend in ("auto", "cholespy") else None
         if backend == "cholespy" and chol is None:
-            raise InputError("backend 'cholespy' requested but cholespy is not installed "
-                             "(pip install 'rigkit[fast]')")
+            raise InputError("backend 'cholespy' requested but cholespy is not installed (pip install 'rigkit[fast]')")
         self.backend: str = "cholespy" if chol is not None else "scipy"
         if self.n == 0:
             self._factor = None
@@ -145,15 +144,15 @@ class SPDSolver:
             except Exception as exc:  # CHOLMOD reports a non-SPD matrix as a runtime error
                 raise SolverError(f"sparse Cholesky factorization failed: {exc}") from exc
         else:
-
             if lower:
                 tri = sp.tril(a, format="csr")
                 a = tri + sp.tril(tri, -1, format="csr").T
             try:
                 # COLAMD measured faster than MMD_AT_PLUS_A here (MMD's ordering time
                 # dominates on large meshes); diagonal pivots are stable for SPD matrices
-                self._factor = splu(a.tocsc(), permc_spec="COLAMD",
-                                    diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+                self._factor = splu(
+                    a.tocsc(), permc_spec="COLAMD", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+                )
             except RuntimeError as exc:  # "Factor is exactly singular"
                 raise SolverError(f"sparse LU factorization failed: {exc}") from exc
 
@@ -183,8 +182,7 @@ class SPDSolver:
         """
         rhs = np.asarray(b, dtype=np.float64)
         if rhs.ndim not in (1, 2) or rhs.shape[0] != self.n:
-            raise InputError(f"right-hand side must have shape ({self.n},) or ({self.n}, k), "
-                             f"got {rhs.shape}")
+            raise InputError(f"right-hand side must have shape ({self.n},) or ({self.n}, k), got {rhs.shape}")
         if rhs.size == 0:
             return np.zeros(rhs.shape)
         if self.backend == "cholespy":
@@ -195,8 +193,9 @@ class SPDSolver:
         else:
             x = self._factor.solve(np.asfortranarray(rhs) if rhs.ndim == 2 else rhs)
         if not np.isfinite(x).all():
-            raise SolverError("sparse solve produced non-finite values: the matrix is singular "
-                              "or not positive definite")
+            raise SolverError(
+                "sparse solve produced non-finite values: the matrix is singular or not positive definite"
+            )
         return x
 
     def __repr__(self) -> str:

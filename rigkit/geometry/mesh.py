@@ -360,7 +360,7 @@ def face_geometry(
     ([2.0, 1.0, 1.0], [1.0], [False])
     """
     ft = faces.T
-    p = np.take(np.ascontiguousarray(vertices.T), ft, axis=1)   # (3 coords, 3 corners, F)
+    p = np.take(np.ascontiguousarray(vertices.T), ft, axis=1)  # (3 coords, 3 corners, F)
     e = np.empty_like(p)
     for c in range(3):
         np.subtract(p[:, (c + 2) % 3], p[:, (c + 1) % 3], out=e[:, c])

@@ -16,5 +16,13 @@ from rigkit.gltf.export import ExportReport, export_animation, save_character
 from rigkit.gltf.load import load_character
 from rigkit.model import Character, Material, PrimitiveRange, Skeleton
 
-__all__ = ["Character", "ExportReport", "Material", "PrimitiveRange", "Skeleton", "export_animation",
-           "load_character", "save_character"]
+__all__ = [
+    "Character",
+    "ExportReport",
+    "Material",
+    "PrimitiveRange",
+    "Skeleton",
+    "export_animation",
+    "load_character",
+    "save_character",
+]

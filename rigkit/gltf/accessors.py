@@ -16,12 +16,15 @@ import numpy as np
 from rigkit.errors import GLTFError
 
 COMPONENT_DTYPES = {
-    5120: np.dtype("<i1"), 5121: np.dtype("<u1"), 5122: np.dtype("<i2"),
-    5123: np.dtype("<u2"), 5125: np.dtype("<u4"), 5126: np.dtype("<f4"),
+    5120: np.dtype("<i1"),
+    5121: np.dtype("<u1"),
+    5122: np.dtype("<i2"),
+    5123: np.dtype("<u2"),
+    5125: np.dtype("<u4"),
+    5126: np.dtype("<f4"),
 }
 DTYPE_COMPONENTS = {v: k for k, v in COMPONENT_DTYPES.items()}
-TYPE_SHAPES = {"SCALAR": (), "VEC2": (2,), "VEC3": (3,), "VEC4": (4,),
-               "MAT2": (2, 2), "MAT3": (3, 3), "MAT4": (4, 4)}
+TYPE_SHAPES = {"SCALAR": (), "VEC2": (2,), "VEC3": (3,), "VEC4": (4,), "MAT2": (2, 2), "MAT3": (3, 3), "MAT4": (4, 4)}
 # Divisors of glTF's normalized-integer decoding (spec §3.11 "Animations" / "Meshes"):
 # signed values use max(c / (2^(b-1) - 1), -1), unsigned c / (2^b - 1).
 _NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
@@ -43,8 +46,12 @@ def _int(obj: dict, key: str, where: str, path, *, default=None, minimum: int = 
 
 def _item(doc: dict, kind: str, index, where: str, path) -> dict:
     items = doc.get(kind)
-    if isinstance(index, bool) or not isinstance(index, int) or not isinstance(items, list) \
-            or not 0 <= index < len(items):
+    if (
+        isinstance(index, bool)
+        or not isinstance(index, int)
+        or not isinstance(items, list)
+        or not 0 <= index < len(items)
+    ):
         n = len(items) if isinstance(items, list) else 0
         raise GLTFError(f"{where} refers to {kind}[{index!r}] but the file has {n}", path)
     item = items[index]
@@ -64,21 +71,23 @@ def _view_bytes(doc: dict, buffers: Sequence[bytes], index, where: str, path) ->
     length = _int(bv, "byteLength", w, path, minimum=1)
     data = buffers[b]
     if offset + length > len(data):
-        raise GLTFError(f"{w} (bytes {offset}..{offset + length}) runs past the end of buffers[{b}] "
-                        f"({len(data)} bytes)", path)
+        raise GLTFError(
+            f"{w} (bytes {offset}..{offset + length}) runs past the end of buffers[{b}] ({len(data)} bytes)", path
+        )
     stride = bv.get("byteStride")
     if stride is not None:
         stride = _int(bv, "byteStride", w, path, minimum=4)
         if stride > 252:
             raise GLTFError(f"{w}.byteStride = {stride} exceeds 252", path)
-    return memoryview(data)[offset:offset + length], stride
+    return memoryview(data)[offset : offset + length], stride
 
 
-def _strided(view: memoryview, offset: int, count: int, stride: int, dtype: np.dtype,
-             shape: tuple[int, ...], where: str, path) -> np.ndarray:
+def _strided(
+    view: memoryview, offset: int, count: int, stride: int, dtype: np.dtype, shape: tuple[int, ...], where: str, path
+) -> np.ndarray:
     """(count, *shape) array of ``dtype`` read from ``view`` (checked to fit before reading)."""
     csize = dtype.itemsize
-    if shape == (2, 2) and csize == 1 or shape == (3, 3) and csize in (1, 2):
+    if (shape == (2, 2) and csize == 1) or (shape == (3, 3) and csize in (1, 2)):
         col_stride = (shape[0] * csize + 3) // 4 * 4  # matrix columns start on 4-byte boundaries
     else:
         col_stride = (shape[0] if shape else 1) * csize
@@ -89,8 +98,11 @@ def _strided(view: memoryview, offset: int, count: int, stride: int, dtype: np.d
         raise GLTFError(f"{where}: byteStride {stride} is smaller than the element size {esize}", path)
     need = offset + stride * (count - 1) + esize
     if need > len(view):
-        raise GLTFError(f"{where}: {count} elements of {esize} bytes (stride {stride}) from offset {offset} "
-                        f"need {need} bytes but the buffer view has {len(view)}", path)
+        raise GLTFError(
+            f"{where}: {count} elements of {esize} bytes (stride {stride}) from offset {offset} "
+            f"need {need} bytes but the buffer view has {len(view)}",
+            path,
+        )
     if len(shape) == 2:
         full = (count, shape[1], shape[0])  # column-major storage
         strides = (stride, col_stride, csize)
@@ -102,8 +114,15 @@ def _strided(view: memoryview, offset: int, count: int, stride: int, dtype: np.d
     return np.swapaxes(out, 1, 2) if len(shape) == 2 else out
 
 
-def read_accessor(doc: dict, buffers: Sequence[bytes], index: object, path: str | None, *,
-                  where: str | None = None, file_bytes: int | None = None) -> np.ndarray:
+def read_accessor(
+    doc: dict,
+    buffers: Sequence[bytes],
+    index: object,
+    path: str | None,
+    *,
+    where: str | None = None,
+    file_bytes: int | None = None,
+) -> np.ndarray:
     """Decode ``accessors[index]`` of a glTF JSON document.
 
     Parameters
@@ -158,8 +177,10 @@ def read_accessor(doc: dict, buffers: Sequence[bytes], index: object, path: str 
     else:
         budget = max(ZERO_ACCESSOR_MIN_BYTES, ZERO_ACCESSOR_BYTES_PER_FILE_BYTE * (file_bytes or 0))
         if count * ncomp * dtype.itemsize > budget:
-            raise GLTFError(f"{w} declares {count} zero-filled elements without a bufferView, "
-                            f"more than this file's size allows", path)
+            raise GLTFError(
+                f"{w} declares {count} zero-filled elements without a bufferView, more than this file's size allows",
+                path,
+            )
         out = np.zeros((count, *shape), dtype=dtype)
 
     sparse = acc.get("sparse")
@@ -193,19 +214,29 @@ def _apply_sparse(doc, buffers, sparse, out, dtype, shape, w, path) -> np.ndarra
     if ictype not in (5121, 5123, 5125) or isinstance(ictype, bool):
         raise GLTFError(f"{ws}.indices.componentType {ictype!r} must be an unsigned integer type", path)
     iview, _ = _view_bytes(doc, buffers, ind.get("bufferView"), f"{ws}.indices.bufferView", path)
-    idx = _strided(iview, _int(ind, "byteOffset", f"{ws}.indices", path, default=0), n, None,
-                   COMPONENT_DTYPES[ictype], (), f"{ws}.indices", path).astype(np.int64)
+    idx = _strided(
+        iview,
+        _int(ind, "byteOffset", f"{ws}.indices", path, default=0),
+        n,
+        None,
+        COMPONENT_DTYPES[ictype],
+        (),
+        f"{ws}.indices",
+        path,
+    ).astype(np.int64)
     if np.any(idx >= len(out)) or np.any(np.diff(idx) <= 0):
         raise GLTFError(f"{ws}.indices must be strictly increasing and below {len(out)}", path)
     vview, _ = _view_bytes(doc, buffers, val.get("bufferView"), f"{ws}.values.bufferView", path)
-    vals = _strided(vview, _int(val, "byteOffset", f"{ws}.values", path, default=0), n, None,
-                    dtype, shape, f"{ws}.values", path)
+    vals = _strided(
+        vview, _int(val, "byteOffset", f"{ws}.values", path, default=0), n, None, dtype, shape, f"{ws}.values", path
+    )
     out = out.copy() if not out.flags.writeable else out
     out[idx] = vals
     return out
 
 
 # --- encoding ------------------------------------------------------------------------
+
 
 class BufferBuilder:
     """Accumulates one binary buffer with its bufferViews and accessors (plain JSON dicts).
@@ -243,9 +274,18 @@ class BufferBuilder:
         self.views.append(view)
         return len(self.views) - 1
 
-    def add_accessor(self, array: np.ndarray, *, view: int | None = None, byte_offset: int = 0,
-                     target: int | None = None, normalized: bool = False, minmax: bool = False,
-                     sparse: dict | None = None, count: int | None = None) -> int:
+    def add_accessor(
+        self,
+        array: np.ndarray,
+        *,
+        view: int | None = None,
+        byte_offset: int = 0,
+        target: int | None = None,
+        normalized: bool = False,
+        minmax: bool = False,
+        sparse: dict | None = None,
+        count: int | None = None,
+    ) -> int:
         """Store ``array`` (already in its final dtype: f4, u1, u2 or u4) as an accessor.
 
         With ``view`` given the bytes are already stored there (``byte_offset`` inside it);
@@ -256,8 +296,11 @@ class BufferBuilder:
         if a.dtype not in DTYPE_COMPONENTS:
             raise TypeError(f"cannot store dtype {a.dtype} in a glTF accessor")
         shape = a.shape[1:]
-        atype = next(k for k, v in TYPE_SHAPES.items() if v == shape and not k.startswith("MAT")) \
-            if len(shape) < 2 else {(4, 4): "MAT4"}[shape]
+        atype = (
+            next(k for k, v in TYPE_SHAPES.items() if v == shape and not k.startswith("MAT"))
+            if len(shape) < 2
+            else {(4, 4): "MAT4"}[shape]
+        )
         if view is None and sparse is None:
             data = np.swapaxes(a, 1, 2).tobytes() if len(shape) == 2 else a.tobytes()
             view = self.add_view(data, target=target)

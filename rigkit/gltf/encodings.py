@@ -192,7 +192,8 @@ def check_frames(
 
 def _morph_error(base: np.ndarray, d32: np.ndarray, w32: np.ndarray, pos: np.ndarray, *, one_hot: bool) -> float:
     """Largest vertex distance between the exact frames and what a viewer shows at frame k,
-    base + Σ_t w_kt · delta_t, from the stored float32 values (one-hot weights: base + delta_k)."""
+    base + Σ_t w_kt · delta_t, from the stored float32 values (one-hot weights: base + delta_k).
+    """
     b32 = as_float32(base).astype(np.float64)
     err = 0.0
     for k in range(len(pos)):
@@ -276,7 +277,8 @@ def encode_pca(
 
 def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int, R: np.ndarray) -> float:
     """Largest vertex distance of the residual (I − U Uᵀ) D, rows of D being frames (F, 3V);
-    ``R`` is scratch space of D's shape (reused: fresh pages cost more than the arithmetic)."""
+    ``R`` is scratch space of D's shape (reused: fresh pages cost more than the arithmetic).
+    """
     if U.shape[1]:
         np.matmul(U, U.T @ D, out=R)
         np.subtract(D, R, out=R)
@@ -315,7 +317,7 @@ def _pca(c: Character, pos: np.ndarray, nrm: np.ndarray, tolerance: float, max_t
     notes, err, scratch = [], np.inf, np.empty_like(D)
     while True:
         err = _residual_max(D, U[:, :K], F, V, scratch)
-        if err <= 0.5 * bound or K >= limit:  # half the budget stays for float32 rounding
+        if err <= 0.5 * bound or limit <= K:  # half the budget stays for float32 rounding
             break
         K += 1
     del scratch

@@ -77,6 +77,7 @@ class ExportReport:
 
 # --- shared geometry ---------------------------------------------------------------------
 
+
 def _raw(a: np.ndarray) -> np.ndarray:
     """The bytes of a C-contiguous array as a flat uint8 view (written without a copy)."""
     return np.ascontiguousarray(a).reshape(-1).view(np.uint8)
@@ -112,8 +113,11 @@ class _Scene:
     def _materials(self) -> None:
         has_uv = self.c.uvs is not None
         for m in self.c.materials:
-            pbr = {"baseColorFactor": [float(x) for x in m.base_color_factor],
-                   "metallicFactor": float(m.metallic_factor), "roughnessFactor": float(m.roughness_factor)}
+            pbr = {
+                "baseColorFactor": [float(x) for x in m.base_color_factor],
+                "metallicFactor": float(m.metallic_factor),
+                "roughnessFactor": float(m.roughness_factor),
+            }
             if m.base_color_texture is not None and has_uv:
                 if "samplers" not in self.gltf:
                     self.add("samplers", {"magFilter": LINEAR, "minFilter": 9987, "wrapS": REPEAT, "wrapT": REPEAT})
@@ -123,14 +127,19 @@ class _Scene:
                 pbr["baseColorTexture"] = {"index": self.add("textures", {"sampler": 0, "source": image})}
             elif m.base_color_texture is not None:
                 self.notes.append(f"material {m.name!r}: texture dropped (the character has no UVs)")
-            mat = {"name": m.name, "pbrMetallicRoughness": pbr, "doubleSided": bool(m.double_sided),
-                   "alphaMode": m.alpha_mode}
+            mat = {
+                "name": m.name,
+                "pbrMetallicRoughness": pbr,
+                "doubleSided": bool(m.double_sided),
+                "alphaMode": m.alpha_mode,
+            }
             if m.alpha_mode == "MASK":
                 mat["alphaCutoff"] = float(m.alpha_cutoff)
             self.add("materials", mat)
 
-    def attribute(self, values: np.ndarray, *, minmax: bool = False, normalized: bool = False,
-                  target: int | None = ARRAY_BUFFER) -> list[int]:
+    def attribute(
+        self, values: np.ndarray, *, minmax: bool = False, normalized: bool = False, target: int | None = ARRAY_BUFFER
+    ) -> list[int]:
         """One bufferView for all vertices, one accessor per exported primitive (its slice)."""
         values = np.ascontiguousarray(values)
         esize = values.itemsize * int(np.prod(values.shape[1:]))
@@ -140,9 +149,12 @@ class _Scene:
         else:
             rows = np.concatenate([values[p.vertex_slice] for p in self.prims])
         view = self.buf.add_view(_raw(rows), target=target, stride=esize)
-        return [self.buf.add_accessor(rows[a:b], view=view, byte_offset=int(a) * esize,
-                                      normalized=normalized, minmax=minmax)
-                for a, b in zip(starts[:-1], starts[1:])]
+        return [
+            self.buf.add_accessor(
+                rows[a:b], view=view, byte_offset=int(a) * esize, normalized=normalized, minmax=minmax
+            )
+            for a, b in zip(starts[:-1], starts[1:])
+        ]
 
     def mesh(self, positions: np.ndarray, normals: np.ndarray, *, skin: tuple | None = None) -> dict:
         c = self.c
@@ -168,7 +180,7 @@ class _Scene:
                 a["TEXCOORD_0"] = uv[i]
             if skin is not None:
                 a["JOINTS_0"], a["WEIGHTS_0"] = jacc[i], wacc[i]
-            ia = self.buf.add_accessor(idx[off:off + n], view=iview, byte_offset=off * idx.itemsize)
+            ia = self.buf.add_accessor(idx[off : off + n], view=iview, byte_offset=off * idx.itemsize)
             prim = {"attributes": a, "indices": ia}
             if p.material is not None:
                 prim["material"] = p.material
@@ -206,8 +218,9 @@ class _Scene:
         sel = np.concatenate([moved[a:b] for a, b in zip(lo, hi)])
         offsets = np.cumsum([0] + [b - a for a, b in zip(lo, hi)])
         if len(sel):
-            local = np.concatenate([moved[a:b] - p.vertex_start
-                                    for p, a, b in zip(self.prims, lo, hi)]).astype(np.uint32)
+            local = np.concatenate([moved[a:b] - p.vertex_start for p, a, b in zip(self.prims, lo, hi)]).astype(
+                np.uint32
+            )
             iv = self.buf.add_view(_raw(local))
             pv = self.buf.add_view(_raw(dp[sel]))
             nv = self.buf.add_view(_raw(dn[sel]))
@@ -215,8 +228,7 @@ class _Scene:
         for p, a, b in zip(self.prims, offsets[:-1], offsets[1:]):
             n = p.vertex_stop - p.vertex_start
             if b == a:  # nothing moves in this primitive: an accessor without data is all zeros
-                pa.append(self.buf.add_accessor(np.zeros((1, 3), np.float32), count=n, minmax=True,
-                                                sparse={}))
+                pa.append(self.buf.add_accessor(np.zeros((1, 3), np.float32), count=n, minmax=True, sparse={}))
                 na.append(self.buf.add_accessor(np.zeros((1, 3), np.float32), count=n, sparse={}))
                 continue
             ind = {"bufferView": iv, "byteOffset": int(a) * 4, "componentType": 5125}
@@ -269,6 +281,7 @@ def _skinned_primitives(c: Character) -> list[bool]:
 
 
 # --- save_character ---------------------------------------------------------------------
+
 
 def save_character(path: str | os.PathLike, character: Character) -> int:
     """Write ``character``'s rest pose as ``.glb`` or ``.gltf`` (+ ``.bin``); returns the bytes written.
@@ -364,10 +377,20 @@ def _check_character(character) -> Character:
 
 # --- export_animation -------------------------------------------------------------------
 
-def export_animation(path: str | os.PathLike, character: Character, times: Any, positions: Any,
-                     normals: Any = None, *, encoding: str = "morph", name: str = "rigkit",
-                     skin: SkinFrames | tuple | None = None, tolerance: float = 1e-4,
-                     max_targets: int = 8) -> ExportReport:
+
+def export_animation(
+    path: str | os.PathLike,
+    character: Character,
+    times: Any,
+    positions: Any,
+    normals: Any = None,
+    *,
+    encoding: str = "morph",
+    name: str = "rigkit",
+    skin: SkinFrames | tuple | None = None,
+    tolerance: float = 1e-4,
+    max_targets: int = 8,
+) -> ExportReport:
     """Write baked frames of ``character`` as an animated glTF file.
 
     times (F,) strictly increasing seconds (≥ 0); positions (F, V, 3) the exact deformed
@@ -417,8 +440,9 @@ def export_animation(path: str | os.PathLike, character: Character, times: Any, 
     return _export_morph(path, c, t, enc, encoding, name)
 
 
-def _export_morph(path: str | os.PathLike, c: Character, t: np.ndarray, enc: MorphEncoding, encoding: str,
-                  name: str) -> ExportReport:
+def _export_morph(
+    path: str | os.PathLike, c: Character, t: np.ndarray, enc: MorphEncoding, encoding: str, name: str
+) -> ExportReport:
     sc = _Scene(c)
     mesh = sc.mesh(enc.base, enc.base_normals)
     sc.targets(mesh, enc.targets, enc.normal_targets, enc.names)
@@ -426,17 +450,31 @@ def _export_morph(path: str | os.PathLike, c: Character, t: np.ndarray, enc: Mor
     node = sc.node(mesh=0, name=c.name)
     tin = sc.buf.add_accessor(as_float32(t), minmax=True)
     tout = sc.buf.add_accessor(np.ascontiguousarray(enc.weights).reshape(-1))
-    sc.add("animations", {"name": name,
-                          "samplers": [{"input": tin, "output": tout, "interpolation": "LINEAR"}],
-                          "channels": [{"sampler": 0, "target": {"node": node, "path": "weights"}}]})
+    sc.add(
+        "animations",
+        {
+            "name": name,
+            "samplers": [{"input": tin, "output": tout, "interpolation": "LINEAR"}],
+            "channels": [{"sampler": 0, "target": {"node": node, "path": "weights"}}],
+        },
+    )
     sc.finish([node])
     size = sc.write(path)
-    return ExportReport(os.fspath(path), encoding, size, len(t), enc.max_error, enc.max_error / (c.diagonal or 1.0),
-                        targets=len(enc.targets), notes=tuple(sc.notes) + enc.notes)
+    return ExportReport(
+        os.fspath(path),
+        encoding,
+        size,
+        len(t),
+        enc.max_error,
+        enc.max_error / (c.diagonal or 1.0),
+        targets=len(enc.targets),
+        notes=tuple(sc.notes) + enc.notes,
+    )
 
 
-def _export_skin(path: str | os.PathLike, c: Character, t: np.ndarray, pos: np.ndarray, s: SkinFrames,
-                 name: str) -> ExportReport:
+def _export_skin(
+    path: str | os.PathLike, c: Character, t: np.ndarray, pos: np.ndarray, s: SkinFrames, name: str
+) -> ExportReport:
     enc = encode_skin(c, pos, s)
     J = len(enc.names)
     sc = _Scene(c)
@@ -448,8 +486,9 @@ def _export_skin(path: str | os.PathLike, c: Character, t: np.ndarray, pos: np.n
         sc.node(name=enc.names[j], **_trs(rest_m[j]))
     root = sc.node(name="motors", children=list(range(base, base + J)))
     ibm = sc.buf.add_accessor(_ibm(rest_m))
-    sc.add("skins", {"joints": list(range(base, base + J)), "inverseBindMatrices": ibm, "skeleton": root,
-                     "name": "motors"})
+    sc.add(
+        "skins", {"joints": list(range(base, base + J)), "inverseBindMatrices": ibm, "skeleton": root, "name": "motors"}
+    )
     tin = sc.buf.add_accessor(as_float32(t), minmax=True)
     samplers, channels = [], []
     for j in range(J):
@@ -460,8 +499,16 @@ def _export_skin(path: str | os.PathLike, c: Character, t: np.ndarray, pos: np.n
     sc.add("animations", {"name": name, "samplers": samplers, "channels": channels})
     sc.finish([mesh_node, root])
     size = sc.write(path)
-    return ExportReport(os.fspath(path), "skin", size, len(t), enc.max_error, enc.max_error / (c.diagonal or 1.0),
-                        joints=J, notes=tuple(sc.notes) + enc.notes)
+    return ExportReport(
+        os.fspath(path),
+        "skin",
+        size,
+        len(t),
+        enc.max_error,
+        enc.max_error / (c.diagonal or 1.0),
+        joints=J,
+        notes=tuple(sc.notes) + enc.notes,
+    )
 
 
 __all__ = ["ExportReport", "SkinFrames", "export_animation", "save_character"]

@@ -36,9 +36,13 @@ MAX_NODE_DEPTH = 4096
 
 # --- scene graph ----------------------------------------------------------------------
 
+
 def _floats(value, n: int, where: str, path: str) -> np.ndarray:
-    if not isinstance(value, list) or len(value) != n or not all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) for x in value):
+    if (
+        not isinstance(value, list)
+        or len(value) != n
+        or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)
+    ):
         raise GLTFError(f"{where} must be an array of {n} numbers", path)
     a = np.array(value, dtype=np.float64)
     if not np.all(np.isfinite(a)):
@@ -104,8 +108,7 @@ def _node_graph(doc: Document) -> tuple[np.ndarray, np.ndarray]:
         while j != -1 and not done[j]:
             chain.append(j)
             if len(chain) > min(N, MAX_NODE_DEPTH):
-                raise GLTFError(f"nodes[{i}] is part of a cycle or a hierarchy deeper than {MAX_NODE_DEPTH}",
-                                doc.path)
+                raise GLTFError(f"nodes[{i}] is part of a cycle or a hierarchy deeper than {MAX_NODE_DEPTH}", doc.path)
             j = int(parent[j])
         above = np.eye(4) if j == -1 else world[j]
         for k in reversed(chain):
@@ -140,6 +143,7 @@ def _scene_nodes(doc: Document, parent: np.ndarray) -> list[int]:
 
 
 # --- primitives -----------------------------------------------------------------------
+
 
 def triangulate(indices: np.ndarray, mode: int, where: str, path: str) -> np.ndarray:
     """(F, 3) triangles from an index list in mode 4 (list), 5 (strip) or 6 (fan).
@@ -183,8 +187,7 @@ class _Prim:
     node: int
 
 
-def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int,
-                    mesh_weights) -> _Prim:
+def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int, mesh_weights) -> _Prim:
     w = f"meshes[{mi}].primitives[{pi}]"
     path = doc.path
     mode = prim.get("mode", 4)
@@ -274,6 +277,7 @@ def _target(doc: Document, tgt: dict, name: str, where: str, V: int) -> np.ndarr
 
 # --- materials ------------------------------------------------------------------------
 
+
 def _image_bytes(doc: Document, image: dict, where: str) -> bytes:
     if "uri" in image:
         data, _ = load_uri(image["uri"], doc.base, doc.path, where)
@@ -283,10 +287,11 @@ def _image_bytes(doc: Document, image: dict, where: str) -> bytes:
         doc.item("buffers", bv.get("buffer"), f"{where}.bufferView.buffer")  # checks the index
         data = doc.buffers[bv["buffer"]]
         off, length = bv.get("byteOffset", 0), bv.get("byteLength")
-        if not all(isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in (off, length)) \
-                or off + length > len(data):
+        if not all(
+            isinstance(x, int) and not isinstance(x, bool) and x >= 0 for x in (off, length)
+        ) or off + length > len(data):
             raise GLTFError(f"{where}: its bufferView lies outside its buffer", doc.path)
-        return data[off:off + length]
+        return data[off : off + length]
     raise GLTFError(f"{where} has neither uri nor bufferView", doc.path)
 
 
@@ -310,15 +315,18 @@ def _material(doc: Document, index: int, notes: list[str]) -> Material:
             else:
                 notes.append(f"{w}: base color image is neither PNG nor JPEG; dropped")
             if info.get("texCoord", 0) != 0:
-                notes.append(f"{w}: base color texture uses TEXCOORD_{info.get('texCoord')}; "
-                             "rigkit keeps TEXCOORD_0 only")
+                notes.append(
+                    f"{w}: base color texture uses TEXCOORD_{info.get('texCoord')}; rigkit keeps TEXCOORD_0 only"
+                )
     name = m.get("name", f"material{index}")
     try:
         return Material(
             name=str(name),
-            base_color_factor=tuple(_floats(pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), 4,
-                                            f"{w}.baseColorFactor", doc.path)),
-            base_color_texture=texture, texture_mime=mime,
+            base_color_factor=tuple(
+                _floats(pbr.get("baseColorFactor", [1.0, 1.0, 1.0, 1.0]), 4, f"{w}.baseColorFactor", doc.path)
+            ),
+            base_color_texture=texture,
+            texture_mime=mime,
             metallic_factor=_number(pbr.get("metallicFactor", 1.0), f"{w}.metallicFactor", doc.path),
             roughness_factor=_number(pbr.get("roughnessFactor", 1.0), f"{w}.roughnessFactor", doc.path),
             double_sided=bool(m.get("doubleSided", False)),
@@ -337,8 +345,10 @@ def _number(x, where: str, path: str) -> float:
 
 # --- the character --------------------------------------------------------------------
 
-def _skeleton(doc: Document, skins_used: list[int], parent: np.ndarray, world: np.ndarray,
-              notes: list[str]) -> tuple[Skeleton, dict[int, int], dict[int, np.ndarray]]:
+
+def _skeleton(
+    doc: Document, skins_used: list[int], parent: np.ndarray, world: np.ndarray, notes: list[str]
+) -> tuple[Skeleton, dict[int, int], dict[int, np.ndarray]]:
     """The union of the skins' joints as one topologically sorted skeleton.
 
     Returns it, node index → joint index, and skin index → its joints' skeleton indices.
@@ -365,6 +375,7 @@ def _skeleton(doc: Document, skins_used: list[int], parent: np.ndarray, world: n
             ibm_of.setdefault(j, m)
         skin_nodes[s] = jl
     joint_nodes = set(ibm_of)
+
     # Each joint's parent is its nearest joint ancestor (non-joint nodes in between are
     # folded into the world transforms). Keep the skins' joint order where it already
     # lists parents first; otherwise move the fewest joints needed (a stable topological sort).
@@ -373,6 +384,7 @@ def _skeleton(doc: Document, skins_used: list[int], parent: np.ndarray, world: n
         while p != -1 and p not in joint_nodes:
             p = int(parent[p])
         return p
+
     listed = list(dict.fromkeys(j for s in skins_used for j in skin_nodes[s]))
     jparent = {n: joint_parent(n) for n in listed}
     rank = {n: i for i, n in enumerate(listed)}
@@ -476,8 +488,7 @@ def character_from_document(doc: Document) -> Character:
             doc.item("skins", nodes[n]["skin"], f"nodes[{n}].skin")
             if nodes[n]["skin"] not in skins_used:
                 skins_used.append(nodes[n]["skin"])
-    skeleton, joint_of_node, remap = (_skeleton(doc, skins_used, parent, world, notes)
-                                      if skins_used else (None, {}, {}))
+    skeleton, joint_of_node, remap = _skeleton(doc, skins_used, parent, world, notes) if skins_used else (None, {}, {})
 
     prims: list[_Prim] = []
     for n in mesh_nodes:
@@ -489,8 +500,7 @@ def character_from_document(doc: Document) -> Character:
             raise GLTFError(f"meshes[{mi}].primitives must be a non-empty array", doc.path)
         mw = node.get("weights", mesh.get("weights"))
         if mw is not None:
-            mw = list(_floats(mw, len(mw) if isinstance(mw, list) else -1, f"nodes[{n}] morph weights",
-                              doc.path))
+            mw = list(_floats(mw, len(mw) if isinstance(mw, list) else -1, f"nodes[{n}] morph weights", doc.path))
         for pi, prim in enumerate(plist):
             if not isinstance(prim, dict):
                 raise GLTFError(f"meshes[{mi}].primitives[{pi}] is not a JSON object", doc.path)
@@ -502,15 +512,15 @@ def character_from_document(doc: Document) -> Character:
     return _merge(doc, prims, skeleton, notes)
 
 
-def _pose_primitive(doc, p: _Prim, node: dict, n: int, world, parent, skeleton, joint_of_node,
-                    remap, notes) -> None:
+def _pose_primitive(doc, p: _Prim, node: dict, n: int, world, parent, skeleton, joint_of_node, remap, notes) -> None:
     """Move a primitive's attributes to world space; express its influences in skeleton joints."""
     w = f"meshes[{p.mesh}].primitives[{p.index}]"
     if "skin" in node and p.joints is not None:
         jmap = remap[node["skin"]]
         if p.joints.size and (p.joints.min() < 0 or p.joints.max() >= len(jmap)):
-            raise GLTFError(f"{w} JOINTS reference joint {int(p.joints.max())} but skins[{node['skin']}] "
-                            f"has {len(jmap)}", doc.path)
+            raise GLTFError(
+                f"{w} JOINTS reference joint {int(p.joints.max())} but skins[{node['skin']}] has {len(jmap)}", doc.path
+            )
         sums = p.weights.sum(axis=1)
         bad = int(np.count_nonzero(np.abs(sums - 1.0) > 2e-3))
         if bad:
@@ -568,23 +578,38 @@ def _merge(doc: Document, prims: list[_Prim], skeleton, notes) -> Character:
             j = np.zeros((V, k), np.int64)
             wt = np.zeros((V, k))
             if p.joints is not None:
-                j[:, :p.joints.shape[1]], wt[:, :p.weights.shape[1]] = p.joints, p.weights
+                j[:, : p.joints.shape[1]], wt[:, : p.weights.shape[1]] = p.joints, p.weights
             joints.append(j)
             weights.append(wt)
-        ranges.append(PrimitiveRange(vs, vs + V, fs, fs + len(p.faces),
-                                     None if p.material is None else mats_used[p.material],
-                                     p.mesh, p.index, p.node))
+        ranges.append(
+            PrimitiveRange(
+                vs,
+                vs + V,
+                fs,
+                fs + len(p.faces),
+                None if p.material is None else mats_used[p.material],
+                p.mesh,
+                p.index,
+                p.node,
+            )
+        )
         vs += V
         fs += len(p.faces)
     first = doc.items("meshes")[prims[0].mesh].get("name")
     name = first if isinstance(first, str) and first else Path(doc.path).stem
     try:
         return Character(
-            vertices=np.concatenate(verts), faces=np.concatenate(faces), normals=np.concatenate(norms),
-            uvs=np.concatenate(uvs) if any_uv else None, materials=tuple(materials),
-            primitives=tuple(ranges), skeleton=skeleton,
+            vertices=np.concatenate(verts),
+            faces=np.concatenate(faces),
+            normals=np.concatenate(norms),
+            uvs=np.concatenate(uvs) if any_uv else None,
+            materials=tuple(materials),
+            primitives=tuple(ranges),
+            skeleton=skeleton,
             joints=np.concatenate(joints) if skeleton is not None else None,
             weights=np.concatenate(weights) if skeleton is not None else None,
-            name=name, notes=tuple(notes))
+            name=name,
+            notes=tuple(notes),
+        )
     except InputError as exc:
         raise GLTFError(str(exc), doc.path) from None

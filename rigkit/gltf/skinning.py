@@ -10,8 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def compact_influences(joints: np.ndarray, weights: np.ndarray, k: int | None = None
-                       ) -> tuple[np.ndarray, np.ndarray]:
+def compact_influences(joints: np.ndarray, weights: np.ndarray, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Merge repeated joints per vertex, sort by weight (largest first), keep the ``k`` largest.
 
     Parameters
@@ -93,8 +92,9 @@ def blend_matrices(matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray
     return out
 
 
-def skin_points(matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray, points: np.ndarray,
-                normals: np.ndarray | None = None) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
+def skin_points(
+    matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray, points: np.ndarray, normals: np.ndarray | None = None
+) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Linear blend skinning of points (and normals) by (J, 4, 4) joint matrices.
 
     Parameters

@@ -99,8 +99,9 @@ def resolve_file_uri(uri: str, base: Path, path: str | os.PathLike | None, where
     return target
 
 
-def load_uri(uri: object, base: Path, path: str | os.PathLike | None, where: str, *,
-             max_bytes: int | None = None) -> tuple[bytes, str | None]:
+def load_uri(
+    uri: object, base: Path, path: str | os.PathLike | None, where: str, *, max_bytes: int | None = None
+) -> tuple[bytes, str | None]:
     """The bytes a buffer/image URI refers to, and the data URI's media type (None for files).
 
     Parameters

@@ -118,7 +118,10 @@ def validate(path: str | os.PathLike, *, modules: Path | None = None, timeout: f
         raise RigkitError("the Khronos glTF-Validator is not installed (node + npm package gltf-validator)")
     proc = subprocess.run(
         ["node", str(_SCRIPT), str(modules), os.fspath(path)],
-        capture_output=True, text=True, timeout=timeout, check=False,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        check=False,
     )
     if proc.returncode != 0:
         raise RigkitError(f"{os.fspath(path)}: glTF-Validator failed: {proc.stderr.strip()}")

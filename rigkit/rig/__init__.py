@@ -16,6 +16,21 @@ from rigkit.rig.scripted import default_tracks, scripted_track
 from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec, max_keys
 from rigkit.rig.track import Track
 
-__all__ = ["ChainBinding", "ChainDeformer", "ChainPose", "ChainSpec", "Frames", "Pose", "Rig", "RigSpec", "Track",
-           "TrackSpec", "bake", "default_rig", "default_tracks", "export", "max_keys",
-           "scripted_track"]
+__all__ = [
+    "ChainBinding",
+    "ChainDeformer",
+    "ChainPose",
+    "ChainSpec",
+    "Frames",
+    "Pose",
+    "Rig",
+    "RigSpec",
+    "Track",
+    "TrackSpec",
+    "bake",
+    "default_rig",
+    "default_tracks",
+    "export",
+    "max_keys",
+    "scripted_track",
+]

@@ -52,10 +52,12 @@ class Frames:
     seconds_per_frame: float = 0.0
 
 
-def frame_times(tracks: Mapping[str, Track], fps: float, duration: float | None, *,
-                max_frames: int = MAX_FRAMES) -> np.ndarray:
+def frame_times(
+    tracks: Mapping[str, Track], fps: float, duration: float | None, *, max_frames: int = MAX_FRAMES
+) -> np.ndarray:
     """Frame times 0, 1/fps, … over ``duration`` (default: the longest track), limits checked
-    before anything is allocated."""
+    before anything is allocated.
+    """
     if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)):
         raise RigError(f"fps must be a number, got {type(fps).__name__}")
     if not (np.isfinite(fps) and fps > 0):
@@ -66,14 +68,23 @@ def frame_times(tracks: Mapping[str, Track], fps: float, duration: float | None,
         raise RigError(f"duration must be a non-negative number, got {duration}")
     count = float(np.floor(duration * fps + 1e-9)) + 1
     if count > max_frames:
-        raise RigError(f"{duration:g} s at {fps:g} fps is {count:.0f} frames, more than the limit of {max_frames}; "
-                       "lower fps or duration, or raise max_frames (--max-frames)")
+        raise RigError(
+            f"{duration:g} s at {fps:g} fps is {count:.0f} frames, more than the limit of {max_frames}; "
+            "lower fps or duration, or raise max_frames (--max-frames)"
+        )
     return np.arange(int(count)) / float(fps)
 
 
-def bake(rig: Rig, tracks: Track | Mapping[str, Track] | None = None, *, fps: float | None = None,
-         duration: float | None = None, progress: Callable[[int, int], None] | None = None,
-         max_frames: int = MAX_FRAMES, max_bytes: int = MAX_BYTES) -> Frames:
+def bake(
+    rig: Rig,
+    tracks: Track | Mapping[str, Track] | None = None,
+    *,
+    fps: float | None = None,
+    duration: float | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    max_frames: int = MAX_FRAMES,
+    max_bytes: int = MAX_BYTES,
+) -> Frames:
     """Pose every frame of the chains' tracks.
 
     Parameters
@@ -102,8 +113,10 @@ def bake(rig: Rig, tracks: Track | Mapping[str, Track] | None = None, *, fps: fl
     F, V, C = len(times), rig.character.n_vertices, len(rig.chain_names)
     need = 2 * F * V * 3 * 8
     if need > max_bytes:
-        raise RigError(f"{F} frames of {V} vertices need {need / 2**30:.1f} GiB, more than the limit of "
-                       f"{max_bytes / 2**30:.1f} GiB; bake fewer frames or raise max_bytes")
+        raise RigError(
+            f"{F} frames of {V} vertices need {need / 2**30:.1f} GiB, more than the limit of "
+            f"{max_bytes / 2**30:.1f} GiB; bake fewer frames or raise max_bytes"
+        )
     given = {name: chosen[name].at(times) for name in rig.chain_names if name in chosen}
     targets = np.empty((F, C, 3))
     positions = np.repeat(rig.rest_positions[None], F, axis=0)
@@ -173,15 +186,22 @@ def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
     return Motor(np.concatenate(motions, axis=1)), np.concatenate(weights, axis=1)
 
 
-def export(rig: Rig, path: str | os.PathLike, frames: Frames | None = None, *,
-           tracks: Track | Mapping[str, Track] | None = None, encoding: str | None = None,
-           name: str = "rigkit") -> ExportReport:
+def export(
+    rig: Rig,
+    path: str | os.PathLike,
+    frames: Frames | None = None,
+    *,
+    tracks: Track | Mapping[str, Track] | None = None,
+    encoding: str | None = None,
+    name: str = "rigkit",
+) -> ExportReport:
     """Bake (unless ``frames`` are given) and write an animated glTF; returns the export report."""
     frames = bake(rig, tracks) if frames is None else frames
     encoding = rig.spec.encoding if encoding is None else encoding
     skin = skin_frames(rig, frames) if encoding == "skin" else None
-    return export_animation(path, rig.character, frames.times, frames.positions, frames.normals,
-                            encoding=encoding, name=name, skin=skin)
+    return export_animation(
+        path, rig.character, frames.times, frames.positions, frames.normals, encoding=encoding, name=name, skin=skin
+    )
 
 
-__all__ = ["Frames", "MAX_BYTES", "MAX_FRAMES", "bake", "export", "frame_times", "skin_frames"]
+__all__ = ["MAX_BYTES", "MAX_FRAMES", "Frames", "bake", "export", "frame_times", "skin_frames"]

@@ -124,8 +124,11 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
         if lv > lx[-1] + 1e-9:
             lx.append(lv)
             uy.append(uv)
-    steepest = max((b - a) / (d - c) for a, b, c, d in zip(uy[:-1], uy[1:], lx[:-1], lx[1:], strict=True)) \
-        if len(lx) >= 2 else np.inf
+    steepest = (
+        max((b - a) / (d - c) for a, b, c, d in zip(uy[:-1], uy[1:], lx[:-1], lx[1:], strict=True))
+        if len(lx) >= 2
+        else np.inf
+    )
     if len(lx) < 2 or steepest > MAX_MAP_SLOPE:
         # too few vertices along the chain to measure the field's pace (a short neck bone, a
         # coarse mesh): a steep map would tear what λ keeps smooth, so λ itself is the parameter
@@ -146,7 +149,8 @@ def _halfway(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def sample_parameters(cum: np.ndarray) -> np.ndarray:
     """The fit's sample parameters for joints at arc-length parameters ``cum`` (m+1,): the
-    root, then each bone's midpoint and, between bones, the joint, then the tip (2m + 1 + 1)."""
+    root, then each bone's midpoint and, between bones, the joint, then the tip (2m + 1 + 1).
+    """
     mids = 0.5 * (cum[:-1] + cum[1:])
     inner = cum[1:-1]
     u = np.empty(2 * len(mids) - 1)
@@ -157,12 +161,13 @@ def sample_parameters(cum: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True, eq=False)
 class PoseFit:
     """The key-motor fit of a chain's solved poses (first key held at the base frame, the
-    last at the tip frame), factorized once."""
+    last at the tip frame), factorized once.
+    """
 
     fitter: KeyFitter
     base_inv: Motor
     rest_frames: np.ndarray  #: (n+1, 3, 3) rest frames of the IK points
-    bones: int               #: m, the bones the spline runs along (joints root … tip)
+    bones: int  #: m, the bones the spline runs along (joints root … tip)
 
     def fit(self, rotations: np.ndarray, positions: np.ndarray) -> SplineFit:
         """Key motors (relative to the base) of a solved pose: ``rotations`` (n+1, 3, 3) the
@@ -173,7 +178,8 @@ class PoseFit:
         bones' rotations, placed on the joint (so the path goes through the joints instead of
         cutting the corner a bend makes); the last bone's frame again at the tip (u = 1).
         Holding the last key there makes the path end exactly on the last bone's motion, which
-        is what the tip joint's own vertices blend with by their skin weights."""
+        is what the tip joint's own vertices blend with by their skin weights.
+        """
         m = self.bones
         frames = rotations[:m] @ self.rest_frames[:m]
         mids = 0.5 * (positions[:m] + positions[1 : m + 1])
@@ -197,27 +203,27 @@ class ChainBinding:
     """One chain bound to a character (see the module docstring). Build with :meth:`build`."""
 
     spec: ChainSpec
-    joint_ids: tuple[int, ...] | None   #: skeleton joints root … tip (None: explicit positions)
-    parent: int                         #: the root's parent joint (-1: none; the chain's base is fixed)
+    joint_ids: tuple[int, ...] | None  #: skeleton joints root … tip (None: explicit positions)
+    parent: int  #: the root's parent joint (-1: none; the chain's base is fixed)
     has_end_site: bool
-    chain: Chain                        #: FABRIK chain over the IK points (rest space)
-    pole: np.ndarray | None             #: (3,) rest-space pole or None
-    bones: tuple[int, ...]              #: skeleton joints whose skin weight is the chain's share
-    region: np.ndarray                  #: (R,) vertex indices the deformer moves
-    share: np.ndarray                   #: (R,) how much of each region vertex the deformer takes
-    tip_set: np.ndarray                 #: vertex indices held at λ = 1
-    lam: np.ndarray                     #: (V,) harmonic field (NaN where no constraint reaches)
-    u: np.ndarray                       #: (R,) chain parameter of each region vertex
-    sample_u: np.ndarray                #: (n+2,) parameters of the fit samples
+    chain: Chain  #: FABRIK chain over the IK points (rest space)
+    pole: np.ndarray | None  #: (3,) rest-space pole or None
+    bones: tuple[int, ...]  #: skeleton joints whose skin weight is the chain's share
+    region: np.ndarray  #: (R,) vertex indices the deformer moves
+    share: np.ndarray  #: (R,) how much of each region vertex the deformer takes
+    tip_set: np.ndarray  #: vertex indices held at λ = 1
+    lam: np.ndarray  #: (V,) harmonic field (NaN where no constraint reaches)
+    u: np.ndarray  #: (R,) chain parameter of each region vertex
+    sample_u: np.ndarray  #: (n+2,) parameters of the fit samples
     basis: Basis
     keys_fit: PoseFit
-    base: Motor                         #: the chain's base frame (root joint at rest)
+    base: Motor  #: the chain's base frame (root joint at rest)
     base_inv: Motor
     rest_fit: SplineFit
-    rest_keys: Motor                    #: (K,) absolute rest key motors B exp(X⁰_j)
-    tolerance: float                    #: IK tolerance in scene units
+    rest_keys: Motor  #: (K,) absolute rest key motors B exp(X⁰_j)
+    tolerance: float  #: IK tolerance in scene units
     max_iterations: int
-    weighting: str                      #: Laplacian weights of the fields
+    weighting: str  #: Laplacian weights of the fields
 
     @property
     def name(self) -> str:
@@ -266,13 +272,15 @@ class ChainBinding:
 
     def path_motions(self, key_logs: np.ndarray, u: np.ndarray) -> Motor:
         """The path's motion from rest at parameters u, S(u) S̃⁰(u) (rest space); key logs
-        (…, K, 6) give motions (…, U)."""
+        (…, K, 6) give motions (…, U).
+        """
         return path_motions(self.basis, self.base, key_logs, self.rest_fit.key_logs, u)
 
     def handle_logs(self, key_logs: np.ndarray) -> np.ndarray:
         """Logs (K, 6) of the harmonic deformer's handle motions: the path's motion at each
         key's Greville abscissa (a handle moved by its control motor would sit off the path,
-        as a control point sits off its curve)."""
+        as a control point sits off its curve).
+        """
         return unwrap_logs(self.path_motions(key_logs, self.basis.nodes).log())
 
     def u_full(self, n_vertices: int) -> np.ndarray:
@@ -287,12 +295,13 @@ class ChainBinding:
 class ChainDeformer:
     """A chain's motor deformer over its region: ``"spline"`` (the paper's spline path over
     the chain parameter u) or ``"harmonic"`` (harmonic coordinates over one handle per key,
-    each moved by the path's motion at its Greville abscissa). Build with :meth:`build`."""
+    each moved by the path's motion at its Greville abscissa). Build with :meth:`build`.
+    """
 
     kind: str
     binding: ChainBinding
     deformer: WeightedDeformer | SplinePathDeformer
-    handle_weights: np.ndarray | None   #: (V, K) harmonic coordinates (harmonic only)
+    handle_weights: np.ndarray | None  #: (V, K) harmonic coordinates (harmonic only)
 
     @classmethod
     def build(cls, binding: ChainBinding, character: Character, kind: str) -> ChainDeformer:
@@ -301,8 +310,20 @@ class ChainDeformer:
         normals_r = np.asarray(character.normals, dtype=np.float64)[b.region]
         try:
             if kind == "spline":
-                return cls(kind, b, SplinePathDeformer(rest_r, b.u, b.rest_keys, b.basis, mode="path",
-                                                       rest_normals=normals_r, rest_logs=b.rest_fit.key_logs), None)
+                return cls(
+                    kind,
+                    b,
+                    SplinePathDeformer(
+                        rest_r,
+                        b.u,
+                        b.rest_keys,
+                        b.basis,
+                        mode="path",
+                        rest_normals=normals_r,
+                        rest_logs=b.rest_fit.key_logs,
+                    ),
+                    None,
+                )
             if kind != "harmonic":
                 raise RigError(f"unknown deformer {kind!r} (choose from spline, harmonic)")
             handles = handles_from_greville(b.u_full(character.n_vertices), b.basis.nodes)
@@ -323,8 +344,7 @@ class ChainDeformer:
         return d.pose(logs=logs), d.pose_normals(logs=logs)
 
 
-def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: RigSpec,
-           where: str) -> ChainBinding:
+def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: RigSpec, where: str) -> ChainBinding:
     V = character.n_vertices
     rest = np.asarray(character.vertices, dtype=np.float64)
     sk = character.skeleton
@@ -343,8 +363,9 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
         parent = int(sk.parents[ids[0]])
         tip = ids[-1]
         leaf = len(sk.children(tip)) == 0
-        has_end = spec.end_site if spec.end_site is not None else (
-            rig.version >= 2 and leaf and spec.orientation == "follow")
+        has_end = (
+            spec.end_site if spec.end_site is not None else (rig.version >= 2 and leaf and spec.orientation == "follow")
+        )
         points = sk.rest_positions[list(ids)]
         end = end_site(character, tip) if has_end else None
         if end is not None:
@@ -353,8 +374,10 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
             raise RigError(f"{where}: end_site = true but no vertex skinned to {spec.tip!r} reaches past it")
         has_end = end is not None
         if len(points) < 2:
-            raise RigError(f"{where}: the chain {spec.root!r} → {spec.tip!r} has a single joint and no end site; "
-                           "choose a tip further down the skeleton")
+            raise RigError(
+                f"{where}: the chain {spec.root!r} → {spec.tip!r} has a single joint and no end site; "
+                "choose a tip further down the skeleton"
+            )
     lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
     if np.any(lengths <= 1e-9 * max(1.0, float(np.abs(points).max()))):
         bad = int(np.argmin(lengths))
@@ -376,8 +399,10 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
     bones: tuple[int, ...] = ()
     if spec.region == "skin":
         if sk is None or joint_ids is None or character.weights is None:
-            raise RigError(f"{where}: region.source = 'skin' needs a skinned character and skeleton joints; "
-                           "use region.source = 'distance' or 'vertices'")
+            raise RigError(
+                f"{where}: region.source = 'skin' needs a skinned character and skeleton joints; "
+                "use region.source = 'distance' or 'vertices'"
+            )
         bones = tuple(joint_ids[:-1])  # the tip's own vertices follow the tip joint
         dense = character.dense_weights()
         share_full = dense[:, list(bones)].sum(axis=1)
@@ -394,8 +419,10 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
         share_full = mask.astype(np.float64)
     region = np.flatnonzero(share_full > 0)
     if region.size == 0:
-        raise RigError(f"{where}: no vertex is skinned to the chain's bones (region {spec.region!r}); "
-                       "check root/tip, or use region.source = 'distance'")
+        raise RigError(
+            f"{where}: no vertex is skinned to the chain's bones (region {spec.region!r}); "
+            "check root/tip, or use region.source = 'distance'"
+        )
 
     # λ's constraints: 1 on the chain's tip, 0 where the chain has no share
     tip_set = _tip_set(character, spec, joint_ids, has_end, share_full, u_proj, cum, sk)
@@ -404,13 +431,14 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
     fixed = share_full == 0
     fixed[tip_set] = False
     if not fixed.any():  # the chain moves the whole mesh: hold the part around its root
-        fixed = (u_proj <= 0.5 * cum[1])
+        fixed = u_proj <= 0.5 * cum[1]
         fixed[tip_set] = False
     if not fixed.any():
         raise RigError(f"{where}: every vertex is at the chain's tip; the chain needs more bones")
     weighting = rig.weighting
-    lam = harmonic_field(rest, character.faces, np.flatnonzero(fixed), tip_set, weighting=weighting,
-                         weld=True, unconstrained=-1.0)
+    lam = harmonic_field(
+        rest, character.faces, np.flatnonzero(fixed), tip_set, weighting=weighting, weld=True, unconstrained=-1.0
+    )
     lam = np.where(lam < 0.0, np.nan, lam)  # -1: a piece no constraint reaches
     lam_r = lam[region]
     lost = ~np.isfinite(lam_r)
@@ -423,8 +451,10 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
     allowed = max_keys(n_bones)
     k = spec.keys if spec.keys is not None else min(DEFAULT_KEYS, allowed)
     if k > allowed:
-        raise RigError(f"{where}: keys = {k} but a chain of {n_bones} bone(s) allows at most {allowed}; "
-                       f"set keys = {allowed} or fewer (or add joints to the chain)")
+        raise RigError(
+            f"{where}: keys = {k} but a chain of {n_bones} bone(s) allows at most {allowed}; "
+            f"set keys = {allowed} or fewer (or add joints to the chain)"
+        )
     sample_u = sample_parameters(cum)
     basis = bspline(k, min(spec.degree, k - 1))
     fitter = KeyFitter(basis, sample_u, fixed={0: Motor.identity(), k - 1: Motor.identity()})
@@ -433,11 +463,30 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
     keys_fit = PoseFit(fitter, base_inv, np.asarray(chain.frames), n_bones)
     rest_fit = keys_fit.fit(np.broadcast_to(np.eye(3), (chain.n_bones + 1, 3, 3)), points)
     rest_keys = base * Motor.exp(rest_fit.key_logs)
-    return cls(spec=spec, joint_ids=joint_ids, parent=parent, has_end_site=has_end, chain=chain, pole=pole,
-               bones=bones, region=region, share=share_full[region], tip_set=tip_set, lam=lam, u=u,
-               sample_u=sample_u, basis=basis, keys_fit=keys_fit, base=base, base_inv=base_inv,
-               rest_fit=rest_fit, rest_keys=rest_keys, tolerance=rig.tolerance * chain.length,
-               max_iterations=rig.max_iterations, weighting=weighting)
+    return cls(
+        spec=spec,
+        joint_ids=joint_ids,
+        parent=parent,
+        has_end_site=has_end,
+        chain=chain,
+        pole=pole,
+        bones=bones,
+        region=region,
+        share=share_full[region],
+        tip_set=tip_set,
+        lam=lam,
+        u=u,
+        sample_u=sample_u,
+        basis=basis,
+        keys_fit=keys_fit,
+        base=base,
+        base_inv=base_inv,
+        rest_fit=rest_fit,
+        rest_keys=rest_keys,
+        tolerance=rig.tolerance * chain.length,
+        max_iterations=rig.max_iterations,
+        weighting=weighting,
+    )
 
 
 def _joint(sk: Any, ref: str | int | None, where: str) -> int:
@@ -445,8 +494,10 @@ def _joint(sk: Any, ref: str | int | None, where: str) -> int:
         try:
             return sk.index(ref)
         except RigkitError:
-            raise RigError(f"{where}: no joint named {ref!r} in the skeleton "
-                           f"(joints: {', '.join(sk.names[:40])}{' …' if len(sk) > 40 else ''})") from None
+            raise RigError(
+                f"{where}: no joint named {ref!r} in the skeleton "
+                f"(joints: {', '.join(sk.names[:40])}{' …' if len(sk) > 40 else ''})"
+            ) from None
     j = int(ref)  # type: ignore[arg-type]
     if not 0 <= j < len(sk):
         raise RigError(f"{where}: joint index {j} is outside 0..{len(sk) - 1}")
@@ -463,8 +514,15 @@ def _pole(sk: Any, spec: ChainSpec, where: str) -> np.ndarray | None:
     return np.asarray(spec.pole, dtype=np.float64)
 
 
-def _constraints(spec: ChainSpec, sk: Any, joint_ids: tuple[int, ...] | None, points: np.ndarray,
-                 frames0: np.ndarray, pole: np.ndarray | None, where: str) -> dict[int, Any] | None:
+def _constraints(
+    spec: ChainSpec,
+    sk: Any,
+    joint_ids: tuple[int, ...] | None,
+    points: np.ndarray,
+    frames0: np.ndarray,
+    pole: np.ndarray | None,
+    where: str,
+) -> dict[int, Any] | None:
     n = len(points) - 1
     out: dict[int, Any] = {}
     if spec.cone is not None:
@@ -478,7 +536,9 @@ def _constraints(spec: ChainSpec, sk: Any, joint_ids: tuple[int, ...] | None, po
             raise RigError(f"{where}: hinge joint {ref!r} is not in the chain")
         i = joint_ids.index(j)
         if i == 0 or i >= n:
-            raise RigError(f"{where}: hinge joint {ref!r} must be an inner joint of the chain (not its root or effector)")
+            raise RigError(
+                f"{where}: hinge joint {ref!r} must be an inner joint of the chain (not its root or effector)"
+            )
         d_in = points[i] - points[i - 1]
         d_out = points[i + 1] - points[i]
         d_in, d_out = d_in / np.linalg.norm(d_in), d_out / np.linalg.norm(d_out)
@@ -491,19 +551,30 @@ def _constraints(spec: ChainSpec, sk: Any, joint_ids: tuple[int, ...] | None, po
         else:
             axis = np.cross(d_in, d_out)  # deepen the rest bend
             if np.linalg.norm(axis) < 1e-6:
-                raise RigError(f"{where}: hinge joint {ref!r} is straight at rest; give the chain a pole "
-                               "so the bend has a direction")
+                raise RigError(
+                    f"{where}: hinge joint {ref!r} is straight at rest; give the chain a pole "
+                    "so the bend has a direction"
+                )
         axis = axis / np.linalg.norm(axis)
         out[i] = Hinge(axis=tuple(frames0[i].T @ axis), limits=HINGE_RANGE)
     return out or None
 
 
-def _tip_set(character: Character, spec: ChainSpec, joint_ids: tuple[int, ...] | None, has_end: bool,
-             share: np.ndarray, u_proj: np.ndarray, cum: np.ndarray, sk: Any) -> np.ndarray:
+def _tip_set(
+    character: Character,
+    spec: ChainSpec,
+    joint_ids: tuple[int, ...] | None,
+    has_end: bool,
+    share: np.ndarray,
+    u_proj: np.ndarray,
+    cum: np.ndarray,
+    sk: Any,
+) -> np.ndarray:
     """Vertices held at λ = 1, which move rigidly with the chain's tip frame: those the tip
     joint and its descendants own (a hand, a foot, a head: skin weight ≥ ½), or, for an
     explicit region or when the tip owns no vertex, the far part of the last bone (``cum``
-    the joints' arc-length parameters)."""
+    the joints' arc-length parameters).
+    """
     if spec.region == "skin" and joint_ids is not None and sk is not None:
         tip = joint_ids[-1]
         below = [tip, *sk.descendants(tip).tolist()]
@@ -515,4 +586,12 @@ def _tip_set(character: Character, spec: ChainSpec, joint_ids: tuple[int, ...] |
     return np.flatnonzero(near_end & (share > 0))
 
 
-__all__ = ["ChainBinding", "ChainDeformer", "PoseFit", "HINGE_RANGE", "frame_motors", "monotone_map", "project_on_polyline"]
+__all__ = [
+    "HINGE_RANGE",
+    "ChainBinding",
+    "ChainDeformer",
+    "PoseFit",
+    "frame_motors",
+    "monotone_map",
+    "project_on_polyline",
+]

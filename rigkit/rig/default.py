@@ -20,6 +20,7 @@ DEFAULT_CHAINS = (
     ("hind_leg_R", "hind_leg_R_upper", "hind_leg_R_foot", 4, 80.0),
 )
 
+
 def default_rig(detail: float = 1.0, **changes: Any) -> Rig:
     """The rig on the embedded default character: its tail, neck and four legs.
 
@@ -42,8 +43,13 @@ def default_rig(detail: float = 1.0, **changes: Any) -> Rig:
             lift = ((0.0, 0.0, 0.0), (0.05 * L, 0.25 * L, 0.15 * L), (0.0, 0.12 * L, 0.3 * L), (0.0, 0.0, 0.0))
             track = TrackSpec((0.0, 1.2, 2.4, 4.0), lift, "cubic")
         elif name == "neck":  # look up, to the left, to the right, back
-            look = ((0.0, 0.0, 0.0), (0.0, 0.2 * L, -0.02 * L), (0.25 * L, 0.05 * L, -0.03 * L),
-                    (-0.25 * L, 0.05 * L, -0.03 * L), (0.0, 0.0, 0.0))
+            look = (
+                (0.0, 0.0, 0.0),
+                (0.0, 0.2 * L, -0.02 * L),
+                (0.25 * L, 0.05 * L, -0.03 * L),
+                (-0.25 * L, 0.05 * L, -0.03 * L),
+                (0.0, 0.0, 0.0),
+            )
             track = TrackSpec((0.0, 0.8, 1.8, 3.0, 4.0), look, "cubic")
         # as `rigkit init` rigs a character: the head turns with the neck, a foot stays flat
         extra = {"end_site": False} if name == "neck" else {"orientation": "hold"} if "leg" in name else {}

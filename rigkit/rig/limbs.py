@@ -611,7 +611,8 @@ def _track(lm: _Limbs, limb: Limb) -> tuple[list[float], np.ndarray, list[str]]:
 
 def _uses_end_site(limb: Limb) -> bool:
     """Whether the rig adds an end site past the limb's tip (when the tip is a leaf with vertices
-    beyond it): not when the file says ``end_site = false`` or the tip's rotation is held."""
+    beyond it): not when the file says ``end_site = false`` or the tip's rotation is held.
+    """
     return limb.end_site is not False and limb.orientation == "follow"
 
 

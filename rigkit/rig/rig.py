@@ -43,8 +43,8 @@ from rigkit.images import decode_image
 from rigkit.model import Character
 from rigkit.rig.bake import Frames, bake, export
 from rigkit.rig.binding import ChainBinding, ChainDeformer
-from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.scripted import default_tracks
+from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.track import Track
 
 #: points drawn along each chain's posed centre line
@@ -58,16 +58,16 @@ class ChainPose:
     """One chain of a solved frame (world space)."""
 
     name: str
-    points: np.ndarray        #: (n+1, 3) solved IK points (joints, then the end site)
-    target: np.ndarray        #: (3,) the IK target
-    error: float              #: effector distance to the target
-    reached: bool             #: whether the error is within the tolerance
-    key_logs: np.ndarray      #: (K, 6) fitted keys X_j, relative to the chain's base (rest space)
-    key_motors: Motor         #: (K,) each key's motion from rest (world)
-    carrier: Motor            #: the motion G of the chain's root parent joint (identity: none)
-    path: np.ndarray          #: (S, 3) the posed centre line
-    fit_residual: float       #: max log residual of the key-motor fit
-    ik: IKResult              #: the rest-space IK result (warm start for the next frame)
+    points: np.ndarray  #: (n+1, 3) solved IK points (joints, then the end site)
+    target: np.ndarray  #: (3,) the IK target
+    error: float  #: effector distance to the target
+    reached: bool  #: whether the error is within the tolerance
+    key_logs: np.ndarray  #: (K, 6) fitted keys X_j, relative to the chain's base (rest space)
+    key_motors: Motor  #: (K,) each key's motion from rest (world)
+    carrier: Motor  #: the motion G of the chain's root parent joint (identity: none)
+    path: np.ndarray  #: (S, 3) the posed centre line
+    fit_residual: float  #: max log residual of the key-motor fit
+    ik: IKResult  #: the rest-space IK result (warm start for the next frame)
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,10 +79,10 @@ class Pose:
     and ``fit_residual`` the largest over the chains.
     """
 
-    positions: np.ndarray              #: (V, 3) deformed vertices (whole mesh)
-    normals: np.ndarray                #: (V, 3) unit normals
+    positions: np.ndarray  #: (V, 3) deformed vertices (whole mesh)
+    normals: np.ndarray  #: (V, 3) unit normals
     chains: tuple[ChainPose, ...]
-    skeleton: np.ndarray | None        #: (J, 4, 4) posed world transforms of every joint
+    skeleton: np.ndarray | None  #: (J, 4, 4) posed world transforms of every joint
 
     def chain(self, name: str) -> ChainPose:
         for c in self.chains:
@@ -125,7 +125,8 @@ class Pose:
 
 class _Blend:
     """The skinning half of a frame: per affected vertex its weights ω on the skeleton's
-    joints (the skin weight on no chain bone, in the character's k-influence layout)."""
+    joints (the skin weight on no chain bone, in the character's k-influence layout).
+    """
 
     def __init__(self, character: Character, bindings: tuple[ChainBinding, ...]):
         V = character.n_vertices
@@ -150,12 +151,14 @@ class _Blend:
                 w[b.region] *= (1.0 - b.share)[:, None]
             taken[b.region] += b.share
         if np.any(taken > 1.0 + 1e-9):
-            raise RigError(f"{int(np.sum(taken > 1 + 1e-9))} vertices are moved by more than one chain's "
-                           "explicit region; make the regions disjoint")
+            raise RigError(
+                f"{int(np.sum(taken > 1 + 1e-9))} vertices are moved by more than one chain's "
+                "explicit region; make the regions disjoint"
+            )
         on_moved = (moved[idx] & (w > 0)).any(axis=1) | (taken > 0)
-        self.vertices = np.flatnonzero(on_moved)            #: (A,) vertices a pose can move
+        self.vertices = np.flatnonzero(on_moved)  #: (A,) vertices a pose can move
         self.idx = np.ascontiguousarray(idx[self.vertices])  #: (A, k)
-        self.w = np.ascontiguousarray(w[self.vertices])      #: (A, k)
+        self.w = np.ascontiguousarray(w[self.vertices])  #: (A, k)
         self.rest = np.asarray(character.vertices, dtype=np.float64)[self.vertices]
         self.rest_normals = np.asarray(character.normals, dtype=np.float64)[self.vertices]
         self.moved = moved
@@ -217,8 +220,12 @@ class Rig:
         #: bound to the rest path (S⁰(u)⁻¹ applied), so a posed path is one exp and one apply
         self._rest_lines = {b.name: _centre_line(b, self._path_u) for b in built}
         self._path_w = {b.name: b.basis(self._path_u) for b in built}
-        self._path_bound = {b.name: (b.base * Motor.exp(self._path_w[b.name] @ b.rest_fit.key_logs)).inv().apply(
-            self._rest_lines[b.name]) for b in built}
+        self._path_bound = {
+            b.name: (b.base * Motor.exp(self._path_w[b.name] @ b.rest_fit.key_logs))
+            .inv()
+            .apply(self._rest_lines[b.name])
+            for b in built
+        }
         #: each chain's rest pose as an IK result (the warm start of a chain at rest)
         self._rest_results = {b.name: b.chain.solve(b.rest_effector) for b in built}
         self._deformer_override: str | None = None
@@ -231,8 +238,10 @@ class Rig:
         for b in bindings:
             for j in b.bones:
                 if j in owner:
-                    raise RigError(f"chains {owner[j]!r} and {b.name!r} both bend the bone of joint {j}; "
-                                   "a bone belongs to one chain (start one chain where the other ends)")
+                    raise RigError(
+                        f"chains {owner[j]!r} and {b.name!r} both bend the bone of joint {j}; "
+                        "a bone belongs to one chain (start one chain where the other ends)"
+                    )
                 owner[j] = b.name
 
     # ------------------------------------------------------------------ construction
@@ -265,7 +274,7 @@ class Rig:
         raise RigError(f"no chain named {name!r} (chains: {', '.join(self.chain_names)})")
 
     @property
-    def chain(self):  # noqa: ANN201 - ik.Chain of the first chain (single-chain use, the viewer)
+    def chain(self):
         return self.bindings[0].chain
 
     @property
@@ -291,7 +300,7 @@ class Rig:
         return self.bindings[0].rest_effector
 
     @property
-    def basis(self):  # noqa: ANN201
+    def basis(self):
         """The first chain's key-motor basis (a clamped B-spline, :mod:`skins.bases`)."""
         return self.bindings[0].basis
 
@@ -340,7 +349,8 @@ class Rig:
     def skeleton_weights(self) -> np.ndarray:
         """(V, J) the part of each vertex's skin weight that the character's own skinning
         keeps (on no chain bone); (V, 1) weights of the rest position for a character
-        without a skeleton. With the chains' shares each row sums to one."""
+        without a skeleton. With the chains' shares each row sums to one.
+        """
         bl = self._blend
         V = self.character.n_vertices
         if self.character.skeleton is None:
@@ -373,7 +383,8 @@ class Rig:
 
     def fields(self) -> dict[str, np.ndarray]:
         """Scalar fields (V,) for heat maps, per chain: the harmonic field λ, the chain
-        parameter u, the deformer's share of each vertex, and each key's harmonic weight."""
+        parameter u, the deformer's share of each vertex, and each key's harmonic weight.
+        """
         V = self.character.n_vertices
         out: dict[str, np.ndarray] = {}
         for i, b in enumerate(self.bindings):
@@ -406,8 +417,13 @@ class Rig:
         out[0] = _point(targets, f"target of chain {self.bindings[0].name!r}")
         return out
 
-    def pose(self, targets: ArrayLike | Mapping[str, ArrayLike] | None = None, *, warm: Pose | None = None,
-             deformer: str | None = None) -> Pose:
+    def pose(
+        self,
+        targets: ArrayLike | Mapping[str, ArrayLike] | None = None,
+        *,
+        warm: Pose | None = None,
+        deformer: str | None = None,
+    ) -> Pose:
         """Solve every chain for its target, pose the skeleton, fit and deform.
 
         Parameters
@@ -421,11 +437,18 @@ class Rig:
         """
         return self.pose_frame(self._targets(targets), warm=warm, deformer=deformer)
 
-    def pose_frame(self, targets: list[np.ndarray | None], *, warm: Pose | None = None, deformer: str | None = None,
-                   out: tuple[np.ndarray, np.ndarray] | None = None) -> Pose:
+    def pose_frame(
+        self,
+        targets: list[np.ndarray | None],
+        *,
+        warm: Pose | None = None,
+        deformer: str | None = None,
+        out: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> Pose:
         """:meth:`pose` for already checked targets (one per chain, rig order, None for a
         chain that keeps its rest pose); ``out`` optionally gives the (V, 3) arrays to write
-        positions and normals into."""
+        positions and normals into.
+        """
         if warm is not None and not isinstance(warm, Pose):
             raise RigError(f"warm must be a Pose of this rig (or None), got {type(warm).__name__}")
         if deformer is not None and deformer not in self.deformers:
@@ -453,15 +476,21 @@ class Rig:
         return Pose(positions, normals, chains, world)
 
     def _carrier(self, b: ChainBinding, world: np.ndarray | None) -> Motor:
-        if b.parent < 0 or world is None or not self._blend.moved[b.parent] \
-                or np.array_equal(world[b.parent], self._rest_world[b.parent]):
+        if (
+            b.parent < 0
+            or world is None
+            or not self._blend.moved[b.parent]
+            or np.array_equal(world[b.parent], self._rest_world[b.parent])
+        ):
             return _IDENTITY  # exactly: a chain below a chain at rest is at rest too
         return Motor.from_matrix(world[b.parent] @ self._rest_world_inv[b.parent])
 
-    def _solve_chain(self, b: ChainBinding, target: np.ndarray | None, carrier: Motor,
-                     warm: IKResult | None) -> ChainPose:
+    def _solve_chain(
+        self, b: ChainBinding, target: np.ndarray | None, carrier: Motor, warm: IKResult | None
+    ) -> ChainPose:
         """FABRIK in the chain's rest space; a warm solve that misses is retried from rest and
-        the closer kept (FABRIK creeps toward targets near full reach from a bent start)."""
+        the closer kept (FABRIK creeps toward targets near full reach from a bent start).
+        """
         inv = carrier.inv()
         if target is None:
             local = b.rest_effector
@@ -470,9 +499,19 @@ class Rig:
             local = inv.apply(target)
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
             res = self._rest_results[b.name]
-            return ChainPose(b.name, carrier.apply(res.positions), np.array(target, dtype=np.float64), 0.0, True,
-                             b.rest_fit.key_logs, carrier * Motor.identity(b.n_keys), carrier,
-                             carrier.apply(self._rest_lines[b.name]), float(b.rest_fit.max_residual), res)
+            return ChainPose(
+                b.name,
+                carrier.apply(res.positions),
+                np.array(target, dtype=np.float64),
+                0.0,
+                True,
+                b.rest_fit.key_logs,
+                carrier * Motor.identity(b.n_keys),
+                carrier,
+                carrier.apply(self._rest_lines[b.name]),
+                float(b.rest_fit.max_residual),
+                res,
+            )
         pole = None if b.pole is None else inv.apply(b.pole)
         res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole)
         if warm is not None and not res.reached:
@@ -483,14 +522,25 @@ class Rig:
         fit = b.fit(res.rotations(), positions)
         motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
         path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
-        return ChainPose(b.name, carrier.apply(positions), np.array(target, dtype=np.float64), float(res.error),
-                         bool(res.reached), fit.key_logs, motions, carrier, carrier.apply(path),
-                         float(fit.max_residual), res)
+        return ChainPose(
+            b.name,
+            carrier.apply(positions),
+            np.array(target, dtype=np.float64),
+            float(res.error),
+            bool(res.reached),
+            fit.key_logs,
+            motions,
+            carrier,
+            carrier.apply(path),
+            float(fit.max_residual),
+            res,
+        )
 
     def _at_rest(self, b: ChainBinding, local_target: np.ndarray, warm: IKResult | None) -> bool:
         """Whether the chain's answer is its rest pose: the target is the rest effector (to
         rounding) and the chain starts from rest. FABRIK itself would not always keep a
-        straight limb there (it tilts a stretched chain toward its pole to unstick it)."""
+        straight limb there (it tilts a stretched chain toward its pole to unstick it).
+        """
         rest = self._rest_results[b.name]
         if np.linalg.norm(local_target - rest.positions[-1]) > 1e-12 * b.chain.length:
             return False
@@ -499,7 +549,8 @@ class Rig:
     def _chain_world(self, b: ChainBinding, pose: ChainPose, carrier: Motor) -> dict[int, np.ndarray]:
         """Posed world transforms of the chain's joints: G · D_i · rest_i, with D_i the IK
         joint motion (rotation R_i about the joint, which moves to p_i); with
-        ``orientation = "hold"`` the tip keeps its rest world rotation."""
+        ``orientation = "hold"`` the tip keeps its rest world rotation.
+        """
         assert b.joint_ids is not None
         rot = pose.ik.rotations()
         pos = np.asarray(pose.ik.positions)
@@ -512,8 +563,14 @@ class Rig:
             out[j][:3, :3] = self._rest_world[j, :3, :3]
         return out
 
-    def _deform_into(self, chains: tuple[ChainPose, ...], deltas: np.ndarray | None, deformer: str | None,
-                     positions: np.ndarray, normals: np.ndarray) -> None:
+    def _deform_into(
+        self,
+        chains: tuple[ChainPose, ...],
+        deltas: np.ndarray | None,
+        deformer: str | None,
+        positions: np.ndarray,
+        normals: np.ndarray,
+    ) -> None:
         bl = self._blend
         if bl.vertices.size == 0:
             return
@@ -547,7 +604,8 @@ class Rig:
     # ------------------------------------------------------------------ baking
     def tracks(self) -> dict[str, Track]:
         """Each chain's track from the rig file, or the scripted track for chains that have
-        none (:func:`rigkit.rig.scripted.default_tracks`)."""
+        none (:func:`rigkit.rig.scripted.default_tracks`).
+        """
         return default_tracks(self.bindings)
 
     def track(self) -> Track:
@@ -558,11 +616,18 @@ class Rig:
         """Pose every frame of the chains' tracks; see :func:`rigkit.rig.bake.bake`."""
         return bake(self, tracks, **options)
 
-    def export(self, path: str | os.PathLike, frames: Frames | None = None, *,
-               track: Track | Mapping[str, Track] | None = None, encoding: str | None = None,
-               name: str = "rigkit") -> ExportReport:
+    def export(
+        self,
+        path: str | os.PathLike,
+        frames: Frames | None = None,
+        *,
+        track: Track | Mapping[str, Track] | None = None,
+        encoding: str | None = None,
+        name: str = "rigkit",
+    ) -> ExportReport:
         """Bake (unless ``frames`` are given) and write an animated glTF; see
-        :func:`rigkit.rig.bake.export`."""
+        :func:`rigkit.rig.bake.export`.
+        """
         return export(self, path, frames, tracks=track, encoding=encoding, name=name)
 
 
@@ -593,4 +658,4 @@ def _point(value: ArrayLike, what: str) -> np.ndarray:
     return p
 
 
-__all__ = ["ChainPose", "PATH_SAMPLES", "Pose", "Rig"]
+__all__ = ["PATH_SAMPLES", "ChainPose", "Pose", "Rig"]

@@ -12,14 +12,16 @@ from rigkit.rig.track import Track
 #: the scripted track's keys: offsets in units of the chain's length, along the chain back
 #: toward its root, up, and to the side
 _SCRIPT_TIMES = np.array([0.0, 0.8, 1.6, 2.4, 3.2, 4.0])
-_SCRIPT_KEYS = np.array([
-    [0.0, 0.0, 0.0],
-    [-0.30, 0.45, 0.15],
-    [-0.25, 0.25, 0.55],
-    [-0.20, 0.35, -0.55],
-    [-0.45, 0.55, 0.0],
-    [0.0, 0.0, 0.0],
-])
+_SCRIPT_KEYS = np.array(
+    [
+        [0.0, 0.0, 0.0],
+        [-0.30, 0.45, 0.15],
+        [-0.25, 0.25, 0.55],
+        [-0.20, 0.35, -0.55],
+        [-0.45, 0.55, 0.0],
+        [0.0, 0.0, 0.0],
+    ]
+)
 
 
 def scripted_track(binding: ChainBinding, scale: float = 1.0) -> Track:

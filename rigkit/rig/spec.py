@@ -179,8 +179,10 @@ class ChainSpec:
             _choice(f"{at} track", "interpolation", self.track.interpolation, INTERPOLATIONS)
             _choice(f"{at} track", "space", self.track.space, SPACES)
             if len(self.track.times) != len(self.track.targets) or not self.track.times:
-                raise RigError(f"{at}: track needs as many targets as times (got {len(self.track.times)} "
-                               f"times, {len(self.track.targets)} targets), at least one")
+                raise RigError(
+                    f"{at}: track needs as many targets as times (got {len(self.track.times)} "
+                    f"times, {len(self.track.targets)} targets), at least one"
+                )
 
 
 @dataclass(frozen=True)
@@ -250,8 +252,9 @@ class RigSpec:
         for c in self.chains:
             if c.name == name:
                 return c
-        raise RigError(f"{self.source or 'rig'}: no chain named {name!r} "
-                       f"(chains: {', '.join(c.name for c in self.chains)})")
+        raise RigError(
+            f"{self.source or 'rig'}: no chain named {name!r} (chains: {', '.join(c.name for c in self.chains)})"
+        )
 
     def with_(self, **changes: Any) -> RigSpec:
         """A copy with rig settings changed; chain fields apply to every chain.
@@ -274,9 +277,15 @@ class RigSpec:
         lines = [f"rigkit_rig = {FORMAT_VERSION}"]
         if self.character is not None:
             lines.append(f"character = {toml_value(self.character)}")
-        lines += ["", "[ik]", f"tolerance = {toml_value(self.tolerance)}",
-                  f"max_iterations = {self.max_iterations}",
-                  "", "[fields]", f"weighting = {toml_value(self.weighting)}"]
+        lines += [
+            "",
+            "[ik]",
+            f"tolerance = {toml_value(self.tolerance)}",
+            f"max_iterations = {self.max_iterations}",
+            "",
+            "[fields]",
+            f"weighting = {toml_value(self.weighting)}",
+        ]
         defaults = ChainSpec()
         for c in self.chains:
             body: dict[str, Any] = {"name": c.name}
@@ -304,10 +313,13 @@ class RigSpec:
                 lines += ["[chain.region]"] + [f"{k} = {toml_value(v)}" for k, v in region.items()]
             if c.track is not None:
                 t = c.track
-                lines += ["[chain.track]", f"space = {toml_value(t.space)}",
-                          f"interpolation = {toml_value(t.interpolation)}",
-                          f"times = {toml_value(list(t.times))}",
-                          f"targets = {toml_value([list(p) for p in t.targets])}"]
+                lines += [
+                    "[chain.track]",
+                    f"space = {toml_value(t.space)}",
+                    f"interpolation = {toml_value(t.interpolation)}",
+                    f"times = {toml_value(list(t.times))}",
+                    f"targets = {toml_value([list(p) for p in t.targets])}",
+                ]
         lines += ["", "[bake]", f"fps = {toml_value(self.fps)}", f"encoding = {toml_value(self.encoding)}"]
         if self.duration is not None:
             lines.append(f"duration = {toml_value(self.duration)}")
@@ -348,8 +360,10 @@ class RigSpec:
         if version is None:
             raise RigError(f"{where}: missing 'rigkit_rig = {FORMAT_VERSION}' (the format version)")
         if isinstance(version, bool) or version not in (1, 2):
-            raise RigError(f"{where}: rig format version {_short(version)} is not supported "
-                           f"(this rigkit reads versions 1 and {FORMAT_VERSION})")
+            raise RigError(
+                f"{where}: rig format version {_short(version)} is not supported "
+                f"(this rigkit reads versions 1 and {FORMAT_VERSION})"
+            )
         return _from_v1(doc, where, source) if version == 1 else _from_v2(doc, where, source)
 
     def resolve_character(self) -> Path | None:
@@ -364,8 +378,22 @@ class RigSpec:
 
 # ---------------------------------------------------------------------- parsing
 _V2_TOP = {"rigkit_rig", "character", "ik", "fields", "chain", "bake"}
-_V2_CHAIN = {"name", "root", "tip", "positions", "keys", "degree", "deformer", "cone", "pole", "hinge",
-             "orientation", "end_site", "region", "track"}
+_V2_CHAIN = {
+    "name",
+    "root",
+    "tip",
+    "positions",
+    "keys",
+    "degree",
+    "deformer",
+    "cone",
+    "pole",
+    "hinge",
+    "orientation",
+    "end_site",
+    "region",
+    "track",
+}
 _REGION = {"source", "threshold", "radius", "deform"}
 _TRACK = {"space", "interpolation", "times", "targets"}
 _IK = {"tolerance", "max_iterations"}
@@ -395,25 +423,27 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
         rget = _Getter(region, f"{where}: {label}: region")
         track = _table(c, "track", f"{where}: {label}")
         _known(track, _TRACK, f"[chain.track] of {label}", where)
-        chains.append(ChainSpec(
-            name=get("name", f"chain{i}", _str),
-            root=get("root", None, _joint_ref),
-            tip=get("tip", None, _joint_ref),
-            positions=get("positions", None, _points),
-            keys=get("keys", None, _int),
-            degree=get("degree", 3, _int),
-            deformer=get("deformer", "spline", _str),
-            cone=get("cone", None, _float),
-            pole=get("pole", None, _pole),
-            hinge=get("hinge", (), _joint_refs),
-            orientation=get("orientation", "follow", _str),
-            end_site=get("end_site", None, _bool),
-            region=rget("source", "skin", _str),
-            threshold=rget("threshold", 0.0, _float),
-            radius=rget("radius", None, _float),
-            deform=rget("deform", None, _indices),
-            track=_track(track, f"{where}: {label}: track") if track else None,
-        ))
+        chains.append(
+            ChainSpec(
+                name=get("name", f"chain{i}", _str),
+                root=get("root", None, _joint_ref),
+                tip=get("tip", None, _joint_ref),
+                positions=get("positions", None, _points),
+                keys=get("keys", None, _int),
+                degree=get("degree", 3, _int),
+                deformer=get("deformer", "spline", _str),
+                cone=get("cone", None, _float),
+                pole=get("pole", None, _pole),
+                hinge=get("hinge", (), _joint_refs),
+                orientation=get("orientation", "follow", _str),
+                end_site=get("end_site", None, _bool),
+                region=rget("source", "skin", _str),
+                threshold=rget("threshold", 0.0, _float),
+                radius=rget("radius", None, _float),
+                deform=rget("deform", None, _indices),
+                track=_track(track, f"{where}: {label}: track") if track else None,
+            )
+        )
     iget, fget, bget = (_Getter(t, f"{where}: [{n}]") for t, n in ((ik, "ik"), (fields_, "fields"), (bake, "bake")))
     top = _Getter(doc, where)
     return RigSpec(
@@ -622,5 +652,16 @@ def toml_value(v: Any) -> str:
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
-__all__ = ["ChainSpec", "DEFAULT_KEYS", "DEFORMERS", "ENCODINGS", "FORMAT_VERSION", "ORIENTATIONS",
-           "REGION_SOURCES", "RigSpec", "TrackSpec", "max_keys", "toml_value"]
+__all__ = [
+    "DEFAULT_KEYS",
+    "DEFORMERS",
+    "ENCODINGS",
+    "FORMAT_VERSION",
+    "ORIENTATIONS",
+    "REGION_SOURCES",
+    "ChainSpec",
+    "RigSpec",
+    "TrackSpec",
+    "max_keys",
+    "toml_value",
+]

@@ -36,8 +36,7 @@ class Track:
             raise InputError("track times and targets must be finite")
         if len(t) > 1 and np.any(np.diff(t) <= 0):
             i = int(np.argmax(np.diff(t) <= 0))
-            raise InputError(f"track times must be strictly increasing (times[{i + 1}] = {t[i + 1]} "
-                             f"after {t[i]})")
+            raise InputError(f"track times must be strictly increasing (times[{i + 1}] = {t[i + 1]} after {t[i]})")
         if self.interpolation not in INTERPOLATIONS:
             raise InputError(f"track interpolation must be one of {INTERPOLATIONS}, got {self.interpolation!r}")
         t.setflags(write=False)

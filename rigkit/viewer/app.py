@@ -46,11 +46,19 @@ PICK_SLACK = 4.0  # pixels beyond the handle's drawn radius that still grab it
 
 def _config(samples: int) -> list:
     """Window configs to try, best first (MSAA is optional; depth is not)."""
-    base = dict(double_buffer=True, depth_size=24, major_version=3, minor_version=3,
-                forward_compatible=True, red_size=8, green_size=8, blue_size=8, alpha_size=8)
+    base = dict(
+        double_buffer=True,
+        depth_size=24,
+        major_version=3,
+        minor_version=3,
+        forward_compatible=True,
+        red_size=8,
+        green_size=8,
+        blue_size=8,
+        alpha_size=8,
+    )
     configs = [gl.Config(sample_buffers=1, samples=samples, **base)] if samples else []
-    return configs + [gl.Config(**base), gl.Config(double_buffer=True, depth_size=16,
-                                                     major_version=3, minor_version=3)]
+    return configs + [gl.Config(**base), gl.Config(double_buffer=True, depth_size=16, major_version=3, minor_version=3)]
 
 
 def software_renderer() -> bool:
@@ -77,11 +85,21 @@ def _unique(folder: Path, stem: str, suffix: str) -> Path:
 class PreviewWindow(pyglet.window.Window):
     """A pyglet window showing ``rig``; ``out_dir`` receives screenshots and exported takes;
     ``state_path`` (optional) gets a JSON summary of the final state when the window closes;
-    ``samples`` is the multisampling level (default: 4, or none on a software rasterizer)."""
+    ``samples`` is the multisampling level (default: 4, or none on a software rasterizer).
+    """
 
-    def __init__(self, rig, *, width: int = 1280, height: int = 720, visible: bool = True,
-                 out_dir: str | os.PathLike = ".", state_path: str | os.PathLike | None = None,
-                 caption: str = "rigkit preview", samples: int | None = None):
+    def __init__(
+        self,
+        rig,
+        *,
+        width: int = 1280,
+        height: int = 720,
+        visible: bool = True,
+        out_dir: str | os.PathLike = ".",
+        state_path: str | os.PathLike | None = None,
+        caption: str = "rigkit preview",
+        samples: int | None = None,
+    ):
         if samples is None:  # multisampling doubles a frame's cost on a software rasterizer
             samples = 0 if software_renderer() else 4
         last = None
@@ -142,15 +160,26 @@ class PreviewWindow(pyglet.window.Window):
 
         self._batch = pyglet.graphics.Batch()
         back, front = pyglet.graphics.Group(order=0), pyglet.graphics.Group(order=1)
-        self._help_bg = pyglet.shapes.Rectangle(0, 0, 10, 10, color=(10, 12, 16, 170),
-                                                batch=self._batch, group=back)
-        self._help = pyglet.text.Label(HELP, x=14, y=height - 14, anchor_y="top", multiline=True,
-                                       width=340, font_name="monospace", font_size=10,
-                                       color=(235, 235, 240, 255), batch=self._batch, group=front)
-        self._status = pyglet.text.Label("", x=10, y=10, font_name="monospace", font_size=10,
-                                         color=(18, 20, 24, 255), batch=self._batch, group=front)
-        self._note = pyglet.text.Label("", x=10, y=28, font_name="monospace", font_size=10,
-                                       color=(120, 40, 0, 255), batch=self._batch, group=front)
+        self._help_bg = pyglet.shapes.Rectangle(0, 0, 10, 10, color=(10, 12, 16, 170), batch=self._batch, group=back)
+        self._help = pyglet.text.Label(
+            HELP,
+            x=14,
+            y=height - 14,
+            anchor_y="top",
+            multiline=True,
+            width=340,
+            font_name="monospace",
+            font_size=10,
+            color=(235, 235, 240, 255),
+            batch=self._batch,
+            group=front,
+        )
+        self._status = pyglet.text.Label(
+            "", x=10, y=10, font_name="monospace", font_size=10, color=(18, 20, 24, 255), batch=self._batch, group=front
+        )
+        self._note = pyglet.text.Label(
+            "", x=10, y=28, font_name="monospace", font_size=10, color=(120, 40, 0, 255), batch=self._batch, group=front
+        )
         self._show(self.rig.reset())
         self._layout_help()
 
@@ -275,8 +304,13 @@ class PreviewWindow(pyglet.window.Window):
     # -- drawing -------------------------------------------------------------------------
     def _draw_scene(self, w: int, h: int) -> None:
         _scene.clear(w, h)
-        self.scene.draw(self.camera.view_projection(), self.camera.eye, heat=self.heat_field is not None,
-                        wireframe=self.wireframe, skeleton=self.skeleton)
+        self.scene.draw(
+            self.camera.view_projection(),
+            self.camera.eye,
+            heat=self.heat_field is not None,
+            wireframe=self.wireframe,
+            skeleton=self.skeleton,
+        )
 
     def on_draw(self) -> None:
         now = time.perf_counter()
@@ -294,8 +328,10 @@ class PreviewWindow(pyglet.window.Window):
             self._status_at = now + 0.5
             fps = 1e3 / self.frame_ms if self.frame_ms > 0 else 0.0
             rec = "  ● REC" if self.recording else ""
-            text = (f"{self.frame_ms:5.1f} ms/frame  {fps:5.1f} fps  compute {self.compute_ms:5.2f} ms"
-                    f"  deformer {self.rig.deformer}  heat {self.heat_field or 'off'}{rec}")
+            text = (
+                f"{self.frame_ms:5.1f} ms/frame  {fps:5.1f} fps  compute {self.compute_ms:5.2f} ms"
+                f"  deformer {self.rig.deformer}  heat {self.heat_field or 'off'}{rec}"
+            )
             if text != self._status.text:
                 self._status.text = text
             if self._message and now > self._message_until:
@@ -416,13 +452,18 @@ class PreviewWindow(pyglet.window.Window):
             "last_screenshot": None if self.last_screenshot is None else str(self.last_screenshot),
             "frames": self.frames,
             "solves": self.solves,
-            "camera": {"center": self.camera.center.tolist(), "distance": self.camera.distance,
-                       "yaw": self.camera.yaw, "pitch": self.camera.pitch},
+            "camera": {
+                "center": self.camera.center.tolist(),
+                "distance": self.camera.distance,
+                "yaw": self.camera.yaw,
+                "pitch": self.camera.pitch,
+            },
         }
 
     def close(self) -> None:
         """Close the window; the final state is kept (``final_state``) and written to
-        ``state_path`` first, however the window closes (Esc, Q, the window manager)."""
+        ``state_path`` first, however the window closes (Esc, Q, the window manager).
+        """
         if getattr(self, "pose", None) is not None and not hasattr(self, "final_state"):
             self.final_state = self.state()
             if self.state_path is not None:

@@ -29,8 +29,7 @@ from rigkit.viewer.offscreen import Snapshot
 _PATHS = {"translation": 3, "rotation": 4, "scale": 3}
 
 
-def sample(times: np.ndarray, values: np.ndarray, interpolation: str, t: float,
-           rotation: bool = False) -> np.ndarray:
+def sample(times: np.ndarray, values: np.ndarray, interpolation: str, t: float, rotation: bool = False) -> np.ndarray:
     """Value of one animation sampler at time ``t`` (held constant outside its key range).
 
     ``values`` is (T, n) for LINEAR/STEP and (3T, n) — in-tangent, value, out-tangent per
@@ -59,7 +58,7 @@ def sample(times: np.ndarray, values: np.ndarray, interpolation: str, t: float,
             s2, s3 = s * s, s * s * s
             out = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1
         elif rotation:  # scipy's Slerp takes the shorter way round, as glTF viewers do
-            out = Slerp([0.0, 1.0], Rotation.from_quat(key_values[k:k + 2]))(s).as_quat()
+            out = Slerp([0.0, 1.0], Rotation.from_quat(key_values[k : k + 2]))(s).as_quat()
         else:
             out = (1 - s) * key_values[k] + s * key_values[k + 1]
     if rotation:
@@ -92,8 +91,7 @@ def posed_json(doc: Document, t: float, animation: int = 0) -> dict:
         values = doc.accessor(smp.get("output"), f"{where}.samplers[{si}].output")
         interp = smp.get("interpolation", "LINEAR")
         if interp not in ("LINEAR", "STEP", "CUBICSPLINE"):
-            raise GLTFError(f"{where}.samplers[{si}].interpolation {interp!r} is not a glTF interpolation",
-                            doc.path)
+            raise GLTFError(f"{where}.samplers[{si}].interpolation {interp!r} is not a glTF interpolation", doc.path)
         try:
             value = sample(times, values, interp, t, rotation=path == "rotation")
         except ValueError as exc:  # zero quaternions, key counts that do not match
@@ -109,7 +107,8 @@ def posed_json(doc: Document, t: float, animation: int = 0) -> dict:
 def posed_character(doc: Document, t: float, animation: int = 0) -> Character:
     """The document's character posed by ``animations[animation]`` at time ``t`` (its rest pose
     when it has no animation). The posed JSON is handed to the loader in memory, sharing the
-    document's buffers; errors name the document's file."""
+    document's buffers; errors name the document's file.
+    """
     if not np.isfinite(t):
         raise InputError(f"--time must be a finite number of seconds, got {t}")
     if not doc.items("animations"):
@@ -119,7 +118,8 @@ def posed_character(doc: Document, t: float, animation: int = 0) -> Character:
 
 def character_at(path: str | os.PathLike, t: float = 0.0, animation: int = 0) -> Character:
     """The file's character posed by its animation at time ``t`` (its rest pose when it has
-    no animation), as a :class:`rigkit.gltf.Character`."""
+    no animation), as a :class:`rigkit.gltf.Character`.
+    """
     if not np.isfinite(t):
         raise InputError(f"--time must be a finite number of seconds, got {t}")
     return posed_character(read_document(path), t, animation)
@@ -127,7 +127,6 @@ def character_at(path: str | os.PathLike, t: float = 0.0, animation: int = 0) ->
 
 def animation_duration(path: str | os.PathLike) -> float:
     """The last key time over all samplers of the file's first animation (0 without one)."""
-
     doc = read_document(path)
     anims = doc.items("animations")
     if not anims:
@@ -140,8 +139,6 @@ def animation_duration(path: str | os.PathLike) -> float:
 
 def snapshot_of_file(path: str | os.PathLike, t: float = 0.0) -> Snapshot:
     """What ``rigkit render FILE --time T`` draws: the mesh at T, textured if it has one."""
-
-
     doc = read_document(path)  # read once: the posed and the rest character share it
     c = posed_character(doc, t)
     rest = character_from_document(doc).vertices  # the view depends on the rest shape, not on t
@@ -149,6 +146,8 @@ def snapshot_of_file(path: str | os.PathLike, t: float = 0.0) -> Snapshot:
         rest = c.vertices
     texture = None
     if c.materials and c.materials[0].base_color_texture is not None:
-        texture = decode_image(c.materials[0].base_color_texture,
-                               where=f"{os.fspath(path)}: material {c.materials[0].name!r} base color texture")
+        texture = decode_image(
+            c.materials[0].base_color_texture,
+            where=f"{os.fspath(path)}: material {c.materials[0].name!r} base color texture",
+        )
     return Snapshot(c.faces, c.vertices, c.normals, c.uvs if texture is not None else None, texture, rest)

@@ -49,10 +49,10 @@ def perspective(fov_y: float, aspect: float, near: float, far: float) -> np.ndar
     return m
 
 
-def ray_plane(origin: np.ndarray, direction: np.ndarray, point: np.ndarray,
-              normal: np.ndarray) -> np.ndarray | None:
+def ray_plane(origin: np.ndarray, direction: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray | None:
     """Where the ray ``origin + s direction`` (s >= 0) meets the plane through ``point``
-    with ``normal``; ``None`` when the ray is parallel to the plane or points away."""
+    with ``normal``; ``None`` when the ray is parallel to the plane or points away.
+    """
     denom = float(np.dot(direction, normal))
     if abs(denom) < 1e-12:
         return None
@@ -64,7 +64,8 @@ def ray_plane(origin: np.ndarray, direction: np.ndarray, point: np.ndarray,
 
 class OrbitCamera:
     """A camera orbiting ``center`` at ``distance``; ``yaw`` about +Y, ``pitch`` above the
-    ground plane (radians). Viewport ``width`` x ``height`` in window pixels."""
+    ground plane (radians). Viewport ``width`` x ``height`` in window pixels.
+    """
 
     def __init__(self, width: int = 1280, height: int = 720, *, fov_y: float = math.radians(40.0)):
         self.center = np.zeros(3)
@@ -190,13 +191,14 @@ class OrbitCamera:
 
     def zoom(self, steps: float, factor: float = 0.9) -> None:
         """Move toward the center by ``factor`` per wheel step (positive = closer)."""
-        self.distance = float(np.clip(self.distance * factor ** steps, 1e-4, 1e6))
+        self.distance = float(np.clip(self.distance * factor**steps, 1e-4, 1e6))
 
     # -- picking ---------------------------------------------------------------------
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Window coordinates (..., 2) and NDC depth (...) of world points (..., 3).
 
-        Points behind the eye get NaN coordinates."""
+        Points behind the eye get NaN coordinates.
+        """
         p = np.asarray(points, float)
         clip = p @ self.view_projection()[:, :3].T + self.view_projection()[:, 3]
         w = clip[..., 3]

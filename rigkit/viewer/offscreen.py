@@ -43,8 +43,19 @@ class Snapshot:
     def of_rig(cls, rig: Any, pose: Any = None) -> Snapshot:
         """The rig at ``pose`` (default: its rest pose)."""
         pose = rig.reset() if pose is None else pose
-        return cls(rig.faces, pose.positions, pose.normals, rig.uvs, rig.texture, rig.rest_positions,
-                   pose.joints, pose.key_motors, pose.path, pose.target, getattr(rig, "key_parameters", None))
+        return cls(
+            rig.faces,
+            pose.positions,
+            pose.normals,
+            rig.uvs,
+            rig.texture,
+            rig.rest_positions,
+            pose.joints,
+            pose.key_motors,
+            pose.path,
+            pose.target,
+            getattr(rig, "key_parameters", None),
+        )
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -68,8 +79,10 @@ class _Framebuffer:
         gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self.fbo)
         self.rbos = (gl.GLuint * 2)()
         gl.glGenRenderbuffers(2, self.rbos)
-        for rbo, fmt, attachment in ((self.rbos[0], gl.GL_RGBA8, gl.GL_COLOR_ATTACHMENT0),
-                                     (self.rbos[1], gl.GL_DEPTH_COMPONENT24, gl.GL_DEPTH_ATTACHMENT)):
+        for rbo, fmt, attachment in (
+            (self.rbos[0], gl.GL_RGBA8, gl.GL_COLOR_ATTACHMENT0),
+            (self.rbos[1], gl.GL_DEPTH_COMPONENT24, gl.GL_DEPTH_ATTACHMENT),
+        ):
             gl.glBindRenderbuffer(gl.GL_RENDERBUFFER, rbo)
             if samples:
                 gl.glRenderbufferStorageMultisample(gl.GL_RENDERBUFFER, samples, fmt, width, height)
@@ -85,8 +98,15 @@ class _Framebuffer:
         gl.glDeleteFramebuffers(1, ctypes.byref(self.fbo))
 
 
-def render(snapshot: Snapshot, size: tuple[int, int] = (1280, 720), *, skeleton: bool = True,
-           grid: bool | None = None, camera: OrbitCamera | None = None, samples: int = 4) -> np.ndarray:
+def render(
+    snapshot: Snapshot,
+    size: tuple[int, int] = (1280, 720),
+    *,
+    skeleton: bool = True,
+    grid: bool | None = None,
+    camera: OrbitCamera | None = None,
+    samples: int = 4,
+) -> np.ndarray:
     """Draw ``snapshot`` offscreen and return the picture as an (H, W, 3) uint8 array."""
     width, height = size
     init_gl()
@@ -98,15 +118,16 @@ def render(snapshot: Snapshot, size: tuple[int, int] = (1280, 720), *, skeleton:
 
         window = pyglet.window.Window(16, 16, visible=False)
     except Exception as exc:  # pyglet raises platform-specific types here
-        raise ViewerError(f"no OpenGL context for offscreen rendering ({type(exc).__name__}: {exc}); "
-                          "install Mesa (libegl1, libgl1-mesa-dri) or run under Xvfb") from exc
+        raise ViewerError(
+            f"no OpenGL context for offscreen rendering ({type(exc).__name__}: {exc}); "
+            "install Mesa (libegl1, libgl1-mesa-dri) or run under Xvfb"
+        ) from exc
     try:
         window.switch_to()
         rest = snapshot.positions if snapshot.rest_positions is None else snapshot.rest_positions
         sc = _scene.Scene(snapshot.faces, rest, snapshot.uvs, snapshot.texture, grid=grid)
         normals = snapshot.normals
         if normals is None:
-
             normals = vertex_normals(snapshot.positions, snapshot.faces)
         sc.set_mesh(snapshot.positions, normals)
         sc.set_overlay(snapshot.joints, snapshot.key_motors, snapshot.path, snapshot.key_parameters)
@@ -144,10 +165,10 @@ def render(snapshot: Snapshot, size: tuple[int, int] = (1280, 720), *, skeleton:
         window.close()
 
 
-def render_png(snapshot: Snapshot, path: str | os.PathLike, size: tuple[int, int] = (1280, 720),
-               **kwargs: Any) -> np.ndarray:
+def render_png(
+    snapshot: Snapshot, path: str | os.PathLike, size: tuple[int, int] = (1280, 720), **kwargs: Any
+) -> np.ndarray:
     """Render ``snapshot`` and write it to ``path`` as PNG (atomically); returns the image."""
-
     image = render(snapshot, size, **kwargs)
     write_bytes_atomic(path, encode_png(image))
     return image

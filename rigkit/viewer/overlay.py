@@ -32,8 +32,8 @@ def nice_step(length: float, cells: int = 10) -> float:
     raw = max(length, 1e-9) / cells
     k = math.floor(math.log10(raw))
     for m in (1.0, 2.0, 5.0, 10.0):
-        if m * 10 ** k >= raw:
-            return m * 10 ** k
+        if m * 10**k >= raw:
+            return m * 10**k
     return 10.0 ** (k + 1)  # pragma: no cover
 
 
@@ -90,8 +90,9 @@ def key_frames(key_motors: Any, path: np.ndarray | None, parameters: np.ndarray 
     return m
 
 
-def overlay_lines(joints: np.ndarray | None, key_motors: Any, path: np.ndarray | None,
-                  axis_length: float) -> tuple[np.ndarray, np.ndarray]:
+def overlay_lines(
+    joints: np.ndarray | None, key_motors: Any, path: np.ndarray | None, axis_length: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Segments and colors of the rig overlay: bones, key-motor axes, the spline path."""
     parts, colors = [], []
     if joints is not None and len(joints) > 1:
@@ -125,7 +126,6 @@ def cull_side(vertices: np.ndarray, faces: np.ndarray) -> str | None:
     directed edge (a, b) occurs once and so does its reverse (b, a). Outward: the signed
     volume Σ p0 · (p1 × p2) / 6 is positive.
     """
-
     w = weld(vertices, faces)
     f = np.asarray(w.faces, np.int64)
     f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
@@ -144,4 +144,3 @@ def cull_side(vertices: np.ndarray, faces: np.ndarray) -> str | None:
     if volume == 0.0:
         return None
     return "back" if volume > 0 else "front"
-

@@ -60,8 +60,9 @@ class Buffer:
             self.capacity = max(nbytes, 4)
         self.count = data.size
         if nbytes:
-            ptr = gl.glMapBufferRange(gl.GL_COPY_WRITE_BUFFER, 0, nbytes,
-                                      gl.GL_MAP_WRITE_BIT | gl.GL_MAP_INVALIDATE_BUFFER_BIT)
+            ptr = gl.glMapBufferRange(
+                gl.GL_COPY_WRITE_BUFFER, 0, nbytes, gl.GL_MAP_WRITE_BIT | gl.GL_MAP_INVALIDATE_BUFFER_BIT
+            )
             if not ptr:
                 raise ViewerError("could not map a vertex buffer for writing")
             try:
@@ -126,8 +127,17 @@ def _texture(image: np.ndarray) -> int:
     gl.glPixelStorei(gl.GL_UNPACK_ALIGNMENT, 1)
     # glTF's UV origin is the image's top-left and row 0 is the top row: uploading rows in
     # file order puts row 0 at t = 0, so UVs are used as they are.
-    gl.glTexImage2D(gl.GL_TEXTURE_2D, 0, gl.GL_RGBA8, image.shape[1], image.shape[0], 0,
-                    gl.GL_RGBA, gl.GL_UNSIGNED_BYTE, image.ctypes.data_as(ctypes.POINTER(gl.GLubyte)))
+    gl.glTexImage2D(
+        gl.GL_TEXTURE_2D,
+        0,
+        gl.GL_RGBA8,
+        image.shape[1],
+        image.shape[0],
+        0,
+        gl.GL_RGBA,
+        gl.GL_UNSIGNED_BYTE,
+        image.ctypes.data_as(ctypes.POINTER(gl.GLubyte)),
+    )
     gl.glGenerateMipmap(gl.GL_TEXTURE_2D)
     gl.glTexParameteri(gl.GL_TEXTURE_2D, gl.GL_TEXTURE_MIN_FILTER, gl.GL_LINEAR_MIPMAP_LINEAR)
     gl.glTexParameteri(gl.GL_TEXTURE_2D, gl.GL_TEXTURE_MAG_FILTER, gl.GL_LINEAR)
@@ -180,8 +190,15 @@ class Scene:
     path and target, then :meth:`draw` every frame.
     """
 
-    def __init__(self, faces: np.ndarray, rest_positions: np.ndarray, uvs: np.ndarray | None = None,
-                 texture: np.ndarray | None = None, *, grid: bool | None = None):
+    def __init__(
+        self,
+        faces: np.ndarray,
+        rest_positions: np.ndarray,
+        uvs: np.ndarray | None = None,
+        texture: np.ndarray | None = None,
+        *,
+        grid: bool | None = None,
+    ):
         faces = np.asarray(faces)
         rest = np.asarray(rest_positions, float)
         if rest.ndim != 2 or rest.shape[1] != 3 or len(rest) == 0:
@@ -208,8 +225,9 @@ class Scene:
         self.uvs.write(np.asarray(uvs, float) if has_uv else np.zeros((self.vertex_count, 2)))
         self.scalars.write(np.zeros(self.vertex_count))
         self.texture = _texture(texture) if has_uv else 0
-        self.mesh_vao = VertexArray({0: (self.positions, 3), 1: (self.normals, 3), 2: (self.uvs, 2),
-                                     3: (self.scalars, 1)}, self.indices)
+        self.mesh_vao = VertexArray(
+            {0: (self.positions, 3), 1: (self.normals, 3), 2: (self.uvs, 2), 3: (self.scalars, 1)}, self.indices
+        )
         self.set_mesh(rest, np.tile([0.0, 1.0, 0.0], (self.vertex_count, 1)))
 
         self.grid = _Lines()
@@ -227,14 +245,17 @@ class Scene:
     def set_mesh(self, positions: np.ndarray, normals: np.ndarray) -> None:
         """Upload posed vertex positions and normals (V, 3) each."""
         if np.shape(positions) != (self.vertex_count, 3) or np.shape(normals) != (self.vertex_count, 3):
-            raise InputError(f"scene: positions/normals must be ({self.vertex_count}, 3), "
-                             f"got {np.shape(positions)} and {np.shape(normals)}")
+            raise InputError(
+                f"scene: positions/normals must be ({self.vertex_count}, 3), "
+                f"got {np.shape(positions)} and {np.shape(normals)}"
+            )
         self.positions.write(positions)
         self.normals.write(normals)
 
     def set_field(self, values: np.ndarray | None) -> tuple[float, float] | None:
         """Upload a per-vertex scalar field for the heat map, scaled to [0, 1] by its range;
-        returns that range (or None when ``values`` is None)."""
+        returns that range (or None when ``values`` is None).
+        """
         if values is None:
             return None
         v = np.asarray(values, float).reshape(-1)
@@ -246,11 +267,17 @@ class Scene:
         self.scalars.write(scaled)
         return lo, hi
 
-    def set_overlay(self, joints: np.ndarray | None = None, key_motors: Any = None, path: np.ndarray | None = None,
-                    key_parameters: np.ndarray | None = None) -> None:
+    def set_overlay(
+        self,
+        joints: np.ndarray | None = None,
+        key_motors: Any = None,
+        path: np.ndarray | None = None,
+        key_parameters: np.ndarray | None = None,
+    ) -> None:
         """Upload the rig overlay: joint chain (n+1, 3), key motors (relative to rest, drawn
         at their parameters on the path: :func:`~rigkit.viewer.overlay.key_frames`), spline
-        path (S, 3)."""
+        path (S, 3).
+        """
         frames = key_frames(key_motors, path, key_parameters)
         self.overlay_lines.set(*overlay_lines(joints, frames, path, 0.08 * self.size))
         self._joints = np.zeros((0, 3)) if joints is None else np.asarray(joints, float).reshape(-1, 3)
@@ -276,8 +303,16 @@ class Scene:
         self._points_dirty = False
 
     # -- drawing ---------------------------------------------------------------------
-    def draw(self, view_projection: np.ndarray, eye: np.ndarray, *, heat: bool = False,
-             wireframe: bool = False, skeleton: bool = True, mesh: bool = True) -> None:
+    def draw(
+        self,
+        view_projection: np.ndarray,
+        eye: np.ndarray,
+        *,
+        heat: bool = False,
+        wireframe: bool = False,
+        skeleton: bool = True,
+        mesh: bool = True,
+    ) -> None:
         """Draw into the current framebuffer (the caller clears and sets the viewport)."""
         vp = _gl_matrix(view_projection)
         gl.glEnable(gl.GL_DEPTH_TEST)
@@ -342,9 +377,20 @@ class Scene:
         gl.glEnable(gl.GL_DEPTH_TEST)
 
     def delete(self) -> None:
-        for b in (self.positions, self.normals, self.uvs, self.scalars, self.indices,
-                  self.grid.positions, self.grid.colors, self.overlay_lines.positions,
-                  self.overlay_lines.colors, self.points.positions, self.points.colors, self.points.sizes):
+        for b in (
+            self.positions,
+            self.normals,
+            self.uvs,
+            self.scalars,
+            self.indices,
+            self.grid.positions,
+            self.grid.colors,
+            self.overlay_lines.positions,
+            self.overlay_lines.colors,
+            self.points.positions,
+            self.points.colors,
+            self.points.sizes,
+        ):
             b.delete()
         for v in (self.mesh_vao, self.grid.vao, self.overlay_lines.vao, self.points.vao):
             v.delete()
@@ -357,8 +403,9 @@ def read_pixels(width: int, height: int) -> np.ndarray:
     """The current read framebuffer as an (H, W, 4) uint8 image, top row first."""
     out = np.empty((height, width, 4), np.uint8)
     gl.glPixelStorei(gl.GL_PACK_ALIGNMENT, 1)
-    gl.glReadPixels(0, 0, width, height, gl.GL_RGBA, gl.GL_UNSIGNED_BYTE,
-                    out.ctypes.data_as(ctypes.POINTER(gl.GLubyte)))
+    gl.glReadPixels(
+        0, 0, width, height, gl.GL_RGBA, gl.GL_UNSIGNED_BYTE, out.ctypes.data_as(ctypes.POINTER(gl.GLubyte))
+    )
     return out[::-1].copy()
 
 

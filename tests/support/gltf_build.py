@@ -22,14 +22,19 @@ F32, U8, U16, U32 = 5126, 5121, 5123, 5125
 
 def tiny_png(w: int = 4, h: int = 4) -> bytes:
     """A valid w×h RGB PNG (a gradient), written by hand."""
-    rows = b"".join(b"\0" + bytes((x * 50 % 256, y * 50 % 256, 128)[c] for x in range(w) for c in range(3))
-                    for y in range(h))
+    rows = b"".join(
+        b"\0" + bytes((x * 50 % 256, y * 50 % 256, 128)[c] for x in range(w) for c in range(3)) for y in range(h)
+    )
 
     def chunk(k, d):
         return struct.pack(">I", len(d)) + k + d + struct.pack(">I", zlib.crc32(k + d) & 0xFFFFFFFF)
 
-    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-            + chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+        + chunk(b"IDAT", zlib.compress(rows))
+        + chunk(b"IEND", b"")
+    )
 
 
 def tube(n_rings: int = 5, m: int = 6, length: float = 2.0, radius: float = 0.3):
@@ -53,15 +58,29 @@ class _Bin:
 
     def view(self, raw: bytes, stride: int | None = None) -> int:
         self.data += b"\0" * (-len(self.data) % 4)
-        self.views.append(pygltflib.BufferView(buffer=0, byteOffset=len(self.data), byteLength=len(raw),
-                                               byteStride=stride))
+        self.views.append(
+            pygltflib.BufferView(buffer=0, byteOffset=len(self.data), byteLength=len(raw), byteStride=stride)
+        )
         self.data += raw
         return len(self.views) - 1
 
 
-def skinned_tube(*, z_up=False, unnamed=False, wrapper=False, weight_scale=1.0, mode=4,
-                 interleave=False, normalized_uv=False, weights_u8=False, two_sets=False,
-                 sparse=False, texture=True, n_rings=5, m=6) -> tuple[pygltflib.GLTF2, bytes, dict]:
+def skinned_tube(
+    *,
+    z_up=False,
+    unnamed=False,
+    wrapper=False,
+    weight_scale=1.0,
+    mode=4,
+    interleave=False,
+    normalized_uv=False,
+    weights_u8=False,
+    two_sets=False,
+    sparse=False,
+    texture=True,
+    n_rings=5,
+    m=6,
+) -> tuple[pygltflib.GLTF2, bytes, dict]:
     """A 3-joint skinned tube; returns (gltf, binary buffer, facts about the construction)."""
     v, faces, s = tube(n_rings, m)
     V = len(v)
@@ -81,8 +100,15 @@ def skinned_tube(*, z_up=False, unnamed=False, wrapper=False, weight_scale=1.0, 
     def add(array, ctype, atype, *, normalized=False, minmax=False, view=None, offset=0, sparse_=None, count=None):
         if view is None and sparse_ is None:
             view = b.view(np.ascontiguousarray(array).tobytes())
-        a = pygltflib.Accessor(bufferView=view, byteOffset=offset, componentType=ctype,
-                               count=count or len(array), type=atype, normalized=normalized, sparse=sparse_)
+        a = pygltflib.Accessor(
+            bufferView=view,
+            byteOffset=offset,
+            componentType=ctype,
+            count=count or len(array),
+            type=atype,
+            normalized=normalized,
+            sparse=sparse_,
+        )
         if minmax:
             a.min = [float(x) for x in array.reshape(len(array), -1).min(0)]
             a.max = [float(x) for x in array.reshape(len(array), -1).max(0)]
@@ -104,8 +130,11 @@ def skinned_tube(*, z_up=False, unnamed=False, wrapper=False, weight_scale=1.0, 
         bv = b.view(base.tobytes())
         ii = b.view(moved.astype(np.uint16).tobytes())
         vv = b.view(p32[moved].tobytes())
-        sp = pygltflib.Sparse(count=len(moved), indices=pygltflib.AccessorSparseIndices(bufferView=ii,
-                              componentType=U16), values=pygltflib.AccessorSparseValues(bufferView=vv))
+        sp = pygltflib.Sparse(
+            count=len(moved),
+            indices=pygltflib.AccessorSparseIndices(bufferView=ii, componentType=U16),
+            values=pygltflib.AccessorSparseValues(bufferView=vv),
+        )
         attrs.POSITION = add(p32, F32, "VEC3", view=bv, minmax=True, sparse_=sp)
         attrs.NORMAL = add(n32, F32, "VEC3")
     else:
@@ -163,9 +192,12 @@ def skinned_tube(*, z_up=False, unnamed=False, wrapper=False, weight_scale=1.0, 
         nodes.append(pygltflib.Node(name="Armature", translation=[0.5, 0.0, -0.25], children=[top]))
         top = len(nodes) - 1
         ibm = np.linalg.inv(wrap @ np.linalg.inv(ibm))
-        acc[ibm_acc] = pygltflib.Accessor(bufferView=b.view(ibm.transpose(0, 2, 1).reshape(3, 16)
-                                                            .astype(np.float32).tobytes()),
-                                          componentType=F32, count=3, type="MAT4")
+        acc[ibm_acc] = pygltflib.Accessor(
+            bufferView=b.view(ibm.transpose(0, 2, 1).reshape(3, 16).astype(np.float32).tobytes()),
+            componentType=F32,
+            count=3,
+            type="MAT4",
+        )
     roots = [0, top]
     if z_up:
         zm = np.array([[1, 0, 0, 0], [0, 0, 1, 0], [0, -1, 0, 0], [0, 0, 0, 1]], float)  # Z-up → Y-up
@@ -174,8 +206,7 @@ def skinned_tube(*, z_up=False, unnamed=False, wrapper=False, weight_scale=1.0, 
         facts["root_matrix"] = zm
     skin = pygltflib.Skin(joints=[j0, j0 + 1, j0 + 2], inverseBindMatrices=ibm_acc, skeleton=j0)
     images, textures, samplers = [], [], []
-    pbr = pygltflib.PbrMetallicRoughness(baseColorFactor=[0.8, 0.5, 0.3, 1.0], metallicFactor=0.1,
-                                         roughnessFactor=0.7)
+    pbr = pygltflib.PbrMetallicRoughness(baseColorFactor=[0.8, 0.5, 0.3, 1.0], metallicFactor=0.1, roughnessFactor=0.7)
     if texture:
         images = [pygltflib.Image(bufferView=b.view(tiny_png()), mimeType="image/png")]
         samplers = [pygltflib.Sampler()]
@@ -183,11 +214,18 @@ def skinned_tube(*, z_up=False, unnamed=False, wrapper=False, weight_scale=1.0, 
         pbr.baseColorTexture = pygltflib.TextureInfo(index=0)
     gltf = pygltflib.GLTF2(
         asset=pygltflib.Asset(version="2.0", generator="rigkit tests"),
-        scene=0, scenes=[pygltflib.Scene(nodes=roots)], nodes=nodes,
-        meshes=[pygltflib.Mesh(primitives=[prim], name="tube")], skins=[skin],
+        scene=0,
+        scenes=[pygltflib.Scene(nodes=roots)],
+        nodes=nodes,
+        meshes=[pygltflib.Mesh(primitives=[prim], name="tube")],
+        skins=[skin],
         materials=[pygltflib.Material(name="skin", pbrMetallicRoughness=pbr, doubleSided=True)],
-        images=images, textures=textures, samplers=samplers,
-        accessors=acc, bufferViews=b.views)
+        images=images,
+        textures=textures,
+        samplers=samplers,
+        accessors=acc,
+        bufferViews=b.views,
+    )
     data = bytes(b.data + b"\0" * (-len(b.data) % 4))
     gltf.buffers = [pygltflib.Buffer(byteLength=len(data))]
     facts.update(V=V, weights=w4, joints=j4, uv=uv, texture=tiny_png() if texture else None)

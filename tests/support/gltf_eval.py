@@ -54,11 +54,19 @@ class Scene:
         if a.sparse is not None:
             s = a.sparse
             iv = self.g.bufferViews[s.indices.bufferView]
-            idx = np.frombuffer(self.buffers[iv.buffer], dtype=_DT[s.indices.componentType], count=s.count,
-                                offset=(iv.byteOffset or 0) + (s.indices.byteOffset or 0))
+            idx = np.frombuffer(
+                self.buffers[iv.buffer],
+                dtype=_DT[s.indices.componentType],
+                count=s.count,
+                offset=(iv.byteOffset or 0) + (s.indices.byteOffset or 0),
+            )
             vv = self.g.bufferViews[s.values.bufferView]
-            vals = np.frombuffer(self.buffers[vv.buffer], dtype=dt, count=s.count * k,
-                                 offset=(vv.byteOffset or 0) + (s.values.byteOffset or 0))
+            vals = np.frombuffer(
+                self.buffers[vv.buffer],
+                dtype=dt,
+                count=s.count * k,
+                offset=(vv.byteOffset or 0) + (s.values.byteOffset or 0),
+            )
             out[idx.astype(int)] = vals.reshape(s.count, k)
         if a.normalized:
             out = np.maximum(out / _DIV[a.componentType], -1.0)
@@ -106,13 +114,23 @@ class Scene:
         """Per node: local TRS dict and morph weights after applying the animation at ``t``."""
         trs, weights = [], []
         for node in self.g.nodes:
-            trs.append({"t": np.array(node.translation or [0, 0, 0], float),
-                        "r": np.array(node.rotation or [0, 0, 0, 1], float),
-                        "s": np.array(node.scale or [1, 1, 1], float),
-                        "m": None if node.matrix is None else np.array(node.matrix, float).reshape(4, 4).T})
+            trs.append(
+                {
+                    "t": np.array(node.translation or [0, 0, 0], float),
+                    "r": np.array(node.rotation or [0, 0, 0, 1], float),
+                    "s": np.array(node.scale or [1, 1, 1], float),
+                    "m": None if node.matrix is None else np.array(node.matrix, float).reshape(4, 4).T,
+                }
+            )
             m = self.g.meshes[node.mesh] if node.mesh is not None else None
-            weights.append(np.array(node.weights if getattr(node, "weights", None) else
-                                    (m.weights if m is not None and m.weights else []), float))
+            weights.append(
+                np.array(
+                    node.weights
+                    if getattr(node, "weights", None)
+                    else (m.weights if m is not None and m.weights else []),
+                    float,
+                )
+            )
         if animation is not None:
             anim = self.g.animations[animation]
             for ch in anim.channels:
@@ -130,9 +148,13 @@ class Scene:
             if d["m"] is not None:
                 return d["m"]
             x, y, z, w = d["r"] / np.linalg.norm(d["r"])
-            r = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+            r = np.array(
+                [
+                    [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                    [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                    [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+                ]
+            )
             m = np.eye(4)
             m[:3, :3] = r * d["s"][None, :]
             m[:3, 3] = d["t"]
@@ -175,8 +197,11 @@ class Scene:
                         p = p + w * self.accessor(tp)
                 if node.skin is not None:
                     skin = self.g.skins[node.skin]
-                    ibm = (self.accessor(skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
-                           if skin.inverseBindMatrices is not None else np.tile(np.eye(4), (len(skin.joints), 1, 1)))
+                    ibm = (
+                        self.accessor(skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
+                        if skin.inverseBindMatrices is not None
+                        else np.tile(np.eye(4), (len(skin.joints), 1, 1))
+                    )
                     jm = np.stack([world[j] for j in skin.joints]) @ ibm
                     ph = np.concatenate([p, np.ones((len(p), 1))], axis=1)
                     acc = np.zeros_like(ph)

@@ -21,8 +21,7 @@ def grid(nx: int = 12, ny: int = 9, *, shear: float = 0.0, stretch: float = 1.0)
     v = np.stack([stretch * (x + shear * y), y, np.zeros_like(x)], axis=-1).reshape(-1, 3)
     idx = np.arange(nx * ny).reshape(ny, nx)
     a, b, c, d = idx[:-1, :-1], idx[:-1, 1:], idx[1:, :-1], idx[1:, 1:]
-    f = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3),
-                        np.stack([a, d, c], -1).reshape(-1, 3)])
+    f = np.concatenate([np.stack([a, b, d], -1).reshape(-1, 3), np.stack([a, d, c], -1).reshape(-1, 3)])
     return v / max(nx, ny), f
 
 
@@ -71,6 +70,6 @@ def igl_bc(handles: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
     bc = np.zeros((len(b), len(handles)))
     start = 0
     for k, h in enumerate(handles):
-        bc[start:start + len(h), k] = 1.0
+        bc[start : start + len(h), k] = 1.0
         start += len(h)
     return b.astype(np.int64), bc

@@ -31,8 +31,9 @@ def tube(length=2.0, radius=0.16, rings=41, sides=24):
     y = np.linspace(0.0, length, rings)
     a = np.linspace(0.0, 2 * np.pi, sides, endpoint=False)
     r = radius * (1.0 - 0.6 * y / length)
-    ring = np.stack([np.cos(a)[None] * r[:, None], np.broadcast_to(y[:, None], (rings, sides)),
-                     np.sin(a)[None] * r[:, None]], -1).reshape(-1, 3)
+    ring = np.stack(
+        [np.cos(a)[None] * r[:, None], np.broadcast_to(y[:, None], (rings, sides)), np.sin(a)[None] * r[:, None]], -1
+    ).reshape(-1, 3)
     verts = np.vstack([ring, [[0.0, 0.0, 0.0], [0.0, length, 0.0]]])
     faces = []
     i = np.arange(rings - 1)[:, None] * sides
@@ -45,8 +46,9 @@ def tube(length=2.0, radius=0.16, rings=41, sides=24):
     faces.append(np.stack([np.full(sides, bottom), j[0], (j[0] + 1) % sides], -1))  # outward: -y
     last = (rings - 1) * sides
     faces.append(np.stack([np.full(sides, top), last + (j[0] + 1) % sides, last + j[0]], -1))  # +y
-    uvs = np.vstack([np.stack([np.tile(j[0] / sides, rings), np.repeat(y / length, sides)], -1),
-                     [[0.5, 0.0], [0.5, 1.0]]])
+    uvs = np.vstack(
+        [np.stack([np.tile(j[0] / sides, rings), np.repeat(y / length, sides)], -1), [[0.5, 0.0], [0.5, 1.0]]]
+    )
     return verts, np.vstack(faces).astype(np.int64), uvs
 
 
@@ -73,8 +75,7 @@ class TentacleRig:
             self.texture = None
         self.length = length
         self.seg = length / bones
-        self.rest_joints = np.stack([np.zeros(bones + 1), np.linspace(0, length, bones + 1),
-                                     np.zeros(bones + 1)], 1)
+        self.rest_joints = np.stack([np.zeros(bones + 1), np.linspace(0, length, bones + 1), np.zeros(bones + 1)], 1)
         self.rest_target = self.rest_joints[-1].copy()
         self.target = self.rest_target.copy()
         self.deformers = ["spline", "harmonic"]
@@ -119,7 +120,7 @@ class TentacleRig:
                 break
         return j
 
-    def pose(self, target, *, warm=None) -> Pose:  # noqa: ARG002 - the double solves in closed form
+    def pose(self, target, *, warm=None) -> Pose:
         self.pose_calls += 1
         target = np.asarray(target, float).reshape(3)
         joints = self._fabrik(target)
