@@ -23,8 +23,9 @@ def best_time(fn: Callable[[], Any], *, repeat: int = 5, min_time: float = 0.0) 
 
 
 def best_interleaved(ours: Callable[[], Any], reference: Callable[[], Any], rounds: int) -> tuple[float, float]:
-    """Best times of two functions timed in alternation, so that load from other processes
-    on the machine hits both alike: (ours, reference).
+    """Best times of two functions timed in alternation: (ours, reference).
+
+    Alternating the two means that load from other processes on the machine hits both alike.
     """
     t_ours = t_ref = float("inf")
     for _ in range(rounds):

@@ -1,5 +1,7 @@
-"""The rig frame — every chain's FABRIK solve + key-motor fit + deform + normals — against a
-numpy 4-influence linear-blend-skinning pass over the whole mesh, timed in alternation.
+"""The rig frame against a numpy 4-influence linear-blend-skinning pass, timed in alternation.
+
+The rig frame is every chain's FABRIK solve + key-motor fit + deform + normals; the
+skinning pass covers the whole mesh.
 
 Rows:
 
@@ -76,8 +78,9 @@ def frames_of(rig: Rig, n: int):
 
 
 def subdivide(c: Character, times: int) -> Character:
-    """Midpoint subdivision (each triangle into four), skin weights and UVs interpolated;
-    the edge midpoints are shared, so seams stay seams.
+    """Midpoint subdivision (each triangle into four), skin weights and UVs interpolated.
+
+    The edge midpoints are shared, so seams stay seams.
     """
     V, F = np.asarray(c.vertices), np.asarray(c.faces)
     W = c.dense_weights()

@@ -6,8 +6,8 @@
   (rigkit's default) and float32 (``dtype=np.float32``, the same precision as the LBS).
   The goals are against k-influence LBS as a skinning engine writes it — each vertex
   gathers its own k joint matrices (``mats[idx[:, c]]``; the faster of the whole-array and
-  the slab form) — the same kind of reference as the spline-path benchmark's and the
-  formulation of DESIGN.md's LBS anchor ("vs gather LBS" rows).
+  the slab form) — the same kind of reference as the spline-path benchmark's ("vs gather
+  LBS" rows; docs/architecture.md describes the deformers measured here).
 - For context, the same frames against the fastest formulation measured, which only exists
   because every vertex here blends the same K = 8 motors: a dense (12, K)·(K, V) product
   (BLAS) then one FMA pass per term, in cache-sized slabs ("vs dense LBS" rows, no goal).

@@ -4,13 +4,14 @@ Mesh: a tube of 100,000 vertices (20,000 with ``--quick``), λ = height, bound t
 B-spline key motors and posed by a forward-kinematics chain of turns. Reference: 4-influence
 float32 linear blend skinning in numpy on the same mesh — per vertex gather four joint 3×4
 matrices, weighted sum, apply — with the joints being the 8 keys and each vertex's four
-non-zero cubic B-spline weights as its skin weights (the fastest of three numpy
-formulations is taken, one of them in cache-sized slabs like ours). Ours: one frame of ``SplinePathDeformer.pose`` (tabulated fast path, float64,
-the table rebuilt from the key motors every frame; frames cycle through a 16-pose
-animation), and its largest error over the animation against the exact per-vertex
-exp(Σ W log D), as a fraction of the bounding-box diagonal (goal ≤ 1e-6). The speed goal
-(ratio ≤ 1) is for 100,000 vertices; at the quick size the per-frame table (a few thousand
-exps, independent of the mesh size) weighs more and the ratio is only reported.
+non-zero cubic B-spline weights as its skin weights (the fastest of three numpy formulations
+is taken, one of them in cache-sized slabs like ours). Ours: one frame of
+``SplinePathDeformer.pose`` (tabulated fast path, float64, the table rebuilt from the key
+motors every frame; frames cycle through a 16-pose animation), and its largest error over
+the animation against the exact per-vertex exp(Σ W log D), as a fraction of the bounding-box
+diagonal (goal ≤ 1e-6). The speed goal (ratio ≤ 1) is for 100,000 vertices; at the quick
+size the per-frame table (a few thousand exps, independent of the mesh size) weighs more and
+the ratio is only reported.
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ def _problem(n_vertices: int, seed: int = 3, frames: int = 16):
 
     tube_mesh = runpy.run_path(str(_SAMPLE))["tube_mesh"]
     around = 250
-    vertices, faces = tube_mesh(around, n_vertices // around - 1, radius=0.1, length=1.0)
+    vertices, _ = tube_mesh(around, n_vertices // around - 1, radius=0.1, length=1.0)
     lam = vertices[:, 2].copy()
     basis = bspline(8, 3)
     z = basis.nodes

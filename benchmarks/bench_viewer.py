@@ -45,8 +45,10 @@ def _rig(quick: bool):
 
 
 def _targets(rig, n: int) -> np.ndarray:
-    """A drag as a person makes it: from the tip's rest position along a smooth loop of
-    0.3 chain lengths, a few percent of the chain per frame.
+    """A drag as a person makes it, one target per frame.
+
+    From the tip's rest position along a smooth loop of 0.3 chain lengths, a few percent of
+    the chain per frame.
     """
     joints = np.asarray(rig.reset().joints, float)
     length = float(np.linalg.norm(np.diff(joints, axis=0), axis=1).sum())
@@ -193,12 +195,12 @@ def run(quick: bool) -> list[dict]:
         with virtual_display(1280, 800) as display:
             env.update(DISPLAY=display, RIGKIT_GL="x11")
             out = subprocess.run(
-                cmd + ["--backend", "x11"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=900
+                [*cmd, "--backend", "x11"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=900
             )
     else:
         env.pop("DISPLAY", None)
         env["RIGKIT_GL"] = "egl"
-        out = subprocess.run(cmd + ["--backend", "egl"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
+        out = subprocess.run([*cmd, "--backend", "egl"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
     if out.returncode != 0:
         print(f"bench_viewer: child failed:\n{out.stderr[-3000:]}", file=sys.stderr)
         return []

@@ -27,7 +27,7 @@ def _twist_motors(ffd: FreeFormDeformer) -> Motor:
     """The top layer of the lattice turned a quarter turn about the box's vertical centre line."""
     lo, hi = ffd.box
     centre = Motor.from_translation([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0])
-    rotvec = np.zeros(ffd.shape + (3,))
+    rotvec = np.zeros((*ffd.shape, 3))
     rotvec[:, :, -1, 2] = np.pi / 2
     return centre * Motor.from_rotvec(rotvec) * centre.inv()
 

@@ -125,7 +125,8 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         print(
             f"{r['basis']:<20} {r['mode']:<5} {r['keys']:>4} {r['fit_rms']:>9.2e} "
-            f"{r['centreline_error']:>14.4f} {r['surface_error']:>11.4f} {r['fast_error']:>9.1e} {r['fast_bound']:>9.1e} {r['ms_per_frame']:>8.2f}"
+            f"{r['centreline_error']:>14.4f} {r['surface_error']:>11.4f} {r['fast_error']:>9.1e} "
+            f"{r['fast_bound']:>9.1e} {r['ms_per_frame']:>8.2f}"
         )
     best = min(rows, key=lambda r: r["centreline_error"])
     print(

@@ -87,7 +87,7 @@ def test_horn_recovers_exact_rotation_as_a_motor_rotor():
 
 
 def test_horn_planar_rank_one_and_zero_covariances():
-    S, R = _random_covariances(200, seed=5, signed=False, noise=0.0)
+    _, R = _random_covariances(200, seed=5, signed=False, noise=0.0)
     rng = np.random.default_rng(6)
     a = rng.normal(size=(200, 6, 3))
     a[..., 2] = 0.0  # a flat one-ring: S has rank 2
@@ -413,7 +413,7 @@ def test_degenerate_triangles_and_unreferenced_vertices():
 
 def test_disconnected_part_without_handles_is_refused():
     v, f, fixed, handle, _ = _bent_bar()
-    v2 = np.vstack([v, v + [0.0, 5.0, 0.0]])
+    v2 = np.vstack([v, v + np.array([0.0, 5.0, 0.0])])
     f2 = np.vstack([f, f + len(v)])
     with pytest.raises(MeshError, match="no fixed or handle vertex"):
         ARAPDeformer(v2, f2, fixed=fixed, handles=handle)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -108,12 +110,12 @@ def test_skeleton_is_rigid_and_the_chain_is_long(character):
     np.testing.assert_allclose(R @ R.transpose(0, 2, 1), np.broadcast_to(np.eye(3), R.shape), atol=1e-12)
     np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-12)
     np.testing.assert_allclose(
-        sk.inverse_bind @ sk.rest_world, np.broadcast_to(np.eye(4), R.shape[:1] + (4, 4)), atol=1e-12
+        sk.inverse_bind @ sk.rest_world, np.broadcast_to(np.eye(4), (*R.shape[:1], 4, 4)), atol=1e-12
     )
     chain = sk.chain(*DEFAULT_CHAIN)
     assert len(chain) >= 8
     assert [sk.names[c] for c in chain] == [f"tail_{i:02d}" for i in range(len(chain))]
-    for a, b in zip(chain, chain[1:]):
+    for a, b in itertools.pairwise(chain):
         assert sk.parents[b] == a
     assert sk.children(chain[-1]) == []
     # mostly extended (IK has something to bend) but not a ruler-straight line
@@ -182,13 +184,13 @@ def test_texture_and_material(arrays, character):
     H = img.shape[0]
     body_v = arrays.uvs[: arrays.components[0][2], 1]
     limb_v = arrays.uvs[arrays.components[0][2] :, 1]
-    hb = int(round(body_v.max() * H))
+    hb = round(float(body_v.max() * H))
     assert body_v.min() == 0.0 and hb == 384
     assert limb_v.min() * H >= hb + 8 - 1e-9 and limb_v.max() * H <= H - 8 + 1e-9
-    np.testing.assert_array_equal(img[hb : hb + 4], np.broadcast_to(img[hb - 1], (4,) + img.shape[1:]))
-    np.testing.assert_array_equal(img[H - 4 :], np.broadcast_to(img[0], (4,) + img.shape[1:]))
-    np.testing.assert_array_equal(img[hb + 4 : hb + 8], np.broadcast_to(img[hb + 8], (4,) + img.shape[1:]))
-    np.testing.assert_array_equal(img[H - 8 : H - 4], np.broadcast_to(img[H - 9], (4,) + img.shape[1:]))
+    np.testing.assert_array_equal(img[hb : hb + 4], np.broadcast_to(img[hb - 1], (4, *img.shape[1:])))
+    np.testing.assert_array_equal(img[H - 4 :], np.broadcast_to(img[0], (4, *img.shape[1:])))
+    np.testing.assert_array_equal(img[hb + 4 : hb + 8], np.broadcast_to(img[hb + 8], (4, *img.shape[1:])))
+    np.testing.assert_array_equal(img[H - 8 : H - 4], np.broadcast_to(img[H - 9], (4, *img.shape[1:])))
     assert character.primitives[0].material == 0
 
 

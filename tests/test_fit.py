@@ -1,5 +1,7 @@
 """Least-squares B-spline fitting of joint motors in log space."""
 
+import itertools
+
 import numpy as np
 import pytest
 from scipy.spatial.transform import RigidTransform
@@ -43,7 +45,7 @@ def test_residual_does_not_grow_under_knot_refinement():
     # residual can only fall (for K not nested, e.g. 6 → 7, there is no such guarantee)
     q = chain(40, RNG, bend=0.3)
     res = [fit_key_motors(q, 3 + spans).rms for spans in (1, 2, 4, 8, 16)]
-    assert all(b <= a + 1e-12 for a, b in zip(res, res[1:]))
+    assert all(b <= a + 1e-12 for a, b in itertools.pairwise(res))
     assert res[-1] < 0.5 * res[0]
 
 

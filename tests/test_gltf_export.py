@@ -138,7 +138,7 @@ def test_negative_weights_refused_and_nothing_written(tmp_path):
 
 def test_failed_export_keeps_existing_file(tmp_path, monkeypatch):
     c = _character(tmp_path)
-    t, pos, motors, W = _bend(c)
+    t, pos, _, _ = _bend(c)
     out = tmp_path / "keep.glb"
     out.write_bytes(b"previous")
     with pytest.raises(ExportError):
@@ -225,9 +225,9 @@ def _multi_primitive_character():
 
     v1, f1, s1 = tube(5, 6)
     v2, f2, _ = tube(3, 4, length=0.5, radius=0.1)
-    v2 = v2 + (1.0, 0.0, 0.0)
+    v2 = v2 + np.array([1.0, 0.0, 0.0])
     V1, V2 = len(v1), len(v2)
-    verts = np.concatenate([v1, v2, v2 + (0, 0, 1.0)])
+    verts = np.concatenate([v1, v2, v2 + np.array([0, 0, 1.0])])
     faces = np.concatenate([f1, f2 + V1, f2 + V1 + V2])
     prims = (
         PrimitiveRange(0, V1, 0, len(f1), material=0),

@@ -225,11 +225,11 @@ def test_uv_seam_split_mesh_is_welded_by_default():
     # the pieces as given: one of them touches no handle, and the error says what to pass
     with pytest.raises(MeshError, match=r"unconstrained.*weld=True.*unconstrained=") as info:
         harmonic_weights(v2, f2, [handles2[0][:1], handles2[1][:1]], weld=False)
-    assert "of %d vertices are unconstrained" % len(v2) in str(info.value)
+    assert f"of {len(v2)} vertices are unconstrained" in str(info.value)
     # copies in different handles collide once welded
     seam = np.flatnonzero(np.bincount(copy_of) == 2)[0]
     a, b = np.flatnonzero(copy_of == seam)
-    with pytest.raises(MeshError, match="overlap.*after welding"):
+    with pytest.raises(MeshError, match=r"overlap.*after welding"):
         harmonic_weights(v2, f2, [[a], [b]], weld=True)
 
 
@@ -238,7 +238,7 @@ def test_vertices_in_no_face():
     handles = poles(v)
     clean = harmonic_weights(v, f, handles)
     v2 = np.concatenate([v, [[5.0, 0, 0], [6.0, 0, 0]]])
-    with pytest.raises(MeshError, match=r"2 of %d vertices are unconstrained.*2 vertices in no" % len(v2)):
+    with pytest.raises(MeshError, match=rf"2 of {len(v2)} vertices are unconstrained.*2 vertices in no"):
         harmonic_weights(v2, f, handles)
     w = harmonic_weights(v2, f, handles, unconstrained=0.5)
     np.testing.assert_allclose(w[: len(v)], clean, atol=1e-13)
@@ -255,10 +255,10 @@ def test_vertices_in_no_face():
 
 def test_component_without_handle():
     v, f = icosphere(2)
-    v2 = np.concatenate([v, v + [3.0, 0, 0]])
+    v2 = np.concatenate([v, v + np.array([3.0, 0, 0])])
     f2 = np.concatenate([f, f + len(v)])
     handles = poles(v)
-    with pytest.raises(MeshError, match=r"%d of %d vertices are unconstrained: 1 connected" % (len(v), len(v2))):
+    with pytest.raises(MeshError, match=rf"{len(v)} of {len(v2)} vertices are unconstrained: 1 connected"):
         HarmonicSolver(v2, f2, handles)
     s = HarmonicSolver(v2, f2, handles, unconstrained=0.0)
     np.testing.assert_array_equal(s.unconstrained_vertices, np.arange(len(v), 2 * len(v)))
@@ -280,11 +280,11 @@ def test_component_without_handle():
 def test_unconstrained_count_is_in_callers_vertices_when_welding():
     v, f = icosphere(2)
     v2, f2, copy_of = split_seam(v, f)
-    v3 = np.concatenate([v2, v2 + [3.0, 0, 0]])  # a second, handle-free split sphere
+    v3 = np.concatenate([v2, v2 + np.array([3.0, 0, 0])])  # a second, handle-free split sphere
     f3 = np.concatenate([f2, f2 + len(v2)])
     handles = [np.flatnonzero(np.isin(copy_of, h)) for h in poles(v)]
     with pytest.raises(
-        MeshError, match=r"^%d of %d vertices are unconstrained: 1 connected.*unconstrained=" % (len(v2), len(v3))
+        MeshError, match=rf"^{len(v2)} of {len(v3)} vertices are unconstrained: 1 connected.*unconstrained="
     ):
         harmonic_weights(v3, f3, handles, weld=True)
     w = harmonic_weights(v3, f3, handles, weld=True, unconstrained=0.25)
@@ -368,7 +368,7 @@ def test_blocks_equal_slices_of_the_laplacian_on_a_dirty_mesh():
     g, gf = wavy_grid(9, 7)
     s = len(g)
     loose, loose_f = grid(3, 3)
-    v = np.concatenate([g, loose + [0, 0, 5.0], [[9, 9, 9]]])  # a loose part, a stray vertex
+    v = np.concatenate([g, loose + np.array([0, 0, 5.0]), [[9, 9, 9]]])  # a loose part, a stray vertex
     f = np.concatenate([gf, loose_f + s, [[0, 1, 0]]])  # ... and a degenerate face
     x = g[:, 0]
     handles = [np.flatnonzero(x <= x.min() + 1e-9), np.flatnonzero(x >= x.max() - 1e-9)]

@@ -74,7 +74,7 @@ def test_handles_from_greville():
     xi = np.array([0.0, 1 / 6, 0.5, 5 / 6, 1.0])  # Greville abscissae of a cubic clamped B-spline
     H = handles_from_greville(lam, xi)
     assert len(H) == 5
-    for h, x, g in zip(H, xi, [1 / 6, 1 / 6, 1 / 3, 1 / 6, 1 / 6]):
+    for h, x, g in zip(H, xi, [1 / 6, 1 / 6, 1 / 3, 1 / 6, 1 / 6], strict=True):
         assert np.abs(lam[h] - x).max() <= 0.25 * g + 1e-12
         assert h.size >= 2
     assert len(np.unique(np.concatenate(H))) == sum(len(h) for h in H)  # disjoint

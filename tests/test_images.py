@@ -46,7 +46,7 @@ def _as_rgba(img: np.ndarray) -> np.ndarray:
     img = img[:, :, None] if img.ndim == 2 else img
     c = img.shape[2]
     rgb = np.repeat(img[:, :, :1], 3, axis=2) if c in (1, 2) else img[:, :, :3]
-    alpha = img[:, :, -1:] if c in (2, 4) else np.full(img.shape[:2] + (1,), 255, np.uint8)
+    alpha = img[:, :, -1:] if c in (2, 4) else np.full((*img.shape[:2], 1), 255, np.uint8)
     return np.concatenate([rgb, alpha], axis=2)
 
 

@@ -284,7 +284,7 @@ def test_init_writes_a_rig_beside_another_folder(tmp_path, capsys):
     lines = capsys.readouterr().out.strip().splitlines()
     doc = tomllib.loads(out.read_text())
     assert len(lines) == len(doc["chain"]) + 1 and str(out) in lines[-1]
-    for line, ch in zip(lines, doc["chain"]):
+    for line, ch in zip(lines[:-1], doc["chain"], strict=True):
         assert line.split()[0] == ch["name"] and f"{ch['root']} → {ch['tip']}" in line
     # the character entry is relative to the rig file's folder and leads back to the model
     assert not Path(doc["character"]).is_absolute()

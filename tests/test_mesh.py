@@ -168,7 +168,7 @@ def test_load_mesh_errors_name_the_file(tmp_path):
 
 def test_components_and_unreferenced_vertices():
     v, f = icosphere(1)
-    v2 = np.concatenate([v, v + [3, 0, 0], [[9.0, 9, 9]]])
+    v2 = np.concatenate([v, v + np.array([3, 0, 0]), [[9.0, 9, 9]]])
     f2 = np.concatenate([f, f + len(v)])
     count, labels = connected_components(f2, len(v2))
     assert count == 3
@@ -227,7 +227,7 @@ def test_vertex_normals_match_the_oracle_and_point_outwards():
 def test_vertex_normals_batched_rotated_and_with_incidence():
     v, f = icosphere(2)
     rots = Rotation.random(4, random_state=1)
-    frames = np.stack([r.apply(v) + [1.0, 2.0, 3.0] for r in rots]).reshape(2, 2, len(v), 3)
+    frames = np.stack([r.apply(v) + np.array([1.0, 2.0, 3.0]) for r in rots]).reshape(2, 2, len(v), 3)
     nb = vertex_normals(frames, f)
     assert nb.shape == frames.shape
     n0 = vertex_normals(v, f)

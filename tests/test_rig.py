@@ -256,7 +256,7 @@ def test_bake_and_export_validates(tmp_path, creature_rig):
     from rigkit.gltf.validator import validate
 
     rig = creature_rig
-    track = Track([0.0, 0.5, 1.0], [rig.rest_target, rig.rest_target + [0.1, 0.25, 0.15], rig.rest_target])
+    track = Track([0.0, 0.5, 1.0], [rig.rest_target, rig.rest_target + np.array([0.1, 0.25, 0.15]), rig.rest_target])
     frames = rig.bake({"tail": track}, fps=10)
     assert frames.positions.shape == (11, rig.character.n_vertices, 3)
     assert frames.targets.shape == (11, len(rig.chain_names), 3) and frames.chains == rig.chain_names
@@ -357,7 +357,7 @@ def test_cli_bake_rigs_a_skinned_gltf_from_its_skeleton(tmp_path):
     np.testing.assert_allclose(data["times"], np.arange(13) / 12.0)
     assert data["chains"].tolist() == ["tentacle"] and data["targets"].shape == (13, 1, 3)
     rest_tip = tentacle_character().skeleton.rest_positions[-1]
-    np.testing.assert_allclose(data["targets"][6, 0], rest_tip + [-0.8, 0.9, 0.2], atol=1e-12)
+    np.testing.assert_allclose(data["targets"][6, 0], rest_tip + np.array([-0.8, 0.9, 0.2]), atol=1e-12)
     # the exported file at frame 0 is the rest pose of what was loaded
     np.testing.assert_allclose(data["positions"][0], load_character(char).vertices, atol=1e-6)
 

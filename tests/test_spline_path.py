@@ -281,7 +281,7 @@ def test_given_logs_and_pose_and_normals():
     # path mode: logs relative to the first key reproduce posing by the motors themselves
     dp = SplinePathDeformer.bind(VERTS, LAM, rest, basis, mode="path")
     posed = Motor.exp(keys) * rest
-    root, rel = dp.key_logs(posed)
+    _, rel = dp.key_logs(posed)
     np.testing.assert_allclose(dp.pose(posed, logs=rel, exact=True), dp.pose(posed, exact=True), atol=1e-12 * DIAG)
     with pytest.raises(InputError, match="logs"):
         dp.pose(logs=keys[:2])

@@ -55,7 +55,7 @@ def baked(tmp_path_factory):
 
 
 def test_baked_file_at_time_is_the_baked_frame(baked):
-    path, times, positions, rig = baked
+    path, times, positions, _ = baked
     assert animation_duration(path) == pytest.approx(times[-1])
     for k in (0, 2, 3):
         np.testing.assert_allclose(character_at(path, times[k]).vertices, positions[k], atol=1e-5)
@@ -99,7 +99,7 @@ def test_rigkit_render_baked_file_shows_the_character(baked, tmp_path):
     from rigkit.images import decode_image
     from support.tooling import missing
 
-    path, times, positions, rig = baked
+    path, _, _, _ = baked
     shots = []
     for t in (0.0, 1.0):
         out = tmp_path / f"shot{t}.png"
@@ -197,7 +197,7 @@ def _animated_tube(path):
 
     from support.gltf_build import F32, skinned_tube, write
 
-    gltf, data, facts = skinned_tube(z_up=True, wrapper=True)
+    gltf, data, _ = skinned_tube(z_up=True, wrapper=True)
     blob = bytearray(data)
 
     def add(array, kind):

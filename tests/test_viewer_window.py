@@ -86,7 +86,7 @@ def test_drag_moves_target_under_cursor_and_deforms(window):
     rest_gpu = gpu_floats(window.scene.positions, (window.scene.vertex_count, 3))
     np.testing.assert_allclose(rest_gpu, window.rig.rest_positions, atol=1e-6)
     start = np.round(handle_xy(window))
-    end = start + [70, -60]
+    end = start + np.array([70, -60])
     drag(window, start, end)
     # the handle sits under the cursor where the drag ended ...
     assert np.linalg.norm(handle_xy(window) - end) <= 2.0
@@ -105,7 +105,7 @@ def test_drag_target_stays_in_camera_plane(window):
     before = window.target.copy()
     forward = window.camera.forward
     start = np.round(handle_xy(window))
-    drag(window, start, start + [-40, -25])
+    drag(window, start, start + np.array([-40, -25]))
     assert abs(np.dot(window.target - before, forward)) < 1e-9
 
 
@@ -155,7 +155,7 @@ def _character_pixels(window, image):
     pos = window.pose.positions
     view = window.camera.eye - pos
     facing = np.einsum("ij,ij->i", window.pose.normals, view / np.linalg.norm(view, axis=1)[:, None]) > 0.4
-    xy, depth = window.camera.project(pos)
+    xy, _ = window.camera.project(pos)
     ok = (
         facing
         & np.all(np.isfinite(xy), 1)
@@ -248,7 +248,7 @@ def test_deformer_key_switches_and_redeforms(window):
     from pyglet.window import key as keys
 
     start = np.round(handle_xy(window))
-    drag(window, start, start + [80, -70])
+    drag(window, start, start + np.array([80, -70]))
     before = window.pose.positions.copy()
     key(window, keys.M)
     assert window.heat_field == "lambda"
@@ -267,7 +267,7 @@ def test_reset_key_restores_rest_pose(window):
     from pyglet.window import key as keys
 
     start = np.round(handle_xy(window))
-    drag(window, start, start + [60, -60])
+    drag(window, start, start + np.array([60, -60]))
     key(window, keys.R)
     np.testing.assert_allclose(window.target, window.rig.rest_target)
     posed = gpu_floats(window.scene.positions, (window.scene.vertex_count, 3))
@@ -282,7 +282,7 @@ def test_record_bake_export(window, tmp_path):
     key(window, keys.C)
     assert window.recording
     start = np.round(handle_xy(window))
-    drag(window, start, start + [50, -40], steps=8)
+    drag(window, start, start + np.array([50, -40]), steps=8)
     key(window, keys.C)
     assert not window.recording
     assert len(window.track_times) == 1 + 8
@@ -316,7 +316,7 @@ def test_state_written_on_close(app, tmp_path):
     w = app.PreviewWindow(TentacleRig(), width=W, height=H, visible=False, state_path=path)
     w.on_draw()
     start = np.round(handle_xy(w))
-    drag(w, start, start + [40, -30])
+    drag(w, start, start + np.array([40, -30]))
     target = w.target.tolist()
     w.close()
     state = json.loads(path.read_text())
@@ -389,7 +389,7 @@ def test_default_rig_drag_solves_and_deforms(app, small_default_rig, tmp_path):
         rest_joints = np.asarray(w.pose.joints)
         chain_length = np.linalg.norm(np.diff(rest_joints, axis=0), axis=1).sum()
         start = np.round(handle_xy(w))
-        end = start + [-30, 40]  # lift the tail
+        end = start + np.array([-30, 40])  # lift the tail
         drag(w, start, end)
         assert np.linalg.norm(handle_xy(w) - end) <= 2.0
         assert np.linalg.norm(w.target - rig.rest_target) > 0.02 * chain_length
@@ -429,7 +429,7 @@ def test_default_rig_record_bake_export_is_valid_gltf(app, small_default_rig, tm
         monkeypatch.setattr(app_module.time, "perf_counter", lambda: float(next(clock)))
         key(w, pyglet_key("C"))
         start = np.round(handle_xy(w))
-        drag(w, start, start + [-20, 30], steps=6)
+        drag(w, start, start + np.array([-20, 30]), steps=6)
         key(w, pyglet_key("C"))
         key(w, pyglet_key("E"))
         monkeypatch.undo()

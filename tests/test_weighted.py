@@ -50,7 +50,7 @@ def test_screw_kernel_matches_motor_exp_apply(scale, dtype, tol):
 
 @pytest.mark.parametrize("kind", ["dense", "sparse", "truncated", "float32"])
 def test_rest_pose_and_global_motion_exact(kind):
-    p, w, rest, posed = _random_setup(0, sparse_frac=0.5 if kind == "sparse" else 0.0)
+    p, w, rest, _ = _random_setup(0, sparse_frac=0.5 if kind == "sparse" else 0.0)
     weights = sp.csr_matrix(w) if kind == "sparse" else w
     d = WeightedDeformer.bind(
         p, weights, rest, k=3 if kind == "truncated" else None, dtype=np.float32 if kind == "float32" else np.float64
@@ -130,7 +130,7 @@ def test_truncation_error_reported_and_bounded():
     errors = []
     for k in (1, 2, 4, 6, 8):
         d = WeightedDeformer.bind(p, w, rest, k=k)
-        idx, val = d.influences
+        idx, _ = d.influences
         kept = np.take_along_axis(w, idx, axis=1).sum(axis=1)
         np.testing.assert_allclose(d.dropped_weight, 1 - kept, atol=1e-12)
         # the blended log moves by at most 2 · dropped · max ‖log D_j‖
@@ -146,7 +146,7 @@ def test_truncation_error_reported_and_bounded():
     assert errors[-1] < 1e-12 and errors[0] > 0.1
     assert errors[2] < errors[0]
     with pytest.raises(InputError, match="not truncated"):
-        full.influences
+        _ = full.influences
 
 
 def test_normals_rotated_or_recomputed():
@@ -180,7 +180,7 @@ def test_bind_copies_and_freezes_its_inputs():
 
 
 def test_displace_is_linear_blend():
-    p, w, rest, posed = _random_setup(7)
+    p, w, rest, _ = _random_setup(7)
     d = WeightedDeformer.bind(p, w, rest)
     disp = np.random.default_rng(0).normal(size=(w.shape[1], 3))
     np.testing.assert_allclose(d.displace(disp), p + w @ disp, atol=1e-13)
@@ -189,7 +189,7 @@ def test_displace_is_linear_blend():
 @settings(max_examples=25)
 @given(st.integers(0, 2**31 - 1), st.integers(1, 5))
 def test_global_motion_property(seed, k):
-    p, w, rest, posed = _random_setup(seed, V=40, K=5)
+    p, w, rest, _ = _random_setup(seed, V=40, K=5)
     G = Motor.from_rotvec(*np.random.default_rng(seed + 1).normal(size=(2, 3)) * [[2.0], [3.0]])
     d = WeightedDeformer.bind(p, w, rest, k=k)
     np.testing.assert_allclose(d.pose(G * d.rest_motors), G.apply(d.rest_points), atol=1e-9)

@@ -78,10 +78,8 @@ class Scene:
         vals = self.accessor(sampler.output)
         n = len(times)
         interp = sampler.interpolation or "LINEAR"
-        if interp == "CUBICSPLINE":
-            vals = vals.reshape(n, 3, -1)  # in-tangent, value, out-tangent
-        else:
-            vals = vals.reshape(n, -1)
+        # A cubic spline stores in-tangent, value, out-tangent per key.
+        vals = vals.reshape(n, 3, -1) if interp == "CUBICSPLINE" else vals.reshape(n, -1)
         if t <= times[0]:
             return (vals[0, 1] if interp == "CUBICSPLINE" else vals[0]).copy()
         if t >= times[-1]:
@@ -191,7 +189,9 @@ class Scene:
             for prim in self.g.meshes[node.mesh].primitives:
                 attrs = prim.attributes
                 p = self.accessor(attrs.POSITION)
-                for w, tgt in zip(weights[n], prim.targets or []):
+                # Not strict: a node with no default weights has none (all zero, as glTF
+                # defaults them), so its targets contribute nothing.
+                for w, tgt in zip(weights[n], prim.targets or [], strict=False):
                     tp = tgt.get("POSITION") if isinstance(tgt, dict) else tgt.POSITION
                     if w and tp is not None:
                         p = p + w * self.accessor(tp)
