@@ -63,7 +63,6 @@ html_title = f"rigkit {release}"
 # reported at the end instead of failing the -W build; every other docstring must be clean.
 # Fix the docstring, then delete its entry.
 KNOWN_BROKEN_DOCSTRINGS: tuple[str, ...] = (
-    "rigkit.rig.rig",  # module docstring: a nested list without a blank line before it
     "skins.horn",  # module docstring: an indented formula block without a "::" before it
 )
 
