@@ -8,6 +8,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -19,6 +20,7 @@ from rigkit.rig import Rig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``bake`` subcommand to ``sub`` (the ``rigkit`` subparsers)."""
     p = sub.add_parser(
         "bake",
         help="bake a rig's target track on a character and export an animated glTF",
@@ -75,6 +77,7 @@ class Progress:
         self.t0 = time.perf_counter()
 
     def __call__(self, done: int, total: int) -> None:
+        """Show ``done`` of ``total`` frames (a newline once all are done)."""
         if not self.enabled:
             return
         width = 30
@@ -87,8 +90,9 @@ class Progress:
 
 
 def check_outputs(args: argparse.Namespace, inputs: list[str | os.PathLike]) -> None:
-    """Refuse, before any work, outputs that equal each other or an input (resolved paths,
-    links included): a run must never overwrite what it reads.
+    """Refuse, before any work, outputs that equal each other or an input.
+
+    Paths are compared resolved, links included: a run must never overwrite what it reads.
     """
     outs = [("--out", args.out)] + ([("--save-frames", args.save_frames)] if args.save_frames else [])
     seen: dict[str, str] = {}
@@ -109,7 +113,7 @@ def check_outputs(args: argparse.Namespace, inputs: list[str | os.PathLike]) -> 
                 raise InputError(f"--out {args.out} would overwrite the input {src} (its .bin); choose another name")
 
 
-def bake_and_export(rig, args: argparse.Namespace) -> dict:
+def bake_and_export(rig: Rig, args: argparse.Namespace) -> dict[str, Any]:
     """Bake ``rig`` with the command's options, write the outputs, return a summary."""
     if args.deformer:
         rig.set_deformer(args.deformer)
@@ -135,7 +139,7 @@ def bake_and_export(rig, args: argparse.Namespace) -> dict:
     return {"frames": frames, "report": report, "export_s": export_s, "encoding": encoding}
 
 
-def print_summary(rig, result: dict, *, validate: bool = True) -> int:
+def print_summary(rig: Rig, result: dict[str, Any], *, validate: bool = True) -> int:
     """Print what was made; run the Khronos validator when it is installed. Returns the exit code."""
     frames, report = result["frames"], result["report"]
     c = rig.character
@@ -172,6 +176,7 @@ def print_summary(rig, result: dict, *, validate: bool = True) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Rig ``args.file`` with the rig file ``args.rig``, bake, export and print a summary; the exit code."""
     check_outputs(args, [args.file, args.rig])
     rig = Rig.from_file(args.file, args.rig)
     result = bake_and_export(rig, args)

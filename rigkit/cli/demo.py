@@ -9,6 +9,7 @@ from rigkit.rig import default_rig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``demo`` subcommand to ``sub`` (the ``rigkit`` subparsers)."""
     p = sub.add_parser(
         "demo",
         help="pose the default character's tail, neck and a leg along scripted tracks and export a GLB",
@@ -32,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Bake the default character's rig and export it; the exit code (1: the validator found errors)."""
     rig = default_rig(args.detail)
     result = bake_and_export(rig, args)
     return print_summary(rig, result, validate=not args.no_validate)

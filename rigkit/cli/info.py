@@ -16,13 +16,14 @@ import os
 import numpy as np
 
 from rigkit.geometry.mesh import connected_components, unreferenced_vertices, weld
-from rigkit.gltf.container import read_document
+from rigkit.gltf.container import Document, read_document
 from rigkit.gltf.load import character_from_document
 from rigkit.model import Character
 from rigkit.rig.limbs import candidate_chains, find_limbs, moved_vertices
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``info`` subcommand to ``sub`` (the ``rigkit`` subparsers)."""
     p = sub.add_parser(
         "info",
         help="list a glTF file's meshes, skins, joints and animations",
@@ -39,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Print the summary of ``args.file`` (as JSON with ``--json``); the exit code."""
     summary = describe(args.file)
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -52,26 +54,26 @@ def run(args: argparse.Namespace) -> int:
 # factors, animations) is read tolerantly here: a field of the wrong type reads as absent.
 
 
-def _name(item) -> str | None:
+def _name(item: object) -> str | None:
     n = item.get("name") if isinstance(item, dict) else None
     return n if isinstance(n, str) and n else None
 
 
-def _dict(obj, key: str) -> dict:
+def _dict(obj: object, key: str) -> dict:
     v = obj.get(key) if isinstance(obj, dict) else None
     return v if isinstance(v, dict) else {}
 
 
-def _list(obj, key: str) -> list:
+def _list(obj: object, key: str) -> list:
     v = obj.get(key) if isinstance(obj, dict) else None
     return v if isinstance(v, list) else []
 
 
-def _index(v, n: int) -> int | None:
+def _index(v: object, n: int) -> int | None:
     return v if isinstance(v, int) and not isinstance(v, bool) and 0 <= v < n else None
 
 
-def _number(v, default: float) -> float:
+def _number(v: object, default: float) -> float:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else default
 
 
@@ -84,7 +86,7 @@ def describe(path: str | os.PathLike) -> dict:
     accessors = _list(js, "accessors")
     nodes = _list(js, "nodes")
 
-    def count(index) -> int | None:
+    def count(index: object) -> int | None:
         i = _index(index, len(accessors))
         acc = accessors[i] if i is not None else None
         c = acc.get("count") if isinstance(acc, dict) else None
@@ -172,7 +174,7 @@ def describe(path: str | os.PathLike) -> dict:
     }
 
 
-def _animation(doc, i: int, anim, nodes: list) -> dict:
+def _animation(doc: Document, i: int, anim: object, nodes: list) -> dict:
     """Channels (target node, path, key count) and duration (the last input time) of one animation."""
     samplers = _list(anim, "samplers")
     channels, t_end, keys = [], 0.0, 0
@@ -206,14 +208,15 @@ def _magic(path: str) -> bytes:
 
 
 def _chains(character: Character) -> tuple[list[dict], np.ndarray]:
-    """The candidate chains (limbs first, then the others in skeleton order), and the (V,) mask
-    of vertices any of them moves.
+    """The candidate chains, and the (V,) mask of vertices any of them moves.
+
+    The chains come limbs first, then the others in skeleton order.
     """
     sk = character.skeleton
     if sk is None:
         return [], np.zeros(character.n_vertices, dtype=bool)
     candidates = candidate_chains(character)
-    limb_of = {}
+    limb_of: dict[tuple[str, str], str] = {}
     for lb in find_limbs(character):  # a limb may stop short of its run's end (a leg at the ankle)
         runs = [c for c in candidates if c.root == lb.root and lb.tip in c.joints]
         if runs:
@@ -248,8 +251,10 @@ def _chains(character: Character) -> tuple[list[dict], np.ndarray]:
 
 
 def _pieces(character: Character, moved: np.ndarray) -> dict:
-    """Connected pieces of the surface as stored and after welding coincident vertices (UV and
-    normal seams split a real character's surface), and how many welded pieces no chain moves.
+    """Connected pieces of the surface, and how many welded pieces no chain moves.
+
+    The pieces are counted as stored and after welding coincident vertices (UV and normal
+    seams split a real character's surface).
     """
     used = ~unreferenced_vertices(character.faces, character.n_vertices)
     _, labels = connected_components(character.faces, character.n_vertices)
@@ -268,7 +273,7 @@ def _pieces(character: Character, moved: np.ndarray) -> dict:
 # --- formatting ------------------------------------------------------------------------
 
 
-def _q(name) -> str:
+def _q(name: object) -> str:
     return f'"{name}"' if name else "(unnamed)"
 
 
@@ -282,7 +287,7 @@ def format_summary(s: dict) -> str:
     ]
     c = s["character"]
     lo, hi = c["bounds"]
-    size = [h - l_ for l_, h in zip(lo, hi)]
+    size = [h - l_ for l_, h in zip(lo, hi, strict=True)]
     lines.append(
         f"rest pose: {c['vertices']:,} vertices, {c['triangles']:,} triangles, "
         f"size {size[0]:.3g} × {size[1]:.3g} × {size[2]:.3g}"

@@ -8,6 +8,7 @@ from pathlib import Path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``init`` subcommand to ``sub`` (the ``rigkit`` subparsers)."""
     p = sub.add_parser(
         "init",
         help="write a starter rig file (one chain per limb) for a skinned glTF character",
@@ -24,6 +25,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Write a starter rig file for ``args.character`` to ``args.out`` and list its chains; the exit code."""
     from rigkit.atomic import write_bytes_atomic
     from rigkit.errors import InputError, RigError
     from rigkit.gltf import load_character
@@ -48,9 +50,10 @@ def run(args: argparse.Namespace) -> int:
     width = max(len(limb.name) for limb in limbs)
     for limb in limbs:
         c = limb_chain(character, limb)
+        keys = "-" if c.max_keys is None else min(5, c.max_keys)
         print(
             f"{limb.name:<{width}}  {limb.root} → {limb.tip}: {c.bones} bones, length {c.length:.4g}, "
-            f"{min(5, c.max_keys)} keys, moves {c.vertices:,} vertices"
+            f"{keys} keys, moves {c.vertices:,} vertices"
         )
     print(f"wrote {out}: {len(limbs)} chains for {src.name}")
     return 0

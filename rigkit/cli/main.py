@@ -14,6 +14,7 @@ from rigkit.errors import RigkitError
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``rigkit`` argument parser, with a subparser for each command that is built."""
     parser = argparse.ArgumentParser(
         prog="rigkit",
         description="IK-driven character rigging with conformal geometric algebra motors.",
@@ -33,6 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``rigkit`` with ``argv`` (default: the process's arguments); the exit code.
+
+    Errors of rigkit and of the file system print one line and return 2 (``--traceback`` or
+    ``RIGKIT_TRACEBACK`` re-raise them instead); an interrupt returns 130.
+    """
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "func", None) is None:
@@ -43,7 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:
         # the reader went away (`rigkit info FILE | head`): not an error of ours
         with contextlib.suppress(OSError):
-            sys.stdout = open(os.devnull, "w")
+            # SIM115 cannot apply: the file becomes stdout for the rest of the process, so no
+            # ``with`` block may close it.
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115
         return 0
     except RigkitError as exc:
         if args.traceback or os.environ.get("RIGKIT_TRACEBACK"):

@@ -9,7 +9,7 @@ from rigkit.errors import RigError, ViewerError
 from rigkit.rig import Rig, default_rig
 
 
-def load_rig(file: str | None, rig: str | None):
+def load_rig(file: str | None, rig: str | None) -> Rig:
     """The rig on ``file`` with rig file ``rig``, or the default character's rig."""
     if file is None:
         if rig is not None:
@@ -26,6 +26,7 @@ def load_rig(file: str | None, rig: str | None):
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``preview`` subcommand to ``sub`` (the ``rigkit`` subparsers)."""
     p = sub.add_parser(
         "preview",
         help="open the interactive preview (drag the IK target)",
@@ -46,6 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Open the interactive preview window and print the final target when it closes; the exit code."""
     from rigkit.viewer.display import init_gl
     from rigkit.viewer.offscreen import parse_size
 

@@ -8,6 +8,7 @@ from rigkit.cli.preview import load_rig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``render`` subcommand to ``sub`` (the ``rigkit`` subparsers)."""
     p = sub.add_parser(
         "render",
         help="render a character or a baked file to PNG, offscreen",
@@ -31,6 +32,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Render ``args.file`` (or the default character) offscreen to the PNG ``args.out``; the exit code."""
     from rigkit.viewer.offscreen import Snapshot, parse_size, render_png
 
     size = parse_size(args.size)

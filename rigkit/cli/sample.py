@@ -9,6 +9,7 @@ from rigkit.gltf import save_character
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``sample`` subcommand to ``sub`` (the ``rigkit`` subparsers)."""
     p = sub.add_parser(
         "sample",
         help="write the embedded default character as a .glb",
@@ -29,7 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-
+    """Write the default character to ``args.out`` and print what it holds; the exit code."""
     character = default_character(detail=args.detail)
     save_character(args.out, character)
     sk = character.skeleton

@@ -55,8 +55,9 @@ class Frames:
 def frame_times(
     tracks: Mapping[str, Track], fps: float, duration: float | None, *, max_frames: int = MAX_FRAMES
 ) -> np.ndarray:
-    """Frame times 0, 1/fps, … over ``duration`` (default: the longest track), limits checked
-    before anything is allocated.
+    """Frame times 0, 1/fps, … over ``duration`` (default: the longest track).
+
+    The limits are checked before anything is allocated.
     """
     if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)):
         raise RigError(f"fps must be a number, got {type(fps).__name__}")

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast, get_args
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
@@ -38,6 +38,7 @@ from ik.frames import rest_frames
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError, RigkitError
 from rigkit.geometry.harmonic import harmonic_field
+from rigkit.geometry.laplacian import Kind
 from rigkit.model import Character
 from rigkit.rig.limbs import end_site
 from rigkit.rig.spec import DEFAULT_KEYS, ChainSpec, RigSpec, max_keys
@@ -148,8 +149,10 @@ def _halfway(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def sample_parameters(cum: np.ndarray) -> np.ndarray:
-    """The fit's sample parameters for joints at arc-length parameters ``cum`` (m+1,): the
-    root, then each bone's midpoint and, between bones, the joint, then the tip (2m + 1 + 1).
+    """The fit's sample parameters for joints at arc-length parameters ``cum`` (m+1,).
+
+    The samples are the root, then each bone's midpoint and, between bones, the joint, then
+    the tip (2m + 1 + 1).
     """
     mids = 0.5 * (cum[:-1] + cum[1:])
     inner = cum[1:-1]
@@ -160,8 +163,9 @@ def sample_parameters(cum: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True, eq=False)
 class PoseFit:
-    """The key-motor fit of a chain's solved poses (first key held at the base frame, the
-    last at the tip frame), factorized once.
+    """The key-motor fit of a chain's solved poses, factorized once.
+
+    The first key is held at the base frame, the last at the tip frame.
     """
 
     fitter: KeyFitter
@@ -170,8 +174,10 @@ class PoseFit:
     bones: int  #: m, the bones the spline runs along (joints root … tip)
 
     def fit(self, rotations: np.ndarray, positions: np.ndarray) -> SplineFit:
-        """Key motors (relative to the base) of a solved pose: ``rotations`` (n+1, 3, 3) the
-        IK result's rotations from rest, ``positions`` (n+1, 3) its points (rest space).
+        """Key motors (relative to the base) of a solved pose.
+
+        ``rotations`` (n+1, 3, 3) are the IK result's rotations from rest, ``positions``
+        (n+1, 3) its points (rest space).
 
         Samples, along the joints' arc length: the base frame at the root (u = 0); bone i's
         frame at its midpoint and, at each inner joint, the frame halfway between the two
@@ -223,10 +229,11 @@ class ChainBinding:
     rest_keys: Motor  #: (K,) absolute rest key motors B exp(X⁰_j)
     tolerance: float  #: IK tolerance in scene units
     max_iterations: int
-    weighting: str  #: Laplacian weights of the fields
+    weighting: Kind  #: Laplacian weights of the fields
 
     @property
     def name(self) -> str:
+        """The chain's name (from its spec)."""
         return self.spec.name
 
     @property
@@ -246,9 +253,11 @@ class ChainBinding:
 
     @property
     def n_keys(self) -> int:
+        """The number K of key motors."""
         return len(self.basis)
 
     def describe(self) -> str:
+        """The chain as the user named it: its name and root → tip (or its joint count)."""
         s = self.spec
         body = f"{s.root!r} → {s.tip!r}" if s.positions is None else f"{len(s.positions)} joints"
         return f"{s.name!r} ({body})"
@@ -271,15 +280,17 @@ class ChainBinding:
         return self.keys_fit.fit(rotations, positions)
 
     def path_motions(self, key_logs: np.ndarray, u: np.ndarray) -> Motor:
-        """The path's motion from rest at parameters u, S(u) S̃⁰(u) (rest space); key logs
-        (…, K, 6) give motions (…, U).
+        """The path's motion from rest at parameters u, S(u) S̃⁰(u) (rest space).
+
+        Key logs (…, K, 6) give motions (…, U).
         """
         return path_motions(self.basis, self.base, key_logs, self.rest_fit.key_logs, u)
 
     def handle_logs(self, key_logs: np.ndarray) -> np.ndarray:
-        """Logs (K, 6) of the harmonic deformer's handle motions: the path's motion at each
-        key's Greville abscissa (a handle moved by its control motor would sit off the path,
-        as a control point sits off its curve).
+        """Logs (K, 6) of the harmonic deformer's handle motions.
+
+        Each handle moves by the path's motion at its key's Greville abscissa (a handle moved
+        by its control motor would sit off the path, as a control point sits off its curve).
         """
         return unwrap_logs(self.path_motions(key_logs, self.basis.nodes).log())
 
@@ -293,9 +304,11 @@ class ChainBinding:
 
 @dataclass(frozen=True, eq=False)
 class ChainDeformer:
-    """A chain's motor deformer over its region: ``"spline"`` (the paper's spline path over
-    the chain parameter u) or ``"harmonic"`` (harmonic coordinates over one handle per key,
-    each moved by the path's motion at its Greville abscissa). Build with :meth:`build`.
+    """A chain's motor deformer over its region.
+
+    ``"spline"`` is the paper's spline path over the chain parameter u; ``"harmonic"`` is
+    harmonic coordinates over one handle per key, each moved by the path's motion at its
+    Greville abscissa. Build with :meth:`build`.
     """
 
     kind: str
@@ -305,6 +318,7 @@ class ChainDeformer:
 
     @classmethod
     def build(cls, binding: ChainBinding, character: Character, kind: str) -> ChainDeformer:
+        """The deformer of ``kind`` (``"spline"`` or ``"harmonic"``) for ``binding`` on ``character``."""
         b = binding
         rest_r = np.asarray(character.vertices, dtype=np.float64)[b.region]
         normals_r = np.asarray(character.normals, dtype=np.float64)[b.region]
@@ -415,6 +429,8 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
                 raise RigError(f"{where}: region.deform has vertex indices outside 0..{V - 1}")
             mask[idx] = True
         else:
+            if spec.radius is None:  # ChainSpec.check requires it for region.source = 'distance'
+                raise RigError(f"{where}: region.source = 'distance' needs a positive region.radius")
             mask = project_on_polyline(rest, points)[1] <= float(spec.radius)
         share_full = mask.astype(np.float64)
     region = np.flatnonzero(share_full > 0)
@@ -435,7 +451,7 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
         fixed[tip_set] = False
     if not fixed.any():
         raise RigError(f"{where}: every vertex is at the chain's tip; the chain needs more bones")
-    weighting = rig.weighting
+    weighting = _weighting(rig.weighting, where)
     lam = harmonic_field(
         rest, character.faces, np.flatnonzero(fixed), tip_set, weighting=weighting, weld=True, unconstrained=-1.0
     )
@@ -487,6 +503,13 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
         max_iterations=rig.max_iterations,
         weighting=weighting,
     )
+
+
+def _weighting(name: str, where: str) -> Kind:
+    """``name`` as a Laplacian weighting (:class:`RigSpec` has already checked it)."""
+    if name not in get_args(Kind):
+        raise RigError(f"{where}: unknown fields.weighting {name!r} (choose from {', '.join(get_args(Kind))})")
+    return cast(Kind, name)
 
 
 def _joint(sk: Any, ref: str | int | None, where: str) -> int:
@@ -570,10 +593,11 @@ def _tip_set(
     cum: np.ndarray,
     sk: Any,
 ) -> np.ndarray:
-    """Vertices held at λ = 1, which move rigidly with the chain's tip frame: those the tip
-    joint and its descendants own (a hand, a foot, a head: skin weight ≥ ½), or, for an
-    explicit region or when the tip owns no vertex, the far part of the last bone (``cum``
-    the joints' arc-length parameters).
+    """Vertices held at λ = 1, which move rigidly with the chain's tip frame.
+
+    These are the vertices the tip joint and its descendants own (a hand, a foot, a head:
+    skin weight ≥ ½), or, for an explicit region or when the tip owns no vertex, the far part
+    of the last bone (``cum`` the joints' arc-length parameters).
     """
     if spec.region == "skin" and joint_ids is not None and sk is not None:
         tip = joint_ids[-1]

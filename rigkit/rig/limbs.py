@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -226,7 +227,7 @@ class _Analysis:
             vertices=n_moved,
             works=problem is None,
             problem=problem,
-            end_site=None if site is None else tuple(float(x) for x in site),
+            end_site=None if site is None else (float(site[0]), float(site[1]), float(site[2])),
             branching_root=bool(self.n_children[run[0]] > 1),
         )
 
@@ -384,8 +385,8 @@ class _Limbs:
     def _pick_runs(self) -> list[_Pick]:
         """One run per limb: the variant from the limb's own first joint when it works."""
         a, out = self.a, []
-        by_run = {tuple(r): c for r, c in zip(a.runs, a.candidates)}
-        for run, cand in zip(a.runs, a.candidates):
+        by_run = {tuple(r): c for r, c in zip(a.runs, a.candidates, strict=True)}
+        for run, cand in zip(a.runs, a.candidates, strict=True):
             if not (cand.branching_root or a.sk.parents[run[0]] < 0):
                 continue  # a lower variant: looked at together with its full run
             lower = by_run.get(tuple(run[1:])) if len(run) > 2 and cand.branching_root else None
@@ -429,14 +430,14 @@ class _Limbs:
         legs = [p for p in self.picks if p.kind == "leg"]
         if legs:
             # the toes point forward: the last bone of each leg, left and right cancelling sideways
-            fwd, source = sum(flat(p.pts[-1] - p.pts[-2]) for p in legs), "feet"
+            fwd, source = sum((flat(p.pts[-1] - p.pts[-2]) for p in legs), np.zeros(3)), "feet"
         if np.linalg.norm(fwd) < 1e-9 * self.a.scale:
             tails = [p for p in self.picks if p.kind == "tail"]
             necks = [p for p in self.picks if p.kind == "neck"]
             if tails:
-                fwd, source = -sum(flat(p.pts[-1] - p.pts[0]) for p in tails), "tail"
+                fwd, source = -sum((flat(p.pts[-1] - p.pts[0]) for p in tails), np.zeros(3)), "tail"
             elif necks:
-                fwd, source = sum(flat(p.pts[-1] - p.pts[0]) for p in necks), "neck"
+                fwd, source = sum((flat(p.pts[-1] - p.pts[0]) for p in necks), np.zeros(3)), "neck"
         if np.linalg.norm(fwd) < 1e-9 * self.a.scale:
             fwd, source = np.array([0.0, 0.0, 1.0]), "default"
         fwd = _unit(fwd)
@@ -464,48 +465,52 @@ class _Limbs:
         names = self.a.sk.names
         groups: dict[tuple[str, str], list[_Pick]] = {}
         for p in self.picks:
+            if p.kind is None:  # __init__ classifies every pick before naming them
+                raise RigError(f"joint chain {p.cand.root} → {p.cand.tip} was left unclassified")
             groups.setdefault((p.kind, p.side), []).append(p)
-        out: list[tuple[str, _Pick]] = []
+        out: list[tuple[str, str, _Pick]] = []  # (name, kind, pick)
         for (kind, side), picks in groups.items():
             picks.sort(key=lambda p: -float(p.pts[0] @ fwd))  # front to back
             base = f"{side}_{kind}" if side else kind
             if kind in ("arm", "leg") and len(picks) == 2:
-                out += [(f"front_{base}", picks[0]), (f"hind_{base}", picks[1])]
+                out += [(f"front_{base}", kind, picks[0]), (f"hind_{base}", kind, picks[1])]
             else:
-                out += [(base if i == 0 else f"{base}_{i + 1}", p) for i, p in enumerate(picks)]
+                out += [(base if i == 0 else f"{base}_{i + 1}", kind, p) for i, p in enumerate(picks)]
         seen: set[str] = set()
         limbs = []
         order = {k: i for i, k in enumerate(KINDS)}
-        for name, p in sorted(out, key=lambda t: (order[t[1].kind], t[1].side, t[0])):
+        for name, kind, p in sorted(out, key=lambda t: (order[t[1]], t[2].side, t[0])):
             unique, i = name, 2
             while unique in seen:
                 unique, i = f"{name}_{i}", i + 1
             seen.add(unique)
-            pole, hinge = None, ()
-            if p.kind in ("arm", "leg") and len(p.pts) >= 3:
+            pole: tuple[float, float, float] | None = None
+            hinge: tuple[str, ...] = ()
+            if kind in ("arm", "leg") and len(p.pts) >= 3:
                 along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p.pts, axis=0), axis=1))])
                 inner = np.arange(1, len(p.pts) - 1)  # interior points are joints of the run
                 mid = int(inner[np.argmin(np.abs(along[inner] - 0.5 * along[-1]))])
                 # knees bend forward, elbows backward: the pole one limb length that way, in the
                 # plane the rest pose already bends in when it bends (else the solver would turn
                 # the limb into the pole's plane even at rest)
-                toward = fwd if p.kind == "leg" else -fwd
+                toward = fwd if kind == "leg" else -fwd
                 axis = _unit(p.pts[-1] - p.pts[0], toward)
                 bend = (p.pts[mid] - p.pts[0]) - ((p.pts[mid] - p.pts[0]) @ axis) * axis
                 if np.linalg.norm(bend) > 1e-3 * p.cand.length:
                     toward = _unit(bend, toward) * (1.0 if bend @ toward >= 0 else -1.0)
-                pole = tuple(float(x) for x in p.pts[mid] + p.cand.length * toward)
+                q = p.pts[mid] + p.cand.length * toward
+                pole = (float(q[0]), float(q[1]), float(q[2]))
                 hinge = (names[p.run[mid]],)
             tip, orientation, end = names[p.run[-1]], "follow", None
-            if p.kind == "leg" and hinge:
+            if kind == "leg" and hinge:
                 # IK to the ankle, the foot held flat: a foot's short bones would fold under FABRIK
                 ankle = min(mid + 1, len(p.run) - 1)
                 tip, orientation = names[p.run[ankle]], "hold"
-            elif p.kind == "arm" and hinge:
+            elif kind == "arm" and hinge:
                 end = False  # the target is the wrist; the hand turns with the forearm
-            elif p.kind == "neck":
+            elif kind == "neck":
                 end = False  # the head turns with the neck: no second bend at the skull
-            limbs.append(Limb(unique, p.kind, p.side, names[p.run[0]], tip, pole, hinge, orientation, end))
+            limbs.append(Limb(unique, kind, p.side, names[p.run[0]], tip, pole, hinge, orientation, end))
         return limbs
 
 
@@ -610,8 +615,9 @@ def _track(lm: _Limbs, limb: Limb) -> tuple[list[float], np.ndarray, list[str]]:
 
 
 def _uses_end_site(limb: Limb) -> bool:
-    """Whether the rig adds an end site past the limb's tip (when the tip is a leaf with vertices
-    beyond it): not when the file says ``end_site = false`` or the tip's rotation is held.
+    """Whether the rig adds an end site past the limb's tip (when the tip is a leaf with vertices beyond it).
+
+    It does not when the file says ``end_site = false`` or the tip's rotation is held.
     """
     return limb.end_site is not False and limb.orientation == "follow"
 
@@ -681,7 +687,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
     def num(x: float) -> float:
         return round(float(x), digits) + 0.0  # + 0.0: no "-0.0"
 
-    def vec(v) -> str:
+    def vec(v: Iterable[float]) -> str:
         return toml_value([num(x) for x in v])
 
     f = lm.frame
@@ -703,6 +709,8 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
     ]
     for limb in lm.limbs:
         c = a.limb_candidate(limb)
+        if c.max_keys is None:  # a limb is a working chain: it has at least one bone
+            raise RigError(f"limb {limb.name!r} ({c.root} → {c.tip}) has a single joint")
         keys = min(5, c.max_keys)
         eff = f"the end site beyond {c.tip}" if c.end_site is not None else c.tip
         times, offsets, what = _track(lm, limb)
@@ -740,7 +748,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
             _comment(f"times = {toml_value([float(t) for t in times])}", "seconds"),
             "targets = [",
         ]
-        for t, off, note in zip(times, offsets, what):
+        for t, off, note in zip(times, offsets, what, strict=True):
             lines.append(_comment(f"  {vec(off)},", f"{t:g} s: {note}"))
         lines.append("]")
     lines += [

@@ -1,8 +1,8 @@
-"""The rig: IK targets → FABRIK → B-spline fit of joint motors → mesh deformer, per chain,
-on the character's own skeleton.
+"""The rig: IK targets → FABRIK → B-spline fit of joint motors → mesh deformer, per chain.
 
-A :class:`Rig` joins the parts on one character (each chain's binding is described in
-:mod:`rigkit.rig.binding`). One frame, :meth:`Rig.pose`:
+Everything runs on the character's own skeleton. A :class:`Rig` joins the parts on one
+character (each chain's binding is described in :mod:`rigkit.rig.binding`). One frame,
+:meth:`Rig.pose`:
 
 1. **Solve, parents first.** Chains are solved in skeleton order, so a chain below another
    (an arm below a spine) starts from where its parent put it. Each chain is solved in its
@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ik.chain import IKResult
+from ik.chain import Chain, IKResult
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError
 from rigkit.gltf import ExportReport, load_character
@@ -46,6 +46,7 @@ from rigkit.rig.binding import ChainBinding, ChainDeformer
 from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.track import Track
+from skins.bases import Basis
 
 #: points drawn along each chain's posed centre line
 PATH_SAMPLES = 48
@@ -85,6 +86,7 @@ class Pose:
     skeleton: np.ndarray | None  #: (J, 4, 4) posed world transforms of every joint
 
     def chain(self, name: str) -> ChainPose:
+        """The chain called ``name``."""
         for c in self.chains:
             if c.name == name:
                 return c
@@ -92,40 +94,50 @@ class Pose:
 
     @property
     def joints(self) -> np.ndarray:
+        """(n+1, 3) the first chain's solved IK points."""
         return self.chains[0].points
 
     @property
     def target(self) -> np.ndarray:
+        """(3,) the first chain's IK target."""
         return self.chains[0].target
 
     @property
     def targets(self) -> dict[str, np.ndarray]:
+        """Each chain's IK target, by chain name."""
         return {c.name: c.target for c in self.chains}
 
     @property
     def key_motors(self) -> Motor:
+        """(K,) the first chain's key motors (each key's motion from rest, world)."""
         return self.chains[0].key_motors
 
     @property
     def key_logs(self) -> np.ndarray:
+        """(K, 6) the first chain's fitted key logs (rest space, relative to its base)."""
         return self.chains[0].key_logs
 
     @property
     def path(self) -> np.ndarray:
+        """(S, 3) the first chain's posed centre line."""
         return self.chains[0].path
 
     @property
     def error(self) -> float:
+        """The largest effector distance to its target over the chains."""
         return max(c.error for c in self.chains)
 
     @property
     def fit_residual(self) -> float:
+        """The largest key-motor fit residual over the chains."""
         return max(c.fit_residual for c in self.chains)
 
 
 class _Blend:
-    """The skinning half of a frame: per affected vertex its weights ω on the skeleton's
-    joints (the skin weight on no chain bone, in the character's k-influence layout).
+    """The skinning half of a frame.
+
+    It holds, per affected vertex, its weights ω on the skeleton's joints (the skin weight on
+    no chain bone, in the character's k-influence layout).
     """
 
     def __init__(self, character: Character, bindings: tuple[ChainBinding, ...]):
@@ -247,6 +259,7 @@ class Rig:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_spec(cls, character: Character, spec: RigSpec) -> Rig:
+        """A rig of ``spec``'s chains on ``character``."""
         return cls(character, spec)
 
     @classmethod
@@ -265,28 +278,34 @@ class Rig:
     # ------------------------------------------------------------------ properties
     @property
     def chain_names(self) -> tuple[str, ...]:
+        """The chains' names, in the rig's order."""
         return tuple(b.name for b in self.bindings)
 
     def binding(self, name: str) -> ChainBinding:
+        """The binding of the chain called ``name``."""
         for b in self.bindings:
             if b.name == name:
                 return b
         raise RigError(f"no chain named {name!r} (chains: {', '.join(self.chain_names)})")
 
     @property
-    def chain(self):
+    def chain(self) -> Chain:
+        """The first chain's FABRIK chain (rest space)."""
         return self.bindings[0].chain
 
     @property
     def faces(self) -> np.ndarray:
+        """(F, 3) the character's triangles."""
         return self.character.faces
 
     @property
     def uvs(self) -> np.ndarray | None:
+        """(V, 2) the character's texture coordinates, or None."""
         return self.character.uvs
 
     @property
     def rest_positions(self) -> np.ndarray:
+        """(V, 3) the character's rest vertices."""
         return self._rest
 
     @property
@@ -300,12 +319,13 @@ class Rig:
         return self.bindings[0].rest_effector
 
     @property
-    def basis(self):
+    def basis(self) -> Basis:
         """The first chain's key-motor basis (a clamped B-spline, :mod:`skins.bases`)."""
         return self.bindings[0].basis
 
     @property
     def key_parameters(self) -> np.ndarray:
+        """(K,) the first chain's key parameters (the Greville abscissae of its basis)."""
         return self.bindings[0].basis.nodes
 
     @property
@@ -347,9 +367,10 @@ class Rig:
         return self._kind(i, None)
 
     def skeleton_weights(self) -> np.ndarray:
-        """(V, J) the part of each vertex's skin weight that the character's own skinning
-        keeps (on no chain bone); (V, 1) weights of the rest position for a character
-        without a skeleton. With the chains' shares each row sums to one.
+        """(V, J) the part of each vertex's skin weight that the character's own skinning keeps.
+
+        That is the weight on no chain bone; a character without a skeleton gets (V, 1)
+        weights of the rest position. With the chains' shares each row sums to one.
         """
         bl = self._blend
         V = self.character.n_vertices
@@ -382,8 +403,10 @@ class Rig:
         return d
 
     def fields(self) -> dict[str, np.ndarray]:
-        """Scalar fields (V,) for heat maps, per chain: the harmonic field λ, the chain
-        parameter u, the deformer's share of each vertex, and each key's harmonic weight.
+        """Scalar fields (V,) for heat maps, per chain.
+
+        They are the harmonic field λ, the chain parameter u, the deformer's share of each
+        vertex, and each key's harmonic weight.
         """
         V = self.character.n_vertices
         out: dict[str, np.ndarray] = {}
@@ -445,9 +468,10 @@ class Rig:
         deformer: str | None = None,
         out: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> Pose:
-        """:meth:`pose` for already checked targets (one per chain, rig order, None for a
-        chain that keeps its rest pose); ``out`` optionally gives the (V, 3) arrays to write
-        positions and normals into.
+        """:meth:`pose` for already checked targets.
+
+        ``targets`` holds one per chain, in rig order, None for a chain that keeps its rest
+        pose; ``out`` optionally gives the (V, 3) arrays to write positions and normals into.
         """
         if warm is not None and not isinstance(warm, Pose):
             raise RigError(f"warm must be a Pose of this rig (or None), got {type(warm).__name__}")
@@ -462,9 +486,10 @@ class Rig:
             b = self.bindings[i]
             carrier = self._carrier(b, world)
             prev = warm.chains[i].ik if warm is not None and len(warm.chains) == n else None
-            solved[i] = self._solve_chain(b, targets[i], carrier, prev)
-            if b.joint_ids is not None and world is not None:
-                pinned.update(self._chain_world(b, solved[i], carrier))
+            chain_pose = self._solve_chain(b, targets[i], carrier, prev)
+            solved[i] = chain_pose
+            if b.joint_ids is not None and sk is not None and world is not None:  # world: None iff sk is
+                pinned.update(self._chain_world(b, chain_pose, carrier))
                 world = sk.forward_kinematics(self._local_rest, pinned)
         chains = tuple(c for c in solved if c is not None)
         deltas = None if world is None else world @ self._rest_world_inv
@@ -488,8 +513,10 @@ class Rig:
     def _solve_chain(
         self, b: ChainBinding, target: np.ndarray | None, carrier: Motor, warm: IKResult | None
     ) -> ChainPose:
-        """FABRIK in the chain's rest space; a warm solve that misses is retried from rest and
-        the closer kept (FABRIK creeps toward targets near full reach from a bent start).
+        """FABRIK in the chain's rest space.
+
+        A warm solve that misses is retried from rest and the closer kept (FABRIK creeps
+        toward targets near full reach from a bent start).
         """
         inv = carrier.inv()
         if target is None:
@@ -537,9 +564,11 @@ class Rig:
         )
 
     def _at_rest(self, b: ChainBinding, local_target: np.ndarray, warm: IKResult | None) -> bool:
-        """Whether the chain's answer is its rest pose: the target is the rest effector (to
-        rounding) and the chain starts from rest. FABRIK itself would not always keep a
-        straight limb there (it tilts a stretched chain toward its pole to unstick it).
+        """Whether the chain's answer is its rest pose.
+
+        It is when the target is the rest effector (to rounding) and the chain starts from
+        rest. FABRIK itself would not always keep a straight limb there (it tilts a stretched
+        chain toward its pole to unstick it).
         """
         rest = self._rest_results[b.name]
         if np.linalg.norm(local_target - rest.positions[-1]) > 1e-12 * b.chain.length:
@@ -547,9 +576,10 @@ class Rig:
         return warm is None or warm is rest or np.array_equal(warm.positions, rest.positions)
 
     def _chain_world(self, b: ChainBinding, pose: ChainPose, carrier: Motor) -> dict[int, np.ndarray]:
-        """Posed world transforms of the chain's joints: G · D_i · rest_i, with D_i the IK
-        joint motion (rotation R_i about the joint, which moves to p_i); with
-        ``orientation = "hold"`` the tip keeps its rest world rotation.
+        """Posed world transforms of the chain's joints.
+
+        They are G · D_i · rest_i, with D_i the IK joint motion (rotation R_i about the joint,
+        which moves to p_i); with ``orientation = "hold"`` the tip keeps its rest world rotation.
         """
         assert b.joint_ids is not None
         rot = pose.ik.rotations()
@@ -603,8 +633,9 @@ class Rig:
 
     # ------------------------------------------------------------------ baking
     def tracks(self) -> dict[str, Track]:
-        """Each chain's track from the rig file, or the scripted track for chains that have
-        none (:func:`rigkit.rig.scripted.default_tracks`).
+        """Each chain's track from the rig file.
+
+        Chains that have none get the scripted track (:func:`rigkit.rig.scripted.default_tracks`).
         """
         return default_tracks(self.bindings)
 
@@ -625,8 +656,9 @@ class Rig:
         encoding: str | None = None,
         name: str = "rigkit",
     ) -> ExportReport:
-        """Bake (unless ``frames`` are given) and write an animated glTF; see
-        :func:`rigkit.rig.bake.export`.
+        """Bake (unless ``frames`` are given) and write an animated glTF.
+
+        See :func:`rigkit.rig.bake.export`.
         """
         return export(self, path, frames, tracks=track, encoding=encoding, name=name)
 

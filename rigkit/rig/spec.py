@@ -74,8 +74,10 @@ Point = tuple[float, float, float]
 
 
 def max_keys(n_bones: int) -> int:
-    """The most key motors a chain of ``n_bones`` bones can fit (the bones between its
-    joints root … tip; an end site's bone only extends the IK and is not counted).
+    """The most key motors a chain of ``n_bones`` bones can fit.
+
+    ``n_bones`` counts the bones between the chain's joints root … tip; an end site's bone
+    only extends the IK and is not counted.
 
     The fit samples the chain's base frame (u = 0), each bone's frame at its midpoint, a frame
     on each inner joint and the tip frame (u = 1): ``2 n_bones + 1`` samples. The first and
@@ -209,7 +211,7 @@ class RigSpec:
     version: int = FORMAT_VERSION
     source: str | None = field(default=None, compare=False)  # the file it was read from
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         where = self.source or "rig"
         object.__setattr__(self, "chains", tuple(self.chains))
         if not self.chains:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
 from rigkit.errors import InputError
@@ -25,7 +26,7 @@ class Track:
     targets: np.ndarray
     interpolation: str = "linear"
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         t = np.asarray(self.times, dtype=np.float64).reshape(-1)
         p = np.asarray(self.targets, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3:
@@ -50,7 +51,7 @@ class Track:
         """Time of the last key (the track starts at time 0 or at its first key)."""
         return float(self.times[-1])
 
-    def at(self, time) -> np.ndarray:
+    def at(self, time: ArrayLike) -> np.ndarray:
         """Target(s) at ``time`` (scalar or (F,)) → (3,) or (F, 3)."""
         tq = np.asarray(time, dtype=np.float64)
         flat = np.clip(tq.reshape(-1), self.times[0], self.times[-1])
@@ -63,7 +64,7 @@ class Track:
             out = CubicSpline(self.times, self.targets, axis=0, bc_type="natural")(flat)
         else:
             out = np.stack([np.interp(flat, self.times, self.targets[:, k]) for k in range(3)], axis=1)
-        return out.reshape(tq.shape + (3,))
+        return out.reshape((*tq.shape, 3))
 
     def frame_times(self, fps: float, duration: float | None = None) -> np.ndarray:
         """Frame times 0, 1/fps, … covering ``duration`` (default: the track's), last frame included."""
