@@ -28,10 +28,10 @@ def run(quick: bool) -> list[dict]:
     n_vertices, n_frames = (3_000, 10) if quick else (50_000, 120)
     rig = default_rig(detail_for_vertices(n_vertices))
     c = rig.character
-    track = rig.default_track()
+    track = rig.tracks()["tail"]  # the tail alone: the rig's other chains hold their rest
     rows = []
     t0 = time.perf_counter()
-    frames = rig.bake(track, fps=(n_frames - 1) / track.duration)
+    frames = rig.bake({"tail": track}, fps=(n_frames - 1) / track.duration)
     bake = time.perf_counter() - t0
     t, pos, nrm = frames.times, frames.positions, frames.normals
     label = f"{c.n_vertices:,} v × {n_frames} frames"

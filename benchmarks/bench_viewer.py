@@ -78,9 +78,10 @@ def _child(quick: bool, backend: str) -> list[dict]:
 
     # compute: solve + fit + deform + upload, and its parts
     pose_t, upload_t, total_t = [], [], []
+    pose = None
     for tgt in targets:
         t0 = time.perf_counter()
-        pose = rig.pose(tgt)
+        pose = rig.pose(tgt, warm=pose)  # warm-started along the drag, as the preview does
         t1 = time.perf_counter()
         window._show(pose)
         gl.glFinish()

@@ -63,7 +63,6 @@ html_title = f"rigkit {release}"
 # reported at the end instead of failing the -W build; every other docstring must be clean.
 # Fix the docstring, then delete its entry.
 KNOWN_BROKEN_DOCSTRINGS: tuple[str, ...] = (
-    "skins.horn",  # module docstring: an indented formula block without a "::" before it
 )
 
 # The docstrings write norms and absolute values as |x| (they are read in help() as much as

@@ -7,7 +7,7 @@ returning the ``(..., n)`` weight matrix, with the parameter where each key sits
 (:attr:`Basis.nodes`) and the points where the functions stop being analytic
 (:attr:`Basis.breakpoints`), which the deformer's fast path and the fit use.
 
-Families (DESIGN.md §2, the paper's Figs. 2–4):
+Families (the paper's Figs. 2–4):
 
 * :func:`bspline` — N_{j,d}(λ) on a knot vector t_0 ≤ … ≤ t_{n+d} by the Cox–de Boor
   recursion N_{j,0} = [t_j ≤ λ < t_{j+1}],

@@ -3,7 +3,7 @@
 Given a weighted covariance S = Σ_j w_j a_j b_jᵀ (rest vectors a_j, deformed vectors b_j),
 the rotation R maximizing Σ_j w_j (R a_j)·b_j = tr(R S) is the unit quaternion q maximizing
 qᵀ P q, with Horn's traceless symmetric 4×4 matrix (Horn 1987, "Closed-form solution of
-absolute orientation using unit quaternions"; the paper's §VII, eq. for P)
+absolute orientation using unit quaternions"; the paper's §VII, eq. for P)::
 
     P = [[Sa,        S12 − S21, S20 − S02, S01 − S10],
          [S12 − S21, Sb,        S01 + S10, S20 + S02],
@@ -11,8 +11,8 @@ absolute orientation using unit quaternions"; the paper's §VII, eq. for P)
          [S01 − S10, S20 + S02, S12 + S21, Sd       ]],
     Sa = S00 + S11 + S22, Sb = S00 − S11 − S22, Sc = −S00 + S11 − S22, Sd = −S00 − S11 + S22,
 
-so q is the eigenvector of P's largest eigenvalue λ = tr(R S). As a rotor (DESIGN.md §1)
-q = (q0, qx, qy, qz) is R = q0 − qx e23 − qy e31 − qz e12.
+so q is the eigenvector of P's largest eigenvalue λ = tr(R S). As a rotor
+(docs/architecture.md, Motors), q = (q0, qx, qy, qz) is R = q0 − qx e23 − qy e31 − qz e12.
 
 The weights may have any sign (cotangent weights do): P is symmetric for every S.
 

@@ -5,7 +5,7 @@ moved by a motor D(λ_i) of the path at its parameter, p_i = D(λ_i) p⁰_i D̃(
 key motors R_j, their rest poses R_j⁰ and a basis W (:mod:`skins.bases`). Two ways to make
 D relative to the rest pose, chosen by ``mode``:
 
-``mode="keys"`` (default) — blend the relative key motors (DESIGN.md §1):
+``mode="keys"`` (default) — blend the relative key motors (docs/architecture.md):
 
     D(λ) = exp( Σ_j W_j(λ) log D_j ),   D_j = R_j R̃_j⁰.
 

@@ -10,7 +10,7 @@ weights W_j(λ_i)) differ only in where the weights come from.
 
 Blending the *relative* motors D_j, not the absolute R_j, is what makes the rest pose exactly
 the identity (every D_j = 1, log 1 = 0) and a global rigid motion G exact (every D_j = G, and
-Σ_j w_ij = 1 gives exp(log G) = G); see DESIGN.md §1 "A fact the paper does not state". Rows
+Σ_j w_ij = 1 gives exp(log G) = G); see docs/architecture.md (Motors: relative blending). Rows
 of the weight matrix must therefore sum to one; they are renormalized exactly at bind time.
 
 Each log D_j is taken on the principal branch (rotation angle ≤ π, scalar part ≥ 0), so a

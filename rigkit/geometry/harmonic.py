@@ -1,7 +1,7 @@
 """Harmonic fields on triangle meshes: the weights that drive the deformers.
 
 A harmonic field x solves the discrete Laplace equation ``(L x)_i = 0`` on every free
-vertex i, with Dirichlet values on constrained vertex sets (paper §VIII; DESIGN.md §2).
+vertex i, with Dirichlet values on constrained vertex sets (paper §VIII; docs/architecture.md).
 Split the vertices into free ``f`` and constrained ``c``; then
 
     (−L_ff) x_f = L_fc x_c,

@@ -7,7 +7,7 @@ sign convention of libigl's ``igl.cotmatrix``.
 
 Weights (``kind``):
 
-- ``"mean_value"`` (the paper's default, DESIGN.md §2): Floater's mean-value weights
+- ``"mean_value"`` (the paper's default; docs/architecture.md): Floater's mean-value weights
   (Floater 2003, "Mean value coordinates")
   w_ij = (tan(δ_ij/2) + tan(γ_ij/2)) / |p_i − p_j|, δ and γ the angles at p_i of the two
   triangles on edge ij, made symmetric as (w_ij + w_ji)/2. Always positive, so a
