@@ -62,8 +62,7 @@ html_title = f"rigkit {release}"
 # Docstrings that do not parse as reStructuredText yet. Their docutils errors are counted and
 # reported at the end instead of failing the -W build; every other docstring must be clean.
 # Fix the docstring, then delete its entry.
-KNOWN_BROKEN_DOCSTRINGS: tuple[str, ...] = (
-)
+KNOWN_BROKEN_DOCSTRINGS: tuple[str, ...] = ()
 
 # The docstrings write norms and absolute values as |x| (they are read in help() as much as
 # here), and rigkit's docs use no reST substitutions, so a bar in running text is a bar.
