@@ -174,18 +174,27 @@ class _Blend:
         self.rest = np.asarray(character.vertices, dtype=np.float64)[self.vertices]
         self.rest_normals = np.asarray(character.normals, dtype=np.float64)[self.vertices]
         self.moved = moved
+        self.w_sum = self.w.sum(axis=1, keepdims=True)
         slot = np.full(V, -1, dtype=np.int64)
         slot[self.vertices] = np.arange(len(self.vertices))
         #: per chain, the rows of its region in the affected set
         self.rows = tuple(slot[b.region] for b in bindings)
 
-    def apply(self, deltas: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-        """Σ_j ω_j D_j p and Σ_j ω_j R_j n (A, 3) for joint deltas (J, 4, 4) (None: rest)."""
+    def apply(self, deltas: np.ndarray | None, changed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Σ_j ω_j D_j p and Σ_j ω_j R_j n (A, 3) for joint deltas (J, 4, 4) (None: rest).
+
+        ``changed`` (J,) marks the joints that left their rest this frame: only the vertices
+        weighted on one of them are blended, the others keep ω-scaled rest values exactly.
+        """
+        total = self.w_sum
+        p, n = total * self.rest, total * self.rest_normals
         if deltas is None:
-            return self.w.sum(axis=1, keepdims=True) * self.rest, self.w.sum(axis=1, keepdims=True) * self.rest_normals
-        m = np.einsum("ak,akij->aij", self.w, deltas[self.idx][..., :3, :])  # blended 3×4 rows
-        p = np.einsum("aij,aj->ai", m[..., :3], self.rest) + m[..., 3]
-        n = np.einsum("aij,aj->ai", m[..., :3], self.rest_normals)
+            return p, n
+        rows = slice(None) if changed is None else np.flatnonzero((changed[self.idx] & (self.w > 0)).any(axis=1))
+        w, idx = self.w[rows], self.idx[rows]
+        m = np.einsum("ak,akij->aij", w, deltas[idx][..., :3, :])  # blended 3×4 rows
+        p[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest[rows]) + m[..., 3]
+        n[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest_normals[rows])
         return p, n
 
 
@@ -227,6 +236,7 @@ class Rig:
             self._local_rest = sk.local_rest()
             self._rest_world = np.asarray(sk.rest_world)
             self._rest_world_inv = np.linalg.inv(self._rest_world)
+            self._parents = sk.parents.tolist()
         self._path_u = np.linspace(0.0, 1.0, PATH_SAMPLES)
         #: each chain's rest centre line at the path samples, its spline weights, and the line
         #: bound to the rest path (S⁰(u)⁻¹ applied), so a posed path is one exp and one apply
@@ -481,6 +491,7 @@ class Rig:
         n = len(self.bindings)
         solved: list[ChainPose | None] = [None] * n
         world = None if sk is None else self._rest_world.copy()
+        changed = None if sk is None else np.zeros(len(sk), dtype=bool)
         pinned: dict[int, np.ndarray] = {}
         for i in self._order:
             b = self.bindings[i]
@@ -489,16 +500,34 @@ class Rig:
             chain_pose = self._solve_chain(b, targets[i], carrier, prev)
             solved[i] = chain_pose
             if b.joint_ids is not None and sk is not None and world is not None:  # world: None iff sk is
-                pinned.update(self._chain_world(b, chain_pose, carrier))
-                world = sk.forward_kinematics(self._local_rest, pinned)
+                if chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY:
+                    pinned.update(self._chain_world(b, chain_pose, carrier))
+                    world, changed = self._forward(pinned)
         chains = tuple(c for c in solved if c is not None)
         deltas = None if world is None else world @ self._rest_world_inv
         if out is None:
             positions, normals = self._rest.copy(), self._rest_normals.copy()
         else:
             positions, normals = out
-        self._deform_into(chains, deltas, deformer, positions, normals)
+        self._deform_into(chains, deltas, changed, deformer, positions, normals)
         return Pose(positions, normals, chains, world)
+
+    def _forward(self, pinned: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """World transforms with the chains' joints pinned and every other joint following
+        its parent, and which joints changed: a joint whose parent kept its rest transform
+        keeps its own exactly (bit for bit, so nothing below an unmoved joint moves)."""
+        sk = self.character.skeleton
+        assert sk is not None
+        world = self._rest_world.copy()
+        changed = np.zeros(len(sk), dtype=bool)
+        for j, parent in enumerate(self._parents):
+            if j in pinned:
+                world[j] = pinned[j]
+                changed[j] = True
+            elif parent >= 0 and changed[parent]:
+                world[j] = world[parent] @ self._local_rest[j]
+                changed[j] = True
+        return world, changed
 
     def _carrier(self, b: ChainBinding, world: np.ndarray | None) -> Motor:
         if (
@@ -597,6 +626,7 @@ class Rig:
         self,
         chains: tuple[ChainPose, ...],
         deltas: np.ndarray | None,
+        changed: np.ndarray | None,
         deformer: str | None,
         positions: np.ndarray,
         normals: np.ndarray,
@@ -604,7 +634,7 @@ class Rig:
         bl = self._blend
         if bl.vertices.size == 0:
             return
-        p, nrm = bl.apply(deltas)
+        p, nrm = bl.apply(deltas, changed)
         for i, (b, c) in enumerate(zip(self.bindings, chains, strict=True)):
             rows = bl.rows[i]
             s = b.share[:, None]
