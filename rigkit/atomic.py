@@ -23,10 +23,8 @@ def atomic_write(path: str | os.PathLike) -> Iterator[BinaryIO]:
     # mkstemp makes the file owner-only; give it the permissions an ordinary open() would.
     umask = os.umask(0)
     os.umask(umask)
-    try:
+    with contextlib.suppress(OSError):
         os.chmod(tmp, 0o666 & ~umask)
-    except OSError:
-        pass
     try:
         with os.fdopen(fd, "wb") as fh:
             yield fh

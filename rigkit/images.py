@@ -109,9 +109,11 @@ def _rgba(im: Image.Image, where: str) -> np.ndarray:
     if im.mode == "P" and im.format == "PNG":
         # Pillow accepts a PLTE whose length is not a multiple of 3 and indexes past its
         # end (reading zeros); the PNG specification calls both errors.
-        entries, rest = divmod(len(im.palette.palette), 3)
+        # A "P" image without a palette object counts as an empty PLTE (rejected below).
+        palette = im.palette.palette if im.palette is not None else b""
+        entries, rest = divmod(len(palette), 3)
         if rest or entries == 0:
-            raise InputError(f"{where}: PNG palette has {len(im.palette.palette)} bytes, not a multiple of 3")
+            raise InputError(f"{where}: PNG palette has {len(palette)} bytes, not a multiple of 3")
         index = np.asarray(im)
         if index.size and int(index.max()) >= entries:
             raise InputError(f"{where}: PNG pixel uses palette entry {int(index.max())} of {entries}")
@@ -174,7 +176,7 @@ def decode_image(data: bytes, *, where: str) -> np.ndarray:
 
 
 def encode_png(image: np.ndarray, *, level: int = 6) -> bytes:
-    """Encode an 8-bit image as PNG (deterministic bytes for equal input).
+    r"""Encode an 8-bit image as PNG (deterministic bytes for equal input).
 
     Parameters
     ----------
@@ -197,7 +199,7 @@ def encode_png(image: np.ndarray, *, level: int = 6) -> bytes:
     --------
     >>> import numpy as np
     >>> encode_png(np.zeros((2, 2, 3), np.uint8))[:8]
-    b'\\x89PNG\\r\\n\\x1a\\n'
+    b'\x89PNG\r\n\x1a\n'
     """
     a = np.asarray(image)
     if a.dtype != np.uint8:

@@ -9,8 +9,10 @@ from rigkit.model import Character, Material, Skeleton
 
 
 def tube_faces(rings: int, sections: int) -> np.ndarray:
-    """Triangles (2·(rings−1)·sections, 3) of an open tube whose vertex ``r·sections + k`` is
-    ring r, section k; counter-clockwise seen from outside when the rings wind positively.
+    """Triangles (2·(rings−1)·sections, 3) of an open tube.
+
+    Vertex ``r·sections + k`` is ring r, section k; the triangles are counter-clockwise seen
+    from outside when the rings wind positively.
     """
     i, j = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
     a, b = i * sections + j, i * sections + (j + 1) % sections
@@ -33,9 +35,11 @@ def tube(rings: int, sections: int, radius: float = 0.4, height: float = 4.0) ->
 
 
 def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, length: float = 2.0) -> Character:
-    """A skinned, tapering open tube along +x: a ``body`` joint holds x < 0 and a chain
-    ``t0`` … ``t{chain_joints-1}`` runs from x = 0 to x = ``length``; each tube vertex is
-    weighted linearly between its two nearest chain joints (the body blends in near x = 0).
+    """A skinned, tapering open tube along +x.
+
+    A ``body`` joint holds x < 0 and a chain ``t0`` … ``t{chain_joints-1}`` runs from x = 0 to
+    x = ``length``; each tube vertex is weighted linearly between its two nearest chain joints
+    (the body blends in near x = 0).
     """
     x = np.linspace(-0.3 * length, length, rings)
     radius = np.interp(x, [-0.3 * length, 0.0, length], [0.175 * length, 0.15 * length, 0.04 * length])
@@ -66,7 +70,7 @@ def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, le
         faces=faces,
         uvs=uvs,
         materials=(Material(name="tentacle", base_color_factor=(0.8, 0.4, 0.5, 1.0)),),
-        skeleton=Skeleton(names, [-1] + list(range(n)), world),
+        skeleton=Skeleton(names, [-1, *range(n)], world),
         joints=joints,
         weights=weights,
         name="tentacle",
