@@ -13,9 +13,12 @@ own transform is ignored, as the spec says).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rigkit.errors import InputError
 from rigkit.geometry.mesh import vertex_normals
@@ -29,7 +32,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-def _floats(value, shape_tail: tuple[int, ...], what: str) -> np.ndarray:
+def _floats(value: ArrayLike, shape_tail: tuple[int, ...], what: str) -> np.ndarray:
     a = np.asarray(value, dtype=np.float64)
     if a.ndim != 1 + len(shape_tail) or a.shape[1:] != shape_tail:
         want = "(N, " + ", ".join(map(str, shape_tail)) + ")"
@@ -57,7 +60,7 @@ class Material:
     alpha_mode: str = "OPAQUE"
     alpha_cutoff: float = 0.5
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         c = tuple(float(x) for x in self.base_color_factor)
         if len(c) != 4 or not all(0.0 <= x <= 1.0 for x in c):
             raise InputError(f"material {self.name!r}: base_color_factor must be 4 values in [0, 1], got {c}")
@@ -96,10 +99,12 @@ class PrimitiveRange:
 
     @property
     def vertex_slice(self) -> slice:
+        """The primitive's vertex rows, ``vertex_start:vertex_stop``."""
         return slice(self.vertex_start, self.vertex_stop)
 
     @property
     def face_slice(self) -> slice:
+        """The primitive's face rows, ``face_start:face_stop``."""
         return slice(self.face_start, self.face_stop)
 
 
@@ -119,11 +124,17 @@ class Skeleton:
 
     __slots__ = ("_inverse_bind", "_names", "_parents", "_rest_world")
 
-    def __init__(self, names, parents, rest_world, inverse_bind=None):
-        parents = np.asarray(parents)
-        if parents.ndim != 1 or (parents.size and not np.issubdtype(parents.dtype, np.integer)):
-            raise InputError(f"skeleton parents must be a 1-D integer array, got {parents.dtype} {parents.shape}")
-        parents = parents.astype(np.int64)
+    def __init__(
+        self,
+        names: Iterable[str | None],
+        parents: ArrayLike,
+        rest_world: ArrayLike,
+        inverse_bind: ArrayLike | None = None,
+    ) -> None:
+        given = np.asarray(parents)
+        if given.ndim != 1 or (given.size and not np.issubdtype(given.dtype, np.integer)):
+            raise InputError(f"skeleton parents must be a 1-D integer array, got {given.dtype} {given.shape}")
+        parents = given.astype(np.int64)
         J = len(parents)
         idx = np.arange(J)
         if np.any((parents != -1) & ((parents < 0) | (parents >= idx))):
@@ -132,12 +143,12 @@ class Skeleton:
                 f"skeleton parents[{bad}] = {parents[bad]}: joints must be in topological "
                 "order (parent index < joint index, −1 for roots)"
             )
-        names = list(names)
-        if len(names) != J:
-            raise InputError(f"skeleton has {J} parents but {len(names)} names")
-        names = [f"joint{j}" if n is None or n == "" else str(n) for j, n in enumerate(names)]
-        if len(set(names)) != J:
-            dup = next(n for n in names if names.count(n) > 1)
+        raw_names = list(names)
+        if len(raw_names) != J:
+            raise InputError(f"skeleton has {J} parents but {len(raw_names)} names")
+        labels = [f"joint{j}" if n is None or n == "" else str(n) for j, n in enumerate(raw_names)]
+        if len(set(labels)) != J:
+            dup = next(n for n in labels if labels.count(n) > 1)
             raise InputError(f"skeleton joint name {dup!r} is not unique")
         rest = np.asarray(rest_world, dtype=np.float64)
         if rest.shape != (J, 4, 4) or not np.all(np.isfinite(rest)):
@@ -148,7 +159,7 @@ class Skeleton:
             inv = np.asarray(inverse_bind, dtype=np.float64)
             if inv.shape != (J, 4, 4) or not np.all(np.isfinite(inv)):
                 raise InputError(f"skeleton inverse_bind must be finite with shape ({J}, 4, 4), got {inv.shape}")
-        self._names = tuple(names)
+        self._names = tuple(labels)
         self._parents = _frozen(parents)
         self._rest_world = _frozen(rest)
         self._inverse_bind = _frozen(inv)
@@ -164,7 +175,7 @@ class Skeleton:
     def __repr__(self) -> str:
         return f"Skeleton({len(self)} joints, roots={[self._names[j] for j in self.roots()]})"
 
-    def __eq__(self, other) -> bool:
+    def __eq__(self, other: object) -> bool:
         return (
             isinstance(other, Skeleton)
             and self._names == other._names
@@ -173,7 +184,7 @@ class Skeleton:
             and np.array_equal(self._inverse_bind, other._inverse_bind)
         )
 
-    __hash__ = None
+    # Defining __eq__ without __hash__ leaves __hash__ = None: a skeleton is unhashable.
 
     def index(self, name: str) -> int:
         """Index of the joint called ``name``."""
@@ -183,9 +194,11 @@ class Skeleton:
             raise InputError(f"no joint named {name!r} (joints: {', '.join(self._names)})") from None
 
     def roots(self) -> list[int]:
+        """Indices of the root joints (parent −1), in order."""
         return [int(j) for j in np.flatnonzero(self._parents == -1)]
 
     def children(self, j: int) -> list[int]:
+        """Indices of the direct children of joint ``j``, in order."""
         return [int(c) for c in np.flatnonzero(self._parents == j)]
 
     def chain(self, start: int | str, end: int | str) -> list[int]:
@@ -287,7 +300,7 @@ class Character:
     name: str = "character"
     notes: tuple[str, ...] = field(default=())
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731
         v = _floats(self.vertices, (3,), "vertices")
         V = len(v)
@@ -374,10 +387,12 @@ class Character:
 
     @property
     def n_vertices(self) -> int:
+        """Number of rest vertices V."""
         return len(self.vertices)
 
     @property
     def n_faces(self) -> int:
+        """Number of triangles F."""
         return len(self.faces)
 
     @property
@@ -395,14 +410,15 @@ class Character:
 
     def dense_weights(self) -> np.ndarray:
         """(V, J) skin weight matrix (sums over repeated joints in a row)."""
-        if self.skeleton is None:
+        # A validated character with a skeleton always has joints and weights.
+        if self.skeleton is None or self.joints is None or self.weights is None:
             raise InputError("character has no skeleton")
         V, k = self.joints.shape
         out = np.zeros((V, len(self.skeleton)))
         np.add.at(out, (np.repeat(np.arange(V), k), self.joints.ravel()), self.weights.ravel())
         return out
 
-    def with_(self, **changes) -> Character:
+    def with_(self, **changes: Any) -> Character:
         """A copy with some fields replaced (validated again)."""
         kw = {k: getattr(self, k) for k in self.__dataclass_fields__}
         kw.update(changes)
@@ -418,8 +434,10 @@ def _unit_rows(n: np.ndarray) -> np.ndarray:
 
 
 def unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    """(..., V, 3) area-weighted unit vertex normals (:func:`rigkit.geometry.mesh.vertex_normals`);
-    a vertex in no proper face gets +Y, since glTF requires unit normals.
+    """(..., V, 3) area-weighted unit vertex normals.
+
+    As :func:`rigkit.geometry.mesh.vertex_normals`, except that a vertex in no proper face
+    gets +Y, since glTF requires unit normals.
     """
     n = vertex_normals(vertices, faces)
     zero = np.linalg.norm(n, axis=-1) < 0.5
