@@ -27,9 +27,11 @@ Vertex count ≈ 33,000 · detail² (``detail=1.75`` gives about 100,000).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from rigkit.algebra import rigid_matrix
 from rigkit.errors import InputError
@@ -118,7 +120,7 @@ def _hermite(xk: np.ndarray, yk: np.ndarray, x: np.ndarray) -> np.ndarray:
     )
 
 
-def _smoothstep(x):
+def _smoothstep(x: ArrayLike) -> np.ndarray:
     x = np.clip(x, 0.0, 1.0)
     return x * x * (3.0 - 2.0 * x)
 
@@ -205,12 +207,21 @@ def _catmull_rom(ctrl: np.ndarray, samples: int) -> np.ndarray:
 class _Builder:
     """Accumulates tube components: vertices, UVs, faces and per-vertex skin weights."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.parts: list[tuple[str, np.ndarray, np.ndarray, np.ndarray]] = []
         self.weights: list[np.ndarray] = []
         self.n = 0
 
-    def add(self, name, poles, rings, uv_poles, uv_rings, w_poles, w_rings):
+    def add(
+        self,
+        name: str,
+        poles: np.ndarray,
+        rings: np.ndarray,
+        uv_poles: np.ndarray,
+        uv_rings: np.ndarray,
+        w_poles: np.ndarray,
+        w_rings: np.ndarray,
+    ) -> None:
         """``rings`` (n, m, 3), ``uv_rings`` (n, m, 2), ``w_rings`` (n, J) dense weights per ring."""
         n, m, _ = rings.shape
         verts = np.concatenate([poles[:1], rings.reshape(-1, 3), poles[1:]])
@@ -262,7 +273,7 @@ def _frame(origin: np.ndarray, aim: np.ndarray) -> np.ndarray:
 class _Axis:
     """The body's centre line, parametrized by arc length s from the snout."""
 
-    def __init__(self, samples: int = 4001):
+    def __init__(self, samples: int = 4001) -> None:
         s = np.linspace(0.0, _LENGTH, samples)
         x, y = _hermite(_S_KNOTS, _X, s), _hermite(_S_KNOTS, _Y, s)
         # z decreases from the snout so that |d(x, y, z)/ds| = 1 (s is the arc length)
@@ -273,11 +284,12 @@ class _Axis:
         z -= np.interp(_AXIS_JOINTS["spine_02"], s, z)  # mid-torso at z = 0
         self.p = np.stack([x, y, z], axis=1)
 
-    def point(self, s):
+    def point(self, s: ArrayLike) -> np.ndarray:
+        """Centre-line points (..., 3) at arc lengths ``s``."""
         s = np.asarray(s, dtype=np.float64)
         return np.stack([np.interp(s, self.s, self.p[:, k]) for k in range(3)], axis=-1)
 
-    def frames(self, s):
+    def frames(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Tangent (toward the tail), dorsal and left unit vectors at ``s``."""
         h = 1e-4
         t = self.point(np.clip(s + h, 0, _LENGTH)) - self.point(np.clip(s - h, 0, _LENGTH))
@@ -292,9 +304,11 @@ def _body_radii(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return _hermite(_S_KNOTS, _HALF_W, s) * cap, _hermite(_S_KNOTS, _HALF_H, s) * cap
 
 
-def _body_offsets(s: np.ndarray, theta: np.ndarray, up, left) -> np.ndarray:
-    """Ring offsets (n, m, 3) from the centre line: an elliptic section, flattened belly,
-    costal grooves on the flanks, a mouth line, bulging eyes and a low crest on the tail.
+def _body_offsets(s: np.ndarray, theta: np.ndarray, up: np.ndarray, left: np.ndarray) -> np.ndarray:
+    """Ring offsets (n, m, 3) from the centre line.
+
+    An elliptic section, flattened belly, costal grooves on the flanks, a mouth line,
+    bulging eyes and a low crest on the tail.
     """
     rw, rh = _body_radii(s)
     S, T = s[:, None], theta[None, :]
@@ -328,7 +342,20 @@ def _body_offsets(s: np.ndarray, theta: np.ndarray, up, left) -> np.ndarray:
 
 # --- legs --------------------------------------------------------------------------------
 
-_LEGS = (
+# (name, parent, body s, side, elbow, wrist, toe, radii, foot half-width)
+_Leg = tuple[
+    str,
+    str,
+    float,
+    int,
+    tuple[float, float, float],
+    tuple[float, float, float],
+    tuple[float, float, float],
+    tuple[float, float, float],
+    float,
+]
+
+_LEGS: tuple[_Leg, ...] = (
     # name, parent joint, body s, side (+1 left), elbow (offset from the shoulder: lateral,
     # up, forward), wrist and toe tip (lateral and forward offsets, height above the
     # ground), radii at shoulder / elbow / wrist, foot half-width
@@ -379,7 +406,7 @@ _LEGS = (
 )
 
 
-def _leg_geometry(axis: _Axis, leg):
+def _leg_geometry(axis: _Axis, leg: _Leg) -> np.ndarray:
     """Control points of one leg in world space: inside-body start, shoulder, elbow, wrist, toe."""
     _name, _parent, s, side, elbow, wrist, toe, _radii, _foot = leg
     c = axis.point(s)
@@ -391,7 +418,15 @@ def _leg_geometry(axis: _Axis, leg):
     return np.array([start, shoulder, off(elbow), on_ground(wrist), on_ground(toe)])
 
 
-def _tube_along(ctrl, radii_at, flat_at, widen_at, m, n_rings, normal0):
+def _tube_along(
+    ctrl: np.ndarray,
+    radii_at: Callable[[np.ndarray], np.ndarray],
+    flat_at: Callable[[np.ndarray], np.ndarray],
+    widen_at: Callable[[np.ndarray], np.ndarray],
+    m: int,
+    n_rings: int,
+    normal0: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """A closed tube around a Catmull–Rom curve; ``*_at`` map meridian fraction → profile."""
     curve = _catmull_rom(ctrl, 400)
     seg = np.linalg.norm(np.diff(curve, axis=0), axis=1)
@@ -426,13 +461,14 @@ def _tube_along(ctrl, radii_at, flat_at, widen_at, m, n_rings, normal0):
 
 
 def _resolution(detail: float) -> tuple[tuple[int, int], ...]:
-    """(rings, vertices per ring) of the body, each leg and each toe (ring sizes even: the
-    sections are mirror-symmetric).
+    """(rings, vertices per ring) of the body, each leg and each toe.
+
+    Ring sizes are even: the sections are mirror-symmetric.
     """
     return (
-        (int(round(230 * detail)), 2 * int(round(56 * detail))),
-        (int(round(44 * detail)), 2 * int(round(16 * detail))),
-        (max(4, int(round(9 * detail))), 2 * max(3, int(round(5 * detail)))),
+        (round(230 * detail), 2 * round(56 * detail)),
+        (round(44 * detail), 2 * round(16 * detail)),
+        (max(4, round(9 * detail)), 2 * max(3, round(5 * detail))),
     )
 
 
@@ -447,9 +483,11 @@ def _generate(detail: float) -> CreatureArrays:
 
     axis = _Axis()
     # joints: axis joints, tail chain, legs (names, parents, world transforms)
-    names, parents, world = [], [], []
+    names: list[str] = []
+    parents: list[int] = []
+    world: list[np.ndarray] = []
 
-    def joint(name, parent, origin, aim):
+    def joint(name: str, parent: str | None, origin: np.ndarray, aim: np.ndarray) -> None:
         names.append(name)
         parents.append(-1 if parent is None else names.index(parent))
         world.append(_frame(origin, aim))
@@ -481,7 +519,7 @@ def _generate(detail: float) -> CreatureArrays:
     rw, rh = _body_radii(s_fine)
     s_r, u = _rings_by_meridian(s_fine, 0.5 * (rw + rh), n_body)
     theta = 2 * np.pi * np.arange(m_body) / m_body
-    t, up, left = axis.frames(s_r)
+    _tangent, up, left = axis.frames(s_r)
     rings = axis.point(s_r)[:, None, :] + _body_offsets(s_r, theta, up, left)
     v = np.minimum(theta, 2 * np.pi - theta) / np.pi * _BODY_V
     uv_rings = np.stack(np.broadcast_arrays(u[:, None], v[None, :]), axis=-1)
@@ -516,8 +554,9 @@ def _generate(detail: float) -> CreatureArrays:
     )
 
     # ---- legs and toes ---------------------------------------------------------------
+    one = lambda f: np.ones_like(f)  # noqa: E731
     for leg, pts in legs:
-        name, parent, _s, side, _e, _w, _t, radii, foot_w = leg
+        name, parent, _s, _side, _e, _w, _t, radii, foot_w = leg
         seg_len = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         frac = np.concatenate([[0.0], np.cumsum(seg_len)]) / seg_len.sum()
         r_sh, r_el, r_wr = radii
@@ -550,7 +589,6 @@ def _generate(detail: float) -> CreatureArrays:
             ctrl[:, 1] = np.maximum(ctrl[:, 1], 0.004)
             rt = 0.0042 * (1.1 if name.startswith("hind") else 1.0)
             r_at = lambda f, rt=rt: rt * (1 - 0.35 * f) * _cap(f, 1.0, 0.12, 0.18)  # noqa: E731
-            one = lambda f: np.ones_like(f)  # noqa: E731
             rings, poles, u, vv, s_r, arc = _tube_along(ctrl, r_at, lambda f: 0.75 * one(f), one, m_toe, n_toe, _UP)
             uv_rings = np.stack(
                 np.broadcast_arrays(0.85 + 0.15 * u[:, None], _LEG_V0 + (_LEG_V1 - _LEG_V0) * vv[None, :]), axis=-1
@@ -618,7 +656,7 @@ def _texture() -> np.ndarray:
     """The base-colour image: black skin, yellow blotches, grey belly, black eyes."""
     rng = np.random.default_rng(20130617)
     H, W = _TEX_H, _TEX_W
-    hb = int(round(H * _BODY_V)) + _GUTTER  # body rows, with the belly gutter
+    hb = round(H * _BODY_V) + _GUTTER  # body rows, with the belly gutter
     black = np.array([22.0, 20.0, 19.0])
     yellow = np.array([238.0, 178.0, 18.0])
     belly = np.array([62.0, 58.0, 56.0])
@@ -720,7 +758,7 @@ def detail_for_vertices(n_vertices: int) -> float:
     return min((lo, hi), key=lambda d: abs(_vertex_count(d) - n))
 
 
-def default_character(detail: float = 1.0):
+def default_character(detail: float = 1.0) -> Character:
     """The embedded default character (a fire salamander) as a :class:`rigkit.gltf.Character`.
 
     ``detail`` scales the mesh resolution (vertices ≈ 33,000 · detail²). Pose its tail with
