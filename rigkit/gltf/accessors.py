@@ -10,12 +10,13 @@ this, hence this module.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from rigkit.errors import GLTFError
 
-COMPONENT_DTYPES = {
+COMPONENT_DTYPES: dict[int, np.dtype] = {
     5120: np.dtype("<i1"),
     5121: np.dtype("<u1"),
     5122: np.dtype("<i2"),
@@ -24,7 +25,15 @@ COMPONENT_DTYPES = {
     5126: np.dtype("<f4"),
 }
 DTYPE_COMPONENTS = {v: k for k, v in COMPONENT_DTYPES.items()}
-TYPE_SHAPES = {"SCALAR": (), "VEC2": (2,), "VEC3": (3,), "VEC4": (4,), "MAT2": (2, 2), "MAT3": (3, 3), "MAT4": (4, 4)}
+TYPE_SHAPES: dict[str, tuple[int, ...]] = {
+    "SCALAR": (),
+    "VEC2": (2,),
+    "VEC3": (3,),
+    "VEC4": (4,),
+    "MAT2": (2, 2),
+    "MAT3": (3, 3),
+    "MAT4": (4, 4),
+}
 # Divisors of glTF's normalized-integer decoding (spec §3.11 "Animations" / "Meshes"):
 # signed values use max(c / (2^(b-1) - 1), -1), unsigned c / (2^b - 1).
 _NORM = {5120: 127.0, 5121: 255.0, 5122: 32767.0, 5123: 65535.0}
@@ -35,7 +44,7 @@ ZERO_ACCESSOR_BYTES_PER_FILE_BYTE = 64
 ZERO_ACCESSOR_MIN_BYTES = 1 << 20
 
 
-def _int(obj: dict, key: str, where: str, path, *, default=None, minimum: int = 0) -> int:
+def _int(obj: dict, key: str, where: str, path: str | None, *, default: object = None, minimum: int = 0) -> int:
     value = obj.get(key, default)
     if isinstance(value, bool) or not isinstance(value, int):
         raise GLTFError(f"{where}.{key} must be an integer, got {value!r}", path)
@@ -44,7 +53,7 @@ def _int(obj: dict, key: str, where: str, path, *, default=None, minimum: int = 
     return value
 
 
-def _item(doc: dict, kind: str, index, where: str, path) -> dict:
+def _item(doc: dict, kind: str, index: object, where: str, path: str | None) -> dict:
     items = doc.get(kind)
     if (
         isinstance(index, bool)
@@ -60,7 +69,9 @@ def _item(doc: dict, kind: str, index, where: str, path) -> dict:
     return item
 
 
-def _view_bytes(doc: dict, buffers: Sequence[bytes], index, where: str, path) -> tuple[memoryview, int | None]:
+def _view_bytes(
+    doc: dict, buffers: Sequence[bytes], index: object, where: str, path: str | None
+) -> tuple[memoryview, int | None]:
     """The bytes of a buffer view (bounds checked) and its byteStride (None if absent)."""
     bv = _item(doc, "bufferViews", index, where, path)
     w = f"bufferViews[{index}]"
@@ -83,7 +94,14 @@ def _view_bytes(doc: dict, buffers: Sequence[bytes], index, where: str, path) ->
 
 
 def _strided(
-    view: memoryview, offset: int, count: int, stride: int, dtype: np.dtype, shape: tuple[int, ...], where: str, path
+    view: memoryview,
+    offset: int,
+    count: int,
+    stride: int | None,
+    dtype: np.dtype,
+    shape: tuple[int, ...],
+    where: str,
+    path: str | None,
 ) -> np.ndarray:
     """(count, *shape) array of ``dtype`` read from ``view`` (checked to fit before reading)."""
     csize = dtype.itemsize
@@ -103,6 +121,8 @@ def _strided(
             f"need {need} bytes but the buffer view has {len(view)}",
             path,
         )
+    full: tuple[int, ...]
+    strides: tuple[int, ...]
     if len(shape) == 2:
         full = (count, shape[1], shape[0])  # column-major storage
         strides = (stride, col_stride, csize)
@@ -200,7 +220,16 @@ def read_accessor(
     return out.astype(np.int64)
 
 
-def _apply_sparse(doc, buffers, sparse, out, dtype, shape, w, path) -> np.ndarray:
+def _apply_sparse(
+    doc: dict,
+    buffers: Sequence[bytes],
+    sparse: object,
+    out: np.ndarray,
+    dtype: np.dtype,
+    shape: tuple[int, ...],
+    w: str,
+    path: str | None,
+) -> np.ndarray:
     if not isinstance(sparse, dict):
         raise GLTFError(f"{w}.sparse is not a JSON object", path)
     ws = f"{w}.sparse"
@@ -252,7 +281,7 @@ class BufferBuilder:
     ('VEC3', [0.0, 0.0, 0.0], 48)
     """
 
-    def __init__(self):
+    def __init__(self) -> None:
         self.chunks: list[bytes] = []
         self.length = 0
         self.views: list[dict] = []
@@ -304,7 +333,7 @@ class BufferBuilder:
         if view is None and sparse is None:
             data = np.swapaxes(a, 1, 2).tobytes() if len(shape) == 2 else a.tobytes()
             view = self.add_view(data, target=target)
-        acc = {"componentType": DTYPE_COMPONENTS[a.dtype], "count": int(count or len(a)), "type": atype}
+        acc: dict[str, Any] = {"componentType": DTYPE_COMPONENTS[a.dtype], "count": int(count or len(a)), "type": atype}
         if view is not None:
             acc["bufferView"] = view
             if byte_offset:
@@ -329,14 +358,16 @@ class BufferBuilder:
         return b"".join(self.chunks) + b"\0" * pad
 
 
-def _num(x) -> float | int:
+def _num(x: np.generic) -> float | int:
     # float32 values print exactly through float64 repr, which the validator compares against.
     return int(x) if np.issubdtype(type(x), np.integer) else float(x)
 
 
 def quantize_weights(weights: np.ndarray, dtype: type[np.unsignedinteger] = np.uint16) -> np.ndarray:
-    """Non-negative rows summing to one → normalized unsigned integers whose row sums are exactly
-    the type's maximum (largest-remainder rounding), as the validator requires.
+    """Non-negative rows summing to one → normalized unsigned integers.
+
+    Each row sums exactly to the type's maximum (largest-remainder rounding), as the
+    validator requires.
 
     Examples
     --------
