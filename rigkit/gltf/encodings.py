@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg.blas import dsyrk
 from scipy.spatial.transform import Rotation
 
@@ -144,7 +145,8 @@ class SkinEncoding:
     notes: tuple[str, ...] = field(default=())
 
 
-def as_float32(a) -> np.ndarray:
+def as_float32(a: ArrayLike) -> np.ndarray:
+    """``a`` as a C-contiguous float32 array (the stored glTF precision)."""
     return np.ascontiguousarray(a, dtype=np.float32)
 
 
@@ -191,8 +193,10 @@ def check_frames(
 
 
 def _morph_error(base: np.ndarray, d32: np.ndarray, w32: np.ndarray, pos: np.ndarray, *, one_hot: bool) -> float:
-    """Largest vertex distance between the exact frames and what a viewer shows at frame k,
-    base + Σ_t w_kt · delta_t, from the stored float32 values (one-hot weights: base + delta_k).
+    """Largest vertex distance between the exact frames and what a viewer shows.
+
+    At frame k a viewer shows base + Σ_t w_kt · delta_t from the stored float32 values
+    (one-hot weights: base + delta_k).
     """
     b32 = as_float32(base).astype(np.float64)
     err = 0.0
@@ -229,12 +233,15 @@ def encode_morph(c: Character, positions: np.ndarray, normals: np.ndarray) -> Mo
     >>> e.targets.shape, e.weights.tolist(), e.max_error
     ((2, 3, 3), [[1.0, 0.0], [0.0, 1.0]], 0.0)
     """
+    rest_normals = c.normals
+    if rest_normals is None:  # Character's validation always fills normals in
+        raise ExportError("the character has no normals")
     # differences in float64, rounded once into the stored float32 (no float64 temporaries)
     dpos = np.subtract(positions, c.vertices, out=np.empty(positions.shape, np.float32), casting="same_kind")
-    dnrm = np.subtract(normals, c.normals, out=np.empty(positions.shape, np.float32), casting="same_kind")
+    dnrm = np.subtract(normals, rest_normals, out=np.empty(positions.shape, np.float32), casting="same_kind")
     w32 = np.eye(len(positions), dtype=np.float32)
     err = _morph_error(c.vertices, dpos, w32, positions, one_hot=True)
-    return MorphEncoding(c.vertices, c.normals, dpos, dnrm, w32, tuple(f"frame{k}" for k in range(len(dpos))), err)
+    return MorphEncoding(c.vertices, rest_normals, dpos, dnrm, w32, tuple(f"frame{k}" for k in range(len(dpos))), err)
 
 
 def encode_pca(
@@ -276,7 +283,8 @@ def encode_pca(
 
 
 def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int, R: np.ndarray) -> float:
-    """Largest vertex distance of the residual (I − U Uᵀ) D, rows of D being frames (F, 3V);
+    """Largest vertex distance of the residual (I − U Uᵀ) D, rows of D being frames (F, 3V).
+
     ``R`` is scratch space of D's shape (reused: fresh pages cost more than the arithmetic).
     """
     if U.shape[1]:
@@ -426,6 +434,8 @@ def encode_skin(c: Character, positions: np.ndarray, s: SkinFrames) -> SkinEncod
     >>> e.joints.shape, e.max_error
     ((3, 4), 0.0)
     """
+    if s.rest_quaternions is None or s.rest_translations is None or s.names is None:
+        raise ExportError("encode_skin needs checked skin frames (see skin_frames): rest motions and names are missing")
     F, J = s.quaternions.shape[:2]
     idx = np.tile(np.arange(J), (c.n_vertices, 1))
     joints, weights = compact_influences(idx, s.weights, MAX_INFLUENCES)
