@@ -37,7 +37,7 @@ MAX_NODE_DEPTH = 4096
 # --- scene graph ----------------------------------------------------------------------
 
 
-def _floats(value, n: int, where: str, path: str) -> np.ndarray:
+def _floats(value: object, n: int, where: str, path: str) -> np.ndarray:
     if (
         not isinstance(value, list)
         or len(value) != n
@@ -187,7 +187,9 @@ class _Prim:
     node: int
 
 
-def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int, mesh_weights) -> _Prim:
+def _read_primitive(
+    doc: Document, mi: int, pi: int, prim: dict, node_i: int, mesh_weights: list[float] | None
+) -> _Prim:
     w = f"meshes[{mi}].primitives[{pi}]"
     path = doc.path
     mode = prim.get("mode", 4)
@@ -200,7 +202,7 @@ def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int, me
     if not isinstance(attrs, dict) or "POSITION" not in attrs:
         raise GLTFError(f"{w} has no POSITION attribute", path)
 
-    def attr(name, width):
+    def attr(name: str, width: int) -> np.ndarray:
         a = doc.accessor(attrs[name], f"{w}.attributes.{name}")
         if a.ndim != 2 or a.shape[1] != width:
             raise GLTFError(f"{w}.attributes.{name} must be VEC{width}, got shape {a.shape[1:]}", path)
@@ -208,8 +210,7 @@ def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int, me
             raise GLTFError(f"{w}.attributes.{name} has {len(a)} elements, POSITION has {len(pos)}", path)
         return a
 
-    pos = None
-    pos = attr("POSITION", 3)
+    pos = attr("POSITION", 3)  # attr checks the other attributes' lengths against it
     V = len(pos)
     normals = attr("NORMAL", 3) if "NORMAL" in attrs else None
     uvs = attr("TEXCOORD_0", 2) if "TEXCOORD_0" in attrs else None
@@ -218,11 +219,11 @@ def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int, me
     if targets:
         if not isinstance(targets, list):
             raise GLTFError(f"{w}.targets must be an array", path)
-        weights = mesh_weights if mesh_weights is not None else [0.0] * len(targets)
-        if len(weights) != len(targets):
-            raise GLTFError(f"{w} has {len(targets)} morph targets but {len(weights)} default weights", path)
+        morph_weights = mesh_weights if mesh_weights is not None else [0.0] * len(targets)
+        if len(morph_weights) != len(targets):
+            raise GLTFError(f"{w} has {len(targets)} morph targets but {len(morph_weights)} default weights", path)
         pos = pos.copy()
-        for t, (tgt, tw) in enumerate(zip(targets, weights)):
+        for t, (tgt, tw) in enumerate(zip(targets, morph_weights, strict=True)):
             if not isinstance(tgt, dict):
                 raise GLTFError(f"{w}.targets[{t}] is not a JSON object", path)
             if tw and "POSITION" in tgt:
@@ -240,7 +241,8 @@ def _read_primitive(doc: Document, mi: int, pi: int, prim: dict, node_i: int, me
         idx = np.arange(V, dtype=np.int64)
     faces = triangulate(idx, mode, w, path)
 
-    joints = weights = None
+    joints: np.ndarray | None = None
+    weights: np.ndarray | None = None
     sets = []
     n = 0
     while f"JOINTS_{n}" in attrs or f"WEIGHTS_{n}" in attrs:
@@ -337,7 +339,7 @@ def _material(doc: Document, index: int, notes: list[str]) -> Material:
         raise GLTFError(str(exc), doc.path) from None
 
 
-def _number(x, where: str, path: str) -> float:
+def _number(x: object, where: str, path: str) -> float:
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not np.isfinite(x):
         raise GLTFError(f"{where} must be a number, got {x!r}", path)
     return float(x)
@@ -371,7 +373,7 @@ def _skeleton(
                 raise GLTFError(f"{w}.inverseBindMatrices must be {len(jl)} MAT4, got {ibm.shape}", doc.path)
         else:
             ibm = np.tile(np.eye(4), (len(jl), 1, 1))
-        for j, m in zip(jl, ibm):
+        for j, m in zip(jl, ibm, strict=True):
             ibm_of.setdefault(j, m)
         skin_nodes[s] = jl
     joint_nodes = set(ibm_of)
@@ -379,7 +381,7 @@ def _skeleton(
     # Each joint's parent is its nearest joint ancestor (non-joint nodes in between are
     # folded into the world transforms). Keep the skins' joint order where it already
     # lists parents first; otherwise move the fewest joints needed (a stable topological sort).
-    def joint_parent(n):
+    def joint_parent(n: int) -> int:
         p = int(parent[n])
         while p != -1 and p not in joint_nodes:
             p = int(parent[p])
@@ -512,10 +514,24 @@ def character_from_document(doc: Document) -> Character:
     return _merge(doc, prims, skeleton, notes)
 
 
-def _pose_primitive(doc, p: _Prim, node: dict, n: int, world, parent, skeleton, joint_of_node, remap, notes) -> None:
+def _pose_primitive(
+    doc: Document,
+    p: _Prim,
+    node: dict,
+    n: int,
+    world: np.ndarray,
+    parent: np.ndarray,
+    skeleton: Skeleton | None,
+    joint_of_node: dict[int, int],
+    remap: dict[int, np.ndarray],
+    notes: list[str],
+) -> None:
     """Move a primitive's attributes to world space; express its influences in skeleton joints."""
     w = f"meshes[{p.mesh}].primitives[{p.index}]"
     if "skin" in node and p.joints is not None:
+        # _skeleton covers every skin a node uses, and JOINTS_n always come with WEIGHTS_n.
+        if skeleton is None or p.weights is None:
+            raise GLTFError(f"{w} is skinned but has no skeleton or no weights", doc.path)
         jmap = remap[node["skin"]]
         if p.joints.size and (p.joints.min() < 0 or p.joints.max() >= len(jmap)):
             raise GLTFError(
@@ -556,9 +572,9 @@ def _pose_primitive(doc, p: _Prim, node: dict, n: int, world, parent, skeleton, 
             p.weights = np.ones((V, 1))
 
 
-def _merge(doc: Document, prims: list[_Prim], skeleton, notes) -> Character:
+def _merge(doc: Document, prims: list[_Prim], skeleton: Skeleton | None, notes: list[str]) -> Character:
     mats_used: dict[int, int] = {}
-    materials = []
+    materials: list[Material] = []
     for p in prims:
         if p.material is not None and p.material not in mats_used:
             mats_used[p.material] = len(materials)
@@ -577,7 +593,7 @@ def _merge(doc: Document, prims: list[_Prim], skeleton, notes) -> Character:
         if skeleton is not None:
             j = np.zeros((V, k), np.int64)
             wt = np.zeros((V, k))
-            if p.joints is not None:
+            if p.joints is not None and p.weights is not None:  # always set together
                 j[:, : p.joints.shape[1]], wt[:, : p.weights.shape[1]] = p.joints, p.weights
             joints.append(j)
             weights.append(wt)
