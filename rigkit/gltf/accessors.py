@@ -282,13 +282,16 @@ class BufferBuilder:
     """
 
     def __init__(self) -> None:
-        self.chunks: list[bytes] = []
+        self.chunks: list[bytes | np.ndarray] = []
         self.length = 0
         self.views: list[dict] = []
         self.accessors: list[dict] = []
 
-    def add_view(self, data: bytes, *, target: int | None = None, stride: int | None = None) -> int:
-        """Append ``data`` (4-byte aligned) as a new bufferView; its index."""
+    def add_view(self, data: bytes | np.ndarray, *, target: int | None = None, stride: int | None = None) -> int:
+        """Append ``data`` (4-byte aligned) as a new bufferView; its index.
+
+        ``data`` is bytes or a flat uint8 array (kept without a copy until :meth:`blob`).
+        """
         pad = -self.length % 4
         if pad:
             self.chunks.append(b"\0" * pad)

@@ -18,6 +18,7 @@ range), with keyframes at the frame times. Materials, textures and UVs are kept.
 
 from __future__ import annotations
 
+import itertools
 import os
 from dataclasses import dataclass, field
 from typing import Any
@@ -153,11 +154,13 @@ class _Scene:
             self.buf.add_accessor(
                 rows[a:b], view=view, byte_offset=int(a) * esize, normalized=normalized, minmax=minmax
             )
-            for a, b in zip(starts[:-1], starts[1:])
+            for a, b in itertools.pairwise(starts)
         ]
 
-    def mesh(self, positions: np.ndarray, normals: np.ndarray, *, skin: tuple | None = None) -> dict:
+    def mesh(self, positions: np.ndarray, normals: np.ndarray | None, *, skin: tuple | None = None) -> dict:
         c = self.c
+        if normals is None:  # Character's validation always fills normals in
+            raise ExportError("the character has no normals")
         pos = self.attribute(as_float32(positions), minmax=True)
         nrm = self.attribute(_unit32(normals))
         uv = self.attribute(as_float32(c.uvs)) if c.uvs is not None else None
@@ -197,7 +200,7 @@ class _Scene:
         substitution of the moved rows, 4 index bytes + 24 value bytes per moved vertex
         instead of 24 per vertex); one that moves none needs no data at all.
         """
-        per_prim = [[] for _ in self.prims]
+        per_prim: list[list[dict]] = [[] for _ in self.prims]
         for k in range(len(dpos)):
             moved = np.flatnonzero(np.any(dpos[k] != 0, axis=1) | np.any(dnrm[k] != 0, axis=1))
             if 28 * len(moved) < 24 * len(dpos[k]):
@@ -207,7 +210,7 @@ class _Scene:
                 na = self.attribute(dnrm[k])
             for i in range(len(self.prims)):
                 per_prim[i].append({"POSITION": pa[i], "NORMAL": na[i]})
-        for prim, t in zip(mesh["primitives"], per_prim):
+        for prim, t in zip(mesh["primitives"], per_prim, strict=True):
             prim["targets"] = t
         mesh["extras"] = {"targetNames": list(names)}
 
@@ -215,17 +218,17 @@ class _Scene:
         lo = np.searchsorted(moved, [p.vertex_start for p in self.prims])
         hi = np.searchsorted(moved, [p.vertex_stop for p in self.prims])
         # the moved rows of the exported primitives, packed one primitive after the other
-        sel = np.concatenate([moved[a:b] for a, b in zip(lo, hi)])
-        offsets = np.cumsum([0] + [b - a for a, b in zip(lo, hi)])
+        sel = np.concatenate([moved[a:b] for a, b in zip(lo, hi, strict=True)])
+        offsets = np.cumsum([0] + [b - a for a, b in zip(lo, hi, strict=True)])
         if len(sel):
-            local = np.concatenate([moved[a:b] - p.vertex_start for p, a, b in zip(self.prims, lo, hi)]).astype(
-                np.uint32
-            )
+            local = np.concatenate(
+                [moved[a:b] - p.vertex_start for p, a, b in zip(self.prims, lo, hi, strict=True)]
+            ).astype(np.uint32)
             iv = self.buf.add_view(_raw(local))
             pv = self.buf.add_view(_raw(dp[sel]))
             nv = self.buf.add_view(_raw(dn[sel]))
         pa, na = [], []
-        for p, a, b in zip(self.prims, offsets[:-1], offsets[1:]):
+        for p, a, b in zip(self.prims, offsets[:-1], offsets[1:], strict=True):
             n = p.vertex_stop - p.vertex_start
             if b == a:  # nothing moves in this primitive: an accessor without data is all zeros
                 pa.append(self.buf.add_accessor(np.zeros((1, 3), np.float32), count=n, minmax=True, sparse={}))
@@ -276,6 +279,8 @@ def _ibm(matrices: np.ndarray) -> np.ndarray:
 
 def _skinned_primitives(c: Character) -> list[bool]:
     """Per primitive: skinned (some vertex weighted) or static (no vertex weighted)."""
+    if c.weights is None:  # no skin: every primitive is static
+        return [False] * len(c.primitives)
     w = c.weights.sum(axis=1) > 0
     return [bool(w[p.vertex_slice].any()) for p in c.primitives]
 
@@ -323,6 +328,8 @@ def save_character(path: str | os.PathLike, character: Character) -> int:
         sc.mesh(c.vertices, c.normals)
         sc.finish([sc.node(mesh=0, name=c.name)])
         return sc.write(path)
+    if c.joints is None or c.weights is None:  # Character's validation: a skeleton comes with a skin
+        raise ExportError("the character has a skeleton but no joints and weights")
     skinned = _skinned_primitives(c)
     joints, weights = compact_influences(c.joints, c.weights, MAX_INFLUENCES)
     sk = c.skeleton
@@ -335,7 +342,7 @@ def save_character(path: str | os.PathLike, character: Character) -> int:
     # Entirely static primitives go to unskinned mesh nodes; one node per run of equal kind
     # keeps the primitives' order (the loader reads nodes in scene order).
     runs: list[tuple[bool, list]] = []
-    for p, s in zip(c.primitives, skinned):
+    for p, s in zip(c.primitives, skinned, strict=True):
         if p.face_stop == p.face_start:
             continue
         if runs and runs[-1][0] == s:
@@ -367,7 +374,7 @@ def save_character(path: str | os.PathLike, character: Character) -> int:
     return sc.write(path)
 
 
-def _check_character(character) -> Character:
+def _check_character(character: object) -> Character:
     if not isinstance(character, Character):
         raise ExportError(f"expected a rigkit.gltf.Character, got {type(character).__name__}")
     if character.n_vertices == 0 or character.n_faces == 0:
