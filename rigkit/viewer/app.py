@@ -44,21 +44,27 @@ P  screenshot   H  help   Esc quit"""
 PICK_SLACK = 4.0  # pixels beyond the handle's drawn radius that still grab it
 
 
-def _config(samples: int) -> list:
+def _config(samples: int) -> list[gl.Config]:
     """Window configs to try, best first (MSAA is optional; depth is not)."""
-    base = dict(
-        double_buffer=True,
-        depth_size=24,
-        major_version=3,
-        minor_version=3,
-        forward_compatible=True,
-        red_size=8,
-        green_size=8,
-        blue_size=8,
-        alpha_size=8,
-    )
-    configs = [gl.Config(sample_buffers=1, samples=samples, **base)] if samples else []
-    return configs + [gl.Config(**base), gl.Config(double_buffer=True, depth_size=16, major_version=3, minor_version=3)]
+    base = {
+        "double_buffer": True,
+        "depth_size": 24,
+        "major_version": 3,
+        "minor_version": 3,
+        "forward_compatible": True,
+        "red_size": 8,
+        "green_size": 8,
+        "blue_size": 8,
+        "alpha_size": 8,
+    }
+    # pyglet.gl.Config is the platform's concrete config class at run time (XlibConfig,
+    # Win32Config, ...), but its stubs resolve it to the abstract base: a typing gap.
+    configs = [gl.Config(sample_buffers=1, samples=samples, **base)] if samples else []  # type: ignore[abstract]
+    return [
+        *configs,
+        gl.Config(**base),  # type: ignore[abstract]
+        gl.Config(double_buffer=True, depth_size=16, major_version=3, minor_version=3),  # type: ignore[abstract]
+    ]
 
 
 def software_renderer() -> bool:
@@ -83,14 +89,16 @@ def _unique(folder: Path, stem: str, suffix: str) -> Path:
 
 
 class PreviewWindow(pyglet.window.Window):
-    """A pyglet window showing ``rig``; ``out_dir`` receives screenshots and exported takes;
-    ``state_path`` (optional) gets a JSON summary of the final state when the window closes;
-    ``samples`` is the multisampling level (default: 4, or none on a software rasterizer).
+    """A pyglet window showing ``rig``.
+
+    ``out_dir`` receives screenshots and exported takes; ``state_path`` (optional) gets a
+    JSON summary of the final state when the window closes; ``samples`` is the
+    multisampling level (default: 4, or none on a software rasterizer).
     """
 
     def __init__(
         self,
-        rig,
+        rig: Any,
         *,
         width: int = 1280,
         height: int = 720,
@@ -99,7 +107,7 @@ class PreviewWindow(pyglet.window.Window):
         state_path: str | os.PathLike | None = None,
         caption: str = "rigkit preview",
         samples: int | None = None,
-    ):
+    ) -> None:
         if samples is None:  # multisampling doubles a frame's cost on a software rasterizer
             samples = 0 if software_renderer() else 4
         last = None
@@ -117,7 +125,7 @@ class PreviewWindow(pyglet.window.Window):
             self.close()  # a rig the scene refuses must not leave a window behind
             raise
 
-    def _setup(self, rig, out_dir, state_path, height: int) -> None:
+    def _setup(self, rig: Any, out_dir: str | os.PathLike, state_path: str | os.PathLike | None, height: int) -> None:
         self.rig = rig
         self.out_dir = Path(out_dir)
         self.state_path = None if state_path is None else Path(state_path)
@@ -146,7 +154,7 @@ class PreviewWindow(pyglet.window.Window):
         self._hover = False
         self._pending: np.ndarray | None = None  # target waiting to be solved at the next frame
         self._fields: dict[str, dict[str, np.ndarray]] = {}  # per deformer, computed once
-        self.pose = None
+        self.pose: Any = None  # the rig's current pose (duck-typed, like the rig)
         self.solves = 0
 
         # Timing shown on screen.
@@ -186,9 +194,10 @@ class PreviewWindow(pyglet.window.Window):
     # -- rig -------------------------------------------------------------------------
     @property
     def target(self) -> np.ndarray:
+        """The shown pose's IK target, (3,) float."""
         return np.asarray(self.pose.target, float)
 
-    def _show(self, pose) -> None:
+    def _show(self, pose: Any) -> None:
         """Upload a pose: mesh, overlay, target handle."""
         self.pose = pose
         self.scene.set_mesh(pose.positions, pose.normals)
@@ -207,6 +216,7 @@ class PreviewWindow(pyglet.window.Window):
         return True
 
     def fields(self) -> dict[str, np.ndarray]:
+        """The current deformer's per-vertex scalar fields for the heat map (computed once)."""
         name = self.rig.deformer
         if name not in self._fields:
             self._fields[name] = dict(self.rig.fields())
@@ -222,6 +232,7 @@ class PreviewWindow(pyglet.window.Window):
 
     # -- actions (the keys call these) ---------------------------------------------------
     def cycle_deformer(self) -> str:
+        """Switch to the rig's next deformer, re-solve at the same target; its name."""
         names = list(self.rig.deformers)
         nxt = names[(names.index(self.rig.deformer) + 1) % len(names)]
         self.rig.set_deformer(nxt)
@@ -233,17 +244,20 @@ class PreviewWindow(pyglet.window.Window):
         return nxt
 
     def cycle_heat(self) -> str | None:
+        """Show the next heat-map field (after the last one: none); its name or None."""
         names = [None, *self.fields()]
         i = names.index(self.heat_field) if self.heat_field in names else 0
         self._set_heat(names[(i + 1) % len(names)])
         return self.heat_field
 
     def reset_pose(self) -> None:
+        """Drop any pending target and show the rig's rest pose."""
         self._pending = None
         self._show(self.rig.reset())
         self.notify("pose reset")
 
     def toggle_recording(self) -> bool:
+        """Start (from the current target) or stop recording the target; whether now recording."""
         self.recording = not self.recording
         if self.recording:
             self.track_times, self.track_targets = [], []
@@ -263,6 +277,10 @@ class PreviewWindow(pyglet.window.Window):
         self.track_targets.append(np.array(target, float))
 
     def export_recording(self, path: str | os.PathLike | None = None) -> Path | None:
+        """Bake the recorded take and export it as GLB (default: a new file in ``out_dir``).
+
+        Returns the file written, or None when nothing was recorded or the export failed.
+        """
         if len(self.track_times) < 2:
             self.notify("nothing recorded: press C, drag the target, press C")
             return None
@@ -290,7 +308,7 @@ class PreviewWindow(pyglet.window.Window):
         return _scene.read_pixels(w, h)
 
     def screenshot(self, path: str | os.PathLike | None = None) -> Path:
-
+        """Save the scene as PNG (default: a new file in ``out_dir``); the file written."""
         path = Path(path) if path is not None else _unique(self.out_dir, "rigkit-shot", ".png")
         write_bytes_atomic(path, encode_png(self.render_image()[..., :3]))
         self.last_screenshot = path
@@ -298,6 +316,7 @@ class PreviewWindow(pyglet.window.Window):
         return path
 
     def notify(self, text: str, seconds: float = 3.0) -> None:
+        """Show ``text`` as the on-screen message for ``seconds``."""
         self._message, self._message_until = text, time.perf_counter() + seconds
         self._note.text = text
 
@@ -313,6 +332,7 @@ class PreviewWindow(pyglet.window.Window):
         )
 
     def on_draw(self) -> None:
+        """Draw a frame: solve a pending target, the scene, then status and help text."""
         now = time.perf_counter()
         if self._last_frame is not None:  # smoothed so the numbers are readable
             dt = 1e3 * (now - self._last_frame)
@@ -342,7 +362,7 @@ class PreviewWindow(pyglet.window.Window):
     def _layout_help(self) -> None:
         visible = self.show_help
         self._help.visible = self._help_bg.visible = visible
-        w, h = self.get_size()  # top-left corner: the default view puts the limb to the right
+        _, h = self.get_size()  # top-left corner: the default view puts the limb to the right
         self._help_bg.width = self._help.content_width + 16
         self._help_bg.height = self._help.content_height + 14
         self._help_bg.x = 6
@@ -350,6 +370,7 @@ class PreviewWindow(pyglet.window.Window):
         self._help.x, self._help.y = self._help_bg.x + 8, h - 13
 
     def on_resize(self, width: int, height: int) -> None:
+        """Follow a window resize: the camera's aspect and the help box's place."""
         super().on_resize(width, height)
         self.camera.resize(width, height)
         self._layout_help()
@@ -363,6 +384,7 @@ class PreviewWindow(pyglet.window.Window):
         return float(np.hypot(*(xy - (x, y)))) <= _scene.TARGET_SIZE / 2 + PICK_SLACK
 
     def on_mouse_press(self, x: int, y: int, button: int, modifiers: int) -> None:
+        """Start a drag: the target (on its handle), an orbit (left) or a pan (other, shift+left)."""
         if button == mouse.LEFT and self.handle_at(x, y):
             self._drag = "target"
             self._plane = (self.target.copy(), self.camera.forward)
@@ -373,7 +395,8 @@ class PreviewWindow(pyglet.window.Window):
             self._drag = "pan"
 
     def on_mouse_drag(self, x: int, y: int, dx: int, dy: int, buttons: int, modifiers: int) -> None:
-        if self._drag == "target":
+        """Move the target in its drag plane, or orbit or pan the camera."""
+        if self._drag == "target" and self._plane is not None:  # a target drag always has its plane
             origin, direction = self.camera.ray(x, y)
             p = ray_plane(origin, direction, *self._plane)
             if p is not None:
@@ -386,21 +409,25 @@ class PreviewWindow(pyglet.window.Window):
             self.camera.pan(dx, dy)
 
     def on_mouse_release(self, x: int, y: int, button: int, modifiers: int) -> None:
+        """End a drag (a target drag is solved at once)."""
         if self._drag == "target":
             self.solve_pending()
             self.scene.set_target(self.target, self.handle_at(x, y))
         self._drag, self._plane = None, None
 
     def on_mouse_motion(self, x: int, y: int, dx: int, dy: int) -> None:
+        """Highlight the target handle while the pointer is over it."""
         hover = self.handle_at(x, y)
         if hover != self._hover:  # upload only on change
             self._hover = hover
             self.scene.set_target(self.target, hover)
 
     def on_mouse_scroll(self, x: int, y: int, scroll_x: float, scroll_y: float) -> None:
+        """Zoom the camera."""
         self.camera.zoom(scroll_y)
 
-    def on_key_press(self, symbol: int, modifiers: int) -> None:
+    def on_key_press(self, symbol: int, modifiers: int) -> bool:
+        """Run the key's action (see ``HELP``); the event is always handled."""
         if symbol in (key.ESCAPE, key.Q):
             self.close()
         elif symbol == key.D:
@@ -461,8 +488,10 @@ class PreviewWindow(pyglet.window.Window):
         }
 
     def close(self) -> None:
-        """Close the window; the final state is kept (``final_state``) and written to
-        ``state_path`` first, however the window closes (Esc, Q, the window manager).
+        """Close the window, keeping the final state first.
+
+        The state is kept as ``final_state`` and written to ``state_path``, however the
+        window closes (Esc, Q, the window manager).
         """
         if getattr(self, "pose", None) is not None and not hasattr(self, "final_state"):
             self.final_state = self.state()

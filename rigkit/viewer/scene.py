@@ -10,9 +10,10 @@ normals only when the pose changes.
 from __future__ import annotations
 
 import ctypes
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
+from numpy.typing import DTypeLike
 from pyglet import gl
 from pyglet.graphics.shader import Shader, ShaderException, ShaderProgram
 
@@ -40,7 +41,7 @@ MODE_MATERIAL, MODE_TEXTURE, MODE_HEAT, MODE_FLAT = 0, 1, 2, 3
 class Buffer:
     """One GL buffer object written from numpy through its mapped memory."""
 
-    def __init__(self, dtype=np.float32, usage: int = gl.GL_DYNAMIC_DRAW):
+    def __init__(self, dtype: DTypeLike = np.float32, usage: int = gl.GL_DYNAMIC_DRAW) -> None:
         ident = gl.GLuint()
         gl.glGenBuffers(1, ctypes.byref(ident))
         self.id = ident.value
@@ -73,6 +74,7 @@ class Buffer:
         gl.glBindBuffer(gl.GL_COPY_WRITE_BUFFER, 0)
 
     def delete(self) -> None:
+        """Free the GL buffer (once; later calls do nothing)."""
         if self.id:
             gl.glDeleteBuffers(1, ctypes.byref(gl.GLuint(self.id)))
             self.id = 0
@@ -96,9 +98,11 @@ class VertexArray:
         gl.glBindBuffer(gl.GL_ARRAY_BUFFER, 0)
 
     def bind(self) -> None:
+        """Make this the current vertex array object."""
         gl.glBindVertexArray(self.id)
 
     def delete(self) -> None:
+        """Free the GL vertex array (once; later calls do nothing)."""
         if self.id:
             gl.glDeleteVertexArrays(1, ctypes.byref(gl.GLuint(self.id)))
             self.id = 0
@@ -120,7 +124,7 @@ def _texture(image: np.ndarray) -> int:
     if image.ndim != 3 or image.shape[2] not in (3, 4) or image.dtype != np.uint8:
         raise InputError(f"texture: expected an (H, W, 3|4) uint8 image, got {image.dtype} {image.shape}")
     if image.shape[2] == 3:
-        image = np.concatenate([image, np.full(image.shape[:2] + (1,), 255, np.uint8)], axis=2)
+        image = np.concatenate([image, np.full((*image.shape[:2], 1), 255, np.uint8)], axis=2)
     ident = gl.GLuint()
     gl.glGenTextures(1, ctypes.byref(ident))
     gl.glBindTexture(gl.GL_TEXTURE_2D, ident.value)
@@ -146,7 +150,7 @@ def _texture(image: np.ndarray) -> int:
 
 
 class _Lines:
-    def __init__(self, mode=gl.GL_LINES):
+    def __init__(self, mode: int = gl.GL_LINES) -> None:
         self.positions, self.colors = Buffer(), Buffer()
         self.vao = VertexArray({0: (self.positions, 3), 1: (self.colors, 4)})
         self.mode = mode
@@ -164,7 +168,7 @@ class _Lines:
 
 
 class _Points:
-    def __init__(self):
+    def __init__(self) -> None:
         self.positions, self.colors, self.sizes = Buffer(), Buffer(), Buffer()
         self.vao = VertexArray({0: (self.positions, 3), 1: (self.colors, 4), 2: (self.sizes, 1)})
         self.count = 0
@@ -224,7 +228,7 @@ class Scene:
         has_uv = uvs is not None and texture is not None
         self.uvs.write(np.asarray(uvs, float) if has_uv else np.zeros((self.vertex_count, 2)))
         self.scalars.write(np.zeros(self.vertex_count))
-        self.texture = _texture(texture) if has_uv else 0
+        self.texture = _texture(texture) if has_uv and texture is not None else 0
         self.mesh_vao = VertexArray(
             {0: (self.positions, 3), 1: (self.normals, 3), 2: (self.uvs, 2), 3: (self.scalars, 1)}, self.indices
         )
@@ -252,9 +256,16 @@ class Scene:
         self.positions.write(positions)
         self.normals.write(normals)
 
+    @overload
+    def set_field(self, values: np.ndarray) -> tuple[float, float]: ...
+
+    @overload
+    def set_field(self, values: None) -> None: ...
+
     def set_field(self, values: np.ndarray | None) -> tuple[float, float] | None:
-        """Upload a per-vertex scalar field for the heat map, scaled to [0, 1] by its range;
-        returns that range (or None when ``values`` is None).
+        """Upload a per-vertex scalar field for the heat map, scaled to [0, 1] by its range.
+
+        Returns that range (or None when ``values`` is None).
         """
         if values is None:
             return None
@@ -274,9 +285,11 @@ class Scene:
         path: np.ndarray | None = None,
         key_parameters: np.ndarray | None = None,
     ) -> None:
-        """Upload the rig overlay: joint chain (n+1, 3), key motors (relative to rest, drawn
-        at their parameters on the path: :func:`~rigkit.viewer.overlay.key_frames`), spline
-        path (S, 3).
+        """Upload the rig overlay: joint chain, key motors and spline path.
+
+        The joint chain is (n+1, 3); the key motors (relative to rest) are drawn at their
+        parameters on the path (:func:`~rigkit.viewer.overlay.key_frames`); the spline path
+        is (S, 3).
         """
         frames = key_frames(key_motors, path, key_parameters)
         self.overlay_lines.set(*overlay_lines(joints, frames, path, 0.08 * self.size))
@@ -377,6 +390,7 @@ class Scene:
         gl.glEnable(gl.GL_DEPTH_TEST)
 
     def delete(self) -> None:
+        """Free every GL object of the scene (buffers, vertex arrays, texture)."""
         for b in (
             self.positions,
             self.normals,
@@ -410,6 +424,7 @@ def read_pixels(width: int, height: int) -> np.ndarray:
 
 
 def clear(width: int, height: int) -> None:
+    """Set the viewport to ``width`` × ``height`` and clear colour and depth."""
     gl.glViewport(0, 0, width, height)
     gl.glClearColor(*BACKGROUND)
     gl.glClear(gl.GL_COLOR_BUFFER_BIT | gl.GL_DEPTH_BUFFER_BIT)
