@@ -105,9 +105,10 @@ def posed_json(doc: Document, t: float, animation: int = 0) -> dict:
 
 
 def posed_character(doc: Document, t: float, animation: int = 0) -> Character:
-    """The document's character posed by ``animations[animation]`` at time ``t`` (its rest pose
-    when it has no animation). The posed JSON is handed to the loader in memory, sharing the
-    document's buffers; errors name the document's file.
+    """The document's character posed by ``animations[animation]`` at time ``t``.
+
+    Its rest pose when it has no animation. The posed JSON is handed to the loader in
+    memory, sharing the document's buffers; errors name the document's file.
     """
     if not np.isfinite(t):
         raise InputError(f"--time must be a finite number of seconds, got {t}")
@@ -117,8 +118,9 @@ def posed_character(doc: Document, t: float, animation: int = 0) -> Character:
 
 
 def character_at(path: str | os.PathLike, t: float = 0.0, animation: int = 0) -> Character:
-    """The file's character posed by its animation at time ``t`` (its rest pose when it has
-    no animation), as a :class:`rigkit.gltf.Character`.
+    """The file's character posed by its animation at time ``t``, as a :class:`rigkit.gltf.Character`.
+
+    Its rest pose when it has no animation.
     """
     if not np.isfinite(t):
         raise InputError(f"--time must be a finite number of seconds, got {t}")

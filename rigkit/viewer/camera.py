@@ -50,8 +50,9 @@ def perspective(fov_y: float, aspect: float, near: float, far: float) -> np.ndar
 
 
 def ray_plane(origin: np.ndarray, direction: np.ndarray, point: np.ndarray, normal: np.ndarray) -> np.ndarray | None:
-    """Where the ray ``origin + s direction`` (s >= 0) meets the plane through ``point``
-    with ``normal``; ``None`` when the ray is parallel to the plane or points away.
+    """Where the ray ``origin + s direction`` (s >= 0) meets the plane through ``point`` with ``normal``.
+
+    ``None`` when the ray is parallel to the plane or points away.
     """
     denom = float(np.dot(direction, normal))
     if abs(denom) < 1e-12:
@@ -63,11 +64,13 @@ def ray_plane(origin: np.ndarray, direction: np.ndarray, point: np.ndarray, norm
 
 
 class OrbitCamera:
-    """A camera orbiting ``center`` at ``distance``; ``yaw`` about +Y, ``pitch`` above the
-    ground plane (radians). Viewport ``width`` x ``height`` in window pixels.
+    """A camera orbiting ``center`` at ``distance``.
+
+    ``yaw`` is about +Y, ``pitch`` above the ground plane (radians). The viewport is
+    ``width`` x ``height`` in window pixels.
     """
 
-    def __init__(self, width: int = 1280, height: int = 720, *, fov_y: float = math.radians(40.0)):
+    def __init__(self, width: int = 1280, height: int = 720, *, fov_y: float = math.radians(40.0)) -> None:
         self.center = np.zeros(3)
         self.distance = 3.0
         self.yaw = math.radians(25.0)
@@ -78,14 +81,17 @@ class OrbitCamera:
 
     # -- state ---------------------------------------------------------------------
     def resize(self, width: int, height: int) -> None:
+        """Set the viewport size in window pixels (at least 1 × 1)."""
         self.width, self.height = max(int(width), 1), max(int(height), 1)
 
     @property
     def aspect(self) -> float:
+        """Viewport width over height."""
         return self.width / self.height
 
     @property
     def eye(self) -> np.ndarray:
+        """(3,) world position of the camera."""
         cp = math.cos(self.pitch)
         offset = np.array([cp * math.sin(self.yaw), math.sin(self.pitch), cp * math.cos(self.yaw)])
         return self.center + self.distance * offset
@@ -97,13 +103,16 @@ class OrbitCamera:
         return f / np.linalg.norm(f)
 
     def view(self) -> np.ndarray:
+        """(4, 4) world-to-camera matrix (looking from the eye at the center)."""
         return look_at(self.eye, self.center)
 
     def projection(self) -> np.ndarray:
+        """(4, 4) perspective projection matrix for the viewport."""
         # Near/far follow the distance so depth precision holds at every zoom.
         return perspective(self.fov_y, self.aspect, self.distance * 0.01, self.distance * 100.0)
 
     def view_projection(self) -> np.ndarray:
+        """(4, 4) world-to-clip matrix, ``projection() @ view()``."""
         return self.projection() @ self.view()
 
     # -- framing and motion ---------------------------------------------------------
@@ -114,8 +123,10 @@ class OrbitCamera:
         self.frame_points(corners, margin)
 
     def frame_points(self, points: np.ndarray, margin: float = 0.8, *, max_points: int = 4096) -> None:
-        """Aim at ``points`` and move to the nearest distance at which all are in view,
-        within ``margin`` of the half-width and half-height; the view direction is kept.
+        """Aim at ``points`` and move to the nearest distance at which all are in view.
+
+        All points fall within ``margin`` of the half-width and half-height; the view
+        direction is kept.
 
         A point at (x, y) across and z toward the eye from the center is in view when
         |x| ≤ m (d − z) tan(fov_x/2) and |y| ≤ m (d − z) tan(fov_y/2), so the distance is

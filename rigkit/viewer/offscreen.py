@@ -11,6 +11,7 @@ from __future__ import annotations
 import ctypes
 import os
 from dataclasses import dataclass
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -72,7 +73,7 @@ def parse_size(text: str) -> tuple[int, int]:
 class _Framebuffer:
     """A color + depth framebuffer object of a given size, optionally multisampled."""
 
-    def __init__(self, gl, width: int, height: int, samples: int):
+    def __init__(self, gl: ModuleType, width: int, height: int, samples: int) -> None:
         self.gl = gl
         self.fbo = gl.GLuint()
         gl.glGenFramebuffers(1, ctypes.byref(self.fbo))

@@ -1,5 +1,6 @@
-"""Pure-numpy geometry of the preview: its palette, the overlay lines (ground grid, rig)
-and which faces may be culled.
+"""Pure-numpy geometry of the preview.
+
+Its palette, the overlay lines (ground grid, rig) and which faces may be culled.
 
 Segments come as (2N, 3) endpoint arrays with (2N, 4) RGBA colors, for ``GL_LINES``.
 """
@@ -63,16 +64,14 @@ def motor_matrices(motors: Any) -> np.ndarray:
     """(K, 4, 4) rigid matrices of key motors given as a Motor or as matrices."""
     if motors is None:
         return np.zeros((0, 4, 4))
-    if hasattr(motors, "as_matrix"):
-        m = np.asarray(motors.as_matrix(), float)
-    else:
-        m = np.asarray(motors, float)
+    m = np.asarray(motors.as_matrix(), float) if hasattr(motors, "as_matrix") else np.asarray(motors, float)
     return m.reshape(-1, 4, 4)
 
 
 def key_frames(key_motors: Any, path: np.ndarray | None, parameters: np.ndarray | None = None) -> np.ndarray:
-    """World frames (K, 4, 4) to draw key motors at: each key's rotation, placed where the
-    key sits on the posed spline path.
+    """World frames (K, 4, 4) to draw key motors at.
+
+    Each frame has its key's rotation, placed where the key sits on the posed spline path.
 
     The rig's key motors are relative to the rest pose (identity at rest), so their
     translations are not positions. Key j sits at chain parameter ξ_j (``parameters``; the
@@ -117,10 +116,11 @@ def overlay_lines(
 
 
 def cull_side(vertices: np.ndarray, faces: np.ndarray) -> str | None:
-    """Which faces can be skipped when drawing: ``"back"`` for a closed, consistently
-    oriented surface with outward (counter-clockwise) faces, ``"front"`` for one that is
-    inside out, ``None`` when the surface has a border or inconsistent orientation (its
-    inside can show, so both sides are drawn).
+    """Which faces can be skipped when drawing.
+
+    ``"back"`` for a closed, consistently oriented surface with outward (counter-clockwise)
+    faces, ``"front"`` for one that is inside out, ``None`` when the surface has a border
+    or inconsistent orientation (its inside can show, so both sides are drawn).
 
     Closed and consistent: after welding equal positions (UV seams split vertices), every
     directed edge (a, b) occurs once and so does its reverse (b, a). Outward: the signed
