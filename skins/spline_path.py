@@ -194,7 +194,7 @@ class SplinePathDeformer:
             )
             s0 = rest[0] * Motor.exp(self._weighted.blend_logs(self._rest_rel_logs))
             self._bound_points = s0.inv().apply(p)
-            self._bound_normals = None if rest_normals is None else s0.inv().apply_vector(self._rest_normals)
+            self._bound_normals = None if self._rest_normals is None else s0.inv().apply_vector(self._rest_normals)
         lo, hi = (p.min(axis=0), p.max(axis=0)) if len(p) else (np.zeros(3), np.zeros(3))
         self._diag = float(np.linalg.norm(hi - lo))
         self._tol = float(tol)
