@@ -282,15 +282,15 @@ class BufferBuilder:
     """
 
     def __init__(self) -> None:
-        self.chunks: list[bytes | np.ndarray] = []
+        self.chunks: list[bytes | memoryview] = []
         self.length = 0
         self.views: list[dict] = []
         self.accessors: list[dict] = []
 
-    def add_view(self, data: bytes | np.ndarray, *, target: int | None = None, stride: int | None = None) -> int:
+    def add_view(self, data: bytes | memoryview, *, target: int | None = None, stride: int | None = None) -> int:
         """Append ``data`` (4-byte aligned) as a new bufferView; its index.
 
-        ``data`` is bytes or a flat uint8 array (kept without a copy until :meth:`blob`).
+        ``data`` is bytes or a flat byte view (kept without a copy until written).
         """
         pad = -self.length % 4
         if pad:

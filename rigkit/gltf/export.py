@@ -79,9 +79,9 @@ class ExportReport:
 # --- shared geometry ---------------------------------------------------------------------
 
 
-def _raw(a: np.ndarray) -> np.ndarray:
-    """The bytes of a C-contiguous array as a flat uint8 view (written without a copy)."""
-    return np.ascontiguousarray(a).reshape(-1).view(np.uint8)
+def _raw(a: np.ndarray) -> memoryview:
+    """The bytes of a C-contiguous array as a flat byte view (written without a copy)."""
+    return np.ascontiguousarray(a).reshape(-1).view(np.uint8).data
 
 
 def _unit32(n: np.ndarray) -> np.ndarray:

@@ -67,8 +67,11 @@ class Buffer:
             if not ptr:
                 raise ViewerError("could not map a vertex buffer for writing")
             try:
-                mapped = (ctypes.c_char * nbytes).from_address(ptr)
-                np.frombuffer(mapped, dtype=self.dtype).reshape(data.shape)[...] = data
+                # Typing gaps: pyglet declares glMapBufferRange's result a pointer, but ctypes
+                # hands back the address as an int; numpy's stubs (before Python 3.12) do not
+                # take a ctypes array as a buffer, though it is one.
+                mapped = (ctypes.c_char * nbytes).from_address(ptr)  # type: ignore[arg-type]
+                np.frombuffer(mapped, dtype=self.dtype).reshape(data.shape)[...] = data  # type: ignore[call-overload]
             finally:
                 gl.glUnmapBuffer(gl.GL_COPY_WRITE_BUFFER)
         gl.glBindBuffer(gl.GL_COPY_WRITE_BUFFER, 0)
