@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from rigkit.creature import DEFAULT_CHAIN, default_character
+from rigkit.errors import RigkitError
 from rigkit.gltf import save_character
 
 
@@ -34,6 +35,8 @@ def run(args: argparse.Namespace) -> int:
     character = default_character(detail=args.detail)
     save_character(args.out, character)
     sk = character.skeleton
+    if sk is None:  # the default character is always skinned; say so if that ever breaks
+        raise RigkitError("the default character has no skeleton")
     chain = sk.chain(*DEFAULT_CHAIN)
     print(
         f"wrote {args.out}: {character.n_vertices} vertices, {character.n_faces} triangles, "

@@ -499,10 +499,10 @@ class Rig:
             prev = warm.chains[i].ik if warm is not None and len(warm.chains) == n else None
             chain_pose = self._solve_chain(b, targets[i], carrier, prev)
             solved[i] = chain_pose
-            if b.joint_ids is not None and sk is not None and world is not None:  # world: None iff sk is
-                if chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY:
-                    pinned.update(self._chain_world(b, chain_pose, carrier))
-                    world, changed = self._forward(pinned)
+            moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY
+            if b.joint_ids is not None and sk is not None and world is not None and moves:  # world: None iff sk is
+                pinned.update(self._chain_world(b, chain_pose, carrier))
+                world, changed = self._forward(pinned)
         chains = tuple(c for c in solved if c is not None)
         deltas = None if world is None else world @ self._rest_world_inv
         if out is None:
@@ -513,9 +513,11 @@ class Rig:
         return Pose(positions, normals, chains, world)
 
     def _forward(self, pinned: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """World transforms with the chains' joints pinned and every other joint following
-        its parent, and which joints changed: a joint whose parent kept its rest transform
-        keeps its own exactly (bit for bit, so nothing below an unmoved joint moves)."""
+        """World transforms with the chains' joints pinned, and which joints changed.
+
+        Every other joint follows its parent; a joint whose parent kept its rest transform
+        keeps its own exactly (bit for bit, so nothing below an unmoved joint moves).
+        """
         sk = self.character.skeleton
         assert sk is not None
         world = self._rest_world.copy()
