@@ -195,6 +195,15 @@ def handles_from_greville(lam: ArrayLike, greville: ArrayLike, *, band: float = 
     waiting = [j for j, h in enumerate(out) if h.size == 0]
     while waiting:
         free = np.flatnonzero(owner < 0)
+        if free.size == 0:  # every vertex is in some band: the key takes its nearest vertex from a band of two or more
+            j = waiting.pop(0)
+            sizes = np.bincount(owner[owner >= 0], minlength=xi.size)
+            can = np.flatnonzero((owner >= 0) & (sizes[np.maximum(owner, 0)] > 1))
+            v = int(can[np.argmin(np.abs(lam[can] - xi[j]))])
+            out[owner[v]] = out[owner[v]][out[owner[v]] != v]
+            owner[v] = j
+            out[j] = np.array([v], dtype=np.int64)
+            continue
         # the waiting key nearest to a free vertex goes first (ties: the lower key)
         d = np.abs(lam[free][None, :] - xi[waiting][:, None])
         k, i = np.unravel_index(np.argmin(d), d.shape)

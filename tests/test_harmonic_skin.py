@@ -183,3 +183,12 @@ def test_greville_handles_on_cesium_mans_leg(n_keys):
     H = handles_from_greville(lam, xi)
     _check_greville_handles(lam, xi, H)
     _check_skin(v, f, H, np.random.default_rng(n_keys))
+
+
+def test_handles_when_every_vertex_is_already_in_a_band():
+    """Keys whose bands are empty while no vertex is free take one from a band of two or more."""
+    lam = np.array([0.0, 0.0, 0.5, 0.5, 1.0, 1.0])
+    handles = handles_from_greville(lam, np.array([0.0, 0.25, 0.5, 0.75, 1.0]), band=0.4)
+    assert all(h.size > 0 for h in handles)
+    flat = np.concatenate(handles)
+    assert len(flat) == len(set(flat.tolist()))  # disjoint

@@ -167,3 +167,19 @@ def test_a_skeleton_that_cannot_be_rigged_says_why(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("rigkit: error:") and "zero length" in err[0]
     assert not (tmp_path / "r.toml").exists()
+
+
+@pytest.mark.parametrize("name", sorted(CHECKED))
+def test_the_harmonic_deformer_works_on_low_poly_characters(name, tmp_path):
+    """Harmonic skinning (one handle per key) on the same rigs: no "mesh too coarse" refusal,
+    seams closed, edges within bounds."""
+    character = load_model(name)
+    spec = hold_others(starter_rig(tmp_path, name), CHECKED[name]).with_(deformer="harmonic")
+    rig = Rig(character, spec)
+    frames = rig.bake(fps=10)
+    pairs = seam_pairs(character)
+    for positions in frames.positions:
+        gap = np.linalg.norm(positions[pairs[:, 0]] - positions[pairs[:, 1]], axis=1)
+        assert gap.max(initial=0.0) <= 1e-9 * character.diagonal
+        lo, hi = edge_ratios(character, positions)
+        assert lo > 0.5 and hi < 2.0, (name, lo, hi)
