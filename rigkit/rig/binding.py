@@ -144,8 +144,12 @@ def frame_motors(rotations: np.ndarray, origins: np.ndarray) -> Motor:
 
 
 def _halfway(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The rotation halfway from ``a`` to ``b`` (3, 3), along the shortest arc."""
-    return a @ Rotation.from_rotvec(0.5 * Rotation.from_matrix(a.T @ b).as_rotvec()).as_matrix()
+    """The rotations halfway from ``a`` to ``b`` (…, 3, 3), along the shortest arc (one call
+    for all the joints of a chain)."""
+    rel = np.swapaxes(a, -1, -2) @ b
+    return a @ Rotation.from_rotvec(0.5 * Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec()).as_matrix().reshape(
+        rel.shape
+    )
 
 
 def sample_parameters(cum: np.ndarray) -> np.ndarray:
@@ -189,17 +193,16 @@ class PoseFit:
         m = self.bones
         frames = rotations[:m] @ self.rest_frames[:m]
         mids = 0.5 * (positions[:m] + positions[1 : m + 1])
-        rots = [self.rest_frames[:1]]
-        origins = [positions[:1]]
-        for i in range(m):
-            if i > 0:
-                rots.append(_halfway(frames[i - 1], frames[i])[None])
-                origins.append(positions[i : i + 1])
-            rots.append(frames[i : i + 1])
-            origins.append(mids[i : i + 1])
-        rots.append(frames[-1:])
-        origins.append(positions[m : m + 1])
-        samples = frame_motors(np.concatenate(rots), np.concatenate(origins))
+        # interleave: base, bone 0, joint 1, bone 1, …, bone m-1, tip
+        rots = np.empty((2 * m + 1, 3, 3))
+        origins = np.empty((2 * m + 1, 3))
+        rots[0], origins[0] = self.rest_frames[0], positions[0]
+        rots[1 : 2 * m : 2], origins[1 : 2 * m : 2] = frames, mids
+        if m > 1:
+            rots[2 : 2 * m - 1 : 2] = _halfway(frames[:-1], frames[1:])
+            origins[2 : 2 * m - 1 : 2] = positions[1:m]
+        rots[-1], origins[-1] = frames[-1], positions[m]
+        samples = frame_motors(rots, origins)
         rel = self.base_inv * samples
         return self.fitter.fit(rel, fixed={len(self.fitter.basis) - 1: rel[-1]})
 
