@@ -12,35 +12,97 @@ import os
 
 
 class RigkitError(Exception):
-    """Base class of every error raised by rigkit on purpose."""
+    """Base class of every error raised by rigkit on purpose.
+
+    Examples
+    --------
+    >>> from rigkit.errors import InputError, RigkitError
+    >>> try:
+    ...     raise InputError("bad value")
+    ... except RigkitError as e:
+    ...     print(type(e).__name__, e)
+    InputError bad value
+    """
 
 
 class InputError(RigkitError, ValueError):
-    """An argument has the wrong shape, type or value."""
+    """An argument has the wrong shape, type or value.
+
+    Examples
+    --------
+    >>> from rigkit.errors import InputError
+    >>> issubclass(InputError, ValueError)
+    True
+    """
 
 
 class MotorError(InputError):
-    """An array is not a motor (or bivector), or holds non-finite values."""
+    """An array is not a motor (or bivector), or holds non-finite values.
+
+    Examples
+    --------
+    >>> from rigkit.errors import InputError, MotorError
+    >>> issubclass(MotorError, InputError)
+    True
+    """
 
 
 class MeshError(InputError):
-    """A mesh, a handle set or a boundary condition is unusable."""
+    """A mesh, a handle set or a boundary condition is unusable.
+
+    Examples
+    --------
+    >>> from rigkit.errors import InputError, MeshError
+    >>> issubclass(MeshError, InputError)
+    True
+    """
 
 
 class SolverError(RigkitError):
-    """A numerical solve failed (singular or ill-conditioned system)."""
+    """A numerical solve failed (singular or ill-conditioned system).
+
+    Examples
+    --------
+    >>> from rigkit.errors import RigkitError, SolverError
+    >>> issubclass(SolverError, RigkitError), issubclass(SolverError, ValueError)
+    (True, False)
+    """
 
 
 class IKError(InputError):
-    """An IK chain, constraint or target is invalid."""
+    """An IK chain, constraint or target is invalid.
+
+    Examples
+    --------
+    >>> from rigkit.errors import IKError, InputError
+    >>> issubclass(IKError, InputError)
+    True
+    """
 
 
 class FitError(RigkitError):
-    """A least-squares motor fit could not be computed reliably."""
+    """A least-squares motor fit could not be computed reliably.
+
+    Examples
+    --------
+    >>> from rigkit.errors import FitError, RigkitError
+    >>> issubclass(FitError, RigkitError), issubclass(FitError, ValueError)
+    (True, False)
+    """
 
 
 class GLTFError(RigkitError):
-    """A glTF file cannot be read or written. ``path`` names the file."""
+    """A glTF file cannot be read or written. ``path`` names the file.
+
+    Examples
+    --------
+    >>> from rigkit.errors import GLTFError
+    >>> e = GLTFError("not a glTF file", path="model.glb")
+    >>> e.path, str(e)
+    ('model.glb', 'model.glb: not a glTF file')
+    >>> print(GLTFError("no path").path)
+    None
+    """
 
     def __init__(self, message: str, path: str | os.PathLike | None = None):
         self.path = None if path is None else os.fspath(path)
@@ -48,12 +110,34 @@ class GLTFError(RigkitError):
 
 
 class ExportError(GLTFError):
-    """An export was refused or failed; nothing was written."""
+    """An export was refused or failed; nothing was written.
+
+    Examples
+    --------
+    >>> from rigkit.errors import ExportError, GLTFError
+    >>> e = ExportError("refused", path="out.glb")
+    >>> isinstance(e, GLTFError), str(e)
+    (True, 'out.glb: refused')
+    """
 
 
 class RigError(InputError):
-    """A rig description (Python or rig file) is invalid."""
+    """A rig description (Python or rig file) is invalid.
+
+    Examples
+    --------
+    >>> from rigkit.errors import RigError
+    >>> issubclass(RigError, ValueError)
+    True
+    """
 
 
 class ViewerError(RigkitError):
-    """The interactive preview or offscreen renderer cannot run."""
+    """The interactive preview or offscreen renderer cannot run.
+
+    Examples
+    --------
+    >>> from rigkit.errors import RigkitError, ViewerError
+    >>> issubclass(ViewerError, RigkitError)
+    True
+    """

@@ -13,6 +13,25 @@ def tube_faces(rings: int, sections: int) -> np.ndarray:
 
     Vertex ``r·sections + k`` is ring r, section k; the triangles are counter-clockwise seen
     from outside when the rings wind positively.
+
+    Parameters
+    ----------
+    rings : int
+        Number of vertex rings along the tube.
+    sections : int
+        Number of vertices around each ring.
+
+    Returns
+    -------
+    numpy.ndarray
+        Vertex indices, shape (2·(rings−1)·sections, 3).
+
+    Examples
+    --------
+    >>> from rigkit.shapes import tube_faces
+    >>> f = tube_faces(3, 4)
+    >>> f.shape, int(f.max())
+    ((16, 3), 11)
     """
     i, j = np.meshgrid(np.arange(rings - 1), np.arange(sections), indexing="ij")
     a, b = i * sections + j, i * sections + (j + 1) % sections
@@ -25,7 +44,35 @@ def tube_faces(rings: int, sections: int) -> np.ndarray:
 
 
 def tube(rings: int, sections: int, radius: float = 0.4, height: float = 4.0) -> tuple[np.ndarray, np.ndarray]:
-    """An open cylinder along +z, 0 ≤ z ≤ ``height``: vertices (rings·sections, 3) and faces."""
+    """An open cylinder along +z, 0 ≤ z ≤ ``height``: vertices (rings·sections, 3) and faces.
+
+    Parameters
+    ----------
+    rings : int
+        Number of vertex rings along z.
+    sections : int
+        Number of vertices around each ring.
+    radius : float, optional
+        Radius of the cylinder.
+    height : float, optional
+        Length of the cylinder along +z.
+
+    Returns
+    -------
+    vertices : numpy.ndarray
+        Positions, shape (rings·sections, 3).
+    faces : numpy.ndarray
+        Triangles, as :func:`tube_faces`.
+
+    Examples
+    --------
+    >>> from rigkit.shapes import tube
+    >>> v, f = tube(5, 8, radius=0.5, height=2.0)
+    >>> v.shape, f.shape
+    ((40, 3), (64, 3))
+    >>> float(v[:, 2].max()), round(float(abs(v[:, :2]).max()), 3)
+    (2.0, 0.5)
+    """
     a = np.linspace(0, 2 * np.pi, sections, endpoint=False)
     z = np.linspace(0, height, rings)
     v = np.stack(
@@ -40,6 +87,31 @@ def skinned_tentacle(rings: int = 48, sides: int = 16, chain_joints: int = 7, le
     A ``body`` joint holds x < 0 and a chain ``t0`` … ``t{chain_joints-1}`` runs from x = 0 to
     x = ``length``; each tube vertex is weighted linearly between its two nearest chain joints
     (the body blends in near x = 0).
+
+    Parameters
+    ----------
+    rings : int, optional
+        Number of vertex rings along x.
+    sides : int, optional
+        Number of vertices around each ring.
+    chain_joints : int, optional
+        Number of joints in the chain ``t0`` … ``t{chain_joints-1}``.
+    length : float, optional
+        Length of the chain along +x.
+
+    Returns
+    -------
+    Character
+        The tentacle with its skeleton, skin weights, UVs and one material.
+
+    Examples
+    --------
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> c = skinned_tentacle()
+    >>> c.skeleton.names
+    ('body', 't0', 't1', 't2', 't3', 't4', 't5', 't6')
+    >>> c.n_vertices, c.n_faces
+    (768, 1504)
     """
     x = np.linspace(-0.3 * length, length, rings)
     radius = np.interp(x, [-0.3 * length, 0.0, length], [0.175 * length, 0.15 * length, 0.04 * length])
