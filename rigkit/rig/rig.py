@@ -56,7 +56,19 @@ _IDENTITY = Motor.identity()
 
 @dataclass(frozen=True, eq=False)
 class ChainPose:
-    """One chain of a solved frame (world space)."""
+    """One chain of a solved frame (world space).
+
+    Examples
+    --------
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+    >>> c = pose.chains[0]
+    >>> c.name, c.points.shape, c.key_logs.shape, c.path.shape
+    ('chain', (7, 3), (4, 6), (48, 3))
+    >>> bool(c.reached), c.error < 1e-3
+    (True, True)
+    """
 
     name: str
     points: np.ndarray  #: (n+1, 3) solved IK points (joints, then the end site)
@@ -78,6 +90,16 @@ class Pose:
     ``chains`` holds one :class:`ChainPose` per chain, in the rig's order; the single-chain
     attributes (``joints``, ``target``, ``key_motors`` …) are the first chain's, ``error``
     and ``fit_residual`` the largest over the chains.
+
+    Examples
+    --------
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+    >>> pose.positions.shape, pose.normals.shape, pose.skeleton.shape
+    ((768, 3), (768, 3), (8, 4, 4))
+    >>> [c.name for c in pose.chains]
+    ['chain']
     """
 
     positions: np.ndarray  #: (V, 3) deformed vertices (whole mesh)
@@ -86,7 +108,31 @@ class Pose:
     skeleton: np.ndarray | None  #: (J, 4, 4) posed world transforms of every joint
 
     def chain(self, name: str) -> ChainPose:
-        """The chain called ``name``."""
+        """The chain called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A chain's name.
+
+        Returns
+        -------
+        ChainPose
+            That chain's part of the frame.
+
+        Raises
+        ------
+        RigError
+            If the rig has no chain of that name.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.chain("chain").points.shape
+        (7, 3)
+        """
         for c in self.chains:
             if c.name == name:
                 return c
@@ -94,42 +140,116 @@ class Pose:
 
     @property
     def joints(self) -> np.ndarray:
-        """(n+1, 3) the first chain's solved IK points."""
+        """(n+1, 3) the first chain's solved IK points.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.joints.shape
+        (7, 3)
+        """
         return self.chains[0].points
 
     @property
     def target(self) -> np.ndarray:
-        """(3,) the first chain's IK target."""
+        """(3,) the first chain's IK target.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.target.round(3).tolist()
+        [1.7, 0.3, 0.0]
+        """
         return self.chains[0].target
 
     @property
     def targets(self) -> dict[str, np.ndarray]:
-        """Each chain's IK target, by chain name."""
+        """Each chain's IK target, by chain name.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> {k: v.round(3).tolist() for k, v in pose.targets.items()}
+        {'chain': [1.7, 0.3, 0.0]}
+        """
         return {c.name: c.target for c in self.chains}
 
     @property
     def key_motors(self) -> Motor:
-        """(K,) the first chain's key motors (each key's motion from rest, world)."""
+        """(K,) the first chain's key motors (each key's motion from rest, world).
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.key_motors.shape
+        (4,)
+        """
         return self.chains[0].key_motors
 
     @property
     def key_logs(self) -> np.ndarray:
-        """(K, 6) the first chain's fitted key logs (rest space, relative to its base)."""
+        """(K, 6) the first chain's fitted key logs (rest space, relative to its base).
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.key_logs.shape
+        (4, 6)
+        """
         return self.chains[0].key_logs
 
     @property
     def path(self) -> np.ndarray:
-        """(S, 3) the first chain's posed centre line."""
+        """(S, 3) the first chain's posed centre line.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.path.shape
+        (48, 3)
+        """
         return self.chains[0].path
 
     @property
     def error(self) -> float:
-        """The largest effector distance to its target over the chains."""
+        """The largest effector distance to its target over the chains.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> 0.0 <= pose.error < 0.05
+        True
+        >>> rig.reset().error
+        0.0
+        """
         return max(c.error for c in self.chains)
 
     @property
     def fit_residual(self) -> float:
-        """The largest key-motor fit residual over the chains."""
+        """The largest key-motor fit residual over the chains.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> bool(pose.fit_residual > 0.0), rig.reset().fit_residual < 1e-9
+        (True, True)
+        """
         return max(c.fit_residual for c in self.chains)
 
 
