@@ -389,12 +389,57 @@ class Rig:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_spec(cls, character: Character, spec: RigSpec) -> Rig:
-        """A rig of ``spec``'s chains on ``character``."""
+        """A rig of ``spec``'s chains on ``character``.
+
+        Parameters
+        ----------
+        character : Character
+            The character to rig.
+        spec : RigSpec
+            Its chains and settings.
+
+        Returns
+        -------
+        Rig
+            The rig.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig.from_spec(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.chain_names
+        ('chain',)
+        """
         return cls(character, spec)
 
     @classmethod
     def from_file(cls, character_path: str | os.PathLike | None, rig_path: str | os.PathLike) -> Rig:
-        """A rig from a rig file; ``character_path`` overrides the file's ``character``."""
+        """A rig from a rig file; ``character_path`` overrides the file's ``character``.
+
+        Parameters
+        ----------
+        character_path : str or os.PathLike or None
+            The character file (glTF); None: the rig file's ``character``.
+        rig_path : str or os.PathLike
+            The rig file (TOML).
+
+        Returns
+        -------
+        Rig
+            The rig of the file's chains on the character.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> import os, tempfile
+        >>> from rigkit.gltf import save_character
+        >>> folder = tempfile.mkdtemp()
+        >>> _ = save_character(os.path.join(folder, "tentacle.glb"), skinned_tentacle())
+        >>> spec = RigSpec.single(root="t0", tip="t6", keys=4, character="tentacle.glb")
+        >>> spec.save(os.path.join(folder, "tentacle.rig.toml"))
+        >>> Rig.from_file(None, os.path.join(folder, "tentacle.rig.toml")).chain_names
+        ('chain',)
+        """
         spec = RigSpec.load(rig_path)
         path = character_path if character_path is not None else spec.resolve_character()
         if path is None:
@@ -402,17 +447,56 @@ class Rig:
         return cls(load_character(path), spec)
 
     def describe_chain(self) -> str:
-        """The chains as the user named them."""
+        """The chains as the user named them.
+
+        Returns
+        -------
+        str
+            Each chain's name, root and tip, comma-separated.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.describe_chain()
+        "'chain' ('t0' → 't6')"
+        """
         return ", ".join(b.describe() for b in self.bindings)
 
     # ------------------------------------------------------------------ properties
     @property
     def chain_names(self) -> tuple[str, ...]:
-        """The chains' names, in the rig's order."""
+        """The chains' names, in the rig's order.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.chain_names
+        ('chain',)
+        """
         return tuple(b.name for b in self.bindings)
 
     def binding(self, name: str) -> ChainBinding:
-        """The binding of the chain called ``name``."""
+        """The binding of the chain called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A chain's name.
+
+        Returns
+        -------
+        ChainBinding
+            That chain bound to the character.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.binding("chain").n_keys
+        4
+        """
         for b in self.bindings:
             if b.name == name:
                 return b
@@ -420,62 +504,159 @@ class Rig:
 
     @property
     def chain(self) -> Chain:
-        """The first chain's FABRIK chain (rest space)."""
+        """The first chain's FABRIK chain (rest space).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.chain.n_bones, rig.chain.length
+        (6, 2.0)
+        """
         return self.bindings[0].chain
 
     @property
     def faces(self) -> np.ndarray:
-        """(F, 3) the character's triangles."""
+        """(F, 3) the character's triangles.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.faces.shape
+        (1504, 3)
+        """
         return self.character.faces
 
     @property
     def uvs(self) -> np.ndarray | None:
-        """(V, 2) the character's texture coordinates, or None."""
+        """(V, 2) the character's texture coordinates, or None.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.uvs.shape
+        (768, 2)
+        """
         return self.character.uvs
 
     @property
     def rest_positions(self) -> np.ndarray:
-        """(V, 3) the character's rest vertices."""
+        """(V, 3) the character's rest vertices.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.rest_positions.shape
+        (768, 3)
+        """
         return self._rest
 
     @property
     def rest_targets(self) -> dict[str, np.ndarray]:
-        """Each chain's effector at rest (its tip joint or end site), world space."""
+        """Each chain's effector at rest (its tip joint or end site), world space.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> {k: v.tolist() for k, v in rig.rest_targets.items()}
+        {'chain': [2.0, 0.0, 0.0]}
+        """
         return {b.name: b.rest_effector for b in self.bindings}
 
     @property
     def rest_target(self) -> np.ndarray:
-        """The first chain's effector at rest."""
+        """The first chain's effector at rest.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.rest_target.tolist()
+        [2.0, 0.0, 0.0]
+        """
         return self.bindings[0].rest_effector
 
     @property
     def basis(self) -> Basis:
-        """The first chain's key-motor basis (a clamped B-spline, :mod:`skins.bases`)."""
+        """The first chain's key-motor basis (a clamped B-spline, :mod:`skins.bases`).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.basis.nodes.shape
+        (4,)
+        """
         return self.bindings[0].basis
 
     @property
     def key_parameters(self) -> np.ndarray:
-        """(K,) the first chain's key parameters (the Greville abscissae of its basis)."""
+        """(K,) the first chain's key parameters (the Greville abscissae of its basis).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.key_parameters.round(3).tolist()
+        [0.0, 0.333, 0.667, 1.0]
+        """
         return self.bindings[0].basis.nodes
 
     @property
     def region(self) -> np.ndarray:
-        """Indices of the vertices any chain's deformer moves."""
+        """Indices of the vertices any chain's deformer moves.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.region.shape
+        (592,)
+        """
         return np.unique(np.concatenate([b.region for b in self.bindings]))
 
     @property
     def moved_vertices(self) -> np.ndarray:
-        """Indices of the vertices a pose can move (the others are exactly at rest)."""
+        """Indices of the vertices a pose can move (the others are exactly at rest).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.moved_vertices.shape
+        (608,)
+        """
         return self._blend.vertices.copy()
 
     @property
     def parameters(self) -> np.ndarray:
-        """(V,) the first chain's parameter u of every vertex (0 off its region, 1 at its tip)."""
+        """(V,) the first chain's parameter u of every vertex (0 off its region, 1 at its tip).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> u = rig.parameters
+        >>> u.shape, float(u.min()), float(u.max())
+        ((768,), 0.0, 1.0)
+        """
         return self.bindings[0].u_full(self.character.n_vertices)
 
     @property
     def texture(self) -> np.ndarray | None:
-        """The base-colour texture as RGBA uint8 (H, W, 4), or None."""
+        """The base-colour texture as RGBA uint8 (H, W, 4), or None.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> print(rig.texture)  # the tentacle has a colour, no texture
+        None
+        """
         mats = self.character.materials
         if not mats or mats[0].base_color_texture is None:
             return None
@@ -483,17 +664,60 @@ class Rig:
 
     @property
     def deformer(self) -> str:
-        """The deformer every chain uses when one is set, else the first chain's."""
+        """The deformer every chain uses when one is set, else the first chain's.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.deformer
+        'spline'
+        >>> rig.set_deformer("harmonic")
+        >>> rig.deformer
+        'harmonic'
+        """
         return self._deformer_override or self.bindings[0].spec.deformer
 
     def set_deformer(self, name: str) -> None:
-        """Use ``name`` (``"spline"`` or ``"harmonic"``) for every chain from now on."""
+        """Use ``name`` (``"spline"`` or ``"harmonic"``) for every chain from now on.
+
+        Parameters
+        ----------
+        name : str
+            A deformer's name (one of ``Rig.deformers``).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.set_deformer("harmonic")
+        >>> rig.deformer_of(0)
+        'harmonic'
+        """
         if name not in self.deformers:
             raise RigError(f"unknown deformer {name!r} (choose from {', '.join(self.deformers)})")
         self._deformer_override = name
 
     def deformer_of(self, i: int) -> str:
-        """The deformer chain i uses (its rig-file setting unless :meth:`set_deformer` chose one)."""
+        """The deformer chain i uses (its rig-file setting unless :meth:`set_deformer` chose one).
+
+        Parameters
+        ----------
+        i : int
+            The chain's index in the rig's order.
+
+        Returns
+        -------
+        str
+            The deformer's name.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.deformer_of(0)
+        'spline'
+        """
         return self._kind(i, None)
 
     def skeleton_weights(self) -> np.ndarray:
@@ -501,6 +725,18 @@ class Rig:
 
         That is the weight on no chain bone; a character without a skeleton gets (V, 1)
         weights of the rest position. With the chains' shares each row sums to one.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, J) weights on the skeleton's joints.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.skeleton_weights().shape
+        (768, 8)
         """
         bl = self._blend
         V = self.character.n_vertices
@@ -521,7 +757,28 @@ class Rig:
         return kind
 
     def chain_deformer(self, i: int, kind: str) -> ChainDeformer:
-        """Chain i's deformer of ``kind``, built on first use (harmonic weights are a solve)."""
+        """Chain i's deformer of ``kind``, built on first use (harmonic weights are a solve).
+
+        Parameters
+        ----------
+        i : int
+            The chain's index in the rig's order.
+        kind : str
+            ``"spline"`` or ``"harmonic"``.
+
+        Returns
+        -------
+        ChainDeformer
+            The deformer (cached on the rig).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> d = rig.chain_deformer(0, "spline")
+        >>> d.kind, d is rig.chain_deformer(0, "spline")
+        ('spline', True)
+        """
         key = (i, kind)
         d = self._deformers.get(key)
         if d is None:
@@ -537,6 +794,18 @@ class Rig:
 
         They are the harmonic field λ, the chain parameter u, the deformer's share of each
         vertex, and each key's harmonic weight.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            (V,) fields by name; a chain after the first prefixes its name (``"neck.lambda"``).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> sorted(rig.fields())
+        ['harmonic_0', 'harmonic_1', 'harmonic_2', 'harmonic_3', 'lambda', 'parameter', 'share']
         """
         V = self.character.n_vertices
         out: dict[str, np.ndarray] = {}
