@@ -856,6 +856,22 @@ class Rig:
         warm : a previous :class:`Pose` of this rig to start FABRIK from (smooth along a
             dragged path); default the rest pose.
         deformer : ``"spline"`` or ``"harmonic"`` for every chain this call.
+
+        Returns
+        -------
+        Pose
+            The solved and deformed frame.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose({"chain": rig.rest_target + [-0.3, 0.3, 0.0]})
+        >>> pose.positions.shape, bool(pose.chains[0].reached)
+        ((768, 3), True)
+        >>> again = rig.pose(rig.rest_target + [-0.3, 0.35, 0.0], warm=pose, deformer="harmonic")
+        >>> bool(again.error < 1e-3)
+        True
         """
         return self.pose_frame(self._targets(targets), warm=warm, deformer=deformer)
 
@@ -871,6 +887,32 @@ class Rig:
 
         ``targets`` holds one per chain, in rig order, None for a chain that keeps its rest
         pose; ``out`` optionally gives the (V, 3) arrays to write positions and normals into.
+
+        Parameters
+        ----------
+        targets : list of numpy.ndarray or None
+            One (3,) world target per chain, in the rig's order, or None for a chain at rest.
+        warm : Pose, optional
+            A previous pose of this rig to start FABRIK from.
+        deformer : str, optional
+            ``"spline"`` or ``"harmonic"`` for every chain this call.
+        out : tuple of numpy.ndarray, optional
+            (V, 3) arrays that receive the positions and normals.
+
+        Returns
+        -------
+        Pose
+            The solved and deformed frame.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> import numpy as np
+        >>> positions, normals = np.empty((768, 3)), np.empty((768, 3))
+        >>> pose = rig.pose_frame([np.array([1.7, 0.3, 0.0])], out=(positions, normals))
+        >>> pose.positions is positions, bool(pose.error < 1e-3)
+        (True, True)
         """
         if warm is not None and not isinstance(warm, Pose):
             raise RigError(f"warm must be a Pose of this rig (or None), got {type(warm).__name__}")
@@ -1049,7 +1091,21 @@ class Rig:
         normals[bl.vertices] = np.divide(nrm, length, out=bl.rest_normals.copy(), where=length > 1e-300)
 
     def reset(self) -> Pose:
-        """The rest pose."""
+        """The rest pose.
+
+        Returns
+        -------
+        Pose
+            The frame with every chain at its rest target.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> import numpy as np
+        >>> bool(np.allclose(rig.reset().positions, rig.rest_positions))
+        True
+        """
         return self.pose()
 
     # ------------------------------------------------------------------ baking
@@ -1057,15 +1113,62 @@ class Rig:
         """Each chain's track from the rig file.
 
         Chains that have none get the scripted track (:func:`rigkit.rig.scripted.default_tracks`).
+
+        Returns
+        -------
+        dict of str to Track
+            Each chain's track, by chain name.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> {name: t.duration for name, t in rig.tracks().items()}
+        {'chain': 4.0}
         """
         return default_tracks(self.bindings)
 
     def track(self) -> Track:
-        """The first chain's track."""
+        """The first chain's track.
+
+        Returns
+        -------
+        Track
+            The first chain's track (see :meth:`tracks`).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> t = rig.track()
+        >>> t.interpolation, t.targets.shape
+        ('cubic', (6, 3))
+        """
         return self.tracks()[self.bindings[0].name]
 
     def bake(self, tracks: Track | Mapping[str, Track] | None = None, **options: Any) -> Frames:
-        """Pose every frame of the chains' tracks; see :func:`rigkit.rig.bake.bake`."""
+        """Pose every frame of the chains' tracks; see :func:`rigkit.rig.bake.bake`.
+
+        Parameters
+        ----------
+        tracks : Track or dict of str to Track, optional
+            The tracks to bake (default: the rig's own).
+        **options
+            ``fps``, ``duration``, ``progress``, ``max_frames``, ``max_bytes`` as for :func:`rigkit.rig.bake.bake`.
+
+        Returns
+        -------
+        Frames
+            The baked frames.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> frames = rig.bake(Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]]), fps=10)
+        >>> frames.times.tolist(), frames.positions.shape
+        ([0.0, 0.1, 0.2], (3, 768, 3))
+        """
         return bake(self, tracks, **options)
 
     def export(
@@ -1080,6 +1183,35 @@ class Rig:
         """Bake (unless ``frames`` are given) and write an animated glTF.
 
         See :func:`rigkit.rig.bake.export`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The ``.glb`` or ``.gltf`` file to write.
+        frames : Frames, optional
+            Already baked frames; default: bake ``track``.
+        track : Track or dict of str to Track, optional
+            The tracks to bake when no ``frames`` are given (default: the rig's own).
+        encoding : str, optional
+            The animation encoding (default: the rig file's, see :func:`rigkit.rig.bake.export`).
+        name : str, optional
+            The glTF scene's name.
+
+        Returns
+        -------
+        ExportReport
+            What was written.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> import os, tempfile
+        >>> path = os.path.join(tempfile.mkdtemp(), "tentacle.glb")
+        >>> frames = rig.bake(Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]]), fps=10)
+        >>> report = rig.export(path, frames)
+        >>> os.path.exists(path)
+        True
         """
         return export(self, path, frames, tracks=track, encoding=encoding, name=name)
 
