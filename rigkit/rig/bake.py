@@ -38,6 +38,18 @@ class Frames:
     ``key_logs`` one (F, K_c, 6) array per chain; ``carriers`` (F, C, 8) each chain's carrying
     motion (its root parent joint's motion from rest); ``skeleton`` (F, J, 4, 4) posed world
     transforms of every joint, or None for a character without a skeleton.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Rig, RigSpec, Track
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> track = Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]])
+    >>> frames = bake(rig, track, fps=10)
+    >>> frames.chains, frames.times.shape, frames.positions.shape, frames.targets.shape
+    (('chain',), (3,), (3, 768, 3), (3, 1, 3))
+    >>> frames.key_logs[0].shape, frames.carriers.shape, frames.skeleton.shape
+    ((3, 4, 6), (3, 1, 8), (3, 8, 4, 4))
     """
 
     times: np.ndarray
@@ -58,6 +70,30 @@ def frame_times(
     """Frame times 0, 1/fps, … over ``duration`` (default: the longest track).
 
     The limits are checked before anything is allocated.
+
+    Parameters
+    ----------
+    tracks : dict of str to Track
+        The tracks; the longest sets the default duration.
+    fps : float
+        Frames per second.
+    duration : float or None
+        Length in seconds; None: the longest track's.
+    max_frames : int, optional
+        The most frames allowed (:class:`RigError` beyond).
+
+    Returns
+    -------
+    numpy.ndarray
+        (F,) frame times in seconds, the last at or just before ``duration``.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Track
+    >>> frame_times({"chain": Track([0.0, 0.5], [[0, 0, 0], [1, 0, 0]])}, 4, None).tolist()
+    [0.0, 0.25, 0.5]
+    >>> frame_times({}, 10, 0.2).tolist()
+    [0.0, 0.1, 0.2]
     """
     if isinstance(fps, bool) or not isinstance(fps, (int, float, np.integer, np.floating)):
         raise RigError(f"fps must be a number, got {type(fps).__name__}")
@@ -97,6 +133,24 @@ def bake(
         longest track).
     progress : called with (frames done, frames in all) after each frame.
     max_frames, max_bytes : limits checked before the frame arrays are allocated.
+
+    Returns
+    -------
+    Frames
+        Every frame's positions, normals, targets, errors, key logs and skeleton.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Rig, RigSpec, Track
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> track = Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]])
+    >>> calls = []
+    >>> frames = bake(rig, {"chain": track}, fps=10, progress=lambda done, total: calls.append(done))
+    >>> frames.times.tolist(), calls
+    ([0.0, 0.1, 0.2], [1, 2, 3])
+    >>> bool(frames.errors.max() < 1e-3)
+    True
     """
     own = rig.tracks()
     if tracks is None:
@@ -152,6 +206,33 @@ def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
     weight on no chain bone), then, per chain, joints along the chain's path (the path's
     motion from rest, S(u) S̃⁰(u), carried like the chain) weighted by the chain's share:
     two per bone with hat weights for the spline deformer, one per key for the harmonic one.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig the frames were baked on.
+    frames : Frames
+        Its baked frames.
+
+    Returns
+    -------
+    motions : Motor
+        (F, J′) each joint's motion from rest per frame.
+    weights : numpy.ndarray
+        (V, J′) skin weights; each row sums to one.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Rig, RigSpec, Track
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> track = Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]])
+    >>> import numpy as np
+    >>> motions, weights = skin_frames(rig, bake(rig, track, fps=10))
+    >>> motions.shape, weights.shape
+    ((3, 21), (768, 21))
+    >>> bool(np.allclose(weights.sum(axis=1), 1.0))
+    True
     """
     char = rig.character
     F, V = len(frames.times), char.n_vertices
@@ -196,7 +277,40 @@ def export(
     encoding: str | None = None,
     name: str = "rigkit",
 ) -> ExportReport:
-    """Bake (unless ``frames`` are given) and write an animated glTF; returns the export report."""
+    """Bake (unless ``frames`` are given) and write an animated glTF; returns the export report.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig.
+    path : str or os.PathLike
+        The ``.glb`` or ``.gltf`` file to write.
+    frames : Frames, optional
+        Already baked frames; default: bake ``tracks``.
+    tracks : Track or dict of str to Track, optional
+        The tracks to bake when no ``frames`` are given.
+    encoding : str, optional
+        ``"morph"``, ``"pca"`` or ``"skin"`` (default: the rig file's ``encoding``).
+    name : str, optional
+        The glTF scene's name.
+
+    Returns
+    -------
+    ExportReport
+        What was written and how close it is to the exact frames.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Rig, RigSpec, Track
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> track = Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]])
+    >>> import os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "tentacle.glb")
+    >>> report = export(rig, path, tracks=track, encoding="skin")
+    >>> os.path.exists(path), report.encoding
+    (True, 'skin')
+    """
     frames = bake(rig, tracks) if frames is None else frames
     encoding = rig.spec.encoding if encoding is None else encoding
     skin = skin_frames(rig, frames) if encoding == "skin" else None

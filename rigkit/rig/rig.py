@@ -1193,7 +1193,7 @@ class Rig:
         track : Track or dict of str to Track, optional
             The tracks to bake when no ``frames`` are given (default: the rig's own).
         encoding : str, optional
-            The animation encoding (default: the rig file's, see :func:`rigkit.rig.bake.export`).
+            ``"morph"``, ``"pca"`` or ``"skin"`` (default: the rig file's ``encoding``).
         name : str, optional
             The glTF scene's name.
 
