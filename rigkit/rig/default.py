@@ -28,6 +28,26 @@ def default_rig(detail: float = 1.0, **changes: Any) -> Rig:
     front leg lifts and steps forward; the other legs hold their rest targets.
     ``changes`` are :meth:`RigSpec.with_` settings applied to every chain (``keys``,
     ``deformer`` …) or to the rig (``fps`` …).
+
+    Parameters
+    ----------
+    detail : float, optional
+        The default character's mesh detail (see :func:`rigkit.creature.default_character`).
+    **changes
+        :meth:`RigSpec.with_` settings for every chain or for the rig.
+
+    Returns
+    -------
+    Rig
+        The default character's rig.
+
+    Examples
+    --------
+    >>> rig = default_rig(detail=0.25, keys=3)
+    >>> rig.chain_names
+    ('tail', 'neck', 'front_leg_L', 'front_leg_R', 'hind_leg_L', 'hind_leg_R')
+    >>> {b.n_keys for b in rig.bindings}
+    {3}
     """
     character = default_character(detail)
     sk = character.skeleton

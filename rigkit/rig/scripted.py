@@ -29,6 +29,31 @@ def scripted_track(binding: ChainBinding, scale: float = 1.0) -> Track:
 
     Offsets are in units of the chain's length (times ``scale``), in the chain's own frame,
     so the track suits any limb; every key stays inside 85% of the chain's reach.
+
+    Parameters
+    ----------
+    binding : ChainBinding
+        The chain.
+    scale : float, optional
+        Scales every key's offset from the rest effector.
+
+    Returns
+    -------
+    Track
+        A cubic track from the rest effector and back to it.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Rig, RigSpec
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> import numpy as np
+    >>> track = scripted_track(rig.binding("chain"))
+    >>> track.duration, track.interpolation, track.targets.shape
+    (4.0, 'cubic', (6, 3))
+    >>> reach = np.linalg.norm(track.targets - rig.binding("chain").rest_points[0], axis=1)
+    >>> bool(reach.max() <= 2.0)
+    True
     """
     joints = binding.rest_points
     L = binding.chain.length
@@ -51,7 +76,27 @@ def scripted_track(binding: ChainBinding, scale: float = 1.0) -> Track:
 
 
 def default_tracks(bindings: Sequence[ChainBinding]) -> dict[str, Track]:
-    """Each chain's track: the rig file's when it has one, else :func:`scripted_track`."""
+    """Each chain's track: the rig file's when it has one, else :func:`scripted_track`.
+
+    Parameters
+    ----------
+    bindings : sequence of ChainBinding
+        The chains.
+
+    Returns
+    -------
+    dict of str to Track
+        Each chain's track, by chain name.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Rig, RigSpec
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> tracks = default_tracks(rig.bindings)
+    >>> list(tracks), tracks["chain"].duration
+    (['chain'], 4.0)
+    """
     out = {}
     for b in bindings:
         t = b.spec.track

@@ -20,6 +20,16 @@ class Track:
     ``interpolation`` is ``"linear"``, ``"step"`` (hold each key until the next), or
     ``"cubic"`` (a C² natural cubic spline through the keys; smooth motion, may overshoot).
     Outside the key range the first or last key is held.
+
+    Examples
+    --------
+    >>> track = Track([0.0, 1.0, 2.0], [[0, 0, 0], [1, 0, 0], [1, 1, 0]])
+    >>> track.duration, track.interpolation
+    (2.0, 'linear')
+    >>> track.at(0.5).tolist()
+    [0.5, 0.0, 0.0]
+    >>> Track([0.0, 1.0], [[0, 0, 0], [1, 0, 0]], "step").at([0.5, 1.5]).tolist()
+    [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
     """
 
     times: np.ndarray
@@ -48,11 +58,37 @@ class Track:
 
     @property
     def duration(self) -> float:
-        """Time of the last key (the track starts at time 0 or at its first key)."""
+        """Time of the last key (the track starts at time 0 or at its first key).
+
+        Examples
+        --------
+        >>> track = Track([0.0, 1.0, 2.0], [[0, 0, 0], [1, 0, 0], [1, 1, 0]])
+        >>> track.duration
+        2.0
+        """
         return float(self.times[-1])
 
     def at(self, time: ArrayLike) -> np.ndarray:
-        """Target(s) at ``time`` (scalar or (F,)) → (3,) or (F, 3)."""
+        """Target(s) at ``time`` (scalar or (F,)) → (3,) or (F, 3).
+
+        Parameters
+        ----------
+        time : float or array_like
+            Time(s) in seconds, scalar or (F,).
+
+        Returns
+        -------
+        numpy.ndarray
+            The target (3,) or targets (F, 3).
+
+        Examples
+        --------
+        >>> track = Track([0.0, 1.0, 2.0], [[0, 0, 0], [1, 0, 0], [1, 1, 0]])
+        >>> track.at(1.5).tolist()
+        [1.0, 0.5, 0.0]
+        >>> track.at([-1.0, 0.5, 9.0]).round(2).tolist()  # held outside the keys
+        [[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [1.0, 1.0, 0.0]]
+        """
         tq = np.asarray(time, dtype=np.float64)
         flat = np.clip(tq.reshape(-1), self.times[0], self.times[-1])
         if len(self.times) == 1:
@@ -67,7 +103,28 @@ class Track:
         return out.reshape((*tq.shape, 3))
 
     def frame_times(self, fps: float, duration: float | None = None) -> np.ndarray:
-        """Frame times 0, 1/fps, … covering ``duration`` (default: the track's), last frame included."""
+        """Frame times 0, 1/fps, … covering ``duration`` (default: the track's), last frame included.
+
+        Parameters
+        ----------
+        fps : float
+            Frames per second.
+        duration : float, optional
+            Length in seconds (default: :attr:`duration`).
+
+        Returns
+        -------
+        numpy.ndarray
+            (F,) frame times in seconds.
+
+        Examples
+        --------
+        >>> track = Track([0.0, 1.0, 2.0], [[0, 0, 0], [1, 0, 0], [1, 1, 0]])
+        >>> track.frame_times(2).tolist()
+        [0.0, 0.5, 1.0, 1.5, 2.0]
+        >>> track.frame_times(4, duration=0.5).tolist()
+        [0.0, 0.25, 0.5]
+        """
         if not (np.isfinite(fps) and fps > 0):
             raise InputError(f"fps must be positive, got {fps}")
         duration = self.duration if duration is None else float(duration)
