@@ -84,6 +84,16 @@ def max_keys(n_bones: int) -> int:
     the last key are held at the base and tip frames (a clamped B-spline passes through its
     end controls), so ``K ≤ 2 n_bones + 1``.
 
+    Parameters
+    ----------
+    n_bones : int
+        The chain's bones (at least one).
+
+    Returns
+    -------
+    int
+        ``2 n_bones + 1``.
+
     Examples
     --------
     >>> max_keys(2)   # an arm: upper arm and forearm
@@ -96,7 +106,14 @@ def max_keys(n_bones: int) -> int:
 
 @dataclass(frozen=True)
 class TrackSpec:
-    """A chain's target keyframes as written in a rig file (resolved by :meth:`track`)."""
+    """A chain's target keyframes as written in a rig file (resolved by :meth:`track`).
+
+    Examples
+    --------
+    >>> ts = TrackSpec((0.0, 1.0), ((0.0, 0.0, 0.0), (0.0, 0.5, 0.0)))
+    >>> ts.interpolation, ts.space
+    ('cubic', 'offset')
+    """
 
     times: tuple[float, ...]
     targets: tuple[Point, ...]
@@ -104,7 +121,28 @@ class TrackSpec:
     space: str = "offset"
 
     def track(self, rest_effector: np.ndarray, where: str) -> Track:
-        """The track in world space; ``space = "offset"`` adds the rest effector position."""
+        """The track in world space; ``space = "offset"`` adds the rest effector position.
+
+        Parameters
+        ----------
+        rest_effector : numpy.ndarray
+            (3,) the chain's effector at rest (world).
+        where : str
+            Names the file and chain in an error message.
+
+        Returns
+        -------
+        Track
+            The track, targets in world space.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> ts = TrackSpec((0.0, 1.0), ((0.0, 0.0, 0.0), (0.0, 0.5, 0.0)), "linear")
+        >>> t = ts.track(np.array([2.0, 0.0, 0.0]), "chain 'tail' track")
+        >>> t.targets.tolist()
+        [[2.0, 0.0, 0.0], [2.0, 0.5, 0.0]]
+        """
         targets = np.asarray(self.targets, dtype=np.float64).reshape(-1, 3)
         if self.space == "offset":
             targets = targets + np.asarray(rest_effector, dtype=np.float64)
@@ -125,6 +163,13 @@ class ChainSpec:
     or ``"vertices"`` (the indices in ``deform``). ``keys = None`` takes
     ``min(5, max_keys(bones))``. ``end_site = None`` adds an end site beyond a leaf tip joint
     (format version 2) unless ``orientation = "hold"``.
+
+    Examples
+    --------
+    >>> c = ChainSpec(name="tail", root="t0", tip="t6", keys=4, cone=45.0)
+    >>> c.deformer, c.region, c.orientation
+    ('spline', 'skin', 'follow')
+    >>> c.check("example.rig.toml")  # a usable chain: no error
     """
 
     name: str = "chain"
@@ -146,7 +191,27 @@ class ChainSpec:
     track: TrackSpec | None = None
 
     def check(self, where: str) -> None:
-        """Raise :class:`RigError` naming ``where`` and the field for an unusable setting."""
+        """Raise :class:`RigError` naming ``where`` and the field for an unusable setting.
+
+        Parameters
+        ----------
+        where : str
+            The rig file (or other source) to name in the message.
+
+        Raises
+        ------
+        RigError
+            If a setting is unusable.
+
+        Examples
+        --------
+        >>> ChainSpec(root="t0", tip="t6").check("tail.rig.toml")
+        >>> try:
+        ...     ChainSpec(root="t0", tip="t6", keys=1).check("tail.rig.toml")
+        ... except RigError as e:
+        ...     print(e)
+        tail.rig.toml: chain 'chain': keys must be at least 2, got 1
+        """
         at = f"{where}: chain {self.name!r}"
         if not self.name or not isinstance(self.name, str):
             raise RigError(f"{where}: chain.name must be a non-empty string")
@@ -238,6 +303,18 @@ class RigSpec:
     def single(cls, chain: ChainSpec | None = None, **settings: Any) -> RigSpec:
         """A rig of one chain; ``settings`` may mix :class:`ChainSpec` and RigSpec fields.
 
+        Parameters
+        ----------
+        chain : ChainSpec, optional
+            The chain to start from (default: a new one).
+        **settings
+            :class:`ChainSpec` fields (applied to the chain) and RigSpec fields.
+
+        Returns
+        -------
+        RigSpec
+            The one-chain rig.
+
         Examples
         --------
         >>> RigSpec.single(root="t0", tip="t6", keys=4, fps=24).chains[0].keys
@@ -250,7 +327,28 @@ class RigSpec:
         return cls(chains=(c,), **rest)
 
     def chain(self, name: str) -> ChainSpec:
-        """The chain called ``name``."""
+        """The chain called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A chain's name.
+
+        Returns
+        -------
+        ChainSpec
+            That chain.
+
+        Raises
+        ------
+        RigError
+            If the rig has no chain of that name.
+
+        Examples
+        --------
+        >>> RigSpec.single(name="tail", root="t0", tip="t6").chain("tail").tip
+        't6'
+        """
         for c in self.chains:
             if c.name == name:
                 return c
@@ -260,6 +358,16 @@ class RigSpec:
 
     def with_(self, **changes: Any) -> RigSpec:
         """A copy with rig settings changed; chain fields apply to every chain.
+
+        Parameters
+        ----------
+        **changes
+            RigSpec fields, and :class:`ChainSpec` fields (except ``name``) for every chain.
+
+        Returns
+        -------
+        RigSpec
+            The changed copy.
 
         Examples
         --------
@@ -275,7 +383,22 @@ class RigSpec:
 
     # ------------------------------------------------------------------ file form
     def to_toml(self) -> str:
-        """The rig as format-version-2 TOML text (what :meth:`save` writes)."""
+        """The rig as format-version-2 TOML text (what :meth:`save` writes).
+
+        Returns
+        -------
+        str
+            The rig file's text.
+
+        Examples
+        --------
+        >>> spec = RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> text = spec.to_toml()
+        >>> text.splitlines()[0]
+        'rigkit_rig = 2'
+        >>> RigSpec.from_toml(text) == spec
+        True
+        """
         lines = [f"rigkit_rig = {FORMAT_VERSION}"]
         if self.character is not None:
             lines.append(f"character = {toml_value(self.character)}")
@@ -328,12 +451,53 @@ class RigSpec:
         return "\n".join(lines) + "\n"
 
     def save(self, path: str | os.PathLike) -> None:
-        """Write the rig file (format version 2) atomically."""
+        """Write the rig file (format version 2) atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The rig file to write.
+
+        Examples
+        --------
+        >>> spec = RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> import os, tempfile
+        >>> path = os.path.join(tempfile.mkdtemp(), "tentacle.rig.toml")
+        >>> spec.save(path)
+        >>> RigSpec.load(path) == spec
+        True
+        """
         write_bytes_atomic(path, self.to_toml().encode("utf-8"))
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> RigSpec:
-        """Read and check a rig file; errors name the file and the field."""
+        """Read and check a rig file; errors name the file and the field.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The rig file (TOML, format version 1 or 2).
+
+        Returns
+        -------
+        RigSpec
+            The checked spec; ``source`` is ``path``.
+
+        Raises
+        ------
+        RigError
+            If the file cannot be read or holds an invalid rig.
+
+        Examples
+        --------
+        >>> spec = RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> import os, tempfile
+        >>> path = os.path.join(tempfile.mkdtemp(), "tentacle.rig.toml")
+        >>> spec.save(path)
+        >>> loaded = RigSpec.load(path)
+        >>> loaded.chains[0].keys, loaded.source == path
+        (4, True)
+        """
         path = Path(path)
         try:
             text = path.read_text(encoding="utf-8")
@@ -345,7 +509,39 @@ class RigSpec:
 
     @classmethod
     def from_toml(cls, text: str, *, source: str | None = None) -> RigSpec:
-        """Parse rig-file text (either format version)."""
+        """Parse rig-file text (either format version).
+
+        Parameters
+        ----------
+        text : str
+            The rig file's text.
+        source : str, optional
+            The file it came from (named in errors).
+
+        Returns
+        -------
+        RigSpec
+            The checked spec.
+
+        Raises
+        ------
+        RigError
+            If the text is not valid TOML or not a valid rig.
+
+        Examples
+        --------
+        >>> text = '''
+        ... rigkit_rig = 2
+        ... [[chain]]
+        ... name = "tail"
+        ... root = "t0"
+        ... tip = "t6"
+        ... keys = 4
+        ... '''
+        >>> spec = RigSpec.from_toml(text)
+        >>> spec.chains[0].name, spec.chains[0].keys, spec.fps
+        ('tail', 4, 30.0)
+        """
         try:
             doc = tomllib.loads(text)
         except tomllib.TOMLDecodeError as exc:
@@ -356,7 +552,32 @@ class RigSpec:
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any], *, source: str | None = None) -> RigSpec:
-        """A spec from a parsed rig file (a dict as :mod:`tomllib` gives it)."""
+        """A spec from a parsed rig file (a dict as :mod:`tomllib` gives it).
+
+        Parameters
+        ----------
+        doc : mapping
+            The parsed rig file.
+        source : str, optional
+            The file it came from (named in errors).
+
+        Returns
+        -------
+        RigSpec
+            The checked spec.
+
+        Raises
+        ------
+        RigError
+            If the format version or a field is invalid.
+
+        Examples
+        --------
+        >>> doc = {"rigkit_rig": 2, "chain": [{"name": "tail", "root": "t0", "tip": "t6"}], "bake": {"fps": 24}}
+        >>> spec = RigSpec.from_dict(doc)
+        >>> spec.chains[0].tip, spec.fps
+        ('t6', 24.0)
+        """
         where = source or "rig"
         version = doc.get("rigkit_rig")
         if version is None:
@@ -369,7 +590,21 @@ class RigSpec:
         return _from_v1(doc, where, source) if version == 1 else _from_v2(doc, where, source)
 
     def resolve_character(self) -> Path | None:
-        """The character path, relative to the rig file's folder."""
+        """The character path, relative to the rig file's folder.
+
+        Returns
+        -------
+        pathlib.Path or None
+            The character file, or None when the rig names none.
+
+        Examples
+        --------
+        >>> spec = RigSpec.single(root="t0", tip="t6", character="tentacle.glb", source="rigs/tentacle.rig.toml")
+        >>> spec.resolve_character().as_posix()
+        'rigs/tentacle.glb'
+        >>> print(RigSpec.single(root="t0", tip="t6").resolve_character())
+        None
+        """
         if self.character is None:
             return None
         p = Path(self.character)
@@ -635,6 +870,16 @@ def _pole(v: Any) -> Point | str:
 
 def toml_value(v: Any) -> str:
     """A value as TOML source text (numbers, strings, booleans and nested lists).
+
+    Parameters
+    ----------
+    v : bool, int, float, str, list or tuple
+        The value (lists and tuples may nest).
+
+    Returns
+    -------
+    str
+        Its TOML form.
 
     Examples
     --------
