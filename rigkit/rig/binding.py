@@ -97,6 +97,20 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
     smoothness (monotone cubic, PCHIP). A degenerate field, or one measured so coarsely that
     the map would be steeper than :data:`MAX_MAP_SLOPE`, maps by the identity.
 
+    Parameters
+    ----------
+    lam : numpy.ndarray
+        (N,) the harmonic field λ at the vertices.
+    u : numpy.ndarray
+        (N,) each vertex's projection onto the chain, in [0, 1].
+    bins : int, optional
+        The number of bins along u.
+
+    Returns
+    -------
+    callable
+        Maps λ values (array) to u values in [0, 1].
+
     Examples
     --------
     >>> u = np.linspace(0, 1, 2000)
@@ -139,7 +153,26 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
 
 
 def frame_motors(rotations: np.ndarray, origins: np.ndarray) -> Motor:
-    """Motors of frames given as rotations (..., 3, 3) placed at origins (..., 3)."""
+    """Motors of frames given as rotations (..., 3, 3) placed at origins (..., 3).
+
+    Parameters
+    ----------
+    rotations : numpy.ndarray
+        (..., 3, 3) rotation matrices.
+    origins : numpy.ndarray
+        (..., 3) the frames' origins.
+
+    Returns
+    -------
+    Motor
+        (...) the frames' motors.
+
+    Examples
+    --------
+    >>> m = frame_motors(np.repeat(np.eye(3)[None], 2, axis=0), np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+    >>> m.shape, m.apply(np.zeros((2, 3))).tolist()
+    ((2,), [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    """
     return Motor.from_matrix(rigid_matrix(rotations, origins))
 
 
@@ -153,6 +186,21 @@ def sample_parameters(cum: np.ndarray) -> np.ndarray:
 
     The samples are the root, then each bone's midpoint and, between bones, the joint, then
     the tip (2m + 1 + 1).
+
+    Parameters
+    ----------
+    cum : numpy.ndarray
+        (m+1,) the joints' arc-length parameters, 0 … 1.
+
+    Returns
+    -------
+    numpy.ndarray
+        (2m + 1,) the sample parameters, 0 … 1.
+
+    Examples
+    --------
+    >>> sample_parameters(np.array([0.0, 0.5, 1.0])).tolist()   # two bones
+    [0.0, 0.25, 0.5, 0.75, 1.0]
     """
     mids = 0.5 * (cum[:-1] + cum[1:])
     inner = cum[1:-1]
@@ -166,6 +214,15 @@ class PoseFit:
     """The key-motor fit of a chain's solved poses, factorized once.
 
     The first key is held at the base frame, the last at the tip frame.
+
+    Examples
+    --------
+    >>> from rigkit.rig import RigSpec
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+    >>> b = ChainBinding.build(character, spec.chains[0], spec)
+    >>> b.keys_fit.bones, b.keys_fit.rest_frames.shape
+    (6, (7, 3, 3))
     """
 
     fitter: KeyFitter
@@ -185,6 +242,29 @@ class PoseFit:
         cutting the corner a bend makes); the last bone's frame again at the tip (u = 1).
         Holding the last key there makes the path end exactly on the last bone's motion, which
         is what the tip joint's own vertices blend with by their skin weights.
+
+        Parameters
+        ----------
+        rotations : numpy.ndarray
+            (n+1, 3, 3) the IK result's rotations from rest.
+        positions : numpy.ndarray
+            (n+1, 3) the IK result's points (rest space).
+
+        Returns
+        -------
+        SplineFit
+            The fitted key logs, relative to the base.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> still = np.repeat(np.eye(3)[None], 7, axis=0)   # no joint rotated: the rest pose
+        >>> fit = b.keys_fit.fit(still, b.rest_points)
+        >>> fit.key_logs.shape, bool(np.allclose(fit.key_logs, b.rest_fit.key_logs))
+        ((4, 6), True)
         """
         m = self.bones
         frames = rotations[:m] @ self.rest_frames[:m]
@@ -206,7 +286,17 @@ class PoseFit:
 
 @dataclass(frozen=True, eq=False)
 class ChainBinding:
-    """One chain bound to a character (see the module docstring). Build with :meth:`build`."""
+    """One chain bound to a character (see the module docstring). Build with :meth:`build`.
+
+    Examples
+    --------
+    >>> from rigkit.rig import RigSpec
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+    >>> b = ChainBinding.build(character, spec.chains[0], spec)
+    >>> b.name, b.n_keys, b.region.shape, b.lam.shape
+    ('chain', 4, (592,), (768,))
+    """
 
     spec: ChainSpec
     joint_ids: tuple[int, ...] | None  #: skeleton joints root … tip (None: explicit positions)
@@ -233,31 +323,96 @@ class ChainBinding:
 
     @property
     def name(self) -> str:
-        """The chain's name (from its spec)."""
+        """The chain's name (from its spec).
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> b.name
+        'chain'
+        """
         return self.spec.name
 
     @property
     def rest_points(self) -> np.ndarray:
-        """(n+1, 3) rest IK points (joints, then the end site when there is one)."""
+        """(n+1, 3) rest IK points (joints, then the end site when there is one).
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> b.rest_points.shape, b.has_end_site
+        ((7, 3), False)
+        """
         return self.chain.positions
 
     @property
     def rest_joints(self) -> np.ndarray:
-        """(m+1, 3) rest positions of the chain's joints root … tip (the spline's polyline)."""
+        """(m+1, 3) rest positions of the chain's joints root … tip (the spline's polyline).
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> b.rest_joints[[0, -1]].tolist()
+        [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0]]
+        """
         return self.chain.positions[: self.keys_fit.bones + 1]
 
     @property
     def rest_effector(self) -> np.ndarray:
-        """(3,) where the chain's effector (its last IK point) is at rest."""
+        """(3,) where the chain's effector (its last IK point) is at rest.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> b.rest_effector.tolist()
+        [2.0, 0.0, 0.0]
+        """
         return self.chain.positions[-1].copy()
 
     @property
     def n_keys(self) -> int:
-        """The number K of key motors."""
+        """The number K of key motors.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> b.n_keys
+        4
+        """
         return len(self.basis)
 
     def describe(self) -> str:
-        """The chain as the user named it: its name and root → tip (or its joint count)."""
+        """The chain as the user named it: its name and root → tip (or its joint count).
+
+        Returns
+        -------
+        str
+            The description.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> b.describe()
+        "'chain' ('t0' → 't6')"
+        """
         s = self.spec
         body = f"{s.root!r} → {s.tip!r}" if s.positions is None else f"{len(s.positions)} joints"
         return f"{s.name!r} ({body})"
@@ -265,7 +420,36 @@ class ChainBinding:
     # ------------------------------------------------------------------ building
     @classmethod
     def build(cls, character: Character, spec: ChainSpec, rig: RigSpec) -> ChainBinding:
-        """Bind ``spec`` to ``character`` (rig-wide settings from ``rig``)."""
+        """Bind ``spec`` to ``character`` (rig-wide settings from ``rig``).
+
+        Parameters
+        ----------
+        character : Character
+            The character.
+        spec : ChainSpec
+            The chain.
+        rig : RigSpec
+            The rig the chain belongs to (tolerance, weighting, source).
+
+        Returns
+        -------
+        ChainBinding
+            The bound chain.
+
+        Raises
+        ------
+        RigError
+            If the chain cannot be bound; the message names it.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> b.spec is spec.chains[0], b.joint_ids
+        (True, (1, 2, 3, 4, 5, 6, 7))
+        """
         where = f"{rig.source or 'rig'}: chain {spec.name!r}"
         try:
             return _build(cls, character, spec, rig, where)
@@ -276,13 +460,58 @@ class ChainBinding:
 
     # ------------------------------------------------------------------ per frame
     def fit(self, rotations: np.ndarray, positions: np.ndarray) -> SplineFit:
-        """The key-motor fit of a solved pose (see :class:`PoseFit`)."""
+        """The key-motor fit of a solved pose (see :class:`PoseFit`).
+
+        Parameters
+        ----------
+        rotations : numpy.ndarray
+            (n+1, 3, 3) the IK result's rotations from rest.
+        positions : numpy.ndarray
+            (n+1, 3) the IK result's points (rest space).
+
+        Returns
+        -------
+        SplineFit
+            The fitted key logs, relative to the base.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> fit = b.fit(np.repeat(np.eye(3)[None], 7, axis=0), b.rest_points)
+        >>> bool(np.allclose(fit.key_logs, b.rest_fit.key_logs))
+        True
+        """
         return self.keys_fit.fit(rotations, positions)
 
     def path_motions(self, key_logs: np.ndarray, u: np.ndarray) -> Motor:
         """The path's motion from rest at parameters u, S(u) S̃⁰(u) (rest space).
 
         Key logs (…, K, 6) give motions (…, U).
+
+        Parameters
+        ----------
+        key_logs : numpy.ndarray
+            (…, K, 6) key logs relative to the base.
+        u : numpy.ndarray
+            (U,) chain parameters in [0, 1].
+
+        Returns
+        -------
+        Motor
+            (…, U) the path's motions from rest.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> m = b.path_motions(b.rest_fit.key_logs, np.linspace(0.0, 1.0, 5))
+        >>> m.shape, bool(np.allclose(m.log(), 0.0))   # at rest the path does not move
+        ((5,), True)
         """
         return path_motions(self.basis, self.base, key_logs, self.rest_fit.key_logs, u)
 
@@ -291,11 +520,52 @@ class ChainBinding:
 
         Each handle moves by the path's motion at its key's Greville abscissa (a handle moved
         by its control motor would sit off the path, as a control point sits off its curve).
+
+        Parameters
+        ----------
+        key_logs : numpy.ndarray
+            (K, 6) key logs relative to the base.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K, 6) the handles' motion logs.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> logs = b.handle_logs(b.rest_fit.key_logs)
+        >>> logs.shape, bool(np.allclose(logs, 0.0))
+        ((4, 6), True)
         """
         return unwrap_logs(self.path_motions(key_logs, self.basis.nodes).log())
 
     def u_full(self, n_vertices: int) -> np.ndarray:
-        """(V,) chain parameter of every vertex: u on the region, 1 on the tip set, 0 elsewhere."""
+        """(V,) chain parameter of every vertex: u on the region, 1 on the tip set, 0 elsewhere.
+
+        Parameters
+        ----------
+        n_vertices : int
+            The character's vertex count V.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V,) the parameters.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> u = b.u_full(character.n_vertices)
+        >>> u.shape, float(u.min()), float(u.max())
+        ((768,), 0.0, 1.0)
+        """
         out = np.zeros(n_vertices)
         out[self.region] = self.u
         out[self.tip_set] = 1.0
@@ -309,6 +579,16 @@ class ChainDeformer:
     ``"spline"`` is the paper's spline path over the chain parameter u; ``"harmonic"`` is
     harmonic coordinates over one handle per key, each moved by the path's motion at its
     Greville abscissa. Build with :meth:`build`.
+
+    Examples
+    --------
+    >>> from rigkit.rig import RigSpec
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+    >>> b = ChainBinding.build(character, spec.chains[0], spec)
+    >>> d = ChainDeformer.build(b, character, "harmonic")
+    >>> d.kind, d.handle_weights.shape
+    ('harmonic', (768, 4))
     """
 
     kind: str
@@ -318,7 +598,32 @@ class ChainDeformer:
 
     @classmethod
     def build(cls, binding: ChainBinding, character: Character, kind: str) -> ChainDeformer:
-        """The deformer of ``kind`` (``"spline"`` or ``"harmonic"``) for ``binding`` on ``character``."""
+        """The deformer of ``kind`` (``"spline"`` or ``"harmonic"``) for ``binding`` on ``character``.
+
+        Parameters
+        ----------
+        binding : ChainBinding
+            The chain.
+        character : Character
+            The character it is bound to.
+        kind : str
+            ``"spline"`` or ``"harmonic"``.
+
+        Returns
+        -------
+        ChainDeformer
+            The deformer over the chain's region.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> d = ChainDeformer.build(b, character, "spline")
+        >>> d.kind, d.handle_weights is None
+        ('spline', True)
+        """
         b = binding
         rest_r = np.asarray(character.vertices, dtype=np.float64)[b.region]
         normals_r = np.asarray(character.normals, dtype=np.float64)[b.region]
@@ -350,7 +655,30 @@ class ChainDeformer:
             raise RigError(f"chain {b.name!r}, {kind} deformer: {exc}") from None
 
     def deform(self, key_logs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Deformed positions and normals (R, 3) of the region (rest space) for key logs (K, 6)."""
+        """Deformed positions and normals (R, 3) of the region (rest space) for key logs (K, 6).
+
+        Parameters
+        ----------
+        key_logs : numpy.ndarray
+            (K, 6) key logs relative to the base.
+
+        Returns
+        -------
+        positions : numpy.ndarray
+            (R, 3) the region's deformed vertices.
+        normals : numpy.ndarray
+            (R, 3) their normals.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> positions, normals = ChainDeformer.build(b, character, "spline").deform(b.rest_fit.key_logs)
+        >>> positions.shape, bool(np.allclose(positions, character.vertices[b.region]))   # the rest keys: at rest
+        ((592, 3), True)
+        """
         d = self.deformer
         if isinstance(d, SplinePathDeformer):
             return d.pose_and_normals(logs=key_logs)
