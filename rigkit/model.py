@@ -48,6 +48,12 @@ class Material:
 
     ``base_color_texture`` holds the encoded image bytes (PNG or JPEG, see
     ``texture_mime``); it is sampled with the character's ``uvs`` (TEXCOORD_0).
+
+    Examples
+    --------
+    >>> m = Material(name="skin", base_color_factor=(0.8, 0.4, 0.5, 1.0))
+    >>> m.base_color_factor, m.roughness_factor, m.base_color_texture is None
+    ((0.8, 0.4, 0.5, 1.0), 0.8, True)
     """
 
     name: str = "material"
@@ -86,6 +92,12 @@ class PrimitiveRange:
     code). Vertices ``vertex_start:vertex_stop`` and faces ``face_start:face_stop`` of
     the character belong to it; its faces index only its own vertices. ``material``
     indexes ``Character.materials`` (None: the glTF default material).
+
+    Examples
+    --------
+    >>> p = PrimitiveRange(0, 8, 0, 12, material=0)
+    >>> p.vertex_slice, p.face_slice, p.mesh
+    (slice(0, 8, None), slice(0, 12, None), -1)
     """
 
     vertex_start: int
@@ -99,12 +111,24 @@ class PrimitiveRange:
 
     @property
     def vertex_slice(self) -> slice:
-        """The primitive's vertex rows, ``vertex_start:vertex_stop``."""
+        """The primitive's vertex rows, ``vertex_start:vertex_stop``.
+
+        Examples
+        --------
+        >>> PrimitiveRange(4, 8, 2, 6).vertex_slice
+        slice(4, 8, None)
+        """
         return slice(self.vertex_start, self.vertex_stop)
 
     @property
     def face_slice(self) -> slice:
-        """The primitive's face rows, ``face_start:face_stop``."""
+        """The primitive's face rows, ``face_start:face_stop``.
+
+        Examples
+        --------
+        >>> PrimitiveRange(4, 8, 2, 6).face_slice
+        slice(2, 6, None)
+        """
         return slice(self.face_start, self.face_stop)
 
 
@@ -120,6 +144,14 @@ class Skeleton:
     parents : (J,) ints
     rest_world : (J, 4, 4) rigid world transforms of the joints in the rest pose
     inverse_bind : (J, 4, 4), default ``inv(rest_world)``
+
+    Examples
+    --------
+    >>> sk = Skeleton(["hip", "knee", "foot"], [-1, 0, 1], np.tile(np.eye(4), (3, 1, 1)))
+    >>> sk
+    Skeleton(3 joints, roots=['hip'])
+    >>> len(sk), sk.names[2], sk.parents.tolist()
+    (3, 'foot', [-1, 0, 1])
     """
 
     __slots__ = ("_inverse_bind", "_names", "_parents", "_rest_world")
@@ -164,10 +196,50 @@ class Skeleton:
         self._rest_world = _frozen(rest)
         self._inverse_bind = _frozen(inv)
 
-    names = property(lambda self: self._names, doc="joint names (tuple of J str)")
-    parents = property(lambda self: self._parents, doc="(J,) parent indices, −1 for roots")
-    rest_world = property(lambda self: self._rest_world, doc="(J, 4, 4) world rest transforms")
-    inverse_bind = property(lambda self: self._inverse_bind, doc="(J, 4, 4) inverse bind matrices")
+    names = property(
+        lambda self: self._names,
+        doc="""Joint names (tuple of J str).
+
+        Examples
+        --------
+        >>> sk = Skeleton(["hip", "knee"], [-1, 0], np.tile(np.eye(4), (2, 1, 1)))
+        >>> sk.names
+        ('hip', 'knee')
+        """,
+    )
+    parents = property(
+        lambda self: self._parents,
+        doc="""(J,) parent indices, −1 for roots.
+
+        Examples
+        --------
+        >>> sk = Skeleton(["hip", "knee"], [-1, 0], np.tile(np.eye(4), (2, 1, 1)))
+        >>> sk.parents.tolist()
+        [-1, 0]
+        """,
+    )
+    rest_world = property(
+        lambda self: self._rest_world,
+        doc="""(J, 4, 4) world rest transforms.
+
+        Examples
+        --------
+        >>> sk = Skeleton(["hip", "knee"], [-1, 0], np.tile(np.eye(4), (2, 1, 1)))
+        >>> sk.rest_world.shape
+        (2, 4, 4)
+        """,
+    )
+    inverse_bind = property(
+        lambda self: self._inverse_bind,
+        doc="""(J, 4, 4) inverse bind matrices.
+
+        Examples
+        --------
+        >>> sk = Skeleton(["hip", "knee"], [-1, 0], np.tile(np.eye(4), (2, 1, 1)))
+        >>> bool(np.allclose(sk.inverse_bind @ sk.rest_world, np.eye(4)))
+        True
+        """,
+    )
 
     def __len__(self) -> int:
         return len(self._names)
@@ -187,22 +259,105 @@ class Skeleton:
     # Defining __eq__ without __hash__ leaves __hash__ = None: a skeleton is unhashable.
 
     def index(self, name: str) -> int:
-        """Index of the joint called ``name``."""
+        """Index of the joint called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A joint's name.
+
+        Returns
+        -------
+        int
+            Its index.
+
+        Raises
+        ------
+        InputError
+            If no joint has that name.
+
+        Examples
+        --------
+        >>> rest = np.tile(np.eye(4), (3, 1, 1))
+        >>> rest[:, 1, 3] = [0.0, -1.0, -2.0]
+        >>> sk = Skeleton(["hip", "knee", "foot"], [-1, 0, 1], rest)
+        >>> sk.index("knee")
+        1
+        """
         try:
             return self._names.index(name)
         except ValueError:
             raise InputError(f"no joint named {name!r} (joints: {', '.join(self._names)})") from None
 
     def roots(self) -> list[int]:
-        """Indices of the root joints (parent −1), in order."""
+        """Indices of the root joints (parent −1), in order.
+
+        Returns
+        -------
+        list of int
+            The roots' indices.
+
+        Examples
+        --------
+        >>> rest = np.tile(np.eye(4), (3, 1, 1))
+        >>> rest[:, 1, 3] = [0.0, -1.0, -2.0]
+        >>> sk = Skeleton(["hip", "knee", "foot"], [-1, 0, 1], rest)
+        >>> sk.roots()
+        [0]
+        """
         return [int(j) for j in np.flatnonzero(self._parents == -1)]
 
     def children(self, j: int) -> list[int]:
-        """Indices of the direct children of joint ``j``, in order."""
+        """Indices of the direct children of joint ``j``, in order.
+
+        Parameters
+        ----------
+        j : int
+            A joint's index.
+
+        Returns
+        -------
+        list of int
+            Its children's indices.
+
+        Examples
+        --------
+        >>> rest = np.tile(np.eye(4), (3, 1, 1))
+        >>> rest[:, 1, 3] = [0.0, -1.0, -2.0]
+        >>> sk = Skeleton(["hip", "knee", "foot"], [-1, 0, 1], rest)
+        >>> sk.children(0), sk.children(2)
+        ([1], [])
+        """
         return [int(c) for c in np.flatnonzero(self._parents == j)]
 
     def chain(self, start: int | str, end: int | str) -> list[int]:
-        """Joint indices from ``start`` down to its descendant ``end`` (both included)."""
+        """Joint indices from ``start`` down to its descendant ``end`` (both included).
+
+        Parameters
+        ----------
+        start : int or str
+            The upper joint (index or name).
+        end : int or str
+            A descendant of ``start`` (index or name).
+
+        Returns
+        -------
+        list of int
+            The joints from ``start`` to ``end``.
+
+        Raises
+        ------
+        InputError
+            If ``end`` is not below ``start``.
+
+        Examples
+        --------
+        >>> rest = np.tile(np.eye(4), (3, 1, 1))
+        >>> rest[:, 1, 3] = [0.0, -1.0, -2.0]
+        >>> sk = Skeleton(["hip", "knee", "foot"], [-1, 0, 1], rest)
+        >>> sk.chain("hip", "foot"), sk.chain(1, 2)
+        ([0, 1, 2], [1, 2])
+        """
         s = self.index(start) if isinstance(start, str) else int(start)
         e = self.index(end) if isinstance(end, str) else int(end)
         path = [e]
@@ -214,7 +369,21 @@ class Skeleton:
         return path[::-1]
 
     def local_rest(self) -> np.ndarray:
-        """(J, 4, 4) rest transforms relative to the parent (world for roots)."""
+        """(J, 4, 4) rest transforms relative to the parent (world for roots).
+
+        Returns
+        -------
+        numpy.ndarray
+            (J, 4, 4) local rest transforms.
+
+        Examples
+        --------
+        >>> rest = np.tile(np.eye(4), (3, 1, 1))
+        >>> rest[:, 1, 3] = [0.0, -1.0, -2.0]
+        >>> sk = Skeleton(["hip", "knee", "foot"], [-1, 0, 1], rest)
+        >>> sk.local_rest()[:, :3, 3].tolist()
+        [[0.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]]
+        """
         out = self._rest_world.copy()
         has = self._parents >= 0
         out[has] = np.linalg.inv(self._rest_world[self._parents[has]]) @ self._rest_world[has]
@@ -222,6 +391,16 @@ class Skeleton:
 
     def descendants(self, j: int) -> np.ndarray:
         """Indices of every joint below joint ``j`` (not ``j`` itself), in topological order.
+
+        Parameters
+        ----------
+        j : int
+            A joint's index.
+
+        Returns
+        -------
+        numpy.ndarray
+            The descendants' indices, ascending.
 
         Examples
         --------
@@ -245,6 +424,18 @@ class Skeleton:
         of a chain); every other joint is its parent's world transform times its local one,
         so the joints below a pinned one follow it.
 
+        Parameters
+        ----------
+        local : numpy.ndarray
+            (J, 4, 4) each joint's transform relative to its parent (world for roots).
+        world : dict of int to numpy.ndarray, optional
+            (4, 4) world transforms to pin joints to, by index.
+
+        Returns
+        -------
+        numpy.ndarray
+            (J, 4, 4) world transforms.
+
         Examples
         --------
         >>> sk = Skeleton(["a", "b"], [-1, 0], np.tile(np.eye(4), (2, 1, 1)))
@@ -266,7 +457,16 @@ class Skeleton:
 
     @property
     def rest_positions(self) -> np.ndarray:
-        """(J, 3) joint origins in the rest pose."""
+        """(J, 3) joint origins in the rest pose.
+
+        Examples
+        --------
+        >>> rest = np.tile(np.eye(4), (3, 1, 1))
+        >>> rest[:, 1, 3] = [0.0, -1.0, -2.0]
+        >>> sk = Skeleton(["hip", "knee", "foot"], [-1, 0, 1], rest)
+        >>> sk.rest_positions.tolist()
+        [[0.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, -2.0, 0.0]]
+        """
         return self._rest_world[:, :3, 3].copy()
 
 
@@ -286,6 +486,14 @@ class Character:
     skeleton, joints (V, k) int, weights (V, k) float64 : the skin. Rows of ``weights``
         are normalized to sum to one; an all-zero row is a vertex no joint moves.
     name, notes : a name, and what loading had to repair (for the user to read)
+
+    Examples
+    --------
+    >>> c = Character(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0]], faces=[[0, 1, 2]], name="triangle")
+    >>> c
+    Character('triangle', 3 vertices, 1 faces, 1 primitives)
+    >>> c.normals.tolist()[0], c.skeleton is None
+    ([0.0, 0.0, 1.0], True)
     """
 
     vertices: np.ndarray
@@ -387,29 +595,80 @@ class Character:
 
     @property
     def n_vertices(self) -> int:
-        """Number of rest vertices V."""
+        """Number of rest vertices V.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> c = skinned_tentacle()
+        >>> c.n_vertices
+        768
+        """
         return len(self.vertices)
 
     @property
     def n_faces(self) -> int:
-        """Number of triangles F."""
+        """Number of triangles F.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> c = skinned_tentacle()
+        >>> c.n_faces
+        1504
+        """
         return len(self.faces)
 
     @property
     def bounds(self) -> np.ndarray:
-        """(2, 3) min and max corner of the rest vertices."""
+        """(2, 3) min and max corner of the rest vertices.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> c = skinned_tentacle()
+        >>> c.bounds.round(2).tolist()
+        [[-0.6, -0.35, -0.35], [2.0, 0.35, 0.35]]
+        """
         if len(self.vertices) == 0:
             return np.zeros((2, 3))
         return np.stack([self.vertices.min(axis=0), self.vertices.max(axis=0)])
 
     @property
     def diagonal(self) -> float:
-        """Length of the rest bounding box diagonal (the unit of relative errors)."""
+        """Length of the rest bounding box diagonal (the unit of relative errors).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> c = skinned_tentacle()
+        >>> round(c.diagonal, 3)
+        2.782
+        """
         lo, hi = self.bounds
         return float(np.linalg.norm(hi - lo))
 
     def dense_weights(self) -> np.ndarray:
-        """(V, J) skin weight matrix (sums over repeated joints in a row)."""
+        """(V, J) skin weight matrix (sums over repeated joints in a row).
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, J) weights; each row sums to one (or zero for a vertex no joint moves).
+
+        Raises
+        ------
+        InputError
+            If the character has no skeleton.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> c = skinned_tentacle()
+        >>> w = c.dense_weights()
+        >>> w.shape, bool(np.allclose(w.sum(axis=1), 1.0))
+        ((768, 8), True)
+        """
         # A validated character with a skeleton always has joints and weights.
         if self.skeleton is None or self.joints is None or self.weights is None:
             raise InputError("character has no skeleton")
@@ -419,7 +678,25 @@ class Character:
         return out
 
     def with_(self, **changes: Any) -> Character:
-        """A copy with some fields replaced (validated again)."""
+        """A copy with some fields replaced (validated again).
+
+        Parameters
+        ----------
+        **changes
+            Character fields and their new values.
+
+        Returns
+        -------
+        Character
+            The changed, validated copy.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> c = skinned_tentacle()
+        >>> c.with_(name="arm").name, c.name
+        ('arm', 'tentacle')
+        """
         kw = {k: getattr(self, k) for k in self.__dataclass_fields__}
         kw.update(changes)
         return Character(**kw)
@@ -438,6 +715,24 @@ def unit_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
 
     As :func:`rigkit.geometry.mesh.vertex_normals`, except that a vertex in no proper face
     gets +Y, since glTF requires unit normals.
+
+    Parameters
+    ----------
+    vertices : numpy.ndarray
+        (..., V, 3) positions.
+    faces : numpy.ndarray
+        (F, 3) triangles.
+
+    Returns
+    -------
+    numpy.ndarray
+        (..., V, 3) unit normals.
+
+    Examples
+    --------
+    >>> v = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [5.0, 5.0, 5.0]])
+    >>> unit_normals(v, np.array([[0, 1, 2]])).tolist()   # the last vertex is in no face
+    [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]
     """
     n = vertex_normals(vertices, faces)
     zero = np.linalg.norm(n, axis=-1) < 0.5
