@@ -82,7 +82,16 @@ _MOUTH_THETA = 1.95
 
 @dataclass(frozen=True)
 class CreatureArrays:
-    """The default character as plain arrays (what :func:`default_character` wraps)."""
+    """The default character as plain arrays (what :func:`default_character` wraps).
+
+    Examples
+    --------
+    >>> a = creature_arrays(0.25)
+    >>> a.vertices.shape, a.faces.shape, a.texture.shape
+    ((2402, 3), (4720, 3), (512, 1024, 3))
+    >>> len(a.joint_names), a.joints.shape, a.components[0][0]
+    (30, (2402, 4), 'body')
+    """
 
     vertices: np.ndarray  # (V, 3) float64
     normals: np.ndarray  # (V, 3) float64
@@ -738,7 +747,29 @@ def _texture() -> np.ndarray:
 
 
 def creature_arrays(detail: float = 1.0) -> CreatureArrays:
-    """Generate the default character as plain arrays (see the module docstring)."""
+    """Generate the default character as plain arrays (see the module docstring).
+
+    Parameters
+    ----------
+    detail : float, optional
+        Mesh resolution, in [0.25, 4] (vertices ≈ 33,000 · detail²).
+
+    Returns
+    -------
+    CreatureArrays
+        The mesh, skeleton, skin weights and texture.
+
+    Raises
+    ------
+    InputError
+        If ``detail`` is outside [0.25, 4].
+
+    Examples
+    --------
+    >>> a = creature_arrays(detail=0.25)
+    >>> a.vertices.shape, a.joint_names[0]
+    ((2402, 3), 'root')
+    """
     d = float(detail)
     if not np.isfinite(d) or not 0.25 <= d <= 4.0:
         raise InputError(f"detail must be a number in [0.25, 4], got {detail!r}")
@@ -746,7 +777,30 @@ def creature_arrays(detail: float = 1.0) -> CreatureArrays:
 
 
 def detail_for_vertices(n_vertices: int) -> float:
-    """The ``detail`` whose mesh has the vertex count closest to ``n_vertices`` (≈ 33,000 · detail²)."""
+    """The ``detail`` whose mesh has the vertex count closest to ``n_vertices`` (≈ 33,000 · detail²).
+
+    Parameters
+    ----------
+    n_vertices : int
+        The vertex count wanted (2402 … 525354).
+
+    Returns
+    -------
+    float
+        The detail, in [0.25, 4].
+
+    Raises
+    ------
+    InputError
+        If no detail gives about that many vertices.
+
+    Examples
+    --------
+    >>> detail_for_vertices(2402)
+    0.25
+    >>> round(detail_for_vertices(33000), 2)
+    1.01
+    """
     n = int(n_vertices)
     lo_n, hi_n = _vertex_count(0.25), _vertex_count(4.0)
     if not lo_n <= n <= hi_n:
@@ -764,6 +818,24 @@ def default_character(detail: float = 1.0) -> Character:
     ``detail`` scales the mesh resolution (vertices ≈ 33,000 · detail²). Pose its tail with
     the chain :data:`DEFAULT_CHAIN`. Deterministic: the same detail gives the same arrays
     and texture bytes on every run.
+
+    Parameters
+    ----------
+    detail : float, optional
+        Mesh resolution, in [0.25, 4].
+
+    Returns
+    -------
+    Character
+        The textured, skinned salamander.
+
+    Examples
+    --------
+    >>> c = default_character(detail=0.25)
+    >>> c
+    Character('salamander', 2402 vertices, 4720 faces, 1 primitives, 30 joints)
+    >>> c.skeleton.names[:3], c.materials[0].texture_mime
+    (('root', 'spine_01', 'spine_02'), 'image/png')
     """
     a = creature_arrays(detail)
     material = Material(
