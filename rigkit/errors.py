@@ -94,6 +94,13 @@ class FitError(RigkitError):
 class GLTFError(RigkitError):
     """A glTF file cannot be read or written. ``path`` names the file.
 
+    Parameters
+    ----------
+    message : str
+        What went wrong.
+    path : str or os.PathLike, optional
+        The file at fault; the message is prefixed with it.
+
     Examples
     --------
     >>> from rigkit.errors import GLTFError

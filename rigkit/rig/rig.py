@@ -326,6 +326,13 @@ class Rig:
     solves and deforms one frame; :func:`rigkit.rig.bake.bake` (``rig.bake``) poses every
     frame of the chains' tracks; ``rig.export(path, frames)`` writes an animated glTF.
 
+    Parameters
+    ----------
+    character : Character
+        The character to rig.
+    spec : RigSpec
+        Its chains and settings.
+
     Examples
     --------
     >>> import rigkit
