@@ -56,7 +56,19 @@ _IDENTITY = Motor.identity()
 
 @dataclass(frozen=True, eq=False)
 class ChainPose:
-    """One chain of a solved frame (world space)."""
+    """One chain of a solved frame (world space).
+
+    Examples
+    --------
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+    >>> c = pose.chains[0]
+    >>> c.name, c.points.shape, c.key_logs.shape, c.path.shape
+    ('chain', (7, 3), (4, 6), (48, 3))
+    >>> bool(c.reached), c.error < 1e-3
+    (True, True)
+    """
 
     name: str
     points: np.ndarray  #: (n+1, 3) solved IK points (joints, then the end site)
@@ -78,6 +90,16 @@ class Pose:
     ``chains`` holds one :class:`ChainPose` per chain, in the rig's order; the single-chain
     attributes (``joints``, ``target``, ``key_motors`` …) are the first chain's, ``error``
     and ``fit_residual`` the largest over the chains.
+
+    Examples
+    --------
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+    >>> pose.positions.shape, pose.normals.shape, pose.skeleton.shape
+    ((768, 3), (768, 3), (8, 4, 4))
+    >>> [c.name for c in pose.chains]
+    ['chain']
     """
 
     positions: np.ndarray  #: (V, 3) deformed vertices (whole mesh)
@@ -86,7 +108,31 @@ class Pose:
     skeleton: np.ndarray | None  #: (J, 4, 4) posed world transforms of every joint
 
     def chain(self, name: str) -> ChainPose:
-        """The chain called ``name``."""
+        """The chain called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A chain's name.
+
+        Returns
+        -------
+        ChainPose
+            That chain's part of the frame.
+
+        Raises
+        ------
+        RigError
+            If the rig has no chain of that name.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.chain("chain").points.shape
+        (7, 3)
+        """
         for c in self.chains:
             if c.name == name:
                 return c
@@ -94,42 +140,116 @@ class Pose:
 
     @property
     def joints(self) -> np.ndarray:
-        """(n+1, 3) the first chain's solved IK points."""
+        """(n+1, 3) the first chain's solved IK points.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.joints.shape
+        (7, 3)
+        """
         return self.chains[0].points
 
     @property
     def target(self) -> np.ndarray:
-        """(3,) the first chain's IK target."""
+        """(3,) the first chain's IK target.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.target.round(3).tolist()
+        [1.7, 0.3, 0.0]
+        """
         return self.chains[0].target
 
     @property
     def targets(self) -> dict[str, np.ndarray]:
-        """Each chain's IK target, by chain name."""
+        """Each chain's IK target, by chain name.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> {k: v.round(3).tolist() for k, v in pose.targets.items()}
+        {'chain': [1.7, 0.3, 0.0]}
+        """
         return {c.name: c.target for c in self.chains}
 
     @property
     def key_motors(self) -> Motor:
-        """(K,) the first chain's key motors (each key's motion from rest, world)."""
+        """(K,) the first chain's key motors (each key's motion from rest, world).
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.key_motors.shape
+        (4,)
+        """
         return self.chains[0].key_motors
 
     @property
     def key_logs(self) -> np.ndarray:
-        """(K, 6) the first chain's fitted key logs (rest space, relative to its base)."""
+        """(K, 6) the first chain's fitted key logs (rest space, relative to its base).
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.key_logs.shape
+        (4, 6)
+        """
         return self.chains[0].key_logs
 
     @property
     def path(self) -> np.ndarray:
-        """(S, 3) the first chain's posed centre line."""
+        """(S, 3) the first chain's posed centre line.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> pose.path.shape
+        (48, 3)
+        """
         return self.chains[0].path
 
     @property
     def error(self) -> float:
-        """The largest effector distance to its target over the chains."""
+        """The largest effector distance to its target over the chains.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> 0.0 <= pose.error < 0.05
+        True
+        >>> rig.reset().error
+        0.0
+        """
         return max(c.error for c in self.chains)
 
     @property
     def fit_residual(self) -> float:
-        """The largest key-motor fit residual over the chains."""
+        """The largest key-motor fit residual over the chains.
+
+        Examples
+        --------
+            >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
+        >>> bool(pose.fit_residual > 0.0), rig.reset().fit_residual < 1e-9
+        (True, True)
+        """
         return max(c.fit_residual for c in self.chains)
 
 
@@ -206,6 +326,13 @@ class Rig:
     solves and deforms one frame; :func:`rigkit.rig.bake.bake` (``rig.bake``) poses every
     frame of the chains' tracks; ``rig.export(path, frames)`` writes an animated glTF.
 
+    Parameters
+    ----------
+    character : Character
+        The character to rig.
+    spec : RigSpec
+        Its chains and settings.
+
     Examples
     --------
     >>> import rigkit
@@ -269,12 +396,57 @@ class Rig:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_spec(cls, character: Character, spec: RigSpec) -> Rig:
-        """A rig of ``spec``'s chains on ``character``."""
+        """A rig of ``spec``'s chains on ``character``.
+
+        Parameters
+        ----------
+        character : Character
+            The character to rig.
+        spec : RigSpec
+            Its chains and settings.
+
+        Returns
+        -------
+        Rig
+            The rig.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig.from_spec(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.chain_names
+        ('chain',)
+        """
         return cls(character, spec)
 
     @classmethod
     def from_file(cls, character_path: str | os.PathLike | None, rig_path: str | os.PathLike) -> Rig:
-        """A rig from a rig file; ``character_path`` overrides the file's ``character``."""
+        """A rig from a rig file; ``character_path`` overrides the file's ``character``.
+
+        Parameters
+        ----------
+        character_path : str or os.PathLike or None
+            The character file (glTF); None: the rig file's ``character``.
+        rig_path : str or os.PathLike
+            The rig file (TOML).
+
+        Returns
+        -------
+        Rig
+            The rig of the file's chains on the character.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> import os, tempfile
+        >>> from rigkit.gltf import save_character
+        >>> folder = tempfile.mkdtemp()
+        >>> _ = save_character(os.path.join(folder, "tentacle.glb"), skinned_tentacle())
+        >>> spec = RigSpec.single(root="t0", tip="t6", keys=4, character="tentacle.glb")
+        >>> spec.save(os.path.join(folder, "tentacle.rig.toml"))
+        >>> Rig.from_file(None, os.path.join(folder, "tentacle.rig.toml")).chain_names
+        ('chain',)
+        """
         spec = RigSpec.load(rig_path)
         path = character_path if character_path is not None else spec.resolve_character()
         if path is None:
@@ -282,17 +454,56 @@ class Rig:
         return cls(load_character(path), spec)
 
     def describe_chain(self) -> str:
-        """The chains as the user named them."""
+        """The chains as the user named them.
+
+        Returns
+        -------
+        str
+            Each chain's name, root and tip, comma-separated.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.describe_chain()
+        "'chain' ('t0' → 't6')"
+        """
         return ", ".join(b.describe() for b in self.bindings)
 
     # ------------------------------------------------------------------ properties
     @property
     def chain_names(self) -> tuple[str, ...]:
-        """The chains' names, in the rig's order."""
+        """The chains' names, in the rig's order.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.chain_names
+        ('chain',)
+        """
         return tuple(b.name for b in self.bindings)
 
     def binding(self, name: str) -> ChainBinding:
-        """The binding of the chain called ``name``."""
+        """The binding of the chain called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A chain's name.
+
+        Returns
+        -------
+        ChainBinding
+            That chain bound to the character.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.binding("chain").n_keys
+        4
+        """
         for b in self.bindings:
             if b.name == name:
                 return b
@@ -300,62 +511,159 @@ class Rig:
 
     @property
     def chain(self) -> Chain:
-        """The first chain's FABRIK chain (rest space)."""
+        """The first chain's FABRIK chain (rest space).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.chain.n_bones, rig.chain.length
+        (6, 2.0)
+        """
         return self.bindings[0].chain
 
     @property
     def faces(self) -> np.ndarray:
-        """(F, 3) the character's triangles."""
+        """(F, 3) the character's triangles.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.faces.shape
+        (1504, 3)
+        """
         return self.character.faces
 
     @property
     def uvs(self) -> np.ndarray | None:
-        """(V, 2) the character's texture coordinates, or None."""
+        """(V, 2) the character's texture coordinates, or None.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.uvs.shape
+        (768, 2)
+        """
         return self.character.uvs
 
     @property
     def rest_positions(self) -> np.ndarray:
-        """(V, 3) the character's rest vertices."""
+        """(V, 3) the character's rest vertices.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.rest_positions.shape
+        (768, 3)
+        """
         return self._rest
 
     @property
     def rest_targets(self) -> dict[str, np.ndarray]:
-        """Each chain's effector at rest (its tip joint or end site), world space."""
+        """Each chain's effector at rest (its tip joint or end site), world space.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> {k: v.tolist() for k, v in rig.rest_targets.items()}
+        {'chain': [2.0, 0.0, 0.0]}
+        """
         return {b.name: b.rest_effector for b in self.bindings}
 
     @property
     def rest_target(self) -> np.ndarray:
-        """The first chain's effector at rest."""
+        """The first chain's effector at rest.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.rest_target.tolist()
+        [2.0, 0.0, 0.0]
+        """
         return self.bindings[0].rest_effector
 
     @property
     def basis(self) -> Basis:
-        """The first chain's key-motor basis (a clamped B-spline, :mod:`skins.bases`)."""
+        """The first chain's key-motor basis (a clamped B-spline, :mod:`skins.bases`).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.basis.nodes.shape
+        (4,)
+        """
         return self.bindings[0].basis
 
     @property
     def key_parameters(self) -> np.ndarray:
-        """(K,) the first chain's key parameters (the Greville abscissae of its basis)."""
+        """(K,) the first chain's key parameters (the Greville abscissae of its basis).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.key_parameters.round(3).tolist()
+        [0.0, 0.333, 0.667, 1.0]
+        """
         return self.bindings[0].basis.nodes
 
     @property
     def region(self) -> np.ndarray:
-        """Indices of the vertices any chain's deformer moves."""
+        """Indices of the vertices any chain's deformer moves.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.region.shape
+        (592,)
+        """
         return np.unique(np.concatenate([b.region for b in self.bindings]))
 
     @property
     def moved_vertices(self) -> np.ndarray:
-        """Indices of the vertices a pose can move (the others are exactly at rest)."""
+        """Indices of the vertices a pose can move (the others are exactly at rest).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.moved_vertices.shape
+        (608,)
+        """
         return self._blend.vertices.copy()
 
     @property
     def parameters(self) -> np.ndarray:
-        """(V,) the first chain's parameter u of every vertex (0 off its region, 1 at its tip)."""
+        """(V,) the first chain's parameter u of every vertex (0 off its region, 1 at its tip).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> u = rig.parameters
+        >>> u.shape, float(u.min()), float(u.max())
+        ((768,), 0.0, 1.0)
+        """
         return self.bindings[0].u_full(self.character.n_vertices)
 
     @property
     def texture(self) -> np.ndarray | None:
-        """The base-colour texture as RGBA uint8 (H, W, 4), or None."""
+        """The base-colour texture as RGBA uint8 (H, W, 4), or None.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> print(rig.texture)  # the tentacle has a colour, no texture
+        None
+        """
         mats = self.character.materials
         if not mats or mats[0].base_color_texture is None:
             return None
@@ -363,17 +671,60 @@ class Rig:
 
     @property
     def deformer(self) -> str:
-        """The deformer every chain uses when one is set, else the first chain's."""
+        """The deformer every chain uses when one is set, else the first chain's.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.deformer
+        'spline'
+        >>> rig.set_deformer("harmonic")
+        >>> rig.deformer
+        'harmonic'
+        """
         return self._deformer_override or self.bindings[0].spec.deformer
 
     def set_deformer(self, name: str) -> None:
-        """Use ``name`` (``"spline"`` or ``"harmonic"``) for every chain from now on."""
+        """Use ``name`` (``"spline"`` or ``"harmonic"``) for every chain from now on.
+
+        Parameters
+        ----------
+        name : str
+            A deformer's name (one of ``Rig.deformers``).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.set_deformer("harmonic")
+        >>> rig.deformer_of(0)
+        'harmonic'
+        """
         if name not in self.deformers:
             raise RigError(f"unknown deformer {name!r} (choose from {', '.join(self.deformers)})")
         self._deformer_override = name
 
     def deformer_of(self, i: int) -> str:
-        """The deformer chain i uses (its rig-file setting unless :meth:`set_deformer` chose one)."""
+        """The deformer chain i uses (its rig-file setting unless :meth:`set_deformer` chose one).
+
+        Parameters
+        ----------
+        i : int
+            The chain's index in the rig's order.
+
+        Returns
+        -------
+        str
+            The deformer's name.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.deformer_of(0)
+        'spline'
+        """
         return self._kind(i, None)
 
     def skeleton_weights(self) -> np.ndarray:
@@ -381,6 +732,18 @@ class Rig:
 
         That is the weight on no chain bone; a character without a skeleton gets (V, 1)
         weights of the rest position. With the chains' shares each row sums to one.
+
+        Returns
+        -------
+        numpy.ndarray
+            (V, J) weights on the skeleton's joints.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.skeleton_weights().shape
+        (768, 8)
         """
         bl = self._blend
         V = self.character.n_vertices
@@ -401,7 +764,28 @@ class Rig:
         return kind
 
     def chain_deformer(self, i: int, kind: str) -> ChainDeformer:
-        """Chain i's deformer of ``kind``, built on first use (harmonic weights are a solve)."""
+        """Chain i's deformer of ``kind``, built on first use (harmonic weights are a solve).
+
+        Parameters
+        ----------
+        i : int
+            The chain's index in the rig's order.
+        kind : str
+            ``"spline"`` or ``"harmonic"``.
+
+        Returns
+        -------
+        ChainDeformer
+            The deformer (cached on the rig).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> d = rig.chain_deformer(0, "spline")
+        >>> d.kind, d is rig.chain_deformer(0, "spline")
+        ('spline', True)
+        """
         key = (i, kind)
         d = self._deformers.get(key)
         if d is None:
@@ -417,6 +801,18 @@ class Rig:
 
         They are the harmonic field λ, the chain parameter u, the deformer's share of each
         vertex, and each key's harmonic weight.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            (V,) fields by name; a chain after the first prefixes its name (``"neck.lambda"``).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> sorted(rig.fields())
+        ['harmonic_0', 'harmonic_1', 'harmonic_2', 'harmonic_3', 'lambda', 'parameter', 'share']
         """
         V = self.character.n_vertices
         out: dict[str, np.ndarray] = {}
@@ -467,6 +863,22 @@ class Rig:
         warm : a previous :class:`Pose` of this rig to start FABRIK from (smooth along a
             dragged path); default the rest pose.
         deformer : ``"spline"`` or ``"harmonic"`` for every chain this call.
+
+        Returns
+        -------
+        Pose
+            The solved and deformed frame.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> pose = rig.pose({"chain": rig.rest_target + [-0.3, 0.3, 0.0]})
+        >>> pose.positions.shape, bool(pose.chains[0].reached)
+        ((768, 3), True)
+        >>> again = rig.pose(rig.rest_target + [-0.3, 0.35, 0.0], warm=pose, deformer="harmonic")
+        >>> bool(again.error < 1e-3)
+        True
         """
         return self.pose_frame(self._targets(targets), warm=warm, deformer=deformer)
 
@@ -482,6 +894,32 @@ class Rig:
 
         ``targets`` holds one per chain, in rig order, None for a chain that keeps its rest
         pose; ``out`` optionally gives the (V, 3) arrays to write positions and normals into.
+
+        Parameters
+        ----------
+        targets : list of numpy.ndarray or None
+            One (3,) world target per chain, in the rig's order, or None for a chain at rest.
+        warm : Pose, optional
+            A previous pose of this rig to start FABRIK from.
+        deformer : str, optional
+            ``"spline"`` or ``"harmonic"`` for every chain this call.
+        out : tuple of numpy.ndarray, optional
+            (V, 3) arrays that receive the positions and normals.
+
+        Returns
+        -------
+        Pose
+            The solved and deformed frame.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> import numpy as np
+        >>> positions, normals = np.empty((768, 3)), np.empty((768, 3))
+        >>> pose = rig.pose_frame([np.array([1.7, 0.3, 0.0])], out=(positions, normals))
+        >>> pose.positions is positions, bool(pose.error < 1e-3)
+        (True, True)
         """
         if warm is not None and not isinstance(warm, Pose):
             raise RigError(f"warm must be a Pose of this rig (or None), got {type(warm).__name__}")
@@ -660,7 +1098,21 @@ class Rig:
         normals[bl.vertices] = np.divide(nrm, length, out=bl.rest_normals.copy(), where=length > 1e-300)
 
     def reset(self) -> Pose:
-        """The rest pose."""
+        """The rest pose.
+
+        Returns
+        -------
+        Pose
+            The frame with every chain at its rest target.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> import numpy as np
+        >>> bool(np.allclose(rig.reset().positions, rig.rest_positions))
+        True
+        """
         return self.pose()
 
     # ------------------------------------------------------------------ baking
@@ -668,15 +1120,62 @@ class Rig:
         """Each chain's track from the rig file.
 
         Chains that have none get the scripted track (:func:`rigkit.rig.scripted.default_tracks`).
+
+        Returns
+        -------
+        dict of str to Track
+            Each chain's track, by chain name.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> {name: t.duration for name, t in rig.tracks().items()}
+        {'chain': 4.0}
         """
         return default_tracks(self.bindings)
 
     def track(self) -> Track:
-        """The first chain's track."""
+        """The first chain's track.
+
+        Returns
+        -------
+        Track
+            The first chain's track (see :meth:`tracks`).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> t = rig.track()
+        >>> t.interpolation, t.targets.shape
+        ('cubic', (6, 3))
+        """
         return self.tracks()[self.bindings[0].name]
 
     def bake(self, tracks: Track | Mapping[str, Track] | None = None, **options: Any) -> Frames:
-        """Pose every frame of the chains' tracks; see :func:`rigkit.rig.bake.bake`."""
+        """Pose every frame of the chains' tracks; see :func:`rigkit.rig.bake.bake`.
+
+        Parameters
+        ----------
+        tracks : Track or dict of str to Track, optional
+            The tracks to bake (default: the rig's own).
+        **options
+            ``fps``, ``duration``, ``progress``, ``max_frames``, ``max_bytes`` as for :func:`rigkit.rig.bake.bake`.
+
+        Returns
+        -------
+        Frames
+            The baked frames.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> frames = rig.bake(Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]]), fps=10)
+        >>> frames.times.tolist(), frames.positions.shape
+        ([0.0, 0.1, 0.2], (3, 768, 3))
+        """
         return bake(self, tracks, **options)
 
     def export(
@@ -691,6 +1190,35 @@ class Rig:
         """Bake (unless ``frames`` are given) and write an animated glTF.
 
         See :func:`rigkit.rig.bake.export`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+            The ``.glb`` or ``.gltf`` file to write.
+        frames : Frames, optional
+            Already baked frames; default: bake ``track``.
+        track : Track or dict of str to Track, optional
+            The tracks to bake when no ``frames`` are given (default: the rig's own).
+        encoding : str, optional
+            ``"morph"``, ``"pca"`` or ``"skin"`` (default: the rig file's ``encoding``).
+        name : str, optional
+            The glTF scene's name.
+
+        Returns
+        -------
+        ExportReport
+            What was written.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> import os, tempfile
+        >>> path = os.path.join(tempfile.mkdtemp(), "tentacle.glb")
+        >>> frames = rig.bake(Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]]), fps=10)
+        >>> report = rig.export(path, frames)
+        >>> os.path.exists(path)
+        True
         """
         return export(self, path, frames, tracks=track, encoding=encoding, name=name)
 
