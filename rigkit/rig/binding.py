@@ -177,8 +177,7 @@ def frame_motors(rotations: np.ndarray, origins: np.ndarray) -> Motor:
 
 
 def _halfway(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The rotations halfway from ``a`` to ``b`` (…, 3, 3), along the shortest arc (one call
-    for all the joints of a chain)."""
+    """The rotations halfway from ``a`` to ``b`` (…, 3, 3), along the shortest arc."""
     rel = np.swapaxes(a, -1, -2) @ b
     return a @ Rotation.from_rotvec(0.5 * Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec()).as_matrix().reshape(
         rel.shape
