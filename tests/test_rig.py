@@ -418,3 +418,31 @@ def test_cli_output_into_a_closed_pipe_is_not_an_error(tmp_path):
         f"{sys.executable} -m rigkit info {char} | true", shell=True, capture_output=True, text=True, timeout=120
     )
     assert p.returncode == 0 and "error" not in p.stderr.lower()
+
+
+def test_one_rig_poses_from_several_threads(tentacle_rig):
+    """Poses computed at once from two threads equal the same poses computed one by one
+    (to the spline path's tabulated bound: its table adapts to each call)."""
+    import threading
+
+    rig = tentacle_rig
+    t = np.linspace(0, 1, 12)
+    paths = [np.stack([2.0 - 0.8 * t, 0.9 * np.sin(np.pi * t), s * 0.3 * t], axis=1) for s in (1.0, -1.0)]
+    serial = [[rig.pose(p).positions for p in path] for path in paths]
+    out: list[list[np.ndarray]] = [[], []]
+    errors: list[BaseException] = []
+
+    def work(k: int) -> None:
+        try:
+            out[k] = [rig.pose(p).positions for p in paths[k]]
+        except BaseException as exc:  # reported below, in the main thread
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in (0, 1)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert not errors
+    for a, b in zip(out, serial, strict=True):
+        np.testing.assert_allclose(np.array(a), np.array(b), rtol=0, atol=1e-6 * rig.character.diagonal)

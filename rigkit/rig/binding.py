@@ -24,8 +24,9 @@ by the motion of its root's parent joint; see :mod:`rigkit.rig.rig`.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, cast, get_args
 
 import numpy as np
@@ -597,6 +598,8 @@ class ChainDeformer:
     binding: ChainBinding
     deformer: WeightedDeformer | SplinePathDeformer
     handle_weights: np.ndarray | None  #: (V, K) harmonic coordinates (harmonic only)
+    #: the spline path refines and caches its table per call: one caller at a time
+    lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     @classmethod
     def build(cls, binding: ChainBinding, character: Character, kind: str) -> ChainDeformer:
@@ -683,7 +686,8 @@ class ChainDeformer:
         """
         d = self.deformer
         if isinstance(d, SplinePathDeformer):
-            return d.pose_and_normals(logs=key_logs)
+            with self.lock:
+                return d.pose_and_normals(logs=key_logs)
         logs = self.binding.handle_logs(key_logs)
         return d.pose(logs=logs), d.pose_normals(logs=logs)
 
