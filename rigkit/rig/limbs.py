@@ -68,6 +68,8 @@ _NAME_PRIORITY = ("tail", "leg", "arm", "neck", "spine")
 
 # A reach key lands this fraction of the chain's length from its root: short enough that the
 # limb must bend, inside the ~85 % of the reach that FABRIK meets without straightening.
+#: an end site must reach at least this fraction of the parent bone's length past the leaf
+END_SITE_MIN = 0.25
 _REACH = {"arm": 0.9, "leg": 0.9, "neck": 0.95, "tail": 0.9, "spine": 0.95, "chain": 0.9}
 #: how far each starter-track key turns a limb from its rest direction, degrees
 _SWING = {"arm": 40.0, "leg": 20.0, "neck": 30.0, "tail": 25.0, "spine": 20.0, "chain": 30.0}
@@ -247,15 +249,17 @@ def end_site(character: Character, joint: int | str, *, weights: np.ndarray | No
 
     Returns
     -------
-    (3,) float64 world position, or None when the joint has children or no vertex lies
-    beyond it.
+    (3,) float64 world position, or None when the joint has children or its vertices reach less
+    than :data:`END_SITE_MIN` of the parent bone past it.
 
     Examples
     --------
     >>> import rigkit
     >>> c = rigkit.default_character(detail=0.25)
-    >>> site = end_site(c, "tail_11")
-    >>> bool(site[2] < c.skeleton.rest_positions[c.skeleton.index("tail_11")][2])   # beyond the tip, backwards
+    >>> site = end_site(c, "front_leg_L_foot")   # the toes reach well past the ankle
+    >>> bool(site[1] < c.skeleton.rest_positions[c.skeleton.index("front_leg_L_foot")][1])   # down to the ground
+    True
+    >>> end_site(c, "tail_11") is None   # the tail's mesh ends at its last joint
     True
     """
     sk = character.skeleton
@@ -280,7 +284,12 @@ def end_site(character: Character, joint: int | str, *, weights: np.ndarray | No
         return None
     d = d / norm
     reach = float(np.max((verts - tip) @ d))
-    return tip + reach * d if reach > tiny else None
+    # a stub much shorter than the bone before it is no limb segment of its own: a bone that
+    # short only slows the solver and adds nothing a target could reach
+    parent_bone = float(np.linalg.norm(tip - sk.rest_positions[p])) if p >= 0 else 0.0
+    if reach <= max(tiny, END_SITE_MIN * parent_bone):
+        return None
+    return tip + reach * d
 
 
 def moved_vertices(character: Character, chains: ChainCandidate | list[ChainCandidate]) -> np.ndarray:
@@ -320,7 +329,7 @@ def candidate_chains(character: Character) -> list[ChainCandidate]:
     >>> chains = candidate_chains(rigkit.default_character(detail=0.25))
     >>> tail = next(c for c in chains if c.root == "tail_00")
     >>> tail.tip, tail.bones, tail.works
-    ('tail_11', 12, True)
+    ('tail_11', 11, True)
     """
     return list(_Analysis(character).candidates)
 
