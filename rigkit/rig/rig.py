@@ -127,7 +127,7 @@ class Pose:
 
         Examples
         --------
-            >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.shapes import skinned_tentacle
         >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
         >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
         >>> pose.chain("chain").points.shape
@@ -144,7 +144,7 @@ class Pose:
 
         Examples
         --------
-            >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.shapes import skinned_tentacle
         >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
         >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
         >>> pose.joints.shape
@@ -158,7 +158,7 @@ class Pose:
 
         Examples
         --------
-            >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.shapes import skinned_tentacle
         >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
         >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
         >>> pose.target.round(3).tolist()
@@ -172,7 +172,7 @@ class Pose:
 
         Examples
         --------
-            >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.shapes import skinned_tentacle
         >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
         >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
         >>> {k: v.round(3).tolist() for k, v in pose.targets.items()}
@@ -186,7 +186,7 @@ class Pose:
 
         Examples
         --------
-            >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.shapes import skinned_tentacle
         >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
         >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
         >>> pose.key_motors.shape
@@ -200,7 +200,7 @@ class Pose:
 
         Examples
         --------
-            >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.shapes import skinned_tentacle
         >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
         >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
         >>> pose.key_logs.shape
@@ -214,7 +214,7 @@ class Pose:
 
         Examples
         --------
-            >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.shapes import skinned_tentacle
         >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
         >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
         >>> pose.path.shape
@@ -228,7 +228,7 @@ class Pose:
 
         Examples
         --------
-            >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.shapes import skinned_tentacle
         >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
         >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
         >>> 0.0 <= pose.error < 0.05
@@ -244,7 +244,7 @@ class Pose:
 
         Examples
         --------
-            >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.shapes import skinned_tentacle
         >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
         >>> pose = rig.pose(rig.rest_target + [-0.3, 0.3, 0.0])
         >>> bool(pose.fit_residual > 0.0), rig.reset().fit_residual < 1e-9
