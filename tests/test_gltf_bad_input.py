@@ -145,6 +145,8 @@ def test_small_file_declaring_huge_accessor(tmp_path):
     doc, binary = _split(_glb(tmp_path))
     pos = doc["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
     doc["accessors"][pos]["count"] = 2**40
+    _expect(tmp_path, _join(doc, binary), "Limits.vertices")  # the scene total, before any decoding
+    doc["accessors"][pos]["count"] = 4_000_000  # under the scene limit: the accessor's own check
     _expect(tmp_path, _join(doc, binary), "need")
     # without a bufferView (zero-filled, sparse-style) the size is capped against the file size
     del doc["accessors"][pos]["bufferView"]

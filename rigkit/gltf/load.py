@@ -9,13 +9,25 @@ The rest pose is what a viewer shows with no animation playing: every mesh primi
 the scene in world space (node transforms applied; default morph weights applied;
 skinned primitives skinned with the rest node transforms, their mesh node's own
 transform ignored as the spec says).
+
+Limits. A small file can describe a huge scene (nodes instancing one mesh a thousand
+times, a deep hierarchy, accessors without bytes). :class:`Limits` bounds the whole scene
+(vertices, triangles, morph targets, joints and nodes summed over every instance, bytes
+read from disk, hierarchy depth, coordinate magnitude), and the totals are computed from
+the JSON and checked *before* any array is decoded, so exceeding one fails at once with a
+one-line :class:`~rigkit.errors.GLTFError` naming the limit and how to raise it
+(``load_character(path, limits=Limits(vertices=...))``). The defaults
+(:data:`DEFAULT_LIMITS`) are far above any real character and far below what would exhaust
+memory. Traversals are iterative (no recursion on input depth), and each accessor is
+decoded once however many primitives and nodes share it.
 """
 
 from __future__ import annotations
 
 import heapq
 import os
-from dataclasses import dataclass
+import stat
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -25,14 +37,93 @@ from rigkit.algebra import rigid_matrix
 from rigkit.errors import GLTFError, InputError
 from rigkit.gltf.container import Document, read_document
 from rigkit.gltf.skinning import compact_influences, skin_points
-from rigkit.gltf.uris import load_uri
+from rigkit.gltf.uris import load_uri, read_budget
 from rigkit.model import Character, Material, PrimitiveRange, Skeleton, unit_normals
 
 # read_document stays importable from here for existing callers (rigkit info); it lives in
 # rigkit.gltf.container.
-__all__ = ["Document", "character_from_document", "load_character", "node_matrix", "read_document", "triangulate"]
+__all__ = [
+    "DEFAULT_LIMITS",
+    "Document",
+    "Limits",
+    "character_from_document",
+    "load_character",
+    "node_matrix",
+    "read_document",
+    "triangulate",
+]
 
 MAX_NODE_DEPTH = 4096
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds on a whole loaded scene, checked before the arrays they size are allocated.
+
+    Every count is a total over the scene *as instanced*: a mesh used by 100 nodes counts
+    100 times. Raise one by passing ``load_character(path, limits=Limits(vertices=10**8))``
+    (the other fields keep their defaults).
+
+    Attributes
+    ----------
+    vertices : int
+        Vertices over all primitive instances (default 5,000,000; a detailed game or film
+        character has well under a million, CesiumMan 3,273). The loaded arrays take about
+        130 bytes per vertex, so the default keeps a load under a gigabyte.
+    triangles : int
+        Triangles over all primitive instances (default 10,000,000).
+    morph_targets : int
+        Morph targets over all primitive instances (default 10,000; facial rigs use a
+        few hundred).
+    joints : int
+        Joints over all skins used by the scene (default 10,000; characters use tens to
+        a few hundred).
+    nodes : int
+        Nodes in the file (default 100,000).
+    bytes : int
+        Bytes read from disk: the file itself plus every buffer and image file it
+        references (default 2 GiB).
+    depth : int
+        Levels of the node hierarchy (default 4,096; a long tail or rope has a few hundred).
+    coordinate : float
+        Largest magnitude allowed for a world-space vertex coordinate and for any entry of
+        a node's world matrix or an inverse bind matrix (default 1e12). float64 carries
+        about 16 significant digits, so beyond 1e12 a coordinate keeps less than a
+        ten-thousandth of a unit of resolution and the rig's squared distances (1e24 and
+        up) lose the precision the solvers need; real models are within 1e6.
+
+    Examples
+    --------
+    >>> Limits().vertices, Limits(vertices=10).vertices
+    (5000000, 10)
+    """
+
+    vertices: int = 5_000_000
+    triangles: int = 10_000_000
+    morph_targets: int = 10_000
+    joints: int = 10_000
+    nodes: int = 100_000
+    bytes: int = 1 << 31
+    depth: int = MAX_NODE_DEPTH
+    coordinate: float = 1e12
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                raise InputError(f"Limits.{f.name} must be a positive number, got {v!r}")
+
+    def exceeded(self, name: str, value: float, what: str, path: str) -> GLTFError:
+        """The one-line error for ``value`` over the limit ``name``."""
+        limit = getattr(self, name)
+        return GLTFError(
+            f"{what}: {value:,} is more than Limits.{name} = {limit:,}; "
+            f"raise it with load_character(path, limits=Limits({name}=...))",
+            path,
+        )
+
+
+DEFAULT_LIMITS = Limits()
 
 # --- scene graph ----------------------------------------------------------------------
 
@@ -85,10 +176,16 @@ def node_matrix(node: dict, where: str, path: str) -> np.ndarray:
     return rigid_matrix(linear, t)
 
 
-def _node_graph(doc: Document) -> tuple[np.ndarray, np.ndarray]:
-    """(N,) parent index per node (−1 for roots) and (N, 4, 4) world matrices; checks the forest."""
+def _node_graph(doc: Document, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndarray, np.ndarray]:
+    """(N,) parent index per node (−1 for roots) and (N, 4, 4) world matrices; checks the forest.
+
+    Iterative, whatever the node order: each node's depth is its parent's plus one, so a
+    hierarchy deeper than ``limits.depth`` is refused even when listed parent-first.
+    """
     nodes = doc.items("nodes")
     N = len(nodes)
+    if len(nodes) > limits.nodes:
+        raise limits.exceeded("nodes", len(nodes), "the file's nodes", doc.path)
     parent = np.full(N, -1, dtype=np.int64)
     for i in range(N):
         node = doc.item("nodes", i, f"nodes[{i}]")
@@ -101,20 +198,32 @@ def _node_graph(doc: Document) -> tuple[np.ndarray, np.ndarray]:
                 raise GLTFError(f"nodes[{c}] has more than one parent (the node graph must be a forest)", doc.path)
             parent[c] = i
     world = np.zeros((N, 4, 4))
-    done = np.zeros(N, dtype=bool)
+    depth = np.zeros(N, dtype=np.int64)  # levels from the root, 1 for a root; 0 until computed
+    on_path = np.zeros(N, dtype=bool)
+    bound = limits.coordinate
     for i in range(N):
         chain = []
         j = i
-        while j != -1 and not done[j]:
+        while j != -1 and depth[j] == 0:
+            if on_path[j]:
+                raise GLTFError(f"nodes[{j}] is part of a cycle (the node graph must be a forest)", doc.path)
+            on_path[j] = True
             chain.append(j)
-            if len(chain) > min(N, MAX_NODE_DEPTH):
-                raise GLTFError(f"nodes[{i}] is part of a cycle or a hierarchy deeper than {MAX_NODE_DEPTH}", doc.path)
             j = int(parent[j])
+        top = 0 if j == -1 else int(depth[j])
+        if top + len(chain) > limits.depth:
+            raise limits.exceeded("depth", top + len(chain), f"nodes[{chain[0]}]'s depth in the hierarchy", doc.path)
         above = np.eye(4) if j == -1 else world[j]
         for k in reversed(chain):
             above = above @ node_matrix(nodes[k], f"nodes[{k}]", doc.path)
+            if not np.all(np.abs(above) <= bound):
+                raise GLTFError(
+                    f"nodes[{k}]'s world transform has an entry beyond {bound:g} (Limits.coordinate)", doc.path
+                )
             world[k] = above
-            done[k] = True
+            top += 1
+            depth[k] = top
+            on_path[k] = False
     return parent, world
 
 
@@ -187,11 +296,90 @@ class _Prim:
     node: int
 
 
+class _Accessors:
+    """Decodes each accessor once per load: primitives, nodes and morph targets share them.
+
+    The arrays are read-only, so a caller that wants to change one copies it first.
+    """
+
+    def __init__(self, doc: Document) -> None:
+        self.doc = doc
+        self.cache: dict[int, np.ndarray] = {}
+
+    def __call__(self, index: object, where: str) -> np.ndarray:
+        key = index if isinstance(index, int) and not isinstance(index, bool) else None
+        if key is not None and key in self.cache:
+            return self.cache[key]
+        a = self.doc.accessor(index, where)
+        a.setflags(write=False)
+        if key is not None:
+            self.cache[key] = a
+        return a
+
+
+def _declared_count(doc: Document, index: object) -> int:
+    """An accessor's declared ``count`` read from the JSON alone (0 when malformed: decoding reports it)."""
+    accessors = doc.json.get("accessors")
+    if isinstance(index, bool) or not isinstance(index, int) or not isinstance(accessors, list):
+        return 0
+    if not 0 <= index < len(accessors) or not isinstance(accessors[index], dict):
+        return 0
+    count = accessors[index].get("count")
+    return count if isinstance(count, int) and not isinstance(count, bool) and count > 0 else 0
+
+
+def _check_scene_totals(doc: Document, mesh_nodes: list[int], limits: Limits) -> None:
+    """Vertices, triangles and morph targets over every primitive instance, from the JSON, before decoding."""
+    nodes = doc.items("nodes")
+    per_mesh: dict[int, tuple[int, int, int]] = {}
+    total = [0, 0, 0]
+    for n in mesh_nodes:
+        mi = nodes[n]["mesh"]
+        mesh = doc.item("meshes", mi, f"nodes[{n}].mesh")
+        if mi not in per_mesh:
+            v_sum = f_sum = t_sum = 0
+            plist = mesh.get("primitives")
+            for prim in plist if isinstance(plist, list) else []:
+                if not isinstance(prim, dict):
+                    continue
+                attrs = prim.get("attributes")
+                v = _declared_count(doc, attrs.get("POSITION")) if isinstance(attrs, dict) else 0
+                k = _declared_count(doc, prim["indices"]) if "indices" in prim else v
+                f = k // 3 if prim.get("mode", 4) == 4 else max(k - 2, 0)
+                targets = prim.get("targets", [])
+                v_sum, f_sum = v_sum + v, f_sum + f
+                t_sum += len(targets) if isinstance(targets, list) else 0
+            per_mesh[mi] = (v_sum, f_sum, t_sum)
+        for i, x in enumerate(per_mesh[mi]):
+            total[i] += x
+    for name, value in zip(("vertices", "triangles", "morph_targets"), total, strict=True):
+        if value > getattr(limits, name):
+            raise limits.exceeded(
+                name, value, f"the scene's {name.replace('_', ' ')} over all mesh instances", doc.path
+            )
+
+
+def _check_coordinates(p: _Prim, limits: Limits, path: str) -> None:
+    if not np.all(np.abs(p.positions) <= limits.coordinate):
+        raise GLTFError(
+            f"meshes[{p.mesh}].primitives[{p.index}] under nodes[{p.node}] has world coordinates beyond "
+            f"{limits.coordinate:g} (Limits.coordinate)",
+            path,
+        )
+
+
 def _read_primitive(
-    doc: Document, mi: int, pi: int, prim: dict, node_i: int, mesh_weights: list[float] | None
+    doc: Document,
+    mi: int,
+    pi: int,
+    prim: dict,
+    node_i: int,
+    mesh_weights: list[float] | None,
+    accessor: _Accessors | None = None,
 ) -> _Prim:
     w = f"meshes[{mi}].primitives[{pi}]"
     path = doc.path
+    decode = accessor if accessor is not None else _Accessors(doc)
     mode = prim.get("mode", 4)
     if mode in (0, 1, 2, 3):
         kind = {0: "POINTS", 1: "LINES", 2: "LINE_LOOP", 3: "LINE_STRIP"}[mode]
@@ -203,7 +391,7 @@ def _read_primitive(
         raise GLTFError(f"{w} has no POSITION attribute", path)
 
     def attr(name: str, width: int) -> np.ndarray:
-        a = doc.accessor(attrs[name], f"{w}.attributes.{name}")
+        a = decode(attrs[name], f"{w}.attributes.{name}")
         if a.ndim != 2 or a.shape[1] != width:
             raise GLTFError(f"{w}.attributes.{name} must be VEC{width}, got shape {a.shape[1:]}", path)
         if name != "POSITION" and len(a) != len(pos):
@@ -227,12 +415,12 @@ def _read_primitive(
             if not isinstance(tgt, dict):
                 raise GLTFError(f"{w}.targets[{t}] is not a JSON object", path)
             if tw and "POSITION" in tgt:
-                pos += tw * _target(doc, tgt, "POSITION", f"{w}.targets[{t}]", V)
+                pos += tw * _target(doc, decode, tgt, "POSITION", f"{w}.targets[{t}]", V)
             if tw and "NORMAL" in tgt and normals is not None:
-                normals = normals + tw * _target(doc, tgt, "NORMAL", f"{w}.targets[{t}]", V)
+                normals = normals + tw * _target(doc, decode, tgt, "NORMAL", f"{w}.targets[{t}]", V)
 
     if "indices" in prim:
-        idx = doc.accessor(prim["indices"], f"{w}.indices")
+        idx = decode(prim["indices"], f"{w}.indices")
         if idx.ndim != 1 or idx.dtype.kind != "i":
             raise GLTFError(f"{w}.indices must be a SCALAR unsigned integer accessor", path)
         if len(idx) and (idx.min() < 0 or idx.max() >= V):
@@ -270,8 +458,8 @@ def _attrs_is_int(doc: Document, index: object) -> bool:
     return not acc.get("normalized", False) and acc.get("componentType") in (5121, 5123, 5125)
 
 
-def _target(doc: Document, tgt: dict, name: str, where: str, V: int) -> np.ndarray:
-    a = doc.accessor(tgt[name], f"{where}.{name}")
+def _target(doc: Document, decode: _Accessors, tgt: dict, name: str, where: str, V: int) -> np.ndarray:
+    a = decode(tgt[name], f"{where}.{name}")
     if a.shape != (V, 3):
         raise GLTFError(f"{where}.{name} must be VEC3 with {V} elements, got {a.shape}", doc.path)
     return a
@@ -349,14 +537,27 @@ def _number(x: object, where: str, path: str) -> float:
 
 
 def _skeleton(
-    doc: Document, skins_used: list[int], parent: np.ndarray, world: np.ndarray, notes: list[str]
+    doc: Document,
+    skins_used: list[int],
+    parent: np.ndarray,
+    world: np.ndarray,
+    notes: list[str],
+    limits: Limits = DEFAULT_LIMITS,
 ) -> tuple[Skeleton, dict[int, int], dict[int, np.ndarray]]:
     """The union of the skins' joints as one topologically sorted skeleton.
 
     Returns it, node index → joint index, and skin index → its joints' skeleton indices.
+    Inverse bind matrices that are singular, all zero or beyond ``limits.coordinate`` are
+    refused, naming the skin and the joint.
     """
     ibm_of: dict[int, np.ndarray] = {}
     skin_nodes: dict[int, list[int]] = {}
+    n_joints = 0
+    for s in skins_used:
+        jl = doc.item("skins", s, f"skins[{s}]").get("joints")
+        n_joints += len(jl) if isinstance(jl, list) else 0
+    if n_joints > limits.joints:
+        raise limits.exceeded("joints", n_joints, "the joints of the scene's skins", doc.path)
     for s in skins_used:
         w = f"skins[{s}]"
         skin = doc.item("skins", s, w)
@@ -371,6 +572,7 @@ def _skeleton(
             ibm = doc.accessor(skin["inverseBindMatrices"], f"{w}.inverseBindMatrices")
             if ibm.shape != (len(jl), 4, 4):
                 raise GLTFError(f"{w}.inverseBindMatrices must be {len(jl)} MAT4, got {ibm.shape}", doc.path)
+            _check_inverse_binds(doc, ibm, jl, w, limits)
         else:
             ibm = np.tile(np.eye(4), (len(jl), 1, 1))
         for j, m in zip(jl, ibm, strict=True):
@@ -419,13 +621,38 @@ def _skeleton(
     return sk, index, remap
 
 
-def load_character(path: str | os.PathLike) -> Character:
+def _check_inverse_binds(doc: Document, ibm: np.ndarray, jl: list[int], w: str, limits: Limits) -> None:
+    """Refuse inverse bind matrices that are all zero, singular or beyond ``limits.coordinate``."""
+    linear = ibm[:, :3, :3]
+    scale = np.abs(linear).max(axis=(1, 2))
+    det = np.abs(np.linalg.det(linear))
+    # Relative to the matrix's own scale, so a tiny uniform scale (0.01 units) is not "singular".
+    singular = (scale == 0) | (det <= 1e-12 * scale**3)
+    huge = ~np.all(np.abs(ibm) <= limits.coordinate, axis=(1, 2))
+    for bad, what in (
+        (huge, f"has an entry beyond {limits.coordinate:g} (Limits.coordinate)"),
+        (singular, "is singular"),
+    ):
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            j = jl[k]
+            name = doc.items("nodes")[j].get("name")
+            label = f" {name!r}" if isinstance(name, str) and name else ""
+            zero = " (all zero)" if what == "is singular" and scale[k] == 0 else ""
+            raise GLTFError(f"{w}.inverseBindMatrices[{k}] of joint nodes[{j}]{label} {what}{zero}", doc.path)
+
+
+def load_character(path: str | os.PathLike, *, limits: Limits | None = None) -> Character:
     """Load every triangle primitive of a glTF file's scene as one world-space :class:`Character`.
 
     Parameters
     ----------
     path : str or os.PathLike
-        A ``.glb`` or ``.gltf`` file.
+        A ``.glb`` or ``.gltf`` file (a regular file; it and what it references are
+        read within ``limits.bytes``).
+    limits : Limits, optional
+        Bounds on the whole scene (:data:`DEFAULT_LIMITS` when omitted); raise one with
+        e.g. ``limits=Limits(vertices=10**8)``.
 
     Returns
     -------
@@ -436,7 +663,8 @@ def load_character(path: str | os.PathLike) -> Character:
     Raises
     ------
     GLTFError
-        Naming the file, for anything it cannot read.
+        Naming the file, for anything it cannot read, and for a scene over a limit (the
+        message names the limit and how to raise it).
 
     Examples
     --------
@@ -448,10 +676,23 @@ def load_character(path: str | os.PathLike) -> Character:
     >>> load_character(out).n_faces
     4
     """
-    return character_from_document(read_document(path))
+    limits = DEFAULT_LIMITS if limits is None else limits
+    spath = os.fspath(path)
+    try:
+        st = os.stat(path)
+    except OSError as exc:
+        raise GLTFError(f"cannot read file ({exc.strerror or exc})", spath) from None
+    if not stat.S_ISREG(st.st_mode):
+        raise GLTFError("is not a regular file (a FIFO, socket, device or folder); refused", spath)
+    if st.st_size > limits.bytes:
+        raise limits.exceeded("bytes", st.st_size, "the file's size", spath)
+    hint = "raise it with load_character(path, limits=Limits(bytes=...))"
+    with read_budget(limits.bytes - st.st_size, limits.bytes, hint):
+        doc = read_document(path)
+    return character_from_document(doc, limits=limits)
 
 
-def character_from_document(doc: Document) -> Character:
+def character_from_document(doc: Document, *, limits: Limits | None = None) -> Character:
     """The :class:`Character` of an already parsed document (see :func:`load_character`).
 
     The document may be one rewritten in memory, for example posed by an animation
@@ -461,6 +702,8 @@ def character_from_document(doc: Document) -> Character:
     ----------
     doc : Document
         JSON and buffers, as :func:`rigkit.gltf.container.read_document` returns them.
+    limits : Limits, optional
+        As for :func:`load_character` (:data:`DEFAULT_LIMITS` when omitted).
 
     Returns
     -------
@@ -479,7 +722,8 @@ def character_from_document(doc: Document) -> Character:
     >>> float(character_from_document(doc).vertices[:, 2].min())
     5.0
     """
-    parent, world = _node_graph(doc)
+    limits = DEFAULT_LIMITS if limits is None else limits
+    parent, world = _node_graph(doc, limits)
     notes: list[str] = []
     order = _scene_nodes(doc, parent)
     nodes = doc.items("nodes")
@@ -490,7 +734,11 @@ def character_from_document(doc: Document) -> Character:
             doc.item("skins", nodes[n]["skin"], f"nodes[{n}].skin")
             if nodes[n]["skin"] not in skins_used:
                 skins_used.append(nodes[n]["skin"])
-    skeleton, joint_of_node, remap = _skeleton(doc, skins_used, parent, world, notes) if skins_used else (None, {}, {})
+    _check_scene_totals(doc, mesh_nodes, limits)
+    skeleton, joint_of_node, remap = (
+        _skeleton(doc, skins_used, parent, world, notes, limits) if skins_used else (None, {}, {})
+    )
+    decode = _Accessors(doc)
 
     prims: list[_Prim] = []
     for n in mesh_nodes:
@@ -506,8 +754,9 @@ def character_from_document(doc: Document) -> Character:
         for pi, prim in enumerate(plist):
             if not isinstance(prim, dict):
                 raise GLTFError(f"meshes[{mi}].primitives[{pi}] is not a JSON object", doc.path)
-            p = _read_primitive(doc, mi, pi, prim, n, mw)
+            p = _read_primitive(doc, mi, pi, prim, n, mw, decode)
             _pose_primitive(doc, p, node, n, world, parent, skeleton, joint_of_node, remap, notes)
+            _check_coordinates(p, limits, doc.path)
             prims.append(p)
     if not prims:
         raise GLTFError("the scene has no mesh primitives", doc.path)
