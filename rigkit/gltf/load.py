@@ -687,9 +687,8 @@ def load_character(path: str | os.PathLike, *, limits: Limits | None = None) -> 
     if st.st_size > limits.bytes:
         raise limits.exceeded("bytes", st.st_size, "the file's size", spath)
     hint = "raise it with load_character(path, limits=Limits(bytes=...))"
-    with read_budget(limits.bytes - st.st_size, limits.bytes, hint):
-        doc = read_document(path)
-    return character_from_document(doc, limits=limits)
+    with read_budget(limits.bytes - st.st_size, limits.bytes, hint):  # buffers and image files alike
+        return character_from_document(read_document(path), limits=limits)
 
 
 def character_from_document(doc: Document, *, limits: Limits | None = None) -> Character:
