@@ -108,16 +108,38 @@ def test_instancing_bomb_under_a_small_address_space(tmp_path):
     assert "Limits.vertices" in r.stdout
 
 
+def test_many_zero_filled_morph_targets_fail_before_decoding_gigabytes(tmp_path):
+    count, targets = (1 << 20) // 12, 1100  # each target's zeros are 2 MiB decoded; 2.3 GB together
+    accessors = [{"componentType": 5126, "type": "VEC3", "count": count} for _ in range(targets + 1)]
+    prim = {"attributes": {"POSITION": 0}, "targets": [{"POSITION": t + 1} for t in range(targets)]}
+    doc = {"accessors": accessors, "meshes": [{"primitives": [prim], "weights": [1.0] * targets}]}
+    path = _write(tmp_path / "morphs.gltf", {**doc, "nodes": [{"mesh": 0}]})
+    start = time.perf_counter()
+    with pytest.raises(
+        GLTFError, match=r"meshes\[0\]\.primitives\[0\]\.targets\[\d+\]\.POSITION .* Limits\.decoded_bytes"
+    ):
+        load_character(path)
+    assert time.perf_counter() - start < 10.0
+
+
 def test_limits_are_raisable_and_each_total_is_checked(tmp_path):
     b = BufferBuilder()
     mesh = _triangle(b, targets=2)
     nodes = [{"mesh": 0} for _ in range(4)]
     path = _write(tmp_path / "four.gltf", {"meshes": [mesh], "nodes": nodes, "scenes": [{"nodes": [0, 1, 2, 3]}]}, b)
     assert load_character(path).n_faces == 4
-    for name, value, total in [("vertices", 11, 12), ("triangles", 3, 4), ("morph_targets", 7, 8), ("nodes", 3, 4)]:
+    checks = [
+        ("vertices", 11, 12),
+        ("triangles", 3, 4),
+        ("morph_targets", 7, 8),
+        ("nodes", 3, 4),
+        ("decoded_bytes", 71, 72),
+    ]
+    for name, value, total in checks:
         with pytest.raises(GLTFError, match=rf"{total:,} is more than Limits\.{name} = {value:,}; raise it"):
             load_character(path, limits=Limits(**{name: value}))
-    assert load_character(path, limits=Limits(vertices=12, triangles=4, morph_targets=8, nodes=4)).n_faces == 4
+    exact = Limits(vertices=12, triangles=4, morph_targets=8, nodes=4, decoded_bytes=72)
+    assert load_character(path, limits=exact).n_faces == 4
     with pytest.raises(GLTFError, match=r"Limits\.bytes"):
         load_character(path, limits=Limits(bytes=100))
     with pytest.raises(Exception, match="positive"):
@@ -127,7 +149,7 @@ def test_limits_are_raisable_and_each_total_is_checked(tmp_path):
 def test_defaults_are_documented_and_met_by_no_real_character():
     assert Limits() == DEFAULT_LIMITS
     doc = Limits.__doc__ or ""
-    for name in ("vertices", "triangles", "morph_targets", "joints", "nodes", "bytes", "depth", "coordinate"):
+    for name in ("vertices", "triangles", "morph_targets", "joints", "nodes", "bytes", "decoded_bytes", "depth"):
         assert name in doc
     from support.gltf_build import shared_model
 

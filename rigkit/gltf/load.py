@@ -35,6 +35,7 @@ from scipy.spatial.transform import Rotation
 
 from rigkit.algebra import rigid_matrix
 from rigkit.errors import GLTFError, InputError
+from rigkit.gltf.accessors import TYPE_SHAPES
 from rigkit.gltf.container import Document, read_document
 from rigkit.gltf.skinning import compact_influences, skin_points
 from rigkit.gltf.uris import load_uri, read_budget
@@ -83,6 +84,11 @@ class Limits:
     bytes : int
         Bytes read from disk: the file itself plus every buffer and image file it
         references (default 2 GiB).
+    decoded_bytes : int
+        Bytes of the arrays decoded from accessors, as float64/int64, each accessor once
+        however often it is used (default 1 GiB; CesiumMan decodes under 1 MB). This
+        bounds what zero-filled or sparse accessors, many morph targets or many
+        ``JOINTS_n`` sets could otherwise make a small file allocate.
     depth : int
         Levels of the node hierarchy (default 4,096; a long tail or rope has a few hundred).
     coordinate : float
@@ -104,6 +110,7 @@ class Limits:
     joints: int = 10_000
     nodes: int = 100_000
     bytes: int = 1 << 31
+    decoded_bytes: int = 1 << 30
     depth: int = MAX_NODE_DEPTH
     coordinate: float = 1e12
 
@@ -299,17 +306,29 @@ class _Prim:
 class _Accessors:
     """Decodes each accessor once per load: primitives, nodes and morph targets share them.
 
-    The arrays are read-only, so a caller that wants to change one copies it first.
+    The arrays are read-only, so a caller that wants to change one copies it first. The
+    declared size of each new accessor (as decoded, 8 bytes a component) is added up and
+    checked against ``limits.decoded_bytes`` before it is decoded.
     """
 
-    def __init__(self, doc: Document) -> None:
+    def __init__(self, doc: Document, limits: Limits = DEFAULT_LIMITS) -> None:
         self.doc = doc
+        self.limits = limits
         self.cache: dict[int, np.ndarray] = {}
+        self.decoded = 0
 
     def __call__(self, index: object, where: str) -> np.ndarray:
         key = index if isinstance(index, int) and not isinstance(index, bool) else None
         if key is not None and key in self.cache:
             return self.cache[key]
+        atype = _declared(self.doc, index, "type")
+        shape = TYPE_SHAPES.get(atype, ()) if isinstance(atype, str) else ()
+        size = _declared_count(self.doc, index) * int(np.prod(shape, dtype=np.int64)) * 8
+        if self.decoded + size > self.limits.decoded_bytes:
+            raise self.limits.exceeded(
+                "decoded_bytes", self.decoded + size, f"decoding {where} (arrays decoded so far)", self.doc.path
+            )
+        self.decoded += size
         a = self.doc.accessor(index, where)
         a.setflags(write=False)
         if key is not None:
@@ -317,15 +336,21 @@ class _Accessors:
         return a
 
 
-def _declared_count(doc: Document, index: object) -> int:
-    """An accessor's declared ``count`` read from the JSON alone (0 when malformed: decoding reports it)."""
+def _declared(doc: Document, index: object, key: str) -> object:
+    """A field of ``accessors[index]`` read from the JSON alone (None when absent or malformed)."""
     accessors = doc.json.get("accessors")
     if isinstance(index, bool) or not isinstance(index, int) or not isinstance(accessors, list):
-        return 0
+        return None
     if not 0 <= index < len(accessors) or not isinstance(accessors[index], dict):
-        return 0
-    count = accessors[index].get("count")
-    return count if isinstance(count, int) and not isinstance(count, bool) and count > 0 else 0
+        return None
+    value = accessors[index].get(key)
+    return value if isinstance(value, (int, str)) and not isinstance(value, bool) else None
+
+
+def _declared_count(doc: Document, index: object) -> int:
+    """An accessor's declared ``count`` (0 when malformed: decoding reports it)."""
+    count = _declared(doc, index, "count")
+    return count if isinstance(count, int) and count > 0 else 0
 
 
 def _check_scene_totals(doc: Document, mesh_nodes: list[int], limits: Limits) -> None:
@@ -737,7 +762,7 @@ def character_from_document(doc: Document, *, limits: Limits | None = None) -> C
     skeleton, joint_of_node, remap = (
         _skeleton(doc, skins_used, parent, world, notes, limits) if skins_used else (None, {}, {})
     )
-    decode = _Accessors(doc)
+    decode = _Accessors(doc, limits)
 
     prims: list[_Prim] = []
     for n in mesh_nodes:
