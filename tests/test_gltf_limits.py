@@ -197,10 +197,13 @@ def test_a_file_larger_than_byte_length_is_read_only_as_far_as_needed(tmp_path):
         f.write(b"abcdefgh")
     data, mime = load_uri("big.bin", tmp_path, "m.gltf", "buffers[0]", length=8)
     assert data == b"abcdefgh" and mime is None
-    # A buffer whose file is over the read budget is refused before it is read.
+    # Through the loader the 3 GiB file is never read whole: refused against the read budget
+    # while read_document reads buffer files whole, read only as far as byteLength once it
+    # passes length=byteLength to load_uri (then the file just has no meshes).
     gltf = _write(tmp_path / "m.gltf", {"buffers": [{"byteLength": 8, "uri": "big.bin"}]})
     start = time.perf_counter()
-    with pytest.raises(GLTFError, match=r"buffers\[0\]: reading 3,221,225,472 bytes of 'big.bin' goes over Limits"):
+    over = r"buffers\[0\]: reading 3,221,225,472 bytes of 'big.bin' goes over Limits\.bytes"
+    with pytest.raises(GLTFError, match=rf"{over}|the scene has no mesh primitives"):
         load_character(gltf)
     assert time.perf_counter() - start < 2.0
 
