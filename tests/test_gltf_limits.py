@@ -265,6 +265,24 @@ def test_deep_joint_chains_load_or_fail_cleanly(tmp_path, reverse):
     assert len(load_character(too_deep, limits=Limits(depth=5000)).skeleton.names) == 4106
 
 
+def test_meshes_down_a_deep_hierarchy_find_their_joint_in_linear_time(tmp_path):
+    """4,000 nested mesh nodes under one joint: each finds the joint without walking up the chain."""
+    depth = 4000
+    b = BufferBuilder()
+    meshes = [_triangle(b, skinned=True), _triangle(b)]
+    nodes: list[dict] = [{"name": "root", "children": [1]}]
+    for i in range(1, depth):
+        nodes.append({"mesh": 1, "translation": [0.0, 0.001, 0.0], **({"children": [i + 1]} if i + 1 < depth else {})})
+    nodes.append({"mesh": 0, "skin": 0})
+    doc = {"meshes": meshes, "nodes": nodes, "skins": [{"joints": [0]}], "scenes": [{"nodes": [0, depth]}]}
+    path = _write(tmp_path / "nested.gltf", doc, b)
+    start = time.perf_counter()
+    c = load_character(path)
+    assert time.perf_counter() - start < 20.0
+    assert c.n_faces == depth and c.joints is not None and not c.joints.any()
+    assert c.vertices[:, 1].max() == pytest.approx(1 + 0.001 * (depth - 1))
+
+
 def test_shared_accessors_and_morph_targets_are_decoded_once(tmp_path, monkeypatch):
     b = BufferBuilder()
     mesh = _triangle(b, targets=3)

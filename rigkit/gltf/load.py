@@ -234,6 +234,27 @@ def _node_graph(doc: Document, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndar
     return parent, world
 
 
+def _nearest_ancestor_in(parent: np.ndarray, marked: set[int]) -> np.ndarray:
+    """(N,) each node's nearest proper ancestor in ``marked`` (−1 when none), in one linear pass.
+
+    ``parent`` must be a forest (:func:`_node_graph` checks it); nodes are visited parents
+    first, so each one reads its parent's answer instead of walking up the hierarchy.
+    """
+    n_nodes = len(parent)
+    kids: list[list[int]] = [[] for _ in range(n_nodes)]
+    for c, p in enumerate(parent.tolist()):
+        if p != -1:
+            kids[p].append(c)
+    above = np.full(n_nodes, -1, dtype=np.int64)
+    stack = [int(r) for r in np.flatnonzero(parent == -1)]
+    while stack:
+        n = stack.pop()
+        for c in kids[n]:
+            above[c] = n if n in marked else above[n]
+            stack.append(c)
+    return above
+
+
 def _scene_nodes(doc: Document, parent: np.ndarray) -> list[int]:
     """Nodes of the default scene in depth-first order (all root nodes when there are no scenes)."""
     scenes = doc.items("scenes")
@@ -608,11 +629,10 @@ def _skeleton(
     # Each joint's parent is its nearest joint ancestor (non-joint nodes in between are
     # folded into the world transforms). Keep the skins' joint order where it already
     # lists parents first; otherwise move the fewest joints needed (a stable topological sort).
+    above = _nearest_ancestor_in(parent, joint_nodes)
+
     def joint_parent(n: int) -> int:
-        p = int(parent[n])
-        while p != -1 and p not in joint_nodes:
-            p = int(parent[p])
-        return p
+        return int(above[n])
 
     listed = list(dict.fromkeys(j for s in skins_used for j in skin_nodes[s]))
     jparent = {n: joint_parent(n) for n in listed}
@@ -763,6 +783,7 @@ def character_from_document(doc: Document, *, limits: Limits | None = None) -> C
         _skeleton(doc, skins_used, parent, world, notes, limits) if skins_used else (None, {}, {})
     )
     decode = _Accessors(doc, limits)
+    joint_above = _nearest_ancestor_in(parent, set(joint_of_node)) if skeleton is not None else parent
 
     prims: list[_Prim] = []
     for n in mesh_nodes:
@@ -779,7 +800,7 @@ def character_from_document(doc: Document, *, limits: Limits | None = None) -> C
             if not isinstance(prim, dict):
                 raise GLTFError(f"meshes[{mi}].primitives[{pi}] is not a JSON object", doc.path)
             p = _read_primitive(doc, mi, pi, prim, n, mw, decode)
-            _pose_primitive(doc, p, node, n, world, parent, skeleton, joint_of_node, remap, notes)
+            _pose_primitive(doc, p, node, n, world, joint_above, skeleton, joint_of_node, remap, notes)
             _check_coordinates(p, limits, doc.path)
             prims.append(p)
     if not prims:
@@ -793,13 +814,16 @@ def _pose_primitive(
     node: dict,
     n: int,
     world: np.ndarray,
-    parent: np.ndarray,
+    joint_above: np.ndarray,
     skeleton: Skeleton | None,
     joint_of_node: dict[int, int],
     remap: dict[int, np.ndarray],
     notes: list[str],
 ) -> None:
-    """Move a primitive's attributes to world space; express its influences in skeleton joints."""
+    """Move a primitive's attributes to world space; express its influences in skeleton joints.
+
+    ``joint_above`` holds each node's nearest joint ancestor (:func:`_nearest_ancestor_in`).
+    """
     w = f"meshes[{p.mesh}].primitives[{p.index}]"
     if "skin" in node and p.joints is not None:
         # _skeleton covers every skin a node uses, and JOINTS_n always come with WEIGHTS_n.
@@ -836,9 +860,7 @@ def _pose_primitive(
     p.joints = p.weights = None
     if skeleton is not None:
         # An unskinned mesh under a joint moves rigidly with that joint.
-        a = n
-        while a != -1 and a not in joint_of_node:
-            a = int(parent[a])
+        a = n if n in joint_of_node else int(joint_above[n])
         if a != -1:
             V = len(p.positions)
             p.joints = np.full((V, 1), joint_of_node[a], dtype=np.int64)
