@@ -21,20 +21,19 @@ from __future__ import annotations
 import json
 import os
 import struct
-from contextlib import ExitStack
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO, NoReturn
-from urllib.parse import quote
+from urllib.parse import quote, unquote
 
 import numpy as np
 
-from rigkit.atomic import atomic_write
+from rigkit.atomic import Transaction, current_transaction, transaction
 from rigkit.errors import ExportError, GLTFError
 from rigkit.gltf.accessors import BufferBuilder, read_accessor
 from rigkit.gltf.uris import load_uri
 
-__all__ = ["GENERATOR", "Document", "read_document", "write_gltf"]
+__all__ = ["GENERATOR", "Document", "read_document", "unrelated_sidecar", "write_gltf"]
 
 GENERATOR = "rigkit"
 GLB_MAGIC = b"glTF"
@@ -233,8 +232,11 @@ def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -
     ----------
     path : str or os.PathLike
         ``.glb``: one file (JSON chunk + BIN chunk). ``.gltf``: the JSON plus ``<stem>.bin``
-        beside it. Both are written through :func:`rigkit.atomic.atomic_write`, so a failure
-        leaves no partial file and keeps whatever was there before.
+        beside it. The files join the open :func:`rigkit.atomic.transaction` (else one of
+        their own) and are committed together, the ``.gltf`` JSON last, so a failure leaves
+        no partial file and keeps whatever was there before. An existing ``<stem>.bin`` that
+        is not the buffer of an earlier export of this ``.gltf`` is refused
+        (:func:`unrelated_sidecar`).
     document : dict
         The glTF JSON without ``asset``, ``buffers``, ``bufferViews`` and ``accessors``,
         which are filled in here (from ``buffer``); ``document`` is updated in place.
@@ -249,7 +251,8 @@ def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -
     Raises
     ------
     ExportError
-        For a wrong suffix, a missing folder or a non-finite number in the JSON.
+        For a wrong suffix, a missing folder, an unrelated ``<stem>.bin`` in the way or a
+        non-finite number in the JSON.
 
     Examples
     --------
@@ -274,15 +277,24 @@ def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -
         else:
             document.pop(key, None)
     document.pop("buffers", None)
-    if suffix == ".glb":
+    if blob_len and suffix == ".gltf" and (other := unrelated_sidecar(p)) is not None:
+        raise ExportError(f"{other} exists and is not the buffer of an earlier export of this file; move it", path)
+    tx = current_transaction()
+    if tx is None:
+        with transaction() as tx:
+            return _write_files(tx, p, document, buffer, blob_len)
+    return _write_files(tx, p, document, buffer, blob_len)
+
+
+def _write_files(tx: Transaction, p: Path, document: dict, buffer: BufferBuilder, blob_len: int) -> int:
+    if p.suffix.lower() == ".glb":
         if blob_len:
             document["buffers"] = [{"byteLength": blob_len}]
         js = _document_json(document)
         js += b" " * (-len(js) % 4)
         total = 12 + 8 + len(js) + ((8 + blob_len) if blob_len else 0)
-        with atomic_write(p) as fh:
-            fh.write(struct.pack("<4sII", GLB_MAGIC, 2, total))
-            fh.write(struct.pack("<II", len(js), CHUNK_JSON))
+        with tx.open(p) as fh:
+            fh.write(struct.pack("<4sII", GLB_MAGIC, 2, total) + struct.pack("<II", len(js), CHUNK_JSON))
             fh.write(js)
             if blob_len:
                 fh.write(struct.pack("<II", blob_len, CHUNK_BIN))
@@ -292,13 +304,57 @@ def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -
     if blob_len:
         document["buffers"] = [{"uri": quote(bin_path.name), "byteLength": blob_len}]
     js = _document_json(document)
-    with ExitStack() as stack:
-        fj = stack.enter_context(atomic_write(p))
-        if blob_len:
-            fb = stack.enter_context(atomic_write(bin_path))
+    if blob_len:
+        with tx.open(bin_path) as fb:
             _write_chunks(fb, buffer)
-        fj.write(js)
+    tx.write(p, js)  # the commit renames the .gltf JSON last
     return len(js) + blob_len
+
+
+def unrelated_sidecar(path: str | os.PathLike) -> Path | None:
+    """The existing ``<stem>.bin`` that writing the ``.gltf`` ``path`` would wrongly replace, if any.
+
+    A ``.bin`` beside ``path`` may be replaced only when it is the buffer of an earlier
+    export of that same ``.gltf``: ``path`` exists, is glTF JSON, and one of its buffers'
+    URIs names the ``.bin``. Any other existing ``.bin`` is someone else's file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The ``.gltf`` to be written (for any other suffix there is no sidecar: None).
+
+    Returns
+    -------
+    pathlib.Path or None
+        The ``.bin`` in the way, or None when there is none or it may be replaced.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = (folder / "take.bin").write_bytes(b"someone else's")
+    >>> unrelated_sidecar(folder / "take.gltf").name
+    'take.bin'
+    >>> buf = BufferBuilder()
+    >>> _ = buf.add_accessor(np.zeros((3, 3), np.float32), minmax=True)
+    >>> _ = write_gltf(folder / "mine.gltf", {"scenes": [{}]}, buf)
+    >>> unrelated_sidecar(folder / "mine.gltf") is None  # an earlier export of mine.gltf
+    True
+    """
+    p = Path(path)
+    if p.suffix.lower() != ".gltf":
+        return None
+    bin_path = p.with_suffix(".bin")
+    if not os.path.lexists(bin_path):
+        return None
+    try:
+        doc = json.loads(p.read_bytes().decode("utf-8").lstrip("\ufeff"))
+        uris = [b.get("uri") for b in doc.get("buffers", []) if isinstance(b, dict)]
+    except (OSError, ValueError, AttributeError, TypeError, RecursionError):
+        return bin_path
+    if any(isinstance(u, str) and not u.startswith("data:") and unquote(u) == bin_path.name for u in uris):
+        return None
+    return bin_path
 
 
 def _write_chunks(fh: BinaryIO, buffer: BufferBuilder) -> None:
