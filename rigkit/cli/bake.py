@@ -12,8 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from rigkit.atomic import write_bytes_atomic
+from rigkit.atomic import signals_clean_up, transaction
 from rigkit.errors import InputError
+from rigkit.gltf.container import unrelated_sidecar
 from rigkit.gltf.validator import find_validator
 from rigkit.gltf.validator import validate as run_validator
 from rigkit.rig import Rig
@@ -27,8 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Rig FILE as the rig file RIG describes (its chains, their limits, deformers and "
         "tracks), pose every frame (FABRIK → key-motor fit → deformer, on the character's "
         "own skeleton) and write the "
-        "animation as glTF. Outputs are written atomically: a failed run leaves existing "
-        "files untouched.",
+        "animation as glTF. The outputs are written to temporaries and committed together "
+        "once all are complete: a failed or interrupted run leaves existing files untouched.",
     )
     p.add_argument("file", metavar="FILE", help="character (.glb or .gltf)")
     p.add_argument("--rig", required=True, metavar="RIG", help="rig description file (TOML; see rigkit.rig.spec)")
@@ -89,28 +90,64 @@ class Progress:
         sys.stderr.flush()
 
 
-def check_outputs(args: argparse.Namespace, inputs: list[str | os.PathLike]) -> None:
-    """Refuse, before any work, outputs that equal each other or an input.
+def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Whether ``a`` and ``b`` name one file, hard links and symlinks included.
 
-    Paths are compared resolved, links included: a run must never overwrite what it reads.
+    ``os.path.samefile`` when both exist, else their resolved paths (``os.path.realpath``)
+    are compared, which sees through symlinks to a file not made yet.
+
+    Parameters
+    ----------
+    a, b : str or os.PathLike
+        The two paths.
+
+    Returns
+    -------
+    bool
+        True when writing one would change the other.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> folder = tempfile.mkdtemp()
+    >>> a, b = os.path.join(folder, "a"), os.path.join(folder, "b")
+    >>> open(a, "w").close()
+    >>> os.link(a, b)
+    >>> same_file(a, b), same_file(a, os.path.join(folder, "c")), same_file(a, os.path.join(folder, ".", "a"))
+    (True, False, True)
     """
-    outs = [("--out", args.out)] + ([("--save-frames", args.save_frames)] if args.save_frames else [])
-    seen: dict[str, str] = {}
-    for flag, path in outs:
-        real = os.path.realpath(path)
-        if real in seen:
-            raise InputError(f"{flag} {path} is the same file as {seen[real]}; give each output its own path")
-        seen[real] = flag
-        for src in inputs:
-            if os.path.realpath(src) == real or (
-                os.path.exists(path) and os.path.exists(src) and os.path.samefile(src, path)
-            ):
-                raise InputError(f"{flag} {path} would overwrite the input {src}; choose another output path")
+    if os.path.exists(a) and os.path.exists(b):
+        return os.path.samefile(a, b)
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def check_outputs(args: argparse.Namespace, inputs: list[str | os.PathLike]) -> None:
+    """Refuse, before any work, outputs that equal each other or an input, or an unrelated ``.bin``.
+
+    Files are compared by :func:`same_file`, so a hard link or a symlink to an input is the
+    input. For a ``.gltf`` ``--out`` its ``<stem>.bin`` is an output too, and an existing one
+    that is not the buffer of an earlier export of that ``.gltf`` is refused
+    (:func:`rigkit.gltf.container.unrelated_sidecar`): a run must never overwrite what it reads
+    or a file it did not make.
+    """
+    outs: list[tuple[str, str]] = [("--out", os.fspath(args.out))]
     if Path(args.out).suffix.lower() == ".gltf":
-        bin_path = Path(args.out).with_suffix(".bin")
+        outs.append((f"--out {args.out} (its .bin)", os.fspath(Path(args.out).with_suffix(".bin"))))
+    if args.save_frames:
+        outs.append(("--save-frames", os.fspath(args.save_frames)))
+    for k, (flag, path) in enumerate(outs):
+        for other_flag, other in outs[:k]:
+            if same_file(path, other):
+                raise InputError(f"{flag} {path} is the same file as {other_flag}; give each output its own path")
         for src in inputs:
-            if os.path.realpath(src) == os.path.realpath(bin_path):
-                raise InputError(f"--out {args.out} would overwrite the input {src} (its .bin); choose another name")
+            if same_file(src, path):
+                raise InputError(f"{flag} {path} would overwrite the input {src}; choose another output path")
+    other_bin = unrelated_sidecar(args.out)
+    if other_bin is not None:
+        raise InputError(
+            f"--out {args.out} would overwrite {other_bin}, which is not the buffer of an earlier export of "
+            "that file; move it or choose another name"
+        )
 
 
 def bake_and_export(rig: Rig, args: argparse.Namespace) -> dict[str, Any]:
@@ -121,21 +158,25 @@ def bake_and_export(rig: Rig, args: argparse.Namespace) -> dict[str, Any]:
         raise InputError(f"--fps must be positive, got {args.fps}")
     if args.duration is not None and not args.duration >= 0:
         raise InputError(f"--duration must be non-negative, got {args.duration}")
+    check_outputs(args, [])  # again, for `rigkit demo` and for files made since
     encoding = args.encoding or rig.spec.encoding
-    frames = rig.bake(fps=args.fps, duration=args.duration, progress=Progress("baking", not args.quiet))
-    t0 = time.perf_counter()
-    report = rig.export(args.out, frames, encoding=encoding)
+    # One transaction: the glTF file(s) and the frames are committed together, after all are
+    # complete; SIGTERM and SIGHUP unwind like Ctrl-C, so no temporary stays behind.
+    with signals_clean_up(), transaction() as tx:
+        frames = rig.bake(fps=args.fps, duration=args.duration, progress=Progress("baking", not args.quiet))
+        t0 = time.perf_counter()
+        report = rig.export(args.out, frames, encoding=encoding)
+        if args.save_frames:
+            buf = io.BytesIO()
+            np.savez(
+                buf,
+                times=frames.times,
+                positions=frames.positions.astype(np.float32),
+                chains=np.array(frames.chains),
+                targets=frames.targets,
+            )
+            tx.write(args.save_frames, buf.getbuffer())
     export_s = time.perf_counter() - t0
-    if args.save_frames:
-        buf = io.BytesIO()
-        np.savez(
-            buf,
-            times=frames.times,
-            positions=frames.positions.astype(np.float32),
-            chains=np.array(frames.chains),
-            targets=frames.targets,
-        )
-        write_bytes_atomic(args.save_frames, buf.getvalue())
     return {"frames": frames, "report": report, "export_s": export_s, "encoding": encoding}
 
 
