@@ -20,6 +20,7 @@ import contextvars
 import io
 import os
 import re
+import secrets
 import signal
 import sys
 import tempfile
@@ -301,6 +302,10 @@ class Transaction:
     def commit(self) -> None:
         """Rename every temporary over its destination (``.gltf`` JSON last), signals held back.
 
+        Should a rename fail part way (a file system error), the files already renamed are
+        put back: each existing destination is first hard-linked to a backup temporary,
+        where the file system allows hard links.
+
         Examples
         --------
         >>> Transaction().commit()  # nothing registered: nothing to do
@@ -309,14 +314,48 @@ class Transaction:
             raise ValueError("the transaction has already ended")
         with _signals_blocked():
             self._done = True
+            backups: dict[str, str | None] = {}  # destination -> its backup (None: it did not exist)
             try:
                 for dest in self.paths:
-                    os.replace(self._temps[dest], dest)
-                    del self._temps[dest]
+                    backups[dest] = self._backup(dest)
+                done = []
+                try:
+                    for dest in self.paths:
+                        os.replace(self._temps[dest], dest)
+                        del self._temps[dest]
+                        done.append(dest)
+                except BaseException:
+                    for dest in reversed(done):
+                        self._restore(dest, backups[dest])
+                    raise
             finally:
+                for backup in backups.values():
+                    if backup:
+                        with contextlib.suppress(OSError):
+                            os.unlink(backup)
                 self._remove_temporaries()
         for folder in self._folders:
             _fsync_folder(folder)
+
+    @staticmethod
+    def _backup(dest: str) -> str | None:
+        if not os.path.lexists(dest):
+            return None
+        folder, name = os.path.split(dest)
+        backup = os.path.join(folder, f".{name}{TEMP_MARK}{os.getpid()}-{secrets.token_hex(4)}.tmp")
+        try:
+            os.link(dest, backup, follow_symlinks=False)
+        except OSError:
+            return "" if os.path.lexists(dest) else None  # no hard links here: no rollback for it
+        return backup
+
+    @staticmethod
+    def _restore(dest: str, backup: str | None) -> None:
+        with contextlib.suppress(OSError):
+            if backup is None:
+                os.unlink(dest)
+            elif backup:
+                os.replace(backup, dest)
 
     def abort(self) -> None:
         """Remove every temporary; the destinations stay as they were.

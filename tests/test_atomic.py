@@ -5,7 +5,8 @@ import stat
 
 import pytest
 
-from rigkit.atomic import atomic_write, write_bytes_atomic
+import rigkit.atomic as atomic
+from rigkit.atomic import TEMP_MARK, atomic_write, transaction, write_bytes_atomic
 
 
 def test_write_replaces_only_on_success(tmp_path):
@@ -26,3 +27,40 @@ def test_permissions_follow_umask(tmp_path):
         assert stat.S_IMODE(p.stat().st_mode) == 0o644
     finally:
         os.umask(old)
+
+
+def test_writes_inside_a_transaction_join_it(tmp_path):
+    a, b = tmp_path / "a.bin", tmp_path / "b.bin"
+    with pytest.raises(RuntimeError), transaction():
+        write_bytes_atomic(a, b"a")
+        with atomic_write(b) as fh:
+            fh.write(b"b")
+        assert sorted(p.name for p in tmp_path.iterdir() if TEMP_MARK not in p.name) == []  # not yet
+        raise RuntimeError("boom")
+    assert os.listdir(tmp_path) == []
+    with transaction():
+        write_bytes_atomic(a, b"a")
+        write_bytes_atomic(b, b"b")
+    assert a.read_bytes() + b.read_bytes() == b"ab" and sorted(os.listdir(tmp_path)) == ["a.bin", "b.bin"]
+
+
+def test_a_rename_failing_in_the_commit_puts_the_renamed_files_back(tmp_path, monkeypatch):
+    old = {"x.bin": b"old bin", "x.gltf": b"old gltf"}
+    for name, data in old.items():
+        write_bytes_atomic(tmp_path / name, data)
+    real, calls = os.replace, []
+
+    def replace(src, dst):
+        calls.append(dst)
+        if len(calls) == 3:  # the .gltf (last), after the .bin and the new .npz went through
+            raise OSError(5, "Input/output error")
+        real(src, dst)
+
+    monkeypatch.setattr(atomic.os, "replace", replace)
+    with pytest.raises(OSError, match="Input/output"), transaction() as tx:
+        tx.write(tmp_path / "x.gltf", b"new gltf")
+        tx.write(tmp_path / "x.bin", b"new bin")
+        tx.write(tmp_path / "new.npz", b"new")
+    monkeypatch.undo()
+    assert [os.path.basename(d) for d in calls] == ["x.bin", "new.npz", "x.gltf", "x.bin"]  # then the .bin back
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old
