@@ -195,7 +195,19 @@ class Transaction:
 
     @property
     def paths(self) -> list[str]:
-        """The destinations registered so far, in commit order (``.gltf`` files last)."""
+        """The destinations registered so far, in commit order (``.gltf`` files last).
+
+        Examples
+        --------
+        >>> import os, tempfile
+        >>> folder = tempfile.mkdtemp()
+        >>> tx = Transaction()
+        >>> for name in ("take.gltf", "take.bin"):
+        ...     _ = tx.path_for(os.path.join(folder, name))
+        >>> [os.path.basename(p) for p in tx.paths]
+        ['take.bin', 'take.gltf']
+        >>> tx.abort()
+        """
         return sorted(self._temps, key=lambda p: p.lower().endswith(".gltf"))
 
     def path_for(self, path: str | os.PathLike) -> str:
