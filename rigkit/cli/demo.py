@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from rigkit.cli.bake import add_output_options, bake_and_export, print_summary
+from rigkit.cli.bake import add_output_options, bake_and_export, check_outputs, print_summary
 from rigkit.rig import default_rig
 
 
@@ -34,6 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Bake the default character's rig and export it; the exit code (1: the validator found errors)."""
+    check_outputs(args, [])  # before the rig is built: a bad --out fails at once
     rig = default_rig(args.detail)
     result = bake_and_export(rig, args)
     return print_summary(rig, result, validate=not args.no_validate)

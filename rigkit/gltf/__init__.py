@@ -13,12 +13,14 @@ The data model itself (Character, Material, Skeleton, PrimitiveRange) lives in
 from __future__ import annotations
 
 from rigkit.gltf.export import ExportReport, export_animation, save_character
-from rigkit.gltf.load import load_character
+from rigkit.gltf.load import DEFAULT_LIMITS, Limits, load_character
 from rigkit.model import Character, Material, PrimitiveRange, Skeleton
 
 __all__ = [
+    "DEFAULT_LIMITS",
     "Character",
     "ExportReport",
+    "Limits",
     "Material",
     "PrimitiveRange",
     "Skeleton",

@@ -193,7 +193,7 @@ def read_document(path: str | os.PathLike) -> Document:
         if isinstance(length, bool) or not isinstance(length, int) or length < 1:
             raise GLTFError(f"{where}.byteLength must be a positive integer, got {length!r}", spath)
         if "uri" in buf:
-            blob, _ = load_uri(buf["uri"], p.parent, spath, where)
+            blob, _ = load_uri(buf["uri"], p.parent, spath, where, length=length)  # no more than byteLength
         elif i == 0 and bin_chunk is not None:
             blob = bin_chunk
         else:
