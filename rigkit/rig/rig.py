@@ -300,22 +300,30 @@ class _Blend:
         #: per chain, the rows of its region in the affected set
         self.rows = tuple(slot[b.region] for b in bindings)
 
-    def apply(self, deltas: np.ndarray | None, changed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Σ_j ω_j D_j p and Σ_j ω_j R_j n (A, 3) for joint deltas (J, 4, 4) (None: rest).
+    def apply(
+        self, deltas: np.ndarray | None, changed: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Σ_j ω_j D_j p and Σ_j ω_j R_j n (A, 3) for joint deltas (J, 4, 4), and the rows that moved.
 
-        ``changed`` (J,) marks the joints that left their rest this frame: only the vertices
-        weighted on one of them are blended, the others keep ω-scaled rest values exactly.
+        ``deltas`` None means the rest pose. ``changed`` (J,) marks the joints that left their
+        rest this frame: only the vertices weighted on one of them are blended, the others keep
+        ω-scaled rest values.
         """
         total = self.w_sum
         p, n = total * self.rest, total * self.rest_normals
+        active: np.ndarray = np.zeros(len(self.rest), dtype=bool)
         if deltas is None:
-            return p, n
-        rows = slice(None) if changed is None else np.flatnonzero((changed[self.idx] & (self.w > 0)).any(axis=1))
+            return p, n, active
+        if changed is None:
+            active[:] = True
+        else:
+            active = np.asarray((changed[self.idx] & (self.w > 0)).any(axis=1))
+        rows = np.flatnonzero(active)
         w, idx = self.w[rows], self.idx[rows]
         m = np.einsum("ak,akij->aij", w, deltas[idx][..., :3, :])  # blended 3×4 rows
         p[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest[rows]) + m[..., 3]
         n[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest_normals[rows])
-        return p, n
+        return p, n, active
 
 
 class Rig:
@@ -893,7 +901,8 @@ class Rig:
         """:meth:`pose` for already checked targets.
 
         ``targets`` holds one per chain, in rig order, None for a chain that keeps its rest
-        pose; ``out`` optionally gives the (V, 3) arrays to write positions and normals into.
+        pose; ``out`` optionally gives the (V, 3) arrays to write positions and normals into,
+        which must hold the rest positions and normals (only what moves is written).
 
         Parameters
         ----------
@@ -1074,28 +1083,36 @@ class Rig:
         bl = self._blend
         if bl.vertices.size == 0:
             return
-        p, nrm = bl.apply(deltas, changed)
+        p, nrm, touched = bl.apply(deltas, changed)
+        at_rest = [
+            c.ik is self._rest_results[b.name] and c.carrier is _IDENTITY
+            for b, c in zip(self.bindings, chains, strict=True)
+        ]
+        for i, still in enumerate(at_rest):
+            if not still:
+                touched[bl.rows[i]] = True
         for i, (b, c) in enumerate(zip(self.bindings, chains, strict=True)):
-            rows = bl.rows[i]
-            s = b.share[:, None]
-            if c.ik is self._rest_results[b.name]:  # the deformer's rest is exact: only the carrier moves it
-                if c.carrier is _IDENTITY:
-                    p[rows] += s * bl.rest[rows]
-                    nrm[rows] += s * bl.rest_normals[rows]
-                else:
-                    p[rows] += s * c.carrier.apply(bl.rest[rows])
-                    nrm[rows] += s * c.carrier.apply_vector(bl.rest_normals[rows])
+            rows, s = bl.rows[i], b.share[:, None]
+            if at_rest[i]:  # the deformer's rest is exact: it adds its share of the rest, where it matters
+                sel = touched[rows]
+                p[rows[sel]] += s[sel] * bl.rest[rows[sel]]
+                nrm[rows[sel]] += s[sel] * bl.rest_normals[rows[sel]]
                 continue
-            d = self.chain_deformer(i, self._kind(i, deformer))
-            dp, dn = d.deform(c.key_logs)
+            if c.ik is self._rest_results[b.name]:  # at rest, carried by its parent
+                dp, dn = bl.rest[rows], bl.rest_normals[rows]
+            else:
+                dp, dn = self.chain_deformer(i, self._kind(i, deformer)).deform(c.key_logs)
             if c.carrier is not _IDENTITY:
                 dp = c.carrier.apply(dp)
                 dn = c.carrier.apply_vector(dn)
             p[rows] += s * dp
             nrm[rows] += s * dn
-        positions[bl.vertices] = p
-        length = np.linalg.norm(nrm, axis=1, keepdims=True)
-        normals[bl.vertices] = np.divide(nrm, length, out=bl.rest_normals.copy(), where=length > 1e-300)
+        # rows nothing moved keep the exact rest values the output arrays hold
+        rows = np.flatnonzero(touched)
+        out = bl.vertices[rows]
+        positions[out] = p[rows]
+        length = np.linalg.norm(nrm[rows], axis=1, keepdims=True)
+        normals[out] = np.divide(nrm[rows], length, out=bl.rest_normals[rows].copy(), where=length > 1e-300)
 
     def reset(self) -> Pose:
         """The rest pose.
