@@ -7,7 +7,7 @@ Rows:
 
 - the embedded default character with all six chains (tail, neck and a front leg moving
   along the default tracks, the other legs holding), goal 1.5;
-- a 50,000-vertex skinned humanoid — CesiumMan (``../shared/models``) subdivided twice,
+- a skinned humanoid — CesiumMan, from the development models the tests use, subdivided twice,
   skin weights interpolated — rigged with both arms and both legs from its ``rigkit init``
   starter rig, goal 1.5;
 - ``rigkit bake``'s work for a 2-chain, 120-frame take on CesiumMan (load, bake, export
@@ -20,6 +20,7 @@ blend: the per-frame work of a game engine's CPU skinning in numpy.
 from __future__ import annotations
 
 import dataclasses
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -33,8 +34,17 @@ from rigkit.rig.limbs import starter_rig_toml
 
 from ._util import best_interleaved, record
 
-MODELS = Path(__file__).resolve().parents[2] / "shared" / "models"
 GOAL = 1.5
+
+
+def models_folder() -> Path:
+    """Where the tests find the real third-party characters (``tests/support/models.py`` says)."""
+    tests = Path(__file__).resolve().parents[1] / "tests"
+    if str(tests) not in sys.path:
+        sys.path.insert(0, str(tests))
+    from support.models import MODELS
+
+    return Path(MODELS)
 
 
 def lbs4(character: Character, rng: np.random.Generator):
@@ -148,7 +158,7 @@ def run(quick: bool) -> list[dict]:
     rows = []
     rig = default_rig(0.4 if quick else 1.0)
     rows.append(frame_row(f"default character, 6 chains ({rig.character.n_vertices:,} v)", rig, n_frames, rounds, rng))
-    cesium = MODELS / "CesiumMan.glb"
+    cesium = models_folder() / "CesiumMan.glb"
     if not cesium.is_file():
         print(f"bench_rig: {cesium} not found; the humanoid rows are skipped")
         return rows
