@@ -13,7 +13,7 @@ own transform is ignored, as the spec says).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -154,7 +154,7 @@ class Skeleton:
     (3, 'foot', [-1, 0, 1])
     """
 
-    __slots__ = ("_inverse_bind", "_names", "_parents", "_rest_world")
+    __slots__ = ("_inverse_bind", "_local_rest", "_names", "_parents", "_rest_world")
 
     def __init__(
         self,
@@ -195,6 +195,10 @@ class Skeleton:
         self._parents = _frozen(parents)
         self._rest_world = _frozen(rest)
         self._inverse_bind = _frozen(inv)
+        local = rest.copy()
+        has = parents >= 0
+        local[has] = np.linalg.inv(rest[parents[has]]) @ rest[has]
+        self._local_rest = _frozen(local)  # the pose of every frame starts from it
 
     names = property(
         lambda self: self._names,
@@ -384,10 +388,7 @@ class Skeleton:
         >>> sk.local_rest()[:, :3, 3].tolist()
         [[0.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, -1.0, 0.0]]
         """
-        out = self._rest_world.copy()
-        has = self._parents >= 0
-        out[has] = np.linalg.inv(self._rest_world[self._parents[has]]) @ self._rest_world[has]
-        return out
+        return self._local_rest.copy()
 
     def descendants(self, j: int) -> np.ndarray:
         """Indices of every joint below joint ``j`` (not ``j`` itself), in topological order.
@@ -417,43 +418,44 @@ class Skeleton:
         below[j] = False
         return np.flatnonzero(below)
 
-    def forward_kinematics(self, local: np.ndarray, world: dict[int, np.ndarray] | None = None) -> np.ndarray:
-        """World transforms (J, 4, 4) from local ones (J, 4, 4), parents first.
+    def pose(self, pinned: Mapping[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        """World transforms with some joints pinned, every other joint following its parent.
 
-        ``world`` optionally pins some joints to given world transforms (the IK-solved joints
-        of a chain); every other joint is its parent's world transform times its local one,
-        so the joints below a pinned one follow it.
+        Joints are visited parents first. A pinned joint takes its given world transform; a
+        joint below a changed one is its parent's world transform times its local rest
+        transform; every other joint keeps its rest transform exactly (bit for bit, so nothing
+        below an unmoved joint moves by rounding).
 
         Parameters
         ----------
-        local : numpy.ndarray
-            (J, 4, 4) each joint's transform relative to its parent (world for roots).
-        world : dict of int to numpy.ndarray, optional
-            (4, 4) world transforms to pin joints to, by index.
+        pinned : mapping of int to numpy.ndarray
+            (4, 4) world transforms of the joints to pin, by index (an IK chain's solved joints).
 
         Returns
         -------
-        numpy.ndarray
+        world : numpy.ndarray
             (J, 4, 4) world transforms.
+        changed : numpy.ndarray
+            (J,) bool, the joints that left their rest transform (pinned or below a pinned one).
 
         Examples
         --------
-        >>> sk = Skeleton(["a", "b"], [-1, 0], np.tile(np.eye(4), (2, 1, 1)))
-        >>> local = sk.local_rest(); local[1, :3, 3] = (0.0, 1.0, 0.0)
-        >>> sk.forward_kinematics(local)[1, :3, 3].tolist()
-        [0.0, 1.0, 0.0]
+        >>> sk = Skeleton(["a", "b", "c"], [-1, 0, -1], np.tile(np.eye(4), (3, 1, 1)))
+        >>> lift = np.eye(4); lift[1, 3] = 1.0
+        >>> world, changed = sk.pose({0: lift})
+        >>> world[1, :3, 3].tolist(), changed.tolist()
+        ([0.0, 1.0, 0.0], [True, True, False])
         """
-        local = np.asarray(local, dtype=np.float64)
-        out = np.empty_like(local)
-        pinned = world or {}
-        for j, p in enumerate(self._parents.tolist()):
+        world = self._rest_world.copy()
+        changed = np.zeros(len(self._names), dtype=bool)
+        for j, parent in enumerate(self._parents.tolist()):
             if j in pinned:
-                out[j] = pinned[j]
-            elif p < 0:
-                out[j] = local[j]
-            else:
-                out[j] = out[p] @ local[j]
-        return out
+                world[j] = pinned[j]
+                changed[j] = True
+            elif parent >= 0 and changed[parent]:
+                world[j] = world[parent] @ self._local_rest[j]
+                changed[j] = True
+        return world, changed
 
     @property
     def rest_positions(self) -> np.ndarray:

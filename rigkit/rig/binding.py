@@ -462,33 +462,6 @@ class ChainBinding:
             raise RigError(f"{where}: {exc}") from None
 
     # ------------------------------------------------------------------ per frame
-    def fit(self, rotations: np.ndarray, positions: np.ndarray) -> SplineFit:
-        """The key-motor fit of a solved pose (see :class:`PoseFit`).
-
-        Parameters
-        ----------
-        rotations : numpy.ndarray
-            (n+1, 3, 3) the IK result's rotations from rest.
-        positions : numpy.ndarray
-            (n+1, 3) the IK result's points (rest space).
-
-        Returns
-        -------
-        SplineFit
-            The fitted key logs, relative to the base.
-
-        Examples
-        --------
-        >>> from rigkit.rig import RigSpec
-        >>> from rigkit.shapes import skinned_tentacle
-        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
-        >>> b = ChainBinding.build(character, spec.chains[0], spec)
-        >>> fit = b.fit(np.repeat(np.eye(3)[None], 7, axis=0), b.rest_points)
-        >>> bool(np.allclose(fit.key_logs, b.rest_fit.key_logs))
-        True
-        """
-        return self.keys_fit.fit(rotations, positions)
-
     def path_motions(self, key_logs: np.ndarray, u: np.ndarray) -> Motor:
         """The path's motion from rest at parameters u, S(u) S̃⁰(u) (rest space).
 

@@ -368,10 +368,8 @@ class Rig:
         self._rest = np.asarray(character.vertices, dtype=np.float64)
         self._rest_normals = np.asarray(character.normals, dtype=np.float64)
         if sk is not None:
-            self._local_rest = sk.local_rest()
             self._rest_world = np.asarray(sk.rest_world)
             self._rest_world_inv = np.linalg.inv(self._rest_world)
-            self._parents = sk.parents.tolist()
         self._path_u = np.linspace(0.0, 1.0, PATH_SAMPLES)
         #: each chain's rest centre line at the path samples, its spline weights, and the line
         #: bound to the rest path (S⁰(u)⁻¹ applied), so a posed path is one exp and one apply
@@ -949,7 +947,7 @@ class Rig:
             moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY
             if b.joint_ids is not None and sk is not None and world is not None and moves:  # world: None iff sk is
                 pinned.update(self._chain_world(b, chain_pose, carrier))
-                world, changed = self._forward(pinned)
+                world, changed = sk.pose(pinned)
         chains = tuple(c for c in solved if c is not None)
         deltas = None if world is None else world @ self._rest_world_inv
         if out is None:
@@ -958,25 +956,6 @@ class Rig:
             positions, normals = out
         self._deform_into(chains, deltas, changed, deformer, positions, normals)
         return Pose(positions, normals, chains, world)
-
-    def _forward(self, pinned: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """World transforms with the chains' joints pinned, and which joints changed.
-
-        Every other joint follows its parent; a joint whose parent kept its rest transform
-        keeps its own exactly (bit for bit, so nothing below an unmoved joint moves).
-        """
-        sk = self.character.skeleton
-        assert sk is not None
-        world = self._rest_world.copy()
-        changed = np.zeros(len(sk), dtype=bool)
-        for j, parent in enumerate(self._parents):
-            if j in pinned:
-                world[j] = pinned[j]
-                changed[j] = True
-            elif parent >= 0 and changed[parent]:
-                world[j] = world[parent] @ self._local_rest[j]
-                changed[j] = True
-        return world, changed
 
     def _carrier(self, b: ChainBinding, world: np.ndarray | None) -> Motor:
         if (
@@ -1024,7 +1003,7 @@ class Rig:
             if cold.error < res.error:
                 res = cold
         positions = np.asarray(res.positions)
-        fit = b.fit(res.rotations(), positions)
+        fit = b.keys_fit.fit(res.rotations(), positions)
         motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
         path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
         return ChainPose(
