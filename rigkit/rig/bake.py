@@ -152,9 +152,8 @@ def bake(
     >>> bool(frames.errors.max() < 1e-3)
     True
     """
-    own = rig.tracks()
     if tracks is None:
-        chosen = own
+        chosen = rig.tracks()
     elif isinstance(tracks, Track):
         chosen = {rig.chain_names[0]: tracks}
     else:
