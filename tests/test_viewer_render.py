@@ -8,7 +8,8 @@ import sys
 import numpy as np
 import pytest
 
-from rigkit.viewer.baked import animation_duration, character_at, sample
+from rigkit.gltf.animation import sample
+from rigkit.viewer.baked import animation_duration, character_at
 from support.viewer_double import TentacleRig
 
 

@@ -49,6 +49,7 @@ __all__ = [
     "Limits",
     "character_from_document",
     "load_character",
+    "node_hierarchy",
     "node_matrix",
     "read_document",
     "triangulate",
@@ -736,6 +737,59 @@ def load_character(path: str | os.PathLike, *, limits: Limits | None = None) -> 
         return character_from_document(read_document(path), limits=limits)
 
 
+def _skins_used(doc: Document, mesh_nodes: list[int]) -> list[int]:
+    """The skins the scene's mesh nodes use, in first-use order (indices checked)."""
+    nodes = doc.items("nodes")
+    used: list[int] = []
+    for n in mesh_nodes:
+        if "skin" in nodes[n]:
+            doc.item("skins", nodes[n]["skin"], f"nodes[{n}].skin")
+            if nodes[n]["skin"] not in used:
+                used.append(nodes[n]["skin"])
+    return used
+
+
+def node_hierarchy(doc: Document, *, limits: Limits | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each node's parent, and the node of each joint of the character's skeleton.
+
+    The joints are in the order of :attr:`Character.skeleton` as :func:`character_from_document`
+    builds it (the union of the scene's skins, parents first), so a node-space pose (an
+    animation's) can be read out per joint.
+
+    Parameters
+    ----------
+    doc : Document
+        A parsed glTF file.
+    limits : Limits, optional
+        As for :func:`load_character`.
+
+    Returns
+    -------
+    parent : numpy.ndarray
+        (N,) int64, each node's parent node (−1 for a root); the graph is checked to be a forest.
+    joints : numpy.ndarray
+        (J,) int64 node indices, empty when the scene has no skin.
+
+    Examples
+    --------
+    >>> nodes = [{"children": [1]}, {"translation": [0.0, 1.0, 0.0]}, {"mesh": 0, "skin": 0}]
+    >>> gl = {"asset": {"version": "2.0"}, "nodes": nodes, "scenes": [{"nodes": [0, 2]}],
+    ...       "skins": [{"joints": [1, 0]}], "meshes": [{"primitives": []}]}
+    >>> parent, joints = node_hierarchy(Document(gl, [], "x.gltf", Path("."), 0))
+    >>> parent.tolist(), joints.tolist()
+    ([-1, 0, -1], [0, 1])
+    """
+    limits = DEFAULT_LIMITS if limits is None else limits
+    parent, world = _node_graph(doc, limits)
+    nodes = doc.items("nodes")
+    used = _skins_used(doc, [n for n in _scene_nodes(doc, parent) if "mesh" in nodes[n]])
+    if not used:
+        return parent, np.zeros(0, dtype=np.int64)
+    _, joint_of_node, _ = _skeleton(doc, used, parent, world, [], limits)
+    order = sorted(joint_of_node, key=joint_of_node.__getitem__)
+    return parent, np.array(order, dtype=np.int64)
+
+
 def character_from_document(doc: Document, *, limits: Limits | None = None) -> Character:
     """The :class:`Character` of an already parsed document (see :func:`load_character`).
 
@@ -772,12 +826,7 @@ def character_from_document(doc: Document, *, limits: Limits | None = None) -> C
     order = _scene_nodes(doc, parent)
     nodes = doc.items("nodes")
     mesh_nodes = [n for n in order if "mesh" in nodes[n]]
-    skins_used = []
-    for n in mesh_nodes:
-        if "skin" in nodes[n]:
-            doc.item("skins", nodes[n]["skin"], f"nodes[{n}].skin")
-            if nodes[n]["skin"] not in skins_used:
-                skins_used.append(nodes[n]["skin"])
+    skins_used = _skins_used(doc, mesh_nodes)
     _check_scene_totals(doc, mesh_nodes, limits)
     skeleton, joint_of_node, remap = (
         _skeleton(doc, skins_used, parent, world, notes, limits) if skins_used else (None, {}, {})
