@@ -418,7 +418,7 @@ class Skeleton:
         below[j] = False
         return np.flatnonzero(below)
 
-    def pose(self, pinned: Mapping[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    def pose(self, pinned: Mapping[int, np.ndarray], base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World transforms with some joints pinned, every other joint following its parent.
 
         Joints are visited parents first. A pinned joint takes its given world transform; a
@@ -430,6 +430,10 @@ class Skeleton:
         ----------
         pinned : mapping of int to numpy.ndarray
             (4, 4) world transforms of the joints to pin, by index (an IK chain's solved joints).
+        base : numpy.ndarray, optional
+            (J, 4, 4) world transforms to start from instead of the rest pose (an animation
+            clip's pose): unpinned joints keep them, and a joint below a changed one keeps its
+            local transform in ``base``. ``changed`` is then relative to ``base``.
 
         Returns
         -------
@@ -446,14 +450,18 @@ class Skeleton:
         >>> world[1, :3, 3].tolist(), changed.tolist()
         ([0.0, 1.0, 0.0], [True, True, False])
         """
-        world = self._rest_world.copy()
+        start = self._rest_world if base is None else np.asarray(base, dtype=np.float64)
+        if start.shape != self._rest_world.shape:
+            raise InputError(f"skeleton pose base must have shape {self._rest_world.shape}, got {start.shape}")
+        world = start.copy()
         changed = np.zeros(len(self._names), dtype=bool)
         for j, parent in enumerate(self._parents.tolist()):
             if j in pinned:
                 world[j] = pinned[j]
                 changed[j] = True
             elif parent >= 0 and changed[parent]:
-                world[j] = world[parent] @ self._local_rest[j]
+                local = self._local_rest[j] if base is None else np.linalg.solve(start[parent], start[j])
+                world[j] = world[parent] @ local
                 changed[j] = True
         return world, changed
 

@@ -163,6 +163,8 @@ def bake(
             raise RigError(f"tracks for unknown chain(s) {sorted(unknown)} (chains: {', '.join(rig.chain_names)})")
     fps = rig.spec.fps if fps is None else fps
     duration = rig.spec.duration if duration is None else duration
+    if duration is None:
+        duration = rig.base_duration  # a rig on a clip takes the clip's length (None: the tracks')
     times = frame_times(chosen, fps, duration, max_frames=max_frames)
     F, V, C = len(times), rig.character.n_vertices, len(rig.chain_names)
     need = 2 * F * V * 3 * 8
@@ -180,11 +182,24 @@ def bake(
     carriers = np.empty((F, C, 8))
     J = len(rig.character.skeleton) if rig.character.skeleton is not None else 0
     skeleton = np.empty((F, J, 4, 4)) if J else None
+    # On a base clip the rig file's offset targets are offsets from the effector in the clip
+    # at that time, not from the rest effector their tracks were resolved with.
+    offsets = [
+        i for i, c in enumerate(rig.spec.chains) if tracks is None and (c.track is None or c.track.space == "offset")
+    ]
+    rest_effectors = np.array([b.rest_effector for b in rig.bindings])
     warm: Pose | None = None
     t0 = time.perf_counter()
     for f in range(F):
         frame_targets = [given[name][f] if name in given else None for name in rig.chain_names]
-        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]))
+        base = rig.base_pose(times[f])
+        if base is not None and offsets:
+            shift = rig.base_effectors(base) - rest_effectors
+            for i in offsets:
+                target = frame_targets[i]
+                if target is not None:
+                    frame_targets[i] = target + shift[i]
+        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]), base=base)
         for c, cp in enumerate(warm.chains):
             targets[f, c] = cp.target
             errors[f, c] = cp.error

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import os
 import threading
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,6 +39,9 @@ from ik.chain import Chain, IKResult
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError
 from rigkit.gltf import ExportReport, load_character
+from rigkit.gltf.animation import Clip, clips
+from rigkit.gltf.container import read_document
+from rigkit.gltf.skinning import skin_points
 from rigkit.images import decode_image
 from rigkit.model import Character
 from rigkit.rig.bake import Frames, bake, export
@@ -340,6 +343,9 @@ class Rig:
         The character to rig.
     spec : RigSpec
         Its chains and settings.
+    clips : sequence of Clip, optional
+        The character's animation clips (:func:`rigkit.gltf.animation.clips`), which the
+        spec's ``base`` clips name; :meth:`from_file` reads them from the character's file.
 
     Examples
     --------
@@ -354,9 +360,10 @@ class Rig:
 
     deformers = DEFORMERS
 
-    def __init__(self, character: Character, spec: RigSpec):
+    def __init__(self, character: Character, spec: RigSpec, *, clips: Sequence[Clip] = ()):
         self.character = character
         self.spec = spec
+        self.clips = tuple(clips)
         built = tuple(ChainBinding.build(character, c, spec) for c in spec.chains)
         self._check_overlap(built)
         self.bindings: tuple[ChainBinding, ...] = built
@@ -386,6 +393,7 @@ class Rig:
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
         self._lock = threading.Lock()  # guards the lazily built deformer cache only
+        self._bases, self._base_owner = self._plan_bases()
 
     @staticmethod
     def _check_overlap(bindings: tuple[ChainBinding, ...]) -> None:
@@ -457,7 +465,8 @@ class Rig:
         path = character_path if character_path is not None else spec.resolve_character()
         if path is None:
             raise RigError(f"{rig_path}: no character given (pass FILE or set 'character' in the rig file)")
-        return cls(load_character(path), spec)
+        uses_clips = any(spec.base_of(c)[0] is not None for c in spec.chains)
+        return cls(load_character(path), spec, clips=clips(read_document(path)) if uses_clips else ())
 
     def describe_chain(self) -> str:
         """The chains as the user named them.
@@ -895,12 +904,20 @@ class Rig:
         warm: Pose | None = None,
         deformer: str | None = None,
         out: tuple[np.ndarray, np.ndarray] | None = None,
+        base: np.ndarray | None = None,
     ) -> Pose:
         """:meth:`pose` for already checked targets.
 
         ``targets`` holds one per chain, in rig order, None for a chain that keeps its rest
         pose; ``out`` optionally gives the (V, 3) arrays to write positions and normals into,
         which must hold the rest positions and normals (only what moves is written).
+
+        ``base`` (J, 4, 4), a clip's skeleton pose (:meth:`base_pose`), makes the frame start
+        from it instead of the rest pose: each chain is solved by FABRIK from its pose in the
+        base (a chain whose target is None or its effector there keeps that pose exactly), the
+        joints below follow with their local transforms in the base, and every vertex is the
+        character's own linear-blend skinning under the posed skeleton (the chains' motor
+        deformers, fitted on the rest pose, are not used; ``warm`` and ``deformer`` neither).
 
         Parameters
         ----------
@@ -912,6 +929,8 @@ class Rig:
             ``"spline"`` or ``"harmonic"`` for every chain this call.
         out : tuple of numpy.ndarray, optional
             (V, 3) arrays that receive the positions and normals.
+        base : numpy.ndarray, optional
+            (J, 4, 4) world transforms of the skeleton to start from (default: the rest pose).
 
         Returns
         -------
@@ -932,6 +951,8 @@ class Rig:
             raise RigError(f"warm must be a Pose of this rig (or None), got {type(warm).__name__}")
         if deformer is not None and deformer not in self.deformers:
             raise RigError(f"unknown deformer {deformer!r} (choose from {', '.join(self.deformers)})")
+        if base is not None:
+            return self._pose_on_base(targets, base, out)
         sk = self.character.skeleton
         n = len(self.bindings)
         solved: list[ChainPose | None] = [None] * n
@@ -1110,6 +1131,214 @@ class Rig:
         True
         """
         return self.pose()
+
+    # ------------------------------------------------------------------ base clips
+    def _plan_bases(self) -> tuple[tuple[tuple[Clip, bool], ...], np.ndarray | None]:
+        """The base clips the spec names (with their loop flags) and which one owns each joint.
+
+        A chain with a base clip of its own hands it to its joints and everything below them;
+        every other joint takes the rig's ``[track] base`` (owner −1: the rest pose).
+        """
+        where = self.spec.source or "rig"
+        named = [(self.spec.base, self.spec.loop)] + [self.spec.base_of(c) for c in self.spec.chains]
+        if all(name is None for name, _ in named):
+            return (), None
+        sk = self.character.skeleton
+        if sk is None:
+            raise RigError(f"{where}: a base clip needs a character with a skeleton")
+        by_name = {c.name: c for c in self.clips}
+        keys: list[tuple[str | None, bool]] = []
+        for name, loop in named:
+            if name is not None and name not in by_name:
+                have = ", ".join(repr(c) for c in by_name) or "it has none"
+                raise RigError(f"{where}: track.base {name!r} is not one of the character's clips ({have})")
+            if name is not None and (name, loop) not in keys:
+                keys.append((name, loop))
+        rig_wide = keys.index((self.spec.base, self.spec.loop)) if self.spec.base is not None else -1
+        owner = np.full(len(sk), rig_wide, dtype=np.int64)
+        for i in self._order:  # parents first: a lower chain's own clip wins below it
+            c, b = self.spec.chains[i], self.bindings[i]
+            if c.track is not None and c.track.base is not None and b.joint_ids is not None:
+                k = keys.index(self.spec.base_of(c))
+                for j in b.joint_ids:
+                    owner[j] = k
+                    owner[sk.descendants(j)] = k
+        chosen = tuple((by_name[str(name)], loop) for name, loop in keys)
+        for clip, _ in chosen:
+            if len(clip.joint_nodes) != len(sk):
+                raise RigError(f"{where}: clip {clip.name!r} does not pose this character's skeleton")
+        return chosen, owner
+
+    @property
+    def base_duration(self) -> float | None:
+        """The longest base clip's duration (None when the rig has no base clip).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> print(Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)).base_duration)
+        None
+        """
+        return max((c.duration for c, _ in self._bases), default=None)
+
+    def base_pose(self, t: float) -> np.ndarray | None:
+        """(J, 4, 4) the skeleton's world transforms in the base clip(s) at time ``t``.
+
+        A looping clip repeats (time modulo its duration); otherwise it holds its first and
+        last pose outside its keys. None when the rig has no base clip.
+
+        Parameters
+        ----------
+        t : float
+            Seconds.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            The base pose, in skeleton joint order.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> print(Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)).base_pose(0.5))
+        None
+        """
+        sk, owner = self.character.skeleton, self._base_owner
+        if owner is None or sk is None:
+            return None
+        worlds = []
+        for clip, loop in self._bases:
+            local_t = float(t) % clip.duration if loop and clip.duration > 0 else float(t)
+            worlds.append(clip.pose(sk, local_t))
+        if len(worlds) == 1 and (owner == 0).all():
+            return worlds[0]
+        out = np.empty_like(self._rest_world)
+        mixed = np.zeros(len(sk), dtype=bool)  # a joint with another clip's joint above it
+        for j, parent in enumerate(sk.parents.tolist()):
+            w = self._rest_world if owner[j] < 0 else worlds[owner[j]]
+            if parent < 0 or (owner[j] == owner[parent] and not mixed[parent]):
+                out[j] = w[j]  # the clip's own world transform, exactly
+            else:
+                out[j] = out[parent] @ np.linalg.solve(w[parent], w[j])
+                mixed[j] = True
+        return out
+
+    def base_effectors(self, base: np.ndarray) -> np.ndarray:
+        """(C, 3) each chain's effector carried by its tip joint in the pose ``base`` (rig order).
+
+        Parameters
+        ----------
+        base : numpy.ndarray
+            (J, 4, 4) skeleton world transforms (:meth:`base_pose`).
+
+        Returns
+        -------
+        numpy.ndarray
+            One effector per chain; a chain given by explicit positions keeps its rest one.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.base_effectors(rig.character.skeleton.rest_world).tolist() == [rig.rest_target.tolist()]
+        True
+        """
+        out = np.empty((len(self.bindings), 3))
+        for i, b in enumerate(self.bindings):
+            if b.joint_ids is None:
+                out[i] = b.rest_effector
+                continue
+            tip = b.joint_ids[-1]
+            m = base[tip] @ self._rest_world_inv[tip]
+            out[i] = m[:3, :3] @ b.rest_effector + m[:3, 3]
+        return out
+
+    def _pose_on_base(
+        self, targets: list[np.ndarray | None], base: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None
+    ) -> Pose:
+        """:meth:`pose_frame` from a base skeleton pose (see there)."""
+        sk = self.character.skeleton
+        where = self.spec.source or "rig"
+        if sk is None or self.character.joints is None or self.character.weights is None:
+            raise RigError(f"{where}: a base pose needs a character with a skeleton and skin weights")
+        base = np.asarray(base, dtype=np.float64)
+        if base.shape != self._rest_world.shape or not np.all(np.isfinite(base)):
+            raise RigError(f"base pose must be finite with shape {self._rest_world.shape}, got {base.shape}")
+        world = base
+        pinned: dict[int, np.ndarray] = {}
+        solved: list[ChainPose | None] = [None] * len(self.bindings)
+        for i in self._order:
+            b = self.bindings[i]
+            if b.joint_ids is None:
+                raise RigError(f"{where}: chain {b.name!r} is given by positions; a base pose needs skeleton joints")
+            chain_pose, posed = self._solve_on_base(b, targets[i], world)
+            solved[i] = chain_pose
+            if posed:
+                pinned.update(posed)
+                world, _ = sk.pose(pinned, base=base)
+        deltas = world @ self._rest_world_inv
+        p, n = skin_points(deltas, self.character.joints, self.character.weights, self._rest, self._rest_normals)
+        still = np.asarray(self.character.weights).sum(axis=1) == 0  # no joint moves them: rest, as loaded
+        p[still], n[still] = self._rest[still], self._rest_normals[still]
+        if out is None:
+            positions, normals = p, n
+        else:
+            positions, normals = out
+            positions[:], normals[:] = p, n
+        return Pose(positions, normals, tuple(c for c in solved if c is not None), world)
+
+    def _solve_on_base(
+        self, b: ChainBinding, target: np.ndarray | None, world: np.ndarray
+    ) -> tuple[ChainPose, dict[int, np.ndarray]]:
+        """One chain on a base pose: FABRIK in its rest space from its pose in ``world``.
+
+        The chain is carried by its root joint's motion C; in rest space each joint's base
+        motion A_k is C⁻¹ · world_k · rest_k⁻¹. The solved joints keep their base rotations
+        turned by the parallel transport from the base bone directions to the solved ones.
+        Returns the chain pose and the joints to pin (none when the base pose is the answer).
+        """
+        assert b.joint_ids is not None
+        ids = list(b.joint_ids)
+        c_m = world[ids[0]] @ self._rest_world_inv[ids[0]]
+        carrier = Motor.from_matrix(c_m)
+        a = np.linalg.solve(c_m, world[ids] @ self._rest_world_inv[ids])  # (m, 4, 4) base motions, rest space
+        rest_pts = np.asarray(b.rest_points)
+        motion = np.concatenate([a, a[-1:]]) if b.has_end_site else a  # the end site rides on the tip
+        start = np.einsum("kij,kj->ki", motion[:, :3, :3], rest_pts) + motion[:, :3, 3]
+        if target is None:
+            target = carrier.apply(start[-1])
+        local = carrier.inv().apply(np.asarray(target, dtype=np.float64))
+        twist = np.zeros(len(rest_pts) - 1)
+        if np.linalg.norm(local - start[-1]) <= 1e-12 * b.chain.length:  # the base pose is the answer
+            res = IKResult(b.chain, start, 0.0, 0, True, twist)
+            rot, posed = motion[:, :3, :3], {}
+        else:
+            pole = None if b.pole is None else carrier.inv().apply(b.pole)
+            res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=start, pole=pole)
+            p = np.asarray(res.positions)
+            turn = b.chain.rotations(p) @ np.swapaxes(b.chain.rotations(start), -1, -2)
+            rot = turn @ motion[:, :3, :3]
+            if b.spec.orientation == "hold":
+                rot[len(ids) - 1] = motion[len(ids) - 1, :3, :3]
+            d = rigid_matrix(rot, p - np.einsum("kij,kj->ki", rot, rest_pts))
+            posed = {j: c_m @ d[k] @ self._rest_world[j] for k, j in enumerate(ids)}
+        positions = np.asarray(res.positions)
+        fit = b.keys_fit.fit(rot, positions)
+        path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
+        chain_pose = ChainPose(
+            b.name,
+            carrier.apply(positions),
+            np.array(target, dtype=np.float64),
+            float(res.error),
+            bool(res.reached),
+            fit.key_logs,
+            carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv()),
+            carrier,
+            carrier.apply(path),
+            float(fit.max_residual),
+            res,
+        )
+        return chain_pose, posed
 
     # ------------------------------------------------------------------ baking
     def tracks(self) -> dict[str, Track]:

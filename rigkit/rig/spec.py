@@ -28,14 +28,20 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
                                    # "hold": the tip joint keeps its rest orientation
     # end_site = true              # optional: extend a leaf tip to the end of its vertices
     [chain.track]                  # this chain's IK target keyframes
-    space = "offset"               # "offset": from the chain's rest effector; or "world"
+    space = "offset"               # "offset": from the chain's rest effector (from its
+                                   #   effector in the base clip, with one); or "world"
+    # base = "Walk"                # optional: this chain's own base clip (see [track])
     interpolation = "cubic"        # "linear", "step" or "cubic"
     times = [0.0, 1.0, 2.0]
     targets = [[0, 0, 0], [0.1, 0.2, 0.0], [0, 0, 0]]
 
+    [track]                        # optional: IK on top of one of the character's clips
+    base = "Walk"                  # each frame starts from this animation's pose
+    loop = true                    # repeat the clip past its end (default: hold its last pose)
+
     [bake]
     fps = 30
-    duration = 2.0                 # default: the longest track
+    duration = 2.0                 # default: the base clip's, else the longest track
     encoding = "morph"             # "morph", "pca" or "skin"
 
 Version 1 (one ``[chain]`` with ``[region]``, ``[spline]``, ``[deformer]``, ``[ik]`` and
@@ -110,15 +116,20 @@ class TrackSpec:
 
     Examples
     --------
+    ``base`` names a clip of the character this chain starts each frame from (default: the
+    rig's ``[track] base``), ``loop`` whether that clip repeats (default: the rig's).
+
     >>> ts = TrackSpec((0.0, 1.0), ((0.0, 0.0, 0.0), (0.0, 0.5, 0.0)))
-    >>> ts.interpolation, ts.space
-    ('cubic', 'offset')
+    >>> ts.interpolation, ts.space, ts.base
+    ('cubic', 'offset', None)
     """
 
     times: tuple[float, ...]
     targets: tuple[Point, ...]
     interpolation: str = "cubic"
     space: str = "offset"
+    base: str | None = None
+    loop: bool | None = None
 
     def track(self, rest_effector: np.ndarray, where: str) -> Track:
         """The track in world space; ``space = "offset"`` adds the rest effector position.
@@ -273,6 +284,8 @@ class RigSpec:
     fps: float = 30.0
     duration: float | None = None
     encoding: str = "morph"
+    base: str | None = None  #: the character's clip every frame starts from (``[track] base``)
+    loop: bool = False  #: whether the base clip repeats past its end (``[track] loop``)
     version: int = FORMAT_VERSION
     source: str | None = field(default=None, compare=False)  # the file it was read from
 
@@ -297,6 +310,38 @@ class RigSpec:
             raise RigError(f"{where}: bake.fps must be positive, got {self.fps}")
         if self.duration is not None and not (self.duration >= 0 and math.isfinite(self.duration)):
             raise RigError(f"{where}: bake.duration must be a non-negative number, got {self.duration}")
+        for label, base in (
+            ("track.base", self.base),
+            *((f"chain {c.name!r} track.base", _base(c)) for c in self.chains),
+        ):
+            if base is not None and (not isinstance(base, str) or not base):
+                raise RigError(f"{where}: {label} must be the name of one of the character's clips, got {base!r}")
+        if not isinstance(self.loop, bool):
+            raise RigError(f"{where}: track.loop must be true or false, got {self.loop!r}")
+
+    def base_of(self, chain: ChainSpec) -> tuple[str | None, bool]:
+        """The clip ``chain`` starts each frame from and whether it loops (its own, else the rig's).
+
+        Parameters
+        ----------
+        chain : ChainSpec
+            One of the rig's chains.
+
+        Returns
+        -------
+        tuple of (str or None, bool)
+            The clip's name (None: the rest pose) and whether it repeats.
+
+        Examples
+        --------
+        >>> spec = RigSpec.single(root="t0", tip="t6", base="Walk", loop=True)
+        >>> spec.base_of(spec.chains[0])
+        ('Walk', True)
+        """
+        t = chain.track
+        own = t.base if t is not None and t.base is not None else None
+        loop = t.loop if t is not None and t.loop is not None else self.loop
+        return (own, loop) if own is not None else (self.base, loop)
 
     # ------------------------------------------------------------------ conveniences
     @classmethod
@@ -445,6 +490,10 @@ class RigSpec:
                     f"times = {toml_value(list(t.times))}",
                     f"targets = {toml_value([list(p) for p in t.targets])}",
                 ]
+                lines += [f"{k} = {toml_value(v)}" for k, v in (("base", t.base), ("loop", t.loop)) if v is not None]
+        if self.base is not None or self.loop:
+            lines += ["", "[track]"] + ([f"base = {toml_value(self.base)}"] if self.base is not None else [])
+            lines.append(f"loop = {toml_value(self.loop)}")
         lines += ["", "[bake]", f"fps = {toml_value(self.fps)}", f"encoding = {toml_value(self.encoding)}"]
         if self.duration is not None:
             lines.append(f"duration = {toml_value(self.duration)}")
@@ -614,7 +663,7 @@ class RigSpec:
 
 
 # ---------------------------------------------------------------------- parsing
-_V2_TOP = {"rigkit_rig", "character", "ik", "fields", "chain", "bake"}
+_V2_TOP = {"rigkit_rig", "character", "ik", "fields", "chain", "track", "bake"}
 _V2_CHAIN = {
     "name",
     "root",
@@ -632,7 +681,8 @@ _V2_CHAIN = {
     "track",
 }
 _REGION = {"source", "threshold", "radius", "deform"}
-_TRACK = {"space", "interpolation", "times", "targets"}
+_TRACK = {"space", "interpolation", "times", "targets", "base", "loop"}
+_BASE = {"base", "loop"}
 _IK = {"tolerance", "max_iterations"}
 _BAKE = {"fps", "duration", "encoding"}
 
@@ -645,6 +695,8 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
     _known(fields_, {"weighting"}, "[fields]", where)
     bake = _table(doc, "bake", where)
     _known(bake, _BAKE, "[bake]", where)
+    base = _table(doc, "track", where)
+    _known(base, _BASE, "[track]", where)
     chains_doc = doc.get("chain")
     if chains_doc is None:
         raise RigError(f"{where}: no [[chain]] table; a version-2 rig file lists its chains as [[chain]]")
@@ -682,7 +734,7 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
             )
         )
     iget, fget, bget = (_Getter(t, f"{where}: [{n}]") for t, n in ((ik, "ik"), (fields_, "fields"), (bake, "bake")))
-    top = _Getter(doc, where)
+    top, tget = _Getter(doc, where), _Getter(base, f"{where}: [track]")
     return RigSpec(
         chains=tuple(chains),
         character=top("character", None, _str),
@@ -692,6 +744,8 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
         fps=bget("fps", 30.0, _float),
         duration=bget("duration", None, _float),
         encoding=bget("encoding", "morph", _str),
+        base=tget("base", None, _str),
+        loop=tget("loop", False, _bool),
         version=2,
         source=source,
     )
@@ -751,9 +805,16 @@ def _track(body: Mapping[str, Any], where: str) -> TrackSpec:
     get = _Getter(body, where)
     times = get("times", None, _floats)
     targets = get("targets", None, _points)
+    base, loop = get("base", None, _str), get("loop", None, _bool)
+    if times is None and targets is None and base is not None:
+        times, targets = (0.0,), ((0.0, 0.0, 0.0),)  # a chain that only follows its clip
     if times is None or targets is None:
         raise RigError(f"{where}: needs both times and targets")
-    return TrackSpec(times, targets, get("interpolation", "cubic", _str), get("space", "offset", _str))
+    return TrackSpec(times, targets, get("interpolation", "cubic", _str), get("space", "offset", _str), base, loop)
+
+
+def _base(chain: ChainSpec) -> str | None:
+    return chain.track.base if chain.track is not None else None
 
 
 def _table(doc: Mapping[str, Any], key: str, where: str) -> dict:
