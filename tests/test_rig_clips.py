@@ -71,7 +71,7 @@ def below(character, joints) -> np.ndarray:
     return hit
 
 
-def test_the_fox_looks_at_a_moving_target_while_walking(fox):
+def test_the_fox_looks_at_a_moving_target_while_walking(fox, tmp_path):
     character, spec, found = fox
     walk = next(c for c in found if c.name == "Walk")
     rig = Rig(character, on_clip(spec, LOOK, base="Walk", loop=True), clips=found)
@@ -103,6 +103,10 @@ def test_the_fox_looks_at_a_moving_target_while_walking(fox):
     to_tip = tip - root
     cos = np.einsum("fi,fi->f", to_target, to_tip) / np.linalg.norm(to_target, axis=1) / np.linalg.norm(to_tip, axis=1)
     assert cos.min() > 1 - 1e-6, cos.min()
+    # the take exports through the frames: three.js plays the morph file as baked
+    rig.export(tmp_path / "look.glb", frames, encoding="morph")
+    played = play(tmp_path / "look.glb", frames.times).positions
+    assert np.linalg.norm(played - frames.positions, axis=2).max() <= 1e-5 * diag
 
 
 def _targets(rig, frames, f):
