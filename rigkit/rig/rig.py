@@ -867,6 +867,7 @@ class Rig:
         *,
         warm: Pose | None = None,
         deformer: str | None = None,
+        base: np.ndarray | None = None,
     ) -> Pose:
         """Solve every chain for its target, pose the skeleton, fit and deform.
 
@@ -878,6 +879,8 @@ class Rig:
         warm : a previous :class:`Pose` of this rig to start FABRIK from (smooth along a
             dragged path); default the rest pose.
         deformer : ``"spline"`` or ``"harmonic"`` for every chain this call.
+        base : (J, 4, 4) a skeleton pose to start from, e.g. ``rig.base_pose(t)`` (see
+            :meth:`pose_frame`); default the rest pose.
 
         Returns
         -------
@@ -895,7 +898,7 @@ class Rig:
         >>> bool(again.error < 1e-3)
         True
         """
-        return self.pose_frame(self._targets(targets), warm=warm, deformer=deformer)
+        return self.pose_frame(self._targets(targets), warm=warm, deformer=deformer, base=base)
 
     def pose_frame(
         self,
@@ -1295,6 +1298,7 @@ class Rig:
         The chain is carried by its root joint's motion C; in rest space each joint's base
         motion A_k is C⁻¹ · world_k · rest_k⁻¹. The solved joints keep their base rotations
         turned by the parallel transport from the base bone directions to the solved ones.
+        The pole, given in the rest pose, is carried by C too.
         Returns the chain pose and the joints to pin (none when the base pose is the answer).
         """
         assert b.joint_ids is not None
@@ -1313,8 +1317,10 @@ class Rig:
             res = IKResult(b.chain, start, 0.0, 0, True, twist)
             rot, posed = motion[:, :3, :3], {}
         else:
-            pole = None if b.pole is None else carrier.inv().apply(b.pole)
-            res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=start, pole=pole)
+            # the pole rides with the chain's root (a clip may walk the character anywhere)
+            res = b.chain.solve(
+                local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=start, pole=b.pole
+            )
             p = np.asarray(res.positions)
             turn = b.chain.rotations(p) @ np.swapaxes(b.chain.rotations(start), -1, -2)
             rot = turn @ motion[:, :3, :3]
