@@ -67,7 +67,7 @@ def influences(weights: np.ndarray, k: int, dtype=np.float64) -> tuple[np.ndarra
 
 
 @kernel
-def _lbs_row(points, joints, weights, mats, out, i, k):  # pragma: no cover - compiled
+def _lbs_row(points, joints, weights, mats, out, i, k):
     # the blended 3×4 matrix in twelve scalars (registers, no per-vertex allocation)
     # (started from the first influence, so the sums keep the arrays' dtype)
     w, m = weights[i, 0], mats[joints[i, 0]]
@@ -96,19 +96,19 @@ def _lbs_row(points, joints, weights, mats, out, i, k):  # pragma: no cover - co
 
 
 @kernel
-def _lbs4(points, joints, weights, mats, out):  # pragma: no cover - compiled
+def _lbs4(points, joints, weights, mats, out):
     for i in range(points.shape[0]):
         _lbs_row(points, joints, weights, mats, out, i, 4)  # constant k: the loop unrolls
 
 
 @kernel
-def _lbs8(points, joints, weights, mats, out):  # pragma: no cover - compiled
+def _lbs8(points, joints, weights, mats, out):
     for i in range(points.shape[0]):
         _lbs_row(points, joints, weights, mats, out, i, 8)
 
 
 @kernel
-def _dqs(points, joints, weights, dq, out):  # pragma: no cover - compiled
+def _dqs(points, joints, weights, dq, out):
     k = joints.shape[1]
     for i in range(points.shape[0]):
         j0 = joints[i, 0]

@@ -22,15 +22,17 @@ Weights may be dense ``(V, K)``, a SciPy sparse matrix, or truncated to the ``k`
 Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
 `WeightedDeformer.truncation_error` report by how much.
 
-Posing runs the blend and the exponential slab by slab in one fused kernel
-(`rigkit.algebra.screw.screw_apply_slabs`; the blend's matrix product writes the kernel's slab
-layout directly), in float64 or, with ``dtype=np.float32``, in single precision for
-display-rate skinning.
+Posing runs the blend, the exponential and its application to the point (and the normal)
+vertex by vertex in one compiled loop (`rigkit.algebra.screw.blend_exp_apply`: serial, no
+BLAS, so a frame's time does not depend on what the other cores run). The weights are held
+as each vertex's k (motor, weight) slots — all K for dense weights, the kept k when
+truncated, the row's non-zeros (padded) when sparse. The arithmetic is float64; with
+``dtype=np.float32`` the points and outputs are single precision (display-rate skinning).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any, NamedTuple, TypeAlias
 
 import numpy as np
@@ -38,7 +40,7 @@ import scipy.sparse as sp
 from numpy.typing import ArrayLike, DTypeLike
 
 from rigkit.algebra.motor import Motor
-from rigkit.algebra.screw import screw_apply, screw_apply_slabs, slab_logs, slab_points
+from rigkit.algebra.screw import blend_exp_apply
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.mesh import vertex_normals
 
@@ -52,8 +54,28 @@ MotorLike: TypeAlias = "Motor | np.ndarray | Sequence[Any]"
 # renormalized exactly. Anything further off is a caller's bug and is refused.
 _SUM_TOL = 1e-6
 
-# Truncated weights over at most this many motors are blended as a dense (K, V) product.
-_DENSE_MAX_MOTORS = 32
+# "no such array" for the compiled loop's optional inputs and outputs
+_NONE = np.empty((0, 3))
+
+
+def _slots(w: Any, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
+    """Weights as the compiled loop reads them: (joints (V, k) int32, weights (V, k)).
+
+    Dense weights keep all K slots with joints of shape (0, K) (slot c is motor c); sparse
+    ones their row's non-zeros, padded with weight 0 on motor 0 to the longest row.
+    """
+    if not sp.issparse(w):
+        return np.empty((0, w.shape[1]), np.int32), np.ascontiguousarray(w, dtype=dtype)
+    w = sp.csr_matrix(w)
+    counts = np.diff(w.indptr)
+    k = max(int(counts.max()) if counts.size else 0, 1)
+    rows = np.repeat(np.arange(w.shape[0]), counts)
+    cols = np.arange(w.nnz) - np.repeat(w.indptr[:-1], counts)
+    joints = np.zeros((w.shape[0], k), np.int32)
+    vals = np.zeros((w.shape[0], k), dtype)
+    joints[rows, cols] = w.indices
+    vals[rows, cols] = w.data
+    return joints, vals
 
 
 class TruncationError(NamedTuple):
@@ -312,34 +334,22 @@ class WeightedDeformer:
         self._dtype = dt
         self._rest_points = p
         p.setflags(write=False)
-        self._pts_t = np.ascontiguousarray(p.T, dtype=dt)
-        self._pts2 = slab_points(self._pts_t)  # the kernel's layout of the rest points
+        self._pts = np.ascontiguousarray(p, dtype=dt)
         self._rest_inv = rest.inv()
         self._rest_motors = rest
         self._n_motors = n_motors
         self._k = None
         self._compact = None
         self._dropped = np.zeros(p.shape[0])
-        # Working copies are component-major (K, V) so a slab of vertices is contiguous.
-        if sp.issparse(w):
-            self._weights = w
-            self._wt = None
-        else:
-            self._wt = np.ascontiguousarray(w.T, dtype=dt)
-            # in float64 the (V, K) view of the working copy is the master: no second copy
-            self._weights = self._wt.T if dt == np.float64 else w
+        self._weights = w
+        # in float64 the dense master is the compiled loop's input too: no second copy
+        self._full_slots = _slots(w, np.dtype(np.float64))
+        self._slots = self._full_slots if dt == np.float64 else _slots(w, dt)
         if k is not None:
             idx, val = truncate_weights(w, k)
             self._k = int(k)
             self._compact = (idx, val)
-            self._idx_t = np.ascontiguousarray(idx.T)
-            self._val_t = np.ascontiguousarray(val.T, dtype=dt)
-            # with few motors a dense product over the zero-padded rows beats k gathers
-            self._wt_trunc = None
-            if n_motors <= _DENSE_MAX_MOTORS:
-                wt = np.zeros((n_motors, p.shape[0]), dtype=dt)
-                np.add.at(wt, (self._idx_t, np.arange(p.shape[0])[None]), self._val_t)
-                self._wt_trunc = wt
+            self._slots = (np.ascontiguousarray(idx, dtype=np.int32), np.ascontiguousarray(val, dtype=dt))
             # L1 mass the truncation removed from each row, before renormalizing
             if sp.issparse(w):
                 kept = np.asarray(w[np.arange(p.shape[0])[:, None], idx].todense())
@@ -358,13 +368,12 @@ class WeightedDeformer:
             if f.size and (f.min() < 0 or f.max() >= p.shape[0]):
                 raise MeshError(f"faces: vertex index out of range 0..{p.shape[0] - 1}")
             self._faces = f
-        self._rest_normals_t = None
+        self._rest_normals: np.ndarray | None = None
         if rest_normals is not None:
             nrm = np.asarray(rest_normals, dtype=np.float64)
             if nrm.shape != p.shape or not np.all(np.isfinite(nrm)):
                 raise MeshError(f"rest_normals: expected finite values of shape {p.shape}, got shape {nrm.shape}")
-            self._rest_normals_t = np.ascontiguousarray(nrm.T, dtype=dt)
-            self._rest_normals2 = slab_points(self._rest_normals_t)
+            self._rest_normals = np.ascontiguousarray(nrm, dtype=dt)
 
     @classmethod
     def bind(
@@ -582,74 +591,34 @@ class WeightedDeformer:
             for c in range(1, idx.shape[1]):
                 out += val[:, c, None] * L[idx[:, c]]
             return out
-        if self._wt is not None and self._wt.dtype == np.float64:
-            return (L.T @ self._wt).T  # BLAS on the contiguous (K, V) copy
         return np.asarray(self._weights @ L)
 
-    def _slab_blend(self, L: np.ndarray) -> Callable[[slice], np.ndarray]:
-        """A function slice → (6, n) blended bivectors in the working dtype (see `_screw`)."""
-        Lt = np.ascontiguousarray(L.T, dtype=self._dtype)  # (6, K)
-        if self._compact is not None and self._wt_trunc is not None:
-            wt = self._wt_trunc
-
-            def blend(sl: slice) -> np.ndarray:
-                return Lt @ wt[:, sl]
-        elif self._compact is not None:
-            idx_t, val_t = self._idx_t, self._val_t
-
-            def blend(sl: slice) -> np.ndarray:
-                out = np.take(Lt, idx_t[0, sl], axis=1)
-                out *= val_t[0, sl]
-                for c in range(1, idx_t.shape[0]):
-                    term = np.take(Lt, idx_t[c, sl], axis=1)
-                    term *= val_t[c, sl]
-                    out += term
-                return out
-        elif self._wt is not None:
-            wt = self._wt
-
-            def blend(sl: slice) -> np.ndarray:
-                return Lt @ wt[:, sl]
-        else:  # full sparse weights: one sparse product, then slabs of it
-            B = np.ascontiguousarray(np.asarray(self._weights @ L).T, dtype=self._dtype)
-
-            def blend(sl: slice) -> np.ndarray:
-                return B[:, sl]
-
-        return blend
-
-    def _slab_fill(self, L: np.ndarray, *, truncated: bool = True) -> Callable[[slice, np.ndarray], np.ndarray]:
-        """Like `_slab_blend`, in the kernel's slab layout.
-
-        Like `_slab_blend`, in the kernel's slab layout (`rigkit.algebra.screw.slab_logs`): a
-        function (slice, scratch) → (8, n) rows, written by one product into the scratch.
-        """
-        L8 = slab_logs(L, self._dtype)  # (8, K)
-        trunc = self._compact is not None and truncated
-        if (trunc and self._wt_trunc is not None) or (not trunc and self._wt is not None):
-            wt: np.ndarray = self._wt_trunc if trunc else self._wt  # type: ignore[assignment]  # not None here
-
-            def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
-                return np.matmul(L8, wt[:, sl], out=dst)
-        elif trunc:
-            idx_t, val_t = self._idx_t, self._val_t
-
-            def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
-                np.take(L8, idx_t[0, sl], axis=1, out=dst)
-                dst *= val_t[0, sl]
-                term = np.empty_like(dst)
-                for c in range(1, idx_t.shape[0]):
-                    np.take(L8, idx_t[c, sl], axis=1, out=term)
-                    term *= val_t[c, sl]
-                    dst += term
-                return dst
-        else:  # full sparse weights: one sparse product, then slabs of it
-            B8 = slab_logs(np.asarray(self._weights @ L), self._dtype)
-
-            def fill(sl: slice, dst: np.ndarray) -> np.ndarray:
-                return B8[:, sl]
-
-        return fill
+    def _run(
+        self,
+        L: np.ndarray,
+        points: bool = True,
+        normals: bool = False,
+        *,
+        truncated: bool = True,
+        dtype: np.dtype | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The compiled blend-exp-apply over all vertices: (positions, unit normals), either (0, 3)."""
+        dt = self._dtype if dtype is None else dtype
+        if self._compact is None or not truncated:
+            joints, vals = self._full_slots if dt == np.float64 else self._slots
+        else:
+            joints, vals = self._slots if dt == self._dtype else (self._slots[0], self._compact[1])
+        src = self._pts if dt == self._dtype else self._rest_points
+        n = self._rest_points.shape[0]
+        out_p = np.empty((n, 3), dt) if points else _NONE
+        out_n = np.empty((n, 3), dt) if normals else _NONE
+        nrm = _NONE
+        if normals:
+            if self._rest_normals is None:
+                raise InputError("pose_normals: bind with rest_normals or faces to get normals")
+            nrm = self._rest_normals
+        blend_exp_apply(joints, vals, np.ascontiguousarray(L), src, nrm, out_p, out_n)
+        return out_p, out_n
 
     def blended_logs(self, motors: MotorLike) -> np.ndarray:
         """The bivector Σ_j w_ij log D_j of every vertex.
@@ -757,7 +726,7 @@ class WeightedDeformer:
         >>> (d.pose(logs=[[0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, -1.0]]) + 0.0).round(12).tolist()
         [[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [2.0, 0.0, 2.0]]
         """
-        return screw_apply_slabs(self._slab_fill(self.pose_logs(motors, logs)), self._pts_t, self._pts2)
+        return self._run(self.pose_logs(motors, logs))[0]
 
     def pose_normals(
         self, motors: MotorLike | None = None, points: np.ndarray | None = None, *, logs: ArrayLike | None = None
@@ -792,13 +761,45 @@ class WeightedDeformer:
         if self._faces is not None:
             pts = self.pose(motors, logs=logs) if points is None else points
             return vertex_normals(np.asarray(pts, dtype=np.float64), self._faces).astype(self._dtype, copy=False)
-        if self._rest_normals_t is None:
-            raise InputError("pose_normals: bind with rest_normals or faces to get normals")
-        n = screw_apply_slabs(
-            self._slab_fill(self.pose_logs(motors, logs)), self._rest_normals_t, self._rest_normals2, rotate_only=True
-        )
-        norm = np.linalg.norm(n, axis=1, keepdims=True)
-        return np.divide(n, norm, out=np.zeros_like(n), where=norm > 0)
+        return self._run(self.pose_logs(motors, logs), points=False, normals=True)[1]
+
+    def pose_and_normals(
+        self, motors: MotorLike | None = None, *, logs: ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and unit normals in one pass (a rig's per-frame call).
+
+        As :meth:`pose` and :meth:`pose_normals`: with ``faces`` bound the normals are the
+        posed surface's; otherwise each vertex's rest normal is rotated by the same blended
+        motor that moves its point, in the same compiled loop (one blend and one exp per
+        vertex for both).
+
+        Parameters
+        ----------
+        motors : Motor or array_like, optional
+            The K posed motors.
+        logs : array_like, optional
+            (K, 6) relative logs instead of ``motors``.
+
+        Returns
+        -------
+        positions : numpy.ndarray
+            (V, 3).
+        normals : numpy.ndarray
+            (V, 3) unit normals.
+
+        Examples
+        --------
+        >>> d = WeightedDeformer(np.zeros((2, 3)), [[1.0, 0], [0, 1.0]], rest_normals=[[0, 0, 1.0], [0, 0, 1.0]])
+        >>> turn = Motor.from_rotvec([[0, 0, 0], [np.pi / 2, 0, 0]])
+        >>> p, n = d.pose_and_normals(turn)
+        >>> (n.round(12) + 0.0).tolist() == (d.pose_normals(turn).round(12) + 0.0).tolist()
+        True
+        """
+        L = self.pose_logs(motors, logs)
+        if self._faces is not None:
+            p = self._run(L)[0]
+            return p, self.pose_normals(points=p)
+        return self._run(L, normals=True)
 
     def displace(self, displacements: ArrayLike) -> np.ndarray:
         """Classic positional deformation: p_i = p⁰_i + Σ_j w_ij d_j.
@@ -847,15 +848,10 @@ class WeightedDeformer:
         0.0
         """
         L = self.relative_logs(motors)
-        if self._dtype == np.float64:  # exactly what `pose` computes, for both weights
-            pa = self.pose(logs=L)
-            pb = screw_apply_slabs(self._slab_fill(L, truncated=False), self._pts_t, self._pts2)
-        else:
-            pts = np.ascontiguousarray(self._rest_points.T)
-            a = self.blend_logs(L).T
-            b = self.blend_logs(L, truncated=False).T
-            pa = screw_apply(lambda sl: a[:, sl], pts)
-            pb = screw_apply(lambda sl: b[:, sl], pts)
+        # in float64 whatever the posing dtype (for float64 exactly what `pose` computes)
+        f64 = np.dtype(np.float64)
+        pa = self._run(L, dtype=f64)[0]
+        pb = self._run(L, truncated=False, dtype=f64)[0]
         err = np.linalg.norm(pa - pb, axis=1)
         if not err.size:
             return TruncationError(0.0, 0.0, 0)

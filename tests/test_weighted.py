@@ -196,16 +196,16 @@ def test_global_motion_property(seed, k):
 
 
 @pytest.mark.parametrize("dtype,tol", [(np.float64, 1e-12), (np.float32, 2e-5)])
-def test_truncated_gather_path_matches_dense_path(dtype, tol):
-    """Many motors (K > 32): the truncated blend gathers k motors per vertex instead of a dense
-    product; both must agree with the full-weight evaluation of the truncated weights."""
+def test_truncated_weights_match_the_full_evaluation_of_the_truncated_weights(dtype, tol):
+    """Truncated weights (k slots per vertex, many or few motors) pose as the full-weight
+    evaluation of the truncated matrix; so do sparse weights (padded slots)."""
     p, w, rest, posed = _random_setup(8, V=3000, K=40)
     d = WeightedDeformer.bind(p, w, rest, k=4, dtype=dtype)
-    assert d._wt_trunc is None  # the gather path
     wk = d.weights.toarray()
     np.testing.assert_allclose(d.pose(posed), _reference_pose(p, wk, rest, posed), atol=tol * 10)
     small = WeightedDeformer.bind(p[:, :], w[:, :8] / w[:, :8].sum(1, keepdims=True), rest[:8], k=4)
-    assert small._wt_trunc is not None
     np.testing.assert_allclose(
         small.pose(posed[:8]), _reference_pose(p, small.weights.toarray(), rest[:8], posed[:8]), atol=1e-12
     )
+    sparse = WeightedDeformer.bind(p, d.weights, rest, dtype=dtype)  # CSR, 4 non-zeros a row at most
+    np.testing.assert_allclose(sparse.pose(posed), _reference_pose(p, wk, rest, posed), atol=tol * 10)

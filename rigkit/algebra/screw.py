@@ -35,12 +35,14 @@ dtype of the points (float64, or float32 for display-rate skinning).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import ArrayLike, DTypeLike
 
 from rigkit.algebra import kernels as K
+from rigkit.jit import kernel
 
 # Slab length, measured: 8192 beat 4096, 6144 and 16384 in both dtypes (the working set,
 # about 25 rows of CHUNK values, stays in L2; at 16384 the float64 blend product slowed 10×).
@@ -321,3 +323,152 @@ def _coefficients_tan(
 # measured: np.tan is ~4× faster than np.sin + np.cos in float64; in float32 (SIMD sin/cos)
 # the half-angle route's extra passes cost more than it saves
 _COEFFICIENTS = {np.dtype(np.float64): _coefficients_tan, np.dtype(np.float32): _coefficients_sincos}
+
+
+# ---------------------------------------------------------------------------------------------
+# Compiled form (rigkit.jit): the per-vertex rigid motion exp(B) as a 3×4 matrix, and the
+# deformers' blend-exp-apply loop over it. Serial and without BLAS, so a frame's time does not
+# depend on what the other cores run.
+
+# θ² from which rows go through the unit axis: θ ≥ 1e150, where rigkit.algebra.kernels.exp
+# switches too (below it no product of the closed form leaves the float64 range)
+_HUGE2 = 1e300
+# θ² up to which the polynomials hold: θ = π/2, a half turn, the principal branch's largest
+_POLY_X2 = (np.pi / 2) ** 2
+# Taylor coefficients, highest first: sin h / h = Σ (−1)ⁿ u^n/(2n+1)!, cos h = Σ (−1)ⁿ u^n/(2n)!
+_S0, _S1, _S2, _S3, _S4, _S5, _S6, _S7, _S8 = ((-1) ** n / math.factorial(2 * n + 1) for n in range(8, -1, -1))
+_C0, _C1, _C2, _C3, _C4, _C5, _C6, _C7, _C8 = ((-1) ** n / math.factorial(2 * n) for n in range(8, -1, -1))
+
+
+@kernel
+def exp_rigid(b0: float, b1: float, b2: float, b3: float, b4: float, b5: float) -> tuple[float, ...]:
+    """exp(B) for B = (e12, e31, e23, e1∞, e2∞, e3∞) as the rigid motion (R row-major, t): 12 floats.
+
+    With a = (b23, b31, b12), v = (b1∞, b2∞, b3∞), θ = |a| (module docstring):
+    R = (1 − 2gθ²) I − 2c_s [a]× + 2g a aᵀ, t = −2c_s v + 2g a × v − 2F (a·v) a, the
+    coefficients from t = tan(θ/2) as in the numpy form. At B = 0 this is exactly (I, 0).
+    Computed in float64 whatever the caller's dtype.
+
+    Examples
+    --------
+    >>> from rigkit.algebra import Motor
+    >>> b = np.array([0.3, -0.2, 0.5, 1.0, 2.0, -1.0])
+    >>> m = np.array(exp_rigid(*b)).reshape(4, 3)
+    >>> bool(np.allclose(np.c_[m[:3], m[3]], Motor.exp(b).as_matrix()[:3]))
+    True
+    """
+    ax, ay, az = np.float64(b2), np.float64(b1), np.float64(b0)
+    vx, vy, vz = np.float64(b3), np.float64(b4), np.float64(b5)
+    xx, yy, zz = ax * ax, ay * ay, az * az
+    x2 = xx + yy + zz
+    if x2 <= _POLY_X2:
+        # θ ≤ π/2 (every principal log, and any convex blend of them): Taylor polynomials of
+        # sin h / h and cos h in h² = θ²/4 ≤ 0.62, truncated below 1e-18, then the double
+        # angle. No transcendental call (libm's tan costs 20 ns, the whole blend of 8 less).
+        u = 0.25 * x2
+        sh = _S8 + u * (_S7 + u * (_S6 + u * (_S5 + u * (_S4 + u * (_S3 + u * (_S2 + u * (_S1 + u * _S0)))))))
+        ch = _C8 + u * (_C7 + u * (_C6 + u * (_C5 + u * (_C4 + u * (_C3 + u * (_C2 + u * (_C1 + u * _C0)))))))
+        sinc = sh * ch
+        cs = (1.0 - 2.0 * (sh * sh) * u) * sinc
+        g = sinc * sinc
+        f = (1.0 - cs) / (x2 + _TINY2)
+    elif x2 <= _HUGE2:
+        # tan of the half angle: one transcendental call for cos θ and sinc θ
+        q = x2 + _TINY2
+        h = 0.5 * np.sqrt(q)
+        t = np.tan(h)
+        tt = t * t
+        d = 1.0 + tt
+        sinc = (t / h) / d
+        cs = (1.0 - tt) / d * sinc
+        g = sinc * sinc
+        f = (1.0 - cs) / q
+    else:
+        # |a| ≥ 1e150 (or not finite): the angle means nothing (one ulp is many turns), the motion must stay
+        # rigid; a = θ n with n the unit axis, as rigkit.algebra.kernels does for huge logs
+        peak = max(abs(ax), abs(ay), abs(az))
+        ux, uy, uz = ax / peak, ay / peak, az / peak
+        size = np.sqrt(ux * ux + uy * uy + uz * uz)
+        theta = min(peak * size, 1.7976931348623157e308)
+        ax, ay, az = ux / size, uy / size, uz / size  # the unit axis, θ folded into the coefficients
+        xx, yy, zz = ax * ax, ay * ay, az * az
+        s, c = np.sin(theta), np.cos(theta)
+        g = s * s  # sinc²θ · θ²
+        cs = c * s  # c_s · θ
+        vx, vy, vz = vx / theta, vy / theta, vz / theta
+        f = (1.0 - cs / theta) * theta  # F θ², over the θ that v is divided by
+    g2, c2 = 2.0 * g, 2.0 * cs
+    r00 = 1.0 - g2 * (yy + zz)
+    r11 = 1.0 - g2 * (xx + zz)
+    r22 = 1.0 - g2 * (xx + yy)
+    gxy, gxz, gyz = g2 * ax * ay, g2 * ax * az, g2 * ay * az
+    r01, r10 = gxy + c2 * az, gxy - c2 * az
+    r02, r20 = gxz - c2 * ay, gxz + c2 * ay
+    r12, r21 = gyz + c2 * ax, gyz - c2 * ax
+    av = ax * vx + ay * vy + az * vz
+    f2 = 2.0 * f * av
+    tx = g2 * (ay * vz - az * vy) - c2 * vx - f2 * ax
+    ty = g2 * (az * vx - ax * vz) - c2 * vy - f2 * ay
+    tz = g2 * (ax * vy - ay * vx) - c2 * vz - f2 * az
+    return r00, r01, r02, r10, r11, r12, r20, r21, r22, tx, ty, tz
+
+
+@kernel
+def blend_exp_apply(
+    joints: np.ndarray,
+    weights: np.ndarray,
+    logs: np.ndarray,
+    points: np.ndarray,
+    normals: np.ndarray,
+    out_points: np.ndarray,
+    out_normals: np.ndarray,
+) -> None:
+    """Per vertex i: B_i = Σ_c w_ic log_(j_ic), then exp(B_i) applied to its point and normal.
+
+    The deformers' per-frame loop, compiled: ``weights`` (V, k) with ``joints`` (V, k) the
+    motor of each slot, or ``joints`` of shape (0, k) for dense weights (slot c is motor c);
+    ``logs`` (K, 6) bivectors (e12, e31, e23, e1∞, e2∞, e3∞). ``out_points`` receives exp(B_i)
+    ``points[i]``, ``out_normals`` the unit rotated ``normals[i]`` (zero stays zero); an output of
+    shape (0, 3) is skipped. Blend and motion in float64, whatever the arrays' dtype.
+
+    Examples
+    --------
+    >>> from rigkit.algebra import Motor
+    >>> logs = np.random.default_rng(1).normal(size=(2, 6))
+    >>> w = np.array([[1.0, 0.0], [0.5, 0.5]])  # (V, K) dense weights
+    >>> p, none = np.ones((2, 3)), np.empty((0, 3))
+    >>> out = np.empty((2, 3))
+    >>> blend_exp_apply(np.empty((0, 2), np.int32), w, logs, p, none, out, none)
+    >>> bool(np.allclose(out, Motor.exp(w @ logs).apply(p)))
+    True
+    """
+    dense = joints.shape[0] == 0
+    k = weights.shape[1]
+    do_p, do_n = out_points.shape[0] > 0, out_normals.shape[0] > 0
+    for i in range(weights.shape[0]):
+        b0 = b1 = b2 = b3 = b4 = b5 = 0.0
+        for c in range(k):
+            w = np.float64(weights[i, c])
+            j = c if dense else joints[i, c]
+            b0 += w * logs[j, 0]
+            b1 += w * logs[j, 1]
+            b2 += w * logs[j, 2]
+            b3 += w * logs[j, 3]
+            b4 += w * logs[j, 4]
+            b5 += w * logs[j, 5]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, tx, ty, tz = exp_rigid(b0, b1, b2, b3, b4, b5)
+        if do_p:
+            x, y, z = np.float64(points[i, 0]), np.float64(points[i, 1]), np.float64(points[i, 2])
+            out_points[i, 0] = r00 * x + r01 * y + r02 * z + tx
+            out_points[i, 1] = r10 * x + r11 * y + r12 * z + ty
+            out_points[i, 2] = r20 * x + r21 * y + r22 * z + tz
+        if do_n:
+            x, y, z = np.float64(normals[i, 0]), np.float64(normals[i, 1]), np.float64(normals[i, 2])
+            nx = r00 * x + r01 * y + r02 * z
+            ny = r10 * x + r11 * y + r12 * z
+            nz = r20 * x + r21 * y + r22 * z
+            s = np.sqrt(nx * nx + ny * ny + nz * nz)
+            s = 1.0 / s if s > 0.0 else 0.0
+            out_normals[i, 0] = nx * s
+            out_normals[i, 1] = ny * s
+            out_normals[i, 2] = nz * s

@@ -662,7 +662,7 @@ class ChainDeformer:
             with self.lock:
                 return d.pose_and_normals(logs=key_logs)
         logs = self.binding.handle_logs(key_logs)
-        return d.pose(logs=logs), d.pose_normals(logs=logs)
+        return d.pose_and_normals(logs=logs)
 
 
 def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: RigSpec, where: str) -> ChainBinding:
