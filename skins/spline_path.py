@@ -64,9 +64,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rigkit.algebra.motor import Motor, as_motor
-from rigkit.algebra.screw import screw_apply
+from rigkit.algebra.screw import exp_rigid, screw_apply
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.mesh import vertex_normals
+from rigkit.jit import kernel
 from skins.bases import Basis, bspline, check_parameters
 from skins.fit import unwrap_logs
 from skins.weighted import MotorLike, WeightedDeformer
@@ -77,21 +78,128 @@ _SAFETY = 2.0
 _MAX_CELLS = 1 << 16
 _MIN_CELLS_PER_SPAN = 2
 _MODES = ("keys", "path")
-_SLAB = 4096
+_NONE = np.empty((0, 3))  # "no such array" for the compiled loops' optional inputs and outputs
 
 
-def _contract(table: np.ndarray, cell: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Contract gathered tables with per-vertex vectors, slab by slab.
+@kernel
+def _node_matrices(node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray, rest_inv: np.ndarray) -> np.ndarray:
+    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ rest_inv_g as (G, 3, 4) matrices.
 
-    out_v = table[cell_v] · u_v for (G, 3, c) tables and (V, c) vectors, in slabs whose
-    gathered matrices stay in cache (about 1.6× faster than one big gather).
+    ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
+    "keys" mode (D = exp(Σ W log), ``root`` unused).
     """
-    n = len(cell)
-    out = np.empty((n, table.shape[1]))
-    for start in range(0, n, _SLAB):
-        sl = slice(start, min(start + _SLAB, n))
-        np.einsum("vij,vj->vi", table[cell[sl]], u[sl], out=out[sl])
-    return out
+    n_nodes, n_keys = node_weights.shape
+    path = rest_inv.shape[0] > 0
+    mats = np.empty((n_nodes, 3, 4))
+    m = np.empty((3, 4))
+    for g in range(n_nodes):
+        b0 = b1 = b2 = b3 = b4 = b5 = 0.0
+        for j in range(n_keys):
+            w = node_weights[g, j]
+            b0 += w * logs[j, 0]
+            b1 += w * logs[j, 1]
+            b2 += w * logs[j, 2]
+            b3 += w * logs[j, 3]
+            b4 += w * logs[j, 4]
+            b5 += w * logs[j, 5]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, tx, ty, tz = exp_rigid(b0, b1, b2, b3, b4, b5)
+        m[0, 0], m[0, 1], m[0, 2], m[0, 3] = r00, r01, r02, tx
+        m[1, 0], m[1, 1], m[1, 2], m[1, 3] = r10, r11, r12, ty
+        m[2, 0], m[2, 1], m[2, 2], m[2, 3] = r20, r21, r22, tz
+        if not path:
+            mats[g] = m
+            continue
+        # root ∘ m ∘ rest_inv_g, affine 3×4 products
+        for r in range(3):
+            a0 = root[r, 0] * m[0, 0] + root[r, 1] * m[1, 0] + root[r, 2] * m[2, 0]
+            a1 = root[r, 0] * m[0, 1] + root[r, 1] * m[1, 1] + root[r, 2] * m[2, 1]
+            a2 = root[r, 0] * m[0, 2] + root[r, 1] * m[1, 2] + root[r, 2] * m[2, 2]
+            a3 = root[r, 0] * m[0, 3] + root[r, 1] * m[1, 3] + root[r, 2] * m[2, 3] + root[r, 3]
+            q = rest_inv[g]
+            for c in range(4):
+                mats[g, r, c] = a0 * q[0, c] + a1 * q[1, c] + a2 * q[2, c]
+            mats[g, r, 3] += a3
+    return mats
+
+
+@kernel
+def _table_and_bound(
+    mats: np.ndarray, interior: np.ndarray, occupied: np.ndarray, center: np.ndarray, radius: np.ndarray
+) -> tuple[np.ndarray, float]:
+    """The fast path's table [M_g | M_{g+1} − M_g] (G−1, 3, 8) and the error bound (module docstring).
+
+    The bound: second differences of the tabulated matrices at the nodes interior to a
+    polynomial span (0 at breakpoints); an occupied cell takes the larger of its two end
+    nodes' ‖Δ²R‖_F r + |Δ²M ĉ|, over 8, times the safety factor.
+    """
+    n_nodes = mats.shape[0]
+    table = np.empty((n_nodes - 1, 3, 8))
+    for g in range(n_nodes - 1):
+        for r in range(3):
+            for c in range(4):
+                table[g, r, c] = mats[g, r, c]
+                table[g, r, 4 + c] = mats[g + 1, r, c] - mats[g, r, c]
+    d2 = np.zeros((n_nodes, 3, 4))
+    rot = np.zeros(n_nodes)
+    for g in range(1, n_nodes - 1):
+        if interior[g - 1]:
+            f = 0.0
+            for r in range(3):
+                for c in range(4):
+                    d2[g, r, c] = mats[g - 1, r, c] - 2.0 * mats[g, r, c] + mats[g + 1, r, c]
+                for c in range(3):
+                    f += d2[g, r, c] * d2[g, r, c]
+            rot[g] = np.sqrt(f)
+    bound = 0.0
+    for i in range(occupied.shape[0]):
+        c0 = occupied[i]
+        worst_ctr = 0.0
+        for g in (c0, c0 + 1):
+            s = 0.0
+            for r in range(3):
+                e = d2[g, r, 0] * center[i, 0] + d2[g, r, 1] * center[i, 1] + d2[g, r, 2] * center[i, 2] + d2[g, r, 3]
+                s += e * e
+            worst_ctr = max(worst_ctr, np.sqrt(s))
+        err = (max(rot[c0], rot[c0 + 1]) * radius[i] + worst_ctr) / 8.0
+        bound = max(bound, err)
+    return table, _SAFETY * bound
+
+
+@kernel
+def _deform(
+    table: np.ndarray,
+    cell: np.ndarray,
+    tau: np.ndarray,
+    points: np.ndarray,
+    normals: np.ndarray,
+    out_points: np.ndarray,
+    out_normals: np.ndarray,
+) -> None:
+    """Per vertex: p = M_g x̂ + τ ΔM_g x̂ from the row of its cell g of the table.
+
+    Normals by the rotation part, normalized (zero stays zero). An output of shape (0, 3) is
+    skipped.
+    """
+    do_p, do_n = out_points.shape[0] > 0, out_normals.shape[0] > 0
+    for i in range(cell.shape[0]):
+        t = table[cell[i]]
+        u = tau[i]
+        if do_p:
+            x, y, z = points[i, 0], points[i, 1], points[i, 2]
+            for r in range(3):
+                a = t[r, 0] * x + t[r, 1] * y + t[r, 2] * z + t[r, 3]
+                d = t[r, 4] * x + t[r, 5] * y + t[r, 6] * z + t[r, 7]
+                out_points[i, r] = a + u * d
+        if do_n:
+            x, y, z = normals[i, 0], normals[i, 1], normals[i, 2]
+            nx = t[0, 0] * x + t[0, 1] * y + t[0, 2] * z + u * (t[0, 4] * x + t[0, 5] * y + t[0, 6] * z)
+            ny = t[1, 0] * x + t[1, 1] * y + t[1, 2] * z + u * (t[1, 4] * x + t[1, 5] * y + t[1, 6] * z)
+            nz = t[2, 0] * x + t[2, 1] * y + t[2, 2] * z + u * (t[2, 4] * x + t[2, 5] * y + t[2, 6] * z)
+            s = np.sqrt(nx * nx + ny * ny + nz * nz)
+            s = 1.0 / s if s > 0.0 else 0.0
+            out_normals[i, 0] = nx * s
+            out_normals[i, 1] = ny * s
+            out_normals[i, 2] = nz * s
 
 
 def _apply_exp(logs: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np.ndarray:
@@ -182,7 +290,8 @@ class SplinePathDeformer:
         # faces / rest normals are validated by the weighted deformer; kept here for normals
         self._weighted = WeightedDeformer.bind(p, basis(lam), rest, faces=faces, rest_normals=rest_normals)
         self._faces = None if faces is None else np.asarray(faces)
-        self._rest_normals = None if rest_normals is None else np.asarray(rest_normals, np.float64)
+        self._rest_normals = None if rest_normals is None else np.ascontiguousarray(rest_normals, np.float64)
+        self._points = np.ascontiguousarray(self._weighted.rest_points)
         if mode == "path":
             # S⁰(λ_i)⁻¹ per vertex: the paper's binding p' = S̃⁰ p S⁰
             self._rest_root_inv = rest[0].inv()
@@ -535,7 +644,16 @@ class SplinePathDeformer:
         table = None if exact else self._table(root, logs)
         if table is None:
             return self._exact(root, logs, normals=False)
-        return _contract(table, self._cell, self._u)
+        return self._run(table, points=True, normals=False)[0]
+
+    def _run(self, table: np.ndarray, *, points: bool, normals: bool) -> tuple[np.ndarray, np.ndarray]:
+        """The compiled per-vertex pass over the table: (positions, unit normals), either (0, 3)."""
+        n = len(self._cell)
+        out_p = np.empty((n, 3)) if points else _NONE
+        out_n = np.empty((n, 3)) if normals else _NONE
+        nrm = _NONE if self._rest_normals is None or not normals else self._rest_normals
+        _deform(table, self._cell, self._tau, self._points, nrm, out_p, out_n)
+        return out_p, out_n
 
     def pose_and_normals(
         self, key_motors: MotorLike | None = None, *, logs: ArrayLike | None = None
@@ -571,12 +689,7 @@ class SplinePathDeformer:
         table = self._table(root, logs)
         if table is None:
             return self._exact(root, logs, normals=False), self._unit(self._exact(root, logs, normals=True))
-        return _contract(table, self._cell, self._u), self._unit(self._table_normals(table))
-
-    def _table_normals(self, table: np.ndarray) -> np.ndarray:
-        rot = np.concatenate([table[:, :, 0:3], table[:, :, 4:7]], axis=2)  # [R_g | ΔR_g]
-        nrm = self._rest_normals
-        return _contract(rot, self._cell, np.concatenate([nrm, nrm * self._tau[:, None]], axis=1))
+        return self._run(table, points=True, normals=True)
 
     @staticmethod
     def _unit(n: np.ndarray) -> np.ndarray:
@@ -650,8 +763,9 @@ class SplinePathDeformer:
             raise InputError("pose_normals: bind with faces or rest_normals to get normals")
         root, logs = self.key_logs(key_motors, logs)
         table = None if exact else self._table(root, logs)
-        n = self._exact(root, logs, normals=True) if table is None else self._table_normals(table)
-        return self._unit(n)
+        if table is None:
+            return self._unit(self._exact(root, logs, normals=True))
+        return self._run(table, points=False, normals=True)[1]
 
     def _exact(self, root: Motor, logs: np.ndarray, *, normals: bool) -> np.ndarray:
         b = self._weighted.blend_logs(logs)
@@ -688,15 +802,15 @@ class SplinePathDeformer:
         self._node_weights = self._basis(nodes)  # (G, K)
         if self._mode == "path":
             s0 = self.rest_key_motors[0] * Motor.exp(self._node_weights @ self._rest_rel_logs)
-            self._node_rest_inv = s0.inv().as_matrix()  # (G, 4, 4)
+            self._node_rest_inv = np.ascontiguousarray(s0.inv().as_matrix()[:, :3, :])  # (G, 3, 4)
+        else:
+            self._node_rest_inv = np.empty((0, 3, 4))
         n_cells = len(nodes) - 1
         cell = np.clip(np.searchsorted(nodes, self._lam, side="right") - 1, 0, n_cells - 1)
         tau = (self._lam - nodes[cell]) / (nodes[cell + 1] - nodes[cell])
         x = self.rest_points
-        self._cell = cell
-        self._tau = tau
-        xh = np.concatenate([x, np.ones((len(x), 1))], axis=1)
-        self._u = np.concatenate([xh, xh * tau[:, None]], axis=1)  # (x, 1, τx, τ)
+        self._cell = np.ascontiguousarray(cell)
+        self._tau = np.ascontiguousarray(tau)
         # per occupied cell: centroid c of its vertices and radius r = max |x − c|
         occ, inv, count = np.unique(cell, return_inverse=True, return_counts=True)
         centroid = (
@@ -713,27 +827,16 @@ class SplinePathDeformer:
 
     def _matrices(self, root: Motor, logs: np.ndarray) -> np.ndarray:
         """D(λ_g) as 3×4 matrices (G, 3, 4)."""
-        m = Motor.exp(self._node_weights @ logs)
-        if self._mode == "keys":
-            return np.ascontiguousarray(m.as_matrix()[:, :3, :])
-        return (root * m).as_matrix()[:, :3, :] @ self._node_rest_inv
+        root_m = np.ascontiguousarray(root.as_matrix()[:3])
+        return _node_matrices(
+            np.ascontiguousarray(self._node_weights), np.ascontiguousarray(logs), root_m, self._node_rest_inv
+        )
+
+    def _table_bound(self, mats: np.ndarray) -> tuple[np.ndarray, float]:
+        return _table_and_bound(mats, self._interior, self._occupied, self._cell_center, self._cell_radius)
 
     def _bound(self, mats: np.ndarray) -> float:
-        if len(self._occupied) == 0:
-            return 0.0
-        # second differences at the nodes interior to a polynomial span (0 at breakpoints);
-        # a cell takes the larger value of its two end nodes
-        d2 = np.zeros_like(mats)
-        d2[1:-1] = (mats[:-2] - 2.0 * mats[1:-1] + mats[2:]) * self._interior[:, None, None]
-        rot_n = np.sqrt(np.einsum("gij,gij->g", d2[:, :, :3], d2[:, :, :3]))
-        c = self._occupied
-        rot = np.maximum(rot_n[c], rot_n[c + 1])
-        ctr = np.maximum(
-            np.linalg.norm(np.einsum("cij,cj->ci", d2[c], self._cell_center), axis=1),
-            np.linalg.norm(np.einsum("cij,cj->ci", d2[c + 1], self._cell_center), axis=1),
-        )
-        err = (rot * self._cell_radius + ctr) / 8.0
-        return _SAFETY * float(err.max())
+        return self._table_bound(mats)[1]
 
     def _table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
         """The fast path's table for a pose, refined or cached.
@@ -751,8 +854,7 @@ class SplinePathDeformer:
         return table
 
     def _build_table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
-        mats = self._matrices(root, logs)
-        bound = self._bound(mats)
+        table, bound = self._table_bound(self._matrices(root, logs))
         target = self._tol * self._diag
         if bound > target:
             n_cells = len(self._nodes) - 1
@@ -761,10 +863,9 @@ class SplinePathDeformer:
                 self._last_bound = 0.0
                 return None
             self._build_grid(want)
-            mats = self._matrices(root, logs)
-            bound = self._bound(mats)
+            table, bound = self._table_bound(self._matrices(root, logs))
             if bound > target:
                 self._last_bound = 0.0
                 return None
         self._last_bound = bound
-        return np.concatenate([mats[:-1], mats[1:] - mats[:-1]], axis=2)
+        return table
