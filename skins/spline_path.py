@@ -64,7 +64,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rigkit.algebra.motor import Motor, as_motor
-from rigkit.algebra.screw import exp_rigid, screw_apply
+from rigkit.algebra.screw import blend_exp_apply, exp_rigid
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.jit import kernel
@@ -200,12 +200,6 @@ def _deform(
             out_normals[i, 0] = nx * s
             out_normals[i, 1] = ny * s
             out_normals[i, 2] = nz * s
-
-
-def _apply_exp(logs: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np.ndarray:
-    """exp(B_i) applied to points_i, (V, 6) and (V, 3) → (V, 3), by the fused screw kernel."""
-    bt = np.ascontiguousarray(logs.T)
-    return screw_apply(lambda sl: bt[:, sl], np.ascontiguousarray(points.T), rotate_only=rotate_only)
 
 
 class SplinePathDeformer:
@@ -768,18 +762,25 @@ class SplinePathDeformer:
         return self._run(table, points=False, normals=True)[1]
 
     def _exact(self, root: Motor, logs: np.ndarray, *, normals: bool) -> np.ndarray:
-        b = self._weighted.blend_logs(logs)
         if self._mode == "keys":
-            src = self._rest_normals if normals else self.rest_points
+            src = self._rest_normals if normals else self._points
         else:
             src = self._bound_normals if normals else self._bound_points
         if src is None:
             raise InputError("bind with rest_normals to get normals without faces")
+        # exp(Σ_j W_j(λ_i) log_j) per vertex: the weighted deformers' compiled loop on the
+        # dense basis weights (slot j is key j)
+        w = np.ascontiguousarray(self._weighted.weights)
+        out = np.empty((len(src), 3))
+        src = np.ascontiguousarray(src)
+        dense = np.empty((0, w.shape[1]), np.int32)
+        if normals:
+            blend_exp_apply(dense, w, np.ascontiguousarray(logs), _NONE, src, _NONE, out)
+        else:
+            blend_exp_apply(dense, w, np.ascontiguousarray(logs), src, _NONE, out, _NONE)
         if self._mode == "keys":
-            return _apply_exp(b, src, rotate_only=normals)
-        pts = src
-        moved = _apply_exp(b, pts, rotate_only=normals)
-        return root.apply_vector(moved) if normals else root.apply(moved)
+            return out
+        return root.apply_vector(out) if normals else root.apply(out)
 
     def _check_keys(self, key_motors: MotorLike | None) -> Motor:
         if key_motors is None:
