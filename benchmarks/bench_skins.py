@@ -1,18 +1,20 @@
-"""Harmonic skinning frames against numpy linear blend skinning; cage precomputation cost.
+"""Harmonic skinning frames against compiled skinning; the frame under load; kernel start-up; cage cost.
 
 - One harmonic-skinning frame (`skins.HarmonicSkin.pose`) of a 100,000-vertex tube with 8
-  ring handles, against float32 numpy LBS with 8 influences on the same mesh (goal ≤ 1.5);
-  and with weights truncated to 4 against 4-influence LBS (goal ≤ 1.0). Both in float64
-  (rigkit's default) and float32 (``dtype=np.float32``, the same precision as the LBS).
-  The goals are against k-influence LBS as a skinning engine writes it — each vertex
-  gathers its own k joint matrices (``mats[idx[:, c]]``; the faster of the whole-array and
-  the slab form) — the same kind of reference as the spline-path benchmark's ("vs gather
-  LBS" rows; docs/architecture.md describes the deformers measured here).
-- For context, the same frames against the fastest formulation measured, which only exists
-  because every vertex here blends the same K = 8 motors: a dense (12, K)·(K, V) product
-  (BLAS) then one FMA pass per term, in cache-sized slabs ("vs dense LBS" rows, no goal).
-  rigkit's own blend uses the same dense product for K ≤ 32; its remaining cost is the
-  per-vertex exp, which LBS does not have.
+  ring handles against compiled 8-influence linear blend skinning on the same mesh and the
+  same weights (`benchmarks.references.lbs`, same precision), goal ≤ 1.0; in float32 too
+  (reported); with weights truncated to 4 against compiled 4-influence LBS (goal ≤ 1.0); and,
+  for context, against compiled dual-quaternion skinning with the 8 influences (no goal).
+  Each pair is timed in alternation, best of rounds.
+- The same float64 frame with the other core busy (a spinning child process, resumed and
+  paused between rounds with SIGCONT / SIGSTOP) against the frame with it paused, default
+  BLAS settings, goal ≤ 1.2: the per-frame loop is serial and calls no BLAS, so a busy core
+  does not stall it (the numpy form's per-slab matmul went to multithreaded OpenBLAS and was
+  27× slower).
+- First-run compile time and cached start-up of the per-frame kernels (weighted blend-exp-apply,
+  spline-path table and deform): the first frame of a small harmonic skin and spline path in
+  a child process with an empty numba cache folder, then in a second child with the cache
+  filled (the next frame's time beside it).
 - Cage harmonic coordinates for a 290-vertex cage at resolution 48: precomputation time and
   peak memory, measured in a child process (tracemalloc peak of numpy and Python buffers;
   the sparse Cholesky factor lives in C memory and is not included).
@@ -21,15 +23,17 @@
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import tempfile
 
 import numpy as np
 
-from benchmarks._util import best_time, record
+from benchmarks._util import best_interleaved, best_time, record
+from benchmarks.references import dqs, dual_quaternions, influences, joint_matrices, lbs
 from rigkit.shapes import tube
-
-_SLAB = 8192
 
 
 def _tube(n_vertices: int, sections: int = 24):
@@ -38,69 +42,65 @@ def _tube(n_vertices: int, sections: int = 24):
     return v, f, rings
 
 
-def _apply_rows(A, p, out):
-    """Out (n, 3) = [A as 3×4 rows, component-major (12, n)] · (p, 1), p (3, n): one FMA pass per term."""
-    x, y, z = p
-    for r in range(3):
-        o = A[4 * r] * x
-        o += A[4 * r + 1] * y
-        o += A[4 * r + 2] * z
-        o += A[4 * r + 3]
-        out[:, r] = o
+def _busy_ratio(frame, rounds: int) -> tuple[float, float]:
+    """Best frame times (busy, idle): a spinning child runs on the other core in the busy rounds.
+
+    This process is pinned to one core and the child to another for the measurement, so
+    "busy" means what a user sees beside a render or a compile: one core taken.
+    """
+    mine = os.sched_getaffinity(0)
+    cores = sorted(mine)
+    child = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        if len(cores) > 1:
+            os.sched_setaffinity(0, {cores[0]})
+            os.sched_setaffinity(child.pid, {cores[1]})
+        os.kill(child.pid, signal.SIGSTOP)
+        t_busy = t_idle = float("inf")
+        for _ in range(rounds):
+            os.kill(child.pid, signal.SIGCONT)
+            t_busy = min(t_busy, best_time(frame, repeat=3))
+            os.kill(child.pid, signal.SIGSTOP)
+            t_idle = min(t_idle, best_time(frame, repeat=3))
+        return t_busy, t_idle
+    finally:
+        child.kill()
+        child.wait()
+        os.sched_setaffinity(0, mine)
 
 
-def _lbs_dense(points32, wt32, mats32):
-    """8-influence LBS: blend the (K, 12) matrices per vertex, apply."""
-    V = points32.shape[0]
+_STARTUP = """
+import json, time
+import numpy as np
+from rigkit.algebra.motor import Motor
+from rigkit.shapes import tube
+from skins import HarmonicSkin
+from skins.spline_path import SplinePathDeformer
+v, f = tube(12, 8, radius=1.0, height=4.0)
+rest = Motor.from_translation([[0, 0, 0], [0, 0, 4.0]])
+posed = Motor.from_rotvec([[0, 0, 0], [0.3, 0, 0]]) * rest
+skin = HarmonicSkin(v, f, [np.arange(8), np.arange(88, 96)])
+sp = SplinePathDeformer(v, v[:, 2] / 4.0, rest, rest_normals=np.tile([1.0, 0, 0], (len(v), 1)), mode="path")
+def frame():
+    t = time.perf_counter()
+    skin.pose(posed)
+    sp.pose_and_normals(posed)
+    sp.pose(posed, exact=True)
+    return time.perf_counter() - t
+first = frame()
+print(json.dumps(dict(first=first, again=frame())))
+"""
 
-    def einsum_form():
-        A = (wt32.T @ mats32).reshape(V, 3, 4)
-        return np.einsum("vij,vj->vi", A[:, :, :3], points32) + A[:, :, 3]
 
-    pt = np.ascontiguousarray(points32.T)
-    mt = np.ascontiguousarray(mats32.T)  # (12, K)
-
-    def slab_form():
-        out = np.empty((V, 3), np.float32)
-        for s in range(0, V, _SLAB):
-            sl = slice(s, min(s + _SLAB, V))
-            A = mt @ wt32[:, sl]
-            _apply_rows(A, pt[:, sl], out[sl])
-        return out
-
-    return einsum_form, slab_form
-
-
-def _lbs_sparse(points32, idx, val32, mats32):
-    """k-influence LBS: gather k matrices per vertex, blend, apply."""
-    V = points32.shape[0]
-    k = idx.shape[1]
-
-    def einsum_form():
-        A = val32[:, 0, None] * mats32[idx[:, 0]]
-        for c in range(1, k):
-            A += val32[:, c, None] * mats32[idx[:, c]]
-        A = A.reshape(V, 3, 4)
-        return np.einsum("vij,vj->vi", A[:, :, :3], points32) + A[:, :, 3]
-
-    pt = np.ascontiguousarray(points32.T)
-    mt = np.ascontiguousarray(mats32.T)
-    it, vt = np.ascontiguousarray(idx.T), np.ascontiguousarray(val32.T)
-
-    def slab_form():
-        out = np.empty((V, 3), np.float32)
-        for s in range(0, V, _SLAB):
-            sl = slice(s, min(s + _SLAB, V))
-            A = np.take(mt, it[0, sl], axis=1)
-            A *= vt[0, sl]
-            for c in range(1, k):
-                T = np.take(mt, it[c, sl], axis=1)
-                T *= vt[c, sl]
-                A += T
-            _apply_rows(A, pt[:, sl], out[sl])
-        return out
-
-    return einsum_form, slab_form
+def _startup() -> tuple[dict, dict]:
+    """(first run, cached run) of the start-up child, in a fresh numba cache folder."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        runs = []
+        for _ in range(2):
+            res = subprocess.run([sys.executable, "-c", _STARTUP], capture_output=True, text=True, check=True, env=env)
+            runs.append(json.loads(res.stdout.strip().splitlines()[-1]))
+    return runs[0], runs[1]
 
 
 def _cage_child(resolution: int) -> dict:
@@ -133,10 +133,10 @@ print(json.dumps(dict(seconds=dt, traced_mb=numpy_peak / 2**20,
 
 def run(quick: bool) -> list[dict]:
     from rigkit import Motor
-    from skins import HarmonicSkin, truncate_weights
+    from skins import HarmonicSkin
 
     n = 5_000 if quick else 100_000
-    repeat = 3 if quick else 7
+    rounds = 5 if quick else 15
     v, f, rings = _tube(n)
     V = len(v)
     K = 8
@@ -146,87 +146,74 @@ def run(quick: bool) -> list[dict]:
     z = v[ring_ids * 24, 2]
     rest = Motor.from_translation(np.c_[np.zeros((K, 2)), z])  # handle frames on the axis
     posed = Motor.from_rotvec(rng.normal(scale=0.4, size=(K, 3)), rng.normal(scale=0.3, size=(K, 3))) * rest
+    rel = posed * rest.inv()
     out = []
     skin = HarmonicSkin(v, f, handles, rest)
-    mats32 = (posed * rest.inv()).as_matrix()[:, :3, :].reshape(K, 12).astype(np.float32)
-    p32 = v.astype(np.float32)
     W = np.asarray(skin.full_weights)
-    wt32 = np.ascontiguousarray(W.T, dtype=np.float32)
-    a, b = (form() for form in _lbs_dense(p32, wt32, mats32))
-    assert np.allclose(a, b, atol=1e-4), "LBS reference forms disagree"
-    lbs8 = [best_time(form, repeat=repeat) for form in _lbs_dense(p32, wt32, mats32)]
-    t_lbs8 = min(lbs8)
-    # conventional 8-influence LBS: per-vertex joint indices (sorted by weight), gathered
-    idx8, val8 = truncate_weights(W, K)
-    forms8 = _lbs_sparse(p32, idx8.astype(np.int32), val8.astype(np.float32), mats32)
-    assert all(np.allclose(form(), a, atol=1e-4) for form in forms8), "gather LBS disagrees"
-    gather8 = [best_time(form, repeat=repeat) for form in forms8]
-    skin32 = HarmonicSkin(v, f, handles, rest, dtype=np.float32)
-    gather_rows = []
-    for name, s in (("float64", skin), ("float32", skin32)):
-        t = best_time(lambda s=s: s.pose(posed), repeat=repeat)
-        out.append(
+    rows = []
+    for name, dt in (("float64", np.float64), ("float32", np.float32)):
+        s = skin if dt == np.float64 else HarmonicSkin(v, f, handles, rest, dtype=dt)
+        joints, w8 = influences(W, K, dt)
+        p, mats, o = v.astype(dt), joint_matrices(rel, dt), np.empty((V, 3), dt)
+        on = np.concatenate(handles)  # one-hot rows: there both are the handle's rigid motion
+        assert np.allclose(lbs(p, joints, w8, mats, o)[on], s.pose(posed)[on], atol=1e-4), "LBS reference is off"
+        t, t_ref = best_interleaved(lambda s=s: s.pose(posed), lambda: lbs(p, joints, w8, mats, o), rounds)
+        rows.append(
             record(
-                f"skins.harmonic_skin frame {V} verts 8 handles ({name}) vs gather LBS",
+                f"skins.harmonic_skin frame {V} verts 8 handles ({name}) vs compiled LBS8",
                 t,
                 "s",
-                reference="numpy float32 LBS, 8 joints gathered per vertex (mats[idx[:, c]])",
-                reference_value=min(gather8),
-                goal=1.5,
-                lbs_gather_einsum_s=gather8[0],
-                lbs_gather_slabs_s=gather8[1],
+                reference=f"compiled {name} LBS, 8 influences (benchmarks.references.lbs)",
+                reference_value=t_ref,
+                goal=1.0 if dt == np.float64 else None,
             )
         )
-        gather_rows.append(
-            record(
-                f"skins.harmonic_skin frame {V} verts 8 handles ({name}) vs dense LBS",
+        if dt == np.float64:
+            dq = dual_quaternions(rel)
+            t, t_ref = best_interleaved(lambda: skin.pose(posed), lambda: dqs(p, joints, w8, dq, o), rounds)
+            context = record(
+                f"skins.harmonic_skin frame {V} verts 8 handles (float64) vs compiled DQS8",
                 t,
                 "s",
-                reference="numpy float32 LBS, dense (12,K)@(K,V) blend of the 8 shared motors",
-                reference_value=t_lbs8,
-                lbs_einsum_s=lbs8[0],
-                lbs_slabs_s=lbs8[1],
+                reference="compiled float64 dual-quaternion skinning, 8 influences",
+                reference_value=t_ref,
             )
-        )
+    out.extend(rows)
     skin4 = HarmonicSkin(v, f, handles, rest, k=4)
-    skin4_32 = HarmonicSkin(v, f, handles, rest, k=4, dtype=np.float32)
     idx, val = skin4.influences
-    w4 = np.zeros((K, V), np.float32)
-    np.add.at(w4, (idx.T, np.arange(V)[None]), val.T.astype(np.float32))
-    # k gathers per vertex, or (as rigkit does for few motors) a dense product with zeros
-    forms4 = (*_lbs_sparse(p32, idx.astype(np.int32), val.astype(np.float32), mats32), _lbs_dense(p32, w4, mats32)[1])
-    a, b, c = (form() for form in forms4)
-    assert np.allclose(a, b, atol=1e-4) and np.allclose(a, c, atol=1e-4), "LBS forms disagree"
-    lbs4 = [best_time(form, repeat=repeat) for form in forms4]
-    t_lbs4 = min(lbs4)
-    for name, s in (("float64", skin4), ("float32", skin4_32)):
-        t = best_time(lambda s=s: s.pose(posed), repeat=repeat)
-        out.append(
-            record(
-                f"skins.harmonic_skin frame {V} verts k=4 ({name}) vs gather LBS",
-                t,
-                "s",
-                reference="numpy float32 LBS, 4 joints gathered per vertex (mats[idx[:, c]])",
-                reference_value=min(lbs4[:2]),
-                goal=1.0,
-                truncation_error=skin4.truncation_error(posed).max,
-                lbs_gather_einsum_s=lbs4[0],
-                lbs_gather_slabs_s=lbs4[1],
-            )
+    j4, w4 = np.ascontiguousarray(idx, dtype=np.int32), np.ascontiguousarray(val)
+    mats, o = joint_matrices(rel), np.empty((V, 3))
+    t, t_ref = best_interleaved(lambda: skin4.pose(posed), lambda: lbs(v, j4, w4, mats, o), rounds)
+    out.append(
+        record(
+            f"skins.harmonic_skin frame {V} verts k=4 (float64) vs compiled LBS4",
+            t,
+            "s",
+            reference="compiled float64 LBS, the same 4 influences",
+            reference_value=t_ref,
+            truncation_error=skin4.truncation_error(posed).max,
         )
-        gather_rows.append(
-            record(
-                f"skins.harmonic_skin frame {V} verts k=4 ({name}) vs dense LBS",
-                t,
-                "s",
-                reference="numpy float32 LBS, fastest incl. dense zero-padded blend",
-                reference_value=t_lbs4,
-                lbs_einsum_s=lbs4[0],
-                lbs_slabs_s=lbs4[1],
-                lbs_dense_s=lbs4[2],
-            )
+    )
+    out.append(context)
+    t_busy, t_idle = _busy_ratio(lambda: skin.pose(posed), rounds)
+    out.append(
+        record(
+            f"skins.harmonic_skin frame {V} verts 8 handles, other core busy vs idle",
+            t_busy,
+            "s",
+            reference="the same frame with the spinning child paused",
+            reference_value=t_idle,
+            goal=1.2,
         )
-    out.extend(gather_rows)
+    )
+    first, cached = _startup()
+    # a small mesh: the first frame's time is the kernels' compile (or cache load), not the work
+    out.append(record("per-frame kernels: first frame, empty numba cache (compile)", first["first"], "s"))
+    out.append(
+        record(
+            "per-frame kernels: first frame, cache filled (load)", cached["first"], "s", next_frame_s=cached["again"]
+        )
+    )
     cage = _cage_child(12 if quick else 48)
     out.append(
         record(
