@@ -64,7 +64,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rigkit.algebra.motor import Motor, as_motor
-from rigkit.algebra.screw import blend_exp_apply, exp_rigid
+from rigkit.algebra.screw import blend_exp_apply, exp_rigid, unit_scale
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.jit import kernel
@@ -177,8 +177,8 @@ def _deform(
 ) -> None:
     """Per vertex: p = M_g x̂ + τ ΔM_g x̂ from the row of its cell g of the table.
 
-    Normals by the rotation part, normalized (zero stays zero). An output of shape (0, 3) is
-    skipped.
+    Normals by the rotation part, made unit (`rigkit.algebra.screw.unit_scale`). An output of
+    shape (0, 3) is skipped.
     """
     do_p, do_n = out_points.shape[0] > 0, out_normals.shape[0] > 0
     for i in range(cell.shape[0]):
@@ -195,8 +195,7 @@ def _deform(
             nx = t[0, 0] * x + t[0, 1] * y + t[0, 2] * z + u * (t[0, 4] * x + t[0, 5] * y + t[0, 6] * z)
             ny = t[1, 0] * x + t[1, 1] * y + t[1, 2] * z + u * (t[1, 4] * x + t[1, 5] * y + t[1, 6] * z)
             nz = t[2, 0] * x + t[2, 1] * y + t[2, 2] * z + u * (t[2, 4] * x + t[2, 5] * y + t[2, 6] * z)
-            s = np.sqrt(nx * nx + ny * ny + nz * nz)
-            s = 1.0 / s if s > 0.0 else 0.0
+            s = unit_scale(nx, ny, nz)
             out_normals[i, 0] = nx * s
             out_normals[i, 1] = ny * s
             out_normals[i, 2] = nz * s

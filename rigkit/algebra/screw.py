@@ -414,6 +414,25 @@ def exp_rigid(b0: float, b1: float, b2: float, b3: float, b4: float, b5: float) 
 
 
 @kernel
+def unit_scale(x: float, y: float, z: float) -> float:
+    """The factor that makes (x, y, z) unit: 1 when it is unit to rounding already, 0 for zero.
+
+    Keeping a vector whose squared length is within 1e-15 of one as it is (instead of
+    dividing by a length that rounds to 1 ± 1 ulp) keeps exact inputs exact: a rest normal
+    moved by an exactly identity motion comes back bit for bit.
+
+    Examples
+    --------
+    >>> unit_scale(3.0, 0.0, 4.0), unit_scale(0.6, 0.8, 0.0), unit_scale(0.0, 0.0, 0.0)
+    (0.2, 1.0, 0.0)
+    """
+    s2 = x * x + y * y + z * z
+    if abs(s2 - 1.0) <= 1e-15:
+        return 1.0
+    return 1.0 / np.sqrt(s2) if s2 > 0.0 else 0.0
+
+
+@kernel
 def blend_exp_apply(
     joints: np.ndarray,
     weights: np.ndarray,
@@ -428,7 +447,7 @@ def blend_exp_apply(
     The deformers' per-frame loop, compiled: ``weights`` (V, k) with ``joints`` (V, k) the
     motor of each slot, or ``joints`` of shape (0, k) for dense weights (slot c is motor c);
     ``logs`` (K, 6) bivectors (e12, e31, e23, e1∞, e2∞, e3∞). ``out_points`` receives exp(B_i)
-    ``points[i]``, ``out_normals`` the unit rotated ``normals[i]`` (zero stays zero); an output of
+    ``points[i]``, ``out_normals`` the unit rotated ``normals[i]`` (`unit_scale`); an output of
     shape (0, 3) is skipped. Blend and motion in float64, whatever the arrays' dtype.
 
     Examples
@@ -467,8 +486,7 @@ def blend_exp_apply(
             nx = r00 * x + r01 * y + r02 * z
             ny = r10 * x + r11 * y + r12 * z
             nz = r20 * x + r21 * y + r22 * z
-            s = np.sqrt(nx * nx + ny * ny + nz * nz)
-            s = 1.0 / s if s > 0.0 else 0.0
+            s = unit_scale(nx, ny, nz)
             out_normals[i, 0] = nx * s
             out_normals[i, 1] = ny * s
             out_normals[i, 2] = nz * s
