@@ -2,8 +2,8 @@
 
 :class:`SPDSolver` wraps the fastest sparse direct method available:
 
-- ``"cholespy"`` — a supernodal sparse Cholesky (CHOLMOD inside ``cholespy``, the optional
-  extra ``rigkit[fast]``), used when importable; it is handed the lower triangle in a
+- ``"cholespy"`` — a supernodal sparse Cholesky (CHOLMOD inside ``cholespy``, a dependency
+  of rigkit), used when importable; it is handed the lower triangle in a
   reverse Cuthill–McKee numbering, which CHOLMOD orders and factors measurably faster;
 - ``"scipy"`` — SciPy's SuperLU with COLAMD ordering and diagonal pivots (an SPD matrix
   needs no pivoting). On icosphere Laplacians (benchmarks/bench_harmonic.py) a first
@@ -131,7 +131,7 @@ class SPDSolver:
         self._factor: Any = None
         chol: Any = _cholespy() if backend in ("auto", "cholespy") else None
         if backend == "cholespy" and chol is None:
-            raise InputError("backend 'cholespy' requested but cholespy is not installed (pip install 'rigkit[fast]')")
+            raise InputError("backend 'cholespy' requested but cholespy is not installed (pip install cholespy)")
         self.backend: str = "cholespy" if chol is not None else "scipy"
         if self.n == 0:
             self._factor = None
