@@ -6,11 +6,12 @@
   (reported); with weights truncated to 4 against compiled 4-influence LBS (goal ≤ 1.0); and,
   for context, against compiled dual-quaternion skinning with the 8 influences (no goal).
   Each pair is timed in alternation, best of rounds.
-- The same float64 frame with the other core busy (a spinning child process, resumed and
-  paused between rounds with SIGCONT / SIGSTOP) against the frame with it paused, default
-  BLAS settings, goal ≤ 1.2: the per-frame loop is serial and calls no BLAS, so a busy core
-  does not stall it (the numpy form's per-slab matmul went to multithreaded OpenBLAS and was
-  27× slower).
+- The same float64 frame with the other core busy (a spinning child process pinned to it,
+  resumed and paused between rounds with SIGCONT / SIGSTOP) against the frame with it paused,
+  default BLAS settings, goal ≤ 1.2 (wall time; the thread CPU times beside it): the per-frame
+  loop is serial and calls no BLAS, so a busy core does not stall it (the numpy form's
+  per-slab matmul went to multithreaded OpenBLAS and was 27× slower). On a machine loaded by
+  other processes the wall ratio also measures that load; the thread CPU ratio does not.
 - First-run compile time and cached start-up of the per-frame kernels (weighted blend-exp-apply,
   spline-path table and deform): the first frame of a small harmonic skin and spline path in
   a child process with an empty numba cache folder, then in a second child with the cache
@@ -28,10 +29,11 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 
 import numpy as np
 
-from benchmarks._util import best_interleaved, best_time, record
+from benchmarks._util import best_interleaved, record
 from benchmarks.references import dqs, dual_quaternions, influences, joint_matrices, lbs
 from rigkit.shapes import tube
 
@@ -42,31 +44,36 @@ def _tube(n_vertices: int, sections: int = 24):
     return v, f, rings
 
 
-def _busy_ratio(frame, rounds: int) -> tuple[float, float]:
-    """Best frame times (busy, idle): a spinning child runs on the other core in the busy rounds.
+def _busy_ratio(frame, rounds: int) -> tuple[float, float, float, float]:
+    """Best frame times with a spinning child on another core, and with it paused.
 
-    This process is pinned to one core and the child to another for the measurement, so
-    "busy" means what a user sees beside a render or a compile: one core taken.
+    Returns (busy wall, idle wall, busy thread CPU, idle thread CPU). The child is pinned to
+    the last core this process may use; rounds alternate between it running (SIGCONT) and
+    paused (SIGSTOP), so load from elsewhere hits both alike. The thread CPU time of a frame
+    does not count time the frame was preempted for (other processes on a shared machine), but
+    does count any spinning of worker threads inside the frame, which is how a multithreaded
+    BLAS loses when a core is taken.
     """
-    mine = os.sched_getaffinity(0)
-    cores = sorted(mine)
+    cores = sorted(os.sched_getaffinity(0))
     child = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
         if len(cores) > 1:
-            os.sched_setaffinity(0, {cores[0]})
-            os.sched_setaffinity(child.pid, {cores[1]})
+            os.sched_setaffinity(child.pid, {cores[-1]})
         os.kill(child.pid, signal.SIGSTOP)
-        t_busy = t_idle = float("inf")
+        best = [float("inf")] * 4
         for _ in range(rounds):
-            os.kill(child.pid, signal.SIGCONT)
-            t_busy = min(t_busy, best_time(frame, repeat=3))
-            os.kill(child.pid, signal.SIGSTOP)
-            t_idle = min(t_idle, best_time(frame, repeat=3))
-        return t_busy, t_idle
+            for busy in (True, False):
+                os.kill(child.pid, signal.SIGCONT if busy else signal.SIGSTOP)
+                for _ in range(3):
+                    w0, c0 = time.perf_counter(), time.thread_time()
+                    frame()
+                    w, c = time.perf_counter() - w0, time.thread_time() - c0
+                    i = 0 if busy else 1
+                    best[i], best[i + 2] = min(best[i], w), min(best[i + 2], c)
+        return best[0], best[1], best[2], best[3]
     finally:
         child.kill()
         child.wait()
-        os.sched_setaffinity(0, mine)
 
 
 _STARTUP = """
@@ -195,7 +202,7 @@ def run(quick: bool) -> list[dict]:
         )
     )
     out.append(context)
-    t_busy, t_idle = _busy_ratio(lambda: skin.pose(posed), rounds)
+    t_busy, t_idle, cpu_busy, cpu_idle = _busy_ratio(lambda: skin.pose(posed), rounds)
     out.append(
         record(
             f"skins.harmonic_skin frame {V} verts 8 handles, other core busy vs idle",
@@ -204,6 +211,9 @@ def run(quick: bool) -> list[dict]:
             reference="the same frame with the spinning child paused",
             reference_value=t_idle,
             goal=1.2,
+            thread_cpu_busy_s=cpu_busy,
+            thread_cpu_idle_s=cpu_idle,
+            thread_cpu_ratio=cpu_busy / cpu_idle,
         )
     )
     first, cached = _startup()
