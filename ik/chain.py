@@ -38,9 +38,8 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from ik import fabrik
-from ik import vec3 as v3
 from ik.checks import as_points, bone_lengths, count, positive
-from ik.constraints import BallSocket, Constraint, Hinge
+from ik.constraints import BallSocket, Constraint, Hinge, encode
 from ik.frames import (
     as_rotation_matrices,
     axis_angle,
@@ -55,6 +54,10 @@ from rigkit.errors import IKError
 
 #: an unconstrained joint: free swing and free twist
 FREE = BallSocket()
+
+_I3 = np.eye(3)
+_I3.setflags(write=False)
+_NO_POLE = np.zeros(0)  # the kernels' "no pole"
 
 
 def _limits_direction(c: Constraint) -> bool:
@@ -200,7 +203,7 @@ class Chain:
         n = len(self._lengths)
         self._rest = rest
         self._frames = rest_frames(rest) if frames is None else as_rotation_matrices(frames, n + 1)
-        self._dirs, _ = unit(np.diff(rest, axis=0))
+        self._dirs = fabrik.directions(rest)
         self._axes = np.einsum("nji,nj->ni", self._frames[:n], self._dirs)  # u0_i = F0_iᵀ d0_i
         self._constraints = self._parse_constraints(constraints, n)
         self._refs = perpendicular_axis(self._axes)  # FREE's reference, for every joint at once
@@ -213,13 +216,8 @@ class Chain:
         self._free = all(c == FREE for c in self._constraints)
         # joints whose limits the backward pass must honour in reverse (joint 0 has no parent bone to turn)
         self._reverse_limits = any(_limits_direction(c) for c in self._constraints[1:])
-        self._list_lengths = self._lengths.tolist()
-        self._list_dirs = self._dirs.tolist()
-        # the same data as float tuples for the scalar passes (ik.vec3)
-        self._t_frames = [tuple(map(tuple, f)) for f in self._frames.tolist()]
-        self._t_axes = [tuple(u) for u in self._axes.tolist()]
-        self._t_refs = [tuple(r) for r in self._refs.tolist()]
-        self._t_dirs = [tuple(d) for d in self._dirs.tolist()]
+        # the limits as the compiled passes take them (ik.fabrik)
+        self._limits = encode(self._constraints)
 
     @staticmethod
     def _parse_constraints(
@@ -435,30 +433,13 @@ class Chain:
         return out
 
     def _rotations_one(self, p: np.ndarray, twist: ArrayLike | None, base: ArrayLike | None) -> np.ndarray:
-        """:meth:`rotations` of one pose, with the same formulas on float tuples (ik.vec3).
-
-        Per joint a few 3×3 products, where numpy calls cost more than the arithmetic.
-        """
+        """:meth:`rotations` of one pose, compiled (:func:`ik.fabrik.rotations_one`)."""
         n = self.n_bones
-        # directions by the same numpy call as the rest directions, so a bone at rest gives
-        # bit-identical vectors and exactly the identity
-        dirs, norms = unit(np.diff(p, axis=0))
-        if np.any(norms == 0.0):
+        if np.any(np.all(p[1:] == p[:-1], axis=1)):
             raise IKError("positions: two consecutive joints coincide; the bone has no direction")
-        dirs = dirs.tolist()
-        prev = v3.I3 if base is None else tuple(map(tuple, np.asarray(base, dtype=float).tolist()))
-        tw = None if twist is None else np.broadcast_to(np.asarray(twist, dtype=float), (n,)).tolist()
-        out = np.empty((n + 1, 3, 3))
-        for i in range(n):
-            d = dirs[i]
-            fallback = v3.matvec(prev, v3.matvec(self._t_frames[i], self._t_refs[i]))
-            r = v3.matmul(v3.minimal_rotation(v3.matvec(prev, self._t_dirs[i]), d, fallback), prev)
-            if tw is not None and tw[i] != 0.0:
-                r = v3.matmul(v3.axis_angle(d, tw[i]), r)
-            out[i] = r
-            prev = r
-        out[n] = out[n - 1]
-        return out
+        tw = np.zeros(n) if twist is None else np.array(np.broadcast_to(np.asarray(twist, dtype=float), (n,)))
+        b = _I3 if base is None else np.ascontiguousarray(base, dtype=float)
+        return fabrik.rotations_one(np.ascontiguousarray(p), tw, b, self._frames, self._refs, self._dirs)
 
     def joint_motors(
         self,
@@ -551,15 +532,17 @@ class Chain:
         >>> chain.backward_pass(chain.positions, [0.0, 3.0, 0.0]).tolist()
         [[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 3.0, 0.0]]
         """
-        end = tuple(np.asarray(target, dtype=float).tolist())
+        end = np.array(target, dtype=float)
+        points = np.array(positions, dtype=float)
         if self._reverse_limits and rotations is not None:
-            points = [tuple(q) for q in np.asarray(positions, dtype=float).tolist()]
-            rots = [tuple(map(tuple, r)) for r in np.asarray(rotations, dtype=float).tolist()]
-            self._backward_constrained(points, end, rots)
+            rots = np.ascontiguousarray(rotations, dtype=float)
+            kind, params, _, _ = self._limits
+            fabrik.backward_limited(
+                points, end, rots, self._frames, self._axes, self._refs, self._lengths, kind, params
+            )
         else:
-            points = np.asarray(positions, dtype=float).tolist()
-            fabrik.backward(points, end, self._list_lengths, self._list_dirs)
-        return np.array(points)
+            fabrik.backward(points, end, self._lengths, self._dirs)
+        return points
 
     def forward_pass(
         self, positions: ArrayLike, root: ArrayLike, twist: ArrayLike | None = None, base: ArrayLike | None = None
@@ -596,17 +579,16 @@ class Chain:
         >>> p.tolist(), rots is None
         ([[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 2.0, 0.0]], True)
         """
-        start = tuple(np.asarray(root, dtype=float).tolist())
+        start = np.array(root, dtype=float)
         tw = np.zeros(self.n_bones) if twist is None else np.array(twist, dtype=float)
+        points = np.array(positions, dtype=float)
         if self._free:
-            points = np.asarray(positions, dtype=float).tolist()
-            fabrik.forward(points, start, self._list_lengths, self._list_dirs)
-            return np.array(points), tw, None
-        pts = [tuple(q) for q in np.asarray(positions, dtype=float).tolist()]
-        base_t = v3.I3 if base is None else tuple(map(tuple, np.asarray(base, dtype=float).tolist()))
-        tw_l = tw.tolist()
-        rots = self._forward_constrained(pts, start, tw_l, base_t)
-        return np.array(pts), np.array(tw_l), np.array(rots)
+            fabrik.forward(points, start, self._lengths, self._dirs)
+            return points, tw, None
+        rots = np.empty((self.n_bones, 3, 3))
+        b = _I3 if base is None else np.ascontiguousarray(base, dtype=float)
+        self._forward_limited(points, start, tw, b, rots)
+        return points, tw, rots
 
     # ------------------------------------------------------------------ solve
     def solve(
@@ -707,21 +689,15 @@ class Chain:
         fixed_root: bool,
         base: np.ndarray | None,
     ) -> IKResult:
-        lengths, dirs = self._list_lengths, self._list_dirs
-        root_l = root.tolist()
-        t_l = t.tolist()
-        dist = fabrik.distance(root_l, t_l)
         # beyond reach, or so close to full reach that the straight chain is within
         # tolerance (FABRIK crawls near full extension)
-        if fixed_root and dist >= self._length - tol:
+        if fixed_root and float(np.linalg.norm(root - t)) >= self._length - tol:
             return self._result(self._straight(root, t), t, tol, 0, np.zeros(self.n_bones), base)
-        points = start.tolist()
-        fabrik.forward(points, root_l, lengths, dirs)  # restore the bone lengths of `initial`
+        points = np.array(start, dtype=float)
+        fabrik.forward(points, root, self._lengths, self._dirs)  # restore the bone lengths of `initial`
         if fixed_root:
-            points = self._unstick(np.array(points), root, t, None, base).tolist()
-        _, it = fabrik.iterate(
-            points, root_l, t_l, lengths, dirs, tolerance=tol, max_iterations=iters, fixed_root=fixed_root
-        )
+            points = self._unstick(points, root, t, None, base)
+        _, it = fabrik.iterate(points, root, t, self._lengths, self._dirs, tol, iters, fixed_root)
         return self._result(points, t, tol, it, np.zeros(self.n_bones), base)
 
     def _straight(self, root: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -796,168 +772,41 @@ class Chain:
         base: np.ndarray | None,
         twist: np.ndarray,
     ) -> IKResult:
-        lengths, dirs = self._list_lengths, self._list_dirs
-        n = self.n_bones
-        root_l, t_l = tuple(root.tolist()), tuple(t.tolist())
-        base_t = v3.I3 if base is None else tuple(map(tuple, base.tolist()))
-        tw = [float(x) for x in twist]
-        if fixed_root and fabrik.distance(root_l, t_l) >= self._length - tol:
+        base_m = _I3 if base is None else base
+        tw = np.array(twist, dtype=float)
+        if fixed_root and float(np.linalg.norm(root - t)) >= self._length - tol:
             # at or beyond full reach the straight chain is the answer, as far as the
             # limits allow: start from it (the forward pass bends it into the limits)
             start = self._straight(root, t)
-        p = [tuple(q) for q in start.tolist()]
-        rots = self._forward_constrained(p, root_l, tw, base_t)
+        p = np.array(start, dtype=float)
+        rots = np.empty((self.n_bones, 3, 3))
+        self._forward_limited(p, root, tw, base_m, rots)
         if fixed_root:
-            p = [tuple(q) for q in self._unstick(np.array(p), root, t, pole, base, tol).tolist()]
-            rots = self._forward_constrained(p, root_l, tw, base_t)
-        err = fabrik.distance(p[-1], t_l)
-        best, since_best, it = err, 0, 0
-        best_pose = (list(p), list(tw))
-        while it < iters and err > tol:
-            if pole is not None:
-                p = [
-                    tuple(q)
-                    for q in self._turn_to_pole(np.array(p), np.array(root_l if fixed_root else p[0]), pole).tolist()
-                ]
-            if self._reverse_limits:
-                self._backward_constrained(p, t_l, rots)
-            else:
-                points = [list(q) for q in p]
-                fabrik.backward(points, t_l, lengths, dirs)
-                p = [tuple(q) for q in points]
-            rots = self._forward_constrained(p, root_l if fixed_root else p[0], tw, base_t)
-            it += 1
-            err = fabrik.distance(p[-1], t_l)
-            if n >= 2 and tol < err <= fabrik.CLOSE_GATE * min(lengths[n - 2], lengths[n - 1]):
-                # the closing step, kept only if the limits let it stand
-                trial, tw_trial = list(p), list(tw)
-                if fabrik.close_last_two(trial, t_l, lengths):
-                    rots_trial = self._forward_constrained(trial, root_l if fixed_root else trial[0], tw_trial, base_t)
-                    err_trial = fabrik.distance(trial[-1], t_l)
-                    if err_trial < err:
-                        p, tw[:], rots, err = trial, tw_trial, rots_trial, err_trial
-            if err < best * (1.0 - 1e-9):
-                best, since_best, best_pose = err, 0, (list(p), list(tw))
-            else:
-                since_best += 1
-                if since_best >= 20:  # no progress: the limits hold the chain short
-                    break
-        # every pose here left a forward pass, so each satisfies the limits: return the best
-        p, tw = best_pose if best < err else (p, tw)
+            p = self._unstick(p, root, t, pole, base, tol)
+            self._forward_limited(p, root, tw, base_m, rots)
+        it = fabrik.solve_limited(
+            p,
+            tw,
+            root,
+            t,
+            fixed_root,
+            _NO_POLE if pole is None else pole,
+            base_m,
+            rots,
+            self._frames,
+            self._axes,
+            self._refs,
+            self._dirs,
+            self._lengths,
+            *self._limits,
+            tol,
+            iters,
+        )
         return self._result(p, t, tol, it, tw, base)
 
-    # The passes below run once per joint per iteration on one chain: plain float tuples
-    # (ik.vec3), not numpy, which costs more per call than the arithmetic on 3-vectors.
-
-    def _forward_constrained(self, p: list, root: Sequence[float], twist: list, base: v3.Mat) -> list:
-        """Forward pass that projects each bone onto its joint's limits.
-
-        ``p`` and ``twist`` are updated in place; returns the bone rotations ``D_i`` of the new pose.
-        """
-        n = self.n_bones
-        F, U, refs, dirs, L = self._t_frames, self._t_axes, self._t_refs, self._t_dirs, self._list_lengths
-        prev = base
-        rots: list = [None] * n
-        p[0] = tuple(root)
-        untwisted_prev: tuple = ()  # set at i = 0, read from i = 1 on
-        d_prev: tuple = ()
-        for i in range(n):
-            c = self._constraints[i]
-            v, norm = v3.unit(v3.sub(p[i + 1], p[i]))
-            if norm == 0.0:
-                v = v3.matvec(prev, dirs[i])
-            if c.uses_parent_twist and i > 0 and self._constraints[i - 1].twist_limits != (0.0, 0.0):
-                twist[i - 1] = self._align_parent_twist(i, v, untwisted_prev, d_prev, twist[i - 1])
-                prev = rots[i - 1] = v3.matmul(v3.axis_angle(d_prev, twist[i - 1]), untwisted_prev)
-            frame = v3.matmul(prev, F[i])
-            d, _ = v3.unit(v3.matvec(frame, c.project(v3.tmatvec(frame, v), U[i], refs[i])))
-            p[i + 1] = v3.axpy(L[i], d, p[i])
-            untwisted = v3.matmul(v3.minimal_rotation(v3.matvec(prev, dirs[i]), d, v3.matvec(frame, refs[i])), prev)
-            twist[i] = v3.clamp_angle(twist[i], c.twist_limits)
-            prev = rots[i] = v3.matmul(v3.axis_angle(d, twist[i]), untwisted)
-            untwisted_prev, d_prev = untwisted, d
-        return rots
-
-    def _backward_constrained(self, p: list, target: Sequence[float], rots: list) -> None:
-        """Backward pass honouring the limits in reverse (Aristidou & Lasenby 2011, §4), in place.
-
-        Once bone i+1 is placed, bone i is turned so that bone i+1 lies within joint i+1's
-        limits as seen from bone i's (carried) frame.
-        """
-        n = self.n_bones
-        F, U, refs, L = self._t_frames, self._t_axes, self._t_refs, self._list_lengths
-        old = list(p)
-        p[n] = tuple(target)
-        for i in range(n - 1, -1, -1):
-            b_old, _ = v3.unit(v3.sub(old[i + 1], old[i]))
-            b, norm = v3.unit(v3.sub(p[i + 1], old[i]))
-            if norm == 0.0:
-                b = b_old
-            c = self._constraints[i + 1] if i + 1 < n else None
-            if c is not None and _limits_direction(c):
-                turn = v3.minimal_rotation(b_old, b, v3.matvec(rots[i], v3.matvec(F[i], refs[i])))
-                frame = v3.matmul(v3.matmul(turn, rots[i]), F[i + 1])
-                w, _ = v3.unit(v3.sub(p[i + 2], p[i + 1]))
-                allowed, _ = v3.unit(v3.matvec(frame, c.project(v3.tmatvec(frame, w), U[i + 1], refs[i + 1])))
-                if v3.dot(allowed, w) < 1.0 - 1e-15:
-                    b = v3.matvec(v3.minimal_rotation(allowed, w, v3.matvec(frame, refs[i + 1])), b)
-            p[i] = v3.axpy(-L[i], b, p[i + 1])
-
-    def _align_parent_twist(self, i: int, v: tuple, untwisted_parent: tuple, d_parent: tuple, current: float) -> float:
-        """Twist of joint i-1 that turns joint i's hinge plane toward the proposed direction.
-
-        The twist is about the parent's bone ``d_parent``, within its twist limits, and makes
-        the hinge plane contain ``v``.
-
-        The hinge axis turns as ``a(τ) = a∥ + cos τ a⊥ + sin τ (d × a⊥)``; ``a(τ)·v = 0`` is
-        ``A cos τ + B sin τ = −C``. Candidates: its roots, the best effort when it has none,
-        and the current twist; the one whose projected direction is closest to ``v`` wins
-        (ties: the smallest change, for continuity).
-        """
-        c = self._constraints[i]
-        F, U, refs = self._t_frames, self._t_axes, self._t_refs
-        limits = self._constraints[i - 1].twist_limits
-        a0 = v3.matvec(untwisted_parent, v3.matvec(F[i], refs[i]))
-        a_par = v3.dot(a0, d_parent)
-        a_perp = v3.axpy(-a_par, d_parent, a0)
-        A = v3.dot(a_perp, v)
-        B = v3.dot(v3.cross(d_parent, a_perp), v)
-        C = a_par * v3.dot(d_parent, v)
-        R = math.hypot(A, B)
-        candidates = [current]
-        if R > 1e-12:
-            phi = math.atan2(B, A)
-            ratio = -C / R
-            if abs(ratio) <= 1.0:
-                delta = math.acos(ratio)
-                candidates += [phi + delta, phi - delta]
-            else:
-                candidates.append(phi + math.pi if C > 0 else phi)
-        best, best_key = current, None
-        for tau in candidates:
-            tau = v3.clamp_angle(tau, limits)
-            frame = v3.matmul(v3.matmul(v3.axis_angle(d_parent, tau), untwisted_parent), F[i])
-            u = v3.tmatvec(frame, v)
-            fit = v3.dot(c.project(u, U[i], refs[i]), u)
-            key = (-round(fit, 12), abs(v3.wrap(tau - current)))
-            if best_key is None or key < best_key:
-                best, best_key = tau, key
-        return best
-
-    def _turn_to_pole(self, p: np.ndarray, root: np.ndarray, pole: np.ndarray) -> np.ndarray:
-        """``p`` with the inner joints turned rigidly about the root→end-effector line.
-
-        Their mean offset from the line then points at the pole; bone lengths and the end stay put.
-        """
-        a, norm = unit(p[-1] - root)
-        if norm < 1e-12 * self._length or len(p) < 3:
-            return p
-        inner = p[1:-1] - root
-        off = (inner - np.outer(inner @ a, a)).sum(axis=0)
-        want = (pole - root) - np.dot(pole - root, a) * a
-        if np.linalg.norm(off) < 1e-12 * self._length or np.linalg.norm(want) < 1e-12 * self._length:
-            return p
-        angle = math.atan2(float(cross(off, want) @ a), float(off @ want))
-        p = p.copy()
-        p[1:-1] = root + inner @ axis_angle(a, angle).T
-        return p
+    def _forward_limited(
+        self, p: np.ndarray, root: np.ndarray, tw: np.ndarray, base: np.ndarray, rots: np.ndarray
+    ) -> None:
+        fabrik.forward_limited(
+            p, root, tw, base, rots, self._frames, self._axes, self._refs, self._dirs, self._lengths, *self._limits
+        )

@@ -22,22 +22,26 @@ the forward projection alone cannot leave.
   hinge plane toward the target (an elbow swings its plane by twisting the upper arm).
 - :class:`TwistLimit`: free swing, limited twist.
 
-All angles are radians. ``project`` works on one local direction (a 3-tuple): the
-solver calls it once per joint per pass (see :mod:`ik.vec3`).
+All angles are radians. The solver's compiled passes (:mod:`ik.fabrik`) take the limits
+encoded as arrays (:func:`encode`); ``project`` on one local direction (a 3-tuple) runs the
+same compiled projection.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from ik import vec3 as v3
+from ik import fabrik
 from ik.frames import perpendicular_axis
-from ik.vec3 import clamp_angle
 from rigkit.errors import IKError
+
+
+def _vec(v: Iterable[float]) -> tuple[float, float, float]:
+    x, y, z = (float(c) for c in v)
+    return x, y, z
 
 
 def _range(limits: Iterable[float], name: str) -> tuple[float, float]:
@@ -68,6 +72,21 @@ class Constraint:
     twist_limits: tuple[float, float] | None = None
     #: whether the parent may twist to turn this joint's allowed set toward the target
     uses_parent_twist = False
+
+    def code(self) -> tuple[int, float, float]:
+        """The direction limit as the compiled passes take it: ``(kind, p0, p1)``.
+
+        Returns
+        -------
+        (int, float, float)
+            :data:`ik.fabrik.FREE` here (see :func:`ik.fabrik.project`).
+
+        Examples
+        --------
+        >>> Constraint().code()
+        (0, 0.0, 0.0)
+        """
+        return fabrik.FREE, 0.0, 0.0
 
     def reference(self, u0: np.ndarray) -> np.ndarray:
         """The local axis perpendicular to the bone's rest axis that measures swing directions.
@@ -111,7 +130,8 @@ class Constraint:
         >>> Constraint().project((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0))
         (0.0, 0.0, 1.0)
         """
-        return u
+        kind, p0, p1 = self.code()
+        return fabrik.project(kind, p0, p1, _vec(u), _vec(u0), _vec(ref))
 
 
 @dataclass(frozen=True)
@@ -222,12 +242,24 @@ class BallSocket(Constraint):
         >>> round(x, 12), round(y, 12), round(theta, 12)
         (1.570796326795, 0.0, 1.570796326795)
         """
-        c = v3.dot(u, u0)
-        w, s = v3.unit(v3.axpy(-c, u0, u))
-        if s <= 1e-15:  # exactly along ±u0: measure toward e_a
-            w = ref
-        theta = math.atan2(s, c)
-        return theta * v3.dot(w, ref), theta * v3.dot(w, v3.cross(u0, ref)), w, theta
+        return fabrik.swing(_vec(u), _vec(u0), _vec(ref))
+
+    def code(self) -> tuple[int, float, float]:
+        """``(CONE, α, β)``, or FREE when the swing is free (see :meth:`Constraint.code`).
+
+        Returns
+        -------
+        (int, float, float)
+            The encoded swing limit.
+
+        Examples
+        --------
+        >>> BallSocket((0.5, 0.25)).code()
+        (1, 0.5, 0.25)
+        """
+        if self.half_angles is None:
+            return fabrik.FREE, 0.0, 0.0
+        return fabrik.CONE, self.half_angles[0], self.half_angles[1]
 
     def project(self, u: tuple, u0: tuple, ref: tuple) -> tuple:
         """The nearest direction inside the cone (radially in the swing plane).
@@ -247,15 +279,7 @@ class BallSocket(Constraint):
         >>> BallSocket((1.0, 1.0)).project((0.0, 1.0, 0.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0))
         (0.0, 1.0, 0.0)
         """
-        if self.half_angles is None:
-            return u
-        a, b = self.half_angles
-        x, y, w, theta = self.swing(u, u0, ref)
-        k = math.sqrt((x / a) ** 2 + (y / b) ** 2)
-        if k <= 1.0:
-            return u
-        t = theta / k
-        return v3.axpy(math.sin(t), w, tuple(math.cos(t) * c for c in u0))
+        return super().project(u, u0, ref)
 
 
 class TwistLimit(BallSocket):
@@ -351,7 +375,22 @@ class Hinge(Constraint):
         >>> round(Hinge().angle((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)), 12)
         1.570796326795
         """
-        return math.atan2(v3.dot(u, v3.cross(ref, u0)), v3.dot(u, u0))
+        return fabrik.hinge_angle(_vec(u), _vec(u0), _vec(ref))
+
+    def code(self) -> tuple[int, float, float]:
+        """``(HINGE, low, high)`` (see :meth:`Constraint.code`).
+
+        Returns
+        -------
+        (int, float, float)
+            The encoded hinge.
+
+        Examples
+        --------
+        >>> Hinge(limits=(0.0, 2.0)).code()
+        (2, 0.0, 2.0)
+        """
+        return fabrik.HINGE, self.limits[0], self.limits[1]
 
     def project(self, u: tuple, u0: tuple, ref: tuple) -> tuple:
         """The direction in the hinge plane at the clamped hinge angle.
@@ -371,5 +410,44 @@ class Hinge(Constraint):
         >>> np.round(Hinge().project((1.0, 1.0, 0.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)), 12).tolist()
         [0.0, 1.0, 0.0]
         """
-        theta = clamp_angle(self.angle(u, u0, ref), self.limits)
-        return v3.axpy(math.sin(theta), v3.cross(ref, u0), tuple(math.cos(theta) * c for c in u0))
+        return super().project(u, u0, ref)
+
+
+def encode(constraints: Sequence[Constraint]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A chain's joint limits as the arrays the compiled passes take (:mod:`ik.fabrik`).
+
+    Parameters
+    ----------
+    constraints : sequence of Constraint
+        One per bone (a free joint is a plain :class:`Constraint` or an unlimited
+        :class:`BallSocket`).
+
+    Returns
+    -------
+    kind : (n,) int64 ndarray
+        :data:`ik.fabrik.FREE`, :data:`~ik.fabrik.CONE` or :data:`~ik.fabrik.HINGE`.
+    params : (n, 2) ndarray
+        The cone's half-angles or the hinge's angle range.
+    twist : (n, 3) ndarray
+        ``(1, low, high)`` for a twist range, zeros for a free twist.
+    align : (n,) bool ndarray
+        Whether joint i's parent twists to turn joint i's hinge plane toward the target
+        (a hinge whose parent's twist is not locked).
+
+    Examples
+    --------
+    >>> kind, params, twist, align = encode([BallSocket((0.5, 0.5), twist=(-1.0, 1.0)), Hinge()])
+    >>> kind.tolist(), twist[0].tolist(), align.tolist()
+    ([1, 2], [1.0, -1.0, 1.0], [False, True])
+    """
+    n = len(constraints)
+    kind = np.zeros(n, dtype=np.int64)
+    params = np.zeros((n, 2))
+    twist = np.zeros((n, 3))
+    align = np.zeros(n, dtype=bool)
+    for i, c in enumerate(constraints):
+        kind[i], params[i, 0], params[i, 1] = c.code()
+        if c.twist_limits is not None:
+            twist[i] = (1.0, *c.twist_limits)
+        align[i] = c.uses_parent_twist and i > 0 and constraints[i - 1].twist_limits != (0.0, 0.0)
+    return kind, params, twist, align

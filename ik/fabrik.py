@@ -1,153 +1,35 @@
-"""The two FABRIK passes on one chain, in plain floating-point Python.
+"""The FABRIK passes on one chain, compiled (:func:`rigkit.jit.kernel`).
 
 Aristidou & Lasenby (2011), "FABRIK: a fast, iterative solver for the inverse
 kinematics problem", Graphical Models 73(5). Backward pass: pin the end effector on the
 target and walk to the root, putting each joint on the line to its old position at its
 bone's length. Forward pass: pin the root and walk back out. Each pass keeps every bone
 length exactly (to rounding) and moves the end effector monotonically toward a
-reachable target.
+reachable target. With joint limits (:mod:`ik.constraints`) the forward pass projects
+each bone onto its joint's allowed set and the backward pass honours the limits in
+reverse.
 
-The passes are sequential along the chain, so one chain gains nothing from numpy: on a
-10-joint chain these scalar loops are several times faster than numpy calls on (3,)
-arrays. Many chains at once go through :mod:`ik.batch`, vectorized over the batch.
-Positions are lists of ``[x, y, z]`` lists, updated in place.
+The passes are sequential along the chain, so one chain gains nothing from numpy calls
+on (3,) arrays; these kernels run the whole solve loop in machine code, on 3-vectors and
+3×3 matrices held as tuples (rows of a matrix are tuples). Many chains at once go through
+:mod:`ik.batch`, vectorized over the batch. Positions are float64 ``(n+1, 3)`` arrays,
+updated in place.
+
+A chain's joint limits reach the kernels encoded per joint (:func:`ik.constraints.encode`):
+``kind`` (:data:`FREE`, :data:`CONE`, :data:`HINGE`), ``params`` (the cone's half-angles or
+the hinge's angle range) and ``twist`` (``(has limits, low, high)``).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
+import numpy as np
 
-def distance(p: Sequence[float], q: Sequence[float]) -> float:
-    """Euclidean distance of two 3-points.
+from rigkit.jit import kernel
 
-    Parameters
-    ----------
-    p, q : sequence of 3 floats
-        Points.
-
-    Returns
-    -------
-    float
-        ``|p − q|``.
-
-    Examples
-    --------
-    >>> distance([0.0, 0.0, 0.0], [3.0, 4.0, 0.0])
-    5.0
-    """
-    return math.sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
-
-
-def backward(points: list, target: Sequence[float], lengths: list, rest_dirs: list) -> None:
-    """Backward pass: the end effector on ``target``, then each joint toward its old position.
-
-    Parameters
-    ----------
-    points : list of [x, y, z] lists
-        Joint positions (n+1), updated in place.
-    target : sequence of 3 floats
-        The end effector's target.
-    lengths : list of float
-        Bone lengths (n).
-    rest_dirs : list of 3-sequences
-        Unit rest bone directions (n): the fallback when a joint lands on its neighbour.
-
-    Returns
-    -------
-    None
-
-    Examples
-    --------
-    >>> p = [[0.0, 0, 0], [0.0, 1, 0], [0.0, 2, 0]]
-    >>> backward(p, [0.0, 3.0, 0.0], [1.0, 1.0], [[0.0, 1, 0], [0.0, 1, 0]])
-    >>> p
-    [[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 3.0, 0.0]]
-    """
-    n = len(lengths)
-    _follow(points, target, n, _steps(n)[0], lengths, rest_dirs, -1.0)
-
-
-def forward(points: list, root: Sequence[float], lengths: list, rest_dirs: list) -> None:
-    """Forward pass: the root on ``root``, then each joint toward its old position.
-
-    Parameters
-    ----------
-    points : list of [x, y, z] lists
-        Joint positions (n+1), updated in place.
-    root : sequence of 3 floats
-        Where joint 0 goes.
-    lengths : list of float
-        Bone lengths (n).
-    rest_dirs : list of 3-sequences
-        Unit rest bone directions (n).
-
-    Returns
-    -------
-    None
-
-    Examples
-    --------
-    >>> p = [[0.0, 1, 0], [0.0, 2, 0], [0.0, 3, 0]]
-    >>> forward(p, [0.0, 0.0, 0.0], [1.0, 1.0], [[0.0, 1, 0], [0.0, 1, 0]])
-    >>> p
-    [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 2.0, 0.0]]
-    """
-    n = len(lengths)
-    _follow(points, root, 0, _steps(n)[1], lengths, rest_dirs, 1.0)
-
-
-# (joint, bone) visiting orders per bone count: backward (n-1, n-1) … (0, 0), forward (1, 0) … (n, n-1)
-_STEPS: dict[int, tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], ...]]] = {}
-
-
-def _steps(n: int) -> tuple[tuple[tuple[int, int], ...], tuple[tuple[int, int], ...]]:
-    s = _STEPS.get(n)
-    if s is None:
-        s = _STEPS[n] = (tuple((i, i) for i in range(n - 1, -1, -1)), tuple((i + 1, i) for i in range(n)))
-    return s
-
-
-def _follow(
-    points: list,
-    anchor: Sequence[float],
-    first: int,
-    steps: tuple[tuple[int, int], ...],
-    lengths: list,
-    rest_dirs: list,
-    away: float,
-) -> None:
-    """The pass both directions share.
-
-    ``points[first]`` goes on ``anchor``, then each joint of ``steps`` (``(joint, bone)`` pairs,
-    walking away from ``first``) goes on the line to its old position at its bone's length.
-    ``away`` (±1) orients the rest direction of a bone, taken when the joint sits exactly where
-    the previous one landed and where it was.
-
-    One loop over precomputed index pairs: as fast as the two inlined mirror loops it replaced
-    (measured on 10-bone chains, same run), where a loop over ``zip`` of ranges cost 14 %.
-    """
-    qx, qy, qz = anchor
-    old = points[first]
-    points[first] = [qx, qy, qz]
-    for j, b in steps:
-        p = points[j]
-        dx, dy, dz = p[0] - qx, p[1] - qy, p[2] - qz
-        d = math.sqrt(dx * dx + dy * dy + dz * dz)
-        if d == 0.0:
-            # The joint sits where its neighbour landed: keep the bone's previous direction.
-            dx, dy, dz = p[0] - old[0], p[1] - old[1], p[2] - old[2]
-            d = math.sqrt(dx * dx + dy * dy + dz * dz)
-            if d == 0.0:
-                r = rest_dirs[b]
-                dx, dy, dz = away * r[0], away * r[1], away * r[2]
-                d = 1.0
-        k = lengths[b] / d
-        qx, qy, qz = qx + k * dx, qy + k * dy, qz + k * dz
-        old = p
-        points[j] = [qx, qy, qz]
-
+#: constraint kinds of the encoded limits: free swing, elliptical cone, hinge
+FREE, CONE, HINGE = 0, 1, 2
 
 #: tilt (radians) given to the bones of a straight chain whose target lies on its own line
 #: (FABRIK alone never leaves that line); shared by :class:`ik.Chain` and :func:`ik.solve_batch`
@@ -157,8 +39,409 @@ UNSTICK_TILT = 0.2
 #: the last two bones: the residual is then small, so the last elbow moves only a little.
 CLOSE_GATE = 0.1
 
+#: a 3-vector and a 3×3 matrix (three rows) inside the kernels
+Vec = tuple[float, float, float]
+Mat = tuple[Vec, Vec, Vec]
 
-def close_last_two(points: list, target: Sequence[float], lengths: list) -> bool:
+_I3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+# ---------------------------------------------------------------- 3-vectors and 3×3 matrices
+@kernel
+def _dot(a: Vec, b: Vec) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@kernel
+def _cross(a: Vec, b: Vec) -> Vec:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@kernel
+def _sub(a: Vec, b: Vec) -> Vec:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@kernel
+def _add(a: Vec, b: Vec) -> Vec:
+    return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
+
+
+@kernel
+def _axpy(s: float, x: Vec, y: Vec) -> Vec:
+    return (y[0] + s * x[0], y[1] + s * x[1], y[2] + s * x[2])
+
+
+@kernel
+def _scale(s: float, x: Vec) -> Vec:
+    return (s * x[0], s * x[1], s * x[2])
+
+
+@kernel
+def _unit(a: Vec) -> tuple[Vec, float]:
+    n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+    if n == 0.0:
+        return (0.0, 0.0, 0.0), 0.0
+    return (a[0] / n, a[1] / n, a[2] / n), n
+
+
+@kernel
+def _row(a: np.ndarray, i: int) -> Vec:
+    return (a[i, 0], a[i, 1], a[i, 2])
+
+
+@kernel
+def _mat(a: np.ndarray, i: int) -> Mat:
+    return (
+        (a[i, 0, 0], a[i, 0, 1], a[i, 0, 2]),
+        (a[i, 1, 0], a[i, 1, 1], a[i, 1, 2]),
+        (a[i, 2, 0], a[i, 2, 1], a[i, 2, 2]),
+    )
+
+
+@kernel
+def _mat2(a: np.ndarray) -> Mat:
+    return ((a[0, 0], a[0, 1], a[0, 2]), (a[1, 0], a[1, 1], a[1, 2]), (a[2, 0], a[2, 1], a[2, 2]))
+
+
+@kernel
+def _put(a: np.ndarray, i: int, v: Vec) -> None:
+    a[i, 0] = v[0]
+    a[i, 1] = v[1]
+    a[i, 2] = v[2]
+
+
+@kernel
+def _put_mat(a: np.ndarray, i: int, m: Mat) -> None:
+    for r in range(3):
+        for c in range(3):
+            a[i, r, c] = m[r][c]
+
+
+@kernel
+def _matvec(m: Mat, v: Vec) -> Vec:
+    return (
+        m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
+        m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
+        m[2][0] * v[0] + m[2][1] * v[1] + m[2][2] * v[2],
+    )
+
+
+@kernel
+def _tmatvec(m: Mat, v: Vec) -> Vec:
+    return (
+        m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
+        m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
+        m[0][2] * v[0] + m[1][2] * v[1] + m[2][2] * v[2],
+    )
+
+
+@kernel
+def _matmul(a: Mat, b: Mat) -> Mat:
+    return (
+        (
+            a[0][0] * b[0][0] + a[0][1] * b[1][0] + a[0][2] * b[2][0],
+            a[0][0] * b[0][1] + a[0][1] * b[1][1] + a[0][2] * b[2][1],
+            a[0][0] * b[0][2] + a[0][1] * b[1][2] + a[0][2] * b[2][2],
+        ),
+        (
+            a[1][0] * b[0][0] + a[1][1] * b[1][0] + a[1][2] * b[2][0],
+            a[1][0] * b[0][1] + a[1][1] * b[1][1] + a[1][2] * b[2][1],
+            a[1][0] * b[0][2] + a[1][1] * b[1][2] + a[1][2] * b[2][2],
+        ),
+        (
+            a[2][0] * b[0][0] + a[2][1] * b[1][0] + a[2][2] * b[2][0],
+            a[2][0] * b[0][1] + a[2][1] * b[1][1] + a[2][2] * b[2][1],
+            a[2][0] * b[0][2] + a[2][1] * b[1][2] + a[2][2] * b[2][2],
+        ),
+    )
+
+
+@kernel
+def _minimal_rotation(a: Vec, b: Vec, f: Vec) -> Mat:
+    # I + [v]x + [v]x²/(1+c): exactly the identity when a == b (ik.frames.minimal_rotation)
+    c = _dot(a, b)
+    if 1.0 + c < 1e-9:  # a reversal: the half-turn about the fallback axis
+        return (
+            (2.0 * f[0] * f[0] - 1.0, 2.0 * f[0] * f[1], 2.0 * f[0] * f[2]),
+            (2.0 * f[1] * f[0], 2.0 * f[1] * f[1] - 1.0, 2.0 * f[1] * f[2]),
+            (2.0 * f[2] * f[0], 2.0 * f[2] * f[1], 2.0 * f[2] * f[2] - 1.0),
+        )
+    x, y, z = _cross(a, b)
+    k = 1.0 / (1.0 + c)
+    vv = x * x + y * y + z * z
+    return (
+        (1.0 + k * (x * x - vv), -z + k * x * y, y + k * x * z),
+        (z + k * y * x, 1.0 + k * (y * y - vv), -x + k * y * z),
+        (-y + k * z * x, x + k * z * y, 1.0 + k * (z * z - vv)),
+    )
+
+
+@kernel
+def _axis_angle(axis: Vec, angle: float) -> Mat:
+    # Rodrigues; exactly the identity at angle 0
+    if angle == 0.0:
+        return _I3
+    s, c1 = math.sin(angle), 1.0 - math.cos(angle)
+    x, y, z = axis
+    return (
+        (1.0 - c1 * (y * y + z * z), -s * z + c1 * x * y, s * y + c1 * x * z),
+        (s * z + c1 * y * x, 1.0 - c1 * (x * x + z * z), -s * x + c1 * y * z),
+        (-s * y + c1 * z * x, s * x + c1 * z * y, 1.0 - c1 * (x * x + y * y)),
+    )
+
+
+@kernel
+def wrap(angle: float) -> float:
+    """An angle wrapped to [−π, π).
+
+    Parameters
+    ----------
+    angle : float
+        Radians.
+
+    Returns
+    -------
+    float
+        The equivalent angle in [−π, π).
+
+    Examples
+    --------
+    >>> round(wrap(3 * math.pi / 2), 12)
+    -1.570796326795
+    """
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@kernel
+def clamp_angle(angle: float, has_limits: bool, lo: float, hi: float) -> float:
+    """:func:`wrap` an angle, then clamp it to the nearer end of ``[lo, hi]`` (on the circle).
+
+    Parameters
+    ----------
+    angle : float
+        Radians.
+    has_limits : bool
+        False leaves the (wrapped) angle free.
+    lo, hi : float
+        Allowed range within [−π, π].
+
+    Returns
+    -------
+    float
+        The clamped angle.
+
+    Examples
+    --------
+    >>> clamp_angle(2.0, True, -1.0, 1.0), clamp_angle(0.5, False, 0.0, 0.0)
+    (1.0, 0.5)
+    """
+    angle = wrap(angle)
+    if not has_limits or lo <= angle <= hi:
+        return angle
+    return lo if abs(wrap(lo - angle)) <= abs(wrap(angle - hi)) else hi
+
+
+# ---------------------------------------------------------------- joint limits
+@kernel
+def swing(u: Vec, u0: Vec, ref: Vec) -> tuple[float, float, Vec, float]:
+    """Swing-plane coordinates of a local direction (see :class:`ik.BallSocket`).
+
+    Parameters
+    ----------
+    u, u0, ref : tuple of 3 floats
+        Direction, rest direction and reference axis, all unit, in the joint's frame.
+
+    Returns
+    -------
+    x, y : float
+        ``(θ cos φ, θ sin φ)``.
+    w : tuple of 3 floats
+        The unit deviation direction (perpendicular to ``u0``).
+    theta : float
+        The swing angle θ.
+
+    Examples
+    --------
+    >>> x, y, w, theta = swing((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0))
+    >>> round(x, 12), round(y, 12), round(theta, 12)
+    (1.570796326795, 0.0, 1.570796326795)
+    """
+    c = _dot(u, u0)
+    w, s = _unit(_axpy(-c, u0, u))
+    if s <= 1e-15:  # exactly along ±u0: measure toward e_a
+        w = (ref[0], ref[1], ref[2])
+    theta = math.atan2(s, c)
+    return theta * _dot(w, ref), theta * _dot(w, _cross(u0, ref)), w, theta
+
+
+@kernel
+def hinge_angle(u: Vec, u0: Vec, ref: Vec) -> float:
+    """Hinge angle of a local direction (of its projection onto the hinge plane).
+
+    Parameters
+    ----------
+    u, u0, ref : tuple of 3 floats
+        Direction, rest direction and the hinge axis (perpendicular to ``u0``).
+
+    Returns
+    -------
+    float
+        Radians in [−π, π].
+
+    Examples
+    --------
+    >>> round(hinge_angle((0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0)), 12)
+    1.570796326795
+    """
+    return math.atan2(_dot(u, _cross(ref, u0)), _dot(u, u0))
+
+
+@kernel
+def project(kind: int, p0: float, p1: float, u: Vec, u0: Vec, ref: Vec) -> Vec:
+    """Map a local unit direction onto a joint's allowed set.
+
+    Parameters
+    ----------
+    kind : int
+        :data:`FREE`, :data:`CONE` or :data:`HINGE`.
+    p0, p1 : float
+        The cone's half-angles (α, β), or the hinge's angle range (low, high).
+    u, u0, ref : tuple of 3 floats
+        Proposed direction, rest direction and reference axis, in the joint's frame.
+
+    Returns
+    -------
+    tuple of 3 floats
+        The nearest allowed unit direction (``u`` itself when allowed): radially in the
+        swing plane for a cone, at the clamped hinge angle for a hinge.
+
+    Examples
+    --------
+    >>> u = project(CONE, 0.5, 0.5, (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (1.0, 0.0, 0.0))
+    >>> round(math.acos(u[1]), 12)
+    0.5
+    """
+    if kind == CONE:
+        x, y, w, theta = swing(u, u0, ref)
+        k = math.sqrt((x / p0) ** 2 + (y / p1) ** 2)
+        if k <= 1.0:
+            return (u[0], u[1], u[2])
+        t = theta / k
+        return _axpy(math.sin(t), w, _scale(math.cos(t), u0))
+    if kind == HINGE:
+        theta = clamp_angle(hinge_angle(u, u0, ref), True, p0, p1)
+        return _axpy(math.sin(theta), _cross(ref, u0), _scale(math.cos(theta), u0))
+    return (u[0], u[1], u[2])
+
+
+# ---------------------------------------------------------------- unconstrained passes
+@kernel
+def _follow(
+    points: np.ndarray,
+    anchor: np.ndarray,
+    first: int,
+    step: int,
+    lengths: np.ndarray,
+    rest_dirs: np.ndarray,
+    away: float,
+) -> None:
+    """The pass both directions share.
+
+    ``points[first]`` goes on ``anchor``, then each joint walking away from ``first`` by
+    ``step`` (±1) goes on the line to its old position at its bone's length. ``away`` (±1)
+    orients the rest direction of a bone, taken when the joint sits exactly where the
+    previous one landed and where it was.
+    """
+    n = lengths.shape[0]
+    q = (anchor[0], anchor[1], anchor[2])
+    old = _row(points, first)
+    _put(points, first, q)
+    for s in range(n):
+        j = first + step * (s + 1)
+        b = j if step < 0 else j - 1
+        p = _row(points, j)
+        dx, dy, dz = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+        d = math.sqrt(dx * dx + dy * dy + dz * dz)
+        if d == 0.0:
+            # the joint sits where its neighbour landed: keep the bone's previous direction
+            dx, dy, dz = p[0] - old[0], p[1] - old[1], p[2] - old[2]
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if d == 0.0:
+                dx, dy, dz = away * rest_dirs[b, 0], away * rest_dirs[b, 1], away * rest_dirs[b, 2]
+                d = 1.0
+        k = lengths[b] / d
+        q = (q[0] + k * dx, q[1] + k * dy, q[2] + k * dz)
+        old = p
+        _put(points, j, q)
+
+
+@kernel
+def backward(points: np.ndarray, target: np.ndarray, lengths: np.ndarray, rest_dirs: np.ndarray) -> None:
+    """Backward pass: the end effector on ``target``, then each joint toward its old position.
+
+    Parameters
+    ----------
+    points : (n+1, 3) ndarray
+        Joint positions, updated in place.
+    target : (3,) ndarray
+        The end effector's target.
+    lengths : (n,) ndarray
+        Bone lengths.
+    rest_dirs : (n, 3) ndarray
+        Unit rest bone directions: the fallback when a joint lands on its neighbour.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> p = np.array([[0.0, 0, 0], [0.0, 1, 0], [0.0, 2, 0]])
+    >>> backward(p, np.array([0.0, 3.0, 0.0]), np.ones(2), np.array([[0.0, 1, 0], [0.0, 1, 0]]))
+    >>> p.tolist()
+    [[0.0, 1.0, 0.0], [0.0, 2.0, 0.0], [0.0, 3.0, 0.0]]
+    """
+    _follow(points, target, lengths.shape[0], -1, lengths, rest_dirs, -1.0)
+
+
+@kernel
+def forward(points: np.ndarray, root: np.ndarray, lengths: np.ndarray, rest_dirs: np.ndarray) -> None:
+    """Forward pass: the root on ``root``, then each joint toward its old position.
+
+    Parameters
+    ----------
+    points : (n+1, 3) ndarray
+        Joint positions, updated in place.
+    root : (3,) ndarray
+        Where joint 0 goes.
+    lengths : (n,) ndarray
+        Bone lengths.
+    rest_dirs : (n, 3) ndarray
+        Unit rest bone directions.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> p = np.array([[0.0, 1, 0], [0.0, 2, 0], [0.0, 3, 0]])
+    >>> forward(p, np.zeros(3), np.ones(2), np.array([[0.0, 1, 0], [0.0, 1, 0]]))
+    >>> p.tolist()
+    [[0.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 2.0, 0.0]]
+    """
+    _follow(points, root, 0, 1, lengths, rest_dirs, 1.0)
+
+
+@kernel
+def _distance(points: np.ndarray, i: int, t: np.ndarray) -> float:
+    dx, dy, dz = points[i, 0] - t[0], points[i, 1] - t[1], points[i, 2] - t[2]
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@kernel
+def close_last_two(points: np.ndarray, target: np.ndarray, lengths: np.ndarray) -> bool:
     """Put the end effector exactly on ``target`` by moving only joint n−1.
 
     The two last bones form a triangle with ``target`` and joint n−2; joint n−1 goes to the
@@ -168,12 +451,12 @@ def close_last_two(points: list, target: Sequence[float], lengths: list) -> bool
 
     Parameters
     ----------
-    points : list of [x, y, z] lists
-        Joint positions (n+1, n ≥ 2), updated in place on success.
-    target : sequence of 3 floats
+    points : (n+1, 3) ndarray
+        Joint positions (n ≥ 2), updated in place on success.
+    target : (3,) ndarray
         The end effector's target.
-    lengths : list of float
-        Bone lengths (n).
+    lengths : (n,) ndarray
+        Bone lengths.
 
     Returns
     -------
@@ -182,14 +465,14 @@ def close_last_two(points: list, target: Sequence[float], lengths: list) -> bool
 
     Examples
     --------
-    >>> p = [[0.0, 0, 0], [1.0, 0.1, 0], [2.0, 0, 0]]
-    >>> close_last_two(p, [1.0, 1.0, 0.0], [1.0, 1.0])
+    >>> p = np.array([[0.0, 0, 0], [1.0, 0.1, 0], [2.0, 0, 0]])
+    >>> close_last_two(p, np.array([1.0, 1.0, 0.0]), np.ones(2))
     True
-    >>> [round(c, 12) + 0.0 for c in p[1]], p[2]
-    ([1.0, 0.0, 0.0], [1.0, 1.0, 0.0])
+    >>> (p.round(12) + 0.0).tolist()
+    [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0]]
     """
-    n = len(lengths)
-    a, q = points[n - 2], points[n - 1]
+    n = lengths.shape[0]
+    a, q = _row(points, n - 2), _row(points, n - 1)
     la, lb = lengths[n - 2], lengths[n - 1]
     ux, uy, uz = target[0] - a[0], target[1] - a[1], target[2] - a[2]
     dist = math.sqrt(ux * ux + uy * uy + uz * uz)
@@ -205,18 +488,18 @@ def close_last_two(points: list, target: Sequence[float], lengths: list) -> bool
     if w <= 1e-12 * la:
         return False
     r = h / w
-    points[n - 1] = [a[0] + x * ux + r * wx, a[1] + x * uy + r * wy, a[2] + x * uz + r * wz]
-    points[n] = [float(target[0]), float(target[1]), float(target[2])]
+    _put(points, n - 1, (a[0] + x * ux + r * wx, a[1] + x * uy + r * wy, a[2] + x * uz + r * wz))
+    _put(points, n, (target[0], target[1], target[2]))
     return True
 
 
+@kernel
 def iterate(
-    points: list,
-    root: Sequence[float],
-    target: Sequence[float],
-    lengths: list,
-    rest_dirs: list,
-    *,
+    points: np.ndarray,
+    root: np.ndarray,
+    target: np.ndarray,
+    lengths: np.ndarray,
+    rest_dirs: np.ndarray,
     tolerance: float,
     max_iterations: int,
     fixed_root: bool,
@@ -228,16 +511,16 @@ def iterate(
 
     Parameters
     ----------
-    points : list of [x, y, z] lists
-        Joint positions (n+1), updated in place.
-    root : sequence of 3 floats
+    points : (n+1, 3) ndarray
+        Joint positions, updated in place.
+    root : (3,) ndarray
         Where the root is pinned (with ``fixed_root``).
-    target : sequence of 3 floats
+    target : (3,) ndarray
         The end effector's target.
-    lengths : list of float
-        Bone lengths (n).
-    rest_dirs : list of 3-sequences
-        Unit rest bone directions (n).
+    lengths : (n,) ndarray
+        Bone lengths.
+    rest_dirs : (n, 3) ndarray
+        Unit rest bone directions.
     tolerance : float
         End-effector distance counted as reached.
     max_iterations : int
@@ -254,26 +537,466 @@ def iterate(
 
     Examples
     --------
-    >>> p = [[0.0, 0, 0], [0.0, 1, 0], [0.0, 2, 0], [0.0, 3, 0]]
-    >>> dirs = [[0.0, 1, 0]] * 3
-    >>> err, it = iterate(p, [0.0, 0, 0], [1.0, 1.0, 1.0], [1.0] * 3, dirs, tolerance=1e-9,
-    ...                   max_iterations=100, fixed_root=True)
-    >>> err <= 1e-9, [round(distance(p[i], p[i + 1]), 12) for i in range(3)]
+    >>> p = np.arange(4.0)[:, None] * [0.0, 1.0, 0.0]
+    >>> dirs = np.array([[0.0, 1, 0]] * 3)
+    >>> err, it = iterate(p, np.zeros(3), np.ones(3), np.ones(3), dirs, 1e-9, 100, True)
+    >>> err <= 1e-9, np.linalg.norm(np.diff(p, axis=0), axis=1).round(12).tolist()
     (True, [1.0, 1.0, 1.0])
     """
-    n = len(lengths)
-    err = distance(points[n], target)
+    n = lengths.shape[0]
+    err = _distance(points, n, target)
     it = 0
+    gate = CLOSE_GATE * min(lengths[n - 2], lengths[n - 1]) if n >= 2 else 0.0
     while it < max_iterations and err > tolerance:
         backward(points, target, lengths, rest_dirs)
-        forward(points, root if fixed_root else points[0], lengths, rest_dirs)
+        if fixed_root:
+            forward(points, root, lengths, rest_dirs)
+        else:
+            forward(points, points[0].copy(), lengths, rest_dirs)
         it += 1
-        new = distance(points[n], target)
-        near = n >= 2 and tolerance < new <= CLOSE_GATE * min(lengths[n - 2], lengths[n - 1])
-        if near and close_last_two(points, target, lengths):
-            new = distance(points[n], target)
+        new = _distance(points, n, target)
+        if n >= 2 and tolerance < new <= gate and close_last_two(points, target, lengths):
+            new = _distance(points, n, target)
         if new >= err:  # stalled (rounding level): more passes cannot help
             err = new
             break
         err = new
     return err, it
+
+
+# ---------------------------------------------------------------- passes with joint limits
+@kernel
+def _align_parent_twist(
+    i: int,
+    v: Vec,
+    untwisted_parent: Mat,
+    d_parent: Vec,
+    current: float,
+    frames: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+    twist_lim: np.ndarray,
+) -> float:
+    """Twist of joint i-1 that turns joint i's hinge plane toward the proposed direction ``v``.
+
+    The twist is about the parent's bone ``d_parent``, within its twist limits. The hinge
+    axis turns as ``a(τ) = a∥ + cos τ a⊥ + sin τ (d × a⊥)``; ``a(τ)·v = 0`` is
+    ``A cos τ + B sin τ = −C``. Candidates: its roots, the best effort when it has none,
+    and the current twist; the one whose projected direction is closest to ``v`` wins
+    (ties: the smallest change, for continuity).
+    """
+    has, lo, hi = twist_lim[i - 1, 0] != 0.0, twist_lim[i - 1, 1], twist_lim[i - 1, 2]
+    fi, ui, ri = _mat(frames, i), _row(axes, i), _row(refs, i)
+    a0 = _matvec(untwisted_parent, _matvec(fi, ri))
+    a_par = _dot(a0, d_parent)
+    a_perp = _axpy(-a_par, d_parent, a0)
+    A = _dot(a_perp, v)
+    B = _dot(_cross(d_parent, a_perp), v)
+    C = a_par * _dot(d_parent, v)
+    R = math.hypot(A, B)
+    cands = np.empty(3)
+    cands[0] = current
+    m = 1
+    if R > 1e-12:
+        phi = math.atan2(B, A)
+        ratio = -C / R
+        if abs(ratio) <= 1.0:
+            delta = math.acos(ratio)
+            cands[1], cands[2] = phi + delta, phi - delta
+            m = 3
+        else:
+            cands[1] = phi + math.pi if C > 0 else phi
+            m = 2
+    best, best_fit, best_change = current, 0.0, 0.0
+    for k in range(m):
+        tau = clamp_angle(cands[k], has, lo, hi)
+        frame = _matmul(_matmul(_axis_angle(d_parent, tau), untwisted_parent), fi)
+        u = _tmatvec(frame, v)
+        fit = -round(_dot(project(kind[i], params[i, 0], params[i, 1], u, ui, ri), u), 12)
+        change = abs(wrap(tau - current))
+        if k == 0 or fit < best_fit or (fit == best_fit and change < best_change):
+            best, best_fit, best_change = tau, fit, change
+    return best
+
+
+@kernel
+def forward_limited(
+    p: np.ndarray,
+    root: np.ndarray,
+    twist: np.ndarray,
+    base: np.ndarray,
+    rots: np.ndarray,
+    frames: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    dirs: np.ndarray,
+    lengths: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+    twist_lim: np.ndarray,
+    align: np.ndarray,
+) -> None:
+    """Forward pass that projects each bone onto its joint's limits.
+
+    Parameters
+    ----------
+    p : (n+1, 3) ndarray
+        Joint positions, updated in place; the result satisfies every limit.
+    root : (3,) ndarray
+        Where joint 0 goes.
+    twist : (n,) ndarray
+        Joint twists (radians), updated in place.
+    base : (3, 3) ndarray
+        Rotation of joint 0's parent.
+    rots : (n, 3, 3) ndarray
+        Receives the bone rotations ``D_i`` of the new pose.
+    frames, axes, refs, dirs, lengths : ndarray
+        The chain's rest frames (n+1, 3, 3), local rest axes, reference axes and world rest
+        directions (n, 3), and bone lengths (n,).
+    kind, params, twist_lim, align : ndarray
+        The encoded limits (:func:`ik.constraints.encode`).
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> from ik import Chain, BallSocket
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]], constraints=[None, BallSocket((0.3, 0.3))])
+    >>> p, tw, rots = chain.forward_pass([[0.0, 0, 0], [0, 1, 0], [1, 1, 0]], [0.0, 0, 0])
+    >>> round(math.degrees(math.acos((p[2] - p[1])[1])), 6)  # the cone's 0.3 rad
+    17.188734
+    """
+    n = lengths.shape[0]
+    prev = _mat2(base)
+    _put(p, 0, (root[0], root[1], root[2]))
+    untwisted_prev = _I3
+    d_prev = (0.0, 0.0, 0.0)
+    for i in range(n):
+        v, norm = _unit(_sub(_row(p, i + 1), _row(p, i)))
+        di = _row(dirs, i)
+        if norm == 0.0:
+            v = _matvec(prev, di)
+        if align[i]:
+            twist[i - 1] = _align_parent_twist(
+                i, v, untwisted_prev, d_prev, twist[i - 1], frames, axes, refs, kind, params, twist_lim
+            )
+            prev = _matmul(_axis_angle(d_prev, twist[i - 1]), untwisted_prev)
+            _put_mat(rots, i - 1, prev)
+        frame = _matmul(prev, _mat(frames, i))
+        ri = _row(refs, i)
+        local = project(kind[i], params[i, 0], params[i, 1], _tmatvec(frame, v), _row(axes, i), ri)
+        d, _ = _unit(_matvec(frame, local))
+        _put(p, i + 1, _axpy(lengths[i], d, _row(p, i)))
+        untwisted = _matmul(_minimal_rotation(_matvec(prev, di), d, _matvec(frame, ri)), prev)
+        twist[i] = clamp_angle(twist[i], twist_lim[i, 0] != 0.0, twist_lim[i, 1], twist_lim[i, 2])
+        prev = _matmul(_axis_angle(d, twist[i]), untwisted)
+        _put_mat(rots, i, prev)
+        untwisted_prev, d_prev = untwisted, d
+
+
+@kernel
+def backward_limited(
+    p: np.ndarray,
+    target: np.ndarray,
+    rots: np.ndarray,
+    frames: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    lengths: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+) -> None:
+    """Backward pass honouring the limits in reverse (Aristidou & Lasenby 2011, §4), in place.
+
+    Once bone i+1 is placed, bone i is turned so that bone i+1 lies within joint i+1's
+    limits as seen from bone i's (carried) frame.
+
+    Parameters
+    ----------
+    p : (n+1, 3) ndarray
+        Joint positions, updated in place.
+    target : (3,) ndarray
+        The end effector's target.
+    rots : (n, 3, 3) ndarray
+        The bone rotations of the last :func:`forward_limited`.
+    frames, axes, refs, lengths, kind, params : ndarray
+        As for :func:`forward_limited`.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> from ik import Chain, Hinge
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]], constraints={1: Hinge((1, 0, 0), (0.0, 1.0))})
+    >>> p, tw, rots = chain.forward_pass(chain.positions, [0.0, 0, 0])
+    >>> q = chain.backward_pass(p, [0.0, 1.5, 1.0], rots)
+    >>> np.linalg.norm(np.diff(q, axis=0), axis=1).round(12).tolist()
+    [1.0, 1.0]
+    """
+    n = lengths.shape[0]
+    old = p.copy()
+    _put(p, n, (target[0], target[1], target[2]))
+    for i in range(n - 1, -1, -1):
+        b_old, _ = _unit(_sub(_row(old, i + 1), _row(old, i)))
+        b, norm = _unit(_sub(_row(p, i + 1), _row(old, i)))
+        if norm == 0.0:
+            b = b_old
+        if i + 1 < n and kind[i + 1] != FREE:
+            ri = _mat(rots, i)
+            turn = _minimal_rotation(b_old, b, _matvec(ri, _matvec(_mat(frames, i), _row(refs, i))))
+            frame = _matmul(_matmul(turn, ri), _mat(frames, i + 1))
+            w, _ = _unit(_sub(_row(p, i + 2), _row(p, i + 1)))
+            r1 = _row(refs, i + 1)
+            local = project(kind[i + 1], params[i + 1, 0], params[i + 1, 1], _tmatvec(frame, w), _row(axes, i + 1), r1)
+            allowed, _ = _unit(_matvec(frame, local))
+            if _dot(allowed, w) < 1.0 - 1e-15:
+                b = _matvec(_minimal_rotation(allowed, w, _matvec(frame, r1)), b)
+        _put(p, i, _axpy(-lengths[i], b, _row(p, i + 1)))
+
+
+@kernel
+def turn_to_pole(p: np.ndarray, root: np.ndarray, pole: np.ndarray, length: float) -> None:
+    """Turn the inner joints rigidly about the root→end-effector line toward ``pole``, in place.
+
+    Their mean offset from the line then points at the pole; bone lengths and the end stay put.
+
+    Parameters
+    ----------
+    p : (n+1, 3) ndarray
+        Joint positions.
+    root : (3,) ndarray
+        A point of the line (the root's pin).
+    pole : (3,) ndarray
+        The point the chain bends toward.
+    length : float
+        The chain's length (the scale of the degenerate-case thresholds).
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> p = np.array([[0.0, 0, 0], [1.0, 1, 0], [2.0, 0, 0]])
+    >>> turn_to_pole(p, np.zeros(3), np.array([1.0, 0.0, 5.0]), 2.9)
+    >>> (p.round(12) + 0.0).tolist()
+    [[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [2.0, 0.0, 0.0]]
+    """
+    n = p.shape[0] - 1
+    r = (root[0], root[1], root[2])
+    a, norm = _unit(_sub(_row(p, n), r))
+    if norm < 1e-12 * length or n < 2:
+        return
+    off = (0.0, 0.0, 0.0)
+    for k in range(1, n):
+        q = _sub(_row(p, k), r)
+        off = _add(off, _axpy(-_dot(q, a), a, q))
+    pr = _sub((pole[0], pole[1], pole[2]), r)
+    want = _axpy(-_dot(pr, a), a, pr)
+    if math.sqrt(_dot(off, off)) < 1e-12 * length or math.sqrt(_dot(want, want)) < 1e-12 * length:
+        return
+    rot = _axis_angle(a, math.atan2(_dot(_cross(off, want), a), _dot(off, want)))
+    for k in range(1, n):
+        _put(p, k, _add(r, _matvec(rot, _sub(_row(p, k), r))))
+
+
+@kernel
+def solve_limited(
+    p: np.ndarray,
+    twist: np.ndarray,
+    root: np.ndarray,
+    target: np.ndarray,
+    fixed_root: bool,
+    pole: np.ndarray,
+    base: np.ndarray,
+    rots: np.ndarray,
+    frames: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    dirs: np.ndarray,
+    lengths: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+    twist_lim: np.ndarray,
+    align: np.ndarray,
+    tolerance: float,
+    max_iterations: int,
+) -> int:
+    """FABRIK iterations with joint limits (and a pole) on one chain.
+
+    ``p`` must have left a :func:`forward_limited` (``rots`` its rotations). Each iteration:
+    turn toward the pole (``pole`` of shape (3,), or (0,) for none), a backward pass (with
+    the limits in reverse when a joint beyond the root limits its bone's direction), a
+    forward pass; once close, the closing step, kept only if the limits let it stand.
+    Stops within ``tolerance``, after ``max_iterations``, or after 20 iterations without
+    progress; the best pose seen is left in ``p`` and ``twist`` (every pose here left a
+    forward pass, so each satisfies the limits).
+
+    Parameters
+    ----------
+    p, twist, root, target, fixed_root, pole, base, rots : ndarray or scalar
+        The pose (in place), the twists (in place), the root's pin, the target, whether the
+        root is pinned, the pole, the base rotation, the rotations scratch.
+    frames, axes, refs, dirs, lengths, kind, params, twist_lim, align : ndarray
+        As for :func:`forward_limited`.
+    tolerance : float
+        End-effector distance counted as reached.
+    max_iterations : int
+        Iterations at most.
+
+    Returns
+    -------
+    int
+        Iterations run.
+
+    Examples
+    --------
+    >>> from ik import Chain, BallSocket
+    >>> chain = Chain(np.arange(4.0)[:, None] * [0.0, 1.0, 0.0], constraints=[BallSocket((0.9, 0.5))] * 3)
+    >>> r = chain.solve([0.5, 2.7, 0.3])
+    >>> bool(r.reached), r.iterations > 0
+    (True, True)
+    """
+    n = lengths.shape[0]
+    reverse = False
+    for i in range(1, n):
+        reverse = reverse or kind[i] != FREE
+    gate = CLOSE_GATE * min(lengths[n - 2], lengths[n - 1]) if n >= 2 else 0.0
+    err = _distance(p, n, target)
+    best, since_best, it = err, 0, 0
+    length = lengths.sum()
+    best_p, best_tw = p.copy(), twist.copy()
+    trial, tw_trial, rots_trial = p.copy(), twist.copy(), rots.copy()
+    start = np.empty(3)
+    while it < max_iterations and err > tolerance:
+        if pole.shape[0] == 3:
+            start[:] = root if fixed_root else p[0]
+            turn_to_pole(p, start, pole, length)
+        if reverse:
+            backward_limited(p, target, rots, frames, axes, refs, lengths, kind, params)
+        else:
+            backward(p, target, lengths, dirs)
+        start[:] = root if fixed_root else p[0]
+        forward_limited(p, start, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align)
+        it += 1
+        err = _distance(p, n, target)
+        if n >= 2 and tolerance < err <= gate:
+            trial[:] = p
+            tw_trial[:] = twist
+            if close_last_two(trial, target, lengths):
+                start[:] = root if fixed_root else trial[0]
+                forward_limited(
+                    trial,
+                    start,
+                    tw_trial,
+                    base,
+                    rots_trial,
+                    frames,
+                    axes,
+                    refs,
+                    dirs,
+                    lengths,
+                    kind,
+                    params,
+                    twist_lim,
+                    align,
+                )
+                err_trial = _distance(trial, n, target)
+                if err_trial < err:
+                    p[:] = trial
+                    twist[:] = tw_trial
+                    rots[:] = rots_trial
+                    err = err_trial
+        if err < best * (1.0 - 1e-9):
+            best, since_best = err, 0
+            best_p[:] = p
+            best_tw[:] = twist
+        else:
+            since_best += 1
+            if since_best >= 20:  # no progress: the limits hold the chain short
+                break
+    if best < err:
+        p[:] = best_p
+        twist[:] = best_tw
+    return it
+
+
+@kernel
+def rotations_one(
+    p: np.ndarray, twist: np.ndarray, base: np.ndarray, frames: np.ndarray, refs: np.ndarray, dirs: np.ndarray
+) -> np.ndarray:
+    """World rotations rest → posed of one pose, by parallel transport (:meth:`ik.Chain.rotations`).
+
+    Parameters
+    ----------
+    p : (n+1, 3) ndarray
+        Posed joints (no two consecutive joints coincide).
+    twist : (n,) ndarray
+        Joint twists (radians).
+    base : (3, 3) ndarray
+        Rotation of joint 0's parent.
+    frames, refs, dirs : ndarray
+        The chain's rest frames, reference axes and world rest directions.
+
+    Returns
+    -------
+    (n+1, 3, 3) ndarray
+        Entry n (the end effector) equals the last bone's.
+
+    Examples
+    --------
+    >>> from ik import Chain
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0]])
+    >>> rotations_one(np.array([[0.0, 0, 0], [1.0, 0, 0]]), np.zeros(1), np.eye(3), chain.frames,
+    ...               np.array([[1.0, 0, 0]]), np.array([[0.0, 1, 0]]))[0].round(12).tolist()
+    [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    """
+    n = p.shape[0] - 1
+    out = np.empty((n + 1, 3, 3))
+    prev = _mat2(base)
+    for i in range(n):
+        d, _ = _unit(_sub(_row(p, i + 1), _row(p, i)))
+        fallback = _matvec(prev, _matvec(_mat(frames, i), _row(refs, i)))
+        r = _matmul(_minimal_rotation(_matvec(prev, _row(dirs, i)), d, fallback), prev)
+        if twist[i] != 0.0:
+            r = _matmul(_axis_angle(d, twist[i]), r)
+        _put_mat(out, i, r)
+        prev = r
+    out[n] = out[n - 1]
+    return out
+
+
+@kernel
+def directions(p: np.ndarray) -> np.ndarray:
+    """Unit bone directions of joint positions, by the formula every pass uses.
+
+    A chain's rest directions come from here, so a bone at rest gives bit-identical
+    vectors inside the passes and exactly the identity rotation.
+
+    Parameters
+    ----------
+    p : (n+1, 3) ndarray
+        Joint positions.
+
+    Returns
+    -------
+    (n, 3) ndarray
+        ``(p[i+1] − p[i]) / |p[i+1] − p[i]|`` (zero for coinciding joints).
+
+    Examples
+    --------
+    >>> directions(np.array([[0.0, 0, 0], [0.0, 2, 0], [3.0, 2, 4]])).tolist()
+    [[0.0, 1.0, 0.0], [0.6, 0.0, 0.8]]
+    """
+    n = p.shape[0] - 1
+    out = np.empty((n, 3))
+    for i in range(n):
+        d, _ = _unit(_sub(_row(p, i + 1), _row(p, i)))
+        _put(out, i, d)
+    return out
