@@ -21,6 +21,7 @@ jump back by 2π halfway.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -30,6 +31,7 @@ from numpy.typing import ArrayLike
 
 from rigkit.algebra.motor import Motor, as_motor
 from rigkit.errors import FitError, InputError
+from rigkit.jit import kernel
 from skins.bases import Basis, averaging_knots, bspline
 from skins.weighted import MotorLike
 
@@ -72,22 +74,39 @@ def unwrap_logs(logs: ArrayLike, axis: int = 0) -> np.ndarray:
     b = np.array(logs, dtype=np.float64)
     if b.shape[-1:] != (6,) or b.ndim < 1:
         raise InputError(f"logs must have shape (..., 6), got {b.shape}")
-    b = np.moveaxis(b, axis, 0)
-    for i in range(1, b.shape[0]):
-        w = -b[i][..., [2, 1, 0]]
-        v = b[i][..., 3:]
-        half = np.linalg.norm(w, axis=-1, keepdims=True)
-        ok = half > 1e-12
-        wh = np.where(ok, w / np.where(ok, half, 1.0), 0.0)
-        prev = -b[i - 1][..., [2, 1, 0]]
-        k = np.where(ok, np.round(((wh * prev).sum(-1, keepdims=True) - half) / np.pi), 0.0)
-        if not np.any(k):
-            continue
-        v_perp = v - (v * wh).sum(-1, keepdims=True) * wh
-        scale = k * np.pi / np.where(ok, half, 1.0)
-        w2 = w * (1.0 + scale)
-        b[i] = np.concatenate([-w2[..., [2]], -w2[..., [1]], -w2[..., [0]], v + scale * v_perp], axis=-1)
+    b = np.ascontiguousarray(np.moveaxis(b, axis, 0))
+    if b.ndim > 1 and b.size:  # a single log has no predecessor
+        _unwrap(b.reshape(b.shape[0], -1, 6))
     return np.moveaxis(b, 0, axis)
+
+
+@kernel
+def _unwrap(b: np.ndarray) -> None:
+    """:func:`unwrap_logs` in place on (N, M, 6) logs, walking along the first axis.
+
+    Compiled: the walk is sequential in N and a frame's fit unwraps a few short runs, where
+    numpy's per-call cost dominated.
+    """
+    for i in range(1, b.shape[0]):
+        for m in range(b.shape[1]):
+            w0, w1, w2 = -b[i, m, 2], -b[i, m, 1], -b[i, m, 0]
+            half = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+            if not half > 1e-12:  # no rotation: the screw line is undefined, keep the log
+                continue
+            h0, h1, h2 = w0 / half, w1 / half, w2 / half
+            along = h0 * -b[i - 1, m, 2] + h1 * -b[i - 1, m, 1] + h2 * -b[i - 1, m, 0]
+            k = np.rint((along - half) / np.pi)
+            if k == 0.0:
+                continue
+            v0, v1, v2 = b[i, m, 3], b[i, m, 4], b[i, m, 5]
+            vw = v0 * h0 + v1 * h1 + v2 * h2
+            scale = k * np.pi / half
+            b[i, m, 0] = -(w2 * (1.0 + scale))
+            b[i, m, 1] = -(w1 * (1.0 + scale))
+            b[i, m, 2] = -(w0 * (1.0 + scale))
+            b[i, m, 3] = v0 + scale * (v0 - vw * h0)
+            b[i, m, 4] = v1 + scale * (v1 - vw * h1)
+            b[i, m, 5] = v2 + scale * (v2 - vw * h2)
 
 
 def chord_parameters(points: ArrayLike, kind: str = "chord") -> np.ndarray:

@@ -102,6 +102,23 @@ def test_unwrap_logs_keeps_motions_and_first_log():
     assert np.array_equal(unwrap_logs(flat), flat)
 
 
+def test_unwrap_logs_is_continuous_along_any_axis_of_a_batch():
+    # three steady turns past 2π, interleaved on axis 1 of a (3, N, 6) batch: each row
+    # unwraps on its own, to its cumulative angle, and the steps between neighbours stay small
+    angles = np.arange(0.0, 5 * np.pi, 0.25)
+    axes = RNG.normal(size=(3, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    turns = [Motor.from_rotvec(angles[:, None] * a, RNG.normal(size=3)) for a in axes]
+    logs = np.stack([t.log() for t in turns])  # (3, N, 6)
+    out = unwrap_logs(logs, axis=1)
+    for r in range(3):
+        assert np.array_equal(out[r], unwrap_logs(logs[r]))
+        assert np.allclose(np.linalg.norm(out[r, :, :3], axis=1), angles / 2, atol=1e-12)
+        assert same_motion(Motor.exp(out[r]), turns[r], 1e-12)
+    assert np.abs(np.diff(out[:, :, :3], axis=1)).max() <= 0.125 + 1e-12
+    assert np.array_equal(unwrap_logs(logs[0, 0]), logs[0, 0])  # one log: nothing to unwrap
+
+
 def test_ill_conditioned_knots_use_svd_and_stay_accurate():
     # three interior knots packed into [1e-4, 3e-4] with only two joints among them: full
     # rank, but cond(AᵀA) ≈ 1e11, far beyond what Cholesky of the normal equations can take
