@@ -8,7 +8,7 @@ from scipy.spatial.transform import RigidTransform
 from rigkit import Motor
 from rigkit.algebra.motor import exp_apply
 
-from ._util import best_time, record
+from ._util import best_interleaved, best_time, record
 
 
 def run(quick: bool) -> list[dict]:
@@ -53,11 +53,20 @@ def run(quick: bool) -> list[dict]:
         rows.append(
             record(f"motor {name} ({label})", t_ours, "s", reference=ref_name, reference_value=t_ref, goal=goal)
         )
-    t_mat = best_time(lambda: np.einsum("nij,nj->ni", mat[:, :3, :3], pts) + mat[:, :3, 3], repeat=repeat)
-    t_ap = best_time(lambda: m.apply(pts), repeat=repeat)
+    # the goal of issue #19: one motor per point no slower than numpy's R p + t on contiguous
+    # (n, 3, 3) rotations and (n, 3) translations; timed in alternation
+    rot, trans = np.ascontiguousarray(mat[:, :3, :3]), np.ascontiguousarray(mat[:, :3, 3])
+    t_ap, t_mat = best_interleaved(
+        lambda: m.apply(pts), lambda: np.einsum("nij,nj->ni", rot, pts) + trans, rounds=repeat
+    )
     rows.append(
         record(
-            f"motor apply vs numpy 4x4 einsum ({label})", t_ap, "s", reference="numpy einsum 4x4", reference_value=t_mat
+            f"motor apply vs numpy R p + t einsum ({label})",
+            t_ap,
+            "s",
+            reference="numpy einsum R p + t",
+            reference_value=t_mat,
+            goal=1.0,
         )
     )
     # the one exp(B)·p kernel against the unfused path it replaced (exp, then the sandwich)

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from rigkit.algebra.rigid import rigid_matrix
+from rigkit.jit import kernel
 
 CHUNK = 16384
 
@@ -103,16 +104,30 @@ def product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     >>> np.allclose(product(a[None], b[None])[0], (Motor(a) * Motor(b)).as_array())
     True
     """
-    n = a.shape[0]
+    return _product(a, b)
+
+
+@kernel
+def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # dual-quaternion product per row; a row count of 1 broadcasts against the other
+    n = max(a.shape[0], b.shape[0])
     out = np.empty((n, 8))
-    for sl in _chunks(n):
-        qa = _quats(a[sl])
-        qb = _quats(b[sl])
-        ra, da, rb, db = qa[:4], qa[4:], qb[:4], qb[4:]
-        r = _qmul(*ra, *rb)
-        d1 = _qmul(*ra, *db)
-        d2 = _qmul(*da, *rb)
-        _store(out[sl], *r, *(x + y for x, y in zip(d1, d2, strict=True)))
+    for i in range(n):
+        ia = i if a.shape[0] > 1 else 0
+        ib = i if b.shape[0] > 1 else 0
+        aw, ax, ay, az = a[ia, S], -a[ia, E23], -a[ia, E31], -a[ia, E12]
+        bw, bx, by, bz = b[ib, S], -b[ib, E23], -b[ib, E31], -b[ib, E12]
+        pw, px, py, pz = a[ia, E123I], a[ia, E1I], a[ia, E2I], a[ia, E3I]
+        qw, qx, qy, qz = b[ib, E123I], b[ib, E1I], b[ib, E2I], b[ib, E3I]
+        # r = ra rb; d = ra db + da rb (the same sums as _qmul)
+        out[i, S] = aw * bw - ax * bx - ay * by - az * bz
+        out[i, E23] = -(aw * bx + ax * bw + ay * bz - az * by)
+        out[i, E31] = -(aw * by - ax * bz + ay * bw + az * bx)
+        out[i, E12] = -(aw * bz + ax * by - ay * bx + az * bw)
+        out[i, E123I] = (aw * qw - ax * qx - ay * qy - az * qz) + (pw * bw - px * bx - py * by - pz * bz)
+        out[i, E1I] = (aw * qx + ax * qw + ay * qz - az * qy) + (pw * bx + px * bw + py * bz - pz * by)
+        out[i, E2I] = (aw * qy - ax * qz + ay * qw + az * qx) + (pw * by - px * bz + py * bw + pz * bx)
+        out[i, E3I] = (aw * qz + ax * qy - ay * qx + az * qw) + (pw * bz + px * by - py * bx + pz * bw)
     return out
 
 
@@ -409,19 +424,38 @@ def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np
     >>> apply(m, np.zeros((1, 3))).tolist(), apply(m, np.ones((1, 3)), rotate_only=True).tolist()
     ([[1.0, 0.0, 0.0]], [[1.0, 1.0, 1.0]])
     """
-    n = points.shape[0]
+    return _apply(c, points, rotate_only)
+
+
+@kernel
+def _apply(c: np.ndarray, points: np.ndarray, rotate_only: bool) -> np.ndarray:
+    # one pass over the rows, in registers (the formulas of _rotate and _translation); a row
+    # count of 1 (one motor, or one point) broadcasts against the other
+    n = max(c.shape[0], points.shape[0])
     out = np.empty((n, 3))
-    for sl in _chunks(n):
-        q = _quats(c[sl])
-        p = points[sl]
-        x, y, z = _rotate(q[0], q[1], q[2], q[3], p[:, 0], p[:, 1], p[:, 2])
+    one = c.shape[0] == 1
+    rw, rx, ry, rz = c[0, S], -c[0, E23], -c[0, E31], -c[0, E12]
+    dw, dx, dy, dz = c[0, E123I], c[0, E1I], c[0, E2I], c[0, E3I]
+    for i in range(n):
+        if not one:
+            rw, rx, ry, rz = c[i, S], -c[i, E23], -c[i, E31], -c[i, E12]
+            dw, dx, dy, dz = c[i, E123I], c[i, E1I], c[i, E2I], c[i, E3I]
+        j = i if points.shape[0] > 1 else 0
+        px, py, pz = points[j, 0], points[j, 1], points[j, 2]
+        cx = ry * pz - rz * py
+        cy = rz * px - rx * pz
+        cz = rx * py - ry * px
+        ex = ry * cz - rz * cy
+        ey = rz * cx - rx * cz
+        ez = rx * cy - ry * cx
+        x = px + 2.0 * (rw * cx + ex)
+        y = py + 2.0 * (rw * cy + ey)
+        z = pz + 2.0 * (rw * cz + ez)
         if not rotate_only:
-            tx, ty, tz = _translation(*q)
-            x += tx
-            y += ty
-            z += tz
-        o = out[sl]
-        o[:, 0], o[:, 1], o[:, 2] = x, y, z
+            x += -2.0 * (rw * dx - dw * rx + ry * dz - rz * dy)
+            y += -2.0 * (rw * dy - dw * ry + rz * dx - rx * dz)
+            z += -2.0 * (rw * dz - dw * rz + rx * dy - ry * dx)
+        out[i, 0], out[i, 1], out[i, 2] = x, y, z
     return out
 
 

@@ -22,6 +22,7 @@ of all motors moves the result rigidly.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable, Iterator
 from typing import Any
 
@@ -52,6 +53,19 @@ def _as_float_array(x: ArrayLike, name: str, last: int | tuple[int, ...]) -> np.
 
 def _flat(a: np.ndarray, width: int) -> np.ndarray:
     return np.ascontiguousarray(a.reshape(-1, width))
+
+
+def _rows(a: np.ndarray, shape: tuple[int, ...], width: int) -> np.ndarray:
+    """``a`` as rows for a kernel over the broadcast ``shape``.
+
+    A single entry stays one row (the kernels broadcast a row count of 1) and a full batch is
+    not copied; only a partial broadcast is materialized.
+    """
+    if a.size == width and math.prod(shape) != 0:
+        return np.ascontiguousarray(a.reshape(1, width))
+    if a.shape[:-1] == shape:
+        return _flat(a, width)
+    return _flat(np.broadcast_to(a, (*shape, width)), width)
 
 
 def _rescaled(a: np.ndarray) -> np.ndarray:
@@ -723,9 +737,7 @@ class Motor:
 
     def _pair(self, other: Motor) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
         shape = np.broadcast_shapes(self.shape, other.shape)
-        a = _flat(np.broadcast_to(self._c, (*shape, 8)), 8)
-        b = _flat(np.broadcast_to(other._c, (*shape, 8)), 8)
-        return a, b, shape
+        return _rows(self._c, shape, 8), _rows(other._c, shape, 8), shape
 
     def __mul__(self, other: Motor) -> Motor:
         """Composition (geometric product): ``(a * b).apply(p) == a.apply(b.apply(p))``.
@@ -789,9 +801,7 @@ class Motor:
     def _points_and_motors(self, points: ArrayLike, name: str) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
         p = _as_float_array(points, name, 3)
         shape = np.broadcast_shapes(self.shape, p.shape[:-1])
-        c = _flat(np.broadcast_to(self._c, (*shape, 8)), 8)
-        pf = _flat(np.broadcast_to(p, (*shape, 3)), 3)
-        return c, pf, shape
+        return _rows(self._c, shape, 8), _rows(p, shape, 3), shape
 
     def apply(self, points: ArrayLike) -> np.ndarray:
         """Move points by the motions (the sandwich M X M̃).
