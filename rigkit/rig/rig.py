@@ -41,6 +41,7 @@ from rigkit.errors import RigError
 from rigkit.gltf import ExportReport, load_character
 from rigkit.images import decode_image
 from rigkit.model import Character
+from rigkit.rig import frame
 from rigkit.rig.bake import Frames, bake, export
 from rigkit.rig.binding import ChainBinding, ChainDeformer
 from rigkit.rig.scripted import default_tracks
@@ -309,20 +310,24 @@ class _Blend:
         rest this frame: only the vertices weighted on one of them are blended, the others keep
         ω-scaled rest values.
         """
-        total = self.w_sum
-        p, n = total * self.rest, total * self.rest_normals
         active: np.ndarray = np.zeros(len(self.rest), dtype=bool)
         if deltas is None:
-            return p, n, active
-        if changed is None:
-            active[:] = True
-        else:
-            active = np.asarray((changed[self.idx] & (self.w > 0)).any(axis=1))
-        rows = np.flatnonzero(active)
-        w, idx = self.w[rows], self.idx[rows]
-        m = np.einsum("ak,akij->aij", w, deltas[idx][..., :3, :])  # blended 3×4 rows
-        p[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest[rows]) + m[..., 3]
-        n[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest_normals[rows])
+            total = self.w_sum
+            return total * self.rest, total * self.rest_normals, active
+        p, n = np.empty_like(self.rest), np.empty_like(self.rest_normals)
+        moved = np.ones(len(deltas), dtype=bool) if changed is None else changed
+        frame.blend(
+            self.w,
+            self.idx,
+            self.w_sum,
+            self.rest,
+            self.rest_normals,
+            np.ascontiguousarray(deltas),
+            moved,
+            p,
+            n,
+            active,
+        )
         return p, n, active
 
 
@@ -1071,11 +1076,9 @@ class Rig:
             if not still:
                 touched[bl.rows[i]] = True
         for i, (b, c) in enumerate(zip(self.bindings, chains, strict=True)):
-            rows, s = bl.rows[i], b.share[:, None]
+            rows = bl.rows[i]
             if at_rest[i]:  # the deformer's rest is exact: it adds its share of the rest, where it matters
-                sel = touched[rows]
-                p[rows[sel]] += s[sel] * bl.rest[rows[sel]]
-                nrm[rows[sel]] += s[sel] * bl.rest_normals[rows[sel]]
+                frame.add_rest_rows(p, nrm, rows, b.share, bl.rest, bl.rest_normals, touched)
                 continue
             if c.ik is self._rest_results[b.name]:  # at rest, carried by its parent
                 dp, dn = bl.rest[rows], bl.rest_normals[rows]
@@ -1084,14 +1087,10 @@ class Rig:
             if c.carrier is not _IDENTITY:
                 dp = c.carrier.apply(dp)
                 dn = c.carrier.apply_vector(dn)
-            p[rows] += s * dp
-            nrm[rows] += s * dn
+            frame.add_rows(p, rows, b.share, np.ascontiguousarray(dp))
+            frame.add_rows(nrm, rows, b.share, np.ascontiguousarray(dn))
         # rows nothing moved keep the exact rest values the output arrays hold
-        rows = np.flatnonzero(touched)
-        out = bl.vertices[rows]
-        positions[out] = p[rows]
-        length = np.linalg.norm(nrm[rows], axis=1, keepdims=True)
-        normals[out] = np.divide(nrm[rows], length, out=bl.rest_normals[rows].copy(), where=length > 1e-300)
+        frame.write_rows(positions, normals, bl.vertices, p, nrm, touched, bl.rest_normals)
 
     def reset(self) -> Pose:
         """The rest pose.
