@@ -18,6 +18,7 @@ operations on a million rows are memory-bound, on 16k rows they are not.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import Any
 
@@ -183,24 +184,6 @@ def normalize(c: np.ndarray) -> np.ndarray:
     return out
 
 
-def _sinc(x: np.ndarray) -> np.ndarray:
-    # sin x / x directly: np.sinc(x / π) rounds x / π first, an absolute error of ~eps·x in the
-    # angle (5e-5 rad at x = 5e11, enough to denormalize the rotor)
-    with np.errstate(invalid="ignore"):
-        s = np.sin(x) / x
-    return np.where(x == 0.0, 1.0, s)
-
-
-def _cos_minus_sinc_over_sq(x: np.ndarray) -> np.ndarray:
-    """(cos x − sin x / x) / x², with its Taylor polynomial where the difference cancels."""
-    small = x < 0.02
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        x2 = x * x  # inf for θ ≳ 1e154, where the quotient is 0
-        direct = (np.cos(x) - _sinc(x)) / x2
-        series = -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
-    return np.where(small, series, direct)
-
-
 # |ω| from which `exp` switches to the unit-axis form (`_exp_huge`): below it neither θ² nor
 # the products of ω with c2 ≈ 1/θ² leave the float64 range
 _HUGE_THETA = 1e150
@@ -259,37 +242,60 @@ def exp(bivectors: np.ndarray) -> np.ndarray:
     >>> exp(np.array([[0.0, 0, 0, -0.5, 0, 0]])).tolist()
     [[1.0, 0.0, 0.0, 0.0, -0.5, 0.0, 0.0, -0.0]]
     """
-    n = bivectors.shape[0]
-    out = np.empty((n, 8))
-    for sl in _chunks(n):
-        b = bivectors[sl]
-        wx, wy, wz = -b[:, 2], -b[:, 1], -b[:, 0]
-        vx, vy, vz = b[:, 3], b[:, 4], b[:, 5]
-        # rows with |ω| ≥ 1e150 overflow here and are redone below
-        with np.errstate(over="ignore", invalid="ignore"):
-            theta = np.sqrt(wx * wx + wy * wy + wz * wz)
-            sc = _sinc(theta)
-            c2 = _cos_minus_sinc_over_sq(theta)
-            # sinc θ (ω·v) and c2 (ω·v) as dot products of v with the bounded sinc θ ω and c2 ω:
-            # ω·v itself overflows for |ω||v| ≳ 1e308
-            rx, ry, rz = sc * wx, sc * wy, sc * wz
-            pc2 = (c2 * wx) * vx + (c2 * wy) * vy + (c2 * wz) * vz
-            o = out[sl]
-            _store(
-                o,
-                np.cos(theta),
-                rx,
-                ry,
-                rz,
-                -(rx * vx + ry * vy + rz * vz),
-                sc * vx + pc2 * wx,
-                sc * vy + pc2 * wy,
-                sc * vz + pc2 * wz,
-            )
-        huge = ~(theta < _HUGE_THETA)
-        if huge.any():
-            o[huge] = _exp_huge(b[huge])
+    out, huge = _exp(bivectors)
+    if huge:
+        b = bivectors
+        with np.errstate(over="ignore", invalid="ignore"):  # the rows that overflow are the huge ones
+            theta = np.sqrt(b[:, 0] ** 2 + b[:, 1] ** 2 + b[:, 2] ** 2)
+        rows = ~(theta < _HUGE_THETA)
+        out[rows] = _exp_huge(b[rows])
     return out
+
+
+@kernel
+def _sinc1(x: float) -> float:
+    # sin x / x directly: np.sinc(x / π) rounds x / π first, an absolute error of ~eps·x in the
+    # angle (5e-5 rad at x = 5e11, enough to denormalize the rotor)
+    return 1.0 if x == 0.0 else math.sin(x) / x
+
+
+@kernel
+def _c2(x: float) -> float:
+    # (cos x − sin x / x) / x², the Taylor polynomial where the difference cancels
+    x2 = x * x
+    if x < 0.02:
+        return -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
+    return (math.cos(x) - _sinc1(x)) / x2
+
+
+@kernel
+def _exp(b: np.ndarray) -> tuple[np.ndarray, bool]:
+    # the formulas of `exp` row by row; rows with |ω| ≥ 1e150 (or NaN) are flagged for
+    # _exp_huge, as their products overflow here
+    n = b.shape[0]
+    out = np.empty((n, 8))
+    huge = False
+    for i in range(n):
+        wx, wy, wz = -b[i, 2], -b[i, 1], -b[i, 0]
+        vx, vy, vz = b[i, 3], b[i, 4], b[i, 5]
+        theta = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if not theta < _HUGE_THETA:
+            huge = True
+        sc = _sinc1(theta)
+        c2 = _c2(theta)
+        # sinc θ (ω·v) and c2 (ω·v) as dot products of v with the bounded sinc θ ω and c2 ω:
+        # ω·v itself overflows for |ω||v| ≳ 1e308
+        rx, ry, rz = sc * wx, sc * wy, sc * wz
+        pc2 = (c2 * wx) * vx + (c2 * wy) * vy + (c2 * wz) * vz
+        out[i, S] = math.cos(theta)
+        out[i, E23] = -rx
+        out[i, E31] = -ry
+        out[i, E12] = -rz
+        out[i, E123I] = -(rx * vx + ry * vy + rz * vz)
+        out[i, E1I] = sc * vx + pc2 * wx
+        out[i, E2I] = sc * vy + pc2 * wy
+        out[i, E3I] = sc * vz + pc2 * wz
+    return out, huge
 
 
 def log(c: np.ndarray) -> np.ndarray:
@@ -316,45 +322,30 @@ def log(c: np.ndarray) -> np.ndarray:
     >>> np.allclose(log(exp(b)), b)
     True
     """
+    return _log(c)
+
+
+@kernel
+def _log(c: np.ndarray) -> np.ndarray:
+    # the formulas of `log`, row by row
     n = c.shape[0]
     out = np.empty((n, 6))
-    for sl in _chunks(n):
-        rw, rx, ry, rz, dw, dx, dy, dz = _quats(c[sl])
-        sign = np.where(rw < 0.0, -1.0, 1.0)
-        rw, rx, ry, rz = rw * sign, rx * sign, ry * sign, rz * sign
-        dw, dx, dy, dz = dw * sign, dx * sign, dy * sign, dz * sign
-        s = np.sqrt(rx * rx + ry * ry + rz * rz)
-        theta = np.arctan2(s, rw)
-        inv_sc = 1.0 / _sinc(theta)
+    for i in range(n):
+        sign = -1.0 if c[i, S] < 0.0 else 1.0
+        rw, rx, ry, rz = sign * c[i, S], -sign * c[i, E23], -sign * c[i, E31], -sign * c[i, E12]
+        dw, dx, dy, dz = sign * c[i, E123I], sign * c[i, E1I], sign * c[i, E2I], sign * c[i, E3I]
+        s = math.sqrt(rx * rx + ry * ry + rz * rz)
+        theta = math.atan2(s, rw)
+        inv_sc = 1.0 / _sinc1(theta)
         wx, wy, wz = rx * inv_sc, ry * inv_sc, rz * inv_sc
-        c2 = _cos_minus_sinc_over_sq(theta)
-        p = -dw * inv_sc
-        pc2 = p * c2
-        o = out[sl]
-        o[:, 0] = -wz
-        o[:, 1] = -wy
-        o[:, 2] = -wx
-        o[:, 3] = (dx - pc2 * wx) * inv_sc
-        o[:, 4] = (dy - pc2 * wy) * inv_sc
-        o[:, 5] = (dz - pc2 * wz) * inv_sc
+        pc2 = (-dw * inv_sc) * _c2(theta)
+        out[i, 0] = -wz
+        out[i, 1] = -wy
+        out[i, 2] = -wx
+        out[i, 3] = (dx - pc2 * wx) * inv_sc
+        out[i, 4] = (dy - pc2 * wy) * inv_sc
+        out[i, 5] = (dz - pc2 * wz) * inv_sc
     return out
-
-
-def _rotate(
-    rw: np.ndarray, rx: np.ndarray, ry: np.ndarray, rz: np.ndarray, px: np.ndarray, py: np.ndarray, pz: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    # v' = v + 2 w (u × v) + 2 u × (u × v), u = (rx, ry, rz): a unit quaternion's rotation.
-    cx = ry * pz - rz * py
-    cy = rz * px - rx * pz
-    cz = rx * py - ry * px
-    ex = ry * cz - rz * cy
-    ey = rz * cx - rx * cz
-    ez = rx * cy - ry * cx
-    return (
-        px + 2.0 * (rw * cx + ex),
-        py + 2.0 * (rw * cy + ey),
-        pz + 2.0 * (rw * cz + ez),
-    )
 
 
 def _translation(
@@ -429,7 +420,8 @@ def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np
 
 @kernel
 def _apply(c: np.ndarray, points: np.ndarray, rotate_only: bool) -> np.ndarray:
-    # one pass over the rows, in registers (the formulas of _rotate and _translation); a row
+    # one pass over the rows, in registers (v' = v + 2 w (u × v) + 2 u × (u × v) for the rotor
+    # u = (rx, ry, rz), then the translation of _translation); a row
     # count of 1 (one motor, or one point) broadcasts against the other
     n = max(c.shape[0], points.shape[0])
     out = np.empty((n, 3))
