@@ -391,6 +391,18 @@ class Rig:
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
         self._lock = threading.Lock()  # guards the lazily built deformer cache only
+        self._warm()
+
+    def _warm(self) -> None:
+        """Pose one frame with every chain just off its rest target, and forget it.
+
+        The frame's compiled kernels (FABRIK, the fit, the deformers, the blend) are loaded
+        from numba's cache (or compiled, once per install) here, when the rig is built, and
+        never inside the first interactive frame; the chains' deformers get built too.
+        """
+        nudge = np.full(3, 1e-3 / np.sqrt(3.0))
+        rest = self.rest_targets
+        self.pose({b.name: rest[b.name] + nudge * b.chain.length for b in self.bindings})
 
     @staticmethod
     def _check_overlap(bindings: tuple[ChainBinding, ...]) -> None:
