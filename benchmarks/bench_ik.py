@@ -10,12 +10,14 @@ pairs in one ``ik.solve_batch`` call against a Python loop of ``ik.Chain(...).so
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 
 import numpy as np
 
-from benchmarks._util import best_time, record
+from benchmarks._util import best_interleaved, best_time, record
+from rigkit.jit import kernel
 
 
 def ikpy_chain(lengths):
@@ -151,8 +153,73 @@ def _batch(quick: bool) -> list[dict]:
     ]
 
 
+@kernel
+def numba_fabrik_cones(p, target, lengths, ea0, half_a, half_b, tol, max_iterations):
+    """Textbook FABRIK with elliptical swing cones, in numba on scalars: the compiled reference.
+
+    Backward pass unconstrained; forward pass clamps each bone into its cone around the
+    parent bone's direction, the cone's axes carried along the chain by minimal rotations
+    (parallel transport, no twist); stops within ``tol``, after ``max_iterations`` or after
+    20 iterations without progress. ``p`` (n+1, 3) is updated in place; returns the
+    iterations.
+    """
+    n = lengths.shape[0]
+    r0, r1, r2 = p[0, 0], p[0, 1], p[0, 2]
+    best, since, it = np.inf, 0, 0
+    while it < max_iterations:
+        e0, e1, e2 = p[n, 0] - target[0], p[n, 1] - target[1], p[n, 2] - target[2]
+        err = math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+        if err <= tol:
+            break
+        if err < best * (1.0 - 1e-9):
+            best, since = err, 0
+        else:
+            since += 1
+            if since >= 20:
+                break
+        p[n, 0], p[n, 1], p[n, 2] = target[0], target[1], target[2]
+        for i in range(n - 1, -1, -1):
+            d0, d1, d2 = p[i, 0] - p[i + 1, 0], p[i, 1] - p[i + 1, 1], p[i, 2] - p[i + 1, 2]
+            k = lengths[i] / math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            p[i, 0], p[i, 1], p[i, 2] = p[i + 1, 0] + k * d0, p[i + 1, 1] + k * d1, p[i + 1, 2] + k * d2
+        p[0, 0], p[0, 1], p[0, 2] = r0, r1, r2
+        a0, a1, a2 = 0.0, 1.0, 0.0  # the parent bone's direction (the base's for bone 0)
+        x0, x1, x2 = ea0[0], ea0[1], ea0[2]  # the cone's reference axis e_a, carried
+        for i in range(n):
+            v0, v1, v2 = p[i + 1, 0] - p[i, 0], p[i + 1, 1] - p[i, 1], p[i + 1, 2] - p[i, 2]
+            m = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
+            v0, v1, v2 = v0 / m, v1 / m, v2 / m
+            y0, y1, y2 = a1 * x2 - a2 * x1, a2 * x0 - a0 * x2, a0 * x1 - a1 * x0  # e_b = axis × e_a
+            c = v0 * a0 + v1 * a1 + v2 * a2
+            w0, w1, w2 = v0 - c * a0, v1 - c * a1, v2 - c * a2
+            s = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+            if s > 1e-15:
+                w0, w1, w2 = w0 / s, w1 / s, w2 / s
+                theta = math.atan2(s, c)
+                x, y = theta * (w0 * x0 + w1 * x1 + w2 * x2), theta * (w0 * y0 + w1 * y1 + w2 * y2)
+                k = math.sqrt((x / half_a) ** 2 + (y / half_b) ** 2)
+                if k > 1.0:
+                    t = theta / k
+                    ct, st = math.cos(t), math.sin(t)
+                    v0, v1, v2 = ct * a0 + st * w0, ct * a1 + st * w1, ct * a2 + st * w2
+            L = lengths[i]
+            p[i + 1, 0], p[i + 1, 1], p[i + 1, 2] = p[i, 0] + L * v0, p[i, 1] + L * v1, p[i, 2] + L * v2
+            # carry e_a onto the new bone: the minimal rotation axis → v (Rodrigues, u = axis × v)
+            u0, u1, u2 = a1 * v2 - a2 * v1, a2 * v0 - a0 * v2, a0 * v1 - a1 * v0
+            q = 1.0 / (1.0 + a0 * v0 + a1 * v1 + a2 * v2)
+            c0, c1, c2 = u1 * x2 - u2 * x1, u2 * x0 - u0 * x2, u0 * x1 - u1 * x0
+            x0, x1, x2 = (
+                x0 + c0 + q * (u1 * c2 - u2 * c1),
+                x1 + c1 + q * (u2 * c0 - u0 * c2),
+                x2 + c2 + q * (u0 * c1 - u1 * c0),
+            )
+            a0, a1, a2 = v0, v1, v2
+        it += 1
+    return it
+
+
 def _constrained(quick: bool) -> list[dict]:
-    """Reported only (no equivalent reference: ikpy has no elliptical cones)."""
+    """ik.Chain.solve with elliptical cones against a numba FABRIK with the same cones."""
     from scipy.spatial.transform import Rotation
 
     import ik
@@ -163,7 +230,7 @@ def _constrained(quick: bool) -> list[dict]:
     rng = np.random.default_rng(2)
     # end effectors of random poses inside the cones: each bone swings ≤ 0.4 rad off its parent
     targets = []
-    for _ in range(3 if quick else 20):
+    for _ in range(5 if quick else 20):
         p, rot = np.zeros(3), np.eye(3)
         for _ in range(n):
             axis = rng.normal(size=3)
@@ -172,17 +239,34 @@ def _constrained(quick: bool) -> list[dict]:
             rot = Rotation.from_rotvec(axis * rng.uniform(0, 0.4)).as_matrix() @ rot
             p = p + rot @ [0.0, 1.0, 0.0]
         targets.append(p)
-    res = [chain.solve(t, tolerance=1e-6 * chain.length) for t in targets]
-    t = best_time(
-        lambda: [chain.solve(x, tolerance=1e-6 * chain.length) for x in targets], repeat=1 if quick else 3
-    ) / len(targets)
+    tol = 1e-6 * chain.length
+    res = [chain.solve(t, tolerance=tol) for t in targets]
+    ea0 = np.array([1.0, 0.0, 0.0])
+    ref_iters = []
+    for t in targets:
+        q = rest.copy()
+        ref_iters.append(numba_fabrik_cones(q, t, chain.lengths, ea0, 0.9, 0.5, tol, 100))
+
+    def ours() -> None:
+        for t in targets:
+            chain.solve(t, tolerance=tol)
+
+    def ref() -> None:
+        for t in targets:
+            numba_fabrik_cones(rest.copy(), t, chain.lengths, ea0, 0.9, 0.5, tol, 100)
+
+    t_ours, t_ref = best_interleaved(ours, ref, 3 if quick else 10)
     return [
         record(
             f"ik solve, {n}-bone chain with elliptical cones, tol 1e-6 L (per solve)",
-            t * 1e3,
+            t_ours / len(targets) * 1e3,
             "ms",
+            reference="numba FABRIK with the same cones (benchmarks.bench_ik)",
+            reference_value=t_ref / len(targets) * 1e3,
+            goal=2.0,
             reached=float(np.mean([r.reached for r in res])),
             iterations_mean=float(np.mean([r.iterations for r in res])),
+            reference_iterations_mean=float(np.mean(ref_iters)),
         )
     ]
 

@@ -722,14 +722,8 @@ class Chain:
         than full reach.
         """
         n = self.n_bones
-        a, dist = unit(t - root)
-        if dist < 1e-12 * self._length:
-            a, norm = unit(p[-1] - root)
-            if norm < 1e-12 * self._length:
-                a = p[1] - p[0]
-                a = a / np.linalg.norm(a)
-        off = (p - root) - np.outer((p - root) @ a, a)
-        if n < 2 or dist >= self._length - tol or np.abs(off).max() > 1e-9 * self._length:
+        a = np.empty(3)
+        if n < 2 or not fabrik.on_target_line(p, root, t, self._length, tol, a):
             return p
         base = np.eye(3) if base is None else base
         kink = n // 2

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import SupportsFloat
 
 import numpy as np
@@ -99,7 +100,7 @@ def positive(x: SupportsFloat | str, name: str) -> float:
         v = float(x)
     except (TypeError, ValueError):
         raise IKError(f"{name}: expected a number, got {x!r}") from None
-    if not (np.isfinite(v) and v > 0.0):
+    if not (math.isfinite(v) and v > 0.0):
         raise IKError(f"{name}: must be finite and > 0, got {v}")
     return v
 

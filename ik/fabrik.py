@@ -693,7 +693,8 @@ def forward_limited(
         _put(p, i + 1, _axpy(lengths[i], d, _row(p, i)))
         untwisted = _matmul(_minimal_rotation(_matvec(prev, di), d, _matvec(frame, ri)), prev)
         twist[i] = clamp_angle(twist[i], twist_lim[i, 0] != 0.0, twist_lim[i, 1], twist_lim[i, 2])
-        prev = _matmul(_axis_angle(d, twist[i]), untwisted)
+        # no twist (the common case): D_i is the untwisted rotation, without the identity product
+        prev = untwisted if twist[i] == 0.0 else _matmul(_axis_angle(d, twist[i]), untwisted)
         _put_mat(rots, i, prev)
         untwisted_prev, d_prev = untwisted, d
 
@@ -1000,3 +1001,55 @@ def directions(p: np.ndarray) -> np.ndarray:
         d, _ = _unit(_sub(_row(p, i + 1), _row(p, i)))
         _put(out, i, d)
     return out
+
+
+@kernel
+def on_target_line(p: np.ndarray, root: np.ndarray, t: np.ndarray, length: float, tol: float, a: np.ndarray) -> bool:
+    """Whether a straight chain lies on its target's line, short of full reach (FABRIK's stuck case).
+
+    The line runs from ``root`` toward ``t`` (toward the end effector, or along the first
+    bone, when the target sits on the root). FABRIK never leaves it; :class:`ik.Chain`
+    then tilts the bones.
+
+    Parameters
+    ----------
+    p : (n+1, 3) ndarray
+        Joint positions.
+    root, t : (3,) ndarray
+        The root's pin and the target.
+    length : float
+        The chain's length.
+    tol : float
+        The solve's tolerance: a target within it of full reach is not stuck.
+    a : (3,) ndarray
+        Receives the line's unit direction.
+
+    Returns
+    -------
+    bool
+        True when every joint is within 1e-9 of the length off the line and the target is
+        closer than full reach.
+
+    Examples
+    --------
+    >>> a = np.empty(3)
+    >>> p = np.arange(3.0)[:, None] * [0.0, 1.0, 0.0]
+    >>> on_target_line(p, np.zeros(3), np.array([0.0, 1.0, 0.0]), 2.0, 0.0, a), a.tolist()
+    (True, [0.0, 1.0, 0.0])
+    """
+    n = p.shape[0] - 1
+    r = (root[0], root[1], root[2])
+    d, dist = _unit(_sub((t[0], t[1], t[2]), r))
+    if dist < 1e-12 * length:
+        d, norm = _unit(_sub(_row(p, n), r))
+        if norm < 1e-12 * length:
+            d, _ = _unit(_sub(_row(p, 1), _row(p, 0)))
+    a[0], a[1], a[2] = d
+    if dist >= length - tol:
+        return False
+    for k in range(n + 1):
+        q = _sub(_row(p, k), r)
+        off = _axpy(-_dot(q, d), d, q)
+        if max(abs(off[0]), abs(off[1]), abs(off[2])) > 1e-9 * length:
+            return False
+    return True
