@@ -1,25 +1,33 @@
-"""The rig frame against a numpy 4-influence linear-blend-skinning pass, timed in alternation.
+"""The rig frame against 4-influence linear-blend skinning, numpy and compiled, timed in alternation.
 
 The rig frame is every chain's FABRIK solve + key-motor fit + deform + normals; the
-skinning pass covers the whole mesh.
+skinning pass covers the whole mesh (positions and renormalized normals).
 
-Rows:
+Rows (issues #13 and #19):
 
 - the embedded default character with all six chains (tail, neck and a front leg moving
-  along the default tracks, the other legs holding), goal 1.5;
-- a skinned humanoid — CesiumMan, from the development models the tests use, subdivided twice,
-  skin weights interpolated — rigged with both arms and both legs from its ``rigkit init``
-  starter rig, goal 1.5;
-- ``rigkit bake``'s work for a 2-chain, 120-frame take on CesiumMan (load, bake, export
-  morph) against loading the file and writing the same frames as morph targets alone.
+  along the default tracks, the other legs holding) against numpy LBS4, goal 1.5 (#13);
+- the default character at 50k vertices against a compiled (numba) LBS4, goal 3 (#19);
+- a skinned humanoid — CesiumMan, from the development models the tests use, subdivided twice
+  (≈50k vertices), skin weights interpolated — rigged with both arms and both legs from its
+  ``rigkit init`` starter rig, against the compiled LBS4, goal 4;
+- start-up: a fresh interpreter that builds the default rig and computes its first frame
+  (numba's kernel cache warm) against one that imports numpy and scipy, goal 3; the first
+  start with an empty kernel cache (compiling every kernel) is reported beside it;
+- bake + export morph, 120 frames of the 50k humanoid (2 chains moving), against 120 compiled
+  LBS4 frames plus writing the same number of bytes with numpy, goal 3.
 
-The LBS reference gathers each vertex's four joint matrices (float64) and applies their
-blend: the per-frame work of a game engine's CPU skinning in numpy.
+The LBS references gather each vertex's four joint matrices (float64) and apply their blend:
+the per-frame work of a game engine's CPU skinning. The compiled one is a serial numba
+loop (one core, like rigkit's kernels).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
+import subprocess
 import sys
 import tempfile
 import time
@@ -27,14 +35,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rigkit.gltf import export_animation, load_character
+from rigkit.gltf import load_character
+from rigkit.jit import kernel
 from rigkit.model import Character
 from rigkit.rig import Rig, RigSpec, TrackSpec, default_rig
 from rigkit.rig.limbs import starter_rig_toml
 
 from ._util import best_interleaved, record
-
-GOAL = 1.5
 
 
 def models_folder() -> Path:
@@ -47,8 +54,7 @@ def models_folder() -> Path:
     return Path(MODELS)
 
 
-def lbs4(character: Character, rng: np.random.Generator):
-    """A 4-influence float64 LBS pass over the whole mesh with random joint motions."""
+def _lbs_inputs(character: Character, rng: np.random.Generator) -> tuple[np.ndarray, ...]:
     idx = np.ascontiguousarray(np.asarray(character.joints)[:, :4])
     w = np.ascontiguousarray(np.asarray(character.weights)[:, :4])
     J = len(character.skeleton) if character.skeleton is not None else 1
@@ -59,7 +65,14 @@ def lbs4(character: Character, rng: np.random.Generator):
     mats = np.zeros((J, 3, 4))
     mats[:, :, :3] = Rotation.from_quat(q).as_matrix()
     mats[:, :, 3] = rng.normal(size=(J, 3))
-    pts, nrm = np.asarray(character.vertices), np.asarray(character.normals)
+    pts = np.ascontiguousarray(character.vertices, dtype=np.float64)
+    nrm = np.ascontiguousarray(character.normals, dtype=np.float64)
+    return idx, w, mats, pts, nrm
+
+
+def lbs4(character: Character, rng: np.random.Generator):
+    """A 4-influence float64 LBS pass over the whole mesh with random joint motions, in numpy."""
+    idx, w, mats, pts, nrm = _lbs_inputs(character, rng)
 
     def run() -> None:
         a = np.einsum("vk,vkij->vij", w, mats[idx])
@@ -68,6 +81,47 @@ def lbs4(character: Character, rng: np.random.Generator):
         n /= np.linalg.norm(n, axis=1, keepdims=True)
         return p
 
+    return run
+
+
+@kernel
+def lbs4_kernel(idx, w, mats, pts, nrm, out_p, out_n):
+    """Compiled 4-influence LBS: blend the 3×4 matrices, move the point and the normal."""
+    for v in range(pts.shape[0]):
+        m00 = m01 = m02 = m03 = m10 = m11 = m12 = m13 = m20 = m21 = m22 = m23 = 0.0
+        for k in range(idx.shape[1]):
+            j, wk = idx[v, k], w[v, k]
+            m00 += wk * mats[j, 0, 0]
+            m01 += wk * mats[j, 0, 1]
+            m02 += wk * mats[j, 0, 2]
+            m03 += wk * mats[j, 0, 3]
+            m10 += wk * mats[j, 1, 0]
+            m11 += wk * mats[j, 1, 1]
+            m12 += wk * mats[j, 1, 2]
+            m13 += wk * mats[j, 1, 3]
+            m20 += wk * mats[j, 2, 0]
+            m21 += wk * mats[j, 2, 1]
+            m22 += wk * mats[j, 2, 2]
+            m23 += wk * mats[j, 2, 3]
+        x, y, z = pts[v, 0], pts[v, 1], pts[v, 2]
+        out_p[v, 0] = m00 * x + m01 * y + m02 * z + m03
+        out_p[v, 1] = m10 * x + m11 * y + m12 * z + m13
+        out_p[v, 2] = m20 * x + m21 * y + m22 * z + m23
+        a, b, c = nrm[v, 0], nrm[v, 1], nrm[v, 2]
+        nx, ny, nz = m00 * a + m01 * b + m02 * c, m10 * a + m11 * b + m12 * c, m20 * a + m21 * b + m22 * c
+        s = 1.0 / math.sqrt(nx * nx + ny * ny + nz * nz)
+        out_n[v, 0], out_n[v, 1], out_n[v, 2] = nx * s, ny * s, nz * s
+
+
+def lbs4_compiled(character: Character, rng: np.random.Generator):
+    """The compiled LBS4 pass (:func:`lbs4_kernel`) over the whole mesh, warmed."""
+    idx, w, mats, pts, nrm = _lbs_inputs(character, rng)
+    out_p, out_n = np.empty_like(pts), np.empty_like(nrm)
+
+    def run() -> None:
+        lbs4_kernel(idx, w, mats, pts, nrm, out_p, out_n)
+
+    run()
     return run
 
 
@@ -138,17 +192,89 @@ def humanoid_rig(character: Character, chains: tuple[str, ...]) -> Rig:
     )
 
 
-def frame_row(name: str, rig: Rig, n_frames: int, rounds: int, rng: np.random.Generator) -> dict:
-    ours, ref = best_interleaved(frames_of(rig, n_frames), lbs4(rig.character, rng), rounds)
+def frame_row(name: str, rig: Rig, n_frames: int, rounds: int, reference, ref_name: str, goal: float) -> dict:
+    ours, ref = best_interleaved(frames_of(rig, n_frames), reference, rounds)
     per = ours / n_frames
     return record(
         f"rig frame, {name}",
         per * 1e3,
         "ms",
-        reference="numpy 4-influence LBS, whole mesh",
+        reference=ref_name,
         reference_value=ref * 1e3,
-        goal=GOAL,
+        goal=goal,
         lbs4_ms=ref * 1e3,
+    )
+
+
+NUMPY_LBS = "numpy 4-influence LBS, whole mesh"
+NUMBA_LBS = "compiled (numba) 4-influence LBS, whole mesh"
+
+_STARTUP = """
+from rigkit.rig import default_rig
+rig = default_rig({detail})
+tracks = rig.tracks()
+rig.pose_frame([tracks[name].at(0.5) for name in rig.chain_names])
+"""
+
+
+def _run_python(code: str, env: dict | None = None) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)
+    return time.perf_counter() - t0
+
+
+def startup_rows(quick: bool) -> list[dict]:
+    """``rigkit demo``'s start-up to its first frame against ``import numpy, scipy``."""
+    code = _STARTUP.format(detail=0.4 if quick else 1.0)
+    with tempfile.TemporaryDirectory() as cache:
+        cold = _run_python(code, {**os.environ, "NUMBA_CACHE_DIR": cache})  # every kernel compiled
+    _run_python(code)  # the kernel cache of this install, filled
+    ours, ref = best_interleaved(
+        lambda: _run_python(code), lambda: _run_python("import numpy, scipy"), 2 if quick else 3
+    )
+    return [
+        record(
+            "rigkit demo start-up to its first frame (kernels cached)",
+            ours,
+            "s",
+            reference='python -c "import numpy, scipy"',
+            reference_value=ref,
+            goal=3.0,
+            first_start_compiling_s=cold,
+        )
+    ]
+
+
+def bake_row(cesium: Path, quick: bool, rng: np.random.Generator) -> dict:
+    """Bake + export morph of a 2-chain take on the 50k humanoid vs compiled LBS4 frames + numpy writes."""
+    humanoid = subdivide(load_character(cesium), 1 if quick else 2)
+    rig = humanoid_rig(humanoid, ("left_arm", "right_leg"))
+    frames_n = 30 if quick else 120
+    lbs = lbs4_compiled(humanoid, rng)
+    with tempfile.TemporaryDirectory() as tmp:
+        out, raw = Path(tmp) / "take.glb", Path(tmp) / "take.bin"
+
+        def bake() -> None:
+            f = rig.bake(fps=frames_n / 4.0, duration=4.0 * (frames_n - 1) / frames_n)
+            rig.export(out, f, encoding="morph")
+
+        bake()
+        size = out.stat().st_size
+        payload = np.zeros(size // 4, dtype=np.float32)
+
+        def reference() -> None:
+            for _ in range(frames_n):
+                lbs()
+            payload.tofile(raw)
+
+        ours, ref = best_interleaved(bake, reference, 1 if quick else 2)
+    return record(
+        f"rigkit bake + export morph, {frames_n} frames x {humanoid.n_vertices:,} v",
+        ours,
+        "s",
+        reference=f"{frames_n} compiled LBS4 frames + numpy write of {size:,} bytes",
+        reference_value=ref,
+        goal=3.0,
     )
 
 
@@ -157,45 +283,20 @@ def run(quick: bool) -> list[dict]:
     n_frames, rounds = (10, 2) if quick else (60, 5)
     rows = []
     rig = default_rig(0.4 if quick else 1.0)
-    rows.append(frame_row(f"default character, 6 chains ({rig.character.n_vertices:,} v)", rig, n_frames, rounds, rng))
+    name = f"default character, 6 chains ({rig.character.n_vertices:,} v)"
+    rows.append(frame_row(name, rig, n_frames, rounds, lbs4(rig.character, rng), NUMPY_LBS, 1.5))
+    rig = default_rig(0.5 if quick else 1.23)  # ≈ 50k vertices
+    name = f"default character, 6 chains ({rig.character.n_vertices:,} v)"
+    rows.append(frame_row(name, rig, n_frames, rounds, lbs4_compiled(rig.character, rng), NUMBA_LBS, 3.0))
     cesium = models_folder() / "CesiumMan.glb"
     if not cesium.is_file():
         print(f"bench_rig: {cesium} not found; the humanoid rows are skipped")
-        return rows
-    base = load_character(cesium)
-    humanoid = subdivide(base, 1 if quick else 2)
+        return rows + startup_rows(quick)
+    humanoid = subdivide(load_character(cesium), 1 if quick else 2)
     rig = humanoid_rig(humanoid, ("left_arm", "right_arm", "left_leg", "right_leg"))
-    rows.append(frame_row(f"humanoid, 4 chains ({humanoid.n_vertices:,} v)", rig, n_frames, rounds, rng))
-
-    # rigkit bake of a 2-chain 120-frame take (load + bake + export) against load + export alone
-    frames_n = 30 if quick else 120
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "take.glb"
-
-        def bake() -> None:
-            c = load_character(cesium)
-            r = humanoid_rig(c, ("left_arm", "right_leg"))
-            f = r.bake(fps=frames_n / 4.0, duration=4.0 * (frames_n - 1) / frames_n)
-            r.export(out, f, encoding="morph")
-
-        c0 = load_character(cesium)
-        r0 = humanoid_rig(c0, ("left_arm", "right_leg"))
-        f0 = r0.bake(fps=frames_n / 4.0, duration=4.0 * (frames_n - 1) / frames_n)
-
-        def write_only() -> None:
-            c = load_character(cesium)
-            export_animation(out, c, f0.times, f0.positions, f0.normals, encoding="morph")
-
-        t0 = time.perf_counter()
-        ours, ref = best_interleaved(bake, write_only, 2 if quick else 3)
-        rows.append(
-            record(
-                f"rigkit bake, CesiumMan 2 chains {len(f0.times)} frames",
-                ours,
-                "s",
-                reference="load + write the same morph frames",
-                reference_value=ref,
-                seconds_in_bench=time.perf_counter() - t0,
-            )
-        )
+    name = f"humanoid, 4 chains ({humanoid.n_vertices:,} v)"
+    rows.append(frame_row(name, rig, n_frames, rounds, lbs4_compiled(humanoid, rng), NUMBA_LBS, 4.0))
+    rows.append(frame_row(name, rig, n_frames, rounds, lbs4(humanoid, rng), NUMPY_LBS, 1.5))
+    rows += startup_rows(quick)
+    rows.append(bake_row(cesium, quick, rng))
     return rows
