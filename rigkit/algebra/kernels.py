@@ -582,3 +582,90 @@ def dual_part(c: np.ndarray) -> np.ndarray:
     [[7.0, 4.0, 5.0, 6.0]]
     """
     return np.stack([c[:, E123I], c[:, E1I], c[:, E2I], c[:, E3I]], axis=-1)
+
+
+@kernel
+def from_rigid_matrices(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Motors of rigid 4×4 matrices, with the checks :meth:`Motor.from_matrix` makes.
+
+    The rotation's quaternion is scipy's (``Rotation.from_matrix``: Shepperd's choice of
+    the largest of the diagonal and the trace, then normalized); its translation the last
+    column. A matrix whose 3×3 block is not orthogonal to scipy's tolerance (``R Rᵀ`` within
+    1e-12 of I off the diagonal, 1e-12 + 1e-5 on it) is flagged: scipy first takes the
+    nearest rotation (by an SVD), which the caller does for those.
+
+    Parameters
+    ----------
+    m : (n, 4, 4) ndarray
+        Matrices.
+
+    Returns
+    -------
+    motors : (n, 8) ndarray
+        The motors (meaningful for the orthogonal rows).
+    err : (n,) ndarray
+        ``max |RᵀR − I|``.
+    det : (n,) ndarray
+        ``det R``.
+    bottom : (n,) ndarray
+        ``max |last row − (0, 0, 0, 1)|``.
+    orthogonal : (n,) bool ndarray
+        The rows converted here.
+
+    Examples
+    --------
+    >>> m = np.eye(4)[None].copy(); m[0, :3, 3] = [1.0, 2.0, 3.0]
+    >>> c, err, det, bottom, ok = from_rigid_matrices(m)
+    >>> translation(c).tolist(), float(det[0]), bool(ok[0])
+    ([[1.0, 2.0, 3.0]], 1.0, True)
+    """
+    n = m.shape[0]
+    out = np.empty((n, 8))
+    err, det, bottom = np.empty(n), np.empty(n), np.empty(n)
+    ok = np.empty(n, dtype=np.bool_)
+    q = np.empty(4)
+    for a in range(n):
+        e, o = 0.0, True
+        for i in range(3):
+            for j in range(3):
+                g = m[a, 0, i] * m[a, 0, j] + m[a, 1, i] * m[a, 1, j] + m[a, 2, i] * m[a, 2, j]
+                h = m[a, i, 0] * m[a, j, 0] + m[a, i, 1] * m[a, j, 1] + m[a, i, 2] * m[a, j, 2]
+                eye = 1.0 if i == j else 0.0
+                e = max(e, abs(g - eye))
+                if not abs(h - eye) <= 1e-12 + 1e-5 * eye:
+                    o = False
+        err[a] = e
+        ok[a] = o
+        det[a] = (
+            m[a, 0, 0] * (m[a, 1, 1] * m[a, 2, 2] - m[a, 1, 2] * m[a, 2, 1])
+            - m[a, 0, 1] * (m[a, 1, 0] * m[a, 2, 2] - m[a, 1, 2] * m[a, 2, 0])
+            + m[a, 0, 2] * (m[a, 1, 0] * m[a, 2, 1] - m[a, 1, 1] * m[a, 2, 0])
+        )
+        bottom[a] = max(abs(m[a, 3, 0]), abs(m[a, 3, 1]), abs(m[a, 3, 2]), abs(m[a, 3, 3] - 1.0))
+        tr = m[a, 0, 0] + m[a, 1, 1] + m[a, 2, 2]
+        choice, best = 0, m[a, 0, 0]
+        for i in range(1, 3):
+            if m[a, i, i] > best:
+                choice, best = i, m[a, i, i]
+        if tr > best:
+            choice = 3
+        if choice == 3:
+            q[0], q[1], q[2], q[3] = m[a, 2, 1] - m[a, 1, 2], m[a, 0, 2] - m[a, 2, 0], m[a, 1, 0] - m[a, 0, 1], 1.0 + tr
+        else:
+            i = choice
+            j = (i + 1) % 3
+            k = (j + 1) % 3
+            q[i] = 1.0 - tr + 2.0 * m[a, i, i]
+            q[j] = m[a, j, i] + m[a, i, j]
+            q[k] = m[a, k, i] + m[a, i, k]
+            q[3] = m[a, k, j] - m[a, j, k]
+        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        rx, ry, rz, rw = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
+        tx, ty, tz = m[a, 0, 3], m[a, 1, 3], m[a, 2, 3]
+        # d = −½ (0, t) r (from_quaternion_translation)
+        out[a, S], out[a, E23], out[a, E31], out[a, E12] = rw, -rx, -ry, -rz
+        out[a, E123I] = -0.5 * (-tx * rx - ty * ry - tz * rz)
+        out[a, E1I] = -0.5 * (tx * rw + ty * rz - tz * ry)
+        out[a, E2I] = -0.5 * (-tx * rz + ty * rw + tz * rx)
+        out[a, E3I] = -0.5 * (tx * ry - ty * rx + tz * rw)
+    return out, err, det, bottom, ok

@@ -336,12 +336,8 @@ class Motor:
         True
         """
         m = _as_float_array(matrix, "matrix", (4, 4))
-        flat = m.reshape(-1, 4, 4)
-        rot = flat[:, :3, :3]
-        gram = np.einsum("nki,nkj->nij", rot, rot) - np.eye(3)
-        err = np.abs(gram).reshape(len(flat), -1).max(axis=1) if len(flat) else np.zeros(0)
-        det = np.linalg.det(rot) if len(flat) else np.zeros(0)
-        bottom = np.abs(flat[:, 3, :] - [0, 0, 0, 1]).max(axis=1) if len(flat) else np.zeros(0)
+        flat = np.ascontiguousarray(m.reshape(-1, 4, 4))
+        c, err, det, bottom, orthogonal = K.from_rigid_matrices(flat)
         bad = (err > atol) | (det <= 0) | (bottom > atol)
         if bad.any():
             i = int(np.argmax(bad))
@@ -353,8 +349,11 @@ class Motor:
                 else f"its 3×3 block is not orthonormal (|RᵀR − I| = {err[i]:.3g})"
             )
             raise MotorError(f"matrix: entry {i} is not a rigid motion: {why}")
-        q = Rotation.from_matrix(rot).as_quat()
-        return cls.from_quaternion(q.reshape((*m.shape[:-2], 4)), m[..., :3, 3])
+        if not orthogonal.all():  # scipy's nearest rotation first (an SVD), for the few off by rounding
+            rows = ~orthogonal
+            q = Rotation.from_matrix(flat[rows, :3, :3]).as_quat()
+            c[rows] = K.from_quaternion_translation(q, np.ascontiguousarray(flat[rows, :3, 3]))
+        return cls._wrap(c.reshape((*m.shape[:-2], 8)))
 
     @classmethod
     def from_dual_quaternion(cls, dual_quaternion: ArrayLike, *, scalar_first: bool = False) -> Motor:
