@@ -385,6 +385,21 @@ def test_raw_components_checked():
         Motor(np.zeros(7))
 
 
+def test_from_matrix_agrees_with_scipy_on_exact_and_nearly_orthonormal_blocks():
+    # the compiled conversion (orthonormal to 1e-12) and scipy's nearest-rotation path (blocks
+    # off by up to 1e-7, still accepted): both give scipy's rotation, and the translation column
+    rot = Rotation.random(40, rng=11)
+    m = np.tile(np.eye(4), (40, 1, 1))
+    m[:, :3, :3] = rot.as_matrix()
+    m[:, :3, 3] = RNG.normal(size=(40, 3))
+    m[20:, :3, :3] += RNG.normal(size=(20, 3, 3)) * 1e-8  # these take scipy's SVD path
+    got = Motor.from_matrix(m)
+    want = Rotation.from_matrix(m[:, :3, :3])
+    np.testing.assert_allclose(got.as_rotation().as_matrix(), want.as_matrix(), atol=1e-14)
+    np.testing.assert_allclose(got.translation, m[:, :3, 3], atol=1e-14)
+    assert Motor.from_matrix(np.zeros((0, 4, 4))).shape == (0,)
+
+
 def test_non_rigid_matrix_raises():
     m = np.eye(4)
     m[0, 0] = 2.0
