@@ -40,45 +40,45 @@ UNSTICK_TILT = 0.2
 CLOSE_GATE = 0.1
 
 #: a 3-vector and a 3×3 matrix (three rows) inside the kernels
-Vec = tuple[float, float, float]
-Mat = tuple[Vec, Vec, Vec]
+_Vec = tuple[float, float, float]
+_Mat = tuple[_Vec, _Vec, _Vec]
 
 _I3 = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
 
 
 # ---------------------------------------------------------------- 3-vectors and 3×3 matrices
 @kernel
-def _dot(a: Vec, b: Vec) -> float:
+def _dot(a: _Vec, b: _Vec) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 @kernel
-def _cross(a: Vec, b: Vec) -> Vec:
+def _cross(a: _Vec, b: _Vec) -> _Vec:
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
 @kernel
-def _sub(a: Vec, b: Vec) -> Vec:
+def _sub(a: _Vec, b: _Vec) -> _Vec:
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
 @kernel
-def _add(a: Vec, b: Vec) -> Vec:
+def _add(a: _Vec, b: _Vec) -> _Vec:
     return (a[0] + b[0], a[1] + b[1], a[2] + b[2])
 
 
 @kernel
-def _axpy(s: float, x: Vec, y: Vec) -> Vec:
+def _axpy(s: float, x: _Vec, y: _Vec) -> _Vec:
     return (y[0] + s * x[0], y[1] + s * x[1], y[2] + s * x[2])
 
 
 @kernel
-def _scale(s: float, x: Vec) -> Vec:
+def _scale(s: float, x: _Vec) -> _Vec:
     return (s * x[0], s * x[1], s * x[2])
 
 
 @kernel
-def _unit(a: Vec) -> tuple[Vec, float]:
+def _unit(a: _Vec) -> tuple[_Vec, float]:
     n = math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
     if n == 0.0:
         return (0.0, 0.0, 0.0), 0.0
@@ -86,12 +86,12 @@ def _unit(a: Vec) -> tuple[Vec, float]:
 
 
 @kernel
-def _row(a: np.ndarray, i: int) -> Vec:
+def _row(a: np.ndarray, i: int) -> _Vec:
     return (a[i, 0], a[i, 1], a[i, 2])
 
 
 @kernel
-def _mat(a: np.ndarray, i: int) -> Mat:
+def _mat(a: np.ndarray, i: int) -> _Mat:
     return (
         (a[i, 0, 0], a[i, 0, 1], a[i, 0, 2]),
         (a[i, 1, 0], a[i, 1, 1], a[i, 1, 2]),
@@ -100,26 +100,26 @@ def _mat(a: np.ndarray, i: int) -> Mat:
 
 
 @kernel
-def _mat2(a: np.ndarray) -> Mat:
+def _mat2(a: np.ndarray) -> _Mat:
     return ((a[0, 0], a[0, 1], a[0, 2]), (a[1, 0], a[1, 1], a[1, 2]), (a[2, 0], a[2, 1], a[2, 2]))
 
 
 @kernel
-def _put(a: np.ndarray, i: int, v: Vec) -> None:
+def _put(a: np.ndarray, i: int, v: _Vec) -> None:
     a[i, 0] = v[0]
     a[i, 1] = v[1]
     a[i, 2] = v[2]
 
 
 @kernel
-def _put_mat(a: np.ndarray, i: int, m: Mat) -> None:
+def _put_mat(a: np.ndarray, i: int, m: _Mat) -> None:
     for r in range(3):
         for c in range(3):
             a[i, r, c] = m[r][c]
 
 
 @kernel
-def _matvec(m: Mat, v: Vec) -> Vec:
+def _matvec(m: _Mat, v: _Vec) -> _Vec:
     return (
         m[0][0] * v[0] + m[0][1] * v[1] + m[0][2] * v[2],
         m[1][0] * v[0] + m[1][1] * v[1] + m[1][2] * v[2],
@@ -128,7 +128,7 @@ def _matvec(m: Mat, v: Vec) -> Vec:
 
 
 @kernel
-def _tmatvec(m: Mat, v: Vec) -> Vec:
+def _tmatvec(m: _Mat, v: _Vec) -> _Vec:
     return (
         m[0][0] * v[0] + m[1][0] * v[1] + m[2][0] * v[2],
         m[0][1] * v[0] + m[1][1] * v[1] + m[2][1] * v[2],
@@ -137,7 +137,7 @@ def _tmatvec(m: Mat, v: Vec) -> Vec:
 
 
 @kernel
-def _matmul(a: Mat, b: Mat) -> Mat:
+def _matmul(a: _Mat, b: _Mat) -> _Mat:
     return (
         (
             a[0][0] * b[0][0] + a[0][1] * b[1][0] + a[0][2] * b[2][0],
@@ -158,7 +158,7 @@ def _matmul(a: Mat, b: Mat) -> Mat:
 
 
 @kernel
-def _minimal_rotation(a: Vec, b: Vec, f: Vec) -> Mat:
+def _minimal_rotation(a: _Vec, b: _Vec, f: _Vec) -> _Mat:
     # I + [v]x + [v]x²/(1+c): exactly the identity when a == b (ik.frames.minimal_rotation)
     c = _dot(a, b)
     if 1.0 + c < 1e-9:  # a reversal: the half-turn about the fallback axis
@@ -178,7 +178,7 @@ def _minimal_rotation(a: Vec, b: Vec, f: Vec) -> Mat:
 
 
 @kernel
-def _axis_angle(axis: Vec, angle: float) -> Mat:
+def _axis_angle(axis: _Vec, angle: float) -> _Mat:
     # Rodrigues; exactly the identity at angle 0
     if angle == 0.0:
         return _I3
@@ -244,7 +244,7 @@ def clamp_angle(angle: float, has_limits: bool, lo: float, hi: float) -> float:
 
 # ---------------------------------------------------------------- joint limits
 @kernel
-def swing(u: Vec, u0: Vec, ref: Vec) -> tuple[float, float, Vec, float]:
+def swing(u: _Vec, u0: _Vec, ref: _Vec) -> tuple[float, float, _Vec, float]:
     """Swing-plane coordinates of a local direction (see :class:`ik.BallSocket`).
 
     Parameters
@@ -276,7 +276,7 @@ def swing(u: Vec, u0: Vec, ref: Vec) -> tuple[float, float, Vec, float]:
 
 
 @kernel
-def hinge_angle(u: Vec, u0: Vec, ref: Vec) -> float:
+def hinge_angle(u: _Vec, u0: _Vec, ref: _Vec) -> float:
     """Hinge angle of a local direction (of its projection onto the hinge plane).
 
     Parameters
@@ -298,7 +298,7 @@ def hinge_angle(u: Vec, u0: Vec, ref: Vec) -> float:
 
 
 @kernel
-def project(kind: int, p0: float, p1: float, u: Vec, u0: Vec, ref: Vec) -> Vec:
+def project(kind: int, p0: float, p1: float, u: _Vec, u0: _Vec, ref: _Vec) -> _Vec:
     """Map a local unit direction onto a joint's allowed set.
 
     Parameters
@@ -568,9 +568,9 @@ def iterate(
 @kernel
 def _align_parent_twist(
     i: int,
-    v: Vec,
-    untwisted_parent: Mat,
-    d_parent: Vec,
+    v: _Vec,
+    untwisted_parent: _Mat,
+    d_parent: _Vec,
     current: float,
     frames: np.ndarray,
     axes: np.ndarray,

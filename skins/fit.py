@@ -428,6 +428,8 @@ class KeyFitter:
         if len(basis) > n and rank_deficient == "raise":
             raise FitError(f"{len(basis)} key motors cannot be fitted to {n} joints (need K <= N)")
         self.basis, self.parameters = basis, lam
+        self._nodes = basis.nodes  # the Greville abscissae, computed once (each access recomputes them)
+        self._nodes.setflags(write=False)
         self._a = basis(lam)  # (N, K)
         self._fixed = {}
         free = np.ones(len(basis), dtype=bool)
@@ -483,13 +485,13 @@ class KeyFitter:
             held = {**held, **{int(j): as_motor(m).log() for j, m in fixed.items()}}
         for j, lg in held.items():
             # on the branch of the joint nearest to where the key sits, like the joint logs
-            near = logs[int(np.argmin(np.abs(lam - basis.nodes[j])))]
+            near = logs[int(np.argmin(np.abs(lam - self._nodes[j])))]
             x[j] = unwrap_logs(np.stack([near, lg]))[1]
         free = self._free
         x[free] = self._solver.solve(logs - a[:, ~free] @ x[~free])
         resid = a @ x - logs
         s = self._solver
-        return SplineFit(Motor.exp(x), x, basis.nodes, basis, lam, logs, resid, s.method, s.cond, s.rank)
+        return SplineFit(Motor.exp(x), x, self._nodes, basis, lam, logs, resid, s.method, s.cond, s.rank)
 
 
 def _joint_parameters(q: Motor, parameters: str | ArrayLike) -> np.ndarray:
