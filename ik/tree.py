@@ -8,6 +8,17 @@ from the root outward, each child chain starting at its parent's end joint. Chai
 their own joint limits; a child chain's joint 0 is limited relative to the parent's last
 bone.
 
+Two extensions serve a character's skeleton, where one joint carries several limbs:
+
+- a chain that has children may have a target of its own (a spine's chest): the target is
+  one more proposal in its end's centroid, so the chest goes where its target and its arms
+  agree;
+- ``rigid=True`` makes the first bones of the chains that leave one sub-base (or that all
+  start at the root) turn as one body, the way the bones of one skeleton joint do: after the
+  sub-base is placed, one rotation (the least-squares fit of the bones' proposed directions,
+  :meth:`scipy.spatial.transform.Rotation.align_vectors`) turns them all, and each chain's
+  twist about its first bone is set so that its bone rotation is that one rotation.
+
 Example — a spine with two arms::
 
     tree = ik.Tree([spine, left_arm, right_arm], parents=[None, 0, 0])
@@ -19,12 +30,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from scipy.spatial.transform import Rotation
+
 from ik.chain import Chain, IKResult
 from ik.checks import as_points, count, positive
+from ik.constraints import Hinge
+from ik.frames import minimal_rotation, perpendicular_axis
 from rigkit.errors import IKError
 
 
@@ -70,7 +86,11 @@ class Tree:
         The chains; their rest positions must agree at the sub-bases.
     parents : sequence of int or None
         ``parents[k]`` is the index of the chain whose end joint is chain k's root;
-        ``None`` for the one root chain.
+        ``None`` for a root chain. Several root chains must start at one point.
+    rigid : bool, optional
+        Turn the first bones of the chains leaving one sub-base (or the root) as one rigid
+        body. Those chains' joint 0 must be free and their joint 1 must not be a hinge (it
+        would re-twist joint 0); an :class:`~rigkit.errors.IKError` says which is not.
 
     Examples
     --------
@@ -81,9 +101,13 @@ class Tree:
     >>> r = tree.solve({1: [1.5, 1.5, 0.0], 2: [-1.5, 1.5, 0.0]})
     >>> bool(r.reached)
     True
+    >>> rigid = Tree([spine, left, right], parents=[None, 0, 0], rigid=True)
+    >>> r = rigid.solve({1: [1.5, 1.5, 0.0], 2: [-1.5, 1.5, 0.0]})
+    >>> np.allclose(r.results[1].rotations()[0], r.results[2].rotations()[0])   # one shoulder girdle
+    True
     """
 
-    def __init__(self, chains: Sequence[Chain], parents: Sequence[int | None]) -> None:
+    def __init__(self, chains: Sequence[Chain], parents: Sequence[int | None], *, rigid: bool = False) -> None:
         chains = list(chains)
         parents = list(parents)
         if not chains or any(not isinstance(c, Chain) for c in chains):
@@ -91,8 +115,15 @@ class Tree:
         if len(parents) != len(chains):
             raise IKError(f"parents: expected {len(chains)} entries, got {len(parents)}")
         roots = [k for k, p in enumerate(parents) if p is None]
-        if len(roots) != 1:
-            raise IKError(f"parents: exactly one chain must have parent None, got {len(roots)}")
+        if not roots:
+            raise IKError("parents: at least one chain must have parent None (a root chain)")
+        for k in roots[1:]:
+            gap = np.linalg.norm(chains[k].positions[0] - chains[roots[0]].positions[0])
+            if gap > 1e-9 * max(chains[k].length, chains[roots[0]].length):
+                raise IKError(
+                    f"parents: chains[{roots[0]}] and chains[{k}] are both roots but start "
+                    f"{gap:.3g} apart; root chains must start at one point"
+                )
         for k, p in enumerate(parents):
             if p is None:
                 continue
@@ -116,6 +147,23 @@ class Tree:
         self._parents = tuple(None if p is None else int(p) for p in parents)
         self._order = tuple(order)  # parents before children
         self._children = tuple(tuple(k for k, p in enumerate(parents) if p == j) for j in range(len(chains)))
+        #: groups of chains whose first bones turn as one body (rigid sub-bases), by first member
+        fans: dict[int, tuple[int, ...]] = {}
+        if rigid:
+            groups = [tuple(roots), *self._children]
+            for group in groups:
+                if len(group) < 2:
+                    continue
+                for k in group:
+                    c = chains[k].constraints
+                    if c[0] is not None or (len(c) > 1 and isinstance(c[1], Hinge)):
+                        raise IKError(
+                            f"chains[{k}]: starts a rigid fan, so its joint 0 must be free and its "
+                            "joint 1 no hinge (the fan sets joint 0's rotation)"
+                        )
+                fans[group[0]] = group
+        self._fans = fans
+        self._rigid = bool(rigid)
 
     @property
     def chains(self) -> tuple[Chain, ...]:
@@ -165,8 +213,9 @@ class Tree:
         Parameters
         ----------
         targets : mapping or sequence
-            Chain index → its end effector's target (3,); a sequence with ``None`` for chains
-            without one works too. Chains with children end in a sub-base and take no target.
+            Chain index → its end joint's target (3,); a sequence with ``None`` for chains
+            without one works too. A chain with children (its end is a sub-base) may have a
+            target too: it joins the children's proposals in the sub-base's centroid.
         tolerance : float, optional
             Distance counted as reached; default 1e-6 × the summed chain lengths.
         max_iterations : int, optional
@@ -190,6 +239,16 @@ class Tree:
         (True, True)
         """
         chains = self._chains
+        if len(chains) == 1 and initial is None:
+            # one branch is a chain: its own solver, which also unsticks a straight chain and
+            # closes the last step (the tree's stages are FABRIK's passes without those)
+            only = targets.get(0) if isinstance(targets, Mapping) else (targets[0] if len(targets) else None)
+            if only is not None:
+                start = None if root is None else as_points(root, "root", (3,))
+                r = chains[0].solve(only, tolerance=tolerance, max_iterations=max_iterations, root=start)
+                scale = chains[0].length
+                tol = scale * 1e-6 if tolerance is None else positive(tolerance, "tolerance")
+                return TreeResult((r,), {0: r.error}, r.error, r.iterations, r.error <= tol)
         items = targets.items() if isinstance(targets, Mapping) else enumerate(targets)
         goal: dict[int, np.ndarray] = {}
         for k, t in items:
@@ -197,15 +256,13 @@ class Tree:
                 continue
             if not isinstance(k, (int, np.integer)) or not 0 <= k < len(chains):
                 raise IKError(f"targets: chain index {k!r} out of range")
-            if self._children[k]:
-                raise IKError(f"targets[{k}]: chain {k} ends in a sub-base; only end effectors take targets")
             goal[int(k)] = as_points(t, f"targets[{k}]", (3,))
         if not goal:
             raise IKError("targets: at least one end effector needs a target")
         scale = sum(c.length for c in chains)
         tol = scale * 1e-6 if tolerance is None else positive(tolerance, "tolerance")
         iters = count(max_iterations, "max_iterations")
-        r0 = chains[self._order[0]].positions[0] if root is None else as_points(root, "root", (3,))
+        r0 = chains[self._order[0]].positions[0].copy() if root is None else as_points(root, "root", (3,))
 
         if initial is None:
             pts = [c.positions.copy() for c in chains]
@@ -254,13 +311,16 @@ class Tree:
     def _backward_stage(self, pts: list[np.ndarray], goal: dict[int, np.ndarray], rots: list) -> None:
         """Children before parents: each chain's end goes to its target or its children's centroid.
 
-        The centroid is that of the sub-base positions the child chains proposed.
+        The centroid is that of the sub-base positions the child chains proposed, and of the
+        chain's own target when it has one.
         """
         proposals: dict[int, list] = {}
         for k in reversed(self._order):
             c = self._chains[k]
             if self._children[k]:
-                props = proposals.get(k)
+                props = list(proposals.get(k, ()))
+                if k in goal:
+                    props.append(goal[k])
                 if not props:
                     continue  # no effector below pulls on this chain
                 end = np.mean(props, axis=0)
@@ -284,9 +344,51 @@ class Tree:
             c = self._chains[k]
             parent = self._parents[k]
             start = root if parent is None else pts[parent][-1].copy()
-            if parent is not None and not c.free:
+            if parent is not None and (not c.free or self._rigid):
                 bases[k] = self._base(k, pts, twists, bases)
+            if k in self._fans:
+                self._turn_fan(self._fans[k], start, pts, twists, bases[k])
             pts[k], twists[k], rots[k] = c.forward_pass(pts[k], start, twists[k], bases[k])
+
+    def _turn_fan(
+        self, group: tuple[int, ...], sub: np.ndarray, pts: list[np.ndarray], twists: list[np.ndarray], base: Any
+    ) -> None:
+        """Turn the first bones of ``group`` (chains leaving ``sub``) as one body.
+
+        The rotation D (rest → posed) best maps each bone's rest direction onto its direction
+        from ``sub`` to its current joint 1; joint 1 goes where D puts it, and joint 0's twist
+        makes the chain's bone rotation D (its forward pass then keeps joint 1 there).
+        """
+        b = np.eye(3) if base is None else np.asarray(base)
+        rest = np.array([self._chains[k].positions[1] - self._chains[k].positions[0] for k in group])
+        rest /= np.linalg.norm(rest, axis=1, keepdims=True)
+        want = np.array([pts[k][1] - sub for k in group])
+        norms = np.linalg.norm(want, axis=1, keepdims=True)
+        if np.any(norms == 0.0):
+            return  # a bone without a direction: leave the chains to their own passes
+        want = want / norms
+        carried = rest @ b.T
+        axis = carried[0]
+        if np.abs(np.cross(carried, axis)).max() > 1e-9:
+            turn = Rotation.align_vectors(want, carried)[0].as_matrix()
+        else:  # the bones lie on one line: no turn about it is preferred, take the smallest
+            mean = (np.sign(carried @ axis)[:, None] * want).sum(axis=0)
+            if np.linalg.norm(mean) == 0.0:
+                return
+            turn = minimal_rotation(axis, mean / np.linalg.norm(mean), perpendicular_axis(axis))
+        d = turn @ b
+        for k, u in zip(group, rest, strict=True):
+            c = self._chains[k]
+            p = np.array(pts[k])
+            p[0] = sub
+            p[1] = sub + c.lengths[0] * (d @ u)
+            tw = np.array(twists[k])
+            tw[0] = 0.0
+            untwisted = c.rotations(p, tw, base=base)[0]
+            rel = Rotation.from_matrix(d @ untwisted.T).as_rotvec()
+            axis = p[1] - p[0]
+            tw[0] = float(rel @ axis / np.linalg.norm(axis))
+            pts[k], twists[k] = p, tw
 
     def _base(self, k: int, pts: list[np.ndarray], twists: list[np.ndarray], bases: list) -> np.ndarray:
         """Rotation of chain k's parent's last bone: the frame chain k's joint 0 hangs from."""

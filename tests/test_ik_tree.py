@@ -70,9 +70,78 @@ def test_tree_validation():
     with pytest.raises(IKError):
         ik.Tree([spine, arm], [1, 0])
     tree = ik.Tree([spine, arm], [None, 0])
-    with pytest.raises(IKError, match="sub-base"):
-        tree.solve({0: [0, 1, 0]})
     with pytest.raises(IKError):
         tree.solve({1: [np.nan, 0, 0]})
     with pytest.raises(IKError):
         tree.solve({})
+
+
+def test_a_tree_of_one_branch_is_its_chain_bit_for_bit():
+    chain = ik.Chain([[0.0, 0, 0], [0, 1, 0], [0.2, 2, 0], [0, 3, 0.1]], constraints={1: ik.BallSocket((0.6, 0.6))})
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        t = rng.normal(size=3)
+        a = ik.Tree([chain], [None]).solve({0: t}).results[0]
+        b = chain.solve(t)
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.twist, b.twist)
+
+
+def random_pose_targets(tree, rng, spread=0.4):
+    """End positions of every chain after turning each free joint a little: reachable together."""
+    r = tree.solve({k: c.positions[-1] + spread * rng.normal(size=3) for k, c in enumerate(tree.chains)})
+    return {k: res.positions[-1].copy() for k, res in enumerate(r.results)}
+
+
+def test_a_spine_target_joins_the_arms_in_the_centroid():
+    """Targets on the spine's end and on both hands, taken from one pose, are all reached."""
+    spine = ik.Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0]])
+    left = ik.Chain([[0.0, 3, 0], [0.5, 3.2, 0], [1.5, 3, 0], [2.5, 3, 0]])
+    right = ik.Chain([[0.0, 3, 0], [-0.5, 3.2, 0], [-1.5, 3, 0], [-2.5, 3, 0]])
+    tree = ik.Tree([spine, left, right], [None, 0, 0], rigid=True)
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        targets = random_pose_targets(tree, rng)
+        r = tree.solve(targets, max_iterations=1000)
+        for k, t in targets.items():
+            assert np.linalg.norm(r.results[k].positions[-1] - t) <= 1e-3 * tree.chains[k].length, r.errors
+        for res in r.results:
+            np.testing.assert_allclose(
+                np.linalg.norm(np.diff(res.positions, axis=0), axis=1), res.chain.lengths, rtol=1e-12
+            )
+
+
+def test_a_rigid_fan_turns_the_first_bones_as_one_body():
+    spine = ik.Chain([[0.0, 0, 0], [0, 1, 0]])
+    left = ik.Chain([[0.0, 1, 0], [0.5, 1.2, 0.1], [1.5, 1, 0]])
+    right = ik.Chain([[0.0, 1, 0], [-0.5, 1.2, -0.1], [-1.5, 1, 0]])
+    neck = ik.Chain([[0.0, 1, 0], [0, 1.5, 0.05]])
+    tree = ik.Tree([spine, left, right, neck], [None, 0, 0, 0], rigid=True)
+    r = tree.solve({1: [1.0, 1.8, 0.6], 2: [-1.2, 0.5, -0.4]}, max_iterations=300)
+    d = r.results[1].rotations()[0]
+    for k in (2, 3):
+        np.testing.assert_allclose(r.results[k].rotations()[0], d, atol=1e-12)
+    for k in (1, 2, 3):  # each first bone is the rest bone turned by that one rotation
+        c = tree.chains[k]
+        np.testing.assert_allclose(
+            r.results[k].positions[1] - r.results[k].positions[0], d @ (c.positions[1] - c.positions[0]), atol=1e-12
+        )
+    assert not np.allclose(d, np.eye(3))
+    # and without the fan the two arms turn their first bones apart
+    free = ik.Tree([spine, left, right, neck], [None, 0, 0, 0]).solve({1: [1.0, 1.8, 0.6], 2: [-1.2, 0.5, -0.4]})
+    assert not np.allclose(free.results[1].rotations()[0], free.results[2].rotations()[0], atol=1e-3)
+
+
+def test_root_chains_meet_at_one_point_and_a_fan_refuses_a_limited_first_joint():
+    a = ik.Chain([[0.0, 0, 0], [1, 0, 0], [2, 0, 0]])
+    b = ik.Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+    r = ik.Tree([a, b], [None, None], rigid=True).solve({0: [1.5, 1.0, 0.0]})
+    np.testing.assert_allclose(
+        r.results[1].positions[1] - r.results[1].positions[0], r.results[0].rotations()[0] @ [0.0, 1.0, 0.0], atol=1e-12
+    )
+    far = ik.Chain([[0.0, 0.5, 0], [1, 0.5, 0]])
+    with pytest.raises(IKError, match="start"):
+        ik.Tree([a, far], [None, None])
+    limited = ik.Chain([[0.0, 0, 0], [0, 1, 0]], constraints=[ik.BallSocket((0.5, 0.5))])
+    with pytest.raises(IKError, match="rigid fan"):
+        ik.Tree([a, limited], [None, None], rigid=True)
