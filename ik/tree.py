@@ -34,7 +34,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-
 from scipy.spatial.transform import Rotation
 
 from ik.chain import Chain, IKResult
@@ -318,12 +317,13 @@ class Tree:
         for k in reversed(self._order):
             c = self._chains[k]
             if self._children[k]:
-                props = list(proposals.get(k, ()))
+                props = proposals.get(k)
                 if k in goal:
-                    props.append(goal[k])
-                if not props:
+                    end = goal[k]  # its own target first: the chains below reach from there
+                elif props:
+                    end = np.mean(props, axis=0)
+                else:
                     continue  # no effector below pulls on this chain
-                end = np.mean(props, axis=0)
             elif k in goal:
                 end = goal[k]
             else:

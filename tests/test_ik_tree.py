@@ -87,22 +87,43 @@ def test_a_tree_of_one_branch_is_its_chain_bit_for_bit():
         np.testing.assert_array_equal(a.twist, b.twist)
 
 
-def random_pose_targets(tree, rng, spread=0.4):
-    """End positions of every chain after turning each free joint a little: reachable together."""
-    r = tree.solve({k: c.positions[-1] + spread * rng.normal(size=3) for k, c in enumerate(tree.chains)})
-    return {k: res.positions[-1].copy() for k, res in enumerate(r.results)}
+def posed_ends(tree, rng, angle=0.35):
+    """End joint of every chain after turning each bone by a random rotation (forward
+    kinematics, the first bones leaving one sub-base turned alike): targets reachable together."""
+    from scipy.spatial.transform import Rotation
+
+    ends, last, fan = {}, {}, {}
+    order: list[int] = []
+    while len(order) < len(tree.chains):  # parents first
+        order += [k for k, p in enumerate(tree.parents) if k not in order and (p is None or p in order)]
+    for k in order:
+        c, parent = tree.chains[k], tree.parents[k]
+        p = [c.positions[0] if parent is None else ends[parent]]
+        prev = np.eye(3) if parent is None else last[parent]
+        for i in range(c.n_bones):
+            if i == 0 and parent in fan:
+                d = fan[parent]
+            else:
+                d = Rotation.from_rotvec(angle * rng.normal(size=3)).as_matrix() @ prev
+                if i == 0:
+                    fan[parent] = d
+            p.append(p[-1] + d @ (c.positions[i + 1] - c.positions[i]))
+            prev = d
+        ends[k], last[k] = p[-1], prev
+    return ends
 
 
-def test_a_spine_target_joins_the_arms_in_the_centroid():
-    """Targets on the spine's end and on both hands, taken from one pose, are all reached."""
-    spine = ik.Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0]])
-    left = ik.Chain([[0.0, 3, 0], [0.5, 3.2, 0], [1.5, 3, 0], [2.5, 3, 0]])
-    right = ik.Chain([[0.0, 3, 0], [-0.5, 3.2, 0], [-1.5, 3, 0], [-2.5, 3, 0]])
+def test_a_spine_target_and_both_hands_are_reached_together():
+    """Targets on the spine's end and on both hands, taken from one pose, are all reached: the
+    spine's end goes to its own target and the arms reach from there."""
+    spine = ik.Chain([[0.0, 0, 0], [0.2, 1, 0], [0, 2, 0.1]])
+    left = ik.Chain([[0.0, 2, 0.1], [0.5, 2.2, 0], [1.3, 1.8, 0.3], [2.0, 1.5, 0]])
+    right = ik.Chain([[0.0, 2, 0.1], [-0.5, 2.2, 0], [-1.3, 1.8, 0.3], [-2.0, 1.5, 0]])
     tree = ik.Tree([spine, left, right], [None, 0, 0], rigid=True)
     rng = np.random.default_rng(1)
     for _ in range(5):
-        targets = random_pose_targets(tree, rng)
-        r = tree.solve(targets, max_iterations=1000)
+        targets = posed_ends(tree, rng)
+        r = tree.solve(targets, max_iterations=300)
         for k, t in targets.items():
             assert np.linalg.norm(r.results[k].positions[-1] - t) <= 1e-3 * tree.chains[k].length, r.errors
         for res in r.results:
