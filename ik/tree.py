@@ -10,14 +10,16 @@ bone.
 
 Two extensions serve a character's skeleton, where one joint carries several limbs:
 
-- a chain that has children may have a target of its own (a spine's chest): the target is
-  one more proposal in its end's centroid, so the chest goes where its target and its arms
-  agree;
+- a chain that has children may have a target of its own (a spine's chest): its end then
+  goes to that target in the backward stage (the children's proposals are not averaged in),
+  and the children reach from there;
 - ``rigid=True`` makes the first bones of the chains that leave one sub-base (or that all
-  start at the root) turn as one body, the way the bones of one skeleton joint do: after the
-  sub-base is placed, one rotation (the least-squares fit of the bones' proposed directions,
-  :meth:`scipy.spatial.transform.Rotation.align_vectors`) turns them all, and each chain's
-  twist about its first bone is set so that its bone rotation is that one rotation.
+  start at the root) turn as one body, the way the bones of one skeleton joint do. Below a
+  parent chain that rotation is the parent's last bone's (the sub-base joint follows the bone
+  ending on it, like a chain tip with ``orientation = "follow"``); at the root it is the
+  least-squares fit of the bones' proposed directions
+  (:meth:`scipy.spatial.transform.Rotation.align_vectors`). Each chain's twist about its first
+  bone is set so that its bone rotation is that one rotation.
 
 Example — a spine with two arms::
 
@@ -355,9 +357,10 @@ class Tree:
     ) -> None:
         """Turn the first bones of ``group`` (chains leaving ``sub``) as one body.
 
-        The rotation D (rest → posed) best maps each bone's rest direction onto its direction
-        from ``sub`` to its current joint 1; joint 1 goes where D puts it, and joint 0's twist
-        makes the chain's bone rotation D (its forward pass then keeps joint 1 there).
+        The rotation D (rest → posed) is ``base`` below a parent chain; at the root it best maps
+        each bone's rest direction onto its direction from ``sub`` to its current joint 1.
+        Joint 1 goes where D puts it, and joint 0's twist makes the chain's bone rotation D
+        (its forward pass then keeps joint 1 there).
         """
         b = np.eye(3) if base is None else np.asarray(base)
         rest = np.array([self._chains[k].positions[1] - self._chains[k].positions[0] for k in group])
@@ -369,7 +372,12 @@ class Tree:
         want = want / norms
         carried = rest @ b.T
         axis = carried[0]
-        if np.abs(np.cross(carried, axis)).max() > 1e-9:
+        if base is not None:
+            # below a parent chain the joint turns with the bone ending on it, as a chain's tip
+            # does: left free, the short first bones swing the joint far from the parent
+            # (tens of degrees on a character's chest) where a small turn of the limbs would do
+            turn = np.eye(3)
+        elif np.abs(np.cross(carried, axis)).max() > 1e-9:
             turn = Rotation.align_vectors(want, carried)[0].as_matrix()
         else:  # the bones lie on one line: no turn about it is preferred, take the smallest
             mean = (np.sign(carried @ axis)[:, None] * want).sum(axis=0)

@@ -204,8 +204,13 @@ def test_a_chain_below_another_is_carried_by_it():
     q = rig.pose({"base": rest["base"] + [-0.1, 0.3, 0.0], "end": rest["end"] + [-0.5, 0.9, 0.2]})
     assert q.chain("end").error < 2e-3 * rig.binding("end").chain.length
     np.testing.assert_allclose(q.chain("end").points[0], q.chain("base").points[-1], atol=1e-12)
-    with pytest.raises(RigError, match="both bend the bone"):
-        Rig(c, RigSpec(chains=(ChainSpec(name="a", root="t0", tip="t4"), ChainSpec(name="b", root="t2", tip="t6"))))
+    # chains that share bones are solved together as one tree; the shared bones move once
+    both = Rig(c, RigSpec(chains=(ChainSpec(name="a", root="t0", tip="t4"), ChainSpec(name="b", root="t2", tip="t6"))))
+    assert [g.members for g in both.groups] == [(0, 1)]
+    assert not set(both.binding("a").bones) & set(both.binding("b").bones)
+    r = both.pose({"a": both.rest_targets["a"] + [-0.1, 0.1, 0.0], "b": both.rest_targets["b"] + [-0.2, 0.25, 0.0]})
+    assert r.error < 2e-3 * both.binding("b").chain.length
+    np.testing.assert_allclose(r.chain("a").points[2:], r.chain("b").points[:3], atol=1e-12)
 
 
 def test_seam_copies_stay_together_on_a_split_surface():

@@ -724,7 +724,15 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
                 f"{where}: region.source = 'skin' needs a skinned character and skeleton joints; "
                 "use region.source = 'distance' or 'vertices'"
             )
-        bones = tuple(joint_ids[:-1])  # the tip's own vertices follow the tip joint
+        # the tip's own vertices follow the tip joint; a bone another chain bends too (a chest
+        # both arms start from) has one motion, the skeleton's, and its vertices follow it
+        shared = _shared_bones(sk, spec, rig)
+        bones = tuple(j for j in joint_ids[:-1] if j not in shared)
+        if not bones:
+            raise RigError(
+                f"{where}: every bone of the chain is shared with another chain; "
+                "start it where the other chains end, or end it further down"
+            )
         dense = character.dense_weights()
         share_full = dense[:, list(bones)].sum(axis=1)
         share_full[share_full < max(spec.threshold, 1e-12)] = 0.0
@@ -832,6 +840,24 @@ def _joint(sk: Any, ref: str | int | None, where: str) -> int:
     if not 0 <= j < len(sk):
         raise RigError(f"{where}: joint index {j} is outside 0..{len(sk) - 1}")
     return j
+
+
+def _shared_bones(sk: Any, spec: ChainSpec, rig: RigSpec) -> set[int]:
+    """Joints whose bone ``spec``'s chain shares with another chain of ``rig`` (by joint ids)."""
+    out: set[int] = set()
+    own: set[int] | None = None
+    for other in rig.chains:
+        if other.positions is not None or other.root is None or other.tip is None:
+            continue
+        try:
+            ids = sk.chain(_joint(sk, other.root, ""), _joint(sk, other.tip, ""))
+        except RigkitError:
+            continue  # that chain reports its own error when it is bound
+        if other is spec:
+            own = set(ids[:-1])
+        else:
+            out |= set(ids[:-1])
+    return out & own if own is not None else out
 
 
 def _pole(sk: Any, spec: ChainSpec, where: str) -> np.ndarray | None:

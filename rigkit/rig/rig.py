@@ -26,6 +26,7 @@ come from the ``warm`` pose the caller passes), so one rig can pose from several
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import threading
 from collections.abc import Mapping
@@ -36,6 +37,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ik.chain import Chain, IKResult
+from ik.tree import TreeResult
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError
 from rigkit.gltf import ExportReport, load_character
@@ -43,6 +45,7 @@ from rigkit.images import decode_image
 from rigkit.model import Character
 from rigkit.rig.bake import Frames, bake, export
 from rigkit.rig.binding import ChainBinding, ChainDeformer
+from rigkit.rig.groups import ChainGroup, chain_groups, group_of
 from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.track import Track
@@ -81,6 +84,7 @@ class ChainPose:
     path: np.ndarray  #: (S, 3) the posed centre line
     fit_residual: float  #: max log residual of the key-motor fit
     ik: IKResult  #: the rest-space IK result (warm start for the next frame)
+    tree: TreeResult | None = None  #: the solve of the chain's group (chains sharing joints; warm start)
 
 
 @dataclass(frozen=True, eq=False)
@@ -358,8 +362,11 @@ class Rig:
         self.character = character
         self.spec = spec
         built = tuple(ChainBinding.build(character, c, spec) for c in spec.chains)
-        self._check_overlap(built)
         self.bindings: tuple[ChainBinding, ...] = built
+        #: chains that share joints, each group solved as one tree (see rigkit.rig.groups)
+        self.groups: tuple[ChainGroup, ...] = chain_groups(character, built)
+        self._group_of = {k: g for g in self.groups for k in g.members}
+        self._active: dict[frozenset[int], ChainGroup | None] = {}  # trees of a group's targeted chains
         sk = character.skeleton
         depth = [0 if b.joint_ids is None or sk is None else _depth(sk.parents, b.joint_ids[0]) for b in built]
         #: chain indices in solve order (parents first; ties keep the rig's order)
@@ -386,18 +393,6 @@ class Rig:
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
         self._lock = threading.Lock()  # guards the lazily built deformer cache only
-
-    @staticmethod
-    def _check_overlap(bindings: tuple[ChainBinding, ...]) -> None:
-        owner: dict[int, str] = {}
-        for b in bindings:
-            for j in b.bones:
-                if j in owner:
-                    raise RigError(
-                        f"chains {owner[j]!r} and {b.name!r} both bend the bone of joint {j}; "
-                        "a bone belongs to one chain (start one chain where the other ends)"
-                    )
-                owner[j] = b.name
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -895,6 +890,7 @@ class Rig:
         warm: Pose | None = None,
         deformer: str | None = None,
         out: tuple[np.ndarray, np.ndarray] | None = None,
+        rotations: list[np.ndarray | None] | None = None,
     ) -> Pose:
         """:meth:`pose` for already checked targets.
 
@@ -912,6 +908,9 @@ class Rig:
             ``"spline"`` or ``"harmonic"`` for every chain this call.
         out : tuple of numpy.ndarray, optional
             (V, 3) arrays that receive the positions and normals.
+        rotations : list of numpy.ndarray or None, optional
+            One (3, 3) world rotation per chain for its tip joint, or None (the chain's
+            ``orientation`` decides).
 
         Returns
         -------
@@ -938,15 +937,24 @@ class Rig:
         world = None if sk is None else self._rest_world.copy()
         changed = None if sk is None else np.zeros(len(sk), dtype=bool)
         pinned: dict[int, np.ndarray] = {}
+        turns: list[np.ndarray | None] = [None] * n if rotations is None else list(rotations)
         for i in self._order:
             b = self.bindings[i]
+            group = self._group_of.get(i)
+            if group is not None and solved[i] is None and world is not None:
+                grown = self._solve_group(group, targets, turns, warm, world, pinned, solved)
+                if grown is not None:
+                    world, changed = grown
+                    continue
+            elif group is not None and solved[i] is not None:
+                continue  # solved with its group
             carrier = self._carrier(b, world)
             prev = warm.chains[i].ik if warm is not None and len(warm.chains) == n else None
             chain_pose = self._solve_chain(b, targets[i], carrier, prev)
             solved[i] = chain_pose
-            moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY
+            moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY or turns[i] is not None
             if b.joint_ids is not None and sk is not None and world is not None and moves:  # world: None iff sk is
-                pinned.update(self._chain_world(b, chain_pose, carrier))
+                pinned.update(self._chain_world(b, chain_pose, carrier, turns[i]))
                 world, changed = sk.pose(pinned)
         chains = tuple(c for c in solved if c is not None)
         deltas = None if world is None else world @ self._rest_world_inv
@@ -958,14 +966,99 @@ class Rig:
         return Pose(positions, normals, chains, world)
 
     def _carrier(self, b: ChainBinding, world: np.ndarray | None) -> Motor:
-        if (
-            b.parent < 0
-            or world is None
-            or not self._blend.moved[b.parent]
-            or np.array_equal(world[b.parent], self._rest_world[b.parent])
-        ):
+        return self._joint_motion(b.parent, world)
+
+    def _joint_motion(self, j: int, world: np.ndarray | None) -> Motor:
+        """The motion from rest of joint ``j`` (-1: none), exactly the identity when it is at rest."""
+        if j < 0 or world is None or not self._blend.moved[j] or np.array_equal(world[j], self._rest_world[j]):
             return _IDENTITY  # exactly: a chain below a chain at rest is at rest too
-        return Motor.from_matrix(world[b.parent] @ self._rest_world_inv[b.parent])
+        return Motor.from_matrix(world[j] @ self._rest_world_inv[j])
+
+    def _active_group(self, group: ChainGroup, targets: list[np.ndarray | None]) -> ChainGroup | None:
+        """The tree of ``group``'s chains that have a target and of the chains above them."""
+        aimed = [k for k in group.members if targets[k] is not None]
+        reach = set().union(*(group.joints_of(k) for k in aimed)) if aimed else set()
+        keep = frozenset(k for k in group.members if k in aimed or group.joints_of(k)[-1] in reach)
+        if keep == frozenset(group.members):
+            return group
+        if len(keep) < 2:
+            return None
+        if keep not in self._active:
+            ids = [self.bindings[k].joint_ids or () for k in sorted(keep)]
+            joined = all(any(set(a) & set(b) for b in ids if b is not a) for a in ids)
+            self._active[keep] = group_of(self.character, self.bindings, sorted(keep)) if joined else None
+        return self._active[keep]
+
+    def _solve_group(
+        self,
+        group: ChainGroup,
+        targets: list[np.ndarray | None],
+        turns: list[np.ndarray | None],
+        warm: Pose | None,
+        world: np.ndarray,
+        pinned: dict[int, np.ndarray],
+        solved: list[ChainPose | None],
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Solve chains that share joints as one tree (:mod:`rigkit.rig.groups`).
+
+        The tree joins the chains that have a target and those above them; a chain without a
+        target and with no targeted chain below it keeps its rest pose relative to its parent
+        joint, solved alone afterwards, as a chain below another always does. Returns the
+        posed skeleton, or None when fewer than two chains remain, or when the group is at
+        rest relative to its carrier (every target is its chain's rest effector and the warm
+        start is at rest): then each chain is solved alone, which gives the rest pose exactly.
+        """
+        sk = self.character.skeleton
+        assert sk is not None, "a group has skeleton joints"
+        active = self._active_group(group, targets)
+        if active is None:
+            return None
+        group = active
+        g_motion = self._joint_motion(group.carrier, world)
+        inv = g_motion.inv()
+        local: dict[int, np.ndarray] = {}
+        for k in group.members:
+            t = targets[k]
+            if t is not None:
+                local[k] = inv.apply(t)
+        n = len(self.bindings)
+        prev = warm.chains[group.members[0]].tree if warm is not None and len(warm.chains) == n else None
+        still = all(
+            np.linalg.norm(t - self.bindings[k].rest_effector) <= 1e-12 * self.bindings[k].chain.length
+            for k, t in local.items()
+        )
+        if not local or (still and prev is None):
+            return None
+        b0 = self.bindings[group.members[0]]
+        tol = min(self.bindings[k].tolerance for k in group.members)
+        res = group.solve(local, tolerance=tol, max_iterations=b0.max_iterations, warm=prev)
+        if prev is not None and not res.reached:
+            cold = group.solve(local, tolerance=tol, max_iterations=b0.max_iterations)
+            if cold.error < res.error:
+                res = cold
+        g_mat = g_motion.as_matrix()
+        pinned.update(group.world(res, g_mat, self._rest_world))
+        for k in group.members:  # a tip that holds or follows a track of rotations
+            b = self.bindings[k]
+            tip = group.joints_of(k)[-1]
+            rot = self._tip_rotation(b, turns[k])
+            if rot is not None:
+                pinned[tip][:3, :3] = rot
+        world, changed = sk.pose(pinned)
+        for k in group.members:
+            b = self.bindings[k]
+            carrier = self._joint_motion(group.carrier_of[k], world)
+            effector = g_motion.apply(np.asarray(res.results[group.effector[k]].positions[-1]))
+            given = targets[k]
+            if given is not None:
+                target = np.array(given, dtype=np.float64)
+                error = float(np.linalg.norm(effector - target))
+            else:  # a passenger: pulled by nothing, it hangs where its group put it
+                target, error = effector, 0.0
+            ik_res = group.member_result(k, b.chain, res, carrier.inv() * g_motion, error)
+            pose = self._fit_chain(b, ik_res, target, carrier, error <= b.tolerance)
+            solved[k] = dataclasses.replace(pose, tree=res) if k == group.members[0] else pose
+        return world, changed
 
     def _solve_chain(
         self, b: ChainBinding, target: np.ndarray | None, carrier: Motor, warm: IKResult | None
@@ -1002,6 +1095,12 @@ class Rig:
             cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole)
             if cold.error < res.error:
                 res = cold
+        return self._fit_chain(b, res, target, carrier, bool(res.reached))
+
+    def _fit_chain(
+        self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor, reached: bool
+    ) -> ChainPose:
+        """The key-motor fit and centre line of a solved chain (``res`` in its rest space)."""
         positions = np.asarray(res.positions)
         fit = b.keys_fit.fit(res.rotations(), positions)
         motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
@@ -1011,7 +1110,7 @@ class Rig:
             carrier.apply(positions),
             np.array(target, dtype=np.float64),
             float(res.error),
-            bool(res.reached),
+            reached,
             fit.key_logs,
             motions,
             carrier,
@@ -1032,11 +1131,13 @@ class Rig:
             return False
         return warm is None or warm is rest or np.array_equal(warm.positions, rest.positions)
 
-    def _chain_world(self, b: ChainBinding, pose: ChainPose, carrier: Motor) -> dict[int, np.ndarray]:
+    def _chain_world(
+        self, b: ChainBinding, pose: ChainPose, carrier: Motor, turn: np.ndarray | None = None
+    ) -> dict[int, np.ndarray]:
         """Posed world transforms of the chain's joints.
 
         They are G · D_i · rest_i, with D_i the IK joint motion (rotation R_i about the joint,
-        which moves to p_i); with ``orientation = "hold"`` the tip keeps its rest world rotation.
+        which moves to p_i); the tip's rotation is then set by :meth:`_tip_rotation`.
         """
         assert b.joint_ids is not None
         rot = pose.ik.rotations()
@@ -1045,10 +1146,24 @@ class Rig:
         if carrier is not _IDENTITY:
             d = carrier.as_matrix() @ d
         out = {j: d[i] @ self._rest_world[j] for i, j in enumerate(b.joint_ids)}
-        if b.spec.orientation == "hold":
-            j = b.joint_ids[-1]
-            out[j][:3, :3] = self._rest_world[j, :3, :3]
+        tip_rot = self._tip_rotation(b, turn)
+        if tip_rot is not None:
+            out[b.joint_ids[-1]][:3, :3] = tip_rot
         return out
+
+    def _tip_rotation(self, b: ChainBinding, turn: np.ndarray | None) -> np.ndarray | None:
+        """The tip joint's world rotation when it is not the last bone's, else None.
+
+        A rotation given for this frame (``orientation = "track"``, or a ``(point, Rotation)``
+        target) is the tip's world rotation; ``orientation = "hold"`` keeps its rest world
+        rotation.
+        """
+        assert b.joint_ids is not None
+        if turn is not None:
+            return turn
+        if b.spec.orientation in ("hold", "track"):
+            return self._rest_world[b.joint_ids[-1], :3, :3]
+        return None
 
     def _deform_into(
         self,
