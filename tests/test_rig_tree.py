@@ -1,0 +1,112 @@
+"""Chains that share joints, solved as one tree, on a real character: CesiumMan's spine with
+both arms starting at the spine's end (the chest)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from rigkit.rig import ChainSpec, Rig, RigSpec
+from support.models import load_model
+from support.rig_checks import edge_ratios, seam_pairs
+from support.tooling import require_validator
+
+SPINE, CHEST, LEFT, RIGHT = "joint11", "joint12", "joint18", "joint15"
+
+
+@pytest.fixture(scope="module")
+def rig():
+    c = load_model("CesiumMan.glb")
+    spec = RigSpec(
+        chains=(
+            ChainSpec(name="spine", root=SPINE, tip=CHEST, keys=3),
+            ChainSpec(name="left_arm", root=CHEST, tip=LEFT),
+            ChainSpec(name="right_arm", root=CHEST, tip=RIGHT),
+        )
+    )
+    return Rig(c, spec)
+
+
+def posed_targets(rig, rng, angle=0.15):
+    """Each chain's effector after turning the spine and arm joints at random (forward
+    kinematics; the chest turns with the spine bone, as the tree's branching joint does)."""
+    sk = rig.character.skeleton
+    rest = sk.rest_world
+    names = ("joint11", "joint16", "joint13", "joint17", "joint14")
+    turn = {sk.index(n): Rotation.from_rotvec(angle * rng.normal(size=3)).as_matrix() for n in names}
+    world = rest.copy()
+    for j in range(len(sk)):
+        p = int(sk.parents[j])
+        local = rest[j] if p < 0 else np.linalg.inv(rest[p]) @ rest[j]
+        local = local.copy()
+        if j in turn:
+            local[:3, :3] = local[:3, :3] @ turn[j]
+        world[j] = local if p < 0 else world[p] @ local
+    out = {}
+    for b in rig.bindings:
+        tip = b.joint_ids[-1]
+        motion = world[tip] @ np.linalg.inv(rest[tip])
+        out[b.name] = motion[:3, :3] @ b.rest_effector + motion[:3, 3]
+    return out
+
+
+def test_the_spine_and_both_arms_form_one_tree(rig):
+    assert [g.members for g in rig.groups] == [(0, 1, 2)]
+    # the chest's bone is both arms' first bone: neither arm's deformer takes it
+    chest = rig.character.skeleton.index(CHEST)
+    assert all(chest not in b.bones for b in rig.bindings)
+
+
+def test_rest_targets_give_the_rest_mesh(rig):
+    pose = rig.pose(dict(rig.rest_targets))
+    np.testing.assert_allclose(pose.positions, rig.rest_positions, rtol=0, atol=1e-12)
+
+
+def test_every_tip_reaches_its_target_and_the_mesh_holds(rig, tmp_path):
+    c = rig.character
+    sk = c.skeleton
+    pairs = seam_pairs(c)
+    rng = np.random.default_rng(7)
+    worst, frames = (1.0, 1.0), []
+    for _ in range(4):
+        targets = posed_targets(rig, rng)
+        pose = rig.pose(targets)
+        for ch in pose.chains:
+            assert np.linalg.norm(ch.points[-1] - targets[ch.name]) <= 2e-3 * rig.binding(ch.name).chain.length
+        # every bone keeps its length
+        w = pose.skeleton
+        for j in range(1, len(sk)):
+            p = int(sk.parents[j])
+            rest = np.linalg.norm(sk.rest_positions[j] - sk.rest_positions[p])
+            assert abs(np.linalg.norm(w[j][:3, 3] - w[p][:3, 3]) - rest) <= 1e-9
+        # the chest turns once: the shoulders ride on it rigidly
+        chest = sk.index(CHEST)
+        for shoulder in ("joint16", "joint13"):
+            s = sk.index(shoulder)
+            want = w[chest] @ np.linalg.inv(sk.rest_world[chest]) @ np.append(sk.rest_positions[s], 1.0)
+            np.testing.assert_allclose(w[s][:3, 3], want[:3], atol=1e-9)
+        gap = np.linalg.norm(pose.positions[pairs[:, 0]] - pose.positions[pairs[:, 1]], axis=1)
+        assert gap.max() <= 1e-9 * c.diagonal
+        lo, hi = edge_ratios(c, pose.positions)
+        worst = (min(worst[0], lo), max(worst[1], hi))
+        frames.append(targets)
+    assert worst[0] >= 0.5 and worst[1] <= 2.0, worst
+    assert worst[1] > 1.01 or worst[0] < 0.99  # the poses really bend the mesh
+
+
+def test_the_tree_bakes_and_exports(rig, tmp_path):
+    from rigkit.rig import Track
+
+    modules = require_validator()
+    from rigkit.gltf.validator import validate
+
+    rng = np.random.default_rng(3)
+    keys = [dict(rig.rest_targets), posed_targets(rig, rng), dict(rig.rest_targets)]
+    tracks = {n: Track([0.0, 0.5, 1.0], [k[n] for k in keys], "linear") for n in rig.chain_names}
+    frames = rig.bake(tracks, fps=6)
+    np.testing.assert_allclose(frames.positions[0], rig.rest_positions, rtol=0, atol=1e-12)
+    out = tmp_path / "tree.glb"
+    rig.export(out, frames)
+    v = validate(out, modules=modules)
+    assert v.errors == 0 and v.warnings == 0, v.summary()
