@@ -216,7 +216,7 @@ class Tree:
         targets : mapping or sequence
             Chain index → its end joint's target (3,); a sequence with ``None`` for chains
             without one works too. A chain with children (its end is a sub-base) may have a
-            target too: it joins the children's proposals in the sub-base's centroid.
+            target too: its end then goes to it, and its children reach from there.
         tolerance : float, optional
             Distance counted as reached; default 1e-6 × the summed chain lengths.
         max_iterations : int, optional

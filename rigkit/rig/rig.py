@@ -8,7 +8,9 @@ character (each chain's binding is described in :mod:`rigkit.rig.binding`). One 
    (an arm below a spine) starts from where its parent put it. Each chain is solved in its
    rest space: the target is brought back by the inverse of G, the motion of the chain's root
    parent joint, and FABRIK (warm-started from a previous :class:`Pose` when given) poses the
-   chain's rest joints; everything the chain computes is then carried by G.
+   chain's rest joints; everything the chain computes is then carried by G. Chains that
+   share joints (a spine and two arms starting at its end) are solved together as one tree
+   (:mod:`rigkit.rig.groups`).
 2. **The skeleton follows.** The solved chain joints are pinned to their posed transforms
    and every other joint follows by forward kinematics: fingers with the hand, the head and
    both arms with a spine.
