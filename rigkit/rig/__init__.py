@@ -12,6 +12,7 @@ from rigkit.rig.bake import Frames, bake, export
 from rigkit.rig.binding import ChainBinding, ChainDeformer
 from rigkit.rig.default import default_rig
 from rigkit.rig.rig import ChainPose, Pose, Rig
+from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks, scripted_track
 from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec, max_keys
 from rigkit.rig.track import Track
@@ -25,6 +26,7 @@ __all__ = [
     "Pose",
     "Rig",
     "RigSpec",
+    "RotationTrack",
     "Track",
     "TrackSpec",
     "bake",

@@ -172,6 +172,8 @@ def bake(
             f"{max_bytes / 2**30:.1f} GiB; bake fewer frames or raise max_bytes"
         )
     given = {name: chosen[name].at(times) for name in rig.chain_names if name in chosen}
+    # chains with orientation = "track": their tips' world rotations, frame by frame
+    turned = {name: r.matrices(times) for name, r in rig.rotation_tracks().items()}
     targets = np.empty((F, C, 3))
     positions = np.repeat(rig.rest_positions[None], F, axis=0)
     normals = np.repeat(np.asarray(rig.character.normals, dtype=np.float64)[None], F, axis=0)
@@ -184,7 +186,8 @@ def bake(
     t0 = time.perf_counter()
     for f in range(F):
         frame_targets = [given[name][f] if name in given else None for name in rig.chain_names]
-        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]))
+        turns = [turned[name][f] if name in turned else None for name in rig.chain_names] if turned else None
+        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]), rotations=turns)
         for c, cp in enumerate(warm.chains):
             targets[f, c] = cp.target
             errors[f, c] = cp.error

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.spatial.transform import Rotation
 
 from ik.chain import Chain, IKResult
 from ik.tree import TreeResult
@@ -48,6 +49,7 @@ from rigkit.model import Character
 from rigkit.rig.bake import Frames, bake, export
 from rigkit.rig.binding import ChainBinding, ChainDeformer
 from rigkit.rig.groups import ChainGroup, chain_groups, group_of
+from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.track import Track
@@ -834,24 +836,36 @@ class Rig:
         return out
 
     # ------------------------------------------------------------------ posing
-    def _targets(self, targets: ArrayLike | Mapping[str, ArrayLike] | None) -> list[np.ndarray | None]:
-        """One world target per chain, in the rig's order; None for a chain not given."""
+    def _targets(self, targets: Any) -> tuple[list[np.ndarray | None], list[np.ndarray | None] | None]:
+        """One world target per chain in the rig's order, and the tip rotations given with them.
+
+        A chain not given has None; the rotations are None when none is given.
+        """
         out: list[np.ndarray | None] = [None] * len(self.bindings)
+        turns: list[np.ndarray | None] = [None] * len(self.bindings)
         if targets is None:
-            return out
-        if isinstance(targets, Mapping):
-            names = self.chain_names
-            for name, t in targets.items():
-                if name not in names:
-                    raise RigError(f"no chain named {name!r} (chains: {', '.join(names)})")
-                out[names.index(name)] = _point(t, f"target of chain {name!r}")
-            return out
-        out[0] = _point(targets, f"target of chain {self.bindings[0].name!r}")
-        return out
+            return out, None
+        items = targets.items() if isinstance(targets, Mapping) else [(self.bindings[0].name, targets)]
+        names = self.chain_names
+        for name, t in items:
+            if name not in names:
+                raise RigError(f"no chain named {name!r} (chains: {', '.join(names)})")
+            i = names.index(name)
+            if isinstance(t, tuple) and len(t) == 2 and isinstance(t[1], Rotation):
+                b = self.bindings[i]
+                if b.joint_ids is None:
+                    raise RigError(f"target of chain {name!r}: a rotation turns a skeleton joint; the chain has none")
+                r = t[1]
+                if not r.single:
+                    raise RigError(f"target of chain {name!r}: expected one Rotation, got {len(r)}")
+                turns[i] = r.as_matrix()
+                t = t[0]
+            out[i] = _point(t, f"target of chain {name!r}")
+        return out, (turns if any(r is not None for r in turns) else None)
 
     def pose(
         self,
-        targets: ArrayLike | Mapping[str, ArrayLike] | None = None,
+        targets: ArrayLike | Mapping[str, ArrayLike | tuple[ArrayLike, Rotation]] | None = None,
         *,
         warm: Pose | None = None,
         deformer: str | None = None,
@@ -862,7 +876,11 @@ class Rig:
         ----------
         targets : ``{chain name: (3,)}`` world targets, or one (3,) target for the first
             chain; a chain not given keeps its rest pose relative to its parent joint (its
-            target is its rest effector, carried by whatever moved the chain's root).
+            target is its rest effector, carried by whatever moved the chain's root). A
+            target may be a pair ``(point, rotation)``, ``rotation`` a single
+            :class:`scipy.spatial.transform.Rotation`: the tip joint's world rotation (any
+            ``orientation``; a chain with ``orientation = "track"`` given only a point holds
+            its tip's rest orientation, as ``"hold"`` does).
         warm : a previous :class:`Pose` of this rig to start FABRIK from (smooth along a
             dragged path); default the rest pose.
         deformer : ``"spline"`` or ``"harmonic"`` for every chain this call.
@@ -882,8 +900,15 @@ class Rig:
         >>> again = rig.pose(rig.rest_target + [-0.3, 0.35, 0.0], warm=pose, deformer="harmonic")
         >>> bool(again.error < 1e-3)
         True
+        >>> from scipy.spatial.transform import Rotation
+        >>> turn = Rotation.from_euler("z", 30, degrees=True)
+        >>> turned = rig.pose({"chain": (rig.rest_target + [-0.3, 0.3, 0.0], turn)})
+        >>> tip = rig.binding("chain").joint_ids[-1]
+        >>> round(float(np.degrees(Rotation.from_matrix(turned.skeleton[tip][:3, :3]).magnitude())), 9)
+        30.0
         """
-        return self.pose_frame(self._targets(targets), warm=warm, deformer=deformer)
+        points, turns = self._targets(targets)
+        return self.pose_frame(points, warm=warm, deformer=deformer, rotations=turns)
 
     def pose_frame(
         self,
@@ -1229,6 +1254,39 @@ class Rig:
         return self.pose()
 
     # ------------------------------------------------------------------ baking
+    def rotation_tracks(self) -> dict[str, RotationTrack]:
+        """The tip rotation track of each chain with ``orientation = "track"``, from the rig file.
+
+        Returns
+        -------
+        dict of str to RotationTrack
+            World rotations of each such chain's tip joint, by chain name.
+
+        Raises
+        ------
+        RigError
+            If such a chain's track has no rotations.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.rig import TrackSpec
+        >>> track = TrackSpec((0.0, 1.0), ((0.0, 0.0, 0.0),) * 2, rotations=((0, 0, 0, 1), (0, 0, 0.5, 0.866)))
+        >>> spec = RigSpec.single(root="t0", tip="t6", keys=4, orientation="track", track=track)
+        >>> rig = Rig(skinned_tentacle(), spec)
+        >>> list(rig.rotation_tracks())
+        ['chain']
+        """
+        out = {}
+        for b in self.bindings:
+            if b.spec.orientation != "track" or b.joint_ids is None:
+                continue
+            where = f"{self.spec.source or 'rig'}: chain {b.name!r} track"
+            if b.spec.track is None:
+                raise RigError(f"{where}: orientation = 'track' needs [chain.track] rotations")
+            out[b.name] = b.spec.track.rotation_track(self._rest_world[b.joint_ids[-1], :3, :3], where)
+        return out
+
     def tracks(self) -> dict[str, Track]:
         """Each chain's track from the rig file.
 

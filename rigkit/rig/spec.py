@@ -25,13 +25,19 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
     pole = [0.1, 1.2, -0.3]        # optional: where the bend points (world), or a joint name
     hinge = ["joint14"]            # optional: joints that bend about one axis (elbow, knee)
     orientation = "follow"         # "follow": the tip turns with the last bone;
-                                   # "hold": the tip joint keeps its rest orientation
+                                   # "hold": the tip joint keeps its rest orientation;
+                                   # "track": it follows [chain.track] rotations
     # end_site = true              # optional: extend a leaf tip to the end of its vertices
     [chain.track]                  # this chain's IK target keyframes
     space = "offset"               # "offset": from the chain's rest effector; or "world"
     interpolation = "cubic"        # "linear", "step" or "cubic"
     times = [0.0, 1.0, 2.0]
     targets = [[0, 0, 0], [0.1, 0.2, 0.0], [0, 0, 0]]
+    # rotations = [[0, 0, 0, 1], [0, 0, 0.259, 0.966], [0, 0, 0, 1]]
+                                   # with orientation = "track": one [x, y, z, w] quaternion
+                                   # per time, in the track's space ("offset": a turn on top
+                                   # of the tip's rest world rotation; "world": the rotation);
+                                   # slerped between keys (see rigkit.rig.rotation_track)
 
     [bake]
     fps = 30
@@ -59,18 +65,20 @@ import numpy as np
 from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import RigError
 from rigkit.geometry.laplacian import ALIASES, KINDS
+from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.track import INTERPOLATIONS, Track
 
 FORMAT_VERSION = 2
 DEFORMERS = ("spline", "harmonic")
 REGION_SOURCES = ("skin", "distance", "vertices")
 ENCODINGS = ("morph", "pca", "skin")
-ORIENTATIONS = ("follow", "hold")
+ORIENTATIONS = ("follow", "hold", "track")
 SPACES = ("offset", "world")
 WEIGHTINGS = (*KINDS, *ALIASES)
 DEFAULT_KEYS = 5
 
 Point = tuple[float, float, float]
+Quaternion = tuple[float, float, float, float]
 
 
 def max_keys(n_bones: int) -> int:
@@ -119,6 +127,7 @@ class TrackSpec:
     targets: tuple[Point, ...]
     interpolation: str = "cubic"
     space: str = "offset"
+    rotations: tuple[Quaternion, ...] | None = None  #: [x, y, z, w] per key (orientation = "track")
 
     def track(self, rest_effector: np.ndarray, where: str) -> Track:
         """The track in world space; ``space = "offset"`` adds the rest effector position.
@@ -149,6 +158,38 @@ class TrackSpec:
         try:
             return Track(np.asarray(self.times, dtype=np.float64), targets, self.interpolation)
         except Exception as exc:  # InputError from Track, re-labelled with the file and chain
+            raise RigError(f"{where}: {exc}") from None
+
+    def rotation_track(self, rest_rotation: np.ndarray, where: str) -> RotationTrack:
+        """The tip's world rotations (``orientation = "track"``); ``"offset"`` turns ``rest_rotation``.
+
+        Parameters
+        ----------
+        rest_rotation : numpy.ndarray
+            (3, 3) the tip joint's rest world rotation.
+        where : str
+            Names the file and chain in an error message.
+
+        Returns
+        -------
+        RotationTrack
+            World rotations, slerped between keys.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> ts = TrackSpec((0.0, 1.0), ((0.0, 0.0, 0.0),) * 2, "linear", rotations=((0, 0, 0, 1), (0, 0, 1, 0)))
+        >>> r = ts.rotation_track(np.eye(3), "chain 'neck' track")
+        >>> round(float(np.degrees(r.at(0.5).magnitude())), 6)
+        90.0
+        """
+        if self.rotations is None:
+            raise RigError(f"{where}: orientation = 'track' needs rotations (one [x, y, z, w] per time)")
+        try:
+            return RotationTrack.from_keys(
+                self.times, self.rotations, space=self.space, rest=rest_rotation, interpolation=self.interpolation
+            )
+        except Exception as exc:  # InputError, re-labelled with the file and chain
             raise RigError(f"{where}: {exc}") from None
 
 
@@ -250,6 +291,20 @@ class ChainSpec:
                     f"{at}: track needs as many targets as times (got {len(self.track.times)} "
                     f"times, {len(self.track.targets)} targets), at least one"
                 )
+            rot = self.track.rotations
+            if rot is not None and len(rot) != len(self.track.times):
+                raise RigError(
+                    f"{at}: track.rotations needs one [x, y, z, w] per time (got {len(rot)} "
+                    f"rotations, {len(self.track.times)} times)"
+                )
+            if rot is not None and self.orientation != "track":
+                raise RigError(f"{at}: track.rotations are used only with orientation = 'track' (set it)")
+            if rot is not None:
+                for i, q in enumerate(rot):
+                    if not all(math.isfinite(x) for x in q) or math.hypot(*q) < 1e-12:
+                        raise RigError(f"{at}: track.rotations[{i}] = {list(q)} is not a rotation (zero or not finite)")
+        if self.orientation == "track" and self.positions is not None:
+            raise RigError(f"{at}: orientation = 'track' turns a skeleton joint; give root and tip")
 
 
 @dataclass(frozen=True)
@@ -445,6 +500,8 @@ class RigSpec:
                     f"times = {toml_value(list(t.times))}",
                     f"targets = {toml_value([list(p) for p in t.targets])}",
                 ]
+                if t.rotations is not None:
+                    lines.append(f"rotations = {toml_value([list(q) for q in t.rotations])}")
         lines += ["", "[bake]", f"fps = {toml_value(self.fps)}", f"encoding = {toml_value(self.encoding)}"]
         if self.duration is not None:
             lines.append(f"duration = {toml_value(self.duration)}")
@@ -632,7 +689,7 @@ _V2_CHAIN = {
     "track",
 }
 _REGION = {"source", "threshold", "radius", "deform"}
-_TRACK = {"space", "interpolation", "times", "targets"}
+_TRACK = {"space", "interpolation", "times", "targets", "rotations"}
 _IK = {"tolerance", "max_iterations"}
 _BAKE = {"fps", "duration", "encoding"}
 
@@ -753,7 +810,13 @@ def _track(body: Mapping[str, Any], where: str) -> TrackSpec:
     targets = get("targets", None, _points)
     if times is None or targets is None:
         raise RigError(f"{where}: needs both times and targets")
-    return TrackSpec(times, targets, get("interpolation", "cubic", _str), get("space", "offset", _str))
+    return TrackSpec(
+        times,
+        targets,
+        get("interpolation", "cubic", _str),
+        get("space", "offset", _str),
+        get("rotations", None, _quaternions),
+    )
 
 
 def _table(doc: Mapping[str, Any], key: str, where: str) -> dict:
@@ -862,6 +925,12 @@ def _points(v: Any) -> tuple[Point, ...]:
     if not isinstance(v, list):
         raise ValueError("expected a list of [x, y, z] points")
     return tuple(_point(p) for p in v)
+
+
+def _quaternions(v: Any) -> tuple[Quaternion, ...]:
+    if not isinstance(v, list) or not all(isinstance(q, list) and len(q) == 4 for q in v):
+        raise ValueError("expected a list of [x, y, z, w] quaternions")
+    return tuple((_float(q[0]), _float(q[1]), _float(q[2]), _float(q[3])) for q in v)
 
 
 def _pole(v: Any) -> Point | str:
