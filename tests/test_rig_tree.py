@@ -110,3 +110,33 @@ def test_the_tree_bakes_and_exports(rig, tmp_path):
     rig.export(out, frames)
     v = validate(out, modules=modules)
     assert v.errors == 0 and v.warnings == 0, v.summary()
+
+
+def test_warm_starts_and_a_changing_set_of_targets(rig):
+    """Dragging warm-starts the tree; dropping an arm's target leaves it at rest relative to
+    the chest (its parent) and solves the others as a smaller tree."""
+    rng = np.random.default_rng(11)
+    targets = posed_targets(rig, rng)
+    cold = rig.pose(targets)
+    warm = rig.pose(targets, warm=cold)
+    for a, b in zip(cold.chains, warm.chains, strict=True):
+        assert b.error <= max(a.error, 2e-3 * rig.binding(a.name).chain.length)
+    fewer = {k: v for k, v in targets.items() if k != "right_arm"}
+    pose = rig.pose(fewer)
+    right = pose.chain("right_arm")
+    np.testing.assert_allclose(right.points, right.carrier.apply(rig.binding("right_arm").rest_points), atol=1e-12)
+    # from a warm start the untargeted arm goes back to its rest effector, carried by the chest
+    again = rig.pose(fewer, warm=warm).chain("right_arm")
+    rest_hand = again.carrier.apply(rig.binding("right_arm").rest_effector)
+    assert np.linalg.norm(again.points[-1] - rest_hand) <= 2e-3 * rig.binding("right_arm").chain.length
+    for name in fewer:
+        assert pose.chain(name).error <= 2e-3 * rig.binding(name).chain.length
+
+
+def test_a_tip_in_a_tree_follows_its_rotation(rig):
+    rng = np.random.default_rng(5)
+    targets = posed_targets(rig, rng)
+    turn = Rotation.from_euler("xyz", [10.0, 20.0, -30.0], degrees=True)
+    pose = rig.pose({**targets, "left_arm": (targets["left_arm"], turn)})
+    hand = rig.character.skeleton.index(LEFT)
+    np.testing.assert_allclose(pose.skeleton[hand][:3, :3], turn.as_matrix(), atol=1e-12)

@@ -965,15 +965,16 @@ class Rig:
         changed = None if sk is None else np.zeros(len(sk), dtype=bool)
         pinned: dict[int, np.ndarray] = {}
         turns: list[np.ndarray | None] = [None] * n if rotations is None else list(rotations)
+        tried: set[int] = set()  # groups already solved (or found to need no tree) this frame
         for i in self._order:
             b = self.bindings[i]
             group = self._group_of.get(i)
-            if group is not None and solved[i] is None and world is not None:
+            if group is not None and id(group) not in tried and world is not None:
+                tried.add(id(group))
                 grown = self._solve_group(group, targets, turns, warm, world, pinned, solved)
                 if grown is not None:
                     world, changed = grown
-                    continue
-            elif group is not None and solved[i] is not None:
+            if solved[i] is not None:
                 continue  # solved with its group
             carrier = self._carrier(b, world)
             prev = warm.chains[i].ik if warm is not None and len(warm.chains) == n else None
@@ -1050,6 +1051,11 @@ class Rig:
                 local[k] = inv.apply(t)
         n = len(self.bindings)
         prev = warm.chains[group.members[0]].tree if warm is not None and len(warm.chains) == n else None
+        if prev is not None and (
+            len(prev.results) != len(group.tree.chains)
+            or any(r.chain is not c for r, c in zip(prev.results, group.tree.chains, strict=True))
+        ):
+            prev = None  # a solve of another set of chains (the targeted ones changed)
         still = all(
             np.linalg.norm(t - self.bindings[k].rest_effector) <= 1e-12 * self.bindings[k].chain.length
             for k, t in local.items()
