@@ -37,7 +37,7 @@ from ik.constraints import Hinge
 from ik.tree import Tree, TreeResult
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError
-from rigkit.model import Character
+from rigkit.model import Character, Skeleton
 from rigkit.rig.binding import ChainBinding
 
 #: an edge of the tree: (joint, its child joint), or (tip, -1) for an end site's bone
@@ -117,11 +117,14 @@ class ChainGroup:
         initial = None if warm is None else warm.results
         return self.tree.solve(goal, tolerance=tolerance, max_iterations=max_iterations, initial=initial)
 
-    def member_result(self, k: int, chain: Chain, solved: TreeResult, to_local: Motor, error: float) -> IKResult:
+    def member_result(
+        self, k: int, chain: Chain, solved: TreeResult, to_local: Motor, error: float, reached: bool
+    ) -> IKResult:
         """Member ``k``'s pose as an :class:`IKResult` of its own ``chain`` in its rest space.
 
         ``to_local`` maps the group's rest space onto the chain's (the inverse of the chain's
-        carrier, times the group's); ``error`` is the member's distance to its target.
+        carrier, times the group's); ``error`` is the member's distance to its target and
+        ``reached`` whether that is within its tolerance.
 
         Parameters
         ----------
@@ -135,6 +138,8 @@ class ChainGroup:
             Group rest space → the chain's rest space.
         error : float
             The member's effector distance to its target.
+        reached : bool
+            Whether ``error`` is within the member's tolerance.
 
         Returns
         -------
@@ -150,7 +155,7 @@ class ChainGroup:
         >>> bindings = [ChainBinding.build(character, c, spec) for c in spec.chains]
         >>> g = chain_groups(character, bindings)[0]
         >>> r = g.solve({1: bindings[1].rest_effector + [-0.3, 0.4, 0.0]}, tolerance=1e-6, max_iterations=100)
-        >>> res = g.member_result(0, bindings[0].chain, r, Motor.identity(), 0.0)
+        >>> res = g.member_result(0, bindings[0].chain, r, Motor.identity(), 0.0, True)
         >>> res.positions.shape
         (4, 3)
         """
@@ -167,8 +172,7 @@ class ChainGroup:
         base = m[:3, :3] if base is None else m[:3, :3] @ base
         p.setflags(write=False)
         tw.setflags(write=False)
-        reached = error <= 0.0 or bool(solved.reached)
-        return IKResult(chain, p, float(error), solved.iterations, reached, tw, base)
+        return IKResult(chain, p, float(error), solved.iterations, bool(reached), tw, base)
 
     def joints_of(self, k: int) -> tuple[int, ...]:
         """Member ``k``'s joints root … tip.
@@ -325,10 +329,10 @@ def group_of(character: Character, bindings: Sequence[ChainBinding], members: Se
     return _build(sk, [bindings[i] for i in members], members)
 
 
-def _build(sk: object, bindings: list[ChainBinding], members: list[int]) -> ChainGroup:
+def _build(sk: Skeleton, bindings: list[ChainBinding], members: list[int]) -> ChainGroup:
     names = ", ".join(repr(b.name) for b in bindings)
-    parents = np.asarray(sk.parents)  # type: ignore[attr-defined]
-    rest_pos = np.asarray(sk.rest_positions)  # type: ignore[attr-defined]
+    parents = np.asarray(sk.parents)
+    rest_pos = np.asarray(sk.rest_positions)
     joint_ids = {k: tuple(b.joint_ids or ()) for k, b in zip(members, bindings, strict=True)}
     union = sorted(set().union(*joint_ids.values()))
     in_union = set(union)

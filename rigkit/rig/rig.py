@@ -1088,8 +1088,9 @@ class Rig:
                 error = float(np.linalg.norm(effector - target))
             else:  # a passenger: pulled by nothing, it hangs where its group put it
                 target, error = effector, 0.0
-            ik_res = group.member_result(k, b.chain, res, carrier.inv() * g_motion, error)
-            pose = self._fit_chain(b, ik_res, target, carrier, error <= b.tolerance)
+            reached = error <= b.tolerance
+            ik_res = group.member_result(k, b.chain, res, carrier.inv() * g_motion, error, reached)
+            pose = self._fit_chain(b, ik_res, target, carrier)
             solved[k] = dataclasses.replace(pose, tree=res) if k == group.members[0] else pose
         return world, changed
 
@@ -1128,11 +1129,9 @@ class Rig:
             cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole)
             if cold.error < res.error:
                 res = cold
-        return self._fit_chain(b, res, target, carrier, bool(res.reached))
+        return self._fit_chain(b, res, target, carrier)
 
-    def _fit_chain(
-        self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor, reached: bool
-    ) -> ChainPose:
+    def _fit_chain(self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor) -> ChainPose:
         """The key-motor fit and centre line of a solved chain (``res`` in its rest space)."""
         positions = np.asarray(res.positions)
         fit = b.keys_fit.fit(res.rotations(), positions)
@@ -1143,7 +1142,7 @@ class Rig:
             carrier.apply(positions),
             np.array(target, dtype=np.float64),
             float(res.error),
-            reached,
+            bool(res.reached),
             fit.key_logs,
             motions,
             carrier,
