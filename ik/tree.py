@@ -292,8 +292,12 @@ class Tree:
                 if since_best >= 5:
                     break
         for k in self._order:
-            if self._parents[k] is not None:
+            parent = self._parents[k]
+            if parent is not None:
                 bases[k] = self._base(k, pts, twists, bases)
+            if k in self._fans:  # the fan chains' first twists, which the passes left unset
+                start = r0 if parent is None else pts[parent][-1]
+                self._turn_fan(self._fans[k], start, pts, twists, bases[k], final=True)
         results = []
         for k, c in enumerate(chains):
             p = np.array(pts[k])
@@ -342,25 +346,35 @@ class Tree:
 
         Each chain's joint limits are relative to its parent's last bone.
         """
+        last: dict[int, np.ndarray] = {}  # each parent's last bone rotation, once per stage
         for k in self._order:
             c = self._chains[k]
             parent = self._parents[k]
             start = root if parent is None else pts[parent][-1].copy()
             if parent is not None and (not c.free or self._rigid):
-                bases[k] = self._base(k, pts, twists, bases)
+                if parent not in last:
+                    last[parent] = self._base(k, pts, twists, bases)
+                bases[k] = last[parent]
             if k in self._fans:
                 self._turn_fan(self._fans[k], start, pts, twists, bases[k])
             pts[k], twists[k], rots[k] = c.forward_pass(pts[k], start, twists[k], bases[k])
 
     def _turn_fan(
-        self, group: tuple[int, ...], sub: np.ndarray, pts: list[np.ndarray], twists: list[np.ndarray], base: Any
+        self,
+        group: tuple[int, ...],
+        sub: np.ndarray,
+        pts: list[np.ndarray],
+        twists: list[np.ndarray],
+        base: Any,
+        final: bool = False,
     ) -> None:
         """Turn the first bones of ``group`` (chains leaving ``sub``) as one body.
 
         The rotation D (rest → posed) is ``base`` below a parent chain; at the root it best maps
         each bone's rest direction onto its direction from ``sub`` to its current joint 1.
         Joint 1 goes where D puts it, and joint 0's twist makes the chain's bone rotation D
-        (its forward pass then keeps joint 1 there).
+        (its forward pass then keeps joint 1 there); a free chain's twist is set only on the
+        ``final`` call, as its passes do not read it.
         """
         b = np.eye(3) if base is None else np.asarray(base)
         rest = np.array([self._chains[k].positions[1] - self._chains[k].positions[0] for k in group])
@@ -390,13 +404,27 @@ class Tree:
             p = np.array(pts[k])
             p[0] = sub
             p[1] = sub + c.lengths[0] * (d @ u)
-            tw = np.array(twists[k])
-            tw[0] = 0.0
-            untwisted = c.rotations(p, tw, base=base)[0]
-            rel = Rotation.from_matrix(d @ untwisted.T).as_rotvec()
-            axis = p[1] - p[0]
-            tw[0] = float(rel @ axis / np.linalg.norm(axis))
-            pts[k], twists[k] = p, tw
+            pts[k] = p
+            if not c.free or final:  # a free chain's passes never read its twist
+                twists[k] = self._fan_twist(c, p, twists[k], b, d)
+
+    @staticmethod
+    def _fan_twist(c: Chain, p: np.ndarray, twist: np.ndarray, base: np.ndarray, d: np.ndarray) -> np.ndarray:
+        """``twist`` with joint 0's set so that the chain's first bone rotation is ``d``.
+
+        Bone 0's rotation is its twist about the bone times the minimal rotation carrying
+        ``base``'s image of the rest bone onto the posed one, times ``base``
+        (:meth:`Chain.rotations`); the twist is the angle of ``d`` against the untwisted part.
+        """
+        u0 = c.positions[1] - c.positions[0]
+        u0 = base @ (u0 / np.linalg.norm(u0))
+        v = p[1] - p[0]
+        v = v / np.linalg.norm(v)
+        rel = d @ (minimal_rotation(u0, v, perpendicular_axis(u0)) @ base).T  # a turn about v
+        sin = 0.5 * np.array([rel[2, 1] - rel[1, 2], rel[0, 2] - rel[2, 0], rel[1, 0] - rel[0, 1]]) @ v
+        tw = np.array(twist, dtype=np.float64)
+        tw[0] = float(np.arctan2(sin, 0.5 * (np.trace(rel) - 1.0)))
+        return tw
 
     def _base(self, k: int, pts: list[np.ndarray], twists: list[np.ndarray], bases: list) -> np.ndarray:
         """Rotation of chain k's parent's last bone: the frame chain k's joint 0 hangs from."""
