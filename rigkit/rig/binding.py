@@ -10,7 +10,9 @@ immutable afterwards; posing reads it and never writes to it. It holds, in the c
 - the vertices the chain's motor deformer moves and how much: each vertex's *share*, its
   skin weight on the chain's bones (the joints root … tip, the tip's own bone included when
   there is an end site); the character's own skinning keeps the rest of each vertex, so the
-  deformer and the skeleton blend continuously by the skin weights;
+  deformer and the skeleton blend continuously by the skin weights. A bone another chain of
+  the rig bends too (the chest both arms start from) is in no chain's share: it has one
+  motion, the skeleton's, and its vertices follow it (see :mod:`rigkit.rig.groups`);
 - the harmonic field λ (0 where the chain has no share, 1 on the chain's tip; solved on the
   welded surface, so copies of a seam vertex agree) and each vertex's chain parameter u:
   λ mapped monotonically onto the chain's arc-length parameter (see :func:`monotone_map`);

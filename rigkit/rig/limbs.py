@@ -746,7 +746,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         if limb.orientation == "hold":
             lines.append(_comment('orientation = "hold"', "the foot keeps its world rest rotation"))
         else:
-            lines.append(_comment('# orientation = "follow"', 'or "hold": the tip keeps its world rest rotation'))
+            lines.append(_comment('# orientation = "follow"', 'or "hold" (rest rotation), "track" (track rotations)'))
         if limb.end_site is False:
             turns = "the head turns with the neck" if limb.kind == "neck" else "the hand turns with the forearm"
             lines.append(_comment("end_site = false", f"the target is {limb.tip} itself; {turns}"))
