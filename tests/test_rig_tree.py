@@ -140,3 +140,46 @@ def test_a_tip_in_a_tree_follows_its_rotation(rig):
     pose = rig.pose({**targets, "left_arm": (targets["left_arm"], turn)})
     hand = rig.character.skeleton.index(LEFT)
     np.testing.assert_allclose(pose.skeleton[hand][:3, :3], turn.as_matrix(), atol=1e-12)
+
+
+def test_a_rig_file_with_a_tree_bakes_from_the_command_line(tmp_path):
+    from rigkit.cli import main
+    from support.models import model_path
+
+    require_validator()
+    rig_file = tmp_path / "tree.rig.toml"
+    rig_file.write_text(
+        """rigkit_rig = 2
+[[chain]]
+name = "spine"
+root = "joint11"
+tip = "joint12"
+keys = 3
+[chain.track]
+times = [0.0, 1.0]
+targets = [[0, 0, 0], [0.03, -0.002, 0.0]]
+[[chain]]
+name = "left_arm"
+root = "joint12"
+tip = "joint18"
+[chain.track]
+times = [0.0, 1.0]
+targets = [[0, 0, 0], [0.08, 0.1, 0.05]]
+[[chain]]
+name = "right_arm"
+root = "joint12"
+tip = "joint15"
+orientation = "track"
+end_site = false
+[chain.track]
+times = [0.0, 1.0]
+targets = [[0, 0, 0], [0.08, 0.1, -0.05]]
+rotations = [[0, 0, 0, 1], [0.0, 0.0, 0.2588190, 0.9659258]]
+"""
+    )
+    out, saved = tmp_path / "take.glb", tmp_path / "frames.npz"
+    args = ["bake", str(model_path("CesiumMan.glb")), "--rig", str(rig_file), "--out", str(out)]
+    assert main([*args, "--fps", "6", "--save-frames", str(saved), "--quiet"]) == 0
+    data = np.load(saved)
+    assert data["chains"].tolist() == ["spine", "left_arm", "right_arm"]
+    assert np.isfinite(data["positions"]).all()
