@@ -396,7 +396,7 @@ class Rig:
         self._rest_results = {b.name: b.chain.solve(b.rest_effector) for b in built}
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
-        self._lock = threading.Lock()  # guards the lazily built deformer cache only
+        self._lock = threading.Lock()  # guards the lazily built caches (deformers, trees) only
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -1011,11 +1011,18 @@ class Rig:
             return group
         if len(keep) < 2:
             return None
-        if keep not in self._active:
-            ids = [self.bindings[k].joint_ids or () for k in sorted(keep)]
-            joined = all(any(set(a) & set(b) for b in ids if b is not a) for a in ids)
-            self._active[keep] = group_of(self.character, self.bindings, sorted(keep)) if joined else None
-        return self._active[keep]
+        with self._lock:
+            if keep not in self._active:
+                ids = {k: set(self.bindings[k].joint_ids or ()) for k in keep}
+                reached, frontier = {min(keep)}, [min(keep)]
+                while frontier:  # the kept chains must still share joints as one piece
+                    a = frontier.pop()
+                    nxt = [b for b in keep if b not in reached and ids[a] & ids[b]]
+                    reached.update(nxt)
+                    frontier += nxt
+                joined = reached == set(keep)
+                self._active[keep] = group_of(self.character, self.bindings, sorted(keep)) if joined else None
+            return self._active[keep]
 
     def _solve_group(
         self,
