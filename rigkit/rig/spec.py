@@ -25,7 +25,8 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
     pole = [0.1, 1.2, -0.3]        # optional: where the bend points (world), or a joint name
     hinge = ["joint14"]            # optional: joints that bend about one axis (elbow, knee)
     orientation = "follow"         # "follow": the tip turns with the last bone;
-                                   # "hold": the tip joint keeps its rest orientation
+                                   # "hold": the tip joint keeps its rest orientation;
+                                   # "track": it follows [chain.track] rotations
     # end_site = true              # optional: extend a leaf tip to the end of its vertices
     [chain.track]                  # this chain's IK target keyframes
     space = "offset"               # "offset": from the chain's rest effector (from its
@@ -34,6 +35,11 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
     interpolation = "cubic"        # "linear", "step" or "cubic"
     times = [0.0, 1.0, 2.0]
     targets = [[0, 0, 0], [0.1, 0.2, 0.0], [0, 0, 0]]
+    # rotations = [[0, 0, 0, 1], [0, 0, 0.259, 0.966], [0, 0, 0, 1]]
+                                   # with orientation = "track": one [x, y, z, w] quaternion
+                                   # per time, in the track's space ("offset": a turn on top
+                                   # of the tip's rest world rotation; "world": the rotation);
+                                   # slerped between keys (see rigkit.rig.rotation_track)
 
     [track]                        # optional: IK on top of one of the character's clips
     base = "Walk"                  # each frame starts from this animation's pose
@@ -65,18 +71,20 @@ import numpy as np
 from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import RigError
 from rigkit.geometry.laplacian import ALIASES, KINDS
+from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.track import INTERPOLATIONS, Track
 
 FORMAT_VERSION = 2
 DEFORMERS = ("spline", "harmonic")
 REGION_SOURCES = ("skin", "distance", "vertices")
 ENCODINGS = ("morph", "pca", "skin")
-ORIENTATIONS = ("follow", "hold")
+ORIENTATIONS = ("follow", "hold", "track")
 SPACES = ("offset", "world")
 WEIGHTINGS = (*KINDS, *ALIASES)
 DEFAULT_KEYS = 5
 
 Point = tuple[float, float, float]
+Quaternion = tuple[float, float, float, float]
 
 
 def max_keys(n_bones: int) -> int:
@@ -130,6 +138,7 @@ class TrackSpec:
     space: str = "offset"
     base: str | None = None
     loop: bool | None = None
+    rotations: tuple[Quaternion, ...] | None = None  #: [x, y, z, w] per key (orientation = "track")
 
     def track(self, rest_effector: np.ndarray, where: str) -> Track:
         """The track in world space; ``space = "offset"`` adds the rest effector position.
@@ -160,6 +169,38 @@ class TrackSpec:
         try:
             return Track(np.asarray(self.times, dtype=np.float64), targets, self.interpolation)
         except Exception as exc:  # InputError from Track, re-labelled with the file and chain
+            raise RigError(f"{where}: {exc}") from None
+
+    def rotation_track(self, rest_rotation: np.ndarray, where: str) -> RotationTrack:
+        """The tip's world rotations (``orientation = "track"``); ``"offset"`` turns ``rest_rotation``.
+
+        Parameters
+        ----------
+        rest_rotation : numpy.ndarray
+            (3, 3) the tip joint's rest world rotation.
+        where : str
+            Names the file and chain in an error message.
+
+        Returns
+        -------
+        RotationTrack
+            World rotations, slerped between keys.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> ts = TrackSpec((0.0, 1.0), ((0.0, 0.0, 0.0),) * 2, "linear", rotations=((0, 0, 0, 1), (0, 0, 1, 0)))
+        >>> r = ts.rotation_track(np.eye(3), "chain 'neck' track")
+        >>> round(float(np.degrees(r.at(0.5).magnitude())), 6)
+        90.0
+        """
+        if self.rotations is None:
+            raise RigError(f"{where}: orientation = 'track' needs rotations (one [x, y, z, w] per time)")
+        try:
+            return RotationTrack.from_keys(
+                self.times, self.rotations, space=self.space, rest=rest_rotation, interpolation=self.interpolation
+            )
+        except Exception as exc:  # InputError, re-labelled with the file and chain
             raise RigError(f"{where}: {exc}") from None
 
 
@@ -261,6 +302,20 @@ class ChainSpec:
                     f"{at}: track needs as many targets as times (got {len(self.track.times)} "
                     f"times, {len(self.track.targets)} targets), at least one"
                 )
+            rot = self.track.rotations
+            if rot is not None and len(rot) != len(self.track.times):
+                raise RigError(
+                    f"{at}: track.rotations needs one [x, y, z, w] per time (got {len(rot)} "
+                    f"rotations, {len(self.track.times)} times)"
+                )
+            if rot is not None and self.orientation != "track":
+                raise RigError(f"{at}: track.rotations are used only with orientation = 'track' (set it)")
+            if rot is not None:
+                for i, q in enumerate(rot):
+                    if not all(math.isfinite(x) for x in q) or math.hypot(*q) < 1e-12:
+                        raise RigError(f"{at}: track.rotations[{i}] = {list(q)} is not a rotation (zero or not finite)")
+        if self.orientation == "track" and self.positions is not None:
+            raise RigError(f"{at}: orientation = 'track' turns a skeleton joint; give root and tip")
 
 
 @dataclass(frozen=True)
@@ -490,6 +545,8 @@ class RigSpec:
                     f"times = {toml_value(list(t.times))}",
                     f"targets = {toml_value([list(p) for p in t.targets])}",
                 ]
+                if t.rotations is not None:
+                    lines.append(f"rotations = {toml_value([list(q) for q in t.rotations])}")
                 lines += [f"{k} = {toml_value(v)}" for k, v in (("base", t.base), ("loop", t.loop)) if v is not None]
         if self.base is not None or self.loop:
             lines += ["", "[track]"] + ([f"base = {toml_value(self.base)}"] if self.base is not None else [])
@@ -681,7 +738,7 @@ _V2_CHAIN = {
     "track",
 }
 _REGION = {"source", "threshold", "radius", "deform"}
-_TRACK = {"space", "interpolation", "times", "targets", "base", "loop"}
+_TRACK = {"space", "interpolation", "times", "targets", "rotations", "base", "loop"}
 _BASE = {"base", "loop"}
 _IK = {"tolerance", "max_iterations"}
 _BAKE = {"fps", "duration", "encoding"}
@@ -810,7 +867,15 @@ def _track(body: Mapping[str, Any], where: str) -> TrackSpec:
         times, targets = (0.0,), ((0.0, 0.0, 0.0),)  # a chain that only follows its clip
     if times is None or targets is None:
         raise RigError(f"{where}: needs both times and targets")
-    return TrackSpec(times, targets, get("interpolation", "cubic", _str), get("space", "offset", _str), base, loop)
+    return TrackSpec(
+        times,
+        targets,
+        get("interpolation", "cubic", _str),
+        get("space", "offset", _str),
+        base=base,
+        loop=loop,
+        rotations=get("rotations", None, _quaternions),
+    )
 
 
 def _base(chain: ChainSpec) -> str | None:
@@ -923,6 +988,12 @@ def _points(v: Any) -> tuple[Point, ...]:
     if not isinstance(v, list):
         raise ValueError("expected a list of [x, y, z] points")
     return tuple(_point(p) for p in v)
+
+
+def _quaternions(v: Any) -> tuple[Quaternion, ...]:
+    if not isinstance(v, list) or not all(isinstance(q, list) and len(q) == 4 for q in v):
+        raise ValueError("expected a list of [x, y, z, w] quaternions")
+    return tuple((_float(q[0]), _float(q[1]), _float(q[2]), _float(q[3])) for q in v)
 
 
 def _pole(v: Any) -> Point | str:
