@@ -488,6 +488,9 @@ class Character:
     skeleton, joints (V, k) int, weights (V, k) float64 : the skin. Rows of ``weights``
         are normalized to sum to one; an all-zero row is a vertex no joint moves.
     name, notes : a name, and what loading had to repair (for the user to read)
+    source : where the character came from, opaque to the data model (the glTF loader puts
+        its :class:`rigkit.gltf.load.Source` here so an export can keep what the file had);
+        None for a character built in code
 
     Examples
     --------
@@ -509,6 +512,7 @@ class Character:
     weights: np.ndarray | None = None
     name: str = "character"
     notes: tuple[str, ...] = field(default=())
+    source: object | None = field(default=None, repr=False)
 
     def __post_init__(self) -> None:
         set_ = lambda k, v: object.__setattr__(self, k, v)  # noqa: E731

@@ -238,8 +238,10 @@ def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -
         is not the buffer of an earlier export of this ``.gltf`` is refused
         (:func:`unrelated_sidecar`).
     document : dict
-        The glTF JSON without ``asset``, ``buffers``, ``bufferViews`` and ``accessors``,
-        which are filled in here (from ``buffer``); ``document`` is updated in place.
+        The glTF JSON without ``buffers``, ``bufferViews`` and ``accessors``, which are filled
+        in here (from ``buffer``), and ``asset``'s generator and version, which are set (the
+        rest of an ``asset`` it holds, such as ``copyright``, is kept); ``document`` is
+        updated in place.
     buffer : BufferBuilder
         The binary data with its views and accessors.
 
@@ -270,7 +272,10 @@ def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -
     if not p.parent.is_dir() and str(p.parent):
         raise ExportError(f"folder {p.parent} does not exist", path)
     blob_len = buffer.length + (-buffer.length % 4)
-    document["asset"] = {"generator": GENERATOR, "version": "2.0"}
+    # What the document's asset already says (copyright, extras, extensions) is kept.
+    prior = document.get("asset")
+    kept = {k: v for k, v in prior.items() if k not in ("generator", "version")} if isinstance(prior, dict) else {}
+    document["asset"] = {"generator": GENERATOR, "version": "2.0", **kept}
     for key, items in (("accessors", buffer.accessors), ("bufferViews", buffer.views)):
         if items:
             document[key] = items

@@ -34,10 +34,12 @@ from rigkit.model import Character
 
 __all__ = [
     "MAX_INFLUENCES",
+    "Compressed",
     "MorphEncoding",
     "SkinEncoding",
     "SkinFrames",
     "check_frames",
+    "compress_displacements",
     "encode_morph",
     "encode_pca",
     "encode_skin",
@@ -264,7 +266,11 @@ def encode_pca(
     Returns
     -------
     MorphEncoding
-        With a note when ``max_targets`` cannot reach the bound.
+
+    Raises
+    ------
+    ExportError
+        When ``max_targets`` targets cannot meet the bound (naming how many would).
 
     Examples
     --------
@@ -296,57 +302,139 @@ def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int, R: np.ndarray) -
     return float(np.sqrt((R.reshape(F * V, 3) @ np.ones(3)).max()))  # a BLAS row sum
 
 
-def _pca(c: Character, pos: np.ndarray, nrm: np.ndarray, tolerance: float, max_targets: int) -> tuple:
-    """Base mesh, K targets and [0, 1] weights from a truncated SVD of the displacements.
+@dataclass(frozen=True)
+class Compressed:
+    """Displacements D (F, V, 3) ≈ offset + Σ_k weights[:, k] · targets[k], weights in [0, 1].
 
-    frame_f ≈ rest + mean + Σ_k c_fk B_k; with c_fk = lo_k + (hi_k − lo_k) w_fk the
-    offsets Σ lo_k B_k fold into the base and the targets become (hi_k − lo_k) B_k.
+    ``offset`` (V, 3) is what every frame shares (the mean and the weights' lower ends folded
+    in), ``targets`` (K, V, 3), ``weights`` (F, K); ``max_error`` the largest vertex distance
+    of the residual before float32 rounding.
+
+    Examples
+    --------
+    >>> d = np.linspace(0, 1, 4)[:, None, None] * np.ones((4, 2, 3))
+    >>> c = compress_displacements(d, 1e-6, 8)
+    >>> c.targets.shape, c.weights[:, 0].round(6).tolist(), c.max_error < 1e-12
+    ((1, 2, 3), [0.0, 0.333333, 0.666667, 1.0], True)
+    """
+
+    offset: np.ndarray
+    targets: np.ndarray
+    weights: np.ndarray
+    max_error: float
+
+
+def compress_displacements(
+    D: np.ndarray, bound: float, max_targets: int, *, what: str = "pca", unit: float = 0.0, extra: int = 0
+) -> Compressed:
+    """K targets from a truncated SVD of displacements (F, V, 3), K the smallest meeting ``bound``.
+
     The SVD comes from the F×F Gram matrix of the centred displacements (F ≪ 3V): its
     eigenvectors U give the frame-space singular vectors, and the kept error is measured
     on the actual residual (I − U_K U_Kᵀ) D, so the Gram matrix's squared conditioning only
-    affects which K is picked, never the reported error.
+    affects which K is picked, never the reported error. Half of ``bound`` is left for the
+    float32 rounding of the stored values. With c_fk = lo_k + (hi_k − lo_k) w_fk the offsets
+    Σ lo_k B_k fold into ``offset`` and the targets become (hi_k − lo_k) B_k.
+
+    Parameters
+    ----------
+    D : (F, V, 3) float64 ndarray
+        The displacements (overwritten: centred in place).
+    bound : float
+        Allowed max vertex error (scene units).
+    max_targets : int
+        The largest K allowed.
+    what, unit : str, float
+        The encoding and the length ``bound`` is relative to (the bounding-box diagonal),
+        for the error message.
+    extra : int
+        Targets the caller stores besides these (a shared offset): they count against
+        ``max_targets`` and in the message.
+
+    Returns
+    -------
+    Compressed
+
+    Raises
+    ------
+    ExportError
+        When ``max_targets`` targets cannot meet ``bound``: one line naming the bound and
+        the number of targets that would.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> d = rng.normal(size=(6, 5, 3))
+    >>> compress_displacements(d.copy(), 1e-9, 6).targets.shape[0] <= 6
+    True
+    >>> try:
+    ...     compress_displacements(d.copy(), 1e-9, 2)
+    ... except ExportError as e:
+    ...     print(str(e).split(";")[1].strip())
+    5 targets are needed: raise max_targets (--max-targets) or the bound (--max-error)
     """
-    if max_targets < 1:
-        raise ExportError(f"max_targets must be ≥ 1, got {max_targets}")
-    F, V = pos.shape[:2]
-    D = (pos - c.vertices).reshape(F, 3 * V)
+    if max_targets < 1 + extra:
+        raise ExportError(f"max_targets must be ≥ {1 + extra}, got {max_targets}")
+    limit = max_targets - extra
+    F, V = D.shape[:2]
+    D = D.reshape(F, 3 * V)
     mean = D.mean(axis=0)
     D -= mean
     # D Dᵀ by a symmetric rank-k update (BLAS syrk): several times faster than a general
     # product here, and only the upper triangle is needed.
     lam, U = np.linalg.eigh(dsyrk(1.0, D.T, trans=1), UPLO="U")
     lam, U = np.clip(lam[::-1], 0.0, None), np.ascontiguousarray(U[:, ::-1])  # BLAS needs positive strides
-    bound = tolerance * (c.diagonal or 1.0)
-    limit = min(max_targets, F)
     # The residual energy Σ_{k>K} λ_k bounds the max vertex error from below by its RMS over
     # the F·V vertices, so K below that is hopeless; above it, measure the actual residual.
     tail = np.concatenate([np.cumsum(lam[::-1])[::-1], [0.0]])
-    K = next((k for k in range(limit + 1) if np.sqrt(tail[k] / (F * V)) <= 0.5 * bound), limit)
-    notes, err, scratch = [], np.inf, np.empty_like(D)
-    while True:
-        err = _residual_max(D, U[:, :K], F, V, scratch)
-        if err <= 0.5 * bound or limit <= K:  # half the budget stays for float32 rounding
-            break
+    half = 0.5 * bound
+    K = next((k for k in range(F + 1) if np.sqrt(tail[k] / (F * V)) <= half), F)
+    scratch = np.empty_like(D)
+    err = _residual_max(D, U[:, :K], F, V, scratch)
+    while err > half and K < F:  # half the budget stays for float32 rounding
+        if limit <= K:  # keep counting only to say how many would do
+            needed = next((k for k in range(K + 1, F + 1) if _residual_max(D, U[:, :k], F, V, scratch) <= half), F)
+            rel = f" ({bound / unit:.3g} of the diagonal)" if unit > 0 else ""
+            raise ExportError(
+                f"{what}: {max_targets} targets reach max error {err:.3g}, over the bound {bound:.3g}{rel}; "
+                f"{needed + extra} targets are needed: raise max_targets (--max-targets) or the bound (--max-error)"
+            )
         K += 1
+        err = _residual_max(D, U[:, :K], F, V, scratch)
+    if limit < K:
+        rel = f" ({bound / unit:.3g} of the diagonal)" if unit > 0 else ""
+        raise ExportError(
+            f"{what}: {max_targets} targets cannot reach the bound {bound:.3g}{rel}; "
+            f"{K + extra} targets are needed: raise max_targets (--max-targets) or the bound (--max-error)"
+        )
     del scratch
-    if err > 0.5 * bound:
-        notes.append(f"pca: {K} targets reach max error {err:.3g} > bound {bound:.3g}")
     K = max(K, 1)
     C = D.T @ U[:, :K]  # (3V, K): the unnormalized basis S_k v_k
     coef = U[:, :K]  # frame coefficients: D ≈ coef @ C.T
     lo, hi = coef.min(axis=0), coef.max(axis=0)
     span = np.where(hi - lo > 0, hi - lo, 1.0)
-    W = (coef - lo) / span
     B = C.T.reshape(K, V, 3)
-    base = c.vertices + mean.reshape(V, 3) + np.tensordot(lo, B, axes=(0, 0))
-    targets = span[:, None, None] * B
+    offset = mean.reshape(V, 3) + np.tensordot(lo, B, axes=(0, 0))
+    return Compressed(offset, span[:, None, None] * B, (coef - lo) / span, float(err))
+
+
+def _pca(c: Character, pos: np.ndarray, nrm: np.ndarray, tolerance: float, max_targets: int) -> tuple:
+    """Base mesh, K targets and [0, 1] weights from a truncated SVD of the displacements.
+
+    The shared offset folds into the base mesh (:func:`compress_displacements`).
+    """
+    F, V = pos.shape[:2]
+    diag = c.diagonal or 1.0
+    comp = compress_displacements(pos - c.vertices, tolerance * diag, max_targets, unit=diag)
+    W, K = comp.weights, len(comp.targets)
+    base = c.vertices + comp.offset
     # Normals share the weights; fit base normals and normal targets by least squares
     # (one small pseudo-inverse of the F×(K+1) design matrix, then one product).
     X = np.concatenate([np.ones((F, 1)), W], axis=1)
     fit = np.linalg.pinv(X) @ nrm.reshape(F, 3 * V)
     base_n = fit[0].reshape(V, 3)
     nt = fit[1:].reshape(K, V, 3)
-    return base, base_n, targets, nt, W, notes
+    return base, base_n, comp.targets, nt, W, []
 
 
 def skin_frames(skin: Any, F: int, V: int, path: str | os.PathLike | None = None) -> SkinFrames:

@@ -41,12 +41,14 @@ from rigkit.gltf.encodings import (
     motion_matrices,
     skin_frames,
 )
+from rigkit.gltf.load import Source
+from rigkit.gltf.rewrite import export_on_source
 from rigkit.gltf.skinning import compact_influences
 from rigkit.model import Character, unit_normals
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 LINEAR, REPEAT = 9729, 10497
-ENCODINGS = ("morph", "pca", "skin")
+ENCODINGS = ("morph", "pca", "skin", "skin+morph")
 
 
 @dataclass(frozen=True)
@@ -397,6 +399,9 @@ def export_animation(
     skin: SkinFrames | tuple | None = None,
     tolerance: float = 1e-4,
     max_targets: int = 8,
+    skeleton: Any = None,
+    compress: bool = False,
+    quantize: bool = False,
 ) -> ExportReport:
     """Write baked frames of ``character`` as an animated glTF file.
 
@@ -409,6 +414,15 @@ def export_animation(
     relative to the rest pose unless rest motors are given). Nothing is written when
     anything is refused (:class:`~rigkit.errors.ExportError`). The encodings themselves
     are in :mod:`rigkit.gltf.encodings`.
+
+    A character loaded from a file (``character.source``) is exported onto its own document
+    (:mod:`rigkit.gltf.rewrite`): everything the file had is kept and the take is added as
+    the animation ``name``. There ``skin`` animates the file's own joints from ``skeleton``
+    ((F, J, 4, 4) posed world transforms of the character's skeleton), ``skin+morph`` adds
+    morph-target correctives that make it exact (``compress=True``: compressed within
+    ``tolerance``), and ``morph``/``pca`` are those correctives against the rest pose.
+    ``quantize=True`` stores the morph position deltas as normalized int16
+    (``KHR_mesh_quantization``); the reported error includes the rounding.
 
     Returns
     -------
@@ -436,6 +450,14 @@ def export_animation(
         nrm = np.asarray(normals, dtype=np.float64)
         if nrm.shape != pos.shape or not np.all(np.isfinite(nrm)):
             raise ExportError(f"normals must be finite with shape {pos.shape}, got {nrm.shape}", path)
+    if _on_source(c, encoding, skeleton, skin):
+        return _export_on_source(
+            path, c, t, pos, nrm, encoding, name, skeleton, tolerance, max_targets, compress, quantize
+        )
+    if encoding == "skin+morph":
+        raise ExportError("the skin+morph encoding needs a character loaded from a file, with a skeleton", path)
+    if quantize:
+        raise ExportError("--quantize needs a character loaded from a file (its morph targets are rewritten)", path)
     if encoding == "skin":
         if skin is None:
             raise ExportError("the skin encoding needs skin=SkinFrames(...) or (motors, weights)", path)
@@ -445,6 +467,64 @@ def export_animation(
     else:
         enc = encode_pca(c, pos, nrm, tolerance=tolerance, max_targets=max_targets)
     return _export_morph(path, c, t, enc, encoding, name)
+
+
+def _on_source(c: Character, encoding: str, skeleton: Any, skin: Any) -> bool:
+    """Whether the export rewrites the character's own file (see :mod:`rigkit.gltf.rewrite`).
+
+    It does for every character loaded from a file, except a ``skin`` export given explicit
+    joint motions (``skin=``) rather than the posed skeleton.
+    """
+    if not isinstance(c.source, Source):
+        return False
+    if encoding == "skin":
+        return skeleton is not None and c.skeleton is not None and skin is None
+    return True
+
+
+def _export_on_source(
+    path: str | os.PathLike,
+    c: Character,
+    t: np.ndarray,
+    pos: np.ndarray,
+    nrm: np.ndarray,
+    encoding: str,
+    name: str,
+    skeleton: Any,
+    tolerance: float,
+    max_targets: int,
+    compress: bool,
+    quantize: bool,
+) -> ExportReport:
+    sk = None if skeleton is None else np.asarray(skeleton, dtype=np.float64)
+    if sk is not None and not np.all(np.isfinite(sk)):
+        raise ExportError("the posed skeleton must be finite", path)
+    enc, size, err, targets, joints, notes = export_on_source(
+        path,
+        c,
+        t,
+        pos,
+        nrm,
+        encoding=encoding,
+        skeleton=sk,
+        name=name,
+        tolerance=tolerance,
+        max_targets=max_targets,
+        compress=compress,
+        quantize=quantize,
+    )
+    label = enc + ("+pca" if compress and enc == "skin+morph" else "")
+    return ExportReport(
+        os.fspath(path),
+        label,
+        size,
+        len(t),
+        err,
+        err / (c.diagonal or 1.0),
+        targets=targets,
+        joints=joints,
+        notes=notes,
+    )
 
 
 def _export_morph(

@@ -47,14 +47,35 @@ __all__ = [
     "DEFAULT_LIMITS",
     "Document",
     "Limits",
+    "Source",
     "character_from_document",
     "load_character",
+    "node_graph",
     "node_matrix",
     "read_document",
     "triangulate",
 ]
 
 MAX_NODE_DEPTH = 4096
+
+
+@dataclass(frozen=True, eq=False)
+class Source:
+    """The file a loaded :class:`~rigkit.model.Character` came from (``character.source``).
+
+    An export rewrites this document instead of building a new scene, so everything the
+    file had that rigkit does not touch is kept. ``joint_nodes[j]`` is the node of skeleton
+    joint ``j``; the character's ``PrimitiveRange.mesh/primitive/node`` index the same JSON.
+
+    Examples
+    --------
+    >>> s = Source(Document({"asset": {"version": "2.0"}}, [], "x.gltf", Path("."), 0), ())
+    >>> s.document.path, s.joint_nodes
+    ('x.gltf', ())
+    """
+
+    document: Document
+    joint_nodes: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -183,11 +204,19 @@ def node_matrix(node: dict, where: str, path: str) -> np.ndarray:
     return rigid_matrix(linear, t)
 
 
-def _node_graph(doc: Document, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndarray, np.ndarray]:
+def node_graph(doc: Document, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndarray, np.ndarray]:
     """(N,) parent index per node (−1 for roots) and (N, 4, 4) world matrices; checks the forest.
 
     Iterative, whatever the node order: each node's depth is its parent's plus one, so a
     hierarchy deeper than ``limits.depth`` is refused even when listed parent-first.
+
+    Examples
+    --------
+    >>> doc = Document({"nodes": [{"children": [1], "translation": [1, 0, 0]}, {"translation": [0, 2, 0]}]},
+    ...                [], "x.gltf", Path("."), 0)
+    >>> parent, world = node_graph(doc)
+    >>> parent.tolist(), world[1][:3, 3].tolist()
+    ([-1, 0], [1.0, 2.0, 0.0])
     """
     nodes = doc.items("nodes")
     N = len(nodes)
@@ -237,7 +266,7 @@ def _node_graph(doc: Document, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndar
 def _nearest_ancestor_in(parent: np.ndarray, marked: set[int]) -> np.ndarray:
     """(N,) each node's nearest proper ancestor in ``marked`` (−1 when none), in one linear pass.
 
-    ``parent`` must be a forest (:func:`_node_graph` checks it); nodes are visited parents
+    ``parent`` must be a forest (:func:`node_graph` checks it); nodes are visited parents
     first, so each one reads its parent's answer instead of walking up the hierarchy.
     """
     n_nodes = len(parent)
@@ -767,7 +796,7 @@ def character_from_document(doc: Document, *, limits: Limits | None = None) -> C
     5.0
     """
     limits = DEFAULT_LIMITS if limits is None else limits
-    parent, world = _node_graph(doc, limits)
+    parent, world = node_graph(doc, limits)
     notes: list[str] = []
     order = _scene_nodes(doc, parent)
     nodes = doc.items("nodes")
@@ -805,7 +834,8 @@ def character_from_document(doc: Document, *, limits: Limits | None = None) -> C
             prims.append(p)
     if not prims:
         raise GLTFError("the scene has no mesh primitives", doc.path)
-    return _merge(doc, prims, skeleton, notes)
+    joint_nodes = tuple(sorted(joint_of_node, key=joint_of_node.__getitem__))
+    return _merge(doc, prims, skeleton, notes, Source(doc, joint_nodes))
 
 
 def _pose_primitive(
@@ -867,7 +897,7 @@ def _pose_primitive(
             p.weights = np.ones((V, 1))
 
 
-def _merge(doc: Document, prims: list[_Prim], skeleton: Skeleton | None, notes: list[str]) -> Character:
+def _merge(doc: Document, prims: list[_Prim], skeleton: Skeleton | None, notes: list[str], source: Source) -> Character:
     mats_used: dict[int, int] = {}
     materials: list[Material] = []
     for p in prims:
@@ -921,6 +951,7 @@ def _merge(doc: Document, prims: list[_Prim], skeleton: Skeleton | None, notes: 
             weights=np.concatenate(weights) if skeleton is not None else None,
             name=name,
             notes=tuple(notes),
+            source=source,
         )
     except InputError as exc:
         raise GLTFError(str(exc), doc.path) from None

@@ -267,6 +267,23 @@ def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
     return Motor(np.concatenate(motions, axis=1)), np.concatenate(weights, axis=1)
 
 
+def default_encoding(rig: Rig) -> str:
+    """The encoding ``"auto"`` stands for: ``skin`` for a skinned character loaded from a file, else ``morph``.
+
+    ``skin`` then animates the file's own skeleton; a character built in code has no file
+    to keep, and its exact ``morph`` encoding stays the default.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Rig, RigSpec
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> default_encoding(Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)))
+    'morph'
+    """
+    c = rig.character
+    return "skin" if c.skeleton is not None and c.source is not None else "morph"
+
+
 def export(
     rig: Rig,
     path: str | os.PathLike,
@@ -275,8 +292,18 @@ def export(
     tracks: Track | Mapping[str, Track] | None = None,
     encoding: str | None = None,
     name: str = "rigkit",
+    tolerance: float = 1e-4,
+    max_targets: int = 8,
+    compress: bool = False,
+    quantize: bool = False,
 ) -> ExportReport:
     """Bake (unless ``frames`` are given) and write an animated glTF; returns the export report.
+
+    A character loaded from a file is exported onto its own document: its skeleton, other
+    animations, meshes, materials and textures are kept and the take is added as the
+    animation ``name`` (:mod:`rigkit.gltf.rewrite`). There ``skin`` animates the file's own
+    joints from the posed skeleton, and ``skin+morph`` adds the correctives that make it
+    play the deformer's exact frames.
 
     Parameters
     ----------
@@ -289,9 +316,17 @@ def export(
     tracks : Track or dict of str to Track, optional
         The tracks to bake when no ``frames`` are given.
     encoding : str, optional
-        ``"morph"``, ``"pca"`` or ``"skin"`` (default: the rig file's ``encoding``).
+        ``"morph"``, ``"pca"``, ``"skin"``, ``"skin+morph"`` or ``"auto"``
+        (:func:`default_encoding`); default: the rig file's ``encoding``.
     name : str, optional
-        The glTF scene's name.
+        The new animation's name.
+    tolerance, max_targets : float, int, optional
+        The compression bound (max vertex error relative to the bounding-box diagonal) and
+        the most morph targets, for ``pca`` and compressed ``skin+morph``.
+    compress : bool, optional
+        Compress the ``skin+morph`` correctives like ``pca``.
+    quantize : bool, optional
+        Store morph position deltas as normalized int16 (``KHR_mesh_quantization``).
 
     Returns
     -------
@@ -312,10 +347,25 @@ def export(
     """
     frames = bake(rig, tracks) if frames is None else frames
     encoding = rig.spec.encoding if encoding is None else encoding
-    skin = skin_frames(rig, frames) if encoding == "skin" else None
+    if encoding == "auto":
+        encoding = default_encoding(rig)
+    sourced = rig.character.source is not None and frames.skeleton is not None
+    skin = skin_frames(rig, frames) if encoding == "skin" and not sourced else None
     return export_animation(
-        path, rig.character, frames.times, frames.positions, frames.normals, encoding=encoding, name=name, skin=skin
+        path,
+        rig.character,
+        frames.times,
+        frames.positions,
+        frames.normals,
+        encoding=encoding,
+        name=name,
+        skin=skin,
+        skeleton=frames.skeleton,
+        tolerance=tolerance,
+        max_targets=max_targets,
+        compress=compress,
+        quantize=quantize,
     )
 
 
-__all__ = ["MAX_BYTES", "MAX_FRAMES", "Frames", "bake", "export", "frame_times", "skin_frames"]
+__all__ = ["MAX_BYTES", "MAX_FRAMES", "Frames", "bake", "default_encoding", "export", "frame_times", "skin_frames"]

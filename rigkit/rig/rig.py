@@ -1182,6 +1182,7 @@ class Rig:
         track: Track | Mapping[str, Track] | None = None,
         encoding: str | None = None,
         name: str = "rigkit",
+        **options: Any,
     ) -> ExportReport:
         """Bake (unless ``frames`` are given) and write an animated glTF.
 
@@ -1196,9 +1197,13 @@ class Rig:
         track : Track or dict of str to Track, optional
             The tracks to bake when no ``frames`` are given (default: the rig's own).
         encoding : str, optional
-            ``"morph"``, ``"pca"`` or ``"skin"`` (default: the rig file's ``encoding``).
+            ``"morph"``, ``"pca"``, ``"skin"``, ``"skin+morph"`` or ``"auto"`` (default: the
+            rig file's ``encoding``).
         name : str, optional
-            The glTF scene's name.
+            The new animation's name.
+        **options
+            ``tolerance``, ``max_targets``, ``compress``, ``quantize`` of
+            :func:`rigkit.rig.bake.export`.
 
         Returns
         -------
@@ -1216,7 +1221,7 @@ class Rig:
         >>> os.path.exists(path)
         True
         """
-        return export(self, path, frames, tracks=track, encoding=encoding, name=name)
+        return export(self, path, frames, tracks=track, encoding=encoding, name=name, **options)
 
 
 def _centre_line(b: ChainBinding, u: np.ndarray) -> np.ndarray:

@@ -36,7 +36,7 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
     [bake]
     fps = 30
     duration = 2.0                 # default: the longest track
-    encoding = "morph"             # "morph", "pca" or "skin"
+    encoding = "auto"              # "auto", "morph", "pca", "skin" or "skin+morph"
 
 Version 1 (one ``[chain]`` with ``[region]``, ``[spline]``, ``[deformer]``, ``[ik]`` and
 ``[track]`` tables, documented in the README) is still read; it becomes a rig of one chain
@@ -64,7 +64,7 @@ from rigkit.rig.track import INTERPOLATIONS, Track
 FORMAT_VERSION = 2
 DEFORMERS = ("spline", "harmonic")
 REGION_SOURCES = ("skin", "distance", "vertices")
-ENCODINGS = ("morph", "pca", "skin")
+ENCODINGS = ("auto", "morph", "pca", "skin", "skin+morph")
 ORIENTATIONS = ("follow", "hold")
 SPACES = ("offset", "world")
 WEIGHTINGS = (*KINDS, *ALIASES)
@@ -260,7 +260,7 @@ class RigSpec:
     --------
     >>> spec = RigSpec(chains=(ChainSpec(name="tail", root="tail_00", tip="tail_11", keys=5),))
     >>> [c.name for c in spec.chains], spec.encoding
-    (['tail'], 'morph')
+    (['tail'], 'auto')
     >>> RigSpec.from_toml(spec.to_toml()).chains[0].tip
     'tail_11'
     """
@@ -272,7 +272,7 @@ class RigSpec:
     weighting: str = "mean_value"
     fps: float = 30.0
     duration: float | None = None
-    encoding: str = "morph"
+    encoding: str = "auto"
     version: int = FORMAT_VERSION
     source: str | None = field(default=None, compare=False)  # the file it was read from
 
@@ -691,7 +691,7 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
         weighting=fget("weighting", "mean_value", _str),
         fps=bget("fps", 30.0, _float),
         duration=bget("duration", None, _float),
-        encoding=bget("encoding", "morph", _str),
+        encoding=bget("encoding", "auto", _str),
         version=2,
         source=source,
     )
@@ -741,7 +741,7 @@ def _from_v1(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
         weighting=g["deformer"]("weighting", "mean_value", _str),
         fps=g["bake"]("fps", 30.0, _float),
         duration=g["bake"]("duration", None, _float),
-        encoding=g["bake"]("encoding", "morph", _str),
+        encoding=g["bake"]("encoding", "auto", _str),
         version=1,
         source=source,
     )

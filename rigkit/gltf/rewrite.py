@@ -1,0 +1,771 @@
+"""Export baked frames by rewriting the character's own glTF document.
+
+A character loaded from a file knows its document (``character.source``, a
+:class:`rigkit.gltf.load.Source`). Instead of building a new scene, :func:`export_on_source`
+copies that document — every node, mesh, material, texture, camera, animation, extension
+and the asset's copyright — and adds the take as one new named animation:
+
+``skin``        rotation (and where needed translation and scale) channels on the file's
+                own joint nodes, from the rig's posed skeleton; every other joint follows
+                through the hierarchy, so the same nodes, names, inverse bind matrices and
+                skin weights play the take. The deformer's own shape is approximated by the
+                character's skinning; the error is measured and reported.
+``skin+morph``  the same skeleton animation plus morph-target correctives: at each frame and
+                vertex, the difference between the exact frame and what glTF skinning of the
+                animated skeleton shows, brought into the mesh's bind space by the inverse
+                of the vertex's blended skin matrix (glTF applies morphs before skinning).
+                One sparse target per frame (exact), or compressed (``compress=True``).
+``morph``       no skeleton channels: the correctives against the rest pose, one per frame.
+``pca``         the ``morph`` correctives compressed to K targets within the error bound.
+
+Meshes nothing moves keep their bytes; a mesh that receives targets keeps its attributes
+(TANGENT is dropped with a note: the correctives would leave it stale), and the file's
+own morph targets keep their default weights in the take (other animations of them get
+zero weights for the new targets). Skin weights that do not sum to one are renormalized.
+Buffer data is copied view by view (so every accessor and image keeps its bytes); image
+files beside a ``.gltf`` are embedded.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import dataclass
+from dataclasses import replace as dataclass_replace
+from typing import Any
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from rigkit.algebra import rigid_matrix
+from rigkit.errors import ExportError
+from rigkit.gltf.accessors import BufferBuilder, quantize_weights
+from rigkit.gltf.container import Document, write_gltf
+from rigkit.gltf.encodings import as_float32, compress_displacements
+from rigkit.gltf.load import Source, node_graph, node_matrix
+from rigkit.gltf.skinning import blend_matrices
+from rigkit.gltf.uris import load_uri
+from rigkit.model import Character
+
+__all__ = ["CORRECTIVE_FLOOR", "REFUSED_EXTENSIONS", "SOURCE_ENCODINGS", "export_on_source", "trs_decompose"]
+
+SOURCE_ENCODINGS = ("skin", "skin+morph", "morph", "pca")
+#: extensions whose data an export cannot keep consistent (it rewrites accessors and buffers)
+REFUSED_EXTENSIONS = frozenset({"KHR_draco_mesh_compression", "EXT_meshopt_compression"})
+#: corrections below this fraction of the bounding-box diagonal are not stored (float32
+#: rounding of the joint keys alone moves vertices by ~1e-7 of it)
+CORRECTIVE_FLOOR = 1e-6
+_INT16 = 32767.0
+
+
+@dataclass(frozen=True)
+class _Instance:
+    """One primitive instance of the character in the source document."""
+
+    start: int  # first vertex in the character's arrays
+    stop: int
+    node: int
+    mesh: int
+    primitive: int
+    base: np.ndarray  # (V, 3) mesh-space positions with the default morph weights
+    normals: np.ndarray | None  # (V, 3) mesh-space normals likewise
+    joints: np.ndarray | None  # (V, k) influences, indices into the skin's joints
+    weights: np.ndarray | None  # (V, k) as a viewer reads them (renormalized if need be)
+    skin: int | None
+
+
+def trs_decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Translations (..., 3), quaternions (..., 4) xyzw and scales (..., 3) of affine 4×4 matrices.
+
+    A negative determinant goes into the first scale; shear is not representable (it is
+    dropped, and an export measures what that costs).
+
+    Examples
+    --------
+    >>> m = rigid_matrix(Rotation.from_euler("z", 90, degrees=True).as_matrix() * 2.0, [1.0, 2.0, 3.0])
+    >>> t, q, s = trs_decompose(m)
+    >>> t.tolist(), np.round(q, 6).tolist(), np.round(s, 12).tolist()
+    ([1.0, 2.0, 3.0], [0.0, 0.0, 0.707107, 0.707107], [2.0, 2.0, 2.0])
+    """
+    m = np.asarray(m, dtype=np.float64)
+    lin = m[..., :3, :3]
+    scale = np.linalg.norm(lin, axis=-2)
+    if np.any(scale < 1e-300):
+        raise ExportError("a joint transform is singular (zero scale); it cannot be a node's TRS")
+    r = lin / scale[..., None, :]
+    flip = np.linalg.det(r) < 0
+    scale[..., 0] = np.where(flip, -scale[..., 0], scale[..., 0])
+    r[..., :, 0] = np.where(flip[..., None], -r[..., :, 0], r[..., :, 0])
+    q = Rotation.from_matrix(r.reshape(-1, 3, 3)).as_quat().reshape(*m.shape[:-2], 4)
+    return m[..., :3, 3].copy(), q, scale
+
+
+def _trs_matrix(t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
+    r = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*q.shape[:-1], 3, 3)
+    return rigid_matrix(r * s[..., None, :], t)
+
+
+def _inv3(a: np.ndarray) -> np.ndarray:
+    """Inverses of (..., 3, 3) matrices by the adjugate (many small ones: far faster than LAPACK)."""
+    c0 = np.cross(a[..., 1, :], a[..., 2, :])
+    c1 = np.cross(a[..., 2, :], a[..., 0, :])
+    c2 = np.cross(a[..., 0, :], a[..., 1, :])
+    det = np.einsum("...i,...i->...", a[..., 0, :], c0)
+    tiny = np.abs(det) < 1e-300
+    if np.any(tiny):
+        raise ExportError(
+            "a vertex's blended skin matrix is singular; its correction cannot be expressed in bind space"
+        )
+    return np.stack([c0, c1, c2], axis=-1) / det[..., None, None]
+
+
+def _topological(parent: np.ndarray) -> list[int]:
+    kids: list[list[int]] = [[] for _ in parent]
+    for c, p in enumerate(parent.tolist()):
+        if p >= 0:
+            kids[p].append(c)
+    order, stack = [], [int(r) for r in np.flatnonzero(parent == -1)][::-1]
+    while stack:
+        n = stack.pop()
+        order.append(n)
+        stack.extend(reversed(kids[n]))
+    return order
+
+
+class _Writer:
+    """The source document copied into one new buffer, ready for additions."""
+
+    def __init__(self, doc: Document, path: str | os.PathLike):
+        self.doc = doc
+        self.js: dict[str, Any] = copy.deepcopy(doc.json)
+        self.buf = BufferBuilder()
+        self.notes: list[str] = []
+        used = [e for e in self.js.get("extensionsUsed", []) if e in REFUSED_EXTENSIONS]
+        if used:
+            raise ExportError(
+                f"the source file uses {used[0]}, whose compressed data an export cannot keep; "
+                "decompress it first (e.g. gltf-transform)",
+                path,
+            )
+        for i, view in enumerate(self.js.get("bufferViews", [])):
+            b, off, n = view.get("buffer", 0), view.get("byteOffset", 0), view["byteLength"]
+            pre = off % 4  # keep each view's alignment phase, so every accessor stays aligned
+            k = self.buf.add_view(memoryview(doc.buffers[b])[off - pre : off + n])
+            new = self.buf.views[k]
+            new.update({key: v for key, v in view.items() if key not in ("buffer", "byteOffset", "byteLength")})
+            new["byteOffset"] += pre
+            new["byteLength"] = n
+            assert k == i
+        self.buf.accessors = self.js.pop("accessors", [])
+        for i, image in enumerate(self.js.get("images", [])):
+            uri = image.get("uri")
+            if isinstance(uri, str) and not uri.startswith("data:"):
+                data, _ = load_uri(uri, doc.base, doc.path, f"images[{i}].uri")
+                image.pop("uri")
+                image["bufferView"] = self.buf.add_view(data)
+                image.setdefault("mimeType", "image/jpeg" if data[:2] == b"\xff\xd8" else "image/png")
+
+    def root_skinned_meshes(self, parent: np.ndarray) -> None:
+        """Skinned mesh nodes without children become scene roots without transforms.
+
+        A viewer ignores a skinned mesh node's own and its parents' transforms (glTF §3.7.3),
+        so nothing shown changes; the validator warns about both. Each goes into the scenes
+        just before its former root, which keeps the loader's mesh order.
+        """
+        nodes = self.js.get("nodes", [])
+        for n, node in enumerate(nodes):
+            if "skin" not in node or "mesh" not in node or node.get("children"):
+                continue
+            for key in ("matrix", "translation", "rotation", "scale"):
+                node.pop(key, None)
+            p = int(parent[n])
+            if p < 0:
+                continue
+            nodes[p]["children"].remove(n)
+            if not nodes[p]["children"]:
+                nodes[p].pop("children")
+            top = p
+            while parent[top] >= 0:
+                top = int(parent[top])
+            for scene in self.js.get("scenes", []):
+                roots = scene.get("nodes", [])
+                if top in roots:
+                    roots.insert(roots.index(top), n)
+
+    def add(self, kind: str, item: dict) -> int:
+        items = self.js.setdefault(kind, [])
+        items.append(item)
+        return len(items) - 1
+
+    def zeros(self, count: int, minmax: bool) -> int:
+        """A VEC3 accessor of ``count`` zeros with no data (sparse without substitutions)."""
+        return self.buf.add_accessor(np.zeros((1, 3), np.float32), count=count, minmax=minmax, sparse={})
+
+    def delta(self, values: np.ndarray, rows: np.ndarray, count: int, *, minmax: bool) -> int:
+        """A VEC3 target accessor: ``values`` (R, 3) float32, or int16 stored normalized, at ``rows``.
+
+        Sparse (glTF §3.6.2.3: 4 index bytes per stored row) when that is smaller than dense.
+        """
+        if len(rows) == 0:
+            return self.zeros(count, minmax)
+        quantized = values.dtype == np.int16
+        item = values.itemsize * 3
+        if (4 + item) * len(rows) < item * count:
+            iv = self.buf.add_view(rows.astype(np.uint32).tobytes())
+            vv = self.buf.add_view(np.ascontiguousarray(values).tobytes())
+            sp = {
+                "count": len(rows),
+                "indices": {"bufferView": iv, "componentType": 5125},
+                "values": {"bufferView": vv},
+            }
+            return self.buf.add_accessor(values, count=count, minmax=minmax, sparse=sp, normalized=quantized)
+        full = np.zeros((count, 3), values.dtype)
+        full[rows] = values
+        if not quantized:
+            return self.buf.add_accessor(full, minmax=minmax)
+        # a vertex attribute's elements start on 4-byte boundaries (glTF §3.6.2.4): 3 shorts + 1 pad
+        padded = np.zeros((count, 4), np.int16)
+        padded[:, :3] = full
+        view = self.buf.add_view(padded.tobytes(), stride=8)
+        return self.buf.add_accessor(full, view=view, minmax=minmax, normalized=True)
+
+
+def _instances(c: Character, w: _Writer, path: str | os.PathLike) -> list[_Instance]:
+    doc, js = w.doc, w.js
+    out = []
+    for r in c.primitives:
+        if r.node < 0 or r.mesh < 0 or r.primitive < 0:
+            raise ExportError("the character's primitives do not name their source file's meshes", path)
+        node = js["nodes"][r.node]
+        mesh = js["meshes"][r.mesh]
+        prim = mesh["primitives"][r.primitive]
+        where = f"meshes[{r.mesh}].primitives[{r.primitive}]"
+        attrs = prim["attributes"]
+        base = doc.accessor(attrs["POSITION"], f"{where}.POSITION")
+        V = r.vertex_stop - r.vertex_start
+        if len(base) != V:
+            raise ExportError(f"{where} has {len(base)} vertices in the source file, the character {V}", path)
+        normals = doc.accessor(attrs["NORMAL"], f"{where}.NORMAL") if "NORMAL" in attrs else None
+        mw = node.get("weights", mesh.get("weights")) or []
+        for tw, tgt in zip(mw, prim.get("targets", []), strict=False):
+            if tw and "POSITION" in tgt:
+                base = base + tw * doc.accessor(tgt["POSITION"], f"{where}.targets.POSITION")
+            if tw and "NORMAL" in tgt and normals is not None:
+                normals = normals + tw * doc.accessor(tgt["NORMAL"], f"{where}.targets.NORMAL")
+        joints = weights = None
+        skin = node.get("skin")
+        if skin is not None and "JOINTS_0" in attrs:
+            sets = []
+            n = 0
+            while f"JOINTS_{n}" in attrs:
+                sets.append((doc.accessor(attrs[f"JOINTS_{n}"], where), doc.accessor(attrs[f"WEIGHTS_{n}"], where)))
+                n += 1
+            joints = np.concatenate([s[0] for s in sets], axis=1)
+            weights = np.concatenate([s[1] for s in sets], axis=1)
+            sums = weights.sum(axis=1)
+            if np.any(np.abs(sums - 1.0) > 2e-6):
+                weights = _renormalize(w, prim, weights, sums, where)
+        else:
+            skin = None
+        out.append(
+            _Instance(r.vertex_start, r.vertex_stop, r.node, r.mesh, r.primitive, base, normals, joints, weights, skin)
+        )
+    return out
+
+
+def _renormalize(w: _Writer, prim: dict, weights: np.ndarray, sums: np.ndarray, where: str) -> np.ndarray:
+    """New WEIGHTS_n accessors summing exactly to one (the validator's rule); the weights shown."""
+    bad = int(np.count_nonzero(np.abs(sums - 1.0) > 2e-6))
+    fixed = np.divide(weights, sums[:, None], out=np.zeros_like(weights), where=sums[:, None] > 0)
+    zero = sums <= 0
+    fixed[zero, 0] = 1.0  # a skinned vertex needs weight: it rides on its first listed joint
+    q = quantize_weights(fixed, np.uint16)
+    attrs = prim["attributes"]
+    for n in range(weights.shape[1] // 4):
+        attrs[f"WEIGHTS_{n}"] = w.buf.add_accessor(np.ascontiguousarray(q[:, 4 * n : 4 * n + 4]), normalized=True)
+    w.notes.append(f"{where}: {bad} vertices' skin weights did not sum to one; renormalized")
+    return q.astype(np.float64) / 65535.0
+
+
+def export_on_source(
+    path: str | os.PathLike,
+    character: Character,
+    times: np.ndarray,
+    positions: np.ndarray,
+    normals: np.ndarray,
+    *,
+    encoding: str,
+    skeleton: np.ndarray | None = None,
+    name: str = "rigkit",
+    tolerance: float = 1e-4,
+    max_targets: int = 8,
+    compress: bool = False,
+    quantize: bool = False,
+) -> tuple[str, int, float, int, int, tuple[str, ...]]:
+    """Write checked frames as a new animation of ``character``'s own source document.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output ``.glb`` / ``.gltf``.
+    character : Character
+        A character loaded from a file (``character.source`` is a :class:`Source`).
+    times, positions, normals : ndarray
+        (F,), (F, V, 3), (F, V, 3): checked frames (:func:`rigkit.gltf.encodings.check_frames`).
+    encoding : str
+        One of :data:`SOURCE_ENCODINGS`.
+    skeleton : (F, J, 4, 4) ndarray, optional
+        The posed world transforms of the character's skeleton per frame (required by
+        ``skin`` and ``skin+morph``).
+    name : str
+        The new animation's name.
+    tolerance, max_targets : float, int
+        Compression bound (relative to the bounding-box diagonal) and largest K, for ``pca``
+        and compressed ``skin+morph``.
+    compress : bool
+        Compress the ``skin+morph`` correctives like ``pca``.
+    quantize : bool
+        Store the morph position deltas as normalized int16 (``KHR_mesh_quantization``).
+
+    Returns
+    -------
+    tuple
+        (encoding, bytes written, max vertex error, morph targets added, joints animated, notes).
+
+    Raises
+    ------
+    ExportError
+        For a character without a source document, a refused extension, a compression that
+        cannot meet its bound, or deltas too large to quantize; nothing is written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from rigkit.gltf import load_character, save_character
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> _ = save_character(folder / "t.glb", skinned_tentacle())
+    >>> c = load_character(folder / "t.glb")
+    >>> frames = np.stack([c.vertices, c.vertices + [0.0, 0.01, 0.0]])
+    >>> out = export_on_source(folder / "m.glb", c, np.array([0.0, 1.0]), frames, np.stack([c.normals] * 2),
+    ...                        encoding="morph")
+    >>> out[0], out[3], out[2] < 1e-6
+    ('morph', 2, True)
+    """
+    src = character.source
+    if not isinstance(src, Source):
+        raise ExportError("the character has no source file to export onto (load it with load_character)", path)
+    if encoding not in SOURCE_ENCODINGS:
+        raise ExportError(f"unknown encoding {encoding!r} (choose from {', '.join(SOURCE_ENCODINGS)})", path)
+    animate = encoding in ("skin", "skin+morph")
+    sk = character.skeleton
+    F = len(times)
+    if animate:
+        if sk is None:
+            raise ExportError(f"the {encoding} encoding needs a character with a skeleton", path)
+        if skeleton is None or np.shape(skeleton) != (F, len(sk), 4, 4):
+            raise ExportError(f"the {encoding} encoding needs the posed skeleton ({F}, {len(sk)}, 4, 4)", path)
+    morph = encoding != "skin"
+    packed = compress or encoding == "pca"
+    diag = character.diagonal or 1.0
+    w = _Writer(src.document, path)
+    js = w.js
+    inst = _instances(character, w, path)
+    parent, rest_world = node_graph(src.document)
+    order = _topological(parent)
+    w.root_skinned_meshes(parent)
+    N = len(parent)
+    rest_local = np.stack([node_matrix(n, f"nodes[{i}]", src.document.path) for i, n in enumerate(js["nodes"])])
+
+    # --- skeleton channels ----------------------------------------------------------------
+    world = np.broadcast_to(rest_world, (F, N, 4, 4))  # what a viewer shows, per frame and node
+    n_joints = 0
+    channels: list[dict] = []
+    samplers: list[dict] = []
+    tin = w.buf.add_accessor(as_float32(times), minmax=True)
+    if animate:
+        assert sk is not None and skeleton is not None
+        joint_of = {n: j for j, n in enumerate(src.joint_nodes)}
+        goal = np.empty((F, N, 4, 4))  # the posed world transform every node should take
+        shown_local = np.broadcast_to(rest_local, (F, N, 4, 4)).copy()
+        for n in order:
+            p = int(parent[n])
+            if n in joint_of:
+                goal[:, n] = skeleton[:, joint_of[n]]
+                up = goal[:, p] if p >= 0 else np.eye(4)
+                local = np.linalg.solve(up, goal[:, n]) if p >= 0 else goal[:, n]
+                k = _joint_channels(w, n, local, rest_local[n], tin, samplers, channels, diag)
+                if k is not None:
+                    shown_local[:, n] = k
+                    n_joints += 1
+            else:
+                goal[:, n] = (goal[:, p] if p >= 0 else np.eye(4)) @ rest_local[n]
+        world = np.empty((F, N, 4, 4))
+        for n in order:
+            p = int(parent[n])
+            world[:, n] = world[:, p] @ shown_local[:, n] if p >= 0 else shown_local[:, n]
+
+    # --- what the skeleton alone shows, and the correctives ----------------------------------
+    ibms: dict[int, np.ndarray] = {}
+    for s in {i.skin for i in inst if i.skin is not None}:
+        skin = js["skins"][s]
+        jl = skin["joints"]
+        ibms[s] = (
+            w.doc.accessor(skin["inverseBindMatrices"], f"skins[{s}].inverseBindMatrices")
+            if "inverseBindMatrices" in skin
+            else np.tile(np.eye(4), (len(jl), 1, 1))
+        )
+    floor = CORRECTIVE_FLOOR * diag
+    err = 0.0
+    # Per instance: the rows that ever need a correction, and per frame the local deltas.
+    local_d: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in inst]
+    lin_of: list[list[np.ndarray]] = [[] for _ in inst]
+    frames_to_do = range(F) if (animate or morph) else range(0)
+    static = not animate  # the shown pose and the blended matrices are the rest's every frame
+    cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    for f in frames_to_do:
+        for i, ins in enumerate(inst):
+            if static and i in cache:
+                shown, blend = cache[i]
+            else:
+                shown, blend = _shown(ins, world[f], js, ibms)
+                if static:
+                    cache[i] = (shown, blend)
+            diff = positions[f, ins.start : ins.stop] - shown
+            dist = np.sqrt(np.einsum("vi,vi->v", diff, diff))
+            if not morph:
+                err = max(err, float(dist.max(initial=0.0)))
+                continue
+            rows = np.flatnonzero(dist > floor)
+            err = max(err, float(np.delete(dist, rows).max(initial=0.0)))
+            lin = blend[rows, :, :3] if blend.ndim == 3 else np.broadcast_to(blend[:3, :3], (len(rows), 3, 3))
+            inv = _inv3(lin)
+            d = np.einsum("vij,vj->vi", inv, diff[rows])
+            nd = None
+            if ins.normals is not None:
+                tn = np.einsum("vij,vj->vi", inv, normals[f, ins.start : ins.stop][rows])
+                tn /= np.maximum(np.linalg.norm(tn, axis=1, keepdims=True), 1e-300)
+                nd = tn - ins.normals[rows]
+            local_d[i].append((rows, np.concatenate([d, nd], axis=1) if nd is not None else d))
+            lin_of[i].append(lin)
+
+    n_targets = 0
+    if morph:
+        targets, weights, merr = _targets(
+            inst, local_d, lin_of, F, packed, tolerance, max_targets, diag, quantize, encoding
+        )
+        err = max(err, merr)
+        n_targets = weights.shape[1]
+        if n_targets:
+            label = "pc" if packed else "frame"
+            names = [f"{name}.{label}{k}" for k in range(n_targets)]
+            _attach(w, inst, targets, weights, tin, samplers, channels, names)
+    if channels:
+        w.add("animations", {"name": name, "samplers": samplers, "channels": channels})
+    if quantize and n_targets:
+        w.notes.append(
+            "morph position deltas stored as normalized int16 (KHR_mesh_quantization); the error includes it"
+        )
+        for key in ("extensionsUsed", "extensionsRequired"):
+            lst = js.setdefault(key, [])
+            if "KHR_mesh_quantization" not in lst:
+                lst.append("KHR_mesh_quantization")
+    size = write_gltf(path, js, w.buf)
+    return encoding, size, err, n_targets, n_joints, tuple(w.notes)
+
+
+def _joint_channels(
+    w: _Writer,
+    n: int,
+    local: np.ndarray,
+    rest: np.ndarray,
+    tin: int,
+    samplers: list[dict],
+    channels: list[dict],
+    diag: float,
+) -> np.ndarray | None:
+    """Channels for joint node ``n`` taking ``local`` (F, 4, 4); the local transforms shown, or None."""
+    t, q, s = trs_decompose(local)
+    rt, rq, rs = trs_decompose(rest)
+    dq = np.abs(np.einsum("fi,i->f", q, rq))
+    turn = bool(np.any(dq < 1.0 - 1e-12))
+    move = bool(np.any(np.abs(t - rt) > 1e-9 * diag))
+    grow = bool(np.any(np.abs(s - rs) > 1e-9 * np.abs(rs)))
+    if not (turn or move or grow):
+        return None
+    node = w.js["nodes"][n]
+    if "matrix" in node:  # an animated node is TRS only (glTF §3.11)
+        node.pop("matrix")
+        node.update({"translation": rt.tolist(), "rotation": rq.tolist(), "scale": rs.tolist()})
+    # Keys on one hemisphere: consecutive dot products ≥ 0 (q and −q are one rotation).
+    flips = np.einsum("fi,fi->f", q[1:], q[:-1]) < 0
+    q[1:] *= np.cumprod(np.where(flips, -1.0, 1.0))[:, None]
+    q32 = as_float32(q / np.linalg.norm(q, axis=1, keepdims=True))
+    t32, s32 = as_float32(t), as_float32(s)
+    F = len(local)
+    # What a viewer composes: the stored keys where a channel is, the node's own values elsewhere.
+    shown_t = t32.astype(np.float64) if move else np.broadcast_to(rt, (F, 3))
+    shown_q = q32.astype(np.float64) if turn else np.broadcast_to(rq, (F, 4))
+    shown_s = s32.astype(np.float64) if grow else np.broadcast_to(rs, (F, 3))
+    for prop, data, on in (("translation", t32, move), ("rotation", q32, turn), ("scale", s32, grow)):
+        if on:
+            out = w.buf.add_accessor(np.ascontiguousarray(data))
+            samplers.append({"input": tin, "output": out, "interpolation": "LINEAR"})
+            channels.append({"sampler": len(samplers) - 1, "target": {"node": n, "path": prop}})
+    return _trs_matrix(shown_t, shown_q, shown_s)
+
+
+def _shown(ins: _Instance, world: np.ndarray, js: dict, ibms: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """World positions a viewer shows for an instance with node transforms ``world`` (N, 4, 4).
+
+    Also the blend: (V, 3, 4) blended skin matrices, or the node's (4, 4) world matrix.
+    """
+    if ins.skin is not None and ins.joints is not None and ins.weights is not None:
+        jl = js["skins"][ins.skin]["joints"]
+        b = blend_matrices(world[jl] @ ibms[ins.skin], ins.joints, ins.weights)
+        return np.einsum("vij,vj->vi", b[:, :, :3], ins.base) + b[:, :, 3], b
+    m = world[ins.node]
+    return ins.base @ m[:3, :3].T + m[:3, 3], m
+
+
+_Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # rows, position values, normal values
+
+
+def _targets(
+    inst: list[_Instance],
+    local_d: list[list[tuple[np.ndarray, np.ndarray]]],
+    lin_of: list[list[np.ndarray]],
+    F: int,
+    packed: bool,
+    tolerance: float,
+    max_targets: int,
+    diag: float,
+    quantize: bool,
+    encoding: str,
+) -> tuple[list[list[_Delta]], np.ndarray, float]:
+    """Per instance and target the stored (rows, position values, normal values); weights (F, K); error.
+
+    The error is measured in world space from the stored values: at a corrected vertex it is
+    |B (shown − exact)| with B the vertex's blended linear skin matrix at that frame; at a
+    vertex the frame leaves uncorrected (its skin alone is within the floor) it is bounded by
+    the floor plus max‖B‖ times what the compressed targets add there.
+    """
+    has_n = [ins.normals is not None for ins in inst]
+    if not packed:
+        scale = np.ones(F)
+        if quantize:
+            reach = np.array(
+                [
+                    max(
+                        (
+                            float(np.abs(d[:, :3]).max(initial=0.0))
+                            for d in (local_d[i][f][1] for i in range(len(inst)))
+                        ),
+                        default=0.0,
+                    )
+                    for f in range(F)
+                ]
+            )
+            _check_quantizable(reach, "frame")
+            scale = np.where(reach > 0, reach, 1.0)
+        w32 = as_float32(np.diag(scale))
+        out: list[list[_Delta]] = []
+        err = 0.0
+        for i in range(len(inst)):
+            per = []
+            for f in range(F):
+                rows, d = local_d[i][f]
+                k = float(w32[f, f])
+                pv, shown = _store(d[:, :3] / k, quantize)
+                err = max(err, _world_error(lin_of[i][f], k * shown - d[:, :3]))
+                nv = as_float32(d[:, 3:] / k) if has_n[i] else None
+                per.append((rows, pv, nv))
+            out.append(per)
+        return out, w32, err
+    # compressed: one dense block over every vertex some frame corrects
+    union = [
+        np.unique(np.concatenate([r for r, _ in local_d[i]])) if local_d[i] else np.zeros(0, np.int64)
+        for i in range(len(inst))
+    ]
+    offs = np.concatenate([[0], np.cumsum([len(u) for u in union])]).astype(np.int64)
+    U = int(offs[-1])
+    if U == 0:
+        return [[] for _ in inst], np.zeros((F, 0), np.float32), 0.0
+    D = np.zeros((F, U, 3))
+    Nd = np.zeros((F, U, 3))
+    smax = 0.0
+    for i in range(len(inst)):
+        for f, (rows, d) in enumerate(local_d[i]):
+            at = offs[i] + np.searchsorted(union[i], rows)
+            D[f, at] = d[:, :3]
+            if has_n[i]:
+                Nd[f, at] = d[:, 3:]
+            if len(rows):
+                smax = max(smax, float(np.sqrt(np.einsum("vij,vij->v", lin_of[i][f], lin_of[i][f]).max())))
+    smax = smax or 1.0
+    exact = D.copy()
+    comp = compress_displacements(D, tolerance * diag / smax, max_targets, what=encoding, unit=diag / smax, extra=1)
+    T = np.concatenate([comp.offset[None], comp.targets])
+    W = np.concatenate([np.ones((F, 1)), comp.weights], axis=1)
+    if not np.any(np.abs(comp.offset) > CORRECTIVE_FLOOR * diag / smax):  # nothing shared: no offset target
+        T, W = T[1:], W[:, 1:]
+    X = np.concatenate([np.ones((F, 1)), W], axis=1)
+    nfit = (np.linalg.pinv(X) @ Nd.reshape(F, 3 * U)).reshape(-1, U, 3)
+    nbase, ntargets = nfit[0], nfit[1:]
+    if len(T) and np.any(np.abs(nbase) > 0):
+        # the normals' shared part rides on the offset target (weight 1) when there is one
+        ntargets = ntargets.copy()
+        if W[:, 0].min() == 1.0:
+            ntargets[0] += nbase
+    if quantize:
+        reach = np.abs(T).max(axis=(1, 2))
+        _check_quantizable(reach, "target")
+        sc = np.where(reach > 0, reach, 1.0)
+        T, ntargets, W = T / sc[:, None, None], ntargets / sc[:, None, None], W * sc
+    w32 = as_float32(np.clip(W, 0.0, 1.0))
+    stored = []
+    deq = np.empty_like(T)
+    for k in range(len(T)):
+        v, deq[k] = _store(T[k], quantize)
+        stored.append(v)
+    err = 0.0
+    for f in range(F):
+        recon = np.tensordot(w32[f].astype(np.float64), deq, axes=(0, 0))  # (U, 3)
+        miss = recon - exact[f]
+        bound = CORRECTIVE_FLOOR * diag + smax * np.sqrt(np.einsum("vi,vi->v", recon, recon))
+        done = np.zeros(U, dtype=bool)
+        for i in range(len(inst)):
+            rows, _ = local_d[i][f]
+            at = offs[i] + np.searchsorted(union[i], rows)
+            done[at] = True
+            if len(rows):
+                err = max(err, _world_error(lin_of[i][f], miss[at]))
+        err = max(err, float(bound[~done].max(initial=0.0)))
+    out = []
+    for i in range(len(inst)):
+        sl = slice(offs[i], offs[i + 1])
+        out.append(
+            [(union[i], stored[k][sl], as_float32(ntargets[k][sl]) if has_n[i] else None) for k in range(len(T))]
+        )
+    return out, w32, err
+
+
+def _check_quantizable(reach: np.ndarray, what: str) -> None:
+    if np.any(reach > 1.0):
+        k = int(np.argmax(reach))
+        raise ExportError(
+            f"--quantize: {what} {k}'s morph delta reaches {reach[k]:.3g} mesh units, beyond the [-1, 1] "
+            "of normalized int16 (KHR_mesh_quantization); export without --quantize"
+        )
+
+
+def _store(d: np.ndarray, quantize: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The stored values of deltas (float32, or int16 normalized) and what a viewer decodes from them."""
+    if quantize:
+        q = np.round(np.clip(d, -1.0, 1.0) * _INT16).astype(np.int16)
+        return q, np.maximum(q.astype(np.float64) / _INT16, -1.0)
+    v = as_float32(d)
+    return v, v.astype(np.float64)
+
+
+def _world_error(lin: np.ndarray, miss: np.ndarray) -> float:
+    if not len(miss):
+        return 0.0
+    e = np.einsum("vij,vj->vi", lin, miss)
+    return float(np.sqrt(np.einsum("vi,vi->v", e, e).max()))
+
+
+def _attach(
+    w: _Writer,
+    inst: list[_Instance],
+    targets: list[list[_Delta]],
+    weights: np.ndarray,
+    tin: int,
+    samplers: list[dict],
+    channels: list[dict],
+    names: list[str],
+) -> None:
+    """Add the targets to the meshes that need them and a weights channel per mesh node."""
+    js = w.js
+    K = weights.shape[1]
+    by_node: dict[int, list[int]] = {}
+    for i, ins in enumerate(inst):
+        by_node.setdefault(ins.node, []).append(i)
+    claimed: set[int] = set()
+    extended: dict[int, int] = {}  # mesh → its own target count before
+    for n, idx in by_node.items():
+        if not any(len(targets[i][k][0]) for i in idx for k in range(len(targets[i]))):
+            continue  # nothing to correct on this node: its mesh keeps its bytes
+        node = js["nodes"][n]
+        m = node["mesh"]
+        if m in claimed:  # a second instance of one mesh needs its own targets: a copy of the mesh
+            js["meshes"].append(copy.deepcopy(js["meshes"][m]))
+            m = node["mesh"] = len(js["meshes"]) - 1
+            for other in idx:
+                inst[other] = dataclass_replace(inst[other], mesh=m)
+        claimed.add(m)
+        mesh = js["meshes"][m]
+        k0 = len(mesh["primitives"][0].get("targets", []))
+        extended[m] = k0
+        of_prim = {inst[i].primitive: i for i in idx}
+        for p, prim in enumerate(mesh["primitives"]):
+            count = w.buf.accessors[prim["attributes"]["POSITION"]]["count"]
+            has_n = "NORMAL" in prim["attributes"]
+            new = []
+            for k in range(K):
+                if p in of_prim:
+                    rows, pv, nv = targets[of_prim[p]][k]
+                else:
+                    rows, pv, nv = np.zeros(0, np.int64), np.zeros((0, 3), np.float32), None
+                t = {"POSITION": w.delta(pv, rows, count, minmax=True)}
+                if has_n:
+                    t["NORMAL"] = w.delta(
+                        nv if nv is not None else np.zeros((0, 3), np.float32),
+                        rows if nv is not None else rows[:0],
+                        count,
+                        minmax=False,
+                    )
+                new.append(t)
+            prim["targets"] = prim.get("targets", []) + new
+            if "TANGENT" in prim["attributes"]:
+                prim["attributes"].pop("TANGENT")
+                w.notes.append(
+                    f"meshes[{m}].primitives[{p}]: TANGENT dropped (morph correctives would leave it stale; "
+                    "viewers compute tangents from the normals and UVs)"
+                )
+        defaults = list(node.get("weights", mesh.get("weights", [0.0] * k0)))
+        if k0 or "weights" in mesh:
+            mesh["weights"] = list(mesh.get("weights", [0.0] * k0)) + [0.0] * K
+        if "weights" in node:
+            node["weights"] = list(node["weights"]) + [0.0] * K
+        extras = mesh.setdefault("extras", {}) if isinstance(mesh.get("extras", {}), dict) else None
+        if extras is not None:
+            old = extras.get("targetNames", [f"target{k}" for k in range(k0)] if k0 else [])
+            extras["targetNames"] = list(old) + names
+        out = np.concatenate([np.tile(as_float32(defaults), (len(weights), 1)), weights], axis=1)
+        acc = w.buf.add_accessor(np.ascontiguousarray(out, dtype=np.float32).reshape(-1))
+        samplers.append({"input": tin, "output": acc, "interpolation": "LINEAR"})
+        channels.append({"sampler": len(samplers) - 1, "target": {"node": n, "path": "weights"}})
+    _pad_weight_animations(w, extended, K)
+
+
+def _pad_weight_animations(w: _Writer, extended: dict[int, int], K: int) -> None:
+    """The file's own morph-weight animations of extended meshes get zero weights for the new targets."""
+    js = w.js
+    done: dict[int, int] = {}
+    for anim in js.get("animations", []):
+        for ch in anim.get("channels", []):
+            tgt = ch.get("target", {})
+            n = tgt.get("node")
+            if tgt.get("path") != "weights" or n is None or js["nodes"][n].get("mesh") not in extended:
+                continue
+            k0 = extended[js["nodes"][n]["mesh"]]
+            sampler = anim["samplers"][ch["sampler"]]
+            key = id(sampler)
+            if key in done:
+                continue
+            vals = w.doc.accessor(sampler["output"], "animation sampler output")
+            rows = vals.reshape(-1, k0) if k0 else vals.reshape(-1, 0)
+            padded = np.concatenate([rows, np.zeros((len(rows), K))], axis=1)
+            sampler["output"] = w.buf.add_accessor(as_float32(padded).reshape(-1))
+            done[key] = sampler["output"]
