@@ -43,7 +43,7 @@ from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import Document, write_gltf
 from rigkit.gltf.encodings import as_float32, compress_displacements
 from rigkit.gltf.load import Source, node_graph, node_matrix
-from rigkit.gltf.skinning import blend_matrices
+from rigkit.gltf.skinning import blend_matrices, compact_influences
 from rigkit.gltf.uris import load_uri
 from rigkit.model import Character
 
@@ -263,8 +263,11 @@ def _instances(c: Character, w: _Writer, path: str | os.PathLike) -> list[_Insta
             joints = np.concatenate([s[0] for s in sets], axis=1)
             weights = np.concatenate([s[1] for s in sets], axis=1)
             sums = weights.sum(axis=1)
-            if np.any(np.abs(sums - 1.0) > 2e-6):
-                weights = _renormalize(w, prim, weights, sums, where)
+            unused = np.any((weights == 0) & (joints != 0))
+            srt = np.sort(np.where(weights > 0, joints, -1 - np.arange(joints.shape[1])), axis=1)
+            twice = np.any(srt[:, 1:] == srt[:, :-1])
+            if unused or twice or np.any(np.abs(sums - 1.0) > 2e-6):
+                joints, weights = _tidy_influences(w, prim, joints, weights, sums, where)
         else:
             skin = None
         out.append(
@@ -273,18 +276,29 @@ def _instances(c: Character, w: _Writer, path: str | os.PathLike) -> list[_Insta
     return out
 
 
-def _renormalize(w: _Writer, prim: dict, weights: np.ndarray, sums: np.ndarray, where: str) -> np.ndarray:
-    """New WEIGHTS_n accessors summing exactly to one (the validator's rule); the weights shown."""
+def _tidy_influences(
+    w: _Writer, prim: dict, joints: np.ndarray, weights: np.ndarray, sums: np.ndarray, where: str
+) -> tuple[np.ndarray, np.ndarray]:
+    """New JOINTS_n / WEIGHTS_n as the validator wants them; the influences a viewer then reads.
+
+    Each joint at most once per vertex, joint 0 on unused slots, weights summing exactly to
+    one (normalized unsigned shorts). The skinning they describe is the same.
+    """
     bad = int(np.count_nonzero(np.abs(sums - 1.0) > 2e-6))
-    fixed = np.divide(weights, sums[:, None], out=np.zeros_like(weights), where=sums[:, None] > 0)
-    zero = sums <= 0
-    fixed[zero, 0] = 1.0  # a skinned vertex needs weight: it rides on its first listed joint
-    q = quantize_weights(fixed, np.uint16)
+    j, wt = compact_influences(joints, weights, joints.shape[1])
+    zero = wt.sum(axis=1) <= 0
+    wt[zero, 0] = 1.0  # a skinned vertex needs weight: it rides on the skin's first joint
+    q = quantize_weights(wt, np.uint16)
+    j = np.where(q > 0, j, 0)
+    jt = np.uint8 if j.max(initial=0) < 256 else np.uint16
     attrs = prim["attributes"]
     for n in range(weights.shape[1] // 4):
-        attrs[f"WEIGHTS_{n}"] = w.buf.add_accessor(np.ascontiguousarray(q[:, 4 * n : 4 * n + 4]), normalized=True)
-    w.notes.append(f"{where}: {bad} vertices' skin weights did not sum to one; renormalized")
-    return q.astype(np.float64) / 65535.0
+        cols = slice(4 * n, 4 * n + 4)
+        attrs[f"JOINTS_{n}"] = w.buf.add_accessor(np.ascontiguousarray(j[:, cols].astype(jt)))
+        attrs[f"WEIGHTS_{n}"] = w.buf.add_accessor(np.ascontiguousarray(q[:, cols]), normalized=True)
+    if bad:
+        w.notes.append(f"{where}: {bad} vertices' skin weights did not sum to one; renormalized")
+    return j, q.astype(np.float64) / 65535.0
 
 
 def export_on_source(
