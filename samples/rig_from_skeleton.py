@@ -4,7 +4,8 @@
 
 Writes a small skinned tentacle (``tentacle.glb``), a rig file naming its chain
 (``tentacle.rig.toml``), then loads both the way ``rigkit bake`` does and exports the
-baked track (``tentacle-baked.glb``). The same from the command line:
+baked track (``tentacle-baked.glb``): the file's own joints animated, plus the morph
+correctives that make it play the deformer's exact shape (``skin+morph``). The same from the command line:
 
     rigkit info tentacle.glb                       # find the chain: t0 → t6
     rigkit bake tentacle.glb --rig tentacle.rig.toml --out tentacle-baked.glb
@@ -40,15 +41,15 @@ def main(workdir: str = ".") -> Path:
             targets=((0.0, 0.0, 0.0), (-0.9, 1.0, 0.3), (0.0, 0.0, 0.0)),
         ),
     )
-    spec = RigSpec(chains=(tentacle,), character="tentacle.glb", fps=24.0, encoding="skin")
+    spec = RigSpec(chains=(tentacle,), character="tentacle.glb", fps=24.0, encoding="skin+morph")
     spec.save(d / "tentacle.rig.toml")
     print((d / "tentacle.rig.toml").read_text())
 
     rig = Rig.from_file(None, d / "tentacle.rig.toml")  # the character path comes from the rig file
     report = rig.export(d / "tentacle-baked.glb")
     print(
-        f"{report.path}: {report.frames} frames as a {report.joints}-joint glTF skin, "
-        f"max error {report.relative_error:.1e} of the diagonal"
+        f"{report.path}: {report.frames} frames on the file's own skeleton ({report.joints} joints "
+        f"animated) with {report.targets} morph correctives, max error {report.relative_error:.1e} of the diagonal"
     )
     return Path(report.path)
 

@@ -113,14 +113,15 @@ def test_limb_tips_ride_on_their_solved_joints(baked):
                 assert pose.chains[i].error <= 2e-3 * b.chain.length or b.chain.n_bones == 1
 
 
-@pytest.mark.parametrize("encoding", ["morph", "pca", "skin"])
+@pytest.mark.parametrize("encoding", ["morph", "pca", "skin", "skin+morph"])
 def test_exports_validate(baked, encoding, tmp_path):
     modules = require_validator()
     from rigkit.gltf.validator import validate
 
     name, rig, frames = baked
     out = tmp_path / f"{name.split('.')[0]}-{encoding}.glb"
-    report = rig.export(out, frames, encoding=encoding)
+    # pca may need more than 8 targets to meet its bound on these takes: allow one per frame
+    report = rig.export(out, frames, encoding=encoding, max_targets=len(frames.times))
     v = validate(out, modules=modules)
     assert v.errors == 0 and v.warnings == 0, (name, encoding, v.summary())
     assert report.frames == len(frames.times)

@@ -263,7 +263,7 @@ def test_bake_and_export_validates(tmp_path, creature_rig):
     np.testing.assert_allclose(frames.positions[0], rig.rest_positions, rtol=0, atol=1e-12 * rig.character.diagonal)
     for encoding in ("morph", "pca", "skin"):
         out = tmp_path / f"tail_{encoding}.glb"
-        report = rig.export(out, frames, encoding=encoding)
+        report = rig.export(out, frames, encoding=encoding, max_targets=11)  # pca: up to one per frame
         v = validate(out, modules=modules)
         assert v.ok, (encoding, v.summary())
         assert report.frames == 11

@@ -396,7 +396,8 @@ def compress_displacements(
             needed = next((k for k in range(K + 1, F + 1) if _residual_max(D, U[:, :k], F, V, scratch) <= half), F)
             rel = f" ({bound / unit:.3g} of the diagonal)" if unit > 0 else ""
             raise ExportError(
-                f"{what}: {max_targets} targets reach max error {err:.3g}, over the bound {bound:.3g}{rel}; "
+                f"{what}: {max_targets} targets reach max error {err:.3g}, over half the bound {bound:.3g}{rel} "
+                "(the other half is float32 rounding's); "
                 f"{needed + extra} targets are needed: raise max_targets (--max-targets) or the bound (--max-error)"
             )
         K += 1

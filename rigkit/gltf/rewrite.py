@@ -3,7 +3,8 @@
 A character loaded from a file knows its document (``character.source``, a
 :class:`rigkit.gltf.load.Source`). Instead of building a new scene, :func:`export_on_source`
 copies that document — every node, mesh, material, texture, camera, animation, extension
-and the asset's copyright — and adds the take as one new named animation:
+and the asset's copyright — and adds the take as one new named animation, the first (the
+one viewers play by default; the file's own clips follow, unchanged):
 
 ``skin``        rotation (and where needed translation and scale) channels on the file's
                 own joint nodes, from the rig's posed skeleton; every other joint follows
@@ -474,8 +475,8 @@ def export_on_source(
             label = "pc" if packed else "frame"
             names = [f"{name}.{label}{k}" for k in range(n_targets)]
             _attach(w, inst, targets, weights, tin, samplers, channels, names)
-    if channels:
-        w.add("animations", {"name": name, "samplers": samplers, "channels": channels})
+    if channels:  # first: what a viewer plays by default; the file's own clips follow unchanged
+        js["animations"] = [{"name": name, "samplers": samplers, "channels": channels}, *js.get("animations", [])]
     if quantize and n_targets:
         w.notes.append(
             "morph position deltas stored as normalized int16 (KHR_mesh_quantization); the error includes it"
