@@ -45,6 +45,7 @@ __all__ = [
     "encode_skin",
     "motion_matrices",
     "skin_frames",
+    "target_bytes",
 ]
 
 MAX_INFLUENCES = 4
@@ -283,9 +284,27 @@ def encode_pca(
     base, base_n, dpos, dnrm, weights, notes = _pca(c, positions, normals, tolerance, max_targets)
     d32, w32 = as_float32(dpos), as_float32(np.clip(weights, 0.0, 1.0))
     err = _morph_error(base, d32, w32, positions, one_hot=False)
+    V = c.n_vertices
+    moved = np.count_nonzero(np.any(positions != c.vertices, axis=2), axis=1)
+    notes += size_note("pca", target_bytes(np.full(len(d32), V), V), target_bytes(moved, V))
     return MorphEncoding(
         base, base_n, d32, as_float32(dnrm), w32, tuple(f"pc{k}" for k in range(len(dpos))), err, tuple(notes)
     )
+
+
+def target_bytes(rows: np.ndarray, n_vertices: int) -> int:
+    """Bytes of morph targets moving ``rows[k]`` vertices each (POSITION + NORMAL float32).
+
+    A target is stored sparse (4 index bytes + 24 value bytes a moved vertex) when that is
+    smaller than dense (24 bytes a vertex); this is what an export compares encodings by.
+
+    Examples
+    --------
+    >>> target_bytes(np.array([10, 1000]), 1000)
+    24280
+    """
+    r = np.asarray(rows, dtype=np.int64)
+    return int(np.minimum(28 * r, 24 * n_vertices).sum())
 
 
 def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int, R: np.ndarray) -> float:
@@ -417,6 +436,24 @@ def compress_displacements(
     B = C.T.reshape(K, V, 3)
     offset = mean.reshape(V, 3) + np.tensordot(lo, B, axes=(0, 0))
     return Compressed(offset, span[:, None, None] * B, (coef - lo) / span, float(err))
+
+
+def size_note(what: str, packed: int, exact: int) -> list[str]:
+    """The note a compressed encoding owes when its targets take more bytes than exact ones would.
+
+    Examples
+    --------
+    >>> size_note("pca", 3_000_000, 1_000_000)[0].split(";")[0]
+    'pca: its targets take 3 MB, more than one exact target per frame (morph) would take (1 MB)'
+    >>> size_note("pca", 1, 2)
+    []
+    """
+    if packed <= exact:
+        return []
+    return [
+        f"{what}: its targets take {packed / 1e6:.3g} MB, more than one exact target per frame (morph) "
+        f"would take ({exact / 1e6:.3g} MB); morph is smaller and exact"
+    ]
 
 
 def _pca(c: Character, pos: np.ndarray, nrm: np.ndarray, tolerance: float, max_targets: int) -> tuple:

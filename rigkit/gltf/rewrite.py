@@ -42,7 +42,7 @@ from rigkit.algebra import rigid_matrix
 from rigkit.errors import ExportError
 from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import Document, write_gltf
-from rigkit.gltf.encodings import as_float32, compress_displacements
+from rigkit.gltf.encodings import as_float32, compress_displacements, size_note, target_bytes
 from rigkit.gltf.load import Source, node_graph, node_matrix
 from rigkit.gltf.skinning import blend_matrices, compact_influences
 from rigkit.gltf.uris import load_uri
@@ -466,10 +466,11 @@ def export_on_source(
 
     n_targets = 0
     if morph:
-        targets, weights, merr = _targets(
+        targets, weights, merr, size_notes = _targets(
             inst, local_d, lin_of, F, packed, tolerance, max_targets, diag, quantize, encoding
         )
         err = max(err, merr)
+        w.notes += size_notes
         n_targets = weights.shape[1]
         if n_targets:
             label = "pc" if packed else "frame"
@@ -557,8 +558,8 @@ def _targets(
     diag: float,
     quantize: bool,
     encoding: str,
-) -> tuple[list[list[_Delta]], np.ndarray, float]:
-    """Per instance and target the stored (rows, position values, normal values); weights (F, K); error.
+) -> tuple[list[list[_Delta]], np.ndarray, float, list[str]]:
+    """Per instance and target the stored (rows, position values, normal values); weights (F, K); error; notes.
 
     The error is measured in world space from the stored values: at a corrected vertex it is
     |B (shown − exact)| with B the vertex's blended linear skin matrix at that frame; at a
@@ -596,7 +597,7 @@ def _targets(
                 nv = as_float32(d[:, 3:] / k) if has_n[i] else None
                 per.append((rows, pv, nv))
             out.append(per)
-        return out, w32, err
+        return out, w32, err, []
     # compressed: one dense block over every vertex some frame corrects
     union = [
         np.unique(np.concatenate([r for r, _ in local_d[i]])) if local_d[i] else np.zeros(0, np.int64)
@@ -605,7 +606,7 @@ def _targets(
     offs = np.concatenate([[0], np.cumsum([len(u) for u in union])]).astype(np.int64)
     U = int(offs[-1])
     if U == 0:
-        return [[] for _ in inst], np.zeros((F, 0), np.float32), 0.0
+        return [[] for _ in inst], np.zeros((F, 0), np.float32), 0.0, []
     D = np.zeros((F, U, 3))
     Nd = np.zeros((F, U, 3))
     smax = 0.0
@@ -638,6 +639,12 @@ def _targets(
         sc = np.where(reach > 0, reach, 1.0)
         T, ntargets, W = T / sc[:, None, None], ntargets / sc[:, None, None], W * sc
     w32 = as_float32(np.clip(W, 0.0, 1.0))
+    exact_size = packed_size = 0
+    for i, ins in enumerate(inst):
+        V = ins.stop - ins.start
+        exact_size += target_bytes(np.array([len(r) for r, _ in local_d[i]]), V)
+        packed_size += target_bytes(np.full(len(T), len(union[i])), V)
+    notes = size_note(encoding, packed_size, exact_size)
     stored = []
     deq = np.empty_like(T)
     for k in range(len(T)):
@@ -662,7 +669,7 @@ def _targets(
         out.append(
             [(union[i], stored[k][sl], as_float32(ntargets[k][sl]) if has_n[i] else None) for k in range(len(T))]
         )
-    return out, w32, err
+    return out, w32, err, notes
 
 
 def _check_quantizable(reach: np.ndarray, what: str) -> None:
