@@ -96,10 +96,10 @@ def test_pca_chooses_k_by_error_bound(tmp_path):
     assert loose.targets <= tight.targets
     assert loose.relative_error <= 1e-2 and tight.relative_error <= 1e-6
     # a bound the cap cannot meet fails, naming the bound and how many targets would meet it
-    with pytest.raises(ExportError, match=r"the bound .*\(1e-06 of the diagonal\); (\d+) targets are needed") as e:
+    with pytest.raises(ExportError, match=r"the bound 1e-06 of the diagonal needs (\d+) targets \(2 reach") as e:
         export_animation(tmp_path / "c.glb", c, t, pos, encoding="pca", tolerance=1e-6, max_targets=2)
     assert not (tmp_path / "c.glb").exists()
-    needed = int(str(e.value).split("; ")[1].split()[0])
+    needed = int(str(e.value).split(" needs ")[1].split()[0])
     assert 2 < needed <= 12
     enough = export_animation(tmp_path / "c.glb", c, t, pos, encoding="pca", tolerance=1e-6, max_targets=needed)
     assert enough.targets <= needed and enough.relative_error <= 1e-6

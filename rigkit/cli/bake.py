@@ -48,10 +48,40 @@ def add_output_options(p: argparse.ArgumentParser, *, default_out: str | None) -
     )
     p.add_argument(
         "--encoding",
-        choices=("morph", "pca", "skin"),
+        choices=("auto", "morph", "pca", "skin", "skin+morph"),
         default=None,
-        help="animation encoding: morph (exact), pca (compact), skin (joints = key motors); "
-        "default: the rig file's, else morph",
+        help="animation encoding: skin (the file's own skeleton animated; the deformer's shape "
+        "approximated, error reported), skin+morph (that plus exact morph correctives), morph "
+        "(exact, one target per frame), pca (compact morph targets within --max-error); auto: "
+        "skin for a skinned character from a file, else morph. The file's own animations, meshes, "
+        "textures and extensions are kept, the take added as a new animation. Default: the rig "
+        "file's, else auto",
+    )
+    p.add_argument(
+        "--compress",
+        action="store_true",
+        help="skin+morph: compress the correctives like pca (within --max-error)",
+    )
+    p.add_argument(
+        "--max-error",
+        type=float,
+        default=1e-4,
+        metavar="E",
+        help="pca and --compress: allowed max vertex error, relative to the bounding-box diagonal "
+        "(default 1e-4); the export fails, naming the targets needed, when --max-targets cannot meet it",
+    )
+    p.add_argument(
+        "--max-targets",
+        type=int,
+        default=8,
+        metavar="K",
+        help="pca and --compress: most morph targets (default 8, what every viewer morphs at once)",
+    )
+    p.add_argument(
+        "--quantize",
+        action="store_true",
+        help="store morph position deltas as normalized int16 (KHR_mesh_quantization; the "
+        "reported error includes the rounding)",
     )
     p.add_argument("--deformer", choices=("spline", "harmonic"), default=None, help="override the rig's deformer")
     p.add_argument(
@@ -158,6 +188,10 @@ def bake_and_export(rig: Rig, args: argparse.Namespace) -> dict[str, Any]:
         raise InputError(f"--fps must be positive, got {args.fps}")
     if args.duration is not None and not args.duration >= 0:
         raise InputError(f"--duration must be non-negative, got {args.duration}")
+    if not (np.isfinite(args.max_error) and args.max_error > 0):
+        raise InputError(f"--max-error must be a positive number, got {args.max_error}")
+    if args.max_targets < 1:
+        raise InputError(f"--max-targets must be at least 1, got {args.max_targets}")
     check_outputs(args, [])  # again, for `rigkit demo` and for files made since
     encoding = args.encoding or rig.spec.encoding
     # One transaction: the glTF file(s) and the frames are committed together, after all are
@@ -165,7 +199,15 @@ def bake_and_export(rig: Rig, args: argparse.Namespace) -> dict[str, Any]:
     with signals_clean_up(), transaction() as tx:
         frames = rig.bake(fps=args.fps, duration=args.duration, progress=Progress("baking", not args.quiet))
         t0 = time.perf_counter()
-        report = rig.export(args.out, frames, encoding=encoding)
+        report = rig.export(
+            args.out,
+            frames,
+            encoding=encoding,
+            tolerance=args.max_error,
+            max_targets=args.max_targets,
+            compress=args.compress,
+            quantize=args.quantize,
+        )
         if args.save_frames:
             buf = io.BytesIO()
             np.savez(
@@ -204,6 +246,8 @@ def print_summary(rig: Rig, result: dict[str, Any], *, validate: bool = True) ->
         + (f", {report.targets} morph targets" if report.targets else "")
         + (f", {report.joints} joints" if report.joints else "")
     )
+    for note in report.notes:
+        print(f"note        {note}")
     print(f"output      {report.path} ({report.bytes / 1e6:.2f} MB, written in {result['export_s']:.2f} s)")
     code = 0
     if validate:

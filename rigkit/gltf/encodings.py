@@ -389,8 +389,8 @@ def compress_displacements(
     >>> try:
     ...     compress_displacements(d.copy(), 1e-9, 2)
     ... except ExportError as e:
-    ...     print(str(e).split(";")[1].strip())
-    5 targets are needed: raise max_targets (--max-targets) or the bound (--max-error)
+    ...     print(str(e).split(";")[0])
+    pca: the bound 1e-09 needs 5 targets (2 reach 1.96)
     """
     if max_targets < 1 + extra:
         raise ExportError(f"max_targets must be ≥ {1 + extra}, got {max_targets}")
@@ -410,23 +410,23 @@ def compress_displacements(
     K = next((k for k in range(F + 1) if np.sqrt(tail[k] / (F * V)) <= half), F)
     scratch = np.empty_like(D)
     err = _residual_max(D, U[:, :K], F, V, scratch)
+
+    def fail(needed: int, reached: float) -> ExportError:
+        rel = (lambda x: f"{x / unit:.3g} of the diagonal") if unit > 0 else (lambda x: f"{x:.3g}")
+        return ExportError(
+            f"{what}: the bound {rel(bound)} needs {needed + extra} targets ({max_targets} reach {rel(reached)}); "
+            "raise max_targets (--max-targets) or the bound (--max-error)"
+        )
+
     while err > half and K < F:  # half the budget stays for float32 rounding
         if limit <= K:  # keep counting only to say how many would do
-            needed = next((k for k in range(K + 1, F + 1) if _residual_max(D, U[:, :k], F, V, scratch) <= half), F)
-            rel = f" ({bound / unit:.3g} of the diagonal)" if unit > 0 else ""
-            raise ExportError(
-                f"{what}: {max_targets} targets reach max error {err:.3g}, over half the bound {bound:.3g}{rel} "
-                "(the other half is float32 rounding's); "
-                f"{needed + extra} targets are needed: raise max_targets (--max-targets) or the bound (--max-error)"
+            raise fail(
+                next((k for k in range(K + 1, F + 1) if _residual_max(D, U[:, :k], F, V, scratch) <= half), F), err
             )
         K += 1
         err = _residual_max(D, U[:, :K], F, V, scratch)
     if limit < K:
-        rel = f" ({bound / unit:.3g} of the diagonal)" if unit > 0 else ""
-        raise ExportError(
-            f"{what}: {max_targets} targets cannot reach the bound {bound:.3g}{rel}; "
-            f"{K + extra} targets are needed: raise max_targets (--max-targets) or the bound (--max-error)"
-        )
+        raise fail(K, _residual_max(D, U[:, :limit], F, V, scratch))
     del scratch
     K = max(K, 1)
     C = D.T @ U[:, :K]  # (3V, K): the unnormalized basis S_k v_k
