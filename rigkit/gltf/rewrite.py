@@ -264,11 +264,14 @@ def _instances(c: Character, w: _Writer, path: str | os.PathLike) -> list[_Insta
             joints = np.concatenate([s[0] for s in sets], axis=1)
             weights = np.concatenate([s[1] for s in sets], axis=1)
             sums = weights.sum(axis=1)
-            unused = np.any((weights == 0) & (joints != 0))
             srt = np.sort(np.where(weights > 0, joints, -1 - np.arange(joints.shape[1])), axis=1)
-            twice = np.any(srt[:, 1:] == srt[:, :-1])
-            if unused or twice or np.any(np.abs(sums - 1.0) > 2e-6):
-                joints, weights = _tidy_influences(w, prim, joints, weights, sums, where)
+            bad = (
+                np.any((weights == 0) & (joints != 0), axis=1)
+                | np.any(srt[:, 1:] == srt[:, :-1], axis=1)
+                | (np.abs(sums - 1.0) > 2e-6)
+            )
+            if bad.any():
+                joints, weights = _tidy_influences(w, prim, joints, weights, bad, where)
         else:
             skin = None
         out.append(
@@ -278,28 +281,45 @@ def _instances(c: Character, w: _Writer, path: str | os.PathLike) -> list[_Insta
 
 
 def _tidy_influences(
-    w: _Writer, prim: dict, joints: np.ndarray, weights: np.ndarray, sums: np.ndarray, where: str
+    w: _Writer, prim: dict, joints: np.ndarray, weights: np.ndarray, bad: np.ndarray, where: str
 ) -> tuple[np.ndarray, np.ndarray]:
-    """New JOINTS_n / WEIGHTS_n as the validator wants them; the influences a viewer then reads.
+    """New JOINTS_n / WEIGHTS_n where rows break the validator's rules; the influences a viewer then reads.
 
-    Each joint at most once per vertex, joint 0 on unused slots, weights summing exactly to
-    one (normalized unsigned shorts). The skinning they describe is the same.
+    In the ``bad`` rows each joint comes at most once, unused slots get joint 0 and the
+    weights sum to one (the skinning is the same, renormalized); every other row keeps its
+    stored values exactly, in the stored component types.
     """
-    bad = int(np.count_nonzero(np.abs(sums - 1.0) > 2e-6))
-    j, wt = compact_influences(joints, weights, joints.shape[1])
+    attrs = prim["attributes"]
+    n_bad = int(np.count_nonzero(np.abs(weights[bad].sum(axis=1) - 1.0) > 2e-6))
+    j, wt = compact_influences(joints[bad], weights[bad], joints.shape[1])
     zero = wt.sum(axis=1) <= 0
     wt[zero, 0] = 1.0  # a skinned vertex needs weight: it rides on the skin's first joint
-    q = quantize_weights(wt, np.uint16)
-    j = np.where(q > 0, j, 0)
-    jt = np.uint8 if j.max(initial=0) < 256 else np.uint16
-    attrs = prim["attributes"]
+    new_j, new_w = joints.copy(), weights.copy()
+    ctype = w.buf.accessors[attrs["WEIGHTS_0"]]["componentType"]
+    if ctype == 5126:
+        w32 = wt.astype(np.float32)
+        top = np.argmax(w32, axis=1)
+        rows = np.arange(len(w32))
+        w32[rows, top] = 0.0
+        w32[rows, top] = np.float32(1.0) - w32.sum(axis=1, dtype=np.float32)  # the sum is one in float32
+        new_w[bad] = w32
+        stored_w = new_w.astype(np.float32)
+    else:
+        dt = np.uint8 if ctype == 5121 else np.uint16
+        top = float(np.iinfo(dt).max)
+        q = quantize_weights(wt, dt)
+        stored_w = np.round(weights * top).astype(dt)
+        stored_w[bad] = q
+        new_w = stored_w.astype(np.float64) / top
+    new_j[bad] = np.where(new_w[bad] > 0, j, 0)
+    jt = np.uint8 if w.buf.accessors[attrs["JOINTS_0"]]["componentType"] == 5121 else np.uint16
     for n in range(weights.shape[1] // 4):
         cols = slice(4 * n, 4 * n + 4)
-        attrs[f"JOINTS_{n}"] = w.buf.add_accessor(np.ascontiguousarray(j[:, cols].astype(jt)))
-        attrs[f"WEIGHTS_{n}"] = w.buf.add_accessor(np.ascontiguousarray(q[:, cols]), normalized=True)
-    if bad:
-        w.notes.append(f"{where}: {bad} vertices' skin weights did not sum to one; renormalized")
-    return j, q.astype(np.float64) / 65535.0
+        attrs[f"JOINTS_{n}"] = w.buf.add_accessor(np.ascontiguousarray(new_j[:, cols].astype(jt)))
+        attrs[f"WEIGHTS_{n}"] = w.buf.add_accessor(np.ascontiguousarray(stored_w[:, cols]), normalized=ctype != 5126)
+    if n_bad:
+        w.notes.append(f"{where}: {n_bad} vertices' skin weights did not sum to one; renormalized")
+    return new_j, new_w
 
 
 def export_on_source(
