@@ -307,18 +307,10 @@ def target_bytes(rows: np.ndarray, n_vertices: int) -> int:
     return int(np.minimum(28 * r, 24 * n_vertices).sum())
 
 
-def _residual_max(D: np.ndarray, U: np.ndarray, F: int, V: int, R: np.ndarray) -> float:
-    """Largest vertex distance of the residual (I − U Uᵀ) D, rows of D being frames (F, 3V).
-
-    ``R`` is scratch space of D's shape (reused: fresh pages cost more than the arithmetic).
-    """
-    if U.shape[1]:
-        np.matmul(U, U.T @ D, out=R)
-        np.subtract(D, R, out=R)
-    else:
-        R[...] = D
-    np.square(R, out=R)
-    return float(np.sqrt((R.reshape(F * V, 3) @ np.ones(3)).max()))  # a BLAS row sum
+def _row_max(R: np.ndarray, F: int, V: int, scratch: np.ndarray) -> float:
+    """Largest vertex distance in a residual R (F, 3V); ``scratch`` is space of R's shape (reused)."""
+    np.square(R, out=scratch)
+    return float(np.sqrt((scratch.reshape(F * V, 3) @ np.ones(3)).max()))  # a BLAS row sum
 
 
 @dataclass(frozen=True)
@@ -408,8 +400,16 @@ def compress_displacements(
     tail = np.concatenate([np.cumsum(lam[::-1])[::-1], [0.0]])
     half = 0.5 * bound
     K = next((k for k in range(F + 1) if np.sqrt(tail[k] / (F * V)) <= half), F)
+    # The residual R_K = (I − U_K U_Kᵀ) D, updated one rank at a time (u_k ⟂ U_K, so
+    # u_kᵀ R_K = u_kᵀ D): each step costs two passes over D, not a K-fold product.
+    R = np.empty_like(D)
     scratch = np.empty_like(D)
-    err = _residual_max(D, U[:, :K], F, V, scratch)
+    if K:
+        np.matmul(U[:, :K], U[:, :K].T @ D, out=R)
+        np.subtract(D, R, out=R)
+    else:
+        R[...] = D
+    err = _row_max(R, F, V, scratch)
 
     def fail(needed: int, reached: float) -> ExportError:
         rel = (lambda x: f"{x / unit:.3g} of the diagonal") if unit > 0 else (lambda x: f"{x:.3g}")
@@ -418,15 +418,21 @@ def compress_displacements(
             "raise max_targets (--max-targets) or the bound (--max-error)"
         )
 
+    capped = None
     while err > half and K < F:  # half the budget stays for float32 rounding
-        if limit <= K:  # keep counting only to say how many would do
-            raise fail(
-                next((k for k in range(K + 1, F + 1) if _residual_max(D, U[:, :k], F, V, scratch) <= half), F), err
-            )
+        if limit == K:  # keep counting only to say how many would do
+            capped = err
+        u = U[:, K]
+        R -= np.outer(u, u @ D)
         K += 1
-        err = _residual_max(D, U[:, :K], F, V, scratch)
+        err = _row_max(R, F, V, scratch)
     if limit < K:
-        raise fail(K, _residual_max(D, U[:, :limit], F, V, scratch))
+        if capped is None:  # the energy bound alone put K past the limit
+            np.matmul(U[:, :limit], U[:, :limit].T @ D, out=R)
+            np.subtract(D, R, out=R)
+            capped = _row_max(R, F, V, scratch)
+        raise fail(K, capped)
+    del R
     del scratch
     K = max(K, 1)
     C = D.T @ U[:, :K]  # (3V, K): the unnormalized basis S_k v_k

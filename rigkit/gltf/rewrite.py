@@ -48,7 +48,14 @@ from rigkit.gltf.skinning import blend_matrices, compact_influences
 from rigkit.gltf.uris import load_uri
 from rigkit.model import Character
 
-__all__ = ["CORRECTIVE_FLOOR", "REFUSED_EXTENSIONS", "SOURCE_ENCODINGS", "export_on_source", "trs_decompose"]
+__all__ = [
+    "CORRECTIVE_FLOOR",
+    "REFUSED_EXTENSIONS",
+    "SOURCE_ENCODINGS",
+    "STATIC_FLOOR",
+    "export_on_source",
+    "trs_decompose",
+]
 
 SOURCE_ENCODINGS = ("skin", "skin+morph", "morph", "pca")
 #: extensions whose data an export cannot keep consistent (it rewrites accessors and buffers)
@@ -56,6 +63,8 @@ REFUSED_EXTENSIONS = frozenset({"KHR_draco_mesh_compression", "EXT_meshopt_compr
 #: corrections below this fraction of the bounding-box diagonal are not stored (float32
 #: rounding of the joint keys alone moves vertices by ~1e-7 of it)
 CORRECTIVE_FLOOR = 1e-6
+#: the same without skeleton channels (``morph``, ``pca``): float32 resolution
+STATIC_FLOOR = 1e-7
 _INT16 = 32767.0
 
 
@@ -414,6 +423,8 @@ def export_on_source(
 
     # --- skeleton channels ----------------------------------------------------------------
     world = np.broadcast_to(rest_world, (F, N, 4, 4))  # what a viewer shows, per frame and node
+    animated = np.zeros(N, dtype=bool)  # nodes with channels in the take
+    moved = np.zeros(N, dtype=bool)  # nodes that leave their rest transform (animated or below one)
     n_joints = 0
     channels: list[dict] = []
     samplers: list[dict] = []
@@ -432,13 +443,18 @@ def export_on_source(
                 k = _joint_channels(w, n, local, rest_local[n], tin, samplers, channels, diag)
                 if k is not None:
                     shown_local[:, n] = k
+                    animated[n] = True
                     n_joints += 1
             else:
                 goal[:, n] = (goal[:, p] if p >= 0 else np.eye(4)) @ rest_local[n]
         world = np.empty((F, N, 4, 4))
         for n in order:
             p = int(parent[n])
-            world[:, n] = world[:, p] @ shown_local[:, n] if p >= 0 else shown_local[:, n]
+            moved[n] = animated[n] or (p >= 0 and moved[p])
+            if not moved[n]:  # exactly the rest: nothing below an unmoved node moves by rounding
+                world[:, n] = rest_world[n]
+            else:
+                world[:, n] = world[:, p] @ shown_local[:, n] if p >= 0 else shown_local[:, n]
 
     # --- what the skeleton alone shows, and the correctives ----------------------------------
     ibms: dict[int, np.ndarray] = {}
@@ -450,44 +466,40 @@ def export_on_source(
             if "inverseBindMatrices" in skin
             else np.tile(np.eye(4), (len(jl), 1, 1))
         )
-    floor = CORRECTIVE_FLOOR * diag
+    # Without skeleton channels the shown pose is the file's rest, which the stored float32
+    # positions and weights give to ~1e-7 of the diagonal: only what moves more needs a
+    # target. With them, float32 keys alone move vertices by ~1e-7 too: a wider floor.
+    floor = (CORRECTIVE_FLOOR if animate else STATIC_FLOOR) * diag
     err = 0.0
-    # Per instance: the rows that ever need a correction, and per frame the local deltas.
+    # Per instance and frame: the rows that need a correction, their local deltas and the
+    # blended linear skin matrices (for the error).
     local_d: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in inst]
     lin_of: list[list[np.ndarray]] = [[] for _ in inst]
-    frames_to_do = range(F) if (animate or morph) else range(0)
-    static = not animate  # the shown pose and the blended matrices are the rest's every frame
-    cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    for f in frames_to_do:
+    posed = [_Posed(ins, rest_world, moved, js, ibms) for ins in inst]
+    for f in range(F):
         for i, ins in enumerate(inst):
-            if static and i in cache:
-                shown, blend = cache[i]
-            else:
-                shown, blend = _shown(ins, world[f], js, ibms)
-                if static:
-                    cache[i] = (shown, blend)
+            shown = posed[i].shown(world[f])
             diff = positions[f, ins.start : ins.stop] - shown
             dist = np.sqrt(np.einsum("vi,vi->v", diff, diff))
             if not morph:
                 err = max(err, float(dist.max(initial=0.0)))
                 continue
             rows = np.flatnonzero(dist > floor)
-            err = max(err, float(np.delete(dist, rows).max(initial=0.0)))
-            lin = blend[rows, :, :3] if blend.ndim == 3 else np.broadcast_to(blend[:3, :3], (len(rows), 3, 3))
-            inv = _inv3(lin)
+            dist[rows] = 0.0
+            err = max(err, float(dist.max(initial=0.0)))
+            lin, inv = posed[i].linear(rows)
             d = np.einsum("vij,vj->vi", inv, diff[rows])
-            nd = None
             if ins.normals is not None:
                 tn = np.einsum("vij,vj->vi", inv, normals[f, ins.start : ins.stop][rows])
                 tn /= np.maximum(np.linalg.norm(tn, axis=1, keepdims=True), 1e-300)
-                nd = tn - ins.normals[rows]
-            local_d[i].append((rows, np.concatenate([d, nd], axis=1) if nd is not None else d))
+                d = np.concatenate([d, tn - ins.normals[rows]], axis=1)
+            local_d[i].append((rows, d))
             lin_of[i].append(lin)
 
     n_targets = 0
     if morph:
         targets, weights, merr, size_notes = _targets(
-            inst, local_d, lin_of, F, packed, tolerance, max_targets, diag, quantize, encoding
+            inst, local_d, lin_of, F, packed, tolerance, max_targets, diag, quantize, encoding, floor
         )
         err = max(err, merr)
         w.notes += size_notes
@@ -551,17 +563,70 @@ def _joint_channels(
     return _trs_matrix(shown_t, shown_q, shown_s)
 
 
-def _shown(ins: _Instance, world: np.ndarray, js: dict, ibms: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """World positions a viewer shows for an instance with node transforms ``world`` (N, 4, 4).
+class _Posed:
+    """What a viewer shows of one instance per frame, recomputing only what the take moves.
 
-    Also the blend: (V, 3, 4) blended skin matrices, or the node's (4, 4) world matrix.
+    Skinned: rows influenced (with weight) by a moved joint are re-blended each frame, the
+    others keep the rest blend; unskinned: the node's world matrix.
     """
-    if ins.skin is not None and ins.joints is not None and ins.weights is not None:
-        jl = js["skins"][ins.skin]["joints"]
-        b = blend_matrices(world[jl] @ ibms[ins.skin], ins.joints, ins.weights)
-        return np.einsum("vij,vj->vi", b[:, :, :3], ins.base) + b[:, :, 3], b
-    m = world[ins.node]
-    return ins.base @ m[:3, :3].T + m[:3, 3], m
+
+    def __init__(self, ins: _Instance, rest_world: np.ndarray, moved: np.ndarray, js: dict, ibms: dict) -> None:
+        self.ins = ins
+        V = ins.stop - ins.start
+        if ins.skin is not None and ins.joints is not None and ins.weights is not None:
+            self.jl = np.asarray(js["skins"][ins.skin]["joints"], dtype=np.int64)
+            self.ibm = ibms[ins.skin]
+            self.blend0 = blend_matrices(rest_world[self.jl] @ self.ibm, ins.joints, ins.weights)
+            self.shown0 = self._apply(self.blend0, ins.base)
+            self.active = np.flatnonzero(np.any(moved[self.jl][ins.joints] & (ins.weights > 0), axis=1))
+            self.slot = np.full(V, -1, dtype=np.int64)
+            self.slot[self.active] = np.arange(len(self.active))
+            self.skinned = True
+        else:
+            self.skinned = False
+            self.node_moves = bool(moved[ins.node])
+            self.shown0 = self._rigid(rest_world[ins.node])
+        self.inv0: np.ndarray | None = None
+        self.blend: np.ndarray | None = None
+        self.m = rest_world[ins.node]
+
+    @staticmethod
+    def _apply(b: np.ndarray, p: np.ndarray) -> np.ndarray:
+        return np.einsum("vij,vj->vi", b[:, :, :3], p) + b[:, :, 3]
+
+    def _rigid(self, m: np.ndarray) -> np.ndarray:
+        return self.ins.base @ m[:3, :3].T + m[:3, 3]
+
+    def shown(self, world: np.ndarray) -> np.ndarray:
+        """(V, 3) world positions under node transforms ``world`` (N, 4, 4)."""
+        ins = self.ins
+        if not self.skinned:
+            self.m = world[ins.node]
+            return self._rigid(self.m) if self.node_moves else self.shown0
+        if not len(self.active):
+            return self.shown0
+        assert ins.joints is not None and ins.weights is not None
+        a = self.active
+        self.blend = blend_matrices(world[self.jl] @ self.ibm, ins.joints[a], ins.weights[a])
+        out = self.shown0.copy()
+        out[a] = self._apply(self.blend, ins.base[a])
+        return out
+
+    def linear(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Blended linear skin matrices (R, 3, 3) of ``rows`` at the last :meth:`shown`, and their inverses."""
+        if not self.skinned:
+            lin = np.broadcast_to(self.m[:3, :3], (len(rows), 3, 3))
+            return lin, np.broadcast_to(_inv3(self.m[:3, :3]), (len(rows), 3, 3))
+        if self.inv0 is None:
+            self.inv0 = _inv3(self.blend0[:, :, :3])
+        lin = self.blend0[rows, :, :3]
+        inv = self.inv0[rows]
+        at = self.slot[rows]
+        sel = at >= 0
+        if sel.any() and self.blend is not None:
+            lin[sel] = self.blend[at[sel], :, :3]
+            inv[sel] = _inv3(lin[sel])
+        return lin, inv
 
 
 _Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # rows, position values, normal values
@@ -578,6 +643,7 @@ def _targets(
     diag: float,
     quantize: bool,
     encoding: str,
+    floor: float,
 ) -> tuple[list[list[_Delta]], np.ndarray, float, list[str]]:
     """Per instance and target the stored (rows, position values, normal values); weights (F, K); error; notes.
 
@@ -643,7 +709,7 @@ def _targets(
     comp = compress_displacements(D, tolerance * diag / smax, max_targets, what=encoding, unit=diag / smax, extra=1)
     T = np.concatenate([comp.offset[None], comp.targets])
     W = np.concatenate([np.ones((F, 1)), comp.weights], axis=1)
-    if not np.any(np.abs(comp.offset) > CORRECTIVE_FLOOR * diag / smax):  # nothing shared: no offset target
+    if not np.any(np.abs(comp.offset) > floor / smax):  # nothing shared: no offset target
         T, W = T[1:], W[:, 1:]
     X = np.concatenate([np.ones((F, 1)), W], axis=1)
     nfit = (np.linalg.pinv(X) @ Nd.reshape(F, 3 * U)).reshape(-1, U, 3)
@@ -671,10 +737,14 @@ def _targets(
         v, deq[k] = _store(T[k], quantize)
         stored.append(v)
     err = 0.0
+    flat = deq.reshape(len(deq), 3 * U)
+    step = 16
     for f in range(F):
-        recon = np.tensordot(w32[f].astype(np.float64), deq, axes=(0, 0))  # (U, 3)
+        if f % step == 0:  # the reconstructions of a block of frames, one matrix product
+            block = (w32[f : f + step].astype(np.float64) @ flat).reshape(-1, U, 3)
+        recon = block[f % step]
         miss = recon - exact[f]
-        bound = CORRECTIVE_FLOOR * diag + smax * np.sqrt(np.einsum("vi,vi->v", recon, recon))
+        bound = floor + smax * np.sqrt(np.einsum("vi,vi->v", recon, recon))
         done = np.zeros(U, dtype=bool)
         for i in range(len(inst)):
             rows, _ = local_d[i][f]
@@ -771,6 +841,8 @@ def _attach(
             prim["targets"] = prim.get("targets", []) + new
             if "TANGENT" in prim["attributes"]:
                 prim["attributes"].pop("TANGENT")
+                for t in prim["targets"]:
+                    t.pop("TANGENT", None)
                 w.notes.append(
                     f"meshes[{m}].primitives[{p}]: TANGENT dropped (morph correctives would leave it stale; "
                     "viewers compute tangents from the normals and UVs)"

@@ -765,6 +765,6 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         "[bake]",
         _comment("fps = 30", "frames per second of the baked animation"),
         _comment("# duration = 3.0", "default: the longest track"),
-        _comment('encoding = "morph"', '"morph" | "pca" | "skin"'),
+        _comment('encoding = "auto"', '"auto" (= "skin": own skeleton) | "skin+morph" (exact) | "morph" | "pca"'),
     ]
     return "\n".join(lines) + "\n"
