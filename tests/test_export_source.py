@@ -274,7 +274,8 @@ def test_extensions_and_extras_pass_through(tmp_path):
     save_character(path, skinned_tentacle())
     js = json.loads(path.read_text())
     js["extensionsUsed"] = ["KHR_materials_emissive_strength"]
-    js["materials"] = [{"name": "glow", "emissiveFactor": [1.0, 0.5, 0.0], "extensions": {"KHR_materials_emissive_strength": {"emissiveStrength": 2.0}}}]
+    glow = {"KHR_materials_emissive_strength": {"emissiveStrength": 2.0}}
+    js["materials"] = [{"name": "glow", "emissiveFactor": [1.0, 0.5, 0.0], "extensions": glow}]
     js["meshes"][0]["primitives"][0]["material"] = 0
     js["asset"]["extras"] = {"author": "someone"}
     js["nodes"][0]["extras"] = {"tag": 7}
