@@ -6,18 +6,18 @@ copies that document — every node, mesh, material, texture, camera, animation,
 and the asset's copyright — and adds the take as one new named animation, the first (the
 one viewers play by default; the file's own clips follow, unchanged):
 
-``skin``        rotation (and where needed translation and scale) channels on the file's
-                own joint nodes, from the rig's posed skeleton; every other joint follows
-                through the hierarchy, so the same nodes, names, inverse bind matrices and
-                skin weights play the take. The deformer's own shape is approximated by the
-                character's skinning; the error is measured and reported.
-``skin+morph``  the same skeleton animation plus morph-target correctives: at each frame and
-                vertex, the difference between the exact frame and what glTF skinning of the
-                animated skeleton shows, brought into the mesh's bind space by the inverse
-                of the vertex's blended skin matrix (glTF applies morphs before skinning).
-                One sparse target per frame (exact), or compressed (``compress=True``).
-``morph``       no skeleton channels: the correctives against the rest pose, one per frame.
-``pca``         the ``morph`` correctives compressed to K targets within the error bound.
+- ``skin``: rotation (and where needed translation and scale) channels on the file's own
+  joint nodes, from the rig's posed skeleton; every other joint follows through the
+  hierarchy, so the same nodes, names, inverse bind matrices and skin weights play the
+  take. The deformer's own shape is approximated by the character's skinning; the error
+  is measured and reported.
+- ``skin+morph``: the same skeleton animation plus morph-target correctives: at each
+  frame and vertex, the difference between the exact frame and what glTF skinning of the
+  animated skeleton shows, brought into the mesh's bind space by the inverse of the
+  vertex's blended skin matrix (glTF applies morphs before skinning). One sparse target
+  per frame (exact), or compressed (``compress=True``).
+- ``morph``: no skeleton channels; the correctives against the rest pose, one per frame.
+- ``pca``: the ``morph`` correctives compressed to K targets within the error bound.
 
 Meshes nothing moves keep their bytes; a mesh that receives targets keeps its attributes
 (TANGENT is dropped with a note: the correctives would leave it stale), and the file's
@@ -44,7 +44,7 @@ from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import Document, write_gltf
 from rigkit.gltf.encodings import as_float32, compress_displacements, size_note, target_bytes
 from rigkit.gltf.load import Source, node_graph, node_matrix
-from rigkit.gltf.skinning import blend_matrices, compact_influences
+from rigkit.gltf.skinning import blend_matrices, compact_influences, inverse3
 from rigkit.gltf.uris import load_uri
 from rigkit.model import Character
 
@@ -116,17 +116,13 @@ def _trs_matrix(t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
 
 
 def _inv3(a: np.ndarray) -> np.ndarray:
-    """Inverses of (..., 3, 3) matrices by the adjugate (many small ones: far faster than LAPACK)."""
-    c0 = np.cross(a[..., 1, :], a[..., 2, :])
-    c1 = np.cross(a[..., 2, :], a[..., 0, :])
-    c2 = np.cross(a[..., 0, :], a[..., 1, :])
-    det = np.einsum("...i,...i->...", a[..., 0, :], c0)
-    tiny = np.abs(det) < 1e-300
-    if np.any(tiny):
+    """Inverses of (..., 3, 3) matrices; ExportError for a singular one (no bind space to express a correction in)."""
+    inv, det = inverse3(a)
+    if np.any(np.abs(det) < 1e-300):
         raise ExportError(
             "a vertex's blended skin matrix is singular; its correction cannot be expressed in bind space"
         )
-    return np.stack([c0, c1, c2], axis=-1) / det[..., None, None]
+    return inv.reshape(np.shape(a))
 
 
 def _topological(parent: np.ndarray) -> list[int]:

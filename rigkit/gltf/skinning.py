@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from rigkit.jit import kernel
+
 
 def compact_influences(joints: np.ndarray, weights: np.ndarray, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Merge repeated joints per vertex, sort by weight (largest first), keep the ``k`` largest.
@@ -85,11 +87,69 @@ def blend_matrices(matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray
     >>> blend_matrices(m, np.array([[0, 1]]), np.array([[0.5, 0.5]]))[0, :, 3].tolist()
     [1.0, 1.0, 1.0]
     """
-    m = np.asarray(matrices, dtype=np.float64)[:, :3, :]
-    out = np.zeros((len(joints), 3, 4))
-    for c in range(joints.shape[1]):
-        out += weights[:, c, None, None] * m[joints[:, c]]
+    m = np.ascontiguousarray(np.asarray(matrices, dtype=np.float64)[:, :3, :])
+    j = np.ascontiguousarray(joints, dtype=np.int64)
+    w = np.ascontiguousarray(weights, dtype=np.float64)
+    return _blend(m, j, w)
+
+
+@kernel
+def _blend(m: np.ndarray, joints: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    # One pass per vertex, influences in slot order (the order numpy summed them in before).
+    V, k = joints.shape
+    out = np.zeros((V, 3, 4))
+    for v in range(V):
+        for c in range(k):
+            w = weights[v, c]
+            if w == 0.0:
+                continue
+            mj = m[joints[v, c]]
+            for r in range(3):
+                for q in range(4):
+                    out[v, r, q] += w * mj[r, q]
     return out
+
+
+def inverse3(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Inverses of (N, 3, 3) matrices by the adjugate, and their determinants.
+
+    Many small matrices at once (a vertex's blended skin matrix per frame): one compiled
+    pass, far faster than a batched LAPACK call. A singular matrix gives a determinant of 0
+    and an inverse of zeros (the caller decides).
+
+    Examples
+    --------
+    >>> inv, det = inverse3(np.diag([2.0, 4.0, 0.5])[None])
+    >>> np.diag(inv[0]).tolist(), det.tolist()
+    ([0.5, 0.25, 2.0], [4.0])
+    """
+    return _inverse3(np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3, 3))
+
+
+@kernel
+def _inverse3(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = a.shape[0]
+    inv = np.zeros((n, 3, 3))
+    det = np.zeros(n)
+    for i in range(n):
+        x = a[i]
+        c00 = x[1, 1] * x[2, 2] - x[1, 2] * x[2, 1]
+        c01 = x[1, 2] * x[2, 0] - x[1, 0] * x[2, 2]
+        c02 = x[1, 0] * x[2, 1] - x[1, 1] * x[2, 0]
+        d = x[0, 0] * c00 + x[0, 1] * c01 + x[0, 2] * c02
+        det[i] = d
+        if d == 0.0:
+            continue
+        inv[i, 0, 0] = c00 / d
+        inv[i, 1, 0] = c01 / d
+        inv[i, 2, 0] = c02 / d
+        inv[i, 0, 1] = (x[0, 2] * x[2, 1] - x[0, 1] * x[2, 2]) / d
+        inv[i, 1, 1] = (x[0, 0] * x[2, 2] - x[0, 2] * x[2, 0]) / d
+        inv[i, 2, 1] = (x[0, 1] * x[2, 0] - x[0, 0] * x[2, 1]) / d
+        inv[i, 0, 2] = (x[0, 1] * x[1, 2] - x[0, 2] * x[1, 1]) / d
+        inv[i, 1, 2] = (x[0, 2] * x[1, 0] - x[0, 0] * x[1, 2]) / d
+        inv[i, 2, 2] = (x[0, 0] * x[1, 1] - x[0, 1] * x[1, 0]) / d
+    return inv, det
 
 
 def skin_points(
