@@ -37,21 +37,27 @@ def baked(request, tmp_path_factory):
     return name, rig, rig.bake(fps=8)
 
 
-@pytest.mark.parametrize("encoding", ["morph", "pca", "skin"])
+@pytest.mark.parametrize("encoding", ["morph", "pca", "skin", "skin+morph"])
 def test_threejs_plays_rigkits_exports_as_baked(baked, encoding, tmp_path):
     name, rig, frames = baked
     out = tmp_path / f"{encoding}.glb"
-    report = rig.export(out, frames, encoding=encoding)
-    played = play(out, frames.times)
-    assert [c["name"] for c in played.clips] == ["rigkit"]
-    assert played.clips[0]["duration"] == pytest.approx(frames.times[-1], abs=1e-6)
+    # pca at the rig's own bound may need more than 8 targets; it then refuses (tested with
+    # the export): here the bound is raised so that the file plays within what it reports
+    options = {"tolerance": 1e-3, "max_targets": 32} if encoding == "pca" else {}
+    report = rig.export(out, frames, encoding=encoding, **options)
+    # the export keeps the character's own clips and adds the take as its own animation
+    names = [c["name"] for c in play(out, frames.times[:1], clip=-1).clips]
+    assert names.count("rigkit") == 1, names
+    take = names.index("rigkit")
+    played = play(out, frames.times, clip=take)
+    assert played.clips[take]["duration"] == pytest.approx(frames.times[-1], abs=1e-6)
     assert played.positions.shape == frames.positions.shape
     diag = rig.character.diagonal
     gap = float(np.linalg.norm(played.positions - frames.positions, axis=2).max())
     moved = float(np.linalg.norm(frames.positions - rig.character.vertices, axis=2).max())
     assert moved > 1e-2 * diag, name  # the take really moves the mesh
-    if encoding == "morph":
-        assert gap <= 1e-5 * diag, (name, gap / diag)
+    if encoding in ("morph", "skin+morph"):
+        assert gap <= 1e-5 * diag, (name, encoding, gap / diag)
     else:
         # the report is what a conformant viewer shows from the stored values: three.js is one
         assert gap <= report.max_error + 1e-6 * diag, (name, encoding, gap / diag, report.relative_error)
