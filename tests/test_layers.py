@@ -41,8 +41,8 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("rigkit.creature", "rigkit.shapes", "rigkit.gltf"),
     # 4: the rig: a chain, a fit and a deformer on one character.
     ("rigkit.rig",),
-    # 5: the preview window and the offscreen renderer.
-    ("rigkit.viewer",),
+    # 5: the preview window and the offscreen renderer; batch bakes (a pool or a Dask cluster).
+    ("rigkit.viewer", "rigkit.batch"),
     # 6: the command line.
     ("rigkit.cli", "rigkit.__main__"),
 )
@@ -55,7 +55,7 @@ TOP = len(LAYERS)
 PACKAGES = ("rigkit", "ik", "skins")
 
 # Each must import first, alone, in a new interpreter.
-FACADES = ("ik", "skins", "rigkit", "rigkit.rig", "rigkit.gltf", "rigkit.cli")
+FACADES = ("ik", "skins", "rigkit", "rigkit.rig", "rigkit.gltf", "rigkit.cli", "rigkit.batch")
 
 
 def layer_of(module: str) -> int | None:

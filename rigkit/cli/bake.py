@@ -3,21 +3,19 @@
 from __future__ import annotations
 
 import argparse
-import io
 import os
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from rigkit.atomic import signals_clean_up, transaction
+from rigkit.atomic import signals_clean_up
 from rigkit.errors import InputError
 from rigkit.gltf.container import unrelated_sidecar
 from rigkit.gltf.validator import find_validator
 from rigkit.gltf.validator import validate as run_validator
 from rigkit.rig import Rig
+from rigkit.rig.bake import bake_to_files
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -162,22 +160,17 @@ def bake_and_export(rig: Rig, args: argparse.Namespace) -> dict[str, Any]:
     encoding = args.encoding or rig.spec.encoding
     # One transaction: the glTF file(s) and the frames are committed together, after all are
     # complete; SIGTERM and SIGHUP unwind like Ctrl-C, so no temporary stays behind.
-    with signals_clean_up(), transaction() as tx:
-        frames = rig.bake(fps=args.fps, duration=args.duration, progress=Progress("baking", not args.quiet))
-        t0 = time.perf_counter()
-        report = rig.export(args.out, frames, encoding=encoding)
-        if args.save_frames:
-            buf = io.BytesIO()
-            np.savez(
-                buf,
-                times=frames.times,
-                positions=frames.positions.astype(np.float32),
-                chains=np.array(frames.chains),
-                targets=frames.targets,
-            )
-            tx.write(args.save_frames, buf.getbuffer())
-    export_s = time.perf_counter() - t0
-    return {"frames": frames, "report": report, "export_s": export_s, "encoding": encoding}
+    with signals_clean_up():
+        take = bake_to_files(
+            rig,
+            args.out,
+            fps=args.fps,
+            duration=args.duration,
+            encoding=encoding,
+            save_frames=args.save_frames,
+            progress=Progress("baking", not args.quiet),
+        )
+    return {"frames": take.frames, "report": take.report, "export_s": take.export_seconds, "encoding": encoding}
 
 
 def print_summary(rig: Rig, result: dict[str, Any], *, validate: bool = True) -> int:

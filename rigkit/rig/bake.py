@@ -7,8 +7,10 @@ glTF encodings (:mod:`rigkit.gltf.export`). Both are functions over the rig's pu
 
 from __future__ import annotations
 
+import io
 import os
 import time
+import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -16,6 +18,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from rigkit.algebra import Motor
+from rigkit.atomic import transaction
 from rigkit.errors import RigError
 from rigkit.gltf import ExportReport, export_animation
 from rigkit.rig.track import Track
@@ -318,4 +321,143 @@ def export(
     )
 
 
-__all__ = ["MAX_BYTES", "MAX_FRAMES", "Frames", "bake", "export", "frame_times", "skin_frames"]
+def frames_npz(frames: Frames) -> bytes:
+    """The exact frames as ``.npz`` bytes (what ``rigkit bake --save-frames`` writes).
+
+    The archive holds ``times`` (F,), ``positions`` (F, V, 3) float32, ``chains`` (C,) and
+    ``targets`` (F, C, 3). Its bytes depend on the frames only: ``numpy.savez`` stamps each
+    member with the current time, which would make two bakes of one take differ, so every
+    member here carries the zip format's earliest date instead.
+
+    Parameters
+    ----------
+    frames : Frames
+        Baked frames.
+
+    Returns
+    -------
+    bytes
+        An uncompressed ``.npz`` archive that ``numpy.load`` reads.
+
+    Examples
+    --------
+    >>> import io
+    >>> from rigkit.rig import Rig, RigSpec, Track
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> frames = bake(rig, Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]]), fps=10)
+    >>> data = np.load(io.BytesIO(frames_npz(frames)))
+    >>> sorted(data.files), data["positions"].shape, frames_npz(frames) == frames_npz(frames)
+    (['chains', 'positions', 'targets', 'times'], (3, 768, 3), True)
+    """
+    members = {
+        "times": frames.times,
+        "positions": frames.positions.astype(np.float32),
+        "chains": np.array(frames.chains),
+        "targets": frames.targets,
+    }
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as zf:
+        for name, array in members.items():
+            info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+            member = io.BytesIO()
+            np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+            zf.writestr(info, member.getvalue())
+    return buf.getvalue()
+
+
+@dataclass(frozen=True, eq=False)
+class Take:
+    """One take baked and written by :func:`bake_to_files`.
+
+    ``frames`` the baked frames, ``report`` the export's report, ``bake_seconds`` and
+    ``export_seconds`` the wall time of each step (the export's includes the frames file).
+
+    Examples
+    --------
+    >>> Take.__dataclass_fields__.keys()
+    dict_keys(['frames', 'report', 'bake_seconds', 'export_seconds'])
+    """
+
+    frames: Frames
+    report: ExportReport
+    bake_seconds: float
+    export_seconds: float
+
+
+def bake_to_files(
+    rig: Rig,
+    out: str | os.PathLike,
+    *,
+    tracks: Track | Mapping[str, Track] | None = None,
+    fps: float | None = None,
+    duration: float | None = None,
+    encoding: str | None = None,
+    save_frames: str | os.PathLike | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> Take:
+    """Bake a take and write its glTF (and its frames), all committed together.
+
+    What ``rigkit bake`` and every job of ``rigkit batch`` do: :func:`bake`, :func:`export`
+    to ``out`` and, when asked, :func:`frames_npz` to ``save_frames``, in one
+    :func:`rigkit.atomic.transaction`, so a failure or an interruption at any point leaves
+    every existing output untouched and no partial file.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig.
+    out : str or os.PathLike
+        The ``.glb`` or ``.gltf`` file to write.
+    tracks : Track or dict of str to Track, optional
+        The tracks (default: the rig's own, :meth:`Rig.tracks`).
+    fps, duration : float, optional
+        As for :func:`bake` (default: the rig file's).
+    encoding : str, optional
+        As for :func:`export` (default: the rig file's).
+    save_frames : str or os.PathLike, optional
+        Also write the exact frames there (``.npz``).
+    progress : callable, optional
+        Called with (frames done, frames in all) after each frame.
+
+    Returns
+    -------
+    Take
+        The frames, the export report and the timings.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from rigkit.rig import Rig, RigSpec, Track
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> folder = tempfile.mkdtemp()
+    >>> take = bake_to_files(
+    ...     rig, os.path.join(folder, "take.glb"), tracks=Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]]),
+    ...     fps=10, save_frames=os.path.join(folder, "take.npz"))
+    >>> sorted(os.listdir(folder)), take.report.frames
+    (['take.glb', 'take.npz'], 3)
+    """
+    with transaction() as tx:
+        t0 = time.perf_counter()
+        frames = bake(rig, tracks, fps=fps, duration=duration, progress=progress)
+        t1 = time.perf_counter()
+        report = export(rig, out, frames, encoding=encoding)
+        if save_frames is not None:
+            tx.write(save_frames, frames_npz(frames))
+        t2 = time.perf_counter()
+    return Take(frames, report, t1 - t0, t2 - t1)
+
+
+__all__ = [
+    "MAX_BYTES",
+    "MAX_FRAMES",
+    "Frames",
+    "Take",
+    "bake",
+    "bake_to_files",
+    "export",
+    "frame_times",
+    "frames_npz",
+    "skin_frames",
+]

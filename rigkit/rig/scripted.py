@@ -6,7 +6,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from rigkit.errors import RigError
 from rigkit.rig.binding import ChainBinding
+from rigkit.rig.spec import ChainSpec
 from rigkit.rig.track import Track
 
 #: the scripted track's keys: offsets in units of the chain's length, along the chain back
@@ -75,13 +77,17 @@ def scripted_track(binding: ChainBinding, scale: float = 1.0) -> Track:
     return Track(_SCRIPT_TIMES.copy(), targets, "cubic")
 
 
-def default_tracks(bindings: Sequence[ChainBinding]) -> dict[str, Track]:
+def default_tracks(bindings: Sequence[ChainBinding], chains: Sequence[ChainSpec] | None = None) -> dict[str, Track]:
     """Each chain's track: the rig file's when it has one, else :func:`scripted_track`.
 
     Parameters
     ----------
     bindings : sequence of ChainBinding
         The chains.
+    chains : sequence of ChainSpec, optional
+        Read the tracks from these chain specs (one per binding, in order) instead of the
+        bindings' own: the takes of another rig file whose chains are bound the same way
+        (``rigkit batch`` reuses one built rig for every take of a character).
 
     Returns
     -------
@@ -97,9 +103,11 @@ def default_tracks(bindings: Sequence[ChainBinding]) -> dict[str, Track]:
     >>> list(tracks), tracks["chain"].duration
     (['chain'], 4.0)
     """
+    if chains is not None and len(chains) != len(bindings):
+        raise RigError(f"{len(chains)} chain specs given for {len(bindings)} chains")
     out = {}
-    for b in bindings:
-        t = b.spec.track
+    for i, b in enumerate(bindings):
+        t = (b.spec if chains is None else chains[i]).track
         out[b.name] = t.track(b.rest_effector, f"chain {b.name!r} track") if t is not None else scripted_track(b)
     return out
 

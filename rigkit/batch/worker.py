@@ -1,0 +1,280 @@
+"""What a worker process does with one job: build (or reuse) the rig, bake, write, hash.
+
+:func:`execute` runs in any process (a pool worker, a Dask worker, this one) and never raises
+for a job's own failure: a bad character or rig file, an export error, a ``MemoryError``
+under ``--max-memory`` all become a failed :class:`Result` with rigkit's one-line error.
+
+Built rigs are kept in a small per-process LRU (:data:`RIG_CACHE_SIZE`) keyed by the
+character's sha256 and the rig file's chains with their tracks and bake settings left out:
+every take of one character on one set of chains (welding, harmonic fields, factorizations)
+is built once per worker, however many rig files hold its takes.
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import os
+import resource
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from rigkit.batch.jobs import Job, sha256_file
+from rigkit.errors import RigkitError
+from rigkit.gltf import load_character
+from rigkit.rig import Rig, RigSpec
+from rigkit.rig.bake import bake_to_files
+from rigkit.rig.scripted import default_tracks
+
+#: how many built rigs each worker process keeps
+RIG_CACHE_SIZE = 4
+
+_cache: collections.OrderedDict[tuple[str, str, str | None], Rig] = collections.OrderedDict()
+_cache_lock = threading.Lock()
+_rig_locks: dict[tuple[str, str, str | None], threading.Lock] = {}
+
+
+@dataclass
+class Result:
+    """What became of one job.
+
+    ``status`` is ``"done"`` or ``"failed"`` (the batch adds ``"skipped"``); ``error`` the
+    one-line reason of a failure and ``kind`` its class (``"input"`` for rigkit's own
+    errors, which a rerun with the same inputs would repeat; ``"memory"``, ``"timeout"``,
+    ``"worker"``, ``"os"`` otherwise); ``outputs`` maps each written file to its size and
+    sha256; ``report`` the export's figures; ``timings`` seconds per step; ``rig_cached``
+    whether the built rig came from the worker's cache; ``worker`` the process that ran it.
+
+    Examples
+    --------
+    >>> Result("hero/walk", "failed", error="hero.glb: not a glTF file", kind="input").status
+    'failed'
+    """
+
+    id: str
+    status: str
+    error: str | None = None
+    kind: str | None = None
+    outputs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    report: dict[str, Any] = field(default_factory=dict)
+    timings: dict[str, float] = field(default_factory=dict)
+    rig_cached: bool = False
+    worker: str = ""
+    attempts: int = 1
+
+    def as_dict(self) -> dict[str, Any]:
+        """The result as plain JSON values."""
+        return dataclasses.asdict(self)
+
+
+def rig_key(character_sha: str, spec: RigSpec, deformer: str | None) -> tuple[str, str, str | None]:
+    """The cache key of a built rig: what its construction depends on, and nothing else.
+
+    The tracks and the bake settings (fps, duration, encoding) do not change how chains are
+    bound to the character, so two rig files that differ only there share one built rig.
+
+    Parameters
+    ----------
+    character_sha : str
+        The character file's sha256.
+    spec : RigSpec
+        The rig file's spec.
+    deformer : str or None
+        The deformer override.
+
+    Returns
+    -------
+    tuple
+        (character sha256, the spec's chains as TOML without tracks, deformer).
+
+    Examples
+    --------
+    >>> from rigkit.rig import RigSpec, TrackSpec
+    >>> a = RigSpec.single(root="t0", tip="t6")
+    >>> b = a.with_(fps=12.0)
+    >>> c = RigSpec.single(root="t0", tip="t5")
+    >>> rig_key("f00", a, None) == rig_key("f00", b, None), rig_key("f00", a, None) == rig_key("f00", c, None)
+    (True, False)
+    """
+    chains = tuple(dataclasses.replace(c, track=None) for c in spec.chains)
+    bare = dataclasses.replace(
+        spec, chains=chains, fps=30.0, duration=None, encoding="morph", character=None, source=None
+    )
+    return character_sha, bare.to_toml(), deformer
+
+
+def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool]:
+    """The built rig of a job's character and chains, from this process's cache when it is there.
+
+    Two threads of one process (a Dask worker) that need the same rig build it once.
+
+    Parameters
+    ----------
+    job : Job
+        The job (its character path and inputs' hashes).
+    spec : RigSpec
+        Its rig file, read.
+
+    Returns
+    -------
+    tuple of (Rig, bool)
+        The rig and whether it came from the cache.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from rigkit.gltf import save_character
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> from rigkit.batch.jobs import expand
+    >>> folder = tempfile.mkdtemp()
+    >>> _ = save_character(os.path.join(folder, "t.glb"), skinned_tentacle())
+    >>> for take, fps in (("a", 10.0), ("b", 20.0)):
+    ...     RigSpec.single(root="t0", tip="t6", keys=4, fps=fps).save(os.path.join(folder, take + ".rig.toml"))
+    >>> group = {"characters": ["t.glb"], "rigs": ["a.rig.toml", "b.rig.toml"]}
+    >>> a, b = expand([group], os.path.join(folder, "out"), root=folder)
+    >>> rig_a, hit_a = cached_rig(a, RigSpec.load(a.rig))
+    >>> rig_b, hit_b = cached_rig(b, RigSpec.load(b.rig))
+    >>> rig_a is rig_b, hit_a, hit_b
+    (True, False, True)
+    """
+    assert job.character is not None
+    key = rig_key(job.inputs.get(job.character) or sha256_file(job.character), spec, job.settings.get("deformer"))
+    with _cache_lock:
+        lock = _rig_locks.setdefault(key, threading.Lock())
+    with lock:
+        with _cache_lock:
+            if key in _cache:
+                _cache.move_to_end(key)
+                return _cache[key], True
+        rig = Rig(load_character(job.character), spec)
+        if job.settings.get("deformer"):
+            rig.set_deformer(job.settings["deformer"])
+        with _cache_lock:
+            _cache[key] = rig
+            while len(_cache) > RIG_CACHE_SIZE:
+                old, _ = _cache.popitem(last=False)
+                _rig_locks.pop(old, None)
+    return rig, False
+
+
+def output_info(paths: tuple[str, ...]) -> dict[str, dict[str, Any]]:
+    """Each file's size and sha256.
+
+    Parameters
+    ----------
+    paths : tuple of str
+        The files.
+
+    Returns
+    -------
+    dict
+        ``{path: {"bytes": int, "sha256": str}}``.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> path = os.path.join(tempfile.mkdtemp(), "a.bin")
+    >>> open(path, "wb").close()
+    >>> output_info((path,))[path]["bytes"]
+    0
+    """
+    return {p: {"bytes": os.path.getsize(p), "sha256": sha256_file(p)} for p in paths}
+
+
+def execute(job: Job) -> Result:
+    """Run one job here: its outputs are written atomically, its failure is its result.
+
+    Parameters
+    ----------
+    job : Job
+        The job.
+
+    Returns
+    -------
+    Result
+        ``done`` with the outputs' sizes and hashes, or ``failed`` with the one-line error.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from rigkit.gltf import save_character
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> from rigkit.batch.jobs import expand
+    >>> folder = tempfile.mkdtemp()
+    >>> _ = save_character(os.path.join(folder, "t.glb"), skinned_tentacle())
+    >>> RigSpec.single(root="t0", tip="t6", keys=4, duration=0.2, fps=10).save(os.path.join(folder, "r.rig.toml"))
+    >>> open(os.path.join(folder, "bad.glb"), "wb").close()
+    >>> group = {"characters": ["t.glb", "bad.glb"], "rigs": ["r.rig.toml"]}
+    >>> good, bad = expand([group], os.path.join(folder, "out"), root=folder)
+    >>> execute(good).status, execute(bad).status
+    ('done', 'failed')
+    """
+    t0 = time.perf_counter()
+    result = Result(job.id, "failed", worker=f"{os.uname().nodename}:{os.getpid()}")
+    try:
+        if job.error is not None:
+            raise _Known(job.error)
+        spec = RigSpec.load(job.rig)
+        if job.character is None:
+            raise _Known(f"{job.rig}: no character given")
+        rig, result.rig_cached = cached_rig(job, spec)
+        t1 = time.perf_counter()
+        s = job.settings
+        os.makedirs(os.path.dirname(job.out), exist_ok=True)
+        take = bake_to_files(
+            rig,
+            job.out,
+            tracks=default_tracks(rig.bindings, spec.chains),
+            fps=spec.fps if s.get("fps") is None else s["fps"],
+            duration=spec.duration if s.get("duration") is None else s["duration"],
+            encoding=s.get("encoding") or spec.encoding,
+            save_frames=job.frames,
+        )
+        r = take.report
+        result.report = {
+            "encoding": r.encoding,
+            "frames": r.frames,
+            "max_error": r.max_error,
+            "relative_error": r.relative_error,
+            "targets": r.targets,
+            "joints": r.joints,
+        }
+        result.timings = {"rig_s": t1 - t0, "bake_s": take.bake_seconds, "export_s": take.export_seconds}
+        result.outputs = output_info(job.outputs)
+        result.status = "done"
+    except (RigkitError, _Known) as exc:
+        result.error, result.kind = str(exc), "input"
+    except MemoryError:
+        result.error, result.kind = "ran out of memory (the --max-memory limit, or the machine's)", "memory"
+    except OSError as exc:
+        result.error, result.kind = f"{exc}", "os"
+    result.timings["total_s"] = time.perf_counter() - t0
+    return result
+
+
+class _Known(Exception):
+    """A failure known before the job ran (an unreadable input), reported as the job's error."""
+
+
+def limit_memory(max_bytes: int | None) -> None:
+    """Cap this process's address space (``RLIMIT_AS``) at ``max_bytes``; None leaves it.
+
+    Parameters
+    ----------
+    max_bytes : int or None
+        The limit in bytes.
+
+    Examples
+    --------
+    >>> limit_memory(None)  # no limit: nothing changes
+    """
+    if max_bytes is None:
+        return
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    cap = max_bytes if hard == resource.RLIM_INFINITY else min(max_bytes, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
+
+
+__all__ = ["RIG_CACHE_SIZE", "Result", "cached_rig", "execute", "limit_memory", "output_info", "rig_key"]
