@@ -200,7 +200,9 @@ class SplinePathDeformer:
         self._tol = float(tol)
         self._last_bound = 0.0
         self._cache: tuple[bytes, int, float, np.ndarray | None] | None = None
-        self._build_grid(max(int(cells), 1))
+        self._cells = max(int(cells), 1)
+        self._refined = False  # whether a pose refined the grid past the bound one
+        self._build_grid(self._cells)
 
     @classmethod
     def bind(
@@ -380,6 +382,34 @@ class SplinePathDeformer:
         True
         """
         return self._last_bound
+
+    def reset(self) -> None:
+        """Return to the fast path's grid as bound, forgetting the refinements poses asked for.
+
+        A pose whose error bound misses the tolerance refines the grid, and the finer grid
+        stays for the poses after it (they are usually alike), so a pose's float rounding can
+        depend on the poses before it. After ``reset`` the next poses are computed as by a
+        newly bound deformer; ``rigkit.rig.bake.bake`` resets before each bake, which makes a
+        bake's output a function of the rig and its tracks alone.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.algebra.motor import Motor
+        >>> p = np.array([[0.0, 0, 0], [0, 0, 1], [0, 0, 2]])
+        >>> rest = Motor.from_translation([[0, 0, 0], [0, 0, 2.0]])
+        >>> d = SplinePathDeformer.bind(p, p[:, 2] / 2, rest, cells=1)
+        >>> keys = Motor.from_rotvec([[0, 0, 0], [2.5, 0, 0]])
+        >>> first = d.pose(keys)
+        >>> d.reset()
+        >>> bool(np.array_equal(d.pose(keys), first))
+        True
+        """
+        self._cache = None
+        self._last_bound = 0.0
+        if self._refined:
+            self._build_grid(self._cells)
+            self._refined = False
 
     @property
     def tolerance(self) -> float:
@@ -761,6 +791,7 @@ class SplinePathDeformer:
                 self._last_bound = 0.0
                 return None
             self._build_grid(want)
+            self._refined = True
             mats = self._matrices(root, logs)
             bound = self._bound(mats)
             if bound > target:

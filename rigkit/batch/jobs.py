@@ -324,7 +324,7 @@ def expand(
     root = Path(root)
     out_dir = os.path.abspath(os.fspath(out))
     jobs: list[Job] = []
-    writers: dict[str, str] = {}
+    writers: dict[str, int] = {}
     for g, group in enumerate(groups):
         label = f"{where}: [[jobs]] {g}"
         if not isinstance(group, Mapping):
@@ -343,15 +343,18 @@ def expand(
         for character in characters if characters is not None else [None]:
             for rig in rigs:
                 jobs.append(_job(character, rig, job_settings, out_dir))
-    for job in jobs:
+    inputs = {p for job in jobs for p in job.inputs}
+    for k, job in enumerate(jobs):
         for path in job.outputs:
-            other = writers.setdefault(path, job.id)
-            if other != job.id or path in job.inputs:
+            other = writers.setdefault(path, k)
+            if other != k:
                 raise InputError(
-                    f"{where}: jobs {other} and {job.id} would both write {path}; give the characters or rig "
-                    "files distinct names"
-                    if other != job.id
-                    else f"{where}: job {job.id} would overwrite its input {path}; choose another output folder"
+                    f"{where}: jobs {jobs[other].character} × {jobs[other].rig} and {job.character} × {job.rig} "
+                    f"would both write {path}; give the characters or rig files distinct names"
+                )
+            if path in inputs:
+                raise InputError(
+                    f"{where}: job {job.id} would overwrite the input {path}; choose another output folder"
                 )
     return tuple(jobs)
 

@@ -36,6 +36,8 @@ from rigkit.batch.worker import Result, execute, limit_memory
 
 #: attempts a job gets when its worker dies under it
 MAX_ATTEMPTS = 2
+#: times a job is resubmitted after its executor broke, whatever the cause
+MAX_REQUEUES = 4
 
 _started: Any = None  # in a worker: the queue it reports started jobs on
 
@@ -62,6 +64,7 @@ class _Entry:
     pid: int | None = None
     started: float | None = None
     timed_out: bool = False
+    requeued: int = 0
     generation: int = 0
     history: list[str] = field(default_factory=list)
 
@@ -193,12 +196,17 @@ class WorkerPool:
                     error = f"its worker process died {entry.attempts} times (killed or out of memory)"
                     self._resolve(ticket, self._failed(entry, error, "worker"))
                     return
-            if self._closed:
-                self._resolve(ticket, self._failed(entry, "the batch was stopped", "worker"))
+            entry.requeued += 1
+            if self._closed or entry.requeued > MAX_REQUEUES:
+                # workers that die before they start anything (a --max-memory below what an
+                # interpreter needs) must not requeue a job for ever
+                error = "the batch was stopped" if self._closed else "the worker processes keep dying before they start"
+                self._resolve(ticket, self._failed(entry, error, "worker"))
                 return
             self._dispatch(ticket, entry)
 
     def _failed(self, entry: _Entry, error: str, kind: str) -> Result:
+        error = (error.strip().splitlines() or ["(no message)"])[0]  # the manifest keeps one line
         return Result(entry.job.id, "failed", error=error, kind=kind, attempts=entry.attempts + (kind == "timeout"))
 
     def _resolve(self, ticket: int, result: Result) -> None:

@@ -155,6 +155,7 @@ def bake(
     >>> bool(frames.errors.max() < 1e-3)
     True
     """
+    rig.reset_deformers()  # the frames depend on the rig and the tracks, not on earlier poses
     if tracks is None:
         chosen = rig.tracks()
     elif isinstance(tracks, Track):

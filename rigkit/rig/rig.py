@@ -47,6 +47,7 @@ from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.track import Track
 from skins.bases import Basis
+from skins.spline_path import SplinePathDeformer
 
 #: points drawn along each chain's posed centre line
 PATH_SAMPLES = 48
@@ -801,6 +802,29 @@ class Rig:
                     d = ChainDeformer.build(self.bindings[i], self.character, kind)
                     self._deformers[key] = d
         return d
+
+    def reset_deformers(self) -> None:
+        """Return every deformer built so far to its state when it was built.
+
+        The spline-path deformer refines its fast path's grid when a pose needs it and keeps
+        the finer grid (:meth:`skins.spline_path.SplinePathDeformer.reset`), so without this a
+        frame's rounding could depend on the frames posed before it. :func:`rigkit.rig.bake.bake`
+        calls it first: a bake is the same, to the bit, on a new rig and on one that has
+        posed other takes (``rigkit batch`` reuses one rig for every take of a character).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> track = Track([0.0, 0.3], [[2.0, 0.0, 0.0], [2.0, 0.4, 0.2]])
+        >>> first = rig.bake(track, fps=10).positions
+        >>> bool(np.array_equal(rig.bake(track, fps=10).positions, first))
+        True
+        """
+        for d in list(self._deformers.values()):
+            if isinstance(d.deformer, SplinePathDeformer):
+                d.deformer.reset()
 
     def fields(self) -> dict[str, np.ndarray]:
         """Scalar fields (V,) for heat maps, per chain.
