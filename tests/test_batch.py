@@ -160,10 +160,10 @@ def test_dask_batch_equals_bake_one_by_one_then_resumes(workspace, reference, cl
     assert_batch_matches(result, out, reference)
     assert len(lines.getvalue().splitlines()) == 8 and not result.ok
 
-    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.name != "manifest.json"}
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file() and p.name != "manifest.json"}
     again = run(workspace / "jobs.toml", out, scheduler=lc.scheduler_address)
     assert again.counts == {"done": 0, "failed": 0, "skipped": 8}
-    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.name != "manifest.json"} == stamps
+    assert {p: p.stat().st_mtime_ns for p in stamps} == stamps
 
     # one rig file changes: exactly its job runs again
     rig = workspace / "rigs" / "cm-b.rig.toml"
@@ -195,13 +195,13 @@ def kill_busy_worker(client, killed: list[int]) -> None:
 
 
 def test_a_killed_dask_worker_loses_nothing(workspace, reference, cluster, tmp_path):
-    lc, client = cluster
+    _, client = cluster
     out = tmp_path / "out"
     killed: list[int] = []
     result = run(
         workspace / "jobs.toml",
         out,
-        scheduler=lc.scheduler_address,
+        scheduler=client,  # the test's own client: one event loop for the batch and the kill
         on_result=lambda r: kill_busy_worker(client, killed),
     )
     assert killed

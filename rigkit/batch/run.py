@@ -222,15 +222,19 @@ def _dask(jobs: Sequence[Job], scheduler: Any, timeout: float | None, max_memory
             client.submit(dask_task, job, timeout, max_memory, key=f"rigkit-batch-{token}-{i}", pure=False): job
             for i, job in enumerate(jobs)
         }
-        for fut in distributed.as_completed(futures):
-            job = futures[fut]
-            try:
-                result: Result = fut.result()
-            except distributed.KilledWorker as exc:
-                result = Result(job.id, "failed", error=f"its Dask worker died running it ({exc})", kind="worker")
-            except Exception as exc:  # the task's own exception, re-raised here by Dask
-                result = Result(job.id, "failed", error=f"{type(exc).__name__}: {exc}", kind="worker")
-            yield result
+        # with_results: each result is fetched as its task ends, before a worker that dies
+        # later can take it down with it (the scheduler would run the job again)
+        for fut, value in distributed.as_completed(futures, with_results=True, raise_errors=False):
+            job = futures.pop(fut)
+            fut.release()
+            if fut.status == "error" and isinstance(value, tuple):  # (type, exception, traceback)
+                value = value[1]
+            if isinstance(value, Result):
+                yield value
+            elif isinstance(value, distributed.KilledWorker):
+                yield Result(job.id, "failed", error=f"its Dask worker died running it ({value})", kind="worker")
+            else:  # the task's own exception (Dask hands it back as the value)
+                yield Result(job.id, "failed", error=f"{type(value).__name__}: {value}", kind="worker")
     finally:
         if own:
             client.close()
