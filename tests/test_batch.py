@@ -23,7 +23,7 @@ import pytest
 
 from rigkit.batch import Job, expand, load_jobs, run
 from rigkit.batch.jobs import check_settings
-from rigkit.batch.worker import _cache, execute, rig_key
+from rigkit.batch.worker import clear_rig_cache, execute, rig_key
 from rigkit.cli import main
 from rigkit.errors import InputError
 from rigkit.rig import RigSpec, TrackSpec
@@ -279,6 +279,7 @@ print(sum(e.get("attempts", 1) > 1 for e in result.jobs.values()))
 
 
 def tentacle_jobs(tmp_path, **settings):
+    tmp_path.mkdir(parents=True, exist_ok=True)
     from rigkit.gltf import save_character
     from rigkit.shapes import skinned_tentacle
 
@@ -296,12 +297,12 @@ def test_takes_of_one_character_share_one_built_rig_and_the_same_bytes(tmp_path)
     assert rig_key(a.inputs[a.character], RigSpec.load(a.rig), None) == rig_key(
         b.inputs[b.character], RigSpec.load(b.rig), None
     )
-    _cache.clear()
+    clear_rig_cache()
     first = execute(a)
     shared = execute(b)  # the rig built for a, b's own track
     assert not first.rig_cached and shared.rig_cached and shared.status == "done"
     cached_bytes = {p: Path(p).read_bytes() for p in b.outputs}
-    _cache.clear()
+    clear_rig_cache()
     fresh = execute(b)
     assert not fresh.rig_cached
     assert {p: Path(p).read_bytes() for p in b.outputs} == cached_bytes
@@ -355,3 +356,21 @@ def test_a_rig_without_a_character_fails_its_job_only(tmp_path):
     assert isinstance(job, Job) and job.error and "no character" in job.error
     result = run([job], tmp_path / "out", workers=1)
     assert result.jobs[job.id]["status"] == "failed" and result.jobs[job.id]["error"] == job.error
+
+
+def test_dask_jobs_with_limits_run_in_a_child_of_the_worker(cluster, tmp_path):
+    """A Dask worker cannot stop a thread or keep a pool: with limits each job gets a child process."""
+    _, client = cluster
+    short, _ = tentacle_jobs(tmp_path / "a")
+    clear_rig_cache()
+    here = execute(short)
+    data = Path(short.out).read_bytes()
+    result = run([short], tmp_path / "a" / "out", scheduler=client, max_memory=8 << 30, force=True)
+    entry = result.jobs[short.id]
+    assert entry["status"] == "done" and entry["outputs"] == {
+        os.path.relpath(short.out, tmp_path / "a" / "out"): here.outputs[short.out]
+    }
+    assert Path(short.out).read_bytes() == data
+    (long,) = tentacle_jobs(tmp_path / "b", duration=60.0, fps=100.0)[:1]  # minutes of work
+    result = run([long], tmp_path / "b" / "out", scheduler=client, timeout=5.0)
+    assert result.jobs[long.id]["kind"] == "timeout" and not Path(long.out).exists()

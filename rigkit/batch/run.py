@@ -23,13 +23,11 @@ from rigkit._version import __version__
 from rigkit.atomic import remove_stale_temporaries, write_bytes_atomic
 from rigkit.batch.jobs import Job, JobsFile, load_jobs, sha256_file
 from rigkit.batch.pool import WorkerPool
-from rigkit.batch.worker import Result, execute
+from rigkit.batch.worker import Result, execute, execute_in_child
 from rigkit.errors import InputError
 
 MANIFEST = "manifest.json"
 MANIFEST_VERSION = 1
-
-_pools: dict[tuple[float | None, int | None], WorkerPool] = {}
 
 
 @dataclass(frozen=True)
@@ -170,9 +168,10 @@ def dask_task(job: Job, timeout: float | None, max_memory: int | None) -> Result
     """Run one job on a Dask worker (the function the scheduler is sent).
 
     Without limits the job runs in the worker's own process, whose rig cache the worker's
-    later jobs share. With ``timeout`` or ``max_memory`` it runs in a one-process
-    :class:`~rigkit.batch.pool.WorkerPool` that the worker keeps (a thread cannot be stopped,
-    and the limit must not apply to the Dask worker itself).
+    later jobs share. With ``timeout`` or ``max_memory`` it runs in a child process of its
+    own (:func:`~rigkit.batch.worker.execute_in_child`): a thread cannot be stopped, the
+    limit must not apply to the Dask worker itself, and a Dask worker is a daemonic process,
+    which may not keep a process pool.
 
     Parameters
     ----------
@@ -196,12 +195,7 @@ def dask_task(job: Job, timeout: float | None, max_memory: int | None) -> Result
     """
     if timeout is None and max_memory is None:
         return execute(job)
-    key = (timeout, max_memory)
-    pool = _pools.get(key)
-    if pool is None:
-        pool = _pools[key] = WorkerPool(1, timeout=timeout, max_memory=max_memory)
-    result: Result = pool.submit(job).result()
-    return result
+    return execute_in_child(job, timeout, max_memory)
 
 
 def _dask(jobs: Sequence[Job], scheduler: Any, timeout: float | None, max_memory: int | None) -> Generator[Result]:

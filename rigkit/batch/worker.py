@@ -15,7 +15,10 @@ from __future__ import annotations
 import collections
 import dataclasses
 import os
+import pickle
 import resource
+import subprocess
+import sys
 import threading
 import time
 from dataclasses import dataclass, field
@@ -130,6 +133,7 @@ def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool]:
     >>> from rigkit.batch.jobs import expand
     >>> folder = tempfile.mkdtemp()
     >>> _ = save_character(os.path.join(folder, "t.glb"), skinned_tentacle())
+    >>> clear_rig_cache()
     >>> for take, fps in (("a", 10.0), ("b", 20.0)):
     ...     RigSpec.single(root="t0", tip="t6", keys=4, fps=fps).save(os.path.join(folder, take + ".rig.toml"))
     >>> group = {"characters": ["t.glb"], "rigs": ["a.rig.toml", "b.rig.toml"]}
@@ -157,6 +161,18 @@ def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool]:
                 old, _ = _cache.popitem(last=False)
                 _rig_locks.pop(old, None)
     return rig, False
+
+
+def clear_rig_cache() -> None:
+    """Forget the rigs this process built (the next job of each character builds its rig again).
+
+    Examples
+    --------
+    >>> clear_rig_cache()
+    """
+    with _cache_lock:
+        _cache.clear()
+        _rig_locks.clear()
 
 
 def output_info(paths: tuple[str, ...]) -> dict[str, dict[str, Any]]:
@@ -277,4 +293,66 @@ def limit_memory(max_bytes: int | None) -> None:
     resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
 
 
-__all__ = ["RIG_CACHE_SIZE", "Result", "cached_rig", "execute", "limit_memory", "output_info", "rig_key"]
+def execute_in_child(job: Job, timeout: float | None, max_memory: int | None) -> Result:
+    """Run one job in a new interpreter, stopped after ``timeout`` s, its memory capped.
+
+    For processes that cannot hold a pool of their own (a Dask worker is a daemonic
+    process): the child caps its address space before it imports anything heavy, reads the
+    job from its stdin and writes the result to its stdout (both pickled). It builds its rig
+    afresh: the per-process cache does not outlive it.
+
+    Parameters
+    ----------
+    job : Job
+        The job.
+    timeout : float or None
+        Seconds before the child is killed.
+    max_memory : int or None
+        The child's address-space limit in bytes.
+
+    Returns
+    -------
+    Result
+        The job's result; a child killed or dead is a failed result.
+
+    Examples
+    --------
+    >>> job = Job("a/walk", None, "/walk.rig.toml", {}, {}, "/out/a/walk.glb", error="walk.rig.toml: missing")
+    >>> execute_in_child(job, 60.0, None).error
+    'walk.rig.toml: missing'
+    """
+    argv = [sys.executable, "-m", "rigkit.batch.worker"]
+    try:
+        done = subprocess.run(argv, input=pickle.dumps((job, max_memory)), capture_output=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return Result(job.id, "failed", error=f"stopped after the --timeout of {timeout:g} s", kind="timeout")
+    if done.returncode != 0:
+        tail = (done.stderr.decode("utf-8", "replace").strip().splitlines() or [""])[-1]
+        memory = "MemoryError" in tail or (max_memory is not None and done.returncode < 0)
+        what = f"its process ended with status {done.returncode}" + (f" ({tail})" if tail else "")
+        return Result(job.id, "failed", error=what, kind="memory" if memory else "worker")
+    return Result(**pickle.loads(done.stdout))
+
+
+def _child_main() -> None:
+    job, max_memory = pickle.loads(sys.stdin.buffer.read())
+    limit_memory(max_memory)
+    # plain values: run as ``-m``, this module is ``__main__`` here, and a pickled Result
+    # would name a class the parent does not have
+    sys.stdout.buffer.write(pickle.dumps(execute(job).as_dict()))
+
+
+__all__ = [
+    "RIG_CACHE_SIZE",
+    "Result",
+    "cached_rig",
+    "clear_rig_cache",
+    "execute",
+    "execute_in_child",
+    "limit_memory",
+    "output_info",
+    "rig_key",
+]
+
+if __name__ == "__main__":
+    _child_main()
