@@ -374,3 +374,18 @@ def test_dask_jobs_with_limits_run_in_a_child_of_the_worker(cluster, tmp_path):
     (long,) = tentacle_jobs(tmp_path / "b", duration=60.0, fps=100.0)[:1]  # minutes of work
     result = run([long], tmp_path / "b" / "out", scheduler=client, timeout=5.0)
     assert result.jobs[long.id]["kind"] == "timeout" and not Path(long.out).exists()
+
+
+def test_the_command_prints_a_table_and_resumes(tmp_path, capsys):
+    tentacle_jobs(tmp_path)
+    jobs = tmp_path / "jobs.toml"
+    jobs.write_text('rigkit_batch = 1\n[[jobs]]\ncharacters = ["t.glb"]\nrigs = ["*.rig.toml"]\n')
+    out = tmp_path / "takes"
+    assert main(["batch", str(jobs), "--out", str(out), "--workers", "1"]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.splitlines()[-1] == f"2 done, 0 failed, 0 skipped; manifest {out / 'manifest.json'}"
+    assert sorted(line.split()[1] for line in captured.err.splitlines()) == ["done", "done"]  # a pipe: one line a job
+    assert main(["batch", str(jobs), "--out", str(out), "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert [line.split()[1] for line in captured.out.splitlines()[1:3]] == ["skip/done", "skip/done"]
+    assert captured.err == ""
