@@ -333,7 +333,7 @@ def test_jobs_file_errors_are_one_line_and_name_the_place(tmp_path):
     cases = {
         'rigkit_batch = 1\n[[jobs]]\nrigs = ["nothing-*.toml"]\n': "matches no file",
         'rigkit_batch = 1\n[[jobs]]\ncharacters = ["c.glb"]\nrigs = ["r.rig.toml"]\nfsp = 3\n': "unknown key 'fsp'",
-        'rigkit_batch = 1\n[settings]\nbase = "walk.glb"\n[[jobs]]\nrigs = ["r.rig.toml"]\n': "not supported yet",
+        'rigkit_batch = 1\n[settings]\nbase = 3\n[[jobs]]\nrigs = ["r.rig.toml"]\n': "base must be the name",
         'rigkit_batch = 1\n[settings]\nencoding = "mp4"\n[[jobs]]\nrigs = ["r.rig.toml"]\n': "encoding must be",
         "rigkit_batch = 2\n": "rigkit_batch = 1",
         "[[jobs]\n": "not valid TOML",
@@ -389,3 +389,24 @@ def test_the_command_prints_a_table_and_resumes(tmp_path, capsys):
     captured = capsys.readouterr()
     assert [line.split()[1] for line in captured.out.splitlines()[1:3]] == ["skip/done", "skip/done"]
     assert captured.err == ""
+
+
+def test_a_jobs_base_clip_bakes_the_take_on_the_characters_clip(tmp_path):
+    """``base`` in a jobs file poses every frame of its jobs on that clip, as the rig file's
+    ``[track] base`` would (the Fox's neck looks around while it walks)."""
+    fox = model_path("Fox.glb")
+    assert main(["init", str(fox), "--out", str(tmp_path / "fox.rig.toml")]) == 0
+    spec = dataclasses.replace(RigSpec.load(tmp_path / "fox.rig.toml"), fps=8.0, duration=0.5, encoding="morph")
+    spec.save(tmp_path / "fox.rig.toml")
+    group = {"characters": [str(fox)], "rigs": ["fox.rig.toml"], "base": "Walk", "save_frames": True}
+    (job,) = expand([group], tmp_path / "out", root=tmp_path)
+    clear_rig_cache()
+    assert execute(job).status == "done"
+    from rigkit.rig import Rig
+
+    on_clip = Rig.for_file(fox, dataclasses.replace(spec, base="Walk")).bake()
+    plain = Rig.for_file(fox, spec).bake()
+    saved = np.load(job.frames)["positions"]
+    diag = float(np.linalg.norm(np.ptp(on_clip.positions[0], axis=0)))
+    assert np.abs(saved - on_clip.positions).max() <= 1e-6 * diag  # float32 storage of the same frames
+    assert np.abs(saved - plain.positions).max() > 1e-2 * diag  # and the walk really moved it

@@ -42,7 +42,7 @@ from pathlib import Path
 from typing import Any
 
 from rigkit.errors import InputError, RigkitError
-from rigkit.rig.spec import DEFORMERS, ENCODINGS, RigSpec, TrackSpec
+from rigkit.rig.spec import DEFORMERS, ENCODINGS, RigSpec
 
 FORMAT_VERSION = 1
 FORMATS = ("glb", "gltf")
@@ -265,10 +265,9 @@ def check_settings(values: Mapping[str, Any], where: str) -> dict[str, Any]:
         elif key == "save_frames":
             if not isinstance(value, bool):
                 raise InputError(f"{where}: save_frames must be true or false, got {value!r}")
-        # Base clips (a track field ``base``) are not part of this rigkit's rig files yet;
-        # refusing the key says so instead of baking without the clip.
-        elif key == "base" and "base" not in TrackSpec.__dataclass_fields__:
-            raise InputError(f"{where}: base clips (base = {value!r}) are not supported yet by this rigkit")
+        # a base clip is the name of one of the character's clips, checked when its rig is built
+        elif key == "base" and (not isinstance(value, str) or not value):
+            raise InputError(f"{where}: base must be the name of one of the character's clips, got {value!r}")
         out[key] = value
     return out
 

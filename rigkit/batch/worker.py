@@ -26,10 +26,8 @@ from typing import Any
 
 from rigkit.batch.jobs import Job, sha256_file
 from rigkit.errors import RigkitError
-from rigkit.gltf import load_character
 from rigkit.rig import Rig, RigSpec
 from rigkit.rig.bake import bake_to_files
-from rigkit.rig.scripted import default_tracks
 
 #: how many built rigs each worker process keeps
 RIG_CACHE_SIZE = 4
@@ -152,7 +150,7 @@ def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool]:
             if key in _cache:
                 _cache.move_to_end(key)
                 return _cache[key], True
-        rig = Rig(load_character(job.character), spec)
+        rig = Rig.for_file(job.character, spec)
         if job.settings.get("deformer"):
             rig.set_deformer(job.settings["deformer"])
         with _cache_lock:
@@ -233,16 +231,18 @@ def execute(job: Job) -> Result:
         if job.error is not None:
             raise _Known(job.error)
         spec = RigSpec.load(job.rig)
+        if job.settings.get("base"):  # the job's base clip replaces the rig file's (rig-wide)
+            spec = dataclasses.replace(spec, base=job.settings["base"])
         if job.character is None:
             raise _Known(f"{job.rig}: no character given")
-        rig, result.rig_cached = cached_rig(job, spec)
+        built, result.rig_cached = cached_rig(job, spec)
+        rig = built.with_tracks(spec)  # this job's tracks and base clips on the shared built rig
         t1 = time.perf_counter()
         s = job.settings
         os.makedirs(os.path.dirname(job.out), exist_ok=True)
         take = bake_to_files(
             rig,
             job.out,
-            tracks=default_tracks(rig.bindings, spec.chains),
             fps=spec.fps if s.get("fps") is None else s["fps"],
             duration=spec.duration if s.get("duration") is None else s["duration"],
             encoding=s.get("encoding") or spec.encoding,

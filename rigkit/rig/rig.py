@@ -482,8 +482,37 @@ class Rig:
         path = character_path if character_path is not None else spec.resolve_character()
         if path is None:
             raise RigError(f"{rig_path}: no character given (pass FILE or set 'character' in the rig file)")
+        return cls.for_file(path, spec)
+
+    @classmethod
+    def for_file(cls, character_path: str | os.PathLike, spec: RigSpec) -> Rig:
+        """A rig of ``spec`` on the character file at ``character_path``, with its clips when ``spec`` uses them.
+
+        Parameters
+        ----------
+        character_path : str or os.PathLike
+            The ``.glb`` or ``.gltf`` character.
+        spec : RigSpec
+            The rig.
+
+        Returns
+        -------
+        Rig
+            The rig; the character's animation clips are read only when a track names a base clip.
+
+        Examples
+        --------
+        >>> import os, tempfile
+        >>> from rigkit.gltf import save_character
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> path = os.path.join(tempfile.mkdtemp(), "t.glb")
+        >>> _ = save_character(path, skinned_tentacle())
+        >>> Rig.for_file(path, RigSpec.single(root="t0", tip="t6", keys=4)).chain_names
+        ('chain',)
+        """
         uses_clips = any(spec.base_of(c)[0] is not None for c in spec.chains)
-        return cls(load_character(path), spec, clips=clips(read_document(path)) if uses_clips else ())
+        character = load_character(character_path)
+        return cls(character, spec, clips=clips(read_document(character_path)) if uses_clips else ())
 
     def describe_chain(self) -> str:
         """The chains as the user named them.
@@ -501,6 +530,49 @@ class Rig:
         "'chain' ('t0' → 't6')"
         """
         return ", ".join(b.describe() for b in self.bindings)
+
+    def with_tracks(self, spec: RigSpec) -> Rig:
+        """A rig sharing this one's built chains, with the tracks, base clips and bake settings of ``spec``.
+
+        Binding chains to a character (regions, fields, factorizations) does not depend on
+        the tracks, so rig files that differ only in their tracks and ``[bake]`` settings can
+        share one built rig: the copy shares this rig's chains and deformer caches and bakes
+        exactly as a rig built from ``spec`` would.
+
+        Parameters
+        ----------
+        spec : RigSpec
+            A spec whose chains equal this rig's but for their tracks.
+
+        Returns
+        -------
+        Rig
+            A new rig sharing this one's built state.
+
+        Raises
+        ------
+        RigError
+            If ``spec``'s chains differ from this rig's in anything but their tracks.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.with_tracks(rig.spec.with_(fps=12.0)).spec.fps
+        12.0
+        """
+        if not isinstance(spec, RigSpec):
+            raise RigError(f"spec must be a RigSpec, got {type(spec).__name__}")
+        untracked = [dataclasses.replace(c, track=None) for c in spec.chains]
+        if untracked != [dataclasses.replace(c, track=None) for c in self.spec.chains]:
+            raise RigError(f"{spec.source or 'spec'}: its chains differ from the rig's (only the tracks may)")
+        copy = object.__new__(Rig)
+        copy.__dict__.update(self.__dict__)
+        copy.spec = spec
+        # the bindings keep their built state; their chain specs (tracks, rotations) are spec's
+        copy.bindings = tuple(dataclasses.replace(b, spec=c) for b, c in zip(self.bindings, spec.chains, strict=True))
+        copy._bases, copy._base_owner = copy._plan_bases()  # per-chain base clips live in the tracks
+        return copy
 
     # ------------------------------------------------------------------ properties
     @property
