@@ -18,14 +18,14 @@ Rows (issues #13 and #19):
   LBS4 frames plus writing the same number of bytes with numpy, goal 3.
 
 The LBS references gather each vertex's four joint matrices (float64) and apply their blend:
-the per-frame work of a game engine's CPU skinning. The compiled one is a serial numba
-loop (one core, like rigkit's kernels).
+the per-frame work of a game engine's CPU skinning. The compiled one is
+``benchmarks.references.lbs`` (serial numba, rigkit's compile options) run on the positions
+and on the normals.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 import os
 import subprocess
 import sys
@@ -36,12 +36,12 @@ from pathlib import Path
 import numpy as np
 
 from rigkit.gltf import load_character
-from rigkit.jit import kernel
 from rigkit.model import Character
 from rigkit.rig import Rig, RigSpec, TrackSpec, default_rig
 from rigkit.rig.limbs import starter_rig_toml
 
 from ._util import best_interleaved, record
+from .references import lbs
 
 
 def models_folder() -> Path:
@@ -84,42 +84,20 @@ def lbs4(character: Character, rng: np.random.Generator):
     return run
 
 
-@kernel
-def lbs4_kernel(idx, w, mats, pts, nrm, out_p, out_n):
-    """Compiled 4-influence LBS: blend the 3×4 matrices, move the point and the normal."""
-    for v in range(pts.shape[0]):
-        m00 = m01 = m02 = m03 = m10 = m11 = m12 = m13 = m20 = m21 = m22 = m23 = 0.0
-        for k in range(idx.shape[1]):
-            j, wk = idx[v, k], w[v, k]
-            m00 += wk * mats[j, 0, 0]
-            m01 += wk * mats[j, 0, 1]
-            m02 += wk * mats[j, 0, 2]
-            m03 += wk * mats[j, 0, 3]
-            m10 += wk * mats[j, 1, 0]
-            m11 += wk * mats[j, 1, 1]
-            m12 += wk * mats[j, 1, 2]
-            m13 += wk * mats[j, 1, 3]
-            m20 += wk * mats[j, 2, 0]
-            m21 += wk * mats[j, 2, 1]
-            m22 += wk * mats[j, 2, 2]
-            m23 += wk * mats[j, 2, 3]
-        x, y, z = pts[v, 0], pts[v, 1], pts[v, 2]
-        out_p[v, 0] = m00 * x + m01 * y + m02 * z + m03
-        out_p[v, 1] = m10 * x + m11 * y + m12 * z + m13
-        out_p[v, 2] = m20 * x + m21 * y + m22 * z + m23
-        a, b, c = nrm[v, 0], nrm[v, 1], nrm[v, 2]
-        nx, ny, nz = m00 * a + m01 * b + m02 * c, m10 * a + m11 * b + m12 * c, m20 * a + m21 * b + m22 * c
-        s = 1.0 / math.sqrt(nx * nx + ny * ny + nz * nz)
-        out_n[v, 0], out_n[v, 1], out_n[v, 2] = nx * s, ny * s, nz * s
-
-
 def lbs4_compiled(character: Character, rng: np.random.Generator):
-    """The compiled LBS4 pass (:func:`lbs4_kernel`) over the whole mesh, warmed."""
+    """The compiled LBS4 pass (``benchmarks.references.lbs``) on positions and normals, warmed.
+
+    The normals go through the same kernel with the translations dropped (not renormalized).
+    """
     idx, w, mats, pts, nrm = _lbs_inputs(character, rng)
+    idx = idx.astype(np.int32)
+    rot = mats.copy()
+    rot[:, :, 3] = 0.0
     out_p, out_n = np.empty_like(pts), np.empty_like(nrm)
 
     def run() -> None:
-        lbs4_kernel(idx, w, mats, pts, nrm, out_p, out_n)
+        lbs(pts, idx, w, mats, out_p)
+        lbs(nrm, idx, w, rot, out_n)
 
     run()
     return run
@@ -207,7 +185,7 @@ def frame_row(name: str, rig: Rig, n_frames: int, rounds: int, reference, ref_na
 
 
 NUMPY_LBS = "numpy 4-influence LBS, whole mesh"
-NUMBA_LBS = "compiled (numba) 4-influence LBS, whole mesh"
+NUMBA_LBS = "compiled 4-influence LBS (benchmarks.references), positions + normals"
 
 _STARTUP = """
 from rigkit.rig import default_rig
