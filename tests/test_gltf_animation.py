@@ -16,9 +16,10 @@ import struct
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation, Slerp
 
 from rigkit.errors import GLTFError
-from rigkit.gltf.animation import clips
+from rigkit.gltf.animation import clips, sample
 from rigkit.gltf.container import read_document
 from rigkit.gltf.load import character_from_document
 from rigkit.viewer.baked import posed_character
@@ -26,6 +27,18 @@ from support.gltf_eval import Scene
 from support.models import model_path
 
 ANIMATED = ("CesiumMan.glb", "Fox.glb", "RiggedFigure.glb", "RiggedSimple.glb")
+
+
+def test_rotation_keys_blend_as_scipys_slerp():
+    rng = np.random.default_rng(18)
+    q = Rotation.random(200, random_state=rng).as_quat()
+    q[100:] = (Rotation.from_quat(q[:100]) * Rotation.from_rotvec(rng.normal(scale=1e-7, size=(100, 3)))).as_quat()
+    signs = rng.choice([-1.0, 1.0], size=(200, 1))  # either sign of a key is the same rotation
+    times = np.array([0.0, 0.5])
+    for a, b, s in zip(q[::2], (q * signs)[1::2], rng.uniform(size=100), strict=True):
+        ours = Rotation.from_quat(sample(times, np.stack([a, b]), "LINEAR", 0.5 * s, rotation=True))
+        ref = Slerp([0.0, 1.0], Rotation.from_quat([a, b]))(s)
+        assert (ours.inv() * ref).magnitude() < 1e-12
 
 
 @pytest.mark.parametrize("name", ANIMATED)

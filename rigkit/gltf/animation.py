@@ -26,7 +26,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
 
 from rigkit.errors import GLTFError, InputError
 from rigkit.gltf.container import Document
@@ -94,8 +93,8 @@ def sample(times: np.ndarray, values: np.ndarray, interpolation: str, t: float, 
             p1, m1 = v[k + 1, 1], dt * v[k + 1, 0]
             s2, s3 = s * s, s * s * s
             out = (2 * s3 - 3 * s2 + 1) * p0 + (s3 - 2 * s2 + s) * m0 + (-2 * s3 + 3 * s2) * p1 + (s3 - s2) * m1
-        elif rotation:  # scipy's Slerp takes the shorter way round, as glTF viewers do
-            out = Slerp([0.0, 1.0], Rotation.from_quat(key_values[k : k + 2]))(s).as_quat()
+        elif rotation:
+            out = _slerp(key_values[k], key_values[k + 1], s)
         else:
             out = (1 - s) * key_values[k] + s * key_values[k + 1]
     if rotation:
@@ -107,6 +106,22 @@ def sample(times: np.ndarray, values: np.ndarray, interpolation: str, t: float, 
             raise InputError(f"cannot sample a rotation at {t:g} s: its key is a zero quaternion")
         out = out / norm
     return np.asarray(out, float)
+
+
+def _slerp(a: np.ndarray, b: np.ndarray, s: float) -> np.ndarray:
+    """Spherical-linear blend of two quaternions the shorter way round, as glTF viewers do.
+
+    Written out rather than through scipy's ``Slerp``, whose set-up per call costs more than
+    a whole frame of a clip's other work.
+    """
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    d = float(a @ b)
+    if d < 0.0:  # q and -q are the same rotation: go the short way
+        b, d = -b, -d
+    if d > 1.0 - 1e-12:  # (nearly) the same key: the chord is the arc to rounding
+        return (1.0 - s) * a + s * b
+    theta = math.acos(d)
+    return (math.sin((1.0 - s) * theta) * a + math.sin(s * theta) * b) / math.sin(theta)
 
 
 @dataclass(frozen=True, eq=False)
