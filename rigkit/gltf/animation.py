@@ -22,14 +22,14 @@ A channel without ``target.node`` (an extension's) moves nothing and is kept out
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from rigkit.errors import GLTFError, InputError
 from rigkit.gltf.container import Document
-from rigkit.gltf.load import node_hierarchy, node_matrix
+from rigkit.gltf.load import node_hierarchy, node_matrix, node_trs, trs_matrices
 from rigkit.model import Skeleton
 
 #: the node properties an animation channel may drive, and their width (weights: per target)
@@ -186,6 +186,27 @@ class Clip:
     nodes: tuple[dict, ...]  #: the document's node JSON (read only)
     parents: np.ndarray  #: (N,) parent node of each node, −1 for roots
     joint_nodes: np.ndarray  #: (J,) the node of each skeleton joint (see :func:`node_hierarchy`)
+    _rest_local: np.ndarray = field(init=False, repr=False)
+    _moved: np.ndarray = field(init=False, repr=False)
+    _trs: tuple[np.ndarray, ...] = field(init=False, repr=False)
+    _slots: tuple[tuple[Channel, int, int], ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # Each frame recomposes only the driven nodes, all at once: the others' local
+        # transforms and the driven nodes' undriven properties are read here, once.
+        rest = np.stack([node_matrix(n, f"nodes[{i}]", self.path) for i, n in enumerate(self.nodes)])
+        moved = sorted({c.node for c in self.channels if c.path != "weights"})
+        trs = [node_trs(self.nodes[n], f"nodes[{n}]", self.path) for n in moved]
+        slot = {n: k for k, n in enumerate(moved)}
+        which = {"translation": 0, "rotation": 1, "scale": 2}
+        object.__setattr__(self, "_rest_local", rest)
+        object.__setattr__(self, "_moved", np.array(moved, dtype=np.int64))
+        object.__setattr__(
+            self, "_trs", tuple(np.array([x[k] for x in trs]).reshape(len(moved), w) for k, w in enumerate((3, 4, 3)))
+        )
+        object.__setattr__(
+            self, "_slots", tuple((c, which[c.path], slot[c.node]) for c in self.channels if c.path != "weights")
+        )
 
     @property
     def duration(self) -> float:
@@ -219,12 +240,13 @@ class Clip:
 
     def local_matrices(self, t: float) -> np.ndarray:
         """(N, 4, 4) every node's local transform at time ``t``."""
-        values = self.sample(t)
-        out = np.empty((len(self.nodes), 4, 4))
-        for n, node in enumerate(self.nodes):
-            driven = values.get(n)
-            posed = node if not driven else {**node, **driven}
-            out[n] = node_matrix(posed, f"nodes[{n}]", self.path)
+        t = self._time(t)
+        out = self._rest_local.copy()
+        if len(self._moved):
+            trs = [a.copy() for a in self._trs]
+            for channel, k, row in self._slots:
+                trs[k][row] = channel.at(t)
+            out[self._moved] = trs_matrices(*trs)
         return out
 
     def world_matrices(self, t: float) -> np.ndarray:

@@ -51,8 +51,10 @@ __all__ = [
     "load_character",
     "node_hierarchy",
     "node_matrix",
+    "node_trs",
     "read_document",
     "triangulate",
+    "trs_matrices",
 ]
 
 MAX_NODE_DEPTH = 4096
@@ -173,15 +175,43 @@ def node_matrix(node: dict, where: str, path: str) -> np.ndarray:
     """
     if "matrix" in node:
         return _floats(node["matrix"], 16, f"{where}.matrix", path).reshape(4, 4).T
-    linear = np.eye(3)
-    if "scale" in node:
-        linear = np.diag(_floats(node["scale"], 3, f"{where}.scale", path))
-    if "rotation" in node:
-        q = _floats(node["rotation"], 4, f"{where}.rotation", path)
-        if np.linalg.norm(q) > 0:
-            linear = Rotation.from_quat(q).as_matrix() @ linear
-    t = _floats(node["translation"], 3, f"{where}.translation", path) if "translation" in node else None
-    return rigid_matrix(linear, t)
+    t, q, s = node_trs(node, where, path)
+    return trs_matrices(t, q, s)
+
+
+def node_trs(node: dict, where: str, path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A node's translation (3,), rotation (4,) x, y, z, w and scale (3,), glTF's defaults filled in.
+
+    Examples
+    --------
+    >>> t, q, s = node_trs({"scale": [2, 2, 2]}, "nodes[0]", "x.glb")
+    >>> t.tolist(), q.tolist(), s.tolist()
+    ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [2.0, 2.0, 2.0])
+    """
+    t = _floats(node["translation"], 3, f"{where}.translation", path) if "translation" in node else np.zeros(3)
+    q = _floats(node["rotation"], 4, f"{where}.rotation", path) if "rotation" in node else np.array([0.0, 0, 0, 1])
+    s = _floats(node["scale"], 3, f"{where}.scale", path) if "scale" in node else np.ones(3)
+    return t, q, s
+
+
+def trs_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """T · R · S as 4×4 matrices, for one node or a batch ((..., 3), (..., 4), (..., 3)).
+
+    The rotation quaternions (x, y, z, w) are normalized; a zero quaternion counts as no
+    rotation.
+
+    Examples
+    --------
+    >>> m = trs_matrices(np.array([1.0, 2, 3]), np.array([0.0, 0, 1, 0]), np.ones(3))
+    >>> np.round(m @ [1.0, 0.0, 0.0, 1.0], 12).tolist()
+    [0.0, 2.0, 3.0, 1.0]
+    """
+    q = np.asarray(rotation, dtype=np.float64)
+    zero = np.linalg.norm(q, axis=-1) == 0
+    q = np.where(zero[..., None], (0.0, 0.0, 0.0, 1.0), q)
+    r = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*q.shape[:-1], 3, 3)
+    linear = r * np.asarray(scale, dtype=np.float64)[..., None, :]
+    return rigid_matrix(linear, translation)
 
 
 def _node_graph(doc: Document, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndarray, np.ndarray]:
