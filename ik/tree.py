@@ -41,6 +41,7 @@ from scipy.spatial.transform import Rotation
 from ik.chain import Chain, IKResult
 from ik.checks import as_points, count, positive
 from ik.constraints import Hinge
+from ik.fabrik import turn_to_pole
 from ik.frames import minimal_rotation, perpendicular_axis
 from rigkit.errors import IKError
 
@@ -208,6 +209,7 @@ class Tree:
         max_iterations: int = 100,
         initial: Sequence[IKResult] | None = None,
         root: ArrayLike | None = None,
+        poles: Mapping[int, ArrayLike] | None = None,
     ) -> TreeResult:
         """Reach every target.
 
@@ -225,6 +227,10 @@ class Tree:
             A previous result's ``results`` (warm start).
         root : (3,) array_like, optional
             Where the root chain is pinned.
+        poles : mapping, optional
+            Chain index → a point (3,) its bend points toward: before each iteration the
+            chain's inner joints turn about the line from its root (past a rigid fan's first
+            bone: from its joint 1) to its end toward the pole, as :meth:`Chain.solve` does.
 
         Returns
         -------
@@ -238,9 +244,18 @@ class Tree:
         >>> r = Tree([spine, arm], parents=[None, 0]).solve({1: [1.0, 2.0, 0.0]})
         >>> bool(r.reached), np.allclose(r.results[1].positions[0], r.results[0].positions[-1])
         (True, True)
+        >>> long_arm = Chain([[0.0, 1, 0], [1, 1, 0], [2, 1, 0], [3, 1, 0]])
+        >>> bent = Tree([spine, long_arm], parents=[None, 0]).solve({1: [2.0, 1.0, 0.0]}, poles={1: [1.0, 1.0, 5.0]})
+        >>> bool(bent.results[1].positions[1:3, 2].min() > 0.0)   # the bend points to +z, the pole's side
+        True
         """
         chains = self._chains
-        if len(chains) == 1 and initial is None:
+        bends: dict[int, np.ndarray] = {}
+        for k, pole in (poles or {}).items():
+            if not isinstance(k, (int, np.integer)) or not 0 <= k < len(chains):
+                raise IKError(f"poles: chain index {k!r} out of range")
+            bends[int(k)] = as_points(pole, f"poles[{k}]", (3,))
+        if len(chains) == 1 and initial is None and not bends:
             # one branch is a chain: its own solver, which also unsticks a straight chain and
             # closes the last step (the tree's stages are FABRIK's passes without those)
             only = targets.get(0) if isinstance(targets, Mapping) else (targets[0] if len(targets) else None)
@@ -280,6 +295,8 @@ class Tree:
         it = 0
         best, since_best = sum(errors.values()), 0
         while it < iters and max(errors.values()) > tol:
+            for k, pole in bends.items():
+                self._turn_to_pole(k, pts, pole)
             self._backward_stage(pts, goal, rots)
             self._forward_stage(pts, twists, bases, r0, rots)
             it += 1
@@ -358,6 +375,22 @@ class Tree:
             if k in self._fans:
                 self._turn_fan(self._fans[k], start, pts, twists, bases[k])
             pts[k], twists[k], rots[k] = c.forward_pass(pts[k], start, twists[k], bases[k])
+
+    def _turn_to_pole(self, k: int, pts: list[np.ndarray], pole: np.ndarray) -> None:
+        """Chain ``k``'s inner joints turned about its root → end line toward ``pole`` (in place).
+
+        A chain that leaves a rigid fan turns from its joint 1: its first bone is the fan's.
+        """
+        c = self._chains[k]
+        first = 1 if self._in_fan(k) else 0
+        p = np.ascontiguousarray(pts[k], dtype=np.float64)
+        tail = p[first:]
+        if len(tail) >= 3:
+            turn_to_pole(tail, tail[0].copy(), pole, c.length)
+        pts[k] = p
+
+    def _in_fan(self, k: int) -> bool:
+        return any(k in group for group in self._fans.values())
 
     def _turn_fan(
         self,

@@ -179,3 +179,23 @@ def test_root_chains_meet_at_one_point_and_a_fan_refuses_a_limited_first_joint()
     limited = ik.Chain([[0.0, 0, 0], [0, 1, 0]], constraints=[ik.BallSocket((0.5, 0.5))])
     with pytest.raises(IKError, match="rigid fan"):
         ik.Tree([a, limited], [None, None], rigid=True)
+
+
+def test_a_pole_bends_a_branch_toward_it():
+    """The same targets, a pole on either side: each arm's elbow ends on its pole's side."""
+    spine = ik.Chain([[0.0, 0, 0], [0, 1, 0]])
+    arm = ik.Chain([[0.0, 1, 0], [0.3, 1.1, 0], [1.0, 1.1, 0.05], [1.7, 1.0, 0]])
+    other = ik.Chain([[0.0, 1, 0], [-0.3, 1.1, 0], [-1.0, 1.1, 0.05], [-1.7, 1.0, 0]])
+    tree = ik.Tree([spine, arm, other], [None, 0, 0], rigid=True)
+    targets = {1: [1.1, 1.2, 0.3], 2: [-1.2, 0.9, -0.2]}
+    for side in (1.0, -1.0):
+        r = tree.solve(targets, poles={1: [0.8, 1.0, 3.0 * side]}, max_iterations=300)
+        assert r.errors[1] <= 1e-3 * arm.length
+        p = r.results[1].positions
+        line = (p[-1] - p[1]) / np.linalg.norm(p[-1] - p[1])
+        elbow = p[2] - p[1] - ((p[2] - p[1]) @ line) * line
+        pole = np.array([0.8, 1.0, 3.0 * side]) - p[1]
+        pole -= (pole @ line) * line
+        assert elbow @ pole > 0.0
+    with pytest.raises(IKError, match="poles"):
+        tree.solve(targets, poles={7: [0.0, 0.0, 0.0]})

@@ -183,3 +183,22 @@ rotations = [[0, 0, 0, 1], [0.0, 0.0, 0.2588190, 0.9659258]]
     data = np.load(saved)
     assert data["chains"].tolist() == ["spine", "left_arm", "right_arm"]
     assert np.isfinite(data["positions"]).all()
+
+
+def test_hinged_arms_with_poles_pull_an_untargeted_spine():
+    """The arms of ``rigkit init`` (elbow hinges, poles behind the elbows) rooted at the chest:
+    with targets on the hands only, the tree turns the spine to help, and the hands arrive."""
+    c = load_model("CesiumMan.glb")
+    left = ChainSpec(name="left_arm", root=CHEST, tip=LEFT, hinge=("joint17",), pole=(-0.5977, 0.9778, -0.4951))
+    right = ChainSpec(name="right_arm", root=CHEST, tip=RIGHT, hinge=("joint14",), pole=(-0.6046, 0.9772, 0.4887))
+    rig = Rig(c, RigSpec(chains=(ChainSpec(name="spine", root=SPINE, tip=CHEST, keys=3), left, right)))
+    rest = rig.rest_targets
+    spine_joint = c.skeleton.index(SPINE)
+    for off in ([0.12, 0.1, 0.05], [0.05, 0.15, -0.05]):
+        off = np.array(off)
+        pose = rig.pose({"left_arm": rest["left_arm"] + off, "right_arm": rest["right_arm"] + off * [1, 1, -1]})
+        for name in ("left_arm", "right_arm"):
+            assert pose.chain(name).error <= 2e-3 * rig.binding(name).chain.length
+        assert not np.allclose(pose.skeleton[spine_joint], c.skeleton.rest_world[spine_joint])  # the spine helped
+        lo, hi = edge_ratios(c, pose.positions)
+        assert lo >= 0.5 and hi <= 2.0, (lo, hi)

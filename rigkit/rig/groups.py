@@ -21,7 +21,9 @@ the chains' deformers.
 
 Each segment takes its joints' rest frames and limits from the first chain (in rig order)
 that bends them; a segment that starts at a branching joint has no limit on its first joint
-(the joint's rotation is the fan's) and may not start with a hinge on its second.
+(the joint's rotation is the fan's) and may not start with a hinge on its second. A chain's
+pole turns the segment its effector ends (from past the fan's bone), as ``ik.Chain.solve``
+turns a chain alone.
 """
 
 from __future__ import annotations
@@ -82,6 +84,7 @@ class ChainGroup:
         tolerance: float,
         max_iterations: int,
         warm: TreeResult | None = None,
+        poles: Mapping[int, np.ndarray] | None = None,
     ) -> TreeResult:
         """Solve the tree for members' targets (group rest space), warm-started from ``warm``.
 
@@ -95,6 +98,9 @@ class ChainGroup:
             Tree iterations at most.
         warm : TreeResult, optional
             The previous frame's solve of this group.
+        poles : mapping, optional
+            Member chain index → its pole (group rest space), applied to the segment its
+            effector ends.
 
         Returns
         -------
@@ -114,8 +120,9 @@ class ChainGroup:
         True
         """
         goal = {self.effector[k]: t for k, t in targets.items()}
+        bends = {self.effector[k]: p for k, p in (poles or {}).items()}
         initial = None if warm is None else warm.results
-        return self.tree.solve(goal, tolerance=tolerance, max_iterations=max_iterations, initial=initial)
+        return self.tree.solve(goal, tolerance=tolerance, max_iterations=max_iterations, initial=initial, poles=bends)
 
     def member_result(
         self, k: int, chain: Chain, solved: TreeResult, to_local: Motor, error: float, reached: bool

@@ -1117,9 +1117,10 @@ class Rig:
             return None
         b0 = self.bindings[group.members[0]]
         tol = min(self.bindings[k].tolerance for k in group.members)
-        res = group.solve(local, tolerance=tol, max_iterations=b0.max_iterations, warm=prev)
+        poles = {k: inv.apply(p) for k in group.members if (p := self.bindings[k].pole) is not None}
+        res = group.solve(local, tolerance=tol, max_iterations=b0.max_iterations, warm=prev, poles=poles)
         if prev is not None and not res.reached:
-            cold = group.solve(local, tolerance=tol, max_iterations=b0.max_iterations)
+            cold = group.solve(local, tolerance=tol, max_iterations=b0.max_iterations, poles=poles)
             if cold.error < res.error:
                 res = cold
         g_mat = g_motion.as_matrix()
