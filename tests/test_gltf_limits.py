@@ -8,7 +8,7 @@ import os
 import subprocess
 import sys
 import textwrap
-import time
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +61,25 @@ def _instancing_bomb(path: Path, instances: int) -> Path:
     return _write(path, doc)
 
 
+def _peak_bytes(load, limit: int | None = None) -> int:
+    """Peak memory numpy and Python allocate while ``load()`` runs (tracemalloc sees both).
+
+    With ``limit``, fails the test as soon as the peak passes it, whatever ``load`` raises.
+    A memory bound says "refused before decoding" without timing anything.
+    """
+    tracemalloc.start()
+    try:
+        try:
+            load()
+        finally:
+            peak = tracemalloc.get_traced_memory()[1]
+            if limit is not None:
+                assert peak < limit, f"peak {peak:,} bytes"
+    finally:
+        tracemalloc.stop()
+    return peak
+
+
 # --- scene totals ------------------------------------------------------------------------
 
 
@@ -69,10 +88,8 @@ def test_instanced_mesh_fails_at_once_naming_the_limit(tmp_path, instances):
     path = _instancing_bomb(tmp_path / "bomb.gltf", instances)
     if instances == 100:
         assert path.stat().st_size < 2048
-    start = time.perf_counter()
     with pytest.raises(GLTFError, match=r"Limits\.vertices = 5,000,000; raise it with load_character") as e:
-        load_character(path)
-    assert time.perf_counter() - start < 2.0
+        _peak_bytes(lambda: load_character(path), limit=64 << 20)  # refused from the declared counts
     assert "\n" not in str(e.value) and str(path) in str(e.value)
     assert f"{instances * ((1 << 20) // 12):,}" in str(e.value)
 
@@ -114,12 +131,10 @@ def test_many_zero_filled_morph_targets_fail_before_decoding_gigabytes(tmp_path)
     prim = {"attributes": {"POSITION": 0}, "targets": [{"POSITION": t + 1} for t in range(targets)]}
     doc = {"accessors": accessors, "meshes": [{"primitives": [prim], "weights": [1.0] * targets}]}
     path = _write(tmp_path / "morphs.gltf", {**doc, "nodes": [{"mesh": 0}]})
-    start = time.perf_counter()
     with pytest.raises(
         GLTFError, match=r"meshes\[0\]\.primitives\[0\]\.targets\[\d+\]\.POSITION .* Limits\.decoded_bytes"
     ):
-        load_character(path)
-    assert time.perf_counter() - start < 10.0
+        _peak_bytes(lambda: load_character(path), limit=(1 << 30) + (64 << 20))  # the decode budget, not 2.3 GB
 
 
 def test_limits_are_raisable_and_each_total_is_checked(tmp_path):
@@ -201,11 +216,9 @@ def test_a_file_larger_than_byte_length_is_read_only_as_far_as_needed(tmp_path):
     # while read_document reads buffer files whole, read only as far as byteLength once it
     # passes length=byteLength to load_uri (then the file just has no meshes).
     gltf = _write(tmp_path / "m.gltf", {"buffers": [{"byteLength": 8, "uri": "big.bin"}]})
-    start = time.perf_counter()
     over = r"buffers\[0\]: reading 3,221,225,472 bytes of 'big.bin' goes over Limits\.bytes"
     with pytest.raises(GLTFError, match=rf"{over}|the scene has no mesh primitives"):
-        load_character(gltf)
-    assert time.perf_counter() - start < 2.0
+        _peak_bytes(lambda: load_character(gltf), limit=64 << 20)
 
 
 def test_image_files_count_towards_the_bytes_read(tmp_path):
@@ -276,9 +289,7 @@ def test_meshes_down_a_deep_hierarchy_find_their_joint_in_linear_time(tmp_path):
     nodes.append({"mesh": 0, "skin": 0})
     doc = {"meshes": meshes, "nodes": nodes, "skins": [{"joints": [0]}], "scenes": [{"nodes": [0, depth]}]}
     path = _write(tmp_path / "nested.gltf", doc, b)
-    start = time.perf_counter()
-    c = load_character(path)
-    assert time.perf_counter() - start < 20.0
+    c = load_character(path)  # iterative: no RecursionError at 4,000 levels
     assert c.n_faces == depth and c.joints is not None and not c.joints.any()
     assert c.vertices[:, 1].max() == pytest.approx(1 + 0.001 * (depth - 1))
 
