@@ -4,6 +4,9 @@
   JPEG (baseline, progressive, grey, CMYK) bytes → ``(H, W, 4)`` uint8 RGBA.
 - :func:`encode_png` — a uint8 grey, grey+alpha, RGB or RGBA array → PNG bytes.
 - :func:`image_size` — ``(width, height)`` from the header alone, without decoding pixels.
+- :func:`encode_image` — a uint8 RGB array → PNG or JPEG bytes chosen by a file suffix
+  (:func:`image_format` checks the suffix first, before any work).
+- :func:`contact_sheet` — pictures of the same size tiled into one, each captioned.
 
 Images come from files rigkit did not write (glTF textures), so they are treated as hostile:
 the size an image declares is checked against :data:`MAX_IMAGE_PIXELS` before any pixel is
@@ -22,7 +25,19 @@ from PIL import Image
 
 from rigkit.errors import InputError
 
-__all__ = ["MAX_IMAGE_PIXELS", "decode_image", "encode_png", "image_size"]
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "MAX_IMAGE_PIXELS",
+    "contact_sheet",
+    "decode_image",
+    "encode_image",
+    "encode_png",
+    "image_format",
+    "image_size",
+]
+
+#: picture file suffixes rigkit writes, and their format
+IMAGE_SUFFIXES = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG"}
 
 #: Largest image (width × height) rigkit decodes: 64 Mpx, i.e. 256 MiB as RGBA — more than
 #: any real texture (16384² is 256 Mpx only on exotic hardware) and little enough that a
@@ -215,3 +230,83 @@ def encode_png(image: np.ndarray, *, level: int = 6) -> bytes:
     out = io.BytesIO()
     im.save(out, format="PNG", compress_level=level)
     return out.getvalue()
+
+
+def image_format(path: str, *, what: str = "--out") -> str:
+    """The picture format (``"PNG"`` or ``"JPEG"``) a file name asks for by its suffix.
+
+    Raises
+    ------
+    InputError
+        For any other suffix (named with ``what``).
+
+    Examples
+    --------
+    >>> image_format("shot.PNG"), image_format("a/b.jpeg")
+    ('PNG', 'JPEG')
+    """
+    import os
+
+    suffix = os.path.splitext(str(path))[1].lower()
+    if suffix not in IMAGE_SUFFIXES:
+        raise InputError(f"{what} {path}: unknown picture type {suffix or '(none)'!r}; use .png, .jpg or .jpeg")
+    return IMAGE_SUFFIXES[suffix]
+
+
+def encode_image(image: np.ndarray, path: str, *, quality: int = 92) -> bytes:
+    r"""Encode an (H, W, 3) uint8 RGB image in the format ``path``'s suffix names (PNG or JPEG).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> encode_image(np.zeros((2, 2, 3), np.uint8), "x.jpg")[:3]
+    b'\xff\xd8\xff'
+    """
+    fmt = image_format(path)
+    if fmt == "PNG":
+        return encode_png(image)
+    a = np.asarray(image)
+    if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
+        raise InputError(f"encode_image: JPEG needs an (H, W, 3) uint8 image, got {a.dtype} {a.shape}")
+    out = io.BytesIO()
+    Image.fromarray(np.ascontiguousarray(a)).save(out, format="JPEG", quality=quality)
+    return out.getvalue()
+
+
+def contact_sheet(
+    images: list[np.ndarray], captions: list[str] | None = None, *, columns: int | None = None
+) -> np.ndarray:
+    """Tile equal-sized (H, W, 3) uint8 pictures row by row into one, captioned in a corner.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> tiles = [np.full((4, 6, 3), v, np.uint8) for v in (0, 100, 200)]
+    >>> contact_sheet(tiles, columns=2).shape
+    (8, 12, 3)
+    """
+    if not images:
+        raise InputError("contact_sheet: no pictures")
+    h, w = images[0].shape[:2]
+    if any(im.shape != images[0].shape for im in images):
+        raise InputError("contact_sheet: the pictures differ in size")
+    n = len(images)
+    cols = columns if columns is not None else int(np.ceil(np.sqrt(n * h / w)))
+    cols = max(1, min(cols, n))
+    rows = -(-n // cols)
+    sheet = np.full((rows * h, cols * w, 3), 48, np.uint8)  # empty tiles: dark grey, not a picture
+    for i, im in enumerate(images):
+        r, c = divmod(i, cols)
+        sheet[r * h : (r + 1) * h, c * w : (c + 1) * w] = im[..., :3]
+    if captions:
+        from PIL import ImageDraw
+
+        pil = Image.fromarray(sheet)
+        draw = ImageDraw.Draw(pil)
+        for i, text in enumerate(captions[:n]):
+            r, c = divmod(i, cols)
+            x, y = c * w + 4, r * h + 3
+            draw.rectangle([x - 2, y - 1, x + 7 * len(text) + 2, y + 12], fill=(20, 22, 26))
+            draw.text((x, y), text, fill=(240, 240, 240))
+        sheet = np.asarray(pil)
+    return sheet

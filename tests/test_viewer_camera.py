@@ -257,3 +257,39 @@ def test_look_broadside_sees_a_long_shape_from_its_side():
     cam = _camera(0.7, 0.3)
     cam.look_broadside(round_)
     assert cam.yaw == 0.7  # no long axis: the view stays
+
+
+def test_view_presets_look_along_the_axes():
+    from rigkit.viewer.camera import parse_view
+
+    cam = OrbitCamera(640, 360)
+    for name, eye_dir in (("front", [0, 0, 1]), ("side", [1, 0, 0]), ("left", [-1, 0, 0]), ("top", [0, 1, 0])):
+        cam.set_view(parse_view(name))
+        np.testing.assert_allclose(-cam.forward, eye_dir, atol=1e-12)
+        v = cam.view()[:3, :3]
+        np.testing.assert_allclose(v @ v.T, np.eye(3), atol=1e-12)
+    cam.set_view("top")  # like Blender's numpad 7: +X to the right, -Z (glTF's back) up the screen
+    np.testing.assert_allclose(cam.view()[0, :3], [1, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(cam.view()[1, :3], [0, 0, -1], atol=1e-12)
+    assert parse_view(" 30,-15 ") == (30.0, -15.0)
+    for bad in ("diagonal", "30", "10,95", "nan,0"):
+        with pytest.raises(InputError, match="--camera"):
+            parse_view(bad)
+
+
+@given(angles, pitches)
+def test_orbit_up_is_the_world_up_seen_from_the_side(yaw, pitch):
+    """The orbit's own up vector gives the same view as world +Y wherever both are defined."""
+    cam = _camera(yaw, pitch)
+    np.testing.assert_allclose(cam.view(), look_at(cam.eye, cam.center), atol=1e-9)
+
+
+def test_frame_take_keeps_every_frame_in_view():
+    rng = np.random.default_rng(3)
+    rest = rng.normal(size=(200, 3))
+    frames = [rest + [2.0 * k, 0.5 * k, 0.0] for k in range(4)]
+    cam = OrbitCamera(640, 360)
+    cam.frame_take(rest, frames, "front")
+    for f in frames:
+        xy, depth = cam.project(f)
+        assert np.all((xy >= 0) & (xy <= [640, 360])) and np.all(np.abs(depth) < 1)

@@ -77,15 +77,16 @@ def _render(*args, env_extra=None):
     )
 
 
-def _shows(image, positions, normals, rest=None):
+def _shows(image, positions, normals, rest=None, cam=None):
     """Fraction of camera-facing vertices whose pixel is not background, and the background share."""
     from rigkit.viewer.camera import OrbitCamera
     from rigkit.viewer.overlay import BACKGROUND
 
     h, w = image.shape[:2]
-    cam = OrbitCamera(w, h)
-    cam.look_broadside(positions if rest is None else rest)  # what render does: the preview's view on load,
-    cam.frame_points(positions)  # the shown mesh filling the picture
+    if cam is None:
+        cam = OrbitCamera(w, h)
+        cam.look_broadside(positions if rest is None else rest)  # what render does: the preview's view on load,
+        cam.frame_points(positions)  # the shown mesh filling the picture
     view = cam.eye - positions
     facing = np.einsum("ij,ij->i", normals, view / np.linalg.norm(view, axis=1)[:, None]) > 0.4
     xy, _ = cam.project(positions[facing])
@@ -99,7 +100,11 @@ def test_rigkit_render_baked_file_shows_the_character(baked, tmp_path):
     from rigkit.images import decode_image
     from support.tooling import missing
 
+    from rigkit.viewer.baked import BakedTake
+    from rigkit.viewer.offscreen import take_camera
+
     path, _, _, _ = baked
+    cam = take_camera(BakedTake(path), (320, 240))  # one camera for the whole take
     shots = []
     for t in (0.0, 1.0):
         out = tmp_path / f"shot{t}.png"
@@ -112,7 +117,7 @@ def test_rigkit_render_baked_file_shows_the_character(baked, tmp_path):
         c = character_at(path, t)
         from rigkit.gltf import load_character
 
-        on, background = _shows(image, c.vertices, c.normals, load_character(path).vertices)
+        on, background = _shows(image, c.vertices, c.normals, load_character(path).vertices, cam)
         assert on > 0.97
         assert background > 0.3  # the rest is the background (and the grid)
         shots.append(image)
@@ -150,16 +155,14 @@ def test_rigkit_render_character_with_rig_file(character_and_rig, tmp_path):
         missing(f"headless EGL OpenGL for rigkit render: {r.stderr.strip()}")
     assert r.returncode == 0, r.stderr
     image = decode_image(out.read_bytes(), where=str(out))[..., :3]
-    rig = Rig.from_file(glb, rig_file)
-    on, background = _shows(image, rig.rest_positions, rig.character.normals)
-    assert on > 0.93 and background > 0.3  # (toes and claws are thinner than a pixel here)
-    # the IK handle (orange) is drawn at the tail's tip
-    from rigkit.viewer.camera import OrbitCamera
+    from rigkit.viewer.offscreen import RigTake, take_camera
     from rigkit.viewer.overlay import TARGET
 
-    cam = OrbitCamera(400, 300)
-    cam.look_broadside(rig.rest_positions)
-    cam.frame_points(rig.rest_positions)
+    rig = Rig.from_file(glb, rig_file)
+    cam = take_camera(RigTake(rig), (400, 300))  # the rest pose, seen as the whole take of the rig's tracks is
+    on, background = _shows(image, rig.rest_positions, rig.character.normals, cam=cam)
+    assert on > 0.93 and background > 0.3  # (toes and claws are thinner than a pixel here)
+    # the IK handle (orange) is drawn at the tail's tip
     (x, y), _ = cam.project(rig.rest_target)
     np.testing.assert_allclose(image[300 - 1 - int(y), int(x)], np.round(np.array(TARGET[:3]) * 255), atol=12)
     # a plain character file (no rig) renders too, textured
@@ -314,3 +317,116 @@ def test_shared_models_render_with_their_texture(name):
     assert snap.texture is not None and snap.uvs is not None
     np.testing.assert_array_equal(snap.texture, decode_image(material.base_color_texture, where=name))
     assert snap.texture.shape[2] == 4 and snap.texture[..., :3].std() > 10  # a picture, not a flat colour
+
+
+def _decode(path):
+    from rigkit.images import decode_image
+
+    return decode_image(path.read_bytes(), where=str(path))[..., :3].astype(int)
+
+
+def _ok(r):
+    from support.tooling import missing
+
+    if r.returncode != 0 and "no OpenGL context" in r.stderr:
+        missing(f"headless EGL OpenGL for rigkit render: {r.stderr.strip()}")
+    assert r.returncode == 0, r.stderr
+
+
+def test_render_sequence_keeps_one_camera_for_the_take(baked, tmp_path):
+    """Frames of one take differ only where the character (and its shadow) is: the camera
+    does not move between them, and a single --time picture is the sequence's frame."""
+    from rigkit.gltf import load_character
+    from rigkit.viewer.baked import BakedTake
+    from rigkit.viewer.offscreen import take_camera
+
+    path, times, _, _ = baked
+    _ok(_render(path, "--out", tmp_path / "seq.png", "--frames", "0:45:15", "--size", "320x240"))
+    files = [tmp_path / f"seq-{n:04d}.png" for n in (0, 15, 30, 45)]
+    assert all(f.exists() for f in files) and not (tmp_path / "seq.png").exists()
+    pictures = [_decode(f) for f in files]
+    cam = take_camera(BakedTake(path), (320, 240))
+    y0 = load_character(path).vertices[:, 1].min()
+
+    def footprint(t):
+        v = character_at(path, t).vertices
+        ground = v.copy()
+        ground[:, 1] = y0
+        xy, _ = cam.project(np.vstack([v, ground]))
+        lo, hi = np.floor(xy.min(0)) - 32, np.ceil(xy.max(0)) + 32  # and the soft shadow's spread
+        mask = np.zeros((240, 320), bool)
+        mask[max(0, int(240 - hi[1])) : int(240 - lo[1]), max(0, int(lo[0])) : int(hi[0])] = True
+        return mask
+
+    for k, n in enumerate((15, 30, 45), start=1):
+        changed = np.abs(pictures[k] - pictures[0]).sum(2) > 0
+        assert changed.mean() > 0.005  # the character moved ...
+        allowed = footprint(0.0) | footprint(n / 30)
+        assert not np.any(changed & ~allowed)  # ... and nothing else did: the grid stayed put
+    _ok(_render(path, "--out", tmp_path / "one.png", "--time", 1.0, "--size", "320x240"))
+    np.testing.assert_array_equal(_decode(tmp_path / "one.png"), pictures[2])
+
+
+def test_render_contact_sheet_tiles_the_frames(baked, tmp_path):
+    path = baked[0]
+    _ok(_render(path, "--out", tmp_path / "seq.png", "--frames", "0:45:15", "--size", "160x120"))
+    _ok(_render(path, "--out", tmp_path / "sheet.png", "--frames", "0:45:15", "--size", "160x120", "--sheet"))
+    sheet = _decode(tmp_path / "sheet.png")
+    assert sheet.shape == (240, 320, 3)  # 4 tiles, 2 × 2
+    for i, n in enumerate((0, 15, 30, 45)):
+        r, c = divmod(i, 2)
+        tile = sheet[r * 120 + 20 : (r + 1) * 120, c * 160 : (c + 1) * 160]  # below the caption
+        np.testing.assert_array_equal(tile, _decode(tmp_path / f"seq-{n:04d}.png")[20:])
+
+
+def test_render_writes_jpeg_for_jpg(baked, tmp_path):
+    path = baked[0]
+    _ok(_render(path, "--out", tmp_path / "x.png", "--size", "160x120"))
+    _ok(_render(path, "--out", tmp_path / "x.jpg", "--size", "160x120"))
+    data = (tmp_path / "x.jpg").read_bytes()
+    assert data[:3] == b"\xff\xd8\xff"
+    assert np.abs(_decode(tmp_path / "x.jpg") - _decode(tmp_path / "x.png")).mean() < 4  # the same picture
+
+
+def test_render_refuses_bad_arguments_before_any_work(baked, tmp_path):
+    path = baked[0]
+    for args, words in (
+        (("--out", tmp_path / "x.tiff"), (".tiff",)),
+        (("--out", tmp_path / "x.png", "--time", "9"), ("9", "tentacle.glb", "1.5")),
+        (("--out", tmp_path / "x.png", "--time", "-1"), ("-1", "negative")),
+        (("--out", tmp_path / "x.png", "--frames", "0:90"), ("frame 46", "tentacle.glb")),
+        (("--out", tmp_path / "x.png", "--frames", "5:2"), ("--frames",)),
+        (("--out", tmp_path / "x.png", "--sheet"), ("--sheet",)),
+        (("--out", tmp_path / "x.png", "--camera", "diagonal"), ("--camera", "diagonal")),
+    ):
+        r = _render(path, *args)
+        assert r.returncode == 2, (args, r.stderr)
+        assert all(w in r.stderr for w in words), (args, r.stderr)
+        assert "Traceback" not in r.stderr
+    assert not list(tmp_path.iterdir())  # nothing written
+    # a missing file with a bad suffix: the suffix is checked first, without opening the file
+    r = _render(tmp_path / "missing.glb", "--out", tmp_path / "x.bmp")
+    assert r.returncode == 2 and ".bmp" in r.stderr
+
+
+def test_render_ground_shadow_darkens_under_the_character(baked, tmp_path):
+    """The contact shadow: the ground right under the tentacle's base is darker than the
+    ground far from it, both seen through the same camera."""
+    from rigkit.viewer.baked import BakedTake
+    from rigkit.viewer.offscreen import take_camera
+
+    path = baked[0]
+    _ok(_render(path, "--out", tmp_path / "high.png", "--time", 0, "--size", "320x240", "--camera", "30,40"))
+    image = _decode(tmp_path / "high.png")
+    cam = take_camera(BakedTake(path), (320, 240), (30.0, 40.0))
+    toward = np.array([np.cos(np.radians(30)), 0.0, -np.sin(np.radians(30))])  # across the view, on the ground
+    rest = character_at(path, 0.0).vertices
+    base = rest[rest[:, 1] < rest[:, 1].min() + 0.02]
+    r = 0.5 * (base.max(0) - base.min(0)).max()  # the tube's radius at the base
+    centre = base.mean(0)
+    pix = []
+    for offset in (1.25 * r, 4 * r):  # just outside the tube's outline, and far away, on the ground
+        p = centre + offset * toward
+        (x, y), _ = cam.project(p)
+        pix.append(image[240 - 1 - int(y), int(x)].sum())
+    assert pix[0] < pix[1] - 25

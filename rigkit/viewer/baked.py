@@ -129,7 +129,11 @@ def character_at(path: str | os.PathLike, t: float = 0.0, animation: int = 0) ->
 
 def animation_duration(path: str | os.PathLike) -> float:
     """The last key time over all samplers of the file's first animation (0 without one)."""
-    doc = read_document(path)
+    return document_duration(read_document(path))
+
+
+def document_duration(doc: Document) -> float:
+    """The last key time over all samplers of the document's first animation (0 without one)."""
     anims = doc.items("animations")
     if not anims:
         return 0.0
@@ -139,17 +143,41 @@ def animation_duration(path: str | os.PathLike) -> float:
     return end
 
 
+class BakedTake:
+    """A glTF file's first animation as a take: its duration and a :class:`Snapshot` at any time.
+
+    The document is read and its texture decoded once; each :meth:`snapshot` poses it in
+    memory. A file without an animation is a take of length 0 (its rest pose).
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = os.fspath(path)
+        self.doc = read_document(path)
+        rest = character_from_document(self.doc)
+        self.rest = rest.vertices
+        self.duration = document_duration(self.doc)
+        self.texture = None
+        if rest.materials and rest.materials[0].base_color_texture is not None:
+            self.texture = decode_image(
+                rest.materials[0].base_color_texture,
+                where=f"{self.path}: material {rest.materials[0].name!r} base color texture",
+            )
+        self.faces = rest.faces
+        self.uvs = rest.uvs if self.texture is not None else None
+
+    def check_time(self, t: float, what: str = "--time") -> float:
+        """``t`` as a float when it lies in the take [0, duration]; else an InputError naming the file."""
+        if not np.isfinite(t) or t < 0 or t > self.duration + 1e-9:
+            raise InputError(f"{what} {t:g}: outside the take of {self.path} (0 to {self.duration:g} s)")
+        return float(t)
+
+    def snapshot(self, t: float | None) -> Snapshot:
+        """What the take shows at ``t`` seconds (None: 0): the mesh, textured if the file has a texture."""
+        c = posed_character(self.doc, 0.0 if t is None else t)
+        rest = self.rest if self.rest.shape == c.vertices.shape else c.vertices
+        return Snapshot(c.faces, c.vertices, c.normals, c.uvs if self.texture is not None else None, self.texture, rest)
+
+
 def snapshot_of_file(path: str | os.PathLike, t: float = 0.0) -> Snapshot:
     """What ``rigkit render FILE --time T`` draws: the mesh at T, textured if it has one."""
-    doc = read_document(path)  # read once: the posed and the rest character share it
-    c = posed_character(doc, t)
-    rest = character_from_document(doc).vertices  # the view depends on the rest shape, not on t
-    if rest.shape != c.vertices.shape:
-        rest = c.vertices
-    texture = None
-    if c.materials and c.materials[0].base_color_texture is not None:
-        texture = decode_image(
-            c.materials[0].base_color_texture,
-            where=f"{os.fspath(path)}: material {c.materials[0].name!r} base color texture",
-        )
-    return Snapshot(c.faces, c.vertices, c.normals, c.uvs if texture is not None else None, texture, rest)
+    return BakedTake(path).snapshot(t)

@@ -20,6 +20,37 @@ from rigkit.errors import InputError
 
 _UP = np.array([0.0, 1.0, 0.0])
 
+#: view presets: (azimuth, elevation) in degrees
+VIEWS = {
+    "front": (0.0, 0.0),
+    "back": (180.0, 0.0),
+    "side": (90.0, 0.0),
+    "right": (90.0, 0.0),
+    "left": (-90.0, 0.0),
+    "top": (0.0, 90.0),
+    "bottom": (0.0, -90.0),
+}
+
+
+def parse_view(text: str) -> str | tuple[float, float]:
+    """``--camera`` text: a preset name or ``AZ,EL`` degrees (``"30,15"`` → (30.0, 15.0)).
+
+    Examples
+    --------
+    >>> parse_view("top"), parse_view("30,-15")
+    ('top', (30.0, -15.0))
+    """
+    t = text.strip().lower()
+    if t in VIEWS:
+        return t
+    try:
+        az, el = (float(v) for v in t.split(","))
+    except ValueError:
+        raise InputError(f"--camera: expected one of {', '.join(VIEWS)} or AZ,EL degrees, got {text!r}") from None
+    if not (math.isfinite(az) and math.isfinite(el) and -90 <= el <= 90):
+        raise InputError(f"--camera: elevation must be within [-90, 90] degrees, got {text!r}")
+    return az, el
+
 
 def look_at(eye: np.ndarray, center: np.ndarray, up: np.ndarray = _UP) -> np.ndarray:
     """View matrix of a camera at ``eye`` looking at ``center`` (gluLookAt)."""
@@ -102,9 +133,34 @@ class OrbitCamera:
         f = self.center - self.eye
         return f / np.linalg.norm(f)
 
+    @property
+    def up(self) -> np.ndarray:
+        """Unit screen-up direction: the orbit's own up, well defined looking straight down."""
+        sp = math.sin(self.pitch)
+        return np.array([-sp * math.sin(self.yaw), math.cos(self.pitch), -sp * math.cos(self.yaw)])
+
     def view(self) -> np.ndarray:
         """(4, 4) world-to-camera matrix (looking from the eye at the center)."""
-        return look_at(self.eye, self.center)
+        # The orbit's up (not world +Y) keeps the top preset (pitch 90°) oriented like its
+        # neighbours instead of spinning with the fallback side vector.
+        return look_at(self.eye, self.center, self.up)
+
+    def set_view(self, view: str | tuple[float, float]) -> None:
+        """Turn to a preset view or to (azimuth, elevation) in degrees.
+
+        The presets are ``"front"``, ``"back"``, ``"side"`` (= ``"right"``), ``"left"``,
+        ``"top"`` and ``"bottom"``. Azimuth 0 looks from +Z (glTF's front) and 90 from +X, as
+        Blender's numpad 1 and 3; elevation 90 looks straight down (numpad 7).
+        """
+        if isinstance(view, str):
+            if view not in VIEWS:
+                raise InputError(f"camera: unknown view {view!r} (choose from {', '.join(VIEWS)} or AZ,EL)")
+            az, el = VIEWS[view]
+        else:
+            az, el = (float(v) for v in view)
+        if not (math.isfinite(az) and math.isfinite(el) and -90 <= el <= 90):
+            raise InputError(f"camera: elevation must be in [-90, 90] degrees, got {el}")
+        self.yaw, self.pitch = math.radians(az), math.radians(el)
 
     def projection(self) -> np.ndarray:
         """(4, 4) perspective projection matrix for the viewport."""
@@ -183,6 +239,24 @@ class OrbitCamera:
             nx, nz = -nx, -nz
         ex, ez = math.cos(angle) * nx + math.sin(angle) * ax, math.cos(angle) * nz + math.sin(angle) * az
         self.yaw = math.atan2(ex, ez)
+
+    def frame_take(
+        self, rest: np.ndarray, frames: list[np.ndarray], view: str | tuple[float, float] | None = None
+    ) -> None:
+        """Aim once for a whole take, every frame in view.
+
+        The view is ``view`` (default: broadside to ``rest``); every vertex of every frame in
+        ``frames`` (each (V, 3)) and of the rest shape is framed.
+
+        One camera for the take makes its frames comparable (a flipbook does not jump).
+        """
+        if view is None:
+            self.look_broadside(rest)
+        else:
+            self.set_view(view)
+        pts = [np.asarray(rest, float).reshape(-1, 3)] + [np.asarray(f, float).reshape(-1, 3) for f in frames]
+        per = max(4096 // len(pts), 64)  # subsample each frame evenly: same weight per frame
+        self.frame_points(np.concatenate([p[np.linspace(0, len(p) - 1, min(per, len(p))).astype(int)] for p in pts]))
 
     def orbit(self, dx: float, dy: float, speed: float = 0.01) -> None:
         """Rotate about the center by a mouse motion of (dx, dy) pixels."""

@@ -12,7 +12,7 @@ import ctypes
 import os
 from dataclasses import dataclass
 from types import ModuleType
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -59,6 +59,85 @@ class Snapshot:
         )
 
 
+class Take(Protocol):
+    """What :func:`take_camera` and ``rigkit render`` need of a take (a baked file, a rig's tracks)."""
+
+    duration: float
+    rest: np.ndarray
+
+    def check_time(self, t: float, what: str = "--time") -> float:
+        """``t`` when it lies in the take; else an InputError."""
+        ...  # pragma: no cover
+
+    def snapshot(self, t: float | None) -> Snapshot:
+        """The take at ``t`` seconds (None: its default picture)."""
+        ...  # pragma: no cover
+
+
+class RigTake:
+    """A rig's own tracks (its rig file's, or the scripted ones) as a take.
+
+    :meth:`snapshot` poses every chain at its track's target for that time, solved from
+    rest each time, so a frame does not depend on which frames were drawn before it.
+    """
+
+    def __init__(self, rig: Any) -> None:
+        self.rig = rig
+        self.tracks = dict(rig.tracks())
+        self.duration = max((float(t.duration) for t in self.tracks.values()), default=0.0)
+        self.rest = rig.rest_positions
+        self.path = "the rig's tracks"
+
+    def check_time(self, t: float, what: str = "--time") -> float:
+        """``t`` as a float when it lies in the take [0, duration]; else an InputError."""
+        if not np.isfinite(t) or t < 0 or t > self.duration + 1e-9:
+            raise InputError(f"{what} {t:g}: outside the take of {self.path} (0 to {self.duration:g} s)")
+        return float(t)
+
+    def snapshot(self, t: float | None) -> Snapshot:
+        """The rig at its tracks' time ``t`` (None: the rest pose)."""
+        if t is None:
+            return Snapshot.of_rig(self.rig)
+        targets = {name: track.at(t) for name, track in self.tracks.items()}
+        return Snapshot.of_rig(self.rig, self.rig.pose(targets))
+
+
+def take_camera(
+    take: Take, size: tuple[int, int], view: str | tuple[float, float] | None = None, samples: int = 16
+) -> OrbitCamera:
+    """One camera for a whole take: ``samples`` evenly spaced frames (and the rest shape) all in view.
+
+    Every frame of a take drawn with it is seen from the same place, so the pictures compare
+    and make a flipbook; the view is ``view`` (default broadside to the rest shape).
+    """
+    times = np.linspace(0.0, take.duration, samples) if take.duration > 0 else np.zeros(1)
+    frames = [take.snapshot(float(t)).positions for t in times]
+    camera = OrbitCamera(*size)
+    camera.frame_take(take.rest, frames, view)
+    return camera
+
+
+def parse_frames(text: str) -> tuple[int, int, int]:
+    """``--frames A:B:STEP`` (frame numbers, B included; STEP default 1) → (A, B, STEP).
+
+    Examples
+    --------
+    >>> parse_frames("0:30:5"), parse_frames("3:9")
+    ((0, 30, 5), (3, 9, 1))
+    """
+    parts = text.split(":")
+    try:
+        if len(parts) not in (2, 3):
+            raise ValueError
+        a, b = int(parts[0]), int(parts[1])
+        step = int(parts[2]) if len(parts) == 3 else 1
+    except ValueError:
+        raise InputError(f"--frames: expected A:B or A:B:STEP frame numbers such as 0:120:10, got {text!r}") from None
+    if a < 0 or b < a or step < 1:
+        raise InputError(f"--frames {text}: need 0 <= A <= B and STEP >= 1")
+    return a, b, step
+
+
 def parse_size(text: str) -> tuple[int, int]:
     """``"1280x720"`` → (1280, 720)."""
     try:
@@ -99,6 +178,103 @@ class _Framebuffer:
         gl.glDeleteFramebuffers(1, ctypes.byref(self.fbo))
 
 
+class Renderer:
+    """An offscreen GL context that draws snapshots of one character at one size.
+
+    The context, the scene (faces, UVs, texture, ground) and the framebuffers are made once,
+    so a sequence of frames costs one draw and one read-back each. Use as a context manager.
+    """
+
+    def __init__(
+        self, first: Snapshot, size: tuple[int, int] = (1280, 720), *, grid: bool | None = None, samples: int = 4
+    ) -> None:
+        self.width, self.height = size
+        init_gl()
+        try:
+            import pyglet
+            from pyglet import gl
+
+            from rigkit.viewer import scene as _scene
+
+            self._window: Any = pyglet.window.Window(16, 16, visible=False)
+        except Exception as exc:  # pyglet raises platform-specific types here
+            raise ViewerError(
+                f"no OpenGL context for offscreen rendering ({type(exc).__name__}: {exc}); "
+                "install Mesa (libegl1, libgl1-mesa-dri) or run under Xvfb"
+            ) from exc
+        self._gl, self._scene_module = gl, _scene
+        self._window.switch_to()
+        rest = first.positions if first.rest_positions is None else first.rest_positions
+        self.scene = _scene.Scene(first.faces, rest, first.uvs, first.texture, grid=grid)
+        self.samples = samples
+        self._fb = _Framebuffer(gl, self.width, self.height, samples)
+        if not self._fb.complete:
+            self._fb.delete()
+            self._fb = _Framebuffer(gl, self.width, self.height, 0)
+            self.samples = 0
+        if not self._fb.complete:
+            self.close()
+            raise ViewerError(f"cannot create a {self.width}x{self.height} framebuffer")
+        self._plain = _Framebuffer(gl, self.width, self.height, 0) if self.samples else None
+
+    def draw(self, snapshot: Snapshot, camera: OrbitCamera, *, skeleton: bool = True) -> np.ndarray:
+        """The picture of ``snapshot`` seen by ``camera``, (H, W, 3) uint8."""
+        gl, sc = self._gl, self.scene
+        self._window.switch_to()
+        normals = snapshot.normals
+        if normals is None:
+            normals = vertex_normals(snapshot.positions, snapshot.faces)
+        sc.set_mesh(snapshot.positions, normals)
+        sc.set_shadow(snapshot.positions)
+        sc.set_overlay(snapshot.joints, snapshot.key_motors, snapshot.path, snapshot.key_parameters)
+        sc.set_target(snapshot.target)
+        camera.resize(self.width, self.height)
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self._fb.fbo)
+        self._scene_module.clear(self.width, self.height)
+        sc.draw(camera.view_projection(), camera.eye, skeleton=skeleton)
+        if self._plain is not None:  # resolve the multisampled picture into a plain framebuffer to read it
+            w, h = self.width, self.height
+            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, self._fb.fbo)
+            gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, self._plain.fbo)
+            gl.glBlitFramebuffer(0, 0, w, h, 0, 0, w, h, gl.GL_COLOR_BUFFER_BIT, gl.GL_NEAREST)
+            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, self._plain.fbo)
+        image = self._scene_module.read_pixels(self.width, self.height)
+        gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, 0)
+        return image[..., :3]
+
+    def close(self) -> None:
+        """Free the GL objects and the hidden window (once)."""
+        if self._window is None:
+            return
+        self._window.switch_to()
+        for fb in (self._fb, self._plain):
+            if fb is not None:
+                fb.delete()
+        self.scene.delete()
+        self._window.close()
+        self._window = None
+
+    def __enter__(self) -> Renderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def default_camera(
+    snapshot: Snapshot, size: tuple[int, int], view: str | tuple[float, float] | None = None
+) -> OrbitCamera:
+    """The camera a single picture gets: the view (default broadside to the rest shape) framing the shown mesh."""
+    camera = OrbitCamera(*size)
+    rest = snapshot.positions if snapshot.rest_positions is None else snapshot.rest_positions
+    if view is None:
+        camera.look_broadside(rest)  # the preview's view on load
+    else:
+        camera.set_view(view)
+    camera.frame_points(snapshot.positions)  # the character as shown fills the picture
+    return camera
+
+
 def render(
     snapshot: Snapshot,
     size: tuple[int, int] = (1280, 720),
@@ -109,61 +285,8 @@ def render(
     samples: int = 4,
 ) -> np.ndarray:
     """Draw ``snapshot`` offscreen and return the picture as an (H, W, 3) uint8 array."""
-    width, height = size
-    init_gl()
-    try:
-        import pyglet
-        from pyglet import gl
-
-        from rigkit.viewer import scene as _scene
-
-        window = pyglet.window.Window(16, 16, visible=False)
-    except Exception as exc:  # pyglet raises platform-specific types here
-        raise ViewerError(
-            f"no OpenGL context for offscreen rendering ({type(exc).__name__}: {exc}); "
-            "install Mesa (libegl1, libgl1-mesa-dri) or run under Xvfb"
-        ) from exc
-    try:
-        window.switch_to()
-        rest = snapshot.positions if snapshot.rest_positions is None else snapshot.rest_positions
-        sc = _scene.Scene(snapshot.faces, rest, snapshot.uvs, snapshot.texture, grid=grid)
-        normals = snapshot.normals
-        if normals is None:
-            normals = vertex_normals(snapshot.positions, snapshot.faces)
-        sc.set_mesh(snapshot.positions, normals)
-        sc.set_overlay(snapshot.joints, snapshot.key_motors, snapshot.path, snapshot.key_parameters)
-        sc.set_target(snapshot.target)
-        if camera is None:
-            camera = OrbitCamera(width, height)
-            pos = np.asarray(snapshot.positions, float)
-            camera.look_broadside(rest)  # the preview's view on load
-            camera.frame_points(pos)  # the character as shown fills the picture
-        camera.resize(width, height)
-
-        fb = _Framebuffer(gl, width, height, samples)
-        if not fb.complete:
-            fb.delete()
-            fb = _Framebuffer(gl, width, height, 0)
-            samples = 0
-        if not fb.complete:
-            raise ViewerError(f"cannot create a {width}x{height} framebuffer")
-        _scene.clear(width, height)
-        sc.draw(camera.view_projection(), camera.eye, skeleton=skeleton)
-        if samples:  # resolve the multisampled picture into a plain framebuffer to read it
-            plain = _Framebuffer(gl, width, height, 0)
-            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, fb.fbo)
-            gl.glBindFramebuffer(gl.GL_DRAW_FRAMEBUFFER, plain.fbo)
-            gl.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, gl.GL_COLOR_BUFFER_BIT, gl.GL_NEAREST)
-            gl.glBindFramebuffer(gl.GL_READ_FRAMEBUFFER, plain.fbo)
-            image = _scene.read_pixels(width, height)
-            plain.delete()
-        else:
-            image = _scene.read_pixels(width, height)
-        fb.delete()
-        sc.delete()
-        return image[..., :3]
-    finally:
-        window.close()
+    with Renderer(snapshot, size, grid=grid, samples=samples) as r:
+        return r.draw(snapshot, camera if camera is not None else default_camera(snapshot, size), skeleton=skeleton)
 
 
 def render_png(

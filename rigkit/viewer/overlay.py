@@ -40,13 +40,9 @@ def nice_step(length: float, cells: int = 10) -> float:
 
 def grid_lines(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Segments (2N, 3) and colors (2N, 4) of a ground grid under the box [lo, hi] (y up)."""
-    size = float(max(hi[0] - lo[0], hi[2] - lo[2], hi[1] - lo[1]))
-    step = nice_step(2 * size, 12)
-    half = step * math.ceil(1.2 * size / step)
-    cx = step * round((lo[0] + hi[0]) / 2 / step)
-    cz = step * round((lo[2] + hi[2]) / 2 / step)
+    cx, cz, half, y = ground_extent(lo, hi)
+    step = nice_step(2 * float(max(hi[0] - lo[0], hi[2] - lo[2], hi[1] - lo[1])), 12)
     ticks = np.arange(-half, half + step / 2, step)
-    y = float(lo[1])
     n = len(ticks)
     seg = np.empty((2 * n, 2, 3))
     seg[:n, 0] = np.stack([cx + ticks, np.full(n, y), np.full(n, cz - half)], 1)
@@ -144,3 +140,151 @@ def cull_side(vertices: np.ndarray, faces: np.ndarray) -> str | None:
     if volume == 0.0:
         return None
     return "back" if volume > 0 else "front"
+
+
+# The heat-map ramp: (position, RGB) stops, linear between them. The mesh shader's GLSL
+# ramp is generated from these (shaders.heat_glsl) and the colour bar is drawn with
+# heat_colors, so the bar shows exactly the colours on the mesh.
+HEAT_STOPS = (
+    (0.00, (0.19, 0.07, 0.23)),
+    (0.25, (0.12, 0.56, 0.95)),
+    (0.50, (0.30, 0.95, 0.45)),
+    (0.75, (0.98, 0.75, 0.18)),
+    (1.00, (0.74, 0.10, 0.05)),
+)
+GROUND = (0.60, 0.63, 0.67, 1.0)  # a shade lighter than the background: a floor, not a wall
+SHADOW_STRENGTH = 0.55  # darkest contact shadow (fraction of the ground's light taken away)
+TARGET_OUT = (0.92, 0.12, 0.16, 1.0)  # a target the chain cannot reach
+TARGET_OTHER = (0.95, 0.62, 0.45, 1.0)  # the other chains' targets (not selected)
+REACH = (0.95, 0.95, 1.0, 0.35)
+CONE = (0.55, 0.95, 0.75, 0.7)
+HINGE = (0.95, 0.55, 0.95, 0.9)
+AXIS_GUIDE = {0: AXES[0], 1: AXES[1], 2: AXES[2]}
+
+
+def heat_colors(t: np.ndarray) -> np.ndarray:
+    """RGB (…, 3) of the heat-map ramp at ``t`` in [0, 1] (clamped), as the mesh shader draws it."""
+    t = np.clip(np.asarray(t, float), 0.0, 1.0)
+    xs = np.array([s for s, _ in HEAT_STOPS])
+    rgb = np.array([c for _, c in HEAT_STOPS])
+    return np.stack([np.interp(t, xs, rgb[:, k]) for k in range(3)], -1)
+
+
+# What each heat-map field of the rig is, for the colour bar's caption.
+FIELD_LABELS = {
+    "lambda": "λ: harmonic chain parameter (0 fixed → 1 tip)",
+    "parameter": "u: chain parameter of each vertex (0 root → 1 tip)",
+    "share": "share: the chain deformer's part of each vertex (0 → 1)",
+}
+
+
+def field_label(name: str) -> str:
+    """A readable caption for a rig field name (``harmonic_2`` → handle weight 2, ``tail.lambda`` …)."""
+    chain, _, base = name.rpartition(".")
+    if base in FIELD_LABELS:
+        text = FIELD_LABELS[base]
+    elif base.startswith("harmonic_") and base[9:].isdigit():
+        text = f"harmonic weight of key {base[9:]} (0 → 1)"
+    else:
+        text = base
+    return f"{chain}: {text}" if chain else text
+
+
+def circle(center: np.ndarray, normal: np.ndarray, radius: float, n: int = 48) -> np.ndarray:
+    """(2n, 3) segment endpoints of a circle of ``radius`` about ``center`` in the plane ⟂ ``normal``."""
+    nrm = np.asarray(normal, float)
+    nrm = nrm / max(float(np.linalg.norm(nrm)), 1e-300)
+    a = np.cross(nrm, [1.0, 0.0, 0.0] if abs(nrm[0]) < 0.9 else [0.0, 1.0, 0.0])
+    a /= np.linalg.norm(a)
+    b = np.cross(nrm, a)
+    t = np.linspace(0.0, 2 * np.pi, n + 1)
+    p = np.asarray(center, float) + radius * (np.cos(t)[:, None] * a + np.sin(t)[:, None] * b)
+    return np.stack([p[:-1], p[1:]], 1).reshape(-1, 3)
+
+
+def sphere_lines(center: np.ndarray, radius: float, view_dir: np.ndarray | None = None) -> np.ndarray:
+    """Segments of a wire sphere: three great circles, and the outline seen along ``view_dir``."""
+    parts = [circle(center, e, radius) for e in np.eye(3)]
+    if view_dir is not None:
+        parts.append(circle(center, view_dir, radius, 96))
+    return np.concatenate(parts)
+
+
+def cone_lines(
+    joints: np.ndarray, cone_degrees: float | None, hinges: tuple[int, ...] = ()
+) -> tuple[np.ndarray, np.ndarray]:
+    """Segments and colors of each joint's swing cone and hinge marks along a posed chain.
+
+    At joint i (1 ≤ i < n) the cone opens around the direction of the bone coming into it
+    (the parent bone's continuation) with half-angle ``cone_degrees``; its length is the
+    next bone's. A hinge joint gets a half circle in the plane of its two bones.
+    """
+    j = np.asarray(joints, float).reshape(-1, 3)
+    segs, cols = [], []
+    if len(j) < 3:
+        return np.zeros((0, 3)), np.zeros((0, 4))
+    for i in range(1, len(j) - 1):
+        d_in = j[i] - j[i - 1]
+        d_out = j[i + 1] - j[i]
+        L = float(np.linalg.norm(d_out))
+        n_in = float(np.linalg.norm(d_in))
+        if L < 1e-12 or n_in < 1e-12:
+            continue
+        axis = d_in / n_in
+        if cone_degrees is not None and cone_degrees < 180:
+            half = math.radians(cone_degrees)
+            rim_c = j[i] + 0.6 * L * math.cos(half) * axis
+            rim = circle(rim_c, axis, 0.6 * L * math.sin(half), 24)
+            spokes = [j[i], rim[0], j[i], rim[12], j[i], rim[24], j[i], rim[36]]
+            s = np.concatenate([rim, np.array(spokes)])
+            segs.append(s)
+            cols.append(np.broadcast_to(CONE, (len(s), 4)))
+        if i in hinges:
+            normal = np.cross(d_in, d_out)
+            if np.linalg.norm(normal) < 1e-9 * L * n_in:
+                normal = np.cross(axis, [0.0, 1.0, 0.0] if abs(axis[1]) < 0.9 else [1.0, 0.0, 0.0])
+            s = circle(j[i], normal, 0.35 * L, 32)
+            segs.append(s)
+            cols.append(np.broadcast_to(HINGE, (len(s), 4)))
+    if not segs:
+        return np.zeros((0, 3)), np.zeros((0, 4))
+    return np.concatenate(segs), np.concatenate(cols)
+
+
+def ground_extent(lo: np.ndarray, hi: np.ndarray) -> tuple[float, float, float, float]:
+    """(cx, cz, half, y) of the square ground under the box [lo, hi], as the grid lays it."""
+    size = float(max(hi[0] - lo[0], hi[2] - lo[2], hi[1] - lo[1]))
+    step = nice_step(2 * size, 12)
+    half = step * math.ceil(1.2 * size / step)
+    cx = step * round((lo[0] + hi[0]) / 2 / step)
+    cz = step * round((lo[2] + hi[2]) / 2 / step)
+    return cx, cz, half, float(lo[1])
+
+
+def contact_shadow(
+    positions: np.ndarray, extent: tuple[float, float, float, float], size: float, resolution: int = 128
+) -> np.ndarray:
+    """A soft contact shadow on the ground, (R, R) float32 darkness in [0, 1] (row = z, column = x).
+
+    Each vertex darkens the ground cell under it by exp(-h / (0.08 size)), h its height above
+    the ground: what touches the floor casts a dark core, what is lifted a faint one, so
+    height reads. The footprint is the per-cell maximum (independent of mesh density), then
+    blurred twice (a tight core and a wide penumbra).
+    """
+    from scipy.ndimage import gaussian_filter
+
+    cx, cz, half, y0 = extent
+    p = np.asarray(positions, float).reshape(-1, 3)
+    h = np.maximum(p[:, 1] - y0, 0.0)
+    w = np.exp(-h / (0.08 * max(size, 1e-9)))
+    col = np.floor((p[:, 0] - (cx - half)) / (2 * half) * resolution).astype(np.int64)
+    row = np.floor((p[:, 2] - (cz - half)) / (2 * half) * resolution).astype(np.int64)
+    ok = (col >= 0) & (col < resolution) & (row >= 0) & (row < resolution) & (w > 1e-3)
+    flat = np.zeros(resolution * resolution)
+    np.maximum.at(flat, row[ok] * resolution + col[ok], w[ok])
+    grid = flat.reshape(resolution, resolution)
+    cell = 2 * half / resolution
+    core = gaussian_filter(grid, max(0.01 * size / cell, 0.8))
+    wide = gaussian_filter(grid, max(0.05 * size / cell, 2.0))
+    shade = np.clip(0.6 * np.minimum(core * 2.0, 1.0) + 0.6 * np.minimum(wide * 2.5, 1.0), 0.0, 1.0)
+    return (SHADOW_STRENGTH * shade).astype(np.float32)

@@ -21,6 +21,7 @@ from rigkit.errors import InputError, ViewerError
 from rigkit.viewer import shaders
 from rigkit.viewer.overlay import (
     BACKGROUND,
+    GROUND,
     JOINT,
     JOINT_SIZE,
     MATERIAL,
@@ -28,8 +29,10 @@ from rigkit.viewer.overlay import (
     TARGET_ACTIVE,
     TARGET_SIZE,
     WIRE,
+    contact_shadow,
     cull_side,
     grid_lines,
+    ground_extent,
     key_frames,
     overlay_lines,
 )
@@ -152,6 +155,39 @@ def _texture(image: np.ndarray) -> int:
     return ident.value
 
 
+def _shadow_texture() -> int:
+    ident = gl.GLuint()
+    gl.glGenTextures(1, ctypes.byref(ident))
+    gl.glBindTexture(gl.GL_TEXTURE_2D, ident.value)
+    for name, value in (
+        (gl.GL_TEXTURE_MIN_FILTER, gl.GL_LINEAR),
+        (gl.GL_TEXTURE_MAG_FILTER, gl.GL_LINEAR),
+        (gl.GL_TEXTURE_WRAP_S, gl.GL_CLAMP_TO_EDGE),
+        (gl.GL_TEXTURE_WRAP_T, gl.GL_CLAMP_TO_EDGE),
+    ):
+        gl.glTexParameteri(gl.GL_TEXTURE_2D, name, value)
+    gl.glBindTexture(gl.GL_TEXTURE_2D, 0)
+    return ident.value
+
+
+def _upload_shadow(texture: int, darkness: np.ndarray) -> None:
+    d = np.ascontiguousarray(darkness, np.float32)
+    gl.glBindTexture(gl.GL_TEXTURE_2D, texture)
+    gl.glPixelStorei(gl.GL_UNPACK_ALIGNMENT, 1)
+    gl.glTexImage2D(
+        gl.GL_TEXTURE_2D,
+        0,
+        gl.GL_R32F,
+        d.shape[1],
+        d.shape[0],
+        0,
+        gl.GL_RED,
+        gl.GL_FLOAT,
+        d.ctypes.data_as(ctypes.POINTER(gl.GLfloat)),
+    )
+    gl.glBindTexture(gl.GL_TEXTURE_2D, 0)
+
+
 class _Lines:
     def __init__(self, mode: int = gl.GL_LINES) -> None:
         self.positions, self.colors = Buffer(), Buffer()
@@ -241,12 +277,32 @@ class Scene:
         self.show_grid = (not has_uv) if grid is None else grid
         self.grid.set(*grid_lines(self.lo, self.hi))
         self.overlay_lines = _Lines()
+        self.guides = _Lines()  # reach sphere, cones, hinges, axis guide: drawn on demand
         self.points = _Points()
         self._joints = np.zeros((0, 3))
-        self._target: np.ndarray | None = None
-        self._target_active = False
+        self._handles = np.zeros((0, 3))
+        self._handle_colors = np.zeros((0, 4))
+        self._handle_sizes = np.zeros(0)
         self._joint_count = 0
         self._points_dirty = False
+
+        # The ground: a square under the rest shape with a soft contact shadow.
+        self.ground_program = _program(shaders.GROUND_VERTEX, shaders.GROUND_FRAGMENT)
+        self.show_ground = True
+        self.ground_extent = ground_extent(self.lo, self.hi)
+        cx, cz, half, y = self.ground_extent
+        self.ground_positions, self.ground_uvs = Buffer(usage=gl.GL_STATIC_DRAW), Buffer(usage=gl.GL_STATIC_DRAW)
+        y -= 1e-4 * self.size  # just under the grid and the feet: no z-fighting
+        corners = np.array([[cx - half, y, cz - half], [cx + half, y, cz - half], [cx + half, y, cz + half]])
+        corners = np.vstack(
+            [corners, [[cx - half, y, cz - half], [cx + half, y, cz + half], [cx - half, y, cz + half]]]
+        )
+        self.ground_positions.write(corners)
+        # texture u follows x, v follows z (row = z in contact_shadow)
+        self.ground_uvs.write((corners[:, [0, 2]] - [cx - half, cz - half]) / (2 * half))
+        self.ground_vao = VertexArray({0: (self.ground_positions, 3), 1: (self.ground_uvs, 2)})
+        self.shadow_texture = _shadow_texture()
+        self.set_shadow(rest)
 
     # -- uploads ---------------------------------------------------------------------
     def set_mesh(self, positions: np.ndarray, normals: np.ndarray) -> None:
@@ -258,6 +314,18 @@ class Scene:
             )
         self.positions.write(positions)
         self.normals.write(normals)
+
+    def set_shadow(self, positions: np.ndarray | None) -> None:
+        """Cast the contact shadow of ``positions`` (V, 3) on the ground (None: no shadow)."""
+        if positions is None:
+            darkness = np.zeros((1, 1), np.float32)
+        else:
+            darkness = contact_shadow(positions, self.ground_extent, self.size)
+        _upload_shadow(self.shadow_texture, darkness)
+
+    def set_guides(self, positions: np.ndarray, colors: np.ndarray) -> None:
+        """Upload extra overlay segments (2N, 3) with colors (2N, 4): reach sphere, cones, guides."""
+        self.guides.set(np.asarray(positions, float).reshape(-1, 3), np.asarray(colors, float).reshape(-1, 4))
 
     @overload
     def set_field(self, values: np.ndarray) -> tuple[float, float]: ...
@@ -300,20 +368,27 @@ class Scene:
         self._points_dirty = True
 
     def set_target(self, target: np.ndarray | None, active: bool = False) -> None:
-        """Place the IK target handle; ``active`` highlights it (hovered or dragged)."""
-        self._target = None if target is None else np.asarray(target, float).reshape(3)
-        self._target_active = active
+        """Place one IK target handle; ``active`` highlights it (hovered or dragged)."""
+        if target is None:
+            self.set_handles(np.zeros((0, 3)), np.zeros((0, 4)), np.zeros(0))
+        else:
+            size = TARGET_SIZE * (1.25 if active else 1.0)
+            self.set_handles(
+                np.reshape(target, (1, 3)), np.array([TARGET_ACTIVE if active else TARGET]), np.array([size])
+            )
+
+    def set_handles(self, positions: np.ndarray, colors: np.ndarray, sizes: np.ndarray) -> None:
+        """Place the IK target handles (T, 3) with their colors (T, 4) and pixel sizes (T,)."""
+        self._handles = np.asarray(positions, float).reshape(-1, 3)
+        self._handle_colors = np.asarray(colors, float).reshape(-1, 4)
+        self._handle_sizes = np.asarray(sizes, float).reshape(-1)
         self._points_dirty = True  # uploaded once at the next draw, however many changes came
 
     def _upload_points(self) -> None:
         n = len(self._joints)
-        pos = self._joints if self._target is None else np.vstack([self._joints, self._target])
-        colors = np.empty((len(pos), 4))
-        colors[:n] = JOINT
-        sizes = np.full(len(pos), JOINT_SIZE)
-        if self._target is not None:
-            colors[n] = TARGET_ACTIVE if self._target_active else TARGET
-            sizes[n] = TARGET_SIZE * (1.25 if self._target_active else 1.0)
+        pos = np.vstack([self._joints, self._handles])
+        colors = np.vstack([np.broadcast_to(JOINT, (n, 4)), self._handle_colors])
+        sizes = np.concatenate([np.full(n, JOINT_SIZE), self._handle_sizes])
         self.points.set(pos, colors, sizes)
         self._joint_count = n
         self._points_dirty = False
@@ -337,6 +412,17 @@ class Scene:
         gl.glBlendFunc(gl.GL_SRC_ALPHA, gl.GL_ONE_MINUS_SRC_ALPHA)
         gl.glDisable(gl.GL_CULL_FACE)
 
+        if self.show_ground:
+            g = self.ground_program
+            g.use()
+            g["view_proj"] = vp
+            g["ground"] = GROUND
+            g["background"] = BACKGROUND
+            gl.glActiveTexture(gl.GL_TEXTURE0)
+            gl.glBindTexture(gl.GL_TEXTURE_2D, self.shadow_texture)
+            g["shadow"] = 0
+            self.ground_vao.bind()
+            gl.glDrawArrays(gl.GL_TRIANGLES, 0, 6)
         if self.show_grid:
             self.line_program.use()
             self.line_program["view_proj"] = vp
@@ -375,19 +461,20 @@ class Scene:
         if self._points_dirty:
             self._upload_points()
         gl.glDisable(gl.GL_DEPTH_TEST)
+        self.line_program.use()
+        self.line_program["view_proj"] = vp
         if skeleton:
-            self.line_program.use()
-            self.line_program["view_proj"] = vp
             self.overlay_lines.draw()
+        self.guides.draw()
         if self.points.count:
             gl.glEnable(gl.GL_PROGRAM_POINT_SIZE)
             self.point_program.use()
             self.point_program["view_proj"] = vp
             if skeleton:
                 self.points.draw()
-            elif self._target is not None:  # the handle stays grabbable without the skeleton
+            elif len(self._handles):  # the handles stay grabbable without the skeleton
                 self.points.vao.bind()
-                gl.glDrawArrays(gl.GL_POINTS, self._joint_count, 1)
+                gl.glDrawArrays(gl.GL_POINTS, self._joint_count, len(self._handles))
         gl.glBindVertexArray(0)
         gl.glUseProgram(0)
         gl.glEnable(gl.GL_DEPTH_TEST)
@@ -407,10 +494,24 @@ class Scene:
             self.points.positions,
             self.points.colors,
             self.points.sizes,
+            self.guides.positions,
+            self.guides.colors,
+            self.ground_positions,
+            self.ground_uvs,
         ):
             b.delete()
-        for v in (self.mesh_vao, self.grid.vao, self.overlay_lines.vao, self.points.vao):
+        for v in (
+            self.mesh_vao,
+            self.grid.vao,
+            self.overlay_lines.vao,
+            self.points.vao,
+            self.guides.vao,
+            self.ground_vao,
+        ):
             v.delete()
+        if self.shadow_texture:
+            gl.glDeleteTextures(1, ctypes.byref(gl.GLuint(self.shadow_texture)))
+            self.shadow_texture = 0
         if self.texture:
             gl.glDeleteTextures(1, ctypes.byref(gl.GLuint(self.texture)))
             self.texture = 0

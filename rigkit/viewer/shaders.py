@@ -4,6 +4,10 @@ Attribute locations are fixed with ``layout(location=...)`` so the vertex arrays
 ``scene.py`` can be set up without asking the program.
 """
 
+import itertools
+
+from rigkit.viewer.overlay import HEAT_STOPS
+
 MESH_VERTEX = """#version 330 core
 layout(location = 0) in vec3 position;
 layout(location = 1) in vec3 normal;
@@ -25,7 +29,7 @@ void main() {
 
 # Two lights (a key light from above and a headlight) with two-sided Lambert + a little
 # Blinn specular. mode: 0 material, 1 texture, 2 heat map (turbo-like ramp), 3 flat color.
-MESH_FRAGMENT = """#version 330 core
+MESH_FRAGMENT_TEMPLATE = """#version 330 core
 in vec3 v_world;
 in vec3 v_normal;
 in vec2 v_uv;
@@ -36,16 +40,7 @@ uniform vec4 color;
 uniform sampler2D albedo;
 out vec4 frag;
 
-vec3 heat(float t) {
-    t = clamp(t, 0.0, 1.0);
-    vec3 c0 = vec3(0.19, 0.07, 0.23), c1 = vec3(0.12, 0.56, 0.95), c2 = vec3(0.30, 0.95, 0.45);
-    vec3 c3 = vec3(0.98, 0.75, 0.18), c4 = vec3(0.74, 0.10, 0.05);
-    if (t < 0.25) return mix(c0, c1, t / 0.25);
-    if (t < 0.50) return mix(c1, c2, (t - 0.25) / 0.25);
-    if (t < 0.75) return mix(c2, c3, (t - 0.50) / 0.25);
-    return mix(c3, c4, (t - 0.75) / 0.25);
-}
-
+{heat}
 void main() {
     if (mode == 3) { frag = color; return; }
     vec3 n = normalize(v_normal);
@@ -59,6 +54,48 @@ void main() {
     float spec = pow(max(dot(n, normalize(key + v)), 0.0), 48.0);
     vec3 c = base * (0.22 + diffuse) + 0.12 * spec;
     frag = vec4(pow(c, vec3(1.0 / 1.15)), 1.0);
+}
+"""
+
+
+def heat_glsl(stops: tuple = HEAT_STOPS) -> str:
+    """GLSL ``vec3 heat(float t)``: the piecewise-linear ramp through ``stops``."""
+    lines = ["vec3 heat(float t) {", "    t = clamp(t, 0.0, 1.0);"]
+    for (a, ca), (b, cb) in itertools.pairwise(stops):
+        va, vb = (f"vec3({c[0]:.4f}, {c[1]:.4f}, {c[2]:.4f})" for c in (ca, cb))
+        lines.append(f"    if (t <= {b:.4f}) return mix({va}, {vb}, (t - {a:.4f}) / {b - a:.4f});")
+    c = stops[-1][1]
+    lines += [f"    return vec3({c[0]:.4f}, {c[1]:.4f}, {c[2]:.4f});", "}"]
+    return "\n".join(lines)
+
+
+MESH_FRAGMENT = MESH_FRAGMENT_TEMPLATE.replace("{heat}", heat_glsl())
+
+# The ground: a square under the character, fading into the background toward its edge,
+# darkened by the contact-shadow texture (one channel of darkness, row = z, column = x).
+GROUND_VERTEX = """#version 330 core
+layout(location = 0) in vec3 position;
+layout(location = 1) in vec2 uv;
+uniform mat4 view_proj;
+out vec2 v_uv;
+void main() {
+    v_uv = uv;
+    gl_Position = view_proj * vec4(position, 1.0);
+}
+"""
+
+GROUND_FRAGMENT = """#version 330 core
+in vec2 v_uv;
+uniform vec4 ground;
+uniform vec4 background;
+uniform sampler2D shadow;
+out vec4 frag;
+void main() {
+    float r = length(v_uv - vec2(0.5)) * 2.0;
+    float fade = 1.0 - smoothstep(0.55, 1.0, r);
+    vec3 floor_color = mix(background.rgb, ground.rgb, fade);
+    float dark = texture(shadow, v_uv).r;
+    frag = vec4(floor_color * (1.0 - dark), 1.0);
 }
 """
 
