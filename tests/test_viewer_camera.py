@@ -287,7 +287,7 @@ def test_orbit_up_is_the_world_up_seen_from_the_side(yaw, pitch):
 def test_frame_take_keeps_every_frame_in_view():
     rng = np.random.default_rng(3)
     rest = rng.normal(size=(200, 3))
-    frames = [rest + [2.0 * k, 0.5 * k, 0.0] for k in range(4)]
+    frames = [rest + np.array([2.0, 0.5, 0.0]) * k for k in range(4)]
     cam = OrbitCamera(640, 360)
     cam.frame_take(rest, frames, "front")
     for f in frames:

@@ -98,10 +98,9 @@ def _shows(image, positions, normals, rest=None, cam=None):
 
 def test_rigkit_render_baked_file_shows_the_character(baked, tmp_path):
     from rigkit.images import decode_image
-    from support.tooling import missing
-
     from rigkit.viewer.baked import BakedTake
     from rigkit.viewer.offscreen import take_camera
+    from support.tooling import missing
 
     path, _, _, _ = baked
     cam = take_camera(BakedTake(path), (320, 240))  # one camera for the whole take
