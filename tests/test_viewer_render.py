@@ -339,7 +339,7 @@ def test_render_sequence_keeps_one_camera_for_the_take(baked, tmp_path):
     from rigkit.viewer.baked import BakedTake
     from rigkit.viewer.offscreen import take_camera
 
-    path, times, _, _ = baked
+    path = baked[0]
     _ok(_render(path, "--out", tmp_path / "seq.png", "--frames", "0:45:15", "--size", "320x240"))
     files = [tmp_path / f"seq-{n:04d}.png" for n in (0, 15, 30, 45)]
     assert all(f.exists() for f in files) and not (tmp_path / "seq.png").exists()
