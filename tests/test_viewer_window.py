@@ -289,7 +289,8 @@ def test_record_bake_export(window, tmp_path):
     assert np.all(np.diff(window.track_times) > 0)
     target = window.target.copy()
     key(window, keys.E)
-    path = window.last_export
+    assert window.exporting  # in the background ...
+    path = window.finish_export()  # ... until it is done
     assert path is not None and path.exists() and path.parent == tmp_path and path.suffix == ".glb"
     assert window.rig.exports == [str(path)]
     np.testing.assert_allclose(window.target, target)  # baking does not move the view's pose
@@ -432,6 +433,7 @@ def test_default_rig_record_bake_export_is_valid_gltf(app, small_default_rig, tm
         drag(w, start, start + np.array([-20, 30]), steps=6)
         key(w, pyglet_key("C"))
         key(w, pyglet_key("E"))
+        w.finish_export()
         monkeypatch.undo()
         assert w.last_export is not None, w._message
         require_validator()
@@ -472,10 +474,15 @@ def test_a_rig_the_scene_refuses_leaves_no_window(app):
 
 
 def test_hovering_the_handle_highlights_it(window):
+    from rigkit.viewer.overlay import TARGET, TARGET_ACTIVE
+
+    def color():
+        return tuple(window.scene._handle_colors[0])
+
     x, y = handle_xy(window)
     send(window, "on_mouse_motion", x + 40, y + 40, 0, 0)
-    assert not window.scene._target_active
+    assert color() == TARGET
     send(window, "on_mouse_motion", x + 3, y - 2, 0, 0)
-    assert window.scene._target_active
+    assert color() == TARGET_ACTIVE
     send(window, "on_mouse_motion", x + 40, y + 40, 0, 0)
-    assert not window.scene._target_active
+    assert color() == TARGET

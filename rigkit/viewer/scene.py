@@ -362,9 +362,20 @@ class Scene:
         parameters on the path (:func:`~rigkit.viewer.overlay.key_frames`); the spline path
         is (S, 3).
         """
-        frames = key_frames(key_motors, path, key_parameters)
-        self.overlay_lines.set(*overlay_lines(joints, frames, path, 0.08 * self.size))
-        self._joints = np.zeros((0, 3)) if joints is None else np.asarray(joints, float).reshape(-1, 3)
+        self.set_overlay_chains([(joints, key_motors, path, key_parameters)])
+
+    def set_overlay_chains(self, chains: list[tuple[Any, Any, Any, Any]]) -> None:
+        """Upload the overlay of several chains: (joints, key_motors, path, key_parameters) each."""
+        segs, cols, joints_all = [np.zeros((0, 3))], [np.zeros((0, 4))], [np.zeros((0, 3))]
+        for joints, key_motors, path, key_parameters in chains:
+            frames = key_frames(key_motors, path, key_parameters)
+            s, c = overlay_lines(joints, frames, path, 0.08 * self.size)
+            segs.append(s)
+            cols.append(c)
+            if joints is not None:
+                joints_all.append(np.asarray(joints, float).reshape(-1, 3))
+        self.overlay_lines.set(np.concatenate(segs), np.concatenate(cols))
+        self._joints = np.concatenate(joints_all)
         self._points_dirty = True
 
     def set_target(self, target: np.ndarray | None, active: bool = False) -> None:

@@ -17,13 +17,41 @@ from rigkit.geometry.mesh import vertex_normals
 
 
 @dataclass
+class ChainPose:
+    name: str
+    points: np.ndarray
+    target: np.ndarray
+    error: float
+    reached: bool
+    key_motors: np.ndarray  # (K, 4, 4) relative to rest, as the rig's (the viewer accepts Motor or matrices)
+    path: np.ndarray
+
+
+@dataclass
 class Pose:
     positions: np.ndarray
     normals: np.ndarray
-    joints: np.ndarray
-    key_motors: np.ndarray  # (K, 4, 4) relative to rest, as the rig's (the viewer accepts Motor or matrices)
-    path: np.ndarray
-    target: np.ndarray
+    chains: tuple
+
+    @property
+    def joints(self):
+        return self.chains[0].points
+
+    @property
+    def target(self):
+        return self.chains[0].target
+
+    @property
+    def key_motors(self):
+        return self.chains[0].key_motors
+
+    @property
+    def path(self):
+        return self.chains[0].path
+
+    @property
+    def error(self):
+        return self.chains[0].error
 
 
 def tube(length=2.0, radius=0.16, rings=41, sides=24):
@@ -88,6 +116,12 @@ class TentacleRig:
         self.key_parameters = np.linspace(0.0, 1.0, bones + 1)  # keys at the joints
         self.pose_calls = 0
         self.exports = []
+        self.chain_names = ("chain",)
+        self.cone = None
+
+    @property
+    def rest_targets(self) -> dict:
+        return {"chain": self.rest_target.copy()}
 
     def set_deformer(self, name: str) -> None:
         if name not in self.deformers:
@@ -120,8 +154,12 @@ class TentacleRig:
                 break
         return j
 
-    def pose(self, target, *, warm=None) -> Pose:
+    def pose(self, target=None, *, warm=None) -> Pose:
         self.pose_calls += 1
+        if target is None:
+            target = self.rest_target
+        if isinstance(target, dict):
+            target = target.get("chain", self.rest_target)
         target = np.asarray(target, float).reshape(3)
         joints = self._fabrik(target)
         self._joints = joints
@@ -148,21 +186,41 @@ class TentacleRig:
         path = joints[b] + (u - b)[:, None] * (joints[b + 1] - joints[b])
         relative = mats.copy()  # posed frame × inverse rest frame (rest frames: identity at the joints)
         relative[:, :3, 3] = joints - np.einsum("kij,kj->ki", mats[:, :3, :3], self.rest_joints)
-        return Pose(pos, vertex_normals(pos, self.faces), joints, relative, path, target.copy())
+        error = float(np.linalg.norm(joints[-1] - target))
+        chain = ChainPose("chain", joints, target.copy(), error, error < 1e-3, relative, path)
+        return Pose(pos, vertex_normals(pos, self.faces), (chain,))
 
     def reset(self) -> Pose:
         if hasattr(self, "_joints"):
             del self._joints
         return self.pose(self.rest_target)
 
-    def bake(self, track, fps=30):
+    def bake(self, tracks, fps=30, progress=None):
+        track = tracks["chain"] if isinstance(tracks, dict) else tracks
         times, targets = track.times, track.targets
         t = np.arange(0.0, times[-1] + 1e-9, 1.0 / fps)
         samples = np.stack([np.interp(t, times, targets[:, k]) for k in range(3)], 1)
-        return [self.pose(s).positions for s in samples]
+        out = []
+        for i, s in enumerate(samples):
+            out.append(self._pose_free(s).positions)
+            if progress is not None:
+                progress(i + 1, len(samples))
+        self.baked_samples = samples
+        return out
+
+    def _pose_free(self, target):
+        """A pose that leaves the interactive warm state alone (baking runs beside the window)."""
+        saved = getattr(self, "_joints", None)
+        try:
+            if hasattr(self, "_joints"):
+                del self._joints
+            return self.pose(target)
+        finally:
+            if saved is not None:
+                self._joints = saved
 
     def export(self, path, frames=None, track=None, encoding="morph"):
-        report = {"frames": len(frames), "samples": len(track.times), "encoding": encoding}
+        report = {"frames": len(frames), "encoding": encoding, "targets": self.baked_samples.tolist()}
         write_bytes_atomic(path, json.dumps(report).encode())
         self.exports.append(str(path))
         return report
