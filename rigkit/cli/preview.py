@@ -25,6 +25,13 @@ def load_rig(file: str | None, rig: str | None) -> Rig:
     return Rig.from_file(file, rig)
 
 
+def _is_animated(file: str) -> bool:
+    """Whether ``file`` is a glTF file with an animation (a baked take the preview can play)."""
+    from rigkit.gltf.container import read_document
+
+    return bool(read_document(file).items("animations"))
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``preview`` subcommand to ``sub`` (the ``rigkit`` subparsers)."""
     p = sub.add_parser(
@@ -43,6 +50,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="folder for screenshots (P) and exported takes (E); default: current folder",
     )
     p.add_argument("--state", metavar="JSON", help="write the final view state here when the window closes")
+    p.add_argument(
+        "--encoding",
+        choices=("morph", "pca", "skin"),
+        default=None,
+        help="glTF encoding of exported takes (default: the rig file's; N in the window switches)",
+    )
+    p.add_argument("--fps", type=float, default=30.0, help="frame rate of exported takes (default 30; B switches)")
     p.set_defaults(func=run)
 
 
@@ -59,11 +73,30 @@ def run(args: argparse.Namespace) -> int:
             "the preview needs a display: set DISPLAY (or run it under xvfb-run); "
             "for pictures without one use `rigkit render`"
         )
-    rig = load_rig(args.file, args.rig)
+    if not (0 < args.fps <= 1000):
+        raise ViewerError(f"--fps must be a frame rate in (0, 1000], got {args.fps}")
+    rig, take = None, None
+    if args.file is not None and args.rig is None and _is_animated(args.file):
+        from rigkit.viewer.baked import BakedTake
+
+        take = BakedTake(args.file)  # a baked take: play and scrub it
+    else:
+        rig = load_rig(args.file, args.rig)
     try:
         from rigkit.viewer import app
     except Exception as exc:  # pyglet raises platform-specific types when the display is unusable
         raise ViewerError(f"cannot open the display {os.environ.get('DISPLAY')!r}: {exc}") from exc
-    state = app.run(rig, width=width, height=height, out_dir=args.out_dir, state_path=args.state)
-    print(f"final target: {state.get('target')}")
+    state = app.run(
+        rig,
+        take=take,
+        width=width,
+        height=height,
+        out_dir=args.out_dir,
+        state_path=args.state,
+        title=os.path.basename(args.file) if args.file else "built-in character",
+        encoding=args.encoding,
+        fps=args.fps,
+    )
+    if state.get("target") is not None:
+        print(f"final target: {state.get('target')}")
     return 0

@@ -723,6 +723,7 @@ class PreviewWindow(pyglet.window.Window):
 
         self._export_thread = threading.Thread(target=work, name="rigkit-export", daemon=True)
         self._export_thread.start()
+        self._layout()
         self.notify(f"exporting {path.name} ({encoding}, {fps:g} fps) in the background …", 60.0)
         self._set_ticking()
         if wait:
@@ -864,6 +865,7 @@ class PreviewWindow(pyglet.window.Window):
         self.frames += 1
         if self.exporting:
             self.frames_during_export += 1
+            self._ex_fill.width = 240 * self.export_progress
         self.solve_pending()
         w, h = self.get_framebuffer_size()
         self._draw_scene(w, h)
@@ -1000,10 +1002,13 @@ class PreviewWindow(pyglet.window.Window):
                 self._plane = (current.copy(), self.camera.forward)
             origin, direction = self.camera.ray(x, y)
             p: np.ndarray | None
-            if modifiers & key.MOD_CTRL:  # depth: up moves away from the eye
-                depth = float(np.linalg.norm(current - self.camera.eye))
+            if (
+                modifiers & key.MOD_CTRL
+            ):  # depth: along the eye's ray through the target (it stays under the cursor), up = away
+                ray = current - self.camera.eye
+                depth = float(np.linalg.norm(ray))
                 step = 2 * depth * math.tan(self.camera.fov_y / 2) / self.camera.height
-                p = current + self.camera.forward * dy * step
+                p = current + ray / depth * dy * step
                 self._plane = (p.copy(), self.camera.forward)
             elif axis is not None:  # the point of the axis line nearest the mouse ray
                 a = np.eye(3)[axis]
