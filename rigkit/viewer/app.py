@@ -302,8 +302,6 @@ class PreviewWindow(pyglet.window.Window):
         # Timing shown on screen.
         self.frames = 0
         self.frame_times: list[float] = []
-        self._last_frame: float | None = None
-        self.frame_ms = 0.0
         self.compute_ms = 0.0
         self._message = ""
         self._ticking = False
@@ -844,7 +842,8 @@ class PreviewWindow(pyglet.window.Window):
 
     def status_text(self) -> str:
         """The status line: timing, the selected chain and its IK error, deformer, take."""
-        parts = [f"{self.frame_ms:5.1f} ms/frame  compute {self.compute_ms:5.2f} ms"]
+        draw_ms = 1e3 * self.frame_times[-1] if self.frame_times else 0.0
+        parts = [f"draw {draw_ms:5.1f} ms  solve {self.compute_ms:5.2f} ms"]
         if self.chains:
             c = self.pose.chains[self.selected]
             reach = "  OUT OF REACH (T snaps)" if self._out_of_reach(self.selected) else ""
@@ -858,10 +857,6 @@ class PreviewWindow(pyglet.window.Window):
     def on_draw(self) -> None:
         """Draw a frame: solve pending targets, the scene, then the status, bars and help."""
         now = time.perf_counter()
-        if self._last_frame is not None:  # smoothed so the numbers are readable
-            dt = 1e3 * (now - self._last_frame)
-            self.frame_ms = dt if self.frames < 2 else 0.9 * self.frame_ms + 0.1 * dt
-        self._last_frame = now
         self.frames += 1
         if self.exporting:
             self.frames_during_export += 1
