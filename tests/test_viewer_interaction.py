@@ -11,9 +11,9 @@ import time
 
 import numpy as np
 import pytest
+from test_viewer_window import H, W, app, drag, handle_xy, key, send  # noqa: F401  (the app fixture)
 
 from support.viewer_double import TentacleRig
-from test_viewer_window import H, W, app, drag, handle_xy, key, send  # noqa: F401  (the app fixture)
 
 
 @pytest.fixture
@@ -44,9 +44,9 @@ def test_undo_redo_restore_the_exact_targets(window):
     k = keys()
     rest = window.target.copy()
     start = np.round(handle_xy(window))
-    drag(window, start, start + [40, -30])
+    drag(window, start, start + np.array([40, -30]))
     first = window.target.copy()
-    drag(window, np.round(handle_xy(window)), np.round(handle_xy(window)) + [-25, 35])
+    drag(window, np.round(handle_xy(window)), np.round(handle_xy(window)) + np.array([-25, 35]))
     second = window.target.copy()
     assert len(window.undo_stack) == 2 and not np.allclose(first, second)
     press(window, k.Z, k.MOD_CTRL)
@@ -80,7 +80,7 @@ def test_drag_with_an_axis_key_moves_along_that_axis_only(window, axis):
     before = window.target.copy()
     send(window, "on_key_press", symbol, 0)
     start = np.round(handle_xy(window))
-    drag(window, start, start + [45, 35])
+    drag(window, start, start + np.array([45, 35]))
     send(window, "on_key_release", symbol, 0)
     moved = window.target - before
     others = [i for i in range(3) if i != axis]
@@ -89,7 +89,7 @@ def test_drag_with_an_axis_key_moves_along_that_axis_only(window, axis):
     # without the key the same drag moves in the camera plane: off the axis
     before = window.target.copy()
     start = np.round(handle_xy(window))
-    drag(window, start, start + [45, 35])
+    drag(window, start, start + np.array([45, 35]))
     assert np.abs((window.target - before)[others]).max() > 0.01
 
 
@@ -97,7 +97,7 @@ def test_ctrl_drag_moves_in_depth(window):
     k = keys()
     before = window.target.copy()
     start = np.round(handle_xy(window))
-    drag(window, start, start + [0, 40], modifiers=k.MOD_CTRL)
+    drag(window, start, start + np.array([0, 40]), modifiers=k.MOD_CTRL)
     moved = window.target - before
     ray = before - window.camera.eye
     assert np.linalg.norm(moved) > 0.05
@@ -113,7 +113,7 @@ def test_out_of_reach_is_shown_and_snap_brings_the_target_to_the_tip(window):
     window.camera.zoom(-8)  # far away: room to drag past the chain's reach
     window.on_draw()
     start = np.round(handle_xy(window))
-    drag(window, start, start + [150, 0])
+    drag(window, start, start + np.array([150, 0]))
     c = window.pose.chains[0]
     assert np.linalg.norm(c.target - c.points[0]) > window.rig.length  # past reach
     assert "OUT OF REACH" in window.status_text() and f"IK error {c.error:.3g}" in window.status_text()
@@ -168,7 +168,7 @@ def test_view_presets_and_framing_the_pose(window):
     np.testing.assert_allclose(-window.camera.forward, [0, 0, -1], atol=1e-12)
     press(window, k.NUM_3)
     start = np.round(handle_xy(window))
-    drag(window, start, start + [120, 90])  # a big bend: the tip leaves the rest mesh's box
+    drag(window, start, start + np.array([120, 90]))  # a big bend: the tip leaves the rest mesh's box
     press(window, k.F)
     xy, _ = window.camera.project(window.pose.positions)
     assert np.all((xy >= 0) & (xy <= [W, H]))  # the posed mesh is in view
@@ -273,7 +273,7 @@ def test_recording_starts_with_the_drag_and_plays_back(window):
     press(window, k.C)
     time.sleep(0.3)  # waiting before the first drag is not part of the take
     start = np.round(handle_xy(window))
-    drag(window, start, start + [40, -30], steps=5)
+    drag(window, start, start + np.array([40, -30]), steps=5)
     press(window, k.C)
     assert window.track_times[0] == 0.0 and window.duration < 0.25
     times = np.array(window.track_times)
@@ -335,6 +335,7 @@ def test_trimmed_take_is_what_gets_exported(window):
     assert len(baked) == int(np.floor((t_out - t_in) * 60 + 1e-9)) + 1
     cut_t, cut_p = trimmed(times, targets, t_in, t_out)
     assert cut_t[0] == 0.0 and cut_t[-1] == pytest.approx(t_out - t_in)
+    np.testing.assert_allclose(cut_p[[0, -1]], track.at([t_in, t_out]), atol=1e-12)
 
 
 def test_export_runs_in_the_background_while_the_window_draws(window, monkeypatch):
@@ -358,7 +359,7 @@ def test_export_runs_in_the_background_while_the_window_draws(window, monkeypatc
     frames, solves = window.frames, window.solves
     for _ in range(3):
         start = np.round(handle_xy(window))
-        drag(window, start, start + [10, 8], steps=3)
+        drag(window, start, start + np.array([10, 8]), steps=3)
     assert window.exporting and window._export_thread.is_alive()  # still baking ...
     assert window.frames >= frames + 3 and window.solves >= solves + 3  # ... and the window kept working
     assert window.frames_during_export >= 3
@@ -383,7 +384,7 @@ def test_several_chains_each_have_a_handle_picked_by_click(app, tmp_path):  # no
         i = min(others, key=lambda j: np.linalg.norm(xy[j] - xy[np.arange(len(xy)) != j], axis=1).min() * -1)
         start = np.round(xy[i])
         assert w.handle_at(*start) == i
-        drag(w, start, start + [15, 20])
+        drag(w, start, start + np.array([15, 20]))
         assert w.selected == i
         name = w.chains[i]
         assert np.linalg.norm(w.targets[name] - before[name]) > 1e-3

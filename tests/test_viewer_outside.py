@@ -251,7 +251,7 @@ def test_xdotool_axis_drag_undo_redo(display, tmp_path):
 
     def actions(act):
         seen["title"] = act.title
-        act.drag(start, start + [70, 45], hold="x")  # X held: along world x only
+        act.drag(start, start + np.array([70, 45]), hold="x")  # X held: along world x only
         act.key("ctrl+z")
         act.key("ctrl+shift+z")
 
@@ -262,7 +262,7 @@ def test_xdotool_axis_drag_undo_redo(display, tmp_path):
     assert state["undo"] == 1 and state["redo"] == 0
 
     def undo_only(act):
-        act.drag(start, start + [50, 30])
+        act.drag(start, start + np.array([50, 30]))
         act.key("ctrl+z")
 
     state = session(display, _double_cmd(tmp_path), tmp_path, undo_only)
@@ -333,10 +333,11 @@ def test_xdotool_scrub_shows_what_render_draws_at_that_time(display, tmp_path):
     pictures = {}
     for name, when in (("same", t), ("other", 0.3)):
         out = tmp_path / f"{name}.png"
+        args = ["render", str(path), "--time", repr(when), "--size", f"{W}x{H}", "--out", str(out)]
+        env = {**os.environ, "DISPLAY": display, "RIGKIT_GL": "x11"}
         r = subprocess.run(
-            [sys.executable, "-m", "rigkit", "render", str(path), "--time", repr(when), "--size", f"{W}x{H}", "--out", str(out)],
-            capture_output=True, text=True, timeout=120, env={**os.environ, "DISPLAY": display, "RIGKIT_GL": "x11"},
-        )  # fmt: skip
+            [sys.executable, "-m", "rigkit", *args], capture_output=True, text=True, timeout=120, env=env
+        )
         assert r.returncode == 0, r.stderr
         pictures[name] = decode_image(out.read_bytes(), where=name)[..., :3].astype(int)
     # the same picture up to anti-aliasing (render multisamples, the preview on llvmpipe does not)
@@ -351,13 +352,13 @@ def test_xdotool_export_in_the_background_keeps_drawing(display, tmp_path):
 
     def actions(act):
         act.key("c")
-        act.drag(start, start + [60, 40], steps=12)
+        act.drag(start, start + np.array([60, 40]), steps=12)
         act.key("c")
         act.key("e", wait=0.1)
         for k in range(4):  # drag while the take bakes (the slow bake takes seconds)
-            p = start + [60, 40] + [(-1) ** k * 20, 10]
-            act.drag(start + [60, 40], p, steps=4)
-            act.drag(p, start + [60, 40], steps=4)
+            p = start + np.array([60, 40]) + np.array([(-1) ** k * 20, 10])
+            act.drag(start + np.array([60, 40]), p, steps=4)
+            act.drag(p, start + np.array([60, 40]), steps=4)
 
     state = session(display, _double_cmd(tmp_path, SLOW_CHILD), tmp_path, actions, name="tentacle")
     assert state["frames_during_export"] > 5  # frames kept coming while the export ran

@@ -448,16 +448,20 @@ def test_preview_of_a_file_without_rig_file_says_what_is_missing(tmp_path):
     import subprocess
     import sys
 
-    env = {**os.environ, "RIGKIT_GL": "x11", "DISPLAY": os.environ.get("DISPLAY", ":0")}
-    r = subprocess.run(
-        [sys.executable, "-m", "rigkit", "preview", "creature.glb"],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=60,
-        cwd=tmp_path,
-    )
+    from rigkit.creature import default_character
+    from rigkit.gltf import save_character
+
+    save_character(tmp_path / "creature.glb", default_character(0.25))  # a character, not a baked take
+
+    def preview(name):
+        env = {**os.environ, "RIGKIT_GL": "x11", "DISPLAY": os.environ.get("DISPLAY", ":0")}
+        cmd = [sys.executable, "-m", "rigkit", "preview", name]
+        return subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=60, cwd=tmp_path)
+
+    r = preview("creature.glb")
     assert r.returncode == 2 and "--rig" in r.stderr and "creature.glb" in r.stderr
+    r = preview("nope.glb")  # a missing file is said to be missing, not asked a rig file for
+    assert r.returncode == 2 and "nope.glb" in r.stderr and "--rig" not in r.stderr
 
 
 def test_a_rig_the_scene_refuses_leaves_no_window(app):
