@@ -8,8 +8,14 @@ cannot be built). Figures:
   the 8 ms budget (goal ratio ≤ 1);
 - the upload alone (positions + normals through the mapped buffer) against pyglet's own
   vertex-list attribute assignment of the same arrays, measured in the same run;
-- drawing while dragging (a new target each frame: solve + upload + draw + swap) and
-  idle (draw + swap), as frame time against the 50 ms budget of 20 fps.
+- a drag through the window's own event path (mouse-drag events, then one drawn and
+  swapped frame each): the frame-time distribution (median, p10, p90, max) against the
+  33 ms budget of 30 fps, with the machine's load average beside it;
+- the same drag while an export bakes in the background thread (the window must keep
+  drawing: the distribution shows by how much the export slows it);
+- ``rigkit preview`` as a user starts it on the default character: seconds from the
+  command to the first drawn frame (goal ≤ 3 s), and its CPU use while the window sits
+  idle (goal ≤ 2 % of a core; the window draws only on change).
 """
 
 from __future__ import annotations
@@ -111,24 +117,83 @@ def _child(quick: bool, backend: str) -> list[dict]:
         gl.glFinish()
         ours_upload.append(time.perf_counter() - t0)
 
-    def frames(drag: bool) -> float:
+    def drag_frames(count: int) -> list[float]:
+        """Frame times of a drag through the event path: press on the handle, move, one frame per move."""
+        from pyglet.window import mouse
+
+        x0, y0 = window.camera.project(window.target)[0]
+        window.dispatch_event("on_mouse_press", x0, y0, mouse.LEFT, 0)
         times = []
-        for tgt in targets:
+        a = np.linspace(0, 2 * np.pi, count, endpoint=False)
+        px, py = x0, y0
+        for k in range(count):  # a loop of 120 × 80 pixels around the handle's start
+            x, y = x0 + 60 * np.sin(a[k]), y0 + 40 * (1 - np.cos(a[k]))
             t0 = time.perf_counter()
-            if drag:
-                window._pending = tgt
-            window.dispatch_events()
-            window.on_draw()
-            window.flip()
+            window.dispatch_event("on_mouse_drag", x, y, x - px, y - py, mouse.LEFT, 0)
+            window.draw(1 / 60)  # solve + upload + draw + swap, as the event loop does
             gl.glFinish()
             times.append(time.perf_counter() - t0)
-        return float(np.median(times))
+            px, py = x, y
+        window.dispatch_event("on_mouse_release", px, py, mouse.LEFT, 0)
+        window.draw(1 / 60)
+        return times
 
-    drag_frame = frames(True)
-    idle_frame = frames(False)
+    window._enable_event_queue = False  # events reach the handlers at once, as inside pyglet.app.run
+    count = 12 if quick else 120
+    load_before = os.getloadavg()[0]
+    drag_t = drag_frames(count)
+    load_after = os.getloadavg()[0]
+
+    # the same drag while the take bakes in the background
+    tracks = rig.tracks() if hasattr(rig, "tracks") else None
+    export_t: list[float] = []
+    export_done = None
+    if tracks is not None:
+        duration = 1.0 if quick else 4.0
+        times = np.linspace(0.0, duration, 41)
+        window.track_times = list(times)
+        window.track_targets = [{n: tr.at(t) for n, tr in tracks.items()} for t in times]
+        window.trim = [0.0, duration]
+        import tempfile
+
+        out = Path(tempfile.mkdtemp()) / "take.glb"
+        t_export = time.perf_counter()
+        window.export_recording(out)
+        while window.exporting and (len(export_t) < count or not quick):
+            export_t += drag_frames(6)
+            window._check_export()
+        window.finish_export()
+        export_done = time.perf_counter() - t_export
     window.close()
     where = f"{label}, V={V}, {backend}, {renderer.split(' (')[0]}"
     med = lambda x: float(np.median(x))  # noqa: E731
+
+    def dist(x: list[float]) -> dict:
+        a = 1e3 * np.asarray(x)
+        return {
+            "p10_ms": float(np.percentile(a, 10)),
+            "p90_ms": float(np.percentile(a, 90)),
+            "max_ms": float(a.max()),
+            "frames": len(a),
+        }
+
+    load = {"load_avg_1min": round(0.5 * (load_before + load_after), 2), "cpus": os.cpu_count()}
+    extra_records = []
+    if export_t:
+        extra_records.append(
+            record(
+                f"viewer frame dragging during a background export 1280x720 [{where}]",
+                1e3 * med(export_t),
+                "ms",
+                reference="33 ms (30 fps) budget",
+                reference_value=1e3 / 30,
+                goal=1.0,
+                fps=1.0 / med(export_t),
+                export_s=export_done,
+                **dist(export_t),
+                **load,
+            )
+        )
     return [
         record(
             f"viewer compute/frame (solve+fit+deform+upload) [{where}]",
@@ -166,21 +231,92 @@ def _child(quick: bool, backend: str) -> list[dict]:
         ),
         record(
             f"viewer frame while dragging 1280x720 [{where}]",
-            1e3 * drag_frame,
+            1e3 * med(drag_t),
             "ms",
-            reference="50 ms (20 fps) budget",
-            reference_value=50.0,
+            reference="33 ms (30 fps) budget",
+            reference_value=1e3 / 30,
             goal=1.0,
-            fps=1.0 / drag_frame,
+            fps=1.0 / med(drag_t),
+            **dist(drag_t),
+            **load,
+        ),
+        *extra_records,
+    ]
+
+
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU time of process ``pid`` so far (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _window_drawn(display: str, env: dict) -> bool:
+    """Whether a visible preview window shows a drawn frame (not a blank, uniform window)."""
+    found = subprocess.run(
+        ["xdotool", "search", "--onlyvisible", "--name", "rigkit preview"], capture_output=True, text=True, env=env
+    )
+    if found.returncode != 0 or not found.stdout.split():
+        return False
+    shot = subprocess.run(
+        ["import", "-window", found.stdout.split()[0], "-depth", "8", "rgb:-"], capture_output=True, env=env
+    )
+    pixels = np.frombuffer(shot.stdout, np.uint8)
+    return shot.returncode == 0 and pixels.size > 0 and float(pixels.std()) > 5.0
+
+
+def _start_and_idle(display: str, quick: bool) -> list[dict]:
+    """``rigkit preview`` as a user runs it: time to the first frame, then CPU use at rest."""
+    import shutil
+    import tempfile
+
+    if shutil.which("xdotool") is None or shutil.which("import") is None:
+        print("bench_viewer: xdotool or ImageMagick import missing; start-up and idle not measured", file=sys.stderr)
+        return []
+    env = {**os.environ, "DISPLAY": display, "RIGKIT_GL": "x11"}
+    state = Path(tempfile.mkdtemp()) / "state.json"
+    cmd = [sys.executable, "-m", "rigkit", "preview", "--size", "1280x720", "--state", str(state)]
+    load = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    child = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        first = None
+        while time.perf_counter() - t0 < 120 and child.poll() is None:
+            if _window_drawn(display, env):
+                first = time.perf_counter() - t0
+                break
+            time.sleep(0.02)
+        if first is None:
+            print(f"bench_viewer: the preview drew no frame: {child.stderr.read() if child.poll() is not None else ''}")
+            return []
+        time.sleep(1.0)  # let start-up work (first notifications, their expiry) settle
+        span = 3.0 if quick else 10.0
+        c0, w0 = _cpu_seconds(child.pid), time.perf_counter()
+        time.sleep(span)
+        idle = (_cpu_seconds(child.pid) - c0) / (time.perf_counter() - w0)
+        subprocess.run(["xdotool", "search", "--name", "rigkit preview", "key", "Escape"], env=env, capture_output=True)
+        child.wait(30)
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+    where = f"default character, Xvfb, load {load:.1f} on {os.cpu_count()} CPUs"
+    return [
+        record(
+            f"rigkit preview: command to first frame [{where}]",
+            first,
+            "s",
+            reference="3 s goal",
+            reference_value=3.0,
+            goal=1.0,
         ),
         record(
-            f"viewer frame idle 1280x720 [{where}]",
-            1e3 * idle_frame,
-            "ms",
-            reference="50 ms (20 fps) budget",
-            reference_value=50.0,
+            f"rigkit preview: CPU at rest (% of a core) [{where}]",
+            100 * idle,
+            "%",
+            reference="2 % goal",
+            reference_value=2.0,
             goal=1.0,
-            fps=1.0 / idle_frame,
+            seconds=span,
         ),
     ]
 
@@ -192,12 +328,14 @@ def run(quick: bool) -> list[dict]:
 
     cmd = [sys.executable, "-m", "benchmarks.bench_viewer", "--child"] + (["--quick"] if quick else [])
     env = {**os.environ}
+    outside: list[dict] = []
     if shutil.which("Xvfb"):
         with virtual_display(1280, 800) as display:
             env.update(DISPLAY=display, RIGKIT_GL="x11")
             out = subprocess.run(
                 [*cmd, "--backend", "x11"], capture_output=True, text=True, env=env, cwd=ROOT, timeout=900
             )
+            outside = _start_and_idle(display, quick)
     else:
         env.pop("DISPLAY", None)
         env["RIGKIT_GL"] = "egl"
@@ -206,7 +344,7 @@ def run(quick: bool) -> list[dict]:
         print(f"bench_viewer: child failed:\n{out.stderr[-3000:]}", file=sys.stderr)
         return []
     sys.stderr.write(out.stderr)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return json.loads(out.stdout.strip().splitlines()[-1]) + outside
 
 
 if __name__ == "__main__":

@@ -305,6 +305,7 @@ class PreviewWindow(pyglet.window.Window):
         self.compute_ms = 0.0
         self._message = ""
         self._ticking = False
+        self._status_at = 0.0
 
         self._build_hud()
         first = rig.reset()
@@ -866,9 +867,13 @@ class PreviewWindow(pyglet.window.Window):
         self._draw_scene(w, h)
         gl.glViewport(0, 0, w, h)
         gl.glDisable(gl.GL_DEPTH_TEST)
+        # pyglet's text layout costs ~10-20 ms on a loaded machine: the status line changes
+        # only when its text does, and during a drag at most 4 times a second (the drag's
+        # end redraws it).
         text = self.status_text()
-        if text != self._status.text:  # pyglet's text layout costs milliseconds: only on change
+        if text != self._status.text and (self._drag is None or now - self._status_at > 0.25):
             self._status.text = text
+            self._status_at = now
         self._batch.draw()
         gl.glEnable(gl.GL_DEPTH_TEST)
         self.frame_times.append(time.perf_counter() - now)

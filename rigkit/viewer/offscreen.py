@@ -39,11 +39,19 @@ class Snapshot:
     path: np.ndarray | None = None
     target: np.ndarray | None = None
     key_parameters: np.ndarray | None = None  # where each key sits on the path (chain parameter)
+    #: every chain's (joints, key_motors, path, key_parameters) and target, when there are several
+    chains: tuple[tuple[Any, Any, Any, Any], ...] = ()
+    targets: np.ndarray | None = None
 
     @classmethod
     def of_rig(cls, rig: Any, pose: Any = None) -> Snapshot:
         """The rig at ``pose`` (default: its rest pose)."""
         pose = rig.reset() if pose is None else pose
+        binding = getattr(rig, "binding", None)
+        chains = tuple(
+            (c.points, c.key_motors, c.path, binding(c.name).basis.nodes if binding is not None else None)
+            for c in getattr(pose, "chains", ())
+        )
         return cls(
             rig.faces,
             pose.positions,
@@ -56,6 +64,8 @@ class Snapshot:
             pose.path,
             pose.target,
             getattr(rig, "key_parameters", None),
+            chains,
+            np.array([c.target for c in pose.chains], float) if chains else None,
         )
 
 
@@ -226,8 +236,17 @@ class Renderer:
             normals = vertex_normals(snapshot.positions, snapshot.faces)
         sc.set_mesh(snapshot.positions, normals)
         sc.set_shadow(snapshot.positions)
-        sc.set_overlay(snapshot.joints, snapshot.key_motors, snapshot.path, snapshot.key_parameters)
-        sc.set_target(snapshot.target)
+        if snapshot.chains:  # every chain and its target
+            from rigkit.viewer.overlay import TARGET, TARGET_OTHER, TARGET_SIZE
+
+            sc.set_overlay_chains(list(snapshot.chains))
+            targets = np.asarray(snapshot.targets, float).reshape(-1, 3)
+            colors = np.array([TARGET] + [TARGET_OTHER] * (len(targets) - 1))
+            sizes = np.array([TARGET_SIZE] + [0.8 * TARGET_SIZE] * (len(targets) - 1))
+            sc.set_handles(targets, colors, sizes)
+        else:
+            sc.set_overlay(snapshot.joints, snapshot.key_motors, snapshot.path, snapshot.key_parameters)
+            sc.set_target(snapshot.target)
         camera.resize(self.width, self.height)
         gl.glBindFramebuffer(gl.GL_FRAMEBUFFER, self._fb.fbo)
         self._scene_module.clear(self.width, self.height)
