@@ -554,6 +554,9 @@ class PreviewWindow(pyglet.window.Window):
         if self.baked or not self.rig.deformers:
             self.notify("a baked file has no deformer to switch")
             return self.rig.deformer
+        if self.exporting:  # the bake in the background uses the rig's deformer: keep it
+            self.notify("wait for the export to finish to switch deformer")
+            return self.rig.deformer
         names = list(self.rig.deformers)
         nxt = names[(names.index(self.rig.deformer) + 1) % len(names)]
         self.rig.set_deformer(nxt)
