@@ -440,7 +440,7 @@ class PreviewWindow(pyglet.window.Window):
         pos, colors, sizes = np.zeros((n, 3)), np.zeros((n, 4)), np.zeros(n)
         for i, c in enumerate(chains):
             pos[i] = c.target
-            active = i == self.selected and (self._drag == "target" or self._hover == i)
+            active = (i == self.selected and self._drag == "target") or (self._drag is None and self._hover == i)
             if self._out_of_reach(i):
                 colors[i] = TARGET_OUT
             elif active:
@@ -1060,9 +1060,7 @@ class PreviewWindow(pyglet.window.Window):
         """Highlight a target handle while the pointer is over it."""
         hover = self.handle_at(x, y)
         if hover != self._hover:  # upload only on change
-            self._hover = hover
-            if hover is not None and hover != self.selected:
-                self.selected = hover
+            self._hover = hover  # highlight only: a click selects
             self._update_handles()
             self.invalidate()
 
