@@ -396,3 +396,34 @@ def test_several_chains_each_have_a_handle_picked_by_click(app, tmp_path):  # no
         assert w.selected == (i + 1) % len(w.chains)
     finally:
         w.close()
+
+
+def test_a_baked_file_plays_and_scrubs_to_its_frames(app, tmp_path):  # noqa: F811
+    from test_viewer_window import gpu_floats
+
+    from rigkit.gltf import Character, export_animation
+    from rigkit.viewer.baked import BakedTake, character_at
+
+    rig = TentacleRig()
+    targets = rig.rest_target + np.array([[0, 0, 0], [0.6, -0.4, 0.1], [1.0, -0.9, 0.3]])
+    path = tmp_path / "take.glb"
+    positions = np.stack([rig.pose(t).positions for t in targets])
+    export_animation(path, Character(rig.rest_positions, rig.faces), np.array([0.0, 0.5, 1.0]), positions)
+    w = app.PreviewWindow(take=BakedTake(path), width=W, height=H, visible=False, title="take.glb")
+    try:
+        w.on_draw()
+        assert w.baked and w.chains == () and w.duration == pytest.approx(1.0)
+        for t in (0.25, 0.5, 1.0):
+            w.seek(t)
+            w.on_draw()
+            gpu = gpu_floats(w.scene.positions, (w.scene.vertex_count, 3))
+            np.testing.assert_allclose(gpu, character_at(path, t).vertices, atol=1e-5)
+        press(w, keys().HOME)
+        press(w, keys().SPACE)
+        assert w.playing
+        w._tick(0.4)
+        assert w.time == pytest.approx(0.4)
+        press(w, keys().D)  # keys that need a rig say so
+        assert "baked" in w._message
+    finally:
+        w.close()

@@ -975,6 +975,8 @@ class PreviewWindow(pyglet.window.Window):
         elif hit is not None:
             if hit != self.selected:
                 self.select(hit)
+            self.playing = False  # a hand on a target stops the playback
+            self._set_ticking()
             self._drag = "target"
             self._drag_start = self.target.copy()
             self._drag_before = {k: v.copy() for k, v in self.targets.items()}
