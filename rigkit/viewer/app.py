@@ -516,6 +516,7 @@ class PreviewWindow(pyglet.window.Window):
     def snap_to_tip(self) -> None:
         """Put the selected chain's target where its tip is (after a target went out of reach)."""
         if not self.chains:
+            self.notify("no chain to snap: a baked file has no targets")
             return
         c = self.pose.chains[self.selected]
         self.set_targets({**self.targets, c.name: np.asarray(c.points, float)[-1].copy()})
@@ -523,11 +524,13 @@ class PreviewWindow(pyglet.window.Window):
 
     def select(self, i: int) -> None:
         """Make chain ``i`` the one the keys act on."""
-        if self.chains:
-            self.selected = i % len(self.chains)
-            self._update_handles()
-            self.invalidate()
-            self.notify(f"chain: {self.chains[self.selected]}")
+        if not self.chains:
+            self.notify("no chains: a baked file has no targets")
+            return
+        self.selected = i % len(self.chains)
+        self._update_handles()
+        self.invalidate()
+        self.notify(f"chain: {self.chains[self.selected]}")
 
     def fields(self) -> dict[str, np.ndarray]:
         """The current deformer's per-vertex scalar fields for the heat map (computed once)."""
