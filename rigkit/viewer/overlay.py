@@ -152,7 +152,6 @@ HEAT_STOPS = (
     (0.75, (0.98, 0.75, 0.18)),
     (1.00, (0.74, 0.10, 0.05)),
 )
-GROUND = (0.60, 0.63, 0.67, 1.0)  # a shade lighter than the background: a floor, not a wall
 SHADOW_STRENGTH = 0.55  # darkest contact shadow (fraction of the ground's light taken away)
 TARGET_OUT = (0.92, 0.12, 0.16, 1.0)  # a target the chain cannot reach
 TARGET_OTHER = (0.95, 0.62, 0.45, 1.0)  # the other chains' targets (not selected)

@@ -21,7 +21,6 @@ from rigkit.errors import InputError, ViewerError
 from rigkit.viewer import shaders
 from rigkit.viewer.overlay import (
     BACKGROUND,
-    GROUND,
     JOINT,
     JOINT_SIZE,
     MATERIAL,
@@ -286,21 +285,15 @@ class Scene:
         self._joint_count = 0
         self._points_dirty = False
 
-        # The ground: a square under the rest shape with a soft contact shadow.
+        # The ground's contact shadow: a decal on the ground plane under the rest shape,
+        # drawn only over the rectangle where it is dark (a software rasterizer pays for
+        # every covered pixel).
         self.ground_program = _program(shaders.GROUND_VERTEX, shaders.GROUND_FRAGMENT)
         self.show_ground = True
         self.ground_extent = ground_extent(self.lo, self.hi)
-        cx, cz, half, y = self.ground_extent
-        self.ground_positions, self.ground_uvs = Buffer(usage=gl.GL_STATIC_DRAW), Buffer(usage=gl.GL_STATIC_DRAW)
-        y -= 1e-4 * self.size  # just under the grid and the feet: no z-fighting
-        corners = np.array([[cx - half, y, cz - half], [cx + half, y, cz - half], [cx + half, y, cz + half]])
-        corners = np.vstack(
-            [corners, [[cx - half, y, cz - half], [cx + half, y, cz + half], [cx - half, y, cz + half]]]
-        )
-        self.ground_positions.write(corners)
-        # texture u follows x, v follows z (row = z in contact_shadow)
-        self.ground_uvs.write((corners[:, [0, 2]] - [cx - half, cz - half]) / (2 * half))
+        self.ground_positions, self.ground_uvs = Buffer(), Buffer()
         self.ground_vao = VertexArray({0: (self.ground_positions, 3), 1: (self.ground_uvs, 2)})
+        self._shadow_quad = False
         self.shadow_texture = _shadow_texture()
         self.set_shadow(rest)
 
@@ -318,10 +311,22 @@ class Scene:
     def set_shadow(self, positions: np.ndarray | None) -> None:
         """Cast the contact shadow of ``positions`` (V, 3) on the ground (None: no shadow)."""
         if positions is None:
-            darkness = np.zeros((1, 1), np.float32)
-        else:
-            darkness = contact_shadow(positions, self.ground_extent, self.size)
+            self._shadow_quad = False
+            return
+        darkness = contact_shadow(positions, self.ground_extent, self.size)
+        rows, cols = np.nonzero(darkness > 2e-3)
+        self._shadow_quad = len(rows) > 0
+        if not self._shadow_quad:
+            return
         _upload_shadow(self.shadow_texture, darkness)
+        n = darkness.shape[0]
+        (u0, u1), (v0, v1) = (cols.min() / n, (cols.max() + 1) / n), (rows.min() / n, (rows.max() + 1) / n)
+        cx, cz, half, y = self.ground_extent
+        y -= 1e-4 * self.size  # just under the grid and the feet: no z-fighting
+        uv = np.array([[u0, v0], [u1, v0], [u1, v1], [u0, v0], [u1, v1], [u0, v1]])
+        xyz = np.stack([cx - half + 2 * half * uv[:, 0], np.full(6, y), cz - half + 2 * half * uv[:, 1]], 1)
+        self.ground_positions.write(xyz)
+        self.ground_uvs.write(uv)  # texture u follows x, v follows z (row = z in contact_shadow)
 
     def set_guides(self, positions: np.ndarray, colors: np.ndarray) -> None:
         """Upload extra overlay segments (2N, 3) with colors (2N, 4): reach sphere, cones, guides."""
@@ -423,17 +428,17 @@ class Scene:
         gl.glBlendFunc(gl.GL_SRC_ALPHA, gl.GL_ONE_MINUS_SRC_ALPHA)
         gl.glDisable(gl.GL_CULL_FACE)
 
-        if self.show_ground:
+        if self.show_ground and self._shadow_quad:
             g = self.ground_program
             g.use()
             g["view_proj"] = vp
-            g["ground"] = GROUND
-            g["background"] = BACKGROUND
             gl.glActiveTexture(gl.GL_TEXTURE0)
             gl.glBindTexture(gl.GL_TEXTURE_2D, self.shadow_texture)
             g["shadow"] = 0
             self.ground_vao.bind()
+            gl.glDepthMask(gl.GL_FALSE)  # a decal: it hides nothing drawn after it
             gl.glDrawArrays(gl.GL_TRIANGLES, 0, 6)
+            gl.glDepthMask(gl.GL_TRUE)
         if self.show_grid:
             self.line_program.use()
             self.line_program["view_proj"] = vp

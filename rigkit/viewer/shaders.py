@@ -71,8 +71,8 @@ def heat_glsl(stops: tuple = HEAT_STOPS) -> str:
 
 MESH_FRAGMENT = MESH_FRAGMENT_TEMPLATE.replace("{heat}", heat_glsl())
 
-# The ground: a square under the character, fading into the background toward its edge,
-# darkened by the contact-shadow texture (one channel of darkness, row = z, column = x).
+# The contact shadow: a decal on the ground plane, black with the shadow texture's
+# darkness as its opacity (one channel, row = z, column = x).
 GROUND_VERTEX = """#version 330 core
 layout(location = 0) in vec3 position;
 layout(location = 1) in vec2 uv;
@@ -86,16 +86,10 @@ void main() {
 
 GROUND_FRAGMENT = """#version 330 core
 in vec2 v_uv;
-uniform vec4 ground;
-uniform vec4 background;
 uniform sampler2D shadow;
 out vec4 frag;
 void main() {
-    float r = length(v_uv - vec2(0.5)) * 2.0;
-    float fade = 1.0 - smoothstep(0.55, 1.0, r);
-    vec3 floor_color = mix(background.rgb, ground.rgb, fade);
-    float dark = texture(shadow, v_uv).r;
-    frag = vec4(floor_color * (1.0 - dark), 1.0);
+    frag = vec4(0.0, 0.0, 0.0, texture(shadow, v_uv).r);
 }
 """
 
