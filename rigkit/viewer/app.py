@@ -306,6 +306,8 @@ class PreviewWindow(pyglet.window.Window):
         self._message = ""
         self._ticking = False
         self._status_at = 0.0
+        self._shadow_at = 0.0
+        self._shadow_dirty = False
 
         self._build_hud()
         first = rig.reset()
@@ -421,7 +423,14 @@ class PreviewWindow(pyglet.window.Window):
         """Upload a pose: mesh, shadow, overlay, target handles."""
         self.pose = pose
         self.scene.set_mesh(pose.positions, pose.normals)
-        self.scene.set_shadow(pose.positions)
+        # The soft shadow costs ~10 ms a frame: during a drag it follows 10 times a second,
+        # and exactly when the drag ends.
+        now = time.perf_counter()
+        if self._drag == "target" and now - self._shadow_at < 0.1:
+            self._shadow_dirty = True
+        else:
+            self.scene.set_shadow(pose.positions)
+            self._shadow_at, self._shadow_dirty = now, False
         parts = []
         for c in pose.chains:
             parts.append((c.points, c.key_motors, c.path, self._info[c.name]["key_parameters"]))
@@ -1052,6 +1061,9 @@ class PreviewWindow(pyglet.window.Window):
         self._drag, self._plane, self._axis = None, None, None
         if was == "target":
             self.solve_pending()
+            if self._shadow_dirty:
+                self.scene.set_shadow(self.pose.positions)
+                self._shadow_dirty = False
             before = self._drag_before
             if before is not None and any(not np.array_equal(before[k], self.targets[k]) for k in before):
                 self.undo_stack.append(before)
