@@ -7,6 +7,7 @@ import os
 
 from rigkit.errors import RigError, ViewerError
 from rigkit.rig import Rig, default_rig
+from rigkit.rig.spec import ENCODINGS
 
 
 def load_rig(file: str | None, rig: str | None) -> Rig:
@@ -52,7 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--state", metavar="JSON", help="write the final view state here when the window closes")
     p.add_argument(
         "--encoding",
-        choices=("morph", "pca", "skin"),
+        choices=ENCODINGS,
         default=None,
         help="glTF encoding of exported takes (default: the rig file's; N in the window switches)",
     )

@@ -746,7 +746,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         if limb.orientation == "hold":
             lines.append(_comment('orientation = "hold"', "the foot keeps its world rest rotation"))
         else:
-            lines.append(_comment('# orientation = "follow"', 'or "hold": the tip keeps its world rest rotation'))
+            lines.append(_comment('# orientation = "follow"', 'or "hold" (rest rotation), "track" (track rotations)'))
         if limb.end_site is False:
             turns = "the head turns with the neck" if limb.kind == "neck" else "the hand turns with the forearm"
             lines.append(_comment("end_site = false", f"the target is {limb.tip} itself; {turns}"))
@@ -765,6 +765,6 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         "[bake]",
         _comment("fps = 30", "frames per second of the baked animation"),
         _comment("# duration = 3.0", "default: the longest track"),
-        _comment('encoding = "morph"', '"morph" | "pca" | "skin"'),
+        _comment('encoding = "auto"', '"auto" (= "skin": own skeleton) | "skin+morph" (exact) | "morph" | "pca"'),
     ]
     return "\n".join(lines) + "\n"

@@ -8,7 +8,9 @@ character (each chain's binding is described in :mod:`rigkit.rig.binding`). One 
    (an arm below a spine) starts from where its parent put it. Each chain is solved in its
    rest space: the target is brought back by the inverse of G, the motion of the chain's root
    parent joint, and FABRIK (warm-started from a previous :class:`Pose` when given) poses the
-   chain's rest joints; everything the chain computes is then carried by G.
+   chain's rest joints; everything the chain computes is then carried by G. Chains that
+   share joints (a spine and two arms starting at its end) are solved together as one tree
+   (:mod:`rigkit.rig.groups`).
 2. **The skeleton follows.** The solved chain joints are pinned to their posed transforms
    and every other joint follows by forward kinematics: fingers with the hand, the head and
    both arms with a spine.
@@ -26,23 +28,32 @@ come from the ``warm`` pose the caller passes), so one rig can pose from several
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import threading
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.spatial.transform import Rotation
 
 from ik.chain import Chain, IKResult
+from ik.tree import TreeResult
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import RigError
 from rigkit.gltf import ExportReport, load_character
+from rigkit.gltf.animation import Clip, clips
+from rigkit.gltf.container import read_document
+from rigkit.gltf.skinning import skin_points
 from rigkit.images import decode_image
 from rigkit.model import Character
+from rigkit.rig import frame
 from rigkit.rig.bake import Frames, bake, export
 from rigkit.rig.binding import ChainBinding, ChainDeformer
+from rigkit.rig.groups import ChainGroup, chain_groups, group_of
+from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.track import Track
@@ -81,6 +92,7 @@ class ChainPose:
     path: np.ndarray  #: (S, 3) the posed centre line
     fit_residual: float  #: max log residual of the key-motor fit
     ik: IKResult  #: the rest-space IK result (warm start for the next frame)
+    tree: TreeResult | None = None  #: the solve of the chain's group (chains sharing joints; warm start)
 
 
 @dataclass(frozen=True, eq=False)
@@ -309,20 +321,24 @@ class _Blend:
         rest this frame: only the vertices weighted on one of them are blended, the others keep
         ω-scaled rest values.
         """
-        total = self.w_sum
-        p, n = total * self.rest, total * self.rest_normals
         active: np.ndarray = np.zeros(len(self.rest), dtype=bool)
         if deltas is None:
-            return p, n, active
-        if changed is None:
-            active[:] = True
-        else:
-            active = np.asarray((changed[self.idx] & (self.w > 0)).any(axis=1))
-        rows = np.flatnonzero(active)
-        w, idx = self.w[rows], self.idx[rows]
-        m = np.einsum("ak,akij->aij", w, deltas[idx][..., :3, :])  # blended 3×4 rows
-        p[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest[rows]) + m[..., 3]
-        n[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest_normals[rows])
+            total = self.w_sum
+            return total * self.rest, total * self.rest_normals, active
+        p, n = np.empty_like(self.rest), np.empty_like(self.rest_normals)
+        moved = np.ones(len(deltas), dtype=bool) if changed is None else changed
+        frame.blend(
+            self.w,
+            self.idx,
+            self.w_sum,
+            self.rest,
+            self.rest_normals,
+            np.ascontiguousarray(deltas),
+            moved,
+            p,
+            n,
+            active,
+        )
         return p, n, active
 
 
@@ -340,6 +356,9 @@ class Rig:
         The character to rig.
     spec : RigSpec
         Its chains and settings.
+    clips : sequence of Clip, optional
+        The character's animation clips (:func:`rigkit.gltf.animation.clips`), which the
+        spec's ``base`` clips name; :meth:`from_file` reads them from the character's file.
 
     Examples
     --------
@@ -354,12 +373,16 @@ class Rig:
 
     deformers = DEFORMERS
 
-    def __init__(self, character: Character, spec: RigSpec):
+    def __init__(self, character: Character, spec: RigSpec, *, clips: Sequence[Clip] = ()):
         self.character = character
         self.spec = spec
+        self.clips = tuple(clips)
         built = tuple(ChainBinding.build(character, c, spec) for c in spec.chains)
-        self._check_overlap(built)
         self.bindings: tuple[ChainBinding, ...] = built
+        #: chains that share joints, each group solved as one tree (see rigkit.rig.groups)
+        self.groups: tuple[ChainGroup, ...] = chain_groups(character, built)
+        self._group_of = {k: g for g in self.groups for k in g.members}
+        self._active: dict[frozenset[int], ChainGroup | None] = {}  # trees of a group's targeted chains
         sk = character.skeleton
         depth = [0 if b.joint_ids is None or sk is None else _depth(sk.parents, b.joint_ids[0]) for b in built]
         #: chain indices in solve order (parents first; ties keep the rig's order)
@@ -385,19 +408,20 @@ class Rig:
         self._rest_results = {b.name: b.chain.solve(b.rest_effector) for b in built}
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
-        self._lock = threading.Lock()  # guards the lazily built deformer cache only
+        self._lock = threading.Lock()  # guards the lazily built caches (deformers, trees) only
+        self._bases, self._base_owner = self._plan_bases()
+        self._warm()
 
-    @staticmethod
-    def _check_overlap(bindings: tuple[ChainBinding, ...]) -> None:
-        owner: dict[int, str] = {}
-        for b in bindings:
-            for j in b.bones:
-                if j in owner:
-                    raise RigError(
-                        f"chains {owner[j]!r} and {b.name!r} both bend the bone of joint {j}; "
-                        "a bone belongs to one chain (start one chain where the other ends)"
-                    )
-                owner[j] = b.name
+    def _warm(self) -> None:
+        """Pose one frame with every chain just off its rest target, and forget it.
+
+        The frame's compiled kernels (FABRIK, the fit, the deformers, the blend) are loaded
+        from numba's cache (or compiled, once per install) here, when the rig is built, and
+        never inside the first interactive frame; the chains' deformers get built too.
+        """
+        nudge = np.full(3, 1e-3 / np.sqrt(3.0))
+        rest = self.rest_targets
+        self.pose({b.name: rest[b.name] + nudge * b.chain.length for b in self.bindings})
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -457,7 +481,8 @@ class Rig:
         path = character_path if character_path is not None else spec.resolve_character()
         if path is None:
             raise RigError(f"{rig_path}: no character given (pass FILE or set 'character' in the rig file)")
-        return cls(load_character(path), spec)
+        uses_clips = any(spec.base_of(c)[0] is not None for c in spec.chains)
+        return cls(load_character(path), spec, clips=clips(read_document(path)) if uses_clips else ())
 
     def describe_chain(self) -> str:
         """The chains as the user named them.
@@ -837,27 +862,40 @@ class Rig:
         return out
 
     # ------------------------------------------------------------------ posing
-    def _targets(self, targets: ArrayLike | Mapping[str, ArrayLike] | None) -> list[np.ndarray | None]:
-        """One world target per chain, in the rig's order; None for a chain not given."""
+    def _targets(self, targets: Any) -> tuple[list[np.ndarray | None], list[np.ndarray | None] | None]:
+        """One world target per chain in the rig's order, and the tip rotations given with them.
+
+        A chain not given has None; the rotations are None when none is given.
+        """
         out: list[np.ndarray | None] = [None] * len(self.bindings)
+        turns: list[np.ndarray | None] = [None] * len(self.bindings)
         if targets is None:
-            return out
-        if isinstance(targets, Mapping):
-            names = self.chain_names
-            for name, t in targets.items():
-                if name not in names:
-                    raise RigError(f"no chain named {name!r} (chains: {', '.join(names)})")
-                out[names.index(name)] = _point(t, f"target of chain {name!r}")
-            return out
-        out[0] = _point(targets, f"target of chain {self.bindings[0].name!r}")
-        return out
+            return out, None
+        items = targets.items() if isinstance(targets, Mapping) else [(self.bindings[0].name, targets)]
+        names = self.chain_names
+        for name, t in items:
+            if name not in names:
+                raise RigError(f"no chain named {name!r} (chains: {', '.join(names)})")
+            i = names.index(name)
+            if isinstance(t, tuple) and len(t) == 2 and isinstance(t[1], Rotation):
+                b = self.bindings[i]
+                if b.joint_ids is None:
+                    raise RigError(f"target of chain {name!r}: a rotation turns a skeleton joint; the chain has none")
+                r = t[1]
+                if not r.single:
+                    raise RigError(f"target of chain {name!r}: expected one Rotation, got {len(r)}")
+                turns[i] = r.as_matrix()
+                t = t[0]
+            out[i] = _point(t, f"target of chain {name!r}")
+        return out, (turns if any(r is not None for r in turns) else None)
 
     def pose(
         self,
-        targets: ArrayLike | Mapping[str, ArrayLike] | None = None,
+        targets: ArrayLike | Mapping[str, ArrayLike | tuple[ArrayLike, Rotation]] | None = None,
         *,
         warm: Pose | None = None,
         deformer: str | None = None,
+        base: np.ndarray | None = None,
     ) -> Pose:
         """Solve every chain for its target, pose the skeleton, fit and deform.
 
@@ -865,10 +903,16 @@ class Rig:
         ----------
         targets : ``{chain name: (3,)}`` world targets, or one (3,) target for the first
             chain; a chain not given keeps its rest pose relative to its parent joint (its
-            target is its rest effector, carried by whatever moved the chain's root).
+            target is its rest effector, carried by whatever moved the chain's root). A
+            target may be a pair ``(point, rotation)``, ``rotation`` a single
+            :class:`scipy.spatial.transform.Rotation`: the tip joint's world rotation (any
+            ``orientation``; a chain with ``orientation = "track"`` given only a point holds
+            its tip's rest orientation, as ``"hold"`` does).
         warm : a previous :class:`Pose` of this rig to start FABRIK from (smooth along a
             dragged path); default the rest pose.
         deformer : ``"spline"`` or ``"harmonic"`` for every chain this call.
+        base : (J, 4, 4) a skeleton pose to start from, e.g. ``rig.base_pose(t)`` (see
+            :meth:`pose_frame`); default the rest pose.
 
         Returns
         -------
@@ -885,8 +929,15 @@ class Rig:
         >>> again = rig.pose(rig.rest_target + [-0.3, 0.35, 0.0], warm=pose, deformer="harmonic")
         >>> bool(again.error < 1e-3)
         True
+        >>> from scipy.spatial.transform import Rotation
+        >>> turn = Rotation.from_euler("z", 30, degrees=True)
+        >>> turned = rig.pose({"chain": (rig.rest_target + [-0.3, 0.3, 0.0], turn)})
+        >>> tip = rig.binding("chain").joint_ids[-1]
+        >>> round(float(np.degrees(Rotation.from_matrix(turned.skeleton[tip][:3, :3]).magnitude())), 9)
+        30.0
         """
-        return self.pose_frame(self._targets(targets), warm=warm, deformer=deformer)
+        points, turns = self._targets(targets)
+        return self.pose_frame(points, warm=warm, deformer=deformer, base=base, rotations=turns)
 
     def pose_frame(
         self,
@@ -895,12 +946,21 @@ class Rig:
         warm: Pose | None = None,
         deformer: str | None = None,
         out: tuple[np.ndarray, np.ndarray] | None = None,
+        base: np.ndarray | None = None,
+        rotations: list[np.ndarray | None] | None = None,
     ) -> Pose:
         """:meth:`pose` for already checked targets.
 
         ``targets`` holds one per chain, in rig order, None for a chain that keeps its rest
         pose; ``out`` optionally gives the (V, 3) arrays to write positions and normals into,
         which must hold the rest positions and normals (only what moves is written).
+
+        ``base`` (J, 4, 4), a clip's skeleton pose (:meth:`base_pose`), makes the frame start
+        from it instead of the rest pose: each chain is solved by FABRIK from its pose in the
+        base (a chain whose target is None or its effector there keeps that pose exactly), the
+        joints below follow with their local transforms in the base, and every vertex is the
+        character's own linear-blend skinning under the posed skeleton (the chains' motor
+        deformers, fitted on the rest pose, are not used; ``warm`` and ``deformer`` neither).
 
         Parameters
         ----------
@@ -912,6 +972,11 @@ class Rig:
             ``"spline"`` or ``"harmonic"`` for every chain this call.
         out : tuple of numpy.ndarray, optional
             (V, 3) arrays that receive the positions and normals.
+        base : numpy.ndarray, optional
+            (J, 4, 4) world transforms of the skeleton to start from (default: the rest pose).
+        rotations : list of numpy.ndarray or None, optional
+            One (3, 3) world rotation per chain for its tip joint, or None (the chain's
+            ``orientation`` decides).
 
         Returns
         -------
@@ -932,21 +997,38 @@ class Rig:
             raise RigError(f"warm must be a Pose of this rig (or None), got {type(warm).__name__}")
         if deformer is not None and deformer not in self.deformers:
             raise RigError(f"unknown deformer {deformer!r} (choose from {', '.join(self.deformers)})")
+        if base is not None:
+            if self.groups or (rotations is not None and any(r is not None for r in rotations)):
+                raise RigError(
+                    f"{self.spec.source or 'rig'}: a base clip cannot be combined yet with chains that share joints "
+                    "or with orientation = 'track'"
+                )
+            return self._pose_on_base(targets, base, out)
         sk = self.character.skeleton
         n = len(self.bindings)
         solved: list[ChainPose | None] = [None] * n
         world = None if sk is None else self._rest_world.copy()
         changed = None if sk is None else np.zeros(len(sk), dtype=bool)
         pinned: dict[int, np.ndarray] = {}
+        turns: list[np.ndarray | None] = [None] * n if rotations is None else list(rotations)
+        tried: set[int] = set()  # groups already solved (or found to need no tree) this frame
         for i in self._order:
             b = self.bindings[i]
+            group = self._group_of.get(i)
+            if group is not None and id(group) not in tried and world is not None:
+                tried.add(id(group))
+                grown = self._solve_group(group, targets, turns, warm, world, pinned, solved)
+                if grown is not None:
+                    world, changed = grown
+            if solved[i] is not None:
+                continue  # solved with its group
             carrier = self._carrier(b, world)
             prev = warm.chains[i].ik if warm is not None and len(warm.chains) == n else None
             chain_pose = self._solve_chain(b, targets[i], carrier, prev)
             solved[i] = chain_pose
-            moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY
+            moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY or turns[i] is not None
             if b.joint_ids is not None and sk is not None and world is not None and moves:  # world: None iff sk is
-                pinned.update(self._chain_world(b, chain_pose, carrier))
+                pinned.update(self._chain_world(b, chain_pose, carrier, turns[i]))
                 world, changed = sk.pose(pinned)
         chains = tuple(c for c in solved if c is not None)
         deltas = None if world is None else world @ self._rest_world_inv
@@ -958,14 +1040,112 @@ class Rig:
         return Pose(positions, normals, chains, world)
 
     def _carrier(self, b: ChainBinding, world: np.ndarray | None) -> Motor:
-        if (
-            b.parent < 0
-            or world is None
-            or not self._blend.moved[b.parent]
-            or np.array_equal(world[b.parent], self._rest_world[b.parent])
-        ):
+        return self._joint_motion(b.parent, world)
+
+    def _joint_motion(self, j: int, world: np.ndarray | None) -> Motor:
+        """The motion from rest of joint ``j`` (-1: none), exactly the identity when it is at rest."""
+        if j < 0 or world is None or not self._blend.moved[j] or np.array_equal(world[j], self._rest_world[j]):
             return _IDENTITY  # exactly: a chain below a chain at rest is at rest too
-        return Motor.from_matrix(world[b.parent] @ self._rest_world_inv[b.parent])
+        return Motor.from_matrix(world[j] @ self._rest_world_inv[j])
+
+    def _active_group(self, group: ChainGroup, targets: list[np.ndarray | None]) -> ChainGroup | None:
+        """The tree of ``group``'s chains that have a target and of the chains above them."""
+        aimed = [k for k in group.members if targets[k] is not None]
+        reach = set().union(*(group.joints_of(k) for k in aimed)) if aimed else set()
+        keep = frozenset(k for k in group.members if k in aimed or group.joints_of(k)[-1] in reach)
+        if keep == frozenset(group.members):
+            return group
+        if len(keep) < 2:
+            return None
+        with self._lock:
+            if keep not in self._active:
+                ids = {k: set(self.bindings[k].joint_ids or ()) for k in keep}
+                reached, frontier = {min(keep)}, [min(keep)]
+                while frontier:  # the kept chains must still share joints as one piece
+                    a = frontier.pop()
+                    nxt = [b for b in keep if b not in reached and ids[a] & ids[b]]
+                    reached.update(nxt)
+                    frontier += nxt
+                joined = reached == set(keep)
+                self._active[keep] = group_of(self.character, self.bindings, sorted(keep)) if joined else None
+            return self._active[keep]
+
+    def _solve_group(
+        self,
+        group: ChainGroup,
+        targets: list[np.ndarray | None],
+        turns: list[np.ndarray | None],
+        warm: Pose | None,
+        world: np.ndarray,
+        pinned: dict[int, np.ndarray],
+        solved: list[ChainPose | None],
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """Solve chains that share joints as one tree (:mod:`rigkit.rig.groups`).
+
+        The tree joins the chains that have a target and those above them; a chain without a
+        target and with no targeted chain below it keeps its rest pose relative to its parent
+        joint, solved alone afterwards, as a chain below another always does. Returns the
+        posed skeleton, or None when fewer than two chains remain, or when the group is at
+        rest relative to its carrier (every target is its chain's rest effector and the warm
+        start is at rest): then each chain is solved alone, which gives the rest pose exactly.
+        """
+        sk = self.character.skeleton
+        assert sk is not None, "a group has skeleton joints"
+        active = self._active_group(group, targets)
+        if active is None:
+            return None
+        group = active
+        g_motion = self._joint_motion(group.carrier, world)
+        inv = g_motion.inv()
+        local: dict[int, np.ndarray] = {}
+        for k in group.members:
+            t = targets[k]
+            if t is not None:
+                local[k] = inv.apply(t)
+        n = len(self.bindings)
+        prev = warm.chains[group.members[0]].tree if warm is not None and len(warm.chains) == n else None
+        if prev is not None and (
+            len(prev.results) != len(group.tree.chains)
+            or any(r.chain is not c for r, c in zip(prev.results, group.tree.chains, strict=True))
+        ):
+            prev = None  # a solve of another set of chains (the targeted ones changed)
+        still = all(
+            np.linalg.norm(t - self.bindings[k].rest_effector) <= 1e-12 * self.bindings[k].chain.length
+            for k, t in local.items()
+        )
+        if not local or (still and prev is None):
+            return None
+        b0 = self.bindings[group.members[0]]
+        tol = min(self.bindings[k].tolerance for k in group.members)
+        res = group.solve(local, tolerance=tol, max_iterations=b0.max_iterations, warm=prev)
+        if prev is not None and not res.reached:
+            cold = group.solve(local, tolerance=tol, max_iterations=b0.max_iterations)
+            if cold.error < res.error:
+                res = cold
+        g_mat = g_motion.as_matrix()
+        pinned.update(group.world(res, g_mat, self._rest_world))
+        for k in group.members:  # a tip that holds or follows a track of rotations
+            b = self.bindings[k]
+            tip = group.joints_of(k)[-1]
+            rot = self._tip_rotation(b, turns[k])
+            if rot is not None:
+                pinned[tip][:3, :3] = rot
+        world, changed = sk.pose(pinned)
+        for k in group.members:
+            b = self.bindings[k]
+            carrier = self._joint_motion(group.carrier_of[k], world)
+            effector = g_motion.apply(np.asarray(res.results[group.effector[k]].positions[-1]))
+            given = targets[k]
+            if given is not None:
+                target = np.array(given, dtype=np.float64)
+                error = float(np.linalg.norm(effector - target))
+            else:  # a passenger: pulled by nothing, it hangs where its group put it
+                target, error = effector, 0.0
+            reached = error <= b.tolerance
+            ik_res = group.member_result(k, b.chain, res, carrier.inv() * g_motion, error, reached)
+            pose = self._fit_chain(b, ik_res, target, carrier)
+            solved[k] = dataclasses.replace(pose, tree=res) if k == group.members[0] else pose
+        return world, changed
 
     def _solve_chain(
         self, b: ChainBinding, target: np.ndarray | None, carrier: Motor, warm: IKResult | None
@@ -1002,6 +1182,10 @@ class Rig:
             cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole)
             if cold.error < res.error:
                 res = cold
+        return self._fit_chain(b, res, target, carrier)
+
+    def _fit_chain(self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor) -> ChainPose:
+        """The key-motor fit and centre line of a solved chain (``res`` in its rest space)."""
         positions = np.asarray(res.positions)
         fit = b.keys_fit.fit(res.rotations(), positions)
         motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
@@ -1032,11 +1216,13 @@ class Rig:
             return False
         return warm is None or warm is rest or np.array_equal(warm.positions, rest.positions)
 
-    def _chain_world(self, b: ChainBinding, pose: ChainPose, carrier: Motor) -> dict[int, np.ndarray]:
+    def _chain_world(
+        self, b: ChainBinding, pose: ChainPose, carrier: Motor, turn: np.ndarray | None = None
+    ) -> dict[int, np.ndarray]:
         """Posed world transforms of the chain's joints.
 
         They are G · D_i · rest_i, with D_i the IK joint motion (rotation R_i about the joint,
-        which moves to p_i); with ``orientation = "hold"`` the tip keeps its rest world rotation.
+        which moves to p_i); the tip's rotation is then set by :meth:`_tip_rotation`.
         """
         assert b.joint_ids is not None
         rot = pose.ik.rotations()
@@ -1045,10 +1231,24 @@ class Rig:
         if carrier is not _IDENTITY:
             d = carrier.as_matrix() @ d
         out = {j: d[i] @ self._rest_world[j] for i, j in enumerate(b.joint_ids)}
-        if b.spec.orientation == "hold":
-            j = b.joint_ids[-1]
-            out[j][:3, :3] = self._rest_world[j, :3, :3]
+        tip_rot = self._tip_rotation(b, turn)
+        if tip_rot is not None:
+            out[b.joint_ids[-1]][:3, :3] = tip_rot
         return out
+
+    def _tip_rotation(self, b: ChainBinding, turn: np.ndarray | None) -> np.ndarray | None:
+        """The tip joint's world rotation when it is not the last bone's, else None.
+
+        A rotation given for this frame (``orientation = "track"``, or a ``(point, Rotation)``
+        target) is the tip's world rotation; ``orientation = "hold"`` keeps its rest world
+        rotation.
+        """
+        assert b.joint_ids is not None
+        if turn is not None:
+            return turn
+        if b.spec.orientation in ("hold", "track"):
+            return self._rest_world[b.joint_ids[-1], :3, :3]
+        return None
 
     def _deform_into(
         self,
@@ -1071,11 +1271,9 @@ class Rig:
             if not still:
                 touched[bl.rows[i]] = True
         for i, (b, c) in enumerate(zip(self.bindings, chains, strict=True)):
-            rows, s = bl.rows[i], b.share[:, None]
+            rows = bl.rows[i]
             if at_rest[i]:  # the deformer's rest is exact: it adds its share of the rest, where it matters
-                sel = touched[rows]
-                p[rows[sel]] += s[sel] * bl.rest[rows[sel]]
-                nrm[rows[sel]] += s[sel] * bl.rest_normals[rows[sel]]
+                frame.add_rest_rows(p, nrm, rows, b.share, bl.rest, bl.rest_normals, touched)
                 continue
             if c.ik is self._rest_results[b.name]:  # at rest, carried by its parent
                 dp, dn = bl.rest[rows], bl.rest_normals[rows]
@@ -1084,14 +1282,10 @@ class Rig:
             if c.carrier is not _IDENTITY:
                 dp = c.carrier.apply(dp)
                 dn = c.carrier.apply_vector(dn)
-            p[rows] += s * dp
-            nrm[rows] += s * dn
+            frame.add_rows(p, rows, b.share, np.ascontiguousarray(dp))
+            frame.add_rows(nrm, rows, b.share, np.ascontiguousarray(dn))
         # rows nothing moved keep the exact rest values the output arrays hold
-        rows = np.flatnonzero(touched)
-        out = bl.vertices[rows]
-        positions[out] = p[rows]
-        length = np.linalg.norm(nrm[rows], axis=1, keepdims=True)
-        normals[out] = np.divide(nrm[rows], length, out=bl.rest_normals[rows].copy(), where=length > 1e-300)
+        frame.write_rows(positions, normals, bl.vertices, p, nrm, touched, bl.rest_normals)
 
     def reset(self) -> Pose:
         """The rest pose.
@@ -1111,7 +1305,251 @@ class Rig:
         """
         return self.pose()
 
+    # ------------------------------------------------------------------ base clips
+    def _plan_bases(self) -> tuple[tuple[tuple[Clip, bool], ...], np.ndarray | None]:
+        """The base clips the spec names (with their loop flags) and which one owns each joint.
+
+        A chain with a base clip of its own hands it to its joints and everything below them;
+        every other joint takes the rig's ``[track] base`` (owner −1: the rest pose).
+        """
+        where = self.spec.source or "rig"
+        named = [(self.spec.base, self.spec.loop)] + [self.spec.base_of(c) for c in self.spec.chains]
+        if all(name is None for name, _ in named):
+            return (), None
+        sk = self.character.skeleton
+        if sk is None:
+            raise RigError(f"{where}: a base clip needs a character with a skeleton")
+        by_name = {c.name: c for c in self.clips}
+        keys: list[tuple[str | None, bool]] = []
+        for name, loop in named:
+            if name is not None and name not in by_name:
+                have = ", ".join(repr(c) for c in by_name) or "it has none"
+                raise RigError(f"{where}: track.base {name!r} is not one of the character's clips ({have})")
+            if name is not None and (name, loop) not in keys:
+                keys.append((name, loop))
+        rig_wide = keys.index((self.spec.base, self.spec.loop)) if self.spec.base is not None else -1
+        owner = np.full(len(sk), rig_wide, dtype=np.int64)
+        for i in self._order:  # parents first: a lower chain's own clip wins below it
+            c, b = self.spec.chains[i], self.bindings[i]
+            if c.track is not None and c.track.base is not None and b.joint_ids is not None:
+                k = keys.index(self.spec.base_of(c))
+                for j in b.joint_ids:
+                    owner[j] = k
+                    owner[sk.descendants(j)] = k
+        chosen = tuple((by_name[str(name)], loop) for name, loop in keys)
+        for clip, _ in chosen:
+            if len(clip.joint_nodes) != len(sk):
+                raise RigError(f"{where}: clip {clip.name!r} does not pose this character's skeleton")
+        return chosen, owner
+
+    @property
+    def base_duration(self) -> float | None:
+        """The longest base clip's duration (None when the rig has no base clip).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> print(Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)).base_duration)
+        None
+        """
+        return max((c.duration for c, _ in self._bases), default=None)
+
+    def base_pose(self, t: float) -> np.ndarray | None:
+        """(J, 4, 4) the skeleton's world transforms in the base clip(s) at time ``t``.
+
+        A looping clip repeats (time modulo its duration); otherwise it holds its first and
+        last pose outside its keys. None when the rig has no base clip.
+
+        Parameters
+        ----------
+        t : float
+            Seconds.
+
+        Returns
+        -------
+        numpy.ndarray or None
+            The base pose, in skeleton joint order.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> print(Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)).base_pose(0.5))
+        None
+        """
+        sk, owner = self.character.skeleton, self._base_owner
+        if owner is None or sk is None:
+            return None
+        worlds = []
+        for clip, loop in self._bases:
+            local_t = float(t) % clip.duration if loop and clip.duration > 0 else float(t)
+            worlds.append(clip.pose(sk, local_t))
+        if len(worlds) == 1 and (owner == 0).all():
+            return worlds[0]
+        out = np.empty_like(self._rest_world)
+        mixed = np.zeros(len(sk), dtype=bool)  # a joint with another clip's joint above it
+        for j, parent in enumerate(sk.parents.tolist()):
+            w = self._rest_world if owner[j] < 0 else worlds[owner[j]]
+            if parent < 0 or (owner[j] == owner[parent] and not mixed[parent]):
+                out[j] = w[j]  # the clip's own world transform, exactly
+            else:
+                out[j] = out[parent] @ np.linalg.solve(w[parent], w[j])
+                mixed[j] = True
+        return out
+
+    def base_effectors(self, base: np.ndarray) -> np.ndarray:
+        """(C, 3) each chain's effector carried by its tip joint in the pose ``base`` (rig order).
+
+        Parameters
+        ----------
+        base : numpy.ndarray
+            (J, 4, 4) skeleton world transforms (:meth:`base_pose`).
+
+        Returns
+        -------
+        numpy.ndarray
+            One effector per chain; a chain given by explicit positions keeps its rest one.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.base_effectors(rig.character.skeleton.rest_world).tolist() == [rig.rest_target.tolist()]
+        True
+        """
+        out = np.empty((len(self.bindings), 3))
+        for i, b in enumerate(self.bindings):
+            if b.joint_ids is None:
+                out[i] = b.rest_effector
+                continue
+            tip = b.joint_ids[-1]
+            m = base[tip] @ self._rest_world_inv[tip]
+            out[i] = m[:3, :3] @ b.rest_effector + m[:3, 3]
+        return out
+
+    def _pose_on_base(
+        self, targets: list[np.ndarray | None], base: np.ndarray, out: tuple[np.ndarray, np.ndarray] | None
+    ) -> Pose:
+        """:meth:`pose_frame` from a base skeleton pose (see there)."""
+        sk = self.character.skeleton
+        where = self.spec.source or "rig"
+        if sk is None or self.character.joints is None or self.character.weights is None:
+            raise RigError(f"{where}: a base pose needs a character with a skeleton and skin weights")
+        base = np.asarray(base, dtype=np.float64)
+        if base.shape != self._rest_world.shape or not np.all(np.isfinite(base)):
+            raise RigError(f"base pose must be finite with shape {self._rest_world.shape}, got {base.shape}")
+        world = base
+        pinned: dict[int, np.ndarray] = {}
+        solved: list[ChainPose | None] = [None] * len(self.bindings)
+        for i in self._order:
+            b = self.bindings[i]
+            if b.joint_ids is None:
+                raise RigError(f"{where}: chain {b.name!r} is given by positions; a base pose needs skeleton joints")
+            chain_pose, posed = self._solve_on_base(b, targets[i], world)
+            solved[i] = chain_pose
+            if posed:
+                pinned.update(posed)
+                world, _ = sk.pose(pinned, base=base)
+        deltas = world @ self._rest_world_inv
+        p, n = skin_points(deltas, self.character.joints, self.character.weights, self._rest, self._rest_normals)
+        still = np.asarray(self.character.weights).sum(axis=1) == 0  # no joint moves them: rest, as loaded
+        p[still], n[still] = self._rest[still], self._rest_normals[still]
+        if out is None:
+            positions, normals = p, n
+        else:
+            positions, normals = out
+            positions[:], normals[:] = p, n
+        return Pose(positions, normals, tuple(c for c in solved if c is not None), world)
+
+    def _solve_on_base(
+        self, b: ChainBinding, target: np.ndarray | None, world: np.ndarray
+    ) -> tuple[ChainPose, dict[int, np.ndarray]]:
+        """One chain on a base pose: FABRIK in its rest space from its pose in ``world``.
+
+        The chain is carried by its root joint's motion C; in rest space each joint's base
+        motion A_k is C⁻¹ · world_k · rest_k⁻¹. The solved joints keep their base rotations
+        turned by the parallel transport from the base bone directions to the solved ones.
+        The pole, given in the rest pose, is carried by C too.
+        Returns the chain pose and the joints to pin (none when the base pose is the answer).
+        """
+        assert b.joint_ids is not None
+        ids = list(b.joint_ids)
+        c_m = world[ids[0]] @ self._rest_world_inv[ids[0]]
+        carrier = Motor.from_matrix(c_m)
+        a = np.linalg.solve(c_m, world[ids] @ self._rest_world_inv[ids])  # (m, 4, 4) base motions, rest space
+        rest_pts = np.asarray(b.rest_points)
+        motion = np.concatenate([a, a[-1:]]) if b.has_end_site else a  # the end site rides on the tip
+        start = np.einsum("kij,kj->ki", motion[:, :3, :3], rest_pts) + motion[:, :3, 3]
+        if target is None:
+            target = carrier.apply(start[-1])
+        local = carrier.inv().apply(np.asarray(target, dtype=np.float64))
+        twist = np.zeros(len(rest_pts) - 1)
+        if np.linalg.norm(local - start[-1]) <= 1e-12 * b.chain.length:  # the base pose is the answer
+            res = IKResult(b.chain, start, 0.0, 0, True, twist)
+            rot, posed = motion[:, :3, :3], {}
+        else:
+            # the pole rides with the chain's root (a clip may walk the character anywhere)
+            res = b.chain.solve(
+                local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=start, pole=b.pole
+            )
+            p = np.asarray(res.positions)
+            turn = b.chain.rotations(p) @ np.swapaxes(b.chain.rotations(start), -1, -2)
+            rot = turn @ motion[:, :3, :3]
+            if b.spec.orientation == "hold":
+                rot[len(ids) - 1] = motion[len(ids) - 1, :3, :3]
+            d = rigid_matrix(rot, p - np.einsum("kij,kj->ki", rot, rest_pts))
+            posed = {j: c_m @ d[k] @ self._rest_world[j] for k, j in enumerate(ids)}
+        positions = np.asarray(res.positions)
+        fit = b.keys_fit.fit(rot, positions)
+        path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
+        chain_pose = ChainPose(
+            b.name,
+            carrier.apply(positions),
+            np.array(target, dtype=np.float64),
+            float(res.error),
+            bool(res.reached),
+            fit.key_logs,
+            carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv()),
+            carrier,
+            carrier.apply(path),
+            float(fit.max_residual),
+            res,
+        )
+        return chain_pose, posed
+
     # ------------------------------------------------------------------ baking
+    def rotation_tracks(self) -> dict[str, RotationTrack]:
+        """The tip rotation track of each chain with ``orientation = "track"``, from the rig file.
+
+        Returns
+        -------
+        dict of str to RotationTrack
+            World rotations of each such chain's tip joint, by chain name.
+
+        Raises
+        ------
+        RigError
+            If such a chain's track has no rotations.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> from rigkit.rig import TrackSpec
+        >>> track = TrackSpec((0.0, 1.0), ((0.0, 0.0, 0.0),) * 2, rotations=((0, 0, 0, 1), (0, 0, 0.5, 0.866)))
+        >>> spec = RigSpec.single(root="t0", tip="t6", keys=4, orientation="track", track=track)
+        >>> rig = Rig(skinned_tentacle(), spec)
+        >>> list(rig.rotation_tracks())
+        ['chain']
+        """
+        out = {}
+        for b in self.bindings:
+            if b.spec.orientation != "track" or b.joint_ids is None:
+                continue
+            where = f"{self.spec.source or 'rig'}: chain {b.name!r} track"
+            if b.spec.track is None:
+                raise RigError(f"{where}: orientation = 'track' needs [chain.track] rotations")
+            out[b.name] = b.spec.track.rotation_track(self._rest_world[b.joint_ids[-1], :3, :3], where)
+        return out
+
     def tracks(self) -> dict[str, Track]:
         """Each chain's track from the rig file.
 
@@ -1182,6 +1620,7 @@ class Rig:
         track: Track | Mapping[str, Track] | None = None,
         encoding: str | None = None,
         name: str = "rigkit",
+        **options: Any,
     ) -> ExportReport:
         """Bake (unless ``frames`` are given) and write an animated glTF.
 
@@ -1196,9 +1635,13 @@ class Rig:
         track : Track or dict of str to Track, optional
             The tracks to bake when no ``frames`` are given (default: the rig's own).
         encoding : str, optional
-            ``"morph"``, ``"pca"`` or ``"skin"`` (default: the rig file's ``encoding``).
+            ``"morph"``, ``"pca"``, ``"skin"``, ``"skin+morph"`` or ``"auto"`` (default: the
+            rig file's ``encoding``).
         name : str, optional
-            The glTF scene's name.
+            The new animation's name.
+        **options
+            ``tolerance``, ``max_targets``, ``compress``, ``quantize`` of
+            :func:`rigkit.rig.bake.export`.
 
         Returns
         -------
@@ -1216,7 +1659,7 @@ class Rig:
         >>> os.path.exists(path)
         True
         """
-        return export(self, path, frames, tracks=track, encoding=encoding, name=name)
+        return export(self, path, frames, tracks=track, encoding=encoding, name=name, **options)
 
 
 def _centre_line(b: ChainBinding, u: np.ndarray) -> np.ndarray:

@@ -31,6 +31,7 @@ from pyglet.window import key, mouse
 from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import RigkitError, ViewerError
 from rigkit.images import encode_png
+from rigkit.rig.spec import ENCODINGS
 from rigkit.rig.track import Track
 from rigkit.viewer import scene as _scene
 from rigkit.viewer.camera import OrbitCamera, ray_plane
@@ -77,7 +78,6 @@ export
 PICK_SLACK = 4.0  # pixels beyond the handle's drawn radius that still grab it
 BAR_HEIGHT = 22  # the timeline bar at the bottom, window pixels
 FPS_CHOICES = (24.0, 30.0, 60.0)
-ENCODINGS = ("morph", "pca", "skin")
 MAX_IDLE_GAP = 0.5  # seconds: a pause between drags while recording is kept at most this long
 
 
@@ -277,7 +277,7 @@ class PreviewWindow(pyglet.window.Window):
         self._play_from = 0.0
 
         # Export (in a background thread).
-        self.encoding = encoding or getattr(getattr(rig, "spec", None), "encoding", None) or "morph"
+        self.encoding = encoding or getattr(getattr(rig, "spec", None), "encoding", None) or ENCODINGS[0]
         self.fps = float(fps)
         self.exporting = False
         self.export_progress = 0.0
@@ -771,7 +771,7 @@ class PreviewWindow(pyglet.window.Window):
         self._set_ticking()
 
     def cycle_encoding(self) -> str:
-        """The next glTF encoding for E (morph, pca, skin)."""
+        """The next glTF encoding for E (the rig file's choices: auto, morph, pca, skin, skin+morph)."""
         self.encoding = (
             ENCODINGS[(ENCODINGS.index(self.encoding) + 1) % len(ENCODINGS)]
             if self.encoding in ENCODINGS
