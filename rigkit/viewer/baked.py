@@ -67,17 +67,50 @@ def animation_duration(path: str | os.PathLike) -> float:
     return found[0].duration if found else 0.0
 
 
+class BakedTake:
+    """A glTF file's first animation as a take: its duration and a :class:`Snapshot` at any time.
+
+    The document is read, its clip validated and its texture decoded once; each
+    :meth:`snapshot` poses it in memory. A file without an animation is a take of length 0
+    (its rest pose).
+    """
+
+    def __init__(self, path: str | os.PathLike) -> None:
+        self.path = os.fspath(path)
+        self.doc = read_document(path)
+        found = clips(self.doc)
+        self.clip: Clip | None = found[0] if found else None
+        rest = character_from_document(self.doc)
+        self.rest = rest.vertices  # the view depends on the rest shape, not on t
+        self.duration = float(self.clip.duration) if self.clip is not None else 0.0
+        self.texture = None
+        if rest.materials and rest.materials[0].base_color_texture is not None:
+            self.texture = decode_image(
+                rest.materials[0].base_color_texture,
+                where=f"{self.path}: material {rest.materials[0].name!r} base color texture",
+            )
+        self.faces = rest.faces
+        self.uvs = rest.uvs if self.texture is not None else None
+
+    def check_time(self, t: float, what: str = "--time") -> float:
+        """``t`` as a float when it lies in the take [0, duration]; else an InputError naming the file."""
+        if not np.isfinite(t) or t < 0 or t > self.duration + 1e-9:
+            raise InputError(f"{what} {t:g}: outside the take of {self.path} (0 to {self.duration:g} s)")
+        return float(t)
+
+    def snapshot(self, t: float | None) -> Snapshot:
+        """What the take shows at ``t`` seconds (None: 0): the mesh, textured if the file has a texture."""
+        t = 0.0 if t is None else float(t)
+        if not np.isfinite(t):
+            raise InputError(f"--time must be a finite number of seconds, got {t}")
+        if self.clip is None:
+            c = character_from_document(self.doc)
+        else:
+            c = character_from_document(dataclasses.replace(self.doc, json=posed_json(self.doc, t, clip=self.clip)))
+        rest = self.rest if self.rest.shape == c.vertices.shape else c.vertices
+        return Snapshot(c.faces, c.vertices, c.normals, c.uvs if self.texture is not None else None, self.texture, rest)
+
+
 def snapshot_of_file(path: str | os.PathLike, t: float = 0.0) -> Snapshot:
     """What ``rigkit render FILE --time T`` draws: the mesh at T, textured if it has one."""
-    doc = read_document(path)  # read once: the posed and the rest character share it
-    c = posed_character(doc, t)
-    rest = character_from_document(doc).vertices  # the view depends on the rest shape, not on t
-    if rest.shape != c.vertices.shape:
-        rest = c.vertices
-    texture = None
-    if c.materials and c.materials[0].base_color_texture is not None:
-        texture = decode_image(
-            c.materials[0].base_color_texture,
-            where=f"{os.fspath(path)}: material {c.materials[0].name!r} base color texture",
-        )
-    return Snapshot(c.faces, c.vertices, c.normals, c.uvs if texture is not None else None, texture, rest)
+    return BakedTake(path).snapshot(t)
