@@ -4,9 +4,10 @@ three.js (``tools/threejs``, see :mod:`support.threejs`) is a second glTF player
 other people: its loader, animation mixer and CPU skinning share nothing with rigkit or with
 ``support.gltf_eval``. Checked:
 
-- rigkit's ``morph`` export of every development character's starter rig plays the baked
-  frames to 1e-5 of the bounding-box diagonal; ``pca`` and ``skin`` play them within the
-  error the export reports (which is computed from the stored values, so the two agree);
+- rigkit's ``morph`` and ``skin+morph`` exports of every development character's starter
+  rig play the baked frames to 1e-5 of the bounding-box diagonal; ``pca``, ``skin`` and
+  compressed ``skin+morph`` play them within the error the export reports (which is
+  computed from the stored values, so the two agree);
 - the characters' own clips (CesiumMan's walk, the Fox's first clip) play the same in
   three.js and in the independent evaluator, before, inside and after their key range;
 - at rest, three.js shows the vertices rigkit loads.
@@ -37,20 +38,24 @@ def baked(request, tmp_path_factory):
     return name, rig, rig.bake(fps=8)
 
 
-@pytest.mark.parametrize("encoding", ["morph", "pca", "skin"])
+@pytest.mark.parametrize("encoding", ["morph", "pca", "skin", "skin+morph", "skin+morph compressed"])
 def test_threejs_plays_rigkits_exports_as_baked(baked, encoding, tmp_path):
     name, rig, frames = baked
-    out = tmp_path / f"{encoding}.glb"
-    report = rig.export(out, frames, encoding=encoding)
+    out = tmp_path / f"{encoding.replace(' ', '-')}.glb"
+    # pca (and compressed correctives) meet their bound with up to one target per frame
+    options = {"max_targets": len(frames.times), "compress": encoding.endswith("compressed")}
+    report = rig.export(out, frames, encoding=encoding.split()[0], **options)
     played = play(out, frames.times)
-    assert [c["name"] for c in played.clips] == ["rigkit"]
+    # the take comes first, the character's own clips follow
+    assert len(played.clips) == 1 + len(Scene(model_path(name)).g.animations or [])
+    assert played.clips[0]["name"] == "rigkit"
     assert played.clips[0]["duration"] == pytest.approx(frames.times[-1], abs=1e-6)
     assert played.positions.shape == frames.positions.shape
     diag = rig.character.diagonal
     gap = float(np.linalg.norm(played.positions - frames.positions, axis=2).max())
     moved = float(np.linalg.norm(frames.positions - rig.character.vertices, axis=2).max())
     assert moved > 1e-2 * diag, name  # the take really moves the mesh
-    if encoding == "morph":
+    if encoding in ("morph", "skin+morph"):
         assert gap <= 1e-5 * diag, (name, gap / diag)
     else:
         # the report is what a conformant viewer shows from the stored values: three.js is one
