@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg.blas import dsyrk
+from scipy.linalg.blas import dger, dsyrk
 from scipy.spatial.transform import Rotation
 
 from rigkit.algebra import rigid_matrix
@@ -423,7 +423,8 @@ def compress_displacements(
         if limit == K:  # keep counting only to say how many would do
             capped = err
         u = U[:, K]
-        R -= np.outer(u, u @ D)
+        # R −= u (uᵀD) in place (BLAS ger on Rᵀ, which is Fortran-ordered: no F×3V temporary)
+        dger(-1.0, u @ D, u, a=R.T, overwrite_a=True)
         K += 1
         err = _row_max(R, F, V, scratch)
     if limit < K:
