@@ -225,16 +225,18 @@ def _frame_error_of(path, times, frames):
     return float(np.linalg.norm(shown - frames, axis=2).max())
 
 
-def test_fox_keeps_its_copyright_and_clips(take):
+def test_the_asset_block_and_the_clips_are_kept(take):
     name, rig, frames, folder, _ = take
-    if name != "Fox.glb":
-        pytest.skip("the Fox's attribution")
-    out = folder / "fox.glb"
+    out = folder / "kept.glb"
     rig.export(out, frames)  # the default encoding of a skinned character from a file: skin
     doc = read_document(out)
     src = read_document(model_path(name))
-    assert doc.json["asset"]["copyright"] == src.json["asset"]["copyright"]
-    assert [a["name"] for a in doc.json["animations"]] == ["rigkit", "Survey", "Walk", "Run"]
+    for key in ("copyright", "extras"):  # the Fox is CC-BY: its attribution must travel with it
+        assert doc.json["asset"].get(key) == src.json["asset"].get(key), key
+    if name == "Fox.glb":
+        assert "copyright" in doc.json["asset"]
+    own = [a.get("name") for a in src.json.get("animations", [])]
+    assert [a.get("name") for a in doc.json["animations"]] == ["rigkit", *own]
     assert doc.json["animations"][0]["channels"][0]["target"]["path"] in ("rotation", "translation")
 
 
