@@ -6,7 +6,12 @@ The reference runs ``python -m rigkit bake`` once per take, as a script would; t
 them on the local pool of 2 processes, where each worker builds the rig once and bakes every
 take it gets on it. Goal: the batch at most 1/1.7 of the reference's time.
 
-A second row runs the same batch on a ``distributed.LocalCluster`` of 2 worker processes
+A second row runs the batch on 1 worker: what the batch saves in work alone (one interpreter,
+one rig build, no parallelism). On a machine shared by several login sessions whose kernel
+groups CPU time by session (``/proc/sys/kernel/sched_autogroup_enabled``), the two workers
+share one session's CPU and the first row shows little more than the second.
+
+A third row runs the same batch on a ``distributed.LocalCluster`` of 2 worker processes
 (started before the clock) and reports the Dask path's extra time per job against the local
 pool (skipped when Dask is not installed).
 """
@@ -84,6 +89,10 @@ def run(quick: bool = False):
         t0 = time.perf_counter()
         one_by_one(ref_jobs, fps, duration)
         t_ref = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        result = run_batch(jobs, root / "out", workers=1, force=True)
+        t_one = time.perf_counter() - t0
+        assert result.counts["done"] == n, result.counts
         yield record(
             f"batch: {n} takes of the default character, 2 workers",
             t_batch,
@@ -91,6 +100,13 @@ def run(quick: bool = False):
             reference=f"{n} × rigkit bake, one by one",
             reference_value=t_ref,
             goal=GOAL,
+        )
+        yield record(
+            f"batch: {n} takes of the default character, 1 worker",
+            t_one,
+            "s",
+            reference=f"{n} × rigkit bake, one by one",
+            reference_value=t_ref,
         )
 
         try:
