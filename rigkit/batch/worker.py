@@ -108,10 +108,12 @@ def rig_key(character_sha: str, spec: RigSpec, deformer: str | None) -> tuple[st
     return character_sha, bare.to_toml(), deformer
 
 
-def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool]:
+def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool, threading.Lock]:
     """The built rig of a job's character and chains, from this process's cache when it is there.
 
-    Two threads of one process (a Dask worker) that need the same rig build it once.
+    Two threads of one process (a Dask worker) that need the same rig build it once. A rig
+    is not safe to pose from two threads at once (its deformers refine their grids as they
+    go), so the rig comes with its lock: hold it while posing.
 
     Parameters
     ----------
@@ -122,8 +124,8 @@ def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool]:
 
     Returns
     -------
-    tuple of (Rig, bool)
-        The rig and whether it came from the cache.
+    tuple of (Rig, bool, threading.Lock)
+        The rig, whether it came from the cache, and the lock to hold while posing it.
 
     Examples
     --------
@@ -138,8 +140,8 @@ def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool]:
     ...     RigSpec.single(root="t0", tip="t6", keys=4, fps=fps).save(os.path.join(folder, take + ".rig.toml"))
     >>> group = {"characters": ["t.glb"], "rigs": ["a.rig.toml", "b.rig.toml"]}
     >>> a, b = expand([group], os.path.join(folder, "out"), root=folder)
-    >>> rig_a, hit_a = cached_rig(a, RigSpec.load(a.rig))
-    >>> rig_b, hit_b = cached_rig(b, RigSpec.load(b.rig))
+    >>> rig_a, hit_a, _ = cached_rig(a, RigSpec.load(a.rig))
+    >>> rig_b, hit_b, _ = cached_rig(b, RigSpec.load(b.rig))
     >>> rig_a is rig_b, hit_a, hit_b
     (True, False, True)
     """
@@ -151,7 +153,7 @@ def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool]:
         with _cache_lock:
             if key in _cache:
                 _cache.move_to_end(key)
-                return _cache[key], True
+                return _cache[key], True, lock
         rig = Rig(load_character(job.character), spec)
         if job.settings.get("deformer"):
             rig.set_deformer(job.settings["deformer"])
@@ -160,7 +162,7 @@ def cached_rig(job: Job, spec: RigSpec) -> tuple[Rig, bool]:
             while len(_cache) > RIG_CACHE_SIZE:
                 old, _ = _cache.popitem(last=False)
                 _rig_locks.pop(old, None)
-    return rig, False
+    return rig, False, lock
 
 
 def clear_rig_cache() -> None:
@@ -235,19 +237,20 @@ def execute(job: Job) -> Result:
         spec = RigSpec.load(job.rig)
         if job.character is None:
             raise _Known(f"{job.rig}: no character given")
-        rig, result.rig_cached = cached_rig(job, spec)
+        rig, result.rig_cached, lock = cached_rig(job, spec)
         t1 = time.perf_counter()
         s = job.settings
         os.makedirs(os.path.dirname(job.out), exist_ok=True)
-        take = bake_to_files(
-            rig,
-            job.out,
-            tracks=default_tracks(rig.bindings, spec.chains),
-            fps=spec.fps if s.get("fps") is None else s["fps"],
-            duration=spec.duration if s.get("duration") is None else s["duration"],
-            encoding=s.get("encoding") or spec.encoding,
-            save_frames=job.frames,
-        )
+        with lock:  # another thread of this process may be baking a take on the same rig
+            take = bake_to_files(
+                rig,
+                job.out,
+                tracks=default_tracks(rig.bindings, spec.chains),
+                fps=spec.fps if s.get("fps") is None else s["fps"],
+                duration=spec.duration if s.get("duration") is None else s["duration"],
+                encoding=s.get("encoding") or spec.encoding,
+                save_frames=job.frames,
+            )
         r = take.report
         result.report = {
             "encoding": r.encoding,
