@@ -13,7 +13,7 @@ import time
 import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -167,6 +167,8 @@ def bake(
             raise RigError(f"tracks for unknown chain(s) {sorted(unknown)} (chains: {', '.join(rig.chain_names)})")
     fps = rig.spec.fps if fps is None else fps
     duration = rig.spec.duration if duration is None else duration
+    if duration is None:
+        duration = rig.base_duration  # a rig on a clip takes the clip's length (None: the tracks')
     times = frame_times(chosen, fps, duration, max_frames=max_frames)
     F, V, C = len(times), rig.character.n_vertices, len(rig.chain_names)
     need = 2 * F * V * 3 * 8
@@ -176,6 +178,8 @@ def bake(
             f"{max_bytes / 2**30:.1f} GiB; bake fewer frames or raise max_bytes"
         )
     given = {name: chosen[name].at(times) for name in rig.chain_names if name in chosen}
+    # chains with orientation = "track": their tips' world rotations, frame by frame
+    turned = {name: r.matrices(times) for name, r in rig.rotation_tracks().items()}
     targets = np.empty((F, C, 3))
     positions = np.repeat(rig.rest_positions[None], F, axis=0)
     normals = np.repeat(np.asarray(rig.character.normals, dtype=np.float64)[None], F, axis=0)
@@ -184,11 +188,25 @@ def bake(
     carriers = np.empty((F, C, 8))
     J = len(rig.character.skeleton) if rig.character.skeleton is not None else 0
     skeleton = np.empty((F, J, 4, 4)) if J else None
+    # On a base clip the rig file's offset targets are offsets from the effector in the clip
+    # at that time, not from the rest effector their tracks were resolved with.
+    offsets = [
+        i for i, c in enumerate(rig.spec.chains) if tracks is None and (c.track is None or c.track.space == "offset")
+    ]
+    rest_effectors = np.array([b.rest_effector for b in rig.bindings])
     warm: Pose | None = None
     t0 = time.perf_counter()
     for f in range(F):
         frame_targets = [given[name][f] if name in given else None for name in rig.chain_names]
-        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]))
+        base = rig.base_pose(times[f])
+        if base is not None and offsets:
+            shift = rig.base_effectors(base) - rest_effectors
+            for i in offsets:
+                target = frame_targets[i]
+                if target is not None:
+                    frame_targets[i] = target + shift[i]
+        turns = [turned[name][f] if name in turned else None for name in rig.chain_names] if turned else None
+        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]), base=base, rotations=turns)
         for c, cp in enumerate(warm.chains):
             targets[f, c] = cp.target
             errors[f, c] = cp.error
@@ -271,6 +289,23 @@ def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
     return Motor(np.concatenate(motions, axis=1)), np.concatenate(weights, axis=1)
 
 
+def default_encoding(rig: Rig) -> str:
+    """The encoding ``"auto"`` stands for: ``skin`` for a skinned character loaded from a file, else ``morph``.
+
+    ``skin`` then animates the file's own skeleton; a character built in code has no file
+    to keep, and its exact ``morph`` encoding stays the default.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Rig, RigSpec
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> default_encoding(Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)))
+    'morph'
+    """
+    c = rig.character
+    return "skin" if c.skeleton is not None and c.source is not None else "morph"
+
+
 def export(
     rig: Rig,
     path: str | os.PathLike,
@@ -279,8 +314,18 @@ def export(
     tracks: Track | Mapping[str, Track] | None = None,
     encoding: str | None = None,
     name: str = "rigkit",
+    tolerance: float = 1e-4,
+    max_targets: int = 8,
+    compress: bool = False,
+    quantize: bool = False,
 ) -> ExportReport:
     """Bake (unless ``frames`` are given) and write an animated glTF; returns the export report.
+
+    A character loaded from a file is exported onto its own document: its skeleton, other
+    animations, meshes, materials and textures are kept and the take is added as the
+    animation ``name`` (:mod:`rigkit.gltf.rewrite`). There ``skin`` animates the file's own
+    joints from the posed skeleton, and ``skin+morph`` adds the correctives that make it
+    play the deformer's exact frames.
 
     Parameters
     ----------
@@ -293,9 +338,17 @@ def export(
     tracks : Track or dict of str to Track, optional
         The tracks to bake when no ``frames`` are given.
     encoding : str, optional
-        ``"morph"``, ``"pca"`` or ``"skin"`` (default: the rig file's ``encoding``).
+        ``"morph"``, ``"pca"``, ``"skin"``, ``"skin+morph"`` or ``"auto"``
+        (:func:`default_encoding`); default: the rig file's ``encoding``.
     name : str, optional
-        The glTF scene's name.
+        The new animation's name.
+    tolerance, max_targets : float, int, optional
+        The compression bound (max vertex error relative to the bounding-box diagonal) and
+        the most morph targets, for ``pca`` and compressed ``skin+morph``.
+    compress : bool, optional
+        Compress the ``skin+morph`` correctives like ``pca``.
+    quantize : bool, optional
+        Store morph position deltas as normalized int16 (``KHR_mesh_quantization``).
 
     Returns
     -------
@@ -316,9 +369,24 @@ def export(
     """
     frames = bake(rig, tracks) if frames is None else frames
     encoding = rig.spec.encoding if encoding is None else encoding
-    skin = skin_frames(rig, frames) if encoding == "skin" else None
+    if encoding == "auto":
+        encoding = default_encoding(rig)
+    sourced = rig.character.source is not None and frames.skeleton is not None
+    skin = skin_frames(rig, frames) if encoding == "skin" and not sourced else None
     return export_animation(
-        path, rig.character, frames.times, frames.positions, frames.normals, encoding=encoding, name=name, skin=skin
+        path,
+        rig.character,
+        frames.times,
+        frames.positions,
+        frames.normals,
+        encoding=encoding,
+        name=name,
+        skin=skin,
+        skeleton=frames.skeleton,
+        tolerance=tolerance,
+        max_targets=max_targets,
+        compress=compress,
+        quantize=quantize,
     )
 
 
@@ -396,6 +464,7 @@ def bake_to_files(
     encoding: str | None = None,
     save_frames: str | os.PathLike | None = None,
     progress: Callable[[int, int], None] | None = None,
+    **export_options: Any,
 ) -> Take:
     """Bake a take and write its glTF (and its frames), all committed together.
 
@@ -420,6 +489,8 @@ def bake_to_files(
         Also write the exact frames there (``.npz``).
     progress : callable, optional
         Called with (frames done, frames in all) after each frame.
+    **export_options
+        ``tolerance``, ``max_targets``, ``compress``, ``quantize``: as for :func:`export`.
 
     Returns
     -------
@@ -443,7 +514,7 @@ def bake_to_files(
         t0 = time.perf_counter()
         frames = bake(rig, tracks, fps=fps, duration=duration, progress=progress)
         t1 = time.perf_counter()
-        report = export(rig, out, frames, encoding=encoding)
+        report = export(rig, out, frames, encoding=encoding, **export_options)
         if save_frames is not None:
             tx.write(save_frames, frames_npz(frames))
         t2 = time.perf_counter()
@@ -457,6 +528,7 @@ __all__ = [
     "Take",
     "bake",
     "bake_to_files",
+    "default_encoding",
     "export",
     "frame_times",
     "frames_npz",

@@ -25,18 +25,30 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
     pole = [0.1, 1.2, -0.3]        # optional: where the bend points (world), or a joint name
     hinge = ["joint14"]            # optional: joints that bend about one axis (elbow, knee)
     orientation = "follow"         # "follow": the tip turns with the last bone;
-                                   # "hold": the tip joint keeps its rest orientation
+                                   # "hold": the tip joint keeps its rest orientation;
+                                   # "track": it follows [chain.track] rotations
     # end_site = true              # optional: extend a leaf tip to the end of its vertices
     [chain.track]                  # this chain's IK target keyframes
-    space = "offset"               # "offset": from the chain's rest effector; or "world"
+    space = "offset"               # "offset": from the chain's rest effector (from its
+                                   #   effector in the base clip, with one); or "world"
+    # base = "Walk"                # optional: this chain's own base clip (see [track])
     interpolation = "cubic"        # "linear", "step" or "cubic"
     times = [0.0, 1.0, 2.0]
     targets = [[0, 0, 0], [0.1, 0.2, 0.0], [0, 0, 0]]
+    # rotations = [[0, 0, 0, 1], [0, 0, 0.259, 0.966], [0, 0, 0, 1]]
+                                   # with orientation = "track": one [x, y, z, w] quaternion
+                                   # per time, in the track's space ("offset": a turn on top
+                                   # of the tip's rest world rotation; "world": the rotation);
+                                   # slerped between keys (see rigkit.rig.rotation_track)
+
+    [track]                        # optional: IK on top of one of the character's clips
+    base = "Walk"                  # each frame starts from this animation's pose
+    loop = true                    # repeat the clip past its end (default: hold its last pose)
 
     [bake]
     fps = 30
-    duration = 2.0                 # default: the longest track
-    encoding = "morph"             # "morph", "pca" or "skin"
+    duration = 2.0                 # default: the base clip's, else the longest track
+    encoding = "auto"              # "auto", "morph", "pca", "skin" or "skin+morph"
 
 Version 1 (one ``[chain]`` with ``[region]``, ``[spline]``, ``[deformer]``, ``[ik]`` and
 ``[track]`` tables, documented in the README) is still read; it becomes a rig of one chain
@@ -59,18 +71,20 @@ import numpy as np
 from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import RigError
 from rigkit.geometry.laplacian import ALIASES, KINDS
+from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.track import INTERPOLATIONS, Track
 
 FORMAT_VERSION = 2
 DEFORMERS = ("spline", "harmonic")
 REGION_SOURCES = ("skin", "distance", "vertices")
-ENCODINGS = ("morph", "pca", "skin")
-ORIENTATIONS = ("follow", "hold")
+ENCODINGS = ("auto", "morph", "pca", "skin", "skin+morph")
+ORIENTATIONS = ("follow", "hold", "track")
 SPACES = ("offset", "world")
 WEIGHTINGS = (*KINDS, *ALIASES)
 DEFAULT_KEYS = 5
 
 Point = tuple[float, float, float]
+Quaternion = tuple[float, float, float, float]
 
 
 def max_keys(n_bones: int) -> int:
@@ -110,15 +124,21 @@ class TrackSpec:
 
     Examples
     --------
+    ``base`` names a clip of the character this chain starts each frame from (default: the
+    rig's ``[track] base``), ``loop`` whether that clip repeats (default: the rig's).
+
     >>> ts = TrackSpec((0.0, 1.0), ((0.0, 0.0, 0.0), (0.0, 0.5, 0.0)))
-    >>> ts.interpolation, ts.space
-    ('cubic', 'offset')
+    >>> ts.interpolation, ts.space, ts.base
+    ('cubic', 'offset', None)
     """
 
     times: tuple[float, ...]
     targets: tuple[Point, ...]
     interpolation: str = "cubic"
     space: str = "offset"
+    base: str | None = None
+    loop: bool | None = None
+    rotations: tuple[Quaternion, ...] | None = None  #: [x, y, z, w] per key (orientation = "track")
 
     def track(self, rest_effector: np.ndarray, where: str) -> Track:
         """The track in world space; ``space = "offset"`` adds the rest effector position.
@@ -149,6 +169,38 @@ class TrackSpec:
         try:
             return Track(np.asarray(self.times, dtype=np.float64), targets, self.interpolation)
         except Exception as exc:  # InputError from Track, re-labelled with the file and chain
+            raise RigError(f"{where}: {exc}") from None
+
+    def rotation_track(self, rest_rotation: np.ndarray, where: str) -> RotationTrack:
+        """The tip's world rotations (``orientation = "track"``); ``"offset"`` turns ``rest_rotation``.
+
+        Parameters
+        ----------
+        rest_rotation : numpy.ndarray
+            (3, 3) the tip joint's rest world rotation.
+        where : str
+            Names the file and chain in an error message.
+
+        Returns
+        -------
+        RotationTrack
+            World rotations, slerped between keys.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> ts = TrackSpec((0.0, 1.0), ((0.0, 0.0, 0.0),) * 2, "linear", rotations=((0, 0, 0, 1), (0, 0, 1, 0)))
+        >>> r = ts.rotation_track(np.eye(3), "chain 'neck' track")
+        >>> round(float(np.degrees(r.at(0.5).magnitude())), 6)
+        90.0
+        """
+        if self.rotations is None:
+            raise RigError(f"{where}: orientation = 'track' needs rotations (one [x, y, z, w] per time)")
+        try:
+            return RotationTrack.from_keys(
+                self.times, self.rotations, space=self.space, rest=rest_rotation, interpolation=self.interpolation
+            )
+        except Exception as exc:  # InputError, re-labelled with the file and chain
             raise RigError(f"{where}: {exc}") from None
 
 
@@ -250,6 +302,20 @@ class ChainSpec:
                     f"{at}: track needs as many targets as times (got {len(self.track.times)} "
                     f"times, {len(self.track.targets)} targets), at least one"
                 )
+            rot = self.track.rotations
+            if rot is not None and len(rot) != len(self.track.times):
+                raise RigError(
+                    f"{at}: track.rotations needs one [x, y, z, w] per time (got {len(rot)} "
+                    f"rotations, {len(self.track.times)} times)"
+                )
+            if rot is not None and self.orientation != "track":
+                raise RigError(f"{at}: track.rotations are used only with orientation = 'track' (set it)")
+            if rot is not None:
+                for i, q in enumerate(rot):
+                    if not all(math.isfinite(x) for x in q) or math.hypot(*q) < 1e-12:
+                        raise RigError(f"{at}: track.rotations[{i}] = {list(q)} is not a rotation (zero or not finite)")
+        if self.orientation == "track" and self.positions is not None:
+            raise RigError(f"{at}: orientation = 'track' turns a skeleton joint; give root and tip")
 
 
 @dataclass(frozen=True)
@@ -260,7 +326,7 @@ class RigSpec:
     --------
     >>> spec = RigSpec(chains=(ChainSpec(name="tail", root="tail_00", tip="tail_11", keys=5),))
     >>> [c.name for c in spec.chains], spec.encoding
-    (['tail'], 'morph')
+    (['tail'], 'auto')
     >>> RigSpec.from_toml(spec.to_toml()).chains[0].tip
     'tail_11'
     """
@@ -272,7 +338,9 @@ class RigSpec:
     weighting: str = "mean_value"
     fps: float = 30.0
     duration: float | None = None
-    encoding: str = "morph"
+    encoding: str = "auto"
+    base: str | None = None  #: the character's clip every frame starts from (``[track] base``)
+    loop: bool = False  #: whether the base clip repeats past its end (``[track] loop``)
     version: int = FORMAT_VERSION
     source: str | None = field(default=None, compare=False)  # the file it was read from
 
@@ -297,6 +365,38 @@ class RigSpec:
             raise RigError(f"{where}: bake.fps must be positive, got {self.fps}")
         if self.duration is not None and not (self.duration >= 0 and math.isfinite(self.duration)):
             raise RigError(f"{where}: bake.duration must be a non-negative number, got {self.duration}")
+        for label, base in (
+            ("track.base", self.base),
+            *((f"chain {c.name!r} track.base", _base(c)) for c in self.chains),
+        ):
+            if base is not None and (not isinstance(base, str) or not base):
+                raise RigError(f"{where}: {label} must be the name of one of the character's clips, got {base!r}")
+        if not isinstance(self.loop, bool):
+            raise RigError(f"{where}: track.loop must be true or false, got {self.loop!r}")
+
+    def base_of(self, chain: ChainSpec) -> tuple[str | None, bool]:
+        """The clip ``chain`` starts each frame from and whether it loops (its own, else the rig's).
+
+        Parameters
+        ----------
+        chain : ChainSpec
+            One of the rig's chains.
+
+        Returns
+        -------
+        tuple of (str or None, bool)
+            The clip's name (None: the rest pose) and whether it repeats.
+
+        Examples
+        --------
+        >>> spec = RigSpec.single(root="t0", tip="t6", base="Walk", loop=True)
+        >>> spec.base_of(spec.chains[0])
+        ('Walk', True)
+        """
+        t = chain.track
+        own = t.base if t is not None and t.base is not None else None
+        loop = t.loop if t is not None and t.loop is not None else self.loop
+        return (own, loop) if own is not None else (self.base, loop)
 
     # ------------------------------------------------------------------ conveniences
     @classmethod
@@ -445,6 +545,12 @@ class RigSpec:
                     f"times = {toml_value(list(t.times))}",
                     f"targets = {toml_value([list(p) for p in t.targets])}",
                 ]
+                if t.rotations is not None:
+                    lines.append(f"rotations = {toml_value([list(q) for q in t.rotations])}")
+                lines += [f"{k} = {toml_value(v)}" for k, v in (("base", t.base), ("loop", t.loop)) if v is not None]
+        if self.base is not None or self.loop:
+            lines += ["", "[track]"] + ([f"base = {toml_value(self.base)}"] if self.base is not None else [])
+            lines.append(f"loop = {toml_value(self.loop)}")
         lines += ["", "[bake]", f"fps = {toml_value(self.fps)}", f"encoding = {toml_value(self.encoding)}"]
         if self.duration is not None:
             lines.append(f"duration = {toml_value(self.duration)}")
@@ -614,7 +720,7 @@ class RigSpec:
 
 
 # ---------------------------------------------------------------------- parsing
-_V2_TOP = {"rigkit_rig", "character", "ik", "fields", "chain", "bake"}
+_V2_TOP = {"rigkit_rig", "character", "ik", "fields", "chain", "track", "bake"}
 _V2_CHAIN = {
     "name",
     "root",
@@ -632,7 +738,8 @@ _V2_CHAIN = {
     "track",
 }
 _REGION = {"source", "threshold", "radius", "deform"}
-_TRACK = {"space", "interpolation", "times", "targets"}
+_TRACK = {"space", "interpolation", "times", "targets", "rotations", "base", "loop"}
+_BASE = {"base", "loop"}
 _IK = {"tolerance", "max_iterations"}
 _BAKE = {"fps", "duration", "encoding"}
 
@@ -645,6 +752,8 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
     _known(fields_, {"weighting"}, "[fields]", where)
     bake = _table(doc, "bake", where)
     _known(bake, _BAKE, "[bake]", where)
+    base = _table(doc, "track", where)
+    _known(base, _BASE, "[track]", where)
     chains_doc = doc.get("chain")
     if chains_doc is None:
         raise RigError(f"{where}: no [[chain]] table; a version-2 rig file lists its chains as [[chain]]")
@@ -682,7 +791,7 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
             )
         )
     iget, fget, bget = (_Getter(t, f"{where}: [{n}]") for t, n in ((ik, "ik"), (fields_, "fields"), (bake, "bake")))
-    top = _Getter(doc, where)
+    top, tget = _Getter(doc, where), _Getter(base, f"{where}: [track]")
     return RigSpec(
         chains=tuple(chains),
         character=top("character", None, _str),
@@ -691,7 +800,9 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
         weighting=fget("weighting", "mean_value", _str),
         fps=bget("fps", 30.0, _float),
         duration=bget("duration", None, _float),
-        encoding=bget("encoding", "morph", _str),
+        encoding=bget("encoding", "auto", _str),
+        base=tget("base", None, _str),
+        loop=tget("loop", False, _bool),
         version=2,
         source=source,
     )
@@ -741,7 +852,7 @@ def _from_v1(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
         weighting=g["deformer"]("weighting", "mean_value", _str),
         fps=g["bake"]("fps", 30.0, _float),
         duration=g["bake"]("duration", None, _float),
-        encoding=g["bake"]("encoding", "morph", _str),
+        encoding=g["bake"]("encoding", "auto", _str),
         version=1,
         source=source,
     )
@@ -751,9 +862,24 @@ def _track(body: Mapping[str, Any], where: str) -> TrackSpec:
     get = _Getter(body, where)
     times = get("times", None, _floats)
     targets = get("targets", None, _points)
+    base, loop = get("base", None, _str), get("loop", None, _bool)
+    if times is None and targets is None and base is not None:
+        times, targets = (0.0,), ((0.0, 0.0, 0.0),)  # a chain that only follows its clip
     if times is None or targets is None:
         raise RigError(f"{where}: needs both times and targets")
-    return TrackSpec(times, targets, get("interpolation", "cubic", _str), get("space", "offset", _str))
+    return TrackSpec(
+        times,
+        targets,
+        get("interpolation", "cubic", _str),
+        get("space", "offset", _str),
+        base=base,
+        loop=loop,
+        rotations=get("rotations", None, _quaternions),
+    )
+
+
+def _base(chain: ChainSpec) -> str | None:
+    return chain.track.base if chain.track is not None else None
 
 
 def _table(doc: Mapping[str, Any], key: str, where: str) -> dict:
@@ -862,6 +988,12 @@ def _points(v: Any) -> tuple[Point, ...]:
     if not isinstance(v, list):
         raise ValueError("expected a list of [x, y, z] points")
     return tuple(_point(p) for p in v)
+
+
+def _quaternions(v: Any) -> tuple[Quaternion, ...]:
+    if not isinstance(v, list) or not all(isinstance(q, list) and len(q) == 4 for q in v):
+        raise ValueError("expected a list of [x, y, z, w] quaternions")
+    return tuple((_float(q[0]), _float(q[1]), _float(q[2]), _float(q[3])) for q in v)
 
 
 def _pole(v: Any) -> Point | str:
