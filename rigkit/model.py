@@ -154,7 +154,7 @@ class Skeleton:
     (3, 'foot', [-1, 0, 1])
     """
 
-    __slots__ = ("_inverse_bind", "_local_rest", "_names", "_parents", "_rest_world")
+    __slots__ = ("_children", "_index_of", "_inverse_bind", "_local_rest", "_names", "_parents", "_rest_world")
 
     def __init__(
         self,
@@ -179,9 +179,15 @@ class Skeleton:
         if len(raw_names) != J:
             raise InputError(f"skeleton has {J} parents but {len(raw_names)} names")
         labels = [f"joint{j}" if n is None or n == "" else str(n) for j, n in enumerate(raw_names)]
-        if len(set(labels)) != J:
-            dup = next(n for n in labels if labels.count(n) > 1)
-            raise InputError(f"skeleton joint name {dup!r} is not unique")
+        # name → index and the child lists are built once, so that lookups by name and walks
+        # down the hierarchy stay linear in the joint count (a file may have 100,000 joints)
+        index_of: dict[str, int] = {}
+        for j, n in enumerate(labels):
+            if index_of.setdefault(n, j) != j:
+                raise InputError(f"skeleton joint name {n!r} is not unique")
+        children: list[list[int]] = [[] for _ in range(J)]
+        for j in np.flatnonzero(parents >= 0).tolist():
+            children[int(parents[j])].append(j)
         rest = np.asarray(rest_world, dtype=np.float64)
         if rest.shape != (J, 4, 4) or not np.all(np.isfinite(rest)):
             raise InputError(f"skeleton rest_world must be finite with shape ({J}, 4, 4), got {rest.shape}")
@@ -192,6 +198,8 @@ class Skeleton:
             if inv.shape != (J, 4, 4) or not np.all(np.isfinite(inv)):
                 raise InputError(f"skeleton inverse_bind must be finite with shape ({J}, 4, 4), got {inv.shape}")
         self._names = tuple(labels)
+        self._index_of = index_of
+        self._children = tuple(tuple(c) for c in children)
         self._parents = _frozen(parents)
         self._rest_world = _frozen(rest)
         self._inverse_bind = _frozen(inv)
@@ -288,10 +296,10 @@ class Skeleton:
         >>> sk.index("knee")
         1
         """
-        try:
-            return self._names.index(name)
-        except ValueError:
-            raise InputError(f"no joint named {name!r} (joints: {', '.join(self._names)})") from None
+        j = self._index_of.get(name) if isinstance(name, str) else None
+        if j is None:
+            raise InputError(f"no joint named {name!r} (joints: {', '.join(self._names)})")
+        return j
 
     def roots(self) -> list[int]:
         """Indices of the root joints (parent −1), in order.
@@ -332,7 +340,9 @@ class Skeleton:
         >>> sk.children(0), sk.children(2)
         ([1], [])
         """
-        return [int(c) for c in np.flatnonzero(self._parents == j)]
+        if not 0 <= j < len(self._children):
+            raise InputError(f"joint index {j} is outside 0..{len(self._children) - 1}")
+        return list(self._children[j])
 
     def chain(self, start: int | str, end: int | str) -> list[int]:
         """Joint indices from ``start`` down to its descendant ``end`` (both included).

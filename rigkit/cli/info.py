@@ -16,8 +16,8 @@ import os
 import numpy as np
 
 from rigkit.geometry.mesh import connected_components, unreferenced_vertices, weld
-from rigkit.gltf.container import Document, read_document
-from rigkit.gltf.load import character_from_document
+from rigkit.gltf.container import Document
+from rigkit.gltf.load import Limits, load_document
 from rigkit.model import Character
 from rigkit.rig.limbs import candidate_chains, find_limbs, moved_vertices
 
@@ -77,10 +77,13 @@ def _number(v: object, default: float) -> float:
     return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else default
 
 
-def describe(path: str | os.PathLike) -> dict:
-    """A JSON-ready summary of a glTF file (raises :class:`~rigkit.errors.GLTFError`)."""
-    doc = read_document(path)
-    character = character_from_document(doc)
+def describe(path: str | os.PathLike, *, limits: Limits | None = None) -> dict:
+    """A JSON-ready summary of a glTF file (raises :class:`~rigkit.errors.GLTFError`).
+
+    ``limits`` (default :data:`rigkit.gltf.DEFAULT_LIMITS`) bounds what the file may make
+    the reader allocate. Every pass over the joints and nodes is linear and iterative.
+    """
+    doc, character = load_document(path, limits=limits)
     js = doc.json
     asset = _dict(js, "asset")
     accessors = _list(js, "accessors")
@@ -125,26 +128,34 @@ def describe(path: str | os.PathLike) -> dict:
             }
         )
 
-    skins = []
-    for i, skin in enumerate(_list(js, "skins")):
-        used_by = [n for n, node in enumerate(nodes) if isinstance(node, dict) and node.get("skin") == i]
-        skins.append({"index": i, "name": _name(skin), "joints": len(_list(skin, "joints")), "used_by_nodes": used_by})
+    skin_list = _list(js, "skins")
+    used_by: list[list[int]] = [[] for _ in skin_list]
+    for n, node in enumerate(nodes):  # one pass over the nodes, not one per skin
+        k = _index(node.get("skin") if isinstance(node, dict) else None, len(skin_list))
+        if k is not None:
+            used_by[k].append(n)
+    skins = [
+        {"index": i, "name": _name(skin), "joints": len(_list(skin, "joints")), "used_by_nodes": used_by[i]}
+        for i, skin in enumerate(skin_list)
+    ]
 
     joints = []
     sk = character.skeleton
     if sk is not None:
-        depth = np.zeros(len(sk), dtype=int)
-        for j, p in enumerate(sk.parents):
+        parents = sk.parents.tolist()
+        rest = sk.rest_positions.round(6).tolist()
+        depth = [0] * len(sk)
+        for j, p in enumerate(parents):  # parents come first
             depth[j] = 0 if p < 0 else depth[p] + 1
         for j, name in enumerate(sk.names):
             joints.append(
                 {
                     "index": j,
                     "name": name,
-                    "parent": int(sk.parents[j]),
-                    "depth": int(depth[j]),
+                    "parent": parents[j],
+                    "depth": depth[j],
                     "children": sk.children(j),
-                    "position": [round(float(x), 6) for x in sk.rest_positions[j]],
+                    "position": rest[j],
                 }
             )
     chains, moved = _chains(character)
@@ -272,6 +283,9 @@ def _pieces(character: Character, moved: np.ndarray) -> dict:
 
 # --- formatting ------------------------------------------------------------------------
 
+MAX_INDENT = 32
+"""Levels of the joint tree shown by indentation; deeper joints are labelled with their depth."""
+
 
 def _q(name: object) -> str:
     return f'"{name}"' if name else "(unnamed)"
@@ -316,17 +330,16 @@ def format_summary(s: dict) -> str:
     if s["joints"]:
         width = len(str(len(s["joints"]) - 1))
         lines.append(f"joints ({len(s['joints'])}; index name, indented by hierarchy):")
-        children = {j["index"]: j["children"] for j in s["joints"]}
         by_index = {j["index"]: j for j in s["joints"]}
-
-        def walk(j: int, depth: int) -> None:
-            lines.append(f"  {'  ' * depth}[{j:>{width}}] {by_index[j]['name']}")
-            for ch in children[j]:
-                walk(ch, depth + 1)
-
-        for j in s["joints"]:
-            if j["parent"] < 0:
-                walk(j["index"], 0)
+        # depth-first with an explicit stack: a chain thousands of joints deep needs no recursion
+        stack = [(j["index"], 0) for j in reversed(s["joints"]) if j["parent"] < 0]
+        while stack:
+            j, depth = stack.pop()
+            # the indent stops at MAX_INDENT levels (deeper joints say their depth), so the
+            # listing stays linear in the joints however deep the hierarchy
+            deeper = f"(depth {depth}) " if depth > MAX_INDENT else ""
+            lines.append(f"  {'  ' * min(depth, MAX_INDENT)}{deeper}[{j:>{width}}] {by_index[j]['name']}")
+            stack.extend((ch, depth + 1) for ch in reversed(by_index[j]["children"]))
     if not s["joints"]:
         lines.append("joints: none (no skin; a rig on this file needs explicit joint positions)")
     if s["chains"]:

@@ -31,7 +31,7 @@ import numpy as np
 from rigkit.atomic import Transaction, current_transaction, transaction
 from rigkit.errors import ExportError, GLTFError
 from rigkit.gltf.accessors import BufferBuilder, read_accessor
-from rigkit.gltf.uris import load_uri
+from rigkit.gltf.uris import load_uri, read_file
 
 __all__ = ["GENERATOR", "Document", "read_document", "unrelated_sidecar", "write_gltf"]
 
@@ -176,10 +176,9 @@ def read_document(path: str | os.PathLike) -> Document:
     """
     p = Path(path)
     spath = os.fspath(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise GLTFError(f"cannot read file ({exc.strerror or exc})", spath) from None
+    # a regular file only, opened without blocking (a FIFO named x.glb must not hang the
+    # reader) and within the read budget, like every file the document references
+    data = read_file(p, spath, "the file")
     if data[:4] == GLB_MAGIC or p.suffix.lower() == ".glb":
         doc, bin_chunk = _parse_glb(data, spath)
     else:

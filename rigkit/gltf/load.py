@@ -49,6 +49,7 @@ __all__ = [
     "Limits",
     "character_from_document",
     "load_character",
+    "load_document",
     "node_matrix",
     "read_document",
     "triangulate",
@@ -721,6 +722,38 @@ def load_character(path: str | os.PathLike, *, limits: Limits | None = None) -> 
     >>> load_character(out).n_faces
     4
     """
+    return load_document(path, limits=limits)[1]
+
+
+def load_document(path: str | os.PathLike, *, limits: Limits | None = None) -> tuple[Document, Character]:
+    """The parsed document of a glTF file and its :class:`Character`, read within ``limits``.
+
+    What :func:`load_character` does, keeping the document for callers that also read
+    fields the character does not hold (``rigkit info``: animations, materials).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A ``.glb`` or ``.gltf`` file (a regular file: a FIFO, device or folder is refused
+        without blocking on it).
+    limits : Limits, optional
+        As for :func:`load_character`.
+
+    Returns
+    -------
+    tuple of (Document, Character)
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> from rigkit.gltf import save_character
+    >>> tetra = Character(vertices=np.eye(4)[:, :3], faces=np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]))
+    >>> out = pathlib.Path(tempfile.mkdtemp()) / "tetra.glb"
+    >>> _ = save_character(out, tetra)
+    >>> doc, character = load_document(out)
+    >>> doc.json["asset"]["version"], character.n_faces
+    ('2.0', 4)
+    """
     limits = DEFAULT_LIMITS if limits is None else limits
     spath = os.fspath(path)
     try:
@@ -732,8 +765,9 @@ def load_character(path: str | os.PathLike, *, limits: Limits | None = None) -> 
     if st.st_size > limits.bytes:
         raise limits.exceeded("bytes", st.st_size, "the file's size", spath)
     hint = "raise it with load_character(path, limits=Limits(bytes=...))"
-    with read_budget(limits.bytes - st.st_size, limits.bytes, hint):  # buffers and image files alike
-        return character_from_document(read_document(path), limits=limits)
+    with read_budget(limits.bytes, limits.bytes, hint):  # the file, its buffers and image files alike
+        doc = read_document(path)
+        return doc, character_from_document(doc, limits=limits)
 
 
 def character_from_document(doc: Document, *, limits: Limits | None = None) -> Character:

@@ -152,7 +152,15 @@ class _Analysis:
         self.character = character
         self.sk: Skeleton = sk
         self.rest = sk.rest_positions
-        self.weights = character.dense_weights()
+        # Each joint's subtree is one interval of a preorder numbering, so the joints below
+        # any joint are found without a pass over the whole skeleton (linear in all, for
+        # skeletons of 100,000 joints); iterative, so depth costs no recursion.
+        self.order, self.preorder, self.subtree = _preorder(sk)
+        # each influence as the preorder position of its joint (−1 where its weight is 0): the
+        # sparse skin, never the (V, J) dense matrix, which 10,000 joints would make gigabytes
+        joints, weights = character.joints, character.weights
+        assert joints is not None and weights is not None  # a character with a skeleton has both
+        self.influence = np.where(weights > 0, self.preorder[joints], -1)
         lo, hi = character.bounds
         self.scale = max(float(np.linalg.norm(hi - lo)), float(np.ptp(self.rest, axis=0).max(initial=0.0)), 1e-300)
         self.n_children = np.bincount(sk.parents[sk.parents >= 0], minlength=len(sk))
@@ -176,20 +184,11 @@ class _Analysis:
                     runs.append(run[1:])  # the same run from the limb's own first joint
         return runs
 
-    def descendants(self, joints: list[int]) -> np.ndarray:
-        """(J,) mask of ``joints`` and every joint below them."""
-        mask = np.zeros(len(self.sk), dtype=bool)
-        mask[joints] = True
-        for j in range(len(self.sk)):  # parents come before children
-            p = self.sk.parents[j]
-            if p >= 0 and mask[p]:
-                mask[j] = True
-        return mask
-
     def moved(self, run: list[int]) -> np.ndarray:
         """(V,) mask of the vertices a chain along ``run`` moves."""
-        own = run[1:] if self.n_children[run[0]] > 1 else run
-        return self.weights[:, self.descendants(own)].sum(axis=1) > 0
+        top = run[1] if self.n_children[run[0]] > 1 else run[0]  # the joints below it are its own
+        start = self.preorder[top]
+        return ((self.influence >= start) & (self.influence < start + self.subtree[top])).any(axis=1)
 
     def limb_candidate(self, limb: Limb) -> ChainCandidate:
         """The chain the rig builds for ``limb`` (its end site only where it uses one)."""
@@ -197,7 +196,7 @@ class _Analysis:
 
     def points(self, run: list[int]) -> np.ndarray:
         """The chain's points: its joints' rest positions, then the end site when there is one."""
-        site = end_site(self.character, run[-1], weights=self.weights)
+        site = end_site(self.character, run[-1])
         pts = self.rest[run]
         return pts if site is None else np.vstack([pts, site])
 
@@ -234,6 +233,27 @@ class _Analysis:
         )
 
 
+def _preorder(sk: Skeleton) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The joints in preorder, each joint's position in it, and each joint's subtree size."""
+    J = len(sk)
+    size = np.ones(J, dtype=np.int64)
+    parents = sk.parents
+    for j in range(J - 1, -1, -1):  # children come after their parent: sizes bottom-up
+        if parents[j] >= 0:
+            size[parents[j]] += size[j]
+    order = np.empty(J, dtype=np.int64)
+    stack = sk.roots()[::-1]
+    k = 0
+    while stack:
+        j = stack.pop()
+        order[k] = j
+        k += 1
+        stack.extend(reversed(sk.children(j)))
+    position = np.empty(J, dtype=np.int64)
+    position[order] = np.arange(J)
+    return order, position, size
+
+
 def end_site(character: Character, joint: int | str, *, weights: np.ndarray | None = None) -> np.ndarray | None:
     """Where the bone of a leaf joint ends: the far end of the vertices skinned to it.
 
@@ -268,7 +288,11 @@ def end_site(character: Character, joint: int | str, *, weights: np.ndarray | No
     j = sk.index(joint) if isinstance(joint, str) else int(joint)
     if sk.children(j):
         return None
-    w = (character.dense_weights() if weights is None else weights)[:, j]
+    if weights is not None:
+        w = weights[:, j]
+    else:  # from the sparse skin: a dense (V, J) matrix can be gigabytes
+        assert character.joints is not None and character.weights is not None
+        w = np.where(character.joints == j, character.weights, 0.0).sum(axis=1)
     mask = w > 0
     if not mask.any():
         return None
