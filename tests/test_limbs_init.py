@@ -283,12 +283,13 @@ def test_init_writes_a_rig_beside_another_folder(tmp_path, capsys):
     assert main(["init", str(src), "--out", str(out)]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     doc = tomllib.loads(out.read_text())
-    assert len(lines) == len(doc["chain"]) + 1 and str(out) in lines[-1]
-    for line, ch in zip(lines[:-1], doc["chain"], strict=True):
+    assert len(lines) == len(doc["chain"]) + 2 and str(out) in lines[-2]
+    for line, ch in zip(lines[:-2], doc["chain"], strict=True):
         assert line.split()[0] == ch["name"] and f"{ch['root']} → {ch['tip']}" in line
-    # the character entry is relative to the rig file's folder and leads back to the model
-    assert not Path(doc["character"]).is_absolute()
-    assert (out.parent / doc["character"]).resolve() == src.resolve()
+    # a rig file names only a character inside its own folder (like a glTF URI): this one is
+    # elsewhere, so the rig names none and the note says to give it on the command line
+    assert "character" not in doc
+    assert lines[-1].startswith("note: ") and f"rigkit bake {src} --rig {out}" in lines[-1]
     # an existing file is kept unless --force; --force replaces it
     out.write_text("mine")
     assert main(["init", str(src), "--out", str(out)]) == 2

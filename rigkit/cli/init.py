@@ -29,6 +29,7 @@ def run(args: argparse.Namespace) -> int:
     from rigkit.atomic import write_bytes_atomic
     from rigkit.errors import InputError, RigError
     from rigkit.gltf import load_character
+    from rigkit.gltf.uris import inside_folder
     from rigkit.rig.limbs import find_limbs, limb_chain, starter_rig_toml
 
     src, out = Path(args.character), Path(args.out)
@@ -38,11 +39,13 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"{out}: already exists (pass --force to replace it)")
     character = load_character(src)
     try:
-        rel = os.path.relpath(os.path.abspath(src), os.path.dirname(os.path.abspath(out)))
+        rel: str | None = Path(os.path.relpath(os.path.abspath(src), os.path.dirname(os.path.abspath(out)))).as_posix()
     except ValueError:  # another drive (Windows): no relative path exists
-        rel = os.path.abspath(src)
+        rel = None
+    if rel is not None and isinstance(inside_folder(rel, out.parent), str):
+        rel = None  # a rig file names only a character in its own folder: give it as FILE to bake
     try:
-        text = starter_rig_toml(character, Path(rel).as_posix())
+        text = starter_rig_toml(character, rel)
     except RigError as exc:
         raise RigError(f"{src}: {exc}") from None
     write_bytes_atomic(out, text.encode("utf-8"))
@@ -56,4 +59,7 @@ def run(args: argparse.Namespace) -> int:
             f"{keys} keys, moves {c.vertices:,} vertices"
         )
     print(f"wrote {out}: {len(limbs)} chains for {src.name}")
+    if rel is None:
+        print(f"note: {src} is outside the rig file's folder, so the rig names no character: ", end="")
+        print(f"rigkit bake {src} --rig {out}")
     return 0

@@ -198,15 +198,51 @@ def resolve_file_uri(uri: str, base: Path, path: str | os.PathLike | None, where
     rel = unquote(uri.split("#", 1)[0].split("?", 1)[0])
     if "\0" in rel:
         raise GLTFError(f"{where}: URI contains a NUL byte", path)
+    target = inside_folder(rel, base)
+    if isinstance(target, str):
+        raise GLTFError(f"{where}: URI {uri[:80]!r} {target}; refused", path)
+    return target
+
+
+def inside_folder(rel: str, base: Path) -> Path | str:
+    """``rel`` resolved inside the folder ``base``, or why it is refused.
+
+    The one rule for every path a file names relative to its own folder (glTF URIs, a rig
+    file's ``character``): no absolute path, no ``..`` component, and after symlinks are
+    followed the target is still inside ``base``.
+
+    Parameters
+    ----------
+    rel : str
+        The relative path, already decoded.
+    base : Path
+        The folder it is relative to.
+
+    Returns
+    -------
+    Path or str
+        The resolved path, or a phrase saying why it is refused ("is an absolute path",
+        "leaves the file's folder", "resolves outside the file's folder").
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> base = Path(tempfile.mkdtemp())
+    >>> inside_folder("a/b.glb", base) == (base / "a" / "b.glb").resolve()
+    True
+    >>> inside_folder("../b.glb", base), inside_folder("/dev/zero", base)
+    ("leaves the file's folder", 'is an absolute path')
+    """
+    if "\0" in rel:
+        return "contains a NUL byte"
     if rel.startswith(("/", "\\")) or os.path.isabs(rel) or re.match(r"^[A-Za-z]:", rel):
-        raise GLTFError(f"{where}: URI {uri[:80]!r} is an absolute path; refused", path)
-    parts = re.split(r"[/\\]", rel)
-    if ".." in parts:
-        raise GLTFError(f"{where}: URI {uri[:80]!r} leaves the file's folder; refused", path)
+        return "is an absolute path"
+    if ".." in re.split(r"[/\\]", rel):
+        return "leaves the file's folder"
     base = base.resolve()
     target = (base / rel).resolve()
     if base != target and base not in target.parents:
-        raise GLTFError(f"{where}: URI {uri[:80]!r} resolves outside the file's folder; refused", path)
+        return "resolves outside the file's folder"
     return target
 
 

@@ -5,7 +5,7 @@ rig can be saved, edited by hand and re-used from the command line (``rigkit bak
 RIG``). Format version 2 (``rigkit init`` writes a starter file)::
 
     rigkit_rig = 2
-    character = "CesiumMan.glb"    # optional; relative to the rig file's folder
+    character = "CesiumMan.glb"    # optional; inside the rig file's folder (like a glTF URI)
 
     [ik]                           # optional, defaults shown
     tolerance = 0.001              # end-effector tolerance, fraction of each chain's length
@@ -59,6 +59,7 @@ import numpy as np
 from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import RigError
 from rigkit.geometry.laplacian import ALIASES, KINDS
+from rigkit.gltf.uris import inside_folder
 from rigkit.rig.track import INTERPOLATIONS, Track
 
 FORMAT_VERSION = 2
@@ -590,27 +591,49 @@ class RigSpec:
         return _from_v1(doc, where, source) if version == 1 else _from_v2(doc, where, source)
 
     def resolve_character(self) -> Path | None:
-        """The character path, relative to the rig file's folder.
+        """The character path, inside the rig file's folder.
+
+        A rig file's ``character`` is resolved like a glTF file's URIs
+        (:func:`rigkit.gltf.uris.inside_folder`): relative to the rig file's folder and never
+        outside it (no absolute path, no ``..``, no symlink out), so a rig file someone sends
+        cannot make rigkit read ``/dev/zero`` or another user's files. A character elsewhere
+        is given on the command line instead (``rigkit bake FILE --rig RIG``), which overrides
+        this entry. A spec built in code (no ``source``) names its path as given.
 
         Returns
         -------
         pathlib.Path or None
             The character file, or None when the rig names none.
 
+        Raises
+        ------
+        RigError
+            Naming the rig file and the ``character`` field, for a path outside its folder.
+
         Examples
         --------
-        >>> spec = RigSpec.single(root="t0", tip="t6", character="tentacle.glb", source="rigs/tentacle.rig.toml")
-        >>> spec.resolve_character().as_posix()
-        'rigs/tentacle.glb'
+        >>> import tempfile
+        >>> folder = Path(tempfile.mkdtemp())
+        >>> spec = RigSpec.single(root="t0", tip="t6", character="tentacle.glb", source=str(folder / "t.rig.toml"))
+        >>> spec.resolve_character() == (folder / "tentacle.glb").resolve()
+        True
         >>> print(RigSpec.single(root="t0", tip="t6").resolve_character())
         None
+        >>> RigSpec.single(root="t0", tip="t6", character="../x.glb", source="t.rig.toml").resolve_character()
+        Traceback (most recent call last):
+        rigkit.errors.RigError: t.rig.toml: character '../x.glb' leaves the file's folder; pass the character on ...
         """
         if self.character is None:
             return None
-        p = Path(self.character)
-        if not p.is_absolute() and self.source:
-            p = Path(self.source).parent / p
-        return p
+        if not self.source:
+            return Path(self.character)
+        target = inside_folder(self.character, Path(self.source).parent)
+        if isinstance(target, str):
+            raise RigError(
+                f"{self.source}: character {_short(self.character)} {target}; "
+                "pass the character on the command line instead"
+            )
+        return target
 
 
 # ---------------------------------------------------------------------- parsing
