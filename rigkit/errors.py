@@ -8,7 +8,9 @@ bad input keeps working. Messages name the file, field or value at fault.
 
 from __future__ import annotations
 
+import difflib
 import os
+from collections.abc import Iterable
 
 
 class RigkitError(Exception):
@@ -148,3 +150,34 @@ class ViewerError(RigkitError):
     >>> issubclass(ViewerError, RigkitError)
     True
     """
+
+
+def did_you_mean(name: object, choices: Iterable[str]) -> str:
+    """A message's tail suggesting the valid name closest to a mistyped one, or "".
+
+    The one place every "no such name" message gets its suggestion (joints, chains,
+    commands, options), by :func:`difflib.get_close_matches`.
+
+    Parameters
+    ----------
+    name : object
+        The name given (anything that is not a string gets no suggestion).
+    choices : iterable of str
+        The valid names.
+
+    Returns
+    -------
+    str
+        ``" (did you mean 'x'?)"``, or ``""`` when nothing is close.
+
+    Examples
+    --------
+    >>> did_you_mean("tail_12", ["tail_10", "tail_11", "neck"])
+    " (did you mean 'tail_11'?)"
+    >>> did_you_mean("zzz", ["neck"])
+    ''
+    """
+    if not isinstance(name, str):
+        return ""
+    close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""

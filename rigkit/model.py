@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rigkit.errors import InputError
+from rigkit.errors import InputError, did_you_mean
 from rigkit.geometry.mesh import vertex_normals
 
 _ALPHA_MODES = ("OPAQUE", "MASK", "BLEND")
@@ -298,7 +298,8 @@ class Skeleton:
         """
         j = self._index_of.get(name) if isinstance(name, str) else None
         if j is None:
-            raise InputError(f"no joint named {name!r} (joints: {', '.join(self._names)})")
+            listed = ", ".join(self._names[:40]) + (" …" if len(self._names) > 40 else "")
+            raise InputError(f"no joint named {str(name)[:60]!r}{did_you_mean(name, self._names)} (joints: {listed})")
         return j
 
     def roots(self) -> list[int]:

@@ -284,11 +284,11 @@ def test_bake_limits_are_checked_before_allocating(tentacle_rig):
 
 def test_bad_rig_inputs_raise_rig_errors(tentacle_rig):
     c = tentacle_character()
-    with pytest.raises(RigError, match="no joint named 'nope'"):
+    with pytest.raises(RigError, match="tip = 'nope': no joint of that name"):
         Rig(c, RigSpec.single(root="t0", tip="nope"))
     with pytest.raises(RigError, match="not a descendant"):
         Rig(c, RigSpec.single(root="t3", tip="t1"))
-    with pytest.raises(RigError, match="joint index 99"):
+    with pytest.raises(RigError, match="tip = 99: joint index outside"):
         Rig(c, RigSpec.single(root="t0", tip=99))
     with pytest.raises(RigError, match="hinge joint 't0' must be an inner joint"):
         Rig(c, RigSpec.single(root="t0", tip="t6", hinge=("t0",)))

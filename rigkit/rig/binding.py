@@ -37,7 +37,7 @@ from ik.chain import Chain
 from ik.constraints import BallSocket, Hinge
 from ik.frames import rest_frames
 from rigkit.algebra import Motor, rigid_matrix
-from rigkit.errors import RigError, RigkitError
+from rigkit.errors import RigError, RigkitError, did_you_mean
 from rigkit.geometry.harmonic import harmonic_field
 from rigkit.geometry.laplacian import Kind
 from rigkit.model import Character
@@ -676,8 +676,9 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
     else:
         if sk is None:
             raise RigError(f"{where}: character {character.name!r} has no skeleton; give the chain positions")
+        root, tip = _joint(sk, spec.root, where, "root"), _joint(sk, spec.tip, where, "tip")
         try:
-            ids = sk.chain(_joint(sk, spec.root, where), _joint(sk, spec.tip, where))
+            ids = sk.chain(root, tip)
         except RigkitError as exc:
             raise RigError(f"{where}: {exc}") from None
         joint_ids = tuple(ids)
@@ -819,18 +820,17 @@ def _weighting(name: str, where: str) -> Kind:
     return cast(Kind, name)
 
 
-def _joint(sk: Any, ref: str | int | None, where: str) -> int:
+def _joint(sk: Any, ref: str | int | None, where: str, field: str) -> int:
+    """The index of the joint ``ref`` names; errors name the rig file, the chain and the field."""
     if isinstance(ref, str):
-        try:
+        if ref in sk.names:
             return sk.index(ref)
-        except RigkitError:
-            raise RigError(
-                f"{where}: no joint named {ref!r} in the skeleton "
-                f"(joints: {', '.join(sk.names[:40])}{' …' if len(sk) > 40 else ''})"
-            ) from None
+        raise RigError(
+            f"{where}: {field} = {ref[:60]!r}: no joint of that name in the skeleton{did_you_mean(ref, sk.names)}"
+        )
     j = int(ref)  # type: ignore[arg-type]
     if not 0 <= j < len(sk):
-        raise RigError(f"{where}: joint index {j} is outside 0..{len(sk) - 1}")
+        raise RigError(f"{where}: {field} = {j}: joint index outside 0..{len(sk) - 1}")
     return j
 
 
@@ -840,7 +840,7 @@ def _pole(sk: Any, spec: ChainSpec, where: str) -> np.ndarray | None:
     if isinstance(spec.pole, str):
         if sk is None:
             raise RigError(f"{where}: pole = {spec.pole!r} names a joint but the character has no skeleton")
-        return sk.rest_positions[_joint(sk, spec.pole, where)]
+        return sk.rest_positions[_joint(sk, spec.pole, where, "pole")]
     return np.asarray(spec.pole, dtype=np.float64)
 
 
@@ -861,7 +861,7 @@ def _constraints(
     for ref in spec.hinge:
         if sk is None or joint_ids is None:
             raise RigError(f"{where}: hinge needs skeleton joints")
-        j = _joint(sk, ref, where)
+        j = _joint(sk, ref, where, "hinge")
         if j not in joint_ids:
             raise RigError(f"{where}: hinge joint {ref!r} is not in the chain")
         i = joint_ids.index(j)

@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike
 
 from ik.chain import Chain, IKResult
 from rigkit.algebra import Motor, rigid_matrix
-from rigkit.errors import RigError
+from rigkit.errors import RigError, did_you_mean
 from rigkit.gltf import ExportReport, load_character
 from rigkit.images import decode_image
 from rigkit.model import Character
@@ -136,7 +136,8 @@ class Pose:
         for c in self.chains:
             if c.name == name:
                 return c
-        raise RigError(f"no chain named {name!r} (chains: {', '.join(c.name for c in self.chains)})")
+        names = [c.name for c in self.chains]
+        raise RigError(f"no chain named {str(name)[:60]!r}{did_you_mean(name, names)} (chains: {', '.join(names)})")
 
     @property
     def joints(self) -> np.ndarray:
@@ -513,7 +514,10 @@ class Rig:
         for b in self.bindings:
             if b.name == name:
                 return b
-        raise RigError(f"no chain named {name!r} (chains: {', '.join(self.chain_names)})")
+        raise RigError(
+            f"no chain named {str(name)[:60]!r}{did_you_mean(name, self.chain_names)} "
+            f"(chains: {', '.join(self.chain_names)})"
+        )
 
     @property
     def chain(self) -> Chain:
@@ -846,7 +850,10 @@ class Rig:
             names = self.chain_names
             for name, t in targets.items():
                 if name not in names:
-                    raise RigError(f"no chain named {name!r} (chains: {', '.join(names)})")
+                    raise RigError(
+                        f"targets: no chain named {str(name)[:60]!r}{did_you_mean(name, names)} "
+                        f"(chains: {', '.join(names)})"
+                    )
                 out[names.index(name)] = _point(t, f"target of chain {name!r}")
             return out
         out[0] = _point(targets, f"target of chain {self.bindings[0].name!r}")

@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 
 from rigkit.atomic import write_bytes_atomic
-from rigkit.errors import RigError
+from rigkit.errors import RigError, did_you_mean
 from rigkit.geometry.laplacian import ALIASES, KINDS
 from rigkit.gltf.uris import inside_folder
 from rigkit.rig.track import INTERPOLATIONS, Track
@@ -354,7 +354,8 @@ class RigSpec:
             if c.name == name:
                 return c
         raise RigError(
-            f"{self.source or 'rig'}: no chain named {name!r} (chains: {', '.join(c.name for c in self.chains)})"
+            f"{self.source or 'rig'}: no chain named {_short(name)}{did_you_mean(name, [c.name for c in self.chains])} "
+            f"(chains: {', '.join(c.name for c in self.chains)})"
         )
 
     def with_(self, **changes: Any) -> RigSpec:
