@@ -26,9 +26,10 @@ come from the ``warm`` pose the caller passes), so one rig can pose from several
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import threading
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -325,6 +326,78 @@ class _Blend:
         p[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest[rows]) + m[..., 3]
         n[rows] = np.einsum("aij,aj->ai", m[..., :3], self.rest_normals[rows])
         return p, n, active
+
+
+def nearest_candidate(
+    candidates: Sequence[IKResult], previous: IKResult, target: np.ndarray, tolerance: float
+) -> IKResult:
+    """The solution a frame keeps so that a bake never jumps: the best one the target's motion explains.
+
+    A candidate is *explained* when no point moved from the previous frame's by more than
+    twice the target's step plus the tolerance plus a quarter of the previous frame's error
+    (:func:`is_explained`); of those the one with the smallest error wins (the first on a
+    tie). When none is, the previous frame's solution is kept for this frame, with its
+    error for ``target`` (a miss the bake reports), and the quarter of that error lets the
+    chain catch up over the next frames: no frame jumps.
+
+    Parameters
+    ----------
+    candidates : sequence of ik.IKResult
+        Solutions for ``target`` (the warm-started solve first, then the one from rest …).
+    previous : ik.IKResult
+        The previous frame's solution (same chain, rest space).
+    target : (3,) array
+        This frame's target, in the chain's rest space.
+    tolerance : float
+        The IK tolerance (scene units).
+
+    Returns
+    -------
+    ik.IKResult
+        One of ``candidates``, or ``previous`` with its ``error`` and ``reached`` for ``target``.
+
+    Examples
+    --------
+    >>> from ik import Chain
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+    >>> elbow_up = chain.solve([1.0, 1.0, 0.0], initial=[[0, 0, 0], [0, 1, 0], [1, 1, 0]])
+    >>> near = chain.solve([1.0, 1.05, 0.0], initial=elbow_up)
+    >>> far = chain.solve([1.0, 1.05, 0.0], initial=[[0, 0, 0], [1, 0, 0], [1, 1, 0]])  # elbow down
+    >>> nearest_candidate([far, near], elbow_up, np.array([1.0, 1.05, 0.0]), 1e-3) is near
+    True
+    >>> kept = nearest_candidate([far], elbow_up, np.array([1.0, 1.05, 0.0]), 1e-3)  # only a jump on offer
+    >>> kept.positions is elbow_up.positions, round(kept.error, 6), kept.reached
+    (True, 0.05, False)
+    """
+    target = np.asarray(target, dtype=np.float64)
+    explained = [c for c in candidates if is_explained(c, previous, target, tolerance)]
+    if explained:
+        return min(explained, key=lambda c: c.error)
+    need = float(np.linalg.norm(previous.positions[-1] - target))
+    return dataclasses.replace(previous, error=need, reached=need <= tolerance, iterations=0)
+
+
+def is_explained(result: IKResult, previous: IKResult, target: np.ndarray, tolerance: float) -> bool:
+    """Whether the target's motion explains how far ``result``'s points moved from ``previous``'s.
+
+    The target's step is taken as how much further ``target`` is from the previous effector
+    than the previous error (at most the real step, by the triangle inequality); no point may
+    move more than 2 step + tolerance + previous error / 4.
+
+    Examples
+    --------
+    >>> from ik import Chain
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+    >>> up, bent = chain.solve([0.0, 2.0, 0.0]), chain.solve([0.0, 1.0, 1.0])
+    >>> is_explained(bent, up, np.array([0.0, 1.0, 1.0]), 1e-3), is_explained(bent, up, np.array([0.0, 2.0, 0.1]), 1e-3)
+    (True, False)
+    """
+    need = float(np.linalg.norm(np.asarray(previous.positions[-1]) - target))
+    step = max(need - previous.error, 0.0)  # how much further the target is: at most its own step
+    moved = float(np.max(np.linalg.norm(np.asarray(result.positions) - np.asarray(previous.positions), axis=1)))
+    # twice the step (an inner joint may swing further than the effector), the tolerance, and a
+    # quarter of the previous miss, so that a chain held back catches up over a few frames
+    return moved <= 4.0 * step + tolerance + 0.25 * previous.error
 
 
 class Rig:
@@ -979,8 +1052,10 @@ class Rig:
     ) -> ChainPose:
         """FABRIK in the chain's rest space.
 
-        A warm solve that misses is retried from rest and the closer kept (FABRIK creeps
-        toward targets near full reach from a bent start).
+        A warm solve that misses or jumps is retried from rest, and :func:`nearest_candidate`
+        keeps the warm, the cold or the previous frame's solution: the best one the target's
+        motion explains (FABRIK creeps toward targets near full reach from a bent start, and
+        a solve may land in another configuration: a jump).
         """
         inv = carrier.inv()
         if target is None:
@@ -1005,10 +1080,9 @@ class Rig:
             )
         pole = None if b.pole is None else inv.apply(b.pole)
         res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole)
-        if warm is not None and not res.reached:
+        if warm is not None and not (res.reached and is_explained(res, warm, local, b.tolerance)):
             cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole)
-            if cold.error < res.error:
-                res = cold
+            res = nearest_candidate([res, cold], warm, local, b.tolerance)
         positions = np.asarray(res.positions)
         fit = b.keys_fit.fit(res.rotations(), positions)
         motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
