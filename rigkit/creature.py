@@ -27,6 +27,7 @@ Vertex count ≈ 33,000 · detail² (``detail=1.75`` gives about 100,000).
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -42,6 +43,7 @@ from rigkit.model import Character, Material, PrimitiveRange, Skeleton
 __all__ = [
     "DEFAULT_CHAIN",
     "CreatureArrays",
+    "check_detail",
     "creature_arrays",
     "default_character",
     "detail_for_vertices",
@@ -770,10 +772,24 @@ def creature_arrays(detail: float = 1.0) -> CreatureArrays:
     >>> a.vertices.shape, a.joint_names[0]
     ((2402, 3), 'root')
     """
-    d = float(detail)
+    return _generate(check_detail(detail))
+
+
+def check_detail(detail: float) -> float:
+    """``detail`` as a float after checking it is in [0.25, 4] (cheap: call it before any work).
+
+    Examples
+    --------
+    >>> check_detail(1)
+    1.0
+    >>> check_detail(0.1)
+    Traceback (most recent call last):
+    rigkit.errors.InputError: detail must be a number in [0.25, 4], got 0.1
+    """
+    d = float(detail) if isinstance(detail, numbers.Real) and not isinstance(detail, bool) else float("nan")
     if not np.isfinite(d) or not 0.25 <= d <= 4.0:
-        raise InputError(f"detail must be a number in [0.25, 4], got {detail!r}")
-    return _generate(d)
+        raise InputError(f"detail must be a number in [0.25, 4], got {str(detail)[:40]}")
+    return d
 
 
 def detail_for_vertices(n_vertices: int) -> float:

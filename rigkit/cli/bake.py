@@ -14,7 +14,7 @@ import numpy as np
 
 from rigkit.atomic import signals_clean_up, transaction
 from rigkit.errors import InputError
-from rigkit.gltf.container import unrelated_sidecar
+from rigkit.gltf.container import check_output_path, unrelated_sidecar
 from rigkit.gltf.validator import find_validator
 from rigkit.gltf.validator import validate as run_validator
 from rigkit.rig import Rig
@@ -150,14 +150,20 @@ def check_outputs(args: argparse.Namespace, inputs: list[str | os.PathLike]) -> 
         )
 
 
+def check_options(args: argparse.Namespace) -> None:
+    """The cheap checks of the shared output options, before any work."""
+    if args.fps is not None and not (np.isfinite(args.fps) and args.fps > 0):
+        raise InputError(f"--fps must be a positive number, got {args.fps}")
+    if args.duration is not None and not (np.isfinite(args.duration) and args.duration >= 0):
+        raise InputError(f"--duration must be a non-negative number, got {args.duration}")
+    check_output_path(args.out)
+
+
 def bake_and_export(rig: Rig, args: argparse.Namespace) -> dict[str, Any]:
     """Bake ``rig`` with the command's options, write the outputs, return a summary."""
     if args.deformer:
         rig.set_deformer(args.deformer)
-    if args.fps is not None and not args.fps > 0:
-        raise InputError(f"--fps must be positive, got {args.fps}")
-    if args.duration is not None and not args.duration >= 0:
-        raise InputError(f"--duration must be non-negative, got {args.duration}")
+    check_options(args)
     check_outputs(args, [])  # again, for `rigkit demo` and for files made since
     encoding = args.encoding or rig.spec.encoding
     # One transaction: the glTF file(s) and the frames are committed together, after all are
@@ -192,12 +198,12 @@ def print_summary(rig: Rig, result: dict[str, Any], *, validate: bool = True) ->
             f"{rig.deformer_of(i)} deformer with {b.n_keys} keys (degree {b.basis.degree}), "
             f"{len(b.region):,} vertices; max IK error {frames.errors[:, i].max():.3g}"
         )
-    fps = (len(frames.times) - 1) / frames.times[-1] if frames.times[-1] > 0 else 0.0
-    print(
-        f"frames      {len(frames.times)} at {fps:.4g} fps over "
-        f"{frames.times[-1]:.3g} s; {frames.seconds_per_frame * 1e3:.2f} ms per frame "
-        f"(solve + fit + deform)"
-    )
+    if len(frames.times) > 1 and frames.times[-1] > 0:
+        fps = (len(frames.times) - 1) / frames.times[-1]
+        span = f"{len(frames.times)} at {fps:.4g} fps over {frames.times[-1]:.3g} s"
+    else:  # --duration 0: one still pose, which has no frame rate
+        span = f"1 (a still pose at {frames.times[0]:.3g} s)"
+    print(f"frames      {span}; {frames.seconds_per_frame * 1e3:.2f} ms per frame (solve + fit + deform)")
     print(
         f"encoding    {report.encoding}: max vertex error {report.max_error:.3g} "
         f"({report.relative_error:.2g} of the bbox diagonal)"
@@ -218,6 +224,7 @@ def print_summary(rig: Rig, result: dict[str, Any], *, validate: bool = True) ->
 
 def run(args: argparse.Namespace) -> int:
     """Rig ``args.file`` with the rig file ``args.rig``, bake, export and print a summary; the exit code."""
+    check_options(args)
     check_outputs(args, [args.file, args.rig])
     rig = Rig.from_file(args.file, args.rig)
     result = bake_and_export(rig, args)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-from rigkit.cli.bake import add_output_options, bake_and_export, check_outputs, print_summary
+from rigkit.cli.bake import add_output_options, bake_and_export, check_options, check_outputs, print_summary
+from rigkit.creature import check_detail
 from rigkit.rig import default_rig
 
 
@@ -34,7 +35,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Bake the default character's rig and export it; the exit code (1: the validator found errors)."""
-    check_outputs(args, [])  # before the rig is built: a bad --out fails at once
+    check_detail(args.detail)  # cheap checks before the rig is built: a bad value fails at once
+    check_options(args)
+    check_outputs(args, [])
     rig = default_rig(args.detail)
     result = bake_and_export(rig, args)
     return print_summary(rig, result, validate=not args.no_validate)

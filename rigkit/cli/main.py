@@ -10,7 +10,15 @@ import sys
 
 from rigkit._version import __version__
 from rigkit.cli.commands import COMMANDS
-from rigkit.errors import RigkitError
+from rigkit.errors import RigkitError, did_you_mean
+
+
+def _subparsers(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
+    """The command name → parser map of ``parser``'s subcommands."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            return dict(action.choices)
+    return {}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,10 +48,21 @@ def main(argv: list[str] | None = None) -> int:
     ``RIGKIT_TRACEBACK`` re-raise them instead); an interrupt returns 130.
     """
     parser = build_parser()
-    args = parser.parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    commands = _subparsers(parser)
+    command = next((a for a in argv if not a.startswith("-")), None)
+    if command is not None and command not in commands:
+        hint = did_you_mean(command, commands)
+        parser.error(f"unknown command {command[:60]!r}{hint} (choose from {', '.join(commands)})")
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        # the command's own parser reports them, with its usage and the closest option
+        sub = commands[args.command] if getattr(args, "command", None) else parser
+        options = [o for action in sub._actions for o in action.option_strings]
+        sub.error(f"unrecognized arguments: {' '.join(extra)[:200]}{did_you_mean(extra[0].split('=')[0], options)}")
     if getattr(args, "func", None) is None:
-        parser.print_help()
-        return 0
+        parser.print_help(sys.stderr)  # no command is a usage error: help, and exit 2
+        return 2
     try:
         return int(args.func(args) or 0)
     except BrokenPipeError:

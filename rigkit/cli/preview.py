@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from rigkit.errors import RigError, ViewerError
+from rigkit.errors import InputError, RigError, ViewerError
 from rigkit.rig import Rig, default_rig
 
 
@@ -17,12 +17,21 @@ def load_rig(file: str | None, rig: str | None) -> Rig:
 
         return default_rig()
 
+    check_input(file, "FILE")
     if rig is None:
         raise RigError(
             f"{file}: a character needs a rig file to pose it: pass --rig RIG "
             "(rigkit render FILE draws a character without one)"
         )
     return Rig.from_file(file, rig)
+
+
+def check_input(path: str, what: str) -> None:
+    """A one-line error unless ``path`` is an existing file (before any slow work)."""
+    if not os.path.exists(path):
+        raise InputError(f"{what} {path}: no such file")
+    if os.path.isdir(path):
+        raise InputError(f"{what} {path}: is a folder, not a file")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "solves and the mesh deforms live. Press H in the window for the keys.",
     )
     p.add_argument("file", nargs="?", help="character .glb/.gltf (default: the built-in character)")
-    p.add_argument("--rig", metavar="RIG", help="rig file (JSON) for FILE")
+    p.add_argument("--rig", metavar="RIG", help="rig file (TOML) for FILE")
     p.add_argument("--size", default="1280x720", metavar="WxH", help="window size (default 1280x720)")
     p.add_argument(
         "--out-dir",
@@ -48,17 +57,24 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Open the interactive preview window and print the final target when it closes; the exit code."""
-    from rigkit.viewer.display import init_gl
+    from rigkit.viewer.display import check_display, init_gl
     from rigkit.viewer.offscreen import parse_size
 
     width, height = parse_size(args.size)
+    # cheap checks first: the files and the folder, then the display, then the slow rig
+    for path, what in ((args.file, "FILE"), (args.rig, "--rig")):
+        if path is not None:
+            check_input(path, what)
+    if not os.path.exists(args.out_dir):
+        raise ViewerError(f"--out-dir {args.out_dir}: no such folder (create it first)")
     if not os.path.isdir(args.out_dir):
-        raise ViewerError(f"--out-dir {args.out_dir}: not a folder")
+        raise ViewerError(f"--out-dir {args.out_dir}: is a file, not a folder")
     if init_gl():
         raise ViewerError(
             "the preview needs a display: set DISPLAY (or run it under xvfb-run); "
             "for pictures without one use `rigkit render`"
         )
+    check_display()
     rig = load_rig(args.file, args.rig)
     try:
         from rigkit.viewer import app

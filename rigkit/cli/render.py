@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from rigkit.cli.preview import load_rig
+from rigkit.cli.preview import check_input, load_rig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("file", nargs="?", help="character or baked .glb/.gltf (default: the built-in character)")
     p.add_argument("--out", required=True, metavar="PNG", help="picture to write")
-    p.add_argument("--rig", metavar="RIG", help="rig file (JSON) for FILE: draws the chain and its target")
+    p.add_argument("--rig", metavar="RIG", help="rig file (TOML) for FILE: draws the chain and its target")
     p.add_argument(
         "--time",
         type=float,
@@ -36,6 +36,9 @@ def run(args: argparse.Namespace) -> int:
     from rigkit.viewer.offscreen import Snapshot, parse_size, render_png
 
     size = parse_size(args.size)
+    for path, what in ((args.file, "FILE"), (args.rig, "--rig")):
+        if path is not None:
+            check_input(path, what)
     snapshot = None
     if args.file is not None and args.rig is None:
         from rigkit.viewer.baked import snapshot_of_file

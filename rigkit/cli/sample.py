@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from rigkit.creature import DEFAULT_CHAIN, default_character
+from rigkit.creature import DEFAULT_CHAIN, check_detail, default_character
 from rigkit.errors import RigkitError
 from rigkit.gltf import save_character
+from rigkit.gltf.container import check_output_path
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,6 +33,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Write the default character to ``args.out`` and print what it holds; the exit code."""
+    check_output_path(args.out)  # cheap checks before seconds of mesh generation
+    check_detail(args.detail)
     character = default_character(detail=args.detail)
     save_character(args.out, character)
     sk = character.skeleton

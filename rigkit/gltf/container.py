@@ -33,7 +33,7 @@ from rigkit.errors import ExportError, GLTFError
 from rigkit.gltf.accessors import BufferBuilder, read_accessor
 from rigkit.gltf.uris import load_uri, read_file
 
-__all__ = ["GENERATOR", "Document", "read_document", "unrelated_sidecar", "write_gltf"]
+__all__ = ["GENERATOR", "Document", "check_output_path", "read_document", "unrelated_sidecar", "write_gltf"]
 
 GENERATOR = "rigkit"
 GLB_MAGIC = b"glTF"
@@ -224,6 +224,43 @@ def _document_json(document: dict) -> bytes:
         raise ExportError(f"the document holds a non-finite number ({exc})") from None
 
 
+def check_output_path(path: str | os.PathLike) -> str:
+    """Refuse an output path that is not ``.glb``/``.gltf`` or whose folder does not exist.
+
+    Cheap, so commands call it before any work (``rigkit sample --out s.obj`` fails at once).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The output file.
+
+    Returns
+    -------
+    str
+        Its suffix, lower case: ``".glb"`` or ``".gltf"``.
+
+    Raises
+    ------
+    ExportError
+        Naming the file.
+
+    Examples
+    --------
+    >>> check_output_path("take.GLB")
+    '.glb'
+    >>> check_output_path("take.obj")
+    Traceback (most recent call last):
+    rigkit.errors.ExportError: take.obj: the output file must end in .glb or .gltf
+    """
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in (".glb", ".gltf"):
+        raise ExportError("the output file must end in .glb or .gltf", path)
+    if not p.parent.is_dir() and str(p.parent):
+        raise ExportError(f"folder {p.parent} does not exist", path)
+    return suffix
+
+
 def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -> int:
     """Write ``document`` with ``buffer`` as its only buffer; returns the bytes written.
 
@@ -263,11 +300,7 @@ def write_gltf(path: str | os.PathLike, document: dict, buffer: BufferBuilder) -
     (True, ['points.bin', 'points.gltf'])
     """
     p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix not in (".glb", ".gltf"):
-        raise ExportError("the output file must end in .glb or .gltf", path)
-    if not p.parent.is_dir() and str(p.parent):
-        raise ExportError(f"folder {p.parent} does not exist", path)
+    suffix = check_output_path(path)
     blob_len = buffer.length + (-buffer.length % 4)
     document["asset"] = {"generator": GENERATOR, "version": "2.0"}
     for key, items in (("accessors", buffer.accessors), ("bufferViews", buffer.views)):

@@ -75,10 +75,17 @@ def posed_json(doc: Document, t: float, animation: int = 0) -> dict:
         return gl
     where = f"animations[{animation}]"
     anim = doc.item("animations", animation, where)
-    samplers = anim.get("samplers", [])
-    for ci, ch in enumerate(anim.get("channels", [])):
+    if not isinstance(anim, dict):
+        raise GLTFError(f"{where} is not a JSON object", doc.path)
+    samplers, channels = anim.get("samplers", []), anim.get("channels", [])
+    for name, value in (("samplers", samplers), ("channels", channels)):
+        if not isinstance(value, list):
+            raise GLTFError(f"{where}.{name} is not a list", doc.path)
+    for ci, ch in enumerate(channels):
         cw = f"{where}.channels[{ci}]"
-        tgt = ch.get("target", {}) if isinstance(ch, dict) else {}
+        tgt = ch.get("target", {}) if isinstance(ch, dict) else None
+        if not isinstance(tgt, dict):
+            raise GLTFError(f"{cw}: the channel or its target is not a JSON object", doc.path)
         node_i, path = tgt.get("node"), tgt.get("path")
         if node_i is None or path not in (*_PATHS, "weights"):
             continue  # pointer/extension channels move nothing we draw
@@ -87,6 +94,8 @@ def posed_json(doc: Document, t: float, animation: int = 0) -> dict:
         if isinstance(si, bool) or not isinstance(si, int) or not 0 <= si < len(samplers):
             raise GLTFError(f"{cw}.sampler refers to a sampler the animation does not have", doc.path)
         smp = samplers[si]
+        if not isinstance(smp, dict):
+            raise GLTFError(f"{where}.samplers[{si}] is not a JSON object", doc.path)
         times = doc.accessor(smp.get("input"), f"{where}.samplers[{si}].input").reshape(-1)
         values = doc.accessor(smp.get("output"), f"{where}.samplers[{si}].output")
         interp = smp.get("interpolation", "LINEAR")

@@ -40,6 +40,37 @@ def init_gl(headless: bool | None = None) -> bool:
     return headless
 
 
+def gl_advice(headless: bool) -> str:
+    """What to do when no OpenGL context opens, for the platform :func:`init_gl` chose.
+
+    Examples
+    --------
+    >>> gl_advice(True).startswith("install Mesa")
+    True
+    """
+    if headless:
+        return "install Mesa's EGL (libegl1, libgl1-mesa-dri), or set DISPLAY to use an X server"
+    shown = os.environ.get("DISPLAY") or "unset"
+    return (
+        f"no X server answers on DISPLAY={shown}: start one (or run under xvfb-run), "
+        "or use RIGKIT_GL=egl for headless rendering"
+    )
+
+
+def check_display() -> None:
+    """Raise :class:`ViewerError` (one line) unless the X display in ``$DISPLAY`` answers.
+
+    Call after :func:`init_gl` chose X, before any slow work, so that a wrong ``DISPLAY``
+    fails at once with advice instead of with pyglet's traceback from inside the window.
+    """
+    try:
+        import pyglet.display
+
+        pyglet.display.get_display()
+    except Exception as exc:  # pyglet raises platform-specific types (NoSuchDisplayException ...)
+        raise ViewerError(f"cannot open the display ({type(exc).__name__}: {exc}); {gl_advice(False)}") from None
+
+
 @contextlib.contextmanager
 def virtual_display(width: int = 1280, height: int = 800) -> Iterator[str]:
     """Start a private Xvfb server for the duration of the block; yields its ``DISPLAY``.

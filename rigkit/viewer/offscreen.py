@@ -21,7 +21,7 @@ from rigkit.errors import InputError, ViewerError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.images import encode_png
 from rigkit.viewer.camera import OrbitCamera
-from rigkit.viewer.display import init_gl
+from rigkit.viewer.display import gl_advice, init_gl
 
 
 @dataclass
@@ -110,7 +110,7 @@ def render(
 ) -> np.ndarray:
     """Draw ``snapshot`` offscreen and return the picture as an (H, W, 3) uint8 array."""
     width, height = size
-    init_gl()
+    headless = init_gl()
     try:
         import pyglet
         from pyglet import gl
@@ -120,8 +120,7 @@ def render(
         window = pyglet.window.Window(16, 16, visible=False)
     except Exception as exc:  # pyglet raises platform-specific types here
         raise ViewerError(
-            f"no OpenGL context for offscreen rendering ({type(exc).__name__}: {exc}); "
-            "install Mesa (libegl1, libgl1-mesa-dri) or run under Xvfb"
+            f"no OpenGL context for offscreen rendering ({type(exc).__name__}: {exc}); {gl_advice(headless)}"
         ) from exc
     try:
         window.switch_to()
