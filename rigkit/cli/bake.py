@@ -186,6 +186,21 @@ def bake_and_export(rig: Rig, args: argparse.Namespace) -> dict[str, Any]:
     return {"frames": frames, "report": report, "export_s": export_s, "encoding": encoding}
 
 
+def missed_frames(rig: Rig, frames: Any) -> list[str]:
+    """One note per chain whose IK error exceeded its tolerance in some frames of a bake."""
+    notes = []
+    for i, b in enumerate(rig.bindings):
+        errors = frames.errors[:, i]
+        missed = np.flatnonzero(errors > b.tolerance)
+        if missed.size:
+            worst = int(missed[np.argmax(errors[missed])])
+            notes.append(
+                f"chain {b.spec.name!r} missed its target (IK error over the tolerance {b.tolerance:.3g}) in "
+                f"{missed.size} of {len(errors)} frames, worst {errors[worst]:.3g} at {frames.times[worst]:.3g} s"
+            )
+    return notes
+
+
 def print_summary(rig: Rig, result: dict[str, Any], *, validate: bool = True) -> int:
     """Print what was made; run the Khronos validator when it is installed. Returns the exit code."""
     frames, report = result["frames"], result["report"]
@@ -211,6 +226,8 @@ def print_summary(rig: Rig, result: dict[str, Any], *, validate: bool = True) ->
         + (f", {report.joints} joints" if report.joints else "")
     )
     print(f"output      {report.path} ({report.bytes / 1e6:.2f} MB, written in {result['export_s']:.2f} s)")
+    for note in missed_frames(rig, frames):
+        print(f"note        {note}")
     code = 0
     if validate:
         if find_validator() is None:

@@ -241,6 +241,38 @@ class Pose:
         return max(c.error for c in self.chains)
 
     @property
+    def reached(self) -> bool:
+        """Whether every chain's effector is within the IK tolerance of its target.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.pose(rig.rest_target + [-0.3, 0.3, 0.0]).reached, rig.pose([0.0, 50.0, 0.0]).reached
+        (True, False)
+        """
+        return all(c.reached for c in self.chains)
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """One warning per chain that missed its target (empty when every chain reached it).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.pose([0.0, 50.0, 0.0]).notes
+        ("chain 'chain' missed its target by 48 (out of reach?)",)
+        """
+        return tuple(
+            f"chain {c.name!r} missed its target by {c.error:.3g} (out of reach?)" for c in self.chains if not c.reached
+        )
+
+    def __repr__(self) -> str:
+        chains = ", ".join(f"{c.name} error {c.error:.3g}{'' if c.reached else ' MISSED'}" for c in self.chains)
+        return f"Pose({len(self.positions):,} vertices; {chains})"
+
+    @property
     def fit_residual(self) -> float:
         """The largest key-motor fit residual over the chains.
 
@@ -532,6 +564,13 @@ class Rig:
         if path is None:
             raise RigError(f"{rig_path}: no character given (pass FILE or set 'character' in the rig file)")
         return cls(load_character(path), spec)
+
+    def __repr__(self) -> str:
+        c = self.character
+        return (
+            f"Rig({c.name!r}: {c.n_vertices:,} vertices, {len(self.bindings)} chain(s) {self.describe_chain()}; "
+            f"{self.deformer} deformer)"
+        )
 
     def describe_chain(self) -> str:
         """The chains as the user named them.
