@@ -446,6 +446,10 @@ def test_preview_of_a_file_without_rig_file_says_what_is_missing(tmp_path):
     import subprocess
     import sys
 
+    from rigkit.gltf import save_character
+    from rigkit.shapes import skinned_tentacle
+
+    save_character(tmp_path / "creature.glb", skinned_tentacle())  # a missing file says so instead
     env = {**os.environ, "RIGKIT_GL": "x11", "DISPLAY": os.environ.get("DISPLAY", ":0")}
     r = subprocess.run(
         [sys.executable, "-m", "rigkit", "preview", "creature.glb"],

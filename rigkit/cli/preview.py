@@ -18,12 +18,17 @@ def load_rig(file: str | None, rig: str | None) -> Rig:
         return default_rig()
 
     check_input(file, "FILE")
-    if rig is None:
+    need_rig(file, rig)
+    return Rig.from_file(file, rig)
+
+
+def need_rig(file: str | None, rig: str | None) -> None:
+    """A one-line error when a character file is given without a rig file."""
+    if file is not None and rig is None:
         raise RigError(
             f"{file}: a character needs a rig file to pose it: pass --rig RIG "
             "(rigkit render FILE draws a character without one)"
         )
-    return Rig.from_file(file, rig)
 
 
 def check_input(path: str, what: str) -> None:
@@ -65,6 +70,7 @@ def run(args: argparse.Namespace) -> int:
     for path, what in ((args.file, "FILE"), (args.rig, "--rig")):
         if path is not None:
             check_input(path, what)
+    need_rig(args.file, args.rig)
     if not os.path.exists(args.out_dir):
         raise ViewerError(f"--out-dir {args.out_dir}: no such folder (create it first)")
     if not os.path.isdir(args.out_dir):
