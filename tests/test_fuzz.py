@@ -419,3 +419,29 @@ def report(cases: list[dict], classes: list[str], results: list[dict], folder: P
             for case, result in zip(cases, results, strict=True):
                 print(" ".join(case["argv"][:2]), "→", result["code"], result["stderr"].strip()[:600])
     assert not failures, f"{len(failures)} of {len(cases)} cases broke the contract:\n" + "\n".join(failures[:10])
+
+
+def test_the_defects_the_fuzz_found_stay_fixed(tmp_path):
+    """Found at RIGKIT_FUZZ_SEED=99, RIGKIT_FUZZ_CASES=4: numpy warnings printed before the answer."""
+    import warnings
+
+    import numpy as np
+
+    from rigkit.errors import GLTFError
+    from rigkit.gltf.accessors import BufferBuilder
+    from rigkit.gltf.container import read_document, write_gltf
+    from rigkit.gltf.load import node_matrix
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        # a huge rotation quaternion: normalized without overflow (it was "overflow in dot")
+        m = node_matrix({"rotation": [1e308, 1e308, 0, 0]}, "nodes[0]", "x.glb")
+        expected = node_matrix({"rotation": [0.5**0.5, 0.5**0.5, 0, 0]}, "nodes[0]", "x.glb")
+        np.testing.assert_allclose(m, expected, atol=1e-15)
+        # signalling NaNs in float data: refused without an "invalid value in cast" warning
+        b = BufferBuilder()
+        b.add_accessor(np.frombuffer(struct.pack("<3I", 0x7F800001, 0, 0), np.float32).reshape(1, 3))
+        path = tmp_path / "snan.glb"
+        write_gltf(path, {"scenes": [{}]}, b)
+        with pytest.raises(GLTFError, match="non-finite"):
+            read_document(path).accessor(0, "accessors[0]")

@@ -213,7 +213,8 @@ def read_accessor(
             np.maximum(res, -1.0, out=res)
         return res
     if dtype.kind == "f":
-        res = out.astype(np.float64)
+        with np.errstate(invalid="ignore"):  # signalling NaNs in the bytes: refused just below, no warning
+            res = out.astype(np.float64)
         if not np.all(np.isfinite(res)):
             raise GLTFError(f"{w} holds non-finite values", path)
         return res

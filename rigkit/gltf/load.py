@@ -178,8 +178,9 @@ def node_matrix(node: dict, where: str, path: str) -> np.ndarray:
         linear = np.diag(_floats(node["scale"], 3, f"{where}.scale", path))
     if "rotation" in node:
         q = _floats(node["rotation"], 4, f"{where}.rotation", path)
-        if np.linalg.norm(q) > 0:
-            linear = Rotation.from_quat(q).as_matrix() @ linear
+        big = float(np.max(np.abs(q)))
+        if big > 0:  # scaled first: the norm of [1e308, 1e308, 0, 0] would overflow
+            linear = Rotation.from_quat(q / big).as_matrix() @ linear
     t = _floats(node["translation"], 3, f"{where}.translation", path) if "translation" in node else None
     return rigid_matrix(linear, t)
 
