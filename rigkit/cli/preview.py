@@ -19,6 +19,7 @@ def load_rig(file: str | None, rig: str | None) -> Rig:
 
     check_input(file, "FILE")
     need_rig(file, rig)
+    assert rig is not None  # need_rig refused the file without one
     return Rig.from_file(file, rig)
 
 
