@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
-from rigkit.cli.preview import load_rig
+from rigkit.cli.preview import check_input, load_rig
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -69,6 +69,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--fps must be a positive frame rate, got {args.fps}")
     if args.time is not None and args.time < 0:
         raise InputError(f"--time {args.time:g}: a time in the take must not be negative")
+    for path, what in ((args.file, "FILE"), (args.rig, "--rig")):
+        if path is not None:
+            check_input(path, what)
 
     take: Take
     if args.file is not None and args.rig is None:

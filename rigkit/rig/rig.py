@@ -42,7 +42,7 @@ from scipy.spatial.transform import Rotation
 from ik.chain import Chain, IKResult
 from ik.tree import TreeResult
 from rigkit.algebra import Motor, rigid_matrix
-from rigkit.errors import RigError
+from rigkit.errors import RigError, did_you_mean
 from rigkit.gltf import ExportReport, load_character
 from rigkit.gltf.animation import Clip, clips
 from rigkit.gltf.container import read_document
@@ -149,7 +149,8 @@ class Pose:
         for c in self.chains:
             if c.name == name:
                 return c
-        raise RigError(f"no chain named {name!r} (chains: {', '.join(c.name for c in self.chains)})")
+        names = [c.name for c in self.chains]
+        raise RigError(f"no chain named {str(name)[:60]!r}{did_you_mean(name, names)} (chains: {', '.join(names)})")
 
     @property
     def joints(self) -> np.ndarray:
@@ -252,6 +253,38 @@ class Pose:
         return max(c.error for c in self.chains)
 
     @property
+    def reached(self) -> bool:
+        """Whether every chain's effector is within the IK tolerance of its target.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.pose(rig.rest_target + [-0.3, 0.3, 0.0]).reached, rig.pose([0.0, 50.0, 0.0]).reached
+        (True, False)
+        """
+        return all(c.reached for c in self.chains)
+
+    @property
+    def notes(self) -> tuple[str, ...]:
+        """One warning per chain that missed its target (empty when every chain reached it).
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.pose([0.0, 50.0, 0.0]).notes
+        ("chain 'chain' missed its target by 48 (out of reach?)",)
+        """
+        return tuple(
+            f"chain {c.name!r} missed its target by {c.error:.3g} (out of reach?)" for c in self.chains if not c.reached
+        )
+
+    def __repr__(self) -> str:
+        chains = ", ".join(f"{c.name} error {c.error:.3g}{'' if c.reached else ' MISSED'}" for c in self.chains)
+        return f"Pose({len(self.positions):,} vertices; {chains})"
+
+    @property
     def fit_residual(self) -> float:
         """The largest key-motor fit residual over the chains.
 
@@ -341,6 +374,78 @@ class _Blend:
             active,
         )
         return p, n, active
+
+
+def nearest_candidate(
+    candidates: Sequence[IKResult], previous: IKResult, target: np.ndarray, tolerance: float
+) -> IKResult:
+    """The solution a frame keeps so that a bake never jumps: the best one the target's motion explains.
+
+    A candidate is *explained* when no point moved from the previous frame's by more than
+    twice the target's step plus the tolerance plus a quarter of the previous frame's error
+    (:func:`is_explained`); of those the one with the smallest error wins (the first on a
+    tie). When none is, the previous frame's solution is kept for this frame, with its
+    error for ``target`` (a miss the bake reports), and the quarter of that error lets the
+    chain catch up over the next frames: no frame jumps.
+
+    Parameters
+    ----------
+    candidates : sequence of ik.IKResult
+        Solutions for ``target`` (the warm-started solve first, then the one from rest …).
+    previous : ik.IKResult
+        The previous frame's solution (same chain, rest space).
+    target : (3,) array
+        This frame's target, in the chain's rest space.
+    tolerance : float
+        The IK tolerance (scene units).
+
+    Returns
+    -------
+    ik.IKResult
+        One of ``candidates``, or ``previous`` with its ``error`` and ``reached`` for ``target``.
+
+    Examples
+    --------
+    >>> from ik import Chain
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+    >>> elbow_up = chain.solve([1.0, 1.0, 0.0], initial=[[0, 0, 0], [0, 1, 0], [1, 1, 0]])
+    >>> near = chain.solve([1.0, 1.05, 0.0], initial=elbow_up)
+    >>> far = chain.solve([1.0, 1.05, 0.0], initial=[[0, 0, 0], [1, 0, 0], [1, 1, 0]])  # elbow down
+    >>> nearest_candidate([far, near], elbow_up, np.array([1.0, 1.05, 0.0]), 1e-3) is near
+    True
+    >>> kept = nearest_candidate([far], elbow_up, np.array([1.0, 1.05, 0.0]), 1e-3)  # only a jump on offer
+    >>> kept.positions is elbow_up.positions, round(kept.error, 6), kept.reached
+    (True, 0.05, False)
+    """
+    target = np.asarray(target, dtype=np.float64)
+    explained = [c for c in candidates if is_explained(c, previous, target, tolerance)]
+    if explained:
+        return min(explained, key=lambda c: c.error)
+    need = float(np.linalg.norm(previous.positions[-1] - target))
+    return dataclasses.replace(previous, error=need, reached=need <= tolerance, iterations=0)
+
+
+def is_explained(result: IKResult, previous: IKResult, target: np.ndarray, tolerance: float) -> bool:
+    """Whether the target's motion explains how far ``result``'s points moved from ``previous``'s.
+
+    The target's step is taken as how much further ``target`` is from the previous effector
+    than the previous error (at most the real step, by the triangle inequality); no point may
+    move more than 2 step + tolerance + previous error / 4.
+
+    Examples
+    --------
+    >>> from ik import Chain
+    >>> chain = Chain([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+    >>> up, bent = chain.solve([0.0, 2.0, 0.0]), chain.solve([0.0, 1.0, 1.0])
+    >>> is_explained(bent, up, np.array([0.0, 1.0, 1.0]), 1e-3), is_explained(bent, up, np.array([0.0, 2.0, 0.1]), 1e-3)
+    (True, False)
+    """
+    need = float(np.linalg.norm(np.asarray(previous.positions[-1]) - target))
+    step = max(need - previous.error, 0.0)  # how much further the target is: at most its own step
+    moved = float(np.max(np.linalg.norm(np.asarray(result.positions) - np.asarray(previous.positions), axis=1)))
+    # twice the step (an inner joint may swing further than the effector), the tolerance, and a
+    # quarter of the previous miss, so that a chain held back catches up over a few frames
+    return moved <= 4.0 * step + tolerance + 0.25 * previous.error
 
 
 class Rig:
@@ -514,6 +619,13 @@ class Rig:
         character = load_character(character_path)
         return cls(character, spec, clips=clips(read_document(character_path)) if uses_clips else ())
 
+    def __repr__(self) -> str:
+        c = self.character
+        return (
+            f"Rig({c.name!r}: {c.n_vertices:,} vertices, {len(self.bindings)} chain(s) {self.describe_chain()}; "
+            f"{self.deformer} deformer)"
+        )
+
     def describe_chain(self) -> str:
         """The chains as the user named them.
 
@@ -611,7 +723,10 @@ class Rig:
         for b in self.bindings:
             if b.name == name:
                 return b
-        raise RigError(f"no chain named {name!r} (chains: {', '.join(self.chain_names)})")
+        raise RigError(
+            f"no chain named {str(name)[:60]!r}{did_you_mean(name, self.chain_names)} "
+            f"(chains: {', '.join(self.chain_names)})"
+        )
 
     @property
     def chain(self) -> Chain:
@@ -971,7 +1086,10 @@ class Rig:
         names = self.chain_names
         for name, t in items:
             if name not in names:
-                raise RigError(f"no chain named {name!r} (chains: {', '.join(names)})")
+                raise RigError(
+                    f"targets: no chain named {str(name)[:60]!r}{did_you_mean(name, names)} "
+                    f"(chains: {', '.join(names)})"
+                )
             i = names.index(name)
             if isinstance(t, tuple) and len(t) == 2 and isinstance(t[1], Rotation):
                 b = self.bindings[i]
@@ -1249,8 +1367,10 @@ class Rig:
     ) -> ChainPose:
         """FABRIK in the chain's rest space.
 
-        A warm solve that misses is retried from rest and the closer kept (FABRIK creeps
-        toward targets near full reach from a bent start).
+        A warm solve that misses or jumps is retried from rest, and :func:`nearest_candidate`
+        keeps the warm, the cold or the previous frame's solution: the best one the target's
+        motion explains (FABRIK creeps toward targets near full reach from a bent start, and
+        a solve may land in another configuration: a jump).
         """
         inv = carrier.inv()
         if target is None:
@@ -1275,10 +1395,9 @@ class Rig:
             )
         pole = None if b.pole is None else inv.apply(b.pole)
         res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole)
-        if warm is not None and not res.reached:
+        if warm is not None and not (res.reached and is_explained(res, warm, local, b.tolerance)):
             cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole)
-            if cold.error < res.error:
-                res = cold
+            res = nearest_candidate([res, cold], warm, local, b.tolerance)
         return self._fit_chain(b, res, target, carrier)
 
     def _fit_chain(self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor) -> ChainPose:

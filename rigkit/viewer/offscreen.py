@@ -21,7 +21,7 @@ from rigkit.errors import InputError, ViewerError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.images import encode_png
 from rigkit.viewer.camera import OrbitCamera
-from rigkit.viewer.display import init_gl
+from rigkit.viewer.display import gl_advice, init_gl
 
 
 @dataclass
@@ -199,7 +199,7 @@ class Renderer:
         self, first: Snapshot, size: tuple[int, int] = (1280, 720), *, grid: bool | None = None, samples: int = 4
     ) -> None:
         self.width, self.height = size
-        init_gl()
+        headless = init_gl()
         try:
             import pyglet
             from pyglet import gl
@@ -209,8 +209,7 @@ class Renderer:
             self._window: Any = pyglet.window.Window(16, 16, visible=False)
         except Exception as exc:  # pyglet raises platform-specific types here
             raise ViewerError(
-                f"no OpenGL context for offscreen rendering ({type(exc).__name__}: {exc}); "
-                "install Mesa (libegl1, libgl1-mesa-dri) or run under Xvfb"
+                f"no OpenGL context for offscreen rendering ({type(exc).__name__}: {exc}); {gl_advice(headless)}"
             ) from exc
         self._gl, self._scene_module = gl, _scene
         self._window.switch_to()
