@@ -33,9 +33,10 @@ Fast path (the default for :meth:`SplinePathDeformer.pose`). A vertex's motor de
 on its scalar λ, so D is tabulated as 3×4 matrices on a grid of λ and each vertex is moved
 by the linear interpolation between the two nodes of its cell:
 p̂ = [(1 − τ) M_g + τ M_{g+1}] x̂ with x̂ = (x, 1), τ the vertex's position in its cell.
-Per frame that is one or two exps per grid node and one 3×8 gather-and-contract per vertex
-(``[M_g | M_{g+1} − M_g] · (x, 1, τx, τ)``, the 8-vector precomputed at bind). At rest the
-table is the identity, so the rest pose stays exact; a global motion gives a constant table.
+Per frame that is one or two exps per grid node (with the table's error bound, one compiled
+pass) and, per vertex, p = M_g x̂ + τ (M_{g+1} − M_g) x̂ from the table row of its cell (a
+compiled loop; the rotated rest normals come from the same rows). At rest the table is the
+identity, so the rest pose stays exact; a global motion gives a constant table.
 
 Accuracy. Interpolating the matrix is interpolating the vertex's trajectory
 p(λ) = M(λ) x̂ linearly, so on a cell of width h the error is at most h²/8 · max |p''(λ)|
@@ -303,6 +304,10 @@ class SplinePathDeformer:
         self._last_bound = 0.0
         self._cache: tuple[bytes, int, float, np.ndarray | None] | None = None
         self._build_grid(max(int(cells), 1))
+        # compile (or load from numba's cache) the per-frame kernels now, not in the first
+        # interactive frame: the rest table, and the deform loop on one vertex
+        table = self._table_bound(self._matrices(rest[0], np.zeros((k, 6))))[0]
+        self._run(table, points=True, normals=self._rest_normals is not None, rows=1)
 
     @classmethod
     def bind(
@@ -639,13 +644,18 @@ class SplinePathDeformer:
             return self._exact(root, logs, normals=False)
         return self._run(table, points=True, normals=False)[0]
 
-    def _run(self, table: np.ndarray, *, points: bool, normals: bool) -> tuple[np.ndarray, np.ndarray]:
-        """The compiled per-vertex pass over the table: (positions, unit normals), either (0, 3)."""
-        n = len(self._cell)
+    def _run(
+        self, table: np.ndarray, *, points: bool, normals: bool, rows: int | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The compiled per-vertex pass over the table (all vertices, or the first ``rows``).
+
+        Returns (positions, unit normals), either of shape (0, 3) when not asked for.
+        """
+        n = len(self._cell) if rows is None else min(rows, len(self._cell))
         out_p = np.empty((n, 3)) if points else _NONE
         out_n = np.empty((n, 3)) if normals else _NONE
-        nrm = _NONE if self._rest_normals is None or not normals else self._rest_normals
-        _deform(table, self._cell, self._tau, self._points, nrm, out_p, out_n)
+        nrm = _NONE if self._rest_normals is None or not normals else self._rest_normals[:n]
+        _deform(table, self._cell[:n], self._tau[:n], self._points[:n], nrm, out_p, out_n)
         return out_p, out_n
 
     def pose_and_normals(

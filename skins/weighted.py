@@ -18,7 +18,7 @@ motor that turned more than half a turn from its rest pose blends the short way 
 
 Weights may be dense ``(V, K)``, a SciPy sparse matrix, or truncated to the ``k`` largest
 (in magnitude) per vertex and renormalized, which is what a glTF skin (k = 4) can hold
-(over K ≤ 32 motors it is blended as the same dense product, so it is not faster).
+(its k slots per vertex are blended instead of all K).
 Truncation changes the deformation; `WeightedDeformer.dropped_weight` and
 `WeightedDeformer.truncation_error` report by how much.
 
@@ -299,8 +299,9 @@ class WeightedDeformer:
         (:func:`rigkit.geometry.mesh.vertex_normals`) instead; this is exact for the posed
         surface, while rotating rest normals ignores the local stretch of the deformation.
     dtype : numpy dtype, optional
-        Precision of :meth:`pose` (float64, or float32 for display-rate skinning: about 2×
-        faster, errors around 1e-7 of the mesh size). Everything else stays float64.
+        Precision of the rest points, weights and outputs of :meth:`pose` (float64, or float32
+        for display-rate skinning: half the memory traffic, errors around 1e-7 of the mesh
+        size); the blend and the motion are computed in float64 either way.
 
     Examples
     --------
@@ -374,6 +375,13 @@ class WeightedDeformer:
             if nrm.shape != p.shape or not np.all(np.isfinite(nrm)):
                 raise MeshError(f"rest_normals: expected finite values of shape {p.shape}, got shape {nrm.shape}")
             self._rest_normals = np.ascontiguousarray(nrm, dtype=dt)
+        # compile (or load from numba's cache) the per-frame loop now, on one vertex, not in
+        # the first interactive frame: a fresh process would stall it by ~1 s (cache) or many
+        # seconds (first compile)
+        zero = np.zeros((n_motors, 6))
+        self._run(zero, rows=1)
+        if self._rest_normals is not None:
+            self._run(zero, normals=True, rows=1)
 
     @classmethod
     def bind(
@@ -601,22 +609,29 @@ class WeightedDeformer:
         *,
         truncated: bool = True,
         dtype: np.dtype | None = None,
+        rows: int | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The compiled blend-exp-apply over all vertices: (positions, unit normals), either (0, 3)."""
+        """The compiled blend-exp-apply over all vertices (or the first ``rows``).
+
+        Returns (positions, unit normals), either of shape (0, 3) when not asked for.
+        """
         dt = self._dtype if dtype is None else dtype
         if self._compact is None or not truncated:
             joints, vals = self._full_slots if dt == np.float64 else self._slots
         else:
             joints, vals = self._slots if dt == self._dtype else (self._slots[0], self._compact[1])
         src = self._pts if dt == self._dtype else self._rest_points
-        n = self._rest_points.shape[0]
+        n = self._rest_points.shape[0] if rows is None else min(rows, self._rest_points.shape[0])
         out_p = np.empty((n, 3), dt) if points else _NONE
         out_n = np.empty((n, 3), dt) if normals else _NONE
         nrm = _NONE
         if normals:
             if self._rest_normals is None:
                 raise InputError("pose_normals: bind with rest_normals or faces to get normals")
-            nrm = self._rest_normals
+            nrm = self._rest_normals[:n]
+        if rows is not None:
+            joints = joints[:n] if joints.shape[0] else joints
+            vals, src = vals[:n], src[:n]
         blend_exp_apply(joints, vals, np.ascontiguousarray(L), src, nrm, out_p, out_n)
         return out_p, out_n
 
