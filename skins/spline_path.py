@@ -284,8 +284,10 @@ class SplinePathDeformer:
         # faces / rest normals are validated by the weighted deformer; kept here for normals
         self._weighted = WeightedDeformer.bind(p, basis(lam), rest, faces=faces, rest_normals=rest_normals)
         self._faces = None if faces is None else np.asarray(faces)
-        self._rest_normals = None if rest_normals is None else np.ascontiguousarray(rest_normals, np.float64)
-        self._points = np.ascontiguousarray(self._weighted.rest_points)
+        # private writable C-ordered copies: one array type for the compiled loops (see
+        # skins.weighted)
+        self._rest_normals = None if rest_normals is None else np.array(rest_normals, np.float64, order="C")
+        self._points = np.array(self._weighted.rest_points, order="C")
         if mode == "path":
             # S⁰(λ_i)⁻¹ per vertex: the paper's binding p' = S̃⁰ p S⁰
             self._rest_root_inv = rest[0].inv()
@@ -784,9 +786,9 @@ class SplinePathDeformer:
         src = np.ascontiguousarray(src)
         dense = np.empty((0, w.shape[1]), np.int32)
         if normals:
-            blend_exp_apply(dense, w, np.ascontiguousarray(logs), _NONE, src, _NONE, out)
+            blend_exp_apply(dense, w, np.array(logs, np.float64, order="C"), _NONE, src, _NONE, out)
         else:
-            blend_exp_apply(dense, w, np.ascontiguousarray(logs), src, _NONE, out, _NONE)
+            blend_exp_apply(dense, w, np.array(logs, np.float64, order="C"), src, _NONE, out, _NONE)
         if self._mode == "keys":
             return out
         return root.apply_vector(out) if normals else root.apply(out)
@@ -839,7 +841,7 @@ class SplinePathDeformer:
         """D(λ_g) as 3×4 matrices (G, 3, 4)."""
         root_m = np.ascontiguousarray(root.as_matrix()[:3])
         return _node_matrices(
-            np.ascontiguousarray(self._node_weights), np.ascontiguousarray(logs), root_m, self._node_rest_inv
+            np.ascontiguousarray(self._node_weights), np.array(logs, np.float64, order="C"), root_m, self._node_rest_inv
         )
 
     def _table_bound(self, mats: np.ndarray) -> tuple[np.ndarray, float]:

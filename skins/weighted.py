@@ -335,13 +335,18 @@ class WeightedDeformer:
         self._dtype = dt
         self._rest_points = p
         p.setflags(write=False)
-        self._pts = np.ascontiguousarray(p, dtype=dt)
+        # The compiled loop's inputs are private, writable, C-ordered copies: numba compiles
+        # (and caches) one machine-code version per array type, and a read-only or strided
+        # array would be another type, compiled afresh in the middle of a frame.
+        self._pts = np.array(p, dtype=dt, order="C")
         self._rest_inv = rest.inv()
         self._rest_motors = rest
         self._n_motors = n_motors
         self._k = None
         self._compact = None
         self._dropped = np.zeros(p.shape[0])
+        if not sp.issparse(w):
+            w = np.array(w, dtype=np.float64, order="C")  # the master, writable (see _pts)
         self._weights = w
         # in float64 the dense master is the compiled loop's input too: no second copy
         self._full_slots = _slots(w, np.dtype(np.float64))
@@ -374,7 +379,7 @@ class WeightedDeformer:
             nrm = np.asarray(rest_normals, dtype=np.float64)
             if nrm.shape != p.shape or not np.all(np.isfinite(nrm)):
                 raise MeshError(f"rest_normals: expected finite values of shape {p.shape}, got shape {nrm.shape}")
-            self._rest_normals = np.ascontiguousarray(nrm, dtype=dt)
+            self._rest_normals = np.array(nrm, dtype=dt, order="C")
         # compile (or load from numba's cache) the per-frame loop now, on one vertex, not in
         # the first interactive frame: a fresh process would stall it by ~1 s (cache) or many
         # seconds (first compile)
@@ -632,7 +637,7 @@ class WeightedDeformer:
         if rows is not None:
             joints = joints[:n] if joints.shape[0] else joints
             vals, src = vals[:n], src[:n]
-        blend_exp_apply(joints, vals, np.ascontiguousarray(L), src, nrm, out_p, out_n)
+        blend_exp_apply(joints, vals, np.array(L, dtype=np.float64, order="C"), src, nrm, out_p, out_n)
         return out_p, out_n
 
     def blended_logs(self, motors: MotorLike) -> np.ndarray:
