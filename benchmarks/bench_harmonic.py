@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import scipy.sparse as sp
 
-from benchmarks._util import best_interleaved, best_time, record
+from benchmarks._util import best_interleaved, record
 
 
 def _problem(subdivisions: int):
@@ -182,26 +182,28 @@ def run(quick: bool) -> list[dict]:
             )
         )
 
-        t_mv = best_time(lambda: harmonic_weights(v, f, handles), repeat=1 if quick else 2)
+        t_mv, t_ref_mv = best_interleaved(lambda: harmonic_weights(v, f, handles), ref, 1 if quick else 2)
         records.append(
             record(
                 f"harmonic first solve mean-value, {n} vertices, 2 cols",
                 t_mv,
                 "s",
                 reference="igl.harmonic k=1 (cotangent)",
-                reference_value=t_ref,
+                reference_value=t_ref_mv,
                 backend=backend,
             )
         )
         if backend != "scipy":
-            t_sp = best_time(lambda: harmonic_weights(v, f, handles, weighting="cotangent", backend="scipy"), repeat=1)
+            t_sp, t_ref_sp = best_interleaved(
+                lambda: harmonic_weights(v, f, handles, weighting="cotangent", backend="scipy"), ref, 1
+            )
             records.append(
                 record(
                     f"harmonic first solve cotangent scipy fallback, {n} vertices",
                     t_sp,
                     "s",
                     reference="igl.harmonic k=1",
-                    reference_value=t_ref,
+                    reference_value=t_ref_sp,
                     backend="scipy",
                 )
             )
