@@ -13,9 +13,10 @@
   per-slab matmul went to multithreaded OpenBLAS and was 27× slower). On a machine loaded by
   other processes the wall ratio also measures that load; the thread CPU ratio does not.
 - First-run compile time and cached start-up of the per-frame kernels (weighted blend-exp-apply,
-  spline-path table and deform): the first frame of a small harmonic skin and spline path in
-  a child process with an empty numba cache folder, then in a second child with the cache
-  filled (the next frame's time beside it).
+  spline-path table and deform), which the deformers compile or load when bound: binding a
+  small harmonic skin and spline path in a child process with an empty numba cache folder,
+  then in a second child with the cache filled, less a second bind in the same process (the
+  first frame's time beside it).
 - Cage harmonic coordinates for a 290-vertex cage at resolution 48: precomputation time and
   peak memory, measured in a child process (tracemalloc peak of numpy and Python buffers;
   the sparse Cholesky factor lives in C memory and is not included).
@@ -86,16 +87,19 @@ from skins.spline_path import SplinePathDeformer
 v, f = tube(12, 8, radius=1.0, height=4.0)
 rest = Motor.from_translation([[0, 0, 0], [0, 0, 4.0]])
 posed = Motor.from_rotvec([[0, 0, 0], [0.3, 0, 0]]) * rest
-skin = HarmonicSkin(v, f, [np.arange(8), np.arange(88, 96)])
-sp = SplinePathDeformer(v, v[:, 2] / 4.0, rest, rest_normals=np.tile([1.0, 0, 0], (len(v), 1)), mode="path")
-def frame():
+def bind_and_frame():
+    # the deformers compile or load their kernels when bound (not in the first frame)
     t = time.perf_counter()
+    skin = HarmonicSkin(v, f, [np.arange(8), np.arange(88, 96)])
+    sp = SplinePathDeformer(v, v[:, 2] / 4.0, rest, rest_normals=np.tile([1.0, 0, 0], (len(v), 1)), mode="path")
+    t_bind = time.perf_counter() - t
     skin.pose(posed)
     sp.pose_and_normals(posed)
     sp.pose(posed, exact=True)
-    return time.perf_counter() - t
-first = frame()
-print(json.dumps(dict(first=first, again=frame())))
+    return t_bind, time.perf_counter() - t - t_bind
+first = bind_and_frame()
+again = bind_and_frame()
+print(json.dumps(dict(bind=first[0], frame=first[1], bind_again=again[0], frame_again=again[1])))
 """
 
 
@@ -217,11 +221,23 @@ def run(quick: bool) -> list[dict]:
         )
     )
     first, cached = _startup()
-    # a small mesh: the first frame's time is the kernels' compile (or cache load), not the work
-    out.append(record("per-frame kernels: first frame, empty numba cache (compile)", first["first"], "s"))
+    # a small mesh: binding's time beyond a second bind in the same process is the kernels'
+    # compile (or cache load); the first frame after it shows no compile left
     out.append(
         record(
-            "per-frame kernels: first frame, cache filled (load)", cached["first"], "s", next_frame_s=cached["again"]
+            "per-frame kernels: compile at first bind, empty numba cache",
+            first["bind"] - first["bind_again"],
+            "s",
+            first_frame_s=first["frame"],
+        )
+    )
+    out.append(
+        record(
+            "per-frame kernels: load at first bind, cache filled",
+            cached["bind"] - cached["bind_again"],
+            "s",
+            first_frame_s=cached["frame"],
+            next_frame_s=cached["frame_again"],
         )
     )
     cage = _cage_child(12 if quick else 48)
