@@ -338,6 +338,8 @@ _POLY_X2 = (np.pi / 2) ** 2
 # Taylor coefficients, highest first: sin h / h = Σ (−1)ⁿ u^n/(2n+1)!, cos h = Σ (−1)ⁿ u^n/(2n)!
 _S0, _S1, _S2, _S3, _S4, _S5, _S6, _S7, _S8 = ((-1) ** n / math.factorial(2 * n + 1) for n in range(8, -1, -1))
 _C0, _C1, _C2, _C3, _C4, _C5, _C6, _C7, _C8 = ((-1) ** n / math.factorial(2 * n) for n in range(8, -1, -1))
+# (1 − sinc θ)/θ² = Σ_{n≥1} (−1)^(n+1) θ^(2n−2)/(2n+1)!, lowest first (remainder < 1e-18 at θ = π/2)
+_P1, _P2, _P3, _P4, _P5, _P6, _P7, _P8, _P9, _P10 = ((-1) ** (n + 1) / math.factorial(2 * n + 1) for n in range(1, 11))
 
 
 @kernel
@@ -364,14 +366,27 @@ def exp_rigid(b0: float, b1: float, b2: float, b3: float, b4: float, b5: float) 
     if x2 <= _POLY_X2:
         # θ ≤ π/2 (every principal log, and any convex blend of them): Taylor polynomials of
         # sin h / h and cos h in h² = θ²/4 ≤ 0.62, truncated below 1e-18, then the double
-        # angle. No transcendental call (libm's tan costs 20 ns, the whole blend of 8 less).
+        # angle. No transcendental call (libm's tan costs 20 ns, the whole blend of 8 less) and
+        # no division.
         u = 0.25 * x2
         sh = _S8 + u * (_S7 + u * (_S6 + u * (_S5 + u * (_S4 + u * (_S3 + u * (_S2 + u * (_S1 + u * _S0)))))))
         ch = _C8 + u * (_C7 + u * (_C6 + u * (_C5 + u * (_C4 + u * (_C3 + u * (_C2 + u * (_C1 + u * _C0)))))))
         sinc = sh * ch
         cs = (1.0 - 2.0 * (sh * sh) * u) * sinc
         g = sinc * sinc
-        f = (1.0 - cs) / (x2 + _TINY2)
+        # F = (1 − c_s)/θ² = (1 − sinc θ)/θ² + sinc θ (1 − cos θ)/θ², the first a series in
+        # θ², the second sinc θ (sin h / h)² / 2: no division, and no eps/θ² error at small θ
+        p = _P10
+        p = _P9 + x2 * p
+        p = _P8 + x2 * p
+        p = _P7 + x2 * p
+        p = _P6 + x2 * p
+        p = _P5 + x2 * p
+        p = _P4 + x2 * p
+        p = _P3 + x2 * p
+        p = _P2 + x2 * p
+        p = _P1 + x2 * p
+        f = p + 0.5 * sinc * (sh * sh)
     elif x2 <= _HUGE2:
         # tan of the half angle: one transcendental call for cos θ and sinc θ
         q = x2 + _TINY2
