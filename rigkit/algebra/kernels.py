@@ -18,12 +18,14 @@ operations on a million rows are memory-bound, on 16k rows they are not.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 
 from rigkit.algebra.rigid import rigid_matrix
+from rigkit.jit import kernel
 
 CHUNK = 16384
 
@@ -103,16 +105,30 @@ def product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     >>> np.allclose(product(a[None], b[None])[0], (Motor(a) * Motor(b)).as_array())
     True
     """
-    n = a.shape[0]
+    return _product(a, b)
+
+
+@kernel
+def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    # dual-quaternion product per row; a row count of 1 broadcasts against the other
+    n = max(a.shape[0], b.shape[0])
     out = np.empty((n, 8))
-    for sl in _chunks(n):
-        qa = _quats(a[sl])
-        qb = _quats(b[sl])
-        ra, da, rb, db = qa[:4], qa[4:], qb[:4], qb[4:]
-        r = _qmul(*ra, *rb)
-        d1 = _qmul(*ra, *db)
-        d2 = _qmul(*da, *rb)
-        _store(out[sl], *r, *(x + y for x, y in zip(d1, d2, strict=True)))
+    for i in range(n):
+        ia = i if a.shape[0] > 1 else 0
+        ib = i if b.shape[0] > 1 else 0
+        aw, ax, ay, az = a[ia, S], -a[ia, E23], -a[ia, E31], -a[ia, E12]
+        bw, bx, by, bz = b[ib, S], -b[ib, E23], -b[ib, E31], -b[ib, E12]
+        pw, px, py, pz = a[ia, E123I], a[ia, E1I], a[ia, E2I], a[ia, E3I]
+        qw, qx, qy, qz = b[ib, E123I], b[ib, E1I], b[ib, E2I], b[ib, E3I]
+        # r = ra rb; d = ra db + da rb (the same sums as _qmul)
+        out[i, S] = aw * bw - ax * bx - ay * by - az * bz
+        out[i, E23] = -(aw * bx + ax * bw + ay * bz - az * by)
+        out[i, E31] = -(aw * by - ax * bz + ay * bw + az * bx)
+        out[i, E12] = -(aw * bz + ax * by - ay * bx + az * bw)
+        out[i, E123I] = (aw * qw - ax * qx - ay * qy - az * qz) + (pw * bw - px * bx - py * by - pz * bz)
+        out[i, E1I] = (aw * qx + ax * qw + ay * qz - az * qy) + (pw * bx + px * bw + py * bz - pz * by)
+        out[i, E2I] = (aw * qy - ax * qz + ay * qw + az * qx) + (pw * by - px * bz + py * bw + pz * bx)
+        out[i, E3I] = (aw * qz + ax * qy - ay * qx + az * qw) + (pw * bz + px * by - py * bx + pz * bw)
     return out
 
 
@@ -166,24 +182,6 @@ def normalize(c: np.ndarray) -> np.ndarray:
     out = np.empty_like(c)
     _store(out, *r, *d)
     return out
-
-
-def _sinc(x: np.ndarray) -> np.ndarray:
-    # sin x / x directly: np.sinc(x / π) rounds x / π first, an absolute error of ~eps·x in the
-    # angle (5e-5 rad at x = 5e11, enough to denormalize the rotor)
-    with np.errstate(invalid="ignore"):
-        s = np.sin(x) / x
-    return np.where(x == 0.0, 1.0, s)
-
-
-def _cos_minus_sinc_over_sq(x: np.ndarray) -> np.ndarray:
-    """(cos x − sin x / x) / x², with its Taylor polynomial where the difference cancels."""
-    small = x < 0.02
-    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        x2 = x * x  # inf for θ ≳ 1e154, where the quotient is 0
-        direct = (np.cos(x) - _sinc(x)) / x2
-        series = -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
-    return np.where(small, series, direct)
 
 
 # |ω| from which `exp` switches to the unit-axis form (`_exp_huge`): below it neither θ² nor
@@ -244,37 +242,60 @@ def exp(bivectors: np.ndarray) -> np.ndarray:
     >>> exp(np.array([[0.0, 0, 0, -0.5, 0, 0]])).tolist()
     [[1.0, 0.0, 0.0, 0.0, -0.5, 0.0, 0.0, -0.0]]
     """
-    n = bivectors.shape[0]
-    out = np.empty((n, 8))
-    for sl in _chunks(n):
-        b = bivectors[sl]
-        wx, wy, wz = -b[:, 2], -b[:, 1], -b[:, 0]
-        vx, vy, vz = b[:, 3], b[:, 4], b[:, 5]
-        # rows with |ω| ≥ 1e150 overflow here and are redone below
-        with np.errstate(over="ignore", invalid="ignore"):
-            theta = np.sqrt(wx * wx + wy * wy + wz * wz)
-            sc = _sinc(theta)
-            c2 = _cos_minus_sinc_over_sq(theta)
-            # sinc θ (ω·v) and c2 (ω·v) as dot products of v with the bounded sinc θ ω and c2 ω:
-            # ω·v itself overflows for |ω||v| ≳ 1e308
-            rx, ry, rz = sc * wx, sc * wy, sc * wz
-            pc2 = (c2 * wx) * vx + (c2 * wy) * vy + (c2 * wz) * vz
-            o = out[sl]
-            _store(
-                o,
-                np.cos(theta),
-                rx,
-                ry,
-                rz,
-                -(rx * vx + ry * vy + rz * vz),
-                sc * vx + pc2 * wx,
-                sc * vy + pc2 * wy,
-                sc * vz + pc2 * wz,
-            )
-        huge = ~(theta < _HUGE_THETA)
-        if huge.any():
-            o[huge] = _exp_huge(b[huge])
+    out, huge = _exp(bivectors)
+    if huge:
+        b = bivectors
+        with np.errstate(over="ignore", invalid="ignore"):  # the rows that overflow are the huge ones
+            theta = np.sqrt(b[:, 0] ** 2 + b[:, 1] ** 2 + b[:, 2] ** 2)
+        rows = ~(theta < _HUGE_THETA)
+        out[rows] = _exp_huge(b[rows])
     return out
+
+
+@kernel
+def _sinc1(x: float) -> float:
+    # sin x / x directly: np.sinc(x / π) rounds x / π first, an absolute error of ~eps·x in the
+    # angle (5e-5 rad at x = 5e11, enough to denormalize the rotor)
+    return 1.0 if x == 0.0 else math.sin(x) / x
+
+
+@kernel
+def _c2(x: float) -> float:
+    # (cos x − sin x / x) / x², the Taylor polynomial where the difference cancels
+    x2 = x * x
+    if x < 0.02:
+        return -1.0 / 3.0 + x2 * (1.0 / 30.0 - x2 * (1.0 / 840.0))
+    return (math.cos(x) - _sinc1(x)) / x2
+
+
+@kernel
+def _exp(b: np.ndarray) -> tuple[np.ndarray, bool]:
+    # the formulas of `exp` row by row; rows with |ω| ≥ 1e150 (or NaN) are flagged for
+    # _exp_huge, as their products overflow here
+    n = b.shape[0]
+    out = np.empty((n, 8))
+    huge = False
+    for i in range(n):
+        wx, wy, wz = -b[i, 2], -b[i, 1], -b[i, 0]
+        vx, vy, vz = b[i, 3], b[i, 4], b[i, 5]
+        theta = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if not theta < _HUGE_THETA:
+            huge = True
+        sc = _sinc1(theta)
+        c2 = _c2(theta)
+        # sinc θ (ω·v) and c2 (ω·v) as dot products of v with the bounded sinc θ ω and c2 ω:
+        # ω·v itself overflows for |ω||v| ≳ 1e308
+        rx, ry, rz = sc * wx, sc * wy, sc * wz
+        pc2 = (c2 * wx) * vx + (c2 * wy) * vy + (c2 * wz) * vz
+        out[i, S] = math.cos(theta)
+        out[i, E23] = -rx
+        out[i, E31] = -ry
+        out[i, E12] = -rz
+        out[i, E123I] = -(rx * vx + ry * vy + rz * vz)
+        out[i, E1I] = sc * vx + pc2 * wx
+        out[i, E2I] = sc * vy + pc2 * wy
+        out[i, E3I] = sc * vz + pc2 * wz
+    return out, huge
 
 
 def log(c: np.ndarray) -> np.ndarray:
@@ -301,45 +322,30 @@ def log(c: np.ndarray) -> np.ndarray:
     >>> np.allclose(log(exp(b)), b)
     True
     """
+    return _log(c)
+
+
+@kernel
+def _log(c: np.ndarray) -> np.ndarray:
+    # the formulas of `log`, row by row
     n = c.shape[0]
     out = np.empty((n, 6))
-    for sl in _chunks(n):
-        rw, rx, ry, rz, dw, dx, dy, dz = _quats(c[sl])
-        sign = np.where(rw < 0.0, -1.0, 1.0)
-        rw, rx, ry, rz = rw * sign, rx * sign, ry * sign, rz * sign
-        dw, dx, dy, dz = dw * sign, dx * sign, dy * sign, dz * sign
-        s = np.sqrt(rx * rx + ry * ry + rz * rz)
-        theta = np.arctan2(s, rw)
-        inv_sc = 1.0 / _sinc(theta)
+    for i in range(n):
+        sign = -1.0 if c[i, S] < 0.0 else 1.0
+        rw, rx, ry, rz = sign * c[i, S], -sign * c[i, E23], -sign * c[i, E31], -sign * c[i, E12]
+        dw, dx, dy, dz = sign * c[i, E123I], sign * c[i, E1I], sign * c[i, E2I], sign * c[i, E3I]
+        s = math.sqrt(rx * rx + ry * ry + rz * rz)
+        theta = math.atan2(s, rw)
+        inv_sc = 1.0 / _sinc1(theta)
         wx, wy, wz = rx * inv_sc, ry * inv_sc, rz * inv_sc
-        c2 = _cos_minus_sinc_over_sq(theta)
-        p = -dw * inv_sc
-        pc2 = p * c2
-        o = out[sl]
-        o[:, 0] = -wz
-        o[:, 1] = -wy
-        o[:, 2] = -wx
-        o[:, 3] = (dx - pc2 * wx) * inv_sc
-        o[:, 4] = (dy - pc2 * wy) * inv_sc
-        o[:, 5] = (dz - pc2 * wz) * inv_sc
+        pc2 = (-dw * inv_sc) * _c2(theta)
+        out[i, 0] = -wz
+        out[i, 1] = -wy
+        out[i, 2] = -wx
+        out[i, 3] = (dx - pc2 * wx) * inv_sc
+        out[i, 4] = (dy - pc2 * wy) * inv_sc
+        out[i, 5] = (dz - pc2 * wz) * inv_sc
     return out
-
-
-def _rotate(
-    rw: np.ndarray, rx: np.ndarray, ry: np.ndarray, rz: np.ndarray, px: np.ndarray, py: np.ndarray, pz: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    # v' = v + 2 w (u × v) + 2 u × (u × v), u = (rx, ry, rz): a unit quaternion's rotation.
-    cx = ry * pz - rz * py
-    cy = rz * px - rx * pz
-    cz = rx * py - ry * px
-    ex = ry * cz - rz * cy
-    ey = rz * cx - rx * cz
-    ez = rx * cy - ry * cx
-    return (
-        px + 2.0 * (rw * cx + ex),
-        py + 2.0 * (rw * cy + ey),
-        pz + 2.0 * (rw * cz + ez),
-    )
 
 
 def _translation(
@@ -409,19 +415,39 @@ def apply(c: np.ndarray, points: np.ndarray, *, rotate_only: bool = False) -> np
     >>> apply(m, np.zeros((1, 3))).tolist(), apply(m, np.ones((1, 3)), rotate_only=True).tolist()
     ([[1.0, 0.0, 0.0]], [[1.0, 1.0, 1.0]])
     """
-    n = points.shape[0]
+    return _apply(c, points, rotate_only)
+
+
+@kernel
+def _apply(c: np.ndarray, points: np.ndarray, rotate_only: bool) -> np.ndarray:
+    # one pass over the rows, in registers (v' = v + 2 w (u × v) + 2 u × (u × v) for the rotor
+    # u = (rx, ry, rz), then the translation of _translation); a row
+    # count of 1 (one motor, or one point) broadcasts against the other
+    n = max(c.shape[0], points.shape[0])
     out = np.empty((n, 3))
-    for sl in _chunks(n):
-        q = _quats(c[sl])
-        p = points[sl]
-        x, y, z = _rotate(q[0], q[1], q[2], q[3], p[:, 0], p[:, 1], p[:, 2])
+    one = c.shape[0] == 1
+    rw, rx, ry, rz = c[0, S], -c[0, E23], -c[0, E31], -c[0, E12]
+    dw, dx, dy, dz = c[0, E123I], c[0, E1I], c[0, E2I], c[0, E3I]
+    for i in range(n):
+        if not one:
+            rw, rx, ry, rz = c[i, S], -c[i, E23], -c[i, E31], -c[i, E12]
+            dw, dx, dy, dz = c[i, E123I], c[i, E1I], c[i, E2I], c[i, E3I]
+        j = i if points.shape[0] > 1 else 0
+        px, py, pz = points[j, 0], points[j, 1], points[j, 2]
+        cx = ry * pz - rz * py
+        cy = rz * px - rx * pz
+        cz = rx * py - ry * px
+        ex = ry * cz - rz * cy
+        ey = rz * cx - rx * cz
+        ez = rx * cy - ry * cx
+        x = px + 2.0 * (rw * cx + ex)
+        y = py + 2.0 * (rw * cy + ey)
+        z = pz + 2.0 * (rw * cz + ez)
         if not rotate_only:
-            tx, ty, tz = _translation(*q)
-            x += tx
-            y += ty
-            z += tz
-        o = out[sl]
-        o[:, 0], o[:, 1], o[:, 2] = x, y, z
+            x += -2.0 * (rw * dx - dw * rx + ry * dz - rz * dy)
+            y += -2.0 * (rw * dy - dw * ry + rz * dx - rx * dz)
+            z += -2.0 * (rw * dz - dw * rz + rx * dy - ry * dx)
+        out[i, 0], out[i, 1], out[i, 2] = x, y, z
     return out
 
 
@@ -556,3 +582,90 @@ def dual_part(c: np.ndarray) -> np.ndarray:
     [[7.0, 4.0, 5.0, 6.0]]
     """
     return np.stack([c[:, E123I], c[:, E1I], c[:, E2I], c[:, E3I]], axis=-1)
+
+
+@kernel
+def from_rigid_matrices(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Motors of rigid 4×4 matrices, with the checks :meth:`Motor.from_matrix` makes.
+
+    The rotation's quaternion is scipy's (``Rotation.from_matrix``: Shepperd's choice of
+    the largest of the diagonal and the trace, then normalized); its translation the last
+    column. A matrix whose 3×3 block is not orthogonal to scipy's tolerance (``R Rᵀ`` within
+    1e-12 of I off the diagonal, 1e-12 + 1e-5 on it) is flagged: scipy first takes the
+    nearest rotation (by an SVD), which the caller does for those.
+
+    Parameters
+    ----------
+    m : (n, 4, 4) ndarray
+        Matrices.
+
+    Returns
+    -------
+    motors : (n, 8) ndarray
+        The motors (meaningful for the orthogonal rows).
+    err : (n,) ndarray
+        ``max |RᵀR − I|``.
+    det : (n,) ndarray
+        ``det R``.
+    bottom : (n,) ndarray
+        ``max |last row − (0, 0, 0, 1)|``.
+    orthogonal : (n,) bool ndarray
+        The rows converted here.
+
+    Examples
+    --------
+    >>> m = np.eye(4)[None].copy(); m[0, :3, 3] = [1.0, 2.0, 3.0]
+    >>> c, err, det, bottom, ok = from_rigid_matrices(m)
+    >>> translation(c).tolist(), float(det[0]), bool(ok[0])
+    ([[1.0, 2.0, 3.0]], 1.0, True)
+    """
+    n = m.shape[0]
+    out = np.empty((n, 8))
+    err, det, bottom = np.empty(n), np.empty(n), np.empty(n)
+    ok = np.empty(n, dtype=np.bool_)
+    q = np.empty(4)
+    for a in range(n):
+        e, o = 0.0, True
+        for i in range(3):
+            for j in range(3):
+                g = m[a, 0, i] * m[a, 0, j] + m[a, 1, i] * m[a, 1, j] + m[a, 2, i] * m[a, 2, j]
+                h = m[a, i, 0] * m[a, j, 0] + m[a, i, 1] * m[a, j, 1] + m[a, i, 2] * m[a, j, 2]
+                eye = 1.0 if i == j else 0.0
+                e = max(e, abs(g - eye))
+                if not abs(h - eye) <= 1e-12 + 1e-5 * eye:
+                    o = False
+        err[a] = e
+        ok[a] = o
+        det[a] = (
+            m[a, 0, 0] * (m[a, 1, 1] * m[a, 2, 2] - m[a, 1, 2] * m[a, 2, 1])
+            - m[a, 0, 1] * (m[a, 1, 0] * m[a, 2, 2] - m[a, 1, 2] * m[a, 2, 0])
+            + m[a, 0, 2] * (m[a, 1, 0] * m[a, 2, 1] - m[a, 1, 1] * m[a, 2, 0])
+        )
+        bottom[a] = max(abs(m[a, 3, 0]), abs(m[a, 3, 1]), abs(m[a, 3, 2]), abs(m[a, 3, 3] - 1.0))
+        tr = m[a, 0, 0] + m[a, 1, 1] + m[a, 2, 2]
+        choice, best = 0, m[a, 0, 0]
+        for i in range(1, 3):
+            if m[a, i, i] > best:
+                choice, best = i, m[a, i, i]
+        if tr > best:
+            choice = 3
+        if choice == 3:
+            q[0], q[1], q[2], q[3] = m[a, 2, 1] - m[a, 1, 2], m[a, 0, 2] - m[a, 2, 0], m[a, 1, 0] - m[a, 0, 1], 1.0 + tr
+        else:
+            i = choice
+            j = (i + 1) % 3
+            k = (j + 1) % 3
+            q[i] = 1.0 - tr + 2.0 * m[a, i, i]
+            q[j] = m[a, j, i] + m[a, i, j]
+            q[k] = m[a, k, i] + m[a, i, k]
+            q[3] = m[a, k, j] - m[a, j, k]
+        norm = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+        rx, ry, rz, rw = q[0] / norm, q[1] / norm, q[2] / norm, q[3] / norm
+        tx, ty, tz = m[a, 0, 3], m[a, 1, 3], m[a, 2, 3]
+        # d = −½ (0, t) r (from_quaternion_translation)
+        out[a, S], out[a, E23], out[a, E31], out[a, E12] = rw, -rx, -ry, -rz
+        out[a, E123I] = -0.5 * (-tx * rx - ty * ry - tz * rz)
+        out[a, E1I] = -0.5 * (tx * rw + ty * rz - tz * ry)
+        out[a, E2I] = -0.5 * (-tx * rz + ty * rw + tz * rx)
+        out[a, E3I] = -0.5 * (tx * ry - ty * rx + tz * rw)
+    return out, err, det, bottom, ok

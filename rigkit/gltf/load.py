@@ -47,14 +47,38 @@ __all__ = [
     "DEFAULT_LIMITS",
     "Document",
     "Limits",
+    "Source",
     "character_from_document",
     "load_character",
+    "node_graph",
+    "node_hierarchy",
     "node_matrix",
+    "node_trs",
     "read_document",
     "triangulate",
+    "trs_matrices",
 ]
 
 MAX_NODE_DEPTH = 4096
+
+
+@dataclass(frozen=True, eq=False)
+class Source:
+    """The file a loaded :class:`~rigkit.model.Character` came from (``character.source``).
+
+    An export rewrites this document instead of building a new scene, so everything the
+    file had that rigkit does not touch is kept. ``joint_nodes[j]`` is the node of skeleton
+    joint ``j``; the character's ``PrimitiveRange.mesh/primitive/node`` index the same JSON.
+
+    Examples
+    --------
+    >>> s = Source(Document({"asset": {"version": "2.0"}}, [], "x.gltf", Path("."), 0), ())
+    >>> s.document.path, s.joint_nodes
+    ('x.gltf', ())
+    """
+
+    document: Document
+    joint_nodes: tuple[int, ...]
 
 
 @dataclass(frozen=True)
@@ -172,22 +196,58 @@ def node_matrix(node: dict, where: str, path: str) -> np.ndarray:
     """
     if "matrix" in node:
         return _floats(node["matrix"], 16, f"{where}.matrix", path).reshape(4, 4).T
-    linear = np.eye(3)
-    if "scale" in node:
-        linear = np.diag(_floats(node["scale"], 3, f"{where}.scale", path))
-    if "rotation" in node:
-        q = _floats(node["rotation"], 4, f"{where}.rotation", path)
-        if np.linalg.norm(q) > 0:
-            linear = Rotation.from_quat(q).as_matrix() @ linear
-    t = _floats(node["translation"], 3, f"{where}.translation", path) if "translation" in node else None
-    return rigid_matrix(linear, t)
+    t, q, s = node_trs(node, where, path)
+    return trs_matrices(t, q, s)
 
 
-def _node_graph(doc: Document, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndarray, np.ndarray]:
+def node_trs(node: dict, where: str, path: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A node's translation (3,), rotation (4,) x, y, z, w and scale (3,), glTF's defaults filled in.
+
+    Examples
+    --------
+    >>> t, q, s = node_trs({"scale": [2, 2, 2]}, "nodes[0]", "x.glb")
+    >>> t.tolist(), q.tolist(), s.tolist()
+    ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0], [2.0, 2.0, 2.0])
+    """
+    t = _floats(node["translation"], 3, f"{where}.translation", path) if "translation" in node else np.zeros(3)
+    q = _floats(node["rotation"], 4, f"{where}.rotation", path) if "rotation" in node else np.array([0.0, 0, 0, 1])
+    s = _floats(node["scale"], 3, f"{where}.scale", path) if "scale" in node else np.ones(3)
+    return t, q, s
+
+
+def trs_matrices(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """T · R · S as 4×4 matrices, for one node or a batch ((..., 3), (..., 4), (..., 3)).
+
+    The rotation quaternions (x, y, z, w) are normalized; a zero quaternion counts as no
+    rotation.
+
+    Examples
+    --------
+    >>> m = trs_matrices(np.array([1.0, 2, 3]), np.array([0.0, 0, 1, 0]), np.ones(3))
+    >>> np.round(m @ [1.0, 0.0, 0.0, 1.0], 12).tolist()
+    [0.0, 2.0, 3.0, 1.0]
+    """
+    q = np.asarray(rotation, dtype=np.float64)
+    zero = np.linalg.norm(q, axis=-1) == 0
+    q = np.where(zero[..., None], (0.0, 0.0, 0.0, 1.0), q)
+    r = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*q.shape[:-1], 3, 3)
+    linear = r * np.asarray(scale, dtype=np.float64)[..., None, :]
+    return rigid_matrix(linear, translation)
+
+
+def node_graph(doc: Document, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndarray, np.ndarray]:
     """(N,) parent index per node (−1 for roots) and (N, 4, 4) world matrices; checks the forest.
 
     Iterative, whatever the node order: each node's depth is its parent's plus one, so a
     hierarchy deeper than ``limits.depth`` is refused even when listed parent-first.
+
+    Examples
+    --------
+    >>> doc = Document({"nodes": [{"children": [1], "translation": [1, 0, 0]}, {"translation": [0, 2, 0]}]},
+    ...                [], "x.gltf", Path("."), 0)
+    >>> parent, world = node_graph(doc)
+    >>> parent.tolist(), world[1][:3, 3].tolist()
+    ([-1, 0], [1.0, 2.0, 0.0])
     """
     nodes = doc.items("nodes")
     N = len(nodes)
@@ -237,7 +297,7 @@ def _node_graph(doc: Document, limits: Limits = DEFAULT_LIMITS) -> tuple[np.ndar
 def _nearest_ancestor_in(parent: np.ndarray, marked: set[int]) -> np.ndarray:
     """(N,) each node's nearest proper ancestor in ``marked`` (−1 when none), in one linear pass.
 
-    ``parent`` must be a forest (:func:`_node_graph` checks it); nodes are visited parents
+    ``parent`` must be a forest (:func:`node_graph` checks it); nodes are visited parents
     first, so each one reads its parent's answer instead of walking up the hierarchy.
     """
     n_nodes = len(parent)
@@ -736,6 +796,59 @@ def load_character(path: str | os.PathLike, *, limits: Limits | None = None) -> 
         return character_from_document(read_document(path), limits=limits)
 
 
+def _skins_used(doc: Document, mesh_nodes: list[int]) -> list[int]:
+    """The skins the scene's mesh nodes use, in first-use order (indices checked)."""
+    nodes = doc.items("nodes")
+    used: list[int] = []
+    for n in mesh_nodes:
+        if "skin" in nodes[n]:
+            doc.item("skins", nodes[n]["skin"], f"nodes[{n}].skin")
+            if nodes[n]["skin"] not in used:
+                used.append(nodes[n]["skin"])
+    return used
+
+
+def node_hierarchy(doc: Document, *, limits: Limits | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Each node's parent, and the node of each joint of the character's skeleton.
+
+    The joints are in the order of :attr:`Character.skeleton` as :func:`character_from_document`
+    builds it (the union of the scene's skins, parents first), so a node-space pose (an
+    animation's) can be read out per joint.
+
+    Parameters
+    ----------
+    doc : Document
+        A parsed glTF file.
+    limits : Limits, optional
+        As for :func:`load_character`.
+
+    Returns
+    -------
+    parent : numpy.ndarray
+        (N,) int64, each node's parent node (−1 for a root); the graph is checked to be a forest.
+    joints : numpy.ndarray
+        (J,) int64 node indices, empty when the scene has no skin.
+
+    Examples
+    --------
+    >>> nodes = [{"children": [1]}, {"translation": [0.0, 1.0, 0.0]}, {"mesh": 0, "skin": 0}]
+    >>> gl = {"asset": {"version": "2.0"}, "nodes": nodes, "scenes": [{"nodes": [0, 2]}],
+    ...       "skins": [{"joints": [1, 0]}], "meshes": [{"primitives": []}]}
+    >>> parent, joints = node_hierarchy(Document(gl, [], "x.gltf", Path("."), 0))
+    >>> parent.tolist(), joints.tolist()
+    ([-1, 0, -1], [0, 1])
+    """
+    limits = DEFAULT_LIMITS if limits is None else limits
+    parent, world = node_graph(doc, limits)
+    nodes = doc.items("nodes")
+    used = _skins_used(doc, [n for n in _scene_nodes(doc, parent) if "mesh" in nodes[n]])
+    if not used:
+        return parent, np.zeros(0, dtype=np.int64)
+    _, joint_of_node, _ = _skeleton(doc, used, parent, world, [], limits)
+    order = sorted(joint_of_node, key=joint_of_node.__getitem__)
+    return parent, np.array(order, dtype=np.int64)
+
+
 def character_from_document(doc: Document, *, limits: Limits | None = None) -> Character:
     """The :class:`Character` of an already parsed document (see :func:`load_character`).
 
@@ -767,17 +880,12 @@ def character_from_document(doc: Document, *, limits: Limits | None = None) -> C
     5.0
     """
     limits = DEFAULT_LIMITS if limits is None else limits
-    parent, world = _node_graph(doc, limits)
+    parent, world = node_graph(doc, limits)
     notes: list[str] = []
     order = _scene_nodes(doc, parent)
     nodes = doc.items("nodes")
     mesh_nodes = [n for n in order if "mesh" in nodes[n]]
-    skins_used = []
-    for n in mesh_nodes:
-        if "skin" in nodes[n]:
-            doc.item("skins", nodes[n]["skin"], f"nodes[{n}].skin")
-            if nodes[n]["skin"] not in skins_used:
-                skins_used.append(nodes[n]["skin"])
+    skins_used = _skins_used(doc, mesh_nodes)
     _check_scene_totals(doc, mesh_nodes, limits)
     skeleton, joint_of_node, remap = (
         _skeleton(doc, skins_used, parent, world, notes, limits) if skins_used else (None, {}, {})
@@ -805,7 +913,8 @@ def character_from_document(doc: Document, *, limits: Limits | None = None) -> C
             prims.append(p)
     if not prims:
         raise GLTFError("the scene has no mesh primitives", doc.path)
-    return _merge(doc, prims, skeleton, notes)
+    joint_nodes = tuple(sorted(joint_of_node, key=joint_of_node.__getitem__))
+    return _merge(doc, prims, skeleton, notes, Source(doc, joint_nodes))
 
 
 def _pose_primitive(
@@ -867,7 +976,7 @@ def _pose_primitive(
             p.weights = np.ones((V, 1))
 
 
-def _merge(doc: Document, prims: list[_Prim], skeleton: Skeleton | None, notes: list[str]) -> Character:
+def _merge(doc: Document, prims: list[_Prim], skeleton: Skeleton | None, notes: list[str], source: Source) -> Character:
     mats_used: dict[int, int] = {}
     materials: list[Material] = []
     for p in prims:
@@ -921,6 +1030,7 @@ def _merge(doc: Document, prims: list[_Prim], skeleton: Skeleton | None, notes: 
             weights=np.concatenate(weights) if skeleton is not None else None,
             name=name,
             notes=tuple(notes),
+            source=source,
         )
     except InputError as exc:
         raise GLTFError(str(exc), doc.path) from None

@@ -7,15 +7,18 @@ glTF encodings (:mod:`rigkit.gltf.export`). Both are functions over the rig's pu
 
 from __future__ import annotations
 
+import io
 import os
 import time
+import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from rigkit.algebra import Motor
+from rigkit.atomic import transaction
 from rigkit.errors import RigError
 from rigkit.gltf import ExportReport, export_animation
 from rigkit.rig.track import Track
@@ -152,6 +155,7 @@ def bake(
     >>> bool(frames.errors.max() < 1e-3)
     True
     """
+    rig.reset_deformers()  # the frames depend on the rig and the tracks, not on earlier poses
     if tracks is None:
         chosen = rig.tracks()
     elif isinstance(tracks, Track):
@@ -163,6 +167,8 @@ def bake(
             raise RigError(f"tracks for unknown chain(s) {sorted(unknown)} (chains: {', '.join(rig.chain_names)})")
     fps = rig.spec.fps if fps is None else fps
     duration = rig.spec.duration if duration is None else duration
+    if duration is None:
+        duration = rig.base_duration  # a rig on a clip takes the clip's length (None: the tracks')
     times = frame_times(chosen, fps, duration, max_frames=max_frames)
     F, V, C = len(times), rig.character.n_vertices, len(rig.chain_names)
     need = 2 * F * V * 3 * 8
@@ -172,6 +178,8 @@ def bake(
             f"{max_bytes / 2**30:.1f} GiB; bake fewer frames or raise max_bytes"
         )
     given = {name: chosen[name].at(times) for name in rig.chain_names if name in chosen}
+    # chains with orientation = "track": their tips' world rotations, frame by frame
+    turned = {name: r.matrices(times) for name, r in rig.rotation_tracks().items()}
     targets = np.empty((F, C, 3))
     positions = np.repeat(rig.rest_positions[None], F, axis=0)
     normals = np.repeat(np.asarray(rig.character.normals, dtype=np.float64)[None], F, axis=0)
@@ -180,11 +188,25 @@ def bake(
     carriers = np.empty((F, C, 8))
     J = len(rig.character.skeleton) if rig.character.skeleton is not None else 0
     skeleton = np.empty((F, J, 4, 4)) if J else None
+    # On a base clip the rig file's offset targets are offsets from the effector in the clip
+    # at that time, not from the rest effector their tracks were resolved with.
+    offsets = [
+        i for i, c in enumerate(rig.spec.chains) if tracks is None and (c.track is None or c.track.space == "offset")
+    ]
+    rest_effectors = np.array([b.rest_effector for b in rig.bindings])
     warm: Pose | None = None
     t0 = time.perf_counter()
     for f in range(F):
         frame_targets = [given[name][f] if name in given else None for name in rig.chain_names]
-        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]))
+        base = rig.base_pose(times[f])
+        if base is not None and offsets:
+            shift = rig.base_effectors(base) - rest_effectors
+            for i in offsets:
+                target = frame_targets[i]
+                if target is not None:
+                    frame_targets[i] = target + shift[i]
+        turns = [turned[name][f] if name in turned else None for name in rig.chain_names] if turned else None
+        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]), base=base, rotations=turns)
         for c, cp in enumerate(warm.chains):
             targets[f, c] = cp.target
             errors[f, c] = cp.error
@@ -267,6 +289,23 @@ def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
     return Motor(np.concatenate(motions, axis=1)), np.concatenate(weights, axis=1)
 
 
+def default_encoding(rig: Rig) -> str:
+    """The encoding ``"auto"`` stands for: ``skin`` for a skinned character loaded from a file, else ``morph``.
+
+    ``skin`` then animates the file's own skeleton; a character built in code has no file
+    to keep, and its exact ``morph`` encoding stays the default.
+
+    Examples
+    --------
+    >>> from rigkit.rig import Rig, RigSpec
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> default_encoding(Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)))
+    'morph'
+    """
+    c = rig.character
+    return "skin" if c.skeleton is not None and c.source is not None else "morph"
+
+
 def export(
     rig: Rig,
     path: str | os.PathLike,
@@ -275,8 +314,18 @@ def export(
     tracks: Track | Mapping[str, Track] | None = None,
     encoding: str | None = None,
     name: str = "rigkit",
+    tolerance: float = 1e-4,
+    max_targets: int = 8,
+    compress: bool = False,
+    quantize: bool = False,
 ) -> ExportReport:
     """Bake (unless ``frames`` are given) and write an animated glTF; returns the export report.
+
+    A character loaded from a file is exported onto its own document: its skeleton, other
+    animations, meshes, materials and textures are kept and the take is added as the
+    animation ``name`` (:mod:`rigkit.gltf.rewrite`). There ``skin`` animates the file's own
+    joints from the posed skeleton, and ``skin+morph`` adds the correctives that make it
+    play the deformer's exact frames.
 
     Parameters
     ----------
@@ -289,9 +338,17 @@ def export(
     tracks : Track or dict of str to Track, optional
         The tracks to bake when no ``frames`` are given.
     encoding : str, optional
-        ``"morph"``, ``"pca"`` or ``"skin"`` (default: the rig file's ``encoding``).
+        ``"morph"``, ``"pca"``, ``"skin"``, ``"skin+morph"`` or ``"auto"``
+        (:func:`default_encoding`); default: the rig file's ``encoding``.
     name : str, optional
-        The glTF scene's name.
+        The new animation's name.
+    tolerance, max_targets : float, int, optional
+        The compression bound (max vertex error relative to the bounding-box diagonal) and
+        the most morph targets, for ``pca`` and compressed ``skin+morph``.
+    compress : bool, optional
+        Compress the ``skin+morph`` correctives like ``pca``.
+    quantize : bool, optional
+        Store morph position deltas as normalized int16 (``KHR_mesh_quantization``).
 
     Returns
     -------
@@ -312,10 +369,168 @@ def export(
     """
     frames = bake(rig, tracks) if frames is None else frames
     encoding = rig.spec.encoding if encoding is None else encoding
-    skin = skin_frames(rig, frames) if encoding == "skin" else None
+    if encoding == "auto":
+        encoding = default_encoding(rig)
+    sourced = rig.character.source is not None and frames.skeleton is not None
+    skin = skin_frames(rig, frames) if encoding == "skin" and not sourced else None
     return export_animation(
-        path, rig.character, frames.times, frames.positions, frames.normals, encoding=encoding, name=name, skin=skin
+        path,
+        rig.character,
+        frames.times,
+        frames.positions,
+        frames.normals,
+        encoding=encoding,
+        name=name,
+        skin=skin,
+        skeleton=frames.skeleton,
+        tolerance=tolerance,
+        max_targets=max_targets,
+        compress=compress,
+        quantize=quantize,
     )
 
 
-__all__ = ["MAX_BYTES", "MAX_FRAMES", "Frames", "bake", "export", "frame_times", "skin_frames"]
+def frames_npz(frames: Frames) -> bytes:
+    """The exact frames as ``.npz`` bytes (what ``rigkit bake --save-frames`` writes).
+
+    The archive holds ``times`` (F,), ``positions`` (F, V, 3) float32, ``chains`` (C,) and
+    ``targets`` (F, C, 3). Its bytes depend on the frames only: ``numpy.savez`` stamps each
+    member with the current time, which would make two bakes of one take differ, so every
+    member here carries the zip format's earliest date instead.
+
+    Parameters
+    ----------
+    frames : Frames
+        Baked frames.
+
+    Returns
+    -------
+    bytes
+        An uncompressed ``.npz`` archive that ``numpy.load`` reads.
+
+    Examples
+    --------
+    >>> import io
+    >>> from rigkit.rig import Rig, RigSpec, Track
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> frames = bake(rig, Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]]), fps=10)
+    >>> data = np.load(io.BytesIO(frames_npz(frames)))
+    >>> sorted(data.files), data["positions"].shape, frames_npz(frames) == frames_npz(frames)
+    (['chains', 'positions', 'targets', 'times'], (3, 768, 3), True)
+    """
+    members = {
+        "times": frames.times,
+        "positions": frames.positions.astype(np.float32),
+        "chains": np.array(frames.chains),
+        "targets": frames.targets,
+    }
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", zipfile.ZIP_STORED) as zf:
+        for name, array in members.items():
+            info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+            member = io.BytesIO()
+            np.lib.format.write_array(member, np.asanyarray(array), allow_pickle=False)
+            zf.writestr(info, member.getvalue())
+    return buf.getvalue()
+
+
+@dataclass(frozen=True, eq=False)
+class Take:
+    """One take baked and written by :func:`bake_to_files`.
+
+    ``frames`` the baked frames, ``report`` the export's report, ``bake_seconds`` and
+    ``export_seconds`` the wall time of each step (the export's includes the frames file).
+
+    Examples
+    --------
+    >>> Take.__dataclass_fields__.keys()
+    dict_keys(['frames', 'report', 'bake_seconds', 'export_seconds'])
+    """
+
+    frames: Frames
+    report: ExportReport
+    bake_seconds: float
+    export_seconds: float
+
+
+def bake_to_files(
+    rig: Rig,
+    out: str | os.PathLike,
+    *,
+    tracks: Track | Mapping[str, Track] | None = None,
+    fps: float | None = None,
+    duration: float | None = None,
+    encoding: str | None = None,
+    save_frames: str | os.PathLike | None = None,
+    progress: Callable[[int, int], None] | None = None,
+    **export_options: Any,
+) -> Take:
+    """Bake a take and write its glTF (and its frames), all committed together.
+
+    What ``rigkit bake`` and every job of ``rigkit batch`` do: :func:`bake`, :func:`export`
+    to ``out`` and, when asked, :func:`frames_npz` to ``save_frames``, in one
+    :func:`rigkit.atomic.transaction`, so a failure or an interruption at any point leaves
+    every existing output untouched and no partial file.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig.
+    out : str or os.PathLike
+        The ``.glb`` or ``.gltf`` file to write.
+    tracks : Track or dict of str to Track, optional
+        The tracks (default: the rig's own, :meth:`Rig.tracks`).
+    fps, duration : float, optional
+        As for :func:`bake` (default: the rig file's).
+    encoding : str, optional
+        As for :func:`export` (default: the rig file's).
+    save_frames : str or os.PathLike, optional
+        Also write the exact frames there (``.npz``).
+    progress : callable, optional
+        Called with (frames done, frames in all) after each frame.
+    **export_options
+        ``tolerance``, ``max_targets``, ``compress``, ``quantize``: as for :func:`export`.
+
+    Returns
+    -------
+    Take
+        The frames, the export report and the timings.
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> from rigkit.rig import Rig, RigSpec, Track
+    >>> from rigkit.shapes import skinned_tentacle
+    >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    >>> folder = tempfile.mkdtemp()
+    >>> take = bake_to_files(
+    ...     rig, os.path.join(folder, "take.glb"), tracks=Track([0.0, 0.2], [[2.0, 0.0, 0.0], [1.7, 0.3, 0.0]]),
+    ...     fps=10, save_frames=os.path.join(folder, "take.npz"))
+    >>> sorted(os.listdir(folder)), take.report.frames
+    (['take.glb', 'take.npz'], 3)
+    """
+    with transaction() as tx:
+        t0 = time.perf_counter()
+        frames = bake(rig, tracks, fps=fps, duration=duration, progress=progress)
+        t1 = time.perf_counter()
+        report = export(rig, out, frames, encoding=encoding, **export_options)
+        if save_frames is not None:
+            tx.write(save_frames, frames_npz(frames))
+        t2 = time.perf_counter()
+    return Take(frames, report, t1 - t0, t2 - t1)
+
+
+__all__ = [
+    "MAX_BYTES",
+    "MAX_FRAMES",
+    "Frames",
+    "Take",
+    "bake",
+    "bake_to_files",
+    "default_encoding",
+    "export",
+    "frame_times",
+    "frames_npz",
+    "skin_frames",
+]

@@ -10,7 +10,9 @@ immutable afterwards; posing reads it and never writes to it. It holds, in the c
 - the vertices the chain's motor deformer moves and how much: each vertex's *share*, its
   skin weight on the chain's bones (the joints root … tip, the tip's own bone included when
   there is an end site); the character's own skinning keeps the rest of each vertex, so the
-  deformer and the skeleton blend continuously by the skin weights;
+  deformer and the skeleton blend continuously by the skin weights. A bone another chain of
+  the rig bends too (the chest both arms start from) is in no chain's share: it has one
+  motion, the skeleton's, and its vertices follow it (see :mod:`rigkit.rig.groups`);
 - the harmonic field λ (0 where the chain has no share, 1 on the chain's tip; solved on the
   welded surface, so copies of a seam vertex agree) and each vertex's chain parameter u:
   λ mapped monotonically onto the chain's arc-length parameter (see :func:`monotone_map`);
@@ -724,7 +726,15 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
                 f"{where}: region.source = 'skin' needs a skinned character and skeleton joints; "
                 "use region.source = 'distance' or 'vertices'"
             )
-        bones = tuple(joint_ids[:-1])  # the tip's own vertices follow the tip joint
+        # the tip's own vertices follow the tip joint; a bone another chain bends too (a chest
+        # both arms start from) has one motion, the skeleton's, and its vertices follow it
+        shared = _shared_bones(sk, spec, rig)
+        bones = tuple(j for j in joint_ids[:-1] if j not in shared)
+        if not bones:
+            raise RigError(
+                f"{where}: every bone of the chain is shared with another chain; "
+                "start it where the other chains end, or end it further down"
+            )
         dense = character.dense_weights()
         share_full = dense[:, list(bones)].sum(axis=1)
         share_full[share_full < max(spec.threshold, 1e-12)] = 0.0
@@ -832,6 +842,24 @@ def _joint(sk: Any, ref: str | int | None, where: str) -> int:
     if not 0 <= j < len(sk):
         raise RigError(f"{where}: joint index {j} is outside 0..{len(sk) - 1}")
     return j
+
+
+def _shared_bones(sk: Any, spec: ChainSpec, rig: RigSpec) -> set[int]:
+    """Joints whose bone ``spec``'s chain shares with another chain of ``rig`` (by joint ids)."""
+    out: set[int] = set()
+    own: set[int] | None = None
+    for other in rig.chains:
+        if other.positions is not None or other.root is None or other.tip is None:
+            continue
+        try:
+            ids = sk.chain(_joint(sk, other.root, ""), _joint(sk, other.tip, ""))
+        except RigkitError:
+            continue  # that chain reports its own error when it is bound
+        if other is spec:
+            own = set(ids[:-1])
+        else:
+            out |= set(ids[:-1])
+    return out & own if own is not None else out
 
 
 def _pole(sk: Any, spec: ChainSpec, where: str) -> np.ndarray | None:
