@@ -1,11 +1,12 @@
-"""A bake never jumps: 3,000 frames of a random target walk on the default rig."""
+"""A bake never jumps: 3,000 frames of a random target walk on a chain with joint cones."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from rigkit.rig import Track, default_rig
+from rigkit.rig import Rig, RigSpec, Track
 from rigkit.rig.rig import is_explained, nearest_candidate
+from rigkit.shapes import skinned_tentacle
 
 
 def test_a_long_random_walk_moves_no_vertex_further_than_the_targets_step_explains():
@@ -14,14 +15,14 @@ def test_a_long_random_walk_moves_no_vertex_further_than_the_targets_step_explai
     s is the target's step, tol the IK tolerance, e the previous frame's IK error (a chain
     held back catches up by a quarter of its miss per frame; see ``nearest_candidate``).
     Before the candidate choice, a warm solve that missed fell back to a cold solve from
-    rest and the tail jumped 0.46 chain lengths while the target moved 0.07 (ratio > 10).
+    rest and the chain jumped (1.9× this bound on this walk; 0.46 chain lengths on the
+    default tail while its target moved 0.07). A chain with joint cones on a cheap mesh, so
+    3,000 frames cost seconds.
     """
-    rig = default_rig(0.25)
-    names = rig.chain_names
-    i = names.index("tail")
-    b = rig.bindings[i]
+    rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4, cone=35.0))
+    b = rig.bindings[0]
     length, tol = b.chain.length, b.tolerance
-    rest = rig.pose().chain("tail")
+    rest = rig.pose().chains[0]
     root, p = rest.points[0], np.array(rest.points[-1])
     rng = np.random.default_rng(18)
     walk = []
@@ -31,15 +32,18 @@ def test_a_long_random_walk_moves_no_vertex_further_than_the_targets_step_explai
         d = np.linalg.norm(p - root)
         if d > 1.05 * length:
             p = root + (p - root) / d * (2.1 * length - d)
-    frames = rig.bake({"tail": Track(np.arange(3000) / 30.0, np.array(walk))}, fps=30.0)
-    assert len(frames.times) == 3000
-    step = np.linalg.norm(np.diff(frames.targets[:, i], axis=0), axis=1)
-    error = frames.errors[:, i]
+    settle = rest.points[-1] + [-0.3 * length, 0.4 * length, 0.0]  # then held still, in reach
+    walk += [settle] * 120
+    frames = rig.bake({"chain": Track(np.arange(len(walk)) / 30.0, np.array(walk))}, fps=30.0)
+    assert len(frames.times) == len(walk)
+    step = np.linalg.norm(np.diff(frames.targets[:, 0], axis=0), axis=1)
+    error = frames.errors[:, 0]
     jump = np.linalg.norm(np.diff(frames.positions, axis=0), axis=2).max(axis=1)
     bound = 1.5 * (4.0 * step + tol + 0.25 * error[:-1])
     worst = int(np.argmax(jump / bound))
     assert np.all(jump <= bound), (worst, jump[worst] / length, step[worst] / length, error[worst : worst + 2])
-    assert np.median(error) <= tol  # the tail follows the walk: most frames reach their target
+    assert np.median(error[:3000]) <= 0.05 * length  # the chain follows the walk where its cones allow
+    assert error[-1] <= tol  # a chain held back catches up once the target is reachable and still
 
 
 def test_the_previous_frame_is_kept_when_every_candidate_jumps():

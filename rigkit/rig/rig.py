@@ -425,6 +425,10 @@ def nearest_candidate(
     return dataclasses.replace(previous, error=need, reached=need <= tolerance, iterations=0)
 
 
+#: the share of its miss a chain held back by :func:`nearest_candidate` makes up per frame
+CATCH_UP = 0.25
+
+
 def is_explained(result: IKResult, previous: IKResult, target: np.ndarray, tolerance: float) -> bool:
     """Whether the target's motion explains how far ``result``'s points moved from ``previous``'s.
 
@@ -445,7 +449,7 @@ def is_explained(result: IKResult, previous: IKResult, target: np.ndarray, toler
     moved = float(np.max(np.linalg.norm(np.asarray(result.positions) - np.asarray(previous.positions), axis=1)))
     # twice the step (an inner joint may swing further than the effector), the tolerance, and a
     # quarter of the previous miss, so that a chain held back catches up over a few frames
-    return moved <= 4.0 * step + tolerance + 0.25 * previous.error
+    return moved <= 4.0 * step + tolerance + CATCH_UP * previous.error
 
 
 class Rig:
@@ -1398,6 +1402,17 @@ class Rig:
         if warm is not None and not (res.reached and is_explained(res, warm, local, b.tolerance)):
             cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole)
             res = nearest_candidate([res, cold], warm, local, b.tolerance)
+            if res.iterations == 0 and res.positions is warm.positions:
+                # every answer jumps: step a quarter of the way from the held pose toward the
+                # target instead (what is_explained allows), so a held chain catches up
+                effector = np.asarray(warm.positions[-1])
+                toward = effector + CATCH_UP * (local - effector)
+                part = b.chain.solve(
+                    toward, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole
+                )
+                if is_explained(part, warm, local, b.tolerance):
+                    miss = float(np.linalg.norm(np.asarray(part.positions[-1]) - local))
+                    res = dataclasses.replace(part, error=miss, reached=miss <= b.tolerance)
         return self._fit_chain(b, res, target, carrier)
 
     def _fit_chain(self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor) -> ChainPose:
