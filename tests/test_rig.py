@@ -309,6 +309,14 @@ def test_bad_rig_inputs_raise_rig_errors(tentacle_rig):
         tentacle_rig.pose(deformer="bogus")
 
 
+@pytest.mark.parametrize(("root", "tip"), [("t0", "nope"), ("nope", "t6"), ("t0", 99)])
+def test_a_bad_joint_names_its_chain_once(root, tip):
+    with pytest.raises(RigError) as caught:
+        Rig(tentacle_character(), RigSpec.single(root=root, tip=tip))
+    message = str(caught.value)
+    assert message.count("chain 'chain'") == 1, message
+
+
 def test_pole_and_hinge_choose_the_bend():
     """A hinge with a pole bends the chain toward the pole, on either side."""
     c = tentacle_character()

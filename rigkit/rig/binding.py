@@ -678,8 +678,9 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
     else:
         if sk is None:
             raise RigError(f"{where}: character {character.name!r} has no skeleton; give the chain positions")
+        root, tip = _joint(sk, spec.root, where), _joint(sk, spec.tip, where)  # their errors name the chain
         try:
-            ids = sk.chain(_joint(sk, spec.root, where), _joint(sk, spec.tip, where))
+            ids = sk.chain(root, tip)
         except RigkitError as exc:
             raise RigError(f"{where}: {exc}") from None
         joint_ids = tuple(ids)
