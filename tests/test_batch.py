@@ -410,3 +410,16 @@ def test_a_jobs_base_clip_bakes_the_take_on_the_characters_clip(tmp_path):
     diag = float(np.linalg.norm(np.ptp(on_clip.positions[0], axis=0)))
     assert np.abs(saved - on_clip.positions).max() <= 1e-6 * diag  # float32 storage of the same frames
     assert np.abs(saved - plain.positions).max() > 1e-2 * diag  # and the walk really moved it
+
+
+def test_summary_table_columns_line_up_with_skipped_jobs():
+    from rigkit.batch.run import BatchResult, summary_table
+
+    jobs = {
+        "fox/walk": {"status": "skipped", "outcome": "failed", "timings": {"total_s": 1.3}, "error": "bad joint"},
+        "fox/wave": {"status": "done", "timings": {"total_s": 12.0}, "outputs": {"w.glb": {"bytes": 1_200_000}}},
+    }
+    lines = summary_table(BatchResult(jobs, "out/manifest.json")).splitlines()
+    ends = {line.index("seconds") + len("seconds") for line in lines[:1]}
+    ends |= {line.index(secs) + len(secs) for line, secs in zip(lines[1:3], ("1.3", "12.0"), strict=True)}
+    assert len(ends) == 1, "\n".join(lines)

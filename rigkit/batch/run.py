@@ -315,12 +315,16 @@ def summary_table(result: BatchResult) -> str:
     1 done, 0 failed, 0 skipped; manifest out/manifest.json
     """
     width = max([3, *(len(k) for k in result.jobs)])
-    lines = [f"{'job':<{width}}  status   seconds     MB  error"]
+    statuses = {
+        k: e["status"] if e["status"] != "skipped" else f"skip/{e.get('outcome', '?')}" for k, e in result.jobs.items()
+    }
+    sw = max([7, *(len(s) for s in statuses.values())])  # "skip/failed" is wider than the header
+    lines = [f"{'job':<{width}}  {'status':<{sw}} {'seconds':>8}     MB  error"]
     for job_id, e in result.jobs.items():
-        status = e["status"] if e["status"] != "skipped" else f"skip/{e.get('outcome', '?')}"
+        status = statuses[job_id]
         secs = (e.get("timings") or {}).get("total_s")
         size = sum(int(o.get("bytes", 0)) for o in (e.get("outputs") or {}).values())
-        row = f"{job_id:<{width}}  {status:<7} {'-' if secs is None else f'{secs:.1f}':>8} "
+        row = f"{job_id:<{width}}  {status:<{sw}} {'-' if secs is None else f'{secs:.1f}':>8} "
         row += f"{size / 1e6:>6.2f}" if size else f"{'-':>6}"
         if e.get("error"):
             row += f"  {e['error']}"
