@@ -23,7 +23,7 @@ from rigkit.errors import RigError
 from rigkit.gltf.animation import clips
 from rigkit.gltf.container import read_document
 from rigkit.gltf.skinning import skin_points
-from rigkit.rig import Rig, RigSpec, TrackSpec
+from rigkit.rig import ChainSpec, Rig, RigSpec, TrackSpec
 from support.models import load_model, model_path
 from support.threejs import play
 
@@ -182,3 +182,14 @@ def test_the_command_line_bakes_a_rig_on_a_clip(fox, tmp_path):
     data = np.load(saved)
     walk = next(c for c in found if c.name == "Walk")
     assert data["times"][-1] <= walk.duration < data["times"][-1] + 0.1
+
+
+def test_a_clip_with_scale_keys_near_one_poses_cesium_mans_arm(tmp_path):
+    # CesiumMan's walk keys every joint's scale within 1e-6 of one: the arm's world frames are
+    # rigid only to about 1e-6, which must not stop a bake on the clip
+    character, found = load_model("CesiumMan.glb"), clips(read_document(model_path("CesiumMan.glb")))
+    arm = TrackSpec((0.0, 1.0, 2.0), ((0.0, 0.0, 0.0), (0.1, 0.2, 0.1), (0.0, 0.0, 0.0)), "cubic", "offset")
+    chain = ChainSpec(name="left_arm", root="joint16", tip="joint18", end_site=False, track=arm)
+    spec = RigSpec(chains=(chain,), base=found[0].name, loop=True)
+    frames = Rig(character, spec, clips=found).bake(fps=10)
+    assert len(frames.times) == 21 and float(np.max(frames.errors)) < 1e-3 * 0.43 * 10

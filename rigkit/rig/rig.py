@@ -1570,8 +1570,9 @@ class Rig:
         assert b.joint_ids is not None
         ids = list(b.joint_ids)
         c_m = world[ids[0]] @ self._rest_world_inv[ids[0]]
-        carrier = Motor.from_matrix(c_m)
+        carrier = Motor.from_matrix(_snap_rigid(c_m))
         a = np.linalg.solve(c_m, world[ids] @ self._rest_world_inv[ids])  # (m, 4, 4) base motions, rest space
+        a = _snap_rigid(a)  # a clip's scale keys a rounding away from one (CesiumMan's) leave no motor
         rest_pts = np.asarray(b.rest_points)
         motion = np.concatenate([a, a[-1:]]) if b.has_end_site else a  # the end site rides on the tip
         start = np.einsum("kij,kj->ki", motion[:, :3, :3], rest_pts) + motion[:, :3, 3]
@@ -1786,3 +1787,42 @@ def _point(value: ArrayLike, what: str) -> np.ndarray:
 
 
 __all__ = ["PATH_SAMPLES", "ChainPose", "Pose", "Rig"]
+
+
+#: how far from orthonormal a clip's joint frame may be and still be taken as rigid
+_SNAP_RIGID = 1e-4
+
+
+def _snap_rigid(m: np.ndarray) -> np.ndarray:
+    """(…, 4, 4) transforms with each 3×3 block within ``_SNAP_RIGID`` of a rotation replaced by it.
+
+    Clips exported with scale keys a rounding away from one (CesiumMan's walk: 1 ± 1e-6 per
+    joint) compose to frames that are rigid only to about 1e-6; the nearest rotation (polar
+    factor) is what they mean. Blocks further off are left for :meth:`Motor.from_matrix` to
+    refuse.
+
+    Parameters
+    ----------
+    m : numpy.ndarray
+        (…, 4, 4) homogeneous transforms.
+
+    Returns
+    -------
+    numpy.ndarray
+        A copy, the near-rigid blocks snapped.
+
+    Examples
+    --------
+    >>> m = np.eye(4)
+    >>> m[0, 0] = 1.0 + 2e-6
+    >>> bool(np.allclose(_snap_rigid(m), np.eye(4), atol=1e-12))
+    True
+    """
+    out = np.array(m, dtype=np.float64, copy=True)
+    r = out[..., :3, :3]
+    err = np.abs(np.swapaxes(r, -1, -2) @ r - np.eye(3)).max(axis=(-2, -1))
+    near = (err <= _SNAP_RIGID) & (np.linalg.det(r) > 0)
+    if near.any():
+        u, _, vt = np.linalg.svd(r[near])
+        r[near] = u @ vt
+    return out
