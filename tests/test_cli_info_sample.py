@@ -218,3 +218,12 @@ def test_info_on_malformed_json_reports_or_refuses_cleanly(animated_gltf, capsys
         assert "animations (" in captured.out
     else:
         assert code == 2 and bad.name in captured.err and len(captured.err.strip().splitlines()) == 1
+
+
+def test_info_names_an_unnamed_clip_as_a_rig_file_calls_it(capsys):
+    from support.models import model_path
+
+    # CesiumMan's one animation has no name: a rig's [track] base calls it "animation_0"
+    assert main(["info", str(model_path("CesiumMan.glb"))]) == 0
+    line = next(s for s in capsys.readouterr().out.splitlines() if s.startswith("  [0]") and "channels" in s)
+    assert '"animation_0"' in line, line

@@ -277,6 +277,17 @@ def _q(name: object) -> str:
     return f'"{name}"' if name else "(unnamed)"
 
 
+def _unnamed_clip(index: int) -> str:
+    """An unnamed animation, with the name a rig file's ``base`` gives it (``rigkit.gltf.animation.clips``).
+
+    Examples
+    --------
+    >>> _unnamed_clip(0)
+    '(unnamed; base = "animation_0")'
+    """
+    return f'(unnamed; base = "animation_{index}")'
+
+
 def format_summary(s: dict) -> str:
     """The human-readable report of :func:`describe`."""
     lines = [
@@ -361,8 +372,9 @@ def format_summary(s: dict) -> str:
     for a in s["animations"]:
         paths = sorted({str(c["path"]) for c in a["channels"]})
         targets = {c["node"] for c in a["channels"]}
+        name = _q(a["name"]) if a["name"] else _unnamed_clip(a["index"])
         lines.append(
-            f"  [{a['index']}] {_q(a['name'])}: {len(a['channels'])} channels "
+            f"  [{a['index']}] {name}: {len(a['channels'])} channels "
             f"({', '.join(paths)}) on {len(targets)} node(s), {a['duration']:.3f} s, "
             f"up to {a['keys']} keys"
         )
