@@ -678,7 +678,11 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
     else:
         if sk is None:
             raise RigError(f"{where}: character {character.name!r} has no skeleton; give the chain positions")
-        root, tip = _joint(sk, spec.root, where, "root"), _joint(sk, spec.tip, where, "tip")
+        # the lookups' errors name the chain and the field already (no second prefix)
+        root, tip = (
+            _joint(sk, spec.root, where, "root"),
+            _joint(sk, spec.tip, where, "tip"),
+        )  # their errors name the chain
         try:
             ids = sk.chain(root, tip)
         except RigkitError as exc:
