@@ -9,12 +9,13 @@ Rows (issues #13 and #19):
   along the default tracks, the other legs holding) against numpy LBS4, goal 1.5 (#13);
 - the default character at 50k vertices against a compiled (numba) LBS4, goal 3 (#19);
 - a skinned humanoid — CesiumMan, from the development models the tests use, subdivided twice
-  (≈50k vertices), skin weights interpolated — rigged with both arms and both legs from its
+  (41,154 vertices: the next subdivision would be 160k; the rows name the real count), skin
+  weights interpolated — rigged with both arms and both legs from its
   ``rigkit init`` starter rig, against the compiled LBS4, goal 4;
 - start-up: a fresh interpreter that builds the default rig and computes its first frame
   (numba's kernel cache warm) against one that imports numpy and scipy, goal 3; the first
   start with an empty kernel cache (compiling every kernel) is reported beside it;
-- bake + export morph, 120 frames of the 50k humanoid (2 chains moving), against 120 compiled
+- bake + export morph, 120 frames of that humanoid (2 chains moving), against 120 compiled
   LBS4 frames plus writing the same number of bytes with numpy, goal 3.
 
 The LBS references gather each vertex's four joint matrices (float64) and apply their blend:
