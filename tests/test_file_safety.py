@@ -262,3 +262,63 @@ def test_cli_refuses_a_hard_link_to_an_input(inputs, tmp_path, capsys):
     assert main(bake_args(char, rig, hard)) == 2
     assert "would overwrite the input" in capsys.readouterr().err
     assert snapshot(tmp_path) == before
+
+
+# ------------------------------------------------------------------ real file systems
+def _root_or_skip(what: str) -> None:
+    if os.geteuid() != 0:
+        pytest.skip(f"{what} needs root (CI runs as root)")
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 1 MiB tmpfs: a real disk that fills up (no monkeypatching)."""
+    _root_or_skip("mounting a tmpfs")
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=1m", "tmpfs", str(mount)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here: {r.stderr.strip()}")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def test_a_really_full_disk_keeps_every_previous_file(inputs, small_disk):
+    char, rig = inputs
+    small = bake_args(char, rig, small_disk / "take.glb", "--save-frames", small_disk / "frames.npz", "--fps", "1")
+    assert main(small) == 0
+    before = snapshot(small_disk)
+    big = bake_args(char, rig, small_disk / "take.glb", "--save-frames", small_disk / "frames.npz", "--duration", 20)
+    r = subprocess.run([sys.executable, "-m", "rigkit", *big], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rigkit: error:") and "No space left" in lines[0], r.stderr
+    assert snapshot(small_disk) == before
+    assert temporaries(small_disk) == []
+
+
+def test_an_immutable_output_is_left_as_it_was(inputs, tmp_path):
+    _root_or_skip("chattr +i")
+    char, rig = inputs
+    out = tmp_path / "take.glb"
+    assert main(bake_args(char, rig, out)) == 0
+    before = out.read_bytes()
+    r = subprocess.run(["chattr", "+i", str(out)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"chattr +i is not supported here: {r.stderr.strip()}")
+    try:
+        p = subprocess.run(
+            [sys.executable, "-m", "rigkit", *bake_args(char, rig, out, "--fps", "4")],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+    finally:
+        subprocess.run(["chattr", "-i", str(out)], check=False)
+    assert p.returncode == 2, p.stderr
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rigkit: error:") and str(out) in lines[0], p.stderr
+    assert out.read_bytes() == before
+    assert temporaries(tmp_path) == []
