@@ -29,7 +29,7 @@ def need_rig(file: str | None, rig: str | None) -> None:
     if file is not None and rig is None:
         raise RigError(
             f"{file}: a character needs a rig file to pose it: pass --rig RIG "
-            "(rigkit render FILE draws a character without one)"
+            "(a baked file with an animation plays without one; rigkit render FILE draws a character)"
         )
 
 
@@ -86,7 +86,9 @@ def run(args: argparse.Namespace) -> int:
     for path, what in ((args.file, "FILE"), (args.rig, "--rig")):
         if path is not None:
             check_input(path, what)
-    need_rig(args.file, args.rig)
+    baked = args.file is not None and args.rig is None and _is_animated(args.file)
+    if not baked:  # a baked take plays without a rig; a character needs one
+        need_rig(args.file, args.rig)
     if not os.path.exists(args.out_dir):
         raise ViewerError(f"--out-dir {args.out_dir}: no such folder (create it first)")
     if not os.path.isdir(args.out_dir):
@@ -100,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     if not (0 < args.fps <= 1000):
         raise ViewerError(f"--fps must be a frame rate in (0, 1000], got {args.fps}")
     rig, take = None, None
-    if args.file is not None and args.rig is None and _is_animated(args.file):
+    if baked:
         from rigkit.viewer.baked import BakedTake
 
         take = BakedTake(args.file)  # a baked take: play and scrub it
