@@ -42,7 +42,7 @@ from rigkit.rig import Rig, RigSpec, TrackSpec, default_rig
 from rigkit.rig.limbs import starter_rig_toml
 
 from ._util import best_interleaved, record
-from .references import lbs
+from .references import lbs_with_normals
 
 
 def models_folder() -> Path:
@@ -86,19 +86,17 @@ def lbs4(character: Character, rng: np.random.Generator):
 
 
 def lbs4_compiled(character: Character, rng: np.random.Generator):
-    """The compiled LBS4 pass (``benchmarks.references.lbs``) on positions and normals, warmed.
+    """The compiled LBS4 pass on positions and normals, warmed.
 
-    The normals go through the same kernel with the translations dropped (not renormalized).
+    One blended matrix per vertex serves both and the normals are renormalized
+    (``benchmarks.references.lbs_with_normals``), as an engine's skinning pass does.
     """
     idx, w, mats, pts, nrm = _lbs_inputs(character, rng)
     idx = idx.astype(np.int32)
-    rot = mats.copy()
-    rot[:, :, 3] = 0.0
-    out_p, out_n = np.empty_like(pts), np.empty_like(nrm)
+    out = (np.empty_like(pts), np.empty_like(nrm))
 
     def run() -> None:
-        lbs(pts, idx, w, mats, out_p)
-        lbs(nrm, idx, w, rot, out_n)
+        lbs_with_normals(pts, nrm, idx, w, mats, out)
 
     run()
     return run
@@ -186,7 +184,7 @@ def frame_row(name: str, rig: Rig, n_frames: int, rounds: int, reference, ref_na
 
 
 NUMPY_LBS = "numpy 4-influence LBS, whole mesh"
-NUMBA_LBS = "compiled 4-influence LBS (benchmarks.references), positions + normals"
+NUMBA_LBS = "compiled 4-influence LBS, positions + normals in one pass (benchmarks.references)"
 
 _STARTUP = """
 from rigkit.rig import default_rig

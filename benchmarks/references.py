@@ -37,7 +37,7 @@ import numpy as np
 from rigkit.algebra import Motor
 from rigkit.jit import kernel
 
-__all__ = ["dqs", "dual_quaternions", "influences", "joint_matrices", "lbs"]
+__all__ = ["dqs", "dual_quaternions", "influences", "joint_matrices", "lbs", "lbs_with_normals"]
 
 
 def joint_matrices(motors: Motor, dtype=np.float64) -> np.ndarray:
@@ -99,6 +99,41 @@ def _lbs_row(points, joints, weights, mats, out, i, k):
 def _lbs4(points, joints, weights, mats, out):
     for i in range(points.shape[0]):
         _lbs_row(points, joints, weights, mats, out, i, 4)  # constant k: the loop unrolls
+
+
+@kernel
+def _lbs4_pn(points, normals, joints, weights, mats, out_p, out_n):
+    # one blend per vertex serves its position and its normal (what an engine's skinning pass
+    # does); the normal is renormalized, as rigkit's frame renormalizes its normals
+    for i in range(points.shape[0]):
+        w, m = weights[i, 0], mats[joints[i, 0]]
+        a0, a1, a2, a3 = w * m[0, 0], w * m[0, 1], w * m[0, 2], w * m[0, 3]
+        a4, a5, a6, a7 = w * m[1, 0], w * m[1, 1], w * m[1, 2], w * m[1, 3]
+        a8, a9, a10, a11 = w * m[2, 0], w * m[2, 1], w * m[2, 2], w * m[2, 3]
+        for c in range(1, 4):
+            w, m = weights[i, c], mats[joints[i, c]]
+            a0 += w * m[0, 0]
+            a1 += w * m[0, 1]
+            a2 += w * m[0, 2]
+            a3 += w * m[0, 3]
+            a4 += w * m[1, 0]
+            a5 += w * m[1, 1]
+            a6 += w * m[1, 2]
+            a7 += w * m[1, 3]
+            a8 += w * m[2, 0]
+            a9 += w * m[2, 1]
+            a10 += w * m[2, 2]
+            a11 += w * m[2, 3]
+        x, y, z = points[i, 0], points[i, 1], points[i, 2]
+        out_p[i, 0] = a0 * x + a1 * y + a2 * z + a3
+        out_p[i, 1] = a4 * x + a5 * y + a6 * z + a7
+        out_p[i, 2] = a8 * x + a9 * y + a10 * z + a11
+        x, y, z = normals[i, 0], normals[i, 1], normals[i, 2]
+        nx, ny, nz = a0 * x + a1 * y + a2 * z, a4 * x + a5 * y + a6 * z, a8 * x + a9 * y + a10 * z
+        r = np.sqrt(nx * nx + ny * ny + nz * nz)
+        if r > 0.0:
+            r = 1.0 / r
+        out_n[i, 0], out_n[i, 1], out_n[i, 2] = nx * r, ny * r, nz * r
 
 
 @kernel
@@ -166,6 +201,23 @@ def lbs(
         _lbs8(points, joints, weights, matrices, out)
     else:
         raise ValueError(f"lbs: 4 or 8 influences per vertex, got {k}")
+    return out
+
+
+def lbs_with_normals(
+    points: np.ndarray,
+    normals: np.ndarray,
+    joints: np.ndarray,
+    weights: np.ndarray,
+    matrices: np.ndarray,
+    out: tuple[np.ndarray, np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """4-influence LBS of positions and unit normals in one pass (one blended matrix per vertex).
+
+    ``points``, ``normals`` (V, 3), ``joints`` (V, 4) int32, ``weights`` (V, 4),
+    ``matrices`` (J, 3, 4); writes ``out`` = (positions, normals) and returns it.
+    """
+    _lbs4_pn(points, normals, joints, weights, matrices, out[0], out[1])
     return out
 
 
