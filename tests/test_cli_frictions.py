@@ -147,10 +147,10 @@ def test_rig_repr_says_what_it_is():
 
 
 def test_the_readmes_python_examples_run_verbatim(tmp_path, monkeypatch):
-    """The README's complete examples (the rig, the motors) run as written, asserts included."""
+    """Every Python example of the README (rig, motors, IK, fields, deformers) runs as written."""
     readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
-    blocks = [b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if b.startswith("import numpy as np\n")]
-    assert len(blocks) >= 2
+    blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+    assert len(blocks) >= 5
     monkeypatch.chdir(tmp_path)  # the rig example writes take.glb
     for code in blocks:
         exec(compile(code, "README.md", "exec"), {"__name__": "readme"})
