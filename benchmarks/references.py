@@ -67,9 +67,9 @@ def influences(weights: np.ndarray, k: int, dtype=np.float64) -> tuple[np.ndarra
 
 
 @kernel
-def _lbs_row(points, joints, weights, mats, out, i, k):
-    # the blended 3×4 matrix in twelve scalars (registers, no per-vertex allocation)
-    # (started from the first influence, so the sums keep the arrays' dtype)
+def _blend(joints, weights, mats, i, k):
+    # vertex i's blended 3×4 matrix as twelve scalars (registers, no per-vertex allocation),
+    # started from the first influence so the sums keep the arrays' dtype
     w, m = weights[i, 0], mats[joints[i, 0]]
     a0, a1, a2, a3 = w * m[0, 0], w * m[0, 1], w * m[0, 2], w * m[0, 3]
     a4, a5, a6, a7 = w * m[1, 0], w * m[1, 1], w * m[1, 2], w * m[1, 3]
@@ -89,6 +89,12 @@ def _lbs_row(points, joints, weights, mats, out, i, k):
         a9 += w * m[2, 1]
         a10 += w * m[2, 2]
         a11 += w * m[2, 3]
+    return a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11
+
+
+@kernel
+def _lbs_row(points, joints, weights, mats, out, i, k):
+    a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11 = _blend(joints, weights, mats, i, k)
     x, y, z = points[i, 0], points[i, 1], points[i, 2]
     out[i, 0] = a0 * x + a1 * y + a2 * z + a3
     out[i, 1] = a4 * x + a5 * y + a6 * z + a7
@@ -106,24 +112,7 @@ def _lbs4_pn(points, normals, joints, weights, mats, out_p, out_n):
     # one blend per vertex serves its position and its normal (what an engine's skinning pass
     # does); the normal is renormalized, as rigkit's frame renormalizes its normals
     for i in range(points.shape[0]):
-        w, m = weights[i, 0], mats[joints[i, 0]]
-        a0, a1, a2, a3 = w * m[0, 0], w * m[0, 1], w * m[0, 2], w * m[0, 3]
-        a4, a5, a6, a7 = w * m[1, 0], w * m[1, 1], w * m[1, 2], w * m[1, 3]
-        a8, a9, a10, a11 = w * m[2, 0], w * m[2, 1], w * m[2, 2], w * m[2, 3]
-        for c in range(1, 4):
-            w, m = weights[i, c], mats[joints[i, c]]
-            a0 += w * m[0, 0]
-            a1 += w * m[0, 1]
-            a2 += w * m[0, 2]
-            a3 += w * m[0, 3]
-            a4 += w * m[1, 0]
-            a5 += w * m[1, 1]
-            a6 += w * m[1, 2]
-            a7 += w * m[1, 3]
-            a8 += w * m[2, 0]
-            a9 += w * m[2, 1]
-            a10 += w * m[2, 2]
-            a11 += w * m[2, 3]
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11 = _blend(joints, weights, mats, i, 4)
         x, y, z = points[i, 0], points[i, 1], points[i, 2]
         out_p[i, 0] = a0 * x + a1 * y + a2 * z + a3
         out_p[i, 1] = a4 * x + a5 * y + a6 * z + a7
