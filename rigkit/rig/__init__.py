@@ -4,7 +4,8 @@
   :class:`Pose` / :class:`ChainPose` are its results.
 - :mod:`rigkit.rig.binding`: one chain bound to the character (joints, vertices, field, fit).
 - :func:`bake` and :func:`export` (:mod:`rigkit.rig.bake`): tracks → :class:`Frames` → glTF.
-- :class:`RigSpec` / :class:`ChainSpec` (:mod:`rigkit.rig.spec`): rig files; :class:`Track`.
+- :class:`RigSpec` / :class:`ChainSpec` (:mod:`rigkit.rig.spec`): rig files; :class:`Track`;
+  :class:`TwistSpec` (:mod:`rigkit.rig.twist`): a chain's twist about its tangent.
 - :func:`default_rig` (:mod:`rigkit.rig.default`): the embedded character's rig.
 """
 
@@ -16,6 +17,7 @@ from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks, scripted_track
 from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec, max_keys
 from rigkit.rig.track import Track
+from rigkit.rig.twist import TwistSpec
 
 __all__ = [
     "ChainBinding",
@@ -29,6 +31,7 @@ __all__ = [
     "RotationTrack",
     "Track",
     "TrackSpec",
+    "TwistSpec",
     "bake",
     "default_rig",
     "default_tracks",

@@ -45,6 +45,7 @@ from rigkit.geometry.laplacian import Kind
 from rigkit.model import Character
 from rigkit.rig.limbs import end_site
 from rigkit.rig.spec import DEFAULT_KEYS, ChainSpec, RigSpec, max_keys
+from rigkit.rig.twist import turn_about_y
 from skins.bases import Basis, bspline
 from skins.fit import KeyFitter, SplineFit, path_motions, unwrap_logs
 from skins.harmonic_skin import handles_from_greville, harmonic_skin_weights
@@ -236,7 +237,7 @@ class PoseFit:
     rest_frames: np.ndarray  #: (n+1, 3, 3) rest frames of the IK points
     bones: int  #: m, the bones the spline runs along (joints root … tip)
 
-    def fit(self, rotations: np.ndarray, positions: np.ndarray) -> SplineFit:
+    def fit(self, rotations: np.ndarray, positions: np.ndarray, twist: np.ndarray | None = None) -> SplineFit:
         """Key motors (relative to the base) of a solved pose.
 
         ``rotations`` (n+1, 3, 3) are the IK result's rotations from rest, ``positions``
@@ -255,6 +256,11 @@ class PoseFit:
             (n+1, 3, 3) the IK result's rotations from rest.
         positions : numpy.ndarray
             (n+1, 3) the IK result's points (rest space).
+        twist : numpy.ndarray, optional
+            (2m + 1,) radians to turn each sample about its tangent (:mod:`rigkit.rig.twist`),
+            after the halfway frames are taken, so that neighbouring bones twisted more than a
+            half turn apart do not make a joint's frame flip; the base key is then held at the
+            turned base frame.
 
         Returns
         -------
@@ -284,9 +290,14 @@ class PoseFit:
             rots[2 : 2 * m - 1 : 2] = _halfway(frames[:-1], frames[1:])
             origins[2 : 2 * m - 1 : 2] = positions[1:m]
         rots[-1], origins[-1] = frames[-1], positions[m]
+        if twist is not None:
+            rots = turn_about_y(rots, twist)
         samples = frame_motors(rots, origins)
         rel = self.base_inv * samples
-        return self.fitter.fit(rel, fixed={len(self.fitter.basis) - 1: rel[-1]})
+        held = {len(self.fitter.basis) - 1: rel[-1]}
+        if twist is not None:
+            held[0] = rel[0]
+        return self.fitter.fit(rel, fixed=held)
 
 
 @dataclass(frozen=True, eq=False)

@@ -57,6 +57,7 @@ from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.track import Track
+from rigkit.rig.twist import joint_parameters, tip_roll, turn_about, twist_angles, twist_rotations
 from skins.bases import Basis
 from skins.spline_path import SplinePathDeformer
 
@@ -94,6 +95,7 @@ class ChainPose:
     fit_residual: float  #: max log residual of the key-motor fit
     ik: IKResult  #: the rest-space IK result (warm start for the next frame)
     tree: TreeResult | None = None  #: the solve of the chain's group (chains sharing joints; warm start)
+    roll: float = 0.0  #: the twist target's roll, radians, unwrapped over frames (rigkit.rig.twist)
 
 
 @dataclass(frozen=True, eq=False)
@@ -492,6 +494,12 @@ class Rig:
         #: chains that share joints, each group solved as one tree (see rigkit.rig.groups)
         self.groups: tuple[ChainGroup, ...] = chain_groups(character, built)
         self._group_of = {k: g for g in self.groups for k in g.members}
+        for k in self._group_of:
+            if (tw := built[k].spec.twist) is not None and tw.active:
+                raise RigError(
+                    f"{spec.source or 'rig'}: chain {built[k].name!r}: twist is not supported yet on a chain "
+                    "that shares joints with another chain"
+                )
         self._active: dict[frozenset[int], ChainGroup | None] = {}  # trees of a group's targeted chains
         sk = character.skeleton
         depth = [0 if b.joint_ids is None or sk is None else _depth(sk.parents, b.joint_ids[0]) for b in built]
@@ -1216,10 +1224,11 @@ class Rig:
         if deformer is not None and deformer not in self.deformers:
             raise RigError(f"unknown deformer {deformer!r} (choose from {', '.join(self.deformers)})")
         if base is not None:
-            if self.groups or (rotations is not None and any(r is not None for r in rotations)):
+            twisted = any(b.spec.twist is not None and b.spec.twist.active for b in self.bindings)
+            if self.groups or twisted or (rotations is not None and any(r is not None for r in rotations)):
                 raise RigError(
-                    f"{self.spec.source or 'rig'}: a base clip cannot be combined yet with chains that share joints "
-                    "or with orientation = 'track'"
+                    f"{self.spec.source or 'rig'}: a base clip cannot be combined yet with chains that share joints, "
+                    "with orientation = 'track' or with twist"
                 )
             return self._pose_on_base(targets, base, out)
         sk = self.character.skeleton
@@ -1241,10 +1250,13 @@ class Rig:
             if solved[i] is not None:
                 continue  # solved with its group
             carrier = self._carrier(b, world)
-            prev = warm.chains[i].ik if warm is not None and len(warm.chains) == n else None
-            chain_pose = self._solve_chain(b, targets[i], carrier, prev)
+            before = warm.chains[i] if warm is not None and len(warm.chains) == n else None
+            prev = None if before is None else before.ik
+            roll = None if before is None else before.roll
+            chain_pose = self._solve_chain(b, targets[i], carrier, prev, turns[i], roll)
             solved[i] = chain_pose
             moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY or turns[i] is not None
+            moves = moves or chain_pose.key_logs is not b.rest_fit.key_logs  # twisted at rest
             if b.joint_ids is not None and sk is not None and world is not None and moves:  # world: None iff sk is
                 pinned.update(self._chain_world(b, chain_pose, carrier, turns[i]))
                 world, changed = sk.pose(pinned)
@@ -1367,14 +1379,21 @@ class Rig:
         return world, changed
 
     def _solve_chain(
-        self, b: ChainBinding, target: np.ndarray | None, carrier: Motor, warm: IKResult | None
+        self,
+        b: ChainBinding,
+        target: np.ndarray | None,
+        carrier: Motor,
+        warm: IKResult | None,
+        turn: np.ndarray | None = None,
+        roll: float | None = None,
     ) -> ChainPose:
         """FABRIK in the chain's rest space.
 
         A warm solve that misses or jumps is retried from rest, and :func:`nearest_candidate`
         keeps the warm, the cold or the previous frame's solution: the best one the target's
         motion explains (FABRIK creeps toward targets near full reach from a bent start, and
-        a solve may land in another configuration: a jump).
+        a solve may land in another configuration: a jump). ``turn`` is this frame's tip
+        rotation and ``roll`` the previous frame's twist roll, for the chain's twist.
         """
         inv = carrier.inv()
         if target is None:
@@ -1384,6 +1403,9 @@ class Rig:
             local = inv.apply(target)
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
             res = self._rest_results[b.name]
+            twist = self._twist(b, res, carrier, turn, roll)
+            if twist[0] is not None:  # a twisted chain at rest is fitted like any pose
+                return self._fit_chain(b, res, target, carrier, twist)
             return ChainPose(
                 b.name,
                 carrier.apply(res.positions),
@@ -1396,6 +1418,7 @@ class Rig:
                 carrier.apply(self._rest_lines[b.name]),
                 float(b.rest_fit.max_residual),
                 res,
+                roll=twist[1],
             )
         pole = None if b.pole is None else inv.apply(b.pole)
         res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole)
@@ -1413,12 +1436,44 @@ class Rig:
                 if is_explained(part, warm, local, b.tolerance):
                     miss = float(np.linalg.norm(np.asarray(part.positions[-1]) - local))
                     res = dataclasses.replace(part, error=miss, reached=miss <= b.tolerance)
-        return self._fit_chain(b, res, target, carrier)
+        return self._fit_chain(b, res, target, carrier, self._twist(b, res, carrier, turn, roll))
 
-    def _fit_chain(self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor) -> ChainPose:
-        """The key-motor fit and centre line of a solved chain (``res`` in its rest space)."""
+    def _twist(
+        self, b: ChainBinding, res: IKResult, carrier: Motor, turn: np.ndarray | None, previous: float | None
+    ) -> tuple[np.ndarray | None, float]:
+        """The chain's twist at its fit samples (None: no twist) and its roll (:mod:`rigkit.rig.twist`).
+
+        The roll is measured against the tip joint's orientation turning with the chain's last
+        bone, about that bone (world), and unwrapped against ``previous``, the last frame's.
+        """
+        tw = b.spec.twist
+        if tw is None or not tw.active:
+            return None, 0.0
+        roll = 0.0
+        tip = self._tip_rotation(b, turn) if tw.target == "tip" and b.joint_ids is not None else None
+        if tip is not None:
+            assert b.joint_ids is not None
+            last = res.rotations()[b.keys_fit.bones - 1]
+            c = np.eye(3) if carrier is _IDENTITY else carrier.as_matrix()[:3, :3]
+            follow = c @ last @ self._rest_world[b.joint_ids[-1], :3, :3]
+            tangent = c @ last @ b.chain.frames[b.keys_fit.bones - 1][:, 1]
+            roll = tip_roll(tip, follow, tangent, previous)
+        return twist_angles(tw, b.sample_u, roll), roll
+
+    def _fit_chain(
+        self,
+        b: ChainBinding,
+        res: IKResult,
+        target: np.ndarray,
+        carrier: Motor,
+        twist: tuple[np.ndarray | None, float] = (None, 0.0),
+    ) -> ChainPose:
+        """The key-motor fit and centre line of a solved chain (``res`` in its rest space).
+
+        ``twist`` is :meth:`_twist`'s: the angles to turn the fit's samples by, and the roll.
+        """
         positions = np.asarray(res.positions)
-        fit = b.keys_fit.fit(res.rotations(), positions)
+        fit = b.keys_fit.fit(res.rotations(), positions, twist[0])
         motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
         path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
         return ChainPose(
@@ -1433,6 +1488,7 @@ class Rig:
             carrier.apply(path),
             float(fit.max_residual),
             res,
+            roll=twist[1],
         )
 
     def _at_rest(self, b: ChainBinding, local_target: np.ndarray, warm: IKResult | None) -> bool:
@@ -1457,6 +1513,10 @@ class Rig:
         """
         assert b.joint_ids is not None
         rot = pose.ik.rotations()
+        tw = b.spec.twist
+        angles = None if tw is None else twist_angles(tw, joint_parameters(b.sample_u, len(rot)), pose.roll)
+        if angles is not None:  # each joint turned about its bone as the path is (rigkit.rig.twist)
+            rot = twist_rotations(rot, b.chain.frames, angles)
         pos = np.asarray(pose.ik.positions)
         d = rigid_matrix(rot, pos - np.einsum("nij,nj->ni", rot, b.rest_points))
         if carrier is not _IDENTITY:
@@ -1464,6 +1524,9 @@ class Rig:
         out = {j: d[i] @ self._rest_world[j] for i, j in enumerate(b.joint_ids)}
         tip_rot = self._tip_rotation(b, turn)
         if tip_rot is not None:
+            if tw is not None and tw.end != 0.0:  # a given tip rotation takes the twist's end angle on top
+                tangent = d[b.keys_fit.bones - 1, :3, :3] @ b.chain.frames[b.keys_fit.bones - 1][:, 1]
+                tip_rot = turn_about(tip_rot, tangent, np.radians(tw.end))
             out[b.joint_ids[-1]][:3, :3] = tip_rot
         return out
 
@@ -1495,7 +1558,7 @@ class Rig:
             return
         p, nrm, touched = bl.apply(deltas, changed)
         at_rest = [
-            c.ik is self._rest_results[b.name] and c.carrier is _IDENTITY
+            c.ik is self._rest_results[b.name] and c.carrier is _IDENTITY and c.key_logs is b.rest_fit.key_logs
             for b, c in zip(self.bindings, chains, strict=True)
         ]
         for i, still in enumerate(at_rest):
@@ -1506,7 +1569,7 @@ class Rig:
             if at_rest[i]:  # the deformer's rest is exact: it adds its share of the rest, where it matters
                 frame.add_rest_rows(p, nrm, rows, b.share, bl.rest, bl.rest_normals, touched)
                 continue
-            if c.ik is self._rest_results[b.name]:  # at rest, carried by its parent
+            if c.ik is self._rest_results[b.name] and c.key_logs is b.rest_fit.key_logs:  # at rest, carried
                 dp, dn = bl.rest[rows], bl.rest_normals[rows]
             else:
                 dp, dn = self.chain_deformer(i, self._kind(i, deformer)).deform(c.key_logs)

@@ -28,6 +28,10 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
                                    # "hold": the tip joint keeps its rest orientation;
                                    # "track": it follows [chain.track] rotations
     # end_site = true              # optional: extend a leaf tip to the end of its vertices
+    # twist = { start = 0.0, end = 180.0 }
+                                   # optional: turn the chain about its tangent, degrees at
+                                   #   root and tip, linear along it; target = "tip" adds the
+                                   #   roll of the tip's orientation (see rigkit.rig.twist)
     [chain.track]                  # this chain's IK target keyframes
     space = "offset"               # "offset": from the chain's rest effector (from its
                                    #   effector in the base clip, with one); or "world"
@@ -74,6 +78,7 @@ from rigkit.geometry.laplacian import ALIASES, KINDS
 from rigkit.gltf.uris import inside_folder
 from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.track import INTERPOLATIONS, Track
+from rigkit.rig.twist import TwistSpec
 
 FORMAT_VERSION = 2
 DEFORMERS = ("spline", "harmonic")
@@ -237,6 +242,7 @@ class ChainSpec:
     hinge: tuple[str | int, ...] = ()
     orientation: str = "follow"
     end_site: bool | None = None
+    twist: TwistSpec | None = None  #: a turn about the chain's tangent (rigkit.rig.twist)
     region: str = "skin"
     threshold: float = 0.0
     radius: float | None = None
@@ -317,6 +323,8 @@ class ChainSpec:
                         raise RigError(f"{at}: track.rotations[{i}] = {list(q)} is not a rotation (zero or not finite)")
         if self.orientation == "track" and self.positions is not None:
             raise RigError(f"{at}: orientation = 'track' turns a skeleton joint; give root and tip")
+        if self.twist is not None:
+            self.twist.check(at)
 
 
 @dataclass(frozen=True)
@@ -526,6 +534,8 @@ class RigSpec:
                     body[key] = list(value) if isinstance(value, tuple) else value
             if c.hinge:
                 body["hinge"] = list(c.hinge)
+            if c.twist is not None:
+                body["twist"] = {"start": c.twist.start, "end": c.twist.end, "target": c.twist.target}
             lines += ["", "[[chain]]"] + [f"{k} = {toml_value(v)}" for k, v in body.items()]
             region: dict[str, Any] = {}
             if c.region != defaults.region:
@@ -758,10 +768,12 @@ _V2_CHAIN = {
     "hinge",
     "orientation",
     "end_site",
+    "twist",
     "region",
     "track",
 }
 _REGION = {"source", "threshold", "radius", "deform"}
+_TWIST = {"start", "end", "target"}
 _TRACK = {"space", "interpolation", "times", "targets", "rotations", "base", "loop"}
 _BASE = {"base", "loop"}
 _IK = {"tolerance", "max_iterations"}
@@ -807,6 +819,7 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
                 hinge=get("hinge", (), _joint_refs),
                 orientation=get("orientation", "follow", _str),
                 end_site=get("end_site", None, _bool),
+                twist=_twist(c, f"{where}: {label}") if "twist" in c else None,
                 region=rget("source", "skin", _str),
                 threshold=rget("threshold", 0.0, _float),
                 radius=rget("radius", None, _float),
@@ -900,6 +913,13 @@ def _track(body: Mapping[str, Any], where: str) -> TrackSpec:
         loop=loop,
         rotations=get("rotations", None, _quaternions),
     )
+
+
+def _twist(chain: Mapping[str, Any], where: str) -> TwistSpec:
+    body = _table(chain, "twist", where)
+    _known(body, _TWIST, "twist", where)
+    get = _Getter(body, f"{where}: twist")
+    return TwistSpec(get("start", 0.0, _float), get("end", 0.0, _float), get("target", "none", _str))
 
 
 def _base(chain: ChainSpec) -> str | None:
@@ -1029,8 +1049,8 @@ def toml_value(v: Any) -> str:
 
     Parameters
     ----------
-    v : bool, int, float, str, list or tuple
-        The value (lists and tuples may nest).
+    v : bool, int, float, str, list, tuple or dict
+        The value (lists and tuples may nest; a dict is an inline table).
 
     Returns
     -------
@@ -1052,6 +1072,8 @@ def toml_value(v: Any) -> str:
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):  # an inline table
+        return "{ " + ", ".join(f"{k} = {toml_value(x)}" for k, x in v.items()) + " }"
     raise TypeError(f"cannot write {type(v).__name__} to TOML")
 
 
