@@ -246,13 +246,20 @@ class SplineFit:
 
 
 def path_motions(
-    basis: Basis, base: Motor | None, key_logs: ArrayLike, rest_key_logs: ArrayLike, u: ArrayLike
+    basis: Basis,
+    base: Motor | None,
+    key_logs: ArrayLike,
+    rest_key_logs: ArrayLike,
+    u: ArrayLike,
+    twist: ArrayLike | None = None,
 ) -> Motor:
     """The spline path's motion from rest at parameters u: S(u) S̃⁰(u).
 
     S(u) = B exp(Σ_j N_j(u) X_j) is the path of key logs X (a fit's ``key_logs``, relative
     to the base frame B) and S⁰ the same path of the rest key logs X⁰. A point bound to
-    the rest path at u moves by this motion; at rest it is the identity.
+    the rest path at u moves by this motion; at rest it is the identity. A ``twist`` turns
+    the path's frame about its own +Y axis by θ(u) = θ₀ + (θ₁ − θ₀) u: S(u) Ry(θ(u)) S̃⁰(u),
+    as :class:`skins.spline_path.SplinePathDeformer` does.
 
     Parameters
     ----------
@@ -266,6 +273,8 @@ def path_motions(
         (K, 6) rest key logs X⁰.
     u : array_like
         (U,) parameters in [0, 1].
+    twist : array_like, optional
+        (…, 2) radians (θ₀, θ₁) at u = 0 and u = 1, one pair per pose.
 
     Returns
     -------
@@ -292,8 +301,15 @@ def path_motions(
         raise InputError(f"key_logs: expected finite logs of shape (..., {k}, 6), got {x.shape}")
     if x0.shape != (k, 6) or not np.isfinite(x0).all():
         raise InputError(f"rest_key_logs: expected finite logs of shape ({k}, 6), got {x0.shape}")
-    w = basis(np.asarray(u, dtype=np.float64).reshape(-1))  # (U, K)
+    uu = np.asarray(u, dtype=np.float64).reshape(-1)
+    w = basis(uu)  # (U, K)
     s = Motor.exp(w @ x)
+    if twist is not None:
+        tw = np.asarray(twist, dtype=np.float64)
+        if tw.shape != (*x.shape[:-2], 2) or not np.isfinite(tw).all():
+            raise InputError(f"twist: expected finite angles of shape {(*x.shape[:-2], 2)}, got {tw.shape}")
+        theta = tw[..., :1] + (tw[..., 1:] - tw[..., :1]) * uu  # (…, U)
+        s = s * Motor.from_rotvec(theta[..., None] * np.array([0.0, 1.0, 0.0]))
     s0 = Motor.exp(w @ x0)
     if base is not None:
         b = as_motor(base)

@@ -80,17 +80,22 @@ _MAX_CELLS = 1 << 16
 _MIN_CELLS_PER_SPAN = 2
 _MODES = ("keys", "path")
 _NONE = np.empty((0, 3))  # "no such array" for the compiled loops' optional inputs and outputs
+_NO_TWIST = np.empty(0)  # no twist of the path's frames (see _node_matrices)
 
 
 @kernel
-def _node_matrices(node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray, rest_inv: np.ndarray) -> np.ndarray:
-    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ rest_inv_g as (G, 3, 4) matrices.
+def _node_matrices(
+    node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray, rest_inv: np.ndarray, twist: np.ndarray
+) -> np.ndarray:
+    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ Ry(θ_g) ∘ rest_inv_g as (G, 3, 4) matrices.
 
     ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
-    "keys" mode (D = exp(Σ W log), ``root`` unused).
+    "keys" mode (D = exp(Σ W log), ``root`` unused). ``twist`` (G,) turns each node's path
+    frame about its own +Y ("path" mode), or has shape (0,) for none.
     """
     n_nodes, n_keys = node_weights.shape
     path = rest_inv.shape[0] > 0
+    turn = twist.shape[0] > 0
     mats = np.empty((n_nodes, 3, 4))
     m = np.empty((3, 4))
     for g in range(n_nodes):
@@ -107,6 +112,12 @@ def _node_matrices(node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray,
         m[0, 0], m[0, 1], m[0, 2], m[0, 3] = r00, r01, r02, tx
         m[1, 0], m[1, 1], m[1, 2], m[1, 3] = r10, r11, r12, ty
         m[2, 0], m[2, 1], m[2, 2], m[2, 3] = r20, r21, r22, tz
+        if turn:  # m ∘ Ry(θ): the frame turns about its +Y column, its origin stays
+            c, s = np.cos(twist[g]), np.sin(twist[g])
+            for r in range(3):
+                x, z = m[r, 0], m[r, 2]
+                m[r, 0] = c * x - s * z
+                m[r, 2] = s * x + c * z
         if not path:
             mats[g] = m
             continue
@@ -640,7 +651,12 @@ class SplinePathDeformer:
 
     # ------------------------------------------------------------------ posing
     def pose(
-        self, key_motors: MotorLike | None = None, *, exact: bool = False, logs: ArrayLike | None = None
+        self,
+        key_motors: MotorLike | None = None,
+        *,
+        exact: bool = False,
+        logs: ArrayLike | None = None,
+        twist: tuple[float, float] | None = None,
     ) -> np.ndarray:
         """Posed vertex positions for posed key motors (or their relative ``logs``).
 
@@ -653,6 +669,11 @@ class SplinePathDeformer:
             path, within :attr:`last_error_bound` ≤ :attr:`tolerance` of it.
         logs : array_like, optional
             (K, 6) logs instead (see :meth:`key_logs`).
+        twist : (float, float), optional
+            ("path" mode) turn the path's frame at λ about its own +Y axis (the tangent of a
+            path of bone frames) by θ(λ) = θ₀ + (θ₁ − θ₀) λ radians, given as (θ₀, θ₁): a
+            vertex moves by S(λ) Ry(θ(λ)) S̃⁰(λ). A scalar channel beside the key logs, so
+            a path twisted by several turns has none of the branch ambiguity of a motor's log.
 
         Returns
         -------
@@ -671,9 +692,10 @@ class SplinePathDeformer:
         True
         """
         root, logs = self.key_logs(key_motors, logs)
-        table = None if exact else self._table(root, logs)
+        turn = self._twist(twist)
+        table = None if exact else self._table(root, logs, turn)
         if table is None:
-            return self._exact(root, logs, normals=False)
+            return self._exact(root, logs, normals=False, twist=turn)
         return self._run(table, points=True, normals=False)[0]
 
     def _run(
@@ -691,7 +713,11 @@ class SplinePathDeformer:
         return out_p, out_n
 
     def pose_and_normals(
-        self, key_motors: MotorLike | None = None, *, logs: ArrayLike | None = None
+        self,
+        key_motors: MotorLike | None = None,
+        *,
+        logs: ArrayLike | None = None,
+        twist: tuple[float, float] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Positions and rotated rest normals from one table (the per-frame path of a rig).
 
@@ -701,6 +727,8 @@ class SplinePathDeformer:
             The K posed key motors.
         logs : array_like, optional
             (K, 6) logs instead.
+        twist : (float, float), optional
+            The path's twist, as for :meth:`pose`.
 
         Returns
         -------
@@ -721,10 +749,25 @@ class SplinePathDeformer:
         if self._rest_normals is None:
             raise InputError("pose_and_normals: bind with rest_normals")
         root, logs = self.key_logs(key_motors, logs)
-        table = self._table(root, logs)
+        turn = self._twist(twist)
+        table = self._table(root, logs, turn)
         if table is None:
-            return self._exact(root, logs, normals=False), self._unit(self._exact(root, logs, normals=True))
+            p = self._exact(root, logs, normals=False, twist=turn)
+            return p, self._unit(self._exact(root, logs, normals=True, twist=turn))
         return self._run(table, points=True, normals=True)
+
+    def _twist(self, twist: tuple[float, float] | None) -> tuple[float, float] | None:
+        """A twist as two finite floats, None for none (zero at both ends is none: the same bits)."""
+        if twist is None:
+            return None
+        a, b = (float(x) for x in twist)
+        if not (np.isfinite(a) and np.isfinite(b)):
+            raise InputError(f"twist must be two finite angles, got {twist!r}")
+        if a == 0.0 and b == 0.0:
+            return None
+        if self._mode != "path":
+            raise InputError("twist turns the path's frames: bind with mode='path'")
+        return a, b
 
     @staticmethod
     def _unit(n: np.ndarray) -> np.ndarray:
@@ -802,13 +845,19 @@ class SplinePathDeformer:
             return self._unit(self._exact(root, logs, normals=True))
         return self._run(table, points=False, normals=True)[1]
 
-    def _exact(self, root: Motor, logs: np.ndarray, *, normals: bool) -> np.ndarray:
+    def _exact(
+        self, root: Motor, logs: np.ndarray, *, normals: bool, twist: tuple[float, float] | None = None
+    ) -> np.ndarray:
         if self._mode == "keys":
             src = self._rest_normals if normals else self._points
         else:
             src = self._bound_normals if normals else self._bound_points
         if src is None:
             raise InputError("bind with rest_normals to get normals without faces")
+        if twist is not None:  # bound to the rest path's frame: turn about its +Y, then follow the path
+            theta = twist[0] + (twist[1] - twist[0]) * self._lam
+            c, s = np.cos(theta), np.sin(theta)
+            src = np.stack([c * src[:, 0] + s * src[:, 2], src[:, 1], c * src[:, 2] - s * src[:, 0]], axis=1)
         # exp(Σ_j W_j(λ_i) log_j) per vertex: the weighted deformers' compiled loop on the
         # dense basis weights (slot j is key j)
         w = np.ascontiguousarray(self._weighted.weights)
@@ -867,11 +916,16 @@ class SplinePathDeformer:
         span = np.repeat(np.arange(len(per)), per)  # polynomial span of each cell
         self._interior = span[:-1] == span[1:]  # node g+1 lies inside a span
 
-    def _matrices(self, root: Motor, logs: np.ndarray) -> np.ndarray:
+    def _matrices(self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None = None) -> np.ndarray:
         """D(λ_g) as 3×4 matrices (G, 3, 4)."""
         root_m = np.ascontiguousarray(root.as_matrix()[:3])
+        turn = _NO_TWIST if twist is None else twist[0] + (twist[1] - twist[0]) * self._nodes
         return _node_matrices(
-            np.ascontiguousarray(self._node_weights), np.array(logs, np.float64, order="C"), root_m, self._node_rest_inv
+            np.ascontiguousarray(self._node_weights),
+            np.array(logs, np.float64, order="C"),
+            root_m,
+            self._node_rest_inv,
+            turn,
         )
 
     def _table_bound(self, mats: np.ndarray) -> tuple[np.ndarray, float]:
@@ -880,23 +934,23 @@ class SplinePathDeformer:
     def _bound(self, mats: np.ndarray) -> float:
         return self._table_bound(mats)[1]
 
-    def _table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
+    def _table(self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None = None) -> np.ndarray | None:
         """The fast path's table for a pose, refined or cached.
 
         [M_g | M_{g+1} − M_g] per cell (G−1, 3, 8), refining the grid if the bound asks;
         None when no grid up to the size limit meets the tolerance (use the exact path).
         The last table is kept, so pose() and pose_normals() of one frame build it once.
         """
-        key = root.as_array().tobytes() + logs.tobytes()
+        key = root.as_array().tobytes() + logs.tobytes() + (b"" if twist is None else np.array(twist).tobytes())
         if self._cache is not None and self._cache[0] == key and self._cache[1] == len(self._nodes):
             self._last_bound = self._cache[2]
             return self._cache[3]
-        table = self._build_table(root, logs)
+        table = self._build_table(root, logs, twist)
         self._cache = (key, len(self._nodes), self._last_bound, table)
         return table
 
-    def _build_table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
-        table, bound = self._table_bound(self._matrices(root, logs))
+    def _build_table(self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None) -> np.ndarray | None:
+        table, bound = self._table_bound(self._matrices(root, logs, twist))
         target = self._tol * self._diag
         if bound > target:
             n_cells = len(self._nodes) - 1
@@ -906,7 +960,7 @@ class SplinePathDeformer:
                 return None
             self._build_grid(want)
             self._refined = True
-            table, bound = self._table_bound(self._matrices(root, logs))
+            table, bound = self._table_bound(self._matrices(root, logs, twist))
             if bound > target:
                 self._last_bound = 0.0
                 return None

@@ -45,7 +45,6 @@ from rigkit.geometry.laplacian import Kind
 from rigkit.model import Character
 from rigkit.rig.limbs import end_site
 from rigkit.rig.spec import DEFAULT_KEYS, ChainSpec, RigSpec, max_keys
-from rigkit.rig.twist import turn_about_y
 from skins.bases import Basis, bspline
 from skins.fit import KeyFitter, SplineFit, path_motions, unwrap_logs
 from skins.harmonic_skin import handles_from_greville, harmonic_skin_weights
@@ -237,7 +236,7 @@ class PoseFit:
     rest_frames: np.ndarray  #: (n+1, 3, 3) rest frames of the IK points
     bones: int  #: m, the bones the spline runs along (joints root … tip)
 
-    def fit(self, rotations: np.ndarray, positions: np.ndarray, twist: np.ndarray | None = None) -> SplineFit:
+    def fit(self, rotations: np.ndarray, positions: np.ndarray) -> SplineFit:
         """Key motors (relative to the base) of a solved pose.
 
         ``rotations`` (n+1, 3, 3) are the IK result's rotations from rest, ``positions``
@@ -256,11 +255,6 @@ class PoseFit:
             (n+1, 3, 3) the IK result's rotations from rest.
         positions : numpy.ndarray
             (n+1, 3) the IK result's points (rest space).
-        twist : numpy.ndarray, optional
-            (2m + 1,) radians to turn each sample about its tangent (:mod:`rigkit.rig.twist`),
-            after the halfway frames are taken, so that neighbouring bones twisted more than a
-            half turn apart do not make a joint's frame flip; the base key is then held at the
-            turned base frame.
 
         Returns
         -------
@@ -290,14 +284,9 @@ class PoseFit:
             rots[2 : 2 * m - 1 : 2] = _halfway(frames[:-1], frames[1:])
             origins[2 : 2 * m - 1 : 2] = positions[1:m]
         rots[-1], origins[-1] = frames[-1], positions[m]
-        if twist is not None:
-            rots = turn_about_y(rots, twist)
         samples = frame_motors(rots, origins)
         rel = self.base_inv * samples
-        held = {len(self.fitter.basis) - 1: rel[-1]}
-        if twist is not None:
-            held[0] = rel[0]
-        return self.fitter.fit(rel, fixed=held)
+        return self.fitter.fit(rel, fixed={len(self.fitter.basis) - 1: rel[-1]})
 
 
 @dataclass(frozen=True, eq=False)
@@ -475,10 +464,11 @@ class ChainBinding:
             raise RigError(f"{where}: {exc}") from None
 
     # ------------------------------------------------------------------ per frame
-    def path_motions(self, key_logs: np.ndarray, u: np.ndarray) -> Motor:
+    def path_motions(self, key_logs: np.ndarray, u: np.ndarray, twist: np.ndarray | None = None) -> Motor:
         """The path's motion from rest at parameters u, S(u) S̃⁰(u) (rest space).
 
-        Key logs (…, K, 6) give motions (…, U).
+        Key logs (…, K, 6) give motions (…, U); a ``twist`` (…, 2), the chain's angles at its
+        root and tip (:mod:`rigkit.rig.twist`), turns the path's frames about its tangent.
 
         Parameters
         ----------
@@ -486,6 +476,8 @@ class ChainBinding:
             (…, K, 6) key logs relative to the base.
         u : numpy.ndarray
             (U,) chain parameters in [0, 1].
+        twist : numpy.ndarray, optional
+            (…, 2) radians at u = 0 and u = 1.
 
         Returns
         -------
@@ -502,18 +494,23 @@ class ChainBinding:
         >>> m.shape, bool(np.allclose(m.log(), 0.0))   # at rest the path does not move
         ((5,), True)
         """
-        return path_motions(self.basis, self.base, key_logs, self.rest_fit.key_logs, u)
+        return path_motions(self.basis, self.base, key_logs, self.rest_fit.key_logs, u, twist)
 
-    def handle_logs(self, key_logs: np.ndarray) -> np.ndarray:
+    def handle_logs(self, key_logs: np.ndarray, twist: np.ndarray | None = None) -> np.ndarray:
         """Logs (K, 6) of the harmonic deformer's handle motions.
 
         Each handle moves by the path's motion at its key's Greville abscissa (a handle moved
         by its control motor would sit off the path, as a control point sits off its curve).
+        A twist turns each handle about the path's tangent; the handles' logs are blended, so
+        neighbouring handles must differ by less than a half turn (the spline deformer has no
+        such limit: it turns the path's frames per vertex).
 
         Parameters
         ----------
         key_logs : numpy.ndarray
             (K, 6) key logs relative to the base.
+        twist : numpy.ndarray, optional
+            (2,) the chain's twist at its root and tip, radians.
 
         Returns
         -------
@@ -530,7 +527,7 @@ class ChainBinding:
         >>> logs.shape, bool(np.allclose(logs, 0.0))
         ((4, 6), True)
         """
-        return unwrap_logs(self.path_motions(key_logs, self.basis.nodes).log())
+        return unwrap_logs(self.path_motions(key_logs, self.basis.nodes, twist).log())
 
     def u_full(self, n_vertices: int) -> np.ndarray:
         """(V,) chain parameter of every vertex: u on the region, 1 on the tip set, 0 elsewhere.
@@ -645,13 +642,15 @@ class ChainDeformer:
         except RigkitError as exc:
             raise RigError(f"chain {b.name!r}, {kind} deformer: {exc}") from None
 
-    def deform(self, key_logs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def deform(self, key_logs: np.ndarray, twist: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Deformed positions and normals (R, 3) of the region (rest space) for key logs (K, 6).
 
         Parameters
         ----------
         key_logs : numpy.ndarray
             (K, 6) key logs relative to the base.
+        twist : numpy.ndarray, optional
+            (2,) the chain's twist at its root and tip, radians (:mod:`rigkit.rig.twist`).
 
         Returns
         -------
@@ -673,8 +672,8 @@ class ChainDeformer:
         d = self.deformer
         if isinstance(d, SplinePathDeformer):
             with self.lock:
-                return d.pose_and_normals(logs=key_logs)
-        logs = self.binding.handle_logs(key_logs)
+                return d.pose_and_normals(logs=key_logs, twist=None if twist is None else (twist[0], twist[1]))
+        logs = self.binding.handle_logs(key_logs, twist)
         return d.pose_and_normals(logs=logs)
 
 

@@ -65,6 +65,8 @@ from skins.spline_path import SplinePathDeformer
 PATH_SAMPLES = 48
 #: the carrier of a chain whose root's parent never moves (compared by identity: no work)
 _IDENTITY = Motor.identity()
+#: the chain parameters of a path's root and tip, where its twist is given
+_ENDS = np.array([0.0, 1.0])
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,7 +97,8 @@ class ChainPose:
     fit_residual: float  #: max log residual of the key-motor fit
     ik: IKResult  #: the rest-space IK result (warm start for the next frame)
     tree: TreeResult | None = None  #: the solve of the chain's group (chains sharing joints; warm start)
-    roll: float = 0.0  #: the twist target's roll, radians, unwrapped over frames (rigkit.rig.twist)
+    twist: np.ndarray | None = None  #: (2,) the path's twist at its root and tip, radians (rigkit.rig.twist)
+    roll: float = 0.0  #: the twist target's roll, radians, unwrapped over frames
 
 
 @dataclass(frozen=True, eq=False)
@@ -1256,7 +1259,7 @@ class Rig:
             chain_pose = self._solve_chain(b, targets[i], carrier, prev, turns[i], roll)
             solved[i] = chain_pose
             moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY or turns[i] is not None
-            moves = moves or chain_pose.key_logs is not b.rest_fit.key_logs  # twisted at rest
+            moves = moves or chain_pose.twist is not None  # its joints turn about their bones
             if b.joint_ids is not None and sk is not None and world is not None and moves:  # world: None iff sk is
                 pinned.update(self._chain_world(b, chain_pose, carrier, turns[i]))
                 world, changed = sk.pose(pinned)
@@ -1403,9 +1406,7 @@ class Rig:
             local = inv.apply(target)
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
             res = self._rest_results[b.name]
-            twist = self._twist(b, res, carrier, turn, roll)
-            if twist[0] is not None:  # a twisted chain at rest is fitted like any pose
-                return self._fit_chain(b, res, target, carrier, twist)
+            twist, roll = self._twist(b, res, carrier, turn, roll)
             return ChainPose(
                 b.name,
                 carrier.apply(res.positions),
@@ -1418,7 +1419,8 @@ class Rig:
                 carrier.apply(self._rest_lines[b.name]),
                 float(b.rest_fit.max_residual),
                 res,
-                roll=twist[1],
+                twist=twist,
+                roll=roll,
             )
         pole = None if b.pole is None else inv.apply(b.pole)
         res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole)
@@ -1441,7 +1443,7 @@ class Rig:
     def _twist(
         self, b: ChainBinding, res: IKResult, carrier: Motor, turn: np.ndarray | None, previous: float | None
     ) -> tuple[np.ndarray | None, float]:
-        """The chain's twist at its fit samples (None: no twist) and its roll (:mod:`rigkit.rig.twist`).
+        """The chain's twist at its root and tip (None: no twist) and its roll (:mod:`rigkit.rig.twist`).
 
         The roll is measured against the tip joint's orientation turning with the chain's last
         bone, about that bone (world), and unwrapped against ``previous``, the last frame's.
@@ -1458,7 +1460,7 @@ class Rig:
             follow = c @ last @ self._rest_world[b.joint_ids[-1], :3, :3]
             tangent = c @ last @ b.chain.frames[b.keys_fit.bones - 1][:, 1]
             roll = tip_roll(tip, follow, tangent, previous)
-        return twist_angles(tw, b.sample_u, roll), roll
+        return twist_angles(tw, _ENDS, roll), roll
 
     def _fit_chain(
         self,
@@ -1470,10 +1472,11 @@ class Rig:
     ) -> ChainPose:
         """The key-motor fit and centre line of a solved chain (``res`` in its rest space).
 
-        ``twist`` is :meth:`_twist`'s: the angles to turn the fit's samples by, and the roll.
+        ``twist`` is :meth:`_twist`'s: the path's twist (its own channel beside the key logs,
+        which stay the untwisted fit's) and the roll.
         """
         positions = np.asarray(res.positions)
-        fit = b.keys_fit.fit(res.rotations(), positions, twist[0])
+        fit = b.keys_fit.fit(res.rotations(), positions)
         motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
         path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
         return ChainPose(
@@ -1488,6 +1491,7 @@ class Rig:
             carrier.apply(path),
             float(fit.max_residual),
             res,
+            twist=twist[0],
             roll=twist[1],
         )
 
@@ -1516,7 +1520,7 @@ class Rig:
         tw = b.spec.twist
         angles = None if tw is None else twist_angles(tw, joint_parameters(b.sample_u, len(rot)), pose.roll)
         if angles is not None:  # each joint turned about its bone as the path is (rigkit.rig.twist)
-            rot = twist_rotations(rot, b.chain.frames, angles)
+            rot = twist_rotations(rot, b.chain.frames, angles, b.keys_fit.bones)
         pos = np.asarray(pose.ik.positions)
         d = rigid_matrix(rot, pos - np.einsum("nij,nj->ni", rot, b.rest_points))
         if carrier is not _IDENTITY:
@@ -1558,7 +1562,7 @@ class Rig:
             return
         p, nrm, touched = bl.apply(deltas, changed)
         at_rest = [
-            c.ik is self._rest_results[b.name] and c.carrier is _IDENTITY and c.key_logs is b.rest_fit.key_logs
+            c.ik is self._rest_results[b.name] and c.carrier is _IDENTITY and c.twist is None
             for b, c in zip(self.bindings, chains, strict=True)
         ]
         for i, still in enumerate(at_rest):
@@ -1569,10 +1573,10 @@ class Rig:
             if at_rest[i]:  # the deformer's rest is exact: it adds its share of the rest, where it matters
                 frame.add_rest_rows(p, nrm, rows, b.share, bl.rest, bl.rest_normals, touched)
                 continue
-            if c.ik is self._rest_results[b.name] and c.key_logs is b.rest_fit.key_logs:  # at rest, carried
+            if c.ik is self._rest_results[b.name] and c.twist is None:  # at rest, carried by its parent
                 dp, dn = bl.rest[rows], bl.rest_normals[rows]
             else:
-                dp, dn = self.chain_deformer(i, self._kind(i, deformer)).deform(c.key_logs)
+                dp, dn = self.chain_deformer(i, self._kind(i, deformer)).deform(c.key_logs, c.twist)
             if c.carrier is not _IDENTITY:
                 dp = c.carrier.apply(dp)
                 dn = c.carrier.apply_vector(dn)

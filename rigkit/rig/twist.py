@@ -168,44 +168,12 @@ def joint_parameters(sample_u: np.ndarray, points: int) -> np.ndarray:
     return np.concatenate([mids, np.ones(points - len(mids))])
 
 
-def turn_about_y(frames: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Frames (…, 3, 3) turned right-handedly about their own +Y axis by ``angles`` (…).
+def twist_rotations(rotations: np.ndarray, rest_frames: np.ndarray, angles: np.ndarray, bones: int) -> np.ndarray:
+    """IK rotations from rest (n+1, 3, 3), each turned about its posed bone by ``angles``.
 
-    ``F Ry(θ)`` is the rotation by θ about the world axis ``F e_y`` composed with F: the frame
-    turns about its tangent and the tangent stays put.
-
-    Parameters
-    ----------
-    frames : numpy.ndarray
-        (…, 3, 3) rotation matrices (columns: local axes in world coordinates).
-    angles : numpy.ndarray
-        (…) radians.
-
-    Returns
-    -------
-    numpy.ndarray
-        (…, 3, 3) the turned frames.
-
-    Examples
-    --------
-    >>> f = turn_about_y(np.eye(3), np.array(np.pi / 2))
-    >>> np.round(f @ [0.0, 0.0, 1.0], 12).tolist()   # local +Z turns onto +X about +Y
-    [1.0, 0.0, 0.0]
-    """
-    c, s = np.cos(angles), np.sin(angles)
-    ry = np.zeros((*np.shape(angles), 3, 3))
-    ry[..., 0, 0], ry[..., 0, 2] = c, s
-    ry[..., 1, 1] = 1.0
-    ry[..., 2, 0], ry[..., 2, 2] = -s, c
-    return frames @ ry
-
-
-def twist_rotations(rotations: np.ndarray, rest_frames: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """IK rotations from rest (n+1, 3, 3) with each point turned about its posed bone by ``angles``.
-
-    Point i's posed frame is ``R_i F_i`` (``F_i`` its rest frame, +Y along its bone); turned
-    about its own +Y it is ``R_i F_i Ry(θ_i)``, so the rotation from rest becomes
-    ``R_i F_i Ry(θ_i) F_iᵀ``.
+    Point i < ``bones`` turns about its own bone, the direction ``R_i F_i e_y`` (``F_i`` its
+    rest frame, +Y along its bone); the tip joint and an end site past it turn about the last
+    bone of the path, as the path's end does, so the tip's own vertices and the path meet.
 
     Parameters
     ----------
@@ -214,7 +182,9 @@ def twist_rotations(rotations: np.ndarray, rest_frames: np.ndarray, angles: np.n
     rest_frames : numpy.ndarray
         (n+1, 3, 3) the points' rest frames.
     angles : numpy.ndarray
-        (n+1,) radians.
+        (n+1,) radians, right-handed about the bones.
+    bones : int
+        m, the bones of the path (the joints root … tip).
 
     Returns
     -------
@@ -223,11 +193,13 @@ def twist_rotations(rotations: np.ndarray, rest_frames: np.ndarray, angles: np.n
 
     Examples
     --------
-    >>> r = twist_rotations(np.eye(3)[None], np.eye(3)[None], np.array([np.pi]))
+    >>> r = twist_rotations(np.eye(3)[None].repeat(2, 0), np.eye(3)[None].repeat(2, 0), np.array([np.pi, 0.0]), 1)
     >>> np.round(r[0], 12).tolist()   # a half turn about +Y
     [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]
     """
-    return turn_about_y(rotations @ rest_frames, angles) @ np.swapaxes(rest_frames, -1, -2)
+    axes = np.einsum("nij,nj->ni", rotations @ rest_frames, np.broadcast_to([0.0, 1.0, 0.0], (len(rotations), 3)))
+    axes[bones:] = axes[bones - 1]
+    return axis_angle(axes, angles) @ rotations
 
 
 def turn_about(rotation: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
@@ -290,7 +262,7 @@ def tangent_roll(turn: np.ndarray, tangent: np.ndarray) -> float | None:
     if math.hypot(along, w) < _UNDEFINED:
         return None
     angle = 2.0 * math.atan2(along, w)
-    return math.remainder(angle, 2.0 * math.pi)
+    return float(math.remainder(angle, 2.0 * math.pi))
 
 
 def unwrap_angle(angle: float, previous: float) -> float:
@@ -355,7 +327,6 @@ __all__ = [
     "tangent_roll",
     "tip_roll",
     "turn_about",
-    "turn_about_y",
     "twist_angles",
     "twist_rotations",
     "unwrap_angle",
