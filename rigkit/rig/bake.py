@@ -40,7 +40,9 @@ class Frames:
     (F, C, 3) each chain's IK target in world space; ``errors`` (F, C) effector distances;
     ``key_logs`` one (F, K_c, 6) array per chain; ``carriers`` (F, C, 8) each chain's carrying
     motion (its root parent joint's motion from rest); ``skeleton`` (F, J, 4, 4) posed world
-    transforms of every joint, or None for a character without a skeleton.
+    transforms of every joint, or None for a character without a skeleton; ``twists``
+    (F, C, 2) each chain's twist at its root and tip in radians (:mod:`rigkit.rig.twist`), or
+    None when no chain twists.
 
     Examples
     --------
@@ -65,6 +67,7 @@ class Frames:
     carriers: np.ndarray
     skeleton: np.ndarray | None
     seconds_per_frame: float = 0.0
+    twists: np.ndarray | None = None
 
 
 def frame_times(
@@ -188,6 +191,8 @@ def bake(
     carriers = np.empty((F, C, 8))
     J = len(rig.character.skeleton) if rig.character.skeleton is not None else 0
     skeleton = np.empty((F, J, 4, 4)) if J else None
+    twisted = any(c.twist is not None and c.twist.active for c in rig.spec.chains)
+    twists = np.zeros((F, C, 2)) if twisted else None
     # On a base clip the rig file's offset targets are offsets from the effector in the clip
     # at that time, not from the rest effector their tracks were resolved with.
     offsets = [
@@ -212,12 +217,16 @@ def bake(
             errors[f, c] = cp.error
             keys[c][f] = cp.key_logs
             carriers[f, c] = cp.carrier.as_array()
+            if twists is not None and cp.twist is not None:
+                twists[f, c] = cp.twist
         if skeleton is not None and warm.skeleton is not None:
             skeleton[f] = warm.skeleton
         if progress is not None:
             progress(f + 1, F)
     spf = (time.perf_counter() - t0) / max(1, F)
-    return Frames(times, positions, normals, rig.chain_names, targets, errors, tuple(keys), carriers, skeleton, spf)
+    return Frames(
+        times, positions, normals, rig.chain_names, targets, errors, tuple(keys), carriers, skeleton, spf, twists
+    )
 
 
 def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
@@ -284,7 +293,7 @@ def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
         weights.append(full)
         logs = frames.key_logs[c]
         carrier = Motor(frames.carriers[:, c])
-        path = b.path_motions(logs, s)  # (F, S)
+        path = b.path_motions(logs, s, None if frames.twists is None else frames.twists[:, c])  # (F, S)
         motions.append((carrier.reshape(F, 1) * path).as_array())
     return Motor(np.concatenate(motions, axis=1)), np.concatenate(weights, axis=1)
 
