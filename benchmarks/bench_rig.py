@@ -8,6 +8,8 @@ Rows (issues #13 and #19):
 - the embedded default character with all six chains (tail, neck and a front leg moving
   along the default tracks, the other legs holding) against numpy LBS4, goal 1.5 (#13);
 - the default character at 50k vertices against a compiled (numba) LBS4, goal 3 (#19);
+- twist: the default character with every chain twisted (0° → 90°, plus its tip's roll)
+  against the same rig untwisted, goal 1.2 (#20);
 - a skinned humanoid — CesiumMan, from the development models the tests use, subdivided twice
   (41,154 vertices: the next subdivision would be 160k; the rows name the real count), skin
   weights interpolated — rigged with both arms and both legs from its
@@ -38,7 +40,7 @@ import numpy as np
 
 from rigkit.gltf import load_character
 from rigkit.model import Character
-from rigkit.rig import Rig, RigSpec, TrackSpec, default_rig
+from rigkit.rig import Rig, RigSpec, TrackSpec, TwistSpec, default_rig
 from rigkit.rig.limbs import starter_rig_toml
 
 from ._util import best_interleaved, record
@@ -183,6 +185,23 @@ def frame_row(name: str, rig: Rig, n_frames: int, rounds: int, reference, ref_na
     )
 
 
+def twist_row(quick: bool) -> dict:
+    """The default rig's frame with every chain twisted against the same frames untwisted."""
+    detail = 0.4 if quick else 1.0
+    n_frames, rounds = (10, 2) if quick else (60, 5)
+    plain = default_rig(detail)
+    twisted = default_rig(detail, twist=TwistSpec(0.0, 90.0, "tip"))
+    ours, ref = best_interleaved(frames_of(twisted, n_frames), frames_of(plain, n_frames), rounds)
+    return record(
+        f"rig frame with twist on every chain, default character ({plain.character.n_vertices:,} v)",
+        ours / n_frames * 1e3,
+        "ms",
+        reference="the same rig and frames without twist",
+        reference_value=ref / n_frames * 1e3,
+        goal=1.2,
+    )
+
+
 NUMPY_LBS = "numpy 4-influence LBS, whole mesh"
 NUMBA_LBS = "compiled 4-influence LBS, positions + normals in one pass (benchmarks.references)"
 
@@ -262,6 +281,7 @@ def run(quick: bool) -> list[dict]:
     rig = default_rig(0.4 if quick else 1.0)
     name = f"default character, 6 chains ({rig.character.n_vertices:,} v)"
     rows.append(frame_row(name, rig, n_frames, rounds, lbs4(rig.character, rng), NUMPY_LBS, 1.5))
+    rows.append(twist_row(quick))
     rig = default_rig(0.5 if quick else 1.23)  # ≈ 50k vertices
     name = f"default character, 6 chains ({rig.character.n_vertices:,} v)"
     rows.append(frame_row(name, rig, n_frames, rounds, lbs4_compiled(rig.character, rng), NUMBA_LBS, 3.0))

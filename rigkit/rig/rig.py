@@ -57,7 +57,7 @@ from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.track import Track
-from rigkit.rig.twist import joint_parameters, tip_roll, turn_about, twist_angles, twist_rotations
+from rigkit.rig.twist import tip_roll, turn_about, twist_angles, twist_rotations
 from skins.bases import Basis
 from skins.spline_path import SplinePathDeformer
 
@@ -529,6 +529,10 @@ class Rig:
         self._rest_results = {b.name: b.chain.solve(b.rest_effector) for b in built}
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
+        #: (chain, deformer) → the last shape of that chain at rest under a twist (see _deform_chain)
+        self._twisted_rest: dict[tuple[int, str], tuple[bytes, np.ndarray, np.ndarray]] = {}
+        #: chain → its joints' last world transforms at rest under a twist (see _chain_world)
+        self._twisted_world: dict[str, tuple[bytes, dict[int, np.ndarray]]] = {}
         self._lock = threading.Lock()  # guards the lazily built caches (deformers, trees) only
         self._bases, self._base_owner = self._plan_bases()
         self._warm()
@@ -1052,6 +1056,9 @@ class Rig:
         for d in list(self._deformers.values()):
             if isinstance(d.deformer, SplinePathDeformer):
                 d.deformer.reset()
+        with self._lock:
+            self._twisted_rest.clear()
+            self._twisted_world.clear()
 
     def fields(self) -> dict[str, np.ndarray]:
         """Scalar fields (V,) for heat maps, per chain.
@@ -1456,9 +1463,10 @@ class Rig:
         if tip is not None:
             assert b.joint_ids is not None
             last = res.rotations()[b.keys_fit.bones - 1]
-            c = np.eye(3) if carrier is _IDENTITY else carrier.as_matrix()[:3, :3]
-            follow = c @ last @ self._rest_world[b.joint_ids[-1], :3, :3]
-            tangent = c @ last @ b.chain.frames[b.keys_fit.bones - 1][:, 1]
+            if carrier is not _IDENTITY:
+                last = carrier.as_matrix()[:3, :3] @ last
+            follow = last @ self._rest_world[b.joint_ids[-1], :3, :3]
+            tangent = last @ b.chain.frames[b.keys_fit.bones - 1][:, 1]
             roll = tip_roll(tip, follow, tangent, previous)
         return twist_angles(tw, _ENDS, roll), roll
 
@@ -1513,14 +1521,30 @@ class Rig:
         """Posed world transforms of the chain's joints.
 
         They are G · D_i · rest_i, with D_i the IK joint motion (rotation R_i about the joint,
-        which moves to p_i); the tip's rotation is then set by :meth:`_tip_rotation`.
+        which moves to p_i); the tip's rotation is then set by :meth:`_tip_rotation`. A chain
+        at rest that only twists keeps the same transforms while its twist stays: they are kept.
         """
+        assert b.joint_ids is not None
+        if pose.twist is None or pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY:
+            return self._posed_joints(b, pose, carrier, turn)
+        key = pose.twist.tobytes() + (b"" if turn is None else np.asarray(turn, dtype=np.float64).tobytes())
+        with self._lock:
+            hit = self._twisted_world.get(b.name)
+        if hit is None or hit[0] != key:
+            hit = (key, self._posed_joints(b, pose, carrier, turn))
+            with self._lock:
+                self._twisted_world[b.name] = hit
+        return {j: m.copy() for j, m in hit[1].items()}  # the caller's to change (a group's pins do)
+
+    def _posed_joints(
+        self, b: ChainBinding, pose: ChainPose, carrier: Motor, turn: np.ndarray | None
+    ) -> dict[int, np.ndarray]:
+        """:meth:`_chain_world`, computed."""
         assert b.joint_ids is not None
         rot = pose.ik.rotations()
         tw = b.spec.twist
-        angles = None if tw is None else twist_angles(tw, joint_parameters(b.sample_u, len(rot)), pose.roll)
-        if angles is not None:  # each joint turned about its bone as the path is (rigkit.rig.twist)
-            rot = twist_rotations(rot, b.chain.frames, angles, b.keys_fit.bones)
+        if pose.twist is not None:  # each joint turned about its bone as the path is (rigkit.rig.twist)
+            rot = twist_rotations(rot, b.chain.frames, pose.twist, b.sample_u, b.keys_fit.bones)
         pos = np.asarray(pose.ik.positions)
         d = rigid_matrix(rot, pos - np.einsum("nij,nj->ni", rot, b.rest_points))
         if carrier is not _IDENTITY:
@@ -1576,7 +1600,7 @@ class Rig:
             if c.ik is self._rest_results[b.name] and c.twist is None:  # at rest, carried by its parent
                 dp, dn = bl.rest[rows], bl.rest_normals[rows]
             else:
-                dp, dn = self.chain_deformer(i, self._kind(i, deformer)).deform(c.key_logs, c.twist)
+                dp, dn = self._deform_chain(i, self._kind(i, deformer), c)
             if c.carrier is not _IDENTITY:
                 dp = c.carrier.apply(dp)
                 dn = c.carrier.apply_vector(dn)
@@ -1584,6 +1608,28 @@ class Rig:
             frame.add_rows(nrm, rows, b.share, np.ascontiguousarray(dn))
         # rows nothing moved keep the exact rest values the output arrays hold
         frame.write_rows(positions, normals, bl.vertices, p, nrm, touched, bl.rest_normals)
+
+    def _deform_chain(self, i: int, kind: str, c: ChainPose) -> tuple[np.ndarray, np.ndarray]:
+        """The chain's region deformed (rest space), read-only.
+
+        A chain at rest that only twists (a static ``twist`` on a limb left alone) has the same
+        shape every frame its twist stays: that shape is kept, as the rest is for a chain at
+        rest, instead of being deformed again each frame.
+        """
+        d = self.chain_deformer(i, kind)
+        if c.twist is None or c.ik is not self._rest_results[c.name]:
+            return d.deform(c.key_logs, c.twist)
+        key = c.twist.tobytes()
+        with self._lock:
+            hit = self._twisted_rest.get((i, kind))
+        if hit is not None and hit[0] == key:
+            return hit[1], hit[2]
+        dp, dn = d.deform(c.key_logs, c.twist)
+        dp.setflags(write=False)
+        dn.setflags(write=False)
+        with self._lock:
+            self._twisted_rest[(i, kind)] = (key, dp, dn)
+        return dp, dn
 
     def reset(self) -> Pose:
         """The rest pose.

@@ -37,8 +37,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ik.frames import axis_angle
+from ik.frames import skew
 from rigkit.errors import RigError
+from rigkit.jit import kernel
 
 #: what a chain's twist follows besides its start and end angles
 TARGETS = ("none", "tip")
@@ -140,40 +141,16 @@ def twist_angles(spec: TwistSpec | None, u: np.ndarray, roll: float) -> np.ndarr
     return a + (b - a + r) * u
 
 
-def joint_parameters(sample_u: np.ndarray, points: int) -> np.ndarray:
-    """The parameter whose twist each IK point's rotation takes.
+def twist_rotations(
+    rotations: np.ndarray, rest_frames: np.ndarray, twist: np.ndarray, sample_u: np.ndarray, bones: int
+) -> np.ndarray:
+    """IK rotations from rest (n+1, 3, 3), each turned about its posed bone by the chain's twist.
 
     A bone is rigid, so it takes the twist at its midpoint (the fit's bone samples, the odd
-    entries of ``sample_u``); the tip joint and an end site past it take the tip's (u = 1),
-    the twist the path ends with.
-
-    Parameters
-    ----------
-    sample_u : numpy.ndarray
-        (2m + 1,) the fit's sample parameters (:func:`rigkit.rig.binding.sample_parameters`).
-    points : int
-        The chain's IK points, m + 1 (or m + 2 with an end site).
-
-    Returns
-    -------
-    numpy.ndarray
-        (points,) parameters.
-
-    Examples
-    --------
-    >>> joint_parameters(np.array([0.0, 0.25, 0.5, 0.75, 1.0]), 3).tolist()
-    [0.25, 0.75, 1.0]
-    """
-    mids = np.asarray(sample_u, dtype=np.float64)[1::2]
-    return np.concatenate([mids, np.ones(points - len(mids))])
-
-
-def twist_rotations(rotations: np.ndarray, rest_frames: np.ndarray, angles: np.ndarray, bones: int) -> np.ndarray:
-    """IK rotations from rest (n+1, 3, 3), each turned about its posed bone by ``angles``.
-
-    Point i < ``bones`` turns about its own bone, the direction ``R_i F_i e_y`` (``F_i`` its
-    rest frame, +Y along its bone); the tip joint and an end site past it turn about the last
-    bone of the path, as the path's end does, so the tip's own vertices and the path meet.
+    entries of ``sample_u``) and turns about its own direction ``R_i F_i e_y`` (``F_i`` its
+    rest frame, +Y along its bone). The tip joint and an end site past it take the tip's twist
+    (u = 1) about the path's last bone, as the path's end does, so the tip's own vertices
+    and the path meet.
 
     Parameters
     ----------
@@ -181,8 +158,10 @@ def twist_rotations(rotations: np.ndarray, rest_frames: np.ndarray, angles: np.n
         (n+1, 3, 3) rotations from rest.
     rest_frames : numpy.ndarray
         (n+1, 3, 3) the points' rest frames.
-    angles : numpy.ndarray
-        (n+1,) radians, right-handed about the bones.
+    twist : numpy.ndarray
+        (2,) radians at the root and the tip, right-handed about the bones.
+    sample_u : numpy.ndarray
+        (2m + 1,) the fit's sample parameters (:func:`rigkit.rig.binding.sample_parameters`).
     bones : int
         m, the bones of the path (the joints root … tip).
 
@@ -193,13 +172,47 @@ def twist_rotations(rotations: np.ndarray, rest_frames: np.ndarray, angles: np.n
 
     Examples
     --------
-    >>> r = twist_rotations(np.eye(3)[None].repeat(2, 0), np.eye(3)[None].repeat(2, 0), np.array([np.pi, 0.0]), 1)
-    >>> np.round(r[0], 12).tolist()   # a half turn about +Y
+    >>> eye = np.eye(3)[None].repeat(2, 0)
+    >>> r = twist_rotations(eye, eye, np.array([0.0, 2 * np.pi]), np.array([0.0, 0.5, 1.0]), 1)
+    >>> (np.round(r[0], 12) + 0.0).tolist()   # a half turn about +Y at the bone's midpoint
     [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, -1.0]]
     """
-    axes = np.einsum("nij,nj->ni", rotations @ rest_frames, np.broadcast_to([0.0, 1.0, 0.0], (len(rotations), 3)))
-    axes[bones:] = axes[bones - 1]
-    return axis_angle(axes, angles) @ rotations
+    r = np.ascontiguousarray(rotations, dtype=np.float64)
+    f = np.ascontiguousarray(rest_frames, dtype=np.float64)
+    u = np.ascontiguousarray(sample_u, dtype=np.float64)
+    out = np.empty_like(r)
+    _twist_rotations(r, f, float(twist[0]), float(twist[1]), u, int(bones), out)
+    return out
+
+
+@kernel
+def _twist_rotations(
+    r: np.ndarray, f: np.ndarray, a: float, b: float, sample_u: np.ndarray, bones: int, out: np.ndarray
+) -> None:
+    """:func:`twist_rotations` into ``out``: Rodrigues' turn about each point's axis, after R_i.
+
+    Compiled: a handful of 3×3 products per chain per frame, where numpy's per-call cost was a
+    tenth of a twisted frame.
+    """
+    x = y = z = 0.0
+    for i in range(r.shape[0]):
+        u = 1.0  # the tip and an end site: the tip's twist about the last bone's axis
+        if i < bones:  # the posed bone direction R_i F_i e_y, and the twist at its midpoint
+            x = r[i, 0, 0] * f[i, 0, 1] + r[i, 0, 1] * f[i, 1, 1] + r[i, 0, 2] * f[i, 2, 1]
+            y = r[i, 1, 0] * f[i, 0, 1] + r[i, 1, 1] * f[i, 1, 1] + r[i, 1, 2] * f[i, 2, 1]
+            z = r[i, 2, 0] * f[i, 0, 1] + r[i, 2, 1] * f[i, 1, 1] + r[i, 2, 2] * f[i, 2, 1]
+            u = sample_u[2 * i + 1]
+        theta = a + (b - a) * u
+        c, s = np.cos(theta), np.sin(theta)
+        k = 1.0 - c
+        t00, t01, t02 = c + k * x * x, k * x * y - s * z, k * x * z + s * y
+        t10, t11, t12 = k * y * x + s * z, c + k * y * y, k * y * z - s * x
+        t20, t21, t22 = k * z * x - s * y, k * z * y + s * x, c + k * z * z
+        for col in range(3):
+            p, q, w = r[i, 0, col], r[i, 1, col], r[i, 2, col]
+            out[i, 0, col] = t00 * p + t01 * q + t02 * w
+            out[i, 1, col] = t10 * p + t11 * q + t12 * w
+            out[i, 2, col] = t20 * p + t21 * q + t22 * w
 
 
 def turn_about(rotation: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
@@ -226,7 +239,38 @@ def turn_about(rotation: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarr
     """
     if angle == 0.0:
         return rotation
-    return axis_angle(axis, angle) @ rotation
+    return rodrigues(axis, np.asarray(angle)) @ rotation
+
+
+def rodrigues(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Right-handed rotations (…, 3, 3) by ``angles`` (…) about unit ``axes`` (…, 3).
+
+    Rodrigues' formula I + sin θ K + (1 − cos θ) K², K = [n]×: what
+    :func:`ik.frames.axis_angle` gives, without the conversions of scipy's ``Rotation``
+    (a few rotations per chain per frame, where those dominated).
+
+    Parameters
+    ----------
+    axes : numpy.ndarray
+        (…, 3) unit axes.
+    angles : numpy.ndarray
+        (…) radians.
+
+    Returns
+    -------
+    numpy.ndarray
+        (…, 3, 3) rotation matrices.
+
+    Examples
+    --------
+    >>> from ik.frames import axis_angle
+    >>> z = np.array([0.0, 0.0, 1.0])
+    >>> bool(np.allclose(rodrigues(z, np.array(0.7)), axis_angle(z, 0.7)))
+    True
+    """
+    k = skew(axes)
+    s, c = np.sin(angles)[..., None, None], np.cos(angles)[..., None, None]
+    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
 
 
 def tangent_roll(turn: np.ndarray, tangent: np.ndarray) -> float | None:
@@ -251,18 +295,27 @@ def tangent_roll(turn: np.ndarray, tangent: np.ndarray) -> float | None:
 
     Examples
     --------
+    >>> from ik.frames import axis_angle
     >>> z = np.array([0.0, 0.0, 1.0])
     >>> round(tangent_roll(axis_angle(z, 2.0), z), 12)
     2.0
     >>> round(tangent_roll(axis_angle(np.array([1.0, 0.0, 0.0]), 0.5), z), 12)   # a swing: no twist
     0.0
     """
+    m, t = np.asarray(turn, dtype=np.float64).tolist(), np.asarray(tangent, dtype=np.float64).tolist()
+    # For the unit quaternion (w, q) of the matrix, 1 + trace = 4w² and its skew part's axial
+    # vector is 4w q: the pair (4w², 4w q·t) has the angle of (w, q·t) with w ≥ 0, and costs no
+    # conversion (scipy's took a fifth of a twisted frame). Near a half turn w² vanishes and the
+    # pair loses its digits: there the quaternion itself is taken.
+    b = 1.0 + m[0][0] + m[1][1] + m[2][2]
+    if b > 1e-6:
+        a = (m[2][1] - m[1][2]) * t[0] + (m[0][2] - m[2][0]) * t[1] + (m[1][0] - m[0][1]) * t[2]
+        return 2.0 * math.atan2(a, b)
     x, y, z, w = Rotation.from_matrix(turn).as_quat()
-    along = x * tangent[0] + y * tangent[1] + z * tangent[2]
+    along = x * t[0] + y * t[1] + z * t[2]
     if math.hypot(along, w) < _UNDEFINED:
         return None
-    angle = 2.0 * math.atan2(along, w)
-    return float(math.remainder(angle, 2.0 * math.pi))
+    return float(math.remainder(2.0 * math.atan2(along, w), 2.0 * math.pi))
 
 
 def unwrap_angle(angle: float, previous: float) -> float:
@@ -282,7 +335,7 @@ def unwrap_angle(angle: float, previous: float) -> float:
 
     Examples
     --------
-    >>> round(np.degrees(unwrap_angle(np.radians(10.0), np.radians(350.0))), 9)
+    >>> round(float(np.degrees(unwrap_angle(np.radians(10.0), np.radians(350.0)))), 9)
     370.0
     """
     return angle + 2.0 * math.pi * round((previous - angle) / (2.0 * math.pi))
@@ -309,8 +362,9 @@ def tip_roll(tip: np.ndarray, follow: np.ndarray, tangent: np.ndarray, previous:
 
     Examples
     --------
+    >>> from ik.frames import axis_angle
     >>> z = np.array([0.0, 0.0, 1.0])
-    >>> round(np.degrees(tip_roll(axis_angle(z, np.radians(10.0)), np.eye(3), z, np.radians(350.0))), 9)
+    >>> round(float(np.degrees(tip_roll(axis_angle(z, np.radians(10.0)), np.eye(3), z, np.radians(350.0)))), 9)
     370.0
     """
     raw = tangent_roll(tip @ follow.T, tangent)
@@ -323,7 +377,7 @@ __all__ = [
     "ROLL_ZERO",
     "TARGETS",
     "TwistSpec",
-    "joint_parameters",
+    "rodrigues",
     "tangent_roll",
     "tip_roll",
     "turn_about",
