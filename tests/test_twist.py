@@ -270,6 +270,21 @@ def test_a_random_walk_of_a_twisted_chain_never_jumps():
     assert np.all(jump <= 1.5 * (4.0 * step + tol + 0.25 * frames.errors[:-1, 0]))
 
 
+def test_a_twisted_chain_at_rest_keeps_its_shape_frame_after_frame():
+    """A chain at rest that only twists is deformed once and kept (rigkit.rig.rig._deform_chain):
+    what it shows is what a fresh rig computes, before and after other poses."""
+    rig, fresh = tentacle(twist=HALF), tentacle(twist=HALF)
+    first = rig.pose()
+    rig.pose(np.array([1.2, 0.9, 0.3]))
+    again = rig.pose()
+    want = fresh.pose()
+    for p in (first, again):
+        np.testing.assert_array_equal(p.positions, want.positions)
+        np.testing.assert_array_equal(p.normals, want.normals)
+        np.testing.assert_array_equal(p.skeleton, want.skeleton)
+    assert not np.array_equal(want.positions, rig.rest_positions)
+
+
 def test_twist_is_refused_where_it_is_not_supported_yet():
     rig = tentacle(twist=HALF)
     with pytest.raises(RigError, match=r"a base clip cannot be combined yet .* with twist"):
@@ -353,3 +368,33 @@ def test_threejs_plays_a_twisted_gltf_character_as_baked(encoding, tmp_path):
         assert gap <= report.max_error + 1e-6 * diag
     else:
         assert gap <= 1e-5 * diag
+
+
+# ---------------------------------------------------------------------- the sample
+def test_the_twist_tentacle_sample_renders_and_exports(tmp_path):
+    import re
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    from rigkit.gltf.validator import validate
+    from rigkit.images import decode_image
+    from support.tooling import require_validator
+
+    modules = require_validator()
+    sample = Path(__file__).resolve().parent.parent / "samples" / "twist_tentacle.py"
+    res = subprocess.run(
+        [sys.executable, str(sample), "--png", str(tmp_path), "--glb", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
+    assert res.returncode == 0, res.stderr
+    worst = float(re.search(r"largest difference from the formula: (\S+)°", res.stdout).group(1))
+    assert worst < np.degrees(1e-3)
+    assert "roll: 0.0° → 720.0° over 100 frames, largest step 7.27°" in res.stdout
+    img = decode_image((tmp_path / "twist_tentacle.png").read_bytes(), where="twist_tentacle.png")
+    assert img.shape[:2] == (540, 960)
+    assert (img.reshape(-1, img.shape[2]) != img[0, 0]).any(axis=1).mean() > 0.05  # both tentacles show
+    assert validate(tmp_path / "twist_roll.glb", modules=modules).ok
