@@ -398,3 +398,39 @@ def test_the_twist_tentacle_sample_renders_and_exports(tmp_path):
     assert img.shape[:2] == (540, 960)
     assert (img.reshape(-1, img.shape[2]) != img[0, 0]).any(axis=1).mean() > 0.05  # both tentacles show
     assert validate(tmp_path / "twist_roll.glb", modules=modules).ok
+
+
+# ---------------------------------------------------------------------- the preview's key
+def test_the_preview_twist_key_turns_the_selected_chain(tmp_path):
+    from test_viewer_window import H, W, send
+
+    from rigkit.viewer.display import init_gl
+    from support.tooling import missing
+
+    init_gl(True)  # headless EGL, before pyglet opens anything
+    try:  # the in-process preview needs an OpenGL 3.3 context
+        import pyglet
+        from pyglet.window import key
+
+        from rigkit.viewer import app
+
+        pyglet.window.Window(8, 8, visible=False).close()
+    except Exception as exc:  # pyglet raises platform-specific types
+        missing(f"an OpenGL 3.3 context through headless EGL (Mesa libEGL): {type(exc).__name__}: {exc}")
+    rig = tentacle()
+    w = app.PreviewWindow(rig, width=W, height=H, visible=False, out_dir=tmp_path)
+    try:
+        w.dispatch_events()
+        w.on_draw()
+        rest = np.array(w.pose.positions)
+        send(w, "on_key_press", key.V, 0)
+        send(w, "on_key_press", key.V, 0)
+        assert rig.spec.chains[0].twist == TwistSpec(0.0, 90.0)
+        assert "twist of chain: 0° at the root → 90° at the tip" in w._message
+        want = tentacle(twist=TwistSpec(0.0, 90.0)).pose()
+        np.testing.assert_array_equal(w.pose.positions, want.positions)  # the same pose a rig file gives
+        send(w, "on_key_press", key.V, key.MOD_SHIFT)
+        send(w, "on_key_press", key.V, key.MOD_SHIFT)
+        np.testing.assert_array_equal(w.pose.positions, rest)  # back to no twist: the rest, exactly
+    finally:
+        w.close()

@@ -57,7 +57,7 @@ from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec
 from rigkit.rig.track import Track
-from rigkit.rig.twist import tip_roll, turn_about, twist_angles, twist_rotations
+from rigkit.rig.twist import TwistSpec, tip_roll, turn_about, twist_angles, twist_rotations
 from skins.bases import Basis
 from skins.spline_path import SplinePathDeformer
 
@@ -942,6 +942,45 @@ class Rig:
         if name not in self.deformers:
             raise RigError(f"unknown deformer {name!r} (choose from {', '.join(self.deformers)})")
         self._deformer_override = name
+
+    def set_twist(self, name: str, twist: TwistSpec | None) -> None:
+        """Give chain ``name`` the twist ``twist`` (None: none) from now on (the preview's key).
+
+        Only the chain's spec changes: its binding's built state does not depend on the twist.
+
+        Parameters
+        ----------
+        name : str
+            A chain's name.
+        twist : TwistSpec or None
+            The chain's new twist.
+
+        Raises
+        ------
+        RigError
+            If the chain is unknown, shares joints with another chain, or the twist is unusable.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.set_twist("chain", TwistSpec(end=90.0))
+        >>> rig.spec.chains[0].twist.end
+        90.0
+        """
+        i = self.chain_names.index(self.binding(name).name)
+        b = self.bindings[i]
+        where = f"{self.spec.source or 'rig'}: chain {name!r}"
+        if twist is not None:
+            if not isinstance(twist, TwistSpec):
+                raise RigError(f"{where}: twist must be a TwistSpec or None, got {type(twist).__name__}")
+            twist.check(where)
+            if twist.active and i in self._group_of:
+                raise RigError(f"{where}: twist is not supported yet on a chain that shares joints with another chain")
+        chain = dataclasses.replace(b.spec, twist=twist)
+        chains = tuple(chain if k == i else c for k, c in enumerate(self.spec.chains))
+        self.spec = dataclasses.replace(self.spec, chains=chains)
+        self.bindings = tuple(dataclasses.replace(b, spec=chain) if k == i else c for k, c in enumerate(self.bindings))
 
     def deformer_of(self, i: int) -> str:
         """The deformer chain i uses (its rig-file setting unless :meth:`set_deformer` chose one).

@@ -15,6 +15,7 @@ it ticks at 60 Hz only while a take plays or an export runs).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -29,10 +30,11 @@ from pyglet import gl
 from pyglet.window import key, mouse
 
 from rigkit.atomic import write_bytes_atomic
-from rigkit.errors import RigkitError, ViewerError
+from rigkit.errors import RigError, RigkitError, ViewerError
 from rigkit.images import encode_png
 from rigkit.rig.spec import ENCODINGS
 from rigkit.rig.track import Track
+from rigkit.rig.twist import TwistSpec
 from rigkit.viewer import scene as _scene
 from rigkit.viewer.camera import OrbitCamera, ray_plane
 from rigkit.viewer.overlay import (
@@ -63,6 +65,7 @@ edit
 view
   F  frame pose    Shift+F  frame whole take
   1/3/7  front/side/top (numpad; Ctrl: opposite)
+  V  twist +45° (Shift: −45°) on the chain
   D  deformer      M  heat map + colour bar
   W  wireframe     K  skeleton    J  cones, hinges
   O  reach sphere  G  ground and grid
@@ -78,6 +81,7 @@ export
 PICK_SLACK = 4.0  # pixels beyond the handle's drawn radius that still grab it
 BAR_HEIGHT = 22  # the timeline bar at the bottom, window pixels
 FPS_CHOICES = (24.0, 30.0, 60.0)
+TWIST_STEP = 45.0  # degrees the twist key turns the selected chain's tip
 MAX_IDLE_GAP = 0.5  # seconds: a pause between drags while recording is kept at most this long
 
 
@@ -578,6 +582,32 @@ class PreviewWindow(pyglet.window.Window):
             self._set_heat(self.heat_field if self.heat_field in self.fields() else None)
         self.notify(f"deformer: {nxt}")
         return nxt
+
+    def turn_twist(self, degrees: float) -> float | None:
+        """Add ``degrees`` to the selected chain's twist at its tip, re-solve; the new end angle.
+
+        The twist runs from its start angle at the chain's root to this end angle at its tip
+        (see :mod:`rigkit.rig.twist`); None when this rig or chain cannot twist.
+        """
+        set_twist = getattr(self.rig, "set_twist", None)
+        if self.baked or set_twist is None or not self.chains:
+            self.notify("this rig has no twist to change")
+            return None
+        if self.exporting:  # the bake in the background reads the rig's chains: keep them
+            self.notify("wait for the export to finish to change the twist")
+            return None
+        name = self.chains[self.selected]
+        now = self.rig.binding(name).spec.twist or TwistSpec()
+        end = now.end + degrees
+        try:
+            set_twist(name, dataclasses.replace(now, end=end))
+        except RigError as exc:
+            self.notify(str(exc))
+            return None
+        self._pending = dict(self.targets)
+        self.solve_pending()
+        self.notify(f"twist of {name}: {now.start:g}° at the root → {end:g}° at the tip")
+        return end
 
     def cycle_heat(self) -> str | None:
         """Show the next heat-map field (after the last one: none); its name or None."""
@@ -1115,6 +1145,8 @@ class PreviewWindow(pyglet.window.Window):
                 self.notify(
                     f"hold {chr(symbol).upper()} while dragging a target to move it along {chr(symbol).upper()}"
                 )
+        elif symbol == key.V:
+            self.turn_twist(-TWIST_STEP if shift else TWIST_STEP)
         elif symbol == key.D:
             self.cycle_deformer()
         elif symbol == key.M:
