@@ -1,21 +1,26 @@
-"""Twist along a chain: the joint frames turned about the chain's tangent (issue #20).
+"""Twist along a chain: the path's frames turned about the chain's tangent (issue #20).
 
 The bones' rotations come from parallel transport (:mod:`ik.frames`), so on its own a chain
-only bends. A chain's ``twist`` turns each frame the fit samples about its own tangent
-(local +Y, the bone's direction root → tip) by
+only bends. A chain's ``twist`` turns the spline path's frame at u about its own tangent
+(local +Y, the bones' direction root → tip) by
 
-    angle(u) = start + (end − start)·u + roll·u
+    θ(u) = start + (end − start)·u + roll·u
 
-for the sample's spline parameter u (the bones' arc-length fraction), right-handed about
-the tangent. ``start`` and ``end`` are the rig file's degrees. ``roll`` is the twist
-target's (``target = "tip"``): the part, about the chain's last tangent, of the turn from
-the tip joint's parallel-transported orientation to its given one (``orientation =
-"track"`` or ``"hold"``, or a ``(point, Rotation)`` target), spread along the chain so the
-limb meets its tip. A roll is defined up to whole turns; :func:`tip_roll` takes the one
-nearest the previous frame's, so a tip rolled through 350° and on to 370° keeps turning
-instead of snapping back to 10°. Along the chain the samples' logs are unwrapped by the fit
-(:func:`skins.fit.unwrap_logs`), which stays on one branch as long as neighbouring samples
-differ by less than a half turn.
+for the chain parameter u (the bones' arc-length fraction), right-handed about the tangent;
+``start`` and ``end`` are the rig file's degrees. ``roll`` is the twist target's
+(``target = "tip"``): the part, about the chain's last bone, of the turn from the tip joint's
+parallel-transported orientation to its given one (``orientation = "track"`` or ``"hold"``,
+or a ``(point, Rotation)`` target), spread along the chain so the limb meets its tip. A roll
+is defined up to whole turns; :func:`tip_roll` takes the one nearest the previous frame's, so
+a tip rolled through 350° and on to 370° keeps turning instead of snapping back to 10°.
+
+The twist is a channel of its own beside the fitted key logs, θ at the root and the tip
+(``ChainPose.twist``): the deformers turn the path's frames by θ(u)
+(:class:`skins.spline_path.SplinePathDeformer`'s ``twist``, :func:`skins.fit.path_motions`)
+and the chain's joints turn with them (:func:`twist_rotations`). Folded into the fitted
+frames it would not survive a whole turn: a motor turned 360° about a line has the
+identity's log, and the fit's unwrapping along the chain then jumps. θ is linear in u, so
+along the chain there is nothing to unwrap.
 
 A twist of zero everywhere is no twist at all: :func:`twist_angles` returns None and the
 rig takes the same code path, with the same bits, as a chain without one.
