@@ -29,6 +29,7 @@ near the root, and the minimal rotation at a fold near 180° turns quickly with 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -85,6 +86,9 @@ class IKResult:
         Each joint's twist about its bone (radians), read-only.
     base : (3, 3) ndarray or None
         Rotation of joint 0's parent (set by :class:`ik.Tree`), None for the identity.
+    scale : float
+        The factor every bone length was stretched by (``Chain.solve(..., stretch=...)``);
+        1.0 for a rigid chain.
 
     Examples
     --------
@@ -101,6 +105,7 @@ class IKResult:
     reached: bool
     twist: np.ndarray
     base: np.ndarray | None = None
+    scale: float = 1.0
     _cache: dict = field(default_factory=dict, repr=False)
 
     def rotations(self) -> np.ndarray:
@@ -602,12 +607,13 @@ class Chain:
         fixed_root: bool = True,
         pole: ArrayLike | None = None,
         base: ArrayLike | None = None,
+        stretch: float = 1.0,
     ) -> IKResult:
         """Pose the chain so that its end effector reaches ``target``.
 
         An unreachable target gives the chain stretched straight toward it (as far as the joint
-        limits allow). The returned pose always keeps the bone lengths and satisfies every
-        joint limit.
+        limits allow). The returned pose always keeps the bone lengths (times the result's
+        ``scale``, see ``stretch``) and satisfies every joint limit.
 
         Parameters
         ----------
@@ -628,6 +634,12 @@ class Chain:
             The chain bends toward this point.
         base : (3, 3) array_like, optional
             Rotation of joint 0's parent (used by :class:`ik.Tree`).
+        stretch : float, optional
+            The most the bone lengths may grow by (≥ 1): a target beyond reach (with the root
+            fixed) is solved on bones scaled by s = min(distance / length, stretch), as
+            FABRIK on the rest chain for the target brought in toward the root by 1/s and
+            the answer scaled back by s about the root (angles, limits and the pole are
+            unchanged by a dilation about the root). 1.0, the default, is the rigid chain.
 
         Returns
         -------
@@ -643,8 +655,22 @@ class Chain:
         >>> r2 = chain.solve([1.1, 1.5, 0.5], initial=r)  # warm start along a dragged path
         >>> bool(r2.reached)
         True
+        >>> far = chain.solve([0.0, 4.5, 0.0], stretch=2.0)  # beyond reach: the bones stretch by 1.5
+        >>> bool(far.reached), far.scale
+        (True, 1.5)
         """
         t = as_points(target, "target", (3,))
+        if not (isinstance(stretch, (int, float)) and math.isfinite(stretch) and stretch >= 1.0):
+            raise IKError(f"stretch: expected a number >= 1, got {stretch!r}")
+        if isinstance(initial, IKResult) and initial.scale != 1.0:
+            # a stretched warm start: its rigid shape (the bones at rest length about its root)
+            q = np.asarray(initial.positions)
+            initial = dataclasses.replace(initial, positions=q[0] + (q - q[0]) / initial.scale, scale=1.0)
+        if stretch > 1.0 and fixed_root:
+            r0 = self._rest[0] if root is None else as_points(root, "root", (3,))
+            s = min(float(np.linalg.norm(t - r0)) / self._length, float(stretch))
+            if s > 1.0:
+                return self._solve_scaled(s, r0, t, tolerance, max_iterations, initial, pole, base)
         tol = self._length * 1e-6 if tolerance is None else positive(tolerance, "tolerance")
         iters = count(max_iterations, "max_iterations")
         r = self._rest[0] if root is None else as_points(root, "root", (3,))
@@ -668,6 +694,38 @@ class Chain:
         if self._free and pole_pt is None:
             return self._solve_free(start, r, t, tol, iters, fixed_root, base_rot)
         return self._solve_constrained(start, r, t, tol, iters, fixed_root, pole_pt, base_rot, twist)
+
+    def _solve_scaled(
+        self,
+        s: float,
+        root: np.ndarray,
+        t: np.ndarray,
+        tolerance: float | None,
+        max_iterations: int,
+        initial: IKResult | ArrayLike | None,
+        pole: ArrayLike | None,
+        base: ArrayLike | None,
+    ) -> IKResult:
+        """:meth:`solve` on bones scaled by ``s``: the rigid solve in the space dilated by 1/s about the root."""
+        tol = self._length * 1e-6 if tolerance is None else positive(tolerance, "tolerance")
+
+        def shrink(x: ArrayLike) -> np.ndarray:
+            return root + (np.asarray(x, dtype=float) - root) / s
+
+        pole_s = None if pole is None else shrink(as_points(pole, "pole", (3,)))
+        rigid = self.solve(
+            shrink(t),
+            tolerance=tol / s,
+            max_iterations=max_iterations,
+            initial=initial,
+            root=root,
+            pole=pole_s,
+            base=base,
+        )
+        p = root + s * (np.asarray(rigid.positions) - root)
+        p.setflags(write=False)
+        err = float(np.linalg.norm(p[-1] - t))
+        return dataclasses.replace(rigid, positions=p, error=err, reached=err <= tol, scale=s, _cache={})
 
     def _result(
         self, points: ArrayLike, t: np.ndarray, tol: float, it: int, twist: ArrayLike, base: np.ndarray | None = None

@@ -202,3 +202,53 @@ def test_zero_iterations_still_returns_a_valid_pose():
     r = chain.solve([0.5, 1.0, 0.0], max_iterations=0, initial=[[0.0, 0, 0], [0, 3, 0], [1, 3, 0]])
     assert r.iterations == 0
     assert_lengths(chain, r.positions)
+
+
+# ---------------------------------------------------------------- stretchy chains
+@pytest.mark.parametrize("seed", range(6))
+def test_stretch_reaches_a_target_beyond_reach_up_to_the_limit(seed):
+    rng = np.random.default_rng(100 + seed)
+    chain = ik.Chain(random_chain(rng, 5))
+    root, L = chain.positions[0], chain.length
+    d = rng.normal(size=3)
+    d /= np.linalg.norm(d)
+    for want, cap in ((1.3, 1.5), (1.8, 1.5)):
+        r = chain.solve(root + want * L * d, stretch=cap)
+        s = min(want, cap)
+        assert r.scale == pytest.approx(s, rel=1e-12)
+        # every bone grows by the same factor, and the chain points at the target
+        np.testing.assert_allclose(np.linalg.norm(np.diff(r.positions, axis=0), axis=1), s * chain.lengths, rtol=1e-12)
+        assert r.reached == (want <= cap)
+        assert r.error == pytest.approx((want - s) * L, abs=1e-9 * L)
+        # the rotations are the rigid chain's (a dilation about the root keeps every angle)
+        rigid = chain.solve(root + want * L * d)
+        np.testing.assert_allclose(r.rotations(), rigid.rotations(), atol=1e-9)
+
+
+def test_stretch_within_reach_is_the_rigid_solve_bit_for_bit():
+    rng = np.random.default_rng(7)
+    chain = ik.Chain(random_chain(rng, 6))
+    t = random_pose_end(rng, chain)
+    a, b = chain.solve(t), chain.solve(t, stretch=1.5)
+    np.testing.assert_array_equal(a.positions, b.positions)
+    assert b.scale == 1.0
+    # a stretched warm start is taken back to rest length before a rigid solve
+    far = chain.solve(chain.positions[0] + 1.2 * chain.length * np.array([1.0, 0.0, 0.0]), stretch=1.5)
+    warm = chain.solve(t, initial=far, stretch=1.5)
+    assert warm.scale == 1.0 and warm.reached
+    np.testing.assert_allclose(np.linalg.norm(np.diff(warm.positions, axis=0), axis=1), chain.lengths, rtol=1e-12)
+
+
+def test_stretch_keeps_joint_limits_and_the_pole():
+    pts = [[0.0, 0, 0], [0, 1, 0], [0, 2, 0], [0, 3, 0]]
+    chain = ik.Chain(pts, constraints={1: ik.Hinge(axis=(1, 0, 0), limits=(0.0, 2.5))})
+    r = chain.solve([0.0, 0.5, 3.9], stretch=1.5, pole=[0.0, 3.0, 3.0])
+    rigid = chain.solve([0.0, 0.5 / r.scale, 3.9 / r.scale], pole=[0.0, 3.0 / r.scale, 3.0 / r.scale])
+    np.testing.assert_allclose(r.positions, r.scale * np.asarray(rigid.positions), atol=1e-12)
+
+
+@pytest.mark.parametrize("bad", [0.5, float("nan"), float("inf"), "2"])
+def test_bad_stretch_raises(bad):
+    chain = ik.Chain([[0.0, 0, 0], [0, 1, 0]])
+    with pytest.raises(IKError, match="stretch"):
+        chain.solve([0.0, 3.0, 0.0], stretch=bad)
