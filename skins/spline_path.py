@@ -66,6 +66,7 @@ from numpy.typing import ArrayLike
 
 from rigkit.algebra.motor import Motor, as_motor
 from rigkit.algebra.screw import blend_exp_apply, exp_rigid, unit_scale
+from rigkit.algebra.similarity import Similarity
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.jit import kernel
@@ -80,17 +81,23 @@ _MAX_CELLS = 1 << 16
 _MIN_CELLS_PER_SPAN = 2
 _MODES = ("keys", "path")
 _NONE = np.empty((0, 3))  # "no such array" for the compiled loops' optional inputs and outputs
+_RIGID = np.empty(0)  # "no dilation": the key scales of a rigid path
 
 
 @kernel
-def _node_matrices(node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray, rest_inv: np.ndarray) -> np.ndarray:
-    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ rest_inv_g as (G, 3, 4) matrices.
+def _node_matrices(
+    node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray, rest_inv: np.ndarray, scales: np.ndarray
+) -> np.ndarray:
+    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ dilation(c_g) ∘ rest_inv_g as (G, 3, 4) matrices.
 
     ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
-    "keys" mode (D = exp(Σ W log), ``root`` unused).
+    "keys" mode (D = exp(Σ W log), ``root`` unused). ``scales`` (K,) are the keys' log
+    cross-section scales, c_g = exp(Σ_j W_gj scales_j), dilating about the path frame's origin;
+    shape (0,) for a rigid path (no multiplication at all, so it stays bit for bit).
     """
     n_nodes, n_keys = node_weights.shape
     path = rest_inv.shape[0] > 0
+    dilate = scales.shape[0] > 0
     mats = np.empty((n_nodes, 3, 4))
     m = np.empty((3, 4))
     for g in range(n_nodes):
@@ -104,6 +111,22 @@ def _node_matrices(node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray,
             b4 += w * logs[j, 4]
             b5 += w * logs[j, 5]
         r00, r01, r02, r10, r11, r12, r20, r21, r22, tx, ty, tz = exp_rigid(b0, b1, b2, b3, b4, b5)
+        if dilate:
+            sigma = 0.0
+            for j in range(n_keys):
+                sigma += node_weights[g, j] * scales[j]
+            c = np.exp(sigma)
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+                c * r00,
+                c * r01,
+                c * r02,
+                c * r10,
+                c * r11,
+                c * r12,
+                c * r20,
+                c * r21,
+                c * r22,
+            )
         m[0, 0], m[0, 1], m[0, 2], m[0, 3] = r00, r01, r02, tx
         m[1, 0], m[1, 1], m[1, 2], m[1, 3] = r10, r11, r12, ty
         m[2, 0], m[2, 1], m[2, 2], m[2, 3] = r20, r21, r22, tz
@@ -581,7 +604,7 @@ class SplinePathDeformer:
         root = m[0]
         return root, unwrap_logs((root.inv() * m).log())
 
-    def path(self, key_motors: MotorLike, lam: ArrayLike) -> Motor:
+    def path(self, key_motors: MotorLike, lam: ArrayLike, scale_logs: ArrayLike | None = None) -> Motor | Similarity:
         """The relative path motor D(λ): the motor of a vertex at λ.
 
         Parameters
@@ -590,11 +613,13 @@ class SplinePathDeformer:
             The K posed key motors.
         lam : array_like
             Parameters (…) in [0, 1].
+        scale_logs : array_like, optional
+            (K,) the keys' log cross-section scales ("path" mode; see :meth:`pose`).
 
         Returns
         -------
-        Motor
-            (…) motors.
+        Motor or Similarity
+            (…) motors; similarities S(λ) D(c(λ)) S̃⁰(λ) when ``scale_logs`` dilate.
 
         Examples
         --------
@@ -607,9 +632,13 @@ class SplinePathDeformer:
         [[0.0, 0.0, 1.0]]
         """
         root, logs = self.key_logs(key_motors)
-        d = root * Motor.exp(self._basis(lam) @ logs)
+        sigma = self._scale_logs(scale_logs)
+        w = self._basis(lam)
+        d = root * Motor.exp(w @ logs)
         if self._mode == "path":
-            rest0 = self.rest_key_motors[0] * Motor.exp(self._basis(lam) @ self._rest_rel_logs)
+            rest0 = self.rest_key_motors[0] * Motor.exp(w @ self._rest_rel_logs)
+            if sigma.size:
+                return Similarity(d, w @ sigma) * rest0.inv()
             d = d * rest0.inv()
         return d
 
@@ -636,11 +665,18 @@ class SplinePathDeformer:
         >>> d.vertex_motors(Motor.identity((2,))).shape
         (3,)
         """
-        return self.path(key_motors, self._lam)
+        m = self.path(key_motors, self._lam)
+        assert isinstance(m, Motor)  # no scale_logs: a rigid path
+        return m
 
     # ------------------------------------------------------------------ posing
     def pose(
-        self, key_motors: MotorLike | None = None, *, exact: bool = False, logs: ArrayLike | None = None
+        self,
+        key_motors: MotorLike | None = None,
+        *,
+        exact: bool = False,
+        logs: ArrayLike | None = None,
+        scale_logs: ArrayLike | None = None,
     ) -> np.ndarray:
         """Posed vertex positions for posed key motors (or their relative ``logs``).
 
@@ -653,6 +689,11 @@ class SplinePathDeformer:
             path, within :attr:`last_error_bound` ≤ :attr:`tolerance` of it.
         logs : array_like, optional
             (K, 6) logs instead (see :meth:`key_logs`).
+        scale_logs : array_like, optional
+            (K,) ln c_j, each key's cross-section scale ("path" mode): the path's frames
+            become similarities S(λ) D(c(λ)) with ln c(λ) = Σ_j W_j(λ) ln c_j, dilating each
+            vertex's offset from its rest frame's origin by c(λ) (a stretchy chain's volume,
+            :mod:`skins.stretch`). None or all zero is the rigid path, bit for bit.
 
         Returns
         -------
@@ -669,11 +710,15 @@ class SplinePathDeformer:
         >>> turn = Motor.from_rotvec([[0, 0, 0], [0.3, 0, 0]])
         >>> bool(np.abs(d.pose(turn) - d.pose(turn, exact=True)).max() <= d.tolerance)
         True
+        >>> ring = SplinePathDeformer.bind([[1.0, 0, 0], [1.0, 0, 2]], [0.0, 1.0], rest, mode="path")
+        >>> ring.pose(rest, scale_logs=np.log([0.5, 0.5])).round(12).tolist()   # thinner about the axis
+        [[0.5, 0.0, 0.0], [0.5, 0.0, 2.0]]
         """
         root, logs = self.key_logs(key_motors, logs)
-        table = None if exact else self._table(root, logs)
+        sigma = self._scale_logs(scale_logs)
+        table = None if exact else self._table(root, logs, sigma)
         if table is None:
-            return self._exact(root, logs, normals=False)
+            return self._exact(root, logs, normals=False, scales=sigma)
         return self._run(table, points=True, normals=False)[0]
 
     def _run(
@@ -691,7 +736,11 @@ class SplinePathDeformer:
         return out_p, out_n
 
     def pose_and_normals(
-        self, key_motors: MotorLike | None = None, *, logs: ArrayLike | None = None
+        self,
+        key_motors: MotorLike | None = None,
+        *,
+        logs: ArrayLike | None = None,
+        scale_logs: ArrayLike | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Positions and rotated rest normals from one table (the per-frame path of a rig).
 
@@ -701,6 +750,9 @@ class SplinePathDeformer:
             The K posed key motors.
         logs : array_like, optional
             (K, 6) logs instead.
+        scale_logs : array_like, optional
+            (K,) the keys' log cross-section scales (see :meth:`pose`); a uniform dilation
+            leaves the normals' directions as they are.
 
         Returns
         -------
@@ -721,9 +773,12 @@ class SplinePathDeformer:
         if self._rest_normals is None:
             raise InputError("pose_and_normals: bind with rest_normals")
         root, logs = self.key_logs(key_motors, logs)
-        table = self._table(root, logs)
+        sigma = self._scale_logs(scale_logs)
+        table = self._table(root, logs, sigma)
         if table is None:
-            return self._exact(root, logs, normals=False), self._unit(self._exact(root, logs, normals=True))
+            return self._exact(root, logs, normals=False, scales=sigma), self._unit(
+                self._exact(root, logs, normals=True)
+            )
         return self._run(table, points=True, normals=True)
 
     @staticmethod
@@ -763,6 +818,7 @@ class SplinePathDeformer:
         *,
         exact: bool = False,
         logs: ArrayLike | None = None,
+        scale_logs: ArrayLike | None = None,
     ) -> np.ndarray:
         """Unit vertex normals of the posed mesh (how: module docstring).
 
@@ -777,6 +833,8 @@ class SplinePathDeformer:
             As for :meth:`pose`.
         logs : array_like, optional
             (K, 6) logs instead.
+        scale_logs : array_like, optional
+            (K,) the keys' log cross-section scales (see :meth:`pose`).
 
         Returns
         -------
@@ -792,23 +850,30 @@ class SplinePathDeformer:
         [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]
         """
         if self._faces is not None:
-            pts = self.pose(key_motors, exact=exact, logs=logs) if points is None else np.asarray(points, np.float64)
+            pts = (
+                self.pose(key_motors, exact=exact, logs=logs, scale_logs=scale_logs)
+                if points is None
+                else np.asarray(points, np.float64)
+            )
             return vertex_normals(pts, self._faces)
         if self._rest_normals is None:
             raise InputError("pose_normals: bind with faces or rest_normals to get normals")
         root, logs = self.key_logs(key_motors, logs)
-        table = None if exact else self._table(root, logs)
+        table = None if exact else self._table(root, logs, self._scale_logs(scale_logs))
         if table is None:
             return self._unit(self._exact(root, logs, normals=True))
         return self._run(table, points=False, normals=True)[1]
 
-    def _exact(self, root: Motor, logs: np.ndarray, *, normals: bool) -> np.ndarray:
+    def _exact(self, root: Motor, logs: np.ndarray, *, normals: bool, scales: np.ndarray = _RIGID) -> np.ndarray:
         if self._mode == "keys":
             src = self._rest_normals if normals else self._points
         else:
             src = self._bound_normals if normals else self._bound_points
         if src is None:
             raise InputError("bind with rest_normals to get normals without faces")
+        if scales.size and not normals:
+            # the offset from the rest frame's origin, dilated before the path frame moves it
+            src = src * np.exp(self._weighted.blend_logs(scales[:, None]))
         # exp(Σ_j W_j(λ_i) log_j) per vertex: the weighted deformers' compiled loop on the
         # dense basis weights (slot j is key j)
         w = np.ascontiguousarray(self._weighted.weights)
@@ -822,6 +887,20 @@ class SplinePathDeformer:
         if self._mode == "keys":
             return out
         return root.apply_vector(out) if normals else root.apply(out)
+
+    def _scale_logs(self, scale_logs: ArrayLike | None) -> np.ndarray:
+        """The keys' log cross-section scales (K,), or the empty "rigid" array when none dilate."""
+        if scale_logs is None:
+            return _RIGID
+        k = len(self._basis)
+        sigma = np.array(scale_logs, dtype=np.float64, order="C")
+        if sigma.shape != (k,) or not np.isfinite(sigma).all():
+            raise InputError(f"scale_logs: expected {k} finite values (one per key), got shape {sigma.shape}")
+        if not sigma.any():
+            return _RIGID
+        if self._mode != "path":
+            raise InputError('scale_logs: a dilating path needs mode="path" (the keys mode has no frame to dilate in)')
+        return sigma
 
     def _check_keys(self, key_motors: MotorLike | None) -> Motor:
         if key_motors is None:
@@ -867,11 +946,15 @@ class SplinePathDeformer:
         span = np.repeat(np.arange(len(per)), per)  # polynomial span of each cell
         self._interior = span[:-1] == span[1:]  # node g+1 lies inside a span
 
-    def _matrices(self, root: Motor, logs: np.ndarray) -> np.ndarray:
+    def _matrices(self, root: Motor, logs: np.ndarray, scales: np.ndarray = _RIGID) -> np.ndarray:
         """D(λ_g) as 3×4 matrices (G, 3, 4)."""
         root_m = np.ascontiguousarray(root.as_matrix()[:3])
         return _node_matrices(
-            np.ascontiguousarray(self._node_weights), np.array(logs, np.float64, order="C"), root_m, self._node_rest_inv
+            np.ascontiguousarray(self._node_weights),
+            np.array(logs, np.float64, order="C"),
+            root_m,
+            self._node_rest_inv,
+            scales,
         )
 
     def _table_bound(self, mats: np.ndarray) -> tuple[np.ndarray, float]:
@@ -880,23 +963,23 @@ class SplinePathDeformer:
     def _bound(self, mats: np.ndarray) -> float:
         return self._table_bound(mats)[1]
 
-    def _table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
+    def _table(self, root: Motor, logs: np.ndarray, scales: np.ndarray = _RIGID) -> np.ndarray | None:
         """The fast path's table for a pose, refined or cached.
 
         [M_g | M_{g+1} − M_g] per cell (G−1, 3, 8), refining the grid if the bound asks;
         None when no grid up to the size limit meets the tolerance (use the exact path).
         The last table is kept, so pose() and pose_normals() of one frame build it once.
         """
-        key = root.as_array().tobytes() + logs.tobytes()
+        key = root.as_array().tobytes() + logs.tobytes() + scales.tobytes()
         if self._cache is not None and self._cache[0] == key and self._cache[1] == len(self._nodes):
             self._last_bound = self._cache[2]
             return self._cache[3]
-        table = self._build_table(root, logs)
+        table = self._build_table(root, logs, scales)
         self._cache = (key, len(self._nodes), self._last_bound, table)
         return table
 
-    def _build_table(self, root: Motor, logs: np.ndarray) -> np.ndarray | None:
-        table, bound = self._table_bound(self._matrices(root, logs))
+    def _build_table(self, root: Motor, logs: np.ndarray, scales: np.ndarray) -> np.ndarray | None:
+        table, bound = self._table_bound(self._matrices(root, logs, scales))
         target = self._tol * self._diag
         if bound > target:
             n_cells = len(self._nodes) - 1
@@ -906,7 +989,7 @@ class SplinePathDeformer:
                 return None
             self._build_grid(want)
             self._refined = True
-            table, bound = self._table_bound(self._matrices(root, logs))
+            table, bound = self._table_bound(self._matrices(root, logs, scales))
             if bound > target:
                 self._last_bound = 0.0
                 return None

@@ -615,9 +615,11 @@ class WeightedDeformer:
         truncated: bool = True,
         dtype: np.dtype | None = None,
         rows: int | None = None,
+        sources: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """The compiled blend-exp-apply over all vertices (or the first ``rows``).
 
+        ``sources`` (V, 3) are moved instead of the rest points (see :meth:`pose_and_normals`).
         Returns (positions, unit normals), either of shape (0, 3) when not asked for.
         """
         dt = self._dtype if dtype is None else dtype
@@ -626,6 +628,8 @@ class WeightedDeformer:
         else:
             joints, vals = self._slots if dt == self._dtype else (self._slots[0], self._compact[1])
         src = self._pts if dt == self._dtype else self._rest_points
+        if sources is not None:
+            src = np.ascontiguousarray(sources, dtype=src.dtype)
         n = self._rest_points.shape[0] if rows is None else min(rows, self._rest_points.shape[0])
         out_p = np.empty((n, 3), dt) if points else _NONE
         out_n = np.empty((n, 3), dt) if normals else _NONE
@@ -784,7 +788,7 @@ class WeightedDeformer:
         return self._run(self.pose_logs(motors, logs), points=False, normals=True)[1]
 
     def pose_and_normals(
-        self, motors: MotorLike | None = None, *, logs: ArrayLike | None = None
+        self, motors: MotorLike | None = None, *, logs: ArrayLike | None = None, sources: ArrayLike | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
         """Positions and unit normals in one pass (a rig's per-frame call).
 
@@ -799,6 +803,11 @@ class WeightedDeformer:
             The K posed motors.
         logs : array_like, optional
             (K, 6) relative logs instead of ``motors``.
+        sources : array_like, optional
+            (V, 3) points to move in place of the rest points, with the same blended motors:
+            e.g. the rest points dilated about their cross-sections' centres, which makes
+            each vertex's motion a similarity (a stretchy chain). The rest normals are turned
+            as always.
 
         Returns
         -------
@@ -816,10 +825,15 @@ class WeightedDeformer:
         True
         """
         L = self.pose_logs(motors, logs)
+        src = None
+        if sources is not None:
+            src = np.asarray(sources, dtype=np.float64)
+            if src.shape != self._rest_points.shape or not np.isfinite(src).all():
+                raise InputError(f"sources: expected finite points of shape {self._rest_points.shape}, got {src.shape}")
         if self._faces is not None:
-            p = self._run(L)[0]
+            p = self._run(L, sources=src)[0]
             return p, self.pose_normals(points=p)
-        return self._run(L, normals=True)
+        return self._run(L, normals=True, sources=src)
 
     def displace(self, displacements: ArrayLike) -> np.ndarray:
         """Classic positional deformation: p_i = p⁰_i + Σ_j w_ij d_j.
