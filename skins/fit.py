@@ -493,45 +493,6 @@ class KeyFitter:
         s = self._solver
         return SplineFit(Motor.exp(x), x, self._nodes, basis, lam, logs, resid, s.method, s.cond, s.rank)
 
-    def fit_values(self, values: ArrayLike, fixed: Mapping[int, float]) -> np.ndarray:
-        """Keys of a scalar channel sampled at the parameters, by the same factorized least squares.
-
-        A similarity's seventh log component (ln of a dilation) is fitted beside the motor's
-        six: the same basis, the same held keys (``fixed`` gives this call's value for each).
-
-        Parameters
-        ----------
-        values : array_like
-            (N,) one value per parameter.
-        fixed : mapping of int to float
-            The held keys' values (the keys held when the fitter was built, no others).
-
-        Returns
-        -------
-        numpy.ndarray
-            (K,) the keys; Σ_j W_j(λ) keys_j is the fitted channel.
-
-        Examples
-        --------
-        >>> from skins.bases import bspline
-        >>> fitter = KeyFitter(bspline(3, 2), np.linspace(0, 1, 5), fixed={0: Motor.identity()})
-        >>> fitter.fit_values(np.full(5, 0.5), {0: 0.5}).round(12).tolist()
-        [0.5, 0.5, 0.5]
-        """
-        v = np.asarray(values, dtype=np.float64)
-        if v.shape != (self.parameters.size,) or not np.isfinite(v).all():
-            raise InputError(f"values: expected {self.parameters.size} finite values, got shape {v.shape}")
-        if set(map(int, fixed)) != set(self._fixed):
-            raise InputError(
-                f"fixed: give a value for exactly the held keys {sorted(self._fixed)}, got {sorted(fixed)}"
-            )
-        x = np.zeros(len(self.basis))
-        for j, value in fixed.items():
-            x[int(j)] = float(value)
-        free = self._free
-        x[free] = self._solver.solve(v - self._a[:, ~free] @ x[~free])
-        return x
-
 
 def _joint_parameters(q: Motor, parameters: str | ArrayLike) -> np.ndarray:
     if isinstance(parameters, str):

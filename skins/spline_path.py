@@ -81,19 +81,20 @@ _MAX_CELLS = 1 << 16
 _MIN_CELLS_PER_SPAN = 2
 _MODES = ("keys", "path")
 _NONE = np.empty((0, 3))  # "no such array" for the compiled loops' optional inputs and outputs
-_RIGID = np.empty(0)  # "no dilation": the key scales of a rigid path
+_RIGID = np.empty((0, 2))  # "no dilation": the key scales of a rigid path
 
 
 @kernel
 def _node_matrices(
     node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray, rest_inv: np.ndarray, scales: np.ndarray
 ) -> np.ndarray:
-    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ dilation(c_g) ∘ rest_inv_g as (G, 3, 4) matrices.
+    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ diag(c_g, a_g, c_g) ∘ rest_inv_g as (G, 3, 4) matrices.
 
     ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
-    "keys" mode (D = exp(Σ W log), ``root`` unused). ``scales`` (K,) are the keys' log
-    cross-section scales, c_g = exp(Σ_j W_gj scales_j), dilating about the path frame's origin;
-    shape (0,) for a rigid path (no multiplication at all, so it stays bit for bit).
+    "keys" mode (D = exp(Σ W log), ``root`` unused). ``scales`` (K, 2) are the keys' logs of
+    the scale across (the frame's x and z) and along (its y): c_g = exp(Σ_j W_gj scales_j0),
+    a_g likewise from column 1, about the path frame's origin; shape (0, 2) for a rigid path
+    (no multiplication at all, so it stays bit for bit).
     """
     n_nodes, n_keys = node_weights.shape
     path = rest_inv.shape[0] > 0
@@ -112,21 +113,15 @@ def _node_matrices(
             b5 += w * logs[j, 5]
         r00, r01, r02, r10, r11, r12, r20, r21, r22, tx, ty, tz = exp_rigid(b0, b1, b2, b3, b4, b5)
         if dilate:
-            sigma = 0.0
+            across = along = 0.0
             for j in range(n_keys):
-                sigma += node_weights[g, j] * scales[j]
-            c = np.exp(sigma)
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-                c * r00,
-                c * r01,
-                c * r02,
-                c * r10,
-                c * r11,
-                c * r12,
-                c * r20,
-                c * r21,
-                c * r22,
-            )
+                across += node_weights[g, j] * scales[j, 0]
+                along += node_weights[g, j] * scales[j, 1]
+            c, a = np.exp(across), np.exp(along)
+            # R diag(c, a, c): the frame's columns scaled
+            r00, r01, r02 = c * r00, a * r01, c * r02
+            r10, r11, r12 = c * r10, a * r11, c * r12
+            r20, r21, r22 = c * r20, a * r21, c * r22
         m[0, 0], m[0, 1], m[0, 2], m[0, 3] = r00, r01, r02, tx
         m[1, 0], m[1, 1], m[1, 2], m[1, 3] = r10, r11, r12, ty
         m[2, 0], m[2, 1], m[2, 2], m[2, 3] = r20, r21, r22, tz
@@ -614,7 +609,8 @@ class SplinePathDeformer:
         lam : array_like
             Parameters (…) in [0, 1].
         scale_logs : array_like, optional
-            (K,) the keys' log cross-section scales ("path" mode; see :meth:`pose`).
+            (K,) the keys' log dilations ("path" mode; see :meth:`pose`: a uniform dilation,
+            so the path's frames are similarities).
 
         Returns
         -------
@@ -632,13 +628,15 @@ class SplinePathDeformer:
         [[0.0, 0.0, 1.0]]
         """
         root, logs = self.key_logs(key_motors)
+        if scale_logs is not None and np.ndim(scale_logs) != 1:
+            raise InputError("scale_logs: path() takes a uniform dilation (K,); the frames are then similarities")
         sigma = self._scale_logs(scale_logs)
         w = self._basis(lam)
         d = root * Motor.exp(w @ logs)
         if self._mode == "path":
             rest0 = self.rest_key_motors[0] * Motor.exp(w @ self._rest_rel_logs)
             if sigma.size:
-                return Similarity(d, w @ sigma) * rest0.inv()
+                return Similarity(d, w @ sigma[:, 0]) * rest0.inv()
             d = d * rest0.inv()
         return d
 
@@ -690,10 +688,13 @@ class SplinePathDeformer:
         logs : array_like, optional
             (K, 6) logs instead (see :meth:`key_logs`).
         scale_logs : array_like, optional
-            (K,) ln c_j, each key's cross-section scale ("path" mode): the path's frames
-            become similarities S(λ) D(c(λ)) with ln c(λ) = Σ_j W_j(λ) ln c_j, dilating each
-            vertex's offset from its rest frame's origin by c(λ) (a stretchy chain's volume,
-            :mod:`skins.stretch`). None or all zero is the rigid path, bit for bit.
+            ("path" mode) (K,) ln c_j, each key's dilation: the path's frames become
+            similarities S(λ) D(c(λ)) with ln c(λ) = Σ_j W_j(λ) ln c_j, which scale each
+            vertex's offset from its rest frame's origin by c(λ). Or (K, 2): ln c_j across
+            and ln a_j along the chain, the offset's components along the frame's local x, z
+            and y (the bone axis of rigkit's frames) scaled by c(λ) and a(λ): a stretchy
+            chain's cross-sections by the volume factor and its offsets along the bones by
+            the stretch (:mod:`skins.stretch`). None or all zero is the rigid path, bit for bit.
 
         Returns
         -------
@@ -751,8 +752,9 @@ class SplinePathDeformer:
         logs : array_like, optional
             (K, 6) logs instead.
         scale_logs : array_like, optional
-            (K,) the keys' log cross-section scales (see :meth:`pose`); a uniform dilation
-            leaves the normals' directions as they are.
+            (K,) or (K, 2) the keys' log scales (see :meth:`pose`). The rest normals are
+            turned by the same matrices and made unit: exact for a uniform dilation, and for
+            the faces along the chain (whose normals lie across it) when the stretch differs.
 
         Returns
         -------
@@ -834,7 +836,7 @@ class SplinePathDeformer:
         logs : array_like, optional
             (K, 6) logs instead.
         scale_logs : array_like, optional
-            (K,) the keys' log cross-section scales (see :meth:`pose`).
+            (K,) or (K, 2) the keys' log scales (see :meth:`pose`).
 
         Returns
         -------
@@ -871,9 +873,11 @@ class SplinePathDeformer:
             src = self._bound_normals if normals else self._bound_points
         if src is None:
             raise InputError("bind with rest_normals to get normals without faces")
-        if scales.size and not normals:
-            # the offset from the rest frame's origin, dilated before the path frame moves it
-            src = src * np.exp(self._weighted.blend_logs(scales[:, None]))
+        if scales.size:
+            # the offset from the rest frame's origin, scaled (x, z across, y along) before the
+            # path frame moves it; normals by the same matrix (see pose_and_normals)
+            f = np.exp(self._weighted.blend_logs(scales))
+            src = src * f[:, [0, 1, 0]]
         # exp(Σ_j W_j(λ_i) log_j) per vertex: the weighted deformers' compiled loop on the
         # dense basis weights (slot j is key j)
         w = np.ascontiguousarray(self._weighted.weights)
@@ -889,18 +893,20 @@ class SplinePathDeformer:
         return root.apply_vector(out) if normals else root.apply(out)
 
     def _scale_logs(self, scale_logs: ArrayLike | None) -> np.ndarray:
-        """The keys' log cross-section scales (K,), or the empty "rigid" array when none dilate."""
+        """The keys' log scales (K, 2) (across, along), or the empty "rigid" array when none dilate."""
         if scale_logs is None:
             return _RIGID
         k = len(self._basis)
-        sigma = np.array(scale_logs, dtype=np.float64, order="C")
-        if sigma.shape != (k,) or not np.isfinite(sigma).all():
-            raise InputError(f"scale_logs: expected {k} finite values (one per key), got shape {sigma.shape}")
+        sigma = np.array(scale_logs, dtype=np.float64)
+        if sigma.shape not in ((k,), (k, 2)) or not np.isfinite(sigma).all():
+            raise InputError(f"scale_logs: expected finite values of shape ({k},) or ({k}, 2), got {sigma.shape}")
         if not sigma.any():
             return _RIGID
         if self._mode != "path":
             raise InputError('scale_logs: a dilating path needs mode="path" (the keys mode has no frame to dilate in)')
-        return sigma
+        if sigma.ndim == 1:
+            sigma = np.stack([sigma, sigma], axis=1)
+        return np.ascontiguousarray(sigma)
 
     def _check_keys(self, key_motors: MotorLike | None) -> Motor:
         if key_motors is None:

@@ -11,7 +11,7 @@ import pytest
 from rigkit import Motor, RigError
 from rigkit.gltf import load_character, save_character
 from rigkit.model import Character, Skeleton
-from rigkit.rig import ChainSpec, Rig, RigSpec, Track, TrackSpec, default_rig
+from rigkit.rig import ChainSpec, Rig, RigSpec, StretchSpec, Track, TrackSpec, default_rig
 from rigkit.rig.binding import monotone_map
 from rigkit.shapes import skinned_tentacle
 from support.rig_checks import edge_ratios, seam_pairs, tip_lag
@@ -32,12 +32,17 @@ def tentacle_rig():
 
 
 @pytest.fixture(scope="module")
+def stretchy_rig():
+    return Rig(tentacle_character(), tentacle_spec(stretch=StretchSpec(max=1.5)))
+
+
+@pytest.fixture(scope="module")
 def creature_rig():
     return default_rig(0.4)
 
 
-def test_rest_pose_is_exact(tentacle_rig, creature_rig):
-    for rig in (tentacle_rig, creature_rig):
+def test_rest_pose_is_exact(tentacle_rig, creature_rig, stretchy_rig):
+    for rig in (tentacle_rig, creature_rig, stretchy_rig):
         for deformer in rig.deformers:
             p = rig.pose(deformer=deformer)
             diag = rig.character.diagonal
@@ -111,8 +116,9 @@ def test_more_keys_fit_the_chain_better():
         Rig(c, tentacle_spec(keys=14))
 
 
+@pytest.mark.parametrize("stretch,reach", [(None, 1.0), (StretchSpec(), 1.0), (StretchSpec(), 1.3)])
 @pytest.mark.parametrize("deformer,tol", [("harmonic", 1e-12), ("spline", 1e-6)])
-def test_global_rigid_motion_is_covariant(deformer, tol):
+def test_global_rigid_motion_is_covariant(deformer, tol, stretch, reach):
     """Moving the whole character and target rigidly moves the posed mesh by the same motion
     (to rounding; the spline path's tabulated fast path is within its 5e-7·diagonal bound,
     and its grid adapts to an axis-aligned box, so two placements differ within twice that)."""
@@ -128,19 +134,24 @@ def test_global_rigid_motion_is_covariant(deformer, tol):
         joints=base.joints,
         weights=base.weights,
     )
-    spec = tentacle_spec(keys=4, deformer=deformer)
+    spec = tentacle_spec(keys=4, deformer=deformer, stretch=stretch)
     a, b = Rig(base, spec), Rig(moved, spec)
-    target = np.array([1.0, 1.0, -0.4])
+    # within reach (a stretchy chain stays rigid) and beyond it (it stretches by 1.3)
+    target = np.array([1.0, 1.0, -0.4]) * (1.0 if reach == 1.0 else reach * 2.0 / np.linalg.norm([1.0, 1.0, -0.4]))
     pa = a.pose(target)
     pb = b.pose(g.apply(target))
+    assert pa.chains[0].scale == pytest.approx(reach, rel=1e-12)
     np.testing.assert_allclose(pb.joints, g.apply(pa.joints), atol=1e-12)
     np.testing.assert_allclose(pb.positions, g.apply(pa.positions), rtol=0, atol=tol * base.diagonal)
 
 
-def test_warm_start_gives_continuous_motion(tentacle_rig):
-    rig = tentacle_rig
+@pytest.mark.parametrize("stretchy", [False, True])
+def test_warm_start_gives_continuous_motion(tentacle_rig, stretchy_rig, stretchy):
+    rig = stretchy_rig if stretchy else tentacle_rig
     t = np.linspace(0, 1, 60)
-    targets = np.stack([2.0 - 0.8 * t, 0.9 * np.sin(np.pi * t), 0.3 * t], axis=1)
+    # a stretchy chain's target goes out past reach (to 1.4 x) and back, across the boundary
+    out = 0.8 * np.sin(np.pi * t) if stretchy else 0.0
+    targets = np.stack([2.0 - 0.8 * t + out, 0.9 * np.sin(np.pi * t), 0.3 * t], axis=1)
     prev, pose = rig.rest_positions, None
     steps = []
     for tgt in targets:

@@ -2,16 +2,20 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from rigkit import Motor
 from rigkit.algebra import Similarity
-from rigkit.errors import InputError
+from rigkit.errors import InputError, RigError
+from rigkit.rig import ChainSpec, Rig, RigSpec, StretchSpec
+from rigkit.shapes import skinned_tentacle
 from skins.bases import bspline
-from skins.fit import KeyFitter
 from skins.spline_path import SplinePathDeformer
 from skins.stretch import check_stretch, cross_section_log_scale
+from support.rig_checks import edge_ratios
 
 L, RADIUS, RINGS, AROUND, KEYS = 2.0, 0.3, 41, 24, 5
 
@@ -93,6 +97,28 @@ def test_at_scale_one_the_deformer_is_the_rigid_one_bit_for_bit():
     np.testing.assert_array_equal(a[1], b[1])
 
 
+def test_offsets_along_the_bones_stretch_with_them():
+    """(K, 2) scales: across the frames' x, z and along their y (the bone axis of rigkit's
+    frames). A tube along y whose last rings sit past the path's end (at u = 1, as a limb's tip
+    cap rides its tip frame) stretches uniformly along its length, cap included."""
+    p, _ = tube()
+    p = p[:, [0, 2, 1]]  # along y
+    inner = 0.8 * L  # the path ends here; the rings beyond ride its last frame
+    lam = np.minimum(p[:, 1] / inner, 1.0)
+    along_y = Motor.from_translation(np.outer(bspline(KEYS, 3).nodes * inner, [0.0, 1.0, 0.0]))
+    d = SplinePathDeformer(p, lam, along_y, bspline(KEYS, 3), mode="path")
+    s = 1.4
+    stretched = Motor.from_translation(np.outer(bspline(KEYS, 3).nodes * s * inner, [0.0, 1.0, 0.0]))
+    sigma = np.tile([cross_section_log_scale(np.log(s)), np.log(s)], (KEYS, 1))
+    for exact in (True, False):
+        q = d.pose(stretched, exact=exact, scale_logs=sigma)
+        np.testing.assert_allclose(q[:, 1], s * p[:, 1], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(np.hypot(q[:, 0], q[:, 2]), RADIUS / np.sqrt(s), rtol=1e-6)
+    # a uniform dilation (K,) is the (K, 2) one with equal columns
+    c = np.full(KEYS, -0.2)
+    np.testing.assert_array_equal(d.pose(stretched, scale_logs=c), d.pose(stretched, scale_logs=np.stack([c, c], 1)))
+
+
 def test_the_fast_path_matches_the_path_similarities():
     p, lam = tube()
     d = SplinePathDeformer(p, lam, keys(L), bspline(KEYS, 3), mode="path")
@@ -102,15 +128,6 @@ def test_the_fast_path_matches_the_path_similarities():
     assert isinstance(v, Similarity)
     np.testing.assert_allclose(d.pose(bent, scale_logs=sigma, exact=True), v.apply(p), atol=1e-12)
     np.testing.assert_allclose(d.pose(bent, scale_logs=sigma), v.apply(p), atol=d.tolerance)
-
-
-def test_scale_channel_fit_holds_the_end_keys():
-    fitter = KeyFitter(bspline(4, 3), np.linspace(0, 1, 9), fixed={0: Motor.identity(), 3: Motor.identity()})
-    values = np.r_[0.0, np.full(8, -0.2)]
-    x = fitter.fit_values(values, {0: 0.0, 3: -0.2})
-    assert x[0] == 0.0 and x[3] == -0.2
-    with pytest.raises(InputError, match="held keys"):
-        fitter.fit_values(values, {0: 0.0})
 
 
 def test_bad_stretch_settings_and_keys_mode_raise():
@@ -124,3 +141,103 @@ def test_bad_stretch_settings_and_keys_mode_raise():
         d.pose(keys(L), scale_logs=np.full(KEYS, 0.1))
     with pytest.raises(InputError, match="scale_logs"):
         d.pose(keys(L), scale_logs=np.zeros(KEYS + 1))
+
+
+# ---------------------------------------------------------------- the rig
+def tentacle_rig(**stretch) -> Rig:
+    spec = RigSpec.single(root="t0", tip="t6", keys=5, stretch=StretchSpec(**stretch) if stretch else None)
+    return Rig(skinned_tentacle(), spec)
+
+
+def mean_radius(points: np.ndarray, rest: np.ndarray, lo: float, hi: float) -> float:
+    """Mean distance from the tentacle's axis (x) of the vertices whose rest x is in [lo, hi)."""
+    m = (rest[:, 0] >= lo) & (rest[:, 0] < hi)
+    return float(np.hypot(points[m, 1], points[m, 2]).mean())
+
+
+def test_rig_file_stretch_table_round_trips_and_bad_values_name_the_field():
+    text = """rigkit_rig = 2
+[[chain]]
+name = "tail"
+root = "t0"
+tip = "t6"
+stretch = { max = 1.8, volume = "bulge", bulge_max = 1.5 }
+"""
+    spec = RigSpec.from_toml(text, source="tail.rig.toml")
+    assert spec.chains[0].stretch == StretchSpec(max=1.8, volume="bulge", bulge_max=1.5)
+    assert RigSpec.from_toml(spec.to_toml()) == spec
+    assert (
+        RigSpec.from_toml(text.replace('stretch = { max = 1.8, volume = "bulge", bulge_max = 1.5 }\n', ""))
+        .chains[0]
+        .stretch
+        is None
+    )
+    with pytest.raises(RigError, match=r"tail.rig.toml: chain 'tail': stretch.max: expected a number >= 1, got 0.9"):
+        RigSpec.from_toml(text.replace("max = 1.8", "max = 0.9"), source="tail.rig.toml")
+    with pytest.raises(RigError, match=r"stretch.volume: expected one of preserve, none, bulge, got 'thin'"):
+        RigSpec.from_toml(text.replace('"bulge"', '"thin"'), source="tail.rig.toml")
+    with pytest.raises(RigError, match=r"unknown key\(s\) \['squash'\] in stretch"):
+        RigSpec.from_toml(text.replace("bulge_max", "squash"), source="tail.rig.toml")
+    with pytest.raises(RigError, match=r"stretch: max = 'a' is invalid"):
+        RigSpec.from_toml(text.replace("max = 1.8", 'max = "a"'), source="tail.rig.toml")
+
+
+def test_a_stretchy_chain_within_reach_is_the_rigid_rig_bit_for_bit():
+    rigid, stretchy = tentacle_rig(), tentacle_rig(max=1.5)
+    for deformer in ("spline", "harmonic"):
+        a = rigid.pose([1.2, 0.9, 0.3], deformer=deformer)
+        b = stretchy.pose([1.2, 0.9, 0.3], deformer=deformer)
+        assert b.chains[0].scale == 1.0 and b.chains[0].scale_logs is None
+        np.testing.assert_array_equal(a.positions, b.positions)
+        np.testing.assert_array_equal(a.normals, b.normals)
+        np.testing.assert_array_equal(a.skeleton, b.skeleton)
+
+
+@pytest.mark.parametrize("deformer", ["spline", "harmonic"])
+@pytest.mark.parametrize("volume,ratio", [("preserve", 1 / np.sqrt(1.3)), ("none", 1.0)])
+def test_a_stretched_tentacle_is_longer_and_thinner(deformer, volume, ratio):
+    rig = tentacle_rig(max=1.5, volume=volume)
+    rest = rig.rest_positions
+    p = rig.pose(rig.rest_target * 1.3, deformer=deformer)
+    c = p.chains[0]
+    assert c.scale == pytest.approx(1.3, rel=1e-12) and c.reached
+    L = rig.bindings[0].chain.length
+    np.testing.assert_allclose(np.linalg.norm(np.diff(c.points, axis=0), axis=1), 1.3 * rig.bindings[0].chain.lengths)
+    assert p.positions[:, 0].max() == pytest.approx(1.3 * rest[:, 0].max(), abs=2e-3 * L)
+    # past the root's blend, every cross-section is scaled by the volume mode's factor (the
+    # harmonic coordinates spread the first key's ramp a little further along the limb)
+    for lo in (0.75, 1.0, 1.25):
+        got = mean_radius(p.positions, rest, lo, lo + 0.25) / mean_radius(rest, rest, lo, lo + 0.25)
+        assert got == pytest.approx(ratio, rel=1e-3 if deformer == "spline" else 5e-3)
+    # the vertices no chain moves stay, the mesh stays whole (no edge torn or collapsed)
+    fixed = np.setdiff1d(np.arange(len(rest)), rig.moved_vertices)
+    np.testing.assert_array_equal(p.positions[fixed], rest[fixed])
+    lo, hi = edge_ratios(rig.character, p.positions)
+    assert lo > 0.5 and hi < 2.0
+    assert np.isfinite(p.normals).all()
+
+
+def test_set_stretch_toggles_a_chain():
+    rig = tentacle_rig()
+    far = rig.rest_target * 1.7
+    assert rig.pose(far).chains[0].scale == 1.0
+    rig.set_stretch("chain", True)
+    assert rig.pose(far).chains[0].scale == pytest.approx(1.5)  # capped at the default max
+    rig.set_stretch("chain", StretchSpec(max=2.0, volume="none"))
+    assert rig.pose(far).chains[0].scale == pytest.approx(1.7)
+    rig.set_stretch("chain", False)
+    assert rig.stretch_of("chain") is None and rig.pose(far).chains[0].scale == 1.0
+    with pytest.raises(RigError, match=r"stretch\.max"):
+        rig.set_stretch("chain", StretchSpec(max=0.5))
+    with pytest.raises(RigError, match="no chain named 'tail'"):
+        rig.set_stretch("tail", True)
+
+
+def test_chains_that_share_joints_refuse_stretch():
+    two = (ChainSpec(name="base", root="t0", tip="t3"), ChainSpec(name="end", root="t3", tip="t6"))
+    rig = Rig(skinned_tentacle(), RigSpec(chains=two))
+    assert rig.groups
+    with pytest.raises(RigError, match="share joints"):
+        rig.set_stretch("end", True)
+    with pytest.raises(RigError, match="chain 'end': stretch is not supported yet on chains that share joints"):
+        Rig(skinned_tentacle(), RigSpec(chains=(two[0], dataclasses.replace(two[1], stretch=StretchSpec()))))

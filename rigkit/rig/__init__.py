@@ -14,7 +14,7 @@ from rigkit.rig.default import default_rig
 from rigkit.rig.rig import ChainPose, Pose, Rig
 from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks, scripted_track
-from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec, max_keys
+from rigkit.rig.spec import ChainSpec, RigSpec, StretchSpec, TrackSpec, max_keys
 from rigkit.rig.track import Track
 
 __all__ = [
@@ -27,6 +27,7 @@ __all__ = [
     "Rig",
     "RigSpec",
     "RotationTrack",
+    "StretchSpec",
     "Track",
     "TrackSpec",
     "bake",

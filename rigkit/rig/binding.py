@@ -288,6 +288,45 @@ class PoseFit:
         rel = self.base_inv * samples
         return self.fitter.fit(rel, fixed={len(self.fitter.basis) - 1: rel[-1]})
 
+    def scale_logs(self, across: float, along: float) -> np.ndarray:
+        """Key log scales (K, 2) of a stretched chain: ln c across its bones and ln s along them.
+
+        Column 0 is the seventh channel of the similarity frames (the dilation of each
+        cross-section); column 1 scales a vertex's offset along its frame's bone axis, which
+        is a displacement in the chain's parameter and so stretches with the bones (see
+        :meth:`skins.spline_path.SplinePathDeformer.pose`). The stretch is uniform along the
+        chain, so every key takes the values but the first, which is held at 0 like the motors'
+        base key: where the limb meets the body it keeps the body's shape. A B-spline is
+        variation diminishing, so each channel then rises monotonically from the body's to the
+        limb's over the first key's support. (A least-squares fit of the samples, 0 at the base
+        and ln c past it, rings instead: for ln c = −0.13 it gave keys 0, −0.30, −0.05, −0.13,
+        a limb pinched and bulging along its length.)
+
+        Parameters
+        ----------
+        across : float
+            ln c, the log of the cross-sections' scale (:mod:`skins.stretch`).
+        along : float
+            ln s, the log of the bones' stretch.
+
+        Returns
+        -------
+        numpy.ndarray
+            (K, 2) the keys; 0 at the first.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> b.keys_fit.scale_logs(-0.2, 0.4)[[0, -1]].tolist()
+        [[0.0, 0.0], [-0.2, 0.4]]
+        """
+        keys = np.tile([float(across), float(along)], (len(self.fitter.basis), 1))
+        keys[0] = 0.0
+        return keys
+
 
 @dataclass(frozen=True, eq=False)
 class ChainBinding:
@@ -573,6 +612,10 @@ class ChainDeformer:
     binding: ChainBinding
     deformer: WeightedDeformer | SplinePathDeformer
     handle_weights: np.ndarray | None  #: (V, K) harmonic coordinates (harmonic only)
+    #: a stretchy chain's harmonic deformer scales each region vertex about its rest path
+    #: frame S⁰(u) (the spline path does so in its own frames): the frames' origins (R, 3),
+    #: rotations (R, 3, 3), and the vertex's offset in its frame (R, 3); None for the spline
+    stretch_frames: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
     #: the spline path refines and caches its table per call: one caller at a time
     lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
@@ -628,19 +671,28 @@ class ChainDeformer:
             handles = handles_from_greville(b.u_full(character.n_vertices), b.basis.nodes)
             w = harmonic_skin_weights(character.vertices, character.faces, handles, weighting=b.weighting)
             d = WeightedDeformer(rest_r, w[b.region], Motor.identity(len(b.basis)), rest_normals=normals_r)
-            return cls(kind, b, d, w)
+            frames = (b.base * Motor.exp(b.basis(b.u) @ b.rest_fit.key_logs)).as_matrix()
+            origin, rot = frames[:, :3, 3], frames[:, :3, :3]
+            local = np.einsum("nji,nj->ni", rot, rest_r - origin)
+            return cls(kind, b, d, w, stretch_frames=(origin, rot, local))
         except RigError:
             raise
         except RigkitError as exc:
             raise RigError(f"chain {b.name!r}, {kind} deformer: {exc}") from None
 
-    def deform(self, key_logs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def deform(self, key_logs: np.ndarray, scale_logs: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Deformed positions and normals (R, 3) of the region (rest space) for key logs (K, 6).
 
         Parameters
         ----------
         key_logs : numpy.ndarray
             (K, 6) key logs relative to the base.
+        scale_logs : numpy.ndarray, optional
+            (K, 2) the keys' log scales across and along a stretched chain
+            (:meth:`PoseFit.scale_logs`); None is rigid. The spline path scales each vertex in
+            its path frame; harmonic skinning scales each rest vertex in its rest path frame
+            (:attr:`stretch_frames`) by the handles' scales blended with its coordinates, then
+            moves it with its blended motor.
 
         Returns
         -------
@@ -662,9 +714,14 @@ class ChainDeformer:
         d = self.deformer
         if isinstance(d, SplinePathDeformer):
             with self.lock:
-                return d.pose_and_normals(logs=key_logs)
+                return d.pose_and_normals(logs=key_logs, scale_logs=scale_logs)
         logs = self.binding.handle_logs(key_logs)
-        return d.pose_and_normals(logs=logs)
+        if scale_logs is None or not np.any(scale_logs) or self.stretch_frames is None:
+            return d.pose_and_normals(logs=logs)
+        origin, rot, local = self.stretch_frames
+        handles = self.binding.basis(self.binding.basis.nodes) @ scale_logs  # the path's scales at the handles
+        f = np.exp(d.blend_logs(handles))[:, [0, 1, 0]]  # (across, along, across) in each frame
+        return d.pose_and_normals(logs=logs, sources=origin + np.einsum("nij,nj->ni", rot, f * local))
 
 
 def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: RigSpec, where: str) -> ChainBinding:

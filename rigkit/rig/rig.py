@@ -29,6 +29,7 @@ come from the ``warm`` pose the caller passes), so one rig can pose from several
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import threading
 from collections.abc import Mapping, Sequence
@@ -55,10 +56,11 @@ from rigkit.rig.binding import ChainBinding, ChainDeformer
 from rigkit.rig.groups import ChainGroup, chain_groups, group_of
 from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks
-from rigkit.rig.spec import DEFORMERS, RigSpec
+from rigkit.rig.spec import DEFORMERS, RigSpec, StretchSpec
 from rigkit.rig.track import Track
 from skins.bases import Basis
 from skins.spline_path import SplinePathDeformer
+from skins.stretch import cross_section_log_scale
 
 #: points drawn along each chain's posed centre line
 PATH_SAMPLES = 48
@@ -94,6 +96,9 @@ class ChainPose:
     fit_residual: float  #: max log residual of the key-motor fit
     ik: IKResult  #: the rest-space IK result (warm start for the next frame)
     tree: TreeResult | None = None  #: the solve of the chain's group (chains sharing joints; warm start)
+    scale: float = 1.0  #: the stretch of the chain's bones (1.0: rigid; see ChainSpec.stretch)
+    #: (K, 2) the keys' log scales across and along a stretched chain, None when rigid
+    scale_logs: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -492,6 +497,14 @@ class Rig:
         #: chains that share joints, each group solved as one tree (see rigkit.rig.groups)
         self.groups: tuple[ChainGroup, ...] = chain_groups(character, built)
         self._group_of = {k: g for g in self.groups for k in g.members}
+        for k in self._group_of:
+            if built[k].spec.stretch is not None:
+                raise RigError(
+                    f"{spec.source or 'rig'}: chain {built[k].name!r}: stretch is not supported yet on chains "
+                    "that share joints with another chain"
+                )
+        #: each chain's stretch settings as used now (the preview toggles them; see set_stretch)
+        self._stretch: dict[str, StretchSpec | None] = {b.name: b.spec.stretch for b in built}
         self._active: dict[frozenset[int], ChainGroup | None] = {}  # trees of a group's targeted chains
         sk = character.skeleton
         depth = [0 if b.joint_ids is None or sk is None else _depth(sk.parents, b.joint_ids[0]) for b in built]
@@ -927,6 +940,62 @@ class Rig:
         if name not in self.deformers:
             raise RigError(f"unknown deformer {name!r} (choose from {', '.join(self.deformers)})")
         self._deformer_override = name
+
+    def stretch_of(self, name: str) -> StretchSpec | None:
+        """The stretch settings chain ``name`` solves with now (None: rigid).
+
+        Parameters
+        ----------
+        name : str
+            A chain of the rig.
+
+        Returns
+        -------
+        StretchSpec or None
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.stretch_of("chain") is None
+        True
+        """
+        self.binding(name)  # names the chain in the error
+        return self._stretch[name]
+
+    def set_stretch(self, name: str, stretch: StretchSpec | bool | None) -> None:
+        """Turn chain ``name``'s stretch on or off for the poses after this call.
+
+        On: a :class:`StretchSpec`, or True for the rig file's settings (else the defaults);
+        off: None or False. A chain that shares joints with another chain stays rigid (stretch is solved per chain).
+
+        Parameters
+        ----------
+        name : str
+            A chain of the rig.
+        stretch : StretchSpec, bool or None
+            The settings, or on/off.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.set_stretch("chain", True)
+        >>> rig.stretch_of("chain")
+        StretchSpec(max=1.5, volume='preserve', bulge_max=2.0)
+        >>> round(rig.pose(rig.rest_target * 1.3).chains[0].scale, 6)
+        1.3
+        """
+        b = self.binding(name)
+        if stretch is True:
+            stretch = b.spec.stretch or StretchSpec()
+        elif stretch is False:
+            stretch = None
+        if stretch is not None:
+            if self._group_of.get(self.bindings.index(b)) is not None:
+                raise RigError(f"chain {name!r}: stretch is not supported yet on chains that share joints")
+            dataclasses.replace(b.spec, stretch=stretch).check(self.spec.source or "rig")
+        self._stretch[name] = stretch
 
     def deformer_of(self, i: int) -> str:
         """The deformer chain i uses (its rig-file setting unless :meth:`set_deformer` chose one).
@@ -1398,9 +1467,13 @@ class Rig:
                 res,
             )
         pole = None if b.pole is None else inv.apply(b.pole)
-        res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole)
+        stretch = self._stretch[b.name]
+        st = 1.0 if stretch is None else stretch.max
+        res = b.chain.solve(
+            local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole, stretch=st
+        )
         if warm is not None and not (res.reached and is_explained(res, warm, local, b.tolerance)):
-            cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole)
+            cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole, stretch=st)
             res = nearest_candidate([res, cold], warm, local, b.tolerance)
             if res.iterations == 0 and res.positions is warm.positions:
                 # every answer jumps: step a quarter of the way from the held pose toward the
@@ -1408,7 +1481,7 @@ class Rig:
                 effector = np.asarray(warm.positions[-1])
                 toward = effector + CATCH_UP * (local - effector)
                 part = b.chain.solve(
-                    toward, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole
+                    toward, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole, stretch=st
                 )
                 if is_explained(part, warm, local, b.tolerance):
                     miss = float(np.linalg.norm(np.asarray(part.positions[-1]) - local))
@@ -1421,6 +1494,12 @@ class Rig:
         fit = b.keys_fit.fit(res.rotations(), positions)
         motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
         path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
+        scale_logs = None
+        st = self._stretch[b.name]
+        if res.scale != 1.0 and st is not None:
+            along = math.log(res.scale)
+            scale_logs = b.keys_fit.scale_logs(float(cross_section_log_scale(along, st.volume, st.bulge_max)), along)
+            scale_logs.setflags(write=False)
         return ChainPose(
             b.name,
             carrier.apply(positions),
@@ -1433,6 +1512,8 @@ class Rig:
             carrier.apply(path),
             float(fit.max_residual),
             res,
+            scale=float(res.scale),
+            scale_logs=scale_logs,
         )
 
     def _at_rest(self, b: ChainBinding, local_target: np.ndarray, warm: IKResult | None) -> bool:
@@ -1453,12 +1534,22 @@ class Rig:
         """Posed world transforms of the chain's joints.
 
         They are G · D_i · rest_i, with D_i the IK joint motion (rotation R_i about the joint,
-        which moves to p_i); the tip's rotation is then set by :meth:`_tip_rotation`.
+        which moves to p_i); the tip's rotation is then set by :meth:`_tip_rotation`. A
+        stretched chain's D_i also scales about the rest joint, in its rest chain frame F⁰_i,
+        by the deformers' scales at the joint (across the bone, and along it: the frame's y),
+        so the character's own skinning near the chain (its tip, its seams) stretches with it.
         """
         assert b.joint_ids is not None
         rot = pose.ik.rotations()
         pos = np.asarray(pose.ik.positions)
-        d = rigid_matrix(rot, pos - np.einsum("nij,nj->ni", rot, b.rest_points))
+        if pose.scale_logs is not None:
+            m = len(b.joint_ids)
+            f = np.exp(b.basis(b.sample_u[0::2]) @ pose.scale_logs)[:, [0, 1, 0]]  # (m, 3) at the joints
+            rest_f = np.asarray(b.chain.frames)[:m]
+            rot = np.array(rot[:m]) @ (rest_f * f[:, None, :]) @ np.swapaxes(rest_f, -1, -2)
+            d = rigid_matrix(rot, pos[:m] - np.einsum("nij,nj->ni", rot, b.rest_points[:m]))
+        else:
+            d = rigid_matrix(rot, pos - np.einsum("nij,nj->ni", rot, b.rest_points))
         if carrier is not _IDENTITY:
             d = carrier.as_matrix() @ d
         out = {j: d[i] @ self._rest_world[j] for i, j in enumerate(b.joint_ids)}
@@ -1509,7 +1600,7 @@ class Rig:
             if c.ik is self._rest_results[b.name]:  # at rest, carried by its parent
                 dp, dn = bl.rest[rows], bl.rest_normals[rows]
             else:
-                dp, dn = self.chain_deformer(i, self._kind(i, deformer)).deform(c.key_logs)
+                dp, dn = self.chain_deformer(i, self._kind(i, deformer)).deform(c.key_logs, c.scale_logs)
             if c.carrier is not _IDENTITY:
                 dp = c.carrier.apply(dp)
                 dn = c.carrier.apply_vector(dn)

@@ -28,6 +28,11 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
                                    # "hold": the tip joint keeps its rest orientation;
                                    # "track": it follows [chain.track] rotations
     # end_site = true              # optional: extend a leaf tip to the end of its vertices
+    # stretch = { max = 1.5, volume = "preserve", bulge_max = 2.0 }
+                                   # optional: a target beyond reach stretches the bones up
+                                   # to max times their length; volume "preserve" thins the
+                                   # cross-sections by 1/sqrt(stretch), "bulge" the same
+                                   # within [1/bulge_max, bulge_max], "none" keeps them
     [chain.track]                  # this chain's IK target keyframes
     space = "offset"               # "offset": from the chain's rest effector (from its
                                    #   effector in the base clip, with one); or "world"
@@ -69,11 +74,12 @@ from typing import Any
 import numpy as np
 
 from rigkit.atomic import write_bytes_atomic
-from rigkit.errors import RigError, did_you_mean
+from rigkit.errors import RigError, RigkitError, did_you_mean
 from rigkit.geometry.laplacian import ALIASES, KINDS
 from rigkit.gltf.uris import inside_folder
 from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.track import INTERPOLATIONS, Track
+from skins.stretch import check_stretch
 
 FORMAT_VERSION = 2
 DEFORMERS = ("spline", "harmonic")
@@ -206,6 +212,24 @@ class TrackSpec:
 
 
 @dataclass(frozen=True)
+class StretchSpec:
+    """A stretchy chain's settings (``stretch = {...}`` of a ``[[chain]]``; :mod:`skins.stretch`).
+
+    Examples
+    --------
+    >>> StretchSpec()
+    StretchSpec(max=1.5, volume='preserve', bulge_max=2.0)
+    """
+
+    max: float = 1.5  #: the most the bones may stretch by (≥ 1)
+    volume: str = "preserve"  #: "preserve", "none" or "bulge"
+    bulge_max: float = 2.0  #: the "bulge" clamp of the cross-section scale (≥ 1)
+
+
+_STRETCH = {"max", "volume", "bulge_max"}
+
+
+@dataclass(frozen=True)
 class ChainSpec:
     """One IK chain of a rig: its joints, fit, deformer, limits and target track.
 
@@ -215,7 +239,8 @@ class ChainSpec:
     by its skin weight on the chain's bones), ``"distance"`` (within ``radius`` of the chain)
     or ``"vertices"`` (the indices in ``deform``). ``keys = None`` takes
     ``min(5, max_keys(bones))``. ``end_site = None`` adds an end site beyond a leaf tip joint
-    (format version 2) unless ``orientation = "hold"``.
+    (format version 2) unless ``orientation = "hold"``. ``stretch`` (a :class:`StretchSpec`)
+    lets the bones stretch toward a target beyond reach; None keeps them rigid.
 
     Examples
     --------
@@ -242,6 +267,7 @@ class ChainSpec:
     radius: float | None = None
     deform: tuple[int, ...] | None = None
     track: TrackSpec | None = None
+    stretch: StretchSpec | None = None
 
     def check(self, where: str) -> None:
         """Raise :class:`RigError` naming ``where`` and the field for an unusable setting.
@@ -317,6 +343,13 @@ class ChainSpec:
                         raise RigError(f"{at}: track.rotations[{i}] = {list(q)} is not a rotation (zero or not finite)")
         if self.orientation == "track" and self.positions is not None:
             raise RigError(f"{at}: orientation = 'track' turns a skeleton joint; give root and tip")
+        if self.stretch is not None:
+            if not isinstance(self.stretch, StretchSpec):
+                raise RigError(f"{at}: stretch must be a StretchSpec, got {type(self.stretch).__name__}")
+            try:
+                check_stretch(self.stretch.max, self.stretch.volume, self.stretch.bulge_max)
+            except RigkitError as exc:
+                raise RigError(f"{at}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -527,6 +560,12 @@ class RigSpec:
             if c.hinge:
                 body["hinge"] = list(c.hinge)
             lines += ["", "[[chain]]"] + [f"{k} = {toml_value(v)}" for k, v in body.items()]
+            if c.stretch is not None:
+                st = c.stretch
+                lines.append(
+                    f"stretch = {{ max = {toml_value(st.max)}, volume = {toml_value(st.volume)}, "
+                    f"bulge_max = {toml_value(st.bulge_max)} }}"
+                )
             region: dict[str, Any] = {}
             if c.region != defaults.region:
                 region["source"] = c.region
@@ -760,6 +799,7 @@ _V2_CHAIN = {
     "end_site",
     "region",
     "track",
+    "stretch",
 }
 _REGION = {"source", "threshold", "radius", "deform"}
 _TRACK = {"space", "interpolation", "times", "targets", "rotations", "base", "loop"}
@@ -812,6 +852,7 @@ def _from_v2(doc: Mapping[str, Any], where: str, source: str | None) -> RigSpec:
                 radius=rget("radius", None, _float),
                 deform=rget("deform", None, _indices),
                 track=_track(track, f"{where}: {label}: track") if track else None,
+                stretch=_stretch(c, f"{where}: {label}"),
             )
         )
     iget, fget, bget = (_Getter(t, f"{where}: [{n}]") for t, n in ((ik, "ik"), (fields_, "fields"), (bake, "bake")))
@@ -900,6 +941,16 @@ def _track(body: Mapping[str, Any], where: str) -> TrackSpec:
         loop=loop,
         rotations=get("rotations", None, _quaternions),
     )
+
+
+def _stretch(chain: Mapping[str, Any], where: str) -> StretchSpec | None:
+    if "stretch" not in chain:
+        return None
+    body = _table(chain, "stretch", where)
+    _known(body, _STRETCH, "stretch", where)
+    get = _Getter(body, f"{where}: stretch")
+    d = StretchSpec()
+    return StretchSpec(get("max", d.max, _float), get("volume", d.volume, _str), get("bulge_max", d.bulge_max, _float))
 
 
 def _base(chain: ChainSpec) -> str | None:
@@ -1064,6 +1115,7 @@ __all__ = [
     "REGION_SOURCES",
     "ChainSpec",
     "RigSpec",
+    "StretchSpec",
     "TrackSpec",
     "max_keys",
     "toml_value",
