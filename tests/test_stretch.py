@@ -10,12 +10,15 @@ import pytest
 from rigkit import Motor
 from rigkit.algebra import Similarity
 from rigkit.errors import InputError, RigError
-from rigkit.rig import ChainSpec, Rig, RigSpec, StretchSpec
+from rigkit.rig import ChainSpec, Rig, RigSpec, StretchSpec, Track
 from rigkit.shapes import skinned_tentacle
 from skins.bases import bspline
 from skins.spline_path import SplinePathDeformer
 from skins.stretch import check_stretch, cross_section_log_scale
+from support.models import load_model
 from support.rig_checks import edge_ratios
+from support.threejs import play, require_threejs
+from support.tooling import require_module, require_validator
 
 L, RADIUS, RINGS, AROUND, KEYS = 2.0, 0.3, 41, 24, 5
 
@@ -241,3 +244,69 @@ def test_chains_that_share_joints_refuse_stretch():
         rig.set_stretch("end", True)
     with pytest.raises(RigError, match="chain 'end': stretch is not supported yet on chains that share joints"):
         Rig(skinned_tentacle(), RigSpec(chains=(two[0], dataclasses.replace(two[1], stretch=StretchSpec()))))
+
+
+# ---------------------------------------------------------------- export
+@pytest.fixture(scope="module")
+def stretched_bake():
+    """RiggedSimple's one chain, stretchy, out to 1.4x its reach straight and bent, and back."""
+    c = load_model("RiggedSimple.glb")
+    rig = Rig(c, RigSpec.single(root="joint2", tip="joint3", keys=3, degree=2, stretch=StretchSpec(max=1.6)))
+    root, eff = rig.bindings[0].rest_points[0], rig.rest_target
+    side = np.array([3.9412, -1.9318, 0.0129])
+    track = Track([0.0, 1.0, 2.0, 3.0], [eff, root + 1.4 * (eff - root), eff + 1.3 * side, eff])
+    return rig, rig.bake({"chain": track}, fps=8)
+
+
+def test_the_posed_skeleton_stretches_its_bones(stretched_bake):
+    rig, frames = stretched_bake
+    straight = int(np.argmin(np.abs(frames.times - 1.0)))
+    sk = frames.skeleton[straight]
+    rest = rig.character.skeleton.rest_world
+    # the joints move apart by the stretch, and the tip joint's frame scales 1.4 along its bone
+    # and 1/sqrt(1.4) across (the file's joint has its local y along the bone, to 1e-5)
+    assert np.linalg.norm(sk[1, :3, 3] - sk[0, :3, 3]) == pytest.approx(
+        1.4 * np.linalg.norm(rest[1, :3, 3] - rest[0, :3, 3])
+    )
+    np.testing.assert_allclose(np.linalg.norm(sk[1, :3, :3], axis=0), [1.4**-0.5, 1.4, 1.4**-0.5], rtol=1e-4)
+
+
+@pytest.mark.parametrize("encoding", ["skin", "skin+morph", "morph"])
+def test_three_js_plays_a_stretchy_export_as_baked(stretched_bake, encoding, tmp_path):
+    require_threejs()
+    modules = require_validator()
+    from rigkit.gltf.validator import validate
+
+    rig, frames = stretched_bake
+    out = tmp_path / f"stretch-{encoding}.glb"
+    report = rig.export(out, frames, encoding=encoding)
+    assert validate(out, modules=modules).ok
+    # the joints' scale channels: written by the skin encodings, read back by pygltflib
+    gl = require_module("pygltflib").GLTF2().load(str(out))
+    paths = {ch.target.path for ch in gl.animations[0].channels}
+    assert ("scale" in paths) == encoding.startswith("skin")
+    played = play(out, frames.times)
+    diag = rig.character.diagonal
+    gap = float(np.linalg.norm(played.positions - frames.positions, axis=2).max())
+    assert float(np.ptp(frames.positions[:, :, 1])) > 1.3 * float(np.ptp(rig.rest_positions[:, 1]))  # it stretched
+    if encoding == "skin":
+        assert gap <= report.max_error + 1e-6 * diag
+    else:
+        assert gap <= 1e-5 * diag, gap / diag
+
+
+def test_a_code_built_stretchy_character_exports_each_encoding(tmp_path):
+    """The tentacle has no file: its skin encoding's joints are motors, so a stretched chain
+    keeps each joint's rotation and position and the report measures the thinning it misses;
+    morph is exact. three.js plays both as reported."""
+    require_threejs()
+    rig = tentacle_rig(max=1.5)
+    e = rig.rest_target
+    frames = rig.bake({"chain": Track([0.0, 1.0, 2.0], [e, 1.3 * e, e])}, fps=8)
+    diag = rig.character.diagonal
+    for encoding in ("skin", "morph"):
+        out = tmp_path / f"tentacle-{encoding}.glb"
+        report = rig.export(out, frames, encoding=encoding)
+        gap = float(np.linalg.norm(play(out, frames.times).positions - frames.positions, axis=2).max())
+        assert gap <= report.max_error + 1e-6 * diag
+        assert report.max_error < (0.03 if encoding == "skin" else 1e-6) * diag

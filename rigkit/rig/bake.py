@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from rigkit.algebra import Motor
+from rigkit.algebra import Motor, rigid_matrix
 from rigkit.atomic import transaction
 from rigkit.errors import RigError
 from rigkit.gltf import ExportReport, export_animation
@@ -258,8 +259,19 @@ def skin_frames(rig: Rig, frames: Frames) -> tuple[Motor, np.ndarray]:
     char = rig.character
     F, V = len(frames.times), char.n_vertices
     if frames.skeleton is not None and char.skeleton is not None:
-        rest_inv = np.linalg.inv(np.asarray(char.skeleton.rest_world))
-        motions = [Motor.from_matrix(frames.skeleton @ rest_inv).as_array()]
+        rest_world = np.asarray(char.skeleton.rest_world)
+        delta = frames.skeleton @ np.linalg.inv(rest_world)
+        if not np.allclose(np.swapaxes(delta[..., :3, :3], -1, -2) @ delta[..., :3, :3], np.eye(3), atol=1e-9):
+            # a stretchy chain's joints scale, which these joints (motors) cannot: keep each
+            # joint's rotation (the nearest, by scipy) and position; the report measures the rest
+            rot = (
+                Rotation.from_matrix(delta[..., :3, :3].reshape(-1, 3, 3))
+                .as_matrix()
+                .reshape((*delta.shape[:-2], 3, 3))
+            )
+            moved = frames.skeleton[..., :3, 3]
+            delta = rigid_matrix(rot, moved - np.einsum("fjab,jb->fja", rot, rest_world[:, :3, 3]))
+        motions = [Motor.from_matrix(delta).as_array()]
     else:
         motions = [Motor.identity((F, 1)).as_array()]
     weights = [rig.skeleton_weights()]

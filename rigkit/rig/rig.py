@@ -1536,15 +1536,17 @@ class Rig:
         They are G · D_i · rest_i, with D_i the IK joint motion (rotation R_i about the joint,
         which moves to p_i); the tip's rotation is then set by :meth:`_tip_rotation`. A
         stretched chain's D_i also scales about the rest joint, in its rest chain frame F⁰_i,
-        by the deformers' scales at the joint (across the bone, and along it: the frame's y),
-        so the character's own skinning near the chain (its tip, its seams) stretches with it.
+        by the deformers' scales (across the bone, and along it: the frame's y) at the middle of
+        the bone the joint drives (the tip joint: at the tip), so the character's own skinning
+        near the chain (its tip, its seams) and a skin export stretch with it.
         """
         assert b.joint_ids is not None
         rot = pose.ik.rotations()
         pos = np.asarray(pose.ik.positions)
         if pose.scale_logs is not None:
             m = len(b.joint_ids)
-            f = np.exp(b.basis(b.sample_u[0::2]) @ pose.scale_logs)[:, [0, 1, 0]]  # (m, 3) at the joints
+            u = np.append(b.sample_u[1 : 2 * m - 1 : 2], 1.0)  # bone midpoints, then the tip
+            f = np.exp(b.basis(u) @ pose.scale_logs)[:, [0, 1, 0]]  # (m, 3)
             rest_f = np.asarray(b.chain.frames)[:m]
             rot = np.array(rot[:m]) @ (rest_f * f[:, None, :]) @ np.swapaxes(rest_f, -1, -2)
             d = rigid_matrix(rot, pos[:m] - np.einsum("nij,nj->ni", rot, b.rest_points[:m]))
