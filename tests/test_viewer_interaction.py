@@ -427,3 +427,33 @@ def test_a_baked_file_plays_and_scrubs_to_its_frames(app, tmp_path):  # noqa: F8
         assert "baked" in w._message
     finally:
         w.close()
+
+
+def test_s_toggles_stretch_on_the_selected_chain_and_the_status_shows_it(app, tmp_path):  # noqa: F811
+    from rigkit.rig import Rig, RigSpec
+    from rigkit.shapes import skinned_tentacle
+
+    rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    w = app.PreviewWindow(rig, width=W, height=H, visible=False, out_dir=tmp_path)
+    try:
+        w.dispatch_events()
+        w.on_draw()
+        w.set_targets({"chain": rig.rest_target * 1.3})
+        w.on_draw()
+        assert w.state()["stretch"] == {"chain": 1.0} and "stretch" not in w.status_text()
+        rigid = w.pose.positions.copy()
+        press(w, keys().S)
+        assert rig.stretch_of("chain") is not None
+        assert w.state()["stretch"]["chain"] == pytest.approx(1.3)
+        assert "stretch x1.300" in w.status_text()
+        assert w.pose.positions[:, 0].max() > rigid[:, 0].max() + 0.5  # the tip reaches the target
+        press(w, keys().S)
+        assert rig.stretch_of("chain") is None and w.state()["stretch"] == {"chain": 1.0}
+        np.testing.assert_array_equal(w.pose.positions, rigid)
+    finally:
+        w.close()
+
+
+def test_s_on_a_rig_without_stretch_says_so(window):
+    press(window, keys().S)
+    assert window._message == "this rig has no stretch to toggle"

@@ -60,6 +60,7 @@ edit
   Ctrl+Z  undo     Ctrl+Shift+Z (Ctrl+Y)  redo
   Tab  next chain  T  snap target to its tip
   R  reset pose (undoable)
+  S  stretch the chain on/off (beyond reach)
 view
   F  frame pose    Shift+F  frame whole take
   1/3/7  front/side/top (numpad; Ctrl: opposite)
@@ -481,13 +482,17 @@ class PreviewWindow(pyglet.window.Window):
             cols.append(np.array([AXIS_GUIDE[self._axis]] * 2))
         self.scene.set_guides(np.concatenate(segs), np.concatenate(cols))
 
-    def solve_pending(self) -> bool:
-        """Solve for the pending targets (if any) and upload; True when a solve happened."""
+    def solve_pending(self, *, warm: bool = True) -> bool:
+        """Solve for the pending targets (if any) and upload; True when a solve happened.
+
+        ``warm=False`` solves from rest: after a change of the chains' settings the answer may
+        jump, which a warm start would only catch up with over several frames.
+        """
         if self._pending is None:
             return False
         targets, self._pending = self._pending, None
         t0 = time.perf_counter()
-        self._show(self.rig.pose(targets, warm=self.pose))  # warm start: smooth along the drag
+        self._show(self.rig.pose(targets, warm=self.pose if warm else None))  # warm start: smooth along the drag
         self.solves += 1
         self.compute_ms = 1e3 * (time.perf_counter() - t0)
         return True
@@ -578,6 +583,30 @@ class PreviewWindow(pyglet.window.Window):
             self._set_heat(self.heat_field if self.heat_field in self.fields() else None)
         self.notify(f"deformer: {nxt}")
         return nxt
+
+    def toggle_stretch(self) -> bool:
+        """Turn the selected chain's stretch on or off and re-solve at the same targets; whether it is on.
+
+        On, a target beyond reach stretches the chain's bones (the rig file's ``stretch``
+        settings, else the defaults); the status line shows the chain's stretch factor.
+        """
+        if self.baked or not self.chains or not hasattr(self.rig, "set_stretch"):
+            self.notify("this rig has no stretch to toggle")
+            return False
+        if self.exporting:  # the bake in the background reads the chains' settings: keep them
+            self.notify("wait for the export to finish to toggle stretch")
+            return self.rig.stretch_of(self.chains[self.selected]) is not None
+        name = self.chains[self.selected]
+        on = self.rig.stretch_of(name) is None
+        try:
+            self.rig.set_stretch(name, on)
+        except RigkitError as exc:
+            self.notify(str(exc))
+            return False
+        self._pending = dict(self.targets)
+        self.solve_pending(warm=False)
+        self.notify(f"stretch {'on' if on else 'off'}: chain {name}")
+        return on
 
     def cycle_heat(self) -> str | None:
         """Show the next heat-map field (after the last one: none); its name or None."""
@@ -864,6 +893,8 @@ class PreviewWindow(pyglet.window.Window):
             c = self.pose.chains[self.selected]
             reach = "  OUT OF REACH (T snaps)" if self._out_of_reach(self.selected) else ""
             parts.append(f"chain {c.name} [{self.selected + 1}/{len(self.chains)}]  IK error {c.error:.3g}{reach}")
+            if hasattr(self.rig, "stretch_of") and self.rig.stretch_of(c.name) is not None:
+                parts.append(f"stretch x{getattr(c, 'scale', 1.0):.3f}")
             parts.append(f"deformer {self.rig.deformer}")
         if self.recording:
             parts.append("● REC")
@@ -1137,6 +1168,8 @@ class PreviewWindow(pyglet.window.Window):
             self.reset_pose()
         elif symbol == key.T:
             self.snap_to_tip()
+        elif symbol == key.S:
+            self.toggle_stretch()
         elif symbol == key.TAB:
             self.select(self.selected + (-1 if shift else 1))
         elif symbol == key.C:
@@ -1185,6 +1218,7 @@ class PreviewWindow(pyglet.window.Window):
             "window_size": list(self.get_size()),
             "max_displacement": float(np.abs(np.asarray(pose.positions) - self.rig.rest_positions).max()),
             "deformer": self.rig.deformer,
+            "stretch": {c.name: float(getattr(c, "scale", 1.0)) for c in chains},
             "heat_field": self.heat_field,
             "wireframe": self.wireframe,
             "skeleton": self.skeleton,
