@@ -52,3 +52,24 @@ def test_rig_from_skeleton_sample(tmp_path):
     baked = tmp_path / "tentacle-baked.glb"
     assert validate(baked, modules=modules).ok
     assert load_character(baked).n_vertices == load_character(tmp_path / "tentacle.glb").n_vertices
+
+
+def test_stretchy_tail_sample(tmp_path):
+    out = run_sample("stretchy_tail.py", "--png", tmp_path / "tail.png", cwd=tmp_path)
+    rows = dict(re.findall(r"^(\w+)\s+stretch (.*)$", out, flags=re.M))
+    assert set(rows) == {"rigid", "stretchy"}
+
+    def field(label, name):
+        return float(re.search(rf"{name} x?(\S+)", rows[label]).group(1))
+
+    assert float(rows["rigid"].split()[0]) == 1.0 and field("rigid", "length") == 1.0
+    assert field("rigid", "by") > 0.3  # the rigid tail stops short of the target
+    assert float(rows["stretchy"].split()[0]) == 1.4 and field("stretchy", "by") < 1e-3
+    assert field("stretchy", "length") == 1.4
+    assert abs(field("stretchy", "60%") - 1.4**-0.5) < 0.01  # thinner across, volume kept
+    from rigkit.images import decode_image
+
+    img = decode_image((tmp_path / "tail.png").read_bytes(), where="tail.png")
+    assert img.shape[:2] == (600, 1600)
+    for half in (img[:, :800], img[:, 800:]):  # each variant shows
+        assert (half.reshape(-1, img.shape[2]) != img[0, 0]).any(axis=1).mean() > 0.02
