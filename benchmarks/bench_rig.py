@@ -16,7 +16,10 @@ Rows (issues #13 and #19):
   (numba's kernel cache warm) against one that imports numpy and scipy, goal 3; the first
   start with an empty kernel cache (compiling every kernel) is reported beside it;
 - bake + export morph, 120 frames of that humanoid (2 chains moving), against 120 compiled
-  LBS4 frames plus writing the same number of bytes with numpy, goal 3.
+  LBS4 frames plus writing the same number of bytes with numpy, goal 3;
+- stretch (issue #20): the default character's frames with its tail pulled to 1.3 times its
+  reach and stretchy (stretching by 1.3 every frame) against the same rig with the tail rigid
+  and pulled to its full reach (the same straight solve), goal 1.2.
 
 The LBS references gather each vertex's four joint matrices (float64) and apply their blend:
 the per-frame work of a game engine's CPU skinning. The compiled one is
@@ -38,7 +41,7 @@ import numpy as np
 
 from rigkit.gltf import load_character
 from rigkit.model import Character
-from rigkit.rig import Rig, RigSpec, TrackSpec, default_rig
+from rigkit.rig import Rig, RigSpec, StretchSpec, TrackSpec, default_rig
 from rigkit.rig.limbs import starter_rig_toml
 
 from ._util import best_interleaved, record
@@ -102,12 +105,17 @@ def lbs4_compiled(character: Character, rng: np.random.Generator):
     return run
 
 
-def frames_of(rig: Rig, n: int):
-    """A function that poses ``n`` frames of the rig's tracks in order, warm-started."""
+def track_targets(rig: Rig, n: int) -> list[list[np.ndarray]]:
+    """Every chain's target at ``n`` evenly spaced times of the rig's tracks."""
     tracks = rig.tracks()
     duration = max(t.duration for t in tracks.values())
     times = np.linspace(0.0, duration, n)
-    targets = [[tracks[name].at(t) for name in rig.chain_names] for t in times]
+    return [[tracks[name].at(t) for name in rig.chain_names] for t in times]
+
+
+def frames_of(rig: Rig, n: int, targets: list[list[np.ndarray]] | None = None):
+    """A function that poses ``n`` frames of the rig's tracks (or ``targets``) in order, warm-started."""
+    targets = track_targets(rig, n) if targets is None else targets
     out = (rig.rest_positions.copy(), np.asarray(rig.character.normals).copy())
 
     def run() -> None:
@@ -255,6 +263,51 @@ def bake_row(cesium: Path, quick: bool, rng: np.random.Generator) -> dict:
     )
 
 
+def stretch_row(quick: bool, n_frames: int, rounds: int) -> dict:
+    """The default character's frames with a stretchy tail against the same frames with it rigid.
+
+    The tail's targets are its track's directions from its root: at 1.3 times its length for
+    the stretchy tail, which stretches by 1.3 in every frame (FABRIK on scaled bones, the scale
+    keys, both scales in the deformer and the skeleton), and at its full length for the rigid
+    one, so that both solve the same straight chain and reach their targets (a rigid tail
+    short of its target would re-solve from rest every frame, which is not the cost of stretch).
+    """
+    rig = default_rig(0.4 if quick else 1.0)
+    tail = rig.binding("tail")
+    root = tail.rest_points[0]  # the tail's root: no chain above it moves
+    k = rig.chain_names.index("tail")
+
+    def pulled(reach: float) -> list[list[np.ndarray]]:
+        targets = track_targets(rig, n_frames)
+        for tg in targets:
+            d = tg[k] - root
+            tg[k] = root + reach * tail.chain.length * d / np.linalg.norm(d)
+        return targets
+
+    stretchy, rigid = frames_of(rig, n_frames, pulled(1.3)), frames_of(rig, n_frames, pulled(1.0))
+
+    def with_stretch() -> None:
+        rig.set_stretch("tail", StretchSpec(max=1.5))
+        stretchy()
+
+    def without() -> None:
+        rig.set_stretch("tail", None)
+        rigid()
+
+    with_stretch()  # the same warm-up for both
+    without()
+    ours, ref = best_interleaved(with_stretch, without, rounds)
+    rig.set_stretch("tail", None)
+    return record(
+        f"rig frame, stretchy tail x1.3 ({rig.character.n_vertices:,} v)",
+        ours / n_frames * 1e3,
+        "ms",
+        reference="the same frames, the tail rigid at full reach",
+        reference_value=ref / n_frames * 1e3,
+        goal=1.2,
+    )
+
+
 def run(quick: bool) -> list[dict]:
     rng = np.random.default_rng(0)
     n_frames, rounds = (10, 2) if quick else (60, 5)
@@ -265,6 +318,7 @@ def run(quick: bool) -> list[dict]:
     rig = default_rig(0.5 if quick else 1.23)  # ≈ 50k vertices
     name = f"default character, 6 chains ({rig.character.n_vertices:,} v)"
     rows.append(frame_row(name, rig, n_frames, rounds, lbs4_compiled(rig.character, rng), NUMBA_LBS, 3.0))
+    rows.append(stretch_row(quick, n_frames, rounds))
     cesium = models_folder() / "CesiumMan.glb"
     if not cesium.is_file():
         print(f"bench_rig: {cesium} not found; the humanoid rows are skipped")
