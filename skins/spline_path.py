@@ -51,6 +51,13 @@ grid is refined (h scales as the square root of the error) and rebuilt for that 
 grid only grows, so later poses reuse it. If even the largest grid cannot meet the
 tolerance the frame is computed by the exact path.
 
+Stretch (``scale_logs``, "path" mode). The keys may also carry log scales, (K,) for a
+uniform dilation (the frames become similarities S(λ) D(c(λ)), :class:`rigkit.algebra.Similarity`)
+or (K, 2) across and along the chain: D(λ) = S(λ) diag(c(λ), a(λ), c(λ)) S̃⁰(λ) in the frame's
+(x, y, z), y being the bone axis of rigkit's frames, with ln c(λ) and ln a(λ) blended by the
+same weights as the logs. The table holds these matrices as it holds the rigid ones; no scale
+(None, or all zero) leaves the rigid path untouched, bit for bit.
+
 Normals (:meth:`SplinePathDeformer.pose_normals`): with ``faces`` bound, the area-weighted
 normals of the posed mesh (:func:`rigkit.geometry.mesh.vertex_normals`), which are the posed
 surface's by construction. Without faces, the rest normals rotated by each vertex's motor:
