@@ -242,12 +242,13 @@ def test_seam_copies_stay_together_on_a_split_surface():
         weights=np.vstack([c.weights, c.weights[seam]]),
     )
     assert len(seam_pairs(split)) == len(seam)
-    rig = Rig(split, tentacle_spec())
+    rig = Rig(split, tentacle_spec(stretch=StretchSpec()))
     copies = np.array(list(copy_of.values()))
     for deformer in rig.deformers:
-        p = rig.pose([1.2, 0.9, 0.3], deformer=deformer)
-        gap = np.linalg.norm(p.positions[seam] - p.positions[copies], axis=1).max()
-        assert gap < 1e-9 * split.diagonal, (deformer, gap)
+        for target in ([1.2, 0.9, 0.3], [2.2, 0.9, 0.3]):  # within reach, and stretched by 1.19
+            p = rig.pose(target, deformer=deformer)
+            gap = np.linalg.norm(p.positions[seam] - p.positions[copies], axis=1).max()
+            assert gap < 1e-9 * split.diagonal, (deformer, target, gap)
 
 
 def test_default_demo_track_keeps_its_shape(creature_rig):
