@@ -967,7 +967,8 @@ class Rig:
         """Turn chain ``name``'s stretch on or off for the poses after this call.
 
         On: a :class:`StretchSpec`, or True for the rig file's settings (else the defaults);
-        off: None or False. A chain that shares joints with another chain stays rigid (stretch is solved per chain).
+        off: None or False. A chain that shares joints with another chain cannot stretch yet
+        (its tree is solved rigid): turning it on raises :class:`RigError`.
 
         Parameters
         ----------
