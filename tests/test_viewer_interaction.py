@@ -442,8 +442,11 @@ def test_s_toggles_stretch_on_the_selected_chain_and_the_status_shows_it(app, tm
         w.on_draw()
         assert w.state()["stretch"] == {"chain": 1.0} and "stretch" not in w.status_text()
         rigid = w.pose.positions.copy()
+        L = rig.bindings[0].chain.length
+        assert w.reach(0) == pytest.approx(L)
         press(w, keys().S)
         assert rig.stretch_of("chain") is not None
+        assert w.reach(0) == pytest.approx(1.5 * L)  # the reach sphere shows the stretch limit
         assert w.state()["stretch"]["chain"] == pytest.approx(1.3)
         assert "stretch x1.300" in w.status_text()
         assert w.pose.positions[:, 0].max() > rigid[:, 0].max() + 0.5  # the tip reaches the target

@@ -461,13 +461,20 @@ class PreviewWindow(pyglet.window.Window):
         self.scene.set_handles(pos, colors, sizes)
         self._update_guides()
 
+    def reach(self, i: int) -> float:
+        """How far chain ``i``'s effector can get from its root: its length, times its stretch limit."""
+        c = self.pose.chains[i]
+        length = float(np.linalg.norm(np.diff(np.asarray(c.points), axis=0), axis=1).sum())
+        length /= float(getattr(c, "scale", 1.0))  # the bones' own length
+        stretch = self.rig.stretch_of(c.name) if hasattr(self.rig, "stretch_of") else None
+        return length * (1.0 if stretch is None else stretch.max)
+
     def _update_guides(self) -> None:
         segs, cols = [np.zeros((0, 3))], [np.zeros((0, 4))]
         chains = self.pose.chains if self.pose is not None else ()
         if chains and (self.show_reach or self._drag == "target"):
             c = chains[self.selected]
-            length = float(np.linalg.norm(np.diff(np.asarray(c.points), axis=0), axis=1).sum())
-            s = sphere_lines(np.asarray(c.points)[0], length, self.camera.forward)
+            s = sphere_lines(np.asarray(c.points)[0], self.reach(self.selected), self.camera.forward)
             segs.append(s)
             cols.append(np.broadcast_to(REACH, (len(s), 4)))
         if self.show_cones:
@@ -605,6 +612,7 @@ class PreviewWindow(pyglet.window.Window):
             return False
         self._pending = dict(self.targets)
         self.solve_pending(warm=False)
+        self._update_guides()  # the reach sphere grows to the stretch limit
         self.notify(f"stretch {'on' if on else 'off'}: chain {name}")
         return on
 
