@@ -51,6 +51,13 @@ grid is refined (h scales as the square root of the error) and rebuilt for that 
 grid only grows, so later poses reuse it. If even the largest grid cannot meet the
 tolerance the frame is computed by the exact path.
 
+Stretch (``scale_logs``, "path" mode). The keys may also carry log scales, (K,) for a
+uniform dilation (the frames become similarities S(λ) D(c(λ)), :class:`rigkit.algebra.Similarity`)
+or (K, 2) across and along the chain: D(λ) = S(λ) diag(c(λ), a(λ), c(λ)) S̃⁰(λ) in the frame's
+(x, y, z), y being the bone axis of rigkit's frames, with ln c(λ) and ln a(λ) blended by the
+same weights as the logs. The table holds these matrices as it holds the rigid ones; no scale
+(None, or all zero) leaves the rigid path untouched, bit for bit.
+
 Normals (:meth:`SplinePathDeformer.pose_normals`): with ``faces`` bound, the area-weighted
 normals of the posed mesh (:func:`rigkit.geometry.mesh.vertex_normals`), which are the posed
 surface's by construction. Without faces, the rest normals rotated by each vertex's motor:
@@ -66,6 +73,7 @@ from numpy.typing import ArrayLike
 
 from rigkit.algebra.motor import Motor, as_motor
 from rigkit.algebra.screw import blend_exp_apply, exp_rigid, unit_scale
+from rigkit.algebra.similarity import Similarity
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.jit import kernel
@@ -81,22 +89,34 @@ _MIN_CELLS_PER_SPAN = 2
 _MODES = ("keys", "path")
 _NONE = np.empty((0, 3))  # "no such array" for the compiled loops' optional inputs and outputs
 _NO_TWIST = np.empty((0, 2))  # no twist of the path's frames (see _node_matrices)
+_RIGID = np.empty((0, 2))  # "no dilation": the key scales of a rigid path
 
 
 @kernel
 def _node_matrices(
-    node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray, rest_inv: np.ndarray, twist: np.ndarray
+    node_weights: np.ndarray,
+    logs: np.ndarray,
+    root: np.ndarray,
+    rest_inv: np.ndarray,
+    twist: np.ndarray,
+    scales: np.ndarray,
 ) -> np.ndarray:
-    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ Ry(θ_g) ∘ rest_inv_g as (G, 3, 4) matrices.
+    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ Ry(θ_g) ∘ diag(c_g, a_g, c_g) ∘ rest_inv_g as (G, 3, 4) matrices.
 
     ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
     "keys" mode (D = exp(Σ W log), ``root`` unused). ``twist`` (G, 2), each node's
     (cos θ_g, sin θ_g), turns its path frame about its own +Y ("path" mode), or has shape
     (0, 2) for none (numpy's vectorized cos and sin cost a fifth of the scalar calls here).
+    ``scales`` (K, 2) are the keys' logs of the scale across (the frame's x and z) and along
+    (its y): c_g = exp(Σ_j W_gj scales_j0), a_g likewise from column 1, about the path
+    frame's origin; shape (0, 2) for a rigid path (no multiplication at all, so it stays bit
+    for bit). Ry(θ) and diag(c, a, c) commute (both keep the frame's y axis), so twist and
+    stretch compose in either order.
     """
     n_nodes, n_keys = node_weights.shape
     path = rest_inv.shape[0] > 0
     turn = twist.shape[0] > 0
+    dilate = scales.shape[0] > 0
     mats = np.empty((n_nodes, 3, 4))
     m = np.empty((3, 4))
     for g in range(n_nodes):
@@ -110,6 +130,16 @@ def _node_matrices(
             b4 += w * logs[j, 4]
             b5 += w * logs[j, 5]
         r00, r01, r02, r10, r11, r12, r20, r21, r22, tx, ty, tz = exp_rigid(b0, b1, b2, b3, b4, b5)
+        if dilate:
+            across = along = 0.0
+            for j in range(n_keys):
+                across += node_weights[g, j] * scales[j, 0]
+                along += node_weights[g, j] * scales[j, 1]
+            c, a = np.exp(across), np.exp(along)
+            # R diag(c, a, c): the frame's columns scaled
+            r00, r01, r02 = c * r00, a * r01, c * r02
+            r10, r11, r12 = c * r10, a * r11, c * r12
+            r20, r21, r22 = c * r20, a * r21, c * r22
         m[0, 0], m[0, 1], m[0, 2], m[0, 3] = r00, r01, r02, tx
         m[1, 0], m[1, 1], m[1, 2], m[1, 3] = r10, r11, r12, ty
         m[2, 0], m[2, 1], m[2, 2], m[2, 3] = r20, r21, r22, tz
@@ -593,7 +623,7 @@ class SplinePathDeformer:
         root = m[0]
         return root, unwrap_logs((root.inv() * m).log())
 
-    def path(self, key_motors: MotorLike, lam: ArrayLike) -> Motor:
+    def path(self, key_motors: MotorLike, lam: ArrayLike, scale_logs: ArrayLike | None = None) -> Motor | Similarity:
         """The relative path motor D(λ): the motor of a vertex at λ.
 
         Parameters
@@ -602,11 +632,14 @@ class SplinePathDeformer:
             The K posed key motors.
         lam : array_like
             Parameters (…) in [0, 1].
+        scale_logs : array_like, optional
+            (K,) the keys' log dilations ("path" mode; see :meth:`pose`: a uniform dilation,
+            so the path's frames are similarities).
 
         Returns
         -------
-        Motor
-            (…) motors.
+        Motor or Similarity
+            (…) motors; similarities S(λ) D(c(λ)) S̃⁰(λ) when ``scale_logs`` dilate.
 
         Examples
         --------
@@ -619,9 +652,15 @@ class SplinePathDeformer:
         [[0.0, 0.0, 1.0]]
         """
         root, logs = self.key_logs(key_motors)
-        d = root * Motor.exp(self._basis(lam) @ logs)
+        if scale_logs is not None and np.ndim(scale_logs) != 1:
+            raise InputError("scale_logs: path() takes a uniform dilation (K,); the frames are then similarities")
+        sigma = self._scale_logs(scale_logs)
+        w = self._basis(lam)
+        d = root * Motor.exp(w @ logs)
         if self._mode == "path":
-            rest0 = self.rest_key_motors[0] * Motor.exp(self._basis(lam) @ self._rest_rel_logs)
+            rest0 = self.rest_key_motors[0] * Motor.exp(w @ self._rest_rel_logs)
+            if sigma.size:
+                return Similarity(d, w @ sigma[:, 0]) * rest0.inv()
             d = d * rest0.inv()
         return d
 
@@ -648,7 +687,9 @@ class SplinePathDeformer:
         >>> d.vertex_motors(Motor.identity((2,))).shape
         (3,)
         """
-        return self.path(key_motors, self._lam)
+        m = self.path(key_motors, self._lam)
+        assert isinstance(m, Motor)  # no scale_logs: a rigid path
+        return m
 
     # ------------------------------------------------------------------ posing
     def pose(
@@ -658,6 +699,7 @@ class SplinePathDeformer:
         exact: bool = False,
         logs: ArrayLike | None = None,
         twist: tuple[float, float] | None = None,
+        scale_logs: ArrayLike | None = None,
     ) -> np.ndarray:
         """Posed vertex positions for posed key motors (or their relative ``logs``).
 
@@ -675,6 +717,14 @@ class SplinePathDeformer:
             path of bone frames) by θ(λ) = θ₀ + (θ₁ − θ₀) λ radians, given as (θ₀, θ₁): a
             vertex moves by S(λ) Ry(θ(λ)) S̃⁰(λ). A scalar channel beside the key logs, so
             a path twisted by several turns has none of the branch ambiguity of a motor's log.
+        scale_logs : array_like, optional
+            ("path" mode) (K,) ln c_j, each key's dilation: the path's frames become
+            similarities S(λ) D(c(λ)) with ln c(λ) = Σ_j W_j(λ) ln c_j, which scale each
+            vertex's offset from its rest frame's origin by c(λ). Or (K, 2): ln c_j across
+            and ln a_j along the chain, the offset's components along the frame's local x, z
+            and y (the bone axis of rigkit's frames) scaled by c(λ) and a(λ): a stretchy
+            chain's cross-sections by the volume factor and its offsets along the bones by
+            the stretch (:mod:`skins.stretch`). None or all zero is the rigid path, bit for bit.
 
         Returns
         -------
@@ -691,12 +741,17 @@ class SplinePathDeformer:
         >>> turn = Motor.from_rotvec([[0, 0, 0], [0.3, 0, 0]])
         >>> bool(np.abs(d.pose(turn) - d.pose(turn, exact=True)).max() <= d.tolerance)
         True
+        >>> ring = SplinePathDeformer.bind([[1.0, 0, 0], [1.0, 0, 2]], [0.0, 1.0], rest, mode="path")
+        >>> ring.pose(rest, scale_logs=np.log([0.5, 0.5])).round(12).tolist()   # thinner about the axis
+        [[0.5, 0.0, 0.0], [0.5, 0.0, 2.0]]
         """
         root, logs = self.key_logs(key_motors, logs)
+        root, logs = self.key_logs(key_motors, logs)
         turn = self._twist(twist)
-        table = None if exact else self._table(root, logs, turn)
+        sigma = self._scale_logs(scale_logs)
+        table = None if exact else self._table(root, logs, turn, sigma)
         if table is None:
-            return self._exact(root, logs, normals=False, twist=turn)
+            return self._exact(root, logs, normals=False, twist=turn, scales=sigma)
         return self._run(table, points=True, normals=False)[0]
 
     def _run(
@@ -719,6 +774,7 @@ class SplinePathDeformer:
         *,
         logs: ArrayLike | None = None,
         twist: tuple[float, float] | None = None,
+        scale_logs: ArrayLike | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Positions and rotated rest normals from one table (the per-frame path of a rig).
 
@@ -730,6 +786,10 @@ class SplinePathDeformer:
             (K, 6) logs instead.
         twist : (float, float), optional
             The path's twist, as for :meth:`pose`.
+        scale_logs : array_like, optional
+            (K,) or (K, 2) the keys' log scales (see :meth:`pose`). The rest normals are
+            turned by the same matrices and made unit: exact for a uniform dilation, and for
+            the faces along the chain (whose normals lie across it) when the stretch differs.
 
         Returns
         -------
@@ -750,11 +810,13 @@ class SplinePathDeformer:
         if self._rest_normals is None:
             raise InputError("pose_and_normals: bind with rest_normals")
         root, logs = self.key_logs(key_motors, logs)
+        root, logs = self.key_logs(key_motors, logs)
         turn = self._twist(twist)
-        table = self._table(root, logs, turn)
+        sigma = self._scale_logs(scale_logs)
+        table = self._table(root, logs, turn, sigma)
         if table is None:
-            p = self._exact(root, logs, normals=False, twist=turn)
-            return p, self._unit(self._exact(root, logs, normals=True, twist=turn))
+            p = self._exact(root, logs, normals=False, twist=turn, scales=sigma)
+            return p, self._unit(self._exact(root, logs, normals=True, twist=turn, scales=sigma))
         return self._run(table, points=True, normals=True)
 
     def _twist(self, twist: tuple[float, float] | None) -> tuple[float, float] | None:
@@ -807,6 +869,7 @@ class SplinePathDeformer:
         *,
         exact: bool = False,
         logs: ArrayLike | None = None,
+        scale_logs: ArrayLike | None = None,
     ) -> np.ndarray:
         """Unit vertex normals of the posed mesh (how: module docstring).
 
@@ -821,6 +884,8 @@ class SplinePathDeformer:
             As for :meth:`pose`.
         logs : array_like, optional
             (K, 6) logs instead.
+        scale_logs : array_like, optional
+            (K,) or (K, 2) the keys' log scales (see :meth:`pose`).
 
         Returns
         -------
@@ -836,18 +901,29 @@ class SplinePathDeformer:
         [[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]]
         """
         if self._faces is not None:
-            pts = self.pose(key_motors, exact=exact, logs=logs) if points is None else np.asarray(points, np.float64)
+            pts = (
+                self.pose(key_motors, exact=exact, logs=logs, scale_logs=scale_logs)
+                if points is None
+                else np.asarray(points, np.float64)
+            )
             return vertex_normals(pts, self._faces)
         if self._rest_normals is None:
             raise InputError("pose_normals: bind with faces or rest_normals to get normals")
         root, logs = self.key_logs(key_motors, logs)
-        table = None if exact else self._table(root, logs)
+        sigma = self._scale_logs(scale_logs)
+        table = None if exact else self._table(root, logs, None, sigma)
         if table is None:
-            return self._unit(self._exact(root, logs, normals=True))
+            return self._unit(self._exact(root, logs, normals=True, scales=sigma))
         return self._run(table, points=False, normals=True)[1]
 
     def _exact(
-        self, root: Motor, logs: np.ndarray, *, normals: bool, twist: tuple[float, float] | None = None
+        self,
+        root: Motor,
+        logs: np.ndarray,
+        *,
+        normals: bool,
+        twist: tuple[float, float] | None = None,
+        scales: np.ndarray = _RIGID,
     ) -> np.ndarray:
         if self._mode == "keys":
             src = self._rest_normals if normals else self._points
@@ -855,6 +931,11 @@ class SplinePathDeformer:
             src = self._bound_normals if normals else self._bound_points
         if src is None:
             raise InputError("bind with rest_normals to get normals without faces")
+        if scales.size:
+            # the offset from the rest frame's origin, scaled (x, z across, y along) before the
+            # path frame moves it; normals by the same matrix (see pose_and_normals)
+            f = np.exp(self._weighted.blend_logs(scales))
+            src = src * f[:, [0, 1, 0]]
         if twist is not None:  # bound to the rest path's frame: turn about its +Y, then follow the path
             theta = twist[0] + (twist[1] - twist[0]) * self._lam
             c, s = np.cos(theta), np.sin(theta)
@@ -872,6 +953,22 @@ class SplinePathDeformer:
         if self._mode == "keys":
             return out
         return root.apply_vector(out) if normals else root.apply(out)
+
+    def _scale_logs(self, scale_logs: ArrayLike | None) -> np.ndarray:
+        """The keys' log scales (K, 2) (across, along), or the empty "rigid" array when none dilate."""
+        if scale_logs is None:
+            return _RIGID
+        k = len(self._basis)
+        sigma = np.array(scale_logs, dtype=np.float64)
+        if sigma.shape not in ((k,), (k, 2)) or not np.isfinite(sigma).all():
+            raise InputError(f"scale_logs: expected finite values of shape ({k},) or ({k}, 2), got {sigma.shape}")
+        if not sigma.any():
+            return _RIGID
+        if self._mode != "path":
+            raise InputError('scale_logs: a dilating path needs mode="path" (the keys mode has no frame to dilate in)')
+        if sigma.ndim == 1:
+            sigma = np.stack([sigma, sigma], axis=1)
+        return np.ascontiguousarray(sigma)
 
     def _check_keys(self, key_motors: MotorLike | None) -> Motor:
         if key_motors is None:
@@ -917,7 +1014,9 @@ class SplinePathDeformer:
         span = np.repeat(np.arange(len(per)), per)  # polynomial span of each cell
         self._interior = span[:-1] == span[1:]  # node g+1 lies inside a span
 
-    def _matrices(self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None = None) -> np.ndarray:
+    def _matrices(
+        self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None = None, scales: np.ndarray = _RIGID
+    ) -> np.ndarray:
         """D(λ_g) as 3×4 matrices (G, 3, 4)."""
         root_m = np.ascontiguousarray(root.as_matrix()[:3])
         if twist is None:
@@ -931,6 +1030,7 @@ class SplinePathDeformer:
             root_m,
             self._node_rest_inv,
             turn,
+            scales,
         )
 
     def _table_bound(self, mats: np.ndarray) -> tuple[np.ndarray, float]:
@@ -939,23 +1039,32 @@ class SplinePathDeformer:
     def _bound(self, mats: np.ndarray) -> float:
         return self._table_bound(mats)[1]
 
-    def _table(self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None = None) -> np.ndarray | None:
+    def _table(
+        self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None = None, scales: np.ndarray = _RIGID
+    ) -> np.ndarray | None:
         """The fast path's table for a pose, refined or cached.
 
         [M_g | M_{g+1} − M_g] per cell (G−1, 3, 8), refining the grid if the bound asks;
         None when no grid up to the size limit meets the tolerance (use the exact path).
         The last table is kept, so pose() and pose_normals() of one frame build it once.
         """
-        key = root.as_array().tobytes() + logs.tobytes() + (b"" if twist is None else np.array(twist).tobytes())
+        key = (
+            root.as_array().tobytes()
+            + logs.tobytes()
+            + (b"" if twist is None else np.array(twist).tobytes())
+            + scales.tobytes()
+        )
         if self._cache is not None and self._cache[0] == key and self._cache[1] == len(self._nodes):
             self._last_bound = self._cache[2]
             return self._cache[3]
-        table = self._build_table(root, logs, twist)
+        table = self._build_table(root, logs, twist, scales)
         self._cache = (key, len(self._nodes), self._last_bound, table)
         return table
 
-    def _build_table(self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None) -> np.ndarray | None:
-        table, bound = self._table_bound(self._matrices(root, logs, twist))
+    def _build_table(
+        self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None, scales: np.ndarray
+    ) -> np.ndarray | None:
+        table, bound = self._table_bound(self._matrices(root, logs, twist, scales))
         target = self._tol * self._diag
         if bound > target:
             n_cells = len(self._nodes) - 1
@@ -965,7 +1074,7 @@ class SplinePathDeformer:
                 return None
             self._build_grid(want)
             self._refined = True
-            table, bound = self._table_bound(self._matrices(root, logs, twist))
+            table, bound = self._table_bound(self._matrices(root, logs, twist, scales))
             if bound > target:
                 self._last_bound = 0.0
                 return None

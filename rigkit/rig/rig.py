@@ -29,6 +29,7 @@ come from the ``warm`` pose the caller passes), so one rig can pose from several
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 import threading
 from collections.abc import Mapping, Sequence
@@ -55,11 +56,12 @@ from rigkit.rig.binding import ChainBinding, ChainDeformer
 from rigkit.rig.groups import ChainGroup, chain_groups, group_of
 from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks
-from rigkit.rig.spec import DEFORMERS, RigSpec
+from rigkit.rig.spec import DEFORMERS, RigSpec, StretchSpec
 from rigkit.rig.track import Track
 from rigkit.rig.twist import TwistSpec, tip_roll, turn_about, twist_angles, twist_rotations
 from skins.bases import Basis
 from skins.spline_path import SplinePathDeformer
+from skins.stretch import cross_section_log_scale
 
 #: points drawn along each chain's posed centre line
 PATH_SAMPLES = 48
@@ -99,6 +101,9 @@ class ChainPose:
     tree: TreeResult | None = None  #: the solve of the chain's group (chains sharing joints; warm start)
     twist: np.ndarray | None = None  #: (2,) the path's twist at its root and tip, radians (rigkit.rig.twist)
     roll: float = 0.0  #: the twist target's roll, radians, unwrapped over frames
+    scale: float = 1.0  #: the stretch of the chain's bones (1.0: rigid; see ChainSpec.stretch)
+    #: (K, 2) the keys' log scales across and along a stretched chain, None when rigid
+    scale_logs: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -503,6 +508,13 @@ class Rig:
                     f"{spec.source or 'rig'}: chain {built[k].name!r}: twist is not supported yet on a chain "
                     "that shares joints with another chain"
                 )
+            if built[k].spec.stretch is not None:
+                raise RigError(
+                    f"{spec.source or 'rig'}: chain {built[k].name!r}: stretch is not supported yet on chains "
+                    "that share joints with another chain"
+                )
+        #: each chain's stretch settings as used now (the preview toggles them; see set_stretch)
+        self._stretch: dict[str, StretchSpec | None] = {b.name: b.spec.stretch for b in built}
         self._active: dict[frozenset[int], ChainGroup | None] = {}  # trees of a group's targeted chains
         sk = character.skeleton
         depth = [0 if b.joint_ids is None or sk is None else _depth(sk.parents, b.joint_ids[0]) for b in built]
@@ -981,6 +993,63 @@ class Rig:
         chains = tuple(chain if k == i else c for k, c in enumerate(self.spec.chains))
         self.spec = dataclasses.replace(self.spec, chains=chains)
         self.bindings = tuple(dataclasses.replace(b, spec=chain) if k == i else c for k, c in enumerate(self.bindings))
+
+    def stretch_of(self, name: str) -> StretchSpec | None:
+        """The stretch settings chain ``name`` solves with now (None: rigid).
+
+        Parameters
+        ----------
+        name : str
+            A chain of the rig.
+
+        Returns
+        -------
+        StretchSpec or None
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.stretch_of("chain") is None
+        True
+        """
+        self.binding(name)  # names the chain in the error
+        return self._stretch[name]
+
+    def set_stretch(self, name: str, stretch: StretchSpec | bool | None) -> None:
+        """Turn chain ``name``'s stretch on or off for the poses after this call.
+
+        On: a :class:`StretchSpec`, or True for the rig file's settings (else the defaults);
+        off: None or False. A chain that shares joints with another chain cannot stretch yet
+        (its tree is solved rigid): turning it on raises :class:`RigError`.
+
+        Parameters
+        ----------
+        name : str
+            A chain of the rig.
+        stretch : StretchSpec, bool or None
+            The settings, or on/off.
+
+        Examples
+        --------
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+        >>> rig.set_stretch("chain", True)
+        >>> rig.stretch_of("chain")
+        StretchSpec(max=1.5, volume='preserve', bulge_max=2.0)
+        >>> round(rig.pose(rig.rest_target * 1.3).chains[0].scale, 6)
+        1.3
+        """
+        b = self.binding(name)
+        if stretch is True:
+            stretch = b.spec.stretch or StretchSpec()
+        elif stretch is False:
+            stretch = None
+        if stretch is not None:
+            if self._group_of.get(self.bindings.index(b)) is not None:
+                raise RigError(f"chain {name!r}: stretch is not supported yet on chains that share joints")
+            dataclasses.replace(b.spec, stretch=stretch).check(self.spec.source or "rig")
+        self._stretch[name] = stretch
 
     def deformer_of(self, i: int) -> str:
         """The deformer chain i uses (its rig-file setting unless :meth:`set_deformer` chose one).
@@ -1469,9 +1538,13 @@ class Rig:
                 roll=roll,
             )
         pole = None if b.pole is None else inv.apply(b.pole)
-        res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole)
+        stretch = self._stretch[b.name]
+        st = 1.0 if stretch is None else stretch.max
+        res = b.chain.solve(
+            local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole, stretch=st
+        )
         if warm is not None and not (res.reached and is_explained(res, warm, local, b.tolerance)):
-            cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole)
+            cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole, stretch=st)
             res = nearest_candidate([res, cold], warm, local, b.tolerance)
             if res.iterations == 0 and res.positions is warm.positions:
                 # every answer jumps: step a quarter of the way from the held pose toward the
@@ -1479,7 +1552,7 @@ class Rig:
                 effector = np.asarray(warm.positions[-1])
                 toward = effector + CATCH_UP * (local - effector)
                 part = b.chain.solve(
-                    toward, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole
+                    toward, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole, stretch=st
                 )
                 if is_explained(part, warm, local, b.tolerance):
                     miss = float(np.linalg.norm(np.asarray(part.positions[-1]) - local))
@@ -1526,6 +1599,12 @@ class Rig:
         fit = b.keys_fit.fit(res.rotations(), positions)
         motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
         path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
+        scale_logs = None
+        st = self._stretch[b.name]
+        if res.scale != 1.0 and st is not None:
+            along = math.log(res.scale)
+            scale_logs = b.keys_fit.scale_logs(float(cross_section_log_scale(along, st.volume, st.bulge_max)), along)
+            scale_logs.setflags(write=False)
         return ChainPose(
             b.name,
             carrier.apply(positions),
@@ -1540,6 +1619,8 @@ class Rig:
             res,
             twist=twist[0],
             roll=twist[1],
+            scale=float(res.scale),
+            scale_logs=scale_logs,
         )
 
     def _at_rest(self, b: ChainBinding, local_target: np.ndarray, warm: IKResult | None) -> bool:
@@ -1562,6 +1643,10 @@ class Rig:
         They are G · D_i · rest_i, with D_i the IK joint motion (rotation R_i about the joint,
         which moves to p_i); the tip's rotation is then set by :meth:`_tip_rotation`. A chain
         at rest that only twists keeps the same transforms while its twist stays: they are kept.
+        A stretched chain's D_i also scales about the rest joint, in its rest chain frame F⁰_i,
+        by the deformers' scales (across the bone, and along it: the frame's y) at the middle of
+        the bone the joint drives (the tip joint: at the tip), so the character's own skinning
+        near the chain (its tip, its seams) and a skin export stretch with it.
         """
         assert b.joint_ids is not None
         if pose.twist is None or pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY:
@@ -1585,7 +1670,15 @@ class Rig:
         if pose.twist is not None:  # each joint turned about its bone as the path is (rigkit.rig.twist)
             rot = twist_rotations(rot, b.chain.frames, pose.twist, b.sample_u, b.keys_fit.bones)
         pos = np.asarray(pose.ik.positions)
-        d = rigid_matrix(rot, pos - np.einsum("nij,nj->ni", rot, b.rest_points))
+        if pose.scale_logs is not None:
+            m = len(b.joint_ids)
+            u = np.append(b.sample_u[1 : 2 * m - 1 : 2], 1.0)  # bone midpoints, then the tip
+            f = np.exp(b.basis(u) @ pose.scale_logs)[:, [0, 1, 0]]  # (m, 3)
+            rest_f = np.asarray(b.chain.frames)[:m]
+            rot = np.array(rot[:m]) @ (rest_f * f[:, None, :]) @ np.swapaxes(rest_f, -1, -2)
+            d = rigid_matrix(rot, pos[:m] - np.einsum("nij,nj->ni", rot, b.rest_points[:m]))
+        else:
+            d = rigid_matrix(rot, pos - np.einsum("nij,nj->ni", rot, b.rest_points))
         if carrier is not _IDENTITY:
             d = carrier.as_matrix() @ d
         out = {j: d[i] @ self._rest_world[j] for i, j in enumerate(b.joint_ids)}
@@ -1657,7 +1750,7 @@ class Rig:
         """
         d = self.chain_deformer(i, kind)
         if c.twist is None or c.ik is not self._rest_results[c.name]:
-            return d.deform(c.key_logs, c.twist)
+            return d.deform(c.key_logs, c.twist, c.scale_logs)
         key = c.twist.tobytes()
         with self._lock:
             hit = self._twisted_rest.get((i, kind))
