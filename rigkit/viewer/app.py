@@ -63,10 +63,10 @@ edit
   Tab  next chain  T  snap target to its tip
   R  reset pose (undoable)
   S  stretch the chain on/off (beyond reach)
+  V  twist +45° (Shift: −45°) on the chain
 view
   F  frame pose    Shift+F  frame whole take
   1/3/7  front/side/top (numpad; Ctrl: opposite)
-  V  twist +45° (Shift: −45°) on the chain
   D  deformer      M  heat map + colour bar
   W  wireframe     K  skeleton    J  cones, hinges
   O  reach sphere  G  ground and grid
