@@ -122,6 +122,35 @@ def test_offsets_along_the_bones_stretch_with_them():
     np.testing.assert_array_equal(d.pose(stretched, scale_logs=c), d.pose(stretched, scale_logs=np.stack([c, c], 1)))
 
 
+def test_stretch_and_twist_compose_on_one_path():
+    """A tube along y (the frames' bone axis) stretched by 1.4 and twisted half a turn: each
+    vertex keeps its stretched height and thinned radius, and turns about the axis by π·λ, on the
+    fast path and the exact one alike (the twist's turn and the stretch's scale commute)."""
+    p, _ = tube()
+    p = p[:, [0, 2, 1]]
+    lam = p[:, 1] / L
+    along_y = Motor.from_translation(np.outer(bspline(KEYS, 3).nodes * L, [0.0, 1.0, 0.0]))
+    d = SplinePathDeformer(p, lam, along_y, bspline(KEYS, 3), mode="path")
+    s = 1.4
+    stretched = Motor.from_translation(np.outer(bspline(KEYS, 3).nodes * s * L, [0.0, 1.0, 0.0]))
+    sigma = np.tile([cross_section_log_scale(np.log(s)), np.log(s)], (KEYS, 1))
+    turned = np.angle(np.exp(1j * (np.arctan2(p[:, 0], p[:, 2]) + np.pi * lam)))
+    for exact in (True, False):
+        q = d.pose(stretched, exact=exact, scale_logs=sigma, twist=(0.0, np.pi))
+        tol = 1e-9 if exact else d.tolerance * np.linalg.norm(np.ptp(q, axis=0))  # the table's bound
+        np.testing.assert_allclose(q[:, 1], s * p[:, 1], rtol=0, atol=max(tol, 1e-6))
+        np.testing.assert_allclose(np.hypot(q[:, 0], q[:, 2]), RADIUS / np.sqrt(s), rtol=0, atol=tol)
+        got = np.arctan2(q[:, 0], q[:, 2])
+        np.testing.assert_allclose(np.angle(np.exp(1j * (got - turned))), 0.0, atol=tol / (RADIUS / np.sqrt(s)))
+    # each alone is the same path with the other left out
+    np.testing.assert_array_equal(
+        d.pose(stretched, scale_logs=sigma, twist=(0.0, 0.0)), d.pose(stretched, scale_logs=sigma)
+    )
+    np.testing.assert_array_equal(
+        d.pose(stretched, scale_logs=np.zeros((KEYS, 2)), twist=(0.0, 1.0)), d.pose(stretched, twist=(0.0, 1.0))
+    )
+
+
 def test_the_fast_path_matches_the_path_similarities():
     p, lam = tube()
     d = SplinePathDeformer(p, lam, keys(L), bspline(KEYS, 3), mode="path")
