@@ -442,6 +442,13 @@ class KeyFitter:
             raise InputError("fixed holds every key; nothing is left to fit")
         self._free = free
         self._solver = _LeastSquares(self._a[:, free], cond_limit, rcond, rank_deficient)
+        # the compiled fit's view of the held keys: their indices, default logs and, for each,
+        # the joint nearest to where it sits (whose branch its log takes)
+        self._held_keys = np.array(sorted(self._fixed), dtype=np.int64)
+        self._held_row = {int(j): r for r, j in enumerate(self._held_keys)}
+        self._fixed_logs = np.array([self._fixed[int(j)] for j in self._held_keys], dtype=np.float64).reshape(-1, 6)
+        self._near = np.array([int(np.argmin(np.abs(lam - self._nodes[j]))) for j in self._held_keys], dtype=np.int64)
+        self._free_keys = np.flatnonzero(free).astype(np.int64)
 
     def fit(self, joint_motors: MotorLike, *, fixed: Mapping[int, MotorLike] | None = None) -> SplineFit:
         """Key motors for joint motors at this fitter's parameters.
@@ -472,26 +479,159 @@ class KeyFitter:
         q = as_motor(joint_motors)
         if q.shape != (self.parameters.size,):
             raise InputError(f"joint_motors: expected {self.parameters.size} motors, got shape {q.shape}")
-        lam, a, basis = self.parameters, self._a, self.basis
-        logs = unwrap_logs(q.log())
-        x = np.zeros((len(basis), 6))
-        held = self._fixed
         if fixed is not None:
-            extra = set(map(int, fixed)) - set(held)
+            fixed = {j: as_motor(m).log() for j, m in fixed.items()}
+        x, logs, resid = self.fit_logs(q.log(), fixed)
+        s = self._solver
+        return SplineFit(
+            Motor.exp(x), x, self._nodes, self.basis, self.parameters, logs, resid, s.method, s.cond, s.rank
+        )
+
+    def fit_logs(
+        self, joint_logs: ArrayLike, fixed: Mapping[int, ArrayLike] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`fit` on the joint motors' logs, without building motors (a rig's per-frame fit).
+
+        Parameters
+        ----------
+        joint_logs : array_like
+            (N, 6) logs of the joint motors, one per parameter (any branch: they are unwrapped).
+        fixed : mapping of int to array_like, optional
+            This call's logs (6,) for keys held at construction (see :meth:`fit`).
+
+        Returns
+        -------
+        key_logs : numpy.ndarray
+            (K, 6) the fitted key logs X.
+        joint_logs : numpy.ndarray
+            (N, 6) the unwrapped joint logs L that were fitted.
+        residual : numpy.ndarray
+            (N, 6) A X − L.
+
+        Examples
+        --------
+        >>> from skins.bases import linear
+        >>> fitter = KeyFitter(linear(), [0.0, 0.5, 1.0], fixed={1: Motor.identity()})
+        >>> logs = Motor.from_translation([[0, 0, 0], [0, 0, 1.0], [0, 0, 2.0]]).log()
+        >>> x, _, _ = fitter.fit_logs(logs, {1: Motor.from_translation([0, 0, 2.0]).log()})
+        >>> (x[:, 5] + 0.0).tolist()
+        [0.0, -1.0]
+        """
+        logs = np.array(joint_logs, dtype=np.float64, order="C")
+        if logs.shape != (self.parameters.size, 6) or not np.all(np.isfinite(logs)):
+            raise InputError(f"joint_logs: expected finite logs of shape ({self.parameters.size}, 6), got {logs.shape}")
+        held = self._fixed_logs
+        if fixed is not None:
+            extra = set(map(int, fixed)) - set(self._fixed)
             if extra:
                 raise InputError(
-                    f"fixed: keys {sorted(extra)} were not held when the fitter was built (held: {sorted(held)})"
+                    f"fixed: keys {sorted(extra)} were not held when the fitter was built (held: {sorted(self._fixed)})"
                 )
-            held = {**held, **{int(j): as_motor(m).log() for j, m in fixed.items()}}
-        for j, lg in held.items():
-            # on the branch of the joint nearest to where the key sits, like the joint logs
-            near = logs[int(np.argmin(np.abs(lam - self._nodes[j])))]
-            x[j] = unwrap_logs(np.stack([near, lg]))[1]
-        free = self._free
-        x[free] = self._solver.solve(logs - a[:, ~free] @ x[~free])
-        resid = a @ x - logs
+            held = held.copy()
+            for j, lg in fixed.items():
+                held[self._held_row[int(j)]] = np.asarray(lg, dtype=np.float64).reshape(6)
         s = self._solver
-        return SplineFit(Motor.exp(x), x, self._nodes, basis, lam, logs, resid, s.method, s.cond, s.rank)
+        x, resid, worst, scale = _fit_keys(
+            logs, held, self._held_keys, self._near, self._free_keys, self._a, s.factor, s.pinv, s.s0
+        )
+        if not np.all(np.isfinite(x)):
+            raise FitError(f"the least-squares solve ({s.method}) produced non-finite key logs")
+        # optimality: the residual must be orthogonal to the columns of A (checked in the kernel)
+        if worst > 1e-8 * scale:
+            raise FitError(
+                f"the least-squares solve ({s.method}, cond(AᵀA)={s.cond:.3g}) is not "
+                f"accurate: normal-equation residual {worst:.3g}"
+            )
+        return x, logs, resid
+
+
+@kernel
+def _fit_keys(
+    logs: np.ndarray,
+    held: np.ndarray,
+    held_keys: np.ndarray,
+    near: np.ndarray,
+    free_keys: np.ndarray,
+    a: np.ndarray,
+    factor: np.ndarray,
+    pinv: np.ndarray,
+    s0: float,
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """The whole fit of :meth:`KeyFitter.fit_logs`, compiled: a frame fits a few short chains.
+
+    Unwraps ``logs`` in place, puts each held key on the branch of the joint nearest to it,
+    solves min |A_free X_free − (L − A_held X_held)| (Cholesky factor ``factor`` of AᵀA, or
+    the pseudo-inverse ``pinv`` when ``factor`` is empty) and returns X, the residual A X − L,
+    and the normal-equation residual max |A_freeᵀ (A_free X_free − rhs)| with its scale.
+    """
+    n, k = a.shape
+    _unwrap(logs.reshape(n, 1, 6))
+    x = np.zeros((k, 6))
+    pair = np.empty((2, 1, 6))
+    for h in range(held_keys.shape[0]):
+        pair[0, 0] = logs[near[h]]
+        pair[1, 0] = held[h]
+        _unwrap(pair)
+        x[held_keys[h]] = pair[1, 0]
+    rhs = logs.copy()
+    for h in range(held_keys.shape[0]):
+        for i in range(n):
+            w = a[i, held_keys[h]]
+            for c in range(6):
+                rhs[i, c] -= w * x[held_keys[h], c]
+    f = free_keys.shape[0]
+    sol = np.zeros((f, 6))
+    if factor.shape[0] > 0:  # Cholesky: L Lᵀ X = A_freeᵀ rhs, two triangular solves
+        for r in range(f):
+            for i in range(n):
+                w = a[i, free_keys[r]]
+                for c in range(6):
+                    sol[r, c] += w * rhs[i, c]
+        for r in range(f):
+            for c in range(6):
+                v = sol[r, c]
+                for q in range(r):
+                    v -= factor[r, q] * sol[q, c]
+                sol[r, c] = v / factor[r, r]
+        for r in range(f - 1, -1, -1):
+            for c in range(6):
+                v = sol[r, c]
+                for q in range(r + 1, f):
+                    v -= factor[q, r] * sol[q, c]
+                sol[r, c] = v / factor[r, r]
+    else:
+        for r in range(f):
+            for i in range(n):
+                w = pinv[r, i]
+                for c in range(6):
+                    sol[r, c] += w * rhs[i, c]
+    for r in range(f):
+        x[free_keys[r]] = sol[r]
+    # A_free X_free − rhs = A X − L: one residual serves the optimality check and the fit's report
+    resid = np.zeros((n, 6))
+    for i in range(n):
+        for j in range(k):
+            w = a[i, j]
+            for c in range(6):
+                resid[i, c] += w * x[j, c]
+        for c in range(6):
+            resid[i, c] -= logs[i, c]
+    worst = 0.0
+    for r in range(f):
+        for c in range(6):
+            g = 0.0
+            for i in range(n):
+                g += a[i, free_keys[r]] * resid[i, c]
+            worst = max(worst, abs(g))
+    big_x = 0.0
+    for r in range(f):
+        for c in range(6):
+            big_x = max(big_x, abs(sol[r, c]))
+    big_rhs = 0.0
+    for i in range(n):
+        for c in range(6):
+            big_rhs = max(big_rhs, abs(rhs[i, c]))
+    return x, resid, worst, s0 * (s0 * big_x + big_rhs) + 1e-300
 
 
 def _joint_parameters(q: Motor, parameters: str | ArrayLike) -> np.ndarray:
@@ -509,14 +649,13 @@ class _LeastSquares:
     """Least squares for a fixed matrix, factorized once.
 
     min |A X − B| for a fixed A: Cholesky of AᵀA when cond(AᵀA) ≤ cond_limit, else the
-    SVD of A (whose conditioning is the square root of AᵀA's); every solution is checked
-    against the normal equations before it is returned.
+    SVD of A (whose conditioning is the square root of AᵀA's). The solve itself is the
+    compiled :func:`_fit_keys`, which also checks each solution against the normal equations.
     """
 
     def __init__(self, a: np.ndarray, cond_limit: float, rcond: float, rank_deficient: str):
-        self.a = a
         s = np.linalg.svd(a, compute_uv=False)
-        self._s0 = float(s[0]) if s.size else 0.0
+        self.s0 = float(s[0]) if s.size else 0.0  #: the largest singular value of A
         rank = int(np.sum(s > rcond * s[0])) if s.size and s[0] > 0 else 0
         full = rank == a.shape[1]
         self.rank = rank
@@ -529,33 +668,20 @@ class _LeastSquares:
                 f"(Schoenberg–Whitney condition fails{hint}); use fewer keys, "
                 f"knots='averaging', or rank_deficient='minimum_norm'"
             )
-        self._factor = None
+        factor = None
         if full and self.cond <= cond_limit:
             try:
-                self._factor = scipy.linalg.cho_factor(a.T @ a, lower=True, check_finite=False)
+                factor = scipy.linalg.cho_factor(a.T @ a, lower=True, check_finite=False)[0]
             except np.linalg.LinAlgError:
-                self._factor = None
-        if self._factor is not None:
+                factor = None
+        #: the lower Cholesky factor L of AᵀA, or (0, 0) when the pseudo-inverse solves
+        self.factor = np.zeros((0, 0)) if factor is None else np.ascontiguousarray(np.tril(factor))
+        #: the pseudo-inverse of A (F, N), or (0, N) when Cholesky solves
+        self.pinv = np.zeros((0, a.shape[0]))
+        if factor is not None:
             self.method = "cholesky"
         else:
             self.method = "svd"
             u, sv, vt = np.linalg.svd(a, full_matrices=False)
             keep = sv > rcond * sv[0]
-            self._pinv = (vt[keep].T / sv[keep]) @ u[:, keep].T
-
-    def solve(self, rhs: np.ndarray) -> np.ndarray:
-        if self._factor is not None:
-            x = scipy.linalg.cho_solve(self._factor, self.a.T @ rhs, check_finite=False)
-        else:
-            x = self._pinv @ rhs
-        if not np.all(np.isfinite(x)):
-            raise FitError(f"the least-squares solve ({self.method}) produced non-finite key logs")
-        # Optimality check: the residual must be orthogonal to the columns of A.
-        grad = self.a.T @ (self.a @ x - rhs)
-        scale = self._s0 * (self._s0 * np.abs(x).max() + np.abs(rhs).max()) + 1e-300
-        if np.abs(grad).max() > 1e-8 * scale:
-            raise FitError(
-                f"the least-squares solve ({self.method}, cond(AᵀA)={self.cond:.3g}) is not "
-                f"accurate: normal-equation residual {np.abs(grad).max():.3g}"
-            )
-        return x
+            self.pinv = np.ascontiguousarray((vt[keep].T / sv[keep]) @ u[:, keep].T)

@@ -33,16 +33,17 @@ from typing import Any, cast, get_args
 
 import numpy as np
 from scipy.interpolate import PchipInterpolator
-from scipy.spatial.transform import Rotation
 
 from ik.chain import Chain
 from ik.constraints import BallSocket, Hinge
 from ik.frames import rest_frames
 from rigkit.algebra import Motor, rigid_matrix
+from rigkit.algebra import kernels as K
 from rigkit.errors import RigError, RigkitError, did_you_mean
 from rigkit.geometry.harmonic import harmonic_field
 from rigkit.geometry.laplacian import Kind
 from rigkit.model import Character
+from rigkit.rig.frame import fit_samples
 from rigkit.rig.limbs import end_site
 from rigkit.rig.spec import DEFAULT_KEYS, ChainSpec, RigSpec, max_keys
 from skins.bases import Basis, bspline
@@ -179,14 +180,6 @@ def frame_motors(rotations: np.ndarray, origins: np.ndarray) -> Motor:
     return Motor.from_matrix(rigid_matrix(rotations, origins))
 
 
-def _halfway(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The rotations halfway from ``a`` to ``b`` (…, 3, 3), along the shortest arc."""
-    rel = np.swapaxes(a, -1, -2) @ b
-    return a @ Rotation.from_rotvec(0.5 * Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec()).as_matrix().reshape(
-        rel.shape
-    )
-
-
 def sample_parameters(cum: np.ndarray) -> np.ndarray:
     """The fit's sample parameters for joints at arc-length parameters ``cum`` (m+1,).
 
@@ -272,21 +265,52 @@ class PoseFit:
         >>> fit.key_logs.shape, bool(np.allclose(fit.key_logs, b.rest_fit.key_logs))
         ((4, 6), True)
         """
-        m = self.bones
-        frames = rotations[:m] @ self.rest_frames[:m]
-        mids = 0.5 * (positions[:m] + positions[1 : m + 1])
-        # interleave: base, bone 0, joint 1, bone 1, …, bone m-1, tip
-        rots = np.empty((2 * m + 1, 3, 3))
-        origins = np.empty((2 * m + 1, 3))
-        rots[0], origins[0] = self.rest_frames[0], positions[0]
-        rots[1 : 2 * m : 2], origins[1 : 2 * m : 2] = frames, mids
-        if m > 1:
-            rots[2 : 2 * m - 1 : 2] = _halfway(frames[:-1], frames[1:])
-            origins[2 : 2 * m - 1 : 2] = positions[1:m]
-        rots[-1], origins[-1] = frames[-1], positions[m]
-        samples = frame_motors(rots, origins)
-        rel = self.base_inv * samples
+        rel = Motor(self._samples(rotations, positions), normalize=False)
         return self.fitter.fit(rel, fixed={len(self.fitter.basis) - 1: rel[-1]})
+
+    def fit_logs(self, rotations: np.ndarray, positions: np.ndarray) -> tuple[np.ndarray, float]:
+        """:meth:`fit`'s key logs and largest log residual, without the motors (the per-frame fit).
+
+        Parameters
+        ----------
+        rotations : numpy.ndarray
+            (n+1, 3, 3) the IK result's rotations from rest.
+        positions : numpy.ndarray
+            (n+1, 3) the IK result's points (rest space).
+
+        Returns
+        -------
+        key_logs : numpy.ndarray
+            (K, 6) the fitted key logs, relative to the base.
+        max_residual : float
+            The largest per-sample log residual norm.
+
+        Examples
+        --------
+        >>> from rigkit.rig import RigSpec
+        >>> from rigkit.shapes import skinned_tentacle
+        >>> character, spec = skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4)
+        >>> b = ChainBinding.build(character, spec.chains[0], spec)
+        >>> logs, worst = b.keys_fit.fit_logs(np.repeat(np.eye(3)[None], 7, axis=0), b.rest_points)
+        >>> bool(np.array_equal(logs, b.rest_fit.key_logs)), worst == b.rest_fit.max_residual
+        (True, True)
+        """
+        logs = K.log(self._samples(rotations, positions))
+        x, _, resid = self.fitter.fit_logs(logs, {len(self.fitter.basis) - 1: logs[-1]})
+        return x, float(np.max(np.linalg.norm(resid, axis=1)))
+
+    def _samples(self, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
+        """The fit's samples relative to the base, motor components (2m + 1, 8).
+
+        See :func:`rigkit.rig.frame.fit_samples`; raw arrays, as a frame fits every chain.
+        """
+        samples = fit_samples(
+            np.ascontiguousarray(rotations, dtype=np.float64),
+            np.ascontiguousarray(positions, dtype=np.float64),
+            self.rest_frames,
+            self.bones,
+        )
+        return K.product(self.base_inv.as_array().reshape(1, 8), samples)
 
 
 @dataclass(frozen=True, eq=False)

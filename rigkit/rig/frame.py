@@ -3,7 +3,8 @@
 A frame blends the skin of the joints that moved, adds each chain deformer's share of its
 region and writes the moved rows (positions, renormalized normals) into the output arrays.
 In numpy each of these is several gathers and scatters of (A, 3) temporaries; here each is
-one pass over the rows it touches.
+one pass over the rows it touches. A chain's fit samples (:func:`fit_samples`) are built
+here too: a few frames per chain, where numpy's and scipy's per-call costs dominated.
 
 Examples
 --------
@@ -20,6 +21,7 @@ import math
 
 import numpy as np
 
+from rigkit.algebra.kernels import from_rigid_matrices
 from rigkit.jit import kernel
 
 
@@ -216,3 +218,88 @@ def write_rows(
         for c in range(3):
             positions[v, c] = p[r, c]
             normals[v, c] = n[r, c] / length if length > 1e-300 else rest_normals[r, c]
+
+
+@kernel
+def fit_samples(rotations: np.ndarray, positions: np.ndarray, rest_frames: np.ndarray, bones: int) -> np.ndarray:
+    """The key-motor fit's sample frames of a solved chain, as motors (2m + 1, 8).
+
+    Along the joints (see :meth:`rigkit.rig.binding.PoseFit.fit`): the root's rest frame at
+    the root; bone i's posed frame R_i F_i at its midpoint and, at each inner joint, the
+    rotation halfway between the two bones' frames (along the shortest arc), placed on the
+    joint; the last bone's frame at the tip. The motors are those of
+    :func:`rigkit.algebra.kernels.from_rigid_matrices` (the frames are products of rotations,
+    orthogonal to rounding, so no nearest-rotation step is needed).
+
+    Parameters
+    ----------
+    rotations : (n+1, 3, 3) ndarray
+        The IK result's rotations from rest.
+    positions : (n+1, 3) ndarray
+        Its points.
+    rest_frames : (n+1, 3, 3) ndarray
+        The rest frames of the points.
+    bones : int
+        m, the bones the fit runs along.
+
+    Returns
+    -------
+    (2m + 1, 8) ndarray
+        Motor components.
+
+    Examples
+    --------
+    >>> still = np.repeat(np.eye(3)[None], 3, axis=0)
+    >>> points = np.array([[0.0, 0, 0], [0, 1, 0], [0, 2, 0]])
+    >>> m = fit_samples(still, points, still, 2)
+    >>> m.shape, m[:, 0].tolist()
+    ((5, 8), [1.0, 1.0, 1.0, 1.0, 1.0])
+    """
+    m = bones
+    frames = np.empty((m, 3, 3))
+    for i in range(m):
+        for r in range(3):
+            for c in range(3):
+                frames[i, r, c] = (
+                    rotations[i, r, 0] * rest_frames[i, 0, c]
+                    + rotations[i, r, 1] * rest_frames[i, 1, c]
+                    + rotations[i, r, 2] * rest_frames[i, 2, c]
+                )
+    mats = np.zeros((2 * m + 1, 4, 4))
+    mats[:, 3, 3] = 1.0
+    mats[0, :3, :3] = rest_frames[0]
+    mats[0, :3, 3] = positions[0]
+    for i in range(m):
+        mats[2 * i + 1, :3, :3] = frames[i]
+        for c in range(3):
+            mats[2 * i + 1, c, 3] = 0.5 * (positions[i, c] + positions[i + 1, c])
+    mats[2 * m, :3, :3] = frames[m - 1]
+    mats[2 * m, :3, 3] = positions[m]
+    if m > 1:
+        rel = np.zeros((m - 1, 4, 4))
+        for i in range(m - 1):
+            for r in range(3):
+                for c in range(3):
+                    rel[i, r, c] = (
+                        frames[i, 0, r] * frames[i + 1, 0, c]
+                        + frames[i, 1, r] * frames[i + 1, 1, c]
+                        + frames[i, 2, r] * frames[i + 1, 2, c]
+                    )
+            rel[i, 3, 3] = 1.0
+        q = from_rigid_matrices(rel)[0]
+        for i in range(m - 1):
+            # the half turn of the rotor (w, x, y, z), w >= 0 (the shortest arc): (1 + w, x, y, z) normalized
+            sign = -1.0 if q[i, 0] < 0.0 else 1.0
+            w, x, y, z = 1.0 + sign * q[i, 0], -sign * q[i, 3], -sign * q[i, 2], -sign * q[i, 1]
+            norm = math.sqrt(w * w + x * x + y * y + z * z)
+            w, x, y, z = w / norm, x / norm, y / norm, z / norm
+            h = np.empty((3, 3))
+            h[0, 0], h[0, 1], h[0, 2] = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)
+            h[1, 0], h[1, 1], h[1, 2] = 2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)
+            h[2, 0], h[2, 1], h[2, 2] = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)
+            s = 2 * i + 2
+            for r in range(3):
+                for c in range(3):
+                    mats[s, r, c] = frames[i, r, 0] * h[0, c] + frames[i, r, 1] * h[1, c] + frames[i, r, 2] * h[2, c]
+                mats[s, r, 3] = positions[i + 1, r]
+    return from_rigid_matrices(mats)[0]

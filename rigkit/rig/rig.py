@@ -42,6 +42,7 @@ from scipy.spatial.transform import Rotation
 from ik.chain import Chain, IKResult
 from ik.tree import TreeResult
 from rigkit.algebra import Motor, rigid_matrix
+from rigkit.algebra import kernels as K
 from rigkit.errors import RigError, did_you_mean
 from rigkit.gltf import ExportReport, load_character
 from rigkit.gltf.animation import Clip, clips
@@ -513,6 +514,10 @@ class Rig:
             .inv()
             .apply(self._rest_lines[b.name])
             for b in built
+        }
+        #: each chain's base frame B (1, 8) and inverse rest keys (K, 8), as motor components
+        self._key_rows = {
+            b.name: (b.base.as_array().reshape(1, 8), K.reverse(b.rest_keys.as_array())) for b in built
         }
         #: each chain's rest pose as an IK result (the warm start of a chain at rest)
         self._rest_results = {b.name: b.chain.solve(b.rest_effector) for b in built}
@@ -1415,23 +1420,33 @@ class Rig:
                     res = dataclasses.replace(part, error=miss, reached=miss <= b.tolerance)
         return self._fit_chain(b, res, target, carrier)
 
-    def _fit_chain(self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor) -> ChainPose:
-        """The key-motor fit and centre line of a solved chain (``res`` in its rest space)."""
+    def _fit_chain(
+        self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor, rotations: np.ndarray | None = None
+    ) -> ChainPose:
+        """The key-motor fit and centre line of a solved chain (``res`` in its rest space).
+
+        ``rotations`` (n+1, 3, 3) are the chain's rotations from rest, default the IK
+        result's. The motors are composed on raw components (the kernels of
+        :mod:`rigkit.algebra.kernels`, in the order :class:`Motor` would): a frame does this
+        for every chain.
+        """
         positions = np.asarray(res.positions)
-        fit = b.keys_fit.fit(res.rotations(), positions)
-        motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
-        path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
+        key_logs, residual = b.keys_fit.fit_logs(res.rotations() if rotations is None else rotations, positions)
+        base, rest_inv = self._key_rows[b.name]
+        c = carrier.as_array().reshape(1, 8)
+        motions = K.product(c, K.product(K.product(base, K.exp(key_logs)), rest_inv))
+        path = K.apply(K.product(base, K.exp(self._path_w[b.name] @ key_logs)), self._path_bound[b.name])
         return ChainPose(
             b.name,
-            carrier.apply(positions),
+            K.apply(c, np.ascontiguousarray(positions)),
             np.array(target, dtype=np.float64),
             float(res.error),
             bool(res.reached),
-            fit.key_logs,
-            motions,
+            key_logs,
+            Motor(motions, normalize=False),
             carrier,
-            carrier.apply(path),
-            float(fit.max_residual),
+            K.apply(c, path),
+            residual,
             res,
         )
 
@@ -1730,22 +1745,7 @@ class Rig:
                 rot[len(ids) - 1] = motion[len(ids) - 1, :3, :3]
             d = rigid_matrix(rot, p - np.einsum("kij,kj->ki", rot, rest_pts))
             posed = {j: c_m @ d[k] @ self._rest_world[j] for k, j in enumerate(ids)}
-        positions = np.asarray(res.positions)
-        fit = b.keys_fit.fit(rot, positions)
-        path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
-        chain_pose = ChainPose(
-            b.name,
-            carrier.apply(positions),
-            np.array(target, dtype=np.float64),
-            float(res.error),
-            bool(res.reached),
-            fit.key_logs,
-            carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv()),
-            carrier,
-            carrier.apply(path),
-            float(fit.max_residual),
-            res,
-        )
+        chain_pose = self._fit_chain(b, res, np.asarray(target, dtype=np.float64), carrier, rot)
         return chain_pose, posed
 
     # ------------------------------------------------------------------ baking
