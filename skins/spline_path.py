@@ -83,17 +83,23 @@ _NONE = np.empty((0, 3))  # "no such array" for the compiled loops' optional inp
 
 
 @kernel
-def _node_matrices(node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray, rest_inv: np.ndarray) -> np.ndarray:
-    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ rest_inv_g as (G, 3, 4) matrices.
+def _node_matrices(
+    node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray, rest_inv: np.ndarray, needed: np.ndarray
+) -> np.ndarray:
+    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ rest_inv_g as (G, 3, 4) matrices, at the needed nodes.
 
     ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
-    "keys" mode (D = exp(Σ W log), ``root`` unused).
+    "keys" mode (D = exp(Σ W log), ``root`` unused). ``needed`` (G,) marks the nodes the
+    table and its bound read (those of the occupied cells and their neighbours); the others
+    are left zero: a refined grid has many empty cells between the rings of a mesh.
     """
     n_nodes, n_keys = node_weights.shape
     path = rest_inv.shape[0] > 0
-    mats = np.empty((n_nodes, 3, 4))
+    mats = np.zeros((n_nodes, 3, 4))
     m = np.empty((3, 4))
     for g in range(n_nodes):
+        if not needed[g]:
+            continue
         b0 = b1 = b2 = b3 = b4 = b5 = 0.0
         for j in range(n_keys):
             w = node_weights[g, j]
@@ -125,17 +131,25 @@ def _node_matrices(node_weights: np.ndarray, logs: np.ndarray, root: np.ndarray,
 
 @kernel
 def _table_and_bound(
-    mats: np.ndarray, interior: np.ndarray, occupied: np.ndarray, center: np.ndarray, radius: np.ndarray
+    mats: np.ndarray,
+    interior: np.ndarray,
+    occupied: np.ndarray,
+    center: np.ndarray,
+    radius: np.ndarray,
+    needed: np.ndarray,
 ) -> tuple[np.ndarray, float]:
     """The fast path's table [M_g | M_{g+1} − M_g] (G−1, 3, 8) and the error bound (module docstring).
 
     The bound: second differences of the tabulated matrices at the nodes interior to a
     polynomial span (0 at breakpoints); an occupied cell takes the larger of its two end
-    nodes' ‖Δ²R‖_F r + |Δ²M ĉ|, over 8, times the safety factor.
+    nodes' ‖Δ²R‖_F r + |Δ²M ĉ|, over 8, times the safety factor. Only the rows and
+    differences that read ``needed`` nodes alone are filled (the others are zero and unused).
     """
     n_nodes = mats.shape[0]
-    table = np.empty((n_nodes - 1, 3, 8))
+    table = np.zeros((n_nodes - 1, 3, 8))
     for g in range(n_nodes - 1):
+        if not (needed[g] and needed[g + 1]):
+            continue
         for r in range(3):
             for c in range(4):
                 table[g, r, c] = mats[g, r, c]
@@ -143,7 +157,7 @@ def _table_and_bound(
     d2 = np.zeros((n_nodes, 3, 4))
     rot = np.zeros(n_nodes)
     for g in range(1, n_nodes - 1):
-        if interior[g - 1]:
+        if interior[g - 1] and needed[g - 1] and needed[g] and needed[g + 1]:
             f = 0.0
             for r in range(3):
                 for c in range(4):
@@ -279,6 +293,8 @@ class SplinePathDeformer:
             raise InputError(f"tol must be a positive number, got {tol!r}")
         self._basis = basis
         self._mode = mode
+        self._rest_root = rest[0]
+        self._rest_root_m = np.ascontiguousarray(self._rest_root.as_matrix()[:3])
         self._lam = lam
         self._lam.setflags(write=False)
         # faces / rest normals are validated by the weighted deformer; kept here for normals
@@ -310,7 +326,7 @@ class SplinePathDeformer:
         self._build_grid(self._cells)
         # compile (or load from numba's cache) the per-frame kernels now, not in the first
         # interactive frame: the rest table, and the deform loop on one vertex
-        table = self._table_bound(self._matrices(rest[0], np.zeros((k, 6))))[0]
+        table = self._table_bound(self._matrices(self._rest_root, np.zeros((k, 6))))[0]
         self._run(table, points=True, normals=self._rest_normals is not None, rows=1)
 
     @classmethod
@@ -573,7 +589,7 @@ class SplinePathDeformer:
             logs = self._weighted.pose_logs(logs=logs)
             if self._mode == "keys":
                 return Motor.identity(), logs
-            root = self.rest_key_motors[0] if key_motors is None else as_motor(key_motors)[0]
+            root = self._rest_root if key_motors is None else as_motor(key_motors)[0]
             return root, logs
         m = self._check_keys(key_motors)
         if self._mode == "keys":
@@ -862,6 +878,12 @@ class SplinePathDeformer:
         radius = np.zeros(len(occ))
         np.maximum.at(radius, inv, np.linalg.norm(x - centroid[inv], axis=1))
         self._occupied = occ
+        # the nodes the table and its bound read: an occupied cell's two ends and their neighbours
+        needed = np.zeros(len(nodes), dtype=bool)
+        for step in (-1, 0, 1, 2):
+            near = occ + step
+            needed[near[(near >= 0) & (near < len(nodes))]] = True
+        self._needed = needed
         self._cell_center = np.concatenate([centroid, np.ones((len(occ), 1))], axis=1)
         self._cell_radius = radius
         span = np.repeat(np.arange(len(per)), per)  # polynomial span of each cell
@@ -869,13 +891,20 @@ class SplinePathDeformer:
 
     def _matrices(self, root: Motor, logs: np.ndarray) -> np.ndarray:
         """D(λ_g) as 3×4 matrices (G, 3, 4)."""
-        root_m = np.ascontiguousarray(root.as_matrix()[:3])
+        # the rest root (every rig frame's) is converted once
+        root_m = self._rest_root_m if root is self._rest_root else np.ascontiguousarray(root.as_matrix()[:3])
         return _node_matrices(
-            np.ascontiguousarray(self._node_weights), np.array(logs, np.float64, order="C"), root_m, self._node_rest_inv
+            np.ascontiguousarray(self._node_weights),
+            np.array(logs, np.float64, order="C"),
+            root_m,
+            self._node_rest_inv,
+            self._needed,
         )
 
     def _table_bound(self, mats: np.ndarray) -> tuple[np.ndarray, float]:
-        return _table_and_bound(mats, self._interior, self._occupied, self._cell_center, self._cell_radius)
+        return _table_and_bound(
+            mats, self._interior, self._occupied, self._cell_center, self._cell_radius, self._needed
+        )
 
     def _bound(self, mats: np.ndarray) -> float:
         return self._table_bound(mats)[1]
