@@ -481,7 +481,7 @@ class KeyFitter:
             raise InputError(f"joint_motors: expected {self.parameters.size} motors, got shape {q.shape}")
         if fixed is not None:
             fixed = {j: as_motor(m).log() for j, m in fixed.items()}
-        x, logs, resid = self.fit_logs(q.log(), fixed)
+        x, logs, resid, _ = self.fit_logs(q.log(), fixed)
         s = self._solver
         return SplineFit(
             Motor.exp(x), x, self._nodes, self.basis, self.parameters, logs, resid, s.method, s.cond, s.rank
@@ -489,7 +489,7 @@ class KeyFitter:
 
     def fit_logs(
         self, joint_logs: ArrayLike, fixed: Mapping[int, ArrayLike] | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
         """:meth:`fit` on the joint motors' logs, without building motors (a rig's per-frame fit).
 
         Parameters
@@ -507,42 +507,51 @@ class KeyFitter:
             (N, 6) the unwrapped joint logs L that were fitted.
         residual : numpy.ndarray
             (N, 6) A X − L.
+        max_residual : float
+            The largest row norm of ``residual`` (:attr:`SplineFit.max_residual`).
 
         Examples
         --------
         >>> from skins.bases import linear
         >>> fitter = KeyFitter(linear(), [0.0, 0.5, 1.0], fixed={1: Motor.identity()})
         >>> logs = Motor.from_translation([[0, 0, 0], [0, 0, 1.0], [0, 0, 2.0]]).log()
-        >>> x, _, _ = fitter.fit_logs(logs, {1: Motor.from_translation([0, 0, 2.0]).log()})
+        >>> x, _, _, _ = fitter.fit_logs(logs, {1: Motor.from_translation([0, 0, 2.0]).log()})
         >>> (x[:, 5] + 0.0).tolist()
         [0.0, -1.0]
         """
         logs = np.array(joint_logs, dtype=np.float64, order="C")
-        if logs.shape != (self.parameters.size, 6) or not np.all(np.isfinite(logs)):
-            raise InputError(f"joint_logs: expected finite logs of shape ({self.parameters.size}, 6), got {logs.shape}")
+        if logs.shape != (self.parameters.size, 6):
+            raise InputError(f"joint_logs: expected logs of shape ({self.parameters.size}, 6), got {logs.shape}")
         held = self._fixed_logs
-        if fixed is not None:
-            extra = set(map(int, fixed)) - set(self._fixed)
-            if extra:
-                raise InputError(
-                    f"fixed: keys {sorted(extra)} were not held when the fitter was built (held: {sorted(self._fixed)})"
-                )
+        if fixed:
             held = held.copy()
             for j, lg in fixed.items():
-                held[self._held_row[int(j)]] = np.asarray(lg, dtype=np.float64).reshape(6)
+                row = self._held_row.get(int(j))
+                if row is None:
+                    raise InputError(
+                        f"fixed: keys {sorted(set(map(int, fixed)) - set(self._fixed))} were not held when "
+                        f"the fitter was built (held: {sorted(self._fixed)})"
+                    )
+                held[row] = lg
         s = self._solver
-        x, resid, worst, scale = _fit_keys(
+        x, resid, status, worst, scale, largest = _fit_keys(
             logs, held, self._held_keys, self._near, self._free_keys, self._a, s.factor, s.pinv, s.s0
         )
-        if not np.all(np.isfinite(x)):
+        if status == _BAD_INPUT:
+            raise InputError("joint_logs and fixed: the logs must be finite (NaN or inf given)")
+        if status == _BAD_SOLVE:
             raise FitError(f"the least-squares solve ({s.method}) produced non-finite key logs")
-        # optimality: the residual must be orthogonal to the columns of A (checked in the kernel)
+        # optimality: the residual must be orthogonal to the columns of A (measured in the kernel)
         if worst > 1e-8 * scale:
             raise FitError(
                 f"the least-squares solve ({s.method}, cond(AᵀA)={s.cond:.3g}) is not "
                 f"accurate: normal-equation residual {worst:.3g}"
             )
-        return x, logs, resid
+        return x, logs, resid, largest
+
+
+#: :func:`_fit_keys`'s status: a log given is not finite / the solve gave a non-finite key
+_BAD_INPUT, _BAD_SOLVE = 1, 2
 
 
 @kernel
@@ -556,17 +565,21 @@ def _fit_keys(
     factor: np.ndarray,
     pinv: np.ndarray,
     s0: float,
-) -> tuple[np.ndarray, np.ndarray, float, float]:
+) -> tuple[np.ndarray, np.ndarray, int, float, float, float]:
     """The whole fit of :meth:`KeyFitter.fit_logs`, compiled: a frame fits a few short chains.
 
     Unwraps ``logs`` in place, puts each held key on the branch of the joint nearest to it,
     solves min |A_free X_free − (L − A_held X_held)| (Cholesky factor ``factor`` of AᵀA, or
     the pseudo-inverse ``pinv`` when ``factor`` is empty) and returns X, the residual A X − L,
-    and the normal-equation residual max |A_freeᵀ (A_free X_free − rhs)| with its scale.
+    a status (0, or :data:`_BAD_INPUT` / :data:`_BAD_SOLVE`), the normal-equation residual
+    max |A_freeᵀ (A_free X_free − rhs)| with its scale, and the largest residual row norm.
     """
     n, k = a.shape
-    _unwrap(logs.reshape(n, 1, 6))
     x = np.zeros((k, 6))
+    resid = np.zeros((n, 6))
+    if not (np.all(np.isfinite(logs)) and np.all(np.isfinite(held))):
+        return x, resid, _BAD_INPUT, 0.0, 1.0, 0.0
+    _unwrap(logs.reshape(n, 1, 6))
     pair = np.empty((2, 1, 6))
     for h in range(held_keys.shape[0]):
         pair[0, 0] = logs[near[h]]
@@ -605,17 +618,22 @@ def _fit_keys(
                 w = pinv[r, i]
                 for c in range(6):
                     sol[r, c] += w * rhs[i, c]
+    if not np.all(np.isfinite(sol)):
+        return x, resid, _BAD_SOLVE, 0.0, 1.0, 0.0
     for r in range(f):
         x[free_keys[r]] = sol[r]
     # A_free X_free − rhs = A X − L: one residual serves the optimality check and the fit's report
-    resid = np.zeros((n, 6))
+    largest = 0.0
     for i in range(n):
         for j in range(k):
             w = a[i, j]
             for c in range(6):
                 resid[i, c] += w * x[j, c]
+        row = 0.0
         for c in range(6):
             resid[i, c] -= logs[i, c]
+            row += resid[i, c] * resid[i, c]
+        largest = max(largest, math.sqrt(row))
     worst = 0.0
     for r in range(f):
         for c in range(6):
@@ -631,7 +649,7 @@ def _fit_keys(
     for i in range(n):
         for c in range(6):
             big_rhs = max(big_rhs, abs(rhs[i, c]))
-    return x, resid, worst, s0 * (s0 * big_x + big_rhs) + 1e-300
+    return x, resid, 0, worst, s0 * (s0 * big_x + big_rhs) + 1e-300, largest
 
 
 def _joint_parameters(q: Motor, parameters: str | ArrayLike) -> np.ndarray:

@@ -91,11 +91,12 @@ def _node_matrices(
     ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
     "keys" mode (D = exp(Σ W log), ``root`` unused). ``needed`` (G,) marks the nodes the
     table and its bound read (those of the occupied cells and their neighbours); the others
-    are left zero: a refined grid has many empty cells between the rings of a mesh.
+    are left unset (never read): a refined grid has many empty cells between the rings of a
+    mesh, and a frame builds the tables of a few chains.
     """
     n_nodes, n_keys = node_weights.shape
     path = rest_inv.shape[0] > 0
-    mats = np.zeros((n_nodes, 3, 4))
+    mats = np.empty((n_nodes, 3, 4))
     m = np.empty((3, 4))
     for g in range(n_nodes):
         if not needed[g]:
@@ -143,10 +144,11 @@ def _table_and_bound(
     The bound: second differences of the tabulated matrices at the nodes interior to a
     polynomial span (0 at breakpoints); an occupied cell takes the larger of its two end
     nodes' ‖Δ²R‖_F r + |Δ²M ĉ|, over 8, times the safety factor. Only the rows and
-    differences that read ``needed`` nodes alone are filled (the others are zero and unused).
+    differences that read ``needed`` nodes alone are filled (the others are unset: no
+    occupied cell reads them).
     """
     n_nodes = mats.shape[0]
-    table = np.zeros((n_nodes - 1, 3, 8))
+    table = np.empty((n_nodes - 1, 3, 8))
     for g in range(n_nodes - 1):
         if not (needed[g] and needed[g + 1]):
             continue
@@ -154,10 +156,14 @@ def _table_and_bound(
             for c in range(4):
                 table[g, r, c] = mats[g, r, c]
                 table[g, r, 4 + c] = mats[g + 1, r, c] - mats[g, r, c]
-    d2 = np.zeros((n_nodes, 3, 4))
-    rot = np.zeros(n_nodes)
-    for g in range(1, n_nodes - 1):
-        if interior[g - 1] and needed[g - 1] and needed[g] and needed[g + 1]:
+    d2 = np.empty((n_nodes, 3, 4))
+    rot = np.empty(n_nodes)
+    for g in range(n_nodes):
+        if not needed[g]:
+            continue
+        d2[g] = 0.0
+        rot[g] = 0.0
+        if 0 < g < n_nodes - 1 and interior[g - 1] and needed[g - 1] and needed[g + 1]:
             f = 0.0
             for r in range(3):
                 for c in range(4):

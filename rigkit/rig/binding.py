@@ -296,8 +296,8 @@ class PoseFit:
         (True, True)
         """
         logs = K.log(self._samples(rotations, positions))
-        x, _, resid = self.fitter.fit_logs(logs, {len(self.fitter.basis) - 1: logs[-1]})
-        return x, float(np.max(np.linalg.norm(resid, axis=1)))
+        x, _, _, largest = self.fitter.fit_logs(logs, {len(self.fitter.basis) - 1: logs[-1]})
+        return x, largest
 
     def _samples(self, rotations: np.ndarray, positions: np.ndarray) -> np.ndarray:
         """The fit's samples relative to the base, motor components (2m + 1, 8).

@@ -516,9 +516,7 @@ class Rig:
             for b in built
         }
         #: each chain's base frame B (1, 8) and inverse rest keys (K, 8), as motor components
-        self._key_rows = {
-            b.name: (b.base.as_array().reshape(1, 8), K.reverse(b.rest_keys.as_array())) for b in built
-        }
+        self._key_rows = {b.name: (b.base.as_array().reshape(1, 8), K.reverse(b.rest_keys.as_array())) for b in built}
         #: each chain's rest pose as an IK result (the warm start of a chain at rest)
         self._rest_results = {b.name: b.chain.solve(b.rest_effector) for b in built}
         self._deformer_override: str | None = None
