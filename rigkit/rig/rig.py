@@ -519,6 +519,11 @@ class Rig:
         self._key_rows = {b.name: (b.base.as_array().reshape(1, 8), K.reverse(b.rest_keys.as_array())) for b in built}
         #: each chain's rest pose as an IK result (the warm start of a chain at rest)
         self._rest_results = {b.name: b.chain.solve(b.rest_effector) for b in built}
+        #: each chain at rest with nothing moving its root (shared by every frame that leaves it there)
+        self._rest_poses = {b.name: self._rest_pose(b, b.rest_effector, _IDENTITY) for b in built}
+        for rest in self._rest_poses.values():
+            rest.points.setflags(write=False)
+            rest.path.setflags(write=False)
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
         self._lock = threading.Lock()  # guards the lazily built caches (deformers, trees) only
@@ -1379,28 +1384,33 @@ class Rig:
         motion explains (FABRIK creeps toward targets near full reach from a bent start, and
         a solve may land in another configuration: a jump).
         """
+        # a chain whose root nothing moved (the common case) needs no motor work: the identity
+        # moves nothing, exactly
+        still = carrier is _IDENTITY
         inv = carrier.inv()
         if target is None:
             local = b.rest_effector
-            target = carrier.apply(local)
+            target = local if still else carrier.apply(local)
         else:
-            local = inv.apply(target)
+            local = np.asarray(target, dtype=np.float64) if still else inv.apply(target)
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
-            res = self._rest_results[b.name]
-            return ChainPose(
-                b.name,
-                carrier.apply(res.positions),
-                np.array(target, dtype=np.float64),
-                0.0,
-                True,
-                b.rest_fit.key_logs,
-                carrier * Motor.identity(b.n_keys),
-                carrier,
-                carrier.apply(self._rest_lines[b.name]),
-                float(b.rest_fit.max_residual),
-                res,
-            )
-        pole = None if b.pole is None else inv.apply(b.pole)
+            if still:
+                rest = self._rest_poses[b.name]
+                return ChainPose(
+                    b.name,
+                    rest.points,
+                    np.array(target, dtype=np.float64),
+                    0.0,
+                    True,
+                    rest.key_logs,
+                    rest.key_motors,
+                    carrier,
+                    rest.path,
+                    rest.fit_residual,
+                    rest.ik,
+                )
+            return self._rest_pose(b, target, carrier)
+        pole = b.pole if b.pole is None or still else inv.apply(b.pole)
         res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole)
         if warm is not None and not (res.reached and is_explained(res, warm, local, b.tolerance)):
             cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole)
@@ -1418,6 +1428,23 @@ class Rig:
                     res = dataclasses.replace(part, error=miss, reached=miss <= b.tolerance)
         return self._fit_chain(b, res, target, carrier)
 
+    def _rest_pose(self, b: ChainBinding, target: np.ndarray, carrier: Motor) -> ChainPose:
+        """The chain at rest in its rest space, carried by ``carrier``."""
+        res = self._rest_results[b.name]
+        return ChainPose(
+            b.name,
+            carrier.apply(res.positions),
+            np.array(target, dtype=np.float64),
+            0.0,
+            True,
+            b.rest_fit.key_logs,
+            carrier * Motor.identity(b.n_keys),
+            carrier,
+            carrier.apply(self._rest_lines[b.name]),
+            float(b.rest_fit.max_residual),
+            res,
+        )
+
     def _fit_chain(
         self, b: ChainBinding, res: IKResult, target: np.ndarray, carrier: Motor, rotations: np.ndarray | None = None
     ) -> ChainPose:
@@ -1431,19 +1458,22 @@ class Rig:
         positions = np.asarray(res.positions)
         key_logs, residual = b.keys_fit.fit_logs(res.rotations() if rotations is None else rotations, positions)
         base, rest_inv = self._key_rows[b.name]
-        c = carrier.as_array().reshape(1, 8)
-        motions = K.product(c, K.product(K.product(base, K.exp(key_logs)), rest_inv))
+        motions = K.product(K.product(base, K.exp(key_logs)), rest_inv)
         path = K.apply(K.product(base, K.exp(self._path_w[b.name] @ key_logs)), self._path_bound[b.name])
+        points = np.array(positions, dtype=np.float64)
+        if carrier is not _IDENTITY:  # (the identity moves nothing, exactly)
+            c = carrier.as_array().reshape(1, 8)
+            motions, points, path = K.product(c, motions), K.apply(c, points), K.apply(c, path)
         return ChainPose(
             b.name,
-            K.apply(c, np.ascontiguousarray(positions)),
+            points,
             np.array(target, dtype=np.float64),
             float(res.error),
             bool(res.reached),
             key_logs,
             Motor(motions, normalize=False),
             carrier,
-            K.apply(c, path),
+            path,
             residual,
             res,
         )
