@@ -479,9 +479,8 @@ class KeyFitter:
         q = as_motor(joint_motors)
         if q.shape != (self.parameters.size,):
             raise InputError(f"joint_motors: expected {self.parameters.size} motors, got shape {q.shape}")
-        if fixed is not None:
-            fixed = {j: as_motor(m).log() for j, m in fixed.items()}
-        x, logs, resid, _ = self.fit_logs(q.log(), fixed)
+        held = None if fixed is None else {j: as_motor(m).log() for j, m in fixed.items()}
+        x, logs, resid, _ = self.fit_logs(q.log(), held)
         s = self._solver
         return SplineFit(
             Motor.exp(x), x, self._nodes, self.basis, self.parameters, logs, resid, s.method, s.cond, s.rank

@@ -244,3 +244,32 @@ def test_keyfitter_takes_this_calls_values_for_held_keys():
     assert same_motion(held.keys[3], tip, 1e-12)
     with pytest.raises(InputError, match=r"keys \[1\] were not held"):
         fitter.fit(q, fixed={1: tip})
+
+
+@pytest.mark.parametrize("cond_limit", [1e8, 1.0])  # Cholesky, and the SVD path forced
+def test_fit_logs_is_the_least_squares_solution_with_the_held_keys(cond_limit):
+    """The compiled fit agrees with numpy's least squares on the free keys, and with fit()."""
+    rng = np.random.default_rng(21)
+    q = chain(9, rng, bend=0.6)
+    basis = bspline(5, 3)
+    lam = chord_parameters(q.translation)
+    fitter = KeyFitter(basis, lam, fixed={0: Motor.identity(), 4: Motor.identity()}, cond_limit=cond_limit)
+    tip = q[-1].log()
+    x, logs, resid, largest = fitter.fit_logs(q.log(), {4: tip})
+    a = basis(lam)
+    held = np.zeros((5, 6))
+    held[4] = unwrap_logs(np.stack([logs[-1], tip]))[1]  # the held key on its nearest joint's branch
+    ref = np.linalg.lstsq(a[:, 1:4], logs - a @ held, rcond=None)[0]
+    np.testing.assert_allclose(x[1:4], ref, atol=1e-11)
+    assert np.array_equal(x[[0, 4]], held[[0, 4]])
+    np.testing.assert_allclose(resid, a @ x - logs, atol=1e-14)
+    assert largest == pytest.approx(float(np.linalg.norm(resid, axis=1).max()), rel=1e-14)
+    fit = fitter.fit(q, fixed={4: q[-1]})
+    assert np.array_equal(fit.key_logs, x) and fit.max_residual == pytest.approx(largest, rel=1e-14)
+    assert fit.method == ("cholesky" if cond_limit > 1 else "svd")
+    bad = q.log()
+    bad[2, 1] = np.nan
+    with pytest.raises(InputError, match="finite"):
+        fitter.fit_logs(bad)
+    with pytest.raises(InputError, match="shape"):
+        fitter.fit_logs(bad[:3])

@@ -459,3 +459,40 @@ def test_one_rig_poses_from_several_threads(tentacle_rig):
     assert not errors
     for a, b in zip(out, serial, strict=True):
         np.testing.assert_allclose(np.array(a), np.array(b), rtol=0, atol=1e-6 * rig.character.diagonal)
+
+
+def test_fit_samples_are_the_bone_frames_and_scipys_halfway_rotations():
+    """The compiled sample pass against the frames built with scipy: the base frame, each bone's
+    frame at its midpoint, the halfway rotation (scipy's rotation vector, halved) on each inner
+    joint, the last bone's frame at the tip."""
+    from scipy.spatial.transform import Rotation
+
+    from rigkit.rig.frame import fit_samples
+
+    rng = np.random.default_rng(8)
+    for m in (1, 2, 5):
+        rot = Rotation.random(m + 1, rng=rng).as_matrix()
+        rest = Rotation.random(m + 1, rng=rng).as_matrix()
+        pos = rng.normal(size=(m + 1, 3))
+        frames = rot[:m] @ rest[:m]
+        want_r = [rest[0]]
+        want_t = [pos[0]]
+        for i in range(m):
+            want_r.append(frames[i])
+            want_t.append(0.5 * (pos[i] + pos[i + 1]))
+            if i < m - 1:
+                half = Rotation.from_rotvec(0.5 * Rotation.from_matrix(frames[i].T @ frames[i + 1]).as_rotvec())
+                want_r.append(frames[i] @ half.as_matrix())
+                want_t.append(pos[i + 1])
+        want_r.append(frames[-1])
+        want_t.append(pos[m])
+        got = Motor(fit_samples(rot, pos, rest, m), normalize=False)
+        assert got.shape == (2 * m + 1,)
+        np.testing.assert_allclose(got.as_matrix()[:, :3, :3], np.array(want_r), atol=1e-13)
+        np.testing.assert_allclose(got.translation, np.array(want_t), atol=1e-13)
+    # bones turned by nearly a half turn: the halfway frame is half of that turn
+    flip = Rotation.from_rotvec([0.0, 0.0, 0.9 * np.pi]).as_matrix()
+    rot = np.stack([np.eye(3), flip, flip])
+    got = Motor(fit_samples(rot, np.zeros((3, 3)), np.repeat(np.eye(3)[None], 3, axis=0), 2), normalize=False)
+    half = Rotation.from_matrix(got.as_matrix()[2, :3, :3]).as_rotvec()
+    np.testing.assert_allclose(half, [0.0, 0.0, 0.45 * np.pi], atol=1e-13)

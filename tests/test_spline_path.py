@@ -184,6 +184,23 @@ def test_fast_path_refines_its_grid_and_falls_back_when_needed():
     assert np.all(np.isin(basis.breakpoints, d.grid))
 
 
+@pytest.mark.parametrize("mode", MODES)
+def test_a_grid_of_mostly_empty_cells_matches_the_exact_path(mode):
+    """The tube's vertices sit on 40 rings: on a fine grid nearly every cell is empty, and the
+    table is built only where the rings' cells (and their error bound) read it."""
+    basis = bspline(8, 3)
+    rest = rest_keys(basis)
+    d = SplinePathDeformer.bind(VERTS, LAM, rest, basis, mode=mode, cells=4096)
+    assert len(np.unique(LAM)) < len(d.grid) // 50
+    for bend_ in (0.3, 1.0):
+        posed = fk_pose(rest, bend=bend_)
+        fast, exact = d.pose(posed), d.pose(posed, exact=True)
+        assert np.all(np.isfinite(fast))
+        assert 0.0 < d.last_error_bound <= d.tolerance
+        assert np.linalg.norm(fast - exact, axis=1).max() <= d.last_error_bound
+        assert d.error_bound(posed) == d.last_error_bound
+
+
 def test_unwrapping_follows_a_turn_past_pi():
     # D_0 turns 170° about z, D_1 turns 190°: principal logs would blend to ~0° at λ = ½
     rest = Motor.from_translation([[0, 0, 0], [0, 0, 1.0]])

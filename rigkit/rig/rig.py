@@ -1395,20 +1395,7 @@ class Rig:
             local = np.asarray(target, dtype=np.float64) if still else inv.apply(target)
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
             if still:
-                rest = self._rest_poses[b.name]
-                return ChainPose(
-                    b.name,
-                    rest.points,
-                    np.array(target, dtype=np.float64),
-                    0.0,
-                    True,
-                    rest.key_logs,
-                    rest.key_motors,
-                    carrier,
-                    rest.path,
-                    rest.fit_residual,
-                    rest.ik,
-                )
+                return dataclasses.replace(self._rest_poses[b.name], target=np.array(target, dtype=np.float64))
             return self._rest_pose(b, target, carrier)
         pole = b.pole if b.pole is None or still else inv.apply(b.pole)
         res = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole)
