@@ -34,6 +34,7 @@ def blend(
     rest_normals: np.ndarray,
     deltas: np.ndarray,
     changed: np.ndarray,
+    needed: np.ndarray,
     p: np.ndarray,
     n: np.ndarray,
     active: np.ndarray,
@@ -52,8 +53,12 @@ def blend(
         Joint motions from rest.
     changed : (J,) bool ndarray
         The joints that left their rest this frame.
+    needed : (A,) bool ndarray
+        Rows the caller reads even when no changed joint moves them (a moving chain's region).
     p, n : (A, 3) ndarray
-        Receive the blended positions and normals (``w_sum`` × rest on the other rows).
+        Receive the blended positions and normals (``w_sum`` × rest on the needed rows no
+        changed joint moves; the rows neither blended nor needed are left unset: a rig's
+        affected set is most of the mesh, and a frame moves a few limbs of it).
     active : (A,) bool ndarray
         Receives which rows were blended.
 
@@ -67,7 +72,7 @@ def blend(
     >>> w, idx = np.array([[0.5, 0.5]]), np.array([[0, 1]])
     >>> p, n, a = np.empty((1, 3)), np.empty((1, 3)), np.empty(1, dtype=bool)
     >>> blend(w, idx, w.sum(1, keepdims=True), np.zeros((1, 3)), np.ones((1, 3)), d,
-    ...       np.array([False, True]), p, n, a)
+    ...       np.array([False, True]), np.zeros(1, dtype=bool), p, n, a)
     >>> p.tolist(), n.tolist(), a.tolist()
     ([[0.5, 0.0, 0.0]], [[1.0, 1.0, 1.0]], [True])
     """
@@ -80,6 +85,8 @@ def blend(
         active[a] = hit
         s = w_sum[a, 0]
         if not hit:
+            if not needed[a]:
+                continue
             for c in range(3):
                 p[a, c] = s * rest[a, c]
                 n[a, c] = s * rest_normals[a, c]

@@ -348,13 +348,14 @@ class _Blend:
         self.rows = tuple(slot[b.region] for b in bindings)
 
     def apply(
-        self, deltas: np.ndarray | None, changed: np.ndarray | None = None
+        self, deltas: np.ndarray | None, changed: np.ndarray | None = None, needed: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Σ_j ω_j D_j p and Σ_j ω_j R_j n (A, 3) for joint deltas (J, 4, 4), and the rows that moved.
 
         ``deltas`` None means the rest pose. ``changed`` (J,) marks the joints that left their
         rest this frame: only the vertices weighted on one of them are blended, the others keep
-        ω-scaled rest values.
+        ω-scaled rest values, on the rows ``needed`` (A,) marks (default all; the others are
+        then unset, as the caller reads only the rows that moved or that it marked).
         """
         active: np.ndarray = np.zeros(len(self.rest), dtype=bool)
         if deltas is None:
@@ -370,6 +371,7 @@ class _Blend:
             self.rest_normals,
             np.ascontiguousarray(deltas),
             moved,
+            np.ones(len(self.rest), dtype=bool) if needed is None else needed,
             p,
             n,
             active,
@@ -1523,14 +1525,16 @@ class Rig:
         bl = self._blend
         if bl.vertices.size == 0:
             return
-        p, nrm, touched = bl.apply(deltas, changed)
         at_rest = [
             c.ik is self._rest_results[b.name] and c.carrier is _IDENTITY
             for b, c in zip(self.bindings, chains, strict=True)
         ]
+        moving: np.ndarray = np.zeros(len(bl.rest), dtype=bool)  # the rows a chain's deformer adds to
         for i, still in enumerate(at_rest):
             if not still:
-                touched[bl.rows[i]] = True
+                moving[bl.rows[i]] = True
+        p, nrm, touched = bl.apply(deltas, changed, moving)
+        touched |= moving
         for i, (b, c) in enumerate(zip(self.bindings, chains, strict=True)):
             rows = bl.rows[i]
             if at_rest[i]:  # the deformer's rest is exact: it adds its share of the rest, where it matters
