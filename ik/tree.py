@@ -45,6 +45,9 @@ from ik.fabrik import turn_to_pole
 from ik.frames import minimal_rotation, perpendicular_axis
 from rigkit.errors import IKError
 
+_I3 = np.eye(3)
+_I3.setflags(write=False)
+
 
 @dataclass(frozen=True)
 class TreeResult:
@@ -165,6 +168,12 @@ class Tree:
                         )
                 fans[group[0]] = group
         self._fans = fans
+        #: each fan's unit rest directions of its chains' first bones (the fan turns them every pass)
+        self._fan_rest = {}
+        for first, group in fans.items():
+            rest = np.array([chains[k].positions[1] - chains[k].positions[0] for k in group])
+            rest /= np.linalg.norm(rest, axis=1, keepdims=True)
+            self._fan_rest[first] = rest
         self._rigid = bool(rigid)
 
     @property
@@ -409,28 +418,28 @@ class Tree:
         (its forward pass then keeps joint 1 there); a free chain's twist is set only on the
         ``final`` call, as its passes do not read it.
         """
-        b = np.eye(3) if base is None else np.asarray(base)
-        rest = np.array([self._chains[k].positions[1] - self._chains[k].positions[0] for k in group])
-        rest /= np.linalg.norm(rest, axis=1, keepdims=True)
+        b = _I3 if base is None else np.asarray(base)
+        rest = self._fan_rest[group[0]]
         want = np.array([pts[k][1] - sub for k in group])
         norms = np.linalg.norm(want, axis=1, keepdims=True)
         if np.any(norms == 0.0):
             return  # a bone without a direction: leave the chains to their own passes
-        want = want / norms
-        carried = rest @ b.T
-        axis = carried[0]
         if base is not None:
             # below a parent chain the joint turns with the bone ending on it, as a chain's tip
             # does: left free, the short first bones swing the joint far from the parent
             # (tens of degrees on a character's chest) where a small turn of the limbs would do
-            turn = np.eye(3)
-        elif np.abs(np.cross(carried, axis)).max() > 1e-9:
-            turn = Rotation.align_vectors(want, carried)[0].as_matrix()
-        else:  # the bones lie on one line: no turn about it is preferred, take the smallest
-            mean = (np.sign(carried @ axis)[:, None] * want).sum(axis=0)
-            if np.linalg.norm(mean) == 0.0:
-                return
-            turn = minimal_rotation(axis, mean / np.linalg.norm(mean), perpendicular_axis(axis))
+            turn = _I3
+        else:
+            want = want / norms
+            carried = rest @ b.T
+            axis = carried[0]
+            if np.abs(np.cross(carried, axis)).max() > 1e-9:
+                turn = Rotation.align_vectors(want, carried)[0].as_matrix()
+            else:  # the bones lie on one line: no turn about it is preferred, take the smallest
+                mean = (np.sign(carried @ axis)[:, None] * want).sum(axis=0)
+                if np.linalg.norm(mean) == 0.0:
+                    return
+                turn = minimal_rotation(axis, mean / np.linalg.norm(mean), perpendicular_axis(axis))
         d = turn @ b
         for k, u in zip(group, rest, strict=True):
             c = self._chains[k]
