@@ -43,6 +43,7 @@ from scipy.spatial.transform import Rotation
 from ik.chain import Chain, IKResult
 from ik.tree import TreeResult
 from rigkit.algebra import Motor, rigid_matrix
+from rigkit.algebra import kernels as K
 from rigkit.errors import RigError, did_you_mean
 from rigkit.gltf import ExportReport, load_character
 from rigkit.gltf.animation import Clip, clips
@@ -357,13 +358,14 @@ class _Blend:
         self.rows = tuple(slot[b.region] for b in bindings)
 
     def apply(
-        self, deltas: np.ndarray | None, changed: np.ndarray | None = None
+        self, deltas: np.ndarray | None, changed: np.ndarray | None = None, needed: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Σ_j ω_j D_j p and Σ_j ω_j R_j n (A, 3) for joint deltas (J, 4, 4), and the rows that moved.
 
         ``deltas`` None means the rest pose. ``changed`` (J,) marks the joints that left their
         rest this frame: only the vertices weighted on one of them are blended, the others keep
-        ω-scaled rest values.
+        ω-scaled rest values, on the rows ``needed`` (A,) marks (default all; the others are
+        then unset, as the caller reads only the rows that moved or that it marked).
         """
         active: np.ndarray = np.zeros(len(self.rest), dtype=bool)
         if deltas is None:
@@ -379,6 +381,7 @@ class _Blend:
             self.rest_normals,
             np.ascontiguousarray(deltas),
             moved,
+            np.ones(len(self.rest), dtype=bool) if needed is None else needed,
             p,
             n,
             active,
@@ -537,8 +540,15 @@ class Rig:
             .apply(self._rest_lines[b.name])
             for b in built
         }
+        #: each chain's base frame B (1, 8) and inverse rest keys (K, 8), as motor components
+        self._key_rows = {b.name: (b.base.as_array().reshape(1, 8), K.reverse(b.rest_keys.as_array())) for b in built}
         #: each chain's rest pose as an IK result (the warm start of a chain at rest)
         self._rest_results = {b.name: b.chain.solve(b.rest_effector) for b in built}
+        #: each chain at rest with nothing moving its root (shared by every frame that leaves it there)
+        self._rest_poses = {b.name: self._rest_pose(b, b.rest_effector, _IDENTITY) for b in built}
+        for rest in self._rest_poses.values():
+            rest.points.setflags(write=False)
+            rest.path.setflags(write=False)
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
         #: (chain, deformer) → the last shape of that chain at rest under a twist (see _deform_chain)
@@ -1513,31 +1523,21 @@ class Rig:
         a solve may land in another configuration: a jump). ``turn`` is this frame's tip
         rotation and ``roll`` the previous frame's twist roll, for the chain's twist.
         """
+        # a chain whose root nothing moved (the common case) needs no motor work: the identity
+        # moves nothing, exactly
+        still = carrier is _IDENTITY
         inv = carrier.inv()
         if target is None:
             local = b.rest_effector
-            target = carrier.apply(local)
+            target = local if still else carrier.apply(local)
         else:
-            local = inv.apply(target)
+            local = np.asarray(target, dtype=np.float64) if still else inv.apply(target)
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
-            res = self._rest_results[b.name]
-            twist, roll = self._twist(b, res, carrier, turn, roll)
-            return ChainPose(
-                b.name,
-                carrier.apply(res.positions),
-                np.array(target, dtype=np.float64),
-                0.0,
-                True,
-                b.rest_fit.key_logs,
-                carrier * Motor.identity(b.n_keys),
-                carrier,
-                carrier.apply(self._rest_lines[b.name]),
-                float(b.rest_fit.max_residual),
-                res,
-                twist=twist,
-                roll=roll,
-            )
-        pole = None if b.pole is None else inv.apply(b.pole)
+            twist, roll = self._twist(b, self._rest_results[b.name], carrier, turn, roll)
+            if still and twist is None:
+                return dataclasses.replace(self._rest_poses[b.name], target=np.array(target, dtype=np.float64))
+            return self._rest_pose(b, target, carrier, (twist, roll))
+        pole = b.pole if b.pole is None or still else inv.apply(b.pole)
         stretch = self._stretch[b.name]
         st = 1.0 if stretch is None else stretch.max
         res = b.chain.solve(
@@ -1582,6 +1582,31 @@ class Rig:
             roll = tip_roll(tip, follow, tangent, previous)
         return twist_angles(tw, _ENDS, roll), roll
 
+    def _rest_pose(
+        self,
+        b: ChainBinding,
+        target: np.ndarray,
+        carrier: Motor,
+        twist: tuple[np.ndarray | None, float] = (None, 0.0),
+    ) -> ChainPose:
+        """The chain at rest in its rest space, carried by ``carrier`` (``twist``: :meth:`_twist`'s)."""
+        res = self._rest_results[b.name]
+        return ChainPose(
+            b.name,
+            carrier.apply(res.positions),
+            np.array(target, dtype=np.float64),
+            0.0,
+            True,
+            b.rest_fit.key_logs,
+            carrier * Motor.identity(b.n_keys),
+            carrier,
+            carrier.apply(self._rest_lines[b.name]),
+            float(b.rest_fit.max_residual),
+            res,
+            twist=twist[0],
+            roll=twist[1],
+        )
+
     def _fit_chain(
         self,
         b: ChainBinding,
@@ -1589,16 +1614,25 @@ class Rig:
         target: np.ndarray,
         carrier: Motor,
         twist: tuple[np.ndarray | None, float] = (None, 0.0),
+        rotations: np.ndarray | None = None,
     ) -> ChainPose:
         """The key-motor fit and centre line of a solved chain (``res`` in its rest space).
 
         ``twist`` is :meth:`_twist`'s: the path's twist (its own channel beside the key logs,
-        which stay the untwisted fit's) and the roll.
+        which stay the untwisted fit's) and the roll. ``rotations`` (n+1, 3, 3) are the
+        chain's rotations from rest, default the IK result's. The motors are composed on raw
+        components (the kernels of :mod:`rigkit.algebra.kernels`, in the order :class:`Motor`
+        would): a frame does this for every chain.
         """
         positions = np.asarray(res.positions)
-        fit = b.keys_fit.fit(res.rotations(), positions)
-        motions = carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv())
-        path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
+        key_logs, residual = b.keys_fit.fit_logs(res.rotations() if rotations is None else rotations, positions)
+        base, rest_inv = self._key_rows[b.name]
+        motions = K.product(K.product(base, K.exp(key_logs)), rest_inv)
+        path = K.apply(K.product(base, K.exp(self._path_w[b.name] @ key_logs)), self._path_bound[b.name])
+        points = np.array(positions, dtype=np.float64)
+        if carrier is not _IDENTITY:  # (the identity moves nothing, exactly)
+            c = carrier.as_array().reshape(1, 8)
+            motions, points, path = K.product(c, motions), K.apply(c, points), K.apply(c, path)
         scale_logs = None
         st = self._stretch[b.name]
         if res.scale != 1.0 and st is not None:
@@ -1607,15 +1641,15 @@ class Rig:
             scale_logs.setflags(write=False)
         return ChainPose(
             b.name,
-            carrier.apply(positions),
+            points,
             np.array(target, dtype=np.float64),
             float(res.error),
             bool(res.reached),
-            fit.key_logs,
-            motions,
+            key_logs,
+            Motor(motions, normalize=False),
             carrier,
-            carrier.apply(path),
-            float(fit.max_residual),
+            path,
+            residual,
             res,
             twist=twist[0],
             roll=twist[1],
@@ -1716,14 +1750,16 @@ class Rig:
         bl = self._blend
         if bl.vertices.size == 0:
             return
-        p, nrm, touched = bl.apply(deltas, changed)
         at_rest = [
             c.ik is self._rest_results[b.name] and c.carrier is _IDENTITY and c.twist is None
             for b, c in zip(self.bindings, chains, strict=True)
         ]
+        moving: np.ndarray = np.zeros(len(bl.rest), dtype=bool)  # the rows a chain's deformer adds to
         for i, still in enumerate(at_rest):
             if not still:
-                touched[bl.rows[i]] = True
+                moving[bl.rows[i]] = True
+        p, nrm, touched = bl.apply(deltas, changed, moving)
+        touched |= moving
         for i, (b, c) in enumerate(zip(self.bindings, chains, strict=True)):
             rows = bl.rows[i]
             if at_rest[i]:  # the deformer's rest is exact: it adds its share of the rest, where it matters
@@ -1975,22 +2011,7 @@ class Rig:
                 rot[len(ids) - 1] = motion[len(ids) - 1, :3, :3]
             d = rigid_matrix(rot, p - np.einsum("kij,kj->ki", rot, rest_pts))
             posed = {j: c_m @ d[k] @ self._rest_world[j] for k, j in enumerate(ids)}
-        positions = np.asarray(res.positions)
-        fit = b.keys_fit.fit(rot, positions)
-        path = (b.base * Motor.exp(self._path_w[b.name] @ fit.key_logs)).apply(self._path_bound[b.name])
-        chain_pose = ChainPose(
-            b.name,
-            carrier.apply(positions),
-            np.array(target, dtype=np.float64),
-            float(res.error),
-            bool(res.reached),
-            fit.key_logs,
-            carrier * ((b.base * Motor.exp(fit.key_logs)) * b.rest_keys.inv()),
-            carrier,
-            carrier.apply(path),
-            float(fit.max_residual),
-            res,
-        )
+        chain_pose = self._fit_chain(b, res, np.asarray(target, dtype=np.float64), carrier, rotations=rot)
         return chain_pose, posed
 
     # ------------------------------------------------------------------ baking
