@@ -102,7 +102,7 @@ def _node_matrices(
     scales: np.ndarray,
     needed: np.ndarray,
 ) -> np.ndarray:
-    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ Ry(θ_g) ∘ diag(c_g, a_g, c_g) ∘ rest_inv_g as (G, 3, 4) matrices, at the needed nodes.
+    """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ Ry(θ_g) ∘ diag(c_g, a_g, c_g) ∘ rest_inv_g, (G, 3, 4), needed nodes.
 
     ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
     "keys" mode (D = exp(Σ W log), ``root`` unused). ``twist`` (G, 2), each node's
