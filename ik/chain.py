@@ -60,6 +60,12 @@ _I3.setflags(write=False)
 _NO_POLE = np.zeros(0)  # the kernels' "no pole"
 
 
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    """``|a − b|`` of two (3,) arrays, as ``np.linalg.norm`` computes it (without its dispatch)."""
+    d = a - b
+    return math.sqrt(d.dot(d))
+
+
 def _limits_direction(c: Constraint) -> bool:
     """Whether the constraint restricts the bone's direction (not just its twist)."""
     return isinstance(c, Hinge) or getattr(c, "half_angles", None) is not None
@@ -216,8 +222,10 @@ class Chain:
         self._free = all(c == FREE for c in self._constraints)
         # joints whose limits the backward pass must honour in reverse (joint 0 has no parent bone to turn)
         self._reverse_limits = any(_limits_direction(c) for c in self._constraints[1:])
-        # the limits as the compiled passes take them (ik.fabrik)
+        # the limits as the compiled passes take them (ik.fabrik), and every array of the
+        # chain that the limited passes take, in their order (built once, not per solve)
         self._limits = encode(self._constraints)
+        self._pass_arrays = (self._frames, self._axes, self._refs, self._dirs, self._lengths, *self._limits)
 
     @staticmethod
     def _parse_constraints(
@@ -651,32 +659,29 @@ class Chain:
         pole_pt = None if pole is None else as_points(pole, "pole", (3,))
         base_rot = None if base is None else as_rotation_matrices(np.asarray(base)[None], 1, "base")[0]
         n = self.n_bones
-        twist = np.zeros(n)
         if initial is None:
-            start = self._rest
+            start, twist = self._rest, np.zeros(n)
         elif isinstance(initial, IKResult):
             if initial.positions.shape != (n + 1, 3):
                 raise IKError(
                     f"initial: a result for a chain of {len(initial.positions)} joints, this chain has {n + 1}"
                 )
-            start = initial.positions
-            twist = np.array(initial.twist, dtype=float)
+            start, twist = initial.positions, np.array(initial.twist, dtype=float)
         else:
-            start = as_points(initial, "initial", (n + 1, 3))
-        start = start + (r - start[0])
+            start, twist = as_points(initial, "initial", (n + 1, 3)), np.zeros(n)
+        start = start + (r - start[0])  # a new array: the solvers work on it in place
 
         if self._free and pole_pt is None:
             return self._solve_free(start, r, t, tol, iters, fixed_root, base_rot)
         return self._solve_constrained(start, r, t, tol, iters, fixed_root, pole_pt, base_rot, twist)
 
     def _result(
-        self, points: ArrayLike, t: np.ndarray, tol: float, it: int, twist: ArrayLike, base: np.ndarray | None = None
+        self, p: np.ndarray, t: np.ndarray, tol: float, it: int, twist: np.ndarray, base: np.ndarray | None = None
     ) -> IKResult:
-        p = np.array(points, dtype=float)
+        """The result owning ``p`` and ``twist`` (float64 arrays made by the solve, made read-only)."""
         p.setflags(write=False)
-        twist = np.asarray(twist, dtype=float)
         twist.setflags(write=False)
-        err = float(np.linalg.norm(p[-1] - t))
+        err = _distance(p[-1], t)
         return IKResult(self, p, err, it, err <= tol, twist, base)
 
     def _solve_free(
@@ -691,9 +696,9 @@ class Chain:
     ) -> IKResult:
         # beyond reach, or so close to full reach that the straight chain is within
         # tolerance (FABRIK crawls near full extension)
-        if fixed_root and float(np.linalg.norm(root - t)) >= self._length - tol:
+        if fixed_root and _distance(root, t) >= self._length - tol:
             return self._result(self._straight(root, t), t, tol, 0, np.zeros(self.n_bones), base)
-        points = np.array(start, dtype=float)
+        points = start
         fabrik.forward(points, root, self._lengths, self._dirs)  # restore the bone lengths of `initial`
         if fixed_root:
             points = self._unstick(points, root, t, None, base)
@@ -767,40 +772,24 @@ class Chain:
         twist: np.ndarray,
     ) -> IKResult:
         base_m = _I3 if base is None else base
-        tw = np.array(twist, dtype=float)
-        if fixed_root and float(np.linalg.norm(root - t)) >= self._length - tol:
+        if fixed_root and _distance(root, t) >= self._length - tol:
             # at or beyond full reach the straight chain is the answer, as far as the
             # limits allow: start from it (the forward pass bends it into the limits)
             start = self._straight(root, t)
-        p = np.array(start, dtype=float)
+        p, tw = start, twist
         rots = np.empty((self.n_bones, 3, 3))
-        self._forward_limited(p, root, tw, base_m, rots)
-        if fixed_root:
+        pole_pt = _NO_POLE if pole is None else pole
+        line = np.empty(3)
+        it = fabrik.solve_chain_limited(
+            p, tw, root, t, fixed_root, pole_pt, base_m, rots, *self._pass_arrays, tol, iters, self._length, line
+        )
+        if it < 0:  # straight on the target's line: tilt it, then solve (ik.fabrik.solve_chain_limited)
             p = self._unstick(p, root, t, pole, base, tol)
             self._forward_limited(p, root, tw, base_m, rots)
-        it = fabrik.solve_limited(
-            p,
-            tw,
-            root,
-            t,
-            fixed_root,
-            _NO_POLE if pole is None else pole,
-            base_m,
-            rots,
-            self._frames,
-            self._axes,
-            self._refs,
-            self._dirs,
-            self._lengths,
-            *self._limits,
-            tol,
-            iters,
-        )
+            it = fabrik.solve_limited(p, tw, root, t, fixed_root, pole_pt, base_m, rots, *self._pass_arrays, tol, iters)
         return self._result(p, t, tol, it, tw, base)
 
     def _forward_limited(
         self, p: np.ndarray, root: np.ndarray, tw: np.ndarray, base: np.ndarray, rots: np.ndarray
     ) -> None:
-        fabrik.forward_limited(
-            p, root, tw, base, rots, self._frames, self._axes, self._refs, self._dirs, self._lengths, *self._limits
-        )
+        fabrik.forward_limited(p, root, tw, base, rots, *self._pass_arrays)

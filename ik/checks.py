@@ -37,10 +37,13 @@ def as_points(x: ArrayLike, name: str, shape: tuple[int, ...]) -> np.ndarray:
         a = np.array(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise IKError(f"{name}: not a numeric array ({exc})") from None
-    if a.ndim != len(shape) or any(s != -1 and s != t for s, t in zip(shape, a.shape, strict=True)):
+    # the exact-shape comparison first: most arguments (a target, a root) have no free axis
+    if a.shape != shape and (
+        a.ndim != len(shape) or any(s != -1 and s != t for s, t in zip(shape, a.shape, strict=True))
+    ):
         want = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ")"
         raise IKError(f"{name}: expected shape {want}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         bad = np.argwhere(~np.isfinite(a))[0]
         raise IKError(f"{name}: non-finite value {a[tuple(bad)]} at index {tuple(int(i) for i in bad)}")
     return a

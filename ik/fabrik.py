@@ -236,6 +236,10 @@ def clamp_angle(angle: float, has_limits: bool, lo: float, hi: float) -> float:
     >>> clamp_angle(2.0, True, -1.0, 1.0), clamp_angle(0.5, False, 0.0, 0.0)
     (1.0, 0.5)
     """
+    if angle == 0.0 and (not has_limits or lo <= 0.0 <= hi):
+        # an untwisted joint (the common case): wrap(±0) is +0 exactly, so the float
+        # modulo (the costliest step of a forward pass's twist update) is skipped
+        return 0.0
     angle = wrap(angle)
     if not has_limits or lo <= angle <= hi:
         return angle
@@ -740,17 +744,70 @@ def backward_limited(
     >>> np.linalg.norm(np.diff(q, axis=0), axis=1).round(12).tolist()
     [1.0, 1.0]
     """
+    _backward_limited(p, target, rots, frames, frame_references(frames, refs), axes, refs, lengths, kind, params)
+
+
+@kernel
+def frame_references(frames: np.ndarray, refs: np.ndarray) -> np.ndarray:
+    """Each joint's reference axis in its rest frame's parent coordinates: ``F⁰_i ref_i``.
+
+    Constant for a chain; the backward pass with limits turns it by the bone rotation at
+    every bone of every iteration, so the solvers compute it once.
+
+    Parameters
+    ----------
+    frames : (n+1, 3, 3) ndarray
+        Rest frames.
+    refs : (n, 3) ndarray
+        Reference axes, local.
+
+    Returns
+    -------
+    (n, 3) ndarray
+        ``frames[i] @ refs[i]``.
+
+    Examples
+    --------
+    >>> frame_references(np.eye(3)[None].repeat(2, axis=0), np.array([[1.0, 0.0, 0.0]])).tolist()
+    [[1.0, 0.0, 0.0]]
+    """
+    n = refs.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        _put(out, i, _matvec(_mat(frames, i), _row(refs, i)))
+    return out
+
+
+@kernel
+def _backward_limited(
+    p: np.ndarray,
+    target: np.ndarray,
+    rots: np.ndarray,
+    frames: np.ndarray,
+    frame_refs: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    lengths: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+) -> None:
+    """:func:`backward_limited` with the chain's :func:`frame_references` given.
+
+    The old position of joint i+1 is carried from the step before (joint i is still
+    unmoved when step i reads it), so the pass needs no copy of the pose.
+    """
     n = lengths.shape[0]
-    old = p.copy()
+    old_hi = _row(p, n)
     _put(p, n, (target[0], target[1], target[2]))
     for i in range(n - 1, -1, -1):
-        b_old, _ = _unit(_sub(_row(old, i + 1), _row(old, i)))
-        b, norm = _unit(_sub(_row(p, i + 1), _row(old, i)))
+        old_lo = _row(p, i)
+        b_old, _ = _unit(_sub(old_hi, old_lo))
+        b, norm = _unit(_sub(_row(p, i + 1), old_lo))
         if norm == 0.0:
             b = b_old
         if i + 1 < n and kind[i + 1] != FREE:
             ri = _mat(rots, i)
-            turn = _minimal_rotation(b_old, b, _matvec(ri, _matvec(_mat(frames, i), _row(refs, i))))
+            turn = _minimal_rotation(b_old, b, _matvec(ri, _row(frame_refs, i)))
             frame = _matmul(_matmul(turn, ri), _mat(frames, i + 1))
             w, _ = _unit(_sub(_row(p, i + 2), _row(p, i + 1)))
             r1 = _row(refs, i + 1)
@@ -759,6 +816,7 @@ def backward_limited(
             if _dot(allowed, w) < 1.0 - 1e-15:
                 b = _matvec(_minimal_rotation(allowed, w, _matvec(frame, r1)), b)
         _put(p, i, _axpy(-lengths[i], b, _row(p, i + 1)))
+        old_hi = old_lo
 
 
 @kernel
@@ -865,6 +923,7 @@ def solve_limited(
     (True, True)
     """
     n = lengths.shape[0]
+    frame_refs = frame_references(frames, refs)  # once per solve, not once per pass
     reverse = False
     for i in range(1, n):
         reverse = reverse or kind[i] != FREE
@@ -880,7 +939,7 @@ def solve_limited(
             start[:] = root if fixed_root else p[0]
             turn_to_pole(p, start, pole, length)
         if reverse:
-            backward_limited(p, target, rots, frames, axes, refs, lengths, kind, params)
+            _backward_limited(p, target, rots, frames, frame_refs, axes, refs, lengths, kind, params)
         else:
             backward(p, target, lengths, dirs)
         start[:] = root if fixed_root else p[0]
@@ -926,6 +985,83 @@ def solve_limited(
         p[:] = best_p
         twist[:] = best_tw
     return it
+
+
+@kernel
+def solve_chain_limited(
+    p: np.ndarray,
+    twist: np.ndarray,
+    root: np.ndarray,
+    target: np.ndarray,
+    fixed_root: bool,
+    pole: np.ndarray,
+    base: np.ndarray,
+    rots: np.ndarray,
+    frames: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    dirs: np.ndarray,
+    lengths: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+    twist_lim: np.ndarray,
+    align: np.ndarray,
+    tolerance: float,
+    max_iterations: int,
+    length: float,
+    line: np.ndarray,
+) -> int:
+    """A whole limited solve of :class:`ik.Chain` from its starting pose, in one call.
+
+    The forward pass that puts the start within the limits; with a pinned root, the check
+    for a straight chain on its target's line (:func:`on_target_line`) and a second forward
+    pass; then :func:`solve_limited`'s iterations. One call instead of four keeps the
+    per-solve cost of a short chain in the passes rather than in the calls.
+
+    Parameters
+    ----------
+    p, twist, root, target, fixed_root, pole, base, rots : ndarray or scalar
+        As for :func:`solve_limited`; ``p`` is the starting pose (need not satisfy the limits).
+    frames, axes, refs, dirs, lengths, kind, params, twist_lim, align : ndarray
+        As for :func:`forward_limited`.
+    tolerance : float
+        End-effector distance counted as reached.
+    max_iterations : int
+        Iterations at most.
+    length : float
+        The chain's length (:attr:`ik.Chain.length`), the scale of the on-the-line test.
+    line : (3,) ndarray
+        Receives the target line's direction when the chain is stuck on it.
+
+    Returns
+    -------
+    int
+        Iterations run, or −1 when the chain is straight on its target's line: ``p`` then
+        holds the first forward pass, to be tilted (:class:`ik.Chain`) before solving.
+
+    Examples
+    --------
+    A straight 3-bone chain along +y with free joints (identity frames, x reference axes),
+    its target on its own line:
+
+    >>> p = np.arange(4.0)[:, None] * [0.0, 1.0, 0.0]
+    >>> frames, refs, dirs = np.tile(np.eye(3), (4, 1, 1)), np.tile([1.0, 0.0, 0.0], (3, 1)), directions(p)
+    >>> kind, params, twist_lim, align = np.zeros(3, np.int64), np.zeros((3, 2)), np.zeros((3, 3)), np.zeros(3, bool)
+    >>> line = np.empty(3)
+    >>> solve_chain_limited(p, np.zeros(3), np.zeros(3), np.array([0.0, 2.0, 0.0]), True, np.zeros(0), np.eye(3),
+    ...                     np.empty((3, 3, 3)), frames, dirs, refs, dirs, np.ones(3),
+    ...                     kind, params, twist_lim, align, 1e-6, 100, 3.0, line), line.tolist()
+    (-1, [0.0, 1.0, 0.0])
+    """
+    forward_limited(p, root, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align)
+    if fixed_root:
+        if lengths.shape[0] >= 2 and on_target_line(p, root, target, length, tolerance, line):
+            return -1
+        forward_limited(p, root, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align)
+    return solve_limited(
+        p, twist, root, target, fixed_root, pole, base, rots, frames, axes, refs, dirs, lengths, kind, params,
+        twist_lim, align, tolerance, max_iterations,
+    )  # fmt: skip
 
 
 @kernel
