@@ -195,6 +195,23 @@ def test_spd_solver_contract(backend):
     assert SPDSolver(sp.csr_matrix((0, 0)), backend=backend).solve(np.zeros((0, 2))).shape == (0, 2)
 
 
+@pytest.mark.parametrize("backend", available_backends())
+def test_ordered_solve_is_the_solve_in_the_factor_numbering(backend):
+    v, f = icosphere(2)
+    a = -laplacian(v, f, "cotangent")[1:, 1:]
+    s = SPDSolver(a, backend=backend)
+    order = s.order
+    np.testing.assert_array_equal(np.sort(order), np.arange(a.shape[0]))
+    b = np.random.default_rng(3).normal(size=(a.shape[0], 2))
+    x = np.empty_like(b)
+    assert s.solve_ordered(np.ascontiguousarray(b[order]), x) is x
+    y = np.empty_like(x)
+    y[order] = x
+    np.testing.assert_array_equal(y, s.solve(b))  # the same arithmetic, only the permutations moved
+    with pytest.raises(InputError, match="ordered right-hand side"):
+        s.solve_ordered(b, np.empty((a.shape[0], 3)))
+
+
 # --- dirty meshes ---------------------------------------------------------------------
 
 

@@ -279,10 +279,22 @@ class HarmonicSolver:
         self._free = np.flatnonzero(~constrained & ~lost)
         self._c = np.flatnonzero(constrained)
         self._c_label = label[self._c]
-        a_lower, self._l_fc = _blocks(lower, degree, self._free, self._c)
+        a_lower, l_fc = _blocks(lower, degree, self._free, self._c)
         self._solver = SPDSolver(a_lower, backend=backend, lower=True)
         self.backend = self._solver.backend
         self._m = m
+        # A re-solve is one sparse product, the solve and one gather: L_fc's rows are kept
+        # in the factor's numbering (SPDSolver.order), and the field is read out of
+        # [free solution; constrained values; fill value] through one index per caller's
+        # vertex (welding's copies included), instead of permuting, scattering and copying
+        n_f, n_c = len(self._free), len(self._c)
+        order = self._solver.order
+        self._l_fc = l_fc[order]
+        src = np.empty(m, dtype=np.intp)
+        src[self._free[order]] = np.arange(n_f)
+        src[self._c] = n_f + np.arange(n_c)
+        src[self._lost] = n_f + n_c
+        self._src = src if self._index is None else src[self._index]
 
     @staticmethod
     def _welded(v: np.ndarray, f: np.ndarray, lower: sp.csr_matrix, tol: float | None) -> Any:
@@ -412,17 +424,20 @@ class HarmonicSolver:
             raise MeshError(f"values must have shape ({len(self._c)},) or ({len(self._c)}, k), got {xc.shape}")
         if not np.isfinite(xc).all():
             raise MeshError("boundary values must be finite")
-        x = np.empty((self._m, *xc.shape[1:]))
-        x[self._c] = xc
-        x[self._free] = self._solver.solve(self._l_fc @ xc)
+        cols = xc.reshape(len(self._c), -1)
+        n_f, n_c = len(self._free), len(self._c)
+        stacked = np.empty((n_f + n_c + 1, cols.shape[1]))
+        if n_f:
+            self._solver.solve_ordered(np.ascontiguousarray(self._l_fc @ cols), stacked[:n_f])
+        stacked[n_f : n_f + n_c] = cols
         if len(self._lost):
             try:
-                x[self._lost] = np.broadcast_to(self._fill, xc.shape[1:])
+                stacked[-1] = np.broadcast_to(self._fill, xc.shape[1:]).reshape(-1)
             except ValueError:
                 raise MeshError(
                     f"unconstrained value of shape {self._fill.shape} does not match {xc.shape[1:] or 'a scalar field'}"
                 ) from None
-        return x if self._index is None else x[self._index]
+        return np.take(stacked, self._src, axis=0).reshape(len(self._src), *xc.shape[1:])
 
     def __repr__(self) -> str:
         return (

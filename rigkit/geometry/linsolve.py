@@ -129,6 +129,7 @@ class SPDSolver:
             raise InputError("SPDSolver matrix has non-finite entries")
         self.n = a.shape[0]
         self._factor: Any = None
+        self._perm: np.ndarray | None = None  # the factor's numbering (cholespy), None: A's own
         chol: Any = _cholespy() if backend in ("auto", "cholespy") else None
         if backend == "cholespy" and chol is None:
             raise InputError("backend 'cholespy' requested but cholespy is not installed (pip install cholespy)")
@@ -155,6 +156,71 @@ class SPDSolver:
                 )
             except RuntimeError as exc:  # "Factor is exactly singular"
                 raise SolverError(f"sparse LU factorization failed: {exc}") from exc
+
+    @property
+    def order(self) -> np.ndarray:
+        """The factor's numbering: row i of an ordered right-hand side is row ``order[i]`` of ``A``.
+
+        A caller that re-solves often can store its right-hand-side matrix with its rows in
+        this order, and read the solution of :meth:`solve_ordered` in it, saving the two
+        permutations that :meth:`solve` makes per call.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) int64 permutation (the identity for the ``"scipy"`` backend).
+
+        Examples
+        --------
+        >>> import scipy.sparse as sp
+        >>> sorted(SPDSolver(sp.identity(3, format="csr")).order.tolist())
+        [0, 1, 2]
+        """
+        return np.arange(self.n) if self._perm is None else self._perm
+
+    def solve_ordered(self, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Solve ``A x = b`` with ``b`` and ``x`` in the numbering of :attr:`order`.
+
+        Parameters
+        ----------
+        b : numpy.ndarray
+            (n, k) C-contiguous float64: row i holds row ``order[i]`` of the right-hand side.
+        out : numpy.ndarray
+            (n, k) C-contiguous float64, receives ``x`` in the same numbering.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``out``.
+
+        Raises
+        ------
+        SolverError
+            If the solution is not finite (a singular or indefinite ``A``).
+
+        Examples
+        --------
+        >>> import scipy.sparse as sp
+        >>> s = SPDSolver(sp.csr_matrix([[4.0, 1.0], [1.0, 3.0]]))
+        >>> b = np.ascontiguousarray(np.array([[1.0], [2.0]])[s.order])
+        >>> x = s.solve_ordered(b, np.empty((2, 1)))
+        >>> x[np.argsort(s.order), 0].round(12).tolist()
+        [0.090909090909, 0.636363636364]
+        """
+        if b.shape != out.shape or b.ndim != 2 or b.shape[0] != self.n:
+            raise InputError(f"ordered right-hand side and output must both have shape ({self.n}, k), got {b.shape}")
+        if b.size == 0:
+            out[...] = 0.0
+            return out
+        if self.backend == "cholespy":
+            self._factor.solve(b, out)
+        else:
+            out[...] = self._factor.solve(np.asfortranarray(b))
+        if not np.isfinite(out).all():
+            raise SolverError(
+                "sparse solve produced non-finite values: the matrix is singular or not positive definite"
+            )
+        return out
 
     def solve(self, b: Any) -> np.ndarray:
         """Solve ``A x = b`` with the factorization.
@@ -185,18 +251,12 @@ class SPDSolver:
             raise InputError(f"right-hand side must have shape ({self.n},) or ({self.n}, k), got {rhs.shape}")
         if rhs.size == 0:
             return np.zeros(rhs.shape)
-        if self.backend == "cholespy":
-            rhs = np.take(rhs, self._perm, axis=0)  # a contiguous copy, factor's numbering
-            y = np.empty_like(rhs)
-            self._factor.solve(rhs, y)
-            x = np.take(y, self._rank, axis=0)
-        else:
-            x = self._factor.solve(np.asfortranarray(rhs) if rhs.ndim == 2 else rhs)
-        if not np.isfinite(x).all():
-            raise SolverError(
-                "sparse solve produced non-finite values: the matrix is singular or not positive definite"
-            )
-        return x
+        cols = rhs.reshape(self.n, -1)
+        # np.take gives a contiguous copy in the factor's numbering
+        ordered = np.ascontiguousarray(cols) if self._perm is None else np.take(cols, self._perm, axis=0)
+        y = self.solve_ordered(ordered, np.empty_like(ordered))
+        x = y if self._perm is None else np.take(y, self._rank, axis=0)
+        return x.reshape(rhs.shape)
 
     def __repr__(self) -> str:
         return f"SPDSolver(n={self.n}, backend={self.backend!r})"
