@@ -11,8 +11,9 @@ alternation so that load from other processes hits both alike:
   then ``min_quad_with_fixed_solve`` with the new values), goal ≤ 0.4;
 - mean-value and SciPy-fallback first solves, reported against the same reference;
 - peak memory: the rise of the resident set's high-water mark over each first solve
-  (reset through /proc/self/clear_refs), in a fresh child process — this sees CHOLMOD's
-  and Eigen's memory, which tracemalloc does not; tracemalloc where /proc is absent.
+  (reset through /proc/self/clear_refs), in a fresh child process after one warm-up call
+  of each on a small mesh — this sees SuperLU's, CHOLMOD's and Eigen's memory, which
+  tracemalloc does not; tracemalloc where /proc is absent.
 """
 
 from __future__ import annotations
@@ -69,6 +70,11 @@ def _memory_child(subdivisions: int) -> None:
 
     from rigkit.geometry.harmonic import harmonic_weights
 
+    # one call of each on a small mesh first: the first call in a process loads the
+    # compiled kernels (numba's LLVM, ~45 MiB once), which is not the memory of a solve
+    small = _problem(1)
+    harmonic_weights(small[0], small[1], small[2], weighting="cotangent")
+    igl.harmonic(small[0], small[1], small[3], small[4], 1)
     v, f, handles, b, bc = _problem(subdivisions)
     ours = _peak_mib(lambda: harmonic_weights(v, f, handles, weighting="cotangent"))
     ref = _peak_mib(lambda: igl.harmonic(v, f, b, bc, 1))
@@ -111,6 +117,13 @@ def _peak_memory(subdivisions: int) -> tuple[float | None, float | None, str]:
         tracemalloc.stop()
 
 
+def _one_shot_backend() -> str:
+    """The backend ``harmonic_weights`` factors with (``SPDSolver(..., solves="one")``)."""
+    from rigkit.geometry.linsolve import SPDSolver
+
+    return SPDSolver(sp.identity(1, format="csr"), solves="one").backend
+
+
 def run(quick: bool) -> list[dict]:
     try:
         import igl
@@ -137,7 +150,7 @@ def run(quick: bool) -> list[dict]:
 
         err = float(np.abs(ours() - ref()).max())
         t_ours, t_ref = best_interleaved(ours, ref, rounds)
-        backend = available_backends()[0]
+        backend = _one_shot_backend()  # what harmonic_weights factors with
         records.append(
             record(
                 f"harmonic first solve cotangent, {n} vertices, 2 cols",
@@ -193,18 +206,18 @@ def run(quick: bool) -> list[dict]:
                 backend=backend,
             )
         )
-        if backend != "scipy":
+        for other in (b for b in available_backends() if b != backend):  # the other backend, forced
             t_sp, t_ref_sp = best_interleaved(
-                lambda: harmonic_weights(v, f, handles, weighting="cotangent", backend="scipy"), ref, 1
+                lambda other=other: harmonic_weights(v, f, handles, weighting="cotangent", backend=other), ref, 1
             )
             records.append(
                 record(
-                    f"harmonic first solve cotangent scipy fallback, {n} vertices",
+                    f"harmonic first solve cotangent, {other} backend, {n} vertices",
                     t_sp,
                     "s",
                     reference="igl.harmonic k=1",
                     reference_value=t_ref_sp,
-                    backend="scipy",
+                    backend=other,
                 )
             )
 

@@ -416,6 +416,39 @@ def test_spd_solver_from_the_lower_triangle(backend):
         assert np.abs(a @ x - b).max() <= 1e-10
 
 
+def test_nested_dissection_order_reduces_fill():
+    """The SciPy backend's order: a permutation, with less fill than SuperLU's own COLAMD."""
+    from scipy.sparse.linalg import splu
+
+    v, f = icosphere(4)
+    a = (-laplacian(v, f, "cotangent")[1:, 1:]).tocsr()
+    perm = linsolve.nested_dissection(a)
+    np.testing.assert_array_equal(np.sort(perm), np.arange(a.shape[0]))
+    opts = {"diag_pivot_thresh": 0.0, "options": {"SymmetricMode": True}}
+    nd = splu(a[perm][:, perm].tocsc(), permc_spec="NATURAL", **opts)
+    colamd = splu(a.tocsc(), permc_spec="COLAMD", **opts)
+    assert nd.L.nnz < 0.9 * colamd.L.nnz
+    # the first cut of a path is its middle vertex, eliminated last
+    path = sp.diags([np.ones(299), np.ones(299)], [-1, 1], format="csr")
+    assert abs(int(linsolve.nested_dissection(path)[-1]) - 149.5) <= 1
+    # several components and an isolated vertex: still a permutation
+    parts = sp.block_diag([a, sp.csr_matrix((1, 1)), a[:100, :100]], format="csr")
+    np.testing.assert_array_equal(np.sort(linsolve.nested_dissection(parts)), np.arange(parts.shape[0]))
+
+
+def test_solves_hint_picks_the_backend(monkeypatch):
+    monkeypatch.delenv("RIGKIT_SPD_BACKEND", raising=False)
+    a = sp.identity(3, format="csr")
+    assert SPDSolver(a, solves="one").backend == "scipy"  # SuperLU factors faster
+    if "cholespy" in available_backends():
+        assert SPDSolver(a).backend == "cholespy"  # its solves are faster
+        assert SPDSolver(a, solves="one", backend="cholespy").backend == "cholespy"  # a backend named wins
+        monkeypatch.setenv("RIGKIT_SPD_BACKEND", "cholespy")
+        assert SPDSolver(a, solves="one").backend == "cholespy"  # the environment forces it
+    with pytest.raises(InputError, match="solves"):
+        SPDSolver(a, solves="twice")  # type: ignore[arg-type]
+
+
 @pytest.mark.parametrize("lower", [False, True])
 def test_banded_numbering_is_a_symmetric_permutation(lower):
     """cholespy is handed tril(P A Pᵀ) for the RCM order P; solutions come back unpermuted."""
@@ -441,7 +474,8 @@ def test_closed_mesh_is_solved_as_given():
     v, f = icosphere(3)
     handles = _sphere_handles(v)
     solver = HarmonicSolver(v, f, handles)
-    np.testing.assert_array_equal(solver.solve(np.eye(3)), harmonic_weights(v, f, handles, weld=False))
+    np.testing.assert_array_equal(solver.solve(np.eye(3)), HarmonicSolver(v, f, handles, weld=False).solve(np.eye(3)))
+    np.testing.assert_array_equal(harmonic_weights(v, f, handles), harmonic_weights(v, f, handles, weld=False))
     np.testing.assert_array_equal(solver.constrained_vertices, np.sort(np.concatenate(handles)))
 
 

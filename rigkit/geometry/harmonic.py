@@ -51,7 +51,7 @@ from scipy.sparse.csgraph import connected_components
 
 from rigkit.errors import MeshError
 from rigkit.geometry.laplacian import Kind, lower_edge_weights, symmetric_from_lower, weighted_degrees, weighting_kind
-from rigkit.geometry.linsolve import Backend, SPDSolver
+from rigkit.geometry.linsolve import Backend, Solves, SPDSolver
 from rigkit.geometry.mesh import as_mesh, weld_tolerance
 from rigkit.geometry.mesh import weld as weld_mesh
 
@@ -179,6 +179,10 @@ class HarmonicSolver:
         column of the values) is given to them.
     backend : str, optional
         The sparse solver (:class:`~rigkit.geometry.linsolve.SPDSolver`).
+    solves : {"many", "one"}, optional
+        How many solves the factorization will serve, which ``backend="auto"`` picks for
+        (:class:`~rigkit.geometry.linsolve.SPDSolver`); ``"many"`` by default, ``"one"``
+        in :func:`harmonic_weights` and :func:`harmonic_field`.
 
     Attributes
     ----------
@@ -215,6 +219,7 @@ class HarmonicSolver:
         weld_tol: float | None = None,
         unconstrained: str | float | Any = "error",
         backend: Backend | None = None,
+        solves: Solves = "many",
     ) -> None:
         weighting = weighting_kind(weighting)  # type: ignore[assignment]
         v, f = as_mesh(vertices, faces)
@@ -280,7 +285,7 @@ class HarmonicSolver:
         self._c = np.flatnonzero(constrained)
         self._c_label = label[self._c]
         a_lower, l_fc = _blocks(lower, degree, self._free, self._c)
-        self._solver = SPDSolver(a_lower, backend=backend, lower=True)
+        self._solver = SPDSolver(a_lower, backend=backend, lower=True, solves=solves)
         self.backend = self._solver.backend
         self._m = m
         # A re-solve is one sparse product, the solve and one gather: L_fc's rows are kept
@@ -466,7 +471,7 @@ def harmonic_weights(
         ``"mean_value"`` (default), ``"cotangent"`` (``"cotan"``) or ``"uniform"``.
     **options
         Passed to :class:`HarmonicSolver`: ``weld``, ``weld_tol``, ``unconstrained``,
-        ``backend``.
+        ``backend``, ``solves`` (``"one"`` here by default).
 
     Returns
     -------
@@ -481,7 +486,8 @@ def harmonic_weights(
     >>> w.shape, np.allclose(w.sum(axis=1), 1.0)
     ((6, 2), True)
     """
-    solver = HarmonicSolver(vertices, faces, handles, weighting=weighting, **options)
+    # one solve (all handles' columns at once) on one factorization: the fastest to factor
+    solver = HarmonicSolver(vertices, faces, handles, weighting=weighting, **{"solves": "one", **options})
     return solver.solve(np.eye(len(solver.sets)))
 
 
@@ -513,5 +519,5 @@ def harmonic_field(
     >>> harmonic_field(v, f, [0, 3], [2, 5], weighting="uniform").round(12).tolist()
     [0.0, 0.5, 1.0, 0.0, 0.5, 1.0]
     """
-    solver = HarmonicSolver(vertices, faces, [zero_set, one_set], weighting=weighting, **options)
+    solver = HarmonicSolver(vertices, faces, [zero_set, one_set], weighting=weighting, **{"solves": "one", **options})
     return solver.solve(np.array([0.0, 1.0]))

@@ -1,18 +1,23 @@
 """Sparse symmetric positive-definite solves: factorize once, solve many times.
 
-:class:`SPDSolver` wraps the fastest sparse direct method available:
+:class:`SPDSolver` wraps two sparse direct methods:
 
 - ``"cholespy"`` — a supernodal sparse Cholesky (CHOLMOD inside ``cholespy``, a dependency
   of rigkit), used when importable; it is handed the lower triangle in a
   reverse Cuthill–McKee numbering, which CHOLMOD orders and factors measurably faster;
-- ``"scipy"`` — SciPy's SuperLU with COLAMD ordering and diagonal pivots (an SPD matrix
-  needs no pivoting). On icosphere Laplacians (benchmarks/bench_harmonic.py) a first
-  harmonic solve with it takes 1.4× (40,962 vertices) to 2.0× (163,842) the cholespy
-  time; ``MMD_AT_PLUS_A`` ordering gives less fill but its ordering step is far slower.
+- ``"scipy"`` — SciPy's SuperLU with diagonal pivots (an SPD matrix needs no pivoting) on
+  the matrix in a nested-dissection order of its own (:func:`nested_dissection`, kept by
+  SuperLU as given). On icosphere Laplacians (benchmarks/bench_harmonic.py, 10,242 and
+  40,962 vertices, one thread) it factors in 0.5–0.7× the cholespy time — the
+  dissection leaves a quarter less fill than SuperLU's COLAMD, and cholespy's wheel
+  runs CHOLMOD on reference BLAS — but each solve takes 2.5–5× as long.
 
-The backend is chosen with ``backend="auto" | "cholespy" | "scipy"`` (``"auto"`` prefers
-cholespy); the environment variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets
-tests and users force the fallback.
+So which one is fastest depends on how many solves a factorization serves: with
+``backend="auto"`` (the default) the ``solves`` hint picks cholespy for ``"many"`` (a
+re-used solver; the default) and SciPy for ``"one"`` (weights computed once, e.g.
+:func:`rigkit.geometry.harmonic.harmonic_weights`). ``backend="cholespy" | "scipy"`` forces
+one; the environment variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets tests
+and users force the fallback.
 """
 
 from __future__ import annotations
@@ -26,10 +31,13 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 
 from rigkit.errors import InputError, SolverError
+from rigkit.jit import kernel
 
-__all__ = ["Backend", "SPDSolver", "available_backends"]
+__all__ = ["Backend", "SPDSolver", "Solves", "available_backends", "nested_dissection"]
 
 Backend = Literal["auto", "cholespy", "scipy"]
+#: how many solves a factorization will serve: what ``backend="auto"`` optimizes for
+Solves = Literal["many", "one"]
 
 
 def _cholespy() -> Any:
@@ -87,6 +95,161 @@ def _banded_lower(
     return perm, rank, (rows, cols, np.ascontiguousarray(a.data[keep]))
 
 
+@kernel
+def _sweep(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    member: np.ndarray,
+    tag: int,
+    seen: np.ndarray,
+    stamp: int,
+    root: int,
+    level: np.ndarray,
+    queue: np.ndarray,
+) -> int:
+    """Breadth-first search from ``root`` inside ``{v: member[v] == tag}``.
+
+    Fills ``queue`` with the vertices reached (in order) and ``level`` with their distance
+    from ``root``; marks them ``seen[v] = stamp``. Returns how many were reached.
+    """
+    head, tail = 0, 1
+    queue[0], level[root], seen[root] = root, 0, stamp
+    while head < tail:
+        v = queue[head]
+        head += 1
+        for k in range(indptr[v], indptr[v + 1]):
+            w = indices[k]
+            if member[w] == tag and seen[w] != stamp:
+                seen[w], level[w] = stamp, level[v] + 1
+                queue[tail] = w
+                tail += 1
+    return tail
+
+
+@kernel
+def _nested_dissection(indptr: np.ndarray, indices: np.ndarray, leaf: int) -> np.ndarray:
+    """A nested-dissection order of a symmetric sparsity pattern (CSR, both triangles).
+
+    Each part larger than ``leaf`` is split by a level set of a breadth-first search from a
+    pseudo-peripheral vertex (George's level-structure dissection): the level holding the
+    median vertex, less its vertices with no neighbour on the next level, is the
+    separator; the levels below and above (and whatever the search did not reach, another
+    component) are the two parts. Parts come first, each separator after them, so the
+    elimination of one part never fills the other.
+    """
+    n = indptr.shape[0] - 1
+    perm = np.empty(n, dtype=np.int64)
+    verts = np.arange(n)
+    scratch = np.empty(n, dtype=np.int64)
+    member = np.zeros(n, dtype=np.int64)
+    seen = np.zeros(n, dtype=np.int64)
+    level = np.zeros(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    # pending parts: verts[start:end] is ordered into perm[out:out + end - start]
+    start, end, out = np.empty(n + 1, np.int64), np.empty(n + 1, np.int64), np.empty(n + 1, np.int64)
+    start[0], end[0], out[0] = 0, n, 0
+    top, tag, stamp = 1 if n else 0, 0, 0
+    while top > 0:
+        top -= 1
+        s, e, o = start[top], end[top], out[top]
+        tag += 1
+        for i in range(s, e):
+            member[verts[i]] = tag
+        depth = 0
+        if e - s > leaf:
+            stamp += 1
+            cnt = _sweep(indptr, indices, member, tag, seen, stamp, verts[s], level, queue)
+            depth = level[queue[cnt - 1]]
+            # a pseudo-peripheral root: restart from the farthest vertex while that deepens
+            # the search (deeper level structures have narrower levels: smaller separators)
+            for _ in range(2):
+                root = queue[cnt - 1]
+                stamp += 1
+                cnt = _sweep(indptr, indices, member, tag, seen, stamp, root, level, queue)
+                if level[queue[cnt - 1]] <= depth:
+                    break
+                depth = level[queue[cnt - 1]]
+            depth = level[queue[cnt - 1]]
+        if depth < 2:  # small, or no level to cut: keep the order
+            for i in range(s, e):
+                perm[o + i - s] = verts[i]
+            continue
+        cut = min(max(level[queue[cnt // 2]], 1), depth - 1)
+        n_a = n_b = n_s = 0
+        for i in range(cnt):  # A: below the cut, and cut vertices that touch nothing above
+            v = queue[i]
+            if level[v] < cut:
+                scratch[s + n_a] = v
+                n_a += 1
+            elif level[v] == cut:
+                above = False
+                for k in range(indptr[v], indptr[v + 1]):
+                    w = indices[k]
+                    if member[w] == tag and seen[w] == stamp and level[w] == cut + 1:
+                        above = True
+                        break
+                if above:
+                    n_s += 1
+                    scratch[e - n_s] = v
+                else:
+                    scratch[s + n_a] = v
+                    n_a += 1
+        for i in range(cnt):  # B: above the cut
+            v = queue[i]
+            if level[v] > cut:
+                scratch[s + n_a + n_b] = v
+                n_b += 1
+        for i in range(s, e):  # B: not reached (another component of this part)
+            v = verts[i]
+            if seen[v] != stamp:
+                scratch[s + n_a + n_b] = v
+                n_b += 1
+        for i in range(s, e):
+            verts[i] = scratch[i]
+        for i in range(n_s):  # the separator, last
+            perm[o + n_a + n_b + i] = verts[s + n_a + n_b + i]
+        start[top], end[top], out[top] = s, s + n_a, o
+        start[top + 1], end[top + 1], out[top + 1] = s + n_a, s + n_a + n_b, o + n_a
+        top += 2
+    return perm
+
+
+#: parts of at most this many unknowns are not dissected further (measured on icosphere
+#: Laplacians: 64 gives ~15 % less fill than 200 and costs a few ms more at 10k unknowns)
+ND_LEAF = 64
+
+
+def nested_dissection(a: sp.csr_matrix) -> np.ndarray:
+    """A fill-reducing nested-dissection order of a symmetric matrix, from its pattern alone.
+
+    The order SciPy's SuperLU factors with (:class:`SPDSolver`, ``"scipy"`` backend): on
+    mesh Laplacians it gives a quarter less fill than COLAMD, and the factorization runs
+    about twice as fast.
+
+    Parameters
+    ----------
+    a : scipy.sparse.csr_matrix
+        (n, n) with a symmetric pattern (both triangles stored).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) int64 permutation: eliminate row ``perm[0]`` first.
+
+    Examples
+    --------
+    A path of 200 vertices is cut in its middle: the middle vertex goes last.
+
+    >>> import scipy.sparse as sp
+    >>> path = sp.diags([np.ones(199), np.ones(199)], [-1, 1], format="csr")
+    >>> perm = nested_dissection(path)
+    >>> sorted(perm.tolist()) == list(range(200)), int(perm[-1]) in (99, 100)
+    (True, True)
+    """
+    a = sp.csr_matrix(a)
+    return _nested_dissection(a.indptr.astype(np.int64), a.indices.astype(np.int64), ND_LEAF)
+
+
 class SPDSolver:
     """Factorization of a sparse symmetric positive-definite matrix ``A`` (n, n).
 
@@ -108,6 +271,10 @@ class SPDSolver:
     lower : bool, optional
         ``A`` holds only its lower triangle (diagonal included; anything above it is
         ignored): half the entries to build and hand over, which is all CHOLMOD reads anyway.
+    solves : {"many", "one"}, optional
+        What ``"auto"`` optimizes for: ``"many"`` (default) takes cholespy, whose solves
+        are 2.5–5× faster; ``"one"`` (a single :meth:`solve`, e.g. weights computed once)
+        takes SciPy, whose factorization is faster (module docstring).
 
     Examples
     --------
@@ -117,11 +284,15 @@ class SPDSolver:
     [0.090909090909, 0.636363636364]
     """
 
-    def __init__(self, A: Any, *, backend: Backend | None = None, lower: bool = False) -> None:
+    def __init__(self, A: Any, *, backend: Backend | None = None, lower: bool = False, solves: Solves = "many") -> None:
         if backend is None:
             backend = os.environ.get("RIGKIT_SPD_BACKEND", "auto")  # type: ignore[assignment]
         if backend not in ("auto", "cholespy", "scipy"):
             raise InputError(f"backend must be 'auto', 'cholespy' or 'scipy', got {backend!r}")
+        if solves not in ("many", "one"):
+            raise InputError(f"solves must be 'many' or 'one', got {solves!r}")
+        if backend == "auto" and solves == "one":
+            backend = "scipy"
         a = sp.csr_matrix(A, dtype=np.float64)
         if a.ndim != 2 or a.shape[0] != a.shape[1]:
             raise InputError(f"SPDSolver needs a square matrix, got shape {a.shape}")
@@ -129,7 +300,7 @@ class SPDSolver:
             raise InputError("SPDSolver matrix has non-finite entries")
         self.n = a.shape[0]
         self._factor: Any = None
-        self._perm: np.ndarray | None = None  # the factor's numbering (cholespy), None: A's own
+        self._perm: np.ndarray | None = None  # the factor's numbering (None only for n = 0)
         chol: Any = _cholespy() if backend in ("auto", "cholespy") else None
         if backend == "cholespy" and chol is None:
             raise InputError("backend 'cholespy' requested but cholespy is not installed (pip install cholespy)")
@@ -148,11 +319,16 @@ class SPDSolver:
             if lower:
                 tri = sp.tril(a, format="csr")
                 a = tri + sp.tril(tri, -1, format="csr").T
+            self._perm = nested_dissection(a)
+            self._rank = np.empty(self.n, dtype=np.int64)
+            self._rank[self._perm] = np.arange(self.n)
+            coo = a.tocoo()
+            permuted = sp.csc_matrix((coo.data, (self._rank[coo.row], self._rank[coo.col])), shape=a.shape)
             try:
-                # COLAMD measured faster than MMD_AT_PLUS_A here (MMD's ordering time
-                # dominates on large meshes); diagonal pivots are stable for SPD matrices
+                # the matrix comes in the dissection's order, kept (NATURAL); diagonal
+                # pivots are stable for SPD matrices
                 self._factor = splu(
-                    a.tocsc(), permc_spec="COLAMD", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+                    permuted, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
                 )
             except RuntimeError as exc:  # "Factor is exactly singular"
                 raise SolverError(f"sparse LU factorization failed: {exc}") from exc
