@@ -339,6 +339,58 @@ def project(kind: int, p0: float, p1: float, u: _Vec, u0: _Vec, ref: _Vec) -> _V
     return (u[0], u[1], u[2])
 
 
+#: a cone joint's inner cone: half-angle the smaller of its two, less this fraction. Inside
+#: it a direction is within the ellipse with room to spare for any rounding of the swing
+#: coordinates, so :func:`project` would return it unchanged.
+INNER_MARGIN = 1e-6
+
+
+@kernel
+def cone_inner_bounds(kind: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """``(cos a, sin a)`` of each cone joint's inner half-angle ``a`` (:data:`INNER_MARGIN`).
+
+    Parameters
+    ----------
+    kind, params : ndarray
+        The encoded limits (:func:`ik.constraints.encode`).
+
+    Returns
+    -------
+    (n, 2) ndarray
+        NaN for joints that are not cones (the inner test never passes for them).
+
+    Examples
+    --------
+    >>> b = cone_inner_bounds(np.array([CONE, FREE]), np.array([[0.9, 0.5], [0.0, 0.0]]))
+    >>> bool(np.isclose(math.atan2(b[0, 1], b[0, 0]), 0.5)), bool(np.isnan(b[1]).all())
+    (True, True)
+    """
+    n = kind.shape[0]
+    out = np.full((n, 2), np.nan)
+    for i in range(n):
+        if kind[i] == CONE:
+            a = min(params[i, 0], params[i, 1]) * (1.0 - INNER_MARGIN)
+            out[i, 0], out[i, 1] = math.cos(a), math.sin(a)
+    return out
+
+
+@kernel
+def _project_bounded(kind: int, p0: float, p1: float, inner: np.ndarray, i: int, u: _Vec, u0: _Vec, ref: _Vec) -> _Vec:
+    """:func:`project`, returning a direction inside the inner cone as it is, without its swing.
+
+    The swing angle θ = atan2(s, c) of ``u`` (``c = u·u0``, ``s = |u − c u0|``) is at most the
+    inner half-angle a exactly when ``c sin a − s cos a ≥ 0``; then θ ≤ a < min(α, β), the
+    swing lies inside the ellipse and :func:`project` returns ``u`` itself, so the result is
+    the same to the bit. The test costs a square root where the swing costs an atan2.
+    """
+    if kind == CONE:
+        c = _dot(u, u0)
+        wx, wy, wz = u[0] - c * u0[0], u[1] - c * u0[1], u[2] - c * u0[2]
+        if c * inner[i, 1] - math.sqrt(wx * wx + wy * wy + wz * wz) * inner[i, 0] >= 0.0:
+            return (u[0], u[1], u[2])
+    return project(kind, p0, p1, u, u0, ref)
+
+
 # ---------------------------------------------------------------- unconstrained passes
 @kernel
 def _follow(
@@ -674,6 +726,31 @@ def forward_limited(
     >>> round(math.degrees(math.acos((p[2] - p[1])[1])), 6)  # the cone's 0.3 rad
     17.188734
     """
+    _forward_limited(
+        p, root, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align,
+        cone_inner_bounds(kind, params),
+    )  # fmt: skip
+
+
+@kernel
+def _forward_limited(
+    p: np.ndarray,
+    root: np.ndarray,
+    twist: np.ndarray,
+    base: np.ndarray,
+    rots: np.ndarray,
+    frames: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    dirs: np.ndarray,
+    lengths: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+    twist_lim: np.ndarray,
+    align: np.ndarray,
+    inner: np.ndarray,
+) -> None:
+    """:func:`forward_limited` with the chain's :func:`cone_inner_bounds` given."""
     n = lengths.shape[0]
     prev = _mat2(base)
     _put(p, 0, (root[0], root[1], root[2]))
@@ -692,7 +769,7 @@ def forward_limited(
             _put_mat(rots, i - 1, prev)
         frame = _matmul(prev, _mat(frames, i))
         ri = _row(refs, i)
-        local = project(kind[i], params[i, 0], params[i, 1], _tmatvec(frame, v), _row(axes, i), ri)
+        local = _project_bounded(kind[i], params[i, 0], params[i, 1], inner, i, _tmatvec(frame, v), _row(axes, i), ri)
         d, _ = _unit(_matvec(frame, local))
         _put(p, i + 1, _axpy(lengths[i], d, _row(p, i)))
         untwisted = _matmul(_minimal_rotation(_matvec(prev, di), d, _matvec(frame, ri)), prev)
@@ -744,7 +821,10 @@ def backward_limited(
     >>> np.linalg.norm(np.diff(q, axis=0), axis=1).round(12).tolist()
     [1.0, 1.0]
     """
-    _backward_limited(p, target, rots, frames, frame_references(frames, refs), axes, refs, lengths, kind, params)
+    _backward_limited(
+        p, target, rots, frames, frame_references(frames, refs), axes, refs, lengths, kind, params,
+        cone_inner_bounds(kind, params),
+    )  # fmt: skip
 
 
 @kernel
@@ -790,8 +870,9 @@ def _backward_limited(
     lengths: np.ndarray,
     kind: np.ndarray,
     params: np.ndarray,
+    inner: np.ndarray,
 ) -> None:
-    """:func:`backward_limited` with the chain's :func:`frame_references` given.
+    """:func:`backward_limited` with the chain's :func:`frame_references` and :func:`cone_inner_bounds` given.
 
     The old position of joint i+1 is carried from the step before (joint i is still
     unmoved when step i reads it), so the pass needs no copy of the pose.
@@ -811,7 +892,8 @@ def _backward_limited(
             frame = _matmul(_matmul(turn, ri), _mat(frames, i + 1))
             w, _ = _unit(_sub(_row(p, i + 2), _row(p, i + 1)))
             r1 = _row(refs, i + 1)
-            local = project(kind[i + 1], params[i + 1, 0], params[i + 1, 1], _tmatvec(frame, w), _row(axes, i + 1), r1)
+            u, u0 = _tmatvec(frame, w), _row(axes, i + 1)
+            local = _project_bounded(kind[i + 1], params[i + 1, 0], params[i + 1, 1], inner, i + 1, u, u0, r1)
             allowed, _ = _unit(_matvec(frame, local))
             if _dot(allowed, w) < 1.0 - 1e-15:
                 b = _matvec(_minimal_rotation(allowed, w, _matvec(frame, r1)), b)
@@ -923,7 +1005,8 @@ def solve_limited(
     (True, True)
     """
     n = lengths.shape[0]
-    frame_refs = frame_references(frames, refs)  # once per solve, not once per pass
+    # once per solve, not once per pass
+    frame_refs, inner = frame_references(frames, refs), cone_inner_bounds(kind, params)
     reverse = False
     for i in range(1, n):
         reverse = reverse or kind[i] != FREE
@@ -939,11 +1022,13 @@ def solve_limited(
             start[:] = root if fixed_root else p[0]
             turn_to_pole(p, start, pole, length)
         if reverse:
-            _backward_limited(p, target, rots, frames, frame_refs, axes, refs, lengths, kind, params)
+            _backward_limited(p, target, rots, frames, frame_refs, axes, refs, lengths, kind, params, inner)
         else:
             backward(p, target, lengths, dirs)
         start[:] = root if fixed_root else p[0]
-        forward_limited(p, start, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align)
+        _forward_limited(
+            p, start, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align, inner
+        )
         it += 1
         err = _distance(p, n, target)
         if n >= 2 and tolerance < err <= gate:
@@ -951,22 +1036,10 @@ def solve_limited(
             tw_trial[:] = twist
             if close_last_two(trial, target, lengths):
                 start[:] = root if fixed_root else trial[0]
-                forward_limited(
-                    trial,
-                    start,
-                    tw_trial,
-                    base,
-                    rots_trial,
-                    frames,
-                    axes,
-                    refs,
-                    dirs,
-                    lengths,
-                    kind,
-                    params,
-                    twist_lim,
-                    align,
-                )
+                _forward_limited(
+                    trial, start, tw_trial, base, rots_trial, frames, axes, refs, dirs, lengths, kind, params,
+                    twist_lim, align, inner,
+                )  # fmt: skip
                 err_trial = _distance(trial, n, target)
                 if err_trial < err:
                     p[:] = trial

@@ -101,3 +101,26 @@ def test_rest_rotations_are_exactly_identity() -> None:
     rng = np.random.default_rng(5)
     chain = random_chain(rng, 6, "fchtw")
     assert np.array_equal(chain.rotations(chain.positions), np.broadcast_to(np.eye(3), (7, 3, 3)))
+
+
+def test_inner_cone_shortcut_returns_what_the_projection_returns():
+    """Directions inside a cone's inner cone skip the swing; the result is project's, bit for bit."""
+    from ik import fabrik
+
+    rng = np.random.default_rng(7)
+    u0 = (0.0, 1.0, 0.0)
+    ref = (1.0, 0.0, 0.0)
+    for half in [(0.9, 0.5), (0.3, 0.3), (2.5, 1.7), (1e-3, 0.4)]:
+        kind, params = np.array([fabrik.CONE]), np.array([half])
+        inner = fabrik.cone_inner_bounds(kind, params)
+        a = min(half)
+        # swing angles around the inner half-angle, in every direction, including right on it
+        theta = np.concatenate([a * (1.0 + rng.uniform(-1e-5, 1e-5, 300)), rng.uniform(0.0, np.pi, 300), [a, 0.0]])
+        phi = rng.uniform(0.0, 2.0 * np.pi, len(theta))
+        dirs = np.stack([np.sin(theta) * np.cos(phi), np.cos(theta), np.sin(theta) * np.sin(phi)], axis=1)
+        shortcut = 0
+        for u in map(tuple, dirs):
+            got = fabrik._project_bounded(fabrik.CONE, half[0], half[1], inner, 0, u, u0, ref)
+            assert got == fabrik.project(fabrik.CONE, half[0], half[1], u, u0, ref)
+            shortcut += got == u
+        assert shortcut > 0
