@@ -33,17 +33,22 @@ def as_points(x: ArrayLike, name: str, shape: tuple[int, ...]) -> np.ndarray:
     >>> as_points([[0, 0, 0], [1, 0, 0]], "positions", (-1, 3)).dtype
     dtype('float64')
     """
-    try:
-        a = np.array(x, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise IKError(f"{name}: not a numeric array ({exc})") from None
+    if type(x) is np.ndarray and x.dtype == np.float64:
+        a = x.copy()  # the per-solve case (a target, a root): a fifth of np.array's cost
+    else:
+        try:
+            a = np.array(x, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise IKError(f"{name}: not a numeric array ({exc})") from None
     # the exact-shape comparison first: most arguments (a target, a root) have no free axis
     if a.shape != shape and (
         a.ndim != len(shape) or any(s != -1 and s != t for s, t in zip(shape, a.shape, strict=True))
     ):
         want = "(" + ", ".join("N" if s == -1 else str(s) for s in shape) + ")"
         raise IKError(f"{name}: expected shape {want}, got {a.shape}")
-    if not np.isfinite(a).all():
+    # a point's few values are checked as Python floats: a tenth of np.isfinite's cost
+    finite = all(map(math.isfinite, a.ravel().tolist())) if a.size <= 16 else np.isfinite(a).all()
+    if not finite:
         bad = np.argwhere(~np.isfinite(a))[0]
         raise IKError(f"{name}: non-finite value {a[tuple(bad)]} at index {tuple(int(i) for i in bad)}")
     return a
