@@ -127,7 +127,7 @@ def _sweep(
 
 
 @kernel
-def _nested_dissection(indptr: np.ndarray, indices: np.ndarray, leaf: int) -> np.ndarray:
+def _nested_dissection(indptr: np.ndarray, indices: np.ndarray, leaf: int, restarts: int) -> np.ndarray:
     """A nested-dissection order of a symmetric sparsity pattern (CSR, both triangles).
 
     Each part larger than ``leaf`` is split by a level set of a breadth-first search from a
@@ -162,7 +162,7 @@ def _nested_dissection(indptr: np.ndarray, indices: np.ndarray, leaf: int) -> np
             depth = level[queue[cnt - 1]]
             # a pseudo-peripheral root: restart from the farthest vertex while that deepens
             # the search (deeper level structures have narrower levels: smaller separators)
-            for _ in range(2):
+            for _ in range(restarts):
                 root = queue[cnt - 1]
                 stamp += 1
                 cnt = _sweep(indptr, indices, member, tag, seen, stamp, root, level, queue)
@@ -280,6 +280,9 @@ def _permuted_rows(
 #: Laplacians at 10k unknowns: 48 leaves 9 % less fill than 64 and 20 % less than 200, and
 #: SuperLU factors ~10 % faster; smaller leaves gain little more)
 ND_LEAF = 48
+#: searches from the farthest vertex found, at most, when looking for a part's
+#: pseudo-peripheral root (each only while the search deepens)
+ND_RESTARTS = 2
 
 
 def nested_dissection(a: sp.csr_matrix) -> np.ndarray:
@@ -310,7 +313,7 @@ def nested_dissection(a: sp.csr_matrix) -> np.ndarray:
     (True, True)
     """
     a = sp.csr_matrix(a)
-    return _nested_dissection(a.indptr.astype(np.int64), a.indices.astype(np.int64), ND_LEAF)
+    return _nested_dissection(a.indptr.astype(np.int64), a.indices.astype(np.int64), ND_LEAF, ND_RESTARTS)
 
 
 class SPDSolver:
@@ -382,7 +385,7 @@ class SPDSolver:
             # the full symmetric matrix, its dissection order, and the matrix in that order:
             # symmetric, so its CSR arrays are its CSC arrays too (what SuperLU takes)
             ptr, idx, val = _symmetric_rows(a.indptr.astype(np.int64), a.indices.astype(np.int64), a.data, lower)
-            self._perm = _nested_dissection(ptr, idx, ND_LEAF)
+            self._perm = _nested_dissection(ptr, idx, ND_LEAF, ND_RESTARTS)
             self._rank = np.empty(self.n, dtype=np.int64)
             self._rank[self._perm] = np.arange(self.n)
             p_ptr, p_idx, p_val = _permuted_rows(ptr, idx, val, self._rank)
