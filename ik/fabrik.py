@@ -236,6 +236,10 @@ def clamp_angle(angle: float, has_limits: bool, lo: float, hi: float) -> float:
     >>> clamp_angle(2.0, True, -1.0, 1.0), clamp_angle(0.5, False, 0.0, 0.0)
     (1.0, 0.5)
     """
+    if angle == 0.0 and (not has_limits or lo <= 0.0 <= hi):
+        # an untwisted joint (the common case): wrap(±0) is +0 exactly, so the float
+        # modulo (the costliest step of a forward pass's twist update) is skipped
+        return 0.0
     angle = wrap(angle)
     if not has_limits or lo <= angle <= hi:
         return angle
@@ -333,6 +337,58 @@ def project(kind: int, p0: float, p1: float, u: _Vec, u0: _Vec, ref: _Vec) -> _V
         theta = clamp_angle(hinge_angle(u, u0, ref), True, p0, p1)
         return _axpy(math.sin(theta), _cross(ref, u0), _scale(math.cos(theta), u0))
     return (u[0], u[1], u[2])
+
+
+#: a cone joint's inner cone: half-angle the smaller of its two, less this fraction. Inside
+#: it a direction is within the ellipse with room to spare for any rounding of the swing
+#: coordinates, so :func:`project` would return it unchanged.
+INNER_MARGIN = 1e-6
+
+
+@kernel
+def cone_inner_bounds(kind: np.ndarray, params: np.ndarray) -> np.ndarray:
+    """``(cos a, sin a)`` of each cone joint's inner half-angle ``a`` (:data:`INNER_MARGIN`).
+
+    Parameters
+    ----------
+    kind, params : ndarray
+        The encoded limits (:func:`ik.constraints.encode`).
+
+    Returns
+    -------
+    (n, 2) ndarray
+        NaN for joints that are not cones (the inner test never passes for them).
+
+    Examples
+    --------
+    >>> b = cone_inner_bounds(np.array([CONE, FREE]), np.array([[0.9, 0.5], [0.0, 0.0]]))
+    >>> bool(np.isclose(math.atan2(b[0, 1], b[0, 0]), 0.5)), bool(np.isnan(b[1]).all())
+    (True, True)
+    """
+    n = kind.shape[0]
+    out = np.full((n, 2), np.nan)
+    for i in range(n):
+        if kind[i] == CONE:
+            a = min(params[i, 0], params[i, 1]) * (1.0 - INNER_MARGIN)
+            out[i, 0], out[i, 1] = math.cos(a), math.sin(a)
+    return out
+
+
+@kernel
+def _project_bounded(kind: int, p0: float, p1: float, inner: np.ndarray, i: int, u: _Vec, u0: _Vec, ref: _Vec) -> _Vec:
+    """:func:`project`, returning a direction inside the inner cone as it is, without its swing.
+
+    The swing angle θ = atan2(s, c) of ``u`` (``c = u·u0``, ``s = |u − c u0|``) is at most the
+    inner half-angle a exactly when ``c sin a − s cos a ≥ 0``; then θ ≤ a < min(α, β), the
+    swing lies inside the ellipse and :func:`project` returns ``u`` itself, so the result is
+    the same to the bit. The test costs a square root where the swing costs an atan2.
+    """
+    if kind == CONE:
+        c = _dot(u, u0)
+        wx, wy, wz = u[0] - c * u0[0], u[1] - c * u0[1], u[2] - c * u0[2]
+        if c * inner[i, 1] - math.sqrt(wx * wx + wy * wy + wz * wz) * inner[i, 0] >= 0.0:
+            return (u[0], u[1], u[2])
+    return project(kind, p0, p1, u, u0, ref)
 
 
 # ---------------------------------------------------------------- unconstrained passes
@@ -670,6 +726,31 @@ def forward_limited(
     >>> round(math.degrees(math.acos((p[2] - p[1])[1])), 6)  # the cone's 0.3 rad
     17.188734
     """
+    _forward_limited(
+        p, root, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align,
+        cone_inner_bounds(kind, params),
+    )  # fmt: skip
+
+
+@kernel
+def _forward_limited(
+    p: np.ndarray,
+    root: np.ndarray,
+    twist: np.ndarray,
+    base: np.ndarray,
+    rots: np.ndarray,
+    frames: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    dirs: np.ndarray,
+    lengths: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+    twist_lim: np.ndarray,
+    align: np.ndarray,
+    inner: np.ndarray,
+) -> None:
+    """:func:`forward_limited` with the chain's :func:`cone_inner_bounds` given."""
     n = lengths.shape[0]
     prev = _mat2(base)
     _put(p, 0, (root[0], root[1], root[2]))
@@ -688,7 +769,7 @@ def forward_limited(
             _put_mat(rots, i - 1, prev)
         frame = _matmul(prev, _mat(frames, i))
         ri = _row(refs, i)
-        local = project(kind[i], params[i, 0], params[i, 1], _tmatvec(frame, v), _row(axes, i), ri)
+        local = _project_bounded(kind[i], params[i, 0], params[i, 1], inner, i, _tmatvec(frame, v), _row(axes, i), ri)
         d, _ = _unit(_matvec(frame, local))
         _put(p, i + 1, _axpy(lengths[i], d, _row(p, i)))
         untwisted = _matmul(_minimal_rotation(_matvec(prev, di), d, _matvec(frame, ri)), prev)
@@ -740,25 +821,84 @@ def backward_limited(
     >>> np.linalg.norm(np.diff(q, axis=0), axis=1).round(12).tolist()
     [1.0, 1.0]
     """
+    _backward_limited(
+        p, target, rots, frames, frame_references(frames, refs), axes, refs, lengths, kind, params,
+        cone_inner_bounds(kind, params),
+    )  # fmt: skip
+
+
+@kernel
+def frame_references(frames: np.ndarray, refs: np.ndarray) -> np.ndarray:
+    """Each joint's reference axis in its rest frame's parent coordinates: ``F⁰_i ref_i``.
+
+    Constant for a chain; the backward pass with limits turns it by the bone rotation at
+    every bone of every iteration, so the solvers compute it once.
+
+    Parameters
+    ----------
+    frames : (n+1, 3, 3) ndarray
+        Rest frames.
+    refs : (n, 3) ndarray
+        Reference axes, local.
+
+    Returns
+    -------
+    (n, 3) ndarray
+        ``frames[i] @ refs[i]``.
+
+    Examples
+    --------
+    >>> frame_references(np.eye(3)[None].repeat(2, axis=0), np.array([[1.0, 0.0, 0.0]])).tolist()
+    [[1.0, 0.0, 0.0]]
+    """
+    n = refs.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        _put(out, i, _matvec(_mat(frames, i), _row(refs, i)))
+    return out
+
+
+@kernel
+def _backward_limited(
+    p: np.ndarray,
+    target: np.ndarray,
+    rots: np.ndarray,
+    frames: np.ndarray,
+    frame_refs: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    lengths: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+    inner: np.ndarray,
+) -> None:
+    """:func:`backward_limited` with the chain's :func:`frame_references` and :func:`cone_inner_bounds` given.
+
+    The old position of joint i+1 is carried from the step before (joint i is still
+    unmoved when step i reads it), so the pass needs no copy of the pose.
+    """
     n = lengths.shape[0]
-    old = p.copy()
+    old_hi = _row(p, n)
     _put(p, n, (target[0], target[1], target[2]))
     for i in range(n - 1, -1, -1):
-        b_old, _ = _unit(_sub(_row(old, i + 1), _row(old, i)))
-        b, norm = _unit(_sub(_row(p, i + 1), _row(old, i)))
+        old_lo = _row(p, i)
+        b_old, _ = _unit(_sub(old_hi, old_lo))
+        b, norm = _unit(_sub(_row(p, i + 1), old_lo))
         if norm == 0.0:
             b = b_old
         if i + 1 < n and kind[i + 1] != FREE:
             ri = _mat(rots, i)
-            turn = _minimal_rotation(b_old, b, _matvec(ri, _matvec(_mat(frames, i), _row(refs, i))))
+            turn = _minimal_rotation(b_old, b, _matvec(ri, _row(frame_refs, i)))
             frame = _matmul(_matmul(turn, ri), _mat(frames, i + 1))
             w, _ = _unit(_sub(_row(p, i + 2), _row(p, i + 1)))
             r1 = _row(refs, i + 1)
-            local = project(kind[i + 1], params[i + 1, 0], params[i + 1, 1], _tmatvec(frame, w), _row(axes, i + 1), r1)
+            u, u0 = _tmatvec(frame, w), _row(axes, i + 1)
+            local = _project_bounded(kind[i + 1], params[i + 1, 0], params[i + 1, 1], inner, i + 1, u, u0, r1)
             allowed, _ = _unit(_matvec(frame, local))
             if _dot(allowed, w) < 1.0 - 1e-15:
                 b = _matvec(_minimal_rotation(allowed, w, _matvec(frame, r1)), b)
         _put(p, i, _axpy(-lengths[i], b, _row(p, i + 1)))
+        old_hi = old_lo
 
 
 @kernel
@@ -865,6 +1005,8 @@ def solve_limited(
     (True, True)
     """
     n = lengths.shape[0]
+    # once per solve, not once per pass
+    frame_refs, inner = frame_references(frames, refs), cone_inner_bounds(kind, params)
     reverse = False
     for i in range(1, n):
         reverse = reverse or kind[i] != FREE
@@ -880,11 +1022,13 @@ def solve_limited(
             start[:] = root if fixed_root else p[0]
             turn_to_pole(p, start, pole, length)
         if reverse:
-            backward_limited(p, target, rots, frames, axes, refs, lengths, kind, params)
+            _backward_limited(p, target, rots, frames, frame_refs, axes, refs, lengths, kind, params, inner)
         else:
             backward(p, target, lengths, dirs)
         start[:] = root if fixed_root else p[0]
-        forward_limited(p, start, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align)
+        _forward_limited(
+            p, start, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align, inner
+        )
         it += 1
         err = _distance(p, n, target)
         if n >= 2 and tolerance < err <= gate:
@@ -892,22 +1036,10 @@ def solve_limited(
             tw_trial[:] = twist
             if close_last_two(trial, target, lengths):
                 start[:] = root if fixed_root else trial[0]
-                forward_limited(
-                    trial,
-                    start,
-                    tw_trial,
-                    base,
-                    rots_trial,
-                    frames,
-                    axes,
-                    refs,
-                    dirs,
-                    lengths,
-                    kind,
-                    params,
-                    twist_lim,
-                    align,
-                )
+                _forward_limited(
+                    trial, start, tw_trial, base, rots_trial, frames, axes, refs, dirs, lengths, kind, params,
+                    twist_lim, align, inner,
+                )  # fmt: skip
                 err_trial = _distance(trial, n, target)
                 if err_trial < err:
                     p[:] = trial
@@ -926,6 +1058,83 @@ def solve_limited(
         p[:] = best_p
         twist[:] = best_tw
     return it
+
+
+@kernel
+def solve_chain_limited(
+    p: np.ndarray,
+    twist: np.ndarray,
+    root: np.ndarray,
+    target: np.ndarray,
+    fixed_root: bool,
+    pole: np.ndarray,
+    base: np.ndarray,
+    rots: np.ndarray,
+    frames: np.ndarray,
+    axes: np.ndarray,
+    refs: np.ndarray,
+    dirs: np.ndarray,
+    lengths: np.ndarray,
+    kind: np.ndarray,
+    params: np.ndarray,
+    twist_lim: np.ndarray,
+    align: np.ndarray,
+    tolerance: float,
+    max_iterations: int,
+    length: float,
+    line: np.ndarray,
+) -> int:
+    """A whole limited solve of :class:`ik.Chain` from its starting pose, in one call.
+
+    The forward pass that puts the start within the limits; with a pinned root, the check
+    for a straight chain on its target's line (:func:`on_target_line`) and a second forward
+    pass; then :func:`solve_limited`'s iterations. One call instead of four keeps the
+    per-solve cost of a short chain in the passes rather than in the calls.
+
+    Parameters
+    ----------
+    p, twist, root, target, fixed_root, pole, base, rots : ndarray or scalar
+        As for :func:`solve_limited`; ``p`` is the starting pose (need not satisfy the limits).
+    frames, axes, refs, dirs, lengths, kind, params, twist_lim, align : ndarray
+        As for :func:`forward_limited`.
+    tolerance : float
+        End-effector distance counted as reached.
+    max_iterations : int
+        Iterations at most.
+    length : float
+        The chain's length (:attr:`ik.Chain.length`), the scale of the on-the-line test.
+    line : (3,) ndarray
+        Receives the target line's direction when the chain is stuck on it.
+
+    Returns
+    -------
+    int
+        Iterations run, or −1 when the chain is straight on its target's line: ``p`` then
+        holds the first forward pass, to be tilted (:class:`ik.Chain`) before solving.
+
+    Examples
+    --------
+    A straight 3-bone chain along +y with free joints (identity frames, x reference axes),
+    its target on its own line:
+
+    >>> p = np.arange(4.0)[:, None] * [0.0, 1.0, 0.0]
+    >>> frames, refs, dirs = np.tile(np.eye(3), (4, 1, 1)), np.tile([1.0, 0.0, 0.0], (3, 1)), directions(p)
+    >>> kind, params, twist_lim, align = np.zeros(3, np.int64), np.zeros((3, 2)), np.zeros((3, 3)), np.zeros(3, bool)
+    >>> line = np.empty(3)
+    >>> solve_chain_limited(p, np.zeros(3), np.zeros(3), np.array([0.0, 2.0, 0.0]), True, np.zeros(0), np.eye(3),
+    ...                     np.empty((3, 3, 3)), frames, dirs, refs, dirs, np.ones(3),
+    ...                     kind, params, twist_lim, align, 1e-6, 100, 3.0, line), line.tolist()
+    (-1, [0.0, 1.0, 0.0])
+    """
+    forward_limited(p, root, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align)
+    if fixed_root:
+        if lengths.shape[0] >= 2 and on_target_line(p, root, target, length, tolerance, line):
+            return -1
+        forward_limited(p, root, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align)
+    return solve_limited(
+        p, twist, root, target, fixed_root, pole, base, rots, frames, axes, refs, dirs, lengths, kind, params,
+        twist_lim, align, tolerance, max_iterations,
+    )  # fmt: skip
 
 
 @kernel

@@ -1,18 +1,23 @@
 """Sparse symmetric positive-definite solves: factorize once, solve many times.
 
-:class:`SPDSolver` wraps the fastest sparse direct method available:
+:class:`SPDSolver` wraps two sparse direct methods:
 
 - ``"cholespy"`` — a supernodal sparse Cholesky (CHOLMOD inside ``cholespy``, a dependency
   of rigkit), used when importable; it is handed the lower triangle in a
   reverse Cuthill–McKee numbering, which CHOLMOD orders and factors measurably faster;
-- ``"scipy"`` — SciPy's SuperLU with COLAMD ordering and diagonal pivots (an SPD matrix
-  needs no pivoting). On icosphere Laplacians (benchmarks/bench_harmonic.py) a first
-  harmonic solve with it takes 1.4× (40,962 vertices) to 2.0× (163,842) the cholespy
-  time; ``MMD_AT_PLUS_A`` ordering gives less fill but its ordering step is far slower.
+- ``"scipy"`` — SciPy's SuperLU with diagonal pivots (an SPD matrix needs no pivoting) on
+  the matrix in a nested-dissection order of its own (:func:`nested_dissection`, kept by
+  SuperLU as given). On icosphere Laplacians (benchmarks/bench_harmonic.py, 10,242 and
+  40,962 vertices, one thread) it factors in 0.5–0.7× the cholespy time — the
+  dissection leaves a quarter less fill than SuperLU's COLAMD, and cholespy's wheel
+  runs CHOLMOD on reference BLAS — but each solve takes 2.5–5× as long.
 
-The backend is chosen with ``backend="auto" | "cholespy" | "scipy"`` (``"auto"`` prefers
-cholespy); the environment variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets
-tests and users force the fallback.
+So which one is fastest depends on how many solves a factorization serves: with
+``backend="auto"`` (the default) the ``solves`` hint picks cholespy for ``"many"`` (a
+re-used solver; the default) and SciPy for ``"one"`` (weights computed once, e.g.
+:func:`rigkit.geometry.harmonic.harmonic_weights`). ``backend="cholespy" | "scipy"`` forces
+one; the environment variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets tests
+and users force the fallback.
 """
 
 from __future__ import annotations
@@ -26,10 +31,13 @@ from scipy.sparse.csgraph import reverse_cuthill_mckee
 from scipy.sparse.linalg import splu
 
 from rigkit.errors import InputError, SolverError
+from rigkit.jit import kernel
 
-__all__ = ["Backend", "SPDSolver", "available_backends"]
+__all__ = ["Backend", "SPDSolver", "Solves", "available_backends", "nested_dissection"]
 
 Backend = Literal["auto", "cholespy", "scipy"]
+#: how many solves a factorization will serve: what ``backend="auto"`` optimizes for
+Solves = Literal["many", "one"]
 
 
 def _cholespy() -> Any:
@@ -87,6 +95,227 @@ def _banded_lower(
     return perm, rank, (rows, cols, np.ascontiguousarray(a.data[keep]))
 
 
+@kernel
+def _sweep(
+    indptr: np.ndarray,
+    indices: np.ndarray,
+    member: np.ndarray,
+    tag: int,
+    seen: np.ndarray,
+    stamp: int,
+    root: int,
+    level: np.ndarray,
+    queue: np.ndarray,
+) -> int:
+    """Breadth-first search from ``root`` inside ``{v: member[v] == tag}``.
+
+    Fills ``queue`` with the vertices reached (in order) and ``level`` with their distance
+    from ``root``; marks them ``seen[v] = stamp``. Returns how many were reached.
+    """
+    head, tail = 0, 1
+    queue[0], level[root], seen[root] = root, 0, stamp
+    while head < tail:
+        v = queue[head]
+        head += 1
+        for k in range(indptr[v], indptr[v + 1]):
+            w = indices[k]
+            if member[w] == tag and seen[w] != stamp:
+                seen[w], level[w] = stamp, level[v] + 1
+                queue[tail] = w
+                tail += 1
+    return tail
+
+
+@kernel
+def _nested_dissection(indptr: np.ndarray, indices: np.ndarray, leaf: int, restarts: int) -> np.ndarray:
+    """A nested-dissection order of a symmetric sparsity pattern (CSR, both triangles).
+
+    Each part larger than ``leaf`` is split by a level set of a breadth-first search from a
+    pseudo-peripheral vertex (George's level-structure dissection): the level holding the
+    median vertex, less its vertices with no neighbour on the next level, is the
+    separator; the levels below and above (and whatever the search did not reach, another
+    component) are the two parts. Parts come first, each separator after them, so the
+    elimination of one part never fills the other.
+    """
+    n = indptr.shape[0] - 1
+    perm = np.empty(n, dtype=np.int64)
+    verts = np.arange(n)
+    scratch = np.empty(n, dtype=np.int64)
+    member = np.zeros(n, dtype=np.int64)
+    seen = np.zeros(n, dtype=np.int64)
+    level = np.zeros(n, dtype=np.int64)
+    queue = np.empty(n, dtype=np.int64)
+    # pending parts: verts[start:end] is ordered into perm[out:out + end - start]
+    start, end, out = np.empty(n + 1, np.int64), np.empty(n + 1, np.int64), np.empty(n + 1, np.int64)
+    start[0], end[0], out[0] = 0, n, 0
+    top, tag, stamp = 1 if n else 0, 0, 0
+    while top > 0:
+        top -= 1
+        s, e, o = start[top], end[top], out[top]
+        tag += 1
+        for i in range(s, e):
+            member[verts[i]] = tag
+        depth = 0
+        if e - s > leaf:
+            stamp += 1
+            cnt = _sweep(indptr, indices, member, tag, seen, stamp, verts[s], level, queue)
+            depth = level[queue[cnt - 1]]
+            # a pseudo-peripheral root: restart from the farthest vertex while that deepens
+            # the search (deeper level structures have narrower levels: smaller separators)
+            for _ in range(restarts):
+                root = queue[cnt - 1]
+                stamp += 1
+                cnt = _sweep(indptr, indices, member, tag, seen, stamp, root, level, queue)
+                if level[queue[cnt - 1]] <= depth:
+                    break
+                depth = level[queue[cnt - 1]]
+            depth = level[queue[cnt - 1]]
+        if depth < 2:  # small, or no level to cut: keep the order
+            for i in range(s, e):
+                perm[o + i - s] = verts[i]
+            continue
+        cut = min(max(level[queue[cnt // 2]], 1), depth - 1)
+        n_a = n_b = n_s = 0
+        for i in range(cnt):  # A: below the cut, and cut vertices that touch nothing above
+            v = queue[i]
+            if level[v] < cut:
+                scratch[s + n_a] = v
+                n_a += 1
+            elif level[v] == cut:
+                above = False
+                for k in range(indptr[v], indptr[v + 1]):
+                    w = indices[k]
+                    if member[w] == tag and seen[w] == stamp and level[w] == cut + 1:
+                        above = True
+                        break
+                if above:
+                    n_s += 1
+                    scratch[e - n_s] = v
+                else:
+                    scratch[s + n_a] = v
+                    n_a += 1
+        for i in range(cnt):  # B: above the cut
+            v = queue[i]
+            if level[v] > cut:
+                scratch[s + n_a + n_b] = v
+                n_b += 1
+        for i in range(s, e):  # B: not reached (another component of this part)
+            v = verts[i]
+            if seen[v] != stamp:
+                scratch[s + n_a + n_b] = v
+                n_b += 1
+        for i in range(s, e):
+            verts[i] = scratch[i]
+        for i in range(n_s):  # the separator, last
+            perm[o + n_a + n_b + i] = verts[s + n_a + n_b + i]
+        start[top], end[top], out[top] = s, s + n_a, o
+        start[top + 1], end[top + 1], out[top + 1] = s + n_a, s + n_a + n_b, o + n_a
+        top += 2
+    return perm
+
+
+@kernel
+def _symmetric_rows(
+    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, lower: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR of the full symmetric matrix from its lower triangle (``lower``) or from itself.
+
+    With ``lower`` only the entries on or below the diagonal are read and each one below
+    it is placed twice (i, j) and (j, i); otherwise the rows are copied. Two counting
+    passes, no sort (rows come out with unsorted columns, which the solvers accept).
+    """
+    n = indptr.shape[0] - 1
+    count = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if not lower:
+                count[i + 1] += 1
+            elif j < i:
+                count[i + 1] += 1
+                count[j + 1] += 1
+            elif j == i:
+                count[i + 1] += 1
+    for i in range(n):
+        count[i + 1] += count[i]
+    out_ptr = count.copy()
+    out_idx = np.empty(count[n], dtype=np.int64)
+    out_val = np.empty(count[n])
+    for i in range(n):
+        for k in range(indptr[i], indptr[i + 1]):
+            j = indices[k]
+            if not lower or j == i:
+                out_idx[count[i]], out_val[count[i]] = j, data[k]
+                count[i] += 1
+            elif j < i:
+                out_idx[count[i]], out_val[count[i]] = j, data[k]
+                count[i] += 1
+                out_idx[count[j]], out_val[count[j]] = i, data[k]
+                count[j] += 1
+    return out_ptr, out_idx, out_val
+
+
+@kernel
+def _permuted_rows(
+    indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, rank: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR of ``P A Pᵀ`` (row and column i of ``A`` become ``rank[i]``), by counting."""
+    n = indptr.shape[0] - 1
+    out_ptr = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        out_ptr[rank[i] + 1] = indptr[i + 1] - indptr[i]
+    for i in range(n):
+        out_ptr[i + 1] += out_ptr[i]
+    out_idx = np.empty(indptr[n], dtype=np.int64)
+    out_val = np.empty(indptr[n])
+    for i in range(n):
+        at = out_ptr[rank[i]]
+        for k in range(indptr[i], indptr[i + 1]):
+            out_idx[at], out_val[at] = rank[indices[k]], data[k]
+            at += 1
+    return out_ptr, out_idx, out_val
+
+
+#: parts of at most this many unknowns are not dissected further (measured on icosphere
+#: Laplacians at 10k unknowns: 48 leaves 9 % less fill than 64 and 20 % less than 200, and
+#: SuperLU factors ~10 % faster; smaller leaves gain little more)
+ND_LEAF = 48
+#: searches from the farthest vertex found, at most, when looking for a part's
+#: pseudo-peripheral root (each only while the search deepens)
+ND_RESTARTS = 2
+
+
+def nested_dissection(a: sp.csr_matrix) -> np.ndarray:
+    """A fill-reducing nested-dissection order of a symmetric matrix, from its pattern alone.
+
+    The order SciPy's SuperLU factors with (:class:`SPDSolver`, ``"scipy"`` backend): on
+    mesh Laplacians it gives a quarter less fill than COLAMD, and the factorization runs
+    about twice as fast.
+
+    Parameters
+    ----------
+    a : scipy.sparse.csr_matrix
+        (n, n) with a symmetric pattern (both triangles stored).
+
+    Returns
+    -------
+    numpy.ndarray
+        (n,) int64 permutation: eliminate row ``perm[0]`` first.
+
+    Examples
+    --------
+    A path of 200 vertices is cut in its middle: the middle vertex goes last.
+
+    >>> import scipy.sparse as sp
+    >>> path = sp.diags([np.ones(199), np.ones(199)], [-1, 1], format="csr")
+    >>> perm = nested_dissection(path)
+    >>> sorted(perm.tolist()) == list(range(200)), int(perm[-1]) in (99, 100)
+    (True, True)
+    """
+    a = sp.csr_matrix(a)
+    return _nested_dissection(a.indptr.astype(np.int64), a.indices.astype(np.int64), ND_LEAF, ND_RESTARTS)
+
+
 class SPDSolver:
     """Factorization of a sparse symmetric positive-definite matrix ``A`` (n, n).
 
@@ -108,6 +337,10 @@ class SPDSolver:
     lower : bool, optional
         ``A`` holds only its lower triangle (diagonal included; anything above it is
         ignored): half the entries to build and hand over, which is all CHOLMOD reads anyway.
+    solves : {"many", "one"}, optional
+        What ``"auto"`` optimizes for: ``"many"`` (default) takes cholespy, whose solves
+        are 2.5–5× faster; ``"one"`` (a single :meth:`solve`, e.g. weights computed once)
+        takes SciPy, whose factorization is faster (module docstring).
 
     Examples
     --------
@@ -117,11 +350,15 @@ class SPDSolver:
     [0.090909090909, 0.636363636364]
     """
 
-    def __init__(self, A: Any, *, backend: Backend | None = None, lower: bool = False) -> None:
+    def __init__(self, A: Any, *, backend: Backend | None = None, lower: bool = False, solves: Solves = "many") -> None:
         if backend is None:
             backend = os.environ.get("RIGKIT_SPD_BACKEND", "auto")  # type: ignore[assignment]
         if backend not in ("auto", "cholespy", "scipy"):
             raise InputError(f"backend must be 'auto', 'cholespy' or 'scipy', got {backend!r}")
+        if solves not in ("many", "one"):
+            raise InputError(f"solves must be 'many' or 'one', got {solves!r}")
+        if backend == "auto" and solves == "one":
+            backend = "scipy"
         a = sp.csr_matrix(A, dtype=np.float64)
         if a.ndim != 2 or a.shape[0] != a.shape[1]:
             raise InputError(f"SPDSolver needs a square matrix, got shape {a.shape}")
@@ -129,6 +366,7 @@ class SPDSolver:
             raise InputError("SPDSolver matrix has non-finite entries")
         self.n = a.shape[0]
         self._factor: Any = None
+        self._perm: np.ndarray | None = None  # the factor's numbering (None only for n = 0)
         chol: Any = _cholespy() if backend in ("auto", "cholespy") else None
         if backend == "cholespy" and chol is None:
             raise InputError("backend 'cholespy' requested but cholespy is not installed (pip install cholespy)")
@@ -144,17 +382,87 @@ class SPDSolver:
             except Exception as exc:  # CHOLMOD reports a non-SPD matrix as a runtime error
                 raise SolverError(f"sparse Cholesky factorization failed: {exc}") from exc
         else:
-            if lower:
-                tri = sp.tril(a, format="csr")
-                a = tri + sp.tril(tri, -1, format="csr").T
+            # the full symmetric matrix, its dissection order, and the matrix in that order:
+            # symmetric, so its CSR arrays are its CSC arrays too (what SuperLU takes)
+            ptr, idx, val = _symmetric_rows(a.indptr.astype(np.int64), a.indices.astype(np.int64), a.data, lower)
+            self._perm = _nested_dissection(ptr, idx, ND_LEAF, ND_RESTARTS)
+            self._rank = np.empty(self.n, dtype=np.int64)
+            self._rank[self._perm] = np.arange(self.n)
+            p_ptr, p_idx, p_val = _permuted_rows(ptr, idx, val, self._rank)
+            permuted = sp.csc_matrix((p_val, p_idx, p_ptr), shape=a.shape)
             try:
-                # COLAMD measured faster than MMD_AT_PLUS_A here (MMD's ordering time
-                # dominates on large meshes); diagonal pivots are stable for SPD matrices
+                # the matrix comes in the dissection's order, kept (NATURAL); diagonal
+                # pivots are stable for SPD matrices
                 self._factor = splu(
-                    a.tocsc(), permc_spec="COLAMD", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+                    permuted, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
                 )
             except RuntimeError as exc:  # "Factor is exactly singular"
                 raise SolverError(f"sparse LU factorization failed: {exc}") from exc
+
+    @property
+    def order(self) -> np.ndarray:
+        """The factor's numbering: row i of an ordered right-hand side is row ``order[i]`` of ``A``.
+
+        A caller that re-solves often can store its right-hand-side matrix with its rows in
+        this order, and read the solution of :meth:`solve_ordered` in it, saving the two
+        permutations that :meth:`solve` makes per call.
+
+        Returns
+        -------
+        numpy.ndarray
+            (n,) int64 permutation (the identity for the ``"scipy"`` backend).
+
+        Examples
+        --------
+        >>> import scipy.sparse as sp
+        >>> sorted(SPDSolver(sp.identity(3, format="csr")).order.tolist())
+        [0, 1, 2]
+        """
+        return np.arange(self.n) if self._perm is None else self._perm
+
+    def solve_ordered(self, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Solve ``A x = b`` with ``b`` and ``x`` in the numbering of :attr:`order`.
+
+        Parameters
+        ----------
+        b : numpy.ndarray
+            (n, k) C-contiguous float64: row i holds row ``order[i]`` of the right-hand side.
+        out : numpy.ndarray
+            (n, k) C-contiguous float64, receives ``x`` in the same numbering.
+
+        Returns
+        -------
+        numpy.ndarray
+            ``out``.
+
+        Raises
+        ------
+        SolverError
+            If the solution is not finite (a singular or indefinite ``A``).
+
+        Examples
+        --------
+        >>> import scipy.sparse as sp
+        >>> s = SPDSolver(sp.csr_matrix([[4.0, 1.0], [1.0, 3.0]]))
+        >>> b = np.ascontiguousarray(np.array([[1.0], [2.0]])[s.order])
+        >>> x = s.solve_ordered(b, np.empty((2, 1)))
+        >>> x[np.argsort(s.order), 0].round(12).tolist()
+        [0.090909090909, 0.636363636364]
+        """
+        if b.shape != out.shape or b.ndim != 2 or b.shape[0] != self.n:
+            raise InputError(f"ordered right-hand side and output must both have shape ({self.n}, k), got {b.shape}")
+        if b.size == 0:
+            out[...] = 0.0
+            return out
+        if self.backend == "cholespy":
+            self._factor.solve(b, out)
+        else:
+            out[...] = self._factor.solve(np.asfortranarray(b))
+        if not np.isfinite(out).all():
+            raise SolverError(
+                "sparse solve produced non-finite values: the matrix is singular or not positive definite"
+            )
+        return out
 
     def solve(self, b: Any) -> np.ndarray:
         """Solve ``A x = b`` with the factorization.
@@ -185,18 +493,12 @@ class SPDSolver:
             raise InputError(f"right-hand side must have shape ({self.n},) or ({self.n}, k), got {rhs.shape}")
         if rhs.size == 0:
             return np.zeros(rhs.shape)
-        if self.backend == "cholespy":
-            rhs = np.take(rhs, self._perm, axis=0)  # a contiguous copy, factor's numbering
-            y = np.empty_like(rhs)
-            self._factor.solve(rhs, y)
-            x = np.take(y, self._rank, axis=0)
-        else:
-            x = self._factor.solve(np.asfortranarray(rhs) if rhs.ndim == 2 else rhs)
-        if not np.isfinite(x).all():
-            raise SolverError(
-                "sparse solve produced non-finite values: the matrix is singular or not positive definite"
-            )
-        return x
+        cols = rhs.reshape(self.n, -1)
+        # np.take gives a contiguous copy in the factor's numbering
+        ordered = np.ascontiguousarray(cols) if self._perm is None else np.take(cols, self._perm, axis=0)
+        y = self.solve_ordered(ordered, np.empty_like(ordered))
+        x = y if self._perm is None else np.take(y, self._rank, axis=0)
+        return x.reshape(rhs.shape)
 
     def __repr__(self) -> str:
         return f"SPDSolver(n={self.n}, backend={self.backend!r})"
