@@ -35,6 +35,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rigkit.algebra import rigid_matrix
+from rigkit.cache import memoized
 from rigkit.errors import InputError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.images import encode_png
@@ -43,6 +44,7 @@ from rigkit.model import Character, Material, PrimitiveRange, Skeleton
 __all__ = [
     "DEFAULT_CHAIN",
     "CreatureArrays",
+    "character_arrays",
     "check_detail",
     "creature_arrays",
     "default_character",
@@ -853,21 +855,106 @@ def default_character(detail: float = 1.0) -> Character:
     >>> c.skeleton.names[:3], c.materials[0].texture_mime
     (('root', 'spine_01', 'spine_02'), 'image/png')
     """
-    a = creature_arrays(detail)
+    d = check_detail(detail)
+    # inside a rigkit.cache scope (the default rig's) the arrays come from the disk cache
+    a = memoized(character_arrays, d, check=lambda arrays: _plausible(arrays, d))
     material = Material(
-        name="salamander_skin", base_color_texture=encode_png(a.texture), metallic_factor=0.0, roughness_factor=0.42
+        name="salamander_skin",
+        base_color_texture=a["texture_png"].tobytes(),
+        metallic_factor=0.0,
+        roughness_factor=0.42,
     )
-    skeleton = Skeleton(a.joint_names, a.joint_parents, a.joint_world)
-    prim = PrimitiveRange(0, len(a.vertices), 0, len(a.faces), material=0)
+    skeleton = Skeleton(tuple(str(n) for n in a["joint_names"]), a["joint_parents"], a["joint_world"])
+    prim = PrimitiveRange(0, len(a["vertices"]), 0, len(a["faces"]), material=0)
     return Character(
-        vertices=a.vertices,
-        faces=a.faces,
-        normals=a.normals,
-        uvs=a.uvs,
+        vertices=a["vertices"],
+        faces=a["faces"],
+        normals=a["normals"],
+        uvs=a["uvs"],
         materials=(material,),
         primitives=(prim,),
         skeleton=skeleton,
-        joints=a.joints,
-        weights=a.weights,
+        joints=a["joints"],
+        weights=a["weights"],
         name="salamander",
+    )
+
+
+#: the arrays of :func:`character_arrays` and their dtypes
+_CHARACTER_ARRAYS = {
+    "vertices": np.float64,
+    "normals": np.float64,
+    "uvs": np.float64,
+    "faces": np.int64,
+    "joint_names": np.str_,
+    "joint_parents": np.int64,
+    "joint_world": np.float64,
+    "joints": np.int64,
+    "weights": np.float64,
+    "texture_png": np.uint8,
+}
+
+
+def character_arrays(detail: float = 1.0) -> dict[str, np.ndarray]:
+    """What :func:`default_character` is made of, as named arrays (the texture PNG-encoded).
+
+    The form the disk cache (:mod:`rigkit.cache`) stores.
+
+    Parameters
+    ----------
+    detail : float, optional
+        Mesh resolution, in [0.25, 4].
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        ``vertices``, ``normals``, ``uvs``, ``faces``, ``joint_names``, ``joint_parents``,
+        ``joint_world``, ``joints``, ``weights`` as in :class:`CreatureArrays`, and
+        ``texture_png``: the base-colour PNG's bytes (uint8).
+
+    Examples
+    --------
+    >>> a = character_arrays(0.25)
+    >>> a["vertices"].shape, bytes(a["texture_png"][1:4])
+    ((2402, 3), b'PNG')
+    """
+    a = creature_arrays(detail)
+    png = np.frombuffer(encode_png(a.texture), dtype=np.uint8)
+    return {
+        "vertices": a.vertices,
+        "normals": a.normals,
+        "uvs": a.uvs,
+        "faces": a.faces,
+        "joint_names": np.array(a.joint_names),
+        "joint_parents": a.joint_parents,
+        "joint_world": a.joint_world,
+        "joints": a.joints,
+        "weights": a.weights,
+        "texture_png": png,
+    }
+
+
+def _plausible(a: dict[str, np.ndarray], detail: float) -> bool:
+    """Whether loaded :func:`character_arrays` have the names, dtypes and shapes ``detail`` makes."""
+    if set(a) != set(_CHARACTER_ARRAYS) or any(a[k].dtype.type is not t for k, t in _CHARACTER_ARRAYS.items()):
+        return False
+    V, J = _vertex_count(detail), len(a["joint_names"])
+    shapes = {
+        "vertices": (V, 3),
+        "normals": (V, 3),
+        "uvs": (V, 2),
+        "joints": (V, 4),
+        "weights": (V, 4),
+        "joint_parents": (J,),
+        "joint_world": (J, 4, 4),
+    }
+    if any(a[k].shape != s for k, s in shapes.items()) or a["faces"].ndim != 2 or a["faces"].shape[1] != 3:
+        return False
+    floats = ("vertices", "normals", "uvs", "joint_world", "weights")
+    return (
+        all(np.isfinite(a[k]).all() for k in floats)
+        and a["faces"].min() >= 0
+        and a["faces"].max() < V
+        and a["joints"].min() >= 0
+        and a["joints"].max() < J
     )

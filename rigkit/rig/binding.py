@@ -39,6 +39,7 @@ from ik.chain import Chain
 from ik.constraints import BallSocket, Hinge
 from ik.frames import rest_frames
 from rigkit.algebra import Motor, rigid_matrix
+from rigkit.cache import memoized
 from rigkit.errors import RigError, RigkitError, did_you_mean
 from rigkit.geometry.harmonic import harmonic_field
 from rigkit.geometry.laplacian import Kind
@@ -774,8 +775,17 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
     if not fixed.any():
         raise RigError(f"{where}: every vertex is at the chain's tip; the chain needs more bones")
     weighting = _weighting(rig.weighting, where)
-    lam = harmonic_field(
-        rest, character.faces, np.flatnonzero(fixed), tip_set, weighting=weighting, weld=True, unconstrained=-1.0
+    # from the disk cache inside a rigkit.cache scope (the default rig's), else solved
+    lam = memoized(
+        harmonic_field,
+        rest,
+        np.asarray(character.faces),
+        np.flatnonzero(fixed),
+        tip_set,
+        weighting=weighting,
+        weld=True,
+        unconstrained=-1.0,
+        check=lambda f: f.shape == (V,) and f.dtype == np.float64 and bool(np.isfinite(f).all()),
     )
     lam = np.where(lam < 0.0, np.nan, lam)  # -1: a piece no constraint reaches
     lam_r = lam[region]

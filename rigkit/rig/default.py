@@ -6,6 +6,7 @@ from typing import Any
 
 import numpy as np
 
+from rigkit.cache import scope
 from rigkit.creature import default_character
 from rigkit.rig.rig import Rig
 from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec
@@ -21,7 +22,7 @@ DEFAULT_CHAINS = (
 )
 
 
-def default_rig(detail: float = 1.0, **changes: Any) -> Rig:
+def default_rig(detail: float = 1.0, *, cache: bool | None = None, **changes: Any) -> Rig:
     """The rig on the embedded default character: its tail, neck and four legs.
 
     The tail follows :func:`rigkit.rig.scripted.scripted_track`, the head looks up and to each side, the left
@@ -29,10 +30,17 @@ def default_rig(detail: float = 1.0, **changes: Any) -> Rig:
     ``changes`` are :meth:`RigSpec.with_` settings applied to every chain (``keys``,
     ``deformer`` …) or to the rig (``fps`` …).
 
+    The character's arrays and the chains' harmonic fields are the same on every start, so
+    they are kept in the user's disk cache (:mod:`rigkit.cache`: keyed by their inputs and
+    rigkit's code, verified on load) and loaded at the next start instead of recomputed.
+
     Parameters
     ----------
     detail : float, optional
         The default character's mesh detail (see :func:`rigkit.creature.default_character`).
+    cache : bool, optional
+        False: compute everything and write nothing to the disk cache; None (default): use
+        it unless ``RIGKIT_CACHE=0`` is set.
     **changes
         :meth:`RigSpec.with_` settings for every chain or for the rig.
 
@@ -49,6 +57,11 @@ def default_rig(detail: float = 1.0, **changes: Any) -> Rig:
     >>> {b.n_keys for b in rig.bindings}
     {3}
     """
+    with scope(enabled=cache):
+        return _build(detail, changes)
+
+
+def _build(detail: float, changes: dict[str, Any]) -> Rig:
     character = default_character(detail)
     sk = character.skeleton
     assert sk is not None
