@@ -13,8 +13,9 @@ Rows (issues #13 and #19):
   weights interpolated — rigged with both arms and both legs from its
   ``rigkit init`` starter rig, against the compiled LBS4, goal 4;
 - start-up: a fresh interpreter that builds the default rig and computes its first frame
-  (numba's kernel cache warm) against one that imports numpy and scipy, goal 3; the first
-  start with an empty kernel cache (compiling every kernel) is reported beside it;
+  (numba's kernel cache and rigkit's disk cache warm: the second start after an install)
+  against one that imports numpy and scipy, goal 3; the first start with both caches empty
+  (compiling every kernel, solving every field) is reported beside it;
 - bake + export morph, 120 frames of that humanoid (2 chains moving), against 120 compiled
   LBS4 frames plus writing the same number of bytes with numpy, goal 3.
 
@@ -204,8 +205,9 @@ def startup_rows(quick: bool) -> list[dict]:
     """``rigkit demo``'s start-up to its first frame against ``import numpy, scipy``."""
     code = _STARTUP.format(detail=0.4 if quick else 1.0)
     with tempfile.TemporaryDirectory() as cache:
-        cold = _run_python(code, {**os.environ, "NUMBA_CACHE_DIR": cache})  # every kernel compiled
-    _run_python(code)  # the kernel cache of this install, filled
+        # every kernel compiled, the character generated and every field solved (both caches empty)
+        cold = _run_python(code, {**os.environ, "NUMBA_CACHE_DIR": cache, "RIGKIT_CACHE_DIR": cache})
+    _run_python(code)  # the kernel cache of this install and rigkit's disk cache, filled
     ours, ref = best_interleaved(
         lambda: _run_python(code), lambda: _run_python("import numpy, scipy"), 2 if quick else 3
     )

@@ -24,11 +24,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Iterator
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import RigidTransform, Rotation
+
+if TYPE_CHECKING:  # imported where used: scipy.spatial costs more than the rest of rigkit's start-up
+    from scipy.spatial.transform import RigidTransform, Rotation
 
 from rigkit.algebra import kernels as K
 from rigkit.algebra.screw import screw_apply
@@ -283,6 +285,8 @@ class Motor:
         >>> np.allclose(Motor.from_rotation(r).apply([1.0, 0.0, 0.0]), r.apply([1.0, 0.0, 0.0]))
         True
         """
+        from scipy.spatial.transform import Rotation
+
         if not isinstance(rotation, Rotation):
             raise MotorError(f"rotation: expected scipy Rotation, got {type(rotation).__name__}")
         return cls.from_quaternion(rotation.as_quat(), translation)
@@ -308,6 +312,8 @@ class Motor:
         >>> np.allclose(Motor.from_rigid_transform(tf).apply([1.0, 1.0, 1.0]), tf.apply([1.0, 1.0, 1.0]))
         True
         """
+        from scipy.spatial.transform import RigidTransform
+
         if not isinstance(transform, RigidTransform):
             raise MotorError(f"transform: expected scipy RigidTransform, got {type(transform).__name__}")
         return cls.from_quaternion(transform.rotation.as_quat(), transform.translation)
@@ -350,6 +356,8 @@ class Motor:
             )
             raise MotorError(f"matrix: entry {i} is not a rigid motion: {why}")
         if not orthogonal.all():  # scipy's nearest rotation first (an SVD), for the few off by rounding
+            from scipy.spatial.transform import Rotation
+
             rows = ~orthogonal
             q = Rotation.from_matrix(flat[rows, :3, :3]).as_quat()
             c[rows] = K.from_quaternion_translation(q, np.ascontiguousarray(flat[rows, :3, 3]))
@@ -562,6 +570,8 @@ class Motor:
         >>> np.round(Motor.from_rotvec([0.0, 0.3, 0.0]).as_rotvec(), 12).tolist()
         [0.0, 0.3, 0.0]
         """
+        from scipy.spatial.transform import Rotation
+
         return Rotation.from_quat(self.as_quaternion().reshape(-1, 4)).as_rotvec().reshape((*self.shape, 3))
 
     def as_rotation(self) -> Rotation:
@@ -577,6 +587,8 @@ class Motor:
         >>> float(np.round(Motor.from_rotvec([0.0, 0.0, 0.5]).as_rotation().magnitude(), 12))
         0.5
         """
+        from scipy.spatial.transform import Rotation
+
         q = self.as_quaternion()
         return Rotation.from_quat(q)
 
@@ -594,6 +606,8 @@ class Motor:
         >>> np.allclose(m.as_rigid_transform().apply([1.0, 2.0, 3.0]), m.apply([1.0, 2.0, 3.0]))
         True
         """
+        from scipy.spatial.transform import RigidTransform
+
         return RigidTransform.from_components(self.translation, self.as_rotation())
 
     def as_dual_quaternion(self, *, scalar_first: bool = False) -> np.ndarray:

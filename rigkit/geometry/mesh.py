@@ -23,7 +23,6 @@ from typing import Any, NamedTuple
 import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components as _cc
-from scipy.spatial import cKDTree
 
 from rigkit.errors import MeshError
 
@@ -288,6 +287,8 @@ def weld(vertices: Any, faces: Any = None, *, tol: float = 0.0, among: Any = Non
             _, labels = np.unique(v[sub], axis=0, return_inverse=True)
             labels = labels.reshape(-1)
         else:
+            from scipy.spatial import cKDTree  # here: scipy.spatial costs more than the rest of start-up
+
             pairs = cKDTree(v[sub]).query_pairs(tol, output_type="ndarray")
             graph = sp.coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(sub), len(sub)))
             labels = _cc(graph, directed=False)[1]
