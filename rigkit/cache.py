@@ -15,8 +15,8 @@ in the user's cache folder and loads them at the next start instead:
   costs time, never a failure;
 - the folder is ``$RIGKIT_CACHE_DIR``, else ``$XDG_CACHE_HOME/rigkit``, else
   ``~/.cache/rigkit``; ``RIGKIT_CACHE=0`` (or ``off``, ``no``, ``false``) turns the cache
-  off, as does ``scope(enabled=False)``. Each function keeps its :data:`KEEP` newest
-  entries.
+  off, as does ``scope(enabled=False)``. The folder holds at most :data:`MAX_BYTES` of
+  entries: the least recently used go first (a load counts as a use).
 
 Outside a :func:`scope`, :func:`memoized` just calls the function: only callers that ask for
 it (the default rig) write anything to the user's disk.
@@ -44,6 +44,7 @@ import functools
 import hashlib
 import io
 import os
+import re
 import zipfile
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -54,14 +55,16 @@ import numpy as np
 from rigkit._version import __version__
 from rigkit.atomic import transaction
 
-__all__ = ["KEEP", "allowed", "cache_folder", "code_digest", "memoized", "scope"]
+__all__ = ["MAX_BYTES", "allowed", "cache_folder", "code_digest", "memoized", "scope"]
 
-#: entries kept per function; older ones are removed when a new one is written
-KEEP = 8
+#: the most bytes of entries the folder keeps (the detail-1 default rig takes 8 MB, detail 4 about 130 MB)
+MAX_BYTES = 512 << 20
 #: the packages whose source keys every entry
 _PACKAGES = ("rigkit", "ik", "skins")
 _OFF = {"0", "off", "no", "false"}
 _KEY, _DIGEST, _VALUE = "__key__", "__digest__", "__value__"
+#: what an entry's file is called (other files in the folder are never removed)
+_ENTRY_NAME = re.compile(r"^[\w.]+-[0-9a-f]{32}\.npz$")
 
 T = TypeVar("T", np.ndarray, dict[str, np.ndarray])
 
@@ -200,7 +203,7 @@ def _load(path: Path, key: str) -> dict[str, np.ndarray] | None:
 
 
 def _store(path: Path, key: str, arrays: Mapping[str, np.ndarray]) -> None:
-    """Write the entry atomically, then drop the function's entries beyond :data:`KEEP`."""
+    """Write the entry atomically, then drop the least recently used beyond :data:`MAX_BYTES`."""
     buf = io.BytesIO()
     entry: dict[str, Any] = {**arrays, _KEY: np.array(key), _DIGEST: np.array(_payload_digest(key, arrays))}
     np.savez(buf, **entry)
@@ -208,10 +211,12 @@ def _store(path: Path, key: str, arrays: Mapping[str, np.ndarray]) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         with transaction() as tx:  # its own commit, not that of an export in progress
             tx.write(path, buf.getbuffer())
-        prefix = path.name.rsplit("-", 1)[0] + "-"
-        entries = sorted(path.parent.glob(prefix + "*.npz"), key=lambda p: p.stat().st_mtime, reverse=True)
-        for old in entries[KEEP:]:
-            old.unlink()
+        stats = [(p, p.stat()) for p in path.parent.glob("*.npz") if _ENTRY_NAME.match(p.name)]
+        total = 0
+        for p, st in sorted(stats, key=lambda ps: ps[1].st_mtime, reverse=True):
+            total += st.st_size
+            if total > MAX_BYTES and p != path:  # the entry just written stays
+                p.unlink()
 
 
 def memoized(fn: Callable[..., T], *args: Any, check: Callable[[T], bool] | None = None, **kwargs: Any) -> T:
@@ -244,11 +249,14 @@ def memoized(fn: Callable[..., T], *args: Any, check: Callable[[T], bool] | None
     h = hashlib.sha256(f"{name}\0{code_digest()}\0".encode())
     _feed(h, (args, kwargs))
     key = h.hexdigest()
-    path = cache_folder() / f"{name.replace('<', '').replace('>', '')}-{key[:32]}.npz"
+    safe = re.sub(r"[^\w.]", "", name)  # a file name of the dotted name (no <locals>)
+    path = cache_folder() / f"{safe}-{key[:32]}.npz"
     arrays = _load(path, key)
     if arrays is not None:
         value: Any = arrays[_VALUE] if set(arrays) == {_VALUE} else arrays
         if check is None or check(value):
+            with contextlib.suppress(OSError):
+                os.utime(path)  # used: the last to be dropped
             return value
     value = fn(*args, **kwargs)
     _store(path, key, {_VALUE: value} if isinstance(value, np.ndarray) else value)

@@ -59,9 +59,9 @@ def test_a_rig_from_the_cache_is_the_computed_rig(folder: Path) -> None:
     names = [p.name.split("-")[0] for p in stored]
     assert names.count("rigkit.creature.character_arrays") == 1
     assert names.count("rigkit.geometry.harmonic.harmonic_field") == len(fresh.bindings)
-    stamps = {p: p.stat().st_mtime_ns for p in stored}
-    loaded = default_rig(DETAIL)  # loads every entry, writes none
-    assert {p: p.stat().st_mtime_ns for p in entries(folder)} == stamps
+    inodes = {p: p.stat().st_ino for p in stored}
+    loaded = default_rig(DETAIL)  # loads every entry, rewrites none (a rewrite is a rename: a new inode)
+    assert {p: p.stat().st_ino for p in entries(folder)} == inodes
     assert_same_rig(fresh, first)
     assert_same_rig(fresh, loaded)
 
@@ -147,26 +147,39 @@ def test_keys_arguments_and_checks(folder: Path) -> None:
             cache.memoized(parts, object())
 
 
-def test_old_entries_are_dropped(folder: Path) -> None:
+def test_the_least_recently_used_entries_are_dropped(folder: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     calls = []
 
     def ramp(n: int) -> np.ndarray:
         calls.append(n)
-        return np.arange(float(n))
+        return np.arange(1000.0) + n  # every entry the same size
+
+    stamp = [10**9]
+
+    def date_all() -> None:
+        # the clock's resolution may be coarse: give every entry its own time, in their order
+        for p in sorted(entries(folder), key=lambda p: p.stat().st_mtime_ns):
+            stamp[0] += 1
+            os.utime(p, (stamp[0], stamp[0]))
 
     with cache.scope():
-        for n in range(cache.KEEP + 3):
+        for n in range(1, 6):
             cache.memoized(ramp, n)
-            # date the new entry in the past, each later than the last, whatever the clock's resolution
-            (new,) = [p for p in entries(folder) if p.stat().st_mtime > 10**9 + 10**6]
-            os.utime(new, (10**9 + n, 10**9 + n))
-        assert len(entries(folder)) == cache.KEEP
+            date_all()
+        (size,) = {p.stat().st_size for p in entries(folder)}
+        foreign = folder / "results.npz"  # someone else's file in the folder: never removed
+        foreign.write_bytes(b"x" * 10 * size)
+        cache.memoized(ramp, 1)  # a load is a use: now the most recent
+        date_all()
+        monkeypatch.setattr(cache, "MAX_BYTES", 3 * size + size // 2)  # room for three
         calls.clear()
-        for n in range(3, cache.KEEP + 3):  # the newest ones were kept: loaded, not recomputed
-            assert cache.memoized(ramp, n).shape == (n,)
-        assert calls == []
-        cache.memoized(ramp, 0)  # the oldest was dropped
-        assert calls == [0]
+        cache.memoized(ramp, 6)
+        assert len(entries(folder)) == 4 and foreign.is_file() and calls == [6]
+        for n in (6, 1, 5):  # the new one, the one used, the newest before: loaded
+            assert cache.memoized(ramp, n)[0] == n
+        assert calls == [6]
+        cache.memoized(ramp, 4)  # dropped: recomputed
+        assert calls == [6, 4]
 
 
 def test_an_unwritable_folder_costs_only_time(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
