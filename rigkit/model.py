@@ -697,10 +697,11 @@ class Character:
         # A validated character with a skeleton always has joints and weights.
         if self.skeleton is None or self.joints is None or self.weights is None:
             raise InputError("character has no skeleton")
-        V, k = self.joints.shape
-        out = np.zeros((V, len(self.skeleton)))
-        np.add.at(out, (np.repeat(np.arange(V), k), self.joints.ravel()), self.weights.ravel())
-        return out
+        V, J = len(self.joints), len(self.skeleton)
+        # bincount adds in the same order np.add.at does (the same bits), at twice its speed:
+        # a rig build calls this twice per chain
+        cells = (np.arange(V)[:, None] * J + self.joints).ravel()
+        return np.bincount(cells, weights=self.weights.ravel(), minlength=V * J).reshape(V, J)
 
     def with_(self, **changes: Any) -> Character:
         """A copy with some fields replaced (validated again).
