@@ -19,11 +19,15 @@ from __future__ import annotations
 import io
 import warnings
 import zlib
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
-from PIL import Image
 
 from rigkit.errors import InputError
+
+if TYPE_CHECKING:
+    from PIL import Image
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -44,12 +48,12 @@ IMAGE_SUFFIXES = {".png": "PNG", ".jpg": "JPEG", ".jpeg": "JPEG"}
 #: tiny hostile file declaring a huge image cannot exhaust memory. Pillow's own
 #: decompression-bomb limit is set to the same value.
 MAX_IMAGE_PIXELS = 64 * 1024 * 1024
-Image.MAX_IMAGE_PIXELS = MAX_IMAGE_PIXELS
 
 _FORMATS = ("PNG", "JPEG")
 # What Pillow raises on damaged input: its plugins use SyntaxError for malformed headers,
-# OSError for truncated or corrupt data, ValueError/struct errors for inconsistent chunks.
-_DECODE_ERRORS = (
+# OSError for truncated or corrupt data, ValueError/struct errors for inconsistent chunks
+# (and Image.DecompressionBombError, added by _pil).
+_DECODE_ERRORS: tuple[type[BaseException], ...] = (
     OSError,
     SyntaxError,
     ValueError,
@@ -58,8 +62,28 @@ _DECODE_ERRORS = (
     TypeError,
     KeyError,
     zlib.error,
-    Image.DecompressionBombError,
 )
+
+
+_PIL: list[ModuleType] = []  # Pillow's Image module, once imported
+
+
+def _pil() -> ModuleType:
+    """Pillow's ``Image`` module, imported on first use.
+
+    A start-up that makes no picture skips Pillow; the first call sets its decompression-bomb
+    limit to :data:`MAX_IMAGE_PIXELS`.
+    """
+    global _DECODE_ERRORS
+    if not _PIL:
+        from PIL import Image
+
+        Image.MAX_IMAGE_PIXELS = MAX_IMAGE_PIXELS
+        _DECODE_ERRORS = (*_DECODE_ERRORS, Image.DecompressionBombError)
+        _PIL.append(Image)
+    return _PIL[0]
+
+
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _JPEG_SOI = b"\xff\xd8\xff"
 _MODES = {1: "L", 2: "LA", 3: "RGB", 4: "RGBA"}
@@ -67,6 +91,7 @@ _MODES = {1: "L", 2: "LA", 3: "RGB", 4: "RGBA"}
 
 def _open(data: bytes, where: str) -> Image.Image:
     """The Pillow image of ``data`` with only its header read, size checked."""
+    Image = _pil()
     if not isinstance(data, (bytes, bytearray, memoryview)):
         raise InputError(f"{where}: image data must be bytes, got {type(data).__name__}")
     try:
@@ -173,6 +198,7 @@ def decode_image(data: bytes, *, where: str) -> np.ndarray:
     >>> decode_image(encode_png(rgb), where="demo").tolist()
     [[[255, 0, 0, 255], [0, 255, 0, 255]]]
     """
+    Image = _pil()
     im = _open(data, where)
     try:
         with warnings.catch_warnings():
@@ -226,7 +252,7 @@ def encode_png(image: np.ndarray, *, level: int = 6) -> bytes:
     if not 0 <= level <= 9:
         raise InputError(f"encode_png level must be 0–9, got {level}")
     # Pillow infers L, LA, RGB or RGBA from the channel count.
-    im = Image.fromarray(np.ascontiguousarray(a[:, :, 0] if a.shape[2] == 1 else a))
+    im = _pil().fromarray(np.ascontiguousarray(a[:, :, 0] if a.shape[2] == 1 else a))
     out = io.BytesIO()
     im.save(out, format="PNG", compress_level=level)
     return out.getvalue()
@@ -269,7 +295,7 @@ def encode_image(image: np.ndarray, path: str, *, quality: int = 92) -> bytes:
     if a.dtype != np.uint8 or a.ndim != 3 or a.shape[2] != 3:
         raise InputError(f"encode_image: JPEG needs an (H, W, 3) uint8 image, got {a.dtype} {a.shape}")
     out = io.BytesIO()
-    Image.fromarray(np.ascontiguousarray(a)).save(out, format="JPEG", quality=quality)
+    _pil().fromarray(np.ascontiguousarray(a)).save(out, format="JPEG", quality=quality)
     return out.getvalue()
 
 
@@ -301,7 +327,7 @@ def contact_sheet(
     if captions:
         from PIL import ImageDraw
 
-        pil = Image.fromarray(sheet)
+        pil = _pil().fromarray(sheet)
         draw = ImageDraw.Draw(pil)
         for i, text in enumerate(captions[:n]):
             r, c = divmod(i, cols)
