@@ -903,7 +903,7 @@ def character_arrays(detail: float = 1.0) -> dict[str, np.ndarray]:
     Parameters
     ----------
     detail : float, optional
-        Mesh resolution, in [0.25, 4].
+        As for :func:`default_character`.
 
     Returns
     -------
