@@ -14,7 +14,10 @@ so they share one set of options:
   tests' exactness checks (rest pose exact, seams closed to 1e-9) hold for compiled code.
 
 Compiled kernels are serial: the frame time does not depend on what else the machine runs
-(no thread pool, no BLAS inside a kernel).
+(no thread pool, no BLAS inside a kernel). Work that does call BLAS (the exports' matrix
+products) runs under :class:`serial_blas`, for the same reason: a multithreaded BLAS waits
+for its slowest thread, so with another process busy on the second core a product takes
+several times as long as on one thread.
 
 Examples
 --------
@@ -34,9 +37,11 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from contextlib import ContextDecorator
 from typing import Any, TypeVar
 
 import numba
+from threadpoolctl import threadpool_limits
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -75,3 +80,33 @@ def kernel(fn: F) -> F:
     # it is compiled for this process only.
     options["cache"] = os.path.isfile(fn.__code__.co_filename)
     return numba.njit(**options)(fn)
+
+
+class serial_blas(ContextDecorator):  # lower case: it is used like a function
+    """BLAS (OpenBLAS, MKL, …) at one thread inside the block or decorated function.
+
+    The libraries' previous thread counts come back on exit. The limit is process-wide
+    while it holds (BLAS has no per-thread setting).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> with serial_blas():
+    ...     float((np.ones((2, 3)) @ np.ones((3, 2)))[0, 0])
+    3.0
+    >>> @serial_blas()
+    ... def gram(a):
+    ...     return a @ a.T
+    >>> gram(np.eye(2)).tolist()
+    [[1.0, 0.0], [0.0, 1.0]]
+    """
+
+    def _recreate_cm(self) -> serial_blas:
+        return type(self)()  # a decorated function's calls (in several threads) each get their own
+
+    def __enter__(self) -> serial_blas:
+        self._limits = threadpool_limits(limits=1, user_api="blas")
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._limits.restore_original_limits()

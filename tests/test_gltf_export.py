@@ -106,6 +106,56 @@ def test_pca_chooses_k_by_error_bound(tmp_path):
     _validate(tmp_path / "c.glb")
 
 
+def _brute_force_k(D: np.ndarray, half: float) -> tuple[int, float]:
+    """The smallest K whose rank-K truncation (numpy's SVD) keeps every vertex within ``half``, and its error."""
+    F, V = D.shape[:2]
+    X = D.reshape(F, 3 * V) - D.reshape(F, 3 * V).mean(axis=0)
+    u, s, vt = np.linalg.svd(X, full_matrices=False)
+    for k in range(F + 1):
+        r = (X - (u[:, :k] * s[:k]) @ vt[:k]).reshape(F, V, 3)
+        err = float(np.sqrt((r**2).sum(axis=2)).max())
+        if err <= half:
+            return k, err
+    raise AssertionError("unreachable: the full rank reproduces D")
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compression_takes_the_smallest_k_and_reports_its_exact_error(seed):
+    """compress_displacements evaluates the residual only where a vertex's bound could exceed
+    the error found: its K and error must be those of a full search with numpy's SVD."""
+    from rigkit.gltf.encodings import compress_displacements
+
+    rng = np.random.default_rng(seed)
+    F, V = 40, 500
+    # well separated singular values (no near-ties between K and K + 1), errors on few vertices
+    scales = 2.0 ** -np.arange(F)[:, None]
+    D = (rng.normal(size=(F, F)) @ (scales * rng.normal(size=(F, 3 * V)))).reshape(F, V, 3)
+    D[:, rng.integers(0, V, 20)] *= 30.0  # a few vertices carry most of the motion
+    bound = 10.0 ** rng.uniform(-3, 0)
+    want_k, want_err = _brute_force_k(D, 0.5 * bound)
+    c = compress_displacements(D.copy(), bound, F)
+    assert len(c.targets) == max(want_k, 1)
+    np.testing.assert_allclose(c.max_error, want_err, rtol=1e-6, atol=1e-14)
+    # what the result reconstructs is within the error it reports
+    shown = c.offset + np.einsum("fk,kvi->fvi", c.weights, c.targets)
+    assert np.sqrt(((shown - D) ** 2).sum(axis=2)).max() <= c.max_error * (1 + 1e-9) + 1e-14
+    assert c.weights.min() >= 0.0 and c.weights.max() <= 1.0
+
+
+def test_exports_run_blas_on_one_thread():
+    """serial_blas pins every BLAS library to one thread inside and restores the count after."""
+    import threadpoolctl
+
+    from rigkit.jit import serial_blas
+
+    before = [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
+    assert before, "numpy and scipy load a BLAS"
+    with serial_blas():
+        inside = [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
+    after = [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
+    assert inside == [1] * len(before) and after == before
+
+
 def test_skin_truncates_to_four_and_sums_to_one(tmp_path):
     c = _character(tmp_path)
     t, pos, motors, _ = _bend(c)

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg.blas import dger, dsyrk
+from scipy.linalg.blas import dsyrk
 from scipy.spatial.transform import Rotation
 
 from rigkit.algebra import rigid_matrix
@@ -307,12 +307,6 @@ def target_bytes(rows: np.ndarray, n_vertices: int) -> int:
     return int(np.minimum(28 * r, 24 * n_vertices).sum())
 
 
-def _row_max(R: np.ndarray, F: int, V: int, scratch: np.ndarray) -> float:
-    """Largest vertex distance in a residual R (F, 3V); ``scratch`` is space of R's shape (reused)."""
-    np.square(R, out=scratch)
-    return float(np.sqrt((scratch.reshape(F * V, 3) @ np.ones(3)).max()))  # a BLAS row sum
-
-
 @dataclass(frozen=True)
 class Compressed:
     """Displacements D (F, V, 3) ≈ offset + Σ_k weights[:, k] · targets[k], weights in [0, 1].
@@ -346,6 +340,11 @@ def compress_displacements(
     affects which K is picked, never the reported error. Half of ``bound`` is left for the
     float32 rounding of the stored values. With c_fk = lo_k + (hi_k − lo_k) w_fk the offsets
     Σ lo_k B_k fold into ``offset`` and the targets become (hi_k − lo_k) B_k.
+
+    The residual is never formed for the whole mesh: a vertex's residual energy over all
+    frames (its total energy less what the first K components capture) bounds its largest
+    error from above, so only the vertices whose bound exceeds the largest error found so
+    far are evaluated exactly (see :func:`_residual_max`).
 
     Parameters
     ----------
@@ -396,53 +395,134 @@ def compress_displacements(
     lam, U = np.linalg.eigh(dsyrk(1.0, D.T, trans=1), UPLO="U")
     lam, U = np.clip(lam[::-1], 0.0, None), np.ascontiguousarray(U[:, ::-1])  # BLAS needs positive strides
     # The residual energy Σ_{k>K} λ_k bounds the max vertex error from below by its RMS over
-    # the F·V vertices, so K below that is hopeless; above it, measure the actual residual.
+    # the F·V vertices, so K below that is hopeless; from there on, measure the residual.
     tail = np.concatenate([np.cumsum(lam[::-1])[::-1], [0.0]])
     half = 0.5 * bound
     K = next((k for k in range(F + 1) if np.sqrt(tail[k] / (F * V)) <= half), F)
-    # The residual R_K = (I − U_K U_Kᵀ) D, updated one rank at a time (u_k ⟂ U_K, so
-    # u_kᵀ R_K = u_kᵀ D): each step costs two passes over D, not a K-fold product.
-    R = np.empty_like(D)
-    scratch = np.empty_like(D)
-    if K:
-        np.matmul(U[:, :K], U[:, :K].T @ D, out=R)
-        np.subtract(D, R, out=R)
-    else:
-        R[...] = D
-    err = _row_max(R, F, V, scratch)
-
-    def fail(needed: int, reached: float) -> ExportError:
-        rel = (lambda x: f"{x / unit:.3g} of the diagonal") if unit > 0 else (lambda x: f"{x:.3g}")
-        return ExportError(
-            f"{what}: the bound {rel(bound)} needs {needed + extra} targets ({max_targets} reach {rel(reached)}); "
-            "raise max_targets (--max-targets) or the bound (--max-error)"
-        )
-
+    search = _Residuals(D, U)
     capped = None
-    while err > half and K < F:  # half the budget stays for float32 rounding
-        if limit == K:  # keep counting only to say how many would do
-            capped = err
-        u = U[:, K]
-        # R −= u (uᵀD) in place (BLAS ger on Rᵀ, which is Fortran-ordered: no F×3V temporary)
-        dger(-1.0, u @ D, u, a=R.T, overwrite_a=True)
+    # The smallest K meeting half the budget (the other half stays for float32 rounding).
+    # A failing K is usually told by the first few vertices evaluated, so the scan is cheap
+    # until the K that passes, which is measured over every vertex that could exceed it.
+    while K < F:
+        if limit == K:  # past the limit, keep counting only to say how many would do
+            capped = search.max_error(K)
+            if capped <= half:
+                break
+        elif search.max_error(K, stop_above=half) <= half:
+            break
         K += 1
-        err = _row_max(R, F, V, scratch)
     if limit < K:
         if capped is None:  # the energy bound alone put K past the limit
-            np.matmul(U[:, :limit], U[:, :limit].T @ D, out=R)
-            np.subtract(D, R, out=R)
-            capped = _row_max(R, F, V, scratch)
-        raise fail(K, capped)
-    del R
-    del scratch
+            capped = search.max_error(limit)
+        rel = (lambda x: f"{x / unit:.3g} of the diagonal") if unit > 0 else (lambda x: f"{x:.3g}")
+        raise ExportError(
+            f"{what}: the bound {rel(bound)} needs {K + extra} targets ({max_targets} reach {rel(capped)}); "
+            "raise max_targets (--max-targets) or the bound (--max-error)"
+        )
+    err = search.max_error(K) if capped is None else capped
     K = max(K, 1)
-    C = D.T @ U[:, :K]  # (3V, K): the unnormalized basis S_k v_k
+    C = search.basis(K)  # (3V, K): the unnormalized basis S_k v_k
     coef = U[:, :K]  # frame coefficients: D ≈ coef @ C.T
     lo, hi = coef.min(axis=0), coef.max(axis=0)
     span = np.where(hi - lo > 0, hi - lo, 1.0)
     B = C.T.reshape(K, V, 3)
     offset = mean.reshape(V, 3) + np.tensordot(lo, B, axes=(0, 0))
     return Compressed(offset, span[:, None, None] * B, (coef - lo) / span, float(err))
+
+
+class _Residuals:
+    """Largest vertex errors of the truncations D ≈ U_K U_Kᵀ D of centred displacements D (F, 3V).
+
+    With C = Dᵀ U (the components' vertex parts, computed a block of columns at a time as
+    K grows) and U orthonormal, a vertex's residual energy over all frames is its energy
+    in D less Σ_{k<K} |C_vk|², an upper bound of its largest error at any one frame. A
+    query first evaluates the residual exactly (D − U_K C_Kᵀ at their rows) at the worst
+    vertices of the previous query, which usually tells a failing K at once, then at the
+    vertices in decreasing order of their bound, until the bound of the next one is below
+    the largest error found; when most vertices are left, at all of them in one product.
+    """
+
+    BLOCK = 16  # components computed per pass over D
+    SUSPECTS = 256  # worst vertices of a query, evaluated first by the next
+
+    def __init__(self, D: np.ndarray, U: np.ndarray) -> None:
+        self.D, self.U = D, U
+        n = D.shape[1]
+        self.V = n // 3
+        self.energy = _row_sums(D * D).sum(axis=0)
+        # what rounding may hide in "energy less captured" (a relative 1e-16 per term)
+        self.slack = 1e-12 * self.energy + 1e-300
+        self.C = np.empty((n, 0))
+        self.captured = [np.zeros(self.V)]  # captured[K]: Σ_{k<K} |C_vk|² per vertex
+        self.suspects = np.zeros(0, dtype=np.int64)
+        self.known: dict[int, float] = {}  # exact results by K
+
+    def basis(self, K: int) -> np.ndarray:
+        """C_K = Dᵀ U_K (3V, K)."""
+        have = self.C.shape[1]
+        if have < K:
+            stop = min(max(K, have + self.BLOCK), self.U.shape[1])
+            new = self.D.T @ self.U[:, have:stop]
+            self.C = np.concatenate([self.C, new], axis=1) if have else new
+            parts = _row_sums(new.T * new.T)  # (k, V): |C_vk|²
+            self.captured += list(self.captured[-1] + np.cumsum(parts, axis=0))
+        return self.C[:, :K]
+
+    def _exact(self, K: int, rows: np.ndarray | None) -> np.ndarray:
+        """Each vertex's (of ``rows``, or all) largest error over the frames."""
+        C, UK = self.basis(K), np.ascontiguousarray(self.U[:, :K])
+        if rows is not None:
+            cols = (3 * rows[:, None] + np.arange(3)).ravel()
+            R = self.D[:, cols] - UK @ C[cols].T  # (F, 3·rows): the residual there
+            np.square(R, out=R)
+            return np.sqrt(_row_sums(R).max(axis=0))
+        # every vertex: a block of columns at a time, which stays in cache (3× faster than whole)
+        out = np.empty(self.V)
+        step = 3 * 2048
+        R = np.empty((len(UK), step))
+        for a in range(0, 3 * self.V, step):
+            b = min(a + step, 3 * self.V)
+            r = R[:, : b - a]
+            np.matmul(UK, C[a:b].T, out=r)
+            np.subtract(self.D[:, a:b], r, out=r)
+            np.square(r, out=r)
+            out[a // 3 : b // 3] = _row_sums(r).max(axis=0)
+        return np.sqrt(out)
+
+    def max_error(self, K: int, stop_above: float = np.inf) -> float:
+        """The largest vertex error of the rank-K truncation, or a value > ``stop_above`` once one is found."""
+        if K in self.known:
+            return self.known[K]
+        seen_rows, seen_err = [self.suspects], [self._exact(K, self.suspects)]
+        best = float(seen_err[0].max(initial=0.0))
+        if best <= stop_above:
+            upper = np.sqrt(np.maximum(self.energy - self.captured[K], 0.0) + self.slack)
+            order = np.argsort(-upper)
+            i, chunk = 0, 64
+            while i < self.V and upper[order[i]] > best and best <= stop_above:
+                if i and 3 * np.count_nonzero(upper[order[i:]] > best) > self.V:  # most are left: all at once
+                    seen_rows, seen_err = [np.arange(self.V)], [self._exact(K, None)]
+                    best = max(best, float(seen_err[0].max()))
+                    break
+                rows = order[i : i + chunk]
+                rows = rows[upper[rows] > best]
+                seen_rows.append(rows)
+                seen_err.append(self._exact(K, rows))
+                best = max(best, float(seen_err[-1].max(initial=0.0)))
+                i += chunk
+                chunk *= 2
+        rows, err = np.concatenate(seen_rows), np.concatenate(seen_err)
+        top = np.argsort(-err)[: self.SUSPECTS]
+        self.suspects = np.unique(rows[top])
+        if best <= stop_above:  # measured over every vertex that could exceed it: exact
+            self.known[K] = best
+        return best
+
+
+def _row_sums(a: np.ndarray) -> np.ndarray:
+    """Sums of consecutive triples along the last axis: (..., 3n) → (..., n)."""
+    return a[..., 0::3] + a[..., 1::3] + a[..., 2::3]
 
 
 def size_note(what: str, packed: int, exact: int) -> list[str]:

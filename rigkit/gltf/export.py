@@ -44,6 +44,7 @@ from rigkit.gltf.encodings import (
 from rigkit.gltf.load import Source
 from rigkit.gltf.rewrite import export_on_source
 from rigkit.gltf.skinning import compact_influences
+from rigkit.jit import serial_blas
 from rigkit.model import Character, unit_normals
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
@@ -387,6 +388,7 @@ def _check_character(character: object) -> Character:
 # --- export_animation -------------------------------------------------------------------
 
 
+@serial_blas()  # the compressions' products: see rigkit.jit
 def export_animation(
     path: str | os.PathLike,
     character: Character,
