@@ -44,7 +44,7 @@ from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import Document, write_gltf
 from rigkit.gltf.encodings import as_float32, compress_displacements, size_note, target_bytes
 from rigkit.gltf.load import Source, node_graph, node_matrix
-from rigkit.gltf.skinning import blend_matrices, compact_influences, inverse3
+from rigkit.gltf.skinning import compact_influences, skin_corrections
 from rigkit.gltf.uris import load_uri
 from rigkit.model import Character
 
@@ -113,16 +113,6 @@ def trs_decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _trs_matrix(t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
     r = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*q.shape[:-1], 3, 3)
     return rigid_matrix(r * s[..., None, :], t)
-
-
-def _inv3(a: np.ndarray) -> np.ndarray:
-    """Inverses of (..., 3, 3) matrices; ExportError for a singular one (no bind space to express a correction in)."""
-    inv, det = inverse3(a)
-    if np.any(np.abs(det) < 1e-300):
-        raise ExportError(
-            "a vertex's blended skin matrix is singular; its correction cannot be expressed in bind space"
-        )
-    return inv.reshape(np.shape(a))
 
 
 def _topological(parent: np.ndarray) -> list[int]:
@@ -471,26 +461,16 @@ def export_on_source(
     # blended linear skin matrices (for the error).
     local_d: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in inst]
     lin_of: list[list[np.ndarray]] = [[] for _ in inst]
-    posed = [_Posed(ins, rest_world, moved, js, ibms) for ins in inst]
+    posed = [_Posed(ins, js, ibms) for ins in inst]
+    cut = floor if morph else np.inf  # skin alone: only the distances
     for f in range(F):
         for i, ins in enumerate(inst):
-            shown = posed[i].shown(world[f])
-            diff = positions[f, ins.start : ins.stop] - shown
-            dist = np.sqrt(np.einsum("vi,vi->v", diff, diff))
-            if not morph:
-                err = max(err, float(dist.max(initial=0.0)))
-                continue
-            rows = np.flatnonzero(dist > floor)
-            dist[rows] = 0.0
-            err = max(err, float(dist.max(initial=0.0)))
-            lin, inv = posed[i].linear(rows)
-            d = np.einsum("vij,vj->vi", inv, diff[rows])
-            if ins.normals is not None:
-                tn = np.einsum("vij,vj->vi", inv, normals[f, ins.start : ins.stop][rows])
-                tn /= np.maximum(np.linalg.norm(tn, axis=1, keepdims=True), 1e-300)
-                d = np.concatenate([d, tn - ins.normals[rows]], axis=1)
-            local_d[i].append((rows, d))
-            lin_of[i].append(lin)
+            at = slice(ins.start, ins.stop)
+            rows, d, lin, far = posed[i].corrections(world[f], positions[f, at], normals[f, at], cut)
+            err = max(err, far)
+            if morph:
+                local_d[i].append((rows, d))
+                lin_of[i].append(lin)
 
     n_targets = 0
     if morph:
@@ -560,69 +540,44 @@ def _joint_channels(
 
 
 class _Posed:
-    """What a viewer shows of one instance per frame, recomputing only what the take moves.
+    """How a viewer moves one instance.
 
-    Skinned: rows influenced (with weight) by a moved joint are re-blended each frame, the
-    others keep the rest blend; unskinned: the node's world matrix.
+    glTF skinning by its skin's joint matrices, or rigidly by its node's world matrix (a
+    skin of that one joint).
     """
 
-    def __init__(self, ins: _Instance, rest_world: np.ndarray, moved: np.ndarray, js: dict, ibms: dict) -> None:
+    def __init__(self, ins: _Instance, js: dict, ibms: dict) -> None:
         self.ins = ins
-        V = ins.stop - ins.start
         if ins.skin is not None and ins.joints is not None and ins.weights is not None:
-            self.jl = np.asarray(js["skins"][ins.skin]["joints"], dtype=np.int64)
+            self.nodes = np.asarray(js["skins"][ins.skin]["joints"], dtype=np.int64)
             self.ibm = ibms[ins.skin]
-            self.blend0 = blend_matrices(rest_world[self.jl] @ self.ibm, ins.joints, ins.weights)
-            self.shown0 = self._apply(self.blend0, ins.base)
-            self.active = np.flatnonzero(np.any(moved[self.jl][ins.joints] & (ins.weights > 0), axis=1))
-            self.slot = np.full(V, -1, dtype=np.int64)
-            self.slot[self.active] = np.arange(len(self.active))
-            self.skinned = True
+            self.joints, self.weights = ins.joints, ins.weights
         else:
-            self.skinned = False
-            self.node_moves = bool(moved[ins.node])
-            self.shown0 = self._rigid(rest_world[ins.node])
-        self.inv0: np.ndarray | None = None
-        self.blend: np.ndarray | None = None
-        self.m = rest_world[ins.node]
+            V = ins.stop - ins.start
+            self.nodes = np.array([ins.node])
+            self.ibm = np.eye(4)[None]
+            self.joints, self.weights = np.zeros((V, 1), np.int64), np.ones((V, 1))
 
-    @staticmethod
-    def _apply(b: np.ndarray, p: np.ndarray) -> np.ndarray:
-        return np.einsum("vij,vj->vi", b[:, :, :3], p) + b[:, :, 3]
+    def corrections(
+        self, world: np.ndarray, positions: np.ndarray, normals: np.ndarray, floor: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Rows more than ``floor`` off the exact frame, their corrections and skin matrices.
 
-    def _rigid(self, m: np.ndarray) -> np.ndarray:
-        return self.ins.base @ m[:3, :3].T + m[:3, 3]
-
-    def shown(self, world: np.ndarray) -> np.ndarray:
-        """(V, 3) world positions under node transforms ``world`` (N, 4, 4)."""
+        Under node transforms ``world`` (N, 4, 4): the rows, their bind-space corrections,
+        their blended linear skin matrices, and the largest distance elsewhere
+        (:func:`rigkit.gltf.skinning.skin_corrections`).
+        """
         ins = self.ins
-        if not self.skinned:
-            self.m = world[ins.node]
-            return self._rigid(self.m) if self.node_moves else self.shown0
-        if not len(self.active):
-            return self.shown0
-        assert ins.joints is not None and ins.weights is not None
-        a = self.active
-        self.blend = blend_matrices(world[self.jl] @ self.ibm, ins.joints[a], ins.weights[a])
-        out = self.shown0.copy()
-        out[a] = self._apply(self.blend, ins.base[a])
-        return out
-
-    def linear(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Blended linear skin matrices (R, 3, 3) of ``rows`` at the last :meth:`shown`, and their inverses."""
-        if not self.skinned:
-            lin = np.broadcast_to(self.m[:3, :3], (len(rows), 3, 3))
-            return lin, np.broadcast_to(_inv3(self.m[:3, :3]), (len(rows), 3, 3))
-        if self.inv0 is None:
-            self.inv0 = _inv3(self.blend0[:, :, :3])
-        lin = self.blend0[rows, :, :3]
-        inv = self.inv0[rows]
-        at = self.slot[rows]
-        sel = at >= 0
-        if sel.any() and self.blend is not None:
-            lin[sel] = self.blend[at[sel], :, :3]
-            inv[sel] = _inv3(lin[sel])
-        return lin, inv
+        mats = world[self.nodes] @ self.ibm
+        rows, d, lin, far, bad = skin_corrections(
+            mats, self.joints, self.weights, ins.base, ins.normals, positions, normals, floor
+        )
+        if bad >= 0:
+            raise ExportError(
+                f"vertex {bad} of meshes[{ins.mesh}].primitives[{ins.primitive}]: its blended skin matrix is "
+                "singular; its correction cannot be expressed in bind space"
+            )
+        return rows, d, lin, far
 
 
 _Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # rows, position values, normal values
@@ -681,27 +636,31 @@ def _targets(
             out.append(per)
         return out, w32, err, []
     # compressed: one dense block over every vertex some frame corrects
-    union = [
-        np.unique(np.concatenate([r for r, _ in local_d[i]])) if local_d[i] else np.zeros(0, np.int64)
-        for i in range(len(inst))
-    ]
+    union, slot = [], []
+    for i, ins in enumerate(inst):
+        hit = np.zeros(ins.stop - ins.start, dtype=bool)
+        for rows, _ in local_d[i]:
+            hit[rows] = True
+        union.append(np.flatnonzero(hit))
+        slot.append(np.cumsum(hit) - 1)  # a corrected row's place in union[i]
     offs = np.concatenate([[0], np.cumsum([len(u) for u in union])]).astype(np.int64)
     U = int(offs[-1])
     if U == 0:
         return [[] for _ in inst], np.zeros((F, 0), np.float32), 0.0, []
+    # per instance and frame: where the frame's corrected rows sit in the block
+    where = [[offs[i] + slot[i][rows] for rows, _ in local_d[i]] for i in range(len(inst))]
     D = np.zeros((F, U, 3))
     Nd = np.zeros((F, U, 3))
     smax = 0.0
     for i in range(len(inst)):
         for f, (rows, d) in enumerate(local_d[i]):
-            at = offs[i] + np.searchsorted(union[i], rows)
+            at = where[i][f]
             D[f, at] = d[:, :3]
             if has_n[i]:
                 Nd[f, at] = d[:, 3:]
             if len(rows):
                 smax = max(smax, float(np.sqrt(np.einsum("vij,vij->v", lin_of[i][f], lin_of[i][f]).max())))
     smax = smax or 1.0
-    exact = D.copy()
     comp = compress_displacements(D, tolerance * diag / smax, max_targets, what=encoding, unit=diag / smax, extra=1)
     T = np.concatenate([comp.offset[None], comp.targets])
     W = np.concatenate([np.ones((F, 1)), comp.weights], axis=1)
@@ -739,15 +698,14 @@ def _targets(
         if f % step == 0:  # the reconstructions of a block of frames, one matrix product
             block = (w32[f : f + step].astype(np.float64) @ flat).reshape(-1, U, 3)
         recon = block[f % step]
-        miss = recon - exact[f]
         bound = floor + smax * np.sqrt(np.einsum("vi,vi->v", recon, recon))
         done = np.zeros(U, dtype=bool)
         for i in range(len(inst)):
-            rows, _ = local_d[i][f]
-            at = offs[i] + np.searchsorted(union[i], rows)
+            rows, d = local_d[i][f]
+            at = where[i][f]
             done[at] = True
             if len(rows):
-                err = max(err, _world_error(lin_of[i][f], miss[at]))
+                err = max(err, _world_error(lin_of[i][f], recon[at] - d[:, :3]))
         err = max(err, float(bound[~done].max(initial=0.0)))
     out = []
     for i in range(len(inst)):

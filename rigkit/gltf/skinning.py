@@ -94,19 +94,25 @@ def blend_matrices(matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray
 
 
 @kernel
+def _blend_row(m: np.ndarray, joints: np.ndarray, weights: np.ndarray, v: int, out: np.ndarray) -> None:
+    # Influences in slot order (the order numpy summed them in before).
+    out[:] = 0.0
+    for c in range(joints.shape[1]):
+        w = weights[v, c]
+        if w == 0.0:
+            continue
+        mj = m[joints[v, c]]
+        for r in range(3):
+            for q in range(4):
+                out[r, q] += w * mj[r, q]
+
+
+@kernel
 def _blend(m: np.ndarray, joints: np.ndarray, weights: np.ndarray) -> np.ndarray:
-    # One pass per vertex, influences in slot order (the order numpy summed them in before).
-    V, k = joints.shape
+    V = joints.shape[0]
     out = np.zeros((V, 3, 4))
     for v in range(V):
-        for c in range(k):
-            w = weights[v, c]
-            if w == 0.0:
-                continue
-            mj = m[joints[v, c]]
-            for r in range(3):
-                for q in range(4):
-                    out[v, r, q] += w * mj[r, q]
+        _blend_row(m, joints, weights, v, out[v])
     return out
 
 
@@ -127,29 +133,152 @@ def inverse3(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @kernel
+def _inverse3_into(x: np.ndarray, inv: np.ndarray) -> float:
+    # The adjugate over the determinant of x[:3, :3] into inv (left as is when singular); the determinant.
+    c00 = x[1, 1] * x[2, 2] - x[1, 2] * x[2, 1]
+    c01 = x[1, 2] * x[2, 0] - x[1, 0] * x[2, 2]
+    c02 = x[1, 0] * x[2, 1] - x[1, 1] * x[2, 0]
+    d = x[0, 0] * c00 + x[0, 1] * c01 + x[0, 2] * c02
+    if d == 0.0:
+        return d
+    inv[0, 0] = c00 / d
+    inv[1, 0] = c01 / d
+    inv[2, 0] = c02 / d
+    inv[0, 1] = (x[0, 2] * x[2, 1] - x[0, 1] * x[2, 2]) / d
+    inv[1, 1] = (x[0, 0] * x[2, 2] - x[0, 2] * x[2, 0]) / d
+    inv[2, 1] = (x[0, 1] * x[2, 0] - x[0, 0] * x[2, 1]) / d
+    inv[0, 2] = (x[0, 1] * x[1, 2] - x[0, 2] * x[1, 1]) / d
+    inv[1, 2] = (x[0, 2] * x[1, 0] - x[0, 0] * x[1, 2]) / d
+    inv[2, 2] = (x[0, 0] * x[1, 1] - x[0, 1] * x[1, 0]) / d
+    return d
+
+
+@kernel
 def _inverse3(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = a.shape[0]
     inv = np.zeros((n, 3, 3))
     det = np.zeros(n)
     for i in range(n):
-        x = a[i]
-        c00 = x[1, 1] * x[2, 2] - x[1, 2] * x[2, 1]
-        c01 = x[1, 2] * x[2, 0] - x[1, 0] * x[2, 2]
-        c02 = x[1, 0] * x[2, 1] - x[1, 1] * x[2, 0]
-        d = x[0, 0] * c00 + x[0, 1] * c01 + x[0, 2] * c02
-        det[i] = d
-        if d == 0.0:
-            continue
-        inv[i, 0, 0] = c00 / d
-        inv[i, 1, 0] = c01 / d
-        inv[i, 2, 0] = c02 / d
-        inv[i, 0, 1] = (x[0, 2] * x[2, 1] - x[0, 1] * x[2, 2]) / d
-        inv[i, 1, 1] = (x[0, 0] * x[2, 2] - x[0, 2] * x[2, 0]) / d
-        inv[i, 2, 1] = (x[0, 1] * x[2, 0] - x[0, 0] * x[2, 1]) / d
-        inv[i, 0, 2] = (x[0, 1] * x[1, 2] - x[0, 2] * x[1, 1]) / d
-        inv[i, 1, 2] = (x[0, 2] * x[1, 0] - x[0, 0] * x[1, 2]) / d
-        inv[i, 2, 2] = (x[0, 0] * x[1, 1] - x[0, 1] * x[1, 0]) / d
+        det[i] = _inverse3_into(a[i], inv[i])
     return inv, det
+
+
+def skin_corrections(
+    matrices: np.ndarray,
+    joints: np.ndarray,
+    weights: np.ndarray,
+    base: np.ndarray,
+    base_normals: np.ndarray | None,
+    positions: np.ndarray,
+    normals: np.ndarray | None,
+    floor: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
+    """Where glTF skinning of ``base`` misses ``positions`` by more than ``floor``, and the corrections.
+
+    At every vertex the blended joint matrix B = Σ_k w_k · M[j_k] shows B·base; where that
+    is more than ``floor`` from the exact position, the correction a morph target applies
+    before skinning is B⁻¹(exact − shown) (linear part), and with normals the target's
+    normal delta is unit(B⁻¹ n) − base normal. One compiled pass over the vertices.
+
+    Parameters
+    ----------
+    matrices : (J, 4, 4) ndarray
+        Joint matrices (world · inverse bind).
+    joints, weights : (V, k) ndarrays
+        Influences per vertex.
+    base, positions : (V, 3) ndarrays
+        Bind-space positions and the exact frame.
+    base_normals, normals : (V, 3) ndarrays or None
+        Bind-space and exact normals (both or neither).
+    floor : float
+        Distances up to this stay uncorrected.
+
+    Returns
+    -------
+    rows : (R,) int64 ndarray
+        The corrected vertices.
+    deltas : (R, 3) or (R, 6) ndarray
+        Position (and normal) corrections in bind space.
+    linear : (R, 3, 3) ndarray
+        The rows' blended linear skin matrices.
+    far : float
+        The largest distance at an uncorrected vertex.
+    singular : int
+        A corrected vertex whose blended matrix is singular (no bind space), or -1.
+
+    Examples
+    --------
+    >>> m = np.eye(4)[None].copy()
+    >>> m[0, :3, :3] *= 2.0  # a joint scaling by 2
+    >>> rows, d, lin, far, bad = skin_corrections(m, np.zeros((2, 1), int), np.ones((2, 1)),
+    ...     np.eye(3)[:2], None, np.array([[2.0, 0, 0], [0, 3.0, 0]]), None, 1e-9)
+    >>> rows.tolist(), d.tolist(), far, bad
+    ([1], [[0.0, 0.5, 0.0]], 0.0, -1)
+    """
+    m = np.ascontiguousarray(np.asarray(matrices, dtype=np.float64)[:, :3, :])
+    none = np.zeros((0, 3))
+    bn = none if base_normals is None or normals is None else np.ascontiguousarray(base_normals, dtype=np.float64)
+    nf = none if base_normals is None or normals is None else np.ascontiguousarray(normals, dtype=np.float64)
+    return _skin_corrections(
+        m,
+        np.ascontiguousarray(joints, dtype=np.int64),
+        np.ascontiguousarray(weights, dtype=np.float64),
+        np.ascontiguousarray(base, dtype=np.float64),
+        bn,
+        np.ascontiguousarray(positions, dtype=np.float64),
+        nf,
+        float(floor),
+    )
+
+
+@kernel
+def _skin_corrections(
+    m: np.ndarray,
+    joints: np.ndarray,
+    weights: np.ndarray,
+    base: np.ndarray,
+    bn: np.ndarray,
+    pos: np.ndarray,
+    nrm: np.ndarray,
+    floor: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
+    V = joints.shape[0]
+    has_n = bn.shape[0] == V and V > 0
+    rows = np.empty(V, np.int64)
+    d = np.empty((V, 6 if has_n else 3))
+    lin = np.empty((V, 3, 3))
+    b = np.empty((3, 4))
+    inv = np.empty((3, 3))
+    miss = np.empty(3)
+    R = 0
+    far = 0.0
+    for v in range(V):
+        _blend_row(m, joints, weights, v, b)
+        dist2 = 0.0
+        for r in range(3):
+            miss[r] = pos[v, r] - (b[r, 0] * base[v, 0] + b[r, 1] * base[v, 1] + b[r, 2] * base[v, 2] + b[r, 3])
+            dist2 += miss[r] * miss[r]
+        dist = np.sqrt(dist2)
+        if not dist > floor:
+            far = max(far, dist)
+            continue
+        if abs(_inverse3_into(b, inv)) < 1e-300:
+            return rows[:R], d[:R], lin[:R], far, v
+        for r in range(3):
+            d[R, r] = inv[r, 0] * miss[0] + inv[r, 1] * miss[1] + inv[r, 2] * miss[2]
+            for q in range(3):
+                lin[R, r, q] = b[r, q]
+        if has_n:
+            t0 = inv[0, 0] * nrm[v, 0] + inv[0, 1] * nrm[v, 1] + inv[0, 2] * nrm[v, 2]
+            t1 = inv[1, 0] * nrm[v, 0] + inv[1, 1] * nrm[v, 1] + inv[1, 2] * nrm[v, 2]
+            t2 = inv[2, 0] * nrm[v, 0] + inv[2, 1] * nrm[v, 1] + inv[2, 2] * nrm[v, 2]
+            s = max(np.sqrt(t0 * t0 + t1 * t1 + t2 * t2), 1e-300)
+            d[R, 3] = t0 / s - bn[v, 0]
+            d[R, 4] = t1 / s - bn[v, 1]
+            d[R, 5] = t2 / s - bn[v, 2]
+        rows[R] = v
+        R += 1
+    return rows[:R], d[:R], lin[:R], far, -1
 
 
 def skin_points(
