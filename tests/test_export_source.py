@@ -140,22 +140,26 @@ def test_an_export_bakes_again_to_the_same_frames(take):
     np.testing.assert_allclose(again.positions, frames.positions, rtol=0, atol=1e-6 * rig.character.diagonal)
 
 
-@pytest.mark.parametrize("encoding", ["morph", "pca", "skin+pca", "skin+morph+quantize"])
+ENCODINGS = ("morph", "pca", "skin+pca", "skin+morph+quantize", "morph+quantize", "skin+pca+quantize")
+
+
+@pytest.mark.parametrize("encoding", ENCODINGS)
 def test_every_encoding_validates_and_reports_its_error(take, encoding):
     _name, rig, frames, folder, _ = take
     out = folder / f"{encoding}.glb"
-    kw = {"compress": encoding == "skin+pca", "quantize": encoding.endswith("quantize")}
-    enc = {"skin+pca": "skin+morph", "skin+morph+quantize": "skin+morph"}.get(encoding, encoding)
-    try:
-        report = rig.export(out, frames, encoding=enc, max_targets=len(frames.times) + 1, **kw)
-    except ExportError as e:  # int16 normalized holds deltas up to one mesh unit
-        assert kw["quantize"] and "normalized int16" in str(e) and not out.exists(), str(e)
-        return
+    kw = {"compress": "skin+pca" in encoding, "quantize": encoding.endswith("+quantize")}
+    enc = encoding.removesuffix("+quantize").replace("skin+pca", "skin+morph")
+    # every character quantizes, whatever its deltas' size (the Fox's reach tens of units)
+    report = rig.export(out, frames, encoding=enc, max_targets=len(frames.times) + 1, **kw)
     _validate(out)
     err = _frame_error(out, frames, rig.character.diagonal)
     assert err <= report.relative_error * (1 + 1e-4) + 2e-7
     if enc in ("pca",) or kw["compress"]:
         assert report.relative_error <= 1e-4
+    elif kw["quantize"]:
+        # int16 steps of a target's largest delta / 32767: deltas up to the diagonal round by
+        # up to √3/2 / 32767 ≈ 2.6e-5 of it
+        assert report.relative_error <= 1e-5 + 2.7e-5
     else:
         assert report.relative_error <= 1e-5
     if kw["quantize"]:

@@ -38,12 +38,19 @@ def baked(request, tmp_path_factory):
     return name, rig, rig.bake(fps=8)
 
 
-@pytest.mark.parametrize("encoding", ["morph", "pca", "skin", "skin+morph", "skin+morph compressed"])
+ENCODINGS = ("morph", "pca", "skin", "skin+morph", "skin+morph compressed", "skin+morph quantized", "pca quantized")
+
+
+@pytest.mark.parametrize("encoding", ENCODINGS)
 def test_threejs_plays_rigkits_exports_as_baked(baked, encoding, tmp_path):
     name, rig, frames = baked
     out = tmp_path / f"{encoding.replace(' ', '-')}.glb"
     # pca (and compressed correctives) meet their bound with up to one target per frame
-    options = {"max_targets": len(frames.times), "compress": encoding.endswith("compressed")}
+    options = {
+        "max_targets": len(frames.times),
+        "compress": encoding.endswith("compressed"),
+        "quantize": encoding.endswith("quantized"),
+    }
     report = rig.export(out, frames, encoding=encoding.split()[0], **options)
     played = play(out, frames.times)
     # the take comes first, the character's own clips follow

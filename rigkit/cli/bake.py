@@ -81,8 +81,8 @@ def add_output_options(p: argparse.ArgumentParser, *, default_out: str | None) -
     p.add_argument(
         "--quantize",
         action="store_true",
-        help="store morph position deltas as normalized int16 (KHR_mesh_quantization; the "
-        "reported error includes the rounding)",
+        help="store morph position deltas as int16, each target scaled to its largest delta "
+        "(KHR_mesh_quantization; the reported error includes the rounding)",
     )
     p.add_argument("--deformer", choices=("spline", "harmonic"), default=None, help="override the rig's deformer")
     p.add_argument(

@@ -423,8 +423,9 @@ def export_animation(
     ((F, J, 4, 4) posed world transforms of the character's skeleton), ``skin+morph`` adds
     morph-target correctives that make it exact (``compress=True``: compressed within
     ``tolerance``), and ``morph``/``pca`` are those correctives against the rest pose.
-    ``quantize=True`` stores the morph position deltas as normalized int16
-    (``KHR_mesh_quantization``); the reported error includes the rounding.
+    ``quantize=True`` stores the morph position deltas as int16 in units of each target's
+    largest delta over 32767 (``KHR_mesh_quantization``; the weights carry the scale, so
+    they stay in [0, 1]); the reported error includes the rounding.
 
     Returns
     -------

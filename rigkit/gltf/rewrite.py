@@ -198,7 +198,7 @@ class _Writer:
         return self.buf.add_accessor(np.zeros((1, 3), np.float32), count=count, minmax=minmax, sparse={})
 
     def delta(self, values: np.ndarray, rows: np.ndarray, count: int, *, minmax: bool) -> int:
-        """A VEC3 target accessor: ``values`` (R, 3) float32, or int16 stored normalized, at ``rows``.
+        """A VEC3 target accessor: ``values`` (R, 3) float32 or int16 (KHR_mesh_quantization), at ``rows``.
 
         Sparse (glTF §3.6.2.3: 4 index bytes per stored row) when that is smaller than dense.
         """
@@ -214,7 +214,7 @@ class _Writer:
                 "indices": {"bufferView": iv, "componentType": 5125},
                 "values": {"bufferView": vv},
             }
-            return self.buf.add_accessor(values, count=count, minmax=minmax, sparse=sp, normalized=quantized)
+            return self.buf.add_accessor(values, count=count, minmax=minmax, sparse=sp)
         full = np.zeros((count, 3), values.dtype)
         full[rows] = values
         if not quantized:
@@ -223,7 +223,7 @@ class _Writer:
         padded = np.zeros((count, 4), np.int16)
         padded[:, :3] = full
         view = self.buf.add_view(padded.tobytes(), stride=8)
-        return self.buf.add_accessor(full, view=view, minmax=minmax, normalized=True)
+        return self.buf.add_accessor(full, view=view, minmax=minmax)
 
 
 def _instances(c: Character, w: _Writer, path: str | os.PathLike) -> list[_Instance]:
@@ -355,7 +355,8 @@ def export_on_source(
     compress : bool
         Compress the ``skin+morph`` correctives like ``pca``.
     quantize : bool
-        Store the morph position deltas as normalized int16 (``KHR_mesh_quantization``).
+        Store the morph position deltas as int16 (``KHR_mesh_quantization``), each target
+        in units of its largest delta over 32767, its weights scaled to match.
 
     Returns
     -------
@@ -488,7 +489,8 @@ def export_on_source(
         js["animations"] = [{"name": name, "samplers": samplers, "channels": channels}, *js.get("animations", [])]
     if quantize and n_targets:
         w.notes.append(
-            "morph position deltas stored as normalized int16 (KHR_mesh_quantization); the error includes it"
+            "morph position deltas stored as int16, each target in units of its largest delta / 32767 "
+            "(KHR_mesh_quantization, weights scaled to match); the error includes it"
         )
         for key in ("extensionsUsed", "extensionsRequired"):
             lst = js.setdefault(key, [])
@@ -619,8 +621,7 @@ def _targets(
                     for f in range(F)
                 ]
             )
-            _check_quantizable(reach, "frame")
-            scale = np.where(reach > 0, reach, 1.0)
+            scale = _quantization_scale(reach, "frame")
         w32 = as_float32(np.diag(scale))
         out: list[list[_Delta]] = []
         err = 0.0
@@ -675,9 +676,7 @@ def _targets(
         if W[:, 0].min() == 1.0:
             ntargets[0] += nbase
     if quantize:
-        reach = np.abs(T).max(axis=(1, 2))
-        _check_quantizable(reach, "target")
-        sc = np.where(reach > 0, reach, 1.0)
+        sc = _quantization_scale(np.abs(T).max(axis=(1, 2)), "target")
         T, ntargets, W = T / sc[:, None, None], ntargets / sc[:, None, None], W * sc
     w32 = as_float32(np.clip(W, 0.0, 1.0))
     exact_size = packed_size = 0
@@ -716,20 +715,29 @@ def _targets(
     return out, w32, err, notes
 
 
-def _check_quantizable(reach: np.ndarray, what: str) -> None:
-    if np.any(reach > 1.0):
+def _quantization_scale(reach: np.ndarray, what: str) -> np.ndarray:
+    """Per target, the mesh length one stored int16 unit stands for: its largest delta over 32767.
+
+    A quantized target stores its deltas divided by this scale as (non-normalized) int16
+    and plays with its weight multiplied by it, so the weights stay in [0, 1] whatever the
+    deltas' size (up to 32767 mesh units). The scale is float32 (what the weight keys hold),
+    rounded up so that no delta leaves the int16 range.
+    """
+    if np.any(reach > _INT16):
         k = int(np.argmax(reach))
         raise ExportError(
-            f"--quantize: {what} {k}'s morph delta reaches {reach[k]:.3g} mesh units, beyond the [-1, 1] "
-            "of normalized int16 (KHR_mesh_quantization); export without --quantize"
+            f"--quantize: {what} {k}'s morph delta reaches {reach[k]:.3g} mesh units, more than the 32767 "
+            "an int16 delta with a weight of at most 1 covers (KHR_mesh_quantization); export without --quantize"
         )
+    unit = as_float32(np.where(reach > 0, reach / _INT16, 1.0))
+    return np.where(unit.astype(np.float64) * _INT16 < reach, np.nextafter(unit, np.float32(np.inf)), unit)
 
 
 def _store(d: np.ndarray, quantize: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The stored values of deltas (float32, or int16 normalized) and what a viewer decodes from them."""
+    """The stored values of deltas (float32, or int16 in units of the target's scale) and what a viewer reads."""
     if quantize:
-        q = np.round(np.clip(d, -1.0, 1.0) * _INT16).astype(np.int16)
-        return q, np.maximum(q.astype(np.float64) / _INT16, -1.0)
+        q = np.round(np.clip(d, -_INT16, _INT16)).astype(np.int16)
+        return q, q.astype(np.float64)
     v = as_float32(d)
     return v, v.astype(np.float64)
 

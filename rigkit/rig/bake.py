@@ -348,7 +348,8 @@ def export(
     compress : bool, optional
         Compress the ``skin+morph`` correctives like ``pca``.
     quantize : bool, optional
-        Store morph position deltas as normalized int16 (``KHR_mesh_quantization``).
+        Store morph position deltas as int16, each target scaled to its largest delta
+        (``KHR_mesh_quantization``).
 
     Returns
     -------
