@@ -766,6 +766,7 @@ def _attach(
     for i, ins in enumerate(inst):
         by_node.setdefault(ins.node, []).append(i)
     claimed: set[int] = set()
+    stale: list[str] = []  # primitives whose TANGENT is dropped
     extended: dict[int, int] = {}  # mesh → its own target count before
     for n, idx in by_node.items():
         if not any(len(targets[i][k][0]) for i in idx for k in range(len(targets[i]))):
@@ -805,10 +806,7 @@ def _attach(
                 prim["attributes"].pop("TANGENT")
                 for t in prim["targets"]:
                     t.pop("TANGENT", None)
-                w.notes.append(
-                    f"meshes[{m}].primitives[{p}]: TANGENT dropped (morph correctives would leave it stale; "
-                    "viewers compute tangents from the normals and UVs)"
-                )
+                stale.append(f"meshes[{m}].primitives[{p}]")
         defaults = list(node.get("weights", mesh.get("weights", [0.0] * k0)))
         if k0 or "weights" in mesh:
             mesh["weights"] = list(mesh.get("weights", [0.0] * k0)) + [0.0] * K
@@ -822,6 +820,11 @@ def _attach(
         acc = w.buf.add_accessor(np.ascontiguousarray(out, dtype=np.float32).reshape(-1))
         samplers.append({"input": tin, "output": acc, "interpolation": "LINEAR"})
         channels.append({"sampler": len(samplers) - 1, "target": {"node": n, "path": "weights"}})
+    if stale:  # one line for all: tangents are not recomputed (a viewer derives them, MikkTSpace)
+        w.notes.append(
+            f"TANGENT dropped from {', '.join(stale)}: the morph correctives would leave it stale; "
+            "viewers compute tangents from the normals and UVs when a file has none"
+        )
     _pad_weight_animations(w, extended, K)
 
 
