@@ -30,6 +30,7 @@ from rigkit.algebra import rigid_matrix
 from rigkit.errors import ExportError
 from rigkit.gltf.accessors import quantize_weights
 from rigkit.gltf.skinning import compact_influences, skin_points
+from rigkit.jit import kernel
 from rigkit.model import Character
 
 __all__ = [
@@ -98,7 +99,8 @@ class MorphEncoding:
 
     base, base_normals (V, 3) float64; targets, normal_targets (K, V, 3) float32 deltas;
     weights (F, K) float32 in [0, 1] (the animation's keys at the frame times); names one
-    per target; max_error from the stored values; notes for the user.
+    per target; max_error from the stored values; notes for the user; moved (K, V) bool or
+    None: the vertices each target moves (position or normal delta not zero), when known.
 
     Examples
     --------
@@ -116,6 +118,7 @@ class MorphEncoding:
     names: tuple[str, ...]
     max_error: float
     notes: tuple[str, ...] = field(default=())
+    moved: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -239,12 +242,45 @@ def encode_morph(c: Character, positions: np.ndarray, normals: np.ndarray) -> Mo
     rest_normals = c.normals
     if rest_normals is None:  # Character's validation always fills normals in
         raise ExportError("the character has no normals")
-    # differences in float64, rounded once into the stored float32 (no float64 temporaries)
-    dpos = np.subtract(positions, c.vertices, out=np.empty(positions.shape, np.float32), casting="same_kind")
-    dnrm = np.subtract(normals, rest_normals, out=np.empty(positions.shape, np.float32), casting="same_kind")
+    dpos, dnrm, moved, err = _morph_deltas(
+        np.ascontiguousarray(positions, dtype=np.float64),
+        np.ascontiguousarray(normals, dtype=np.float64),
+        np.ascontiguousarray(c.vertices, dtype=np.float64),
+        np.ascontiguousarray(rest_normals, dtype=np.float64),
+    )
     w32 = np.eye(len(positions), dtype=np.float32)
-    err = _morph_error(c.vertices, dpos, w32, positions, one_hot=True)
-    return MorphEncoding(c.vertices, rest_normals, dpos, dnrm, w32, tuple(f"frame{k}" for k in range(len(dpos))), err)
+    names = tuple(f"frame{k}" for k in range(len(dpos)))
+    return MorphEncoding(c.vertices, rest_normals, dpos, dnrm, w32, names, float(err), moved=moved)
+
+
+@kernel
+def _morph_deltas(
+    pos: np.ndarray, nrm: np.ndarray, rest: np.ndarray, rest_n: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    # One pass over the frames: the deltas rounded once from float64 into the stored float32,
+    # which vertices each frame moves (for sparse targets), and the largest distance between
+    # the exact frame and what a viewer shows from the stored values (rest and delta in float32).
+    F, V = pos.shape[0], pos.shape[1]
+    dp = np.empty((F, V, 3), np.float32)
+    dn = np.empty((F, V, 3), np.float32)
+    moved = np.zeros((F, V), np.bool_)
+    r32 = rest.astype(np.float32).astype(np.float64)
+    worst = 0.0
+    for k in range(F):
+        for v in range(V):
+            e2 = 0.0
+            hit = False
+            for i in range(3):
+                x = np.float32(pos[k, v, i] - rest[v, i])
+                y = np.float32(nrm[k, v, i] - rest_n[v, i])
+                dp[k, v, i] = x
+                dn[k, v, i] = y
+                hit = hit or x != 0.0 or y != 0.0
+                s = r32[v, i] + np.float64(x) - pos[k, v, i]
+                e2 += s * s
+            moved[k, v] = hit
+            worst = max(worst, e2)
+    return dp, dn, moved, np.sqrt(worst)
 
 
 def encode_pca(

@@ -196,16 +196,27 @@ class _Scene:
         self.add("meshes", mesh)
         return mesh
 
-    def targets(self, mesh: dict, dpos: np.ndarray, dnrm: np.ndarray, names: tuple[str, ...]) -> None:
+    def targets(
+        self,
+        mesh: dict,
+        dpos: np.ndarray,
+        dnrm: np.ndarray,
+        names: tuple[str, ...],
+        moved_rows: np.ndarray | None = None,
+    ) -> None:
         """Morph targets (K, V, 3) float32 position and normal deltas for every primitive.
 
         A target that moves few vertices is stored sparse (glTF §3.6.2.3: zeros plus a
         substitution of the moved rows, 4 index bytes + 24 value bytes per moved vertex
-        instead of 24 per vertex); one that moves none needs no data at all.
+        instead of 24 per vertex); one that moves none needs no data at all. ``moved_rows``
+        (K, V) bool, when the caller knows them, saves finding them again.
         """
         per_prim: list[list[dict]] = [[] for _ in self.prims]
         for k in range(len(dpos)):
-            moved = np.flatnonzero(np.any(dpos[k] != 0, axis=1) | np.any(dnrm[k] != 0, axis=1))
+            if moved_rows is None:
+                moved = np.flatnonzero(np.any(dpos[k] != 0, axis=1) | np.any(dnrm[k] != 0, axis=1))
+            else:
+                moved = np.flatnonzero(moved_rows[k])
             if 28 * len(moved) < 24 * len(dpos[k]):
                 pa, na = self._sparse_pair(dpos[k], dnrm[k], moved)
             else:
@@ -228,8 +239,9 @@ class _Scene:
                 [moved[a:b] - p.vertex_start for p, a, b in zip(self.prims, lo, hi, strict=True)]
             ).astype(np.uint32)
             iv = self.buf.add_view(_raw(local))
-            pv = self.buf.add_view(_raw(dp[sel]))
-            nv = self.buf.add_view(_raw(dn[sel]))
+            values = dp[sel], dn[sel]
+            pv = self.buf.add_view(_raw(values[0]))
+            nv = self.buf.add_view(_raw(values[1]))
         pa, na = [], []
         for p, a, b in zip(self.prims, offsets[:-1], offsets[1:], strict=True):
             n = p.vertex_stop - p.vertex_start
@@ -238,9 +250,9 @@ class _Scene:
                 na.append(self.buf.add_accessor(np.zeros((1, 3), np.float32), count=n, sparse={}))
                 continue
             ind = {"bufferView": iv, "byteOffset": int(a) * 4, "componentType": 5125}
-            for out, view, d in ((pa, pv, dp), (na, nv, dn)):
+            for out, view, d in ((pa, pv, values[0]), (na, nv, values[1])):
                 sp = {"count": int(b - a), "indices": ind, "values": {"bufferView": view, "byteOffset": int(a) * 12}}
-                out.append(self.buf.add_accessor(d[sel[a:b]], count=n, minmax=out is pa, sparse=sp))
+                out.append(self.buf.add_accessor(d[a:b], count=n, minmax=out is pa, sparse=sp))
         return pa, na
 
     def node(self, **kw: Any) -> int:
@@ -535,7 +547,7 @@ def _export_morph(
 ) -> ExportReport:
     sc = _Scene(c)
     mesh = sc.mesh(enc.base, enc.base_normals)
-    sc.targets(mesh, enc.targets, enc.normal_targets, enc.names)
+    sc.targets(mesh, enc.targets, enc.normal_targets, enc.names, enc.moved)
     mesh["weights"] = [float(x) for x in enc.weights[0]]
     node = sc.node(mesh=0, name=c.name)
     tin = sc.buf.add_accessor(as_float32(t), minmax=True)
