@@ -57,7 +57,8 @@ def run(quick: bool) -> list[dict]:
         for enc in ("morph", "pca", "skin"):
             out = Path(d) / f"{enc}.glb"
             t0 = time.perf_counter()
-            rep = rig.export(out, frames, encoding=enc)
+            # pca meets its bound or fails (issue #14): allow up to one target per frame
+            rep = rig.export(out, frames, encoding=enc, **({"max_targets": n_frames} if enc == "pca" else {}))
             export = time.perf_counter() - t0
             total = bake + export
             rows.append(

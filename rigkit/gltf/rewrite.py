@@ -44,7 +44,7 @@ from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import Document, write_gltf
 from rigkit.gltf.encodings import as_float32, compress_displacements, size_note, target_bytes
 from rigkit.gltf.load import Source, node_graph, node_matrix
-from rigkit.gltf.skinning import compact_influences, skin_corrections
+from rigkit.gltf.skinning import compact_influences, corrections_scratch, skin_corrections, skinned_length
 from rigkit.gltf.uris import load_uri
 from rigkit.model import Character
 
@@ -458,25 +458,22 @@ def export_on_source(
     # target. With them, float32 keys alone move vertices by ~1e-7 too: a wider floor.
     floor = (CORRECTIVE_FLOOR if animate else STATIC_FLOOR) * diag
     err = 0.0
-    # Per instance and frame: the rows that need a correction, their local deltas and the
-    # blended linear skin matrices (for the error).
+    # Per instance and frame: the rows that need a correction and their local deltas.
     local_d: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in inst]
-    lin_of: list[list[np.ndarray]] = [[] for _ in inst]
     posed = [_Posed(ins, js, ibms) for ins in inst]
     cut = floor if morph else np.inf  # skin alone: only the distances
     for f in range(F):
         for i, ins in enumerate(inst):
             at = slice(ins.start, ins.stop)
-            rows, d, lin, far = posed[i].corrections(world[f], positions[f, at], normals[f, at], cut)
+            rows, d, far = posed[i].corrections(world[f], positions[f, at], normals[f, at], cut)
             err = max(err, far)
             if morph:
                 local_d[i].append((rows, d))
-                lin_of[i].append(lin)
 
     n_targets = 0
     if morph:
         targets, weights, merr, size_notes = _targets(
-            inst, local_d, lin_of, F, packed, tolerance, max_targets, diag, quantize, encoding, floor
+            inst, local_d, posed, F, packed, tolerance, max_targets, diag, quantize, encoding, floor
         )
         err = max(err, merr)
         w.notes += size_notes
@@ -559,27 +556,37 @@ class _Posed:
             self.nodes = np.array([ins.node])
             self.ibm = np.eye(4)[None]
             self.joints, self.weights = np.zeros((V, 1), np.int64), np.ones((V, 1))
+        self.scratch = corrections_scratch(ins.stop - ins.start, ins.normals is not None)
+        self.frames: list[np.ndarray] = []  # the joint matrices of each frame corrected
+        self.largest = 0.0  # the largest Frobenius norm of a corrected row's skin matrix
+
+    def world_length(self, f: int, rows: np.ndarray, vectors: np.ndarray) -> float:
+        """The largest |B v| of bind-space ``vectors`` at ``rows`` under frame ``f``'s skin matrices B."""
+        if not len(rows):
+            return 0.0
+        return skinned_length(self.frames[f], self.joints, self.weights, rows, vectors)
 
     def corrections(
         self, world: np.ndarray, positions: np.ndarray, normals: np.ndarray, floor: float
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """Rows more than ``floor`` off the exact frame, their corrections and skin matrices.
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """Rows more than ``floor`` off the exact frame and their corrections (the next frame's).
 
-        Under node transforms ``world`` (N, 4, 4): the rows, their bind-space corrections,
-        their blended linear skin matrices, and the largest distance elsewhere
-        (:func:`rigkit.gltf.skinning.skin_corrections`).
+        Under node transforms ``world`` (N, 4, 4): the rows, their bind-space corrections and
+        the largest distance elsewhere (:func:`rigkit.gltf.skinning.skin_corrections`).
         """
         ins = self.ins
         mats = world[self.nodes] @ self.ibm
-        rows, d, lin, far, bad = skin_corrections(
-            mats, self.joints, self.weights, ins.base, ins.normals, positions, normals, floor
+        rows, d, largest, far, bad = skin_corrections(
+            mats, self.joints, self.weights, ins.base, ins.normals, positions, normals, floor, self.scratch
         )
         if bad >= 0:
             raise ExportError(
                 f"vertex {bad} of meshes[{ins.mesh}].primitives[{ins.primitive}]: its blended skin matrix is "
                 "singular; its correction cannot be expressed in bind space"
             )
-        return rows, d, lin, far
+        self.frames.append(mats)
+        self.largest = max(self.largest, largest)
+        return rows, d, far
 
 
 _Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # rows, position values, normal values
@@ -588,7 +595,7 @@ _Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # rows, position valu
 def _targets(
     inst: list[_Instance],
     local_d: list[list[tuple[np.ndarray, np.ndarray]]],
-    lin_of: list[list[np.ndarray]],
+    posed: list[_Posed],
     F: int,
     packed: bool,
     tolerance: float,
@@ -631,7 +638,7 @@ def _targets(
                 rows, d = local_d[i][f]
                 k = float(w32[f, f])
                 pv, shown = _store(d[:, :3] / k, quantize)
-                err = max(err, _world_error(lin_of[i][f], k * shown - d[:, :3]))
+                err = max(err, posed[i].world_length(f, rows, k * shown - d[:, :3]))
                 nv = as_float32(d[:, 3:] / k) if has_n[i] else None
                 per.append((rows, pv, nv))
             out.append(per)
@@ -652,16 +659,13 @@ def _targets(
     where = [[offs[i] + slot[i][rows] for rows, _ in local_d[i]] for i in range(len(inst))]
     D = np.zeros((F, U, 3))
     Nd = np.zeros((F, U, 3))
-    smax = 0.0
     for i in range(len(inst)):
-        for f, (rows, d) in enumerate(local_d[i]):
+        for f, (_, d) in enumerate(local_d[i]):
             at = where[i][f]
             D[f, at] = d[:, :3]
             if has_n[i]:
                 Nd[f, at] = d[:, 3:]
-            if len(rows):
-                smax = max(smax, float(np.sqrt(np.einsum("vij,vij->v", lin_of[i][f], lin_of[i][f]).max())))
-    smax = smax or 1.0
+    smax = max(p.largest for p in posed) or 1.0
     comp = compress_displacements(D, tolerance * diag / smax, max_targets, what=encoding, unit=diag / smax, extra=1)
     T = np.concatenate([comp.offset[None], comp.targets])
     W = np.concatenate([np.ones((F, 1)), comp.weights], axis=1)
@@ -704,7 +708,7 @@ def _targets(
             at = where[i][f]
             done[at] = True
             if len(rows):
-                err = max(err, _world_error(lin_of[i][f], recon[at] - d[:, :3]))
+                err = max(err, posed[i].world_length(f, rows, recon[at] - d[:, :3]))
         err = max(err, float(bound[~done].max(initial=0.0)))
     out = []
     for i in range(len(inst)):
@@ -740,13 +744,6 @@ def _store(d: np.ndarray, quantize: bool) -> tuple[np.ndarray, np.ndarray]:
         return q, q.astype(np.float64)
     v = as_float32(d)
     return v, v.astype(np.float64)
-
-
-def _world_error(lin: np.ndarray, miss: np.ndarray) -> float:
-    if not len(miss):
-        return 0.0
-    e = np.einsum("vij,vj->vi", lin, miss)
-    return float(np.sqrt(np.einsum("vi,vi->v", e, e).max()))
 
 
 def _attach(

@@ -172,7 +172,8 @@ def skin_corrections(
     positions: np.ndarray,
     normals: np.ndarray | None,
     floor: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
+    scratch: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray, float, float, int]:
     """Where glTF skinning of ``base`` misses ``positions`` by more than ``floor``, and the corrections.
 
     At every vertex the blended joint matrix B = Σ_k w_k · M[j_k] shows B·base; where that
@@ -192,6 +193,9 @@ def skin_corrections(
         Bind-space and exact normals (both or neither).
     floor : float
         Distances up to this stay uncorrected.
+    scratch : tuple of ndarray, optional
+        Space for every vertex, reused across calls: (V,) int64 and (V, 6 or 3) float64
+        (see :func:`corrections_scratch`); the results are copies of what is used.
 
     Returns
     -------
@@ -199,8 +203,8 @@ def skin_corrections(
         The corrected vertices.
     deltas : (R, 3) or (R, 6) ndarray
         Position (and normal) corrections in bind space.
-    linear : (R, 3, 3) ndarray
-        The rows' blended linear skin matrices.
+    largest : float
+        The largest Frobenius norm of the rows' blended linear skin matrices.
     far : float
         The largest distance at an uncorrected vertex.
     singular : int
@@ -210,16 +214,18 @@ def skin_corrections(
     --------
     >>> m = np.eye(4)[None].copy()
     >>> m[0, :3, :3] *= 2.0  # a joint scaling by 2
-    >>> rows, d, lin, far, bad = skin_corrections(m, np.zeros((2, 1), int), np.ones((2, 1)),
+    >>> rows, d, largest, far, bad = skin_corrections(m, np.zeros((2, 1), int), np.ones((2, 1)),
     ...     np.eye(3)[:2], None, np.array([[2.0, 0, 0], [0, 3.0, 0]]), None, 1e-9)
-    >>> rows.tolist(), d.tolist(), far, bad
-    ([1], [[0.0, 0.5, 0.0]], 0.0, -1)
+    >>> rows.tolist(), d.tolist(), round(largest**2, 9), far, bad
+    ([1], [[0.0, 0.5, 0.0]], 12.0, 0.0, -1)
     """
     m = np.ascontiguousarray(np.asarray(matrices, dtype=np.float64)[:, :3, :])
+    with_n = base_normals is not None and normals is not None
     none = np.zeros((0, 3))
-    bn = none if base_normals is None or normals is None else np.ascontiguousarray(base_normals, dtype=np.float64)
-    nf = none if base_normals is None or normals is None else np.ascontiguousarray(normals, dtype=np.float64)
-    return _skin_corrections(
+    bn = np.ascontiguousarray(base_normals, dtype=np.float64) if with_n else none
+    nf = np.ascontiguousarray(normals, dtype=np.float64) if with_n else none
+    rows, d = corrections_scratch(len(base), with_n) if scratch is None else scratch
+    R, largest, far, bad = _skin_corrections(
         m,
         np.ascontiguousarray(joints, dtype=np.int64),
         np.ascontiguousarray(weights, dtype=np.float64),
@@ -228,7 +234,61 @@ def skin_corrections(
         np.ascontiguousarray(positions, dtype=np.float64),
         nf,
         float(floor),
+        rows,
+        d,
     )
+    # copies: a view would keep the whole scratch alive with every frame's result
+    return rows[:R].copy(), d[:R].copy(), float(largest), float(far), int(bad)
+
+
+def corrections_scratch(n_vertices: int, normals: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Working space of :func:`skin_corrections` for ``n_vertices`` vertices (with normals or not).
+
+    Examples
+    --------
+    >>> [a.shape for a in corrections_scratch(5, True)]
+    [(5,), (5, 6)]
+    """
+    return np.empty(n_vertices, np.int64), np.empty((n_vertices, 6 if normals else 3))
+
+
+def skinned_length(
+    matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray, rows: np.ndarray, vectors: np.ndarray
+) -> float:
+    """The longest of bind-space ``vectors`` (R, 3) at vertices ``rows`` once skinned: max |B v|.
+
+    B is each row's blended linear skin matrix Σ_k w_k · M[j_k][:3, :3], recomputed (one
+    compiled pass) rather than kept for every frame and vertex.
+
+    Examples
+    --------
+    >>> m = np.eye(4)[None] * [2.0, 2.0, 2.0, 1.0]
+    >>> skinned_length(m, np.zeros((3, 1), int), np.ones((3, 1)), np.array([2]), np.array([[0.0, 0.0, 1.5]]))
+    3.0
+    """
+    return float(
+        _skinned_length(
+            np.ascontiguousarray(np.asarray(matrices, dtype=np.float64)[:, :3, :]),
+            np.ascontiguousarray(joints, dtype=np.int64),
+            np.ascontiguousarray(weights, dtype=np.float64),
+            np.ascontiguousarray(rows, dtype=np.int64),
+            np.ascontiguousarray(vectors, dtype=np.float64),
+        )
+    )
+
+
+@kernel
+def _skinned_length(m: np.ndarray, joints: np.ndarray, weights: np.ndarray, rows: np.ndarray, vec: np.ndarray) -> float:
+    b = np.empty((3, 4))
+    worst = 0.0
+    for r in range(rows.shape[0]):
+        _blend_row(m, joints, weights, rows[r], b)
+        s = 0.0
+        for i in range(3):
+            x = b[i, 0] * vec[r, 0] + b[i, 1] * vec[r, 1] + b[i, 2] * vec[r, 2]
+            s += x * x
+        worst = max(worst, s)
+    return np.sqrt(worst)
 
 
 @kernel
@@ -241,17 +301,17 @@ def _skin_corrections(
     pos: np.ndarray,
     nrm: np.ndarray,
     floor: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float, int]:
+    rows: np.ndarray,
+    d: np.ndarray,
+) -> tuple[int, float, float, int]:
     V = joints.shape[0]
     has_n = bn.shape[0] == V and V > 0
-    rows = np.empty(V, np.int64)
-    d = np.empty((V, 6 if has_n else 3))
-    lin = np.empty((V, 3, 3))
     b = np.empty((3, 4))
     inv = np.empty((3, 3))
     miss = np.empty(3)
     R = 0
     far = 0.0
+    largest = 0.0
     for v in range(V):
         _blend_row(m, joints, weights, v, b)
         dist2 = 0.0
@@ -263,11 +323,13 @@ def _skin_corrections(
             far = max(far, dist)
             continue
         if abs(_inverse3_into(b, inv)) < 1e-300:
-            return rows[:R], d[:R], lin[:R], far, v
+            return R, np.sqrt(largest), far, v
+        frob = 0.0
         for r in range(3):
             d[R, r] = inv[r, 0] * miss[0] + inv[r, 1] * miss[1] + inv[r, 2] * miss[2]
             for q in range(3):
-                lin[R, r, q] = b[r, q]
+                frob += b[r, q] * b[r, q]
+        largest = max(largest, frob)
         if has_n:
             t0 = inv[0, 0] * nrm[v, 0] + inv[0, 1] * nrm[v, 1] + inv[0, 2] * nrm[v, 2]
             t1 = inv[1, 0] * nrm[v, 0] + inv[1, 1] * nrm[v, 1] + inv[1, 2] * nrm[v, 2]
@@ -278,7 +340,7 @@ def _skin_corrections(
             d[R, 5] = t2 / s - bn[v, 2]
         rows[R] = v
         R += 1
-    return rows[:R], d[:R], lin[:R], far, -1
+    return R, np.sqrt(largest), far, -1
 
 
 def skin_points(
