@@ -700,16 +700,15 @@ def _targets(
     for f in range(F):
         if f % step == 0:  # the reconstructions of a block of frames, one matrix product
             block = (w32[f : f + step].astype(np.float64) @ flat).reshape(-1, U, 3)
-        recon = block[f % step]
-        bound = floor + smax * np.sqrt(np.einsum("vi,vi->v", recon, recon))
-        done = np.zeros(U, dtype=bool)
+            added = np.einsum("fvi,fvi->fv", block, block)  # |what the targets add|² per vertex
+        recon, free = block[f % step], added[f % step]
         for i in range(len(inst)):
             rows, d = local_d[i][f]
             at = where[i][f]
-            done[at] = True
+            free[at] = 0.0  # corrected here: measured exactly below, not bounded
             if len(rows):
                 err = max(err, posed[i].world_length(f, rows, recon[at] - d[:, :3]))
-        err = max(err, float(bound[~done].max(initial=0.0)))
+        err = max(err, floor + smax * float(np.sqrt(free.max(initial=0.0))))
     out = []
     for i in range(len(inst)):
         sl = slice(offs[i], offs[i + 1])
