@@ -36,6 +36,7 @@ Examples
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable
 from contextlib import ContextDecorator
 from typing import Any, TypeVar
@@ -85,8 +86,10 @@ def kernel(fn: F) -> F:
 class serial_blas(ContextDecorator):  # lower case: it is used like a function
     """BLAS (OpenBLAS, MKL, …) at one thread inside the block or decorated function.
 
-    The libraries' previous thread counts come back on exit. The limit is process-wide
-    while it holds (BLAS has no per-thread setting).
+    The libraries' previous thread counts come back when the last block still open exits
+    (blocks may nest or overlap in several threads, as a preview exporting in the
+    background does). The limit is process-wide while it holds: BLAS has no per-thread
+    setting.
 
     Examples
     --------
@@ -101,12 +104,22 @@ class serial_blas(ContextDecorator):  # lower case: it is used like a function
     [[1.0, 0.0], [0.0, 1.0]]
     """
 
-    def _recreate_cm(self) -> serial_blas:
-        return type(self)()  # a decorated function's calls (in several threads) each get their own
+    _lock = threading.Lock()
+    _open = 0  # blocks inside the limit, in every thread
+    _limits: Any = None  # the limiter of the outermost block
 
     def __enter__(self) -> serial_blas:
-        self._limits = threadpool_limits(limits=1, user_api="blas")
+        cls = type(self)
+        with cls._lock:
+            if cls._open == 0:
+                cls._limits = threadpool_limits(limits=1, user_api="blas")
+            cls._open += 1
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self._limits.restore_original_limits()
+        cls = type(self)
+        with cls._lock:
+            cls._open -= 1
+            if cls._open == 0:
+                cls._limits.restore_original_limits()
+                cls._limits = None

@@ -143,17 +143,25 @@ def test_compression_takes_the_smallest_k_and_reports_its_exact_error(seed):
 
 
 def test_exports_run_blas_on_one_thread():
-    """serial_blas pins every BLAS library to one thread inside and restores the count after."""
+    """serial_blas pins every BLAS library to one thread inside and restores the count when the
+    last open block exits (an export in a background thread may overlap another)."""
     import threadpoolctl
 
     from rigkit.jit import serial_blas
 
-    before = [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
+    def counts():
+        return [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
+
+    before = counts()
     assert before, "numpy and scipy load a BLAS"
+    one = [1] * len(before)
+    outer = serial_blas()
+    outer.__enter__()
     with serial_blas():
-        inside = [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
-    after = [i["num_threads"] for i in threadpoolctl.threadpool_info() if i["user_api"] == "blas"]
-    assert inside == [1] * len(before) and after == before
+        assert counts() == one
+    assert counts() == one  # the inner block's exit leaves the outer one's limit
+    outer.__exit__(None, None, None)
+    assert counts() == before
 
 
 def test_skin_truncates_to_four_and_sums_to_one(tmp_path):
