@@ -44,8 +44,9 @@ from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import Document, write_gltf
 from rigkit.gltf.encodings import as_float32, compress_displacements, size_note, target_bytes
 from rigkit.gltf.load import Source, node_graph, node_matrix
-from rigkit.gltf.skinning import compact_influences, corrections_scratch, skin_corrections, skinned_length
+from rigkit.gltf.skinning import compact_influences, corrections_scratch, skin_corrections, skinned_distance
 from rigkit.gltf.uris import load_uri
+from rigkit.jit import kernel
 from rigkit.model import Character
 
 __all__ = [
@@ -560,11 +561,11 @@ class _Posed:
         self.frames: list[np.ndarray] = []  # the joint matrices of each frame corrected
         self.largest = 0.0  # the largest Frobenius norm of a corrected row's skin matrix
 
-    def world_length(self, f: int, rows: np.ndarray, vectors: np.ndarray) -> float:
-        """The largest |B v| of bind-space ``vectors`` at ``rows`` under frame ``f``'s skin matrices B."""
+    def world_distance(self, f: int, rows: np.ndarray, shown: np.ndarray, at: np.ndarray, exact: np.ndarray) -> float:
+        """The largest |B (shown[at] − exact)| at ``rows`` under frame ``f``'s skin matrices B."""
         if not len(rows):
             return 0.0
-        return skinned_length(self.frames[f], self.joints, self.weights, rows, vectors)
+        return skinned_distance(self.frames[f], self.joints, self.weights, rows, shown, at, exact)
 
     def corrections(
         self, world: np.ndarray, positions: np.ndarray, normals: np.ndarray, floor: float
@@ -638,7 +639,7 @@ def _targets(
                 rows, d = local_d[i][f]
                 k = float(w32[f, f])
                 pv, shown = _store(d[:, :3] / k, quantize)
-                err = max(err, posed[i].world_length(f, rows, k * shown - d[:, :3]))
+                err = max(err, posed[i].world_distance(f, rows, k * shown, np.arange(len(rows)), d))
                 nv = as_float32(d[:, 3:] / k) if has_n[i] else None
                 per.append((rows, pv, nv))
             out.append(per)
@@ -661,10 +662,7 @@ def _targets(
     Nd = np.zeros((F, U, 3))
     for i in range(len(inst)):
         for f, (_, d) in enumerate(local_d[i]):
-            at = where[i][f]
-            D[f, at] = d[:, :3]
-            if has_n[i]:
-                Nd[f, at] = d[:, 3:]
+            _scatter_rows(D[f], Nd[f], where[i][f], d)
     smax = max(p.largest for p in posed) or 1.0
     comp = compress_displacements(D, tolerance * diag / smax, max_targets, what=encoding, unit=diag / smax, extra=1)
     T = np.concatenate([comp.offset[None], comp.targets])
@@ -707,7 +705,7 @@ def _targets(
             at = where[i][f]
             free[at] = 0.0  # corrected here: measured exactly below, not bounded
             if len(rows):
-                err = max(err, posed[i].world_length(f, rows, recon[at] - d[:, :3]))
+                err = max(err, posed[i].world_distance(f, rows, recon, at, d))
         err = max(err, floor + smax * float(np.sqrt(free.max(initial=0.0))))
     out = []
     for i in range(len(inst)):
@@ -716,6 +714,17 @@ def _targets(
             [(union[i], stored[k][sl], as_float32(ntargets[k][sl]) if has_n[i] else None) for k in range(len(T))]
         )
     return out, w32, err, notes
+
+
+@kernel
+def _scatter_rows(D: np.ndarray, N: np.ndarray, at: np.ndarray, d: np.ndarray) -> None:
+    # D[at] = d[:, :3] and, when d has normal columns, N[at] = d[:, 3:]; one pass, no temporaries
+    with_n = d.shape[1] == 6
+    for r in range(at.shape[0]):
+        for i in range(3):
+            D[at[r], i] = d[r, i]
+            if with_n:
+                N[at[r], i] = d[r, 3 + i]
 
 
 def _quantization_scale(reach: np.ndarray, what: str) -> np.ndarray:

@@ -252,40 +252,61 @@ def corrections_scratch(n_vertices: int, normals: bool) -> tuple[np.ndarray, np.
     return np.empty(n_vertices, np.int64), np.empty((n_vertices, 6 if normals else 3))
 
 
-def skinned_length(
-    matrices: np.ndarray, joints: np.ndarray, weights: np.ndarray, rows: np.ndarray, vectors: np.ndarray
+def skinned_distance(
+    matrices: np.ndarray,
+    joints: np.ndarray,
+    weights: np.ndarray,
+    rows: np.ndarray,
+    shown: np.ndarray,
+    at: np.ndarray,
+    exact: np.ndarray,
 ) -> float:
-    """The longest of bind-space ``vectors`` (R, 3) at vertices ``rows`` once skinned: max |B v|.
+    """The largest world-space length of bind-space differences at vertices ``rows``: max |B (shown[at] − exact)|.
 
     B is each row's blended linear skin matrix Σ_k w_k · M[j_k][:3, :3], recomputed (one
-    compiled pass) rather than kept for every frame and vertex.
+    compiled pass) rather than kept for every frame and vertex; ``shown`` (N, 3) is read at
+    ``at`` (R,), ``exact`` (R, ≥3) in its first three columns.
 
     Examples
     --------
     >>> m = np.eye(4)[None] * [2.0, 2.0, 2.0, 1.0]
-    >>> skinned_length(m, np.zeros((3, 1), int), np.ones((3, 1)), np.array([2]), np.array([[0.0, 0.0, 1.5]]))
+    >>> one = (np.zeros((3, 1), int), np.ones((3, 1)))
+    >>> skinned_distance(m, *one, np.array([2]), np.array([[0.0, 0.0, 1.5]]), np.array([0]), np.zeros((1, 3)))
     3.0
     """
     return float(
-        _skinned_length(
+        _skinned_distance(
             np.ascontiguousarray(np.asarray(matrices, dtype=np.float64)[:, :3, :]),
             np.ascontiguousarray(joints, dtype=np.int64),
             np.ascontiguousarray(weights, dtype=np.float64),
             np.ascontiguousarray(rows, dtype=np.int64),
-            np.ascontiguousarray(vectors, dtype=np.float64),
+            np.ascontiguousarray(shown, dtype=np.float64),
+            np.ascontiguousarray(at, dtype=np.int64),
+            np.asarray(exact, dtype=np.float64),
         )
     )
 
 
 @kernel
-def _skinned_length(m: np.ndarray, joints: np.ndarray, weights: np.ndarray, rows: np.ndarray, vec: np.ndarray) -> float:
+def _skinned_distance(
+    m: np.ndarray,
+    joints: np.ndarray,
+    weights: np.ndarray,
+    rows: np.ndarray,
+    shown: np.ndarray,
+    at: np.ndarray,
+    exact: np.ndarray,
+) -> float:
     b = np.empty((3, 4))
+    gap = np.empty(3)
     worst = 0.0
     for r in range(rows.shape[0]):
         _blend_row(m, joints, weights, rows[r], b)
+        for i in range(3):
+            gap[i] = shown[at[r], i] - exact[r, i]
         s = 0.0
         for i in range(3):
-            x = b[i, 0] * vec[r, 0] + b[i, 1] * vec[r, 1] + b[i, 2] * vec[r, 2]
+            x = b[i, 0] * gap[0] + b[i, 1] * gap[1] + b[i, 2] * gap[2]
             s += x * x
         worst = max(worst, s)
     return np.sqrt(worst)
