@@ -486,7 +486,7 @@ class _Residuals:
         self.D, self.U = D, U
         n = D.shape[1]
         self.V = n // 3
-        self.energy = _row_sums(D * D).sum(axis=0)
+        self.energy = _row_sums(np.einsum("fi,fi->i", D, D))  # no F×3V temporary
         # what rounding may hide in "energy less captured" (a relative 1e-16 per term)
         self.slack = 1e-12 * self.energy + 1e-300
         self.C = np.empty((n, 0))
@@ -498,7 +498,7 @@ class _Residuals:
         """C_K = Dᵀ U_K (3V, K)."""
         have = self.C.shape[1]
         if have < K:
-            stop = min(max(K, have + self.BLOCK), self.U.shape[1])
+            stop = min(K + self.BLOCK, self.U.shape[1])  # the next queries' columns too: one pass over D
             new = self.D.T @ self.U[:, have:stop]
             self.C = np.concatenate([self.C, new], axis=1) if have else new
             parts = _row_sums(new.T * new.T)  # (k, V): |C_vk|²
