@@ -672,11 +672,10 @@ def _targets(
     X = np.concatenate([np.ones((F, 1)), W], axis=1)
     nfit = (np.linalg.pinv(X) @ Nd.reshape(F, 3 * U)).reshape(-1, U, 3)
     nbase, ntargets = nfit[0], nfit[1:]
-    if len(T) and np.any(np.abs(nbase) > 0):
-        # the normals' shared part rides on the offset target (weight 1) when there is one
-        ntargets = ntargets.copy()
-        if W[:, 0].min() == 1.0:
-            ntargets[0] += nbase
+    # the normals' shared part rides on the offset target (weight 1) when there is one
+    # (ntargets is a view of nfit, which nothing else reads: changed in place)
+    if len(T) and np.any(np.abs(nbase) > 0) and W[:, 0].min() == 1.0:
+        ntargets[0] += nbase
     if quantize:
         sc = _quantization_scale(np.abs(T).max(axis=(1, 2)), "target")
         T, ntargets, W = T / sc[:, None, None], ntargets / sc[:, None, None], W * sc
