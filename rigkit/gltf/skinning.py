@@ -183,10 +183,9 @@ def skin_corrections(
 
     Parameters
     ----------
-    matrices : (J, 4, 4) ndarray
-        Joint matrices (world · inverse bind).
-    joints, weights : (V, k) ndarrays
-        Influences per vertex.
+    matrices, joints, weights : ndarray
+        The skin: (J, 4, 4) joint matrices (world · inverse bind) and each vertex's (V, k)
+        joint indices and weights.
     base, positions : (V, 3) ndarrays
         Bind-space positions and the exact frame.
     base_normals, normals : (V, 3) ndarrays or None
@@ -289,21 +288,15 @@ def skinned_distance(
 
 @kernel
 def _skinned_distance(
-    m: np.ndarray,
-    joints: np.ndarray,
-    weights: np.ndarray,
-    rows: np.ndarray,
-    shown: np.ndarray,
-    at: np.ndarray,
-    exact: np.ndarray,
+    m: np.ndarray, j: np.ndarray, w: np.ndarray, rows: np.ndarray, p: np.ndarray, at: np.ndarray, ex: np.ndarray
 ) -> float:
     b = np.empty((3, 4))
     gap = np.empty(3)
     worst = 0.0
     for r in range(rows.shape[0]):
-        _blend_row(m, joints, weights, rows[r], b)
+        _blend_row(m, j, w, rows[r], b)
         for i in range(3):
-            gap[i] = shown[at[r], i] - exact[r, i]
+            gap[i] = p[at[r], i] - ex[r, i]
         s = 0.0
         for i in range(3):
             x = b[i, 0] * gap[0] + b[i, 1] * gap[1] + b[i, 2] * gap[2]
