@@ -14,7 +14,10 @@ so they share one set of options:
   tests' exactness checks (rest pose exact, seams closed to 1e-9) hold for compiled code.
 
 Compiled kernels are serial: the frame time does not depend on what else the machine runs
-(no thread pool, no BLAS inside a kernel).
+(no thread pool, no BLAS inside a kernel). Work that does call BLAS (the exports' matrix
+products) runs under :class:`serial_blas`, for the same reason: a multithreaded BLAS waits
+for its slowest thread, so with another process busy on the second core a product takes
+several times as long as on one thread.
 
 Examples
 --------
@@ -33,10 +36,13 @@ Examples
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Callable
+from contextlib import ContextDecorator
 from typing import Any, TypeVar
 
 import numba
+from threadpoolctl import threadpool_limits
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -75,3 +81,45 @@ def kernel(fn: F) -> F:
     # it is compiled for this process only.
     options["cache"] = os.path.isfile(fn.__code__.co_filename)
     return numba.njit(**options)(fn)
+
+
+class serial_blas(ContextDecorator):  # lower case: it is used like a function
+    """BLAS (OpenBLAS, MKL, …) at one thread inside the block or decorated function.
+
+    The libraries' previous thread counts come back when the last block still open exits
+    (blocks may nest or overlap in several threads, as a preview exporting in the
+    background does). The limit is process-wide while it holds: BLAS has no per-thread
+    setting.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> with serial_blas():
+    ...     float((np.ones((2, 3)) @ np.ones((3, 2)))[0, 0])
+    3.0
+    >>> @serial_blas()
+    ... def gram(a):
+    ...     return a @ a.T
+    >>> gram(np.eye(2)).tolist()
+    [[1.0, 0.0], [0.0, 1.0]]
+    """
+
+    _lock = threading.Lock()
+    _open = 0  # blocks inside the limit, in every thread
+    _limits: Any = None  # the limiter of the outermost block
+
+    def __enter__(self) -> serial_blas:
+        cls = type(self)
+        with cls._lock:
+            if cls._open == 0:
+                cls._limits = threadpool_limits(limits=1, user_api="blas")
+            cls._open += 1
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        cls = type(self)
+        with cls._lock:
+            cls._open -= 1
+            if cls._open == 0:
+                cls._limits.restore_original_limits()
+                cls._limits = None

@@ -140,22 +140,26 @@ def test_an_export_bakes_again_to_the_same_frames(take):
     np.testing.assert_allclose(again.positions, frames.positions, rtol=0, atol=1e-6 * rig.character.diagonal)
 
 
-@pytest.mark.parametrize("encoding", ["morph", "pca", "skin+pca", "skin+morph+quantize"])
+ENCODINGS = ("morph", "pca", "skin+pca", "skin+morph+quantize", "morph+quantize", "skin+pca+quantize")
+
+
+@pytest.mark.parametrize("encoding", ENCODINGS)
 def test_every_encoding_validates_and_reports_its_error(take, encoding):
     _name, rig, frames, folder, _ = take
     out = folder / f"{encoding}.glb"
-    kw = {"compress": encoding == "skin+pca", "quantize": encoding.endswith("quantize")}
-    enc = {"skin+pca": "skin+morph", "skin+morph+quantize": "skin+morph"}.get(encoding, encoding)
-    try:
-        report = rig.export(out, frames, encoding=enc, max_targets=len(frames.times) + 1, **kw)
-    except ExportError as e:  # int16 normalized holds deltas up to one mesh unit
-        assert kw["quantize"] and "normalized int16" in str(e) and not out.exists(), str(e)
-        return
+    kw = {"compress": "skin+pca" in encoding, "quantize": encoding.endswith("+quantize")}
+    enc = encoding.removesuffix("+quantize").replace("skin+pca", "skin+morph")
+    # every character quantizes, whatever its deltas' size (the Fox's reach tens of units)
+    report = rig.export(out, frames, encoding=enc, max_targets=len(frames.times) + 1, **kw)
     _validate(out)
     err = _frame_error(out, frames, rig.character.diagonal)
     assert err <= report.relative_error * (1 + 1e-4) + 2e-7
     if enc in ("pca",) or kw["compress"]:
         assert report.relative_error <= 1e-4
+    elif kw["quantize"]:
+        # int16 steps of a target's largest delta / 32767: deltas up to the diagonal round by
+        # up to √3/2 / 32767 ≈ 2.6e-5 of it
+        assert report.relative_error <= 1e-5 + 2.7e-5
     else:
         assert report.relative_error <= 1e-5
     if kw["quantize"]:
@@ -257,6 +261,14 @@ def test_morph_targets_of_the_file_keep_playing(tmp_path):
     before, after = Scene(src), scene
     for ti in (0.4, 1.3):  # the file's own animation, now the second, plays as before
         np.testing.assert_allclose(after.positions(ti, 1), before.positions(ti, 0), rtol=0, atol=1e-6)
+    # the cube has tangents (and tangent targets): the correctives would leave them stale, so
+    # they are dropped, said in one line naming the primitive (not recomputed: a viewer derives
+    # MikkTSpace tangents itself when a file has none)
+    assert "TANGENT" in read_document(src).json["meshes"][0]["primitives"][0]["attributes"]
+    prim = read_document(out).json["meshes"][0]["primitives"][0]
+    assert "TANGENT" not in prim["attributes"] and not any("TANGENT" in t for t in prim["targets"])
+    said = [n for n in report.notes if "TANGENT" in n]
+    assert len(said) == 1 and "\n" not in said[0] and "meshes[0].primitives[0]" in said[0], report.notes
 
 
 def test_an_extension_rigkit_cannot_keep_is_refused(tmp_path):

@@ -44,8 +44,9 @@ from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import Document, write_gltf
 from rigkit.gltf.encodings import as_float32, compress_displacements, size_note, target_bytes
 from rigkit.gltf.load import Source, node_graph, node_matrix
-from rigkit.gltf.skinning import blend_matrices, compact_influences, inverse3
+from rigkit.gltf.skinning import compact_influences, corrections_scratch, skin_corrections, skinned_distance
 from rigkit.gltf.uris import load_uri
+from rigkit.jit import kernel
 from rigkit.model import Character
 
 __all__ = [
@@ -113,16 +114,6 @@ def trs_decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 def _trs_matrix(t: np.ndarray, q: np.ndarray, s: np.ndarray) -> np.ndarray:
     r = Rotation.from_quat(q.reshape(-1, 4)).as_matrix().reshape(*q.shape[:-1], 3, 3)
     return rigid_matrix(r * s[..., None, :], t)
-
-
-def _inv3(a: np.ndarray) -> np.ndarray:
-    """Inverses of (..., 3, 3) matrices; ExportError for a singular one (no bind space to express a correction in)."""
-    inv, det = inverse3(a)
-    if np.any(np.abs(det) < 1e-300):
-        raise ExportError(
-            "a vertex's blended skin matrix is singular; its correction cannot be expressed in bind space"
-        )
-    return inv.reshape(np.shape(a))
 
 
 def _topological(parent: np.ndarray) -> list[int]:
@@ -208,7 +199,7 @@ class _Writer:
         return self.buf.add_accessor(np.zeros((1, 3), np.float32), count=count, minmax=minmax, sparse={})
 
     def delta(self, values: np.ndarray, rows: np.ndarray, count: int, *, minmax: bool) -> int:
-        """A VEC3 target accessor: ``values`` (R, 3) float32, or int16 stored normalized, at ``rows``.
+        """A VEC3 target accessor: ``values`` (R, 3) float32 or int16 (KHR_mesh_quantization), at ``rows``.
 
         Sparse (glTF §3.6.2.3: 4 index bytes per stored row) when that is smaller than dense.
         """
@@ -224,7 +215,7 @@ class _Writer:
                 "indices": {"bufferView": iv, "componentType": 5125},
                 "values": {"bufferView": vv},
             }
-            return self.buf.add_accessor(values, count=count, minmax=minmax, sparse=sp, normalized=quantized)
+            return self.buf.add_accessor(values, count=count, minmax=minmax, sparse=sp)
         full = np.zeros((count, 3), values.dtype)
         full[rows] = values
         if not quantized:
@@ -233,7 +224,7 @@ class _Writer:
         padded = np.zeros((count, 4), np.int16)
         padded[:, :3] = full
         view = self.buf.add_view(padded.tobytes(), stride=8)
-        return self.buf.add_accessor(full, view=view, minmax=minmax, normalized=True)
+        return self.buf.add_accessor(full, view=view, minmax=minmax)
 
 
 def _instances(c: Character, w: _Writer, path: str | os.PathLike) -> list[_Instance]:
@@ -365,7 +356,8 @@ def export_on_source(
     compress : bool
         Compress the ``skin+morph`` correctives like ``pca``.
     quantize : bool
-        Store the morph position deltas as normalized int16 (``KHR_mesh_quantization``).
+        Store the morph position deltas as int16 (``KHR_mesh_quantization``), each target
+        in units of its largest delta over 32767, its weights scaled to match.
 
     Returns
     -------
@@ -467,35 +459,22 @@ def export_on_source(
     # target. With them, float32 keys alone move vertices by ~1e-7 too: a wider floor.
     floor = (CORRECTIVE_FLOOR if animate else STATIC_FLOOR) * diag
     err = 0.0
-    # Per instance and frame: the rows that need a correction, their local deltas and the
-    # blended linear skin matrices (for the error).
+    # Per instance and frame: the rows that need a correction and their local deltas.
     local_d: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in inst]
-    lin_of: list[list[np.ndarray]] = [[] for _ in inst]
-    posed = [_Posed(ins, rest_world, moved, js, ibms) for ins in inst]
+    posed = [_Posed(ins, js, ibms) for ins in inst]
+    cut = floor if morph else np.inf  # skin alone: only the distances
     for f in range(F):
         for i, ins in enumerate(inst):
-            shown = posed[i].shown(world[f])
-            diff = positions[f, ins.start : ins.stop] - shown
-            dist = np.sqrt(np.einsum("vi,vi->v", diff, diff))
-            if not morph:
-                err = max(err, float(dist.max(initial=0.0)))
-                continue
-            rows = np.flatnonzero(dist > floor)
-            dist[rows] = 0.0
-            err = max(err, float(dist.max(initial=0.0)))
-            lin, inv = posed[i].linear(rows)
-            d = np.einsum("vij,vj->vi", inv, diff[rows])
-            if ins.normals is not None:
-                tn = np.einsum("vij,vj->vi", inv, normals[f, ins.start : ins.stop][rows])
-                tn /= np.maximum(np.linalg.norm(tn, axis=1, keepdims=True), 1e-300)
-                d = np.concatenate([d, tn - ins.normals[rows]], axis=1)
-            local_d[i].append((rows, d))
-            lin_of[i].append(lin)
+            at = slice(ins.start, ins.stop)
+            rows, d, far = posed[i].corrections(world[f], positions[f, at], normals[f, at], cut)
+            err = max(err, far)
+            if morph:
+                local_d[i].append((rows, d))
 
     n_targets = 0
     if morph:
         targets, weights, merr, size_notes = _targets(
-            inst, local_d, lin_of, F, packed, tolerance, max_targets, diag, quantize, encoding, floor
+            inst, local_d, posed, F, packed, tolerance, max_targets, diag, quantize, encoding, floor
         )
         err = max(err, merr)
         w.notes += size_notes
@@ -508,7 +487,8 @@ def export_on_source(
         js["animations"] = [{"name": name, "samplers": samplers, "channels": channels}, *js.get("animations", [])]
     if quantize and n_targets:
         w.notes.append(
-            "morph position deltas stored as normalized int16 (KHR_mesh_quantization); the error includes it"
+            "morph position deltas stored as int16, each target in units of its largest delta / 32767 "
+            "(KHR_mesh_quantization, weights scaled to match); the error includes it"
         )
         for key in ("extensionsUsed", "extensionsRequired"):
             lst = js.setdefault(key, [])
@@ -560,69 +540,54 @@ def _joint_channels(
 
 
 class _Posed:
-    """What a viewer shows of one instance per frame, recomputing only what the take moves.
+    """How a viewer moves one instance.
 
-    Skinned: rows influenced (with weight) by a moved joint are re-blended each frame, the
-    others keep the rest blend; unskinned: the node's world matrix.
+    glTF skinning by its skin's joint matrices, or rigidly by its node's world matrix (a
+    skin of that one joint).
     """
 
-    def __init__(self, ins: _Instance, rest_world: np.ndarray, moved: np.ndarray, js: dict, ibms: dict) -> None:
+    def __init__(self, ins: _Instance, js: dict, ibms: dict) -> None:
         self.ins = ins
-        V = ins.stop - ins.start
         if ins.skin is not None and ins.joints is not None and ins.weights is not None:
-            self.jl = np.asarray(js["skins"][ins.skin]["joints"], dtype=np.int64)
+            self.nodes = np.asarray(js["skins"][ins.skin]["joints"], dtype=np.int64)
             self.ibm = ibms[ins.skin]
-            self.blend0 = blend_matrices(rest_world[self.jl] @ self.ibm, ins.joints, ins.weights)
-            self.shown0 = self._apply(self.blend0, ins.base)
-            self.active = np.flatnonzero(np.any(moved[self.jl][ins.joints] & (ins.weights > 0), axis=1))
-            self.slot = np.full(V, -1, dtype=np.int64)
-            self.slot[self.active] = np.arange(len(self.active))
-            self.skinned = True
+            self.joints, self.weights = ins.joints, ins.weights
         else:
-            self.skinned = False
-            self.node_moves = bool(moved[ins.node])
-            self.shown0 = self._rigid(rest_world[ins.node])
-        self.inv0: np.ndarray | None = None
-        self.blend: np.ndarray | None = None
-        self.m = rest_world[ins.node]
+            V = ins.stop - ins.start
+            self.nodes = np.array([ins.node])
+            self.ibm = np.eye(4)[None]
+            self.joints, self.weights = np.zeros((V, 1), np.int64), np.ones((V, 1))
+        self.scratch = corrections_scratch(ins.stop - ins.start, ins.normals is not None)
+        self.frames: list[np.ndarray] = []  # the joint matrices of each frame corrected
+        self.largest = 0.0  # the largest Frobenius norm of a corrected row's skin matrix
 
-    @staticmethod
-    def _apply(b: np.ndarray, p: np.ndarray) -> np.ndarray:
-        return np.einsum("vij,vj->vi", b[:, :, :3], p) + b[:, :, 3]
+    def world_distance(self, f: int, rows: np.ndarray, shown: np.ndarray, at: np.ndarray, exact: np.ndarray) -> float:
+        """The largest |B (shown[at] − exact)| at ``rows`` under frame ``f``'s skin matrices B."""
+        if not len(rows):
+            return 0.0
+        return skinned_distance(self.frames[f], self.joints, self.weights, rows, shown, at, exact)
 
-    def _rigid(self, m: np.ndarray) -> np.ndarray:
-        return self.ins.base @ m[:3, :3].T + m[:3, 3]
+    def corrections(
+        self, world: np.ndarray, positions: np.ndarray, normals: np.ndarray, floor: float
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """Rows more than ``floor`` off the exact frame and their corrections (the next frame's).
 
-    def shown(self, world: np.ndarray) -> np.ndarray:
-        """(V, 3) world positions under node transforms ``world`` (N, 4, 4)."""
+        Under node transforms ``world`` (N, 4, 4): the rows, their bind-space corrections and
+        the largest distance elsewhere (:func:`rigkit.gltf.skinning.skin_corrections`).
+        """
         ins = self.ins
-        if not self.skinned:
-            self.m = world[ins.node]
-            return self._rigid(self.m) if self.node_moves else self.shown0
-        if not len(self.active):
-            return self.shown0
-        assert ins.joints is not None and ins.weights is not None
-        a = self.active
-        self.blend = blend_matrices(world[self.jl] @ self.ibm, ins.joints[a], ins.weights[a])
-        out = self.shown0.copy()
-        out[a] = self._apply(self.blend, ins.base[a])
-        return out
-
-    def linear(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Blended linear skin matrices (R, 3, 3) of ``rows`` at the last :meth:`shown`, and their inverses."""
-        if not self.skinned:
-            lin = np.broadcast_to(self.m[:3, :3], (len(rows), 3, 3))
-            return lin, np.broadcast_to(_inv3(self.m[:3, :3]), (len(rows), 3, 3))
-        if self.inv0 is None:
-            self.inv0 = _inv3(self.blend0[:, :, :3])
-        lin = self.blend0[rows, :, :3]
-        inv = self.inv0[rows]
-        at = self.slot[rows]
-        sel = at >= 0
-        if sel.any() and self.blend is not None:
-            lin[sel] = self.blend[at[sel], :, :3]
-            inv[sel] = _inv3(lin[sel])
-        return lin, inv
+        mats = world[self.nodes] @ self.ibm
+        rows, d, largest, far, bad = skin_corrections(
+            mats, self.joints, self.weights, ins.base, ins.normals, positions, normals, floor, self.scratch
+        )
+        if bad >= 0:
+            raise ExportError(
+                f"vertex {bad} of meshes[{ins.mesh}].primitives[{ins.primitive}]: its blended skin matrix is "
+                "singular; its correction cannot be expressed in bind space"
+            )
+        self.frames.append(mats)
+        self.largest = max(self.largest, largest)
+        return rows, d, far
 
 
 _Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # rows, position values, normal values
@@ -631,7 +596,7 @@ _Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # rows, position valu
 def _targets(
     inst: list[_Instance],
     local_d: list[list[tuple[np.ndarray, np.ndarray]]],
-    lin_of: list[list[np.ndarray]],
+    posed: list[_Posed],
     F: int,
     packed: bool,
     tolerance: float,
@@ -664,8 +629,7 @@ def _targets(
                     for f in range(F)
                 ]
             )
-            _check_quantizable(reach, "frame")
-            scale = np.where(reach > 0, reach, 1.0)
+            scale = _quantization_scale(reach, "frame")
         w32 = as_float32(np.diag(scale))
         out: list[list[_Delta]] = []
         err = 0.0
@@ -675,33 +639,31 @@ def _targets(
                 rows, d = local_d[i][f]
                 k = float(w32[f, f])
                 pv, shown = _store(d[:, :3] / k, quantize)
-                err = max(err, _world_error(lin_of[i][f], k * shown - d[:, :3]))
+                err = max(err, posed[i].world_distance(f, rows, k * shown, np.arange(len(rows)), d))
                 nv = as_float32(d[:, 3:] / k) if has_n[i] else None
                 per.append((rows, pv, nv))
             out.append(per)
         return out, w32, err, []
     # compressed: one dense block over every vertex some frame corrects
-    union = [
-        np.unique(np.concatenate([r for r, _ in local_d[i]])) if local_d[i] else np.zeros(0, np.int64)
-        for i in range(len(inst))
-    ]
+    union, slot = [], []
+    for i, ins in enumerate(inst):
+        hit = np.zeros(ins.stop - ins.start, dtype=bool)
+        for rows, _ in local_d[i]:
+            hit[rows] = True
+        union.append(np.flatnonzero(hit))
+        slot.append(np.cumsum(hit) - 1)  # a corrected row's place in union[i]
     offs = np.concatenate([[0], np.cumsum([len(u) for u in union])]).astype(np.int64)
     U = int(offs[-1])
     if U == 0:
         return [[] for _ in inst], np.zeros((F, 0), np.float32), 0.0, []
+    # per instance and frame: where the frame's corrected rows sit in the block
+    where = [[offs[i] + slot[i][rows] for rows, _ in local_d[i]] for i in range(len(inst))]
     D = np.zeros((F, U, 3))
     Nd = np.zeros((F, U, 3))
-    smax = 0.0
     for i in range(len(inst)):
-        for f, (rows, d) in enumerate(local_d[i]):
-            at = offs[i] + np.searchsorted(union[i], rows)
-            D[f, at] = d[:, :3]
-            if has_n[i]:
-                Nd[f, at] = d[:, 3:]
-            if len(rows):
-                smax = max(smax, float(np.sqrt(np.einsum("vij,vij->v", lin_of[i][f], lin_of[i][f]).max())))
-    smax = smax or 1.0
-    exact = D.copy()
+        for f, (_, d) in enumerate(local_d[i]):
+            _scatter_rows(D[f], Nd[f], where[i][f], d)
+    smax = max(p.largest for p in posed) or 1.0
     comp = compress_displacements(D, tolerance * diag / smax, max_targets, what=encoding, unit=diag / smax, extra=1)
     T = np.concatenate([comp.offset[None], comp.targets])
     W = np.concatenate([np.ones((F, 1)), comp.weights], axis=1)
@@ -710,15 +672,12 @@ def _targets(
     X = np.concatenate([np.ones((F, 1)), W], axis=1)
     nfit = (np.linalg.pinv(X) @ Nd.reshape(F, 3 * U)).reshape(-1, U, 3)
     nbase, ntargets = nfit[0], nfit[1:]
-    if len(T) and np.any(np.abs(nbase) > 0):
-        # the normals' shared part rides on the offset target (weight 1) when there is one
-        ntargets = ntargets.copy()
-        if W[:, 0].min() == 1.0:
-            ntargets[0] += nbase
+    # the normals' shared part rides on the offset target (weight 1) when there is one
+    # (ntargets is a view of nfit, which nothing else reads: changed in place)
+    if len(T) and np.any(np.abs(nbase) > 0) and W[:, 0].min() == 1.0:
+        ntargets[0] += nbase
     if quantize:
-        reach = np.abs(T).max(axis=(1, 2))
-        _check_quantizable(reach, "target")
-        sc = np.where(reach > 0, reach, 1.0)
+        sc = _quantization_scale(np.abs(T).max(axis=(1, 2)), "target")
         T, ntargets, W = T / sc[:, None, None], ntargets / sc[:, None, None], W * sc
     w32 = as_float32(np.clip(W, 0.0, 1.0))
     exact_size = packed_size = 0
@@ -738,17 +697,15 @@ def _targets(
     for f in range(F):
         if f % step == 0:  # the reconstructions of a block of frames, one matrix product
             block = (w32[f : f + step].astype(np.float64) @ flat).reshape(-1, U, 3)
-        recon = block[f % step]
-        miss = recon - exact[f]
-        bound = floor + smax * np.sqrt(np.einsum("vi,vi->v", recon, recon))
-        done = np.zeros(U, dtype=bool)
+            added = np.einsum("fvi,fvi->fv", block, block)  # |what the targets add|² per vertex
+        recon, free = block[f % step], added[f % step]
         for i in range(len(inst)):
-            rows, _ = local_d[i][f]
-            at = offs[i] + np.searchsorted(union[i], rows)
-            done[at] = True
+            rows, d = local_d[i][f]
+            at = where[i][f]
+            free[at] = 0.0  # corrected here: measured exactly below, not bounded
             if len(rows):
-                err = max(err, _world_error(lin_of[i][f], miss[at]))
-        err = max(err, float(bound[~done].max(initial=0.0)))
+                err = max(err, posed[i].world_distance(f, rows, recon, at, d))
+        err = max(err, floor + smax * float(np.sqrt(free.max(initial=0.0))))
     out = []
     for i in range(len(inst)):
         sl = slice(offs[i], offs[i + 1])
@@ -758,29 +715,42 @@ def _targets(
     return out, w32, err, notes
 
 
-def _check_quantizable(reach: np.ndarray, what: str) -> None:
-    if np.any(reach > 1.0):
+@kernel
+def _scatter_rows(D: np.ndarray, N: np.ndarray, at: np.ndarray, d: np.ndarray) -> None:
+    # D[at] = d[:, :3] and, when d has normal columns, N[at] = d[:, 3:]; one pass, no temporaries
+    with_n = d.shape[1] == 6
+    for r in range(at.shape[0]):
+        for i in range(3):
+            D[at[r], i] = d[r, i]
+            if with_n:
+                N[at[r], i] = d[r, 3 + i]
+
+
+def _quantization_scale(reach: np.ndarray, what: str) -> np.ndarray:
+    """Per target, the mesh length one stored int16 unit stands for: its largest delta over 32767.
+
+    A quantized target stores its deltas divided by this scale as (non-normalized) int16
+    and plays with its weight multiplied by it, so the weights stay in [0, 1] whatever the
+    deltas' size (up to 32767 mesh units). The scale is float32 (what the weight keys hold),
+    rounded up so that no delta leaves the int16 range.
+    """
+    if np.any(reach > _INT16):
         k = int(np.argmax(reach))
         raise ExportError(
-            f"--quantize: {what} {k}'s morph delta reaches {reach[k]:.3g} mesh units, beyond the [-1, 1] "
-            "of normalized int16 (KHR_mesh_quantization); export without --quantize"
+            f"--quantize: {what} {k}'s morph delta reaches {reach[k]:.3g} mesh units, more than the 32767 "
+            "an int16 delta with a weight of at most 1 covers (KHR_mesh_quantization); export without --quantize"
         )
+    unit = as_float32(np.where(reach > 0, reach / _INT16, 1.0))
+    return np.where(unit.astype(np.float64) * _INT16 < reach, np.nextafter(unit, np.float32(np.inf)), unit)
 
 
 def _store(d: np.ndarray, quantize: bool) -> tuple[np.ndarray, np.ndarray]:
-    """The stored values of deltas (float32, or int16 normalized) and what a viewer decodes from them."""
+    """The stored values of deltas (float32, or int16 in units of the target's scale) and what a viewer reads."""
     if quantize:
-        q = np.round(np.clip(d, -1.0, 1.0) * _INT16).astype(np.int16)
-        return q, np.maximum(q.astype(np.float64) / _INT16, -1.0)
+        q = np.round(np.clip(d, -_INT16, _INT16)).astype(np.int16)
+        return q, q.astype(np.float64)
     v = as_float32(d)
     return v, v.astype(np.float64)
-
-
-def _world_error(lin: np.ndarray, miss: np.ndarray) -> float:
-    if not len(miss):
-        return 0.0
-    e = np.einsum("vij,vj->vi", lin, miss)
-    return float(np.sqrt(np.einsum("vi,vi->v", e, e).max()))
 
 
 def _attach(
@@ -800,6 +770,7 @@ def _attach(
     for i, ins in enumerate(inst):
         by_node.setdefault(ins.node, []).append(i)
     claimed: set[int] = set()
+    stale: list[str] = []  # primitives whose TANGENT is dropped
     extended: dict[int, int] = {}  # mesh → its own target count before
     for n, idx in by_node.items():
         if not any(len(targets[i][k][0]) for i in idx for k in range(len(targets[i]))):
@@ -839,10 +810,7 @@ def _attach(
                 prim["attributes"].pop("TANGENT")
                 for t in prim["targets"]:
                     t.pop("TANGENT", None)
-                w.notes.append(
-                    f"meshes[{m}].primitives[{p}]: TANGENT dropped (morph correctives would leave it stale; "
-                    "viewers compute tangents from the normals and UVs)"
-                )
+                stale.append(f"meshes[{m}].primitives[{p}]")
         defaults = list(node.get("weights", mesh.get("weights", [0.0] * k0)))
         if k0 or "weights" in mesh:
             mesh["weights"] = list(mesh.get("weights", [0.0] * k0)) + [0.0] * K
@@ -856,6 +824,11 @@ def _attach(
         acc = w.buf.add_accessor(np.ascontiguousarray(out, dtype=np.float32).reshape(-1))
         samplers.append({"input": tin, "output": acc, "interpolation": "LINEAR"})
         channels.append({"sampler": len(samplers) - 1, "target": {"node": n, "path": "weights"}})
+    if stale:  # one line for all: tangents are not recomputed (a viewer derives them, MikkTSpace)
+        w.notes.append(
+            f"TANGENT dropped from {', '.join(stale)}: the morph correctives would leave it stale; "
+            "viewers compute tangents from the normals and UVs when a file has none"
+        )
     _pad_weight_animations(w, extended, K)
 
 
