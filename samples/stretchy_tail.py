@@ -1,10 +1,11 @@
-"""A stretchy tail beside the rigid one: the same target, beyond the tail's reach.
+"""A stretchy tail beside the rigid one, and a stretchy twisted one: the same target, beyond reach.
 
     python samples/stretchy_tail.py [--png FILE] [--stretch 1.6] [--volume preserve]
 
 The salamander's tail is pulled to 1.4 times its length. The rigid chain stops straight at
 full reach, short of the target; with ``stretch`` its bones grow up to the limit, the tail
-reaches the target and, with ``volume = "preserve"``, thins across by 1/sqrt(stretch).
+reaches the target and, with ``volume = "preserve"``, thins across by 1/sqrt(stretch); the
+third variant is stretchy and twisted half a turn from root to tip (its skin pattern turns).
 Prints, per variant, the tip's distance to the target, the tail's length and its thickness
 halfway along, both relative to rest. With ``--png`` the variants are rendered side by side
 from one camera (needs OpenGL: Mesa's EGL or a display).
@@ -23,7 +24,7 @@ import numpy as np
 
 import rigkit
 from rigkit.algebra import Motor
-from rigkit.rig import Pose, Rig, StretchSpec
+from rigkit.rig import Pose, Rig, StretchSpec, TwistSpec
 
 CHAIN = "tail"
 REACH = 1.4  # the target's distance from the tail's root, in tail lengths
@@ -44,10 +45,20 @@ def stretchy(rig: Rig, target: np.ndarray, options: argparse.Namespace) -> Pose:
         rig.set_stretch(CHAIN, None)
 
 
+def twisted(rig: Rig, target: np.ndarray, options: argparse.Namespace) -> Pose:
+    """Stretchy and twisted half a turn from root to tip: the same length and thickness, turned."""
+    rig.set_twist(CHAIN, TwistSpec(start=0.0, end=180.0))
+    try:
+        return stretchy(rig, target, options)
+    finally:
+        rig.set_twist(CHAIN, None)
+
+
 #: label → how to pose it; the pictures show them left to right
 VARIANTS: dict[str, Callable[[Rig, np.ndarray, argparse.Namespace], Pose]] = {
     "rigid": rigid,
     "stretchy": stretchy,
+    "twisted": twisted,
 }
 
 

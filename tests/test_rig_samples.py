@@ -57,7 +57,7 @@ def test_rig_from_skeleton_sample(tmp_path):
 def test_stretchy_tail_sample(tmp_path):
     out = run_sample("stretchy_tail.py", "--png", tmp_path / "tail.png", cwd=tmp_path)
     rows = dict(re.findall(r"^(\w+)\s+stretch (.*)$", out, flags=re.M))
-    assert set(rows) == {"rigid", "stretchy"}
+    assert set(rows) == {"rigid", "stretchy", "twisted"}
 
     def field(label, name):
         return float(re.search(rf"{name} x?(\S+)", rows[label]).group(1))
@@ -67,9 +67,13 @@ def test_stretchy_tail_sample(tmp_path):
     assert float(rows["stretchy"].split()[0]) == 1.4 and field("stretchy", "by") < 1e-3
     assert field("stretchy", "length") == 1.4
     assert abs(field("stretchy", "60%") - 1.4**-0.5) < 0.01  # thinner across, volume kept
+    # a twist turns the tail about its length: the same reach, length and thickness as stretchy
+    assert float(rows["twisted"].split()[0]) == 1.4 and field("twisted", "by") < 1e-3
+    assert field("twisted", "length") == 1.4
+    assert abs(field("twisted", "60%") - field("stretchy", "60%")) < 0.01
     from rigkit.images import decode_image
 
     img = decode_image((tmp_path / "tail.png").read_bytes(), where="tail.png")
-    assert img.shape[:2] == (600, 1600)
-    for half in (img[:, :800], img[:, 800:]):  # each variant shows
+    assert img.shape[:2] == (600, 2400)
+    for half in (img[:, :800], img[:, 800:1600], img[:, 1600:]):  # each variant shows
         assert (half.reshape(-1, img.shape[2]) != img[0, 0]).any(axis=1).mean() > 0.02
