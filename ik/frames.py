@@ -106,7 +106,11 @@ def skew(v: ArrayLike) -> np.ndarray:
 
 
 def axis_angle(axis: ArrayLike, angle: ArrayLike) -> np.ndarray:
-    """Right-handed rotations by ``angle`` about unit ``axis`` (through scipy's ``Rotation``).
+    """Right-handed rotations by ``angle`` about unit ``axis``: Rodrigues' formula.
+
+    R = I + sin θ K + (1 − cos θ) K², K = [n]× (:func:`skew`): the matrix scipy's
+    ``Rotation.from_rotvec(θ n)`` gives, without its quaternion round trip (a few rotations
+    per chain per frame, where those conversions dominated).
 
     Parameters
     ----------
@@ -125,8 +129,9 @@ def axis_angle(axis: ArrayLike, angle: ArrayLike) -> np.ndarray:
     >>> np.round(axis_angle([0.0, 0.0, 1.0], np.pi / 2) @ [1.0, 0.0, 0.0], 12).tolist()
     [0.0, 1.0, 0.0]
     """
-    rotvec = np.asarray(axis, dtype=float) * np.asarray(angle, dtype=float)[..., None]
-    return Rotation.from_rotvec(rotvec).as_matrix()
+    k = skew(axis)
+    theta = np.asarray(angle, dtype=float)[..., None, None]
+    return np.eye(3) + np.sin(theta) * k + (1.0 - np.cos(theta)) * (k @ k)
 
 
 def minimal_rotation(a: np.ndarray, b: np.ndarray, fallback: np.ndarray) -> np.ndarray:

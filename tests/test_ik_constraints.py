@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
 import ik
-from ik.frames import minimal_rotation
+from ik.frames import axis_angle, minimal_rotation
 from rigkit.errors import IKError
 
 
@@ -242,3 +242,18 @@ def test_full_reach_and_beyond_with_limits():
         assert r.reached == reached
         np.testing.assert_allclose(r.positions, straight(4), atol=1e-12)
         check_limits(chain, r)
+
+
+def test_axis_angle_is_scipys_rotation_from_rotvec():
+    """Rodrigues' formula against scipy's quaternion route, batched and broadcast, 0 and π included."""
+    rng = np.random.default_rng(7)
+    axes = rng.normal(size=(200, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([[0.0, np.pi, -np.pi, 2 * np.pi, 1e-9], rng.uniform(-7.0, 7.0, 195)])
+    want = Rotation.from_rotvec(axes * angles[:, None]).as_matrix()
+    np.testing.assert_allclose(axis_angle(axes, angles), want, rtol=0, atol=1e-14)
+    r = axis_angle(axes[0], 0.3)  # one axis, one angle
+    np.testing.assert_allclose(r, Rotation.from_rotvec(0.3 * axes[0]).as_matrix(), rtol=0, atol=1e-15)
+    assert r.shape == (3, 3)
+    np.testing.assert_allclose(r @ r.T, np.eye(3), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(axis_angle(axes, 0.0), np.broadcast_to(np.eye(3), (200, 3, 3)))

@@ -42,7 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ik.frames import skew
+from ik.frames import axis_angle
 from rigkit.errors import RigError
 from rigkit.jit import kernel
 
@@ -244,38 +244,7 @@ def turn_about(rotation: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarr
     """
     if angle == 0.0:
         return rotation
-    return rodrigues(axis, np.asarray(angle)) @ rotation
-
-
-def rodrigues(axes: np.ndarray, angles: np.ndarray) -> np.ndarray:
-    """Right-handed rotations (…, 3, 3) by ``angles`` (…) about unit ``axes`` (…, 3).
-
-    Rodrigues' formula I + sin θ K + (1 − cos θ) K², K = [n]×: what
-    :func:`ik.frames.axis_angle` gives, without the conversions of scipy's ``Rotation``
-    (a few rotations per chain per frame, where those dominated).
-
-    Parameters
-    ----------
-    axes : numpy.ndarray
-        (…, 3) unit axes.
-    angles : numpy.ndarray
-        (…) radians.
-
-    Returns
-    -------
-    numpy.ndarray
-        (…, 3, 3) rotation matrices.
-
-    Examples
-    --------
-    >>> from ik.frames import axis_angle
-    >>> z = np.array([0.0, 0.0, 1.0])
-    >>> bool(np.allclose(rodrigues(z, np.array(0.7)), axis_angle(z, 0.7)))
-    True
-    """
-    k = skew(axes)
-    s, c = np.sin(angles)[..., None, None], np.cos(angles)[..., None, None]
-    return np.eye(3) + s * k + (1.0 - c) * (k @ k)
+    return axis_angle(axis, angle) @ rotation
 
 
 def tangent_roll(turn: np.ndarray, tangent: np.ndarray) -> float | None:
@@ -382,7 +351,6 @@ __all__ = [
     "ROLL_ZERO",
     "TARGETS",
     "TwistSpec",
-    "rodrigues",
     "tangent_roll",
     "tip_roll",
     "turn_about",
