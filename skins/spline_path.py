@@ -1093,7 +1093,7 @@ class SplinePathDeformer:
         return table
 
     def _build_table(
-        self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None, scales: np.ndarray
+        self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None = None, scales: np.ndarray = _RIGID
     ) -> np.ndarray | None:
         table, bound = self._table_bound(self._matrices(root, logs, twist, scales))
         target = self._tol * self._diag
