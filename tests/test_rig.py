@@ -10,11 +10,11 @@ import pytest
 
 from rigkit import Motor, RigError
 from rigkit.gltf import load_character, save_character
-from rigkit.model import Character, Skeleton
+from rigkit.model import Character
 from rigkit.rig import ChainSpec, Rig, RigSpec, StretchSpec, Track, TrackSpec, default_rig
 from rigkit.rig.binding import monotone_map
 from rigkit.shapes import skinned_tentacle
-from support.rig_checks import edge_ratios, seam_pairs, tip_lag
+from support.rig_checks import edge_ratios, moved_rigidly, seam_pairs, tip_lag
 from support.tooling import require_validator
 
 
@@ -124,16 +124,7 @@ def test_global_rigid_motion_is_covariant(deformer, tol, stretch, reach):
     and its grid adapts to an axis-aligned box, so two placements differ within twice that)."""
     base = tentacle_character()
     g = Motor.from_rotvec([0.3, -1.1, 0.4], [2.0, -1.0, 0.5])
-    sk = base.skeleton
-    moved = Character(
-        vertices=g.apply(base.vertices),
-        faces=base.faces,
-        uvs=base.uvs,
-        materials=base.materials,
-        skeleton=Skeleton(sk.names, sk.parents, g.as_matrix() @ sk.rest_world),
-        joints=base.joints,
-        weights=base.weights,
-    )
+    moved = moved_rigidly(base, g)
     spec = tentacle_spec(keys=4, deformer=deformer, stretch=stretch)
     a, b = Rig(base, spec), Rig(moved, spec)
     # within reach (a stretchy chain stays rigid) and beyond it (it stretches by 1.3)

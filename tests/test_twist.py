@@ -25,12 +25,11 @@ from scipy.spatial.transform import Rotation
 
 from rigkit import Motor
 from rigkit.errors import RigError
-from rigkit.model import Character, Skeleton
 from rigkit.rig import ChainSpec, Rig, RigSpec, Track, TrackSpec, TwistSpec, default_rig
 from rigkit.rig.twist import tangent_roll, unwrap_angle
 from rigkit.shapes import skinned_tentacle
 from support.models import load_model
-from support.rig_checks import tip_lag
+from support.rig_checks import moved_rigidly, tip_lag
 from support.threejs import play, require_threejs
 
 HALF = TwistSpec(start=0.0, end=180.0)
@@ -219,16 +218,7 @@ def test_the_rest_pose_is_exact_with_a_tip_target(orientation):
 def test_a_twisted_pose_is_covariant_under_a_rigid_motion(deformer, tol):
     base = skinned_tentacle()
     g = Motor.from_rotvec([0.3, -1.1, 0.4], [2.0, -1.0, 0.5])
-    sk = base.skeleton
-    moved = Character(
-        vertices=g.apply(base.vertices),
-        faces=base.faces,
-        uvs=base.uvs,
-        materials=base.materials,
-        skeleton=Skeleton(sk.names, sk.parents, g.as_matrix() @ sk.rest_world),
-        joints=base.joints,
-        weights=base.weights,
-    )
+    moved = moved_rigidly(base, g)
     spec = RigSpec.single(root="t0", tip="t6", keys=4, deformer=deformer, twist=TwistSpec(20.0, 200.0))
     a, b = Rig(base, spec), Rig(moved, spec)
     target = np.array([1.0, 1.0, -0.4])

@@ -1,11 +1,27 @@
 """Measurements the rig tests assert on: edge stretch, seam copies, how well a limb's tip
-follows its solved tip joint."""
+follows its solved tip joint; and a character moved rigidly, for the covariance tests."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from rigkit.model import Character
+from rigkit.algebra import Motor
+from rigkit.model import Character, Skeleton
+
+
+def moved_rigidly(base: Character, g: Motor) -> Character:
+    """``base`` moved by the rigid motion ``g``: its vertices and its skeleton's rest frames."""
+    sk = base.skeleton
+    assert sk is not None
+    return Character(
+        vertices=g.apply(base.vertices),
+        faces=base.faces,
+        uvs=base.uvs,
+        materials=base.materials,
+        skeleton=Skeleton(sk.names, sk.parents, g.as_matrix() @ sk.rest_world),
+        joints=base.joints,
+        weights=base.weights,
+    )
 
 
 def edges(character: Character) -> np.ndarray:
