@@ -259,6 +259,24 @@ def test_default_demo_track_keeps_its_shape(creature_rig):
     assert frames.errors.max(axis=0)[:3].max() < 5e-3 * max(b.chain.length for b in rig.bindings)
 
 
+def test_default_demo_reaches_every_target():
+    """The demo's own take: every chain within its IK tolerance in every frame (no note).
+
+    The neck is one bone, whose tip can only be on the sphere its length spans about the
+    root: its track's targets lie on that sphere to a fifth of the tolerance.
+    """
+    from rigkit.cli.bake import missed_frames
+
+    rig = default_rig(0.4)
+    frames = rig.bake(fps=30)
+    assert missed_frames(rig, frames) == []
+    neck = rig.binding("neck")
+    root, length = neck.rest_points[0], neck.chain.length
+    reach = np.linalg.norm(rig.tracks()["neck"].at(np.linspace(0.0, 4.0, 801)) - root, axis=1)
+    assert np.abs(reach - length).max() < 0.2 * neck.tolerance
+    assert np.ptp(reach) < 0.2 * neck.tolerance and frames.errors[:, 1].max() < neck.tolerance
+
+
 def test_bake_and_export_validates(tmp_path, creature_rig):
     modules = require_validator()
     from rigkit.gltf.validator import validate

@@ -6,10 +6,12 @@ from typing import Any
 
 import numpy as np
 
+from ik.frames import axis_angle
 from rigkit.cache import scope
 from rigkit.creature import default_character
 from rigkit.rig.rig import Rig
 from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec
+from rigkit.rig.track import Track
 
 #: the default rig's chains: (name, root, tip, keys, cone in degrees)
 DEFAULT_CHAINS = (
@@ -76,14 +78,7 @@ def _build(detail: float, changes: dict[str, Any]) -> Rig:
             lift = ((0.0, 0.0, 0.0), (0.05 * L, 0.25 * L, 0.15 * L), (0.0, 0.12 * L, 0.3 * L), (0.0, 0.0, 0.0))
             track = TrackSpec((0.0, 1.2, 2.4, 4.0), lift, "cubic")
         elif name == "neck":  # look up, to the left, to the right, back
-            look = (
-                (0.0, 0.0, 0.0),
-                (0.0, 0.2 * L, -0.02 * L),
-                (0.25 * L, 0.05 * L, -0.03 * L),
-                (-0.25 * L, 0.05 * L, -0.03 * L),
-                (0.0, 0.0, 0.0),
-            )
-            track = TrackSpec((0.0, 0.8, 1.8, 3.0, 4.0), look, "cubic")
+            track = _look_track(sk.rest_positions[ids[-1]] - sk.rest_positions[ids[0]])
         # as `rigkit init` rigs a character: the head turns with the neck, a foot stays flat
         extra = {"end_site": False} if name == "neck" else {"orientation": "hold"} if "leg" in name else {}
         chains.append(ChainSpec(name=name, root=root, tip=tip, keys=keys, cone=cone, track=track, **extra))
@@ -92,6 +87,28 @@ def _build(detail: float, changes: dict[str, Any]) -> Rig:
         spec = spec.with_(**changes)
     rig = Rig(character, spec)
     return rig
+
+
+#: the default head's look: (time s, pitch up °, yaw to the character's left °) keys
+LOOK = ((0.0, 0.0, 0.0), (0.8, 11.0, 0.0), (1.8, 3.0, 14.0), (3.0, 3.0, -14.0), (4.0, 0.0, 0.0))
+
+
+def _look_track(bone: np.ndarray, step: float = 0.1) -> TrackSpec:
+    """The neck's track: its one bone turned through :data:`LOOK`, sampled every ``step`` s.
+
+    A one-bone chain's tip can only reach points on the sphere its length spans about the
+    root, and a track interpolating a few keys cuts across that sphere, so the head would
+    miss its target between keys. The look is interpolated as angles and its targets are
+    placed on the sphere densely enough that the cubic between them stays within the IK
+    tolerance of it.
+    """
+    keys = np.asarray(LOOK)
+    times = np.arange(0.0, keys[-1, 0] + 0.5 * step, step)
+    angles = np.radians(Track(keys[:, 0], np.c_[keys[:, 1:], np.zeros(len(keys))], "cubic").at(times))
+    # +Y is up and the salamander faces +Z: pitching up turns about −X, yawing left about +Y
+    turn = axis_angle([0.0, 1.0, 0.0], angles[:, 1]) @ axis_angle([-1.0, 0.0, 0.0], angles[:, 0])
+    offsets = turn @ bone - bone
+    return TrackSpec(tuple(times.tolist()), tuple(map(tuple, offsets.tolist())), "cubic")
 
 
 __all__ = ["DEFAULT_CHAINS", "default_rig"]
