@@ -25,6 +25,7 @@ from rigkit.errors import RigError
 from rigkit.gltf import load_character
 from rigkit.rig.limbs import body_frame, candidate_chains, find_limbs, limb_chain, moved_vertices, starter_rig_toml
 from rigkit.rig.spec import max_keys
+from rigkit.rig.track import Track
 from support.tooling import missing
 
 MODELS = Path(__file__).resolve().parents[1] / ".." / "shared" / "models"
@@ -200,8 +201,13 @@ def test_limbs_found_and_sided(name):
         assert "Arm" in sk.names[sk.index(limbs["front_left_leg"].root)]  # named arm, works as a leg
 
 
+#: limbs whose rest pose bends their middle joint against the usual way (knees forward,
+#: elbows back): a fox's elbows behind its front legs, the salamander's hind knees splayed back
+BENT_BACK = {"Fox.glb": {"front_left_leg", "front_right_leg"}, "default": {"hind_left_leg", "hind_right_leg"}}
+
+
 @pytest.mark.parametrize("name", ["CesiumMan.glb", "RiggedFigure.glb", "Fox.glb", "default"])
-def test_poles_in_front_of_knees_and_behind_elbows(name):
+def test_poles_where_the_rest_pose_bends_else_knees_forward_and_elbows_back(name):
     c = _character(name)
     sk = c.skeleton
     fwd = np.array(body_frame(c).forward)
@@ -218,15 +224,17 @@ def test_poles_in_front_of_knees_and_behind_elbows(name):
         length = limb_chain(c, limb).length
         assert 0.5 * length <= np.linalg.norm(pole - mid) <= 1.5 * length
         ahead = (pole - mid) @ fwd
-        assert ahead > 0 if limb.kind == "leg" else ahead < 0, limb
+        usual = limb.kind == "leg"
+        forward = usual != (limb.name in BENT_BACK.get(name, set()))
+        assert ahead > 0 if forward else ahead < 0, limb
         if name == "CesiumMan.glb" and limb.kind == "leg":
             assert pole[0] - mid[0] > 0  # CesiumMan faces +X: the knee pole has a positive x offset
-        if name in ("CesiumMan.glb", "RiggedFigure.glb") and limb.kind == "leg":
-            # the rest pose already bends each knee a little: the pole is on that side
-            hip, ankle = sk.rest_positions[path[0]], sk.rest_positions[path[2]]
-            axis = (ankle - hip) / np.linalg.norm(ankle - hip)
-            bulge = (mid - hip) - ((mid - hip) @ axis) * axis
-            assert bulge @ (pole - mid) > 0
+        # where the rest pose visibly bends the middle joint, the pole is on that side
+        root, end = sk.rest_positions[path[0]], sk.rest_positions[path[-1]]
+        axis = (end - root) / np.linalg.norm(end - root)
+        bulge = (mid - root) - ((mid - root) @ axis) * axis
+        if np.linalg.norm(bulge) > 0.01 * length:
+            assert bulge @ (pole - mid) > 0, limb
 
 
 # --- the starter rig file ------------------------------------------------------------------
@@ -253,7 +261,8 @@ def test_starter_rig_parses_and_every_key_is_within_reach(name):
         if "pole" in ch:
             assert len(ch["pole"]) == 3 and all(math.isfinite(x) for x in ch["pole"])
         track = ch["track"]
-        assert track["space"] == "offset" and track["interpolation"] in ("linear", "step", "cubic")
+        one_bone = cand.bones == 1 and cand.end_site is None
+        assert track["space"] == "offset" and track["interpolation"] == ("swing" if one_bone else "cubic")
         times, offsets = np.array(track["times"]), np.array(track["targets"], dtype=float)
         assert offsets.shape == (len(times), 3) and np.all(np.diff(times) > 0)
         assert 2.0 <= times[-1] - times[0] <= 4.0
@@ -266,6 +275,33 @@ def test_starter_rig_parses_and_every_key_is_within_reach(name):
         bound = 0.96 * cand.length if cand.bones > 1 else cand.length * 1.002  # (offsets written to 5 digits)
         assert np.all(reach[away > 0] <= bound), (ch["name"], reach / cand.length)
         assert away.max() >= 0.15 * cand.length  # bends well away from rest
+        if one_bone:  # and between the keys too: the swing stays on the bone's sphere
+            swing = Track(times, effector + offsets, "swing", center=root)
+            along = np.linalg.norm(swing.at(np.linspace(times[0], times[-1], 601)) - root, axis=1)
+            np.testing.assert_allclose(along, cand.length, rtol=2e-3)
+
+
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "RiggedFigure.glb", "Fox.glb"])  # those with a one-bone spine
+def test_starter_rig_one_bone_chains_reach_their_swing_targets(name):
+    """A baked starter rig: every one-bone chain that nothing above it carries stays on target.
+
+    (A chain carried by another moving chain, such as a neck below an arching spine, follows
+    world targets that its moved root may no longer reach.)
+    """
+    from rigkit.rig import Rig, RigSpec
+
+    c = _character(name)
+    rig = Rig(c, RigSpec.from_toml(starter_rig_toml(c, None)))
+    frames = rig.bake(fps=10)
+    identity = np.array([1.0, 0, 0, 0, 0, 0, 0, 0])
+    checked = 0
+    for i, b in enumerate(rig.bindings):
+        if b.spec.track is None or b.spec.track.interpolation != "swing":
+            continue
+        if np.abs(frames.carriers[:, i] - identity).max() == 0:  # nothing moved its root
+            assert frames.errors[:, i].max() <= b.tolerance, (b.name, frames.errors[:, i].max())
+            checked += 1
+    assert checked >= 1
 
 
 def test_docstring_examples_run():

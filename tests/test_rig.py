@@ -263,7 +263,7 @@ def test_default_demo_reaches_every_target():
     """The demo's own take: every chain within its IK tolerance in every frame (no note).
 
     The neck is one bone, whose tip can only be on the sphere its length spans about the
-    root: its track's targets lie on that sphere to a fifth of the tolerance.
+    root: its "swing" track keeps every target on that sphere.
     """
     from rigkit.cli.bake import missed_frames
 
@@ -273,8 +273,8 @@ def test_default_demo_reaches_every_target():
     neck = rig.binding("neck")
     root, length = neck.rest_points[0], neck.chain.length
     reach = np.linalg.norm(rig.tracks()["neck"].at(np.linspace(0.0, 4.0, 801)) - root, axis=1)
-    assert np.abs(reach - length).max() < 0.2 * neck.tolerance
-    assert np.ptp(reach) < 0.2 * neck.tolerance and frames.errors[:, 1].max() < neck.tolerance
+    assert np.abs(reach - length).max() < 1e-12 * length
+    assert frames.errors[:, rig.chain_names.index("neck")].max() < 0.1 * neck.tolerance
 
 
 def test_bake_and_export_validates(tmp_path, creature_rig):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from rigkit import InputError, Motor, RigError
 from rigkit.rig.spec import FORMAT_VERSION, ChainSpec, RigSpec, TrackSpec
@@ -14,14 +15,82 @@ from skins.fit import fit_key_motors
 def test_track_interpolations_hit_keys_and_hold_ends():
     times = np.array([0.0, 1.0, 2.5])
     pts = np.array([[0, 0, 0], [1, 2, 3], [-1, 0, 2]], float)
-    for kind in ("linear", "step", "cubic"):
-        tr = Track(times, pts, kind)
+    for kind in ("linear", "step", "cubic", "swing"):
+        tr = Track(times, pts, kind, center=[0.5, -1.0, 0.0] if kind == "swing" else None)
         np.testing.assert_allclose(tr.at(times), pts, atol=1e-12)
-        np.testing.assert_allclose(tr.at(-1.0), pts[0])
+        np.testing.assert_allclose(tr.at(-1.0), pts[0], atol=1e-12)
         np.testing.assert_allclose(tr.at(10.0), pts[-1], atol=1e-12)
     np.testing.assert_allclose(Track(times, pts, "linear").at(0.5), [0.5, 1, 1.5])
     np.testing.assert_allclose(Track(times, pts, "step").at(0.99), pts[0])
     assert Track(times, pts).at(np.zeros((4, 2))).shape == (4, 2, 3)
+
+
+@pytest.mark.parametrize("n_keys", [2, 3, 5])
+def test_swing_keeps_keys_at_one_distance_on_their_sphere(n_keys):
+    """Keys on a sphere about the center stay on it between keys, where a cubic cuts inside."""
+    rng = np.random.default_rng(n_keys)
+    center, radius = np.array([0.3, -0.2, 1.0]), 2.5
+    base = np.array([0.0, 0.0, 1.0])
+    # keys within 60° of one direction: a swing of a few tens of degrees per key
+    turns = Rotation.from_rotvec(rng.uniform(-0.5, 0.5, size=(n_keys, 3)))
+    keys = center + radius * turns.apply(base)
+    times = np.cumsum(rng.uniform(0.3, 1.0, size=n_keys)) - 0.3
+    t = np.linspace(times[0], times[-1], 2001)
+    swing = Track(times, keys, "swing", center=center)
+    np.testing.assert_allclose(swing.at(times), keys, atol=1e-12)
+    np.testing.assert_allclose(np.linalg.norm(swing.at(t) - center, axis=1), radius, rtol=1e-13)
+    chord = np.linalg.norm(Track(times, keys, "cubic").at(t) - center, axis=1)
+    assert np.abs(chord - radius).max() > 1e-3 * radius  # what the swing is for
+    # a swing is covariant: turning and moving the keys and center turns and moves the track
+    g = Rotation.from_rotvec([0.2, -0.4, 0.9])
+    moved = Track(times, g.apply(keys) + 5.0, "swing", center=g.apply(center) + 5.0)
+    np.testing.assert_allclose(moved.at(t), g.apply(swing.at(t)) + 5.0, atol=1e-12)
+
+
+def test_swing_distances_interpolate_between_keys():
+    tr = Track([0.0, 1.0], [[1, 0, 0], [0, 3, 0]], "swing", center=[0, 0, 0])
+    assert np.linalg.norm(tr.at(0.5)) == pytest.approx(2.0)
+    np.testing.assert_allclose(tr.at(0.5) / 2.0, [np.sqrt(0.5), np.sqrt(0.5), 0.0], atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "targets,center,match",
+    [
+        ([[1, 0, 0], [0, 1, 0]], None, "needs a center"),
+        ([[1, 0, 0], [0, 1, 0]], [0, np.inf, 0], "finite point"),
+        ([[0, 0, 0], [0, 1, 0]], [0, 0, 0], "key 0 .* is at its center"),
+        ([[1, 0, 0], [-1, 1e-3, 0]], [0, 0, 0], "half a turn"),
+    ],
+)
+def test_swing_rejects_what_has_no_arc(targets, center, match):
+    with pytest.raises(InputError, match=match):
+        Track([0.0, 1.0], targets, "swing", center=center)
+    with pytest.raises(InputError, match="center is for interpolation 'swing'"):
+        Track([0.0, 1.0], targets, "cubic", center=[0, 0, 0])
+
+
+def test_rig_file_swing_track_turns_about_the_chain_root(tmp_path):
+    """A rig file's swing track: offsets from the rest effector, arcs about the chain's root."""
+    from rigkit.rig import Rig
+    from rigkit.shapes import skinned_tentacle
+
+    character = skinned_tentacle()
+    text = (
+        'rigkit_rig = 2\n[[chain]]\nname = "arm"\nroot = "t5"\ntip = "t6"\nkeys = 3\ndegree = 2\n'
+        '[chain.track]\ninterpolation = "swing"\ntimes = [0.0, 1.0]\ntargets = [[0, 0, 0], [-0.1, 0.3, 0]]\n'
+    )
+    path = tmp_path / "rig.toml"
+    path.write_text(text)
+    spec = RigSpec.load(path)
+    assert spec.chain("arm").track.interpolation == "swing" and RigSpec.from_toml(spec.to_toml()) == spec
+    rig = Rig(character, spec)
+    b = rig.binding("arm")
+    root = b.rest_points[0]
+    track = rig.tracks()["arm"]
+    reach = np.linalg.norm(track.at(np.linspace(0, 1, 101)) - root, axis=1)
+    np.testing.assert_allclose(reach[0], b.chain.length, rtol=1e-12)
+    np.testing.assert_allclose(track.at(1.0), b.rest_effector + np.array([-0.1, 0.3, 0]), atol=1e-12)
+    assert np.all(np.diff(reach) * np.sign(reach[-1] - reach[0]) >= -1e-12)  # the distance moves one way
 
 
 def test_track_frame_times():

@@ -11,7 +11,6 @@ from rigkit.cache import scope
 from rigkit.creature import default_character
 from rigkit.rig.rig import Rig
 from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec
-from rigkit.rig.track import Track
 
 #: the default rig's chains: (name, root, tip, keys, cone in degrees)
 DEFAULT_CHAINS = (
@@ -93,22 +92,19 @@ def _build(detail: float, changes: dict[str, Any]) -> Rig:
 LOOK = ((0.0, 0.0, 0.0), (0.8, 11.0, 0.0), (1.8, 3.0, 14.0), (3.0, 3.0, -14.0), (4.0, 0.0, 0.0))
 
 
-def _look_track(bone: np.ndarray, step: float = 0.1) -> TrackSpec:
-    """The neck's track: its one bone turned through :data:`LOOK`, sampled every ``step`` s.
+def _look_track(bone: np.ndarray) -> TrackSpec:
+    """The neck's track: its one bone turned through :data:`LOOK`, swung about its root.
 
-    A one-bone chain's tip can only reach points on the sphere its length spans about the
-    root, and a track interpolating a few keys cuts across that sphere, so the head would
-    miss its target between keys. The look is interpolated as angles and its targets are
-    placed on the sphere densely enough that the cubic between them stays within the IK
-    tolerance of it.
+    A one-bone chain's tip can only reach the sphere its length spans about the root: the
+    keys are the bone turned, and ``"swing"`` interpolation keeps the targets between them on
+    that sphere (a cubic through them would cut across it, out of the head's reach).
     """
-    keys = np.asarray(LOOK)
-    times = np.arange(0.0, keys[-1, 0] + 0.5 * step, step)
-    angles = np.radians(Track(keys[:, 0], np.c_[keys[:, 1:], np.zeros(len(keys))], "cubic").at(times))
+    keys = np.radians(np.asarray(LOOK)[:, 1:])
     # +Y is up and the salamander faces +Z: pitching up turns about −X, yawing left about +Y
-    turn = axis_angle([0.0, 1.0, 0.0], angles[:, 1]) @ axis_angle([-1.0, 0.0, 0.0], angles[:, 0])
+    turn = axis_angle([0.0, 1.0, 0.0], keys[:, 1]) @ axis_angle([-1.0, 0.0, 0.0], keys[:, 0])
     offsets = turn @ bone - bone
-    return TrackSpec(tuple(times.tolist()), tuple(map(tuple, offsets.tolist())), "cubic")
+    times = tuple(float(k[0]) for k in LOOK)
+    return TrackSpec(times, tuple(map(tuple, offsets.tolist())), "swing")
 
 
 __all__ = ["DEFAULT_CHAINS", "default_rig"]

@@ -70,6 +70,9 @@ _NAME_PRIORITY = ("tail", "leg", "arm", "neck", "spine")
 # limb must bend, inside the ~85 % of the reach that FABRIK meets without straightening.
 #: an end site must reach at least this fraction of the parent bone's length past the leaf
 END_SITE_MIN = 0.25
+#: a limb whose middle joint sits this fraction of its length off the root–tip line is bent
+#: at rest, and its pole follows that bend
+BENT = 0.01
 _REACH = {"arm": 0.9, "leg": 0.9, "neck": 0.95, "tail": 0.9, "spine": 0.95, "chain": 0.9}
 #: how far each starter-track key turns a limb from its rest direction, degrees
 _SWING = {"arm": 40.0, "leg": 20.0, "neck": 30.0, "tail": 25.0, "spine": 20.0, "chain": 30.0}
@@ -523,13 +526,17 @@ class _Limbs:
                 along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p.pts, axis=0), axis=1))])
                 inner = np.arange(1, len(p.pts) - 1)  # interior points are joints of the run
                 mid = int(inner[np.argmin(np.abs(along[inner] - 0.5 * along[-1]))])
-                # knees bend forward, elbows backward: the pole one limb length that way, in the
-                # plane the rest pose already bends in when it bends (else the solver would turn
-                # the limb into the pole's plane even at rest)
+                # the pole one limb length toward where the middle joint points: where the rest
+                # pose bends it, when it visibly does (a modeller poses a quadruped's elbow
+                # behind the leg, a salamander's knees splayed back), else the usual way —
+                # knees forward, elbows backward. A joint bent against the pole would have to
+                # straighten and fold through the other side, which FABRIK does not do.
                 toward = fwd if kind == "leg" else -fwd
                 axis = _unit(p.pts[-1] - p.pts[0], toward)
                 bend = (p.pts[mid] - p.pts[0]) - ((p.pts[mid] - p.pts[0]) @ axis) * axis
-                if np.linalg.norm(bend) > 1e-3 * p.cand.length:
+                if np.linalg.norm(bend) > BENT * p.cand.length:
+                    toward = _unit(bend, toward)
+                elif np.linalg.norm(bend) > 1e-3 * p.cand.length:  # nearly straight: its plane, the usual side
                     toward = _unit(bend, toward) * (1.0 if bend @ toward >= 0 else -1.0)
                 q = p.pts[mid] + p.cand.length * toward
                 pole = (float(q[0]), float(q[1]), float(q[2]))
@@ -747,6 +754,10 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         keys = min(5, c.max_keys)
         eff = f"the end site beyond {c.tip}" if c.end_site is not None else c.tip
         times, offsets, what = _track(lm, limb)
+        # one bone's tip only moves on a sphere about its root, which a cubic through the keys
+        # would cut across: the keys are on that sphere, and a swing stays on it between them
+        swing = c.bones == 1 and c.end_site is None
+        interpolation = "swing" if swing else "cubic"
         lines += [
             "",
             (
@@ -763,8 +774,11 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
             _comment("# cone = 80.0", "swing limit per joint, degrees"),
         ]
         if limb.pole is not None:
-            bend = "knee bends forward" if limb.kind == "leg" else "elbow bends backward"
-            lines.append(_comment(f"pole = {vec(limb.pole)}", f"world point the {bend} toward"))
+            joint = "knee" if limb.kind == "leg" else "elbow"
+            ends = a.rest[[a.sk.index(limb.root), a.sk.index(limb.tip)]]
+            ahead = (np.asarray(limb.pole) - ends.mean(axis=0)) @ np.asarray(lm.frame.forward) >= 0
+            way = "forward" if ahead else "backward"
+            lines.append(_comment(f"pole = {vec(limb.pole)}", f"world point the {joint} bends toward ({way})"))
         if limb.hinge:
             lines.append(_comment(f"hinge = {toml_value(list(limb.hinge))}", "joints that bend about one axis"))
         if limb.orientation == "hold":
@@ -777,7 +791,10 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         lines += [
             "[chain.track]",
             _comment('space = "offset"', "targets are offsets from the chain's rest effector"),
-            _comment('interpolation = "cubic"', '"linear" | "step" | "cubic"'),
+            _comment(
+                f"interpolation = {toml_value(interpolation)}",
+                '"linear" | "step" | "cubic" | "swing"' + (": arcs about the root, as one bone moves" if swing else ""),
+            ),
             _comment(f"times = {toml_value([float(t) for t in times])}", "seconds"),
             "targets = [",
         ]

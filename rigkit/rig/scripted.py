@@ -108,7 +108,8 @@ def default_tracks(bindings: Sequence[ChainBinding], chains: Sequence[ChainSpec]
     out = {}
     for i, b in enumerate(bindings):
         t = (b.spec if chains is None else chains[i]).track
-        out[b.name] = t.track(b.rest_effector, f"chain {b.name!r} track") if t is not None else scripted_track(b)
+        where = f"chain {b.name!r} track"
+        out[b.name] = t.track(b.rest_effector, where, b.rest_points[0]) if t is not None else scripted_track(b)
     return out
 
 

@@ -41,7 +41,9 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
     space = "offset"               # "offset": from the chain's rest effector (from its
                                    #   effector in the base clip, with one); or "world"
     # base = "Walk"                # optional: this chain's own base clip (see [track])
-    interpolation = "cubic"        # "linear", "step" or "cubic"
+    interpolation = "cubic"        # "linear", "step", "cubic", or "swing": arcs about the
+                                   #   chain's root (keys at one distance from it keep the
+                                   #   target where a one-bone chain can reach)
     times = [0.0, 1.0, 2.0]
     targets = [[0, 0, 0], [0.1, 0.2, 0.0], [0, 0, 0]]
     # rotations = [[0, 0, 0, 1], [0, 0, 0.259, 0.966], [0, 0, 0, 1]]
@@ -152,7 +154,7 @@ class TrackSpec:
     loop: bool | None = None
     rotations: tuple[Quaternion, ...] | None = None  #: [x, y, z, w] per key (orientation = "track")
 
-    def track(self, rest_effector: np.ndarray, where: str) -> Track:
+    def track(self, rest_effector: np.ndarray, where: str, root: np.ndarray | None = None) -> Track:
         """The track in world space; ``space = "offset"`` adds the rest effector position.
 
         Parameters
@@ -161,6 +163,9 @@ class TrackSpec:
             (3,) the chain's effector at rest (world).
         where : str
             Names the file and chain in an error message.
+        root : numpy.ndarray, optional
+            (3,) the chain's root at rest (world): the center ``interpolation = "swing"``
+            turns about (required for it).
 
         Returns
         -------
@@ -179,7 +184,8 @@ class TrackSpec:
         if self.space == "offset":
             targets = targets + np.asarray(rest_effector, dtype=np.float64)
         try:
-            return Track(np.asarray(self.times, dtype=np.float64), targets, self.interpolation)
+            center = root if self.interpolation == "swing" else None
+            return Track(np.asarray(self.times, dtype=np.float64), targets, self.interpolation, center=center)
         except Exception as exc:  # InputError from Track, re-labelled with the file and chain
             raise RigError(f"{where}: {exc}") from None
 

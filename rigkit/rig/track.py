@@ -10,16 +10,20 @@ from scipy.interpolate import CubicSpline
 
 from rigkit.errors import InputError
 
-INTERPOLATIONS = ("linear", "step", "cubic")
+INTERPOLATIONS = ("linear", "step", "cubic", "swing")
 
 
 @dataclass(frozen=True)
 class Track:
     """Keyframes of an IK target: ``times`` (T,) strictly increasing seconds, ``targets`` (T, 3).
 
-    ``interpolation`` is ``"linear"``, ``"step"`` (hold each key until the next), or
-    ``"cubic"`` (a C² natural cubic spline through the keys; smooth motion, may overshoot).
-    Outside the key range the first or last key is held.
+    ``interpolation`` is ``"linear"``, ``"step"`` (hold each key until the next),
+    ``"cubic"`` (a C² natural cubic spline through the keys; smooth motion, may overshoot), or
+    ``"swing"``: arcs about ``center`` (a chain's root). A swing interpolates each key's
+    direction from the center and its distance separately (natural cubics, linear for two
+    keys) and puts the target at that distance along the normalized direction, so keys at one
+    distance keep every target on the sphere a rigid bone's tip can reach, where a cubic
+    through them would cut across it. Outside the key range the first or last key is held.
 
     Examples
     --------
@@ -30,11 +34,15 @@ class Track:
     [0.5, 0.0, 0.0]
     >>> Track([0.0, 1.0], [[0, 0, 0], [1, 0, 0]], "step").at([0.5, 1.5]).tolist()
     [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+    >>> arc = Track([0.0, 1.0], [[1, 0, 0], [0, 1, 0]], "swing", center=[0, 0, 0])
+    >>> arc.at(0.5).round(6).tolist(), float(np.linalg.norm(arc.at(0.25)))
+    ([0.707107, 0.707107, 0.0], 1.0)
     """
 
     times: np.ndarray
     targets: np.ndarray
     interpolation: str = "linear"
+    center: np.ndarray | None = None  #: (3,) the point a ``"swing"`` turns about
 
     def __post_init__(self) -> None:
         t = np.asarray(self.times, dtype=np.float64).reshape(-1)
@@ -55,6 +63,32 @@ class Track:
         p.setflags(write=False)
         object.__setattr__(self, "times", t)
         object.__setattr__(self, "targets", p)
+        if self.interpolation == "swing":
+            object.__setattr__(self, "center", self._swing_center(self.center))
+        elif self.center is not None:
+            raise InputError(f"a track center is for interpolation 'swing', not {self.interpolation!r}")
+
+    def _swing_center(self, center: ArrayLike | None) -> np.ndarray:
+        """The checked center of a swing: every key away from it, no two keys turned apart."""
+        if center is None:
+            raise InputError("track interpolation 'swing' needs a center (the chain's root)")
+        c = np.array(center, dtype=np.float64)  # a copy: it is frozen below, the caller's is not
+        if c.shape != (3,) or not np.isfinite(c).all():
+            raise InputError(f"track center must be a finite point (3,), got {np.asarray(center).tolist()}")
+        r = np.linalg.norm(self.targets - c, axis=1)
+        if r.min() <= 1e-9 * max(float(r.max()), 1.0):
+            k = int(np.argmin(r))
+            raise InputError(f"swing track key {k} (at {self.times[k]} s) is at its center: it has no direction")
+        # the interpolated direction is normalized: it must stay clear of zero, which keys about
+        # half a turn apart would cross (then the swing would flip through the center)
+        c.setflags(write=False)
+        object.__setattr__(self, "center", c)
+        fine = np.linspace(self.times[0], self.times[-1], 64 * len(self.times))
+        length = np.linalg.norm(self._interpolate(fine, (self.targets - c) / r[:, None]), axis=1)
+        if length.min() < 0.05:
+            at = float(fine[int(np.argmin(length))])
+            raise InputError(f"swing track turns nearly half a turn between keys near {at:.3g} s: add a key between")
+        return c
 
     @property
     def duration(self) -> float:
@@ -96,11 +130,21 @@ class Track:
         elif self.interpolation == "step":
             idx = np.searchsorted(self.times, flat, side="right") - 1
             out = self.targets[np.clip(idx, 0, len(self.times) - 1)]
-        elif self.interpolation == "cubic" and len(self.times) > 2:
-            out = CubicSpline(self.times, self.targets, axis=0, bc_type="natural")(flat)
+        elif self.interpolation == "swing":
+            assert self.center is not None  # __post_init__ checked it
+            arm = self.targets - self.center
+            r = np.linalg.norm(arm, axis=1)
+            u = self._interpolate(flat, arm / r[:, None])
+            out = self.center + u * (self._interpolate(flat, r[:, None]) / np.linalg.norm(u, axis=1, keepdims=True))
         else:
-            out = np.stack([np.interp(flat, self.times, self.targets[:, k]) for k in range(3)], axis=1)
+            out = self._interpolate(flat, self.targets)
         return out.reshape((*tq.shape, 3))
+
+    def _interpolate(self, t: np.ndarray, values: np.ndarray) -> np.ndarray:
+        """(F, k) ``values`` (T, k) at the keys, interpolated at ``t``: natural cubic or linear."""
+        if self.interpolation in ("cubic", "swing") and len(self.times) > 2:
+            return np.asarray(CubicSpline(self.times, values, axis=0, bc_type="natural")(t))
+        return np.stack([np.interp(t, self.times, values[:, k]) for k in range(values.shape[1])], axis=1)
 
     def frame_times(self, fps: float, duration: float | None = None) -> np.ndarray:
         """Frame times 0, 1/fps, … covering ``duration`` (default: the track's), last frame included.
