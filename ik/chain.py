@@ -830,9 +830,13 @@ class Chain:
         twist: np.ndarray,
     ) -> IKResult:
         base_m = _I3 if base is None else base
-        if fixed_root and _distance(root, t) >= self._length - tol:
-            # at or beyond full reach the straight chain is the answer, as far as the
-            # limits allow: start from it (the forward pass bends it into the limits)
+        # at or beyond full reach the straight chain is the answer, as far as the limits
+        # allow: start from it (the forward pass bends it into the limits). With two bones or
+        # more, not merely within tolerance of full reach: a limb nearly straight at rest (a
+        # fox's front leg, at 99.94 %) aimed at its rest effector would lose the side its knee
+        # bends to, and the limits and the pole would pick another one. One bone only aims.
+        slack = tol if self.n_bones == 1 else 1e-12 * self._length
+        if fixed_root and _distance(root, t) >= self._length - slack:
             start = self._straight(root, t)
         p, tw = start, twist
         rots = np.empty((self.n_bones, 3, 3))

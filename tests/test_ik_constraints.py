@@ -257,3 +257,21 @@ def test_axis_angle_is_scipys_rotation_from_rotvec():
     assert r.shape == (3, 3)
     np.testing.assert_allclose(r @ r.T, np.eye(3), rtol=0, atol=1e-15)
     np.testing.assert_array_equal(axis_angle(axes, 0.0), np.broadcast_to(np.eye(3), (200, 3, 3)))
+
+
+def test_nearly_straight_limb_aimed_at_rest_keeps_its_knee_side():
+    """A limb at 99.9 % of full reach at rest, warm-started bent, aimed back at its rest
+    effector: within tolerance of full reach, yet the knee returns to the side it bends to at
+    rest (and the pole), not wherever a straightened start and the limits put it."""
+    rest = np.array([[0.0, 0.0, 0.0], [0.0, -1.0, -0.04], [0.0, -2.0, 0.0]])  # the knee behind the line
+    hinge = ik.Hinge(axis=(1.0, 0.0, 0.0), limits=(-0.2, 2.0))
+    chain = ik.Chain(rest, constraints=[ik.BallSocket((1.2, 1.2)), hinge])
+    pole = np.array([0.0, -1.0, -3.0])
+    tol = 1e-3 * chain.length
+    assert np.linalg.norm(rest[-1] - rest[0]) >= chain.length - tol  # within tolerance of full reach
+    bent = chain.solve([0.0, -1.6, 0.5], pole=pole, tolerance=tol)
+    assert bent.reached and bent.positions[1][2] < -0.1
+    back = chain.solve(rest[-1], pole=pole, tolerance=tol, initial=bent)
+    assert back.reached
+    assert back.positions[1][2] < -0.02 and abs(back.positions[1][0]) < 1e-6  # behind, in the pole's plane
+    check_limits(chain, back)

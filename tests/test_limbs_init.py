@@ -262,7 +262,14 @@ def test_starter_rig_parses_and_every_key_is_within_reach(name):
             assert len(ch["pole"]) == 3 and all(math.isfinite(x) for x in ch["pole"])
         track = ch["track"]
         one_bone = cand.bones == 1 and cand.end_site is None
-        assert track["space"] == "offset" and track["interpolation"] == ("swing" if one_bone else "cubic")
+        assert track["interpolation"] == ("swing" if one_bone else "cubic")
+        # a chain hanging below another starter chain's joints moves its targets with it
+        above, j = set(), sk.parents[path[0]]
+        while j >= 0:
+            above.add(int(j))
+            j = sk.parents[j]
+        others = (sk.chain(o["root"], o["tip"]) for o in doc["chain"] if o is not ch)
+        assert track["space"] == ("carried" if any(above & set(p) for p in others) else "offset")
         times, offsets = np.array(track["times"]), np.array(track["targets"], dtype=float)
         assert offsets.shape == (len(times), 3) and np.all(np.diff(times) > 0)
         assert 2.0 <= times[-1] - times[0] <= 4.0
@@ -281,27 +288,24 @@ def test_starter_rig_parses_and_every_key_is_within_reach(name):
             np.testing.assert_allclose(along, cand.length, rtol=2e-3)
 
 
-@pytest.mark.parametrize("name", ["CesiumMan.glb", "RiggedFigure.glb", "Fox.glb"])  # those with a one-bone spine
-def test_starter_rig_one_bone_chains_reach_their_swing_targets(name):
-    """A baked starter rig: every one-bone chain that nothing above it carries stays on target.
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "RiggedFigure.glb", "Fox.glb"])
+def test_baked_starter_rig_reaches_every_target(name):
+    """Every chain of a baked starter rig stays within its IK tolerance in every frame.
 
-    (A chain carried by another moving chain, such as a neck below an arching spine, follows
-    world targets that its moved root may no longer reach.)
+    One-bone spines and necks swing on their bone's sphere; necks, arms and a fox's front legs
+    hang below the spine and are carried with it (a world target would be left behind by the
+    arching spine, out of reach); a fox's front legs bend their elbows back, as at rest.
     """
+    from rigkit.cli.bake import missed_frames
     from rigkit.rig import Rig, RigSpec
 
     c = _character(name)
-    rig = Rig(c, RigSpec.from_toml(starter_rig_toml(c, None)))
+    spec = RigSpec.from_toml(starter_rig_toml(c, None))
+    spaces = {ch.name: ch.track.space for ch in spec.chains if ch.track is not None}
+    assert "carried" in spaces.values() and "offset" in spaces.values()
+    rig = Rig(c, spec)
     frames = rig.bake(fps=10)
-    identity = np.array([1.0, 0, 0, 0, 0, 0, 0, 0])
-    checked = 0
-    for i, b in enumerate(rig.bindings):
-        if b.spec.track is None or b.spec.track.interpolation != "swing":
-            continue
-        if np.abs(frames.carriers[:, i] - identity).max() == 0:  # nothing moved its root
-            assert frames.errors[:, i].max() <= b.tolerance, (b.name, frames.errors[:, i].max())
-            checked += 1
-    assert checked >= 1
+    assert missed_frames(rig, frames) == []
 
 
 def test_docstring_examples_run():

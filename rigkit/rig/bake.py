@@ -200,6 +200,8 @@ def bake(
         i for i, c in enumerate(rig.spec.chains) if tracks is None and (c.track is None or c.track.space == "offset")
     ]
     rest_effectors = np.array([b.rest_effector for b in rig.bindings])
+    # the rig's own "carried" tracks are in their chains' rest space; tracks given here are world
+    carried = rig.carried if tracks is None and any(rig.carried) else None
     warm: Pose | None = None
     t0 = time.perf_counter()
     for f in range(F):
@@ -212,7 +214,9 @@ def bake(
                 if target is not None:
                     frame_targets[i] = target + shift[i]
         turns = [turned[name][f] if name in turned else None for name in rig.chain_names] if turned else None
-        warm = rig.pose_frame(frame_targets, warm=warm, out=(positions[f], normals[f]), base=base, rotations=turns)
+        warm = rig.pose_frame(
+            frame_targets, warm=warm, out=(positions[f], normals[f]), base=base, rotations=turns, carried=carried
+        )
         for c, cp in enumerate(warm.chains):
             targets[f, c] = cp.target
             errors[f, c] = cp.error

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -654,6 +654,23 @@ def _track(lm: _Limbs, limb: Limb) -> tuple[list[float], np.ndarray, list[str]]:
     return times, np.array(targets) - eff, what
 
 
+def _carrier(sk: Skeleton, limb: Limb, limbs: Sequence[Limb]) -> str | None:
+    """The starter chain that moves ``limb``'s root (its root hangs below that chain's joints), if any.
+
+    Such a limb's test track is ``space = "carried"``: a neck's look turns with the arching
+    spine it hangs from, where world-space targets would be left behind, out of its reach.
+    """
+    above = set()
+    j = int(sk.parents[sk.index(limb.root)])
+    while j >= 0:
+        above.add(j)
+        j = int(sk.parents[j])
+    for other in limbs:
+        if other is not limb and above & set(sk.chain(other.root, other.tip)):
+            return other.name
+    return None
+
+
 def _uses_end_site(limb: Limb) -> bool:
     """Whether the rig adds an end site past the limb's tip (when the tip is a leaf with vertices beyond it).
 
@@ -758,6 +775,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
         # would cut across: the keys are on that sphere, and a swing stays on it between them
         swing = c.bones == 1 and c.end_site is None
         interpolation = "swing" if swing else "cubic"
+        carrier = _carrier(a.sk, limb, lm.limbs)
         lines += [
             "",
             (
@@ -790,7 +808,11 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
             lines.append(_comment("end_site = false", f"the target is {limb.tip} itself; {turns}"))
         lines += [
             "[chain.track]",
-            _comment('space = "offset"', "targets are offsets from the chain's rest effector"),
+            (
+                _comment('space = "carried"', f"offsets from the rest effector, carried with the {carrier}")
+                if carrier is not None
+                else _comment('space = "offset"', "targets are offsets from the chain's rest effector")
+            ),
             _comment(
                 f"interpolation = {toml_value(interpolation)}",
                 '"linear" | "step" | "cubic" | "swing"' + (": arcs about the root, as one bone moves" if swing else ""),

@@ -32,7 +32,7 @@ import dataclasses
 import math
 import os
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -516,6 +516,11 @@ class Rig:
                     f"{spec.source or 'rig'}: chain {built[k].name!r}: stretch is not supported yet on chains "
                     "that share joints with another chain"
                 )
+        #: per chain, whether its rig-file track is ``space = "carried"``: its targets are in the
+        #: chain's rest space and move with its carrier (what :meth:`pose_frame`'s ``carried`` takes)
+        self.carried: tuple[bool, ...] = tuple(
+            b.spec.track is not None and b.spec.track.space == "carried" for b in built
+        )
         #: each chain's stretch settings as used now (the preview toggles them; see set_stretch)
         self._stretch: dict[str, StretchSpec | None] = {b.name: b.spec.stretch for b in built}
         self._active: dict[frozenset[int], ChainGroup | None] = {}  # trees of a group's targeted chains
@@ -1250,6 +1255,7 @@ class Rig:
         warm: Pose | None = None,
         deformer: str | None = None,
         base: np.ndarray | None = None,
+        carried: Iterable[str] = (),
     ) -> Pose:
         """Solve every chain for its target, pose the skeleton, fit and deform.
 
@@ -1267,6 +1273,8 @@ class Rig:
         deformer : ``"spline"`` or ``"harmonic"`` for every chain this call.
         base : (J, 4, 4) a skeleton pose to start from, e.g. ``rig.base_pose(t)`` (see
             :meth:`pose_frame`); default the rest pose.
+        carried : names of chains whose targets are in their rest space, moved with the
+            chain's carrier (a ``space = "carried"`` track's targets; see :attr:`carried`).
 
         Returns
         -------
@@ -1291,7 +1299,11 @@ class Rig:
         30.0
         """
         points, turns = self._targets(targets)
-        return self.pose_frame(points, warm=warm, deformer=deformer, base=base, rotations=turns)
+        names = set(carried)
+        if unknown := names - set(self.chain_names):
+            raise RigError(f"carried: no chain named {sorted(unknown)[0]!r} (chains: {', '.join(self.chain_names)})")
+        flags = [name in names for name in self.chain_names] if names else None
+        return self.pose_frame(points, warm=warm, deformer=deformer, base=base, rotations=turns, carried=flags)
 
     def pose_frame(
         self,
@@ -1302,6 +1314,7 @@ class Rig:
         out: tuple[np.ndarray, np.ndarray] | None = None,
         base: np.ndarray | None = None,
         rotations: list[np.ndarray | None] | None = None,
+        carried: Sequence[bool] | None = None,
     ) -> Pose:
         """:meth:`pose` for already checked targets.
 
@@ -1331,6 +1344,10 @@ class Rig:
         rotations : list of numpy.ndarray or None, optional
             One (3, 3) world rotation per chain for its tip joint, or None (the chain's
             ``orientation`` decides).
+        carried : sequence of bool, optional
+            Per chain: its target is in the chain's rest space and moves with the chain's
+            carrier, the motion the chains above it gave its root's parent joint (for the
+            rig's own tracks, :attr:`carried`); default: every target is in world space.
 
         Returns
         -------
@@ -1351,12 +1368,16 @@ class Rig:
             raise RigError(f"warm must be a Pose of this rig (or None), got {type(warm).__name__}")
         if deformer is not None and deformer not in self.deformers:
             raise RigError(f"unknown deformer {deformer!r} (choose from {', '.join(self.deformers)})")
+        carry = [False] * len(self.bindings) if carried is None else [bool(c) for c in carried]
+        if len(carry) != len(self.bindings):
+            raise RigError(f"carried needs one flag per chain ({len(self.bindings)}), got {len(carry)}")
         if base is not None:
             twisted = any(b.spec.twist is not None and b.spec.twist.active for b in self.bindings)
-            if self.groups or twisted or (rotations is not None and any(r is not None for r in rotations)):
+            turned = rotations is not None and any(r is not None for r in rotations)
+            if self.groups or twisted or turned or any(carry):
                 raise RigError(
                     f"{self.spec.source or 'rig'}: a base clip cannot be combined yet with chains that share joints, "
-                    "with orientation = 'track' or with twist"
+                    "with orientation = 'track', with twist or with carried targets"
                 )
             return self._pose_on_base(targets, base, out)
         sk = self.character.skeleton
@@ -1372,7 +1393,7 @@ class Rig:
             group = self._group_of.get(i)
             if group is not None and id(group) not in tried and world is not None:
                 tried.add(id(group))
-                grown = self._solve_group(group, targets, turns, warm, world, pinned, solved)
+                grown = self._solve_group(group, targets, turns, warm, world, pinned, solved, carry)
                 if grown is not None:
                     world, changed = grown
             if solved[i] is not None:
@@ -1381,7 +1402,7 @@ class Rig:
             before = warm.chains[i] if warm is not None and len(warm.chains) == n else None
             prev = None if before is None else before.ik
             roll = None if before is None else before.roll
-            chain_pose = self._solve_chain(b, targets[i], carrier, prev, turns[i], roll)
+            chain_pose = self._solve_chain(b, targets[i], carrier, prev, turns[i], roll, carry[i])
             solved[i] = chain_pose
             moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY or turns[i] is not None
             moves = moves or chain_pose.twist is not None  # its joints turn about their bones
@@ -1437,6 +1458,7 @@ class Rig:
         world: np.ndarray,
         pinned: dict[int, np.ndarray],
         solved: list[ChainPose | None],
+        carry: Sequence[bool],
     ) -> tuple[np.ndarray, np.ndarray] | None:
         """Solve chains that share joints as one tree (:mod:`rigkit.rig.groups`).
 
@@ -1446,6 +1468,8 @@ class Rig:
         posed skeleton, or None when fewer than two chains remain, or when the group is at
         rest relative to its carrier (every target is its chain's rest effector and the warm
         start is at rest): then each chain is solved alone, which gives the rest pose exactly.
+        A carried target (``carry``) moves with the group's carrier, the motion of the joint
+        above the whole tree.
         """
         sk = self.character.skeleton
         assert sk is not None, "a group has skeleton joints"
@@ -1459,7 +1483,7 @@ class Rig:
         for k in group.members:
             t = targets[k]
             if t is not None:
-                local[k] = inv.apply(t)
+                local[k] = np.asarray(t, dtype=np.float64) if carry[k] else inv.apply(t)
         n = len(self.bindings)
         prev = warm.chains[group.members[0]].tree if warm is not None and len(warm.chains) == n else None
         if prev is not None and (
@@ -1496,7 +1520,7 @@ class Rig:
             effector = g_motion.apply(np.asarray(res.results[group.effector[k]].positions[-1]))
             given = targets[k]
             if given is not None:
-                target = np.array(given, dtype=np.float64)
+                target = g_motion.apply(local[k]) if carry[k] else np.array(given, dtype=np.float64)
                 error = float(np.linalg.norm(effector - target))
             else:  # a passenger: pulled by nothing, it hangs where its group put it
                 target, error = effector, 0.0
@@ -1514,6 +1538,7 @@ class Rig:
         warm: IKResult | None,
         turn: np.ndarray | None = None,
         roll: float | None = None,
+        carried: bool = False,
     ) -> ChainPose:
         """FABRIK in the chain's rest space.
 
@@ -1522,13 +1547,14 @@ class Rig:
         motion explains (FABRIK creeps toward targets near full reach from a bent start, and
         a solve may land in another configuration: a jump). ``turn`` is this frame's tip
         rotation and ``roll`` the previous frame's twist roll, for the chain's twist.
+        A ``carried`` target is in the rest space already: the carrier takes it to the world.
         """
         # a chain whose root nothing moved (the common case) needs no motor work: the identity
         # moves nothing, exactly
         still = carrier is _IDENTITY
         inv = carrier.inv()
-        if target is None:
-            local = b.rest_effector
+        if target is None or carried:
+            local = b.rest_effector if target is None else np.asarray(target, dtype=np.float64)
             target = local if still else carrier.apply(local)
         else:
             local = np.asarray(target, dtype=np.float64) if still else inv.apply(target)
@@ -2052,6 +2078,8 @@ class Rig:
         """Each chain's track from the rig file.
 
         Chains that have none get the scripted track (:func:`rigkit.rig.scripted.default_tracks`).
+        A ``space = "carried"`` track's targets are in its chain's rest space: pose them with
+        ``carried=`` (:attr:`carried`), as :meth:`bake` does.
 
         Returns
         -------

@@ -39,7 +39,10 @@ RIG``). Format version 2 (``rigkit init`` writes a starter file)::
                                    # within [1/bulge_max, bulge_max], "none" keeps them
     [chain.track]                  # this chain's IK target keyframes
     space = "offset"               # "offset": from the chain's rest effector (from its
-                                   #   effector in the base clip, with one); or "world"
+                                   #   effector in the base clip, with one); "world"; or
+                                   #   "carried": from the rest effector, moved with the
+                                   #   chain's root by the chains above it (a head's look
+                                   #   that follows an arching spine)
     # base = "Walk"                # optional: this chain's own base clip (see [track])
     interpolation = "cubic"        # "linear", "step", "cubic", or "swing": arcs about the
                                    #   chain's root (keys at one distance from it keep the
@@ -93,7 +96,7 @@ DEFORMERS = ("spline", "harmonic")
 REGION_SOURCES = ("skin", "distance", "vertices")
 ENCODINGS = ("auto", "morph", "pca", "skin", "skin+morph")
 ORIENTATIONS = ("follow", "hold", "track")
-SPACES = ("offset", "world")
+SPACES = ("offset", "world", "carried")
 WEIGHTINGS = (*KINDS, *ALIASES)
 DEFAULT_KEYS = 5
 
@@ -155,7 +158,11 @@ class TrackSpec:
     rotations: tuple[Quaternion, ...] | None = None  #: [x, y, z, w] per key (orientation = "track")
 
     def track(self, rest_effector: np.ndarray, where: str, root: np.ndarray | None = None) -> Track:
-        """The track in world space; ``space = "offset"`` adds the rest effector position.
+        """The track's targets at rest; ``"offset"`` and ``"carried"`` add the rest effector position.
+
+        An ``"offset"`` or ``"world"`` track is in world space; a ``"carried"`` one in the
+        chain's rest space, which :meth:`Rig.pose_frame` moves with the chain's carrier
+        (``carried=``).
 
         Parameters
         ----------
@@ -181,7 +188,7 @@ class TrackSpec:
         [[2.0, 0.0, 0.0], [2.0, 0.5, 0.0]]
         """
         targets = np.asarray(self.targets, dtype=np.float64).reshape(-1, 3)
-        if self.space == "offset":
+        if self.space in ("offset", "carried"):  # "carried": in the chain's rest space
             targets = targets + np.asarray(rest_effector, dtype=np.float64)
         try:
             center = root if self.interpolation == "swing" else None
@@ -349,6 +356,8 @@ class ChainSpec:
                 )
             if rot is not None and self.orientation != "track":
                 raise RigError(f"{at}: track.rotations are used only with orientation = 'track' (set it)")
+            if self.track.space == "carried" and (rot is not None or self.track.base is not None):
+                raise RigError(f"{at}: track space 'carried' cannot be combined yet with rotations or a base clip")
             if rot is not None:
                 for i, q in enumerate(rot):
                     if not all(math.isfinite(x) for x in q) or math.hypot(*q) < 1e-12:

@@ -109,7 +109,8 @@ class RigTake:
         if t is None:
             return Snapshot.of_rig(self.rig)
         targets = {name: track.at(t) for name, track in self.tracks.items()}
-        return Snapshot.of_rig(self.rig, self.rig.pose(targets))
+        carried = [name for name, c in zip(self.rig.chain_names, self.rig.carried, strict=True) if c]
+        return Snapshot.of_rig(self.rig, self.rig.pose(targets, carried=carried))
 
 
 def take_camera(
