@@ -212,6 +212,109 @@ def test_ordered_solve_is_the_solve_in_the_factor_numbering(backend):
         s.solve_ordered(b, np.empty((a.shape[0], 3)))
 
 
+# --- re-solves: reused buffers, one finiteness check -------------------------------------
+
+
+def _dirichlet_reference(solver: HarmonicSolver, xc: np.ndarray) -> np.ndarray:
+    """SciPy's spsolve of (−L_ff) x_f = L_fc x_c on slices of the full Laplacian (welded mesh)."""
+    from scipy.sparse.linalg import spsolve
+
+    lap = solver.laplacian.tocsr()
+    c = solver.constrained_vertices
+    free = np.setdiff1d(np.arange(lap.shape[0]), np.concatenate([c, solver._lost]))
+    out = np.full((lap.shape[0], *xc.shape[1:]), np.nan)
+    out[c] = xc
+    rhs = lap[free][:, c] @ xc
+    out[free] = spsolve((-lap[free][:, free]).tocsc(), rhs).reshape(len(free), *xc.shape[1:])
+    return out
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_resolves_agree_with_spsolve_for_any_column_count(backend):
+    """Column counts that change between calls (new buffers) and back, on a dirty welded mesh."""
+    v, f = icosphere(3)
+    v2, f2, copy_of = split_seam(v, f)
+    v3 = np.concatenate([v2, [[4.0, 0, 0]]])  # a stray vertex, filled with NaN on request
+    handles = [np.flatnonzero(np.isin(copy_of, h)) for h in poles(v)]
+    solver = HarmonicSolver(v3, f2, handles, weighting="cotangent", unconstrained=np.nan, backend=backend)
+    n_c = len(solver.constrained_vertices)
+    assert solver._index is not None  # welded: caller's vertex -> solved vertex
+    rng = np.random.default_rng(7)
+    for shape in [(n_c, 2), (n_c,), (n_c, 3), (n_c, 2), (n_c, 1)]:
+        xc = rng.normal(size=shape)
+        x = solver.solve_vertex_values(xc)
+        assert x.shape == (len(v3), *shape[1:])
+        ref = _dirichlet_reference(solver, xc)
+        assert np.abs(x[:-1] - ref[solver._index[:-1]]).max() <= 1e-10
+        assert np.isnan(x[-1]).all()  # the requested fill is the only non-finite value
+
+
+def test_resolved_fields_never_alias_the_reused_buffers():
+    v, f = icosphere(3)
+    solver = HarmonicSolver(v, f, poles(v))
+    first = solver.solve([[0.0, 1.0], [1.0, 0.0]])
+    kept = first.copy()
+    second = solver.solve([[5.0, -1.0], [2.0, 3.0]])
+    np.testing.assert_array_equal(first, kept)  # the second solve did not write into the first
+    assert not np.shares_memory(first, second)
+    first[:] = 7.0  # nor does a caller's write reach the next solve
+    np.testing.assert_array_equal(solver.solve([[0.0, 1.0], [1.0, 0.0]]), kept)
+
+
+def test_resolve_degenerate_values_and_shapes():
+    v, f = grid(10, 8)
+    x = v[:, 0]
+    left, right = np.flatnonzero(x <= x.min() + 1e-9), np.flatnonzero(x >= x.max() - 1e-9)
+    solver = HarmonicSolver(v, f, [left, right], weighting="uniform")
+    n_c = len(solver.constrained_vertices)
+    # non-finite input is the caller's error, named as such (not a solver failure)
+    for bad in (np.nan, np.inf, -np.inf):
+        xc = np.zeros(n_c)
+        xc[3] = bad
+        with pytest.raises(MeshError, match="boundary values must be finite"):
+            solver.solve_vertex_values(xc)
+    # finite values whose sums overflow float64: an error, never an inf or NaN field
+    with pytest.raises(SolverError, match="overflow"):
+        solver.solve_vertex_values(np.full(n_c, np.finfo(np.float64).max))
+    # the solver is still good after the errors, and large-but-safe values are exact
+    big = solver.solve([1e300, -1e300])
+    assert np.isfinite(big).all()
+    np.testing.assert_allclose(big / 1e300, solver.solve([1.0, -1.0]), rtol=0, atol=1e-12)
+    # no columns, and every vertex constrained (nothing to solve)
+    assert solver.solve_vertex_values(np.zeros((n_c, 0))).shape == (len(v), 0)
+    every = HarmonicSolver(v, f, [np.arange(len(v))])
+    values = np.random.default_rng(0).normal(size=(len(v), 2))
+    np.testing.assert_array_equal(every.solve_vertex_values(values), values)
+    with pytest.raises(MeshError, match="finite"):
+        every.solve_vertex_values(np.full(len(v), np.nan))
+
+
+def test_resolves_from_two_threads_get_their_own_results():
+    """The kernels release the GIL: concurrent re-solves must not share the buffers."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    v, f = icosphere(3)
+    solver = HarmonicSolver(v, f, _sphere_handles(v))
+    rng = np.random.default_rng(5)
+    values = [rng.normal(size=(3, 2)) for _ in range(16)]
+    expected = [solver.solve(x) for x in values]
+    with ThreadPoolExecutor(2) as pool:
+        got = list(pool.map(solver.solve, values * 4))
+    for x, ref in zip(got, expected * 4, strict=True):
+        np.testing.assert_array_equal(x, ref)
+
+
+@pytest.mark.parametrize("backend", available_backends())
+def test_ordered_solve_can_leave_the_finiteness_check_to_the_caller(backend):
+    a = sp.csr_matrix(np.array([[4.0, 1.0], [1.0, 3.0]]))
+    s = SPDSolver(a, backend=backend)
+    b = np.array([[np.nan], [1.0]])
+    with pytest.raises(SolverError, match="non-finite"):
+        s.solve_ordered(b, np.empty((2, 1)))
+    out = s.solve_ordered(b, np.empty((2, 1)), check_finite=False)
+    assert np.isnan(out).any()  # passed through, for the caller to check
+
+
 # --- dirty meshes ---------------------------------------------------------------------
 
 

@@ -42,6 +42,7 @@ to pass, unless ``unconstrained=value`` is given: those vertices then get that v
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from typing import Any
 
@@ -49,11 +50,12 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import connected_components
 
-from rigkit.errors import MeshError
+from rigkit.errors import MeshError, SolverError
 from rigkit.geometry.laplacian import Kind, lower_edge_weights, symmetric_from_lower, weighted_degrees, weighting_kind
 from rigkit.geometry.linsolve import Backend, Solves, SPDSolver
 from rigkit.geometry.mesh import as_mesh, weld_tolerance
 from rigkit.geometry.mesh import weld as weld_mesh
+from rigkit.jit import kernel
 
 __all__ = ["HarmonicSolver", "harmonic_field", "harmonic_weights"]
 
@@ -150,6 +152,43 @@ def _blocks(
         shape=(n_f, len(c)),
     )
     return a_lower, l_fc
+
+
+@kernel
+def _boundary_rhs(
+    rows: np.ndarray, indptr: np.ndarray, indices: np.ndarray, data: np.ndarray, xc: np.ndarray, rhs: np.ndarray
+) -> None:
+    """``rhs[rows[r]] = Σ_p data[p] · xc[indices[p]]`` over row r's entries (CSR of those rows).
+
+    Only the rows of free vertices next to a constrained one are written: the others are
+    zero in every re-solve, so the caller's buffer keeps them at zero once and for all.
+    """
+    k = xc.shape[1]
+    for r in range(rows.shape[0]):
+        i = rows[r]
+        for j in range(k):
+            rhs[i, j] = 0.0
+        for p in range(indptr[r], indptr[r + 1]):
+            w, c = data[p], indices[p]
+            for j in range(k):
+                rhs[i, j] += w * xc[c, j]
+
+
+#: the largest finite float64: ``abs(a) <= _FMAX`` is False for inf and NaN alike
+_FMAX = float(np.finfo(np.float64).max)
+
+
+@kernel
+def _all_finite(a: np.ndarray) -> bool:
+    """Whether every value of the 1-D array ``a`` is finite.
+
+    An integer OR over the comparisons, which the compiler vectorizes (a float reduction
+    it may not reorder); twice as fast as ``np.isfinite(a).all()``, which makes a mask.
+    """
+    bad = 0
+    for i in range(a.shape[0]):
+        bad |= not (abs(a[i]) <= _FMAX)
+    return bad == 0
 
 
 class HarmonicSolver:
@@ -288,13 +327,24 @@ class HarmonicSolver:
         self._solver = SPDSolver(a_lower, backend=backend, lower=True, solves=solves)
         self.backend = self._solver.backend
         self._m = m
-        # A re-solve is one sparse product, the solve and one gather: L_fc's rows are kept
-        # in the factor's numbering (SPDSolver.order), and the field is read out of
-        # [free solution; constrained values; fill value] through one index per caller's
-        # vertex (welding's copies included), instead of permuting, scattering and copying
+        # A re-solve is a product over a few rows, the solve, one finiteness check and one
+        # gather: L_fc's rows are kept in the factor's numbering (SPDSolver.order), and
+        # the field is read out of [free solution; constrained values; fill value] through
+        # one index per caller's vertex (welding's copies included), instead of permuting,
+        # scattering and copying. Only the free vertices next to a constrained one have a
+        # nonzero right-hand side: their rows of L_fc are all the product computes.
         n_f, n_c = len(self._free), len(self._c)
         order = self._solver.order
-        self._l_fc = l_fc[order]
+        ordered = sp.csr_matrix(l_fc[order])
+        self._rhs_rows = np.flatnonzero(np.diff(ordered.indptr)).astype(np.intp)
+        ring = ordered[self._rhs_rows]
+        self._rhs_ptr, self._rhs_idx = ring.indptr.astype(np.intp), ring.indices.astype(np.intp)
+        self._rhs_val = np.ascontiguousarray(ring.data, dtype=np.float64)
+        # for the last column count k: (right-hand side, stacked solution) buffers,
+        # reused by every re-solve (the returned field is always a new array); the lock
+        # keeps two threads from sharing them, since the kernels release the GIL
+        self._buffers: tuple[np.ndarray, np.ndarray] | None = None
+        self._lock = threading.Lock()
         src = np.empty(m, dtype=np.intp)
         src[self._free[order]] = np.arange(n_f)
         src[self._c] = n_f + np.arange(n_c)
@@ -425,24 +475,41 @@ class HarmonicSolver:
         [2.0, 4.0, 3.0]
         """
         xc = np.asarray(values, dtype=np.float64)
-        if xc.ndim not in (1, 2) or xc.shape[0] != len(self._c):
-            raise MeshError(f"values must have shape ({len(self._c)},) or ({len(self._c)}, k), got {xc.shape}")
-        if not np.isfinite(xc).all():
-            raise MeshError("boundary values must be finite")
-        cols = xc.reshape(len(self._c), -1)
         n_f, n_c = len(self._free), len(self._c)
-        stacked = np.empty((n_f + n_c + 1, cols.shape[1]))
-        if n_f:
-            self._solver.solve_ordered(np.ascontiguousarray(self._l_fc @ cols), stacked[:n_f])
-        stacked[n_f : n_f + n_c] = cols
+        if xc.ndim not in (1, 2) or xc.shape[0] != n_c:
+            raise MeshError(f"values must have shape ({n_c},) or ({n_c}, k), got {xc.shape}")
+        cols = np.ascontiguousarray(xc.reshape(n_c, -1))
+        k = cols.shape[1]
+        fill = np.zeros(k)
         if len(self._lost):
             try:
-                stacked[-1] = np.broadcast_to(self._fill, xc.shape[1:]).reshape(-1)
+                fill = np.ascontiguousarray(np.broadcast_to(self._fill, xc.shape[1:]), dtype=np.float64).reshape(k)
             except ValueError:
                 raise MeshError(
                     f"unconstrained value of shape {self._fill.shape} does not match {xc.shape[1:] or 'a scalar field'}"
                 ) from None
-        return np.take(stacked, self._src, axis=0).reshape(len(self._src), *xc.shape[1:])
+        out = np.empty((len(self._src), k))
+        with self._lock:
+            if self._buffers is None or self._buffers[0].shape[1] != k:
+                self._buffers = (np.zeros((n_f, k)), np.empty((n_f + n_c + 1, k)))
+            rhs, stacked = self._buffers
+            # the field is read out of [free solution; constrained values; fill value]
+            if n_f and k:
+                _boundary_rhs(self._rhs_rows, self._rhs_ptr, self._rhs_idx, self._rhs_val, cols, rhs)
+                # unchecked: the check below covers the solution and the values in one pass
+                self._solver.solve_ordered(rhs, stacked[:n_f], check_finite=False)
+            stacked[n_f : n_f + n_c] = cols
+            stacked[-1] = fill
+            finite = _all_finite(stacked[: n_f + n_c].reshape(-1))  # not the fill: NaN on request
+            np.take(stacked, self._src, axis=0, out=out, mode="clip")  # unbuffered; src is in range
+        if not finite:
+            if not np.isfinite(cols).all():
+                raise MeshError("boundary values must be finite")
+            raise SolverError(
+                f"harmonic solve gave non-finite values for finite boundary values (largest |value| "
+                f"{float(np.abs(cols).max()):g}): they overflow float64, or the weights make the system singular"
+            )
+        return out.reshape(len(self._src), *xc.shape[1:])
 
     def __repr__(self) -> str:
         return (

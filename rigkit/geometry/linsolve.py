@@ -420,7 +420,7 @@ class SPDSolver:
         """
         return np.arange(self.n) if self._perm is None else self._perm
 
-    def solve_ordered(self, b: np.ndarray, out: np.ndarray) -> np.ndarray:
+    def solve_ordered(self, b: np.ndarray, out: np.ndarray, *, check_finite: bool = True) -> np.ndarray:
         """Solve ``A x = b`` with ``b`` and ``x`` in the numbering of :attr:`order`.
 
         Parameters
@@ -429,6 +429,10 @@ class SPDSolver:
             (n, k) C-contiguous float64: row i holds row ``order[i]`` of the right-hand side.
         out : numpy.ndarray
             (n, k) C-contiguous float64, receives ``x`` in the same numbering.
+        check_finite : bool, optional
+            Raise if ``x`` is not finite (default). ``False`` leaves that check to a
+            caller that reads every value of ``x`` anyway (saving one pass over it): such
+            a caller must then not let a non-finite value out.
 
         Returns
         -------
@@ -438,7 +442,8 @@ class SPDSolver:
         Raises
         ------
         SolverError
-            If the solution is not finite (a singular or indefinite ``A``).
+            If the solution is not finite (a singular or indefinite ``A``) and
+            ``check_finite`` is set.
 
         Examples
         --------
@@ -458,7 +463,7 @@ class SPDSolver:
             self._factor.solve(b, out)
         else:
             out[...] = self._factor.solve(np.asfortranarray(b))
-        if not np.isfinite(out).all():
+        if check_finite and not np.isfinite(out).all():
             raise SolverError(
                 "sparse solve produced non-finite values: the matrix is singular or not positive definite"
             )
