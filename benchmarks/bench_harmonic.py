@@ -6,9 +6,10 @@ alternation so that load from other processes hits both alike:
 - first solve: ``harmonic_weights(..., weighting="cotangent")`` from scratch (Laplacian,
   components, factorization, solve) against ``igl.harmonic`` (which is cotangent), at 10,242
   and 40,962 vertices (2,562 and 10,242 with ``--quick``), goal ≤ 1.0 at both;
-- re-solve: ``HarmonicSolver.solve`` with new boundary values on a prebuilt solver, against
-  libigl's prefactored solve of the same problem (``min_quad_with_fixed_precompute`` once,
-  then ``min_quad_with_fixed_solve`` with the new values), goal ≤ 0.4;
+- re-solve: ``HarmonicSolver.solve_vertex_values`` with new per-vertex boundary values on a
+  prebuilt solver, against libigl's prefactored solve of the same problem
+  (``min_quad_with_fixed_precompute`` once, then ``min_quad_with_fixed_solve``) given the
+  same values array, goal ≤ 0.4;
 - mean-value and SciPy-fallback first solves, reported against the same reference;
 - peak memory: the rise of the resident set's high-water mark over each first solve
   (reset through /proc/self/clear_refs), in a fresh child process after one warm-up call
@@ -164,31 +165,34 @@ def run(quick: bool) -> list[dict]:
             )
         )
 
-        # libigl's re-solve: the same Dirichlet problem (min ½xᵀ(−L)x, x_b fixed) prefactored
+        # libigl's re-solve: the same Dirichlet problem (min ½xᵀ(−L)x, x_b fixed) prefactored,
+        # its fixed vertices listed in the order solve_vertex_values takes them, so that both
+        # sides get the very same (C, 2) array of per-vertex boundary values
+        solver = HarmonicSolver(v, f, handles, weighting="cotangent")
+        fixed_at = solver.constrained_vertices
         data = igl.min_quad_with_fixed_data()
         igl.min_quad_with_fixed_precompute(
-            (-igl.cotmatrix(v, f)).tocsc(), b.astype(np.int64), sp.csc_matrix((0, n)), True, data
+            (-igl.cotmatrix(v, f)).tocsc(), fixed_at.astype(np.int64), sp.csc_matrix((0, n)), True, data
         )
         zeros, no_eq = np.zeros((n, 2)), np.zeros((0, 2))
-        solver = HarmonicSolver(v, f, handles, weighting="cotangent")
-        values = [rng.uniform(size=(2, 2)) for _ in range(5)]
-        fixed = [np.repeat(x, [len(h) for h in handles], axis=0) for x in values]
+        in_set = np.isin(fixed_at, handles[1]).astype(np.intp)  # each fixed vertex's handle
+        fixed = [rng.uniform(size=(2, 2))[in_set] for _ in range(5)]
         diff = max(
-            float(np.abs(solver.solve(x) - igl.min_quad_with_fixed_solve(data, zeros, y, no_eq)).max())
-            for x, y in zip(values, fixed, strict=True)
+            float(np.abs(solver.solve_vertex_values(y) - igl.min_quad_with_fixed_solve(data, zeros, y, no_eq)).max())
+            for y in fixed
         )
         t_re, t_re_ref = best_interleaved(
-            lambda: [solver.solve(x) for x in values],
+            lambda: [solver.solve_vertex_values(y) for y in fixed],
             lambda: [igl.min_quad_with_fixed_solve(data, zeros, y, no_eq) for y in fixed],
             rounds * 2,
         )
         records.append(
             record(
                 f"harmonic re-solve new boundary values, {n} vertices, 2 cols",
-                t_re / len(values),
+                t_re / len(fixed),
                 "s",
                 reference="igl min_quad_with_fixed_solve, prefactored",
-                reference_value=t_re_ref / len(values),
+                reference_value=t_re_ref / len(fixed),
                 goal=goal(0.4),
                 backend=solver.backend,
                 max_abs_diff_vs_igl=diff,
