@@ -18,6 +18,13 @@ re-used solver; the default) and SciPy for ``"one"`` (weights computed once, e.g
 :func:`rigkit.geometry.harmonic.harmonic_weights`). ``backend="cholespy" | "scipy"`` forces
 one; the environment variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets tests
 and users force the fallback.
+
+A re-solve is CHOLMOD's supernodal solve and little else (:meth:`SPDSolver.solve_ordered`).
+Measured on the same Laplacians (two right-hand sides, one thread), it is not improved on
+cheaply: the numbering cholespy is handed (natural, RCM, nested dissection, random) changes
+its solve time by no more than the noise (±5 %), since CHOLMOD orders the matrix itself;
+and a supernodal triangular solve compiled with numba over SuperLU's factor (postordered
+dissection order, relaxed supernodes, the two columns stored apart) took 1.7–2.4× as long.
 """
 
 from __future__ import annotations
