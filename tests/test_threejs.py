@@ -20,7 +20,7 @@ import pytest
 
 from rigkit.cli import main
 from rigkit.rig import Rig, RigSpec
-from support.gltf_eval import Scene
+from support.gltf_eval import Scene, unit_weight_vertices
 from support.models import load_model, model_path
 from support.threejs import play, require_threejs
 
@@ -70,24 +70,12 @@ def test_threejs_plays_rigkits_exports_as_baked(baked, encoding, tmp_path):
         assert gap >= 0.5 * report.max_error, (name, encoding, gap / diag, report.relative_error)
 
 
-def _unit_weight_vertices(scene: Scene) -> np.ndarray:
-    """Vertices whose stored skin weights sum to one: three.js normalizes the others
-    (CesiumMan has some), the evaluator applies them as stored, as the spec says."""
-    sums = []
-    for n in scene.mesh_nodes():
-        for prim in scene.g.meshes[scene.g.nodes[n].mesh].primitives:
-            w = prim.attributes.WEIGHTS_0
-            count = scene.g.accessors[prim.attributes.POSITION].count
-            sums.append(scene.accessor(w).sum(axis=1) if w is not None else np.ones(count))
-    return np.flatnonzero(np.abs(np.concatenate(sums) - 1.0) < 1e-6)
-
-
 @pytest.mark.parametrize(("name", "clip"), [("CesiumMan.glb", 0), ("Fox.glb", 0), ("Fox.glb", 1)])
 def test_a_characters_own_clip_plays_as_the_independent_evaluator_shows_it(name, clip):
     require_threejs()
     path = model_path(name)
     scene = Scene(path)
-    keep = _unit_weight_vertices(scene)
+    keep = unit_weight_vertices(scene)
     assert keep.size > 0.5 * sum(scene.g.accessors[p.attributes.POSITION].count for p in scene.g.meshes[0].primitives)
     duration = max(float(scene.accessor(s.input).max()) for s in scene.g.animations[clip].samplers)
     times = np.array([-0.25, 0.0, 0.13, 0.37, 0.5, 0.81, 1.0, 1.2]) * duration

@@ -217,3 +217,18 @@ class Scene:
                     p = p @ world[n][:3, :3].T + world[n][:3, 3]
                 out.append(p)
         return np.concatenate(out)
+
+
+def unit_weight_vertices(scene: Scene) -> np.ndarray:
+    """Indices of the vertices whose stored skin weights sum to one (every vertex of an unskinned mesh).
+
+    Players differ on the others: three.js and rigkit's exports renormalize them, the
+    evaluator and Blender apply them as stored, as the specification says.
+    """
+    sums = []
+    for n in scene.mesh_nodes():
+        for prim in scene.g.meshes[scene.g.nodes[n].mesh].primitives:
+            w = prim.attributes.WEIGHTS_0
+            count = scene.g.accessors[prim.attributes.POSITION].count
+            sums.append(scene.accessor(w).sum(axis=1) if w is not None else np.ones(count))
+    return np.flatnonzero(np.abs(np.concatenate(sums) - 1.0) < 1e-6)

@@ -1,0 +1,102 @@
+"""Blender plays what rigkit writes, and what the characters ship with, as rigkit says.
+
+Blender (``tools/blender/play.py``, see :mod:`support.blender`) is a third glTF player: its
+importer turns the file into shape keys, an armature with its own actions and an armature
+modifier, and its depsgraph evaluates them; none of it is shared with rigkit, three.js or
+``support.gltf_eval``. Checked:
+
+- rigkit's ``morph`` and ``skin+morph`` exports of every development character's starter
+  rig, and of the default character's demo take, play the baked frames to 1e-5 of the
+  bounding-box diagonal; ``skin`` plays them within the error the export reports;
+- the take is the animation Blender makes active, and the character's own clips come with it
+  and play as the independent evaluator plays them in the original file;
+- at rest, Blender shows the vertices rigkit loads, in the file's order.
+"""
+
+from __future__ import annotations
+
+import functools
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rigkit.cli import main
+from rigkit.rig import Frames, Rig, RigSpec, default_rig
+from support.blender import play, require_blender
+from support.gltf_eval import Scene, unit_weight_vertices
+from support.models import load_model, model_path
+
+#: the development characters with a starter rig (SimpleSkin has none: its bones have no length)
+CHARACTERS = ("CesiumMan.glb", "Fox.glb", "RiggedFigure.glb", "RiggedSimple.glb")
+
+
+#: (character, encoding): every exact encoding and the skin on each starter rig; the built-in
+#: character has no file of its own for skin+morph to correct
+CASES = [(c, e) for c in CHARACTERS for e in ("morph", "skin", "skin+morph")]
+CASES += [("default", "morph"), ("default", "skin")]
+
+
+@functools.cache
+def _baked(name: str) -> tuple[Rig, Frames]:
+    if name == "default":
+        rig = default_rig(0.4)
+    else:
+        folder = Path(tempfile.mkdtemp(prefix="rigkit-blender-rig-"))
+        assert main(["init", str(model_path(name)), "--out", str(folder / "rig.toml")]) == 0
+        rig = Rig(load_model(name), RigSpec.load(folder / "rig.toml"))  # every chain on its starter track
+        shutil.rmtree(folder)
+    return rig, rig.bake(fps=8)
+
+
+@pytest.mark.parametrize(("name", "encoding"), CASES)
+def test_blender_plays_rigkits_exports_as_baked(name, encoding, tmp_path):
+    require_blender()
+    rig, frames = _baked(name)
+    out = tmp_path / f"{encoding}.glb"
+    report = rig.export(out, frames, encoding=encoding)
+    played = play(out, frames.times)
+    own = 0 if name == "default" else len(Scene(model_path(name)).g.animations or [])
+    assert len({c["name"].split("_")[0] for c in played.clips}) == 1 + own  # the take and the character's clips
+    assert played.positions.shape == frames.positions.shape
+    diag = rig.character.diagonal
+    np.testing.assert_allclose(played.rest, rig.character.vertices, rtol=0, atol=1e-6 * diag)
+    gap = float(np.linalg.norm(played.positions - frames.positions, axis=2).max())
+    moved = float(np.linalg.norm(frames.positions - rig.character.vertices, axis=2).max())
+    assert moved > 1e-2 * diag, name  # the take really moves the mesh
+    if encoding in ("morph", "skin+morph"):
+        assert gap <= 1e-5 * diag, (name, gap / diag)
+    else:
+        # the report is what a conformant player shows from the stored values: Blender is one
+        assert gap <= report.max_error + 1e-6 * diag, (name, encoding, gap / diag, report.relative_error)
+        assert gap >= 0.5 * report.max_error, (name, encoding, gap / diag, report.relative_error)
+
+
+@pytest.mark.parametrize(("name", "clip"), [("CesiumMan.glb", 0), ("Fox.glb", 1)])
+def test_the_characters_own_clips_play_in_blender_from_rigkits_export(name, clip, tmp_path):
+    """An export keeps the character's clips; Blender plays them as the evaluator plays the original."""
+    require_blender()
+    rig_file = tmp_path / "rig.toml"
+    assert main(["init", str(model_path(name)), "--out", str(rig_file)]) == 0
+    rig = Rig(load_model(name), RigSpec.load(rig_file))
+    out = tmp_path / "take.glb"
+    rig.export(out, rig.bake(fps=4), encoding="skin")
+    source, exported = Scene(model_path(name)), Scene(out)
+    anim = source.g.animations[clip]
+    k = 1 + clip  # the take comes first, then the character's clips in their order
+    assert exported.g.animations[k].name == anim.name
+    # at key times: between keys Blender blends quaternion components, where glTF slerps
+    keys = np.unique(np.concatenate([source.accessor(s.input).reshape(-1) for s in anim.samplers]))
+    times = keys[np.linspace(0, len(keys) - 1, 6).round().astype(int)]
+    played = play(out, times, anim.name or f"Anim_{k}")  # (Blender's name for an unnamed animation)
+    ref = np.stack([source.positions(t, clip) for t in times])
+    # the export renormalizes stored weights that do not sum to one (CesiumMan has some),
+    # which the evaluator applies as stored in the original: compare the other vertices
+    keep = unit_weight_vertices(source)
+    assert keep.size > 0.9 * len(ref[0])
+    diag = float(np.linalg.norm(np.ptp(ref[0], axis=0)))
+    gap = np.linalg.norm(played.positions[:, keep] - ref[:, keep], axis=2).max()
+    assert gap <= 1e-5 * diag, (name, clip, gap / diag)
+    assert np.linalg.norm(ref[2] - ref[0], axis=1).max() > 1e-2 * diag  # the clip moves the mesh
