@@ -155,3 +155,19 @@ def test_the_readmes_python_examples_run_verbatim(tmp_path, monkeypatch):
     for code in blocks:
         exec(compile(code, "README.md", "exec"), {"__name__": "readme"})
     assert (tmp_path / "take.glb").is_file()
+
+
+def test_the_readme_rig_file_rigs_cesiumman_and_every_chain_reaches_its_targets():
+    """The README's rig file, as written, loads and bakes on the character it names."""
+    from rigkit.cli.bake import missed_frames
+    from rigkit.rig import Rig, RigSpec
+    from support.models import load_model
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    (text,) = (b for b in re.findall(r"```toml\n(.*?)```", readme, re.S) if b.startswith("rigkit_rig"))
+    spec = RigSpec.from_toml(text)
+    assert spec.character == "CesiumMan.glb" and len(spec.chains) >= 3
+    rig = Rig(load_model("CesiumMan.glb"), spec)
+    frames = rig.bake(fps=10)
+    assert missed_frames(rig, frames) == []
+    assert np.linalg.norm(frames.positions - rig.rest_positions, axis=2).max() > 0.02 * rig.character.diagonal
