@@ -10,7 +10,10 @@ modifier, and its depsgraph evaluates them; none of it is shared with rigkit, th
   bounding-box diagonal; ``skin`` plays them within the error the export reports;
 - the take is the animation Blender makes active, and the character's own clips come with it
   and play as the independent evaluator plays them in the original file;
-- at rest, Blender shows the vertices rigkit loads, in the file's order.
+- at rest, Blender shows the vertices rigkit loads, in the file's order;
+- a character as Blender's exporter writes it (other node names, an armature hierarchy,
+  vertices split where Blender splits them) gets a starter rig whose every chain reaches its
+  targets, and its morph export plays in Blender as baked.
 """
 
 from __future__ import annotations
@@ -24,8 +27,9 @@ import numpy as np
 import pytest
 
 from rigkit.cli import main
+from rigkit.gltf.load import load_character
 from rigkit.rig import Frames, Rig, RigSpec, default_rig
-from support.blender import play, require_blender
+from support.blender import play, reexport, require_blender
 from support.gltf_eval import Scene, unit_weight_vertices
 from support.models import load_model, model_path
 
@@ -41,13 +45,8 @@ CASES += [("default", "morph"), ("default", "skin")]
 
 @functools.cache
 def _baked(name: str) -> tuple[Rig, Frames]:
-    if name == "default":
-        rig = default_rig(0.4)
-    else:
-        folder = Path(tempfile.mkdtemp(prefix="rigkit-blender-rig-"))
-        assert main(["init", str(model_path(name)), "--out", str(folder / "rig.toml")]) == 0
-        rig = Rig(load_model(name), RigSpec.load(folder / "rig.toml"))  # every chain on its starter track
-        shutil.rmtree(folder)
+    # every chain of a starter rig on its starter track
+    rig = default_rig(0.4) if name == "default" else Rig(load_model(name), _starter(name))
     return rig, rig.bake(fps=8)
 
 
@@ -100,3 +99,33 @@ def test_the_characters_own_clips_play_in_blender_from_rigkits_export(name, clip
     gap = np.linalg.norm(played.positions[:, keep] - ref[:, keep], axis=2).max()
     assert gap <= 1e-5 * diag, (name, clip, gap / diag)
     assert np.linalg.norm(ref[2] - ref[0], axis=1).max() > 1e-2 * diag  # the clip moves the mesh
+
+
+@pytest.mark.parametrize("name", ["CesiumMan.glb", "Fox.glb"])
+def test_a_character_blender_exported_rigs_bakes_and_plays(name, tmp_path):
+    from rigkit.cli.bake import missed_frames
+
+    require_blender()
+    src = reexport(model_path(name), tmp_path / "from-blender.glb")
+    rig_file = tmp_path / "rig.toml"
+    assert main(["init", str(src), "--out", str(rig_file)]) == 0
+    character = load_model(name)
+    rig = Rig(load_character(src), RigSpec.load(rig_file))
+    assert len(rig.chain_names) == len(Rig(character, _starter(name)).chain_names) >= 6
+    frames = rig.bake(fps=8)
+    assert missed_frames(rig, frames) == []
+    out = tmp_path / "take.glb"
+    rig.export(out, frames, encoding="morph")
+    played = play(out, frames.times)
+    diag = rig.character.diagonal
+    assert abs(diag - character.diagonal) <= 1e-6 * diag  # the same character, as Blender wrote it
+    assert float(np.linalg.norm(played.positions - frames.positions, axis=2).max()) <= 1e-5 * diag
+
+
+def _starter(name: str) -> RigSpec:
+    folder = Path(tempfile.mkdtemp(prefix="rigkit-blender-rig-"))
+    try:
+        assert main(["init", str(model_path(name)), "--out", str(folder / "rig.toml")]) == 0
+        return RigSpec.load(folder / "rig.toml")
+    finally:
+        shutil.rmtree(folder)

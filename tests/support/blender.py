@@ -21,7 +21,8 @@ import numpy as np
 
 from support.tooling import missing
 
-SCRIPT = Path(__file__).resolve().parents[2] / "tools" / "blender" / "play.py"
+TOOL = Path(__file__).resolve().parents[2] / "tools" / "blender"
+SCRIPT = TOOL / "play.py"
 
 
 @dataclass(frozen=True)
@@ -43,24 +44,37 @@ def require_blender() -> str:
     return exe
 
 
+def _run(script: Path, args: list[str]) -> str:
+    """Blender's standard output from running ``script`` with ``args``; a RuntimeError if it failed."""
+    exe = require_blender()
+    cmd = [exe, "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(script), "--", *args]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    if r.returncode != 0:
+        raise RuntimeError(f"Blender failed on {args[0]}: {(r.stderr or r.stdout).strip()[-2000:]}")
+    return r.stdout
+
+
+def reexport(path, out) -> Path:
+    """``path`` as Blender writes it: imported, then exported to ``out`` (a .glb) by Blender."""
+    _run(TOOL / "reexport.py", [str(Path(path).resolve()), str(Path(out).resolve())])
+    return Path(out)
+
+
 def play(path, times, clip: str | None = None) -> Played:
     """World-space vertices of every mesh of ``path`` at each time in ``times``, as Blender plays it.
 
     ``clip`` names the glTF animation to play (default: the first, which Blender makes active).
     """
-    exe = require_blender()
     times = np.asarray(times, dtype=np.float64).reshape(-1)
     with tempfile.TemporaryDirectory(prefix="rigkit-blender-") as tmp:
         out = Path(tmp) / "positions.f64"
         stamps = ",".join(repr(float(t)) for t in times)  # repr round-trips a float64 exactly
-        cmd = [exe, "-b", "--factory-startup", "--python-exit-code", "1", "--python", str(SCRIPT), "--"]
-        cmd += [str(Path(path).resolve()), str(out), "--times", stamps]
+        args = [str(Path(path).resolve()), str(out), "--times", stamps]
         if clip is not None:
-            cmd += ["--clip", clip]
-        r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
-        lines = [line for line in r.stdout.splitlines() if line.startswith("{")]
-        if r.returncode != 0 or not lines:
-            raise RuntimeError(f"Blender could not play {path}: {(r.stderr or r.stdout).strip()[-2000:]}")
+            args += ["--clip", clip]
+        lines = [line for line in _run(SCRIPT, args).splitlines() if line.startswith("{")]
+        if not lines:
+            raise RuntimeError(f"Blender did not report what it played of {path}")
         info = json.loads(lines[-1])
         data = np.fromfile(out, dtype="<f8").reshape(info["frames"] + 1, info["vertices"], 3)
     return Played(data[0], data[1:], float(info["fps"]), info["clips"])
