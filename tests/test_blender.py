@@ -32,6 +32,7 @@ from rigkit.rig import Frames, Rig, RigSpec, default_rig
 from support.blender import play, reexport, require_blender
 from support.gltf_eval import Scene, unit_weight_vertices
 from support.models import load_model, model_path
+from support.players import check_plays_as_baked
 
 #: the development characters with a starter rig (SimpleSkin has none: its bones have no length)
 CHARACTERS = ("CesiumMan.glb", "Fox.glb", "RiggedFigure.glb", "RiggedSimple.glb")
@@ -59,18 +60,8 @@ def test_blender_plays_rigkits_exports_as_baked(name, encoding, tmp_path):
     played = play(out, frames.times)
     own = 0 if name == "default" else len(Scene(model_path(name)).g.animations or [])
     assert len({c["name"].split("_")[0] for c in played.clips}) == 1 + own  # the take and the character's clips
-    assert played.positions.shape == frames.positions.shape
-    diag = rig.character.diagonal
-    np.testing.assert_allclose(played.rest, rig.character.vertices, rtol=0, atol=1e-6 * diag)
-    gap = float(np.linalg.norm(played.positions - frames.positions, axis=2).max())
-    moved = float(np.linalg.norm(frames.positions - rig.character.vertices, axis=2).max())
-    assert moved > 1e-2 * diag, name  # the take really moves the mesh
-    if encoding in ("morph", "skin+morph"):
-        assert gap <= 1e-5 * diag, (name, gap / diag)
-    else:
-        # the report is what a conformant player shows from the stored values: Blender is one
-        assert gap <= report.max_error + 1e-6 * diag, (name, encoding, gap / diag, report.relative_error)
-        assert gap >= 0.5 * report.max_error, (name, encoding, gap / diag, report.relative_error)
+    np.testing.assert_allclose(played.rest, rig.character.vertices, rtol=0, atol=1e-6 * rig.character.diagonal)
+    check_plays_as_baked(played.positions, frames, rig, encoding, report, f"Blender, {name}")
 
 
 @pytest.mark.parametrize(("name", "clip"), [("CesiumMan.glb", 0), ("Fox.glb", 1)])

@@ -22,6 +22,7 @@ from rigkit.cli import main
 from rigkit.rig import Rig, RigSpec
 from support.gltf_eval import Scene, unit_weight_vertices
 from support.models import load_model, model_path
+from support.players import check_plays_as_baked
 from support.threejs import play, require_threejs
 
 #: the development characters with a starter rig (SimpleSkin has none: its bones have no length)
@@ -57,17 +58,7 @@ def test_threejs_plays_rigkits_exports_as_baked(baked, encoding, tmp_path):
     assert len(played.clips) == 1 + len(Scene(model_path(name)).g.animations or [])
     assert played.clips[0]["name"] == "rigkit"
     assert played.clips[0]["duration"] == pytest.approx(frames.times[-1], abs=1e-6)
-    assert played.positions.shape == frames.positions.shape
-    diag = rig.character.diagonal
-    gap = float(np.linalg.norm(played.positions - frames.positions, axis=2).max())
-    moved = float(np.linalg.norm(frames.positions - rig.character.vertices, axis=2).max())
-    assert moved > 1e-2 * diag, name  # the take really moves the mesh
-    if encoding in ("morph", "skin+morph"):
-        assert gap <= 1e-5 * diag, (name, gap / diag)
-    else:
-        # the report is what a conformant viewer shows from the stored values: three.js is one
-        assert gap <= report.max_error + 1e-6 * diag, (name, encoding, gap / diag, report.relative_error)
-        assert gap >= 0.5 * report.max_error, (name, encoding, gap / diag, report.relative_error)
+    check_plays_as_baked(played.positions, frames, rig, encoding, report, f"three.js, {name}")
 
 
 @pytest.mark.parametrize(("name", "clip"), [("CesiumMan.glb", 0), ("Fox.glb", 0), ("Fox.glb", 1)])

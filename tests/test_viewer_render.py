@@ -281,20 +281,14 @@ def test_baked_file_is_posed_in_memory(baked, monkeypatch):
 @pytest.mark.parametrize("name", ["CesiumMan.glb", "Fox.glb"])
 def test_shared_models_pose_like_the_independent_evaluator(name):
     from support.gltf_build import shared_model
-    from support.gltf_eval import Scene
+    from support.gltf_eval import Scene, unit_weight_vertices
 
     path = shared_model(name)
     scene = Scene(path)
     # rigkit renormalizes skin weights that do not sum to one (CesiumMan has some); the
     # evaluator applies them as stored, so compare the vertices where both agree on the weights
-    sums = []
-    for n in scene.mesh_nodes():
-        for prim in scene.g.meshes[scene.g.nodes[n].mesh].primitives:
-            w = prim.attributes.WEIGHTS_0
-            count = scene.g.accessors[prim.attributes.POSITION].count
-            sums.append(scene.accessor(w).sum(axis=1) if w is not None else np.ones(count))
-    exact = np.abs(np.concatenate(sums) - 1.0) < 1e-3
-    assert exact.mean() > 0.9
+    exact = unit_weight_vertices(scene, 1e-3)
+    assert len(exact) > 0.9 * len(scene.positions(0.0, None))
     end = animation_duration(path)
     assert end > 0
     for t in (0.0, 0.37 * end, end):

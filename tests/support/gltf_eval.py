@@ -219,8 +219,8 @@ class Scene:
         return np.concatenate(out)
 
 
-def unit_weight_vertices(scene: Scene) -> np.ndarray:
-    """Indices of the vertices whose stored skin weights sum to one (every vertex of an unskinned mesh).
+def unit_weight_vertices(scene: Scene, tol: float = 1e-6) -> np.ndarray:
+    """Indices of the vertices whose stored skin weights sum to one within ``tol`` (every vertex of an unskinned mesh).
 
     Players differ on the others: three.js and rigkit's exports renormalize them, the
     evaluator and Blender apply them as stored, as the specification says.
@@ -231,4 +231,4 @@ def unit_weight_vertices(scene: Scene) -> np.ndarray:
             w = prim.attributes.WEIGHTS_0
             count = scene.g.accessors[prim.attributes.POSITION].count
             sums.append(scene.accessor(w).sum(axis=1) if w is not None else np.ones(count))
-    return np.flatnonzero(np.abs(np.concatenate(sums) - 1.0) < 1e-6)
+    return np.flatnonzero(np.abs(np.concatenate(sums) - 1.0) < tol)
