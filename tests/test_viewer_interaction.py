@@ -460,3 +460,39 @@ def test_s_toggles_stretch_on_the_selected_chain_and_the_status_shows_it(app, tm
 def test_s_on_a_rig_without_stretch_says_so(window):
     press(window, keys().S)
     assert window._message == "this rig has no stretch to toggle"
+
+
+def test_twist_turns_and_stretch_toggles_are_undo_steps(app, tmp_path):  # noqa: F811
+    """Ctrl+Z takes back a twist turn (V) or a stretch toggle (S) as it takes back a drag."""
+    from rigkit.rig import Rig, RigSpec
+    from rigkit.shapes import skinned_tentacle
+
+    rig = Rig(skinned_tentacle(), RigSpec.single(root="t0", tip="t6", keys=4))
+    w = app.PreviewWindow(rig, width=W, height=H, visible=False, out_dir=tmp_path)
+    k = keys()
+    try:
+        w.dispatch_events()
+        w.on_draw()
+        w.set_targets({"chain": rig.rest_target * 1.3})  # beyond reach: stretch shows
+        w.on_draw()
+        base = w.pose.positions.copy()
+        press(w, k.V)  # twist 45° at the tip
+        assert rig.binding("chain").spec.twist.end == pytest.approx(45.0)
+        twisted = w.pose.positions.copy()
+        assert np.abs(twisted - base).max() > 1e-3
+        press(w, k.S)  # stretch on
+        assert rig.stretch_of("chain") is not None
+        assert len(w.undo_stack) == 3 and w.redo_stack == []  # the move, the turn, the toggle
+        press(w, k.Z, k.MOD_CTRL)
+        assert rig.stretch_of("chain") is None
+        np.testing.assert_array_equal(w.pose.positions, twisted)
+        press(w, k.Z, k.MOD_CTRL)
+        assert rig.binding("chain").spec.twist is None
+        np.testing.assert_array_equal(w.pose.positions, base)  # the untwisted pose, exactly
+        press(w, k.Y, k.MOD_CTRL)  # redo the turn
+        assert rig.binding("chain").spec.twist.end == pytest.approx(45.0)
+        np.testing.assert_array_equal(w.pose.positions, twisted)
+        press(w, k.R)  # a new step drops the redo history: the toggle is gone
+        assert w.redo_stack == [] and rig.stretch_of("chain") is None
+    finally:
+        w.close()

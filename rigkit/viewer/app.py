@@ -179,6 +179,21 @@ class _Frame:
         self.error = 0.0
 
 
+@dataclasses.dataclass(frozen=True)
+class _Edit:
+    """What one undo step restores: every chain's target and the chains' twist and stretch settings."""
+
+    targets: dict[str, np.ndarray]
+    twists: dict[str, TwistSpec | None]
+    stretch: dict[str, Any]  # each chain's StretchSpec, or None when it is rigid
+
+    def same_targets(self, targets: dict[str, np.ndarray]) -> bool:
+        """Whether ``targets`` are this step's, exactly."""
+        return self.targets.keys() == targets.keys() and all(
+            np.array_equal(v, targets[k]) for k, v in self.targets.items()
+        )
+
+
 class PreviewWindow(pyglet.window.Window):
     """A pyglet window showing ``rig`` (or, with ``take``, playing a baked file).
 
@@ -258,8 +273,9 @@ class PreviewWindow(pyglet.window.Window):
         self.selected = 0
         self._info = {name: self._chain_info(name) for name in self.chains}
         self.targets: dict[str, np.ndarray] = {}
-        self.undo_stack: list[dict[str, np.ndarray]] = []
-        self.redo_stack: list[dict[str, np.ndarray]] = []
+        # undo steps: a target move, a drag, a reset, a twist turn or a stretch toggle
+        self.undo_stack: list[_Edit] = []
+        self.redo_stack: list[_Edit] = []
 
         # View state (the keys toggle these).
         self.wireframe = False
@@ -296,7 +312,7 @@ class PreviewWindow(pyglet.window.Window):
         self._drag: str | None = None  # "target", "orbit", "pan" or "scrub"
         self._plane: tuple[np.ndarray, np.ndarray] | None = None  # drag plane (point, normal)
         self._drag_start: np.ndarray | None = None
-        self._drag_before: dict[str, np.ndarray] | None = None
+        self._drag_before: _Edit | None = None
         self._axis: int | None = None
         self._hover: int | None = None
         self._pending: dict[str, np.ndarray] | None = None  # targets waiting to be solved at the next frame
@@ -511,32 +527,66 @@ class PreviewWindow(pyglet.window.Window):
     def set_targets(self, targets: dict[str, np.ndarray], *, undoable: bool = True, solve: bool = True) -> None:
         """Move the IK targets (every chain's, by name) and show the pose; undoable by default."""
         if undoable:
-            self.undo_stack.append({k: v.copy() for k, v in self.targets.items()})
-            self.redo_stack.clear()
+            self._push_undo(self._edit())
         self.targets = {k: np.array(v, float) for k, v in targets.items()}
         self._pending = dict(self.targets)
         if solve:
             self.solve_pending()
 
-    def undo(self) -> bool:
-        """Go back to the targets before the last move; False when there is nothing to undo."""
-        if not self.undo_stack:
-            self.notify("nothing to undo")
+    def _edit(self) -> _Edit:
+        """The state an undo step returns to: the targets and every chain's twist and stretch."""
+        names = self.chains if not self.baked else ()
+        twists = {n: self.rig.binding(n).spec.twist for n in names} if hasattr(self.rig, "set_twist") else {}
+        stretch = {n: self.rig.stretch_of(n) for n in names} if hasattr(self.rig, "set_stretch") else {}
+        return _Edit({k: v.copy() for k, v in self.targets.items()}, twists, stretch)
+
+    def _push_undo(self, edit: _Edit) -> None:
+        self.undo_stack.append(edit)
+        self.redo_stack.clear()
+
+    def _changes_settings(self, edit: _Edit) -> bool:
+        """Whether returning to ``edit`` changes a chain's twist or stretch."""
+        now = self._edit()
+        return edit.twists != now.twists or edit.stretch != now.stretch
+
+    def _restore(self, edit: _Edit) -> None:
+        """Return the rig's twists and stretch and the targets to ``edit``'s, and re-solve."""
+        settings = self._changes_settings(edit)
+        for name, twist in edit.twists.items():
+            if self.rig.binding(name).spec.twist != twist:
+                self.rig.set_twist(name, twist)
+        for name, stretch in edit.stretch.items():
+            if self.rig.stretch_of(name) != stretch:
+                self.rig.set_stretch(name, stretch)
+        self.targets = {k: np.array(v, float) for k, v in edit.targets.items()}
+        self._pending = dict(self.targets)
+        # settings changed under the pose: solve from rest, as a stretch toggle does
+        self.solve_pending(warm=not settings)
+        if settings:
+            self._update_guides()  # the reach sphere follows the stretch limit
+
+    def _step(self, undo: bool) -> bool:
+        """Undo (or redo) one step; False when there is none or it must wait for an export."""
+        stack, other = (self.undo_stack, self.redo_stack) if undo else (self.redo_stack, self.undo_stack)
+        what = "undo" if undo else "redo"
+        if not stack:
+            self.notify(f"nothing to {what}")
             return False
-        self.redo_stack.append({k: v.copy() for k, v in self.targets.items()})
-        self.set_targets(self.undo_stack.pop(), undoable=False)
-        self.notify(f"undo ({len(self.undo_stack)} more)")
+        if self.exporting and self._changes_settings(stack[-1]):  # the bake reads the chains' settings
+            self.notify(f"wait for the export to finish to {what}")
+            return False
+        other.append(self._edit())
+        self._restore(stack.pop())
+        self.notify(f"{what} ({len(stack)} more)")
         return True
 
+    def undo(self) -> bool:
+        """Go back to before the last move or setting change; False when there is nothing to undo."""
+        return self._step(undo=True)
+
     def redo(self) -> bool:
-        """Redo the last undone move; False when there is nothing to redo."""
-        if not self.redo_stack:
-            self.notify("nothing to redo")
-            return False
-        self.undo_stack.append({k: v.copy() for k, v in self.targets.items()})
-        self.set_targets(self.redo_stack.pop(), undoable=False)
-        self.notify(f"redo ({len(self.redo_stack)} more)")
-        return True
+        """Redo the last undone step; False when there is nothing to redo."""
+        return self._step(undo=False)
 
     def snap_to_tip(self) -> None:
         """Put the selected chain's target where its tip is (after a target went out of reach)."""
@@ -611,11 +661,13 @@ class PreviewWindow(pyglet.window.Window):
         name = self.chains[self.selected]
         now = self.rig.binding(name).spec.twist or TwistSpec()
         end = now.end + degrees
+        before = self._edit()
         try:
             set_twist(name, dataclasses.replace(now, end=end))
         except RigError as exc:
             self.notify(str(exc))
             return None
+        self._push_undo(before)
         self._pending = dict(self.targets)
         self.solve_pending()
         self.notify(f"twist of {name}: {now.start:g}° at the root → {end:g}° at the tip")
@@ -635,11 +687,13 @@ class PreviewWindow(pyglet.window.Window):
             return self.rig.stretch_of(self.chains[self.selected]) is not None
         name = self.chains[self.selected]
         on = self.rig.stretch_of(name) is None
+        before = self._edit()
         try:
             self.rig.set_stretch(name, on)
         except RigkitError as exc:
             self.notify(str(exc))
             return False
+        self._push_undo(before)
         self._pending = dict(self.targets)
         self.solve_pending(warm=False)
         self._update_guides()  # the reach sphere grows to the stretch limit
@@ -1060,7 +1114,7 @@ class PreviewWindow(pyglet.window.Window):
             self._set_ticking()
             self._drag = "target"
             self._drag_start = self.target.copy()
-            self._drag_before = {k: v.copy() for k, v in self.targets.items()}
+            self._drag_before = self._edit()
             self._plane = (self.target.copy(), self.camera.forward)
             if self.recording:
                 self._record(self.targets)
@@ -1134,9 +1188,8 @@ class PreviewWindow(pyglet.window.Window):
                 self.scene.set_shadow(self.pose.positions)
                 self._shadow_dirty = False
             before = self._drag_before
-            if before is not None and any(not np.array_equal(before[k], self.targets[k]) for k in before):
-                self.undo_stack.append(before)
-                self.redo_stack.clear()
+            if before is not None and not before.same_targets(self.targets):
+                self._push_undo(before)
             self._drag_before = None
             self._hover = self.handle_at(x, y)
             self._update_handles()
