@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import doctest
 import math
+import re
 import tomllib
 from functools import cache
 from itertools import pairwise
@@ -363,3 +364,17 @@ def test_info_lists_chains_and_pieces(name, capsys):
         assert any(row.split()[:1] == [limb.name] for row in text.splitlines())
     if not _working(name):
         assert "no: bone" in text
+
+
+@pytest.mark.parametrize("name", ["Fox.glb", "default"])
+def test_every_commented_option_of_a_starter_rig_loads_uncommented(name):
+    """The starter's commented lines (deformer, cone, stretch, twist …) are settings that work as written."""
+    from rigkit.rig import Rig, RigSpec
+
+    c = _character(name)
+    text = starter_rig_toml(c, None)
+    options = re.compile(r"^# (\w+ = .*)$", re.M)
+    assert {"deformer", "cone", "stretch", "twist"} <= {m.split(" ")[0] for m in options.findall(text)}
+    spec = RigSpec.from_toml(options.sub(r"\1", text))
+    assert all(ch.stretch is not None and ch.twist is not None for ch in spec.chains)
+    assert len(Rig(c, spec).chain_names) == len(find_limbs(c))

@@ -339,3 +339,31 @@ def test_a_code_built_stretchy_character_exports_each_encoding(tmp_path):
         gap = float(np.linalg.norm(play(out, frames.times).positions - frames.positions, axis=2).max())
         assert gap <= report.max_error + 1e-6 * diag
         assert report.max_error < (0.03 if encoding == "skin" else 1e-6) * diag
+
+
+def test_a_stretched_chain_carries_the_chains_below_it_rigidly():
+    """A chain below a stretched one rides on the rigid part of its parent joint's motion.
+
+    Its root stays where the stretched skeleton puts it, its bones keep their lengths and it
+    reaches its (carried) target; it used to raise, the scaled joint being no rigid motion.
+    """
+    chains = (
+        ChainSpec(name="lower", root="t0", tip="t2", keys=3, degree=2, stretch=StretchSpec(max=1.6)),
+        ChainSpec(name="upper", root="t3", tip="t6", keys=4),
+    )
+    rig = Rig(skinned_tentacle(), RigSpec(chains=chains))  # its warm-up pose already stretches
+    lower, upper = rig.binding("lower"), rig.binding("upper")
+    root = lower.rest_points[0]
+    far = root + 1.4 * lower.chain.length * (lower.rest_effector - root) / np.linalg.norm(lower.rest_effector - root)
+    local = upper.rest_effector + np.array([-0.1, 0.15, 0.05])
+    pose = rig.pose({"lower": far, "upper": local}, carried=["upper"])
+    assert pose.chain("lower").scale > 1.3 and pose.chain("lower").reached
+    up = pose.chain("upper")
+    assert up.reached and up.scale == 1.0
+    t3 = rig.character.skeleton.index("t3")
+    np.testing.assert_allclose(up.points[0], pose.skeleton[t3][:3, 3], atol=1e-12)  # on the stretched skeleton
+    rest = np.linalg.norm(np.diff(upper.rest_points, axis=0), axis=1)
+    np.testing.assert_allclose(np.linalg.norm(np.diff(up.points, axis=0), axis=1), rest, rtol=1e-12)
+    r = up.carrier.as_matrix()[:3, :3]
+    np.testing.assert_allclose(r.T @ r, np.eye(3), atol=1e-12)
+    assert np.isfinite(pose.positions).all()

@@ -790,6 +790,8 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
             _comment(f"degree = {min(3, keys - 1)}", "B-spline degree of the key-motor fit"),
             _comment('# deformer = "spline"', 'or "harmonic"'),
             _comment("# cone = 80.0", "swing limit per joint, degrees"),
+            _comment("# stretch = { max = 1.5 }", "bones stretch toward a target beyond reach"),
+            _comment("# twist = { start = 0.0, end = 90.0 }", "turn about its length, degrees at root, tip"),
         ]
         if limb.pole is not None:
             joint = "knee" if limb.kind == "leg" else "elbow"

@@ -66,6 +66,8 @@ from skins.stretch import cross_section_log_scale
 
 #: points drawn along each chain's posed centre line
 PATH_SAMPLES = 48
+#: a joint motion farther than this from a rotation (|RᵀR − I|) carries a stretched chain's scale
+_SCALED = 1e-9
 #: the carrier of a chain whose root's parent never moves (compared by identity: no work)
 _IDENTITY = Motor.identity()
 #: the chain parameters of a path's root and tip, where its twist is given
@@ -1419,13 +1421,27 @@ class Rig:
         return Pose(positions, normals, chains, world)
 
     def _carrier(self, b: ChainBinding, world: np.ndarray | None) -> Motor:
-        return self._joint_motion(b.parent, world)
+        return self._joint_motion(b.parent, world, None if b.joint_ids is None else b.joint_ids[0])
 
-    def _joint_motion(self, j: int, world: np.ndarray | None) -> Motor:
-        """The motion from rest of joint ``j`` (-1: none), exactly the identity when it is at rest."""
+    def _joint_motion(self, j: int, world: np.ndarray | None, anchor: int | None = None) -> Motor:
+        """The motion from rest of joint ``j`` (-1: none), exactly the identity when it is at rest.
+
+        Below a stretched chain joint ``j``'s transform scales too. What hangs below it is
+        carried by the rigid part of that motion — the rotation nearest it (the polar factor)
+        — placed so that joint ``anchor`` (the carried chain's root; default ``j``) is where
+        the skeleton put it: a stretchy spine carries its neck and arms, unscaled.
+        """
         if j < 0 or world is None or not self._blend.moved[j] or np.array_equal(world[j], self._rest_world[j]):
             return _IDENTITY  # exactly: a chain below a chain at rest is at rest too
-        return Motor.from_matrix(world[j] @ self._rest_world_inv[j])
+        m = world[j] @ self._rest_world_inv[j]
+        r = m[:3, :3]
+        if np.abs(r.T @ r - np.eye(3)).max() > _SCALED:
+            u, _, vt = np.linalg.svd(r)
+            a = j if anchor is None else anchor
+            m = np.eye(4)
+            m[:3, :3] = u @ vt  # a proper rotation: the scales are positive
+            m[:3, 3] = world[a][:3, 3] - m[:3, :3] @ self._rest_world[a][:3, 3]
+        return Motor.from_matrix(m)
 
     def _active_group(self, group: ChainGroup, targets: list[np.ndarray | None]) -> ChainGroup | None:
         """The tree of ``group``'s chains that have a target and of the chains above them."""
@@ -1516,7 +1532,9 @@ class Rig:
         world, changed = sk.pose(pinned)
         for k in group.members:
             b = self.bindings[k]
-            carrier = self._joint_motion(group.carrier_of[k], world)
+            ids = b.joint_ids
+            assert ids is not None  # a group's chains are skeleton chains
+            carrier = self._joint_motion(group.carrier_of[k], world, ids[0])
             effector = g_motion.apply(np.asarray(res.results[group.effector[k]].positions[-1]))
             given = targets[k]
             if given is not None:
