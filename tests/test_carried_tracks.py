@@ -83,8 +83,18 @@ def test_carried_space_round_trips_and_refuses_what_it_cannot_do_yet(tmp_path):
     turned = TrackSpec((0.0,), ((0.0, 0.0, 0.0),), "linear", "carried", rotations=((0.0, 0.0, 0.0, 1.0),))
     with pytest.raises(RigError, match="'carried' cannot be combined yet"):
         ChainSpec(name="upper", root="t3", tip="t6", orientation="track", track=turned).check("rig.toml")
-    with pytest.raises(RigError, match="carried targets"):
-        rig.pose_frame([None, np.zeros(3)], base=np.repeat(np.eye(4)[None], 8, axis=0), carried=[False, True])
+
+
+def test_on_a_base_clip_a_carried_target_is_an_offset_from_the_effector_in_the_clip():
+    rig = _rig("carried", lower=False)
+    g = Motor.from_rotvec([0.1, 0.3, -0.2]) * Motor.from_translation([0.2, -0.1, 0.3])
+    base = g.as_matrix() @ rig.character.skeleton.rest_world  # the whole skeleton moved: a valid pose
+    local = rig.tracks()["upper"].at(1.0)
+    shift = rig.base_effectors(base) - np.array([b.rest_effector for b in rig.bindings])
+    carried = rig.pose_frame([None, local], base=base, carried=[False, True])
+    world = rig.pose_frame([None, local + shift[1]], base=base)
+    np.testing.assert_array_equal(carried.positions, world.positions)
+    assert np.abs(shift[1]).max() > 0.1
 
 
 def test_chains_sharing_joints_take_carried_targets_too():

@@ -1376,11 +1376,16 @@ class Rig:
         if base is not None:
             twisted = any(b.spec.twist is not None and b.spec.twist.active for b in self.bindings)
             turned = rotations is not None and any(r is not None for r in rotations)
-            if self.groups or twisted or turned or any(carry):
+            if self.groups or twisted or turned:
                 raise RigError(
                     f"{self.spec.source or 'rig'}: a base clip cannot be combined yet with chains that share joints, "
-                    "with orientation = 'track', with twist or with carried targets"
+                    "with orientation = 'track' or with twist"
                 )
+            if any(carry):
+                # on a clip a carried target is an offset from the chain's effector in the clip,
+                # which the clip moves with everything above the chain, as an offset track's is
+                shift = self.base_effectors(base) - np.array([b.rest_effector for b in self.bindings])
+                targets = [t + shift[i] if carry[i] and t is not None else t for i, t in enumerate(targets)]
             return self._pose_on_base(targets, base, out)
         sk = self.character.skeleton
         n = len(self.bindings)

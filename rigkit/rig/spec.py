@@ -356,8 +356,8 @@ class ChainSpec:
                 )
             if rot is not None and self.orientation != "track":
                 raise RigError(f"{at}: track.rotations are used only with orientation = 'track' (set it)")
-            if self.track.space == "carried" and (rot is not None or self.track.base is not None):
-                raise RigError(f"{at}: track space 'carried' cannot be combined yet with rotations or a base clip")
+            if self.track.space == "carried" and rot is not None:
+                raise RigError(f"{at}: track space 'carried' cannot be combined yet with rotations")
             if rot is not None:
                 for i, q in enumerate(rot):
                     if not all(math.isfinite(x) for x in q) or math.hypot(*q) < 1e-12:
