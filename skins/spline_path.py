@@ -86,6 +86,7 @@ __all__ = ["SplinePathDeformer"]
 _SAFETY = 2.0
 _MAX_CELLS = 1 << 16
 _MIN_CELLS_PER_SPAN = 2
+_KEPT_GRIDS = 8  # the most grids a deformer keeps for reuse (each refinement makes one)
 _MODES = ("keys", "path")
 _NONE = np.empty((0, 3))  # "no such array" for the compiled loops' optional inputs and outputs
 _NO_TWIST = np.empty((0, 2))  # no twist of the path's frames (see _node_matrices)
@@ -370,6 +371,7 @@ class SplinePathDeformer:
         self._cache: tuple[bytes, int, float, np.ndarray | None] | None = None
         self._cells = max(int(cells), 1)
         self._refined = False  # whether a pose refined the grid past the bound one
+        self._grids: dict[int, tuple[np.ndarray, ...]] = {}  # every grid built, by its cells (_build_grid)
         self._build_grid(self._cells)
         # compile (or load from numba's cache) the per-frame kernels now, not in the first
         # interactive frame: the rest table, and the deform loop on one vertex
@@ -1002,25 +1004,49 @@ class SplinePathDeformer:
 
     # ------------------------------------------------------------------ fast path
     def _build_grid(self, cells: int) -> None:
+        """Make the grid of ``cells`` (at least) the fast path's, reusing it if built before.
+
+        A bake resets the grid and its poses refine it again through the same sizes (the
+        refinement is a function of the pose), so each grid built is kept: the sizes of one
+        deformer are few (the grid only grows between resets, by a factor of 1.25 or more).
+        """
+        grid = self._grids.get(cells)
+        if grid is None:
+            if len(self._grids) >= _KEPT_GRIDS:  # a long interactive session: keep the bound grid only
+                self._grids = {self._cells: self._grids[self._cells]}
+            grid = self._grid(cells)
+            self._grids[cells] = grid
+        (
+            self._nodes,
+            self._node_weights,
+            self._node_rest_inv,
+            self._cell,
+            self._tau,
+            self._occupied,
+            self._needed,
+            self._cell_center,
+            self._cell_radius,
+            self._interior,
+        ) = grid
+
+    def _grid(self, cells: int) -> tuple[np.ndarray, ...]:
+        """The arrays of the grid of ``cells`` cells, in :meth:`_build_grid`'s order (none is changed later)."""
         brk = self._basis.breakpoints
         per = np.maximum(np.ceil(np.diff(brk) * cells).astype(int), _MIN_CELLS_PER_SPAN)
         nodes = np.concatenate(
             [brk[:1]] + [np.linspace(a, b, m + 1)[1:] for a, b, m in zip(brk[:-1], brk[1:], per, strict=True)]
         )
         nodes[-1] = 1.0
-        self._nodes = nodes
-        self._node_weights = self._basis(nodes)  # (G, K)
+        node_weights = self._basis(nodes)  # (G, K)
         if self._mode == "path":
-            s0 = self.rest_key_motors[0] * Motor.exp(self._node_weights @ self._rest_rel_logs)
-            self._node_rest_inv = np.ascontiguousarray(s0.inv().as_matrix()[:, :3, :])  # (G, 3, 4)
+            s0 = self.rest_key_motors[0] * Motor.exp(node_weights @ self._rest_rel_logs)
+            node_rest_inv = np.ascontiguousarray(s0.inv().as_matrix()[:, :3, :])  # (G, 3, 4)
         else:
-            self._node_rest_inv = np.empty((0, 3, 4))
+            node_rest_inv = np.empty((0, 3, 4))
         n_cells = len(nodes) - 1
         cell = np.clip(np.searchsorted(nodes, self._lam, side="right") - 1, 0, n_cells - 1)
         tau = (self._lam - nodes[cell]) / (nodes[cell + 1] - nodes[cell])
         x = self.rest_points
-        self._cell = np.ascontiguousarray(cell)
-        self._tau = np.ascontiguousarray(tau)
         # per occupied cell: centroid c of its vertices and radius r = max |x − c|
         occ, inv, count = np.unique(cell, return_inverse=True, return_counts=True)
         centroid = (
@@ -1029,17 +1055,26 @@ class SplinePathDeformer:
         )
         radius = np.zeros(len(occ))
         np.maximum.at(radius, inv, np.linalg.norm(x - centroid[inv], axis=1))
-        self._occupied = occ
         # the nodes the table and its bound read: an occupied cell's two ends and their neighbours
         needed = np.zeros(len(nodes), dtype=bool)
         for step in (-1, 0, 1, 2):
             near = occ + step
             needed[near[(near >= 0) & (near < len(nodes))]] = True
-        self._needed = needed
-        self._cell_center = np.concatenate([centroid, np.ones((len(occ), 1))], axis=1)
-        self._cell_radius = radius
+        center = np.concatenate([centroid, np.ones((len(occ), 1))], axis=1)
         span = np.repeat(np.arange(len(per)), per)  # polynomial span of each cell
-        self._interior = span[:-1] == span[1:]  # node g+1 lies inside a span
+        interior = span[:-1] == span[1:]  # node g+1 lies inside a span
+        return (
+            nodes,
+            node_weights,
+            node_rest_inv,
+            np.ascontiguousarray(cell),
+            np.ascontiguousarray(tau),
+            occ,
+            needed,
+            center,
+            radius,
+            interior,
+        )
 
     def _matrices(
         self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None = None, scales: np.ndarray = _RIGID
