@@ -38,6 +38,8 @@ def blend(
     p: np.ndarray,
     n: np.ndarray,
     active: np.ndarray,
+    joint_start: np.ndarray,
+    joint_rows: np.ndarray,
 ) -> None:
     """Σ_j ω_j D_j p and Σ_j ω_j R_j n per row, for the rows weighted on a changed joint.
 
@@ -60,7 +62,12 @@ def blend(
         changed joint moves; the rows neither blended nor needed are left unset: a rig's
         affected set is most of the mesh, and a frame moves a few limbs of it).
     active : (A,) bool ndarray
-        Receives which rows were blended.
+        All False on entry; receives which rows were blended.
+    joint_start, joint_rows : (J + 1,) and (N,) int ndarray
+        The rows weighted on each joint (:func:`joint_rows`): joint j's are
+        ``joint_rows[joint_start[j]:joint_start[j + 1]]``. A frame moves a few limbs of a
+        mesh whose affected set is most of it, so the rows to blend are gathered from the
+        changed joints' lists rather than found by testing every row's weights.
 
     Returns
     -------
@@ -70,21 +77,20 @@ def blend(
     --------
     >>> d = np.tile(np.eye(4), (2, 1, 1)); d[1, :3, 3] = [1.0, 0.0, 0.0]
     >>> w, idx = np.array([[0.5, 0.5]]), np.array([[0, 1]])
-    >>> p, n, a = np.empty((1, 3)), np.empty((1, 3)), np.empty(1, dtype=bool)
+    >>> p, n, a = np.empty((1, 3)), np.empty((1, 3)), np.zeros(1, dtype=bool)
     >>> blend(w, idx, w.sum(1, keepdims=True), np.zeros((1, 3)), np.ones((1, 3)), d,
-    ...       np.array([False, True]), np.zeros(1, dtype=bool), p, n, a)
+    ...       np.array([False, True]), np.zeros(1, dtype=bool), p, n, a, *joint_rows(w, idx, 2))
     >>> p.tolist(), n.tolist(), a.tolist()
     ([[0.5, 0.0, 0.0]], [[1.0, 1.0, 1.0]], [True])
     """
+    for j in range(changed.shape[0]):
+        if changed[j]:
+            for t in range(joint_start[j], joint_start[j + 1]):
+                active[joint_rows[t]] = True
     m = np.empty((3, 4))
     for a in range(w.shape[0]):
-        hit = False
-        for k in range(w.shape[1]):
-            if w[a, k] > 0.0 and changed[idx[a, k]]:
-                hit = True
-        active[a] = hit
         s = w_sum[a, 0]
-        if not hit:
+        if not active[a]:
             if not needed[a]:
                 continue
             for c in range(3):
@@ -102,6 +108,36 @@ def blend(
         for r in range(3):
             p[a, r] = m[r, 0] * x + m[r, 1] * y + m[r, 2] * z + m[r, 3]
             n[a, r] = m[r, 0] * u + m[r, 1] * v + m[r, 2] * t
+
+
+def joint_rows(w: np.ndarray, idx: np.ndarray, n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each joint's rows (those with a positive weight on it), for :func:`blend`: (starts, rows).
+
+    Parameters
+    ----------
+    w, idx : (A, k) ndarray
+        Each row's skin weights and joint indices.
+    n_joints : int
+        J, the number of joints.
+
+    Returns
+    -------
+    starts : (J + 1,) int64 ndarray
+        Joint j's rows are ``rows[starts[j]:starts[j + 1]]``.
+    rows : (N,) int64 ndarray
+        The rows, ascending within each joint.
+
+    Examples
+    --------
+    >>> starts, rows = joint_rows(np.array([[1.0, 0.0], [0.5, 0.5]]), np.array([[0, 1], [1, 0]]), 3)
+    >>> starts.tolist(), rows.tolist()
+    ([0, 2, 3, 3], [0, 1, 1])
+    """
+    a, k = np.nonzero(w > 0.0)
+    j = idx[a, k]
+    pairs = np.unique(np.stack([j, a], axis=1), axis=0)  # a row weighted twice on one joint counts once
+    starts = np.searchsorted(pairs[:, 0], np.arange(n_joints + 1)).astype(np.int64)
+    return starts, np.ascontiguousarray(pairs[:, 1], dtype=np.int64)
 
 
 @kernel

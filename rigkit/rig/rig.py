@@ -356,6 +356,7 @@ class _Blend:
         slot[self.vertices] = np.arange(len(self.vertices))
         #: per chain, the rows of its region in the affected set
         self.rows = tuple(slot[b.region] for b in bindings)
+        self.joint_start, self.joint_rows = frame.joint_rows(self.w, self.idx, len(moved))  #: rows by joint
 
     def apply(
         self, deltas: np.ndarray | None, changed: np.ndarray | None = None, needed: np.ndarray | None = None
@@ -385,6 +386,8 @@ class _Blend:
             p,
             n,
             active,
+            self.joint_start,
+            self.joint_rows,
         )
         return p, n, active
 
