@@ -242,11 +242,20 @@ def encode_morph(c: Character, positions: np.ndarray, normals: np.ndarray) -> Mo
     rest_normals = c.normals
     if rest_normals is None:  # Character's validation always fills normals in
         raise ExportError("the character has no normals")
-    dpos, dnrm, moved, err = _morph_deltas(
-        np.ascontiguousarray(positions, dtype=np.float64),
+    pos = np.ascontiguousarray(positions, dtype=np.float64)
+    # the outputs are numpy's: numpy asks the kernel for huge pages on large arrays, which a
+    # compiled kernel's own allocations do not get (their first touch then costs several times
+    # the pass itself)
+    dpos, dnrm = np.empty(pos.shape, np.float32), np.empty(pos.shape, np.float32)
+    moved = np.empty(pos.shape[:2], np.bool_)
+    err = _morph_deltas(
+        pos,
         np.ascontiguousarray(normals, dtype=np.float64),
         np.ascontiguousarray(c.vertices, dtype=np.float64),
         np.ascontiguousarray(rest_normals, dtype=np.float64),
+        dpos,
+        dnrm,
+        moved,
     )
     w32 = np.eye(len(positions), dtype=np.float32)
     names = tuple(f"frame{k}" for k in range(len(dpos)))
@@ -255,15 +264,19 @@ def encode_morph(c: Character, positions: np.ndarray, normals: np.ndarray) -> Mo
 
 @kernel
 def _morph_deltas(
-    pos: np.ndarray, nrm: np.ndarray, rest: np.ndarray, rest_n: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    # One pass over the frames: the deltas rounded once from float64 into the stored float32,
-    # which vertices each frame moves (for sparse targets), and the largest distance between
-    # the exact frame and what a viewer shows from the stored values (rest and delta in float32).
+    pos: np.ndarray,
+    nrm: np.ndarray,
+    rest: np.ndarray,
+    rest_n: np.ndarray,
+    dp: np.ndarray,
+    dn: np.ndarray,
+    moved: np.ndarray,
+) -> float:
+    # One pass over the frames: the deltas (F, V, 3) rounded once from float64 into the stored
+    # float32 ``dp``, ``dn``, which vertices each frame moves (``moved`` (F, V), for sparse
+    # targets), and the largest distance between the exact frame and what a viewer shows from
+    # the stored values (rest and delta in float32), returned.
     F, V = pos.shape[0], pos.shape[1]
-    dp = np.empty((F, V, 3), np.float32)
-    dn = np.empty((F, V, 3), np.float32)
-    moved = np.zeros((F, V), np.bool_)
     r32 = rest.astype(np.float32).astype(np.float64)
     worst = 0.0
     for k in range(F):
@@ -280,7 +293,7 @@ def _morph_deltas(
                 e2 += s * s
             moved[k, v] = hit
             worst = max(worst, e2)
-    return dp, dn, moved, np.sqrt(worst)
+    return np.sqrt(worst)
 
 
 def encode_pca(
