@@ -89,7 +89,7 @@ _MIN_CELLS_PER_SPAN = 2
 _KEPT_GRIDS = 8  # the most grids a deformer keeps for reuse (each refinement makes one)
 _MODES = ("keys", "path")
 _NONE = np.empty((0, 3))  # "no such array" for the compiled loops' optional inputs and outputs
-_NO_TWIST = np.empty((0, 2))  # no twist of the path's frames (see _node_matrices)
+_NO_TWIST = np.empty(0)  # no twist of the path's frames (see _node_matrices)
 _RIGID = np.empty((0, 2))  # "no dilation": the key scales of a rigid path
 
 
@@ -99,6 +99,7 @@ def _node_matrices(
     logs: np.ndarray,
     root: np.ndarray,
     rest_inv: np.ndarray,
+    nodes: np.ndarray,
     twist: np.ndarray,
     scales: np.ndarray,
     needed: np.ndarray,
@@ -106,9 +107,10 @@ def _node_matrices(
     """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ Ry(θ_g) ∘ diag(c_g, a_g, c_g) ∘ rest_inv_g, (G, 3, 4), needed nodes.
 
     ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
-    "keys" mode (D = exp(Σ W log), ``root`` unused). ``twist`` (G, 2), each node's
-    (cos θ_g, sin θ_g), turns its path frame about its own +Y ("path" mode), or has shape
-    (0, 2) for none (numpy's vectorized cos and sin cost a fifth of the scalar calls here).
+    "keys" mode (D = exp(Σ W log), ``root`` unused). ``twist`` (2,), (θ₀, θ₁), turns each
+    node's path frame about its own +Y by θ_g = θ₀ + (θ₁ − θ₀) λ_g (``nodes`` (G,) the λ_g;
+    "path" mode), or has shape (0,) for none: its cosine and sine are taken here for the
+    needed nodes only (a refined grid has many more nodes than a frame reads).
     ``scales`` (K, 2) are the keys' logs of the scale across (the frame's x and z) and along
     (its y): c_g = exp(Σ_j W_gj scales_j0), a_g likewise from column 1, about the path
     frame's origin; shape (0, 2) for a rigid path (no multiplication at all, so it stays bit
@@ -151,7 +153,8 @@ def _node_matrices(
         m[1, 0], m[1, 1], m[1, 2], m[1, 3] = r10, r11, r12, ty
         m[2, 0], m[2, 1], m[2, 2], m[2, 3] = r20, r21, r22, tz
         if turn:  # m ∘ Ry(θ): the frame turns about its +Y column, its origin stays
-            c, s = twist[g, 0], twist[g, 1]
+            theta = twist[0] + (twist[1] - twist[0]) * nodes[g]
+            c, s = np.cos(theta), np.sin(theta)
             for r in range(3):
                 x, z = m[r, 0], m[r, 2]
                 m[r, 0] = c * x - s * z
@@ -1082,16 +1085,13 @@ class SplinePathDeformer:
         """D(λ_g) as 3×4 matrices (G, 3, 4)."""
         # the rest root (every rig frame's) is converted once
         root_m = self._rest_root_m if root is self._rest_root else np.ascontiguousarray(root.as_matrix()[:3])
-        if twist is None:
-            turn = _NO_TWIST
-        else:
-            theta = twist[0] + (twist[1] - twist[0]) * self._nodes
-            turn = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+        turn = _NO_TWIST if twist is None else np.array(twist, dtype=np.float64)
         return _node_matrices(
             np.ascontiguousarray(self._node_weights),
             np.array(logs, np.float64, order="C"),
             root_m,
             self._node_rest_inv,
+            self._nodes,
             turn,
             scales,
             self._needed,
