@@ -1370,16 +1370,26 @@ class Rig:
         pinned: dict[int, np.ndarray] = {}
         turns: list[np.ndarray | None] = [None] * n if rotations is None else list(rotations)
         tried: set[int] = set()  # groups already solved (or found to need no tree) this frame
+        # The skeleton is posed from the pins only when something reads it: a group's solve,
+        # a chain hanging from a joint a chain moves, the frame's deltas (Skeleton.pose is a
+        # function of the pins, so posing once after several chains gives the same bits).
+        stale = False
         for i in self._order:
             b = self.bindings[i]
             group = self._group_of.get(i)
             if group is not None and id(group) not in tried and world is not None:
                 tried.add(id(group))
+                if stale and sk is not None:
+                    world, changed = sk.pose(pinned)
+                    stale = False
                 grown = self._solve_group(group, targets, turns, warm, world, pinned, solved)
                 if grown is not None:
                     world, changed = grown
             if solved[i] is not None:
                 continue  # solved with its group
+            if stale and sk is not None and b.parent >= 0 and self._blend.moved[b.parent]:
+                world, changed = sk.pose(pinned)
+                stale = False
             carrier = self._carrier(b, world)
             before = warm.chains[i] if warm is not None and len(warm.chains) == n else None
             prev = None if before is None else before.ik
@@ -1390,7 +1400,9 @@ class Rig:
             moves = moves or chain_pose.twist is not None  # its joints turn about their bones
             if b.joint_ids is not None and sk is not None and world is not None and moves:  # world: None iff sk is
                 pinned.update(self._chain_world(b, chain_pose, carrier, turns[i]))
-                world, changed = sk.pose(pinned)
+                stale = True
+        if stale and sk is not None:
+            world, changed = sk.pose(pinned)
         chains = tuple(c for c in solved if c is not None)
         deltas = None if world is None else world @ self._rest_world_inv
         if out is None:
@@ -1537,8 +1549,11 @@ class Rig:
             local = np.asarray(target, dtype=np.float64) if still else inv.apply(target)
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
             twist, roll = self._twist(b, self._rest_results[b.name], carrier, turn, roll)
-            if still and twist is None:
-                return dataclasses.replace(self._rest_poses[b.name], target=np.array(target, dtype=np.float64))
+            if still:  # the shared rest pose (what _rest_pose gives for the identity), with this frame's twist
+                target = np.array(target, dtype=np.float64)
+                if twist is None:
+                    return dataclasses.replace(self._rest_poses[b.name], target=target)
+                return dataclasses.replace(self._rest_poses[b.name], target=target, twist=twist, roll=roll)
             return self._rest_pose(b, target, carrier, (twist, roll))
         pole = b.pole if b.pole is None or still else inv.apply(b.pole)
         stretch = self._stretch[b.name]
