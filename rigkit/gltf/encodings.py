@@ -37,6 +37,7 @@ __all__ = [
     "MAX_INFLUENCES",
     "Compressed",
     "MorphEncoding",
+    "MovedRows",
     "SkinEncoding",
     "SkinFrames",
     "check_frames",
@@ -97,28 +98,80 @@ class SkinFrames:
 class MorphEncoding:
     """Morph targets of an animation: ``shown_k = base + Σ_t weights[k, t] · targets[t]``.
 
-    base, base_normals (V, 3) float64; targets, normal_targets (K, V, 3) float32 deltas;
-    weights (F, K) float32 in [0, 1] (the animation's keys at the frame times); names one
-    per target; max_error from the stored values; notes for the user; moved (K, V) bool or
-    None: the vertices each target moves (position or normal delta not zero), when known.
+    base, base_normals (V, 3) float64; targets, normal_targets (K, V, 3) float32 deltas, or
+    None when ``moved`` holds them; weights (F, K) float32 in [0, 1] (the animation's keys
+    at the frame times); names one per target; max_error from the stored values; notes for
+    the user; moved: the vertices each target moves (position or normal delta not zero) with
+    their deltas, packed (:class:`MovedRows`), or None. :func:`encode_morph` gives ``moved``
+    only: a frame's target moves a few limbs, and its (V, 3) rows would be mostly zeros.
 
     Examples
     --------
     >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
     >>> e = encode_morph(c, c.vertices[None] + 1.0, c.normals[None])
-    >>> e.names, e.targets[0, 0].tolist()
-    (('frame0',), [1.0, 1.0, 1.0])
+    >>> e.names, e.targets, e.moved.positions[0].tolist()
+    (('frame0',), None, [1.0, 1.0, 1.0])
     """
 
     base: np.ndarray
     base_normals: np.ndarray
-    targets: np.ndarray
-    normal_targets: np.ndarray
+    targets: np.ndarray | None
+    normal_targets: np.ndarray | None
     weights: np.ndarray
     names: tuple[str, ...]
     max_error: float
     notes: tuple[str, ...] = field(default=())
-    moved: np.ndarray | None = None
+    moved: MovedRows | None = None
+
+
+@dataclass(frozen=True)
+class MovedRows:
+    """The rows each morph target moves, with their deltas, packed target after target.
+
+    Target k's are ``rows[starts[k]:starts[k + 1]]`` (ascending vertex indices) and the same
+    slices of ``positions`` and ``normals`` (N, 3) float32: what a sparse accessor stores, in
+    place, so an export slices them instead of gathering the rows out of the (K, V, 3) targets.
+
+    Examples
+    --------
+    >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
+    >>> pos = np.stack([c.vertices, c.vertices + [0.0, 0.0, 0.5] * np.eye(3)[:, :1]])
+    >>> m = encode_morph(c, pos, np.stack([c.normals] * 2)).moved
+    >>> m.starts.tolist(), m.rows.tolist(), m.positions[:, 2].tolist()
+    ([0, 0, 1], [0], [0.5])
+    """
+
+    starts: np.ndarray
+    rows: np.ndarray
+    positions: np.ndarray
+    normals: np.ndarray
+
+    def values(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Target k's position and normal deltas (R_k, 3) at its rows (views, no copy).
+
+        Examples
+        --------
+        >>> m = MovedRows(np.array([0, 1]), np.array([2]), np.ones((1, 3), np.float32), np.zeros((1, 3), np.float32))
+        >>> m.values(0)[0].tolist()
+        [[1.0, 1.0, 1.0]]
+        """
+        a, b = self.starts[k], self.starts[k + 1]
+        return self.positions[a:b], self.normals[a:b]
+
+    def dense(self, k: int, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+        """Target k's position and normal deltas (V, 3) float32, zero on the rows it does not move.
+
+        Examples
+        --------
+        >>> m = MovedRows(np.array([0, 1]), np.array([2]), np.ones((1, 3), np.float32), np.zeros((1, 3), np.float32))
+        >>> m.dense(0, 3)[0][:, 0].tolist()
+        [0.0, 0.0, 1.0]
+        """
+        rows = self.rows[self.starts[k] : self.starts[k + 1]]
+        out = np.zeros((n_vertices, 3), np.float32), np.zeros((n_vertices, 3), np.float32)
+        for d, v in zip(out, self.values(k), strict=True):
+            d[rows] = v
+        return out
 
 
 @dataclass(frozen=True)
@@ -236,46 +289,37 @@ def encode_morph(c: Character, positions: np.ndarray, normals: np.ndarray) -> Mo
     >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
     >>> pos = np.stack([c.vertices, c.vertices + 0.5])
     >>> e = encode_morph(c, pos, np.stack([c.normals] * 2))
-    >>> e.targets.shape, e.weights.tolist(), e.max_error
-    ((2, 3, 3), [[1.0, 0.0], [0.0, 1.0]], 0.0)
+    >>> e.moved.starts.tolist(), e.weights.tolist(), e.max_error
+    ([0, 0, 3], [[1.0, 0.0], [0.0, 1.0]], 0.0)
     """
     rest_normals = c.normals
     if rest_normals is None:  # Character's validation always fills normals in
         raise ExportError("the character has no normals")
     pos = np.ascontiguousarray(positions, dtype=np.float64)
-    # the outputs are numpy's: numpy asks the kernel for huge pages on large arrays, which a
-    # compiled kernel's own allocations do not get (their first touch then costs several times
-    # the pass itself)
-    dpos, dnrm = np.empty(pos.shape, np.float32), np.empty(pos.shape, np.float32)
+    nrm = np.ascontiguousarray(normals, dtype=np.float64)
+    rest = np.ascontiguousarray(c.vertices, dtype=np.float64)
+    rest_n = np.ascontiguousarray(rest_normals, dtype=np.float64)
+    # The arrays are numpy's, filled by the kernels: numpy asks the kernel for huge pages on
+    # large arrays, which a compiled kernel's own allocations do not get (their first touch
+    # then costs several times the pass itself).
     moved = np.empty(pos.shape[:2], np.bool_)
-    err = _morph_deltas(
-        pos,
-        np.ascontiguousarray(normals, dtype=np.float64),
-        np.ascontiguousarray(c.vertices, dtype=np.float64),
-        np.ascontiguousarray(rest_normals, dtype=np.float64),
-        dpos,
-        dnrm,
-        moved,
-    )
-    w32 = np.eye(len(positions), dtype=np.float32)
-    names = tuple(f"frame{k}" for k in range(len(dpos)))
-    return MorphEncoding(c.vertices, rest_normals, dpos, dnrm, w32, names, float(err), moved=moved)
+    err = _morph_deltas(pos, nrm, rest, rest_n, moved)
+    starts = np.zeros(len(pos) + 1, dtype=np.int64)
+    np.cumsum(np.count_nonzero(moved, axis=1), out=starts[1:])
+    n = int(starts[-1])
+    packed = MovedRows(starts, np.empty(n, np.int64), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32))
+    _pack_moved(pos, nrm, rest, rest_n, moved, packed.rows, packed.positions, packed.normals)
+    w32 = np.eye(len(pos), dtype=np.float32)
+    names = tuple(f"frame{k}" for k in range(len(pos)))
+    return MorphEncoding(c.vertices, rest_normals, None, None, w32, names, float(err), moved=packed)
 
 
 @kernel
-def _morph_deltas(
-    pos: np.ndarray,
-    nrm: np.ndarray,
-    rest: np.ndarray,
-    rest_n: np.ndarray,
-    dp: np.ndarray,
-    dn: np.ndarray,
-    moved: np.ndarray,
-) -> float:
-    # One pass over the frames: the deltas (F, V, 3) rounded once from float64 into the stored
-    # float32 ``dp``, ``dn``, which vertices each frame moves (``moved`` (F, V), for sparse
-    # targets), and the largest distance between the exact frame and what a viewer shows from
-    # the stored values (rest and delta in float32), returned.
+def _morph_deltas(pos: np.ndarray, nrm: np.ndarray, rest: np.ndarray, rest_n: np.ndarray, moved: np.ndarray) -> float:
+    # One pass over the frames: which vertices each frame moves (``moved`` (F, V): a position
+    # or normal delta not zero once rounded from float64 into the stored float32), and the
+    # largest distance between the exact frame and what a viewer shows from the stored values
+    # (rest and delta in float32), returned.
     F, V = pos.shape[0], pos.shape[1]
     r32 = rest.astype(np.float32).astype(np.float64)
     worst = 0.0
@@ -286,14 +330,36 @@ def _morph_deltas(
             for i in range(3):
                 x = np.float32(pos[k, v, i] - rest[v, i])
                 y = np.float32(nrm[k, v, i] - rest_n[v, i])
-                dp[k, v, i] = x
-                dn[k, v, i] = y
                 hit = hit or x != 0.0 or y != 0.0
                 s = r32[v, i] + np.float64(x) - pos[k, v, i]
                 e2 += s * s
             moved[k, v] = hit
             worst = max(worst, e2)
     return np.sqrt(worst)
+
+
+@kernel
+def _pack_moved(
+    pos: np.ndarray,
+    nrm: np.ndarray,
+    rest: np.ndarray,
+    rest_n: np.ndarray,
+    moved: np.ndarray,
+    rows: np.ndarray,
+    pp: np.ndarray,
+    pn: np.ndarray,
+) -> None:
+    # The moved rows of every frame in order, with their float32 deltas (MovedRows), as
+    # _morph_deltas rounds them.
+    t = 0
+    for k in range(moved.shape[0]):
+        for v in range(moved.shape[1]):
+            if moved[k, v]:
+                rows[t] = v
+                for i in range(3):
+                    pp[t, i] = np.float32(pos[k, v, i] - rest[v, i])
+                    pn[t, i] = np.float32(nrm[k, v, i] - rest_n[v, i])
+                t += 1
 
 
 def encode_pca(

@@ -32,6 +32,7 @@ from rigkit.gltf.container import write_gltf
 from rigkit.gltf.encodings import (
     MAX_INFLUENCES,
     MorphEncoding,
+    MovedRows,
     SkinFrames,
     as_float32,
     check_frames,
@@ -199,29 +200,38 @@ class _Scene:
     def targets(
         self,
         mesh: dict,
-        dpos: np.ndarray,
-        dnrm: np.ndarray,
+        dpos: np.ndarray | None,
+        dnrm: np.ndarray | None,
         names: tuple[str, ...],
-        moved_rows: np.ndarray | None = None,
+        moved: MovedRows | None = None,
     ) -> None:
-        """Morph targets (K, V, 3) float32 position and normal deltas for every primitive.
+        """Morph targets: (K, V, 3) float32 position and normal deltas, or their moved rows, for every primitive.
 
         A target that moves few vertices is stored sparse (glTF §3.6.2.3: zeros plus a
         substitution of the moved rows, 4 index bytes + 24 value bytes per moved vertex
-        instead of 24 per vertex); one that moves none needs no data at all. ``moved_rows``
-        (K, V) bool, when the caller knows them, saves finding them again.
+        instead of 24 per vertex); one that moves none needs no data at all. ``moved``
+        (:class:`~rigkit.gltf.encodings.MovedRows`) gives the moved rows packed, in place of
+        ``dpos`` and ``dnrm`` (None) or beside them.
         """
         per_prim: list[list[dict]] = [[] for _ in self.prims]
-        for k in range(len(dpos)):
-            if moved_rows is None:
-                moved = np.flatnonzero(np.any(dpos[k] != 0, axis=1) | np.any(dnrm[k] != 0, axis=1))
+        V = len(self.c.vertices)
+        for k in range(len(names)):
+            if moved is None:
+                assert dpos is not None and dnrm is not None, "targets: the deltas or their moved rows"
+                dp, dn = dpos[k], dnrm[k]
+                rows = np.flatnonzero(np.any(dp != 0, axis=1) | np.any(dn != 0, axis=1))
+                few = 28 * len(rows) < 24 * V
+                if few:
+                    dp, dn = dp[rows], dn[rows]
             else:
-                moved = np.flatnonzero(moved_rows[k])
-            if 28 * len(moved) < 24 * len(dpos[k]):
-                pa, na = self._sparse_pair(dpos[k], dnrm[k], moved)
+                rows = moved.rows[moved.starts[k] : moved.starts[k + 1]]
+                few = 28 * len(rows) < 24 * V
+                dp, dn = moved.values(k) if few else moved.dense(k, V)
+            if few:
+                pa, na = self._sparse_pair(dp, dn, rows)
             else:
-                pa = self.attribute(dpos[k], minmax=True)
-                na = self.attribute(dnrm[k])
+                pa = self.attribute(dp, minmax=True)
+                na = self.attribute(dn)
             for i in range(len(self.prims)):
                 per_prim[i].append({"POSITION": pa[i], "NORMAL": na[i]})
         for prim, t in zip(mesh["primitives"], per_prim, strict=True):
@@ -229,17 +239,23 @@ class _Scene:
         mesh["extras"] = {"targetNames": list(names)}
 
     def _sparse_pair(self, dp: np.ndarray, dn: np.ndarray, moved: np.ndarray) -> tuple[list[int], list[int]]:
+        """Sparse accessors of the moved rows ``moved`` (ascending) with their deltas ``dp``, ``dn`` (R, 3)."""
         lo = np.searchsorted(moved, [p.vertex_start for p in self.prims])
         hi = np.searchsorted(moved, [p.vertex_stop for p in self.prims])
-        # the moved rows of the exported primitives, packed one primitive after the other
-        sel = np.concatenate([moved[a:b] for a, b in zip(lo, hi, strict=True)])
+        # the moved rows of the exported primitives, packed one primitive after the other: in
+        # place when the primitives follow one another (a slice, no copy), else gathered
+        if np.array_equal(lo[1:], hi[:-1]):
+            take: slice | np.ndarray = slice(int(lo[0]), int(hi[-1]))
+        else:
+            take = np.concatenate([np.arange(a, b) for a, b in zip(lo, hi, strict=True)])
+        sel = moved[take]
         offsets = np.cumsum([0] + [b - a for a, b in zip(lo, hi, strict=True)])
         if len(sel):
             local = np.concatenate(
                 [moved[a:b] - p.vertex_start for p, a, b in zip(self.prims, lo, hi, strict=True)]
             ).astype(np.uint32)
             iv = self.buf.add_view(_raw(local))
-            values = dp[sel], dn[sel]
+            values = dp[take], dn[take]
             pv = self.buf.add_view(_raw(values[0]))
             nv = self.buf.add_view(_raw(values[1]))
         pa, na = [], []
@@ -569,7 +585,7 @@ def _export_morph(
         len(t),
         enc.max_error,
         enc.max_error / (c.diagonal or 1.0),
-        targets=len(enc.targets),
+        targets=len(enc.names),
         notes=tuple(sc.notes) + enc.notes,
     )
 
