@@ -299,67 +299,63 @@ def encode_morph(c: Character, positions: np.ndarray, normals: np.ndarray) -> Mo
     nrm = np.ascontiguousarray(normals, dtype=np.float64)
     rest = np.ascontiguousarray(c.vertices, dtype=np.float64)
     rest_n = np.ascontiguousarray(rest_normals, dtype=np.float64)
-    # The arrays are numpy's, filled by the kernels: numpy asks the kernel for huge pages on
+    # The arrays are numpy's, filled by the kernel: numpy asks the kernel for huge pages on
     # large arrays, which a compiled kernel's own allocations do not get (their first touch
-    # then costs several times the pass itself).
-    moved = np.empty(pos.shape[:2], np.bool_)
-    err = _morph_deltas(pos, nrm, rest, rest_n, moved)
-    starts = np.zeros(len(pos) + 1, dtype=np.int64)
-    np.cumsum(np.count_nonzero(moved, axis=1), out=starts[1:])
+    # then costs several times the pass itself). The packed rows get room for every vertex of
+    # every frame, of which only the moved ones are written: the rest is never touched, so it
+    # takes no memory (and the pass reads each frame once).
+    F, V = pos.shape[:2]
+    counts = np.empty(F, np.int64)
+    rows, dp, dn = np.empty(F * V, np.int64), np.empty((F * V, 3), np.float32), np.empty((F * V, 3), np.float32)
+    err = _morph_deltas(pos, nrm, rest, rest_n, counts, rows, dp, dn)
+    starts = np.zeros(F + 1, dtype=np.int64)
+    np.cumsum(counts, out=starts[1:])
     n = int(starts[-1])
-    packed = MovedRows(starts, np.empty(n, np.int64), np.empty((n, 3), np.float32), np.empty((n, 3), np.float32))
-    _pack_moved(pos, nrm, rest, rest_n, moved, packed.rows, packed.positions, packed.normals)
+    packed = MovedRows(starts, rows[:n], dp[:n], dn[:n])
     w32 = np.eye(len(pos), dtype=np.float32)
     names = tuple(f"frame{k}" for k in range(len(pos)))
     return MorphEncoding(c.vertices, rest_normals, None, None, w32, names, float(err), moved=packed)
 
 
 @kernel
-def _morph_deltas(pos: np.ndarray, nrm: np.ndarray, rest: np.ndarray, rest_n: np.ndarray, moved: np.ndarray) -> float:
-    # One pass over the frames: which vertices each frame moves (``moved`` (F, V): a position
-    # or normal delta not zero once rounded from float64 into the stored float32), and the
-    # largest distance between the exact frame and what a viewer shows from the stored values
-    # (rest and delta in float32), returned.
+def _morph_deltas(
+    pos: np.ndarray,
+    nrm: np.ndarray,
+    rest: np.ndarray,
+    rest_n: np.ndarray,
+    counts: np.ndarray,
+    rows: np.ndarray,
+    dp: np.ndarray,
+    dn: np.ndarray,
+) -> float:
+    # One pass over the frames: the vertices each frame moves (a position or normal delta not
+    # zero once rounded from float64 into the stored float32), packed frame after frame with
+    # their deltas (rows, dp, dn; counts (F,) per frame: MovedRows), and the largest distance
+    # between the exact frame and what a viewer shows from the stored values (rest and delta
+    # in float32), returned.
     F, V = pos.shape[0], pos.shape[1]
     r32 = rest.astype(np.float32).astype(np.float64)
     worst = 0.0
+    t = 0
     for k in range(F):
+        first = t
         for v in range(V):
             e2 = 0.0
             hit = False
             for i in range(3):
                 x = np.float32(pos[k, v, i] - rest[v, i])
                 y = np.float32(nrm[k, v, i] - rest_n[v, i])
+                dp[t, i] = x
+                dn[t, i] = y
                 hit = hit or x != 0.0 or y != 0.0
                 s = r32[v, i] + np.float64(x) - pos[k, v, i]
                 e2 += s * s
-            moved[k, v] = hit
-            worst = max(worst, e2)
-    return np.sqrt(worst)
-
-
-@kernel
-def _pack_moved(
-    pos: np.ndarray,
-    nrm: np.ndarray,
-    rest: np.ndarray,
-    rest_n: np.ndarray,
-    moved: np.ndarray,
-    rows: np.ndarray,
-    pp: np.ndarray,
-    pn: np.ndarray,
-) -> None:
-    # The moved rows of every frame in order, with their float32 deltas (MovedRows), as
-    # _morph_deltas rounds them.
-    t = 0
-    for k in range(moved.shape[0]):
-        for v in range(moved.shape[1]):
-            if moved[k, v]:
+            if hit:  # keep the row written at t (else the next vertex overwrites it)
                 rows[t] = v
-                for i in range(3):
-                    pp[t, i] = np.float32(pos[k, v, i] - rest[v, i])
-                    pn[t, i] = np.float32(nrm[k, v, i] - rest_n[v, i])
                 t += 1
+            worst = max(worst, e2)
+        counts[k] = t - first
+    return np.sqrt(worst)
 
 
 def encode_pca(
