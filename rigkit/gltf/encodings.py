@@ -40,6 +40,7 @@ __all__ = [
     "MovedRows",
     "SkinEncoding",
     "SkinFrames",
+    "all_finite",
     "check_frames",
     "compress_displacements",
     "encode_morph",
@@ -222,6 +223,24 @@ def motion_matrices(quaternions: np.ndarray, translations: np.ndarray) -> np.nda
     return rigid_matrix(r, translations)
 
 
+def all_finite(a: np.ndarray) -> bool:
+    """Whether every value of the float array ``a`` is finite, read in one pass without a temporary.
+
+    A NaN or an infinity makes the sum NaN or infinite, so a finite sum proves them all
+    finite; only a sum that overflows (values near the float limit) needs the per-value test.
+    The frames of a bake are hundreds of megabytes: ``np.isfinite(a).all()`` makes a boolean
+    array as long as them first.
+
+    Examples
+    --------
+    >>> all_finite(np.array([1.0, 2.0])), all_finite(np.array([1.0, np.nan])), all_finite(np.array([1e308, 1e308]))
+    (True, False, True)
+    """
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow or inf − inf is an answer here
+        total = np.sum(a)
+    return bool(np.isfinite(total)) or bool(np.all(np.isfinite(a)))
+
+
 def check_frames(
     c: Character, times: Any, positions: Any, path: str | os.PathLike | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -243,7 +262,7 @@ def check_frames(
         raise ExportError(f"times must be a non-empty 1-D array, got shape {t.shape}", path)
     if pos.shape != (len(t), c.n_vertices, 3):
         raise ExportError(f"positions must have shape ({len(t)}, {c.n_vertices}, 3), got {pos.shape}", path)
-    if not np.all(np.isfinite(t)) or not np.all(np.isfinite(pos)):
+    if not np.all(np.isfinite(t)) or not all_finite(pos):
         raise ExportError("times and positions must be finite", path)
     t32 = as_float32(t)
     if t32[0] < 0 or np.any(np.diff(t32) <= 0):

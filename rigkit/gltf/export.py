@@ -34,6 +34,7 @@ from rigkit.gltf.encodings import (
     MorphEncoding,
     MovedRows,
     SkinFrames,
+    all_finite,
     as_float32,
     check_frames,
     encode_morph,
@@ -479,7 +480,7 @@ def export_animation(
         nrm = unit_normals(pos, c.faces)
     else:
         nrm = np.asarray(normals, dtype=np.float64)
-        if nrm.shape != pos.shape or not np.all(np.isfinite(nrm)):
+        if nrm.shape != pos.shape or not all_finite(nrm):
             raise ExportError(f"normals must be finite with shape {pos.shape}, got {nrm.shape}", path)
     if _on_source(c, encoding, skeleton, skin):
         return _export_on_source(
