@@ -772,7 +772,6 @@ class SplinePathDeformer:
         [[0.5, 0.0, 0.0], [0.5, 0.0, 2.0]]
         """
         root, logs = self.key_logs(key_motors, logs)
-        root, logs = self.key_logs(key_motors, logs)
         turn = self._twist(twist)
         sigma = self._scale_logs(scale_logs)
         table = None if exact else self._table(root, logs, turn, sigma)
@@ -835,7 +834,6 @@ class SplinePathDeformer:
         """
         if self._rest_normals is None:
             raise InputError("pose_and_normals: bind with rest_normals")
-        root, logs = self.key_logs(key_motors, logs)
         root, logs = self.key_logs(key_motors, logs)
         turn = self._twist(twist)
         sigma = self._scale_logs(scale_logs)

@@ -552,6 +552,7 @@ class Rig:
         for rest in self._rest_poses.values():
             rest.points.setflags(write=False)
             rest.path.setflags(write=False)
+            rest.target.setflags(write=False)
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
         #: (chain, deformer) → the last shape of that chain at rest under a twist (see _deform_chain)
@@ -1550,10 +1551,13 @@ class Rig:
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
             twist, roll = self._twist(b, self._rest_results[b.name], carrier, turn, roll)
             if still:  # the shared rest pose (what _rest_pose gives for the identity), with this frame's twist
+                rest = self._rest_poses[b.name]
+                if twist is None and np.array_equal(target, rest.target):
+                    return rest  # a rest track's every frame: the shared pose itself
                 target = np.array(target, dtype=np.float64)
                 if twist is None:
-                    return dataclasses.replace(self._rest_poses[b.name], target=target)
-                return dataclasses.replace(self._rest_poses[b.name], target=target, twist=twist, roll=roll)
+                    return dataclasses.replace(rest, target=target)
+                return dataclasses.replace(rest, target=target, twist=twist, roll=roll)
             return self._rest_pose(b, target, carrier, (twist, roll))
         pole = b.pole if b.pole is None or still else inv.apply(b.pole)
         stretch = self._stretch[b.name]
