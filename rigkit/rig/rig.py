@@ -59,7 +59,7 @@ from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec, StretchSpec
 from rigkit.rig.track import Track
-from rigkit.rig.twist import TwistSpec, tip_roll, turn_about, twist_angles, twist_rotations
+from rigkit.rig.twist import TwistSpec, tangent_roll, turn_about, twist_angles, twist_rotations, unwrap_roll
 from skins.bases import Basis
 from skins.spline_path import SplinePathDeformer
 from skins.stretch import cross_section_log_scale
@@ -559,6 +559,8 @@ class Rig:
         self._twisted_rest: dict[tuple[int, str], tuple[bytes, np.ndarray, np.ndarray]] = {}
         #: chain → its joints' last world transforms at rest under a twist (see _chain_world)
         self._twisted_world: dict[str, tuple[bytes, dict[int, np.ndarray]]] = {}
+        #: chain → the roll of its tip at rest (tangent_roll; None: undefined), see _twist
+        self._rest_rolls: dict[str, float | None] = {}
         self._lock = threading.Lock()  # guards the lazily built caches (deformers, trees) only
         self._bases, self._base_owner = self._plan_bases()
         self._warm()
@@ -1395,7 +1397,7 @@ class Rig:
             before = warm.chains[i] if warm is not None and len(warm.chains) == n else None
             prev = None if before is None else before.ik
             roll = None if before is None else before.roll
-            chain_pose = self._solve_chain(b, targets[i], carrier, prev, turns[i], roll)
+            chain_pose = self._solve_chain(b, targets[i], carrier, prev, turns[i], roll, before)
             solved[i] = chain_pose
             moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY or turns[i] is not None
             moves = moves or chain_pose.twist is not None  # its joints turn about their bones
@@ -1530,6 +1532,7 @@ class Rig:
         warm: IKResult | None,
         turn: np.ndarray | None = None,
         roll: float | None = None,
+        previous: ChainPose | None = None,
     ) -> ChainPose:
         """FABRIK in the chain's rest space.
 
@@ -1537,7 +1540,8 @@ class Rig:
         keeps the warm, the cold or the previous frame's solution: the best one the target's
         motion explains (FABRIK creeps toward targets near full reach from a bent start, and
         a solve may land in another configuration: a jump). ``turn`` is this frame's tip
-        rotation and ``roll`` the previous frame's twist roll, for the chain's twist.
+        rotation and ``roll`` the previous frame's twist roll, for the chain's twist;
+        ``previous`` is the previous frame's pose of the chain, kept when this one is the same.
         """
         # a chain whose root nothing moved (the common case) needs no motor work: the identity
         # moves nothing, exactly
@@ -1554,7 +1558,18 @@ class Rig:
                 rest = self._rest_poses[b.name]
                 if twist is None and np.array_equal(target, rest.target):
                     return rest  # a rest track's every frame: the shared pose itself
+                if (  # a twisted chain held at rest: the previous frame's pose, when it is this one
+                    twist is not None
+                    and previous is not None
+                    and previous.ik is rest.ik
+                    and previous.carrier is _IDENTITY
+                    and previous.roll == roll
+                    and np.array_equal(previous.twist, twist)
+                    and np.array_equal(previous.target, target)
+                ):
+                    return previous
                 target = np.array(target, dtype=np.float64)
+                target.setflags(write=False)  # shared by the next frame's pose when it is the same
                 if twist is None:
                     return dataclasses.replace(rest, target=target)
                 return dataclasses.replace(rest, target=target, twist=twist, roll=roll)
@@ -1596,13 +1611,25 @@ class Rig:
         tip = self._tip_rotation(b, turn) if tw.target == "tip" and b.joint_ids is not None else None
         if tip is not None:
             assert b.joint_ids is not None
-            last = res.rotations()[b.keys_fit.bones - 1]
-            if carrier is not _IDENTITY:
-                last = carrier.as_matrix()[:3, :3] @ last
-            follow = last @ self._rest_world[b.joint_ids[-1], :3, :3]
-            tangent = last @ b.chain.frames[b.keys_fit.bones - 1][:, 1]
-            roll = tip_roll(tip, follow, tangent, previous)
-        return twist_angles(tw, _ENDS, roll), roll
+            # a chain at rest under a still root, its tip at its rest or held rotation: the
+            # same roll every frame, measured once
+            resting = res is self._rest_results[b.name] and carrier is _IDENTITY and turn is None
+            if resting and b.name in self._rest_rolls:
+                raw = self._rest_rolls[b.name]
+            else:
+                last = res.rotations()[b.keys_fit.bones - 1]
+                if carrier is not _IDENTITY:
+                    last = carrier.as_matrix()[:3, :3] @ last
+                follow = last @ self._rest_world[b.joint_ids[-1], :3, :3]
+                tangent = last @ b.chain.frames[b.keys_fit.bones - 1][:, 1]
+                raw = tangent_roll(tip @ follow.T, tangent)
+                if resting:
+                    self._rest_rolls[b.name] = raw
+            roll = unwrap_roll(raw, previous)
+        angles = twist_angles(tw, _ENDS, roll)
+        if angles is not None:
+            angles.setflags(write=False)  # a frame's pose may be shared by the next (_solve_chain)
+        return angles, roll
 
     def _rest_pose(
         self,

@@ -341,7 +341,29 @@ def tip_roll(tip: np.ndarray, follow: np.ndarray, tangent: np.ndarray, previous:
     >>> round(float(np.degrees(tip_roll(axis_angle(z, np.radians(10.0)), np.eye(3), z, np.radians(350.0)))), 9)
     370.0
     """
-    raw = tangent_roll(tip @ follow.T, tangent)
+    return unwrap_roll(tangent_roll(tip @ follow.T, tangent), previous)
+
+
+def unwrap_roll(raw: float | None, previous: float | None) -> float:
+    """A roll :func:`tangent_roll` measured (``raw``, None: undefined), unwrapped as :func:`tip_roll` does.
+
+    Parameters
+    ----------
+    raw : float or None
+        The roll in (−π, π], or None where the twist is undefined.
+    previous : float or None
+        The previous frame's roll (None: the first frame).
+
+    Returns
+    -------
+    float
+        ``raw`` within π of ``previous``; an undefined roll keeps ``previous`` (0 without one).
+
+    Examples
+    --------
+    >>> unwrap_roll(None, 0.5), unwrap_roll(0.25, None), round(unwrap_roll(0.1, 2 * np.pi), 12)
+    (0.5, 0.25, 6.383185307)
+    """
     if raw is None:
         return 0.0 if previous is None else previous
     return raw if previous is None else unwrap_angle(raw, previous)
@@ -357,4 +379,5 @@ __all__ = [
     "twist_angles",
     "twist_rotations",
     "unwrap_angle",
+    "unwrap_roll",
 ]
