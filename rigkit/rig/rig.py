@@ -1564,6 +1564,7 @@ class Rig:
                     and previous.ik is rest.ik
                     and previous.carrier is _IDENTITY
                     and previous.roll == roll
+                    and previous.twist is not None
                     and np.array_equal(previous.twist, twist)
                     and np.array_equal(previous.target, target)
                 ):
