@@ -86,9 +86,10 @@ __all__ = ["SplinePathDeformer"]
 _SAFETY = 2.0
 _MAX_CELLS = 1 << 16
 _MIN_CELLS_PER_SPAN = 2
+_KEPT_GRIDS = 8  # the most grids a deformer keeps for reuse (each refinement makes one)
 _MODES = ("keys", "path")
 _NONE = np.empty((0, 3))  # "no such array" for the compiled loops' optional inputs and outputs
-_NO_TWIST = np.empty((0, 2))  # no twist of the path's frames (see _node_matrices)
+_NO_TWIST = np.empty(0)  # no twist of the path's frames (see _node_matrices)
 _RIGID = np.empty((0, 2))  # "no dilation": the key scales of a rigid path
 
 
@@ -98,6 +99,7 @@ def _node_matrices(
     logs: np.ndarray,
     root: np.ndarray,
     rest_inv: np.ndarray,
+    nodes: np.ndarray,
     twist: np.ndarray,
     scales: np.ndarray,
     needed: np.ndarray,
@@ -105,9 +107,10 @@ def _node_matrices(
     """D(λ_g) = root ∘ exp(Σ_j W_gj log_j) ∘ Ry(θ_g) ∘ diag(c_g, a_g, c_g) ∘ rest_inv_g, (G, 3, 4), needed nodes.
 
     ``rest_inv`` (G, 3, 4) holds S⁰(λ_g)⁻¹ ("path" mode), or has shape (0, 3, 4) for the
-    "keys" mode (D = exp(Σ W log), ``root`` unused). ``twist`` (G, 2), each node's
-    (cos θ_g, sin θ_g), turns its path frame about its own +Y ("path" mode), or has shape
-    (0, 2) for none (numpy's vectorized cos and sin cost a fifth of the scalar calls here).
+    "keys" mode (D = exp(Σ W log), ``root`` unused). ``twist`` (2,), (θ₀, θ₁), turns each
+    node's path frame about its own +Y by θ_g = θ₀ + (θ₁ − θ₀) λ_g (``nodes`` (G,) the λ_g;
+    "path" mode), or has shape (0,) for none: its cosine and sine are taken here for the
+    needed nodes only (a refined grid has many more nodes than a frame reads).
     ``scales`` (K, 2) are the keys' logs of the scale across (the frame's x and z) and along
     (its y): c_g = exp(Σ_j W_gj scales_j0), a_g likewise from column 1, about the path
     frame's origin; shape (0, 2) for a rigid path (no multiplication at all, so it stays bit
@@ -150,7 +153,8 @@ def _node_matrices(
         m[1, 0], m[1, 1], m[1, 2], m[1, 3] = r10, r11, r12, ty
         m[2, 0], m[2, 1], m[2, 2], m[2, 3] = r20, r21, r22, tz
         if turn:  # m ∘ Ry(θ): the frame turns about its +Y column, its origin stays
-            c, s = twist[g, 0], twist[g, 1]
+            theta = twist[0] + (twist[1] - twist[0]) * nodes[g]
+            c, s = np.cos(theta), np.sin(theta)
             for r in range(3):
                 x, z = m[r, 0], m[r, 2]
                 m[r, 0] = c * x - s * z
@@ -370,6 +374,7 @@ class SplinePathDeformer:
         self._cache: tuple[bytes, int, float, np.ndarray | None] | None = None
         self._cells = max(int(cells), 1)
         self._refined = False  # whether a pose refined the grid past the bound one
+        self._grids: dict[int, tuple[np.ndarray, ...]] = {}  # every grid built, by its cells (_build_grid)
         self._build_grid(self._cells)
         # compile (or load from numba's cache) the per-frame kernels now, not in the first
         # interactive frame: the rest table, and the deform loop on one vertex
@@ -767,7 +772,6 @@ class SplinePathDeformer:
         [[0.5, 0.0, 0.0], [0.5, 0.0, 2.0]]
         """
         root, logs = self.key_logs(key_motors, logs)
-        root, logs = self.key_logs(key_motors, logs)
         turn = self._twist(twist)
         sigma = self._scale_logs(scale_logs)
         table = None if exact else self._table(root, logs, turn, sigma)
@@ -830,7 +834,6 @@ class SplinePathDeformer:
         """
         if self._rest_normals is None:
             raise InputError("pose_and_normals: bind with rest_normals")
-        root, logs = self.key_logs(key_motors, logs)
         root, logs = self.key_logs(key_motors, logs)
         turn = self._twist(twist)
         sigma = self._scale_logs(scale_logs)
@@ -1002,25 +1005,49 @@ class SplinePathDeformer:
 
     # ------------------------------------------------------------------ fast path
     def _build_grid(self, cells: int) -> None:
+        """Make the grid of ``cells`` (at least) the fast path's, reusing it if built before.
+
+        A bake resets the grid and its poses refine it again through the same sizes (the
+        refinement is a function of the pose), so each grid built is kept: the sizes of one
+        deformer are few (the grid only grows between resets, by a factor of 1.25 or more).
+        """
+        grid = self._grids.get(cells)
+        if grid is None:
+            if len(self._grids) >= _KEPT_GRIDS:  # a long interactive session: keep the bound grid only
+                self._grids = {self._cells: self._grids[self._cells]}
+            grid = self._grid(cells)
+            self._grids[cells] = grid
+        (
+            self._nodes,
+            self._node_weights,
+            self._node_rest_inv,
+            self._cell,
+            self._tau,
+            self._occupied,
+            self._needed,
+            self._cell_center,
+            self._cell_radius,
+            self._interior,
+        ) = grid
+
+    def _grid(self, cells: int) -> tuple[np.ndarray, ...]:
+        """The arrays of the grid of ``cells`` cells, in :meth:`_build_grid`'s order (none is changed later)."""
         brk = self._basis.breakpoints
         per = np.maximum(np.ceil(np.diff(brk) * cells).astype(int), _MIN_CELLS_PER_SPAN)
         nodes = np.concatenate(
             [brk[:1]] + [np.linspace(a, b, m + 1)[1:] for a, b, m in zip(brk[:-1], brk[1:], per, strict=True)]
         )
         nodes[-1] = 1.0
-        self._nodes = nodes
-        self._node_weights = self._basis(nodes)  # (G, K)
+        node_weights = self._basis(nodes)  # (G, K)
         if self._mode == "path":
-            s0 = self.rest_key_motors[0] * Motor.exp(self._node_weights @ self._rest_rel_logs)
-            self._node_rest_inv = np.ascontiguousarray(s0.inv().as_matrix()[:, :3, :])  # (G, 3, 4)
+            s0 = self.rest_key_motors[0] * Motor.exp(node_weights @ self._rest_rel_logs)
+            node_rest_inv = np.ascontiguousarray(s0.inv().as_matrix()[:, :3, :])  # (G, 3, 4)
         else:
-            self._node_rest_inv = np.empty((0, 3, 4))
+            node_rest_inv = np.empty((0, 3, 4))
         n_cells = len(nodes) - 1
         cell = np.clip(np.searchsorted(nodes, self._lam, side="right") - 1, 0, n_cells - 1)
         tau = (self._lam - nodes[cell]) / (nodes[cell + 1] - nodes[cell])
         x = self.rest_points
-        self._cell = np.ascontiguousarray(cell)
-        self._tau = np.ascontiguousarray(tau)
         # per occupied cell: centroid c of its vertices and radius r = max |x − c|
         occ, inv, count = np.unique(cell, return_inverse=True, return_counts=True)
         centroid = (
@@ -1029,17 +1056,26 @@ class SplinePathDeformer:
         )
         radius = np.zeros(len(occ))
         np.maximum.at(radius, inv, np.linalg.norm(x - centroid[inv], axis=1))
-        self._occupied = occ
         # the nodes the table and its bound read: an occupied cell's two ends and their neighbours
         needed = np.zeros(len(nodes), dtype=bool)
         for step in (-1, 0, 1, 2):
             near = occ + step
             needed[near[(near >= 0) & (near < len(nodes))]] = True
-        self._needed = needed
-        self._cell_center = np.concatenate([centroid, np.ones((len(occ), 1))], axis=1)
-        self._cell_radius = radius
+        center = np.concatenate([centroid, np.ones((len(occ), 1))], axis=1)
         span = np.repeat(np.arange(len(per)), per)  # polynomial span of each cell
-        self._interior = span[:-1] == span[1:]  # node g+1 lies inside a span
+        interior = span[:-1] == span[1:]  # node g+1 lies inside a span
+        return (
+            nodes,
+            node_weights,
+            node_rest_inv,
+            np.ascontiguousarray(cell),
+            np.ascontiguousarray(tau),
+            occ,
+            needed,
+            center,
+            radius,
+            interior,
+        )
 
     def _matrices(
         self, root: Motor, logs: np.ndarray, twist: tuple[float, float] | None = None, scales: np.ndarray = _RIGID
@@ -1047,16 +1083,13 @@ class SplinePathDeformer:
         """D(λ_g) as 3×4 matrices (G, 3, 4)."""
         # the rest root (every rig frame's) is converted once
         root_m = self._rest_root_m if root is self._rest_root else np.ascontiguousarray(root.as_matrix()[:3])
-        if twist is None:
-            turn = _NO_TWIST
-        else:
-            theta = twist[0] + (twist[1] - twist[0]) * self._nodes
-            turn = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+        turn = _NO_TWIST if twist is None else np.array(twist, dtype=np.float64)
         return _node_matrices(
             np.ascontiguousarray(self._node_weights),
             np.array(logs, np.float64, order="C"),
             root_m,
             self._node_rest_inv,
+            self._nodes,
             turn,
             scales,
             self._needed,

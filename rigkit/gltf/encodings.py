@@ -37,8 +37,10 @@ __all__ = [
     "MAX_INFLUENCES",
     "Compressed",
     "MorphEncoding",
+    "MovedRows",
     "SkinEncoding",
     "SkinFrames",
+    "all_finite",
     "check_frames",
     "compress_displacements",
     "encode_morph",
@@ -97,28 +99,80 @@ class SkinFrames:
 class MorphEncoding:
     """Morph targets of an animation: ``shown_k = base + Σ_t weights[k, t] · targets[t]``.
 
-    base, base_normals (V, 3) float64; targets, normal_targets (K, V, 3) float32 deltas;
-    weights (F, K) float32 in [0, 1] (the animation's keys at the frame times); names one
-    per target; max_error from the stored values; notes for the user; moved (K, V) bool or
-    None: the vertices each target moves (position or normal delta not zero), when known.
+    base, base_normals (V, 3) float64; targets, normal_targets (K, V, 3) float32 deltas, or
+    None when ``moved`` holds them; weights (F, K) float32 in [0, 1] (the animation's keys
+    at the frame times); names one per target; max_error from the stored values; notes for
+    the user; moved: the vertices each target moves (position or normal delta not zero) with
+    their deltas, packed (:class:`MovedRows`), or None. :func:`encode_morph` gives ``moved``
+    only: a frame's target moves a few limbs, and its (V, 3) rows would be mostly zeros.
 
     Examples
     --------
     >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
     >>> e = encode_morph(c, c.vertices[None] + 1.0, c.normals[None])
-    >>> e.names, e.targets[0, 0].tolist()
-    (('frame0',), [1.0, 1.0, 1.0])
+    >>> e.names, e.targets, e.moved.positions[0].tolist()
+    (('frame0',), None, [1.0, 1.0, 1.0])
     """
 
     base: np.ndarray
     base_normals: np.ndarray
-    targets: np.ndarray
-    normal_targets: np.ndarray
+    targets: np.ndarray | None
+    normal_targets: np.ndarray | None
     weights: np.ndarray
     names: tuple[str, ...]
     max_error: float
     notes: tuple[str, ...] = field(default=())
-    moved: np.ndarray | None = None
+    moved: MovedRows | None = None
+
+
+@dataclass(frozen=True)
+class MovedRows:
+    """The rows each morph target moves, with their deltas, packed target after target.
+
+    Target k's are ``rows[starts[k]:starts[k + 1]]`` (ascending vertex indices) and the same
+    slices of ``positions`` and ``normals`` (N, 3) float32: what a sparse accessor stores, in
+    place, so an export slices them instead of gathering the rows out of the (K, V, 3) targets.
+
+    Examples
+    --------
+    >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
+    >>> pos = np.stack([c.vertices, c.vertices + [0.0, 0.0, 0.5] * np.eye(3)[:, :1]])
+    >>> m = encode_morph(c, pos, np.stack([c.normals] * 2)).moved
+    >>> m.starts.tolist(), m.rows.tolist(), m.positions[:, 2].tolist()
+    ([0, 0, 1], [0], [0.5])
+    """
+
+    starts: np.ndarray
+    rows: np.ndarray
+    positions: np.ndarray
+    normals: np.ndarray
+
+    def values(self, k: int) -> tuple[np.ndarray, np.ndarray]:
+        """Target k's position and normal deltas (R_k, 3) at its rows (views, no copy).
+
+        Examples
+        --------
+        >>> m = MovedRows(np.array([0, 1]), np.array([2]), np.ones((1, 3), np.float32), np.zeros((1, 3), np.float32))
+        >>> m.values(0)[0].tolist()
+        [[1.0, 1.0, 1.0]]
+        """
+        a, b = self.starts[k], self.starts[k + 1]
+        return self.positions[a:b], self.normals[a:b]
+
+    def dense(self, k: int, n_vertices: int) -> tuple[np.ndarray, np.ndarray]:
+        """Target k's position and normal deltas (V, 3) float32, zero on the rows it does not move.
+
+        Examples
+        --------
+        >>> m = MovedRows(np.array([0, 1]), np.array([2]), np.ones((1, 3), np.float32), np.zeros((1, 3), np.float32))
+        >>> m.dense(0, 3)[0][:, 0].tolist()
+        [0.0, 0.0, 1.0]
+        """
+        rows = self.rows[self.starts[k] : self.starts[k + 1]]
+        out = np.zeros((n_vertices, 3), np.float32), np.zeros((n_vertices, 3), np.float32)
+        for d, v in zip(out, self.values(k), strict=True):
+            d[rows] = v
+        return out
 
 
 @dataclass(frozen=True)
@@ -169,6 +223,24 @@ def motion_matrices(quaternions: np.ndarray, translations: np.ndarray) -> np.nda
     return rigid_matrix(r, translations)
 
 
+def all_finite(a: np.ndarray) -> bool:
+    """Whether every value of the float array ``a`` is finite, read in one pass without a temporary.
+
+    A NaN or an infinity makes the sum NaN or infinite, so a finite sum proves them all
+    finite; only a sum that overflows (values near the float limit) needs the per-value test.
+    The frames of a bake are hundreds of megabytes: ``np.isfinite(a).all()`` makes a boolean
+    array as long as them first.
+
+    Examples
+    --------
+    >>> all_finite(np.array([1.0, 2.0])), all_finite(np.array([1.0, np.nan])), all_finite(np.array([1e308, 1e308]))
+    (True, False, True)
+    """
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow or inf − inf is an answer here
+        total = np.sum(a)
+    return bool(np.isfinite(total)) or bool(np.all(np.isfinite(a)))
+
+
 def check_frames(
     c: Character, times: Any, positions: Any, path: str | os.PathLike | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -190,7 +262,7 @@ def check_frames(
         raise ExportError(f"times must be a non-empty 1-D array, got shape {t.shape}", path)
     if pos.shape != (len(t), c.n_vertices, 3):
         raise ExportError(f"positions must have shape ({len(t)}, {c.n_vertices}, 3), got {pos.shape}", path)
-    if not np.all(np.isfinite(t)) or not np.all(np.isfinite(pos)):
+    if not np.all(np.isfinite(t)) or not all_finite(pos):
         raise ExportError("times and positions must be finite", path)
     t32 = as_float32(t)
     if t32[0] < 0 or np.any(np.diff(t32) <= 0):
@@ -236,51 +308,73 @@ def encode_morph(c: Character, positions: np.ndarray, normals: np.ndarray) -> Mo
     >>> c = Character(vertices=np.eye(3), faces=np.array([[0, 1, 2]]))
     >>> pos = np.stack([c.vertices, c.vertices + 0.5])
     >>> e = encode_morph(c, pos, np.stack([c.normals] * 2))
-    >>> e.targets.shape, e.weights.tolist(), e.max_error
-    ((2, 3, 3), [[1.0, 0.0], [0.0, 1.0]], 0.0)
+    >>> e.moved.starts.tolist(), e.weights.tolist(), e.max_error
+    ([0, 0, 3], [[1.0, 0.0], [0.0, 1.0]], 0.0)
     """
     rest_normals = c.normals
     if rest_normals is None:  # Character's validation always fills normals in
         raise ExportError("the character has no normals")
-    dpos, dnrm, moved, err = _morph_deltas(
-        np.ascontiguousarray(positions, dtype=np.float64),
-        np.ascontiguousarray(normals, dtype=np.float64),
-        np.ascontiguousarray(c.vertices, dtype=np.float64),
-        np.ascontiguousarray(rest_normals, dtype=np.float64),
-    )
-    w32 = np.eye(len(positions), dtype=np.float32)
-    names = tuple(f"frame{k}" for k in range(len(dpos)))
-    return MorphEncoding(c.vertices, rest_normals, dpos, dnrm, w32, names, float(err), moved=moved)
+    pos = np.ascontiguousarray(positions, dtype=np.float64)
+    nrm = np.ascontiguousarray(normals, dtype=np.float64)
+    rest = np.ascontiguousarray(c.vertices, dtype=np.float64)
+    rest_n = np.ascontiguousarray(rest_normals, dtype=np.float64)
+    # The arrays are numpy's, filled by the kernel: numpy asks the kernel for huge pages on
+    # large arrays, which a compiled kernel's own allocations do not get (their first touch
+    # then costs several times the pass itself). The packed rows get room for every vertex of
+    # every frame, of which only the moved ones are written: the rest is never touched, so it
+    # takes no memory (and the pass reads each frame once).
+    F, V = pos.shape[:2]
+    counts = np.empty(F, np.int64)
+    rows, dp, dn = np.empty(F * V, np.int64), np.empty((F * V, 3), np.float32), np.empty((F * V, 3), np.float32)
+    err = _morph_deltas(pos, nrm, rest, rest_n, counts, rows, dp, dn)
+    starts = np.zeros(F + 1, dtype=np.int64)
+    np.cumsum(counts, out=starts[1:])
+    n = int(starts[-1])
+    packed = MovedRows(starts, rows[:n], dp[:n], dn[:n])
+    w32 = np.eye(len(pos), dtype=np.float32)
+    names = tuple(f"frame{k}" for k in range(len(pos)))
+    return MorphEncoding(c.vertices, rest_normals, None, None, w32, names, float(err), moved=packed)
 
 
 @kernel
 def _morph_deltas(
-    pos: np.ndarray, nrm: np.ndarray, rest: np.ndarray, rest_n: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    # One pass over the frames: the deltas rounded once from float64 into the stored float32,
-    # which vertices each frame moves (for sparse targets), and the largest distance between
-    # the exact frame and what a viewer shows from the stored values (rest and delta in float32).
+    pos: np.ndarray,
+    nrm: np.ndarray,
+    rest: np.ndarray,
+    rest_n: np.ndarray,
+    counts: np.ndarray,
+    rows: np.ndarray,
+    dp: np.ndarray,
+    dn: np.ndarray,
+) -> float:
+    # One pass over the frames: the vertices each frame moves (a position or normal delta not
+    # zero once rounded from float64 into the stored float32), packed frame after frame with
+    # their deltas (rows, dp, dn; counts (F,) per frame: MovedRows), and the largest distance
+    # between the exact frame and what a viewer shows from the stored values (rest and delta
+    # in float32), returned.
     F, V = pos.shape[0], pos.shape[1]
-    dp = np.empty((F, V, 3), np.float32)
-    dn = np.empty((F, V, 3), np.float32)
-    moved = np.zeros((F, V), np.bool_)
     r32 = rest.astype(np.float32).astype(np.float64)
     worst = 0.0
+    t = 0
     for k in range(F):
+        first = t
         for v in range(V):
             e2 = 0.0
             hit = False
             for i in range(3):
                 x = np.float32(pos[k, v, i] - rest[v, i])
                 y = np.float32(nrm[k, v, i] - rest_n[v, i])
-                dp[k, v, i] = x
-                dn[k, v, i] = y
+                dp[t, i] = x
+                dn[t, i] = y
                 hit = hit or x != 0.0 or y != 0.0
                 s = r32[v, i] + np.float64(x) - pos[k, v, i]
                 e2 += s * s
-            moved[k, v] = hit
+            if hit:  # keep the row written at t (else the next vertex overwrites it)
+                rows[t] = v
+                t += 1
             worst = max(worst, e2)
-    return dp, dn, moved, np.sqrt(worst)
+        counts[k] = t - first
+    return np.sqrt(worst)
 
 
 def encode_pca(

@@ -59,7 +59,7 @@ from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.scripted import default_tracks
 from rigkit.rig.spec import DEFORMERS, RigSpec, StretchSpec
 from rigkit.rig.track import Track
-from rigkit.rig.twist import TwistSpec, tip_roll, turn_about, twist_angles, twist_rotations
+from rigkit.rig.twist import TwistSpec, tangent_roll, turn_about, twist_angles, twist_rotations, unwrap_roll
 from skins.bases import Basis
 from skins.spline_path import SplinePathDeformer
 from skins.stretch import cross_section_log_scale
@@ -358,6 +358,7 @@ class _Blend:
         slot[self.vertices] = np.arange(len(self.vertices))
         #: per chain, the rows of its region in the affected set
         self.rows = tuple(slot[b.region] for b in bindings)
+        self.joint_start, self.joint_rows = frame.joint_rows(self.w, self.idx, len(moved))  #: rows by joint
 
     def apply(
         self, deltas: np.ndarray | None, changed: np.ndarray | None = None, needed: np.ndarray | None = None
@@ -387,6 +388,8 @@ class _Blend:
             p,
             n,
             active,
+            self.joint_start,
+            self.joint_rows,
         )
         return p, n, active
 
@@ -556,12 +559,15 @@ class Rig:
         for rest in self._rest_poses.values():
             rest.points.setflags(write=False)
             rest.path.setflags(write=False)
+            rest.target.setflags(write=False)
         self._deformer_override: str | None = None
         self._deformers: dict[tuple[int, str], ChainDeformer] = {}
         #: (chain, deformer) → the last shape of that chain at rest under a twist (see _deform_chain)
         self._twisted_rest: dict[tuple[int, str], tuple[bytes, np.ndarray, np.ndarray]] = {}
         #: chain → its joints' last world transforms at rest under a twist (see _chain_world)
         self._twisted_world: dict[str, tuple[bytes, dict[int, np.ndarray]]] = {}
+        #: chain → the roll of its tip at rest (tangent_roll; None: undefined), see _twist
+        self._rest_rolls: dict[str, float | None] = {}
         self._lock = threading.Lock()  # guards the lazily built caches (deformers, trees) only
         self._bases, self._base_owner = self._plan_bases()
         self._warm()
@@ -1395,27 +1401,39 @@ class Rig:
         pinned: dict[int, np.ndarray] = {}
         turns: list[np.ndarray | None] = [None] * n if rotations is None else list(rotations)
         tried: set[int] = set()  # groups already solved (or found to need no tree) this frame
+        # The skeleton is posed from the pins only when something reads it: a group's solve,
+        # a chain hanging from a joint a chain moves, the frame's deltas (Skeleton.pose is a
+        # function of the pins, so posing once after several chains gives the same bits).
+        stale = False
         for i in self._order:
             b = self.bindings[i]
             group = self._group_of.get(i)
             if group is not None and id(group) not in tried and world is not None:
                 tried.add(id(group))
+                if stale and sk is not None:
+                    world, changed = sk.pose(pinned)
+                    stale = False
                 grown = self._solve_group(group, targets, turns, warm, world, pinned, solved, carry)
                 if grown is not None:
                     world, changed = grown
             if solved[i] is not None:
                 continue  # solved with its group
+            if stale and sk is not None and b.parent >= 0 and self._blend.moved[b.parent]:
+                world, changed = sk.pose(pinned)
+                stale = False
             carrier = self._carrier(b, world)
             before = warm.chains[i] if warm is not None and len(warm.chains) == n else None
             prev = None if before is None else before.ik
             roll = None if before is None else before.roll
-            chain_pose = self._solve_chain(b, targets[i], carrier, prev, turns[i], roll, carry[i])
+            chain_pose = self._solve_chain(b, targets[i], carrier, prev, turns[i], roll, before, carry[i])
             solved[i] = chain_pose
             moves = chain_pose.ik is not self._rest_results[b.name] or carrier is not _IDENTITY or turns[i] is not None
             moves = moves or chain_pose.twist is not None  # its joints turn about their bones
             if b.joint_ids is not None and sk is not None and world is not None and moves:  # world: None iff sk is
                 pinned.update(self._chain_world(b, chain_pose, carrier, turns[i]))
-                world, changed = sk.pose(pinned)
+                stale = True
+        if stale and sk is not None:
+            world, changed = sk.pose(pinned)
         chains = tuple(c for c in solved if c is not None)
         deltas = None if world is None else world @ self._rest_world_inv
         if out is None:
@@ -1561,6 +1579,7 @@ class Rig:
         warm: IKResult | None,
         turn: np.ndarray | None = None,
         roll: float | None = None,
+        previous: ChainPose | None = None,
         carried: bool = False,
     ) -> ChainPose:
         """FABRIK in the chain's rest space.
@@ -1569,7 +1588,8 @@ class Rig:
         keeps the warm, the cold or the previous frame's solution: the best one the target's
         motion explains (FABRIK creeps toward targets near full reach from a bent start, and
         a solve may land in another configuration: a jump). ``turn`` is this frame's tip
-        rotation and ``roll`` the previous frame's twist roll, for the chain's twist.
+        rotation and ``roll`` the previous frame's twist roll, for the chain's twist;
+        ``previous`` is the previous frame's pose of the chain, kept when this one is the same.
         A ``carried`` target is in the rest space already: the carrier takes it to the world.
         """
         # a chain whose root nothing moved (the common case) needs no motor work: the identity
@@ -1583,8 +1603,26 @@ class Rig:
             local = np.asarray(target, dtype=np.float64) if still else inv.apply(target)
         if self._at_rest(b, local, warm):  # nothing to solve: the rest pose, exactly
             twist, roll = self._twist(b, self._rest_results[b.name], carrier, turn, roll)
-            if still and twist is None:
-                return dataclasses.replace(self._rest_poses[b.name], target=np.array(target, dtype=np.float64))
+            if still:  # the shared rest pose (what _rest_pose gives for the identity), with this frame's twist
+                rest = self._rest_poses[b.name]
+                if twist is None and np.array_equal(target, rest.target):
+                    return rest  # a rest track's every frame: the shared pose itself
+                if (  # a twisted chain held at rest: the previous frame's pose, when it is this one
+                    twist is not None
+                    and previous is not None
+                    and previous.ik is rest.ik
+                    and previous.carrier is _IDENTITY
+                    and previous.roll == roll
+                    and previous.twist is not None
+                    and np.array_equal(previous.twist, twist)
+                    and np.array_equal(previous.target, target)
+                ):
+                    return previous
+                target = np.array(target, dtype=np.float64)
+                target.setflags(write=False)  # shared by the next frame's pose when it is the same
+                if twist is None:
+                    return dataclasses.replace(rest, target=target)
+                return dataclasses.replace(rest, target=target, twist=twist, roll=roll)
             return self._rest_pose(b, target, carrier, (twist, roll))
         pole = b.pole if b.pole is None or still else inv.apply(b.pole)
         stretch = self._stretch[b.name]
@@ -1623,13 +1661,25 @@ class Rig:
         tip = self._tip_rotation(b, turn) if tw.target == "tip" and b.joint_ids is not None else None
         if tip is not None:
             assert b.joint_ids is not None
-            last = res.rotations()[b.keys_fit.bones - 1]
-            if carrier is not _IDENTITY:
-                last = carrier.as_matrix()[:3, :3] @ last
-            follow = last @ self._rest_world[b.joint_ids[-1], :3, :3]
-            tangent = last @ b.chain.frames[b.keys_fit.bones - 1][:, 1]
-            roll = tip_roll(tip, follow, tangent, previous)
-        return twist_angles(tw, _ENDS, roll), roll
+            # a chain at rest under a still root, its tip at its rest or held rotation: the
+            # same roll every frame, measured once
+            resting = res is self._rest_results[b.name] and carrier is _IDENTITY and turn is None
+            if resting and b.name in self._rest_rolls:
+                raw = self._rest_rolls[b.name]
+            else:
+                last = res.rotations()[b.keys_fit.bones - 1]
+                if carrier is not _IDENTITY:
+                    last = carrier.as_matrix()[:3, :3] @ last
+                follow = last @ self._rest_world[b.joint_ids[-1], :3, :3]
+                tangent = last @ b.chain.frames[b.keys_fit.bones - 1][:, 1]
+                raw = tangent_roll(tip @ follow.T, tangent)
+                if resting:
+                    self._rest_rolls[b.name] = raw
+            roll = unwrap_roll(raw, previous)
+        angles = twist_angles(tw, _ENDS, roll)
+        if angles is not None:
+            angles.setflags(write=False)  # a frame's pose may be shared by the next (_solve_chain)
+        return angles, roll
 
     def _rest_pose(
         self,
