@@ -31,8 +31,9 @@ import pytest
 # Lowest first. A module belongs to the entry with the longest prefix that names it or one
 # of its parent packages; modules of one layer may import each other.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    # 0: no project imports at all: errors, the version, atomic file writes, the disk cache, the compiler.
-    ("rigkit.errors", "rigkit._version", "rigkit.atomic", "rigkit.cache", "rigkit.jit"),
+    # 0: no project imports but each other: errors, the version, atomic file writes, the disk
+    # cache, the compiler and its ahead-of-time build.
+    ("rigkit.errors", "rigkit._version", "rigkit.atomic", "rigkit.cache", "rigkit.jit", "rigkit.aot"),
     # 1: the maths and the data model: motors, mesh geometry, the character, image codecs.
     ("rigkit.algebra", "rigkit.geometry", "rigkit.model", "rigkit.images"),
     # 2: the solvers and deformers, on motors and meshes.

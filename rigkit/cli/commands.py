@@ -6,4 +6,4 @@ arguments; returns the exit code). Modules import their heavy dependencies insid
 """
 
 # Order of appearance in ``rigkit --help``.
-COMMANDS = ["demo", "info", "init", "sample", "bake", "batch", "preview", "render"]
+COMMANDS = ["demo", "info", "init", "sample", "bake", "batch", "preview", "render", "compile"]
