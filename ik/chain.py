@@ -33,10 +33,10 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
 from ik import fabrik
 from ik.checks import as_points, bone_lengths, count, positive
@@ -50,8 +50,14 @@ from ik.frames import (
     rest_frames,
     unit,
 )
+from rigkit import lazy
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.errors import IKError
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 #: an unconstrained joint: free swing and free twist
 FREE = BallSocket()

@@ -15,11 +15,18 @@ vectors, ``(..., 3, 3)`` rotation matrices).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
+from rigkit import lazy
 from rigkit.errors import IKError
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 #: 1 + cos(angle) below which two directions count as opposite (angle within ~4e-5 rad of pi).
 _OPPOSITE = 1e-9

@@ -32,18 +32,23 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
 from ik.chain import Chain, IKResult
 from ik.checks import as_points, count, positive
 from ik.constraints import Hinge
 from ik.fabrik import turn_to_pole
 from ik.frames import minimal_rotation, perpendicular_axis
+from rigkit import lazy
 from rigkit.errors import IKError
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 _I3 = np.eye(3)
 _I3.setflags(write=False)

@@ -39,18 +39,24 @@ with :class:`~rigkit.errors.MeshError`.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.spatial.transform import Rotation
 
+from rigkit import lazy
 from rigkit.algebra.motor import Motor
 from rigkit.errors import MeshError
 from rigkit.geometry.laplacian import laplacian
 from rigkit.geometry.linsolve import Backend, SPDSolver
 from rigkit.geometry.mesh import as_mesh, connected_components, degenerate_faces
 from skins.horn import quaternions_from_components
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    sp = lazy.module("scipy.sparse")
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 __all__ = ["ARAPDeformer", "ARAPResult"]
 

@@ -38,15 +38,20 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, DTypeLike
 
+from rigkit import lazy
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.linsolve import SPDSolver
 from skins.weighted import MotorLike, WeightedDeformer
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    sp = lazy.module("scipy.sparse")
 
 __all__ = ["CageDeformer", "CageGrid", "cage_harmonic_coordinates", "grid_inside"]
 

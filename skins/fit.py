@@ -26,7 +26,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
+import scipy  # its linalg loads at first use (scipy imports subpackages lazily): the start-up needs none
 from numpy.typing import ArrayLike
 
 from rigkit.algebra.motor import Motor, as_motor

@@ -34,11 +34,18 @@ line — the rotation is not unique and the adjugate vanishes; those few matrice
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
+from rigkit import lazy
 from rigkit.errors import InputError
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 __all__ = ["horn_matrix", "optimal_quaternions", "optimal_rotations", "quaternions_from_components"]
 

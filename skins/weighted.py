@@ -33,16 +33,21 @@ truncated, the row's non-zeros (padded) when sparse. The arithmetic is float64; 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, NamedTuple, TypeAlias
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeAlias
 
 import numpy as np
-import scipy.sparse as sp
 from numpy.typing import ArrayLike, DTypeLike
 
+from rigkit import lazy
 from rigkit.algebra.motor import Motor
 from rigkit.algebra.screw import blend_exp_apply
 from rigkit.errors import InputError, MeshError
 from rigkit.geometry.mesh import vertex_normals
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    sp = lazy.module("scipy.sparse")
 
 __all__ = ["MotorLike", "TruncationError", "WeightedDeformer", "as_motors", "normalize_weights", "truncate_weights"]
 

@@ -32,8 +32,8 @@ import pytest
 # of its parent packages; modules of one layer may import each other.
 LAYERS: tuple[tuple[str, ...], ...] = (
     # 0: no project imports but each other: errors, the version, atomic file writes, the disk
-    # cache, the compiler and its ahead-of-time build.
-    ("rigkit.errors", "rigkit._version", "rigkit.atomic", "rigkit.cache", "rigkit.jit", "rigkit.aot"),
+    # cache, the compiler and its ahead-of-time build, deferred imports.
+    ("rigkit.errors", "rigkit._version", "rigkit.atomic", "rigkit.cache", "rigkit.jit", "rigkit.aot", "rigkit.lazy"),
     # 1: the maths and the data model: motors, mesh geometry, the character, image codecs.
     ("rigkit.algebra", "rigkit.geometry", "rigkit.model", "rigkit.images"),
     # 2: the solvers and deformers, on motors and meshes.

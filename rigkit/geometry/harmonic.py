@@ -43,17 +43,23 @@ to pass, unless ``unconstrained=value`` is given: those vertices then get that v
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
+from rigkit import lazy
 from rigkit.errors import MeshError
 from rigkit.geometry.laplacian import Kind, lower_edge_weights, symmetric_from_lower, weighted_degrees, weighting_kind
 from rigkit.geometry.linsolve import Backend, Solves, SPDSolver
 from rigkit.geometry.mesh import as_mesh, weld_tolerance
 from rigkit.geometry.mesh import weld as weld_mesh
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    sp = lazy.module("scipy.sparse")
+    connected_components = lazy.attribute("scipy.sparse.csgraph", "connected_components")
 
 __all__ = ["HarmonicSolver", "harmonic_field", "harmonic_weights"]
 

@@ -37,13 +37,18 @@ through :func:`lower_edge_weights`, :func:`weighted_degrees` and :func:`symmetri
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import scipy.sparse as sp
 
+from rigkit import lazy
 from rigkit.errors import MeshError
 from rigkit.geometry.mesh import as_mesh, face_geometry
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    sp = lazy.module("scipy.sparse")
 
 __all__ = [
     "ALIASES",

@@ -23,15 +23,22 @@ and users force the fallback.
 from __future__ import annotations
 
 import os
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import reverse_cuthill_mckee
-from scipy.sparse.linalg import splu
 
+from rigkit import lazy
 from rigkit.errors import InputError, SolverError
 from rigkit.jit import kernel
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import reverse_cuthill_mckee
+    from scipy.sparse.linalg import splu
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    sp = lazy.module("scipy.sparse")
+    reverse_cuthill_mckee = lazy.attribute("scipy.sparse.csgraph", "reverse_cuthill_mckee")
+    splu = lazy.attribute("scipy.sparse.linalg", "splu")
 
 __all__ = ["Backend", "SPDSolver", "Solves", "available_backends", "nested_dissection"]
 

@@ -18,13 +18,19 @@ cleaned mesh can be carried back to the caller's vertices.
 from __future__ import annotations
 
 import os
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components as _cc
 
+from rigkit import lazy
 from rigkit.errors import MeshError
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components as _cc
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    sp = lazy.module("scipy.sparse")
+    _cc = lazy.attribute("scipy.sparse.csgraph", "connected_components")
 
 __all__ = [
     "DEGENERATE_RTOL",

@@ -19,19 +19,25 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg.blas import dsyrk
-from scipy.spatial.transform import Rotation
 
+from rigkit import lazy
 from rigkit.algebra import rigid_matrix
 from rigkit.errors import ExportError
 from rigkit.gltf.accessors import quantize_weights
 from rigkit.gltf.skinning import compact_influences, skin_points
 from rigkit.jit import kernel
 from rigkit.model import Character
+
+if TYPE_CHECKING:
+    from scipy.linalg.blas import dsyrk
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    dsyrk = lazy.attribute("scipy.linalg.blas", "dsyrk")
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 __all__ = [
     "MAX_INFLUENCES",

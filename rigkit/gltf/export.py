@@ -21,11 +21,11 @@ from __future__ import annotations
 import itertools
 import os
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from rigkit import lazy
 from rigkit.errors import ExportError
 from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import write_gltf
@@ -46,6 +46,11 @@ from rigkit.gltf.rewrite import export_on_source
 from rigkit.gltf.skinning import compact_influences
 from rigkit.jit import serial_blas
 from rigkit.model import Character, unit_normals
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 ARRAY_BUFFER, ELEMENT_ARRAY_BUFFER = 34962, 34963
 LINEAR, REPEAT = 9729, 10497

@@ -29,10 +29,11 @@ import os
 import stat
 from dataclasses import dataclass, fields
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from rigkit import lazy
 from rigkit.algebra import rigid_matrix
 from rigkit.errors import GLTFError, InputError
 from rigkit.gltf.accessors import TYPE_SHAPES
@@ -40,6 +41,11 @@ from rigkit.gltf.container import Document, read_document
 from rigkit.gltf.skinning import compact_influences, skin_points
 from rigkit.gltf.uris import load_uri, read_budget
 from rigkit.model import Character, Material, PrimitiveRange, Skeleton, unit_normals
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 # read_document stays importable from here for existing callers (rigkit info); it lives in
 # rigkit.gltf.container.

@@ -33,11 +33,11 @@ import copy
 import os
 from dataclasses import dataclass
 from dataclasses import replace as dataclass_replace
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
+from rigkit import lazy
 from rigkit.algebra import rigid_matrix
 from rigkit.errors import ExportError
 from rigkit.gltf.accessors import BufferBuilder, quantize_weights
@@ -48,6 +48,11 @@ from rigkit.gltf.skinning import compact_influences, corrections_scratch, skin_c
 from rigkit.gltf.uris import load_uri
 from rigkit.jit import kernel
 from rigkit.model import Character
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 __all__ = [
     "CORRECTIVE_FLOOR",

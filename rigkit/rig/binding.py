@@ -29,14 +29,14 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, cast, get_args
+from typing import TYPE_CHECKING, Any, cast, get_args
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from ik.chain import Chain
 from ik.constraints import BallSocket, Hinge
 from ik.frames import rest_frames
+from rigkit import lazy
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.algebra import kernels as K
 from rigkit.cache import memoized
@@ -52,6 +52,11 @@ from skins.fit import KeyFitter, SplineFit, path_motions, unwrap_logs
 from skins.harmonic_skin import handles_from_greville, harmonic_skin_weights
 from skins.spline_path import SplinePathDeformer
 from skins.weighted import WeightedDeformer
+
+if TYPE_CHECKING:
+    from scipy.interpolate import PchipInterpolator
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    PchipInterpolator = lazy.attribute("scipy.interpolate", "PchipInterpolator")
 
 #: the steepest λ → u map kept (du/dλ); a steeper one falls back to u = λ (see monotone_map)
 MAX_MAP_SLOPE = 4.0

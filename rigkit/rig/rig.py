@@ -34,14 +34,14 @@ import os
 import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation
 
 from ik.chain import Chain, IKResult
 from ik.tree import TreeResult
+from rigkit import lazy
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.algebra import kernels as K
 from rigkit.errors import RigError, did_you_mean
@@ -63,6 +63,11 @@ from rigkit.rig.twist import TwistSpec, tip_roll, turn_about, twist_angles, twis
 from skins.bases import Basis
 from skins.spline_path import SplinePathDeformer
 from skins.stretch import cross_section_log_scale
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 #: points drawn along each chain's posed centre line
 PATH_SAMPLES = 48

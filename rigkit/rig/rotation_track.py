@@ -16,12 +16,19 @@ outside the keys the first or last is held, as for targets.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.spatial.transform import Rotation, Slerp
 
+from rigkit import lazy
 from rigkit.errors import InputError
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation, Slerp
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
+    Slerp = lazy.attribute("scipy.spatial.transform", "Slerp")
 
 
 @dataclass(frozen=True, eq=False)

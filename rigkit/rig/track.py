@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import CubicSpline
 
+from rigkit import lazy
 from rigkit.errors import InputError
+
+if TYPE_CHECKING:
+    from scipy.interpolate import CubicSpline
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    CubicSpline = lazy.attribute("scipy.interpolate", "CubicSpline")
 
 INTERPOLATIONS = ("linear", "step", "cubic")
 

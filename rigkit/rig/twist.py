@@ -38,13 +38,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ik.frames import axis_angle
+from rigkit import lazy
 from rigkit.errors import RigError
 from rigkit.jit import kernel
+
+if TYPE_CHECKING:
+    from scipy.spatial.transform import Rotation
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
 
 #: what a chain's twist follows besides its start and end angles
 TARGETS = ("none", "tip")
