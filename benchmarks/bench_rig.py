@@ -15,9 +15,11 @@ Rows (issues #13 and #19):
   weights interpolated — rigged with both arms and both legs from its
   ``rigkit init`` starter rig, against the compiled LBS4, goal 4;
 - start-up: a fresh interpreter that builds the default rig and computes its first frame
-  (numba's kernel cache and rigkit's disk cache warm: the second start after an install)
-  against one that imports numpy and scipy, goal 3; the first start with both caches empty
-  (compiling every kernel, solving every field) is reported beside it;
+  (the ahead-of-time kernels built by ``rigkit compile`` and rigkit's disk cache warm: the
+  second start after an install) against one that imports numpy and scipy, goal 3; the
+  first start with every cache empty (compiling every kernel, solving every field) and the
+  ``rigkit compile`` time are reported beside it, with the numba and scipy modules the
+  start-up imported;
 - bake + export morph, 120 frames of that humanoid (2 chains moving), against 120 compiled
   LBS4 frames plus writing the same number of bytes with numpy, goal 3;
 - stretch (issue #20): the default character's frames with its tail pulled to 1.3 times its
@@ -228,16 +230,40 @@ def _run_python(code: str, env: dict | None = None) -> float:
     return time.perf_counter() - t0
 
 
+def _run_rigkit(args: list[str], env: dict) -> float:
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "rigkit", *args], check=True, env=env)
+    return time.perf_counter() - t0
+
+
+_MODULES_LOADED = """
+import sys
+print(",".join(sorted(m for m in sys.modules if m == "numba" or m.startswith("scipy."))))
+"""
+
+
 def startup_rows(quick: bool) -> list[dict]:
-    """``rigkit demo``'s start-up to its first frame against ``import numpy, scipy``."""
+    """``rigkit demo``'s start-up to its first frame against ``import numpy, scipy``.
+
+    The install is ``pip install`` and then ``rigkit compile`` (the ahead-of-time kernels,
+    which ``rigkit demo`` starts by itself after its first run), timed as ``aot_build_s``.
+    Both run in a fresh cache folder; the first start before it, with numba's cache empty
+    too, is ``first_start_compiling_s``.
+    """
     code = _STARTUP.format(detail=0.4 if quick else 1.0)
-    with tempfile.TemporaryDirectory() as cache:
+    with tempfile.TemporaryDirectory() as cold_cache, tempfile.TemporaryDirectory() as cache:
         # every kernel compiled, the character generated and every field solved (both caches empty)
-        cold = _run_python(code, {**os.environ, "NUMBA_CACHE_DIR": cache, "RIGKIT_CACHE_DIR": cache})
-    _run_python(code)  # the kernel cache of this install and rigkit's disk cache, filled
-    ours, ref = best_interleaved(
-        lambda: _run_python(code), lambda: _run_python("import numpy, scipy"), 2 if quick else 3
-    )
+        cold = _run_python(code, {**os.environ, "NUMBA_CACHE_DIR": cold_cache, "RIGKIT_CACHE_DIR": cold_cache})
+        env = {**os.environ, "RIGKIT_CACHE_DIR": cache}
+        env.pop("RIGKIT_AOT", None)
+        build = _run_rigkit(["compile", "--quiet"], env)
+        _run_python(code, env)  # rigkit's disk cache, filled for this detail
+        loaded = subprocess.run(
+            [sys.executable, "-c", code + _MODULES_LOADED], check=True, env=env, capture_output=True, text=True
+        ).stdout.strip()
+        ours, ref = best_interleaved(
+            lambda: _run_python(code, env), lambda: _run_python("import numpy, scipy"), 3 if quick else 5
+        )
     return [
         record(
             "rigkit demo start-up to its first frame (kernels cached)",
@@ -247,6 +273,8 @@ def startup_rows(quick: bool) -> list[dict]:
             reference_value=ref,
             goal=3.0,
             first_start_compiling_s=cold,
+            aot_build_s=build,
+            numba_scipy_modules_at_start=loaded or "none",
         )
     ]
 

@@ -26,7 +26,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import scipy  # its linalg loads at first use (scipy imports subpackages lazily): the start-up needs none
 from numpy.typing import ArrayLike
 
 from rigkit.algebra.motor import Motor, as_motor
@@ -704,7 +703,8 @@ class _LeastSquares:
         factor = None
         if full and self.cond <= cond_limit:
             try:
-                factor = scipy.linalg.cho_factor(a.T @ a, lower=True, check_finite=False)[0]
+                # numpy's LAPACK potrf, as scipy's cho_factor: importing scipy.linalg took a third of a start-up
+                factor = np.linalg.cholesky(a.T @ a)
             except np.linalg.LinAlgError:
                 factor = None
         #: the lower Cholesky factor L of AᵀA, or (0, 0) when the pseudo-inverse solves

@@ -32,6 +32,7 @@ truncated, the row's non-zeros (padded) when sparse. The arithmetic is float64; 
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple, TypeAlias
 
@@ -48,6 +49,16 @@ if TYPE_CHECKING:
     import scipy.sparse as sp
 else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
     sp = lazy.module("scipy.sparse")
+
+
+def _issparse(x: Any) -> bool:
+    """``scipy.sparse.issparse(x)``, without importing scipy.sparse for dense input.
+
+    A sparse matrix exists only once scipy.sparse is imported, so a start-up whose weights
+    are all dense never imports it.
+    """
+    return "scipy.sparse" in sys.modules and bool(sp.issparse(x))
+
 
 __all__ = ["MotorLike", "TruncationError", "WeightedDeformer", "as_motors", "normalize_weights", "truncate_weights"]
 
@@ -69,7 +80,7 @@ def _slots(w: Any, dtype: np.dtype) -> tuple[np.ndarray, np.ndarray]:
     Dense weights keep all K slots with joints of shape (0, K) (slot c is motor c); sparse
     ones their row's non-zeros, padded with weight 0 on motor 0 to the longest row.
     """
-    if not sp.issparse(w):
+    if not _issparse(w):
         return np.empty((0, w.shape[1]), np.int32), np.ascontiguousarray(w, dtype=dtype)
     w = sp.csr_matrix(w)
     counts = np.diff(w.indptr)
@@ -103,7 +114,7 @@ class TruncationError(NamedTuple):
 
 def _as_weights(weights: Any, n_vertices: int | None, what: str = "weights") -> Any:
     """Validate a (V, K) weight matrix (dense or sparse) and return it as float64 (CSR if sparse)."""
-    if sp.issparse(weights):
+    if _issparse(weights):
         w = sp.csr_matrix(weights, dtype=np.float64)
         w.sum_duplicates()
         data = w.data
@@ -154,7 +165,7 @@ def normalize_weights(weights: Any) -> Any:
             f"weights: row {i} sums to {sums[i]:.9g}, not 1 ({bad.size} rows off); motor "
             "weights must be a partition of unity"
         )
-    if sp.issparse(w):
+    if _issparse(w):
         return sp.csr_matrix(sp.diags(1.0 / sums) @ w)
     return w / sums[:, None]
 
@@ -191,7 +202,7 @@ def truncate_weights(weights: Any, k: int) -> tuple[np.ndarray, np.ndarray]:
     if not isinstance(k, (int, np.integer)) or k < 1:
         raise InputError(f"k: expected a positive integer, got {k!r}")
     k = int(k)
-    if sp.issparse(w):
+    if _issparse(w):
         # pad each row's non-zeros to the row's maximum count, then treat it as dense
         counts = np.diff(w.indptr)
         width = max(int(counts.max(initial=0)), k)
@@ -350,7 +361,7 @@ class WeightedDeformer:
         self._k = None
         self._compact = None
         self._dropped = np.zeros(p.shape[0])
-        if not sp.issparse(w):
+        if not _issparse(w):
             w = np.array(w, dtype=np.float64, order="C")  # the master, writable (see _pts)
         self._weights = w
         # in float64 the dense master is the compiled loop's input too: no second copy
@@ -362,7 +373,7 @@ class WeightedDeformer:
             self._compact = (idx, val)
             self._slots = (np.ascontiguousarray(idx, dtype=np.int32), np.ascontiguousarray(val, dtype=dt))
             # L1 mass the truncation removed from each row, before renormalizing
-            if sp.issparse(w):
+            if _issparse(w):
                 kept = np.asarray(w[np.arange(p.shape[0])[:, None], idx].todense())
                 total = np.asarray(abs(w).sum(axis=1)).ravel()
             else:

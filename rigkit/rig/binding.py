@@ -29,16 +29,16 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, cast, get_args
+from typing import Any, cast, get_args
 
 import numpy as np
 
 from ik.chain import Chain
 from ik.constraints import BallSocket, Hinge
 from ik.frames import rest_frames
-from rigkit import lazy
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.algebra import kernels as K
+from rigkit.algebra.interpolate import hermite, pchip_slopes
 from rigkit.cache import memoized
 from rigkit.errors import RigError, RigkitError, did_you_mean
 from rigkit.geometry.harmonic import harmonic_field
@@ -52,11 +52,6 @@ from skins.fit import KeyFitter, SplineFit, path_motions, unwrap_logs
 from skins.harmonic_skin import handles_from_greville, harmonic_skin_weights
 from skins.spline_path import SplinePathDeformer
 from skins.weighted import WeightedDeformer
-
-if TYPE_CHECKING:
-    from scipy.interpolate import PchipInterpolator
-else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
-    PchipInterpolator = lazy.attribute("scipy.interpolate", "PchipInterpolator")
 
 #: the steepest λ → u map kept (du/dλ); a steeper one falls back to u = λ (see monotone_map)
 MAX_MAP_SLOPE = 4.0
@@ -158,8 +153,9 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
         # too few vertices along the chain to measure the field's pace (a short neck bone, a
         # coarse mesh): a steep map would tear what λ keeps smooth, so λ itself is the parameter
         return lambda x: np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
-    interp = PchipInterpolator(lx, uy)
-    return lambda x: np.clip(interp(np.clip(x, 0.0, 1.0)), 0.0, 1.0)
+    knots, values = np.array(lx), np.array(uy)
+    slopes = pchip_slopes(knots, values)  # scipy's PchipInterpolator, to the bit
+    return lambda x: np.clip(hermite(knots, values, slopes, np.clip(x, 0.0, 1.0)), 0.0, 1.0)
 
 
 def frame_motors(rotations: np.ndarray, origins: np.ndarray) -> Motor:

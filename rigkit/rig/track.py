@@ -3,18 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rigkit import lazy
+from rigkit.algebra.interpolate import natural_cubic
 from rigkit.errors import InputError
-
-if TYPE_CHECKING:
-    from scipy.interpolate import CubicSpline
-else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
-    CubicSpline = lazy.attribute("scipy.interpolate", "CubicSpline")
 
 INTERPOLATIONS = ("linear", "step", "cubic")
 
@@ -103,7 +97,7 @@ class Track:
             idx = np.searchsorted(self.times, flat, side="right") - 1
             out = self.targets[np.clip(idx, 0, len(self.times) - 1)]
         elif self.interpolation == "cubic" and len(self.times) > 2:
-            out = CubicSpline(self.times, self.targets, axis=0, bc_type="natural")(flat)
+            out = natural_cubic(self.times, self.targets, flat)  # scipy's CubicSpline(bc_type="natural")
         else:
             out = np.stack([np.interp(flat, self.times, self.targets[:, k]) for k in range(3)], axis=1)
         return out.reshape((*tq.shape, 3))
