@@ -256,13 +256,16 @@ def startup_rows(quick: bool) -> list[dict]:
         cold = _run_python(code, {**os.environ, "NUMBA_CACHE_DIR": cold_cache, "RIGKIT_CACHE_DIR": cold_cache})
         env = {**os.environ, "RIGKIT_CACHE_DIR": cache}
         env.pop("RIGKIT_AOT", None)
+        # an install compiles rigkit's bytecode, as pip does, and as numpy's and scipy's is:
+        # without it each start recompiles every module (0.3 s of the 0.5 s of imports)
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
         build = _run_rigkit(["compile", "--quiet"], env)
         _run_python(code, env)  # rigkit's disk cache, filled for this detail
         loaded = subprocess.run(
             [sys.executable, "-c", code + _MODULES_LOADED], check=True, env=env, capture_output=True, text=True
         ).stdout.strip()
         ours, ref = best_interleaved(
-            lambda: _run_python(code, env), lambda: _run_python("import numpy, scipy"), 3 if quick else 5
+            lambda: _run_python(code, env), lambda: _run_python("import numpy, scipy", env), 3 if quick else 5
         )
     return [
         record(
