@@ -27,11 +27,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from support.tooling import missing
 
 from rigkit import jit
 from rigkit.aot import signature_key
 from rigkit.jit import kernel, type_key
+from support.tooling import missing
 
 ROOT = Path(__file__).resolve().parents[1]
 
