@@ -247,6 +247,6 @@ def test_kernels_call_kernels_and_keep_their_python_function() -> None:
     assert isinstance(_outer, jit.Kernel)
     assert _outer(np.arange(4.0)) == 12.0 == _outer.py_func(np.arange(4.0))
     # the inner kernel was compiled through its dispatcher, for the outer one's float64 calls
-    outer, inner = cast(jit.Kernel, _outer), cast(jit.Kernel, _inner)
-    assert len(outer.signatures) == 1 and [tuple(map(str, sig)) for sig in inner.signatures] == [("float64",)]
+    inner = cast(jit.Kernel, _inner)
+    assert len(_outer.signatures) == 1 and [tuple(map(str, sig)) for sig in inner.signatures] == [("float64",)]
     assert not _outer.aot_eligible  # a test module's source does not key the AOT module
