@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from rigkit.cli.bake import add_output_options, bake_and_export, check_options, check_outputs, print_summary
+from rigkit.cli.compile import build_in_background
 from rigkit.creature import check_detail
 from rigkit.rig import default_rig
 
@@ -40,4 +41,6 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(args, [])
     rig = default_rig(args.detail)
     result = bake_and_export(rig, args)
-    return print_summary(rig, result, validate=not args.no_validate)
+    code = print_summary(rig, result, validate=not args.no_validate)
+    build_in_background()  # the first run after an install: the next one starts without numba
+    return code

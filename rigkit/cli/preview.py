@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import os
 
+from rigkit.cli.compile import build_in_background
 from rigkit.errors import InputError, RigError, ViewerError
 from rigkit.rig import Rig, default_rig
 from rigkit.rig.spec import ENCODINGS
@@ -125,4 +126,5 @@ def run(args: argparse.Namespace) -> int:
     )
     if state.get("target") is not None:
         print(f"final target: {state.get('target')}")
+    build_in_background()  # the first run after an install: the next one starts without numba
     return 0
