@@ -212,10 +212,13 @@ def build(workload: Callable[[], object], folder: Path | None = None, verbose: b
     >>> build(lambda: None, Path(tempfile.mkdtemp())).functions  # nothing called: nothing to build
     0
     """
-    jit.prefer_jit()  # the workload must reach the dispatchers, to record its signatures
-    t0 = time.perf_counter()
-    workload()
-    t1 = time.perf_counter()
+    previous = jit.prefer_jit()  # the workload must reach the dispatchers, to record its signatures
+    try:
+        t0 = time.perf_counter()
+        workload()
+        t1 = time.perf_counter()
+    finally:
+        jit.prefer_jit(previous)
     entries, skipped = exports()
     name, ext, manifest_path = jit.aot_paths(folder)
     report = BuildReport(ext, len({k.name for k, *_ in entries}), len(entries), tuple(skipped), t1 - t0, 0.0)

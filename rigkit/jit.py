@@ -425,8 +425,19 @@ def kernels() -> list[Kernel]:
         return list(_REGISTRY)
 
 
-def prefer_jit() -> None:
-    """Make every kernel of this process use numba's dispatcher from now on (the AOT build runs so).
+def prefer_jit(enabled: bool = True) -> bool:
+    """Make every kernel of this process use numba's dispatcher (the AOT build's workload runs so).
+
+    Parameters
+    ----------
+    enabled : bool
+        True: the JIT from now on; False: back to the AOT module where it applies (each
+        kernel resolves again at its next call).
+
+    Returns
+    -------
+    bool
+        The previous setting.
 
     Examples
     --------
@@ -434,14 +445,17 @@ def prefer_jit() -> None:
     >>> @kernel
     ... def inc(a):
     ...     return a + 1.0
-    >>> prefer_jit()
+    >>> before = prefer_jit()
     >>> float(inc(np.float64(1.0)))
     2.0
+    >>> prefer_jit(before)
+    True
     """
     global _jit_only
-    _jit_only = True
+    previous, _jit_only = _jit_only, bool(enabled)
     for k in kernels():
-        k._aot = {}
+        k._aot = None  # resolved again at the next call
+    return previous
 
 
 def kernel(fn: F) -> F:
