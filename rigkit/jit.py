@@ -93,6 +93,9 @@ OPTIONS: dict[str, Any] = {"cache": True, "nogil": True, "error_model": "numpy"}
 AOT_PACKAGES = ("rigkit", "ik", "skins")
 _OFF = {"0", "off", "no", "false"}
 
+# ndarray.flags.num bits (numpy's NPY_ARRAY_* constants, stable since numpy 1.0)
+_C_CONTIGUOUS, _F_CONTIGUOUS, _ALIGNED, _WRITEABLE = 0x1, 0x2, 0x100, 0x400
+
 _REGISTRY: list[Kernel] = []
 _REGISTRY_LOCK = threading.Lock()
 _AOT_LOCK = threading.Lock()
@@ -108,8 +111,9 @@ def type_key(value: Any) -> Any:
     arguments, and a float32, Fortran-ordered, strided or read-only array where it was
     compiled for a writable C-contiguous float64 one would crash the process.
 
-    - arrays: ``(dtype.str, ndim, layout, writeable, aligned)``, the layout being ``C``,
-      ``F`` or ``A`` as numba assigns it (C first: a contiguous vector is both);
+    - arrays: ``(dtype, ndim, layout, writeable, aligned)``, the layout being ``C``, ``F``
+      or ``A`` as numba assigns it (C first: a contiguous vector is both); the dtype object
+      compares and hashes by kind, size and byte order, as numba types it;
     - scalars: their dtype's ``str`` (a Python float is ``<f8``, an int ``<i8`` when it fits,
       a bool ``|b1``): numba gives a Python float and a ``numpy.float64`` the same type;
     - tuples: ``("T", *keys)``; None: ``"none"``; anything else (an ndarray subclass, a
@@ -119,7 +123,7 @@ def type_key(value: Any) -> Any:
     --------
     >>> import numpy as np
     >>> type_key(np.zeros((2, 3)))
-    ('<f8', 2, 'C', True, True)
+    (dtype('float64'), 2, 'C', True, True)
     >>> type_key(np.zeros((2, 3))[:, ::2])[2], type_key(np.zeros((3, 2)).T)[2]
     ('A', 'F')
     >>> type_key(1.0) == type_key(np.float64(2.0)), type_key(1), type_key((True, None))
@@ -127,9 +131,10 @@ def type_key(value: Any) -> Any:
     """
     t = type(value)
     if t is np.ndarray:
-        f = value.flags
-        layout = "C" if f.c_contiguous else "F" if f.f_contiguous else "A"
-        return (value.dtype.str, value.ndim, layout, f.writeable, f.aligned)
+        # flags.num and the dtype object: the cheapest reads (a kernel call checks every argument)
+        num = value.flags.num
+        layout = "C" if num & _C_CONTIGUOUS else "F" if num & _F_CONTIGUOUS else "A"
+        return (value.dtype, value.ndim, layout, bool(num & _WRITEABLE), bool(num & _ALIGNED))
     if t is float:
         return "<f8"
     if t is bool:
@@ -257,8 +262,13 @@ def aot_paths(folder: Path | None = None) -> tuple[str, Path, Path]:
 
 
 def _freeze(key: Any) -> Any:
-    """A JSON key (lists) back as the tuple :func:`type_key` returns."""
-    return tuple(_freeze(k) for k in key) if isinstance(key, list) else key
+    """One argument's JSON key (lists; an array's dtype as its ``str``) back as :func:`type_key` returns it."""
+    if not isinstance(key, list):
+        return key
+    if key and key[0] == "T":
+        return ("T", *(_freeze(k) for k in key[1:]))
+    dtype, ndim, layout, writeable, aligned = key  # an array
+    return (np.dtype(dtype), int(ndim), str(layout), bool(writeable), bool(aligned))
 
 
 def _load_aot() -> dict[str, dict[Any, Callable[..., Any]]]:
@@ -275,7 +285,7 @@ def _load_aot() -> dict[str, dict[Any, Callable[..., Any]]]:
         spec.loader.exec_module(module)
         table: dict[str, dict[Any, Callable[..., Any]]] = {}
         for kernel_name, entries in manifest["kernels"].items():
-            table[kernel_name] = {_freeze(key): getattr(module, symbol) for key, symbol in entries}
+            table[kernel_name] = {tuple(map(_freeze, key)): getattr(module, symbol) for key, symbol in entries}
         return table
     except (OSError, ValueError, ImportError, KeyError, TypeError, AttributeError):
         return {}  # missing, unreadable or foreign: every kernel takes the JIT path
