@@ -13,6 +13,7 @@ own transform is ignored, as the spec says).
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -491,6 +492,10 @@ class Skeleton:
         return self._rest_world[:, :3, 3].copy()
 
 
+#: each live character's dense weights (Character.dense_weights), computed once
+_DENSE_WEIGHTS: weakref.WeakKeyDictionary[Character, np.ndarray] = weakref.WeakKeyDictionary()
+
+
 @dataclass(frozen=True, eq=False)
 class Character:
     """A character's merged world-space rest mesh, materials, skeleton and skin.
@@ -697,11 +702,15 @@ class Character:
         # A validated character with a skeleton always has joints and weights.
         if self.skeleton is None or self.joints is None or self.weights is None:
             raise InputError("character has no skeleton")
-        V, J = len(self.joints), len(self.skeleton)
-        # bincount adds in the same order np.add.at does (the same bits), at twice its speed:
-        # a rig build calls this twice per chain
-        cells = (np.arange(V)[:, None] * J + self.joints).ravel()
-        return np.bincount(cells, weights=self.weights.ravel(), minlength=V * J).reshape(V, J)
+        dense = _DENSE_WEIGHTS.get(self)
+        if dense is None:
+            V, J = len(self.joints), len(self.skeleton)
+            # bincount adds in the same order np.add.at does (the same bits), at twice its speed
+            cells = (np.arange(V)[:, None] * J + self.joints).ravel()
+            dense = np.bincount(cells, weights=self.weights.ravel(), minlength=V * J).reshape(V, J)
+            # a rig build asks twice per chain: kept while the character lives (it is frozen)
+            _DENSE_WEIGHTS[self] = dense
+        return dense.copy()
 
     def with_(self, **changes: Any) -> Character:
         """A copy with some fields replaced (validated again).

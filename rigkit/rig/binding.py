@@ -129,12 +129,20 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
     lam, u = lam[inside], u[inside]
     edges = np.linspace(0.0, 1.0, bins + 1)
     which = np.clip(np.searchsorted(edges, u, side="right") - 1, 0, bins - 1)
+    # one sort by bin, then λ, instead of a mask and a median per bin (a rig build runs this
+    # per chain); each bin's median is then np.median's, the middle value or the mean of two
+    by_bin = lam[np.lexsort((lam, which))]
+    counts = np.bincount(which, minlength=bins)
+    starts = np.concatenate([[0], np.cumsum(counts)])
     us, ls = [0.0], [0.0]
     for b in range(bins):
-        sel = which == b
-        if sel.sum() >= 3:
+        n = int(counts[b])
+        if n >= 3:
+            seg = by_bin[starts[b] : starts[b + 1]]
+            k = n // 2
+            median = np.nan if np.isnan(seg[-1]) else seg[k] if n % 2 else (seg[k - 1] + seg[k]) / 2
             us.append(0.5 * (edges[b] + edges[b + 1]))
-            ls.append(float(np.median(lam[sel])))
+            ls.append(float(median))
     us.append(1.0)
     ls.append(1.0)
     ls_arr = np.maximum.accumulate(np.clip(ls, 0.0, 1.0))
