@@ -250,3 +250,21 @@ def test_kernels_call_kernels_and_keep_their_python_function() -> None:
     inner = cast(jit.Kernel, _inner)
     assert len(_outer.signatures) == 1 and [tuple(map(str, sig)) for sig in inner.signatures] == [("float64",)]
     assert not _outer.aot_eligible  # a test module's source does not key the AOT module
+
+
+def test_no_background_compile_when_off_or_failed_before(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from rigkit.cli.compile import build_in_background
+
+    monkeypatch.setenv("RIGKIT_CACHE_DIR", str(tmp_path))
+    monkeypatch.delenv("RIGKIT_CACHE", raising=False)
+    monkeypatch.setenv("RIGKIT_AOT_BUILD", "0")
+    assert not build_in_background()
+    monkeypatch.delenv("RIGKIT_AOT_BUILD")
+    monkeypatch.setenv("RIGKIT_AOT", "0")
+    assert not build_in_background()
+    monkeypatch.delenv("RIGKIT_AOT")
+    _, ext, _ = jit.aot_paths()
+    ext.parent.mkdir(parents=True)
+    ext.with_suffix(".failed").write_text("rigkit compile: no C compiler\n")
+    assert not build_in_background()  # it failed for this install: not after every demo
+    assert list(ext.parent.iterdir()) == [ext.with_suffix(".failed")]

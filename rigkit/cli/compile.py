@@ -68,7 +68,17 @@ def run(args: argparse.Namespace) -> int:
             if not args.quiet:
                 print("rigkit compile: another compile of this install is running")
             return 0
-        report = build(lambda: workload(args.detail), verbose=args.verbose)
+        failed = _failure_marker()
+        try:
+            report = build(lambda: workload(args.detail), verbose=args.verbose)
+        except RigkitError as exc:
+            # remembered, so that a demo does not start a compile that fails again after every
+            # run; an explicit `rigkit compile` still tries (and the next source edit forgets it)
+            with contextlib.suppress(OSError):
+                failed.write_text(str(exc) + "\n")
+            raise
+        with contextlib.suppress(OSError):
+            failed.unlink(missing_ok=True)
     if not args.quiet:
         print(
             f"compiled {report.functions} functions of {report.kernels} kernels into {report.module} "
@@ -103,6 +113,12 @@ def _build_lock():  # type: ignore[no-untyped-def]
             os.unlink(lock)
 
 
+def _failure_marker() -> Path:
+    """The file that says a compile of this install's digest failed (the error, one line)."""
+    _, ext, _ = jit.aot_paths()
+    return ext.with_suffix(".failed")
+
+
 def _lock_alive(lock: Path) -> bool:
     try:
         pid = int(lock.read_text().strip() or 0)
@@ -115,15 +131,16 @@ def _lock_alive(lock: Path) -> bool:
 def build_in_background() -> bool:
     """Start ``rigkit compile`` detached when this install has no current module; whether it started.
 
-    Nothing starts when the module exists, the cache or the module is turned off
+    Nothing starts when the module exists, a compile for this install failed, the cache or
+    the module is turned off
     (``RIGKIT_AOT=0``, ``RIGKIT_CACHE=0``) or ``RIGKIT_AOT_BUILD=0`` says not to (the test
     suite sets it). The child's output goes to a log beside the module.
     """
     if not jit.aot_enabled() or os.environ.get("RIGKIT_AOT_BUILD", "").strip().lower() in {"0", "off", "no", "false"}:
         return False
     _, ext, manifest = jit.aot_paths()
-    if manifest.is_file() and ext.is_file():
-        return False
+    if (manifest.is_file() and ext.is_file()) or _failure_marker().exists():
+        return False  # built, or it failed for this install already (no C compiler, no pycc)
     lock = ext.with_suffix(".lock")
     if lock.exists() and _lock_alive(lock):
         return False
