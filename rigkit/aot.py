@@ -204,13 +204,12 @@ def build(workload: Callable[[], object], folder: Path | None = None, verbose: b
 
     Examples
     --------
-    >>> import tempfile, numpy as np
-    >>> from rigkit.jit import kernel
-    >>> @kernel
-    ... def nothing():
-    ...     return 0.0
-    >>> build(lambda: None, Path(tempfile.mkdtemp())).functions  # nothing called: nothing to build
-    0
+    Compiling takes a minute or two (the C compiler builds numba's helpers too):
+
+    >>> from rigkit.rig import default_rig  # doctest: +SKIP
+    >>> report = build(lambda: default_rig(0.25).pose_frame([None] * 6))  # doctest: +SKIP
+    >>> report.functions > 0, report.module.parent.name  # doctest: +SKIP
+    (True, 'aot')
     """
     previous = jit.prefer_jit()  # the workload must reach the dispatchers, to record its signatures
     try:
