@@ -204,8 +204,11 @@ def build(workload: Callable[[], object], folder: Path | None = None, verbose: b
 
     Examples
     --------
-    Compiling takes a minute or two (the C compiler builds numba's helpers too):
+    Compiling takes a minute or two (the C compiler builds numba's helpers too), so the
+    doctests only check what a build would be named:
 
+    >>> jit.aot_paths()[0].startswith("rigkit_aot_")
+    True
     >>> from rigkit.rig import default_rig  # doctest: +SKIP
     >>> report = build(lambda: default_rig(0.25).pose_frame([None] * 6))  # doctest: +SKIP
     >>> report.functions > 0, report.module.parent.name  # doctest: +SKIP
