@@ -4,7 +4,8 @@ One module is built (in a subprocess, into a temporary cache folder) for the def
 first frame at a low detail, the start-up workload. Then, each in a fresh interpreter:
 
 - the start-up imports neither numba nor any scipy subpackage, and its frame is the JIT's
-  (``RIGKIT_AOT=0``) to the last bit;
+  (``RIGKIT_AOT=0``) to the last bit; its kernels call kernels (``ik.fabrik.solve_chain_limited``
+  calls three), so the build compiled nested calls through the lazy objects;
 - a manifest whose digest is not this install's (a stale build) is ignored: the JIT serves;
 - the type guard: arguments whose numba type is not the compiled one (float32, strided,
   Fortran-ordered, read-only arrays, a narrower integer) go to the JIT, without a crash,
