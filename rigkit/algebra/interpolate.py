@@ -14,7 +14,8 @@ the first frame. The formulas are SciPy's, in its order of operations:
   result is SciPy's to the last bit;
 - the natural spline's slopes solve the tridiagonal system with zero second derivatives at
   both ends; it is strictly diagonally dominant, so the Thomas algorithm (no pivoting) is
-  stable, and the result agrees with SciPy's banded LU to rounding (1e-15 relative).
+  stable, and the result agrees with SciPy's banded LU to rounding (1e-14 of the values'
+  size between the knots, even on badly spaced ones).
 
 Examples
 --------
