@@ -77,6 +77,7 @@ __all__ = [
     "aot_digest",
     "aot_enabled",
     "aot_paths",
+    "arguments_key",
     "kernel",
     "kernels",
     "prefer_jit",
@@ -94,7 +95,10 @@ AOT_PACKAGES = ("rigkit", "ik", "skins")
 _OFF = {"0", "off", "no", "false"}
 
 # ndarray.flags.num bits (numpy's NPY_ARRAY_* constants, stable since numpy 1.0)
-_C_CONTIGUOUS, _F_CONTIGUOUS, _ALIGNED, _WRITEABLE = 0x1, 0x2, 0x100, 0x400
+_ALIGNED, _WRITEABLE = 0x100, 0x400
+# numba's layout by the two low bits, C- and F-contiguous: C first (a contiguous vector is
+# both), else F, else A
+_LAYOUT = ("A", "C", "F", "C")
 
 _REGISTRY: list[Kernel] = []
 _REGISTRY_LOCK = threading.Lock()
@@ -129,12 +133,34 @@ def type_key(value: Any) -> Any:
     >>> type_key(1.0) == type_key(np.float64(2.0)), type_key(1), type_key((True, None))
     (True, '<i8', ('T', '|b1', 'none'))
     """
+    return arguments_key((value,))[0]
+
+
+def arguments_key(args: tuple[Any, ...]) -> tuple[Any, ...]:
+    """The :func:`type_key` of each argument: what a kernel call looks up in the AOT module.
+
+    An array's key is computed inline (a kernel call checks every argument, and a frame
+    makes dozens of calls): ``flags.num`` and the dtype object are the cheapest reads.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> arguments_key((np.zeros(3), 2.0))
+    ((dtype('float64'), 1, 'C', True, True), '<f8')
+    """
+    return tuple(
+        [
+            (a.dtype, a.ndim, _LAYOUT[(num := a.flags.num) & 3], num & _WRITEABLE != 0, num & _ALIGNED != 0)
+            if type(a) is np.ndarray
+            else _other_key(a)
+            for a in args
+        ]
+    )
+
+
+def _other_key(value: Any) -> Any:
+    """:func:`type_key` of anything but an ndarray."""
     t = type(value)
-    if t is np.ndarray:
-        # flags.num and the dtype object: the cheapest reads (a kernel call checks every argument)
-        num = value.flags.num
-        layout = "C" if num & _C_CONTIGUOUS else "F" if num & _F_CONTIGUOUS else "A"
-        return (value.dtype, value.ndim, layout, bool(num & _WRITEABLE), bool(num & _ALIGNED))
     if t is float:
         return "<f8"
     if t is bool:
@@ -143,7 +169,7 @@ def type_key(value: Any) -> Any:
         # numba types an int of 64 bits or more as uint64 or refuses it
         return "<i8" if -(1 << 63) < value < (1 << 63) else None
     if t is tuple:
-        keys = tuple(type_key(v) for v in value)
+        keys = arguments_key(value)
         return None if None in keys else ("T", *keys)
     if value is None:
         return "none"
@@ -410,7 +436,7 @@ class Kernel:
         if table is None:
             table = self._resolve()
         if table and not kwargs:
-            fn = table.get(tuple(map(type_key, args)))
+            fn = table.get(arguments_key(args))
             if fn is not None:
                 return fn(*args)
         return self.dispatcher(*args, **kwargs)
