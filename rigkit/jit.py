@@ -387,6 +387,7 @@ class Kernel:
         self._options = dict(options)
         self._dispatcher: Any = None
         self._aot: dict[Any, Callable[..., Any]] | None = None  # None: not resolved yet
+        self._direct: Any = None  # the dispatcher, once resolved to no AOT entry: called at once
         self._lock = threading.Lock()
 
     @property
@@ -427,11 +428,16 @@ class Kernel:
 
     def _resolve(self) -> dict[Any, Callable[..., Any]]:
         table = _aot_table().get(self.name, {}) if self.aot_eligible else {}
+        if not table:
+            self._direct = self.dispatcher  # no AOT entry: skip the type guard from now on
         self._aot = table
         return table
 
     def __call__(self, *args: Any, **kwargs: Any) -> Any:
         """The kernel's result: the AOT function on an exact type match, else the dispatcher's."""
+        direct = self._direct
+        if direct is not None:
+            return direct(*args, **kwargs)
         table = self._aot
         if table is None:
             table = self._resolve()
@@ -490,7 +496,7 @@ def prefer_jit(enabled: bool = True) -> bool:
     global _jit_only
     previous, _jit_only = _jit_only, bool(enabled)
     for k in kernels():
-        k._aot = None  # resolved again at the next call
+        k._aot = k._direct = None  # resolved again at the next call
     return previous
 
 
