@@ -44,18 +44,24 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import connected_components
 
+from rigkit import lazy
 from rigkit.errors import MeshError, SolverError
 from rigkit.geometry.laplacian import Kind, lower_edge_weights, symmetric_from_lower, weighted_degrees, weighting_kind
 from rigkit.geometry.linsolve import Backend, Solves, SPDSolver
 from rigkit.geometry.mesh import as_mesh, weld_tolerance
 from rigkit.geometry.mesh import weld as weld_mesh
 from rigkit.jit import kernel
+
+if TYPE_CHECKING:
+    import scipy.sparse as sp
+    from scipy.sparse.csgraph import connected_components
+else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
+    sp = lazy.module("scipy.sparse")
+    connected_components = lazy.attribute("scipy.sparse.csgraph", "connected_components")
 
 __all__ = ["HarmonicSolver", "harmonic_field", "harmonic_weights"]
 

@@ -32,13 +32,13 @@ from dataclasses import dataclass, field
 from typing import Any, cast, get_args
 
 import numpy as np
-from scipy.interpolate import PchipInterpolator
 
 from ik.chain import Chain
 from ik.constraints import BallSocket, Hinge
 from ik.frames import rest_frames
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.algebra import kernels as K
+from rigkit.algebra.interpolate import hermite, pchip_slopes
 from rigkit.cache import memoized
 from rigkit.errors import RigError, RigkitError, did_you_mean
 from rigkit.geometry.harmonic import harmonic_field
@@ -129,12 +129,20 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
     lam, u = lam[inside], u[inside]
     edges = np.linspace(0.0, 1.0, bins + 1)
     which = np.clip(np.searchsorted(edges, u, side="right") - 1, 0, bins - 1)
+    # one sort by bin, then λ, instead of a mask and a median per bin (a rig build runs this
+    # per chain); each bin's median is then np.median's, the middle value or the mean of two
+    by_bin = lam[np.lexsort((lam, which))]
+    counts = np.bincount(which, minlength=bins)
+    starts = np.concatenate([[0], np.cumsum(counts)])
     us, ls = [0.0], [0.0]
     for b in range(bins):
-        sel = which == b
-        if sel.sum() >= 3:
+        n = int(counts[b])
+        if n >= 3:
+            seg = by_bin[starts[b] : starts[b + 1]]
+            k = n // 2
+            median = np.nan if np.isnan(seg[-1]) else seg[k] if n % 2 else (seg[k - 1] + seg[k]) / 2
             us.append(0.5 * (edges[b] + edges[b + 1]))
-            ls.append(float(np.median(lam[sel])))
+            ls.append(float(median))
     us.append(1.0)
     ls.append(1.0)
     ls_arr = np.maximum.accumulate(np.clip(ls, 0.0, 1.0))
@@ -153,8 +161,9 @@ def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np
         # too few vertices along the chain to measure the field's pace (a short neck bone, a
         # coarse mesh): a steep map would tear what λ keeps smooth, so λ itself is the parameter
         return lambda x: np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
-    interp = PchipInterpolator(lx, uy)
-    return lambda x: np.clip(interp(np.clip(x, 0.0, 1.0)), 0.0, 1.0)
+    knots, values = np.array(lx), np.array(uy)
+    slopes = pchip_slopes(knots, values)  # scipy's PchipInterpolator, to the bit
+    return lambda x: np.clip(hermite(knots, values, slopes, np.clip(x, 0.0, 1.0)), 0.0, 1.0)
 
 
 def frame_motors(rotations: np.ndarray, origins: np.ndarray) -> Motor:

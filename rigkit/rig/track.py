@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.interpolate import CubicSpline
 
+from rigkit.algebra.interpolate import natural_cubic
 from rigkit.errors import InputError
 
 INTERPOLATIONS = ("linear", "step", "cubic", "swing")
@@ -143,7 +143,7 @@ class Track:
     def _interpolate(self, t: np.ndarray, values: np.ndarray) -> np.ndarray:
         """(F, k) ``values`` (T, k) at the keys, interpolated at ``t``: natural cubic or linear."""
         if self.interpolation in ("cubic", "swing") and len(self.times) > 2:
-            return np.asarray(CubicSpline(self.times, values, axis=0, bc_type="natural")(t))
+            return natural_cubic(self.times, values, t)  # scipy's CubicSpline(bc_type="natural")
         return np.stack([np.interp(t, self.times, values[:, k]) for k in range(values.shape[1])], axis=1)
 
     def frame_times(self, fps: float, duration: float | None = None) -> np.ndarray:
