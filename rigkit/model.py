@@ -678,8 +678,14 @@ class Character:
         lo, hi = self.bounds
         return float(np.linalg.norm(hi - lo))
 
-    def dense_weights(self) -> np.ndarray:
+    def dense_weights(self, *, copy: bool = True) -> np.ndarray:
         """(V, J) skin weight matrix (sums over repeated joints in a row).
+
+        Parameters
+        ----------
+        copy : bool, optional
+            True (default): an array of the caller's own; False: the character's read-only
+            one, computed once (a rig build reads it several times per chain).
 
         Returns
         -------
@@ -698,6 +704,8 @@ class Character:
         >>> w = c.dense_weights()
         >>> w.shape, bool(np.allclose(w.sum(axis=1), 1.0))
         ((768, 8), True)
+        >>> c.dense_weights(copy=False).flags.writeable
+        False
         """
         # A validated character with a skeleton always has joints and weights.
         if self.skeleton is None or self.joints is None or self.weights is None:
@@ -709,8 +717,9 @@ class Character:
             cells = (np.arange(V)[:, None] * J + self.joints).ravel()
             dense = np.bincount(cells, weights=self.weights.ravel(), minlength=V * J).reshape(V, J)
             # a rig build asks twice per chain: kept while the character lives (it is frozen)
+            dense.setflags(write=False)
             _DENSE_WEIGHTS[self] = dense
-        return dense.copy()
+        return dense.copy() if copy else dense
 
     def with_(self, **changes: Any) -> Character:
         """A copy with some fields replaced (validated again).

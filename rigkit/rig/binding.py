@@ -26,6 +26,7 @@ by the motion of its root's parent joint; see :mod:`rigkit.rig.rig`.
 
 from __future__ import annotations
 
+import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -43,6 +44,7 @@ from rigkit.cache import memoized
 from rigkit.errors import RigError, RigkitError, did_you_mean
 from rigkit.geometry.harmonic import harmonic_field
 from rigkit.geometry.laplacian import Kind
+from rigkit.jit import kernel
 from rigkit.model import Character
 from rigkit.rig.frame import fit_samples
 from rigkit.rig.limbs import end_site
@@ -78,19 +80,43 @@ def project_on_polyline(points: np.ndarray, joints: np.ndarray) -> tuple[np.ndar
     >>> float(u[0]), float(d[0])
     (0.5, 1.0)
     """
-    seg = np.diff(joints, axis=0)
-    seglen = np.linalg.norm(seg, axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seglen)])
-    best_d = np.full(len(points), np.inf)
-    best_u = np.zeros(len(points))
-    for i in range(len(seg)):
-        rel = points - joints[i]
-        s = np.clip(rel @ seg[i] / seglen[i] ** 2, 0.0, 1.0)
-        d = np.linalg.norm(rel - s[:, None] * seg[i], axis=1)
-        closer = d < best_d
-        best_d[closer] = d[closer]
-        best_u[closer] = (cum[i] + s[closer] * seglen[i]) / cum[-1]
-    return best_u, best_d
+    p = np.ascontiguousarray(points, dtype=np.float64)
+    q = np.ascontiguousarray(joints, dtype=np.float64)
+    u, d = np.empty(len(p)), np.empty(len(p))
+    _project(p, q, u, d)
+    return u, d
+
+
+@kernel
+def _project(points: np.ndarray, joints: np.ndarray, u: np.ndarray, dist: np.ndarray) -> None:
+    """:func:`project_on_polyline` into ``u`` and ``dist``, in one pass over the points.
+
+    A binding projects every vertex of its region (the default rig's start-up, six regions).
+    The first nearest segment wins a tie, as a strict ``<`` over the segments in order gives.
+    """
+    n = joints.shape[0] - 1
+    total = 0.0
+    for i in range(n):
+        total += math.sqrt(
+            (joints[i + 1, 0] - joints[i, 0]) ** 2
+            + (joints[i + 1, 1] - joints[i, 1]) ** 2
+            + (joints[i + 1, 2] - joints[i, 2]) ** 2
+        )
+    for v in range(points.shape[0]):
+        best, at, along = math.inf, 0.0, 0.0
+        for i in range(n):
+            sx = joints[i + 1, 0] - joints[i, 0]
+            sy = joints[i + 1, 1] - joints[i, 1]
+            sz = joints[i + 1, 2] - joints[i, 2]
+            rx, ry, rz = points[v, 0] - joints[i, 0], points[v, 1] - joints[i, 1], points[v, 2] - joints[i, 2]
+            ll = sx * sx + sy * sy + sz * sz
+            t = min(max((rx * sx + ry * sy + rz * sz) / ll, 0.0), 1.0)
+            dx, dy, dz = rx - t * sx, ry - t * sy, rz - t * sz
+            d = math.sqrt(dx * dx + dy * dy + dz * dz)
+            if d < best:
+                best, at = d, (along + t * math.sqrt(ll)) / total
+            along += math.sqrt(ll)
+        u[v], dist[v] = at, best
 
 
 def monotone_map(lam: np.ndarray, u: np.ndarray, bins: int = 64) -> Callable[[np.ndarray], np.ndarray]:
@@ -845,7 +871,7 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
                 f"{where}: every bone of the chain is shared with another chain; "
                 "start it where the other chains end, or end it further down"
             )
-        dense = character.dense_weights()
+        dense = character.dense_weights(copy=False)
         share_full = dense[:, list(bones)].sum(axis=1)
         share_full[share_full < max(spec.threshold, 1e-12)] = 0.0
     else:
@@ -1055,7 +1081,7 @@ def _tip_set(
     if spec.region == "skin" and joint_ids is not None and sk is not None:
         tip = joint_ids[-1]
         below = [tip, *sk.descendants(tip).tolist()]
-        own = character.dense_weights()[:, below].sum(axis=1)
+        own = character.dense_weights(copy=False)[:, below].sum(axis=1)
         sel = np.flatnonzero(own >= 0.5)
         if sel.size:
             return sel

@@ -134,10 +134,13 @@ def joint_rows(w: np.ndarray, idx: np.ndarray, n_joints: int) -> tuple[np.ndarra
     ([0, 2, 3, 3], [0, 1, 1])
     """
     a, k = np.nonzero(w > 0.0)
-    j = idx[a, k]
-    pairs = np.unique(np.stack([j, a], axis=1), axis=0)  # a row weighted twice on one joint counts once
-    starts = np.searchsorted(pairs[:, 0], np.arange(n_joints + 1)).astype(np.int64)
-    return starts, np.ascontiguousarray(pairs[:, 1], dtype=np.int64)
+    j = idx[a, k].astype(np.int64)
+    # the (joint, row) pairs as one sorted key each, joint-major: a row weighted twice on one
+    # joint counts once (a 1-D unique, several times faster than unique(axis=0) on pairs)
+    n_rows = np.int64(max(len(w), 1))
+    keys = np.unique(j * n_rows + a)
+    starts = np.searchsorted(keys, np.arange(n_joints + 1, dtype=np.int64) * n_rows).astype(np.int64)
+    return starts, np.ascontiguousarray(keys % n_rows, dtype=np.int64)
 
 
 @kernel
