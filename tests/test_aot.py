@@ -70,7 +70,8 @@ from rigkit.rig.frame import fit_samples
 p = np.cumsum(np.random.default_rng(0).normal(size=(9, 3)), axis=0)
 exact = directions(p)
 assert "numba" not in sys.modules, "the exact type should be served by the AOT module"
-assert np.array_equal(exact, directions.py_func(p))
+plain = directions.py_func(p)
+assert np.array_equal(exact, plain), f"AOT vs Python: max |diff| {np.abs(exact - plain).max()!r}\n{exact!r}\n{plain!r}"
 readonly = p.copy()
 readonly.setflags(write=False)
 for name, arg, same_as in [
