@@ -71,7 +71,8 @@ p = np.cumsum(np.random.default_rng(0).normal(size=(9, 3)), axis=0)
 exact = directions(p)
 assert "numba" not in sys.modules, "the exact type should be served by the AOT module"
 plain = directions.py_func(p)
-assert np.array_equal(exact, plain), f"AOT vs Python: max |diff| {np.abs(exact - plain).max()!r}\n{exact!r}\n{plain!r}"
+gap = np.abs(exact - plain).max()
+assert np.array_equal(exact, plain), f"AOT vs Python: max diff {gap!r}: {exact.tolist()} vs {plain.tolist()}"
 readonly = p.copy()
 readonly.setflags(write=False)
 for name, arg, same_as in [
