@@ -42,7 +42,7 @@ import warnings
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, cast
+from typing import Any
 
 from rigkit import jit
 from rigkit.atomic import transaction
@@ -95,8 +95,10 @@ def signature_key(args: tuple[Any, ...], where: str) -> Any:
     Examples
     --------
     >>> from numba import types
-    >>> signature_key((types.float64[:, ::1], types.int64, types.UniTuple(types.boolean, 2)), "k")
-    (('<f8', 2, 'C', True, True), '<i8', ('T', '|b1', '|b1'))
+    >>> signature_key((types.float64[:, ::1], types.int64), "k")
+    (('<f8', 2, 'C', True, True), '<i8')
+    >>> signature_key((types.float64[:, ::1], types.int64, types.UniTuple(types.float64, 3)), "k") is None
+    True
     """
     keys = tuple(_numba_type_key(t) for t in args)
     return None if None in keys else keys
@@ -114,10 +116,10 @@ def _numba_type_key(t: Any) -> Any:
         return as_dtype(t).str
     if isinstance(t, types.NoneType):
         return "none"
-    if isinstance(t, types.BaseTuple) and not isinstance(t, types.BaseNamedTuple):
-        keys = tuple(_numba_type_key(e) for e in cast(Any, t).types)  # UniTuple and Tuple both have .types
-        return None if None in keys else ("T", *keys)
-    return None  # Omitted defaults, lists, literals…: the JIT serves them
+    # Tuples are not modelled: a pycc function given a tuple argument reads the arguments
+    # after it wrongly (ik.fabrik._put(a, i, (x, y, z)) wrote row 0 whatever i was), so a
+    # kernel taking one stays on the JIT. Omitted defaults, lists, literals…: the JIT too.
+    return None
 
 
 def exports() -> tuple[list[tuple[jit.Kernel, str, Any, Any]], list[str]]:

@@ -227,6 +227,9 @@ def test_the_build_maps_numba_types_to_the_same_keys() -> None:
     import numba
 
     for v in filter(_aligned, _zoo()):
+        if isinstance(v, tuple):  # the build leaves tuple arguments to the JIT (pycc misreads them)
+            assert signature_key((numba.typeof(v),), "zoo") is None, v
+            continue
         assert signature_key((numba.typeof(v),), "zoo") == (type_key(v),), v
     assert type_key([1.0]) is None and type_key("s") is None and type_key(1 << 70) is None
     # numba refuses a big-endian array; its key matches no compiled entry, so the JIT says so
