@@ -70,9 +70,9 @@ from rigkit.rig.frame import fit_samples
 p = np.cumsum(np.random.default_rng(0).normal(size=(9, 3)), axis=0)
 exact = directions(p)
 assert "numba" not in sys.modules, "the exact type should be served by the AOT module"
-plain = directions.py_func(p)
+plain = directions.dispatcher(p)  # the JIT's compiled directions()
 gap = np.abs(exact - plain).max()
-assert np.array_equal(exact, plain), f"AOT vs Python: max diff {gap!r}: {exact.tolist()} vs {plain.tolist()}"
+assert np.array_equal(exact, plain), f"AOT vs JIT: max diff {gap!r}: {exact.tolist()} vs {plain.tolist()}"
 readonly = p.copy()
 readonly.setflags(write=False)
 for name, arg, same_as in [
