@@ -8,7 +8,7 @@ in milliseconds. :func:`build` makes that module:
 1. it runs a workload (the caller's: ``rigkit compile`` runs the default rig's frames)
    under numba's JIT, so each kernel's dispatcher records the argument types it is called
    with;
-2. it exports every such signature of every eligible kernel (:attr:`Kernel.aot_eligible
+2. it exports every signature Python called an eligible kernel with (:attr:`Kernel.aot_eligible
    <rigkit.jit.Kernel.aot_eligible>`) whose types :func:`rigkit.jit.type_key` models, with
    the JIT's options: ``error_model="numpy"`` and the GIL released, compiled for this CPU;
 3. it writes the extension and a JSON manifest (digest, kernel → [type key, symbol]) into
@@ -39,7 +39,7 @@ import shutil
 import tempfile
 import time
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -122,28 +122,37 @@ def _numba_type_key(t: Any) -> Any:
     return None
 
 
-def exports() -> tuple[list[tuple[jit.Kernel, str, Any, Any]], list[str]]:
-    """Every (kernel, symbol, type key, numba signature) the kernels' dispatchers have compiled, and the skipped.
+def exports(
+    called: Mapping[str, set[tuple[Any, ...]]],
+) -> tuple[list[tuple[jit.Kernel, str, Any, Any]], list[str]]:
+    """Every (kernel, symbol, type key, numba signature) Python called a kernel with, and the skipped.
 
-    Only kernels the process has called under the JIT have signatures.
+    Parameters
+    ----------
+    called : mapping of str to set
+        What :func:`rigkit.jit.python_calls` recorded. A signature a kernel was compiled for
+        only as the callee of another kernel is not exported: its code is inside its
+        caller's, and an entry point would only serve a Python call of a private helper.
 
     Returns
     -------
     tuple of (list, list of str)
-        The exports, and ``kernel(types)`` for each signature left to the JIT.
+        The exports, and ``kernel(types)`` for each signature called from Python but left
+        to the JIT.
 
     Examples
     --------
-    >>> entries, skipped = exports()
-    >>> all(symbol.startswith("k") for _, symbol, _, _ in entries)
-    True
+    >>> entries, skipped = exports({})
+    >>> entries, skipped
+    ([], [])
     """
     entries: list[tuple[jit.Kernel, str, Any, Any]] = []
     skipped: list[str] = []
     names = [k.name for k in jit.kernels()]
     for i, k in enumerate(jit.kernels()):
+        keys = called.get(k.name, set())
         signatures = k.signatures  # only kernels called under the JIT have any
-        if not signatures or not k.aot_eligible:
+        if not signatures or not keys or not k.aot_eligible:
             continue
         if names.count(k.name) > 1:
             skipped.extend(f"{k.name}{tuple(s)} (two kernels of that name)" for s in signatures)
@@ -152,8 +161,8 @@ def exports() -> tuple[list[tuple[jit.Kernel, str, Any, Any]], list[str]]:
             key = signature_key(tuple(sig), k.name)
             if key is None:
                 skipped.append(f"{k.name}{tuple(sig)}")
-                continue
-            entries.append((k, f"k{i}_{j}", key, k.dispatcher.overloads[sig].signature))
+            elif tuple(map(jit.frozen_key, key)) in keys:
+                entries.append((k, f"k{i}_{j}", key, k.dispatcher.overloads[sig].signature))
     return entries, skipped
 
 
@@ -216,14 +225,11 @@ def build(workload: Callable[[], object], folder: Path | None = None, verbose: b
     >>> report.functions > 0, report.module.parent.name  # doctest: +SKIP
     (True, 'aot')
     """
-    previous = jit.prefer_jit()  # the workload must reach the dispatchers, to record its signatures
-    try:
+    with jit.python_calls() as called:  # the workload reaches the dispatchers, which record its signatures
         t0 = time.perf_counter()
         workload()
         t1 = time.perf_counter()
-    finally:
-        jit.prefer_jit(previous)
-    entries, skipped = exports()
+    entries, skipped = exports(called)
     name, ext, manifest_path = jit.aot_paths(folder)
     report = BuildReport(ext, len({k.name for k, *_ in entries}), len(entries), tuple(skipped), t1 - t0, 0.0)
     if not entries:

@@ -61,8 +61,8 @@ import os
 import platform
 import sys
 import threading
-from collections.abc import Callable, Mapping
-from contextlib import ContextDecorator
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import ContextDecorator, contextmanager
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
@@ -78,9 +78,11 @@ __all__ = [
     "aot_enabled",
     "aot_paths",
     "arguments_key",
+    "frozen_key",
     "kernel",
     "kernels",
     "prefer_jit",
+    "python_calls",
     "register_with_numba",
     "serial_blas",
     "type_key",
@@ -105,6 +107,8 @@ _REGISTRY_LOCK = threading.Lock()
 _AOT_LOCK = threading.Lock()
 _aot_loaded: dict[str, dict[Any, Callable[..., Any]]] | None = None
 _jit_only = False
+# while python_calls() records: kernel name -> the argument keys Python called it with
+_recorded: dict[str, set[tuple[Any, ...]]] | None = None
 
 
 def type_key(value: Any) -> Any:
@@ -287,12 +291,21 @@ def aot_paths(folder: Path | None = None) -> tuple[str, Path, Path]:
     return name, folder / (name + suffix), folder / (name + ".json")
 
 
-def _freeze(key: Any) -> Any:
-    """One argument's JSON key (lists; an array's dtype as its ``str``) back as :func:`type_key` returns it."""
-    if not isinstance(key, list):
+def frozen_key(key: Any) -> Any:
+    """An argument key as the AOT manifest writes it (lists, dtypes as ``str``), as :func:`type_key` returns it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> frozen_key(["<f8", 2, "C", True, True]) == type_key(np.zeros((2, 2)))
+    True
+    >>> frozen_key("<i8") == type_key(3)
+    True
+    """
+    if not isinstance(key, (list, tuple)):
         return key
     if key and key[0] == "T":
-        return ("T", *(_freeze(k) for k in key[1:]))
+        return ("T", *(frozen_key(k) for k in key[1:]))
     dtype, ndim, layout, writeable, aligned = key  # an array
     return (np.dtype(dtype), int(ndim), str(layout), bool(writeable), bool(aligned))
 
@@ -311,7 +324,7 @@ def _load_aot() -> dict[str, dict[Any, Callable[..., Any]]]:
         spec.loader.exec_module(module)
         table: dict[str, dict[Any, Callable[..., Any]]] = {}
         for kernel_name, entries in manifest["kernels"].items():
-            table[kernel_name] = {tuple(map(_freeze, key)): getattr(module, symbol) for key, symbol in entries}
+            table[kernel_name] = {tuple(map(frozen_key, key)): getattr(module, symbol) for key, symbol in entries}
         return table
     except (OSError, ValueError, ImportError, KeyError, TypeError, AttributeError):
         return {}  # missing, unreadable or foreign: every kernel takes the JIT path
@@ -428,7 +441,7 @@ class Kernel:
 
     def _resolve(self) -> dict[Any, Callable[..., Any]]:
         table = _aot_table().get(self.name, {}) if self.aot_eligible else {}
-        if not table:
+        if not table and _recorded is None:
             self._direct = self.dispatcher  # no AOT entry: skip the type guard from now on
         self._aot = table
         return table
@@ -445,6 +458,9 @@ class Kernel:
             fn = table.get(arguments_key(args))
             if fn is not None:
                 return fn(*args)
+        recorded = _recorded
+        if recorded is not None and not kwargs:
+            recorded.setdefault(self.name, set()).add(arguments_key(args))
         return self.dispatcher(*args, **kwargs)
 
     def __reduce__(self) -> str:
@@ -498,6 +514,47 @@ def prefer_jit(enabled: bool = True) -> bool:
     for k in kernels():
         k._aot = k._direct = None  # resolved again at the next call
     return previous
+
+
+@contextmanager
+def python_calls() -> Iterator[Mapping[str, set[tuple[Any, ...]]]]:
+    """Run the block on numba's JIT and record the argument types Python calls each kernel with.
+
+    Calls made from compiled code (a kernel calling a kernel) are not Python calls: they
+    are compiled into their caller, so the ahead-of-time module needs no entry point for
+    them (:func:`rigkit.aot.build` exports only what this records).
+
+    Yields
+    ------
+    Mapping of str to set
+        Kernel name → the :func:`arguments_key` of each call from Python, filled while the
+        block runs.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> @kernel
+    ... def half(x):
+    ...     return 0.5 * x
+    >>> @kernel
+    ... def halves(a):
+    ...     return half(a[0]) + half(a[1])
+    >>> with python_calls() as calls:
+    ...     _ = halves(np.ones(2))
+    >>> sorted(name.rsplit(".", 1)[-1] for name in calls)
+    ['halves']
+    """
+    global _recorded
+    previous = prefer_jit()
+    outer, _recorded = _recorded, {}
+    calls = _recorded
+    for k in kernels():
+        k._aot = k._direct = None  # through the recording branch of __call__
+    try:
+        yield calls
+    finally:
+        _recorded = outer
+        prefer_jit(previous)
 
 
 def kernel(fn: F) -> F:

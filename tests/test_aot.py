@@ -73,6 +73,8 @@ assert "numba" not in sys.modules, "the exact type should be served by the AOT m
 plain = directions.dispatcher(p)  # the JIT's compiled directions()
 gap = np.abs(exact - plain).max()
 assert np.array_equal(exact, plain), f"AOT vs JIT: max diff {gap!r}: {exact.tolist()} vs {plain.tolist()}"
+# its Python function calls helpers the module does not hold (compiled into callers): the JIT's
+assert np.allclose(directions.py_func(p), exact, rtol=1e-12, atol=1e-12)
 readonly = p.copy()
 readonly.setflags(write=False)
 for name, arg, same_as in [
@@ -136,6 +138,14 @@ def test_start_up_imports_no_numba_and_matches_the_jit_to_the_bit(built: Path, t
     assert jit_modules.startswith("True"), "RIGKIT_AOT=0 must use numba"
     assert np.isfinite(aot).all()
     assert np.array_equal(aot, jitted), f"AOT and JIT differ by up to {np.abs(aot - jitted).max():.3g}"
+
+
+def test_the_module_holds_what_python_called_not_the_helpers_compiled_into_callers(built: Path) -> None:
+    (manifest,) = (built / "aot").glob("rigkit_aot_*.json")
+    names = set(json.loads(manifest.read_text())["kernels"])
+    assert "ik.fabrik.solve_chain_limited" in names  # the rig calls it from Python
+    # compiled into solve_chain_limited only: an entry point would serve nothing but py_func
+    assert not names & {"ik.fabrik._put", "ik.fabrik._row", "ik.fabrik._sub", "ik.fabrik._unit"}, names
 
 
 def test_a_stale_module_is_never_loaded(built: Path, tmp_path: Path) -> None:
