@@ -305,6 +305,35 @@ class Chain:
         """
         return self._length
 
+    def bend_angle(self, pole: ArrayLike, positions: ArrayLike | None = None) -> float:
+        """The ``pole_angle`` of :meth:`solve` that keeps ``positions``' bend: its angle from ``pole``.
+
+        Parameters
+        ----------
+        pole : (3,) array_like
+            The pole.
+        positions : (n+1, 3) array_like, optional
+            A pose of the chain; default the rest pose.
+
+        Returns
+        -------
+        float
+            Radians about the root → end-effector line, from the pole to the inner joints'
+            mean offset from that line; 0.0 for a straight pose or a pole on the line.
+
+        Examples
+        --------
+        >>> chain = Chain([[0.0, 0, 0], [1, 1, 0], [2, 0, 0]])  # bent toward +y
+        >>> round(chain.bend_angle([1.0, 0.0, 5.0]), 12)  # a pole toward +z: a quarter turn back
+        -1.570796326795
+        >>> r = chain.solve([1.9, 0.0, 0.0], pole=[1.0, 0.0, 5.0], pole_angle=chain.bend_angle([1.0, 0.0, 5.0]))
+        >>> bool(abs(r.positions[1, 2]) < 1e-9 and r.positions[1, 1] > 0.0)  # it still bends toward +y
+        True
+        """
+        p = self._rest if positions is None else as_points(positions, "positions", (self.n_bones + 1, 3))
+        q = as_points(pole, "pole", (3,))
+        return float(fabrik.bend_angle(np.ascontiguousarray(p), np.ascontiguousarray(p[0]), q, self._length))
+
     @property
     def frames(self) -> np.ndarray:
         """Rest frames of the joints.
@@ -620,6 +649,7 @@ class Chain:
         root: ArrayLike | None = None,
         fixed_root: bool = True,
         pole: ArrayLike | None = None,
+        pole_angle: float = 0.0,
         base: ArrayLike | None = None,
         stretch: float = 1.0,
     ) -> IKResult:
@@ -645,7 +675,14 @@ class Chain:
         fixed_root : bool, optional
             ``False`` lets the root be dragged.
         pole : (3,) array_like, optional
-            The chain bends toward this point.
+            The chain bends toward this point: each iteration turns its inner joints about the
+            root → end-effector line so that their mean offset from it points there, and the
+            answer is turned so once more when its limits and reach allow. The swivel is then
+            the pole's, whatever the start (a warm start included).
+        pole_angle : float, optional
+            Radians about that line (right-handed, seen along root → end) from the pole to the
+            bend; 0 (default) bends toward the pole. :meth:`bend_angle` of a pose gives the
+            angle that keeps it, e.g. the rest pose of a limb whose pole is not in its bend.
         base : (3, 3) array_like, optional
             Rotation of joint 0's parent (used by :class:`ik.Tree`).
         stretch : float, optional
@@ -672,8 +709,15 @@ class Chain:
         >>> far = chain.solve([0.0, 4.5, 0.0], stretch=2.0)  # beyond reach: the bones stretch by 1.5
         >>> bool(far.reached), far.scale
         (True, 1.5)
+        >>> knee = chain.solve([1.0, 2.0, 0.0], pole=[0.0, 1.0, 5.0])  # bends toward +z
+        >>> bool(knee.positions[1:3, 2].mean() > 0.1)
+        True
         """
         t = as_points(target, "target", (3,))
+        if not (isinstance(pole_angle, (int, float)) and math.isfinite(pole_angle)):
+            raise IKError(f"pole_angle: expected a finite number of radians, got {pole_angle!r}")
+        if pole is None and pole_angle != 0.0:
+            raise IKError("pole_angle is the bend's angle from a pole: give the pole too")
         if not (isinstance(stretch, (int, float)) and math.isfinite(stretch) and stretch >= 1.0):
             raise IKError(f"stretch: expected a number >= 1, got {stretch!r}")
         if isinstance(initial, IKResult) and initial.scale != 1.0:
@@ -684,7 +728,7 @@ class Chain:
             r0 = self._rest[0] if root is None else as_points(root, "root", (3,))
             s = min(float(np.linalg.norm(t - r0)) / self._length, float(stretch))
             if s > 1.0:
-                return self._solve_scaled(s, r0, t, tolerance, max_iterations, initial, pole, base)
+                return self._solve_scaled(s, r0, t, tolerance, max_iterations, initial, pole, pole_angle, base)
         tol = self._length * 1e-6 if tolerance is None else positive(tolerance, "tolerance")
         iters = count(max_iterations, "max_iterations")
         r = self._rest[0] if root is None else as_points(root, "root", (3,))
@@ -705,7 +749,7 @@ class Chain:
 
         if self._free and pole_pt is None:
             return self._solve_free(start, r, t, tol, iters, fixed_root, base_rot)
-        return self._solve_constrained(start, r, t, tol, iters, fixed_root, pole_pt, base_rot, twist)
+        return self._solve_constrained(start, r, t, tol, iters, fixed_root, pole_pt, float(pole_angle), base_rot, twist)
 
     def _solve_scaled(
         self,
@@ -716,6 +760,7 @@ class Chain:
         max_iterations: int,
         initial: IKResult | ArrayLike | None,
         pole: ArrayLike | None,
+        pole_angle: float,
         base: ArrayLike | None,
     ) -> IKResult:
         """:meth:`solve` on bones scaled by ``s``: the rigid solve in the space dilated by 1/s about the root."""
@@ -732,6 +777,7 @@ class Chain:
             initial=initial,
             root=root,
             pole=pole_s,
+            pole_angle=pole_angle,
             base=base,
         )
         p = root + s * (np.asarray(rigid.positions) - root)
@@ -783,6 +829,7 @@ class Chain:
         pole: np.ndarray | None,
         base: np.ndarray | None,
         tol: float = 0.0,
+        pole_angle: float = 0.0,
     ) -> np.ndarray:
         """Tilt a straight chain whose target lies on its own line.
 
@@ -799,6 +846,7 @@ class Chain:
         w = None
         if pole is not None:
             w = pole - root - np.dot(pole - root, a) * a
+            w = math.cos(pole_angle) * w + math.sin(pole_angle) * cross(a, w)  # the bend's side
         else:
             for k, c in enumerate(self._constraints):
                 if isinstance(c, Hinge):
@@ -832,6 +880,7 @@ class Chain:
         iters: int,
         fixed_root: bool,
         pole: np.ndarray | None,
+        pole_angle: float,
         base: np.ndarray | None,
         twist: np.ndarray,
     ) -> IKResult:
@@ -849,12 +898,15 @@ class Chain:
         pole_pt = _NO_POLE if pole is None else pole
         line = np.empty(3)
         it = fabrik.solve_chain_limited(
-            p, tw, root, t, fixed_root, pole_pt, base_m, rots, *self._pass_arrays, tol, iters, self._length, line
-        )
+            p, tw, root, t, fixed_root, pole_pt, pole_angle, base_m, rots, *self._pass_arrays, tol, iters,
+            self._length, line,
+        )  # fmt: skip
         if it < 0:  # straight on the target's line: tilt it, then solve (ik.fabrik.solve_chain_limited)
-            p = self._unstick(p, root, t, pole, base, tol)
+            p = self._unstick(p, root, t, pole, base, tol, pole_angle)
             self._forward_limited(p, root, tw, base_m, rots)
-            it = fabrik.solve_limited(p, tw, root, t, fixed_root, pole_pt, base_m, rots, *self._pass_arrays, tol, iters)
+            it = fabrik.solve_limited(
+                p, tw, root, t, fixed_root, pole_pt, pole_angle, base_m, rots, *self._pass_arrays, tol, iters
+            )
         return self._result(p, t, tol, it, tw, base)
 
     def _forward_limited(

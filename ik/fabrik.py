@@ -902,10 +902,70 @@ def _backward_limited(
 
 
 @kernel
-def turn_to_pole(p: np.ndarray, root: np.ndarray, pole: np.ndarray, length: float) -> None:
+def _pole_offsets(p: np.ndarray, root: np.ndarray, pole: np.ndarray, length: float) -> tuple[_Vec, _Vec, _Vec, bool]:
+    """The root→end-effector direction, the inner joints' summed offset from that line and the pole's.
+
+    The last item says whether both offsets are defined (the chain bends, the pole is off the line).
+    """
+    n = p.shape[0] - 1
+    r = (root[0], root[1], root[2])
+    a, norm = _unit(_sub(_row(p, n), r))
+    off = (0.0, 0.0, 0.0)
+    if norm < 1e-12 * length or n < 2:
+        return a, off, off, False
+    for k in range(1, n):
+        q = _sub(_row(p, k), r)
+        off = _add(off, _axpy(-_dot(q, a), a, q))
+    pr = _sub((pole[0], pole[1], pole[2]), r)
+    want = _axpy(-_dot(pr, a), a, pr)
+    ok = math.sqrt(_dot(off, off)) >= 1e-12 * length and math.sqrt(_dot(want, want)) >= 1e-12 * length
+    return a, off, want, ok
+
+
+@kernel
+def bend_angle(p: np.ndarray, root: np.ndarray, pole: np.ndarray, length: float) -> float:
+    """The signed angle, about the root→end-effector line, from the pole to the way the chain bends.
+
+    The bend is the inner joints' mean offset from the line; the angle is positive
+    counter-clockwise seen from the end looking back at the root (right-handed about the line).
+    Measured on a rest pose, it is the ``angle`` of :func:`turn_to_pole` that keeps that pose.
+
+    Parameters
+    ----------
+    p : (n+1, 3) ndarray
+        Joint positions.
+    root : (3,) ndarray
+        A point of the line (the root's pin).
+    pole : (3,) ndarray
+        The pole.
+    length : float
+        The chain's length (the scale of the degenerate-case thresholds).
+
+    Returns
+    -------
+    float
+        Radians in (−π, π]; 0.0 when the chain is straight or the pole lies on its line.
+
+    Examples
+    --------
+    A chain along +x bending toward +y, its pole toward +z: a quarter turn back about +x.
+
+    >>> p = np.array([[0.0, 0, 0], [1.0, 1, 0], [2.0, 0, 0]])
+    >>> round(bend_angle(p, np.zeros(3), np.array([1.0, 0.0, 5.0]), 2.9), 12)
+    -1.570796326795
+    """
+    a, off, want, ok = _pole_offsets(p, root, pole, length)
+    if not ok:
+        return 0.0
+    return math.atan2(_dot(_cross(want, off), a), _dot(want, off))
+
+
+@kernel
+def turn_to_pole(p: np.ndarray, root: np.ndarray, pole: np.ndarray, length: float, angle: float) -> None:
     """Turn the inner joints rigidly about the root→end-effector line toward ``pole``, in place.
 
-    Their mean offset from the line then points at the pole; bone lengths and the end stay put.
+    Their mean offset from the line then points at the pole turned by ``angle`` about the
+    line (:func:`bend_angle` is the inverse); bone lengths and the end stay put.
 
     Parameters
     ----------
@@ -917,6 +977,8 @@ def turn_to_pole(p: np.ndarray, root: np.ndarray, pole: np.ndarray, length: floa
         The point the chain bends toward.
     length : float
         The chain's length (the scale of the degenerate-case thresholds).
+    angle : float
+        Radians: 0 bends the chain straight at the pole.
 
     Returns
     -------
@@ -925,24 +987,19 @@ def turn_to_pole(p: np.ndarray, root: np.ndarray, pole: np.ndarray, length: floa
     Examples
     --------
     >>> p = np.array([[0.0, 0, 0], [1.0, 1, 0], [2.0, 0, 0]])
-    >>> turn_to_pole(p, np.zeros(3), np.array([1.0, 0.0, 5.0]), 2.9)
+    >>> turn_to_pole(p, np.zeros(3), np.array([1.0, 0.0, 5.0]), 2.9, 0.0)
     >>> (p.round(12) + 0.0).tolist()
     [[0.0, 0.0, 0.0], [1.0, 0.0, 1.0], [2.0, 0.0, 0.0]]
+    >>> turn_to_pole(p, np.zeros(3), np.array([1.0, 0.0, 5.0]), 2.9, -np.pi / 2)  # back where it was
+    >>> (p.round(12) + 0.0).tolist()
+    [[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [2.0, 0.0, 0.0]]
     """
     n = p.shape[0] - 1
+    a, off, want, ok = _pole_offsets(p, root, pole, length)
+    if not ok:
+        return
     r = (root[0], root[1], root[2])
-    a, norm = _unit(_sub(_row(p, n), r))
-    if norm < 1e-12 * length or n < 2:
-        return
-    off = (0.0, 0.0, 0.0)
-    for k in range(1, n):
-        q = _sub(_row(p, k), r)
-        off = _add(off, _axpy(-_dot(q, a), a, q))
-    pr = _sub((pole[0], pole[1], pole[2]), r)
-    want = _axpy(-_dot(pr, a), a, pr)
-    if math.sqrt(_dot(off, off)) < 1e-12 * length or math.sqrt(_dot(want, want)) < 1e-12 * length:
-        return
-    rot = _axis_angle(a, math.atan2(_dot(_cross(off, want), a), _dot(off, want)))
+    rot = _axis_angle(a, math.atan2(_dot(_cross(off, want), a), _dot(off, want)) + angle)
     for k in range(1, n):
         _put(p, k, _add(r, _matvec(rot, _sub(_row(p, k), r))))
 
@@ -955,6 +1012,7 @@ def solve_limited(
     target: np.ndarray,
     fixed_root: bool,
     pole: np.ndarray,
+    pole_angle: float,
     base: np.ndarray,
     rots: np.ndarray,
     frames: np.ndarray,
@@ -972,18 +1030,21 @@ def solve_limited(
     """FABRIK iterations with joint limits (and a pole) on one chain.
 
     ``p`` must have left a :func:`forward_limited` (``rots`` its rotations). Each iteration:
-    turn toward the pole (``pole`` of shape (3,), or (0,) for none), a backward pass (with
-    the limits in reverse when a joint beyond the root limits its bone's direction), a
-    forward pass; once close, the closing step, kept only if the limits let it stand.
-    Stops within ``tolerance``, after ``max_iterations``, or after 20 iterations without
-    progress; the best pose seen is left in ``p`` and ``twist`` (every pose here left a
-    forward pass, so each satisfies the limits).
+    turn toward the pole (``pole`` of shape (3,), or (0,) for none; the bend ``pole_angle``
+    from it), a backward pass (with the limits in reverse when a joint beyond the root
+    limits its bone's direction), a forward pass; once close, the closing step, kept only if
+    the limits let it stand. Stops within ``tolerance``, after ``max_iterations``, or after
+    20 iterations without progress; the best pose seen is left in ``p`` and ``twist``
+    (every pose here left a forward pass, so each satisfies the limits). With a pole, the
+    pose is turned onto it once more at the end when the limits and the reach allow: the
+    swivel about the root→end line is then the pole's, not what the start pose had.
 
     Parameters
     ----------
-    p, twist, root, target, fixed_root, pole, base, rots : ndarray or scalar
+    p, twist, root, target, fixed_root, pole, pole_angle, base, rots : ndarray or scalar
         The pose (in place), the twists (in place), the root's pin, the target, whether the
-        root is pinned, the pole, the base rotation, the rotations scratch.
+        root is pinned, the pole and the angle of the bend from it (:func:`turn_to_pole`),
+        the base rotation, the rotations scratch.
     frames, axes, refs, dirs, lengths, kind, params, twist_lim, align : ndarray
         As for :func:`forward_limited`.
     tolerance : float
@@ -1020,7 +1081,7 @@ def solve_limited(
     while it < max_iterations and err > tolerance:
         if pole.shape[0] == 3:
             start[:] = root if fixed_root else p[0]
-            turn_to_pole(p, start, pole, length)
+            turn_to_pole(p, start, pole, length, pole_angle)
         if reverse:
             _backward_limited(p, target, rots, frames, frame_refs, axes, refs, lengths, kind, params, inner)
         else:
@@ -1057,6 +1118,24 @@ def solve_limited(
     if best < err:
         p[:] = best_p
         twist[:] = best_tw
+        err = best
+    if pole.shape[0] == 3 and n >= 2:
+        # The passes leave the swivel about the root→end line wherever the start had it (a
+        # warm start that already reaches moves nothing): turned onto the pole once more, the
+        # pose is the pole's, whatever frame came before, so a take that comes back closes.
+        trial[:] = p
+        tw_trial[:] = twist
+        start[:] = root if fixed_root else p[0]
+        turn_to_pole(trial, start, pole, length, pole_angle)
+        _forward_limited(
+            trial, start, tw_trial, base, rots_trial, frames, axes, refs, dirs, lengths, kind, params,
+            twist_lim, align, inner,
+        )  # fmt: skip
+        err_trial = _distance(trial, n, target)
+        if err_trial <= max(err, tolerance):
+            p[:] = trial
+            twist[:] = tw_trial
+            rots[:] = rots_trial
     return it
 
 
@@ -1068,6 +1147,7 @@ def solve_chain_limited(
     target: np.ndarray,
     fixed_root: bool,
     pole: np.ndarray,
+    pole_angle: float,
     base: np.ndarray,
     rots: np.ndarray,
     frames: np.ndarray,
@@ -1093,7 +1173,7 @@ def solve_chain_limited(
 
     Parameters
     ----------
-    p, twist, root, target, fixed_root, pole, base, rots : ndarray or scalar
+    p, twist, root, target, fixed_root, pole, pole_angle, base, rots : ndarray or scalar
         As for :func:`solve_limited`; ``p`` is the starting pose (need not satisfy the limits).
     frames, axes, refs, dirs, lengths, kind, params, twist_lim, align : ndarray
         As for :func:`forward_limited`.
@@ -1121,7 +1201,7 @@ def solve_chain_limited(
     >>> frames, refs, dirs = np.tile(np.eye(3), (4, 1, 1)), np.tile([1.0, 0.0, 0.0], (3, 1)), directions(p)
     >>> kind, params, twist_lim, align = np.zeros(3, np.int64), np.zeros((3, 2)), np.zeros((3, 3)), np.zeros(3, bool)
     >>> line = np.empty(3)
-    >>> solve_chain_limited(p, np.zeros(3), np.zeros(3), np.array([0.0, 2.0, 0.0]), True, np.zeros(0), np.eye(3),
+    >>> solve_chain_limited(p, np.zeros(3), np.zeros(3), np.array([0.0, 2.0, 0.0]), True, np.zeros(0), 0.0, np.eye(3),
     ...                     np.empty((3, 3, 3)), frames, dirs, refs, dirs, np.ones(3),
     ...                     kind, params, twist_lim, align, 1e-6, 100, 3.0, line), line.tolist()
     (-1, [0.0, 1.0, 0.0])
@@ -1132,8 +1212,8 @@ def solve_chain_limited(
             return -1
         forward_limited(p, root, twist, base, rots, frames, axes, refs, dirs, lengths, kind, params, twist_lim, align)
     return solve_limited(
-        p, twist, root, target, fixed_root, pole, base, rots, frames, axes, refs, dirs, lengths, kind, params,
-        twist_lim, align, tolerance, max_iterations,
+        p, twist, root, target, fixed_root, pole, pole_angle, base, rots, frames, axes, refs, dirs, lengths, kind,
+        params, twist_lim, align, tolerance, max_iterations,
     )  # fmt: skip
 
 

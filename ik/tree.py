@@ -30,6 +30,7 @@ Example — a spine with two arms::
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -224,6 +225,7 @@ class Tree:
         initial: Sequence[IKResult] | None = None,
         root: ArrayLike | None = None,
         poles: Mapping[int, ArrayLike] | None = None,
+        pole_angles: Mapping[int, float] | None = None,
     ) -> TreeResult:
         """Reach every target.
 
@@ -245,6 +247,9 @@ class Tree:
             Chain index → a point (3,) its bend points toward: before each iteration the
             chain's inner joints turn about the line from its root (past a rigid fan's first
             bone: from its joint 1) to its end toward the pole, as :meth:`Chain.solve` does.
+        pole_angles : mapping, optional
+            Chain index → its bend's angle from its pole (radians; ``pole_angle`` of
+            :meth:`Chain.solve`); 0 for a chain not given.
 
         Returns
         -------
@@ -269,6 +274,13 @@ class Tree:
             if not isinstance(k, (int, np.integer)) or not 0 <= k < len(chains):
                 raise IKError(f"poles: chain index {k!r} out of range")
             bends[int(k)] = as_points(pole, f"poles[{k}]", (3,))
+        angles: dict[int, float] = {}
+        for k, angle in (pole_angles or {}).items():
+            if k not in bends:
+                raise IKError(f"pole_angles[{k!r}]: chain {k!r} has no pole")
+            if not (isinstance(angle, (int, float)) and math.isfinite(angle)):
+                raise IKError(f"pole_angles[{k}]: expected a finite number of radians, got {angle!r}")
+            angles[int(k)] = float(angle)
         if len(chains) == 1 and initial is None and not bends:
             # one branch is a chain: its own solver, which also unsticks a straight chain and
             # closes the last step (the tree's stages are FABRIK's passes without those)
@@ -310,7 +322,7 @@ class Tree:
         best, since_best = sum(errors.values()), 0
         while it < iters and max(errors.values()) > tol:
             for k, pole in bends.items():
-                self._turn_to_pole(k, pts, pole)
+                self._turn_to_pole(k, pts, pole, angles.get(k, 0.0))
             self._backward_stage(pts, goal, rots)
             self._forward_stage(pts, twists, bases, r0, rots)
             it += 1
@@ -390,8 +402,8 @@ class Tree:
                 self._turn_fan(self._fans[k], start, pts, twists, bases[k])
             pts[k], twists[k], rots[k] = c.forward_pass(pts[k], start, twists[k], bases[k])
 
-    def _turn_to_pole(self, k: int, pts: list[np.ndarray], pole: np.ndarray) -> None:
-        """Chain ``k``'s inner joints turned about its root → end line toward ``pole`` (in place).
+    def _turn_to_pole(self, k: int, pts: list[np.ndarray], pole: np.ndarray, angle: float) -> None:
+        """Chain ``k``'s inner joints turned about its root → end line toward ``pole``, ``angle`` off it (in place).
 
         A chain that leaves a rigid fan turns from its joint 1: its first bone is the fan's.
         """
@@ -400,7 +412,7 @@ class Tree:
         p = np.ascontiguousarray(pts[k], dtype=np.float64)
         tail = p[first:]
         if len(tail) >= 3:
-            turn_to_pole(tail, tail[0].copy(), pole, c.length)
+            turn_to_pole(tail, tail[0].copy(), pole, c.length, angle)
         pts[k] = p
 
     def _in_fan(self, k: int) -> bool:

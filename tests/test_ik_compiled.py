@@ -72,6 +72,8 @@ def test_solve_with_pole_or_free_root_equals_python_reference(kinds: str) -> Non
         for t in targets(rng, chain, 4):
             pole = chain.positions[0] + rng.normal(size=3) * chain.length
             assert_same(chain, chain.solve(t, pole=pole), ref.solve(t, pole=pole))
+            angle = float(rng.uniform(-np.pi, np.pi))
+            assert_same(chain, chain.solve(t, pole=pole, pole_angle=angle), ref.solve(t, pole=pole, pole_angle=angle))
             assert_same(chain, chain.solve(t, fixed_root=False), ref.solve(t, fixed_root=False))
 
 

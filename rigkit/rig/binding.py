@@ -408,6 +408,7 @@ class ChainBinding:
     has_end_site: bool
     chain: Chain  #: FABRIK chain over the IK points (rest space)
     pole: np.ndarray | None  #: (3,) rest-space pole or None
+    pole_angle: float  #: the rest pose's bend angle from the pole (0.0 without one; ik.Chain.bend_angle)
     bones: tuple[int, ...]  #: skeleton joints whose skin weight is the chain's share
     region: np.ndarray  #: (R,) vertex indices the deformer moves
     share: np.ndarray  #: (R,) how much of each region vertex the deformer takes
@@ -948,6 +949,7 @@ def _build(cls: type[ChainBinding], character: Character, spec: ChainSpec, rig: 
         has_end_site=has_end,
         chain=chain,
         pole=pole,
+        pole_angle=0.0 if pole is None else chain.bend_angle(pole),
         bones=bones,
         region=region,
         share=share_full[region],

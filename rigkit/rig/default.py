@@ -9,6 +9,7 @@ import numpy as np
 from ik.frames import axis_angle
 from rigkit.cache import scope
 from rigkit.creature import default_character
+from rigkit.rig.limbs import limb_pole
 from rigkit.rig.rig import Rig
 from rigkit.rig.spec import ChainSpec, RigSpec, TrackSpec
 
@@ -78,8 +79,13 @@ def _build(detail: float, changes: dict[str, Any]) -> Rig:
             track = TrackSpec((0.0, 1.2, 2.4, 4.0), lift, "cubic")
         elif name == "neck":  # look up, to the left, to the right, back
             track = _look_track(sk.rest_positions[ids[-1]] - sk.rest_positions[ids[0]])
-        # as `rigkit init` rigs a character: the head turns with the neck, a foot stays flat
-        extra = {"end_site": False} if name == "neck" else {"orientation": "hold"} if "leg" in name else {}
+        # as `rigkit init` rigs a character: the head turns with the neck, a foot stays flat,
+        # a knee bends toward a pole (the way the rest pose bends it), which also fixes its
+        # swivel, so that the take's last frame is its first
+        extra: dict[str, Any] = {"end_site": False} if name == "neck" else {}
+        if "leg" in name:
+            pole, _ = limb_pole(sk.rest_positions[ids], L, np.array([0.0, 0.0, 1.0]))  # it faces +Z
+            extra = {"orientation": "hold", "pole": tuple(float(x) for x in pole)}
         chains.append(ChainSpec(name=name, root=root, tip=tip, keys=keys, cone=cone, track=track, **extra))
     spec = RigSpec(chains=tuple(chains))
     if changes:

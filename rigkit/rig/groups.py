@@ -121,8 +121,12 @@ class ChainGroup:
         """
         goal = {self.effector[k]: t for k, t in targets.items()}
         bends = {self.effector[k]: p for k, p in (poles or {}).items()}
+        # each segment keeps its rest pose's bend angle from its pole (as a lone chain does)
+        angles = {k: self.tree.chains[k].bend_angle(p) for k, p in bends.items()}
         initial = None if warm is None else warm.results
-        return self.tree.solve(goal, tolerance=tolerance, max_iterations=max_iterations, initial=initial, poles=bends)
+        return self.tree.solve(
+            goal, tolerance=tolerance, max_iterations=max_iterations, initial=initial, poles=bends, pole_angles=angles
+        )
 
     def member_result(
         self, k: int, chain: Chain, solved: TreeResult, to_local: Motor, error: float, reached: bool

@@ -523,22 +523,8 @@ class _Limbs:
             pole: tuple[float, float, float] | None = None
             hinge: tuple[str, ...] = ()
             if kind in ("arm", "leg") and len(p.pts) >= 3:
-                along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p.pts, axis=0), axis=1))])
-                inner = np.arange(1, len(p.pts) - 1)  # interior points are joints of the run
-                mid = int(inner[np.argmin(np.abs(along[inner] - 0.5 * along[-1]))])
-                # the pole one limb length toward where the middle joint points: where the rest
-                # pose bends it, when it visibly does (a modeller poses a quadruped's elbow
-                # behind the leg, a salamander's knees splayed back), else the usual way —
-                # knees forward, elbows backward. A joint bent against the pole would have to
-                # straighten and fold through the other side, which FABRIK does not do.
-                toward = fwd if kind == "leg" else -fwd
-                axis = _unit(p.pts[-1] - p.pts[0], toward)
-                bend = (p.pts[mid] - p.pts[0]) - ((p.pts[mid] - p.pts[0]) @ axis) * axis
-                if np.linalg.norm(bend) > BENT * p.cand.length:
-                    toward = _unit(bend, toward)
-                elif np.linalg.norm(bend) > 1e-3 * p.cand.length:  # nearly straight: its plane, the usual side
-                    toward = _unit(bend, toward) * (1.0 if bend @ toward >= 0 else -1.0)
-                q = p.pts[mid] + p.cand.length * toward
+                # knees forward, elbows backward, unless the rest pose bends them another way
+                q, mid = limb_pole(p.pts, p.cand.length, fwd if kind == "leg" else -fwd)
                 pole = (float(q[0]), float(q[1]), float(q[2]))
                 hinge = (names[p.run[mid]],)
             tip, orientation, end = names[p.run[-1]], "follow", None
@@ -552,6 +538,49 @@ class _Limbs:
                 end = False  # the head turns with the neck: no second bend at the skull
             limbs.append(Limb(unique, kind, p.side, names[p.run[0]], tip, pole, hinge, orientation, end))
         return limbs
+
+
+def limb_pole(points: np.ndarray, length: float, usual: np.ndarray) -> tuple[np.ndarray, int]:
+    """A limb's pole: one limb length from its middle joint toward the way that joint points.
+
+    That is where the rest pose bends it, when it visibly does (by :data:`BENT` of the
+    length: a modeller poses a quadruped's elbow behind the leg, a salamander's knees
+    splayed back), else the ``usual`` way (knees forward, elbows backward) on the side of a
+    slight bend's plane. A joint bent against its pole would have to straighten and fold
+    through the other side, which FABRIK does not do.
+
+    Parameters
+    ----------
+    points : (m, 3) ndarray
+        The limb's rest points, root to tip (m ≥ 3).
+    length : float
+        The limb's length.
+    usual : (3,) ndarray
+        The unit direction a straight limb of its kind bends toward.
+
+    Returns
+    -------
+    tuple of ((3,) ndarray, int)
+        The pole, and the index of the middle point (the joint that bends most, a hinge).
+
+    Examples
+    --------
+    >>> pts = np.array([[0.0, 1.0, 0.0], [0.0, 0.5, -0.2], [0.0, 0.0, 0.0]])  # a knee bent back
+    >>> pole, mid = limb_pole(pts, 1.08, np.array([0.0, 0.0, 1.0]))
+    >>> mid, bool(pole[2] < -1.0)
+    (1, True)
+    """
+    along = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+    inner = np.arange(1, len(points) - 1)  # interior points are joints of the run
+    mid = int(inner[np.argmin(np.abs(along[inner] - 0.5 * along[-1]))])
+    toward = np.asarray(usual, dtype=np.float64)
+    axis = _unit(points[-1] - points[0], toward)
+    bend = (points[mid] - points[0]) - ((points[mid] - points[0]) @ axis) * axis
+    if np.linalg.norm(bend) > BENT * length:
+        toward = _unit(bend, toward)
+    elif np.linalg.norm(bend) > 1e-3 * length:  # nearly straight: its plane, the usual side
+        toward = _unit(bend, toward) * (1.0 if bend @ toward >= 0 else -1.0)
+    return points[mid] + length * toward, mid
 
 
 def limb_chain(character: Character, limb: Limb) -> ChainCandidate:

@@ -29,6 +29,7 @@ come from the ``warm`` pose the caller passes), so one rig can pose from several
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import threading
@@ -457,7 +458,7 @@ def is_explained(result: IKResult, previous: IKResult, target: np.ndarray, toler
 
     The target's step is taken as how much further ``target`` is from the previous effector
     than the previous error (at most the real step, by the triangle inequality); no point may
-    move more than 2 step + tolerance + previous error / 4.
+    move more than 4 step + tolerance + previous error / 4.
 
     Examples
     --------
@@ -470,8 +471,8 @@ def is_explained(result: IKResult, previous: IKResult, target: np.ndarray, toler
     need = float(np.linalg.norm(np.asarray(previous.positions[-1]) - target))
     step = max(need - previous.error, 0.0)  # how much further the target is: at most its own step
     moved = float(np.max(np.linalg.norm(np.asarray(result.positions) - np.asarray(previous.positions), axis=1)))
-    # twice the step (an inner joint may swing further than the effector), the tolerance, and a
-    # quarter of the previous miss, so that a chain held back catches up over a few frames
+    # four times the step (an inner joint may swing further than the effector), the tolerance,
+    # and a quarter of the previous miss, so that a chain held back catches up over a few frames
     return moved <= 4.0 * step + tolerance + CATCH_UP * previous.error
 
 
@@ -1630,22 +1631,28 @@ class Rig:
                 return dataclasses.replace(rest, target=target, twist=twist, roll=roll)
             return self._rest_pose(b, target, carrier, (twist, roll))
         pole = b.pole if b.pole is None or still else inv.apply(b.pole)
+        # the bend keeps the rest pose's angle from the pole: the rest pose is the answer at rest
+        angle = b.pole_angle if pole is None or still else b.chain.bend_angle(pole)
         stretch = self._stretch[b.name]
         st = 1.0 if stretch is None else stretch.max
-        res = b.chain.solve(
-            local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole, stretch=st
+        solve = functools.partial(
+            b.chain.solve,
+            tolerance=b.tolerance,
+            max_iterations=b.max_iterations,
+            pole=pole,
+            pole_angle=angle,
+            stretch=st,
         )
+        res = solve(local, initial=warm)
         if warm is not None and not (res.reached and is_explained(res, warm, local, b.tolerance)):
-            cold = b.chain.solve(local, tolerance=b.tolerance, max_iterations=b.max_iterations, pole=pole, stretch=st)
+            cold = solve(local)
             res = nearest_candidate([res, cold], warm, local, b.tolerance)
             if res.iterations == 0 and res.positions is warm.positions:
                 # every answer jumps: step a quarter of the way from the held pose toward the
                 # target instead (what is_explained allows), so a held chain catches up
                 effector = np.asarray(warm.positions[-1])
                 toward = effector + CATCH_UP * (local - effector)
-                part = b.chain.solve(
-                    toward, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=warm, pole=pole, stretch=st
-                )
+                part = solve(toward, initial=warm)
                 if is_explained(part, warm, local, b.tolerance):
                     miss = float(np.linalg.norm(np.asarray(part.positions[-1]) - local))
                     res = dataclasses.replace(part, error=miss, reached=miss <= b.tolerance)
@@ -1765,13 +1772,20 @@ class Rig:
         """Whether the chain's answer is its rest pose.
 
         It is when the target is the rest effector (to rounding) and the chain starts from
-        rest. FABRIK itself would not always keep a straight limb there (it tilts a stretched
-        chain toward its pole to unstick it).
+        rest, or from a pose the rest pose follows on from without a jump (:func:`is_explained`:
+        a chain coming back to rest, within its tolerance of it, lands on it exactly, so a take
+        whose targets come back ends on its first frame). FABRIK itself would not always keep a
+        straight limb there (it tilts a stretched chain toward its pole to unstick it).
         """
         rest = self._rest_results[b.name]
         if np.linalg.norm(local_target - rest.positions[-1]) > 1e-12 * b.chain.length:
             return False
-        return warm is None or warm is rest or np.array_equal(warm.positions, rest.positions)
+        return (
+            warm is None
+            or warm is rest
+            or np.array_equal(warm.positions, rest.positions)
+            or (warm.scale == 1.0 and is_explained(rest, warm, local_target, b.tolerance))
+        )
 
     def _chain_world(
         self, b: ChainBinding, pose: ChainPose, carrier: Motor, turn: np.ndarray | None = None
@@ -2105,8 +2119,16 @@ class Rig:
             rot, posed = motion[:, :3, :3], {}
         else:
             # the pole rides with the chain's root (a clip may walk the character anywhere)
+            # the bend keeps its angle from the pole in the clip's pose: the clip's knee swivel
+            # stays, and a small offset moves the pose a little
+            angle = 0.0 if b.pole is None else b.chain.bend_angle(b.pole, start)
             res = b.chain.solve(
-                local, tolerance=b.tolerance, max_iterations=b.max_iterations, initial=start, pole=b.pole
+                local,
+                tolerance=b.tolerance,
+                max_iterations=b.max_iterations,
+                initial=start,
+                pole=b.pole,
+                pole_angle=angle,
             )
             p = np.asarray(res.positions)
             turn = b.chain.rotations(p) @ np.swapaxes(b.chain.rotations(start), -1, -2)

@@ -283,7 +283,7 @@ class Reference:
                     b = matvec(minimal_rotation(allowed, w, matvec(frame, refs[i + 1])), b)
             p[i] = axpy(-L[i], b, p[i + 1])
 
-    def turn_to_pole(self, p, root, pole):
+    def turn_to_pole(self, p, root, pole, angle=0.0):
         length = self.chain.length
         a, norm = vunit(sub(p[-1], root))
         if norm < 1e-12 * length or len(p) < 3:
@@ -296,10 +296,10 @@ class Reference:
         want = axpy(-dot(pr, a), a, pr)
         if math.sqrt(dot(off, off)) < 1e-12 * length or math.sqrt(dot(want, want)) < 1e-12 * length:
             return p
-        rot = axis_angle(a, math.atan2(dot(cross(off, want), a), dot(off, want)))
+        rot = axis_angle(a, math.atan2(dot(cross(off, want), a), dot(off, want)) + angle)
         return [p[0], *(axpy(1.0, matvec(rot, q), root) for q in inner), p[-1]]
 
-    def solve(self, target, *, tolerance=None, max_iterations=100, pole=None, fixed_root=True):
+    def solve(self, target, *, tolerance=None, max_iterations=100, pole=None, pole_angle=0.0, fixed_root=True):
         """The old ``Chain.solve`` from rest (root at the rest root, no base): (positions, twist, iterations)."""
         chain, n, L = self.chain, self.n, self.L
         t = tuple(float(x) for x in target)
@@ -332,7 +332,7 @@ class Reference:
         gate = ik.fabrik.CLOSE_GATE * min(L[n - 2], L[n - 1]) if n >= 2 else 0.0
         while it < max_iterations and err > tol:
             if pole is not None:
-                p = self.turn_to_pole(p, root if fixed_root else p[0], tuple(pole_a.tolist()))
+                p = self.turn_to_pole(p, root if fixed_root else p[0], tuple(pole_a.tolist()), pole_angle)
             if reverse:
                 self.backward_limited(p, t, rots)
             else:
@@ -353,5 +353,12 @@ class Reference:
                 since_best += 1
                 if since_best >= 20:
                     break
-        p, tw = best_pose if best < err else (p, tw)
+        if best < err:
+            (p, tw), err = best_pose, best
+        if pole is not None and n >= 2:  # the last turn onto the pole, kept when the limits and reach allow
+            trial = self.turn_to_pole(list(p), root if fixed_root else p[0], tuple(pole_a.tolist()), pole_angle)
+            tw_trial = list(tw)
+            self.forward_limited(trial, root if fixed_root else trial[0], tw_trial, I3)
+            if distance(trial[-1], t) <= max(err, tol):
+                p, tw = trial, tw_trial
         return np.array(p), np.array(tw), it
