@@ -29,7 +29,7 @@ import pytest
 from rigkit.cli import main
 from rigkit.gltf.load import load_character
 from rigkit.rig import Frames, Rig, RigSpec, default_rig
-from support.blender import play, reexport, require_blender
+from support.blender import play, reexport, require_blender, rigify_human
 from support.gltf_eval import Scene, unit_weight_vertices
 from support.models import load_model, model_path
 from support.players import check_plays_as_baked
@@ -111,6 +111,34 @@ def test_a_character_blender_exported_rigs_bakes_and_plays(name, tmp_path):
     diag = rig.character.diagonal
     assert abs(diag - character.diagonal) <= 1e-6 * diag  # the same character, as Blender wrote it
     assert float(np.linalg.norm(played.positions - frames.positions, axis=2).max()) <= 1e-5 * diag
+
+
+def test_a_rigify_humanoid_gets_knees_forward_elbows_back_and_a_neck(tmp_path):
+    """Blender's Rigify metarig: its neck and head are spine.004-006, and its knee is forward of
+    the hip → ankle line but behind the hip → toe one (the starter rig pointed its knees back)."""
+    from rigkit.cli.bake import missed_frames
+
+    src = rigify_human(tmp_path / "rigify.glb")
+    rig_file = tmp_path / "rig.toml"
+    assert main(["init", str(src), "--out", str(rig_file)]) == 0
+    spec = RigSpec.load(rig_file)
+    chains = {c.name: c for c in spec.chains}
+    assert set(chains) == {"spine", "neck", "left_arm", "right_arm", "left_leg", "right_leg"}
+    assert (chains["neck"].root, chains["neck"].tip) == ("spine.004", "spine.006")
+    character = load_character(src)
+    sk = character.skeleton
+    forward = np.array([0.0, 0.0, 1.0])  # Blender's −Y, as glTF writes it
+    for side in ("left", "right"):
+        leg, arm = chains[f"{side}_leg"], chains[f"{side}_arm"]
+        assert leg.tip.startswith("foot.") and leg.hinge == (leg.tip.replace("foot", "shin"),)
+        knee = sk.rest_positions[sk.names.index(leg.hinge[0])]
+        elbow = sk.rest_positions[sk.names.index(arm.hinge[0])]
+        assert (np.asarray(leg.pole) - knee) @ forward > 0.5  # knees forward
+        assert (np.asarray(arm.pole) - elbow) @ forward < -0.5  # elbows back
+    rig = Rig(character, spec)
+    frames = rig.bake(fps=8)
+    assert missed_frames(rig, frames) == []
+    assert float(np.abs(frames.positions[-1] - frames.positions[0]).max()) <= 1e-9 * character.diagonal
 
 
 def _starter(name: str) -> RigSpec:

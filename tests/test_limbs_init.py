@@ -227,15 +227,21 @@ def test_poles_where_the_rest_pose_bends_else_knees_forward_and_elbows_back(name
         ahead = (pole - mid) @ fwd
         usual = limb.kind == "leg"
         forward = usual != (limb.name in BENT_BACK.get(name, set()))
-        assert ahead > 0 if forward else ahead < 0, limb
         if name == "CesiumMan.glb" and limb.kind == "leg":
             assert pole[0] - mid[0] > 0  # CesiumMan faces +X: the knee pole has a positive x offset
-        # where the rest pose visibly bends the middle joint, the pole is on that side
+        # where the rest pose visibly bends the middle joint (off the chain's own root → tip
+        # line), the pole is on that side: the default salamander's front knees bend out and
+        # up, a hair backward; else knees forward, elbows back
         root, end = sk.rest_positions[path[0]], sk.rest_positions[path[-1]]
         axis = (end - root) / np.linalg.norm(end - root)
         bulge = (mid - root) - ((mid - root) @ axis) * axis
         if np.linalg.norm(bulge) > 0.01 * length:
-            assert bulge @ (pole - mid) > 0, limb
+            side = (pole - mid) - ((pole - mid) @ axis) * axis
+            assert bulge @ side > 0.99 * np.linalg.norm(bulge) * np.linalg.norm(side), limb
+            if abs(bulge @ fwd) > 0.5 * np.linalg.norm(bulge):  # bent mostly forward or back
+                assert ahead > 0 if forward else ahead < 0, limb
+        else:
+            assert ahead > 0 if forward else ahead < 0, limb
 
 
 # --- the starter rig file ------------------------------------------------------------------

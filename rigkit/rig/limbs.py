@@ -452,8 +452,12 @@ class _Limbs:
             )
         if named == "arm" and self._is_leg(p):
             return "leg"  # a quadruped's front leg, named like an arm
+        if named == "spine":
+            # a run named like a spine that ends in a leaf is not the body's spine: Rigify names
+            # its neck and head spine.004-006; where it points says what it is
+            return "leg" if self._is_leg(p) else None
         if named is not None:
-            return "chain" if named == "spine" else named
+            return named
         return "leg" if self._is_leg(p) else None
 
     def _frame(self) -> BodyFrame:
@@ -522,16 +526,22 @@ class _Limbs:
             seen.add(unique)
             pole: tuple[float, float, float] | None = None
             hinge: tuple[str, ...] = ()
+            end_at = len(p.run) - 1  # the chain's last joint in the run
             if kind in ("arm", "leg") and len(p.pts) >= 3:
                 # knees forward, elbows backward, unless the rest pose bends them another way
-                q, mid = limb_pole(p.pts, p.cand.length, fwd if kind == "leg" else -fwd)
+                usual = fwd if kind == "leg" else -fwd
+                q, mid = limb_pole(p.pts, p.cand.length, usual)
+                if kind == "leg":
+                    # IK to the ankle, the foot held flat: a foot's short bones would fold under
+                    # FABRIK. The bend is the hip → ankle line's, not the toe's (a Rigify leg's
+                    # knee, 4 % forward of the first, is behind the second)
+                    end_at = min(mid + 1, end_at)
+                    q, mid = limb_pole(p.pts[: end_at + 1], p.cand.length, usual)
                 pole = (float(q[0]), float(q[1]), float(q[2]))
                 hinge = (names[p.run[mid]],)
-            tip, orientation, end = names[p.run[-1]], "follow", None
+            tip, orientation, end = names[p.run[end_at]], "follow", None
             if kind == "leg" and hinge:
-                # IK to the ankle, the foot held flat: a foot's short bones would fold under FABRIK
-                ankle = min(mid + 1, len(p.run) - 1)
-                tip, orientation = names[p.run[ankle]], "hold"
+                orientation = "hold"
             elif kind == "arm" and hinge:
                 end = False  # the target is the wrist; the hand turns with the forearm
             elif kind == "neck":

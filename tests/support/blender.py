@@ -54,6 +54,12 @@ def _run(script: Path, args: list[str]) -> str:
     return r.stdout
 
 
+def rigify_human(out) -> Path:
+    """A humanoid on Blender's Rigify metarig (its names and rest pose), written to ``out`` (.glb) by Blender."""
+    _run(TOOL / "rigify_human.py", [str(Path(out).resolve())])
+    return Path(out)
+
+
 def reexport(path, out) -> Path:
     """``path`` as Blender writes it: imported, then exported to ``out`` (a .glb) by Blender."""
     _run(TOOL / "reexport.py", [str(Path(path).resolve()), str(Path(out).resolve())])

@@ -1,0 +1,79 @@
+"""Build a humanoid on Blender's Rigify "Human (metarig)" skeleton and write it as glTF.
+
+Run inside Blender, headless:
+
+    blender -b --factory-startup --python tools/blender/rigify_human.py -- OUT.glb
+
+The tests use it for a character rigged the way many Blender users rig one: Rigify's bone
+names (``spine.004``–``spine.006`` are the neck and the head, ``thigh.L``, ``shin.L``,
+``upper_arm.L``, …) and its rest pose (knees slightly forward, elbows slightly back). The
+face, fingers, heels and breast bones are removed; the body is a skin modifier along the
+remaining bones, weighted by bone envelopes (heat weighting finds no solution on it), and
+exported by Blender's own glTF exporter with the deform bones only.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import bpy
+
+argv = sys.argv[sys.argv.index("--") + 1 :]
+bpy.ops.wm.read_factory_settings(use_empty=True)
+bpy.ops.preferences.addon_enable(module="rigify")
+bpy.ops.object.armature_human_metarig_add()
+arm = bpy.context.object
+
+bpy.ops.object.mode_set(mode="EDIT")
+bones = arm.data.edit_bones
+face = bones.get("face")
+if face is not None:
+    for b in [face, *face.children_recursive]:
+        bones.remove(b)
+for b in list(bones):
+    if b.name.startswith(("f_", "thumb", "breast", "pelvis", "heel", "palm")):
+        bones.remove(b)
+bpy.ops.object.mode_set(mode="OBJECT")
+
+# the body: a polyline along every bone (a point every 5 cm), thickened by a skin modifier
+points: list[tuple[float, float, float]] = []
+edges: list[tuple[int, int]] = []
+index: dict[tuple[float, float, float], int] = {}
+
+
+def point(p) -> int:
+    """The index of point ``p`` (rounded to 0.1 mm), added when new: bones that meet share it."""
+    key = tuple(round(c, 4) for c in p)
+    if key not in index:
+        index[key] = len(points)
+        points.append(tuple(p))
+    return index[key]
+
+
+for b in arm.data.bones:
+    head, tail = arm.matrix_world @ b.head_local, arm.matrix_world @ b.tail_local
+    n = max(1, int((tail - head).length / 0.05))
+    prev = point(head)
+    for k in range(1, n + 1):
+        cur = point(head + (tail - head) * (k / n))
+        edges.append((prev, cur))
+        prev = cur
+mesh = bpy.data.meshes.new("body")
+mesh.from_pydata(points, edges, [])
+body = bpy.data.objects.new("body", mesh)
+bpy.context.scene.collection.objects.link(body)
+bpy.context.view_layer.objects.active = body
+body.select_set(True)
+body.modifiers.new("skin", "SKIN")
+for v in body.data.skin_vertices[0].data:
+    v.radius = (0.035, 0.035)
+body.modifiers.new("smooth", "SUBSURF").levels = 1
+bpy.ops.object.modifier_apply(modifier="skin")
+bpy.ops.object.modifier_apply(modifier="smooth")
+
+bpy.ops.object.select_all(action="DESELECT")
+body.select_set(True)
+arm.select_set(True)
+bpy.context.view_layer.objects.active = arm
+bpy.ops.object.parent_set(type="ARMATURE_ENVELOPE")
+bpy.ops.export_scene.gltf(filepath=argv[0], export_format="GLB", export_animations=False, export_def_bones=True)
