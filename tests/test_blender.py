@@ -113,25 +113,32 @@ def test_a_character_blender_exported_rigs_bakes_and_plays(name, tmp_path):
     assert float(np.linalg.norm(played.positions - frames.positions, axis=2).max()) <= 1e-5 * diag
 
 
-def test_a_rigify_humanoid_gets_knees_forward_elbows_back_and_a_neck(tmp_path):
-    """Blender's Rigify metarig: its neck and head are spine.004-006, and its knee is forward of
-    the hip → ankle line but behind the hip → toe one (the starter rig pointed its knees back)."""
+@pytest.mark.parametrize(
+    "names,neck",
+    [("rigify", ("spine.004", "spine.006")), ("mixamo", ("mixamorig:Neck", "mixamorig:HeadTop_End"))],
+)
+def test_a_blender_rigged_humanoid_gets_knees_forward_elbows_back_and_a_neck(names, neck, tmp_path):
+    """Blender's Rigify metarig, with its own names or Mixamo's (in centimetres under a 0.01
+    armature). Rigify's neck and head are spine.004-006, and its knee is forward of the hip →
+    ankle line but behind the hip → toe one (the starter rig pointed its knees back)."""
     from rigkit.cli.bake import missed_frames
 
-    src = rigify_human(tmp_path / "rigify.glb")
+    src = rigify_human(tmp_path / "human.glb", names)
     rig_file = tmp_path / "rig.toml"
     assert main(["init", str(src), "--out", str(rig_file)]) == 0
     spec = RigSpec.load(rig_file)
     chains = {c.name: c for c in spec.chains}
     assert set(chains) == {"spine", "neck", "left_arm", "right_arm", "left_leg", "right_leg"}
-    assert (chains["neck"].root, chains["neck"].tip) == ("spine.004", "spine.006")
+    assert (chains["neck"].root, chains["neck"].tip) == neck
     character = load_character(src)
+    assert 1.9 < character.bounds[1][1] - character.bounds[0][1] < 2.0  # metres, whatever the units
     sk = character.skeleton
     forward = np.array([0.0, 0.0, 1.0])  # Blender's −Y, as glTF writes it
     for side in ("left", "right"):
         leg, arm = chains[f"{side}_leg"], chains[f"{side}_arm"]
-        assert leg.tip.startswith("foot.") and leg.hinge == (leg.tip.replace("foot", "shin"),)
-        knee = sk.rest_positions[sk.names.index(leg.hinge[0])]
+        _, shin, _ = sk.chain(leg.root, leg.tip)  # hip, knee, ankle: IK to the ankle; the foot is held
+        assert leg.hinge == (sk.names[shin],) and leg.orientation == "hold"
+        knee = sk.rest_positions[shin]
         elbow = sk.rest_positions[sk.names.index(arm.hinge[0])]
         assert (np.asarray(leg.pole) - knee) @ forward > 0.5  # knees forward
         assert (np.asarray(arm.pole) - elbow) @ forward < -0.5  # elbows back

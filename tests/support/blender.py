@@ -54,9 +54,13 @@ def _run(script: Path, args: list[str]) -> str:
     return r.stdout
 
 
-def rigify_human(out) -> Path:
-    """A humanoid on Blender's Rigify metarig (its names and rest pose), written to ``out`` (.glb) by Blender."""
-    _run(TOOL / "rigify_human.py", [str(Path(out).resolve())])
+def rigify_human(out, names: str = "rigify") -> Path:
+    """A humanoid on Blender's Rigify metarig, written to ``out`` (.glb) by Blender.
+
+    ``names``: ``"rigify"`` (its own bone names, metres) or ``"mixamo"`` (Mixamo's names,
+    centimetres under an armature scaled by 0.01).
+    """
+    _run(TOOL / "rigify_human.py", [str(Path(out).resolve()), *([names] if names != "rigify" else [])])
     return Path(out)
 
 

@@ -2,7 +2,7 @@
 
 Run inside Blender, headless:
 
-    blender -b --factory-startup --python tools/blender/rigify_human.py -- OUT.glb
+    blender -b --factory-startup --python tools/blender/rigify_human.py -- OUT.glb [mixamo]
 
 The tests use it for a character rigged the way many Blender users rig one: Rigify's bone
 names (``spine.004``–``spine.006`` are the neck and the head, ``thigh.L``, ``shin.L``,
@@ -10,6 +10,11 @@ names (``spine.004``–``spine.006`` are the neck and the head, ``thigh.L``, ``s
 face, fingers, heels and breast bones are removed; the body is a skin modifier along the
 remaining bones, weighted by bone envelopes (heat weighting finds no solution on it), and
 exported by Blender's own glTF exporter with the deform bones only.
+
+With ``mixamo`` the bones take Mixamo's names (``mixamorig:Hips``, ``mixamorig:LeftUpLeg``,
+``mixamorig:LeftLeg`` for the shin, ``mixamorig:LeftArm`` for the upper arm, …) and the
+character is modelled in centimetres under an armature scaled by 0.01, as Mixamo's
+characters come out of an FBX → glTF conversion.
 """
 
 from __future__ import annotations
@@ -19,6 +24,14 @@ import sys
 import bpy
 
 argv = sys.argv[sys.argv.index("--") + 1 :]
+mixamo = "mixamo" in argv[1:]
+#: Rigify's metarig bone → Mixamo's name (the neck's two bones and the head become Neck, Head, HeadTop_End)
+MIXAMO = {
+    "spine": "Hips", "spine.001": "Spine", "spine.002": "Spine1", "spine.003": "Spine2",
+    "spine.004": "Neck", "spine.005": "Head", "spine.006": "HeadTop_End",
+    "shoulder": "Shoulder", "upper_arm": "Arm", "forearm": "ForeArm", "hand": "Hand",
+    "thigh": "UpLeg", "shin": "Leg", "foot": "Foot", "toe": "ToeBase",
+}  # fmt: skip
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.preferences.addon_enable(module="rigify")
 bpy.ops.object.armature_human_metarig_add()
@@ -33,7 +46,18 @@ if face is not None:
 for b in list(bones):
     if b.name.startswith(("f_", "thumb", "breast", "pelvis", "heel", "palm")):
         bones.remove(b)
+if mixamo:
+    for b in list(bones):
+        stem, _, side = b.name.partition(".")
+        if b.name in MIXAMO:
+            b.name = "mixamorig:" + MIXAMO[b.name]
+        elif side in ("L", "R") and stem in MIXAMO:
+            b.name = "mixamorig:" + ("Left" if side == "L" else "Right") + MIXAMO[stem]
 bpy.ops.object.mode_set(mode="OBJECT")
+unit = 100.0 if mixamo else 1.0  # centimetres under a 0.01 armature, or metres
+if mixamo:
+    arm.scale = (unit, unit, unit)
+    bpy.ops.object.transform_apply(scale=True)
 
 # the body: a polyline along every bone (a point every 5 cm), thickened by a skin modifier
 points: list[tuple[float, float, float]] = []
@@ -52,7 +76,7 @@ def point(p) -> int:
 
 for b in arm.data.bones:
     head, tail = arm.matrix_world @ b.head_local, arm.matrix_world @ b.tail_local
-    n = max(1, int((tail - head).length / 0.05))
+    n = max(1, int((tail - head).length / (0.05 * unit)))
     prev = point(head)
     for k in range(1, n + 1):
         cur = point(head + (tail - head) * (k / n))
@@ -66,7 +90,7 @@ bpy.context.view_layer.objects.active = body
 body.select_set(True)
 body.modifiers.new("skin", "SKIN")
 for v in body.data.skin_vertices[0].data:
-    v.radius = (0.035, 0.035)
+    v.radius = (0.035 * unit, 0.035 * unit)
 body.modifiers.new("smooth", "SUBSURF").levels = 1
 bpy.ops.object.modifier_apply(modifier="skin")
 bpy.ops.object.modifier_apply(modifier="smooth")
@@ -76,4 +100,6 @@ body.select_set(True)
 arm.select_set(True)
 bpy.context.view_layer.objects.active = arm
 bpy.ops.object.parent_set(type="ARMATURE_ENVELOPE")
+if mixamo:
+    arm.scale = (1.0 / unit, 1.0 / unit, 1.0 / unit)  # kept on the armature node, not applied
 bpy.ops.export_scene.gltf(filepath=argv[0], export_format="GLB", export_animations=False, export_def_bones=True)
