@@ -113,17 +113,24 @@ def test_a_character_blender_exported_rigs_bakes_and_plays(name, tmp_path):
     assert float(np.linalg.norm(played.positions - frames.positions, axis=2).max()) <= 1e-5 * diag
 
 
+@pytest.fixture(scope="module")
+def human(tmp_path_factory):
+    """Blender builds each humanoid once per module: ``human("rigify" | "mixamo")`` is its file."""
+    folder = tmp_path_factory.mktemp("humans")
+    return functools.cache(lambda names: rigify_human(folder / f"{names}.glb", names))
+
+
 @pytest.mark.parametrize(
     "names,neck",
     [("rigify", ("spine.004", "spine.006")), ("mixamo", ("mixamorig:Neck", "mixamorig:HeadTop_End"))],
 )
-def test_a_blender_rigged_humanoid_gets_knees_forward_elbows_back_and_a_neck(names, neck, tmp_path):
+def test_a_blender_rigged_humanoid_gets_knees_forward_elbows_back_and_a_neck(names, neck, human, tmp_path):
     """Blender's Rigify metarig, with its own names or Mixamo's (in centimetres under a 0.01
     armature). Rigify's neck and head are spine.004-006, and its knee is forward of the hip →
     ankle line but behind the hip → toe one (the starter rig pointed its knees back)."""
     from rigkit.cli.bake import missed_frames
 
-    src = rigify_human(tmp_path / "human.glb", names)
+    src = human(names)
     rig_file = tmp_path / "rig.toml"
     assert main(["init", str(src), "--out", str(rig_file)]) == 0
     spec = RigSpec.load(rig_file)
@@ -146,6 +153,23 @@ def test_a_blender_rigged_humanoid_gets_knees_forward_elbows_back_and_a_neck(nam
     frames = rig.bake(fps=8)
     assert missed_frames(rig, frames) == []
     assert float(np.abs(frames.positions[-1] - frames.positions[0]).max()) <= 1e-9 * character.diagonal
+
+
+@pytest.mark.parametrize("encoding", ["morph", "skin", "skin+morph"])
+def test_a_mixamo_named_humanoids_take_plays_in_blender_and_threejs(encoding, human, tmp_path):
+    """Exported onto its own skeleton (a 0.01 armature node above centimetre joints), the take
+    plays as baked in both players."""
+    from support.threejs import play as play_in_threejs
+
+    src = human("mixamo")
+    rig_file = tmp_path / "rig.toml"
+    assert main(["init", str(src), "--out", str(rig_file)]) == 0
+    rig = Rig(load_character(src), RigSpec.load(rig_file))
+    frames = rig.bake(fps=4)
+    out = tmp_path / "take.glb"
+    report = rig.export(out, frames, encoding=encoding)
+    check_plays_as_baked(play(out, frames.times).positions, frames, rig, encoding, report, "blender")
+    check_plays_as_baked(play_in_threejs(out, frames.times).positions, frames, rig, encoding, report, "three.js")
 
 
 def _starter(name: str) -> RigSpec:
