@@ -19,6 +19,7 @@ modifier, and its depsgraph evaluates them; none of it is shared with rigkit, th
 from __future__ import annotations
 
 import functools
+import re
 import shutil
 import tempfile
 from pathlib import Path
@@ -117,17 +118,23 @@ def test_a_character_blender_exported_rigs_bakes_and_plays(name, tmp_path):
 def human(tmp_path_factory):
     """Blender builds each humanoid once per module: ``human("rigify" | "mixamo")`` is its file."""
     folder = tmp_path_factory.mktemp("humans")
-    return functools.cache(lambda names: rigify_human(folder / f"{names}.glb", names))
+    return functools.cache(lambda names: rigify_human(folder / f"{names}.glb", *names.split("+")))
 
 
 @pytest.mark.parametrize(
     "names,neck",
-    [("rigify", ("spine.004", "spine.006")), ("mixamo", ("mixamorig:Neck", "mixamorig:HeadTop_End"))],
+    [
+        ("rigify", ("spine.004", "spine.006")),
+        ("mixamo", ("mixamorig:Neck", "mixamorig:HeadTop_End")),
+        ("mixamo+fingers", ("mixamorig:Neck", "mixamorig:HeadTop_End")),  # arms end at the hands
+    ],
 )
 def test_a_blender_rigged_humanoid_gets_knees_forward_elbows_back_and_a_neck(names, neck, human, tmp_path):
     """Blender's Rigify metarig, with its own names or Mixamo's (in centimetres under a 0.01
-    armature). Rigify's neck and head are spine.004-006, and its knee is forward of the hip →
-    ankle line but behind the hip → toe one (the starter rig pointed its knees back)."""
+    armature), with or without fingers. Rigify's neck and head are spine.004-006, and its knee
+    is forward of the hip → ankle line but behind the hip → toe one (the starter rig pointed
+    its knees back); with fingers, the arms (which end where the fingers branch) were called
+    plain chains and every finger an arm."""
     from rigkit.cli.bake import missed_frames
 
     src = human(names)
@@ -147,6 +154,7 @@ def test_a_blender_rigged_humanoid_gets_knees_forward_elbows_back_and_a_neck(nam
         assert leg.hinge == (sk.names[shin],) and leg.orientation == "hold"
         knee = sk.rest_positions[shin]
         elbow = sk.rest_positions[sk.names.index(arm.hinge[0])]
+        assert arm.tip.endswith(("Hand", "hand.L", "hand.R"))
         assert (np.asarray(leg.pole) - knee) @ forward > 0.5  # knees forward
         assert (np.asarray(arm.pole) - elbow) @ forward < -0.5  # elbows back
     rig = Rig(character, spec)
@@ -170,6 +178,37 @@ def test_a_mixamo_named_humanoids_take_plays_in_blender_and_threejs(encoding, hu
     report = rig.export(out, frames, encoding=encoding)
     check_plays_as_baked(play(out, frames.times).positions, frames, rig, encoding, report, "blender")
     check_plays_as_baked(play_in_threejs(out, frames.times).positions, frames, rig, encoding, report, "three.js")
+
+
+@pytest.mark.parametrize(
+    "animal,legs",
+    [("wolf", ("shoulder", "thigh")), ("horse", ("shoulder", "thigh")), ("cat", ("shoulder", "thigh"))],
+)
+def test_rigify_animals_get_four_legs_a_neck_a_tail_and_a_rig_that_builds(animal, legs, human, tmp_path, capsys):
+    """Rigify's animal metarigs: toes and fingers branch from the feet, mane, breast and belly
+    bones from the neck and chest. Before, the hind legs were plain chains, every toe and mane
+    bone a chain (33 for the horse), the wolf's raised tail a plain chain, and the starter
+    rigs of the horse and cat did not build (a belly bone's chain took the spine's only bone).
+    A leg the rig cannot build on these envelope weights is left out with a note."""
+    src = human(animal)
+    rig_file = tmp_path / "rig.toml"
+    assert main(["init", str(src), "--out", str(rig_file)]) == 0
+    spec = RigSpec.load(rig_file)
+    names = [c.name for c in spec.chains]
+    left_out = set(re.findall(r"^note: left out (\S+):", capsys.readouterr().out, re.M))
+    assert {"front_left_leg", "front_right_leg", "hind_left_leg", "hind_right_leg"} <= set(names) | left_out
+    for c in spec.chains:
+        if c.name.endswith("_leg"):
+            assert c.root.startswith(legs[0] if c.name.startswith("front") else legs[1]), c
+    assert len(names) <= 9, names  # limbs, not every toe and mane bone
+    assert any(n.startswith("neck") for n in names) and "tail" in names, names
+    character = load_character(src)
+    sk = character.skeleton
+    for c in spec.chains:  # nothing hangs below a limb's tip: toes are the foot's, ears the head's
+        if c.name.endswith("_leg") or c.name in ("neck", "tail"):
+            below = {sk.names[j] for j in sk.descendants(sk.names.index(c.tip))}
+            assert not any(o.root in below for o in spec.chains), (c.name, below)
+    Rig(character, spec)  # what init writes builds
 
 
 def _starter(name: str) -> RigSpec:

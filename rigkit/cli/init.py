@@ -4,7 +4,12 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from rigkit.model import Character
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -27,10 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Write a starter rig file for ``args.character`` to ``args.out`` and list its chains; the exit code."""
     from rigkit.atomic import write_bytes_atomic
-    from rigkit.errors import InputError, RigError
+    from rigkit.errors import InputError
     from rigkit.gltf import load_character
     from rigkit.gltf.uris import inside_folder
-    from rigkit.rig.limbs import find_limbs, limb_chain, starter_rig_toml
+    from rigkit.rig.limbs import find_limbs, limb_chain
 
     src, out = Path(args.character), Path(args.out)
     if os.path.realpath(src) == os.path.realpath(out) or (out.exists() and src.exists() and src.samefile(out)):
@@ -44,12 +49,9 @@ def run(args: argparse.Namespace) -> int:
         rel = None
     if rel is not None and isinstance(inside_folder(rel, out.parent), str):
         rel = None  # a rig file names only a character in its own folder: give it as FILE to bake
-    try:
-        text = starter_rig_toml(character, rel)
-    except RigError as exc:
-        raise RigError(f"{src}: {exc}") from None
+    text, left_out = _buildable_rig(character, rel, src)
     write_bytes_atomic(out, text.encode("utf-8"))
-    limbs = find_limbs(character)
+    limbs = [limb for limb in find_limbs(character) if limb.name not in left_out]
     width = max(len(limb.name) for limb in limbs)
     for limb in limbs:
         c = limb_chain(character, limb)
@@ -58,8 +60,37 @@ def run(args: argparse.Namespace) -> int:
             f"{limb.name:<{width}}  {limb.root} → {limb.tip}: {c.bones} bones, length {c.length:.4g}, "
             f"{keys} keys, moves {c.vertices:,} vertices"
         )
+    for name, why in left_out.items():
+        print(f"note: left out {name}: {why}")
     print(f"wrote {out}: {len(limbs)} chains for {src.name}")
     if rel is None:
         print(f"note: {src} is outside the rig file's folder, so the rig names no character: ", end="")
         print(f"rigkit bake {src} --rig {out}")
     return 0
+
+
+def _buildable_rig(character: Character, rel: str | None, src: Path) -> tuple[str, dict[str, str]]:
+    """The starter rig's text, built once to check it: a chain the rig refuses is left out.
+
+    Returns the text and {left-out chain: the rig's reason}, so that what ``rigkit init``
+    writes always bakes (a limb whose tip owns no vertex, say, on odd skin weights).
+    """
+    from rigkit.errors import RigError
+    from rigkit.rig import Rig, RigSpec
+    from rigkit.rig.limbs import starter_rig_toml
+
+    left_out: dict[str, str] = {}
+    while True:
+        try:
+            text = starter_rig_toml(character, rel, leave_out=left_out)
+        except RigError as exc:
+            raise RigError(f"{src}: {exc}") from None
+        try:
+            Rig(character, RigSpec.from_toml(text))
+        except RigError as exc:
+            named = re.search(r"chain '([^']+)'", str(exc))
+            if named is None or named.group(1) in left_out:
+                raise RigError(f"{src}: the starter rig does not build: {exc}") from None
+            left_out[named.group(1)] = str(exc).split(": ", 2)[-1]
+            continue
+        return text, left_out

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -170,21 +170,44 @@ class _Analysis:
         self.runs = self._runs()
         self.candidates = [self._candidate(run) for run in self.runs] if candidates else []
 
+    def _through(self, j: int) -> int:
+        """The child a run goes on through at joint ``j``, or −1 where the skeleton branches.
+
+        The only child; or, where every other child is a twig (a leaf or a two-joint
+        decoration: a mane or ear bone, a breast or belly bone) and one child's subtree has
+        three times as many joints as all the twigs, that one: a horse's neck runs on past
+        its mane, a cat's spine past its belly bone.
+        """
+        kids = self.sk.children(j)
+        if len(kids) == 1:
+            return int(kids[0])
+        if len(kids) == 0:
+            return -1
+        sizes = self.subtree[kids]
+        big = int(np.argmax(sizes))
+        rest = np.delete(sizes, big)
+        if rest.max() <= 2 and sizes[big] >= 3 * rest.sum():
+            return int(kids[big])
+        return -1
+
     def _runs(self) -> list[list[int]]:
-        sk, nc = self.sk, self.n_children
+        sk = self.sk
+        self.through = np.array([self._through(j) for j in range(len(sk))], dtype=np.int64)
+        self.twigs: set[tuple[int, ...]] = set()  # runs off a joint the body runs on through
         runs = []
         for s in range(len(sk)):
-            if nc[s] == 1 and sk.parents[s] >= 0:
-                continue  # inside a run
-            if nc[s] == 0 and sk.parents[s] >= 0:
-                continue  # a leaf: the end of a run
-            for c in sk.children(s):
+            kids = [int(c) for c in sk.children(s)]
+            for c in kids:
+                if c == self.through[s] and sk.parents[s] >= 0:
+                    continue  # the run that reached s goes on through c
                 run = [s, c]
-                while nc[run[-1]] == 1:
-                    run.append(sk.children(run[-1])[0])
-                runs.append(run)
-                if nc[s] > 1 and len(run) > 2:
-                    runs.append(run[1:])  # the same run from the limb's own first joint
+                while self.through[run[-1]] >= 0:
+                    run.append(int(self.through[run[-1]]))
+                twig = self.through[s] >= 0 and c != self.through[s]
+                variants = [run, run[1:]] if len(kids) > 1 and len(run) > 2 else [run]  # and from its own joint
+                runs += variants
+                if twig:
+                    self.twigs.update(tuple(v) for v in variants)
         return runs
 
     def moved(self, run: list[int]) -> np.ndarray:
@@ -412,6 +435,12 @@ class _Limbs:
         for p in self.picks:
             if p.kind is None:
                 p.kind = self._kind_by_direction(p, fwd, left)
+        # what hangs from the end of a limb (fingers, toes, a palm bone; a head's ears, eyes
+        # and jaw) is part of its hand, foot or head, not a limb (`rigkit info` lists them)
+        ends = [p.run[-1] for p in self.picks if p.kind in ("arm", "leg", "neck", "tail")]
+        self.picks = [p for p in self.picks if not any(self._below(p.run[0], e) for e in ends)]
+        self.picks = self._buildable(self.picks)
+        for p in self.picks:
             if p.kind in ("arm", "leg"):
                 lateral = float((p.pts.mean(axis=0) - p.attach) @ left)
                 if abs(lateral) > 0.02 * p.cand.length:
@@ -425,6 +454,8 @@ class _Limbs:
         for run, cand in zip(a.runs, a.candidates, strict=True):
             if not (cand.branching_root or a.sk.parents[run[0]] < 0):
                 continue  # a lower variant: looked at together with its full run
+            if tuple(run) in a.twigs:
+                continue  # a mane or ear bone the body runs on past: not a limb
             lower = by_run.get(tuple(run[1:])) if len(run) > 2 and cand.branching_root else None
             internal = a.n_children[run[-1]] > 1  # ends at a branching joint: the body, not a limb
             use = run
@@ -439,6 +470,39 @@ class _Limbs:
                 out[-1].kind = "spine"
         return out
 
+    def _buildable(self, picks: list[_Pick]) -> list[_Pick]:
+        """The picks one rig can hold together, the most telling first.
+
+        - A limb (not a spine) whose every bone turns at a joint other bones leave too would
+          drag them: a one-bone tail off the hips, a breast bone off a chest both arms
+          leave. It is left out (a joint whose other children are twigs is the run's own).
+        - Every chain must keep a bone no other chain turns (the rig refuses one whose bones
+          are all shared): picks are taken arms and legs first, then necks, tails, spines,
+          the rest, more vertices first, and one that would leave itself or a taken chain
+          without a bone of its own is left out.
+        """
+        through = self.a.through  # a joint a run goes on through turns that run's bones only
+        keep = [p for p in picks if p.kind == "spine" or any(through[j] >= 0 for j in p.run[:-1])]
+        rank = {"arm": 0, "leg": 0, "neck": 1, "tail": 2, "spine": 3}
+        keep.sort(key=lambda p: (rank.get(p.kind or "chain", 4), -p.cand.vertices))
+        taken: list[tuple[_Pick, set[int]]] = []
+        for p in keep:
+            own = set(self._bones(p))
+            everyone = [*taken, (p, own)]
+            if all(b - set().union(*(c for q, c in everyone if q is not t)) for t, b in everyone):
+                taken.append((p, own))
+        chosen = {id(p) for p, _ in taken}
+        return [p for p in picks if id(p) in chosen]  # in their first order
+
+    def _bones(self, p: _Pick) -> list[int]:
+        """The joints whose rotation the chain of ``p`` sets: its run's up to the chain's tip."""
+        return p.run[:-1]
+
+    def _below(self, joint: int, top: int) -> bool:
+        """Whether ``joint`` is ``top`` or one of the joints below it."""
+        a = self.a
+        return bool(a.preorder[top] <= a.preorder[joint] < a.preorder[top] + a.subtree[top])
+
     def _is_leg(self, p: _Pick) -> bool:
         eff, root = p.pts[-1], p.pts[0]
         near_ground = eff[1] - self.ymin <= 0.15 * self.height
@@ -446,7 +510,11 @@ class _Limbs:
 
     def _kind_before_frame(self, p: _Pick) -> str | None:
         named = _kind_from_names(p.cand.joints)
-        if p.kind == "spine":
+        if p.kind == "spine":  # it ends where the skeleton branches
+            if named in ("arm", "leg", "neck", "tail"):
+                # an arm ending at a hand its fingers branch from, a leg at a foot with toes, a
+                # neck at a head with ears, eyes and a jaw
+                return "leg" if named == "arm" and self._is_leg(p) else named
             return (
                 "spine" if named in (None, "spine") and p.pts[-1][1] - p.pts[0][1] > -0.3 * p.cand.length else "chain"
             )
@@ -492,7 +560,10 @@ class _Limbs:
     def _kind_by_direction(self, p: _Pick, fwd: np.ndarray, left: np.ndarray) -> str:
         d = _unit(p.pts[-1] - p.pts[0])
         h = (p.pts[0][1] - self.ymin) / self.height
-        if d @ fwd < -0.5 and h < 0.75:
+        # a four-legged body is low and long: its tail leaves the hips at 80 % of its height
+        # (a wolf's); a biped's hips are at half of it
+        four_legged = sum(q.kind == "leg" for q in self.picks) >= 4
+        if d @ fwd < -0.5 and (h < 0.75 or four_legged):
             return "tail"
         if h > 0.5 and abs(d @ left) < 0.5 and (d @ self.up > 0.5 or d @ fwd > 0.5):
             return "neck"
@@ -752,7 +823,7 @@ def _comment(line: str, note: str, width: int = 34) -> str:
     return f"{line:<{width - 1}} # {note}" if note else line
 
 
-def starter_rig_toml(character: Character, character_path: str | None) -> str:
+def starter_rig_toml(character: Character, character_path: str | None, *, leave_out: Collection[str] = ()) -> str:
     """A format-2 rig file with one chain per limb of :func:`find_limbs`, each with a starter track.
 
     Parameters
@@ -760,6 +831,8 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
     character : a skinned character
     character_path : the ``character`` entry (the model's path relative to the rig file's
         folder), or None to leave it out
+    leave_out : names of limbs not to write (``rigkit init`` leaves out a chain the rig
+        cannot build, e.g. one whose tip owns no vertex)
 
     Returns
     -------
@@ -775,6 +848,7 @@ def starter_rig_toml(character: Character, character_path: str | None) -> str:
     """
     a = _Analysis(character)
     lm = _Limbs(a)
+    lm.limbs = [limb for limb in lm.limbs if limb.name not in leave_out]
     if not lm.limbs:
         why = "; ".join(f"{c.root} → {c.tip}: {c.problem}" for c in a.candidates) or "it has no joint chain"
         raise RigError(f"no joint chain of {character.name!r} works as written ({why})")

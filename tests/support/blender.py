@@ -54,13 +54,15 @@ def _run(script: Path, args: list[str]) -> str:
     return r.stdout
 
 
-def rigify_human(out, names: str = "rigify") -> Path:
-    """A humanoid on Blender's Rigify metarig, written to ``out`` (.glb) by Blender.
+def rigify_human(out, *options: str) -> Path:
+    """A character on one of Blender's Rigify metarigs, written to ``out`` (.glb) by Blender.
 
-    ``names``: ``"rigify"`` (its own bone names, metres) or ``"mixamo"`` (Mixamo's names,
-    centimetres under an armature scaled by 0.01).
+    ``options`` (``tools/blender/rigify_human.py``): ``"mixamo"`` (Mixamo's bone names,
+    centimetres under an armature scaled by 0.01), ``"fingers"`` (keep the hands' fingers),
+    ``"wolf"``, ``"horse"`` or ``"cat"`` (that animal instead of the human); none: the human
+    with Rigify's names, in metres.
     """
-    _run(TOOL / "rigify_human.py", [str(Path(out).resolve()), *([names] if names != "rigify" else [])])
+    _run(TOOL / "rigify_human.py", [str(Path(out).resolve()), *options])
     return Path(out)
 
 

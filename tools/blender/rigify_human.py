@@ -2,14 +2,16 @@
 
 Run inside Blender, headless:
 
-    blender -b --factory-startup --python tools/blender/rigify_human.py -- OUT.glb [mixamo]
+    blender -b --factory-startup --python tools/blender/rigify_human.py -- OUT.glb [mixamo] [fingers] [wolf|horse|cat]
 
 The tests use it for a character rigged the way many Blender users rig one: Rigify's bone
 names (``spine.004``–``spine.006`` are the neck and the head, ``thigh.L``, ``shin.L``,
 ``upper_arm.L``, …) and its rest pose (knees slightly forward, elbows slightly back). The
-face, fingers, heels and breast bones are removed; the body is a skin modifier along the
-remaining bones, weighted by bone envelopes (heat weighting finds no solution on it), and
-exported by Blender's own glTF exporter with the deform bones only.
+face, fingers, heels and breast bones are removed (``fingers`` keeps the fingers and palms);
+the body is a skin modifier along the remaining bones, weighted by bone envelopes (heat
+weighting finds no solution on it), and
+exported by Blender's own glTF exporter with the deform bones only. ``wolf``, ``horse`` or
+``cat`` take that Rigify animal metarig instead (its names, toes, mane and breast bones).
 
 With ``mixamo`` the bones take Mixamo's names (``mixamorig:Hips``, ``mixamorig:LeftUpLeg``,
 ``mixamorig:LeftLeg`` for the shin, ``mixamorig:LeftArm`` for the upper arm, …) and the
@@ -25,6 +27,8 @@ import bpy
 
 argv = sys.argv[sys.argv.index("--") + 1 :]
 mixamo = "mixamo" in argv[1:]
+# another of Rigify's metarigs ("wolf", "horse", "cat"): its own names, in metres
+animal = next((a for a in argv[1:] if a in ("wolf", "horse", "cat")), None)
 #: Rigify's metarig bone → Mixamo's name (the neck's two bones and the head become Neck, Head, HeadTop_End)
 MIXAMO = {
     "spine": "Hips", "spine.001": "Spine", "spine.002": "Spine1", "spine.003": "Spine2",
@@ -34,7 +38,7 @@ MIXAMO = {
 }  # fmt: skip
 bpy.ops.wm.read_factory_settings(use_empty=True)
 bpy.ops.preferences.addon_enable(module="rigify")
-bpy.ops.object.armature_human_metarig_add()
+getattr(bpy.ops.object, f"armature_{animal or 'human'}_metarig_add")()
 arm = bpy.context.object
 
 bpy.ops.object.mode_set(mode="EDIT")
@@ -43,8 +47,9 @@ face = bones.get("face")
 if face is not None:
     for b in [face, *face.children_recursive]:
         bones.remove(b)
+dropped = ("breast", "pelvis", "heel") if "fingers" in argv[1:] else ("f_", "thumb", "breast", "pelvis", "heel", "palm")
 for b in list(bones):
-    if b.name.startswith(("f_", "thumb", "breast", "pelvis", "heel", "palm")):
+    if b.name.startswith(dropped):
         bones.remove(b)
 if mixamo:
     for b in list(bones):
