@@ -155,6 +155,7 @@ def test_a_blender_rigged_humanoid_gets_knees_forward_elbows_back_and_a_neck(nam
         knee = sk.rest_positions[shin]
         elbow = sk.rest_positions[sk.names.index(arm.hinge[0])]
         assert arm.tip.endswith(("Hand", "hand.L", "hand.R"))
+        assert arm.root.endswith(("Arm", "upper_arm.L", "upper_arm.R"))  # from the shoulder joint, not the clavicle
         assert (np.asarray(leg.pole) - knee) @ forward > 0.5  # knees forward
         assert (np.asarray(arm.pole) - elbow) @ forward < -0.5  # elbows back
     rig = Rig(character, spec)
@@ -182,14 +183,16 @@ def test_a_mixamo_named_humanoids_take_plays_in_blender_and_threejs(encoding, hu
 
 @pytest.mark.parametrize(
     "animal,legs",
-    [("wolf", ("shoulder", "thigh")), ("horse", ("shoulder", "thigh")), ("cat", ("shoulder", "thigh"))],
+    [("wolf", ("front_thigh", "thigh")), ("horse", ("upper_arm", "thigh")), ("cat", ("upper_arm", "thigh"))],
 )
 def test_rigify_animals_get_four_legs_a_neck_a_tail_and_a_rig_that_builds(animal, legs, human, tmp_path, capsys):
     """Rigify's animal metarigs: toes and fingers branch from the feet, mane, breast and belly
     bones from the neck and chest. Before, the hind legs were plain chains, every toe and mane
     bone a chain (33 for the horse), the wolf's raised tail a plain chain, and the starter
     rigs of the horse and cat did not build (a belly bone's chain took the spine's only bone).
-    A leg the rig cannot build on these envelope weights is left out with a note."""
+    The front legs start below the scapula (with it, FABRIK's pole turn swung it and they
+    missed their step). A leg the rig cannot build on these weights would be left out with a
+    note."""
     src = human(animal)
     rig_file = tmp_path / "rig.toml"
     assert main(["init", str(src), "--out", str(rig_file)]) == 0
@@ -208,7 +211,11 @@ def test_rigify_animals_get_four_legs_a_neck_a_tail_and_a_rig_that_builds(animal
         if c.name.endswith("_leg") or c.name in ("neck", "tail"):
             below = {sk.names[j] for j in sk.descendants(sk.names.index(c.tip))}
             assert not any(o.root in below for o in spec.chains), (c.name, below)
-    Rig(character, spec)  # what init writes builds
+    from rigkit.cli.bake import missed_frames
+
+    rig = Rig(character, spec)  # what init writes builds
+    frames = rig.bake(fps=8)
+    assert missed_frames(rig, frames) == []  # the front legs, from the scapula, missed by 13 %
 
 
 def _starter(name: str) -> RigSpec:

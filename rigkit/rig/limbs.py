@@ -394,6 +394,11 @@ def _unit(v: np.ndarray, fallback: np.ndarray | None = None) -> np.ndarray:
     return np.zeros(3) if fallback is None else fallback
 
 
+def _is_collarbone(name: str) -> bool:
+    """Whether a joint's name says it is a clavicle or scapula (``LeftShoulder``, ``shoulder.L``, ``Clavicle_R``)."""
+    return any(w in ("shoulder", "clavicle", "scapula", "collar") for w in _words(name))
+
+
 def _words(name: str) -> list[str]:
     return [w.lower() for w in re.findall(r"[A-Z]?[a-z]+|[A-Z]+(?![a-z])", name)]
 
@@ -598,18 +603,24 @@ class _Limbs:
             pole: tuple[float, float, float] | None = None
             hinge: tuple[str, ...] = ()
             end_at = len(p.run) - 1  # the chain's last joint in the run
-            if kind in ("arm", "leg") and len(p.pts) >= 3:
+            start = 0  # and its first
+            if kind in ("arm", "leg") and len(p.pts) >= 4 and _is_collarbone(names[p.run[0]]):
+                # IK from the shoulder joint: a clavicle or scapula in the chain takes FABRIK's
+                # pole turn with it, and a wolf's or horse's front leg, its scapula steep,
+                # missed its step by 13 % of the leg; the collarbone follows the body
+                start = 1
+            if kind in ("arm", "leg") and len(p.pts) - start >= 3:
                 # knees forward, elbows backward, unless the rest pose bends them another way
                 usual = fwd if kind == "leg" else -fwd
-                q, mid = limb_pole(p.pts, p.cand.length, usual)
+                q, mid = limb_pole(p.pts[start:], p.cand.length, usual)
                 if kind == "leg":
                     # IK to the ankle, the foot held flat: a foot's short bones would fold under
                     # FABRIK. The bend is the hip → ankle line's, not the toe's (a Rigify leg's
                     # knee, 4 % forward of the first, is behind the second)
-                    end_at = min(mid + 1, end_at)
-                    q, mid = limb_pole(p.pts[: end_at + 1], p.cand.length, usual)
+                    end_at = min(start + mid + 1, end_at)
+                    q, mid = limb_pole(p.pts[start : end_at + 1], p.cand.length, usual)
                 pole = (float(q[0]), float(q[1]), float(q[2]))
-                hinge = (names[p.run[mid]],)
+                hinge = (names[p.run[start + mid]],)
             tip, orientation, end = names[p.run[end_at]], "follow", None
             if kind == "leg" and hinge:
                 orientation = "hold"
@@ -617,16 +628,16 @@ class _Limbs:
                 end = False  # the target is the wrist; the hand turns with the forearm
             elif kind == "neck":
                 end = False  # the head turns with the neck: no second bend at the skull
-            limbs.append(Limb(unique, kind, p.side, names[p.run[0]], tip, pole, hinge, orientation, end))
+            limbs.append(Limb(unique, kind, p.side, names[p.run[start]], tip, pole, hinge, orientation, end))
         return limbs
 
 
 def limb_pole(points: np.ndarray, length: float, usual: np.ndarray) -> tuple[np.ndarray, int]:
     """A limb's pole: one limb length from its middle joint toward the way that joint points.
 
-    That is where the rest pose bends it, when it visibly does (by :data:`BENT` of the
-    length: a modeller poses a quadruped's elbow behind the leg, a salamander's knees
-    splayed back), else the ``usual`` way (knees forward, elbows backward) on the side of a
+    That is where the rest pose bends it off the line of its two neighbours, when it visibly
+    does (by :data:`BENT` of the length: a modeller poses a quadruped's elbow behind the leg,
+    a salamander's knees splayed back), else the ``usual`` way (knees forward, elbows backward) on the side of a
     slight bend's plane. A joint bent against its pole would have to straighten and fold
     through the other side, which FABRIK does not do.
 
@@ -655,8 +666,12 @@ def limb_pole(points: np.ndarray, length: float, usual: np.ndarray) -> tuple[np.
     inner = np.arange(1, len(points) - 1)  # interior points are joints of the run
     mid = int(inner[np.argmin(np.abs(along[inner] - 0.5 * along[-1]))])
     toward = np.asarray(usual, dtype=np.float64)
-    axis = _unit(points[-1] - points[0], toward)
-    bend = (points[mid] - points[0]) - ((points[mid] - points[0]) @ axis) * axis
+    # the bend at the middle joint, off the line of its two neighbours: a quadruped's front
+    # leg (scapula, upper arm, forearm) or an arm from the clavicle bends at the elbow, while
+    # off the root → tip line the elbow sits where the scapula's slant puts it (a wolf's: out)
+    before, after = points[mid - 1], points[mid + 1]
+    axis = _unit(after - before, toward)
+    bend = (points[mid] - before) - ((points[mid] - before) @ axis) * axis
     if np.linalg.norm(bend) > BENT * length:
         toward = _unit(bend, toward)
     elif np.linalg.norm(bend) > 1e-3 * length:  # nearly straight: its plane, the usual side
