@@ -218,6 +218,22 @@ def test_rigify_animals_get_four_legs_a_neck_a_tail_and_a_rig_that_builds(animal
     assert missed_frames(rig, frames) == []  # the front legs, from the scapula, missed by 13 %
 
 
+@pytest.mark.parametrize("animal", ["bird", "shark"])
+def test_any_rigify_metarigs_starter_rig_builds_and_reaches_its_targets(animal, human, tmp_path):
+    """Rigify's bird (wings, a spine cut at every leg and wing: chains end to end, which the
+    rig solves together and whose carried targets missed) and shark (fins, a jaw): whatever
+    the limbs are called, what init writes builds, bakes and reaches every target."""
+    from rigkit.cli.bake import missed_frames
+
+    src = human(animal)
+    rig_file = tmp_path / "rig.toml"
+    assert main(["init", str(src), "--out", str(rig_file)]) == 0
+    rig = Rig(load_character(src), RigSpec.load(rig_file))
+    assert not rig.groups, [[rig.chain_names[m] for m in g.members] for g in rig.groups]  # no chains end to end
+    frames = rig.bake(fps=8)
+    assert missed_frames(rig, frames) == []
+
+
 def _starter(name: str) -> RigSpec:
     folder = Path(tempfile.mkdtemp(prefix="rigkit-blender-rig-"))
     try:

@@ -444,7 +444,7 @@ class _Limbs:
         # and jaw) is part of its hand, foot or head, not a limb (`rigkit info` lists them)
         ends = [p.run[-1] for p in self.picks if p.kind in ("arm", "leg", "neck", "tail")]
         self.picks = [p for p in self.picks if not any(self._below(p.run[0], e) for e in ends)]
-        self.picks = self._buildable(self.picks)
+        self.picks = self._buildable(self._joined_spines(self.picks))
         for p in self.picks:
             if p.kind in ("arm", "leg"):
                 lateral = float((p.pts.mean(axis=0) - p.attach) @ left)
@@ -473,6 +473,32 @@ class _Limbs:
             out.append(_Pick(use, cand, a.points(use), a.rest[run[0]].copy()))
             if internal:
                 out[-1].kind = "spine"
+        return out
+
+    def _joined_spines(self, picks: list[_Pick]) -> list[_Pick]:
+        """Spine picks end to end (one's tip the next's root) joined into one spine.
+
+        A spine cut at every joint a leg or an arm leaves (a bird's, a cat's) would make
+        chains that share a joint, which the rig solves together, and a one-bone piece's
+        carried target does not follow the piece below it there (it missed by 5 % of its
+        length). One spine through those joints carries the legs and arms hanging from them.
+        """
+        out = list(picks)
+        joined = True
+        while joined:
+            joined = False
+            for a_pick in out:
+                b_pick = next(
+                    (q for q in out if q is not a_pick and q.kind == "spine" and q.run[0] == a_pick.run[-1]), None
+                )
+                if a_pick.kind == "spine" and b_pick is not None:
+                    run = a_pick.run + b_pick.run[1:]
+                    cand = self.a._candidate(run)
+                    if cand.works:
+                        merged = _Pick(run, cand, self.a.points(run), a_pick.attach, "spine", a_pick.side)
+                        out = [merged if q is a_pick else q for q in out if q is not b_pick]
+                        joined = True
+                        break
         return out
 
     def _buildable(self, picks: list[_Pick]) -> list[_Pick]:
@@ -618,9 +644,11 @@ class _Limbs:
                     # FABRIK. The bend is the hip → ankle line's, not the toe's (a Rigify leg's
                     # knee, 4 % forward of the first, is behind the second)
                     end_at = min(start + mid + 1, end_at)
-                    q, mid = limb_pole(p.pts[start : end_at + 1], p.cand.length, usual)
-                pole = (float(q[0]), float(q[1]), float(q[2]))
-                hinge = (names[p.run[start + mid]],)
+                    if end_at - start >= 2:
+                        q, mid = limb_pole(p.pts[start : end_at + 1], p.cand.length, usual)
+                if end_at - start >= 2:  # a hinge and a pole need a joint between two bones
+                    pole = (float(q[0]), float(q[1]), float(q[2]))
+                    hinge = (names[p.run[start + mid]],)
             tip, orientation, end = names[p.run[end_at]], "follow", None
             if kind == "leg" and hinge:
                 orientation = "hold"

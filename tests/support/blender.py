@@ -59,7 +59,7 @@ def rigify_human(out, *options: str) -> Path:
 
     ``options`` (``tools/blender/rigify_human.py``): ``"mixamo"`` (Mixamo's bone names,
     centimetres under an armature scaled by 0.01), ``"fingers"`` (keep the hands' fingers),
-    ``"wolf"``, ``"horse"`` or ``"cat"`` (that animal instead of the human); none: the human
+    ``"wolf"``, ``"horse"``, ``"cat"``, ``"bird"`` or ``"shark"`` (that animal instead of the human); none: the human
     with Rigify's names, in metres.
     """
     _run(TOOL / "rigify_human.py", [str(Path(out).resolve()), *options])

@@ -2,7 +2,7 @@
 
 Run inside Blender, headless:
 
-    blender -b --factory-startup --python tools/blender/rigify_human.py -- OUT.glb [mixamo] [fingers] [wolf|horse|cat]
+    blender -b --factory-startup --python tools/blender/rigify_human.py -- OUT.glb [mixamo] [fingers] [ANIMAL]
 
 The tests use it for a character rigged the way many Blender users rig one: Rigify's bone
 names (``spine.004``–``spine.006`` are the neck and the head, ``thigh.L``, ``shin.L``,
@@ -10,8 +10,8 @@ names (``spine.004``–``spine.006`` are the neck and the head, ``thigh.L``, ``s
 face, fingers, heels and breast bones are removed (``fingers`` keeps the fingers and palms);
 the body is a skin modifier along the remaining bones, weighted by bone envelopes (heat
 weighting finds no solution on it), and
-exported by Blender's own glTF exporter with the deform bones only. ``wolf``, ``horse`` or
-``cat`` take that Rigify animal metarig instead (its names, toes, mane and breast bones).
+exported by Blender's own glTF exporter with the deform bones only. ``wolf``, ``horse``, ``cat``,
+``bird`` or ``shark`` take that Rigify animal metarig instead (its names, toes, mane, fins).
 
 With ``mixamo`` the bones take Mixamo's names (``mixamorig:Hips``, ``mixamorig:LeftUpLeg``,
 ``mixamorig:LeftLeg`` for the shin, ``mixamorig:LeftArm`` for the upper arm, …) and the
@@ -28,7 +28,7 @@ import bpy
 argv = sys.argv[sys.argv.index("--") + 1 :]
 mixamo = "mixamo" in argv[1:]
 # another of Rigify's metarigs ("wolf", "horse", "cat"): its own names, in metres
-animal = next((a for a in argv[1:] if a in ("wolf", "horse", "cat")), None)
+animal = next((a for a in argv[1:] if a in ("wolf", "horse", "cat", "bird", "shark")), None)
 #: Rigify's metarig bone → Mixamo's name (the neck's two bones and the head become Neck, Head, HeadTop_End)
 MIXAMO = {
     "spine": "Hips", "spine.001": "Spine", "spine.002": "Spine1", "spine.003": "Spine2",
