@@ -116,3 +116,24 @@ def test_chains_sharing_joints_take_carried_targets_too():
     carrier = Motor.from_matrix(moved.skeleton[1] @ np.linalg.inv(rig.character.skeleton.rest_world[1]))
     np.testing.assert_allclose(long_.target, carrier.apply(local["long"]), atol=1e-12)
     np.testing.assert_allclose(long_.points, carrier.apply(alone.chain("long").points), atol=1e-9)
+
+
+def test_a_carried_target_follows_a_carrier_its_own_group_moves():
+    """Two chains end to end share a joint and are solved as one tree; the lower one's carried
+    target moves with the upper one's solve, as a lone chain's moves with its carrier. Before,
+    it was read in the tree's rest space only and missed by up to a fifth of its length."""
+    chains = (
+        ChainSpec(name="upper", root="t0", tip="t3", keys=4),
+        ChainSpec(name="lower", root="t3", tip="t6", keys=4),  # t3: the upper's tip, the lower's root
+    )
+    rig = Rig(skinned_tentacle(), RigSpec(chains=chains))
+    assert [sorted(rig.chain_names[m] for m in g.members) for g in rig.groups] == [["lower", "upper"]]
+    up, low = rig.binding("upper"), rig.binding("lower")
+    bend = Rotation.from_rotvec([0.0, 0.0, 0.5]).apply(up.rest_effector - up.rest_points[0])
+    upper_t = up.rest_points[0] + 0.97 * bend  # turned and bent a little: t3 moves and turns
+    local = low.rest_effector + np.array([-0.1, 0.15, 0.05])  # the lower's target in its rest space
+    pose = rig.pose({"upper": upper_t, "lower": local}, carried=["lower"])
+    lower = pose.chain("lower")
+    assert pose.chain("upper").reached and lower.reached, (pose.chain("upper").error, lower.error)
+    assert lower.carrier.angle.max() > 0.2  # the upper chain really moved what carries it
+    np.testing.assert_allclose(lower.target, lower.carrier.apply(local), atol=1e-9)

@@ -451,6 +451,9 @@ def nearest_candidate(
 
 #: the share of its miss a chain held back by :func:`nearest_candidate` makes up per frame
 CATCH_UP = 0.25
+#: how many times a group is solved again so that a carried target follows a carrier the
+#: group itself moves (a chain below another of the group)
+CARRY_PASSES = 4
 
 
 def is_explained(result: IKResult, previous: IKResult, target: np.ndarray, tolerance: float) -> bool:
@@ -1514,7 +1517,9 @@ class Rig:
         rest relative to its carrier (every target is its chain's rest effector and the warm
         start is at rest): then each chain is solved alone, which gives the rest pose exactly.
         A carried target (``carry``) moves with the group's carrier, the motion of the joint
-        above the whole tree.
+        above the whole tree; that of a chain hanging end to end below another member moves
+        with its root's parent joint, as a lone chain's does, followed by solving the tree
+        again (:data:`CARRY_PASSES` times at most).
         """
         sk = self.character.skeleton
         assert sk is not None, "a group has skeleton joints"
@@ -1551,13 +1556,24 @@ class Rig:
             if cold.error < res.error:
                 res = cold
         g_mat = g_motion.as_matrix()
-        pinned.update(group.world(res, g_mat, self._rest_world))
-        for k in group.members:  # a tip that holds or follows a track of rotations
-            b = self.bindings[k]
-            tip = group.joints_of(k)[-1]
-            rot = self._tip_rotation(b, turns[k])
-            if rot is not None:
-                pinned[tip][:3, :3] = rot
+        # A carried target of a chain hanging end to end below another of the group (sharing
+        # only its root joint) moves with its root's parent joint, as a lone chain's does: the
+        # tree moves that joint, so the tree is solved again toward where the target went
+        inner = self._carried_below(group, [k for k in local if carry[k]])
+        for _ in range(CARRY_PASSES if inner else 0):
+            world, _ = sk.pose(self._group_pins(group, res, g_mat, turns, pinned))
+            moved = False
+            for k in inner:
+                b = self.bindings[k]
+                assert b.joint_ids is not None and targets[k] is not None
+                carrier = self._joint_motion(b.parent, world, b.joint_ids[0])
+                goal = inv.apply(carrier.apply(np.asarray(targets[k], dtype=np.float64)))
+                moved = moved or float(np.linalg.norm(goal - local[k])) > 0.1 * b.tolerance
+                local[k] = goal
+            if not moved:
+                break
+            res = group.solve(local, tolerance=tol, max_iterations=b0.max_iterations, warm=res, poles=poles)
+        pinned.update(self._group_pins(group, res, g_mat, turns, pinned))
         world, changed = sk.pose(pinned)
         for k in group.members:
             b = self.bindings[k]
@@ -1576,6 +1592,39 @@ class Rig:
             pose = self._fit_chain(b, ik_res, target, carrier)
             solved[k] = dataclasses.replace(pose, tree=res) if k == group.members[0] else pose
         return world, changed
+
+    def _carried_below(self, group: ChainGroup, carried: list[int]) -> list[int]:
+        """The ``carried`` members that hang end to end below another member (their root's parent is its joint).
+
+        A member sharing bones with another (its root inside another's run) keeps the group's
+        carrier: its target is read in the tree's rest space.
+        """
+        bones = {k: set(self.bindings[k].joint_ids[:-1]) for k in group.members}  # type: ignore[index]
+        out = []
+        for k in carried:
+            others = set().union(*(v for m, v in bones.items() if m != k))
+            if not bones[k] & others and self.bindings[k].parent in others:
+                out.append(k)
+        return out
+
+    def _group_pins(
+        self,
+        group: ChainGroup,
+        res: TreeResult,
+        g_mat: np.ndarray,
+        turns: list[np.ndarray | None],
+        pinned: dict[int, np.ndarray],
+    ) -> dict[int, np.ndarray]:
+        """``pinned`` with the joints of a group's solve, each tip that holds or follows a track of rotations turned."""
+        pins = dict(pinned)
+        pins.update(group.world(res, g_mat, self._rest_world))
+        for k in group.members:
+            tip = group.joints_of(k)[-1]
+            rot = self._tip_rotation(self.bindings[k], turns[k])
+            if rot is not None:
+                pins[tip] = pins[tip].copy()
+                pins[tip][:3, :3] = rot
+        return pins
 
     def _solve_chain(
         self,
