@@ -8,6 +8,9 @@
   so the temporaries of an open transaction are removed.
 - :func:`remove_stale_temporaries`: the temporaries a killed run left behind (their pid is no
   longer alive); every transaction calls it for each folder it writes into.
+- :func:`commit_by`: a deadline past which a transaction no longer commits (it raises
+  :class:`DeadlinePassed` and leaves nothing), so a job stopped for its time limit is either
+  committed whole before the limit or not at all, whoever kills its process afterwards.
 
 A temporary is ``.<name>.rigkit-<pid>-<random>.tmp`` beside the file ``<name>`` it becomes,
 so the final rename never crosses a file system and a stale one names the process that made it.
@@ -25,15 +28,18 @@ import signal
 import sys
 import tempfile
 import threading
+import time
 from collections.abc import Iterator
 from types import FrameType
 from typing import Any, BinaryIO, cast
 
 __all__ = [
     "TEMP_MARK",
+    "DeadlinePassed",
     "Interrupted",
     "Transaction",
     "atomic_write",
+    "commit_by",
     "current_transaction",
     "remove_stale_temporaries",
     "signals_clean_up",
@@ -47,6 +53,37 @@ TEMP_MARK = ".rigkit-"
 _TEMP_NAME = re.compile(r"^\..*\.rigkit-(\d+)-[A-Za-z0-9_]+\.tmp$")
 _SIGNALS = tuple(getattr(signal, name) for name in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, name))
 _CURRENT: contextvars.ContextVar[Transaction | None] = contextvars.ContextVar("rigkit_transaction", default=None)
+_DEADLINE: contextvars.ContextVar[float | None] = contextvars.ContextVar("rigkit_commit_deadline", default=None)
+
+
+class DeadlinePassed(TimeoutError):
+    """Raised by a commit after the :func:`commit_by` deadline: the transaction wrote nothing."""
+
+
+@contextlib.contextmanager
+def commit_by(deadline: float | None) -> Iterator[None]:
+    """Transactions in the block commit only before ``deadline`` (``time.time()`` seconds; None: any time).
+
+    A batch job's time limit: its process is killed a grace period after the limit, and a
+    commit the limit overtook raises :class:`DeadlinePassed` instead of renaming, so a killed
+    job never leaves outputs behind nor a late one half of them.
+
+    Examples
+    --------
+    >>> import os, tempfile, time
+    >>> path = os.path.join(tempfile.mkdtemp(), "late.bin")
+    >>> with commit_by(time.time() - 1.0):
+    ...     try:
+    ...         write_bytes_atomic(path, b"x")
+    ...     except DeadlinePassed:
+    ...         print("not written:", not os.path.exists(path))
+    not written: True
+    """
+    token = _DEADLINE.set(deadline)
+    try:
+        yield
+    finally:
+        _DEADLINE.reset(token)
 
 
 class Interrupted(KeyboardInterrupt):
@@ -324,6 +361,9 @@ class Transaction:
         """
         if self._done:
             raise ValueError("the transaction has already ended")
+        deadline = _DEADLINE.get()
+        if deadline is not None and time.time() > deadline:
+            raise DeadlinePassed(f"the time limit passed before {len(self.paths)} output(s) were committed")
         with _signals_blocked():
             self._done = True
             backups: dict[str, str | None] = {}  # destination -> its backup (None: it did not exist)
@@ -463,7 +503,11 @@ def transaction() -> Iterator[Transaction]:
     except BaseException:
         tx.abort()
         raise
-    tx.commit()
+    try:
+        tx.commit()
+    except DeadlinePassed:
+        tx.abort()
+        raise
 
 
 @contextlib.contextmanager

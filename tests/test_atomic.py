@@ -64,3 +64,20 @@ def test_a_rename_failing_in_the_commit_puts_the_renamed_files_back(tmp_path, mo
     monkeypatch.undo()
     assert [os.path.basename(d) for d in calls] == ["x.bin", "new.npz", "x.gltf", "x.bin"]  # then the .bin back
     assert {p.name: p.read_bytes() for p in tmp_path.iterdir()} == old
+
+
+def test_a_transaction_past_its_commit_deadline_writes_nothing_and_keeps_what_was_there(tmp_path):
+    import time
+
+    from rigkit.atomic import DeadlinePassed, commit_by, transaction
+
+    old = tmp_path / "a.glb"
+    old.write_bytes(b"old")
+    with commit_by(time.time() - 0.01), pytest.raises(DeadlinePassed), transaction() as tx:
+        tx.write(old, b"new")
+        tx.write(tmp_path / "a.npz", b"frames")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.glb"] and old.read_bytes() == b"old"
+    with commit_by(time.time() + 60.0), transaction() as tx:  # before it: committed whole
+        tx.write(old, b"new")
+        tx.write(tmp_path / "a.npz", b"frames")
+    assert old.read_bytes() == b"new" and (tmp_path / "a.npz").read_bytes() == b"frames"

@@ -371,9 +371,13 @@ def test_dask_jobs_with_limits_run_in_a_child_of_the_worker(cluster, tmp_path):
         os.path.relpath(short.out, tmp_path / "a" / "out"): here.outputs[short.out]
     }
     assert Path(short.out).read_bytes() == data
-    (long,) = tentacle_jobs(tmp_path / "b", duration=60.0, fps=100.0)[:1]  # minutes of work
-    result = run([long], tmp_path / "b" / "out", scheduler=client, timeout=5.0)
+    # seconds of work (a fresh interpreter, its rig, 6,000 frames), over a limit of one: past
+    # it the job commits nothing, and its process is killed COMMIT_GRACE later. With a limit
+    # of five the job once finished just as the kill came: recorded timed out, its file written
+    (long,) = tentacle_jobs(tmp_path / "b", duration=60.0, fps=100.0)[:1]
+    result = run([long], tmp_path / "b" / "out", scheduler=client, timeout=1.0)
     assert result.jobs[long.id]["kind"] == "timeout" and not Path(long.out).exists()
+    assert [p.name for p in (tmp_path / "b" / "out").rglob("*") if p.is_file()] == ["manifest.json"]
 
 
 def test_the_command_prints_a_table_and_resumes(tmp_path, capsys):

@@ -4,8 +4,10 @@
 spawn: a forked copy of a process that holds threads or a GL context is not safe). Each worker
 reports the job it starts, so the pool knows which process runs what:
 
-- a job running longer than ``timeout`` seconds has its worker killed (a worker cannot
-  interrupt compiled code in itself) and is recorded failed;
+- a job running longer than ``timeout`` seconds commits no output after that (its
+  transaction refuses to: :func:`rigkit.atomic.commit_by`) and has its worker killed
+  :data:`~rigkit.batch.worker.COMMIT_GRACE` seconds later (a worker cannot interrupt compiled
+  code in itself); it is recorded failed, with nothing written, whichever comes first;
 - a worker that dies mid-job (killed, out of memory) breaks the executor; the pool starts a
   new one and resubmits what was in flight: a job that had started is retried once, then
   recorded failed; a job still queued is resubmitted as it was;
@@ -32,7 +34,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rigkit.batch.jobs import Job
-from rigkit.batch.worker import Result, execute, limit_memory
+from rigkit.batch.worker import COMMIT_GRACE, Result, execute, limit_memory
 
 #: attempts a job gets when its worker dies under it
 MAX_ATTEMPTS = 2
@@ -50,9 +52,10 @@ def _init_worker(started: Any, max_memory: int | None) -> None:
     limit_memory(max_memory)
 
 
-def _run(ticket: int, job: Job) -> Result:
+def _run(ticket: int, job: Job, timeout: float | None) -> Result:
     _started.put((ticket, os.getpid(), time.monotonic()))
-    return execute(job)
+    # outputs are committed only before the limit; the watcher kills COMMIT_GRACE after it
+    return execute(job, None if timeout is None else time.time() + timeout)
 
 
 @dataclass
@@ -151,11 +154,11 @@ class WorkerPool:
         entry.pid = entry.started = None
         entry.generation = self._generation
         try:
-            entry.inner = self._executor.submit(_run, ticket, entry.job)
+            entry.inner = self._executor.submit(_run, ticket, entry.job, self.timeout)
         except BrokenProcessPool:
             self._restart()
             entry.generation = self._generation
-            entry.inner = self._executor.submit(_run, ticket, entry.job)
+            entry.inner = self._executor.submit(_run, ticket, entry.job, self.timeout)
         entry.inner.add_done_callback(functools.partial(self._finished, ticket))
 
     def _restart(self) -> None:
@@ -241,7 +244,8 @@ class WorkerPool:
                     continue
                 now = time.monotonic()
                 for entry in self._entries.values():
-                    if entry.pid is not None and not entry.timed_out and now - (entry.started or now) > self.timeout:
+                    over = now - (entry.started or now) - self.timeout
+                    if entry.pid is not None and not entry.timed_out and over > COMMIT_GRACE:
                         entry.timed_out = True
                         self._kills.add(entry.generation)
                         with contextlib.suppress(ProcessLookupError):

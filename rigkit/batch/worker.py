@@ -24,10 +24,15 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from rigkit.atomic import DeadlinePassed, commit_by
 from rigkit.batch.jobs import Job, sha256_file
 from rigkit.errors import RigkitError
 from rigkit.rig import Rig, RigSpec
 from rigkit.rig.bake import bake_to_files
+
+#: seconds past a job's --timeout before its process is killed: its outputs are committed only
+#: before the limit (a commit is a few renames), so the kill never catches one half done
+COMMIT_GRACE = 5.0
 
 #: how many built rigs each worker process keeps
 RIG_CACHE_SIZE = 4
@@ -199,13 +204,16 @@ def output_info(paths: tuple[str, ...]) -> dict[str, dict[str, Any]]:
     return {p: {"bytes": os.path.getsize(p), "sha256": sha256_file(p)} for p in paths}
 
 
-def execute(job: Job) -> Result:
+def execute(job: Job, deadline: float | None = None) -> Result:
     """Run one job here: its outputs are written atomically, its failure is its result.
 
     Parameters
     ----------
     job : Job
         The job.
+    deadline : float, optional
+        ``time.time()`` past which its outputs are not committed (:func:`rigkit.atomic.commit_by`):
+        the job then fails as a ``timeout``, having written nothing.
 
     Returns
     -------
@@ -244,7 +252,7 @@ def execute(job: Job) -> Result:
         os.makedirs(os.path.dirname(job.out), exist_ok=True)
         # the copy shares the built rig's deformers: another thread of this process may be
         # baking a take on them
-        with lock:
+        with lock, commit_by(deadline):
             take = bake_to_files(
                 rig,
                 job.out,
@@ -265,6 +273,8 @@ def execute(job: Job) -> Result:
         result.timings = {"rig_s": t1 - t0, "bake_s": take.bake_seconds, "export_s": take.export_seconds}
         result.outputs = output_info(job.outputs)
         result.status = "done"
+    except DeadlinePassed:
+        result.error, result.kind = "stopped at its --timeout (it had not written its outputs)", "timeout"
     except (RigkitError, _Known) as exc:
         result.error, result.kind = str(exc), "input"
     except MemoryError:
@@ -327,8 +337,16 @@ def execute_in_child(job: Job, timeout: float | None, max_memory: int | None) ->
     'walk.rig.toml: missing'
     """
     argv = [sys.executable, "-m", "rigkit.batch.worker"]
+    # the child commits its outputs only before the limit, and is killed a grace period after
+    # it: a job the limit stops leaves nothing, one that made it is done
+    deadline = None if timeout is None else time.time() + timeout
     try:
-        done = subprocess.run(argv, input=pickle.dumps((job, max_memory)), capture_output=True, timeout=timeout)
+        done = subprocess.run(
+            argv,
+            input=pickle.dumps((job, max_memory, deadline)),
+            capture_output=True,
+            timeout=None if timeout is None else timeout + COMMIT_GRACE,
+        )
     except subprocess.TimeoutExpired:
         return Result(job.id, "failed", error=f"stopped after the --timeout of {timeout:g} s", kind="timeout")
     if done.returncode != 0:
@@ -340,14 +358,15 @@ def execute_in_child(job: Job, timeout: float | None, max_memory: int | None) ->
 
 
 def _child_main() -> None:
-    job, max_memory = pickle.loads(sys.stdin.buffer.read())
+    job, max_memory, deadline = pickle.loads(sys.stdin.buffer.read())
     limit_memory(max_memory)
     # plain values: run as ``-m``, this module is ``__main__`` here, and a pickled Result
     # would name a class the parent does not have
-    sys.stdout.buffer.write(pickle.dumps(execute(job).as_dict()))
+    sys.stdout.buffer.write(pickle.dumps(execute(job, deadline).as_dict()))
 
 
 __all__ = [
+    "COMMIT_GRACE",
     "RIG_CACHE_SIZE",
     "Result",
     "cached_rig",
