@@ -1565,8 +1565,8 @@ class Rig:
             moved = False
             for k in inner:
                 b = self.bindings[k]
-                assert b.joint_ids is not None and targets[k] is not None
-                carrier = self._joint_motion(b.parent, world, b.joint_ids[0])
+                assert targets[k] is not None
+                carrier = self._carrier(b, world)  # its root's parent joint, as for a lone chain
                 goal = inv.apply(carrier.apply(np.asarray(targets[k], dtype=np.float64)))
                 moved = moved or float(np.linalg.norm(goal - local[k])) > 0.1 * b.tolerance
                 local[k] = goal
