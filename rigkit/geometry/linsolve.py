@@ -22,9 +22,15 @@ and users force the fallback.
 A re-solve is CHOLMOD's supernodal solve and little else (:meth:`SPDSolver.solve_ordered`).
 Measured on the same Laplacians (two right-hand sides, one thread), it is not improved on
 cheaply: the numbering cholespy is handed (natural, RCM, nested dissection, random) changes
-its solve time by no more than the noise (±5 %), since CHOLMOD orders the matrix itself;
-and a supernodal triangular solve compiled with numba over SuperLU's factor (postordered
-dissection order, relaxed supernodes, the two columns stored apart) took 1.7–2.4× as long.
+its solve time by no more than the noise (±5 %), since CHOLMOD orders the matrix itself.
+A supernodal LDLᵀ solve compiled with numba over SuperLU's factor (dissection order, the two
+columns stored apart) took 2.2–2.4× as long on fundamental supernodes (6,506 for 9,244
+columns at 10,242 vertices: mostly single columns); merging a child supernode into its
+parent while the block stays at most 16–20 % explicit zeros (1,339 supernodes), four
+columns per pass through the block, ``reassoc``/``contract`` float flags (without them
+LLVM leaves the dot products scalar) and skipping the supernodes a right-hand side's zeros
+do not reach brought it to 1.0–1.05× CHOLMOD's time, and no further: each solve reads the
+factor (≈ 3 MB, beyond the 1 MiB second-level cache) twice, as CHOLMOD's does.
 """
 
 from __future__ import annotations
