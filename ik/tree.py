@@ -246,7 +246,10 @@ class Tree:
         poles : mapping, optional
             Chain index → a point (3,) its bend points toward: before each iteration the
             chain's inner joints turn about the line from its root (past a rigid fan's first
-            bone: from its joint 1) to its end toward the pole, as :meth:`Chain.solve` does.
+            bone: from its joint 1) to its end toward the pole, as :meth:`Chain.solve` does,
+            and the answer is turned so once more when the limits and the reach allow (also
+            after a warm start that already reaches): the swivel is the pole's, whatever the
+            start.
         pole_angles : mapping, optional
             Chain index → its bend's angle from its pole (radians; ``pole_angle`` of
             :meth:`Chain.solve`); 0 for a chain not given.
@@ -334,6 +337,10 @@ class Tree:
                 since_best += 1
                 if since_best >= 5:
                     break
+        if bends:
+            pts, twists, bases, rots, errors = self._settle_poles(
+                pts, twists, bases, rots, errors, bends, angles, goal, r0, tol
+            )
         for k in self._order:
             parent = self._parents[k]
             if parent is not None:
@@ -351,6 +358,39 @@ class Tree:
             results.append(IKResult(c, p, e, it, e <= tol, tw, bases[k]))
         err = max(errors.values())
         return TreeResult(tuple(results), errors, err, it, err <= tol)
+
+    def _settle_poles(
+        self,
+        pts: list[np.ndarray],
+        twists: list[np.ndarray],
+        bases: list,
+        rots: list,
+        errors: dict[int, float],
+        bends: dict[int, np.ndarray],
+        angles: dict[int, float],
+        goal: dict[int, np.ndarray],
+        root: np.ndarray,
+        tol: float,
+    ) -> tuple[list[np.ndarray], list[np.ndarray], list, list, dict[int, float]]:
+        """The pose with every poled chain turned onto its pole once more, when no end gets worse.
+
+        The stages leave each chain's swivel about its root → end line where the start had
+        it (a warm start that already reaches runs no stage at all), so without this a take
+        that comes back would not come back to its first pose. The turn keeps each chain's
+        ends; a forward stage then applies the limits (and moves the chains below, whose
+        limits hang on their parent's last bone), and the trial is kept only if every end is
+        still within the tolerance or no farther than before, as :meth:`Chain.solve` does.
+        """
+        trial = [p.copy() for p in pts]
+        tw_trial = [t.copy() for t in twists]
+        bases_trial, rots_trial = list(bases), list(rots)
+        for k, pole in bends.items():
+            self._turn_to_pole(k, trial, pole, angles.get(k, 0.0))
+        self._forward_stage(trial, tw_trial, bases_trial, root, rots_trial)
+        err_trial = self._errors(trial, goal)
+        if all(err_trial[k] <= max(errors[k], tol) for k in goal):
+            return trial, tw_trial, bases_trial, rots_trial, err_trial
+        return pts, twists, bases, rots, errors
 
     @staticmethod
     def _errors(pts: list[np.ndarray], goal: dict[int, np.ndarray]) -> dict[int, float]:

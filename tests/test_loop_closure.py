@@ -23,7 +23,7 @@ import math
 import numpy as np
 import pytest
 
-from ik import Chain, Hinge
+from ik import BallSocket, Chain, Hinge, IKResult, Tree
 from ik.fabrik import bend_angle, turn_to_pole
 from rigkit.rig import Rig, RigSpec, default_rig
 from rigkit.rig.limbs import starter_rig_toml
@@ -70,6 +70,34 @@ def test_the_pole_decides_the_swivel_whatever_the_warm_start():
         assert warm.reached
         np.testing.assert_allclose(warm.positions, cold.positions, rtol=0, atol=1e-9 * leg.length)
     assert abs(leg.bend_angle(pole, cold.positions) - angle) < 1e-9
+
+
+def test_in_a_tree_too_the_pole_decides_the_swivel_whatever_the_warm_start():
+    # a hip chain and a limited leg hanging from it: a warm start that already reaches
+    # runs no stage, so only the final turn can bring the knee back onto its pole
+    hip = Chain([[0.0, 1.6, 0.0], [0.0, 1.3, 0.0], [0.0, 1.0, 0.0]])
+    leg = Chain(
+        [[0.0, 1.0, 0.0], [0.05, 0.5, 0.02], [0.0, 0.0, 0.0]],
+        constraints={0: BallSocket((1.2, 1.2)), 1: Hinge((0.37, 0.0, -0.93), (-2.5, 2.5))},
+    )
+    tree = Tree([hip, leg], parents=[None, 0])
+    pole = np.array([1.0, 0.5, 0.0])
+    angle = leg.bend_angle(pole)
+    target = np.array([0.1, 0.2, 0.3])
+    cold = tree.solve({1: target}, poles={1: pole}, pole_angles={1: angle})
+    assert cold.reached
+    assert abs(math.remainder(leg.bend_angle(pole, cold.results[1].positions) - angle, 2 * math.pi)) < 1e-9
+    for swivel in (-0.6, -0.2, 0.3, 0.7):  # starts whose knees point elsewhere, still within the limits
+        p = cold.results[1].positions.copy()
+        turn_to_pole(p, p[0].copy(), pole, leg.length, angle + swivel)
+        start = IKResult(leg, p, 0.0, 0, True, np.array(cold.results[1].twist), cold.results[1].base)
+        warm = tree.solve({1: target}, poles={1: pole}, pole_angles={1: angle}, initial=(cold.results[0], start))
+        assert warm.reached
+        got = leg.bend_angle(pole, warm.results[1].positions)
+        assert abs(math.remainder(got - angle, 2 * math.pi)) < 1e-9, swivel
+        np.testing.assert_allclose(
+            np.linalg.norm(np.diff(warm.results[1].positions, axis=0), axis=1), leg.lengths, rtol=1e-12
+        )
 
 
 def test_the_rest_pose_is_the_answer_at_rest_when_its_knee_is_off_the_pole():
