@@ -23,14 +23,21 @@ A re-solve is CHOLMOD's supernodal solve and little else (:meth:`SPDSolver.solve
 Measured on the same Laplacians (two right-hand sides, one thread), it is not improved on
 cheaply: the numbering cholespy is handed (natural, RCM, nested dissection, random) changes
 its solve time by no more than the noise (±5 %), since CHOLMOD orders the matrix itself.
-A supernodal LDLᵀ solve compiled with numba over SuperLU's factor (dissection order, the two
-columns stored apart) took 2.2–2.4× as long on fundamental supernodes (6,506 for 9,244
-columns at 10,242 vertices: mostly single columns); merging a child supernode into its
-parent while the block stays at most 16–20 % explicit zeros (1,339 supernodes), four
-columns per pass through the block, ``reassoc``/``contract`` float flags (without them
-LLVM leaves the dot products scalar) and skipping the supernodes a right-hand side's zeros
-do not reach brought it to 1.0–1.05× CHOLMOD's time, and no further: each solve reads the
-factor (≈ 3 MB, beyond the 1 MiB second-level cache) twice, as CHOLMOD's does.
+A supernodal LDLᵀ solve compiled with numba over SuperLU's factor (dissection order) was
+measured against it at length; it does not replace it. On fundamental supernodes (6,506 for
+9,244 columns at 10,242 vertices: mostly single columns) it took 2.2–2.4× CHOLMOD's time.
+Merging a child supernode into its parent while the block stays mostly non-zero (CHOLMOD's
+relaxation), four block columns per sweep, the inverse of each chunk's unit-lower diagonal
+block stored in its place (the triangle becomes a product, not a chain of dependent
+updates), ``reassoc``/``contract`` float flags on the dot products (without them LLVM
+leaves them scalar) and skipping the chunks a right-hand side's zeros do not reach brought
+the harmonic re-solve at 10,242 vertices (two columns, non-zero only next to the
+constrained vertices) to 0.74–0.83× CHOLMOD's time, agreeing to 1e-14. But one column took
+1.1–1.3×, three or four 1.1–1.2×, a dense right-hand side 1.0–1.5×, and at 40,962
+vertices two columns 1.08× (the relaxed blocks and their inverses store 30 % more values
+than the factor has, and there the solve is bound by memory): no better than CHOLMOD over
+the sizes and column counts rigkit solves. MKL's PARDISO (``pypardiso``, one thread) took
+6.4 ms for the 10k solve that CHOLMOD does in 0.5 ms.
 """
 
 from __future__ import annotations
