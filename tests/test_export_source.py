@@ -261,14 +261,16 @@ def test_morph_targets_of_the_file_keep_playing(tmp_path):
     before, after = Scene(src), scene
     for ti in (0.4, 1.3):  # the file's own animation, now the second, plays as before
         np.testing.assert_allclose(after.positions(ti, 1), before.positions(ti, 0), rtol=0, atol=1e-6)
-    # the cube has tangents (and tangent targets): the correctives would leave them stale, so
-    # they are dropped, said in one line naming the primitive (not recomputed: a viewer derives
-    # MikkTSpace tangents itself when a file has none)
-    assert "TANGENT" in read_document(src).json["meshes"][0]["primitives"][0]["attributes"]
+    # the cube has tangents (and tangent targets of its own): they stay, every target gets a
+    # TANGENT displacement, and the played tangents stay across the played normals
     prim = read_document(out).json["meshes"][0]["primitives"][0]
-    assert "TANGENT" not in prim["attributes"] and not any("TANGENT" in t for t in prim["targets"])
-    said = [n for n in report.notes if "TANGENT" in n]
-    assert len(said) == 1 and "\n" not in said[0] and "meshes[0].primitives[0]" in said[0], report.notes
+    own = read_document(src).json["meshes"][0]["primitives"][0]
+    assert prim["attributes"]["TANGENT"] == own["attributes"]["TANGENT"]
+    assert all("TANGENT" in tgt for tgt in prim["targets"])
+    assert not [n for n in report.notes if "TANGENT" in n], report.notes
+    for ti in t:
+        tan, nrm = scene.directions("TANGENT", ti, 0), scene.directions("NORMAL", ti, 0)
+        assert np.abs(np.einsum("ij,ij->i", tan, nrm)).max() < 5e-3
 
 
 def test_an_extension_rigkit_cannot_keep_is_refused(tmp_path):

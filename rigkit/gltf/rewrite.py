@@ -20,7 +20,7 @@ one viewers play by default; the file's own clips follow, unchanged):
 - ``pca``: the ``morph`` correctives compressed to K targets within the error bound.
 
 Meshes nothing moves keep their bytes; a mesh that receives targets keeps its attributes
-(TANGENT is dropped with a note: the correctives would leave it stale), and the file's
+(TANGENT too: the correctives carry it, as they carry the normals), and the file's
 own morph targets keep their default weights in the take (other animations of them get
 zero weights for the new targets). Skin weights that do not sum to one are renormalized.
 Buffer data is copied view by view (so every accessor and image keeps its bytes); image
@@ -40,11 +40,19 @@ import numpy as np
 from rigkit import lazy
 from rigkit.algebra import rigid_matrix
 from rigkit.errors import ExportError
+from rigkit.geometry.tangents import deformed_tangents
 from rigkit.gltf.accessors import BufferBuilder, quantize_weights
 from rigkit.gltf.container import Document, write_gltf
 from rigkit.gltf.encodings import as_float32, compress_displacements, size_note, target_bytes
 from rigkit.gltf.load import Source, node_graph, node_matrix
-from rigkit.gltf.skinning import compact_influences, corrections_scratch, skin_corrections, skinned_distance
+from rigkit.gltf.skinning import (
+    blend_matrices,
+    compact_influences,
+    corrections_scratch,
+    inverse3,
+    skin_corrections,
+    skinned_distance,
+)
 from rigkit.gltf.uris import load_uri
 from rigkit.jit import kernel
 from rigkit.model import Character
@@ -59,6 +67,7 @@ __all__ = [
     "REFUSED_EXTENSIONS",
     "SOURCE_ENCODINGS",
     "STATIC_FLOOR",
+    "TANGENT_FLOOR",
     "export_on_source",
     "trs_decompose",
 ]
@@ -66,6 +75,10 @@ __all__ = [
 SOURCE_ENCODINGS = ("skin", "skin+morph", "morph", "pca")
 #: extensions whose data an export cannot keep consistent (it rewrites accessors and buffers)
 REFUSED_EXTENSIONS = frozenset({"KHR_draco_mesh_compression", "EXT_meshopt_compression"})
+#: a vertex whose skinned tangent is more than this many degrees off the frame's gets a
+#: corrective (TANGENT, and its position and normal with it) wherever its position is
+TANGENT_FLOOR = 0.25
+TANGENT_COS_FLOOR = float(np.cos(np.radians(TANGENT_FLOOR)))
 #: corrections below this fraction of the bounding-box diagonal are not stored (float32
 #: rounding of the joint keys alone moves vertices by ~1e-7 of it)
 CORRECTIVE_FLOOR = 1e-6
@@ -88,6 +101,8 @@ class _Instance:
     joints: np.ndarray | None  # (V, k) influences, indices into the skin's joints
     weights: np.ndarray | None  # (V, k) as a viewer reads them (renormalized if need be)
     skin: int | None
+    tangents: np.ndarray | None = None  # (V, 4) mesh-space tangents likewise (only with normals)
+    faces: np.ndarray | None = None  # (F, 3) the primitive's triangles, its own vertex numbers
 
 
 def trs_decompose(m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -248,12 +263,21 @@ def _instances(c: Character, w: _Writer, path: str | os.PathLike) -> list[_Insta
         if len(base) != V:
             raise ExportError(f"{where} has {len(base)} vertices in the source file, the character {V}", path)
         normals = doc.accessor(attrs["NORMAL"], f"{where}.NORMAL") if "NORMAL" in attrs else None
+        # tangents count only with normals (glTF §3.7.2.1: without them a viewer ignores them)
+        tangents = None
+        if normals is not None and "TANGENT" in attrs:
+            tangents = np.array(doc.accessor(attrs["TANGENT"], f"{where}.TANGENT"), dtype=np.float64)
+            if tangents.shape != (V, 4):
+                raise ExportError(f"{where}.TANGENT must be VEC4 with one row per vertex, got {tangents.shape}", path)
         mw = node.get("weights", mesh.get("weights")) or []
         for tw, tgt in zip(mw, prim.get("targets", []), strict=False):
             if tw and "POSITION" in tgt:
                 base = base + tw * doc.accessor(tgt["POSITION"], f"{where}.targets.POSITION")
             if tw and "NORMAL" in tgt and normals is not None:
                 normals = normals + tw * doc.accessor(tgt["NORMAL"], f"{where}.targets.NORMAL")
+            if tw and "TANGENT" in tgt and tangents is not None:
+                tangents[:, :3] += tw * doc.accessor(tgt["TANGENT"], f"{where}.targets.TANGENT")
+        faces = None if tangents is None else np.asarray(c.faces[r.face_slice], dtype=np.int64) - r.vertex_start
         joints = weights = None
         skin = node.get("skin")
         if skin is not None and "JOINTS_0" in attrs:
@@ -276,7 +300,20 @@ def _instances(c: Character, w: _Writer, path: str | os.PathLike) -> list[_Insta
         else:
             skin = None
         out.append(
-            _Instance(r.vertex_start, r.vertex_stop, r.node, r.mesh, r.primitive, base, normals, joints, weights, skin)
+            _Instance(
+                r.vertex_start,
+                r.vertex_stop,
+                r.node,
+                r.mesh,
+                r.primitive,
+                base,
+                normals,
+                joints,
+                weights,
+                skin,
+                tangents,
+                faces,
+            )
         )
     return out
 
@@ -582,8 +619,17 @@ class _Posed:
         """
         ins = self.ins
         mats = world[self.nodes] @ self.ibm
+        tangents = force = None
+        if ins.tangents is not None and ins.faces is not None and np.isfinite(floor):
+            # the frame's tangents, and the vertices whose skinned tangent is off them: those
+            # get a corrective even where skinning alone puts the vertex within the floor
+            tangents = deformed_tangents(ins.base, ins.faces, positions, normals, ins.tangents)
+            blend = blend_matrices(mats, self.joints, self.weights)[:, :, :3]
+            shown = np.einsum("vij,vj->vi", blend, ins.tangents[:, :3])
+            shown /= np.maximum(np.linalg.norm(shown, axis=1, keepdims=True), 1e-300)
+            force = np.einsum("vi,vi->v", shown, tangents) < TANGENT_COS_FLOOR
         rows, d, largest, far, bad = skin_corrections(
-            mats, self.joints, self.weights, ins.base, ins.normals, positions, normals, floor, self.scratch
+            mats, self.joints, self.weights, ins.base, ins.normals, positions, normals, floor, self.scratch, force
         )
         if bad >= 0:
             raise ExportError(
@@ -592,10 +638,29 @@ class _Posed:
             )
         self.frames.append(mats)
         self.largest = max(self.largest, largest)
+        if tangents is not None:
+            d = np.concatenate([d, self._tangent_deltas(mats, rows, tangents[rows])], axis=1)
         return rows, d, far
 
+    def _tangent_deltas(self, mats: np.ndarray, rows: np.ndarray, exact: np.ndarray) -> np.ndarray:
+        """(R, 3) bind-space TANGENT deltas at ``rows``: unit(B⁻¹ t) − the bind tangent.
 
-_Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None]  # rows, position values, normal values
+        t (``exact``, (R, 3)) is the frame's tangent (:func:`rigkit.geometry.tangents.deformed_tangents`:
+        the bind tangent carried by the deformation from the bind mesh to the frame), B the
+        row's blended skin matrix, which glTF applies to the morphed tangent, as to normals.
+        """
+        ins = self.ins
+        assert ins.tangents is not None
+        if not len(rows):
+            return np.zeros((0, 3))
+        inv, _ = inverse3(blend_matrices(mats, self.joints[rows], self.weights[rows])[:, :, :3])
+        pre = np.einsum("rij,rj->ri", inv, exact)
+        length = np.linalg.norm(pre, axis=1, keepdims=True)
+        pre = np.divide(pre, length, out=np.zeros_like(pre), where=length > 0)  # singular rows raised above
+        return pre - ins.tangents[rows, :3]
+
+
+_Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]  # rows, position, normal, tangent values
 
 
 def _targets(
@@ -619,6 +684,7 @@ def _targets(
     the floor plus max‖B‖ times what the compressed targets add there.
     """
     has_n = [ins.normals is not None for ins in inst]
+    has_t = [ins.tangents is not None for ins in inst]  # columns 6:9 of the deltas (normals first)
     if not packed:
         scale = np.ones(F)
         if quantize:
@@ -645,8 +711,9 @@ def _targets(
                 k = float(w32[f, f])
                 pv, shown = _store(d[:, :3] / k, quantize)
                 err = max(err, posed[i].world_distance(f, rows, k * shown, np.arange(len(rows)), d))
-                nv = as_float32(d[:, 3:] / k) if has_n[i] else None
-                per.append((rows, pv, nv))
+                nv = as_float32(d[:, 3:6] / k) if has_n[i] else None
+                tv = as_float32(d[:, 6:9] / k) if has_t[i] else None
+                per.append((rows, pv, nv, tv))
             out.append(per)
         return out, w32, err, []
     # compressed: one dense block over every vertex some frame corrects
@@ -665,9 +732,10 @@ def _targets(
     where = [[offs[i] + slot[i][rows] for rows, _ in local_d[i]] for i in range(len(inst))]
     D = np.zeros((F, U, 3))
     Nd = np.zeros((F, U, 3))
+    Td = np.zeros((F, U, 3)) if any(has_t) else np.zeros((F, 0, 3))
     for i in range(len(inst)):
         for f, (_, d) in enumerate(local_d[i]):
-            _scatter_rows(D[f], Nd[f], where[i][f], d)
+            _scatter_rows(D[f], Nd[f], Td[f], where[i][f], d)
     smax = max(p.largest for p in posed) or 1.0
     comp = compress_displacements(D, tolerance * diag / smax, max_targets, what=encoding, unit=diag / smax, extra=1)
     T = np.concatenate([comp.offset[None], comp.targets])
@@ -675,15 +743,11 @@ def _targets(
     if not np.any(np.abs(comp.offset) > floor / smax):  # nothing shared: no offset target
         T, W = T[1:], W[:, 1:]
     X = np.concatenate([np.ones((F, 1)), W], axis=1)
-    nfit = (np.linalg.pinv(X) @ Nd.reshape(F, 3 * U)).reshape(-1, U, 3)
-    nbase, ntargets = nfit[0], nfit[1:]
-    # the normals' shared part rides on the offset target (weight 1) when there is one
-    # (ntargets is a view of nfit, which nothing else reads: changed in place)
-    if len(T) and np.any(np.abs(nbase) > 0) and W[:, 0].min() == 1.0:
-        ntargets[0] += nbase
+    ntargets, ttargets = (_fit_directions(X, W, len(T), deltas) for deltas in (Nd, Td))
     if quantize:
         sc = _quantization_scale(np.abs(T).max(axis=(1, 2)), "target")
-        T, ntargets, W = T / sc[:, None, None], ntargets / sc[:, None, None], W * sc
+        T, W = T / sc[:, None, None], W * sc
+        ntargets, ttargets = ntargets / sc[:, None, None], ttargets / sc[:, None, None]
     w32 = as_float32(np.clip(W, 0.0, 1.0))
     exact_size = packed_size = 0
     for i, ins in enumerate(inst):
@@ -715,20 +779,49 @@ def _targets(
     for i in range(len(inst)):
         sl = slice(offs[i], offs[i + 1])
         out.append(
-            [(union[i], stored[k][sl], as_float32(ntargets[k][sl]) if has_n[i] else None) for k in range(len(T))]
+            [
+                (
+                    union[i],
+                    stored[k][sl],
+                    as_float32(ntargets[k][sl]) if has_n[i] else None,
+                    as_float32(ttargets[k][sl]) if has_t[i] else None,
+                )
+                for k in range(len(T))
+            ]
         )
     return out, w32, err, notes
 
 
+def _fit_directions(X: np.ndarray, W: np.ndarray, K: int, deltas: np.ndarray) -> np.ndarray:
+    """(K, U, 3) normal or tangent targets for the compressed position targets' weights.
+
+    ``deltas`` (F, U, 3) per frame, ``X`` = [1, W] (F, K + 1): the least-squares fit of the
+    deltas on the weights, the constant part riding on the offset target (weight 1 in every
+    frame) when there is one.
+    """
+    F, U = deltas.shape[:2]
+    if U == 0:  # no instance has this attribute
+        return np.zeros((K, 0, 3))
+    fit = (np.linalg.pinv(X) @ deltas.reshape(F, 3 * U)).reshape(-1, U, 3)
+    base, targets = fit[0], fit[1:]  # targets is a view of fit, which nothing else reads
+    if K and np.any(np.abs(base) > 0) and W[:, 0].min() == 1.0:
+        targets[0] += base
+    return targets
+
+
 @kernel
-def _scatter_rows(D: np.ndarray, N: np.ndarray, at: np.ndarray, d: np.ndarray) -> None:
-    # D[at] = d[:, :3] and, when d has normal columns, N[at] = d[:, 3:]; one pass, no temporaries
-    with_n = d.shape[1] == 6
+def _scatter_rows(D: np.ndarray, N: np.ndarray, T: np.ndarray, at: np.ndarray, d: np.ndarray) -> None:
+    # D[at] = d[:, :3] and, when d has them, N[at] = d[:, 3:6] (normals) and T[at] = d[:, 6:9]
+    # (tangents); one pass, no temporaries
+    with_n = d.shape[1] >= 6
+    with_t = d.shape[1] >= 9
     for r in range(at.shape[0]):
         for i in range(3):
             D[at[r], i] = d[r, i]
             if with_n:
                 N[at[r], i] = d[r, 3 + i]
+            if with_t:
+                T[at[r], i] = d[r, 6 + i]
 
 
 def _quantization_scale(reach: np.ndarray, what: str) -> np.ndarray:
@@ -775,7 +868,6 @@ def _attach(
     for i, ins in enumerate(inst):
         by_node.setdefault(ins.node, []).append(i)
     claimed: set[int] = set()
-    stale: list[str] = []  # primitives whose TANGENT is dropped
     extended: dict[int, int] = {}  # mesh → its own target count before
     for n, idx in by_node.items():
         if not any(len(targets[i][k][0]) for i in idx for k in range(len(targets[i]))):
@@ -795,27 +887,24 @@ def _attach(
         for p, prim in enumerate(mesh["primitives"]):
             count = w.buf.accessors[prim["attributes"]["POSITION"]]["count"]
             has_n = "NORMAL" in prim["attributes"]
+            has_t = has_n and "TANGENT" in prim["attributes"]  # without normals a viewer ignores it
             new = []
             for k in range(K):
                 if p in of_prim:
-                    rows, pv, nv = targets[of_prim[p]][k]
+                    rows, pv, nv, tv = targets[of_prim[p]][k]
                 else:
-                    rows, pv, nv = np.zeros(0, np.int64), np.zeros((0, 3), np.float32), None
+                    rows, pv, nv, tv = np.zeros(0, np.int64), np.zeros((0, 3), np.float32), None, None
                 t = {"POSITION": w.delta(pv, rows, count, minmax=True)}
-                if has_n:
-                    t["NORMAL"] = w.delta(
-                        nv if nv is not None else np.zeros((0, 3), np.float32),
-                        rows if nv is not None else rows[:0],
-                        count,
-                        minmax=False,
-                    )
+                for name, values, present in (("NORMAL", nv, has_n), ("TANGENT", tv, has_t)):
+                    if present:  # zero where this primitive has none (another instance of its mesh)
+                        t[name] = w.delta(
+                            values if values is not None else np.zeros((0, 3), np.float32),
+                            rows if values is not None else rows[:0],
+                            count,
+                            minmax=False,
+                        )
                 new.append(t)
             prim["targets"] = prim.get("targets", []) + new
-            if "TANGENT" in prim["attributes"]:
-                prim["attributes"].pop("TANGENT")
-                for t in prim["targets"]:
-                    t.pop("TANGENT", None)
-                stale.append(f"meshes[{m}].primitives[{p}]")
         defaults = list(node.get("weights", mesh.get("weights", [0.0] * k0)))
         if k0 or "weights" in mesh:
             mesh["weights"] = list(mesh.get("weights", [0.0] * k0)) + [0.0] * K
@@ -829,11 +918,6 @@ def _attach(
         acc = w.buf.add_accessor(np.ascontiguousarray(out, dtype=np.float32).reshape(-1))
         samplers.append({"input": tin, "output": acc, "interpolation": "LINEAR"})
         channels.append({"sampler": len(samplers) - 1, "target": {"node": n, "path": "weights"}})
-    if stale:  # one line for all: tangents are not recomputed (a viewer derives them, MikkTSpace)
-        w.notes.append(
-            f"TANGENT dropped from {', '.join(stale)}: the morph correctives would leave it stale; "
-            "viewers compute tangents from the normals and UVs when a file has none"
-        )
     _pad_weight_animations(w, extended, K)
 
 

@@ -173,6 +173,7 @@ def skin_corrections(
     normals: np.ndarray | None,
     floor: float,
     scratch: tuple[np.ndarray, np.ndarray] | None = None,
+    force: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray, float, float, int]:
     """Where glTF skinning of ``base`` misses ``positions`` by more than ``floor``, and the corrections.
 
@@ -195,6 +196,9 @@ def skin_corrections(
     scratch : tuple of ndarray, optional
         Space for every vertex, reused across calls: (V,) int64 and (V, 6 or 3) float64
         (see :func:`corrections_scratch`); the results are copies of what is used.
+    force : (V,) bool ndarray, optional
+        Vertices corrected whatever their distance (something else of theirs, a tangent,
+        needs a target there).
 
     Returns
     -------
@@ -224,6 +228,7 @@ def skin_corrections(
     bn = np.ascontiguousarray(base_normals, dtype=np.float64) if with_n else none
     nf = np.ascontiguousarray(normals, dtype=np.float64) if with_n else none
     rows, d = corrections_scratch(len(base), with_n) if scratch is None else scratch
+    forced = np.zeros(0, dtype=np.bool_) if force is None else np.ascontiguousarray(force, dtype=np.bool_)
     R, largest, far, bad = _skin_corrections(
         m,
         np.ascontiguousarray(joints, dtype=np.int64),
@@ -233,6 +238,7 @@ def skin_corrections(
         np.ascontiguousarray(positions, dtype=np.float64),
         nf,
         float(floor),
+        forced,
         rows,
         d,
     )
@@ -315,11 +321,13 @@ def _skin_corrections(
     pos: np.ndarray,
     nrm: np.ndarray,
     floor: float,
+    force: np.ndarray,
     rows: np.ndarray,
     d: np.ndarray,
 ) -> tuple[int, float, float, int]:
     V = joints.shape[0]
     has_n = bn.shape[0] == V and V > 0
+    forcing = force.shape[0] == V
     b = np.empty((3, 4))
     inv = np.empty((3, 3))
     miss = np.empty(3)
@@ -333,7 +341,7 @@ def _skin_corrections(
             miss[r] = pos[v, r] - (b[r, 0] * base[v, 0] + b[r, 1] * base[v, 1] + b[r, 2] * base[v, 2] + b[r, 3])
             dist2 += miss[r] * miss[r]
         dist = np.sqrt(dist2)
-        if not dist > floor:
+        if not dist > floor and not (forcing and force[v]):
             far = max(far, dist)
             continue
         if abs(_inverse3_into(b, inv)) < 1e-300:

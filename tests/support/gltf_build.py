@@ -266,3 +266,47 @@ def shared_model(name: str) -> Path:
     path = SHARED_MODELS / name
     assert path.is_file(), f"{path} is missing from the shared models folder"
     return path
+
+
+def with_tangents(src: Path, out: Path) -> Path:
+    """A copy of the .glb ``src`` whose primitives with normals get a TANGENT attribute.
+
+    The tangents are unit vectors across the normals (the normal crossed with a fixed
+    axis), their handedness alternating +1 / −1 by vertex, appended to the binary chunk:
+    what a normal-mapped character carries, for files that come without.
+    """
+    g = pygltflib.GLTF2().load(str(src))
+    data = bytearray(g.binary_blob())
+    done: set[int] = set()
+    for mesh in g.meshes:
+        for prim in mesh.primitives:
+            n_at = prim.attributes.NORMAL
+            if n_at is None or n_at in done or prim.attributes.TANGENT is not None:
+                continue
+            done.add(n_at)
+            acc, view = g.accessors[n_at], g.bufferViews[g.accessors[n_at].bufferView]
+            stride = view.byteStride or 12
+            start = (view.byteOffset or 0) + (acc.byteOffset or 0)
+            raw = np.frombuffer(bytes(data), np.uint8)[start : start + stride * acc.count].reshape(acc.count, stride)
+            n = raw[:, :12].copy().view("<f4").reshape(acc.count, 3).astype(np.float64)
+            axis = np.where(np.abs(n[:, :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+            t = np.cross(n, axis)
+            t /= np.linalg.norm(t, axis=1, keepdims=True)
+            hand = np.where(np.arange(acc.count) % 2 == 0, 1.0, -1.0)
+            tangents = np.concatenate([t, hand[:, None]], axis=1).astype("<f4")
+            while len(data) % 4:
+                data.append(0)
+            g.bufferViews.append(
+                pygltflib.BufferView(buffer=0, byteOffset=len(data), byteLength=tangents.nbytes, target=34962)
+            )
+            data += tangents.tobytes()
+            g.accessors.append(
+                pygltflib.Accessor(bufferView=len(g.bufferViews) - 1, componentType=5126, count=acc.count, type="VEC4")
+            )
+            tan_at = len(g.accessors) - 1
+            for m2 in g.meshes:  # every primitive sharing these normals shares the tangents
+                for p2 in m2.primitives:
+                    if n_at == p2.attributes.NORMAL:
+                        p2.attributes.TANGENT = tan_at
+    g.buffers[0].byteLength = len(data)
+    return write(g, bytes(data), out)

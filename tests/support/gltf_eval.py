@@ -179,6 +179,20 @@ class Scene:
 
     def positions(self, t: float = 0.0, animation: int | None = 0) -> np.ndarray:
         """World-space vertex positions of every primitive at time ``t`` (node order)."""
+        return self._evaluate("POSITION", t, animation)
+
+    def directions(self, attribute: str, t: float = 0.0, animation: int | None = 0) -> np.ndarray:
+        """World-space unit NORMAL or TANGENT (its xyz) of every primitive at time ``t``.
+
+        Morphed by the targets' displacements of that attribute (§3.7.2.2), then moved by
+        the linear part of the blended joint matrix or the node's world matrix and
+        normalized, as a viewer does (§3.7.3.3).
+        """
+        d = self._evaluate(attribute, t, animation)
+        return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+    def _evaluate(self, attribute: str, t: float, animation: int | None) -> np.ndarray:
+        point = attribute == "POSITION"
         if animation is not None and not self.g.animations:
             animation = None
         trs, weights = self.pose(animation, t)
@@ -188,13 +202,14 @@ class Scene:
             node = self.g.nodes[n]
             for prim in self.g.meshes[node.mesh].primitives:
                 attrs = prim.attributes
-                p = self.accessor(attrs.POSITION)
+                p = self.accessor(getattr(attrs, attribute))[:, :3]
                 # Not strict: a node with no default weights has none (all zero, as glTF
                 # defaults them), so its targets contribute nothing.
                 for w, tgt in zip(weights[n], prim.targets or [], strict=False):
-                    tp = tgt.get("POSITION") if isinstance(tgt, dict) else tgt.POSITION
+                    tp = tgt.get(attribute) if isinstance(tgt, dict) else getattr(tgt, attribute, None)
                     if w and tp is not None:
                         p = p + w * self.accessor(tp)
+                h = 1.0 if point else 0.0  # a point moves with the translation, a direction does not
                 if node.skin is not None:
                     skin = self.g.skins[node.skin]
                     ibm = (
@@ -203,7 +218,7 @@ class Scene:
                         else np.tile(np.eye(4), (len(skin.joints), 1, 1))
                     )
                     jm = np.stack([world[j] for j in skin.joints]) @ ibm
-                    ph = np.concatenate([p, np.ones((len(p), 1))], axis=1)
+                    ph = np.concatenate([p, np.full((len(p), 1), h)], axis=1)
                     acc = np.zeros_like(ph)
                     s = 0
                     while getattr(attrs, f"JOINTS_{s}", None) is not None:
@@ -214,7 +229,7 @@ class Scene:
                         s += 1
                     p = acc[:, :3]
                 else:
-                    p = p @ world[n][:3, :3].T + world[n][:3, 3]
+                    p = p @ world[n][:3, :3].T + h * world[n][:3, 3]
                 out.append(p)
         return np.concatenate(out)
 
