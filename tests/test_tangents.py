@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from rigkit.errors import MeshError
+from rigkit.errors import MeshError, RigkitError
 from rigkit.geometry.mesh import vertex_normals
 from rigkit.geometry.tangents import deformed_tangents
 from rigkit.gltf import load_character
@@ -159,3 +159,25 @@ def test_threejs_plays_a_tangent_carrying_export_as_baked(tangent_man, tmp_path,
     report = rig.export(out, frames, encoding=encoding)
     played = play(out, frames.times)
     check_plays_as_baked(played.positions, frames, rig, encoding, report, f"three.js, tangents, {encoding}")
+
+
+def test_a_non_finite_tangent_is_refused_naming_its_accessor_and_nothing_is_written(tangent_man, tmp_path):
+    import pygltflib
+
+    path, _, _, _ = tangent_man
+    g = pygltflib.GLTF2().load(str(path))
+    prim = g.meshes[0].primitives[0]
+    acc = g.accessors[prim.attributes.TANGENT]
+    view = g.bufferViews[acc.bufferView]
+    blob = bytearray(g.binary_blob())
+    at = (view.byteOffset or 0) + (acc.byteOffset or 0) + 16 * 7  # vertex 7's x
+    blob[at : at + 4] = np.array([np.nan], "<f4").tobytes()
+    g.set_binary_blob(bytes(blob))
+    bad = tmp_path / "bad.glb"
+    g.save_binary(str(bad))
+    c = load_character(bad)
+    rig = Rig(c, RigSpec.from_toml(starter_rig_toml(c, None)))
+    out = tmp_path / "out.glb"
+    with pytest.raises(RigkitError, match=rf"accessors\[{prim.attributes.TANGENT}\] holds non-finite values") as e:
+        rig.export(out, rig.bake(fps=2.0), encoding="morph")
+    assert "\n" not in str(e.value) and not out.exists()

@@ -619,7 +619,7 @@ class _Posed:
         """
         ins = self.ins
         mats = world[self.nodes] @ self.ibm
-        tangents = force = None
+        tangents = force = blend = None
         if ins.tangents is not None and ins.faces is not None and np.isfinite(floor):
             # the frame's tangents, and the vertices whose skinned tangent is off them: those
             # get a corrective even where skinning alone puts the vertex within the floor
@@ -638,22 +638,23 @@ class _Posed:
             )
         self.frames.append(mats)
         self.largest = max(self.largest, largest)
-        if tangents is not None:
-            d = np.concatenate([d, self._tangent_deltas(mats, rows, tangents[rows])], axis=1)
+        if tangents is not None and blend is not None:
+            d = np.concatenate([d, self._tangent_deltas(blend[rows], rows, tangents[rows])], axis=1)
         return rows, d, far
 
-    def _tangent_deltas(self, mats: np.ndarray, rows: np.ndarray, exact: np.ndarray) -> np.ndarray:
+    def _tangent_deltas(self, blend: np.ndarray, rows: np.ndarray, exact: np.ndarray) -> np.ndarray:
         """(R, 3) bind-space TANGENT deltas at ``rows``: unit(B⁻¹ t) − the bind tangent.
 
         t (``exact``, (R, 3)) is the frame's tangent (:func:`rigkit.geometry.tangents.deformed_tangents`:
-        the bind tangent carried by the deformation from the bind mesh to the frame), B the
-        row's blended skin matrix, which glTF applies to the morphed tangent, as to normals.
+        the bind tangent carried by the deformation from the bind mesh to the frame), B
+        (``blend``, (R, 3, 3)) the row's blended skin matrix, which glTF applies to the
+        morphed tangent, as to normals.
         """
         ins = self.ins
         assert ins.tangents is not None
         if not len(rows):
             return np.zeros((0, 3))
-        inv, _ = inverse3(blend_matrices(mats, self.joints[rows], self.weights[rows])[:, :, :3])
+        inv, _ = inverse3(blend)
         pre = np.einsum("rij,rj->ri", inv, exact)
         length = np.linalg.norm(pre, axis=1, keepdims=True)
         pre = np.divide(pre, length, out=np.zeros_like(pre), where=length > 0)  # singular rows raised above
