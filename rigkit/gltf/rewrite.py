@@ -600,6 +600,10 @@ class _Posed:
             self.ibm = np.eye(4)[None]
             self.joints, self.weights = np.zeros((V, 1), np.int64), np.ones((V, 1))
         self.scratch = corrections_scratch(ins.stop - ins.start, ins.normals is not None)
+        # the vertices the file gives a tangent (exporters write zero vectors where UVs are degenerate)
+        self.tangent_set = (
+            np.linalg.norm(ins.tangents[:, :3], axis=1) > 0.5 if ins.tangents is not None else np.zeros(0, bool)
+        )
         self.frames: list[np.ndarray] = []  # the joint matrices of each frame corrected
         self.largest = 0.0  # the largest Frobenius norm of a corrected row's skin matrix
 
@@ -627,7 +631,7 @@ class _Posed:
             blend = blend_matrices(mats, self.joints, self.weights)[:, :, :3]
             shown = np.einsum("vij,vj->vi", blend, ins.tangents[:, :3])
             shown /= np.maximum(np.linalg.norm(shown, axis=1, keepdims=True), 1e-300)
-            force = np.einsum("vi,vi->v", shown, tangents) < TANGENT_COS_FLOOR
+            force = (np.einsum("vi,vi->v", shown, tangents) < TANGENT_COS_FLOOR) & self.tangent_set
         rows, d, largest, far, bad = skin_corrections(
             mats, self.joints, self.weights, ins.base, ins.normals, positions, normals, floor, self.scratch, force
         )
@@ -658,7 +662,8 @@ class _Posed:
         pre = np.einsum("rij,rj->ri", inv, exact)
         length = np.linalg.norm(pre, axis=1, keepdims=True)
         pre = np.divide(pre, length, out=np.zeros_like(pre), where=length > 0)  # singular rows raised above
-        return pre - ins.tangents[rows, :3]
+        # a vertex the file gives no tangent (a zero vector: degenerate UVs) keeps none
+        return np.where(self.tangent_set[rows, None], pre - ins.tangents[rows, :3], 0.0)
 
 
 _Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]  # rows, position, normal, tangent values

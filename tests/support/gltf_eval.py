@@ -189,7 +189,8 @@ class Scene:
         normalized, as a viewer does (§3.7.3.3).
         """
         d = self._evaluate(attribute, t, animation)
-        return d / np.linalg.norm(d, axis=1, keepdims=True)
+        length = np.linalg.norm(d, axis=1, keepdims=True)
+        return np.divide(d, length, out=np.zeros_like(d), where=length > 0)  # a zero vector stays zero
 
     def _evaluate(self, attribute: str, t: float, animation: int | None) -> np.ndarray:
         point = attribute == "POSITION"
