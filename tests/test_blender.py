@@ -116,7 +116,7 @@ def test_a_character_blender_exported_rigs_bakes_and_plays(name, tmp_path):
 
 @pytest.fixture(scope="module")
 def human(tmp_path_factory):
-    """Blender builds each humanoid once per module: ``human("rigify" | "mixamo")`` is its file."""
+    """Blender builds each humanoid once per module: ``human("mixamo+tangents")`` (options by "+") is its file."""
     folder = tmp_path_factory.mktemp("humans")
     return functools.cache(lambda names: rigify_human(folder / f"{names}.glb", *names.split("+")))
 
@@ -179,6 +179,48 @@ def test_a_mixamo_named_humanoids_take_plays_in_blender_and_threejs(encoding, hu
     report = rig.export(out, frames, encoding=encoding)
     check_plays_as_baked(play(out, frames.times).positions, frames, rig, encoding, report, "blender")
     check_plays_as_baked(play_in_threejs(out, frames.times).positions, frames, rig, encoding, report, "three.js")
+
+
+@pytest.mark.parametrize("encoding", ["morph", "skin+morph"])
+def test_blenders_own_tangents_are_kept_and_turn_with_the_surface(encoding, human, tmp_path):
+    """A UV-unwrapped humanoid exported by Blender with its MikkTSpace tangents (what a
+    normal-mapped character carries): the morph exports keep TANGENT, every target carries
+    its displacements, the played tangents follow the surface within the tangent floor, and
+    Blender still plays the take as baked."""
+    from rigkit.geometry.tangents import deformed_tangents
+    from rigkit.gltf.rewrite import TANGENT_FLOOR
+    from rigkit.gltf.validator import validate
+    from support.tooling import require_validator
+
+    src = human("mixamo+tangents")
+    before = Scene(src)
+    prims = [p for n in before.mesh_nodes() for p in before.g.meshes[before.g.nodes[n].mesh].primitives]
+    assert all(p.attributes.TANGENT is not None for p in prims)  # Blender wrote them
+    rig_file = tmp_path / "rig.toml"
+    assert main(["init", str(src), "--out", str(rig_file)]) == 0
+    character = load_character(src)
+    rig = Rig(character, RigSpec.load(rig_file))
+    frames = rig.bake(fps=4)
+    out = tmp_path / "take.glb"
+    report = rig.export(out, frames, encoding=encoding)
+    # Blender writes zero tangents where the projection left degenerate UVs: the validator's
+    # errors on them are the source's, kept (the file's bytes), and the export adds none
+    errors = lambda path: sorted(  # noqa: E731
+        (m["code"], m["message"]) for m in validate(path, modules=require_validator()).messages if m["severity"] == 0
+    )
+    assert errors(out) == errors(src) and {code for code, _ in errors(src)} <= {"ACCESSOR_VECTOR3_NON_UNIT"}
+    scene = Scene(out)
+    base = np.concatenate([before.accessor(p.attributes.POSITION) for p in prims]).astype(np.float64)
+    rest_t = np.concatenate([before.accessor(p.attributes.TANGENT)[:, :3] for p in prims]).astype(np.float64)
+    given = np.linalg.norm(rest_t, axis=1) > 0.5
+    assert given.mean() > 0.95
+    worst = 0.0
+    for k in range(len(frames.times)):
+        tan = scene.directions("TANGENT", float(frames.times[k]))[given]
+        want = deformed_tangents(base, character.faces, frames.positions[k], frames.normals[k], rest_t)[given]
+        worst = max(worst, float(np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", tan, want), -1, 1))).max()))
+    assert worst < TANGENT_FLOOR + 0.05, worst
+    check_plays_as_baked(play(out, frames.times).positions, frames, rig, encoding, report, "blender")
 
 
 @pytest.mark.parametrize(

@@ -59,6 +59,7 @@ def rigify_human(out, *options: str) -> Path:
 
     ``options`` (``tools/blender/rigify_human.py``): ``"mixamo"`` (Mixamo's bone names,
     centimetres under an armature scaled by 0.01), ``"fingers"`` (keep the hands' fingers),
+    ``"tangents"`` (UV-unwrapped, exported with Blender's TANGENT),
     ``"wolf"``, ``"horse"``, ``"cat"``, ``"bird"`` or ``"shark"`` (that animal instead of the human); none: the human
     with Rigify's names, in metres.
     """

@@ -2,7 +2,9 @@
 
 Run inside Blender, headless:
 
-    blender -b --factory-startup --python tools/blender/rigify_human.py -- OUT.glb [mixamo] [fingers] [ANIMAL]
+    blender -b --factory-startup --python tools/blender/rigify_human.py -- OUT.glb [OPTION ...]
+
+with OPTION among ``mixamo``, ``fingers``, ``tangents`` and one ANIMAL.
 
 The tests use it for a character rigged the way many Blender users rig one: Rigify's bone
 names (``spine.004``–``spine.006`` are the neck and the head, ``thigh.L``, ``shin.L``,
@@ -16,7 +18,8 @@ exported by Blender's own glTF exporter with the deform bones only. ``wolf``, ``
 With ``mixamo`` the bones take Mixamo's names (``mixamorig:Hips``, ``mixamorig:LeftUpLeg``,
 ``mixamorig:LeftLeg`` for the shin, ``mixamorig:LeftArm`` for the upper arm, …) and the
 character is modelled in centimetres under an armature scaled by 0.01, as Mixamo's
-characters come out of an FBX → glTF conversion.
+characters come out of an FBX → glTF conversion. With ``tangents`` the body is UV-unwrapped
+(smart projection) and exported with Blender's tangents, as a normal-mapped character is.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ argv = sys.argv[sys.argv.index("--") + 1 :]
 mixamo = "mixamo" in argv[1:]
 # another of Rigify's metarigs ("wolf", "horse", "cat"): its own names, in metres
 animal = next((a for a in argv[1:] if a in ("wolf", "horse", "cat", "bird", "shark")), None)
+tangents = "tangents" in argv[1:]  # UV-unwrapped, exported with TANGENT
 #: Rigify's metarig bone → Mixamo's name (the neck's two bones and the head become Neck, Head, HeadTop_End)
 MIXAMO = {
     "spine": "Hips", "spine.001": "Spine", "spine.002": "Spine1", "spine.003": "Spine2",
@@ -100,6 +104,12 @@ body.modifiers.new("smooth", "SUBSURF").levels = 1
 bpy.ops.object.modifier_apply(modifier="skin")
 bpy.ops.object.modifier_apply(modifier="smooth")
 
+if tangents:  # UVs to derive tangents from: one smart projection of the whole body
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.mesh.select_all(action="SELECT")
+    bpy.ops.uv.smart_project()
+    bpy.ops.object.mode_set(mode="OBJECT")
+
 bpy.ops.object.select_all(action="DESELECT")
 body.select_set(True)
 arm.select_set(True)
@@ -107,4 +117,10 @@ bpy.context.view_layer.objects.active = arm
 bpy.ops.object.parent_set(type="ARMATURE_ENVELOPE")
 if mixamo:
     arm.scale = (1.0 / unit, 1.0 / unit, 1.0 / unit)  # kept on the armature node, not applied
-bpy.ops.export_scene.gltf(filepath=argv[0], export_format="GLB", export_animations=False, export_def_bones=True)
+bpy.ops.export_scene.gltf(
+    filepath=argv[0],
+    export_format="GLB",
+    export_animations=False,
+    export_def_bones=True,
+    export_tangents=tangents,  # Blender's own MikkTSpace tangents, as a normal-mapped asset has
+)
