@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from rigkit.algebra.matrix3 import inverse3_into
 from rigkit.errors import MeshError
 from rigkit.jit import kernel
 
@@ -56,16 +57,7 @@ def _deformed_tangents(
         area = _unit_normal_column(e)  # |e1 × e2|, twice the rest triangle's area
         if area == 0.0 or _unit_normal_column(d) == 0.0:
             continue  # a degenerate triangle, at rest or deformed, carries nothing
-        # inv = e⁻¹ by the adjugate; det(e) = |e1 × e2| = area (n is their unit cross product)
-        inv[0, 0] = (e[1, 1] * e[2, 2] - e[1, 2] * e[2, 1]) / area
-        inv[0, 1] = (e[0, 2] * e[2, 1] - e[0, 1] * e[2, 2]) / area
-        inv[0, 2] = (e[0, 1] * e[1, 2] - e[0, 2] * e[1, 1]) / area
-        inv[1, 0] = (e[1, 2] * e[2, 0] - e[1, 0] * e[2, 2]) / area
-        inv[1, 1] = (e[0, 0] * e[2, 2] - e[0, 2] * e[2, 0]) / area
-        inv[1, 2] = (e[0, 2] * e[1, 0] - e[0, 0] * e[1, 2]) / area
-        inv[2, 0] = (e[1, 0] * e[2, 1] - e[1, 1] * e[2, 0]) / area
-        inv[2, 1] = (e[0, 1] * e[2, 0] - e[0, 0] * e[2, 1]) / area
-        inv[2, 2] = (e[0, 0] * e[1, 1] - e[0, 1] * e[1, 0]) / area
+        inverse3_into(e, inv)  # det(e) = |e1 × e2| = area ≠ 0 (n is their unit cross product)
         for r in range(3):
             for q in range(3):
                 g = area * (d[r, 0] * inv[0, q] + d[r, 1] * inv[1, q] + d[r, 2] * inv[2, q])

@@ -39,6 +39,7 @@ import numpy as np
 
 from rigkit import lazy
 from rigkit.algebra import rigid_matrix
+from rigkit.algebra.matrix3 import inverse3
 from rigkit.errors import ExportError
 from rigkit.geometry.tangents import deformed_tangents
 from rigkit.gltf.accessors import BufferBuilder, quantize_weights
@@ -49,7 +50,6 @@ from rigkit.gltf.skinning import (
     blend_matrices,
     compact_influences,
     corrections_scratch,
-    inverse3,
     skin_corrections,
     skinned_distance,
 )

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from rigkit.algebra.matrix3 import inverse3_into
 from rigkit.jit import kernel
 
 
@@ -114,53 +115,6 @@ def _blend(m: np.ndarray, joints: np.ndarray, weights: np.ndarray) -> np.ndarray
     for v in range(V):
         _blend_row(m, joints, weights, v, out[v])
     return out
-
-
-def inverse3(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Inverses of (N, 3, 3) matrices by the adjugate, and their determinants.
-
-    Many small matrices at once (a vertex's blended skin matrix per frame): one compiled
-    pass, far faster than a batched LAPACK call. A singular matrix gives a determinant of 0
-    and an inverse of zeros (the caller decides).
-
-    Examples
-    --------
-    >>> inv, det = inverse3(np.diag([2.0, 4.0, 0.5])[None])
-    >>> np.diag(inv[0]).tolist(), det.tolist()
-    ([0.5, 0.25, 2.0], [4.0])
-    """
-    return _inverse3(np.ascontiguousarray(a, dtype=np.float64).reshape(-1, 3, 3))
-
-
-@kernel
-def _inverse3_into(x: np.ndarray, inv: np.ndarray) -> float:
-    # The adjugate over the determinant of x[:3, :3] into inv (left as is when singular); the determinant.
-    c00 = x[1, 1] * x[2, 2] - x[1, 2] * x[2, 1]
-    c01 = x[1, 2] * x[2, 0] - x[1, 0] * x[2, 2]
-    c02 = x[1, 0] * x[2, 1] - x[1, 1] * x[2, 0]
-    d = x[0, 0] * c00 + x[0, 1] * c01 + x[0, 2] * c02
-    if d == 0.0:
-        return d
-    inv[0, 0] = c00 / d
-    inv[1, 0] = c01 / d
-    inv[2, 0] = c02 / d
-    inv[0, 1] = (x[0, 2] * x[2, 1] - x[0, 1] * x[2, 2]) / d
-    inv[1, 1] = (x[0, 0] * x[2, 2] - x[0, 2] * x[2, 0]) / d
-    inv[2, 1] = (x[0, 1] * x[2, 0] - x[0, 0] * x[2, 1]) / d
-    inv[0, 2] = (x[0, 1] * x[1, 2] - x[0, 2] * x[1, 1]) / d
-    inv[1, 2] = (x[0, 2] * x[1, 0] - x[0, 0] * x[1, 2]) / d
-    inv[2, 2] = (x[0, 0] * x[1, 1] - x[0, 1] * x[1, 0]) / d
-    return d
-
-
-@kernel
-def _inverse3(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    n = a.shape[0]
-    inv = np.zeros((n, 3, 3))
-    det = np.zeros(n)
-    for i in range(n):
-        det[i] = _inverse3_into(a[i], inv[i])
-    return inv, det
 
 
 def skin_corrections(
@@ -344,7 +298,7 @@ def _skin_corrections(
         if not dist > floor and not (forcing and force[v]):
             far = max(far, dist)
             continue
-        if abs(_inverse3_into(b, inv)) < 1e-300:
+        if abs(inverse3_into(b, inv)) < 1e-300:
             return R, np.sqrt(largest), far, v
         frob = 0.0
         for r in range(3):
