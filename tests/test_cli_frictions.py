@@ -171,3 +171,13 @@ def test_the_readme_rig_file_rigs_cesiumman_and_every_chain_reaches_its_targets(
     frames = rig.bake(fps=10)
     assert missed_frames(rig, frames) == []
     assert np.linalg.norm(frames.positions - rig.rest_positions, axis=2).max() > 0.02 * rig.character.diagonal
+
+
+@pytest.mark.parametrize("command", ["bake", "preview", "render"])
+def test_a_rig_file_given_as_a_second_positional_says_how_to_give_it(command, capsys):
+    args = [command, "man.glb", "man.toml"] + (["--out", "x.png"] if command == "render" else [])
+    with pytest.raises(SystemExit) as exit_:
+        main(args)
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2
+    assert f"a rig file is given with --rig: rigkit {command} man.glb --rig man.toml" in err, err

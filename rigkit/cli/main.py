@@ -41,6 +41,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _rig_file_given_as_positional(sub: argparse.ArgumentParser, rest: list[str]) -> None:
+    """Say how a rig file is given when it comes as a second positional (``rigkit bake CHAR RIG.toml``).
+
+    argparse would report the missing ``--rig`` and the stray file in separate words; a user
+    who typed the rig file's name meant it as the rig.
+    """
+    options = {o for action in sub._actions for o in action.option_strings}
+    if "--rig" not in options or any(a == "--rig" or a.startswith("--rig=") for a in rest):
+        return
+    positional = [a for a in rest if not a.startswith("-")]
+    stray = next((a for a in positional[1:] if a.lower().endswith(".toml")), None)
+    if stray is not None:
+        sub.error(f"a rig file is given with --rig: {sub.prog} {positional[0][:120]} --rig {stray[:120]}")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run ``rigkit`` with ``argv`` (default: the process's arguments); the exit code.
 
@@ -54,6 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     if command is not None and command not in commands:
         hint = did_you_mean(command, commands)
         parser.error(f"unknown command {command[:60]!r}{hint} (choose from {', '.join(commands)})")
+    if command is not None:
+        _rig_file_given_as_positional(commands[command], argv[argv.index(command) + 1 :])
     args, extra = parser.parse_known_args(argv)
     if extra:
         # the command's own parser reports them, with its usage and the closest option
