@@ -311,7 +311,7 @@ class ARAPDeformer:
         >>> v = np.asarray(bar.vertices)
         >>> ends = np.flatnonzero(v[:, 2] < -1.9), np.flatnonzero(v[:, 2] > 1.9)
         >>> arap = ARAPDeformer(v, bar.faces, fixed=ends[0], handles=ends[1])
-        >>> arap.backend in ("cholespy", "scipy")
+        >>> arap.backend in ("cholespy", "rigkit", "scipy")
         True
         """
         return None if self._solver is None else self._solver.backend

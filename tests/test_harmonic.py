@@ -158,11 +158,15 @@ def test_backends_agree_and_can_be_forced(monkeypatch):
         assert HarmonicSolver(v, f, handles).backend == "cholespy"  # auto prefers it
     monkeypatch.setenv("RIGKIT_SPD_BACKEND", "scipy")
     assert HarmonicSolver(v, f, handles).backend == "scipy"
-    # without cholespy, auto falls back and an explicit request says what is missing
+    own = HarmonicSolver(v, f, handles, backend="rigkit")
+    assert own.backend == "rigkit"
+    np.testing.assert_allclose(own.solve(np.eye(3)), ref, atol=1e-12)
+    # without cholespy, auto falls back to rigkit's own Cholesky and an explicit request
+    # says what is missing
     monkeypatch.delenv("RIGKIT_SPD_BACKEND")
     monkeypatch.setattr(linsolve, "_cholespy", lambda: None)
     fallback = HarmonicSolver(v, f, handles)
-    assert fallback.backend == "scipy"
+    assert fallback.backend == "rigkit"
     np.testing.assert_allclose(fallback.solve(np.eye(3)), ref, atol=1e-12)
     with pytest.raises(InputError, match="cholespy is not installed"):
         SPDSolver(laplacian(v, f), backend="cholespy")
@@ -542,7 +546,7 @@ def test_nested_dissection_order_reduces_fill():
 def test_solves_hint_picks_the_backend(monkeypatch):
     monkeypatch.delenv("RIGKIT_SPD_BACKEND", raising=False)
     a = sp.identity(3, format="csr")
-    assert SPDSolver(a, solves="one").backend == "scipy"  # SuperLU factors faster
+    assert SPDSolver(a, solves="one").backend == "rigkit"  # its own Cholesky factors fastest
     if "cholespy" in available_backends():
         assert SPDSolver(a).backend == "cholespy"  # its solves are faster
         assert SPDSolver(a, solves="one", backend="cholespy").backend == "cholespy"  # a backend named wins

@@ -1,23 +1,28 @@
 """Sparse symmetric positive-definite solves: factorize once, solve many times.
 
-:class:`SPDSolver` wraps two sparse direct methods:
+:class:`SPDSolver` wraps three sparse direct methods:
 
 - ``"cholespy"`` — a supernodal sparse Cholesky (CHOLMOD inside ``cholespy``, a dependency
-  of rigkit), used when importable; it is handed the lower triangle in a
-  reverse Cuthill–McKee numbering, which CHOLMOD orders and factors measurably faster;
+  of rigkit); it is handed the lower triangle in a reverse Cuthill–McKee numbering, which
+  CHOLMOD orders and factors measurably faster;
+- ``"rigkit"`` — rigkit's own supernodal Cholesky
+  (:class:`rigkit.geometry.cholesky.SupernodalCholesky`, compiled) on the matrix in a
+  nested-dissection order of its own (:func:`nested_dissection`: on mesh Laplacians a
+  quarter less fill than SuperLU's COLAMD). On icosphere Laplacians
+  (benchmarks/bench_harmonic.py, 9,244 and 36,924 unknowns, one thread) it factors in
+  10 / 65 ms where SciPy's SuperLU takes 25 / 125 ms on the same order and cholespy
+  44 / 257 ms (its wheel runs CHOLMOD on reference BLAS), and solves as fast as SuperLU
+  (1.1 ms for two columns at 9,244 unknowns) but 2–3× slower than CHOLMOD (0.47 ms);
 - ``"scipy"`` — SciPy's SuperLU with diagonal pivots (an SPD matrix needs no pivoting) on
-  the matrix in a nested-dissection order of its own (:func:`nested_dissection`, kept by
-  SuperLU as given). On icosphere Laplacians (benchmarks/bench_harmonic.py, 10,242 and
-  40,962 vertices, one thread) it factors in 0.5–0.7× the cholespy time — the
-  dissection leaves a quarter less fill than SuperLU's COLAMD, and cholespy's wheel
-  runs CHOLMOD on reference BLAS — but each solve takes 2.5–5× as long.
+  the same dissection order, kept by SuperLU as given: what rigkit factored with before
+  its own Cholesky, kept to be forced (it factors any nonsingular matrix, definite or not).
 
 So which one is fastest depends on how many solves a factorization serves: with
 ``backend="auto"`` (the default) the ``solves`` hint picks cholespy for ``"many"`` (a
-re-used solver; the default) and SciPy for ``"one"`` (weights computed once, e.g.
-:func:`rigkit.geometry.harmonic.harmonic_weights`). ``backend="cholespy" | "scipy"`` forces
-one; the environment variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets tests
-and users force the fallback.
+re-used solver; the default) and rigkit's own for ``"one"`` (weights computed once, e.g.
+:func:`rigkit.geometry.harmonic.harmonic_weights`), and for ``"many"`` too where cholespy
+is not installed. ``backend="cholespy" | "rigkit" | "scipy"`` forces one; the environment
+variable ``RIGKIT_SPD_BACKEND`` sets the default, which lets tests and users force one.
 
 A re-solve is CHOLMOD's supernodal solve and little else (:meth:`SPDSolver.solve_ordered`).
 Measured on the same Laplacians (two right-hand sides, one thread), it is not improved on
@@ -49,6 +54,7 @@ import numpy as np
 
 from rigkit import lazy
 from rigkit.errors import InputError, SolverError
+from rigkit.geometry.cholesky import SupernodalCholesky
 from rigkit.jit import kernel
 
 if TYPE_CHECKING:
@@ -62,7 +68,7 @@ else:  # imported at first use: a start-up from the cache calls none of it (rigk
 
 __all__ = ["Backend", "SPDSolver", "Solves", "available_backends", "nested_dissection"]
 
-Backend = Literal["auto", "cholespy", "scipy"]
+Backend = Literal["auto", "cholespy", "rigkit", "scipy"]
 #: how many solves a factorization will serve: what ``backend="auto"`` optimizes for
 Solves = Literal["many", "one"]
 
@@ -77,19 +83,20 @@ def _cholespy() -> Any:
 
 
 def available_backends() -> tuple[str, ...]:
-    """Backends usable in this environment, fastest first.
+    """Backends usable in this environment.
 
     Returns
     -------
     tuple of str
-        ``("cholespy", "scipy")`` with cholespy installed, else ``("scipy",)``.
+        ``("cholespy", "rigkit", "scipy")`` with cholespy installed, else
+        ``("rigkit", "scipy")``.
 
     Examples
     --------
-    >>> "scipy" in available_backends()
-    True
+    >>> available_backends()[-2:]
+    ('rigkit', 'scipy')
     """
-    return ("cholespy", "scipy") if _cholespy() is not None else ("scipy",)
+    return ("cholespy", "rigkit", "scipy") if _cholespy() is not None else ("rigkit", "scipy")
 
 
 def _banded_lower(
@@ -315,9 +322,9 @@ ND_RESTARTS = 2
 def nested_dissection(a: sp.csr_matrix) -> np.ndarray:
     """A fill-reducing nested-dissection order of a symmetric matrix, from its pattern alone.
 
-    The order SciPy's SuperLU factors with (:class:`SPDSolver`, ``"scipy"`` backend): on
-    mesh Laplacians it gives a quarter less fill than COLAMD, and the factorization runs
-    about twice as fast.
+    The order rigkit's own Cholesky and SciPy's SuperLU factor with (:class:`SPDSolver`,
+    ``"rigkit"`` and ``"scipy"`` backends): on mesh Laplacians it gives a quarter less fill
+    than COLAMD, and SuperLU factors about twice as fast in it.
 
     Parameters
     ----------
@@ -348,26 +355,27 @@ class SPDSolver:
 
     ``SPDSolver(A).solve(b)`` solves ``A x = b`` for ``b`` of shape (n,) or (n, k); the
     factorization happens once, in the constructor. Symmetry and definiteness are
-    assumed, not checked (checking costs as much as a factorization): cholespy reads the
-    lower triangle and raises :class:`SolverError` for a matrix that is not positive
-    definite; SuperLU factors any nonsingular matrix. An exactly singular matrix raises
-    :class:`SolverError` with either backend, and a solve that produces non-finite values
-    raises it too, so no NaN escapes.
+    assumed, not checked (checking costs as much as a factorization): the Cholesky
+    backends (cholespy, rigkit) raise :class:`SolverError` for a matrix that is not
+    positive definite; SuperLU factors any nonsingular matrix. An exactly singular matrix
+    raises :class:`SolverError` with every backend, and a solve that produces non-finite
+    values raises it too, so no NaN escapes.
 
     Parameters
     ----------
     A : array_like or scipy.sparse matrix
         (n, n) symmetric positive definite.
-    backend : {"auto", "cholespy", "scipy"}, optional
+    backend : {"auto", "cholespy", "rigkit", "scipy"}, optional
         Default: the ``RIGKIT_SPD_BACKEND`` environment variable, else ``"auto"``
-        (cholespy when installed).
+        (what ``solves`` asks for).
     lower : bool, optional
         ``A`` holds only its lower triangle (diagonal included; anything above it is
         ignored): half the entries to build and hand over, which is all CHOLMOD reads anyway.
     solves : {"many", "one"}, optional
         What ``"auto"`` optimizes for: ``"many"`` (default) takes cholespy, whose solves
-        are 2.5–5× faster; ``"one"`` (a single :meth:`solve`, e.g. weights computed once)
-        takes SciPy, whose factorization is faster (module docstring).
+        are 2–3× faster (rigkit's own where cholespy is not installed); ``"one"`` (a
+        single :meth:`solve`, e.g. weights computed once) takes rigkit's own, whose
+        factorization is 4× faster (module docstring).
 
     Examples
     --------
@@ -380,12 +388,10 @@ class SPDSolver:
     def __init__(self, A: Any, *, backend: Backend | None = None, lower: bool = False, solves: Solves = "many") -> None:
         if backend is None:
             backend = os.environ.get("RIGKIT_SPD_BACKEND", "auto")  # type: ignore[assignment]
-        if backend not in ("auto", "cholespy", "scipy"):
-            raise InputError(f"backend must be 'auto', 'cholespy' or 'scipy', got {backend!r}")
+        if backend not in ("auto", "cholespy", "rigkit", "scipy"):
+            raise InputError(f"backend must be 'auto', 'cholespy', 'rigkit' or 'scipy', got {backend!r}")
         if solves not in ("many", "one"):
             raise InputError(f"solves must be 'many' or 'one', got {solves!r}")
-        if backend == "auto" and solves == "one":
-            backend = "scipy"
         a = sp.csr_matrix(A, dtype=np.float64)
         if a.ndim != 2 or a.shape[0] != a.shape[1]:
             raise InputError(f"SPDSolver needs a square matrix, got shape {a.shape}")
@@ -394,10 +400,12 @@ class SPDSolver:
         self.n = a.shape[0]
         self._factor: Any = None
         self._perm: np.ndarray | None = None  # the factor's numbering (None only for n = 0)
-        chol: Any = _cholespy() if backend in ("auto", "cholespy") else None
+        chol: Any = _cholespy() if backend == "cholespy" or (backend == "auto" and solves == "many") else None
         if backend == "cholespy" and chol is None:
             raise InputError("backend 'cholespy' requested but cholespy is not installed (pip install cholespy)")
-        self.backend: str = "cholespy" if chol is not None else "scipy"
+        if backend == "auto":  # CHOLMOD's solves are the fastest; rigkit's factorization is
+            backend = "cholespy" if chol is not None else "rigkit"
+        self.backend: str = backend
         if self.n == 0:
             self._factor = None
         elif self.backend == "cholespy":
@@ -410,21 +418,24 @@ class SPDSolver:
                 raise SolverError(f"sparse Cholesky factorization failed: {exc}") from exc
         else:
             # the full symmetric matrix, its dissection order, and the matrix in that order:
-            # symmetric, so its CSR arrays are its CSC arrays too (what SuperLU takes)
+            # symmetric, so its CSR arrays are its CSC arrays too (what both factor)
             ptr, idx, val = _symmetric_rows(a.indptr.astype(np.int64), a.indices.astype(np.int64), a.data, lower)
             self._perm = _nested_dissection(ptr, idx, ND_LEAF, ND_RESTARTS)
             self._rank = np.empty(self.n, dtype=np.int64)
             self._rank[self._perm] = np.arange(self.n)
             p_ptr, p_idx, p_val = _permuted_rows(ptr, idx, val, self._rank)
-            permuted = sp.csc_matrix((p_val, p_idx, p_ptr), shape=a.shape)
-            try:
-                # the matrix comes in the dissection's order, kept (NATURAL); diagonal
-                # pivots are stable for SPD matrices
-                self._factor = splu(
-                    permuted, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
-                )
-            except RuntimeError as exc:  # "Factor is exactly singular"
-                raise SolverError(f"sparse LU factorization failed: {exc}") from exc
+            if self.backend == "rigkit":
+                self._factor = SupernodalCholesky(p_ptr, p_idx, p_val)
+            else:
+                permuted = sp.csc_matrix((p_val, p_idx, p_ptr), shape=a.shape)
+                try:
+                    # the matrix comes in the dissection's order, kept (NATURAL); diagonal
+                    # pivots are stable for SPD matrices
+                    self._factor = splu(
+                        permuted, permc_spec="NATURAL", diag_pivot_thresh=0.0, options={"SymmetricMode": True}
+                    )
+                except RuntimeError as exc:  # "Factor is exactly singular"
+                    raise SolverError(f"sparse LU factorization failed: {exc}") from exc
 
     @property
     def order(self) -> np.ndarray:
@@ -437,7 +448,7 @@ class SPDSolver:
         Returns
         -------
         numpy.ndarray
-            (n,) int64 permutation (the identity for the ``"scipy"`` backend).
+            (n,) int64 permutation.
 
         Examples
         --------
@@ -488,6 +499,8 @@ class SPDSolver:
             return out
         if self.backend == "cholespy":
             self._factor.solve(b, out)
+        elif self.backend == "rigkit":
+            self._factor.solve_into(b, out)
         else:
             out[...] = self._factor.solve(np.asfortranarray(b))
         if check_finite and not np.isfinite(out).all():
