@@ -362,17 +362,30 @@ def _solve_columns(
     xt: np.ndarray,
     g: np.ndarray,
 ) -> None:
-    """``xt[c] ← (L Lᵀ)⁻¹ xt[c]`` in place for each row ``c`` of ``xt`` (k, n); ``g`` scratch (longest block)."""
+    """``xt[c] ← (L Lᵀ)⁻¹ xt[c]`` in place for each row ``c`` of ``xt`` (k, n); ``g`` scratch (longest block).
+
+    Each block is read from memory once per pass, for all k columns (the later ones find
+    it in cache). In the forward pass a column whose values at the block's columns are
+    all zero skips the block: they stay zero and update nothing, so a right-hand side
+    that is non-zero only in the last rows costs one pass, not two.
+    """
     ns = starts.shape[0] - 1
-    for c in range(xt.shape[0]):
-        x = xt[c]
-        for s in range(ns):  # L y = b: the block's triangle, then its rows below take their share
-            c0 = starts[s]
-            w = starts[s + 1] - c0
-            r0 = row_ptr[s]
-            ld = row_ptr[s + 1] - r0
-            m = ld - w
-            base = val_ptr[s]
+    for s in range(ns):  # L y = b: the block's triangle, then its rows below take their share
+        c0 = starts[s]
+        w = starts[s + 1] - c0
+        r0 = row_ptr[s]
+        ld = row_ptr[s + 1] - r0
+        m = ld - w
+        base = val_ptr[s]
+        for c in range(xt.shape[0]):
+            x = xt[c]
+            nonzero = False
+            for jj in range(w):
+                if x[c0 + jj] != 0.0:
+                    nonzero = True
+                    break
+            if not nonzero:
+                continue
             for i in range(m):
                 g[i] = 0.0
             for jj in range(w):
@@ -387,13 +400,15 @@ def _solve_columns(
                         g[i] += below[i] * xj
             for i in range(m):
                 x[rows[r0 + w + i]] -= g[i]
-        for s in range(ns - 1, -1, -1):  # Lᵀ x = y: the rows below first, then the triangle
-            c0 = starts[s]
-            w = starts[s + 1] - c0
-            r0 = row_ptr[s]
-            ld = row_ptr[s + 1] - r0
-            m = ld - w
-            base = val_ptr[s]
+    for s in range(ns - 1, -1, -1):  # Lᵀ x = y: the rows below first, then the triangle
+        c0 = starts[s]
+        w = starts[s + 1] - c0
+        r0 = row_ptr[s]
+        ld = row_ptr[s + 1] - r0
+        m = ld - w
+        base = val_ptr[s]
+        for c in range(xt.shape[0]):
+            x = xt[c]
             for i in range(m):
                 g[i] = x[rows[r0 + w + i]]
             for jj in range(w - 1, -1, -1):
