@@ -353,6 +353,111 @@ def _factor(
 
 
 @kernel
+def _forward(
+    x0: np.ndarray, x1: np.ndarray, pair: bool, c0: int, w: int, ld: int, base: int, values: np.ndarray,
+    rows: np.ndarray, r0: int, g0: np.ndarray, g1: np.ndarray,
+) -> None:  # fmt: skip
+    """One block of ``L y = b`` for one or two columns (``x1`` ignored unless ``pair``)."""
+    m = ld - w
+    for i in range(m):
+        g0[i] = 0.0
+        g1[i] = 0.0
+    for jj in range(w):
+        col = base + jj * ld
+        d = values[col + jj]
+        a = x0[c0 + jj] / d
+        x0[c0 + jj] = a
+        b = 0.0
+        if pair:
+            b = x1[c0 + jj] / d
+            x1[c0 + jj] = b
+        if a == 0.0 and b == 0.0:
+            continue
+        tri = values[col + jj + 1 : col + w]
+        y0 = x0[c0 + jj + 1 : c0 + w]
+        for ii in range(w - jj - 1):
+            y0[ii] -= tri[ii] * a
+        below = values[col + w : col + ld]
+        if pair:
+            y1 = x1[c0 + jj + 1 : c0 + w]
+            for ii in range(w - jj - 1):
+                y1[ii] -= tri[ii] * b
+            for i in range(m):
+                g0[i] += below[i] * a
+                g1[i] += below[i] * b
+        else:
+            for i in range(m):
+                g0[i] += below[i] * a
+    for i in range(m):
+        x0[rows[r0 + w + i]] -= g0[i]
+    if pair:
+        for i in range(m):
+            x1[rows[r0 + w + i]] -= g1[i]
+
+
+@kernel
+def _backward(
+    x0: np.ndarray, x1: np.ndarray, pair: bool, c0: int, w: int, ld: int, base: int, values: np.ndarray,
+    rows: np.ndarray, r0: int, g0: np.ndarray, g1: np.ndarray,
+) -> None:  # fmt: skip
+    """One block of ``Lᵀ x = y`` for one or two columns (``x1`` ignored unless ``pair``).
+
+    The block's column below each diagonal entry is dotted with the solution at those
+    rows (gathered once into ``g``, the block's own rows updated in it as they are
+    solved): four partial sums per column, independent chains the processor overlaps (the
+    sum's order is fixed, so the result does not depend on the compiler).
+    """
+    for t in range(w):
+        g0[t] = x0[c0 + t]
+        if pair:
+            g1[t] = x1[c0 + t]
+    for i in range(ld - w):
+        g0[w + i] = x0[rows[r0 + w + i]]
+        if pair:
+            g1[w + i] = x1[rows[r0 + w + i]]
+    for jj in range(w - 1, -1, -1):
+        col = base + jj * ld
+        v = values[col + jj + 1 : col + ld]
+        h0 = g0[jj + 1 : ld]
+        n = ld - jj - 1
+        a0 = a1 = a2 = a3 = 0.0
+        b0 = b1 = b2 = b3 = 0.0
+        i = 0
+        if pair:
+            h1 = g1[jj + 1 : ld]
+            while i + 4 <= n:
+                a0 += v[i] * h0[i]
+                a1 += v[i + 1] * h0[i + 1]
+                a2 += v[i + 2] * h0[i + 2]
+                a3 += v[i + 3] * h0[i + 3]
+                b0 += v[i] * h1[i]
+                b1 += v[i + 1] * h1[i + 1]
+                b2 += v[i + 2] * h1[i + 2]
+                b3 += v[i + 3] * h1[i + 3]
+                i += 4
+            while i < n:
+                a0 += v[i] * h0[i]
+                b0 += v[i] * h1[i]
+                i += 1
+            g1[jj] = (g1[jj] - ((b0 + b1) + (b2 + b3))) / values[col + jj]
+        else:
+            while i + 4 <= n:
+                a0 += v[i] * h0[i]
+                a1 += v[i + 1] * h0[i + 1]
+                a2 += v[i + 2] * h0[i + 2]
+                a3 += v[i + 3] * h0[i + 3]
+                i += 4
+            while i < n:
+                a0 += v[i] * h0[i]
+                i += 1
+        g0[jj] = (g0[jj] - ((a0 + a1) + (a2 + a3))) / values[col + jj]
+    for t in range(w):
+        x0[c0 + t] = g0[t]
+        if pair:
+            x1[c0 + t] = g1[t]
+
+
+@kernel
 def _solve_columns(
     starts: np.ndarray,
     row_ptr: np.ndarray,
@@ -360,77 +465,41 @@ def _solve_columns(
     val_ptr: np.ndarray,
     values: np.ndarray,
     xt: np.ndarray,
-    g: np.ndarray,
+    g0: np.ndarray,
+    g1: np.ndarray,
 ) -> None:
-    """``xt[c] ← (L Lᵀ)⁻¹ xt[c]`` in place for each row ``c`` of ``xt`` (k, n); ``g`` scratch (longest block).
+    """``xt[c] ← (L Lᵀ)⁻¹ xt[c]`` in place for each row ``c`` of ``xt`` (k, n); ``g0``, ``g1`` scratch (longest block).
 
-    Each block is read from memory once per pass, for all k columns (the later ones find
-    it in cache). In the forward pass a column whose values at the block's columns are
-    all zero skips the block: they stay zero and update nothing, so a right-hand side
-    that is non-zero only in the last rows costs one pass, not two.
+    Each block is read from memory once per pass for all k columns, two at a time (the
+    later pairs find it in cache). In the forward pass a pair of columns whose values at
+    the block's columns are all zero skips the block: they stay zero and update nothing,
+    so a right-hand side that is non-zero only in the last rows costs one pass, not two.
     """
     ns = starts.shape[0] - 1
-    for s in range(ns):  # L y = b: the block's triangle, then its rows below take their share
+    k = xt.shape[0]
+    for s in range(ns):
         c0 = starts[s]
         w = starts[s + 1] - c0
-        r0 = row_ptr[s]
-        ld = row_ptr[s + 1] - r0
-        m = ld - w
-        base = val_ptr[s]
-        for c in range(xt.shape[0]):
-            x = xt[c]
+        for c in range(0, k, 2):
+            pair = c + 1 < k
+            x0 = xt[c]
+            x1 = xt[c + 1] if pair else xt[c]
             nonzero = False
             for jj in range(w):
-                if x[c0 + jj] != 0.0:
+                if x0[c0 + jj] != 0.0 or x1[c0 + jj] != 0.0:
                     nonzero = True
                     break
-            if not nonzero:
-                continue
-            for i in range(m):
-                g[i] = 0.0
-            for jj in range(w):
-                col = base + jj * ld
-                xj = x[c0 + jj] / values[col + jj]
-                x[c0 + jj] = xj
-                if xj != 0.0:
-                    for ii in range(jj + 1, w):
-                        x[c0 + ii] -= values[col + ii] * xj
-                    below = values[col + w : col + ld]
-                    for i in range(m):
-                        g[i] += below[i] * xj
-            for i in range(m):
-                x[rows[r0 + w + i]] -= g[i]
-    for s in range(ns - 1, -1, -1):  # Lᵀ x = y: the rows below first, then the triangle
+            if nonzero:
+                r0 = row_ptr[s]
+                _forward(x0, x1, pair, c0, w, row_ptr[s + 1] - r0, val_ptr[s], values, rows, r0, g0, g1)
+    for s in range(ns - 1, -1, -1):
         c0 = starts[s]
         w = starts[s + 1] - c0
         r0 = row_ptr[s]
-        ld = row_ptr[s + 1] - r0
-        m = ld - w
-        base = val_ptr[s]
-        for c in range(xt.shape[0]):
-            x = xt[c]
-            for i in range(m):
-                g[i] = x[rows[r0 + w + i]]
-            for jj in range(w - 1, -1, -1):
-                col = base + jj * ld
-                below = values[col + w : col + ld]
-                # four partial sums: independent chains the processor overlaps (the sum's
-                # order is fixed, so the result does not depend on the compiler)
-                s0 = s1 = s2 = s3 = 0.0
-                i = 0
-                while i + 4 <= m:
-                    s0 += below[i] * g[i]
-                    s1 += below[i + 1] * g[i + 1]
-                    s2 += below[i + 2] * g[i + 2]
-                    s3 += below[i + 3] * g[i + 3]
-                    i += 4
-                while i < m:
-                    s0 += below[i] * g[i]
-                    i += 1
-                acc = (s0 + s1) + (s2 + s3)
-                for ii in range(jj + 1, w):
-                    acc += values[col + ii] * x[c0 + ii]
-                x[c0 + jj] = (x[c0 + jj] - acc) / values[col + jj]
+        for c in range(0, k, 2):
+            pair = c + 1 < k
+            x1 = xt[c + 1] if pair else xt[c]
+            _backward(xt[c], x1, pair, c0, w, row_ptr[s + 1] - r0, val_ptr[s], values, rows, r0, g0, g1)
 
 
 def _memory_bytes() -> int:
@@ -545,7 +614,8 @@ class SupernodalCholesky:
         if not out.flags.c_contiguous or out.dtype != np.float64:
             raise InputError("output must be a C-contiguous float64 array")
         xt = np.array(b.T, dtype=np.float64, order="C")  # one right-hand side per row: contiguous sweeps
-        _solve_columns(self._starts, self._row_ptr, self._rows, self._val_ptr, self._values, xt, self._scratch())
+        g = self._scratch()
+        _solve_columns(self._starts, self._row_ptr, self._rows, self._val_ptr, self._values, xt, g, np.empty_like(g))
         out[...] = xt.T
         return out
 
