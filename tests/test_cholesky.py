@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.sparse as sp
+from hypothesis import given
+from hypothesis import strategies as st
 from scipy.sparse.linalg import splu, spsolve
 
 from rigkit.errors import InputError, SolverError
@@ -151,3 +153,24 @@ def test_spdsolver_rigkit_backend_from_a_lower_triangle_and_empty():
     assert SPDSolver(sp.csr_matrix((0, 0)), backend="rigkit").solve(np.zeros((0, 2))).shape == (0, 2)
     with pytest.raises(SolverError, match="not positive"):
         SPDSolver(sp.csr_matrix([[1.0, 2.0], [2.0, 1.0]]), backend="rigkit")
+
+
+@given(
+    n=st.integers(1, 70),
+    density=st.floats(0.0, 0.4),
+    seed=st.integers(0, 2**32 - 1),
+    ordered=st.booleans(),
+    k=st.integers(1, 5),
+)
+def test_any_sparse_spd_matrix_solves_as_the_dense_solver_does(n, density, seed, ordered, k):
+    """Random patterns (empty to dense, any number of components), numbered as given or
+    dissected: the solution is numpy's dense one, the residual at rounding."""
+    a = _random_spd(n, density, seed)
+    if ordered:
+        perm = nested_dissection(a)
+        a = sp.csr_matrix(a[perm][:, perm])
+    b = np.random.default_rng(seed).normal(size=(n, k))
+    x = _solve(a, b)
+    ref = np.linalg.solve(a.toarray(), b)
+    assert np.isfinite(x).all()
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-9 * max(np.abs(ref).max(), 1.0))
