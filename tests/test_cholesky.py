@@ -132,10 +132,16 @@ def test_bad_arrays_and_shapes_are_refused():
         f.solve_into(np.ones((2, 1)), np.empty((2, 1)))
     with pytest.raises(InputError, match="C-contiguous float64"):
         f.solve_into(np.ones((3, 2)), np.empty((2, 3)).T)
-    with pytest.raises(TypeError, match="cannot be pickled"):
-        import pickle
 
-        pickle.dumps(f)
+
+def test_a_factor_survives_pickling_and_solves_the_same():
+    import pickle
+
+    a = _random_spd(90, 0.05, 10)
+    f = _factor(a)
+    g = pickle.loads(pickle.dumps(f))
+    b = np.random.default_rng(11).normal(size=(90, 2))
+    np.testing.assert_array_equal(g.solve_into(b, np.empty_like(b)), f.solve_into(b, np.empty_like(b)))
 
 
 def test_a_factor_larger_than_memory_is_refused_before_it_is_allocated(monkeypatch):

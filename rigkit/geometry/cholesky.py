@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import math
 import os
-from typing import Any
 
 import numpy as np
 
@@ -621,6 +620,3 @@ class SupernodalCholesky:
 
     def __repr__(self) -> str:
         return f"SupernodalCholesky(n={self.n}, supernodes={self.supernodes}, nnz={self.nnz})"
-
-    def __reduce__(self) -> Any:  # the factor is rebuilt from nothing it kept: not picklable
-        raise TypeError("SupernodalCholesky cannot be pickled; factor the matrix again")
