@@ -42,7 +42,13 @@ constrained vertices) to 0.74–0.83× CHOLMOD's time, agreeing to 1e-14. But on
 vertices two columns 1.08× (the relaxed blocks and their inverses store 30 % more values
 than the factor has, and there the solve is bound by memory): no better than CHOLMOD over
 the sizes and column counts rigkit solves. MKL's PARDISO (``pypardiso``, one thread) took
-6.4 ms for the 10k solve that CHOLMOD does in 0.5 ms.
+6.4 ms for the 10k solve that CHOLMOD does in 0.5 ms. rigkit's own Cholesky does not
+replace it either: its solve (two columns per read of a block) takes 0.61 ms there, one
+column 1.2×, three 1.9× CHOLMOD's time. Numbering the free vertices next to the
+constrained ones last (a harmonic right-hand side is non-zero only there, so the forward
+pass skips every other block) left that within 5 %: the backward pass is most of the
+solve, and it is bound by the compiled scalar arithmetic (numba without ``fastmath``
+reaches 2.3 GFMA/s on a dense block), not by memory.
 """
 
 from __future__ import annotations
