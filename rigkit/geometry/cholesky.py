@@ -353,10 +353,10 @@ def _factor(
 
 @kernel
 def _forward(
-    x0: np.ndarray, x1: np.ndarray, pair: bool, c0: int, w: int, ld: int, base: int, values: np.ndarray,
+    x0: np.ndarray, x1: np.ndarray, c0: int, w: int, ld: int, base: int, values: np.ndarray,
     rows: np.ndarray, r0: int, g0: np.ndarray, g1: np.ndarray,
 ) -> None:  # fmt: skip
-    """One block of ``L y = b`` for one or two columns (``x1`` ignored unless ``pair``)."""
+    """One block of ``L y = b`` for two columns."""
     m = ld - w
     for i in range(m):
         g0[i] = 0.0
@@ -365,41 +365,33 @@ def _forward(
         col = base + jj * ld
         d = values[col + jj]
         a = x0[c0 + jj] / d
+        b = x1[c0 + jj] / d
         x0[c0 + jj] = a
-        b = 0.0
-        if pair:
-            b = x1[c0 + jj] / d
-            x1[c0 + jj] = b
+        x1[c0 + jj] = b
         if a == 0.0 and b == 0.0:
             continue
         tri = values[col + jj + 1 : col + w]
         y0 = x0[c0 + jj + 1 : c0 + w]
+        y1 = x1[c0 + jj + 1 : c0 + w]
         for ii in range(w - jj - 1):
             y0[ii] -= tri[ii] * a
+            y1[ii] -= tri[ii] * b
         below = values[col + w : col + ld]
-        if pair:
-            y1 = x1[c0 + jj + 1 : c0 + w]
-            for ii in range(w - jj - 1):
-                y1[ii] -= tri[ii] * b
-            for i in range(m):
-                g0[i] += below[i] * a
-                g1[i] += below[i] * b
-        else:
-            for i in range(m):
-                g0[i] += below[i] * a
-    for i in range(m):
-        x0[rows[r0 + w + i]] -= g0[i]
-    if pair:
         for i in range(m):
-            x1[rows[r0 + w + i]] -= g1[i]
+            g0[i] += below[i] * a
+            g1[i] += below[i] * b
+    for i in range(m):
+        r = rows[r0 + w + i]
+        x0[r] -= g0[i]
+        x1[r] -= g1[i]
 
 
 @kernel
 def _backward(
-    x0: np.ndarray, x1: np.ndarray, pair: bool, c0: int, w: int, ld: int, base: int, values: np.ndarray,
+    x0: np.ndarray, x1: np.ndarray, c0: int, w: int, ld: int, base: int, values: np.ndarray,
     rows: np.ndarray, r0: int, g0: np.ndarray, g1: np.ndarray,
 ) -> None:  # fmt: skip
-    """One block of ``Lᵀ x = y`` for one or two columns (``x1`` ignored unless ``pair``).
+    """One block of ``Lᵀ x = y`` for two columns.
 
     The block's column below each diagonal entry is dotted with the solution at those
     rows (gathered once into ``g``, the block's own rows updated in it as they are
@@ -408,52 +400,40 @@ def _backward(
     """
     for t in range(w):
         g0[t] = x0[c0 + t]
-        if pair:
-            g1[t] = x1[c0 + t]
+        g1[t] = x1[c0 + t]
     for i in range(ld - w):
-        g0[w + i] = x0[rows[r0 + w + i]]
-        if pair:
-            g1[w + i] = x1[rows[r0 + w + i]]
+        r = rows[r0 + w + i]
+        g0[w + i] = x0[r]
+        g1[w + i] = x1[r]
     for jj in range(w - 1, -1, -1):
         col = base + jj * ld
         v = values[col + jj + 1 : col + ld]
         h0 = g0[jj + 1 : ld]
+        h1 = g1[jj + 1 : ld]
         n = ld - jj - 1
         a0 = a1 = a2 = a3 = 0.0
         b0 = b1 = b2 = b3 = 0.0
         i = 0
-        if pair:
-            h1 = g1[jj + 1 : ld]
-            while i + 4 <= n:
-                a0 += v[i] * h0[i]
-                a1 += v[i + 1] * h0[i + 1]
-                a2 += v[i + 2] * h0[i + 2]
-                a3 += v[i + 3] * h0[i + 3]
-                b0 += v[i] * h1[i]
-                b1 += v[i + 1] * h1[i + 1]
-                b2 += v[i + 2] * h1[i + 2]
-                b3 += v[i + 3] * h1[i + 3]
-                i += 4
-            while i < n:
-                a0 += v[i] * h0[i]
-                b0 += v[i] * h1[i]
-                i += 1
-            g1[jj] = (g1[jj] - ((b0 + b1) + (b2 + b3))) / values[col + jj]
-        else:
-            while i + 4 <= n:
-                a0 += v[i] * h0[i]
-                a1 += v[i + 1] * h0[i + 1]
-                a2 += v[i + 2] * h0[i + 2]
-                a3 += v[i + 3] * h0[i + 3]
-                i += 4
-            while i < n:
-                a0 += v[i] * h0[i]
-                i += 1
-        g0[jj] = (g0[jj] - ((a0 + a1) + (a2 + a3))) / values[col + jj]
+        while i + 4 <= n:
+            a0 += v[i] * h0[i]
+            a1 += v[i + 1] * h0[i + 1]
+            a2 += v[i + 2] * h0[i + 2]
+            a3 += v[i + 3] * h0[i + 3]
+            b0 += v[i] * h1[i]
+            b1 += v[i + 1] * h1[i + 1]
+            b2 += v[i + 2] * h1[i + 2]
+            b3 += v[i + 3] * h1[i + 3]
+            i += 4
+        while i < n:
+            a0 += v[i] * h0[i]
+            b0 += v[i] * h1[i]
+            i += 1
+        d = values[col + jj]
+        g0[jj] = (g0[jj] - ((a0 + a1) + (a2 + a3))) / d
+        g1[jj] = (g1[jj] - ((b0 + b1) + (b2 + b3))) / d
     for t in range(w):
         x0[c0 + t] = g0[t]
-        if pair:
-            x1[c0 + t] = g1[t]
+        x1[c0 + t] = g1[t]
 
 
 @kernel
@@ -467,38 +447,36 @@ def _solve_columns(
     g0: np.ndarray,
     g1: np.ndarray,
 ) -> None:
-    """``xt[c] ← (L Lᵀ)⁻¹ xt[c]`` in place for each row ``c`` of ``xt`` (k, n); ``g0``, ``g1`` scratch (longest block).
+    """``xt[c] ← (L Lᵀ)⁻¹ xt[c]`` in place for each row ``c`` of ``xt`` (2p, n); ``g0``, ``g1`` scratch (longest block).
 
-    Each block is read from memory once per pass for all k columns, two at a time (the
-    later pairs find it in cache). In the forward pass a pair of columns whose values at
-    the block's columns are all zero skips the block: they stay zero and update nothing,
-    so a right-hand side that is non-zero only in the last rows costs one pass, not two.
+    The columns go in pairs (a caller with an odd count adds a zero row), each block read
+    from memory once per pass for all of them (the later pairs find it in cache). In the
+    forward pass a pair whose values at the block's columns are all zero skips the block:
+    they stay zero and update nothing, so a right-hand side that is non-zero only in the
+    last rows costs one pass, not two.
     """
     ns = starts.shape[0] - 1
-    k = xt.shape[0]
+    pairs = xt.shape[0] // 2
     for s in range(ns):
         c0 = starts[s]
         w = starts[s + 1] - c0
-        for c in range(0, k, 2):
-            pair = c + 1 < k
-            x0 = xt[c]
-            x1 = xt[c + 1] if pair else xt[c]
+        r0 = row_ptr[s]
+        for p in range(pairs):
+            x0 = xt[2 * p]
+            x1 = xt[2 * p + 1]
             nonzero = False
             for jj in range(w):
                 if x0[c0 + jj] != 0.0 or x1[c0 + jj] != 0.0:
                     nonzero = True
                     break
             if nonzero:
-                r0 = row_ptr[s]
-                _forward(x0, x1, pair, c0, w, row_ptr[s + 1] - r0, val_ptr[s], values, rows, r0, g0, g1)
+                _forward(x0, x1, c0, w, row_ptr[s + 1] - r0, val_ptr[s], values, rows, r0, g0, g1)
     for s in range(ns - 1, -1, -1):
         c0 = starts[s]
         w = starts[s + 1] - c0
         r0 = row_ptr[s]
-        for c in range(0, k, 2):
-            pair = c + 1 < k
-            x1 = xt[c + 1] if pair else xt[c]
-            _backward(xt[c], x1, pair, c0, w, row_ptr[s + 1] - r0, val_ptr[s], values, rows, r0, g0, g1)
+        for p in range(pairs):
+            _backward(xt[2 * p], xt[2 * p + 1], c0, w, row_ptr[s + 1] - r0, val_ptr[s], values, rows, r0, g0, g1)
 
 
 def _memory_bytes() -> int:
@@ -612,10 +590,12 @@ class SupernodalCholesky:
             )
         if not out.flags.c_contiguous or out.dtype != np.float64:
             raise InputError("output must be a C-contiguous float64 array")
-        xt = np.array(b.T, dtype=np.float64, order="C")  # one right-hand side per row: contiguous sweeps
+        k = b.shape[1]
+        xt = np.zeros((k + k % 2, self.n))  # one right-hand side per row (contiguous sweeps), in pairs
+        xt[:k] = b.T
         g = self._scratch()
         _solve_columns(self._starts, self._row_ptr, self._rows, self._val_ptr, self._values, xt, g, np.empty_like(g))
-        out[...] = xt.T
+        out[...] = xt[:k].T
         return out
 
     def __repr__(self) -> str:

@@ -12,7 +12,7 @@
   (benchmarks/bench_harmonic.py, 9,244 and 36,924 unknowns, one thread) it factors in
   10 / 65 ms where SciPy's SuperLU takes 25 / 125 ms on the same order and cholespy
   44 / 257 ms (its wheel runs CHOLMOD on reference BLAS), and solves as fast as SuperLU
-  (1.1 ms for two columns at 9,244 unknowns) but 2–3× slower than CHOLMOD (0.47 ms);
+  (1.1 ms for two dense columns at 9,244 unknowns) but 1.5–2.5× slower than CHOLMOD;
 - ``"scipy"`` — SciPy's SuperLU with diagonal pivots (an SPD matrix needs no pivoting) on
   the same dissection order, kept by SuperLU as given: what rigkit factored with before
   its own Cholesky, kept to be forced (it factors any nonsingular matrix, definite or not).
@@ -43,8 +43,8 @@ vertices two columns 1.08× (the relaxed blocks and their inverses store 30 % mo
 than the factor has, and there the solve is bound by memory): no better than CHOLMOD over
 the sizes and column counts rigkit solves. MKL's PARDISO (``pypardiso``, one thread) took
 6.4 ms for the 10k solve that CHOLMOD does in 0.5 ms. rigkit's own Cholesky does not
-replace it either: its solve (two columns per read of a block) takes 0.61 ms there, one
-column 1.2×, three 1.9× CHOLMOD's time. Numbering the free vertices next to the
+replace it either: its solve (two columns per read of a block) takes 0.54 ms there
+(1.15×), one column 1.4×, three 1.8× CHOLMOD's time. Numbering the free vertices next to the
 constrained ones last (a harmonic right-hand side is non-zero only there, so the forward
 pass skips every other block) left that within 5 %: the backward pass is most of the
 solve, and it is bound by the compiled scalar arithmetic (numba without ``fastmath``
