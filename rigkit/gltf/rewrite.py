@@ -39,7 +39,6 @@ import numpy as np
 
 from rigkit import lazy
 from rigkit.algebra import rigid_matrix
-from rigkit.algebra.matrix3 import inverse3
 from rigkit.errors import ExportError
 from rigkit.geometry.tangents import deformed_tangents
 from rigkit.gltf.accessors import BufferBuilder, quantize_weights
@@ -47,7 +46,6 @@ from rigkit.gltf.container import Document, write_gltf
 from rigkit.gltf.encodings import as_float32, compress_displacements, size_note, target_bytes
 from rigkit.gltf.load import Source, node_graph, node_matrix
 from rigkit.gltf.skinning import (
-    blend_matrices,
     compact_influences,
     corrections_scratch,
     skin_corrections,
@@ -599,7 +597,8 @@ class _Posed:
             self.nodes = np.array([ins.node])
             self.ibm = np.eye(4)[None]
             self.joints, self.weights = np.zeros((V, 1), np.int64), np.ones((V, 1))
-        self.scratch = corrections_scratch(ins.stop - ins.start, ins.normals is not None)
+        # working space of skin_corrections, by whether the tangents are corrected too
+        self._scratch: dict[bool, tuple[np.ndarray, np.ndarray]] = {}
         # the vertices the file gives a tangent (exporters write zero vectors where UVs are degenerate)
         self.tangent_set = (
             np.linalg.norm(ins.tangents[:, :3], axis=1) > 0.5 if ins.tangents is not None else np.zeros(0, bool)
@@ -623,18 +622,19 @@ class _Posed:
         """
         ins = self.ins
         mats = world[self.nodes] @ self.ibm
-        tangents = force = blend = None
-        if ins.tangents is not None and ins.faces is not None and np.isfinite(floor):
-            # the frame's tangents, and the vertices whose skinned tangent is off them: those
-            # get a corrective even where skinning alone puts the vertex within the floor
-            tangents = deformed_tangents(ins.base, ins.faces, positions, normals, ins.tangents)
-            blend = blend_matrices(mats, self.joints, self.weights)[:, :, :3]
-            shown = np.einsum("vij,vj->vi", blend, ins.tangents[:, :3])
-            shown /= np.maximum(np.linalg.norm(shown, axis=1, keepdims=True), 1e-300)
-            force = (np.einsum("vi,vi->v", shown, tangents) < TANGENT_COS_FLOOR) & self.tangent_set
+        tangents = None
+        if ins.tangents is not None and ins.faces is not None and ins.normals is not None and np.isfinite(floor):
+            # the frame's tangents: a vertex whose skinned tangent is off them gets a
+            # corrective even where skinning alone puts the vertex within the floor
+            exact = deformed_tangents(ins.base, ins.faces, positions, normals, ins.tangents)
+            tangents = (ins.tangents[:, :3], exact, self.tangent_set, TANGENT_COS_FLOOR)
+        with_t = tangents is not None
+        if with_t not in self._scratch:
+            self._scratch[with_t] = corrections_scratch(ins.stop - ins.start, ins.normals is not None, with_t)
         rows, d, largest, far, bad = skin_corrections(
-            mats, self.joints, self.weights, ins.base, ins.normals, positions, normals, floor, self.scratch, force
-        )
+            mats, self.joints, self.weights, ins.base, ins.normals, positions, normals, floor, self._scratch[with_t],
+            tangents,
+        )  # fmt: skip
         if bad >= 0:
             raise ExportError(
                 f"vertex {bad} of meshes[{ins.mesh}].primitives[{ins.primitive}]: its blended skin matrix is "
@@ -642,28 +642,7 @@ class _Posed:
             )
         self.frames.append(mats)
         self.largest = max(self.largest, largest)
-        if tangents is not None and blend is not None:
-            d = np.concatenate([d, self._tangent_deltas(blend[rows], rows, tangents[rows])], axis=1)
         return rows, d, far
-
-    def _tangent_deltas(self, blend: np.ndarray, rows: np.ndarray, exact: np.ndarray) -> np.ndarray:
-        """(R, 3) bind-space TANGENT deltas at ``rows``: unit(B⁻¹ t) − the bind tangent.
-
-        t (``exact``, (R, 3)) is the frame's tangent (:func:`rigkit.geometry.tangents.deformed_tangents`:
-        the bind tangent carried by the deformation from the bind mesh to the frame), B
-        (``blend``, (R, 3, 3)) the row's blended skin matrix, which glTF applies to the
-        morphed tangent, as to normals.
-        """
-        ins = self.ins
-        assert ins.tangents is not None
-        if not len(rows):
-            return np.zeros((0, 3))
-        inv, _ = inverse3(blend)
-        pre = np.einsum("rij,rj->ri", inv, exact)
-        length = np.linalg.norm(pre, axis=1, keepdims=True)
-        pre = np.divide(pre, length, out=np.zeros_like(pre), where=length > 0)  # singular rows raised above
-        # a vertex the file gives no tangent (a zero vector: degenerate UVs) keeps none
-        return np.where(self.tangent_set[rows, None], pre - ins.tangents[rows, :3], 0.0)
 
 
 _Delta = tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray | None]  # rows, position, normal, tangent values

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from rigkit.algebra.matrix3 import inverse3_into
+from rigkit.errors import InputError
 from rigkit.jit import kernel
 
 
@@ -127,14 +128,15 @@ def skin_corrections(
     normals: np.ndarray | None,
     floor: float,
     scratch: tuple[np.ndarray, np.ndarray] | None = None,
-    force: np.ndarray | None = None,
+    tangents: tuple[np.ndarray, np.ndarray, np.ndarray, float] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, float, float, int]:
     """Where glTF skinning of ``base`` misses ``positions`` by more than ``floor``, and the corrections.
 
     At every vertex the blended joint matrix B = Σ_k w_k · M[j_k] shows B·base; where that
     is more than ``floor`` from the exact position, the correction a morph target applies
     before skinning is B⁻¹(exact − shown) (linear part), and with normals the target's
-    normal delta is unit(B⁻¹ n) − base normal. One compiled pass over the vertices.
+    normal delta is unit(B⁻¹ n) − base normal, with tangents its tangent delta likewise.
+    One compiled pass over the vertices.
 
     Parameters
     ----------
@@ -148,18 +150,21 @@ def skin_corrections(
     floor : float
         Distances up to this stay uncorrected.
     scratch : tuple of ndarray, optional
-        Space for every vertex, reused across calls: (V,) int64 and (V, 6 or 3) float64
+        Space for every vertex, reused across calls: (V,) int64 and (V, 9), (V, 6) or (V, 3) float64
         (see :func:`corrections_scratch`); the results are copies of what is used.
-    force : (V,) bool ndarray, optional
-        Vertices corrected whatever their distance (something else of theirs, a tangent,
-        needs a target there).
+    tangents : tuple, optional
+        With normals only (a viewer ignores tangents without them): the bind-space tangents
+        (V, 3), the exact frame's (V, 3), which vertices have one (V,) bool (a zero tangent
+        in the file keeps none) and a cosine: a vertex whose skinned tangent B·t makes a
+        larger angle with the frame's than that cosine's is corrected whatever its
+        distance, and every corrected vertex gets the tangent delta unit(B⁻¹ t) − t_bind.
 
     Returns
     -------
     rows : (R,) int64 ndarray
         The corrected vertices.
-    deltas : (R, 3) or (R, 6) ndarray
-        Position (and normal) corrections in bind space.
+    deltas : (R, 3), (R, 6) or (R, 9) ndarray
+        Position (normal, tangent) corrections in bind space.
     largest : float
         The largest Frobenius norm of the rows' blended linear skin matrices.
     far : float
@@ -181,8 +186,13 @@ def skin_corrections(
     none = np.zeros((0, 3))
     bn = np.ascontiguousarray(base_normals, dtype=np.float64) if with_n else none
     nf = np.ascontiguousarray(normals, dtype=np.float64) if with_n else none
-    rows, d = corrections_scratch(len(base), with_n) if scratch is None else scratch
-    forced = np.zeros(0, dtype=np.bool_) if force is None else np.ascontiguousarray(force, dtype=np.bool_)
+    if tangents is not None and not with_n:
+        raise InputError("skin_corrections: tangents are corrected with normals only")
+    with_t = tangents is not None
+    bt, ft, has_t, cos_floor = (none, none, np.zeros(0, np.bool_), 1.0) if tangents is None else tangents
+    rows, d = corrections_scratch(len(base), with_n, with_t) if scratch is None else scratch
+    if d.shape[1] != 3 + 3 * with_n + 3 * with_t:
+        raise InputError(f"skin_corrections: scratch of {d.shape[1]} columns for {3 + 3 * with_n + 3 * with_t}")
     R, largest, far, bad = _skin_corrections(
         m,
         np.ascontiguousarray(joints, dtype=np.int64),
@@ -192,7 +202,10 @@ def skin_corrections(
         np.ascontiguousarray(positions, dtype=np.float64),
         nf,
         float(floor),
-        forced,
+        np.ascontiguousarray(bt, dtype=np.float64),
+        np.ascontiguousarray(ft, dtype=np.float64),
+        np.ascontiguousarray(has_t, dtype=np.bool_),
+        float(cos_floor),
         rows,
         d,
     )
@@ -200,15 +213,17 @@ def skin_corrections(
     return rows[:R].copy(), d[:R].copy(), float(largest), float(far), int(bad)
 
 
-def corrections_scratch(n_vertices: int, normals: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Working space of :func:`skin_corrections` for ``n_vertices`` vertices (with normals or not).
+def corrections_scratch(n_vertices: int, normals: bool, tangents: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Working space of :func:`skin_corrections` for ``n_vertices`` vertices (with normals, tangents or not).
 
     Examples
     --------
     >>> [a.shape for a in corrections_scratch(5, True)]
     [(5,), (5, 6)]
+    >>> corrections_scratch(5, True, tangents=True)[1].shape
+    (5, 9)
     """
-    return np.empty(n_vertices, np.int64), np.empty((n_vertices, 6 if normals else 3))
+    return np.empty(n_vertices, np.int64), np.empty((n_vertices, 3 + 3 * normals + 3 * (normals and tangents)))
 
 
 def skinned_distance(
@@ -275,13 +290,16 @@ def _skin_corrections(
     pos: np.ndarray,
     nrm: np.ndarray,
     floor: float,
-    force: np.ndarray,
+    bt: np.ndarray,
+    ft: np.ndarray,
+    has_t: np.ndarray,
+    cos_floor: float,
     rows: np.ndarray,
     d: np.ndarray,
 ) -> tuple[int, float, float, int]:
     V = joints.shape[0]
     has_n = bn.shape[0] == V and V > 0
-    forcing = force.shape[0] == V
+    with_t = has_n and bt.shape[0] == V
     b = np.empty((3, 4))
     inv = np.empty((3, 3))
     miss = np.empty(3)
@@ -295,9 +313,18 @@ def _skin_corrections(
             miss[r] = pos[v, r] - (b[r, 0] * base[v, 0] + b[r, 1] * base[v, 1] + b[r, 2] * base[v, 2] + b[r, 3])
             dist2 += miss[r] * miss[r]
         dist = np.sqrt(dist2)
-        if not dist > floor and not (forcing and force[v]):
-            far = max(far, dist)
-            continue
+        if not dist > floor:
+            # a vertex whose skinned tangent is off the frame's gets a corrective all the same
+            turned = False
+            if with_t and has_t[v]:
+                s0 = b[0, 0] * bt[v, 0] + b[0, 1] * bt[v, 1] + b[0, 2] * bt[v, 2]
+                s1 = b[1, 0] * bt[v, 0] + b[1, 1] * bt[v, 1] + b[1, 2] * bt[v, 2]
+                s2 = b[2, 0] * bt[v, 0] + b[2, 1] * bt[v, 1] + b[2, 2] * bt[v, 2]
+                length = max(np.sqrt(s0 * s0 + s1 * s1 + s2 * s2), 1e-300)
+                turned = (s0 * ft[v, 0] + s1 * ft[v, 1] + s2 * ft[v, 2]) / length < cos_floor
+            if not turned:
+                far = max(far, dist)
+                continue
         if abs(inverse3_into(b, inv)) < 1e-300:
             return R, np.sqrt(largest), far, v
         frob = 0.0
@@ -314,6 +341,17 @@ def _skin_corrections(
             d[R, 3] = t0 / s - bn[v, 0]
             d[R, 4] = t1 / s - bn[v, 1]
             d[R, 5] = t2 / s - bn[v, 2]
+        if with_t:  # unit(B⁻¹ t) − the bind tangent; a vertex the file gives no tangent keeps none
+            t0 = inv[0, 0] * ft[v, 0] + inv[0, 1] * ft[v, 1] + inv[0, 2] * ft[v, 2]
+            t1 = inv[1, 0] * ft[v, 0] + inv[1, 1] * ft[v, 1] + inv[1, 2] * ft[v, 2]
+            t2 = inv[2, 0] * ft[v, 0] + inv[2, 1] * ft[v, 1] + inv[2, 2] * ft[v, 2]
+            s = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            if has_t[v] and s > 0.0:
+                d[R, 6] = t0 / s - bt[v, 0]
+                d[R, 7] = t1 / s - bt[v, 1]
+                d[R, 8] = t2 / s - bt[v, 2]
+            else:
+                d[R, 6] = d[R, 7] = d[R, 8] = 0.0
         rows[R] = v
         R += 1
     return R, np.sqrt(largest), far, -1
