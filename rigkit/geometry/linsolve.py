@@ -379,7 +379,7 @@ class SPDSolver:
         ignored): half the entries to build and hand over, which is all CHOLMOD reads anyway.
     solves : {"many", "one"}, optional
         What ``"auto"`` optimizes for: ``"many"`` (default) takes cholespy, whose solves
-        are 2–3× faster (rigkit's own where cholespy is not installed); ``"one"`` (a
+        are 1.2–2.5× faster (rigkit's own where cholespy is not installed); ``"one"`` (a
         single :meth:`solve`, e.g. weights computed once) takes rigkit's own, whose
         factorization is 4× faster (module docstring).
 
