@@ -49,6 +49,15 @@ constrained ones last (a harmonic right-hand side is non-zero only there, so the
 pass skips every other block) left that within 5 %: the backward pass is most of the
 solve, and it is bound by the compiled scalar arithmetic (numba without ``fastmath``
 reaches 2.3 GFMA/s on a dense block), not by memory.
+
+What a re-solve costs depends on what ran before it. Back to back, CHOLMOD's solve at
+10k takes 0.47–0.48 ms; after 10 ms of other Python work (a busy loop, touching no memory)
+the next two take 0.73 and 0.59 ms, after a 128 MB memory sweep 0.81 and 0.65, after
+``gc.collect()`` (which the benchmarks run before each timed batch) 1.02 and 0.79: the
+caches and branch predictors are cold, and the penalty is about the same in milliseconds
+whatever the solver (rigkit's own: 0.56 → 1.30 and 1.04), so it weighs most on the
+fastest. libigl's prefactored solve goes from 1.27 ms back to back to 1.42–1.51 ms in the
+benchmark's alternation, rigkit's re-solve from 0.50 to 0.66–0.71 ms.
 """
 
 from __future__ import annotations
