@@ -134,6 +134,14 @@ def test_bad_arrays_and_shapes_are_refused():
         f.solve_into(np.ones((3, 2)), np.empty((2, 3)).T)
 
 
+@pytest.mark.parametrize("triangle", [sp.tril, sp.triu])
+def test_one_triangle_alone_is_refused(triangle):
+    a = _random_spd(30, 0.1, 12)
+    t = triangle(a, format="csr")
+    with pytest.raises(InputError, match="both triangles"):
+        SupernodalCholesky(t.indptr, t.indices, t.data)
+
+
 def test_a_factor_survives_pickling_and_solves_the_same():
     import pickle
 

@@ -158,12 +158,14 @@ def _sort(a: np.ndarray, lo: int, hi: int) -> None:
 @kernel
 def _layout(
     a_ptr: np.ndarray, a_idx: np.ndarray, parent: np.ndarray, ptr: np.ndarray, starts: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each supernode's rows (its columns, then the rows below, increasing) and block offsets.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Each supernode's rows (its columns, then the rows below, increasing), block offsets, and −1.
 
     The rows below supernode ``s`` are those of its columns of ``A`` and of its children
     in the supernodal tree that lie past its last column (no column pattern of ``L`` is
-    built); their count is the last column's, from the column counts ``ptr``.
+    built); their count is the last column's, from the column counts ``ptr``. The two
+    agree by construction; the last value is a supernode where they do not (checked before
+    each write, so that a fault would be reported, not written past the array).
     """
     n = a_ptr.shape[0] - 1
     ns = starts.shape[0] - 1
@@ -193,10 +195,13 @@ def _layout(
             rows[at] = j
             at += 1
         below = at
+        end = row_ptr[s + 1]
         for j in range(c0, c1):
             for p in range(a_ptr[j], a_ptr[j + 1]):
                 r = a_idx[p]
                 if r >= c1 and mark[r] != s:
+                    if at == end:
+                        return row_ptr, rows, val_ptr, s
                     mark[r] = s
                     rows[at] = r
                     at += 1
@@ -205,12 +210,16 @@ def _layout(
             for p in range(row_ptr[t] + starts[t + 1] - starts[t], row_ptr[t + 1]):
                 r = rows[p]
                 if r >= c1 and mark[r] != s:
+                    if at == end:
+                        return row_ptr, rows, val_ptr, s
                     mark[r] = s
                     rows[at] = r
                     at += 1
             t = sibling[t]
+        if at != end:
+            return row_ptr, rows, val_ptr, s
         _sort(rows, below, at)
-    return row_ptr, rows, val_ptr
+    return row_ptr, rows, val_ptr, -1
 
 
 @kernel
@@ -528,11 +537,24 @@ class SupernodalCholesky:
             raise InputError(f"CSR arrays do not agree: indptr {ptr.shape}, indices {idx.shape}, data {val.shape}")
         if len(idx) and (idx.min() < 0 or idx.max() >= n):
             raise InputError(f"column indices must lie in [0, {n}), got {int(idx.min())}..{int(idx.max())}")
+        # both triangles, as the symbolic analysis reads the lower and the factorization the
+        # upper: a triangle alone would be factored as its diagonal (the values' symmetry is
+        # assumed, as SPDSolver's is; the counts are checked, at a pass over the indices)
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(ptr))
+        below, above = int(np.count_nonzero(idx < rows)), int(np.count_nonzero(idx > rows))
+        if below != above:
+            raise InputError(
+                f"the matrix must be given with both triangles: {below} entries below the diagonal, {above} above"
+            )
         self.n = n
         parent = _elimination_tree(ptr, idx)
         l_ptr = _column_counts(ptr, idx, parent)
         starts = _supernodes(l_ptr, parent, RELAX_ZEROS, RELAX_ALWAYS) if n else np.zeros(1, dtype=np.int64)
-        row_ptr, rows, val_ptr = _layout(ptr, idx, parent, l_ptr, starts)
+        row_ptr, rows, val_ptr, wrong = _layout(ptr, idx, parent, l_ptr, starts)
+        if wrong >= 0:  # cannot happen for a symmetric pattern; reported, never solved with
+            raise SolverError(
+                f"sparse Cholesky analysis failed: supernode {wrong}'s rows disagree with its column counts"
+            )
         stored = int(val_ptr[-1])
         memory = _memory_bytes()
         if memory and stored * 8 > memory:  # checked before the values are allocated
