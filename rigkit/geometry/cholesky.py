@@ -156,6 +156,18 @@ def _sort(a: np.ndarray, lo: int, hi: int) -> None:
 
 
 @kernel
+def _take_row(rows: np.ndarray, mark: np.ndarray, s: int, r: int, at: int, end: int) -> int:
+    """Row ``r`` into supernode ``s``'s rows at ``at`` unless they have it: the next free place, −1 when full."""
+    if mark[r] == s:
+        return at
+    if at == end:
+        return -1
+    mark[r] = s
+    rows[at] = r
+    return at + 1
+
+
+@kernel
 def _layout(
     a_ptr: np.ndarray, a_idx: np.ndarray, parent: np.ndarray, ptr: np.ndarray, starts: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -198,23 +210,17 @@ def _layout(
         end = row_ptr[s + 1]
         for j in range(c0, c1):
             for p in range(a_ptr[j], a_ptr[j + 1]):
-                r = a_idx[p]
-                if r >= c1 and mark[r] != s:
-                    if at == end:
+                if a_idx[p] >= c1:
+                    at = _take_row(rows, mark, s, a_idx[p], at, end)
+                    if at < 0:
                         return row_ptr, rows, val_ptr, s
-                    mark[r] = s
-                    rows[at] = r
-                    at += 1
         t = first_child[s]
         while t != -1:
             for p in range(row_ptr[t] + starts[t + 1] - starts[t], row_ptr[t + 1]):
-                r = rows[p]
-                if r >= c1 and mark[r] != s:
-                    if at == end:
+                if rows[p] >= c1:
+                    at = _take_row(rows, mark, s, rows[p], at, end)
+                    if at < 0:
                         return row_ptr, rows, val_ptr, s
-                    mark[r] = s
-                    rows[at] = r
-                    at += 1
             t = sibling[t]
         if at != end:
             return row_ptr, rows, val_ptr, s
