@@ -58,7 +58,8 @@ rig = default_rig(0.25)
 tracks = rig.tracks()
 pose = rig.pose_frame([tracks[name].at(0.5) for name in rig.chain_names])
 np.save(sys.argv[1], np.concatenate([pose.positions, pose.normals]))
-print("numba" in sys.modules, sorted(m for m in sys.modules if m.startswith("scipy.")))
+print("numba" in sys.modules, sorted(m for m in sys.modules if m.startswith("scipy.")),
+      sorted(m for m in sys.modules if m.startswith("rigkit.gltf")))
 """
 
 GUARD = """
@@ -133,7 +134,8 @@ def _frame(cache: Path, tmp: Path, name: str, **extra: str) -> tuple[np.ndarray,
 
 def test_start_up_imports_no_numba_and_matches_the_jit_to_the_bit(built: Path, tmp_path: Path) -> None:
     aot, aot_modules = _frame(built, tmp_path, "aot")
-    assert aot_modules == "False []", f"the start-up imported {aot_modules}"
+    # no numba, no scipy subpackage, no glTF code: the first frame reads no file
+    assert aot_modules == "False [] []", f"the start-up imported {aot_modules}"
     jitted, jit_modules = _frame(built, tmp_path, "jit", RIGKIT_AOT="0")
     assert jit_modules.startswith("True"), "RIGKIT_AOT=0 must use numba"
     assert np.isfinite(aot).all()

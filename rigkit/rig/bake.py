@@ -21,13 +21,15 @@ from rigkit import lazy
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.atomic import transaction
 from rigkit.errors import RigError
-from rigkit.gltf import ExportReport, export_animation
 from rigkit.rig.track import Track
 
 if TYPE_CHECKING:
     from scipy.spatial.transform import Rotation
+
+    from rigkit.gltf import ExportReport, export_animation
 else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
     Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
+    export_animation = lazy.attribute("rigkit.gltf", "export_animation")  # the export's, not a frame's
 
 if TYPE_CHECKING:  # the rig calls these functions: a runtime import would be a cycle
     from rigkit.rig.rig import Pose, Rig

@@ -46,10 +46,6 @@ from rigkit import lazy
 from rigkit.algebra import Motor, rigid_matrix
 from rigkit.algebra import kernels as K
 from rigkit.errors import RigError, did_you_mean
-from rigkit.gltf import ExportReport, load_character
-from rigkit.gltf.animation import Clip, clips
-from rigkit.gltf.container import read_document
-from rigkit.gltf.skinning import skin_points
 from rigkit.images import decode_image
 from rigkit.model import Character
 from rigkit.rig import frame
@@ -67,8 +63,18 @@ from skins.stretch import cross_section_log_scale
 
 if TYPE_CHECKING:
     from scipy.spatial.transform import Rotation
+
+    from rigkit.gltf import ExportReport, load_character
+    from rigkit.gltf.animation import Clip, clips
+    from rigkit.gltf.container import read_document
+    from rigkit.gltf.skinning import skin_points
 else:  # imported at first use: a start-up from the cache calls none of it (rigkit.lazy)
     Rotation = lazy.attribute("scipy.spatial.transform", "Rotation")
+    # glTF reading and skinning: the default rig's first frame reads no file
+    load_character = lazy.attribute("rigkit.gltf", "load_character")
+    clips = lazy.attribute("rigkit.gltf.animation", "clips")
+    read_document = lazy.attribute("rigkit.gltf.container", "read_document")
+    skin_points = lazy.attribute("rigkit.gltf.skinning", "skin_points")
 
 #: points drawn along each chain's posed centre line
 PATH_SAMPLES = 48

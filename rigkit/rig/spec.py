@@ -85,7 +85,6 @@ import numpy as np
 from rigkit.atomic import write_bytes_atomic
 from rigkit.errors import RigError, RigkitError, did_you_mean
 from rigkit.geometry.laplacian import ALIASES, KINDS
-from rigkit.gltf.uris import inside_folder
 from rigkit.rig.rotation_track import RotationTrack
 from rigkit.rig.track import INTERPOLATIONS, Track
 from rigkit.rig.twist import TwistSpec
@@ -798,6 +797,8 @@ class RigSpec:
             return None
         if not self.source:
             return Path(self.character)
+        from rigkit.gltf.uris import inside_folder  # here: importing rigkit.gltf costs a start-up ~13 ms
+
         target = inside_folder(self.character, Path(self.source).parent)
         if isinstance(target, str):
             raise RigError(
